@@ -1,0 +1,26 @@
+"""glphong: offscreen Phong and Gouraud rendering of triangle meshes.
+
+GLSL programs on a headless OpenGL context (EGL, or OSMesa), with a vectorised NumPy renderer
+as the oracle the GPU output is tested against.
+
+    import glphong
+    scene = glphong.load_scene("bunny.ply")
+    image = glphong.render(scene, shading="phong")   # (H, W, 3) float32, row 0 on top
+    glphong.save_png(image, "bunny.png")
+"""
+
+from .errors import (BackendUnavailable, GlphongError, InvalidTypeError, InvalidValueError,
+                     SceneFileError, SceneFileNotFoundError, ShaderError)
+from .normals import vertex_normals
+from .scene import Camera, Material, Mesh, PointLight, Scene
+from .renderer import BACKENDS, SHADINGS, Renderer, render
+from .io import load_scene, save_png
+from .compare import Diff, compare  # rebinds the name `compare` from the module to the function
+
+__version__ = "0.1.0"
+
+
+__all__ = ["BackendUnavailable", "GlphongError", "InvalidTypeError", "InvalidValueError",
+           "SceneFileError", "SceneFileNotFoundError", "ShaderError", "vertex_normals", "Camera",
+           "Material", "Mesh", "PointLight", "Scene", "BACKENDS", "SHADINGS", "Renderer",
+           "render", "load_scene", "save_png", "compare", "Diff"]

@@ -1,0 +1,213 @@
+"""The ``glphong`` command line.
+
+Every glphong error becomes one line on stderr and exit status 1 (``--debug`` shows the
+traceback); output files are written atomically, so a failed command leaves none behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import replace
+from typing import List, Optional, Sequence
+
+from .errors import GlphongError, InvalidValueError
+
+SHADING_CHOICES = ("phong", "gouraud", "flat")
+BACKEND_CHOICES = ("auto", "egl", "osmesa", "cpu")
+
+
+# -- argument types --------------------------------------------------------------------------------
+
+def _floats(text: str, count: int, what: str) -> tuple:
+    parts = text.replace(" ", "").split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != count:
+        raise argparse.ArgumentTypeError(f"expected {what} as {count} comma-separated numbers, got {text!r}")
+    return values
+
+
+def vec3_arg(text: str) -> tuple:
+    return _floats(text, 3, "x,y,z")
+
+
+def size_arg(text: str) -> tuple:
+    try:
+        w, h = (int(p) for p in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 640x480, got {text!r}") from None
+    if w <= 0 or h <= 0:
+        raise argparse.ArgumentTypeError(f"expected positive sizes, got {text!r}")
+    return w, h
+
+
+def light_arg(text: str):
+    from .scene import PointLight
+
+    pos, _, color = text.partition(":")
+    position = _floats(pos, 3, "a light position x,y,z")
+    intensity = _floats(color, 3, "a light colour r,g,b") if color else (1.0, 1.0, 1.0)
+    try:
+        return PointLight(position, intensity)
+    except GlphongError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_scene_options(p: argparse.ArgumentParser) -> None:
+    """The flags that override what a scene input gives (shared by render, compare, ...)."""
+    p.add_argument("--size", type=size_arg, metavar="WxH", help="image size in pixels")
+    p.add_argument("--eye", type=vec3_arg, metavar="X,Y,Z", help="camera position")
+    p.add_argument("--target", type=vec3_arg, metavar="X,Y,Z", help="point the camera looks at")
+    p.add_argument("--up", type=vec3_arg, metavar="X,Y,Z", help="camera up direction")
+    p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view in degrees")
+    p.add_argument("--light", type=light_arg, action="append", metavar="X,Y,Z[:R,G,B]",
+                   help="a point light (repeat for more); replaces the input's lights")
+    for name in ("ka", "kd", "ks", "shininess"):
+        p.add_argument(f"--{name}", type=float, help=f"material {name}")
+    p.add_argument("--background", type=vec3_arg, metavar="R,G,B", help="background colour in [0, 1]")
+
+
+def scene_from_args(args) -> "Scene":
+    """Load args.input (or the built-in model) and apply the override flags."""
+    from .io import load_scene
+
+    if args.input is None:
+        from .model import default_scene
+        scene = default_scene()
+    else:
+        scene = load_scene(args.input)
+    return apply_overrides(scene, args)
+
+
+def apply_overrides(scene, args):
+    """`scene` with the camera, lights, material and background flags of `args` applied."""
+    cam = scene.camera
+    changes = {}
+    if getattr(args, "size", None):
+        changes["width"], changes["height"] = args.size
+        if cam.fov_x is not None:  # a pinhole camera: keep its vertical view, follow the new aspect
+            changes["fov_x"] = None
+    for flag, field in (("eye", "eye"), ("target", "target"), ("up", "up"), ("fov", "fov_y")):
+        value = getattr(args, flag, None)
+        if value is not None:
+            changes[field] = value
+            if field == "fov_y":
+                changes["fov_x"] = None
+    if changes:
+        cam = replace(cam, **changes)
+    material = scene.material
+    mat_changes = {k: getattr(args, k) for k in ("ka", "kd", "ks", "shininess")
+                   if getattr(args, k, None) is not None}
+    if mat_changes:
+        material = replace(material, **mat_changes)
+    lights = tuple(args.light) if getattr(args, "light", None) else scene.lights
+    background = args.background if getattr(args, "background", None) else scene.background
+    return replace(scene, camera=cam, material=material, lights=lights, background=background)
+
+
+# -- commands ---------------------------------------------------------------------------------------
+
+def cmd_render(args) -> int:
+    from .io import save_png
+    from .renderer import Renderer
+
+    scene = scene_from_args(args)
+    shading = args.shading or getattr(scene, "shading", None) or "phong"
+    start = time.perf_counter()
+    with Renderer(args.backend, shader_dir=args.shaders) as renderer:
+        image = renderer.render(scene, shading)
+        backend = renderer.backend
+    elapsed = time.perf_counter() - start
+    save_png(image, args.output)
+    h, w = image.shape[:2]
+    print(f"{args.output}: {w}x{h} {shading} on {backend} in {elapsed * 1000:.0f} ms")
+    return 0
+
+
+def cmd_info(args) -> int:
+    from .gpu.context import GL_BACKENDS
+    from .renderer import Renderer
+    from .errors import BackendUnavailable
+
+    status = 0
+    for name in GL_BACKENDS:
+        try:
+            with Renderer(name) as r:
+                info = r.info
+            print(f"{name}: {info['renderer']} | OpenGL {info['version']} | GLSL {info['glsl']} | "
+                  f"vendor {info['vendor']} | max size {info['max_renderbuffer_size']} | "
+                  f"max samples {info['max_samples']}")
+        except BackendUnavailable as exc:
+            print(f"{name}: unavailable: {exc}")
+            status = 0
+    import numpy
+    print(f"cpu: NumPy {numpy.__version__} oracle (always available)")
+    return status
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="glphong", description="Offscreen Phong/Gouraud rendering "
+                                     "of triangle meshes (GLSL on EGL/OSMesa, NumPy oracle).")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    p = sub.add_parser("render", help="render a mesh or scene to PNG")
+    p.add_argument("input", nargs="?", help="mesh (OBJ, PLY, STL, OFF, GLB), course .npy or scene "
+                   ".toml; the built-in model when omitted")
+    p.add_argument("-o", "--output", required=True, help="PNG file to write")
+    p.add_argument("--shading", choices=SHADING_CHOICES, help="default: phong (or the scene file's)")
+    p.add_argument("--backend", choices=BACKEND_CHOICES, default="auto")
+    p.add_argument("--shaders", metavar="DIR", help="a folder of your own GLSL programs")
+    add_scene_options(p)
+    p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("info", help="what each backend gives on this machine")
+    p.set_defaults(func=cmd_info)
+
+    for register in _extra_commands():
+        register(sub)
+    return parser
+
+
+def _extra_commands():
+    """Sub-commands that live beside the features they drive (compare, demo, tweak, watch)."""
+    registers = []
+    for module, name in (("glphong.report", "register"), ("glphong.demo", "register"),
+                         ("glphong.tweak.cli", "register")):
+        try:
+            mod = __import__(module, fromlist=[name])
+        except ModuleNotFoundError as exc:
+            if exc.name and exc.name.startswith("glphong"):
+                continue  # that feature is not part of this build
+            raise
+        registers.append(getattr(mod, name))
+    return registers
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except GlphongError as exc:
+        if args.debug:
+            raise
+        print(f"glphong {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"glphong {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except OSError as exc:
+        if args.debug:
+            raise
+        print(f"glphong {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

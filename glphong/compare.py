@@ -1,0 +1,93 @@
+"""Image comparison (CONVENTIONS 6): max and mean absolute difference, PSNR, the fraction of
+pixels over a tolerance, and a heat map of where two images differ."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from . import validate as _v
+from .errors import InvalidValueError
+
+
+@dataclass(frozen=True)
+class Diff:
+    """The difference of two (H, W, 3) images with values in [0, 1].
+
+    `pixel_error` is each pixel's largest absolute channel difference, (H, W) float64.
+    `mask` (H, W) bool, if given, limits every figure to those pixels.
+    """
+
+    pixel_error: np.ndarray
+    mask: Optional[np.ndarray] = None
+
+    def _values(self) -> np.ndarray:
+        return self.pixel_error if self.mask is None else self.pixel_error[self.mask]
+
+    @property
+    def max_abs(self) -> float:
+        """Largest absolute difference of any channel of any pixel."""
+        v = self._values()
+        return float(v.max()) if v.size else 0.0
+
+    @property
+    def mean_abs(self) -> float:
+        """Mean absolute difference over all channels of all (masked) pixels."""
+        v = self._channel_errors()
+        return float(v.mean()) if v.size else 0.0
+
+    @property
+    def psnr(self) -> float:
+        """Peak signal-to-noise ratio in dB for peak 1.0; inf for identical images."""
+        v = self._channel_errors()
+        mse = float(np.mean(v ** 2)) if v.size else 0.0
+        return math.inf if mse == 0 else 10.0 * math.log10(1.0 / mse)
+
+    def frac_over(self, tol: float = 2 / 255) -> float:
+        """Fraction of (masked) pixels whose largest channel difference exceeds `tol`."""
+        v = self._values()
+        return float(np.count_nonzero(v > tol + 1e-9) / v.size) if v.size else 0.0
+
+    def heatmap(self, scale: Optional[float] = None) -> np.ndarray:
+        """(H, W, 3) float32 image: black where equal, through red and yellow to white at
+        `scale` (default: the largest difference, at least 4/255)."""
+        top = scale if scale is not None else max(self.max_abs, 4 / 255)
+        t = np.clip(self.pixel_error / top, 0.0, 1.0)
+        out = np.stack([np.clip(3 * t, 0, 1), np.clip(3 * t - 1, 0, 1), np.clip(3 * t - 2, 0, 1)], -1)
+        if self.mask is not None:
+            out[~self.mask] = 0.15
+        return out.astype(np.float32)
+
+    def summary(self, tol: float = 2 / 255) -> str:
+        return (f"max_abs={self.max_abs:.4f} ({self.max_abs * 255:.1f}/255)  mean_abs={self.mean_abs:.5f}  "
+                f"psnr={self.psnr:.2f} dB  over {tol * 255:.0f}/255: {100 * self.frac_over(tol):.3f}%")
+
+    # The channel errors are kept so that mean and PSNR use every channel.
+    def _channel_errors(self) -> np.ndarray:
+        return self._channels if self.mask is None else self._channels[self.mask]
+
+
+def compare(a: np.ndarray, b: np.ndarray, mask: Optional[np.ndarray] = None) -> Diff:
+    """Compare two images of the same shape (H, W, 3), values in [0, 1] (uint8 is read as
+    0..255). `mask`: optional (H, W) bool selecting the pixels to measure."""
+    a = _image("a", a)
+    b = _image("b", b)
+    if a.shape != b.shape:
+        raise InvalidValueError(f"b: expected the shape of a {a.shape}, got {b.shape}")
+    if mask is not None:
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != a.shape[:2]:
+            raise InvalidValueError(f"mask: expected shape {a.shape[:2]}, got {mask.shape}")
+    channels = np.abs(a - b)
+    diff = Diff(channels.max(axis=2), mask)
+    object.__setattr__(diff, "_channels", channels)
+    return diff
+
+
+def _image(name: str, img) -> np.ndarray:
+    raw = np.asarray(img)
+    arr = _v.as_array(name, raw, (-1, -1, 3))
+    return arr / 255.0 if raw.dtype == np.uint8 else arr

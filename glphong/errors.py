@@ -1,0 +1,54 @@
+"""One exception family for everything glphong raises on purpose.
+
+Each subclass also derives from the built-in exception a caller would naturally catch
+(`ValueError`, `TypeError`, `FileNotFoundError`, `RuntimeError`), so ``except ValueError``
+keeps working. Messages name the argument or file, what was expected and what was given.
+"""
+
+from __future__ import annotations
+
+
+class GlphongError(Exception):
+    """Base class of every error glphong raises deliberately."""
+
+
+class InvalidValueError(GlphongError, ValueError):
+    """An argument has the right type but a wrong shape, range or value."""
+
+
+class InvalidTypeError(GlphongError, TypeError):
+    """An argument has the wrong type."""
+
+
+class SceneFileError(GlphongError, ValueError):
+    """A mesh, course ``.npy`` or scene ``.toml`` file is unreadable, corrupt or incomplete."""
+
+
+class SceneFileNotFoundError(GlphongError, FileNotFoundError):
+    """A file named by the caller (or by a scene file) does not exist."""
+
+
+class ShaderError(GlphongError):
+    """A GLSL program failed to compile or link; the message names the file and line."""
+
+    def __init__(self, message: str, *, file: str | None = None, line: int | None = None,
+                 log: str = ""):
+        super().__init__(message)
+        self.file = file
+        self.line = line
+        self.log = log
+
+
+class BackendUnavailable(GlphongError, RuntimeError):
+    """An OpenGL backend (EGL, OSMesa) cannot start on this machine."""
+
+
+def describe(value) -> str:
+    """A short description of a given value for error messages: type and shape or repr."""
+    shape = getattr(value, "shape", None)
+    if shape is not None:
+        return f"{type(value).__name__} of shape {tuple(shape)} and dtype {getattr(value, 'dtype', '?')}"
+    text = repr(value)
+    if len(text) > 60:
+        text = text[:57] + "..."
+    return f"{type(value).__name__} {text}"

@@ -1,0 +1,1 @@
+"""The GPU path: headless OpenGL contexts (EGL, OSMesa), GLSL program loading, the renderer."""

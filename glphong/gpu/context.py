@@ -1,0 +1,82 @@
+"""Headless OpenGL contexts behind one small interface.
+
+`open_context(name)` returns a `GLContext`: a moderngl context plus the knowledge of how to
+make it current. Backends are chosen by argument, never by an environment variable read at
+import time. Library paths can be overridden (``GLPHONG_EGL_LIBRARY``,
+``GLPHONG_OSMESA_LIBRARY``), read when a context is opened.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+from typing import Dict, Iterator, Optional
+
+from ..errors import BackendUnavailable
+
+#: Debian packages that provide each backend's library.
+DEBIAN_PACKAGES = {
+    "egl": "libegl1 libegl-mesa0 libgl1-mesa-dri",
+    "osmesa": "libosmesa6",
+}
+GL_BACKENDS = ("egl", "osmesa")
+
+
+#: Per thread: the glphong context made current last. EGL and OSMesa each keep their own idea
+#: of what is current, but share Mesa's GL dispatch; a switch between them must be a real one.
+_last = threading.local()
+
+
+class GLContext:
+    """A moderngl context owned by glphong, made current around each use."""
+
+    name = "?"
+
+    def __init__(self, ctx):
+        self.ctx = ctx
+        self.thread = threading.get_ident()
+        _last.context = self  # creating a context makes it current
+
+    @contextlib.contextmanager
+    def current(self) -> Iterator[None]:
+        """Make this context current on the calling thread for the block."""
+        if getattr(_last, "context", None) is not self:
+            self._forget_other_apis()
+            _last.context = self
+        with self.ctx:
+            yield
+
+    def _forget_other_apis(self) -> None:
+        """Called before this context is made current after another one was."""
+
+    @property
+    def info(self) -> Dict[str, object]:
+        i = self.ctx.info
+        return {"backend": self.name, "vendor": i.get("GL_VENDOR"), "renderer": i.get("GL_RENDERER"),
+                "version": i.get("GL_VERSION"), "glsl": i.get("GL_SHADING_LANGUAGE_VERSION"),
+                "max_renderbuffer_size": i.get("GL_MAX_RENDERBUFFER_SIZE"),
+                "max_viewport_dims": tuple(i.get("GL_MAX_VIEWPORT_DIMS") or ()),
+                "max_samples": i.get("GL_MAX_SAMPLES")}
+
+    def release(self) -> None:
+        if getattr(_last, "context", None) is self:
+            _last.context = None
+        with contextlib.suppress(Exception):
+            self.ctx.release()
+
+
+def open_context(name: str, *, device_index: Optional[int] = None) -> GLContext:
+    """Start backend `name` ("egl" or "osmesa"); raise `BackendUnavailable` if it cannot."""
+    if name == "egl":
+        from .egl import open_egl
+        return open_egl(device_index=device_index)
+    if name == "osmesa":
+        from .osmesa import open_osmesa
+        return open_osmesa()
+    raise BackendUnavailable(f"backend: expected one of {GL_BACKENDS}, got {name!r}")
+
+
+def unavailable(backend: str, library: str, what: str) -> BackendUnavailable:
+    return BackendUnavailable(
+        f"{backend} backend unavailable: looked for {library}; {what}. On Debian or Ubuntu "
+        f"install it with: apt-get install {DEBIAN_PACKAGES[backend]}")

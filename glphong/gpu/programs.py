@@ -1,0 +1,156 @@
+"""GLSL program loading: ``#include`` resolution, per-program defines, and compile or link
+errors turned into `ShaderError` that name the file and line (as glslViewer does).
+
+A shading mode NAME is the files ``NAME.vert`` and ``NAME.frag`` (and ``NAME.geom`` where
+present) in the first shader folder that has ``NAME.vert``; includes are looked up next to
+the including file, then in each shader folder in turn.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence, Tuple
+
+from ..errors import ShaderError
+
+_INCLUDE = re.compile(r'^\s*#\s*include\s+[<"]([^">]+)[">]\s*$')
+_VERSION = re.compile(r"^\s*#\s*version\b")
+#: Mesa: "0:12(5): error: ...";  NVIDIA: "0(12) : error C0000: ..."; AMD/others: "ERROR: 0:12: ..."
+_LOG_LINE = re.compile(r"(?:ERROR:\s*|WARNING:\s*)?(\d+)[:(](\d+)\)?(?:\(\d+\))?\s*:?\s*(.*)")
+#: Source strings (and so files) per program: a safe bound on include nesting.
+_MAX_FILES = 256
+STAGES = (("vertex_shader", "vert"), ("geometry_shader", "geom"), ("fragment_shader", "frag"))
+
+
+def builtin_shader_dir() -> Path:
+    """The folder of the built-in programs: ``glphong/shaders`` in a wheel, ``shaders/`` at the
+    top of a checkout (editable install)."""
+    here = Path(__file__).resolve().parent.parent
+    for candidate in (here / "shaders", here.parent / "shaders"):
+        if (candidate / "lighting.glsl").is_file():
+            return candidate
+    raise ShaderError(f"the built-in GLSL programs are missing: looked for lighting.glsl in "
+                      f"{here / 'shaders'} and {here.parent / 'shaders'}; reinstall glphong")
+
+
+@dataclass
+class Source:
+    """One stage's preprocessed text and the files its ``#line`` numbers refer to."""
+
+    text: str
+    files: List[str]
+
+    def locate(self, string_number: int, line: int) -> Tuple[str, int]:
+        if 0 <= string_number < len(self.files):
+            return self.files[string_number], line
+        return self.files[0], line
+
+
+def preprocess(path: Path, search_dirs: Sequence[Path], defines: Dict[str, object]) -> Source:
+    """Read `path`, inline its ``#include`` lines, add `defines` after ``#version``.
+
+    ``#line L N`` directives keep compiler messages pointing at the original file N and line L.
+    """
+    files: List[str] = []
+    out: List[str] = []
+
+    def emit(file: Path, stack: Tuple[Path, ...]):
+        if len(files) >= _MAX_FILES:
+            raise ShaderError(f"{file}: too many included files (more than {_MAX_FILES})", file=str(file))
+        index = len(files)
+        files.append(str(file))
+        try:
+            lines = file.read_text(encoding="utf-8").splitlines()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ShaderError(f"{file}: cannot read the shader: {exc}", file=str(file)) from None
+        for number, line in enumerate(lines, start=1):
+            m = _INCLUDE.match(line)
+            if m:
+                target = _find_include(m.group(1), file, search_dirs)
+                if target is None:
+                    raise ShaderError(f"{file}:{number}: #include \"{m.group(1)}\" not found next to "
+                                      f"the file or in {', '.join(map(str, search_dirs))}",
+                                      file=str(file), line=number)
+                if target in stack:
+                    raise ShaderError(f"{file}:{number}: #include \"{m.group(1)}\" includes itself",
+                                      file=str(file), line=number)
+                out.append(f"#line 1 {len(files)}")
+                emit(target, stack + (target,))
+                out.append(f"#line {number + 1} {index}")
+            elif _VERSION.match(line) and index == 0 and not out:
+                out.append(line)
+                for name, value in defines.items():
+                    out.append(f"#define {name} {value}")
+                out.append(f"#line {number + 1} {index}")
+            else:
+                out.append(line)
+
+    emit(path.resolve(), (path.resolve(),))
+    return Source("\n".join(out) + "\n", files)
+
+
+def _find_include(name: str, including: Path, search_dirs: Sequence[Path]) -> Optional[Path]:
+    for folder in (including.parent, *search_dirs):
+        candidate = (folder / name).resolve()
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def find_program(shading: str, search_dirs: Sequence[Path]) -> Dict[str, Path]:
+    """The stage files of shading mode `shading`: {"vertex_shader": path, ...}."""
+    for folder in search_dirs:
+        if (folder / f"{shading}.vert").is_file():
+            stages = {}
+            for stage, ext in STAGES:
+                path = folder / f"{shading}.{ext}"
+                if path.is_file():
+                    stages[stage] = path
+            if "fragment_shader" not in stages:
+                raise ShaderError(f"{folder / (shading + '.frag')}: missing (the fragment program "
+                                  f"of shading mode {shading!r})", file=str(folder / f"{shading}.frag"))
+            return stages
+    raise ShaderError(f"shading mode {shading!r}: no {shading}.vert in {', '.join(map(str, search_dirs))}")
+
+
+def available_modes(search_dirs: Sequence[Path]) -> List[str]:
+    """Names of all shading modes found in `search_dirs`."""
+    names = set()
+    for folder in search_dirs:
+        for vert in folder.glob("*.vert"):
+            if (folder / f"{vert.stem}.frag").is_file():
+                names.add(vert.stem)
+    return sorted(names)
+
+
+def compile_program(ctx, stages: Dict[str, Path], search_dirs: Sequence[Path],
+                    defines: Dict[str, object]):
+    """Compile and link a moderngl program, or raise `ShaderError` naming file and line."""
+    import moderngl
+
+    sources = {stage: preprocess(path, search_dirs, defines) for stage, path in stages.items()}
+    try:
+        return ctx.program(**{stage: src.text for stage, src in sources.items()})
+    except moderngl.Error as exc:
+        raise _shader_error(str(exc), sources) from None
+
+
+def _shader_error(log: str, sources: Dict[str, Source]) -> ShaderError:
+    """Map a driver's log to the first ``file:line: message``."""
+    # moderngl's log names the failing stage ("vertex_shader", "fragment_shader", ...).
+    stage = next((s for s in sources if s in log), None)
+    src = sources.get(stage) if stage else None
+    linking = "Linker" in log or "link" in log.lower().split("\n", 1)[0]
+    for raw in log.splitlines():
+        m = _LOG_LINE.match(raw.strip())
+        if m and src is not None and ("error" in raw.lower()):
+            file, line = src.locate(int(m.group(1)), int(m.group(2)))
+            message = m.group(3).strip()
+            message = re.sub(r"^error:\s*", "", message, flags=re.I)
+            return ShaderError(f"{file}:{line}: {message}", file=file, line=line, log=log)
+    files = ", ".join(str(p) for s in sources.values() for p in s.files[:1])
+    what = "link" if linking else "compile"
+    detail = " ".join(l.strip() for l in log.splitlines() if l.strip() and "=====" not in l)
+    return ShaderError(f"{files}: failed to {what}: {detail}", log=log)

@@ -1,0 +1,213 @@
+"""The GPU renderer: one GL context, compiled programs and uploaded meshes, reused per frame."""
+
+from __future__ import annotations
+
+import time
+import weakref
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from ..errors import GlphongError, InvalidValueError
+from ..scene import Mesh, Scene
+from .context import GLContext
+from .programs import available_modes, builtin_shader_dir, compile_program, find_program
+
+#: Meshes kept uploaded at once; older ones are released (least recently used first).
+MESH_CACHE_SIZE = 4
+#: Framebuffers kept at once, one per image size.
+TARGET_CACHE_SIZE = 4
+
+
+class _MeshBuffers:
+    """A mesh's vertex and index buffers, and one vertex array per program using them."""
+
+    def __init__(self, ctx, mesh: Mesh):
+        self.mesh_ref = weakref.ref(mesh)
+        self.ctx = ctx
+        self.position = ctx.buffer(mesh.vertices.astype("f4"))
+        self.normal = ctx.buffer(mesh.normals.astype("f4"))
+        self.color = None if mesh.colors is None else ctx.buffer(mesh.colors.astype("f4"))
+        self.index = ctx.buffer(mesh.faces.astype("u4"))
+        self.vaos: Dict[int, object] = {}
+
+    def vao(self, program):
+        vao = self.vaos.get(id(program))
+        if vao is None:
+            names = set(program)  # active attributes and uniforms
+            content = [(self.position, "3f", "in_position")]
+            if "in_normal" in names:
+                content.append((self.normal, "3f", "in_normal"))
+            if self.color is not None and "in_color" in names:
+                content.append((self.color, "3f", "in_color"))
+            vao = self.ctx.vertex_array(program, content, index_buffer=self.index, index_element_size=4)
+            self.vaos[id(program)] = vao
+        return vao
+
+    def release(self):
+        for vao in self.vaos.values():
+            vao.release()
+        for buf in (self.position, self.normal, self.color, self.index):
+            if buf is not None:
+                buf.release()
+        self.vaos.clear()
+
+
+class GPURenderer:
+    """Renders `Scene`s with the GLSL programs on one `GLContext` (CONVENTIONS 2, 4, 5)."""
+
+    def __init__(self, gl: GLContext, shader_dirs: Sequence[Path] = ()):
+        self.gl = gl
+        self.ctx = gl.ctx
+        self.search_dirs: List[Path] = [Path(d).resolve() for d in shader_dirs] + [builtin_shader_dir()]
+        self._programs: Dict[Tuple[str, int], object] = {}
+        self._meshes: Dict[int, _MeshBuffers] = {}
+        self._targets: Dict[Tuple[int, int], object] = {}
+        info = self.ctx.info
+        self.max_size = min(int(info.get("GL_MAX_RENDERBUFFER_SIZE") or 16384),
+                            *[int(x) for x in (info.get("GL_MAX_VIEWPORT_DIMS") or (16384, 16384))])
+        self.max_lights = max(1, (int(info.get("GL_MAX_FRAGMENT_UNIFORM_COMPONENTS") or 1024) - 64) // 8)
+        self.last_frame_seconds = 0.0
+
+    # -- resources -----------------------------------------------------------------------------
+
+    def modes(self) -> List[str]:
+        return available_modes(self.search_dirs)
+
+    def program(self, shading: str, num_lights: int):
+        key = (shading, num_lights)
+        prog = self._programs.get(key)
+        if prog is None:
+            stages = find_program(shading, self.search_dirs)
+            with self.gl.current():
+                prog = compile_program(self.ctx, stages, self.search_dirs, {"NUM_LIGHTS": num_lights})
+            self._programs[key] = prog
+        return prog
+
+    def reload_programs(self) -> None:
+        """Forget compiled programs so the next frame recompiles from the files on disk."""
+        with self.gl.current():
+            for prog in self._programs.values():
+                prog.release()
+            for buffers in self._meshes.values():
+                for vao in buffers.vaos.values():
+                    vao.release()
+                buffers.vaos.clear()
+        self._programs.clear()
+
+    def _mesh_buffers(self, mesh: Mesh) -> _MeshBuffers:
+        buffers = self._meshes.pop(id(mesh), None)
+        if buffers is not None and buffers.mesh_ref() is not mesh:  # id reused by a new mesh
+            buffers.release()
+            buffers = None
+        for key in [k for k, b in self._meshes.items() if b.mesh_ref() is None]:
+            self._meshes.pop(key).release()
+        if buffers is None:
+            buffers = _MeshBuffers(self.ctx, mesh)
+        self._meshes[id(mesh)] = buffers  # most recently used last
+        while len(self._meshes) > MESH_CACHE_SIZE:
+            self._meshes.pop(next(iter(self._meshes))).release()
+        return buffers
+
+    def _target(self, width: int, height: int):
+        key = (width, height)
+        fbo = self._targets.pop(key, None)
+        if fbo is None:
+            color = self.ctx.renderbuffer((width, height), components=4)
+            depth = self.ctx.depth_renderbuffer((width, height))
+            fbo = self.ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
+        self._targets[key] = fbo
+        while len(self._targets) > TARGET_CACHE_SIZE:
+            old = self._targets.pop(next(iter(self._targets)))
+            for att in (*old.color_attachments, old.depth_attachment):
+                att.release()
+            old.release()
+        return fbo
+
+    def object_count(self) -> Dict[str, int]:
+        """GPU objects held now (for leak checks)."""
+        return {"programs": len(self._programs), "meshes": len(self._meshes),
+                "vertex_arrays": sum(len(b.vaos) for b in self._meshes.values()),
+                "framebuffers": len(self._targets)}
+
+    # -- a frame -------------------------------------------------------------------------------
+
+    def check_size(self, width: int, height: int) -> None:
+        for name, value in (("width", width), ("height", height)):
+            if value > self.max_size:
+                raise InvalidValueError(f"{name}: expected at most {self.max_size} pixels (this GL "
+                                        f"context's limit), got {value}")
+
+    def render(self, scene: Scene, shading: str = "phong", uniforms: Optional[dict] = None) -> np.ndarray:
+        """Render `scene`; (height, width, 3) float32 in [0, 1], row 0 at the top."""
+        start = time.perf_counter()
+        cam = scene.camera
+        self.check_size(cam.width, cam.height)
+        if len(scene.lights) > self.max_lights:
+            raise InvalidValueError(f"lights: expected at most {self.max_lights} lights for this GL "
+                                    f"context, got {len(scene.lights)}")
+        prog = self.program(shading, len(scene.lights))
+        with self.gl.current():
+            buffers = self._mesh_buffers(scene.mesh)
+            fbo = self._target(cam.width, cam.height)
+            self._set_uniforms(prog, scene, uniforms)
+            vao = buffers.vao(prog)
+            fbo.use()
+            bg = scene.background
+            fbo.clear(float(bg[0]), float(bg[1]), float(bg[2]), 1.0, depth=1.0)
+            self.ctx.enable_only(self.ctx.DEPTH_TEST)
+            self.ctx.depth_func = "<"
+            vao.render()
+            data = fbo.read(components=3, alignment=1)
+            error = self.ctx.error
+        if error != "GL_NO_ERROR":
+            raise GlphongError(f"OpenGL reported {error} while rendering with {shading!r}")
+        image = np.frombuffer(data, dtype=np.uint8).reshape(cam.height, cam.width, 3)[::-1]
+        out = np.multiply(image, np.float32(1 / 255), dtype=np.float32)
+        self.last_frame_seconds = time.perf_counter() - start
+        return out
+
+    def _set_uniforms(self, prog, scene: Scene, extra: Optional[dict]) -> None:
+        mat = scene.material
+        values = {
+            "u_mvp": scene.mvp().T.astype("f4").tobytes(),
+            "u_eye": scene.camera.eye,
+            "u_ambient": scene.ambient,
+            "u_ka": mat.ka, "u_kd": mat.kd, "u_ks": mat.ks, "u_shininess": mat.shininess,
+            "u_has_colors": scene.mesh.colors is not None,
+            "u_base_color": mat.color,
+        }
+        if scene.lights:
+            values["u_light_pos"] = np.array([l.position for l in scene.lights], "f4").tobytes()
+            values["u_light_intensity"] = np.array([l.intensity for l in scene.lights], "f4").tobytes()
+        if extra:
+            values.update(extra)
+        for name, value in values.items():
+            try:
+                member = prog[name]
+            except KeyError:  # optimised away, or not used by this mode
+                continue
+            if isinstance(value, bytes):
+                member.write(value)
+            elif isinstance(value, np.ndarray):
+                member.value = tuple(float(x) for x in value.ravel())
+            else:
+                member.value = value
+
+    def release(self) -> None:
+        try:
+            with self.gl.current():
+                for buffers in self._meshes.values():
+                    buffers.release()
+                for prog in self._programs.values():
+                    prog.release()
+                for fbo in self._targets.values():
+                    for att in (*fbo.color_attachments, fbo.depth_attachment):
+                        att.release()
+                    fbo.release()
+        finally:
+            self._meshes.clear()
+            self._programs.clear()
+            self._targets.clear()
+            self.gl.release()

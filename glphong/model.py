@@ -1,0 +1,66 @@
+"""The built-in model: a trefoil-knot tube, generated (deterministic, no file needed).
+
+It shows what the shading modes do: curvature in every direction, a colour that varies along
+the tube, and tight highlights.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from .scene import Mesh, Scene
+
+
+@functools.lru_cache(maxsize=4)
+def trefoil_mesh(segments: int = 240, sides: int = 32, tube: float = 0.42) -> Mesh:
+    """A closed tube of radius `tube` around a trefoil knot: segments * sides * 2 triangles,
+    counter-clockwise from outside, coloured by position along the knot."""
+    t = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
+
+    def curve(t):
+        return np.stack([np.sin(t) + 2 * np.sin(2 * t), np.cos(t) - 2 * np.cos(2 * t),
+                         -np.sin(3 * t)], axis=-1)
+
+    centre = curve(t)
+    tangent = curve(t + 1e-4) - curve(t - 1e-4)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    # A rotation-minimising frame would twist; a fixed reference axis is smooth for this knot.
+    ref = np.array([0.0, 0.0, 1.0])
+    normal = np.cross(tangent, ref)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    binormal = np.cross(tangent, normal)
+    phi = np.linspace(0.0, 2 * np.pi, sides, endpoint=False)
+    ring = (np.cos(phi)[None, :, None] * normal[:, None, :] +
+            np.sin(phi)[None, :, None] * binormal[:, None, :])
+    vertices = (centre[:, None, :] + tube * ring).reshape(-1, 3)
+    i = np.arange(segments)[:, None]
+    j = np.arange(sides)[None, :]
+    a = i * sides + j
+    b = ((i + 1) % segments) * sides + j
+    c = ((i + 1) % segments) * sides + (j + 1) % sides
+    d = i * sides + (j + 1) % sides
+    faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3),
+                            np.stack([a, c, d], -1).reshape(-1, 3)])
+    # Orient outward: the face normal should point away from the tube's centre line.
+    fn = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    outward = vertices[faces[:, 0]] - np.repeat(centre, sides, axis=0)[faces[:, 0]]
+    if np.mean(np.einsum("ij,ij->i", fn, outward)) < 0:
+        faces = faces[:, ::-1]
+    hue = np.repeat(t / (2 * np.pi), sides)
+    colors = np.stack([0.55 + 0.4 * np.cos(2 * np.pi * hue),
+                       0.55 + 0.4 * np.cos(2 * np.pi * (hue - 1 / 3)),
+                       0.55 + 0.4 * np.cos(2 * np.pi * (hue - 2 / 3))], axis=1)
+    return Mesh(vertices, faces, colors=np.clip(colors, 0, 1))
+
+
+def default_scene(width: int = 512, height: int = 512) -> Scene:
+    """The built-in model, framed, with the default light rig and a glossy material."""
+    from .io import framed_scene
+    from dataclasses import replace
+    from .scene import Material
+
+    scene = framed_scene(trefoil_mesh(), width, height)
+    return replace(scene, material=Material(ka=0.15, kd=0.75, ks=0.6, shininess=48.0),
+                   background=(0.08, 0.08, 0.1))

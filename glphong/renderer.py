@@ -1,0 +1,164 @@
+"""The public entry points: `Renderer` (a reusable context) and `render` (one call).
+
+Backends: "egl" and "osmesa" (the GLSL programs on a headless OpenGL context), "cpu" (the
+NumPy oracle) and "auto" (EGL, then OSMesa, then, with one warning, the CPU).
+"""
+
+from __future__ import annotations
+
+import threading
+import warnings
+from pathlib import Path
+from typing import Dict, List, Optional, Union
+
+import numpy as np
+
+from .errors import BackendUnavailable, GlphongError, InvalidTypeError, InvalidValueError
+from .scene import Scene
+from . import validate as _v
+
+BACKENDS = ("auto", "egl", "osmesa", "cpu")
+SHADINGS = ("phong", "gouraud", "flat")
+_warned_cpu_fallback = False
+
+
+class Renderer:
+    """Holds one rendering backend: a GL context with compiled programs and uploaded meshes,
+    or the CPU oracle. Repeated frames of the same mesh with another camera, light or
+    material re-upload and recompile nothing.
+
+    backend: "auto", "egl", "osmesa" or "cpu". shader_dir: a folder of your own GLSL programs,
+    searched before the built-in ones (``NAME.vert`` + ``NAME.frag`` make a shading mode NAME;
+    a ``lighting.glsl`` there replaces the built-in include). device_index: the EGL device
+    (GPU) to use. Use as a context manager, or call `close()`.
+    """
+
+    def __init__(self, backend: str = "auto", *, shader_dir: Union[str, Path, None] = None,
+                 device_index: Optional[int] = None):
+        _v.choice("backend", backend, BACKENDS)
+        self._gpu = None
+        self._closed = False
+        self.backend = backend
+        if shader_dir is not None:
+            shader_dir = Path(shader_dir)
+            if not shader_dir.is_dir():
+                raise InvalidValueError(f"shader_dir: expected an existing folder, got {str(shader_dir)!r}")
+        self.shader_dir = shader_dir
+        if backend == "cpu":
+            return
+        from .gpu.context import GL_BACKENDS, open_context
+        from .gpu.renderer import GPURenderer
+
+        tried: List[str] = []
+        for name in (GL_BACKENDS if backend == "auto" else (backend,)):
+            try:
+                gl = open_context(name, device_index=device_index)
+            except BackendUnavailable as exc:
+                if backend != "auto":
+                    raise
+                tried.append(str(exc))
+                continue
+            self._gpu = GPURenderer(gl, [shader_dir] if shader_dir else [])
+            self.backend = name
+            return
+        global _warned_cpu_fallback
+        if not _warned_cpu_fallback:
+            _warned_cpu_fallback = True
+            warnings.warn("glphong: no OpenGL backend could start, using the CPU renderer "
+                          "(slower). " + " | ".join(tried), RuntimeWarning, stacklevel=2)
+        self.backend = "cpu"
+
+    # -- context manager -------------------------------------------------------------------------
+
+    def __enter__(self) -> "Renderer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Release the GL context and everything on it. Safe to call twice."""
+        if not self._closed:
+            self._closed = True
+            if self._gpu is not None:
+                self._gpu.release()
+                self._gpu = None
+
+    def __del__(self):  # a dropped Renderer should not keep a context alive
+        try:
+            if self._gpu is not None and self._gpu.gl.thread == threading.get_ident():
+                self.close()
+        except Exception:
+            pass
+
+    # -- facts -----------------------------------------------------------------------------------
+
+    @property
+    def info(self) -> Dict[str, object]:
+        """backend, GL vendor, renderer, version and limits (for the CPU: backend only)."""
+        self._check_open()
+        if self._gpu is None:
+            return {"backend": "cpu", "vendor": "glphong", "renderer": "NumPy oracle",
+                    "version": np.__version__}
+        return self._gpu.gl.info
+
+    @property
+    def shadings(self) -> List[str]:
+        """The shading modes this renderer can draw."""
+        if self._gpu is None:
+            return list(SHADINGS)
+        return self._gpu.modes()
+
+    # -- frames ----------------------------------------------------------------------------------
+
+    def render(self, scene: Scene, shading: str = "phong") -> np.ndarray:
+        """Render `scene` with `shading` ("phong", "gouraud", "flat", or a mode from
+        `shader_dir`): (height, width, 3) float32 in [0, 1], row 0 the top of the picture."""
+        self._check_open()
+        if not isinstance(scene, Scene):
+            raise InvalidTypeError(f"scene: expected a glphong.Scene, got {type(scene).__name__}")
+        if self._gpu is None:
+            _v.choice("shading", shading, SHADINGS)
+            from .cpu import render_cpu
+            return render_cpu(scene, shading)
+        if not isinstance(shading, str) or shading not in self.shadings:
+            raise InvalidValueError(f"shading: expected one of {', '.join(map(repr, self.shadings))}, "
+                                    f"got {shading!r}")
+        if self._gpu.gl.thread != threading.get_ident():
+            raise GlphongError("Renderer: this renderer's GL context belongs to the thread that "
+                               "created it; make one Renderer per thread (glphong.render does)")
+        return self._gpu.render(scene, shading)
+
+    def reload_shaders(self) -> None:
+        """Recompile the programs from disk on the next frame (for shader tweaking)."""
+        if self._gpu is not None:
+            self._gpu.reload_programs()
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise GlphongError("Renderer: used after close()")
+
+
+_shared = threading.local()
+
+
+def shared_renderer(backend: str = "auto") -> Renderer:
+    """The per-thread Renderer that `render` uses for `backend` (created on first use)."""
+    cache = getattr(_shared, "renderers", None)
+    if cache is None:
+        cache = _shared.renderers = {}
+    r = cache.get(backend)
+    if r is None:
+        r = cache[backend] = Renderer(backend)
+    return r
+
+
+def render(scene: Scene, shading: str = "phong", backend: str = "auto") -> np.ndarray:
+    """Render `scene`: (height, width, 3) float32 in [0, 1], row 0 at the top.
+
+    shading: "phong" (per-fragment lighting), "gouraud" (per-vertex), "flat" (per-face
+    normal). backend: "auto", "egl", "osmesa" or "cpu". Reuses one Renderer per backend and
+    thread.
+    """
+    _v.choice("backend", backend, BACKENDS)
+    return shared_renderer(backend).render(scene, shading)

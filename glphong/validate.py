@@ -1,0 +1,94 @@
+"""Boundary checks shared by the scene model and the file readers.
+
+Each check names the argument, says what was expected and what was given, and returns the
+value converted to the form the rest of the package trusts (float64 arrays, Python floats).
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+from .errors import InvalidTypeError, InvalidValueError, describe
+
+
+def as_array(name: str, value, shape: tuple, *, dtype=np.float64) -> np.ndarray:
+    """`value` as a finite array of `shape`; -1 in `shape` matches any length."""
+    if isinstance(value, (str, bytes)) or value is None:
+        raise InvalidTypeError(f"{name}: expected an array of shape {_shape_text(shape)}, "
+                               f"got {describe(value)}")
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as exc:  # ragged nested lists
+        raise InvalidValueError(f"{name}: expected an array of shape {_shape_text(shape)}, "
+                                f"got something NumPy cannot read as one ({exc})") from None
+    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
+        raise InvalidTypeError(f"{name}: expected numbers of shape {_shape_text(shape)}, "
+                               f"got {describe(arr)}")
+    if arr.ndim != len(shape) or any(s != -1 and s != a for s, a in zip(shape, arr.shape)):
+        raise InvalidValueError(f"{name}: expected shape {_shape_text(shape)}, got shape "
+                                f"{tuple(arr.shape)}")
+    arr = arr.astype(dtype)
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.count_nonzero(~np.isfinite(arr)))
+        raise InvalidValueError(f"{name}: expected finite numbers, got {bad} NaN or infinite "
+                                f"value(s)")
+    return arr
+
+
+def vec3(name: str, value, *, nonnegative: bool = False, unit_range: bool = False) -> np.ndarray:
+    """A finite 3-vector; a scalar is broadcast only where that is natural (colours)."""
+    if isinstance(value, numbers.Real) and not isinstance(value, bool) and (nonnegative or unit_range):
+        value = (value, value, value)
+    arr = as_array(name, value, (3,))
+    if nonnegative and np.any(arr < 0):
+        raise InvalidValueError(f"{name}: expected values >= 0, got {arr.tolist()}")
+    if unit_range and np.any((arr < 0) | (arr > 1)):
+        raise InvalidValueError(f"{name}: expected values in [0, 1], got {arr.tolist()}")
+    return arr
+
+
+def real(name: str, value, *, low: float | None = None, high: float | None = None,
+         low_open: bool = False, high_open: bool = False) -> float:
+    """A finite real number within the given bounds (closed unless `*_open`)."""
+    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.number)) or (
+            isinstance(value, np.ndarray)):
+        if isinstance(value, np.ndarray) and value.shape == () and np.issubdtype(value.dtype, np.number):
+            value = value.item()
+        else:
+            raise InvalidTypeError(f"{name}: expected a real number, got {describe(value)}")
+    x = float(value)
+    if not np.isfinite(x):
+        raise InvalidValueError(f"{name}: expected a finite number, got {x}")
+    if low is not None and (x < low or (low_open and x == low)):
+        raise InvalidValueError(f"{name}: expected a value {'>' if low_open else '>='} {low:g}, "
+                                f"got {x:g}")
+    if high is not None and (x > high or (high_open and x == high)):
+        raise InvalidValueError(f"{name}: expected a value {'<' if high_open else '<='} {high:g}, "
+                                f"got {x:g}")
+    return x
+
+
+def integer(name: str, value, *, low: int | None = None, high: int | None = None) -> int:
+    """A whole number (a Python or NumPy int) within the given closed bounds."""
+    if isinstance(value, bool) or not isinstance(value, (numbers.Integral, np.integer)):
+        raise InvalidTypeError(f"{name}: expected an integer, got {describe(value)}")
+    x = int(value)
+    if low is not None and x < low:
+        raise InvalidValueError(f"{name}: expected an integer >= {low}, got {x}")
+    if high is not None and x > high:
+        raise InvalidValueError(f"{name}: expected an integer <= {high}, got {x}")
+    return x
+
+
+def choice(name: str, value, options) -> str:
+    """One of a fixed set of names."""
+    if not isinstance(value, str) or value not in options:
+        raise InvalidValueError(f"{name}: expected one of {', '.join(map(repr, options))}, "
+                                f"got {value!r}")
+    return value
+
+
+def _shape_text(shape: tuple) -> str:
+    return "(" + ", ".join("N" if s == -1 else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"

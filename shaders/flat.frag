@@ -1,0 +1,13 @@
+#version 330 core
+// Flat shading: the face normal, lit at the fragment's own world position.
+#include "lighting.glsl"
+
+in vec3 v_position;
+in vec3 v_color;
+flat in vec3 v_normal;
+
+out vec4 f_color;
+
+void main() {
+    f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);
+}
