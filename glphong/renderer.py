@@ -111,9 +111,13 @@ class Renderer:
 
     # -- frames ----------------------------------------------------------------------------------
 
-    def render(self, scene: Scene, shading: str = "phong") -> np.ndarray:
+    def render(self, scene: Scene, shading: str = "phong", *,
+               uniforms: Optional[Dict[str, object]] = None) -> np.ndarray:
         """Render `scene` with `shading` ("phong", "gouraud", "flat", or a mode from
-        `shader_dir`): (height, width, 3) float32 in [0, 1], row 0 the top of the picture."""
+        `shader_dir`): (height, width, 3) float32 in [0, 1], row 0 the top of the picture.
+
+        uniforms: values for uniforms of your own programs, by name (GPU backends only);
+        names a program does not use are ignored."""
         self._check_open()
         if not isinstance(scene, Scene):
             raise InvalidTypeError(f"scene: expected a glphong.Scene, got {type(scene).__name__}")
@@ -127,7 +131,16 @@ class Renderer:
         if self._gpu.gl.thread != threading.get_ident():
             raise GlphongError("Renderer: this renderer's GL context belongs to the thread that "
                                "created it; make one Renderer per thread (glphong.render does)")
-        return self._gpu.render(scene, shading)
+        return self._gpu.render(scene, shading, uniforms)
+
+    def program_uniforms(self, shading: str = "phong", num_lights: int = 1) -> Dict[str, dict]:
+        """The active uniforms of a shading mode's compiled program: name ->
+        {"type": "float" | "int" | "bool" | "vec2" | "vec3" | "vec4" | "mat4" | ...,
+        "array_length": n}. Compiles the program if needed (raises `ShaderError`)."""
+        self._check_open()
+        if self._gpu is None:
+            raise GlphongError("program_uniforms: the CPU backend runs no GLSL programs")
+        return self._gpu.program_uniforms(shading, num_lights)
 
     def reload_shaders(self) -> None:
         """Recompile the programs from disk on the next frame (for shader tweaking)."""

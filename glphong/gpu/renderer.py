@@ -20,6 +20,11 @@ MESH_CACHE_SIZE = 4
 TARGET_CACHE_SIZE = 4
 
 
+_GL_TYPE_NAMES = {0x1406: "float", 0x1404: "int", 0x1405: "uint", 0x8B56: "bool",
+                  0x8B50: "vec2", 0x8B51: "vec3", 0x8B52: "vec4", 0x8B53: "ivec2", 0x8B54: "ivec3",
+                  0x8B55: "ivec4", 0x8B5A: "mat2", 0x8B5B: "mat3", 0x8B5C: "mat4"}
+
+
 class _MeshBuffers:
     """A mesh's vertex and index buffers, and one vertex array per program using them."""
 
@@ -84,6 +89,18 @@ class GPURenderer:
                 prog = compile_program(self.ctx, stages, self.search_dirs, {"NUM_LIGHTS": num_lights})
             self._programs[key] = prog
         return prog
+
+    def program_uniforms(self, shading: str, num_lights: int) -> Dict[str, dict]:
+        import moderngl
+
+        prog = self.program(shading, num_lights)
+        out = {}
+        for name in prog:
+            member = prog[name]
+            if isinstance(member, moderngl.Uniform):
+                out[name] = {"type": _GL_TYPE_NAMES.get(member.gl_type, hex(member.gl_type)),
+                             "array_length": member.array_length}
+        return out
 
     def reload_programs(self) -> None:
         """Forget compiled programs so the next frame recompiles from the files on disk."""

@@ -1,0 +1,66 @@
+"""An analytic reference: a sphere ray-cast through each pixel centre, lit with the formula.
+
+Geometry here is exact (no triangles), so it measures how well a renderer's triangulated,
+interpolated picture approaches the true one. Shading uses glphong.lighting (the formula).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import trimesh
+
+import glphong
+from glphong.lighting import phong_lighting
+
+
+def icosphere_mesh(subdivisions: int, radius: float = 1.0, centre=(0.0, 0.0, 0.0)) -> glphong.Mesh:
+    m = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius)
+    verts = np.asarray(m.vertices) + np.asarray(centre)
+    # Exact sphere normals at the vertices, as the analytic surface has.
+    normals = (np.asarray(m.vertices)) / radius
+    return glphong.Mesh(verts, np.asarray(m.faces), normals=normals)
+
+
+def raycast_sphere(scene: glphong.Scene, centre, radius: float):
+    """(image (H, W, 3) float64, hit mask (H, W)) of the true sphere under `scene`'s camera,
+    lights and material; pixels sampled at their centres (CONVENTIONS 4)."""
+    cam = scene.camera
+    h, w = cam.height, cam.width
+    sy = 1.0 / math.tan(math.radians(cam.fov_y) / 2)
+    sx = sy / cam.aspect if cam.fov_x is None else 1.0 / math.tan(math.radians(cam.fov_x) / 2)
+    j, i = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    x_ndc = j / w * 2 - 1
+    y_ndc = 1 - i / h * 2
+    view = cam.view_matrix()
+    rot = view[:3, :3]
+    d_cam = np.stack([x_ndc / sx, y_ndc / sy, -np.ones_like(x_ndc)], -1)
+    d = d_cam @ rot  # rot.T @ d for each pixel
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    o = np.asarray(cam.eye) - np.asarray(centre)
+    b = d @ o
+    c = o @ o - radius ** 2
+    disc = b * b - c
+    hit = disc >= 0
+    t = -b - np.sqrt(np.where(hit, disc, 0))
+    points = np.asarray(cam.eye) + t[..., None] * d
+    normals = (points - np.asarray(centre)) / radius
+    mat = scene.material
+    colors = np.broadcast_to(mat.color, points.shape)
+    lit = phong_lighting(points.reshape(-1, 3), normals.reshape(-1, 3), colors.reshape(-1, 3),
+                         cam.eye, scene.lights, mat.ka, mat.kd, mat.ks, mat.shininess,
+                         scene.ambient).reshape(h, w, 3)
+    image = np.where(hit[..., None], lit, np.asarray(scene.background))
+    return image, hit
+
+
+def sphere_scene(subdivisions: int, *, shininess: float = 32.0, width: int = 256, height: int = 256,
+                 ks: float = 0.5, lights=None) -> glphong.Scene:
+    mesh = icosphere_mesh(subdivisions)
+    cam = glphong.Camera((0.4, 0.3, 3.2), (0, 0, 0), (0, 1, 0), fov_y=45, width=width, height=height)
+    if lights is None:
+        lights = (glphong.PointLight((2.5, 2.0, 3.0), (0.9, 0.85, 0.8)),
+                  glphong.PointLight((-3.0, 0.5, 1.0), (0.2, 0.25, 0.4)))
+    mat = glphong.Material(ka=0.2, kd=0.7, ks=ks, shininess=shininess, color=(0.85, 0.6, 0.4))
+    return glphong.Scene(mesh, cam, lights, mat, ambient=(0.3, 0.3, 0.3), background=(0, 0, 0))

@@ -1,0 +1,80 @@
+"""Shared fixtures: backends, the course scene (skipped when ../shared is absent), artifacts."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+COURSE_SCENE = ROOT.parent / "shared" / "data" / "h3.npy"
+#: Where failing comparisons write their pictures (CONVENTIONS 6: somewhere a developer finds it).
+ARTIFACTS = Path(os.environ.get("GLPHONG_TEST_ARTIFACTS", ROOT / "test-artifacts"))
+
+
+def backend_available(name: str) -> bool:
+    import glphong
+    try:
+        glphong.Renderer(name).close()
+        return True
+    except glphong.BackendUnavailable:
+        return False
+
+
+@pytest.fixture(scope="session")
+def egl_renderer():
+    import glphong
+    try:
+        r = glphong.Renderer("egl")
+    except glphong.BackendUnavailable as exc:
+        pytest.skip(f"EGL unavailable: {exc}")
+    yield r
+    r.close()
+
+
+@pytest.fixture(scope="session")
+def osmesa_renderer():
+    import glphong
+    try:
+        r = glphong.Renderer("osmesa")
+    except glphong.BackendUnavailable as exc:
+        pytest.skip(f"OSMesa unavailable: {exc}")
+    yield r
+    r.close()
+
+
+@pytest.fixture(scope="session")
+def gpu_renderer():
+    """Whichever GL backend starts (EGL first): the GPU path under test."""
+    import glphong
+    try:
+        r = glphong.Renderer("auto")
+    except glphong.BackendUnavailable as exc:  # pragma: no cover
+        pytest.skip(str(exc))
+    if r.backend == "cpu":
+        pytest.skip("no OpenGL backend on this machine")
+    yield r
+    r.close()
+
+
+@pytest.fixture(scope="session")
+def course_path() -> Path:
+    if not COURSE_SCENE.is_file():
+        pytest.skip(f"the course scene {COURSE_SCENE} is not present (it lives in ../shared, "
+                    f"outside the repository)")
+    return COURSE_SCENE
+
+
+@pytest.fixture(scope="session")
+def course_dict(course_path):
+    return np.load(course_path, allow_pickle=True).item()
+
+
+@pytest.fixture
+def artifacts(request) -> Path:
+    """A folder for this test's pictures, kept after the run."""
+    folder = ARTIFACTS / request.node.name.replace("/", "_").replace("[", "-").replace("]", "")
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
