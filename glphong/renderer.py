@@ -46,19 +46,18 @@ class Renderer:
         self.shader_dir = shader_dir
         if backend == "cpu":
             return
-        from .gpu.context import GL_BACKENDS, open_context
-        from .gpu.renderer import GPURenderer
+        from .gpu.context import GL_BACKENDS
 
+        self._device_index = device_index
         tried: List[str] = []
         for name in (GL_BACKENDS if backend == "auto" else (backend,)):
             try:
-                gl = open_context(name, device_index=device_index)
+                self._gpu = self._open_gpu(name)
             except BackendUnavailable as exc:
                 if backend != "auto":
                     raise
                 tried.append(str(exc))
                 continue
-            self._gpu = GPURenderer(gl, [shader_dir] if shader_dir else [])
             self.backend = name
             return
         global _warned_cpu_fallback
@@ -67,6 +66,13 @@ class Renderer:
             warnings.warn("glphong: no OpenGL backend could start, using the CPU renderer "
                           "(slower). " + " | ".join(tried), RuntimeWarning, stacklevel=2)
         self.backend = "cpu"
+
+    def _open_gpu(self, name: str):
+        from .gpu.context import open_context
+        from .gpu.renderer import GPURenderer
+
+        gl = open_context(name, device_index=self._device_index)
+        return GPURenderer(gl, [self.shader_dir] if self.shader_dir else [])
 
     # -- context manager -------------------------------------------------------------------------
 
@@ -131,7 +137,22 @@ class Renderer:
         if self._gpu.gl.thread != threading.get_ident():
             raise GlphongError("Renderer: this renderer's GL context belongs to the thread that "
                                "created it; make one Renderer per thread (glphong.render does)")
-        return self._gpu.render(scene, shading, uniforms)
+        from .gpu.context import ContextLost
+        try:
+            return self._gpu.render(scene, shading, uniforms)
+        except ContextLost:
+            # Start over once on a new context of the same backend; a second loss is final.
+            lost, self._gpu = self._gpu, None
+            try:
+                lost.release()
+            except Exception:
+                pass
+            try:
+                self._gpu = self._open_gpu(self.backend)
+            except BackendUnavailable:
+                self._closed = True
+                raise
+            return self._gpu.render(scene, shading, uniforms)
 
     def program_uniforms(self, shading: str = "phong", num_lights: int = 1) -> Dict[str, dict]:
         """The active uniforms of a shading mode's compiled program: name ->

@@ -22,8 +22,9 @@ DEBIAN_PACKAGES = {
 GL_BACKENDS = ("egl", "osmesa")
 
 
-#: Per thread: the glphong context made current last. EGL and OSMesa each keep their own idea
-#: of what is current, but share Mesa's GL dispatch; a switch between them must be a real one.
+#: Per thread: the glphong context made current last. EGL, OSMesa (and other libraries in the
+#: process, VTK say) each keep their own idea of what is current but share Mesa's GL dispatch,
+#: so every bind must be a real one.
 _last = threading.local()
 
 
@@ -40,14 +41,23 @@ class GLContext:
     @contextlib.contextmanager
     def current(self) -> Iterator[None]:
         """Make this context current on the calling thread for the block."""
-        if getattr(_last, "context", None) is not self:
-            self._forget_other_apis()
-            _last.context = self
+        self._forget_other_apis()
+        _last.context = self
         with self.ctx:
             yield
 
     def _forget_other_apis(self) -> None:
-        """Called before this context is made current after another one was."""
+        """Called before each bind: make sure the bind below is a real one."""
+
+    def is_bound(self) -> bool:
+        """Inside `current()`: whether the bind took. False when the context was lost (another
+        library in the process terminated the EGL display it shared, say)."""
+        return True
+
+    def require_bound(self) -> None:
+        if not self.is_bound():
+            raise ContextLost(f"{self.name} backend: the OpenGL context was lost (another library "
+                              f"in this process may have terminated its display)")
 
     @property
     def info(self) -> Dict[str, object]:
@@ -63,6 +73,10 @@ class GLContext:
             _last.context = None
         with contextlib.suppress(Exception):
             self.ctx.release()
+
+
+class ContextLost(BackendUnavailable):
+    """The context can no longer be made current; a new one may work."""
 
 
 def open_context(name: str, *, device_index: Optional[int] = None) -> GLContext:

@@ -20,9 +20,13 @@ class EGLContext(GLContext):
         self._egl.eglMakeCurrent.argtypes = [ctypes.c_void_p] * 4
         self._egl.eglMakeCurrent.restype = ctypes.c_uint
 
+    def is_bound(self) -> bool:
+        return bool(self._egl.eglGetCurrentContext())
+
     def _forget_other_apis(self) -> None:
         # EGL skips eglMakeCurrent of the context it already thinks current, even when an
-        # OSMesa context took Mesa's dispatch since: unbind first so the bind is real.
+        # OSMesa context (ours or another library's) took Mesa's dispatch since: unbind first
+        # so the bind is real. Costs two driver calls a frame.
         if self._egl.eglGetCurrentContext():
             self._egl.eglMakeCurrent(self._egl.eglGetCurrentDisplay(), None, None, None)
 

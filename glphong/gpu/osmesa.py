@@ -31,6 +31,8 @@ def _load_library(path: str):
                                       ctypes.c_int, ctypes.c_int]
     lib.OSMesaGetProcAddress.restype = ctypes.c_void_p
     lib.OSMesaGetProcAddress.argtypes = [ctypes.c_char_p]
+    lib.OSMesaGetCurrentContext.restype = ctypes.c_void_p
+    lib.OSMesaGetCurrentContext.argtypes = []
     lib.OSMesaDestroyContext.restype = None
     lib.OSMesaDestroyContext.argtypes = [ctypes.c_void_p]
     return lib
@@ -72,6 +74,10 @@ class OSMesaContext(GLContext):
     def __init__(self, ctx, loader: _Loader):
         super().__init__(ctx)
         self._loader = loader
+
+    def is_bound(self) -> bool:
+        return self._loader.handle is not None and (
+            self._loader.lib.OSMesaGetCurrentContext() == self._loader.handle)
 
     def release(self) -> None:
         super().release()

@@ -81,12 +81,20 @@ class GPURenderer:
         return available_modes(self.search_dirs)
 
     def program(self, shading: str, num_lights: int):
+        """The compiled program of `shading` for `num_lights` lights (compiled on first use)."""
+        prog = self._programs.get((shading, num_lights))
+        if prog is None:
+            with self.gl.current():
+                self.gl.require_bound()
+                prog = self._program(shading, num_lights)
+        return prog
+
+    def _program(self, shading: str, num_lights: int):  # with the context bound
         key = (shading, num_lights)
         prog = self._programs.get(key)
         if prog is None:
             stages = find_program(shading, self.search_dirs)
-            with self.gl.current():
-                prog = compile_program(self.ctx, stages, self.search_dirs, {"NUM_LIGHTS": num_lights})
+            prog = compile_program(self.ctx, stages, self.search_dirs, {"NUM_LIGHTS": num_lights})
             self._programs[key] = prog
         return prog
 
@@ -164,8 +172,9 @@ class GPURenderer:
         if len(scene.lights) > self.max_lights:
             raise InvalidValueError(f"lights: expected at most {self.max_lights} lights for this GL "
                                     f"context, got {len(scene.lights)}")
-        prog = self.program(shading, len(scene.lights))
         with self.gl.current():
+            self.gl.require_bound()
+            prog = self._program(shading, len(scene.lights))
             buffers = self._mesh_buffers(scene.mesh)
             fbo = self._target(cam.width, cam.height)
             self._set_uniforms(prog, scene, uniforms)

@@ -1,0 +1,196 @@
+"""The GPU renderer (issue 2): accuracy against the analytic sphere, backends agree,
+orientation and framing, caching, custom shaders and their errors."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import glphong
+from glphong.compare import compare
+
+from analytic import icosphere_mesh, raycast_sphere, sphere_scene
+
+
+def covered(image: np.ndarray, background=(0, 0, 0)) -> np.ndarray:
+    return np.any(np.abs(image - np.asarray(background)) > 0.5 / 255, axis=2)
+
+
+def test_phong_icosphere_matches_analytic_sphere(gpu_renderer, artifacts):
+    scene = sphere_scene(4)
+    image = gpu_renderer.render(scene, "phong")
+    reference, hit = raycast_sphere(scene, (0, 0, 0), 1.0)
+    both = hit & covered(image)
+    assert both.sum() > 0.9 * hit.sum()  # the icosphere covers (almost) the whole disc
+    diff = compare(image, reference, mask=both)
+    if diff.psnr < 40:
+        glphong.save_png(np.concatenate([image, reference, diff.heatmap()], 1), artifacts / "sphere.png")
+    assert diff.psnr >= 40.0, diff.summary()
+
+
+def test_phong_beats_gouraud_on_a_coarse_sphere_with_a_tight_highlight(gpu_renderer):
+    scene = sphere_scene(1, shininess=200.0, ks=0.9)
+    reference, hit = raycast_sphere(scene, (0, 0, 0), 1.0)
+    scores = {}
+    for shading in ("phong", "gouraud"):
+        image = gpu_renderer.render(scene, shading)
+        scores[shading] = compare(image, reference, mask=hit & covered(image)).psnr
+    assert scores["phong"] >= scores["gouraud"] + 3.0, scores
+
+
+@pytest.mark.parametrize("shading", ["phong", "gouraud", "flat"])
+def test_egl_and_osmesa_give_the_same_image(egl_renderer, osmesa_renderer, shading):
+    scene = sphere_scene(3, width=200, height=150)
+    a = egl_renderer.render(scene, shading)
+    b = osmesa_renderer.render(scene, shading)
+    # Each is really drawn by its own context (a draw landing in the wrong one proves nothing).
+    assert egl_renderer.info["backend"] == "egl" and osmesa_renderer.info["backend"] == "osmesa"
+    assert covered(a).sum() > 5000
+    assert compare(a, b).max_abs <= 1 / 255 + 1e-6
+
+
+def test_interleaved_backends_each_draw_their_own_scene(egl_renderer, osmesa_renderer):
+    red = dataclasses.replace(sphere_scene(2, width=64, height=64), background=(1, 0, 0))
+    blue = dataclasses.replace(red, background=(0, 0, 1))
+    for _ in range(3):
+        a = egl_renderer.render(red)
+        b = osmesa_renderer.render(blue)
+        assert np.allclose(a[0, 0], (1, 0, 0)) and np.allclose(b[0, 0], (0, 0, 1))
+
+
+def _blob_centre(image):
+    rows, cols = np.nonzero(covered(image))
+    return rows.mean(), cols.mean()
+
+
+def test_orientation_right_and_up_land_right_and_top(gpu_renderer):
+    # The camera looks down -z from +z; world +x is the camera's right, +y its up.
+    mesh = icosphere_mesh(2, radius=0.3, centre=(1.0, 0.8, 0.0))
+    cam = glphong.Camera((0, 0, 5), (0, 0, 0), (0, 1, 0), fov_y=50, width=160, height=120)
+    scene = glphong.Scene(mesh, cam, [glphong.PointLight((0, 0, 5))])
+    row, col = _blob_centre(gpu_renderer.render(scene))
+    assert col > 80 and row < 60, (row, col)
+    # Looking from -z instead, world +x is on the image's left.
+    cam2 = dataclasses.replace(cam, eye=np.array([0.0, 0.0, -5.0]))
+    row, col = _blob_centre(gpu_renderer.render(dataclasses.replace(scene, camera=cam2)))
+    assert col < 80 and row < 60, (row, col)
+
+
+def test_framing_equals_pyvista(gpu_renderer, artifacts):
+    pv = pytest.importorskip("pyvista", reason="PyVista is not installed (pip install pyvista)")
+    import trimesh
+
+    width, height = 240, 180
+    eye, target, up, fov = (1.5, 2.0, 6.0), (0.3, 0.2, 0.0), (0.1, 1.0, 0.0), 38.0
+    spheres = [((1.2, 0.9, 0.0), 0.25), ((-1.0, -0.6, 0.5), 0.3), ((0.2, 0.3, -1.0), 0.35)]
+    parts = [trimesh.creation.icosphere(3, radius=r).apply_translation(c) for c, r in spheres]
+    tm = trimesh.util.concatenate(parts)
+    scene = glphong.Scene(glphong.Mesh(tm.vertices, tm.faces),
+                          glphong.Camera(eye, target, up, fov_y=fov, width=width, height=height),
+                          [glphong.PointLight(eye)], glphong.Material(color=(1, 0, 0)))
+    ours = covered(gpu_renderer.render(scene))
+
+    plotter = pv.Plotter(off_screen=True, window_size=(width, height))
+    plotter.disable_anti_aliasing()
+    faces = np.hstack([np.full((len(tm.faces), 1), 3), tm.faces]).ravel()
+    plotter.add_mesh(pv.PolyData(np.asarray(tm.vertices), faces), color="red", lighting=False)
+    plotter.background_color = "black"
+    plotter.camera.position, plotter.camera.focal_point, plotter.camera.up = eye, target, up
+    plotter.camera.view_angle = fov
+    plotter.camera.clipping_range = (1.0, 20.0)
+    shot = plotter.screenshot(return_img=True)
+    plotter.close()
+    theirs = shot[..., 0].astype(int) > 128
+    # VTK's close terminates the EGL display it shares with us; the renderer recovers.
+    assert np.array_equal(covered(gpu_renderer.render(scene)), ours)
+    iou = (ours & theirs).sum() / (ours | theirs).sum()
+    if iou < 0.97:
+        glphong.save_png(np.concatenate([ours, theirs], 1)[..., None].repeat(3, 2).astype(float),
+                         artifacts / "framing.png")
+    assert theirs.sum() > 1000
+    assert iou >= 0.97, iou
+
+
+def test_repeated_frames_reuse_programs_buffers_and_targets(gpu_renderer):
+    scene = sphere_scene(3, width=128, height=96)
+    gpu_renderer.render(scene)
+    gpu = gpu_renderer._gpu
+    programs = dict(gpu._programs)
+    buffers = gpu._meshes[id(scene.mesh)]
+    vbo = buffers.position
+    for i in range(5):  # another camera, light and material: nothing new is made
+        cam = dataclasses.replace(scene.camera, eye=np.array([0.3 * i, 0.5, 3.0]))
+        frame = dataclasses.replace(scene, camera=cam,
+                                    lights=(glphong.PointLight((i, 2, 3)), glphong.PointLight((-2, 1, i))),
+                                    material=glphong.Material(ks=0.1 * i))
+        gpu_renderer.render(frame)
+    assert gpu._programs == programs
+    assert gpu._meshes[id(scene.mesh)] is buffers and buffers.position is vbo
+    assert gpu_renderer.info["backend"] in ("egl", "osmesa")
+
+
+def test_sixteen_lights_in_one_pass_add_up(gpu_renderer):
+    # 16 equal lights at one place, each with a 16th of the intensity, light as one light does.
+    base = sphere_scene(3, width=128, height=128, lights=(glphong.PointLight((2, 2, 3), (0.8, 0.8, 0.8)),))
+    many = dataclasses.replace(base, lights=tuple(glphong.PointLight((2, 2, 3), (0.05, 0.05, 0.05))
+                                                 for _ in range(16)))
+    one = gpu_renderer.render(base)
+    sixteen = gpu_renderer.render(many)
+    assert compare(one, sixteen).max_abs <= 1 / 255 + 1e-6
+    assert covered(one).sum() > 3000
+
+
+def test_no_lights_gives_ambient_only(gpu_renderer):
+    scene = dataclasses.replace(sphere_scene(3, width=64, height=64), lights=())
+    image = gpu_renderer.render(scene)
+    expected = np.array((0.85, 0.6, 0.4)) * 0.2 * 0.3  # c * ka * Ia
+    assert np.allclose(image[32, 32], expected, atol=0.6 / 255)
+
+
+def test_gpu_objects_are_released_by_close():
+    r = glphong.Renderer("auto")
+    if r.backend == "cpu":
+        pytest.skip("no OpenGL backend")
+    for sub in (1, 2, 3, 2, 1, 0):
+        r.render(sphere_scene(sub, width=32 + sub, height=32))
+    counts = r._gpu.object_count()
+    from glphong.gpu.renderer import MESH_CACHE_SIZE, TARGET_CACHE_SIZE
+    assert counts["meshes"] <= MESH_CACHE_SIZE and counts["framebuffers"] <= TARGET_CACHE_SIZE
+    r.close()
+    r.close()  # twice is fine
+    with pytest.raises(glphong.GlphongError, match="after close"):
+        r.render(sphere_scene(1))
+
+
+def test_image_larger_than_the_gl_limit_is_refused(gpu_renderer):
+    limit = gpu_renderer._gpu.max_size
+    if limit >= glphong.scene.MAX_IMAGE_SIDE:
+        # The scene model caps at the same size; check the model's own error instead.
+        with pytest.raises(ValueError, match="width"):
+            glphong.Camera((0, 0, 1), (0, 0, 0), width=limit + 1)
+    else:  # pragma: no cover - drivers with small limits
+        scene = sphere_scene(1, width=limit + 1, height=8)
+        with pytest.raises(ValueError, match="width"):
+            gpu_renderer.render(scene)
+
+
+def test_render_from_another_thread_raises_a_clear_error(gpu_renderer):
+    import threading
+
+    result = {}
+
+    def work():
+        try:
+            gpu_renderer.render(sphere_scene(1, width=16, height=16))
+        except glphong.GlphongError as exc:
+            result["error"] = str(exc)
+        # glphong.render makes a renderer for this thread and works.
+        result["image"] = glphong.render(sphere_scene(1, width=16, height=16))
+
+    t = threading.Thread(target=work)
+    t.start()
+    t.join()
+    assert "thread" in result["error"]
+    assert result["image"].shape == (16, 16, 3)
