@@ -1,0 +1,241 @@
+"""Rasterisation and depth resolve for the CPU oracle (CONVENTIONS 4-6), vectorised in NumPy.
+
+Public stage API (kept stable; `glphong.course` builds on it):
+
+``rasterize(screen, width, height, inv_w=None, *, batch_size=BATCH_SIZE, progress=None)``
+    screen: (T, 3, 3) float64 window coordinates of T triangles, one row per corner:
+    [x right in pixels from the left edge, y DOWN in pixels from the top edge, depth].
+    inv_w: optional (T, 3) 1/w_clip of the corners, for perspective-correct weights.
+    Yields `Fragments` batches (at most about `batch_size` candidate pixels are examined per
+    batch, so memory stays bounded). Triangles are visited in index order, and within a batch
+    fragments are ordered by triangle, so "first fragment wins a tie" means "lower triangle
+    index wins", as with GL's depth test LESS in draw order.
+    progress: optional callable ``progress(done, total)`` in triangles, after each batch.
+
+``Fragments`` (a NamedTuple of arrays, P fragments)
+    tri (P,) int64 triangle index into `screen`; rows (P,), cols (P,) int64 pixel indices
+    (row 0 at the top); bary (P, 3) float64 weights of the three corners, perspective-correct
+    when `inv_w` was given, screen-affine otherwise; depth (P,) float64, the corners' depth
+    interpolated affinely in screen space (as GL interpolates z_ndc).
+
+``DepthBuffer(width, height)`` and ``resolve_depth(batches, width, height) -> DepthBuffer``
+    Keeps the nearest fragment per pixel: ``buffer.resolve(fragments)`` per batch; then
+    ``buffer.visible()`` -> (pixel (K,) flat index row * width + col, tri (K,), bary (K, 3))
+    of the covered pixels. Depth is stored as a 24-bit unsigned integer (GL's D24 buffer,
+    cleared to 1.0) and tested with LESS.
+
+Sampling rule, matched to Mesa's llvmpipe (checked in tests/test_gpu_vs_cpu.py):
+- pixel (row i, col j) samples the window point (j + 0.5, i + 0.5);
+- corners are snapped to 1/256 pixel (llvmpipe's 8 sub-pixel bits) before any test, so the
+  edge functions below are exact in float64 for |x|, |y| < 2**17 pixels (the clip stage's
+  guard band keeps them there) and a shared edge is decided the same way by both triangles;
+- a sample exactly on an edge belongs to the triangle if the edge is a left edge (interior to
+  its right) or a bottom edge (horizontal, interior above it in the picture). llvmpipe's
+  rule is that one in the top-down picture frame: no pixel of a shared edge is drawn twice,
+  none is missed;
+- triangles of zero (snapped) area are dropped.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Iterator, NamedTuple, Optional, Tuple
+
+import numpy as np
+
+#: llvmpipe snaps window coordinates to 1/2**SUBPIXEL_BITS pixel.
+SUBPIXEL_BITS = 8
+#: Candidate pixels examined per batch: bounds memory (about 150 bytes each at the peak).
+BATCH_SIZE = 1 << 20
+#: Pixel rows expanded at once (about 60 bytes each).
+ROW_BATCH = 1 << 20
+#: Depth buffer resolution: GL's 24-bit depth buffer.
+DEPTH_BITS = 24
+DEPTH_MAX = (1 << DEPTH_BITS) - 1
+
+
+class Fragments(NamedTuple):
+    """A batch of P fragments: see the module docstring."""
+
+    tri: np.ndarray    # (P,) int64
+    rows: np.ndarray   # (P,) int64
+    cols: np.ndarray   # (P,) int64
+    bary: np.ndarray   # (P, 3) float64
+    depth: np.ndarray  # (P,) float64
+
+
+def snap(xy: np.ndarray) -> np.ndarray:
+    """Window x, y snapped to the sub-pixel grid, as the GL rasteriser does."""
+    scale = float(1 << SUBPIXEL_BITS)
+    return np.rint(xy * scale) / scale
+
+
+def _repeat_ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Concatenation of ``arange(s, s + c)`` for each (s, c), without a Python loop."""
+    total = int(counts.sum())
+    if total == 0:
+        return np.zeros(0, np.int64)
+    ends = np.cumsum(counts)
+    offsets = np.arange(total, dtype=np.int64) - np.repeat(ends - counts, counts)
+    return np.repeat(starts.astype(np.int64), counts) + offsets
+
+
+def _chunks(counts: np.ndarray, budget: int) -> Iterator[Tuple[int, int]]:
+    """(begin, end) index ranges whose counts sum to at most `budget` (or one item each)."""
+    csum = np.cumsum(counts)
+    begin, n = 0, len(counts)
+    while begin < n:
+        base = csum[begin - 1] if begin else 0
+        end = int(np.searchsorted(csum, base + budget, side="right"))
+        end = max(end, begin + 1)
+        yield begin, end
+        begin = end
+
+
+def rasterize(screen: np.ndarray, width: int, height: int, inv_w: Optional[np.ndarray] = None, *,
+              batch_size: int = BATCH_SIZE,
+              progress: Optional[Callable[[int, int], None]] = None) -> Iterator[Fragments]:
+    """Fragments of triangles `screen` (T, 3, 3) on a `width` x `height` image, in batches.
+
+    See the module docstring for the conventions (window coordinates with y down, pixel
+    centres, snapping, the fill rule) and for what each `Fragments` array holds.
+    """
+    screen = np.asarray(screen, dtype=np.float64)
+    n_tris = len(screen)
+    xy = snap(screen[:, :, :2])
+    x, y = xy[:, :, 0], xy[:, :, 1]
+    # Edge k runs from corner k+1 to corner k+2, opposite corner k.
+    xa, ya = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
+    dx, dy = np.roll(x, -2, axis=1) - xa, np.roll(y, -2, axis=1) - ya
+    area2 = dx[:, 0] * (y[:, 0] - ya[:, 0]) - dy[:, 0] * (x[:, 0] - xa[:, 0])
+    sign = np.sign(area2)
+    # Fill rule: gradient of the normalised edge function (interior positive) is
+    # (-sign*dy, sign*dx); the edge owns its samples if it is a left or a bottom edge.
+    gx, gy = -sign[:, None] * dy, sign[:, None] * dx
+    owns = (gx > 0) | ((gx == 0) & (gy < 0))
+    col0 = np.maximum(np.ceil(x.min(1) - 0.5), 0)
+    col1 = np.minimum(np.floor(x.max(1) - 0.5), width - 1)
+    row0 = np.maximum(np.ceil(y.min(1) - 0.5), 0)
+    row1 = np.minimum(np.floor(y.max(1) - 0.5), height - 1)
+    with np.errstate(invalid="ignore"):
+        keep = (area2 != 0) & np.isfinite(area2) & (col1 >= col0) & (row1 >= row0)
+    ids = np.flatnonzero(keep)
+    n_rows = (row1[ids] - row0[ids] + 1).astype(np.int64)
+    for r_begin, r_end in _chunks(n_rows, ROW_BATCH):
+        t = ids[r_begin:r_end]
+        # One entry per (triangle, pixel row) of the bounding box.
+        tri_r = np.repeat(t, n_rows[r_begin:r_end])
+        row_r = _repeat_ranges(row0[t], n_rows[r_begin:r_end])
+        c0, c1 = _row_spans(tri_r, row_r + 0.5, xa, ya, dx, dy, sign, col0, col1)
+        n_cols = np.maximum(c1 - c0 + 1, 0)
+        for p_begin, p_end in _chunks(n_cols, batch_size):
+            counts = n_cols[p_begin:p_end]
+            frags = _fragments(np.repeat(tri_r[p_begin:p_end], counts),
+                               np.repeat(row_r[p_begin:p_end], counts),
+                               _repeat_ranges(c0[p_begin:p_end], counts),
+                               xa, ya, dx, dy, sign, owns, area2, screen[:, :, 2], inv_w)
+            if len(frags.tri):
+                yield frags
+            if progress is not None:
+                progress(int(tri_r[p_end - 1]), n_tris)
+    if progress is not None:
+        progress(n_tris, n_tris)
+
+
+def _row_spans(tri, yc, xa, ya, dx, dy, sign, col0, col1):
+    """First and last candidate column of each (triangle, row): where the row's centre line
+    crosses the triangle, widened by a hair so the exact test below decides the boundary."""
+    lo = np.full(len(tri), -np.inf)
+    hi = np.full(len(tri), np.inf)
+    empty = np.zeros(len(tri), bool)
+    s = sign[tri]
+    for k in range(3):
+        sdy = s * dy[tri, k]
+        c = s * dx[tri, k] * (yc - ya[tri, k])  # e(x) = c - sdy * (x - xa) >= 0 inside
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = xa[tri, k] + c / sdy
+        lo = np.where(sdy < 0, np.maximum(lo, bound), lo)
+        hi = np.where(sdy > 0, np.minimum(hi, bound), hi)
+        empty |= (sdy == 0) & (c < 0)
+    eps = 1e-6
+    c0 = np.maximum(np.ceil(lo - 0.5 - eps), col0[tri])
+    c1 = np.minimum(np.floor(hi - 0.5 + eps), col1[tri])
+    c1 = np.where(empty, c0 - 1, c1)
+    return c0.astype(np.int64), c1.astype(np.int64)
+
+
+def _fragments(tri, rows, cols, xa, ya, dx, dy, sign, owns, area2, z, inv_w) -> Fragments:
+    """The exact inside test (edge functions with the fill rule) and the weights."""
+    px = cols + 0.5
+    py = rows + 0.5
+    edge = np.empty((len(tri), 3))
+    inside = np.ones(len(tri), bool)
+    s = sign[tri]
+    for k in range(3):
+        e = dx[tri, k] * (py - ya[tri, k]) - dy[tri, k] * (px - xa[tri, k])
+        e_in = e * s
+        inside &= (e_in > 0) | ((e_in == 0) & owns[tri, k])
+        edge[:, k] = e
+    tri, rows, cols, edge = tri[inside], rows[inside], cols[inside], edge[inside]
+    bary = edge / area2[tri, None]
+    depth = np.einsum("ij,ij->i", bary, z[tri])
+    if inv_w is not None:
+        bary = bary * inv_w[tri]
+        bary /= bary.sum(axis=1, keepdims=True)
+    return Fragments(tri, rows, cols, bary, depth)
+
+
+# -- depth -------------------------------------------------------------------------------------
+
+def quantize_depth(depth: np.ndarray) -> np.ndarray:
+    """Window depth in [0, 1] as the 24-bit integer a D24 depth buffer stores."""
+    return np.rint(np.clip(depth, 0.0, 1.0) * DEPTH_MAX).astype(np.int64)
+
+
+class DepthBuffer:
+    """The nearest fragment per pixel so far: depth (24-bit integers, cleared to 1.0), the
+    triangle index (-1 where empty) and its weights. Feed it batches in triangle order."""
+
+    def __init__(self, width: int, height: int):
+        self.width, self.height = int(width), int(height)
+        n = self.width * self.height
+        self.depth = np.full(n, DEPTH_MAX, np.int64)
+        self.tri = np.full(n, -1, np.int64)
+        self.bary = np.zeros((n, 3))
+
+    def resolve(self, frags: Fragments) -> None:
+        """Depth test LESS for one batch: keep, per pixel, the nearest fragment (the earlier
+        triangle on a tie) if it is nearer than what the buffer holds."""
+        pix = frags.rows * self.width + frags.cols
+        depth = quantize_depth(frags.depth)
+        ahead = depth < self.depth[pix]  # cheap early reject before sorting
+        if not ahead.all():
+            pix, depth = pix[ahead], depth[ahead]
+            idx = np.flatnonzero(ahead)
+        else:
+            idx = None
+        if len(pix) == 0:
+            return
+        # Sort by (pixel, depth); a stable sort keeps triangle order within ties.
+        order = np.argsort((pix << DEPTH_BITS) | depth, kind="stable")
+        pix_sorted = pix[order]
+        first = np.ones(len(order), bool)
+        first[1:] = pix_sorted[1:] != pix_sorted[:-1]
+        win = order[first]
+        src = win if idx is None else idx[win]
+        p = pix[win]
+        self.depth[p] = depth[win]
+        self.tri[p] = frags.tri[src]
+        self.bary[p] = frags.bary[src]
+
+    def visible(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(pixel (K,), tri (K,), bary (K, 3)) of the covered pixels, pixel = row*width + col."""
+        pixel = np.flatnonzero(self.tri >= 0)
+        return pixel, self.tri[pixel], self.bary[pixel]
+
+
+def resolve_depth(batches, width: int, height: int) -> DepthBuffer:
+    """A `DepthBuffer` fed every batch of `batches` (an iterable of `Fragments`)."""
+    buffer = DepthBuffer(width, height)
+    for frags in batches:
+        buffer.resolve(frags)
+    return buffer

@@ -1,0 +1,61 @@
+"""Fragment stages of the CPU oracle: attribute interpolation and shading (CONVENTIONS 1, 2).
+
+Deferred: these run once per visible pixel, after the depth resolve. Lighting is
+`glphong.lighting.phong_lighting`, the one NumPy copy of the formula.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..lighting import phong_lighting
+from ..normals import face_normals
+from ..scene import Scene
+
+
+def interpolate(values: np.ndarray, faces: np.ndarray, tri: np.ndarray, bary: np.ndarray) -> np.ndarray:
+    """Per-vertex `values` (V, C) blended at K points: triangle `tri` (K,) of `faces` (F, 3)
+    with corner weights `bary` (K, 3). Returns (K, C) float64."""
+    return np.einsum("kj,kjc->kc", bary, np.asarray(values, dtype=np.float64)[faces[tri]])
+
+
+def _light(scene: Scene, points, normals, colors) -> np.ndarray:
+    mat = scene.material
+    return phong_lighting(points, normals, colors, scene.camera.eye, scene.lights, mat.ka,
+                          mat.kd, mat.ks, mat.shininess, scene.ambient)
+
+
+def shade_phong(scene: Scene, faces, tri, bary) -> np.ndarray:
+    """Position, normal and colour interpolated, lit per fragment (normal renormalised)."""
+    mesh = scene.mesh
+    return _light(scene, interpolate(mesh.vertices, faces, tri, bary),
+                  interpolate(mesh.normals, faces, tri, bary),
+                  interpolate(scene.surface_colors(), faces, tri, bary))
+
+
+def shade_flat(scene: Scene, faces, tri, bary) -> np.ndarray:
+    """The face's geometric normal, lit at the fragment's own position and colour."""
+    mesh = scene.mesh
+    return _light(scene, interpolate(mesh.vertices, faces, tri, bary),
+                  face_normals(mesh.vertices, faces[tri]),
+                  interpolate(scene.surface_colors(), faces, tri, bary))
+
+
+def light_vertices(scene: Scene, faces, tri) -> np.ndarray:
+    """(V, 3) colour lit at each vertex that a triangle in `tri` uses (others left 0)."""
+    mesh = scene.mesh
+    used = np.unique(faces[tri])
+    lit = np.zeros((len(mesh.vertices), 3))
+    lit[used] = _light(scene, mesh.vertices[used], mesh.normals[used],
+                       np.asarray(scene.surface_colors())[used])
+    return lit
+
+
+def shade_gouraud(scene: Scene, faces, tri, bary, lit=None) -> np.ndarray:
+    """Colour lit at the vertices (`lit`, from `light_vertices`), interpolated."""
+    if lit is None:
+        lit = light_vertices(scene, faces, tri)
+    return interpolate(lit, faces, tri, bary)
+
+
+SHADERS = {"phong": shade_phong, "gouraud": shade_gouraud, "flat": shade_flat}
