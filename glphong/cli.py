@@ -149,11 +149,18 @@ def cmd_info(args) -> int:
     return status
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr (and exit status 2)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="glphong", description="Offscreen Phong/Gouraud rendering "
-                                     "of triangle meshes (GLSL on EGL/OSMesa, NumPy oracle).")
+    parser = OneLineParser(prog="glphong", description="Offscreen Phong/Gouraud rendering "
+                           "of triangle meshes (GLSL on EGL/OSMesa, NumPy oracle).")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
 
     p = sub.add_parser("render", help="render a mesh or scene to PNG")

@@ -9,7 +9,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..errors import GlphongError, InvalidValueError
+from ..errors import GlphongError, InvalidValueError, ShaderError
 from ..scene import Mesh, Scene
 from .context import GLContext
 from .programs import available_modes, builtin_shader_dir, compile_program, find_program
@@ -41,6 +41,9 @@ class _MeshBuffers:
         vao = self.vaos.get(id(program))
         if vao is None:
             names = set(program)  # active attributes and uniforms
+            if "in_position" not in names:
+                raise ShaderError("the program's vertex stage uses no `in vec3 in_position;` "
+                                  "attribute: glphong feeds vertex positions through it")
             content = [(self.position, "3f", "in_position")]
             if "in_normal" in names:
                 content.append((self.normal, "3f", "in_normal"))

@@ -1,0 +1,140 @@
+"""PNG output and scene loading (issue 2)."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import glphong
+from glphong.io import course_scene, to_uint8
+
+
+def test_png_is_8_bit_rgb_with_round_255_i(tmp_path):
+    image = np.zeros((2, 3, 3), np.float32)
+    image[0, 0] = (0.5, 1 / 255 * 0.49, 1 / 255 * 0.51)
+    image[1, 2] = (1.0, 0.2, 0.999)
+    path = glphong.save_png(image, tmp_path / "x.png")
+    back = np.asarray(Image.open(path))
+    assert back.dtype == np.uint8 and back.shape == (2, 3, 3)
+    assert back[0, 0].tolist() == [128, 0, 1] and back[1, 2].tolist() == [255, 51, 255]
+    assert Image.open(path).mode == "RGB"
+
+
+def test_png_failure_leaves_nothing_behind(tmp_path):
+    target = tmp_path / "out.png"
+    with pytest.raises(ValueError, match="image"):
+        glphong.save_png(np.full((4, 4, 3), np.nan), target)
+    with pytest.raises(ValueError, match=r"image: expected values in \[0, 1\]"):
+        glphong.save_png(np.full((4, 4, 3), 2.0), target)
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        glphong.save_png(np.zeros((4, 4, 3)), tmp_path / "no" / "such" / "dir.png")
+    assert os.listdir(tmp_path) == []
+
+
+def test_png_replaces_an_existing_file_only_when_complete(tmp_path, monkeypatch):
+    target = tmp_path / "out.png"
+    glphong.save_png(np.zeros((4, 4, 3)), target)
+    before = target.read_bytes()
+
+    from PIL import Image as PILImage
+
+    def boom(self, fp, *a, **k):
+        fp.write(b"partial")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(PILImage.Image, "save", boom)
+    with pytest.raises(glphong.GlphongError, match="No space left"):
+        glphong.save_png(np.ones((4, 4, 3)), target)
+    assert target.read_bytes() == before
+    assert sorted(os.listdir(tmp_path)) == ["out.png"]
+
+
+def test_to_uint8_checks_shape():
+    with pytest.raises(ValueError, match=r"image: expected shape \(N, N, 3\)"):
+        to_uint8(np.zeros((4, 4)))
+
+
+def small_course_dict():
+    import trimesh
+    sphere = trimesh.creation.icosphere(2, radius=100.0)
+    v = np.asarray(sphere.vertices).T.astype(np.float32)
+    return {
+        "verts": v, "vertex_colors": np.full_like(v, 0.7), "face_indices": np.asarray(sphere.faces).T,
+        "cam_eye": np.array([0, 0, 1000.0]), "cam_up": np.array([0, 1, 0.0]),
+        "cam_lookat": np.zeros(3), "ka": 0.1, "kd": 0.8, "ks": 1.0, "n": 1,
+        "light_positions": np.array([[0, 500.0, 500], [300, 0, 300]]),
+        "light_intensities": np.array([[1, 1, 1.0], [1, 0, 0]]), "Ia": np.array([0.2, 0.2, 0.2]),
+        "M": 120, "N": 160, "W": 16, "H": 12, "bg_color": np.array([1, 1, 1.0]), "focal": 70.0,
+    }
+
+
+def test_course_npy_becomes_a_pinhole_scene(tmp_path):
+    d = small_course_dict()
+    path = tmp_path / "scene.npy"
+    np.save(path, d, allow_pickle=True)
+    scene = glphong.load_scene(path)
+    assert (scene.camera.width, scene.camera.height) == (160, 120)
+    assert np.isclose(np.tan(np.radians(scene.camera.fov_y) / 2), 6 / 70)
+    assert np.isclose(np.tan(np.radians(scene.camera.fov_x) / 2), 8 / 70)
+    assert len(scene.lights) == 2 and scene.lights[1].intensity.tolist() == [1, 0, 0]
+    assert scene.material.shininess == 1.0 and scene.mesh.vertices.shape == (162, 3)
+    assert scene.background.tolist() == [1, 1, 1]
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda d: d.pop("focal"), "missing key.*focal"),
+    (lambda d: d.update(verts=d["verts"].T), r"verts: expected shape \(3, Nv\)"),
+    (lambda d: d.update(face_indices=d["face_indices"] + 10_000), "face"),
+    (lambda d: d.update(M=12.5), "M: expected a whole number"),
+    (lambda d: d.update(light_intensities=np.ones((3, 3))), "light_positions, light_intensities"),
+])
+def test_bad_course_files_name_the_file_and_the_key(tmp_path, change, message):
+    d = small_course_dict()
+    change(d)
+    path = tmp_path / "bad.npy"
+    np.save(path, d, allow_pickle=True)
+    with pytest.raises(glphong.SceneFileError, match=message) as info:
+        glphong.load_scene(path)
+    assert str(path) in str(info.value)
+
+
+def test_unreadable_and_missing_files(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no such file"):
+        glphong.load_scene(tmp_path / "nothing.obj")
+    corrupt = tmp_path / "corrupt.npy"
+    corrupt.write_bytes(b"\x93NUMPY garbage")
+    with pytest.raises(glphong.SceneFileError, match="corrupt.npy: not a readable .npy"):
+        glphong.load_scene(corrupt)
+    (tmp_path / "notes.txt").write_text("hi")
+    with pytest.raises(glphong.SceneFileError, match="unknown file type '.txt'"):
+        glphong.load_scene(tmp_path / "notes.txt")
+    bad_obj = tmp_path / "bad.obj"
+    bad_obj.write_text("this is not an obj file\n")
+    with pytest.raises(glphong.SceneFileError, match="bad.obj"):
+        glphong.load_scene(bad_obj)
+
+
+def test_a_mesh_file_is_framed_and_lit(tmp_path):
+    import trimesh
+    path = tmp_path / "box.stl"
+    trimesh.creation.box(extents=(2, 1, 1)).export(path)
+    scene = glphong.load_scene(path)
+    image = glphong.render(scene)
+    lit = np.any(image > 0.5 / 255, axis=2)
+    rows, cols = np.nonzero(lit)
+    # Framed: the object is in view, roughly centred, and neither tiny nor cut off.
+    assert 0.05 < lit.mean() < 0.8
+    assert rows.min() > 0 and cols.min() > 0 and rows.max() < 511 and cols.max() < 511
+    assert abs(cols.mean() - 256) < 60 and abs(rows.mean() - 256) < 60
+    assert len(scene.lights) >= 2
+
+
+def test_course_scene_file_renders(course_path):
+    scene = glphong.load_scene(course_path)
+    assert scene.mesh.faces.shape == (9999, 3)
+    image = glphong.render(scene)
+    assert image.shape == (512, 512, 3)
+    assert np.mean(np.all(image == 1.0, axis=2)) > 0.3  # white background around the dog

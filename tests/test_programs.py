@@ -1,0 +1,102 @@
+"""GLSL loading: #include resolution, defines, and errors that name the file and line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import glphong
+from glphong.gpu.programs import builtin_shader_dir, find_program, preprocess
+
+from analytic import sphere_scene
+
+
+def test_builtin_programs_are_found_and_include_the_lighting_once():
+    folder = builtin_shader_dir()
+    for mode in ("phong", "gouraud", "flat"):
+        stages = find_program(mode, [folder])
+        assert "vertex_shader" in stages and "fragment_shader" in stages
+    src = preprocess(folder / "phong.frag", [folder], {"NUM_LIGHTS": 3})
+    assert src.text.count("vec3 phong_lighting(") == 1
+    assert src.text.splitlines()[1] == "#define NUM_LIGHTS 3"
+    assert [Path(f).name for f in src.files] == ["phong.frag", "lighting.glsl"]
+
+
+def _write(folder: Path, name: str, text: str) -> Path:
+    path = folder / name
+    path.write_text(text)
+    return path
+
+
+PASS_VERT = """#version 330 core
+in vec3 in_position;
+uniform mat4 u_mvp;
+void main() { gl_Position = u_mvp * vec4(in_position, 1.0); }
+"""
+
+
+def test_compile_error_names_the_included_file_and_line(tmp_path, gpu_renderer):
+    _write(tmp_path, "broken.vert", PASS_VERT)
+    _write(tmp_path, "extra.glsl", "// helper\nvec3 tint() {\n  return vec3(1.0) +;\n}\n")
+    _write(tmp_path, "broken.frag", '#version 330 core\n#include "extra.glsl"\nout vec4 f;\n'
+                                    "void main() { f = vec4(tint(), 1.0); }\n")
+    with glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r:
+        with pytest.raises(glphong.ShaderError) as info:
+            r.render(sphere_scene(1, width=16, height=16), "broken")
+    err = info.value
+    assert Path(err.file).name == "extra.glsl" and err.line == 3, str(err)
+    assert str(err).startswith(f"{err.file}:3: ")
+
+
+def test_compile_error_in_the_main_file_after_an_include(tmp_path, gpu_renderer):
+    _write(tmp_path, "bad.vert", PASS_VERT)
+    _write(tmp_path, "bad.frag", '#version 330 core\n#include "lighting.glsl"\nout vec4 f;\n'
+                                 "void main() {\n  f = vec4(undefined_thing, 1.0);\n}\n")
+    with glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r:
+        with pytest.raises(glphong.ShaderError) as info:
+            r.render(sphere_scene(1, width=16, height=16), "bad")
+    assert Path(info.value.file).name == "bad.frag" and info.value.line == 5, str(info.value)
+
+
+def test_link_error_is_a_shader_error(tmp_path, gpu_renderer):
+    _write(tmp_path, "nolink.vert", PASS_VERT)
+    # Declared, never defined: compiles, fails to link.
+    _write(tmp_path, "nolink.frag", "#version 330 core\nvec3 never_defined();\nout vec4 f;\n"
+                                    "void main() { f = vec4(never_defined(), 1.0); }\n")
+    with glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r:
+        with pytest.raises(glphong.ShaderError, match="nolink"):
+            r.render(sphere_scene(1, width=16, height=16), "nolink")
+
+
+def test_missing_and_cyclic_includes(tmp_path):
+    _write(tmp_path, "a.frag", '#version 330 core\n#include "nowhere.glsl"\n')
+    with pytest.raises(glphong.ShaderError, match=r"a\.frag:2: #include \"nowhere.glsl\" not found"):
+        preprocess(tmp_path / "a.frag", [tmp_path], {})
+    _write(tmp_path, "b.glsl", '#include "c.glsl"\n')
+    _write(tmp_path, "c.glsl", '#include "b.glsl"\n')
+    with pytest.raises(glphong.ShaderError, match="includes itself"):
+        preprocess(tmp_path / "b.glsl", [tmp_path], {})
+
+
+def test_unknown_shading_mode_is_refused(gpu_renderer):
+    with pytest.raises(ValueError, match="shading: expected one of 'flat', 'gouraud', 'phong'"):
+        gpu_renderer.render(sphere_scene(1, width=16, height=16), "toon")
+
+
+def test_a_renderer_keeps_working_after_a_shader_error(tmp_path, gpu_renderer):
+    _write(tmp_path, "oops.vert", PASS_VERT)
+    _write(tmp_path, "oops.frag", "#version 330 core\nout vec4 f;\nvoid main() { f = 1; }\n")
+    with glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r:
+        with pytest.raises(glphong.ShaderError):
+            r.render(sphere_scene(1, width=16, height=16), "oops")
+        image = r.render(sphere_scene(1, width=16, height=16), "phong")
+        assert image[8, 8].sum() > 0
+
+
+def test_a_program_without_in_position_is_a_clear_error(tmp_path, gpu_renderer):
+    _write(tmp_path, "nopos.vert", "#version 330 core\nvoid main() { gl_Position = vec4(0.0); }\n")
+    _write(tmp_path, "nopos.frag", "#version 330 core\nout vec4 f;\nvoid main() { f = vec4(1.0); }\n")
+    with glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r:
+        with pytest.raises(glphong.ShaderError, match="in_position"):
+            r.render(sphere_scene(1, width=16, height=16), "nopos")
