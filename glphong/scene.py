@@ -270,9 +270,14 @@ class Scene:
         return near, far
 
     def mvp(self) -> np.ndarray:
-        """4 x 4 world-to-clip matrix (projection @ view)."""
-        near, far = self.clip_range()
-        return self.camera.projection_matrix(near, far) @ self.camera.view_matrix()
+        """4 x 4 world-to-clip matrix (projection @ view); computed once per Scene."""
+        cached = self.__dict__.get("_mvp")
+        if cached is None:
+            near, far = self.clip_range()
+            cached = self.camera.projection_matrix(near, far) @ self.camera.view_matrix()
+            cached.flags.writeable = False
+            object.__setattr__(self, "_mvp", cached)  # a Scene is immutable, so this stays true
+        return cached
 
     def surface_colors(self) -> np.ndarray:
         """(V, 3) per-vertex surface colour: the mesh's colours, or the material colour."""

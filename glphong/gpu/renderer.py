@@ -72,6 +72,7 @@ class GPURenderer:
         self._programs: Dict[Tuple[str, int], object] = {}
         self._meshes: Dict[int, _MeshBuffers] = {}
         self._targets: Dict[Tuple[int, int], object] = {}
+        self._modes: Optional[List[str]] = None
         info = self.ctx.info
         self.max_size = min(int(info.get("GL_MAX_RENDERBUFFER_SIZE") or 16384),
                             *[int(x) for x in (info.get("GL_MAX_VIEWPORT_DIMS") or (16384, 16384))])
@@ -81,7 +82,10 @@ class GPURenderer:
     # -- resources -----------------------------------------------------------------------------
 
     def modes(self) -> List[str]:
-        return available_modes(self.search_dirs)
+        """Shading modes in the shader folders (looked up once, and again after a reload)."""
+        if self._modes is None:
+            self._modes = available_modes(self.search_dirs)
+        return self._modes
 
     def program(self, shading: str, num_lights: int):
         """The compiled program of `shading` for `num_lights` lights (compiled on first use)."""
@@ -123,6 +127,7 @@ class GPURenderer:
                     vao.release()
                 buffers.vaos.clear()
         self._programs.clear()
+        self._modes = None
 
     def _mesh_buffers(self, mesh: Mesh) -> _MeshBuffers:
         buffers = self._meshes.pop(id(mesh), None)
@@ -192,6 +197,8 @@ class GPURenderer:
             error = self.ctx.error
         if error != "GL_NO_ERROR":
             raise GlphongError(f"OpenGL reported {error} while rendering with {shading!r}")
+        # RGB8 read by the driver, then one contiguous multiply (a strided RGBA slice would
+        # cost 5x more in NumPy than the driver's packing does).
         image = np.frombuffer(data, dtype=np.uint8).reshape(cam.height, cam.width, 3)[::-1]
         out = np.multiply(image, np.float32(1 / 255), dtype=np.float32)
         self.last_frame_seconds = time.perf_counter() - start
