@@ -114,9 +114,10 @@ def apply_overrides(scene, args):
 def cmd_render(args) -> int:
     from .io import save_png
     from .renderer import Renderer
+    from .scenefile import scene_file_shading
 
     scene = scene_from_args(args)
-    shading = args.shading or getattr(scene, "shading", None) or "phong"
+    shading = args.shading or scene_file_shading(args.input) or "phong"
     start = time.perf_counter()
     with Renderer(args.backend, shader_dir=args.shaders) as renderer:
         image = renderer.render(scene, shading)
@@ -133,20 +134,18 @@ def cmd_info(args) -> int:
     from .renderer import Renderer
     from .errors import BackendUnavailable
 
-    status = 0
     for name in GL_BACKENDS:
         try:
             with Renderer(name) as r:
                 info = r.info
-            print(f"{name}: {info['renderer']} | OpenGL {info['version']} | GLSL {info['glsl']} | "
+            print(f"{name}: {info['renderer']} | OpenGL {info['version']} | "
                   f"vendor {info['vendor']} | max size {info['max_renderbuffer_size']} | "
                   f"max samples {info['max_samples']}")
         except BackendUnavailable as exc:
             print(f"{name}: unavailable: {exc}")
-            status = 0
     import numpy
     print(f"cpu: NumPy {numpy.__version__} oracle (always available)")
-    return status
+    return 0
 
 
 class OneLineParser(argparse.ArgumentParser):

@@ -63,7 +63,7 @@ class GLContext:
     def info(self) -> Dict[str, object]:
         i = self.ctx.info
         return {"backend": self.name, "vendor": i.get("GL_VENDOR"), "renderer": i.get("GL_RENDERER"),
-                "version": i.get("GL_VERSION"), "glsl": i.get("GL_SHADING_LANGUAGE_VERSION"),
+                "version": i.get("GL_VERSION"),
                 "max_renderbuffer_size": i.get("GL_MAX_RENDERBUFFER_SIZE"),
                 "max_viewport_dims": tuple(i.get("GL_MAX_VIEWPORT_DIMS") or ()),
                 "max_samples": i.get("GL_MAX_SAMPLES")}
