@@ -12,7 +12,7 @@ import numpy as np
 
 from . import validate as _v
 from .errors import (GlphongError, InvalidTypeError, InvalidValueError, SceneFileError,
-                     SceneFileNotFoundError)
+                     SceneFileNotFoundError, describe)
 from .scene import Camera, Material, Mesh, PointLight, Scene
 
 PathLike = Union[str, os.PathLike]
@@ -59,6 +59,7 @@ def save_png(image: np.ndarray, path: PathLike, *, gamma: float | None = None) -
     try:
         with os.fdopen(fd, "wb") as fh:
             Image.fromarray(np.ascontiguousarray(pixels), "RGB").save(fh, format="PNG")
+        os.chmod(tmp, _new_file_mode(path))  # mkstemp makes 0600; a PNG is an ordinary file
         os.replace(tmp, path)
     except BaseException as exc:
         try:
@@ -69,6 +70,16 @@ def save_png(image: np.ndarray, path: PathLike, *, gamma: float | None = None) -
             raise GlphongError(f"{path}: cannot write the PNG: {exc.strerror or exc}") from exc
         raise
     return path
+
+
+def _new_file_mode(path: Path) -> int:
+    """The mode an ordinary new file gets here (0666 less the umask), or the existing file's."""
+    try:
+        return path.stat().st_mode & 0o7777
+    except OSError:
+        mask = os.umask(0)
+        os.umask(mask)
+        return 0o666 & ~mask
 
 
 # -- scenes ---------------------------------------------------------------------------------------
@@ -176,21 +187,35 @@ def read_course_dict(path: PathLike) -> dict:
 def course_scene(data: dict) -> Scene:
     """A main-API `Scene` from a course scene dict (CONVENTIONS 7): verts 3 x Nv, faces 3 x Nt,
     lights one a row, pinhole camera from focal, W, H over an N x M image."""
-    def rows(key, shape):
-        arr = np.asarray(data[key])
-        if arr.ndim != 2 or arr.shape[0] != 3:
+    def numbers(key, shape):
+        try:
+            arr = np.asarray(data[key])
+        except (TypeError, ValueError):  # ragged nested lists
+            arr = None
+        if arr is None or arr.dtype == bool or not np.issubdtype(arr.dtype, np.number):
+            raise InvalidTypeError(f"{key}: expected numbers of shape {shape}, got {describe(data[key])}")
+        return arr
+
+    def rows(key, shape, columns=None):
+        arr = numbers(key, shape)
+        if arr.ndim != 2 or arr.shape[0] != 3 or (columns is not None and arr.shape[1] != columns):
             raise InvalidValueError(f"{key}: expected shape {shape}, got shape {arr.shape}")
         return arr
 
     verts = rows("verts", "(3, Nv)").T
     faces = rows("face_indices", "(3, Nt)").T
-    colors = rows("vertex_colors", "(3, Nv)").T
-    positions = np.atleast_2d(np.asarray(data["light_positions"], dtype=float))
-    intensities = np.atleast_2d(np.asarray(data["light_intensities"], dtype=float))
+    colors = rows("vertex_colors", f"(3, {len(verts)}) like verts", len(verts)).T
+    positions = np.atleast_2d(numbers("light_positions", "(L, 3)").astype(float))
+    intensities = np.atleast_2d(numbers("light_intensities", "(L, 3)").astype(float))
     if positions.shape[-1] != 3 or intensities.shape != positions.shape:
         raise InvalidValueError(f"light_positions, light_intensities: expected two arrays of shape "
                                 f"(L, 3), got {positions.shape} and {intensities.shape}")
-    mesh = Mesh(verts, faces, colors=colors)
+    try:
+        mesh = Mesh(verts, faces, colors=colors)
+    except GlphongError as exc:  # name the course's keys, not the Mesh's arguments
+        name, _, rest = str(exc).partition(":")
+        key = {"vertices": "verts", "faces": "face_indices", "colors": "vertex_colors"}.get(name, name)
+        raise type(exc)(f"{key}:{rest}") from None
     camera = Camera.pinhole(_flat3("cam_eye", data), _flat3("cam_lookat", data), _flat3("cam_up", data),
                             _scalar("focal", data), _scalar("W", data), _scalar("H", data),
                             width=_int("N", data), height=_int("M", data))

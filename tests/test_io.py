@@ -21,6 +21,9 @@ def test_png_is_8_bit_rgb_with_round_255_i(tmp_path):
     assert back.dtype == np.uint8 and back.shape == (2, 3, 3)
     assert back[0, 0].tolist() == [128, 0, 1] and back[1, 2].tolist() == [255, 51, 255]
     assert Image.open(path).mode == "RGB"
+    mask = os.umask(0)
+    os.umask(mask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~mask  # not mkstemp's private 0600
 
 
 def test_png_failure_leaves_nothing_behind(tmp_path):
