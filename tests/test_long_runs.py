@@ -1,0 +1,135 @@
+"""Long runs and failure in the middle (issue 7): many frames with changing meshes, sizes and
+shadings stay free of GL errors, flat in memory, and release their GPU objects."""
+
+from __future__ import annotations
+
+import dataclasses
+import gc
+
+import moderngl
+import numpy as np
+import pytest
+
+import glphong
+
+from analytic import icosphere_mesh, sphere_scene
+
+FACTORIES = ("buffer", "vertex_array", "program", "renderbuffer", "depth_renderbuffer", "framebuffer")
+
+
+@pytest.fixture
+def gl_objects(monkeypatch):
+    """Every moderngl object made while the test runs (kept alive here, so a dropped but
+    unreleased object still counts as live)."""
+    made = []
+    for name in FACTORIES:
+        original = getattr(moderngl.Context, name)
+
+        def factory(self, *a, _original=original, **k):
+            obj = _original(self, *a, **k)
+            made.append(obj)
+            return obj
+
+        monkeypatch.setattr(moderngl.Context, name, factory)
+
+    def live() -> int:
+        return sum(not isinstance(o.mglo, moderngl.InvalidObject) for o in made)
+
+    return live
+
+
+def rss_mb() -> float:
+    with open("/proc/self/statm") as fh:
+        pages = int(fh.read().split()[1])
+    import resource
+    return pages * resource.getpagesize() / 2 ** 20
+
+
+def test_two_thousand_renders_stay_flat(gl_objects):
+    r = glphong.Renderer("auto")
+    if r.backend == "cpu":
+        pytest.skip("no OpenGL backend")
+    meshes = [icosphere_mesh(s) for s in (0, 1, 2, 3)]
+    shadings = ("phong", "gouraud", "flat")
+    sizes = ((32, 24), (48, 48), (64, 40), (24, 64), (80, 60), (40, 32))
+    base = sphere_scene(1)
+    peak_live = 0
+    rss_after_warmup = None
+    for i in range(2000):
+        if i % 50 == 0:  # a new Mesh object now and then: old buffers must be released
+            meshes[i // 50 % 4] = icosphere_mesh(i // 50 % 4)
+        w, h = sizes[i % len(sizes)]
+        cam = dataclasses.replace(base.camera, width=w, height=h, eye=np.array([np.sin(i), 0.5, 3.0]))
+        lights = base.lights[: 1 + i % 2]
+        scene = dataclasses.replace(base, mesh=meshes[i % 4], camera=cam, lights=lights)
+        image = r.render(scene, shadings[i % 3])
+        assert image.shape == (h, w, 3)
+        if i == 300:
+            gc.collect()
+            rss_after_warmup = rss_mb()
+            live_after_warmup = gl_objects()
+        if i > 300:
+            peak_live = max(peak_live, gl_objects())
+    gc.collect()
+    growth = rss_mb() - rss_after_warmup
+    assert growth < 50, f"resident memory grew {growth:.1f} MB after warm-up"
+    # Bounded by the caches (meshes, framebuffers, programs), not by the number of frames.
+    assert peak_live <= live_after_warmup + 20, (live_after_warmup, peak_live)
+    assert r._gpu.ctx.error == "GL_NO_ERROR"
+    r.close()
+    assert gl_objects() == 0, "objects left after close()"
+
+
+def test_two_renderers_alive_at_once():
+    a, b = glphong.Renderer("auto"), glphong.Renderer("auto")
+    try:
+        s1 = sphere_scene(2, width=40, height=40)
+        s2 = dataclasses.replace(s1, background=(0, 0, 1))
+        for _ in range(3):
+            x, y = a.render(s1), b.render(s2)
+            assert np.allclose(x[0, 0], 0) and np.allclose(y[0, 0], (0, 0, 1))
+        b.close()
+        assert a.render(s1).shape == (40, 40, 3)
+    finally:
+        a.close()
+        b.close()
+
+
+def test_a_renderer_keeps_working_after_an_exception_mid_frame(monkeypatch):
+    r = glphong.Renderer("auto")
+    if r.backend == "cpu":
+        pytest.skip("no OpenGL backend")
+    scene = sphere_scene(2, width=48, height=48)
+    good = r.render(scene)
+    calls = {"n": 0}
+    original = moderngl.VertexArray.render
+
+    def flaky(self, *a, **k):
+        calls["n"] += 1
+        raise RuntimeError("simulated driver failure in the middle of a frame")
+
+    monkeypatch.setattr(moderngl.VertexArray, "render", flaky)
+    with pytest.raises(RuntimeError, match="simulated"):
+        r.render(scene)
+    monkeypatch.setattr(moderngl.VertexArray, "render", original)
+    again = r.render(scene)
+    assert calls["n"] == 1
+    assert np.array_equal(good, again)
+    # A bad uniform value from the caller is refused and the next frame is fine too.
+    with pytest.raises(Exception):
+        r.render(scene, uniforms={"u_ka": "not a number"})
+    assert np.array_equal(good, r.render(scene))
+    r.close()
+
+
+def test_degenerate_duplicate_and_unused_geometry_renders_without_nan():
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 0], [1, 0, 0], [5, 5, 5], [0.5, 0.5, 0]], float)
+    f = np.array([[0, 1, 2], [3, 4, 2], [0, 0, 1], [0, 1, 4], [1, 6, 6]])  # duplicates, zero-area
+    mesh = glphong.Mesh(v, f)
+    assert np.all(np.isfinite(mesh.normals))
+    cam = glphong.Camera((0.3, 0.3, 2), (0.3, 0.3, 0), width=40, height=40)
+    scene = glphong.Scene(mesh, cam, [glphong.PointLight((0, 0, 3))])
+    for backend in ("auto", "cpu"):
+        for shading in ("phong", "gouraud", "flat"):
+            img = glphong.render(scene, shading, backend=backend)
+            assert np.all(np.isfinite(img)) and img.max() > 0.1
