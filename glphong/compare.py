@@ -4,7 +4,7 @@ pixels over a tolerance, and a heat map of where two images differ."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
@@ -13,16 +13,19 @@ from . import validate as _v
 from .errors import InvalidValueError
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Diff:
     """The difference of two (H, W, 3) images with values in [0, 1].
 
     `pixel_error` is each pixel's largest absolute channel difference, (H, W) float64.
-    `mask` (H, W) bool, if given, limits every figure to those pixels.
+    `mask` (H, W) bool, if given, limits every figure to those pixels. `channel_error`
+    (H, W, 3), the absolute difference of every channel, feeds `mean_abs` and `psnr`; when
+    absent they use `pixel_error` alone.
     """
 
     pixel_error: np.ndarray
     mask: Optional[np.ndarray] = None
+    channel_error: Optional[np.ndarray] = field(default=None, repr=False)
 
     def _values(self) -> np.ndarray:
         return self.pixel_error if self.mask is None else self.pixel_error[self.mask]
@@ -65,9 +68,9 @@ class Diff:
         return (f"max_abs={self.max_abs:.4f} ({self.max_abs * 255:.1f}/255)  mean_abs={self.mean_abs:.5f}  "
                 f"psnr={self.psnr:.2f} dB  over {tol * 255:.0f}/255: {100 * self.frac_over(tol):.3f}%")
 
-    # The channel errors are kept so that mean and PSNR use every channel.
     def _channel_errors(self) -> np.ndarray:
-        return self._channels if self.mask is None else self._channels[self.mask]
+        errors = self.pixel_error if self.channel_error is None else self.channel_error
+        return errors if self.mask is None else errors[self.mask]
 
 
 def compare(a: np.ndarray, b: np.ndarray, mask: Optional[np.ndarray] = None) -> Diff:
@@ -82,9 +85,18 @@ def compare(a: np.ndarray, b: np.ndarray, mask: Optional[np.ndarray] = None) -> 
         if mask.shape != a.shape[:2]:
             raise InvalidValueError(f"mask: expected shape {a.shape[:2]}, got {mask.shape}")
     channels = np.abs(a - b)
-    diff = Diff(channels.max(axis=2), mask)
-    object.__setattr__(diff, "_channels", channels)
-    return diff
+    return Diff(channels.max(axis=2), mask, channels)
+
+
+def side_by_side(a: np.ndarray, b: np.ndarray, diff: Optional[Diff] = None) -> np.ndarray:
+    """One (H, 3 W, 3) float32 picture: `a` | `b` | the heat map of their difference (the
+    comparison picture of CONVENTIONS 6: GPU | CPU | heat map)."""
+    a = _image("a", a)
+    b = _image("b", b)
+    if diff is None:
+        diff = compare(a, b)
+    return np.concatenate([np.clip(a, 0, 1), np.clip(b, 0, 1), diff.heatmap()],
+                          axis=1).astype(np.float32)
 
 
 def _image(name: str, img) -> np.ndarray:
