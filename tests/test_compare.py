@@ -98,3 +98,29 @@ def test_side_by_side_picture():
     np.testing.assert_allclose(pic[:, :5], a, atol=1e-6)
     np.testing.assert_allclose(pic[:, 5:10], b, atol=1e-6)
     np.testing.assert_allclose(pic[:, 10:], glphong.compare(a, b).heatmap())
+
+
+# -- the command line ---------------------------------------------------------------------------
+
+def _run(*args):
+    import subprocess
+    import sys
+    return subprocess.run([sys.executable, "-m", "glphong", *map(str, args)], capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_compare_command(gpu_renderer, tmp_path):
+    from PIL import Image
+
+    out = tmp_path / "report.png"
+    r = _run("compare", "-o", out, "--size", "120x90", "--shading", "gouraud", "--check")
+    assert r.returncode == 0, r.stderr
+    assert "120x90 gouraud" in r.stdout and "psnr" in r.stdout and "within" in r.stdout
+    pic = np.asarray(Image.open(out))
+    assert pic.shape == (90, 360, 3)
+    gpu, cpu = pic[:, :120].astype(int), pic[:, 120:240].astype(int)
+    assert np.mean(np.abs(gpu - cpu).max(axis=2) > 2) <= 0.005 and gpu.std() > 10
+    # Nothing is within a zero tolerance of an 8-bit image: --check then fails.
+    r = _run("compare", "-o", tmp_path / "strict.png", "--size", "60x40", "--tol", "0",
+             "--max-frac", "0", "--check")
+    assert r.returncode == 1 and "OVER" in r.stdout

@@ -1,0 +1,85 @@
+"""``glphong compare``: one scene rendered on the GPU and by the CPU oracle, the figures
+printed and GPU | CPU | heat map written side by side (CONVENTIONS 6)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+#: CONVENTIONS 6: at least 99.5% of pixels within 2/255.
+DEFAULT_TOL_STEPS = 2.0
+DEFAULT_MAX_FRAC = 0.005
+
+
+def register(subparsers) -> None:
+    """Add the ``compare`` sub-command to the ``glphong`` argument parser."""
+    from .cli import SHADING_CHOICES, add_scene_options
+
+    p = subparsers.add_parser("compare", help="render on the GPU and on the CPU oracle and "
+                              "report how far apart they are")
+    p.add_argument("input", nargs="?", help="mesh, course .npy or scene .toml; the built-in "
+                   "model when omitted")
+    p.add_argument("-o", "--output", required=True, help="PNG file to write: GPU | CPU | heat map")
+    p.add_argument("--shading", choices=SHADING_CHOICES, help="default: phong (or the scene file's)")
+    p.add_argument("--backend", choices=("auto", "egl", "osmesa"), default="auto",
+                   help="the GL backend for the GPU side (auto: EGL, then OSMesa)")
+    p.add_argument("--tol", type=float, default=DEFAULT_TOL_STEPS, metavar="STEPS",
+                   help="per-pixel tolerance in 1/255 steps (default 2)")
+    p.add_argument("--max-frac", type=float, default=DEFAULT_MAX_FRAC, metavar="F",
+                   help="largest fraction of pixels allowed over the tolerance (default 0.005)")
+    p.add_argument("--check", action="store_true",
+                   help="exit with status 1 when more pixels than --max-frac are over --tol")
+    add_scene_options(p)
+    p.set_defaults(func=cmd_compare)
+
+
+def _gpu_renderer(backend: str):
+    """A GL Renderer: `backend`, or for "auto" the first of EGL, OSMesa that starts. Unlike
+    rendering, comparing never falls back to the CPU: that would compare the oracle with
+    itself."""
+    from .errors import BackendUnavailable
+    from .gpu.context import GL_BACKENDS
+    from .renderer import Renderer
+
+    reasons = []
+    for name in (GL_BACKENDS if backend == "auto" else (backend,)):
+        try:
+            return Renderer(name)
+        except BackendUnavailable as exc:
+            reasons.append(str(exc))
+    raise BackendUnavailable("no OpenGL backend could start, so there is no GPU image to "
+                             "compare: " + " | ".join(reasons))
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from .cli import scene_from_args
+    from .compare import compare, side_by_side
+    from .cpu import render_cpu
+    from .io import save_png
+
+    scene = scene_from_args(args)
+    shading = args.shading or getattr(scene, "shading", None) or "phong"
+    with _gpu_renderer(args.backend) as renderer:
+        start = time.perf_counter()
+        gpu = renderer.render(scene, shading)
+        gpu_s = time.perf_counter() - start
+        info = renderer.info
+    start = time.perf_counter()
+    cpu = render_cpu(scene, shading)
+    cpu_s = time.perf_counter() - start
+    diff = compare(gpu, cpu)
+    save_png(side_by_side(gpu, cpu, diff), args.output)
+
+    tol = args.tol / 255
+    frac = diff.frac_over(tol)
+    ok = frac <= args.max_frac
+    h, w = gpu.shape[:2]
+    print(f"{args.output}: GPU | CPU | heat map, {w}x{h} {shading}")
+    print(f"GPU  {info.get('backend')}: {info.get('renderer')}  {gpu_s * 1000:.0f} ms")
+    print(f"CPU  NumPy oracle  {cpu_s * 1000:.0f} ms")
+    print(f"max_abs   {diff.max_abs:.5f} ({diff.max_abs * 255:.1f}/255)")
+    print(f"mean_abs  {diff.mean_abs:.6f} ({diff.mean_abs * 255:.3f}/255)")
+    print(f"psnr      {diff.psnr:.2f} dB")
+    print(f"over {args.tol:g}/255: {100 * frac:.3f}% of pixels (limit {100 * args.max_frac:.2f}%): "
+          f"{'within' if ok else 'OVER'}")
+    return 0 if ok or not args.check else 1
