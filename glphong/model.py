@@ -1,7 +1,9 @@
 """The built-in model: a trefoil-knot tube, generated (deterministic, no file needed).
 
 It shows what the shading modes do: curvature in every direction, a colour that varies along
-the tube, and tight highlights.
+the tube, and tight highlights. The tessellation is deliberately moderate (14 sides around the
+tube): fine enough for smooth silhouettes, coarse enough that Gouraud shading visibly smears
+the highlights that Phong shading keeps sharp, which is the point of the seed's demo.
 """
 
 from __future__ import annotations
@@ -14,9 +16,10 @@ from .scene import Mesh, Scene
 
 
 @functools.lru_cache(maxsize=4)
-def trefoil_mesh(segments: int = 240, sides: int = 32, tube: float = 0.42) -> Mesh:
+def trefoil_mesh(segments: int = 120, sides: int = 14, tube: float = 0.5) -> Mesh:
     """A closed tube of radius `tube` around a trefoil knot: segments * sides * 2 triangles,
-    counter-clockwise from outside, coloured by position along the knot."""
+    counter-clockwise from outside, coloured by position along the knot. The knot's strands
+    pass 1.21 apart at the closest, so a tube thinner than 0.6 never meets itself."""
     t = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
 
     def curve(t):
@@ -56,11 +59,33 @@ def trefoil_mesh(segments: int = 240, sides: int = 32, tube: float = 0.42) -> Me
 
 
 def default_scene(width: int = 512, height: int = 512) -> Scene:
-    """The built-in model, framed, with the default light rig and a glossy material."""
+    """The built-in model, framed, with the default light rig and a glossy material; the
+    ambient light and the grey background are chosen so that each lighting term alone (the
+    demo's ambient-only and specular-only pictures) still reads."""
     from .io import framed_scene
     from dataclasses import replace
     from .scene import Material
 
     scene = framed_scene(trefoil_mesh(), width, height)
-    return replace(scene, material=Material(ka=0.15, kd=0.75, ks=0.6, shininess=48.0),
-                   background=(0.08, 0.08, 0.1))
+    return replace(scene, material=Material(ka=0.35, kd=0.75, ks=0.8, shininess=40.0),
+                   ambient=(0.4, 0.4, 0.4), background=(0.28, 0.28, 0.32))
+
+
+def course_dict(width: int = 512, height: int = 512) -> dict:
+    """The built-in scene in the course's layout (CONVENTIONS 7, the keys of ``h3.npy``):
+    verts, vertex_colors 3 x Nv, face_indices 3 x Nt, lights one a row, a pinhole camera
+    (focal, sensor W x H) with `default_scene`'s field of view over an M x N image.
+    ``glphong.io.course_scene`` of it frames the model as `default_scene` does."""
+    scene = default_scene(width, height)
+    cam, mat, mesh = scene.camera, scene.material, scene.mesh
+    focal = 70.0
+    sensor_h = 2 * focal * np.tan(np.radians(cam.fov_y) / 2)
+    return {"verts": mesh.vertices.T.copy(), "vertex_colors": mesh.colors.T.copy(),
+            "face_indices": mesh.faces.T.copy(), "cam_eye": cam.eye.copy(),
+            "cam_up": cam.up.copy(), "cam_lookat": cam.target.copy(), "ka": mat.ka,
+            "kd": mat.kd, "ks": mat.ks, "n": mat.shininess,
+            "light_positions": np.array([l.position for l in scene.lights]),
+            "light_intensities": np.array([l.intensity for l in scene.lights]),
+            "Ia": np.array(scene.ambient), "M": height, "N": width,
+            "W": sensor_h * width / height, "H": sensor_h,
+            "bg_color": np.array(scene.background), "focal": focal}

@@ -1,0 +1,327 @@
+"""The course-compatible API: the assignment's names and argument layouts.
+
+The assignment ("Gouraud and Phong shading with the Phong lighting model") wrote its code
+against these functions; this module gives them, done right (CONVENTIONS 1):
+
+- vectors are (3,) arrays; ``verts`` is 3 x Nv, ``faces`` 3 x Nt (vertex indices, a triangle a
+  column), ``vert_colors`` 3 x Nv (RGB in [0, 1]); ``lights`` a list of `PointLight`;
+- `light` evaluates the lighting formula at one point; `shade_gouraud` and `shade_phong`
+  shade one triangle into an image with the oracle's rasteriser, lighting each pixel at its own
+  world position (the seed lit every pixel at the triangle's centroid, so its edges showed);
+- `render_object` renders a whole object through the GPU renderer with the course's framing,
+  which is mirrored left-right against the main API (CONVENTIONS 4); `project` is that
+  framing's camera step, for a loop of your own over `shade_phong`.
+
+    from glphong.course import PhongMaterial, PointLight, render_object
+    mat = PhongMaterial(0.1, 0.8, 1.0, 1)
+    img = render_object("phong", 70, eye, lookat, up, (1, 1, 1), 512, 512, 15, 15,
+                        verts, vert_colors, faces, mat, [PointLight((0, 1e4, 0), (1, 1, 1))],
+                        (0.2, 0.2, 0.2))          # 512 x 512 x 3 float32, row 0 on top
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
+
+from . import scene as _scene
+from . import validate as _v
+from .errors import InvalidTypeError, InvalidValueError, describe
+from .lighting import phong_lighting
+from .normals import vertex_normals
+from .scene import Camera, Material, Mesh, Scene
+
+__all__ = ["PhongMaterial", "PointLight", "light", "calculate_normals", "shade_gouraud",
+           "shade_phong", "render_object", "project", "course_camera", "course_scene",
+           "render_course_framed"]
+
+#: The course's shader names (and the main API's third mode, beyond the seed).
+SHADERS = ("gouraud", "phong", "flat")
+
+
+# -- materials and lights ---------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class PhongMaterial:
+    """The course's material: ambient, diffuse and specular coefficients `ka`, `kd`, `ks`
+    (>= 0) and the Phong exponent `n` (>= 0). Ints and NumPy scalars are accepted and kept
+    as Python floats."""
+
+    ka: float
+    kd: float
+    ks: float
+    n: float
+
+    def __post_init__(self):
+        for name in ("ka", "kd", "ks", "n"):
+            object.__setattr__(self, name, _v.real(name, getattr(self, name), low=0))
+
+    def to_material(self, color=(0.8, 0.8, 0.8)) -> Material:
+        """The main API's `glphong.Material` with the same coefficients."""
+        return Material(ka=self.ka, kd=self.kd, ks=self.ks, shininess=self.n, color=color)
+
+
+@dataclass(frozen=True)
+class PointLight:
+    """The course's point light: world position `pos` (3,) and RGB `intensity` (3,), >= 0
+    (a scalar means grey)."""
+
+    pos: Sequence[float]
+    intensity: Sequence[float]
+
+    def __post_init__(self):
+        object.__setattr__(self, "pos", _v.vec3("pos", self.pos))
+        object.__setattr__(self, "intensity", _v.vec3("intensity", self.intensity, nonnegative=True))
+
+    def to_light(self) -> _scene.PointLight:
+        """The main API's `glphong.PointLight`."""
+        return _scene.PointLight(self.pos, self.intensity)
+
+
+def _material(mat) -> PhongMaterial:
+    if not isinstance(mat, PhongMaterial):
+        raise InvalidTypeError(f"mat: expected a glphong.course.PhongMaterial, got {describe(mat)}")
+    return mat
+
+
+def _lights(lights) -> Tuple[_scene.PointLight, ...]:
+    """Course lights (a `PointLight` or a sequence of them) as main-API lights; a
+    `glphong.PointLight` is taken as it is."""
+    if isinstance(lights, (PointLight, _scene.PointLight)):
+        lights = [lights]
+    if isinstance(lights, (str, bytes, np.ndarray)) or not hasattr(lights, "__iter__"):
+        raise InvalidTypeError(f"lights: expected a list of glphong.course.PointLight, got "
+                               f"{describe(lights)}")
+    out = []
+    for i, item in enumerate(lights):
+        if isinstance(item, PointLight):
+            out.append(item.to_light())
+        elif isinstance(item, _scene.PointLight):
+            out.append(item)
+        else:
+            raise InvalidTypeError(f"lights[{i}]: expected a glphong.course.PointLight, got "
+                                   f"{describe(item)}")
+    return tuple(out)
+
+
+# -- lighting at a point, normals ------------------------------------------------------------
+
+def light(point, normal, vcolor, cam_pos, mat: PhongMaterial, lights,
+          light_amb) -> np.ndarray:
+    """The lit colour at one point, (3,) float64 in [0, 1] (the formula of CONVENTIONS 1).
+
+    point: (3,) world position lit; normal: (3,) surface normal (normalised here; a zero
+    normal gets ambient light only); vcolor: (3,) surface colour in [0, 1]; cam_pos: (3,)
+    eye position; mat: `PhongMaterial`; lights: list of `PointLight`; light_amb: (3,) ambient
+    intensity Ia. Back-lit points get the ambient term only: never negative, never NaN.
+    """
+    point = _v.vec3("point", point)
+    normal = _v.vec3("normal", normal)
+    vcolor = _v.vec3("vcolor", vcolor, unit_range=True)
+    cam_pos = _v.vec3("cam_pos", cam_pos)
+    mat = _material(mat)
+    main_lights = _lights(lights)
+    light_amb = _v.vec3("light_amb", light_amb, nonnegative=True)
+    return phong_lighting(point[None], normal[None], vcolor[None], cam_pos, main_lights,
+                          mat.ka, mat.kd, mat.ks, mat.n, light_amb)[0]
+
+
+def _course_verts(name: str, verts) -> np.ndarray:
+    return _v.as_array(name, verts, (3, -1))
+
+
+def _course_faces(name: str, faces, n_vertices: int) -> np.ndarray:
+    """3 x Nt vertex indices, checked; returned as Nt x 3 int64."""
+    arr = np.asarray(faces) if not isinstance(faces, (str, bytes)) and faces is not None else faces
+    if isinstance(arr, np.ndarray) and (arr.ndim != 2 or arr.shape[0] != 3):
+        raise InvalidValueError(f"{name}: expected shape (3, Nt), a triangle a column, got shape "
+                                f"{tuple(arr.shape)}")
+    return _scene._faces(name, arr.T if isinstance(arr, np.ndarray) else arr, n_vertices)
+
+
+def calculate_normals(verts, faces) -> np.ndarray:
+    """Unit vertex normals, 3 x Nv float64: the area-weighted average of the incident faces'
+    normals (CONVENTIONS 3). verts: 3 x Nv positions; faces: 3 x Nt vertex indices,
+    counter-clockwise seen from outside. A vertex that no face uses gets (0, 0, 1)."""
+    v = _course_verts("verts", verts)
+    f = _course_faces("faces", faces, v.shape[1])
+    return vertex_normals(v.T, f).T
+
+
+# -- the course's framing ----------------------------------------------------------------------
+
+def course_camera(focal, eye, lookat, up, M, N, H, W) -> Camera:
+    """The main API's `Camera` for the course's pinhole: focal length `focal` and a W x H
+    sensor (same units) seen by an M-row, N-column image. Rendering with it gives the
+    course's picture mirrored left-right (CONVENTIONS 4); `render_course_framed` undoes that."""
+    return Camera.pinhole(_v.vec3("eye", eye), _v.vec3("lookat", lookat), _v.vec3("up", up),
+                          focal, W, H, width=_v.integer("N", N, low=1),
+                          height=_v.integer("M", M, low=1))
+
+
+def course_scene(focal, eye, lookat, up, bg_color, M, N, H, W, verts, vert_colors, faces,
+                 mat: PhongMaterial, lights, light_amb) -> Scene:
+    """The main API's `Scene` for `render_object`'s arguments (same names and layouts)."""
+    v = _course_verts("verts", verts)
+    f = _course_faces("faces", faces, v.shape[1])
+    colors = None
+    if vert_colors is not None:
+        colors = _v.as_array("vert_colors", vert_colors, (3, v.shape[1]))
+        if np.any((colors < 0) | (colors > 1)):
+            raise InvalidValueError(f"vert_colors: expected RGB values in [0, 1], got values "
+                                    f"from {colors.min():g} to {colors.max():g}")
+        colors = colors.T
+    mat = _material(mat)
+    return Scene(Mesh(v.T, f, colors=colors), course_camera(focal, eye, lookat, up, M, N, H, W),
+                 _lights(lights), mat.to_material(),
+                 ambient=_v.vec3("light_amb", light_amb, nonnegative=True),
+                 background=_v.vec3("bg_color", bg_color, unit_range=True))
+
+
+def render_course_framed(scene: Scene, shading: str = "phong", backend: str = "auto") -> np.ndarray:
+    """Render a main-API `scene` as the course frames it: the main render mirrored
+    left-right (CONVENTIONS 4), (height, width, 3) float32, row 0 on top. Course pixel column
+    j samples x = j + 0.5, which is main-API column width - 1 - j exactly."""
+    from .renderer import render
+
+    return np.ascontiguousarray(render(scene, shading, backend)[:, ::-1])
+
+
+def render_object(shader: str, focal, eye, lookat, up, bg_color, M, N, H, W, verts,
+                  vert_colors, faces, mat: PhongMaterial, lights, light_amb, *,
+                  backend: str = "auto") -> np.ndarray:
+    """Render an object with the course's camera and framing: M x N x 3 float32 in [0, 1],
+    row 0 the top of the picture, mirrored left-right against the main API (CONVENTIONS 4).
+
+    shader: "gouraud" or "phong" ("flat" too); focal: focal length; eye, lookat, up: (3,)
+    camera position, the point looked at and the up direction; bg_color: (3,) background
+    RGB; M, N: image rows and columns; H, W: sensor height and width (units of `focal`);
+    verts: 3 x Nv; vert_colors: 3 x Nv RGB in [0, 1] (None: grey); faces: 3 x Nt; mat:
+    `PhongMaterial`; lights: list of `PointLight`; light_amb: (3,) ambient intensity.
+    backend: "auto" (the GPU renderer: EGL, then OSMesa), "egl", "osmesa" or "cpu" (the
+    oracle). Visibility by depth buffer; triangles crossing the border are clipped.
+    """
+    _v.choice("shader", shader, SHADERS)
+    scene = course_scene(focal, eye, lookat, up, bg_color, M, N, H, W, verts, vert_colors,
+                         faces, mat, lights, light_amb)
+    return render_course_framed(scene, shader, backend)
+
+
+def project(verts, focal, eye, lookat, up, M, N, H, W) -> Tuple[np.ndarray, np.ndarray]:
+    """The course camera's projection: (vertsp, depth).
+
+    vertsp: 2 x Nv pixel positions, row 0 the column coordinate x (to the right) and row 1
+    the row coordinate y (down), both in pixels with pixel (i, j) centred at (j + 0.5,
+    i + 0.5); depth: (Nv,) distance along the view direction (positive in front).
+
+    The course's basis: cz = (lookat - eye)/|...|, cy = the unit part of `up` orthogonal to
+    cz, cx = cy x cz; the sensor [-W/2, W/2] x [-H/2, H/2] spans the N x M image.
+    """
+    v = _course_verts("verts", verts)
+    eye = _v.vec3("eye", eye)
+    cz = _v.vec3("lookat", lookat) - eye
+    cz = cz / np.linalg.norm(cz)
+    up = _v.vec3("up", up)
+    cy = up - np.dot(up, cz) * cz
+    cy = cy / np.linalg.norm(cy)
+    cx = np.cross(cy, cz)
+    d = v - eye[:, None]
+    depth = cz @ d
+    focal = _v.real("focal", focal, low=0, low_open=True)
+    W = _v.real("W", W, low=0, low_open=True)
+    H = _v.real("H", H, low=0, low_open=True)
+    M = _v.integer("M", M, low=1)
+    N = _v.integer("N", N, low=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xs = focal * (cx @ d) / depth
+        ys = focal * (cy @ d) / depth
+    return np.stack([(xs + W / 2) * (N / W), (H / 2 - ys) * (M / H)]), depth
+
+
+# -- one triangle into an image (the course's shade_* functions, on the oracle's stages) ------
+
+def _triangle_inputs(vertsp, vertsn, vertsc, bcoords, cam_pos, mat, lights, light_amb, X,
+                     vertsw, depths):
+    p = _v.as_array("vertsp", vertsp, (2, 3))
+    n = _v.as_array("vertsn", vertsn, (3, 3))
+    c = _v.as_array("vertsc", vertsc, (3, 3))
+    if np.any((c < 0) | (c > 1)):
+        raise InvalidValueError(f"vertsc: expected RGB values in [0, 1], got values from "
+                                f"{c.min():g} to {c.max():g}")
+    if not (isinstance(X, np.ndarray) and X.ndim == 3 and X.shape[2] == 3
+            and np.issubdtype(X.dtype, np.floating) and X.flags.writeable):
+        raise InvalidTypeError(f"X: expected a writable float image of shape (M, N, 3), got "
+                               f"{describe(X)}")
+    if vertsw is not None:
+        points = _v.as_array("vertsw", vertsw, (3, 3)).T
+    else:
+        points = np.broadcast_to(_v.vec3("bcoords", bcoords), (3, 3))
+    inv_w = None
+    if depths is not None:
+        d = _v.as_array("depths", depths, (3,))
+        if np.any(d <= 0):
+            raise InvalidValueError(f"depths: expected positive depths (in front of the camera), "
+                                    f"got {d.tolist()}")
+        inv_w = (1.0 / d)[None, :]
+    mat = _material(mat)
+    shade = dict(eye=_v.vec3("cam_pos", cam_pos), lights=_lights(lights), ka=mat.ka, kd=mat.kd,
+                 ks=mat.ks, shininess=mat.n,
+                 ambient=_v.vec3("light_amb", light_amb, nonnegative=True))
+    screen = np.concatenate([p.T, np.zeros((3, 1))], axis=1)[None]  # one triangle, depth unused
+    return screen, inv_w, points, n.T, c.T, shade
+
+
+def _fragments(X, screen, inv_w):
+    from .cpu.raster import rasterize
+
+    return rasterize(screen, X.shape[1], X.shape[0], inv_w)
+
+
+def shade_gouraud(vertsp, vertsn, vertsc, bcoords, cam_pos, mat: PhongMaterial, lights,
+                  light_amb, X: np.ndarray, *, vertsw=None, depths=None) -> np.ndarray:
+    """Shade one triangle into image `X` with Gouraud shading: light each vertex, then
+    interpolate the lit colours over the triangle's pixels. Returns `X`, updated in place
+    (the course's loop ``X = shade_gouraud(..., X)`` works; pass ``X.copy()`` to keep X).
+
+    vertsp: 2 x 3 pixel positions of the corners, a corner a column, row 0 the x (column)
+    coordinate to the right and row 1 the y (row) coordinate down, pixel (i, j) centred at
+    (j + 0.5, i + 0.5) (as `project` gives them); vertsn: 3 x 3 corner normals; vertsc: 3 x 3
+    corner colours in [0, 1]; bcoords: (3,) the triangle's centroid in world space; cam_pos:
+    (3,) eye; mat, lights, light_amb as for `light`; X: (M, N, 3) float image.
+
+    vertsw: 3 x 3 world positions of the corners: each vertex is lit at its own position.
+    The course passes only `bcoords`, so without `vertsw` every corner is lit at the centroid
+    (the course's definition, and the seed's defect). depths: (3,) the corners' depths along
+    the view direction (`project`'s second result) for perspective-correct interpolation;
+    without it the interpolation is affine in screen space. Pixels are the oracle's
+    (`glphong.cpu.raster.rasterize`): the pixel-centre sampling and fill rule of the main
+    renderers; no depth test within the call (one triangle).
+    """
+    screen, inv_w, points, normals, colors, shade = _triangle_inputs(
+        vertsp, vertsn, vertsc, bcoords, cam_pos, mat, lights, light_amb, X, vertsw, depths)
+    lit = phong_lighting(points, normals, colors, **shade)  # (3 corners, RGB)
+    for frags in _fragments(X, screen, inv_w):
+        X[frags.rows, frags.cols] = frags.bary @ lit
+    return X
+
+
+def shade_phong(vertsp, vertsn, vertsc, bcoords, cam_pos, mat: PhongMaterial, lights,
+                light_amb, X: np.ndarray, *, vertsw=None, depths=None) -> np.ndarray:
+    """Shade one triangle into image `X` with Phong shading: interpolate the normal, the
+    colour and the world position to each pixel, renormalise the normal, and light the pixel
+    there. Returns `X`, updated in place (as `shade_gouraud`; the arguments are the same).
+
+    vertsw: 3 x 3 world positions of the corners; each pixel is lit at its own interpolated
+    world position, as the main renderers do. Without it (the course passes only `bcoords`),
+    every pixel is lit at the centroid `bcoords`: the course's definition, which makes the
+    triangle edges show (the seed report's complaint). depths: (3,) corner depths for
+    perspective-correct interpolation (see `shade_gouraud`).
+    """
+    screen, inv_w, points, normals, colors, shade = _triangle_inputs(
+        vertsp, vertsn, vertsc, bcoords, cam_pos, mat, lights, light_amb, X, vertsw, depths)
+    for frags in _fragments(X, screen, inv_w):
+        b = frags.bary
+        X[frags.rows, frags.cols] = phong_lighting(b @ points, b @ normals, b @ colors, **shade)
+    return X
