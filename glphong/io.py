@@ -25,12 +25,12 @@ def to_uint8(image: np.ndarray) -> np.ndarray:
     """(H, W, 3) floats in [0, 1] to uint8 with value = round(255 * I) (CONVENTIONS 4)."""
     arr = _v.as_array("image", image, (-1, -1, 3), dtype=np.float64) if not (
         isinstance(image, np.ndarray) and image.dtype == np.uint8) else image
-    if arr.dtype == np.uint8:
-        if arr.ndim != 3 or arr.shape[2] != 3:
-            raise InvalidValueError(f"image: expected shape (H, W, 3), got shape {arr.shape}")
-        return arr
+    if arr.dtype == np.uint8 and (arr.ndim != 3 or arr.shape[2] != 3):
+        raise InvalidValueError(f"image: expected shape (H, W, 3), got shape {arr.shape}")
     if arr.shape[0] == 0 or arr.shape[1] == 0:
         raise InvalidValueError(f"image: expected a non-empty image, got shape {arr.shape}")
+    if arr.dtype == np.uint8:
+        return arr
     if arr.min() < 0 or arr.max() > 1:
         raise InvalidValueError(f"image: expected values in [0, 1], got {arr.min():g} to {arr.max():g}")
     return np.rint(arr * 255.0).astype(np.uint8)

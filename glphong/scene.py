@@ -84,7 +84,7 @@ class Mesh:
 def _faces(name: str, faces, n_vertices: int) -> np.ndarray:
     if isinstance(faces, (str, bytes)) or faces is None:
         raise InvalidTypeError(f"{name}: expected an integer array of shape (F, 3), got {describe(faces)}")
-    arr = np.asarray(faces)
+    arr = _v.to_numpy(name, faces, "an integer array of shape (F, 3)")
     if arr.dtype == bool or not np.issubdtype(arr.dtype, np.number):
         raise InvalidTypeError(f"{name}: expected integer vertex indices of shape (F, 3), got {describe(arr)}")
     if arr.ndim != 2 or arr.shape[1] != 3:
@@ -103,7 +103,8 @@ def _faces(name: str, faces, n_vertices: int) -> np.ndarray:
 
 
 def _colors(name: str, colors, n_vertices: int) -> np.ndarray:
-    raw = np.asarray(colors) if not isinstance(colors, (str, bytes)) else colors
+    raw = _v.to_numpy(name, colors, f"an array of shape ({n_vertices}, 3)") if not isinstance(
+        colors, (str, bytes)) else colors
     if isinstance(raw, np.ndarray) and raw.ndim == 2 and raw.shape[1] == 4:
         raw = raw[:, :3]  # RGBA from a mesh file: alpha is not used
     arr = _v.as_array(name, raw, (n_vertices, 3))

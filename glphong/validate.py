@@ -18,11 +18,7 @@ def as_array(name: str, value, shape: tuple, *, dtype=np.float64) -> np.ndarray:
     if isinstance(value, (str, bytes)) or value is None:
         raise InvalidTypeError(f"{name}: expected an array of shape {_shape_text(shape)}, "
                                f"got {describe(value)}")
-    try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError) as exc:  # ragged nested lists
-        raise InvalidValueError(f"{name}: expected an array of shape {_shape_text(shape)}, "
-                                f"got something NumPy cannot read as one ({exc})") from None
+    arr = to_numpy(name, value, f"an array of shape {_shape_text(shape)}")
     if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
         raise InvalidTypeError(f"{name}: expected numbers of shape {_shape_text(shape)}, "
                                f"got {describe(arr)}")
@@ -35,6 +31,15 @@ def as_array(name: str, value, shape: tuple, *, dtype=np.float64) -> np.ndarray:
         raise InvalidValueError(f"{name}: expected finite numbers, got {bad} NaN or infinite "
                                 f"value(s)")
     return arr
+
+
+def to_numpy(name: str, value, expected: str) -> np.ndarray:
+    """np.asarray(value), with ragged nested lists reported as `name`'s error."""
+    try:
+        return np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidValueError(f"{name}: expected {expected}, got something NumPy cannot read "
+                                f"as one ({exc})") from None
 
 
 def vec3(name: str, value, *, nonnegative: bool = False, unit_range: bool = False) -> np.ndarray:
