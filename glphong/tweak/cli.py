@@ -1,0 +1,145 @@
+"""The ``glphong tweak`` and ``glphong watch`` sub-commands (registered by glphong.cli).
+
+Importing this module is cheap: the server stack (Starlette, uvicorn) loads only when
+``tweak`` runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+LOOPBACK = ("127.0.0.1", "localhost", "::1")
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port number from 0 to 65535 (0: any free "
+                                         f"port), got {text!r}")
+    return value
+
+
+def _interval(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not 0.01 <= value <= 60:
+        raise argparse.ArgumentTypeError(f"expected seconds between 0.01 and 60, got {text!r}")
+    return value
+
+
+def register(subparsers) -> None:
+    """Add ``tweak`` and ``watch`` to glphong's sub-command parsers."""
+    from ..cli import add_scene_options
+
+    p = subparsers.add_parser("tweak", help="a live page: sliders, camera and GLSL editing",
+                              description="Serve a local page showing the live render: switch "
+                              "shading, drag material and light sliders, orbit the camera, edit "
+                              "the GLSL (every edit recompiles), save PNG, export the scene.")
+    p.add_argument("input", nargs="?", help="mesh, course .npy or scene .toml; the built-in "
+                   "model when omitted")
+    p.add_argument("--port", type=_port, default=8765, help="port to listen on (default 8765; "
+                   "0: any free port)")
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default "
+                   "127.0.0.1; another address makes the page reachable from the network)")
+    p.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    p.add_argument("--shading", help="starting mode: phong, gouraud, flat or one of --shaders")
+    p.add_argument("--backend", choices=("auto", "egl", "osmesa"), default="auto")
+    p.add_argument("--shaders", metavar="DIR", help="start from your own GLSL: files here "
+                   "replace or add to the built-in ones (the folder itself is not changed)")
+    add_scene_options(p)
+    p.set_defaults(func=cmd_tweak)
+
+    p = subparsers.add_parser("watch", help="re-render on every save of a shader file",
+                              description="glslViewer-style hot reload: on every save of a file "
+                              "in DIR (or of INPUT) re-render to the PNG, print the time taken, "
+                              "or print compile errors as file:line: message.")
+    p.add_argument("input", nargs="?", help="mesh, course .npy or scene .toml; the built-in "
+                   "model when omitted")
+    p.add_argument("--shaders", metavar="DIR", required=True, help="the folder of GLSL to watch "
+                   "(NAME.vert + NAME.frag, lighting.glsl)")
+    p.add_argument("-o", "--output", required=True, help="PNG file to write on every change")
+    p.add_argument("--shading", help="mode to draw (default: phong, or the scene file's)")
+    p.add_argument("--backend", choices=("auto", "egl", "osmesa"), default="auto")
+    p.add_argument("--interval", type=_interval, default=0.2, metavar="SECONDS",
+                   help="seconds between polls of the files (default 0.2)")
+    add_scene_options(p)
+    p.set_defaults(func=cmd_watch)
+
+
+def _shading(args) -> str:
+    if args.shading:
+        return args.shading
+    from ..scenefile import scene_file_shading
+    return scene_file_shading(args.input) or "phong"
+
+
+def cmd_tweak(args) -> int:
+    import threading
+    import webbrowser
+
+    from ..cli import scene_from_args
+    from ..errors import GlphongError
+
+    try:
+        import starlette  # noqa: F401
+        import uvicorn  # noqa: F401
+        import websockets  # noqa: F401
+    except ImportError as exc:
+        raise GlphongError(f"tweak needs the server stack ({exc.name} is missing): "
+                           f"pip install 'glphong[tweak]'") from None
+    from .server import allowed_hosts_for, bind, create_app, uvicorn_server
+    from .session import TweakSession
+
+    scene = scene_from_args(args)
+    shading = _shading(args)
+    sock = bind(args.host, args.port)
+    host, port = sock.getsockname()[:2]
+    shown = f"[{args.host}]" if ":" in args.host else args.host
+    url = f"http://{shown}:{port}/"
+    session = TweakSession(scene, shading, backend=args.backend, shader_dir=args.shaders)
+    try:
+        session.start()
+        server = uvicorn_server(create_app(session, allowed_hosts=allowed_hosts_for(args.host, port)), sock)
+        if args.host not in LOOPBACK:
+            print(f"glphong tweak: warning: listening on {args.host}: anyone who can reach this "
+                  f"machine can open the page and run shaders on it", file=sys.stderr)
+        print(f"glphong tweak: {url} ({session.backend_name}; Ctrl-C to stop)", flush=True)
+        if not args.no_browser:
+            threading.Timer(0.3, webbrowser.open, [url]).start()
+        server.run(sockets=[sock])
+    finally:
+        session.close()
+        sock.close()
+    return 0
+
+
+def cmd_watch(args) -> int:
+    from ..cli import scene_from_args
+    from ..errors import InvalidValueError
+    from .watch import Watcher
+
+    folder = Path(args.shaders)
+    if not folder.is_dir():
+        raise InvalidValueError(f"--shaders: expected an existing folder, got {args.shaders!r}")
+    watcher = Watcher(lambda: scene_from_args(args), Path(args.input) if args.input else None,
+                      folder, Path(args.output), shading=_shading_or_default(args),
+                      backend=args.backend, interval=args.interval)
+    watcher.run()
+    return 0
+
+
+def _shading_or_default(args) -> str:
+    try:
+        return _shading(args)
+    except Exception as exc:  # an unreadable scene file: watch still starts and reports it
+        from ..errors import GlphongError
+        if not isinstance(exc, GlphongError):
+            raise
+        return args.shading or "phong"

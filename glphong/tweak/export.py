@@ -1,0 +1,153 @@
+"""Export a tweaked scene: ``scene.toml`` (the format `glphong.scenefile` reads), the mesh as
+``mesh.ply`` beside it, and the edited GLSL in ``shaders/``.
+
+The custom uniforms' values are written into the exported shaders as initialisers
+(``uniform float u_warp = 0.3;``), so ``glphong render scene.toml --shaders shaders`` draws
+the picture the page showed.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import re
+import zipfile
+from pathlib import Path
+from typing import Dict, Iterable, Union
+
+import numpy as np
+
+from ..errors import GlphongError
+from ..scene import Scene
+
+FILE_SHADINGS = ("phong", "gouraud", "flat")
+
+
+def scene_toml(scene: Scene, shading: str, mesh_name: str = "mesh.ply",
+               shader_folder: str = "shaders") -> str:
+    """The TOML text of `scene` for `glphong.load_scene`, its mesh at `mesh_name` beside it."""
+    cam = scene.camera
+    mat = scene.material
+    lines = ["# A glphong scene exported by `glphong tweak`.",
+             f"# Render it with its edited shaders:  glphong render scene.toml --shaders {shader_folder}"
+             + ("" if shading in FILE_SHADINGS else f" --shading {shading}") + " -o out.png",
+             f"mesh = {json.dumps(mesh_name)}"]
+    if shading in FILE_SHADINGS:
+        lines.append(f"shading = {json.dumps(shading)}")
+    lines += [f"size = [{cam.width}, {cam.height}]",
+              f"ambient = {_array(scene.ambient)}",
+              f"background = {_array(scene.background)}",
+              "", "[camera]",
+              f"eye = {_array(cam.eye)}", f"target = {_array(cam.target)}", f"up = {_array(cam.up)}"]
+    if cam.fov_x is None:
+        lines.append(f"fov = {_number(cam.fov_y)}")
+    else:  # a pinhole with its own horizontal view: focal 1 and the sensor that gives both angles
+        lines += ["focal = 1.0",
+                  f"sensor_width = {_number(2 * math.tan(math.radians(cam.fov_x) / 2))}",
+                  f"sensor_height = {_number(2 * math.tan(math.radians(cam.fov_y) / 2))}"]
+    for name in ("near", "far"):
+        if getattr(cam, name) is not None:
+            lines.append(f"{name} = {_number(getattr(cam, name))}")
+    lines += ["", "[material]"] + [f"{k} = {_number(getattr(mat, k))}"
+                                   for k in ("ka", "kd", "ks", "shininess")]
+    lines.append(f"color = {_array(mat.color)}")
+    for light in scene.lights:
+        lines += ["", "[[lights]]", f"position = {_array(light.position)}",
+                  f"intensity = {_array(light.intensity)}"]
+    if not scene.lights:
+        # No [[lights]] would mean the default rig; an unlit scene cannot be written, say so.
+        lines += ["", "# The tweak page had no lights; a scene file without [[lights]] gets the "
+                      "default rig."]
+    return "\n".join(lines) + "\n"
+
+
+def mesh_ply(scene: Scene) -> bytes:
+    """The scene's mesh as binary PLY, with its vertex colours (as 8-bit) where it has them."""
+    import trimesh
+
+    mesh = scene.mesh
+    colors = None
+    if mesh.colors is not None:
+        rgb = np.rint(np.asarray(mesh.colors) * 255).astype(np.uint8)
+        colors = np.concatenate([rgb, np.full((len(rgb), 1), 255, np.uint8)], axis=1)
+    tm = trimesh.Trimesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), vertex_colors=colors,
+                         process=False)
+    return tm.export(file_type="ply", encoding="binary")
+
+
+def with_uniform_values(text: str, values: Dict[str, object]) -> str:
+    """`text` with the declarations of the uniforms in `values` given those values as
+    initialisers (float, int, bool, vec3 only)."""
+    for name, value in values.items():
+        pattern = re.compile(r"(\buniform\s+(?:(?:lowp|mediump|highp)\s+)?(float|int|bool|vec3)\s+"
+                             + re.escape(name) + r")\s*(?:=\s*[^;]*)?;")
+
+        def initialise(m, value=value):
+            literal = _glsl_literal(m.group(2), value)
+            return m.group(0) if literal is None else f"{m.group(1)} = {literal};"
+
+        text = pattern.sub(initialise, text)
+    return text
+
+
+def _glsl_literal(gtype: str, value):
+    vector = isinstance(value, (tuple, list))
+    if gtype == "vec3" and vector:
+        return "vec3(" + ", ".join(_glsl_float(v) for v in value) + ")"
+    if vector:
+        return None
+    if gtype == "bool":
+        return "true" if value else "false"
+    if gtype == "int":
+        return str(int(round(float(value))))
+    return _glsl_float(value)
+
+
+def _glsl_float(v) -> str:
+    text = repr(float(v))
+    return text if ("." in text or "e" in text) else text + ".0"
+
+
+def export_files(scene: Scene, shading: str, sources: Dict[str, str],
+                 uniforms: Dict[str, object]) -> Dict[str, bytes]:
+    """{relative path: contents} of the export: scene.toml, mesh.ply, shaders/NAME."""
+    files = {"scene.toml": scene_toml(scene, shading).encode("utf-8"), "mesh.ply": mesh_ply(scene)}
+    for name, text in sorted(sources.items()):
+        files[f"shaders/{name}"] = with_uniform_values(text, uniforms).encode("utf-8")
+    return files
+
+
+def export_zip(scene: Scene, shading: str, sources: Dict[str, str],
+               uniforms: Dict[str, object]) -> bytes:
+    """`export_files` as a zip archive (what the page's "Export scene" downloads)."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
+        for path, data in export_files(scene, shading, sources, uniforms).items():
+            zf.writestr(path, data)
+    return buf.getvalue()
+
+
+def export_folder(folder: Union[str, Path], scene: Scene, shading: str, sources: Dict[str, str],
+                  uniforms: Dict[str, object]) -> Path:
+    """Write `export_files` into `folder` (created if needed); returns the scene.toml path."""
+    folder = Path(folder)
+    try:
+        for path, data in export_files(scene, shading, sources, uniforms).items():
+            target = folder / path
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(data)
+    except OSError as exc:
+        raise GlphongError(f"{folder}: cannot export the scene: {exc.strerror or exc}") from None
+    return folder / "scene.toml"
+
+
+def _number(v) -> str:
+    v = float(v)
+    if not math.isfinite(v):
+        raise GlphongError(f"cannot write {v} in a scene file")
+    return repr(v)
+
+
+def _array(values: Iterable[float]) -> str:
+    return "[" + ", ".join(_number(v) for v in np.asarray(values, dtype=float).ravel()) + "]"

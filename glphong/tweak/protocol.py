@@ -1,0 +1,248 @@
+"""The messages between the tweak page and the server, validated at the boundary.
+
+Page to server (JSON text, one object per message; ``seq`` is an optional counter the page
+uses to match frames to its own changes):
+
+    {"type": "set", "seq": 7, "ka": 0.2, "lights": [{"position": [x, y, z],
+     "intensity": [r, g, b]}], "camera": {"eye": [...], "target": [...], "up": [...]},
+     "uniforms": {"u_warp": 0.3}, ...}     any subset of the fields of `SET_FIELDS`
+    {"type": "source", "seq": 8, "file": "phong.frag", "text": "#version 330 core ..."}
+    {"type": "ping", "seq": 9}
+
+Server to page: JSON text (``init``, ``compiled``, ``shader_error``, ``error``, ``pong``) and
+binary frames: a 4-byte big-endian header length, the header as UTF-8 JSON
+(``{"type": "frame", "seq": ..., "format": "jpeg", ...}``), then the encoded image.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import struct
+from typing import Any, Dict, List, Optional
+
+from ..errors import GlphongError
+
+#: The largest shader source the page may send (UTF-8 bytes).
+MAX_SOURCE_BYTES = 256 * 1024
+#: The largest message: one source plus room for the JSON around it.
+MAX_MESSAGE_BYTES = MAX_SOURCE_BYTES + 16 * 1024
+#: Lights the page may ask for (the GL context may allow fewer; the session checks).
+MAX_LIGHTS = 16
+#: Custom uniforms set at once.
+MAX_UNIFORMS = 64
+
+SET_FIELDS = ("shading", "ka", "kd", "ks", "shininess", "ambient", "background", "lights",
+              "camera", "uniforms")
+MESSAGE_TYPES = ("set", "source", "ping")
+#: Bounds of the material and light fields: wide enough for any scene, finite.
+RANGES = {"ka": (0.0, 100.0), "kd": (0.0, 100.0), "ks": (0.0, 100.0),
+          "shininess": (0.0, 100000.0)}
+MAX_COORDINATE = 1e12
+_UNIFORM_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
+_FILE_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}$")
+
+
+class ProtocolError(GlphongError, ValueError):
+    """A message from the page is malformed; the reply names the field and what was wrong."""
+
+    def __init__(self, message: str, seq: Optional[int] = None):
+        super().__init__(message)
+        self.seq = seq
+
+
+def _reject_constant(name: str):
+    raise ValueError(f"{name} is not a number JSON allows")
+
+
+def parse_message(raw: Any) -> Dict[str, Any]:
+    """Decode and validate one message from the page: a normalised dict (numbers as floats,
+    vectors as 3-tuples), or `ProtocolError`."""
+    if isinstance(raw, (bytes, bytearray)):
+        raise ProtocolError("expected a JSON text message, got a binary one")
+    if not isinstance(raw, str):
+        raise ProtocolError(f"expected a JSON text message, got {type(raw).__name__}")
+    if len(raw) > MAX_MESSAGE_BYTES or len(raw.encode("utf-8", "surrogatepass")) > MAX_MESSAGE_BYTES:
+        raise ProtocolError(f"message too large: {len(raw.encode('utf-8', 'surrogatepass'))} bytes, "
+                            f"the limit is {MAX_MESSAGE_BYTES} (a shader source may have at most "
+                            f"{MAX_SOURCE_BYTES} bytes)")
+    try:
+        msg = json.loads(raw, parse_constant=_reject_constant)
+    except (ValueError, RecursionError) as exc:
+        raise ProtocolError(f"not valid JSON: {exc}") from None
+    if not isinstance(msg, dict):
+        raise ProtocolError(f"expected a JSON object with a \"type\", got a JSON {_json_kind(msg)}")
+    seq = msg.get("seq")
+    if seq is not None and (not _is_int(seq) or not 0 <= seq < 2 ** 53):
+        raise ProtocolError(f"seq: expected a whole number from 0 to 2**53 - 1, got {_show(seq)}")
+    kind = msg.get("type")
+    if kind not in MESSAGE_TYPES:
+        raise ProtocolError(f"type: expected one of {', '.join(map(repr, MESSAGE_TYPES))}, "
+                            f"got {_show(kind)}", seq)
+    try:
+        return _VALIDATORS[kind](msg)
+    except ProtocolError as exc:
+        exc.seq = seq
+        raise
+
+
+def _validate_set(msg: dict) -> dict:
+    _only(msg, ("type", "seq") + SET_FIELDS)
+    out: Dict[str, Any] = {"type": "set", "seq": msg.get("seq")}
+    for name in ("ka", "kd", "ks", "shininess"):
+        if name in msg:
+            lo, hi = RANGES[name]
+            out[name] = number(name, msg[name], lo, hi)
+    if "shading" in msg:
+        value = msg["shading"]
+        if not isinstance(value, str) or not 0 < len(value) <= 64:
+            raise ProtocolError(f"shading: expected a shading mode name, got {_show(value)}")
+        out["shading"] = value
+    if "ambient" in msg:
+        out["ambient"] = vector("ambient", msg["ambient"], 0.0, 100.0)
+    if "background" in msg:
+        out["background"] = vector("background", msg["background"], 0.0, 1.0)
+    if "lights" in msg:
+        out["lights"] = lights(msg["lights"])
+    if "camera" in msg:
+        out["camera"] = camera(msg["camera"])
+    if "uniforms" in msg:
+        out["uniforms"] = uniforms(msg["uniforms"])
+    return out
+
+
+def _validate_source(msg: dict) -> dict:
+    _only(msg, ("type", "seq", "file", "text"))
+    name = msg.get("file")
+    if not isinstance(name, str) or not _FILE_NAME.match(name):
+        raise ProtocolError(f"file: expected a shader file name such as \"phong.frag\", got {_show(name)}")
+    text = msg.get("text")
+    if not isinstance(text, str):
+        raise ProtocolError(f"text: expected the shader source as a string, got {_show(text)}")
+    size = len(text.encode("utf-8", "surrogatepass"))
+    if size > MAX_SOURCE_BYTES:
+        raise ProtocolError(f"text: the source of {name} has {size} bytes, the limit is "
+                            f"{MAX_SOURCE_BYTES}")
+    if "\x00" in text:
+        raise ProtocolError(f"text: the source of {name} contains a NUL character")
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise ProtocolError(f"text: the source of {name} is not valid Unicode") from None
+    return {"type": "source", "seq": msg.get("seq"), "file": name, "text": text}
+
+
+def _validate_ping(msg: dict) -> dict:
+    _only(msg, ("type", "seq"))
+    return {"type": "ping", "seq": msg.get("seq")}
+
+
+_VALIDATORS = {"set": _validate_set, "source": _validate_source, "ping": _validate_ping}
+
+
+# -- field validators ------------------------------------------------------------------------------
+
+def number(name: str, value: Any, lo: float = -MAX_COORDINATE, hi: float = MAX_COORDINATE) -> float:
+    if not _is_number(value) or not math.isfinite(value) or not lo <= value <= hi:
+        raise ProtocolError(f"{name}: expected a number in [{lo:g}, {hi:g}], got {_show(value)}")
+    return float(value)
+
+
+def vector(name: str, value: Any, lo: float = -MAX_COORDINATE, hi: float = MAX_COORDINATE) -> tuple:
+    if not isinstance(value, list) or len(value) != 3:
+        raise ProtocolError(f"{name}: expected a list of 3 numbers in [{lo:g}, {hi:g}], got {_show(value)}")
+    return tuple(number(f"{name}[{i}]", v, lo, hi) for i, v in enumerate(value))
+
+
+def lights(value: Any) -> List[dict]:
+    if not isinstance(value, list) or len(value) > MAX_LIGHTS:
+        raise ProtocolError(f"lights: expected a list of at most {MAX_LIGHTS} lights "
+                            f"{{\"position\": [x, y, z], \"intensity\": [r, g, b]}}, got {_show(value)}")
+    out = []
+    for i, light in enumerate(value):
+        if not isinstance(light, dict):
+            raise ProtocolError(f"lights[{i}]: expected an object with position and intensity, "
+                                f"got {_show(light)}")
+        _only(light, ("position", "intensity"), where=f"lights[{i}]")
+        if "position" not in light:
+            raise ProtocolError(f"lights[{i}]: missing \"position\"")
+        out.append({"position": vector(f"lights[{i}].position", light["position"]),
+                    "intensity": vector(f"lights[{i}].intensity", light.get("intensity", [1, 1, 1]),
+                                        0.0, 1000.0)})
+    return out
+
+
+def camera(value: Any) -> dict:
+    if not isinstance(value, dict):
+        raise ProtocolError(f"camera: expected an object with eye, target and up, got {_show(value)}")
+    _only(value, ("eye", "target", "up"), where="camera")
+    missing = [k for k in ("eye", "target", "up") if k not in value]
+    if missing:
+        raise ProtocolError(f"camera: missing {', '.join(missing)}")
+    return {k: vector(f"camera.{k}", value[k]) for k in ("eye", "target", "up")}
+
+
+def uniforms(value: Any) -> dict:
+    from .session import BUILTIN_UNIFORMS
+
+    if not isinstance(value, dict) or len(value) > MAX_UNIFORMS:
+        raise ProtocolError(f"uniforms: expected an object of at most {MAX_UNIFORMS} "
+                            f"name: value pairs, got {_show(value)}")
+    out = {}
+    for name, v in value.items():
+        if not _UNIFORM_NAME.match(name):
+            raise ProtocolError(f"uniforms: {_show(name)} is not a GLSL identifier")
+        if name in BUILTIN_UNIFORMS:
+            raise ProtocolError(f"uniforms.{name}: a built-in uniform; set it with its own field")
+        if isinstance(v, bool):
+            out[name] = v
+        elif _is_number(v):
+            out[name] = number(f"uniforms.{name}", v)
+        elif isinstance(v, list):
+            out[name] = vector(f"uniforms.{name}", v)
+        else:
+            raise ProtocolError(f"uniforms.{name}: expected a number, a boolean or 3 numbers, "
+                                f"got {_show(v)}")
+    return out
+
+
+# -- frames ------------------------------------------------------------------------------------------
+
+def pack_frame(header: dict, image: bytes) -> bytes:
+    """A binary frame message: header length (4 bytes, big-endian), JSON header, image."""
+    head = json.dumps(header, separators=(",", ":")).encode("utf-8")
+    return struct.pack(">I", len(head)) + head + image
+
+
+def unpack_frame(data: bytes) -> tuple:
+    """(header, image bytes) of a `pack_frame` message."""
+    (n,) = struct.unpack(">I", data[:4])
+    return json.loads(data[4:4 + n].decode("utf-8")), data[4 + n:]
+
+
+# -- helpers -----------------------------------------------------------------------------------------
+
+def _only(msg: dict, allowed: tuple, where: Optional[str] = None) -> None:
+    extra = [k for k in msg if k not in allowed]
+    if extra:
+        what = where or f"a {msg.get('type')!r} message"
+        fields = ", ".join(a for a in allowed if a not in ("type", "seq"))
+        raise ProtocolError(f"unknown field {_show(extra[0])} in {what}; expected {fields or 'none'}")
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _json_kind(value: Any) -> str:
+    return {list: "array", str: "string", bool: "boolean", type(None): "null"}.get(type(value), "number")
+
+
+def _show(value: Any) -> str:
+    text = json.dumps(value) if not isinstance(value, float) or math.isfinite(value) else repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."

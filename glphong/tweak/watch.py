@@ -1,0 +1,158 @@
+"""``glphong watch``: glslViewer-style hot reload from your own editor.
+
+Polls the modification times of the files in a shader folder (and of the scene input); on
+every save it recompiles, re-renders, writes the PNG and prints the time taken, or prints the
+compile error as ``file:line: message``. A bad shader or scene never ends the watch.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Dict, Optional, TextIO, Tuple
+
+from ..errors import GlphongError, ShaderError
+
+#: Editor droppings that must not trigger a render (swap files, backups, temporaries).
+_IGNORED_SUFFIXES = (".swp", ".swx", ".swo", ".tmp", ".bak", "~")
+#: Files looked at in a shader folder (its subfolders too, for includes), at most.
+MAX_WATCHED_FILES = 2000
+Stamps = Dict[str, Tuple[int, int]]
+
+
+def file_stamps(shader_dir: Path, extra: Tuple[Path, ...] = (), skip: Tuple[Path, ...] = ()) -> Stamps:
+    """{path: (mtime_ns, size)} of the visible files under `shader_dir` and of `extra`."""
+    stamps: Stamps = {}
+    skipped = {str(p.resolve()) for p in skip}
+    for root, dirs, files in os.walk(shader_dir):
+        dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+        for name in sorted(files):
+            if name.startswith(".") or name.endswith(_IGNORED_SUFFIXES):
+                continue
+            path = os.path.join(root, name)
+            if os.path.realpath(path) in skipped:
+                continue
+            _stamp(stamps, path)
+            if len(stamps) >= MAX_WATCHED_FILES:
+                return stamps
+    for path in extra:
+        _stamp(stamps, str(path))
+    return stamps
+
+
+def _stamp(stamps: Stamps, path: str) -> None:
+    try:
+        st = os.stat(path)
+    except OSError:
+        stamps[path] = (-1, -1)  # gone (or being replaced): a change too
+        return
+    stamps[path] = (st.st_mtime_ns, st.st_size)
+
+
+def shown_path(path: str) -> str:
+    """`path` relative to the working folder when it lies inside it (as a compiler prints)."""
+    try:
+        rel = os.path.relpath(path)
+    except ValueError:
+        return path
+    return path if rel.startswith("..") else rel
+
+
+def format_shader_error(exc: ShaderError) -> str:
+    """``file:line: message`` with the file shown relative to the working folder."""
+    text = str(exc)
+    if exc.file and text.startswith(exc.file):
+        text = shown_path(exc.file) + text[len(exc.file):]
+    return text
+
+
+class Watcher:
+    """Re-renders `load_scene()` with the programs in `shader_dir` to `output` on each change.
+
+    load_scene: returns the Scene (called again when `input_path` changes); shading: the
+    mode to draw; interval: seconds between polls.
+    """
+
+    def __init__(self, load_scene: Callable, input_path: Optional[Path], shader_dir: Path,
+                 output: Path, *, shading: str = "phong", backend: str = "auto",
+                 interval: float = 0.2, out: TextIO = sys.stdout, err: TextIO = sys.stderr):
+        from ..renderer import Renderer
+
+        self.load_scene = load_scene
+        self.input_path = input_path
+        self.shader_dir = Path(shader_dir)
+        self.output = Path(output)
+        self.shading = shading
+        self.interval = interval
+        self.out, self.err = out, err
+        self.renderer = Renderer(backend, shader_dir=self.shader_dir)
+        if self.renderer.backend == "cpu":
+            self.renderer.close()
+            raise GlphongError("watch: no OpenGL backend could start, and the CPU renderer does "
+                               "not run GLSL programs")
+        self.scene = None
+        self.renders = 0
+
+    def stamps(self) -> Stamps:
+        extra = (self.input_path,) if self.input_path is not None else ()
+        return file_stamps(self.shader_dir, extra, skip=(self.output,))
+
+    def render_once(self, changed: Tuple[str, ...] = ()) -> bool:
+        """Reload what changed and render; print the outcome. True when a PNG was written."""
+        from ..io import save_png
+
+        if self.scene is None or (self.input_path is not None and str(self.input_path) in changed):
+            try:
+                self.scene = self.load_scene()
+            except GlphongError as exc:
+                self._print_error(f"error: {exc}")
+                return False
+        self.renderer.reload_shaders()
+        start = time.perf_counter()
+        try:
+            image = self.renderer.render(self.scene, self.shading)
+        except ShaderError as exc:
+            self._print_error(format_shader_error(exc))
+            return False
+        except GlphongError as exc:
+            self._print_error(f"error: {exc}")
+            return False
+        elapsed = time.perf_counter() - start
+        try:
+            save_png(image, self.output)
+        except GlphongError as exc:
+            self._print_error(f"error: {exc}")
+            return False
+        self.renders += 1
+        h, w = image.shape[:2]
+        what = ", ".join(shown_path(p) for p in changed) if changed else "start"
+        print(f"{shown_path(str(self.output))}: {w}x{h} {self.shading} in "
+              f"{elapsed * 1000:.0f} ms (compile + draw; {what})", file=self.out, flush=True)
+        return True
+
+    def run(self, max_seconds: Optional[float] = None) -> None:
+        """Watch until interrupted (or for `max_seconds`)."""
+        deadline = None if max_seconds is None else time.monotonic() + max_seconds
+        print(f"watching {shown_path(str(self.shader_dir))}"
+              + (f" and {shown_path(str(self.input_path))}" if self.input_path else "")
+              + f" (every {self.interval:g} s; Ctrl-C to stop)", file=self.out, flush=True)
+        last = self.stamps()
+        self.render_once()
+        try:
+            while deadline is None or time.monotonic() < deadline:
+                time.sleep(self.interval)
+                now = self.stamps()
+                if now == last:
+                    continue
+                time.sleep(min(0.05, self.interval))  # let the editor finish its write
+                now = self.stamps()
+                changed = tuple(sorted(p for p in set(now) | set(last) if now.get(p) != last.get(p)))
+                last = now
+                self.render_once(changed)
+        finally:
+            self.renderer.close()
+
+    def _print_error(self, text: str) -> None:
+        print(text, file=self.err, flush=True)

@@ -1,0 +1,435 @@
+"""The tweak server (issue 5) on a real uvicorn at 127.0.0.1 with a free port: the live
+protocol, validation replies, size limits, shader errors, coalescing, what is never served,
+the PNG and the export."""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import socket
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("starlette", reason="the tweak extra (starlette) is not installed")
+pytest.importorskip("uvicorn", reason="the tweak extra (uvicorn) is not installed")
+websockets_sync = pytest.importorskip("websockets.sync.client",
+                                      reason="the tweak extra (websockets >= 12) is not installed")
+
+import glphong
+from glphong.model import default_scene
+from glphong.tweak.protocol import MAX_MESSAGE_BYTES, MAX_SOURCE_BYTES, unpack_frame
+
+ROOT = Path(__file__).resolve().parent.parent
+SIZE = 160
+
+
+def small_scene(width=SIZE, height=SIZE):
+    scene = default_scene()
+    return dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=width, height=height))
+
+
+@pytest.fixture
+def server():
+    from glphong.tweak.server import TweakServer
+    from glphong.tweak.session import TweakSession
+
+    try:
+        session = TweakSession(small_scene()).start()
+    except glphong.BackendUnavailable as exc:
+        pytest.skip(f"no OpenGL backend: {exc}")
+    srv = TweakServer(session).start()
+    yield srv
+    srv.stop()
+    session.close()
+
+
+class Page:
+    """A WebSocket client speaking the page's protocol, with bounded waits."""
+
+    def __init__(self, server, **kw):
+        self._connection = websockets_sync.connect(f"ws://127.0.0.1:{server.port}/ws", max_size=None,
+                                                   open_timeout=10, **kw)
+        self.ws = self._connection.__enter__()
+        self.seq = 0
+        self.init = self.expect("init")
+
+    def close(self):
+        self._connection.__exit__(None, None, None)
+
+    def send(self, **msg):
+        self.seq += 1
+        msg.setdefault("seq", self.seq)
+        self.ws.send(json.dumps(msg))
+        return msg["seq"]
+
+    def send_raw(self, data):
+        self.ws.send(data)
+
+    def recv(self, timeout=15.0):
+        data = self.ws.recv(timeout=timeout)
+        if isinstance(data, bytes):
+            header, image = unpack_frame(data)
+            return header, image
+        return json.loads(data), None
+
+    def expect(self, kind, timeout=15.0, seq=None):
+        """The next message of `kind` (and `seq`, if given); others before it are skipped."""
+        deadline = time.monotonic() + timeout
+        seen = []
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise AssertionError(f"no {kind!r} message (seq {seq}) within {timeout} s; saw {seen}")
+            msg, payload = self.recv(timeout=left)
+            seen.append((msg.get("type"), msg.get("seq")))
+            if msg.get("type") == kind and (seq is None or msg.get("seq") == seq):
+                return (msg, payload) if kind == "frame" else msg
+
+    def frame(self, seq=None, timeout=15.0):
+        header, data = self.expect("frame", timeout, seq)
+        return header, decode(data)
+
+    def quiet_until_pong(self):
+        """Messages that arrive before the reply to a ping sent now."""
+        seq = self.send(type="ping")
+        got = []
+        while True:
+            msg, _ = self.recv()
+            if msg.get("type") == "pong" and msg.get("seq") == seq:
+                return got
+            got.append(msg)
+
+
+def decode(data: bytes) -> np.ndarray:
+    from PIL import Image
+    return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"), dtype=np.float32) / 255
+
+
+@pytest.fixture
+def page(server):
+    p = Page(server)
+    yield p
+    p.close()
+
+
+# -- the protocol -----------------------------------------------------------------------------------
+
+def test_init_describes_the_session_and_a_first_jpeg_follows(page):
+    init = page.init
+    assert init["state"]["shading"] == "phong"
+    assert init["files"]["phong"] == ["lighting.glsl", "phong.vert", "phong.frag"]
+    assert init["files"]["flat"] == ["lighting.glsl", "flat.vert", "flat.geom", "flat.frag"]
+    assert "phong_lighting" in init["sources"]["lighting.glsl"]
+    assert init["limits"]["max_source_bytes"] == MAX_SOURCE_BYTES
+    assert len(init["state"]["lights"]) == 3
+    header, data = page.expect("frame")
+    assert data[:3] == b"\xff\xd8\xff" and header["format"] == "jpeg"
+    assert (header["width"], header["height"]) == (SIZE, SIZE)
+    assert decode(data).shape == (SIZE, SIZE, 3)
+
+
+def test_a_slider_change_gives_a_new_image_that_acknowledges_it(page):
+    _, before = page.frame()
+    seq = page.send(type="set", kd=0.0, ks=0.0)
+    header, after = page.frame(seq=seq)
+    assert header["seq"] == seq
+    assert after.mean() < before.mean() - 0.02  # no diffuse or specular light: darker
+    seq = page.send(type="set", background=[1.0, 0.0, 0.0])
+    _, red = page.frame(seq=seq)
+    assert np.allclose(red[0, 0], [1, 0, 0], atol=0.05)  # the corner is background
+
+
+def test_shading_and_lights_can_change(page):
+    page.frame()
+    seq = page.send(type="set", shading="flat", lights=[])
+    header, image = page.frame(seq=seq)
+    assert header["shading"] == "flat"
+    seq = page.send(type="set", lights=[{"position": [0, 0, 30], "intensity": [1, 1, 1]}] * 5)
+    header, lit = page.frame(seq=seq)
+    assert lit.mean() > image.mean() + 0.02
+
+
+BAD_MESSAGES = [
+    ("not json at all", "not valid JSON"),
+    ("[1, 2, 3]", "expected a JSON object"),
+    ('{"seq": 1}', "type: expected one of"),
+    ('{"type": "launch-missiles"}', "type: expected one of"),
+    ('{"type": "set", "ka": "abc"}', "ka: expected a number"),
+    ('{"type": "set", "ka": -1}', "ka: expected a number in [0, 100]"),
+    ('{"type": "set", "ka": NaN}', "not valid JSON"),
+    ('{"type": "set", "ks": true}', "ks: expected a number"),
+    ('{"type": "set", "ka": 0.5, "colour": 1}', "unknown field \"colour\""),
+    ('{"type": "set", "seq": -4, "ka": 0.5}', "seq: expected a whole number"),
+    ('{"type": "set", "seq": "x"}', "seq: expected a whole number"),
+    ('{"type": "set", "ambient": [1, 2]}', "ambient: expected a list of 3 numbers"),
+    ('{"type": "set", "background": [2, 0, 0]}', "background[0]: expected a number in [0, 1]"),
+    ('{"type": "set", "lights": [{"position": [1, 2]}]}', "lights[0].position: expected a list of 3"),
+    ('{"type": "set", "lights": [{"intensity": [1, 1, 1]}]}', "lights[0]: missing \"position\""),
+    ('{"type": "set", "lights": {"position": [1, 2, 3]}}', "lights: expected a list"),
+    ('{"type": "set", "lights": [' + ",".join(['{"position": [0, 0, 1]}'] * 17) + "]}",
+     "lights: expected a list of at most 16"),
+    ('{"type": "set", "camera": {"eye": [0, 0, 1], "target": [0, 0, 1], "up": [0, 1, 0]}}',
+     "eye, target: expected two different points"),
+    ('{"type": "set", "camera": {"eye": [0, 0, 1]}}', "camera: missing target, up"),
+    ('{"type": "set", "shading": "toon"}', "shading: expected one of"),
+    ('{"type": "set", "uniforms": {"u_mvp": 1}}', "uniforms.u_mvp: a built-in uniform"),
+    ('{"type": "set", "uniforms": {"1bad": 1}}', "is not a GLSL identifier"),
+    ('{"type": "set", "uniforms": {"u_x": "red"}}', "uniforms.u_x: expected a number, a boolean"),
+    ('{"type": "source", "file": "../../etc/passwd", "text": "x"}', "file: expected a shader file name"),
+    ('{"type": "source", "file": "nope.frag", "text": "x"}', "'nope.frag' is not one of this session"),
+    ('{"type": "source", "file": "phong.frag"}', "text: expected the shader source"),
+    ('{"type": "source", "file": "phong.frag", "text": "a\\u0000b"}', "NUL"),
+    ("[" * 100000 + "]" * 100000, "not valid JSON"),
+]
+
+
+def test_malformed_messages_get_an_error_reply_and_the_server_lives_on(page):
+    page.frame()
+    for raw, expected in BAD_MESSAGES:
+        page.send_raw(raw)
+        reply = page.expect("error")
+        assert expected in reply["message"], (raw[:80], reply)
+    page.send_raw(b"\x00\x01binary")
+    assert "binary" in page.expect("error")["message"]
+    # The error reply names the message it answers when the message had a valid seq.
+    page.send_raw('{"type": "set", "seq": 77, "kd": "much"}')
+    assert page.expect("error")["seq"] == 77
+    # Alive, and the refused messages changed nothing: the next frame is the valid change's.
+    assert page.quiet_until_pong() == []
+    seq = page.send(type="set", ka=0.5)
+    header, _ = page.frame(seq=seq)
+    assert header["seq"] == seq
+
+
+def test_a_shader_source_over_the_size_limit_is_refused(server, page):
+    page.frame()
+    text = "// " + "x" * MAX_SOURCE_BYTES + "\n"
+    page.send(type="source", file="phong.frag", text=text)
+    reply = page.expect("error")
+    assert f"the limit is {MAX_SOURCE_BYTES}" in reply["message"]
+    page.send_raw(json.dumps({"type": "source", "file": "phong.frag", "text": "y" * (4 * MAX_SOURCE_BYTES)}))
+    reply = page.expect("error")
+    assert "message too large" in reply["message"] and str(MAX_MESSAGE_BYTES) in reply["message"]
+    assert page.quiet_until_pong() == []
+    other = Page(server)  # a new page sees the sources unchanged
+    try:
+        assert other.init["sources"]["phong.frag"] == page.init["sources"]["phong.frag"]
+    finally:
+        other.close()
+
+
+def _break(text: str, after: str, line: str):
+    """`text` with `line` inserted after the first line containing `after`; its line number."""
+    lines = text.split("\n")
+    at = next(i for i, l in enumerate(lines) if after in l) + 1
+    lines.insert(at, line)
+    return "\n".join(lines), at + 1
+
+
+def test_a_compile_error_names_file_and_line_and_the_good_program_stays_active(page):
+    _, good = page.frame()
+    frag = page.init["sources"]["phong.frag"]
+    broken, line = _break(frag, "void main()", "    this is not glsl;")
+    seq = page.send(type="source", file="phong.frag", text=broken)
+    err = page.expect("shader_error", seq=seq)
+    assert err["file"] == "phong.frag" and err["line"] == line, err
+    assert err["text"].startswith(f"phong.frag:{line}: ")
+    assert "glphong-tweak-" not in err["text"]  # the session folder is not the page's business
+    assert page.quiet_until_pong() == []  # no new image for a source that does not compile
+    # Sliders still render, with the last good program.
+    seq = page.send(type="set", ka=0.9)
+    header, image = page.frame(seq=seq)
+    assert image.mean() > good.mean()
+    # An error in the include is reported against the include. (A syntax error: Mesa gives
+    # semantic errors in an included file the main file's string number; see test_shader_dir.)
+    page.send(type="source", file="phong.frag", text=frag)
+    lighting = page.init["sources"]["lighting.glsl"]
+    bad_lighting, line = _break(lighting, "vec3 total =", "    total += ;")
+    seq = page.send(type="source", file="lighting.glsl", text=bad_lighting)
+    err = page.expect("shader_error", seq=seq)
+    assert (err["file"], err["line"]) == ("lighting.glsl", line), err
+    # Fixing both compiles and gives a new image.
+    page.send(type="source", file="lighting.glsl", text=lighting)
+    fixed = frag.replace("f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);",
+                         "f_color = vec4(0.5 * phong_lighting(v_position, v_normal, v_color), 1.0);")
+    assert fixed != frag
+    seq = page.send(type="source", file="phong.frag", text=fixed)
+    page.expect("compiled", seq=seq)
+    _, darker = page.frame(seq=seq)
+    assert darker.mean() < image.mean() - 0.02
+
+
+def test_uniforms_declared_in_glsl_are_found_and_set(page):
+    _, plain = page.frame()
+    frag = page.init["sources"]["phong.frag"]
+    text = frag.replace("out vec4 f_color;", "out vec4 f_color;\nuniform float u_warp;\n"
+                        "uniform vec3 u_tint = vec3(1.0, 1.0, 1.0);\nuniform bool u_flip;\n"
+                        "uniform int u_steps;\nuniform float u_unused;\nuniform vec2 u_pair;")
+    text = text.replace("f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);",
+                        "vec3 c = phong_lighting(v_position, v_normal, v_color) * u_tint * (1.0 - u_warp);\n"
+                        "    if (u_flip) c = vec3(1.0) - c;\n"
+                        "    f_color = vec4(c + (float(u_steps) + vec3(u_pair, 0.0)) * 1e-4, 1.0);")
+    seq = page.send(type="source", file="phong.frag", text=text)
+    compiled = page.expect("compiled", seq=seq)
+    found = {u["name"]: u for u in compiled["uniforms"]}
+    assert set(found) == {"u_warp", "u_tint", "u_flip", "u_steps", "u_pair"}
+    assert found["u_warp"]["type"] == "float" and found["u_warp"]["supported"]
+    assert found["u_tint"]["type"] == "vec3" and found["u_tint"]["default"] == [1.0, 1.0, 1.0]
+    assert found["u_flip"]["type"] == "bool" and found["u_steps"]["type"] == "int"
+    assert found["u_pair"]["type"] == "vec2" and not found["u_pair"]["supported"]
+    assert compiled["unused"] == ["u_unused"]
+    _, same = page.frame(seq=seq)
+    assert np.abs(same - plain).mean() < 1 / 255
+    seq = page.send(type="set", uniforms={"u_warp": 0.5})
+    _, half = page.frame(seq=seq)
+    mask = np.abs(plain - plain[0, 0]).sum(2) > 0.1  # the object, not the background
+    ratio = half[mask].mean() / plain[mask].mean()
+    assert 0.4 < ratio < 0.6, ratio
+    seq = page.send(type="set", uniforms={"u_warp": 0.0, "u_tint": [1.0, 0.0, 0.0]})
+    _, red = page.frame(seq=seq)
+    # Red only (edge pixels excepted: JPEG mixes them with the grey background).
+    assert np.percentile(red[mask][:, 1:], 75) < 0.05 < 0.15 < plain[mask][:, 1:].mean()
+    assert red[mask][:, 0].mean() > 0.2
+
+
+def test_a_burst_of_changes_renders_the_latest_state_not_a_queue():
+    from glphong.tweak.server import TweakServer
+    from glphong.tweak.session import TweakSession
+
+    # A large image makes each frame slow enough for a burst to arrive during one.
+    try:
+        session = TweakSession(small_scene(1600, 1600)).start()
+    except glphong.BackendUnavailable as exc:
+        pytest.skip(f"no OpenGL backend: {exc}")
+    with TweakServer(session) as server:
+        page = Page(server)
+        try:
+            page.frame(timeout=30)
+            last = None
+            for i in range(40):
+                last = page.send(type="set", ka=0.01 * i)
+            frames = []
+            while True:
+                header, data = page.expect("frame", timeout=30)
+                if header["seq"] is not None:  # not the frames of the page's arrival
+                    frames.append(header["seq"])
+                if header["seq"] == last:
+                    break
+            assert len(frames) <= 8, frames  # coalesced: a few frames, not one per change
+            assert frames == sorted(frames)
+            assert page.quiet_until_pong() == []  # and nothing stale arrives after the latest
+        finally:
+            page.close()
+            session.close()
+
+
+# -- HTTP --------------------------------------------------------------------------------------------
+
+def raw_get(port: int, target: str, host: str = "127.0.0.1") -> tuple:
+    """(status, headers text, body) of a GET with the request target sent exactly as given."""
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as sock:
+        sock.sendall(f"GET {target} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n".encode("latin-1"))
+        data = b""
+        while True:
+            chunk = sock.recv(65536)
+            if not chunk:
+                break
+            data += chunk
+    head, _, body = data.partition(b"\r\n\r\n")
+    status = int(head.split(b" ", 2)[1])
+    return status, head.decode("latin-1"), body
+
+
+TRAVERSALS = [
+    "/../../etc/passwd", "/static/../../etc/passwd", "/static/..%2F..%2Fetc%2Fpasswd",
+    "/static/%2e%2e/%2e%2e/etc/passwd", "/%2e%2e/%2e%2e/etc/passwd",
+    "/static/%2e%2e%2f%2e%2e%2fetc%2fpasswd", "/static/%252e%252e%252fetc%252fpasswd",
+    "/static/....//....//etc/passwd", "/static//etc/passwd", "/static/%2Fetc%2Fpasswd",
+    "/static/..%5c..%5cetc%5cpasswd", "/static/..\\..\\server.py", "/static/../server.py",
+    "/static/%2e%2e/server.py", "/static/..%2fsession.py", "//etc/passwd", "/etc/passwd",
+    "/static/app.js%00.html", "/static/.%2e/.%2e/etc/passwd", "/static/%c0%ae%c0%ae/etc/passwd",
+    "/index.html/../../etc/passwd", "/static/", "/static", "/export.zip/../../etc/passwd",
+]
+
+
+@pytest.mark.parametrize("target", TRAVERSALS)
+def test_paths_outside_the_page_files_are_never_served(server, target):
+    status, head, body = raw_get(server.port, target)
+    assert status in (400, 404), (target, status)
+    assert b"root:" not in body and b"import " not in body and b"def " not in body
+
+
+def test_the_page_files_are_served_with_their_types(server):
+    status, head, body = raw_get(server.port, "/")
+    assert status == 200 and b"<textarea" in body and "text/html" in head
+    assert "content-security-policy: default-src 'self'" in head.lower()
+    status, head, body = raw_get(server.port, "/static/app.js")
+    assert status == 200 and "text/javascript" in head and b"WebSocket" in body
+    status, head, _ = raw_get(server.port, "/static/style.css")
+    assert status == 200 and "text/css" in head
+
+
+def test_other_hosts_and_origins_are_refused(server):
+    status, _, _ = raw_get(server.port, "/", host="evil.example")
+    assert status == 400  # DNS rebinding: the page answers only to its own names
+    with pytest.raises(Exception) as info:
+        Page(server, origin="http://evil.example")
+    assert "403" in str(info.value) or "1008" in str(info.value)
+
+
+def test_snapshot_is_a_png_of_the_current_state(server, page):
+    import httpx
+
+    seq = page.send(type="set", background=[0.0, 0.0, 1.0])
+    page.frame(seq=seq)
+    r = httpx.get(f"http://127.0.0.1:{server.port}/snapshot.png", timeout=20)
+    assert r.status_code == 200 and r.headers["content-type"] == "image/png"
+    assert r.content[:8] == b"\x89PNG\r\n\x1a\n"
+    image = decode(r.content)
+    assert image.shape == (SIZE, SIZE, 3) and tuple(image[0, 0]) == (0.0, 0.0, 1.0)
+
+
+def test_export_is_a_toml_scene_that_load_scene_reads_with_the_edited_shaders(server, page, tmp_path):
+    import httpx
+
+    if not (ROOT / "glphong" / "scenefile.py").is_file():
+        pytest.skip("glphong/scenefile.py (TOML scene files) is not in this checkout yet")
+    page.frame()
+    frag = page.init["sources"]["phong.frag"]
+    text = frag.replace("out vec4 f_color;", "out vec4 f_color;\nuniform float u_warp;").replace(
+        "f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);",
+        "f_color = vec4(phong_lighting(v_position, v_normal, v_color) * (1.0 - u_warp), 1.0);")
+    page.send(type="source", file="phong.frag", text=text)
+    seq = page.send(type="set", uniforms={"u_warp": 0.25}, ka=0.3, shininess=12.0,
+                    lights=[{"position": [3, 4, 12], "intensity": [0.9, 0.8, 0.7]}])
+    page.frame(seq=seq)
+    png = httpx.get(f"http://127.0.0.1:{server.port}/snapshot.png", timeout=20).content
+    r = httpx.get(f"http://127.0.0.1:{server.port}/export.zip", timeout=20)
+    assert r.status_code == 200
+    zipfile.ZipFile(io.BytesIO(r.content)).extractall(tmp_path)
+    assert (tmp_path / "shaders" / "lighting.glsl").is_file()
+    exported = (tmp_path / "shaders" / "phong.frag").read_text()
+    assert "uniform float u_warp = 0.25;" in exported
+    scene = glphong.load_scene(tmp_path / "scene.toml")
+    assert scene.material.ka == 0.3 and scene.material.shininess == 12.0
+    assert len(scene.lights) == 1 and np.allclose(scene.lights[0].intensity, [0.9, 0.8, 0.7])
+    assert (scene.camera.width, scene.camera.height) == (SIZE, SIZE)
+    with glphong.Renderer(shader_dir=tmp_path / "shaders") as r:
+        again = r.render(scene, "phong")
+    diff = glphong.compare(again, decode(png))
+    assert diff.frac_over(2 / 255) < 0.005, diff.summary()  # the mesh colours went through 8-bit PLY
+
+
+def test_import_glphong_does_not_load_the_server_stack():
+    code = ("import sys, glphong, glphong.cli; glphong.cli.build_parser(); "
+            "print(sorted(m for m in ('starlette', 'uvicorn', 'websockets') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
