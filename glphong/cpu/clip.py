@@ -50,7 +50,8 @@ class ClippedTriangles(NamedTuple):
 def transform(vertices: np.ndarray, mvp: np.ndarray) -> np.ndarray:
     """Clip coordinates (V, 4) of world `vertices` (V, 3) under the 4 x 4 matrix `mvp`."""
     v = np.asarray(vertices, dtype=np.float64)
-    return v @ np.asarray(mvp, dtype=np.float64)[:, :3].T + mvp[:, 3]
+    m = np.asarray(mvp, dtype=np.float64)
+    return v @ np.ascontiguousarray(m[:, :3].T) + m[:, 3]
 
 
 def clip_triangles(corners: np.ndarray) -> ClippedTriangles:
@@ -59,14 +60,14 @@ def clip_triangles(corners: np.ndarray) -> ClippedTriangles:
     are dropped, and the rest are cut (Sutherland-Hodgman, vectorised over the triangles that
     cross a plane) into convex polygons, then fanned back into triangles."""
     corners = np.asarray(corners, dtype=np.float64)
-    dist = corners @ PLANES.T  # (T, 3, planes)
-    inside = dist >= 0
-    whole = inside.all(axis=(1, 2))
-    dropped = (~inside).all(axis=1).any(axis=1)
+    whole, dropped = _outcodes(corners)
     cut = np.flatnonzero(~whole & ~dropped)
-    kept = np.flatnonzero(whole)
     if len(cut) == 0:
+        if whole.all():  # the common case: nothing to cut, nothing to copy
+            return ClippedTriangles(corners, np.arange(len(corners)), None)
+        kept = np.flatnonzero(whole)
         return ClippedTriangles(corners[kept], kept, None)
+    kept = np.flatnonzero(whole)
     poly, weights, count = _clip_polygons(corners[cut])
     pieces_clip, pieces_w, pieces_parent = [], [], []
     for k in range(1, MAX_CORNERS - 1):  # fan (0, k, k+1)
@@ -82,6 +83,19 @@ def clip_triangles(corners: np.ndarray) -> ClippedTriangles:
     parent = np.concatenate([kept, *pieces_parent])
     order = np.argsort(parent, kind="stable")
     return ClippedTriangles(clip[order], parent[order], w[order])
+
+
+def _outcodes(corners: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """(wholly inside (T,), wholly outside some plane (T,)) for triangles (T, 3, 4). Written
+    plane by plane on the corners' columns: much faster than a (T, 3, 4) @ (4, 6) product."""
+    whole = np.ones(len(corners), bool)
+    dropped = np.zeros(len(corners), bool)
+    for plane in PLANES:
+        d = sum(corners[:, :, i] * plane[i] for i in range(4) if plane[i] != 0)  # (T, 3)
+        inside = d >= 0
+        whole &= inside[:, 0] & inside[:, 1] & inside[:, 2]
+        dropped |= ~(inside[:, 0] | inside[:, 1] | inside[:, 2])
+    return whole, dropped
 
 
 def _clip_polygons(tris: np.ndarray):
@@ -133,9 +147,8 @@ def viewport(clip: np.ndarray, width: int, height: int) -> Tuple[np.ndarray, np.
     1/w (T, 3) of clip coordinates (T, 3, 4): GL's perspective divide and viewport transform
     (depth range [0, 1]), with y flipped so that row 0 is the top of the picture."""
     inv_w = 1.0 / clip[..., 3]
-    ndc = clip[..., :3] * inv_w[..., None]
-    screen = np.empty(ndc.shape)
-    screen[..., 0] = (ndc[..., 0] + 1.0) * (width / 2.0)
-    screen[..., 1] = (1.0 - ndc[..., 1]) * (height / 2.0)
-    screen[..., 2] = ndc[..., 2] * 0.5 + 0.5
+    screen = np.empty(clip.shape[:-1] + (3,))
+    screen[..., 0] = (clip[..., 0] * inv_w + 1.0) * (width / 2.0)
+    screen[..., 1] = (1.0 - clip[..., 1] * inv_w) * (height / 2.0)
+    screen[..., 2] = clip[..., 2] * inv_w * 0.5 + 0.5
     return screen, inv_w

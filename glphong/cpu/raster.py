@@ -44,8 +44,8 @@ import numpy as np
 
 #: llvmpipe snaps window coordinates to 1/2**SUBPIXEL_BITS pixel.
 SUBPIXEL_BITS = 8
-#: Candidate pixels examined per batch: bounds memory (about 150 bytes each at the peak).
-BATCH_SIZE = 1 << 20
+#: Candidate pixels examined per batch: bounds memory (about 250 bytes each at the peak).
+BATCH_SIZE = 1 << 19
 #: Pixel rows expanded at once (about 60 bytes each).
 ROW_BATCH = 1 << 20
 #: Depth buffer resolution: GL's 24-bit depth buffer.
@@ -101,87 +101,127 @@ def rasterize(screen: np.ndarray, width: int, height: int, inv_w: Optional[np.nd
     """
     screen = np.asarray(screen, dtype=np.float64)
     n_tris = len(screen)
-    xy = snap(screen[:, :, :2])
-    x, y = xy[:, :, 0], xy[:, :, 1]
-    # Edge k runs from corner k+1 to corner k+2, opposite corner k.
-    xa, ya = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
-    dx, dy = np.roll(x, -2, axis=1) - xa, np.roll(y, -2, axis=1) - ya
-    area2 = dx[:, 0] * (y[:, 0] - ya[:, 0]) - dy[:, 0] * (x[:, 0] - xa[:, 0])
-    sign = np.sign(area2)
-    # Fill rule: gradient of the normalised edge function (interior positive) is
-    # (-sign*dy, sign*dx); the edge owns its samples if it is a left or a bottom edge.
-    gx, gy = -sign[:, None] * dy, sign[:, None] * dx
-    owns = (gx > 0) | ((gx == 0) & (gy < 0))
-    col0 = np.maximum(np.ceil(x.min(1) - 0.5), 0)
-    col1 = np.minimum(np.floor(x.max(1) - 0.5), width - 1)
-    row0 = np.maximum(np.ceil(y.min(1) - 0.5), 0)
-    row1 = np.minimum(np.floor(y.max(1) - 0.5), height - 1)
-    with np.errstate(invalid="ignore"):
-        keep = (area2 != 0) & np.isfinite(area2) & (col1 >= col0) & (row1 >= row0)
-    ids = np.flatnonzero(keep)
-    n_rows = (row1[ids] - row0[ids] + 1).astype(np.int64)
+    tris = _setup(screen, width, height, inv_w)
+    n_rows = tris.row1 - tris.row0 + 1
     for r_begin, r_end in _chunks(n_rows, ROW_BATCH):
-        t = ids[r_begin:r_end]
-        # One entry per (triangle, pixel row) of the bounding box.
-        tri_r = np.repeat(t, n_rows[r_begin:r_end])
-        row_r = _repeat_ranges(row0[t], n_rows[r_begin:r_end])
-        c0, c1 = _row_spans(tri_r, row_r + 0.5, xa, ya, dx, dy, sign, col0, col1)
+        # One entry per (triangle, pixel row) of the bounding box; k indexes `tris`.
+        k_r = np.repeat(np.arange(r_begin, r_end), n_rows[r_begin:r_end])
+        row_r = _repeat_ranges(tris.row0[r_begin:r_end], n_rows[r_begin:r_end])
+        c0, c1 = _row_spans(tris, k_r, row_r + 0.5)
         n_cols = np.maximum(c1 - c0 + 1, 0)
         for p_begin, p_end in _chunks(n_cols, batch_size):
             counts = n_cols[p_begin:p_end]
-            frags = _fragments(np.repeat(tri_r[p_begin:p_end], counts),
+            frags = _fragments(tris, np.repeat(k_r[p_begin:p_end], counts),
                                np.repeat(row_r[p_begin:p_end], counts),
-                               _repeat_ranges(c0[p_begin:p_end], counts),
-                               xa, ya, dx, dy, sign, owns, area2, screen[:, :, 2], inv_w)
+                               _repeat_ranges(c0[p_begin:p_end], counts))
             if len(frags.tri):
                 yield frags
             if progress is not None:
-                progress(int(tri_r[p_end - 1]), n_tris)
+                progress(int(tris.ids[k_r[p_end - 1]]), n_tris)
     if progress is not None:
         progress(n_tris, n_tris)
 
 
-def _row_spans(tri, yc, xa, ya, dx, dy, sign, col0, col1):
-    """First and last candidate column of each (triangle, row): where the row's centre line
-    crosses the triangle, widened by a hair so the exact test below decides the boundary."""
-    lo = np.full(len(tri), -np.inf)
-    hi = np.full(len(tri), np.inf)
-    empty = np.zeros(len(tri), bool)
-    s = sign[tri]
-    for k in range(3):
-        sdy = s * dy[tri, k]
-        c = s * dx[tri, k] * (yc - ya[tri, k])  # e(x) = c - sdy * (x - xa) >= 0 inside
+class _Triangles(NamedTuple):
+    """Per-triangle set-up of the triangles that can cover a pixel centre, K of them.
+
+    ids: (K,) their index in the input. Edge k runs from corner k+1 to corner k+2 (opposite
+    corner k): it starts at (xa, ya) and has direction (dx, dy), all (K, 3) snapped. sign:
+    (K,) sign of twice the area `area2`. owns: (K, 3) the fill rule's verdict for samples
+    exactly on each edge. z, inv_w: (K, 3). col0..col1, row0..row1: the bounding box's
+    pixel centres, clamped to the image.
+    """
+
+    ids: np.ndarray
+    xa: np.ndarray
+    ya: np.ndarray
+    dx: np.ndarray
+    dy: np.ndarray
+    sign: np.ndarray
+    area2: np.ndarray
+    owns: np.ndarray
+    z: np.ndarray
+    inv_w: Optional[np.ndarray]
+    col0: np.ndarray
+    col1: np.ndarray
+    row0: np.ndarray
+    row1: np.ndarray
+
+
+def _setup(screen: np.ndarray, width: int, height: int, inv_w) -> _Triangles:
+    x = snap(screen[:, :, 0])
+    y = snap(screen[:, :, 1])
+    with np.errstate(invalid="ignore"):
+        col0 = np.maximum(np.ceil(_min3(x) - 0.5), 0)
+        col1 = np.minimum(np.floor(_max3(x) - 0.5), width - 1)
+        row0 = np.maximum(np.ceil(_min3(y) - 0.5), 0)
+        row1 = np.minimum(np.floor(_max3(y) - 0.5), height - 1)
+        # Most triangles of a fine mesh cover no pixel centre at all: drop them first.
+        ids = np.flatnonzero((col1 >= col0) & (row1 >= row0))
+    x, y = x[ids], y[ids]
+    xa, ya = x[:, [1, 2, 0]], y[:, [1, 2, 0]]
+    dx, dy = x[:, [2, 0, 1]] - xa, y[:, [2, 0, 1]] - ya
+    area2 = dx[:, 0] * (y[:, 0] - ya[:, 0]) - dy[:, 0] * (x[:, 0] - xa[:, 0])
+    ok = np.flatnonzero((area2 != 0) & np.isfinite(area2))
+    if len(ok) < len(ids):
+        ids, xa, ya, dx, dy, area2 = ids[ok], xa[ok], ya[ok], dx[ok], dy[ok], area2[ok]
+    sign = np.sign(area2)
+    # Fill rule: the normalised edge function (interior positive) has gradient
+    # (-sign*dy, sign*dx); the edge owns its samples if it is a left or a bottom edge.
+    gx, gy = -sign[:, None] * dy, sign[:, None] * dx
+    owns = (gx > 0) | ((gx == 0) & (gy < 0))
+    return _Triangles(ids, xa, ya, dx, dy, sign, area2, owns, screen[ids, :, 2],
+                      None if inv_w is None else np.asarray(inv_w, dtype=np.float64)[ids],
+                      col0[ids].astype(np.int64), col1[ids].astype(np.int64),
+                      row0[ids].astype(np.int64), row1[ids].astype(np.int64))
+
+
+def _min3(a: np.ndarray) -> np.ndarray:
+    # Reductions over a length-3 axis are slow in NumPy; two elementwise minima are not.
+    return np.minimum(np.minimum(a[:, 0], a[:, 1]), a[:, 2])
+
+
+def _max3(a: np.ndarray) -> np.ndarray:
+    return np.maximum(np.maximum(a[:, 0], a[:, 1]), a[:, 2])
+
+
+def _row_spans(tris: _Triangles, k: np.ndarray, yc: np.ndarray):
+    """First and last candidate column of each (triangle k, row centre yc): where the row's
+    centre line crosses the triangle, widened by a hair so that the exact test decides."""
+    lo = np.full(len(k), -np.inf)
+    hi = np.full(len(k), np.inf)
+    empty = np.zeros(len(k), bool)
+    s = tris.sign[k]
+    for e in range(3):
+        sdy = s * tris.dy[k, e]
+        c = s * tris.dx[k, e] * (yc - tris.ya[k, e])  # edge(x) = c - sdy * (x - xa) >= 0
         with np.errstate(divide="ignore", invalid="ignore"):
-            bound = xa[tri, k] + c / sdy
+            bound = tris.xa[k, e] + c / sdy
         lo = np.where(sdy < 0, np.maximum(lo, bound), lo)
         hi = np.where(sdy > 0, np.minimum(hi, bound), hi)
         empty |= (sdy == 0) & (c < 0)
     eps = 1e-6
-    c0 = np.maximum(np.ceil(lo - 0.5 - eps), col0[tri])
-    c1 = np.minimum(np.floor(hi - 0.5 + eps), col1[tri])
+    c0 = np.maximum(np.ceil(lo - 0.5 - eps), tris.col0[k])
+    c1 = np.minimum(np.floor(hi - 0.5 + eps), tris.col1[k])
     c1 = np.where(empty, c0 - 1, c1)
     return c0.astype(np.int64), c1.astype(np.int64)
 
 
-def _fragments(tri, rows, cols, xa, ya, dx, dy, sign, owns, area2, z, inv_w) -> Fragments:
+def _fragments(tris: _Triangles, k: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> Fragments:
     """The exact inside test (edge functions with the fill rule) and the weights."""
-    px = cols + 0.5
-    py = rows + 0.5
-    edge = np.empty((len(tri), 3))
-    inside = np.ones(len(tri), bool)
-    s = sign[tri]
-    for k in range(3):
-        e = dx[tri, k] * (py - ya[tri, k]) - dy[tri, k] * (px - xa[tri, k])
-        e_in = e * s
-        inside &= (e_in > 0) | ((e_in == 0) & owns[tri, k])
-        edge[:, k] = e
-    tri, rows, cols, edge = tri[inside], rows[inside], cols[inside], edge[inside]
-    bary = edge / area2[tri, None]
-    depth = np.einsum("ij,ij->i", bary, z[tri])
-    if inv_w is not None:
-        bary = bary * inv_w[tri]
-        bary /= bary.sum(axis=1, keepdims=True)
-    return Fragments(tri, rows, cols, bary, depth)
+    px = (cols + 0.5)[:, None]
+    py = (rows + 0.5)[:, None]
+    edge = tris.dx[k] * (py - tris.ya[k]) - tris.dy[k] * (px - tris.xa[k])  # (P, 3), exact
+    e_in = edge * tris.sign[k, None]
+    ok = (e_in > 0) | ((e_in == 0) & tris.owns[k])
+    inside = ok[:, 0] & ok[:, 1] & ok[:, 2]
+    k, rows, cols, edge = k[inside], rows[inside], cols[inside], edge[inside]
+    bary = edge / tris.area2[k, None]
+    depth = np.einsum("ij,ij->i", bary, tris.z[k])
+    if tris.inv_w is not None:
+        bary *= tris.inv_w[k]
+        bary /= (bary[:, 0] + bary[:, 1] + bary[:, 2])[:, None]
+    return Fragments(tris.ids[k], rows, cols, bary, depth)
 
 
 # -- depth -------------------------------------------------------------------------------------

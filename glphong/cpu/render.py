@@ -25,19 +25,24 @@ SHADE_BATCH = 1 << 18
 PROGRESS_DELAY_S = 2.0
 
 
+#: Share of the progress bar given to rasterising (the rest: shading the visible pixels).
+RASTER_SHARE = 0.75
+
+
 @contextmanager
-def _progress(total: int):
-    """A tqdm bar on stderr that shows itself after PROGRESS_DELAY_S, and never when stderr
-    is not a terminal. Yields ``advance(n)``."""
+def _progress():
+    """A tqdm bar on stderr, in percent, that shows itself after PROGRESS_DELAY_S and never
+    when stderr is not a terminal. Yields ``advance(fraction)``."""
     try:
         from tqdm import tqdm
     except ImportError:  # pragma: no cover - tqdm is a dependency
-        yield lambda n: None
+        yield lambda fraction: None
         return
-    bar = tqdm(total=total, desc="glphong cpu", unit="step", delay=PROGRESS_DELAY_S,
-               disable=None, file=sys.stderr, leave=False, dynamic_ncols=True)
+    bar = tqdm(total=100.0, desc="glphong cpu", delay=PROGRESS_DELAY_S, disable=None,
+               file=sys.stderr, leave=False, dynamic_ncols=True,
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}")
     try:
-        yield bar.update
+        yield lambda fraction: bar.update(100.0 * fraction)
     finally:
         bar.close()
 
@@ -57,15 +62,15 @@ def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
     if shading == "flat":  # as flat.geom: a face without a normal is not drawn
         faces = faces[np.any(face_normals(mesh.vertices, faces) != 0, axis=1)]
 
-    pieces = clip_triangles(transform(mesh.vertices, scene.mvp())[faces])
-    screen, inv_w = viewport(pieces.clip, width, height)
-    depth = DepthBuffer(width, height)
-    n_pieces = len(screen)
-    with _progress(n_pieces + width * height) as advance:
+    with _progress() as advance:
+        pieces = clip_triangles(transform(mesh.vertices, scene.mvp())[faces])
+        screen, inv_w = viewport(pieces.clip, width, height)
+        pieces = pieces._replace(clip=None)  # only parent and corners are needed from here on
+        depth = DepthBuffer(width, height)
         done = [0]
 
         def raster_progress(finished: int, total: int) -> None:
-            advance(finished - done[0])
+            advance(RASTER_SHARE * (finished - done[0]) / max(total, 1))
             done[0] = finished
 
         for frags in rasterize(screen, width, height, inv_w, progress=raster_progress):
@@ -75,7 +80,6 @@ def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
 
         image = np.empty((width * height, 3))
         image[:] = scene.background
-        advance(width * height - len(pixel))
         lit = light_vertices(scene, faces, tri) if shading == "gouraud" else None
         for start in range(0, len(pixel), SHADE_BATCH):
             part = slice(start, start + SHADE_BATCH)
@@ -83,5 +87,5 @@ def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
                 image[pixel[part]] = shade_gouraud(scene, faces, tri[part], bary[part], lit)
             else:
                 image[pixel[part]] = shade(scene, faces, tri[part], bary[part])
-            advance(len(pixel[part]))
+            advance((1 - RASTER_SHARE) * len(pixel[part]) / len(pixel))
     return np.clip(image, 0.0, 1.0).astype(np.float32).reshape(height, width, 3)
