@@ -6,6 +6,8 @@ GPU | CPU | heat map into the `artifacts` folder.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -82,6 +84,25 @@ def triangle_soup(width=220, height=200, count=300, seed=5):
     return glphong.Scene(mesh, cam, _lights(2, (0, 0, 0), 1.5, seed), mat, ambient=(0.3, 0.3, 0.3))
 
 
+def coincident_copies(seed=11, copies=120):
+    """A soup whose first triangles are drawn again, exactly, in other colours: equal depths,
+    where GL's LESS keeps the first one drawn."""
+    base = triangle_soup(seed=seed)
+    m = base.mesh
+    rng = np.random.default_rng(seed)
+    verts = np.concatenate([m.vertices, m.vertices[:3 * copies]])
+    faces = np.concatenate([m.faces, len(m.vertices) + np.arange(3 * copies).reshape(-1, 3)])
+    colors = np.concatenate([m.colors, rng.uniform(0, 1, size=(3 * copies, 3))])
+    return replace(base, mesh=glphong.Mesh(verts, faces, colors=colors))
+
+
+def subpixel_triangles(width=128, height=96):
+    """82k triangles on a 128 x 96 image: most cover no pixel centre, or one."""
+    mesh = _bumpy_sphere(6, 1.0)
+    cam = glphong.Camera((1.2, 0.8, 3.0), (0, 0, 0), (0, 1, 0), fov_y=40, width=width, height=height)
+    return glphong.Scene(mesh, cam, _lights(3, (0, 0, 0), 1.0), glphong.Material(ks=0.6, shininess=40))
+
+
 def near_and_border(width=256, height=160, seed=7):
     """A ground grid running from behind the camera to far ahead, and large random triangles
     around the eye: many cross the near plane (some corners behind the eye) and the border."""
@@ -114,6 +135,9 @@ SCENES = {
     "trefoil": trefoil,
     "course_like": course_like,
     "soup": triangle_soup,
+    "soup_2": lambda: triangle_soup(180, 240, count=500, seed=21),
+    "coincident": coincident_copies,
+    "subpixel": subpixel_triangles,
     "near_and_border": near_and_border,
     "lights_1": lambda: smooth_closed(160, 160, lights=1),
     "lights_16": lambda: smooth_closed(200, 120, lights=16),
