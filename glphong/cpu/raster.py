@@ -30,9 +30,10 @@ Sampling rule, matched to Mesa's llvmpipe (checked in tests/test_gpu_vs_cpu.py):
   edge functions below are exact in float64 for |x|, |y| < 2**17 pixels (the clip stage's
   guard band keeps them there) and a shared edge is decided the same way by both triangles;
 - a sample exactly on an edge belongs to the triangle if the edge is a left edge (interior to
-  its right) or a bottom edge (horizontal, interior above it in the picture). llvmpipe's
-  rule is that one in the top-down picture frame: no pixel of a shared edge is drawn twice,
-  none is missed;
+  its right) or a bottom edge (horizontal, interior above it in the picture): no pixel of a
+  shared edge is drawn twice, none is missed. That is llvmpipe's rule as measured: a
+  top-left rule in its memory order, whose first row is GL's bottom row (y = 0), so a
+  bottom-left rule in GL's y-up window space and, the read-back being flipped, in the picture;
 - triangles of zero (snapped) area are dropped.
 """
 
