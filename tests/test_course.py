@@ -152,6 +152,8 @@ def test_calculate_normals_layout_errors():
         course.calculate_normals(verts, faces.T)
     with pytest.raises(ValueError, match=r"^faces: expected indices in \[0, 13\]"):
         course.calculate_normals(verts, faces + 1)
+    with pytest.raises(TypeError, match=r"^faces: expected integer vertex indices of shape \(3, Nt\)"):
+        course.calculate_normals(verts, None)
 
 
 # -- a course-format scene the tests build --------------------------------------------------------
