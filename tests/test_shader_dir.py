@@ -88,10 +88,6 @@ def test_includes_resolve_next_to_the_file_then_in_the_shader_folders(tmp_path, 
     assert hit.any() and np.allclose(image[hit], [0.0, 0.6, 0.0], atol=1 / 255)
 
 
-@pytest.mark.xfail(reason="glphong/gpu/programs.py resolves an #include next to the including "
-                          "file first, so the built-in programs keep the built-in lighting.glsl "
-                          "even where shader_dir has its own (the Renderer docstring says it "
-                          "replaces it); reported to the owner", strict=False)
 def test_a_lighting_glsl_in_the_shader_folder_replaces_the_builtin_include(tmp_path, backend, scene):
     lighting = (builtin_shader_dir() / "lighting.glsl").read_text()
     start = lighting.index("vec3 phong_lighting(")
@@ -127,10 +123,6 @@ def test_a_syntax_error_in_an_included_file_names_that_file(tmp_path, backend, s
     assert (Path(info.value.file), info.value.line) == (inc.resolve(), 3), str(info.value)
 
 
-@pytest.mark.xfail(reason="Mesa reports semantic errors (an undeclared name) with source string 0 "
-                          "whatever #line says, and glphong/gpu/programs.py maps string numbers to "
-                          "files, so the error names the main file with the include's line; "
-                          "reported to the owner", strict=False)
 def test_a_semantic_error_in_an_included_file_names_that_file(tmp_path, backend, scene):
     inc = write(tmp_path, "helpers.glsl", "// helpers\nfloat half_of(float x) {\n    return x * nothing;\n}\n")
     write(tmp_path, "inc.vert", VERT)

@@ -37,24 +37,35 @@ def builtin_shader_dir() -> Path:
 
 @dataclass
 class Source:
-    """One stage's preprocessed text and the files its ``#line`` numbers refer to."""
+    """One stage's preprocessed text, and for each of its lines the file and line it came from.
+
+    No ``#line`` directives are emitted: drivers differ in which source-string number they
+    report (Mesa gives 0 for semantic errors whatever ``#line`` said), so messages are mapped
+    back through this table by the line number alone.
+    """
 
     text: str
     files: List[str]
+    origins: List[Tuple[int, int]]  # per output line: (index into files, line in that file)
 
-    def locate(self, string_number: int, line: int) -> Tuple[str, int]:
-        if 0 <= string_number < len(self.files):
-            return self.files[string_number], line
+    def locate(self, line: int) -> Tuple[str, int]:
+        """(file, line) of output line `line` (1-based)."""
+        if 1 <= line <= len(self.origins):
+            index, original = self.origins[line - 1]
+            return self.files[index], original
         return self.files[0], line
 
 
 def preprocess(path: Path, search_dirs: Sequence[Path], defines: Dict[str, object]) -> Source:
     """Read `path`, inline its ``#include`` lines, add `defines` after ``#version``.
 
-    ``#line L N`` directives keep compiler messages pointing at the original file N and line L.
+    An include is looked up in the shader folders in order (so a folder of your own can
+    replace the built-in ``lighting.glsl`` for every program), then next to the including file.
     """
     files: List[str] = []
     out: List[str] = []
+    origins: List[Tuple[int, int]] = []
+    state = {"defined": not defines}
 
     def emit(file: Path, stack: Tuple[Path, ...]):
         if len(files) >= _MAX_FILES:
@@ -65,34 +76,43 @@ def preprocess(path: Path, search_dirs: Sequence[Path], defines: Dict[str, objec
             lines = file.read_text(encoding="utf-8").splitlines()
         except (OSError, UnicodeDecodeError) as exc:
             raise ShaderError(f"{file}: cannot read the shader: {exc}", file=str(file)) from None
+        if index == 0 and not any(_VERSION.match(l) for l in lines):
+            add_defines(index, 1)
         for number, line in enumerate(lines, start=1):
             m = _INCLUDE.match(line)
             if m:
                 target = _find_include(m.group(1), file, search_dirs)
                 if target is None:
-                    raise ShaderError(f"{file}:{number}: #include \"{m.group(1)}\" not found next to "
-                                      f"the file or in {', '.join(map(str, search_dirs))}",
+                    raise ShaderError(f"{file}:{number}: #include \"{m.group(1)}\" not found in "
+                                      f"{', '.join(map(str, search_dirs))} or next to the file",
                                       file=str(file), line=number)
                 if target in stack:
                     raise ShaderError(f"{file}:{number}: #include \"{m.group(1)}\" includes itself",
                                       file=str(file), line=number)
-                out.append(f"#line 1 {len(files)}")
+                # Keeps the line for a reader of the text; never the word moderngl would
+                # expand again on its own.
+                out.append(f"// included: {m.group(1)}")
+                origins.append((index, number))
                 emit(target, stack + (target,))
-                out.append(f"#line {number + 1} {index}")
-            elif _VERSION.match(line) and index == 0 and not out:
-                out.append(line)
-                for name, value in defines.items():
-                    out.append(f"#define {name} {value}")
-                out.append(f"#line {number + 1} {index}")
-            else:
-                out.append(line)
+                continue
+            out.append(line)
+            origins.append((index, number))
+            if index == 0 and _VERSION.match(line):
+                add_defines(index, number)
+
+    def add_defines(index: int, number: int):
+        if not state["defined"]:
+            state["defined"] = True
+            for name, value in defines.items():
+                out.append(f"#define {name} {value}")
+                origins.append((index, number))
 
     emit(path.resolve(), (path.resolve(),))
-    return Source("\n".join(out) + "\n", files)
+    return Source("\n".join(out) + "\n", files, origins)
 
 
 def _find_include(name: str, including: Path, search_dirs: Sequence[Path]) -> Optional[Path]:
-    for folder in (including.parent, *search_dirs):
+    for folder in (*search_dirs, including.parent):
         candidate = (folder / name).resolve()
         if candidate.is_file():
             return candidate
@@ -135,6 +155,9 @@ def compile_program(ctx, stages: Dict[str, Path], search_dirs: Sequence[Path],
         return ctx.program(**{stage: src.text for stage, src in sources.items()})
     except moderngl.Error as exc:
         raise _shader_error(str(exc), sources) from None
+    except KeyError as exc:  # moderngl's own #include pass found one in a comment, say
+        raise ShaderError(f"{', '.join(s.files[0] for s in sources.values())}: {exc.args[0]} "
+                          f"(an #include left in the text after glphong's own pass)") from None
 
 
 def _shader_error(log: str, sources: Dict[str, Source]) -> ShaderError:
@@ -146,7 +169,7 @@ def _shader_error(log: str, sources: Dict[str, Source]) -> ShaderError:
     for raw in log.splitlines():
         m = _LOG_LINE.match(raw.strip())
         if m and src is not None and ("error" in raw.lower()):
-            file, line = src.locate(int(m.group(1)), int(m.group(2)))
+            file, line = src.locate(int(m.group(2)))
             message = m.group(3).strip()
             message = re.sub(r"^error:\s*", "", message, flags=re.I)
             return ShaderError(f"{file}:{line}: {message}", file=file, line=line, log=log)
