@@ -7,7 +7,7 @@ these and nothing else. Use ``dataclasses.replace(obj, field=...)`` for a change
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Optional, Sequence, Tuple
 
 import numpy as np
@@ -116,8 +116,31 @@ def _colors(name: str, colors, n_vertices: int) -> np.ndarray:
     return arr
 
 
-@dataclass(frozen=True)
-class Camera:
+class _ValueEquality:
+    """== and hash by value for the frozen dataclasses below, whose fields hold NumPy arrays
+    (the generated ones would ask an array for its truth value). A Mesh compares by identity."""
+
+    def __eq__(self, other):
+        if type(other) is not type(self):
+            return NotImplemented
+        return all(_same(getattr(self, f.name), getattr(other, f.name)) for f in fields(self))
+
+    def __hash__(self):
+        return hash(tuple(_key(getattr(self, f.name)) for f in fields(self)))
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and np.array_equal(a, b)
+    return a == b
+
+
+def _key(value):
+    return tuple(value.ravel().tolist()) if isinstance(value, np.ndarray) else value
+
+
+@dataclass(frozen=True, eq=False)
+class Camera(_ValueEquality):
     """A perspective look-at camera (OpenGL / gluLookAt conventions, CONVENTIONS 4).
 
     eye, target, up: world 3-vectors; fov_y: vertical field of view in degrees, in (0, 180);
@@ -191,8 +214,8 @@ class Camera:
         return perspective(sx, sy, near, far)
 
 
-@dataclass(frozen=True)
-class PointLight:
+@dataclass(frozen=True, eq=False)
+class PointLight(_ValueEquality):
     """A point light: world `position` and RGB `intensity` (a scalar means grey)."""
 
     position: Sequence[float]
@@ -204,8 +227,8 @@ class PointLight:
                                                       nonnegative=True))
 
 
-@dataclass(frozen=True)
-class Material:
+@dataclass(frozen=True, eq=False)
+class Material(_ValueEquality):
     """Phong material: ambient, diffuse and specular coefficients, the Phong exponent, and
     the surface colour used where the mesh has no vertex colours."""
 
@@ -221,8 +244,8 @@ class Material:
         object.__setattr__(self, "color", _v.vec3("color", self.color, unit_range=True))
 
 
-@dataclass(frozen=True)
-class Scene:
+@dataclass(frozen=True, eq=False)
+class Scene(_ValueEquality):
     """Everything one frame needs: mesh, camera, point lights, material, ambient intensity
     (RGB, the formula's Ia) and background colour (RGB in [0, 1])."""
 

@@ -126,3 +126,14 @@ def test_pinhole_camera_matches_its_fields_of_view():
                                sensor_height=10, width=300, height=200)
     p = c.projection_matrix(1, 100)
     assert np.isclose(p[0, 0], 2 * 70 / 15) and np.isclose(p[1, 1], 2 * 70 / 10)
+
+
+def test_scene_parts_compare_and_hash_by_value():
+    a = glphong.Material(ka=0.2, color=(1, 0, 0))
+    assert a == glphong.Material(ka=0.2, color=[1.0, 0.0, 0.0]) and a != glphong.Material(ka=0.3)
+    assert hash(a) == hash(glphong.Material(ka=0.2, color=(1, 0, 0)))
+    assert cam() == cam() and cam() != cam(fov_y=30)
+    assert glphong.PointLight((1, 2, 3)) in {glphong.PointLight((1, 2, 3))}
+    mesh = glphong.Mesh(TRI_V, TRI_F)
+    s1 = glphong.Scene(mesh, cam(), [glphong.PointLight((1, 2, 3))])
+    assert s1 == dataclasses.replace(s1) and s1 != dataclasses.replace(s1, mesh=glphong.Mesh(TRI_V, TRI_F))
