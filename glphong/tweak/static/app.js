@@ -51,6 +51,8 @@
     return msg.seq;
   }
   T.send = send;
+  T.sentSeq = () => seq;
+  T.state = () => state;
 
   function onMessage(msg) {
     switch (msg.type) {
