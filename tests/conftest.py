@@ -23,24 +23,25 @@ def backend_available(name: str) -> bool:
         return False
 
 
-@pytest.fixture(scope="session")
-def egl_renderer():
+def _backend_renderer(name: str):
     import glphong
     try:
-        r = glphong.Renderer("egl")
+        r = glphong.Renderer(name)
     except glphong.BackendUnavailable as exc:
-        pytest.skip(f"EGL unavailable: {exc}")
+        pytest.skip(f"{name} unavailable: {exc}")
+    return r
+
+
+@pytest.fixture(scope="session")
+def egl_renderer():
+    r = _backend_renderer("egl")
     yield r
     r.close()
 
 
 @pytest.fixture(scope="session")
 def osmesa_renderer():
-    import glphong
-    try:
-        r = glphong.Renderer("osmesa")
-    except glphong.BackendUnavailable as exc:
-        pytest.skip(f"OSMesa unavailable: {exc}")
+    r = _backend_renderer("osmesa")
     yield r
     r.close()
 
