@@ -75,7 +75,7 @@ def test_your_program_replaces_a_builtin_mode_of_the_same_name(tmp_path, backend
     assert np.array_equal(gouraud_mine, gouraud_plain)  # other modes stay the built-in ones
 
 
-def test_includes_resolve_next_to_the_file_then_in_the_shader_folders(tmp_path, backend, scene):
+def test_includes_resolve_in_the_shader_folders_and_next_to_the_file(tmp_path, backend, scene):
     write(tmp_path, "lib/tint.glsl", '#include "scale.glsl"\nvec3 tint() { return vec3(0.0, scale(), 0.0); }\n')
     write(tmp_path, "lib/scale.glsl", "float scale() { return 0.6; }\n")  # next to tint.glsl
     write(tmp_path, "green.vert", VERT)

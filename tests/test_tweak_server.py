@@ -247,11 +247,10 @@ def test_a_compile_error_names_file_and_line_and_the_good_program_stays_active(p
     seq = page.send(type="set", ka=0.9)
     header, image = page.frame(seq=seq)
     assert image.mean() > good.mean()
-    # An error in the include is reported against the include. (A syntax error: Mesa gives
-    # semantic errors in an included file the main file's string number; see test_shader_dir.)
+    # An error in the include is reported against the include.
     page.send(type="source", file="phong.frag", text=frag)
     lighting = page.init["sources"]["lighting.glsl"]
-    bad_lighting, line = _break(lighting, "vec3 total =", "    total += ;")
+    bad_lighting, line = _break(lighting, "vec3 total =", "    total += undefined_thing;")
     seq = page.send(type="source", file="lighting.glsl", text=bad_lighting)
     err = page.expect("shader_error", seq=seq)
     assert (err["file"], err["line"]) == ("lighting.glsl", line), err
@@ -433,3 +432,85 @@ def test_import_glphong_does_not_load_the_server_stack():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
+
+
+def test_a_broken_starting_folder_is_reported_at_once_and_a_fix_renders(tmp_path):
+    from glphong.gpu.programs import builtin_shader_dir
+    from glphong.tweak.server import TweakServer
+    from glphong.tweak.session import TweakSession
+
+    frag = (builtin_shader_dir() / "phong.frag").read_text()
+    (tmp_path / "phong.frag").write_text(frag.replace("void main() {", "void main() {\n    nope();"))
+    try:
+        session = TweakSession(small_scene(), shader_dir=tmp_path).start()
+    except glphong.BackendUnavailable as exc:
+        pytest.skip(f"no OpenGL backend: {exc}")
+    try:
+        with TweakServer(session) as server:
+            deadline = time.monotonic() + 15
+            while session.init_message()["error"] is None and time.monotonic() < deadline:
+                time.sleep(0.02)
+            page = Page(server)
+            try:
+                err = page.init["error"]
+                assert (err["file"], err["line"]) == ("phong.frag", frag.split("\n").index("void main() {") + 2)
+                assert page.init["sources"]["phong.frag"] != frag  # the page edits the folder's files
+                seq = page.send(type="source", file="phong.frag", text=frag)
+                page.expect("compiled", seq=seq)
+                header, _ = page.frame(seq=seq)
+            finally:
+                page.close()
+    finally:
+        session.close()
+    assert (tmp_path / "phong.frag").read_text() != frag  # the user's own folder is never written
+
+
+def test_the_tweak_command_serves_the_page_and_stops_on_ctrl_c(tmp_path):
+    import re
+    import signal
+
+    import httpx
+
+    proc = subprocess.Popen([sys.executable, "-m", "glphong", "tweak", "--no-browser", "--port", "0",
+                             "--size", "64x48"], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        line = proc.stdout.readline()
+        m = re.search(r"(http://127\.0\.0\.1:(\d+)/)", line)
+        assert m, line
+        r = httpx.get(m.group(1), timeout=10)
+        assert r.status_code == 200 and "glphong tweak" in r.text
+        png = httpx.get(m.group(1) + "snapshot.png", timeout=20)
+        assert decode(png.content).shape == (48, 64, 3)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=10)
+    assert proc.returncode in (0, 130), proc.stdout.read()
+
+
+def test_the_export_keeps_a_pinhole_camera_and_a_custom_mode(tmp_path):
+    from glphong.tweak.export import export_folder
+
+    if not (ROOT / "glphong" / "scenefile.py").is_file():
+        pytest.skip("glphong/scenefile.py (TOML scene files) is not in this checkout yet")
+    scene = small_scene(120, 80)
+    cam = glphong.Camera.pinhole((0, 1, 15), (0, 0, 0), (0, 1, 0), 70, 15, 10, 120, 80, near=0.5, far=40)
+    scene = dataclasses.replace(scene, camera=cam, ambient=(0.1, 0.2, 0.3), background=(0.0, 0.5, 1.0))
+    path = export_folder(tmp_path, scene, "toon", {"toon.frag": "uniform vec3 u_ink;\n"},
+                         {"u_ink": (0.1, 0.2, 0.3)})
+    assert "--shading toon" in path.read_text() and 'shading = ' not in path.read_text()
+    assert (tmp_path / "shaders" / "toon.frag").read_text() == "uniform vec3 u_ink = vec3(0.1, 0.2, 0.3);\n"
+    back = glphong.load_scene(path)
+    for name in ("eye", "target", "up"):
+        assert np.allclose(getattr(back.camera, name), getattr(cam, name))
+    assert back.camera.fov_x == pytest.approx(cam.fov_x) and back.camera.fov_y == pytest.approx(cam.fov_y)
+    assert (back.camera.near, back.camera.far) == (0.5, 40.0)
+    assert (back.camera.width, back.camera.height) == (120, 80)
+    assert np.allclose(back.ambient, scene.ambient) and np.allclose(back.background, scene.background)
+    assert np.array_equal(back.mesh.faces, scene.mesh.faces)
+    assert np.allclose(back.mesh.vertices, scene.mesh.vertices)
+    assert np.abs(back.mesh.colors - scene.mesh.colors).max() <= 0.5 / 255 + 1e-9
