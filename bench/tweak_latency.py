@@ -76,8 +76,7 @@ def main(argv=None) -> int:
 
     import glphong
     from playwright.sync_api import sync_playwright
-    from glphong.tweak.server import TweakServer
-    from glphong.tweak.session import TweakSession
+    from glphong.tweak.server import serve
 
     if not args.scene.is_file():
         print(f"tweak_latency: {args.scene} is missing (the course scene lives in ../shared)", file=sys.stderr)
@@ -85,41 +84,36 @@ def main(argv=None) -> int:
     scene = glphong.load_scene(args.scene)
     scene = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=args.size,
                                                                    height=args.size))
-    session = TweakSession(scene, backend=args.backend).start()
-    server = TweakServer(session).start()
-    try:
-        with tempfile.TemporaryDirectory(prefix="glphong-chromium-") as profile, sync_playwright() as pw:
-            browser = pw.chromium.launch_persistent_context(
-                profile, executable_path=CHROMIUM, headless=True, args=CHROMIUM_FLAGS,
-                viewport={"width": 1600, "height": 900}, bypass_csp=True)
-            page = browser.new_page()
-            page.goto(server.url)
-            page.wait_for_function("window.glphongTweak && window.glphongTweak.ready && "
-                                   "window.glphongTweak.stats.frames > 0", timeout=30000)
-            for i in range(5):  # warm-up: JIT, first JPEG, caches
-                page.evaluate(ONE_CHANGE, 0.2 + 0.01 * i)
-            singles, draws, encodes, sizes = [], [], [], []
-            for i in range(args.samples):
-                result = page.evaluate(ONE_CHANGE, 0.05 + 0.4 * ((i * 7) % args.samples) / args.samples)
-                if result["ms"] is not None:
-                    singles.append(result["ms"])
-                draws.append(result["header"]["render_ms"])
-                encodes.append(result["header"]["encode_ms"])
-                page.wait_for_timeout(20)
-            drags, drag_frames = [], []
-            for i in range(args.drags):
-                result = page.evaluate(ONE_DRAG, [0.05 + 0.02 * i, 30])
-                if result["ms"] is not None:
-                    drags.append(result["ms"])
-                drag_frames.append(result["frames"])
-                page.wait_for_timeout(50)
-            args.screenshot.parent.mkdir(parents=True, exist_ok=True)
-            page.screenshot(path=str(args.screenshot))
-            info = session.backend_name
-            browser.close()
-    finally:
-        server.stop()
-        session.close()
+    with serve(scene, backend=args.backend) as server, \
+            tempfile.TemporaryDirectory(prefix="glphong-chromium-") as profile, sync_playwright() as pw:
+        browser = pw.chromium.launch_persistent_context(
+            profile, executable_path=CHROMIUM, headless=True, args=CHROMIUM_FLAGS,
+            viewport={"width": 1600, "height": 900}, bypass_csp=True)
+        page = browser.new_page()
+        page.goto(server.url)
+        page.wait_for_function("window.glphongTweak && window.glphongTweak.ready && "
+                               "window.glphongTweak.stats.frames > 0", timeout=30000)
+        for i in range(5):  # warm-up: JIT, first JPEG, caches
+            page.evaluate(ONE_CHANGE, 0.2 + 0.01 * i)
+        singles, draws, encodes = [], [], []
+        for i in range(args.samples):
+            result = page.evaluate(ONE_CHANGE, 0.05 + 0.4 * ((i * 7) % args.samples) / args.samples)
+            if result["ms"] is not None:
+                singles.append(result["ms"])
+            draws.append(result["header"]["render_ms"])
+            encodes.append(result["header"]["encode_ms"])
+            page.wait_for_timeout(20)
+        drags, drag_frames = [], []
+        for i in range(args.drags):
+            result = page.evaluate(ONE_DRAG, [0.05 + 0.02 * i, 30])
+            if result["ms"] is not None:
+                drags.append(result["ms"])
+            drag_frames.append(result["frames"])
+            page.wait_for_timeout(50)
+        args.screenshot.parent.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(args.screenshot))
+        info = server.session.backend_name
+        browser.close()
 
     median, p90 = statistics.median(singles), percentile(singles, 0.9)
     figures = {

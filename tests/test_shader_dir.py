@@ -112,19 +112,9 @@ def test_a_compile_error_names_your_file_and_line(tmp_path, backend, scene):
     assert "nonsense" in err.log  # the driver's own log is kept
 
 
-def test_a_syntax_error_in_an_included_file_names_that_file(tmp_path, backend, scene):
-    inc = write(tmp_path, "helpers.glsl", "// helpers\nfloat half_of(float x) {\n    return x * ;\n}\n")
-    write(tmp_path, "inc.vert", VERT)
-    write(tmp_path, "inc.frag", '#version 330 core\n#include "helpers.glsl"\nout vec4 f;\n'
-                                "void main() { f = vec4(half_of(1.0)); }\n")
-    with glphong.Renderer(backend, shader_dir=tmp_path) as r:
-        with pytest.raises(glphong.ShaderError) as info:
-            r.render(scene, "inc")
-    assert (Path(info.value.file), info.value.line) == (inc.resolve(), 3), str(info.value)
-
-
-def test_a_semantic_error_in_an_included_file_names_that_file(tmp_path, backend, scene):
-    inc = write(tmp_path, "helpers.glsl", "// helpers\nfloat half_of(float x) {\n    return x * nothing;\n}\n")
+@pytest.mark.parametrize("bad", ["x * ;", "x * nothing;"], ids=["syntax", "undeclared"])
+def test_an_error_in_an_included_file_names_that_file_and_line(tmp_path, backend, scene, bad):
+    inc = write(tmp_path, "helpers.glsl", f"// helpers\nfloat half_of(float x) {{\n    return {bad}\n}}\n")
     write(tmp_path, "inc.vert", VERT)
     write(tmp_path, "inc.frag", '#version 330 core\n#include "helpers.glsl"\nout vec4 f;\n'
                                 "void main() { f = vec4(half_of(1.0)); }\n")

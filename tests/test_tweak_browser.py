@@ -20,7 +20,6 @@ sync_api = pytest.importorskip("playwright.sync_api", reason="playwright (its Py
                                "not installed: pip install -e '.[test]'")
 pytest.importorskip("starlette", reason="the tweak extra (starlette) is not installed")
 
-import glphong
 from glphong.model import default_scene
 
 #: The network is closed here: without these chromium floods refused connections.
@@ -43,20 +42,13 @@ def browser():
 
 
 @pytest.fixture
-def server():
-    from glphong.tweak.server import TweakServer
-    from glphong.tweak.session import TweakSession
+def server(gpu_renderer):  # gpu_renderer: skips where no OpenGL backend starts
+    from glphong.tweak.server import serve
 
     scene = default_scene()
     scene = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=SIZE, height=SIZE))
-    try:
-        session = TweakSession(scene).start()
-    except glphong.BackendUnavailable as exc:
-        pytest.skip(f"no OpenGL backend: {exc}")
-    srv = TweakServer(session).start()
-    yield srv
-    srv.stop()
-    session.close()
+    with serve(scene, backend=gpu_renderer.backend) as srv:
+        yield srv
 
 
 @pytest.fixture

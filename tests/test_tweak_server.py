@@ -36,18 +36,11 @@ def small_scene(width=SIZE, height=SIZE):
 
 
 @pytest.fixture
-def server():
-    from glphong.tweak.server import TweakServer
-    from glphong.tweak.session import TweakSession
+def server(gpu_renderer):  # gpu_renderer: skips where no OpenGL backend starts
+    from glphong.tweak.server import serve
 
-    try:
-        session = TweakSession(small_scene()).start()
-    except glphong.BackendUnavailable as exc:
-        pytest.skip(f"no OpenGL backend: {exc}")
-    srv = TweakServer(session).start()
-    yield srv
-    srv.stop()
-    session.close()
+    with serve(small_scene(), backend=gpu_renderer.backend) as srv:
+        yield srv
 
 
 class Page:
@@ -298,16 +291,11 @@ def test_uniforms_declared_in_glsl_are_found_and_set(page):
     assert red[mask][:, 0].mean() > 0.2
 
 
-def test_a_burst_of_changes_renders_the_latest_state_not_a_queue():
-    from glphong.tweak.server import TweakServer
-    from glphong.tweak.session import TweakSession
+def test_a_burst_of_changes_renders_the_latest_state_not_a_queue(gpu_renderer):
+    from glphong.tweak.server import serve
 
     # A large image makes each frame slow enough for a burst to arrive during one.
-    try:
-        session = TweakSession(small_scene(1600, 1600)).start()
-    except glphong.BackendUnavailable as exc:
-        pytest.skip(f"no OpenGL backend: {exc}")
-    with TweakServer(session) as server:
+    with serve(small_scene(1600, 1600), backend=gpu_renderer.backend) as server:
         page = Page(server)
         try:
             page.frame(timeout=30)
@@ -326,7 +314,6 @@ def test_a_burst_of_changes_renders_the_latest_state_not_a_queue():
             assert page.quiet_until_pong() == []  # and nothing stale arrives after the latest
         finally:
             page.close()
-            session.close()
 
 
 # -- HTTP --------------------------------------------------------------------------------------------
@@ -434,34 +421,26 @@ def test_import_glphong_does_not_load_the_server_stack():
     assert out.stdout.strip() == "[]"
 
 
-def test_a_broken_starting_folder_is_reported_at_once_and_a_fix_renders(tmp_path):
+def test_a_broken_starting_folder_is_reported_at_once_and_a_fix_renders(tmp_path, gpu_renderer):
     from glphong.gpu.programs import builtin_shader_dir
-    from glphong.tweak.server import TweakServer
-    from glphong.tweak.session import TweakSession
+    from glphong.tweak.server import serve
 
     frag = (builtin_shader_dir() / "phong.frag").read_text()
     (tmp_path / "phong.frag").write_text(frag.replace("void main() {", "void main() {\n    nope();"))
-    try:
-        session = TweakSession(small_scene(), shader_dir=tmp_path).start()
-    except glphong.BackendUnavailable as exc:
-        pytest.skip(f"no OpenGL backend: {exc}")
-    try:
-        with TweakServer(session) as server:
-            deadline = time.monotonic() + 15
-            while session.init_message()["error"] is None and time.monotonic() < deadline:
-                time.sleep(0.02)
-            page = Page(server)
-            try:
-                err = page.init["error"]
-                assert (err["file"], err["line"]) == ("phong.frag", frag.split("\n").index("void main() {") + 2)
-                assert page.init["sources"]["phong.frag"] != frag  # the page edits the folder's files
-                seq = page.send(type="source", file="phong.frag", text=frag)
-                page.expect("compiled", seq=seq)
-                header, _ = page.frame(seq=seq)
-            finally:
-                page.close()
-    finally:
-        session.close()
+    with serve(small_scene(), backend=gpu_renderer.backend, shader_dir=tmp_path) as server:
+        deadline = time.monotonic() + 15
+        while server.session.init_message()["error"] is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        page = Page(server)
+        try:
+            err = page.init["error"]
+            assert (err["file"], err["line"]) == ("phong.frag", frag.split("\n").index("void main() {") + 2)
+            assert page.init["sources"]["phong.frag"] != frag  # the page edits the folder's files
+            seq = page.send(type="source", file="phong.frag", text=frag)
+            page.expect("compiled", seq=seq)
+            page.frame(seq=seq)
+        finally:
+            page.close()
     assert (tmp_path / "phong.frag").read_text() != frag  # the user's own folder is never written
 
 

@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import glphong
 from glphong.gpu.programs import builtin_shader_dir
 
 ROOT = Path(__file__).resolve().parent.parent

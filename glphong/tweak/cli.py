@@ -13,25 +13,21 @@ from pathlib import Path
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
 
-def _port(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if not 0 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"expected a port number from 0 to 65535 (0: any free "
-                                         f"port), got {text!r}")
-    return value
+def _bounded(kind, low, high, what):
+    """An argparse type: a `kind` number in [low, high], else a message naming `what`."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            value = None
+        if value is None or not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return value
+    return parse
 
 
-def _interval(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not 0.01 <= value <= 60:
-        raise argparse.ArgumentTypeError(f"expected seconds between 0.01 and 60, got {text!r}")
-    return value
+_port = _bounded(int, 0, 65535, "a port number from 0 to 65535 (0: any free port)")
+_interval = _bounded(float, 0.01, 60, "seconds between 0.01 and 60")
 
 
 def register(subparsers) -> None:

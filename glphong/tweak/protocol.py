@@ -33,6 +33,10 @@ MAX_LIGHTS = 16
 #: Custom uniforms set at once.
 MAX_UNIFORMS = 64
 
+#: Uniforms the renderer sets itself: the page's own sliders drive them, not the uniform panel.
+BUILTIN_UNIFORMS = frozenset({"u_mvp", "u_eye", "u_light_pos", "u_light_intensity", "u_ambient",
+                              "u_ka", "u_kd", "u_ks", "u_shininess", "u_has_colors",
+                              "u_base_color"})
 SET_FIELDS = ("shading", "ka", "kd", "ks", "shininess", "ambient", "background", "lights",
               "camera", "uniforms")
 MESSAGE_TYPES = ("set", "source", "ping")
@@ -184,8 +188,6 @@ def camera(value: Any) -> dict:
 
 
 def uniforms(value: Any) -> dict:
-    from .session import BUILTIN_UNIFORMS
-
     if not isinstance(value, dict) or len(value) > MAX_UNIFORMS:
         raise ProtocolError(f"uniforms: expected an object of at most {MAX_UNIFORMS} "
                             f"name: value pairs, got {_show(value)}")

@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import asyncio
 import collections
+import contextlib
 import json
 import socket
 import threading
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Iterator, Optional, Sequence
 from urllib.parse import urlsplit
 
 from starlette.applications import Starlette
@@ -256,3 +257,16 @@ class TweakServer:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+@contextlib.contextmanager
+def serve(scene, shading: str = "phong", *, backend: str = "auto", shader_dir=None,
+          host: str = "127.0.0.1", port: int = 0) -> Iterator[TweakServer]:
+    """A started `TweakSession` for `scene` behind a started `TweakServer` (``.url``,
+    ``.session``); both stop when the block ends. Raises `BackendUnavailable` without GL."""
+    session = TweakSession(scene, shading, backend=backend, shader_dir=shader_dir).start()
+    try:
+        with TweakServer(session, host, port) as server:
+            yield server
+    finally:
+        session.close()

@@ -27,12 +27,8 @@ import numpy as np
 
 from ..errors import BackendUnavailable, GlphongError, ShaderError
 from ..scene import Camera, Material, PointLight, Scene
-from .protocol import MAX_LIGHTS, MAX_SOURCE_BYTES, ProtocolError
+from .protocol import BUILTIN_UNIFORMS, MAX_LIGHTS, MAX_SOURCE_BYTES, ProtocolError
 
-#: Uniforms the renderer sets itself: the page's own sliders drive them, not the uniform panel.
-BUILTIN_UNIFORMS = frozenset({"u_mvp", "u_eye", "u_light_pos", "u_light_intensity", "u_ambient",
-                              "u_ka", "u_kd", "u_ks", "u_shininess", "u_has_colors",
-                              "u_base_color"})
 #: Custom uniform types that get a control on the page.
 SUPPORTED_UNIFORM_TYPES = ("float", "int", "bool", "vec3")
 SHADER_SUFFIXES = (".glsl", ".vert", ".frag", ".geom")
