@@ -30,10 +30,15 @@ TIMEOUT_MS = 15000
 
 
 @pytest.fixture(scope="module")
-def browser():
-    with tempfile.TemporaryDirectory(prefix="glphong-chromium-") as profile, \
-            sync_api.sync_playwright() as pw:
-        context = pw.chromium.launch_persistent_context(
+def playwright():
+    with sync_api.sync_playwright() as pw:  # one per process: they cannot nest
+        yield pw
+
+
+@pytest.fixture(scope="module")
+def browser(playwright):
+    with tempfile.TemporaryDirectory(prefix="glphong-chromium-") as profile:
+        context = playwright.chromium.launch_persistent_context(
             profile, executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_FLAGS,
             viewport={"width": 1400, "height": 860}, accept_downloads=True,
             bypass_csp=True)  # Playwright's own waits evaluate strings; the page itself does not
@@ -239,3 +244,36 @@ def test_lights_can_be_added_and_removed_and_the_png_saved(page, tmp_path):
         png = np.asarray(img.convert("RGB"), dtype=np.float32) / 255
     # Only ambient light: dimmer than with the rig, and the PNG is that state.
     assert np.abs(png - unlit).mean() < 0.02
+
+
+def test_the_page_works_under_its_own_content_security_policy(playwright, server):
+    """The other tests bypass the page's CSP (Playwright's waits evaluate strings); here the
+    policy holds, and the page must still connect, draw and react."""
+    import time
+
+    with tempfile.TemporaryDirectory(prefix="glphong-chromium-") as profile:
+        context = playwright.chromium.launch_persistent_context(
+            profile, executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_FLAGS)
+        try:
+            page = context.new_page()
+            problems = []
+            page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
+            page.on("pageerror", lambda exc: problems.append(str(exc)))
+            page.goto(server.url)
+
+            def poll(expression, timeout=TIMEOUT_MS / 1000):
+                deadline = time.monotonic() + timeout
+                while time.monotonic() < deadline:
+                    if page.evaluate(expression):
+                        return
+                    time.sleep(0.05)
+                raise AssertionError(f"{expression} stayed false; console: {problems}")
+
+            poll("() => !!(window.glphongTweak && window.glphongTweak.stats.frames > 0)")
+            click_slider(page, "#ks", 0.9)
+            poll("() => window.glphongTweak.stats.lastSeq === window.glphongTweak.sentSeq()")
+            assert "default-src 'self'" in page.evaluate(
+                "() => fetch('/').then(r => r.headers.get('content-security-policy'))")
+            assert problems == []
+        finally:
+            context.close()
