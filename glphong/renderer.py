@@ -109,6 +109,12 @@ class Renderer:
         return self._gpu.gl.info
 
     @property
+    def max_lights(self) -> int:
+        """The most point lights one frame may have on this backend."""
+        self._check_open()
+        return 1 << 20 if self._gpu is None else self._gpu.max_lights
+
+    @property
     def shadings(self) -> List[str]:
         """The shading modes this renderer can draw."""
         if self._gpu is None:
@@ -118,19 +124,25 @@ class Renderer:
     # -- frames ----------------------------------------------------------------------------------
 
     def render(self, scene: Scene, shading: str = "phong", *,
-               uniforms: Optional[Dict[str, object]] = None) -> np.ndarray:
+               uniforms: Optional[Dict[str, object]] = None, dtype=np.float32) -> np.ndarray:
         """Render `scene` with `shading` ("phong", "gouraud", "flat", or a mode from
         `shader_dir`): (height, width, 3) float32 in [0, 1], row 0 the top of the picture.
 
         uniforms: values for uniforms of your own programs, by name (GPU backends only);
-        names a program does not use are ignored."""
+        names a program does not use are ignored, the built-in ones (u_mvp, u_ka, ...) are
+        refused. dtype: np.float32 (default) or np.uint8 (round(255 * I), what a PNG holds;
+        skips a conversion where the pixels go straight to an encoder)."""
+        if dtype not in (np.float32, np.uint8):
+            raise InvalidValueError(f"dtype: expected numpy.float32 or numpy.uint8, got {dtype!r}")
         self._check_open()
         if not isinstance(scene, Scene):
             raise InvalidTypeError(f"scene: expected a glphong.Scene, got {type(scene).__name__}")
         if self._gpu is None:
             _v.choice("shading", shading, SHADINGS)
             from .cpu import render_cpu
-            return render_cpu(scene, shading)
+            from .io import to_uint8
+            image = render_cpu(scene, shading)
+            return to_uint8(image) if dtype == np.uint8 else image
         if not isinstance(shading, str) or shading not in self.shadings:
             raise InvalidValueError(f"shading: expected one of {', '.join(map(repr, self.shadings))}, "
                                     f"got {shading!r}")
@@ -139,7 +151,7 @@ class Renderer:
                                "created it; make one Renderer per thread (glphong.render does)")
         from .gpu.context import ContextLost
         try:
-            return self._gpu.render(scene, shading, uniforms)
+            return self._gpu.render(scene, shading, uniforms, dtype)
         except ContextLost:
             # Start over once on a new context of the same backend; a second loss is final.
             lost, self._gpu = self._gpu, None
@@ -152,7 +164,7 @@ class Renderer:
             except BackendUnavailable:
                 self._closed = True
                 raise
-            return self._gpu.render(scene, shading, uniforms)
+            return self._gpu.render(scene, shading, uniforms, dtype)
 
     def program_uniforms(self, shading: str = "phong", num_lights: int = 1) -> Dict[str, dict]:
         """The active uniforms of a shading mode's compiled program: name ->

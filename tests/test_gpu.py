@@ -194,3 +194,19 @@ def test_render_from_another_thread_raises_a_clear_error(gpu_renderer):
     t.join()
     assert "thread" in result["error"]
     assert result["image"].shape == (16, 16, 3)
+
+
+def test_uint8_output_is_the_float_image_quantised(gpu_renderer):
+    scene = sphere_scene(2, width=40, height=30)
+    f = gpu_renderer.render(scene)
+    u = gpu_renderer.render(scene, dtype=np.uint8)
+    assert u.dtype == np.uint8 and u.shape == (30, 40, 3) and u.flags.c_contiguous
+    assert np.array_equal(np.rint(f * 255).astype(np.uint8), u)
+    with pytest.raises(ValueError, match="dtype: expected"):
+        gpu_renderer.render(scene, dtype=np.float64)
+
+
+def test_builtin_uniforms_cannot_be_overridden_by_the_caller(gpu_renderer):
+    with pytest.raises(ValueError, match="'u_mvp' are set from the scene"):
+        gpu_renderer.render(sphere_scene(1, width=16, height=16), uniforms={"u_mvp": b"0" * 64})
+    assert gpu_renderer.max_lights >= 16

@@ -196,8 +196,10 @@ class GPURenderer:
                 raise InvalidValueError(f"{name}: expected at most {self.max_size} pixels (this GL "
                                         f"context's limit), got {value}")
 
-    def render(self, scene: Scene, shading: str = "phong", uniforms: Optional[dict] = None) -> np.ndarray:
-        """Render `scene`; (height, width, 3) float32 in [0, 1], row 0 at the top."""
+    def render(self, scene: Scene, shading: str = "phong", uniforms: Optional[dict] = None,
+               dtype=np.float32) -> np.ndarray:
+        """Render `scene`; (height, width, 3) float32 in [0, 1] (or uint8, as read), row 0 at
+        the top."""
         start = time.perf_counter()
         cam = scene.camera
         self.check_size(cam.width, cam.height)
@@ -225,7 +227,10 @@ class GPURenderer:
         # RGB8 read by the driver, then one contiguous multiply (a strided RGBA slice would
         # cost 5x more in NumPy than the driver's packing does).
         image = np.frombuffer(data, dtype=np.uint8).reshape(cam.height, cam.width, 3)[::-1]
-        out = np.multiply(image, np.float32(1 / 255), dtype=np.float32)
+        if dtype == np.uint8:
+            out = image.copy()
+        else:
+            out = np.multiply(image, np.float32(1 / 255), dtype=np.float32)
         self.last_frame_seconds = time.perf_counter() - start
         return out
 
@@ -243,6 +248,10 @@ class GPURenderer:
             values["u_light_pos"] = np.array([l.position for l in scene.lights], "f4").tobytes()
             values["u_light_intensity"] = np.array([l.intensity for l in scene.lights], "f4").tobytes()
         if extra:
+            taken = sorted(set(extra) & set(values) | ({"u_light_pos", "u_light_intensity"} & set(extra)))
+            if taken:
+                raise InvalidValueError(f"uniforms: {', '.join(map(repr, taken))} are set from the scene "
+                                        f"by glphong; change the scene instead")
             values.update(extra)
         for name, value in values.items():
             try:

@@ -322,6 +322,7 @@ class TweakSession:
                                          "GLSL, so the CPU renderer cannot serve it)")
             self.shadings = renderer.shadings
             self.backend_name = renderer.backend
+            self.max_lights = min(MAX_LIGHTS, renderer.max_lights)
             if self._shading not in self.shadings:
                 renderer.close()
                 raise GlphongError(f"shading: expected one of {', '.join(map(repr, self.shadings))}, "
@@ -373,8 +374,8 @@ class TweakSession:
                 state_dirty = True
         start = time.perf_counter()
         try:
-            image = renderer.render(scene, shading,
-                                    uniforms=_coerce_uniforms(uniforms, self._uniform_types))
+            pixels = renderer.render(scene, shading, dtype=np.uint8,
+                                     uniforms=_coerce_uniforms(uniforms, self._uniform_types))
         except ShaderError as exc:  # the good sources do not build this mode or light count
             self._report_error(self._describe(exc), acks)
             for _, fut in requests:
@@ -386,7 +387,6 @@ class TweakSession:
                 fut.set_exception(exc)
             return
         render_ms = (time.perf_counter() - start) * 1000
-        pixels = np.rint(image * 255.0).astype(np.uint8)
         for fmt, fut in requests:
             try:
                 fut.set_result(encode(pixels, fmt, self.jpeg_quality))
