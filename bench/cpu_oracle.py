@@ -59,6 +59,15 @@ def million_child(width: int, height: int) -> None:
                       "covered": float((image != image[0, 0]).any(axis=2).mean())}))
 
 
+def run_million_child(width: int, height: int) -> dict:
+    """`million_child` in a fresh process; its figures as a dict."""
+    done = subprocess.run([sys.executable, __file__, "--million-child", "--million-size",
+                           f"{width}x{height}"], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--scene", help="a scene file instead of the course scene")
@@ -83,12 +92,11 @@ def main() -> int:
               f"min {min(t) * 1000:7.1f} ms   max {max(t) * 1000:7.1f} ms")
 
     if not args.no_million:
-        done = subprocess.run([sys.executable, __file__, "--million-child", "--million-size",
-                               args.million_size], capture_output=True, text=True)
-        if done.returncode != 0:
-            print(done.stderr, file=sys.stderr)
+        try:
+            m = run_million_child(mw, mh)
+        except RuntimeError as exc:
+            print(exc, file=sys.stderr)
             return 1
-        m = json.loads(done.stdout.strip().splitlines()[-1])
         print(f"CPU oracle, {m['triangles']:,} triangles ({m['vertices']:,} vertices) at "
               f"{mw}x{mh}, phong, {100 * m['covered']:.0f}% of pixels covered:")
         print(f"  frame {m['seconds']:.2f} s")

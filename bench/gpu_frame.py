@@ -61,7 +61,7 @@ def measure(scene: glphong.Scene, shading: str = "phong", frames: int = 30, back
     gpu = renderer._gpu
     renderer.render(scene, shading)  # compile, upload
     cam = scene.camera
-    prog = gpu.program(shading, len(scene.lights))
+    prog = gpu.program(shading, len(scene.lights), scene.material.shininess)  # glphong's own
     buffers = gpu._meshes[id(scene.mesh)]
     ctx = gpu.ctx
     with gpu.gl.current():

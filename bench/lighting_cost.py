@@ -3,9 +3,9 @@
     python bench/lighting_cost.py [--scene PATH] [--frames 30]
 
 Draws the course scene with variants of shaders/lighting.glsl (through Renderer(shader_dir=))
-in one run, interleaved: the real formula; without the specular term (no pow); without the
-shininess == 0 guard; with the light count as a uniform instead of a compile-time constant;
-and ambient only (no light loop). The unlit pass-through floor is printed beside them.
+in one run, interleaved: the real formula (light count and whole-number exponent compiled in);
+pow for the exponent instead; pow without its n == 0 guard; no specular term; the light count
+as a uniform instead of a compile-time constant; ambient only (no light loop). The unlit pass-through floor is printed beside them.
 """
 
 from __future__ import annotations
@@ -24,15 +24,18 @@ from scenes import course_or_generated  # noqa: E402
 import glphong  # noqa: E402
 from glphong.gpu.programs import builtin_shader_dir  # noqa: E402
 
-SPECULAR = re.compile(r"specular = u_ks \* \(u_shininess == 0\.0 \? 1\.0 : pow\(max\(dot\(r, v\), 0\.0\), u_shininess\)\);")
+SPECULAR = "specular = u_ks * phong_power(max(dot(r, v), 0.0));"
 
 
 def variants(source: str) -> dict:
-    assert SPECULAR.search(source), "lighting.glsl changed: update bench/lighting_cost.py"
+    assert SPECULAR in source and "#ifdef SHININESS" in source, \
+        "lighting.glsl changed: update bench/lighting_cost.py"
     return {
         "formula (as shipped)": source,
-        "no shininess==0 guard": SPECULAR.sub("specular = u_ks * pow(max(dot(r, v), 0.0), u_shininess);", source),
-        "no specular term": SPECULAR.sub("specular = 0.0;", source),
+        "pow always (exponent not specialised)": source.replace("#ifdef SHININESS", "#ifdef SHININESS_OFF"),
+        "pow without the n == 0 guard": source.replace("#ifdef SHININESS", "#ifdef SHININESS_OFF")
+                                              .replace("u_shininess == 0.0 ? 1.0 : pow(x, u_shininess)", "pow(x, u_shininess)"),
+        "no specular term": source.replace(SPECULAR, "specular = 0.0;"),
         "light count as uniform": source.replace("uniform vec3 u_eye;", "uniform vec3 u_eye;\nuniform int u_count;")
                                         .replace("i < NUM_LIGHTS;", "i < u_count;"),
         "ambient only (no loop)": source.replace("for (int i = 0; i < NUM_LIGHTS; ++i)", "for (int i = 0; i < 0; ++i)"),
@@ -67,8 +70,8 @@ def main(argv=None) -> int:
         print(f"scene: {name}, {len(scene.mesh.faces)} triangles, {scene.camera.width}x{scene.camera.height}, "
               f"{len(scene.lights)} lights, phong")
         for label, ts in times.items():
-            print(f"  {label:<26} {statistics.median(ts):7.2f} ms")
-        print(f"  {'unlit floor':<26} {floor['unlit_floor']:7.2f} ms")
+            print(f"  {label:<40} {statistics.median(ts):7.2f} ms")
+        print(f"  {'unlit floor':<40} {floor['unlit_floor']:7.2f} ms")
         for r in renderers.values():
             r.close()
     return 0

@@ -145,7 +145,9 @@ def main(argv=None) -> int:
         fig["pyvista_ms"] = peers.pyvista_frame_ms(big, 3)
     if not args.no_cpu_million:
         import cpu_oracle
-        fig["cpu_oracle"] = cpu_oracle.run_million_child(1920, 1080) if hasattr(cpu_oracle, "run_million_child") else None
+        m = cpu_oracle.run_million_child(1920, 1080)
+        fig["cpu_oracle_s"] = m["seconds"]
+        fig["cpu_oracle_peak_rss_mb"] = m["maxrss_mb"]
     results["scenes"]["million_1080p"] = fig
     _print_scene(fig)
 
@@ -170,7 +172,8 @@ def _print_scene(fig: dict) -> None:
                        ("pyrender_cold_start_s", "pyrender new process -> PNG"), ("cpu_oracle_s", "CPU oracle frame")):
         if fig.get(key) is not None:
             print(f"  {label:<28} {fig[key]:.3f} s")
-    for key in ("triangles", "mesh_and_normals_s", "first_frame_s", "steady_ms", "peak_rss_mb", "cpu_oracle", "error"):
+    for key in ("triangles", "mesh_and_normals_s", "first_frame_s", "steady_ms", "peak_rss_mb",
+                "cpu_oracle_peak_rss_mb", "error"):
         if key in fig:
             print(f"  {key:<28} {fig[key]}")
 

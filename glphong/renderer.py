@@ -30,11 +30,13 @@ class Renderer:
     backend: "auto", "egl", "osmesa" or "cpu". shader_dir: a folder of your own GLSL programs,
     searched before the built-in ones (``NAME.vert`` + ``NAME.frag`` make a shading mode NAME;
     a ``lighting.glsl`` there replaces the built-in include). device_index: the EGL device
-    (GPU) to use. Use as a context manager, or call `close()`.
+    (GPU) to use. specialize: compile a program per whole-number Phong exponent (faster
+    frames, one compile of ~50 ms per new exponent; turn it off where the exponent is dragged
+    around live). Use as a context manager, or call `close()`.
     """
 
     def __init__(self, backend: str = "auto", *, shader_dir: Union[str, Path, None] = None,
-                 device_index: Optional[int] = None):
+                 device_index: Optional[int] = None, specialize: bool = True):
         _v.choice("backend", backend, BACKENDS)
         self._gpu = None
         self._closed = False
@@ -49,6 +51,7 @@ class Renderer:
         from .gpu.context import GL_BACKENDS
 
         self._device_index = device_index
+        self._specialize = bool(specialize)
         tried: List[str] = []
         for name in (GL_BACKENDS if backend == "auto" else (backend,)):
             try:
@@ -72,7 +75,7 @@ class Renderer:
         from .gpu.renderer import GPURenderer
 
         gl = open_context(name, device_index=self._device_index)
-        return GPURenderer(gl, [self.shader_dir] if self.shader_dir else [])
+        return GPURenderer(gl, [self.shader_dir] if self.shader_dir else [], self._specialize)
 
     # -- context manager -------------------------------------------------------------------------
 

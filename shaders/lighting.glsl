@@ -5,6 +5,8 @@
 //   S_i = (N.Li > 0) ? max(Ri.V, 0)^n : 0,   Ri = 2 (N.Li) N - Li
 //
 // NUM_LIGHTS is defined by the loader for each program, so the loop has a constant bound.
+// SHININESS is defined too where the exponent is a whole number in [0, 255] (the course's
+// n = 1, say): the power is then a few multiplications instead of pow's log2 and exp2.
 
 #ifndef NUM_LIGHTS
 #define NUM_LIGHTS 1
@@ -20,6 +22,21 @@ uniform float u_kd;
 uniform float u_ks;
 uniform float u_shininess;
 
+// max(R.V, 0)^n, with 0^0 = 1 as in the formula (GLSL leaves pow(0, 0) undefined).
+float phong_power(float x) {
+#ifdef SHININESS
+    float result = 1.0;
+    float base = x;
+    for (int bit = 0; bit < 8; ++bit) {  // constant bounds: unrolled, the ifs folded away
+        if (((SHININESS >> bit) & 1) != 0) result *= base;
+        base *= base;
+    }
+    return result;
+#else
+    return u_shininess == 0.0 ? 1.0 : pow(x, u_shininess);
+#endif
+}
+
 vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
     vec3 n = normalize(normal);
     vec3 v = normalize(u_eye - point);
@@ -31,8 +48,7 @@ vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
         float specular = 0.0;
         if (n_dot_l > 0.0) {
             vec3 r = 2.0 * n_dot_l * n - l;
-            // pow(0, 0) is undefined in GLSL; the formula (and NumPy) take it as 1.
-            specular = u_ks * (u_shininess == 0.0 ? 1.0 : pow(max(dot(r, v), 0.0), u_shininess));
+            specular = u_ks * phong_power(max(dot(r, v), 0.0));
         }
         total += (diffuse + specular) * u_light_intensity[i];
     }

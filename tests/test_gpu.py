@@ -210,3 +210,14 @@ def test_builtin_uniforms_cannot_be_overridden_by_the_caller(gpu_renderer):
     with pytest.raises(ValueError, match="'u_mvp' are set from the scene"):
         gpu_renderer.render(sphere_scene(1, width=16, height=16), uniforms={"u_mvp": b"0" * 64})
     assert gpu_renderer.max_lights >= 16
+
+
+def test_whole_number_exponents_get_their_own_program_with_the_same_picture(egl_renderer):
+    scene = sphere_scene(3, width=96, height=96, shininess=7.0, ks=1.0)
+    special = egl_renderer.render(scene)
+    assert ("phong", 2, 7) in egl_renderer._gpu._programs
+    with glphong.Renderer("egl", specialize=False) as general:
+        plain = general.render(scene)
+        assert all(key[2] is None for key in general._gpu._programs)
+    assert compare(special, plain).max_abs <= 1 / 255 + 1e-6
+    assert compare(special, glphong.render(scene, backend="cpu")).frac_over(2 / 255) <= 0.005

@@ -27,6 +27,13 @@ _GL_TYPE_NAMES = {0x1406: "float", 0x1404: "int", 0x1405: "uint", 0x8B56: "bool"
                   0x8B55: "ivec4", 0x8B5A: "mat2", 0x8B5B: "mat3", 0x8B5C: "mat4"}
 
 
+def _program_key(shading: str, num_lights: int, shininess: Optional[float]):
+    """Programs are specialised on the light count, and on the Phong exponent where it is a
+    whole number in [0, 255] (a common case: it turns pow into a few multiplications)."""
+    n = shininess if shininess is not None and float(shininess).is_integer() and 0 <= shininess <= 255 else None
+    return (shading, num_lights, None if n is None else int(n))
+
+
 class _MeshBuffers:
     """A mesh's vertex and index buffers, and one vertex array per program using them."""
 
@@ -89,8 +96,9 @@ class _MeshBuffers:
 class GPURenderer:
     """Renders `Scene`s with the GLSL programs on one `GLContext` (CONVENTIONS 2, 4, 5)."""
 
-    def __init__(self, gl: GLContext, shader_dirs: Sequence[Path] = ()):
+    def __init__(self, gl: GLContext, shader_dirs: Sequence[Path] = (), specialize: bool = True):
         self.gl = gl
+        self.specialize = specialize
         self.ctx = gl.ctx
         self.search_dirs: List[Path] = [Path(d).resolve() for d in shader_dirs] + [builtin_shader_dir()]
         self._programs: Dict[Tuple[str, int], object] = {}
@@ -111,28 +119,32 @@ class GPURenderer:
             self._modes = available_modes(self.search_dirs)
         return self._modes
 
-    def program(self, shading: str, num_lights: int):
-        """The compiled program of `shading` for `num_lights` lights (compiled on first use)."""
-        prog = self._programs.get((shading, num_lights))
+    def program(self, shading: str, num_lights: int, shininess: Optional[float] = None):
+        """The compiled program of `shading` for `num_lights` lights, specialised for
+        `shininess` where that is a small whole number (compiled on first use)."""
+        prog = self._programs.get(_program_key(shading, num_lights, shininess))
         if prog is None:
             with self.gl.current():
                 self.gl.require_bound()
-                prog = self._program(shading, num_lights)
+                prog = self._program(shading, num_lights, shininess)
         return prog
 
-    def _program(self, shading: str, num_lights: int):  # with the context bound
-        key = (shading, num_lights)
+    def _program(self, shading: str, num_lights: int, shininess: Optional[float]):  # bound
+        key = _program_key(shading, num_lights, shininess)
         prog = self._programs.get(key)
         if prog is None:
             stages = find_program(shading, self.search_dirs)
-            prog = compile_program(self.ctx, stages, self.search_dirs, {"NUM_LIGHTS": num_lights})
+            defines = {"NUM_LIGHTS": num_lights}
+            if key[2] is not None:
+                defines["SHININESS"] = key[2]
+            prog = compile_program(self.ctx, stages, self.search_dirs, defines)
             self._programs[key] = prog
         return prog
 
     def program_uniforms(self, shading: str, num_lights: int) -> Dict[str, dict]:
         import moderngl
 
-        prog = self.program(shading, num_lights)
+        prog = self.program(shading, num_lights)  # the general program: every uniform in use
         out = {}
         for name in prog:
             member = prog[name]
@@ -208,7 +220,8 @@ class GPURenderer:
                                     f"context, got {len(scene.lights)}")
         with self.gl.current():
             self.gl.require_bound()
-            prog = self._program(shading, len(scene.lights))
+            prog = self._program(shading, len(scene.lights),
+                                 scene.material.shininess if self.specialize else None)
             buffers = self._mesh_buffers(scene.mesh)
             fbo = self._target(cam.width, cam.height)
             self._set_uniforms(prog, scene, uniforms)

@@ -315,7 +315,8 @@ class TweakSession:
         from ..renderer import Renderer
 
         try:
-            renderer = Renderer(self.backend, shader_dir=self._folder)
+            # The exponent is a slider here: one general program, no compile per value.
+            renderer = Renderer(self.backend, shader_dir=self._folder, specialize=False)
             if renderer.backend == "cpu":
                 renderer.close()
                 raise BackendUnavailable("tweak: no OpenGL backend could start (the page edits "
