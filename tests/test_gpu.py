@@ -221,3 +221,14 @@ def test_whole_number_exponents_get_their_own_program_with_the_same_picture(egl_
         assert all(key[2] is None for key in general._gpu._programs)
     assert compare(special, plain).max_abs <= 1 / 255 + 1e-6
     assert compare(special, glphong.render(scene, backend="cpu")).frac_over(2 / 255) <= 0.005
+
+
+def test_uniforms_follow_the_scene_when_scenes_alternate(gpu_renderer):
+    a = sphere_scene(2, width=48, height=48)
+    b = dataclasses.replace(a, material=glphong.Material(ka=1.0, kd=0.0, ks=0.0, color=(0, 1, 0)),
+                            camera=dataclasses.replace(a.camera, eye=np.array([0.0, 3.0, 0.5])))
+    first_a, first_b = gpu_renderer.render(a), gpu_renderer.render(b)
+    assert not np.array_equal(first_a, first_b)
+    for _ in range(2):
+        assert np.array_equal(gpu_renderer.render(a), first_a)
+        assert np.array_equal(gpu_renderer.render(b), first_b)

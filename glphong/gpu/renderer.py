@@ -105,6 +105,7 @@ class GPURenderer:
         self._meshes: Dict[int, _MeshBuffers] = {}
         self._targets: Dict[Tuple[int, int], object] = {}
         self._modes: Optional[List[str]] = None
+        self._uniforms_of: Dict[int, Optional[Scene]] = {}  # program id -> scene last set
         info = self.ctx.info
         self.max_size = min(int(info.get("GL_MAX_RENDERBUFFER_SIZE") or 16384),
                             *[int(x) for x in (info.get("GL_MAX_VIEWPORT_DIMS") or (16384, 16384))])
@@ -163,6 +164,7 @@ class GPURenderer:
                     vao.release()
                 buffers.vaos.clear()
         self._programs.clear()
+        self._uniforms_of.clear()
         self._modes = None
 
     def _mesh_buffers(self, mesh: Mesh) -> _MeshBuffers:
@@ -248,6 +250,11 @@ class GPURenderer:
         return out
 
     def _set_uniforms(self, prog, scene: Scene, extra: Optional[dict]) -> None:
+        # A program keeps its uniforms between frames, and a Scene never changes: the same
+        # scene drawn again with the same program needs no uniform set at all.
+        if not extra and self._uniforms_of.get(id(prog)) is scene:
+            return
+        self._uniforms_of[id(prog)] = None if extra else scene
         mat = scene.material
         values = {
             "u_mvp": scene.mvp().T.astype("f4").tobytes(),
@@ -265,7 +272,9 @@ class GPURenderer:
             if taken:
                 raise InvalidValueError(f"uniforms: {', '.join(map(repr, taken))} are set from the scene "
                                         f"by glphong; change the scene instead")
-            values.update(extra)
+            # The caller's values: moderngl packs them for each uniform's own type.
+            values.update({k: tuple(np.ravel(v).tolist()) if isinstance(v, (np.ndarray, list)) else v
+                           for k, v in extra.items()})
         for name, value in values.items():
             try:
                 member = prog[name]
@@ -273,8 +282,8 @@ class GPURenderer:
                 continue
             if isinstance(value, bytes):
                 member.write(value)
-            elif isinstance(value, np.ndarray):
-                member.value = tuple(float(x) for x in value.ravel())
+            elif isinstance(value, np.ndarray):  # glphong's own vec3s
+                member.write(value.astype("f4").tobytes())
             else:
                 member.value = value
 
@@ -292,5 +301,6 @@ class GPURenderer:
         finally:
             self._meshes.clear()
             self._programs.clear()
+            self._uniforms_of.clear()
             self._targets.clear()
             self.gl.release()
