@@ -36,6 +36,17 @@ def to_uint8(image: np.ndarray) -> np.ndarray:
     return np.rint(arr * 255.0).astype(np.uint8)
 
 
+def encode_png(image: np.ndarray) -> bytes:
+    """The bytes of an 8-bit RGB PNG of `image` ((H, W, 3) float in [0, 1], or uint8)."""
+    import io as _io
+
+    from PIL import Image
+
+    buf = _io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(to_uint8(image)), "RGB").save(buf, format="PNG")
+    return buf.getvalue()
+
+
 def save_png(image: np.ndarray, path: PathLike, *, gamma: float | None = None) -> Path:
     """Write `image` ((H, W, 3) float in [0, 1], or uint8) as an 8-bit RGB PNG at `path`.
 
@@ -43,22 +54,20 @@ def save_png(image: np.ndarray, path: PathLike, *, gamma: float | None = None) -
     so a failure leaves neither a partial file nor a stray temporary. `gamma`, if given,
     encodes ``I ** (1 / gamma)`` before quantising; none is applied by default.
     """
-    from PIL import Image
-
     if not isinstance(path, (str, os.PathLike)):
         raise InvalidTypeError(f"path: expected a file path, got {type(path).__name__}")
     path = Path(path)
+    pixels = to_uint8(image)  # validates before anything else
     if gamma is not None:
         gamma = _v.real("gamma", gamma, low=0, low_open=True)
-        image = np.clip(np.asarray(image, dtype=np.float64), 0, 1) ** (1.0 / gamma)
-    pixels = to_uint8(image)
+        pixels = to_uint8((pixels / 255.0) ** (1.0 / gamma))
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise SceneFileNotFoundError(f"{path}: cannot write the PNG, folder {str(folder)!r} does not exist")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     try:
         with os.fdopen(fd, "wb") as fh:
-            Image.fromarray(np.ascontiguousarray(pixels), "RGB").save(fh, format="PNG")
+            fh.write(encode_png(pixels))
         os.chmod(tmp, _new_file_mode(path))  # mkstemp makes 0600; a PNG is an ordinary file
         os.replace(tmp, path)
     except BaseException as exc:

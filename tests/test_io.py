@@ -141,3 +141,13 @@ def test_course_scene_file_renders(course_path):
     image = glphong.render(scene)
     assert image.shape == (512, 512, 3)
     assert np.mean(np.all(image == 1.0, axis=2)) > 0.3  # white background around the dog
+
+
+def test_gamma_encodes_float_and_uint8_images_alike(tmp_path):
+    f = np.full((2, 2, 3), 0.25)
+    u = np.full((2, 2, 3), 64, np.uint8)  # 64/255 = 0.251
+    a = np.asarray(Image.open(glphong.save_png(f, tmp_path / "f.png", gamma=2.0)))
+    b = np.asarray(Image.open(glphong.save_png(u, tmp_path / "u.png", gamma=2.0)))
+    assert a[0, 0, 0] == round(255 * 0.25 ** 0.5) and abs(int(b[0, 0, 0]) - int(a[0, 0, 0])) <= 1
+    with pytest.raises(glphong.GlphongError, match="image"):
+        glphong.save_png([[1, 2], [3]], tmp_path / "bad.png", gamma=2.0)
