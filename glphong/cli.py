@@ -10,12 +10,11 @@ import argparse
 import sys
 import time
 from dataclasses import replace
-from typing import List, Optional, Sequence
+from typing import List, Optional, Sequence, Tuple
 
 from .errors import GlphongError, InvalidValueError
 
-SHADING_CHOICES = ("phong", "gouraud", "flat")
-BACKEND_CHOICES = ("auto", "egl", "osmesa", "cpu")
+from .renderer import BACKENDS as BACKEND_CHOICES  # noqa: E402  (one list, in renderer.py)
 
 
 # -- argument types --------------------------------------------------------------------------------
@@ -71,16 +70,27 @@ def add_scene_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--background", type=vec3_arg, metavar="R,G,B", help="background colour in [0, 1]")
 
 
-def scene_from_args(args) -> "Scene":
-    """Load args.input (or the built-in model) and apply the override flags."""
+def input_scene(args) -> Tuple["Scene", Optional[str]]:
+    """(the scene of args.input, or the built-in model, with the override flags applied;
+    the shading the input names, or None). A scene file is read once, mesh and all."""
     from .io import load_scene
 
+    shading = None
     if args.input is None:
         from .model import default_scene
         scene = default_scene()
+    elif str(args.input).lower().endswith(".toml"):
+        from .scenefile import read_scene_file
+        read = read_scene_file(args.input)
+        scene, shading = read.scene, read.shading
     else:
         scene = load_scene(args.input)
-    return apply_overrides(scene, args)
+    return apply_overrides(scene, args), shading
+
+
+def scene_from_args(args) -> "Scene":
+    """The scene part of `input_scene`."""
+    return input_scene(args)[0]
 
 
 def apply_overrides(scene, args):
@@ -114,10 +124,9 @@ def apply_overrides(scene, args):
 def cmd_render(args) -> int:
     from .io import save_png
     from .renderer import Renderer
-    from .scenefile import scene_file_shading
 
-    scene = scene_from_args(args)
-    shading = args.shading or scene_file_shading(args.input) or "phong"
+    scene, file_shading = input_scene(args)
+    shading = args.shading or file_shading or "phong"
     start = time.perf_counter()
     with Renderer(args.backend, shader_dir=args.shaders) as renderer:
         image = renderer.render(scene, shading)
@@ -166,7 +175,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("input", nargs="?", help="mesh (OBJ, PLY, STL, OFF, GLB), course .npy or scene "
                    ".toml; the built-in model when omitted")
     p.add_argument("-o", "--output", required=True, help="PNG file to write")
-    p.add_argument("--shading", choices=SHADING_CHOICES, help="default: phong (or the scene file's)")
+    p.add_argument("--shading", metavar="MODE", help="phong, gouraud, flat, or a mode of your own in "
+                   "--shaders DIR (default: phong, or the scene file's)")
     p.add_argument("--backend", choices=BACKEND_CHOICES, default="auto")
     p.add_argument("--shaders", metavar="DIR", help="a folder of your own GLSL programs")
     add_scene_options(p)

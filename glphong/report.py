@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import time
 
+from .gpu.context import GL_BACKENDS
+
 #: CONVENTIONS 6: at least 99.5% of pixels within 2/255.
 DEFAULT_TOL_STEPS = 2.0
 DEFAULT_MAX_FRAC = 0.005
@@ -13,15 +15,16 @@ DEFAULT_MAX_FRAC = 0.005
 
 def register(subparsers) -> None:
     """Add the ``compare`` sub-command to the ``glphong`` argument parser."""
-    from .cli import SHADING_CHOICES, add_scene_options
+    from .cli import add_scene_options
+    from .renderer import SHADINGS
 
     p = subparsers.add_parser("compare", help="render on the GPU and on the CPU oracle and "
                               "report how far apart they are")
     p.add_argument("input", nargs="?", help="mesh, course .npy or scene .toml; the built-in "
                    "model when omitted")
     p.add_argument("-o", "--output", required=True, help="PNG file to write: GPU | CPU | heat map")
-    p.add_argument("--shading", choices=SHADING_CHOICES, help="default: phong (or the scene file's)")
-    p.add_argument("--backend", choices=("auto", "egl", "osmesa"), default="auto",
+    p.add_argument("--shading", choices=SHADINGS, help="default: phong (or the scene file's)")
+    p.add_argument("--backend", choices=("auto",) + GL_BACKENDS, default="auto",
                    help="the GL backend for the GPU side (auto: EGL, then OSMesa)")
     p.add_argument("--tol", type=float, default=DEFAULT_TOL_STEPS, metavar="STEPS",
                    help="per-pixel tolerance in 1/255 steps (default 2)")
@@ -52,13 +55,13 @@ def _gpu_renderer(backend: str):
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .cli import scene_from_args
+    from .cli import input_scene
     from .compare import compare, side_by_side
     from .cpu import render_cpu
     from .io import save_png
 
-    scene = scene_from_args(args)
-    shading = args.shading or getattr(scene, "shading", None) or "phong"
+    scene, file_shading = input_scene(args)
+    shading = args.shading or file_shading or "phong"
     with _gpu_renderer(args.backend) as renderer:
         start = time.perf_counter()
         gpu = renderer.render(scene, shading)

@@ -68,3 +68,18 @@ def test_info_lists_the_backends():
     lines = r.stdout.splitlines()
     assert any(l.startswith("egl: ") for l in lines) and any(l.startswith("osmesa: ") for l in lines)
     assert any(l.startswith("cpu: ") for l in lines)
+
+
+def test_render_a_shading_mode_of_your_own(tmp_path):
+    shaders = tmp_path / "shaders"
+    shaders.mkdir()
+    (shaders / "toon.vert").write_text("#version 330 core\nin vec3 in_position;\nuniform mat4 u_mvp;\n"
+                                       "void main() { gl_Position = u_mvp * vec4(in_position, 1.0); }\n")
+    (shaders / "toon.frag").write_text("#version 330 core\nout vec4 f;\nvoid main() { f = vec4(0.0, 1.0, 0.0, 1.0); }\n")
+    out = tmp_path / "toon.png"
+    r = run("render", "-o", out, "--size", "64x48", "--shaders", shaders, "--shading", "toon")
+    assert r.returncode == 0, r.stderr
+    img = np.asarray(Image.open(out))
+    assert (img == [0, 255, 0]).all(axis=2).mean() > 0.05
+    r = run("render", "-o", tmp_path / "x.png", "--shading", "toon")  # not without --shaders
+    assert r.returncode == 1 and "shading: expected one of" in r.stderr and not (tmp_path / "x.png").exists()

@@ -10,6 +10,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..gpu.context import GL_BACKENDS
+
+#: The page and the watch edit GLSL: a backend that runs it.
+GL_BACKEND_CHOICES = ("auto",) + GL_BACKENDS
+
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
 
@@ -46,7 +51,7 @@ def register(subparsers) -> None:
                    "127.0.0.1; another address makes the page reachable from the network)")
     p.add_argument("--no-browser", action="store_true", help="do not open a browser")
     p.add_argument("--shading", help="starting mode: phong, gouraud, flat or one of --shaders")
-    p.add_argument("--backend", choices=("auto", "egl", "osmesa"), default="auto")
+    p.add_argument("--backend", choices=GL_BACKEND_CHOICES, default="auto")
     p.add_argument("--shaders", metavar="DIR", help="start from your own GLSL: files here "
                    "replace or add to the built-in ones (the folder itself is not changed)")
     add_scene_options(p)
@@ -62,25 +67,18 @@ def register(subparsers) -> None:
                    "(NAME.vert + NAME.frag, lighting.glsl)")
     p.add_argument("-o", "--output", required=True, help="PNG file to write on every change")
     p.add_argument("--shading", help="mode to draw (default: phong, or the scene file's)")
-    p.add_argument("--backend", choices=("auto", "egl", "osmesa"), default="auto")
+    p.add_argument("--backend", choices=GL_BACKEND_CHOICES, default="auto")
     p.add_argument("--interval", type=_interval, default=0.2, metavar="SECONDS",
                    help="seconds between polls of the files (default 0.2)")
     add_scene_options(p)
     p.set_defaults(func=cmd_watch)
 
 
-def _shading(args) -> str:
-    if args.shading:
-        return args.shading
-    from ..scenefile import scene_file_shading
-    return scene_file_shading(args.input) or "phong"
-
-
 def cmd_tweak(args) -> int:
     import threading
     import webbrowser
 
-    from ..cli import scene_from_args
+    from ..cli import input_scene
     from ..errors import GlphongError
 
     try:
@@ -93,8 +91,8 @@ def cmd_tweak(args) -> int:
     from .server import allowed_hosts_for, bind, create_app, uvicorn_server
     from .session import TweakSession
 
-    scene = scene_from_args(args)
-    shading = _shading(args)
+    scene, file_shading = input_scene(args)
+    shading = args.shading or file_shading or "phong"
     sock = bind(args.host, args.port)
     host, port = sock.getsockname()[:2]
     shown = f"[{args.host}]" if ":" in args.host else args.host
@@ -132,10 +130,14 @@ def cmd_watch(args) -> int:
 
 
 def _shading_or_default(args) -> str:
+    """--shading, else the scene file's, else phong; an unreadable scene file does not stop
+    the watch from starting (it reports the error and waits for a fix)."""
+    from ..errors import GlphongError
+    from ..scenefile import scene_file_shading
+
+    if args.shading:
+        return args.shading
     try:
-        return _shading(args)
-    except Exception as exc:  # an unreadable scene file: watch still starts and reports it
-        from ..errors import GlphongError
-        if not isinstance(exc, GlphongError):
-            raise
-        return args.shading or "phong"
+        return scene_file_shading(args.input) or "phong"
+    except GlphongError:
+        return "phong"
