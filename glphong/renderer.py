@@ -32,11 +32,14 @@ class Renderer:
     a ``lighting.glsl`` there replaces the built-in include). device_index: the EGL device
     (GPU) to use. specialize: compile a program per whole-number Phong exponent (faster
     frames, one compile of ~50 ms per new exponent; turn it off where the exponent is dragged
-    around live). Use as a context manager, or call `close()`.
+    around live). cpu_fallback: with "auto", use the CPU renderer when no GL backend starts
+    (False: raise `BackendUnavailable`, for callers that need GLSL). Use as a context
+    manager, or call `close()`.
     """
 
     def __init__(self, backend: str = "auto", *, shader_dir: Union[str, Path, None] = None,
-                 device_index: Optional[int] = None, specialize: bool = True):
+                 device_index: Optional[int] = None, specialize: bool = True,
+                 cpu_fallback: bool = True):
         _v.choice("backend", backend, BACKENDS)
         self._gpu = None
         self._closed = False
@@ -50,6 +53,8 @@ class Renderer:
             return
         from .gpu.context import GL_BACKENDS
 
+        if device_index is not None:
+            device_index = _v.integer("device_index", device_index, low=0)
         self._device_index = device_index
         self._specialize = bool(specialize)
         tried: List[str] = []
@@ -63,6 +68,8 @@ class Renderer:
                 continue
             self.backend = name
             return
+        if not cpu_fallback:
+            raise BackendUnavailable("no OpenGL backend could start: " + " | ".join(tried))
         global _warned_cpu_fallback
         if not _warned_cpu_fallback:
             _warned_cpu_fallback = True
