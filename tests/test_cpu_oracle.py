@@ -210,6 +210,12 @@ def test_shading_modes_differ_where_they_should():
     assert err["phong"] > err["gouraud"] > err["flat"], err
 
 
+def test_unknown_shading_is_refused_by_name():
+    scene = sphere_scene(1, width=16, height=16)
+    with pytest.raises(glphong.InvalidValueError, match=r"^shading: expected one of .*'bogus'"):
+        render_cpu(scene, "bogus")
+
+
 # -- progress bar -------------------------------------------------------------------------------
 
 class _Terminal(io.StringIO):

@@ -13,7 +13,9 @@ from contextlib import contextmanager
 
 import numpy as np
 
+from .. import validate as _v
 from ..normals import face_normals
+from ..renderer import SHADINGS
 from ..scene import Scene
 from .clip import clip_triangles, transform, viewport
 from .raster import DepthBuffer, rasterize
@@ -54,6 +56,7 @@ def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
     pixel-centre sampling, llvmpipe's fill rule, perspective-correct interpolation, a 24-bit
     depth buffer with test LESS, no back-face culling.
     """
+    _v.choice("shading", shading, SHADINGS)
     shade = SHADERS[shading]
     cam = scene.camera
     width, height = cam.width, cam.height
