@@ -18,7 +18,7 @@ from ..normals import face_normals
 from ..renderer import SHADINGS
 from ..scene import Scene
 from .clip import clip_triangles, transform, viewport
-from .raster import DepthBuffer, rasterize
+from .raster import rasterize, resolve_depth
 from .shade import SHADERS, light_vertices, shade_gouraud
 
 #: Visible pixels interpolated and lit at once (bounds the lighting's temporaries).
@@ -69,15 +69,14 @@ def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
         pieces = clip_triangles(transform(mesh.vertices, scene.mvp())[faces])
         screen, inv_w = viewport(pieces.clip, width, height)
         pieces = pieces._replace(clip=None)  # only parent and corners are needed from here on
-        depth = DepthBuffer(width, height)
         done = [0]
 
         def raster_progress(finished: int, total: int) -> None:
             advance(RASTER_SHARE * (finished - done[0]) / max(total, 1))
             done[0] = finished
 
-        for frags in rasterize(screen, width, height, inv_w, progress=raster_progress):
-            depth.resolve(frags)
+        depth = resolve_depth(rasterize(screen, width, height, inv_w, progress=raster_progress),
+                              width, height)
         pixel, piece, bary = depth.visible()
         tri, bary = pieces.in_parent(piece, bary)
 
