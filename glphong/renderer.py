@@ -19,6 +19,8 @@ from . import validate as _v
 
 BACKENDS = ("auto", "egl", "osmesa", "cpu")
 SHADINGS = ("phong", "gouraud", "flat")
+#: The CPU oracle's largest frame (8192 x 8192): its per-pixel buffers stay under ~3 GB.
+MAX_CPU_PIXELS = 8192 * 8192
 _warned_cpu_fallback = False
 
 
@@ -93,8 +95,10 @@ class Renderer:
         self.close()
 
     def close(self) -> None:
-        """Release the GL context and everything on it. Safe to call twice."""
+        """Release the GL context and everything on it. Safe to call twice; from the thread
+        that made the renderer (another thread gets a clear error and nothing is released)."""
         if not self._closed:
+            self._check_open()
             self._closed = True
             if self._gpu is not None:
                 self._gpu.release()
@@ -151,14 +155,15 @@ class Renderer:
             _v.choice("shading", shading, SHADINGS)
             from .cpu import render_cpu
             from .io import to_uint8
+            pixels = scene.camera.width * scene.camera.height
+            if pixels > MAX_CPU_PIXELS:  # its buffers take ~40 bytes a pixel
+                raise InvalidValueError(f"width, height: the CPU renderer draws at most {MAX_CPU_PIXELS:,} "
+                                        f"pixels a frame, got {scene.camera.width}x{scene.camera.height}")
             image = render_cpu(scene, shading)
             return to_uint8(image) if dtype == np.uint8 else image
         if not isinstance(shading, str) or shading not in self.shadings:
             raise InvalidValueError(f"shading: expected one of {', '.join(map(repr, self.shadings))}, "
                                     f"got {shading!r}")
-        if self._gpu.gl.thread != threading.get_ident():
-            raise GlphongError("Renderer: this renderer's GL context belongs to the thread that "
-                               "created it; make one Renderer per thread (glphong.render does)")
         from .gpu.context import ContextLost
         try:
             return self._gpu.render(scene, shading, uniforms, dtype)
@@ -187,12 +192,18 @@ class Renderer:
 
     def reload_shaders(self) -> None:
         """Recompile the programs from disk on the next frame (for shader tweaking)."""
+        self._check_open()
         if self._gpu is not None:
             self._gpu.reload_programs()
 
     def _check_open(self) -> None:
+        """Every use goes through here: the renderer is open, and a GL one is used from the
+        thread that made its context (a context is current on one thread at a time)."""
         if self._closed:
             raise GlphongError("Renderer: used after close()")
+        if self._gpu is not None and self._gpu.gl.thread != threading.get_ident():
+            raise GlphongError("Renderer: this renderer's GL context belongs to the thread that "
+                               "created it; make one Renderer per thread (glphong.render does)")
 
 
 _shared = threading.local()

@@ -17,8 +17,9 @@ from .errors import InvalidTypeError, InvalidValueError, describe
 from .normals import vertex_normals
 from .transforms import look_at, perspective
 
-#: The largest image side the scene model accepts; a GPU backend also checks its own limits.
-MAX_IMAGE_SIDE = 16384
+#: The largest image side the scene model accepts (a sanity bound, as large as any GL driver
+#: allows today); each GPU backend checks its own context's limits (CONVENTIONS 8).
+MAX_IMAGE_SIDE = 32768
 
 
 def _frozen(arr: np.ndarray) -> np.ndarray:

@@ -165,15 +165,13 @@ def test_gpu_objects_are_released_by_close():
 
 
 def test_image_larger_than_the_gl_limit_is_refused(gpu_renderer):
-    limit = gpu_renderer._gpu.max_size
-    if limit >= glphong.scene.MAX_IMAGE_SIDE:
-        # The scene model caps at the same size; check the model's own error instead.
-        with pytest.raises(ValueError, match="width"):
-            glphong.Camera((0, 0, 1), (0, 0, 0), width=limit + 1)
-    else:  # pragma: no cover - drivers with small limits
-        scene = sphere_scene(1, width=limit + 1, height=8)
-        with pytest.raises(ValueError, match="width"):
-            gpu_renderer.render(scene)
+    limit = gpu_renderer._gpu.max_size  # read from the context (llvmpipe: 16384)
+    assert limit == min(int(gpu_renderer.info["max_renderbuffer_size"]), *gpu_renderer.info["max_viewport_dims"])
+    if limit >= glphong.scene.MAX_IMAGE_SIDE:  # pragma: no cover - drivers beyond 32768
+        pytest.skip(f"this context allows {limit} pixels, the scene model's own bound")
+    scene = sphere_scene(1, width=limit + 1, height=8)
+    with pytest.raises(ValueError, match=f"width: expected at most {limit} pixels"):
+        gpu_renderer.render(scene)
 
 
 def test_render_from_another_thread_raises_a_clear_error(gpu_renderer):
@@ -189,10 +187,21 @@ def test_render_from_another_thread_raises_a_clear_error(gpu_renderer):
         # glphong.render makes a renderer for this thread and works.
         result["image"] = glphong.render(sphere_scene(1, width=16, height=16))
 
+        for call in (gpu_renderer.reload_shaders, gpu_renderer.close,
+                     lambda: gpu_renderer.program_uniforms("phong", 1)):
+            try:
+                call()
+                result.setdefault("worked", []).append(call)
+            except glphong.GlphongError as exc:
+                result.setdefault("refused", []).append(str(exc))
+
     t = threading.Thread(target=work)
     t.start()
     t.join()
     assert "thread" in result["error"]
+    assert "worked" not in result and len(result["refused"]) == 3
+    assert all("thread" in message for message in result["refused"])
+    assert gpu_renderer.render(sphere_scene(1, width=16, height=16)).shape == (16, 16, 3)  # still open
     assert result["image"].shape == (16, 16, 3)
 
 

@@ -115,10 +115,27 @@ def test_a_renderer_keeps_working_after_an_exception_mid_frame(monkeypatch):
     again = r.render(scene)
     assert calls["n"] == 1
     assert np.array_equal(good, again)
-    # A bad uniform value from the caller is refused and the next frame is fine too.
-    with pytest.raises(Exception):
+    # A caller's uniform that glphong sets itself is refused, and the next frame is fine too.
+    with pytest.raises(glphong.InvalidValueError, match="'u_ka' are set from the scene"):
         r.render(scene, uniforms={"u_ka": "not a number"})
     assert np.array_equal(good, r.render(scene))
+    r.close()
+
+
+def test_a_wrong_value_for_a_uniform_of_your_own_is_a_clear_error(tmp_path):
+    (tmp_path / "warp.vert").write_text("#version 330 core\nin vec3 in_position;\nuniform mat4 u_mvp;\n"
+                                        "void main() { gl_Position = u_mvp * vec4(in_position, 1.0); }\n")
+    (tmp_path / "warp.frag").write_text("#version 330 core\nuniform float u_warp;\nout vec4 f;\n"
+                                        "void main() { f = vec4(u_warp, 0.0, 0.0, 1.0); }\n")
+    r = glphong.Renderer("auto", shader_dir=tmp_path)
+    if r.backend == "cpu":
+        pytest.skip("no OpenGL backend")
+    scene = sphere_scene(1, width=16, height=16)
+    for bad in ("abc", (1.0, 2.0, 3.0)):
+        with pytest.raises(glphong.InvalidValueError, match=r"uniforms\['u_warp'\]: expected a value for a float"):
+            r.render(scene, "warp", uniforms={"u_warp": bad})
+    image = r.render(scene, "warp", uniforms={"u_warp": 0.5})
+    assert abs(image[8, 8, 0] - 128 / 255) < 1e-6
     r.close()
 
 

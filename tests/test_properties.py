@@ -61,37 +61,34 @@ def test_random_valid_scenes_render_and_gpu_agrees_with_cpu(gpu_renderer, scene,
     assert diff.frac_over(2 / 255) <= 0.005, diff.summary()
 
 
-junk = st.one_of(st.none(), st.text(max_size=5), st.integers(-5, 5), st.floats(allow_nan=True),
-                 st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=4),
-                 st.lists(st.lists(st.integers(-3, 6), min_size=0, max_size=4), max_size=4),
+# Values that are wrong wherever a vector, an array or a coefficient is expected.
+ragged = st.lists(st.lists(st.integers(-3, 6), min_size=1, max_size=3), min_size=2, max_size=4).filter(
+    lambda rows: len({len(r) for r in rows}) > 1)
+junk = st.one_of(st.none(), st.text(max_size=5), st.just(object()),
+                 st.sampled_from([float("nan"), float("inf"), -float("inf")]),
                  st.builds(lambda s: np.full(s, np.nan), st.sampled_from([(3,), (2, 3), (3, 3)])),
-                 st.just(np.zeros((0, 3))), st.just(object()))
+                 st.just(np.zeros((0, 3))), ragged)
 
 
 @settings(max_examples=150, deadline=None)
 @given(which=st.sampled_from(["mesh_v", "mesh_f", "mesh_c", "camera", "light", "material", "scene"]),
        value=junk)
-def test_random_invalid_input_raises_only_glphong_errors(which, value):
+def test_random_invalid_input_raises_a_glphong_error(which, value):
+    assume(not (which == "mesh_c" and value is None))  # no colours at all is valid
     v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
     f = np.array([[0, 1, 2]])
-    try:
-        if which == "mesh_v":
-            glphong.Mesh(value, f)
-        elif which == "mesh_f":
-            glphong.Mesh(v, value)
-        elif which == "mesh_c":
-            glphong.Mesh(v, f, colors=value)
-        elif which == "camera":
-            glphong.Camera(value, (0, 0, 0), fov_y=value if isinstance(value, float) else 45.0)
-        elif which == "light":
-            glphong.PointLight(value, value)
-        elif which == "material":
-            glphong.Material(ka=value, color=value)
-        else:
-            glphong.Scene(glphong.Mesh(v, f), glphong.Camera((0, 0, 3), (0, 0, 0)), lights=value,
-                          ambient=value)
-    except glphong.GlphongError:
-        pass  # the only kind of error allowed
+    make = {
+        "mesh_v": lambda: glphong.Mesh(value, f),
+        "mesh_f": lambda: glphong.Mesh(v, value),
+        "mesh_c": lambda: glphong.Mesh(v, f, colors=value),
+        "camera": lambda: glphong.Camera(value, (0, 0, 0)),
+        "light": lambda: glphong.PointLight(value),
+        "material": lambda: glphong.Material(ka=value),
+        "scene": lambda: glphong.Scene(glphong.Mesh(v, f), glphong.Camera((0, 0, 3), (0, 0, 0)),
+                                       ambient=value),
+    }[which]
+    with pytest.raises(glphong.GlphongError):  # raised, and of no other kind
+        make()
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -76,7 +76,7 @@ BAD_INPUT = [
     (lambda: cam(fov_y=180), ValueError, "fov_y: expected a value < 180"),
     (lambda: cam(width=0), ValueError, "width: expected an integer >= 1, got 0"),
     (lambda: cam(height=-5), ValueError, "height: expected an integer >= 1"),
-    (lambda: cam(width=100000), ValueError, "width: expected an integer <= 16384"),
+    (lambda: cam(width=100000), ValueError, "width: expected an integer <= 32768"),
     (lambda: cam(width=12.5), TypeError, "width: expected an integer"),
     (lambda: cam(eye=(0, 0, "a")), TypeError, "eye"),
     (lambda: glphong.Material(ka=-0.1), ValueError, "ka: expected a value >= 0, got -0.1"),
@@ -92,6 +92,8 @@ BAD_INPUT = [
     (lambda: glphong.render(glphong.Scene(glphong.Mesh(TRI_V, TRI_F), cam()), shading="toon"), ValueError, "shading: expected one of"),
     (lambda: glphong.render(glphong.Scene(glphong.Mesh(TRI_V, TRI_F), cam()), backend="vulkan"), ValueError, "backend: expected one of"),
     (lambda: glphong.Renderer("metal"), ValueError, "backend: expected one of"),
+    (lambda: glphong.render(glphong.Scene(glphong.Mesh(TRI_V, TRI_F), cam(width=10000, height=9000)),
+                            backend="cpu"), ValueError, "width, height: the CPU renderer draws at most"),
     (lambda: glphong.render("scene"), TypeError, "scene: expected a glphong.Scene"),
 ]
 

@@ -22,12 +22,6 @@ DEBIAN_PACKAGES = {
 GL_BACKENDS = ("egl", "osmesa")
 
 
-#: Per thread: the glphong context made current last. EGL, OSMesa (and other libraries in the
-#: process, VTK say) each keep their own idea of what is current but share Mesa's GL dispatch,
-#: so every bind must be a real one.
-_last = threading.local()
-
-
 class GLContext:
     """A moderngl context owned by glphong, made current around each use."""
 
@@ -36,13 +30,15 @@ class GLContext:
     def __init__(self, ctx):
         self.ctx = ctx
         self.thread = threading.get_ident()
-        _last.context = self  # creating a context makes it current
 
     @contextlib.contextmanager
     def current(self) -> Iterator[None]:
-        """Make this context current on the calling thread for the block."""
+        """Make this context current on the calling thread for the block.
+
+        EGL, OSMesa (and other libraries in the process, VTK say) each keep their own idea of
+        what is current but share Mesa's GL dispatch, so every bind must be a real one.
+        """
         self._forget_other_apis()
-        _last.context = self
         with self.ctx:
             yield
 
@@ -69,8 +65,6 @@ class GLContext:
                 "max_samples": i.get("GL_MAX_SAMPLES")}
 
     def release(self) -> None:
-        if getattr(_last, "context", None) is self:
-            _last.context = None
         with contextlib.suppress(Exception):
             self.ctx.release()
 

@@ -112,7 +112,8 @@ def open_osmesa() -> OSMesaContext:
         loader.release()
         raise unavailable("osmesa", path, "OSMesaMakeCurrent failed")
     with _lock:  # init_context also sets moderngl's process-wide default: put the old one back
-        previous = moderngl._store.default_context
+        store = getattr(moderngl, "_store", None)  # private: absent in some moderngl version?
+        previous = getattr(store, "default_context", None)
         try:
             moderngl.init_context(loader)
             ctx = moderngl.get_context()
@@ -120,7 +121,8 @@ def open_osmesa() -> OSMesaContext:
             loader.release()
             raise unavailable("osmesa", path, f"moderngl could not use the context ({exc})") from None
         finally:
-            moderngl._store.default_context = previous
+            if store is not None:
+                store.default_context = previous
     if ctx.version_code < 330:
         ctx.release()
         loader.release()

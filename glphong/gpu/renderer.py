@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 import weakref
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
@@ -106,11 +105,11 @@ class GPURenderer:
         self._targets: Dict[Tuple[int, int], object] = {}
         self._modes: Optional[List[str]] = None
         self._uniforms_of: Dict[int, Optional[Scene]] = {}  # program id -> scene last set
+        self._read_buffer = bytearray()
         info = self.ctx.info
         self.max_size = min(int(info.get("GL_MAX_RENDERBUFFER_SIZE") or 16384),
                             *[int(x) for x in (info.get("GL_MAX_VIEWPORT_DIMS") or (16384, 16384))])
         self.max_lights = max(1, (int(info.get("GL_MAX_FRAGMENT_UNIFORM_COMPONENTS") or 1024) - 64) // 8)
-        self.last_frame_seconds = 0.0
 
     # -- resources -----------------------------------------------------------------------------
 
@@ -123,12 +122,9 @@ class GPURenderer:
     def program(self, shading: str, num_lights: int, shininess: Optional[float] = None):
         """The compiled program of `shading` for `num_lights` lights, specialised for
         `shininess` where that is a small whole number (compiled on first use)."""
-        prog = self._programs.get(_program_key(shading, num_lights, shininess))
-        if prog is None:
-            with self.gl.current():
-                self.gl.require_bound()
-                prog = self._program(shading, num_lights, shininess)
-        return prog
+        with self.gl.current():
+            self.gl.require_bound()
+            return self._program(shading, num_lights, shininess)
 
     def _program(self, shading: str, num_lights: int, shininess: Optional[float]):  # bound
         key = _program_key(shading, num_lights, shininess)
@@ -181,6 +177,12 @@ class GPURenderer:
             self._meshes.pop(next(iter(self._meshes))).release()
         return buffers
 
+    def _readback(self, size: int) -> bytearray:
+        """A reused buffer for the pixels read back (one allocation per image size)."""
+        if len(self._read_buffer) != size:
+            self._read_buffer = bytearray(size)
+        return self._read_buffer
+
     def _target(self, width: int, height: int):
         key = (width, height)
         fbo = self._targets.pop(key, None)
@@ -214,7 +216,6 @@ class GPURenderer:
                dtype=np.float32) -> np.ndarray:
         """Render `scene`; (height, width, 3) float32 in [0, 1] (or uint8, as read), row 0 at
         the top."""
-        start = time.perf_counter()
         cam = scene.camera
         self.check_size(cam.width, cam.height)
         if len(scene.lights) > self.max_lights:
@@ -235,7 +236,8 @@ class GPURenderer:
             self.ctx.enable_only(self.ctx.DEPTH_TEST)
             self.ctx.depth_func = "<"
             vao.render()
-            data = fbo.read(components=3, alignment=1)
+            data = self._readback(cam.width * cam.height * 3)
+            fbo.read_into(data, components=3, alignment=1)
             error = self.ctx.error
         if error != "GL_NO_ERROR":
             raise GlphongError(f"OpenGL reported {error} while rendering with {shading!r}")
@@ -246,7 +248,6 @@ class GPURenderer:
             out = image.copy()
         else:
             out = np.multiply(image, np.float32(1 / 255), dtype=np.float32)
-        self.last_frame_seconds = time.perf_counter() - start
         return out
 
     def _set_uniforms(self, prog, scene: Scene, extra: Optional[dict]) -> None:
@@ -285,7 +286,13 @@ class GPURenderer:
             elif isinstance(value, np.ndarray):  # glphong's own vec3s
                 member.write(value.astype("f4").tobytes())
             else:
-                member.value = value
+                try:
+                    member.value = value
+                except Exception as exc:  # struct.error, TypeError: the caller's value
+                    self._uniforms_of.pop(id(prog), None)
+                    kind = _GL_TYPE_NAMES.get(getattr(member, "gl_type", None), "its type")
+                    raise InvalidValueError(f"uniforms[{name!r}]: expected a value for a {kind} "
+                                            f"uniform, got {value!r} ({exc})") from None
 
     def release(self) -> None:
         try:
