@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import sys
 from contextlib import contextmanager
+from functools import partial
 
 import numpy as np
 
@@ -19,7 +20,7 @@ from ..renderer import SHADINGS
 from ..scene import Scene
 from .clip import clip_triangles, transform, viewport
 from .raster import rasterize, resolve_depth
-from .shade import SHADERS, light_vertices, shade_gouraud
+from .shade import light_vertices, shade_flat, shade_gouraud, shade_phong
 
 #: Visible pixels interpolated and lit at once (bounds the lighting's temporaries).
 SHADE_BATCH = 1 << 18
@@ -57,7 +58,6 @@ def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
     depth buffer with test LESS, no back-face culling.
     """
     _v.choice("shading", shading, SHADINGS)
-    shade = SHADERS[shading]
     cam = scene.camera
     width, height = cam.width, cam.height
     mesh = scene.mesh
@@ -80,14 +80,16 @@ def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
         pixel, piece, bary = depth.visible()
         tri, bary = pieces.in_parent(piece, bary)
 
+        if shading == "gouraud":
+            shade = partial(shade_gouraud, scene, faces, lit=light_vertices(scene, faces, tri))
+        elif shading == "flat":
+            shade = partial(shade_flat, scene, faces)
+        else:
+            shade = partial(shade_phong, scene, faces)
         image = np.empty((width * height, 3))
         image[:] = scene.background
-        lit = light_vertices(scene, faces, tri) if shading == "gouraud" else None
         for start in range(0, len(pixel), SHADE_BATCH):
             part = slice(start, start + SHADE_BATCH)
-            if lit is not None:
-                image[pixel[part]] = shade_gouraud(scene, faces, tri[part], bary[part], lit)
-            else:
-                image[pixel[part]] = shade(scene, faces, tri[part], bary[part])
+            image[pixel[part]] = shade(tri[part], bary[part])
             advance((1 - RASTER_SHARE) * len(pixel[part]) / len(pixel))
     return np.clip(image, 0.0, 1.0).astype(np.float32).reshape(height, width, 3)

@@ -51,11 +51,7 @@ def light_vertices(scene: Scene, faces, tri) -> np.ndarray:
     return lit
 
 
-def shade_gouraud(scene: Scene, faces, tri, bary, lit=None) -> np.ndarray:
-    """Colour lit at the vertices (`lit`, from `light_vertices`), interpolated."""
-    if lit is None:
-        lit = light_vertices(scene, faces, tri)
+def shade_gouraud(scene: Scene, faces, tri, bary, lit) -> np.ndarray:
+    """Colour lit at the vertices, interpolated. lit: (V, 3), from `light_vertices`, once per
+    frame for all the visible triangles (not once per batch of pixels)."""
     return interpolate(lit, faces, tri, bary)
-
-
-SHADERS = {"phong": shade_phong, "gouraud": shade_gouraud, "flat": shade_flat}
