@@ -63,7 +63,9 @@ def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
     mesh = scene.mesh
     faces = mesh.faces
     if shading == "flat":  # as flat.geom: a face without a normal is not drawn
-        faces = faces[np.any(face_normals(mesh.vertices, faces) != 0, axis=1)]
+        normals = face_normals(mesh.vertices, faces)
+        drawn = np.any(normals != 0, axis=1)
+        faces, normals = faces[drawn], normals[drawn]
 
     with _progress() as advance:
         pieces = clip_triangles(transform(mesh.vertices, scene.mvp())[faces])
@@ -83,7 +85,7 @@ def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
         if shading == "gouraud":
             shade = partial(shade_gouraud, scene, faces, lit=light_vertices(scene, faces, tri))
         elif shading == "flat":
-            shade = partial(shade_flat, scene, faces)
+            shade = partial(shade_flat, scene, faces, normals=normals)
         else:
             shade = partial(shade_phong, scene, faces)
         image = np.empty((width * height, 3))

@@ -9,7 +9,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..lighting import phong_lighting
-from ..normals import face_normals
 from ..scene import Scene
 
 
@@ -33,11 +32,12 @@ def shade_phong(scene: Scene, faces, tri, bary) -> np.ndarray:
                   interpolate(scene.surface_colors(), faces, tri, bary))
 
 
-def shade_flat(scene: Scene, faces, tri, bary) -> np.ndarray:
-    """The face's geometric normal, lit at the fragment's own position and colour."""
+def shade_flat(scene: Scene, faces, tri, bary, normals) -> np.ndarray:
+    """The face's geometric normal, lit at the fragment's own position and colour.
+    normals: (F, 3) face normals of `faces` (`glphong.normals.face_normals`, any length),
+    computed once per frame."""
     mesh = scene.mesh
-    return _light(scene, interpolate(mesh.vertices, faces, tri, bary),
-                  face_normals(mesh.vertices, faces[tri]),
+    return _light(scene, interpolate(mesh.vertices, faces, tri, bary), normals[tri],
                   interpolate(scene.surface_colors(), faces, tri, bary))
 
 
