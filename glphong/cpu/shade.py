@@ -44,7 +44,11 @@ def shade_flat(scene: Scene, faces, tri, bary, normals) -> np.ndarray:
 def light_vertices(scene: Scene, faces, tri) -> np.ndarray:
     """(V, 3) colour lit at each vertex that a triangle in `tri` uses (others left 0)."""
     mesh = scene.mesh
-    used = np.unique(faces[tri])
+    # Masks, not np.unique: no sort of the ~3 indices per visible pixel.
+    visible = np.zeros(len(faces), bool)
+    visible[tri] = True
+    used = np.zeros(len(mesh.vertices), bool)
+    used[faces[visible]] = True
     lit = np.zeros((len(mesh.vertices), 3))
     lit[used] = _light(scene, mesh.vertices[used], mesh.normals[used],
                        np.asarray(scene.surface_colors())[used])
