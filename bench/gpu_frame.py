@@ -40,7 +40,8 @@ void main() { f_color = vec4(v_color, 1.0); }
 """
 
 
-def _median_ms(fn, frames: int, warmup: int = 3) -> dict:
+def median_ms(fn, frames: int, warmup: int = 3) -> dict:
+    """Median (and p10, p90) wall time of `fn()` in ms over `frames` calls after `warmup`."""
     for _ in range(warmup):
         fn()
     times = []
@@ -87,9 +88,9 @@ def measure(scene: glphong.Scene, shading: str = "phong", frames: int = 30, back
 
     runs = {"glphong": [], "same_program_floor": [], "unlit_floor": []}
     for _ in range(rounds):
-        runs["glphong"].append(_median_ms(lambda: renderer.render(scene, shading), frames))
-        runs["same_program_floor"].append(_median_ms(floor(vao), frames))
-        runs["unlit_floor"].append(_median_ms(floor(unlit_vao), frames))
+        runs["glphong"].append(median_ms(lambda: renderer.render(scene, shading), frames))
+        runs["same_program_floor"].append(median_ms(floor(vao), frames))
+        runs["unlit_floor"].append(median_ms(floor(unlit_vao), frames))
     out = {k: min(r["median_ms"] for r in v) for k, v in runs.items()}
     out["ratio_to_same_program_floor"] = out["glphong"] / out["same_program_floor"]
     out["ratio_to_unlit_floor"] = out["glphong"] / out["unlit_floor"]

@@ -14,14 +14,10 @@ import glphong
 
 
 def _median_ms(step, frames: int, warmup: int = 3) -> float:
-    for i in range(warmup):
-        step(i)
-    times = []
-    for i in range(frames):
-        t = time.perf_counter()
-        step(i)
-        times.append((time.perf_counter() - t) * 1000)
-    return statistics.median(times)
+    from gpu_frame import median_ms
+
+    counter = iter(range(10 ** 9))
+    return median_ms(lambda: step(next(counter)), frames, warmup)["median_ms"]
 
 
 def pyvista_plotter(scene: glphong.Scene):
@@ -73,29 +69,34 @@ def pyvista_frame_ms(scene: glphong.Scene, frames: int = 20):
         pl.close()
 
 
-def pyrender_frame_ms(scene: glphong.Scene, frames: int = 20):
+def pyrender_setup(scene: glphong.Scene):
+    """(renderer, pyrender scene, camera node, camera pose) showing `scene` in pyrender."""
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
-    try:
-        import pyrender
-        import trimesh
-    except Exception:
-        return None
+    import pyrender
+    import trimesh
+
     mesh = scene.mesh
     tm = trimesh.Trimesh(mesh.vertices, mesh.faces, vertex_normals=mesh.normals, process=False,
                          vertex_colors=None if mesh.colors is None else (np.asarray(mesh.colors) * 255).astype(np.uint8))
     cam = scene.camera
+    pr_scene = pyrender.Scene(bg_color=tuple(scene.background) + (1.0,), ambient_light=tuple(scene.ambient))
+    pr_scene.add(pyrender.Mesh.from_trimesh(tm, smooth=True))
+    pose = np.linalg.inv(cam.view_matrix())
+    near, far = scene.clip_range()
+    node = pr_scene.add(pyrender.PerspectiveCamera(yfov=np.radians(cam.fov_y), aspectRatio=cam.aspect,
+                                                   znear=near, zfar=far), pose=pose)
+    for light in scene.lights:
+        lp = np.eye(4)
+        lp[:3, 3] = light.position
+        pr_scene.add(pyrender.PointLight(color=np.clip(light.intensity, 0, 1), intensity=1.0), pose=lp)
+    return pyrender.OffscreenRenderer(cam.width, cam.height), pr_scene, node, pose
+
+
+def pyrender_frame_ms(scene: glphong.Scene, frames: int = 20):
     try:
-        pr_scene = pyrender.Scene(bg_color=tuple(scene.background) + (1.0,), ambient_light=tuple(scene.ambient))
-        pr_scene.add(pyrender.Mesh.from_trimesh(tm, smooth=True))
-        pose = np.linalg.inv(cam.view_matrix())
-        near, far = scene.clip_range()
-        node = pr_scene.add(pyrender.PerspectiveCamera(yfov=np.radians(cam.fov_y), aspectRatio=cam.aspect,
-                                                       znear=near, zfar=far), pose=pose)
-        for light in scene.lights:
-            lp = np.eye(4)
-            lp[:3, 3] = light.position
-            pr_scene.add(pyrender.PointLight(color=np.clip(light.intensity, 0, 1), intensity=1.0), pose=lp)
-        r = pyrender.OffscreenRenderer(cam.width, cam.height)
+        r, pr_scene, node, pose = pyrender_setup(scene)
+    except ImportError:
+        return None
     except Exception as exc:  # no EGL for PyOpenGL, old PyOpenGL, ...
         print(f"  (pyrender could not start: {type(exc).__name__}: {exc})")
         return None

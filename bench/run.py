@@ -35,14 +35,9 @@ import scenes  # noqa: E402
 GLPHONG_COLD = ("import sys, glphong; glphong.save_png(glphong.render(glphong.load_scene(sys.argv[1])), sys.argv[2])")
 PYVISTA_COLD = ("import sys; sys.path.insert(0, {here!r}); import glphong, peers; "
                 "pl = peers.pyvista_plotter(glphong.load_scene(sys.argv[1])); pl.screenshot(sys.argv[2]); pl.close()")
-PYRENDER_COLD = ("import os, sys; os.environ.setdefault('PYOPENGL_PLATFORM', 'egl'); sys.path.insert(0, {here!r}); "
-                 "import glphong, numpy as np, pyrender, trimesh; from PIL import Image; "
-                 "s = glphong.load_scene(sys.argv[1]); m = s.mesh; c = s.camera; "
-                 "t = trimesh.Trimesh(m.vertices, m.faces, vertex_normals=m.normals, process=False); "
-                 "sc = pyrender.Scene(bg_color=list(s.background) + [1.0]); sc.add(pyrender.Mesh.from_trimesh(t)); "
-                 "sc.add(pyrender.PerspectiveCamera(yfov=np.radians(c.fov_y)), pose=np.linalg.inv(c.view_matrix())); "
-                 "[sc.add(pyrender.PointLight(color=np.clip(l.intensity, 0, 1)), pose=np.r_[np.c_[np.eye(3), l.position], [[0, 0, 0, 1]]]) for l in s.lights]; "
-                 "r = pyrender.OffscreenRenderer(c.width, c.height); img, _ = r.render(sc); Image.fromarray(img).save(sys.argv[2])")
+PYRENDER_COLD = ("import sys; sys.path.insert(0, {here!r}); import glphong, peers; from PIL import Image; "
+                 "r, scene, _, _ = peers.pyrender_setup(glphong.load_scene(sys.argv[1])); "
+                 "Image.fromarray(r.render(scene)[0]).save(sys.argv[2])")
 
 
 def cold_start_s(script: str, scene_file: Path, runs: int = 3):

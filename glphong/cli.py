@@ -185,24 +185,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="what each backend gives on this machine")
     p.set_defaults(func=cmd_info)
 
-    for register in _extra_commands():
-        register(sub)
+    # Sub-commands that live beside the features they drive.
+    from . import demo, report
+    from .tweak import cli as tweak_cli
+
+    for module in (report, demo, tweak_cli):
+        module.register(sub)
     return parser
-
-
-def _extra_commands():
-    """Sub-commands that live beside the features they drive (compare, demo, tweak, watch)."""
-    registers = []
-    for module, name in (("glphong.report", "register"), ("glphong.demo", "register"),
-                         ("glphong.tweak.cli", "register")):
-        try:
-            mod = __import__(module, fromlist=[name])
-        except ModuleNotFoundError as exc:
-            if exc.name and exc.name.startswith("glphong"):
-                continue  # that feature is not part of this build
-            raise
-        registers.append(getattr(mod, name))
-    return registers
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
