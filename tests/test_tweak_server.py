@@ -444,6 +444,14 @@ def test_a_broken_starting_folder_is_reported_at_once_and_a_fix_renders(tmp_path
     assert (tmp_path / "phong.frag").read_text() != frag  # the user's own folder is never written
 
 
+def test_a_binary_file_in_the_starting_folder_is_an_error_naming_it(tmp_path):
+    from glphong.tweak.session import TweakSession
+
+    (tmp_path / "phong.frag").write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe binary")
+    with pytest.raises(glphong.GlphongError, match=r"phong\.frag: not a text file in UTF-8"):
+        TweakSession(small_scene(), shader_dir=tmp_path)
+
+
 def test_the_tweak_command_serves_the_page_and_stops_on_ctrl_c(tmp_path):
     import re
     import signal

@@ -52,7 +52,11 @@ def initial_sources(shader_dir: Union[str, Path, None] = None) -> Dict[str, str]
     for folder in [builtin_shader_dir()] + ([Path(shader_dir)] if shader_dir else []):
         for path in sorted(folder.iterdir()):
             if path.is_file() and path.suffix in SHADER_SUFFIXES:
-                text = path.read_text(encoding="utf-8")
+                try:
+                    text = path.read_text(encoding="utf-8")
+                except UnicodeDecodeError as exc:
+                    raise GlphongError(f"{path}: not a text file in UTF-8 (byte {exc.start}: "
+                                       f"{exc.reason}); the tweak page edits GLSL sources") from None
                 if len(text.encode("utf-8")) > MAX_SOURCE_BYTES:
                     raise GlphongError(f"{path}: {len(text.encode())} bytes, the tweak page edits "
                                        f"sources of at most {MAX_SOURCE_BYTES} bytes")
