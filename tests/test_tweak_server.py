@@ -413,6 +413,19 @@ def test_export_is_a_toml_scene_that_load_scene_reads_with_the_edited_shaders(se
     assert diff.frac_over(2 / 255) < 0.005, diff.summary()  # the mesh colours went through 8-bit PLY
 
 
+def test_the_png_of_the_session_is_glphong_io_png():
+    from glphong.tweak.session import encode
+
+    rng = np.random.default_rng(5)
+    image = rng.random((7, 9, 3)).astype(np.float32)
+    pixels = glphong.io.to_uint8(image)
+    assert encode(pixels, "png") == glphong.io.encode_png(pixels)
+    # The same checks and conversions: float images in [0, 1] are quantised as save_png does.
+    assert np.array_equal(np.rint(decode(encode(image, "png")) * 255), pixels)
+    with pytest.raises(glphong.InvalidValueError, match=r"image: expected values in \[0, 1\]"):
+        encode(image + 1, "png")
+
+
 def test_import_glphong_does_not_load_the_server_stack():
     code = ("import sys, glphong, glphong.cli; glphong.cli.build_parser(); "
             "print(sorted(m for m in ('starlette', 'uvicorn', 'websockets') if m in sys.modules))")

@@ -481,17 +481,17 @@ class TweakSession:
 
 
 def encode(pixels: np.ndarray, fmt: str, quality: int = JPEG_QUALITY) -> bytes:
-    """(H, W, 3) uint8 as PNG or JPEG bytes."""
+    """(H, W, 3) uint8 as PNG (`glphong.io.encode_png`) or JPEG bytes."""
     from PIL import Image
 
-    buf = io.BytesIO()
-    img = Image.fromarray(pixels, "RGB")
-    if fmt == "jpeg":
-        img.save(buf, format="JPEG", quality=quality)
-    elif fmt == "png":
-        img.save(buf, format="PNG", compress_level=6)
-    else:
+    from ..io import encode_png
+
+    if fmt == "png":
+        return encode_png(pixels)
+    if fmt != "jpeg":
         raise GlphongError(f"format: expected 'png' or 'jpeg', got {fmt!r}")
+    buf = io.BytesIO()
+    Image.fromarray(pixels, "RGB").save(buf, format="JPEG", quality=quality)
     return buf.getvalue()
 
 
