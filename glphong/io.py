@@ -193,9 +193,24 @@ def read_course_dict(path: PathLike) -> dict:
     return data
 
 
+#: The scene model's argument names and the course file's keys (CONVENTIONS 7) they come
+#: from, so that errors name the file's keys (ka, kd, ks and the course's own checks do already).
+COURSE_NAMES = {"vertices": "verts", "faces": "face_indices", "colors": "vertex_colors",
+                "eye": "cam_eye", "target": "cam_lookat", "up": "cam_up", "width": "N",
+                "height": "M", "sensor_width": "W", "sensor_height": "H", "fov_y": "focal, H",
+                "fov_x": "focal, W", "shininess": "n", "light position": "light_positions",
+                "light intensity": "light_intensities", "ambient": "Ia", "background": "bg_color"}
+
+
 def course_scene(data: dict) -> Scene:
     """A main-API `Scene` from a course scene dict (CONVENTIONS 7): verts 3 x Nv, faces 3 x Nt,
-    lights one a row, pinhole camera from focal, W, H over an N x M image."""
+    lights one a row, pinhole camera from focal, W, H over an N x M image. Errors name the
+    dict's keys."""
+    with _v.renamed(COURSE_NAMES):
+        return _course_scene(data)
+
+
+def _course_scene(data: dict) -> Scene:
     def numbers(key, shape):
         try:
             arr = np.asarray(data[key])
@@ -219,12 +234,7 @@ def course_scene(data: dict) -> Scene:
     if positions.shape[-1] != 3 or intensities.shape != positions.shape:
         raise InvalidValueError(f"light_positions, light_intensities: expected two arrays of shape "
                                 f"(L, 3), got {positions.shape} and {intensities.shape}")
-    try:
-        mesh = Mesh(verts, faces, colors=colors)
-    except GlphongError as exc:  # name the course's keys, not the Mesh's arguments
-        name, _, rest = str(exc).partition(":")
-        key = {"vertices": "verts", "faces": "face_indices", "colors": "vertex_colors"}.get(name, name)
-        raise type(exc)(f"{key}:{rest}") from None
+    mesh = Mesh(verts, faces, colors=colors)
     camera = Camera.pinhole(_flat3("cam_eye", data), _flat3("cam_lookat", data), _flat3("cam_up", data),
                             _scalar("focal", data), _scalar("W", data), _scalar("H", data),
                             width=_int("N", data), height=_int("M", data))

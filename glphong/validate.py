@@ -7,6 +7,8 @@ value converted to the form the rest of the package trusts (float64 arrays, Pyth
 from __future__ import annotations
 
 import numbers
+from contextlib import contextmanager
+from typing import Mapping
 
 import numpy as np
 
@@ -93,6 +95,22 @@ def choice(name: str, value, options) -> str:
         raise InvalidValueError(f"{name}: expected one of {', '.join(map(repr, options))}, "
                                 f"got {value!r}")
     return value
+
+
+@contextmanager
+def renamed(names: Mapping[str, str]):
+    """Re-raise a check's error raised inside under the caller's names: the message's leading
+    argument name, or names ("eye, target: ..."), is looked up in `names` (others are kept).
+    A reader of another layout uses it so that errors name its keys, not the scene model's
+    arguments."""
+    try:
+        yield
+    except (InvalidValueError, InvalidTypeError) as exc:
+        head, sep, rest = str(exc).partition(": ")
+        new = ", ".join(names.get(n, n) for n in head.split(", "))
+        if not sep or new == head:
+            raise
+        raise type(exc)(f"{new}: {rest}") from None
 
 
 def _shape_text(shape: tuple) -> str:

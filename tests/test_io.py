@@ -93,6 +93,16 @@ def test_course_npy_becomes_a_pinhole_scene(tmp_path):
     (lambda d: d.update(face_indices=d["face_indices"] + 10_000), "face"),
     (lambda d: d.update(M=12.5), "M: expected a whole number"),
     (lambda d: d.update(light_intensities=np.ones((3, 3))), "light_positions, light_intensities"),
+    # Errors of the camera, the lights, the material and the scene name the file's keys too.
+    (lambda d: d.update(cam_lookat=d["cam_eye"]), ": cam_eye, cam_lookat: expected two different"),
+    (lambda d: d.update(cam_up=np.array([0, 0, 2.0])), ": cam_up: expected a direction not parallel"),
+    (lambda d: d.update(M=0), r": M: expected an integer >= 1"),
+    (lambda d: d.update(N=glphong.scene.MAX_IMAGE_SIDE + 1), r": N: expected an integer <= "),
+    (lambda d: d.update(W=0.0), r": W: expected a value > 0"),
+    (lambda d: d.update(n=-1), r": n: expected a value >= 0"),
+    (lambda d: d["light_intensities"].__setitem__((1, 0), -1), r": light_intensities: expected values >= 0"),
+    (lambda d: d.update(Ia=-d["Ia"]), r": Ia: expected values >= 0"),
+    (lambda d: d.update(bg_color=d["bg_color"] * 2), r": bg_color: expected values in \[0, 1\]"),
 ])
 def test_bad_course_files_name_the_file_and_the_key(tmp_path, change, message):
     d = small_course_dict()
