@@ -514,3 +514,15 @@ def test_the_export_keeps_a_pinhole_camera_and_a_custom_mode(tmp_path):
     assert np.array_equal(back.mesh.faces, scene.mesh.faces)
     assert np.allclose(back.mesh.vertices, scene.mesh.vertices)
     assert np.abs(back.mesh.colors - scene.mesh.colors).max() <= 0.5 / 255 + 1e-9
+
+
+def test_an_export_without_lights_reloads_without_lights(tmp_path):
+    from glphong.tweak.export import export_folder
+
+    scene = dataclasses.replace(small_scene(40, 30), lights=())
+    path = export_folder(tmp_path, scene, "phong", {}, {})
+    back = glphong.load_scene(path)
+    assert back.lights == () and back.material == scene.material
+    # One light stays one light (no default rig added to it either).
+    lit = dataclasses.replace(scene, lights=(glphong.PointLight((1, 2, 3), (0.5, 0.5, 0.5)),))
+    assert len(glphong.load_scene(export_folder(tmp_path / "lit", lit, "phong", {}, {})).lights) == 1

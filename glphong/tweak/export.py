@@ -37,8 +37,10 @@ def scene_toml(scene: Scene, shading: str, mesh_name: str = "mesh.ply",
         lines.append(f"shading = {json.dumps(shading)}")
     lines += [f"size = [{cam.width}, {cam.height}]",
               f"ambient = {_array(scene.ambient)}",
-              f"background = {_array(scene.background)}",
-              "", "[camera]",
+              f"background = {_array(scene.background)}"]
+    if not scene.lights:  # no [[lights]] at all would mean the default rig
+        lines.append("lights = []")
+    lines += ["", "[camera]",
               f"eye = {_array(cam.eye)}", f"target = {_array(cam.target)}", f"up = {_array(cam.up)}"]
     if cam.fov_x is None:
         lines.append(f"fov = {_number(cam.fov_y)}")
@@ -55,10 +57,6 @@ def scene_toml(scene: Scene, shading: str, mesh_name: str = "mesh.ply",
     for light in scene.lights:
         lines += ["", "[[lights]]", f"position = {_array(light.position)}",
                   f"intensity = {_array(light.intensity)}"]
-    if not scene.lights:
-        # No [[lights]] would mean the default rig; an unlit scene cannot be written, say so.
-        lines += ["", "# The tweak page had no lights; a scene file without [[lights]] gets the "
-                      "default rig."]
     return "\n".join(lines) + "\n"
 
 
