@@ -385,8 +385,6 @@ def test_snapshot_is_a_png_of_the_current_state(server, page):
 def test_export_is_a_toml_scene_that_load_scene_reads_with_the_edited_shaders(server, page, tmp_path):
     import httpx
 
-    if not (ROOT / "glphong" / "scenefile.py").is_file():
-        pytest.skip("glphong/scenefile.py (TOML scene files) is not in this checkout yet")
     page.frame()
     frag = page.init["sources"]["phong.frag"]
     text = frag.replace("out vec4 f_color;", "out vec4 f_color;\nuniform float u_warp;").replace(
@@ -495,8 +493,6 @@ def test_the_tweak_command_serves_the_page_and_stops_on_ctrl_c(tmp_path):
 def test_the_export_keeps_a_pinhole_camera_and_a_custom_mode(tmp_path):
     from glphong.tweak.export import export_folder
 
-    if not (ROOT / "glphong" / "scenefile.py").is_file():
-        pytest.skip("glphong/scenefile.py (TOML scene files) is not in this checkout yet")
     scene = small_scene(120, 80)
     cam = glphong.Camera.pinhole((0, 1, 15), (0, 0, 0), (0, 1, 0), 70, 15, 10, 120, 80, near=0.5, far=40)
     scene = dataclasses.replace(scene, camera=cam, ambient=(0.1, 0.2, 0.3), background=(0.0, 0.5, 1.0))
