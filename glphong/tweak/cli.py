@@ -39,12 +39,10 @@ def register(subparsers) -> None:
     """Add ``tweak`` and ``watch`` to glphong's sub-command parsers."""
     from ..cli import add_scene_options
 
-    p = subparsers.add_parser("tweak", help="a live page: sliders, camera and GLSL editing",
-                              description="Serve a local page showing the live render: switch "
-                              "shading, drag material and light sliders, orbit the camera, edit "
-                              "the GLSL (every edit recompiles), save PNG, export the scene.")
-    p.add_argument("input", nargs="?", help="mesh, course .npy or scene .toml; the built-in "
-                   "model when omitted")
+    p = _scene_command(subparsers, "tweak", "a live page: sliders, camera and GLSL editing",
+                       "Serve a local page showing the live render: switch shading, drag "
+                       "material and light sliders, orbit the camera, edit the GLSL (every edit "
+                       "recompiles), save PNG, export the scene.")
     p.add_argument("--port", type=_port, default=8765, help="port to listen on (default 8765; "
                    "0: any free port)")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default "
@@ -57,12 +55,10 @@ def register(subparsers) -> None:
     add_scene_options(p)
     p.set_defaults(func=cmd_tweak)
 
-    p = subparsers.add_parser("watch", help="re-render on every save of a shader file",
-                              description="glslViewer-style hot reload: on every save of a file "
-                              "in DIR (or of INPUT) re-render to the PNG, print the time taken, "
-                              "or print compile errors as file:line: message.")
-    p.add_argument("input", nargs="?", help="mesh, course .npy or scene .toml; the built-in "
-                   "model when omitted")
+    p = _scene_command(subparsers, "watch", "re-render on every save of a shader file",
+                       "glslViewer-style hot reload: on every save of a file in DIR (or of "
+                       "INPUT) re-render to the PNG, print the time taken, or print compile "
+                       "errors as file:line: message.")
     p.add_argument("--shaders", metavar="DIR", required=True, help="the folder of GLSL to watch "
                    "(NAME.vert + NAME.frag, lighting.glsl)")
     p.add_argument("-o", "--output", required=True, help="PNG file to write on every change")
@@ -72,6 +68,14 @@ def register(subparsers) -> None:
                    help="seconds between polls of the files (default 0.2)")
     add_scene_options(p)
     p.set_defaults(func=cmd_watch)
+
+
+def _scene_command(subparsers, name: str, help: str, description: str):
+    """A sub-command parser whose optional first argument is the scene input."""
+    p = subparsers.add_parser(name, help=help, description=description)
+    p.add_argument("input", nargs="?", help="mesh, course .npy or scene .toml; the built-in "
+                   "model when omitted")
+    return p
 
 
 def cmd_tweak(args) -> int:
