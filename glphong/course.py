@@ -158,13 +158,19 @@ def calculate_normals(verts, faces) -> np.ndarray:
 
 # -- the course's framing ----------------------------------------------------------------------
 
+#: The main API's camera arguments and the course's arguments they come from, so that the
+#: camera's errors name the course's arguments.
+COURSE_CAMERA_ARGS = {"target": "lookat", "width": "N", "height": "M", "sensor_width": "W",
+                      "sensor_height": "H", "fov_y": "focal, H", "fov_x": "focal, W"}
+
+
 def course_camera(focal, eye, lookat, up, M, N, H, W) -> Camera:
     """The main API's `Camera` for the course's pinhole: focal length `focal` and a W x H
     sensor (same units) seen by an M-row, N-column image. Rendering with it gives the
-    course's picture mirrored left-right (CONVENTIONS 4); `render_course_framed` undoes that."""
-    return Camera.pinhole(_v.vec3("eye", eye), _v.vec3("lookat", lookat), _v.vec3("up", up),
-                          focal, W, H, width=_v.integer("N", N, low=1),
-                          height=_v.integer("M", M, low=1))
+    course's picture mirrored left-right (CONVENTIONS 4); `render_course_framed` undoes that.
+    Its checks are `glphong.Camera`'s: eye and lookat differ, up is not along the view."""
+    with _v.renamed(COURSE_CAMERA_ARGS):
+        return Camera.pinhole(eye, lookat, up, focal, W, H, width=N, height=M)
 
 
 def course_scene(focal, eye, lookat, up, bg_color, M, N, H, W, verts, vert_colors, faces,
@@ -223,23 +229,21 @@ def project(verts, focal, eye, lookat, up, M, N, H, W) -> Tuple[np.ndarray, np.n
     i + 0.5); depth: (Nv,) distance along the view direction (positive in front).
 
     The course's basis: cz = (lookat - eye)/|...|, cy = the unit part of `up` orthogonal to
-    cz, cx = cy x cz; the sensor [-W/2, W/2] x [-H/2, H/2] spans the N x M image.
+    cz, cx = cy x cz; the sensor [-W/2, W/2] x [-H/2, H/2] spans the N x M image. The camera
+    is checked as `course_camera` checks it (eye and lookat differ, up is not along the view).
     """
     v = _course_verts("verts", verts)
-    eye = _v.vec3("eye", eye)
-    cz = _v.vec3("lookat", lookat) - eye
+    camera = course_camera(focal, eye, lookat, up, M, N, H, W)  # validates every argument
+    focal, W, H, M, N = float(focal), float(W), float(H), int(M), int(N)
+    eye = camera.eye
+    cz = camera.target - eye
     cz = cz / np.linalg.norm(cz)
-    up = _v.vec3("up", up)
+    up = camera.up
     cy = up - np.dot(up, cz) * cz
     cy = cy / np.linalg.norm(cy)
     cx = np.cross(cy, cz)
     d = v - eye[:, None]
     depth = cz @ d
-    focal = _v.real("focal", focal, low=0, low_open=True)
-    W = _v.real("W", W, low=0, low_open=True)
-    H = _v.real("H", H, low=0, low_open=True)
-    M = _v.integer("M", M, low=1)
-    N = _v.integer("N", N, low=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         xs = focal * (cx @ d) / depth
         ys = focal * (cy @ d) / depth

@@ -234,6 +234,21 @@ def test_shade_functions_over_every_triangle_give_render_objects_picture(shader,
     assert diff.max_abs <= 3 / 255, diff.summary()
 
 
+def test_project_rejects_a_camera_without_a_view_direction_as_camera_does():
+    verts = np.array([[0.0, 1.0], [0.0, 0.0], [0.0, 0.0]])
+    args = (2.0, (0, 0, 5), (0, 0, 0), (0, 1, 0), 10, 10, 1.0, 1.0)  # focal ... W
+    vp, depth = course.project(verts, *args)
+    assert np.all(np.isfinite(vp)) and depth.tolist() == [5.0, 5.0]
+    with pytest.raises(ValueError, match=r"^eye, lookat: expected two different points"):
+        course.project(verts, 2.0, (0, 0, 5), (0, 0, 5), *args[3:])
+    with pytest.raises(ValueError, match=r"^up: expected a direction not parallel"):
+        course.project(verts, 2.0, (0, 0, 5), (0, 0, 0), (0, 0, 3), *args[4:])
+    with pytest.raises(ValueError, match=r"^up: expected a non-zero vector"):
+        course.project(verts, 2.0, (0, 0, 5), (0, 0, 0), (0, 0, 0), *args[4:])
+    with pytest.raises(ValueError, match=r"^W: expected a value > 0"):
+        course.project(verts, *args[:7], 0.0)
+
+
 def test_shade_phong_without_world_positions_lights_every_pixel_at_bcoords():
     """The course's definition: no per-pixel point, so the centroid `bcoords` is lit."""
     X = np.zeros((20, 30, 3))
