@@ -522,3 +522,16 @@ def test_an_export_without_lights_reloads_without_lights(tmp_path):
     # One light stays one light (no default rig added to it either).
     lit = dataclasses.replace(scene, lights=(glphong.PointLight((1, 2, 3), (0.5, 0.5, 0.5)),))
     assert len(glphong.load_scene(export_folder(tmp_path / "lit", lit, "phong", {}, {})).lights) == 1
+
+
+def test_a_session_without_opengl_says_why(monkeypatch):
+    import glphong.renderer
+    from glphong.tweak.session import TweakSession
+
+    def refuse(self, name):
+        raise glphong.BackendUnavailable(f"{name}: refused by the test")
+    monkeypatch.setattr(glphong.renderer.Renderer, "_open_gpu", refuse)
+    session = TweakSession(small_scene(32, 32))
+    with pytest.raises(glphong.BackendUnavailable, match=r"^tweak: .*osmesa: refused by the test"):
+        session.start()
+    assert not session.folder.exists()

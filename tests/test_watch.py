@@ -148,3 +148,27 @@ def test_watch_needs_an_existing_shader_folder(tmp_path):
     assert out.returncode == 1
     assert "--shaders: expected an existing folder" in out.stderr
     assert not (tmp_path / "x.png").exists()
+
+
+def no_gl(monkeypatch):
+    """Make every OpenGL backend fail to start, with a reason the errors must pass on."""
+    import glphong.renderer
+
+    def refuse(self, name):
+        raise glphong.BackendUnavailable(f"{name}: refused by the test")
+    monkeypatch.setattr(glphong.renderer.Renderer, "_open_gpu", refuse)
+
+
+def test_watch_without_opengl_says_why_and_never_makes_a_cpu_renderer(tmp_path, monkeypatch):
+    import warnings
+
+    import glphong
+    from glphong.tweak.watch import Watcher
+
+    no_gl(monkeypatch)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "using the CPU renderer" warning on the way
+        with pytest.raises(glphong.BackendUnavailable, match=r"^watch: .*egl: refused by the test"):
+            Watcher(lambda: None, None, tmp_path, tmp_path / "out.png")
+        with pytest.raises(glphong.BackendUnavailable, match="CPU renderer does not run GLSL"):
+            Watcher(lambda: None, None, tmp_path, tmp_path / "out.png", backend="cpu")

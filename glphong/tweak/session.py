@@ -320,11 +320,12 @@ class TweakSession:
 
         try:
             # The exponent is a slider here: one general program, no compile per value.
-            renderer = Renderer(self.backend, shader_dir=self._folder, specialize=False)
-            if renderer.backend == "cpu":
-                renderer.close()
-                raise BackendUnavailable("tweak: no OpenGL backend could start (the page edits "
-                                         "GLSL, so the CPU renderer cannot serve it)")
+            try:
+                renderer = Renderer(self.backend, shader_dir=self._folder, specialize=False,
+                                    cpu_fallback=False)
+            except BackendUnavailable as exc:
+                raise BackendUnavailable(f"tweak: {exc} (the page edits GLSL, so the CPU "
+                                         f"renderer cannot serve it)") from None
             self.shadings = renderer.shadings
             self.backend_name = renderer.backend
             self.max_lights = min(MAX_LIGHTS, renderer.max_lights)

@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 from typing import Callable, Dict, Optional, TextIO, Tuple
 
-from ..errors import GlphongError, ShaderError
+from ..errors import BackendUnavailable, GlphongError, ShaderError
 
 #: Editor droppings that must not trigger a render (swap files, backups, temporaries).
 _IGNORED_SUFFIXES = (".swp", ".swx", ".swo", ".tmp", ".bak", "~")
@@ -87,11 +87,14 @@ class Watcher:
         self.shading = shading
         self.interval = interval
         self.out, self.err = out, err
-        self.renderer = Renderer(backend, shader_dir=self.shader_dir)
-        if self.renderer.backend == "cpu":
-            self.renderer.close()
-            raise GlphongError("watch: no OpenGL backend could start, and the CPU renderer does "
-                               "not run GLSL programs")
+        if backend == "cpu":
+            raise BackendUnavailable("watch: the CPU renderer does not run GLSL programs; "
+                                     "use an OpenGL backend (egl or osmesa)")
+        try:
+            self.renderer = Renderer(backend, shader_dir=self.shader_dir, cpu_fallback=False)
+        except BackendUnavailable as exc:
+            raise BackendUnavailable(f"watch: {exc} (the CPU renderer does not run GLSL "
+                                     f"programs)") from None
         self.scene = None
         self.renders = 0
 
