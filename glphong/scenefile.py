@@ -29,7 +29,6 @@ shading). Unknown keys and wrong types raise `SceneFileError` naming the file an
 
 from __future__ import annotations
 
-import math
 import numbers
 import os
 import sys
@@ -234,9 +233,10 @@ def _camera(table: Optional[dict], default: Camera) -> Camera:
             raise InvalidValueError(f"camera.{missing[0]}: missing; a pinhole camera needs focal, "
                                  f"sensor_width and sensor_height")
         focal, sw, sh = (_number(f"camera.{k}", table[k], low=0, low_open=True) for k in pinhole)
-        fields["fov_y"] = math.degrees(2 * math.atan(sh / (2 * focal)))
-        fields["fov_x"] = math.degrees(2 * math.atan(sw / (2 * focal)))
-    elif "fov" in table:
+        camera = replace(default, **fields)
+        return Camera.pinhole(camera.eye, camera.target, camera.up, focal, sw, sh, camera.width,
+                              camera.height, near=camera.near, far=camera.far)
+    if "fov" in table:
         fields["fov_y"] = _number("camera.fov", table["fov"], low=0, high=180, low_open=True,
                                   high_open=True)
     return replace(default, **fields)
