@@ -291,6 +291,25 @@ def test_uniforms_declared_in_glsl_are_found_and_set(page):
     assert red[mask][:, 0].mean() > 0.2
 
 
+def test_the_uniform_values_kept_are_bounded(server, page):
+    from glphong.tweak.protocol import MAX_UNIFORMS
+
+    page.frame()
+    frag = page.init["sources"]["phong.frag"]
+    text = frag.replace("out vec4 f_color;", "out vec4 f_color;\nuniform float u_warp;").replace(
+        "f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);",
+        "f_color = vec4(phong_lighting(v_position, v_normal, v_color) * (1.0 - u_warp), 1.0);")
+    page.expect("compiled", seq=page.send(type="source", file="phong.frag", text=text))
+    page.send(type="set", uniforms={"u_warp": 0.5})
+    for batch in range(4):  # names no program declares: four messages of the most one may hold
+        seq = page.send(type="set", uniforms={f"u_junk_{batch}_{i}": float(i) for i in range(MAX_UNIFORMS)})
+    page.frame(seq=seq)
+    kept = server.session.snapshot()[3]
+    assert len(kept) == 1 + MAX_UNIFORMS, len(kept)
+    assert kept["u_warp"] == 0.5  # the program's own uniform is never dropped
+    assert {f"u_junk_3_{i}" for i in range(MAX_UNIFORMS)} <= set(kept)  # the others set last
+
+
 def test_a_burst_of_changes_renders_the_latest_state_not_a_queue(gpu_renderer):
     from glphong.tweak.server import serve
 

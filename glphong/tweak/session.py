@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import BackendUnavailable, GlphongError, ShaderError
 from ..scene import Camera, Material, PointLight, Scene
-from .protocol import BUILTIN_UNIFORMS, MAX_LIGHTS, MAX_SOURCE_BYTES, ProtocolError
+from .protocol import BUILTIN_UNIFORMS, MAX_LIGHTS, MAX_SOURCE_BYTES, MAX_UNIFORMS, ProtocolError
 
 #: Custom uniform types that get a control on the page.
 SUPPORTED_UNIFORM_TYPES = ("float", "int", "bool", "vec3")
@@ -261,12 +261,23 @@ class TweakSession:
             else:
                 scene, shading = self._apply_set(msg, seq)
                 self._scene, self._shading = scene, shading
-                self._uniforms.update(msg.get("uniforms", {}))
+                self._keep_uniforms(msg.get("uniforms", {}))
                 self._state_dirty = True
             if cid in self._acks and seq is not None:
                 self._acks[cid] = seq
             self._cond.notify_all()
         return None
+
+    def _keep_uniforms(self, values: dict) -> None:
+        """Record the page's uniform values (under _cond), newest last. Bounded: the current
+        program's uniforms are kept, and of the other names (a mode not shown now, a
+        declaration being retyped) only the `MAX_UNIFORMS` set last."""
+        for name, value in values.items():
+            self._uniforms.pop(name, None)
+            self._uniforms[name] = value
+        others = [name for name in self._uniforms if name not in self._uniform_types]
+        for name in others[:max(0, len(others) - MAX_UNIFORMS)]:
+            del self._uniforms[name]
 
     def _apply_set(self, msg: dict, seq) -> Tuple[Scene, str]:
         scene, shading = self._scene, self._shading
