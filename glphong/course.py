@@ -26,12 +26,13 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
+from . import io as _io
 from . import scene as _scene
 from . import validate as _v
 from .errors import InvalidTypeError, InvalidValueError, describe
 from .lighting import phong_lighting
 from .normals import vertex_normals
-from .scene import Camera, Material, Mesh, Scene
+from .scene import Camera, Material, Scene
 
 __all__ = ["PhongMaterial", "PointLight", "light", "calculate_normals", "shade_gouraud",
            "shade_phong", "render_object", "project", "course_camera", "course_scene",
@@ -173,23 +174,31 @@ def course_camera(focal, eye, lookat, up, M, N, H, W) -> Camera:
         return Camera.pinhole(eye, lookat, up, focal, W, H, width=N, height=M)
 
 
+#: The course dict's keys (CONVENTIONS 7) and the `render_object` arguments that fill them,
+#: so that `course_scene`'s errors name the arguments.
+COURSE_KEY_ARGS = {"cam_eye": "eye", "cam_lookat": "lookat", "cam_up": "up",
+                   "vertex_colors": "vert_colors", "face_indices": "faces", "Ia": "light_amb",
+                   "light_positions": "lights", "light_intensities": "lights"}
+
+
 def course_scene(focal, eye, lookat, up, bg_color, M, N, H, W, verts, vert_colors, faces,
                  mat: PhongMaterial, lights, light_amb) -> Scene:
-    """The main API's `Scene` for `render_object`'s arguments (same names and layouts)."""
-    v = _course_verts("verts", verts)
-    f = _course_faces("faces", faces, v.shape[1])
-    colors = None
-    if vert_colors is not None:
-        colors = _v.as_array("vert_colors", vert_colors, (3, v.shape[1]))
-        if np.any((colors < 0) | (colors > 1)):
-            raise InvalidValueError(f"vert_colors: expected RGB values in [0, 1], got values "
-                                    f"from {colors.min():g} to {colors.max():g}")
-        colors = colors.T
+    """The main API's `Scene` for `render_object`'s arguments (same names and layouts):
+    `glphong.io.course_scene` of them as a course dict (CONVENTIONS 7), so both read colours
+    alike (uint8 as 0..255) and errors name the arguments. Beyond the dict: M and N must be
+    integers, and light_amb and bg_color may be one number (grey)."""
     mat = _material(mat)
-    return Scene(Mesh(v.T, f, colors=colors), course_camera(focal, eye, lookat, up, M, N, H, W),
-                 _lights(lights), mat.to_material(),
-                 ambient=_v.vec3("light_amb", light_amb, nonnegative=True),
-                 background=_v.vec3("bg_color", bg_color, unit_range=True))
+    lights = _lights(lights)
+    data = {"verts": _course_verts("verts", verts), "vertex_colors": vert_colors,
+            "face_indices": faces, "cam_eye": eye, "cam_lookat": lookat, "cam_up": up,
+            "focal": focal, "W": W, "H": H, "M": _v.integer("M", M, low=1),
+            "N": _v.integer("N", N, low=1), "ka": mat.ka, "kd": mat.kd, "ks": mat.ks, "n": mat.n,
+            "light_positions": np.reshape([l.position for l in lights], (-1, 3)),
+            "light_intensities": np.reshape([l.intensity for l in lights], (-1, 3)),
+            "Ia": _v.vec3("light_amb", light_amb, nonnegative=True),
+            "bg_color": _v.vec3("bg_color", bg_color, unit_range=True)}
+    with _v.renamed(COURSE_KEY_ARGS):
+        return _io.course_scene(data)
 
 
 def render_course_framed(scene: Scene, shading: str = "phong", backend: str = "auto") -> np.ndarray:

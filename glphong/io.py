@@ -204,8 +204,9 @@ COURSE_NAMES = {"vertices": "verts", "faces": "face_indices", "colors": "vertex_
 
 def course_scene(data: dict) -> Scene:
     """A main-API `Scene` from a course scene dict (CONVENTIONS 7): verts 3 x Nv, faces 3 x Nt,
-    lights one a row, pinhole camera from focal, W, H over an N x M image. Errors name the
-    dict's keys."""
+    lights one a row, pinhole camera from focal, W, H over an N x M image; uint8
+    vertex_colors are read as 0..255, and None means the material's grey (as
+    `glphong.course.render_object`'s vert_colors=None). Errors name the dict's keys."""
     with _v.renamed(COURSE_NAMES):
         return _course_scene(data)
 
@@ -228,7 +229,8 @@ def _course_scene(data: dict) -> Scene:
 
     verts = rows("verts", "(3, Nv)").T
     faces = rows("face_indices", "(3, Nt)").T
-    colors = rows("vertex_colors", f"(3, {len(verts)}) like verts", len(verts)).T
+    colors = None if data["vertex_colors"] is None else rows(
+        "vertex_colors", f"(3, {len(verts)}) like verts", len(verts)).T
     positions = np.atleast_2d(numbers("light_positions", "(L, 3)").astype(float))
     intensities = np.atleast_2d(numbers("light_intensities", "(L, 3)").astype(float))
     if positions.shape[-1] != 3 or intensities.shape != positions.shape:

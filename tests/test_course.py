@@ -193,6 +193,43 @@ def course_args(d, **material):
             lights, d["Ia"])
 
 
+def assert_same_scene(a: glphong.Scene, b: glphong.Scene):
+    """Camera, lights, material, ambient, background and the mesh's arrays alike."""
+    assert (a.camera, a.lights, a.material) == (b.camera, b.lights, b.material)
+    assert a.ambient.tolist() == b.ambient.tolist() and a.background.tolist() == b.background.tolist()
+    for name in ("vertices", "faces", "colors"):
+        x, y = getattr(a.mesh, name), getattr(b.mesh, name)
+        assert (x is None and y is None) or np.array_equal(x, y), name
+
+
+def test_course_scene_of_the_arguments_is_the_course_dicts_scene():
+    d = terrain_course_dict()
+    assert_same_scene(course.course_scene(*course_args(d)), course_scene(d))
+    # uint8 colours are 0..255 in both, as in a Mesh.
+    d8 = {**d, "vertex_colors": np.round(d["vertex_colors"] * 255).astype(np.uint8)}
+    scene = course.course_scene(*course_args(d8))
+    assert_same_scene(scene, course_scene(d8))
+    np.testing.assert_allclose(scene.mesh.colors, d8["vertex_colors"].T / 255)
+    # No colours: the material's grey, in both.
+    assert course.course_scene(*course_args({**d, "vertex_colors": None})).mesh.colors is None
+    assert course_scene({**d, "vertex_colors": None}).mesh.colors is None
+
+
+@pytest.mark.parametrize("change, error, message", [
+    (lambda a: a.__setitem__(2, a[1]), ValueError, "^eye, lookat: expected two different points"),
+    (lambda a: a.__setitem__(3, (0, 0, 0)), ValueError, "^up: expected a non-zero vector"),
+    (lambda a: a.__setitem__(11, a[11] + 10_000), ValueError, r"^faces: expected indices in"),
+    (lambda a: a.__setitem__(10, a[10][:, :5]), ValueError, r"^vert_colors: expected shape"),
+    (lambda a: a.__setitem__(8, -1.0), ValueError, r"^W: expected a value > 0"),
+    (lambda a: a.__setitem__(14, -0.5), ValueError, r"^light_amb: expected values >= 0"),
+])
+def test_course_scene_errors_name_the_arguments(change, error, message):
+    args = list(course_args(terrain_course_dict()))
+    change(args)
+    with pytest.raises(error, match=message):
+        course.course_scene(*args)
+
+
 @pytest.mark.parametrize("shader", ["phong", "gouraud"])
 def test_render_object_is_the_main_render_mirrored_left_right(gpu_renderer, shader, artifacts):
     d = terrain_course_dict()
