@@ -335,6 +335,62 @@ def test_a_burst_of_changes_renders_the_latest_state_not_a_queue(gpu_renderer):
             page.close()
 
 
+class Fatal(BaseException):
+    """Not an Exception: what no per-frame handler catches."""
+
+
+def flaky_render(monkeypatch, error, times=1):
+    """Renderer.render raises `error` on its first `times` calls, then renders."""
+    import glphong.renderer
+
+    real = glphong.renderer.Renderer.render
+    calls = []
+
+    def render(self, *args, **kw):
+        calls.append(1)
+        if len(calls) <= times:
+            raise error
+        return real(self, *args, **kw)
+    monkeypatch.setattr(glphong.renderer.Renderer, "render", render)
+
+
+def test_a_frame_that_fails_for_any_reason_fails_its_request_and_the_next_renders(gpu_renderer, monkeypatch):
+    from glphong.tweak.session import TweakSession
+
+    flaky_render(monkeypatch, RuntimeError("boom, as a moderngl.Error would"))
+    session = TweakSession(small_scene(32, 32), backend=gpu_renderer.backend)
+    events = []
+    session.connect(lambda event, payload: events.append(event))
+    first = session.request_image("png")  # the first frame takes it, and fails
+    try:
+        session.start()
+        with pytest.raises(glphong.GlphongError, match=r"the frame failed \(RuntimeError: boom"):
+            first.result(timeout=10)
+        assert any(e["type"] == "error" and "boom" in e["message"] for e in events), events
+        assert decode(session.request_image("png").result(timeout=10)).shape == (32, 32, 3)
+    finally:
+        session.close()
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnhandledThreadExceptionWarning")
+def test_requests_to_a_session_whose_render_thread_died_fail_at_once(gpu_renderer, monkeypatch):
+    from glphong.tweak.session import TweakSession
+
+    flaky_render(monkeypatch, Fatal("the thread ends here"))
+    session = TweakSession(small_scene(32, 32), backend=gpu_renderer.backend)
+    first = session.request_image("png")
+    try:
+        session.start()
+        with pytest.raises(glphong.GlphongError, match=r"render thread stopped \(Fatal: the thread"):
+            first.result(timeout=10)
+        later = session.request_image("jpeg")
+        assert later.done()  # not queued for a thread that is gone
+        with pytest.raises(glphong.GlphongError, match="render thread stopped"):
+            later.result(timeout=0)
+    finally:
+        session.close()
+
+
 # -- HTTP --------------------------------------------------------------------------------------------
 
 def raw_get(port: int, target: str, host: str = "127.0.0.1") -> tuple:

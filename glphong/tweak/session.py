@@ -161,6 +161,8 @@ class TweakSession:
         self._state_dirty = True
         self._image_requests: List[Tuple[str, Future]] = []
         self._closing = False
+        #: Why the render thread ended (set by it, under _cond); requests then fail at once.
+        self._stopped: Optional[str] = None
         # Render-thread state (also read by init_message under _cond).
         self._clients: Dict[int, Deliver] = {}
         self._client_ids = itertools.count(1)
@@ -312,8 +314,9 @@ class TweakSession:
         fails with the `ShaderError` or `GlphongError` that stopped the frame."""
         fut: Future = Future()
         with self._cond:
-            if self._closing:
-                fut.set_exception(GlphongError("tweak: the session is closed"))
+            if self._closing or self._stopped is not None:
+                fut.set_exception(GlphongError("tweak: the session is closed" if self._closing
+                                               else f"tweak: {self._stopped}"))
                 return fut
             self._image_requests.append((fmt, fut))
             self._cond.notify_all()
@@ -349,6 +352,7 @@ class TweakSession:
             self._ready.set()
             return
         self._ready.set()
+        requests: List[Tuple[str, Future]] = []  # those of the frame being drawn
         try:
             while True:
                 with self._cond:
@@ -357,18 +361,43 @@ class TweakSession:
                         self._cond.wait()
                     if self._closing:
                         break
+                    # A request whose caller gave up is dropped; the others can no longer
+                    # be cancelled, so only this thread completes them.
+                    requests = [(fmt, fut) for fmt, fut in self._image_requests
+                                if fut.set_running_or_notify_cancel()]
                     job = (self._scene, self._shading, dict(self._uniforms), dict(self._pending),
-                           self._sources_key(), dict(self._acks), self._state_dirty,
-                           self._image_requests)
+                           self._sources_key(), dict(self._acks), self._state_dirty, requests)
                     self._image_requests = []
                     self._state_dirty = False
-                self._frame(renderer, *job)
+                try:
+                    self._frame(renderer, *job)
+                except Exception as exc:  # a driver error, MemoryError, a bug: this frame only
+                    self._frame_failed(exc, job[5], requests)
+        except BaseException as exc:
+            stopped = f"the render thread stopped ({_what(exc)})"
+            raise
+        else:
+            stopped = "the session closed"
         finally:
             with self._cond:
-                requests, self._image_requests = self._image_requests, []
-            for _, fut in requests:
-                fut.set_exception(GlphongError("tweak: the session closed"))
+                self._stopped = stopped
+                waiting, self._image_requests = self._image_requests, []
+                acks = dict(self._acks)
+            for fut in ([fut for _, fut in requests if not fut.done()]
+                        + [fut for _, fut in waiting if fut.set_running_or_notify_cancel()]):
+                fut.set_exception(GlphongError(f"tweak: {stopped}"))
+            if not self._closing:
+                self._broadcast({"type": "error", "message": f"tweak: {stopped}"}, None, acks)
             renderer.close()
+
+    def _frame_failed(self, exc: Exception, acks, requests: List[Tuple[str, Future]]) -> None:
+        """Report a frame that failed for a reason not glphong's own, and fail its requests."""
+        error = GlphongError(f"tweak: the frame failed ({_what(exc)})")
+        error.__cause__ = exc
+        self._broadcast({"type": "error", "message": str(error)}, None, acks)
+        for _, fut in requests:
+            if not fut.done():
+                fut.set_exception(error)
 
     def _sources_key(self) -> tuple:
         return (self._sources_version, self._shading, len(self._scene.lights))
@@ -490,6 +519,11 @@ class TweakSession:
                 deliver({**event, "seq": acks.get(cid)}, payload)
             except Exception:  # a page that went away must not stop the render thread
                 pass
+
+
+def _what(exc: BaseException) -> str:
+    """``Type: message`` of an unexpected exception (a MemoryError may have no message)."""
+    return f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
 
 
 def encode(pixels: np.ndarray, fmt: str, quality: int = JPEG_QUALITY) -> bytes:
