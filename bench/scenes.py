@@ -72,17 +72,6 @@ def many_lights(n: int = 64, width: int = 512, height: int = 512) -> glphong.Sce
 
 def save_course_npy(scene: glphong.Scene, path: Path) -> None:
     """Write `scene` as a course-format .npy (CONVENTIONS 7), for cold-start runs without ../shared."""
-    cam = scene.camera
-    focal = 70.0
-    sh = 2 * focal * np.tan(np.radians(cam.fov_y) / 2)
-    sw = sh * cam.width / cam.height if cam.fov_x is None else 2 * focal * np.tan(np.radians(cam.fov_x) / 2)
-    mesh = scene.mesh
-    colors = scene.surface_colors()
-    np.save(path, {
-        "verts": mesh.vertices.T, "vertex_colors": np.asarray(colors).T, "face_indices": mesh.faces.T,
-        "cam_eye": cam.eye, "cam_up": cam.up, "cam_lookat": cam.target,
-        "ka": scene.material.ka, "kd": scene.material.kd, "ks": scene.material.ks, "n": scene.material.shininess,
-        "light_positions": np.array([l.position for l in scene.lights]),
-        "light_intensities": np.array([l.intensity for l in scene.lights]),
-        "Ia": scene.ambient, "M": cam.height, "N": cam.width, "W": sw, "H": sh,
-        "bg_color": scene.background, "focal": focal}, allow_pickle=True)
+    from glphong.io import course_dict
+
+    np.save(path, course_dict(scene), allow_pickle=True)

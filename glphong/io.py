@@ -247,6 +247,28 @@ def _course_scene(data: dict) -> Scene:
                  background=_flat3("bg_color", data))
 
 
+def course_dict(scene: Scene, focal: float = 70.0) -> dict:
+    """`scene` as a course scene dict (CONVENTIONS 7), the inverse of `course_scene`: verts,
+    vertex_colors (the scene's surface colours) 3 x Nv, face_indices 3 x Nt, lights one a
+    row, and a pinhole of focal length `focal` (the course's 70 by default) whose W x H sensor
+    gives the camera's fields of view over its N x M image. The layout has no place for the
+    camera's clip distances, given vertex normals or the material's colour (where the mesh has
+    no colours, that colour is in vertex_colors)."""
+    focal = _v.real("focal", focal, low=0, low_open=True)
+    cam, mat, mesh = scene.camera, scene.material, scene.mesh
+    sensor_h = 2 * focal * math.tan(math.radians(cam.fov_y) / 2)
+    sensor_w = (sensor_h * cam.aspect if cam.fov_x is None
+                else 2 * focal * math.tan(math.radians(cam.fov_x) / 2))
+    return {"verts": mesh.vertices.T.copy(), "vertex_colors": np.array(scene.surface_colors()).T,
+            "face_indices": mesh.faces.T.copy(), "cam_eye": cam.eye.copy(),
+            "cam_up": cam.up.copy(), "cam_lookat": cam.target.copy(), "ka": mat.ka,
+            "kd": mat.kd, "ks": mat.ks, "n": mat.shininess,
+            "light_positions": np.array([l.position for l in scene.lights]).reshape(-1, 3),
+            "light_intensities": np.array([l.intensity for l in scene.lights]).reshape(-1, 3),
+            "Ia": scene.ambient.copy(), "M": cam.height, "N": cam.width, "W": sensor_w,
+            "H": sensor_h, "bg_color": scene.background.copy(), "focal": focal}
+
+
 def load_course_scene(path: PathLike) -> Scene:
     """`course_scene` of a course ``.npy`` file; errors name the file and the key."""
     data = read_course_dict(path)

@@ -72,20 +72,9 @@ def default_scene(width: int = 512, height: int = 512) -> Scene:
 
 
 def course_dict(width: int = 512, height: int = 512) -> dict:
-    """The built-in scene in the course's layout (CONVENTIONS 7, the keys of ``h3.npy``):
-    verts, vertex_colors 3 x Nv, face_indices 3 x Nt, lights one a row, a pinhole camera
-    (focal, sensor W x H) with `default_scene`'s field of view over an M x N image.
-    ``glphong.io.course_scene`` of it frames the model as `default_scene` does."""
-    scene = default_scene(width, height)
-    cam, mat, mesh = scene.camera, scene.material, scene.mesh
-    focal = 70.0
-    sensor_h = 2 * focal * np.tan(np.radians(cam.fov_y) / 2)
-    return {"verts": mesh.vertices.T.copy(), "vertex_colors": mesh.colors.T.copy(),
-            "face_indices": mesh.faces.T.copy(), "cam_eye": cam.eye.copy(),
-            "cam_up": cam.up.copy(), "cam_lookat": cam.target.copy(), "ka": mat.ka,
-            "kd": mat.kd, "ks": mat.ks, "n": mat.shininess,
-            "light_positions": np.array([l.position for l in scene.lights]),
-            "light_intensities": np.array([l.intensity for l in scene.lights]),
-            "Ia": np.array(scene.ambient), "M": height, "N": width,
-            "W": sensor_h * width / height, "H": sensor_h,
-            "bg_color": np.array(scene.background), "focal": focal}
+    """`default_scene` in the course's layout (CONVENTIONS 7, the keys of ``h3.npy``):
+    ``glphong.io.course_dict`` of it. ``glphong.io.course_scene`` of it frames the model as
+    `default_scene` does."""
+    from .io import course_dict as scene_course_dict
+
+    return scene_course_dict(default_scene(width, height))

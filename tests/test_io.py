@@ -9,7 +9,7 @@ import pytest
 from PIL import Image
 
 import glphong
-from glphong.io import course_scene, to_uint8
+from glphong.io import course_dict, course_scene, to_uint8
 
 
 def test_png_is_8_bit_rgb_with_round_255_i(tmp_path):
@@ -85,6 +85,50 @@ def test_course_npy_becomes_a_pinhole_scene(tmp_path):
     assert len(scene.lights) == 2 and scene.lights[1].intensity.tolist() == [1, 0, 0]
     assert scene.material.shininess == 1.0 and scene.mesh.vertices.shape == (162, 3)
     assert scene.background.tolist() == [1, 1, 1]
+
+
+def assert_course_round_trip(scene: glphong.Scene):
+    back = course_scene(course_dict(scene))
+    a, b = scene.camera, back.camera
+    assert (a.eye.tolist(), a.target.tolist(), a.up.tolist(), a.width, a.height) == (
+        b.eye.tolist(), b.target.tolist(), b.up.tolist(), b.width, b.height)
+    np.testing.assert_allclose(b.projection_matrix(1, 10), a.projection_matrix(1, 10), rtol=1e-12)
+    assert back.lights == scene.lights and back.material == scene.material
+    assert back.ambient.tolist() == scene.ambient.tolist()
+    assert back.background.tolist() == scene.background.tolist()
+    assert np.array_equal(back.mesh.vertices, scene.mesh.vertices)
+    assert np.array_equal(back.mesh.faces, scene.mesh.faces)
+    np.testing.assert_allclose(back.surface_colors(), scene.surface_colors(), rtol=0, atol=1e-15)
+    return back
+
+
+def test_course_dict_is_the_inverse_of_course_scene(tmp_path):
+    import trimesh
+    sphere = trimesh.creation.icosphere(1, radius=2.0)
+    v = np.asarray(sphere.vertices)
+    mesh = glphong.Mesh(v, np.asarray(sphere.faces), colors=0.5 + 0.4 * v / 2)
+    lights = (glphong.PointLight((3, 4, 5), (0.9, 0.8, 0.7)), glphong.PointLight((-4, 1, 2), 0.25))
+    material = glphong.Material(0.3, 0.6, 0.4, 17.0)
+    # A camera by vertical field of view (fov_x from the aspect) on a wide image ...
+    camera = glphong.Camera((1, 2, 9), (0.5, 0, 0), (0.1, 1, 0), fov_y=33.0, width=160, height=90)
+    scene = glphong.Scene(mesh, camera, lights, material, (0.1, 0.2, 0.3), (0.9, 0.8, 0.7))
+    back = assert_course_round_trip(scene)
+    assert back.mesh.colors is not None
+    # ... and a pinhole, whose fields of view come back as they were.
+    pinhole = glphong.Camera.pinhole((0, 0, 12), (0, 0, 0), (0, 1, 0), 50, 20, 10, 120, 90)
+    back = assert_course_round_trip(glphong.Scene(mesh, pinhole, lights[:1], material))
+    assert np.isclose(back.camera.fov_x, pinhole.fov_x) and np.isclose(back.camera.fov_y, pinhole.fov_y)
+    # A mesh without colours: its surface colours (the material's) are the file's colours.
+    plain = glphong.Scene(glphong.Mesh(v, np.asarray(sphere.faces)), camera, (),
+                          glphong.Material(color=(0.2, 0.4, 0.6)))
+    assert course_dict(plain)["vertex_colors"].shape == (3, len(v))
+    np.testing.assert_allclose(course_scene(course_dict(plain)).mesh.colors,
+                               np.broadcast_to((0.2, 0.4, 0.6), v.shape))
+    # It is a course file: the keys of CONVENTIONS 7, and load_scene reads it back.
+    path = tmp_path / "scene.npy"
+    np.save(path, course_dict(scene), allow_pickle=True)
+    assert sorted(np.load(path, allow_pickle=True).item()) == sorted(glphong.io.COURSE_KEYS)
+    assert glphong.load_scene(path).camera.width == 160
 
 
 @pytest.mark.parametrize("change, message", [
