@@ -244,14 +244,11 @@ def project(verts, focal, eye, lookat, up, M, N, H, W) -> Tuple[np.ndarray, np.n
     v = _course_verts("verts", verts)
     camera = course_camera(focal, eye, lookat, up, M, N, H, W)  # validates every argument
     focal, W, H, M, N = float(focal), float(W), float(H), int(M), int(N)
-    eye = camera.eye
-    cz = camera.target - eye
-    cz = cz / np.linalg.norm(cz)
-    up = camera.up
-    cy = up - np.dot(up, cz) * cz
-    cy = cy / np.linalg.norm(cy)
-    cx = np.cross(cy, cz)
-    d = v - eye[:, None]
+    # look_at's rows are (right, up, -forward); the course's basis is cx = -right, cy = up,
+    # cz = forward (cx = cy x cz).
+    right, true_up, back = camera.view_matrix()[:3, :3]
+    cx, cy, cz = -right, true_up, -back
+    d = v - camera.eye[:, None]
     depth = cz @ d
     with np.errstate(divide="ignore", invalid="ignore"):
         xs = focal * (cx @ d) / depth

@@ -250,8 +250,9 @@ def test_render_object_is_the_main_render_mirrored_left_right(gpu_renderer, shad
 @pytest.mark.parametrize("shader, shade", [("phong", course.shade_phong),
                                            ("gouraud", course.shade_gouraud)])
 def test_shade_functions_over_every_triangle_give_render_objects_picture(shader, shade):
-    """An independent path: the course camera's own basis (`project`, cx = cy x cz) and the
-    oracle's rasteriser, one triangle at a time, against the GPU's `render_object`."""
+    """Another path: the course camera's projection (`project`: its basis cx = cy x cz, taken
+    from look_at's) and the oracle's rasteriser, one triangle at a time, against the GPU's
+    `render_object` (the main render mirrored)."""
     d = terrain_course_dict()
     args = course_args(d)
     mat, lights = args[12], args[13]
