@@ -262,10 +262,7 @@ def _triangle_inputs(vertsp, vertsn, vertsc, bcoords, cam_pos, mat, lights, ligh
                      vertsw, depths):
     p = _v.as_array("vertsp", vertsp, (2, 3))
     n = _v.as_array("vertsn", vertsn, (3, 3))
-    c = _v.as_array("vertsc", vertsc, (3, 3))
-    if np.any((c < 0) | (c > 1)):
-        raise InvalidValueError(f"vertsc: expected RGB values in [0, 1], got values from "
-                                f"{c.min():g} to {c.max():g}")
+    c = _scene._colors("vertsc", _v.as_array("vertsc", vertsc, (3, 3)).T, 3)  # a corner a row
     if not (isinstance(X, np.ndarray) and X.ndim == 3 and X.shape[2] == 3
             and np.issubdtype(X.dtype, np.floating) and X.flags.writeable):
         raise InvalidTypeError(f"X: expected a writable float image of shape (M, N, 3), got "
@@ -286,7 +283,7 @@ def _triangle_inputs(vertsp, vertsn, vertsc, bcoords, cam_pos, mat, lights, ligh
                  ks=mat.ks, shininess=mat.n,
                  ambient=_v.vec3("light_amb", light_amb, nonnegative=True))
     screen = np.concatenate([p.T, np.zeros((3, 1))], axis=1)[None]  # one triangle, depth unused
-    return screen, inv_w, points, n.T, c.T, shade
+    return screen, inv_w, points, n.T, c, shade
 
 
 def _fragments(X, screen, inv_w):

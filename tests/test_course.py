@@ -338,6 +338,9 @@ def test_shade_argument_errors():
     lights = [course.PointLight((0, 0, 5), 1)]
     with pytest.raises(ValueError, match=r"^vertsp: expected shape \(2, 3\)"):
         course.shade_phong(p.T, n, c, (0, 0, 0), (0, 0, 5), MAT, lights, AMB, np.zeros((9, 9, 3)))
+    with pytest.raises(ValueError, match=r"^vertsc: expected RGB values in \[0, 1\], got values from 0.5 to 255"):
+        course.shade_phong(p, n, np.where(np.eye(3) > 0, 255, c), (0, 0, 0), (0, 0, 5), MAT, lights, AMB,
+                           np.zeros((9, 9, 3)))
     with pytest.raises(TypeError, match=r"^X: expected a writable float image"):
         course.shade_phong(p, n, c, (0, 0, 0), (0, 0, 5), MAT, lights, AMB,
                            np.zeros((9, 9, 3), np.uint8))
