@@ -109,18 +109,21 @@ def contact_sheet(images: Images, *, tile: int = 320, title: Optional[str] = Non
 
 def write_demo(images: Images, out_dir: Union[str, os.PathLike], *,
                title: Optional[str] = None) -> List[Path]:
-    """Write the 8 images and the contact sheet into `out_dir` (created if missing); the
-    paths written, the sheet last."""
+    """Write the 8 images and the contact sheet into `out_dir` (created if missing), all or
+    nothing: a failure leaves no file behind. The paths written, the sheet last."""
     from .io import save_png
+    from .tweak.export import staged_folder
 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise GlphongError(f"{out}: expected a folder for the demo images, got a file")
     sheet = contact_sheet(images, title=title)  # everything computed before anything is written
-    out.mkdir(parents=True, exist_ok=True)
-    written = [save_png(img, out / image_name(shader, term)) for (shader, term), img in images.items()]
-    written.append(save_png(sheet, out / SHEET_NAME))
-    return written
+    pictures = {image_name(shader, term): img for (shader, term), img in images.items()}
+    pictures[SHEET_NAME] = sheet
+    with staged_folder(out) as stage:
+        for name, img in pictures.items():
+            save_png(img, stage / name)
+    return [out / name for name in pictures]
 
 
 def cmd_demo(args) -> int:

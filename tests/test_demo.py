@@ -99,6 +99,41 @@ def test_contact_sheet_holds_each_image_under_its_labels():
     assert (sheet[:label_h].min(axis=2) < 128).sum() > 30  # the title
 
 
+def fail_fifth_call(monkeypatch, owner, name):
+    """`owner.name` raises on its 5th call (a full disk, say); the calls before it work."""
+    real = getattr(owner, name)
+    calls = []
+
+    def call(*args, **kw):
+        calls.append(1)
+        if len(calls) == 5:
+            raise glphong.GlphongError("disk full (the test)")
+        return real(*args, **kw)
+    monkeypatch.setattr(owner, name, call)
+    return calls
+
+
+def test_a_failed_write_leaves_no_demo_images_behind(tmp_path, monkeypatch):
+    rng = np.random.default_rng(3)
+    images = {(s, t): rng.random((12, 16, 3)).astype(np.float32)
+              for s in demo.SHADERS for t in demo.TERMS}
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "keep.txt").write_text("mine")
+    calls = fail_fifth_call(monkeypatch, glphong.io, "save_png")
+    for out in (tmp_path / "new" / "demo", old):
+        calls.clear()
+        with pytest.raises(glphong.GlphongError, match="disk full"):
+            demo.write_demo(images, out)
+        assert len(calls) == 5
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old"]  # no "new", no temporary
+    assert [p.name for p in old.iterdir()] == ["keep.txt"]
+    monkeypatch.undo()
+    written = demo.write_demo(images, old)
+    assert sorted(p.name for p in old.iterdir()) == sorted(NAMES + [demo.SHEET_NAME, "keep.txt"])
+    assert written[-1] == old / demo.SHEET_NAME and all(p.is_file() for p in written)
+
+
 def test_course_scene_demo_gives_the_course_pictures(course_path, course_dict, tmp_path):
     out = tmp_path / "course"
     result = run_glphong("demo", course_path, "-o", out)

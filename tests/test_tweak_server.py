@@ -610,3 +610,40 @@ def test_a_session_without_opengl_says_why(monkeypatch):
     with pytest.raises(glphong.BackendUnavailable, match=r"^tweak: .*osmesa: refused by the test"):
         session.start()
     assert not session.folder.exists()
+
+
+def test_a_failed_export_leaves_nothing_behind(tmp_path, monkeypatch):
+    import os
+    import pathlib
+
+    from glphong.tweak.export import export_folder
+
+    scene = small_scene(24, 24)
+    sources = {f"mode{i}.frag": f"// {i}\n" for i in range(5)}
+    real = pathlib.Path.write_bytes
+    calls = []
+
+    def write_bytes(self, data):
+        calls.append(self)
+        if len(calls) == 5:
+            raise OSError(28, "No space left on device")
+        return real(self, data)
+    monkeypatch.setattr(pathlib.Path, "write_bytes", write_bytes)
+    with pytest.raises(glphong.GlphongError, match="cannot export the scene: No space left"):
+        export_folder(tmp_path / "new" / "export", scene, "phong", sources, {})
+    assert len(calls) == 5 and list(tmp_path.iterdir()) == []
+    (tmp_path / "old").mkdir()
+    (tmp_path / "old" / "scene.toml").write_text("# mine")
+    calls.clear()
+    with pytest.raises(glphong.GlphongError, match="cannot export the scene"):
+        export_folder(tmp_path / "old", scene, "phong", sources, {})
+    assert [p.name for p in tmp_path.iterdir()] == ["old"]
+    assert [p.name for p in (tmp_path / "old").iterdir()] == ["scene.toml"]
+    assert (tmp_path / "old" / "scene.toml").read_text() == "# mine"
+    monkeypatch.undo()
+    path = export_folder(tmp_path / "new" / "export", scene, "phong", sources, {})
+    assert glphong.load_scene(path).camera.width == 24
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (path.parent.stat().st_mode & 0o777) == 0o777 & ~umask  # an ordinary folder
+    assert sorted(p.name for p in (path.parent / "shaders").iterdir()) == sorted(sources)
