@@ -135,13 +135,7 @@ def _course_verts(name: str, verts) -> np.ndarray:
 
 def _course_faces(name: str, faces, n_vertices: int) -> np.ndarray:
     """3 x Nt vertex indices, checked; returned as Nt x 3 int64."""
-    try:
-        arr = None if isinstance(faces, (str, bytes)) or faces is None else np.asarray(faces)
-    except (TypeError, ValueError):  # ragged nested lists
-        arr = None
-    if arr is None or arr.dtype == object:
-        raise InvalidTypeError(f"{name}: expected integer vertex indices of shape (3, Nt), got "
-                               f"{describe(faces)}")
+    arr = _v.numeric(name, faces, "integer vertex indices of shape (3, Nt)")
     if arr.ndim != 2 or arr.shape[0] != 3:
         raise InvalidValueError(f"{name}: expected shape (3, Nt), a triangle a column, got shape "
                                 f"{tuple(arr.shape)}")

@@ -12,7 +12,7 @@ import numpy as np
 
 from . import validate as _v
 from .errors import (GlphongError, InvalidTypeError, InvalidValueError, SceneFileError,
-                     SceneFileNotFoundError, describe)
+                     SceneFileNotFoundError)
 from .scene import Camera, Material, Mesh, PointLight, Scene
 
 PathLike = Union[str, os.PathLike]
@@ -213,13 +213,7 @@ def course_scene(data: dict) -> Scene:
 
 def _course_scene(data: dict) -> Scene:
     def numbers(key, shape):
-        try:
-            arr = np.asarray(data[key])
-        except (TypeError, ValueError):  # ragged nested lists
-            arr = None
-        if arr is None or arr.dtype == bool or not np.issubdtype(arr.dtype, np.number):
-            raise InvalidTypeError(f"{key}: expected numbers of shape {shape}, got {describe(data[key])}")
-        return arr
+        return _v.numeric(key, data[key], f"numbers of shape {shape}")
 
     def rows(key, shape, columns=None):
         arr = numbers(key, shape)

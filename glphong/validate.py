@@ -44,6 +44,18 @@ def to_numpy(name: str, value, expected: str) -> np.ndarray:
                                 f"as one ({exc})") from None
 
 
+def numeric(name: str, value, expected: str) -> np.ndarray:
+    """`value` as a NumPy array of numbers (not bools), any shape, not converted: None, text,
+    ragged nested lists and arrays of anything else raise errors naming `name` and saying
+    what was `expected`."""
+    if isinstance(value, (str, bytes)) or value is None:
+        raise InvalidTypeError(f"{name}: expected {expected}, got {describe(value)}")
+    arr = to_numpy(name, value, expected)
+    if not np.issubdtype(arr.dtype, np.number):
+        raise InvalidTypeError(f"{name}: expected {expected}, got {describe(arr)}")
+    return arr
+
+
 def vec3(name: str, value, *, nonnegative: bool = False, unit_range: bool = False) -> np.ndarray:
     """A finite 3-vector; a scalar is broadcast only where that is natural (colours)."""
     if isinstance(value, numbers.Real) and not isinstance(value, bool) and (nonnegative or unit_range):

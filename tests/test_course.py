@@ -154,6 +154,11 @@ def test_calculate_normals_layout_errors():
         course.calculate_normals(verts, faces + 1)
     with pytest.raises(TypeError, match=r"^faces: expected integer vertex indices of shape \(3, Nt\)"):
         course.calculate_normals(verts, None)
+    with pytest.raises(TypeError, match=r"^faces: expected integer vertex indices of shape \(3, Nt\)"):
+        course.calculate_normals(verts, faces > 0)
+    with pytest.raises(ValueError, match=r"^faces: expected integer vertex indices of shape \(3, Nt\), "
+                                         r"got something NumPy cannot read"):
+        course.calculate_normals(verts, [[0, 1, 2], [0, 1], [1, 2, 3]])
 
 
 # -- a course-format scene the tests build --------------------------------------------------------

@@ -134,6 +134,9 @@ def test_course_dict_is_the_inverse_of_course_scene(tmp_path):
 @pytest.mark.parametrize("change, message", [
     (lambda d: d.pop("focal"), "missing key.*focal"),
     (lambda d: d.update(verts=d["verts"].T), r"verts: expected shape \(3, Nv\)"),
+    (lambda d: d.update(verts=[[1.0, 2.0], [3.0]]), r": verts: expected numbers of shape \(3, Nv\), "
+                                                    r"got something NumPy cannot read"),
+    (lambda d: d.update(face_indices=d["face_indices"] > 0), r": face_indices: expected numbers"),
     (lambda d: d.update(face_indices=d["face_indices"] + 10_000), "face"),
     (lambda d: d.update(M=12.5), "M: expected a whole number"),
     (lambda d: d.update(light_intensities=np.ones((3, 3))), "light_positions, light_intensities"),
