@@ -587,6 +587,60 @@ def test_the_export_keeps_a_pinhole_camera_and_a_custom_mode(tmp_path):
     assert np.abs(back.mesh.colors - scene.mesh.colors).max() <= 0.5 / 255 + 1e-9
 
 
+TOON_FRAG = """#version 330 core
+#include "lighting.glsl"
+
+in vec3 v_position;
+in vec3 v_normal;
+in vec3 v_color;
+uniform vec3 u_ink = vec3(1.0);
+
+out vec4 f_color;
+
+void main() {
+    vec3 c = phong_lighting(v_position, v_normal, v_color);
+    f_color = vec4(mix(c, vec3(dot(c, vec3(1.0 / 3.0))), 0.5) * u_ink, 1.0);
+}
+"""
+
+
+def test_the_exported_custom_mode_renders_from_the_command_line_as_the_page_showed(tmp_path, gpu_renderer):
+    import shlex
+
+    from glphong.gpu.programs import builtin_shader_dir
+    from glphong.tweak.export import export_folder
+    from glphong.tweak.session import TweakSession
+
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "toon.vert").write_text((builtin_shader_dir() / "phong.vert").read_text())
+    (mine / "toon.frag").write_text(TOON_FRAG)
+    cam = glphong.Camera.pinhole((0, 1, 15), (0, 0, 0), (0, 1, 0), 70, 15, 10, 120, 80, near=0.5, far=40)
+    scene = dataclasses.replace(small_scene(), camera=cam, background=(0.0, 0.5, 1.0))
+    with TweakSession(scene, "toon", backend=gpu_renderer.backend, shader_dir=mine) as session:
+        session.handle(1, {"type": "set", "uniforms": {"u_ink": (1.0, 0.6, 0.3)}, "ka": 0.3,
+                           "lights": [{"position": (3, 4, 12), "intensity": (0.9, 0.8, 0.7)}]})
+        page = decode(session.request_image("png").result(timeout=20))
+        scene_path = export_folder(tmp_path / "export", *session.snapshot())
+    # The command the exported scene file gives, run as written (on the page's backend).
+    comment = next(l for l in scene_path.read_text().splitlines() if "glphong render" in l)
+    command = shlex.split(comment.split("glphong", 1)[1])
+    assert command[:5] == ["render", "scene.toml", "--shaders", "shaders", "--shading"], command
+    assert command[5] == "toon"
+    result = subprocess.run([sys.executable, "-m", "glphong", *command, "--backend", gpu_renderer.backend],
+                            cwd=scene_path.parent, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    out = scene_path.parent / command[command.index("-o") + 1]
+    from PIL import Image
+    again = np.asarray(Image.open(out).convert("RGB"), dtype=np.float32) / 255
+    tinted = (np.abs(page - page[0, 0]).sum(2) > 0.1)  # the object
+    assert tinted.mean() > 0.05 and page[tinted][:, 2].mean() < 0.5 * page[tinted][:, 0].mean()
+    diff = glphong.compare(again, page)
+    # Within 2/255 but for a few pixels: the mesh colours went through 8-bit PLY, and the page
+    # draws with the general (unspecialised) exponent.
+    assert diff.frac_over(2 / 255) < 0.01, diff.summary()
+
+
 def test_an_export_without_lights_reloads_without_lights(tmp_path):
     from glphong.tweak.export import export_folder
 
