@@ -186,9 +186,8 @@ def _number(key: str, value, **bounds) -> float:
 
 
 def _vec3(key: str, value, **kw):
-    if isinstance(value, numbers.Real) and not isinstance(value, bool) and kw:
-        value = [value] * 3  # a colour or intensity given as one number means grey
-    if not (isinstance(value, (list, tuple)) and len(value) == 3 and all(
+    """`validate.vec3` of a TOML value: 3 numbers (no booleans), or one for a colour (grey)."""
+    if not _v.grey(value, **kw) and not (isinstance(value, (list, tuple)) and len(value) == 3 and all(
             isinstance(x, numbers.Real) and not isinstance(x, bool) for x in value)):
         raise InvalidTypeError(f"{key}: expected 3 numbers such as [0, 0, 1], got {_given(value)}")
     return _v.vec3(key, value, **kw)

@@ -56,9 +56,16 @@ def numeric(name: str, value, expected: str) -> np.ndarray:
     return arr
 
 
+def grey(value, *, nonnegative: bool = False, unit_range: bool = False) -> bool:
+    """Whether `vec3` with these options reads `value` as one number for all three channels:
+    only a colour or an intensity (`nonnegative` or `unit_range`) given as a real number,
+    which means grey."""
+    return (nonnegative or unit_range) and isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
 def vec3(name: str, value, *, nonnegative: bool = False, unit_range: bool = False) -> np.ndarray:
-    """A finite 3-vector; a scalar is broadcast only where that is natural (colours)."""
-    if isinstance(value, numbers.Real) and not isinstance(value, bool) and (nonnegative or unit_range):
+    """A finite 3-vector; a scalar is broadcast only where that is natural (colours, see `grey`)."""
+    if grey(value, nonnegative=nonnegative, unit_range=unit_range):
         value = (value, value, value)
     arr = as_array(name, value, (3,))
     if nonnegative and np.any(arr < 0):

@@ -156,6 +156,9 @@ BAD = {
     "fov_range": ('mesh = "meshes/ball.ply"\n[camera]\nfov = 200\n', "camera.fov: expected a value < 180"),
     "eye_short": ('mesh = "meshes/ball.ply"\n[camera]\neye = [1, 2]\n', r"camera.eye: expected 3 numbers"),
     "eye_bool": ('mesh = "meshes/ball.ply"\n[camera]\neye = [true, 0, 1]\n', r"camera.eye: expected 3 numbers"),
+    "eye_number": ('mesh = "meshes/ball.ply"\n[camera]\neye = 5\n', r"camera.eye: expected 3 numbers"),
+    "intensity_bool": ('mesh = "meshes/ball.ply"\n[[lights]]\nposition = [1, 1, 1]\nintensity = true\n',
+                       r"lights\[0\].intensity: expected 3 numbers"),
     "pinhole_part": ('mesh = "meshes/ball.ply"\n[camera]\nfocal = 70\n', "camera.sensor_width: missing"),
     "fov_and_focal": ('mesh = "meshes/ball.ply"\n[camera]\nfov = 30\nfocal = 70\nsensor_width = 1\n'
                       'sensor_height = 1\n', "camera.fov, camera.focal: expected either"),
