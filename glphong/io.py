@@ -133,9 +133,9 @@ def load_mesh(path: PathLike) -> Mesh:
     colors = None
     visual = getattr(loaded, "visual", None)
     if visual is not None and getattr(visual, "kind", None) == "vertex":
-        vc = np.asarray(visual.vertex_colors)
+        vc = np.asarray(visual.vertex_colors, dtype=np.uint8)  # RGBA: Mesh drops the alpha
         if vc.shape[0] == len(vertices):
-            colors = vc[:, :3].astype(np.uint8)
+            colors = vc
     try:
         return Mesh(np.asarray(vertices), np.asarray(faces), colors=colors)
     except GlphongError as exc:
