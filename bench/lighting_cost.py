@@ -11,7 +11,6 @@ as a uniform instead of a compile-time constant; ambient only (no light loop). T
 from __future__ import annotations
 
 import argparse
-import re
 import statistics
 import sys
 import tempfile

@@ -5,8 +5,6 @@ time in ms, or None when the library is missing or cannot render here."""
 from __future__ import annotations
 
 import os
-import statistics
-import time
 
 import numpy as np
 

@@ -25,9 +25,6 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-import numpy as np  # noqa: E402
-
-import glphong  # noqa: E402
 import gpu_frame  # noqa: E402
 import peers  # noqa: E402
 import scenes  # noqa: E402

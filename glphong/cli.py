@@ -10,9 +10,12 @@ import argparse
 import sys
 import time
 from dataclasses import replace
-from typing import List, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Optional, Sequence, Tuple
 
-from .errors import GlphongError, InvalidValueError
+from .errors import GlphongError
+
+if TYPE_CHECKING:
+    from .scene import Scene
 
 from .renderer import BACKENDS as BACKEND_CHOICES  # noqa: E402  (one list, in renderer.py)
 

@@ -22,7 +22,7 @@ against these functions; this module gives them, done right (CONVENTIONS 1):
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional, Sequence, Tuple
+from typing import Sequence, Tuple
 
 import numpy as np
 

@@ -112,7 +112,7 @@ def write_demo(images: Images, out_dir: Union[str, os.PathLike], *,
     """Write the 8 images and the contact sheet into `out_dir` (created if missing), all or
     nothing: a failure leaves no file behind. The paths written, the sheet last."""
     from .io import save_png
-    from .tweak.export import staged_folder
+    from .io import staged_folder
 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Union
+from typing import Iterator, Union
 
 import numpy as np
 
@@ -81,14 +83,54 @@ def save_png(image: np.ndarray, path: PathLike, *, gamma: float | None = None) -
     return path
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def _new_file_mode(path: Path) -> int:
     """The mode an ordinary new file gets here (0666 less the umask), or the existing file's."""
     try:
         return path.stat().st_mode & 0o7777
     except OSError:
-        mask = os.umask(0)
-        os.umask(mask)
-        return 0o666 & ~mask
+        return 0o666 & ~_umask()
+
+
+@contextmanager
+def staged_folder(folder: Union[str, Path]) -> Iterator[Path]:
+    """Write a set of files all or nothing: yields a new temporary folder beside `folder` to
+    write them into. When the block ends without an error they move into `folder` (made, with
+    its parents, if missing); else the temporary folder is deleted, and so are the parents
+    made for it, so nothing new is left behind."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise GlphongError(f"{folder}: expected a folder, got a file")
+    parent = folder.parent
+    made = [p for p in (parent, *parent.parents) if not p.exists()]  # deepest first
+    parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=parent))
+    try:
+        yield stage
+        if folder.is_dir():
+            for src in sorted(p for p in stage.rglob("*") if not p.is_dir()):
+                target = folder / src.relative_to(stage)
+                target.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(src, target)
+        else:
+            os.chmod(stage, 0o777 & ~_umask())  # mkdtemp makes 0700; the folder is an ordinary one
+            os.rename(stage, folder)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        for p in made:
+            try:
+                p.rmdir()
+            except OSError:
+                break
+        raise
+    shutil.rmtree(stage, ignore_errors=True)  # what is left of it once its files moved
+
+
 
 
 # -- scenes ---------------------------------------------------------------------------------------

@@ -8,21 +8,18 @@ the picture the page showed.
 
 from __future__ import annotations
 
-import contextlib
 import io
 import json
 import math
-import os
 import re
-import shutil
-import tempfile
 import zipfile
 from pathlib import Path
-from typing import Dict, Iterable, Iterator, Union
+from typing import Dict, Iterable, Union
 
 import numpy as np
 
 from ..errors import GlphongError
+from ..io import staged_folder
 from ..scene import Scene
 
 FILE_SHADINGS = ("phong", "gouraud", "flat")
@@ -145,42 +142,6 @@ def export_folder(folder: Union[str, Path], scene: Scene, shading: str, sources:
     except OSError as exc:
         raise GlphongError(f"{folder}: cannot export the scene: {exc.strerror or exc}") from None
     return folder / "scene.toml"
-
-
-@contextlib.contextmanager
-def staged_folder(folder: Union[str, Path]) -> Iterator[Path]:
-    """Write a set of files all or nothing: yields a new temporary folder beside `folder` to
-    write them into. When the block ends without an error they move into `folder` (made, with
-    its parents, if missing); else the temporary folder is deleted, and so are the parents
-    made for it, so nothing new is left behind."""
-    folder = Path(folder)
-    if folder.exists() and not folder.is_dir():
-        raise GlphongError(f"{folder}: expected a folder, got a file")
-    parent = folder.parent
-    made = [p for p in (parent, *parent.parents) if not p.exists()]  # deepest first
-    parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=parent))
-    try:
-        yield stage
-        if folder.is_dir():
-            for src in sorted(p for p in stage.rglob("*") if not p.is_dir()):
-                target = folder / src.relative_to(stage)
-                target.parent.mkdir(parents=True, exist_ok=True)
-                os.replace(src, target)
-        else:
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(stage, 0o777 & ~umask)  # mkdtemp makes 0700; the folder is an ordinary one
-            os.rename(stage, folder)
-    except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
-        for p in made:
-            try:
-                p.rmdir()
-            except OSError:
-                break
-        raise
-    shutil.rmtree(stage, ignore_errors=True)  # what is left of it once its files moved
 
 
 def _number(v) -> str:
