@@ -83,11 +83,7 @@ class Mesh:
 
 
 def _faces(name: str, faces, n_vertices: int) -> np.ndarray:
-    if isinstance(faces, (str, bytes)) or faces is None:
-        raise InvalidTypeError(f"{name}: expected an integer array of shape (F, 3), got {describe(faces)}")
-    arr = _v.to_numpy(name, faces, "an integer array of shape (F, 3)")
-    if arr.dtype == bool or not np.issubdtype(arr.dtype, np.number):
-        raise InvalidTypeError(f"{name}: expected integer vertex indices of shape (F, 3), got {describe(arr)}")
+    arr = _v.numeric(name, faces, "integer vertex indices of shape (F, 3)")
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise InvalidValueError(f"{name}: expected shape (F, 3), got shape {tuple(arr.shape)}")
     if len(arr) == 0:
