@@ -100,7 +100,7 @@ class GPURenderer:
         self.specialize = specialize
         self.ctx = gl.ctx
         self.search_dirs: List[Path] = [Path(d).resolve() for d in shader_dirs] + [builtin_shader_dir()]
-        self._programs: Dict[Tuple[str, int], object] = {}
+        self._programs: Dict[Tuple[str, int, Optional[int]], object] = {}  # (mode, lights, exponent)
         self._meshes: Dict[int, _MeshBuffers] = {}
         self._targets: Dict[Tuple[int, int], object] = {}
         self._modes: Optional[List[str]] = None
