@@ -64,7 +64,7 @@ def measure(scene: glphong.Scene, shading: str = "phong", frames: int = 30, back
     buffers = gpu._meshes[id(scene.mesh)]
     ctx = gpu.ctx
     with gpu.gl.current():
-        fbo = gpu._target(cam.width, cam.height)
+        fbo = gpu._target(cam.width, cam.height).draw  # glphong draws with samples=1 here
         gpu._set_uniforms(prog, scene, None)
         vao = buffers.vao(prog)
         unlit = ctx.program(vertex_shader=UNLIT_VERT, fragment_shader=UNLIT_FRAG)

@@ -131,7 +131,7 @@ def cmd_render(args) -> int:
     scene, file_shading = input_scene(args)
     shading = args.shading or file_shading or "phong"
     start = time.perf_counter()
-    with Renderer(args.backend, shader_dir=args.shaders) as renderer:
+    with Renderer(args.backend, shader_dir=args.shaders, samples=args.samples) as renderer:
         image = renderer.render(scene, shading)
         backend = renderer.backend
     elapsed = time.perf_counter() - start
@@ -182,6 +182,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "--shaders DIR (default: phong, or the scene file's)")
     p.add_argument("--backend", choices=BACKEND_CHOICES, default="auto")
     p.add_argument("--shaders", metavar="DIR", help="a folder of your own GLSL programs")
+    p.add_argument("--samples", type=int, default=1, metavar="N",
+                   help="multisample anti-aliasing on the GPU, e.g. 4 (default 1: off)")
     add_scene_options(p)
     p.set_defaults(func=cmd_render)
 

@@ -35,13 +35,15 @@ class Renderer:
     (GPU) to use. specialize: compile a program per whole-number Phong exponent (faster
     frames, one compile of ~50 ms per new exponent; turn it off where the exponent is dragged
     around live). cpu_fallback: with "auto", use the CPU renderer when no GL backend starts
-    (False: raise `BackendUnavailable`, for callers that need GLSL). Use as a context
-    manager, or call `close()`.
+    (False: raise `BackendUnavailable`, for callers that need GLSL). samples: multisample
+    anti-aliasing on the GPU (1 = off, the default, and what the oracle matches; 4 smooths
+    edges for pictures; at most the context's GL_MAX_SAMPLES); the CPU renderer draws one
+    sample a pixel. Use as a context manager, or call `close()`.
     """
 
     def __init__(self, backend: str = "auto", *, shader_dir: Union[str, Path, None] = None,
                  device_index: Optional[int] = None, specialize: bool = True,
-                 cpu_fallback: bool = True):
+                 cpu_fallback: bool = True, samples: int = 1):
         _v.choice("backend", backend, BACKENDS)
         self._gpu = None
         self._closed = False
@@ -59,6 +61,7 @@ class Renderer:
             device_index = _v.integer("device_index", device_index, low=0)
         self._device_index = device_index
         self._specialize = bool(specialize)
+        self._samples = _v.integer("samples", samples, low=1)
         tried: List[str] = []
         for name in (GL_BACKENDS if backend == "auto" else (backend,)):
             try:
@@ -84,7 +87,12 @@ class Renderer:
         from .gpu.renderer import GPURenderer
 
         gl = open_context(name, device_index=self._device_index)
-        return GPURenderer(gl, [self.shader_dir] if self.shader_dir else [], self._specialize)
+        try:
+            return GPURenderer(gl, [self.shader_dir] if self.shader_dir else [], self._specialize,
+                               self._samples)
+        except Exception:
+            gl.release()
+            raise
 
     # -- context manager -------------------------------------------------------------------------
 

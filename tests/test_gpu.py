@@ -241,3 +241,30 @@ def test_uniforms_follow_the_scene_when_scenes_alternate(gpu_renderer):
     for _ in range(2):
         assert np.array_equal(gpu_renderer.render(a), first_a)
         assert np.array_equal(gpu_renderer.render(b), first_b)
+
+
+def test_multisampling_smooths_edges_and_leaves_the_inside_alone(gpu_renderer):
+    if int(gpu_renderer.info["max_samples"] or 1) < 4:
+        pytest.skip("this context has no 4x multisampling")
+    scene = dataclasses.replace(sphere_scene(3, width=96, height=96), background=(0, 0, 1))
+    plain = gpu_renderer.render(scene)
+    with glphong.Renderer(gpu_renderer.backend, samples=4) as r:
+        smooth = r.render(scene)
+    mask = covered(plain, (0, 0, 1))
+    # The silhouette: covered pixels with an uncovered neighbour, and the reverse.
+    grown = mask.copy()
+    for axis in (0, 1):
+        for step in (1, -1):
+            grown |= np.roll(mask, step, axis)
+    shrunk = mask.copy()
+    for axis in (0, 1):
+        for step in (1, -1):
+            shrunk &= np.roll(mask, step, axis)
+    silhouette = grown & ~shrunk
+    changed = np.abs(smooth - plain).max(axis=2) > 2 / 255
+    assert changed.sum() > 50                      # edges are blended with the background
+    assert np.all(silhouette[changed])             # and only edges: shading is once a pixel
+    blend = smooth[..., 2][changed & ~mask]        # outside pixels now part sphere, part blue
+    assert np.all((blend > 0.0) & (blend < 1.0))
+    with pytest.raises(ValueError, match="samples: expected at most"):
+        glphong.Renderer(gpu_renderer.backend, samples=1024)

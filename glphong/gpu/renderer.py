@@ -92,10 +92,36 @@ class _MeshBuffers:
         self.vaos.clear()
 
 
+class _Target:
+    """Where a frame is drawn (RGBA8 + 24-bit depth, multisampled when samples > 1) and the
+    single-sampled framebuffer it is read back from (the same one without multisampling)."""
+
+    def __init__(self, ctx, width: int, height: int, samples: int):
+        size = (width, height)
+        self.ctx = ctx
+        n = samples if samples > 1 else 0  # GL: 0 is a plain buffer, 1 a one-sample multisampled one
+        self.draw = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4, samples=n)],
+                                    depth_attachment=ctx.depth_renderbuffer(size, samples=n))
+        self.read = self.draw if samples == 1 else ctx.framebuffer(
+            color_attachments=[ctx.renderbuffer(size, 4)])
+
+    def resolve(self) -> None:
+        if self.read is not self.draw:
+            self.ctx.copy_framebuffer(self.read, self.draw)  # averages the samples
+
+    def release(self) -> None:
+        for fbo in {id(self.draw): self.draw, id(self.read): self.read}.values():
+            for attachment in (*fbo.color_attachments, fbo.depth_attachment):
+                if attachment is not None:
+                    attachment.release()
+            fbo.release()
+
+
 class GPURenderer:
     """Renders `Scene`s with the GLSL programs on one `GLContext` (CONVENTIONS 2, 4, 5)."""
 
-    def __init__(self, gl: GLContext, shader_dirs: Sequence[Path] = (), specialize: bool = True):
+    def __init__(self, gl: GLContext, shader_dirs: Sequence[Path] = (), specialize: bool = True,
+                 samples: int = 1):
         self.gl = gl
         self.specialize = specialize
         self.ctx = gl.ctx
@@ -110,6 +136,11 @@ class GPURenderer:
         self.max_size = min(int(info.get("GL_MAX_RENDERBUFFER_SIZE") or 16384),
                             *[int(x) for x in (info.get("GL_MAX_VIEWPORT_DIMS") or (16384, 16384))])
         self.max_lights = max(1, (int(info.get("GL_MAX_FRAGMENT_UNIFORM_COMPONENTS") or 1024) - 64) // 8)
+        max_samples = int(info.get("GL_MAX_SAMPLES") or 1)
+        if samples > max_samples:
+            raise InvalidValueError(f"samples: expected at most {max_samples} (this GL context's "
+                                    f"limit), got {samples}")
+        self.samples = samples
 
     # -- resources -----------------------------------------------------------------------------
 
@@ -183,20 +214,15 @@ class GPURenderer:
             self._read_buffer = bytearray(size)
         return self._read_buffer
 
-    def _target(self, width: int, height: int):
+    def _target(self, width: int, height: int) -> "_Target":
         key = (width, height)
-        fbo = self._targets.pop(key, None)
-        if fbo is None:
-            color = self.ctx.renderbuffer((width, height), components=4)
-            depth = self.ctx.depth_renderbuffer((width, height))
-            fbo = self.ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
-        self._targets[key] = fbo
+        target = self._targets.pop(key, None)
+        if target is None:
+            target = _Target(self.ctx, width, height, self.samples)
+        self._targets[key] = target  # most recently used last
         while len(self._targets) > TARGET_CACHE_SIZE:
-            old = self._targets.pop(next(iter(self._targets)))
-            for att in (*old.color_attachments, old.depth_attachment):
-                att.release()
-            old.release()
-        return fbo
+            self._targets.pop(next(iter(self._targets))).release()
+        return target
 
     def object_count(self) -> Dict[str, int]:
         """GPU objects held now (for leak checks)."""
@@ -226,18 +252,19 @@ class GPURenderer:
             prog = self._program(shading, len(scene.lights),
                                  scene.material.shininess if self.specialize else None)
             buffers = self._mesh_buffers(scene.mesh)
-            fbo = self._target(cam.width, cam.height)
+            target = self._target(cam.width, cam.height)
             self._set_uniforms(prog, scene, uniforms)
             vao = buffers.vao(prog)
             buffers.sort_front_to_back(scene.camera.eye)
-            fbo.use()
+            target.draw.use()
             bg = scene.background
-            fbo.clear(float(bg[0]), float(bg[1]), float(bg[2]), 1.0, depth=1.0)
+            target.draw.clear(float(bg[0]), float(bg[1]), float(bg[2]), 1.0, depth=1.0)
             self.ctx.enable_only(self.ctx.DEPTH_TEST)
             self.ctx.depth_func = "<"
             vao.render()
             data = self._readback(cam.width * cam.height * 3)
-            fbo.read_into(data, components=3, alignment=1)
+            target.resolve()
+            target.read.read_into(data, components=3, alignment=1)
             error = self.ctx.error
         if error != "GL_NO_ERROR":
             raise GlphongError(f"OpenGL reported {error} while rendering with {shading!r}")
@@ -301,10 +328,8 @@ class GPURenderer:
                     buffers.release()
                 for prog in self._programs.values():
                     prog.release()
-                for fbo in self._targets.values():
-                    for att in (*fbo.color_attachments, fbo.depth_attachment):
-                        att.release()
-                    fbo.release()
+                for target in self._targets.values():
+                    target.release()
         finally:
             self._meshes.clear()
             self._programs.clear()
