@@ -36,24 +36,6 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_compare)
 
 
-def _gpu_renderer(backend: str):
-    """A GL Renderer: `backend`, or for "auto" the first of EGL, OSMesa that starts. Unlike
-    rendering, comparing never falls back to the CPU: that would compare the oracle with
-    itself."""
-    from .errors import BackendUnavailable
-    from .gpu.context import GL_BACKENDS
-    from .renderer import Renderer
-
-    reasons = []
-    for name in (GL_BACKENDS if backend == "auto" else (backend,)):
-        try:
-            return Renderer(name)
-        except BackendUnavailable as exc:
-            reasons.append(str(exc))
-    raise BackendUnavailable("no OpenGL backend could start, so there is no GPU image to "
-                             "compare: " + " | ".join(reasons))
-
-
 def cmd_compare(args: argparse.Namespace) -> int:
     from .cli import input_scene
     from .compare import compare, side_by_side
@@ -62,7 +44,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     scene, file_shading = input_scene(args)
     shading = args.shading or file_shading or "phong"
-    with _gpu_renderer(args.backend) as renderer:
+    from .renderer import Renderer
+
+    # Never the CPU fallback for the GPU side: that would compare the oracle with itself.
+    with Renderer(args.backend, cpu_fallback=False) as renderer:
         start = time.perf_counter()
         gpu = renderer.render(scene, shading)
         gpu_s = time.perf_counter() - start
