@@ -160,13 +160,8 @@ class Renderer:
         if not isinstance(scene, Scene):
             raise InvalidTypeError(f"scene: expected a glphong.Scene, got {type(scene).__name__}")
         if self._gpu is None:
-            _v.choice("shading", shading, SHADINGS)
-            from .cpu import render_cpu
+            from .cpu import render_cpu  # checks shading and the frame size itself
             from .io import to_uint8
-            pixels = scene.camera.width * scene.camera.height
-            if pixels > MAX_CPU_PIXELS:  # its buffers take ~40 bytes a pixel
-                raise InvalidValueError(f"width, height: the CPU renderer draws at most {MAX_CPU_PIXELS:,} "
-                                        f"pixels a frame, got {scene.camera.width}x{scene.camera.height}")
             image = render_cpu(scene, shading)
             return to_uint8(image) if dtype == np.uint8 else image
         if not isinstance(shading, str) or shading not in self.shadings:

@@ -234,3 +234,13 @@ def test_progress_bar_only_on_a_terminal(monkeypatch):
     monkeypatch.setattr(sys, "stderr", tty)
     render_cpu(scene, "phong")
     assert "glphong cpu" in tty.getvalue()
+
+
+def test_render_cpu_itself_refuses_a_frame_too_large_for_memory():
+    import glphong
+    from glphong.cpu import render_cpu
+
+    mesh = glphong.Mesh([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+    scene = glphong.Scene(mesh, glphong.Camera((0, 0, 3), (0, 0, 0), width=10000, height=9000))
+    with pytest.raises(glphong.InvalidValueError, match="width, height: the CPU renderer draws at most"):
+        render_cpu(scene)

@@ -16,7 +16,8 @@ import numpy as np
 
 from .. import validate as _v
 from ..normals import face_normals
-from ..renderer import SHADINGS
+from ..errors import InvalidValueError
+from ..renderer import MAX_CPU_PIXELS, SHADINGS
 from ..scene import Scene
 from .clip import clip_triangles, transform, viewport
 from .raster import rasterize, resolve_depth
@@ -60,6 +61,9 @@ def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
     _v.choice("shading", shading, SHADINGS)
     cam = scene.camera
     width, height = cam.width, cam.height
+    if width * height > MAX_CPU_PIXELS:  # its buffers take ~40 bytes a pixel
+        raise InvalidValueError(f"width, height: the CPU renderer draws at most {MAX_CPU_PIXELS:,} "
+                                f"pixels a frame, got {width}x{height}")
     mesh = scene.mesh
     faces = mesh.faces
     if shading == "flat":  # as flat.geom: a face without a normal is not drawn
