@@ -12,7 +12,9 @@ as the oracle the GPU output is tested against.
 from .errors import (BackendUnavailable, GlphongError, InvalidTypeError, InvalidValueError,
                      SceneFileError, SceneFileNotFoundError, ShaderError)
 from .normals import vertex_normals
-from .scene import Camera, Material, Mesh, PointLight, Scene
+from . import transforms
+from .scene import (Camera, DirectionalLight, Material, Mesh, Object, PointLight, Scene, Texture,
+                    default_lights)
 from .renderer import BACKENDS, SHADINGS, Renderer, render
 from .io import load_scene, save_png
 from .compare import Diff, compare  # rebinds the name `compare` from the module to the function
@@ -22,5 +24,6 @@ __version__ = "0.1.0"
 
 __all__ = ["BackendUnavailable", "GlphongError", "InvalidTypeError", "InvalidValueError",
            "SceneFileError", "SceneFileNotFoundError", "ShaderError", "vertex_normals", "Camera",
-           "Material", "Mesh", "PointLight", "Scene", "BACKENDS", "SHADINGS", "Renderer",
+           "Material", "Mesh", "PointLight", "DirectionalLight", "Object", "Texture", "Scene",
+           "default_lights", "transforms", "BACKENDS", "SHADINGS", "Renderer",
            "render", "load_scene", "save_png", "compare", "Diff"]

@@ -1,21 +1,22 @@
-"""The scene model: Mesh, Camera, PointLight, Material, Scene.
+"""The scene model: Mesh, Texture, Material, Object, Camera, PointLight, DirectionalLight, Scene.
 
-Plain, immutable data, validated once when built (CONVENTIONS 3 and 4). Both renderers read
+Plain, immutable data, validated once when built (CONVENTIONS 3, 4, 9, 10). Both renderers read
 these and nothing else. Use ``dataclasses.replace(obj, field=...)`` for a changed copy.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field, fields
-from typing import Optional, Sequence, Tuple
+from typing import Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from . import validate as _v
 from .errors import InvalidTypeError, InvalidValueError, describe
 from .normals import vertex_normals
-from .transforms import look_at, perspective
+from .transforms import look_at, orthographic, perspective
 
 #: The largest image side the scene model accepts (a sanity bound, as large as any GL driver
 #: allows today); each GPU backend checks its own context's limits (CONVENTIONS 8).
@@ -34,12 +35,14 @@ class Mesh:
     vertices: (V, 3) world positions. faces: (F, 3) vertex indices, counter-clockwise seen
     from outside. colors: optional (V, 3) RGB in [0, 1] (uint8 is read as 0..255). normals:
     optional (V, 3) vertex normals; computed with `vertex_normals` (lazily, cached) when absent.
-    The arrays are copied and made read-only, so a Mesh never changes after it is built.
+    uv: optional (V, 2) texture coordinates, origin at the texture's bottom-left corner, v up
+    (CONVENTIONS 10). The arrays are copied and made read-only, so a Mesh never changes after
+    it is built. Vertices are in the mesh's own space; an `Object` places it in the world.
     """
 
-    __slots__ = ("vertices", "faces", "colors", "_normals", "_bounds", "__weakref__")
+    __slots__ = ("vertices", "faces", "colors", "uv", "_normals", "_bounds", "__weakref__")
 
-    def __init__(self, vertices, faces, colors=None, normals=None):
+    def __init__(self, vertices, faces, colors=None, normals=None, uv=None):
         verts = _v.as_array("vertices", vertices, (-1, 3))
         if len(verts) == 0:
             raise InvalidValueError("vertices: expected at least one vertex, got an empty array")
@@ -51,9 +54,12 @@ class Mesh:
             length = np.linalg.norm(normals, axis=1)
             normals = np.where(length[:, None] > 0, normals / np.maximum(length, 1e-300)[:, None],
                                np.array([0.0, 0.0, 1.0]))
+        if uv is not None:
+            uv = _v.as_array("uv", uv, (len(verts), 2))
         self.vertices = _frozen(verts)
         self.faces = _frozen(faces)
         self.colors = None if colors is None else _frozen(colors)
+        self.uv = None if uv is None else _frozen(uv)
         self._normals = None if normals is None else _frozen(normals)
         self._bounds = None
 
@@ -79,7 +85,8 @@ class Mesh:
 
     def __repr__(self) -> str:
         return (f"Mesh({len(self.vertices)} vertices, {len(self.faces)} faces, "
-                f"colors={'yes' if self.colors is not None else 'no'})")
+                f"colors={'yes' if self.colors is not None else 'no'}, "
+                f"uv={'yes' if self.uv is not None else 'no'})")
 
 
 def _faces(name: str, faces, n_vertices: int) -> np.ndarray:
@@ -136,14 +143,19 @@ def _key(value):
     return tuple(value.ravel().tolist()) if isinstance(value, np.ndarray) else value
 
 
+PROJECTIONS = ("perspective", "orthographic")
+
+
 @dataclass(frozen=True, eq=False)
 class Camera(_ValueEquality):
-    """A perspective look-at camera (OpenGL / gluLookAt conventions, CONVENTIONS 4).
+    """A look-at camera (OpenGL / gluLookAt conventions, CONVENTIONS 4).
 
     eye, target, up: world 3-vectors; fov_y: vertical field of view in degrees, in (0, 180);
     width, height: image size in pixels. fov_x: horizontal field of view in degrees, derived
     from fov_y and the aspect ratio when None (set by `Camera.pinhole`). near, far: clip
-    distances, derived from the scene's bounds when None.
+    distances, derived from the scene's bounds when None. projection: "perspective" (default)
+    or "orthographic"; an orthographic camera needs `height_world`, the full height of the
+    view in world units (the width follows the aspect), and ignores the fields of view.
     """
 
     eye: Sequence[float]
@@ -155,6 +167,8 @@ class Camera(_ValueEquality):
     fov_x: Optional[float] = None
     near: Optional[float] = None
     far: Optional[float] = None
+    projection: str = "perspective"
+    height_world: Optional[float] = None
 
     def __post_init__(self):
         eye = _v.vec3("eye", self.eye)
@@ -175,18 +189,30 @@ class Camera(_ValueEquality):
                                                           low_open=True, high_open=True)
         width = _v.integer("width", self.width, low=1, high=MAX_IMAGE_SIDE)
         height = _v.integer("height", self.height, low=1, high=MAX_IMAGE_SIDE)
-        near = None if self.near is None else _v.real("near", self.near, low=0, low_open=True)
-        far = None if self.far is None else _v.real("far", self.far, low=0, low_open=True)
+        projection = _v.choice("projection", self.projection, PROJECTIONS)
+        height_world = None if self.height_world is None else _v.real(
+            "height_world", self.height_world, low=0, low_open=True)
+        if projection == "orthographic" and height_world is None:
+            raise InvalidValueError("height_world: expected the view's full height in world units "
+                                    "for an orthographic camera, got None")
+        # An orthographic view may start behind the eye (its rays are parallel): near may be
+        # zero or negative there; a perspective one needs near > 0.
+        ortho = projection == "orthographic"
+        near = None if self.near is None else _v.real("near", self.near, low=None if ortho else 0,
+                                                        low_open=True)
+        far = None if self.far is None else _v.real("far", self.far, low=None if ortho else 0,
+                                                     low_open=True)
         if near is not None and far is not None and far <= near:
             raise InvalidValueError(f"far: expected a value > near ({near:g}), got {far:g}")
         for name, value in (("eye", eye), ("target", target), ("up", up), ("fov_y", fov_y),
                             ("fov_x", fov_x), ("width", width), ("height", height),
-                            ("near", near), ("far", far)):
+                            ("near", near), ("far", far), ("projection", projection),
+                            ("height_world", height_world)):
             object.__setattr__(self, name, value)
 
     @classmethod
     def pinhole(cls, eye, target, up, focal: float, sensor_width: float, sensor_height: float,
-                width: int, height: int, **kw) -> "Camera":
+                width: int, height: int, **kw) -> Camera:
         """A camera given as a pinhole: focal length and sensor size in the same units (the
         course's `focal`, `W`, `H`), image size in pixels (the course's `N`, `M`)."""
         focal = _v.real("focal", focal, low=0, low_open=True)
@@ -200,90 +226,400 @@ class Camera(_ValueEquality):
     def aspect(self) -> float:
         return self.width / self.height
 
+    @property
+    def orthographic(self) -> bool:
+        return self.projection == "orthographic"
+
+    @property
+    def forward(self) -> np.ndarray:
+        """Unit viewing direction, from the eye towards the target."""
+        d = np.asarray(self.target) - np.asarray(self.eye)
+        return d / np.linalg.norm(d)
+
     def view_matrix(self) -> np.ndarray:
         """4 x 4 world-to-camera matrix."""
         return look_at(self.eye, self.target, self.up)
 
+    def camera_to_world(self) -> np.ndarray:
+        """4 x 4 camera-to-world matrix (camera x right, y up, looking along -z; CONVENTIONS 12)."""
+        return np.linalg.inv(self.view_matrix())
+
     def projection_matrix(self, near: float, far: float) -> np.ndarray:
         """4 x 4 camera-to-clip matrix for the given clip distances."""
+        if self.orthographic:
+            half_h = float(self.height_world) / 2  # type: ignore[arg-type]
+            return orthographic(half_h * self.aspect, half_h, near, far)
         sy = 1.0 / math.tan(math.radians(self.fov_y) / 2)
         sx = sy / self.aspect if self.fov_x is None else 1.0 / math.tan(math.radians(self.fov_x) / 2)
         return perspective(sx, sy, near, far)
 
 
+LIGHT_SPACES = ("world", "camera")
+
+
+def _space(value) -> str:
+    return _v.choice("light space", value, LIGHT_SPACES)
+
+
 @dataclass(frozen=True, eq=False)
 class PointLight(_ValueEquality):
-    """A point light: world `position` and RGB `intensity` (a scalar means grey)."""
+    """A point light (CONVENTIONS 9): `position`, RGB `intensity` (a scalar means grey), and
+    `attenuation` (c, l, q): the intensity at distance d is ``intensity / (c + l d + q d^2)``;
+    the default (1, 0, 0) is none. space: "world" (default), or "camera": the position is in
+    the camera's frame (x right, y up, looking along -z, origin at the eye), so the light
+    moves with the camera."""
 
     position: Sequence[float]
     intensity: Sequence[float] = (1.0, 1.0, 1.0)
+    attenuation: Sequence[float] = (1.0, 0.0, 0.0)
+    space: str = "world"
 
     def __post_init__(self):
         object.__setattr__(self, "position", _v.vec3("light position", self.position))
         object.__setattr__(self, "intensity", _v.vec3("light intensity", self.intensity,
                                                       nonnegative=True))
+        att = _v.vec3("light attenuation", self.attenuation)
+        if np.any(att < 0) or not np.any(att > 0):
+            raise InvalidValueError(f"light attenuation: expected (c, l, q) >= 0, not all 0, "
+                                    f"got {att.tolist()}")
+        object.__setattr__(self, "attenuation", att)
+        object.__setattr__(self, "space", _space(self.space))
+
+
+@dataclass(frozen=True, eq=False)
+class DirectionalLight(_ValueEquality):
+    """A light at infinity whose light travels along `direction` (CONVENTIONS 9: the vector to
+    the light is ``-normalize(direction)`` for every point); RGB `intensity` (a scalar means
+    grey). space: "world" (default) or "camera" (the direction is in the camera's frame)."""
+
+    direction: Sequence[float]
+    intensity: Sequence[float] = (1.0, 1.0, 1.0)
+    space: str = "world"
+
+    def __post_init__(self):
+        d = _v.vec3("light direction", self.direction)
+        length = float(np.linalg.norm(d))
+        if length == 0:
+            raise InvalidValueError("light direction: expected a non-zero vector, got (0, 0, 0)")
+        object.__setattr__(self, "direction", d / length)
+        object.__setattr__(self, "intensity", _v.vec3("light intensity", self.intensity,
+                                                      nonnegative=True))
+        object.__setattr__(self, "space", _space(self.space))
+
+
+Light = Union[PointLight, DirectionalLight]
+
+WRAP_MODES = ("repeat", "clamp", "mirror")
+
+
+class Texture:
+    """An image for a material's colour (CONVENTIONS 10): (h, w), (h, w, 3) or (h, w, 4) texels,
+    row 0 on top as Pillow and imageio return them; uint8 (value / 255) or floats in [0, 1].
+    An alpha channel is dropped (surfaces are opaque). wrap: "repeat" (default), "clamp" or
+    "mirror" for both directions, or a pair (wrap_s, wrap_t) for u and v. Compares by identity,
+    like a Mesh, and is uploaded once however many materials use it."""
+
+    __slots__ = ("image", "wrap", "__weakref__")
+
+    def __init__(self, image, wrap: Union[str, Tuple[str, str]] = "repeat"):
+        arr = _v.numeric("texture", image, "an image array of shape (h, w), (h, w, 3) or (h, w, 4)")
+        if arr.ndim == 3 and arr.shape[2] == 4:
+            arr = arr[:, :, :3]
+        elif arr.ndim == 3 and arr.shape[2] == 1:
+            arr = arr[:, :, 0]
+        if arr.ndim == 2:
+            arr = np.repeat(arr[:, :, None], 3, axis=2)
+        if arr.ndim != 3 or arr.shape[2] != 3 or arr.shape[0] < 1 or arr.shape[1] < 1:
+            raise InvalidValueError(f"texture: expected an image of shape (h, w), (h, w, 3) or "
+                                    f"(h, w, 4), got shape {tuple(np.shape(image))}")
+        if max(arr.shape[:2]) > MAX_IMAGE_SIDE:
+            raise InvalidValueError(f"texture: expected sides of at most {MAX_IMAGE_SIDE} texels, "
+                                    f"got {arr.shape[1]}x{arr.shape[0]}")
+        if arr.dtype == np.uint8:
+            texels = arr
+        elif arr.dtype == bool or np.issubdtype(arr.dtype, np.integer):
+            raise InvalidTypeError(f"texture: expected uint8 texels or floats in [0, 1], got dtype "
+                                   f"{arr.dtype}")
+        else:
+            texels = arr.astype(np.float32)
+            if not np.all(np.isfinite(texels)) or texels.min() < 0 or texels.max() > 1:
+                raise InvalidValueError(f"texture: expected float texels in [0, 1], got values from "
+                                        f"{np.nanmin(texels):g} to {np.nanmax(texels):g}")
+        pair = (wrap, wrap) if isinstance(wrap, str) else tuple(wrap)
+        if len(pair) != 2:
+            raise InvalidValueError(f"texture wrap: expected a mode or a pair (wrap_s, wrap_t) of "
+                                    f"{', '.join(map(repr, WRAP_MODES))}, got {wrap!r}")
+        self.image = _frozen(texels)
+        self.wrap = tuple(_v.choice("texture wrap", w, WRAP_MODES) for w in pair)
+
+    @property
+    def width(self) -> int:
+        return int(self.image.shape[1])
+
+    @property
+    def height(self) -> int:
+        return int(self.image.shape[0])
+
+    def texels(self) -> np.ndarray:
+        """(h, w, 3) float64 texel values in [0, 1]."""
+        if self.image.dtype == np.uint8:
+            return self.image / 255.0
+        return self.image.astype(np.float64)
+
+    def __repr__(self) -> str:
+        return f"Texture({self.width}x{self.height}, {self.image.dtype}, wrap={self.wrap})"
 
 
 @dataclass(frozen=True, eq=False)
 class Material(_ValueEquality):
-    """Phong material: ambient, diffuse and specular coefficients, the Phong exponent, and
-    the surface colour used where the mesh has no vertex colours."""
+    """Phong material (CONVENTIONS 1, 9, 10): ambient, diffuse and specular coefficients, the
+    Phong exponent, the surface colour used where the mesh has no vertex colours, an optional
+    `texture` (a `Texture`, or an image array made into one) that multiplies the colour at
+    each point through the mesh's uv, and `two_sided`: light the side of a triangle the eye
+    sees (the normal flipped towards the eye where the eye is behind the triangle's plane)."""
 
     ka: float = 0.1
     kd: float = 0.8
     ks: float = 0.5
     shininess: float = 32.0
     color: Sequence[float] = (0.8, 0.8, 0.8)
+    texture: Optional[Texture] = None
+    two_sided: bool = False
 
     def __post_init__(self):
         for name in ("ka", "kd", "ks", "shininess"):
             object.__setattr__(self, name, _v.real(name, getattr(self, name), low=0))
         object.__setattr__(self, "color", _v.vec3("color", self.color, unit_range=True))
+        if self.texture is not None and not isinstance(self.texture, Texture):
+            object.__setattr__(self, "texture", Texture(self.texture))
+        if not isinstance(self.two_sided, (bool, np.bool_)):
+            raise InvalidTypeError(f"two_sided: expected True or False, got {describe(self.two_sided)}")
+        object.__setattr__(self, "two_sided", bool(self.two_sided))
+
+
+def _transform(value) -> np.ndarray:
+    m = _v.as_array("transform", value, (4, 4))
+    if not np.array_equal(m[3], [0.0, 0.0, 0.0, 1.0]):
+        raise InvalidValueError(f"transform: expected an affine 4x4 matrix whose last row is "
+                                f"0 0 0 1, got last row {m[3].tolist()}")
+    linear = m[:3, :3]
+    scale = float(np.abs(linear).max())
+    if scale == 0 or abs(float(np.linalg.det(linear))) <= 1e-12 * scale ** 3:
+        raise InvalidValueError(f"transform: expected an invertible matrix, got one whose 3x3 part "
+                                f"is singular: {linear.round(6).tolist()}")
+    return m
 
 
 @dataclass(frozen=True, eq=False)
-class Scene(_ValueEquality):
-    """Everything one frame needs: mesh, camera, point lights, material, ambient intensity
-    (RGB, the formula's Ia) and background colour (RGB in [0, 1])."""
+class Object(_ValueEquality):
+    """One mesh placed in a scene (CONVENTIONS 9): `mesh`, its `material`, and `transform`, a
+    4x4 affine model matrix (last row 0 0 0 1, invertible; a mirror is allowed) taking the
+    mesh's own coordinates to the world's; None means the identity. `name` is for people
+    (files give their node names). One Mesh in many Objects is uploaded once."""
 
     mesh: Mesh
-    camera: Camera
-    lights: Tuple[PointLight, ...] = ()
     material: Material = field(default_factory=Material)
-    ambient: Sequence[float] = (0.2, 0.2, 0.2)
-    background: Sequence[float] = (0.0, 0.0, 0.0)
+    transform: Optional[np.ndarray] = None
+    name: Optional[str] = None
 
     def __post_init__(self):
         if not isinstance(self.mesh, Mesh):
             raise InvalidTypeError(f"mesh: expected a glphong.Mesh, got {describe(self.mesh)}")
-        if not isinstance(self.camera, Camera):
-            raise InvalidTypeError(f"camera: expected a glphong.Camera, got {describe(self.camera)}")
-        if isinstance(self.lights, PointLight):
-            lights = (self.lights,)
-        else:
-            try:
-                lights = tuple(self.lights)
-            except TypeError:
-                raise InvalidTypeError(f"lights: expected a sequence of glphong.PointLight, got "
-                                       f"{describe(self.lights)}") from None
-        for i, light in enumerate(lights):
-            if not isinstance(light, PointLight):
-                raise InvalidTypeError(f"lights[{i}]: expected a glphong.PointLight, got {describe(light)}")
         if not isinstance(self.material, Material):
             raise InvalidTypeError(f"material: expected a glphong.Material, got {describe(self.material)}")
-        object.__setattr__(self, "lights", lights)
-        object.__setattr__(self, "ambient", _v.vec3("ambient", self.ambient, nonnegative=True))
-        object.__setattr__(self, "background", _v.vec3("background", self.background, unit_range=True))
+        m = np.eye(4) if self.transform is None else _transform(self.transform)
+        object.__setattr__(self, "transform", _frozen(m))
+        if self.name is not None and not isinstance(self.name, str):
+            raise InvalidTypeError(f"name: expected a string or None, got {describe(self.name)}")
+
+    @property
+    def normal_matrix(self) -> np.ndarray:
+        """3 x 3 ``(M^-1)^T`` of the transform's linear part: takes normals to the world."""
+        cached = self.__dict__.get("_normal_matrix")
+        if cached is None:
+            cached = _frozen(np.linalg.inv(self.transform[:3, :3]).T)  # type: ignore[index]
+            object.__setattr__(self, "_normal_matrix", cached)
+        return cached
+
+    def world_bounds(self) -> np.ndarray:
+        """(2, 3) axis-aligned box around the transformed mesh box (encloses the object)."""
+        lo, hi = self.mesh.bounds
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                            for z in (lo[2], hi[2])])
+        m = self.transform
+        world = corners @ m[:3, :3].T + m[:3, 3]  # type: ignore[index]
+        return np.stack([world.min(0), world.max(0)])
+
+    def __repr__(self) -> str:
+        name = f"{self.name!r}, " if self.name else ""
+        return f"Object({name}{self.mesh!r})"
+
+
+def default_lights() -> Tuple[Light, ...]:
+    """The rig that a scene without `lights` gets, and mesh files too: a key light from above
+    right of the camera and a dimmer, cooler fill from the left, both fixed to the camera
+    (directional, so they suit a model of any size and stay in front as the camera moves)."""
+    return (DirectionalLight((-0.45, -0.55, -1.0), (0.85, 0.85, 0.8), space="camera"),
+            DirectionalLight((0.9, -0.2, -0.5), (0.3, 0.32, 0.4), space="camera"))
+
+
+_NO_MESH = object()
+
+
+@dataclass(frozen=True, eq=False, init=False)
+class Scene(_ValueEquality):
+    """Everything one frame needs (CONVENTIONS 9): objects, camera, lights, ambient intensity
+    (RGB, the formula's Ia) and background colour (RGB in [0, 1]).
+
+    objects: a sequence of `Object`s (a bare `Mesh` in it gets `material`), or a single `Mesh`
+    (then `material` is its material, as in a one-mesh scene). lights: `PointLight`s and
+    `DirectionalLight`s; None (not given) means `default_lights()`, `[]` means none.
+    background: RGB, RGBA, or None for a transparent background (alpha 0 where nothing is
+    drawn; the colour there is black); `background_alpha` holds that alpha.
+    ``dataclasses.replace(scene, mesh=m)`` swaps the mesh of a one-object scene.
+    """
+
+    objects: Tuple[Object, ...]
+    camera: Camera
+    lights: Tuple[Light, ...]
+    material: Material
+    ambient: np.ndarray
+    background: np.ndarray
+    background_alpha: float
+
+    def __init__(self, objects=None, camera=None, lights=None, material=None,
+                 ambient=(0.2, 0.2, 0.2), background=(0.0, 0.0, 0.0), background_alpha=None, *,
+                 mesh=_NO_MESH):
+        if material is not None and not isinstance(material, Material):
+            raise InvalidTypeError(f"material: expected a glphong.Material, got {describe(material)}")
+        material = Material() if material is None else material
+        if mesh is not _NO_MESH:  # the one-mesh keyword of earlier releases, and replace(mesh=)
+            if not isinstance(mesh, Mesh):
+                raise InvalidTypeError(f"mesh: expected a glphong.Mesh, got {describe(mesh)}")
+            if objects is not None:
+                current = _objects_tuple(objects, material)
+                if len(current) > 1:
+                    raise InvalidValueError("mesh: a scene of several objects has no single mesh to "
+                                            "replace; give `objects` instead")
+                if not _implicit(current[0]):  # keep the object's own material and transform
+                    objects = (dataclasses.replace(current[0], mesh=mesh),)
+                else:
+                    objects = mesh
+            else:
+                objects = mesh
+        if objects is None:
+            raise InvalidTypeError("objects: expected a glphong.Mesh or a sequence of glphong.Object, "
+                                   "got None")
+        if isinstance(objects, Mesh):
+            objs: Tuple[Object, ...] = (_implicit_object(objects, material),)
+        else:
+            objs = _objects_tuple(objects, material)
+            if len(objs) == 1 and _implicit(objs[0]) and objs[0].material is not material:
+                # replace(scene, material=m) on a one-mesh scene: the material is the mesh's
+                objs = (_implicit_object(objs[0].mesh, material),)
+        if not isinstance(camera, Camera):
+            raise InvalidTypeError(f"camera: expected a glphong.Camera, got {describe(camera)}")
+        if lights is None:
+            lights = default_lights()
+        elif isinstance(lights, (PointLight, DirectionalLight)):
+            lights = (lights,)
+        else:
+            try:
+                lights = tuple(lights)
+            except TypeError:
+                raise InvalidTypeError(f"lights: expected a sequence of glphong.PointLight or "
+                                       f"glphong.DirectionalLight, got {describe(lights)}") from None
+        for i, light in enumerate(lights):
+            if not isinstance(light, (PointLight, DirectionalLight)):
+                raise InvalidTypeError(f"lights[{i}]: expected a glphong.PointLight or "
+                                       f"glphong.DirectionalLight, got {describe(light)}")
+        if background is None:
+            rgb, alpha = np.zeros(3), 0.0
+        else:
+            arr = np.asarray(background) if isinstance(background, (list, tuple, np.ndarray)) else None
+            if arr is not None and arr.shape == (4,):
+                alpha = _v.real("background alpha", arr[3], low=0, high=1)
+                rgb = _v.vec3("background", arr[:3], unit_range=True)
+            else:
+                rgb, alpha = _v.vec3("background", background, unit_range=True), 1.0
+        if background_alpha is not None:
+            alpha = _v.real("background_alpha", background_alpha, low=0, high=1)
+        for name, value in (("objects", objs), ("camera", camera), ("lights", lights),
+                            ("material", material),
+                            ("ambient", _v.vec3("ambient", ambient, nonnegative=True)),
+                            ("background", rgb), ("background_alpha", alpha)):
+            object.__setattr__(self, name, value)
+
+    # -- one-object access (earlier releases' Scene held one mesh) --------------------------------
+
+    @property
+    def mesh(self) -> Mesh:
+        """The mesh of a one-object scene (a scene of several objects has no single mesh)."""
+        return self._only().mesh
+
+    @property
+    def transparent(self) -> bool:
+        """Whether the background is (partly) transparent, so pictures carry alpha."""
+        return self.background_alpha < 1.0
+
+    def _only(self) -> Object:
+        if len(self.objects) != 1:
+            from .errors import GlphongError
+            raise GlphongError(f"this scene holds {len(self.objects)} objects, not one: use "
+                               f"scene.objects")
+        return self.objects[0]
+
+    # -- derived --------------------------------------------------------------------------------
+
+    def bounds(self) -> np.ndarray:
+        """(2, 3) world-space axis-aligned box enclosing every object."""
+        cached = self.__dict__.get("_bounds")
+        if cached is None:
+            boxes = np.array([o.world_bounds() for o in self.objects])
+            cached = _frozen(np.stack([boxes[:, 0].min(0), boxes[:, 1].max(0)]))
+            object.__setattr__(self, "_bounds", cached)
+        return cached
+
+    def bounding_sphere(self) -> Tuple[np.ndarray, float]:
+        """(centre, radius) of the sphere around the world box of all objects."""
+        lo, hi = self.bounds()
+        return (lo + hi) / 2, float(np.linalg.norm(hi - lo) / 2)
+
+    def world_lights(self) -> Tuple[Light, ...]:
+        """The lights with every camera-fixed one turned into world coordinates for this
+        camera (CONVENTIONS 9): what both renderers light with."""
+        cached = self.__dict__.get("_world_lights")
+        if cached is None:
+            to_world = None
+            out = []
+            for light in self.lights:
+                if light.space == "camera":
+                    if to_world is None:
+                        to_world = self.camera.camera_to_world()
+                    if isinstance(light, PointLight):
+                        p = to_world[:3, :3] @ light.position + to_world[:3, 3]
+                        light = PointLight(p, light.intensity, light.attenuation)
+                    else:
+                        light = DirectionalLight(to_world[:3, :3] @ light.direction, light.intensity)
+                out.append(light)
+            cached = tuple(out)
+            object.__setattr__(self, "_world_lights", cached)
+        return cached
 
     def clip_range(self) -> Tuple[float, float]:
-        """(near, far): the camera's own, or a range that encloses the mesh's bounding sphere
-        as seen along the view direction (with a margin, and near > 0)."""
+        """(near, far): the camera's own, or a range that encloses the scene's bounding sphere
+        as seen along the view direction (with a margin; near > 0 for a perspective camera)."""
         cam = self.camera
-        centre, radius = self.mesh.bounding_sphere()
-        forward = cam.target - cam.eye
-        forward = forward / np.linalg.norm(forward)
+        centre, radius = self.bounding_sphere()
+        forward = cam.forward
         depth = float(np.dot(centre - cam.eye, forward))
         radius = max(radius, 1e-9 * max(1.0, abs(depth)))
+        if cam.orthographic:
+            far = cam.far if cam.far is not None else depth + radius * 1.01
+            near = cam.near if cam.near is not None else depth - radius * 1.01
+            if far <= near:
+                far = near + max(abs(near), radius, 1e-12)
+            return near, far
         far = cam.far if cam.far is not None else max(depth + radius * 1.01, radius * 1e-3)
         near = cam.near if cam.near is not None else max(depth - radius * 1.01, far * 1e-4)
         if far <= near:
@@ -301,7 +637,44 @@ class Scene(_ValueEquality):
         return cached
 
     def surface_colors(self) -> np.ndarray:
-        """(V, 3) per-vertex surface colour: the mesh's colours, or the material colour."""
-        if self.mesh.colors is not None:
-            return self.mesh.colors
-        return np.broadcast_to(self.material.color, self.mesh.vertices.shape)
+        """(V, 3) per-vertex surface colour of a one-object scene: the mesh's colours, or the
+        material colour."""
+        obj = self._only()
+        if obj.mesh.colors is not None:
+            return obj.mesh.colors
+        return np.broadcast_to(obj.material.color, obj.mesh.vertices.shape)
+
+
+def _implicit_object(mesh: Mesh, material: Material) -> Object:
+    """The Object a Scene makes for a bare Mesh: the scene's `material` stays its material."""
+    obj = Object(mesh, material)
+    object.__setattr__(obj, "_implicit", True)
+    return obj
+
+
+def _implicit(obj: Object) -> bool:
+    return bool(obj.__dict__.get("_implicit", False))
+
+
+def _objects_tuple(objects, material: Material) -> Tuple[Object, ...]:
+    if isinstance(objects, Object):
+        return (objects,)
+    if isinstance(objects, (str, bytes)):
+        raise InvalidTypeError(f"objects: expected a glphong.Mesh or a sequence of glphong.Object, "
+                               f"got {describe(objects)}")
+    try:
+        items = tuple(objects)
+    except TypeError:
+        raise InvalidTypeError(f"objects: expected a glphong.Mesh or a sequence of glphong.Object, "
+                               f"got {describe(objects)}") from None
+    if not items:
+        raise InvalidValueError("objects: expected at least one object, got an empty sequence")
+    out = []
+    for i, item in enumerate(items):
+        if isinstance(item, Mesh):
+            item = _implicit_object(item, material) if len(items) == 1 else Object(item, material)
+        elif not isinstance(item, Object):
+            raise InvalidTypeError(f"objects[{i}]: expected a glphong.Object or glphong.Mesh, got "
+                                   f"{describe(item)}")
+        out.append(item)
+    return tuple(out)

@@ -1,4 +1,5 @@
-"""Camera matrices, OpenGL style (gluLookAt, gluPerspective), shared by both renderers.
+"""Camera and model matrices, OpenGL style (gluLookAt, gluPerspective, glOrtho, glTranslate,
+glRotate, glScale), shared by both renderers.
 
 All matrices are float64, 4 x 4, acting on column vectors: ``clip = P @ V @ [x, y, z, 1]``.
 """
@@ -6,6 +7,8 @@ All matrices are float64, 4 x 4, acting on column vectors: ``clip = P @ V @ [x, 
 from __future__ import annotations
 
 import numpy as np
+
+from .errors import InvalidValueError
 
 
 def look_at(eye, target, up) -> np.ndarray:
@@ -39,3 +42,56 @@ def perspective(scale_x: float, scale_y: float, near: float, far: float) -> np.n
     p[2, 3] = 2.0 * far * near / (near - far)
     p[3, 2] = -1.0
     return p
+
+
+def orthographic(half_width: float, half_height: float, near: float, far: float) -> np.ndarray:
+    """Projection matrix with ``x_ndc = x / half_width``, ``y_ndc = y / half_height`` (rays
+    parallel to the viewing axis, glOrtho); depth maps [near, far] to NDC [-1, 1]."""
+    p = np.zeros((4, 4))
+    p[0, 0] = 1.0 / half_width
+    p[1, 1] = 1.0 / half_height
+    p[2, 2] = -2.0 / (far - near)
+    p[2, 3] = -(far + near) / (far - near)
+    p[3, 3] = 1.0
+    return p
+
+
+# -- model transforms (4 x 4 float64, compose with @: translate(...) @ rotate(...) @ scale(...)) --
+
+def translate(x, y: float | None = None, z: float | None = None) -> np.ndarray:
+    """Translation by (x, y, z); `translate(v)` takes a 3-vector."""
+    v = np.asarray(x, dtype=np.float64).reshape(-1) if y is None else np.array([x, y, z], np.float64)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise InvalidValueError(f"translate: expected three finite numbers, got {v.tolist()}")
+    m = np.eye(4)
+    m[:3, 3] = v
+    return m
+
+
+def rotate(angle_deg: float, axis=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """Rotation by `angle_deg` degrees about `axis` (right-handed: counter-clockwise seen from
+    the axis' tip looking back at the origin), as glRotate."""
+    a = np.asarray(axis, dtype=np.float64).reshape(-1)
+    length = float(np.linalg.norm(a)) if a.shape == (3,) else 0.0
+    if a.shape != (3,) or not np.isfinite(length) or length == 0 or not np.isfinite(angle_deg):
+        raise InvalidValueError(f"rotate: expected a finite angle and a non-zero 3-vector axis, "
+                                f"got angle {angle_deg!r} and axis {a.tolist()}")
+    x, y, z = a / length
+    t = np.radians(float(angle_deg))
+    c, s = np.cos(t), np.sin(t)
+    k = 1.0 - c
+    m = np.eye(4)
+    m[:3, :3] = [[c + x * x * k, x * y * k - z * s, x * z * k + y * s],
+                 [y * x * k + z * s, c + y * y * k, y * z * k - x * s],
+                 [z * x * k - y * s, z * y * k + x * s, c + z * z * k]]
+    return m
+
+
+def scale(sx, sy: float | None = None, sz: float | None = None) -> np.ndarray:
+    """Scale by `sx` on every axis, or by (sx, sy, sz)."""
+    if sy is None and sz is None:
+        sy = sz = sx
+    v = np.array([sx, sy, sz], dtype=np.float64)
+    if not np.all(np.isfinite(v)):
+        raise InvalidValueError(f"scale: expected finite factors, got {v.tolist()}")
+    return np.diag([*v, 1.0])

@@ -85,7 +85,7 @@ BAD_INPUT = [
     (lambda: glphong.Material(color=(1, 2, 0)), ValueError, r"color: expected values in \[0, 1\]"),
     (lambda: glphong.PointLight((0, np.inf, 0)), ValueError, "light position: expected finite"),
     (lambda: glphong.PointLight((0, 0, 0), (1, -1, 1)), ValueError, "light intensity: expected values >= 0"),
-    (lambda: glphong.Scene("mesh", cam()), TypeError, "mesh: expected a glphong.Mesh"),
+    (lambda: glphong.Scene("mesh", cam()), TypeError, "objects: expected a glphong.Mesh"),
     (lambda: glphong.Scene(glphong.Mesh(TRI_V, TRI_F), cam(), lights=[(0, 0, 1)]), TypeError, r"lights\[0\]"),
     (lambda: glphong.Scene(glphong.Mesh(TRI_V, TRI_F), cam(), background=(2, 0, 0)), ValueError, "background"),
     (lambda: glphong.Scene(glphong.Mesh(TRI_V, TRI_F), cam(), ambient=(-1, 0, 0)), ValueError, "ambient"),
