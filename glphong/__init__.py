@@ -17,6 +17,7 @@ from .scene import (Camera, DirectionalLight, Material, Mesh, Object, PointLight
                     default_lights)
 from .renderer import BACKENDS, SHADINGS, Renderer, render
 from .io import load_scene, save_png
+from .frame import CHANNELS, Frame
 from .compare import Diff, compare  # rebinds the name `compare` from the module to the function
 
 __version__ = "0.1.0"
@@ -26,4 +27,4 @@ __all__ = ["BackendUnavailable", "GlphongError", "InvalidTypeError", "InvalidVal
            "SceneFileError", "SceneFileNotFoundError", "ShaderError", "vertex_normals", "Camera",
            "Material", "Mesh", "PointLight", "DirectionalLight", "Object", "Texture", "Scene",
            "default_lights", "transforms", "BACKENDS", "SHADINGS", "Renderer",
-           "render", "load_scene", "save_png", "compare", "Diff"]
+           "render", "load_scene", "save_png", "compare", "Diff", "Frame", "CHANNELS"]
