@@ -242,7 +242,7 @@ def project(verts, focal, eye, lookat, up, M, N, H, W) -> Tuple[np.ndarray, np.n
     # cz = forward (cx = cy x cz).
     right, true_up, back = camera.view_matrix()[:3, :3]
     cx, cy, cz = -right, true_up, -back
-    d = v - camera.eye[:, None]
+    d = v - np.asarray(camera.eye)[:, None]
     depth = cz @ d
     with np.errstate(divide="ignore", invalid="ignore"):
         xs = focal * (cx @ d) / depth

@@ -38,8 +38,8 @@ def term_material(material: Material, term: str) -> Material:
     if term == "all":
         return material
     keep = {"ambient": "ka", "diffuse": "kd", "specular": "ks"}[term]
-    return replace(material, **{k: (getattr(material, k) if k == keep else 0.0)
-                                for k in ("ka", "kd", "ks")})
+    ka, kd, ks = (getattr(material, k) if k == keep else 0.0 for k in ("ka", "kd", "ks"))
+    return replace(material, ka=ka, kd=kd, ks=ks)
 
 
 def image_name(shader: str, term: str) -> str:
@@ -101,7 +101,7 @@ def contact_sheet(images: Images, *, tile: int = 320, title: Optional[str] = Non
             x = row_label_w + pad + c * (tw + pad)
             tile_img = Image.fromarray(to_uint8(images[shader, term]), "RGB")
             if (tw, th) != (w, h):
-                tile_img = tile_img.resize((tw, th), Image.LANCZOS)
+                tile_img = tile_img.resize((tw, th), Image.Resampling.LANCZOS)
             sheet.paste(tile_img, (x, y))
             draw.rectangle((x - 1, y - 1, x + tw, y + th), outline=(160, 160, 160))
     return np.asarray(sheet)

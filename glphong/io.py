@@ -296,13 +296,13 @@ def course_dict(scene: Scene, focal: float = 70.0) -> dict:
     sensor_w = (sensor_h * cam.aspect if cam.fov_x is None
                 else 2 * focal * math.tan(math.radians(cam.fov_x) / 2))
     return {"verts": mesh.vertices.T.copy(), "vertex_colors": np.array(scene.surface_colors()).T,
-            "face_indices": mesh.faces.T.copy(), "cam_eye": cam.eye.copy(),
-            "cam_up": cam.up.copy(), "cam_lookat": cam.target.copy(), "ka": mat.ka,
+            "face_indices": mesh.faces.T.copy(), "cam_eye": np.array(cam.eye),
+            "cam_up": np.array(cam.up), "cam_lookat": np.array(cam.target), "ka": mat.ka,
             "kd": mat.kd, "ks": mat.ks, "n": mat.shininess,
             "light_positions": np.array([l.position for l in scene.lights]).reshape(-1, 3),
             "light_intensities": np.array([l.intensity for l in scene.lights]).reshape(-1, 3),
-            "Ia": scene.ambient.copy(), "M": cam.height, "N": cam.width, "W": sensor_w,
-            "H": sensor_h, "bg_color": scene.background.copy(), "focal": focal}
+            "Ia": np.array(scene.ambient), "M": cam.height, "N": cam.width, "W": sensor_w,
+            "H": sensor_h, "bg_color": np.array(scene.background), "focal": focal}
 
 
 def load_course_scene(path: PathLike) -> Scene:

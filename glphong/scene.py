@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
-from typing import Optional, Sequence, Tuple
+from typing import Any, ClassVar, Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -20,6 +20,10 @@ from .transforms import look_at, perspective
 #: The largest image side the scene model accepts (a sanity bound, as large as any GL driver
 #: allows today); each GPU backend checks its own context's limits (CONVENTIONS 8).
 MAX_IMAGE_SIDE = 32768
+
+#: A 3-vector field: given as any sequence of 3 numbers (or an array), stored as a read-only
+#: float64 array of shape (3,).
+Vec3 = Union[Sequence[float], np.ndarray]
 
 
 def _frozen(arr: np.ndarray) -> np.ndarray:
@@ -117,6 +121,8 @@ class _ValueEquality:
     """== and hash by value for the frozen dataclasses below, whose fields hold NumPy arrays
     (the generated ones would ask an array for its truth value). A Mesh compares by identity."""
 
+    __dataclass_fields__: ClassVar[Dict[str, Any]]  # set by @dataclass on each subclass
+
     def __eq__(self, other):
         if type(other) is not type(self):
             return NotImplemented
@@ -146,9 +152,9 @@ class Camera(_ValueEquality):
     distances, derived from the scene's bounds when None.
     """
 
-    eye: Sequence[float]
-    target: Sequence[float]
-    up: Sequence[float] = (0.0, 1.0, 0.0)
+    eye: Vec3
+    target: Vec3
+    up: Vec3 = (0.0, 1.0, 0.0)
     fov_y: float = 45.0
     width: int = 512
     height: int = 512
@@ -215,8 +221,8 @@ class Camera(_ValueEquality):
 class PointLight(_ValueEquality):
     """A point light: world `position` and RGB `intensity` (a scalar means grey)."""
 
-    position: Sequence[float]
-    intensity: Sequence[float] = (1.0, 1.0, 1.0)
+    position: Vec3
+    intensity: Vec3 = (1.0, 1.0, 1.0)
 
     def __post_init__(self):
         object.__setattr__(self, "position", _v.vec3("light position", self.position))
@@ -233,7 +239,7 @@ class Material(_ValueEquality):
     kd: float = 0.8
     ks: float = 0.5
     shininess: float = 32.0
-    color: Sequence[float] = (0.8, 0.8, 0.8)
+    color: Vec3 = (0.8, 0.8, 0.8)
 
     def __post_init__(self):
         for name in ("ka", "kd", "ks", "shininess"):
@@ -250,14 +256,15 @@ class Scene(_ValueEquality):
     camera: Camera
     lights: Tuple[PointLight, ...] = ()
     material: Material = field(default_factory=Material)
-    ambient: Sequence[float] = (0.2, 0.2, 0.2)
-    background: Sequence[float] = (0.0, 0.0, 0.0)
+    ambient: Vec3 = (0.2, 0.2, 0.2)
+    background: Vec3 = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
         if not isinstance(self.mesh, Mesh):
             raise InvalidTypeError(f"mesh: expected a glphong.Mesh, got {describe(self.mesh)}")
         if not isinstance(self.camera, Camera):
             raise InvalidTypeError(f"camera: expected a glphong.Camera, got {describe(self.camera)}")
+        lights: Tuple[PointLight, ...]
         if isinstance(self.lights, PointLight):
             lights = (self.lights,)
         else:
@@ -280,7 +287,7 @@ class Scene(_ValueEquality):
         as seen along the view direction (with a margin, and near > 0)."""
         cam = self.camera
         centre, radius = self.mesh.bounding_sphere()
-        forward = cam.target - cam.eye
+        forward = np.asarray(cam.target) - cam.eye
         forward = forward / np.linalg.norm(forward)
         depth = float(np.dot(centre - cam.eye, forward))
         radius = max(radius, 1e-9 * max(1.0, abs(depth)))

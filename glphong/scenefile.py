@@ -35,7 +35,7 @@ import sys
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Optional, Union
+from typing import Any, Dict, Optional, Union
 
 from . import validate as _v
 from .errors import (GlphongError, InvalidTypeError, InvalidValueError, SceneFileError,
@@ -244,7 +244,8 @@ def _camera(table: Optional[dict], default: Camera) -> Camera:
 def _material(table: Optional[dict]) -> Material:
     if table is None:
         return Material()
-    fields = {k: _number(f"material.{k}", table[k], low=0) for k in MATERIAL_KEYS[:4] if k in table}
+    fields: Dict[str, Any] = {k: _number(f"material.{k}", table[k], low=0)
+                              for k in MATERIAL_KEYS[:4] if k in table}
     if "color" in table:
         fields["color"] = _vec3("material.color", table["color"], unit_range=True)
     return Material(**fields)

@@ -74,7 +74,7 @@ def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
     with _progress() as advance:
         pieces = clip_triangles(transform(mesh.vertices, scene.mvp())[faces])
         screen, inv_w = viewport(pieces.clip, width, height)
-        pieces = pieces._replace(clip=None)  # only parent and corners are needed from here on
+        pieces = pieces._replace(clip=np.empty((0, 3, 4)))  # only parent and corners are needed from here on
         done = [0]
 
         def raster_progress(finished: int, total: int) -> None:

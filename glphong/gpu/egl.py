@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import os
-from typing import Optional
+from typing import Any, Dict, Optional
 
 from .context import GLContext, unavailable
 
@@ -40,7 +40,7 @@ def open_egl(device_index: Optional[int] = None) -> EGLContext:
         ctypes.CDLL(libegl)
     except OSError as exc:
         raise unavailable("egl", libegl, f"it could not be loaded ({exc})") from None
-    kwargs = {"backend": "egl", "libegl": libegl, "libgl": libgl}
+    kwargs: Dict[str, Any] = {"backend": "egl", "libegl": libegl, "libgl": libgl}
     if device_index is not None:
         kwargs["device_index"] = int(device_index)
     try:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 from ..errors import ShaderError
 
@@ -56,7 +56,7 @@ class Source:
         return self.files[0], line
 
 
-def preprocess(path: Path, search_dirs: Sequence[Path], defines: Dict[str, object]) -> Source:
+def preprocess(path: Path, search_dirs: Sequence[Path], defines: Mapping[str, object]) -> Source:
     """Read `path`, inline its ``#include`` lines, add `defines` after ``#version``.
 
     An include is looked up in the shader folders in order (so a folder of your own can
@@ -146,7 +146,7 @@ def available_modes(search_dirs: Sequence[Path]) -> List[str]:
 
 
 def compile_program(ctx, stages: Dict[str, Path], search_dirs: Sequence[Path],
-                    defines: Dict[str, object]):
+                    defines: Mapping[str, object]):
     """Compile and link a moderngl program, or raise `ShaderError` naming file and line."""
     import moderngl
 

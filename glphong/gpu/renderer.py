@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import weakref
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -12,6 +12,9 @@ from ..errors import GlphongError, InvalidValueError, ShaderError
 from ..scene import Mesh, Scene
 from .context import GLContext
 from .programs import available_modes, builtin_shader_dir, compile_program, find_program
+
+if TYPE_CHECKING:
+    import moderngl
 
 #: Meshes kept uploaded at once; older ones are released (least recently used first).
 MESH_CACHE_SIZE = 4
@@ -44,9 +47,9 @@ class _MeshBuffers:
         self.color = None if mesh.colors is None else ctx.buffer(mesh.colors.astype("f4"))
         self.faces = mesh.faces.astype("u4")
         self.index = ctx.buffer(self.faces)
-        self.vaos: Dict[int, object] = {}
-        self._centroids = None
-        self._sorted_for = None
+        self.vaos: Dict[int, moderngl.VertexArray] = {}
+        self._centroids: Optional[np.ndarray] = None
+        self._sorted_for: Optional[tuple] = None
 
     def sort_front_to_back(self, eye: np.ndarray) -> None:
         """Reorder the index buffer nearest triangle first, for this eye position.
@@ -61,6 +64,7 @@ class _MeshBuffers:
             return
         if self._centroids is None:
             mesh = self.mesh_ref()
+            assert mesh is not None, "sorted while drawing the mesh, so it is alive"
             self._centroids = mesh.vertices[mesh.faces].mean(axis=1).astype("f4")
         d = self._centroids - np.asarray(eye, dtype="f4")
         order = np.argsort(np.einsum("ij,ij->i", d, d), kind="stable")
@@ -126,9 +130,10 @@ class GPURenderer:
         self.specialize = specialize
         self.ctx = gl.ctx
         self.search_dirs: List[Path] = [Path(d).resolve() for d in shader_dirs] + [builtin_shader_dir()]
-        self._programs: Dict[Tuple[str, int, Optional[int]], object] = {}  # (mode, lights, exponent)
+        # (mode, lights, exponent) -> program
+        self._programs: Dict[Tuple[str, int, Optional[int]], moderngl.Program] = {}
         self._meshes: Dict[int, _MeshBuffers] = {}
-        self._targets: Dict[Tuple[int, int], object] = {}
+        self._targets: Dict[Tuple[int, int], _Target] = {}
         self._modes: Optional[List[str]] = None
         self._uniforms_of: Dict[int, Optional[Scene]] = {}  # program id -> scene last set
         self._read_buffer = bytearray()
@@ -177,7 +182,8 @@ class GPURenderer:
         for name in prog:
             member = prog[name]
             if isinstance(member, moderngl.Uniform):
-                out[name] = {"type": _GL_TYPE_NAMES.get(member.gl_type, hex(member.gl_type)),
+                gl_type = member.gl_type  # type: ignore[attr-defined]  # missing from moderngl's stubs
+                out[name] = {"type": _GL_TYPE_NAMES.get(gl_type, hex(gl_type)),
                              "array_length": member.array_length}
         return out
 
@@ -255,7 +261,7 @@ class GPURenderer:
             target = self._target(cam.width, cam.height)
             self._set_uniforms(prog, scene, uniforms)
             vao = buffers.vao(prog)
-            buffers.sort_front_to_back(scene.camera.eye)
+            buffers.sort_front_to_back(np.asarray(scene.camera.eye))
             target.draw.use()
             bg = scene.background
             target.draw.clear(float(bg[0]), float(bg[1]), float(bg[2]), 1.0, depth=1.0)
@@ -317,7 +323,7 @@ class GPURenderer:
                     member.value = value
                 except Exception as exc:  # struct.error, TypeError: the caller's value
                     self._uniforms_of.pop(id(prog), None)
-                    kind = _GL_TYPE_NAMES.get(getattr(member, "gl_type", None), "its type")
+                    kind = _GL_TYPE_NAMES.get(getattr(member, "gl_type", -1), "its type")
                     raise InvalidValueError(f"uniforms[{name!r}]: expected a value for a {kind} "
                                             f"uniform, got {value!r} ({exc})") from None
 

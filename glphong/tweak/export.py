@@ -64,6 +64,7 @@ def scene_toml(scene: Scene, shading: str, mesh_name: str = "mesh.ply",
 def mesh_ply(scene: Scene) -> bytes:
     """The scene's mesh as binary PLY, with its vertex colours (as 8-bit) where it has them."""
     import trimesh
+    from trimesh.exchange.ply import export_ply
 
     mesh = scene.mesh
     colors = None
@@ -72,7 +73,7 @@ def mesh_ply(scene: Scene) -> bytes:
         colors = np.concatenate([rgb, np.full((len(rgb), 1), 255, np.uint8)], axis=1)
     tm = trimesh.Trimesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), vertex_colors=colors,
                          process=False)
-    return tm.export(file_type="ply", encoding="binary")
+    return export_ply(tm, encoding="binary")  # Trimesh.export's type also allows str and dict
 
 
 def with_uniform_values(text: str, values: Dict[str, object]) -> str:

@@ -21,7 +21,7 @@ import time
 from concurrent.futures import Future
 from dataclasses import replace
 from pathlib import Path
-from typing import Callable, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -289,7 +289,7 @@ class TweakSession:
                                     f"got {msg['shading']!r}", seq)
             shading = msg["shading"]
         try:
-            changes = {}
+            changes: Dict[str, Any] = {}
             mat = {k: msg[k] for k in ("ka", "kd", "ks", "shininess") if k in msg}
             if mat:
                 changes["material"] = replace(scene.material, **mat)

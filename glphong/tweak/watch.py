@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Callable, Dict, Optional, TextIO, Tuple
 
 from ..errors import BackendUnavailable, GlphongError, ShaderError
+from ..scene import Scene
 
 #: Editor droppings that must not trigger a render (swap files, backups, temporaries).
 _IGNORED_SUFFIXES = (".swp", ".swx", ".swo", ".tmp", ".bak", "~")
@@ -37,8 +38,8 @@ def file_stamps(shader_dir: Path, extra: Tuple[Path, ...] = (), skip: Tuple[Path
             _stamp(stamps, path)
             if len(stamps) >= MAX_WATCHED_FILES:
                 return stamps
-    for path in extra:
-        _stamp(stamps, str(path))
+    for extra_path in extra:
+        _stamp(stamps, str(extra_path))
     return stamps
 
 
@@ -75,7 +76,7 @@ class Watcher:
     mode to draw; interval: seconds between polls.
     """
 
-    def __init__(self, load_scene: Callable, input_path: Optional[Path], shader_dir: Path,
+    def __init__(self, load_scene: Callable[[], Scene], input_path: Optional[Path], shader_dir: Path,
                  output: Path, *, shading: str = "phong", backend: str = "auto",
                  interval: float = 0.2, out: TextIO = sys.stdout, err: TextIO = sys.stderr):
         from ..renderer import Renderer
@@ -95,7 +96,7 @@ class Watcher:
         except BackendUnavailable as exc:
             raise BackendUnavailable(f"watch: {exc} (the CPU renderer does not run GLSL "
                                      f"programs)") from None
-        self.scene = None
+        self.scene: Optional[Scene] = None
         self.renders = 0
 
     def stamps(self) -> Stamps:
