@@ -35,6 +35,12 @@ def test_wheel_contains_every_shader(wheel):
     assert "glphong/__init__.py" in names
 
 
+def test_wheel_marks_the_package_typed(wheel):
+    """PEP 561: the py.typed marker tells type checkers to read glphong's own annotations."""
+    names = set(zipfile.ZipFile(wheel).namelist())
+    assert "glphong/py.typed" in names, "glphong/py.typed missing from the wheel"
+
+
 @pytest.mark.slow
 def test_installed_wheel_renders_outside_the_checkout(wheel, tmp_path):
     env_dir = tmp_path / "venv"
