@@ -1,7 +1,9 @@
-"""An analytic reference: a sphere ray-cast through each pixel centre, lit with the formula.
+"""Analytic references: the lighting formula, and a sphere ray-cast through each pixel centre.
 
 Geometry here is exact (no triangles), so it measures how well a renderer's triangulated,
-interpolated picture approaches the true one. Shading uses glphong.lighting (the formula).
+interpolated picture approaches the true one. The formula is written out here from
+docs/conventions.md section 1, not imported from glphong: a reference that called the code
+under test could not see a mistake made there (and in the GLSL twin) at once.
 """
 
 from __future__ import annotations
@@ -12,7 +14,38 @@ import numpy as np
 import trimesh
 
 import glphong
-from glphong.lighting import phong_lighting
+
+
+def phong_reference(points, normals, colors, eye, lights, ka: float, kd: float, ks: float,
+                    shininess: float, ambient) -> np.ndarray:
+    """The formula of docs/conventions.md section 1, per colour channel, (P, 3) float64:
+
+        I = clamp(c * (ka*Ia + sum_i Ii * (kd*max(N.Li, 0) + ks*S_i)), 0, 1)
+        S_i = max(Ri.V, 0)^n where N.Li > 0, else 0;   Ri = 2 (N.Li) N - Li
+
+    points, normals (made unit here), colors: (P, 3); eye: (3,); lights: objects with
+    `position` and `intensity`; ambient: (3,) Ia.
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    n_unit = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    to_eye = np.asarray(eye, dtype=np.float64) - p
+    v = to_eye / np.linalg.norm(to_eye, axis=1, keepdims=True)
+    colour = np.asarray(colors, dtype=np.float64).reshape(-1, 3)
+    light_sum = np.zeros_like(p)
+    for light in lights:
+        to_light = np.asarray(light.position, dtype=np.float64) - p
+        l_unit = to_light / np.linalg.norm(to_light, axis=1, keepdims=True)
+        n_l = (n_unit * l_unit).sum(axis=1)
+        r = 2.0 * n_l[:, None] * n_unit - l_unit
+        r_v = np.clip((r * v).sum(axis=1), 0.0, None)
+        lit = n_l > 0
+        spec = np.zeros_like(n_l)
+        spec[lit] = r_v[lit] ** shininess  # NumPy's 0.0 ** 0 is 1, as the formula's 0^0
+        weight = kd * np.clip(n_l, 0.0, None) + ks * spec
+        light_sum += weight[:, None] * np.asarray(light.intensity, dtype=np.float64)
+    total = ka * np.asarray(ambient, dtype=np.float64) + light_sum
+    return np.clip(colour * total, 0.0, 1.0)
 
 
 def icosphere_mesh(subdivisions: int, radius: float = 1.0, centre=(0.0, 0.0, 0.0)) -> glphong.Mesh:
@@ -48,9 +81,9 @@ def raycast_sphere(scene: glphong.Scene, centre, radius: float):
     normals = (points - np.asarray(centre)) / radius
     mat = scene.material
     colors = np.broadcast_to(mat.color, points.shape)
-    lit = phong_lighting(points.reshape(-1, 3), normals.reshape(-1, 3), colors.reshape(-1, 3),
-                         cam.eye, scene.lights, mat.ka, mat.kd, mat.ks, mat.shininess,
-                         scene.ambient).reshape(h, w, 3)
+    lit = phong_reference(points.reshape(-1, 3), normals.reshape(-1, 3), colors.reshape(-1, 3),
+                          cam.eye, scene.lights, mat.ka, mat.kd, mat.ks, mat.shininess,
+                          scene.ambient).reshape(h, w, 3)
     image = np.where(hit[..., None], lit, np.asarray(scene.background))
     return image, hit
 

@@ -12,7 +12,8 @@ import pytest
 import glphong
 from glphong import course
 from glphong.io import course_scene, to_uint8
-from glphong.lighting import phong_lighting
+
+from analytic import phong_reference
 
 
 # -- materials and lights ----------------------------------------------------------------------
@@ -446,8 +447,8 @@ def centroid_lit_image(d, pixel, tri, bary):
     interp = lambda attr: np.einsum("pk,pkc->pc", bary, attr[faces[tri]])
     centroid = verts[faces].mean(axis=1)[tri]
     lights = [glphong.PointLight(p, i) for p, i in zip(d["light_positions"], d["light_intensities"])]
-    lit = phong_lighting(centroid, interp(normals), interp(colors), d["cam_eye"], lights,
-                         float(d["ka"]), float(d["kd"]), float(d["ks"]), float(d["n"]), d["Ia"])
+    lit = phong_reference(centroid, interp(normals), interp(colors), d["cam_eye"], lights,
+                          float(d["ka"]), float(d["kd"]), float(d["ks"]), float(d["n"]), d["Ia"])
     image = np.empty((int(d["M"]) * int(d["N"]), 3))
     image[:] = d["bg_color"]
     image[pixel] = lit
