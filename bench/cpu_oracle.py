@@ -43,7 +43,7 @@ def million_child(width: int, height: int) -> None:
     import tracemalloc
 
     scene = million_triangles(width, height)
-    scene.mesh.normals  # built once with the mesh, as any renderer needs them
+    _ = scene.mesh.normals  # built once with the mesh, as any renderer needs them
     base_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     start = time.perf_counter()
     image = render_cpu(scene, "phong")
