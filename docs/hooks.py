@@ -7,6 +7,8 @@ the site builds, so that it cannot go stale.
   the code that makes it.
 - ``<!-- glphong-help: COMMAND -->`` becomes that command's ``--help``, and
   ``<!-- glphong-run: info -->`` the output of ``glphong info`` on the machine that built the site.
+- A citation of the conventions in a docstring ("CONVENTIONS 4", "docs/conventions.md section 4")
+  becomes a link to that section of the conventions page.
 """
 
 from __future__ import annotations
@@ -187,6 +189,36 @@ def _command_output(argv: list[str]) -> str:
         else:
             os.environ["COLUMNS"] = old
     return buffer.getvalue().rstrip()
+
+
+_CITATION = re.compile(r"(?:CONVENTIONS|docs/conventions\.md section) (\d+)")
+
+
+def _section_anchors(config) -> dict[str, str]:
+    """Section number -> the heading's anchor on the conventions page ("## 4. Camera and
+    image" -> "4-camera-and-image", as the toc extension makes it)."""
+    from markdown.extensions.toc import slugify  # type: ignore[import-untyped]  # Markdown ships no types
+
+    text = (Path(config["docs_dir"]) / "conventions.md").read_text(encoding="utf-8")
+    return {m.group(1): slugify(m.group(0)[3:], "-") for m in re.finditer(r"^## (\d+)\. .+$", text, re.M)}
+
+
+def on_page_content(html: str, page, config, files) -> str:
+    """Link the API reference's citations of the conventions to their sections."""
+    if page.file.src_uri == "conventions.md":
+        return html
+    from mkdocs.utils import get_relative_url
+
+    anchors = _section_anchors(config)
+    base = get_relative_url("conventions/", page.url)
+
+    def link(m: re.Match) -> str:
+        anchor = anchors.get(m.group(1))
+        if anchor is None:
+            return m.group(0)
+        return f'<a href="{base}#{anchor}">{m.group(0)}</a>'
+
+    return _CITATION.sub(link, html)
 
 
 def on_page_markdown(markdown: str, page, config, files) -> str:
