@@ -88,6 +88,9 @@ def _pictures() -> list[Picture]:
             lambda: contact_sheet(demo_images(default_scene(240, 240)), tile=240),
         ),
     ]
+    if _gpu_backend() is None:  # the CPU fallback: no multisampling, and nothing to compare
+        gpu_only = ("knot_msaa.png", "knot_compare.png")
+        pictures = [p for p in pictures if p.name not in gpu_only]
     if COURSE_SCENE.is_file():
         from glphong.course import render_course_framed
 
@@ -134,7 +137,6 @@ _backend = ""
 def on_files(files: Files, config) -> Files:
     """Render the gallery and add its PNGs to the site."""
     global _backend
-    import glphong
     from glphong.io import encode_png, to_uint8
 
     _rendered.clear()
@@ -144,9 +146,19 @@ def on_files(files: Files, config) -> Files:
         png = encode_png(image if image.dtype == np.uint8 else to_uint8(image))
         files.append(File.generated(config, f"{GALLERY_DIR}/{picture.name}", content=png))
         _rendered.append(picture)
-    with glphong.Renderer("auto") as r:
-        _backend = f"{r.backend} ({r.info.get('renderer', 'NumPy')})"
+    _backend = _gpu_backend() or "the CPU oracle (no OpenGL backend started)"
     return files
+
+
+def _gpu_backend() -> str | None:
+    """'egl (llvmpipe ...)': the GL backend `glphong.render` uses here, or None."""
+    import glphong
+
+    try:
+        with glphong.Renderer("auto", cpu_fallback=False) as r:
+            return f"{r.backend} ({r.info['renderer']})"
+    except glphong.BackendUnavailable:
+        return None
 
 
 def _gallery_markdown() -> str:
