@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field, fields
-from typing import Optional, Sequence, Tuple, Union
+from typing import Any, ClassVar, Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -21,6 +21,10 @@ from .transforms import look_at, orthographic, perspective
 #: The largest image side the scene model accepts (a sanity bound, as large as any GL driver
 #: allows today); each GPU backend checks its own context's limits (CONVENTIONS 8).
 MAX_IMAGE_SIDE = 32768
+
+#: A 3-vector field: given as any sequence of 3 numbers (or an array), stored as a read-only
+#: float64 array of shape (3,).
+Vec3 = Union[Sequence[float], np.ndarray]
 
 
 def _frozen(arr: np.ndarray) -> np.ndarray:
@@ -123,6 +127,8 @@ def _colors(name: str, colors, n_vertices: int) -> np.ndarray:
 class _ValueEquality:
     """== and hash by value for the frozen dataclasses below, whose fields hold NumPy arrays
     (the generated ones would ask an array for its truth value). A Mesh compares by identity."""
+
+    __dataclass_fields__: ClassVar[Dict[str, Any]]  # set by @dataclass on each subclass
 
     def __eq__(self, other):
         if type(other) is not type(self):
