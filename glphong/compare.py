@@ -101,5 +101,5 @@ def side_by_side(a: np.ndarray, b: np.ndarray, diff: Optional[Diff] = None) -> n
 
 def _image(name: str, img) -> np.ndarray:
     raw = _v.to_numpy(name, img, "an image of shape (H, W, 3)")
-    arr = _v.as_array(name, raw, (-1, -1, 3))
+    arr = _v.as_array(name, raw, ("H", "W", 3))
     return arr / 255.0 if raw.dtype == np.uint8 else arr

@@ -52,3 +52,13 @@ def describe(value) -> str:
     if len(text) > 60:
         text = text[:57] + "..."
     return f"{type(value).__name__} {text}"
+
+
+class GlphongWarning(UserWarning):
+    """Base class of the warnings glphong gives (``warnings.simplefilter("error",
+    glphong.GlphongWarning)`` turns them into errors)."""
+
+
+class EmptyImageWarning(GlphongWarning):
+    """A frame shows nothing but the background: the object is outside the view, too small
+    to cover a pixel centre, has no faces with area, or is lit exactly as the background."""

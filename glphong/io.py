@@ -4,28 +4,35 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
+import stat
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator, Union
+from typing import BinaryIO, Callable, Iterator, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 
 from . import validate as _v
 from .errors import (GlphongError, InvalidTypeError, InvalidValueError, SceneFileError,
                      SceneFileNotFoundError)
-from .scene import Camera, Material, Mesh, PointLight, Scene
+from .normals import face_normals
+from .scene import Camera, Material, Mesh, PointLight, Scene, as_mesh
 
 PathLike = Union[str, os.PathLike]
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 
 
-# -- PNG ------------------------------------------------------------------------------------------
+# -- images ---------------------------------------------------------------------------------------
+
+#: Image formats by file suffix, as Pillow names them.
+IMAGE_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".webp": "WEBP"}
+
 
 def to_uint8(image: np.ndarray) -> np.ndarray:
     """(H, W, 3) floats in [0, 1] to uint8 with value = round(255 * I) (CONVENTIONS 4)."""
-    arr = _v.as_array("image", image, (-1, -1, 3), dtype=np.float64) if not (
+    arr = _v.as_array("image", image, ("H", "W", 3), dtype=np.float64) if not (
         isinstance(image, np.ndarray) and image.dtype == np.uint8) else image
     if arr.dtype == np.uint8 and (arr.ndim != 3 or arr.shape[2] != 3):
         raise InvalidValueError(f"image: expected shape (H, W, 3), got shape {arr.shape}")
@@ -38,49 +45,157 @@ def to_uint8(image: np.ndarray) -> np.ndarray:
     return np.rint(arr * 255.0).astype(np.uint8)
 
 
-def encode_png(image: np.ndarray) -> bytes:
-    """The bytes of an 8-bit RGB PNG of `image` ((H, W, 3) float in [0, 1], or uint8)."""
+def gamma_encode(image: np.ndarray, gamma: float) -> np.ndarray:
+    """``I ** (1 / gamma)`` of `image` ((H, W, 3) floats in [0, 1], or uint8 read as
+    value/255), as uint8: the power is taken on the floats and quantised once, so a dark
+    ramp keeps its levels."""
+    gamma = _v.real("gamma", gamma, low=0, low_open=True)
+    if isinstance(image, np.ndarray) and image.dtype == np.uint8:
+        floats = to_uint8(image) / 255.0
+    else:
+        to_uint8(image)  # validates shape and range
+        floats = np.asarray(image, dtype=np.float64)
+    return to_uint8(floats ** (1.0 / gamma))
+
+
+def encode_image(image: np.ndarray, format: str = "PNG", *, quality: int | None = None) -> bytes:
+    """The bytes of an 8-bit RGB image file of `image` ((H, W, 3) float in [0, 1], or uint8)
+    in `format` ("PNG", "JPEG" or "WEBP"); `quality` (1..100) for JPEG and WebP."""
     import io as _io
 
-    from PIL import Image
-
     buf = _io.BytesIO()
-    Image.fromarray(np.ascontiguousarray(to_uint8(image)), "RGB").save(buf, format="PNG")
+    _encoder(image, format, quality)(buf)
     return buf.getvalue()
 
 
-def save_png(image: np.ndarray, path: PathLike, *, gamma: float | None = None) -> Path:
-    """Write `image` ((H, W, 3) float in [0, 1], or uint8) as an 8-bit RGB PNG at `path`.
+def _encoder(image: np.ndarray, format: str, quality: int | None) -> Callable[[BinaryIO], None]:
+    """Validates everything now; returns ``write(file)`` that encodes `image` into a file."""
+    from PIL import Image
 
-    Atomic: the file is written beside `path` under a temporary name and renamed into place,
-    so a failure leaves neither a partial file nor a stray temporary. `gamma`, if given,
-    encodes ``I ** (1 / gamma)`` before quantising; none is applied by default.
+    _v.choice("format", format, tuple(sorted(set(IMAGE_FORMATS.values()))))
+    options = {}
+    if quality is not None:
+        if format == "PNG":
+            raise InvalidValueError("quality: applies to JPEG and WebP, not to a PNG")
+        options["quality"] = _v.integer("quality", quality, low=1, high=100)
+    picture = Image.fromarray(np.ascontiguousarray(to_uint8(image)), "RGB")
+    return lambda fh: picture.save(fh, format=format, **options)
+
+
+def encode_png(image: np.ndarray) -> bytes:
+    """The bytes of an 8-bit RGB PNG of `image` ((H, W, 3) float in [0, 1], or uint8)."""
+    return encode_image(image, "PNG")
+
+
+def image_format(path: PathLike, name: str = "path") -> str:
+    """The image format (`IMAGE_FORMATS`) that `path`'s suffix names; refuses any other."""
+    suffix = Path(os.fspath(path)).suffix.lower()
+    if suffix not in IMAGE_FORMATS:
+        raise InvalidValueError(f"{name}: expected an image file name ending in "
+                                f"{', '.join(IMAGE_FORMATS)}, got {os.fspath(path)!r}")
+    return IMAGE_FORMATS[suffix]
+
+
+def save_png(image: np.ndarray, path: PathLike, *, gamma: float | None = None) -> Path:
+    """Write `image` ((H, W, 3) float in [0, 1], or uint8) as an 8-bit RGB PNG at `path`,
+    whatever its suffix (`save_image` follows the suffix).
+
+    Written as `write_file` writes (atomically for a regular file). `gamma`, if given,
+    encodes ``I ** (1 / gamma)`` of the floats before quantising; none is applied by default.
     """
+    pixels = to_uint8(image) if gamma is None else gamma_encode(image, gamma)  # validates first
+    return write_file(path, _encoder(pixels, "PNG", None), what="PNG")
+
+
+def save_image(image: np.ndarray, path: PathLike, *, gamma: float | None = None,
+               quality: int | None = None) -> Path:
+    """Write `image` ((H, W, 3) float in [0, 1], or uint8) in the format `path`'s suffix
+    names: .png, .jpg / .jpeg (JPEG, `quality` 1..100, Pillow's 75 by default) or .webp;
+    another suffix is refused. Written as `write_file` writes; `gamma` as in `save_png`."""
+    fmt = image_format(path) if isinstance(path, (str, os.PathLike)) else "PNG"
+    pixels = to_uint8(image) if gamma is None else gamma_encode(image, gamma)
+    return write_file(path, _encoder(pixels, fmt, quality), what=fmt)
+
+
+def output_path(path: PathLike, name: str = "path") -> Path:
+    """`path` checked as the name of a file to write: not empty, not a folder (".", "dir/").
+    Errors name `name` (the argument or flag the user gave it with)."""
     if not isinstance(path, (str, os.PathLike)):
-        raise InvalidTypeError(f"path: expected a file path, got {type(path).__name__}")
-    path = Path(path)
-    pixels = to_uint8(image)  # validates before anything else
-    if gamma is not None:
-        gamma = _v.real("gamma", gamma, low=0, low_open=True)
-        pixels = to_uint8((pixels / 255.0) ** (1.0 / gamma))
-    folder = path.parent if str(path.parent) else Path(".")
+        raise InvalidTypeError(f"{name}: expected a file path, got {type(path).__name__}")
+    text = os.fspath(path)
+    if isinstance(text, bytes):
+        text = os.fsdecode(text)
+    if text == "":
+        raise InvalidValueError(f"{name}: expected a file name, got an empty string")
+    p = Path(text)
+    if text.endswith(("/", os.sep)) or p.name in ("", ".", "..") or p.is_dir():
+        raise InvalidValueError(f"{name}: expected a file name, got the folder {text!r}")
+    return p
+
+
+def write_file(path: PathLike, data: Union[bytes, Callable[[BinaryIO], None]], *,
+               what: str = "file", name: str = "path") -> Path:
+    """Write `data` (bytes, or ``data(file)`` that writes them) to `path` so that a failure leaves nothing half-written, and never
+    replaces what is not a regular file:
+
+    - a regular file, or a new one: written beside it under a temporary name, then renamed
+      into place (the old file stays whole until then; a failure removes the temporary);
+    - a symbolic link: the same for the file it points to (the link stays a link);
+    - anything else that exists (``/dev/null``, a FIFO, a terminal): written straight into it.
+
+    A full device (ENOSPC) and every other OS error become a `GlphongError` naming `path`
+    as given (never the temporary). Returns `path`."""
+    path = output_path(path, name)
+    target = Path(os.path.realpath(path)) if path.is_symlink() else path
+    if target.is_dir():
+        raise InvalidValueError(f"{name}: expected a file name, got {str(path)!r}, a link to the "
+                                f"folder {str(target)!r}")
+
+    def fail(exc: OSError) -> GlphongError:
+        return GlphongError(f"{path}: cannot write the {what}: {exc.strerror or exc}")
+
+    try:
+        mode = target.stat().st_mode
+    except FileNotFoundError:
+        mode = None
+    except OSError as exc:
+        raise fail(exc) from None
+    if mode is not None and not stat.S_ISREG(mode):
+        try:
+            with open(target, "wb") as fh:
+                _write(fh, data)
+        except OSError as exc:
+            raise fail(exc) from None
+        return path
+    folder = target.parent if str(target.parent) else Path(".")
     if not folder.is_dir():
-        raise SceneFileNotFoundError(f"{path}: cannot write the PNG, folder {str(folder)!r} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+        raise SceneFileNotFoundError(f"{path}: cannot write the {what}, folder {str(folder)!r} "
+                                     f"does not exist")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+    except OSError as exc:
+        raise fail(exc) from None
     try:
         with os.fdopen(fd, "wb") as fh:
-            fh.write(encode_png(pixels))
-        os.chmod(tmp, _new_file_mode(path))  # mkstemp makes 0600; a PNG is an ordinary file
-        os.replace(tmp, path)
+            _write(fh, data)
+        os.chmod(tmp, _new_file_mode(target))  # mkstemp makes 0600; an image is an ordinary file
+        os.replace(tmp, target)
     except BaseException as exc:
         try:
             os.unlink(tmp)
         except OSError:
             pass
         if isinstance(exc, OSError):
-            raise GlphongError(f"{path}: cannot write the PNG: {exc.strerror or exc}") from exc
+            raise fail(exc) from None
         raise
     return path
+
+
+def _write(fh: BinaryIO, data: Union[bytes, Callable[[BinaryIO], None]]) -> None:
+    if callable(data):
+        data(fh)
+    else:
+        fh.write(data)
 
 
 def _umask() -> int:
@@ -135,10 +250,16 @@ def staged_folder(folder: Union[str, Path]) -> Iterator[Path]:
 
 # -- scenes ---------------------------------------------------------------------------------------
 
-def load_scene(path: PathLike) -> Scene:
-    """Read a scene: a mesh file trimesh reads (OBJ, PLY, STL, OFF, GLB), framed from its
-    bounding sphere with a default light rig; a course ``.npy`` scene (CONVENTIONS 7); or a
-    ``.toml`` scene file. Errors name the file and what is wrong."""
+#: The crease angle mesh files load with, in degrees (`Mesh`'s crease_angle).
+DEFAULT_CREASE_ANGLE = 60.0
+
+
+def load_scene(path: PathLike, *, width: int = 512, height: int = 512,
+               crease_angle: Optional[float] = DEFAULT_CREASE_ANGLE) -> Scene:
+    """Read a scene: a mesh file trimesh reads (OBJ, PLY, STL, OFF, GLB), framed by `frame`
+    for a `width` x `height` image, its vertices merged and split at `crease_angle` as
+    `load_mesh` does; a course ``.npy`` scene (CONVENTIONS 7); or a ``.toml`` scene file
+    (these two give their own size and normals). Errors name the file and what is wrong."""
     if not isinstance(path, (str, os.PathLike)):
         raise InvalidTypeError(f"path: expected a file path, got {type(path).__name__}")
     path = Path(path)
@@ -153,16 +274,23 @@ def load_scene(path: PathLike) -> Scene:
         from .scenefile import load_toml_scene
         return load_toml_scene(path)
     if suffix in MESH_SUFFIXES:
-        return framed_scene(load_mesh(path))
+        return framed_scene(load_mesh(path, crease_angle=crease_angle), width, height)
     raise SceneFileError(f"{path}: unknown file type {suffix or '(none)'!r}; expected one of "
                          f".npy, .toml, {', '.join(MESH_SUFFIXES)}")
 
 
-def load_mesh(path: PathLike) -> Mesh:
-    """A `Mesh` from a mesh file, with its vertex colours where the file has them."""
+def load_mesh(path: PathLike, *, crease_angle: Optional[float] = DEFAULT_CREASE_ANGLE) -> Mesh:
+    """A `Mesh` from a mesh file, with its vertex colours where the file has them.
+
+    Where the file carries no vertex normals (STL always; OBJ, PLY, OFF without them), its
+    coincident vertices are merged first (`merge_vertices`: equal position, colour and
+    texture coordinate), so that faces share them and shade smooth; then vertices are split
+    where faces meet at more than `crease_angle` degrees (None: never). A PLY or OFF file
+    whose header promises more vertices or faces than it holds is an error."""
     path = Path(path)
     if not path.is_file():
         raise SceneFileNotFoundError(f"{path}: no such file")
+    header = _declared_counts(path)
     try:
         import trimesh
         loaded = trimesh.load(str(path), force="mesh", process=False)
@@ -172,23 +300,133 @@ def load_mesh(path: PathLike) -> Mesh:
     vertices = getattr(loaded, "vertices", None)
     if faces is None or vertices is None or len(faces) == 0 or len(vertices) == 0:
         raise SceneFileError(f"{path}: holds no triangles")
+    for what, have in (("vertices", len(vertices)), ("faces", len(faces))):
+        promised = header.get(what)
+        if promised is not None and have < promised:
+            raise SceneFileError(f"{path}: the header promises {promised} {what}, the file holds "
+                                 f"{have}: truncated or corrupt")
     colors = None
     visual = getattr(loaded, "visual", None)
     if visual is not None and getattr(visual, "kind", None) == "vertex":
         vc = np.asarray(visual.vertex_colors, dtype=np.uint8)  # RGBA: Mesh drops the alpha
         if vc.shape[0] == len(vertices):
             colors = vc
+    vertices, faces = np.asarray(vertices, dtype=np.float64), np.asarray(faces)
+    if not _has_vertex_normals(path):
+        attributes = [a for a in (colors, _uv(visual, len(vertices))) if a is not None]
+        vertices, faces, merged = merge_vertices(vertices, faces, *attributes)
+        colors = merged[0] if colors is not None else None
+    area = np.linalg.norm(face_normals(vertices, faces.astype(np.int64, copy=False)
+                                       if np.issubdtype(faces.dtype, np.integer) else faces), axis=1)
+    if not np.any(area > 0):
+        raise SceneFileError(f"{path}: all {len(faces)} faces are degenerate (zero area: collinear "
+                             f"or coincident corners), nothing to draw")
     try:
-        return Mesh(np.asarray(vertices), np.asarray(faces), colors=colors)
+        return Mesh(vertices, faces, colors=colors, crease_angle=crease_angle)
     except GlphongError as exc:
         raise SceneFileError(f"{path}: {exc}") from None
 
 
+def merge_vertices(vertices: np.ndarray, faces: np.ndarray, *attributes: np.ndarray):
+    """Merge vertices that are exactly equal in position and in every per-vertex attribute
+    (colours, texture coordinates: rows of arrays of length V), so a seam where those differ
+    stays apart. Returns (vertices (V2, 3), faces (F, 3) re-indexed, [attributes, each V2
+    rows]), the vertices in the order of their first appearance; unused vertices are kept."""
+    v = np.asarray(vertices, dtype=np.float64)
+    columns = [v] + [np.asarray(a).reshape(len(v), -1).astype(np.float64) for a in attributes]
+    keys = np.ascontiguousarray(np.concatenate(columns, axis=1))
+    rows = keys.view(np.dtype((np.void, keys.dtype.itemsize * keys.shape[1]))).ravel()
+    _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
+    order = np.argsort(first)                      # keep the file's vertex order
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    keep = first[order]
+    new_faces = rank[inverse.reshape(-1)][np.asarray(faces, dtype=np.int64)]
+    return v[keep], new_faces, [np.asarray(a)[keep] for a in attributes]
+
+
+def _uv(visual, n_vertices: int) -> Optional[np.ndarray]:
+    uv = getattr(visual, "uv", None) if getattr(visual, "kind", None) == "texture" else None
+    return None if uv is None or len(uv) != n_vertices else np.asarray(uv)
+
+
+def _has_vertex_normals(path: Path) -> bool:
+    """Whether a mesh file gives vertex normals (then its vertices are split as it means
+    them): an OBJ with ``vn`` lines, a PLY with an ``nx`` property, an ``NOFF`` file, a glTF
+    (whose meshes carry NORMAL as a rule)."""
+    suffix = path.suffix.lower()
+    if suffix in (".glb", ".gltf"):
+        return True
+    if suffix == ".stl":
+        return False
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(1 << 16) if suffix != ".obj" else fh.read()
+    except OSError:
+        return False
+    if suffix == ".obj":
+        return re.search(rb"^vn\s", head, re.MULTILINE) is not None
+    if suffix == ".ply":
+        text = head.split(b"end_header", 1)[0]
+        return re.search(rb"^property\s+\w+\s+nx\s*$", text, re.MULTILINE) is not None
+    return head.lstrip().startswith(b"NOFF")
+
+
+def _declared_counts(path: Path) -> dict:
+    """{"vertices": n, "faces": m} as a PLY or OFF header declares them (else {})."""
+    suffix = path.suffix.lower()
+    if suffix not in (".ply", ".off"):
+        return {}
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(1 << 16)
+    except OSError:
+        return {}
+    counts = {}
+    if suffix == ".ply":
+        text = head.split(b"end_header", 1)[0]
+        for element, key in ((b"vertex", "vertices"), (b"face", "faces")):
+            m = re.search(rb"^element\s+" + element + rb"\s+(\d+)", text, re.MULTILINE)
+            if m:
+                counts[key] = int(m.group(1))
+        return counts
+    tokens = b" ".join(ln.split(b"#", 1)[0] for ln in head.splitlines()).split()
+    if len(tokens) >= 3 and tokens[0].endswith(b"OFF") and tokens[1].isdigit() and tokens[2].isdigit():
+        counts = {"vertices": int(tokens[1]), "faces": int(tokens[2])}
+    return counts
+
+
+# -- framing --------------------------------------------------------------------------------------
+
+class Framing(NamedTuple):
+    """The default view of a mesh: a `Camera` and the lights that go with it."""
+
+    camera: Camera
+    lights: tuple
+
+
+def framing_sphere(mesh: Mesh) -> Tuple[np.ndarray, float]:
+    """(centre, radius) of the box around the vertices that faces use (a stray unused vertex
+    does not shrink the object), the radius at least a relative 1e-9 of the centre's
+    distance from the origin (a mesh of any scale frames alike)."""
+    used = np.zeros(len(mesh.vertices), bool)
+    used[mesh.faces.ravel()] = True
+    points = mesh.vertices[used]
+    lo, hi = points.min(0), points.max(0)
+    centre = (lo + hi) / 2
+    radius = float(np.linalg.norm(hi - lo) / 2)
+    floor = 1e-9 * float(np.abs(centre).max())
+    if radius <= floor:
+        radius = floor if floor > 0 else 1.0  # a single point: any size frames it
+    return centre, radius
+
+
 def default_camera(mesh: Mesh, width: int = 512, height: int = 512, fov_y: float = 35.0) -> Camera:
-    """A camera that frames the mesh's bounding sphere from the front (+z), a little above."""
-    centre, radius = mesh.bounding_sphere()
-    radius = max(radius, 1e-6)
-    half = math.radians(min(fov_y, fov_y * width / height) / 2)
+    """A camera that frames the mesh's bounding sphere (`framing_sphere`) from the front (+z),
+    a little above, for a `width` x `height` image: the sphere fits the narrower side."""
+    centre, radius = framing_sphere(mesh)
+    half = math.radians(min(fov_y, math.degrees(2 * math.atan(
+        math.tan(math.radians(fov_y) / 2) * width / height))) / 2)
     distance = radius / math.sin(half) * 1.05
     direction = np.array([0.35, 0.45, 1.0])
     direction /= np.linalg.norm(direction)
@@ -198,17 +436,27 @@ def default_camera(mesh: Mesh, width: int = 512, height: int = 512, fov_y: float
 
 def default_lights(mesh: Mesh) -> tuple:
     """A key light above right of the camera, a dimmer fill from the left, a rim light behind."""
-    centre, radius = mesh.bounding_sphere()
-    radius = max(radius, 1e-6)
+    centre, radius = framing_sphere(mesh)
     return (PointLight(centre + radius * np.array([2.5, 3.0, 3.5]), (0.85, 0.85, 0.8)),
             PointLight(centre + radius * np.array([-3.5, 1.0, 2.0]), (0.3, 0.32, 0.4)),
             PointLight(centre + radius * np.array([0.0, 2.0, -4.0]), (0.25, 0.25, 0.25)))
 
 
 def framed_scene(mesh: Mesh, width: int = 512, height: int = 512) -> Scene:
-    """`mesh` with `default_camera`, `default_lights` and the default material."""
+    """`mesh` (a `Mesh` or a ``trimesh.Trimesh``) with `default_camera`, `default_lights` and
+    the default material."""
+    mesh = as_mesh(mesh)
     return Scene(mesh, default_camera(mesh, width, height), default_lights(mesh), Material(),
                  ambient=(0.2, 0.2, 0.2), background=(0.0, 0.0, 0.0))
+
+
+def frame(mesh_or_scene, width: int = 512, height: int = 512, *, fov_y: float = 35.0) -> Framing:
+    """The default framing that mesh files get, for a mesh made in code: (camera, lights),
+    the camera for a `width` x `height` image with vertical field of view `fov_y` degrees.
+    Takes a `Mesh`, a ``trimesh.Trimesh`` or a `Scene` (its mesh); use as
+    ``Scene(mesh, *glphong.frame(mesh, 640, 480))``."""
+    mesh = mesh_or_scene.mesh if isinstance(mesh_or_scene, Scene) else as_mesh(mesh_or_scene)
+    return Framing(default_camera(mesh, width, height, fov_y), default_lights(mesh))
 
 
 COURSE_KEYS = ("verts", "vertex_colors", "face_indices", "cam_eye", "cam_up", "cam_lookat",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
 
@@ -25,13 +27,22 @@ def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return np.stack(_face_normal_components(vertices, faces), axis=1)
 
 
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray,
+                   crease_angle: Optional[float] = None) -> np.ndarray:
     """Area-weighted unit vertex normals, shape (V, 3), float64.
 
     `vertices` (V, 3) floats, `faces` (F, 3) vertex indices, counter-clockwise seen from
     outside. Degenerate faces add nothing. A vertex that no face uses, or whose weighted sum
     is zero, gets the normal (0, 0, 1) rather than NaN.
+
+    crease_angle: degrees in [0, 180]. Given, a vertex has a normal per corner instead,
+    (F, 3, 3) as `corner_normals` gives: faces that meet at more than the angle do not
+    blend, so hard edges stay hard (`split_sharp_edges` turns them into split vertices;
+    ``Mesh(..., crease_angle=)`` does that).
     """
+    if crease_angle is not None:
+        from . import validate as _v
+        return corner_normals(vertices, faces, _v.real("crease_angle", crease_angle, low=0, high=180))
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     components = _face_normal_components(v, f)
@@ -48,3 +59,82 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     out[:, 2] = 1.0
     out[ok] = sums[ok] / length[ok, None]
     return out
+
+
+#: Corner-face pairs examined at once by `corner_normals` (bounds its temporaries, ~100 B each).
+PAIR_BATCH = 1 << 22
+
+
+def corner_normals(vertices: np.ndarray, faces: np.ndarray, crease_angle: float) -> np.ndarray:
+    """Unit normals at each corner of each face, shape (F, 3, 3), float64: at corner (f, k),
+    the area-weighted average of the normals of the faces that share the corner's vertex and
+    whose own normal is within `crease_angle` degrees of face f's (f itself included), as
+    PyVista's ``split_sharp_edges`` and three.js's ``toCreasedNormals`` do. Smooth regions
+    give every corner of a vertex the same normal, bit for bit. A degenerate face's corners
+    take the smooth vertex normal (`vertex_normals`)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    n_faces = len(f)
+    weighted = face_normals(v, f)
+    length = np.sqrt(np.einsum("ij,ij->i", weighted, weighted))
+    unit = np.zeros_like(weighted)
+    ok = length > 0
+    unit[ok] = weighted[ok] / length[ok, None]
+    threshold = np.cos(np.radians(crease_angle)) - 1e-12
+
+    corner_v = f.ravel()                                    # (3F,) vertex of each corner
+    corner_f = np.repeat(np.arange(n_faces), 3)             # (3F,) face of each corner
+    order = np.argsort(corner_v, kind="stable")
+    incident = corner_f[order]                              # faces of vertex 0, then of 1, ...
+    degree = np.bincount(corner_v, minlength=len(v))
+    first = np.cumsum(degree) - degree
+    counts = degree[corner_v]                               # pairs per corner
+    sums = np.zeros((3 * n_faces, 3))
+    ends = np.cumsum(counts)
+    begin = 0
+    while begin < len(corner_v):
+        base = ends[begin - 1] if begin else 0
+        end = max(int(np.searchsorted(ends, base + PAIR_BATCH, side="right")), begin + 1)
+        k = np.arange(begin, end)
+        pair_k = np.repeat(k, counts[k])
+        offsets = np.arange(len(pair_k)) - np.repeat(ends[k] - counts[k] - base, counts[k])
+        pair_g = incident[np.repeat(first[corner_v[k]], counts[k]) + offsets]
+        cos = np.einsum("ij,ij->i", unit[corner_f[pair_k]], unit[pair_g])
+        keep = cos >= threshold
+        local = pair_k[keep] - begin
+        for axis in range(3):
+            sums[begin:end, axis] = np.bincount(local, weights=weighted[pair_g[keep], axis],
+                                                minlength=end - begin)
+        begin = end
+    norm = np.sqrt(np.einsum("ij,ij->i", sums, sums))
+    good = norm > np.maximum(length[corner_f], np.finfo(float).tiny) * 1e-12
+    out = vertex_normals(v, f)[corner_v]
+    out[good] = sums[good] / norm[good, None]
+    return out.reshape(n_faces, 3, 3)
+
+
+def split_sharp_edges(vertices: np.ndarray, faces: np.ndarray, crease_angle: float):
+    """Split the vertices where faces meet at more than `crease_angle` degrees.
+
+    Returns (faces (F, 3) int64 into the new vertices, source (V2,) int64: the original
+    vertex each new one copies, normals (V2, 3) unit). A vertex whose corners all get the
+    same normal (`corner_normals`) stays one vertex; unused vertices are kept, in order
+    after the used ones' copies, with their smooth normal."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    corners = corner_normals(v, f, crease_angle).reshape(-1, 3)
+    corner_v = f.ravel()
+    order = np.lexsort((corners[:, 2], corners[:, 1], corners[:, 0], corner_v))
+    sv, sn = corner_v[order], corners[order]
+    starts = np.ones(len(order), bool)  # a new vertex wherever the (vertex, normal) key changes
+    starts[1:] = (sv[1:] != sv[:-1]) | np.any(sn[1:] != sn[:-1], axis=1)
+    group = np.cumsum(starts) - 1
+    inverse = np.empty(len(order), np.int64)
+    inverse[order] = group
+    source = sv[starts]
+    normals = sn[starts]
+    unused = np.setdiff1d(np.arange(len(v)), source)
+    if len(unused):
+        source = np.concatenate([source, unused])
+        normals = np.concatenate([normals, vertex_normals(v, f)[unused]])
+    return inverse.reshape(-1, 3).astype(np.int64), source.astype(np.int64), normals

@@ -13,7 +13,8 @@ from typing import Dict, List, Optional, Union
 
 import numpy as np
 
-from .errors import BackendUnavailable, GlphongError, InvalidTypeError, InvalidValueError
+from .errors import (BackendUnavailable, EmptyImageWarning, GlphongError, InvalidTypeError,
+                     InvalidValueError)
 from .scene import Scene
 from . import validate as _v
 
@@ -37,8 +38,9 @@ class Renderer:
     around live). cpu_fallback: with "auto", use the CPU renderer when no GL backend starts
     (False: raise `BackendUnavailable`, for callers that need GLSL). samples: multisample
     anti-aliasing on the GPU (1 = off, the default, and what the oracle matches; 4 smooths
-    edges for pictures; at most the context's GL_MAX_SAMPLES); the CPU renderer draws one
-    sample a pixel. Use as a context manager, or call `close()`.
+    edges for pictures; a count the context makes, else an error naming those it does); the
+    CPU renderer reproduces 1 and 4 at the GPU's sample points (`glphong.cpu.multisample`).
+    Use as a context manager, or call `close()`.
     """
 
     def __init__(self, backend: str = "auto", *, shader_dir: Union[str, Path, None] = None,
@@ -53,7 +55,10 @@ class Renderer:
             if not shader_dir.is_dir():
                 raise InvalidValueError(f"shader_dir: expected an existing folder, got {str(shader_dir)!r}")
         self.shader_dir = shader_dir
+        self._samples = _v.integer("samples", samples, low=1)
         if backend == "cpu":
+            from .cpu.multisample import sample_offsets
+            sample_offsets(self._samples)  # the counts whose sample pattern the CPU reproduces
             return
         from .gpu.context import GL_BACKENDS
 
@@ -61,7 +66,6 @@ class Renderer:
             device_index = _v.integer("device_index", device_index, low=0)
         self._device_index = device_index
         self._specialize = bool(specialize)
-        self._samples = _v.integer("samples", samples, low=1)
         tried: List[str] = []
         for name in (GL_BACKENDS if backend == "auto" else (backend,)):
             try:
@@ -75,6 +79,8 @@ class Renderer:
             return
         if not cpu_fallback:
             raise BackendUnavailable("no OpenGL backend could start: " + " | ".join(tried))
+        from .cpu.multisample import sample_offsets
+        sample_offsets(self._samples)
         global _warned_cpu_fallback
         if not _warned_cpu_fallback:
             _warned_cpu_fallback = True
@@ -149,20 +155,29 @@ class Renderer:
                uniforms: Optional[Dict[str, object]] = None, dtype=np.float32) -> np.ndarray:
         """Render `scene` with `shading` ("phong", "gouraud", "flat", or a mode from
         `shader_dir`): (height, width, 3) float32 in [0, 1], row 0 the top of the picture.
+        A `Mesh` or ``trimesh.Trimesh`` in place of the scene is framed as mesh files are
+        (`glphong.frame`, 512 x 512).
 
         uniforms: values for uniforms of your own programs, by name (GPU backends only);
         names a program does not use are ignored, the built-in ones (u_mvp, u_ka, ...) are
         refused. dtype: np.float32 (default) or np.uint8 (round(255 * I), what a PNG holds;
-        skips a conversion where the pixels go straight to an encoder)."""
+        skips a conversion where the pixels go straight to an encoder). A frame that shows
+        only the background gives an `EmptyImageWarning`."""
         if dtype not in (np.float32, np.uint8):
             raise InvalidValueError(f"dtype: expected numpy.float32 or numpy.uint8, got {dtype!r}")
         self._check_open()
         if not isinstance(scene, Scene):
-            raise InvalidTypeError(f"scene: expected a glphong.Scene, got {type(scene).__name__}")
+            scene = _as_scene(scene)
+        image = self._render(scene, shading, uniforms, dtype)
+        if nothing_drawn(image, scene.background):
+            warnings.warn(empty_image_message(scene), EmptyImageWarning, stacklevel=2)
+        return image
+
+    def _render(self, scene: Scene, shading: str, uniforms, dtype) -> np.ndarray:
         if self._gpu is None:
-            from .cpu import render_cpu  # checks shading and the frame size itself
+            from .cpu.multisample import render_cpu_multisample  # checks shading and frame size
             from .io import to_uint8
-            image = render_cpu(scene, shading)
+            image = render_cpu_multisample(scene, shading, self._samples)
             return to_uint8(image) if dtype == np.uint8 else image
         if not isinstance(shading, str) or shading not in self.shadings:
             raise InvalidValueError(f"shading: expected one of {', '.join(map(repr, self.shadings))}, "
@@ -209,6 +224,33 @@ class Renderer:
                                "created it; make one Renderer per thread (glphong.render does)")
 
 
+def _as_scene(scene) -> Scene:
+    from .scene import Mesh
+    if isinstance(scene, Mesh) or type(scene).__name__ == "Trimesh":
+        from .io import framed_scene
+        return framed_scene(scene)
+    raise InvalidTypeError(f"scene: expected a glphong.Scene (or a Mesh or trimesh.Trimesh to "
+                           f"frame), got {type(scene).__name__}")
+
+
+def nothing_drawn(image: np.ndarray, background) -> bool:
+    """Whether every pixel of `image` ((H, W, 3) float in [0, 1], or uint8) is the
+    `background` colour (RGB in [0, 1]): the frame shows nothing."""
+    bg = np.asarray(background, dtype=np.float64)
+    if image.dtype == np.uint8:
+        return bool(np.all(image == np.rint(bg * 255).astype(np.uint8)))
+    return bool(np.all(image == bg.astype(image.dtype)))
+
+
+def empty_image_message(scene: Scene) -> str:
+    """Why a frame of `scene` may show nothing, for the warning and the CLI's error."""
+    cam = scene.camera
+    return (f"nothing was drawn: all {cam.width}x{cam.height} pixels are the background colour "
+            f"{scene.background.round(3).tolist()} (the mesh is outside the view or behind the "
+            f"camera, smaller than a pixel, has no faces with area, or is lit exactly as the "
+            f"background)")
+
+
 _shared = threading.local()
 
 
@@ -224,7 +266,9 @@ def shared_renderer(backend: str = "auto") -> Renderer:
 
 
 def render(scene: Scene, shading: str = "phong", backend: str = "auto") -> np.ndarray:
-    """Render `scene`: (height, width, 3) float32 in [0, 1], row 0 at the top.
+    """Render `scene` (or a `Mesh` / ``trimesh.Trimesh``, framed as `Renderer.render` says):
+    (height, width, 3) float32 in [0, 1], row 0 at the top. A frame that shows only the
+    background gives an `EmptyImageWarning`.
 
     shading: "phong" (per-fragment lighting), "gouraud" (per-vertex), "flat" (per-face
     normal). backend: "auto", "egl", "osmesa" or "cpu". Reuses one Renderer per backend and

@@ -14,7 +14,7 @@ import numpy as np
 
 from . import validate as _v
 from .errors import InvalidTypeError, InvalidValueError, describe
-from .normals import vertex_normals
+from .normals import split_sharp_edges, vertex_normals
 from .transforms import look_at, perspective
 
 #: The largest image side the scene model accepts (a sanity bound, as large as any GL driver
@@ -34,12 +34,16 @@ class Mesh:
     vertices: (V, 3) world positions. faces: (F, 3) vertex indices, counter-clockwise seen
     from outside. colors: optional (V, 3) RGB in [0, 1] (uint8 is read as 0..255). normals:
     optional (V, 3) vertex normals; computed with `vertex_normals` (lazily, cached) when absent.
+    crease_angle: optional, degrees in [0, 180]: where faces meet at more than this angle the
+    vertex is split (`glphong.normals.split_sharp_edges`), so the Mesh holds more vertices,
+    its faces re-indexed, colours carried along, and the edge shades hard; None (the default)
+    keeps one smooth normal a vertex (CONVENTIONS 3). Not with `normals`.
     The arrays are copied and made read-only, so a Mesh never changes after it is built.
     """
 
-    __slots__ = ("vertices", "faces", "colors", "_normals", "_bounds", "__weakref__")
+    __slots__ = ("vertices", "faces", "colors", "crease_angle", "_normals", "_bounds", "__weakref__")
 
-    def __init__(self, vertices, faces, colors=None, normals=None):
+    def __init__(self, vertices, faces, colors=None, normals=None, crease_angle=None):
         verts = _v.as_array("vertices", vertices, (-1, 3))
         if len(verts) == 0:
             raise InvalidValueError("vertices: expected at least one vertex, got an empty array")
@@ -51,11 +55,33 @@ class Mesh:
             length = np.linalg.norm(normals, axis=1)
             normals = np.where(length[:, None] > 0, normals / np.maximum(length, 1e-300)[:, None],
                                np.array([0.0, 0.0, 1.0]))
+        if crease_angle is not None:
+            if normals is not None:
+                raise InvalidValueError("crease_angle: expected None when normals are given (the "
+                                        f"normals decide the shading), got {crease_angle!r}")
+            crease_angle = _v.real("crease_angle", crease_angle, low=0, high=180)
+            faces, source, normals = split_sharp_edges(verts, faces, crease_angle)
+            verts = verts[source]
+            colors = None if colors is None else colors[source]
+        self.crease_angle = crease_angle
         self.vertices = _frozen(verts)
         self.faces = _frozen(faces)
         self.colors = None if colors is None else _frozen(colors)
         self._normals = None if normals is None else _frozen(normals)
         self._bounds = None
+
+    @classmethod
+    def from_trimesh(cls, mesh, crease_angle: Optional[float] = None) -> "Mesh":
+        """A Mesh of a ``trimesh.Trimesh``: its vertices and faces as they are, its vertex
+        colours where it has them (`visual.kind == "vertex"`)."""
+        vertices, faces = getattr(mesh, "vertices", None), getattr(mesh, "faces", None)
+        if vertices is None or faces is None:
+            raise InvalidTypeError(f"mesh: expected a trimesh.Trimesh, got {describe(mesh)}")
+        colors = None
+        visual = getattr(mesh, "visual", None)
+        if getattr(visual, "kind", None) == "vertex":
+            colors = np.asarray(visual.vertex_colors, dtype=np.uint8)
+        return cls(np.asarray(vertices), np.asarray(faces), colors=colors, crease_angle=crease_angle)
 
     @property
     def normals(self) -> np.ndarray:
@@ -78,8 +104,18 @@ class Mesh:
         return centre, float(np.linalg.norm(hi - lo) / 2)
 
     def __repr__(self) -> str:
+        crease = "" if self.crease_angle is None else f", crease_angle={self.crease_angle:g}"
         return (f"Mesh({len(self.vertices)} vertices, {len(self.faces)} faces, "
-                f"colors={'yes' if self.colors is not None else 'no'})")
+                f"colors={'yes' if self.colors is not None else 'no'}{crease})")
+
+
+def as_mesh(mesh, name: str = "mesh") -> Mesh:
+    """`mesh` if it is a `Mesh`; a ``trimesh.Trimesh`` made into one (`Mesh.from_trimesh`)."""
+    if isinstance(mesh, Mesh):
+        return mesh
+    if type(mesh).__name__ == "Trimesh" and type(mesh).__module__.startswith("trimesh"):
+        return Mesh.from_trimesh(mesh)
+    raise InvalidTypeError(f"{name}: expected a glphong.Mesh or a trimesh.Trimesh, got {describe(mesh)}")
 
 
 def _faces(name: str, faces, n_vertices: int) -> np.ndarray:
@@ -254,8 +290,7 @@ class Scene(_ValueEquality):
     background: Sequence[float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
-        if not isinstance(self.mesh, Mesh):
-            raise InvalidTypeError(f"mesh: expected a glphong.Mesh, got {describe(self.mesh)}")
+        object.__setattr__(self, "mesh", as_mesh(self.mesh))
         if not isinstance(self.camera, Camera):
             raise InvalidTypeError(f"camera: expected a glphong.Camera, got {describe(self.camera)}")
         if isinstance(self.lights, PointLight):

@@ -16,7 +16,8 @@ from .errors import InvalidTypeError, InvalidValueError, describe
 
 
 def as_array(name: str, value, shape: tuple, *, dtype=np.float64) -> np.ndarray:
-    """`value` as a finite array of `shape`; -1 in `shape` matches any length."""
+    """`value` as a finite array of `shape`; -1 in `shape` (shown as N), or a name such as
+    "H", matches any length."""
     if isinstance(value, (str, bytes)) or value is None:
         raise InvalidTypeError(f"{name}: expected an array of shape {_shape_text(shape)}, "
                                f"got {describe(value)}")
@@ -24,7 +25,8 @@ def as_array(name: str, value, shape: tuple, *, dtype=np.float64) -> np.ndarray:
     if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
         raise InvalidTypeError(f"{name}: expected numbers of shape {_shape_text(shape)}, "
                                f"got {describe(arr)}")
-    if arr.ndim != len(shape) or any(s != -1 and s != a for s, a in zip(shape, arr.shape)):
+    if arr.ndim != len(shape) or any(s != -1 and not isinstance(s, str) and s != a
+                                          for s, a in zip(shape, arr.shape)):
         raise InvalidValueError(f"{name}: expected shape {_shape_text(shape)}, got shape "
                                 f"{tuple(arr.shape)}")
     arr = arr.astype(dtype)

@@ -56,7 +56,7 @@ def test_png_replaces_an_existing_file_only_when_complete(tmp_path, monkeypatch)
 
 
 def test_to_uint8_checks_shape():
-    with pytest.raises(ValueError, match=r"image: expected shape \(N, N, 3\)"):
+    with pytest.raises(ValueError, match=r"image: expected shape \(H, W, 3\)"):
         to_uint8(np.zeros((4, 4)))
 
 

@@ -142,13 +142,16 @@ def _clip_polygons(tris: np.ndarray):
     return poly, weights, count
 
 
-def viewport(clip: np.ndarray, width: int, height: int) -> Tuple[np.ndarray, np.ndarray]:
+def viewport(clip: np.ndarray, width: int, height: int,
+             offset: Tuple[float, float] = (0.0, 0.0)) -> Tuple[np.ndarray, np.ndarray]:
     """Window coordinates (T, 3, 3) [x right, y down from the top edge, depth in [0, 1]] and
     1/w (T, 3) of clip coordinates (T, 3, 4): GL's perspective divide and viewport transform
-    (depth range [0, 1]), with y flipped so that row 0 is the top of the picture."""
+    (depth range [0, 1]), with y flipped so that row 0 is the top of the picture.
+    offset: (dx, dy) in pixels, x right and y down: the picture is sampled at each pixel's
+    centre plus the offset (one sample of a multisample pattern) instead of at the centre."""
     inv_w = 1.0 / clip[..., 3]
     screen = np.empty(clip.shape[:-1] + (3,))
-    screen[..., 0] = (clip[..., 0] * inv_w + 1.0) * (width / 2.0)
-    screen[..., 1] = (1.0 - clip[..., 1] * inv_w) * (height / 2.0)
+    screen[..., 0] = (clip[..., 0] * inv_w + 1.0) * (width / 2.0) - offset[0]
+    screen[..., 1] = (1.0 - clip[..., 1] * inv_w) * (height / 2.0) - offset[1]
     screen[..., 2] = clip[..., 2] * inv_w * 0.5 + 0.5
     return screen, inv_w

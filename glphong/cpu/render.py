@@ -11,6 +11,7 @@ from __future__ import annotations
 import sys
 from contextlib import contextmanager
 from functools import partial
+from typing import Tuple
 
 import numpy as np
 
@@ -51,12 +52,14 @@ def _progress():
         bar.close()
 
 
-def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
+def render_cpu(scene: Scene, shading: str = "phong", *,
+               offset: Tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
     """Render `scene` on the CPU: (height, width, 3) float32 in [0, 1], row 0 at the top.
 
     shading: "phong", "gouraud" or "flat" (CONVENTIONS 2). Same conventions as the GPU path:
     pixel-centre sampling, llvmpipe's fill rule, perspective-correct interpolation, a 24-bit
-    depth buffer with test LESS, no back-face culling.
+    depth buffer with test LESS, no back-face culling. offset: (dx, dy) pixels (x right, y
+    down) added to every sample point (`viewport`; `render_cpu_multisample` uses it).
     """
     _v.choice("shading", shading, SHADINGS)
     cam = scene.camera
@@ -73,7 +76,7 @@ def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
 
     with _progress() as advance:
         pieces = clip_triangles(transform(mesh.vertices, scene.mvp())[faces])
-        screen, inv_w = viewport(pieces.clip, width, height)
+        screen, inv_w = viewport(pieces.clip, width, height, offset)
         pieces = pieces._replace(clip=None)  # only parent and corners are needed from here on
         done = [0]
 

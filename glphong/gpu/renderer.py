@@ -137,10 +137,27 @@ class GPURenderer:
                             *[int(x) for x in (info.get("GL_MAX_VIEWPORT_DIMS") or (16384, 16384))])
         self.max_lights = max(1, (int(info.get("GL_MAX_FRAGMENT_UNIFORM_COMPONENTS") or 1024) - 64) // 8)
         max_samples = int(info.get("GL_MAX_SAMPLES") or 1)
-        if samples > max_samples:
-            raise InvalidValueError(f"samples: expected at most {max_samples} (this GL context's "
-                                    f"limit), got {samples}")
+        if samples > max_samples or not self._samples_supported(samples):
+            valid = [n for n in range(1, max_samples + 1) if self._samples_supported(n)]
+            raise InvalidValueError(f"samples: expected one of {', '.join(map(str, valid))} (what this "
+                                    f"GL context allows), got {samples}")
         self.samples = samples
+
+    def _samples_supported(self, samples: int) -> bool:
+        """Whether this context makes multisampled colour and depth buffers of `samples`."""
+        if samples == 1:
+            return True
+        import moderngl
+
+        with self.gl.current():
+            try:
+                buffers = [self.ctx.renderbuffer((1, 1), 4, samples=samples),
+                           self.ctx.depth_renderbuffer((1, 1), samples=samples)]
+            except moderngl.Error:
+                return False
+            for buf in buffers:
+                buf.release()
+        return True
 
     # -- resources -----------------------------------------------------------------------------
 
