@@ -9,18 +9,21 @@ as the oracle the GPU output is tested against.
     glphong.save_png(image, "bunny.png")
 """
 
-from .errors import (BackendUnavailable, GlphongError, InvalidTypeError, InvalidValueError,
-                     SceneFileError, SceneFileNotFoundError, ShaderError)
+from .errors import (BackendUnavailable, EmptyImageWarning, GlphongError, GlphongWarning,
+                     InvalidTypeError, InvalidValueError, SceneFileError, SceneFileNotFoundError,
+                     ShaderError)
 from .normals import vertex_normals
 from .scene import Camera, Material, Mesh, PointLight, Scene
 from .renderer import BACKENDS, SHADINGS, Renderer, render
-from .io import load_scene, save_png
+from .io import frame, load_mesh, load_scene, save_image, save_png
+from .notebook import show
 from .compare import Diff, compare  # rebinds the name `compare` from the module to the function
 
 __version__ = "0.1.0"
 
 
-__all__ = ["BackendUnavailable", "GlphongError", "InvalidTypeError", "InvalidValueError",
-           "SceneFileError", "SceneFileNotFoundError", "ShaderError", "vertex_normals", "Camera",
-           "Material", "Mesh", "PointLight", "Scene", "BACKENDS", "SHADINGS", "Renderer",
-           "render", "load_scene", "save_png", "compare", "Diff"]
+__all__ = ["BackendUnavailable", "EmptyImageWarning", "GlphongError", "GlphongWarning",
+           "InvalidTypeError", "InvalidValueError", "SceneFileError", "SceneFileNotFoundError",
+           "ShaderError", "vertex_normals", "Camera", "Material", "Mesh", "PointLight", "Scene",
+           "BACKENDS", "SHADINGS", "Renderer", "render", "frame", "load_mesh", "load_scene",
+           "save_image", "save_png", "show", "compare", "Diff"]

@@ -13,6 +13,18 @@ from . import validate as _v
 from .errors import InvalidValueError
 
 
+#: The heat map's white: this quantile of the pixels that differ (`Diff.heat_scale`).
+HEAT_QUANTILE = 0.99
+
+
+def heat_colors(t: np.ndarray) -> np.ndarray:
+    """The heat map's colours for `t` (any shape; 0 black, through red and yellow, to white
+    at 1 and above): shape ``t.shape + (3,)``, float32."""
+    t = np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0)
+    return np.stack([np.clip(3 * t, 0, 1), np.clip(3 * t - 1, 0, 1), np.clip(3 * t - 2, 0, 1)],
+                    -1).astype(np.float32)
+
+
 @dataclass(frozen=True, eq=False)
 class Diff:
     """The difference of two (H, W, 3) images with values in [0, 1].
@@ -54,15 +66,23 @@ class Diff:
         v = self._values()
         return float(np.count_nonzero(v > tol + 1e-9) / v.size) if v.size else 0.0
 
+    def heat_scale(self, quantile: float = HEAT_QUANTILE) -> float:
+        """The difference the heat map shows as white: the `quantile` of the (masked) pixels
+        that differ at all, at least 4/255, so that a few outliers do not turn the rest of
+        the map black."""
+        v = self._values()
+        v = v[v > 0]
+        top = float(np.quantile(v, quantile)) if v.size else 0.0
+        return max(top, 4 / 255)
+
     def heatmap(self, scale: Optional[float] = None) -> np.ndarray:
         """(H, W, 3) float32 image: black where equal, through red and yellow to white at
-        `scale` (default: the largest difference, at least 4/255)."""
-        top = scale if scale is not None else max(self.max_abs, 4 / 255)
-        t = np.clip(self.pixel_error / top, 0.0, 1.0)
-        out = np.stack([np.clip(3 * t, 0, 1), np.clip(3 * t - 1, 0, 1), np.clip(3 * t - 2, 0, 1)], -1)
+        `scale` and beyond (default: `heat_scale`, a robust top); `heat_colors` is the map."""
+        top = scale if scale is not None else self.heat_scale()
+        out = heat_colors(self.pixel_error / top)
         if self.mask is not None:
             out[~self.mask] = 0.15
-        return out.astype(np.float32)
+        return out
 
     def summary(self, tol: float = 2 / 255) -> str:
         return (f"max_abs={self.max_abs:.4f} ({self.max_abs * 255:.1f}/255)  mean_abs={self.mean_abs:.5f}  "

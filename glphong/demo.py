@@ -1,4 +1,4 @@
-"""The seed's demo: an object shaded with Gouraud and with Phong shading, each with the ambient,
+"""The course demo: an object shaded with Gouraud and with Phong shading, each with the ambient,
 the diffuse and the specular term alone and with all three: 8 images and a labelled contact
 sheet (``glphong demo [INPUT] -o DIR``).
 
@@ -148,15 +148,34 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def folder_arg(text: str) -> str:
+    """-o of the demo: a folder name, not empty, not an existing file."""
+    import argparse
+
+    if text == "":
+        raise argparse.ArgumentTypeError("expected a folder name, got an empty string")
+    if os.path.exists(text) and not os.path.isdir(text):
+        raise argparse.ArgumentTypeError(f"expected a folder, got {text!r}, which exists and is not one")
+    return text
+
+
 def register(subparsers) -> None:
     """Add the ``demo`` sub-command to the ``glphong`` command line."""
     from .cli import BACKEND_CHOICES, add_scene_options
 
-    p = subparsers.add_parser("demo", help="the seed's demo: Gouraud and Phong, each lighting "
-                              "term alone and all three (8 images + a contact sheet)")
+    p = subparsers.add_parser("demo", help="the course demo: Gouraud and Phong, each lighting "
+                              "term alone and all three (8 images + a contact sheet)",
+                              description="Render an object with Gouraud and with Phong shading, "
+                              "each with the ambient, diffuse and specular term alone and all three: "
+                              "8 PNG images and a labelled contact sheet. A course .npy scene is "
+                              "framed as the course frames it, the mirror image of `glphong render` "
+                              "(the course scene h3.npy's dog faces right here, left in `glphong "
+                              "render`, whose --course-framing matches this); other inputs as "
+                              "`glphong render` frames them.")
     p.add_argument("input", nargs="?", help="mesh, course .npy or scene .toml; the built-in "
                    "model when omitted")
-    p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder to write into")
+    p.add_argument("-o", "--output", required=True, type=folder_arg, metavar="DIR",
+                   help="folder to write into (made if missing)")
     p.add_argument("--backend", choices=BACKEND_CHOICES, default="auto")
     add_scene_options(p)
     p.set_defaults(func=cmd_demo)

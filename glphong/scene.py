@@ -310,6 +310,12 @@ class Scene(_ValueEquality):
         object.__setattr__(self, "ambient", _v.vec3("ambient", self.ambient, nonnegative=True))
         object.__setattr__(self, "background", _v.vec3("background", self.background, unit_range=True))
 
+    def _repr_png_(self) -> bytes:
+        """A small preview for notebooks (`glphong.notebook.preview`), as PNG bytes."""
+        from .io import encode_png
+        from .notebook import preview
+        return encode_png(preview(self))
+
     def clip_range(self) -> Tuple[float, float]:
         """(near, far): the camera's own, or a range that encloses the mesh's bounding sphere
         as seen along the view direction (with a margin, and near > 0)."""

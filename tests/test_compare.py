@@ -116,9 +116,12 @@ def test_compare_command(gpu_renderer, tmp_path):
     r = _run("compare", "-o", out, "--size", "120x90", "--shading", "gouraud", "--check")
     assert r.returncode == 0, r.stderr
     assert "120x90 gouraud" in r.stdout and "psnr" in r.stdout and "within" in r.stdout
+    from glphong.report import LABEL_H, PAD
     pic = np.asarray(Image.open(out))
-    assert pic.shape == (90, 360, 3)
-    gpu, cpu = pic[:, :120].astype(int), pic[:, 120:240].astype(int)
+    assert pic.shape[1] == 3 * 120 + 4 * PAD and pic.shape[0] > 90 + LABEL_H
+    panel = pic[LABEL_H:LABEL_H + 90]
+    gpu = panel[:, PAD:PAD + 120].astype(int)
+    cpu = panel[:, 2 * PAD + 120:2 * PAD + 240].astype(int)
     assert np.mean(np.abs(gpu - cpu).max(axis=2) > 2) <= 0.005 and gpu.std() > 10
     # Nothing is within a zero tolerance of an 8-bit image: --check then fails.
     r = _run("compare", "-o", tmp_path / "strict.png", "--size", "60x40", "--tol", "0",
