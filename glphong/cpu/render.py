@@ -52,6 +52,24 @@ def _progress():
         bar.close()
 
 
+def _weights_at_centre(bary: np.ndarray, screen: np.ndarray, inv_w: np.ndarray,
+                       offset: Tuple[float, float]) -> np.ndarray:
+    """Perspective-correct weights (K, 3) found at a pixel's sample point (centre + offset)
+    moved to the pixel centre, for triangles `screen` (K, 3, 3) with 1/w `inv_w` (K, 3): GL
+    evaluates a multisampled fragment's attributes at the centre, extrapolating where the
+    centre lies outside the triangle."""
+    affine = bary / inv_w
+    affine /= affine.sum(axis=1, keepdims=True)
+    x, y = screen[..., 0], screen[..., 1]
+    area2 = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0])
+    nxt, prv = [1, 2, 0], [2, 0, 1]
+    ddx = (y[:, nxt] - y[:, prv]) / area2[:, None]  # d(weight k)/dx: opposite edge's normal
+    ddy = (x[:, prv] - x[:, nxt]) / area2[:, None]
+    affine = affine - ddx * offset[0] - ddy * offset[1]
+    weights = affine * inv_w
+    return weights / weights.sum(axis=1, keepdims=True)
+
+
 def render_cpu(scene: Scene, shading: str = "phong", *,
                offset: Tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
     """Render `scene` on the CPU: (height, width, 3) float32 in [0, 1], row 0 at the top.
@@ -59,7 +77,9 @@ def render_cpu(scene: Scene, shading: str = "phong", *,
     shading: "phong", "gouraud" or "flat" (CONVENTIONS 2). Same conventions as the GPU path:
     pixel-centre sampling, llvmpipe's fill rule, perspective-correct interpolation, a 24-bit
     depth buffer with test LESS, no back-face culling. offset: (dx, dy) pixels (x right, y
-    down) added to every sample point (`viewport`; `render_cpu_multisample` uses it).
+    down): one sample of a multisampled frame, as GL draws it: coverage and depth are tested
+    at each pixel's centre plus the offset (`viewport`), the surface found there is shaded at
+    the pixel centre (`render_cpu_multisample` averages these frames).
     """
     _v.choice("shading", shading, SHADINGS)
     cam = scene.camera
@@ -87,6 +107,8 @@ def render_cpu(scene: Scene, shading: str = "phong", *,
         depth = resolve_depth(rasterize(screen, width, height, inv_w, progress=raster_progress),
                               width, height)
         pixel, piece, bary = depth.visible()
+        if offset[0] or offset[1]:
+            bary = _weights_at_centre(bary, screen[piece], inv_w[piece], offset)
         tri, bary = pieces.in_parent(piece, bary)
 
         if shading == "gouraud":
