@@ -83,7 +83,7 @@ def output_arg(text: str) -> str:
     return text
 
 
-def crease_arg(text: str) -> Optional[float]:
+def crease_arg(text: str) -> float | None:
     """--crease: degrees in [0, 180], or "off"."""
     if text.strip().lower() in ("off", "none"):
         return None

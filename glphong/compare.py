@@ -12,7 +12,6 @@ import numpy as np
 from . import validate as _v
 from .errors import InvalidValueError
 
-
 #: The heat map's white: this quantile of the pixels that differ (`Diff.heat_scale`).
 HEAT_QUANTILE = 0.99
 

@@ -1,4 +1,4 @@
-"""Reading scenes (mesh files, course ``.npy`` scenes) and writing PNG images."""
+"""Reading scenes (mesh files, course ``.npy`` scenes), their default framing, and writing image files."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import stat
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
-from typing import BinaryIO, Callable, Iterator, NamedTuple, Optional, Tuple, Union
+from typing import BinaryIO, Callable, Iterator, NamedTuple, Union
 
 import numpy as np
 
@@ -133,10 +133,10 @@ def output_path(path: PathLike, name: str = "path") -> Path:
     return p
 
 
-def write_file(path: PathLike, data: Union[bytes, Callable[[BinaryIO], None]], *,
+def write_file(path: PathLike, data: bytes | Callable[[BinaryIO], None], *,
                what: str = "file", name: str = "path") -> Path:
-    """Write `data` (bytes, or ``data(file)`` that writes them) to `path` so that a failure leaves nothing half-written, and never
-    replaces what is not a regular file:
+    """Write `data` (bytes, or ``data(file)`` that writes them) to `path` so that a failure
+    leaves nothing half-written, and never replaces what is not a regular file:
 
     - a regular file, or a new one: written beside it under a temporary name, then renamed
       into place (the old file stays whole until then; a failure removes the temporary);
@@ -191,7 +191,7 @@ def write_file(path: PathLike, data: Union[bytes, Callable[[BinaryIO], None]], *
     return path
 
 
-def _write(fh: BinaryIO, data: Union[bytes, Callable[[BinaryIO], None]]) -> None:
+def _write(fh: BinaryIO, data: bytes | Callable[[BinaryIO], None]) -> None:
     if callable(data):
         data(fh)
     else:
@@ -255,7 +255,7 @@ DEFAULT_CREASE_ANGLE = 60.0
 
 
 def load_scene(path: PathLike, *, width: int = 512, height: int = 512,
-               crease_angle: Optional[float] = DEFAULT_CREASE_ANGLE) -> Scene:
+               crease_angle: float | None = DEFAULT_CREASE_ANGLE) -> Scene:
     """Read a scene: a mesh file trimesh reads (OBJ, PLY, STL, OFF, GLB), framed by `frame`
     for a `width` x `height` image, its vertices merged and split at `crease_angle` as
     `load_mesh` does; a course ``.npy`` scene (CONVENTIONS 7); or a ``.toml`` scene file
@@ -279,7 +279,7 @@ def load_scene(path: PathLike, *, width: int = 512, height: int = 512,
                          f".npy, .toml, {', '.join(MESH_SUFFIXES)}")
 
 
-def load_mesh(path: PathLike, *, crease_angle: Optional[float] = DEFAULT_CREASE_ANGLE) -> Mesh:
+def load_mesh(path: PathLike, *, crease_angle: float | None = DEFAULT_CREASE_ANGLE) -> Mesh:
     """A `Mesh` from a mesh file, with its vertex colours where the file has them.
 
     Where the file carries no vertex normals (STL always; OBJ, PLY, OFF without them), its
@@ -345,7 +345,7 @@ def merge_vertices(vertices: np.ndarray, faces: np.ndarray, *attributes: np.ndar
     return v[keep], new_faces, [np.asarray(a)[keep] for a in attributes]
 
 
-def _uv(visual, n_vertices: int) -> Optional[np.ndarray]:
+def _uv(visual, n_vertices: int) -> np.ndarray | None:
     uv = getattr(visual, "uv", None) if getattr(visual, "kind", None) == "texture" else None
     return None if uv is None or len(uv) != n_vertices else np.asarray(uv)
 
@@ -405,7 +405,7 @@ class Framing(NamedTuple):
     lights: tuple
 
 
-def framing_sphere(mesh: Mesh) -> Tuple[np.ndarray, float]:
+def framing_sphere(mesh: Mesh) -> tuple[np.ndarray, float]:
     """(centre, radius) of the box around the vertices that faces use (a stray unused vertex
     does not shrink the object), the radius at least a relative 1e-9 of the centre's
     distance from the origin (a mesh of any scale frames alike)."""

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Optional
-
 import numpy as np
 
 
@@ -28,7 +26,7 @@ def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray,
-                   crease_angle: Optional[float] = None) -> np.ndarray:
+                   crease_angle: float | None = None) -> np.ndarray:
     """Area-weighted unit vertex normals, shape (V, 3), float64.
 
     `vertices` (V, 3) floats, `faces` (F, 3) vertex indices, counter-clockwise seen from
@@ -69,9 +67,9 @@ def corner_normals(vertices: np.ndarray, faces: np.ndarray, crease_angle: float)
     """Unit normals at each corner of each face, shape (F, 3, 3), float64: at corner (f, k),
     the area-weighted average of the normals of the faces that share the corner's vertex and
     whose own normal is within `crease_angle` degrees of face f's (f itself included), as
-    PyVista's ``split_sharp_edges`` and three.js's ``toCreasedNormals`` do. Smooth regions
-    give every corner of a vertex the same normal, bit for bit. A degenerate face's corners
-    take the smooth vertex normal (`vertex_normals`)."""
+    PyVista's ``split_sharp_edges`` and three.js's ``toCreasedNormals`` do. A vertex with no
+    two faces further apart than the angle keeps its smooth normal (`vertex_normals`) at
+    every corner, bit for bit; so do a degenerate face's corners."""
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     n_faces = len(f)
@@ -84,22 +82,34 @@ def corner_normals(vertices: np.ndarray, faces: np.ndarray, crease_angle: float)
 
     corner_v = f.ravel()                                    # (3F,) vertex of each corner
     corner_f = np.repeat(np.arange(n_faces), 3)             # (3F,) face of each corner
+    smooth = vertex_normals(v, f)
+    out = smooth[corner_v]
+    # A vertex whose faces all lie within half the angle of its smooth normal has no two
+    # faces further apart than the angle: every corner of it is smooth. Only the others,
+    # on or near an edge, need their faces compared pair by pair.
+    near = np.einsum("ij,ij->i", unit[corner_f], out) < np.cos(np.radians(crease_angle / 2)) - 1e-12
+    sharp = np.zeros(len(v), bool)
+    sharp[corner_v[near & ok[corner_f]]] = True
+    todo = np.flatnonzero(sharp[corner_v])                  # corners of the sharp vertices
+    if len(todo) == 0:
+        return out.reshape(n_faces, 3, 3)
+
     order = np.argsort(corner_v, kind="stable")
     incident = corner_f[order]                              # faces of vertex 0, then of 1, ...
     degree = np.bincount(corner_v, minlength=len(v))
     first = np.cumsum(degree) - degree
-    counts = degree[corner_v]                               # pairs per corner
-    sums = np.zeros((3 * n_faces, 3))
+    counts = degree[corner_v[todo]]                         # pairs per corner to do
+    sums = np.zeros((len(todo), 3))
     ends = np.cumsum(counts)
     begin = 0
-    while begin < len(corner_v):
+    while begin < len(todo):
         base = ends[begin - 1] if begin else 0
         end = max(int(np.searchsorted(ends, base + PAIR_BATCH, side="right")), begin + 1)
         k = np.arange(begin, end)
         pair_k = np.repeat(k, counts[k])
         offsets = np.arange(len(pair_k)) - np.repeat(ends[k] - counts[k] - base, counts[k])
-        pair_g = incident[np.repeat(first[corner_v[k]], counts[k]) + offsets]
-        cos = np.einsum("ij,ij->i", unit[corner_f[pair_k]], unit[pair_g])
+        pair_g = incident[np.repeat(first[corner_v[todo[k]]], counts[k]) + offsets]
+        cos = np.einsum("ij,ij->i", unit[corner_f[todo[pair_k]]], unit[pair_g])
         keep = cos >= threshold
         local = pair_k[keep] - begin
         for axis in range(3):
@@ -107,9 +117,8 @@ def corner_normals(vertices: np.ndarray, faces: np.ndarray, crease_angle: float)
                                                 minlength=end - begin)
         begin = end
     norm = np.sqrt(np.einsum("ij,ij->i", sums, sums))
-    good = norm > np.maximum(length[corner_f], np.finfo(float).tiny) * 1e-12
-    out = vertex_normals(v, f)[corner_v]
-    out[good] = sums[good] / norm[good, None]
+    good = norm > np.maximum(length[corner_f[todo]], np.finfo(float).tiny) * 1e-12
+    out[todo[good]] = sums[good] / norm[good, None]
     return out.reshape(n_faces, 3, 3)
 
 

@@ -36,7 +36,7 @@ def png_bytes(image_or_scene, shading: str = "phong") -> bytes:
         return encode_png(render(thing, shading))
     if isinstance(thing, Mesh) or type(thing).__name__ == "Trimesh":
         return encode_png(render(framed_scene(thing), shading))
-    if isinstance(thing, np.ndarray) or isinstance(thing, (list, tuple)):
+    if isinstance(thing, (np.ndarray, list, tuple)):
         return encode_png(thing if isinstance(thing, np.ndarray) else np.asarray(thing))
     raise InvalidTypeError(f"image_or_scene: expected an (H, W, 3) image, a glphong.Scene, a Mesh or "
                            f"a trimesh.Trimesh, got {describe(thing)}")

@@ -246,7 +246,7 @@ def empty_image_message(scene: Scene) -> str:
     """Why a frame of `scene` may show nothing, for the warning and the CLI's error."""
     cam = scene.camera
     return (f"nothing was drawn: all {cam.width}x{cam.height} pixels are the background colour "
-            f"{scene.background.round(3).tolist()} (the mesh is outside the view or behind the "
+            f"{np.asarray(scene.background).round(3).tolist()} (the mesh is outside the view or behind the "
             f"camera, smaller than a pixel, has no faces with area, or is lit exactly as the "
             f"background)")
 

@@ -71,7 +71,7 @@ class Mesh:
         self._bounds = None
 
     @classmethod
-    def from_trimesh(cls, mesh, crease_angle: Optional[float] = None) -> "Mesh":
+    def from_trimesh(cls, mesh, crease_angle: float | None = None) -> Mesh:
         """A Mesh of a ``trimesh.Trimesh``: its vertices and faces as they are, its vertex
         colours where it has them (`visual.kind == "vertex"`)."""
         vertices, faces = getattr(mesh, "vertices", None), getattr(mesh, "faces", None)
@@ -79,7 +79,7 @@ class Mesh:
             raise InvalidTypeError(f"mesh: expected a trimesh.Trimesh, got {describe(mesh)}")
         colors = None
         visual = getattr(mesh, "visual", None)
-        if getattr(visual, "kind", None) == "vertex":
+        if visual is not None and getattr(visual, "kind", None) == "vertex":
             colors = np.asarray(visual.vertex_colors, dtype=np.uint8)
         return cls(np.asarray(vertices), np.asarray(faces), colors=colors, crease_angle=crease_angle)
 

@@ -81,7 +81,8 @@ def test_help_says_what_the_demo_is_and_how_the_course_framing_mirrors():
     top = run("--help").stdout
     assert "seed" not in top and "the course demo" in top
     render_help = " ".join(run("render", "--help").stdout.split())
-    assert "--course-framing" in render_help and "dog faces left here and right in `glphong demo" in render_help
+    assert "--course-framing" in render_help
+    assert "dog faces left here and right in `glphong demo" in render_help
     demo_help = " ".join(run("demo", "--help").stdout.split())
     assert "dog faces right here, left in `glphong render`" in demo_help
 

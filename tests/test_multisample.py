@@ -9,12 +9,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import backend_available
 
 import glphong
 from glphong.cpu.multisample import SAMPLE_POSITIONS
 from glphong.model import default_scene
-
-from conftest import backend_available
 
 
 def _msaa_renderer(samples):

@@ -143,7 +143,7 @@ def _clip_polygons(tris: np.ndarray):
 
 
 def viewport(clip: np.ndarray, width: int, height: int,
-             offset: Tuple[float, float] = (0.0, 0.0)) -> Tuple[np.ndarray, np.ndarray]:
+             offset: tuple[float, float] = (0.0, 0.0)) -> Tuple[np.ndarray, np.ndarray]:
     """Window coordinates (T, 3, 3) [x right, y down from the top edge, depth in [0, 1]] and
     1/w (T, 3) of clip coordinates (T, 3, 4): GL's perspective divide and viewport transform
     (depth range [0, 1]), with y flipped so that row 0 is the top of the picture.

@@ -14,8 +14,6 @@ counts are not reproduced: llvmpipe's 2x is a subset of its 4x buffer, not a 2x 
 
 from __future__ import annotations
 
-from typing import Dict, Tuple
-
 import numpy as np
 
 from ..errors import InvalidValueError
@@ -24,7 +22,7 @@ from .render import render_cpu
 
 #: Sample positions inside a pixel, GL window coordinates: (x right, y up) from the pixel's
 #: bottom-left corner, in sample order.
-SAMPLE_POSITIONS: Dict[int, Tuple[Tuple[float, float], ...]] = {
+SAMPLE_POSITIONS: dict[int, tuple[tuple[float, float], ...]] = {
     1: ((0.5, 0.5),),
     4: ((0.375, 0.125), (0.875, 0.375), (0.125, 0.625), (0.625, 0.875)),
 }
@@ -34,8 +32,9 @@ def sample_offsets(samples: int) -> np.ndarray:
     """(samples, 2) offsets from the pixel centre in the oracle's window axes (x right, y
     down), for the sample counts in `SAMPLE_POSITIONS`."""
     if samples not in SAMPLE_POSITIONS:
-        raise InvalidValueError(f"samples: the CPU renderer reproduces {' or '.join(map(str, SAMPLE_POSITIONS))} "
-                                f"samples a pixel (the GPU's sample pattern), got {samples}")
+        counts = " or ".join(map(str, SAMPLE_POSITIONS))
+        raise InvalidValueError(f"samples: the CPU renderer reproduces {counts} samples a pixel (the "
+                                f"GPU's sample pattern), got {samples}")
     pos = np.array(SAMPLE_POSITIONS[samples])
     return np.stack([pos[:, 0] - 0.5, 0.5 - pos[:, 1]], axis=1)  # GL's y up -> picture's y down
 

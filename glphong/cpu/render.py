@@ -11,7 +11,6 @@ from __future__ import annotations
 import sys
 from contextlib import contextmanager
 from functools import partial
-from typing import Tuple
 
 import numpy as np
 
@@ -53,7 +52,7 @@ def _progress():
 
 
 def _weights_at_centre(bary: np.ndarray, screen: np.ndarray, inv_w: np.ndarray,
-                       offset: Tuple[float, float]) -> np.ndarray:
+                       offset: tuple[float, float]) -> np.ndarray:
     """Perspective-correct weights (K, 3) found at a pixel's sample point (centre + offset)
     moved to the pixel centre, for triangles `screen` (K, 3, 3) with 1/w `inv_w` (K, 3): GL
     evaluates a multisampled fragment's attributes at the centre, extrapolating where the
@@ -71,7 +70,7 @@ def _weights_at_centre(bary: np.ndarray, screen: np.ndarray, inv_w: np.ndarray,
 
 
 def render_cpu(scene: Scene, shading: str = "phong", *,
-               offset: Tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+               offset: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
     """Render `scene` on the CPU: (height, width, 3) float32 in [0, 1], row 0 at the top.
 
     shading: "phong", "gouraud" or "flat" (CONVENTIONS 2). Same conventions as the GPU path:
