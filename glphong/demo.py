@@ -127,17 +127,14 @@ def write_demo(images: Images, out_dir: Union[str, os.PathLike], *,
 
 
 def cmd_demo(args) -> int:
-    from .cli import apply_overrides
-    from .io import load_scene
+    from .cli import input_scene
 
+    scene = input_scene(args)[0]  # the flags applied, a mesh file framed for --size
     if args.input is None:
-        from .model import default_scene
-        scene, course_framing, title = default_scene(), False, "built-in model"
+        course_framing, title = False, "built-in model"
     else:
-        scene = load_scene(args.input)
         course_framing = Path(args.input).suffix.lower() == ".npy"
         title = Path(args.input).name + (" (course framing)" if course_framing else "")
-    scene = apply_overrides(scene, args)
     start = time.perf_counter()
     images = demo_images(scene, course_framing=course_framing, backend=args.backend)
     elapsed = time.perf_counter() - start

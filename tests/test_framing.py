@@ -142,3 +142,14 @@ def test_frame_matches_what_a_mesh_file_gets(tmp_path):
     camera, lights = glphong.frame(tm, 320, 240)
     assert np.allclose(loaded.camera.eye, camera.eye) and loaded.camera.width == 320
     assert all(np.allclose(a.position, b.position) for a, b in zip(loaded.lights, lights))
+
+
+def test_demo_frames_a_mesh_file_for_its_size_too(tmp_path):
+    import trimesh
+    mesh = tmp_path / "wide.ply"
+    trimesh.creation.box((4.0, 1.0, 1.0)).export(mesh)
+    r = run("demo", mesh, "-o", tmp_path / "demo", "--size", "60x240", "--backend", "cpu")
+    assert r.returncode == 0, r.stderr
+    covered = np.any(np.asarray(Image.open(tmp_path / "demo" / "phong_all.png")) > 0, axis=2)
+    cols = np.nonzero(covered)[1]
+    assert cols.min() > 0 and cols.max() < 59

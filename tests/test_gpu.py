@@ -266,5 +266,6 @@ def test_multisampling_smooths_edges_and_leaves_the_inside_alone(gpu_renderer):
     assert np.all(silhouette[changed])             # and only edges: shading is once a pixel
     blend = smooth[..., 2][changed & ~mask]        # outside pixels now part sphere, part blue
     assert np.all((blend > 0.0) & (blend < 1.0))
-    with pytest.raises(ValueError, match=r"samples: expected one of 1, .*\(what this GL context allows\), got 1024"):
+    with pytest.raises(ValueError, match=r"samples: expected one of 1, .*\(what this GL context "
+                                         r"allows\), got 1024"):
         glphong.Renderer(gpu_renderer.backend, samples=1024)
