@@ -170,7 +170,7 @@ class Renderer:
             scene = _as_scene(scene)
         image = self._render(scene, shading, uniforms, dtype)
         if nothing_drawn(image, scene.background):
-            warnings.warn(empty_image_message(scene), EmptyImageWarning, stacklevel=2)
+            warnings.warn(empty_image_message(scene), EmptyImageWarning, stacklevel=_caller_level())
         return image
 
     def _render(self, scene: Scene, shading: str, uniforms, dtype) -> np.ndarray:
@@ -231,6 +231,15 @@ def _as_scene(scene) -> Scene:
         return framed_scene(scene)
     raise InvalidTypeError(f"scene: expected a glphong.Scene (or a Mesh or trimesh.Trimesh to "
                            f"frame), got {type(scene).__name__}")
+
+
+def _caller_level() -> int:
+    """The `stacklevel` that points a warning at the first caller outside glphong."""
+    import sys
+    frame, level = sys._getframe(1), 1
+    while frame is not None and frame.f_globals.get("__name__", "").startswith("glphong"):
+        frame, level = frame.f_back, level + 1
+    return level
 
 
 def nothing_drawn(image: np.ndarray, background) -> bool:

@@ -37,6 +37,8 @@ def register(subparsers) -> None:
     p.add_argument("--max-frac", type=_fraction, default=DEFAULT_MAX_FRAC, metavar="F",
                    help="largest fraction of pixels allowed over the tolerance, in [0, 1] "
                    "(default 0.005)")
+    p.add_argument("--samples", type=int, default=1, metavar="N",
+                   help="samples a pixel on both sides (1 or 4: the oracle reproduces the GPU's 4x)")
     p.add_argument("--check", action="store_true",
                    help="exit with status 1 when more pixels than --max-frac are over --tol")
     add_scene_options(p)
@@ -101,7 +103,7 @@ def report_picture(gpu: np.ndarray, cpu: np.ndarray, diff: Diff, gpu_label: str 
 def cmd_compare(args: argparse.Namespace) -> int:
     from .cli import input_scene
     from .compare import compare
-    from .cpu import render_cpu
+    from .cpu.multisample import render_cpu_multisample, sample_offsets
     from .io import save_image
 
     scene, file_shading = input_scene(args)
@@ -109,13 +111,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from .renderer import Renderer
 
     # Never the CPU fallback for the GPU side: that would compare the oracle with itself.
-    with Renderer(args.backend, cpu_fallback=False) as renderer:
+    sample_offsets(args.samples)  # a count the oracle reproduces, checked before any drawing
+    with Renderer(args.backend, cpu_fallback=False, samples=args.samples) as renderer:
         start = time.perf_counter()
         gpu = renderer.render(scene, shading)
         gpu_s = time.perf_counter() - start
         info = renderer.info
     start = time.perf_counter()
-    cpu = render_cpu(scene, shading)
+    cpu = render_cpu_multisample(scene, shading, args.samples)
     cpu_s = time.perf_counter() - start
     diff = compare(gpu, cpu)
     gpu_label = f"GPU: {info.get('backend')}, {str(info.get('renderer')).split(' (')[0]}"
@@ -125,7 +128,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     frac = diff.frac_over(tol)
     ok = frac <= args.max_frac
     h, w = gpu.shape[:2]
-    print(f"{args.output}: GPU | CPU | heat map, {w}x{h} {shading}")
+    samples = f", {args.samples} samples a pixel" if args.samples > 1 else ""
+    print(f"{args.output}: GPU | CPU | heat map, {w}x{h} {shading}{samples}")
     print(f"GPU  {info.get('backend')}: {info.get('renderer')}  {gpu_s * 1000:.0f} ms")
     print(f"CPU  NumPy oracle  {cpu_s * 1000:.0f} ms")
     print(f"max_abs   {diff.max_abs:.5f} ({diff.max_abs * 255:.1f}/255)")

@@ -93,3 +93,13 @@ def test_cli_samples_errors_are_one_line(tmp_path, backend, message):
     assert r.returncode == 1 and message in r.stderr, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
     assert not out.exists()
+
+
+def test_compare_command_checks_4x_against_4x(tmp_path):
+    if not backend_available("egl"):
+        pytest.skip("EGL unavailable")
+    r = subprocess.run([sys.executable, "-m", "glphong", "compare", "-o", str(tmp_path / "r.png"),
+                        "--size", "120x90", "--samples", "4", "--check"], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "120x90 phong, 4 samples a pixel" in r.stdout and "within" in r.stdout
