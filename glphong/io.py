@@ -223,8 +223,11 @@ def staged_folder(folder: Union[str, Path]) -> Iterator[Path]:
         raise GlphongError(f"{folder}: expected a folder, got a file")
     parent = folder.parent
     made = [p for p in (parent, *parent.parents) if not p.exists()]  # deepest first
-    parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=parent))
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=parent))
+    except OSError as exc:
+        raise GlphongError(f"{folder}: cannot write the folder: {exc.strerror or exc}") from None
     try:
         yield stage
         if folder.is_dir():
@@ -235,13 +238,18 @@ def staged_folder(folder: Union[str, Path]) -> Iterator[Path]:
         else:
             os.chmod(stage, 0o777 & ~_umask())  # mkdtemp makes 0700; the folder is an ordinary one
             os.rename(stage, folder)
-    except BaseException:
+    except BaseException as exc:
         shutil.rmtree(stage, ignore_errors=True)
         for p in made:
             try:
                 p.rmdir()
             except OSError:
                 break
+        # Errors name the folder the caller gave, never the temporary one.
+        if isinstance(exc, OSError):
+            raise GlphongError(f"{folder}: cannot write the folder: {exc.strerror or exc}") from None
+        if isinstance(exc, GlphongError) and str(stage) in str(exc):
+            raise GlphongError(str(exc).replace(str(stage), str(folder))) from None
         raise
     shutil.rmtree(stage, ignore_errors=True)  # what is left of it once its files moved
 

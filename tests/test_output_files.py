@@ -226,3 +226,21 @@ def test_gamma_is_applied_to_the_floats_before_quantising(tmp_path):
     assert len(levels) >= 60  # quantising first kept 14 of 64
     expected = np.rint(255 * ramp ** (1 / 2.2))
     assert np.array_equal(back[0, :, 0], expected)
+
+
+def test_demo_errors_name_the_folder_not_the_temporary(tmp_path, monkeypatch):
+    from PIL import Image as PILImage
+
+    from glphong.demo import write_demo
+
+    def full(self, fp, *args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    images = {(s, t): np.zeros((8, 8, 3)) for s in ("gouraud", "phong")
+              for t in ("ambient", "diffuse", "specular", "all")}
+    monkeypatch.setattr(PILImage.Image, "save", full)
+    with pytest.raises(glphong.GlphongError) as info:
+        write_demo(images, tmp_path / "demo")
+    assert str(info.value).startswith(str(tmp_path / "demo" / "gouraud_ambient.png"))
+    assert "No space left on device" in str(info.value) and ".tmp" not in str(info.value)
+    assert os.listdir(tmp_path) == []
