@@ -236,7 +236,10 @@ def _as_scene(scene) -> Scene:
 def _caller_level() -> int:
     """The `stacklevel` that points a warning at the first caller outside glphong."""
     import sys
-    frame, level = sys._getframe(1), 1
+    from types import FrameType
+
+    frame: FrameType | None = sys._getframe(1)
+    level = 1
     while frame is not None and frame.f_globals.get("__name__", "").startswith("glphong"):
         frame, level = frame.f_back, level + 1
     return level
