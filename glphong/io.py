@@ -198,6 +198,11 @@ def _write(fh: BinaryIO, data: bytes | Callable[[BinaryIO], None]) -> None:
         fh.write(data)
 
 
+def _naming(exc: OSError, path: Path) -> OSError:
+    """`exc` again, of the same type, naming `path` (not a temporary beside it)."""
+    return type(exc)(exc.errno, exc.strerror, str(path)) if exc.errno else exc
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
@@ -227,9 +232,11 @@ def staged_folder(folder: Union[str, Path]) -> Iterator[Path]:
         parent.mkdir(parents=True, exist_ok=True)
         stage = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=parent))
     except OSError as exc:
-        raise GlphongError(f"{folder}: cannot write the folder: {exc.strerror or exc}") from None
+        raise _naming(exc, folder) from None
+    in_block = True
     try:
         yield stage
+        in_block = False
         if folder.is_dir():
             for src in sorted(p for p in stage.rglob("*") if not p.is_dir()):
                 target = folder / src.relative_to(stage)
@@ -246,8 +253,8 @@ def staged_folder(folder: Union[str, Path]) -> Iterator[Path]:
             except OSError:
                 break
         # Errors name the folder the caller gave, never the temporary one.
-        if isinstance(exc, OSError):
-            raise GlphongError(f"{folder}: cannot write the folder: {exc.strerror or exc}") from None
+        if isinstance(exc, OSError) and not in_block:
+            raise _naming(exc, folder) from None
         if isinstance(exc, GlphongError) and str(stage) in str(exc):
             raise GlphongError(str(exc).replace(str(stage), str(folder))) from None
         raise

@@ -244,3 +244,15 @@ def test_demo_errors_name_the_folder_not_the_temporary(tmp_path, monkeypatch):
     assert str(info.value).startswith(str(tmp_path / "demo" / "gouraud_ambient.png"))
     assert "No space left on device" in str(info.value) and ".tmp" not in str(info.value)
     assert os.listdir(tmp_path) == []
+
+
+def test_staging_errors_name_the_folder(tmp_path, monkeypatch):
+    from glphong.io import staged_folder
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied", str(tmp_path / ".demo.abc123.tmp"))
+
+    monkeypatch.setattr("tempfile.mkdtemp", refuse)
+    with pytest.raises(PermissionError) as info, staged_folder(tmp_path / "demo"):
+        pass
+    assert info.value.filename == str(tmp_path / "demo") and ".tmp" not in str(info.value)
