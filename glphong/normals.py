@@ -72,6 +72,13 @@ def corner_normals(vertices: np.ndarray, faces: np.ndarray, crease_angle: float)
     every corner, bit for bit; so do a degenerate face's corners."""
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    return _corner_normals(v, f, crease_angle)[0].reshape(len(f), 3, 3)
+
+
+def _corner_normals(v: np.ndarray, f: np.ndarray, crease_angle: float):
+    """(corner normals (3F, 3), the corners (K,) of the vertices near an edge, the smooth
+    vertex normals (V, 3)): `corner_normals`' work; every other corner has its vertex's
+    smooth normal."""
     n_faces = len(f)
     weighted = face_normals(v, f)
     length = np.sqrt(np.einsum("ij,ij->i", weighted, weighted))
@@ -92,7 +99,7 @@ def corner_normals(vertices: np.ndarray, faces: np.ndarray, crease_angle: float)
     sharp[corner_v[near & ok[corner_f]]] = True
     todo = np.flatnonzero(sharp[corner_v])                  # corners of the sharp vertices
     if len(todo) == 0:
-        return out.reshape(n_faces, 3, 3)
+        return out, todo, smooth
 
     order = np.argsort(corner_v, kind="stable")
     incident = corner_f[order]                              # faces of vertex 0, then of 1, ...
@@ -119,31 +126,38 @@ def corner_normals(vertices: np.ndarray, faces: np.ndarray, crease_angle: float)
     norm = np.sqrt(np.einsum("ij,ij->i", sums, sums))
     good = norm > np.maximum(length[corner_f[todo]], np.finfo(float).tiny) * 1e-12
     out[todo[good]] = sums[good] / norm[good, None]
-    return out.reshape(n_faces, 3, 3)
+    return out, todo, smooth
 
 
 def split_sharp_edges(vertices: np.ndarray, faces: np.ndarray, crease_angle: float):
     """Split the vertices where faces meet at more than `crease_angle` degrees.
 
     Returns (faces (F, 3) int64 into the new vertices, source (V2,) int64: the original
-    vertex each new one copies, normals (V2, 3) unit). A vertex whose corners all get the
-    same normal (`corner_normals`) stays one vertex; unused vertices are kept, in order
-    after the used ones' copies, with their smooth normal."""
+    vertex each new one copies, normals (V2, 3) unit). The first V new vertices are the
+    original ones, in order (unused ones too, with their smooth normal); a vertex whose
+    corners get more than one normal (`corner_normals`) keeps the first and gets a copy
+    appended for each other."""
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    corners = corner_normals(v, f, crease_angle).reshape(-1, 3)
-    corner_v = f.ravel()
-    order = np.lexsort((corners[:, 2], corners[:, 1], corners[:, 0], corner_v))
-    sv, sn = corner_v[order], corners[order]
-    starts = np.ones(len(order), bool)  # a new vertex wherever the (vertex, normal) key changes
-    starts[1:] = (sv[1:] != sv[:-1]) | np.any(sn[1:] != sn[:-1], axis=1)
-    group = np.cumsum(starts) - 1
-    inverse = np.empty(len(order), np.int64)
-    inverse[order] = group
-    source = sv[starts]
-    normals = sn[starts]
-    unused = np.setdiff1d(np.arange(len(v)), source)
-    if len(unused):
-        source = np.concatenate([source, unused])
-        normals = np.concatenate([normals, vertex_normals(v, f)[unused]])
-    return inverse.reshape(-1, 3).astype(np.int64), source.astype(np.int64), normals
+    corners, todo, smooth = _corner_normals(v, f, crease_angle)
+    flat = f.ravel().copy()
+    normals = smooth.copy()
+    if len(todo) == 0:
+        return flat.reshape(-1, 3), np.arange(len(v), dtype=np.int64), normals
+    cv, cn = flat[todo], corners[todo]
+    order = np.lexsort((cn[:, 2], cn[:, 1], cn[:, 0], cv))
+    sv, sn = cv[order], cn[order]
+    new_vertex = np.ones(len(order), bool)   # the (vertex, normal) key changes here
+    new_vertex[1:] = np.any(sn[1:] != sn[:-1], axis=1) | (sv[1:] != sv[:-1])
+    first_of_vertex = np.ones(len(order), bool)
+    first_of_vertex[1:] = sv[1:] != sv[:-1]
+    group = np.cumsum(new_vertex) - 1        # each sorted corner's (vertex, normal) group
+    starts = np.flatnonzero(new_vertex)
+    extra = ~first_of_vertex[starts]         # groups beyond a vertex's first become copies
+    index = sv[starts].copy()
+    index[extra] = len(v) + np.arange(int(extra.sum()))
+    normals[sv[starts][~extra]] = sn[starts][~extra]
+    flat[todo[order]] = index[group]
+    source = np.concatenate([np.arange(len(v)), sv[starts][extra]])
+    normals = np.concatenate([normals, sn[starts][extra]])
+    return flat.reshape(-1, 3), source.astype(np.int64), normals
