@@ -9,22 +9,25 @@ as the oracle the GPU output is tested against.
     glphong.save_png(image, "bunny.png")
 """
 
-from .errors import (BackendUnavailable, GlphongError, InvalidTypeError, InvalidValueError,
-                     SceneFileError, SceneFileNotFoundError, ShaderError)
+from .errors import (BackendUnavailable, EmptyImageWarning, GlphongError, GlphongWarning,
+                     InvalidTypeError, InvalidValueError, SceneFileError, SceneFileNotFoundError,
+                     ShaderError)
 from .normals import vertex_normals
 from . import transforms
 from .scene import (Camera, DirectionalLight, Material, Mesh, Object, PointLight, Scene, Texture,
                     default_lights)
 from .renderer import BACKENDS, SHADINGS, Renderer, render
-from .io import load_scene, save_png
-from .frame import CHANNELS, Frame
+from .io import frame, load_mesh, load_scene, save_image, save_png
+from .notebook import show
+from .frames import CHANNELS, Frame
 from .compare import Diff, compare  # rebinds the name `compare` from the module to the function
 
 __version__ = "0.1.0"
 
 
-__all__ = ["BackendUnavailable", "GlphongError", "InvalidTypeError", "InvalidValueError",
-           "SceneFileError", "SceneFileNotFoundError", "ShaderError", "vertex_normals", "Camera",
-           "Material", "Mesh", "PointLight", "DirectionalLight", "Object", "Texture", "Scene",
-           "default_lights", "transforms", "BACKENDS", "SHADINGS", "Renderer",
-           "render", "load_scene", "save_png", "compare", "Diff", "Frame", "CHANNELS"]
+__all__ = ["BackendUnavailable", "EmptyImageWarning", "GlphongError", "GlphongWarning",
+           "InvalidTypeError", "InvalidValueError", "SceneFileError", "SceneFileNotFoundError",
+           "ShaderError", "vertex_normals", "Camera", "Material", "Mesh", "PointLight",
+           "DirectionalLight", "Object", "Texture", "Scene", "default_lights", "transforms",
+           "BACKENDS", "SHADINGS", "Renderer", "render", "frame", "load_mesh", "load_scene",
+           "save_image", "save_png", "show", "compare", "Diff", "Frame", "CHANNELS"]

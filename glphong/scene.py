@@ -15,7 +15,7 @@ import numpy as np
 
 from . import validate as _v
 from .errors import InvalidTypeError, InvalidValueError, describe
-from .normals import vertex_normals
+from .normals import split_sharp_edges, vertex_normals
 from .transforms import look_at, orthographic, perspective
 
 #: The largest image side the scene model accepts (a sanity bound, as large as any GL driver
@@ -40,13 +40,18 @@ class Mesh:
     from outside. colors: optional (V, 3) RGB in [0, 1] (uint8 is read as 0..255). normals:
     optional (V, 3) vertex normals; computed with `vertex_normals` (lazily, cached) when absent.
     uv: optional (V, 2) texture coordinates, origin at the texture's bottom-left corner, v up
-    (CONVENTIONS 10). The arrays are copied and made read-only, so a Mesh never changes after
-    it is built. Vertices are in the mesh's own space; an `Object` places it in the world.
+    (CONVENTIONS 10). crease_angle: optional, degrees in [0, 180]: where faces meet at more than
+    this angle the vertex is split (`glphong.normals.split_sharp_edges`), so the Mesh holds more
+    vertices, its faces re-indexed, colours and uv carried along, and the edge shades hard; None
+    (the default) keeps one smooth normal a vertex (CONVENTIONS 3). Not with `normals`.
+    The arrays are copied and made read-only, so a Mesh never changes after it is built.
+    Vertices are in the mesh's own space; an `Object` places it in the world.
     """
 
-    __slots__ = ("vertices", "faces", "colors", "uv", "_normals", "_bounds", "__weakref__")
+    __slots__ = ("vertices", "faces", "colors", "uv", "crease_angle", "_normals", "_bounds",
+                 "__weakref__")
 
-    def __init__(self, vertices, faces, colors=None, normals=None, uv=None):
+    def __init__(self, vertices, faces, colors=None, normals=None, uv=None, crease_angle=None):
         verts = _v.as_array("vertices", vertices, (-1, 3))
         if len(verts) == 0:
             raise InvalidValueError("vertices: expected at least one vertex, got an empty array")
@@ -60,12 +65,35 @@ class Mesh:
                                np.array([0.0, 0.0, 1.0]))
         if uv is not None:
             uv = _v.as_array("uv", uv, (len(verts), 2))
+        if crease_angle is not None:
+            if normals is not None:
+                raise InvalidValueError("crease_angle: expected None when normals are given (the "
+                                        f"normals decide the shading), got {crease_angle!r}")
+            crease_angle = _v.real("crease_angle", crease_angle, low=0, high=180)
+            faces, source, normals = split_sharp_edges(verts, faces, crease_angle)
+            verts = verts[source]
+            colors = None if colors is None else colors[source]
+            uv = None if uv is None else uv[source]
+        self.crease_angle = crease_angle
         self.vertices = _frozen(verts)
         self.faces = _frozen(faces)
         self.colors = None if colors is None else _frozen(colors)
         self.uv = None if uv is None else _frozen(uv)
         self._normals = None if normals is None else _frozen(normals)
         self._bounds = None
+
+    @classmethod
+    def from_trimesh(cls, mesh, crease_angle: float | None = None) -> Mesh:
+        """A Mesh of a ``trimesh.Trimesh``: its vertices and faces as they are, its vertex
+        colours where it has them (`visual.kind == "vertex"`)."""
+        vertices, faces = getattr(mesh, "vertices", None), getattr(mesh, "faces", None)
+        if vertices is None or faces is None:
+            raise InvalidTypeError(f"mesh: expected a trimesh.Trimesh, got {describe(mesh)}")
+        colors = None
+        visual = getattr(mesh, "visual", None)
+        if visual is not None and getattr(visual, "kind", None) == "vertex":
+            colors = np.asarray(visual.vertex_colors, dtype=np.uint8)
+        return cls(np.asarray(vertices), np.asarray(faces), colors=colors, crease_angle=crease_angle)
 
     @property
     def normals(self) -> np.ndarray:
@@ -88,9 +116,23 @@ class Mesh:
         return centre, float(np.linalg.norm(hi - lo) / 2)
 
     def __repr__(self) -> str:
+        crease = "" if self.crease_angle is None else f", crease_angle={self.crease_angle:g}"
         return (f"Mesh({len(self.vertices)} vertices, {len(self.faces)} faces, "
                 f"colors={'yes' if self.colors is not None else 'no'}, "
-                f"uv={'yes' if self.uv is not None else 'no'})")
+                f"uv={'yes' if self.uv is not None else 'no'}{crease})")
+
+
+def _is_trimesh(value) -> bool:
+    return type(value).__name__ == "Trimesh" and type(value).__module__.startswith("trimesh")
+
+
+def as_mesh(mesh, name: str = "mesh") -> Mesh:
+    """`mesh` if it is a `Mesh`; a ``trimesh.Trimesh`` made into one (`Mesh.from_trimesh`)."""
+    if isinstance(mesh, Mesh):
+        return mesh
+    if _is_trimesh(mesh):
+        return Mesh.from_trimesh(mesh)
+    raise InvalidTypeError(f"{name}: expected a glphong.Mesh or a trimesh.Trimesh, got {describe(mesh)}")
 
 
 def _faces(name: str, faces, n_vertices: int) -> np.ndarray:
@@ -429,8 +471,7 @@ class Object(_ValueEquality):
     name: Optional[str] = None
 
     def __post_init__(self):
-        if not isinstance(self.mesh, Mesh):
-            raise InvalidTypeError(f"mesh: expected a glphong.Mesh, got {describe(self.mesh)}")
+        object.__setattr__(self, "mesh", as_mesh(self.mesh))
         if not isinstance(self.material, Material):
             raise InvalidTypeError(f"material: expected a glphong.Material, got {describe(self.material)}")
         m = np.eye(4) if self.transform is None else _transform(self.transform)
@@ -500,8 +541,7 @@ class Scene(_ValueEquality):
             raise InvalidTypeError(f"material: expected a glphong.Material, got {describe(material)}")
         material = Material() if material is None else material
         if mesh is not _NO_MESH:  # the one-mesh keyword of earlier releases, and replace(mesh=)
-            if not isinstance(mesh, Mesh):
-                raise InvalidTypeError(f"mesh: expected a glphong.Mesh, got {describe(mesh)}")
+            mesh = as_mesh(mesh, "mesh")
             if objects is not None:
                 current = _objects_tuple(objects, material)
                 if len(current) > 1:
@@ -516,6 +556,8 @@ class Scene(_ValueEquality):
         if objects is None:
             raise InvalidTypeError("objects: expected a glphong.Mesh or a sequence of glphong.Object, "
                                    "got None")
+        if _is_trimesh(objects):
+            objects = as_mesh(objects, "objects")
         if isinstance(objects, Mesh):
             objs: Tuple[Object, ...] = (_implicit_object(objects, material),)
         else:
@@ -612,6 +654,12 @@ class Scene(_ValueEquality):
             object.__setattr__(self, "_world_lights", cached)
         return cached
 
+    def _repr_png_(self) -> bytes:
+        """A small preview for notebooks (`glphong.notebook.preview`), as PNG bytes."""
+        from .io import encode_png
+        from .notebook import preview
+        return encode_png(preview(self))
+
     def clip_range(self) -> Tuple[float, float]:
         """(near, far): the camera's own, or a range that encloses the scene's bounding sphere
         as seen along the view direction (with a margin; near > 0 for a perspective camera)."""
@@ -677,6 +725,8 @@ def _objects_tuple(objects, material: Material) -> Tuple[Object, ...]:
         raise InvalidValueError("objects: expected at least one object, got an empty sequence")
     out = []
     for i, item in enumerate(items):
+        if _is_trimesh(item):
+            item = as_mesh(item, f"objects[{i}]")
         if isinstance(item, Mesh):
             item = _implicit_object(item, material) if len(items) == 1 else Object(item, material)
         elif not isinstance(item, Object):

@@ -51,12 +51,34 @@ def _progress():
         bar.close()
 
 
-def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
+def _weights_at_centre(bary: np.ndarray, screen: np.ndarray, inv_w: np.ndarray,
+                       offset: tuple[float, float]) -> np.ndarray:
+    """Perspective-correct weights (K, 3) found at a pixel's sample point (centre + offset)
+    moved to the pixel centre, for triangles `screen` (K, 3, 3) with 1/w `inv_w` (K, 3): GL
+    evaluates a multisampled fragment's attributes at the centre, extrapolating where the
+    centre lies outside the triangle."""
+    affine = bary / inv_w
+    affine /= affine.sum(axis=1, keepdims=True)
+    x, y = screen[..., 0], screen[..., 1]
+    area2 = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0])
+    nxt, prv = [1, 2, 0], [2, 0, 1]
+    ddx = (y[:, nxt] - y[:, prv]) / area2[:, None]  # d(weight k)/dx: opposite edge's normal
+    ddy = (x[:, prv] - x[:, nxt]) / area2[:, None]
+    affine = affine - ddx * offset[0] - ddy * offset[1]
+    weights = affine * inv_w
+    return weights / weights.sum(axis=1, keepdims=True)
+
+
+def render_cpu(scene: Scene, shading: str = "phong", *,
+               offset: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
     """Render `scene` on the CPU: (height, width, 3) float32 in [0, 1], row 0 at the top.
 
     shading: "phong", "gouraud" or "flat" (CONVENTIONS 2). Same conventions as the GPU path:
     pixel-centre sampling, llvmpipe's fill rule, perspective-correct interpolation, a 24-bit
-    depth buffer with test LESS, no back-face culling.
+    depth buffer with test LESS, no back-face culling. offset: (dx, dy) pixels (x right, y
+    down): one sample of a multisampled frame, as GL draws it: coverage and depth are tested
+    at each pixel's centre plus the offset (`viewport`), the surface found there is shaded at
+    the pixel centre (`render_cpu_multisample` averages these frames).
     """
     _v.choice("shading", shading, SHADINGS)
     cam = scene.camera
@@ -73,7 +95,7 @@ def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
 
     with _progress() as advance:
         pieces = clip_triangles(transform(mesh.vertices, scene.mvp())[faces])
-        screen, inv_w = viewport(pieces.clip, width, height)
+        screen, inv_w = viewport(pieces.clip, width, height, offset)
         pieces = pieces._replace(clip=np.empty((0, 3, 4)))  # only parent and corners are needed from here on
         done = [0]
 
@@ -84,6 +106,8 @@ def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
         depth = resolve_depth(rasterize(screen, width, height, inv_w, progress=raster_progress),
                               width, height)
         pixel, piece, bary = depth.visible()
+        if offset[0] or offset[1]:
+            bary = _weights_at_centre(bary, screen[piece], inv_w[piece], offset)
         tri, bary = pieces.in_parent(piece, bary)
 
         if shading == "gouraud":
