@@ -16,7 +16,8 @@ from . import transforms
 from .scene import (Camera, DirectionalLight, Material, Mesh, Object, PointLight, Scene, Texture,
                     default_lights)
 from .renderer import BACKENDS, SHADINGS, Renderer, render
-from .io import load_scene, save_png
+from .io import save_png
+from .loader import load_scene
 from .frame import CHANNELS, Frame
 from .compare import Diff, compare  # rebinds the name `compare` from the module to the function
 

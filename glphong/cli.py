@@ -9,117 +9,11 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from dataclasses import replace
-from typing import TYPE_CHECKING, Optional, Sequence, Tuple
+from typing import Optional, Sequence
 
 from .errors import GlphongError
-
-if TYPE_CHECKING:
-    from .scene import Scene
-
-from .renderer import BACKENDS as BACKEND_CHOICES  # noqa: E402  (one list, in renderer.py)
-
-
-# -- argument types --------------------------------------------------------------------------------
-
-def _floats(text: str, count: int, what: str) -> tuple:
-    parts = text.replace(" ", "").split(",")
-    try:
-        values = tuple(float(p) for p in parts)
-    except ValueError:
-        values = ()
-    if len(values) != count:
-        raise argparse.ArgumentTypeError(f"expected {what} as {count} comma-separated numbers, got {text!r}")
-    return values
-
-
-def vec3_arg(text: str) -> tuple:
-    return _floats(text, 3, "x,y,z")
-
-
-def size_arg(text: str) -> tuple:
-    try:
-        w, h = (int(p) for p in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 640x480, got {text!r}") from None
-    if w <= 0 or h <= 0:
-        raise argparse.ArgumentTypeError(f"expected positive sizes, got {text!r}")
-    return w, h
-
-
-def light_arg(text: str):
-    from .scene import PointLight
-
-    pos, _, color = text.partition(":")
-    position = _floats(pos, 3, "a light position x,y,z")
-    intensity = _floats(color, 3, "a light colour r,g,b") if color else (1.0, 1.0, 1.0)
-    try:
-        return PointLight(position, intensity)
-    except GlphongError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-def add_scene_options(p: argparse.ArgumentParser) -> None:
-    """The flags that override what a scene input gives (shared by render, compare, ...)."""
-    p.add_argument("--size", type=size_arg, metavar="WxH", help="image size in pixels")
-    p.add_argument("--eye", type=vec3_arg, metavar="X,Y,Z", help="camera position")
-    p.add_argument("--target", type=vec3_arg, metavar="X,Y,Z", help="point the camera looks at")
-    p.add_argument("--up", type=vec3_arg, metavar="X,Y,Z", help="camera up direction")
-    p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view in degrees")
-    p.add_argument("--light", type=light_arg, action="append", metavar="X,Y,Z[:R,G,B]",
-                   help="a point light (repeat for more); replaces the input's lights")
-    for name in ("ka", "kd", "ks", "shininess"):
-        p.add_argument(f"--{name}", type=float, help=f"material {name}")
-    p.add_argument("--background", type=vec3_arg, metavar="R,G,B", help="background colour in [0, 1]")
-
-
-def input_scene(args) -> Tuple["Scene", Optional[str]]:
-    """(the scene of args.input, or the built-in model, with the override flags applied;
-    the shading the input names, or None). A scene file is read once, mesh and all."""
-    from .io import load_scene
-
-    shading = None
-    if args.input is None:
-        from .model import default_scene
-        scene = default_scene()
-    elif str(args.input).lower().endswith(".toml"):
-        from .scenefile import read_scene_file
-        read = read_scene_file(args.input)
-        scene, shading = read.scene, read.shading
-    else:
-        scene = load_scene(args.input)
-    return apply_overrides(scene, args), shading
-
-
-def scene_from_args(args) -> "Scene":
-    """The scene part of `input_scene`."""
-    return input_scene(args)[0]
-
-
-def apply_overrides(scene, args):
-    """`scene` with the camera, lights, material and background flags of `args` applied."""
-    cam = scene.camera
-    changes = {}
-    if getattr(args, "size", None):
-        changes["width"], changes["height"] = args.size
-        if cam.fov_x is not None:  # a pinhole camera: keep its vertical view, follow the new aspect
-            changes["fov_x"] = None
-    for flag, field in (("eye", "eye"), ("target", "target"), ("up", "up"), ("fov", "fov_y")):
-        value = getattr(args, flag, None)
-        if value is not None:
-            changes[field] = value
-            if field == "fov_y":
-                changes["fov_x"] = None
-    if changes:
-        cam = replace(cam, **changes)
-    material = scene.material
-    mat_changes = {k: getattr(args, k) for k in ("ka", "kd", "ks", "shininess")
-                   if getattr(args, k, None) is not None}
-    if mat_changes:
-        material = replace(material, **mat_changes)
-    lights = tuple(args.light) if getattr(args, "light", None) else scene.lights
-    background = args.background if getattr(args, "background", None) else scene.background
-    return replace(scene, camera=cam, material=material, lights=lights, background=background)
+from .options import (BACKEND_CHOICES, add_scene_options, apply_overrides, input_scene,  # noqa: F401
+                      light_arg, scene_from_args, size_arg, sun_arg, vec3_arg)
 
 
 # -- commands ---------------------------------------------------------------------------------------
@@ -142,9 +36,8 @@ def cmd_render(args) -> int:
 
 
 def cmd_info(args) -> int:
-    from .gpu.context import GL_BACKENDS
-    from .renderer import Renderer
     from .errors import BackendUnavailable
+    from .renderer import GL_BACKENDS, Renderer
 
     for name in GL_BACKENDS:
         try:

@@ -127,8 +127,8 @@ def write_demo(images: Images, out_dir: Union[str, os.PathLike], *,
 
 
 def cmd_demo(args) -> int:
-    from .cli import apply_overrides
-    from .io import load_scene
+    from .loader import load_scene
+    from .options import apply_overrides
 
     if args.input is None:
         from .model import default_scene
@@ -150,7 +150,7 @@ def cmd_demo(args) -> int:
 
 def register(subparsers) -> None:
     """Add the ``demo`` sub-command to the ``glphong`` command line."""
-    from .cli import BACKEND_CHOICES, add_scene_options
+    from .options import BACKEND_CHOICES, add_scene_options
 
     p = subparsers.add_parser("demo", help="the seed's demo: Gouraud and Phong, each lighting "
                               "term alone and all three (8 images + a contact sheet)")

@@ -1,4 +1,5 @@
-"""Reading scenes (mesh files, course ``.npy`` scenes) and writing PNG images."""
+"""Reading mesh files (through `glphong.readers`) and course ``.npy`` scenes, default framing, and
+writing PNG images. `glphong.loader.load_scene` reads any scene input by its suffix."""
 
 from __future__ import annotations
 
@@ -7,15 +8,20 @@ import os
 import shutil
 import tempfile
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
-from typing import Iterator, Union
+from typing import TYPE_CHECKING, Iterator, Optional, Tuple, Union
 
 import numpy as np
 
 from . import validate as _v
 from .errors import (GlphongError, InvalidTypeError, InvalidValueError, SceneFileError,
                      SceneFileNotFoundError)
-from .scene import Camera, Material, Mesh, PointLight, Scene
+from .scene import Camera, Material, Mesh, Object, PointLight, Scene
+from .scene import default_lights as camera_lights
+
+if TYPE_CHECKING:
+    from .readers.gltf import FileCamera
 
 PathLike = Union[str, os.PathLike]
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
@@ -135,57 +141,96 @@ def staged_folder(folder: Union[str, Path]) -> Iterator[Path]:
 
 # -- scenes ---------------------------------------------------------------------------------------
 
-def load_scene(path: PathLike) -> Scene:
-    """Read a scene: a mesh file trimesh reads (OBJ, PLY, STL, OFF, GLB), framed from its
-    bounding sphere with a default light rig; a course ``.npy`` scene (CONVENTIONS 7); or a
-    ``.toml`` scene file. Errors name the file and what is wrong."""
-    if not isinstance(path, (str, os.PathLike)):
-        raise InvalidTypeError(f"path: expected a file path, got {type(path).__name__}")
-    path = Path(path)
-    if not path.exists():
-        raise SceneFileNotFoundError(f"{path}: no such file")
-    if path.is_dir():
-        raise SceneFileError(f"{path}: is a folder, expected a scene or mesh file")
-    suffix = path.suffix.lower()
-    if suffix == ".npy":
-        return load_course_scene(path)
-    if suffix == ".toml":
-        from .scenefile import load_toml_scene
-        return load_toml_scene(path)
-    if suffix in MESH_SUFFIXES:
-        return framed_scene(load_mesh(path))
-    raise SceneFileError(f"{path}: unknown file type {suffix or '(none)'!r}; expected one of "
-                         f".npy, .toml, {', '.join(MESH_SUFFIXES)}")
-
-
-def load_mesh(path: PathLike) -> Mesh:
-    """A `Mesh` from a mesh file, with its vertex colours where the file has them."""
+def load_objects(path: PathLike) -> Tuple[Tuple[Object, ...], Optional["FileCamera"]]:
+    """The objects of a mesh file, and its camera where it holds one (glTF): a glTF or GLB
+    file's node tree (`glphong.readers.gltf`), an OBJ's material groups with their MTL
+    (`glphong.readers.obj`), one object for PLY, STL and OFF (two-sided: CONVENTIONS 9).
+    A mesh placed by several nodes is one `Mesh` in several Objects. Errors name the file."""
     path = Path(path)
     if not path.is_file():
         raise SceneFileNotFoundError(f"{path}: no such file")
+    suffix = path.suffix.lower()
     try:
         import trimesh
-        loaded = trimesh.load(str(path), force="mesh", process=False)
+        loaded = trimesh.load(str(path), process=False)
     except Exception as exc:  # trimesh raises many types for a corrupt file
         raise SceneFileError(f"{path}: cannot read the mesh ({type(exc).__name__}: {exc})") from None
-    faces = getattr(loaded, "faces", None)
-    vertices = getattr(loaded, "vertices", None)
-    if faces is None or vertices is None or len(faces) == 0 or len(vertices) == 0:
+    parts = loaded.geometry.values() if hasattr(loaded, "graph") else [loaded]
+    if not any(len(getattr(part, "faces", None) if getattr(part, "faces", None) is not None else ())
+               for part in parts):
         raise SceneFileError(f"{path}: holds no triangles")
-    colors = None
-    visual = getattr(loaded, "visual", None)
-    if visual is not None and getattr(visual, "kind", None) == "vertex":
-        vc = np.asarray(visual.vertex_colors, dtype=np.uint8)  # RGBA: Mesh drops the alpha
-        if vc.shape[0] == len(vertices):
-            colors = vc
+    camera = None
     try:
-        return Mesh(np.asarray(vertices), np.asarray(faces), colors=colors)
+        if suffix in (".gltf", ".glb"):
+            from .readers.gltf import GltfError, read_gltf
+            try:
+                contents = read_gltf(path, loaded)
+            except GltfError as exc:
+                raise SceneFileError(f"{path}: {exc}") from None
+            objects, camera = contents.objects, contents.camera
+        elif suffix == ".obj":
+            from .readers.obj import read_obj
+            objects = read_obj(path, loaded)
+        else:
+            objects = from_trimesh_scene(loaded)
+    except (SceneFileError, SceneFileNotFoundError):
+        raise
     except GlphongError as exc:
         raise SceneFileError(f"{path}: {exc}") from None
+    return objects, camera
 
 
-def default_camera(mesh: Mesh, width: int = 512, height: int = 512, fov_y: float = 35.0) -> Camera:
-    """A camera that frames the mesh's bounding sphere from the front (+z), a little above."""
+def from_trimesh_scene(tm_scene) -> Tuple[Object, ...]:
+    """The `Object`s of a ``trimesh.Scene`` (or one ``trimesh.Trimesh``): one per node
+    placing a triangle geometry, with its world transform and name; shared geometry stays one
+    `Mesh`. See `glphong.readers.meshes.from_trimesh_scene`."""
+    from .readers.meshes import from_trimesh_scene as convert
+
+    return convert(tm_scene)
+
+
+def mesh_file_scene(path: PathLike, width: int = 512, height: int = 512) -> Scene:
+    """The `Scene` of a mesh file (`load_objects`): seen from its own camera where it holds
+    one, else framed by `default_camera` around all its objects; lit by the camera-fixed rig
+    `glphong.scene.default_lights` (it stays in front as the camera moves). A file of one
+    untransformed mesh gives a one-mesh scene (its material is `scene.material`)."""
+    objects, file_camera = load_objects(path)
+    one = objects[0] if len(objects) == 1 else None
+    if one is not None and np.array_equal(one.transform, np.eye(4)):
+        scene = framed_scene(one.mesh, width, height, lights=camera_lights(), material=one.material)
+    else:
+        scene = framed_scene(objects, width, height, lights=camera_lights())
+    if file_camera is not None:
+        try:
+            scene = replace(scene, camera=file_camera.camera(width, height, scene.bounding_sphere()[0]))
+        except GlphongError as exc:
+            raise SceneFileError(f"{path}: camera {file_camera.name or ''}: {exc}") from None
+    return scene
+
+
+def load_mesh(path: PathLike) -> Mesh:
+    """A `Mesh` from a mesh file of one object, with its vertex colours and uv where the file
+    has them; a glTF node's transform is applied to the vertices. A file of several objects
+    is an error: `load_objects` (or `glphong.load_scene`) gives them."""
+    path = Path(path)
+    objects, _ = load_objects(path)
+    if len(objects) != 1:
+        raise SceneFileError(f"{path}: holds {len(objects)} objects, expected one mesh; "
+                             f"glphong.load_scene reads them all")
+    obj = objects[0]
+    mesh = obj.mesh
+    m = obj.transform
+    if np.array_equal(m, np.eye(4)):  # type: ignore[arg-type]
+        return mesh
+    normals = mesh.normals @ obj.normal_matrix.T
+    return Mesh(mesh.vertices @ m[:3, :3].T + m[:3, 3], mesh.faces, colors=mesh.colors,  # type: ignore[index]
+                normals=normals, uv=mesh.uv)
+
+
+def default_camera(mesh: Union[Mesh, Scene], width: int = 512, height: int = 512,
+                   fov_y: float = 35.0) -> Camera:
+    """A camera that frames the bounding sphere of a mesh, or of a scene's objects (world
+    space), from the front (+z), a little above."""
     centre, radius = mesh.bounding_sphere()
     radius = max(radius, 1e-6)
     half = math.radians(min(fov_y, fov_y * width / height) / 2)
@@ -196,8 +241,10 @@ def default_camera(mesh: Mesh, width: int = 512, height: int = 512, fov_y: float
                   height=height)
 
 
-def default_lights(mesh: Mesh) -> tuple:
-    """A key light above right of the camera, a dimmer fill from the left, a rim light behind."""
+def default_lights(mesh: Union[Mesh, Scene]) -> tuple:
+    """World point lights around a mesh's or a scene's bounding sphere (what scene files
+    without [[lights]] get): a key light above right, a dimmer fill from the left, a rim
+    light behind. Mesh files get the camera-fixed `glphong.scene.default_lights` instead."""
     centre, radius = mesh.bounding_sphere()
     radius = max(radius, 1e-6)
     return (PointLight(centre + radius * np.array([2.5, 3.0, 3.5]), (0.85, 0.85, 0.8)),
@@ -205,10 +252,22 @@ def default_lights(mesh: Mesh) -> tuple:
             PointLight(centre + radius * np.array([0.0, 2.0, -4.0]), (0.25, 0.25, 0.25)))
 
 
-def framed_scene(mesh: Mesh, width: int = 512, height: int = 512) -> Scene:
-    """`mesh` with `default_camera`, `default_lights` and the default material."""
-    return Scene(mesh, default_camera(mesh, width, height), default_lights(mesh), Material(),
+def framed_scene(mesh, width: int = 512, height: int = 512, *, lights=None,
+                 material: Optional[Material] = None) -> Scene:
+    """`mesh` (a `Mesh`, a sequence of `Object`s, or a ``trimesh.Trimesh`` or
+    ``trimesh.Scene``) with `default_camera` framing all of it, `lights` (default: the world
+    rig `default_lights` of its bounds) and `material` (default `Material()`; a bare Mesh's)."""
+    if not isinstance(mesh, (Mesh, Object, list, tuple)) and (hasattr(mesh, "graph") or
+                                                              hasattr(mesh, "faces")):
+        mesh = from_trimesh_scene(mesh)
+    probe = Scene(mesh, _PROBE_CAMERA, (), material)
+    return Scene(probe.objects, default_camera(probe, width, height),
+                 default_lights(probe) if lights is None else lights, probe.material,
                  ambient=(0.2, 0.2, 0.2), background=(0.0, 0.0, 0.0))
+
+
+#: Stands in for the camera while the bounds of a scene to be framed are taken.
+_PROBE_CAMERA = Camera((0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
 
 
 COURSE_KEYS = ("verts", "vertex_colors", "face_indices", "cam_eye", "cam_up", "cam_lookat",

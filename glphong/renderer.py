@@ -14,13 +14,17 @@ from typing import Dict, List, Optional, Union
 import numpy as np
 
 from .errors import BackendUnavailable, GlphongError, InvalidTypeError, InvalidValueError
+from .gpu.context import GL_BACKENDS
+from .gpu.programs import builtin_shader_dir
+from .limits import MAX_CPU_PIXELS, SHADINGS
 from .scene import Scene
 from . import validate as _v
 
 BACKENDS = ("auto", "egl", "osmesa", "cpu")
-SHADINGS = ("phong", "gouraud", "flat")
-#: The CPU oracle's largest frame (8192 x 8192): its per-pixel buffers stay under ~3 GB.
-MAX_CPU_PIXELS = 8192 * 8192
+# The faces (the command line, the tweak page) take GL_BACKENDS (the GL backends, in the order
+# "auto" tries them) and builtin_shader_dir from here: they talk to the entry layer, not to gpu/.
+__all__ = ["Renderer", "render", "shared_renderer", "BACKENDS", "GL_BACKENDS", "SHADINGS",
+           "MAX_CPU_PIXELS", "builtin_shader_dir"]
 _warned_cpu_fallback = False
 
 
@@ -55,8 +59,6 @@ class Renderer:
         self.shader_dir = shader_dir
         if backend == "cpu":
             return
-        from .gpu.context import GL_BACKENDS
-
         if device_index is not None:
             device_index = _v.integer("device_index", device_index, low=0)
         self._device_index = device_index
@@ -83,7 +85,7 @@ class Renderer:
         self.backend = "cpu"
 
     def _open_gpu(self, name: str):
-        from .gpu.context import open_context
+        from .gpu.backends import open_context
         from .gpu.renderer import GPURenderer
 
         gl = open_context(name, device_index=self._device_index)

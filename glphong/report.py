@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from .gpu.context import GL_BACKENDS
+from .renderer import GL_BACKENDS
 
 #: CONVENTIONS 6: at least 99.5% of pixels within 2/255.
 DEFAULT_TOL_STEPS = 2.0
@@ -15,7 +15,7 @@ DEFAULT_MAX_FRAC = 0.005
 
 def register(subparsers) -> None:
     """Add the ``compare`` sub-command to the ``glphong`` argument parser."""
-    from .cli import add_scene_options
+    from .options import add_scene_options
     from .renderer import SHADINGS
 
     p = subparsers.add_parser("compare", help="render on the GPU and on the CPU oracle and "
@@ -37,7 +37,7 @@ def register(subparsers) -> None:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .cli import input_scene
+    from .options import input_scene
     from .compare import compare, side_by_side
     from .cpu import render_cpu
     from .io import save_png

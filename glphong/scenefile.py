@@ -1,6 +1,6 @@
-"""Scene files: a mesh with its camera, lights, material and render settings, in TOML.
+"""Scene files: meshes placed as objects, with the camera, lights, materials and render settings, in TOML.
 
-    # scene.toml: every key but `mesh` is optional
+    # scene.toml: every key is optional but the meshes (`mesh`, or [[objects]])
     mesh = "bunny.ply"              # relative to this file; OBJ, PLY, STL, OFF, GLB, glTF
     shading = "phong"               # phong | gouraud | flat (glphong render's --shading wins)
     size = [640, 480]               # width, height in pixels
@@ -13,18 +13,36 @@
     up = [0, 1, 0]
     fov = 35                        # vertical field of view in degrees, or a pinhole:
     # focal = 70, sensor_width = 15, sensor_height = 15
+    # projection = "orthographic", height = 2   (the view's full height in world units)
     # near = 0.01, far = 10
 
-    [material]
+    [material]                      # the material of `mesh`
     ka = 0.1, kd = 0.8, ks = 0.5, shininess = 32
     color = [0.8, 0.8, 0.8]         # used where the mesh has no vertex colours
+    # texture = "wood.png", wrap = "repeat" (or "clamp", "mirror"), two_sided = false
 
     [[lights]]                      # repeat for more; no [[lights]] at all: the default rig
-    position = [1, 1, 1]
+    type = "point"                  # the default; position, intensity, attenuation = [c, l, q],
+    position = [1, 1, 1]            #   space = "world" | "camera"
     intensity = [1, 1, 1]
+    # type = "directional", direction = [-1, -1, -1]  (the way the light travels)
+
+Instead of `mesh` (and [material]), any number of objects, drawn together:
+
+    [[objects]]
+    mesh = "floor.obj"              # each part of the file (OBJ material groups, glTF nodes)
+    name = "floor"                  #   becomes an object placed by this entry's transform
+    scale = [4, 1, 4]               # transform = [[4x4 rows]], or any of translate = [x, y, z],
+    translate = [0, -1, 0]          #   rotate = [degrees, ax, ay, az], scale = s or [sx, sy, sz],
+    [objects.material]              #   composed as translate @ rotate @ scale
+    color = [0.5, 0.5, 0.5]         # keys as [material]; they override the file's materials
+
+A mesh file that brings its own materials (OBJ + MTL, glTF) keeps them except for the keys
+given; one without (PLY, STL, OFF, OBJ without MTL) takes the table, with `Material`'s defaults.
 
 `load_toml_scene` gives the `Scene`; `read_scene_file` also gives the render settings (the
-shading). Unknown keys and wrong types raise `SceneFileError` naming the file and the key.
+shading). Unknown keys and wrong types raise `SceneFileError` naming the file, the table and
+the key, what was expected and what was given.
 """
 
 from __future__ import annotations
@@ -35,12 +53,17 @@ import sys
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Optional, Union
+from typing import List, Optional, Tuple, Union
 
+import numpy as np
+
+from . import transforms
 from . import validate as _v
 from .errors import (GlphongError, InvalidTypeError, InvalidValueError, SceneFileError,
                      SceneFileNotFoundError)
-from .scene import Camera, Material, PointLight, Scene
+from .io import default_camera, default_lights, load_objects
+from .readers.meshes import MESH_FILE_MATERIAL
+from .scene import WRAP_MODES, Camera, DirectionalLight, Material, Object, PointLight, Scene, Texture
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -50,10 +73,14 @@ else:  # pragma: no cover - exercised on Python < 3.11 only
 PathLike = Union[str, os.PathLike]
 
 #: The keys each table may hold.
-TOP_KEYS = ("mesh", "shading", "size", "ambient", "background", "camera", "material", "lights")
-CAMERA_KEYS = ("eye", "target", "up", "fov", "focal", "sensor_width", "sensor_height", "near", "far")
-MATERIAL_KEYS = ("ka", "kd", "ks", "shininess", "color")
-LIGHT_KEYS = ("position", "intensity")
+TOP_KEYS = ("mesh", "objects", "shading", "size", "ambient", "background", "camera", "material",
+            "lights")
+CAMERA_KEYS = ("eye", "target", "up", "fov", "focal", "sensor_width", "sensor_height", "near", "far",
+               "projection", "height")
+MATERIAL_KEYS = ("ka", "kd", "ks", "shininess", "color", "texture", "wrap", "two_sided")
+OBJECT_KEYS = ("mesh", "name", "transform", "translate", "rotate", "scale", "material")
+LIGHT_KEYS = ("type", "position", "direction", "intensity", "attenuation", "space")
+LIGHT_TYPES = ("point", "directional")
 #: The shading modes a scene file may name (a mode of your own: pass --shading).
 FILE_SHADINGS = ("phong", "gouraud", "flat")
 
@@ -86,32 +113,144 @@ def scene_file_shading(path: Optional[PathLike]) -> Optional[str]:
 
 def read_scene_file(path: PathLike) -> SceneFile:
     """Read a ``.toml`` scene file: the scene and its render settings. Errors name the file
-    and the key: unknown keys, wrong types or ranges, a mesh that does not exist."""
-    from .io import default_camera, default_lights, load_mesh
-
+    and the key: unknown keys, wrong types or ranges, a mesh or texture that does not exist."""
     path = Path(path)
     data = _read_toml(path)
     with _naming(path):
         _known("", data, TOP_KEYS)
-        mesh_path = _mesh_path(path, data)
+        entries = _entries(path, data)
         shading = _shading(data)
         width, height = _size(data.get("size", [512, 512]))
         camera_table = _table("camera", data.get("camera"), CAMERA_KEYS)
-        material = _material(_table("material", data.get("material"), MATERIAL_KEYS))
         lights = _lights(data["lights"]) if "lights" in data else None
         ambient = _vec3("ambient", data.get("ambient", [0.2, 0.2, 0.2]), nonnegative=True)
         background = _vec3("background", data.get("background", [0.0, 0.0, 0.0]), unit_range=True)
-    try:
-        mesh = load_mesh(mesh_path)
-    except GlphongError as exc:
-        kind = SceneFileNotFoundError if isinstance(exc, FileNotFoundError) else SceneFileError
-        raise kind(f"{path}: mesh: {exc}") from None
+    objects: List[Object] = []
+    for entry in entries:
+        try:
+            parts, _ = load_objects(entry.mesh)
+        except GlphongError as exc:
+            kind = SceneFileNotFoundError if isinstance(exc, FileNotFoundError) else SceneFileError
+            raise kind(f"{path}: {entry.where}mesh: {exc}") from None
+        with _naming(path):
+            objects.extend(entry.place(parts))
     with _naming(path):
-        camera = _camera(camera_table, default_camera(mesh, width, height))
+        if len(objects) == 1 and entries[0].bare and np.array_equal(objects[0].transform, np.eye(4)):
+            # one mesh, as scene files have always had it: the material is the scene's
+            probe = Scene(objects[0].mesh, _PROBE_CAMERA, (), objects[0].material)
+        else:
+            probe = Scene(objects, _PROBE_CAMERA, ())
+        camera = _camera(camera_table, default_camera(probe, width, height))
         if lights is None:
-            lights = default_lights(mesh)
-        scene = Scene(mesh, camera, lights, material, ambient=ambient, background=background)
+            lights = default_lights(probe)
+        scene = Scene(probe.objects, camera, lights, probe.material, ambient=ambient,
+                      background=background)
     return SceneFile(path, scene, shading)
+
+
+#: Stands in for the camera while the bounds of the objects are taken for the default framing.
+_PROBE_CAMERA = Camera((0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
+
+
+@dataclass(frozen=True)
+class _Entry:
+    """One mesh to place: its file, the entry's transform, material table and name."""
+
+    mesh: Path
+    where: str                       # "objects[2]." or "" (the top-level mesh), for messages
+    transform: Optional[np.ndarray]
+    material: Optional[dict]
+    folder: Path
+    name: Optional[str] = None
+    bare: bool = False               # the top-level `mesh` with no transform
+
+    def place(self, parts) -> List[Object]:
+        placed = []
+        for part in parts:
+            material = _material(self.material, part.material, self.folder,
+                                 f"{self.where}material" if self.where else "material")
+            transform = part.transform if self.transform is None else self.transform @ part.transform
+            name = self.name if self.name is not None and len(parts) == 1 else (
+                f"{self.name}/{part.name}" if self.name is not None else part.name)
+            placed.append(Object(part.mesh, material, transform, name=name))
+        return placed
+
+
+def _entries(path: Path, data: dict) -> List[_Entry]:
+    if "mesh" in data and "objects" in data:
+        raise InvalidValueError("mesh, objects: expected either mesh (one mesh) or [[objects]], got both")
+    if "objects" not in data:
+        if "mesh" not in data:
+            raise InvalidValueError('mesh: missing; expected the path of a mesh file, such as '
+                                    'mesh = "model.ply", or [[objects]] tables')
+        table = _table("material", data.get("material"), MATERIAL_KEYS)
+        return [_Entry(_mesh_path(path, data["mesh"], "mesh"), "", None, table, path.parent, bare=True)]
+    if "material" in data:
+        raise InvalidValueError("material: applies to the top-level mesh; with [[objects]], give "
+                                "each object its [objects.material]")
+    items = data["objects"]
+    if not isinstance(items, list) or not items or not all(isinstance(t, dict) for t in items):
+        raise InvalidTypeError(f"objects: expected an array of tables ([[objects]]), got {_given(items)}")
+    entries = []
+    for i, table in enumerate(items):
+        where = f"objects[{i}]"
+        _known(where, table, OBJECT_KEYS)
+        if "mesh" not in table:
+            raise InvalidValueError(f'{where}.mesh: missing; expected the path of a mesh file, such '
+                                    f'as mesh = "model.ply"')
+        name = table.get("name")
+        if name is not None and not isinstance(name, str):
+            raise InvalidTypeError(f"{where}.name: expected a string, got {_given(name)}")
+        material = _table(f"{where}.material", table.get("material"), MATERIAL_KEYS)
+        entries.append(_Entry(_mesh_path(path, table["mesh"], f"{where}.mesh"), f"{where}.",
+                              _object_transform(where, table), material, path.parent, name))
+    return entries
+
+
+def _object_transform(where: str, table: dict) -> Optional[np.ndarray]:
+    """The entry's `transform`, or translate @ rotate @ scale of the keys given (None: none)."""
+    parts = [k for k in ("translate", "rotate", "scale") if k in table]
+    if "transform" in table:
+        if parts:
+            raise InvalidValueError(f"{where}.transform, {where}.{parts[0]}: expected either a "
+                                    f"transform matrix or translate/rotate/scale, got both")
+        value = table["transform"]
+        if not (isinstance(value, list) and len(value) == 4 and all(
+                isinstance(row, list) and len(row) == 4 and all(_is_number(x) for x in row)
+                for row in value)):
+            raise InvalidTypeError(f"{where}.transform: expected 4 rows of 4 numbers, such as "
+                                   f"[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], got "
+                                   f"{_given(value)}")
+        from .scene import _transform
+        with _v.renamed({"transform": f"{where}.transform"}):
+            return _transform(np.array(value, dtype=np.float64))
+    if not parts:
+        return None
+    m = np.eye(4)
+    if "translate" in table:
+        m = m @ transforms.translate(*_vec3(f"{where}.translate", table["translate"]))
+    if "rotate" in table:
+        value = table["rotate"]
+        if not (isinstance(value, list) and len(value) == 4 and all(_is_number(x) for x in value)):
+            raise InvalidTypeError(f"{where}.rotate: expected [degrees, x, y, z] such as "
+                                   f"[30, 0, 1, 0], got {_given(value)}")
+        if not any(value[1:]):
+            raise InvalidValueError(f"{where}.rotate: expected a non-zero axis, got {value[1:]}")
+        m = m @ transforms.rotate(float(value[0]), tuple(float(x) for x in value[1:]))
+    if "scale" in table:
+        value = table["scale"]
+        if _is_number(value):
+            factors: Tuple[float, ...] = (float(value),) * 3
+        else:
+            factors = tuple(_vec3(f"{where}.scale", value).tolist())
+        if any(f == 0 for f in factors):
+            raise InvalidValueError(f"{where}.scale: expected non-zero factors, got {value}")
+        m = m @ transforms.scale(*factors)
+    return m
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
 # -- reading and checking ------------------------------------------------------------------------
@@ -164,19 +303,21 @@ def _table(name: str, value, keys) -> Optional[dict]:
     return value
 
 
-def _mesh_path(path: Path, data: dict) -> Path:
-    if "mesh" not in data:
-        raise InvalidValueError('mesh: missing; expected the path of a mesh file, such as '
-                                'mesh = "model.ply"')
-    name = data["mesh"]
+def _mesh_path(path: Path, name, key: str) -> Path:
+    return _file_path(path.parent, name, key, path)
+
+
+def _file_path(folder: Path, name, key: str, path: Optional[Path] = None) -> Path:
+    """`name` (a string, relative to the scene file's folder) as an existing file's path."""
     if not isinstance(name, str) or not name:
-        raise InvalidTypeError(f"mesh: expected a file path (a string), got {_given(name)}")
-    mesh_path = Path(name).expanduser()
-    if not mesh_path.is_absolute():
-        mesh_path = path.parent / mesh_path
-    if not mesh_path.is_file():
-        raise SceneFileNotFoundError(f"{path}: mesh: {str(mesh_path)!r} does not exist")
-    return mesh_path
+        raise InvalidTypeError(f"{key}: expected a file path (a string), got {_given(name)}")
+    file = Path(name).expanduser()
+    if not file.is_absolute():
+        file = folder / file
+    if not file.is_file():
+        prefix = f"{path}: " if path is not None else ""
+        raise SceneFileNotFoundError(f"{prefix}{key}: {str(file)!r} does not exist")
+    return file
 
 
 def _number(key: str, value, **bounds) -> float:
@@ -223,6 +364,27 @@ def _camera(table: Optional[dict], default: Camera) -> Camera:
         if key in table:
             fields[key] = _number(f"camera.{key}", table[key], low=0, low_open=True)
     pinhole = [k for k in ("focal", "sensor_width", "sensor_height") if k in table]
+    projection = table.get("projection", "perspective")
+    if projection not in ("perspective", "orthographic"):
+        raise InvalidValueError(f"camera.projection: expected 'perspective' or 'orthographic', got "
+                                f"{_given(projection)}")
+    if projection == "orthographic" or "height" in table:
+        if projection != "orthographic":
+            raise InvalidValueError('camera.height: applies to projection = "orthographic", got a '
+                                    'perspective camera')
+        given = [k for k in ["fov"] + pinhole if k in table]
+        if given:
+            raise InvalidValueError(f"camera.{given[0]}: an orthographic camera takes height, not "
+                                    f"a field of view")
+        if "height" not in table:
+            raise InvalidValueError("camera.height: missing; an orthographic camera needs the "
+                                    "view's full height in world units, such as height = 2")
+        fields["height_world"] = _number("camera.height", table["height"], low=0, low_open=True)
+        fields["projection"] = "orthographic"
+        for key in ("near", "far"):  # an orthographic view may start behind the eye
+            if key in table:
+                fields[key] = _number(f"camera.{key}", table[key])
+        return replace(default, **fields)
     if pinhole and "fov" in table:
         raise InvalidValueError(f"camera.fov, camera.{pinhole[0]}: expected either fov or a pinhole "
                              f"(focal, sensor_width, sensor_height), got both")
@@ -241,13 +403,47 @@ def _camera(table: Optional[dict], default: Camera) -> Camera:
     return replace(default, **fields)
 
 
-def _material(table: Optional[dict]) -> Material:
+def _material(table: Optional[dict], base: Material, folder: Path, where: str) -> Material:
+    """The material of one part: the file's own (OBJ + MTL, glTF) with the table's keys
+    replacing its values, or, for a mesh file without materials, the table over `Material`'s
+    defaults. `texture` is an image file relative to the scene file."""
+    if base is MESH_FILE_MATERIAL:
+        base = Material()
     if table is None:
-        return Material()
-    fields = {k: _number(f"material.{k}", table[k], low=0) for k in MATERIAL_KEYS[:4] if k in table}
+        return base
+    fields: dict = {k: _number(f"{where}.{k}", table[k], low=0) for k in MATERIAL_KEYS[:4] if k in table}
     if "color" in table:
-        fields["color"] = _vec3("material.color", table["color"], unit_range=True)
-    return Material(**fields)
+        fields["color"] = _vec3(f"{where}.color", table["color"], unit_range=True)
+    if "two_sided" in table:
+        if not isinstance(table["two_sided"], bool):
+            raise InvalidTypeError(f"{where}.two_sided: expected true or false, got "
+                                   f"{_given(table['two_sided'])}")
+        fields["two_sided"] = table["two_sided"]
+    wrap = table.get("wrap", "repeat")
+    if wrap not in WRAP_MODES:
+        raise InvalidValueError(f"{where}.wrap: expected one of {', '.join(map(repr, WRAP_MODES))}, "
+                                f"got {_given(wrap)}")
+    if "texture" in table:
+        fields["texture"] = _texture(_file_path(folder, table["texture"], f"{where}.texture"), wrap,
+                                     f"{where}.texture")
+    elif "wrap" in table:
+        if base.texture is None:
+            raise InvalidValueError(f"{where}.wrap: applies to a texture, and this material has none")
+        fields["texture"] = Texture(base.texture.image, wrap)
+    return replace(base, **fields)
+
+
+def _texture(file: Path, wrap: str, key: str) -> Texture:
+    from PIL import Image, UnidentifiedImageError
+
+    from .readers.meshes import texture_from_image
+
+    try:
+        with Image.open(file) as image:
+            image.load()
+            return texture_from_image(image, wrap)
+    except (OSError, UnidentifiedImageError) as exc:
+        raise InvalidValueError(f"{key}: {str(file)!r} is not an image Pillow reads ({exc})") from None
 
 
 def _lights(items) -> tuple:
@@ -255,10 +451,31 @@ def _lights(items) -> tuple:
         raise InvalidTypeError(f"lights: expected an array of tables ([[lights]]), got {_given(items)}")
     lights = []
     for i, table in enumerate(items):
-        _known(f"lights[{i}]", table, LIGHT_KEYS)
-        if "position" not in table:
-            raise InvalidValueError(f"lights[{i}].position: missing; expected 3 numbers")
-        lights.append(PointLight(_vec3(f"lights[{i}].position", table["position"]),
-                                 _vec3(f"lights[{i}].intensity", table.get("intensity", 1.0),
-                                       nonnegative=True)))
+        where = f"lights[{i}]"
+        _known(where, table, LIGHT_KEYS)
+        kind = table.get("type", "point")
+        if kind not in LIGHT_TYPES:
+            raise InvalidValueError(f"{where}.type: expected one of {', '.join(map(repr, LIGHT_TYPES))}, "
+                                    f"got {_given(kind)}")
+        space = table.get("space", "world")
+        if space not in ("world", "camera"):
+            raise InvalidValueError(f"{where}.space: expected 'world' or 'camera', got {_given(space)}")
+        intensity = _vec3(f"{where}.intensity", table.get("intensity", 1.0), nonnegative=True)
+        needed, other = ("position", "direction") if kind == "point" else ("direction", "position")
+        if other in table:
+            raise InvalidValueError(f"{where}.{other}: applies to a {'directional' if kind == 'point' else 'point'} "
+                                    f"light, this one is type = {kind!r}")
+        if needed not in table:
+            raise InvalidValueError(f"{where}.{needed}: missing; expected 3 numbers")
+        vector = _vec3(f"{where}.{needed}", table[needed])
+        if kind == "directional":
+            if "attenuation" in table:
+                raise InvalidValueError(f"{where}.attenuation: applies to a point light, this one "
+                                        f"is type = 'directional'")
+            with _v.renamed({"light direction": f"{where}.direction"}):
+                lights.append(DirectionalLight(vector, intensity, space))
+            continue
+        attenuation = _vec3(f"{where}.attenuation", table.get("attenuation", [1.0, 0.0, 0.0]))
+        with _v.renamed({"light attenuation": f"{where}.attenuation"}):
+            lights.append(PointLight(vector, intensity, attenuation, space))
     return tuple(lights)

@@ -10,6 +10,7 @@ from PIL import Image
 
 import glphong
 from glphong.io import course_dict, course_scene, to_uint8
+from scene_support import needs_scene_renderer
 
 
 def test_png_is_8_bit_rgb_with_round_255_i(tmp_path):
@@ -177,6 +178,7 @@ def test_unreadable_and_missing_files(tmp_path):
         glphong.load_scene(bad_obj)
 
 
+@needs_scene_renderer  # mesh files are lit by the camera-fixed directional rig
 def test_a_mesh_file_is_framed_and_lit(tmp_path):
     import trimesh
     path = tmp_path / "box.stl"

@@ -17,7 +17,7 @@ import numpy as np
 from .. import validate as _v
 from ..normals import face_normals
 from ..errors import InvalidValueError
-from ..renderer import MAX_CPU_PIXELS, SHADINGS
+from ..limits import MAX_CPU_PIXELS, SHADINGS
 from ..scene import Scene
 from .clip import clip_triangles, transform, viewport
 from .raster import rasterize, resolve_depth

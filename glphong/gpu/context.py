@@ -1,8 +1,8 @@
 """Headless OpenGL contexts behind one small interface.
 
-`open_context(name)` returns a `GLContext`: a moderngl context plus the knowledge of how to
-make it current. Backends are chosen by argument, never by an environment variable read at
-import time. Library paths can be overridden (``GLPHONG_EGL_LIBRARY``,
+`glphong.gpu.backends.open_context(name)` returns a `GLContext`: a moderngl context plus
+the knowledge of how to make it current. Backends are chosen by argument, never by an
+environment variable read at import time. Library paths can be overridden (``GLPHONG_EGL_LIBRARY``,
 ``GLPHONG_OSMESA_LIBRARY``), read when a context is opened.
 """
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import threading
-from typing import Dict, Iterator, Optional
+from typing import Dict, Iterator
 
 from ..errors import BackendUnavailable
 
@@ -71,17 +71,6 @@ class GLContext:
 
 class ContextLost(BackendUnavailable):
     """The context can no longer be made current; a new one may work."""
-
-
-def open_context(name: str, *, device_index: Optional[int] = None) -> GLContext:
-    """Start backend `name` ("egl" or "osmesa"); raise `BackendUnavailable` if it cannot."""
-    if name == "egl":
-        from .egl import open_egl
-        return open_egl(device_index=device_index)
-    if name == "osmesa":
-        from .osmesa import open_osmesa
-        return open_osmesa()
-    raise BackendUnavailable(f"backend: expected one of {GL_BACKENDS}, got {name!r}")
 
 
 def unavailable(backend: str, library: str, what: str) -> BackendUnavailable:

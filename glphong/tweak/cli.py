@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..gpu.context import GL_BACKENDS
+from ..renderer import GL_BACKENDS
 
 #: The page and the watch edit GLSL: a backend that runs it.
 GL_BACKEND_CHOICES = ("auto",) + GL_BACKENDS
@@ -37,7 +37,7 @@ _interval = _bounded(float, 0.01, 60, "seconds between 0.01 and 60")
 
 def register(subparsers) -> None:
     """Add ``tweak`` and ``watch`` to glphong's sub-command parsers."""
-    from ..cli import add_scene_options
+    from ..options import add_scene_options
 
     p = _scene_command(subparsers, "tweak", "a live page: sliders, camera and GLSL editing",
                        "Serve a local page showing the live render: switch shading, drag "
@@ -82,7 +82,7 @@ def cmd_tweak(args) -> int:
     import threading
     import webbrowser
 
-    from ..cli import input_scene
+    from ..options import input_scene
     from ..errors import GlphongError
 
     try:
@@ -119,7 +119,7 @@ def cmd_tweak(args) -> int:
 
 
 def cmd_watch(args) -> int:
-    from ..cli import scene_from_args
+    from ..options import scene_from_args
     from ..errors import InvalidValueError
     from .watch import Watcher
 

@@ -46,7 +46,7 @@ _COMMENTS = re.compile(r"//[^\n]*|/\*.*?\*/", re.S)
 def initial_sources(shader_dir: Union[str, Path, None] = None) -> Dict[str, str]:
     """{file name: text} of the built-in programs, with the files of `shader_dir` (if given)
     replacing or adding to them."""
-    from ..gpu.programs import builtin_shader_dir
+    from ..renderer import builtin_shader_dir
 
     sources: Dict[str, str] = {}
     for folder in [builtin_shader_dir()] + ([Path(shader_dir)] if shader_dir else []):

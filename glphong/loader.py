@@ -1,0 +1,42 @@
+"""`load_scene`: any scene input by its suffix (the face over `glphong.io` and `glphong.scenefile`).
+
+A module of its own so that the readers stay below it: `glphong.io` (mesh files, course files)
+and `glphong.scenefile` (TOML, which reads its meshes through `glphong.io`) import nothing here.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Union
+
+from .errors import InvalidTypeError, SceneFileError, SceneFileNotFoundError
+from .io import MESH_SUFFIXES, load_course_scene, mesh_file_scene
+from .scene import Scene
+
+PathLike = Union[str, os.PathLike]
+
+
+def load_scene(path: PathLike) -> Scene:
+    """Read a scene: a mesh file (glTF/GLB with its node tree, materials and camera; OBJ with
+    its MTL; PLY, STL, OFF), seen from the file's camera or framed around all its objects and
+    lit by the camera-fixed default rig (`glphong.io.mesh_file_scene`); a course ``.npy`` scene
+    (CONVENTIONS 7); or a ``.toml`` scene file (`glphong.scenefile`). Errors name the file and
+    what is wrong."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise InvalidTypeError(f"path: expected a file path, got {type(path).__name__}")
+    path = Path(path)
+    if not path.exists():
+        raise SceneFileNotFoundError(f"{path}: no such file")
+    if path.is_dir():
+        raise SceneFileError(f"{path}: is a folder, expected a scene or mesh file")
+    suffix = path.suffix.lower()
+    if suffix == ".npy":
+        return load_course_scene(path)
+    if suffix == ".toml":
+        from .scenefile import load_toml_scene
+        return load_toml_scene(path)
+    if suffix in MESH_SUFFIXES:
+        return mesh_file_scene(path)
+    raise SceneFileError(f"{path}: unknown file type {suffix or '(none)'!r}; expected one of "
+                         f".npy, .toml, {', '.join(MESH_SUFFIXES)}")

@@ -1,0 +1,158 @@
+"""trimesh objects to the scene model: `mesh_from_trimesh`, `from_trimesh_scene`, `texture_from_image`.
+
+A ``trimesh.Scene`` keeps a graph of nodes, each placing one geometry with a 4x4 transform
+(trimesh composes a file's transforms parent to child); a geometry placed by several nodes
+becomes ONE `Mesh` in several `Object`s, so it uploads once (CONVENTIONS 9).
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from ..errors import InvalidTypeError, InvalidValueError, describe
+from ..scene import Material, Mesh, Object, Texture
+from .materials import phong_from_mtl, phong_from_pbr
+
+#: Material of a mesh whose file carries none (OBJ, PLY, STL, OFF: no two-sided flag, so
+#: they load two-sided: CONVENTIONS 9).
+MESH_FILE_MATERIAL = Material(two_sided=True)
+
+
+def texture_from_image(image, wrap="repeat") -> Texture:
+    """A `Texture` of a Pillow image (as trimesh gives them) or an image array: 8-bit modes
+    as uint8 RGB (palette images expanded), 16-bit ones as floats in [0, 1]; texels as
+    stored, without an sRGB decode (CONVENTIONS 10)."""
+    if isinstance(image, np.ndarray):
+        return Texture(image, wrap)
+    mode = getattr(image, "mode", None)
+    if mode is None or not hasattr(image, "convert"):
+        raise InvalidTypeError(f"texture: expected a Pillow image or an image array, got {describe(image)}")
+    if mode in ("I;16", "I;16B", "I;16L", "I"):
+        arr = np.asarray(image, dtype=np.float64)
+        return Texture(np.clip(arr / (65535.0 if mode.startswith("I;16") else max(arr.max(), 1.0)),
+                               0.0, 1.0), wrap)
+    if mode == "F":
+        return Texture(np.clip(np.asarray(image, dtype=np.float64), 0.0, 1.0), wrap)
+    return Texture(np.asarray(image.convert("RGB")), wrap)
+
+
+def _unit_colors(values, n: int) -> np.ndarray | None:
+    """(n, 3) floats in [0, 1] of per-vertex colours as trimesh stores them (uint8 RGBA, or a
+    glTF COLOR_0 accessor: floats, or normalised 8/16-bit integers); None if not per vertex."""
+    arr = np.asarray(values)
+    if arr.ndim != 2 or arr.shape[0] != n or arr.shape[1] not in (3, 4):
+        return None
+    if arr.dtype == np.uint8:
+        rgb = arr[:, :3] / 255.0
+    elif arr.dtype == np.uint16:
+        rgb = arr[:, :3] / 65535.0
+    else:
+        rgb = arr[:, :3].astype(np.float64)
+    return np.clip(rgb, 0.0, 1.0)
+
+
+def mesh_from_trimesh(tm, *, normals: bool = False) -> Mesh:
+    """A `Mesh` of a ``trimesh.Trimesh``: vertices and faces as they are, its per-vertex
+    colours (vertex colours, or the colours a textured glTF primitive keeps beside its uv),
+    its uv where it has a texture visual (trimesh gives them bottom-left, v up: CONVENTIONS
+    10), and its vertex normals when `normals` (the file gave them)."""
+    vertices, faces = getattr(tm, "vertices", None), getattr(tm, "faces", None)
+    if vertices is None or faces is None:
+        raise InvalidTypeError(f"mesh: expected a trimesh.Trimesh, got {describe(tm)}")
+    vertices = np.asarray(vertices, dtype=np.float64)
+    n = len(vertices)
+    visual = getattr(tm, "visual", None)
+    kind = getattr(visual, "kind", None)
+    colors = uv = None
+    if kind == "vertex":
+        colors = _unit_colors(visual.vertex_colors, n)
+    elif kind == "texture" or hasattr(visual, "uv"):
+        extra = getattr(visual, "vertex_attributes", None) or {}
+        if "color" in extra:
+            colors = _unit_colors(extra["color"], n)
+        raw_uv = getattr(visual, "uv", None)
+        if raw_uv is not None and len(raw_uv) == n:
+            uv = np.asarray(raw_uv, dtype=np.float64)[:, :2]
+    given = np.asarray(tm.vertex_normals) if normals else None
+    return Mesh(vertices, np.asarray(faces), colors=colors, normals=given, uv=uv)
+
+
+def material_from_trimesh(tm) -> Material:
+    """The Phong `Material` of a trimesh geometry's own material, by the rules of
+    `glphong.readers.materials`: a PBR one (glTF) by `phong_from_pbr`, a simple one (OBJ's
+    MTL) by `phong_from_mtl`; no material: `MESH_FILE_MATERIAL`. Values come as trimesh
+    keeps them (8-bit colours); the glTF and OBJ readers read the files' own numbers."""
+    visual = getattr(tm, "visual", None)
+    mat = getattr(visual, "material", None) if getattr(visual, "kind", None) == "texture" else None
+    if mat is None:
+        return MESH_FILE_MATERIAL
+    has_uv = getattr(visual, "uv", None) is not None
+    if hasattr(mat, "baseColorFactor") or hasattr(mat, "metallicFactor"):
+        factor = getattr(mat, "baseColorFactor", None)
+        base = (1.0, 1.0, 1.0) if factor is None else np.asarray(factor, dtype=np.float64)[:3] / (
+            255.0 if np.asarray(factor).dtype == np.uint8 else 1.0)
+        image = getattr(mat, "baseColorTexture", None)
+        metallic = getattr(mat, "metallicFactor", None)
+        roughness = getattr(mat, "roughnessFactor", None)
+        return phong_from_pbr(base, 1.0 if metallic is None else metallic,
+                              1.0 if roughness is None else roughness,
+                              texture=texture_from_image(image) if image is not None and has_uv else None,
+                              double_sided=bool(getattr(mat, "doubleSided", False)))
+
+    def colour(name):
+        value = getattr(mat, name, None)
+        return None if value is None else np.asarray(value, dtype=np.float64)[:3] / 255.0
+
+    image = getattr(mat, "image", None)
+    return phong_from_mtl(colour("ambient"), colour("diffuse"), colour("specular"),
+                          getattr(mat, "glossiness", None),
+                          texture=texture_from_image(image) if image is not None and has_uv else None)
+
+
+def from_trimesh_scene(tm_scene, material_for: Callable[[str, object], Material] | None = None,
+                       mesh_for: Callable[[str, object], Mesh] | None = None) -> tuple[Object, ...]:
+    """The `Object`s of a ``trimesh.Scene`` (or one ``trimesh.Trimesh``): one per node that
+    places a triangle geometry, with that node's world transform and name; a geometry placed
+    by several nodes is one `Mesh` (and one `Material`) shared by their Objects. Points and
+    lines are not drawn; a node whose transform is singular (a zero scale hides it) neither.
+
+    material_for(geometry_name, geometry) and mesh_for(...) replace `material_from_trimesh`
+    and `mesh_from_trimesh` (the file readers pass the file's own numbers)."""
+    if not hasattr(tm_scene, "graph"):
+        if getattr(tm_scene, "faces", None) is None:
+            raise InvalidTypeError(f"scene: expected a trimesh.Scene or trimesh.Trimesh, got "
+                                   f"{describe(tm_scene)}")
+        mesh = mesh_for("mesh", tm_scene) if mesh_for else mesh_from_trimesh(tm_scene)
+        material = material_for("mesh", tm_scene) if material_for else material_from_trimesh(tm_scene)
+        return (Object(mesh, material),)
+    cache: dict[str, tuple[Mesh, Material]] = {}
+    objects = []
+    for node in tm_scene.graph.nodes_geometry:
+        transform, name = tm_scene.graph[node]
+        geometry = tm_scene.geometry.get(name)
+        faces = getattr(geometry, "faces", None)
+        if faces is None or len(faces) == 0:
+            continue
+        linear = np.asarray(transform, dtype=np.float64)[:3, :3]
+        if abs(float(np.linalg.det(linear))) <= 1e-12 * max(float(np.abs(linear).max()), 1e-300) ** 3:
+            continue
+        if name not in cache:
+            mesh = mesh_for(name, geometry) if mesh_for else mesh_from_trimesh(geometry)
+            material = material_for(name, geometry) if material_for else material_from_trimesh(geometry)
+            if material.texture is not None and mesh.uv is None:
+                material = _untextured(material)
+            cache[name] = (mesh, material)
+        mesh, material = cache[name]
+        objects.append(Object(mesh, material, np.asarray(transform, dtype=np.float64), name=str(node)))
+    if not objects:
+        raise InvalidValueError("scene: holds no triangles")
+    return tuple(objects)
+
+
+def _untextured(material: Material) -> Material:
+    """A texture needs texture coordinates: without them the material draws its colour."""
+    from dataclasses import replace
+
+    return replace(material, texture=None)

@@ -1,0 +1,160 @@
+"""OBJ files with their MTL materials: `read_obj` gives one object per material group.
+
+trimesh reads the geometry, split by ``usemtl`` (one geometry per material, its uv as OBJ
+writes them: bottom-left origin, v up, CONVENTIONS 10). The MTL files named by ``mtllib`` are
+read here for the numbers as written (trimesh rounds colours to 8 bits and fills in values a
+file leaves out): Ka, Kd, Ks, Ns, illum and map_Kd, mapped by
+`glphong.readers.materials.phong_from_mtl`. Objects come in the order their ``usemtl`` first
+appears.
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ..scene import Material, Object, Texture
+from .materials import phong_from_mtl
+from .meshes import (
+    MESH_FILE_MATERIAL,
+    from_trimesh_scene,
+    material_from_trimesh,
+    mesh_from_trimesh,
+    texture_from_image,
+)
+
+#: map_Kd options and how many values each takes (the file name follows them).
+_MAP_OPTIONS = {"-blendu": 1, "-blendv": 1, "-bm": 1, "-boost": 1, "-cc": 1, "-clamp": 1,
+                "-imfchan": 1, "-mm": 2, "-o": 3, "-s": 3, "-t": 3, "-texres": 1, "-type": 1}
+
+
+def parse_mtl(path: Path) -> dict[str, dict]:
+    """{material name: {"Ka", "Kd", "Ks": (3,) or absent, "Ns", "illum", "map_Kd": (file
+    path, clamp)}} of an MTL file. Lines it does not use are skipped."""
+    materials: dict[str, dict] = {}
+    current: dict | None = None
+    text = path.read_text(encoding="utf-8", errors="replace")
+    for raw in text.splitlines():
+        line = raw.strip()
+        if not line or line.startswith("#"):
+            continue
+        key, _, rest = line.partition(" ")
+        rest = rest.strip()
+        if key == "newmtl":
+            current = materials.setdefault(rest, {})
+            continue
+        if current is None:
+            continue
+        try:
+            if key in ("Ka", "Kd", "Ks"):
+                values = [float(v) for v in rest.split()]
+                if len(values) in (1, 3):
+                    current[key] = np.array(values * (3 if len(values) == 1 else 1))
+            elif key == "Ns":
+                current["Ns"] = float(rest.split()[0])
+            elif key == "illum":
+                current["illum"] = int(float(rest.split()[0]))
+            elif key == "map_Kd":
+                current["map_Kd"] = _map_file(rest, path.parent)
+        except (ValueError, IndexError):
+            continue  # a malformed value: the default stands
+    return materials
+
+
+def _map_file(rest: str, folder: Path) -> tuple[Path, bool]:
+    tokens = rest.split()
+    clamp = False
+    i = 0
+    while i < len(tokens) and tokens[i] in _MAP_OPTIONS:
+        count = _MAP_OPTIONS[tokens[i]]
+        if tokens[i] == "-clamp" and i + 1 < len(tokens):
+            clamp = tokens[i + 1].lower() == "on"
+        i += 1
+        while count and i < len(tokens) and re.fullmatch(r"[-+]?[\d.eE+-]+|on|off", tokens[i]):
+            i += 1
+            count -= 1
+    name = " ".join(tokens[i:]).replace("\\", "/")
+    file = Path(name)
+    return (file if file.is_absolute() else folder / file), clamp
+
+
+def _library_files(text: str, folder: Path) -> list[Path]:
+    files = []
+    for m in re.finditer(r"^\s*mtllib\s+(.+?)\s*$", text, re.MULTILINE):
+        whole = folder / m.group(1)
+        files.extend([whole] if whole.is_file() else [folder / n for n in m.group(1).split()])
+    return files
+
+
+def read_obj(path, tm_loaded=None) -> tuple[Object, ...]:
+    """The objects of an OBJ file at `path`: one per ``usemtl`` group with its MTL material
+    (`phong_from_mtl`), or one object (two-sided, the default material) for a file without
+    materials. `tm_loaded`: trimesh's reading of it, if already loaded. A missing MTL or
+    texture file is a warning (the object keeps its colour)."""
+    path = Path(path)
+    text = path.read_text(encoding="utf-8", errors="replace")
+    if tm_loaded is None:
+        import trimesh
+        tm_loaded = trimesh.load(str(path), process=False)
+    normals = re.search(r"^\s*vn\s", text, re.MULTILINE) is not None
+    library: dict[str, dict] = {}
+    for file in _library_files(text, path.parent):
+        if file.is_file():
+            for name, spec in parse_mtl(file).items():
+                library.setdefault(name, spec)
+        else:
+            warnings.warn(f"{path}: material library {file.name!r} not found; its materials "
+                          f"draw in their default colour", RuntimeWarning, stacklevel=3)
+    order = {name: i for i, name in enumerate(
+        dict.fromkeys(m.group(1).strip() for m in re.finditer(r"^\s*usemtl\s+(.+?)\s*$", text,
+                                                             re.MULTILINE)))}
+    textures: dict[tuple[str, bool], Texture | None] = {}
+
+    def material_for(name: str, geometry) -> Material:
+        mat = getattr(getattr(geometry, "visual", None), "material", None)
+        spec = library.get(getattr(mat, "name", None) or "")
+        if spec is None:
+            return material_from_trimesh(geometry) if mat is not None else MESH_FILE_MATERIAL
+        texture = None
+        if "map_Kd" in spec:
+            file, clamp = spec["map_Kd"]
+            key = (str(file), clamp)
+            if key not in textures:
+                textures[key] = _texture(path, file, clamp)
+            texture = textures[key]
+        return phong_from_mtl(spec.get("Ka"), spec.get("Kd"), spec.get("Ks"), spec.get("Ns"),
+                              illum=spec.get("illum"), texture=texture)
+
+    def mesh_for(name: str, geometry):
+        return mesh_from_trimesh(geometry, normals=normals)
+
+    objects = from_trimesh_scene(tm_loaded, material_for, mesh_for)
+
+    def rank(obj: Object) -> int:
+        mat = getattr(getattr(_geometry(tm_loaded, obj), "visual", None), "material", None)
+        return order.get(getattr(mat, "name", None) or "", len(order))
+
+    return tuple(sorted(objects, key=rank))
+
+
+def _geometry(tm_loaded, obj: Object):
+    graph = getattr(tm_loaded, "graph", None)
+    if graph is None or obj.name is None:
+        return tm_loaded
+    return tm_loaded.geometry.get(graph[obj.name][1])
+
+
+def _texture(obj_path: Path, file: Path, clamp: bool) -> Texture | None:
+    from PIL import Image
+
+    try:
+        with Image.open(file) as image:
+            image.load()
+            return texture_from_image(image, "clamp" if clamp else "repeat")
+    except (OSError, ValueError) as exc:
+        warnings.warn(f"{obj_path}: texture {str(file)!r} cannot be read ({exc}); the object "
+                      f"draws in its colour", RuntimeWarning, stacklevel=4)
+        return None

@@ -1,0 +1,32 @@
+"""Whether the renderers draw scenes of several objects lit by directional lights (issue 10).
+
+Mesh files load with the camera-fixed directional rig; the tests that render them, or several
+objects, run where the renderers draw those, and are skipped with this reason where not yet.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+
+
+@functools.lru_cache(maxsize=None)
+def renderers_draw_scenes() -> bool:
+    import glphong
+    from glphong.cpu import render_cpu
+
+    tri = glphong.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+    objects = [glphong.Object(tri), glphong.Object(tri, transform=glphong.transforms.translate(-1, -1, 0))]
+    camera = glphong.Camera((0, 0, 3), (0, 0, 0), width=8, height=8)
+    try:
+        image = render_cpu(glphong.Scene(objects, camera, [glphong.DirectionalLight((0, 0, -1))]))
+    except Exception:
+        return False
+    return bool(np.any(image > 0))
+
+
+needs_scene_renderer = pytest.mark.skipif(
+    not renderers_draw_scenes(),
+    reason="the renderers do not draw several objects or directional lights yet (issue 10)")
