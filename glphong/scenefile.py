@@ -126,9 +126,12 @@ def read_scene_file(path: PathLike) -> SceneFile:
         ambient = _vec3("ambient", data.get("ambient", [0.2, 0.2, 0.2]), nonnegative=True)
         background = _vec3("background", data.get("background", [0.0, 0.0, 0.0]), unit_range=True)
     objects: List[Object] = []
+    loaded: dict = {}  # a file placed by several entries is read once: its meshes are shared
     for entry in entries:
         try:
-            parts, _ = load_objects(entry.mesh)
+            if entry.mesh.resolve() not in loaded:
+                loaded[entry.mesh.resolve()] = load_objects(entry.mesh)[0]
+            parts = loaded[entry.mesh.resolve()]
         except GlphongError as exc:
             kind = SceneFileNotFoundError if isinstance(exc, FileNotFoundError) else SceneFileError
             raise kind(f"{path}: {entry.where}mesh: {exc}") from None
@@ -161,6 +164,7 @@ class _Entry:
     transform: Optional[np.ndarray]
     material: Optional[dict]
     folder: Path
+    file: Path                       # the scene file, for messages
     name: Optional[str] = None
     bare: bool = False               # the top-level `mesh` with no transform
 
@@ -168,7 +172,7 @@ class _Entry:
         placed = []
         for part in parts:
             material = _material(self.material, part.material, self.folder,
-                                 f"{self.where}material" if self.where else "material")
+                                 f"{self.where}material" if self.where else "material", self.file)
             transform = part.transform if self.transform is None else self.transform @ part.transform
             name = self.name if self.name is not None and len(parts) == 1 else (
                 f"{self.name}/{part.name}" if self.name is not None else part.name)
@@ -184,7 +188,8 @@ def _entries(path: Path, data: dict) -> List[_Entry]:
             raise InvalidValueError('mesh: missing; expected the path of a mesh file, such as '
                                     'mesh = "model.ply", or [[objects]] tables')
         table = _table("material", data.get("material"), MATERIAL_KEYS)
-        return [_Entry(_mesh_path(path, data["mesh"], "mesh"), "", None, table, path.parent, bare=True)]
+        return [_Entry(_mesh_path(path, data["mesh"], "mesh"), "", None, table, path.parent, path,
+                       bare=True)]
     if "material" in data:
         raise InvalidValueError("material: applies to the top-level mesh; with [[objects]], give "
                                 "each object its [objects.material]")
@@ -203,7 +208,7 @@ def _entries(path: Path, data: dict) -> List[_Entry]:
             raise InvalidTypeError(f"{where}.name: expected a string, got {_given(name)}")
         material = _table(f"{where}.material", table.get("material"), MATERIAL_KEYS)
         entries.append(_Entry(_mesh_path(path, table["mesh"], f"{where}.mesh"), f"{where}.",
-                              _object_transform(where, table), material, path.parent, name))
+                              _object_transform(where, table), material, path.parent, path, name))
     return entries
 
 
@@ -403,7 +408,7 @@ def _camera(table: Optional[dict], default: Camera) -> Camera:
     return replace(default, **fields)
 
 
-def _material(table: Optional[dict], base: Material, folder: Path, where: str) -> Material:
+def _material(table: Optional[dict], base: Material, folder: Path, where: str, path: Path) -> Material:
     """The material of one part: the file's own (OBJ + MTL, glTF) with the table's keys
     replacing its values, or, for a mesh file without materials, the table over `Material`'s
     defaults. `texture` is an image file relative to the scene file."""
@@ -424,7 +429,7 @@ def _material(table: Optional[dict], base: Material, folder: Path, where: str) -
         raise InvalidValueError(f"{where}.wrap: expected one of {', '.join(map(repr, WRAP_MODES))}, "
                                 f"got {_given(wrap)}")
     if "texture" in table:
-        fields["texture"] = _texture(_file_path(folder, table["texture"], f"{where}.texture"), wrap,
+        fields["texture"] = _texture(_file_path(folder, table["texture"], f"{where}.texture", path), wrap,
                                      f"{where}.texture")
     elif "wrap" in table:
         if base.texture is None:

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import GlphongError
 from ..io import staged_folder
-from ..scene import Scene
+from ..scene import DirectionalLight, Scene
 
 FILE_SHADINGS = ("phong", "gouraud", "flat")
 
@@ -43,7 +43,9 @@ def scene_toml(scene: Scene, shading: str, mesh_name: str = "mesh.ply",
         lines.append("lights = []")
     lines += ["", "[camera]",
               f"eye = {_array(cam.eye)}", f"target = {_array(cam.target)}", f"up = {_array(cam.up)}"]
-    if cam.fov_x is None:
+    if cam.orthographic:
+        lines += ['projection = "orthographic"', f"height = {_number(cam.height_world)}"]
+    elif cam.fov_x is None:
         lines.append(f"fov = {_number(cam.fov_y)}")
     else:  # a pinhole with its own horizontal view: focal 1 and the sensor that gives both angles
         lines += ["focal = 1.0",
@@ -54,11 +56,24 @@ def scene_toml(scene: Scene, shading: str, mesh_name: str = "mesh.ply",
             lines.append(f"{name} = {_number(getattr(cam, name))}")
     lines += ["", "[material]"] + [f"{k} = {_number(getattr(mat, k))}"
                                    for k in ("ka", "kd", "ks", "shininess")]
-    lines.append(f"color = {_array(mat.color)}")
+    lines += [f"color = {_array(mat.color)}", f"two_sided = {'true' if mat.two_sided else 'false'}"]
     for light in scene.lights:
-        lines += ["", "[[lights]]", f"position = {_array(light.position)}",
-                  f"intensity = {_array(light.intensity)}"]
+        lines += ["", "[[lights]]"] + _light_lines(light)
     return "\n".join(lines) + "\n"
+
+
+def _light_lines(light) -> list:
+    """The keys of one [[lights]] table (a point or a directional light)."""
+    if isinstance(light, DirectionalLight):
+        lines = ['type = "directional"', f"direction = {_array(light.direction)}"]
+    else:
+        lines = [f"position = {_array(light.position)}"]
+        if not np.array_equal(light.attenuation, [1.0, 0.0, 0.0]):
+            lines.append(f"attenuation = {_array(light.attenuation)}")
+    lines.append(f"intensity = {_array(light.intensity)}")
+    if light.space != "world":
+        lines.append(f"space = {json.dumps(light.space)}")
+    return lines
 
 
 def mesh_ply(scene: Scene) -> bytes:
