@@ -155,9 +155,8 @@ def load_objects(path: PathLike) -> Tuple[Tuple[Object, ...], Optional["FileCame
         loaded = trimesh.load(str(path), process=False)
     except Exception as exc:  # trimesh raises many types for a corrupt file
         raise SceneFileError(f"{path}: cannot read the mesh ({type(exc).__name__}: {exc})") from None
-    parts = loaded.geometry.values() if hasattr(loaded, "graph") else [loaded]
-    if not any(len(getattr(part, "faces", None) if getattr(part, "faces", None) is not None else ())
-               for part in parts):
+    parts = getattr(loaded, "geometry").values() if hasattr(loaded, "graph") else [loaded]  # noqa: B009
+    if not any(len(getattr(part, "faces", None) or ()) for part in parts):
         raise SceneFileError(f"{path}: holds no triangles")
     camera = None
     try:
@@ -196,7 +195,7 @@ def mesh_file_scene(path: PathLike, width: int = 512, height: int = 512) -> Scen
     untransformed mesh gives a one-mesh scene (its material is `scene.material`)."""
     objects, file_camera = load_objects(path)
     one = objects[0] if len(objects) == 1 else None
-    if one is not None and np.array_equal(one.transform, np.eye(4)):
+    if one is not None and np.array_equal(np.asarray(one.transform), np.eye(4)):
         scene = framed_scene(one.mesh, width, height, lights=camera_lights(), material=one.material)
     else:
         scene = framed_scene(objects, width, height, lights=camera_lights())

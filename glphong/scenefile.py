@@ -138,7 +138,8 @@ def read_scene_file(path: PathLike) -> SceneFile:
         with _naming(path):
             objects.extend(entry.place(parts))
     with _naming(path):
-        if len(objects) == 1 and entries[0].bare and np.array_equal(objects[0].transform, np.eye(4)):
+        if len(objects) == 1 and entries[0].bare and np.array_equal(np.asarray(objects[0].transform),
+                                                                    np.eye(4)):
             # one mesh, as scene files have always had it: the material is the scene's
             probe = Scene(objects[0].mesh, _PROBE_CAMERA, (), objects[0].material)
         else:
@@ -454,7 +455,7 @@ def _texture(file: Path, wrap: str, key: str) -> Texture:
 def _lights(items) -> tuple:
     if not isinstance(items, list) or not all(isinstance(t, dict) for t in items):
         raise InvalidTypeError(f"lights: expected an array of tables ([[lights]]), got {_given(items)}")
-    lights = []
+    lights: list = []
     for i, table in enumerate(items):
         where = f"lights[{i}]"
         _known(where, table, LIGHT_KEYS)

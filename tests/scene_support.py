@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def renderers_draw_scenes() -> bool:
     import glphong
     from glphong.cpu import render_cpu

@@ -128,8 +128,8 @@ def test_objects_without_a_camera_are_framed_together_and_keep_world_lights(fold
     assert scene.camera == glphong.io.default_camera(scene, 512, 512)
     # Scene files keep world lights (the world rig around all objects).
     assert all(light.space == "world" for light in scene.lights)
-    assert [l.position.tolist() for l in scene.lights] == [
-        l.position.tolist() for l in glphong.io.default_lights(scene)]
+    assert [light.position.tolist() for light in scene.lights] == [
+        light.position.tolist() for light in glphong.io.default_lights(scene)]
 
 
 def test_a_material_table_overrides_only_its_keys_of_a_files_own_materials(folder, tmp_path):
@@ -176,7 +176,8 @@ BAD = {
                     "objects[0].rotate: expected a non-zero axis"),
     "scale_zero": ('[[objects]]\nmesh = "meshes/ball.ply"\nscale = [1, 0, 1]\n',
                    "objects[0].scale: expected non-zero factors"),
-    "scale_text": ('[[objects]]\nmesh = "meshes/ball.ply"\nscale = "big"\n', "objects[0].scale: expected 3 numbers"),
+    "scale_text": ('[[objects]]\nmesh = "meshes/ball.ply"\nscale = "big"\n',
+                   "objects[0].scale: expected 3 numbers"),
     "texture_missing": ('[[objects]]\nmesh = "meshes/ball.ply"\n[objects.material]\ntexture = "no.png"\n',
                         "objects[0].material.texture: "),
     "texture_not_image": ('[[objects]]\nmesh = "meshes/ball.ply"\n[objects.material]\n'

@@ -62,13 +62,14 @@ class FileCamera:
         far = self.zfar
         if near is not None and far is not None and far <= near:
             far = None
+        target = (eye + forward * ahead).tolist()
         if self.projection == "orthographic":
-            return Camera(eye, eye + forward * ahead, up, width=width, height=height,
+            return Camera(eye.tolist(), target, up.tolist(), width=width, height=height,
                           projection="orthographic", height_world=2.0 * float(self.ymag or 1.0),
                           near=near, far=far)
         if near is not None and near <= 0:
             near = None
-        return Camera(eye, eye + forward * ahead, up, fov_y=math.degrees(float(self.yfov or 0.8)),
+        return Camera(eye.tolist(), target, up.tolist(), fov_y=math.degrees(float(self.yfov or 0.8)),
                       width=width, height=height, near=near, far=far)
 
 

@@ -36,7 +36,8 @@ def phong_from_pbr(base_color: Sequence[float] = (1.0, 1.0, 1.0), metallic: floa
     shininess = MAX_SHININESS if r == 0 else float(np.clip(2.0 / r ** 4 - 2.0, 1.0, MAX_SHININESS))
     color = np.clip(np.asarray(base_color, dtype=np.float64).ravel()[:3], 0.0, 1.0)
     return Material(ka=PBR_AMBIENT, kd=1.0 - 0.5 * m, ks=0.8 * (1.0 - r) * (0.25 + 0.75 * m),
-                    shininess=shininess, color=color, texture=texture, two_sided=bool(double_sided))
+                    shininess=shininess, color=tuple(color.tolist()), texture=texture,
+                    two_sided=bool(double_sided))
 
 
 def phong_from_mtl(ka: Sequence[float] | None = None, kd: Sequence[float] | None = None,
@@ -60,5 +61,5 @@ def phong_from_mtl(ka: Sequence[float] | None = None, kd: Sequence[float] | None
             if norm > 0 else 0.0
     specular = 0.0 if ks is None or illum in (0, 1) else float(np.clip(np.mean(ks), 0.0, None))
     shininess = 32.0 if ns is None else float(np.clip(ns, 1.0, MAX_SHININESS))
-    return Material(ka=ambient, kd=1.0, ks=specular, shininess=shininess, color=color,
+    return Material(ka=ambient, kd=1.0, ks=specular, shininess=shininess, color=tuple(color.tolist()),
                     texture=texture, two_sided=True)

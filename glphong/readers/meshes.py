@@ -66,7 +66,7 @@ def mesh_from_trimesh(tm, *, normals: bool = False) -> Mesh:
     visual = getattr(tm, "visual", None)
     kind = getattr(visual, "kind", None)
     colors = uv = None
-    if kind == "vertex":
+    if kind == "vertex" and visual is not None:
         colors = _unit_colors(visual.vertex_colors, n)
     elif kind == "texture" or hasattr(visual, "uv"):
         extra = getattr(visual, "vertex_attributes", None) or {}
@@ -96,7 +96,7 @@ def material_from_trimesh(tm) -> Material:
         image = getattr(mat, "baseColorTexture", None)
         metallic = getattr(mat, "metallicFactor", None)
         roughness = getattr(mat, "roughnessFactor", None)
-        return phong_from_pbr(base, 1.0 if metallic is None else metallic,
+        return phong_from_pbr(tuple(base), 1.0 if metallic is None else metallic,
                               1.0 if roughness is None else roughness,
                               texture=texture_from_image(image) if image is not None and has_uv else None,
                               double_sided=bool(getattr(mat, "doubleSided", False)))
