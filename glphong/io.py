@@ -156,7 +156,8 @@ def load_objects(path: PathLike) -> Tuple[Tuple[Object, ...], Optional["FileCame
     except Exception as exc:  # trimesh raises many types for a corrupt file
         raise SceneFileError(f"{path}: cannot read the mesh ({type(exc).__name__}: {exc})") from None
     parts = getattr(loaded, "geometry").values() if hasattr(loaded, "graph") else [loaded]  # noqa: B009
-    if not any(len(getattr(part, "faces", None) or ()) for part in parts):
+    if not any(len(faces) > 0 for faces in (getattr(part, "faces", None) for part in parts)
+               if faces is not None):
         raise SceneFileError(f"{path}: holds no triangles")
     camera = None
     try:
