@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scene_support import needs_scene_renderer
 
 from glphong.gpu.programs import builtin_shader_dir
 
@@ -82,6 +83,7 @@ def gl_backend(gpu_renderer):
     return gpu_renderer.backend
 
 
+@needs_scene_renderer  # a mesh file: lit by the camera-fixed directional rig
 def test_watch_rerenders_on_save_reports_errors_and_keeps_running(tmp_path, gl_backend):
     shaders = tmp_path / "shaders"
     shaders.mkdir()
