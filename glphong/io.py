@@ -155,7 +155,7 @@ def load_objects(path: PathLike) -> Tuple[Tuple[Object, ...], Optional["FileCame
         loaded = trimesh.load(str(path), process=False)
     except Exception as exc:  # trimesh raises many types for a corrupt file
         raise SceneFileError(f"{path}: cannot read the mesh ({type(exc).__name__}: {exc})") from None
-    parts = getattr(loaded, "geometry").values() if hasattr(loaded, "graph") else [loaded]  # noqa: B009
+    parts = loaded.geometry.values() if hasattr(loaded, "graph") else [loaded]  # type: ignore[attr-defined]
     if not any(len(faces) > 0 for faces in (getattr(part, "faces", None) for part in parts)
                if faces is not None):
         raise SceneFileError(f"{path}: holds no triangles")
@@ -178,6 +178,25 @@ def load_objects(path: PathLike) -> Tuple[Tuple[Object, ...], Optional["FileCame
     except GlphongError as exc:
         raise SceneFileError(f"{path}: {exc}") from None
     return objects, camera
+
+
+def load_mesh(path: PathLike) -> Mesh:
+    """A `Mesh` from a mesh file of one object, with its vertex colours and uv where the file
+    has them; a glTF node's transform is applied to the vertices. A file of several objects
+    is an error: `load_objects` (or `glphong.load_scene`) gives them."""
+    path = Path(path)
+    objects, _ = load_objects(path)
+    if len(objects) != 1:
+        raise SceneFileError(f"{path}: holds {len(objects)} objects, expected one mesh; "
+                             f"glphong.load_scene reads them all")
+    obj = objects[0]
+    mesh = obj.mesh
+    m = obj.transform
+    if np.array_equal(m, np.eye(4)):  # type: ignore[arg-type]
+        return mesh
+    normals = mesh.normals @ obj.normal_matrix.T
+    return Mesh(mesh.vertices @ m[:3, :3].T + m[:3, 3], mesh.faces, colors=mesh.colors,  # type: ignore[index]
+                normals=normals, uv=mesh.uv)
 
 
 def from_trimesh_scene(tm_scene) -> Tuple[Object, ...]:
@@ -206,25 +225,6 @@ def mesh_file_scene(path: PathLike, width: int = 512, height: int = 512) -> Scen
         except GlphongError as exc:
             raise SceneFileError(f"{path}: camera {file_camera.name or ''}: {exc}") from None
     return scene
-
-
-def load_mesh(path: PathLike) -> Mesh:
-    """A `Mesh` from a mesh file of one object, with its vertex colours and uv where the file
-    has them; a glTF node's transform is applied to the vertices. A file of several objects
-    is an error: `load_objects` (or `glphong.load_scene`) gives them."""
-    path = Path(path)
-    objects, _ = load_objects(path)
-    if len(objects) != 1:
-        raise SceneFileError(f"{path}: holds {len(objects)} objects, expected one mesh; "
-                             f"glphong.load_scene reads them all")
-    obj = objects[0]
-    mesh = obj.mesh
-    m = obj.transform
-    if np.array_equal(m, np.eye(4)):  # type: ignore[arg-type]
-        return mesh
-    normals = mesh.normals @ obj.normal_matrix.T
-    return Mesh(mesh.vertices @ m[:3, :3].T + m[:3, 3], mesh.faces, colors=mesh.colors,  # type: ignore[index]
-                normals=normals, uv=mesh.uv)
 
 
 def default_camera(mesh: Union[Mesh, Scene], width: int = 512, height: int = 512,
