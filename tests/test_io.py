@@ -210,3 +210,17 @@ def test_gamma_encodes_float_and_uint8_images_alike(tmp_path):
     assert a[0, 0, 0] == round(255 * 0.25 ** 0.5) and abs(int(b[0, 0, 0]) - int(a[0, 0, 0])) <= 1
     with pytest.raises(glphong.GlphongError, match="image"):
         glphong.save_png([[1, 2], [3]], tmp_path / "bad.png", gamma=2.0)
+
+
+def test_course_dict_takes_camera_fixed_point_lights_and_refuses_other_kinds():
+    import dataclasses
+    import trimesh
+
+    ball = glphong.Mesh(trimesh.creation.icosphere(1).vertices, trimesh.creation.icosphere(1).faces)
+    camera = glphong.Camera((0, 0, 5), (0, 0, 0))
+    fixed = glphong.Scene(ball, camera, [glphong.PointLight((1, 0, 0), space="camera")])
+    assert course_dict(fixed)["light_positions"].tolist() == [[1, 0, 5]]  # placed for the camera
+    for light in (glphong.DirectionalLight((0, 0, -1)), glphong.PointLight((1, 1, 1), 1, (1, 0, 0.1))):
+        with pytest.raises(glphong.InvalidValueError, match=r"^lights\[0\]: the course layout holds "
+                                                            r"point lights without attenuation"):
+            course_dict(dataclasses.replace(fixed, lights=[light]))
