@@ -118,3 +118,18 @@ def test_render_truck_glb_just_works(two_boxes, tmp_path):
     assert lit[:, :48].any() and lit[:, 48:].any()  # both objects are in the picture
     r = run("render", two_boxes, "-o", out, "--size", "96x64", "--sun", "0,0,-1", "--ortho", "5")
     assert r.returncode == 0, r.stderr
+
+
+def test_the_tweak_page_gets_world_point_lights_it_can_move(tmp_path):
+    import trimesh
+
+    from glphong.tweak.cli import page_lights
+    from glphong.tweak.session import scene_ranges, scene_state
+
+    trimesh.creation.icosphere(1).export(tmp_path / "ball.ply")
+    scene = glphong.load_scene(tmp_path / "ball.ply")  # the camera-fixed directional rig
+    page = page_lights(scene)
+    assert page.lights == glphong.io.default_lights(scene) and page.mesh is scene.mesh
+    assert scene_state(page, "phong", {})["lights"] and scene_ranges(page)
+    lit = glphong.Scene(scene.mesh, scene.camera, [glphong.PointLight((1, 2, 3))])
+    assert page_lights(lit) is lit

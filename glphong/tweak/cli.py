@@ -78,6 +78,19 @@ def _scene_command(subparsers, name: str, help: str, description: str):
     return p
 
 
+def page_lights(scene):
+    """`scene` with lights the page's sliders can move: world point lights. A scene lit by
+    other kinds (a mesh file's camera-fixed directional rig) gets the world rig around it."""
+    from dataclasses import replace
+
+    from ..io import default_lights
+    from ..scene import PointLight
+
+    if all(isinstance(light, PointLight) and light.space == "world" for light in scene.lights):
+        return scene
+    return replace(scene, lights=default_lights(scene))
+
+
 def cmd_tweak(args) -> int:
     import threading
     import webbrowser
@@ -96,6 +109,7 @@ def cmd_tweak(args) -> int:
     from .session import TweakSession
 
     scene, file_shading = input_scene(args)
+    scene = page_lights(scene)
     shading = args.shading or file_shading or "phong"
     sock = bind(args.host, args.port)
     host, port = sock.getsockname()[:2]
