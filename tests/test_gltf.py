@@ -185,13 +185,17 @@ def png_uri(image: np.ndarray) -> str:
 
 
 def write_gltf(tmp_path: Path, *, camera: dict, camera_nodes: list, sampler=None,
-               material=None, name="made.gltf") -> Path:
+               material=None, normals=None, name="made.gltf") -> Path:
     """A .gltf of one textured quad (x, y in [-1, 1], z = 0, facing +z) with the given
     camera under the given node chain (a list of node dicts, parent first)."""
     positions = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float32)
     uv = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], np.float32)  # glTF: v down
     indices = np.array([0, 1, 2, 0, 2, 3], np.uint16)
     blob = positions.tobytes() + uv.tobytes() + indices.tobytes()
+    attributes = {"POSITION": 0, "TEXCOORD_0": 1}
+    if normals is not None:
+        attributes["NORMAL"] = 3
+    blob += np.asarray(normals if normals is not None else np.zeros((4, 3)), np.float32).tobytes()
     texels = np.zeros((2, 2, 3), np.uint8)
     texels[0, 0] = (255, 0, 0)  # top left red
     chain = []
@@ -206,8 +210,7 @@ def write_gltf(tmp_path: Path, *, camera: dict, camera_nodes: list, sampler=None
         "asset": {"version": "2.0"}, "scene": 0,
         "scenes": [{"nodes": [0, 1]}],
         "nodes": [{"mesh": 0, "name": "quad"}] + chain,
-        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "indices": 2,
-                                    "material": 0}]}],
+        "meshes": [{"primitives": [{"attributes": attributes, "indices": 2, "material": 0}]}],
         "materials": [material or {"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}],
         "textures": [{"source": 0, **({"sampler": 0} if sampler else {})}],
         "samplers": [sampler] if sampler else [],
@@ -217,12 +220,14 @@ def write_gltf(tmp_path: Path, *, camera: dict, camera_nodes: list, sampler=None
                      "uri": "data:application/octet-stream;base64," + base64.b64encode(blob).decode()}],
         "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 48},
                         {"buffer": 0, "byteOffset": 48, "byteLength": 32},
-                        {"buffer": 0, "byteOffset": 80, "byteLength": 12}],
+                        {"buffer": 0, "byteOffset": 80, "byteLength": 12},
+                        {"buffer": 0, "byteOffset": 92, "byteLength": 48}],
         "accessors": [
             {"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3",
              "min": [-1, -1, 0], "max": [1, 1, 0]},
             {"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC2"},
-            {"bufferView": 2, "componentType": 5123, "count": 6, "type": "SCALAR"}],
+            {"bufferView": 2, "componentType": 5123, "count": 6, "type": "SCALAR"},
+            {"bufferView": 3, "componentType": 5126, "count": 4, "type": "VEC3"}],
     }
     path = tmp_path / name
     path.write_text(json.dumps(header))
@@ -273,6 +278,17 @@ def test_the_samplers_wrap_modes_are_kept(tmp_path, codes, modes):
     np.testing.assert_allclose(obj.mesh.uv[corner], [0, 1])
 
 
+def test_the_files_normals_are_used_as_given(tmp_path):
+    tilted = np.tile([0.0, 0.6, 0.8], (4, 1))  # not the quad's own normal (0, 0, 1)
+    path = write_gltf(tmp_path, camera={"type": "perspective", "perspective": {"yfov": 0.5}},
+                      camera_nodes=[{"translation": [0, 0, 5]}], normals=tilted)
+    (obj,), _ = load_objects(path)
+    np.testing.assert_allclose(obj.mesh.normals, tilted, atol=1e-7)
+    (plain,), _ = load_objects(write_gltf(tmp_path, camera={"type": "perspective", "perspective": {
+        "yfov": 0.5}}, camera_nodes=[{"translation": [0, 0, 5]}], name="plain.gltf"))
+    np.testing.assert_allclose(plain.mesh.normals, np.tile([0.0, 0.0, 1.0], (4, 1)), atol=1e-12)
+
+
 def test_metallic_roughness_and_double_sided_by_the_rule(tmp_path):
     material = {"pbrMetallicRoughness": {"baseColorFactor": [0.25, 0.5, 0.75, 0.5],
                                          "metallicFactor": 0.0, "roughnessFactor": 0.5},
@@ -284,6 +300,15 @@ def test_metallic_roughness_and_double_sided_by_the_rule(tmp_path):
     assert mat.color.tolist() == [0.25, 0.5, 0.75] and mat.texture is None and mat.two_sided
     assert (mat.ka, mat.kd) == (0.1, 1.0)
     assert math.isclose(mat.ks, 0.8 * 0.5 * 0.25) and math.isclose(mat.shininess, 2 / 0.5 ** 4 - 2)
+
+
+def test_a_texture_on_another_uv_set_is_left_out_with_a_warning(tmp_path):
+    material = {"name": "second", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0, "texCoord": 1}}}
+    path = write_gltf(tmp_path, camera={"type": "perspective", "perspective": {"yfov": 0.5}},
+                      camera_nodes=[{"translation": [0, 0, 5]}], material=material)
+    with pytest.warns(RuntimeWarning, match="'second'.*TEXCOORD_1; only TEXCOORD_0 is read"):
+        (obj,), _ = load_objects(path)
+    assert obj.material.texture is None
 
 
 def test_the_rule_at_its_ends():

@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import math
 import struct
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -165,7 +166,11 @@ def _material(header: dict, index: int, geometry, textures: dict[tuple[int, int]
     pbr = spec.get("pbrMetallicRoughness", {}) or {}
     texture = None
     info = pbr.get("baseColorTexture")
-    if isinstance(info, dict) and info.get("texCoord", 0) == 0 and "index" in info:
+    if isinstance(info, dict) and info.get("texCoord", 0) != 0:
+        warnings.warn(f"material {spec.get('name', index)!r}: its baseColorTexture uses TEXCOORD_"
+                      f"{info['texCoord']}; only TEXCOORD_0 is read, so it draws untextured",
+                      RuntimeWarning, stacklevel=2)
+    elif isinstance(info, dict) and "index" in info:
         image = getattr(getattr(getattr(geometry, "visual", None), "material", None),
                         "baseColorTexture", None)
         if image is not None:
