@@ -17,11 +17,12 @@ from .scene import Scene
 PathLike = Union[str, os.PathLike]
 
 
-def load_scene(path: PathLike) -> Scene:
+def load_scene(path: PathLike, *, width: int = 512, height: int = 512) -> Scene:
     """Read a scene: a mesh file (glTF/GLB with its node tree, materials and camera; OBJ with
-    its MTL; PLY, STL, OFF), seen from the file's camera or framed around all its objects and
-    lit by the camera-fixed default rig (`glphong.io.mesh_file_scene`); a course ``.npy`` scene
-    (CONVENTIONS 7); or a ``.toml`` scene file (`glphong.scenefile`). Errors name the file and
+    its MTL; PLY, STL, OFF), seen from the file's camera or framed around all its objects for
+    a `width` x `height` image and lit by the camera-fixed default rig
+    (`glphong.io.mesh_file_scene`); a course ``.npy`` scene (CONVENTIONS 7); or a ``.toml``
+    scene file (`glphong.scenefile`) (these two give their own size). Errors name the file and
     what is wrong."""
     if not isinstance(path, (str, os.PathLike)):
         raise InvalidTypeError(f"path: expected a file path, got {type(path).__name__}")
@@ -37,6 +38,6 @@ def load_scene(path: PathLike) -> Scene:
         from .scenefile import load_toml_scene
         return load_toml_scene(path)
     if suffix in MESH_SUFFIXES:
-        return mesh_file_scene(path)
+        return mesh_file_scene(path, width, height)
     raise SceneFileError(f"{path}: unknown file type {suffix or '(none)'!r}; expected one of "
                          f".npy, .toml, {', '.join(MESH_SUFFIXES)}")
