@@ -93,9 +93,13 @@ def test_simple_meshes_one_mesh_two_nodes_stays_one_mesh():
     scene = glphong.load_scene(path)
     assert len(scene.objects) == 2
     np.testing.assert_allclose(scene.bounds(), [[0, 0, 0], [2, 1, 0]], atol=1e-6)
-    # The default framing frames both objects.
+    # The default framing frames both objects, for the size asked for.
     pixels = corners_in_view(scene)
     assert np.all(pixels > 0) and np.all(pixels < 512)
+    wide = glphong.load_scene(path, width=320, height=200)
+    assert (wide.camera.width, wide.camera.height) == (320, 200)
+    pixels = corners_in_view(wide)
+    assert np.all(pixels > 0) and np.all(pixels < (320, 200))
 
 
 def test_texture_coordinate_test_uv_origin_bottom_left_v_up():
