@@ -347,6 +347,10 @@ def test_from_trimesh_scene_and_framed_scene_take_trimesh_objects():
     assert sorted(o.name for o in objects) == ["left", "right"]
     scene = glphong.io.framed_scene(tm)
     np.testing.assert_allclose(scene.bounds(), [[-2.5, -0.5, -0.5], [2.5, 0.5, 0.5]])
+    # A node scaled to nothing (a hidden one) is not drawn.
+    tm.graph.update(frame_from=tm.graph.base_frame, frame_to="hidden", geometry="box_again",
+                    matrix=np.diag([0.0, 1, 1, 1]))
+    assert sorted(o.name for o in glphong.io.from_trimesh_scene(tm)) == ["left", "right"]
     one = glphong.io.framed_scene(box)
     assert len(one.objects) == 1 and one.mesh.faces.shape == (12, 3)
     with pytest.raises(glphong.InvalidTypeError, match="scene: expected a trimesh.Scene"):

@@ -135,9 +135,6 @@ def from_trimesh_scene(tm_scene, material_for: Callable[[str, object], Material]
         faces = getattr(geometry, "faces", None)
         if faces is None or len(faces) == 0:
             continue
-        linear = np.asarray(transform, dtype=np.float64)[:3, :3]
-        if abs(float(np.linalg.det(linear))) <= 1e-12 * max(float(np.abs(linear).max()), 1e-300) ** 3:
-            continue
         if name not in cache:
             mesh = mesh_for(name, geometry) if mesh_for else mesh_from_trimesh(geometry)
             material = material_for(name, geometry) if material_for else material_from_trimesh(geometry)
@@ -145,7 +142,10 @@ def from_trimesh_scene(tm_scene, material_for: Callable[[str, object], Material]
                 material = _untextured(material)
             cache[name] = (mesh, material)
         mesh, material = cache[name]
-        objects.append(Object(mesh, material, np.asarray(transform, dtype=np.float64), name=str(node)))
+        try:
+            objects.append(Object(mesh, material, transform, name=str(node)))
+        except InvalidValueError:  # a singular transform (a zero scale hides a node): not drawn
+            continue
     if not objects:
         raise InvalidValueError("scene: holds no triangles")
     return tuple(objects)
