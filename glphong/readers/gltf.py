@@ -12,6 +12,7 @@ Materials: `glphong.readers.materials.phong_from_pbr` (metallic-roughness to Pho
 from __future__ import annotations
 
 import json
+import os
 import math
 import struct
 import warnings
@@ -103,7 +104,7 @@ def read_json(path: Path) -> dict:
     return header
 
 
-def read_gltf(path, tm_scene=None) -> GltfContents:
+def read_gltf(path: str | os.PathLike, tm_scene=None) -> GltfContents:
     """The objects and camera of a glTF or GLB file at `path` (`tm_scene`: trimesh's reading
     of it, if already loaded). Raises `GltfError` (JSON) or trimesh's own errors."""
     path = Path(path)

@@ -20,7 +20,7 @@ from .materials import phong_from_mtl, phong_from_pbr
 MESH_FILE_MATERIAL = Material(two_sided=True)
 
 
-def texture_from_image(image, wrap="repeat") -> Texture:
+def texture_from_image(image, wrap: str | tuple[str, str] = "repeat") -> Texture:
     """A `Texture` of a Pillow image (as trimesh gives them) or an image array: 8-bit modes
     as uint8 RGB (palette images expanded), 16-bit ones as floats in [0, 1]; texels as
     stored, without an sRGB decode (CONVENTIONS 10)."""

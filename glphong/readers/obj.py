@@ -10,6 +10,7 @@ appears.
 
 from __future__ import annotations
 
+import os
 import re
 import warnings
 from pathlib import Path
@@ -89,7 +90,7 @@ def _library_files(text: str, folder: Path) -> list[Path]:
     return files
 
 
-def read_obj(path, tm_loaded=None) -> tuple[Object, ...]:
+def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
     """The objects of an OBJ file at `path`: one per ``usemtl`` group with its MTL material
     (`phong_from_mtl`), or one object (two-sided, the default material) for a file without
     materials. `tm_loaded`: trimesh's reading of it, if already loaded. A missing MTL or
