@@ -12,8 +12,8 @@ Materials: `glphong.readers.materials.phong_from_pbr` (metallic-roughness to Pho
 from __future__ import annotations
 
 import json
-import os
 import math
+import os
 import struct
 import warnings
 from dataclasses import dataclass
