@@ -351,11 +351,11 @@ def course_dict(scene: Scene, focal: float = 70.0) -> dict:
     no colours, that colour is in vertex_colors)."""
     focal = _v.real("focal", focal, low=0, low_open=True)
     cam, mat, mesh = scene.camera, scene.material, scene.mesh
-    lights = scene.world_lights()  # camera-fixed lights placed for this camera
-    for i, light in enumerate(lights):
+    for i, light in enumerate(scene.world_lights()):
         if not isinstance(light, PointLight) or not np.array_equal(light.attenuation, [1.0, 0.0, 0.0]):
             raise InvalidValueError(f"lights[{i}]: the course layout holds point lights without "
                                     f"attenuation, got {scene.lights[i]!r}")
+    scene = replace(scene, lights=scene.world_lights())  # camera-fixed lights placed for this camera
     sensor_h = 2 * focal * math.tan(math.radians(cam.fov_y) / 2)
     sensor_w = (sensor_h * cam.aspect if cam.fov_x is None
                 else 2 * focal * math.tan(math.radians(cam.fov_x) / 2))
@@ -363,8 +363,8 @@ def course_dict(scene: Scene, focal: float = 70.0) -> dict:
             "face_indices": mesh.faces.T.copy(), "cam_eye": cam.eye.copy(),
             "cam_up": cam.up.copy(), "cam_lookat": cam.target.copy(), "ka": mat.ka,
             "kd": mat.kd, "ks": mat.ks, "n": mat.shininess,
-            "light_positions": np.array([l.position for l in lights]).reshape(-1, 3),  # type: ignore[union-attr]
-            "light_intensities": np.array([l.intensity for l in lights]).reshape(-1, 3),
+            "light_positions": np.array([l.position for l in scene.lights]).reshape(-1, 3),
+            "light_intensities": np.array([l.intensity for l in scene.lights]).reshape(-1, 3),
             "Ia": scene.ambient.copy(), "M": cam.height, "N": cam.width, "W": sensor_w,
             "H": sensor_h, "bg_color": scene.background.copy(), "focal": focal}
 
