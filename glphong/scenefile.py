@@ -53,7 +53,7 @@ import sys
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import List, Optional, Tuple, Union
+from typing import Any, Dict, Optional, Union
 
 import numpy as np
 
@@ -125,7 +125,7 @@ def read_scene_file(path: PathLike) -> SceneFile:
         lights = _lights(data["lights"]) if "lights" in data else None
         ambient = _vec3("ambient", data.get("ambient", [0.2, 0.2, 0.2]), nonnegative=True)
         background = _vec3("background", data.get("background", [0.0, 0.0, 0.0]), unit_range=True)
-    objects: List[Object] = []
+    objects: list[Object] = []
     loaded: dict = {}  # a file placed by several entries is read once: its meshes are shared
     for entry in entries:
         try:
@@ -169,7 +169,7 @@ class _Entry:
     name: Optional[str] = None
     bare: bool = False               # the top-level `mesh` with no transform
 
-    def place(self, parts) -> List[Object]:
+    def place(self, parts) -> list[Object]:
         placed = []
         for part in parts:
             material = _material(self.material, part.material, self.folder,
@@ -181,7 +181,7 @@ class _Entry:
         return placed
 
 
-def _entries(path: Path, data: dict) -> List[_Entry]:
+def _entries(path: Path, data: dict) -> list[_Entry]:
     if "mesh" in data and "objects" in data:
         raise InvalidValueError("mesh, objects: expected either mesh (one mesh) or [[objects]], got both")
     if "objects" not in data:
@@ -246,7 +246,7 @@ def _object_transform(where: str, table: dict) -> Optional[np.ndarray]:
     if "scale" in table:
         value = table["scale"]
         if _is_number(value):
-            factors: Tuple[float, ...] = (float(value),) * 3
+            factors: tuple[float, ...] = (float(value),) * 3
         else:
             factors = tuple(_vec3(f"{where}.scale", value).tolist())
         if any(f == 0 for f in factors):
@@ -417,7 +417,8 @@ def _material(table: Optional[dict], base: Material, folder: Path, where: str, p
         base = Material()
     if table is None:
         return base
-    fields: dict = {k: _number(f"{where}.{k}", table[k], low=0) for k in MATERIAL_KEYS[:4] if k in table}
+    fields: Dict[str, Any] = {k: _number(f"{where}.{k}", table[k], low=0)
+                              for k in MATERIAL_KEYS[:4] if k in table}
     if "color" in table:
         fields["color"] = _vec3(f"{where}.color", table["color"], unit_range=True)
     if "two_sided" in table:
