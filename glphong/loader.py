@@ -36,8 +36,11 @@ def load_scene(path: PathLike, *, width: int = 512, height: int = 512) -> Scene:
         return load_course_scene(path)
     if suffix == ".toml":
         from .scenefile import load_toml_scene
+
         return load_toml_scene(path)
     if suffix in MESH_SUFFIXES:
         return mesh_file_scene(path, width, height)
-    raise SceneFileError(f"{path}: unknown file type {suffix or '(none)'!r}; expected one of "
-                         f".npy, .toml, {', '.join(MESH_SUFFIXES)}")
+    raise SceneFileError(
+        f"{path}: unknown file type {suffix or '(none)'!r}; expected one of "
+        f".npy, .toml, {', '.join(MESH_SUFFIXES)}"
+    )

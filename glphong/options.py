@@ -17,11 +17,21 @@ from .renderer import BACKENDS as BACKEND_CHOICES  # one list, in renderer.py
 if TYPE_CHECKING:
     from .scene import Scene
 
-__all__ = ["BACKEND_CHOICES", "vec3_arg", "size_arg", "light_arg", "sun_arg", "add_scene_options",
-           "input_scene", "scene_from_args", "apply_overrides"]
+__all__ = [
+    "BACKEND_CHOICES",
+    "vec3_arg",
+    "size_arg",
+    "light_arg",
+    "sun_arg",
+    "add_scene_options",
+    "input_scene",
+    "scene_from_args",
+    "apply_overrides",
+]
 
 
 # -- argument types --------------------------------------------------------------------------------
+
 
 def _floats(text: str, count: int, what: str) -> tuple:
     parts = text.replace(" ", "").split(",")
@@ -80,8 +90,9 @@ def ortho_arg(text: str) -> float:
     except ValueError:
         value = float("nan")
     if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected the view's height in world units (a number > 0), "
-                                         f"got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected the view's height in world units (a number > 0), got {text!r}"
+        )
     return value
 
 
@@ -92,13 +103,27 @@ def add_scene_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--target", type=vec3_arg, metavar="X,Y,Z", help="point the camera looks at")
     p.add_argument("--up", type=vec3_arg, metavar="X,Y,Z", help="camera up direction")
     p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view in degrees")
-    p.add_argument("--light", type=light_arg, action="append", metavar="X,Y,Z[:R,G,B]",
-                   help="a point light (repeat for more); replaces the input's lights")
-    p.add_argument("--sun", type=sun_arg, action="append", metavar="X,Y,Z[:R,G,B]",
-                   help="a directional light travelling along X,Y,Z (repeat for more); with "
-                   "--light, the lights given replace the input's")
-    p.add_argument("--ortho", type=ortho_arg, metavar="SIZE", help="an orthographic camera whose "
-                   "view is SIZE world units high (same eye and target)")
+    p.add_argument(
+        "--light",
+        type=light_arg,
+        action="append",
+        metavar="X,Y,Z[:R,G,B]",
+        help="a point light (repeat for more); replaces the input's lights",
+    )
+    p.add_argument(
+        "--sun",
+        type=sun_arg,
+        action="append",
+        metavar="X,Y,Z[:R,G,B]",
+        help="a directional light travelling along X,Y,Z (repeat for more); with "
+        "--light, the lights given replace the input's",
+    )
+    p.add_argument(
+        "--ortho",
+        type=ortho_arg,
+        metavar="SIZE",
+        help="an orthographic camera whose view is SIZE world units high (same eye and target)",
+    )
     for name in ("ka", "kd", "ks", "shininess"):
         p.add_argument(f"--{name}", type=float, help=f"material {name}")
     p.add_argument("--background", type=vec3_arg, metavar="R,G,B", help="background colour in [0, 1]")
@@ -112,9 +137,11 @@ def input_scene(args) -> tuple[Scene, str | None]:
     shading = None
     if args.input is None:
         from .model import default_scene
+
         scene = default_scene()
     elif str(args.input).lower().endswith(".toml"):
         from .scenefile import read_scene_file
+
         read = read_scene_file(args.input)
         scene, shading = read.scene, read.shading
     else:
@@ -146,8 +173,9 @@ def apply_overrides(scene, args):
         changes["projection"], changes["height_world"] = "orthographic", args.ortho
     if changes:
         cam = replace(cam, **changes)
-    mat_changes = {k: getattr(args, k) for k in ("ka", "kd", "ks", "shininess")
-                   if getattr(args, k, None) is not None}
+    mat_changes = {
+        k: getattr(args, k) for k in ("ka", "kd", "ks", "shininess") if getattr(args, k, None) is not None
+    }
     given = tuple(getattr(args, "light", None) or ()) + tuple(getattr(args, "sun", None) or ())
     lights = given if given else scene.lights
     background = args.background if getattr(args, "background", None) else scene.background
@@ -162,5 +190,6 @@ def with_material_changes(scene, changes: dict):
 
     if len(scene.objects) == 1 and _implicit(scene.objects[0]):
         return replace(scene, material=replace(scene.material, **changes))
-    return replace(scene, objects=tuple(replace(o, material=replace(o.material, **changes))
-                                        for o in scene.objects))
+    return replace(
+        scene, objects=tuple(replace(o, material=replace(o.material, **changes)) for o in scene.objects)
+    )

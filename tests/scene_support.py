@@ -22,8 +22,9 @@ def renderers_draw_scenes() -> bool:
     objects = [glphong.Object(tri, red), glphong.Object(tri, transform=glphong.transforms.translate(5, 5, 0))]
     camera = glphong.Camera((0, 0, 3), (0, 0, 0), width=8, height=8)
     try:
-        image = render_cpu(glphong.Scene(objects, camera, [glphong.DirectionalLight((0, 0, -1))],
-                                         ambient=(1, 1, 1)))
+        image = render_cpu(
+            glphong.Scene(objects, camera, [glphong.DirectionalLight((0, 0, -1))], ambient=(1, 1, 1))
+        )
     except Exception:
         return False
     centre = image[4, 4]
@@ -32,5 +33,5 @@ def renderers_draw_scenes() -> bool:
 
 needs_scene_renderer = pytest.mark.skipif(
     not renderers_draw_scenes(),
-    reason="the renderers do not draw several objects, directional lights or textures yet "
-           "(issue 10)")
+    reason="the renderers do not draw several objects, directional lights or textures yet (issue 10)",
+)

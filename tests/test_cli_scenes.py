@@ -18,8 +18,13 @@ from glphong.options import input_scene
 
 
 def run(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "glphong", *map(str, args)], capture_output=True,
-                          text=True, timeout=120, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "glphong", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=cwd,
+    )
 
 
 def parse(*argv) -> argparse.Namespace:
@@ -32,16 +37,30 @@ def two_boxes(tmp_path):
 
     tm = trimesh.Scene()
     tm.add_geometry(trimesh.creation.box(), node_name="a", transform=glphong.transforms.translate(-1, 0, 0))
-    tm.add_geometry(trimesh.creation.icosphere(1), node_name="b",
-                    transform=glphong.transforms.translate(1, 0, 0))
+    tm.add_geometry(
+        trimesh.creation.icosphere(1), node_name="b", transform=glphong.transforms.translate(1, 0, 0)
+    )
     path = tmp_path / "two.glb"
     path.write_bytes(tm.export(file_type="glb"))
     return path
 
 
 def test_sun_ortho_and_light_flags(two_boxes):
-    args = parse(two_boxes, "--sun", "0,-1,-1:0.5,0.5,0.4", "--sun", "1,0,0", "--light", "0,0,5",
-                 "--ortho", "4", "--ks", "0.25", "--shininess", "7")
+    args = parse(
+        two_boxes,
+        "--sun",
+        "0,-1,-1:0.5,0.5,0.4",
+        "--sun",
+        "1,0,0",
+        "--light",
+        "0,0,5",
+        "--ortho",
+        "4",
+        "--ks",
+        "0.25",
+        "--shininess",
+        "7",
+    )
     scene, shading = input_scene(args)
     assert shading is None and len(scene.objects) == 2
     point, sun, sun2 = scene.lights
@@ -69,13 +88,16 @@ def test_a_one_mesh_file_takes_the_material_flags_on_its_material(tmp_path):
     assert scene.material.two_sided  # a mesh file's default, kept
 
 
-@pytest.mark.parametrize("flag, value, message", [
-    ("--sun", "1,2", "expected a light direction x,y,z"),
-    ("--sun", "0,0,0", "light direction: expected a non-zero vector"),
-    ("--sun", "0,0,-1:1,1", "expected a light colour r,g,b"),
-    ("--ortho", "0", "expected the view's height in world units"),
-    ("--ortho", "wide", "expected the view's height in world units"),
-])
+@pytest.mark.parametrize(
+    "flag, value, message",
+    [
+        ("--sun", "1,2", "expected a light direction x,y,z"),
+        ("--sun", "0,0,0", "light direction: expected a non-zero vector"),
+        ("--sun", "0,0,-1:1,1", "expected a light colour r,g,b"),
+        ("--ortho", "0", "expected the view's height in world units"),
+        ("--ortho", "wide", "expected the view's height in world units"),
+    ],
+)
 def test_bad_scene_flags_are_one_line(tmp_path, flag, value, message):
     out = tmp_path / "out.png"
     r = run("render", "-o", out, flag, value)
@@ -88,20 +110,34 @@ def test_render_a_glb_of_one_textured_mesh(tmp_path):
     """A one-object GLB with a texture: red on the left (u = 0), blue on the right."""
     import trimesh
 
-    quad = trimesh.Trimesh([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], [[0, 1, 2], [0, 2, 3]],
-                           process=False)
+    quad = trimesh.Trimesh(
+        [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], [[0, 1, 2], [0, 2, 3]], process=False
+    )
     image = np.zeros((2, 2, 3), np.uint8)
     image[:, 0] = (250, 10, 10)  # left column red, right column blue
     image[:, 1] = (10, 10, 250)
-    quad.visual = trimesh.visual.TextureVisuals(uv=[[0, 0], [1, 0], [1, 1], [0, 1]],
-                                                image=Image.fromarray(image))
+    quad.visual = trimesh.visual.TextureVisuals(
+        uv=[[0, 0], [1, 0], [1, 1], [0, 1]], image=Image.fromarray(image)
+    )
     path = tmp_path / "quad.glb"
     quad.export(path)
     scene = glphong.load_scene(path)
     assert scene.mesh.uv is not None and scene.material.texture is not None
     out = tmp_path / "quad.png"
-    r = run("render", path, "-o", out, "--size", "64x64", "--eye", "0,0,3", "--target", "0,0,0",
-            "--light", "0,0,3")
+    r = run(
+        "render",
+        path,
+        "-o",
+        out,
+        "--size",
+        "64x64",
+        "--eye",
+        "0,0,3",
+        "--target",
+        "0,0,0",
+        "--light",
+        "0,0,3",
+    )
     assert r.returncode == 0, r.stderr
     img = np.asarray(Image.open(out)).astype(int)
     assert img[32, 6, 0] > 2 * img[32, 6, 2] and img[32, 57, 2] > 2 * img[32, 57, 0]

@@ -34,8 +34,9 @@ def sample(name: str) -> Path:
 def corners_in_view(scene: glphong.Scene) -> np.ndarray:
     """(8, 2) pixel positions of the corners of the scene's world box."""
     lo, hi = scene.bounds()
-    corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                        for z in (lo[2], hi[2])])
+    corners = np.array(
+        [[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
     clip = corners @ scene.mvp().T
     ndc = clip[:, :2] / clip[:, 3:]
     cam = scene.camera
@@ -43,6 +44,7 @@ def corners_in_view(scene: glphong.Scene) -> np.ndarray:
 
 
 # -- the Khronos samples ----------------------------------------------------------------------------
+
 
 def test_box_textured_one_object_its_node_matrix_texture_and_normals():
     import trimesh
@@ -110,8 +112,13 @@ def test_texture_coordinate_test_uv_origin_bottom_left_v_up():
     path = sample("TextureCoordinateTest")
     objects, _ = load_objects(path)
     by_name = {o.name: o for o in objects}
-    assert set(by_name) == {"BackPlaneNode", "TopLeftNode", "TopRightNode", "BottomLeftNode",
-                            "BottomRightNode"}
+    assert set(by_name) == {
+        "BackPlaneNode",
+        "TopLeftNode",
+        "TopRightNode",
+        "BottomLeftNode",
+        "BottomRightNode",
+    }
     for name, obj in by_name.items():
         mat = obj.material
         assert mat.two_sided  # doubleSided: true
@@ -129,8 +136,7 @@ def test_texture_coordinate_test_uv_origin_bottom_left_v_up():
     assert by_name["TopRightNode"].material.color.tolist() == [1.0, 0.1, 0.0]
 
 
-@pytest.mark.parametrize("name", ["BoxTextured", "BoxVertexColors", "SimpleMeshes",
-                                  "TextureCoordinateTest"])
+@pytest.mark.parametrize("name", ["BoxTextured", "BoxVertexColors", "SimpleMeshes", "TextureCoordinateTest"])
 def test_every_sample_loads_framed_and_lit_by_the_camera_rig(name):
     scene = glphong.load_scene(sample(name))
     assert scene.lights == glphong.default_lights()  # camera-fixed: stays in front in an orbit
@@ -139,6 +145,7 @@ def test_every_sample_loads_framed_and_lit_by_the_camera_rig(name):
 
 
 # -- files made here: node trees, cameras, samplers ----------------------------------------------
+
 
 def nested_glb(tmp_path: Path) -> tuple:
     """A GLB of a node tree: a parent node (translate, rotate) with two children placing one box
@@ -188,8 +195,16 @@ def png_uri(image: np.ndarray) -> str:
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
 
 
-def write_gltf(tmp_path: Path, *, camera: dict, camera_nodes: list, sampler=None,
-               material=None, normals=None, name="made.gltf") -> Path:
+def write_gltf(
+    tmp_path: Path,
+    *,
+    camera: dict,
+    camera_nodes: list,
+    sampler=None,
+    material=None,
+    normals=None,
+    name="made.gltf",
+) -> Path:
     """A .gltf of one textured quad (x, y in [-1, 1], z = 0, facing +z) with the given
     camera under the given node chain (a list of node dicts, parent first)."""
     positions = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float32)
@@ -211,7 +226,8 @@ def write_gltf(tmp_path: Path, *, camera: dict, camera_nodes: list, sampler=None
             node["camera"] = 0
         chain.append(node)
     header = {
-        "asset": {"version": "2.0"}, "scene": 0,
+        "asset": {"version": "2.0"},
+        "scene": 0,
         "scenes": [{"nodes": [0, 1]}],
         "nodes": [{"mesh": 0, "name": "quad"}] + chain,
         "meshes": [{"primitives": [{"attributes": attributes, "indices": 2, "material": 0}]}],
@@ -220,18 +236,31 @@ def write_gltf(tmp_path: Path, *, camera: dict, camera_nodes: list, sampler=None
         "samplers": [sampler] if sampler else [],
         "images": [{"uri": png_uri(texels)}],
         "cameras": [camera],
-        "buffers": [{"byteLength": len(blob),
-                     "uri": "data:application/octet-stream;base64," + base64.b64encode(blob).decode()}],
-        "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 48},
-                        {"buffer": 0, "byteOffset": 48, "byteLength": 32},
-                        {"buffer": 0, "byteOffset": 80, "byteLength": 12},
-                        {"buffer": 0, "byteOffset": 92, "byteLength": 48}],
+        "buffers": [
+            {
+                "byteLength": len(blob),
+                "uri": "data:application/octet-stream;base64," + base64.b64encode(blob).decode(),
+            }
+        ],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": 48},
+            {"buffer": 0, "byteOffset": 48, "byteLength": 32},
+            {"buffer": 0, "byteOffset": 80, "byteLength": 12},
+            {"buffer": 0, "byteOffset": 92, "byteLength": 48},
+        ],
         "accessors": [
-            {"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3",
-             "min": [-1, -1, 0], "max": [1, 1, 0]},
+            {
+                "bufferView": 0,
+                "componentType": 5126,
+                "count": 4,
+                "type": "VEC3",
+                "min": [-1, -1, 0],
+                "max": [1, 1, 0],
+            },
             {"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC2"},
             {"bufferView": 2, "componentType": 5123, "count": 6, "type": "SCALAR"},
-            {"bufferView": 3, "componentType": 5126, "count": 4, "type": "VEC3"}],
+            {"bufferView": 3, "componentType": 5126, "count": 4, "type": "VEC3"},
+        ],
     }
     path = tmp_path / name
     path.write_text(json.dumps(header))
@@ -239,9 +268,14 @@ def write_gltf(tmp_path: Path, *, camera: dict, camera_nodes: list, sampler=None
 
 
 def test_a_perspective_camera_under_a_transformed_parent_is_used(tmp_path):
-    path = write_gltf(tmp_path, camera={"type": "perspective", "perspective": {
-        "yfov": 0.6, "znear": 0.1, "zfar": 100, "aspectRatio": 1.5}},
-        camera_nodes=[{"translation": [0, 0, 4]}, {"rotation": [0, 0, 0, 1], "translation": [0, 1, 0]}])
+    path = write_gltf(
+        tmp_path,
+        camera={
+            "type": "perspective",
+            "perspective": {"yfov": 0.6, "znear": 0.1, "zfar": 100, "aspectRatio": 1.5},
+        },
+        camera_nodes=[{"translation": [0, 0, 4]}, {"rotation": [0, 0, 0, 1], "translation": [0, 1, 0]}],
+    )
     scene = glphong.load_scene(path)
     cam = scene.camera
     np.testing.assert_allclose(cam.eye, [0, 1, 4])  # parent then child
@@ -255,9 +289,14 @@ def test_a_perspective_camera_under_a_transformed_parent_is_used(tmp_path):
 
 def test_an_orthographic_camera_and_a_rotated_camera_node(tmp_path):
     half = math.sqrt(0.5)
-    path = write_gltf(tmp_path, camera={"type": "orthographic", "orthographic": {
-        "xmag": 2.0, "ymag": 1.5, "znear": 0.01, "zfar": 50}},
-        camera_nodes=[{"translation": [5, 0, 0], "rotation": [0, half, 0, half]}])  # 90 deg about y
+    path = write_gltf(
+        tmp_path,
+        camera={
+            "type": "orthographic",
+            "orthographic": {"xmag": 2.0, "ymag": 1.5, "znear": 0.01, "zfar": 50},
+        },
+        camera_nodes=[{"translation": [5, 0, 0], "rotation": [0, half, 0, half]}],
+    )  # 90 deg about y
     cam = glphong.load_scene(path).camera
     assert cam.orthographic and cam.height_world == 3.0  # ymag is half the height
     np.testing.assert_allclose(cam.eye, [5, 0, 0])
@@ -265,14 +304,22 @@ def test_an_orthographic_camera_and_a_rotated_camera_node(tmp_path):
     assert (cam.near, cam.far) == (0.01, 50.0)
 
 
-@pytest.mark.parametrize("codes, modes", [((33071, 33648), ("clamp", "mirror")),
-                                          ((10497, 33071), ("repeat", "clamp")),
-                                          (None, ("repeat", "repeat"))])
+@pytest.mark.parametrize(
+    "codes, modes",
+    [
+        ((33071, 33648), ("clamp", "mirror")),
+        ((10497, 33071), ("repeat", "clamp")),
+        (None, ("repeat", "repeat")),
+    ],
+)
 def test_the_samplers_wrap_modes_are_kept(tmp_path, codes, modes):
     sampler = None if codes is None else {"wrapS": codes[0], "wrapT": codes[1]}
-    path = write_gltf(tmp_path, camera={"type": "perspective", "perspective": {"yfov": 0.5,
-                                                                               "znear": 0.1}},
-                      camera_nodes=[{"translation": [0, 0, 5]}], sampler=sampler)
+    path = write_gltf(
+        tmp_path,
+        camera={"type": "perspective", "perspective": {"yfov": 0.5, "znear": 0.1}},
+        camera_nodes=[{"translation": [0, 0, 5]}],
+        sampler=sampler,
+    )
     (obj,), _ = load_objects(path)
     assert obj.material.texture.wrap == modes
     # The texture as stored (row 0 on top), and uv flipped to v up: the top-left texel, red,
@@ -284,32 +331,55 @@ def test_the_samplers_wrap_modes_are_kept(tmp_path, codes, modes):
 
 def test_the_files_normals_are_used_as_given(tmp_path):
     tilted = np.tile([0.0, 0.6, 0.8], (4, 1))  # not the quad's own normal (0, 0, 1)
-    path = write_gltf(tmp_path, camera={"type": "perspective", "perspective": {"yfov": 0.5}},
-                      camera_nodes=[{"translation": [0, 0, 5]}], normals=tilted)
+    path = write_gltf(
+        tmp_path,
+        camera={"type": "perspective", "perspective": {"yfov": 0.5}},
+        camera_nodes=[{"translation": [0, 0, 5]}],
+        normals=tilted,
+    )
     (obj,), _ = load_objects(path)
     np.testing.assert_allclose(obj.mesh.normals, tilted, atol=1e-7)
-    (plain,), _ = load_objects(write_gltf(tmp_path, camera={"type": "perspective", "perspective": {
-        "yfov": 0.5}}, camera_nodes=[{"translation": [0, 0, 5]}], name="plain.gltf"))
+    (plain,), _ = load_objects(
+        write_gltf(
+            tmp_path,
+            camera={"type": "perspective", "perspective": {"yfov": 0.5}},
+            camera_nodes=[{"translation": [0, 0, 5]}],
+            name="plain.gltf",
+        )
+    )
     np.testing.assert_allclose(plain.mesh.normals, np.tile([0.0, 0.0, 1.0], (4, 1)), atol=1e-12)
 
 
 def test_metallic_roughness_and_double_sided_by_the_rule(tmp_path):
-    material = {"pbrMetallicRoughness": {"baseColorFactor": [0.25, 0.5, 0.75, 0.5],
-                                         "metallicFactor": 0.0, "roughnessFactor": 0.5},
-                "doubleSided": True}
-    path = write_gltf(tmp_path, camera={"type": "perspective", "perspective": {"yfov": 0.5}},
-                      camera_nodes=[{"translation": [0, 0, 5]}], material=material)
+    material = {
+        "pbrMetallicRoughness": {
+            "baseColorFactor": [0.25, 0.5, 0.75, 0.5],
+            "metallicFactor": 0.0,
+            "roughnessFactor": 0.5,
+        },
+        "doubleSided": True,
+    }
+    path = write_gltf(
+        tmp_path,
+        camera={"type": "perspective", "perspective": {"yfov": 0.5}},
+        camera_nodes=[{"translation": [0, 0, 5]}],
+        material=material,
+    )
     (obj,), _ = load_objects(path)
     mat = obj.material
     assert mat.color.tolist() == [0.25, 0.5, 0.75] and mat.texture is None and mat.two_sided
     assert (mat.ka, mat.kd) == (0.1, 1.0)
-    assert math.isclose(mat.ks, 0.8 * 0.5 * 0.25) and math.isclose(mat.shininess, 2 / 0.5 ** 4 - 2)
+    assert math.isclose(mat.ks, 0.8 * 0.5 * 0.25) and math.isclose(mat.shininess, 2 / 0.5**4 - 2)
 
 
 def test_a_texture_on_another_uv_set_is_left_out_with_a_warning(tmp_path):
     material = {"name": "second", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0, "texCoord": 1}}}
-    path = write_gltf(tmp_path, camera={"type": "perspective", "perspective": {"yfov": 0.5}},
-                      camera_nodes=[{"translation": [0, 0, 5]}], material=material)
+    path = write_gltf(
+        tmp_path,
+        camera={"type": "perspective", "perspective": {"yfov": 0.5}},
+        camera_nodes=[{"translation": [0, 0, 5]}],
+        material=material,
+    )
     with pytest.warns(RuntimeWarning, match="'second'.*TEXCOORD_1; only TEXCOORD_0 is read"):
         (obj,), _ = load_objects(path)
     assert obj.material.texture is None
@@ -341,15 +411,20 @@ def test_from_trimesh_scene_and_framed_scene_take_trimesh_objects():
     tm = trimesh.Scene()
     box = trimesh.creation.box()
     tm.add_geometry(box, node_name="left", transform=glphong.transforms.translate(-2, 0, 0))
-    tm.add_geometry(box, node_name="right", geom_name="box_again",
-                    transform=glphong.transforms.translate(2, 0, 0))
+    tm.add_geometry(
+        box, node_name="right", geom_name="box_again", transform=glphong.transforms.translate(2, 0, 0)
+    )
     objects = glphong.io.from_trimesh_scene(tm)
     assert sorted(o.name for o in objects) == ["left", "right"]
     scene = glphong.io.framed_scene(tm)
     np.testing.assert_allclose(scene.bounds(), [[-2.5, -0.5, -0.5], [2.5, 0.5, 0.5]])
     # A node scaled to nothing (a hidden one) is not drawn.
-    tm.graph.update(frame_from=tm.graph.base_frame, frame_to="hidden", geometry="box_again",
-                    matrix=np.diag([0.0, 1, 1, 1]))
+    tm.graph.update(
+        frame_from=tm.graph.base_frame,
+        frame_to="hidden",
+        geometry="box_again",
+        matrix=np.diag([0.0, 1, 1, 1]),
+    )
     assert sorted(o.name for o in glphong.io.from_trimesh_scene(tm)) == ["left", "right"]
     one = glphong.io.framed_scene(box)
     assert len(one.objects) == 1 and one.mesh.faces.shape == (12, 3)
@@ -359,15 +434,21 @@ def test_from_trimesh_scene_and_framed_scene_take_trimesh_objects():
 
 # -- rendering (several objects, directional lights: after the renderers draw them) ----------------
 
+
 @needs_scene_renderer
-@pytest.mark.parametrize("name", ["BoxTextured", "BoxVertexColors", "SimpleMeshes",
-                                  "TextureCoordinateTest"])
+@pytest.mark.parametrize("name", ["BoxTextured", "BoxVertexColors", "SimpleMeshes", "TextureCoordinateTest"])
 def test_every_sample_renders_alike_on_the_gpu_and_the_oracle(name, gpu_renderer):
     from glphong.cpu import render_cpu
 
     scene = glphong.load_scene(sample(name))
-    scene = glphong.Scene(scene.objects, glphong.io.default_camera(scene, 160, 120), scene.lights,
-                          scene.material, scene.ambient, scene.background)
+    scene = glphong.Scene(
+        scene.objects,
+        glphong.io.default_camera(scene, 160, 120),
+        scene.lights,
+        scene.material,
+        scene.ambient,
+        scene.background,
+    )
     for shading in ("phong", "gouraud", "flat"):
         gpu = gpu_renderer.render(scene, shading)
         cpu = render_cpu(scene, shading)
@@ -384,8 +465,10 @@ def test_texture_coordinate_test_shows_its_quadrants_where_they_are(gpu_renderer
     lo, hi = scene.bounds()
     centre = (lo + hi) / 2
     camera = glphong.Camera(centre + (0, 0, -6), centre, (0, 1, 0), fov_y=30, width=128, height=128)
-    objects = [glphong.Object(o.mesh, dataclasses.replace(o.material, ka=1.0), o.transform, o.name)
-               for o in scene.objects]
+    objects = [
+        glphong.Object(o.mesh, dataclasses.replace(o.material, ka=1.0), o.transform, o.name)
+        for o in scene.objects
+    ]
     image = gpu_renderer.render(glphong.Scene(objects, camera, lights=[], ambient=(1, 1, 1)), "phong")
 
     def median(rows, cols):

@@ -42,7 +42,7 @@ def imports_of(module: str) -> set[str]:
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 base = package.split(".")
-                base = base[:len(base) - (node.level - 1)]
+                base = base[: len(base) - (node.level - 1)]
                 stem = ".".join(base + ([node.module] if node.module else []))
             else:
                 stem = node.module or ""
@@ -116,14 +116,25 @@ def test_the_oracle_and_the_scene_model_import_nothing_of_the_gpu_package():
                     todo.append(w)
         return seen
 
-    for module in ("glphong.scene", "glphong.cpu", "glphong.cpu.render", "glphong.io",
-                   "glphong.readers.gltf", "glphong.readers.obj", "glphong.scenefile"):
+    for module in (
+        "glphong.scene",
+        "glphong.cpu",
+        "glphong.cpu.render",
+        "glphong.io",
+        "glphong.readers.gltf",
+        "glphong.readers.obj",
+        "glphong.scenefile",
+    ):
         assert not {m for m in reach(module) if m.startswith("glphong.gpu")}, module
 
 
 def test_faces_talk_to_the_entry_layer_not_to_gpu():
-    faces = [m for m in MODULES if m in ("glphong.cli", "glphong.report", "glphong.demo",
-                                         "glphong.options") or m.startswith("glphong.tweak")]
+    faces = [
+        m
+        for m in MODULES
+        if m in ("glphong.cli", "glphong.report", "glphong.demo", "glphong.options")
+        or m.startswith("glphong.tweak")
+    ]
     for module in faces:
         assert not {m for m in GRAPH[module] if m.startswith("glphong.gpu")}, module
 

@@ -22,7 +22,8 @@ TEXELS = np.array([[[255, 0, 0], [0, 255, 0]], [[0, 0, 255], [255, 255, 255]]], 
 def write_obj(folder: Path, mtl: str, obj_extra: str = "") -> Path:
     Image.fromarray(TEXELS).save(folder / "wood.png")
     (folder / "parts.mtl").write_text(textwrap.dedent(mtl))
-    (folder / "parts.obj").write_text(textwrap.dedent("""\
+    (folder / "parts.obj").write_text(
+        textwrap.dedent("""\
         mtllib parts.mtl
         v 0 0 0
         v 1 0 0
@@ -44,7 +45,9 @@ def write_obj(folder: Path, mtl: str, obj_extra: str = "") -> Path:
         f 5/1 6/2 7/3
         usemtl matte
         f 8 9 10
-        """) + obj_extra)
+        """)
+        + obj_extra
+    )
     return folder / "parts.obj"
 
 
@@ -77,7 +80,7 @@ def test_each_usemtl_group_is_an_object_with_its_mtl_material(tmp_path):
     shiny, wood, matte = (o.material for o in objects)
     # color = Kd, kd = 1, ka = |Ka| / |Kd|, ks = mean(Ks), shininess = Ns, two-sided.
     assert shiny.color.tolist() == [0.8, 0.1, 0.1] and shiny.kd == 1.0 and shiny.two_sided
-    assert math.isclose(shiny.ka, 0.1 / math.sqrt(0.8 ** 2 + 0.1 ** 2 + 0.1 ** 2))
+    assert math.isclose(shiny.ka, 0.1 / math.sqrt(0.8**2 + 0.1**2 + 0.1**2))
     assert math.isclose(shiny.ks, 0.5) and shiny.shininess == 50.0 and shiny.texture is None
     assert matte.ks == 0.0  # illum 1: no highlight
     assert wood.ka == 0.1 and wood.ks == 0.0 and wood.shininess == 32.0  # what the MTL leaves out

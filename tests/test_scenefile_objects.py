@@ -26,8 +26,9 @@ def folder(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("objects")
     (root / "meshes").mkdir()
     trimesh.creation.icosphere(2, radius=1.0).export(root / "meshes" / "ball.ply")
-    quad = trimesh.Trimesh([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], [[0, 1, 2], [0, 2, 3]],
-                           process=False)
+    quad = trimesh.Trimesh(
+        [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], [[0, 1, 2], [0, 2, 3]], process=False
+    )
     quad.visual = trimesh.visual.TextureVisuals(uv=[[0, 0], [1, 0], [1, 1], [0, 1]])
     quad.export(root / "meshes" / "quad.obj")
     Image.fromarray(np.array([[[200, 100, 50], [10, 20, 30]]], np.uint8)).save(root / "wood.png")
@@ -92,8 +93,9 @@ def test_objects_transforms_materials_lights_and_an_orthographic_camera(folder):
     left, right, crate = scene.objects
     assert (left.name, right.name, crate.name) == ("left", "right", "crate")
     # translate @ rotate @ scale, composed in that order.
-    np.testing.assert_allclose(left.transform, T.translate(-2, 0, 0) @ T.rotate(90, (0, 0, 1))
-                               @ T.scale(2, 0.5, 1), atol=1e-12)
+    np.testing.assert_allclose(
+        left.transform, T.translate(-2, 0, 0) @ T.rotate(90, (0, 0, 1)) @ T.scale(2, 0.5, 1), atol=1e-12
+    )
     np.testing.assert_allclose(right.transform, T.translate(2, 0, 0))
     np.testing.assert_allclose(crate.transform, T.scale(3, 3, 3))
     # One file in two entries is read once: one Mesh, uploaded once.
@@ -115,32 +117,40 @@ def test_objects_transforms_materials_lights_and_an_orthographic_camera(folder):
 
 
 def test_objects_without_a_camera_are_framed_together_and_keep_world_lights(folder):
-    path = write(folder, """\
+    path = write(
+        folder,
+        """\
         [[objects]]
         mesh = "meshes/ball.ply"
         translate = [-5, 0, 0]
         [[objects]]
         mesh = "meshes/ball.ply"
         translate = [5, 0, 0]
-        """, "framed.toml")
+        """,
+        "framed.toml",
+    )
     scene = glphong.load_scene(path)
     np.testing.assert_allclose(scene.bounds()[:, 0], [-6, 6], atol=1e-6)
     assert scene.camera == glphong.io.default_camera(scene, 512, 512)
     # Scene files keep world lights (the world rig around all objects).
     assert all(light.space == "world" for light in scene.lights)
     assert [light.position.tolist() for light in scene.lights] == [
-        light.position.tolist() for light in glphong.io.default_lights(scene)]
+        light.position.tolist() for light in glphong.io.default_lights(scene)
+    ]
 
 
 def test_a_material_table_overrides_only_its_keys_of_a_files_own_materials(folder, tmp_path):
     (tmp_path / "m.mtl").write_text("newmtl red\nKd 0.8 0.1 0.1\nKs 0.5 0.5 0.5\nNs 50\n")
     (tmp_path / "m.obj").write_text("mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl red\nf 1 2 3\n")
-    path = write(tmp_path, """\
+    path = write(
+        tmp_path,
+        """\
         [[objects]]
         mesh = "m.obj"
         [objects.material]
         shininess = 8
-        """)
+        """,
+    )
     (obj,) = glphong.load_scene(path).objects
     m = obj.material
     assert m.shininess == 8.0 and m.color.tolist() == [0.8, 0.1, 0.1] and m.ks == 0.5
@@ -148,66 +158,113 @@ def test_a_material_table_overrides_only_its_keys_of_a_files_own_materials(folde
 
 
 def test_a_single_mesh_file_still_reads_as_one_mesh(folder):
-    scene = glphong.load_scene(write(folder, 'mesh = "meshes/ball.ply"\n[material]\nka = 0.3\n',
-                                     "single.toml"))
+    scene = glphong.load_scene(
+        write(folder, 'mesh = "meshes/ball.ply"\n[material]\nka = 0.3\n', "single.toml")
+    )
     assert len(scene.objects) == 1 and scene.material.ka == 0.3
     assert scene.objects[0].material is scene.material
 
 
 BAD = {
-    "both": ('mesh = "meshes/ball.ply"\n[[objects]]\nmesh = "meshes/ball.ply"\n',
-             "mesh, objects: expected either mesh"),
+    "both": (
+        'mesh = "meshes/ball.ply"\n[[objects]]\nmesh = "meshes/ball.ply"\n',
+        "mesh, objects: expected either mesh",
+    ),
     "neither": ("size = [8, 8]\n", "mesh: missing; expected the path of a mesh file"),
     "objects_table": ('[objects]\nmesh = "meshes/ball.ply"\n', "objects: expected an array of tables"),
     "unknown_key": ('[[objects]]\nmesh = "meshes/ball.ply"\ncolour = 1\n', "objects[0].colour: unknown key"),
     "no_mesh": ('[[objects]]\nname = "x"\n', "objects[0].mesh: missing"),
     "missing_mesh": ('[[objects]]\nmesh = "meshes/nowhere.ply"\n', "objects[0].mesh: "),
-    "transform_shape": ('[[objects]]\nmesh = "meshes/ball.ply"\ntransform = [[1, 0, 0]]\n',
-                        "objects[0].transform: expected 4 rows of 4 numbers"),
-    "transform_singular": ('[[objects]]\nmesh = "meshes/ball.ply"\n'
-                           'transform = [[0, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]\n',
-                           "objects[0].transform: expected an invertible matrix"),
-    "transform_and_translate": ('[[objects]]\nmesh = "meshes/ball.ply"\ntranslate = [1, 0, 0]\n'
-                                'transform = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]\n',
-                                "objects[0].transform, objects[0].translate: expected either"),
-    "rotate_short": ('[[objects]]\nmesh = "meshes/ball.ply"\nrotate = [30, 0, 1]\n',
-                     "objects[0].rotate: expected [degrees, x, y, z]"),
-    "rotate_axis": ('[[objects]]\nmesh = "meshes/ball.ply"\nrotate = [30, 0, 0, 0]\n',
-                    "objects[0].rotate: expected a non-zero axis"),
-    "scale_zero": ('[[objects]]\nmesh = "meshes/ball.ply"\nscale = [1, 0, 1]\n',
-                   "objects[0].scale: expected non-zero factors"),
-    "scale_text": ('[[objects]]\nmesh = "meshes/ball.ply"\nscale = "big"\n',
-                   "objects[0].scale: expected 3 numbers"),
-    "texture_missing": ('[[objects]]\nmesh = "meshes/ball.ply"\n[objects.material]\ntexture = "no.png"\n',
-                        "objects[0].material.texture: "),
-    "texture_not_image": ('[[objects]]\nmesh = "meshes/ball.ply"\n[objects.material]\n'
-                          'texture = "meshes/ball.ply"\n', "objects[0].material.texture: "),
-    "wrap_unknown": ('[[objects]]\nmesh = "meshes/quad.obj"\n[objects.material]\ntexture = "wood.png"\n'
-                     'wrap = "tile"\n', "objects[0].material.wrap: expected one of"),
-    "two_sided_text": ('[[objects]]\nmesh = "meshes/ball.ply"\n[objects.material]\ntwo_sided = "yes"\n',
-                       "objects[0].material.two_sided: expected true or false"),
-    "material_with_objects": ('[[objects]]\nmesh = "meshes/ball.ply"\n[material]\nka = 1\n',
-                              "material: applies to the top-level mesh"),
-    "light_type": ('mesh = "meshes/ball.ply"\n[[lights]]\ntype = "spot"\nposition = [1, 1, 1]\n',
-                   "lights[0].type: expected one of 'point', 'directional'"),
-    "sun_without_direction": ('mesh = "meshes/ball.ply"\n[[lights]]\ntype = "directional"\n',
-                              "lights[0].direction: missing"),
-    "point_with_direction": ('mesh = "meshes/ball.ply"\n[[lights]]\nposition = [1, 1, 1]\n'
-                             'direction = [0, 0, -1]\n', "lights[0].direction: applies to a directional"),
-    "zero_direction": ('mesh = "meshes/ball.ply"\n[[lights]]\ntype = "directional"\ndirection = [0, 0, 0]\n',
-                       "lights[0].direction: expected a non-zero vector"),
-    "attenuation_negative": ('mesh = "meshes/ball.ply"\n[[lights]]\nposition = [1, 1, 1]\n'
-                             'attenuation = [1, -1, 0]\n', "lights[0].attenuation: expected (c, l, q) >= 0"),
-    "space": ('mesh = "meshes/ball.ply"\n[[lights]]\nposition = [1, 1, 1]\nspace = "eye"\n',
-              "lights[0].space: expected 'world' or 'camera'"),
-    "ortho_no_height": ('mesh = "meshes/ball.ply"\n[camera]\nprojection = "orthographic"\n',
-                        "camera.height: missing"),
-    "ortho_fov": ('mesh = "meshes/ball.ply"\n[camera]\nprojection = "orthographic"\nheight = 2\nfov = 30\n',
-                  "camera.fov: an orthographic camera takes height"),
-    "height_perspective": ('mesh = "meshes/ball.ply"\n[camera]\nheight = 2\n',
-                           'camera.height: applies to projection = "orthographic"'),
-    "projection": ('mesh = "meshes/ball.ply"\n[camera]\nprojection = "fisheye"\n',
-                   "camera.projection: expected 'perspective' or 'orthographic'"),
+    "transform_shape": (
+        '[[objects]]\nmesh = "meshes/ball.ply"\ntransform = [[1, 0, 0]]\n',
+        "objects[0].transform: expected 4 rows of 4 numbers",
+    ),
+    "transform_singular": (
+        '[[objects]]\nmesh = "meshes/ball.ply"\n'
+        "transform = [[0, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]\n",
+        "objects[0].transform: expected an invertible matrix",
+    ),
+    "transform_and_translate": (
+        '[[objects]]\nmesh = "meshes/ball.ply"\ntranslate = [1, 0, 0]\n'
+        "transform = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]\n",
+        "objects[0].transform, objects[0].translate: expected either",
+    ),
+    "rotate_short": (
+        '[[objects]]\nmesh = "meshes/ball.ply"\nrotate = [30, 0, 1]\n',
+        "objects[0].rotate: expected [degrees, x, y, z]",
+    ),
+    "rotate_axis": (
+        '[[objects]]\nmesh = "meshes/ball.ply"\nrotate = [30, 0, 0, 0]\n',
+        "objects[0].rotate: expected a non-zero axis",
+    ),
+    "scale_zero": (
+        '[[objects]]\nmesh = "meshes/ball.ply"\nscale = [1, 0, 1]\n',
+        "objects[0].scale: expected non-zero factors",
+    ),
+    "scale_text": (
+        '[[objects]]\nmesh = "meshes/ball.ply"\nscale = "big"\n',
+        "objects[0].scale: expected 3 numbers",
+    ),
+    "texture_missing": (
+        '[[objects]]\nmesh = "meshes/ball.ply"\n[objects.material]\ntexture = "no.png"\n',
+        "objects[0].material.texture: ",
+    ),
+    "texture_not_image": (
+        '[[objects]]\nmesh = "meshes/ball.ply"\n[objects.material]\ntexture = "meshes/ball.ply"\n',
+        "objects[0].material.texture: ",
+    ),
+    "wrap_unknown": (
+        '[[objects]]\nmesh = "meshes/quad.obj"\n[objects.material]\ntexture = "wood.png"\nwrap = "tile"\n',
+        "objects[0].material.wrap: expected one of",
+    ),
+    "two_sided_text": (
+        '[[objects]]\nmesh = "meshes/ball.ply"\n[objects.material]\ntwo_sided = "yes"\n',
+        "objects[0].material.two_sided: expected true or false",
+    ),
+    "material_with_objects": (
+        '[[objects]]\nmesh = "meshes/ball.ply"\n[material]\nka = 1\n',
+        "material: applies to the top-level mesh",
+    ),
+    "light_type": (
+        'mesh = "meshes/ball.ply"\n[[lights]]\ntype = "spot"\nposition = [1, 1, 1]\n',
+        "lights[0].type: expected one of 'point', 'directional'",
+    ),
+    "sun_without_direction": (
+        'mesh = "meshes/ball.ply"\n[[lights]]\ntype = "directional"\n',
+        "lights[0].direction: missing",
+    ),
+    "point_with_direction": (
+        'mesh = "meshes/ball.ply"\n[[lights]]\nposition = [1, 1, 1]\ndirection = [0, 0, -1]\n',
+        "lights[0].direction: applies to a directional",
+    ),
+    "zero_direction": (
+        'mesh = "meshes/ball.ply"\n[[lights]]\ntype = "directional"\ndirection = [0, 0, 0]\n',
+        "lights[0].direction: expected a non-zero vector",
+    ),
+    "attenuation_negative": (
+        'mesh = "meshes/ball.ply"\n[[lights]]\nposition = [1, 1, 1]\nattenuation = [1, -1, 0]\n',
+        "lights[0].attenuation: expected (c, l, q) >= 0",
+    ),
+    "space": (
+        'mesh = "meshes/ball.ply"\n[[lights]]\nposition = [1, 1, 1]\nspace = "eye"\n',
+        "lights[0].space: expected 'world' or 'camera'",
+    ),
+    "ortho_no_height": (
+        'mesh = "meshes/ball.ply"\n[camera]\nprojection = "orthographic"\n',
+        "camera.height: missing",
+    ),
+    "ortho_fov": (
+        'mesh = "meshes/ball.ply"\n[camera]\nprojection = "orthographic"\nheight = 2\nfov = 30\n',
+        "camera.fov: an orthographic camera takes height",
+    ),
+    "height_perspective": (
+        'mesh = "meshes/ball.ply"\n[camera]\nheight = 2\n',
+        'camera.height: applies to projection = "orthographic"',
+    ),
+    "projection": (
+        'mesh = "meshes/ball.ply"\n[camera]\nprojection = "fisheye"\n',
+        "camera.projection: expected 'perspective' or 'orthographic'",
+    ),
 }
 
 
@@ -224,8 +281,12 @@ def test_bad_object_files_name_the_file_the_table_and_the_key(folder, key):
 def test_a_bad_object_file_is_one_line_on_the_command_line(folder, tmp_path):
     path = write(folder, BAD["transform_singular"][0], "cli_bad_objects.toml")
     out = tmp_path / "out.png"
-    result = subprocess.run([sys.executable, "-m", "glphong", "render", str(path), "-o", str(out)],
-                            capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [sys.executable, "-m", "glphong", "render", str(path), "-o", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     lines = result.stderr.strip().splitlines()
     assert result.returncode == 1 and len(lines) == 1 and "Traceback" not in result.stderr
     assert "objects[0].transform: expected an invertible matrix" in lines[0]
@@ -236,8 +297,9 @@ def test_the_tweak_export_writes_what_the_file_reads_back(folder, tmp_path):
     from glphong.tweak.export import export_folder
 
     base = glphong.load_scene(folder / "meshes" / "ball.ply")
-    camera = glphong.Camera((0, 0, 5), (0, 0, 0), projection="orthographic", height_world=3,
-                            width=40, height=30)
+    camera = glphong.Camera(
+        (0, 0, 5), (0, 0, 0), projection="orthographic", height_world=3, width=40, height=30
+    )
     lights = list(base.lights) + [glphong.PointLight((1, 2, 3), 0.5, (1, 0.1, 0), "camera")]
     scene = glphong.Scene(base.mesh, camera, lights, glphong.Material(ks=0.2, two_sided=True))
     back = glphong.load_scene(export_folder(tmp_path / "export", scene, "phong", {}, {}))
@@ -247,8 +309,11 @@ def test_the_tweak_export_writes_what_the_file_reads_back(folder, tmp_path):
     for a, b in zip(back.lights, scene.lights):
         assert type(a) is type(b) and a.space == b.space
         np.testing.assert_allclose(a.intensity, b.intensity)
-        np.testing.assert_allclose(getattr(a, "direction", getattr(a, "position", None)),
-                                   getattr(b, "direction", getattr(b, "position", None)), atol=1e-15)
+        np.testing.assert_allclose(
+            getattr(a, "direction", getattr(a, "position", None)),
+            getattr(b, "direction", getattr(b, "position", None)),
+            atol=1e-15,
+        )
 
 
 @needs_scene_renderer

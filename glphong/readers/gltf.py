@@ -66,13 +66,29 @@ class FileCamera:
             far = None
         target = (eye + forward * ahead).tolist()
         if self.projection == "orthographic":
-            return Camera(eye.tolist(), target, up.tolist(), width=width, height=height,
-                          projection="orthographic", height_world=2.0 * float(self.ymag or 1.0),
-                          near=near, far=far)
+            return Camera(
+                eye.tolist(),
+                target,
+                up.tolist(),
+                width=width,
+                height=height,
+                projection="orthographic",
+                height_world=2.0 * float(self.ymag or 1.0),
+                near=near,
+                far=far,
+            )
         if near is not None and near <= 0:
             near = None
-        return Camera(eye.tolist(), target, up.tolist(), fov_y=math.degrees(float(self.yfov or 0.8)),
-                      width=width, height=height, near=near, far=far)
+        return Camera(
+            eye.tolist(),
+            target,
+            up.tolist(),
+            fov_y=math.degrees(float(self.yfov or 0.8)),
+            width=width,
+            height=height,
+            near=near,
+            far=far,
+        )
 
 
 @dataclass(frozen=True)
@@ -92,7 +108,7 @@ def read_json(path: Path) -> dict:
         length, kind = struct.unpack_from("<II", data, 12)
         if kind != 0x4E4F534A or 20 + length > len(data):
             raise GltfError("a GLB file whose first chunk is not its JSON")
-        text = data[20:20 + length]
+        text = data[20 : 20 + length]
     else:
         text = data
     try:
@@ -111,6 +127,7 @@ def read_gltf(path: str | os.PathLike, tm_scene=None) -> GltfContents:
     header = read_json(path)
     if tm_scene is None:
         import trimesh
+
         tm_scene = trimesh.load(str(path), process=False)
     primitives = _primitives_by_geometry(header, tm_scene)
     materials: dict[int, Material] = {}
@@ -143,8 +160,12 @@ def _primitives_by_geometry(header: dict, tm_scene) -> dict[str, dict]:
     geometry = getattr(tm_scene, "geometry", None)
     if geometry is None:
         return {}
-    prims = [p for m in header.get("meshes", []) for p in m.get("primitives", [])
-             if p.get("mode", 4) in _KEPT_MODES]
+    prims = [
+        p
+        for m in header.get("meshes", [])
+        for p in m.get("primitives", [])
+        if p.get("mode", 4) in _KEPT_MODES
+    ]
     names = list(geometry)
     if len(prims) != len(names):
         return {}
@@ -168,21 +189,29 @@ def _material(header: dict, index: int, geometry, textures: dict[tuple[int, int]
     texture = None
     info = pbr.get("baseColorTexture")
     if isinstance(info, dict) and info.get("texCoord", 0) != 0:
-        warnings.warn(f"material {spec.get('name', index)!r}: its baseColorTexture uses TEXCOORD_"
-                      f"{info['texCoord']}; only TEXCOORD_0 is read, so it draws untextured",
-                      RuntimeWarning, stacklevel=2)
+        warnings.warn(
+            f"material {spec.get('name', index)!r}: its baseColorTexture uses TEXCOORD_"
+            f"{info['texCoord']}; only TEXCOORD_0 is read, so it draws untextured",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     elif isinstance(info, dict) and "index" in info:
-        image = getattr(getattr(getattr(geometry, "visual", None), "material", None),
-                        "baseColorTexture", None)
+        image = getattr(
+            getattr(getattr(geometry, "visual", None), "material", None), "baseColorTexture", None
+        )
         if image is not None:
             wrap = _wrap(header, info["index"])
             key = (id(image), hash(wrap))
             if key not in textures:
                 textures[key] = texture_from_image(image, wrap)
             texture = textures[key]
-    return phong_from_pbr(pbr.get("baseColorFactor", (1.0, 1.0, 1.0, 1.0)),
-                          pbr.get("metallicFactor", 1.0), pbr.get("roughnessFactor", 1.0),
-                          texture=texture, double_sided=bool(spec.get("doubleSided", False)))
+    return phong_from_pbr(
+        pbr.get("baseColorFactor", (1.0, 1.0, 1.0, 1.0)),
+        pbr.get("metallicFactor", 1.0),
+        pbr.get("roughnessFactor", 1.0),
+        texture=texture,
+        double_sided=bool(spec.get("doubleSided", False)),
+    )
 
 
 def _wrap(header: dict, texture_index: int) -> tuple[str, str]:
@@ -191,8 +220,10 @@ def _wrap(header: dict, texture_index: int) -> tuple[str, str]:
         sampler = header["samplers"][header["textures"][texture_index]["sampler"]]
     except (KeyError, IndexError, TypeError):
         return ("repeat", "repeat")
-    return (WRAP_CODES.get(sampler.get("wrapS", 10497), "repeat"),
-            WRAP_CODES.get(sampler.get("wrapT", 10497), "repeat"))
+    return (
+        WRAP_CODES.get(sampler.get("wrapS", 10497), "repeat"),
+        WRAP_CODES.get(sampler.get("wrapT", 10497), "repeat"),
+    )
 
 
 def _local_matrix(node: dict) -> np.ndarray:
@@ -201,9 +232,13 @@ def _local_matrix(node: dict) -> np.ndarray:
         return np.asarray(node["matrix"], dtype=np.float64).reshape(4, 4).T
     m = np.eye(4)
     x, y, z, w = (float(v) for v in node.get("rotation", (0.0, 0.0, 0.0, 1.0)))
-    rot = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                    [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                    [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    rot = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
     m[:3, :3] = rot * np.asarray(node.get("scale", (1.0, 1.0, 1.0)), dtype=np.float64)
     m[:3, 3] = np.asarray(node.get("translation", (0.0, 0.0, 0.0)), dtype=np.float64)
     return m
@@ -247,17 +282,28 @@ def _file_camera(spec: dict, world: np.ndarray, name) -> FileCamera | None:
         yfov = p.get("yfov")
         if not isinstance(yfov, (int, float)) or not 0 < yfov < math.pi:
             return None
-        return FileCamera(world, "perspective", yfov=float(yfov), znear=_positive(p.get("znear")),
-                          zfar=_positive(p.get("zfar")), name=name)
+        return FileCamera(
+            world,
+            "perspective",
+            yfov=float(yfov),
+            znear=_positive(p.get("znear")),
+            zfar=_positive(p.get("zfar")),
+            name=name,
+        )
     if kind == "orthographic" and isinstance(spec.get("orthographic"), dict):
         o = spec["orthographic"]
         ymag = o.get("ymag")
         if not isinstance(ymag, (int, float)) or ymag == 0:
             return None
         znear, zfar = o.get("znear"), o.get("zfar")
-        return FileCamera(world, "orthographic", ymag=abs(float(ymag)),
-                          znear=float(znear) if isinstance(znear, (int, float)) else None,
-                          zfar=_positive(zfar), name=name)
+        return FileCamera(
+            world,
+            "orthographic",
+            ymag=abs(float(ymag)),
+            znear=float(znear) if isinstance(znear, (int, float)) else None,
+            zfar=_positive(zfar),
+            name=name,
+        )
     return None
 
 

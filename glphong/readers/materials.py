@@ -19,9 +19,14 @@ MAX_SHININESS = 1000.0
 PBR_AMBIENT = 0.1
 
 
-def phong_from_pbr(base_color: Sequence[float] = (1.0, 1.0, 1.0), metallic: float = 1.0,
-                   roughness: float = 1.0, *, texture: Texture | None = None,
-                   double_sided: bool = False) -> Material:
+def phong_from_pbr(
+    base_color: Sequence[float] = (1.0, 1.0, 1.0),
+    metallic: float = 1.0,
+    roughness: float = 1.0,
+    *,
+    texture: Texture | None = None,
+    double_sided: bool = False,
+) -> Material:
     """A glTF metallic-roughness material as Phong (glTF's defaults: metallic 1, roughness 1):
 
     - color = baseColorFactor's RGB (its alpha is not used), texture = baseColorTexture;
@@ -33,16 +38,28 @@ def phong_from_pbr(base_color: Sequence[float] = (1.0, 1.0, 1.0), metallic: floa
     """
     m = float(np.clip(metallic, 0.0, 1.0))
     r = float(np.clip(roughness, 0.0, 1.0))
-    shininess = MAX_SHININESS if r == 0 else float(np.clip(2.0 / r ** 4 - 2.0, 1.0, MAX_SHININESS))
+    shininess = MAX_SHININESS if r == 0 else float(np.clip(2.0 / r**4 - 2.0, 1.0, MAX_SHININESS))
     color = np.clip(np.asarray(base_color, dtype=np.float64).ravel()[:3], 0.0, 1.0)
-    return Material(ka=PBR_AMBIENT, kd=1.0 - 0.5 * m, ks=0.8 * (1.0 - r) * (0.25 + 0.75 * m),
-                    shininess=shininess, color=tuple(color.tolist()), texture=texture,
-                    two_sided=bool(double_sided))
+    return Material(
+        ka=PBR_AMBIENT,
+        kd=1.0 - 0.5 * m,
+        ks=0.8 * (1.0 - r) * (0.25 + 0.75 * m),
+        shininess=shininess,
+        color=tuple(color.tolist()),
+        texture=texture,
+        two_sided=bool(double_sided),
+    )
 
 
-def phong_from_mtl(ka: Sequence[float] | None = None, kd: Sequence[float] | None = None,
-                   ks: Sequence[float] | None = None, ns: float | None = None, *,
-                   illum: int | None = None, texture: Texture | None = None) -> Material:
+def phong_from_mtl(
+    ka: Sequence[float] | None = None,
+    kd: Sequence[float] | None = None,
+    ks: Sequence[float] | None = None,
+    ns: float | None = None,
+    *,
+    illum: int | None = None,
+    texture: Texture | None = None,
+) -> Material:
     """An MTL material (colours Ka, Kd, Ks; exponent Ns; illum) as Phong:
 
     - color = Kd (default 0.8 grey), and kd = 1, so the diffuse term is Kd as MTL means it;
@@ -57,9 +74,19 @@ def phong_from_mtl(ka: Sequence[float] | None = None, kd: Sequence[float] | None
         ambient = 0.1
     else:
         norm = float(np.linalg.norm(color))
-        ambient = float(np.clip(np.linalg.norm(np.asarray(ka, dtype=np.float64)) / norm, 0.0, 1.0)) \
-            if norm > 0 else 0.0
+        ambient = (
+            float(np.clip(np.linalg.norm(np.asarray(ka, dtype=np.float64)) / norm, 0.0, 1.0))
+            if norm > 0
+            else 0.0
+        )
     specular = 0.0 if ks is None or illum in (0, 1) else float(np.clip(np.mean(ks), 0.0, None))
     shininess = 32.0 if ns is None else float(np.clip(ns, 1.0, MAX_SHININESS))
-    return Material(ka=ambient, kd=1.0, ks=specular, shininess=shininess, color=tuple(color.tolist()),
-                    texture=texture, two_sided=True)
+    return Material(
+        ka=ambient,
+        kd=1.0,
+        ks=specular,
+        shininess=shininess,
+        color=tuple(color.tolist()),
+        texture=texture,
+        two_sided=True,
+    )

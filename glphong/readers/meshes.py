@@ -31,8 +31,9 @@ def texture_from_image(image, wrap: str | tuple[str, str] = "repeat") -> Texture
         raise InvalidTypeError(f"texture: expected a Pillow image or an image array, got {describe(image)}")
     if mode in ("I;16", "I;16B", "I;16L", "I"):
         arr = np.asarray(image, dtype=np.float64)
-        return Texture(np.clip(arr / (65535.0 if mode.startswith("I;16") else max(arr.max(), 1.0)),
-                               0.0, 1.0), wrap)
+        return Texture(
+            np.clip(arr / (65535.0 if mode.startswith("I;16") else max(arr.max(), 1.0)), 0.0, 1.0), wrap
+        )
     if mode == "F":
         return Texture(np.clip(np.asarray(image, dtype=np.float64), 0.0, 1.0), wrap)
     return Texture(np.asarray(image.convert("RGB")), wrap)
@@ -91,28 +92,42 @@ def material_from_trimesh(tm) -> Material:
     has_uv = getattr(visual, "uv", None) is not None
     if hasattr(mat, "baseColorFactor") or hasattr(mat, "metallicFactor"):
         factor = getattr(mat, "baseColorFactor", None)
-        base = (1.0, 1.0, 1.0) if factor is None else np.asarray(factor, dtype=np.float64)[:3] / (
-            255.0 if np.asarray(factor).dtype == np.uint8 else 1.0)
+        base = (
+            (1.0, 1.0, 1.0)
+            if factor is None
+            else np.asarray(factor, dtype=np.float64)[:3]
+            / (255.0 if np.asarray(factor).dtype == np.uint8 else 1.0)
+        )
         image = getattr(mat, "baseColorTexture", None)
         metallic = getattr(mat, "metallicFactor", None)
         roughness = getattr(mat, "roughnessFactor", None)
-        return phong_from_pbr(tuple(base), 1.0 if metallic is None else metallic,
-                              1.0 if roughness is None else roughness,
-                              texture=texture_from_image(image) if image is not None and has_uv else None,
-                              double_sided=bool(getattr(mat, "doubleSided", False)))
+        return phong_from_pbr(
+            tuple(base),
+            1.0 if metallic is None else metallic,
+            1.0 if roughness is None else roughness,
+            texture=texture_from_image(image) if image is not None and has_uv else None,
+            double_sided=bool(getattr(mat, "doubleSided", False)),
+        )
 
     def colour(name):
         value = getattr(mat, name, None)
         return None if value is None else np.asarray(value, dtype=np.float64)[:3] / 255.0
 
     image = getattr(mat, "image", None)
-    return phong_from_mtl(colour("ambient"), colour("diffuse"), colour("specular"),
-                          getattr(mat, "glossiness", None),
-                          texture=texture_from_image(image) if image is not None and has_uv else None)
+    return phong_from_mtl(
+        colour("ambient"),
+        colour("diffuse"),
+        colour("specular"),
+        getattr(mat, "glossiness", None),
+        texture=texture_from_image(image) if image is not None and has_uv else None,
+    )
 
 
-def from_trimesh_scene(tm_scene, material_for: Callable[[str, object], Material] | None = None,
-                       mesh_for: Callable[[str, object], Mesh] | None = None) -> tuple[Object, ...]:
+def from_trimesh_scene(
+    tm_scene,
+    material_for: Callable[[str, object], Material] | None = None,
+    mesh_for: Callable[[str, object], Mesh] | None = None,
+) -> tuple[Object, ...]:
     """The `Object`s of a ``trimesh.Scene`` (or one ``trimesh.Trimesh``): one per node that
     places a triangle geometry, with that node's world transform and name; a geometry placed
     by several nodes is one `Mesh` (and one `Material`) shared by their Objects. Points and
@@ -122,8 +137,9 @@ def from_trimesh_scene(tm_scene, material_for: Callable[[str, object], Material]
     and `mesh_from_trimesh` (the file readers pass the file's own numbers)."""
     if not hasattr(tm_scene, "graph"):
         if getattr(tm_scene, "faces", None) is None:
-            raise InvalidTypeError(f"scene: expected a trimesh.Scene or trimesh.Trimesh, got "
-                                   f"{describe(tm_scene)}")
+            raise InvalidTypeError(
+                f"scene: expected a trimesh.Scene or trimesh.Trimesh, got {describe(tm_scene)}"
+            )
         mesh = mesh_for("mesh", tm_scene) if mesh_for else mesh_from_trimesh(tm_scene)
         material = material_for("mesh", tm_scene) if material_for else material_from_trimesh(tm_scene)
         return (Object(mesh, material),)

@@ -28,8 +28,21 @@ from .meshes import (
 )
 
 #: map_Kd options and how many values each takes (the file name follows them).
-_MAP_OPTIONS = {"-blendu": 1, "-blendv": 1, "-bm": 1, "-boost": 1, "-cc": 1, "-clamp": 1,
-                "-imfchan": 1, "-mm": 2, "-o": 3, "-s": 3, "-t": 3, "-texres": 1, "-type": 1}
+_MAP_OPTIONS = {
+    "-blendu": 1,
+    "-blendv": 1,
+    "-bm": 1,
+    "-boost": 1,
+    "-cc": 1,
+    "-clamp": 1,
+    "-imfchan": 1,
+    "-mm": 2,
+    "-o": 3,
+    "-s": 3,
+    "-t": 3,
+    "-texres": 1,
+    "-type": 1,
+}
 
 
 def parse_mtl(path: Path) -> dict[str, dict]:
@@ -99,6 +112,7 @@ def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
     text = path.read_text(encoding="utf-8", errors="replace")
     if tm_loaded is None:
         import trimesh
+
         tm_loaded = trimesh.load(str(path), process=False)
     normals = re.search(r"^\s*vn\s", text, re.MULTILINE) is not None
     library: dict[str, dict] = {}
@@ -107,11 +121,20 @@ def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
             for name, spec in parse_mtl(file).items():
                 library.setdefault(name, spec)
         else:
-            warnings.warn(f"{path}: material library {file.name!r} not found; its materials "
-                          f"draw in their default colour", RuntimeWarning, stacklevel=3)
-    order = {name: i for i, name in enumerate(
-        dict.fromkeys(m.group(1).strip() for m in re.finditer(r"^\s*usemtl\s+(.+?)\s*$", text,
-                                                             re.MULTILINE)))}
+            warnings.warn(
+                f"{path}: material library {file.name!r} not found; its materials "
+                f"draw in their default colour",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+    order = {
+        name: i
+        for i, name in enumerate(
+            dict.fromkeys(
+                m.group(1).strip() for m in re.finditer(r"^\s*usemtl\s+(.+?)\s*$", text, re.MULTILINE)
+            )
+        )
+    }
     textures: dict[tuple[str, bool], Texture | None] = {}
 
     def material_for(name: str, geometry) -> Material:
@@ -126,8 +149,14 @@ def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
             if key not in textures:
                 textures[key] = _texture(path, file, clamp)
             texture = textures[key]
-        return phong_from_mtl(spec.get("Ka"), spec.get("Kd"), spec.get("Ks"), spec.get("Ns"),
-                              illum=spec.get("illum"), texture=texture)
+        return phong_from_mtl(
+            spec.get("Ka"),
+            spec.get("Kd"),
+            spec.get("Ks"),
+            spec.get("Ns"),
+            illum=spec.get("illum"),
+            texture=texture,
+        )
 
     def mesh_for(name: str, geometry):
         return mesh_from_trimesh(geometry, normals=normals)
@@ -156,6 +185,9 @@ def _texture(obj_path: Path, file: Path, clamp: bool) -> Texture | None:
             image.load()
             return texture_from_image(image, "clamp" if clamp else "repeat")
     except (OSError, ValueError) as exc:
-        warnings.warn(f"{obj_path}: texture {str(file)!r} cannot be read ({exc}); the object "
-                      f"draws in its colour", RuntimeWarning, stacklevel=4)
+        warnings.warn(
+            f"{obj_path}: texture {str(file)!r} cannot be read ({exc}); the object draws in its colour",
+            RuntimeWarning,
+            stacklevel=4,
+        )
         return None
