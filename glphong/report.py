@@ -37,10 +37,10 @@ def register(subparsers) -> None:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .options import input_scene
     from .compare import compare, side_by_side
     from .cpu import render_cpu
     from .io import save_png
+    from .options import input_scene
 
     scene, file_shading = input_scene(args)
     shading = args.shading or file_shading or "phong"

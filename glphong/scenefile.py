@@ -470,8 +470,9 @@ def _lights(items) -> tuple:
         intensity = _vec3(f"{where}.intensity", table.get("intensity", 1.0), nonnegative=True)
         needed, other = ("position", "direction") if kind == "point" else ("direction", "position")
         if other in table:
-            raise InvalidValueError(f"{where}.{other}: applies to a {'directional' if kind == 'point' else 'point'} "
-                                    f"light, this one is type = {kind!r}")
+            wanted = "directional" if kind == "point" else "point"
+            raise InvalidValueError(f"{where}.{other}: applies to a {wanted} light, this one is "
+                                    f"type = {kind!r}")
         if needed not in table:
             raise InvalidValueError(f"{where}.{needed}: missing; expected 3 numbers")
         vector = _vec3(f"{where}.{needed}", table[needed])

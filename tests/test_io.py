@@ -7,10 +7,10 @@ import os
 import numpy as np
 import pytest
 from PIL import Image
+from scene_support import needs_scene_renderer
 
 import glphong
 from glphong.io import course_dict, course_scene, to_uint8
-from scene_support import needs_scene_renderer
 
 
 def test_png_is_8_bit_rgb_with_round_255_i(tmp_path):
@@ -214,6 +214,7 @@ def test_gamma_encodes_float_and_uint8_images_alike(tmp_path):
 
 def test_course_dict_takes_camera_fixed_point_lights_and_refuses_other_kinds():
     import dataclasses
+
     import trimesh
 
     ball = glphong.Mesh(trimesh.creation.icosphere(1).vertices, trimesh.creation.icosphere(1).faces)

@@ -95,8 +95,8 @@ def cmd_tweak(args) -> int:
     import threading
     import webbrowser
 
-    from ..options import input_scene
     from ..errors import GlphongError
+    from ..options import input_scene
 
     try:
         import starlette  # noqa: F401
@@ -133,8 +133,8 @@ def cmd_tweak(args) -> int:
 
 
 def cmd_watch(args) -> int:
-    from ..options import scene_from_args
     from ..errors import InvalidValueError
+    from ..options import scene_from_args
     from .watch import Watcher
 
     folder = Path(args.shaders)
