@@ -17,7 +17,8 @@ from . import transforms
 from .scene import (Camera, DirectionalLight, Material, Mesh, Object, PointLight, Scene, Texture,
                     default_lights)
 from .renderer import BACKENDS, SHADINGS, Renderer, render
-from .io import frame, load_mesh, load_scene, save_image, save_png
+from .io import frame, load_mesh, save_image, save_png
+from .loader import load_scene
 from .notebook import show
 from .frames import CHANNELS, Frame
 from .compare import Diff, compare  # rebinds the name `compare` from the module to the function

@@ -127,7 +127,7 @@ def write_demo(images: Images, out_dir: Union[str, os.PathLike], *,
 
 
 def cmd_demo(args) -> int:
-    from .cli import input_scene
+    from .options import input_scene
 
     scene = input_scene(args)[0]  # the flags applied, a mesh file framed for --size
     if args.input is None:
@@ -158,7 +158,7 @@ def folder_arg(text: str) -> str:
 
 def register(subparsers) -> None:
     """Add the ``demo`` sub-command to the ``glphong`` command line."""
-    from .cli import BACKEND_CHOICES, add_scene_options
+    from .options import BACKEND_CHOICES, add_scene_options
 
     p = subparsers.add_parser("demo", help="the course demo: Gouraud and Phong, each lighting "
                               "term alone and all three (8 images + a contact sheet)",

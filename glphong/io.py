@@ -1,4 +1,5 @@
-"""Reading scenes (mesh files, course ``.npy`` scenes), their default framing, and writing image files."""
+"""Reading mesh files (through `glphong.readers`) and course ``.npy`` scenes, their default framing,
+and writing image files. `glphong.loader.load_scene` reads any scene input by its suffix."""
 
 from __future__ import annotations
 
@@ -9,8 +10,9 @@ import shutil
 import stat
 import tempfile
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
-from typing import BinaryIO, Callable, Iterator, NamedTuple, Union
+from typing import TYPE_CHECKING, BinaryIO, Callable, Iterator, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 
@@ -18,7 +20,11 @@ from . import validate as _v
 from .errors import (GlphongError, InvalidTypeError, InvalidValueError, SceneFileError,
                      SceneFileNotFoundError)
 from .normals import face_normals
-from .scene import Camera, Material, Mesh, PointLight, Scene, as_mesh
+from .scene import Camera, Material, Mesh, Object, PointLight, Scene, as_mesh
+from .scene import default_lights as camera_lights
+
+if TYPE_CHECKING:
+    from .readers.gltf import FileCamera
 
 PathLike = Union[str, os.PathLike]
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
@@ -269,33 +275,56 @@ def staged_folder(folder: Union[str, Path]) -> Iterator[Path]:
 DEFAULT_CREASE_ANGLE = 60.0
 
 
-def load_scene(path: PathLike, *, width: int = 512, height: int = 512,
-               crease_angle: float | None = DEFAULT_CREASE_ANGLE) -> Scene:
-    """Read a scene: a mesh file trimesh reads (OBJ, PLY, STL, OFF, GLB), framed by `frame`
-    for a `width` x `height` image, its vertices merged and split at `crease_angle` as
-    `load_mesh` does; a course ``.npy`` scene (CONVENTIONS 7); or a ``.toml`` scene file
-    (these two give their own size and normals). Errors name the file and what is wrong."""
-    if not isinstance(path, (str, os.PathLike)):
-        raise InvalidTypeError(f"path: expected a file path, got {type(path).__name__}")
+def load_objects(path: PathLike, *, crease_angle: float | None = DEFAULT_CREASE_ANGLE
+                 ) -> Tuple[Tuple[Object, ...], Optional["FileCamera"]]:
+    """The objects of a mesh file, and its camera where it holds one (glTF): a glTF or GLB
+    file's node tree (`glphong.readers.gltf`), an OBJ's material groups with their MTL
+    (`glphong.readers.obj`), one object for PLY, STL and OFF (two-sided: CONVENTIONS 9).
+    A mesh placed by several nodes is one `Mesh` in several Objects. Meshes without normals in
+    the file are merged and split at `crease_angle` (`load_mesh`). Errors name the file."""
     path = Path(path)
-    if not path.exists():
+    if not path.is_file():
         raise SceneFileNotFoundError(f"{path}: no such file")
-    if path.is_dir():
-        raise SceneFileError(f"{path}: is a folder, expected a scene or mesh file")
     suffix = path.suffix.lower()
-    if suffix == ".npy":
-        return load_course_scene(path)
-    if suffix == ".toml":
-        from .scenefile import load_toml_scene
-        return load_toml_scene(path)
-    if suffix in MESH_SUFFIXES:
-        return framed_scene(load_mesh(path, crease_angle=crease_angle), width, height)
-    raise SceneFileError(f"{path}: unknown file type {suffix or '(none)'!r}; expected one of "
-                         f".npy, .toml, {', '.join(MESH_SUFFIXES)}")
+    if suffix not in (".gltf", ".glb", ".obj"):
+        from .readers.meshes import MESH_FILE_MATERIAL
+        return (Object(_single_mesh(path, crease_angle), MESH_FILE_MATERIAL),), None
+    try:
+        import trimesh
+        loaded = trimesh.load(str(path), process=False)
+    except Exception as exc:  # trimesh raises many types for a corrupt file
+        raise SceneFileError(f"{path}: cannot read the mesh ({type(exc).__name__}: {exc})") from None
+    parts = loaded.geometry.values() if hasattr(loaded, "graph") else [loaded]  # type: ignore[attr-defined]
+    if not any(len(faces) > 0 for faces in (getattr(part, "faces", None) for part in parts)
+               if faces is not None):
+        raise SceneFileError(f"{path}: holds no triangles")
+    camera = None
+    try:
+        if suffix in (".gltf", ".glb"):
+            from .readers.gltf import GltfError, read_gltf
+            try:
+                contents = read_gltf(path, loaded)
+            except GltfError as exc:
+                raise SceneFileError(f"{path}: {exc}") from None
+            objects, camera = contents.objects, contents.camera
+        elif suffix == ".obj":
+            from .readers.obj import read_obj
+            objects = read_obj(path, loaded)
+            if not _has_vertex_normals(path):
+                objects = _smoothed(objects, crease_angle)
+        else:
+            objects = from_trimesh_scene(loaded)
+    except (SceneFileError, SceneFileNotFoundError):
+        raise
+    except GlphongError as exc:
+        raise SceneFileError(f"{path}: {exc}") from None
+    return objects, camera
 
 
 def load_mesh(path: PathLike, *, crease_angle: float | None = DEFAULT_CREASE_ANGLE) -> Mesh:
-    """A `Mesh` from a mesh file, with its vertex colours where the file has them.
+    """A `Mesh` from a mesh file of one object, with its vertex colours and uv where the file
+    has them; a glTF node's transform is applied to the vertices. A file of several objects
+    is an error: `load_objects` (or `glphong.load_scene`) gives them.
 
     Where the file carries no vertex normals (STL always; OBJ, PLY, OFF without them), its
     coincident vertices are merged first (`merge_vertices`: equal position, colour and
@@ -303,8 +332,22 @@ def load_mesh(path: PathLike, *, crease_angle: float | None = DEFAULT_CREASE_ANG
     where faces meet at more than `crease_angle` degrees (None: never). A PLY or OFF file
     whose header promises more vertices or faces than it holds is an error."""
     path = Path(path)
-    if not path.is_file():
-        raise SceneFileNotFoundError(f"{path}: no such file")
+    objects, _ = load_objects(path, crease_angle=crease_angle)
+    if len(objects) != 1:
+        raise SceneFileError(f"{path}: holds {len(objects)} objects, expected one mesh; "
+                             f"glphong.load_scene reads them all")
+    obj = objects[0]
+    mesh = obj.mesh
+    m = obj.transform
+    if np.array_equal(m, np.eye(4)):  # type: ignore[arg-type]
+        return mesh
+    normals = mesh.normals @ obj.normal_matrix.T
+    return Mesh(mesh.vertices @ m[:3, :3].T + m[:3, 3], mesh.faces, colors=mesh.colors,  # type: ignore[index]
+                normals=normals, uv=mesh.uv)
+
+
+def _single_mesh(path: Path, crease_angle: float | None) -> Mesh:
+    """The Mesh of a PLY, STL or OFF file (`load_mesh` says how)."""
     header = _declared_counts(path)
     try:
         import trimesh
@@ -340,6 +383,52 @@ def load_mesh(path: PathLike, *, crease_angle: float | None = DEFAULT_CREASE_ANG
         return Mesh(vertices, faces, colors=colors, crease_angle=crease_angle)
     except GlphongError as exc:
         raise SceneFileError(f"{path}: {exc}") from None
+
+
+def _smoothed(objects: Tuple[Object, ...], crease_angle: float | None) -> Tuple[Object, ...]:
+    """Objects whose meshes (without normals from the file) are merged and split at
+    `crease_angle` as `load_mesh` does; a mesh shared by several objects stays shared."""
+    done: dict = {}
+    out = []
+    for obj in objects:
+        mesh = obj.mesh
+        if id(mesh) not in done:
+            attributes = [a for a in (mesh.colors, mesh.uv) if a is not None]
+            vertices, faces, merged = merge_vertices(mesh.vertices, mesh.faces, *attributes)
+            colors = merged.pop(0) if mesh.colors is not None else None
+            uv = merged.pop(0) if mesh.uv is not None else None
+            done[id(mesh)] = Mesh(vertices, faces, colors=colors, uv=uv, crease_angle=crease_angle)
+        out.append(replace(obj, mesh=done[id(mesh)]))
+    return tuple(out)
+
+
+def from_trimesh_scene(tm_scene) -> Tuple[Object, ...]:
+    """The `Object`s of a ``trimesh.Scene`` (or one ``trimesh.Trimesh``): one per node
+    placing a triangle geometry, with its world transform and name; shared geometry stays one
+    `Mesh`. See `glphong.readers.meshes.from_trimesh_scene`."""
+    from .readers.meshes import from_trimesh_scene as convert
+
+    return convert(tm_scene)
+
+
+def mesh_file_scene(path: PathLike, width: int = 512, height: int = 512,
+                    crease_angle: float | None = DEFAULT_CREASE_ANGLE) -> Scene:
+    """The `Scene` of a mesh file (`load_objects`): seen from its own camera where it holds
+    one, else framed by `default_camera` around all its objects; lit by the camera-fixed rig
+    `glphong.scene.default_lights` (it stays in front as the camera moves). A file of one
+    untransformed mesh gives a one-mesh scene (its material is `scene.material`)."""
+    objects, file_camera = load_objects(path, crease_angle=crease_angle)
+    one = objects[0] if len(objects) == 1 else None
+    if one is not None and np.array_equal(np.asarray(one.transform), np.eye(4)):
+        scene = framed_scene(one.mesh, width, height, lights=camera_lights(), material=one.material)
+    else:
+        scene = framed_scene(objects, width, height, lights=camera_lights())
+    if file_camera is not None:
+        try:
+            scene = replace(scene, camera=file_camera.camera(width, height, scene.bounding_sphere()[0]))
+        except GlphongError as exc:
+            raise SceneFileError(f"{path}: camera {file_camera.name or ''}: {exc}") from None
+    return scene
 
 
 def merge_vertices(vertices: np.ndarray, faces: np.ndarray, *attributes: np.ndarray):
@@ -420,14 +509,22 @@ class Framing(NamedTuple):
     lights: tuple
 
 
-def framing_sphere(mesh: Mesh) -> tuple[np.ndarray, float]:
+def framing_sphere(mesh: Mesh | Scene) -> tuple[np.ndarray, float]:
     """(centre, radius) of the box around the vertices that faces use (a stray unused vertex
-    does not shrink the object), the radius at least a relative 1e-9 of the centre's
-    distance from the origin (a mesh of any scale frames alike)."""
-    used = np.zeros(len(mesh.vertices), bool)
-    used[mesh.faces.ravel()] = True
-    points = mesh.vertices[used]
-    lo, hi = points.min(0), points.max(0)
+    does not shrink the object), of a mesh or of all of a scene's objects in world space, the
+    radius at least a relative 1e-9 of the centre's distance from the origin (a mesh of any
+    scale frames alike)."""
+    parts = [(o.mesh, o.transform) for o in mesh.objects] if isinstance(mesh, Scene) else [(mesh, None)]
+    boxes = []
+    for part, transform in parts:
+        used = np.zeros(len(part.vertices), bool)
+        used[part.faces.ravel()] = True
+        points = part.vertices[used]
+        if transform is not None:
+            points = points @ transform[:3, :3].T + transform[:3, 3]
+        boxes.append((points.min(0), points.max(0)))
+    lo = np.min([b[0] for b in boxes], axis=0)
+    hi = np.max([b[1] for b in boxes], axis=0)
     centre = (lo + hi) / 2
     radius = float(np.linalg.norm(hi - lo) / 2)
     floor = 1e-9 * float(np.abs(centre).max())
@@ -436,8 +533,9 @@ def framing_sphere(mesh: Mesh) -> tuple[np.ndarray, float]:
     return centre, radius
 
 
-def default_camera(mesh: Mesh, width: int = 512, height: int = 512, fov_y: float = 35.0) -> Camera:
-    """A camera that frames the mesh's bounding sphere (`framing_sphere`) from the front (+z),
+def default_camera(mesh: Mesh | Scene, width: int = 512, height: int = 512, fov_y: float = 35.0) -> Camera:
+    """A camera that frames the bounding sphere (`framing_sphere`) of a mesh, or of a scene's
+    objects, from the front (+z),
     a little above, for a `width` x `height` image: the sphere fits the narrower side."""
     centre, radius = framing_sphere(mesh)
     half = math.radians(min(fov_y, math.degrees(2 * math.atan(
@@ -449,20 +547,33 @@ def default_camera(mesh: Mesh, width: int = 512, height: int = 512, fov_y: float
                   height=height)
 
 
-def default_lights(mesh: Mesh) -> tuple:
-    """A key light above right of the camera, a dimmer fill from the left, a rim light behind."""
+def default_lights(mesh: Mesh | Scene) -> tuple:
+    """World point lights around a mesh's or a scene's bounding sphere (what scene files
+    without [[lights]] get): a key light above right, a dimmer fill from the left, a rim
+    light behind. Mesh files get the camera-fixed `glphong.scene.default_lights` instead."""
     centre, radius = framing_sphere(mesh)
     return (PointLight(centre + radius * np.array([2.5, 3.0, 3.5]), (0.85, 0.85, 0.8)),
             PointLight(centre + radius * np.array([-3.5, 1.0, 2.0]), (0.3, 0.32, 0.4)),
             PointLight(centre + radius * np.array([0.0, 2.0, -4.0]), (0.25, 0.25, 0.25)))
 
 
-def framed_scene(mesh: Mesh, width: int = 512, height: int = 512) -> Scene:
-    """`mesh` (a `Mesh` or a ``trimesh.Trimesh``) with `default_camera`, `default_lights` and
-    the default material."""
-    mesh = as_mesh(mesh)
-    return Scene(mesh, default_camera(mesh, width, height), default_lights(mesh), Material(),
+def framed_scene(mesh, width: int = 512, height: int = 512, *, lights=None,
+                 material: Optional[Material] = None) -> Scene:
+    """`mesh` (a `Mesh`, a sequence of `Object`s, or a ``trimesh.Trimesh`` or
+    ``trimesh.Scene``) with `default_camera` framing all of it, `lights` (default: the world
+    rig `default_lights` of its bounds) and `material` (default `Material()`; a bare Mesh's)."""
+    if hasattr(mesh, "graph"):  # a trimesh.Scene
+        mesh = from_trimesh_scene(mesh)
+    elif not isinstance(mesh, (Mesh, Object, list, tuple)):
+        mesh = as_mesh(mesh)
+    probe = Scene(mesh, _PROBE_CAMERA, (), material)
+    return Scene(probe.objects, default_camera(probe, width, height),
+                 default_lights(probe) if lights is None else lights, probe.material,
                  ambient=(0.2, 0.2, 0.2), background=(0.0, 0.0, 0.0))
+
+
+#: Stands in for the camera while the bounds of a scene to be framed are taken.
+_PROBE_CAMERA = Camera((0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
 
 
 def frame(mesh_or_scene, width: int = 512, height: int = 512, *, fov_y: float = 35.0) -> Framing:
@@ -470,8 +581,8 @@ def frame(mesh_or_scene, width: int = 512, height: int = 512, *, fov_y: float = 
     the camera for a `width` x `height` image with vertical field of view `fov_y` degrees.
     Takes a `Mesh`, a ``trimesh.Trimesh`` or a `Scene` (its mesh); use as
     ``Scene(mesh, *glphong.frame(mesh, 640, 480))``."""
-    mesh = mesh_or_scene.mesh if isinstance(mesh_or_scene, Scene) else as_mesh(mesh_or_scene)
-    return Framing(default_camera(mesh, width, height, fov_y), default_lights(mesh))
+    target = mesh_or_scene if isinstance(mesh_or_scene, Scene) else as_mesh(mesh_or_scene)
+    return Framing(default_camera(target, width, height, fov_y), default_lights(target))
 
 
 COURSE_KEYS = ("verts", "vertex_colors", "face_indices", "cam_eye", "cam_up", "cam_lookat",
@@ -555,6 +666,11 @@ def course_dict(scene: Scene, focal: float = 70.0) -> dict:
     no colours, that colour is in vertex_colors)."""
     focal = _v.real("focal", focal, low=0, low_open=True)
     cam, mat, mesh = scene.camera, scene.material, scene.mesh
+    for i, light in enumerate(scene.world_lights()):
+        if not isinstance(light, PointLight) or not np.array_equal(light.attenuation, [1.0, 0.0, 0.0]):
+            raise InvalidValueError(f"lights[{i}]: the course layout holds point lights without "
+                                    f"attenuation, got {scene.lights[i]!r}")
+    scene = replace(scene, lights=scene.world_lights())  # camera-fixed lights placed for this camera
     sensor_h = 2 * focal * math.tan(math.radians(cam.fov_y) / 2)
     sensor_w = (sensor_h * cam.aspect if cam.fov_x is None
                 else 2 * focal * math.tan(math.radians(cam.fov_x) / 2))

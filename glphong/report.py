@@ -10,7 +10,7 @@ import time
 import numpy as np
 
 from .compare import Diff, heat_colors
-from .gpu.context import GL_BACKENDS
+from .renderer import GL_BACKENDS
 
 #: CONVENTIONS 6: at least 99.5% of pixels within 2/255.
 DEFAULT_TOL_STEPS = 2.0
@@ -19,7 +19,7 @@ DEFAULT_MAX_FRAC = 0.005
 
 def register(subparsers) -> None:
     """Add the ``compare`` sub-command to the ``glphong`` argument parser."""
-    from .cli import add_scene_options, output_arg
+    from .options import add_scene_options, output_arg
     from .renderer import SHADINGS
 
     p = subparsers.add_parser("compare", help="render on the GPU and on the CPU oracle and "
@@ -101,10 +101,10 @@ def report_picture(gpu: np.ndarray, cpu: np.ndarray, diff: Diff, gpu_label: str 
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .cli import input_scene
     from .compare import compare
     from .cpu.multisample import render_cpu_multisample, sample_offsets
     from .io import save_image
+    from .options import input_scene
 
     scene, file_shading = input_scene(args)
     shading = args.shading or file_shading or "phong"

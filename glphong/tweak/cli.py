@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..gpu.context import GL_BACKENDS
+from ..renderer import GL_BACKENDS
 
 #: The page and the watch edit GLSL: a backend that runs it.
 GL_BACKEND_CHOICES = ("auto",) + GL_BACKENDS
@@ -37,7 +37,7 @@ _interval = _bounded(float, 0.01, 60, "seconds between 0.01 and 60")
 
 def register(subparsers) -> None:
     """Add ``tweak`` and ``watch`` to glphong's sub-command parsers."""
-    from ..cli import add_scene_options
+    from ..options import add_scene_options
 
     p = _scene_command(subparsers, "tweak", "a live page: sliders, camera and GLSL editing",
                        "Serve a local page showing the live render: switch shading, drag "
@@ -78,12 +78,25 @@ def _scene_command(subparsers, name: str, help: str, description: str):
     return p
 
 
+def page_lights(scene):
+    """`scene` with lights the page's sliders can move: world point lights. A scene lit by
+    other kinds (a mesh file's camera-fixed directional rig) gets the world rig around it."""
+    from dataclasses import replace
+
+    from ..io import default_lights
+    from ..scene import PointLight
+
+    if all(isinstance(light, PointLight) and light.space == "world" for light in scene.lights):
+        return scene
+    return replace(scene, lights=default_lights(scene))
+
+
 def cmd_tweak(args) -> int:
     import threading
     import webbrowser
 
-    from ..cli import input_scene
     from ..errors import GlphongError
+    from ..options import input_scene
 
     try:
         import starlette  # noqa: F401
@@ -96,6 +109,7 @@ def cmd_tweak(args) -> int:
     from .session import TweakSession
 
     scene, file_shading = input_scene(args)
+    scene = page_lights(scene)
     shading = args.shading or file_shading or "phong"
     sock = bind(args.host, args.port)
     host, port = sock.getsockname()[:2]
@@ -119,8 +133,8 @@ def cmd_tweak(args) -> int:
 
 
 def cmd_watch(args) -> int:
-    from ..cli import scene_from_args
     from ..errors import InvalidValueError
+    from ..options import scene_from_args
     from .watch import Watcher
 
     folder = Path(args.shaders)
