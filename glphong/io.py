@@ -397,6 +397,10 @@ def _smoothed(objects: Tuple[Object, ...], crease_angle: float | None) -> Tuple[
             vertices, faces, merged = merge_vertices(mesh.vertices, mesh.faces, *attributes)
             colors = merged.pop(0) if mesh.colors is not None else None
             uv = merged.pop(0) if mesh.uv is not None else None
+            area = np.linalg.norm(face_normals(vertices, faces), axis=1)
+            if not np.any(area > 0):
+                raise InvalidValueError(f"all {len(faces)} faces are degenerate (zero area: collinear "
+                                        f"or coincident corners), nothing to draw")
             done[id(mesh)] = Mesh(vertices, faces, colors=colors, uv=uv, crease_angle=crease_angle)
         out.append(replace(obj, mesh=done[id(mesh)]))
     return tuple(out)
@@ -577,12 +581,13 @@ _PROBE_CAMERA = Camera((0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
 
 
 def frame(mesh_or_scene, width: int = 512, height: int = 512, *, fov_y: float = 35.0) -> Framing:
-    """The default framing that mesh files get, for a mesh made in code: (camera, lights),
+    """The default framing that mesh files get, for a mesh made in code: (camera, the
+    camera-fixed light rig `glphong.scene.default_lights`),
     the camera for a `width` x `height` image with vertical field of view `fov_y` degrees.
     Takes a `Mesh`, a ``trimesh.Trimesh`` or a `Scene` (its mesh); use as
     ``Scene(mesh, *glphong.frame(mesh, 640, 480))``."""
     target = mesh_or_scene if isinstance(mesh_or_scene, Scene) else as_mesh(mesh_or_scene)
-    return Framing(default_camera(target, width, height, fov_y), default_lights(target))
+    return Framing(default_camera(target, width, height, fov_y), camera_lights())
 
 
 COURSE_KEYS = ("verts", "vertex_colors", "face_indices", "cam_eye", "cam_up", "cam_lookat",

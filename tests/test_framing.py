@@ -141,7 +141,7 @@ def test_frame_matches_what_a_mesh_file_gets(tmp_path):
     loaded = glphong.load_scene(tmp_path / "ball.ply", width=320, height=240)
     camera, lights = glphong.frame(tm, 320, 240)
     assert np.allclose(loaded.camera.eye, camera.eye) and loaded.camera.width == 320
-    assert all(np.allclose(a.position, b.position) for a, b in zip(loaded.lights, lights))
+    assert loaded.lights == lights == glphong.default_lights()  # the camera-fixed rig
 
 
 def test_demo_frames_a_mesh_file_for_its_size_too(tmp_path):

@@ -98,7 +98,7 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 def test_the_graph_is_read_from_the_sources():
     # The reader sees imports at every depth (the circles it guards against were lazy ones).
     assert "glphong.scene" in GRAPH["glphong.io"] and "glphong.io" in GRAPH["glphong.scenefile"]
-    assert "glphong.cpu" in GRAPH["glphong.renderer"]  # imported inside Renderer.render
+    assert "glphong.scenefile" in GRAPH["glphong.loader"]  # imported inside load_scene
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 
