@@ -192,9 +192,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     # Sub-commands that live beside the features they drive.
     from . import demo, report
+    from .batch import cli as batch_cli
     from .tweak import cli as tweak_cli
 
-    for module in (report, demo, tweak_cli):
+    for module in (report, demo, tweak_cli, batch_cli):
         module.register(sub)
     return parser
 

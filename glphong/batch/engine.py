@@ -1,0 +1,542 @@
+"""The local batch engine: models to views on disk, in this process or in worker processes.
+
+One model is rendered by `render_model`: its views drawn one after another by one warm
+`Renderer` while a pool of threads encodes and writes the frames before (zlib releases the
+GIL, so encoding overlaps the next draw). Worker processes (``workers > 1``) each hold their
+own Renderer, on their own EGL device, and take models from a queue; a process per worker,
+never threads sharing a GL context.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import json
+import os
+import signal
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Callable, Union
+
+from .. import validate as _v
+from ..errors import GlphongError, InvalidValueError
+from ..io import MESH_SUFFIXES
+from ..renderer import BACKENDS, SHADINGS, Renderer
+from ..scene import Camera, Scene
+from .channels import channel_paths, check_outputs, draw_frame, encode_channels, frame_complete
+from .devices import resolve_device
+from .views import DEFAULT_FOV, View, transforms
+from .writing import (
+    DEFAULT_PNG_LEVEL,
+    append_manifest,
+    read_manifest,
+    remove_stale_temporaries,
+    write_atomic,
+    write_json,
+    write_manifest,
+)
+
+PathLike = Union[str, "os.PathLike[str]"]
+#: Files a folder of models is searched for (recursively).
+MODEL_SUFFIXES = (".npy", ".toml") + MESH_SUFFIXES
+#: A text file of these suffixes lists models, one path a line.
+LIST_SUFFIXES = (".txt", ".lst")
+
+
+@dataclass(frozen=True)
+class BatchOptions:
+    """How every frame of a batch is drawn and written. width, height: pixels; shading: a
+    mode, or None for the model's own (a scene file's) or "phong"; fov: vertical field of
+    view in degrees where a view has none; samples: GPU multisampling; outputs: channels;
+    png_level: zlib level 0-9; resume: skip frames already complete on disk; threads:
+    encoding threads per worker (0: as many as the machine has cores, at most 4)."""
+
+    width: int = 512
+    height: int = 512
+    shading: str | None = None
+    fov: float = DEFAULT_FOV
+    samples: int = 1
+    backend: str = "auto"
+    shader_dir: str | None = None
+    outputs: tuple[str, ...] = ("color",)
+    png_level: int = DEFAULT_PNG_LEVEL
+    resume: bool = False
+    threads: int = 0
+
+    def __post_init__(self):
+        object.__setattr__(self, "width", _v.integer("width", self.width, low=1))
+        object.__setattr__(self, "height", _v.integer("height", self.height, low=1))
+        if self.shading is not None and not isinstance(self.shading, str):
+            raise InvalidValueError(f"shading: expected a shading mode name, got {self.shading!r}")
+        if self.shader_dir is None and self.shading is not None:
+            _v.choice("shading", self.shading, SHADINGS)
+        object.__setattr__(self, "fov", _v.real("fov", self.fov, low=0, high=180, low_open=True,
+                                                high_open=True))
+        object.__setattr__(self, "samples", _v.integer("samples", self.samples, low=1))
+        _v.choice("backend", self.backend, BACKENDS)
+        object.__setattr__(self, "outputs", tuple(check_outputs(self.outputs)))
+        object.__setattr__(self, "png_level", _v.integer("png_level (--png-level)", self.png_level,
+                                                         low=0, high=9))
+        object.__setattr__(self, "threads", _v.integer("threads", self.threads, low=0))
+
+    @property
+    def encode_threads(self) -> int:
+        return self.threads or max(1, min(4, os.cpu_count() or 1))
+
+
+@dataclass(frozen=True)
+class ModelJob:
+    """One model of a batch: its position in the full list, its file and its output folder's
+    name (unique over the full list, so that shards and resumed runs agree)."""
+
+    index: int
+    path: str
+    name: str
+
+
+@dataclass
+class BatchResult:
+    """What a batch did: one manifest record per model handled, and the totals."""
+
+    records: list[dict] = field(default_factory=list)
+    views: int = 0
+    rendered: int = 0
+    seconds: float = 0.0
+
+    @property
+    def failed(self) -> list[dict]:
+        return [r for r in self.records if r["status"] != "ok"]
+
+    def summary(self) -> str:
+        rate = self.rendered / self.seconds if self.seconds > 0 else 0.0
+        skipped = self.views - self.rendered
+        return (f"{len(self.records)} models, {self.rendered} views rendered"
+                + (f" ({skipped} already done)" if skipped else "")
+                + f", {len(self.failed)} failed, {rate:.1f} views/s, {self.seconds:.1f} s")
+
+
+# -- models -----------------------------------------------------------------------------------------
+
+def find_models(inputs: Sequence[PathLike]) -> list[Path]:
+    """The model files `inputs` name: files as given; folders searched recursively for
+    mesh, course and scene files (sorted); ``.txt`` / ``.lst`` files read as lists of paths,
+    one a line (blank lines and ``#`` comments skipped, relative paths from the list's folder)."""
+    found: list[Path] = []
+    for item in inputs:
+        path = Path(item)
+        if path.is_dir():
+            found.extend(sorted(p for p in path.rglob("*") if p.is_file()
+                                and p.suffix.lower() in MODEL_SUFFIXES and not p.name.startswith(".")))
+        elif path.suffix.lower() in LIST_SUFFIXES and path.is_file():
+            for line in path.read_text(encoding="utf-8").splitlines():
+                line = line.strip()
+                if line and not line.startswith("#"):
+                    entry = Path(line)
+                    found.append(entry if entry.is_absolute() else path.parent / entry)
+        else:
+            found.append(path)
+    return found
+
+
+def unique_names(paths: Sequence[Path]) -> list[str]:
+    """Each path's output folder name: its stem, with ``-2``, ``-3``, ... added to the second
+    and later of stems that collide (in list order)."""
+    used = set()
+    names = []
+    for p in paths:
+        stem = p.stem or "model"
+        name, k = stem, 1
+        while name in used:
+            k += 1
+            name = f"{stem}-{k}"
+        used.add(name)
+        names.append(name)
+    return names
+
+
+def model_jobs(inputs: Sequence[PathLike], shard: tuple[int, int] | None = None) -> list[ModelJob]:
+    """The jobs of `inputs` (see `find_models`), every N-th from K when `shard` = (K, N)."""
+    paths = find_models(inputs)
+    if not paths:
+        raise InvalidValueError(f"models: expected mesh, course or scene files, found none in "
+                                f"{', '.join(map(str, inputs)) or 'no inputs'}")
+    jobs = [ModelJob(i, str(p), n) for i, (p, n) in enumerate(zip(paths, unique_names(paths)))]
+    if shard is not None:
+        k, n = shard
+        if not (isinstance(k, int) and isinstance(n, int) and n >= 1 and 0 <= k < n):
+            raise InvalidValueError(f"shard (--shard): expected K/N with 0 <= K < N, got {k}/{n}")
+        jobs = jobs[k::n]
+    return jobs
+
+
+def load_model(path: PathLike) -> tuple[Scene, str | None]:
+    """(the scene `glphong render` draws for `path`: a mesh file with its default framing and
+    lights, a course or scene file with its own; the shading a scene file names, or None)."""
+    if str(path).lower().endswith(".toml"):
+        from ..scenefile import read_scene_file
+        read = read_scene_file(path)
+        return read.scene, read.shading
+    from ..io import load_scene
+    return load_scene(path), None
+
+
+def view_cameras(scene: Scene, views: Sequence[View], options: BatchOptions) -> list[Camera]:
+    """The camera of each view for `scene`'s mesh at the batch's size and field of view."""
+    return [v.camera(scene.mesh, options.width, options.height, options.fov) for v in views]
+
+
+def open_renderer(options: BatchOptions, device_index: int | None = None) -> Renderer:
+    """A Renderer for a batch worker, on `device_index` (or the one CUDA_VISIBLE_DEVICES
+    names, see `devices.resolve_device`)."""
+    device = None if options.backend in ("cpu", "osmesa") else resolve_device(device_index)
+    return Renderer(options.backend, shader_dir=options.shader_dir, device_index=device,
+                    samples=options.samples)
+
+
+# -- one model ------------------------------------------------------------------------------------
+
+class FrameWriter:
+    """Encodes and writes frames on a pool of threads while the caller draws the next ones.
+    At most `depth` frames wait at once (memory stays flat); errors surface on the next call."""
+
+    def __init__(self, pool: ThreadPoolExecutor, depth: int,
+                 write: Callable[[str, bytes], None]):
+        self.pool, self.depth, self.write = pool, depth, write
+        self.pending: collections.deque[Future] = collections.deque()
+
+    def submit(self, frame, paths: dict[str, str], outputs: Sequence[str], level: int) -> None:
+        self.pending.append(self.pool.submit(self._encode_and_write, frame, paths, outputs, level))
+        while len(self.pending) > self.depth or (self.pending and self.pending[0].done()):
+            self.pending.popleft().result()
+
+    def _encode_and_write(self, frame, paths, outputs, level) -> None:
+        for name, data in encode_channels(frame, outputs, level).items():
+            self.write(paths[name], data)
+
+    def finish(self) -> None:
+        """Wait for every frame handed over; raise the first error."""
+        while self.pending:
+            self.pending.popleft().result()
+
+    def abandon(self) -> None:
+        """Drop frames not started; wait (milliseconds) for those being written, so that
+        each file is whole or absent when this returns."""
+        for f in self.pending:
+            f.cancel()
+        for f in self.pending:
+            if not f.cancelled():
+                with contextlib.suppress(BaseException):
+                    f.result()
+        self.pending.clear()
+
+
+def _folder_writer(folder: Path) -> Callable[[str, bytes], None]:
+    made = set()
+
+    def write(rel: str, data: bytes) -> None:
+        path = folder / rel
+        if path.parent not in made:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            made.add(path.parent)
+        write_atomic(path, data)
+    return write
+
+
+def _error_text(exc: BaseException) -> str:
+    return str(exc) if isinstance(exc, GlphongError) else f"{type(exc).__name__}: {exc}"
+
+
+def model_done(folder: Path, n_views: int, options: BatchOptions) -> bool:
+    """Whether `folder` holds a finished model of `n_views` frames (its transforms.json for
+    this size and all its frames' files), which --resume skips without loading the model."""
+    try:
+        doc = json.loads((folder / "transforms.json").read_text())
+    except (OSError, ValueError):
+        return False
+    if (doc.get("w"), doc.get("h"), len(doc.get("frames", ()))) != (options.width, options.height, n_views):
+        return False
+    return all(frame_complete(folder, i, options.outputs) for i in range(n_views))
+
+
+def render_model(job: ModelJob, views: Sequence[View], options: BatchOptions, renderer: Renderer,
+                 pool: ThreadPoolExecutor, write: Callable[[str, bytes], None] | None = None,
+                 out_dir: Path | None = None, todo: Sequence[int] | None = None,
+                 progress: Callable[[int], None] = lambda n: None) -> dict:
+    """Render every view of one model and write its frames and transforms.json; its manifest
+    record (input, output, views, rendered, seconds, status, error). A failure of the model
+    (unreadable, no triangles, NaN vertices, a draw error) is recorded, not raised; Ctrl-C
+    (KeyboardInterrupt) is raised once the frames being written are whole.
+
+    write(rel_path, bytes) stores a file of the model (default: atomically under
+    out_dir/job.name); todo: the frame indices to draw (default: all, or with options.resume
+    those not complete on disk). progress(n) is called as frames are handed to the writer."""
+    start = time.perf_counter()
+    record: dict[str, Any] = {"input": job.path, "output": job.name, "views": len(views), "rendered": 0,
+              "seconds": 0.0, "status": "ok", "error": None}
+    folder = None if out_dir is None else Path(out_dir) / job.name
+    if write is None:
+        if folder is None:
+            raise InvalidValueError("render_model: expected out_dir or write")
+        write = _folder_writer(folder)
+    if todo is None:
+        todo = range(len(views))
+        if options.resume and folder is not None:
+            remove_stale_temporaries(folder)
+            if model_done(folder, len(views), options):
+                progress(len(views))
+                record["seconds"] = round(time.perf_counter() - start, 3)
+                return record
+            todo = [i for i in todo if not frame_complete(folder, i, options.outputs)]
+    progress(len(views) - len(todo))
+    writer = FrameWriter(pool, 2 * options.encode_threads, write)
+    try:
+        scene, file_shading = load_model(job.path)
+        shading = options.shading or file_shading or "phong"
+        cameras = view_cameras(scene, views, options)
+        for i in todo:
+            frame = draw_frame(renderer, replace(scene, camera=cameras[i]), shading, options.outputs)
+            writer.submit(frame, channel_paths(i, options.outputs), options.outputs, options.png_level)
+            record["rendered"] += 1
+            progress(1)
+        writer.finish()
+        paths = [channel_paths(i, options.outputs)["color"] for i in range(len(views))]
+        write("transforms.json", (json.dumps(transforms(cameras, paths), indent=1) + "\n").encode())
+    except KeyboardInterrupt:
+        writer.abandon()
+        raise
+    except Exception as exc:
+        writer.abandon()
+        record.update(status="failed", error=_error_text(exc))
+    record["seconds"] = round(time.perf_counter() - start, 3)
+    return record
+
+
+def iter_frames(scene: Scene, cameras: Sequence[Camera], shading: str = "phong", *,
+                renderer: Renderer | None = None, outputs: Sequence[str] = ("color",)
+                ) -> Iterator[tuple[int, Camera, object]]:
+    """Yield (index, camera, frame) for each camera, drawing the next frame only when asked:
+    frame is the (H, W, 3) uint8 colour image (row 0 on top). Nothing is written. Uses
+    `renderer`, or one of its own closed at the end."""
+    outputs = check_outputs(outputs)
+    own = renderer is None
+    r = Renderer() if renderer is None else renderer
+    try:
+        for i, cam in enumerate(cameras):
+            yield i, cam, draw_frame(r, replace(scene, camera=cam), shading, outputs)
+    finally:
+        if own:
+            r.close()
+
+
+# -- many models, in this process or in worker processes ------------------------------------------
+
+def manifest_name(shard: tuple[int, int] | None) -> str:
+    return "manifest.jsonl" if shard is None else f"manifest-{shard[0]}-of-{shard[1]}.jsonl"
+
+
+class _Progress:
+    """A tqdm bar over views on a terminal (views/s, time left), nothing otherwise."""
+
+    def __init__(self, total: int, quiet: bool):
+        self.bar = None
+        if not quiet and sys.stderr.isatty():
+            from tqdm import tqdm
+            self.bar = tqdm(total=total, unit="view", dynamic_ncols=True, smoothing=0.1)
+
+    def __call__(self, n: int) -> None:
+        if self.bar is not None and n:
+            self.bar.update(n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run_local(jobs: Sequence[ModelJob], views: Sequence[View], options: BatchOptions, out_dir: Path,
+              on_record: Callable[[dict], None], progress: Callable[[int], None],
+              workers: int = 1, devices: Sequence[int | None] = (None,)) -> None:
+    """Render `jobs` here (workers == 1) or on `workers` processes; `on_record` gets each
+    model's record as it finishes (in the order they finish)."""
+    if workers <= 1 or len(jobs) <= 1:
+        with open_renderer(options, devices[0] if devices else None) as renderer, \
+                ThreadPoolExecutor(options.encode_threads, thread_name_prefix="glphong-encode") as pool:
+            for job in jobs:
+                on_record(render_model(job, views, options, renderer, pool, out_dir=out_dir,
+                                       progress=progress))
+        return
+    _run_processes(jobs, views, options, out_dir, on_record, progress, workers, devices)
+
+
+def _worker_main(device: int | None, options: BatchOptions, views: Sequence[View], out_dir: str,
+                 tasks, results) -> None:
+    """A worker process: one Renderer, models from `tasks` until None, messages to `results`:
+    ("progress", n), ("record", dict), ("fatal", text)."""
+    try:
+        renderer = open_renderer(options, device)
+    except Exception as exc:
+        results.put(("fatal", _error_text(exc)))
+        return
+    try:
+        with renderer, ThreadPoolExecutor(options.encode_threads) as pool:
+            while True:
+                job = tasks.get()
+                if job is None:
+                    return
+                results.put(("record", render_model(
+                    job, views, options, renderer, pool, out_dir=Path(out_dir),
+                    progress=lambda n: results.put(("progress", n)) if n else None)))
+    except KeyboardInterrupt:
+        return
+
+
+def _run_processes(jobs, views, options, out_dir, on_record, progress, workers, devices) -> None:
+    import multiprocessing as mp
+    from queue import Empty
+
+    from .devices import worker_devices
+
+    ctx = mp.get_context("spawn")  # a fresh interpreter: no GL state inherited from a fork
+    tasks, results = ctx.Queue(), ctx.Queue()
+    for job in jobs:
+        tasks.put(job)
+    n = min(workers, len(jobs))
+    for _ in range(n):
+        tasks.put(None)
+    procs = [ctx.Process(target=_worker_main, args=(dev, options, list(views), str(out_dir), tasks, results),
+                         daemon=True) for dev in worker_devices(n, list(devices))]
+    for p in procs:
+        p.start()
+    done = 0
+    try:
+        while done < len(jobs):
+            try:
+                kind, value = results.get(timeout=0.2)
+            except Empty:
+                if not any(p.is_alive() for p in procs):
+                    raise GlphongError(f"batch: the worker processes exited with {done} of "
+                                       f"{len(jobs)} models done (exit codes "
+                                       f"{', '.join(str(p.exitcode) for p in procs)})") from None
+                continue
+            if kind == "progress":
+                progress(value)
+            elif kind == "record":
+                done += 1
+                on_record(value)
+            else:
+                raise GlphongError(f"batch: a worker could not start: {value}")
+        for p in procs:
+            p.join(timeout=5)
+    except BaseException:
+        # Ctrl-C reaches the workers too (one process group); tell them in case it did not,
+        # and give them a moment to finish the file each is writing.
+        for p in procs:
+            if p.is_alive() and p.pid is not None:
+                with contextlib.suppress(OSError):
+                    os.kill(p.pid, signal.SIGINT)
+        deadline = time.monotonic() + 0.8
+        for p in procs:
+            p.join(timeout=max(0.0, deadline - time.monotonic()))
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+        raise
+
+
+def render_models(inputs: Sequence[PathLike], out_dir: PathLike, views: Sequence[View],
+              options: BatchOptions | None = None, *, workers: int = 1,
+              devices: Sequence[int | None] | None = None, engine: str = "local",
+              shard: tuple[int, int] | None = None, ray_address: str | None = None,
+              gather: bool = False, quiet: bool = True) -> BatchResult:
+    """Render every model `inputs` name (files, folders, lists: `find_models`) from every view
+    into out_dir/<name>/ (images/00000.png ..., transforms.json) and append each model's line
+    to out_dir/manifest.jsonl (manifest-K-of-N.jsonl for a shard) as it finishes; compacted to
+    one line per model at the end. Failed models are recorded and the rest go on.
+
+    engine: "local" (this process, or `workers` processes over `devices`, EGL device indices,
+    default all hardware ones) or "ray" (`ray_address`: a cluster to join, else a local Ray;
+    `gather`: frames returned to this process and written here). quiet: no progress bar."""
+    options = options or BatchOptions()
+    _v.choice("engine", engine, ("local", "ray"))
+    workers = _v.integer("workers (--workers)", workers, low=1)
+    views = list(views)
+    if not views:
+        raise InvalidValueError("views: expected at least one view, got none")
+    for i, v in enumerate(views):
+        if not isinstance(v, View):
+            raise InvalidValueError(f"views[{i}]: expected a glphong.batch.View, got {type(v).__name__}")
+    jobs = model_jobs(inputs, shard)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InvalidValueError(f"out_dir (-o): expected a folder, got the file {str(out)!r}")
+    out.mkdir(parents=True, exist_ok=True)
+    manifest = out / manifest_name(shard)
+    previous = read_manifest(manifest) if options.resume else {}
+    if not options.resume and manifest.exists():
+        manifest.unlink()  # a fresh run describes only itself
+    if devices is None:
+        from .devices import default_devices, egl_devices
+        devices = default_devices(egl_devices()) if workers > 1 else [None]
+    result = BatchResult(views=len(jobs) * len(views))
+    order = {job.name: job.index for job in jobs}
+    start = time.perf_counter()
+
+    def on_record(record: dict) -> None:
+        result.records.append(record)
+        result.rendered += record["rendered"]
+        old = previous.get(record["output"])
+        if not (record["status"] == "ok" and record["rendered"] == 0 and old is not None
+                and old.get("status") == "ok"):
+            append_manifest(manifest, record)  # a model skipped whole keeps its earlier line
+
+    bar = _Progress(result.views, quiet)
+    try:
+        if engine == "ray":
+            from .ray_engine import run_ray
+            run_ray(jobs, views, options, out, on_record, bar, workers=workers,
+                    address=ray_address, gather=gather)
+        else:
+            run_local(jobs, views, options, out, on_record, bar, workers=workers, devices=devices)
+    finally:
+        bar.close()
+        result.seconds = time.perf_counter() - start
+    final = read_manifest(manifest)
+    write_manifest(manifest, sorted(final.values(), key=lambda r: order.get(r["output"], 1 << 62)))
+    result.records.sort(key=lambda r: order[r["output"]])
+    return result
+
+
+def render_views(scene: Scene, cameras: Sequence[Camera], out_dir: PathLike, *, shading: str = "phong",
+                 png_level: int = DEFAULT_PNG_LEVEL, renderer: Renderer | None = None,
+                 threads: int = 0) -> Path:
+    """Render `scene` from each camera into out_dir/images/00000.png ... and write
+    out_dir/transforms.json for them; returns out_dir. Uses `renderer` (or one of its own)."""
+    cameras = list(cameras)
+    if not cameras:
+        raise InvalidValueError("cameras: expected at least one camera, got none")
+    folder = Path(out_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    options = BatchOptions(png_level=png_level, threads=threads)
+    write = _folder_writer(folder)
+    own = renderer is None
+    r = Renderer() if renderer is None else renderer
+    try:
+        with ThreadPoolExecutor(options.encode_threads) as pool:
+            writer = FrameWriter(pool, 2 * options.encode_threads, write)
+            try:
+                for i, cam in enumerate(cameras):
+                    frame = draw_frame(r, replace(scene, camera=cam), shading, options.outputs)
+                    writer.submit(frame, channel_paths(i, options.outputs), options.outputs, png_level)
+                writer.finish()
+            except BaseException:
+                writer.abandon()
+                raise
+        write_json(folder / "transforms.json",
+                   transforms(cameras, [channel_paths(i, ("color",))["color"] for i in range(len(cameras))]))
+    finally:
+        if own:
+            r.close()
+    return folder

@@ -1,0 +1,169 @@
+"""What a batch writes: PNG frames (a fast encoder), atomic files, transforms.json, the manifest.
+
+Every file appears complete or not at all: it is written under a temporary name beside its
+place and renamed there, so a stopped run leaves only whole files and `--resume` can trust
+what it finds.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import struct
+import tempfile
+import zlib
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import GlphongError, InvalidValueError
+
+#: The zlib level a batch's PNGs get unless told otherwise. Measured on 512 x 512 orbit frames
+#: of the course scene (bench/batch.py --png-levels): level 1 encodes in ~2.6 ms (Pillow's
+#: default settings: ~11 ms) to files ~15% larger than level 6 (~8.5 ms); 0 stores raw pixels,
+#: 12x larger files.
+DEFAULT_PNG_LEVEL = 1
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_IEND = struct.pack(">I", 0) + b"IEND" + struct.pack(">I", zlib.crc32(b"IEND"))
+
+
+# -- PNG ------------------------------------------------------------------------------------------
+
+def _chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(data, zlib.crc32(kind)))
+
+
+def encode_png_rgb(pixels: np.ndarray, level: int = DEFAULT_PNG_LEVEL) -> bytes:
+    """The bytes of a standard 8-bit RGB PNG of `pixels` ((H, W, 3) uint8, row 0 on top).
+
+    Every row uses PNG filter 2 (Up: each byte minus the byte above it), computed in one
+    NumPy pass, and the rows are deflated by zlib at `level` (0-9), which releases the GIL:
+    several frames encode in parallel on threads. Pillow's encoder chooses a filter per row,
+    which costs more than the deflate itself; on rendered frames Up alone compresses as well
+    as Sub and better than none (bench/batch.py --png-levels)."""
+    if not (isinstance(pixels, np.ndarray) and pixels.dtype == np.uint8 and pixels.ndim == 3
+            and pixels.shape[2] == 3):
+        raise InvalidValueError(f"pixels: expected a uint8 array of shape (H, W, 3), got "
+                                f"{getattr(pixels, 'dtype', type(pixels).__name__)} of shape "
+                                f"{getattr(pixels, 'shape', '?')}")
+    if not (isinstance(level, int) and 0 <= level <= 9):
+        raise InvalidValueError(f"png level: expected an integer 0-9, got {level!r}")
+    h, w, _ = pixels.shape
+    rows = np.empty((h, w * 3 + 1), np.uint8)
+    rows[:, 0] = 2
+    flat = pixels.reshape(h, w * 3)
+    rows[0, 1:] = flat[0]  # the row above the first is zeros
+    np.subtract(flat[1:], flat[:-1], out=rows[1:, 1:])  # uint8 arithmetic wraps mod 256
+    header = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
+    return b"".join((_PNG_SIGNATURE, _chunk(b"IHDR", header),
+                     _chunk(b"IDAT", zlib.compress(memoryview(rows), level)), _IEND))
+
+
+def png_complete(path: Path) -> bool:
+    """Whether `path` is a whole PNG file: the signature at the start, IEND at the end."""
+    try:
+        with open(path, "rb") as fh:
+            if fh.read(8) != _PNG_SIGNATURE:
+                return False
+            fh.seek(-len(_IEND), os.SEEK_END)
+            return fh.read() == _IEND
+    except OSError:
+        return False
+
+
+# -- files ----------------------------------------------------------------------------------------
+
+def write_atomic(path: Path, data: bytes, mode: int = 0o644) -> None:
+    """Write `data` at `path` all or nothing (a temporary file beside it, then a rename)."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.chmod(tmp, mode)
+        os.replace(tmp, path)
+    except BaseException as exc:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise GlphongError(f"{path}: cannot write: {exc.strerror or exc}") from exc
+        raise
+
+
+def remove_stale_temporaries(folder: Path) -> int:
+    """Delete the temporary files a killed run left in `folder` and its sub-folders (those
+    `write_atomic` names ``.NAME.XXXX.tmp``); how many were removed."""
+    removed = 0
+    if folder.is_dir():
+        for p in folder.rglob(".*.tmp"):
+            if p.is_file():
+                p.unlink()
+                removed += 1
+    return removed
+
+
+def write_json(path: Path, doc) -> None:
+    write_atomic(path, (json.dumps(doc, indent=1) + "\n").encode())
+
+
+# -- the manifest ---------------------------------------------------------------------------------
+
+def append_manifest(path: Path, record: dict) -> None:
+    """Append one model's line to `path` and flush it to disk (one write of one whole line)."""
+    with open(path, "a", encoding="utf-8") as fh:
+        fh.write(json.dumps(record) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def read_manifest(path: Path) -> dict[str, dict]:
+    """The manifest's records by output folder, the last line for each folder winning (a
+    resumed run appends a model's line again). A torn last line (a crash mid-write) is skipped."""
+    records: dict[str, dict] = {}
+    if not path.is_file():
+        return records
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            record = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(record, dict) and "output" in record:
+            records[record["output"]] = record
+    return records
+
+
+def write_manifest(path: Path, records: Iterable[dict]) -> None:
+    """Replace `path` with these records, one line each (atomically)."""
+    write_atomic(path, "".join(json.dumps(r) + "\n" for r in records).encode())
+
+
+def merge_manifests(folder: Path) -> list[dict] | None:
+    """Join the shard manifests in `folder` (``manifest-K-of-N.jsonl``) and any existing
+    ``manifest.jsonl`` into ``manifest.jsonl``, one line per model folder; the records, or
+    None when there are none. Raises where a shard of N is missing."""
+    import re
+
+    shards = {}
+    for p in folder.glob("manifest-*-of-*.jsonl"):
+        m = re.fullmatch(r"manifest-(\d+)-of-(\d+)\.jsonl", p.name)
+        if m:
+            shards[(int(m.group(1)), int(m.group(2)))] = p
+    if not shards:
+        return None
+    counts = {n for _, n in shards}
+    if len(counts) != 1:
+        splits = ", ".join(sorted(map(str, counts)))
+        raise GlphongError(f"{folder}: shard manifests of different splits ({splits} shards); "
+                           f"merge one split at a time")
+    n = counts.pop()
+    missing = [k for k in range(n) if (k, n) not in shards]
+    if missing:
+        raise GlphongError(f"{folder}: shard(s) {', '.join(map(str, missing))} of {n} have no manifest "
+                           f"yet (manifest-K-of-{n}.jsonl); run them, then merge")
+    records = read_manifest(folder / "manifest.jsonl")
+    for k in range(n):
+        records.update(read_manifest(shards[(k, n)]))
+    merged = sorted(records.values(), key=lambda r: r["output"])
+    write_manifest(folder / "manifest.jsonl", merged)
+    return merged
