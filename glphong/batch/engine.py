@@ -113,7 +113,7 @@ class BatchResult:
 
     def summary(self) -> str:
         rate = self.rendered / self.seconds if self.seconds > 0 else 0.0
-        skipped = self.views - self.rendered
+        skipped = sum(r["views"] - r["rendered"] for r in self.records if r["status"] == "ok")
         return (f"{len(self.records)} models, {self.rendered} views rendered"
                 + (f" ({skipped} already done)" if skipped else "")
                 + f", {len(self.failed)} failed, {rate:.1f} views/s, {self.seconds:.1f} s")

@@ -58,7 +58,7 @@ def encode_png_rgb(pixels: np.ndarray, level: int = DEFAULT_PNG_LEVEL) -> bytes:
     np.subtract(flat[1:], flat[:-1], out=rows[1:, 1:])  # uint8 arithmetic wraps mod 256
     header = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
     return b"".join((_PNG_SIGNATURE, _chunk(b"IHDR", header),
-                     _chunk(b"IDAT", zlib.compress(memoryview(rows), level)), _IEND))
+                     _chunk(b"IDAT", zlib.compress(rows.data, level)), _IEND))
 
 
 def png_complete(path: Path) -> bool:

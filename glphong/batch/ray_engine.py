@@ -1,0 +1,141 @@
+"""The Ray engine: the same batch on a Ray cluster (``pip install 'glphong[ray]'``).
+
+One actor per worker holds a warm `Renderer` (``num_gpus=1`` each where the cluster has GPUs:
+Ray gives the actor its GPU through CUDA_VISIBLE_DEVICES, and `devices.resolve_device` finds
+the EGL device that is that GPU; ``num_cpus=1`` otherwise). Models are tasks, handed to the
+next free actor. The actors write each model's files to the output folder themselves, which
+on a real cluster must be a file system every node shares; with ``gather`` they send the
+encoded files back and this process writes them instead.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any, Callable, Optional
+
+from ..errors import GlphongError
+from .channels import frame_complete
+from .engine import BatchOptions, ModelJob, model_done, open_renderer, render_model
+from .views import View
+from .writing import remove_stale_temporaries, write_atomic
+
+INSTALL_HINT = "pip install 'glphong[ray]' (or pip install ray)"
+
+
+class BatchActor:
+    """A Ray actor's state: one Renderer (made on first use, on the thread that uses it) and
+    the encoding threads, kept warm across the models it is given."""
+
+    def __init__(self, options: BatchOptions, views: Sequence[View], out_dir: str):
+        self.options, self.views, self.out_dir = options, list(views), Path(out_dir)
+        self.renderer: Any = None
+        self.thread: Optional[int] = None
+        self.pool = ThreadPoolExecutor(options.encode_threads, thread_name_prefix="glphong-encode")
+
+    def _renderer(self):
+        # A GL context is current on one thread: make it on the thread Ray runs tasks on.
+        if self.renderer is None or self.thread != threading.get_ident():
+            if self.renderer is not None:
+                self.renderer = None  # left to its own thread's clean-up
+            self.renderer = open_renderer(self.options)
+            self.thread = threading.get_ident()
+        return self.renderer
+
+    def render(self, job: ModelJob, todo: Optional[list] = None, gather: bool = False):
+        """(the model's manifest record, {relative path: bytes} of its files when `gather`)."""
+        try:
+            renderer = self._renderer()
+        except Exception as exc:
+            return ({"input": job.path, "output": job.name, "views": len(self.views), "rendered": 0,
+                     "seconds": 0.0, "status": "failed", "error": f"worker could not start: {exc}"}, None)
+        if not gather:
+            return render_model(job, self.views, self.options, renderer, self.pool,
+                                out_dir=self.out_dir, todo=todo), None
+        files: dict = {}
+        record = render_model(job, self.views, self.options, renderer, self.pool,
+                              write=files.__setitem__, todo=todo)
+        return record, files
+
+    def backend(self) -> str:
+        return self._renderer().backend
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise GlphongError(f"engine (--engine ray): Ray is not installed; {INSTALL_HINT}") from None
+    return ray
+
+
+def run_ray(jobs: Sequence[ModelJob], views: Sequence[View], options: BatchOptions, out_dir: Path,
+            on_record: Callable[[dict], None], progress: Callable[[int], None], *, workers: int = 1,
+            address: Optional[str] = None, gather: bool = False) -> None:
+    """Render `jobs` on Ray: `address` a cluster to join ("auto": the running one), else a
+    Ray already started in this process, else a local one started (and stopped) here. At
+    most `workers` actors (and no more than the cluster's GPUs where it has any)."""
+    ray = _import_ray()
+    started = False
+    if not ray.is_initialized():
+        ray.init(address=address, include_dashboard=False, logging_level=logging.WARNING,
+                 log_to_driver=False)
+        started = True
+    actors: list = []
+    try:
+        gpus = int(ray.cluster_resources().get("GPU", 0))
+        count = max(1, min(workers, len(jobs), gpus if gpus else workers))
+        resources = {"num_gpus": 1} if gpus else {"num_cpus": 1}
+        actor_class = ray.remote(**resources)(BatchActor)
+        actors = [actor_class.remote(options, list(views), str(out_dir)) for _ in range(count)]
+        queue = list(jobs)[::-1]
+        running: dict = {}
+
+        def submit(actor) -> None:
+            while queue:
+                job = queue.pop()
+                todo = None
+                if gather and options.resume:  # the driver holds the files: it decides what is left
+                    folder = out_dir / job.name
+                    remove_stale_temporaries(folder)
+                    if model_done(folder, len(views), options):
+                        record = {"input": job.path, "output": job.name, "views": len(views),
+                                  "rendered": 0, "seconds": 0.0, "status": "ok", "error": None}
+                        progress(len(views))
+                        on_record(record)
+                        continue
+                    todo = [i for i in range(len(views)) if not frame_complete(folder, i, options.outputs)]
+                running[actor.render.remote(job, todo, gather)] = (actor, job)
+                return
+
+        for actor in actors:
+            submit(actor)
+        while running:
+            ready, _ = ray.wait(list(running), num_returns=1)
+            actor, job = running.pop(ready[0])
+            try:
+                record, files = ray.get(ready[0])
+            except ray.exceptions.RayError as exc:
+                record, files = {"input": job.path, "output": job.name, "views": len(views),
+                                 "rendered": 0, "seconds": 0.0, "status": "failed",
+                                 "error": f"Ray worker failed: {type(exc).__name__}: {exc}"}, None
+            if files:
+                folder = out_dir / job.name
+                for rel, data in files.items():
+                    path = folder / rel
+                    path.parent.mkdir(parents=True, exist_ok=True)
+                    write_atomic(path, data)
+            progress(len(views))
+            on_record(record)
+            submit(actor)
+    finally:
+        for actor in actors:
+            try:
+                ray.kill(actor)
+            except Exception:
+                pass
+        if started:
+            ray.shutdown()
