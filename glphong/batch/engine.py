@@ -345,7 +345,13 @@ class _Progress:
         self.bar = None
         if not quiet and sys.stderr.isatty():
             from tqdm import tqdm
-            self.bar = tqdm(total=total, unit="view", dynamic_ncols=True, smoothing=0.1)
+            try:
+                width = os.get_terminal_size(sys.stderr.fileno()).columns
+            except OSError:
+                width = 0
+            # A pseudo-terminal of unknown width reports 0 columns: tqdm would then draw nothing.
+            self.bar = tqdm(total=total, unit="view", smoothing=0.1, dynamic_ncols=width > 0,
+                            ncols=None if width > 0 else 100)
 
     def __call__(self, n: int) -> None:
         if self.bar is not None and n:

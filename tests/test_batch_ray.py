@@ -1,0 +1,77 @@
+"""The Ray engine of glphong.batch against the local one: the same files, the same failure
+records, resume. One local Ray (2 CPUs) for the module: Ray takes seconds to start."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from glphong import batch
+
+ray = pytest.importorskip("ray", reason="the Ray engine's tests need ray (pip install 'glphong[ray]')")
+
+VIEWS = batch.orbit(4)
+OPTIONS = batch.BatchOptions(width=48, height=40)
+
+
+@pytest.fixture(scope="module")
+def ray_session():
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield
+    ray.shutdown()
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory) -> Path:
+    import trimesh
+
+    folder = tmp_path_factory.mktemp("models")
+    trimesh.creation.icosphere(2).export(folder / "ball.obj")
+    trimesh.creation.box((1.0, 0.5, 0.3)).export(folder / "slab.ply")
+    (folder / "broken.obj").write_text("v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n")
+    return folder
+
+
+@pytest.fixture(scope="module")
+def local_run(models, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("local")
+    batch.render_models([models], out, VIEWS, OPTIONS)
+    return out
+
+
+def _files(folder: Path) -> dict:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file() and p.name != "manifest.jsonl"}
+
+
+def _records(folder: Path) -> list:
+    return [{k: v for k, v in json.loads(line).items() if k != "seconds"}
+            for line in (folder / "manifest.jsonl").read_text().splitlines()]
+
+
+@pytest.mark.parametrize("gather", [False, True])
+def test_ray_writes_the_local_engines_files_and_failures(ray_session, models, local_run, tmp_path, gather):
+    out = tmp_path / "ray"
+    result = batch.render_models([models], out, VIEWS, OPTIONS, engine="ray", workers=2, gather=gather)
+    assert [r["status"] for r in result.records] == ["ok", "failed", "ok"]
+    assert "NaN" in result.records[1]["error"]
+    files = _files(out)
+    assert sorted(files) == sorted(_files(local_run))
+    assert files == _files(local_run)  # equal images, equal transforms.json
+    assert _records(out) == _records(local_run)
+
+
+def test_resume_under_ray(ray_session, models, local_run, tmp_path):
+    out = tmp_path / "ray"
+    batch.render_models([models / "ball.obj", models / "slab.ply"], out, VIEWS, OPTIONS, engine="ray")
+    (out / "ball" / "images" / "00001.png").unlink()
+    (out / "slab" / "images" / "00003.png").write_bytes(b"\x89PNG torn")
+    resumed = batch.BatchOptions(width=48, height=40, resume=True)
+    for gather in (False, True):
+        result = batch.render_models([models / "ball.obj", models / "slab.ply"], out, VIEWS, resumed,
+                                     engine="ray", gather=gather)
+        assert [r["rendered"] for r in result.records] == ([1, 1] if not gather else [0, 0])
+    for name in ("ball", "slab"):
+        assert _files(out / name) == _files(local_run / name)
