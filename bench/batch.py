@@ -37,10 +37,10 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 
 import numpy as np  # noqa: E402
+from scenes import COURSE, generated_like_course, save_course_npy  # noqa: E402
 
 import glphong  # noqa: E402
 from glphong import batch  # noqa: E402
-from scenes import COURSE, generated_like_course, save_course_npy  # noqa: E402
 
 
 def _scene_file(path, tmp: Path):
@@ -202,7 +202,8 @@ def main() -> None:
             ray.shutdown()
 
         with glphong.Renderer() as r:
-            frames = [r.render(replace(scene, camera=c), dtype=np.uint8) for c in cameras[:: max(1, len(cameras) // 24)]]
+            step = max(1, len(cameras) // 24)
+            frames = [r.render(replace(scene, camera=c), dtype=np.uint8) for c in cameras[::step]]
         table = png_levels(frames)
         results["png"] = table
         print(f"\nPNG encoding of {len(frames)} of these frames (ms per frame, one thread; KB per file):")
@@ -212,7 +213,8 @@ def main() -> None:
         if args.memory_views:
             mem = memory(path, args.memory_views, options, tmp / "memory")
             results["memory"] = mem
-            print(f"\nmemory over {mem['views']} views ({mem['views'] / mem['seconds']:.1f} views/s): RSS every "
+            rate = mem["views"] / mem["seconds"]
+            print(f"\nmemory over {mem['views']} views ({rate:.1f} views/s): RSS every "
                   f"1000 views {mem['rss_mb_every_1000']} MB; growth after the first 1000: "
                   f"{mem['growth_after_first_1000_mb']:.1f} MB")
     if args.json:

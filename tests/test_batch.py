@@ -61,7 +61,8 @@ def models(tmp_path_factory) -> Path:
 
 def _camera_flags(cam) -> list:
     """`glphong render` flags for `cam`'s eye, target and up (repr: every digit kept)."""
-    return [f"--{name}={','.join(map(repr, getattr(cam, name).tolist()))}" for name in ("eye", "target", "up")]
+    return [f"--{name}={','.join(map(repr, getattr(cam, name).tolist()))}"
+            for name in ("eye", "target", "up")]
 
 
 def _quiet_main(*args) -> int:
@@ -240,6 +241,16 @@ def test_iter_frames_yields_the_renderers_pixels(models, gpu_renderer):
         from dataclasses import replace
         assert image.dtype == np.uint8 and image.shape == (30, 40, 3)
         assert np.array_equal(image, gpu_renderer.render(replace(scene, camera=cam), dtype=np.uint8))
+
+
+def test_iter_models_yields_what_batch_writes(models, tmp_path):
+    out = tmp_path / "out"
+    options = batch.BatchOptions(width=32, height=24)
+    batch.render_models([models], out, batch.orbit(2), options)
+    got = list(batch.iter_models([models], batch.orbit(2), options))
+    assert [(name, i) for name, i, _, _ in got] == [("ball", 0), ("ball", 1), ("lshape", 0), ("lshape", 1)]
+    for name, i, _, frame in got:
+        assert np.array_equal(frame, _read(out / name / "images" / f"{i:05d}.png"))
 
 
 def test_render_views_writes_frames_and_transforms(models, tmp_path):
@@ -424,8 +435,8 @@ def test_worker_processes_write_what_one_process_writes(models, tmp_path):
         for k in range(3):
             rel = f"{name}/images/{k:05d}.png"
             assert (one / rel).read_bytes() == (two / rel).read_bytes()
-    assert sorted(json.loads(line)["output"] for line in (two / "manifest.jsonl").read_text().splitlines()) == [
-        "ball", "lshape"]
+    lines = (two / "manifest.jsonl").read_text().splitlines()
+    assert sorted(json.loads(line)["output"] for line in lines) == ["ball", "lshape"]
 
 
 def test_shards_split_the_models_and_merge_joins_their_manifests(models, tmp_path, capsys):

@@ -332,6 +332,26 @@ def iter_frames(scene: Scene, cameras: Sequence[Camera], shading: str = "phong",
             r.close()
 
 
+def iter_models(inputs: Sequence[PathLike], views: Sequence[View], options: BatchOptions | None = None,
+                *, renderer: Renderer | None = None) -> Iterator[tuple[str, int, Camera, object]]:
+    """Yield (model name, index, camera, frame) for every view of every model `inputs` name
+    (see `find_models`), framed and lit as `render_models` does, without writing anything:
+    frame is the (H, W, 3) uint8 colour image. A model that cannot be read raises its error."""
+    options = options or BatchOptions()
+    own = renderer is None
+    r = open_renderer(options) if renderer is None else renderer
+    try:
+        for job in model_jobs(inputs):
+            scene, file_shading = load_model(job.path)
+            for i, cam, frame in iter_frames(scene, view_cameras(scene, views, options),
+                                             options.shading or file_shading or "phong", renderer=r,
+                                             outputs=options.outputs):
+                yield job.name, i, cam, frame
+    finally:
+        if own:
+            r.close()
+
+
 # -- many models, in this process or in worker processes ------------------------------------------
 
 def manifest_name(shard: tuple[int, int] | None) -> str:

@@ -10,12 +10,13 @@ encoded files back and this process writes them instead.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Any, Callable
 
 from ..errors import GlphongError
 from .channels import frame_complete
@@ -33,7 +34,7 @@ class BatchActor:
     def __init__(self, options: BatchOptions, views: Sequence[View], out_dir: str):
         self.options, self.views, self.out_dir = options, list(views), Path(out_dir)
         self.renderer: Any = None
-        self.thread: Optional[int] = None
+        self.thread: int | None = None
         self.pool = ThreadPoolExecutor(options.encode_threads, thread_name_prefix="glphong-encode")
 
     def _renderer(self):
@@ -45,7 +46,7 @@ class BatchActor:
             self.thread = threading.get_ident()
         return self.renderer
 
-    def render(self, job: ModelJob, todo: Optional[list] = None, gather: bool = False):
+    def render(self, job: ModelJob, todo: list | None = None, gather: bool = False):
         """(the model's manifest record, {relative path: bytes} of its files when `gather`)."""
         try:
             renderer = self._renderer()
@@ -74,7 +75,7 @@ def _import_ray():
 
 def run_ray(jobs: Sequence[ModelJob], views: Sequence[View], options: BatchOptions, out_dir: Path,
             on_record: Callable[[dict], None], progress: Callable[[int], None], *, workers: int = 1,
-            address: Optional[str] = None, gather: bool = False) -> None:
+            address: str | None = None, gather: bool = False) -> None:
     """Render `jobs` on Ray: `address` a cluster to join ("auto": the running one), else a
     Ray already started in this process, else a local one started (and stopped) here. At
     most `workers` actors (and no more than the cluster's GPUs where it has any)."""
@@ -133,9 +134,7 @@ def run_ray(jobs: Sequence[ModelJob], views: Sequence[View], options: BatchOptio
             submit(actor)
     finally:
         for actor in actors:
-            try:
+            with contextlib.suppress(Exception):
                 ray.kill(actor)
-            except Exception:
-                pass
         if started:
             ray.shutdown()
