@@ -428,7 +428,7 @@ def test_worker_processes_write_what_one_process_writes(models, tmp_path):
     views = batch.orbit(3)
     options = batch.BatchOptions(width=48, height=40)
     batch.render_models([models], one, views, options)
-    result = batch.render_models([models], two, views, options, workers=2)
+    result = batch.render_models([models], two, views, options, workers=2, devices=[0])  # both on EGL 0
     assert [r["status"] for r in result.records] == ["ok", "ok"]
     for name in ("ball", "lshape"):
         assert (one / name / "transforms.json").read_bytes() == (two / name / "transforms.json").read_bytes()
