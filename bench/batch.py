@@ -9,12 +9,14 @@ round of each is reported, so machine noise hits all alike):
 
 - draw only: one warm Renderer drawing and reading back each view (uint8), nothing written:
   glphong's own steady frame over these very cameras.
-- glphong batch: `glphong.batch.render_models` on the scene file, from the call to the
-  return (loading, renderer start, every PNG and transforms.json on disk).
-- PyVista: one off-screen plotter (built before the clock starts), then for each view the
-  camera set, `render()` and `screenshot(filename)`.
-- Ray: the same batch with engine="ray" on a local Ray started before the clock starts
-  (actor start-up counted), workers as the local run.
+- batch: `glphong.batch.render_models` on the scene file, from the call to the return
+  (loading the file, every PNG and transforms.json on disk), drawing on a Renderer that has
+  drawn the scene once before the clock starts, as the PyVista plotter has.
+- batch, cold: the same with the renderer started inside the call (what `glphong batch` does).
+- PyVista: one off-screen plotter (built and rendered once before the clock starts), then for
+  each view the camera set, `render()` and `screenshot(filename)`.
+- Ray: the same batch with engine="ray" on a local Ray started before the clock starts; the
+  first round starts the actors ("Ray, cold"), later rounds find them warm ("Ray").
 
 Then the PNG settings (encode time and size per zlib level, and Pillow's), and memory over
 --memory-views views (RSS every 1000 views, one process).
@@ -61,6 +63,14 @@ def draw_only(scene, cameras) -> float:
         for cam in cameras:
             r.render(replace(scene, camera=cam), dtype=np.uint8)
         return len(cameras) / (time.perf_counter() - t)
+
+
+def warm_renderer(scene, camera):
+    """A Renderer that has drawn `scene` once (context made, program compiled), as the PyVista
+    plotter has before its clock starts."""
+    r = glphong.Renderer()
+    r.render(replace(scene, camera=camera), dtype=np.uint8)
+    return r
 
 
 def glphong_batch(path, views, options, out: Path, **kw) -> float:
@@ -173,28 +183,34 @@ def main() -> None:
                 ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
             except ImportError:
                 print("  (ray not installed: pip install 'glphong[ray]')")
-        runs: dict = {"draw only": [], "glphong batch": [], "PyVista loop": [], "Ray engine": []}
+        runs: dict = {"draw only": [], "batch": [], "batch, cold": [], "PyVista loop": [],
+                      "Ray": [], "Ray, cold": []}
         for k in range(args.rounds):
             runs["draw only"].append(draw_only(scene, cameras))
-            runs["glphong batch"].append(glphong_batch(path, views, options, tmp / f"batch{k}",
-                                                       workers=args.workers))
+            with warm_renderer(scene, cameras[0]) as r:
+                runs["batch"].append(glphong_batch(path, views, options, tmp / f"batch{k}", renderer=r))
+            runs["batch, cold"].append(glphong_batch(path, views, options, tmp / f"cold{k}",
+                                                     workers=args.workers))
             if not args.no_pyvista:
                 runs["PyVista loop"].append(pyvista_loop(scene, cameras, tmp / f"pyvista{k}"))
-            if ray is not None:
-                runs["Ray engine"].append(glphong_batch(path, views, options, tmp / f"ray{k}",
-                                                        engine="ray", workers=args.workers))
+            if ray is not None:  # the first run starts the actors; later ones find them warm
+                runs["Ray, cold" if k == 0 else "Ray"].append(glphong_batch(
+                    path, views, options, tmp / f"ray{k}", engine="ray", workers=args.workers))
         best = {key: max(v) for key, v in runs.items() if v and None not in v}
         results["views_per_s"] = best
         results["views_per_s_rounds"] = runs
         print(f"\nviews/s, best of {args.rounds} interleaved rounds (all rounds in brackets):")
         for key, value in best.items():
             print(f"  {key:14s} {value:7.1f}   [{', '.join(f'{x:.1f}' for x in runs[key])}]")
-        b = best["glphong batch"]
+        b = best["batch"]
         ratios = {"batch / draw only (target >= 0.5)": b / best["draw only"]}
         if "PyVista loop" in best:
             ratios["batch / PyVista loop (target >= 3)"] = b / best["PyVista loop"]
-        if "Ray engine" in best:
-            ratios["Ray / local batch (target >= 0.7)"] = best["Ray engine"] / b
+            ratios["batch, cold / PyVista loop"] = best["batch, cold"] / best["PyVista loop"]
+        if "Ray" in best:
+            ratios["Ray / batch (target >= 0.7)"] = best["Ray"] / b
+        if "Ray, cold" in best:
+            ratios["Ray, cold / batch, cold"] = best["Ray, cold"] / best["batch, cold"]
         results["ratios"] = ratios
         for key, value in ratios.items():
             print(f"  {key}: {value:.2f}")

@@ -75,3 +75,14 @@ def test_resume_under_ray(ray_session, models, local_run, tmp_path):
         assert [r["rendered"] for r in result.records] == ([1, 1] if not gather else [0, 0])
     for name in ("ball", "slab"):
         assert _files(out / name) == _files(local_run / name)
+
+
+def test_actors_stay_warm_between_runs_in_the_callers_session(ray_session, models, tmp_path):
+    from glphong.batch import ray_engine
+
+    batch.render_models([models / "ball.obj"], tmp_path / "a", VIEWS, OPTIONS, engine="ray")
+    first = list(ray_engine._warm["actors"])
+    batch.render_models([models / "slab.ply"], tmp_path / "b", VIEWS, OPTIONS, engine="ray")
+    assert ray_engine._warm["actors"][:1] == first[:1]  # the same actor, its renderer warm
+    assert ray.get(first[0].render.remote(batch.ModelJob(0, str(models / "ball.obj"), "ball"),
+                                          VIEWS, OPTIONS, str(tmp_path / "c")))[0]["status"] == "ok"

@@ -275,8 +275,8 @@ def render_model(job: ModelJob, views: Sequence[View], options: BatchOptions, re
     out_dir/job.name); todo: the frame indices to draw (default: all, or with options.resume
     those not complete on disk). progress(n) is called as frames are handed to the writer."""
     start = time.perf_counter()
-    record: dict[str, Any] = {"input": job.path, "output": job.name, "views": len(views), "rendered": 0,
-              "seconds": 0.0, "status": "ok", "error": None}
+    record: dict[str, Any] = {"input": job.path, "output": job.name, "views": len(views),
+                              "rendered": 0, "seconds": 0.0, "status": "ok", "error": None}
     folder = None if out_dir is None else Path(out_dir) / job.name
     if write is None:
         if folder is None:
@@ -384,15 +384,21 @@ class _Progress:
 
 def run_local(jobs: Sequence[ModelJob], views: Sequence[View], options: BatchOptions, out_dir: Path,
               on_record: Callable[[dict], None], progress: Callable[[int], None],
-              workers: int = 1, devices: Sequence[int | None] = (None,)) -> None:
-    """Render `jobs` here (workers == 1) or on `workers` processes; `on_record` gets each
-    model's record as it finishes (in the order they finish)."""
-    if workers <= 1 or len(jobs) <= 1:
-        with open_renderer(options, devices[0] if devices else None) as renderer, \
-                ThreadPoolExecutor(options.encode_threads, thread_name_prefix="glphong-encode") as pool:
-            for job in jobs:
-                on_record(render_model(job, views, options, renderer, pool, out_dir=out_dir,
-                                       progress=progress))
+              workers: int = 1, devices: Sequence[int | None] = (None,),
+              renderer: Renderer | None = None) -> None:
+    """Render `jobs` here (workers == 1, on `renderer` if given) or on `workers` processes;
+    `on_record` gets each model's record as it finishes (in the order they finish)."""
+    if workers <= 1 or len(jobs) <= 1 or renderer is not None:
+        own = renderer is None
+        r = open_renderer(options, devices[0] if devices else None) if renderer is None else renderer
+        try:
+            with ThreadPoolExecutor(options.encode_threads, thread_name_prefix="glphong-encode") as pool:
+                for job in jobs:
+                    on_record(render_model(job, views, options, r, pool, out_dir=out_dir,
+                                           progress=progress))
+        finally:
+            if own:
+                r.close()
         return
     _run_processes(jobs, views, options, out_dir, on_record, progress, workers, devices)
 
@@ -473,10 +479,11 @@ def _run_processes(jobs, views, options, out_dir, on_record, progress, workers, 
 
 
 def render_models(inputs: Sequence[PathLike], out_dir: PathLike, views: Sequence[View],
-              options: BatchOptions | None = None, *, workers: int = 1,
-              devices: Sequence[int | None] | None = None, engine: str = "local",
-              shard: tuple[int, int] | None = None, ray_address: str | None = None,
-              gather: bool = False, quiet: bool = True) -> BatchResult:
+                  options: BatchOptions | None = None, *, workers: int = 1,
+                  devices: Sequence[int | None] | None = None, engine: str = "local",
+                  shard: tuple[int, int] | None = None, ray_address: str | None = None,
+                  gather: bool = False, quiet: bool = True,
+                  renderer: Renderer | None = None) -> BatchResult:
     """Render every model `inputs` name (files, folders, lists: `find_models`) from every view
     into out_dir/<name>/ (images/00000.png ..., transforms.json) and append each model's line
     to out_dir/manifest.jsonl (manifest-K-of-N.jsonl for a shard) as it finishes; compacted to
@@ -484,10 +491,15 @@ def render_models(inputs: Sequence[PathLike], out_dir: PathLike, views: Sequence
 
     engine: "local" (this process, or `workers` processes over `devices`, EGL device indices,
     default all hardware ones) or "ray" (`ray_address`: a cluster to join, else a local Ray;
-    `gather`: frames returned to this process and written here). quiet: no progress bar."""
+    `gather`: frames returned to this process and written here). quiet: no progress bar.
+    renderer: a Renderer of the caller's to draw with here (engine "local", one worker; it
+    stays open), so that repeated calls start no context and compile nothing again."""
     options = options or BatchOptions()
     _v.choice("engine", engine, ("local", "ray"))
     workers = _v.integer("workers (--workers)", workers, low=1)
+    if renderer is not None and (engine != "local" or workers != 1):
+        raise InvalidValueError(f"renderer: only for engine='local' with one worker, got engine="
+                                f"{engine!r}, workers={workers}")
     views = list(views)
     if not views:
         raise InvalidValueError("views: expected at least one view, got none")
@@ -525,7 +537,8 @@ def render_models(inputs: Sequence[PathLike], out_dir: PathLike, views: Sequence
             run_ray(jobs, views, options, out, on_record, bar, workers=workers,
                     address=ray_address, gather=gather)
         else:
-            run_local(jobs, views, options, out, on_record, bar, workers=workers, devices=devices)
+            run_local(jobs, views, options, out, on_record, bar, workers=workers, devices=devices,
+                      renderer=renderer)
     finally:
         bar.close()
         result.seconds = time.perf_counter() - start

@@ -5,7 +5,8 @@ Ray gives the actor its GPU through CUDA_VISIBLE_DEVICES, and `devices.resolve_d
 the EGL device that is that GPU; ``num_cpus=1`` otherwise). Models are tasks, handed to the
 next free actor. The actors write each model's files to the output folder themselves, which
 on a real cluster must be a file system every node shares; with ``gather`` they send the
-encoded files back and this process writes them instead.
+encoded files back and this process writes them instead. In a Ray session the caller
+started (``ray.init`` before the run), the actors stay up, renderers warm, for the next run.
 """
 
 from __future__ import annotations
@@ -29,40 +30,40 @@ INSTALL_HINT = "pip install 'glphong[ray]' (or pip install ray)"
 
 class BatchActor:
     """A Ray actor's state: one Renderer (made on first use, on the thread that uses it) and
-    the encoding threads, kept warm across the models it is given."""
+    the encoding threads, kept warm across the models, and the runs, it is given."""
 
-    def __init__(self, options: BatchOptions, views: Sequence[View], out_dir: str):
-        self.options, self.views, self.out_dir = options, list(views), Path(out_dir)
+    def __init__(self, backend: str, samples: int, shader_dir: str | None):
+        self.key = (backend, samples, shader_dir)
         self.renderer: Any = None
         self.thread: int | None = None
-        self.pool = ThreadPoolExecutor(options.encode_threads, thread_name_prefix="glphong-encode")
+        self.pools: dict = {}
 
-    def _renderer(self):
+    def _renderer(self, options: BatchOptions):
         # A GL context is current on one thread: make it on the thread Ray runs tasks on.
         if self.renderer is None or self.thread != threading.get_ident():
-            if self.renderer is not None:
-                self.renderer = None  # left to its own thread's clean-up
-            self.renderer = open_renderer(self.options)
+            self.renderer = open_renderer(options)
             self.thread = threading.get_ident()
         return self.renderer
 
-    def render(self, job: ModelJob, todo: list | None = None, gather: bool = False):
+    def _pool(self, threads: int) -> ThreadPoolExecutor:
+        if threads not in self.pools:
+            self.pools[threads] = ThreadPoolExecutor(threads, thread_name_prefix="glphong-encode")
+        return self.pools[threads]
+
+    def render(self, job: ModelJob, views: list, options: BatchOptions, out_dir: str,
+               todo: list | None = None, gather: bool = False):
         """(the model's manifest record, {relative path: bytes} of its files when `gather`)."""
         try:
-            renderer = self._renderer()
+            renderer = self._renderer(options)
         except Exception as exc:
-            return ({"input": job.path, "output": job.name, "views": len(self.views), "rendered": 0,
+            return ({"input": job.path, "output": job.name, "views": len(views), "rendered": 0,
                      "seconds": 0.0, "status": "failed", "error": f"worker could not start: {exc}"}, None)
+        pool = self._pool(options.encode_threads)
         if not gather:
-            return render_model(job, self.views, self.options, renderer, self.pool,
-                                out_dir=self.out_dir, todo=todo), None
+            return render_model(job, views, options, renderer, pool, out_dir=Path(out_dir), todo=todo), None
         files: dict = {}
-        record = render_model(job, self.views, self.options, renderer, self.pool,
-                              write=files.__setitem__, todo=todo)
+        record = render_model(job, views, options, renderer, pool, write=files.__setitem__, todo=todo)
         return record, files
-
-    def backend(self) -> str:
-        return self._renderer().backend
 
 
 def _import_ray():
@@ -73,25 +74,52 @@ def _import_ray():
     return ray
 
 
+#: Actors kept warm between runs in a Ray session this process did not start itself:
+#: {"session": id of the Ray session, "key": (backend, samples, shader_dir, resources), "actors": [...]}.
+_warm: dict = {}
+
+
+def _actors(ray, count: int, options: BatchOptions, resources: dict) -> list:
+    """`count` actors for `options`: the warm ones of an earlier run where they fit, more if needed."""
+    key = (options.backend, options.samples, options.shader_dir, tuple(sorted(resources.items())))
+    session = ray.get_runtime_context().get_job_id()
+    if _warm.get("session") != session or _warm.get("key") != key:
+        _drop_warm(ray)
+        _warm.update(session=session, key=key, actors=[])
+    actor_class = ray.remote(**resources)(BatchActor)
+    while len(_warm["actors"]) < count:
+        _warm["actors"].append(actor_class.remote(options.backend, options.samples, options.shader_dir))
+    return _warm["actors"][:count]
+
+
+def _drop_warm(ray) -> None:
+    for actor in _warm.get("actors", ()):
+        with contextlib.suppress(Exception):
+            ray.kill(actor)
+    _warm.clear()
+
+
 def run_ray(jobs: Sequence[ModelJob], views: Sequence[View], options: BatchOptions, out_dir: Path,
             on_record: Callable[[dict], None], progress: Callable[[int], None], *, workers: int = 1,
             address: str | None = None, gather: bool = False) -> None:
     """Render `jobs` on Ray: `address` a cluster to join ("auto": the running one), else a
     Ray already started in this process, else a local one started (and stopped) here. At
-    most `workers` actors (and no more than the cluster's GPUs where it has any)."""
+    most `workers` actors (and no more than the cluster's GPUs where it has any). In a Ray
+    session the caller started, the actors stay warm for the next run."""
     ray = _import_ray()
     started = False
     if not ray.is_initialized():
         ray.init(address=address, include_dashboard=False, logging_level=logging.WARNING,
                  log_to_driver=False)
         started = True
-    actors: list = []
+    finished = False
     try:
         gpus = int(ray.cluster_resources().get("GPU", 0))
         count = max(1, min(workers, len(jobs), gpus if gpus else workers))
         resources = {"num_gpus": 1} if gpus else {"num_cpus": 1}
-        actor_class = ray.remote(**resources)(BatchActor)
-        actors = [actor_class.remote(options, list(views), str(out_dir)) for _ in range(count)]
+        actors = _actors(ray, count, options, resources)
+        views_ref = ray.put(list(views))  # once in the object store, not once per task
+        out = str(out_dir)
         queue = list(jobs)[::-1]
         running: dict = {}
 
@@ -103,13 +131,12 @@ def run_ray(jobs: Sequence[ModelJob], views: Sequence[View], options: BatchOptio
                     folder = out_dir / job.name
                     remove_stale_temporaries(folder)
                     if model_done(folder, len(views), options):
-                        record = {"input": job.path, "output": job.name, "views": len(views),
-                                  "rendered": 0, "seconds": 0.0, "status": "ok", "error": None}
                         progress(len(views))
-                        on_record(record)
+                        on_record({"input": job.path, "output": job.name, "views": len(views),
+                                   "rendered": 0, "seconds": 0.0, "status": "ok", "error": None})
                         continue
                     todo = [i for i in range(len(views)) if not frame_complete(folder, i, options.outputs)]
-                running[actor.render.remote(job, todo, gather)] = (actor, job)
+                running[actor.render.remote(job, views_ref, options, out, todo, gather)] = (actor, job)
                 return
 
         for actor in actors:
@@ -132,9 +159,9 @@ def run_ray(jobs: Sequence[ModelJob], views: Sequence[View], options: BatchOptio
             progress(len(views))
             on_record(record)
             submit(actor)
+        finished = True
     finally:
-        for actor in actors:
-            with contextlib.suppress(Exception):
-                ray.kill(actor)
+        if started or not finished:  # stopped midway (Ctrl-C, an error): the actors' state is unknown
+            _drop_warm(ray)
         if started:
             ray.shutdown()
