@@ -118,7 +118,14 @@ def png_levels(frames) -> dict:
             return buf.getvalue()
         return encode
 
-    table = {f"glphong level {lv}": timed(lambda f, lv=lv: batch.encode_png_rgb(f, lv)) for lv in range(10)}
+    from glphong.batch import writing
+
+    table = {f"glphong level {lv} ({'isal' if 1 <= lv <= 3 and writing._isal_compress else 'zlib'})":
+             timed(lambda f, lv=lv: batch.encode_png_rgb(f, lv)) for lv in range(10)}
+    if writing._isal_compress is not None:
+        isal, writing._isal_compress = writing._isal_compress, None
+        table["glphong level 1 (zlib)"] = timed(lambda f: batch.encode_png_rgb(f, 1))
+        writing._isal_compress = isal
     table["Pillow default (level 6)"] = timed(pillow(None))
     table["Pillow level 1"] = timed(pillow(1))
     return table
@@ -174,8 +181,11 @@ def main() -> None:
         cameras = batch.view_cameras(scene, views, options)
         with glphong.Renderer() as r:
             results["backend"] = f"{r.backend}: {r.info['renderer']}"
+        from glphong.batch.writing import deflate_library
+
+        results["png_deflate"] = deflate_library()
         print(f"{name}, {len(scene.mesh.faces)} triangles, {args.size}, orbit of {args.orbit} views, "
-              f"{results['backend']}, {os.cpu_count()} cores")
+              f"{results['backend']}, {os.cpu_count()} cores, PNGs deflated by {deflate_library()}")
         ray = None
         if not args.no_ray:
             try:

@@ -144,6 +144,19 @@ def test_png_encoder_is_a_standard_png_pillow_reads_back_equal(shape, level):
         assert np.array_equal(np.asarray(im), pixels)
 
 
+def test_png_encoder_without_isal_uses_zlib(monkeypatch):
+    from glphong.batch import writing
+
+    pixels = np.random.default_rng(3).integers(0, 256, (33, 17, 3), dtype=np.uint8)
+    with_isal = encode_png_rgb(pixels, 1)
+    monkeypatch.setattr(writing, "_isal_compress", None)
+    assert writing.deflate_library() == "zlib"
+    plain = encode_png_rgb(pixels, 1)
+    for data in (with_isal, plain):
+        with Image.open(io.BytesIO(data)) as im:
+            assert np.array_equal(np.asarray(im), pixels)
+
+
 def test_png_complete_spots_a_truncated_file(tmp_path):
     path = tmp_path / "a.png"
     path.write_bytes(encode_png_rgb(np.zeros((4, 4, 3), np.uint8)))

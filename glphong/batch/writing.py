@@ -20,11 +20,37 @@ import numpy as np
 
 from ..errors import GlphongError, InvalidValueError
 
-#: The zlib level a batch's PNGs get unless told otherwise. Measured on 512 x 512 orbit frames
-#: of the course scene (bench/batch.py --png-levels): level 1 encodes in ~2.6 ms (Pillow's
-#: default settings: ~11 ms) to files ~15% larger than level 6 (~8.5 ms); 0 stores raw pixels,
-#: 12x larger files.
+#: The compression level a batch's PNGs get unless told otherwise. Measured on 512 x 512 orbit
+#: frames of the course scene (bench/batch.py prints the table): zlib level 1 encodes in about
+#: 2.9 ms to 67 KB (Pillow's default settings: 11 ms, 55 KB; zlib level 6: 7 ms, 59 KB), ISA-L
+#: level 1 in about 0.8 ms to 64 KB; level 0 stores the pixels (768 KB files).
 DEFAULT_PNG_LEVEL = 1
+
+
+def _isal_deflate():
+    """ISA-L's zlib-compatible compress (``pip install isal``, in glphong's ``batch`` extra), or
+    None. Its levels 1-3 write standard zlib streams several times faster than zlib's own."""
+    try:
+        from isal import isal_zlib
+    except ImportError:
+        return None
+    return isal_zlib.compress
+
+
+_isal_compress = _isal_deflate()
+
+
+def deflate(data, level: int) -> bytes:
+    """`data` as a zlib stream at `level` (0-9): through ISA-L for levels 1-3 where it is
+    installed, else zlib. Both release the GIL while they work."""
+    if 1 <= level <= 3 and _isal_compress is not None:
+        return _isal_compress(data, level)
+    return zlib.compress(data, level)
+
+
+def deflate_library() -> str:
+    """Which library `deflate` uses for the default level: "isal" or "zlib"."""
+    return "isal" if _isal_compress is not None else "zlib"
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _IEND = struct.pack(">I", 0) + b"IEND" + struct.pack(">I", zlib.crc32(b"IEND"))
 
@@ -39,7 +65,7 @@ def encode_png_rgb(pixels: np.ndarray, level: int = DEFAULT_PNG_LEVEL) -> bytes:
     """The bytes of a standard 8-bit RGB PNG of `pixels` ((H, W, 3) uint8, row 0 on top).
 
     Every row uses PNG filter 2 (Up: each byte minus the byte above it), computed in one
-    NumPy pass, and the rows are deflated by zlib at `level` (0-9), which releases the GIL:
+    NumPy pass, and the rows are deflated at `level` (0-9; see `deflate`) without the GIL:
     several frames encode in parallel on threads. Pillow's encoder chooses a filter per row,
     which costs more than the deflate itself; on rendered frames Up alone compresses as well
     as Sub and better than none (bench/batch.py --png-levels)."""
@@ -58,7 +84,7 @@ def encode_png_rgb(pixels: np.ndarray, level: int = DEFAULT_PNG_LEVEL) -> bytes:
     np.subtract(flat[1:], flat[:-1], out=rows[1:, 1:])  # uint8 arithmetic wraps mod 256
     header = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
     return b"".join((_PNG_SIGNATURE, _chunk(b"IHDR", header),
-                     _chunk(b"IDAT", zlib.compress(rows.data, level)), _IEND))
+                     _chunk(b"IDAT", deflate(rows.data, level)), _IEND))
 
 
 def png_complete(path: Path) -> bool:
