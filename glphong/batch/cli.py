@@ -68,6 +68,8 @@ def register(subparsers) -> None:
                    "(default 1, chosen by bench/batch.py --png-levels)")
     p.add_argument("--workers", type=int, default=1, metavar="N", help="worker processes, each "
                    "with its own renderer (default 1)")
+    p.add_argument("--threads", type=int, default=0, metavar="N", help="PNG encoding threads per "
+                   "worker (default: the machine's cores, at most 4)")
     p.add_argument("--devices", type=devices_arg, metavar="0,1,...", help="EGL devices the "
                    "workers spread over (default: every GPU EGL lists)")
     p.add_argument("--engine", choices=("local", "ray"), default="local")
@@ -130,7 +132,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
                            samples=args.samples, backend=args.backend, shader_dir=args.shaders,
                            outputs=tuple(o.strip() for o in args.outputs.split(",")),
                            png_level=DEFAULT_PNG_LEVEL if args.png_level is None else args.png_level,
-                           resume=args.resume)
+                           resume=args.resume, threads=args.threads)
     result = render_models(args.models, args.output, _views(args), options, workers=args.workers,
                            devices=args.devices, engine=args.engine, shard=args.shard,
                            ray_address=args.ray_address, gather=args.gather, quiet=args.quiet)
