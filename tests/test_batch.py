@@ -183,6 +183,24 @@ def test_batch_frames_equal_glphong_render(models, tmp_path, capsys):
         assert frame.std() > 5  # a picture, not a blank
 
 
+def test_batch_frames_of_a_scene_file_keep_its_shading_lights_and_material(models, tmp_path):
+    toml = tmp_path / "scene.toml"
+    toml.write_text(f'mesh = "{models / "lshape.ply"}"\nshading = "flat"\nbackground = [0.1, 0.2, 0.3]\n'
+                    '[material]\nks = 0.9\nshininess = 8\ncolor = [0.9, 0.5, 0.2]\n'
+                    '[[lights]]\nposition = [3, 4, 5]\nintensity = [1, 0.9, 0.8]\n')
+    out = tmp_path / "out"
+    assert _quiet_main(toml, "-o", out, "--orbit", "2", "--size", "48x40") == 0
+    scene, shading = batch.load_model(toml)
+    assert shading == "flat"
+    cam = batch.view_cameras(scene, batch.orbit(2), batch.BatchOptions(width=48, height=40))[1]
+    png = tmp_path / "render.png"
+    assert main(["render", str(toml), "-o", str(png), "--size", "48x40", *_camera_flags(cam),
+                 "--fov", "35"]) == 0
+    frame = _read(out / "scene" / "images" / "00001.png")
+    assert np.array_equal(frame, _read(png))
+    assert tuple(frame[0, 0]) == (26, 51, 76)  # the file's background
+
+
 def test_batch_frames_of_the_course_scene_equal_glphong_render(course_path, tmp_path):
     out = tmp_path / "out"
     view = batch.random_views(1, seed=5)[0]
