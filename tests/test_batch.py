@@ -424,6 +424,30 @@ def test_ctrl_c_stops_within_a_second_leaves_whole_files_and_resumes(models, tmp
     assert len(os.listdir(images)) == 1500 and (out / "lshape" / "transforms.json").is_file()
 
 
+def test_ctrl_c_stops_worker_processes_within_a_second(models, tmp_path):
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "glphong", "batch", str(models), "-o", str(out), "--orbit", "1500",
+           "--size", "96x96", "--workers", "2", "--quiet"]
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, cwd=tmp_path)
+    folders = [out / "ball" / "images", out / "lshape" / "images"]
+    try:
+        assert _wait_for(lambda: all(f.is_dir() and len(os.listdir(f)) > 10 for f in folders), 90)
+        proc.send_signal(signal.SIGINT)  # to the parent only: it tells its workers
+        start = time.monotonic()
+        _, err = proc.communicate(timeout=10)
+        stopped = time.monotonic() - start
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert stopped < 1.0, f"took {stopped:.2f} s to stop"
+    for folder in folders:
+        names = os.listdir(folder)
+        assert names and not [n for n in names if not n.endswith(".png")]
+        assert all(png_complete(folder / n) for n in names)
+
+
 def _rss_mb() -> float:
     with open("/proc/self/statm") as fh:
         return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2 ** 20
