@@ -19,6 +19,16 @@ def shard_arg(text: str) -> tuple:
     return k, n
 
 
+def count_arg(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a number of views >= 1, got {text!r}")
+    return n
+
+
 def devices_arg(text: str) -> list:
     try:
         values = [int(p) for p in text.split(",") if p.strip()]
@@ -52,9 +62,9 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", metavar="DIR", help="output folder: DIR/<name>/images/00000.png "
                    "..., DIR/<name>/transforms.json, DIR/manifest.jsonl")
     views = p.add_mutually_exclusive_group()
-    views.add_argument("--orbit", type=int, metavar="N", help="N views evenly spaced around y "
+    views.add_argument("--orbit", type=count_arg, metavar="N", help="N views evenly spaced around y "
                        "(the default: 24)")
-    views.add_argument("--random", type=int, metavar="N", help="N views uniform on the sphere")
+    views.add_argument("--random", type=count_arg, metavar="N", help="N views uniform on the sphere")
     views.add_argument("--views", metavar="FILE", help="a JSON list of {eye, target, up, fov}")
     p.add_argument("--elevation", type=float, default=20.0, metavar="DEG",
                    help="the orbit's elevation (default 20)")
@@ -141,9 +151,10 @@ def cmd_batch(args: argparse.Namespace) -> int:
     failed = result.failed
     if failed:
         first = failed[0]
+        error = first["error"] if first["error"].startswith(first["input"]) else \
+            f"{first['input']}: {first['error']}"
         print(f"glphong batch: {len(failed)} of {len(result.records)} models failed (see "
-              f"{Path(args.output) / 'manifest.jsonl'}); first: {first['input']}: {first['error']}",
-              file=sys.stderr)
+              f"{Path(args.output) / 'manifest.jsonl'}); first: {error}", file=sys.stderr)
         return 1
     return 0
 
