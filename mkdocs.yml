@@ -50,6 +50,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - Conventions: conventions.md
+  - Scenes of objects: scenes.md
   - Commands:
       - render: commands/render.md
       - info: commands/info.md
@@ -57,6 +58,7 @@ nav:
       - demo: commands/demo.md
       - tweak: commands/tweak.md
       - watch: commands/watch.md
+      - batch, turntable: commands/batch.md
   - Python API: api.md
   - Course API: course.md
   - Gallery: gallery.md

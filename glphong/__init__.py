@@ -19,11 +19,15 @@ from .scene import (Camera, DirectionalLight, Material, Mesh, Object, PointLight
 from .renderer import BACKENDS, SHADINGS, Renderer, render
 from .io import frame, load_mesh, save_image, save_png
 from .loader import load_scene
-from .notebook import show
+from .notebook import scene_repr_png as _scene_repr_png, show
 from .frames import CHANNELS, Frame
 from .compare import Diff, compare  # rebinds the name `compare` from the module to the function
 
 __version__ = "0.1.0"
+
+# A notebook cell that ends in a Scene shows a preview (IPython calls _repr_png_); attached here,
+# above both the scene model and the renderers, so that neither imports the other.
+Scene._repr_png_ = _scene_repr_png  # type: ignore[attr-defined]
 
 
 __all__ = ["BackendUnavailable", "EmptyImageWarning", "GlphongError", "GlphongWarning",

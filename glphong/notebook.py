@@ -52,3 +52,12 @@ def show(image_or_scene, shading: str = "phong") -> None:
         raise GlphongError("show: needs IPython (pip install ipython); glphong.save_image writes "
                            "a file instead") from None
     display(Image(data=png_bytes(image_or_scene, shading), format="png"))
+
+
+def scene_repr_png(scene) -> bytes:
+    """`Scene._repr_png_`: a small preview (`preview`) as PNG bytes, which a notebook cell
+    ending in a scene shows. Attached to `Scene` by the package's entry (glphong/__init__.py),
+    so that the scene model imports no renderer."""
+    from .io import encode_png
+
+    return encode_png(preview(scene))

@@ -654,12 +654,6 @@ class Scene(_ValueEquality):
             object.__setattr__(self, "_world_lights", cached)
         return cached
 
-    def _repr_png_(self) -> bytes:
-        """A small preview for notebooks (`glphong.notebook.preview`), as PNG bytes."""
-        from .io import encode_png
-        from .notebook import preview
-        return encode_png(preview(self))
-
     def clip_range(self) -> Tuple[float, float]:
         """(near, far): the camera's own, or a range that encloses the scene's bounding sphere
         as seen along the view direction (with a margin; near > 0 for a perspective camera)."""
