@@ -1,17 +1,22 @@
 """The Phong reflection model in NumPy: the oracle's twin of ``shaders/lighting.glsl``.
 
-Formula (CONVENTIONS 1, after the seed report, with its defects fixed), per colour channel::
+Formula (docs/conventions.md sections 1, 9; after the seed report, with its defects fixed),
+per colour channel::
 
     I = clamp(c * (ka*Ia + sum_i Ii * (kd*max(N.Li, 0) + ks*S_i)), 0, 1)
     S_i = max(Ri.V, 0)^n if N.Li > 0 else 0,   Ri = 2 (N.Li) N - Li
 
-The GLSL include and this function are the only two places the formula lives; the tests hold
-them together.
+with Ii divided by ``c + l d + q d^2`` for a point light with attenuation (c, l, q) at
+distance d, and Li = -direction for a directional light. Two-sided materials flip N towards
+the eye where the eye is behind the triangle's plane (the plane's side being the one N points
+to); per vertex, where there is no triangle, the plane is perpendicular to N itself (the GLSL
+include says the same). The GLSL include and this function are the only two places the
+formula lives; the tests hold them together.
 """
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -21,22 +26,52 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.where(length > 0, length, 1.0)
 
 
+def facing_normals(normals: np.ndarray, view: np.ndarray, planes: Optional[np.ndarray] = None) -> np.ndarray:
+    """Unit normals (P, 3) flipped towards the eye where the eye is behind the plane (two-sided
+    materials). normals: (P, 3) unit; view: (P, 3) or (3,) unit vectors to the eye; planes:
+    optional (P, 3) normals of the triangles' planes (any length or sign), None meaning the
+    plane perpendicular to each normal (the per-vertex rule)."""
+    planes = normals if planes is None else planes
+    view = np.broadcast_to(view, normals.shape)
+    behind = (np.einsum("ij,ij->i", planes, normals) * np.einsum("ij,ij->i", planes, view)) < 0
+    return np.where(behind[:, None], -normals, normals)
+
+
 def phong_lighting(points: np.ndarray, normals: np.ndarray, colors: np.ndarray, eye,
                    lights: Sequence, ka: float, kd: float, ks: float, shininess: float,
-                   ambient) -> np.ndarray:
+                   ambient, *, view_dir=None, two_sided: bool = False,
+                   planes: Optional[np.ndarray] = None) -> np.ndarray:
     """Lit colour at each point, (P, 3) float64 in [0, 1].
 
-    points: (P, 3) world positions of the points lit; normals: (P, 3) normals (renormalised
-    here); colors: (P, 3) surface colours; eye: (3,) camera position; lights: objects with
-    `position` and `intensity` (3-vectors); ka, kd, ks, shininess: the material; ambient:
-    (3,) RGB ambient intensity.
+    points: (P, 3) positions of the points lit; normals: (P, 3) normals (renormalised here);
+    colors: (P, 3) surface colours; eye: (3,) camera position, in the same frame as the
+    points; lights: `glphong.PointLight`s (or anything with `position`, `intensity` and
+    optionally `attenuation`) and `glphong.DirectionalLight`s (`direction`, `intensity`), in
+    that frame too; ka, kd, ks, shininess: the material; ambient: (3,) RGB ambient intensity.
+    view_dir: for an orthographic camera, the unit vector from the target towards the eye,
+    used as V at every point (docs/conventions.md section 4). two_sided, planes: see
+    `facing_normals` (planes only matter when two_sided).
     """
     points = np.asarray(points, dtype=np.float64)
     n = _unit(np.asarray(normals, dtype=np.float64))
-    view = _unit(np.asarray(eye, dtype=np.float64) - points)
+    if view_dir is not None:
+        view = np.broadcast_to(_unit(np.asarray(view_dir, dtype=np.float64)), points.shape)
+    else:
+        view = _unit(np.asarray(eye, dtype=np.float64) - points)
+    if two_sided:
+        n = facing_normals(n, view, planes)
     total = np.broadcast_to(ka * np.asarray(ambient, dtype=np.float64), points.shape).copy()
     for light in lights:  # a handful of lights; each step is vectorised over all points
-        to_light = _unit(np.asarray(light.position, dtype=np.float64) - points)
+        direction = getattr(light, "direction", None)
+        if direction is not None:
+            to_light = np.broadcast_to(-_unit(np.asarray(direction, dtype=np.float64)), points.shape)
+            falloff = None
+        else:
+            offset = np.asarray(light.position, dtype=np.float64) - points
+            d = np.linalg.norm(offset, axis=1)
+            to_light = offset / np.where(d > 0, d, 1.0)[:, None]
+            c, lin, q = np.asarray(getattr(light, "attenuation", (1.0, 0.0, 0.0)), dtype=np.float64)
+            falloff = None if (lin == 0 and q == 0 and c == 1) else 1.0 / (c + (lin + q * d) * d)
         n_dot_l = np.einsum("ij,ij->i", n, to_light)
         diffuse = kd * np.maximum(n_dot_l, 0.0)
         reflected = 2.0 * n_dot_l[:, None] * n - to_light
@@ -44,5 +79,8 @@ def phong_lighting(points: np.ndarray, normals: np.ndarray, colors: np.ndarray, 
         with np.errstate(divide="ignore", invalid="ignore"):
             # 0^0 is 1 here, as in GLSL's pow for n = 0 with a lit point.
             specular = np.where(n_dot_l > 0.0, ks * np.power(r_dot_v, shininess), 0.0)
-        total += (diffuse + specular)[:, None] * np.asarray(light.intensity, dtype=np.float64)
+        term = diffuse + specular
+        if falloff is not None:
+            term = term * falloff
+        total += term[:, None] * np.asarray(light.intensity, dtype=np.float64)
     return np.clip(np.asarray(colors, dtype=np.float64) * total, 0.0, 1.0)

@@ -1,13 +1,15 @@
 #version 330 core
-// Flat shading: the face normal, lit at the fragment's own world position.
+// Flat shading: the face normal, lit at the fragment's own world position and texel.
 #include "lighting.glsl"
 
 in vec3 v_position;
 in vec3 v_color;
+in vec2 v_uv;
 flat in vec3 v_normal;
 
 out vec4 f_color;
 
 void main() {
+    fragment_surface(v_position, v_uv);
     f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);
 }

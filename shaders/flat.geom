@@ -1,5 +1,7 @@
 #version 330 core
-// Flat shading: one normal per triangle, its geometric normal (v1 - v0) x (v2 - v0).
+// Flat shading: one normal per triangle, its geometric normal (v1 - v0) x (v2 - v0) in the
+// mesh's own space, taken to the world as normals are (docs/conventions.md section 9): the
+// world-space cross product, reversed under a mirror.
 // Zero-area triangles cover no pixel and have no normal: they are dropped here.
 
 layout(triangles) in;
@@ -7,9 +9,12 @@ layout(triangle_strip, max_vertices = 3) out;
 
 in vec3 g_position[];
 in vec3 g_color[];
+in vec2 g_uv[];
+in float g_handedness[];
 
 out vec3 v_position;
 out vec3 v_color;
+out vec2 v_uv;
 flat out vec3 v_normal;
 
 void main() {
@@ -17,9 +22,11 @@ void main() {
     if (dot(n, n) == 0.0) {
         return;
     }
+    n *= g_handedness[0];
     for (int i = 0; i < 3; ++i) {
         v_position = g_position[i];
         v_color = g_color[i];
+        v_uv = g_uv[i];
         v_normal = n;
         gl_Position = gl_in[i].gl_Position;
         EmitVertex();

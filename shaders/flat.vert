@@ -1,18 +1,26 @@
 #version 330 core
-// Flat shading: positions and colours go on to the geometry stage, which adds the face normal.
+// Flat shading: positions, colours and uv go on to the geometry stage, which adds the face normal.
 
 in vec3 in_position;
 in vec3 in_color;
+in vec2 in_uv;
+in mat4 in_model;
+in mat3 in_normal_matrix;
 
-uniform mat4 u_mvp;
+uniform mat4 u_view_projection;
 uniform bool u_has_colors;
 uniform vec3 u_base_color;
 
 out vec3 g_position;
 out vec3 g_color;
+out vec2 g_uv;
+out float g_handedness;  // -1 under a mirror: the world winding is reversed
 
 void main() {
-    g_position = in_position;
+    vec4 world = in_model * vec4(in_position, 1.0);
+    g_position = world.xyz;
     g_color = u_has_colors ? in_color : u_base_color;
-    gl_Position = u_mvp * vec4(in_position, 1.0);
+    g_uv = in_uv;
+    g_handedness = determinant(in_normal_matrix) < 0.0 ? -1.0 : 1.0;
+    gl_Position = u_view_projection * world;
 }

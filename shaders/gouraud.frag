@@ -1,10 +1,13 @@
 #version 330 core
-// Gouraud shading: the colour lit at the vertices, interpolated.
+// Gouraud shading: the colour lit at the vertices, interpolated, times the texel
+// (OpenGL's classic modulate, docs/conventions.md section 10).
+#include "lighting.glsl"
 
 in vec3 v_lit;
+in vec2 v_uv;
 
 out vec4 f_color;
 
 void main() {
-    f_color = vec4(v_lit, 1.0);
+    f_color = vec4(v_lit * surface_texel(v_uv), 1.0);
 }

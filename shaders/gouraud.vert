@@ -1,20 +1,26 @@
 #version 330 core
-// Gouraud shading: lighting per vertex, at the vertex's world position; the lit colour is
-// interpolated across the triangle.
+// Gouraud shading: lighting per vertex, at the vertex's world position, with the base colour;
+// the lit colour is interpolated across the triangle (and modulated by the texel per fragment).
 #include "lighting.glsl"
 
 in vec3 in_position;
 in vec3 in_normal;
 in vec3 in_color;
+in vec2 in_uv;
+in mat4 in_model;
+in mat3 in_normal_matrix;
 
-uniform mat4 u_mvp;
+uniform mat4 u_view_projection;
 uniform bool u_has_colors;
 uniform vec3 u_base_color;
 
 out vec3 v_lit;
+out vec2 v_uv;
 
 void main() {
+    vec4 world = in_model * vec4(in_position, 1.0);
     vec3 color = u_has_colors ? in_color : u_base_color;
-    v_lit = phong_lighting(in_position, in_normal, color);
-    gl_Position = u_mvp * vec4(in_position, 1.0);
+    v_lit = phong_lighting(world.xyz, normalize(in_normal_matrix * in_normal), color);
+    v_uv = in_uv;
+    gl_Position = u_view_projection * world;
 }

@@ -1,10 +1,46 @@
-// The Phong reflection model, per colour channel (CONVENTIONS 1; the seed report's formula with
-// its defects fixed). Its NumPy twin is glphong/lighting.py; the tests hold the two together.
+// The Phong reflection model, per colour channel (docs/conventions.md sections 1, 9, 10; the
+// seed report's formula with its defects fixed). Its NumPy twin is glphong/lighting.py; the
+// tests hold the two together.
 //
 //   I = clamp(c * (ka*Ia + sum_i Ii * (kd*max(N.Li, 0) + ks*S_i)), 0, 1)
 //   S_i = (N.Li > 0) ? max(Ri.V, 0)^n : 0,   Ri = 2 (N.Li) N - Li
 //
-// NUM_LIGHTS is defined by the loader for each program, so the loop has a constant bound.
+// Coordinates: every position and direction here is in world axes with the origin at the eye
+// (camera-relative, so that float32 keeps its precision at any distance from the world's
+// origin): u_eye is (0, 0, 0) for the built-in renderer's frames.
+//
+// What a shading mode (a NAME.vert + NAME.frag of your own) may use:
+//   vertex attributes  in_position (vec3, the mesh's own space, relative to its box centre),
+//                      in_normal (vec3, unit, mesh space), in_color (vec3, vertex colours when
+//                      u_has_colors), in_uv (vec2, texture coordinates, 0 where the mesh has none);
+//   per instance       in_model (mat4: mesh space -> world relative to the eye) and
+//                      in_normal_matrix (mat3: its (M^-1)^T, for normals). A vertex stage that
+//                      declares in_model is drawn instanced (one draw for every placement of a
+//                      mesh with one material); one that does not is drawn once per object with
+//                      u_mvp, that object's mesh-space -> clip matrix;
+//   uniforms           u_view_projection (mat4: world relative to the eye -> clip),
+//                      u_mvp, u_eye, u_view_dir (unit, target -> eye), u_orthographic,
+//                      u_has_colors, u_base_color, the material (u_ka, u_kd, u_ks,
+//                      u_shininess, u_two_sided), the texture (u_has_texture, u_texture,
+//                      u_uv_scale), the lights (below), u_ambient;
+//   functions          phong_lighting(point, normal, color): the formula at a point;
+//                      surface_texel(uv): texel(uv), or 1 where the material has no texture;
+//                      fragment_surface(point, uv), called in a fragment stage before
+//                      phong_lighting: the texel and the triangle's plane for this fragment
+//                      (section 10: c = texel(uv) * base; section 9: two-sided facing).
+//
+// Two-sided materials (u_two_sided): the normal is flipped towards the eye where the eye is
+// behind the triangle's plane, the plane's side being the one the normal points to. In a
+// fragment stage the plane is the triangle's own (from the derivatives of the position, set by
+// fragment_surface), so a visible front face near a silhouette is never flipped. Per vertex
+// (Gouraud, where no fragment decides) the plane is taken perpendicular to the vertex normal:
+// the normal is flipped where it faces away from the eye.
+//
+// Lights: u_light_pos[i] is a vec4: (position, 1) for a point light, (direction towards the
+// light, 0) for a directional one; u_light_attenuation[i] is (c, l, q), the intensity at
+// distance d being Ii / (c + l d + q d^2) ((1, 0, 0) for directional lights).
+//
+// NUM_LIGHTS is defined by the loader for each program (and FRAGMENT_STAGE in fragment stages), so the loop has a constant bound.
 // SHININESS is defined too where the exponent is a whole number in [0, 255] (the course's
 // n = 1, say): the power is then a few multiplications instead of pow's log2 and exp2.
 
@@ -13,14 +49,40 @@
 #endif
 #define LIGHT_SLOTS (NUM_LIGHTS > 0 ? NUM_LIGHTS : 1)
 
-uniform vec3 u_eye;                          // camera position, world
-uniform vec3 u_light_pos[LIGHT_SLOTS];       // world
-uniform vec3 u_light_intensity[LIGHT_SLOTS]; // RGB
-uniform vec3 u_ambient;                      // Ia, RGB
+uniform vec3 u_eye;                            // camera position (0 in camera-relative frames)
+uniform vec3 u_view_dir;                       // unit vector from the target towards the eye
+uniform bool u_orthographic;                   // V = u_view_dir everywhere (a viewer at infinity)
+uniform vec4 u_light_pos[LIGHT_SLOTS];         // (position, 1) or (direction to the light, 0)
+uniform vec3 u_light_intensity[LIGHT_SLOTS];   // RGB
+uniform vec3 u_light_attenuation[LIGHT_SLOTS]; // (c, l, q)
+uniform vec3 u_ambient;                        // Ia, RGB
 uniform float u_ka;
 uniform float u_kd;
 uniform float u_ks;
 uniform float u_shininess;
+uniform bool u_two_sided;
+uniform bool u_has_texture;
+uniform sampler2D u_texture;                   // bilinear, no mipmaps, the material's wrap modes
+uniform vec2 u_uv_scale;                       // (0.5 on an axis stored mirrored, else 1)
+
+// Per-fragment surface state: set by fragment_surface, read by phong_lighting.
+vec3 surface_color_factor = vec3(1.0);
+vec3 surface_plane = vec3(0.0);  // 0: decide two-sided facing with the normal itself
+
+vec3 surface_texel(vec2 uv) {
+    return u_has_texture ? texture(u_texture, uv * u_uv_scale).rgb : vec3(1.0);
+}
+
+#ifdef FRAGMENT_STAGE  // defined by the loader in fragment stages only (dFdx is theirs)
+void fragment_surface(vec3 point, vec2 uv) {
+    surface_color_factor = surface_texel(uv);
+    surface_plane = cross(dFdx(point), dFdy(point));
+}
+#endif
+
+vec3 view_vector(vec3 point) {
+    return u_orthographic ? u_view_dir : normalize(u_eye - point);
+}
 
 // max(R.V, 0)^n, with 0^0 = 1 as in the formula (GLSL leaves pow(0, 0) undefined).
 float phong_power(float x) {
@@ -39,10 +101,18 @@ float phong_power(float x) {
 
 vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
     vec3 n = normalize(normal);
-    vec3 v = normalize(u_eye - point);
+    vec3 v = view_vector(point);
+    if (u_two_sided) {
+        vec3 plane = dot(surface_plane, surface_plane) > 0.0 ? surface_plane : n;
+        if (dot(plane, n) * dot(plane, v) < 0.0) n = -n;
+    }
     vec3 total = u_ka * u_ambient;
     for (int i = 0; i < NUM_LIGHTS; ++i) {
-        vec3 l = normalize(u_light_pos[i] - point);
+        vec4 light = u_light_pos[i];
+        vec3 to_light = light.xyz - light.w * point;
+        float d = length(to_light);
+        vec3 l = to_light / d;
+        vec3 att = u_light_attenuation[i];
         float n_dot_l = dot(n, l);
         float diffuse = u_kd * max(n_dot_l, 0.0);
         float specular = 0.0;
@@ -50,7 +120,7 @@ vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
             vec3 r = 2.0 * n_dot_l * n - l;
             specular = u_ks * phong_power(max(dot(r, v), 0.0));
         }
-        total += (diffuse + specular) * u_light_intensity[i];
+        total += (diffuse + specular) / (att.x + (att.y + att.z * d) * d) * u_light_intensity[i];
     }
-    return clamp(color * total, 0.0, 1.0);
+    return clamp(surface_color_factor * color * total, 0.0, 1.0);
 }

@@ -1,14 +1,16 @@
 #version 330 core
 // Phong shading: the interpolated normal is renormalised and lit at the fragment's own
-// world position.
+// world position; the colour is texel(uv) * the interpolated base colour.
 #include "lighting.glsl"
 
 in vec3 v_position;
 in vec3 v_normal;
 in vec3 v_color;
+in vec2 v_uv;
 
 out vec4 f_color;
 
 void main() {
+    fragment_surface(v_position, v_uv);
     f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);
 }

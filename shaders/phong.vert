@@ -4,18 +4,24 @@
 in vec3 in_position;
 in vec3 in_normal;
 in vec3 in_color;
+in vec2 in_uv;
+in mat4 in_model;          // per instance: mesh space -> world relative to the eye
+in mat3 in_normal_matrix;  // per instance: (M^-1)^T
 
-uniform mat4 u_mvp;
+uniform mat4 u_view_projection;
 uniform bool u_has_colors;   // false: the mesh has no vertex colours, use u_base_color
 uniform vec3 u_base_color;
 
 out vec3 v_position;
 out vec3 v_normal;
 out vec3 v_color;
+out vec2 v_uv;
 
 void main() {
-    v_position = in_position;
-    v_normal = in_normal;
+    vec4 world = in_model * vec4(in_position, 1.0);
+    v_position = world.xyz;
+    v_normal = normalize(in_normal_matrix * in_normal);
     v_color = u_has_colors ? in_color : u_base_color;
-    gl_Position = u_mvp * vec4(in_position, 1.0);
+    v_uv = in_uv;
+    gl_Position = u_view_projection * world;
 }

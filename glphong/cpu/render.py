@@ -15,13 +15,12 @@ from functools import partial
 import numpy as np
 
 from .. import validate as _v
-from ..normals import face_normals
 from ..errors import InvalidValueError
 from ..renderer import MAX_CPU_PIXELS, SHADINGS
 from ..scene import Scene
 from .clip import clip_triangles, transform, viewport
 from .raster import rasterize, resolve_depth
-from .shade import light_vertices, shade_flat, shade_gouraud, shade_phong
+from .shade import SceneGeometry, light_vertices, shade_flat, shade_gouraud, shade_phong
 
 #: Visible pixels interpolated and lit at once (bounds the lighting's temporaries).
 SHADE_BATCH = 1 << 18
@@ -64,15 +63,15 @@ def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
     if width * height > MAX_CPU_PIXELS:  # its buffers take ~40 bytes a pixel
         raise InvalidValueError(f"width, height: the CPU renderer draws at most {MAX_CPU_PIXELS:,} "
                                 f"pixels a frame, got {width}x{height}")
-    mesh = scene.mesh
-    faces = mesh.faces
+    geom = SceneGeometry(scene)
+    faces = geom.faces
+    drawn = None
     if shading == "flat":  # as flat.geom: a face without a normal is not drawn
-        normals = face_normals(mesh.vertices, faces)
-        drawn = np.any(normals != 0, axis=1)
-        faces, normals = faces[drawn], normals[drawn]
+        drawn = np.flatnonzero(geom.flat_drawn)
+        faces = faces[drawn]
 
     with _progress() as advance:
-        pieces = clip_triangles(transform(mesh.vertices, scene.mvp())[faces])
+        pieces = clip_triangles(transform(geom.points, geom.view_projection)[faces])
         screen, inv_w = viewport(pieces.clip, width, height)
         pieces = pieces._replace(clip=None)  # only parent and corners are needed from here on
         done = [0]
@@ -85,17 +84,19 @@ def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
                               width, height)
         pixel, piece, bary = depth.visible()
         tri, bary = pieces.in_parent(piece, bary)
+        if drawn is not None:
+            tri = drawn[tri]
 
         if shading == "gouraud":
-            shade = partial(shade_gouraud, scene, faces, lit=light_vertices(scene, faces, tri))
+            shade = partial(shade_gouraud, geom, lit=light_vertices(geom, tri))
         elif shading == "flat":
-            shade = partial(shade_flat, scene, faces, normals=normals)
+            shade = partial(shade_flat, geom)
         else:
-            shade = partial(shade_phong, scene, faces)
+            shade = partial(shade_phong, geom)
         image = np.empty((width * height, 3))
         image[:] = scene.background
         for start in range(0, len(pixel), SHADE_BATCH):
             part = slice(start, start + SHADE_BATCH)
             image[pixel[part]] = shade(tri[part], bary[part])
-            advance((1 - RASTER_SHARE) * len(pixel[part]) / len(pixel))
+            advance((1 - RASTER_SHARE) * len(pixel[part]) / max(len(pixel), 1))
     return np.clip(image, 0.0, 1.0).astype(np.float32).reshape(height, width, 3)

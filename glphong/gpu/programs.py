@@ -150,7 +150,10 @@ def compile_program(ctx, stages: Dict[str, Path], search_dirs: Sequence[Path],
     """Compile and link a moderngl program, or raise `ShaderError` naming file and line."""
     import moderngl
 
-    sources = {stage: preprocess(path, search_dirs, defines) for stage, path in stages.items()}
+    # FRAGMENT_STAGE lets an include hold functions only a fragment stage may compile (dFdx).
+    sources = {stage: preprocess(path, search_dirs, {**defines, "FRAGMENT_STAGE": 1}
+                                 if stage == "fragment_shader" else defines)
+               for stage, path in stages.items()}
     try:
         return ctx.program(**{stage: src.text for stage, src in sources.items()})
     except moderngl.Error as exc:

@@ -9,16 +9,31 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from ..errors import GlphongError, InvalidValueError, ShaderError
-from ..scene import Mesh, Scene
+from ..scene import DirectionalLight, Mesh, Scene, Texture
 from .context import GLContext
 from .programs import available_modes, builtin_shader_dir, compile_program, find_program
 
-#: Meshes kept uploaded at once; older ones are released (least recently used first).
-MESH_CACHE_SIZE = 4
+#: Meshes kept uploaded at once, at most, and their bytes on the GPU at most; older ones are
+#: released (least recently used first; never one the frame being drawn uses).
+MESH_CACHE_SIZE = 4096
+MESH_CACHE_BYTES = 1 << 30
+#: Textures kept uploaded at once: their bytes on the GPU at most (least recently used first).
+TEXTURE_CACHE_BYTES = 512 << 20
+#: Scenes whose draw lists (groups and instance matrices) are kept, by identity.
+PLAN_CACHE_SIZE = 4
 #: Framebuffers kept at once, one per image size.
 TARGET_CACHE_SIZE = 4
 #: Meshes up to this many triangles are drawn front to back (see `sort_front_to_back`).
 SORT_LIMIT = 60_000
+#: Floats per instance: the model matrix (mat4) and the normal matrix (mat3), column-major.
+INSTANCE_FLOATS = 16 + 9
+
+#: Uniforms glphong sets from the scene (a caller's `uniforms` may not set them).
+BUILTIN_UNIFORMS = frozenset({
+    "u_mvp", "u_view_projection", "u_eye", "u_view_dir", "u_orthographic", "u_light_pos",
+    "u_light_intensity", "u_light_attenuation", "u_ambient", "u_ka", "u_kd", "u_ks",
+    "u_shininess", "u_has_colors", "u_base_color", "u_two_sided", "u_has_texture", "u_texture",
+    "u_uv_scale"})
 
 
 _GL_TYPE_NAMES = {0x1406: "float", 0x1404: "int", 0x1405: "uint", 0x8B56: "bool",
@@ -33,36 +48,50 @@ def _program_key(shading: str, num_lights: int, shininess: Optional[float]):
     return (shading, num_lights, None if n is None else int(n))
 
 
+def mesh_centre(mesh: Mesh) -> np.ndarray:
+    """(3,) float64 centre of the mesh's bounding box: its vertices go to the GPU relative to
+    it, so float32 keeps their precision however far the mesh is from its origin."""
+    lo, hi = mesh.bounds
+    return (lo + hi) / 2
+
+
 class _MeshBuffers:
-    """A mesh's vertex and index buffers, and one vertex array per program using them."""
+    """A mesh's vertex and index buffers (positions relative to `mesh_centre`, float32), and
+    one vertex array per program using them."""
 
     def __init__(self, ctx, mesh: Mesh):
         self.mesh_ref = weakref.ref(mesh)
         self.ctx = ctx
-        self.position = ctx.buffer(mesh.vertices.astype("f4"))
+        self.centre = mesh_centre(mesh)
+        self.local = (mesh.vertices - self.centre).astype("f4")  # float64 subtraction first
+        self.position = ctx.buffer(self.local)
         self.normal = ctx.buffer(mesh.normals.astype("f4"))
         self.color = None if mesh.colors is None else ctx.buffer(mesh.colors.astype("f4"))
+        self.uv = None if mesh.uv is None else ctx.buffer(mesh.uv.astype("f4"))
         self.faces = mesh.faces.astype("u4")
         self.index = ctx.buffer(self.faces)
+        self.nbytes = sum(b.size for b in (self.position, self.normal, self.color, self.uv, self.index)
+                          if b is not None)
         self.vaos: Dict[int, object] = {}
-        self._centroids = None
-        self._sorted_for = None
+        self._centroids: Optional[np.ndarray] = None
+        self._sorted_for: Optional[tuple] = None
 
-    def sort_front_to_back(self, eye: np.ndarray) -> None:
-        """Reorder the index buffer nearest triangle first, for this eye position.
+    def sort_front_to_back(self, eye_local: np.ndarray, linear: np.ndarray) -> None:
+        """Reorder the index buffer nearest triangle first, for an eye at `eye_local` (mesh
+        space, relative to the centre) and the object's 3x3 `linear` part (distances are
+        measured in the world).
 
         The depth test then rejects hidden fragments before they are shaded (early depth),
         which on llvmpipe saves about a third of a Phong frame. Only the order of draws
         changes, not what is visible. Done once per eye position, and only for meshes small
         enough that the sort costs less than it saves.
         """
-        key = tuple(eye)
+        key = (*np.asarray(eye_local, "f4").tolist(), *np.asarray(linear, "f4").ravel().tolist())
         if key == self._sorted_for or len(self.faces) > SORT_LIMIT:
             return
         if self._centroids is None:
-            mesh = self.mesh_ref()
-            self._centroids = mesh.vertices[mesh.faces].mean(axis=1).astype("f4")
-        d = self._centroids - np.asarray(eye, dtype="f4")
+            self._centroids = self.local[self.faces].mean(axis=1)
+        d = (self._centroids - np.asarray(eye_local, dtype="f4")) @ np.asarray(linear, "f4").T
         order = np.argsort(np.einsum("ij,ij->i", d, d), kind="stable")
         self.index.write(self.faces[order])
         self._sorted_for = key
@@ -79,6 +108,8 @@ class _MeshBuffers:
                 content.append((self.normal, "3f", "in_normal"))
             if self.color is not None and "in_color" in names:
                 content.append((self.color, "3f", "in_color"))
+            if self.uv is not None and "in_uv" in names:
+                content.append((self.uv, "2f", "in_uv"))
             vao = self.ctx.vertex_array(program, content, index_buffer=self.index, index_element_size=4)
             self.vaos[id(program)] = vao
         return vao
@@ -86,10 +117,112 @@ class _MeshBuffers:
     def release(self):
         for vao in self.vaos.values():
             vao.release()
-        for buf in (self.position, self.normal, self.color, self.index):
+        for buf in (self.position, self.normal, self.color, self.uv, self.index):
             if buf is not None:
                 buf.release()
         self.vaos.clear()
+
+
+class _TextureObject:
+    """A `Texture` on the GPU: filter LINEAR, LINEAR (no mipmaps), repeat or clamp-to-edge per
+    axis; an axis that wraps by mirror is stored twice, mirrored, and sampled at half its
+    coordinate with repeat (what GL_MIRRORED_REPEAT gives, which moderngl does not expose)."""
+
+    def __init__(self, ctx, texture: Texture):
+        import moderngl
+
+        self.texture_ref = weakref.ref(texture)
+        image = texture.image[::-1]  # GL's first row is the bottom one (v = 0)
+        wrap_s, wrap_t = texture.wrap
+        if wrap_s == "mirror":
+            image = np.concatenate([image, image[:, ::-1]], axis=1)
+        if wrap_t == "mirror":
+            image = np.concatenate([image, image[::-1]], axis=0)
+        image = np.ascontiguousarray(image)
+        dtype = "f1" if image.dtype == np.uint8 else "f4"
+        self.gl = ctx.texture((image.shape[1], image.shape[0]), 3, image.tobytes(), alignment=1,
+                              dtype=dtype)
+        self.gl.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self.gl.repeat_x = wrap_s != "clamp"
+        self.gl.repeat_y = wrap_t != "clamp"
+        self.uv_scale = (0.5 if wrap_s == "mirror" else 1.0, 0.5 if wrap_t == "mirror" else 1.0)
+        self.nbytes = image.nbytes
+
+    def release(self):
+        self.gl.release()
+
+
+class _Group:
+    """One draw: every placement of one mesh with one material, `count` instances from
+    `first` in the instance buffer (nearest first), and their objects' indices."""
+
+    __slots__ = ("mesh", "material", "first", "count", "objects", "distance")
+
+    def __init__(self, mesh, material, objects, distance):
+        self.mesh, self.material, self.objects, self.distance = mesh, material, objects, distance
+        self.first = self.count = 0
+
+
+class _Plan:
+    """A scene's draw list: groups nearest first, the instance data (float32, INSTANCE_FLOATS
+    per object, in draw order), each object's float64 mesh-space -> world-relative-to-eye
+    matrix, and the view-projection of the eye-relative frame."""
+
+    def __init__(self, scene: Scene):
+        self.scene_ref = weakref.ref(scene)
+        cam = scene.camera
+        eye = np.asarray(cam.eye, dtype=np.float64)
+        objs = scene.objects
+        transforms = np.stack([o.transform for o in objs])
+        centres = np.stack([mesh_centre(o.mesh) for o in objs])
+        linear = transforms[:, :3, :3]
+        rel = transforms.copy()
+        # Centre, model transform and minus the eye folded into one float64 matrix per object.
+        rel[:, :3, 3] = transforms[:, :3, 3] + np.einsum("nij,nj->ni", linear, centres) - eye
+        self.model = rel
+        normal = np.linalg.inv(linear).transpose(0, 2, 1)
+        normal /= np.abs(normal).max(axis=(1, 2), keepdims=True)  # only its direction matters
+        distance = np.linalg.norm(rel[:, :3, 3], axis=1)
+        groups: Dict[tuple, _Group] = {}
+        canonical: Dict[int, object] = {}
+        uses: Dict[int, int] = {}
+        for k, obj in enumerate(objs):
+            material = canonical.get(id(obj.material))
+            if material is None:
+                material = canonical[id(obj.material)] = obj.material
+            key = (id(obj.mesh), material)
+            group = groups.get(key)
+            if group is None:
+                group = groups[key] = _Group(obj.mesh, obj.material, [], distance[k])
+            group.objects.append(k)
+            group.distance = min(group.distance, distance[k])
+            uses[id(obj.mesh)] = uses.get(id(obj.mesh), 0) + 1
+        self.groups = sorted(groups.values(), key=lambda g: g.distance)
+        order = []
+        for g in self.groups:
+            members = np.asarray(g.objects)
+            members = members[np.argsort(distance[members], kind="stable")]
+            g.objects = members.tolist()
+            g.first, g.count = len(order), len(members)
+            order.extend(g.objects)
+        order_arr = np.asarray(order)
+        data = np.empty((len(objs), INSTANCE_FLOATS), "f4")
+        data[:, :16] = rel[order_arr].transpose(0, 2, 1).reshape(-1, 16)  # column-major
+        data[:, 16:] = normal[order_arr].transpose(0, 2, 1).reshape(-1, 9)
+        self.instances = data.tobytes()
+        self.single_use = {m for m, n in uses.items() if n == 1}
+        view = cam.view_matrix()
+        view[:3, 3] = 0.0  # rotation only: positions are relative to the eye already
+        near, far = scene.clip_range()
+        self.view_projection = cam.projection_matrix(near, far) @ view
+        self.lights = scene.world_lights()
+        self.eye = eye
+
+    def eye_in_mesh(self, k: int) -> np.ndarray:
+        """The eye in object k's mesh space, relative to the mesh's centre (the origin of the
+        uploaded positions)."""
+        m = self.model[k]
+        return np.linalg.solve(m[:3, :3], -m[:3, 3])
 
 
 class _Target:
@@ -128,6 +261,13 @@ class GPURenderer:
         self.search_dirs: List[Path] = [Path(d).resolve() for d in shader_dirs] + [builtin_shader_dir()]
         self._programs: Dict[Tuple[str, int, Optional[int]], object] = {}  # (mode, lights, exponent)
         self._meshes: Dict[int, _MeshBuffers] = {}
+        self._textures: Dict[int, _TextureObject] = {}
+        self._plans: Dict[int, _Plan] = {}
+        self._instance_buffer = None
+        self._instances_of: Optional[_Plan] = None  # the plan whose instances the buffer holds
+        self._in_use: set = set()  # ids of the meshes and textures the current frame draws
+        self._members: Dict[int, Dict[str, object]] = {}  # program id -> its uniforms by name
+        self._material_of: Dict[int, object] = {}  # program id -> (material, mesh) last set
         self._targets: Dict[Tuple[int, int], object] = {}
         self._modes: Optional[List[str]] = None
         self._uniforms_of: Dict[int, Optional[Scene]] = {}  # program id -> scene last set
@@ -192,6 +332,8 @@ class GPURenderer:
                 buffers.vaos.clear()
         self._programs.clear()
         self._uniforms_of.clear()
+        self._members.clear()
+        self._material_of.clear()
         self._modes = None
 
     def _mesh_buffers(self, mesh: Mesh) -> _MeshBuffers:
@@ -199,14 +341,68 @@ class GPURenderer:
         if buffers is not None and buffers.mesh_ref() is not mesh:  # id reused by a new mesh
             buffers.release()
             buffers = None
-        for key in [k for k, b in self._meshes.items() if b.mesh_ref() is None]:
-            self._meshes.pop(key).release()
         if buffers is None:
             buffers = _MeshBuffers(self.ctx, mesh)
         self._meshes[id(mesh)] = buffers  # most recently used last
-        while len(self._meshes) > MESH_CACHE_SIZE:
-            self._meshes.pop(next(iter(self._meshes))).release()
+        self._in_use.add(id(buffers))
         return buffers
+
+    def _texture(self, texture: Texture) -> _TextureObject:
+        tex = self._textures.pop(id(texture), None)
+        if tex is not None and tex.texture_ref() is not texture:
+            tex.release()
+            tex = None
+        if tex is None:
+            tex = _TextureObject(self.ctx, texture)
+        self._textures[id(texture)] = tex
+        self._in_use.add(id(tex))
+        return tex
+
+    def _trim_caches(self) -> None:
+        """Release what died (its Mesh or Texture is gone) and, least recently used first, what
+        is over the caches' bounds, except what the frame just drawn used."""
+        for cache in (self._meshes, self._textures):
+            for key in [k for k, b in cache.items()
+                        if (b.mesh_ref() if isinstance(b, _MeshBuffers) else b.texture_ref()) is None]:
+                cache.pop(key).release()
+        for cache, max_count, max_bytes in ((self._meshes, MESH_CACHE_SIZE, MESH_CACHE_BYTES),
+                                            (self._textures, 1 << 30, TEXTURE_CACHE_BYTES)):
+            total = sum(b.nbytes for b in cache.values())
+            for key in list(cache):
+                if len(cache) <= max_count and total <= max_bytes:
+                    break
+                entry = cache[key]
+                if id(entry) in self._in_use:
+                    continue
+                total -= entry.nbytes
+                cache.pop(key).release()
+        self._in_use.clear()
+
+    def _plan(self, scene: Scene) -> _Plan:
+        """The scene's draw list (cached by identity: a Scene never changes)."""
+        plan = self._plans.pop(id(scene), None)
+        if plan is None or plan.scene_ref() is not scene:
+            plan = _Plan(scene)
+        self._plans[id(scene)] = plan
+        for key in [k for k, p in self._plans.items() if p.scene_ref() is None]:
+            del self._plans[key]
+        while len(self._plans) > PLAN_CACHE_SIZE:
+            self._plans.pop(next(iter(self._plans)))
+        return plan
+
+    def _upload_instances(self, plan: _Plan) -> None:
+        """The plan's instance matrices into the one instance buffer (written only when another
+        scene was drawn last; grown, never shrunk, so a long run makes no new buffers)."""
+        if self._instances_of is plan:
+            return
+        data = plan.instances
+        if self._instance_buffer is None or self._instance_buffer.size < len(data):
+            if self._instance_buffer is not None:
+                self._instance_buffer.release()
+            size = 1 << max(12, (len(data) - 1).bit_length())
+            self._instance_buffer = self.ctx.buffer(reserve=size)
+        self._instance_buffer.write(data)
+        self._instances_of = plan
 
     def _readback(self, size: int) -> bytearray:
         """A reused buffer for the pixels read back (one allocation per image size)."""
@@ -227,6 +423,7 @@ class GPURenderer:
     def object_count(self) -> Dict[str, int]:
         """GPU objects held now (for leak checks)."""
         return {"programs": len(self._programs), "meshes": len(self._meshes),
+                "textures": len(self._textures),
                 "vertex_arrays": sum(len(b.vaos) for b in self._meshes.values()),
                 "framebuffers": len(self._targets)}
 
@@ -249,19 +446,16 @@ class GPURenderer:
                                     f"context, got {len(scene.lights)}")
         with self.gl.current():
             self.gl.require_bound()
-            prog = self._program(shading, len(scene.lights),
-                                 scene.material.shininess if self.specialize else None)
-            buffers = self._mesh_buffers(scene.mesh)
             target = self._target(cam.width, cam.height)
-            self._set_uniforms(prog, scene, uniforms)
-            vao = buffers.vao(prog)
-            buffers.sort_front_to_back(scene.camera.eye)
             target.draw.use()
             bg = scene.background
             target.draw.clear(float(bg[0]), float(bg[1]), float(bg[2]), 1.0, depth=1.0)
             self.ctx.enable_only(self.ctx.DEPTH_TEST)
             self.ctx.depth_func = "<"
-            vao.render()
+            try:
+                self._draw(scene, shading, uniforms)
+            finally:
+                self._trim_caches()
             data = self._readback(cam.width * cam.height * 3)
             target.resolve()
             target.read.read_into(data, components=3, alignment=1)
@@ -277,36 +471,112 @@ class GPURenderer:
             out = np.multiply(image, np.float32(1 / 255), dtype=np.float32)
         return out
 
-    def _set_uniforms(self, prog, scene: Scene, extra: Optional[dict]) -> None:
+    def _draw(self, scene: Scene, shading: str, uniforms: Optional[dict]) -> None:  # bound
+        """Every group of the scene's plan, nearest first: one instanced draw per group, or
+        one draw per object for a program without per-instance matrices (u_mvp instead)."""
+        plan = self._plan(scene)
+        self._upload_instances(plan)
+        for group in plan.groups:
+            material = group.material
+            prog = self._program(shading, len(plan.lights), material.shininess if self.specialize else None)
+            self._set_uniforms(prog, scene, plan, uniforms)
+            buffers = self._mesh_buffers(group.mesh)
+            texture = None
+            if material.texture is not None and buffers.uv is not None:
+                texture = self._texture(material.texture)
+                texture.gl.use(location=0)
+            self._set_material(prog, group, buffers, texture)
+            vao = buffers.vao(prog)
+            if group.count == 1 and id(group.mesh) in plan.single_use:
+                k = group.objects[0]
+                buffers.sort_front_to_back(plan.eye_in_mesh(k), plan.model[k][:3, :3])
+            members = self._uniform_members(prog)
+            if "in_model" in members:
+                self._bind_instances(vao, members, group.first)
+                vao.render(instances=group.count)
+            else:  # a mode of one's own that places vertices with u_mvp: one draw per object
+                mvp = members.get("u_mvp")
+                for k in group.objects:
+                    if mvp is not None:
+                        mvp.write((plan.view_projection @ plan.model[k]).T.astype("f4").tobytes())
+                    vao.render()
+
+    def _uniform_members(self, prog) -> Dict[str, object]:
+        members = self._members.get(id(prog))
+        if members is None:
+            members = self._members[id(prog)] = {name: prog[name] for name in prog}
+        return members
+
+    def _bind_instances(self, vao, members, first: int) -> None:
+        """Point the per-instance attributes (in_model: 4 columns, in_normal_matrix: 3) at the
+        group's instances in the instance buffer."""
+        stride = 4 * INSTANCE_FLOATS
+        base = first * stride
+        loc = members["in_model"].location
+        for c in range(4):
+            vao.bind(loc + c, "f", self._instance_buffer, "4f", offset=base + 16 * c, stride=stride, divisor=1)
+        normal = members.get("in_normal_matrix")
+        if normal is not None:
+            for c in range(3):
+                vao.bind(normal.location + c, "f", self._instance_buffer, "3f",
+                         offset=base + 64 + 12 * c, stride=stride, divisor=1)
+
+    def _set_material(self, prog, group: _Group, buffers: _MeshBuffers, texture) -> None:
+        """The group's material and mesh uniforms (skipped when the program has them already)."""
+        key = (group.material, id(buffers), None if texture is None else id(texture))
+        if self._material_of.get(id(prog)) == key:
+            return
+        self._material_of[id(prog)] = key
+        mat = group.material
+        values = {"u_ka": mat.ka, "u_kd": mat.kd, "u_ks": mat.ks, "u_shininess": mat.shininess,
+                  "u_has_colors": buffers.color is not None, "u_base_color": tuple(mat.color),
+                  "u_two_sided": mat.two_sided, "u_has_texture": texture is not None,
+                  "u_texture": 0, "u_uv_scale": (1.0, 1.0) if texture is None else texture.uv_scale}
+        members = self._uniform_members(prog)
+        for name, value in values.items():
+            member = members.get(name)
+            if member is not None:
+                member.value = value
+
+    def _set_uniforms(self, prog, scene: Scene, plan: _Plan, extra: Optional[dict]) -> None:
         # A program keeps its uniforms between frames, and a Scene never changes: the same
         # scene drawn again with the same program needs no uniform set at all.
         if not extra and self._uniforms_of.get(id(prog)) is scene:
             return
         self._uniforms_of[id(prog)] = None if extra else scene
-        mat = scene.material
+        cam = scene.camera
+        # Everything in world axes relative to the eye (docs/conventions.md section 9 and
+        # glphong's precision rule): the eye is the origin.
         values = {
-            "u_mvp": scene.mvp().T.astype("f4").tobytes(),
-            "u_eye": scene.camera.eye,
+            "u_view_projection": plan.view_projection.T.astype("f4").tobytes(),
+            "u_eye": (0.0, 0.0, 0.0),
+            "u_view_dir": tuple(-cam.forward),
+            "u_orthographic": cam.orthographic,
             "u_ambient": scene.ambient,
-            "u_ka": mat.ka, "u_kd": mat.kd, "u_ks": mat.ks, "u_shininess": mat.shininess,
-            "u_has_colors": scene.mesh.colors is not None,
-            "u_base_color": mat.color,
         }
-        if scene.lights:
-            values["u_light_pos"] = np.array([l.position for l in scene.lights], "f4").tobytes()
-            values["u_light_intensity"] = np.array([l.intensity for l in scene.lights], "f4").tobytes()
+        if plan.lights:
+            pos = np.zeros((len(plan.lights), 4))
+            att = np.zeros((len(plan.lights), 3))
+            for i, light in enumerate(plan.lights):
+                if isinstance(light, DirectionalLight):
+                    pos[i, :3], att[i] = -light.direction, (1.0, 0.0, 0.0)
+                else:
+                    pos[i, :3], pos[i, 3], att[i] = light.position - plan.eye, 1.0, light.attenuation
+            values["u_light_pos"] = pos.astype("f4").tobytes()
+            values["u_light_intensity"] = np.array([l.intensity for l in plan.lights], "f4").tobytes()
+            values["u_light_attenuation"] = att.astype("f4").tobytes()
         if extra:
-            taken = sorted(set(extra) & set(values) | ({"u_light_pos", "u_light_intensity"} & set(extra)))
+            taken = sorted(set(extra) & BUILTIN_UNIFORMS)
             if taken:
                 raise InvalidValueError(f"uniforms: {', '.join(map(repr, taken))} are set from the scene "
                                         f"by glphong; change the scene instead")
             # The caller's values: moderngl packs them for each uniform's own type.
             values.update({k: tuple(np.ravel(v).tolist()) if isinstance(v, (np.ndarray, list)) else v
                            for k, v in extra.items()})
+        members = self._uniform_members(prog)
         for name, value in values.items():
-            try:
-                member = prog[name]
-            except KeyError:  # optimised away, or not used by this mode
+            member = members.get(name)
+            if member is None:  # optimised away, or not used by this mode
                 continue
             if isinstance(value, bytes):
                 member.write(value)
@@ -326,12 +596,19 @@ class GPURenderer:
             with self.gl.current():
                 for buffers in self._meshes.values():
                     buffers.release()
+                for tex in self._textures.values():
+                    tex.release()
+                if self._instance_buffer is not None:
+                    self._instance_buffer.release()
                 for prog in self._programs.values():
                     prog.release()
                 for target in self._targets.values():
                     target.release()
         finally:
             self._meshes.clear()
+            self._textures.clear()
+            self._plans.clear()
+            self._instance_buffer = self._instances_of = None
             self._programs.clear()
             self._uniforms_of.clear()
             self._targets.clear()
