@@ -14,7 +14,8 @@ import glphong
 
 from analytic import icosphere_mesh, sphere_scene
 
-FACTORIES = ("buffer", "vertex_array", "program", "renderbuffer", "depth_renderbuffer", "framebuffer")
+FACTORIES = ("buffer", "vertex_array", "program", "renderbuffer", "depth_renderbuffer", "framebuffer",
+             "texture")
 
 
 @pytest.fixture
@@ -75,6 +76,50 @@ def test_two_thousand_renders_stay_flat(gl_objects):
     assert growth < 50, f"resident memory grew {growth:.1f} MB after warm-up"
     # Bounded by the caches (meshes, framebuffers, programs), not by the number of frames.
     assert peak_live <= live_after_warmup + 20, (live_after_warmup, peak_live)
+    assert r._gpu.ctx.error == "GL_NO_ERROR"
+    r.close()
+    assert gl_objects() == 0, "objects left after close()"
+
+
+def test_changing_scenes_of_textured_objects_stay_flat(gl_objects):
+    """Scenes of several objects that change every frame (camera, transforms, materials), with
+    new meshes and textures now and then: memory and live GL objects stay flat (the mesh and
+    texture caches are bounded and release what died)."""
+    from glphong.transforms import rotate, translate
+
+    from objects import checker_texture, grid_mesh
+
+    r = glphong.Renderer("auto")
+    if r.backend == "cpu":
+        pytest.skip("no OpenGL backend")
+    rng = np.random.default_rng(0)
+    base = sphere_scene(1, width=48, height=40)
+    meshes = [icosphere_mesh(1), grid_mesh(4, 1.0, (0, 2))]
+    textures = [checker_texture("repeat"), checker_texture(("mirror", "clamp"))]
+    rss_after_warmup = live_after_warmup = None
+    peak_live = 0
+    for i in range(800):
+        if i % 25 == 0:  # new meshes and textures now and then: the old ones must go
+            meshes[i // 25 % 2] = icosphere_mesh(i // 25 % 3) if i // 25 % 2 == 0 else grid_mesh(4 + i // 50 % 3)
+            textures[i // 25 % 2] = checker_texture(("repeat", "mirror")[i // 25 % 2])
+        objects = [glphong.Object(meshes[k % 2], glphong.Material(ks=0.1 * (i % 7), texture=textures[k % 2],
+                                                                  two_sided=bool(k % 2)),
+                                  translate(*rng.uniform(-1, 1, 3)) @ rotate(float(i), (0, 1, 0)))
+                   for k in range(1 + i % 6)]
+        cam = dataclasses.replace(base.camera, eye=np.array([np.sin(i / 9), 0.5, 3.5]))
+        scene = glphong.Scene(objects, cam, base.lights[: 1 + i % 2])
+        assert r.render(scene, ("phong", "gouraud", "flat")[i % 3]).shape == (40, 48, 3)
+        if i == 200:
+            gc.collect()
+            rss_after_warmup, live_after_warmup = rss_mb(), gl_objects()
+        if i > 200:
+            peak_live = max(peak_live, gl_objects())
+    gc.collect()
+    growth = rss_mb() - rss_after_warmup
+    assert growth < 40, f"resident memory grew {growth:.1f} MB after warm-up"
+    assert peak_live <= live_after_warmup + 20, (live_after_warmup, peak_live)
+    counts = r._gpu.object_count()
+    assert counts["meshes"] <= 4 and counts["textures"] <= 4, counts
     assert r._gpu.ctx.error == "GL_NO_ERROR"
     r.close()
     assert gl_objects() == 0, "objects left after close()"

@@ -36,7 +36,9 @@ MAX_UNIFORMS = 64
 #: Uniforms the renderer sets itself: the page's own sliders drive them, not the uniform panel.
 BUILTIN_UNIFORMS = frozenset({"u_mvp", "u_eye", "u_light_pos", "u_light_intensity", "u_ambient",
                               "u_ka", "u_kd", "u_ks", "u_shininess", "u_has_colors",
-                              "u_base_color"})
+                              "u_base_color", "u_view_projection", "u_view_dir", "u_orthographic",
+                              "u_light_attenuation", "u_two_sided", "u_has_texture", "u_texture",
+                              "u_uv_scale"})
 SET_FIELDS = ("shading", "ka", "kd", "ks", "shininess", "ambient", "background", "lights",
               "camera", "uniforms")
 MESSAGE_TYPES = ("set", "source", "ping")
