@@ -65,10 +65,11 @@ def measure(scene: glphong.Scene, shading: str = "phong", frames: int = 30, back
     ctx = gpu.ctx
     with gpu.gl.current():
         fbo = gpu._target(cam.width, cam.height).draw  # glphong draws with samples=1 here
-        gpu._set_uniforms(prog, scene, None)
+        plan = gpu._plan(scene)  # the uniforms are set: glphong just drew this scene
         vao = buffers.vao(prog)
+        gpu._bind_instances(vao, gpu._uniform_members(prog), plan.groups[0].first)
         unlit = ctx.program(vertex_shader=UNLIT_VERT, fragment_shader=UNLIT_FRAG)
-        unlit["u_mvp"].write(scene.mvp().T.astype("f4").tobytes())
+        unlit["u_mvp"].write((plan.view_projection @ plan.model[0]).T.astype("f4").tobytes())
         content = [(buffers.position, "3f", "in_position")]
         if buffers.color is not None:
             content.append((buffers.color, "3f", "in_color"))
@@ -80,7 +81,7 @@ def measure(scene: glphong.Scene, shading: str = "phong", frames: int = 30, back
                 fbo.use()
                 fbo.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
                 ctx.enable_only(ctx.DEPTH_TEST)
-                v.render()
+                v.render(instances=1)
                 return fbo.read(components=3, alignment=1)  # the same readback as glphong's
         return draw
 

@@ -4,7 +4,8 @@
 
 Scenes: the course scene (../shared/data/h3.npy, else a generated 10k-triangle stand-in) at
 512x512 with its 3 lights; a ~1.3M-triangle mesh at 1920x1080; the course-sized stand-in with
-64 lights. For each: GPU steady frame (median, read back to NumPy) beside two floors measured
+64 lights; scenes of several objects against one mesh of the same triangles, and the course
+scene textured (bench/objects.py). For each: GPU steady frame (median, read back to NumPy) beside two floors measured
 in the same run (bench/gpu_frame.py), the first frame from a new process (import, context,
 compile, upload, render, PNG on disk), the CPU oracle's frame, and PyVista / pyrender on the
 same mesh, camera and size where installed (pip install -e '.[bench]').
@@ -142,6 +143,12 @@ def main(argv=None) -> int:
         fig["cpu_oracle_peak_rss_mb"] = m["maxrss_mb"]
     results["scenes"]["million_1080p"] = fig
     _print_scene(fig)
+
+    print("== scenes of several objects, instancing, a texture (512x512, phong; ratio to the single mesh)")
+    import objects
+    rows = objects.measure(max(3, frames // 2))
+    results["scenes"].update(rows)
+    objects.print_rows(rows)
 
     Path(args.json).write_text(json.dumps(results, indent=2, default=float))
     print(f"figures written to {args.json}")

@@ -75,3 +75,58 @@ def save_course_npy(scene: glphong.Scene, path: Path) -> None:
     from glphong.io import course_dict
 
     np.save(path, course_dict(scene), allow_pickle=True)
+
+
+def _placements(count: int, mesh: glphong.Mesh, spacing: float, seed: int = 0):
+    """`count` transforms on a square grid of cells `spacing` apart, each rotated at random."""
+    from glphong.transforms import rotate, translate
+
+    rng = np.random.default_rng(seed)
+    side = int(np.ceil(np.sqrt(count)))
+    out = []
+    for k in range(count):
+        i, j = divmod(k, side)
+        offset = ((j - (side - 1) / 2) * spacing, (i - (side - 1) / 2) * spacing, 0.0)
+        out.append(translate(offset) @ rotate(float(rng.uniform(0, 360)), rng.normal(size=3)))
+    return out
+
+
+def objects_and_their_union(count: int, triangles: int, distinct_meshes: bool,
+                            width: int = 512, height: int = 512) -> Tuple[glphong.Scene, glphong.Scene]:
+    """(a scene of `count` objects of about `triangles` triangles each, one scene holding a
+    single mesh of the same world triangles): the same pixels covered, the same lights and
+    material. distinct_meshes: every object its own Mesh (else one Mesh placed `count` times)."""
+    import trimesh
+
+    sub = 0
+    while 20 * 4 ** (sub + 1) <= triangles:
+        sub += 1
+    base = trimesh.creation.icosphere(sub)
+    faces = np.asarray(base.faces)[:triangles]
+    verts = np.asarray(base.vertices) * 0.45
+    transforms = _placements(count, None, 1.0)
+    shared = glphong.Mesh(verts, faces)
+    meshes = [glphong.Mesh(verts, faces) if distinct_meshes else shared for _ in range(count)]
+    mat = glphong.Material(color=(0.8, 0.6, 0.4), ks=0.5, shininess=32)
+    objects = [glphong.Object(m, mat, t) for m, t in zip(meshes, transforms)]
+    world = np.concatenate([verts @ t[:3, :3].T + t[:3, 3] for t in transforms])
+    union = glphong.Mesh(world, np.concatenate([faces + k * len(verts) for k in range(count)]),
+                         normals=np.concatenate([shared.normals @ t[:3, :3].T for t in transforms]))
+    side = int(np.ceil(np.sqrt(count)))
+    cam = glphong.Camera((0, 0, 1.35 * side + 2), (0, 0, 0), (0, 1, 0), fov_y=40, width=width, height=height)
+    lights = (glphong.PointLight((side, side, 2 * side), (0.9, 0.9, 0.9)),
+              glphong.DirectionalLight((0.3, 0.2, -1), (0.3, 0.3, 0.4)))
+    return (glphong.Scene(objects, cam, lights, ambient=(0.2, 0.2, 0.2)),
+            glphong.Scene(union, cam, lights, mat, ambient=(0.2, 0.2, 0.2)))
+
+
+def textured(scene: glphong.Scene, size: int = 512) -> glphong.Scene:
+    """`scene` (one mesh) with a size x size texture projected on it along z (uv from x, y)."""
+    mesh = scene.mesh
+    lo, hi = mesh.bounds
+    uv = (mesh.vertices[:, :2] - lo[:2]) / (hi[:2] - lo[:2]) * 3
+    y, x = np.mgrid[0:size, 0:size] / size
+    image = np.stack([0.6 + 0.4 * np.sin(40 * x), 0.6 + 0.4 * np.cos(30 * y), 0.5 + 0.5 * x * y], -1)
+    tex = glphong.Texture((np.clip(image, 0, 1) * 255).astype(np.uint8))
+    mesh_uv = glphong.Mesh(mesh.vertices, mesh.faces, mesh.colors, mesh.normals, uv=uv)
+    return replace(scene, mesh=mesh_uv, material=replace(scene.material, texture=tex))

@@ -1,0 +1,71 @@
+"""Scenes of several objects against one mesh of the same triangles, instancing, textures.
+
+    python bench/objects.py [--frames 20] [--backend egl]
+
+Rows (GPU steady frame, median, read back to NumPy; each pair measured interleaved in one run):
+- 100 objects x 1,000 triangles (100 meshes) vs one mesh of the same 100,000 triangles
+  (target: at most 1.3x);
+- 10,000 placements of one 100-triangle mesh vs the concatenated 1M-triangle mesh (target: at
+  most 2x: one instanced draw);
+- the course scene with a 512x512 texture vs untextured (target: at most 1.15x).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import scenes  # noqa: E402
+from gpu_frame import median_ms  # noqa: E402
+
+import glphong  # noqa: E402
+
+
+def pair_ms(a: glphong.Scene, b: glphong.Scene, frames: int, backend: str, rounds: int = 3,
+            shading: str = "phong") -> dict:
+    """Steady frames of `a` and `b` on one renderer, interleaved over `rounds`: the best median."""
+    with glphong.Renderer(backend) as r:
+        r.render(a, shading)
+        r.render(b, shading)
+        runs = {"a": [], "b": []}
+        for _ in range(rounds):
+            runs["a"].append(median_ms(lambda: r.render(a, shading), frames)["median_ms"])
+            runs["b"].append(median_ms(lambda: r.render(b, shading), frames)["median_ms"])
+    out = {"a_ms": min(runs["a"]), "b_ms": min(runs["b"])}
+    out["ratio"] = out["a_ms"] / out["b_ms"]
+    return out
+
+
+def measure(frames: int = 20, backend: str = "egl") -> dict:
+    results = {}
+    objs, union = scenes.objects_and_their_union(100, 1000, distinct_meshes=True)
+    results["objects_100x1000"] = {**pair_ms(objs, union, frames, backend), "target": 1.3,
+                                   "what": "100 objects x 1,000 triangles vs one 100,000-triangle mesh"}
+    inst, union = scenes.objects_and_their_union(10_000, 100, distinct_meshes=False)
+    results["placements_10000x100"] = {**pair_ms(inst, union, max(3, frames // 4), backend), "target": 2.0,
+                                       "what": "10,000 placements of one 100-triangle mesh vs the 1M-triangle mesh"}
+    course, _ = scenes.course_or_generated()
+    results["course_textured"] = {**pair_ms(scenes.textured(course), course, frames, backend), "target": 1.15,
+                                  "what": "course scene with a 512x512 texture vs untextured"}
+    return results
+
+
+def print_rows(results: dict) -> None:
+    for fig in results.values():
+        print(f"  {fig['what']:<66} {fig['a_ms']:7.2f} ms vs {fig['b_ms']:7.2f} ms   "
+              f"ratio {fig['ratio']:.2f} (target <= {fig['target']})")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--frames", type=int, default=20)
+    p.add_argument("--backend", default="egl")
+    args = p.parse_args(argv)
+    print_rows(measure(args.frames, args.backend))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
