@@ -9,11 +9,12 @@ from __future__ import annotations
 import threading
 import warnings
 from pathlib import Path
-from typing import Dict, List, Optional, Union
+from typing import Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
 from .errors import BackendUnavailable, GlphongError, InvalidTypeError, InvalidValueError
+from .frame import Frame, parse_outputs
 from .scene import Scene
 from . import validate as _v
 
@@ -146,9 +147,16 @@ class Renderer:
     # -- frames ----------------------------------------------------------------------------------
 
     def render(self, scene: Scene, shading: str = "phong", *,
-               uniforms: Optional[Dict[str, object]] = None, dtype=np.float32) -> np.ndarray:
+               uniforms: Optional[Dict[str, object]] = None, dtype=np.float32,
+               outputs: Union[str, Sequence[str], None] = None):
         """Render `scene` with `shading` ("phong", "gouraud", "flat", or a mode from
         `shader_dir`): (height, width, 3) float32 in [0, 1], row 0 the top of the picture.
+
+        outputs: channel names from "color", "alpha", "depth", "normal", "object_id" (a
+        sequence, or one comma-separated string): then a `glphong.Frame` holding those
+        channels (docs/conventions.md section 11), drawn in one pass; None (the default): the
+        colour array alone. Alpha is the picture's: 1 where a surface covers the pixel, the
+        scene's background_alpha elsewhere (0 for a transparent background).
 
         uniforms: values for uniforms of your own programs, by name (GPU backends only);
         names a program does not use are ignored, the built-in ones (u_mvp, u_ka, ...) are
@@ -156,20 +164,25 @@ class Renderer:
         skips a conversion where the pixels go straight to an encoder)."""
         if dtype not in (np.float32, np.uint8):
             raise InvalidValueError(f"dtype: expected numpy.float32 or numpy.uint8, got {dtype!r}")
+        names = None if outputs is None else parse_outputs(outputs)
         self._check_open()
         if not isinstance(scene, Scene):
             raise InvalidTypeError(f"scene: expected a glphong.Scene, got {type(scene).__name__}")
         if self._gpu is None:
             from .cpu import render_cpu  # checks shading and the frame size itself
             from .io import to_uint8
-            image = render_cpu(scene, shading)
-            return to_uint8(image) if dtype == np.uint8 else image
+            result = render_cpu(scene, shading, names)
+            if dtype != np.uint8:
+                return result
+            if names is None:
+                return to_uint8(result)
+            return Frame({k: to_uint8(v) if k == "color" else v for k, v in result.items()})
         if not isinstance(shading, str) or shading not in self.shadings:
             raise InvalidValueError(f"shading: expected one of {', '.join(map(repr, self.shadings))}, "
                                     f"got {shading!r}")
         from .gpu.context import ContextLost
         try:
-            return self._gpu.render(scene, shading, uniforms, dtype)
+            return self._gpu.render(scene, shading, uniforms, dtype, names)
         except ContextLost:
             # Start over once on a new context of the same backend; a second loss is final.
             lost, self._gpu = self._gpu, None
@@ -182,7 +195,7 @@ class Renderer:
             except BackendUnavailable:
                 self._closed = True
                 raise
-            return self._gpu.render(scene, shading, uniforms, dtype)
+            return self._gpu.render(scene, shading, uniforms, dtype, names)
 
     def program_uniforms(self, shading: str = "phong", num_lights: int = 1) -> Dict[str, dict]:
         """The active uniforms of a shading mode's compiled program: name ->
@@ -223,12 +236,14 @@ def shared_renderer(backend: str = "auto") -> Renderer:
     return r
 
 
-def render(scene: Scene, shading: str = "phong", backend: str = "auto") -> np.ndarray:
+def render(scene: Scene, shading: str = "phong", backend: str = "auto", *,
+           outputs: Union[str, Sequence[str], None] = None):
     """Render `scene`: (height, width, 3) float32 in [0, 1], row 0 at the top.
 
     shading: "phong" (per-fragment lighting), "gouraud" (per-vertex), "flat" (per-face
-    normal). backend: "auto", "egl", "osmesa" or "cpu". Reuses one Renderer per backend and
-    thread.
+    normal). backend: "auto", "egl", "osmesa" or "cpu". outputs: channel names for a
+    `glphong.Frame` instead of the colour array (see `Renderer.render`). Reuses one Renderer
+    per backend and thread.
     """
     _v.choice("backend", backend, BACKENDS)
-    return shared_renderer(backend).render(scene, shading)
+    return shared_renderer(backend).render(scene, shading, outputs=outputs)

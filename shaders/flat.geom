@@ -16,6 +16,10 @@ out vec3 v_position;
 out vec3 v_color;
 out vec2 v_uv;
 flat out vec3 v_normal;
+#ifdef OUTPUT_CHANNELS
+in float g_object_id[];
+flat out float v_object_id;
+#endif
 
 void main() {
     vec3 n = cross(g_position[1] - g_position[0], g_position[2] - g_position[0]);
@@ -28,6 +32,9 @@ void main() {
         v_color = g_color[i];
         v_uv = g_uv[i];
         v_normal = n;
+#ifdef OUTPUT_CHANNELS
+        v_object_id = g_object_id[0];
+#endif
         gl_Position = gl_in[i].gl_Position;
         EmitVertex();
     }

@@ -15,6 +15,10 @@ out vec3 g_position;
 out vec3 g_color;
 out vec2 g_uv;
 out float g_handedness;  // -1 under a mirror: the world winding is reversed
+#ifdef OUTPUT_CHANNELS
+in float in_object_id;
+out float g_object_id;
+#endif
 
 void main() {
     vec4 world = in_model * vec4(in_position, 1.0);
@@ -22,5 +26,8 @@ void main() {
     g_color = u_has_colors ? in_color : u_base_color;
     g_uv = in_uv;
     g_handedness = determinant(in_normal_matrix) < 0.0 ? -1.0 : 1.0;
+#ifdef OUTPUT_CHANNELS
+    g_object_id = in_object_id;
+#endif
     gl_Position = u_view_projection * world;
 }

@@ -5,9 +5,17 @@
 
 in vec3 v_lit;
 in vec2 v_uv;
+#ifdef OUTPUT_CHANNELS
+in vec3 v_position;
+in vec3 v_normal;
+flat in float v_object_id;
+#endif
 
-out vec4 f_color;
+layout(location = 0) out vec4 f_color;
 
 void main() {
     f_color = vec4(v_lit * surface_texel(v_uv), 1.0);
+#ifdef OUTPUT_CHANNELS
+    write_channels(v_position, v_normal, v_object_id);
+#endif
 }

@@ -16,11 +16,22 @@ uniform vec3 u_base_color;
 
 out vec3 v_lit;
 out vec2 v_uv;
+#ifdef OUTPUT_CHANNELS
+in float in_object_id;
+out vec3 v_position;
+out vec3 v_normal;          // the normal each vertex was lit with
+flat out float v_object_id;
+#endif
 
 void main() {
     vec4 world = in_model * vec4(in_position, 1.0);
     vec3 color = u_has_colors ? in_color : u_base_color;
     v_lit = phong_lighting(world.xyz, normalize(in_normal_matrix * in_normal), color);
     v_uv = in_uv;
+#ifdef OUTPUT_CHANNELS
+    v_position = world.xyz;
+    v_normal = lit_normal;
+    v_object_id = in_object_id;
+#endif
     gl_Position = u_view_projection * world;
 }

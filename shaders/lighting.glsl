@@ -27,7 +27,10 @@
 //                      surface_texel(uv): texel(uv), or 1 where the material has no texture;
 //                      fragment_surface(point, uv), called in a fragment stage before
 //                      phong_lighting: the texel and the triangle's plane for this fragment
-//                      (section 10: c = texel(uv) * base; section 9: two-sided facing).
+//                      (section 10: c = texel(uv) * base; section 9: two-sided facing);
+//                      write_channels(point, normal, object_id) after it, where OUTPUT_CHANNELS
+//                      is defined (a frame asked for depth, normals or ids): lit_normal is
+//                      the normal phong_lighting used, in_object_id (per instance) the id.
 //
 // Two-sided materials (u_two_sided): the normal is flipped towards the eye where the eye is
 // behind the triangle's plane, the plane's side being the one the normal points to. In a
@@ -68,6 +71,9 @@ uniform vec2 u_uv_scale;                       // (0.5 on an axis stored mirrore
 // Per-fragment surface state: set by fragment_surface, read by phong_lighting.
 vec3 surface_color_factor = vec3(1.0);
 vec3 surface_plane = vec3(0.0);  // 0: decide two-sided facing with the normal itself
+// The unit normal phong_lighting lit with last (renormalised, turned towards the eye for a
+// two-sided material): what the normal channel shows.
+vec3 lit_normal = vec3(0.0, 0.0, 1.0);
 
 vec3 surface_texel(vec2 uv) {
     return u_has_texture ? texture(u_texture, uv * u_uv_scale).rgb : vec3(1.0);
@@ -78,6 +84,22 @@ void fragment_surface(vec3 point, vec2 uv) {
     surface_color_factor = surface_texel(uv);
     surface_plane = cross(dFdx(point), dFdy(point));
 }
+
+#ifdef OUTPUT_CHANNELS
+// Channels beyond colour (docs/conventions.md section 11), defined only in programs drawing
+// into a frame that has them: depth along the viewing axis (world units), the normal lit with,
+// the object's index in the scene (an exact whole number; moderngl clears attachments with
+// floats, so ids travel as float32, exact up to 2^24 objects).
+layout(location = 1) out float f_depth;
+layout(location = 2) out vec4 f_normal;
+layout(location = 3) out float f_object_id;
+
+void write_channels(vec3 point, vec3 normal, float object_id) {
+    f_depth = -dot(point, u_view_dir);
+    f_normal = vec4(normalize(normal), 0.0);
+    f_object_id = object_id;
+}
+#endif
 #endif
 
 vec3 view_vector(vec3 point) {
@@ -106,6 +128,7 @@ vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
         vec3 plane = dot(surface_plane, surface_plane) > 0.0 ? surface_plane : n;
         if (dot(plane, n) * dot(plane, v) < 0.0) n = -n;
     }
+    lit_normal = n;
     vec3 total = u_ka * u_ambient;
     for (int i = 0; i < NUM_LIGHTS; ++i) {
         vec4 light = u_light_pos[i];

@@ -16,6 +16,10 @@ out vec3 v_position;
 out vec3 v_normal;
 out vec3 v_color;
 out vec2 v_uv;
+#ifdef OUTPUT_CHANNELS
+in float in_object_id;     // per instance: the object's index in the scene
+flat out float v_object_id;
+#endif
 
 void main() {
     vec4 world = in_model * vec4(in_position, 1.0);
@@ -23,5 +27,8 @@ void main() {
     v_normal = normalize(in_normal_matrix * in_normal);
     v_color = u_has_colors ? in_color : u_base_color;
     v_uv = in_uv;
+#ifdef OUTPUT_CHANNELS
+    v_object_id = in_object_id;
+#endif
     gl_Position = u_view_projection * world;
 }

@@ -11,16 +11,19 @@ from __future__ import annotations
 import sys
 from contextlib import contextmanager
 from functools import partial
+from typing import Dict, Optional, Sequence
 
 import numpy as np
 
 from .. import validate as _v
 from ..errors import InvalidValueError
 from ..renderer import MAX_CPU_PIXELS, SHADINGS
+from ..frame import Frame, empty_channels, parse_outputs
 from ..scene import Scene
 from .clip import clip_triangles, transform, viewport
 from .raster import rasterize, resolve_depth
-from .shade import SceneGeometry, light_vertices, shade_flat, shade_gouraud, shade_phong
+from .shade import (SceneGeometry, interpolate, light_vertices, shade_flat, shade_gouraud, shade_phong,
+                    shading_normals)
 
 #: Visible pixels interpolated and lit at once (bounds the lighting's temporaries).
 SHADE_BATCH = 1 << 18
@@ -50,13 +53,16 @@ def _progress():
         bar.close()
 
 
-def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
+def render_cpu(scene: Scene, shading: str = "phong", outputs: Optional[Sequence[str]] = None):
     """Render `scene` on the CPU: (height, width, 3) float32 in [0, 1], row 0 at the top.
 
     shading: "phong", "gouraud" or "flat" (CONVENTIONS 2). Same conventions as the GPU path:
     pixel-centre sampling, llvmpipe's fill rule, perspective-correct interpolation, a 24-bit
-    depth buffer with test LESS, no back-face culling.
+    depth buffer with test LESS, no back-face culling. outputs: channel names
+    (`glphong.frame.CHANNELS`): then a `glphong.Frame` of them, from the same visible surface
+    (docs/conventions.md section 11).
     """
+    names = None if outputs is None else parse_outputs(outputs)
     _v.choice("shading", shading, SHADINGS)
     cam = scene.camera
     width, height = cam.width, cam.height
@@ -95,8 +101,37 @@ def render_cpu(scene: Scene, shading: str = "phong") -> np.ndarray:
             shade = partial(shade_phong, geom)
         image = np.empty((width * height, 3))
         image[:] = scene.background
+        want_normals = names is not None and "normal" in names
+        normals = np.zeros((width * height, 3)) if want_normals else None
         for start in range(0, len(pixel), SHADE_BATCH):
             part = slice(start, start + SHADE_BATCH)
             image[pixel[part]] = shade(tri[part], bary[part])
+            if normals is not None:
+                normals[pixel[part]] = shading_normals(geom, shading, tri[part], bary[part])
             advance((1 - RASTER_SHARE) * len(pixel[part]) / max(len(pixel), 1))
+    if names is not None:
+        return Frame(_channels(names, geom, image, normals, pixel, tri, bary))
     return np.clip(image, 0.0, 1.0).astype(np.float32).reshape(height, width, 3)
+
+
+def _channels(names, geom: SceneGeometry, image, normals, pixel, tri, bary) -> Dict[str, np.ndarray]:
+    """The channels of docs/conventions.md section 11 from the visible-surface data: pixel
+    (K,) flat indices, tri (K,) faces and bary (K, 3) their weights."""
+    cam = geom.scene.camera
+    width, height = cam.width, cam.height
+    out = empty_channels(names, height, width)
+    for name in names:
+        flat = out[name].reshape(height * width, -1)
+        if name == "color":
+            flat[:] = np.clip(image, 0.0, 1.0)
+        elif name == "alpha":
+            flat[:] = geom.scene.background_alpha
+            flat[pixel] = 1.0
+        elif name == "depth":
+            points = interpolate(geom.points, geom.faces, tri, bary)
+            flat[pixel, 0] = points @ np.asarray(cam.forward)
+        elif name == "normal":
+            flat[pixel] = normals[pixel]
+        elif name == "object_id":
+            flat[pixel, 0] = geom.face_object[tri]
+    return out

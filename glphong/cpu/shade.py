@@ -12,7 +12,7 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
-from ..lighting import phong_lighting
+from ..lighting import facing_normals, phong_lighting
 from ..normals import face_normals
 from ..scene import DirectionalLight, Material, PointLight, Scene
 from .texture import sample_bilinear
@@ -173,3 +173,33 @@ def shade_gouraud(geom: SceneGeometry, tri, bary, lit) -> np.ndarray:
         if material.texture is not None:
             out[idx] *= geom.texels(material, tri[idx], bary[idx])
     return out
+
+
+def shading_normals(geom: SceneGeometry, shading: str, tri, bary) -> np.ndarray:
+    """(K, 3) the unit world normals that lighting used at the points (the normal channel):
+    the renormalised interpolated normal (Phong), the geometric normal (flat), the per-vertex
+    normals each vertex was lit with, interpolated and renormalised (Gouraud); turned towards
+    the eye for a two-sided material by the same rule as the lighting."""
+    out = np.empty((len(tri), 3))
+    for material, idx in _by_group(geom, tri):
+        t, b = tri[idx], bary[idx]
+        if shading == "gouraud":
+            corners = geom.faces[t].ravel()  # (3K,) the corners' vertices
+            n = geom.normals[corners]
+            if material.two_sided:
+                n = facing_normals(n, _view(geom, geom.points[corners]))
+            n = np.einsum("kj,kjc->kc", b, n.reshape(-1, 3, 3))
+        else:
+            n = geom.flat_normals(t) if shading == "flat" else interpolate(geom.normals, geom.faces, t, b)
+        n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+        if material.two_sided and shading != "gouraud":
+            n = facing_normals(n, _view(geom, interpolate(geom.points, geom.faces, t, b)), geom.face_planes(t))
+        out[idx] = n
+    return out
+
+
+def _view(geom: SceneGeometry, points: np.ndarray) -> np.ndarray:
+    """(K, 3) unit vectors from the (eye-relative) points to the eye, or the orthographic V."""
+    if geom.view_dir is not None:
+        return np.broadcast_to(geom.view_dir, points.shape)
+    return -points / np.maximum(np.linalg.norm(points, axis=1, keepdims=True), 1e-300)

@@ -9,6 +9,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from ..errors import GlphongError, InvalidValueError, ShaderError
+from ..frame import Frame
 from ..scene import DirectionalLight, Mesh, Scene, Texture
 from .context import GLContext
 from .programs import available_modes, builtin_shader_dir, compile_program, find_program
@@ -25,8 +26,9 @@ PLAN_CACHE_SIZE = 4
 TARGET_CACHE_SIZE = 4
 #: Meshes up to this many triangles are drawn front to back (see `sort_front_to_back`).
 SORT_LIMIT = 60_000
-#: Floats per instance: the model matrix (mat4) and the normal matrix (mat3), column-major.
-INSTANCE_FLOATS = 16 + 9
+#: Floats per instance: the model matrix (mat4) and the normal matrix (mat3), column-major, and
+#: the object's index in the scene (for the object_id channel).
+INSTANCE_FLOATS = 16 + 9 + 1
 
 #: Uniforms glphong sets from the scene (a caller's `uniforms` may not set them).
 BUILTIN_UNIFORMS = frozenset({
@@ -41,11 +43,12 @@ _GL_TYPE_NAMES = {0x1406: "float", 0x1404: "int", 0x1405: "uint", 0x8B56: "bool"
                   0x8B55: "ivec4", 0x8B5A: "mat2", 0x8B5B: "mat3", 0x8B5C: "mat4"}
 
 
-def _program_key(shading: str, num_lights: int, shininess: Optional[float]):
-    """Programs are specialised on the light count, and on the Phong exponent where it is a
-    whole number in [0, 255] (a common case: it turns pow into a few multiplications)."""
+def _program_key(shading: str, num_lights: int, shininess: Optional[float], channels: bool = False):
+    """Programs are specialised on the light count, on the Phong exponent where it is a
+    whole number in [0, 255] (a common case: it turns pow into a few multiplications), and on
+    whether they write the channels beyond colour (OUTPUT_CHANNELS)."""
     n = shininess if shininess is not None and float(shininess).is_integer() and 0 <= shininess <= 255 else None
-    return (shading, num_lights, None if n is None else int(n))
+    return (shading, num_lights, None if n is None else int(n), bool(channels))
 
 
 def mesh_centre(mesh: Mesh) -> np.ndarray:
@@ -208,7 +211,8 @@ class _Plan:
         order_arr = np.asarray(order)
         data = np.empty((len(objs), INSTANCE_FLOATS), "f4")
         data[:, :16] = rel[order_arr].transpose(0, 2, 1).reshape(-1, 16)  # column-major
-        data[:, 16:] = normal[order_arr].transpose(0, 2, 1).reshape(-1, 9)
+        data[:, 16:25] = normal[order_arr].transpose(0, 2, 1).reshape(-1, 9)
+        data[:, 25] = order_arr
         self.instances = data.tobytes()
         self.single_use = {m for m, n in uses.items() if n == 1}
         view = cam.view_matrix()
@@ -225,29 +229,134 @@ class _Plan:
         return np.linalg.solve(m[:3, :3], -m[:3, 3])
 
 
+#: The channels beyond colour, in the order of the colour attachments 1.. (components each).
+EXTRA_CHANNELS = (("depth", 1), ("normal", 4), ("object_id", 1))
+
+_RESOLVE_VERT = """#version 330 core
+void main() {  // one triangle over the whole viewport
+    vec2 p = vec2((gl_VertexID << 1) & 2, gl_VertexID & 2);
+    gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
+}
+"""
+_RESOLVE_FRAG = """#version 330 core
+uniform sampler2DMS u_depth;
+uniform sampler2DMS u_normal;
+uniform sampler2DMS u_object_id;
+layout(location = 0) out float o_depth;
+layout(location = 1) out vec4 o_normal;
+layout(location = 2) out float o_object_id;
+void main() {  // one sample, never an average (an average of two ids is no id)
+    ivec2 p = ivec2(gl_FragCoord.xy);
+    o_depth = texelFetch(u_depth, p, 0).r;
+    o_normal = texelFetch(u_normal, p, 0);
+    o_object_id = texelFetch(u_object_id, p, 0).r;
+}
+"""
+
+
 class _Target:
     """Where a frame is drawn (RGBA8 + 24-bit depth, multisampled when samples > 1) and the
-    single-sampled framebuffer it is read back from (the same one without multisampling)."""
+    single-sampled framebuffer it is read back from (the same one without multisampling).
 
-    def __init__(self, ctx, width: int, height: int, samples: int):
+    With `channels`, colour attachments 1..3 hold depth (R32F), the normal (RGBA32F; RGB32F
+    is not colour-renderable in GL) and the object id (R32F: exact whole numbers), written by
+    the same fragment program. Multisampled, colour and alpha resolve by averaging the
+    samples; depth, normal and id take sample 0: the standard 4x pattern (llvmpipe's, as
+    Direct3D's) has no sample at the pixel centre and all four at the same distance from it,
+    so sample 0 is as near the centre as any."""
+
+    def __init__(self, ctx, width: int, height: int, samples: int, channels: bool = False):
         size = (width, height)
         self.ctx = ctx
+        self.channels = channels
         n = samples if samples > 1 else 0  # GL: 0 is a plain buffer, 1 a one-sample multisampled one
-        self.draw = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4, samples=n)],
+        extra_draw = []
+        extra_read = []
+        if channels:
+            for _, comps in EXTRA_CHANNELS:
+                if n:
+                    extra_draw.append(ctx.texture(size, comps, samples=n, dtype="f4"))
+                    extra_read.append(ctx.renderbuffer(size, comps, dtype="f4"))
+                else:
+                    extra_draw.append(ctx.renderbuffer(size, comps, dtype="f4"))
+        self.draw = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4, samples=n), *extra_draw],
                                     depth_attachment=ctx.depth_renderbuffer(size, samples=n))
+        # The blit that averages the colour samples wants as many attachments on both sides;
+        # the extra ones are then overwritten with sample 0 by the resolve pass.
         self.read = self.draw if samples == 1 else ctx.framebuffer(
-            color_attachments=[ctx.renderbuffer(size, 4)])
+            color_attachments=[ctx.renderbuffer(size, 4), *extra_read])
+        self.extra_read = None
+        self._resolve_prog = self._resolve_vao = None
+        if extra_read:
+            self.extra_read = ctx.framebuffer(color_attachments=extra_read)
+            self._resolve_prog = ctx.program(vertex_shader=_RESOLVE_VERT, fragment_shader=_RESOLVE_FRAG)
+            for unit, (name, _) in enumerate(EXTRA_CHANNELS):
+                self._resolve_prog[f"u_{name}"].value = unit
+            self._resolve_vao = ctx.vertex_array(self._resolve_prog, [])
+
+    def clear(self, background, alpha: float) -> None:
+        """Colour to the background (alpha: its alpha), depth to 1, and the extra channels to
+        -1 (which marks the pixels no surface covers)."""
+        fbo = self.draw
+        if self.channels:
+            off, on = (False,) * 4, (True,) * 4
+            fbo.color_mask = [off, on, on, on]
+            fbo.clear(-1.0, -1.0, -1.0, -1.0, depth=1.0)
+            fbo.color_mask = [on, off, off, off]
+        fbo.clear(float(background[0]), float(background[1]), float(background[2]), float(alpha), depth=1.0)
+        if self.channels:
+            fbo.color_mask = [(True,) * 4] * 4
 
     def resolve(self) -> None:
         if self.read is not self.draw:
             self.ctx.copy_framebuffer(self.read, self.draw)  # averages the samples
+        if self.extra_read is not None:
+            for unit, tex in enumerate(self.draw.color_attachments[1:]):
+                tex.use(location=unit)
+            self.extra_read.use()
+            self.ctx.disable(self.ctx.DEPTH_TEST)
+            self._resolve_vao.render(vertices=3)
+
+    def read_channel(self, index: int, comps: int) -> np.ndarray:
+        """(height, width, comps) float32 of extra channel `index` (0 depth, 1 normal, 2 id),
+        row 0 at the top."""
+        fbo = self.extra_read if self.extra_read is not None else self.draw
+        w, h = fbo.size
+        data = fbo.read(attachment=index if self.extra_read is not None else index + 1,
+                        components=comps, dtype="f4", alignment=1)
+        return np.frombuffer(data, np.float32).reshape(h, w, comps)[::-1]
 
     def release(self) -> None:
-        for fbo in {id(self.draw): self.draw, id(self.read): self.read}.values():
-            for attachment in (*fbo.color_attachments, fbo.depth_attachment):
-                if attachment is not None:
-                    attachment.release()
+        fbos = {id(f): f for f in (self.draw, self.read, self.extra_read) if f is not None}
+        attachments = {id(a): a for fbo in fbos.values() for a in (*fbo.color_attachments, fbo.depth_attachment)
+                       if a is not None}
+        for attachment in attachments.values():
+            attachment.release()
+        for fbo in fbos.values():
             fbo.release()
+        for obj in (self._resolve_vao, self._resolve_prog):
+            if obj is not None:
+                obj.release()
+
+
+def _channels(names: Sequence[str], image: np.ndarray, extra: Dict[str, np.ndarray], dtype) -> Dict[str, np.ndarray]:
+    """The asked channels from what was read back: image (H, W, 3 or 4) uint8, row 0 on top;
+    extra: depth (H, W, 1), normal (H, W, 4), object_id (H, W, 1) float32 (-1 where empty)."""
+    out: Dict[str, np.ndarray] = {}
+    covered = extra["object_id"][..., 0] >= 0 if "object_id" in extra else None
+    for name in names:
+        if name == "color":
+            rgb = np.ascontiguousarray(image[..., :3])
+            out[name] = rgb if dtype == np.uint8 else np.multiply(rgb, np.float32(1 / 255), dtype=np.float32)
+        elif name == "alpha":
+            out[name] = np.multiply(image[..., 3], np.float32(1 / 255), dtype=np.float32)
+        elif name == "depth":
+            out[name] = np.where(covered, extra["depth"][..., 0], np.float32(np.inf)).astype(np.float32)
+        elif name == "normal":
+            out[name] = np.where(covered[..., None], extra["normal"][..., :3], np.float32(0)).astype(np.float32)
+        elif name == "object_id":
+            out[name] = np.where(covered, np.rint(extra["object_id"][..., 0]), -1).astype(np.int32)
+    return out
 
 
 class GPURenderer:
@@ -259,7 +368,7 @@ class GPURenderer:
         self.specialize = specialize
         self.ctx = gl.ctx
         self.search_dirs: List[Path] = [Path(d).resolve() for d in shader_dirs] + [builtin_shader_dir()]
-        self._programs: Dict[Tuple[str, int, Optional[int]], object] = {}  # (mode, lights, exponent)
+        self._programs: Dict[Tuple[str, int, Optional[int], bool], object] = {}  # (mode, lights, n, channels)
         self._meshes: Dict[int, _MeshBuffers] = {}
         self._textures: Dict[int, _TextureObject] = {}
         self._plans: Dict[int, _Plan] = {}
@@ -268,7 +377,7 @@ class GPURenderer:
         self._in_use: set = set()  # ids of the meshes and textures the current frame draws
         self._members: Dict[int, Dict[str, object]] = {}  # program id -> its uniforms by name
         self._material_of: Dict[int, object] = {}  # program id -> (material, mesh) last set
-        self._targets: Dict[Tuple[int, int], object] = {}
+        self._targets: Dict[Tuple[int, int, bool], _Target] = {}
         self._modes: Optional[List[str]] = None
         self._uniforms_of: Dict[int, Optional[Scene]] = {}  # program id -> scene last set
         self._read_buffer = bytearray()
@@ -297,14 +406,17 @@ class GPURenderer:
             self.gl.require_bound()
             return self._program(shading, num_lights, shininess)
 
-    def _program(self, shading: str, num_lights: int, shininess: Optional[float]):  # bound
-        key = _program_key(shading, num_lights, shininess)
+    def _program(self, shading: str, num_lights: int, shininess: Optional[float],
+                 channels: bool = False):  # bound
+        key = _program_key(shading, num_lights, shininess, channels)
         prog = self._programs.get(key)
         if prog is None:
             stages = find_program(shading, self.search_dirs)
-            defines = {"NUM_LIGHTS": num_lights}
+            defines: Dict[str, object] = {"NUM_LIGHTS": num_lights}
             if key[2] is not None:
                 defines["SHININESS"] = key[2]
+            if channels:
+                defines["OUTPUT_CHANNELS"] = 1
             prog = compile_program(self.ctx, stages, self.search_dirs, defines)
             self._programs[key] = prog
         return prog
@@ -410,11 +522,11 @@ class GPURenderer:
             self._read_buffer = bytearray(size)
         return self._read_buffer
 
-    def _target(self, width: int, height: int) -> "_Target":
-        key = (width, height)
+    def _target(self, width: int, height: int, channels: bool = False) -> "_Target":
+        key = (width, height, channels)
         target = self._targets.pop(key, None)
         if target is None:
-            target = _Target(self.ctx, width, height, self.samples)
+            target = _Target(self.ctx, width, height, self.samples, channels)
         self._targets[key] = target  # most recently used last
         while len(self._targets) > TARGET_CACHE_SIZE:
             self._targets.pop(next(iter(self._targets))).release()
@@ -436,49 +548,59 @@ class GPURenderer:
                                         f"context's limit), got {value}")
 
     def render(self, scene: Scene, shading: str = "phong", uniforms: Optional[dict] = None,
-               dtype=np.float32) -> np.ndarray:
+               dtype=np.float32, outputs: Optional[Sequence[str]] = None):
         """Render `scene`; (height, width, 3) float32 in [0, 1] (or uint8, as read), row 0 at
-        the top."""
+        the top. With `outputs` (channel names, `glphong.frame.CHANNELS`): a `Frame` of them,
+        drawn in one pass (docs/conventions.md section 11)."""
         cam = scene.camera
         self.check_size(cam.width, cam.height)
         if len(scene.lights) > self.max_lights:
             raise InvalidValueError(f"lights: expected at most {self.max_lights} lights for this GL "
                                     f"context, got {len(scene.lights)}")
+        names = () if outputs is None else tuple(outputs)
+        channels = any(name in names for name, _ in EXTRA_CHANNELS)
+        alpha = "alpha" in names
+        extra: Dict[str, np.ndarray] = {}
         with self.gl.current():
             self.gl.require_bound()
-            target = self._target(cam.width, cam.height)
+            target = self._target(cam.width, cam.height, channels)
             target.draw.use()
-            bg = scene.background
-            target.draw.clear(float(bg[0]), float(bg[1]), float(bg[2]), 1.0, depth=1.0)
+            target.clear(scene.background, scene.background_alpha)
             self.ctx.enable_only(self.ctx.DEPTH_TEST)
             self.ctx.depth_func = "<"
             try:
-                self._draw(scene, shading, uniforms)
+                self._draw(scene, shading, uniforms, channels)
             finally:
                 self._trim_caches()
-            data = self._readback(cam.width * cam.height * 3)
+            comps = 4 if alpha else 3
+            data = self._readback(cam.width * cam.height * comps)
             target.resolve()
-            target.read.read_into(data, components=3, alignment=1)
+            target.read.read_into(data, components=comps, alignment=1)
+            if channels:
+                for index, (name, n) in enumerate(EXTRA_CHANNELS):
+                    if name in names or name == "object_id":  # the ids mark what is covered
+                        extra[name] = target.read_channel(index, n)
             error = self.ctx.error
         if error != "GL_NO_ERROR":
             raise GlphongError(f"OpenGL reported {error} while rendering with {shading!r}")
         # RGB8 read by the driver, then one contiguous multiply (a strided RGBA slice would
         # cost 5x more in NumPy than the driver's packing does).
-        image = np.frombuffer(data, dtype=np.uint8).reshape(cam.height, cam.width, 3)[::-1]
-        if dtype == np.uint8:
-            out = image.copy()
-        else:
-            out = np.multiply(image, np.float32(1 / 255), dtype=np.float32)
-        return out
+        image = np.frombuffer(data, dtype=np.uint8).reshape(cam.height, cam.width, comps)[::-1]
+        if outputs is None:
+            if dtype == np.uint8:
+                return image.copy()
+            return np.multiply(image, np.float32(1 / 255), dtype=np.float32)
+        return Frame(_channels(names, image, extra, dtype))
 
-    def _draw(self, scene: Scene, shading: str, uniforms: Optional[dict]) -> None:  # bound
+    def _draw(self, scene: Scene, shading: str, uniforms: Optional[dict], channels: bool) -> None:  # bound
         """Every group of the scene's plan, nearest first: one instanced draw per group, or
         one draw per object for a program without per-instance matrices (u_mvp instead)."""
         plan = self._plan(scene)
         self._upload_instances(plan)
         for group in plan.groups:
             material = group.material
-            prog = self._program(shading, len(plan.lights), material.shininess if self.specialize else None)
+            prog = self._program(shading, len(plan.lights), material.shininess if self.specialize else None,
+                                 channels)
             self._set_uniforms(prog, scene, plan, uniforms)
             buffers = self._mesh_buffers(group.mesh)
             texture = None
@@ -520,6 +642,10 @@ class GPURenderer:
             for c in range(3):
                 vao.bind(normal.location + c, "f", self._instance_buffer, "3f",
                          offset=base + 64 + 12 * c, stride=stride, divisor=1)
+        object_id = members.get("in_object_id")
+        if object_id is not None:
+            vao.bind(object_id.location, "f", self._instance_buffer, "1f", offset=base + 100, stride=stride,
+                     divisor=1)
 
     def _set_material(self, prog, group: _Group, buffers: _MeshBuffers, texture) -> None:
         """The group's material and mesh uniforms (skipped when the program has them already)."""
