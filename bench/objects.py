@@ -7,7 +7,8 @@ Rows (GPU steady frame, median, read back to NumPy; each pair measured interleav
   (target: at most 1.3x);
 - 10,000 placements of one 100-triangle mesh vs the concatenated 1M-triangle mesh (target: at
   most 2x: one instanced draw);
-- the course scene with a 512x512 texture vs untextured (target: at most 1.15x).
+- the course scene with a 512x512 texture vs untextured (target: at most 1.15x);
+- the course scene with every channel (outputs=CHANNELS) vs colour alone (target: at most 1.3x).
 """
 
 from __future__ import annotations
@@ -24,14 +25,15 @@ import glphong  # noqa: E402
 
 
 def pair_ms(a: glphong.Scene, b: glphong.Scene, frames: int, backend: str, rounds: int = 3,
-            shading: str = "phong") -> dict:
-    """Steady frames of `a` and `b` on one renderer, interleaved over `rounds`: the best median."""
+            shading: str = "phong", outputs_a=None) -> dict:
+    """Steady frames of `a` (with `outputs_a`) and `b` on one renderer, interleaved over
+    `rounds`: the best median of each."""
     with glphong.Renderer(backend) as r:
-        r.render(a, shading)
+        r.render(a, shading, outputs=outputs_a)
         r.render(b, shading)
         runs = {"a": [], "b": []}
         for _ in range(rounds):
-            runs["a"].append(median_ms(lambda: r.render(a, shading), frames)["median_ms"])
+            runs["a"].append(median_ms(lambda: r.render(a, shading, outputs=outputs_a), frames)["median_ms"])
             runs["b"].append(median_ms(lambda: r.render(b, shading), frames)["median_ms"])
     out = {"a_ms": min(runs["a"]), "b_ms": min(runs["b"])}
     out["ratio"] = out["a_ms"] / out["b_ms"]
@@ -49,6 +51,9 @@ def measure(frames: int = 20, backend: str = "egl") -> dict:
     course, _ = scenes.course_or_generated()
     results["course_textured"] = {**pair_ms(scenes.textured(course), course, frames, backend), "target": 1.15,
                                   "what": "course scene with a 512x512 texture vs untextured"}
+    results["course_all_channels"] = {
+        **pair_ms(course, course, frames, backend, outputs_a=tuple(glphong.CHANNELS)), "target": 1.3,
+        "what": "course scene, every channel (colour, alpha, depth, normal, id) vs colour"}
     return results
 
 

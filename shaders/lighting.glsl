@@ -87,17 +87,18 @@ void fragment_surface(vec3 point, vec2 uv) {
 
 #ifdef OUTPUT_CHANNELS
 // Channels beyond colour (docs/conventions.md section 11), defined only in programs drawing
-// into a frame that has them: depth along the viewing axis (world units), the normal lit with,
-// the object's index in the scene (an exact whole number; moderngl clears attachments with
-// floats, so ids travel as float32, exact up to 2^24 objects).
-layout(location = 1) out float f_depth;
-layout(location = 2) out vec4 f_normal;
-layout(location = 3) out float f_object_id;
+// into a frame that has them, packed into one RGBA32UI attachment (integer stores are the
+// cheapest per byte on llvmpipe) so that the clear value 0 decodes to "nothing drawn":
+// word 0: the float32 bits of 1 / depth (depth along the viewing axis, world units; 0 -> inf),
+// word 1: the object's index in the scene plus one (0 -> -1),
+// words 2, 3: the normal lit with, x, y and z as 16-bit signed fractions (n * 32767, within
+// 2e-5; 0 -> 0), x in the low half of word 2, y in its high half, z in the low half of word 3.
+layout(location = 1) out uvec4 f_channels;
 
 void write_channels(vec3 point, vec3 normal, float object_id) {
-    f_depth = -dot(point, u_view_dir);
-    f_normal = vec4(normalize(normal), 0.0);
-    f_object_id = object_id;
+    uvec3 q = uvec3(ivec3(round(normalize(normal) * 32767.0))) & 0xFFFFu;
+    f_channels = uvec4(floatBitsToUint(1.0 / -dot(point, u_view_dir)), uint(object_id) + 1u,
+                       q.x | (q.y << 16), q.z);
 }
 #endif
 #endif

@@ -229,8 +229,9 @@ class _Plan:
         return np.linalg.solve(m[:3, :3], -m[:3, 3])
 
 
-#: The channels beyond colour, in the order of the colour attachments 1.. (components each).
-EXTRA_CHANNELS = (("depth", 1), ("normal", 4), ("object_id", 1))
+#: The channels beyond colour: one RGBA32UI colour attachment (1) holds them all, packed by
+#: shaders/lighting.glsl's write_channels (1 / depth, id + 1, normal in 16-bit fractions).
+EXTRA_CHANNELS = ("depth", "normal", "object_id")
 
 _RESOLVE_VERT = """#version 330 core
 void main() {  // one triangle over the whole viewport
@@ -239,28 +240,37 @@ void main() {  // one triangle over the whole viewport
 }
 """
 _RESOLVE_FRAG = """#version 330 core
-uniform sampler2DMS u_depth;
-uniform sampler2DMS u_normal;
-uniform sampler2DMS u_object_id;
-layout(location = 0) out float o_depth;
-layout(location = 1) out vec4 o_normal;
-layout(location = 2) out float o_object_id;
+uniform usampler2DMS u_channels;
+layout(location = 0) out uvec4 o_channels;
 void main() {  // one sample, never an average (an average of two ids is no id)
-    ivec2 p = ivec2(gl_FragCoord.xy);
-    o_depth = texelFetch(u_depth, p, 0).r;
-    o_normal = texelFetch(u_normal, p, 0);
-    o_object_id = texelFetch(u_object_id, p, 0).r;
+    o_channels = texelFetch(u_channels, ivec2(gl_FragCoord.xy), 0);
 }
 """
+
+
+def decode_channels(packed: np.ndarray, names: Sequence[str]) -> Dict[str, np.ndarray]:
+    """depth (H, W) float32 (inf where nothing), normal (H, W, 3) float32 (0 there) and
+    object_id (H, W) int32 (-1 there), those of them in `names`, from the (H, W, 4) uint32
+    channels attachment (packed as shaders/lighting.glsl's write_channels says)."""
+    out: Dict[str, np.ndarray] = {}
+    if "depth" in names:
+        with np.errstate(divide="ignore"):
+            out["depth"] = np.divide(np.float32(1), packed[..., 0].view(np.float32) if packed.strides[-1] == 4
+                                     else np.ascontiguousarray(packed[..., 0]).view(np.float32))
+    if "normal" in names:
+        halves = packed.view(np.int16)  # (H, W, 8): little-endian halves of the four words
+        out["normal"] = np.multiply(halves[..., 4:7], np.float32(1 / 32767), dtype=np.float32)
+    if "object_id" in names:
+        out["object_id"] = packed[..., 1].view(np.int32) - np.int32(1)
+    return out
 
 
 class _Target:
     """Where a frame is drawn (RGBA8 + 24-bit depth, multisampled when samples > 1) and the
     single-sampled framebuffer it is read back from (the same one without multisampling).
 
-    With `channels`, colour attachments 1..3 hold depth (R32F), the normal (RGBA32F; RGB32F
-    is not colour-renderable in GL) and the object id (R32F: exact whole numbers), written by
-    the same fragment program. Multisampled, colour and alpha resolve by averaging the
+    With `channels`, colour attachment 1 (RGBA32UI) holds depth, object id and normal, packed
+    by the same fragment program (see shaders/lighting.glsl). Multisampled, colour and alpha resolve by averaging the
     samples; depth, normal and id take sample 0: the standard 4x pattern (llvmpipe's, as
     Direct3D's) has no sample at the pixel centre and all four at the same distance from it,
     so sample 0 is as near the centre as any."""
@@ -273,12 +283,11 @@ class _Target:
         extra_draw = []
         extra_read = []
         if channels:
-            for _, comps in EXTRA_CHANNELS:
-                if n:
-                    extra_draw.append(ctx.texture(size, comps, samples=n, dtype="f4"))
-                    extra_read.append(ctx.renderbuffer(size, comps, dtype="f4"))
-                else:
-                    extra_draw.append(ctx.renderbuffer(size, comps, dtype="f4"))
+            if n:
+                extra_draw.append(ctx.texture(size, 4, samples=n, dtype="u4"))
+                extra_read.append(ctx.renderbuffer(size, 4, dtype="u4"))
+            else:
+                extra_draw.append(ctx.renderbuffer(size, 4, dtype="u4"))
         self.draw = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4, samples=n), *extra_draw],
                                     depth_attachment=ctx.depth_renderbuffer(size, samples=n))
         # The blit that averages the colour samples wants as many attachments on both sides;
@@ -290,22 +299,24 @@ class _Target:
         if extra_read:
             self.extra_read = ctx.framebuffer(color_attachments=extra_read)
             self._resolve_prog = ctx.program(vertex_shader=_RESOLVE_VERT, fragment_shader=_RESOLVE_FRAG)
-            for unit, (name, _) in enumerate(EXTRA_CHANNELS):
-                self._resolve_prog[f"u_{name}"].value = unit
+            self._resolve_prog["u_channels"].value = 0
             self._resolve_vao = ctx.vertex_array(self._resolve_prog, [])
 
     def clear(self, background, alpha: float) -> None:
-        """Colour to the background (alpha: its alpha), depth to 1, and the extra channels to
-        -1 (which marks the pixels no surface covers)."""
+        """Colour to the background (alpha: its alpha), depth to 1, and the channels to 0
+        (id 0: nothing drawn): one clear per attachment, each masked to it (moderngl clears
+        every attachment with one value, as floats; 0.0 is 0 in an integer one too)."""
         fbo = self.draw
         if self.channels:
             off, on = (False,) * 4, (True,) * 4
-            fbo.color_mask = [off, on, on, on]
-            fbo.clear(-1.0, -1.0, -1.0, -1.0, depth=1.0)
-            fbo.color_mask = [on, off, off, off]
+            fbo.color_mask = [off, on]
+            fbo.depth_mask = False  # the depth buffer is cleared once, below
+            fbo.clear(0.0, 0.0, 0.0, 0.0)
+            fbo.depth_mask = True
+            fbo.color_mask = [on, off]
         fbo.clear(float(background[0]), float(background[1]), float(background[2]), float(alpha), depth=1.0)
         if self.channels:
-            fbo.color_mask = [(True,) * 4] * 4
+            fbo.color_mask = [(True,) * 4] * 2
 
     def resolve(self) -> None:
         if self.read is not self.draw:
@@ -317,14 +328,14 @@ class _Target:
             self.ctx.disable(self.ctx.DEPTH_TEST)
             self._resolve_vao.render(vertices=3)
 
-    def read_channel(self, index: int, comps: int) -> np.ndarray:
-        """(height, width, comps) float32 of extra channel `index` (0 depth, 1 normal, 2 id),
-        row 0 at the top."""
+    def read_channels(self) -> np.ndarray:
+        """(height, width, 4) uint32: the packed channels attachment, row 0 at the top."""
         fbo = self.extra_read if self.extra_read is not None else self.draw
         w, h = fbo.size
-        data = fbo.read(attachment=index if self.extra_read is not None else index + 1,
-                        components=comps, dtype="f4", alignment=1)
-        return np.frombuffer(data, np.float32).reshape(h, w, comps)[::-1]
+        data = bytearray(w * h * 16)
+        fbo.read_into(data, attachment=0 if self.extra_read is not None else 1, components=4,
+                      dtype="u4", alignment=1)
+        return np.frombuffer(data, np.uint32).reshape(h, w, 4)[::-1]
 
     def release(self) -> None:
         fbos = {id(f): f for f in (self.draw, self.read, self.extra_read) if f is not None}
@@ -341,21 +352,16 @@ class _Target:
 
 def _channels(names: Sequence[str], image: np.ndarray, extra: Dict[str, np.ndarray], dtype) -> Dict[str, np.ndarray]:
     """The asked channels from what was read back: image (H, W, 3 or 4) uint8, row 0 on top;
-    extra: depth (H, W, 1), normal (H, W, 4), object_id (H, W, 1) float32 (-1 where empty)."""
+    extra: the decoded depth, normal and object_id (`decode_channels`)."""
     out: Dict[str, np.ndarray] = {}
-    covered = extra["object_id"][..., 0] >= 0 if "object_id" in extra else None
-    for name in names:
+    for name in names:  # the attachments were cleared to the values of uncovered pixels
         if name == "color":
             rgb = np.ascontiguousarray(image[..., :3])
             out[name] = rgb if dtype == np.uint8 else np.multiply(rgb, np.float32(1 / 255), dtype=np.float32)
         elif name == "alpha":
             out[name] = np.multiply(image[..., 3], np.float32(1 / 255), dtype=np.float32)
-        elif name == "depth":
-            out[name] = np.where(covered, extra["depth"][..., 0], np.float32(np.inf)).astype(np.float32)
-        elif name == "normal":
-            out[name] = np.where(covered[..., None], extra["normal"][..., :3], np.float32(0)).astype(np.float32)
-        elif name == "object_id":
-            out[name] = np.where(covered, np.rint(extra["object_id"][..., 0]), -1).astype(np.int32)
+        else:
+            out[name] = extra[name]
     return out
 
 
@@ -558,7 +564,7 @@ class GPURenderer:
             raise InvalidValueError(f"lights: expected at most {self.max_lights} lights for this GL "
                                     f"context, got {len(scene.lights)}")
         names = () if outputs is None else tuple(outputs)
-        channels = any(name in names for name, _ in EXTRA_CHANNELS)
+        channels = any(name in names for name in EXTRA_CHANNELS)
         alpha = "alpha" in names
         extra: Dict[str, np.ndarray] = {}
         with self.gl.current():
@@ -577,9 +583,7 @@ class GPURenderer:
             target.resolve()
             target.read.read_into(data, components=comps, alignment=1)
             if channels:
-                for index, (name, n) in enumerate(EXTRA_CHANNELS):
-                    if name in names or name == "object_id":  # the ids mark what is covered
-                        extra[name] = target.read_channel(index, n)
+                extra = decode_channels(target.read_channels(), names)
             error = self.ctx.error
         if error != "GL_NO_ERROR":
             raise GlphongError(f"OpenGL reported {error} while rendering with {shading!r}")
