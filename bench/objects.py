@@ -46,8 +46,9 @@ def measure(frames: int = 20, backend: str = "egl") -> dict:
     results["objects_100x1000"] = {**pair_ms(objs, union, frames, backend), "target": 1.3,
                                    "what": "100 objects x 1,000 triangles vs one 100,000-triangle mesh"}
     inst, union = scenes.objects_and_their_union(10_000, 100, distinct_meshes=False)
-    results["placements_10000x100"] = {**pair_ms(inst, union, max(3, frames // 4), backend), "target": 2.0,
-                                       "what": "10,000 placements of one 100-triangle mesh vs the 1M-triangle mesh"}
+    results["placements_10000x100"] = {
+        **pair_ms(inst, union, max(3, frames // 4), backend), "target": 2.0,
+        "what": "10,000 placements of a 100-triangle mesh vs the 1M-triangle mesh"}
     course, _ = scenes.course_or_generated()
     results["course_textured"] = {**pair_ms(scenes.textured(course), course, frames, backend), "target": 1.15,
                                   "what": "course scene with a 512x512 texture vs untextured"}

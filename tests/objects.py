@@ -4,11 +4,10 @@ shared by the GPU-vs-CPU tests and the long runs."""
 from __future__ import annotations
 
 import numpy as np
+from analytic import icosphere_mesh
 
 import glphong
 from glphong.transforms import rotate, scale, translate
-
-from analytic import icosphere_mesh
 
 
 def grid_mesh(n: int = 12, size: float = 2.0, uv_range=(0.0, 1.0), colors: bool = False) -> glphong.Mesh:
@@ -39,7 +38,8 @@ def test_texture(h: int = 12, w: int = 16, dtype=np.uint8, seed: int = 3) -> glp
     img[h // 3, :, :] = [1.0, 1.0, 0.2]  # a bright row, a dark column: orientation marks
     img[:, w // 4, :] = [0.1, 0.1, 0.3]
     img = np.clip(img + rng.uniform(-0.05, 0.05, img.shape), 0, 1)
-    return glphong.Texture((img * 255).round().astype(np.uint8) if dtype == np.uint8 else img.astype(np.float32))
+    texels = (img * 255).round().astype(np.uint8) if dtype == np.uint8 else img.astype(np.float32)
+    return glphong.Texture(texels)
 
 
 _test_texture = test_texture  # the name above is no test; pytest should not collect it
@@ -113,7 +113,8 @@ def textured_objects() -> glphong.Scene:
     sphere = glphong.Mesh(v, base.faces, uv=uv)
     tex = checker_texture(("mirror", "clamp"))
     a = glphong.Object(sphere, glphong.Material(ks=0.4, texture=tex), translate(-0.7, 0, 0))
-    card = glphong.Object(grid_mesh(6, 1.6, (0.0, 1.0)), glphong.Material(ka=0.3, texture=_test_texture(9, 7)),
+    card = glphong.Object(grid_mesh(6, 1.6, (0.0, 1.0)),
+                          glphong.Material(ka=0.3, texture=_test_texture(9, 7)),
                           translate(1.0, 0.1, 0.2) @ rotate(-35, (0, 1, 0)) @ rotate(15, (1, 0, 0)))
     return glphong.Scene([a, card], _camera(), _lights(), ambient=(0.3, 0.3, 0.3))
 
@@ -138,7 +139,8 @@ def open_surface(two_sided: bool = True) -> glphong.Scene:
     mat = glphong.Material(ka=0.1, kd=0.8, ks=0.5, shininess=20, color=(0.8, 0.7, 0.3), two_sided=two_sided)
     # Turned more than 90 degrees: the camera sees its back (-z) side.
     obj = glphong.Object(sheet, mat, rotate(140, (0, 1, 0)) @ rotate(20, (1, 0, 0)))
-    lights = (glphong.PointLight((1, 2, 4), (0.9, 0.9, 0.9)), glphong.PointLight((-2, -1, 3), (0.3, 0.3, 0.4)))
+    lights = (glphong.PointLight((1, 2, 4), (0.9, 0.9, 0.9)),
+              glphong.PointLight((-2, -1, 3), (0.3, 0.3, 0.4)))
     return glphong.Scene([obj], _camera((0.4, 0.6, 4.0)), lights, ambient=(0.2, 0.2, 0.2))
 
 
@@ -155,7 +157,8 @@ def instanced(count: int = 60, seed: int = 4) -> glphong.Scene:
     mats = (glphong.Material(color=(0.9, 0.3, 0.3), ks=0.6, shininess=20),
             glphong.Material(color=(0.3, 0.8, 0.4), ks=0.2, shininess=8))
     objs = [glphong.Object(mesh, mats[i % 2],
-                           translate(*rng.uniform(-1.6, 1.6, 3)) @ rotate(rng.uniform(0, 360), rng.normal(size=3))
+                           translate(*rng.uniform(-1.6, 1.6, 3))
+                           @ rotate(rng.uniform(0, 360), rng.normal(size=3))
                            @ scale(*rng.uniform(0.12, 0.3, 3)))
             for i in range(count)]
     return glphong.Scene(objs, _camera(), _lights(), ambient=(0.3, 0.3, 0.3))

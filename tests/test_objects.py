@@ -9,15 +9,13 @@ import dataclasses
 import moderngl
 import numpy as np
 import pytest
+from analytic import icosphere_mesh, raycast_sphere, sphere_scene
+from objects import checker_texture, grid_mesh, instanced, overlapping, textured_objects
 
 import glphong
 from glphong.cpu import render_cpu
 from glphong.cpu.texture import sample_bilinear, wrap_index
 from glphong.transforms import translate
-
-from analytic import icosphere_mesh, raycast_sphere, sphere_scene
-from objects import checker_texture, grid_mesh, instanced, overlapping, textured_objects
-
 
 # -- light kinds ----------------------------------------------------------------------------------
 
@@ -121,7 +119,8 @@ def test_bilinear_sampling_at_texel_centres_and_between_them():
     np.testing.assert_allclose(mid[0], (tex[-1, 2] + tex[-1, 3]) / 2, atol=1e-12)
     # Across the u = 0 seam, repeat blends the first and last columns; clamp keeps the first.
     seam = [[0.0, 0.5 / h]]
-    np.testing.assert_allclose(sample_bilinear(tex, ("repeat", "clamp"), seam)[0], (tex[-1, 0] + tex[-1, -1]) / 2)
+    np.testing.assert_allclose(sample_bilinear(tex, ("repeat", "clamp"), seam)[0],
+                               (tex[-1, 0] + tex[-1, -1]) / 2)
     np.testing.assert_allclose(sample_bilinear(tex, ("clamp", "clamp"), seam)[0], tex[-1, 0])
     np.testing.assert_allclose(sample_bilinear(tex, ("mirror", "clamp"), seam)[0], tex[-1, 0])
 
@@ -236,6 +235,7 @@ def test_a_mesh_too_large_for_the_sort_is_drawn_as_it_is(gpu_renderer, monkeypat
     sorted_img = gpu_renderer.render(scene)
     monkeypatch.setattr(gr, "SORT_LIMIT", 0)
     fresh = dataclasses.replace(scene, objects=tuple(
-        dataclasses.replace(o, mesh=glphong.Mesh(o.mesh.vertices, o.mesh.faces, o.mesh.colors, o.mesh.normals))
+        dataclasses.replace(o, mesh=glphong.Mesh(o.mesh.vertices, o.mesh.faces, o.mesh.colors,
+                                                 o.mesh.normals))
         for o in scene.objects))
     assert glphong.compare(gpu_renderer.render(fresh), sorted_img).max_abs <= 1 / 255

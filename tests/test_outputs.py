@@ -9,14 +9,13 @@ import math
 
 import numpy as np
 import pytest
+from analytic import icosphere_mesh
+from objects import SCENES
 
 import glphong
 from glphong.cpu import render_cpu
 from glphong.frame import CHANNELS
 from glphong.transforms import translate
-
-from analytic import icosphere_mesh
-from objects import SCENES
 
 ALL = tuple(CHANNELS)
 SHADINGS = ("phong", "gouraud", "flat")
@@ -64,7 +63,7 @@ def test_colour_alone_is_the_same_array_as_without_outputs(gpu_renderer):
     frame = gpu_renderer.render(scene, outputs=("depth",))
     assert tuple(frame) == ("depth",)
     with pytest.raises(AttributeError, match="'normal' was not asked for"):
-        frame.normal
+        _ = frame.normal
 
 
 def test_outputs_are_checked_by_name(gpu_renderer):

@@ -79,7 +79,7 @@ def render_cpu(scene: Scene, shading: str = "phong", outputs: Optional[Sequence[
     with _progress() as advance:
         pieces = clip_triangles(transform(geom.points, geom.view_projection)[faces])
         screen, inv_w = viewport(pieces.clip, width, height)
-        pieces = pieces._replace(clip=None)  # only parent and corners are needed from here on
+        pieces = pieces._replace(clip=None)  # type: ignore[arg-type]  # only parent and corners from here on
         done = [0]
 
         def raster_progress(finished: int, total: int) -> None:

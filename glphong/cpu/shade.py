@@ -39,7 +39,7 @@ class SceneGeometry:
         start = 0
         groups: Dict[Material, Tuple[Material, List[int]]] = {}
         for k, obj in enumerate(scene.objects):
-            mesh, m = obj.mesh, obj.transform
+            mesh, m = obj.mesh, np.asarray(obj.transform)
             points.append(mesh.vertices @ m[:3, :3].T + (m[:3, 3] - eye))
             n = mesh.normals @ obj.normal_matrix.T
             normals.append(n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300))
@@ -68,7 +68,8 @@ class SceneGeometry:
             self.object_group[members] = g
         # Lights and the view in the same eye-relative frame.
         self.lights = tuple(light if isinstance(light, DirectionalLight) else
-                            PointLight(light.position - eye, light.intensity, light.attenuation)
+                            PointLight(tuple(np.asarray(light.position) - eye), light.intensity,
+                                       light.attenuation)
                             for light in scene.world_lights())
         self.view_dir = -cam.forward if cam.orthographic else None
         view = cam.view_matrix()
@@ -193,7 +194,8 @@ def shading_normals(geom: SceneGeometry, shading: str, tri, bary) -> np.ndarray:
             n = geom.flat_normals(t) if shading == "flat" else interpolate(geom.normals, geom.faces, t, b)
         n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
         if material.two_sided and shading != "gouraud":
-            n = facing_normals(n, _view(geom, interpolate(geom.points, geom.faces, t, b)), geom.face_planes(t))
+            view = _view(geom, interpolate(geom.points, geom.faces, t, b))
+            n = facing_normals(n, view, geom.face_planes(t))
         out[idx] = n
     return out
 

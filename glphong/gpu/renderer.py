@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import weakref
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -47,8 +47,9 @@ def _program_key(shading: str, num_lights: int, shininess: Optional[float], chan
     """Programs are specialised on the light count, on the Phong exponent where it is a
     whole number in [0, 255] (a common case: it turns pow into a few multiplications), and on
     whether they write the channels beyond colour (OUTPUT_CHANNELS)."""
-    n = shininess if shininess is not None and float(shininess).is_integer() and 0 <= shininess <= 255 else None
-    return (shading, num_lights, None if n is None else int(n), bool(channels))
+    n = (int(shininess) if shininess is not None and float(shininess).is_integer() and 0 <= shininess <= 255
+         else None)
+    return (shading, num_lights, n, bool(channels))
 
 
 def mesh_centre(mesh: Mesh) -> np.ndarray:
@@ -75,7 +76,7 @@ class _MeshBuffers:
         self.index = ctx.buffer(self.faces)
         self.nbytes = sum(b.size for b in (self.position, self.normal, self.color, self.uv, self.index)
                           if b is not None)
-        self.vaos: Dict[int, object] = {}
+        self.vaos: Dict[int, Any] = {}
         self._centroids: Optional[np.ndarray] = None
         self._sorted_for: Optional[tuple] = None
 
@@ -176,7 +177,7 @@ class _Plan:
         cam = scene.camera
         eye = np.asarray(cam.eye, dtype=np.float64)
         objs = scene.objects
-        transforms = np.stack([o.transform for o in objs])
+        transforms = np.stack([np.asarray(o.transform) for o in objs])
         centres = np.stack([mesh_centre(o.mesh) for o in objs])
         linear = transforms[:, :3, :3]
         rel = transforms.copy()
@@ -187,7 +188,7 @@ class _Plan:
         normal /= np.abs(normal).max(axis=(1, 2), keepdims=True)  # only its direction matters
         distance = np.linalg.norm(rel[:, :3, 3], axis=1)
         groups: Dict[tuple, _Group] = {}
-        canonical: Dict[int, object] = {}
+        canonical: Dict[int, Any] = {}
         uses: Dict[int, int] = {}
         for k, obj in enumerate(objs):
             material = canonical.get(id(obj.material))
@@ -201,7 +202,7 @@ class _Plan:
             group.distance = min(group.distance, distance[k])
             uses[id(obj.mesh)] = uses.get(id(obj.mesh), 0) + 1
         self.groups = sorted(groups.values(), key=lambda g: g.distance)
-        order = []
+        order: List[int] = []
         for g in self.groups:
             members = np.asarray(g.objects)
             members = members[np.argsort(distance[members], kind="stable")]
@@ -270,8 +271,9 @@ class _Target:
     single-sampled framebuffer it is read back from (the same one without multisampling).
 
     With `channels`, colour attachment 1 (RGBA32UI) holds depth, object id and normal, packed
-    by the same fragment program (see shaders/lighting.glsl). Multisampled, colour and alpha resolve by averaging the
-    samples; depth, normal and id take sample 0: the standard 4x pattern (llvmpipe's, as
+    by the same fragment program (see shaders/lighting.glsl). Multisampled, colour and alpha
+    resolve by averaging the samples; depth, normal and id take sample 0: the standard 4x
+    pattern (llvmpipe's, as
     Direct3D's) has no sample at the pixel centre and all four at the same distance from it,
     so sample 0 is as near the centre as any."""
 
@@ -295,7 +297,8 @@ class _Target:
         self.read = self.draw if samples == 1 else ctx.framebuffer(
             color_attachments=[ctx.renderbuffer(size, 4), *extra_read])
         self.extra_read = None
-        self._resolve_prog = self._resolve_vao = None
+        self._resolve_prog: Any = None
+        self._resolve_vao: Any = None
         if extra_read:
             self.extra_read = ctx.framebuffer(color_attachments=extra_read)
             self._resolve_prog = ctx.program(vertex_shader=_RESOLVE_VERT, fragment_shader=_RESOLVE_FRAG)
@@ -339,8 +342,8 @@ class _Target:
 
     def release(self) -> None:
         fbos = {id(f): f for f in (self.draw, self.read, self.extra_read) if f is not None}
-        attachments = {id(a): a for fbo in fbos.values() for a in (*fbo.color_attachments, fbo.depth_attachment)
-                       if a is not None}
+        attachments = {id(a): a for fbo in fbos.values()
+                       for a in (*fbo.color_attachments, fbo.depth_attachment) if a is not None}
         for attachment in attachments.values():
             attachment.release()
         for fbo in fbos.values():
@@ -350,7 +353,8 @@ class _Target:
                 obj.release()
 
 
-def _channels(names: Sequence[str], image: np.ndarray, extra: Dict[str, np.ndarray], dtype) -> Dict[str, np.ndarray]:
+def _channels(names: Sequence[str], image: np.ndarray, extra: Dict[str, np.ndarray],
+              dtype) -> Dict[str, np.ndarray]:
     """The asked channels from what was read back: image (H, W, 3 or 4) uint8, row 0 on top;
     extra: the decoded depth, normal and object_id (`decode_channels`)."""
     out: Dict[str, np.ndarray] = {}
@@ -374,15 +378,15 @@ class GPURenderer:
         self.specialize = specialize
         self.ctx = gl.ctx
         self.search_dirs: List[Path] = [Path(d).resolve() for d in shader_dirs] + [builtin_shader_dir()]
-        self._programs: Dict[Tuple[str, int, Optional[int], bool], object] = {}  # (mode, lights, n, channels)
+        self._programs: Dict[Tuple[str, int, Optional[int], bool], Any] = {}  # (mode, lights, n, channels)
         self._meshes: Dict[int, _MeshBuffers] = {}
         self._textures: Dict[int, _TextureObject] = {}
         self._plans: Dict[int, _Plan] = {}
-        self._instance_buffer = None
+        self._instance_buffer: Any = None
         self._instances_of: Optional[_Plan] = None  # the plan whose instances the buffer holds
         self._in_use: set = set()  # ids of the meshes and textures the current frame draws
-        self._members: Dict[int, Dict[str, object]] = {}  # program id -> its uniforms by name
-        self._material_of: Dict[int, object] = {}  # program id -> (material, mesh) last set
+        self._members: Dict[int, Dict[str, Any]] = {}  # program id -> its uniforms by name
+        self._material_of: Dict[int, Any] = {}  # program id -> (material, mesh) last set
         self._targets: Dict[Tuple[int, int, bool], _Target] = {}
         self._modes: Optional[List[str]] = None
         self._uniforms_of: Dict[int, Optional[Scene]] = {}  # program id -> scene last set
@@ -435,7 +439,8 @@ class GPURenderer:
         for name in prog:
             member = prog[name]
             if isinstance(member, moderngl.Uniform):
-                out[name] = {"type": _GL_TYPE_NAMES.get(member.gl_type, hex(member.gl_type)),
+                gl_type = getattr(member, "gl_type")  # noqa: B009 - missing from moderngl's stubs
+                out[name] = {"type": _GL_TYPE_NAMES.get(gl_type, hex(gl_type)),
                              "array_length": member.array_length}
         return out
 
@@ -627,7 +632,7 @@ class GPURenderer:
                         mvp.write((plan.view_projection @ plan.model[k]).T.astype("f4").tobytes())
                     vao.render()
 
-    def _uniform_members(self, prog) -> Dict[str, object]:
+    def _uniform_members(self, prog) -> Dict[str, Any]:
         members = self._members.get(id(prog))
         if members is None:
             members = self._members[id(prog)] = {name: prog[name] for name in prog}
@@ -640,7 +645,8 @@ class GPURenderer:
         base = first * stride
         loc = members["in_model"].location
         for c in range(4):
-            vao.bind(loc + c, "f", self._instance_buffer, "4f", offset=base + 16 * c, stride=stride, divisor=1)
+            vao.bind(loc + c, "f", self._instance_buffer, "4f", offset=base + 16 * c, stride=stride,
+                     divisor=1)
         normal = members.get("in_normal_matrix")
         if normal is not None:
             for c in range(3):
@@ -689,11 +695,11 @@ class GPURenderer:
             att = np.zeros((len(plan.lights), 3))
             for i, light in enumerate(plan.lights):
                 if isinstance(light, DirectionalLight):
-                    pos[i, :3], att[i] = -light.direction, (1.0, 0.0, 0.0)
+                    pos[i, :3], att[i] = -np.asarray(light.direction), (1.0, 0.0, 0.0)
                 else:
                     pos[i, :3], pos[i, 3], att[i] = light.position - plan.eye, 1.0, light.attenuation
             values["u_light_pos"] = pos.astype("f4").tobytes()
-            values["u_light_intensity"] = np.array([l.intensity for l in plan.lights], "f4").tobytes()
+            values["u_light_intensity"] = np.array([light.intensity for light in plan.lights], "f4").tobytes()
             values["u_light_attenuation"] = att.astype("f4").tobytes()
         if extra:
             taken = sorted(set(extra) & BUILTIN_UNIFORMS)
@@ -717,7 +723,7 @@ class GPURenderer:
                     member.value = value
                 except Exception as exc:  # struct.error, TypeError: the caller's value
                     self._uniforms_of.pop(id(prog), None)
-                    kind = _GL_TYPE_NAMES.get(getattr(member, "gl_type", None), "its type")
+                    kind = _GL_TYPE_NAMES.get(int(getattr(member, "gl_type", 0)), "its type")
                     raise InvalidValueError(f"uniforms[{name!r}]: expected a value for a {kind} "
                                             f"uniform, got {value!r} ({exc})") from None
 
