@@ -2,7 +2,7 @@
 
     python bench/objects.py [--frames 20] [--backend egl]
 
-Rows (GPU steady frame, median, read back to NumPy; each pair measured interleaved in one run):
+Rows (GPU steady frame, median, read back to NumPy; each pair alternating frame by frame):
 - 100 objects x 1,000 triangles (100 meshes) vs one mesh of the same 100,000 triangles
   (target: at most 1.3x);
 - 10,000 placements of one 100-triangle mesh vs the concatenated 1M-triangle mesh (target: at
@@ -24,23 +24,34 @@ from gpu_frame import median_ms  # noqa: E402
 import glphong  # noqa: E402
 
 
-def pair_ms(a: glphong.Scene, b: glphong.Scene, frames: int, backend: str, rounds: int = 3,
-            shading: str = "phong", outputs_a=None) -> dict:
-    """Steady frames of `a` (with `outputs_a`) and `b` on one renderer, interleaved over
-    `rounds`: the best median of each."""
+def pair_ms(a: glphong.Scene, b: glphong.Scene, frames: int, backend: str, shading: str = "phong",
+            outputs_a=None) -> dict:
+    """Steady frames of `a` (with `outputs_a`) and `b` on one renderer, alternating frame by
+    frame (so that load on a shared machine hits both alike): median wall time of each, and
+    median process CPU time (every thread of llvmpipe counted), which noise disturbs less."""
+    import statistics
+    import time
+
     with glphong.Renderer(backend) as r:
-        r.render(a, shading, outputs=outputs_a)
-        r.render(b, shading)
-        runs = {"a": [], "b": []}
-        for _ in range(rounds):
-            runs["a"].append(median_ms(lambda: r.render(a, shading, outputs=outputs_a), frames)["median_ms"])
-            runs["b"].append(median_ms(lambda: r.render(b, shading), frames)["median_ms"])
-    out = {"a_ms": min(runs["a"]), "b_ms": min(runs["b"])}
+        for _ in range(3):
+            r.render(a, shading, outputs=outputs_a)
+            r.render(b, shading)
+        wall: dict = {"a": [], "b": []}
+        cpu: dict = {"a": [], "b": []}
+        for _ in range(frames):
+            for key, scene, outputs in (("a", a, outputs_a), ("b", b, None)):
+                t, c = time.perf_counter(), time.process_time()
+                r.render(scene, shading, outputs=outputs)
+                wall[key].append((time.perf_counter() - t) * 1000)
+                cpu[key].append((time.process_time() - c) * 1000)
+    out = {"a_ms": statistics.median(wall["a"]), "b_ms": statistics.median(wall["b"]),
+           "a_cpu_ms": statistics.median(cpu["a"]), "b_cpu_ms": statistics.median(cpu["b"])}
     out["ratio"] = out["a_ms"] / out["b_ms"]
+    out["cpu_ratio"] = out["a_cpu_ms"] / out["b_cpu_ms"]
     return out
 
 
-def measure(frames: int = 20, backend: str = "egl") -> dict:
+def measure(frames: int = 40, backend: str = "egl") -> dict:
     results = {}
     objs, union = scenes.objects_and_their_union(100, 1000, distinct_meshes=True)
     results["objects_100x1000"] = {**pair_ms(objs, union, frames, backend), "target": 1.3,
@@ -60,13 +71,13 @@ def measure(frames: int = 20, backend: str = "egl") -> dict:
 
 def print_rows(results: dict) -> None:
     for fig in results.values():
-        print(f"  {fig['what']:<66} {fig['a_ms']:7.2f} ms vs {fig['b_ms']:7.2f} ms   "
-              f"ratio {fig['ratio']:.2f} (target <= {fig['target']})")
+        print(f"  {fig['what']:<72} {fig['a_ms']:7.2f} ms vs {fig['b_ms']:7.2f} ms   "
+              f"ratio {fig['ratio']:.2f} (CPU time {fig['cpu_ratio']:.2f}; target <= {fig['target']})")
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--frames", type=int, default=20)
+    p.add_argument("--frames", type=int, default=40)
     p.add_argument("--backend", default="egl")
     args = p.parse_args(argv)
     print_rows(measure(args.frames, args.backend))

@@ -146,7 +146,7 @@ def main(argv=None) -> int:
 
     print("== scenes of several objects, instancing, a texture (512x512, phong; ratio to the single mesh)")
     import objects
-    rows = objects.measure(max(3, frames // 2))
+    rows = objects.measure(frames)
     results["scenes"].update(rows)
     objects.print_rows(rows)
 

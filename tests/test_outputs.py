@@ -74,6 +74,22 @@ def test_outputs_are_checked_by_name(gpu_renderer):
         glphong.render(scene, backend="cpu", outputs=())
 
 
+def test_a_mode_of_ones_own_that_writes_colour_only_refuses_other_channels(tmp_path):
+    (tmp_path / "plain.vert").write_text("#version 330 core\nin vec3 in_position;\nuniform mat4 u_mvp;\n"
+                                         "void main() { gl_Position = u_mvp * vec4(in_position, 1.0); }\n")
+    (tmp_path / "plain.frag").write_text("#version 330 core\nout vec4 f;\nvoid main() { f = vec4(1.0); }\n")
+    try:
+        r = glphong.Renderer("auto", shader_dir=tmp_path, cpu_fallback=False)
+    except glphong.BackendUnavailable as exc:
+        pytest.skip(str(exc))
+    with r:
+        scene = SCENES["overlapping"]()
+        frame = r.render(scene, "plain", outputs=("color", "alpha"))  # colour and alpha: fine
+        assert frame.alpha.max() == 1 and frame.color.max() == 1
+        with pytest.raises(glphong.InvalidValueError, match="^outputs: shading mode 'plain' .* write_channels"):
+            r.render(scene, "plain", outputs=("depth",))
+
+
 # -- against analytic spheres -------------------------------------------------------------------
 
 def _rays(cam: glphong.Camera):

@@ -426,6 +426,12 @@ class GPURenderer:
             if key[2] is not None:
                 defines["SHININESS"] = key[2]
             if channels:
+                frag = stages["fragment_shader"]
+                if "write_channels(" not in frag.read_text(encoding="utf-8", errors="replace"):
+                    raise InvalidValueError(
+                        f"outputs: shading mode {shading!r} ({frag}) writes colour only; depth, normal "
+                        f"and object_id need its fragment stage to call write_channels(...) (see "
+                        f"shaders/lighting.glsl)")
                 defines["OUTPUT_CHANNELS"] = 1
             prog = compile_program(self.ctx, stages, self.search_dirs, defines)
             self._programs[key] = prog
