@@ -82,7 +82,9 @@ vec3 surface_texel(vec2 uv) {
 #ifdef FRAGMENT_STAGE  // defined by the loader in fragment stages only (dFdx is theirs)
 void fragment_surface(vec3 point, vec2 uv) {
     surface_color_factor = surface_texel(uv);
-    surface_plane = cross(dFdx(point), dFdy(point));
+    if (u_two_sided) {  // a uniform condition: derivatives stay defined
+        surface_plane = cross(dFdx(point), dFdy(point));
+    }
 }
 
 #ifdef OUTPUT_CHANNELS

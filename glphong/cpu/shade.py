@@ -38,6 +38,7 @@ class SceneGeometry:
         points, normals, colors, uv, faces, face_object, flat_drawn, handed = [], [], [], [], [], [], [], []
         start = 0
         groups: Dict[Material, Tuple[Material, List[int]]] = {}
+        has_normal: Dict[int, np.ndarray] = {}  # per mesh: its faces that have a normal
         for k, obj in enumerate(scene.objects):
             mesh, m = obj.mesh, np.asarray(obj.transform)
             points.append(mesh.vertices @ m[:3, :3].T + (m[:3, 3] - eye))
@@ -48,7 +49,10 @@ class SceneGeometry:
             uv.append(np.zeros((len(mesh.vertices), 2)) if mesh.uv is None else mesh.uv)
             faces.append(mesh.faces + start)
             face_object.append(np.full(len(mesh.faces), k, np.int64))
-            flat_drawn.append(np.any(face_normals(mesh.vertices, mesh.faces) != 0, axis=1))
+            drawn = has_normal.get(id(mesh))
+            if drawn is None:
+                drawn = has_normal[id(mesh)] = np.any(face_normals(mesh.vertices, mesh.faces) != 0, axis=1)
+            flat_drawn.append(drawn)
             handed.append(1.0 if np.linalg.det(m[:3, :3]) > 0 else -1.0)
             start += len(mesh.vertices)
             groups.setdefault(obj.material, (obj.material, []))[1].append(k)
