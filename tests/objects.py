@@ -28,7 +28,7 @@ def grid_mesh(n: int = 12, size: float = 2.0, uv_range=(0.0, 1.0), colors: bool 
     return glphong.Mesh(verts, faces, colors=c, uv=uv)
 
 
-def test_texture(h: int = 12, w: int = 16, dtype=np.uint8, seed: int = 3) -> glphong.Texture:
+def pattern_texture(h: int = 12, w: int = 16, dtype=np.uint8, seed: int = 3) -> glphong.Texture:
     """A colourful image with both smooth and sharp changes, and no symmetry (so a flip in
     either axis shows)."""
     rng = np.random.default_rng(seed)
@@ -42,12 +42,8 @@ def test_texture(h: int = 12, w: int = 16, dtype=np.uint8, seed: int = 3) -> glp
     return glphong.Texture(texels)
 
 
-_test_texture = test_texture  # the name above is no test; pytest should not collect it
-del test_texture
-
-
 def checker_texture(wrap="repeat", dtype=np.uint8) -> glphong.Texture:
-    t = _test_texture(dtype=dtype)
+    t = pattern_texture(dtype=dtype)
     return glphong.Texture(t.image, wrap=wrap)
 
 
@@ -114,7 +110,7 @@ def textured_objects() -> glphong.Scene:
     tex = checker_texture(("mirror", "clamp"))
     a = glphong.Object(sphere, glphong.Material(ks=0.4, texture=tex), translate(-0.7, 0, 0))
     card = glphong.Object(grid_mesh(6, 1.6, (0.0, 1.0)),
-                          glphong.Material(ka=0.3, texture=_test_texture(9, 7)),
+                          glphong.Material(ka=0.3, texture=pattern_texture(9, 7)),
                           translate(1.0, 0.1, 0.2) @ rotate(-35, (0, 1, 0)) @ rotate(15, (1, 0, 0)))
     return glphong.Scene([a, card], _camera(), _lights(), ambient=(0.3, 0.3, 0.3))
 
