@@ -101,6 +101,13 @@ class SceneGeometry:
         has_uv = self.has_uv[self.face_object[tri]]
         return np.where(has_uv[:, None], values, 1.0)
 
+    def surface_colors(self, material: Material, tri: np.ndarray, bary: np.ndarray) -> np.ndarray:
+        """(K, 3) the colour c of the formula at the points: texel(uv) * base (docs/conventions.md
+        section 10), the base interpolated."""
+        colors = interpolate(self.colors, self.faces, tri, bary)
+        texel = self.texels(material, tri, bary)
+        return colors if texel is None else colors * texel
+
     def light(self, material: Material, points, normals, colors, planes=None) -> np.ndarray:
         scene = self.scene
         return phong_lighting(points, normals, colors, np.zeros(3), self.lights, material.ka,
@@ -127,12 +134,9 @@ def shade_phong(geom: SceneGeometry, tri, bary) -> np.ndarray:
     out = np.empty((len(tri), 3))
     for material, idx in _by_group(geom, tri):
         t, b = tri[idx], bary[idx]
-        colors = interpolate(geom.colors, geom.faces, t, b)
-        texel = geom.texels(material, t, b)
-        if texel is not None:
-            colors *= texel
         out[idx] = geom.light(material, interpolate(geom.points, geom.faces, t, b),
-                              interpolate(geom.normals, geom.faces, t, b), colors,
+                              interpolate(geom.normals, geom.faces, t, b),
+                              geom.surface_colors(material, t, b),
                               geom.face_planes(t) if material.two_sided else None)
     return out
 
@@ -142,13 +146,9 @@ def shade_flat(geom: SceneGeometry, tri, bary) -> np.ndarray:
     out = np.empty((len(tri), 3))
     for material, idx in _by_group(geom, tri):
         t, b = tri[idx], bary[idx]
-        colors = interpolate(geom.colors, geom.faces, t, b)
-        texel = geom.texels(material, t, b)
-        if texel is not None:
-            colors *= texel
         normals = geom.flat_normals(t)
-        out[idx] = geom.light(material, interpolate(geom.points, geom.faces, t, b), normals, colors,
-                              normals if material.two_sided else None)
+        out[idx] = geom.light(material, interpolate(geom.points, geom.faces, t, b), normals,
+                              geom.surface_colors(material, t, b), normals if material.two_sided else None)
     return out
 
 
