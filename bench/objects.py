@@ -19,7 +19,6 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import scenes  # noqa: E402
-from gpu_frame import median_ms  # noqa: E402
 
 import glphong  # noqa: E402
 

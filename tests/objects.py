@@ -4,10 +4,11 @@ shared by the GPU-vs-CPU tests and the long runs."""
 from __future__ import annotations
 
 import numpy as np
-from analytic import icosphere_mesh
 
 import glphong
 from glphong.transforms import rotate, scale, translate
+
+from analytic import icosphere_mesh
 
 
 def grid_mesh(n: int = 12, size: float = 2.0, uv_range=(0.0, 1.0), colors: bool = False) -> glphong.Mesh:

@@ -100,8 +100,9 @@ def test_changing_scenes_of_textured_objects_stay_flat(gl_objects):
     peak_live = 0
     for i in range(800):
         if i % 25 == 0:  # new meshes and textures now and then: the old ones must go
-            meshes[i // 25 % 2] = icosphere_mesh(i // 25 % 3) if i // 25 % 2 == 0 else grid_mesh(4 + i // 50 % 3)
-            textures[i // 25 % 2] = checker_texture(("repeat", "mirror")[i // 25 % 2])
+            slot = i // 25 % 2
+            meshes[slot] = icosphere_mesh(i // 25 % 3) if slot == 0 else grid_mesh(4 + i // 50 % 3)
+            textures[slot] = checker_texture(("repeat", "mirror")[slot])
         objects = [glphong.Object(meshes[k % 2], glphong.Material(ks=0.1 * (i % 7), texture=textures[k % 2],
                                                                   two_sided=bool(k % 2)),
                                   translate(*rng.uniform(-1, 1, 3)) @ rotate(float(i), (0, 1, 0)))

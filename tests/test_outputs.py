@@ -9,13 +9,15 @@ import math
 
 import numpy as np
 import pytest
-from analytic import icosphere_mesh
-from objects import SCENES
 
 import glphong
 from glphong.cpu import render_cpu
 from glphong.frame import CHANNELS
 from glphong.transforms import translate
+
+from analytic import icosphere_mesh
+from objects import SCENES
+
 
 ALL = tuple(CHANNELS)
 SHADINGS = ("phong", "gouraud", "flat")
@@ -86,7 +88,8 @@ def test_a_mode_of_ones_own_that_writes_colour_only_refuses_other_channels(tmp_p
         scene = SCENES["overlapping"]()
         frame = r.render(scene, "plain", outputs=("color", "alpha"))  # colour and alpha: fine
         assert frame.alpha.max() == 1 and frame.color.max() == 1
-        with pytest.raises(glphong.InvalidValueError, match="^outputs: shading mode 'plain' .* write_channels"):
+        with pytest.raises(glphong.InvalidValueError,
+                           match="^outputs: shading mode 'plain' .* write_channels"):
             r.render(scene, "plain", outputs=("depth",))
 
 

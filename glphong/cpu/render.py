@@ -17,13 +17,20 @@ import numpy as np
 
 from .. import validate as _v
 from ..errors import InvalidValueError
-from ..renderer import MAX_CPU_PIXELS, SHADINGS
 from ..frame import Frame, empty_channels, parse_outputs
+from ..renderer import MAX_CPU_PIXELS, SHADINGS
 from ..scene import Scene
 from .clip import clip_triangles, transform, viewport
 from .raster import rasterize, resolve_depth
-from .shade import (SceneGeometry, interpolate, light_vertices, shade_flat, shade_gouraud, shade_phong,
-                    shading_normals)
+from .shade import (
+    SceneGeometry,
+    interpolate,
+    light_vertices,
+    shade_flat,
+    shade_gouraud,
+    shade_phong,
+    shading_normals,
+)
 
 #: Visible pixels interpolated and lit at once (bounds the lighting's temporaries).
 SHADE_BATCH = 1 << 18
