@@ -229,6 +229,18 @@ def test_repeated_frames_of_a_scene_upload_nothing(gpu_renderer, gl_calls):
     assert gpu_renderer._gpu.object_count()["textures"] >= 2
 
 
+def test_a_texture_larger_than_the_context_allows_is_a_clear_error(gpu_renderer):
+    limit = int(gpu_renderer._gpu.ctx.info["GL_MAX_TEXTURE_SIZE"])
+    if limit > 16384:  # pragma: no cover - a texture that size is too big to make here
+        pytest.skip(f"this context allows {limit}-texel textures")
+    tex = glphong.Texture(np.zeros((2, limit // 2 + 1, 3), np.uint8), wrap=("mirror", "clamp"))
+    scene = textured_objects()
+    objs = (dataclasses.replace(scene.objects[0], material=glphong.Material(texture=tex)),)
+    with pytest.raises(glphong.InvalidValueError, match=rf"^texture: expected at most {limit} texels a side"):
+        gpu_renderer.render(dataclasses.replace(scene, objects=objs))
+    assert gpu_renderer.render(scene).max() > 0  # and the renderer goes on
+
+
 def test_a_mesh_too_large_for_the_sort_is_drawn_as_it_is(gpu_renderer, monkeypatch):
     """Front-to-back sorting of one object's triangles changes no pixel."""
     import glphong.gpu.renderer as gr

@@ -143,6 +143,12 @@ class _TextureObject:
         if wrap_t == "mirror":
             image = np.concatenate([image, image[::-1]], axis=0)
         image = np.ascontiguousarray(image)
+        limit = int(ctx.info.get("GL_MAX_TEXTURE_SIZE") or 16384)
+        if max(image.shape[:2]) > limit:
+            raise InvalidValueError(
+                f"texture: expected at most {limit} texels a side on this GL context (an axis that "
+                f"wraps by mirror is stored twice), got {texture.width}x{texture.height} with wrap "
+                f"{texture.wrap}")
         dtype = "f1" if image.dtype == np.uint8 else "f4"
         self.gl = ctx.texture((image.shape[1], image.shape[0]), 3, image.tobytes(), alignment=1,
                               dtype=dtype)
