@@ -671,7 +671,7 @@ class GPURenderer:
 
     def _set_material(self, prog, group: _Group, buffers: _MeshBuffers, texture) -> None:
         """The group's material and mesh uniforms (skipped when the program has them already)."""
-        key = (group.material, id(buffers), None if texture is None else id(texture))
+        key = (group.material, buffers.color is not None, None if texture is None else texture.uv_scale)
         if self._material_of.get(id(prog)) == key:
             return
         self._material_of[id(prog)] = key
