@@ -60,12 +60,11 @@ def measure(scene: glphong.Scene, shading: str = "phong", frames: int = 30, back
     gpu = renderer._gpu
     renderer.render(scene, shading)  # compile, upload
     cam = scene.camera
-    prog = gpu.program(shading, len(scene.lights), scene.material.shininess)  # glphong's own
-    buffers = gpu._meshes[id(scene.mesh)]
     ctx = gpu.ctx
     with gpu.gl.current():
         fbo = gpu._target(cam.width, cam.height).draw  # glphong draws with samples=1 here
         plan = gpu._plan(scene)  # the uniforms are set: glphong just drew this scene
+        prog, buffers, _ = gpu._group_program(plan, plan.groups[0], shading, False)  # glphong's own
         vao = buffers.vao(prog)
         gpu._bind_instances(vao, gpu._uniform_members(prog), plan.groups[0].first)
         unlit = ctx.program(vertex_shader=UNLIT_VERT, fragment_shader=UNLIT_FRAG)

@@ -68,6 +68,19 @@ uniform bool u_has_texture;
 uniform sampler2D u_texture;                   // bilinear, no mipmaps, the material's wrap modes
 uniform vec2 u_uv_scale;                       // (0.5 on an axis stored mirrored, else 1)
 
+// What the renderer knows when it compiles a program for a frame is compiled in, so that the
+// common case costs no branch: TEXTURED (the material has a texture and the mesh uv),
+// ONE_SIDED / TWO_SIDED (the material), PERSPECTIVE (the camera), NO_ATTENUATION (no point
+// light attenuates). Without them (a program compiled for no particular frame) the uniforms
+// u_has_texture, u_two_sided and u_orthographic and the attenuations decide at run time.
+#if defined(TWO_SIDED)
+#define TWO_SIDED_FACING true
+#elif defined(ONE_SIDED)
+#define TWO_SIDED_FACING false
+#else
+#define TWO_SIDED_FACING u_two_sided
+#endif
+
 // Per-fragment surface state: set by fragment_surface, read by phong_lighting.
 vec3 surface_color_factor = vec3(1.0);
 vec3 surface_plane = vec3(0.0);  // 0: decide two-sided facing with the normal itself
@@ -76,13 +89,17 @@ vec3 surface_plane = vec3(0.0);  // 0: decide two-sided facing with the normal i
 vec3 lit_normal = vec3(0.0, 0.0, 1.0);
 
 vec3 surface_texel(vec2 uv) {
+#ifdef TEXTURED
+    return texture(u_texture, uv * u_uv_scale).rgb;
+#else
     return u_has_texture ? texture(u_texture, uv * u_uv_scale).rgb : vec3(1.0);
+#endif
 }
 
 #ifdef FRAGMENT_STAGE  // defined by the loader in fragment stages only (dFdx is theirs)
 void fragment_surface(vec3 point, vec2 uv) {
     surface_color_factor = surface_texel(uv);
-    if (u_two_sided) {  // a uniform condition: derivatives stay defined
+    if (TWO_SIDED_FACING) {  // a uniform condition: derivatives stay defined
         surface_plane = cross(dFdx(point), dFdy(point));
     }
 }
@@ -106,7 +123,11 @@ void write_channels(vec3 point, vec3 normal, float object_id) {
 #endif
 
 vec3 view_vector(vec3 point) {
+#ifdef PERSPECTIVE
+    return normalize(u_eye - point);
+#else
     return u_orthographic ? u_view_dir : normalize(u_eye - point);
+#endif
 }
 
 // max(R.V, 0)^n, with 0^0 = 1 as in the formula (GLSL leaves pow(0, 0) undefined).
@@ -127,7 +148,7 @@ float phong_power(float x) {
 vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
     vec3 n = normalize(normal);
     vec3 v = view_vector(point);
-    if (u_two_sided) {
+    if (TWO_SIDED_FACING) {
         vec3 plane = dot(surface_plane, surface_plane) > 0.0 ? surface_plane : n;
         if (dot(plane, n) * dot(plane, v) < 0.0) n = -n;
     }
@@ -146,7 +167,11 @@ vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
             vec3 r = 2.0 * n_dot_l * n - l;
             specular = u_ks * phong_power(max(dot(r, v), 0.0));
         }
+#ifdef NO_ATTENUATION
+        total += (diffuse + specular) * u_light_intensity[i];
+#else
         total += (diffuse + specular) / (att.x + (att.y + att.z * d) * d) * u_light_intensity[i];
+#endif
     }
     return clamp(surface_color_factor * color * total, 0.0, 1.0);
 }

@@ -224,7 +224,8 @@ def test_builtin_uniforms_cannot_be_overridden_by_the_caller(gpu_renderer):
 def test_whole_number_exponents_get_their_own_program_with_the_same_picture(egl_renderer):
     scene = sphere_scene(3, width=96, height=96, shininess=7.0, ks=1.0)
     special = egl_renderer.render(scene)
-    assert ("phong", 2, 7, False) in egl_renderer._gpu._programs  # (mode, lights, exponent, channels)
+    # (mode, lights, exponent, channels, what the frame fixes)
+    assert any(key[:4] == ("phong", 2, 7, False) for key in egl_renderer._gpu._programs)
     with glphong.Renderer("egl", specialize=False) as general:
         plain = general.render(scene)
         assert all(key[2] is None for key in general._gpu._programs)

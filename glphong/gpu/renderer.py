@@ -43,13 +43,16 @@ _GL_TYPE_NAMES = {0x1406: "float", 0x1404: "int", 0x1405: "uint", 0x8B56: "bool"
                   0x8B55: "ivec4", 0x8B5A: "mat2", 0x8B5B: "mat3", 0x8B5C: "mat4"}
 
 
-def _program_key(shading: str, num_lights: int, shininess: Optional[float], channels: bool = False):
+def _program_key(shading: str, num_lights: int, shininess: Optional[float], channels: bool = False,
+                 flags: Tuple[str, ...] = ()):
     """Programs are specialised on the light count, on the Phong exponent where it is a
-    whole number in [0, 255] (a common case: it turns pow into a few multiplications), and on
-    whether they write the channels beyond colour (OUTPUT_CHANNELS)."""
+    whole number in [0, 255] (a common case: it turns pow into a few multiplications), on
+    whether they write the channels beyond colour (OUTPUT_CHANNELS), and on what the frame
+    fixes (`flags`: TEXTURED, ONE_SIDED or TWO_SIDED, PERSPECTIVE, NO_ATTENUATION; see
+    shaders/lighting.glsl)."""
     n = (int(shininess) if shininess is not None and float(shininess).is_integer() and 0 <= shininess <= 255
          else None)
-    return (shading, num_lights, n, bool(channels))
+    return (shading, num_lights, n, bool(channels), tuple(flags))
 
 
 def mesh_centre(mesh: Mesh) -> np.ndarray:
@@ -228,6 +231,11 @@ class _Plan:
         self.view_projection = cam.projection_matrix(near, far) @ view
         self.lights = scene.world_lights()
         self.eye = eye
+        # What the whole frame fixes, compiled into its programs (see _program_key).
+        self.flags: Tuple[str, ...] = (("PERSPECTIVE",) if not cam.orthographic else ()) + (
+            ("NO_ATTENUATION",) if all(isinstance(light, DirectionalLight) or
+                                       tuple(light.attenuation) == (1.0, 0.0, 0.0) for light in self.lights)
+            else ())
 
     def eye_in_mesh(self, k: int) -> np.ndarray:
         """The eye in object k's mesh space, relative to the mesh's centre (the origin of the
@@ -384,7 +392,7 @@ class GPURenderer:
         self.specialize = specialize
         self.ctx = gl.ctx
         self.search_dirs: List[Path] = [Path(d).resolve() for d in shader_dirs] + [builtin_shader_dir()]
-        self._programs: Dict[Tuple[str, int, Optional[int], bool], Any] = {}  # (mode, lights, n, channels)
+        self._programs: Dict[tuple, Any] = {}  # (mode, lights, n, channels, flags)
         self._meshes: Dict[int, _MeshBuffers] = {}
         self._textures: Dict[int, _TextureObject] = {}
         self._plans: Dict[int, _Plan] = {}
@@ -423,14 +431,15 @@ class GPURenderer:
             return self._program(shading, num_lights, shininess)
 
     def _program(self, shading: str, num_lights: int, shininess: Optional[float],
-                 channels: bool = False):  # bound
-        key = _program_key(shading, num_lights, shininess, channels)
+                 channels: bool = False, flags: Tuple[str, ...] = ()):  # bound
+        key = _program_key(shading, num_lights, shininess, channels, flags)
         prog = self._programs.get(key)
         if prog is None:
             stages = find_program(shading, self.search_dirs)
             defines: Dict[str, object] = {"NUM_LIGHTS": num_lights}
             if key[2] is not None:
                 defines["SHININESS"] = key[2]
+            defines.update({flag: 1 for flag in flags})
             if channels:
                 frag = stages["fragment_shader"]
                 if "write_channels(" not in frag.read_text(encoding="utf-8", errors="replace"):
@@ -619,15 +628,10 @@ class GPURenderer:
         plan = self._plan(scene)
         self._upload_instances(plan)
         for group in plan.groups:
-            material = group.material
-            prog = self._program(shading, len(plan.lights), material.shininess if self.specialize else None,
-                                 channels)
-            self._set_uniforms(prog, scene, plan, uniforms)
-            buffers = self._mesh_buffers(group.mesh)
-            texture = None
-            if material.texture is not None and buffers.uv is not None:
-                texture = self._texture(material.texture)
+            prog, buffers, texture = self._group_program(plan, group, shading, channels)
+            if texture is not None:
                 texture.gl.use(location=0)
+            self._set_uniforms(prog, scene, plan, uniforms)
             self._set_material(prog, group, buffers, texture)
             vao = buffers.vao(prog)
             if group.count == 1 and id(group.mesh) in plan.single_use:
@@ -643,6 +647,20 @@ class GPURenderer:
                     if mvp is not None:
                         mvp.write((plan.view_projection @ plan.model[k]).T.astype("f4").tobytes())
                     vao.render()
+
+    def _group_program(self, plan: _Plan, group: _Group, shading: str, channels: bool):  # bound
+        """(program, mesh buffers, texture or None) that draw `group`: the program compiled
+        for what the frame and the group's material fix (see _program_key)."""
+        material = group.material
+        buffers = self._mesh_buffers(group.mesh)
+        texture = None
+        if material.texture is not None and buffers.uv is not None:
+            texture = self._texture(material.texture)
+        flags = plan.flags + (("TEXTURED",) if texture is not None else ()) + (
+            ("TWO_SIDED",) if material.two_sided else ("ONE_SIDED",))
+        prog = self._program(shading, len(plan.lights), material.shininess if self.specialize else None,
+                             channels, flags)
+        return prog, buffers, texture
 
     def _uniform_members(self, prog) -> Dict[str, Any]:
         members = self._members.get(id(prog))
