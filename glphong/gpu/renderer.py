@@ -274,7 +274,10 @@ def decode_channels(packed: np.ndarray, names: Sequence[str]) -> Dict[str, np.nd
                                      else np.ascontiguousarray(packed[..., 0]).view(np.float32))
     if "normal" in names:
         halves = packed.view(np.int16)  # (H, W, 8): little-endian halves of the four words
-        out["normal"] = np.multiply(halves[..., 4:7], np.float32(1 / 32767), dtype=np.float32)
+        normal = np.empty(packed.shape[:2] + (3,), np.float32)
+        normal[...] = halves[..., 4:7]
+        normal *= np.float32(1 / 32767)
+        out["normal"] = normal
     if "object_id" in names:
         out["object_id"] = packed[..., 1].view(np.int32) - np.int32(1)
     return out
@@ -374,8 +377,9 @@ def _channels(names: Sequence[str], image: np.ndarray, extra: Dict[str, np.ndarr
     out: Dict[str, np.ndarray] = {}
     for name in names:  # the attachments were cleared to the values of uncovered pixels
         if name == "color":
-            rgb = np.ascontiguousarray(image[..., :3])
-            out[name] = rgb if dtype == np.uint8 else np.multiply(rgb, np.float32(1 / 255), dtype=np.float32)
+            rgb = image[..., :3]
+            out[name] = (np.ascontiguousarray(rgb) if dtype == np.uint8
+                         else np.multiply(rgb, np.float32(1 / 255), dtype=np.float32))
         elif name == "alpha":
             out[name] = np.multiply(image[..., 3], np.float32(1 / 255), dtype=np.float32)
         else:
