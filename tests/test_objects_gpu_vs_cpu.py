@@ -41,3 +41,12 @@ def test_two_sided_lights_the_side_the_eye_sees(gpu_renderer):
     covered = np.any(two != 0, axis=2)
     assert covered.mean() > 0.2
     assert two[covered].mean() > 1.5 * one[covered].mean()
+
+
+@pytest.mark.parametrize("name", ["overlapping", "scaled_mirrored", "grazing_mirror", "open_two_sided",
+                                  "orthographic", "instanced", "mixed_lights"])
+def test_objects_on_osmesa_match_cpu(osmesa_renderer, artifacts, name):
+    """The same programs through the OSMesa fallback."""
+    for shading in SHADINGS:
+        check_agreement(osmesa_renderer, SCENES[name](), shading, artifacts, f"osmesa_{name}")
+    check_agreement(osmesa_renderer, far_away(1e9), "phong", artifacts, "osmesa_far_1e9")
