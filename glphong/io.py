@@ -551,10 +551,11 @@ def default_camera(mesh: Mesh | Scene, width: int = 512, height: int = 512, fov_
                   height=height)
 
 
-def default_lights(mesh: Mesh | Scene) -> tuple:
-    """World point lights around a mesh's or a scene's bounding sphere (what scene files
-    without [[lights]] get): a key light above right, a dimmer fill from the left, a rim
-    light behind. Mesh files get the camera-fixed `glphong.scene.default_lights` instead."""
+def point_light_rig(mesh: Mesh | Scene) -> tuple:
+    """World point lights around a mesh's or a scene's bounding sphere: a key light above
+    right, a dimmer fill from the left, a rim light behind (for the tweak page, whose sliders
+    move point lights). Scenes without lights, mesh files and scene files without [[lights]]
+    get the camera-fixed `glphong.scene.default_lights` instead."""
     centre, radius = framing_sphere(mesh)
     return (PointLight(centre + radius * np.array([2.5, 3.0, 3.5]), (0.85, 0.85, 0.8)),
             PointLight(centre + radius * np.array([-3.5, 1.0, 2.0]), (0.3, 0.32, 0.4)),
@@ -564,15 +565,15 @@ def default_lights(mesh: Mesh | Scene) -> tuple:
 def framed_scene(mesh, width: int = 512, height: int = 512, *, lights=None,
                  material: Optional[Material] = None) -> Scene:
     """`mesh` (a `Mesh`, a sequence of `Object`s, or a ``trimesh.Trimesh`` or
-    ``trimesh.Scene``) with `default_camera` framing all of it, `lights` (default: the world
-    rig `default_lights` of its bounds) and `material` (default `Material()`; a bare Mesh's)."""
+    ``trimesh.Scene``) with `default_camera` framing all of it, `lights` (default: the
+    camera-fixed rig `glphong.scene.default_lights`) and `material` (default `Material()`; a bare Mesh's)."""
     if hasattr(mesh, "graph"):  # a trimesh.Scene
         mesh = from_trimesh_scene(mesh)
     elif not isinstance(mesh, (Mesh, Object, list, tuple)):
         mesh = as_mesh(mesh)
     probe = Scene(mesh, _PROBE_CAMERA, (), material)
     return Scene(probe.objects, default_camera(probe, width, height),
-                 default_lights(probe) if lights is None else lights, probe.material,
+                 camera_lights() if lights is None else lights, probe.material,
                  ambient=(0.2, 0.2, 0.2), background=(0.0, 0.0, 0.0))
 
 

@@ -59,15 +59,17 @@ def trefoil_mesh(segments: int = 120, sides: int = 14, tube: float = 0.5) -> Mes
 
 
 def default_scene(width: int = 512, height: int = 512) -> Scene:
-    """The built-in model, framed, with the default light rig and a glossy material; the
-    ambient light and the grey background are chosen so that each lighting term alone (the
-    demo's ambient-only and specular-only pictures) still reads."""
-    from .io import framed_scene
+    """The built-in model, framed, lit by the world point-light rig around it
+    (`glphong.io.point_light_rig`: the course's kind of lights, so that the course demo draws
+    it too) and a glossy material; the ambient light and the grey background are chosen so
+    that each lighting term alone (the demo's ambient-only and specular-only pictures) still
+    reads."""
+    from .io import framed_scene, point_light_rig
     from dataclasses import replace
     from .scene import Material
 
     scene = framed_scene(trefoil_mesh(), width, height)
-    return replace(scene, material=Material(ka=0.35, kd=0.75, ks=0.8, shininess=40.0),
+    return replace(scene, lights=point_light_rig(scene), material=Material(ka=0.35, kd=0.75, ks=0.8, shininess=40.0),
                    ambient=(0.4, 0.4, 0.4), background=(0.28, 0.28, 0.32))
 
 

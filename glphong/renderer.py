@@ -9,7 +9,7 @@ from __future__ import annotations
 import threading
 import warnings
 from pathlib import Path
-from typing import Dict, List, Optional, Union
+from typing import Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
@@ -17,6 +17,7 @@ from .errors import (BackendUnavailable, EmptyImageWarning, GlphongError, Invali
                      InvalidValueError)
 from .gpu.context import GL_BACKENDS
 from .gpu.programs import builtin_shader_dir
+from .frames import Frame, parse_outputs
 from .limits import MAX_CPU_PIXELS, SHADINGS
 from .scene import Scene
 from . import validate as _v
@@ -154,11 +155,18 @@ class Renderer:
     # -- frames ----------------------------------------------------------------------------------
 
     def render(self, scene: Scene, shading: str = "phong", *,
-               uniforms: Optional[Dict[str, object]] = None, dtype=np.float32) -> np.ndarray:
+               uniforms: Optional[Dict[str, object]] = None, dtype=np.float32,
+               outputs: Union[str, Sequence[str], None] = None):
         """Render `scene` with `shading` ("phong", "gouraud", "flat", or a mode from
         `shader_dir`): (height, width, 3) float32 in [0, 1], row 0 the top of the picture.
         A `Mesh` or ``trimesh.Trimesh`` in place of the scene is framed as mesh files are
         (`glphong.frame`, 512 x 512).
+
+        outputs: channel names from "color", "alpha", "depth", "normal", "object_id" (a
+        sequence, or one comma-separated string): then a `glphong.Frame` holding those
+        channels (docs/conventions.md section 11), drawn in one pass; None (the default): the
+        colour array alone. Alpha is the picture's: 1 where a surface covers the pixel, the
+        scene's background_alpha elsewhere (0 for a transparent background).
 
         uniforms: values for uniforms of your own programs, by name (GPU backends only);
         names a program does not use are ignored, the built-in ones (u_mvp, u_ka, ...) are
@@ -167,26 +175,31 @@ class Renderer:
         only the background gives an `EmptyImageWarning`."""
         if dtype not in (np.float32, np.uint8):
             raise InvalidValueError(f"dtype: expected numpy.float32 or numpy.uint8, got {dtype!r}")
+        names = None if outputs is None else parse_outputs(outputs)
         self._check_open()
         if not isinstance(scene, Scene):
             scene = _as_scene(scene)
-        image = self._render(scene, shading, uniforms, dtype)
-        if nothing_drawn(image, scene.background):
+        result = self._render(scene, shading, uniforms, dtype, names)
+        if _frame_empty(result, scene):
             warnings.warn(empty_image_message(scene), EmptyImageWarning, stacklevel=_caller_level())
-        return image
+        return result
 
-    def _render(self, scene: Scene, shading: str, uniforms, dtype) -> np.ndarray:
+    def _render(self, scene: Scene, shading: str, uniforms, dtype, names):
         if self._gpu is None:
             from .cpu.multisample import render_cpu_multisample  # checks shading and frame size
             from .io import to_uint8
-            image = render_cpu_multisample(scene, shading, self._samples)
-            return to_uint8(image) if dtype == np.uint8 else image
+            result = render_cpu_multisample(scene, shading, self._samples, names)
+            if dtype != np.uint8:
+                return result
+            if names is None:
+                return to_uint8(result)
+            return Frame({k: to_uint8(v) if k == "color" else v for k, v in result.items()})
         if not isinstance(shading, str) or shading not in self.shadings:
             raise InvalidValueError(f"shading: expected one of {', '.join(map(repr, self.shadings))}, "
                                     f"got {shading!r}")
         from .gpu.context import ContextLost
         try:
-            return self._gpu.render(scene, shading, uniforms, dtype)
+            return self._gpu.render(scene, shading, uniforms, dtype, names)
         except ContextLost:
             # Start over once on a new context of the same backend; a second loss is final.
             lost, self._gpu = self._gpu, None
@@ -199,7 +212,7 @@ class Renderer:
             except BackendUnavailable:
                 self._closed = True
                 raise
-            return self._gpu.render(scene, shading, uniforms, dtype)
+            return self._gpu.render(scene, shading, uniforms, dtype, names)
 
     def program_uniforms(self, shading: str = "phong", num_lights: int = 1) -> Dict[str, dict]:
         """The active uniforms of a shading mode's compiled program: name ->
@@ -256,6 +269,20 @@ def nothing_drawn(image: np.ndarray, background) -> bool:
     return bool(np.all(image == bg.astype(image.dtype)))
 
 
+def _frame_empty(result, scene: Scene) -> bool:
+    """Whether a colour array or a `Frame` shows nothing: no pixel is covered (the ids or the
+    depth say so where the frame has them), or every pixel is the background colour."""
+    if isinstance(result, Frame):
+        if "object_id" in result:
+            return not bool(np.any(result["object_id"] >= 0))
+        if "depth" in result:
+            return not bool(np.any(np.isfinite(result["depth"])))
+        if "color" not in result:
+            return False
+        result = result["color"]
+    return nothing_drawn(result, scene.background)
+
+
 def empty_image_message(scene: Scene) -> str:
     """Why a frame of `scene` may show nothing, for the warning and the CLI's error."""
     cam = scene.camera
@@ -279,14 +306,16 @@ def shared_renderer(backend: str = "auto") -> Renderer:
     return r
 
 
-def render(scene: Scene, shading: str = "phong", backend: str = "auto") -> np.ndarray:
+def render(scene: Scene, shading: str = "phong", backend: str = "auto", *,
+           outputs: Union[str, Sequence[str], None] = None):
     """Render `scene` (or a `Mesh` / ``trimesh.Trimesh``, framed as `Renderer.render` says):
     (height, width, 3) float32 in [0, 1], row 0 at the top. A frame that shows only the
     background gives an `EmptyImageWarning`.
 
     shading: "phong" (per-fragment lighting), "gouraud" (per-vertex), "flat" (per-face
-    normal). backend: "auto", "egl", "osmesa" or "cpu". Reuses one Renderer per backend and
-    thread.
+    normal). backend: "auto", "egl", "osmesa" or "cpu". outputs: channel names for a
+    `glphong.Frame` instead of the colour array (see `Renderer.render`). Reuses one Renderer
+    per backend and thread.
     """
     _v.choice("backend", backend, BACKENDS)
-    return shared_renderer(backend).render(scene, shading)
+    return shared_renderer(backend).render(scene, shading, outputs=outputs)

@@ -61,9 +61,10 @@ from . import transforms
 from . import validate as _v
 from .errors import (GlphongError, InvalidTypeError, InvalidValueError, SceneFileError,
                      SceneFileNotFoundError)
-from .io import default_camera, default_lights, load_objects
+from .io import default_camera, load_objects
 from .readers.meshes import MESH_FILE_MATERIAL
-from .scene import WRAP_MODES, Camera, DirectionalLight, Material, Object, PointLight, Scene, Texture
+from .scene import (WRAP_MODES, Camera, DirectionalLight, Material, Object, PointLight, Scene, Texture,
+                    default_lights)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -146,7 +147,7 @@ def read_scene_file(path: PathLike) -> SceneFile:
             probe = Scene(objects, _PROBE_CAMERA, ())
         camera = _camera(camera_table, default_camera(probe, width, height))
         if lights is None:
-            lights = default_lights(probe)
+            lights = default_lights()  # the camera-fixed rig a scene without lights gets
         scene = Scene(probe.objects, camera, lights, probe.material, ambient=ambient,
                       background=background)
     return SceneFile(path, scene, shading)

@@ -24,7 +24,9 @@ def phong_reference(points, normals, colors, eye, lights, ka: float, kd: float, 
         S_i = max(Ri.V, 0)^n where N.Li > 0, else 0;   Ri = 2 (N.Li) N - Li
 
     points, normals (made unit here), colors: (P, 3); eye: (3,); lights: objects with
-    `position` and `intensity`; ambient: (3,) Ia.
+    `intensity` and either `position` (a point light, Li towards it, its intensity divided by
+    c + l d + q d^2 for an `attenuation` (c, l, q)) or `direction` (a directional light, the
+    light travelling along it: Li = -direction), docs/conventions.md section 9; ambient: (3,) Ia.
     """
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
@@ -34,8 +36,16 @@ def phong_reference(points, normals, colors, eye, lights, ka: float, kd: float, 
     colour = np.asarray(colors, dtype=np.float64).reshape(-1, 3)
     light_sum = np.zeros_like(p)
     for light in lights:
-        to_light = np.asarray(light.position, dtype=np.float64) - p
-        l_unit = to_light / np.linalg.norm(to_light, axis=1, keepdims=True)
+        if hasattr(light, "direction"):
+            travel = np.asarray(light.direction, dtype=np.float64)
+            l_unit = np.broadcast_to(-travel / np.linalg.norm(travel), p.shape)
+            falloff = np.ones(len(p))
+        else:
+            to_light = np.asarray(light.position, dtype=np.float64) - p
+            d = np.linalg.norm(to_light, axis=1)
+            l_unit = to_light / d[:, None]
+            c, lin, q = getattr(light, "attenuation", (1.0, 0.0, 0.0))
+            falloff = 1.0 / (c + lin * d + q * d * d)
         n_l = (n_unit * l_unit).sum(axis=1)
         r = 2.0 * n_l[:, None] * n_unit - l_unit
         r_v = np.clip((r * v).sum(axis=1), 0.0, None)
@@ -43,7 +53,7 @@ def phong_reference(points, normals, colors, eye, lights, ka: float, kd: float, 
         spec = np.zeros_like(n_l)
         spec[lit] = r_v[lit] ** shininess  # NumPy's 0.0 ** 0 is 1, as the formula's 0^0
         weight = kd * np.clip(n_l, 0.0, None) + ks * spec
-        light_sum += weight[:, None] * np.asarray(light.intensity, dtype=np.float64)
+        light_sum += (weight * falloff)[:, None] * np.asarray(light.intensity, dtype=np.float64)
     total = ka * np.asarray(ambient, dtype=np.float64) + light_sum
     return np.clip(colour * total, 0.0, 1.0)
 

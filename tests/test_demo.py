@@ -54,9 +54,9 @@ def test_demo_command_writes_eight_images_and_a_contact_sheet(tmp_path):
 def test_term_images_add_up_and_gouraud_differs_from_phong():
     scene = default_scene(160, 160)
     # Lights dimmed so that no term sum reaches 1 anywhere: 0.35 * 0.4 + (0.75 + 0.8) * 0.4 *
-    # (0.85 + 0.3 + 0.25) < 1. (Gouraud clamps at the vertices, so near a clamped vertex the
+    # (0.85 + 0.32) < 1. (Gouraud clamps at the vertices, so near a clamped vertex the
     # interpolated terms would not add up, rightly.)
-    dim = tuple(glphong.PointLight(l.position, 0.4 * l.intensity) for l in scene.lights)
+    dim = tuple(replace(light, intensity=0.4 * light.intensity) for light in scene.lights)
     images = demo.demo_images(replace(scene, lights=dim, background=(0, 0, 0)))
     for shader in demo.SHADERS:
         parts = sum(images[shader, t].astype(np.float64) for t in ("ambient", "diffuse", "specular"))

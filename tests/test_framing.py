@@ -122,7 +122,7 @@ def test_trimesh_meshes_are_taken_where_a_mesh_is():
     mesh = glphong.Mesh.from_trimesh(tm)
     assert mesh.vertices.shape == (8, 3) and np.allclose(mesh.colors, [1, 0, 0])
     camera, lights = glphong.frame(tm, 64, 48)
-    assert camera.width == 64 and camera.height == 48 and len(lights) == 3
+    assert camera.width == 64 and camera.height == 48 and lights == glphong.default_lights()
     scene = glphong.Scene(tm, camera, lights)
     assert isinstance(scene.mesh, glphong.Mesh)
     image = glphong.render(scene, backend="cpu")

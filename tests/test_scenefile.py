@@ -16,7 +16,7 @@ from PIL import Image
 
 import glphong
 from glphong.errors import SceneFileError, SceneFileNotFoundError
-from glphong.io import default_camera, default_lights, load_mesh
+from glphong.io import default_camera, load_mesh
 from glphong.scenefile import load_toml_scene, read_scene_file, scene_file_shading
 
 
@@ -104,8 +104,7 @@ def test_a_minimal_scene_file_takes_the_framing_of_a_plain_mesh(mesh_dir):
     mesh = load_mesh(mesh_dir / "meshes" / "ball.ply")
     assert read.shading is None and scene_file_shading(path) is None
     assert values(read.scene.camera) == values(default_camera(mesh, 512, 512))
-    expected = default_lights(mesh)
-    assert [l.position.tolist() for l in read.scene.lights] == [l.position.tolist() for l in expected]
+    assert read.scene.lights == glphong.default_lights()  # what a mesh file and Scene(lights=None) get
     assert values(read.scene.material) == values(glphong.Material())
 
 

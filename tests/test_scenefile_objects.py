@@ -132,11 +132,8 @@ def test_objects_without_a_camera_are_framed_together_and_keep_world_lights(fold
     scene = glphong.load_scene(path)
     np.testing.assert_allclose(scene.bounds()[:, 0], [-6, 6], atol=1e-6)
     assert scene.camera == glphong.io.default_camera(scene, 512, 512)
-    # Scene files keep world lights (the world rig around all objects).
-    assert all(light.space == "world" for light in scene.lights)
-    assert [light.position.tolist() for light in scene.lights] == [
-        light.position.tolist() for light in glphong.io.default_lights(scene)
-    ]
+    # No [[lights]]: the camera-fixed rig that mesh files and Scene(lights=None) get.
+    assert scene.lights == glphong.default_lights()
 
 
 def test_a_material_table_overrides_only_its_keys_of_a_files_own_materials(folder, tmp_path):

@@ -16,7 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from typing import Optional, Sequence
+
 from ..errors import InvalidValueError
+from ..frames import Frame, parse_outputs
 from ..scene import Scene
 from .render import render_cpu
 
@@ -39,13 +42,28 @@ def sample_offsets(samples: int) -> np.ndarray:
     return np.stack([pos[:, 0] - 0.5, 0.5 - pos[:, 1]], axis=1)  # GL's y up -> picture's y down
 
 
-def render_cpu_multisample(scene: Scene, shading: str = "phong", samples: int = 4) -> np.ndarray:
+def render_cpu_multisample(scene: Scene, shading: str = "phong", samples: int = 4,
+                           outputs: Optional[Sequence[str]] = None):
     """`render_cpu` with `samples` samples a pixel at the GPU's sample points, averaged:
-    (height, width, 3) float32 in [0, 1]. samples=1 is `render_cpu` itself."""
+    (height, width, 3) float32 in [0, 1]; with `outputs`, a `glphong.Frame` whose colour and
+    alpha are averaged over the samples and whose depth, normal and object id are sample 0's,
+    as the GPU resolves them (never an average of two surfaces). samples=1 is `render_cpu`."""
     offsets = sample_offsets(samples)
     if samples == 1:
-        return render_cpu(scene, shading)
-    total = np.zeros((scene.camera.height, scene.camera.width, 3))
-    for dx, dy in offsets:
-        total += render_cpu(scene, shading, offset=(float(dx), float(dy)))
-    return (total / samples).astype(np.float32)
+        return render_cpu(scene, shading, outputs)
+    names = None if outputs is None else parse_outputs(outputs)
+    averaged = [n for n in (names or ("color",)) if n in ("color", "alpha")]
+    first = None
+    totals: dict = {}
+    for i, (dx, dy) in enumerate(offsets):
+        wanted = names if i == 0 and names is not None else tuple(averaged) or ("color",)
+        frame = render_cpu(scene, shading, wanted, offset=(float(dx), float(dy)))
+        if i == 0:
+            first = frame
+        for name in averaged:
+            totals[name] = totals.get(name, 0.0) + np.asarray(frame[name], dtype=np.float64)
+    means = {name: (total / samples).astype(np.float32) for name, total in totals.items()}
+    if names is None:
+        return means["color"]
+    assert first is not None
+    return Frame({name: means.get(name, first[name]) for name in names})

@@ -11,17 +11,26 @@ from __future__ import annotations
 import sys
 from contextlib import contextmanager
 from functools import partial
+from typing import Dict, Optional, Sequence
 
 import numpy as np
 
 from .. import validate as _v
-from ..normals import face_normals
 from ..errors import InvalidValueError
+from ..frames import Frame, empty_channels, parse_outputs
 from ..limits import MAX_CPU_PIXELS, SHADINGS
 from ..scene import Scene
 from .clip import clip_triangles, transform, viewport
 from .raster import rasterize, resolve_depth
-from .shade import light_vertices, shade_flat, shade_gouraud, shade_phong
+from .shade import (
+    SceneGeometry,
+    interpolate,
+    light_vertices,
+    shade_flat,
+    shade_gouraud,
+    shade_phong,
+    shading_normals,
+)
 
 #: Visible pixels interpolated and lit at once (bounds the lighting's temporaries).
 SHADE_BATCH = 1 << 18
@@ -69,34 +78,37 @@ def _weights_at_centre(bary: np.ndarray, screen: np.ndarray, inv_w: np.ndarray,
     return weights / weights.sum(axis=1, keepdims=True)
 
 
-def render_cpu(scene: Scene, shading: str = "phong", *,
-               offset: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+def render_cpu(scene: Scene, shading: str = "phong", outputs: Optional[Sequence[str]] = None, *,
+               offset: tuple[float, float] = (0.0, 0.0)):
     """Render `scene` on the CPU: (height, width, 3) float32 in [0, 1], row 0 at the top.
 
     shading: "phong", "gouraud" or "flat" (CONVENTIONS 2). Same conventions as the GPU path:
     pixel-centre sampling, llvmpipe's fill rule, perspective-correct interpolation, a 24-bit
-    depth buffer with test LESS, no back-face culling. offset: (dx, dy) pixels (x right, y
-    down): one sample of a multisampled frame, as GL draws it: coverage and depth are tested
-    at each pixel's centre plus the offset (`viewport`), the surface found there is shaded at
-    the pixel centre (`render_cpu_multisample` averages these frames).
+    depth buffer with test LESS, no back-face culling. outputs: channel names
+    (`glphong.frame.CHANNELS`): then a `glphong.Frame` of them, from the same visible surface
+    (docs/conventions.md section 11). offset: (dx, dy) pixels (x right, y down): one sample of a
+    multisampled frame, as GL draws it: coverage and depth are tested at each pixel's centre
+    plus the offset (`viewport`), the surface found there is shaded at the pixel centre
+    (`render_cpu_multisample` averages these frames).
     """
+    names = None if outputs is None else parse_outputs(outputs)
     _v.choice("shading", shading, SHADINGS)
     cam = scene.camera
     width, height = cam.width, cam.height
     if width * height > MAX_CPU_PIXELS:  # its buffers take ~40 bytes a pixel
         raise InvalidValueError(f"width, height: the CPU renderer draws at most {MAX_CPU_PIXELS:,} "
                                 f"pixels a frame, got {width}x{height}")
-    mesh = scene.mesh
-    faces = mesh.faces
+    geom = SceneGeometry(scene)
+    faces = geom.faces
+    drawn = None
     if shading == "flat":  # as flat.geom: a face without a normal is not drawn
-        normals = face_normals(mesh.vertices, faces)
-        drawn = np.any(normals != 0, axis=1)
-        faces, normals = faces[drawn], normals[drawn]
+        drawn = np.flatnonzero(geom.flat_drawn)
+        faces = faces[drawn]
 
     with _progress() as advance:
-        pieces = clip_triangles(transform(mesh.vertices, scene.mvp())[faces])
+        pieces = clip_triangles(transform(geom.points, geom.view_projection)[faces])
         screen, inv_w = viewport(pieces.clip, width, height, offset)
-        pieces = pieces._replace(clip=np.empty((0, 3, 4)))  # only parent and corners are needed from here on
+        pieces = pieces._replace(clip=None)  # type: ignore[arg-type]  # only parent and corners from here on
         done = [0]
 
         def raster_progress(finished: int, total: int) -> None:
@@ -109,17 +121,48 @@ def render_cpu(scene: Scene, shading: str = "phong", *,
         if offset[0] or offset[1]:
             bary = _weights_at_centre(bary, screen[piece], inv_w[piece], offset)
         tri, bary = pieces.in_parent(piece, bary)
+        if drawn is not None:
+            tri = drawn[tri]
 
         if shading == "gouraud":
-            shade = partial(shade_gouraud, scene, faces, lit=light_vertices(scene, faces, tri))
+            shade = partial(shade_gouraud, geom, lit=light_vertices(geom, tri))
         elif shading == "flat":
-            shade = partial(shade_flat, scene, faces, normals=normals)
+            shade = partial(shade_flat, geom)
         else:
-            shade = partial(shade_phong, scene, faces)
+            shade = partial(shade_phong, geom)
         image = np.empty((width * height, 3))
         image[:] = scene.background
+        want_normals = names is not None and "normal" in names
+        normals = np.zeros((width * height, 3)) if want_normals else None
         for start in range(0, len(pixel), SHADE_BATCH):
             part = slice(start, start + SHADE_BATCH)
             image[pixel[part]] = shade(tri[part], bary[part])
-            advance((1 - RASTER_SHARE) * len(pixel[part]) / len(pixel))
+            if normals is not None:
+                normals[pixel[part]] = shading_normals(geom, shading, tri[part], bary[part])
+            advance((1 - RASTER_SHARE) * len(pixel[part]) / max(len(pixel), 1))
+    if names is not None:
+        return Frame(_channels(names, geom, image, normals, pixel, tri, bary))
     return np.clip(image, 0.0, 1.0).astype(np.float32).reshape(height, width, 3)
+
+
+def _channels(names, geom: SceneGeometry, image, normals, pixel, tri, bary) -> Dict[str, np.ndarray]:
+    """The channels of docs/conventions.md section 11 from the visible-surface data: pixel
+    (K,) flat indices, tri (K,) faces and bary (K, 3) their weights."""
+    cam = geom.scene.camera
+    width, height = cam.width, cam.height
+    out = empty_channels(names, height, width)
+    for name in names:
+        flat = out[name].reshape(height * width, -1)
+        if name == "color":
+            flat[:] = np.clip(image, 0.0, 1.0)
+        elif name == "alpha":
+            flat[:] = geom.scene.background_alpha
+            flat[pixel] = 1.0
+        elif name == "depth":
+            points = interpolate(geom.points, geom.faces, tri, bary)
+            flat[pixel, 0] = points @ np.asarray(cam.forward)
+        elif name == "normal":
+            flat[pixel] = normals[pixel]
+        elif name == "object_id":
+            flat[pixel, 0] = geom.face_object[tri]
+    return out

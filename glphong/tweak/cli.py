@@ -83,12 +83,12 @@ def page_lights(scene):
     other kinds (a mesh file's camera-fixed directional rig) gets the world rig around it."""
     from dataclasses import replace
 
-    from ..io import default_lights
+    from ..io import point_light_rig
     from ..scene import PointLight
 
     if all(isinstance(light, PointLight) and light.space == "world" for light in scene.lights):
         return scene
-    return replace(scene, lights=default_lights(scene))
+    return replace(scene, lights=point_light_rig(scene))
 
 
 def cmd_tweak(args) -> int:
