@@ -17,6 +17,8 @@ from .scene import (Camera, DirectionalLight, Material, Mesh, Object, PointLight
                     default_lights)
 from .renderer import BACKENDS, SHADINGS, Renderer, render
 from .io import load_scene, save_png
+from .channels import (colorize, load_depth, load_ids, load_normals, save_depth, save_frame,
+                       save_ids, save_normals)
 from .frame import CHANNELS, Frame
 from .compare import Diff, compare  # rebinds the name `compare` from the module to the function
 
@@ -27,4 +29,6 @@ __all__ = ["BackendUnavailable", "GlphongError", "InvalidTypeError", "InvalidVal
            "SceneFileError", "SceneFileNotFoundError", "ShaderError", "vertex_normals", "Camera",
            "Material", "Mesh", "PointLight", "DirectionalLight", "Object", "Texture", "Scene",
            "default_lights", "transforms", "BACKENDS", "SHADINGS", "Renderer",
-           "render", "load_scene", "save_png", "compare", "Diff", "Frame", "CHANNELS"]
+           "render", "load_scene", "save_png", "compare", "Diff", "Frame", "CHANNELS",
+           "save_depth", "load_depth", "save_normals", "load_normals", "save_ids", "load_ids",
+           "save_frame", "colorize"]

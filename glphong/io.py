@@ -1,4 +1,5 @@
-"""Reading scenes (mesh files, course ``.npy`` scenes) and writing PNG images."""
+"""Reading scenes (mesh files, course ``.npy`` scenes) and writing PNG images; the writers and
+readers of depth, normal and id maps live in `glphong.channels` and are re-exported here."""
 
 from __future__ import annotations
 
@@ -6,13 +7,16 @@ import math
 import os
 import shutil
 import tempfile
-from contextlib import contextmanager
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager, suppress
 from pathlib import Path
-from typing import Iterator, Union
+from typing import BinaryIO, Union
 
 import numpy as np
 
 from . import validate as _v
+from .channels import (colorize, colorize_ids, load_depth, load_ids, load_normals,  # noqa: F401
+                       save_depth, save_frame, save_ids, save_normals)
 from .errors import (GlphongError, InvalidTypeError, InvalidValueError, SceneFileError,
                      SceneFileNotFoundError)
 from .scene import Camera, Material, Mesh, PointLight, Scene
@@ -49,36 +53,57 @@ def encode_png(image: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def save_png(image: np.ndarray, path: PathLike, *, gamma: float | None = None) -> Path:
-    """Write `image` ((H, W, 3) float in [0, 1], or uint8) as an 8-bit RGB PNG at `path`.
+def save_png(image: np.ndarray, path: PathLike, *, gamma: float | None = None,
+             alpha: np.ndarray | None = None, premultiplied: bool = False) -> Path:
+    """Write `image` ((H, W, 3) float in [0, 1], or uint8) as an 8-bit RGB PNG at `path`;
+    an (H, W, 4) image, or one given `alpha` ((H, W) in [0, 1]), as an RGBA PNG
+    (`glphong.channels.rgba_pixels`: straight alpha; `premultiplied` colour is divided back).
 
     Atomic: the file is written beside `path` under a temporary name and renamed into place,
     so a failure leaves neither a partial file nor a stray temporary. `gamma`, if given,
     encodes ``I ** (1 / gamma)`` before quantising; none is applied by default.
     """
-    if not isinstance(path, (str, os.PathLike)):
-        raise InvalidTypeError(f"path: expected a file path, got {type(path).__name__}")
-    path = Path(path)
+    shape: tuple = getattr(image, "shape", ())
+    if alpha is not None or (len(shape) == 3 and shape[2] == 4):
+        from .channels import save_rgba
+        return save_rgba(image, path, alpha=alpha, premultiplied=premultiplied, gamma=gamma)
     pixels = to_uint8(image)  # validates before anything else
     if gamma is not None:
         gamma = _v.real("gamma", gamma, low=0, low_open=True)
         pixels = to_uint8((pixels / 255.0) ** (1.0 / gamma))
+
+    def write(fh: BinaryIO) -> None:
+        fh.write(encode_png(pixels))
+
+    return write_file(path, write, what="PNG")
+
+
+def write_file(path: PathLike, data: bytes | Callable[[BinaryIO], None], *,
+               what: str = "file", name: str = "path") -> Path:
+    """Write `data` (bytes, or ``data(file)`` that writes them) to `path` atomically: beside
+    it under a temporary name, then renamed into place, so a failure leaves neither a partial
+    file nor a stray temporary. OS errors become a `GlphongError` naming `path` and `what`."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise InvalidTypeError(f"{name}: expected a file path, got {type(path).__name__}")
+    path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
-        raise SceneFileNotFoundError(f"{path}: cannot write the PNG, folder {str(folder)!r} does not exist")
+        raise SceneFileNotFoundError(f"{path}: cannot write the {what}, folder {str(folder)!r} "
+                                     f"does not exist")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     try:
         with os.fdopen(fd, "wb") as fh:
-            fh.write(encode_png(pixels))
-        os.chmod(tmp, _new_file_mode(path))  # mkstemp makes 0600; a PNG is an ordinary file
+            if callable(data):
+                data(fh)
+            else:
+                fh.write(data)
+        os.chmod(tmp, _new_file_mode(path))  # mkstemp makes 0600; an image is an ordinary file
         os.replace(tmp, path)
     except BaseException as exc:
-        try:
+        with suppress(OSError):
             os.unlink(tmp)
-        except OSError:
-            pass
         if isinstance(exc, OSError):
-            raise GlphongError(f"{path}: cannot write the PNG: {exc.strerror or exc}") from exc
+            raise GlphongError(f"{path}: cannot write the {what}: {exc.strerror or exc}") from exc
         raise
     return path
 
