@@ -137,7 +137,12 @@ def _png(image, mode: str, *, palette: np.ndarray | None = None,
     from PIL import Image
     from PIL.PngImagePlugin import PngInfo
 
-    picture = Image.fromarray(np.ascontiguousarray(image), mode)
+    image = np.ascontiguousarray(image)
+    if mode == "P":
+        picture = Image.frombytes("P", (image.shape[1], image.shape[0]), image.tobytes())
+    else:
+        picture = Image.fromarray(image)  # uint8 (H, W, 3 | 4) -> RGB | RGBA, uint16 (H, W) -> I;16
+        assert picture.mode == mode, (picture.mode, mode)
     if palette is not None:
         picture.putpalette(np.asarray(palette, np.uint8).tobytes())
     info = PngInfo()
@@ -189,9 +194,11 @@ def rgba_pixels(image, alpha=None, *, premultiplied: bool = False,
         a_f = a / 255.0
     else:
         a_f = np.asarray(a, np.float64)
-        if not np.all(np.isfinite(a_f)) or a_f.min() < 0 or a_f.max() > 1:
-            raise InvalidValueError(f"alpha: expected values in [0, 1], got {np.nanmin(a_f):g} to "
-                                    f"{np.nanmax(a_f):g}")
+        if not np.all(np.isfinite(a_f)):
+            raise InvalidValueError(f"alpha: expected values in [0, 1], got "
+                                    f"{int(np.count_nonzero(~np.isfinite(a_f)))} NaN or infinite value(s)")
+        if a_f.min() < 0 or a_f.max() > 1:
+            raise InvalidValueError(f"alpha: expected values in [0, 1], got {a_f.min():g} to {a_f.max():g}")
     if premultiplied:
         covered = a_f > 0
         floats[covered] = np.clip(floats[covered] / a_f[covered, None], 0.0, 1.0)
