@@ -10,11 +10,12 @@ import argparse
 import sys
 import time
 from dataclasses import replace
-from typing import TYPE_CHECKING, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Optional, Sequence, Tuple, cast
 
 from .errors import GlphongError
 
 if TYPE_CHECKING:
+    from .frame import Frame
     from .scene import Scene
 
 from .renderer import BACKENDS as BACKEND_CHOICES  # noqa: E402  (one list, in renderer.py)
@@ -122,6 +123,41 @@ def apply_overrides(scene, args):
     return replace(scene, camera=cam, material=material, lights=lights, background=background)
 
 
+def add_output_options(p: argparse.ArgumentParser) -> None:
+    """The flags of the channels beyond colour (docs/conventions.md section 11)."""
+    g = p.add_argument_group("channels beyond colour (rendered in the same pass)")
+    g.add_argument("--transparent", action="store_true",
+                   help="transparent background: an RGBA PNG, alpha 0 where nothing is drawn")
+    g.add_argument("--depth", metavar="FILE", help="write the depth map: .npy (float32 world units, "
+                   "inf where nothing), .png (16-bit, scale in the file), or .exr")
+    g.add_argument("--normals", metavar="FILE", help="write the world normals: .png ((n + 1) / 2, "
+                   "black where nothing) or .npy")
+    g.add_argument("--ids", metavar="FILE", help="write the object ids: .png (indexed, id + 1, 0 "
+                   "where nothing) or .npy")
+
+
+def output_channels(scene: Scene, args) -> tuple[Scene, tuple[str, ...] | None]:
+    """(`scene`, transparent where --transparent asks, and the channels to render: None for
+    colour alone). Every output name is checked before anything is rendered."""
+    import numpy as np
+
+    from .channels import DEPTH_SUFFIXES, ID_SUFFIXES, NORMAL_SUFFIXES, check_suffix
+
+    if args.transparent:
+        if args.background is not None:
+            raise GlphongError("--background: expected no background colour with --transparent "
+                               "(the background is left transparent), got one")
+        scene = replace(scene, background=np.zeros(3), background_alpha=0.0)
+    names = ["color"] + (["alpha"] if scene.transparent else [])
+    for flag, channel, suffixes in (("depth", "depth", DEPTH_SUFFIXES),
+                                    ("normals", "normal", NORMAL_SUFFIXES),
+                                    ("ids", "object_id", ID_SUFFIXES)):
+        if getattr(args, flag) is not None:
+            check_suffix(getattr(args, flag), suffixes, f"--{flag}")
+            names.append(channel)
+    return scene, None if names == ["color"] else tuple(names)
+
+
 # -- commands ---------------------------------------------------------------------------------------
 
 def cmd_render(args) -> int:
@@ -130,12 +166,22 @@ def cmd_render(args) -> int:
 
     scene, file_shading = input_scene(args)
     shading = args.shading or file_shading or "phong"
+    scene, outputs = output_channels(scene, args)
     start = time.perf_counter()
     with Renderer(args.backend, shader_dir=args.shaders, samples=args.samples) as renderer:
-        image = renderer.render(scene, shading)
+        if outputs is None:
+            image = renderer.render(scene, shading)
+        else:
+            frame = cast("Frame", renderer.render(scene, shading, outputs=outputs))
         backend = renderer.backend
     elapsed = time.perf_counter() - start
-    save_png(image, args.output)
+    if outputs is None:
+        save_png(image, args.output)
+    else:
+        from .channels import save_frame
+        save_frame(frame, args.output, depth=args.depth, normals=args.normals, ids=args.ids,
+                   premultiplied=not scene.background.any())  # colour over black is premultiplied
+        image = frame.color
     h, w = image.shape[:2]
     print(f"{args.output}: {w}x{h} {shading} on {backend} in {elapsed * 1000:.0f} ms")
     return 0
@@ -185,6 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=int, default=1, metavar="N",
                    help="multisample anti-aliasing on the GPU, e.g. 4 (default 1: off)")
     add_scene_options(p)
+    add_output_options(p)
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("info", help="what each backend gives on this machine")

@@ -1,9 +1,11 @@
 """Image comparison (CONVENTIONS 6): max and mean absolute difference, PSNR, the fraction of
-pixels over a tolerance, and a heat map of where two images differ."""
+pixels over a tolerance, and a heat map of where two images differ; and the agreement of the
+channels beyond colour (CONVENTIONS 11: `compare_channels`)."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -103,3 +105,68 @@ def _image(name: str, img) -> np.ndarray:
     raw = _v.to_numpy(name, img, "an image of shape (H, W, 3)")
     arr = _v.as_array(name, raw, (-1, -1, 3))
     return arr / 255.0 if raw.dtype == np.uint8 else arr
+
+
+# -- channels beyond colour (docs/conventions.md section 11) -------------------------------------------
+
+#: Per-pixel tolerance of each channel against the oracle (CONVENTIONS 11): alpha equal as an
+#: 8-bit PNG holds it, ids exactly, depth relative, normal per component.
+CHANNEL_TOLERANCES = {"alpha": 0.5 / 255, "object_id": 0.0, "depth": 1e-4, "normal": 1e-3}
+#: CONVENTIONS 11: each channel agrees on at least 99.5% of its pixels.
+CHANNEL_MIN_SHARE = 0.995
+
+
+@dataclass(frozen=True)
+class ChannelAgreement:
+    """How far one channel of two frames agrees. `share`: the fraction of the `pixels`
+    measured whose difference is within `tol` (alpha and object_id: every pixel; depth and
+    normal: the pixels drawn in both frames); `worst`: the largest difference there (depth:
+    relative; normal: largest component; object_id: 1 where any id differs)."""
+
+    channel: str
+    share: float
+    worst: float
+    tol: float
+    pixels: int
+
+    def ok(self, min_share: float = CHANNEL_MIN_SHARE) -> bool:
+        return self.share >= min_share
+
+    def summary(self) -> str:
+        where = "of pixels" if self.channel in ("alpha", "object_id") else "of pixels drawn in both"
+        if self.channel == "object_id":
+            return f"equal on {100 * self.share:.3f}% {where}"
+        if self.channel == "alpha":
+            return (f"equal (within {self.tol * 255:g}/255) on {100 * self.share:.3f}% {where}, "
+                    f"max {self.worst:.3g}")
+        rel = " relative" if self.channel == "depth" else ""
+        return (f"within {self.tol:g}{rel} on {100 * self.share:.3f}% {where} ({self.pixels}), "
+                f"max {self.worst:.3g}")
+
+
+def compare_channels(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray]) -> dict[str, ChannelAgreement]:
+    """The agreement of every channel beyond colour that frames `a` and `b` (a `glphong.Frame`
+    or a mapping of channel arrays, e.g. GPU and oracle) both have, by channel name, in the
+    order alpha, depth, normal, object_id."""
+    out: dict[str, ChannelAgreement] = {}
+    for name in ("alpha", "depth", "normal", "object_id"):
+        if name not in a or name not in b:
+            continue
+        x, y = np.asarray(a[name]), np.asarray(b[name])
+        if x.shape != y.shape:
+            raise InvalidValueError(f"b: expected {name} of shape {x.shape} like a's, got {y.shape}")
+        tol = CHANNEL_TOLERANCES[name]
+        if name == "alpha":
+            err = np.abs(x.astype(np.float64) - y)
+        elif name == "object_id":
+            err = (x != y).astype(np.float64)
+        elif name == "depth":
+            both = np.isfinite(x) & np.isfinite(y)
+            err = np.abs(x[both].astype(np.float64) - y[both]) / np.maximum(np.abs(y[both]), 1e-30)
+        else:
+            both = x.any(axis=2) & y.any(axis=2)
+            err = np.abs(x[both].astype(np.float64) - y[both]).max(axis=1)
+        n = int(err.size)
+        share = float(np.count_nonzero(err <= tol + 1e-12) / n) if n else 1.0
+        out[name] = ChannelAgreement(name, share, float(err.max()) if n else 0.0, tol, n)
+    return out

@@ -1,5 +1,6 @@
 """``glphong compare``: one scene rendered on the GPU and by the CPU oracle, the figures
-printed and GPU | CPU | heat map written side by side (CONVENTIONS 6)."""
+printed and GPU | CPU | heat map written side by side (CONVENTIONS 6); the channels beyond
+colour (alpha, depth, normal, object id) are measured against CONVENTIONS 11 too."""
 
 from __future__ import annotations
 
@@ -29,33 +30,39 @@ def register(subparsers) -> None:
     p.add_argument("--tol", type=float, default=DEFAULT_TOL_STEPS, metavar="STEPS",
                    help="per-pixel tolerance in 1/255 steps (default 2)")
     p.add_argument("--max-frac", type=float, default=DEFAULT_MAX_FRAC, metavar="F",
-                   help="largest fraction of pixels allowed over the tolerance (default 0.005)")
+                   help="largest fraction of pixels allowed over the tolerance, in colour and "
+                   "in each other channel (default 0.005)")
     p.add_argument("--check", action="store_true",
-                   help="exit with status 1 when more pixels than --max-frac are over --tol")
+                   help="exit with status 1 when more pixels than --max-frac are over --tol, or "
+                   "over a channel's tolerance")
     add_scene_options(p)
     p.set_defaults(func=cmd_compare)
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from .cli import input_scene
-    from .compare import compare, side_by_side
-    from .cpu import render_cpu
+    from .compare import compare, compare_channels, side_by_side
+    from .frame import CHANNELS
     from .io import save_png
 
     scene, file_shading = input_scene(args)
     shading = args.shading or file_shading or "phong"
     from .renderer import Renderer
 
+    outputs = tuple(CHANNELS)  # every channel, each renderer in one pass
     # Never the CPU fallback for the GPU side: that would compare the oracle with itself.
     with Renderer(args.backend, cpu_fallback=False) as renderer:
         start = time.perf_counter()
-        gpu = renderer.render(scene, shading)
+        gpu_frame = renderer.render(scene, shading, outputs=outputs)
         gpu_s = time.perf_counter() - start
         info = renderer.info
-    start = time.perf_counter()
-    cpu = render_cpu(scene, shading)
-    cpu_s = time.perf_counter() - start
+    with Renderer("cpu") as oracle:
+        start = time.perf_counter()
+        cpu_frame = oracle.render(scene, shading, outputs=outputs)
+        cpu_s = time.perf_counter() - start
+    gpu, cpu = gpu_frame["color"], cpu_frame["color"]
     diff = compare(gpu, cpu)
+    channels = compare_channels(gpu_frame, cpu_frame)
     save_png(side_by_side(gpu, cpu, diff), args.output)
 
     tol = args.tol / 255
@@ -70,4 +77,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
     print(f"psnr      {diff.psnr:.2f} dB")
     print(f"over {args.tol:g}/255: {100 * frac:.3f}% of pixels (limit {100 * args.max_frac:.2f}%): "
           f"{'within' if ok else 'OVER'}")
+    for name, agreement in channels.items():  # CONVENTIONS 11
+        within = agreement.ok(1 - args.max_frac)
+        ok = ok and within
+        print(f"{name:<9} {agreement.summary()} (limit {100 * (1 - args.max_frac):.2f}%): "
+              f"{'within' if within else 'OVER'}")
     return 0 if ok or not args.check else 1
