@@ -57,8 +57,8 @@ UNCOVERED_GREY = (0.82, 0.82, 0.82)
 
 # -- checking arguments -----------------------------------------------------------------------------
 
-def _suffix(path: PathLike, suffixes: Sequence[str], name: str = "path") -> str:
-    """`path`'s suffix (lower case), which must be one of `suffixes`."""
+def check_suffix(path: PathLike, suffixes: Sequence[str], name: str = "path") -> str:
+    """`path`'s suffix (lower case), which must be one of `suffixes`; errors name `name`."""
     if not isinstance(path, (str, os.PathLike)):
         raise InvalidTypeError(f"{name}: expected a file path, got {describe(path)}")
     suffix = Path(os.fspath(path)).suffix.lower()
@@ -251,7 +251,7 @@ def save_depth(depth, path: PathLike, *, scale: float | None = None) -> Path:
       ``glphong:depth_scale``. Read it back with `load_depth` (depth = value / scale);
     - ``.exr``: one float32 channel ``Z`` as is (needs the OpenEXR package: glphong[exr]).
     """
-    suffix = _suffix(path, DEPTH_SUFFIXES)
+    suffix = check_suffix(path, DEPTH_SUFFIXES)
     arr = _depth(depth)
     if suffix == ".npy":
         return _write(path, _npy(arr), "depth map")
@@ -271,7 +271,7 @@ def save_normals(normal, path: PathLike) -> Path:
     """Write a normal map ((H, W, 3) unit world normals, 0 where nothing is drawn) at `path`:
     ``.png`` 8-bit RGB of ``round(255 * (n + 1) / 2)``, (0, 0, 0) where the normal is 0;
     ``.npy`` float32 as is. `load_normals` reads either back."""
-    suffix = _suffix(path, NORMAL_SUFFIXES)
+    suffix = check_suffix(path, NORMAL_SUFFIXES)
     arr = _normals(normal)
     if suffix == ".npy":
         return _write(path, _npy(arr), "normal map")
@@ -285,7 +285,7 @@ def save_ids(ids, path: PathLike) -> Path:
     drawn) at `path`: ``.png`` holding ``id + 1`` (0 = nothing drawn), an indexed PNG whose
     palette is `id_colors` (black where nothing) while every id is below 255, else 16-bit
     greyscale (ids up to 65534); ``.npy`` int32 as is. `load_ids` reads either back."""
-    suffix = _suffix(path, ID_SUFFIXES)
+    suffix = check_suffix(path, ID_SUFFIXES)
     arr = _ids(ids)
     if suffix == ".npy":
         if arr.max() > np.iinfo(np.int32).max:
@@ -369,7 +369,7 @@ def load_depth(path: PathLike, *, scale: float | None = None) -> np.ndarray:
     a given `scale` overrides the chunk."""
     from . import validate as _v
 
-    suffix = _suffix(path, DEPTH_SUFFIXES)
+    suffix = check_suffix(path, DEPTH_SUFFIXES)
     if suffix == ".npy":
         return _checked(path, _depth, _read_npy(path, "depth"))
     if suffix == ".exr":
@@ -408,7 +408,7 @@ def load_depth(path: PathLike, *, scale: float | None = None) -> np.ndarray:
 def load_normals(path: PathLike) -> np.ndarray:
     """The normal map `save_normals` wrote at `path`: (H, W, 3) float32 unit normals
     (renormalised after the PNG's 8-bit rounding, within about 0.006), 0 where nothing."""
-    suffix = _suffix(path, NORMAL_SUFFIXES)
+    suffix = check_suffix(path, NORMAL_SUFFIXES)
     if suffix == ".npy":
         return _checked(path, _normals, _read_npy(path, "normal"))
     pixels, mode, _ = _read_png(path, "normal")
@@ -425,7 +425,7 @@ def load_normals(path: PathLike) -> np.ndarray:
 
 def load_ids(path: PathLike) -> np.ndarray:
     """The object-id map `save_ids` wrote at `path`: (H, W) int32, -1 where nothing."""
-    suffix = _suffix(path, ID_SUFFIXES)
+    suffix = check_suffix(path, ID_SUFFIXES)
     if suffix == ".npy":
         return _checked(path, _ids, _read_npy(path, "id")).astype(np.int32)
     pixels, mode, _ = _read_png(path, "id")
@@ -508,7 +508,6 @@ def save_frame(frame: Mapping[str, np.ndarray], path: PathLike | None = None, *,
     if path is not None:
         from .io import save_png
         _need(frame, "color", "path")
-        _suffix(path, (".png",))
         jobs.append(partial(save_png, frame["color"], path, alpha=frame.get("alpha"),
                             premultiplied=premultiplied))
     for target, channel, suffixes, writer, arg in (
@@ -517,7 +516,7 @@ def save_frame(frame: Mapping[str, np.ndarray], path: PathLike | None = None, *,
             (ids, "object_id", ID_SUFFIXES, save_ids, "ids")):
         if target is not None:
             _need(frame, channel, arg)
-            _suffix(target, suffixes, arg)
+            check_suffix(target, suffixes, arg)
             jobs.append(partial(writer, frame[channel], target))
     return tuple(job() for job in jobs)
 

@@ -221,7 +221,8 @@ def test_id_png_is_indexed_holding_id_plus_1(tmp_path):
         rgb = np.asarray(im.convert("RGB"))
     assert np.array_equal(values, ids + 1)
     assert np.all(rgb[ids == -1] == 0)
-    assert np.array_equal(rgb[3, 3], channels.id_colors(8)[0]) and np.array_equal(rgb[1, 11], channels.id_colors(8)[7])
+    palette = channels.id_colors(8)
+    assert np.array_equal(rgb[3, 3], palette[0]) and np.array_equal(rgb[1, 11], palette[7])
     back = glphong.load_ids(path)
     assert back.dtype == np.int32 and np.array_equal(back, ids)
 
