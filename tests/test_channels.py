@@ -358,3 +358,19 @@ def test_readers_name_the_file(tmp_path):
     np.save(tmp_path / "neg.npy", np.full((2, 2), -1.0))
     with pytest.raises(glphong.SceneFileError, match="neg.npy: depth: expected distances"):
         glphong.load_depth(tmp_path / "neg.npy")
+
+
+def test_readme_reads_the_files_back_by_hand_as_the_readers_do(tmp_path, monkeypatch):
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    block = next(b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "depth_scale" in b)
+    monkeypatch.chdir(tmp_path)
+    frame = _frame()
+    glphong.save_depth(frame.depth, "depth.png")
+    glphong.save_ids(frame.object_id, "ids.png")
+    names = {"np": np}
+    exec(block, names)
+    assert np.array_equal(names["depth"].astype(np.float32), glphong.load_depth("depth.png"))
+    assert np.array_equal(names["ids"], frame.object_id)
