@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from typing import cast
 
 from .gpu.context import GL_BACKENDS
 
@@ -42,7 +43,7 @@ def register(subparsers) -> None:
 def cmd_compare(args: argparse.Namespace) -> int:
     from .cli import input_scene
     from .compare import compare, compare_channels, side_by_side
-    from .frame import CHANNELS
+    from .frame import CHANNELS, Frame
     from .io import save_png
 
     scene, file_shading = input_scene(args)
@@ -53,12 +54,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
     # Never the CPU fallback for the GPU side: that would compare the oracle with itself.
     with Renderer(args.backend, cpu_fallback=False) as renderer:
         start = time.perf_counter()
-        gpu_frame = renderer.render(scene, shading, outputs=outputs)
+        gpu_frame = cast(Frame, renderer.render(scene, shading, outputs=outputs))
         gpu_s = time.perf_counter() - start
         info = renderer.info
     with Renderer("cpu") as oracle:
         start = time.perf_counter()
-        cpu_frame = oracle.render(scene, shading, outputs=outputs)
+        cpu_frame = cast(Frame, oracle.render(scene, shading, outputs=outputs))
         cpu_s = time.perf_counter() - start
     gpu, cpu = gpu_frame["color"], cpu_frame["color"]
     diff = compare(gpu, cpu)
