@@ -175,15 +175,16 @@ def cmd_render(args) -> int:
             frame = cast("Frame", renderer.render(scene, shading, outputs=outputs))
         backend = renderer.backend
     elapsed = time.perf_counter() - start
+    written: Sequence = [args.output]
     if outputs is None:
         save_png(image, args.output)
     else:
         from .channels import save_frame
-        save_frame(frame, args.output, depth=args.depth, normals=args.normals, ids=args.ids,
-                   premultiplied=not scene.background.any())  # colour over black is premultiplied
+        written = save_frame(frame, args.output, depth=args.depth, normals=args.normals, ids=args.ids,
+                             premultiplied=not scene.background.any())  # over black: premultiplied
         image = frame.color
     h, w = image.shape[:2]
-    print(f"{args.output}: {w}x{h} {shading} on {backend} in {elapsed * 1000:.0f} ms")
+    print(f"{', '.join(map(str, written))}: {w}x{h} {shading} on {backend} in {elapsed * 1000:.0f} ms")
     return 0
 
 

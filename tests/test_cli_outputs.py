@@ -76,7 +76,7 @@ def test_every_channel_in_one_render_call(fake_render, tmp_path, capsys):
     depth = glphong.load_depth(tmp_path / "d.png")
     assert np.all(depth[ids == 0] == 2.5) and np.all(np.isinf(depth[ids == -1]))
     assert np.array_equal(np.asarray(Image.open(tmp_path / "n.png"))[10, 15], [128, 128, 255])
-    assert "40x30" in capsys.readouterr().out
+    assert "c.png, " in (printed := capsys.readouterr().out) and "i.png: 40x30" in printed
 
 
 def test_one_channel_at_a_time_and_colour_alone(fake_render, tmp_path, capsys):
