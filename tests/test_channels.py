@@ -374,3 +374,25 @@ def test_readme_reads_the_files_back_by_hand_as_the_readers_do(tmp_path, monkeyp
     exec(block, names)
     assert np.array_equal(names["depth"].astype(np.float32), glphong.load_depth("depth.png"))
     assert np.array_equal(names["ids"], frame.object_id)
+
+
+@pytest.mark.parametrize("write, name", [
+    (lambda p: glphong.save_depth(_depth_map(), p), "d.png"),
+    (lambda p: glphong.save_depth(_depth_map(), p), "d.npy"),
+    (lambda p: glphong.save_normals(_sphere_normals(5)[0], p), "n.png"),
+    (lambda p: glphong.save_ids(np.zeros((3, 3), int), p), "i.png"),
+    (lambda p: glphong.save_png(np.zeros((3, 3, 4)), p), "c.png"),
+])
+def test_a_failed_write_leaves_the_old_file_whole_and_no_temporary(tmp_path, monkeypatch, write, name):
+    import os
+
+    target = tmp_path / name
+    target.write_bytes(b"old")
+
+    def full(src, dst):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", full)
+    with pytest.raises(glphong.GlphongError, match=f"{name}: cannot write the .*No space left"):
+        write(target)
+    assert target.read_bytes() == b"old" and [p.name for p in tmp_path.iterdir()] == [name]
