@@ -24,7 +24,15 @@ from typing import Union
 
 import numpy as np
 
-from .errors import GlphongError, InvalidTypeError, InvalidValueError, describe
+from . import validate as _v
+from .errors import (
+    GlphongError,
+    InvalidTypeError,
+    InvalidValueError,
+    SceneFileError,
+    SceneFileNotFoundError,
+    describe,
+)
 
 PathLike = Union[str, os.PathLike]
 
@@ -166,7 +174,6 @@ def rgba_pixels(image, alpha=None, *, premultiplied: bool = False,
     colour is already multiplied by alpha (what a renderer gives over a black transparent
     background); it is divided back, as a PNG holds straight alpha. `gamma` encodes the colour
     as ``I ** (1 / gamma)``; alpha is never gamma-encoded."""
-    from . import validate as _v
     from .io import to_uint8
 
     arr = _v.to_numpy("image", image, "an image of shape (H, W, 3) or (H, W, 4)")
@@ -221,7 +228,6 @@ def depth_scale(depth, scale: float | None = None) -> float:
     """The scale (counts per world unit) of a 16-bit depth PNG of `depth`: `scale` if given
     (checked to fit), else the largest power of ten at which the farthest drawn point fits
     in 16 bits (1000 for a far point between 6.6 and 65.5 units)."""
-    from . import validate as _v
 
     arr = _depth(depth)
     finite = arr[np.isfinite(arr)]
@@ -331,26 +337,22 @@ def _read_png(path: PathLike, what: str):
 
     p = Path(os.fspath(path))
     if not p.is_file():
-        from .errors import SceneFileNotFoundError
         raise SceneFileNotFoundError(f"{p}: no such file")
     try:
         with Image.open(p) as picture:
             picture.load()
             return np.asarray(picture), picture.mode, dict(getattr(picture, "text", {}))
     except (OSError, ValueError) as exc:
-        from .errors import SceneFileError
         raise SceneFileError(f"{p}: not a readable {what} PNG ({exc})") from None
 
 
 def _read_npy(path: PathLike, what: str) -> np.ndarray:
     p = Path(os.fspath(path))
     if not p.is_file():
-        from .errors import SceneFileNotFoundError
         raise SceneFileNotFoundError(f"{p}: no such file")
     try:
         return np.load(p, allow_pickle=False)
     except (OSError, ValueError) as exc:
-        from .errors import SceneFileError
         raise SceneFileError(f"{p}: not a readable {what} .npy file ({exc})") from None
 
 
@@ -359,7 +361,6 @@ def _checked(path: PathLike, check: Callable[[np.ndarray], np.ndarray], arr: np.
     try:
         return check(arr)
     except GlphongError as exc:
-        from .errors import SceneFileError
         raise SceneFileError(f"{os.fspath(path)}: {exc}") from None
 
 
@@ -367,7 +368,6 @@ def load_depth(path: PathLike, *, scale: float | None = None) -> np.ndarray:
     """The depth map `save_depth` wrote at `path`: (H, W) float32 world units, inf where
     nothing is drawn. A PNG without glphong's scale chunk needs `scale` (counts per unit);
     a given `scale` overrides the chunk."""
-    from . import validate as _v
 
     suffix = check_suffix(path, DEPTH_SUFFIXES)
     if suffix == ".npy":
@@ -383,12 +383,10 @@ def load_depth(path: PathLike, *, scale: float | None = None) -> np.ndarray:
         except GlphongError:
             raise
         except Exception as exc:  # OpenEXR raises RuntimeError and others for a bad file
-            from .errors import SceneFileError
             raise SceneFileError(f"{os.fspath(path)}: not a readable depth .exr ({exc})") from None
         return _checked(path, _depth, z)
     pixels, mode, text = _read_png(path, "depth")
     if pixels.ndim != 2 or mode not in ("I;16", "I;16B", "I", "L"):
-        from .errors import SceneFileError
         raise SceneFileError(f"{os.fspath(path)}: expected a greyscale depth PNG, got mode {mode}")
     if scale is None:
         if DEPTH_SCALE_KEY not in text:
@@ -397,7 +395,6 @@ def load_depth(path: PathLike, *, scale: float | None = None) -> np.ndarray:
         try:
             scale = float(text[DEPTH_SCALE_KEY])
         except ValueError:
-            from .errors import SceneFileError
             raise SceneFileError(f"{os.fspath(path)}: {DEPTH_SCALE_KEY} is not a number: "
                                  f"{text[DEPTH_SCALE_KEY]!r}") from None
     scale = _v.real("scale", scale, low=0, low_open=True)
@@ -413,7 +410,6 @@ def load_normals(path: PathLike) -> np.ndarray:
         return _checked(path, _normals, _read_npy(path, "normal"))
     pixels, mode, _ = _read_png(path, "normal")
     if mode != "RGB":
-        from .errors import SceneFileError
         raise SceneFileError(f"{os.fspath(path)}: expected an RGB normal PNG, got mode {mode}")
     n = pixels.astype(np.float64) / 127.5 - 1.0
     length = np.linalg.norm(n, axis=2, keepdims=True)
@@ -430,7 +426,6 @@ def load_ids(path: PathLike) -> np.ndarray:
         return _checked(path, _ids, _read_npy(path, "id")).astype(np.int32)
     pixels, mode, _ = _read_png(path, "id")
     if pixels.ndim != 2 or mode not in ("P", "L", "I;16", "I;16B", "I"):
-        from .errors import SceneFileError
         raise SceneFileError(f"{os.fspath(path)}: expected an indexed or greyscale id PNG, got "
                              f"mode {mode}")
     return pixels.astype(np.int32) - 1
@@ -473,7 +468,6 @@ def colorize(depth, *, near: float | None = None, far: float | None = None,
     [0, 1], viridis from light yellow at `near` to dark blue-purple at `far` (defaults: the
     nearest and farthest drawn points; depths beyond are clamped), `background` where nothing
     is drawn."""
-    from . import validate as _v
 
     arr = _depth(depth).astype(np.float64)
     covered = np.isfinite(arr)
