@@ -510,7 +510,8 @@ def save_frame(frame: Mapping[str, np.ndarray], path: PathLike | None = None, *,
             (ids, "object_id", ID_SUFFIXES, save_ids, "ids")):
         if target is not None:
             _need(frame, channel, arg)
-            check_suffix(target, suffixes, arg)
+            if check_suffix(target, suffixes, arg) == ".exr":
+                _openexr()
             jobs.append(partial(writer, frame[channel], target))
     return tuple(job() for job in jobs)
 

@@ -396,3 +396,15 @@ def test_a_failed_write_leaves_the_old_file_whole_and_no_temporary(tmp_path, mon
     with pytest.raises(glphong.GlphongError, match=f"{name}: cannot write the .*No space left"):
         write(target)
     assert target.read_bytes() == b"old" and [p.name for p in tmp_path.iterdir()] == [name]
+
+
+def test_exr_without_openexr_is_a_clear_error_before_anything_is_written(tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "OpenEXR", None)  # import OpenEXR now raises ImportError
+    with pytest.raises(glphong.GlphongError,
+                       match=r"needs the OpenEXR package \(pip install 'glphong\[exr\]'\)"):
+        glphong.save_depth(_depth_map(), tmp_path / "d.exr")
+    with pytest.raises(glphong.GlphongError, match="needs the OpenEXR package"):
+        glphong.save_frame(_frame(), tmp_path / "c.png", depth=tmp_path / "d.exr")
+    assert list(tmp_path.iterdir()) == []
