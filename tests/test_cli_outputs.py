@@ -168,3 +168,19 @@ def test_compare_reports_every_channel(tmp_path):
     for name in ("alpha", "depth", "normal", "object_id"):
         line = next(s for s in r.stdout.splitlines() if s.startswith(name))
         assert line.endswith("within"), line
+
+
+@needs_outputs
+def test_the_readme_picture_script_shows_five_objects(tmp_path):
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parent.parent / "demo" / "outputs.py"
+    out = tmp_path / "sheet.png"
+    r = subprocess.run([sys.executable, script, "-o", out, "--size", "160x120", "--samples", "1"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    pic = np.asarray(Image.open(out))
+    assert pic.shape == (120, 640, 3)
+    ids = pic[:, 480:].reshape(-1, 3)
+    colours = {tuple(c) for c in ids}
+    assert (0, 0, 0) in colours and len(colours) == 6  # nothing drawn + five objects
