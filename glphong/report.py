@@ -6,9 +6,14 @@ from __future__ import annotations
 
 import argparse
 import time
-from typing import cast
+from typing import TYPE_CHECKING, cast
 
 from .gpu.context import GL_BACKENDS
+
+if TYPE_CHECKING:
+    from .compare import ChannelAgreement
+    from .frame import Frame
+    from .scene import Scene
 
 #: CONVENTIONS 6: at least 99.5% of pixels within 2/255.
 DEFAULT_TOL_STEPS = 2.0
@@ -31,8 +36,7 @@ def register(subparsers) -> None:
     p.add_argument("--tol", type=float, default=DEFAULT_TOL_STEPS, metavar="STEPS",
                    help="per-pixel tolerance in 1/255 steps (default 2)")
     p.add_argument("--max-frac", type=float, default=DEFAULT_MAX_FRAC, metavar="F",
-                   help="largest fraction of pixels allowed over the tolerance, in colour and "
-                   "in each other channel (default 0.005)")
+                   help="largest fraction of pixels allowed over the tolerance (default 0.005)")
     p.add_argument("--check", action="store_true",
                    help="exit with status 1 when more pixels than --max-frac are over --tol, or "
                    "over a channel's tolerance")
@@ -42,28 +46,24 @@ def register(subparsers) -> None:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from .cli import input_scene
-    from .compare import compare, compare_channels, side_by_side
-    from .frame import CHANNELS, Frame
+    from .compare import compare, side_by_side
+    from .cpu import render_cpu
     from .io import save_png
 
     scene, file_shading = input_scene(args)
     shading = args.shading or file_shading or "phong"
     from .renderer import Renderer
 
-    outputs = tuple(CHANNELS)  # every channel, each renderer in one pass
     # Never the CPU fallback for the GPU side: that would compare the oracle with itself.
     with Renderer(args.backend, cpu_fallback=False) as renderer:
         start = time.perf_counter()
-        gpu_frame = cast(Frame, renderer.render(scene, shading, outputs=outputs))
+        gpu = renderer.render(scene, shading)
         gpu_s = time.perf_counter() - start
         info = renderer.info
-    with Renderer("cpu") as oracle:
-        start = time.perf_counter()
-        cpu_frame = cast(Frame, oracle.render(scene, shading, outputs=outputs))
-        cpu_s = time.perf_counter() - start
-    gpu, cpu = gpu_frame["color"], cpu_frame["color"]
+    start = time.perf_counter()
+    cpu = render_cpu(scene, shading)
+    cpu_s = time.perf_counter() - start
     diff = compare(gpu, cpu)
-    channels = compare_channels(gpu_frame, cpu_frame)
     save_png(side_by_side(gpu, cpu, diff), args.output)
 
     tol = args.tol / 255
@@ -78,9 +78,25 @@ def cmd_compare(args: argparse.Namespace) -> int:
     print(f"psnr      {diff.psnr:.2f} dB")
     print(f"over {args.tol:g}/255: {100 * frac:.3f}% of pixels (limit {100 * args.max_frac:.2f}%): "
           f"{'within' if ok else 'OVER'}")
-    for name, agreement in channels.items():  # CONVENTIONS 11
+    for name, agreement in channel_agreement(scene, shading, args.backend).items():
         within = agreement.ok(1 - args.max_frac)
         ok = ok and within
         print(f"{name:<9} {agreement.summary()} (limit {100 * (1 - args.max_frac):.2f}%): "
               f"{'within' if within else 'OVER'}")
     return 0 if ok or not args.check else 1
+
+
+def channel_agreement(scene: Scene, shading: str, backend: str = "auto") -> dict[str, ChannelAgreement]:
+    """{channel: `glphong.compare.ChannelAgreement`} of alpha, depth, normal and object id of
+    `scene` drawn by the GL `backend` against the oracle (CONVENTIONS 11). One sample a pixel,
+    where the oracle defines those channels, whatever the colour comparison uses; a pass of
+    its own on each side, so the colour figures are those of the plain colour render."""
+    from .compare import compare_channels
+    from .renderer import Renderer
+
+    outputs = ("alpha", "depth", "normal", "object_id")
+    with Renderer(backend, cpu_fallback=False) as renderer:
+        gpu = renderer.render(scene, shading, outputs=outputs)
+    with Renderer("cpu") as oracle:
+        cpu = oracle.render(scene, shading, outputs=outputs)
+    return compare_channels(cast(Frame, gpu), cast(Frame, cpu))
