@@ -99,4 +99,4 @@ def channel_agreement(scene: Scene, shading: str, backend: str = "auto") -> dict
         gpu = renderer.render(scene, shading, outputs=outputs)
     with Renderer("cpu") as oracle:
         cpu = oracle.render(scene, shading, outputs=outputs)
-    return compare_channels(cast(Frame, gpu), cast(Frame, cpu))
+    return compare_channels(cast("Frame", gpu), cast("Frame", cpu))
