@@ -16,6 +16,7 @@ from PIL import Image
 
 import glphong
 from glphong import cli
+from glphong import cpu as cpu_module
 from glphong.compare import compare_channels
 from glphong.frame import Frame, empty_channels
 
@@ -42,7 +43,8 @@ def fake_render(monkeypatch):
                       "background_alpha": scene.background_alpha})
         h, w = 30, 40
         ch = empty_channels(outputs or ("color",), h, w, scene.background)
-        ch["color"][8:20, 10:30] = (0.4, 0.2, 0.1) if "alpha" in ch else (0.8, 0.4, 0.2)
+        if "color" in ch:
+            ch["color"][8:20, 10:30] = (0.4, 0.2, 0.1) if "alpha" in ch else (0.8, 0.4, 0.2)
         if "alpha" in ch:
             ch["alpha"][8:20, 10:30] = 0.5  # a half-covered (multisampled) square, premultiplied
         if "depth" in ch:
@@ -54,6 +56,9 @@ def fake_render(monkeypatch):
         return ch["color"] if outputs is None else Frame(ch)
 
     monkeypatch.setattr(glphong.Renderer, "render", render)
+    # glphong compare's colour side calls the oracle directly
+    monkeypatch.setattr(cpu_module, "render_cpu",
+                        lambda scene, shading="phong", **kw: render(None, scene, shading, **kw))
     return calls
 
 
@@ -102,6 +107,36 @@ def test_bad_output_flags_are_one_line_before_any_rendering(fake_render, tmp_pat
     err = capsys.readouterr().err
     assert rc == 1 and message in err and len(err.strip().splitlines()) == 1
     assert fake_render == [] and list(tmp_path.iterdir()) == []
+
+
+def test_compare_prints_and_checks_every_channel(fake_render, gpu_renderer, tmp_path, capsys):
+    rc = cli.main(["compare", "-o", str(tmp_path / "r.png"), "--check"])
+    out, err = capsys.readouterr()
+    assert rc == 0, out + err
+    channels = ("alpha", "depth", "normal", "object_id")
+    assert [c["outputs"] for c in fake_render] == [None, None, channels, channels]  # colour, then channels
+    for name in ("alpha", "depth", "normal", "object_id"):
+        line = next(s for s in out.splitlines() if s.startswith(name))
+        assert "100.000%" in line and line.endswith("within"), line
+
+
+def test_compare_check_fails_on_a_channel_alone(fake_render, gpu_renderer, tmp_path, capsys, monkeypatch):
+    render = glphong.Renderer.render
+
+    def ids_off_on_the_gpu(self, scene, shading="phong", *, outputs=None, **kw):
+        result = render(self, scene, shading, outputs=outputs, **kw)
+        if outputs is not None and self.backend != "cpu":
+            ids = result.object_id.copy()
+            ids[ids == 0] = 1  # every drawn pixel gets another object's id
+            result = Frame({**result, "object_id": ids})
+        return result
+
+    monkeypatch.setattr(glphong.Renderer, "render", ids_off_on_the_gpu)
+    rc = cli.main(["compare", "-o", str(tmp_path / "r.png"), "--check"])
+    out = capsys.readouterr().out
+    assert rc == 1
+    assert "over 2/255: 0.000% of pixels (limit 0.50%): within" in out
+    assert next(s for s in out.splitlines() if s.startswith("object_id")).endswith("OVER")
 
 
 # -- compare_channels -----------------------------------------------------------------------------
