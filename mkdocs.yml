@@ -51,6 +51,7 @@ nav:
   - Getting started: getting-started.md
   - Conventions: conventions.md
   - Scenes of objects: scenes.md
+  - Outputs beyond colour: outputs.md
   - Commands:
       - render: commands/render.md
       - info: commands/info.md

@@ -21,6 +21,8 @@ from .io import frame, load_mesh, save_image, save_png
 from .loader import load_scene
 from .notebook import scene_repr_png as _scene_repr_png, show
 from .frames import CHANNELS, Frame
+from .channels import (colorize, load_depth, load_ids, load_normals, save_depth, save_frame,
+                       save_ids, save_normals)
 from .compare import Diff, compare  # rebinds the name `compare` from the module to the function
 
 __version__ = "0.1.0"
@@ -35,4 +37,6 @@ __all__ = ["BackendUnavailable", "EmptyImageWarning", "GlphongError", "GlphongWa
            "ShaderError", "vertex_normals", "Camera", "Material", "Mesh", "PointLight",
            "DirectionalLight", "Object", "Texture", "Scene", "default_lights", "transforms",
            "BACKENDS", "SHADINGS", "Renderer", "render", "frame", "load_mesh", "load_scene",
-           "save_image", "save_png", "show", "compare", "Diff", "Frame", "CHANNELS"]
+           "save_image", "save_png", "show", "compare", "Diff", "Frame", "CHANNELS",
+           "save_depth", "load_depth", "save_normals", "load_normals", "save_ids", "load_ids",
+           "save_frame", "colorize"]

@@ -12,7 +12,8 @@ import re
 import sys
 import time
 import warnings
-from typing import Optional, Sequence
+from dataclasses import replace
+from typing import TYPE_CHECKING, Optional, Sequence, cast
 
 import numpy as np
 
@@ -21,6 +22,49 @@ from .errors import GlphongError
 from .options import (BACKEND_CHOICES, add_scene_options, apply_overrides, crease_arg,  # noqa: F401
                       input_scene, light_arg, output_arg, positive_arg, quality_arg, scene_from_args,
                       size_arg, sun_arg, vec3_arg)
+
+if TYPE_CHECKING:
+    from .frames import Frame
+    from .scene import Scene
+
+
+def add_output_options(p: argparse.ArgumentParser) -> None:
+    """The flags of the channels beyond colour (docs/conventions.md section 11)."""
+    g = p.add_argument_group("channels beyond colour (rendered in the same pass)")
+    g.add_argument("--transparent", action="store_true",
+                   help="transparent background: an RGBA PNG, alpha 0 where nothing is drawn")
+    g.add_argument("--depth", metavar="FILE", help="write the depth map: .npy (float32 world units, "
+                   "inf where nothing), .png (16-bit, scale in the file), or .exr")
+    g.add_argument("--normals", metavar="FILE", help="write the world normals: .png ((n + 1) / 2, "
+                   "black where nothing) or .npy")
+    g.add_argument("--ids", metavar="FILE", help="write the object ids: .png (indexed, id + 1, 0 "
+                   "where nothing) or .npy")
+
+
+def output_channels(scene: Scene, args) -> tuple[Scene, tuple[str, ...] | None]:
+    """(`scene`, transparent where --transparent asks, and the channels to render: None for
+    colour alone). Every output name is checked before anything is rendered."""
+    from .channels import DEPTH_SUFFIXES, ID_SUFFIXES, NORMAL_SUFFIXES, check_suffix
+
+    if args.transparent:
+        if args.background is not None:
+            raise GlphongError("--background: expected no background colour with --transparent "
+                               "(the background is left transparent), got one")
+        scene = replace(scene, background=np.zeros(3), background_alpha=0.0)
+    names = ["color"] + (["alpha"] if scene.transparent else [])
+    if scene.transparent:
+        from .io import image_format
+
+        if image_format(args.output) != "PNG":
+            raise GlphongError(f"-o: a transparent picture is written as an RGBA PNG, got "
+                               f"{str(args.output)!r} (JPEG keeps no alpha; use .png)")
+    for flag, channel, suffixes in (("depth", "depth", DEPTH_SUFFIXES),
+                                    ("normals", "normal", NORMAL_SUFFIXES),
+                                    ("ids", "object_id", ID_SUFFIXES)):
+        if getattr(args, flag) is not None:
+            check_suffix(getattr(args, flag), suffixes, f"--{flag}")
+            names.append(channel)
+    return scene, None if names == ["color"] else tuple(names)
 
 
 # -- commands ---------------------------------------------------------------------------------------
@@ -33,30 +77,58 @@ def cmd_render(args) -> int:
         raise GlphongError("--quality: applies to .jpg, .jpeg and .webp output, not to a PNG")
     scene, file_shading = input_scene(args)
     shading = args.shading or file_shading or "phong"
+    scene, outputs = output_channels(scene, args)
     start = time.perf_counter()
     with Renderer(args.backend, shader_dir=args.shaders, samples=args.samples) as renderer:
-        image = checked_render(renderer, scene, shading, args.allow_empty)
+        result = checked_render(renderer, scene, shading, args.allow_empty, outputs)
         backend = renderer.backend
     elapsed = time.perf_counter() - start
-    if args.course_framing:
-        image = np.ascontiguousarray(image[:, ::-1])  # CONVENTIONS 4: the course's mirror image
-    save_image(image, args.output, quality=args.quality)
+    if args.course_framing:  # docs/conventions.md section 4: the course's mirror image
+        result = _mirrored(result)
+    written: Sequence = [args.output]
+    if outputs is None:
+        image = result
+        save_image(image, args.output, quality=args.quality)
+    else:
+        from .channels import save_frame
+        frame = cast("Frame", result)
+        image = frame.color
+        with_alpha = "alpha" in frame
+        # Every file name is checked before the first is written; a colour picture without
+        # alpha goes through save_image like any other (its suffix picks the format).
+        written = save_frame(frame, args.output if with_alpha else None, depth=args.depth,
+                             normals=args.normals, ids=args.ids,
+                             premultiplied=not scene.background.any())  # over black: premultiplied
+        if not with_alpha:
+            save_image(image, args.output, quality=args.quality)
+            written = (args.output, *written)
     h, w = image.shape[:2]
-    print(f"{args.output}: {w}x{h} {shading} on {backend} in {elapsed * 1000:.0f} ms")
+    print(f"{', '.join(map(str, written))}: {w}x{h} {shading} on {backend} in {elapsed * 1000:.0f} ms")
     return 0
 
 
-def checked_render(renderer, scene, shading: str, allow_empty: bool = False) -> np.ndarray:
-    """`renderer.render`, but a frame that shows nothing is an error unless `allow_empty`."""
+def checked_render(renderer, scene, shading: str, allow_empty: bool = False,
+                   outputs: Optional[Sequence[str]] = None):
+    """`renderer.render` (a colour array, or a Frame of `outputs`), but a frame that shows
+    nothing is an error unless `allow_empty`."""
     from .errors import EmptyImageWarning
-    from .renderer import empty_image_message, nothing_drawn
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", EmptyImageWarning)  # reported below, once
-        image = renderer.render(scene, shading)
-    if not allow_empty and nothing_drawn(image, scene.background):
-        raise GlphongError(empty_image_message(scene) + "; --allow-empty writes it anyway")
-    return image
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", EmptyImageWarning)  # reported below, once
+        result = renderer.render(scene, shading, outputs=outputs)
+    empty = [w for w in caught if issubclass(w.category, EmptyImageWarning)]
+    if empty and not allow_empty:
+        raise GlphongError(f"{empty[0].message}; --allow-empty writes it anyway")
+    return result
+
+
+def _mirrored(result):
+    """A colour array or a Frame mirrored left-right (the course's framing)."""
+    from .frames import Frame
+
+    if isinstance(result, Frame):
+        return Frame({name: np.ascontiguousarray(a[:, ::-1]) for name, a in result.items()})
+    return np.ascontiguousarray(result[:, ::-1])
 
 
 def cmd_info(args) -> int:
@@ -122,6 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--allow-empty", action="store_true", help="write the image even when nothing "
                    "was drawn (every pixel the background)")
     add_scene_options(p)
+    add_output_options(p)
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("info", help="what each backend gives on this machine")

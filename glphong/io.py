@@ -1,5 +1,6 @@
 """Reading mesh files (through `glphong.readers`) and course ``.npy`` scenes, their default framing,
-and writing image files. `glphong.loader.load_scene` reads any scene input by its suffix."""
+and writing image files. `glphong.loader.load_scene` reads any scene input by its suffix. The
+writers and readers of depth, normal and id maps live in `glphong.channels`."""
 
 from __future__ import annotations
 
@@ -102,15 +103,79 @@ def image_format(path: PathLike, name: str = "path") -> str:
     return IMAGE_FORMATS[suffix]
 
 
-def save_png(image: np.ndarray, path: PathLike, *, gamma: float | None = None) -> Path:
+def save_png(image: np.ndarray, path: PathLike, *, gamma: float | None = None,
+             alpha: np.ndarray | None = None, premultiplied: bool = False) -> Path:
     """Write `image` ((H, W, 3) float in [0, 1], or uint8) as an 8-bit RGB PNG at `path`,
-    whatever its suffix (`save_image` follows the suffix).
+    whatever its suffix (`save_image` follows the suffix); an (H, W, 4) image, or one given
+    `alpha` ((H, W) in [0, 1]), as an RGBA PNG (`rgba_pixels`: straight
+    alpha; `premultiplied` colour is divided back).
 
     Written as `write_file` writes (atomically for a regular file). `gamma`, if given,
     encodes ``I ** (1 / gamma)`` of the floats before quantising; none is applied by default.
     """
+    shape: tuple = getattr(image, "shape", ())
+    if alpha is not None or (len(shape) == 3 and shape[2] == 4):
+        return save_rgba(image, path, alpha=alpha, premultiplied=premultiplied, gamma=gamma)
     pixels = to_uint8(image) if gamma is None else gamma_encode(image, gamma)  # validates first
     return write_file(path, _encoder(pixels, "PNG", None), what="PNG")
+
+
+def rgba_pixels(image, alpha=None, *, premultiplied: bool = False,
+                gamma: float | None = None) -> np.ndarray:
+    """(H, W, 4) uint8 of an RGBA PNG: `image` (H, W, 4) floats in [0, 1] or uint8, or
+    (H, W, 3) with `alpha` (H, W) in [0, 1] (uint8 read as 0..255). `premultiplied`: the
+    colour is already multiplied by alpha (what a renderer gives over a black transparent
+    background); it is divided back, as a PNG holds straight alpha. `gamma` encodes the colour
+    as ``I ** (1 / gamma)``; alpha is never gamma-encoded."""
+    arr = _v.to_numpy("image", image, "an image of shape (H, W, 3) or (H, W, 4)")
+    channels = arr.shape[2] if arr.ndim == 3 else None
+    if channels == 4 and alpha is not None:
+        raise InvalidValueError("alpha: the image (H, W, 4) carries its own alpha; give alpha= with an "
+                                "(H, W, 3) image only")
+    if channels not in (3, 4):
+        raise InvalidValueError(f"image: expected shape (H, W, 3) with alpha=, or (H, W, 4), got "
+                                f"shape {arr.shape}")
+    if channels == 4:
+        color, a = arr[..., :3], arr[..., 3]
+    else:
+        if alpha is None:
+            raise InvalidValueError("alpha: expected an (H, W) alpha map for an RGBA PNG of an "
+                                    "(H, W, 3) image, got None")
+        color, a = arr, _v.numeric("alpha", alpha, "an alpha map of shape (H, W)")
+        if a.shape != arr.shape[:2]:
+            raise InvalidValueError(f"alpha: expected shape {arr.shape[:2]} like the image, got "
+                                    f"shape {a.shape}")
+    to_uint8(np.ascontiguousarray(color))  # checks the colour: finite, in [0, 1] (or uint8)
+    floats = np.asarray(color, np.float64) / (255.0 if color.dtype == np.uint8 else 1.0)
+    a = np.asarray(a)
+    if a.dtype == np.uint8:
+        a_f = a / 255.0
+    else:
+        a_f = np.asarray(a, np.float64)
+        if not np.all(np.isfinite(a_f)):
+            raise InvalidValueError(f"alpha: expected values in [0, 1], got "
+                                    f"{int(np.count_nonzero(~np.isfinite(a_f)))} NaN or infinite value(s)")
+        if a_f.min() < 0 or a_f.max() > 1:
+            raise InvalidValueError(f"alpha: expected values in [0, 1], got {a_f.min():g} to {a_f.max():g}")
+    if premultiplied:
+        covered = a_f > 0
+        floats[covered] = np.clip(floats[covered] / a_f[covered, None], 0.0, 1.0)
+    if gamma is not None:
+        floats = floats ** (1.0 / _v.real("gamma", gamma, low=0, low_open=True))
+    color8 = np.rint(floats * 255.0).astype(np.uint8)
+    alpha8 = np.rint(a_f * 255.0).astype(np.uint8)
+    return np.concatenate([color8, alpha8[..., None]], axis=2)
+
+
+def save_rgba(image, path: PathLike, *, alpha=None, premultiplied: bool = False,
+              gamma: float | None = None) -> Path:
+    """Write an 8-bit RGBA PNG at `path` (as `rgba_pixels` makes it): alpha 0 exactly where
+    `alpha` rounds to 0. `save_png` calls this for an (H, W, 4) image or given `alpha`."""
+    pixels = rgba_pixels(image, alpha, premultiplied=premultiplied, gamma=gamma)
+    from PIL import Image
+
+    picture = Image.fromarray(np.ascontiguousarray(pixels), "RGBA")
+    return write_file(path, lambda fh: picture.save(fh, format="PNG"), what="PNG")
 
 
 def save_image(image: np.ndarray, path: PathLike, *, gamma: float | None = None,

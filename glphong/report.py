@@ -1,16 +1,23 @@
 """``glphong compare``: one scene rendered on the GPU and by the CPU oracle, the figures
-printed and GPU | CPU | heat map written side by side (CONVENTIONS 6)."""
+printed and GPU | CPU | heat map written side by side (CONVENTIONS 6); the channels beyond
+colour (alpha, depth, normal, object id) are measured against CONVENTIONS 11 too."""
 
 from __future__ import annotations
 
 import argparse
 import math
 import time
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from .compare import Diff, heat_colors
 from .renderer import GL_BACKENDS
+
+if TYPE_CHECKING:
+    from .compare import ChannelAgreement
+    from .frames import Frame
+    from .scene import Scene
 
 #: CONVENTIONS 6: at least 99.5% of pixels within 2/255.
 DEFAULT_TOL_STEPS = 2.0
@@ -40,7 +47,8 @@ def register(subparsers) -> None:
     p.add_argument("--samples", type=int, default=1, metavar="N",
                    help="samples a pixel on both sides (1 or 4: the oracle reproduces the GPU's 4x)")
     p.add_argument("--check", action="store_true",
-                   help="exit with status 1 when more pixels than --max-frac are over --tol")
+                   help="exit with status 1 when more pixels than --max-frac are over --tol, or "
+                   "over a channel's tolerance")
     add_scene_options(p)
     p.set_defaults(func=cmd_compare)
 
@@ -138,4 +146,25 @@ def cmd_compare(args: argparse.Namespace) -> int:
     print(f"heat map  white at {diff.heat_scale() * 255:.1f}/255 (99th percentile of the pixels that differ)")
     print(f"over {args.tol:g}/255: {100 * frac:.3f}% of pixels (limit {100 * args.max_frac:.2f}%): "
           f"{'within' if ok else 'OVER'}")
+    for name, agreement in channel_agreement(scene, shading, args.backend).items():
+        within = agreement.ok(1 - args.max_frac)
+        ok = ok and within
+        print(f"{name:<9} {agreement.summary()} (limit {100 * (1 - args.max_frac):.2f}%): "
+              f"{'within' if within else 'OVER'}")
     return 0 if ok or not args.check else 1
+
+
+def channel_agreement(scene: Scene, shading: str, backend: str = "auto") -> dict[str, ChannelAgreement]:
+    """{channel: `glphong.compare.ChannelAgreement`} of alpha, depth, normal and object id of
+    `scene` drawn by the GL `backend` against the oracle (CONVENTIONS 11). One sample a pixel,
+    where the oracle defines those channels, whatever the colour comparison uses; a pass of
+    its own on each side, so the colour figures are those of the plain colour render."""
+    from .compare import compare_channels
+    from .renderer import Renderer
+
+    outputs = ("alpha", "depth", "normal", "object_id")
+    with Renderer(backend, cpu_fallback=False) as renderer:
+        gpu = renderer.render(scene, shading, outputs=outputs)
+    with Renderer("cpu") as oracle:
+        cpu = oracle.render(scene, shading, outputs=outputs)
+    return compare_channels(cast("Frame", gpu), cast("Frame", cpu))

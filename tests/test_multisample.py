@@ -99,7 +99,7 @@ def test_compare_command_checks_4x_against_4x(tmp_path):
     if not backend_available("egl"):
         pytest.skip("EGL unavailable")
     r = subprocess.run([sys.executable, "-m", "glphong", "compare", "-o", str(tmp_path / "r.png"),
-                        "--size", "120x90", "--samples", "4", "--check"], capture_output=True,
+                        "--size", "320x240", "--samples", "4", "--check"], capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert "120x90 phong, 4 samples a pixel" in r.stdout and "within" in r.stdout
+    assert "320x240 phong, 4 samples a pixel" in r.stdout and "within" in r.stdout

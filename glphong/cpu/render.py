@@ -85,7 +85,7 @@ def render_cpu(scene: Scene, shading: str = "phong", outputs: Optional[Sequence[
     shading: "phong", "gouraud" or "flat" (CONVENTIONS 2). Same conventions as the GPU path:
     pixel-centre sampling, llvmpipe's fill rule, perspective-correct interpolation, a 24-bit
     depth buffer with test LESS, no back-face culling. outputs: channel names
-    (`glphong.frame.CHANNELS`): then a `glphong.Frame` of them, from the same visible surface
+    (`glphong.frames.CHANNELS`): then a `glphong.Frame` of them, from the same visible surface
     (docs/conventions.md section 11). offset: (dx, dy) pixels (x right, y down): one sample of a
     multisampled frame, as GL draws it: coverage and depth are tested at each pixel's centre
     plus the offset (`viewport`), the surface found there is shaded at the pixel centre

@@ -603,7 +603,7 @@ class GPURenderer:
     def render(self, scene: Scene, shading: str = "phong", uniforms: Optional[dict] = None,
                dtype=np.float32, outputs: Optional[Sequence[str]] = None):
         """Render `scene`; (height, width, 3) float32 in [0, 1] (or uint8, as read), row 0 at
-        the top. With `outputs` (channel names, `glphong.frame.CHANNELS`): a `Frame` of them,
+        the top. With `outputs` (channel names, `glphong.frames.CHANNELS`): a `Frame` of them,
         drawn in one pass (docs/conventions.md section 11)."""
         cam = scene.camera
         self.check_size(cam.width, cam.height)
