@@ -100,3 +100,46 @@ def test_a_program_without_in_position_is_a_clear_error(tmp_path, gpu_renderer):
     with glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r:
         with pytest.raises(glphong.ShaderError, match="in_position"):
             r.render(sphere_scene(1, width=16, height=16), "nopos")
+
+
+OUTSIDE = ['"/etc/passwd"', '"../../etc/hostname"', "</etc/os-release>", '"/proc/self/environ"',
+           '"../outside.glsl"', '"link_out.glsl"', '"sub/../../outside.glsl"', '"/nonexistent/x.glsl"']
+
+
+@pytest.mark.parametrize("name", OUTSIDE)
+def test_an_include_outside_the_shader_folders_is_refused_and_reveals_nothing(tmp_path, name):
+    folder = tmp_path / "shaders"
+    (folder / "sub").mkdir(parents=True)
+    _write(tmp_path, "outside.glsl", "const float SECRET = 42.0;\n")
+    (folder / "link_out.glsl").symlink_to(tmp_path / "outside.glsl")
+    _write(folder, "a.frag", f"#version 330 core\n#include {name}\nvoid main() {{}}\n")
+    with pytest.raises(glphong.ShaderError) as info:
+        preprocess(folder / "a.frag", [folder, builtin_shader_dir()], {})
+    written = name[1:-1]
+    message = str(info.value)
+    assert message == f'{(folder / "a.frag").resolve()}:2: #include "{written}" not found: an include ' \
+                      f"names a file inside the shader folders"
+    assert info.value.line == 2 and "SECRET" not in message and str(tmp_path / "outside") not in message
+
+
+def test_an_include_inside_the_folders_may_go_through_a_symlink_that_stays_inside(tmp_path):
+    folder = tmp_path / "shaders"
+    (folder / "lib").mkdir(parents=True)
+    _write(folder, "lib/real.glsl", "float real_one() { return 1.0; }\n")
+    (folder / "alias.glsl").symlink_to(folder / "lib" / "real.glsl")
+    _write(folder, "a.frag", '#version 330 core\n#include "alias.glsl"\n#include "lib/../lib/real.glsl"\n')
+    src = preprocess(folder / "a.frag", [folder], {})
+    assert src.text.count("real_one") == 2
+
+
+def test_the_size_limit_counts_every_included_byte(tmp_path):
+    from glphong.gpu.programs import MAX_PROGRAM_BYTES
+
+    _write(tmp_path, "big.glsl", "// " + "x" * (MAX_PROGRAM_BYTES // 8) + "\n")
+    # Each file is small; included ten times over (no include guard), they pass the limit.
+    _write(tmp_path, "a.frag", "#version 330 core\n" + '#include "big.glsl"\n' * 10)
+    with pytest.raises(glphong.ShaderError, match=f"over the limit of {MAX_PROGRAM_BYTES} bytes "
+                                                  r"\(counting every included file\)"):
+        preprocess(tmp_path / "a.frag", [tmp_path], {})
+    _write(tmp_path, "b.frag", "#version 330 core\n" + '#include "big.glsl"\n' * 7)
+    assert len(preprocess(tmp_path / "b.frag", [tmp_path], {}).files) == 8

@@ -3,7 +3,9 @@ errors turned into `ShaderError` that name the file and line (as glslViewer does
 
 A shading mode NAME is the files ``NAME.vert`` and ``NAME.frag`` (and ``NAME.geom`` where
 present) in the first shader folder that has ``NAME.vert``; includes are looked up next to
-the including file, then in each shader folder in turn.
+the including file, then in each shader folder in turn, and only files inside the shader
+folders are ever read (after resolving symlinks): an include that names anything else is
+refused with an error that names the include as written and nothing of the file system.
 """
 
 from __future__ import annotations
@@ -21,6 +23,9 @@ _VERSION = re.compile(r"^\s*#\s*version\b")
 _LOG_LINE = re.compile(r"(?:ERROR:\s*|WARNING:\s*)?(\d+)[:(](\d+)\)?(?:\(\d+\))?\s*:?\s*(.*)")
 #: Source strings (and so files) per program: a safe bound on include nesting.
 _MAX_FILES = 256
+#: The most bytes one stage may read, counting every included file each time it is included
+#: (the tweak page's limit on one source, so an include cannot go past it).
+MAX_PROGRAM_BYTES = 256 * 1024
 STAGES = (("vertex_shader", "vert"), ("geometry_shader", "geom"), ("fragment_shader", "frag"))
 
 
@@ -56,16 +61,20 @@ class Source:
         return self.files[0], line
 
 
-def preprocess(path: Path, search_dirs: Sequence[Path], defines: Dict[str, object]) -> Source:
+def preprocess(path: Path, search_dirs: Sequence[Path], defines: Dict[str, object],
+               max_bytes: int = MAX_PROGRAM_BYTES) -> Source:
     """Read `path`, inline its ``#include`` lines, add `defines` after ``#version``.
 
     An include is looked up in the shader folders in order (so a folder of your own can
-    replace the built-in ``lighting.glsl`` for every program), then next to the including file.
+    replace the built-in ``lighting.glsl`` for every program), then next to the including file;
+    it must resolve (symlinks followed) to a file inside one of `search_dirs`. `max_bytes`: the
+    most UTF-8 bytes the stage may read, every included file counted each time.
     """
     files: List[str] = []
     out: List[str] = []
     origins: List[Tuple[int, int]] = []
-    state = {"defined": not defines}
+    state = {"defined": not defines, "bytes": 0}
+    roots = [Path(d).resolve() for d in search_dirs]
 
     def emit(file: Path, stack: Tuple[Path, ...]):
         if len(files) >= _MAX_FILES:
@@ -73,7 +82,13 @@ def preprocess(path: Path, search_dirs: Sequence[Path], defines: Dict[str, objec
         index = len(files)
         files.append(str(file))
         try:
-            lines = file.read_text(encoding="utf-8").splitlines()
+            with open(file, "rb") as fh:
+                data = fh.read(max_bytes - state["bytes"] + 1)
+            state["bytes"] += len(data)
+            if state["bytes"] > max_bytes:
+                raise ShaderError(f"{path}: the program is over the limit of {max_bytes} bytes "
+                                  f"(counting every included file)", file=str(path))
+            lines = data.decode("utf-8").splitlines()
         except (OSError, UnicodeDecodeError) as exc:
             raise ShaderError(f"{file}: cannot read the shader: {exc}", file=str(file)) from None
         if index == 0 and not any(_VERSION.match(l) for l in lines):
@@ -81,10 +96,10 @@ def preprocess(path: Path, search_dirs: Sequence[Path], defines: Dict[str, objec
         for number, line in enumerate(lines, start=1):
             m = _INCLUDE.match(line)
             if m:
-                target = _find_include(m.group(1), file, search_dirs)
+                target = _find_include(m.group(1), file, roots)
                 if target is None:
-                    raise ShaderError(f"{file}:{number}: #include \"{m.group(1)}\" not found in "
-                                      f"{', '.join(map(str, search_dirs))} or next to the file",
+                    raise ShaderError(f"{file}:{number}: #include \"{m.group(1)}\" not found: an "
+                                      f"include names a file inside the shader folders",
                                       file=str(file), line=number)
                 if target in stack:
                     raise ShaderError(f"{file}:{number}: #include \"{m.group(1)}\" includes itself",
@@ -111,12 +126,28 @@ def preprocess(path: Path, search_dirs: Sequence[Path], defines: Dict[str, objec
     return Source("\n".join(out) + "\n", files, origins)
 
 
-def _find_include(name: str, including: Path, search_dirs: Sequence[Path]) -> Optional[Path]:
-    for folder in (*search_dirs, including.parent):
-        candidate = (folder / name).resolve()
-        if candidate.is_file():
-            return candidate
+def _find_include(name: str, including: Path, roots: Sequence[Path]) -> Optional[Path]:
+    """The file `name` names, inside one of `roots` (resolved folders), or None: an absolute
+    name, one that leaves the folders, a symlink out of them and a missing file alike."""
+    if "\x00" in name:
+        return None
+    for folder in (*roots, including.parent):
+        try:
+            candidate = (folder / name).resolve()
+        except (OSError, RuntimeError, ValueError):  # a symlink loop, say
+            continue
+        if not any(_inside(candidate, root) for root in roots):
+            continue
+        try:
+            if candidate.is_file():
+                return candidate
+        except OSError:
+            continue
     return None
+
+
+def _inside(path: Path, root: Path) -> bool:
+    return path == root or root in path.parents
 
 
 def find_program(shading: str, search_dirs: Sequence[Path]) -> Dict[str, Path]:
@@ -146,11 +177,11 @@ def available_modes(search_dirs: Sequence[Path]) -> List[str]:
 
 
 def compile_program(ctx, stages: Dict[str, Path], search_dirs: Sequence[Path],
-                    defines: Dict[str, object]):
+                    defines: Dict[str, object], max_bytes: int = MAX_PROGRAM_BYTES):
     """Compile and link a moderngl program, or raise `ShaderError` naming file and line."""
     import moderngl
 
-    sources = {stage: preprocess(path, search_dirs, defines) for stage, path in stages.items()}
+    sources = {stage: preprocess(path, search_dirs, defines, max_bytes) for stage, path in stages.items()}
     try:
         return ctx.program(**{stage: src.text for stage, src in sources.items()})
     except moderngl.Error as exc:
