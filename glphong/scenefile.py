@@ -2,7 +2,8 @@
 
     # scene.toml: every key but `mesh` is optional
     mesh = "bunny.ply"              # relative to this file; OBJ, PLY, STL, OFF, GLB, glTF
-    shading = "phong"               # phong | gouraud | flat (glphong render's --shading wins)
+    shading = "phong"               # phong | gouraud | flat | a mode of your own in --shaders DIR
+                                    # (glphong render's --shading wins)
     size = [640, 480]               # width, height in pixels
     ambient = [0.2, 0.2, 0.2]       # the formula's Ia (a number means grey)
     background = [0, 0, 0]
@@ -31,6 +32,7 @@ from __future__ import annotations
 
 import numbers
 import os
+import re
 import sys
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
@@ -54,8 +56,9 @@ TOP_KEYS = ("mesh", "shading", "size", "ambient", "background", "camera", "mater
 CAMERA_KEYS = ("eye", "target", "up", "fov", "focal", "sensor_width", "sensor_height", "near", "far")
 MATERIAL_KEYS = ("ka", "kd", "ks", "shininess", "color")
 LIGHT_KEYS = ("position", "intensity")
-#: The shading modes a scene file may name (a mode of your own: pass --shading).
+#: The built-in shading modes (a file may also name a mode of your own, drawn with --shaders DIR).
 FILE_SHADINGS = ("phong", "gouraud", "flat")
+_MODE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
 
 
 @dataclass(frozen=True)
@@ -206,9 +209,10 @@ def _shading(data: dict) -> Optional[str]:
     if "shading" not in data:
         return None
     value = data["shading"]
-    if value not in FILE_SHADINGS:
-        raise InvalidValueError(f"shading: expected one of {', '.join(map(repr, FILE_SHADINGS))}, "
-                             f"got {_given(value)}")
+    # A mode of your own (NAME.vert + NAME.frag) is looked up in the render's --shaders folder.
+    if value not in FILE_SHADINGS and not (isinstance(value, str) and _MODE_NAME.match(value)):
+        raise InvalidValueError(f"shading: expected one of {', '.join(map(repr, FILE_SHADINGS))} or the "
+                                f"name of a mode of your own, got {_given(value)}")
     return value
 
 

@@ -169,7 +169,7 @@ BAD = {
     "background_range": ('mesh = "meshes/ball.ply"\nbackground = [0, 0, 2]\n', "background: expected values in"),
     "size_float": ('mesh = "meshes/ball.ply"\nsize = [64.5, 64]\n', r"size: expected \[width, height\]"),
     "size_zero": ('mesh = "meshes/ball.ply"\nsize = [0, 64]\n', r"size\[0\] \(width\): expected an integer >= 1"),
-    "shading_unknown": ('mesh = "meshes/ball.ply"\nshading = "toon"\n', "shading: expected one of 'phong', 'gouraud', 'flat'"),
+    "shading_unknown": ('mesh = "meshes/ball.ply"\nshading = "../toon"\n', "shading: expected one of 'phong', 'gouraud', 'flat'"),
     "lights_table": ('mesh = "meshes/ball.ply"\n[lights]\nposition = [1, 1, 1]\n', r"lights: expected an array of tables"),
     "light_no_position": ('mesh = "meshes/ball.ply"\n[[lights]]\nintensity = 1\n', r"lights\[0\].position: missing"),
     "no_mesh": ('shading = "phong"\n', "mesh: missing"),

@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
+import os
 import socket
 import subprocess
 import sys
@@ -47,7 +48,8 @@ class Page:
     """A WebSocket client speaking the page's protocol, with bounded waits."""
 
     def __init__(self, server, **kw):
-        self._connection = websockets_sync.connect(f"ws://127.0.0.1:{server.port}/ws", max_size=None,
+        self._connection = websockets_sync.connect(f"ws://127.0.0.1:{server.port}/ws?token={server.token}",
+                                                   max_size=None,
                                                    open_timeout=10, **kw)
         self.ws = self._connection.__enter__()
         self.seq = 0
@@ -340,10 +342,10 @@ class Fatal(BaseException):
 
 
 def flaky_render(monkeypatch, error, times=1):
-    """Renderer.render raises `error` on its first `times` calls, then renders."""
-    import glphong.renderer
+    """RenderWorker.render raises `error` on its first `times` calls, then renders."""
+    import glphong.tweak.worker
 
-    real = glphong.renderer.Renderer.render
+    real = glphong.tweak.worker.RenderWorker.render
     calls = []
 
     def render(self, *args, **kw):
@@ -351,7 +353,7 @@ def flaky_render(monkeypatch, error, times=1):
         if len(calls) <= times:
             raise error
         return real(self, *args, **kw)
-    monkeypatch.setattr(glphong.renderer.Renderer, "render", render)
+    monkeypatch.setattr(glphong.tweak.worker.RenderWorker, "render", render)
 
 
 def test_a_frame_that_fails_for_any_reason_fails_its_request_and_the_next_renders(gpu_renderer, monkeypatch):
@@ -393,10 +395,13 @@ def test_requests_to_a_session_whose_render_thread_died_fail_at_once(gpu_rendere
 
 # -- HTTP --------------------------------------------------------------------------------------------
 
-def raw_get(port: int, target: str, host: str = "127.0.0.1") -> tuple:
-    """(status, headers text, body) of a GET with the request target sent exactly as given."""
-    with socket.create_connection(("127.0.0.1", port), timeout=10) as sock:
-        sock.sendall(f"GET {target} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n".encode("latin-1"))
+def raw_get(server, target: str, host: str = "127.0.0.1", token: bool = True) -> tuple:
+    """(status, headers text, body) of a GET with the request target sent exactly as given
+    (with the server's token cookie unless `token` is False)."""
+    cookie = f"Cookie: {server.cookie}={server.token}\r\n" if token and server.token else ""
+    with socket.create_connection(("127.0.0.1", server.port), timeout=10) as sock:
+        sock.sendall(f"GET {target} HTTP/1.1\r\nHost: {host}\r\n{cookie}Connection: close\r\n\r\n"
+                     .encode("latin-1"))
         data = b""
         while True:
             chunk = sock.recv(65536)
@@ -422,23 +427,23 @@ TRAVERSALS = [
 
 @pytest.mark.parametrize("target", TRAVERSALS)
 def test_paths_outside_the_page_files_are_never_served(server, target):
-    status, head, body = raw_get(server.port, target)
+    status, head, body = raw_get(server, target)
     assert status in (400, 404), (target, status)
     assert b"root:" not in body and b"import " not in body and b"def " not in body
 
 
 def test_the_page_files_are_served_with_their_types(server):
-    status, head, body = raw_get(server.port, "/")
+    status, head, body = raw_get(server, "/")
     assert status == 200 and b"<textarea" in body and "text/html" in head
     assert "content-security-policy: default-src 'self'" in head.lower()
-    status, head, body = raw_get(server.port, "/static/app.js")
+    status, head, body = raw_get(server, "/static/app.js")
     assert status == 200 and "text/javascript" in head and b"WebSocket" in body
-    status, head, _ = raw_get(server.port, "/static/style.css")
+    status, head, _ = raw_get(server, "/static/style.css")
     assert status == 200 and "text/css" in head
 
 
 def test_other_hosts_and_origins_are_refused(server):
-    status, _, _ = raw_get(server.port, "/", host="evil.example")
+    status, _, _ = raw_get(server, "/", host="evil.example")
     assert status == 400  # DNS rebinding: the page answers only to its own names
     with pytest.raises(Exception) as info:
         Page(server, origin="http://evil.example")
@@ -450,7 +455,7 @@ def test_snapshot_is_a_png_of_the_current_state(server, page):
 
     seq = page.send(type="set", background=[0.0, 0.0, 1.0])
     page.frame(seq=seq)
-    r = httpx.get(f"http://127.0.0.1:{server.port}/snapshot.png", timeout=20)
+    r = httpx.get(f"http://127.0.0.1:{server.port}/snapshot.png?token={server.token}", timeout=20)
     assert r.status_code == 200 and r.headers["content-type"] == "image/png"
     assert r.content[:8] == b"\x89PNG\r\n\x1a\n"
     image = decode(r.content)
@@ -469,8 +474,8 @@ def test_export_is_a_toml_scene_that_load_scene_reads_with_the_edited_shaders(se
     seq = page.send(type="set", uniforms={"u_warp": 0.25}, ka=0.3, shininess=12.0,
                     lights=[{"position": [3, 4, 12], "intensity": [0.9, 0.8, 0.7]}])
     page.frame(seq=seq)
-    png = httpx.get(f"http://127.0.0.1:{server.port}/snapshot.png", timeout=20).content
-    r = httpx.get(f"http://127.0.0.1:{server.port}/export.zip", timeout=20)
+    png = httpx.get(f"http://127.0.0.1:{server.port}/snapshot.png?token={server.token}", timeout=20).content
+    r = httpx.get(f"http://127.0.0.1:{server.port}/export.zip?token={server.token}", timeout=20)
     assert r.status_code == 200
     zipfile.ZipFile(io.BytesIO(r.content)).extractall(tmp_path)
     assert (tmp_path / "shaders" / "lighting.glsl").is_file()
@@ -538,31 +543,75 @@ def test_a_binary_file_in_the_starting_folder_is_an_error_naming_it(tmp_path):
         TweakSession(small_scene(), shader_dir=tmp_path)
 
 
-def test_the_tweak_command_serves_the_page_and_stops_on_ctrl_c(tmp_path):
+def start_tweak(tmp_path, *args):
+    """`glphong tweak` as a subprocess with its own temporary folder: (process, first line)."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir(exist_ok=True)
+    proc = subprocess.Popen([sys.executable, "-m", "glphong", "tweak", "--no-browser", "--port", "0",
+                             "--size", "64x48", *args], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=dict(os.environ, TMPDIR=str(tmp)))
+    return proc, proc.stdout.readline().strip()
+
+
+def stop_within(proc, sig, seconds: float) -> float:
+    """Send `sig`; the seconds until the process ended (killed past `seconds` * 10)."""
+    start = time.monotonic()
+    proc.send_signal(sig)
+    try:
+        proc.wait(timeout=seconds * 10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout=10)
+    return time.monotonic() - start
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_the_tweak_command_prints_its_url_with_a_token_first_and_stops_at_once(tmp_path, sig):
     import re
     import signal
 
     import httpx
 
-    proc = subprocess.Popen([sys.executable, "-m", "glphong", "tweak", "--no-browser", "--port", "0",
-                             "--size", "64x48"], cwd=tmp_path, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+    proc, line = start_tweak(tmp_path)
     try:
-        line = proc.stdout.readline()
-        m = re.search(r"(http://127\.0\.0\.1:(\d+)/)", line)
-        assert m, line
-        r = httpx.get(m.group(1), timeout=10)
+        m = re.fullmatch(r"http://127\.0\.0\.1:(\d+)/\?token=([0-9a-f]{32,})", line)
+        assert m, line  # the first line is the URL, token and all
+        port, token = m.groups()
+        base = f"http://127.0.0.1:{port}/"
+        assert httpx.get(base, timeout=10).status_code == 403  # no token, no page
+        assert httpx.get(base + "snapshot.png", timeout=10).status_code == 403
+        assert httpx.get(base + "?token=" + "0" * len(token), timeout=10).status_code == 403
+        r = httpx.get(line, timeout=10)
         assert r.status_code == 200 and "glphong tweak" in r.text
-        png = httpx.get(m.group(1) + "snapshot.png", timeout=20)
+        assert f"glphong-tweak-token-{port}={token}" in r.headers["set-cookie"]
+        assert "HttpOnly" in r.headers["set-cookie"] and "SameSite=Strict" in r.headers["set-cookie"]
+        png = httpx.get(base + "snapshot.png", cookies={f"glphong-tweak-token-{port}": token}, timeout=20)
         assert decode(png.content).shape == (48, 64, 3)
+        assert len(list((tmp_path / "tmp").glob("glphong-tweak-*"))) == 1  # the session folder
+        # An open page (a WebSocket) does not hold the shutdown up.
+        with websockets_sync.connect(f"ws://127.0.0.1:{port}/ws?token={token}", max_size=None) as ws:
+            assert json.loads(ws.recv(timeout=15))["type"] == "init"
+            took = stop_within(proc, getattr(signal, sig), 1.0)
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
+        if proc.poll() is None:
             proc.kill()
             proc.wait(timeout=10)
-    assert proc.returncode in (0, 130), proc.stdout.read()
+    assert took < 1.0, (took, proc.stdout.read())
+    assert proc.returncode in (0, 130, -2), proc.stdout.read()
+    assert list((tmp_path / "tmp").iterdir()) == []  # no session folder left, no log
+
+
+def test_the_tweak_command_without_a_token_lets_anyone_in(tmp_path):
+    import signal
+
+    import httpx
+
+    proc, line = start_tweak(tmp_path, "--no-token")
+    try:
+        assert line.startswith("http://127.0.0.1:") and "token" not in line, line
+        assert httpx.get(line, timeout=10).status_code == 200
+    finally:
+        stop_within(proc, signal.SIGINT, 1.0)
 
 
 def test_the_export_keeps_a_pinhole_camera_and_a_custom_mode(tmp_path):
@@ -573,7 +622,7 @@ def test_the_export_keeps_a_pinhole_camera_and_a_custom_mode(tmp_path):
     scene = dataclasses.replace(scene, camera=cam, ambient=(0.1, 0.2, 0.3), background=(0.0, 0.5, 1.0))
     path = export_folder(tmp_path, scene, "toon", {"toon.frag": "uniform vec3 u_ink;\n"},
                          {"u_ink": (0.1, 0.2, 0.3)})
-    assert "--shading toon" in path.read_text() and 'shading = ' not in path.read_text()
+    assert 'shading = "toon"' in path.read_text() and "--shading" not in path.read_text()
     assert (tmp_path / "shaders" / "toon.frag").read_text() == "uniform vec3 u_ink = vec3(0.1, 0.2, 0.3);\n"
     back = glphong.load_scene(path)
     for name in ("eye", "target", "up"):
@@ -625,8 +674,7 @@ def test_the_exported_custom_mode_renders_from_the_command_line_as_the_page_show
     # The command the exported scene file gives, run as written (on the page's backend).
     comment = next(l for l in scene_path.read_text().splitlines() if "glphong render" in l)
     command = shlex.split(comment.split("glphong", 1)[1])
-    assert command[:5] == ["render", "scene.toml", "--shaders", "shaders", "--shading"], command
-    assert command[5] == "toon"
+    assert command[:4] == ["render", "scene.toml", "--shaders", "shaders"] and "--shading" not in command
     result = subprocess.run([sys.executable, "-m", "glphong", *command, "--backend", gpu_renderer.backend],
                             cwd=scene_path.parent, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
@@ -653,17 +701,30 @@ def test_an_export_without_lights_reloads_without_lights(tmp_path):
     assert len(glphong.load_scene(export_folder(tmp_path / "lit", lit, "phong", {}, {})).lights) == 1
 
 
-def test_a_session_without_opengl_says_why(monkeypatch):
-    import glphong.renderer
+def test_a_session_without_opengl_says_why(tmp_path, monkeypatch):
     from glphong.tweak.session import TweakSession
 
-    def refuse(self, name):
-        raise glphong.BackendUnavailable(f"{name}: refused by the test")
-    monkeypatch.setattr(glphong.renderer.Renderer, "_open_gpu", refuse)
+    # The renderer process finds no GL: every backend refuses there (see refuse_gl.py).
+    (tmp_path / "sitecustomize.py").write_text(REFUSE_GL)
+    monkeypatch.setenv("PYTHONPATH", f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
     session = TweakSession(small_scene(32, 32))
     with pytest.raises(glphong.BackendUnavailable, match=r"^tweak: .*osmesa: refused by the test"):
         session.start()
     assert not session.folder.exists()
+
+
+#: Loaded by every Python started with it on its path: no OpenGL backend starts there.
+REFUSE_GL = """
+import glphong.renderer
+from glphong.errors import BackendUnavailable
+
+
+def _refuse(self, name):
+    raise BackendUnavailable(name + ": refused by the test")
+
+
+glphong.renderer.Renderer._open_gpu = _refuse
+"""
 
 
 def test_a_failed_export_leaves_nothing_behind(tmp_path, monkeypatch):

@@ -192,19 +192,29 @@ def compile_program(ctx, stages: Dict[str, Path], search_dirs: Sequence[Path],
 
 
 def _shader_error(log: str, sources: Dict[str, Source]) -> ShaderError:
-    """Map a driver's log to the first ``file:line: message``."""
+    """Map a driver's log to the first ``file:line: message``; every message of the log that
+    names a line is kept, mapped the same way, in the error's ``diagnostics``: a list of
+    (file, line, "error" | "warning", message)."""
     # moderngl's log names the failing stage ("vertex_shader", "fragment_shader", ...).
     stage = next((s for s in sources if s in log), None)
     src = sources.get(stage) if stage else None
     linking = "Linker" in log or "link" in log.lower().split("\n", 1)[0]
+    diagnostics: List[Tuple[str, int, str, str]] = []
     for raw in log.splitlines():
         m = _LOG_LINE.match(raw.strip())
-        if m and src is not None and ("error" in raw.lower()):
+        if m and src is not None and re.search(r"\b(error|warning)\b", raw, re.I):
             file, line = src.locate(int(m.group(2)))
-            message = m.group(3).strip()
-            message = re.sub(r"^error:\s*", "", message, flags=re.I)
-            return ShaderError(f"{file}:{line}: {message}", file=file, line=line, log=log)
-    files = ", ".join(str(p) for s in sources.values() for p in s.files[:1])
-    what = "link" if linking else "compile"
-    detail = " ".join(l.strip() for l in log.splitlines() if l.strip() and "=====" not in l)
-    return ShaderError(f"{files}: failed to {what}: {detail}", log=log)
+            severity = "error" if "error" in raw.lower() else "warning"
+            message = re.sub(r"^(error|warning):\s*", "", m.group(3).strip(), flags=re.I)
+            diagnostics.append((file, line, severity, message))
+    first = next((d for d in diagnostics if d[2] == "error"), None)
+    if first is not None:
+        file, line, _, message = first
+        err = ShaderError(f"{file}:{line}: {message}", file=file, line=line, log=log)
+    else:
+        files = ", ".join(str(p) for s in sources.values() for p in s.files[:1])
+        what = "link" if linking else "compile"
+        detail = " ".join(l.strip() for l in log.splitlines() if l.strip() and "=====" not in l)
+        err = ShaderError(f"{files}: failed to {what}: {detail}", log=log)
+    err.diagnostics = diagnostics  # type: ignore[attr-defined]
+    return err

@@ -33,6 +33,28 @@ def _bounded(kind, low, high, what):
 
 _port = _bounded(int, 0, 65535, "a port number from 0 to 65535 (0: any free port)")
 _interval = _bounded(float, 0.01, 60, "seconds between 0.01 and 60")
+_timeout = _bounded(float, 0.1, 3600, "seconds between 0.1 and 3600")
+
+
+def _memory(text: str) -> int:
+    from .worker import parse_memory
+
+    try:
+        value = parse_memory(text)
+    except ValueError:
+        value = 0
+    if not 64 * 1024 ** 2 <= value <= 1024 ** 4:
+        raise argparse.ArgumentTypeError(f"expected a size from 64M to 1T such as 2G or 512M, got {text!r}")
+    return value
+
+
+def _add_limits(p) -> None:
+    p.add_argument("--frame-timeout", type=_timeout, default=5.0, metavar="SECONDS",
+                   help="seconds a compile or a frame may take before the renderer process is "
+                        "stopped and restarted with the last good program (default 5)")
+    p.add_argument("--memory-limit", type=_memory, default=2 * 1024 ** 3, metavar="SIZE",
+                   help="memory the renderer process may grow by while compiling or drawing, "
+                        "such as 2G or 512M (default 2G)")
 
 
 def register(subparsers) -> None:
@@ -52,6 +74,9 @@ def register(subparsers) -> None:
     p.add_argument("--backend", choices=GL_BACKEND_CHOICES, default="auto")
     p.add_argument("--shaders", metavar="DIR", help="start from your own GLSL: files here "
                    "replace or add to the built-in ones (the folder itself is not changed)")
+    p.add_argument("--no-token", action="store_true", help="let any local user or process use "
+                   "the page without the random token in its URL")
+    _add_limits(p)
     add_scene_options(p)
     p.set_defaults(func=cmd_tweak)
 
@@ -66,6 +91,7 @@ def register(subparsers) -> None:
     p.add_argument("--backend", choices=GL_BACKEND_CHOICES, default="auto")
     p.add_argument("--interval", type=_interval, default=0.2, metavar="SECONDS",
                    help="seconds between polls of the files (default 0.2)")
+    _add_limits(p)
     add_scene_options(p)
     p.set_defaults(func=cmd_watch)
 
@@ -79,6 +105,7 @@ def _scene_command(subparsers, name: str, help: str, description: str):
 
 
 def cmd_tweak(args) -> int:
+    import signal
     import threading
     import webbrowser
 
@@ -92,7 +119,7 @@ def cmd_tweak(args) -> int:
     except ImportError as exc:
         raise GlphongError(f"tweak needs the server stack ({exc.name} is missing): "
                            f"pip install 'glphong[tweak]'") from None
-    from .server import allowed_hosts_for, bind, create_app, uvicorn_server
+    from .server import allowed_hosts_for, bind, cookie_name, create_app, new_token, uvicorn_server
     from .session import TweakSession
 
     scene, file_shading = input_scene(args)
@@ -100,19 +127,30 @@ def cmd_tweak(args) -> int:
     sock = bind(args.host, args.port)
     host, port = sock.getsockname()[:2]
     shown = f"[{args.host}]" if ":" in args.host else args.host
-    url = f"http://{shown}:{port}/"
-    session = TweakSession(scene, shading, backend=args.backend, shader_dir=args.shaders)
+    token = None if args.no_token else new_token()
+    url = f"http://{shown}:{port}/" + (f"?token={token}" if token else "")
+    session = TweakSession(scene, shading, backend=args.backend, shader_dir=args.shaders,
+                           frame_timeout=args.frame_timeout, memory_limit=args.memory_limit)
+    # SIGTERM ends the command as Ctrl-C does (uvicorn handles both while it runs).
+    previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
         session.start()
-        server = uvicorn_server(create_app(session, allowed_hosts=allowed_hosts_for(args.host, port)), sock)
+        app = create_app(session, allowed_hosts=allowed_hosts_for(args.host, port), token=token,
+                         cookie=cookie_name(port))
+        server = uvicorn_server(app, sock)
+        print(url, flush=True)
+        print(f"glphong tweak: serving the page on {session.backend_name} (Ctrl-C to stop)", flush=True)
         if args.host not in LOOPBACK:
             print(f"glphong tweak: warning: listening on {args.host}: anyone who can reach this "
-                  f"machine can open the page and run shaders on it", file=sys.stderr)
-        print(f"glphong tweak: {url} ({session.backend_name}; Ctrl-C to stop)", flush=True)
+                  f"machine {'and has the token ' if token else ''}can open the page and run "
+                  f"shaders on it", file=sys.stderr)
         if not args.no_browser:
             threading.Timer(0.3, webbrowser.open, [url]).start()
         server.run(sockets=[sock])
+    except KeyboardInterrupt:
+        pass
     finally:
+        signal.signal(signal.SIGTERM, previous)
         session.close()
         sock.close()
     return 0
@@ -128,7 +166,8 @@ def cmd_watch(args) -> int:
         raise InvalidValueError(f"--shaders: expected an existing folder, got {args.shaders!r}")
     watcher = Watcher(lambda: scene_from_args(args), Path(args.input) if args.input else None,
                       folder, Path(args.output), shading=_shading_or_default(args),
-                      backend=args.backend, interval=args.interval)
+                      backend=args.backend, interval=args.interval,
+                      frame_timeout=args.frame_timeout, memory_limit=args.memory_limit)
     watcher.run()
     return 0
 

@@ -2,8 +2,8 @@
 ``mesh.ply`` beside it, and the edited GLSL in ``shaders/``.
 
 The custom uniforms' values are written into the exported shaders as initialisers
-(``uniform float u_warp = 0.3;``), so ``glphong render scene.toml --shaders shaders`` draws
-the picture the page showed.
+(``uniform float u_warp = 0.3;``), and scene.toml names the shading mode (a mode made on the
+page too), so ``glphong render scene.toml --shaders shaders`` draws the picture the page showed.
 """
 
 from __future__ import annotations
@@ -22,9 +22,6 @@ from ..errors import GlphongError
 from ..io import staged_folder
 from ..scene import Scene
 
-FILE_SHADINGS = ("phong", "gouraud", "flat")
-
-
 def scene_toml(scene: Scene, shading: str, mesh_name: str = "mesh.ply",
                shader_folder: str = "shaders") -> str:
     """The TOML text of `scene` for `glphong.load_scene`, its mesh at `mesh_name` beside it."""
@@ -32,10 +29,9 @@ def scene_toml(scene: Scene, shading: str, mesh_name: str = "mesh.ply",
     mat = scene.material
     lines = ["# A glphong scene exported by `glphong tweak`.",
              f"# Render it with its edited shaders:  glphong render scene.toml --shaders {shader_folder}"
-             + ("" if shading in FILE_SHADINGS else f" --shading {shading}") + " -o out.png",
-             f"mesh = {json.dumps(mesh_name)}"]
-    if shading in FILE_SHADINGS:
-        lines.append(f"shading = {json.dumps(shading)}")
+             " -o out.png",
+             f"mesh = {json.dumps(mesh_name)}",
+             f"shading = {json.dumps(shading)}"]
     lines += [f"size = [{cam.width}, {cam.height}]",
               f"ambient = {_array(scene.ambient)}",
               f"background = {_array(scene.background)}"]

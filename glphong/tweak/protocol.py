@@ -7,9 +7,14 @@ uses to match frames to its own changes):
      "intensity": [r, g, b]}], "camera": {"eye": [...], "target": [...], "up": [...]},
      "uniforms": {"u_warp": 0.3}, ...}     any subset of the fields of `SET_FIELDS`
     {"type": "source", "seq": 8, "file": "phong.frag", "text": "#version 330 core ..."}
+    {"type": "new_mode", "seq": 10, "name": "toon", "from": "phong"}   a copy of a mode
     {"type": "ping", "seq": 9}
 
-Server to page: JSON text (``init``, ``compiled``, ``shader_error``, ``error``, ``pong``) and
+``set`` also takes ``playing`` (u_time runs), ``time`` (u_time's value now, seconds) and
+``mouse`` (u_mouse, pixels from the bottom left of the image).
+
+Server to page: JSON text (``init``, ``compiled``, ``shader_error``, ``error``, ``pong``; and
+what another page changed: ``state``, ``source``, ``modes``) and
 binary frames: a 4-byte big-endian header length, the header as UTF-8 JSON
 (``{"type": "frame", "seq": ..., "format": "jpeg", ...}``), then the encoded image.
 """
@@ -37,15 +42,21 @@ MAX_UNIFORMS = 64
 BUILTIN_UNIFORMS = frozenset({"u_mvp", "u_eye", "u_light_pos", "u_light_intensity", "u_ambient",
                               "u_ka", "u_kd", "u_ks", "u_shininess", "u_has_colors",
                               "u_base_color"})
+#: Uniforms the session sets on every frame, as glslViewer and Shadertoy do: seconds,
+#: the image size in pixels, the mouse in pixels from the bottom left.
+FRAME_UNIFORMS = ("u_time", "u_resolution", "u_mouse")
+#: Shading modes a session may hold (the starting ones and the page's copies).
+MAX_MODES = 32
 SET_FIELDS = ("shading", "ka", "kd", "ks", "shininess", "ambient", "background", "lights",
-              "camera", "uniforms")
-MESSAGE_TYPES = ("set", "source", "ping")
+              "camera", "uniforms", "playing", "time", "mouse")
+MESSAGE_TYPES = ("set", "source", "new_mode", "ping")
 #: Bounds of the material and light fields: wide enough for any scene, finite.
 RANGES = {"ka": (0.0, 100.0), "kd": (0.0, 100.0), "ks": (0.0, 100.0),
           "shininess": (0.0, 100000.0)}
 MAX_COORDINATE = 1e12
 _UNIFORM_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
 _FILE_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}$")
+_MODE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,31}$")
 
 
 class ProtocolError(GlphongError, ValueError):
@@ -113,7 +124,29 @@ def _validate_set(msg: dict) -> dict:
         out["camera"] = camera(msg["camera"])
     if "uniforms" in msg:
         out["uniforms"] = uniforms(msg["uniforms"])
+    if "playing" in msg:
+        if not isinstance(msg["playing"], bool):
+            raise ProtocolError(f"playing: expected true or false, got {_show(msg['playing'])}")
+        out["playing"] = msg["playing"]
+    if "time" in msg:
+        out["time"] = number("time", msg["time"], 0.0, 1e9)
+    if "mouse" in msg:
+        value = msg["mouse"]
+        if not isinstance(value, list) or len(value) != 2:
+            raise ProtocolError(f"mouse: expected a list of 2 numbers (pixels), got {_show(value)}")
+        out["mouse"] = tuple(number(f"mouse[{i}]", v, -1e6, 1e6) for i, v in enumerate(value))
     return out
+
+
+def _validate_new_mode(msg: dict) -> dict:
+    _only(msg, ("type", "seq", "name", "from"))
+    name, source = msg.get("name"), msg.get("from")
+    if not isinstance(name, str) or not _MODE_NAME.match(name):
+        raise ProtocolError(f"name: expected a mode name (a letter or _, then letters, digits or _; "
+                            f"at most 32), got {_show(name)}")
+    if not isinstance(source, str) or not _MODE_NAME.match(source):
+        raise ProtocolError(f"from: expected the name of the mode to copy, got {_show(source)}")
+    return {"type": "new_mode", "seq": msg.get("seq"), "name": name, "from": source}
 
 
 def _validate_source(msg: dict) -> dict:
@@ -142,7 +175,8 @@ def _validate_ping(msg: dict) -> dict:
     return {"type": "ping", "seq": msg.get("seq")}
 
 
-_VALIDATORS = {"set": _validate_set, "source": _validate_source, "ping": _validate_ping}
+_VALIDATORS = {"set": _validate_set, "source": _validate_source, "new_mode": _validate_new_mode,
+               "ping": _validate_ping}
 
 
 # -- field validators ------------------------------------------------------------------------------
@@ -195,7 +229,7 @@ def uniforms(value: Any) -> dict:
     for name, v in value.items():
         if not _UNIFORM_NAME.match(name):
             raise ProtocolError(f"uniforms: {_show(name)} is not a GLSL identifier")
-        if name in BUILTIN_UNIFORMS:
+        if name in BUILTIN_UNIFORMS or name in FRAME_UNIFORMS:
             raise ProtocolError(f"uniforms.{name}: a built-in uniform; set it with its own field")
         if isinstance(v, bool):
             out[name] = v

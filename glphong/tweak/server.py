@@ -4,6 +4,10 @@ Routes: ``/`` (the page), ``/static/NAME`` (only the page's own files, looked up
 name in a table built at start, never by path), ``/ws`` (the live protocol of `protocol`),
 ``/snapshot.png`` (the current picture, PNG) and ``/export.zip`` (the scene as TOML with the
 edited shaders beside it).
+
+Who may connect: as Jupyter does, a random token in the URL that ``glphong tweak`` prints.
+Every request and the WebSocket need it, as ``?token=...`` or as the cookie the first
+request with it sets; ``token=None`` (``--no-token``) turns the check off.
 """
 
 from __future__ import annotations
@@ -11,12 +15,14 @@ from __future__ import annotations
 import asyncio
 import collections
 import contextlib
+import hmac
 import json
+import secrets
 import socket
 import threading
 from pathlib import Path
 from typing import Iterator, Optional, Sequence
-from urllib.parse import urlsplit
+from urllib.parse import quote, urlsplit
 
 from starlette.applications import Starlette
 from starlette.middleware import Middleware
@@ -42,20 +48,52 @@ _SECURITY_HEADERS = {
                                "style-src 'self'; script-src 'self'; frame-ancestors 'none'",
 }
 DEFAULT_HOSTS = ("127.0.0.1", "localhost", "[::1]")
+#: Messages waiting for one page, at most (past it the oldest go: a page that never reads).
+MAX_QUEUED = 64
+
+
+def new_token() -> str:
+    """A random token for the page's URL (as Jupyter makes one)."""
+    return secrets.token_hex(24)
+
+
+def _coalesce_key(event: dict) -> Optional[tuple]:
+    """Messages that a newer one of the same key makes stale: the newest state, each file's
+    newest text, the newest compile outcome, the newest pong."""
+    kind = event.get("type")
+    if kind in ("state", "modes", "pong"):
+        return (kind,)
+    if kind in ("compiled", "shader_error"):
+        return ("compile",)
+    if kind == "source":
+        return ("source", event.get("file"))
+    return None
 
 
 class _Outbox:
-    """Messages waiting for one page. A new frame replaces an unsent older one, so a slow
-    page gets the newest picture rather than a backlog."""
+    """Messages waiting for one page, bounded like frames are. A new frame replaces an unsent
+    older one, so a slow page gets the newest picture rather than a backlog; a newer state,
+    source text or compile outcome replaces the unsent one it supersedes; and past
+    `MAX_QUEUED` messages the oldest are dropped."""
 
-    def __init__(self):
+    def __init__(self, limit: int = MAX_QUEUED):
         self.items: collections.deque = collections.deque()
         self.event = asyncio.Event()
+        self.limit = limit
+        self.dropped = 0
 
     def push(self, event: dict, payload: Optional[bytes] = None) -> None:
         if payload is not None:
             self.items = collections.deque(i for i in self.items if i[1] is None)
+        else:
+            key = _coalesce_key(event)
+            if key is not None:
+                self.items = collections.deque(i for i in self.items if i[1] is not None
+                                               or _coalesce_key(i[0]) != key)
         self.items.append((event, payload))
+        while len(self.items) > self.limit:
+            self.items.popleft()
+            self.dropped += 1
         self.event.set()
 
     async def pop(self):
@@ -70,10 +108,55 @@ def _static_table() -> dict:
     return {p.name: p for p in STATIC_DIR.iterdir() if p.is_file() and p.suffix in _CONTENT_TYPES}
 
 
-def create_app(session: TweakSession, *, allowed_hosts: Sequence[str] = DEFAULT_HOSTS) -> Starlette:
+def create_app(session: TweakSession, *, allowed_hosts: Sequence[str] = DEFAULT_HOSTS,
+               token: Optional[str] = None, cookie: str = "glphong-tweak-token") -> Starlette:
     """The Starlette app serving `session` (started). `allowed_hosts`: Host header values
-    accepted (a guard against DNS rebinding); "*" accepts any."""
+    accepted (a guard against DNS rebinding); "*" accepts any. `token`: what every request
+    must carry (``?token=`` or the `cookie` set from it); None lets anyone in."""
     static = _static_table()
+
+    def token_ok(conn) -> Optional[bool]:
+        """None: no token asked for or the cookie has it; True: the query has it (set the
+        cookie); False: refused."""
+        if token is None:
+            return None
+        given = conn.query_params.get("token")
+        if given is not None and hmac.compare_digest(given.encode(), token.encode()):
+            return True
+        held = conn.cookies.get(cookie)
+        if held is not None and hmac.compare_digest(held.encode(), token.encode()):
+            return None
+        return False
+
+    class TokenMiddleware:
+        def __init__(self, app):
+            self.app = app
+
+        async def __call__(self, scope, receive, send):
+            if scope["type"] not in ("http", "websocket"):
+                return await self.app(scope, receive, send)
+            from starlette.requests import HTTPConnection
+
+            verdict = token_ok(HTTPConnection(scope))
+            if verdict is False:
+                if scope["type"] == "websocket":
+                    await send({"type": "websocket.close", "code": 1008,
+                                "reason": "a token is required"})
+                    return
+                response = PlainTextResponse(
+                    "403: this page needs its token: open the URL that glphong tweak printed "
+                    "(http://HOST:PORT/?token=...)", status_code=403, headers=_SECURITY_HEADERS)
+                return await response(scope, receive, send)
+            if verdict is True and scope["type"] == "http":
+                async def send_with_cookie(message):
+                    if message["type"] == "http.response.start":
+                        headers = list(message.get("headers", []))
+                        headers.append((b"set-cookie", f"{cookie}={quote(token or '')}; Path=/; HttpOnly; "
+                                        f"SameSite=Strict".encode("latin-1")))
+                        message = {**message, "headers": headers}
+                    await send(message)
+                return await self.app(scope, receive, send_with_cookie)
+            return await self.app(scope, receive, send)
 
     def page_file(name: str) -> Response:
         path = static.get(name)
@@ -158,6 +241,7 @@ def create_app(session: TweakSession, *, allowed_hosts: Sequence[str] = DEFAULT_
               WebSocketRoute("/ws", live)]
     middleware = [] if "*" in allowed_hosts else [
         Middleware(TrustedHostMiddleware, allowed_hosts=list(allowed_hosts), www_redirect=False)]
+    middleware.append(Middleware(TokenMiddleware))
     return Starlette(routes=routes, middleware=middleware, exception_handlers={404: not_found})
 
 
@@ -179,6 +263,11 @@ def _same_origin(origin: str, host: str) -> bool:
     except ValueError:
         return False
     return parts.scheme in ("http", "https") and parts.netloc.lower() == host.lower()
+
+
+def cookie_name(port: int) -> str:
+    """The token cookie of the server on `port` (cookies are shared across ports)."""
+    return f"glphong-tweak-token-{port}"
 
 
 def allowed_hosts_for(host: str, port: int) -> list:
@@ -213,7 +302,7 @@ def uvicorn_server(app, sock: socket.socket):
     # protocol's own limit so that the page gets a clear "too large" error instead.
     config = uvicorn.Config(app, log_level="warning", lifespan="off", ws=ws,
                             ws_max_size=4 * MAX_MESSAGE_BYTES, ws_per_message_deflate=False,
-                            access_log=False)
+                            access_log=False, timeout_graceful_shutdown=0.5)
     return uvicorn.Server(config)
 
 
@@ -222,19 +311,24 @@ class TweakServer:
 
     ``with TweakServer(session, port=0) as server: server.url``"""
 
-    def __init__(self, session: TweakSession, host: str = "127.0.0.1", port: int = 0):
+    def __init__(self, session: TweakSession, host: str = "127.0.0.1", port: int = 0,
+                 token: Optional[str] = "new"):
         self.session = session
         self.sock = bind(host, port)
         self.host, self.port = host, self.sock.getsockname()[1]
-        app = create_app(session, allowed_hosts=allowed_hosts_for(host, self.port))
+        self.token = new_token() if token == "new" else token
+        self.cookie = cookie_name(self.port)
+        app = create_app(session, allowed_hosts=allowed_hosts_for(host, self.port), token=self.token,
+                         cookie=self.cookie)
         self.server = uvicorn_server(app, self.sock)
         self._thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.sock]},
                                         name="glphong-tweak-server", daemon=True)
 
     @property
     def url(self) -> str:
+        """The page's URL, with its token."""
         host = f"[{self.host}]" if ":" in self.host else self.host
-        return f"http://{host}:{self.port}/"
+        return f"http://{host}:{self.port}/" + (f"?token={self.token}" if self.token else "")
 
     def start(self) -> "TweakServer":
         import time
@@ -261,12 +355,15 @@ class TweakServer:
 
 @contextlib.contextmanager
 def serve(scene, shading: str = "phong", *, backend: str = "auto", shader_dir=None,
-          host: str = "127.0.0.1", port: int = 0) -> Iterator[TweakServer]:
-    """A started `TweakSession` for `scene` behind a started `TweakServer` (``.url``,
-    ``.session``); both stop when the block ends. Raises `BackendUnavailable` without GL."""
-    session = TweakSession(scene, shading, backend=backend, shader_dir=shader_dir).start()
+          host: str = "127.0.0.1", port: int = 0, token: Optional[str] = "new",
+          **limits) -> Iterator[TweakServer]:
+    """A started `TweakSession` for `scene` behind a started `TweakServer` (``.url`` with
+    its token, ``.token``, ``.session``); both stop when the block ends. token: "new" (a
+    random one), a string, or None (no token). limits: frame_timeout, memory_limit.
+    Raises `BackendUnavailable` without GL."""
+    session = TweakSession(scene, shading, backend=backend, shader_dir=shader_dir, **limits).start()
     try:
-        with TweakServer(session, host, port) as server:
+        with TweakServer(session, host, port, token=token) as server:
             yield server
     finally:
         session.close()

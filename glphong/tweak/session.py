@@ -1,16 +1,20 @@
-"""A tweak session: the scene the page edits, the page's shader sources, and the one render
-thread that owns the GL context.
+"""A tweak session: the one state every page shows and edits (scene, mode, uniforms, shader
+sources), and the render thread that draws it through a renderer in a child process.
 
-The WebSocket side calls `TweakSession.handle` with validated messages; that only updates the
-latest requested state under a lock and wakes the render thread. The render thread always
-renders the newest state, so a burst of slider moves costs one frame, not a queue of stale
-ones. Edited sources are written to a per-session folder that the Renderer uses as its
-``shader_dir``; a source set that does not compile is reported (file, line, message) and the
-previous good set stays active, so sliders keep rendering and the last good image stays up.
+The WebSocket side calls `TweakSession.handle` with validated messages; that updates the one
+state under a lock, tells the other pages, and wakes the render thread. The render thread
+always renders the newest state, so a burst of slider moves costs one frame, not a queue of
+stale ones. It never holds the GL context itself: `worker.RenderWorker` compiles and draws in
+a child process under a time and a memory limit, so a shader cannot stall or crash the server.
+Edited sources are written to a per-session folder that the child's Renderer uses as its
+``shader_dir``; a source set that does not compile, or that overruns a limit, is reported and
+the mode's last good set stays active, so sliders keep rendering and the last good image stays.
+Each mode keeps its own last good set: a set is good once it compiled and drew a frame.
 """
 
 from __future__ import annotations
 
+import contextlib
 import io
 import itertools
 import re
@@ -21,19 +25,25 @@ import time
 from concurrent.futures import Future
 from dataclasses import replace
 from pathlib import Path
-from typing import Callable, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from ..errors import BackendUnavailable, GlphongError, ShaderError
 from ..scene import Camera, Material, PointLight, Scene
-from .protocol import BUILTIN_UNIFORMS, MAX_LIGHTS, MAX_SOURCE_BYTES, MAX_UNIFORMS, ProtocolError
+from .protocol import (BUILTIN_UNIFORMS, FRAME_UNIFORMS, MAX_LIGHTS, MAX_MODES, MAX_SOURCE_BYTES,
+                       MAX_UNIFORMS, ProtocolError)
+from .worker import DEFAULT_MEMORY_LIMIT, DEFAULT_TIMEOUT, LimitExceeded, RenderWorker
 
 #: Custom uniform types that get a control on the page.
 SUPPORTED_UNIFORM_TYPES = ("float", "int", "bool", "vec3")
 SHADER_SUFFIXES = (".glsl", ".vert", ".frag", ".geom")
 STAGE_SUFFIXES = (".vert", ".geom", ".frag")
 JPEG_QUALITY = 90
+#: Seconds between frames while u_time plays (and the program uses it).
+ANIMATION_PERIOD = 1 / 30
+#: Earlier good sets kept per mode, to go back to when the good one overruns a limit.
+GOOD_HISTORY = 8
 
 #: Deliver(event, payload): called on the render thread; payload is the image for frames.
 Deliver = Callable[[dict, Optional[bytes]], None]
@@ -125,56 +135,72 @@ def value_range(values: Sequence[float], floor: float = 1.0) -> Tuple[float, flo
 
 
 class TweakSession:
-    """The state of one tweak page, and the render thread that draws it.
+    """The one state of a tweak session, shared by every page, and the render thread that
+    draws it through a `RenderWorker` (the GL context lives in a child process).
 
     scene: the starting scene; shading: the starting mode; backend: "auto", "egl" or
     "osmesa" (the page edits GLSL, so the CPU renderer cannot serve it); shader_dir: a folder
-    whose files replace or add to the built-in sources the page starts from.
-    Call `start()` (raises if no GL backend starts) and `close()`.
+    whose files replace or add to the built-in sources the page starts from; frame_timeout:
+    seconds each compile and each frame may take; memory_limit: bytes the renderer process may
+    grow by. Call `start()` (raises if no GL backend starts) and `close()`.
     """
 
     def __init__(self, scene: Scene, shading: str = "phong", *, backend: str = "auto",
-                 shader_dir: Union[str, Path, None] = None, jpeg_quality: int = JPEG_QUALITY):
+                 shader_dir: Union[str, Path, None] = None, jpeg_quality: int = JPEG_QUALITY,
+                 frame_timeout: float = DEFAULT_TIMEOUT, memory_limit: int = DEFAULT_MEMORY_LIMIT):
         if backend == "cpu":
             raise BackendUnavailable("tweak: the page edits GLSL programs, so it needs an OpenGL "
                                      "backend (egl or osmesa), not cpu")
         self.backend = backend
         self.jpeg_quality = jpeg_quality
         self.initial_scene = scene
+        self.frame_timeout = float(frame_timeout)
+        self.memory_limit = int(memory_limit)
         self._folder = Path(tempfile.mkdtemp(prefix="glphong-tweak-"))
         try:
-            self._good = initial_sources(shader_dir)
-            for name, text in self._good.items():
+            self._initial = initial_sources(shader_dir)
+            for name, text in self._initial.items():
                 (self._folder / name).write_text(text, encoding="utf-8")
         except BaseException:
             shutil.rmtree(self._folder, ignore_errors=True)
             raise
-        self._on_disk = dict(self._good)
+        self._on_disk = dict(self._initial)
         self._cond = threading.Condition()
-        # The latest requested state (guarded by _cond).
+        # The one state (guarded by _cond): what every page shows and edits.
         self._scene = scene
         self._shading = shading
         self._uniforms: Dict[str, object] = {}
-        self._pending = dict(self._good)
+        self._pending = dict(self._initial)  # the sources as edited
         self._sources_version = 0
+        self._playing = False
+        self._time_base = 0.0
+        self._time_start = time.monotonic()
+        self._mouse = (0.0, 0.0)
         self._acks: Dict[int, Optional[int]] = {}
         self._state_dirty = True
         self._image_requests: List[Tuple[str, Future]] = []
         self._closing = False
         #: Why the render thread ended (set by it, under _cond); requests then fail at once.
         self._stopped: Optional[str] = None
-        # Render-thread state (also read by init_message under _cond).
+        # Each mode's last good sources: compiled and drew a frame within the limits.
+        self._good: Dict[str, Dict[str, str]] = {}
+        self._history: Dict[str, List[Dict[str, str]]] = {}
+        #: Programs (mode, lights, their files' texts) that overran a limit: never retried.
+        self._overran: Dict[tuple, dict] = {}
         self._clients: Dict[int, Deliver] = {}
         self._client_ids = itertools.count(1)
         self._tried_key: Optional[tuple] = None
         self._error: Optional[dict] = None
-        self._uniform_info: dict = {"uniforms": [], "unused": []}
+        self._uniform_info: dict = {"uniforms": [], "unused": [], "warnings": []}
         self._uniform_types: Dict[str, str] = {}
+        self._builtin_used: set = set()
         self.shadings: List[str] = []
         self.backend_name = backend
         self.max_lights = MAX_LIGHTS
         self.frames = 0
         self.last_frame: Optional[dict] = None
+        self.worker = RenderWorker(self._folder, backend=backend, timeout=self.frame_timeout,
+                                   memory_limit=self.memory_limit, jpeg_quality=jpeg_quality)
         self._ready = threading.Event()
         self._startup_error: Optional[BaseException] = None
         self._thread = threading.Thread(target=self._run, name="glphong-tweak-render", daemon=True)
@@ -182,22 +208,24 @@ class TweakSession:
     # -- lifetime --------------------------------------------------------------------------------
 
     def start(self) -> "TweakSession":
-        """Start the render thread and its GL context; raise what stopped it from starting."""
+        """Start the render thread and the renderer process; raise what stopped them."""
         self._thread.start()
         self._ready.wait()
         if self._startup_error is not None:
             self._thread.join()
+            self.worker.close()
             shutil.rmtree(self._folder, ignore_errors=True)
             raise self._startup_error
         return self
 
     def close(self) -> None:
-        """Stop the render thread, release the GL context, delete the session's folder."""
+        """Stop the render thread, kill the renderer process, delete the session's folder."""
         with self._cond:
             self._closing = True
             self._cond.notify_all()
-        if self._thread.is_alive():
-            self._thread.join(timeout=10)
+        self.worker.close()  # a frame in progress ends now, not when the driver is done
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout=5)
         shutil.rmtree(self._folder, ignore_errors=True)
 
     def __enter__(self) -> "TweakSession":
@@ -208,13 +236,14 @@ class TweakSession:
 
     @property
     def folder(self) -> Path:
-        """The per-session folder of the active shader sources (the Renderer's shader_dir)."""
+        """The per-session folder of the active shader sources (the renderer's shader_dir)."""
         return self._folder
 
     # -- clients ---------------------------------------------------------------------------------
 
     def connect(self, deliver: Deliver) -> int:
-        """Register a page; `deliver` gets its frames and compile results. Returns its id."""
+        """Register a page; `deliver` gets its frames, compile results and the changes other
+        pages make. Returns its id."""
         with self._cond:
             cid = next(self._client_ids)
             self._clients[cid] = deliver
@@ -231,26 +260,39 @@ class TweakSession:
     def init_message(self) -> dict:
         """Everything a page needs to build its controls: state, sources, tabs, ranges."""
         with self._cond:
-            scene, shading = self._scene, self._shading
+            state = self._state_locked()
             sources = dict(self._pending)
             error = self._error
-            info = self._uniform_info
-            values = dict(self._uniforms)
-        return {"type": "init", "state": scene_state(scene, shading, values),
+            info = dict(self._uniform_info)
+            shadings = list(self.shadings)
+        return {"type": "init", "state": state,
                 "initial_camera": camera_state(self.initial_scene.camera),
                 "sources": sources,
-                "files": {mode: mode_files(sources, mode) for mode in self.shadings},
-                "shadings": list(self.shadings), "ranges": scene_ranges(self.initial_scene),
-                "limits": {"max_lights": self.max_lights, "max_source_bytes": MAX_SOURCE_BYTES},
+                "files": {mode: mode_files(sources, mode) for mode in shadings},
+                "shadings": shadings, "ranges": scene_ranges(self.initial_scene),
+                "limits": {"max_lights": self.max_lights, "max_source_bytes": MAX_SOURCE_BYTES,
+                           "max_modes": MAX_MODES, "frame_timeout": self.frame_timeout,
+                           "memory_limit": self.memory_limit},
                 "error": error, **info}
 
+    def _state_locked(self) -> dict:
+        state = scene_state(self._scene, self._shading, self._uniforms)
+        state["time"] = {"playing": self._playing, "value": self._time_now()}
+        state["mouse"] = list(self._mouse)
+        return state
+
+    def _time_now(self) -> float:
+        return self._time_base + (time.monotonic() - self._time_start if self._playing else 0.0)
+
     def handle(self, cid: int, msg: dict) -> Optional[dict]:
-        """Apply one validated message (`protocol.parse_message`) from page `cid`; returns an
-        immediate reply or None; raises `ProtocolError` for a value the scene refuses."""
+        """Apply one validated message (`protocol.parse_message`) from page `cid` to the one
+        state and tell the other pages; returns an immediate reply or None; raises
+        `ProtocolError` for a value the scene refuses."""
         seq = msg.get("seq")
         kind = msg["type"]
         if kind == "ping":
             return {"type": "pong", "seq": seq, "frames": self.frames}
+        news: List[Tuple[dict, bool]] = []  # (event, to the sender too)
         with self._cond:
             if kind == "source":
                 name = msg["file"]
@@ -260,15 +302,55 @@ class TweakSession:
                 if self._pending[name] != msg["text"]:
                     self._pending[name] = msg["text"]
                     self._sources_version += 1
+                    news.append(({"type": "source", "file": name, "text": msg["text"]}, False))
+            elif kind == "new_mode":
+                news.append((self._new_mode(msg, seq), True))
+                news.append(({"type": "state", "state": self._state_locked()}, True))
+                self._state_dirty = True
             else:
                 scene, shading = self._apply_set(msg, seq)
                 self._scene, self._shading = scene, shading
                 self._keep_uniforms(msg.get("uniforms", {}))
+                if "playing" in msg and msg["playing"] != self._playing:
+                    self._time_base = self._time_now()
+                    self._time_start = time.monotonic()
+                    self._playing = msg["playing"]
+                if "time" in msg:
+                    self._time_base, self._time_start = msg["time"], time.monotonic()
+                if "mouse" in msg:
+                    self._mouse = msg["mouse"]
                 self._state_dirty = True
+                news.append(({"type": "state", "state": self._state_locked()}, False))
             if cid in self._acks and seq is not None:
                 self._acks[cid] = seq
             self._cond.notify_all()
+        for event, to_sender in news:
+            self._broadcast(event, None, {}, skip=None if to_sender else cid)
         return None
+
+    def _new_mode(self, msg: dict, seq) -> dict:
+        """A copy of mode msg["from"] named msg["name"] (under _cond); the event telling pages."""
+        name, source = msg["name"], msg["from"]
+        if source not in self.shadings:
+            raise ProtocolError(f"from: expected one of {', '.join(map(repr, self.shadings))}, "
+                                f"got {source!r}", seq)
+        if name in self.shadings:
+            raise ProtocolError(f"name: there is already a mode {name!r}", seq)
+        if len(self.shadings) >= MAX_MODES:
+            raise ProtocolError(f"name: the page holds at most {MAX_MODES} modes", seq)
+        files = {name + s: self._pending[source + s] for s in STAGE_SUFFIXES if source + s in self._pending}
+        if any(f in self._pending for f in files) or not any(f.endswith(".frag") for f in files):
+            raise ProtocolError(f"name: {name!r} would replace files this session has", seq)
+        self._pending.update(files)
+        good = dict(self._good.get(source, self._initial))
+        good.update({name + s: good.get(source + s, self._pending[name + s])
+                     for s in STAGE_SUFFIXES if name + s in files})
+        self._good[name] = good
+        self.shadings = sorted(self.shadings + [name])
+        self._shading = name
+        self._sources_version += 1
+        return {"type": "modes", "shadings": list(self.shadings),
+                "files": {m: mode_files(self._pending, m) for m in self.shadings}, "sources": files}
 
     def _keep_uniforms(self, values: dict) -> None:
         """Record the page's uniform values (under _cond), newest last. Bounded: the current
@@ -323,28 +405,40 @@ class TweakSession:
         return fut
 
     def snapshot(self) -> Tuple[Scene, str, Dict[str, str], dict]:
-        """(scene, shading, the active good sources, custom uniform values) now."""
+        """(scene, shading, the good sources, custom uniform values) now: the shown mode's
+        last good set, with each other mode's own stage files from its own last good set."""
         with self._cond:
-            return self._scene, self._shading, dict(self._good), dict(self._uniforms)
+            shading = self._shading
+            sources = dict(self._good.get(shading, self._initial))
+            for mode, good in self._good.items():
+                for suffix in STAGE_SUFFIXES:
+                    if mode != shading and mode + suffix in good:
+                        sources[mode + suffix] = good[mode + suffix]
+            for name, text in self._pending.items():  # files of a mode never drawn: as edited
+                sources.setdefault(name, text)
+            uniforms = dict(self._uniforms)
+            for name in ("u_time", "u_resolution", "u_mouse"):
+                uniforms.pop(name, None)
+            return self._scene, shading, sources, uniforms
+
+    def good_sources(self, shading: str) -> Dict[str, str]:
+        """The last good sources of mode `shading` (the starting ones until one drew)."""
+        with self._cond:
+            return dict(self._good.get(shading, self._initial))
 
     # -- the render thread -----------------------------------------------------------------------
 
     def _run(self) -> None:
-        from ..renderer import Renderer
-
         try:
-            # The exponent is a slider here: one general program, no compile per value.
             try:
-                renderer = Renderer(self.backend, shader_dir=self._folder, specialize=False,
-                                    cpu_fallback=False)
+                info = self.worker.start()
             except BackendUnavailable as exc:
                 raise BackendUnavailable(f"tweak: {exc} (the page edits GLSL, so the CPU "
                                          f"renderer cannot serve it)") from None
-            self.shadings = renderer.shadings
-            self.backend_name = renderer.backend
-            self.max_lights = min(MAX_LIGHTS, renderer.max_lights)
+            self.shadings = list(info["shadings"])
+            self.backend_name = info["backend"]
+            self.max_lights = min(MAX_LIGHTS, info["max_lights"])
             if self._shading not in self.shadings:
-                renderer.close()
                 raise GlphongError(f"shading: expected one of {', '.join(map(repr, self.shadings))}, "
                                    f"got {self._shading!r}")
         except BaseException as exc:
@@ -353,31 +447,36 @@ class TweakSession:
             return
         self._ready.set()
         requests: List[Tuple[str, Future]] = []  # those of the frame being drawn
+        stopped = "the session closed"
         try:
             while True:
                 with self._cond:
                     while not (self._state_dirty or self._image_requests or self._closing
                                or self._sources_key() != self._tried_key):
-                        self._cond.wait()
+                        if self._playing and "u_time" in self._builtin_used:
+                            if not self._cond.wait(ANIMATION_PERIOD):
+                                self._state_dirty = True
+                        else:
+                            self._cond.wait()
                     if self._closing:
                         break
                     # A request whose caller gave up is dropped; the others can no longer
                     # be cancelled, so only this thread completes them.
                     requests = [(fmt, fut) for fmt, fut in self._image_requests
                                 if fut.set_running_or_notify_cancel()]
-                    job = (self._scene, self._shading, dict(self._uniforms), dict(self._pending),
-                           self._sources_key(), dict(self._acks), self._state_dirty, requests)
+                    job = _Job(self._scene, self._shading, self._frame_uniforms(), dict(self._pending),
+                               self._sources_key(), dict(self._acks), self._state_dirty, requests)
                     self._image_requests = []
                     self._state_dirty = False
                 try:
-                    self._frame(renderer, *job)
-                except Exception as exc:  # a driver error, MemoryError, a bug: this frame only
-                    self._frame_failed(exc, job[5], requests)
+                    self._frame(job)
+                except Exception as exc:  # a bug, a closed renderer: this frame only
+                    if self._closing:
+                        break
+                    self._frame_failed(exc, job.acks, requests)
         except BaseException as exc:
             stopped = f"the render thread stopped ({_what(exc)})"
             raise
-        else:
-            stopped = "the session closed"
         finally:
             with self._cond:
                 self._stopped = stopped
@@ -388,7 +487,16 @@ class TweakSession:
                 fut.set_exception(GlphongError(f"tweak: {stopped}"))
             if not self._closing:
                 self._broadcast({"type": "error", "message": f"tweak: {stopped}"}, None, acks)
-            renderer.close()
+            self.worker.close()
+
+    def _frame_uniforms(self) -> dict:
+        """The custom uniforms and the built-in u_time, u_resolution, u_mouse (under _cond)."""
+        values = dict(self._uniforms)
+        cam = self._scene.camera
+        values["u_time"] = self._time_now()
+        values["u_resolution"] = (float(cam.width), float(cam.height))
+        values["u_mouse"] = tuple(float(v) for v in self._mouse)
+        return values
 
     def _frame_failed(self, exc: Exception, acks, requests: List[Tuple[str, Future]]) -> None:
         """Report a frame that failed for a reason not glphong's own, and fail its requests."""
@@ -402,69 +510,127 @@ class TweakSession:
     def _sources_key(self) -> tuple:
         return (self._sources_version, self._shading, len(self._scene.lights))
 
-    def _frame(self, renderer, scene: Scene, shading: str, uniforms: dict, sources: Dict[str, str],
-               key: tuple, acks: Dict[int, Optional[int]], state_dirty: bool,
-               requests: List[Tuple[str, Future]]) -> None:
+    def _frame(self, job: "_Job") -> None:
         compile_ms = 0.0
-        if key != self._tried_key:
-            self._tried_key = key
+        state_dirty = job.state_dirty
+        trial: Optional[Tuple[tuple, Dict[str, str], dict]] = None  # compiled, not yet drawn
+        shading, num_lights = job.shading, len(job.scene.lights)
+        if job.key != self._tried_key:
+            self._tried_key = job.key
             start = time.perf_counter()
-            error = self._try_sources(renderer, sources, shading, len(scene.lights))
+            outcome = self._try_sources(job.sources, shading, num_lights)
             compile_ms = (time.perf_counter() - start) * 1000
-            if error is not None:
-                self._report_error(error, acks)
-                if not state_dirty and not requests:
+            if isinstance(outcome, dict):
+                self._report_error(outcome, job.acks)
+                if not state_dirty and not job.requests:
                     return  # nothing new to show: the last good image stays up
             else:
-                self._report_compiled(renderer, shading, len(scene.lights), sources, acks)
+                trial = outcome
                 state_dirty = True
-        start = time.perf_counter()
+        uniforms = _coerce_uniforms(job.uniforms, self._uniform_types)
+        uniforms.update({k: job.uniforms[k] for k in self._builtin_used})
+        formats = sorted({fmt for fmt, _ in job.requests} | ({"jpeg"} if state_dirty else set()))
         try:
-            pixels = renderer.render(scene, shading, dtype=np.uint8,
-                                     uniforms=_coerce_uniforms(uniforms, self._uniform_types))
+            result = self.worker.render(job.scene, shading, uniforms, formats)
+        except LimitExceeded as exc:
+            self._overrun(exc, trial, shading, num_lights, job)
+            return
         except ShaderError as exc:  # the good sources do not build this mode or light count
-            self._report_error(self._describe(exc), acks)
-            for _, fut in requests:
+            self._restore(shading)
+            self._report_error(self._describe(exc), job.acks)
+            for _, fut in job.requests:
                 fut.set_exception(exc)
             return
         except GlphongError as exc:
-            self._broadcast({"type": "error", "message": str(exc)}, None, acks)
-            for _, fut in requests:
+            self._restore(shading)
+            self._broadcast({"type": "error", "message": str(exc)}, None, job.acks)
+            for _, fut in job.requests:
                 fut.set_exception(exc)
             return
-        render_ms = (time.perf_counter() - start) * 1000
-        for fmt, fut in requests:
-            try:
-                fut.set_result(encode(pixels, fmt, self.jpeg_quality))
-            except Exception as exc:  # pragma: no cover - Pillow failing is not expected
-                fut.set_exception(exc)
+        if trial is not None:  # compiled and drew within the limits: the mode's new good set
+            key, sources, active = trial
+            with self._cond:
+                old = self._good.get(shading)
+                if old is not None and old != sources:
+                    self._history.setdefault(shading, []).append(old)
+                    del self._history[shading][:-GOOD_HISTORY]
+                self._good[shading] = sources
+            self._report_compiled(shading, sources, active, job.acks)
+        images = result["images"]
+        for fmt, fut in job.requests:
+            fut.set_result(images[fmt])
         if not state_dirty:
             return
-        start = time.perf_counter()
-        data = encode(pixels, "jpeg", self.jpeg_quality)
         self.frames += 1
-        header = {"type": "frame", "format": "jpeg", "width": int(pixels.shape[1]),
-                  "height": int(pixels.shape[0]), "frame": self.frames, "shading": shading,
-                  "render_ms": round(render_ms, 2), "compile_ms": round(compile_ms, 2),
-                  "encode_ms": round((time.perf_counter() - start) * 1000, 2)}
+        header = {"type": "frame", "format": "jpeg", "width": result["width"],
+                  "height": result["height"], "frame": self.frames, "shading": shading,
+                  "render_ms": round(result["render_ms"], 2), "compile_ms": round(compile_ms, 2),
+                  "encode_ms": round(result["encode_ms"], 2)}
         self.last_frame = header
-        self._broadcast(header, data, acks)
+        self._broadcast(header, images["jpeg"], job.acks)
 
-    def _try_sources(self, renderer, sources: Dict[str, str], shading: str,
-                     num_lights: int) -> Optional[dict]:
-        """Make `sources` active if they compile for `shading`; else restore the good set and
-        return the error as {file, line, message, text}."""
+    def _program_key(self, sources: Dict[str, str], shading: str, num_lights: int) -> tuple:
+        return (shading, num_lights, tuple(sorted(sources.items())))
+
+    def _try_sources(self, sources: Dict[str, str], shading: str, num_lights: int):
+        """Compile `sources` for `shading`: (key, sources, active uniforms) to draw with, or
+        the error as {file, line, message, text, ...} with the mode's good set restored."""
+        key = self._program_key(sources, shading, num_lights)
+        if key in self._overran:  # it overran before: not tried again
+            self._restore(shading)
+            return self._overran[key]
         self._write(sources)
-        renderer.reload_shaders()
         try:
-            renderer.program_uniforms(shading, num_lights)
+            active = self.worker.compile(shading, num_lights)
         except ShaderError as exc:
-            self._write(self._good)
-            renderer.reload_shaders()
+            self._restore(shading)
             return self._describe(exc)
+        except LimitExceeded as exc:
+            error = self._limit_error(exc)
+            self._overran[key] = error
+            self._restore(shading)
+            self._restart()
+            return error
+        return key, dict(sources), active
+
+    def _overrun(self, exc: "LimitExceeded", trial, shading: str, num_lights: int, job: "_Job") -> None:
+        """A frame overran: the program it drew with is never good again; the renderer is
+        restarted with the mode's last good set that did not overrun."""
+        error = self._limit_error(exc)
+        if trial is not None:
+            self._overran[trial[0]] = error
+        else:
+            with self._cond:
+                good = self._good.get(shading, self._initial)
+                self._overran[self._program_key(good, shading, num_lights)] = error
+                history = self._history.get(shading)
+                if history:
+                    self._good[shading] = history.pop()
+                self._tried_key = None  # compile the set now good before the next frame
+        self._restore(shading)
+        self._restart()
+        self._report_error(error, job.acks)
+        for _, fut in job.requests:
+            fut.set_exception(exc)
+
+    def _restart(self) -> None:
+        if self._closing:
+            return
+        try:
+            self.worker.start()
+        except GlphongError:
+            pass  # tried again on the next call, which reports what stops it
+
+    def _restore(self, shading: str) -> None:
+        """Put the mode's last good set back on disk."""
         with self._cond:
-            self._good = dict(sources)
-        return None
+            good = dict(self._good.get(shading, self._initial))
+        self._write(good)
+
+    def _limit_error(self, exc: "LimitExceeded") -> dict:
+        text = f"{exc} ({exc.stage.replace('drawing', 'drawing a frame')}); the image keeps the last good program"
+        return {"file": None, "line": None, "message": str(exc), "text": text, "limit": exc.kind,
+                "log": "", "diagnostics": []}
 
     def _write(self, sources: Dict[str, str]) -> None:
         for name, text in sources.items():
@@ -476,7 +642,7 @@ class TweakSession:
         """A ShaderError in the page's terms: the tab name, not the session folder's path."""
         folder = str(self._folder.resolve())
         path = exc.file or ""
-        name = Path(path).name if path and str(Path(path).resolve().parent) == folder else path
+        name = self._tab_name(path)
         message = str(exc)
         for prefix in (f"{path}:{exc.line}: ", f"{path}: "):
             if path and message.startswith(prefix):
@@ -484,41 +650,102 @@ class TweakSession:
                 break
         message = message.replace(folder + "/", "").replace(folder, "(session folder)")
         text = f"{name}:{exc.line}: {message}" if exc.line else (f"{name}: {message}" if name else message)
+        diagnostics = [{"file": self._tab_name(f), "line": line, "severity": severity,
+                        "message": m.replace(folder + "/", "")}
+                       for f, line, severity, m in getattr(exc, "diagnostics", [])[:200]]
         return {"file": name or None, "line": exc.line, "message": message, "text": text,
-                "log": (exc.log or "")[:8000].replace(folder + "/", "")}
+                "log": (exc.log or "")[:8000].replace(folder + "/", ""), "diagnostics": diagnostics}
+
+    def _tab_name(self, path: str) -> str:
+        folder = str(self._folder.resolve())
+        if path and str(Path(path).resolve().parent) == folder:
+            return Path(path).name
+        if path:
+            from ..gpu.programs import builtin_shader_dir
+
+            with contextlib.suppress(Exception):
+                if Path(path).resolve().parent == builtin_shader_dir():
+                    return Path(path).name
+        return path
 
     def _report_error(self, error: dict, acks) -> None:
         with self._cond:
             self._error = error
         self._broadcast({"type": "shader_error", **error}, None, acks)
 
-    def _report_compiled(self, renderer, shading: str, num_lights: int, sources: Dict[str, str],
-                         acks) -> None:
-        active = renderer.program_uniforms(shading, num_lights)
+    def _report_compiled(self, shading: str, sources: Dict[str, str], active: dict, acks) -> None:
         declared = declared_uniforms([sources[f] for f in mode_files(sources, shading)])
         found = []
         for name, info in sorted(active.items()):
-            if name in BUILTIN_UNIFORMS:
+            if name in BUILTIN_UNIFORMS or name in FRAME_UNIFORMS:
                 continue
             found.append({"name": name, "type": info["type"], "array_length": info["array_length"],
                           "default": declared.get(name, {}).get("default"),
                           "supported": info["type"] in SUPPORTED_UNIFORM_TYPES
                           and info["array_length"] == 1})
-        unused = sorted(n for n in declared if n not in active and n not in BUILTIN_UNIFORMS)
+        unused = sorted(n for n in declared if n not in active and n not in BUILTIN_UNIFORMS
+                        and n not in FRAME_UNIFORMS)
+        warnings = link_warnings(sources, shading)
         with self._cond:
             self._error = None
-            self._uniform_info = {"uniforms": found, "unused": unused}
+            self._uniform_info = {"uniforms": found, "unused": unused, "warnings": warnings}
             self._uniform_types = {u["name"]: u["type"] for u in found if u["supported"]}
-        self._broadcast({"type": "compiled", "uniforms": found, "unused": unused}, None, acks)
+            self._builtin_used = {n for n in FRAME_UNIFORMS if n in active}
+            self._cond.notify_all()
+        self._broadcast({"type": "compiled", "shading": shading, "uniforms": found, "unused": unused,
+                         "warnings": warnings, "animated": "u_time" in active}, None, acks)
 
-    def _broadcast(self, event: dict, payload: Optional[bytes], acks) -> None:
+    def _broadcast(self, event: dict, payload: Optional[bytes], acks, skip: Optional[int] = None) -> None:
         with self._cond:
             clients = list(self._clients.items())
         for cid, deliver in clients:
+            if cid == skip:
+                continue
             try:
                 deliver({**event, "seq": acks.get(cid)}, payload)
             except Exception:  # a page that went away must not stop the render thread
                 pass
+
+
+class _Job(NamedTuple):
+    scene: Scene
+    shading: str
+    uniforms: dict
+    sources: Dict[str, str]
+    key: tuple
+    acks: Dict[int, Optional[int]]
+    state_dirty: bool
+    requests: List[Tuple[str, Future]]
+
+
+_IN_DECLARATION = re.compile(r"^\s*(?:(?:flat|smooth|noperspective)\s+)?in\s+\w+\s+(\w+)\s*;", re.M)
+_OUT_DECLARATION = re.compile(r"^\s*(?:(?:flat|smooth|noperspective)\s+)?out\s+\w+\s+(\w+)\s*;", re.M)
+
+
+def link_warnings(sources: Dict[str, str], shading: str) -> List[dict]:
+    """What the linker lets pass but a reader wants to know: each input of a stage that the
+    stage before it never declares or never writes (it reads an undefined value). A list
+    of {file, line, severity: "warning", message}."""
+    stages = [shading + s for s in STAGE_SUFFIXES if shading + s in sources]
+    out: List[dict] = []
+    for before, after in zip(stages, stages[1:]):
+        prev = _COMMENTS.sub(lambda m: re.sub(r"[^\n]", " ", m.group(0)), sources[before])
+        text = _COMMENTS.sub(lambda m: re.sub(r"[^\n]", " ", m.group(0)), sources[after])
+        declared = set(_OUT_DECLARATION.findall(prev))
+        for m in _IN_DECLARATION.finditer(text):
+            name = m.group(1)
+            if name.startswith("gl_"):
+                continue
+            line = text.count("\n", 0, m.start(1)) + 1
+            if name not in declared:
+                what = f"{before} declares no `out` {name}"
+            elif not re.search(r"\b" + re.escape(name) + r"\b(\s*\[[^\]]*\])?(\s*\.\s*\w+)?\s*([-+*/]?=)(?!=)", prev):
+                what = f"{before} declares `out` {name} but never writes it"
+            else:
+                continue
+            out.append({"file": after, "line": line, "severity": "warning",
+                        "message": f"input {name}: {what}, so this stage reads an undefined value"})
+    return out
 
 
 def _what(exc: BaseException) -> str:

@@ -2,7 +2,9 @@
 
 Polls the modification times of the files in a shader folder (and of the scene input); on
 every save it recompiles, re-renders, writes the PNG and prints the time taken, or prints the
-compile error as ``file:line: message``. A bad shader or scene never ends the watch.
+compile error as ``file:line: message``. A bad shader or scene never ends the watch, and
+neither does a shader that runs away: compiling and drawing happen in a child process under
+a time and a memory limit (`worker.RenderWorker`), which is restarted after it overran.
 """
 
 from __future__ import annotations
@@ -13,7 +15,10 @@ import time
 from pathlib import Path
 from typing import Callable, Dict, Optional, TextIO, Tuple
 
+import numpy as np
+
 from ..errors import BackendUnavailable, GlphongError, ShaderError
+from .worker import DEFAULT_MEMORY_LIMIT, DEFAULT_TIMEOUT, RenderWorker
 
 #: Editor droppings that must not trigger a render (swap files, backups, temporaries).
 _IGNORED_SUFFIXES = (".swp", ".swx", ".swo", ".tmp", ".bak", "~")
@@ -72,13 +77,14 @@ class Watcher:
     """Re-renders `load_scene()` with the programs in `shader_dir` to `output` on each change.
 
     load_scene: returns the Scene (called again when `input_path` changes); shading: the
-    mode to draw; interval: seconds between polls.
+    mode to draw; interval: seconds between polls; frame_timeout, memory_limit: the limits
+    of the renderer process (seconds per compile and per frame, bytes).
     """
 
     def __init__(self, load_scene: Callable, input_path: Optional[Path], shader_dir: Path,
                  output: Path, *, shading: str = "phong", backend: str = "auto",
-                 interval: float = 0.2, out: TextIO = sys.stdout, err: TextIO = sys.stderr):
-        from ..renderer import Renderer
+                 interval: float = 0.2, out: TextIO = sys.stdout, err: TextIO = sys.stderr,
+                 frame_timeout: float = DEFAULT_TIMEOUT, memory_limit: int = DEFAULT_MEMORY_LIMIT):
 
         self.load_scene = load_scene
         self.input_path = input_path
@@ -90,9 +96,12 @@ class Watcher:
         if backend == "cpu":
             raise BackendUnavailable("watch: the CPU renderer does not run GLSL programs; "
                                      "use an OpenGL backend (egl or osmesa)")
+        self.renderer = RenderWorker(self.shader_dir, backend=backend, timeout=frame_timeout,
+                                     memory_limit=memory_limit, specialize=True)
         try:
-            self.renderer = Renderer(backend, shader_dir=self.shader_dir, cpu_fallback=False)
+            self.renderer.start()
         except BackendUnavailable as exc:
+            self.renderer.close()
             raise BackendUnavailable(f"watch: {exc} (the CPU renderer does not run GLSL "
                                      f"programs)") from None
         self.scene = None
@@ -112,17 +121,18 @@ class Watcher:
             except GlphongError as exc:
                 self._print_error(f"error: {exc}")
                 return False
-        self.renderer.reload_shaders()
         start = time.perf_counter()
         try:
-            image = self.renderer.render(self.scene, self.shading)
+            self.renderer.compile(self.shading, len(self.scene.lights))  # the files as saved now
+            result = self.renderer.render(self.scene, self.shading, formats=("rgb",))
         except ShaderError as exc:
             self._print_error(format_shader_error(exc))
             return False
-        except GlphongError as exc:
+        except GlphongError as exc:  # LimitExceeded too: the next save starts a new renderer
             self._print_error(f"error: {exc}")
             return False
         elapsed = time.perf_counter() - start
+        image = np.frombuffer(result["images"]["rgb"], np.uint8).reshape(result["height"], result["width"], 3)
         try:
             save_png(image, self.output)
         except GlphongError as exc:
