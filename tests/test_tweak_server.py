@@ -434,12 +434,16 @@ def test_paths_outside_the_page_files_are_never_served(server, target):
 
 def test_the_page_files_are_served_with_their_types(server):
     status, head, body = raw_get(server, "/")
-    assert status == 200 and b"<textarea" in body and "text/html" in head
+    assert status == 200 and b'src="/static/editor.js"' in body and "text/html" in head
     assert "content-security-policy: default-src 'self'" in head.lower()
     status, head, body = raw_get(server, "/static/app.js")
     assert status == 200 and "text/javascript" in head and b"WebSocket" in body
     status, head, _ = raw_get(server, "/static/style.css")
     assert status == 200 and "text/css" in head
+    status, head, body = raw_get(server, "/static/editor.js")  # CodeMirror, bundled: no network
+    assert status == 200 and "text/javascript" in head and b"GlphongEditor" in body
+    status, head, body = raw_get(server, "/static/editor.LICENSE.txt")
+    assert status == 200 and "text/plain" in head and b"@codemirror/view" in body and b"MIT" in body
 
 
 def test_other_hosts_and_origins_are_refused(server):
@@ -762,3 +766,340 @@ def test_a_failed_export_leaves_nothing_behind(tmp_path, monkeypatch):
     os.umask(umask)
     assert (path.parent.stat().st_mode & 0o777) == 0o777 & ~umask  # an ordinary folder
     assert sorted(p.name for p in (path.parent / "shaders").iterdir()) == sorted(sources)
+
+
+# -- a shader cannot hurt the server (issue 14) ------------------------------------------------------
+
+PHONG_LINE = "f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);"
+#: Shaders that, run inside the server, grew it until LLVM aborted, froze it for 41 s, made
+#: 13 s frames, compiled for minutes. Sizes such that the limits below stop each in seconds.
+HEAVY = {
+    "huge_array": ("float a[100000000]; a[int(gl_FragCoord.x)] = 1.0; f_color = vec4(a[3]);", "memory"),
+    # Slow to compile and large: whichever limit it meets first.
+    "big_array": ("float a[1000000]; a[int(gl_FragCoord.x) + 1] = 1.0; f_color = vec4(a[3]);", "time memory"),
+    "slow_loop": ("float s = 0.0; for (int i = 0; i < 10000000; i++) s += sin(float(i) * gl_FragCoord.x);"
+                  " f_color = vec4(s);", "time"),
+    "constant_array": ("const float k[12000] = float[](" + ", ".join(f"{i % 97}.5" for i in range(12000))
+                       + "); f_color = vec4(k[int(gl_FragCoord.x)]);", "time"),
+}
+LIMITS = {"frame_timeout": 2.0, "memory_limit": 512 * 1024 ** 2}
+
+
+@pytest.fixture
+def limited(gpu_renderer):
+    from glphong.tweak.server import serve
+
+    with serve(small_scene(), backend=gpu_renderer.backend, **LIMITS) as srv:
+        yield srv
+
+
+@pytest.mark.parametrize("name", sorted(HEAVY))
+def test_a_heavy_shader_hits_a_limit_the_server_stays_responsive_and_recovers(limited, name):
+    import httpx
+
+    code, kind = HEAVY[name]
+    page = Page(limited)
+    try:
+        _, good = page.frame()
+        frag = page.init["sources"]["phong.frag"]
+        heavy = frag.replace(PHONG_LINE, code)
+        assert heavy != frag and len(heavy.encode()) < MAX_SOURCE_BYTES
+        start = time.monotonic()
+        seq = page.send(type="source", file="phong.frag", text=heavy)
+        # While the renderer works on it, the server answers at once.
+        time.sleep(0.3)
+        t = time.monotonic()
+        r = httpx.get(limited.url, timeout=5)
+        assert r.status_code == 200 and time.monotonic() - t < 1.0
+        early = [m for m in page.quiet_until_pong() if m.get("type") == "shader_error"]
+        err = early[0] if early else page.expect("shader_error", seq=seq, timeout=30)
+        took = time.monotonic() - start
+        assert err["limit"] in kind.split(), err
+        flag = {"time": "--frame-timeout", "memory": "--memory-limit"}[err["limit"]]
+        words = {"time": "2 s time limit", "memory": "512 MB memory limit"}[err["limit"]]
+        assert words in err["text"] and flag in err["text"], err["text"]
+        assert took < 20, took
+        # Recovered: a slider renders at once with the last good program, as before.
+        seq = page.send(type="set", ka=0.9)
+        header, image = page.frame(seq=seq, timeout=15)
+        assert image.mean() > good.mean() and header["render_ms"] < 1000
+        # The program that overran is not good: not exported, and not tried again.
+        assert limited.session.snapshot()[2]["phong.frag"] == frag
+        seq = page.send(type="set", lights=[{"position": [0, 0, 30], "intensity": [1, 1, 1]}] * 3)
+        page.frame(seq=seq, timeout=15)
+    finally:
+        page.close()
+
+
+def test_a_program_that_compiled_but_overran_its_frame_is_never_last_good(limited):
+    page = Page(limited)
+    try:
+        page.frame()
+        frag = page.init["sources"]["phong.frag"]
+        half = frag.replace(PHONG_LINE, "f_color = vec4(0.5 * phong_lighting(v_position, v_normal, v_color), 1.0);")
+        seq = page.send(type="source", file="phong.frag", text=half)
+        page.expect("compiled", seq=seq)
+        _, halved = page.frame(seq=seq)
+        slow = frag.replace(PHONG_LINE, HEAVY["slow_loop"][0])
+        seq = page.send(type="source", file="phong.frag", text=slow)
+        err = page.expect("shader_error", seq=seq, timeout=30)
+        assert err["limit"] == "time"
+        assert limited.session.good_sources("phong")["phong.frag"] == half
+        # The same text again is refused at once, without another 2 s.
+        page.send(type="source", file="phong.frag", text=half)
+        t = time.monotonic()
+        seq = page.send(type="source", file="phong.frag", text=slow)
+        err = page.expect("shader_error", seq=seq, timeout=30)
+        assert err["limit"] == "time" and time.monotonic() - t < 1.5
+        seq = page.send(type="set", ka=0.2)
+        _, again = page.frame(seq=seq)
+        mask = np.abs(halved - halved[0, 0]).sum(2) > 0.1
+        assert abs(again[mask].mean() - halved[mask].mean()) < 0.1  # still the halved program
+    finally:
+        page.close()
+
+
+def test_the_renderer_runs_in_another_process_with_its_address_space_capped(limited):
+    import resource  # noqa: F401  (the cap is set with it, in the child)
+
+    worker = limited.session.worker
+    pid = worker._proc.popen.pid
+    assert pid != os.getpid()
+    limits = Path(f"/proc/{pid}/limits").read_text()
+    line = next(l for l in limits.splitlines() if l.startswith("Max address space"))
+    soft = int(line.split()[3])
+    status = Path(f"/proc/{pid}/status").read_text()
+    size = int(next(l for l in status.splitlines() if l.startswith("VmSize")).split()[1]) * 1024
+    assert size < soft <= size + LIMITS["memory_limit"] + 256 * 1024 ** 2
+
+
+# -- includes stay inside ------------------------------------------------------------------------------
+
+INCLUDES = ['"/etc/passwd"', '"../../etc/hostname"', "</etc/os-release>", '"/proc/self/environ"',
+            '"../../../../../../etc/passwd"', '"/nonexistent/secret.glsl"']
+
+
+def test_an_include_outside_the_shader_folders_is_refused_and_reveals_nothing(page):
+    page.frame()
+    frag = page.init["sources"]["phong.frag"]
+    texts = []
+    for name in INCLUDES:
+        text = frag.replace('#include "lighting.glsl"', f'#include "lighting.glsl"\n#include {name}')
+        seq = page.send(type="source", file="phong.frag", text=text)
+        err = page.expect("shader_error", seq=seq)
+        line = text.split("\n").index(f"#include {name}") + 1
+        written = name[1:-1]
+        assert err["text"] == f'phong.frag:{line}: #include "{written}" not found: an include names a ' \
+                              f"file inside the shader folders", err
+        assert "root:" not in json.dumps(err) and "glphong-tweak-" not in json.dumps(err)
+        texts.append(err["text"].replace(written, "NAME"))
+    assert len(set(texts)) == 1  # a file that exists and one that does not read the same
+    assert page.quiet_until_pong() == []  # and nothing was drawn
+
+
+# -- two pages, one truth --------------------------------------------------------------------------------
+
+def test_two_pages_see_every_change_the_other_makes(server):
+    a, b = Page(server), Page(server)
+    try:
+        a.frame()
+        b.frame()
+        a.send(type="set", lights=[], ka=0.7)
+        state = b.expect("state")["state"]
+        assert state["lights"] == [] and state["ka"] == 0.7
+        frag = a.init["sources"]["phong.frag"]
+        edited = frag.replace(PHONG_LINE, "f_color = vec4(0.5 * phong_lighting(v_position, v_normal, v_color), 1.0);")
+        a.send(type="source", file="phong.frag", text=edited)
+        msg = b.expect("source")
+        assert (msg["file"], msg["text"]) == ("phong.frag", edited)
+        b.expect("compiled")  # the compile result goes to every page
+        b.send(type="set", shading="gouraud")
+        assert a.expect("state")["state"]["shading"] == "gouraud"
+        c = Page(server)  # a page that arrives later starts from the same state
+        try:
+            assert c.init["state"]["lights"] == [] and c.init["state"]["shading"] == "gouraud"
+            assert c.init["sources"]["phong.frag"] == edited
+        finally:
+            c.close()
+    finally:
+        a.close()
+        b.close()
+
+
+def test_the_messages_queued_for_a_page_that_never_reads_are_bounded():
+    import asyncio
+
+    from glphong.tweak.server import MAX_QUEUED, _Outbox
+
+    async def fill():
+        box = _Outbox()
+        for i in range(5000):
+            box.push({"type": "state", "state": {"ka": i}})
+            box.push({"type": "source", "file": f"f{i % 3}.frag", "text": str(i)})
+            box.push({"type": "error", "message": str(i)})
+            box.push({"type": "frame", "frame": i}, b"jpeg")
+        return box
+
+    box = asyncio.run(fill())
+    assert len(box.items) <= MAX_QUEUED
+    kinds = [e["type"] for e, _ in box.items]
+    assert kinds.count("frame") == 1 and kinds.count("state") == 1 and kinds.count("source") == 3
+    assert [e for e, _ in box.items if e["type"] == "state"][0]["state"]["ka"] == 4999  # the newest
+
+
+def test_a_flood_of_replies_to_a_page_that_never_reads_leaves_the_server_answering(server):
+    import httpx
+
+    page = Page(server)
+    try:
+        for _ in range(3000):
+            page.send_raw('{"type": "set", "ka": "bad"}')
+        r = httpx.get(server.url, timeout=5)
+        assert r.status_code == 200
+    finally:
+        page.close()
+
+
+# -- the token ------------------------------------------------------------------------------------------
+
+def test_every_request_and_the_websocket_need_the_token(server):
+    import httpx
+
+    base = f"http://127.0.0.1:{server.port}/"
+    for target in ("", "static/app.js", "snapshot.png", "export.zip", "static/style.css"):
+        status, _, body = raw_get(server, "/" + target, token=False)
+        assert status == 403 and b"token" in body, target
+        assert raw_get(server, "/" + target)[0] == 200, target
+    assert httpx.get(base + "?token=" + server.token, timeout=10).status_code == 200
+    with pytest.raises(Exception) as info:
+        websockets_sync.connect(f"ws://127.0.0.1:{server.port}/ws", open_timeout=10).__enter__()
+    assert "403" in str(info.value)
+    # The cookie set from the URL lets the page's WebSocket in without the query.
+    with websockets_sync.connect(f"ws://127.0.0.1:{server.port}/ws", open_timeout=10, max_size=None,
+                                 additional_headers={"Cookie": f"{server.cookie}={server.token}"}) as ws:
+        assert json.loads(ws.recv(timeout=15))["type"] == "init"
+
+
+def test_no_token_lets_any_page_in(gpu_renderer):
+    from glphong.tweak.server import serve
+
+    with serve(small_scene(32, 32), backend=gpu_renderer.backend, token=None) as server:
+        assert server.url.endswith("/") and "token" not in server.url
+        assert raw_get(server, "/", token=False)[0] == 200
+
+
+# -- modes and shaders from the page ---------------------------------------------------------------------
+
+def test_each_mode_keeps_its_own_last_good_program(server, page, tmp_path):
+    import httpx
+
+    page.frame()
+    frag = page.init["sources"]["phong.frag"]
+    broken, _ = _break(frag, "void main()", "    this is not glsl;")
+    seq = page.send(type="source", file="phong.frag", text=broken)
+    page.expect("shader_error", seq=seq)
+    seq = page.send(type="set", shading="gouraud")
+    page.expect("compiled", seq=seq)  # gouraud does not read phong.frag: it compiles
+    page.frame(seq=seq)
+    assert server.session.good_sources("phong")["phong.frag"] == frag
+    r = httpx.get(f"http://127.0.0.1:{server.port}/export.zip?token={server.token}", timeout=20)
+    zipfile.ZipFile(io.BytesIO(r.content)).extractall(tmp_path)
+    assert (tmp_path / "shaders" / "phong.frag").read_text() == frag  # not the broken text
+    seq = page.send(type="set", shading="phong")
+    err = page.expect("shader_error", seq=seq)  # the page's text is still the broken one
+    assert err["file"] == "phong.frag"
+    header, _ = page.frame(seq=seq)  # and phong draws with its own good program
+    assert header["shading"] == "phong"
+
+
+def test_a_new_mode_copies_a_mode_and_the_export_draws_it_without_being_told(server, page, tmp_path):
+    import httpx
+
+    _, plain = page.frame()
+    seq = page.send(type="new_mode", name="toon", **{"from": "phong"})
+    modes = page.expect("modes", seq=seq)
+    assert "toon" in modes["shadings"] and modes["files"]["toon"] == ["lighting.glsl", "toon.vert", "toon.frag"]
+    assert modes["sources"]["toon.frag"] == page.init["sources"]["phong.frag"]
+    state = page.expect("state", seq=seq)
+    assert state["state"]["shading"] == "toon"
+    toon = modes["sources"]["toon.frag"].replace(
+        PHONG_LINE, "vec3 c = phong_lighting(v_position, v_normal, v_color);\n"
+                    "    f_color = vec4(floor(c * 3.0) / 3.0 * vec3(1.0, 0.5, 0.25), 1.0);")
+    seq = page.send(type="source", file="toon.frag", text=toon)
+    page.expect("compiled", seq=seq)
+    header, image = page.frame(seq=seq)
+    assert header["shading"] == "toon"
+    for bad, message in (({"name": "toon", "from": "phong"}, "already a mode 'toon'"),
+                         ({"name": "x", "from": "nope"}, "from: expected one of"),
+                         ({"name": "../x", "from": "phong"}, "name: expected a mode name")):
+        page.send(type="new_mode", **bad)
+        assert message in page.expect("error")["message"]
+    png = httpx.get(f"http://127.0.0.1:{server.port}/snapshot.png?token={server.token}", timeout=20).content
+    r = httpx.get(f"http://127.0.0.1:{server.port}/export.zip?token={server.token}", timeout=20)
+    zipfile.ZipFile(io.BytesIO(r.content)).extractall(tmp_path)
+    assert 'shading = "toon"' in (tmp_path / "scene.toml").read_text()
+    result = subprocess.run([sys.executable, "-m", "glphong", "render", "scene.toml", "--shaders", "shaders",
+                             "-o", "out.png", "--backend", server.session.backend_name],
+                            cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert " toon " in result.stdout
+    from PIL import Image
+    again = np.asarray(Image.open(tmp_path / "out.png").convert("RGB"), dtype=np.float32) / 255
+    assert glphong.compare(again, decode(png)).frac_over(2 / 255) < 0.01
+
+
+def test_u_time_u_resolution_and_u_mouse_are_set_and_u_time_plays(server, page):
+    page.frame()
+    plain = decode(server.session.request_image("png").result(timeout=20))
+    frag = page.init["sources"]["phong.frag"]
+    text = frag.replace("out vec4 f_color;", "out vec4 f_color;\nuniform float u_time;\n"
+                        "uniform vec2 u_resolution;\nuniform vec2 u_mouse;").replace(
+        PHONG_LINE, "vec2 uv = gl_FragCoord.xy / u_resolution;\n"
+                    "    float near_mouse = distance(gl_FragCoord.xy, u_mouse) < 20.0 ? 1.0 : 0.0;\n"
+                    "    f_color = vec4(uv.x, fract(u_time), near_mouse, 1.0);")
+    seq = page.send(type="source", file="phong.frag", text=text)
+    compiled = page.expect("compiled", seq=seq)
+    assert compiled["animated"] and compiled["uniforms"] == []  # no custom controls for these
+    mask = np.any(plain != plain[0, 0], axis=2)  # the object: where the program runs
+    rows, cols = np.nonzero(mask)
+    i = int(np.argmin((rows - SIZE / 2) ** 2 + (cols - SIZE / 2) ** 2))
+    r, c = int(rows[i]), int(cols[i])  # the object's pixel nearest the middle
+    seq = page.send(type="set", mouse=[c + 0.5, SIZE - r - 0.5], time=0.25)
+    page.frame(seq=seq)
+    image = decode(server.session.request_image("png").result(timeout=20))  # exact, not JPEG
+    inner = mask & (np.abs(np.arange(SIZE)[None, :] - c) > 30)  # away from the mouse and edges
+    x = (np.arange(SIZE)[None, :] + 0.5) / SIZE * np.ones((SIZE, 1))
+    assert np.abs(image[..., 0] - x)[inner].max() < 1.5 / 255  # u_resolution: uv.x
+    assert np.abs(image[..., 1][inner] - 0.25).max() < 1.5 / 255  # u_time as set
+    assert image[r, c, 2] == 1.0 and image[..., 2][inner].max() == 0.0  # u_mouse from the bottom left
+    # Playing: frames come without any change, and u_time moves on.
+    page.send(type="set", playing=True)
+    times = []
+    deadline = time.monotonic() + 10
+    while len(times) < 5 and time.monotonic() < deadline:
+        header, image = page.frame()
+        times.append(float(image[r, c, 1]))
+    assert len(times) == 5 and len(set(np.round(times, 2))) > 2, times
+    page.frame(seq=page.send(type="set", playing=False))
+    time.sleep(0.3)
+    assert [m for m in page.quiet_until_pong() if m.get("type") == "frame"] == []
+
+
+def test_every_compile_message_is_mapped_to_its_line_and_link_problems_are_warnings(page):
+    page.frame()
+    frag = page.init["sources"]["phong.frag"]
+    lines = frag.split("\n")
+    at = lines.index("void main() {") + 1
+    broken = "\n".join(lines[:at] + ["    float a = nope_one;", "    float b = nope_two;"] + lines[at:])
+    seq = page.send(type="source", file="phong.frag", text=broken)
+    err = page.expect("shader_error", seq=seq)
+    errors = [(d["file"], d["line"]) for d in err["diagnostics"] if d["severity"] == "error"]
+    assert ("phong.frag", at + 1) in errors and ("phong.frag", at + 2) in errors, err["diagnostics"]
+    # An input the vertex program never writes links, with a warning at its line.
+    text = frag.replace("in vec3 v_normal;", "in vec3 v_normal;\nin vec3 v_extra;").replace(
+        PHONG_LINE, "f_color = vec4(phong_lighting(v_position, v_normal, v_color) + 0.0 * v_extra, 1.0);")
+    seq = page.send(type="source", file="phong.frag", text=text)
+    compiled = page.expect("compiled", seq=seq)
+    line = text.split("\n").index("in vec3 v_extra;") + 1
+    assert [(w["file"], w["line"], w["severity"]) for w in compiled["warnings"]] == [("phong.frag", line, "warning")]
+    assert "v_extra" in compiled["warnings"][0]["message"]

@@ -150,13 +150,14 @@ def test_watch_needs_an_existing_shader_folder(tmp_path):
     assert not (tmp_path / "x.png").exists()
 
 
-def no_gl(monkeypatch):
-    """Make every OpenGL backend fail to start, with a reason the errors must pass on."""
-    import glphong.renderer
-
-    def refuse(self, name):
-        raise glphong.BackendUnavailable(f"{name}: refused by the test")
-    monkeypatch.setattr(glphong.renderer.Renderer, "_open_gpu", refuse)
+def no_gl(monkeypatch, folder: Path):
+    """Make every OpenGL backend fail to start in the renderer process (a Python started with
+    `folder` on its path), with a reason the errors must pass on."""
+    (folder / "sitecustomize.py").write_text(
+        "import glphong.renderer\nfrom glphong.errors import BackendUnavailable\n\n"
+        "def _refuse(self, name):\n    raise BackendUnavailable(name + ': refused by the test')\n\n"
+        "glphong.renderer.Renderer._open_gpu = _refuse\n")
+    monkeypatch.setenv("PYTHONPATH", f"{folder}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
 
 
 def test_watch_without_opengl_says_why_and_never_makes_a_cpu_renderer(tmp_path, monkeypatch):
@@ -165,10 +166,38 @@ def test_watch_without_opengl_says_why_and_never_makes_a_cpu_renderer(tmp_path, 
     import glphong
     from glphong.tweak.watch import Watcher
 
-    no_gl(monkeypatch)
+    no_gl(monkeypatch, tmp_path)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no "using the CPU renderer" warning on the way
         with pytest.raises(glphong.BackendUnavailable, match=r"^watch: .*egl: refused by the test"):
             Watcher(lambda: None, None, tmp_path, tmp_path / "out.png")
         with pytest.raises(glphong.BackendUnavailable, match="CPU renderer does not run GLSL"):
             Watcher(lambda: None, None, tmp_path, tmp_path / "out.png", backend="cpu")
+
+
+def test_a_runaway_shader_is_stopped_at_the_time_limit_and_the_watch_goes_on(tmp_path, gl_backend):
+    shaders = tmp_path / "shaders"
+    shaders.mkdir()
+    shutil.copy(builtin_shader_dir() / "phong.vert", shaders)
+    frag = (builtin_shader_dir() / "phong.frag").read_text()
+    frag_path = shaders / "phong.frag"
+    frag_path.write_text(frag)
+    watch = Watch("--shaders", "shaders", "-o", "out.png", "--size", "96x96", "--backend", gl_backend,
+                  "--interval", "0.05", "--frame-timeout", "1.5", cwd=tmp_path)
+    try:
+        watch.wait_for(r"^out\.png: 96x96 phong in \d+ ms", timeout=40)
+        before = read_png(tmp_path / "out.png")
+        slow = frag.replace("f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);",
+                            "float s = 0.0; for (int i = 0; i < 10000000; i++) s += sin(float(i) * "
+                            "gl_FragCoord.x); f_color = vec4(s);")
+        start = time.monotonic()
+        frag_path.write_text(slow)
+        err = watch.wait_for(r"^error: ")
+        assert "1.5 s time limit" in err and "--frame-timeout" in err, err
+        assert time.monotonic() - start < 10
+        assert watch.proc.poll() is None and np.array_equal(read_png(tmp_path / "out.png"), before)
+        frag_path.write_text(frag.replace("f_color = vec4(phong_lighting(", "f_color = vec4(0.5 * phong_lighting("))
+        watch.wait_for(r"^out\.png: 96x96 phong in \d+ ms", timeout=30)
+    finally:
+        status = watch.stop()
+    assert status == 130

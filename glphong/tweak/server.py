@@ -38,7 +38,8 @@ from .session import TweakSession
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 _CONTENT_TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8",
-                  ".css": "text/css; charset=utf-8", ".svg": "image/svg+xml"}
+                  ".css": "text/css; charset=utf-8", ".svg": "image/svg+xml",
+                  ".txt": "text/plain; charset=utf-8"}
 _SECURITY_HEADERS = {
     "Cache-Control": "no-store",
     "X-Content-Type-Options": "nosniff",
@@ -164,8 +165,16 @@ def create_app(session: TweakSession, *, allowed_hosts: Sequence[str] = DEFAULT_
             return PlainTextResponse("not found", status_code=404, headers=_SECURITY_HEADERS)
         return FileResponse(path, media_type=_CONTENT_TYPES[path.suffix], headers=_SECURITY_HEADERS)
 
+    page_html = (STATIC_DIR / "index.html").read_text(encoding="utf-8")
+
     async def index(request: Request) -> Response:
-        return page_file("index.html")
+        # A new nonce on every load: the only inline styles allowed are the editor's own
+        # <style> elements, which carry it (CodeMirror's EditorView.cspNonce).
+        nonce = secrets.token_urlsafe(18)
+        policy = _SECURITY_HEADERS["Content-Security-Policy"].replace(
+            "style-src 'self'", f"style-src 'self' 'nonce-{nonce}'")
+        return Response(page_html.replace("{{CSP_NONCE}}", nonce), media_type=_CONTENT_TYPES[".html"],
+                        headers={**_SECURITY_HEADERS, "Content-Security-Policy": policy})
 
     async def static_file(request: Request) -> Response:
         return page_file(request.path_params["name"])

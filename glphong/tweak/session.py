@@ -191,7 +191,7 @@ class TweakSession:
         self._client_ids = itertools.count(1)
         self._tried_key: Optional[tuple] = None
         self._error: Optional[dict] = None
-        self._uniform_info: dict = {"uniforms": [], "unused": [], "warnings": []}
+        self._uniform_info: dict = {"uniforms": [], "unused": [], "warnings": [], "frame_uniforms": []}
         self._uniform_types: Dict[str, str] = {}
         self._builtin_used: set = set()
         self.shadings: List[str] = []
@@ -325,7 +325,7 @@ class TweakSession:
                 self._acks[cid] = seq
             self._cond.notify_all()
         for event, to_sender in news:
-            self._broadcast(event, None, {}, skip=None if to_sender else cid)
+            self._broadcast(event, None, {cid: seq}, skip=None if to_sender else cid)
         return None
 
     def _new_mode(self, msg: dict, seq) -> dict:
@@ -445,11 +445,14 @@ class TweakSession:
             self._startup_error = exc
             self._ready.set()
             return
-        self._ready.set()
         requests: List[Tuple[str, Future]] = []  # those of the frame being drawn
         stopped = "the session closed"
         try:
+            first = True
             while True:
+                if not first:
+                    self._ready.set()  # started: compiled (or failed to) and drew the first frame
+                first = False
                 with self._cond:
                     while not (self._state_dirty or self._image_requests or self._closing
                                or self._sources_key() != self._tried_key):
@@ -478,6 +481,7 @@ class TweakSession:
             stopped = f"the render thread stopped ({_what(exc)})"
             raise
         finally:
+            self._ready.set()
             with self._cond:
                 self._stopped = stopped
                 waiting, self._image_requests = self._image_requests, []
@@ -686,14 +690,17 @@ class TweakSession:
         unused = sorted(n for n in declared if n not in active and n not in BUILTIN_UNIFORMS
                         and n not in FRAME_UNIFORMS)
         warnings = link_warnings(sources, shading)
+        used = sorted(n for n in FRAME_UNIFORMS if n in active)
         with self._cond:
             self._error = None
-            self._uniform_info = {"uniforms": found, "unused": unused, "warnings": warnings}
+            self._uniform_info = {"uniforms": found, "unused": unused, "warnings": warnings,
+                                  "frame_uniforms": used}
             self._uniform_types = {u["name"]: u["type"] for u in found if u["supported"]}
             self._builtin_used = {n for n in FRAME_UNIFORMS if n in active}
             self._cond.notify_all()
         self._broadcast({"type": "compiled", "shading": shading, "uniforms": found, "unused": unused,
-                         "warnings": warnings, "animated": "u_time" in active}, None, acks)
+                         "warnings": warnings, "frame_uniforms": used, "animated": "u_time" in active},
+                        None, acks)
 
     def _broadcast(self, event: dict, payload: Optional[bytes], acks, skip: Optional[int] = None) -> None:
         with self._cond:

@@ -339,6 +339,8 @@ def _child_main(conn, shader_dir: str, backend: str, memory_limit: int, speciali
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _die_with_parent()
     with contextlib.suppress(OSError):
+        os.nice(5)  # a runaway shader must not starve the server of CPU
+    with contextlib.suppress(OSError):
         fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
         os.dup2(fd, 2)
         os.close(fd)

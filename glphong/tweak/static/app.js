@@ -1,33 +1,35 @@
 // glphong tweak: the page. One WebSocket to the server (see glphong/tweak/protocol.py):
 // JSON messages out, JSON and binary frames (4-byte header length, JSON header, JPEG) in.
-// The page owns the slider state and sends changes; the server renders the newest state.
+// The server holds the one state of the session: this page sends its own changes and applies
+// the changes other pages make (state, source, modes messages), so every page shows the same.
 "use strict";
 
 (() => {
   const $ = (id) => document.getElementById(id);
   const el = (tag, cls) => { const e = document.createElement(tag); if (cls) e.className = cls; return e; };
-  const LINE = 18;          // px, the editor's line height (style.css --code-line)
-  const PAD = 6;            // px, the editor's top padding
   const SOURCE_DEBOUNCE_MS = 120;
 
-  const view = $("view"), frame = $("frame"), ta = $("source"), gutter = $("gutter"), mark = $("mark");
+  const view = $("view"), frame = $("frame");
 
   // What tests and the benchmark read: frames shown, latencies (ms from sending a change to
-  // its image decoded), the last frame header, the current error.
+  // its image decoded), the last frame header, the current error, the editor.
   const T = window.glphongTweak = {
     ready: false, stats: { frames: 0, latencies: [], lastSeq: null, lastHeader: null },
-    error: null, compiled: 0, send: null,
+    error: null, compiled: 0, send: null, editor: null, received: { state: 0, source: 0, modes: 0 },
   };
 
-  let ws = null, seq = 0, init = null, state = null, error = null, currentTab = null;
-  let sources = {}, uniformValues = {}, vec3AsColour = {};
-  const sentAt = new Map(), sendTimers = {}, scrollPos = {}, liveUrls = [];
+  let ws = null, seq = 0, init = null, state = null, error = null, warnings = [];
+  let sources = {}, uniformValues = {}, vec3AsColour = {}, uniformList = [], unusedList = [];
+  let frameUniforms = [];
+  const sentAt = new Map(), sendTimers = {}, liveUrls = [];
+  const refreshers = [];  // () => void: set a control from `state` after another page changed it
 
   // -- connection -----------------------------------------------------------------------------
 
   function connect() {
     const proto = location.protocol === "https:" ? "wss:" : "ws:";
-    ws = new WebSocket(`${proto}//${location.host}/ws`);
+    const token = new URLSearchParams(location.search).get("token");
+    ws = new WebSocket(`${proto}//${location.host}/ws` + (token ? `?token=${encodeURIComponent(token)}` : ""));
     ws.binaryType = "arraybuffer";
     ws.onopen = () => setConnection("connected", "ok");
     ws.onclose = () => setConnection("disconnected: restart glphong tweak, then reload", "bad");
@@ -59,11 +61,16 @@
       case "init": onInit(msg); break;
       case "compiled":
         T.compiled++;
+        warnings = msg.warnings || [];
+        frameUniforms = msg.frame_uniforms || [];
         clearError();
         buildUniforms(msg.uniforms, msg.unused);
         break;
       case "shader_error": showError(msg); break;
       case "error": notice(msg.message); break;
+      case "state": T.received.state++; onState(msg.state); break;
+      case "source": T.received.source++; onSource(msg.file, msg.text); break;
+      case "modes": T.received.modes++; onModes(msg); break;
       default: break;
     }
   }
@@ -77,6 +84,8 @@
   }
 
   // -- frames ---------------------------------------------------------------------------------
+
+  const ms = (v) => v.toFixed(1).padStart(6, "\u2007");  // figure spaces: the line keeps its width
 
   function onFrame(buf) {
     const n = new DataView(buf).getUint32(0);
@@ -99,19 +108,26 @@
       s.lastSeq = header.seq;
       s.lastHeader = header;
       if (latency != null) s.latencies.push({ seq: header.seq, ms: latency });
-      $("timing").textContent = `frame ${header.frame} · ${header.width}x${header.height} ` +
-        `${header.shading} · draw ${header.render_ms.toFixed(1)} ms · jpeg ${header.encode_ms.toFixed(1)} ms` +
-        (header.compile_ms ? ` · compile ${header.compile_ms.toFixed(1)} ms` : "") +
-        (latency != null ? ` · change→image ${latency.toFixed(1)} ms` : "");
+      $("timing-frame").textContent = `frame ${String(header.frame).padStart(5, "\u2007")} · ${header.width}x${header.height} ${header.shading}`;
+      $("timing-draw").textContent = `draw ${ms(header.render_ms)} ms`;
+      $("timing-jpeg").textContent = `jpeg ${ms(header.encode_ms)} ms`;
+      $("timing-compile").textContent = header.compile_ms ? `compile ${ms(header.compile_ms)} ms` : "";
+      if (latency != null) $("timing-latency").textContent = `change→image ${ms(latency)} ms`;
     }).catch(() => {});  // superseded before it decoded
   }
 
   // -- controls -------------------------------------------------------------------------------
 
-  const fmt = (v) => String(+(+v).toPrecision(5));
+  // At most 5 significant digits and never an exponent: the number boxes stay readable.
+  const fmt = (v) => {
+    const x = +v;
+    if (Math.abs(x) < 5e-5) return "0";
+    return Math.abs(x) >= 1e5 ? x.toFixed(0) : String(+x.toPrecision(5));
+  };
 
-  // A labelled range slider with a number box; opts: label, id, min, max, step, value,
-  // lo/hi (hard limits for typed values), onInput(value).
+  // A labelled range slider with a number box; opts: label, id, min, max, step, get() (the
+  // value in `state`, read again after another page's change), lo/hi (hard limits for
+  // typed values), onInput(value).
   function slider(parent, opts) {
     const row = el("div", "row");
     const label = el("label");
@@ -124,59 +140,69 @@
     range.min = opts.min;
     range.max = opts.max;
     range.step = opts.step || (opts.max - opts.min) / 1000 || "any";
-    range.value = opts.value;
     const num = el("input");
     num.type = "number";
     num.step = "any";
     num.id = opts.id + "-value";
-    num.value = fmt(opts.value);
     if (opts.lo != null) num.min = opts.lo;
     if (opts.hi != null) num.max = opts.hi;
+    const show = (v) => {
+      if (v < +range.min) range.min = v;
+      if (v > +range.max) range.max = v;
+      range.value = v;
+      num.value = fmt(v);
+    };
+    show(opts.get());
     range.addEventListener("input", () => { num.value = fmt(range.value); opts.onInput(+range.value); });
     num.addEventListener("change", () => {
       let v = parseFloat(num.value);
       if (!isFinite(v)) { num.value = fmt(range.value); return; }
       if (opts.lo != null) v = Math.max(opts.lo, v);
       if (opts.hi != null) v = Math.min(opts.hi, v);
-      if (v < +range.min) range.min = v;
-      if (v > +range.max) range.max = v;
-      range.value = v;
-      num.value = fmt(v);
+      show(v);
       opts.onInput(v);
     });
     row.append(label, range, num);
     parent.append(row);
+    refreshers.push(() => { if (document.activeElement !== num && range.isConnected) show(opts.get()); });
     return range;
   }
 
-  // Three sliders for an RGB triple (or XYZ vector), edited in place in `values`.
-  function triple(parent, id, labels, values, ranges, onChange, swatch, lo, hi) {
+  // Three sliders for an RGB triple (or XYZ vector) `get()` returns, edited in place.
+  function triple(parent, id, labels, get, ranges, onChange, swatch, lo, hi) {
     const paint = () => {
       if (swatch) swatch.style.background =
-        `rgb(${values.map((v) => Math.round(255 * Math.min(1, Math.max(0, v)))).join(",")})`;
+        `rgb(${get().map((v) => Math.round(255 * Math.min(1, Math.max(0, v)))).join(",")})`;
     };
     labels.forEach((label, i) => {
       slider(parent, { label, id: `${id}-${label.toLowerCase()}`, min: ranges[i][0], max: ranges[i][1],
-        value: values[i], lo, hi, onInput: (v) => { values[i] = v; paint(); onChange(); } });
+        get: () => get()[i], lo, hi, onInput: (v) => { get()[i] = v; paint(); onChange(); } });
     });
     paint();
+    refreshers.push(paint);
   }
 
   function buildControls() {
+    refreshers.length = 0;
     const r = init.ranges;
     const material = $("material");
     material.replaceChildren();
     for (const key of ["ka", "kd", "ks", "shininess"]) {
-      slider(material, { label: key, id: key, min: r[key][0], max: r[key][1], value: state[key],
+      slider(material, { label: key, id: key, min: r[key][0], max: r[key][1], get: () => state[key],
         lo: 0, onInput: (v) => { state[key] = v; send({ type: "set", [key]: v }); } });
     }
     $("ambient").replaceChildren();
-    triple($("ambient"), "ambient", ["R", "G", "B"], state.ambient, [r.ambient, r.ambient, r.ambient],
+    triple($("ambient"), "ambient", ["R", "G", "B"], () => state.ambient, [r.ambient, r.ambient, r.ambient],
       () => send({ type: "set", ambient: state.ambient }), $("ambient-swatch"), 0);
     $("background").replaceChildren();
-    triple($("background"), "background", ["R", "G", "B"], state.background, [[0, 1], [0, 1], [0, 1]],
+    triple($("background"), "background", ["R", "G", "B"], () => state.background, [[0, 1], [0, 1], [0, 1]],
       () => send({ type: "set", background: state.background }), $("background-swatch"), 0, 1);
     buildLights();
+    buildModes();
+    showPlaying();
+  }
+
+  function buildModes() {
     const select = $("shading");
     select.replaceChildren(...init.shadings.map((m) => { const o = el("option"); o.value = o.textContent = m; return o; }));
     select.value = state.shading;
@@ -184,10 +210,12 @@
 
   function sendLights() { send({ type: "set", lights: state.lights }); }
 
+  let lightsShown = -1;
   function buildLights() {
     const box = $("lights");
     box.replaceChildren();
     const r = init.ranges;
+    lightsShown = state.lights.length;
     state.lights.forEach((light, i) => {
       const h = el("h3");
       const swatch = el("span", "swatch");
@@ -198,9 +226,9 @@
       remove.addEventListener("click", () => { state.lights.splice(i, 1); buildLights(); sendLights(); });
       h.append(`Light ${i + 1}`, swatch, remove);
       box.append(h);
-      triple(box, `light${i}`, ["X", "Y", "Z"], light.position, r.position, sendLights, null);
+      triple(box, `light${i}`, ["X", "Y", "Z"], () => state.lights[i].position, r.position, sendLights, null);
       const ir = [r.intensity, r.intensity, r.intensity];
-      triple(box, `light${i}`, ["R", "G", "B"], light.intensity, ir, sendLights, swatch, 0);
+      triple(box, `light${i}`, ["R", "G", "B"], () => state.lights[i].intensity, ir, sendLights, swatch, 0);
     });
     $("add-light").disabled = state.lights.length >= init.limits.max_lights;
   }
@@ -218,9 +246,77 @@
   $("shading").addEventListener("change", (e) => {
     state.shading = e.target.value;
     send({ type: "set", shading: state.shading });
-    const files = init.files[state.shading] || [];
+    showMode();
+  });
+
+  // A copy of the mode shown, under the name typed: the server answers with "modes".
+  function newMode() {
+    const input = $("new-mode-name");
+    const name = input.value.trim();
+    if (!/^[A-Za-z_][A-Za-z0-9_]{0,31}$/.test(name)) {
+      notice("a mode name: a letter or _, then letters, digits or _ (at most 32)");
+      return;
+    }
+    if (init.shadings.includes(name)) { notice(`there is already a mode ${name}`); return; }
+    send({ type: "new_mode", name, from: state.shading });
+    input.value = "";
+  }
+  $("new-mode").addEventListener("click", newMode);
+  $("new-mode-name").addEventListener("keydown", (e) => { if (e.key === "Enter") newMode(); });
+
+  // -- another page's changes -------------------------------------------------------------------
+
+  function onState(next) {
+    const modeChanged = next.shading !== state.shading;
+    const lightsChanged = next.lights.length !== lightsShown;
+    state = next;
+    uniformValues = { ...(next.uniforms || {}) };
+    if (lightsChanged) buildLights();
+    for (const f of refreshers) f();
+    if (modeChanged) { buildModes(); showMode(); }
+    showPlaying();
+  }
+
+  function onSource(file, text) {
+    sources[file] = text;
+    clearTimeout(sendTimers[file]);  // the server's text wins over an edit not yet sent
+    editor.setText(file, text);
+  }
+
+  function onModes(msg) {
+    init.shadings = msg.shadings;
+    init.files = msg.files;
+    for (const [file, text] of Object.entries(msg.sources || {})) {
+      sources[file] = text;
+      editor.open(file, text);
+    }
+    buildModes();
     buildTabs();
-    if (!files.includes(currentTab)) showTab(files[files.length - 1]);
+  }
+
+  // -- u_time, u_mouse -----------------------------------------------------------------------------
+
+  function showPlaying() {
+    const playing = state && state.time && state.time.playing;
+    $("play").textContent = playing ? "\u275a\u275a u_time" : "\u25b6 u_time";
+    $("play").setAttribute("aria-pressed", playing ? "true" : "false");
+  }
+  $("play").addEventListener("click", () => {
+    state.time.playing = !state.time.playing;
+    send({ type: "set", playing: state.time.playing });
+    showPlaying();
+  });
+  $("time-reset").addEventListener("click", () => send({ type: "set", time: 0 }));
+
+  let mouseQueued = null;
+  frame.addEventListener("pointermove", (e) => {
+    if (!frameUniforms.includes("u_mouse") || drag || !view.naturalWidth) return;
+    const box = view.getBoundingClientRect();
+    const x = (e.clientX - box.left) * view.naturalWidth / box.width;
+    const y = (box.bottom - e.clientY) * view.naturalHeight / box.height;
+    if (mouseQueued) { mouseQueued = [x, y]; return; }
+    mouseQueued = [x, y];
+    requestAnimationFrame(() => { const m = mouseQueued; mouseQueued = null; state.mouse = m; send({ type: "set", mouse: m }); });
   });
 
   // -- your uniforms ---------------------------------------------------------------------------
@@ -228,6 +324,8 @@
   const looksLikeColour = (name) => /colou?r|tint|albedo|rgb/i.test(name);
 
   function buildUniforms(list, unused) {
+    uniformList = list;
+    unusedList = unused;
     const box = $("uniforms");
     box.replaceChildren();
     for (const u of list) {
@@ -242,9 +340,9 @@
         box.append(p);
         continue;
       }
-      const setU = (v) => { uniformValues[u.name] = v; send({ type: "set", uniforms: { [u.name]: v } }); };
+      const setU = (v) => { uniformValues[u.name] = v; state.uniforms = uniformValues; send({ type: "set", uniforms: { [u.name]: v } }); };
       const id = `u-${u.name}`;
-      let v = uniformValues[u.name];
+      const v = uniformValues[u.name];
       if (u.type === "bool") {
         const row = el("div", "row");
         const label = el("label");
@@ -254,31 +352,34 @@
         box2.id = id;
         box2.checked = v != null ? !!v : !!u.default;
         box2.addEventListener("change", () => setU(box2.checked));
+        refreshers.push(() => { if (u.name in uniformValues) box2.checked = !!uniformValues[u.name]; });
         label.htmlFor = id;
         row.append(label, box2);
         box.append(row);
       } else if (u.type === "vec3") {
-        const values = Array.isArray(v) ? v.slice() : (Array.isArray(u.default) ? u.default.slice() : [0, 0, 0]);
+        if (!Array.isArray(v)) uniformValues[u.name] = Array.isArray(u.default) ? u.default.slice() : [0, 0, 0];
+        const values = () => { if (!Array.isArray(uniformValues[u.name])) uniformValues[u.name] = [0, 0, 0]; return uniformValues[u.name]; };
         const colour = vec3AsColour[u.name] ?? looksLikeColour(u.name);
         const toggle = el("button", "toggle");
         toggle.type = "button";
         toggle.id = `${id}-as`;
         toggle.textContent = colour ? "as vector" : "as colour";
-        toggle.addEventListener("click", () => { vec3AsColour[u.name] = !colour; uniformValues[u.name] = values; buildUniforms(list, unused); });
+        toggle.addEventListener("click", () => { vec3AsColour[u.name] = !colour; buildUniforms(uniformList, unusedList); });
         h.append(toggle);
         if (colour) {
           const swatch = el("span", "swatch");
           h.insertBefore(swatch, toggle);
-          triple(box, id, ["R", "G", "B"], values, [[0, 1], [0, 1], [0, 1]], () => setU(values), swatch, 0);
+          triple(box, id, ["R", "G", "B"], values, [[0, 1], [0, 1], [0, 1]], () => setU(values()), swatch, 0);
         } else {
-          const span = Math.max(1, ...values.map((x) => 2 * Math.abs(x)));
-          triple(box, id, ["X", "Y", "Z"], values, [[-span, span], [-span, span], [-span, span]], () => setU(values), null);
+          const span = Math.max(1, ...values().map((x) => 2 * Math.abs(x)));
+          triple(box, id, ["X", "Y", "Z"], values, [[-span, span], [-span, span], [-span, span]], () => setU(values()), null);
         }
       } else {
         const value = typeof v === "number" ? v : (typeof u.default === "number" ? u.default : 0);
         const lo = Math.min(0, 2 * value), hi = Math.max(u.type === "int" ? 10 : 1, 2 * value);
         slider(box, { label: "value", id, min: lo, max: hi, step: u.type === "int" ? 1 : undefined,
-          value, onInput: (x) => setU(u.type === "int" ? Math.round(x) : x) });
+          get: () => (typeof uniformValues[u.name] === "number" ? uniformValues[u.name] : value),
+          onInput: (x) => setU(u.type === "int" ? Math.round(x) : x) });
       }
     }
     for (const name of unused || []) {
@@ -382,17 +483,29 @@
 
   // -- the editor -----------------------------------------------------------------------------
 
+  const editor = T.editor = window.GlphongEditor.create($("editor"), {
+    onChange: (file, text) => {
+      sources[file] = text;
+      clearTimeout(sendTimers[file]);
+      sendTimers[file] = setTimeout(() => sendSource(file), SOURCE_DEBOUNCE_MS);
+    },
+  });
+
+  const modeTabs = () => (init.files[state.shading] || []);
+
   function buildTabs() {
     const tabs = $("tabs");
     tabs.replaceChildren();
-    for (const file of init.files[state.shading] || []) {
+    const bad = new Set(((error && error.diagnostics) || []).filter((d) => d.severity === "error").map((d) => d.file));
+    if (error && error.file) bad.add(error.file);
+    for (const file of modeTabs()) {
       const b = el("button");
       b.type = "button";
       b.textContent = file;
       b.dataset.file = file;
       b.setAttribute("role", "tab");
-      if (file === currentTab) b.classList.add("active");
-      if (error && error.file === file) b.classList.add("has-error");
+      if (file === editor.current) b.classList.add("active");
+      if (bad.has(file)) b.classList.add("has-error");
       b.addEventListener("click", () => showTab(file));
       tabs.append(b);
     }
@@ -400,58 +513,16 @@
 
   function showTab(file) {
     if (!(file in sources)) return;
-    if (currentTab) scrollPos[currentTab] = ta.scrollTop;
-    currentTab = file;
-    ta.value = sources[file];
-    ta.scrollTop = scrollPos[file] || 0;
+    editor.open(file, sources[file]);
+    editor.show(file);
     buildTabs();
-    drawGutter();
   }
 
-  let gutterKey = "";
-  function drawGutter() {
-    const lines = ta.value.split("\n").length;
-    const errLine = error && error.file === currentTab ? error.line : null;
-    const key = `${lines}:${errLine}`;
-    if (key !== gutterKey) {
-      gutterKey = key;
-      const parts = [];
-      for (let i = 1; i <= lines; i++) {
-        if (i === errLine) {
-          const s = el("span", "error-line");
-          s.textContent = String(i);
-          parts.push(s, "\n");
-        } else parts.push(`${i}\n`);
-      }
-      gutter.replaceChildren(...parts);
-    }
-    placeMark();
+  function showMode() {
+    const files = modeTabs();
+    if (!files.includes(editor.current)) showTab(files[files.length - 1]);
+    else buildTabs();
   }
-
-  function placeMark() {
-    gutter.scrollTop = ta.scrollTop;
-    const errLine = error && error.file === currentTab ? error.line : null;
-    mark.hidden = !errLine;
-    if (errLine) mark.style.top = `${PAD + (errLine - 1) * LINE - ta.scrollTop}px`;
-  }
-
-  ta.addEventListener("scroll", placeMark);
-  ta.addEventListener("input", () => {
-    const file = currentTab;
-    sources[file] = ta.value;
-    drawGutter();
-    clearTimeout(sendTimers[file]);
-    sendTimers[file] = setTimeout(() => sendSource(file), SOURCE_DEBOUNCE_MS);
-  });
-  ta.addEventListener("keydown", (e) => {
-    if (e.key === "Tab" && !e.ctrlKey && !e.altKey && !e.metaKey) {
-      e.preventDefault();
-      if (!document.execCommand("insertText", false, "    ")) {
-        ta.setRangeText("    ", ta.selectionStart, ta.selectionEnd, "end");
-        ta.dispatchEvent(new Event("input"));
-      }
-    }
-  });
 
   function sendSource(file) {
     const bytes = new Blob([sources[file]]).size;
@@ -463,37 +534,47 @@
     send({ type: "source", file, text: sources[file] });
   }
 
+  // Compile messages at their lines: the error's, the driver's others, the link warnings.
+  function showDiagnostics() {
+    const byFile = {};
+    const add = (d) => { if (d.file && d.line) (byFile[d.file] = byFile[d.file] || []).push(d); };
+    if (error) {
+      const list = error.diagnostics || [];
+      list.forEach(add);
+      if (error.file && error.line && !list.some((d) => d.file === error.file && d.line === error.line))
+        add({ file: error.file, line: error.line, severity: "error", message: error.message });
+    } else warnings.forEach(add);
+    editor.setDiagnostics(byFile);
+  }
+
   function showError(err) {
     error = T.error = err;
     const box = $("error");
     box.textContent = err.text;
+    box.classList.toggle("limit", !!err.limit);
     box.hidden = false;
     $("stale").hidden = false;
-    $("compile-status").textContent = "not compiled: the image keeps the last good shaders";
+    $("stale").textContent = err.limit ? `${err.limit} limit hit — the image keeps the last good program`
+      : "compile error — the image keeps the last good shaders";
+    $("compile-status").textContent = err.limit ? "stopped: the image keeps the last good program"
+      : "not compiled: the image keeps the last good shaders";
     buildTabs();
-    drawGutter();
+    showDiagnostics();
   }
 
   function clearError() {
     error = T.error = null;
     $("error").hidden = true;
     $("stale").hidden = true;
-    $("compile-status").textContent = "compiled";
+    $("compile-status").textContent = warnings.length ? `compiled, ${warnings.length} warning(s)` : "compiled";
     buildTabs();
-    drawGutter();
+    showDiagnostics();
   }
 
   $("error").addEventListener("click", () => {
     if (!error || !error.file) return;
     showTab(error.file);
-    if (error.line) {
-      const lines = ta.value.split("\n");
-      const at = lines.slice(0, error.line - 1).reduce((n, l) => n + l.length + 1, 0);
-      ta.focus();
-      ta.setSelectionRange(at, at + (lines[error.line - 1] || "").length);
-      ta.scrollTop = Math.max(0, (error.line - 6) * LINE);
-      placeMark();
-    }
+    if (error.line) editor.goToLine(error.line);
   });
 
   // -- start ----------------------------------------------------------------------------------
@@ -503,10 +584,12 @@
     state = msg.state;
     sources = { ...msg.sources };
     uniformValues = { ...(msg.state.uniforms || {}) };
+    warnings = msg.warnings || [];
+    frameUniforms = msg.frame_uniforms || [];
+    for (const [file, text] of Object.entries(sources)) editor.open(file, text);
     buildControls();
     buildUniforms(msg.uniforms || [], msg.unused || []);
-    const files = init.files[state.shading] || Object.keys(sources);
-    currentTab = null;
+    const files = modeTabs();
     showTab(files[files.length - 1]);
     if (msg.error) showError(msg.error); else clearError();
     T.ready = true;
