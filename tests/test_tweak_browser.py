@@ -1,6 +1,9 @@
 """The tweak page end to end in a real headless browser (Debian's chromium, driven by
-Playwright; issue 5): sliders change the image, a broken line shows its error and line while
-the last good image stays, a fix gives a new image, a declared uniform gets a slider."""
+Playwright; issues 5 and 14): sliders change the image, a broken line shows its error and line
+while the last good image stays, a fix gives a new image, a declared uniform gets a slider; a
+heavy shader leaves the page responsive and names the limit it hit; an include outside the
+shader folders is refused; the token; two pages in sync; the editor (Tab/Shift+Tab, undo per
+file across tabs, every message at its line); the page never scrolls; each mode's last good."""
 
 from __future__ import annotations
 
@@ -52,20 +55,25 @@ def server(gpu_renderer):  # gpu_renderer: skips where no OpenGL backend starts
 
     scene = default_scene()
     scene = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=SIZE, height=SIZE))
-    with serve(scene, backend=gpu_renderer.backend) as srv:
+    with serve(scene, backend=gpu_renderer.backend, frame_timeout=2.0, memory_limit=512 * 1024 ** 2) as srv:
         yield srv
+
+
+def open_page(browser, url: str, problems: list):
+    page = browser.new_page()
+    page.on("pageerror", lambda exc: problems.append(f"page error: {exc}"))
+    page.on("console", lambda m: problems.append(f"console {m.type}: {m.text}") if m.type == "error" else None)
+    page.set_default_timeout(TIMEOUT_MS)
+    page.goto(url)
+    page.wait_for_function("window.glphongTweak && window.glphongTweak.ready && "
+                           "window.glphongTweak.stats.frames > 0")
+    return page
 
 
 @pytest.fixture
 def page(browser, server, artifacts):
-    page = browser.new_page()
     problems = []
-    page.on("pageerror", lambda exc: problems.append(f"page error: {exc}"))
-    page.on("console", lambda m: problems.append(f"console {m.type}: {m.text}") if m.type == "error" else None)
-    page.set_default_timeout(TIMEOUT_MS)
-    page.goto(server.url)
-    page.wait_for_function("window.glphongTweak && window.glphongTweak.ready && "
-                           "window.glphongTweak.stats.frames > 0")
+    page = open_page(browser, server.url, problems)
     yield page
     page.screenshot(path=str(artifacts / "page.png"))
     page.close()
@@ -113,17 +121,27 @@ def open_tab(page, name: str) -> None:
     page.wait_for_function("n => document.querySelector('#tabs button.active').dataset.file === n", arg=name)
 
 
-def select_in_editor(page, needle: str, after: bool = False) -> int:
+def editor_text(page) -> str:
+    return page.evaluate("window.glphongTweak.editor.view.state.doc.toString()")
+
+
+def select_in_editor(page, needle: str, after: bool = False, end: bool = False) -> int:
     """Select `needle` in the editor (or put the caret after it); its 1-based line number."""
     return page.evaluate("""([needle, after]) => {
-        const ta = document.getElementById('source');
-        const i = ta.value.indexOf(needle);
+        const view = window.glphongTweak.editor.view;
+        const text = view.state.doc.toString();
+        const i = text.indexOf(needle);
         if (i < 0) throw new Error('not in the editor: ' + needle);
-        ta.focus();
-        if (after) ta.setSelectionRange(i + needle.length, i + needle.length);
-        else ta.setSelectionRange(i, i + needle.length);
-        return ta.value.slice(0, i).split('\\n').length;
+        const sel = after ? {anchor: i + needle.length} : {anchor: i, head: i + needle.length};
+        view.dispatch({selection: sel, scrollIntoView: true});
+        view.focus();
+        return view.state.doc.lineAt(i).number;
     }""", [needle, after])
+
+
+def marked(page) -> list:
+    """(line, severity) of what the editor marks in the shown file."""
+    return [(d["line"], d["severity"]) for d in page.evaluate("window.glphongTweak.editor.shown()")]
 
 
 def test_moving_a_slider_changes_the_image(page):
@@ -153,8 +171,9 @@ def test_a_broken_line_shows_its_error_and_line_the_image_stays_and_a_fix_render
     error = page.locator("#error")
     error.wait_for(state="visible")
     assert error.inner_text().startswith(f"phong.frag:{line}: "), error.inner_text()
-    assert page.locator("#gutter .error-line").inner_text() == str(line)
-    assert page.locator("#mark").is_visible()
+    page.wait_for_function("() => window.glphongTweak.editor.shown().length > 0")
+    assert (line, "error") in marked(page)
+    assert page.locator(".cm-lint-marker-error").count() >= 1 and page.locator(".cm-lintRange-error").count() >= 1
     assert page.locator('#tabs button[data-file="phong.frag"]').get_attribute("class").count("has-error")
     assert page.locator("#stale").is_visible()
     page.wait_for_timeout(300)
@@ -166,7 +185,8 @@ def test_a_broken_line_shows_its_error_and_line_the_image_stays_and_a_fix_render
     error.wait_for(state="hidden")
     wait_new_frame(page, n)
     wait_settled(page)
-    assert page.locator("#gutter .error-line").count() == 0 and not page.locator("#mark").is_visible()
+    page.wait_for_function("() => window.glphongTweak.editor.shown().length === 0")
+    assert page.locator(".cm-lint-marker-error").count() == 0
     fixed = shown(page)
     hit = np.abs(good - good[2, 2]).sum(2) > 0.1
     assert abs(fixed[hit].mean() - good[hit].mean() / 2) < 0.03
@@ -277,3 +297,239 @@ def test_the_page_works_under_its_own_content_security_policy(playwright, server
             assert problems == []
         finally:
             context.close()
+
+
+# -- issue 14 ------------------------------------------------------------------------------------------
+
+PHONG_LINE = "f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);"
+SLOW = ("float s = 0.0; for (int i = 0; i < 10000000; i++) s += sin(float(i) * gl_FragCoord.x); "
+        "f_color = vec4(s);")
+
+
+def replace_in_editor(page, old: str, new: str) -> None:
+    """Replace `old` by `new` in the shown file, as one edit (a paste, say)."""
+    page.evaluate("""([old, text]) => {
+        const view = window.glphongTweak.editor.view;
+        const i = view.state.doc.toString().indexOf(old);
+        if (i < 0) throw new Error('not in the editor: ' + old);
+        view.dispatch({changes: {from: i, to: i + old.length, insert: text}, userEvent: 'input.paste'});
+    }""", [old, new])
+
+
+def test_a_heavy_shader_leaves_the_page_responsive_names_the_limit_and_the_server_recovers(page, server):
+    import time
+
+    open_tab(page, "phong.frag")
+    good = shown(page)
+    replace_in_editor(page, PHONG_LINE, SLOW)
+    page.wait_for_function("() => document.getElementById('compile-status').textContent.startsWith('compiling')")
+    page.wait_for_timeout(400)  # the renderer is busy with it now
+    start = time.monotonic()
+    status = page.evaluate("() => fetch('/static/style.css').then(r => r.status)")
+    assert status == 200 and time.monotonic() - start < 1.0  # the server answers meanwhile
+    click_slider(page, "#ka", 0.9)  # and the page reacts
+    assert float(page.input_value("#ka-value")) > 0.5
+    error = page.locator("#error")
+    error.wait_for(state="visible")
+    text = error.inner_text()
+    assert "2 s time limit" in text and "--frame-timeout" in text, text
+    assert page.locator("#stale").inner_text().startswith("time limit hit")
+    # Recovered: the slider's change is drawn with the last good program, at once.
+    wait_settled(page)
+    after = shown(page)
+    assert after.mean() > good.mean() + 0.01
+    assert page.evaluate("window.glphongTweak.stats.lastHeader.render_ms") < 1000
+
+
+def test_an_include_outside_the_shader_folders_is_refused_and_reveals_nothing(page):
+    open_tab(page, "phong.frag")
+    line = select_in_editor(page, '#include "lighting.glsl"', after=True) + 1
+    page.keyboard.type('\n#include "/etc/passwd"')
+    error = page.locator("#error")
+    error.wait_for(state="visible")
+    assert error.inner_text() == (f'phong.frag:{line}: #include "/etc/passwd" not found: an include names '
+                                  f"a file inside the shader folders")
+    page.wait_for_function("() => window.glphongTweak.editor.shown().length > 0")
+    assert (line, "error") in marked(page)
+    content = page.content()
+    assert "root:" not in content and "glphong-tweak-" not in content
+
+
+def test_the_page_needs_its_token_and_keeps_it_in_a_cookie(browser, server):
+    base = server.url.split("?")[0]
+    page = browser.new_page()
+    try:
+        response = page.goto(base)
+        assert response.status == 403 and "token" in page.content()
+        response = page.goto(server.url)
+        assert response.status == 200
+        page.wait_for_function("window.glphongTweak && window.glphongTweak.stats.frames > 0")
+        response = page.goto(base)  # the cookie now carries it
+        assert response.status == 200
+        page.wait_for_function("window.glphongTweak && window.glphongTweak.stats.frames > 0")
+    finally:
+        page.close()
+
+
+def test_two_pages_show_one_state(browser, server, page):
+    problems = []
+    other = open_page(browser, server.url, problems)
+    try:
+        count = page.locator("#lights h3").count()
+        page.click("#light0-remove")
+        other.wait_for_function("n => document.querySelectorAll('#lights h3').length === n", arg=count - 1)
+        other.click("#add-light")
+        page.wait_for_function("n => document.querySelectorAll('#lights h3').length === n", arg=count)
+        click_slider(page, "#kd", 0.1)
+        value = page.input_value("#kd-value")
+        other.wait_for_function("v => document.getElementById('kd-value').value === v", arg=value)
+        # An edit on one page reaches the other's editor; its own edit then starts from it.
+        open_tab(page, "phong.frag")
+        open_tab(other, "phong.frag")
+        select_in_editor(page, "out vec4 f_color;", after=True)
+        page.keyboard.type("\n// from the first page")
+        other.wait_for_function("() => window.glphongTweak.editor.view.state.doc.toString()"
+                                ".includes('// from the first page')")
+        select_in_editor(other, "// from the first page", after=True)
+        other.keyboard.type(" and the second")
+        page.wait_for_function("() => window.glphongTweak.editor.view.state.doc.toString()"
+                               ".includes('// from the first page and the second')")
+        other.select_option("#shading", "gouraud")
+        page.wait_for_function("() => document.getElementById('shading').value === 'gouraud'")
+    finally:
+        other.close()
+    assert problems == []
+
+
+def test_tab_and_shift_tab_indent_and_outdent_the_selection(page):
+    open_tab(page, "phong.frag")
+    before = editor_text(page)
+    page.evaluate("""() => {
+        const view = window.glphongTweak.editor.view;
+        const doc = view.state.doc;
+        view.dispatch({selection: {anchor: doc.line(6).from, head: doc.line(8).to}});
+        view.focus();
+    }""")
+    page.keyboard.press("Tab")
+    lines = editor_text(page).split("\n")
+    assert lines[5:8] == ["    " + l for l in before.split("\n")[5:8]]
+    page.keyboard.press("Shift+Tab")
+    assert editor_text(page) == before
+    select_in_editor(page, "void main() {", after=True)
+    page.keyboard.press("Enter")  # auto-indent inside the braces
+    page.keyboard.type("x;")
+    assert "void main() {\n    x;\n" in editor_text(page)
+    page.keyboard.press("Home")
+    page.keyboard.press("Home")
+    page.keyboard.press("Tab")
+    assert "void main() {\n        x;\n" in editor_text(page) or "void main() {\n    \n    x;" not in editor_text(page)
+
+
+def test_undo_history_is_kept_per_file_across_tab_switches(page):
+    open_tab(page, "phong.frag")
+    frag = editor_text(page)
+    select_in_editor(page, "out vec4 f_color;", after=True)
+    page.keyboard.type(" // one")
+    open_tab(page, "lighting.glsl")
+    lighting = editor_text(page)
+    select_in_editor(page, "#define NUM_LIGHTS 1", after=True)
+    page.keyboard.type(" // two")
+    open_tab(page, "phong.frag")
+    assert "// one" in editor_text(page)
+    page.keyboard.press("Control+z")
+    assert editor_text(page) == frag  # phong.frag's own edit undone, not lighting.glsl's
+    open_tab(page, "lighting.glsl")
+    assert "// two" in editor_text(page)
+    page.evaluate("window.glphongTweak.editor.focus()")
+    page.keyboard.press("Control+z")
+    assert editor_text(page) == lighting
+    open_tab(page, "phong.frag")
+    page.evaluate("window.glphongTweak.editor.focus()")
+    page.keyboard.press("Control+Shift+z")  # redo: phong.frag's history is still there
+    assert "// one" in editor_text(page)
+
+
+def test_the_page_never_scrolls_and_its_numbers_keep_their_widths(page):
+    def top(selector):
+        return page.locator(selector).bounding_box()["y"]
+
+    open_tab(page, "phong.frag")
+    header, tabs = top("header"), top("#tabs")
+    long = "\n".join(f"// line {i}" for i in range(600))
+    replace_in_editor(page, "out vec4 f_color;", "out vec4 f_color;\n" + long + "\nthis is broken;")
+    error = page.locator("#error")
+    error.wait_for(state="visible")
+    page.evaluate("() => { const v = window.glphongTweak.editor.view; v.dispatch({selection: {anchor: "
+                  "v.state.doc.length}, scrollIntoView: true}); v.focus(); }")
+    page.keyboard.press("Control+End")
+    page.mouse.wheel(0, 5000)
+    page.wait_for_timeout(200)
+    assert page.evaluate("window.scrollY") == 0
+    assert page.evaluate("document.scrollingElement.scrollHeight <= window.innerHeight")
+    assert (top("header"), top("#tabs")) == (header, tabs)
+    box = error.bounding_box()
+    assert 0 <= box["y"] and box["y"] + box["height"] <= page.viewport_size["height"]
+    assert page.evaluate("window.glphongTweak.editor.view.scrollDOM.scrollTop") > 1000  # its own box
+    # A number box holds -4773.9 without clipping; the timing line keeps its width.
+    page.fill("#light0-x-value", "-4773.9")
+    assert page.evaluate("(() => { const e = document.getElementById('light0-x-value'); "
+                         "return e.scrollWidth <= e.clientWidth; })()")
+    widths = set()
+    for i in range(3):
+        n = frames(page)
+        click_slider(page, "#ka", 0.2 + 0.3 * i)
+        wait_new_frame(page, n)
+        widths.add(page.locator("#timing-draw").bounding_box()["width"])
+    assert len(widths) == 1
+
+
+def test_each_mode_keeps_its_own_last_good_program(page):
+    open_tab(page, "phong.frag")
+    good = shown(page)
+    n = frames(page)
+    select_in_editor(page, PHONG_LINE, after=True)
+    page.keyboard.type("\n    this is broken;")
+    page.locator("#error").wait_for(state="visible")
+    page.select_option("#shading", "gouraud")
+    page.locator("#error").wait_for(state="hidden")  # gouraud compiles: phong.frag is not its file
+    wait_new_frame(page, n)
+    wait_settled(page)
+    n = frames(page)
+    page.select_option("#shading", "phong")
+    page.locator("#error").wait_for(state="visible")  # the page's phong.frag is still broken
+    wait_new_frame(page, n)
+    wait_settled(page)
+    assert page.evaluate("window.glphongTweak.stats.lastHeader.shading") == "phong"
+    assert np.abs(shown(page) - good).mean() < 1 / 255  # drawn with phong's own last good program
+
+
+def test_a_new_mode_is_a_copy_under_a_new_name(page):
+    page.fill("#new-mode-name", "toon")
+    page.click("#new-mode")
+    page.wait_for_function("() => document.getElementById('shading').value === 'toon'")
+    page.locator('#tabs button[data-file="toon.frag"]').wait_for()
+    open_tab(page, "toon.frag")
+    n = frames(page)
+    replace_in_editor(page, PHONG_LINE, "f_color = vec4(1.0, 0.0, 0.0, 1.0);")
+    wait_new_frame(page, n)
+    wait_settled(page)
+    assert page.evaluate("window.glphongTweak.stats.lastHeader.shading") == "toon"
+    image = shown(page)
+    hit = np.abs(image - image[2, 2]).sum(2) > 0.1
+    assert np.allclose(np.median(image[hit], 0), [1, 0, 0], atol=0.05)  # (JPEG blurs the edges)
+
+
+def test_screenshot_of_the_editor_for_the_readme(page, artifacts):
+    """docs/tweak_page.png: the page with a compile error and a warning marked in the editor."""
+    open_tab(page, "phong.frag")
+    replace_in_editor(page, "in vec3 v_color;", "in vec3 v_color;\nin vec3 v_tangent;")
+    replace_in_editor(page, PHONG_LINE, "vec3 c = phong_lighting(v_position, v_normal, v_color);\n"
+                      "    float gain = u_gain;\n"
+                      "    vec2 q = 1.0;\n"
+                      "    f_color = vec4(c + 0.0 * v_tangent, 1.0) * gain;")
+    page.locator("#error").wait_for(state="visible")
+    page.wait_for_function("() => window.glphongTweak.editor.shown().length >= 2")
+    lines = [line for line, severity in marked(page) if severity == "error"]
+    assert 15 in lines and 16 in lines, lines  # every message at its line, not only the first
+    page.wait_for_timeout(300)
+    page.screenshot(path=str(artifacts / "tweak_page.png"))

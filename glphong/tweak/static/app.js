@@ -22,7 +22,13 @@
   let sources = {}, uniformValues = {}, vec3AsColour = {}, uniformList = [], unusedList = [];
   let frameUniforms = [];
   const sentAt = new Map(), sendTimers = {}, liveUrls = [];
-  const refreshers = [];  // () => void: set a control from `state` after another page changed it
+  // [node, () => void]: set a control from `state` after another page changed it (while its
+  // node is on the page).
+  let refreshers = [];
+  const refresh = () => {
+    refreshers = refreshers.filter(([node]) => node.isConnected);
+    for (const [, f] of refreshers) f();
+  };
 
   // -- connection -----------------------------------------------------------------------------
 
@@ -164,7 +170,7 @@
     });
     row.append(label, range, num);
     parent.append(row);
-    refreshers.push(() => { if (document.activeElement !== num && range.isConnected) show(opts.get()); });
+    refreshers.push([range, () => { if (document.activeElement !== num) show(opts.get()); }]);
     return range;
   }
 
@@ -179,11 +185,11 @@
         get: () => get()[i], lo, hi, onInput: (v) => { get()[i] = v; paint(); onChange(); } });
     });
     paint();
-    refreshers.push(paint);
+    if (swatch) refreshers.push([swatch, paint]);
   }
 
   function buildControls() {
-    refreshers.length = 0;
+    refreshers = [];
     const r = init.ranges;
     const material = $("material");
     material.replaceChildren();
@@ -272,7 +278,7 @@
     state = next;
     uniformValues = { ...(next.uniforms || {}) };
     if (lightsChanged) buildLights();
-    for (const f of refreshers) f();
+    refresh();
     if (modeChanged) { buildModes(); showMode(); }
     showPlaying();
   }
@@ -352,7 +358,7 @@
         box2.id = id;
         box2.checked = v != null ? !!v : !!u.default;
         box2.addEventListener("change", () => setU(box2.checked));
-        refreshers.push(() => { if (u.name in uniformValues) box2.checked = !!uniformValues[u.name]; });
+        refreshers.push([box2, () => { if (u.name in uniformValues) box2.checked = !!uniformValues[u.name]; }]);
         label.htmlFor = id;
         row.append(label, box2);
         box.append(row);
