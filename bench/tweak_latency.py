@@ -3,7 +3,8 @@
 Runs the real thing: a tweak server on 127.0.0.1 with the course scene (h3.npy, 10k
 triangles) at 512x512, Debian's chromium (headless, driven by Playwright), and the page's
 own ka slider. The page times each change itself with performance.now(): from sending the
-change on the WebSocket to the new image's decode() resolving. Target: median under 100 ms.
+change on the WebSocket to the new image's decode() resolving, through the renderer process
+that draws each frame (glphong.tweak.worker). Target: median under 50 ms.
 
     python bench/tweak_latency.py [--samples 40] [--scene PATH] [--screenshot out/tweak_page.png]
 
@@ -28,7 +29,7 @@ from scenes import COURSE  # noqa: E402  (one place says where the course scene 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-TARGET_MS = 100.0
+TARGET_MS = 50.0
 
 # One slider step through the page's own handler; resolves with the page's latency figure.
 ONE_CHANGE = """async (value) => {
