@@ -55,7 +55,7 @@ def server(gpu_renderer):  # gpu_renderer: skips where no OpenGL backend starts
 
     scene = default_scene()
     scene = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=SIZE, height=SIZE))
-    with serve(scene, backend=gpu_renderer.backend, frame_timeout=2.0, memory_limit=512 * 1024 ** 2) as srv:
+    with serve(scene, backend=gpu_renderer.backend, frame_timeout=1.0, memory_limit=512 * 1024 ** 2) as srv:
         yield srv
 
 
@@ -302,8 +302,9 @@ def test_the_page_works_under_its_own_content_security_policy(playwright, server
 # -- issue 14 ------------------------------------------------------------------------------------------
 
 PHONG_LINE = "f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);"
-SLOW = ("float s = 0.0; for (int i = 0; i < 10000000; i++) s += sin(float(i) * gl_FragCoord.x); "
-        "f_color = vec4(s);")
+#: Seconds a frame takes on llvmpipe at this size (which bounds each loop's iterations).
+SLOW = ("float s = 0.0; for (int i = 0; i < 1000; i++) for (int j = 0; j < 1000; j++) "
+        "for (int k = 0; k < 1000; k++) s += sin(float(i * j + k) * gl_FragCoord.x); f_color = vec4(s);")
 
 
 def replace_in_editor(page, old: str, new: str) -> None:
@@ -322,7 +323,8 @@ def test_a_heavy_shader_leaves_the_page_responsive_names_the_limit_and_the_serve
     open_tab(page, "phong.frag")
     good = shown(page)
     replace_in_editor(page, PHONG_LINE, SLOW)
-    page.wait_for_function("() => document.getElementById('compile-status').textContent.startsWith('compiling')")
+    page.wait_for_function("() => document.getElementById('compile-status').textContent"
+                           ".startsWith('compiling')")
     page.wait_for_timeout(400)  # the renderer is busy with it now
     start = time.monotonic()
     status = page.evaluate("() => fetch('/static/style.css').then(r => r.status)")
@@ -332,7 +334,7 @@ def test_a_heavy_shader_leaves_the_page_responsive_names_the_limit_and_the_serve
     error = page.locator("#error")
     error.wait_for(state="visible")
     text = error.inner_text()
-    assert "2 s time limit" in text and "--frame-timeout" in text, text
+    assert "1 s time limit" in text and "--frame-timeout" in text, text
     assert page.locator("#stale").inner_text().startswith("time limit hit")
     # Recovered: the slider's change is drawn with the last good program, at once.
     wait_settled(page)
@@ -412,17 +414,20 @@ def test_tab_and_shift_tab_indent_and_outdent_the_selection(page):
     }""")
     page.keyboard.press("Tab")
     lines = editor_text(page).split("\n")
-    assert lines[5:8] == ["    " + l for l in before.split("\n")[5:8]]
+    assert lines[5:8] == ["    " + line for line in before.split("\n")[5:8]]
     page.keyboard.press("Shift+Tab")
     assert editor_text(page) == before
     select_in_editor(page, "void main() {", after=True)
     page.keyboard.press("Enter")  # auto-indent inside the braces
     page.keyboard.type("x;")
     assert "void main() {\n    x;\n" in editor_text(page)
-    page.keyboard.press("Home")
-    page.keyboard.press("Home")
-    page.keyboard.press("Tab")
-    assert "void main() {\n        x;\n" in editor_text(page) or "void main() {\n    \n    x;" not in editor_text(page)
+    # Tab with nothing selected: spaces to the next indent stop at the caret.
+    page.evaluate("() => { const v = window.glphongTweak.editor.view; const t = v.state.doc.toString(); "
+                  "v.dispatch({selection: {anchor: t.indexOf('    x;') + 2}}); v.focus(); }")
+    page.keyboard.press("Tab")  # the caret is at column 2: two spaces to column 4
+    assert "void main() {\n      x;\n" in editor_text(page)
+    page.keyboard.press("Shift+Tab")  # the line one indent unit (4 spaces) out
+    assert "void main() {\n  x;\n" in editor_text(page)
 
 
 def test_undo_history_is_kept_per_file_across_tab_switches(page):
@@ -468,7 +473,7 @@ def test_the_page_never_scrolls_and_its_numbers_keep_their_widths(page):
     assert page.evaluate("document.scrollingElement.scrollHeight <= window.innerHeight")
     assert (top("header"), top("#tabs")) == (header, tabs)
     box = error.bounding_box()
-    assert 0 <= box["y"] and box["y"] + box["height"] <= page.viewport_size["height"]
+    assert box["y"] >= 0 and box["y"] + box["height"] <= page.viewport_size["height"]
     assert page.evaluate("window.glphongTweak.editor.view.scrollDOM.scrollTop") > 1000  # its own box
     # A number box holds -4773.9 without clipping; the timing line keeps its width.
     page.fill("#light0-x-value", "-4773.9")

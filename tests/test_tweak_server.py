@@ -82,7 +82,10 @@ class Page:
             left = deadline - time.monotonic()
             if left <= 0:
                 raise AssertionError(f"no {kind!r} message (seq {seq}) within {timeout} s; saw {seen}")
-            msg, payload = self.recv(timeout=left)
+            try:
+                msg, payload = self.recv(timeout=left)
+            except TimeoutError:
+                raise AssertionError(f"no {kind!r} message (seq {seq}) within {timeout} s; saw {seen}") from None
             seen.append((msg.get("type"), msg.get("seq")))
             if msg.get("type") == kind and (seq is None or msg.get("seq") == seq):
                 return (msg, payload) if kind == "frame" else msg
@@ -771,14 +774,17 @@ def test_a_failed_export_leaves_nothing_behind(tmp_path, monkeypatch):
 # -- a shader cannot hurt the server (issue 14) ------------------------------------------------------
 
 PHONG_LINE = "f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);"
+HALF_LINE = "f_color = vec4(0.5 * phong_lighting(v_position, v_normal, v_color), 1.0);"
 #: Shaders that, run inside the server, grew it until LLVM aborted, froze it for 41 s, made
 #: 13 s frames, compiled for minutes. Sizes such that the limits below stop each in seconds.
 HEAVY = {
     "huge_array": ("float a[100000000]; a[int(gl_FragCoord.x)] = 1.0; f_color = vec4(a[3]);", "memory"),
     # Slow to compile and large: whichever limit it meets first.
     "big_array": ("float a[1000000]; a[int(gl_FragCoord.x) + 1] = 1.0; f_color = vec4(a[3]);", "time memory"),
-    "slow_loop": ("float s = 0.0; for (int i = 0; i < 10000000; i++) s += sin(float(i) * gl_FragCoord.x);"
-                  " f_color = vec4(s);", "time"),
+    # (llvmpipe bounds each loop's iterations: nested loops, and a large image, make it slow.)
+    "slow_loop": ("float s = 0.0; for (int i = 0; i < 1000; i++) for (int j = 0; j < 1000; j++) "
+                  "for (int k = 0; k < 1000; k++) s += sin(float(i * j + k) * gl_FragCoord.x); "
+                  "f_color = vec4(s);", "time"),
     "constant_array": ("const float k[12000] = float[](" + ", ".join(f"{i % 97}.5" for i in range(12000))
                        + "); f_color = vec4(k[int(gl_FragCoord.x)]);", "time"),
 }
@@ -789,7 +795,8 @@ LIMITS = {"frame_timeout": 2.0, "memory_limit": 512 * 1024 ** 2}
 def limited(gpu_renderer):
     from glphong.tweak.server import serve
 
-    with serve(small_scene(), backend=gpu_renderer.backend, **LIMITS) as srv:
+    # 512x512: the slow shaders take many times the limit; a normal frame takes milliseconds.
+    with serve(small_scene(512, 512), backend=gpu_renderer.backend, **LIMITS) as srv:
         yield srv
 
 
@@ -836,7 +843,7 @@ def test_a_program_that_compiled_but_overran_its_frame_is_never_last_good(limite
     try:
         page.frame()
         frag = page.init["sources"]["phong.frag"]
-        half = frag.replace(PHONG_LINE, "f_color = vec4(0.5 * phong_lighting(v_position, v_normal, v_color), 1.0);")
+        half = frag.replace(PHONG_LINE, HALF_LINE)
         seq = page.send(type="source", file="phong.frag", text=half)
         page.expect("compiled", seq=seq)
         _, halved = page.frame(seq=seq)
@@ -866,10 +873,10 @@ def test_the_renderer_runs_in_another_process_with_its_address_space_capped(limi
     pid = worker._proc.popen.pid
     assert pid != os.getpid()
     limits = Path(f"/proc/{pid}/limits").read_text()
-    line = next(l for l in limits.splitlines() if l.startswith("Max address space"))
+    line = next(row for row in limits.splitlines() if row.startswith("Max address space"))
     soft = int(line.split()[3])
     status = Path(f"/proc/{pid}/status").read_text()
-    size = int(next(l for l in status.splitlines() if l.startswith("VmSize")).split()[1]) * 1024
+    size = int(next(row for row in status.splitlines() if row.startswith("VmSize")).split()[1]) * 1024
     assert size < soft <= size + LIMITS["memory_limit"] + 256 * 1024 ** 2
 
 
@@ -908,7 +915,7 @@ def test_two_pages_see_every_change_the_other_makes(server):
         state = b.expect("state")["state"]
         assert state["lights"] == [] and state["ka"] == 0.7
         frag = a.init["sources"]["phong.frag"]
-        edited = frag.replace(PHONG_LINE, "f_color = vec4(0.5 * phong_lighting(v_position, v_normal, v_color), 1.0);")
+        edited = frag.replace(PHONG_LINE, HALF_LINE)
         a.send(type="source", file="phong.frag", text=edited)
         msg = b.expect("source")
         assert (msg["file"], msg["text"]) == ("phong.frag", edited)
@@ -1018,7 +1025,8 @@ def test_a_new_mode_copies_a_mode_and_the_export_draws_it_without_being_told(ser
     _, plain = page.frame()
     seq = page.send(type="new_mode", name="toon", **{"from": "phong"})
     modes = page.expect("modes", seq=seq)
-    assert "toon" in modes["shadings"] and modes["files"]["toon"] == ["lighting.glsl", "toon.vert", "toon.frag"]
+    assert "toon" in modes["shadings"]
+    assert modes["files"]["toon"] == ["lighting.glsl", "toon.vert", "toon.frag"]
     assert modes["sources"]["toon.frag"] == page.init["sources"]["phong.frag"]
     state = page.expect("state", seq=seq)
     assert state["state"]["shading"] == "toon"
@@ -1101,5 +1109,6 @@ def test_every_compile_message_is_mapped_to_its_line_and_link_problems_are_warni
     seq = page.send(type="source", file="phong.frag", text=text)
     compiled = page.expect("compiled", seq=seq)
     line = text.split("\n").index("in vec3 v_extra;") + 1
-    assert [(w["file"], w["line"], w["severity"]) for w in compiled["warnings"]] == [("phong.frag", line, "warning")]
+    found = [(w["file"], w["line"], w["severity"]) for w in compiled["warnings"]]
+    assert found == [("phong.frag", line, "warning")]
     assert "v_extra" in compiled["warnings"][0]["message"]

@@ -182,22 +182,24 @@ def test_a_runaway_shader_is_stopped_at_the_time_limit_and_the_watch_goes_on(tmp
     frag = (builtin_shader_dir() / "phong.frag").read_text()
     frag_path = shaders / "phong.frag"
     frag_path.write_text(frag)
-    watch = Watch("--shaders", "shaders", "-o", "out.png", "--size", "96x96", "--backend", gl_backend,
+    watch = Watch("--shaders", "shaders", "-o", "out.png", "--size", "256x256", "--backend", gl_backend,
                   "--interval", "0.05", "--frame-timeout", "1.5", cwd=tmp_path)
     try:
-        watch.wait_for(r"^out\.png: 96x96 phong in \d+ ms", timeout=40)
+        watch.wait_for(r"^out\.png: 256x256 phong in \d+ ms", timeout=40)
         before = read_png(tmp_path / "out.png")
         slow = frag.replace("f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);",
-                            "float s = 0.0; for (int i = 0; i < 10000000; i++) s += sin(float(i) * "
-                            "gl_FragCoord.x); f_color = vec4(s);")
+                            "float s = 0.0; for (int i = 0; i < 1000; i++) for (int j = 0; j < 1000; j++) "
+                            "for (int k = 0; k < 1000; k++) s += sin(float(i * j + k) * gl_FragCoord.x); "
+                            "f_color = vec4(s);")
         start = time.monotonic()
         frag_path.write_text(slow)
         err = watch.wait_for(r"^error: ")
         assert "1.5 s time limit" in err and "--frame-timeout" in err, err
         assert time.monotonic() - start < 10
         assert watch.proc.poll() is None and np.array_equal(read_png(tmp_path / "out.png"), before)
-        frag_path.write_text(frag.replace("f_color = vec4(phong_lighting(", "f_color = vec4(0.5 * phong_lighting("))
-        watch.wait_for(r"^out\.png: 96x96 phong in \d+ ms", timeout=30)
+        frag_path.write_text(frag.replace("f_color = vec4(phong_lighting(",
+                                          "f_color = vec4(0.5 * phong_lighting("))
+        watch.wait_for(r"^out\.png: 256x256 phong in \d+ ms", timeout=30)
     finally:
         status = watch.stop()
     assert status == 130

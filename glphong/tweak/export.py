@@ -22,6 +22,7 @@ from ..errors import GlphongError
 from ..io import staged_folder
 from ..scene import Scene
 
+
 def scene_toml(scene: Scene, shading: str, mesh_name: str = "mesh.ply",
                shader_folder: str = "shaders") -> str:
     """The TOML text of `scene` for `glphong.load_scene`, its mesh at `mesh_name` beside it."""

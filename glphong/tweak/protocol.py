@@ -225,7 +225,7 @@ def uniforms(value: Any) -> dict:
     if not isinstance(value, dict) or len(value) > MAX_UNIFORMS:
         raise ProtocolError(f"uniforms: expected an object of at most {MAX_UNIFORMS} "
                             f"name: value pairs, got {_show(value)}")
-    out = {}
+    out: Dict[str, Any] = {}
     for name, v in value.items():
         if not _UNIFORM_NAME.match(name):
             raise ProtocolError(f"uniforms: {_show(name)} is not a GLSL identifier")

@@ -311,7 +311,9 @@ def uvicorn_server(app, sock: socket.socket):
     # protocol's own limit so that the page gets a clear "too large" error instead.
     config = uvicorn.Config(app, log_level="warning", lifespan="off", ws=ws,
                             ws_max_size=4 * MAX_MESSAGE_BYTES, ws_per_message_deflate=False,
-                            access_log=False, timeout_graceful_shutdown=0.5)
+                            access_log=False,
+                            # Open pages must not hold Ctrl-C up (asyncio.wait_for takes a float).
+                            timeout_graceful_shutdown=0.5)  # type: ignore[arg-type]
     return uvicorn.Server(config)
 
 

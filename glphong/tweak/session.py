@@ -25,14 +25,21 @@ import time
 from concurrent.futures import Future
 from dataclasses import replace
 from pathlib import Path
-from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from ..errors import BackendUnavailable, GlphongError, ShaderError
 from ..scene import Camera, Material, PointLight, Scene
-from .protocol import (BUILTIN_UNIFORMS, FRAME_UNIFORMS, MAX_LIGHTS, MAX_MODES, MAX_SOURCE_BYTES,
-                       MAX_UNIFORMS, ProtocolError)
+from .protocol import (
+    BUILTIN_UNIFORMS,
+    FRAME_UNIFORMS,
+    MAX_LIGHTS,
+    MAX_MODES,
+    MAX_SOURCE_BYTES,
+    MAX_UNIFORMS,
+    ProtocolError,
+)
 from .worker import DEFAULT_MEMORY_LIMIT, DEFAULT_TIMEOUT, LimitExceeded, RenderWorker
 
 #: Custom uniform types that get a control on the page.
@@ -371,7 +378,7 @@ class TweakSession:
                                     f"got {msg['shading']!r}", seq)
             shading = msg["shading"]
         try:
-            changes = {}
+            changes: Dict[str, Any] = {}
             mat = {k: msg[k] for k in ("ka", "kd", "ks", "shininess") if k in msg}
             if mat:
                 changes["material"] = replace(scene.material, **mat)
@@ -620,10 +627,8 @@ class TweakSession:
     def _restart(self) -> None:
         if self._closing:
             return
-        try:
+        with contextlib.suppress(GlphongError):  # else tried again on the next call, which says why
             self.worker.start()
-        except GlphongError:
-            pass  # tried again on the next call, which reports what stops it
 
     def _restore(self, shading: str) -> None:
         """Put the mode's last good set back on disk."""
@@ -632,7 +637,7 @@ class TweakSession:
         self._write(good)
 
     def _limit_error(self, exc: "LimitExceeded") -> dict:
-        text = f"{exc} ({exc.stage.replace('drawing', 'drawing a frame')}); the image keeps the last good program"
+        text = f"{exc}; the image keeps the last good program"
         return {"file": None, "line": None, "message": str(exc), "text": text, "limit": exc.kind,
                 "log": "", "diagnostics": []}
 
@@ -726,6 +731,8 @@ class _Job(NamedTuple):
 
 
 _IN_DECLARATION = re.compile(r"^\s*(?:(?:flat|smooth|noperspective)\s+)?in\s+\w+\s+(\w+)\s*;", re.M)
+#: After a variable's name: an assignment to it (or to an element or a component of it).
+_ASSIGNED = r"\b(\s*\[[^\]]*\])?(\s*\.\s*\w+)?\s*([-+*/]?=)(?!=)"
 _OUT_DECLARATION = re.compile(r"^\s*(?:(?:flat|smooth|noperspective)\s+)?out\s+\w+\s+(\w+)\s*;", re.M)
 
 
@@ -746,7 +753,7 @@ def link_warnings(sources: Dict[str, str], shading: str) -> List[dict]:
             line = text.count("\n", 0, m.start(1)) + 1
             if name not in declared:
                 what = f"{before} declares no `out` {name}"
-            elif not re.search(r"\b" + re.escape(name) + r"\b(\s*\[[^\]]*\])?(\s*\.\s*\w+)?\s*([-+*/]?=)(?!=)", prev):
+            elif not re.search(r"\b" + re.escape(name) + _ASSIGNED, prev):
                 what = f"{before} declares `out` {name} but never writes it"
             else:
                 continue

@@ -13,7 +13,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Callable, Dict, Optional, TextIO, Tuple
+from typing import Any, Callable, Dict, Optional, TextIO, Tuple
 
 import numpy as np
 
@@ -121,10 +121,11 @@ class Watcher:
             except GlphongError as exc:
                 self._print_error(f"error: {exc}")
                 return False
+        scene: Any = self.scene
         start = time.perf_counter()
         try:
-            self.renderer.compile(self.shading, len(self.scene.lights))  # the files as saved now
-            result = self.renderer.render(self.scene, self.shading, formats=("rgb",))
+            self.renderer.compile(self.shading, len(scene.lights))  # the files as saved now
+            result = self.renderer.render(scene, self.shading, formats=("rgb",))
         except ShaderError as exc:
             self._print_error(format_shader_error(exc))
             return False

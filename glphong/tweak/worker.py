@@ -22,6 +22,7 @@ import contextlib
 import os
 import pickle
 import signal
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -94,8 +95,9 @@ class RenderWorker:
         self._lock = threading.Lock()  # guards _proc against close() from another thread
         self._meshes: List[Tuple[int, Any]] = []  # (token, mesh) the child holds, oldest first
         self._tokens = 0
-        self._log = Path(self.shader_dir.parent if self.shader_dir.name else self.shader_dir) / (
-            f".glphong-render-{os.getpid()}-{id(self)}.log")
+        # The child's stderr (where a driver says "out of memory" before it aborts): in the
+        # temporary folder, never beside the user's shaders; removed by close().
+        self._log = Path(tempfile.gettempdir()) / f"glphong-render-{os.getpid()}-{id(self):x}.log"
 
     # -- lifetime --------------------------------------------------------------------------------
 
@@ -113,7 +115,8 @@ class RenderWorker:
         mine, theirs = socket.socketpair()
         package_root = str(Path(__file__).resolve().parent.parent.parent)
         env = dict(os.environ)
-        env["PYTHONPATH"] = os.pathsep.join([package_root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+        env["PYTHONPATH"] = os.pathsep.join([package_root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH")
+                                                              else []))
         config = repr((theirs.fileno(), str(self.shader_dir), self.backend, self.memory_limit,
                        self.specialize, self.jpeg_quality, str(self._log)))
         with self._lock:
@@ -124,7 +127,8 @@ class RenderWorker:
             # A fresh interpreter (never a fork of this one, whose threads hold locks), as the
             # "spawn" start method makes, without running the caller's __main__ again.
             proc = subprocess.Popen(
-                [sys.executable, "-c", f"from glphong.tweak.worker import _child_entry; _child_entry({config})"],
+                [sys.executable, "-c",
+                 f"from glphong.tweak.worker import _child_entry; _child_entry({config})"],
                 pass_fds=(theirs.fileno(),), env=env, stdin=subprocess.DEVNULL, close_fds=True)
             self._proc, self._conn = _Process(proc), Connection(os.dup(mine.fileno()))
         mine.close()
@@ -226,8 +230,10 @@ class RenderWorker:
             self.start()
         conn = self._conn
         try:
+            if conn is None:
+                raise OSError("closed")
             conn.send(request)
-        except (OSError, ValueError, AttributeError):
+        except (OSError, ValueError):
             self._raise_gone(stage)
         reply = self._receive(self.timeout, stage)
         kind = reply[0]
@@ -423,11 +429,10 @@ def _limit_memory(limit: int) -> None:  # pragma: no cover - runs in the child
     except ImportError:
         return
     used = 0
-    with contextlib.suppress(OSError, ValueError):
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("VmSize:"):
-                    used = int(line.split()[1]) * 1024
+    with contextlib.suppress(OSError, ValueError), open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmSize:"):
+                used = int(line.split()[1]) * 1024
     soft, hard = resource.getrlimit(resource.RLIMIT_AS)
     cap = used + limit
     if hard != resource.RLIM_INFINITY:
