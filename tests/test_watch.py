@@ -203,3 +203,22 @@ def test_a_runaway_shader_is_stopped_at_the_time_limit_and_the_watch_goes_on(tmp
     finally:
         status = watch.stop()
     assert status == 130
+
+
+def test_an_include_outside_the_shader_folder_is_refused_and_reveals_nothing(tmp_path, gl_backend):
+    shaders = tmp_path / "shaders"
+    shaders.mkdir()
+    (tmp_path / "secret.glsl").write_text("const float SECRET = 42.0;\n")
+    shutil.copy(builtin_shader_dir() / "phong.vert", shaders)
+    frag = (builtin_shader_dir() / "phong.frag").read_text()
+    (shaders / "phong.frag").write_text(frag.replace('#include "lighting.glsl"',
+                                                     '#include "lighting.glsl"\n#include "../secret.glsl"'))
+    watch = Watch("--shaders", "shaders", "-o", "out.png", "--size", "32x32", "--backend", gl_backend,
+                  cwd=tmp_path)
+    try:
+        err = watch.wait_for(r"phong\.frag:\d+: ", timeout=40)
+    finally:
+        watch.stop()
+    assert err.endswith('#include "../secret.glsl" not found: an include names a file inside the '
+                        'shader folders'), err
+    assert "SECRET" not in "\n".join(watch.seen) and not (tmp_path / "out.png").exists()

@@ -51,6 +51,8 @@ JPEG_QUALITY = 90
 ANIMATION_PERIOD = 1 / 30
 #: Earlier good sets kept per mode, to go back to when the good one overruns a limit.
 GOOD_HISTORY = 8
+#: Programs remembered as having overrun a limit (the oldest forgotten past it).
+OVERRAN_KEPT = 64
 
 #: Deliver(event, payload): called on the render thread; payload is the image for frames.
 Deliver = Callable[[dict, Optional[bytes]], None]
@@ -580,6 +582,12 @@ class TweakSession:
         self.last_frame = header
         self._broadcast(header, images["jpeg"], job.acks)
 
+    def _mark_overran(self, key: tuple, error: dict) -> None:
+        self._overran.pop(key, None)
+        self._overran[key] = error
+        for old in list(self._overran)[:-OVERRAN_KEPT]:
+            del self._overran[old]
+
     def _program_key(self, sources: Dict[str, str], shading: str, num_lights: int) -> tuple:
         return (shading, num_lights, tuple(sorted(sources.items())))
 
@@ -598,7 +606,7 @@ class TweakSession:
             return self._describe(exc)
         except LimitExceeded as exc:
             error = self._limit_error(exc)
-            self._overran[key] = error
+            self._mark_overran(key, error)
             self._restore(shading)
             self._restart()
             return error
@@ -609,11 +617,11 @@ class TweakSession:
         restarted with the mode's last good set that did not overrun."""
         error = self._limit_error(exc)
         if trial is not None:
-            self._overran[trial[0]] = error
+            self._mark_overran(trial[0], error)
         else:
             with self._cond:
                 good = self._good.get(shading, self._initial)
-                self._overran[self._program_key(good, shading, num_lights)] = error
+                self._mark_overran(self._program_key(good, shading, num_lights), error)
                 history = self._history.get(shading)
                 if history:
                     self._good[shading] = history.pop()
