@@ -538,3 +538,17 @@ def test_screenshot_of_the_editor_for_the_readme(page, artifacts):
     assert 15 in lines and 16 in lines, lines  # every message at its line, not only the first
     page.wait_for_timeout(300)
     page.screenshot(path=str(artifacts / "tweak_page.png"))
+
+
+def test_the_editor_searches_and_matches_brackets(page):
+    open_tab(page, "phong.frag")
+    page.evaluate("window.glphongTweak.editor.focus()")
+    page.keyboard.press("Control+f")
+    field = page.locator(".cm-search input[name=search]")
+    field.wait_for()
+    field.fill("f_color")
+    page.keyboard.press("Enter")
+    assert page.locator(".cm-searchMatch").count() >= 2  # the declaration and the assignment
+    page.keyboard.press("Escape")
+    select_in_editor(page, "void main() {", after=True)  # the caret after an opening brace
+    assert page.locator(".cm-matchingBracket").count() == 2
