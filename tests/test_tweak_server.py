@@ -1068,7 +1068,12 @@ def test_u_time_u_resolution_and_u_mouse_are_set_and_u_time_plays(server, page):
     seq = page.send(type="source", file="phong.frag", text=text)
     compiled = page.expect("compiled", seq=seq)
     assert compiled["animated"] and compiled["uniforms"] == []  # no custom controls for these
+    assert compiled["frame_uniforms"] == ["u_mouse", "u_resolution", "u_time"]
+    _, first = page.frame(seq=seq)  # the program's first frame has them set already
     mask = np.any(plain != plain[0, 0], axis=2)  # the object: where the program runs
+    left = mask.copy()
+    left[:, SIZE // 3:] = False
+    assert np.median(first[..., 0][left]) < 0.4  # uv.x small on the left (not x / 0)
     rows, cols = np.nonzero(mask)
     i = int(np.argmin((rows - SIZE / 2) ** 2 + (cols - SIZE / 2) ** 2))
     r, c = int(rows[i]), int(cols[i])  # the object's pixel nearest the middle

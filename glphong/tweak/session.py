@@ -540,8 +540,14 @@ class TweakSession:
             else:
                 trial = outcome
                 state_dirty = True
-        uniforms = _coerce_uniforms(job.uniforms, self._uniform_types)
-        uniforms.update({k: job.uniforms[k] for k in self._builtin_used})
+        if trial is not None:  # the uniforms of the program about to draw, not the last one's
+            active = trial[2]
+            types = {n: i["type"] for n, i in active.items() if i["type"] in SUPPORTED_UNIFORM_TYPES}
+            frame_uniforms = {n for n in FRAME_UNIFORMS if n in active}
+        else:
+            types, frame_uniforms = self._uniform_types, self._builtin_used
+        uniforms = _coerce_uniforms(job.uniforms, types)
+        uniforms.update({k: job.uniforms[k] for k in frame_uniforms})
         formats = sorted({fmt for fmt, _ in job.requests} | ({"jpeg"} if state_dirty else set()))
         try:
             result = self.worker.render(job.scene, shading, uniforms, formats)
