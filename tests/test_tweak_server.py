@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
+import os
 import socket
 import subprocess
 import sys
@@ -47,7 +48,8 @@ class Page:
     """A WebSocket client speaking the page's protocol, with bounded waits."""
 
     def __init__(self, server, **kw):
-        self._connection = websockets_sync.connect(f"ws://127.0.0.1:{server.port}/ws", max_size=None,
+        self._connection = websockets_sync.connect(f"ws://127.0.0.1:{server.port}/ws?token={server.token}",
+                                                   max_size=None,
                                                    open_timeout=10, **kw)
         self.ws = self._connection.__enter__()
         self.seq = 0
@@ -80,7 +82,10 @@ class Page:
             left = deadline - time.monotonic()
             if left <= 0:
                 raise AssertionError(f"no {kind!r} message (seq {seq}) within {timeout} s; saw {seen}")
-            msg, payload = self.recv(timeout=left)
+            try:
+                msg, payload = self.recv(timeout=left)
+            except TimeoutError:
+                raise AssertionError(f"no {kind!r} message (seq {seq}) within {timeout} s; saw {seen}") from None
             seen.append((msg.get("type"), msg.get("seq")))
             if msg.get("type") == kind and (seq is None or msg.get("seq") == seq):
                 return (msg, payload) if kind == "frame" else msg
@@ -340,10 +345,10 @@ class Fatal(BaseException):
 
 
 def flaky_render(monkeypatch, error, times=1):
-    """Renderer.render raises `error` on its first `times` calls, then renders."""
-    import glphong.renderer
+    """RenderWorker.render raises `error` on its first `times` calls, then renders."""
+    import glphong.tweak.worker
 
-    real = glphong.renderer.Renderer.render
+    real = glphong.tweak.worker.RenderWorker.render
     calls = []
 
     def render(self, *args, **kw):
@@ -351,7 +356,7 @@ def flaky_render(monkeypatch, error, times=1):
         if len(calls) <= times:
             raise error
         return real(self, *args, **kw)
-    monkeypatch.setattr(glphong.renderer.Renderer, "render", render)
+    monkeypatch.setattr(glphong.tweak.worker.RenderWorker, "render", render)
 
 
 def test_a_frame_that_fails_for_any_reason_fails_its_request_and_the_next_renders(gpu_renderer, monkeypatch):
@@ -393,10 +398,13 @@ def test_requests_to_a_session_whose_render_thread_died_fail_at_once(gpu_rendere
 
 # -- HTTP --------------------------------------------------------------------------------------------
 
-def raw_get(port: int, target: str, host: str = "127.0.0.1") -> tuple:
-    """(status, headers text, body) of a GET with the request target sent exactly as given."""
-    with socket.create_connection(("127.0.0.1", port), timeout=10) as sock:
-        sock.sendall(f"GET {target} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n".encode("latin-1"))
+def raw_get(server, target: str, host: str = "127.0.0.1", token: bool = True) -> tuple:
+    """(status, headers text, body) of a GET with the request target sent exactly as given
+    (with the server's token cookie unless `token` is False)."""
+    cookie = f"Cookie: {server.cookie}={server.token}\r\n" if token and server.token else ""
+    with socket.create_connection(("127.0.0.1", server.port), timeout=10) as sock:
+        sock.sendall(f"GET {target} HTTP/1.1\r\nHost: {host}\r\n{cookie}Connection: close\r\n\r\n"
+                     .encode("latin-1"))
         data = b""
         while True:
             chunk = sock.recv(65536)
@@ -422,23 +430,27 @@ TRAVERSALS = [
 
 @pytest.mark.parametrize("target", TRAVERSALS)
 def test_paths_outside_the_page_files_are_never_served(server, target):
-    status, head, body = raw_get(server.port, target)
+    status, head, body = raw_get(server, target)
     assert status in (400, 404), (target, status)
     assert b"root:" not in body and b"import " not in body and b"def " not in body
 
 
 def test_the_page_files_are_served_with_their_types(server):
-    status, head, body = raw_get(server.port, "/")
-    assert status == 200 and b"<textarea" in body and "text/html" in head
+    status, head, body = raw_get(server, "/")
+    assert status == 200 and b'src="/static/editor.js"' in body and "text/html" in head
     assert "content-security-policy: default-src 'self'" in head.lower()
-    status, head, body = raw_get(server.port, "/static/app.js")
+    status, head, body = raw_get(server, "/static/app.js")
     assert status == 200 and "text/javascript" in head and b"WebSocket" in body
-    status, head, _ = raw_get(server.port, "/static/style.css")
+    status, head, _ = raw_get(server, "/static/style.css")
     assert status == 200 and "text/css" in head
+    status, head, body = raw_get(server, "/static/editor.js")  # CodeMirror, bundled: no network
+    assert status == 200 and "text/javascript" in head and b"GlphongEditor" in body
+    status, head, body = raw_get(server, "/static/editor.LICENSE.txt")
+    assert status == 200 and "text/plain" in head and b"@codemirror/view" in body and b"MIT" in body
 
 
 def test_other_hosts_and_origins_are_refused(server):
-    status, _, _ = raw_get(server.port, "/", host="evil.example")
+    status, _, _ = raw_get(server, "/", host="evil.example")
     assert status == 400  # DNS rebinding: the page answers only to its own names
     with pytest.raises(Exception) as info:
         Page(server, origin="http://evil.example")
@@ -450,7 +462,7 @@ def test_snapshot_is_a_png_of_the_current_state(server, page):
 
     seq = page.send(type="set", background=[0.0, 0.0, 1.0])
     page.frame(seq=seq)
-    r = httpx.get(f"http://127.0.0.1:{server.port}/snapshot.png", timeout=20)
+    r = httpx.get(f"http://127.0.0.1:{server.port}/snapshot.png?token={server.token}", timeout=20)
     assert r.status_code == 200 and r.headers["content-type"] == "image/png"
     assert r.content[:8] == b"\x89PNG\r\n\x1a\n"
     image = decode(r.content)
@@ -469,8 +481,8 @@ def test_export_is_a_toml_scene_that_load_scene_reads_with_the_edited_shaders(se
     seq = page.send(type="set", uniforms={"u_warp": 0.25}, ka=0.3, shininess=12.0,
                     lights=[{"position": [3, 4, 12], "intensity": [0.9, 0.8, 0.7]}])
     page.frame(seq=seq)
-    png = httpx.get(f"http://127.0.0.1:{server.port}/snapshot.png", timeout=20).content
-    r = httpx.get(f"http://127.0.0.1:{server.port}/export.zip", timeout=20)
+    png = httpx.get(f"http://127.0.0.1:{server.port}/snapshot.png?token={server.token}", timeout=20).content
+    r = httpx.get(f"http://127.0.0.1:{server.port}/export.zip?token={server.token}", timeout=20)
     assert r.status_code == 200
     zipfile.ZipFile(io.BytesIO(r.content)).extractall(tmp_path)
     assert (tmp_path / "shaders" / "lighting.glsl").is_file()
@@ -538,31 +550,75 @@ def test_a_binary_file_in_the_starting_folder_is_an_error_naming_it(tmp_path):
         TweakSession(small_scene(), shader_dir=tmp_path)
 
 
-def test_the_tweak_command_serves_the_page_and_stops_on_ctrl_c(tmp_path):
+def start_tweak(tmp_path, *args):
+    """`glphong tweak` as a subprocess with its own temporary folder: (process, first line)."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir(exist_ok=True)
+    proc = subprocess.Popen([sys.executable, "-m", "glphong", "tweak", "--no-browser", "--port", "0",
+                             "--size", "64x48", *args], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=dict(os.environ, TMPDIR=str(tmp)))
+    return proc, proc.stdout.readline().strip()
+
+
+def stop_within(proc, sig, seconds: float) -> float:
+    """Send `sig`; the seconds until the process ended (killed past `seconds` * 10)."""
+    start = time.monotonic()
+    proc.send_signal(sig)
+    try:
+        proc.wait(timeout=seconds * 10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout=10)
+    return time.monotonic() - start
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_the_tweak_command_prints_its_url_with_a_token_first_and_stops_at_once(tmp_path, sig):
     import re
     import signal
 
     import httpx
 
-    proc = subprocess.Popen([sys.executable, "-m", "glphong", "tweak", "--no-browser", "--port", "0",
-                             "--size", "64x48"], cwd=tmp_path, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+    proc, line = start_tweak(tmp_path)
     try:
-        line = proc.stdout.readline()
-        m = re.search(r"(http://127\.0\.0\.1:(\d+)/)", line)
-        assert m, line
-        r = httpx.get(m.group(1), timeout=10)
+        m = re.fullmatch(r"http://127\.0\.0\.1:(\d+)/\?token=([0-9a-f]{32,})", line)
+        assert m, line  # the first line is the URL, token and all
+        port, token = m.groups()
+        base = f"http://127.0.0.1:{port}/"
+        assert httpx.get(base, timeout=10).status_code == 403  # no token, no page
+        assert httpx.get(base + "snapshot.png", timeout=10).status_code == 403
+        assert httpx.get(base + "?token=" + "0" * len(token), timeout=10).status_code == 403
+        r = httpx.get(line, timeout=10)
         assert r.status_code == 200 and "glphong tweak" in r.text
-        png = httpx.get(m.group(1) + "snapshot.png", timeout=20)
+        assert f"glphong-tweak-token-{port}={token}" in r.headers["set-cookie"]
+        assert "HttpOnly" in r.headers["set-cookie"] and "SameSite=Strict" in r.headers["set-cookie"]
+        png = httpx.get(base + "snapshot.png", cookies={f"glphong-tweak-token-{port}": token}, timeout=20)
         assert decode(png.content).shape == (48, 64, 3)
+        assert len(list((tmp_path / "tmp").glob("glphong-tweak-*"))) == 1  # the session folder
+        # An open page (a WebSocket) does not hold the shutdown up.
+        with websockets_sync.connect(f"ws://127.0.0.1:{port}/ws?token={token}", max_size=None) as ws:
+            assert json.loads(ws.recv(timeout=15))["type"] == "init"
+            took = stop_within(proc, getattr(signal, sig), 1.0)
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
+        if proc.poll() is None:
             proc.kill()
             proc.wait(timeout=10)
-    assert proc.returncode in (0, 130), proc.stdout.read()
+    assert took < 1.0, (took, proc.stdout.read())
+    assert proc.returncode in (0, 130, -2), proc.stdout.read()
+    assert list((tmp_path / "tmp").iterdir()) == []  # no session folder left, no log
+
+
+def test_the_tweak_command_without_a_token_lets_anyone_in(tmp_path):
+    import signal
+
+    import httpx
+
+    proc, line = start_tweak(tmp_path, "--no-token")
+    try:
+        assert line.startswith("http://127.0.0.1:") and "token" not in line, line
+        assert httpx.get(line, timeout=10).status_code == 200
+    finally:
+        stop_within(proc, signal.SIGINT, 1.0)
 
 
 def test_the_export_keeps_a_pinhole_camera_and_a_custom_mode(tmp_path):
@@ -573,7 +629,7 @@ def test_the_export_keeps_a_pinhole_camera_and_a_custom_mode(tmp_path):
     scene = dataclasses.replace(scene, camera=cam, ambient=(0.1, 0.2, 0.3), background=(0.0, 0.5, 1.0))
     path = export_folder(tmp_path, scene, "toon", {"toon.frag": "uniform vec3 u_ink;\n"},
                          {"u_ink": (0.1, 0.2, 0.3)})
-    assert "--shading toon" in path.read_text() and 'shading = ' not in path.read_text()
+    assert 'shading = "toon"' in path.read_text() and "--shading" not in path.read_text()
     assert (tmp_path / "shaders" / "toon.frag").read_text() == "uniform vec3 u_ink = vec3(0.1, 0.2, 0.3);\n"
     back = glphong.load_scene(path)
     for name in ("eye", "target", "up"):
@@ -625,8 +681,7 @@ def test_the_exported_custom_mode_renders_from_the_command_line_as_the_page_show
     # The command the exported scene file gives, run as written (on the page's backend).
     comment = next(l for l in scene_path.read_text().splitlines() if "glphong render" in l)
     command = shlex.split(comment.split("glphong", 1)[1])
-    assert command[:5] == ["render", "scene.toml", "--shaders", "shaders", "--shading"], command
-    assert command[5] == "toon"
+    assert command[:4] == ["render", "scene.toml", "--shaders", "shaders"] and "--shading" not in command
     result = subprocess.run([sys.executable, "-m", "glphong", *command, "--backend", gpu_renderer.backend],
                             cwd=scene_path.parent, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
@@ -653,17 +708,30 @@ def test_an_export_without_lights_reloads_without_lights(tmp_path):
     assert len(glphong.load_scene(export_folder(tmp_path / "lit", lit, "phong", {}, {})).lights) == 1
 
 
-def test_a_session_without_opengl_says_why(monkeypatch):
-    import glphong.renderer
+def test_a_session_without_opengl_says_why(tmp_path, monkeypatch):
     from glphong.tweak.session import TweakSession
 
-    def refuse(self, name):
-        raise glphong.BackendUnavailable(f"{name}: refused by the test")
-    monkeypatch.setattr(glphong.renderer.Renderer, "_open_gpu", refuse)
+    # The renderer process finds no GL: every backend refuses there (see refuse_gl.py).
+    (tmp_path / "sitecustomize.py").write_text(REFUSE_GL)
+    monkeypatch.setenv("PYTHONPATH", f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
     session = TweakSession(small_scene(32, 32))
     with pytest.raises(glphong.BackendUnavailable, match=r"^tweak: .*osmesa: refused by the test"):
         session.start()
     assert not session.folder.exists()
+
+
+#: Loaded by every Python started with it on its path: no OpenGL backend starts there.
+REFUSE_GL = """
+import glphong.renderer
+from glphong.errors import BackendUnavailable
+
+
+def _refuse(self, name):
+    raise BackendUnavailable(name + ": refused by the test")
+
+
+glphong.renderer.Renderer._open_gpu = _refuse
+"""
 
 
 def test_a_failed_export_leaves_nothing_behind(tmp_path, monkeypatch):
@@ -701,3 +769,351 @@ def test_a_failed_export_leaves_nothing_behind(tmp_path, monkeypatch):
     os.umask(umask)
     assert (path.parent.stat().st_mode & 0o777) == 0o777 & ~umask  # an ordinary folder
     assert sorted(p.name for p in (path.parent / "shaders").iterdir()) == sorted(sources)
+
+
+# -- a shader cannot hurt the server (issue 14) ------------------------------------------------------
+
+PHONG_LINE = "f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);"
+HALF_LINE = "f_color = vec4(0.5 * phong_lighting(v_position, v_normal, v_color), 1.0);"
+#: Shaders that, run inside the server, grew it until LLVM aborted, froze it for 41 s, made
+#: 13 s frames, compiled for minutes. Sizes such that the limits below stop each in seconds.
+HEAVY = {
+    "huge_array": ("float a[100000000]; a[int(gl_FragCoord.x)] = 1.0; f_color = vec4(a[3]);", "memory"),
+    # Slow to compile and large: whichever limit it meets first.
+    "big_array": ("float a[1000000]; a[int(gl_FragCoord.x) + 1] = 1.0; f_color = vec4(a[3]);", "time memory"),
+    # (llvmpipe bounds each loop's iterations: nested loops, and a large image, make it slow.)
+    "slow_loop": ("float s = 0.0; for (int i = 0; i < 1000; i++) for (int j = 0; j < 1000; j++) "
+                  "for (int k = 0; k < 1000; k++) s += sin(float(i * j + k) * gl_FragCoord.x); "
+                  "f_color = vec4(s);", "time"),
+    "constant_array": ("const float k[12000] = float[](" + ", ".join(f"{i % 97}.5" for i in range(12000))
+                       + "); f_color = vec4(k[int(gl_FragCoord.x)]);", "time"),
+}
+LIMITS = {"frame_timeout": 2.0, "memory_limit": 512 * 1024 ** 2}
+
+
+@pytest.fixture
+def limited(gpu_renderer):
+    from glphong.tweak.server import serve
+
+    # 512x512: the slow shaders take many times the limit; a normal frame takes milliseconds.
+    with serve(small_scene(512, 512), backend=gpu_renderer.backend, **LIMITS) as srv:
+        yield srv
+
+
+@pytest.mark.parametrize("name", sorted(HEAVY))
+def test_a_heavy_shader_hits_a_limit_the_server_stays_responsive_and_recovers(limited, name):
+    import httpx
+
+    code, kind = HEAVY[name]
+    page = Page(limited)
+    try:
+        _, good = page.frame()
+        frag = page.init["sources"]["phong.frag"]
+        heavy = frag.replace(PHONG_LINE, code)
+        assert heavy != frag and len(heavy.encode()) < MAX_SOURCE_BYTES
+        start = time.monotonic()
+        seq = page.send(type="source", file="phong.frag", text=heavy)
+        # While the renderer works on it, the server answers at once.
+        time.sleep(0.3)
+        t = time.monotonic()
+        r = httpx.get(limited.url, timeout=5)
+        assert r.status_code == 200 and time.monotonic() - t < 1.0
+        early = [m for m in page.quiet_until_pong() if m.get("type") == "shader_error"]
+        err = early[0] if early else page.expect("shader_error", seq=seq, timeout=30)
+        took = time.monotonic() - start
+        assert err["limit"] in kind.split(), err
+        flag = {"time": "--frame-timeout", "memory": "--memory-limit"}[err["limit"]]
+        words = {"time": "2 s time limit", "memory": "512 MB memory limit"}[err["limit"]]
+        assert words in err["text"] and flag in err["text"], err["text"]
+        assert took < 20, took
+        # Recovered: a slider renders at once with the last good program, as before.
+        seq = page.send(type="set", ka=0.9)
+        header, image = page.frame(seq=seq, timeout=15)
+        assert image.mean() > good.mean() and header["render_ms"] < 1000
+        # The program that overran is not good: not exported, and not tried again.
+        assert limited.session.snapshot()[2]["phong.frag"] == frag
+        seq = page.send(type="set", lights=[{"position": [0, 0, 30], "intensity": [1, 1, 1]}] * 3)
+        page.frame(seq=seq, timeout=15)
+    finally:
+        page.close()
+
+
+def test_a_program_that_compiled_but_overran_its_frame_is_never_last_good(limited):
+    page = Page(limited)
+    try:
+        page.frame()
+        frag = page.init["sources"]["phong.frag"]
+        half = frag.replace(PHONG_LINE, HALF_LINE)
+        seq = page.send(type="source", file="phong.frag", text=half)
+        page.expect("compiled", seq=seq)
+        _, halved = page.frame(seq=seq)
+        slow = frag.replace(PHONG_LINE, HEAVY["slow_loop"][0])
+        seq = page.send(type="source", file="phong.frag", text=slow)
+        err = page.expect("shader_error", seq=seq, timeout=30)
+        assert err["limit"] == "time"
+        assert limited.session.good_sources("phong")["phong.frag"] == half
+        # The same text again is refused at once, without another 2 s.
+        page.send(type="source", file="phong.frag", text=half)
+        t = time.monotonic()
+        seq = page.send(type="source", file="phong.frag", text=slow)
+        err = page.expect("shader_error", seq=seq, timeout=30)
+        assert err["limit"] == "time" and time.monotonic() - t < 1.5
+        seq = page.send(type="set", ka=0.2)
+        _, again = page.frame(seq=seq)
+        mask = np.abs(halved - halved[0, 0]).sum(2) > 0.1
+        assert abs(again[mask].mean() - halved[mask].mean()) < 0.1  # still the halved program
+    finally:
+        page.close()
+
+
+def test_the_renderer_runs_in_another_process_with_its_address_space_capped(limited):
+    import resource  # noqa: F401  (the cap is set with it, in the child)
+
+    worker = limited.session.worker
+    pid = worker._proc.popen.pid
+    assert pid != os.getpid()
+    limits = Path(f"/proc/{pid}/limits").read_text()
+    line = next(row for row in limits.splitlines() if row.startswith("Max address space"))
+    soft = int(line.split()[3])
+    status = Path(f"/proc/{pid}/status").read_text()
+    size = int(next(row for row in status.splitlines() if row.startswith("VmSize")).split()[1]) * 1024
+    assert size < soft <= size + LIMITS["memory_limit"] + 256 * 1024 ** 2
+
+
+# -- includes stay inside ------------------------------------------------------------------------------
+
+INCLUDES = ['"/etc/passwd"', '"../../etc/hostname"', "</etc/os-release>", '"/proc/self/environ"',
+            '"../../../../../../etc/passwd"', '"/nonexistent/secret.glsl"']
+
+
+def test_an_include_outside_the_shader_folders_is_refused_and_reveals_nothing(page):
+    page.frame()
+    frag = page.init["sources"]["phong.frag"]
+    texts = []
+    for name in INCLUDES:
+        text = frag.replace('#include "lighting.glsl"', f'#include "lighting.glsl"\n#include {name}')
+        seq = page.send(type="source", file="phong.frag", text=text)
+        err = page.expect("shader_error", seq=seq)
+        line = text.split("\n").index(f"#include {name}") + 1
+        written = name[1:-1]
+        assert err["text"] == f'phong.frag:{line}: #include "{written}" not found: an include names a ' \
+                              f"file inside the shader folders", err
+        assert "root:" not in json.dumps(err) and "glphong-tweak-" not in json.dumps(err)
+        texts.append(err["text"].replace(written, "NAME"))
+    assert len(set(texts)) == 1  # a file that exists and one that does not read the same
+    assert page.quiet_until_pong() == []  # and nothing was drawn
+
+
+# -- two pages, one truth --------------------------------------------------------------------------------
+
+def test_two_pages_see_every_change_the_other_makes(server):
+    a, b = Page(server), Page(server)
+    try:
+        a.frame()
+        b.frame()
+        a.send(type="set", lights=[], ka=0.7)
+        state = b.expect("state")["state"]
+        assert state["lights"] == [] and state["ka"] == 0.7
+        frag = a.init["sources"]["phong.frag"]
+        edited = frag.replace(PHONG_LINE, HALF_LINE)
+        a.send(type="source", file="phong.frag", text=edited)
+        msg = b.expect("source")
+        assert (msg["file"], msg["text"]) == ("phong.frag", edited)
+        b.expect("compiled")  # the compile result goes to every page
+        b.send(type="set", shading="gouraud")
+        assert a.expect("state")["state"]["shading"] == "gouraud"
+        c = Page(server)  # a page that arrives later starts from the same state
+        try:
+            assert c.init["state"]["lights"] == [] and c.init["state"]["shading"] == "gouraud"
+            assert c.init["sources"]["phong.frag"] == edited
+        finally:
+            c.close()
+    finally:
+        a.close()
+        b.close()
+
+
+def test_the_messages_queued_for_a_page_that_never_reads_are_bounded():
+    import asyncio
+
+    from glphong.tweak.server import MAX_QUEUED, _Outbox
+
+    async def fill():
+        box = _Outbox()
+        for i in range(5000):
+            box.push({"type": "state", "state": {"ka": i}})
+            box.push({"type": "source", "file": f"f{i % 3}.frag", "text": str(i)})
+            box.push({"type": "error", "message": str(i)})
+            box.push({"type": "frame", "frame": i}, b"jpeg")
+        return box
+
+    box = asyncio.run(fill())
+    assert len(box.items) <= MAX_QUEUED
+    kinds = [e["type"] for e, _ in box.items]
+    assert kinds.count("frame") == 1 and kinds.count("state") == 1 and kinds.count("source") == 3
+    assert [e for e, _ in box.items if e["type"] == "state"][0]["state"]["ka"] == 4999  # the newest
+
+
+def test_a_flood_of_replies_to_a_page_that_never_reads_leaves_the_server_answering(server):
+    import httpx
+
+    page = Page(server)
+    try:
+        for _ in range(3000):
+            page.send_raw('{"type": "set", "ka": "bad"}')
+        r = httpx.get(server.url, timeout=5)
+        assert r.status_code == 200
+    finally:
+        page.close()
+
+
+# -- the token ------------------------------------------------------------------------------------------
+
+def test_every_request_and_the_websocket_need_the_token(server):
+    import httpx
+
+    base = f"http://127.0.0.1:{server.port}/"
+    for target in ("", "static/app.js", "snapshot.png", "export.zip", "static/style.css"):
+        status, _, body = raw_get(server, "/" + target, token=False)
+        assert status == 403 and b"token" in body, target
+        assert raw_get(server, "/" + target)[0] == 200, target
+    assert httpx.get(base + "?token=" + server.token, timeout=10).status_code == 200
+    with pytest.raises(Exception) as info:
+        websockets_sync.connect(f"ws://127.0.0.1:{server.port}/ws", open_timeout=10).__enter__()
+    assert "403" in str(info.value)
+    # The cookie set from the URL lets the page's WebSocket in without the query.
+    with websockets_sync.connect(f"ws://127.0.0.1:{server.port}/ws", open_timeout=10, max_size=None,
+                                 additional_headers={"Cookie": f"{server.cookie}={server.token}"}) as ws:
+        assert json.loads(ws.recv(timeout=15))["type"] == "init"
+
+
+def test_no_token_lets_any_page_in(gpu_renderer):
+    from glphong.tweak.server import serve
+
+    with serve(small_scene(32, 32), backend=gpu_renderer.backend, token=None) as server:
+        assert server.url.endswith("/") and "token" not in server.url
+        assert raw_get(server, "/", token=False)[0] == 200
+
+
+# -- modes and shaders from the page ---------------------------------------------------------------------
+
+def test_each_mode_keeps_its_own_last_good_program(server, page, tmp_path):
+    import httpx
+
+    page.frame()
+    frag = page.init["sources"]["phong.frag"]
+    broken, _ = _break(frag, "void main()", "    this is not glsl;")
+    seq = page.send(type="source", file="phong.frag", text=broken)
+    page.expect("shader_error", seq=seq)
+    seq = page.send(type="set", shading="gouraud")
+    page.expect("compiled", seq=seq)  # gouraud does not read phong.frag: it compiles
+    page.frame(seq=seq)
+    assert server.session.good_sources("phong")["phong.frag"] == frag
+    r = httpx.get(f"http://127.0.0.1:{server.port}/export.zip?token={server.token}", timeout=20)
+    zipfile.ZipFile(io.BytesIO(r.content)).extractall(tmp_path)
+    assert (tmp_path / "shaders" / "phong.frag").read_text() == frag  # not the broken text
+    seq = page.send(type="set", shading="phong")
+    err = page.expect("shader_error", seq=seq)  # the page's text is still the broken one
+    assert err["file"] == "phong.frag"
+    header, _ = page.frame(seq=seq)  # and phong draws with its own good program
+    assert header["shading"] == "phong"
+
+
+def test_a_new_mode_copies_a_mode_and_the_export_draws_it_without_being_told(server, page, tmp_path):
+    import httpx
+
+    _, plain = page.frame()
+    seq = page.send(type="new_mode", name="toon", **{"from": "phong"})
+    modes = page.expect("modes", seq=seq)
+    assert "toon" in modes["shadings"]
+    assert modes["files"]["toon"] == ["lighting.glsl", "toon.vert", "toon.frag"]
+    assert modes["sources"]["toon.frag"] == page.init["sources"]["phong.frag"]
+    state = page.expect("state", seq=seq)
+    assert state["state"]["shading"] == "toon"
+    toon = modes["sources"]["toon.frag"].replace(
+        PHONG_LINE, "vec3 c = phong_lighting(v_position, v_normal, v_color);\n"
+                    "    f_color = vec4(floor(c * 3.0) / 3.0 * vec3(1.0, 0.5, 0.25), 1.0);")
+    seq = page.send(type="source", file="toon.frag", text=toon)
+    page.expect("compiled", seq=seq)
+    header, image = page.frame(seq=seq)
+    assert header["shading"] == "toon"
+    for bad, message in (({"name": "toon", "from": "phong"}, "already a mode 'toon'"),
+                         ({"name": "x", "from": "nope"}, "from: expected one of"),
+                         ({"name": "../x", "from": "phong"}, "name: expected a mode name")):
+        page.send(type="new_mode", **bad)
+        assert message in page.expect("error")["message"]
+    png = httpx.get(f"http://127.0.0.1:{server.port}/snapshot.png?token={server.token}", timeout=20).content
+    r = httpx.get(f"http://127.0.0.1:{server.port}/export.zip?token={server.token}", timeout=20)
+    zipfile.ZipFile(io.BytesIO(r.content)).extractall(tmp_path)
+    assert 'shading = "toon"' in (tmp_path / "scene.toml").read_text()
+    result = subprocess.run([sys.executable, "-m", "glphong", "render", "scene.toml", "--shaders", "shaders",
+                             "-o", "out.png", "--backend", server.session.backend_name],
+                            cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert " toon " in result.stdout
+    from PIL import Image
+    again = np.asarray(Image.open(tmp_path / "out.png").convert("RGB"), dtype=np.float32) / 255
+    assert glphong.compare(again, decode(png)).frac_over(2 / 255) < 0.01
+
+
+def test_u_time_u_resolution_and_u_mouse_are_set_and_u_time_plays(server, page):
+    page.frame()
+    plain = decode(server.session.request_image("png").result(timeout=20))
+    frag = page.init["sources"]["phong.frag"]
+    text = frag.replace("out vec4 f_color;", "out vec4 f_color;\nuniform float u_time;\n"
+                        "uniform vec2 u_resolution;\nuniform vec2 u_mouse;").replace(
+        PHONG_LINE, "vec2 uv = gl_FragCoord.xy / u_resolution;\n"
+                    "    float near_mouse = distance(gl_FragCoord.xy, u_mouse) < 20.0 ? 1.0 : 0.0;\n"
+                    "    f_color = vec4(uv.x, fract(u_time), near_mouse, 1.0);")
+    seq = page.send(type="source", file="phong.frag", text=text)
+    compiled = page.expect("compiled", seq=seq)
+    assert compiled["animated"] and compiled["uniforms"] == []  # no custom controls for these
+    assert compiled["frame_uniforms"] == ["u_mouse", "u_resolution", "u_time"]
+    _, first = page.frame(seq=seq)  # the program's first frame has them set already
+    mask = np.any(plain != plain[0, 0], axis=2)  # the object: where the program runs
+    left = mask.copy()
+    left[:, SIZE // 3:] = False
+    assert np.median(first[..., 0][left]) < 0.4  # uv.x small on the left (not x / 0)
+    rows, cols = np.nonzero(mask)
+    i = int(np.argmin((rows - SIZE / 2) ** 2 + (cols - SIZE / 2) ** 2))
+    r, c = int(rows[i]), int(cols[i])  # the object's pixel nearest the middle
+    seq = page.send(type="set", mouse=[c + 0.5, SIZE - r - 0.5], time=0.25)
+    page.frame(seq=seq)
+    image = decode(server.session.request_image("png").result(timeout=20))  # exact, not JPEG
+    inner = mask & (np.abs(np.arange(SIZE)[None, :] - c) > 30)  # away from the mouse and edges
+    x = (np.arange(SIZE)[None, :] + 0.5) / SIZE * np.ones((SIZE, 1))
+    assert np.abs(image[..., 0] - x)[inner].max() < 1.5 / 255  # u_resolution: uv.x
+    assert np.abs(image[..., 1][inner] - 0.25).max() < 1.5 / 255  # u_time as set
+    assert image[r, c, 2] == 1.0 and image[..., 2][inner].max() == 0.0  # u_mouse from the bottom left
+    # Playing: frames come without any change, and u_time moves on.
+    page.send(type="set", playing=True)
+    times = []
+    deadline = time.monotonic() + 10
+    while len(times) < 5 and time.monotonic() < deadline:
+        header, image = page.frame()
+        times.append(float(image[r, c, 1]))
+    assert len(times) == 5 and len(set(np.round(times, 2))) > 2, times
+    page.frame(seq=page.send(type="set", playing=False))
+    time.sleep(0.3)
+    assert [m for m in page.quiet_until_pong() if m.get("type") == "frame"] == []
+
+
+def test_every_compile_message_is_mapped_to_its_line_and_link_problems_are_warnings(page):
+    page.frame()
+    frag = page.init["sources"]["phong.frag"]
+    lines = frag.split("\n")
+    at = lines.index("void main() {") + 1
+    broken = "\n".join(lines[:at] + ["    float a = nope_one;", "    float b = nope_two;"] + lines[at:])
+    seq = page.send(type="source", file="phong.frag", text=broken)
+    err = page.expect("shader_error", seq=seq)
+    errors = [(d["file"], d["line"]) for d in err["diagnostics"] if d["severity"] == "error"]
+    assert ("phong.frag", at + 1) in errors and ("phong.frag", at + 2) in errors, err["diagnostics"]
+    # An input the vertex program never writes links, with a warning at its line.
+    text = frag.replace("in vec3 v_normal;", "in vec3 v_normal;\nin vec3 v_extra;").replace(
+        PHONG_LINE, "f_color = vec4(phong_lighting(v_position, v_normal, v_color) + 0.0 * v_extra, 1.0);")
+    seq = page.send(type="source", file="phong.frag", text=text)
+    compiled = page.expect("compiled", seq=seq)
+    line = text.split("\n").index("in vec3 v_extra;") + 1
+    found = [(w["file"], w["line"], w["severity"]) for w in compiled["warnings"]]
+    assert found == [("phong.frag", line, "warning")]
+    assert "v_extra" in compiled["warnings"][0]["message"]
