@@ -10,8 +10,8 @@ as the oracle the GPU output is tested against.
 """
 
 from .errors import (BackendUnavailable, EmptyImageWarning, GlphongError, GlphongWarning,
-                     InvalidTypeError, InvalidValueError, SceneFileError, SceneFileNotFoundError,
-                     ShaderError)
+                     InvalidTypeError, InvalidValueError, OutOfMemoryError, SceneFileError,
+                     SceneFileNotFoundError, ShaderError)
 from .normals import vertex_normals
 from . import transforms
 from .scene import (Camera, DirectionalLight, Material, Mesh, Object, PointLight, Scene, Texture,
@@ -30,4 +30,5 @@ __all__ = ["BackendUnavailable", "EmptyImageWarning", "GlphongError", "GlphongWa
            "ShaderError", "vertex_normals", "Camera", "Material", "Mesh", "PointLight",
            "DirectionalLight", "Object", "Texture", "Scene", "default_lights", "transforms",
            "BACKENDS", "SHADINGS", "Renderer", "render", "frame", "load_mesh", "load_scene",
-           "save_image", "save_png", "show", "compare", "Diff", "Frame", "CHANNELS"]
+           "save_image", "save_png", "show", "compare", "Diff", "Frame", "CHANNELS",
+           "OutOfMemoryError"]

@@ -216,25 +216,35 @@ def cmd_render(args) -> int:
     shading = args.shading or file_shading or "phong"
     start = time.perf_counter()
     with Renderer(args.backend, shader_dir=args.shaders, samples=args.samples) as renderer:
-        image = checked_render(renderer, scene, shading, args.allow_empty)
+        # Every output format is 8-bit: read back bytes, never a float frame 4x their size.
+        image = checked_render(renderer, scene, shading, args.allow_empty, dtype=np.uint8)
         backend = renderer.backend
     elapsed = time.perf_counter() - start
     if args.course_framing:
-        image = np.ascontiguousarray(image[:, ::-1])  # CONVENTIONS 4: the course's mirror image
+        mirror_in_place(image)  # CONVENTIONS 4: the course's mirror image
     save_image(image, args.output, quality=args.quality)
     h, w = image.shape[:2]
     print(f"{args.output}: {w}x{h} {shading} on {backend} in {elapsed * 1000:.0f} ms")
     return 0
 
 
-def checked_render(renderer, scene, shading: str, allow_empty: bool = False) -> np.ndarray:
-    """`renderer.render`, but a frame that shows nothing is an error unless `allow_empty`."""
+def mirror_in_place(image: np.ndarray, rows: int = 256) -> None:
+    """Flip `image` ((H, W, C)) left to right in place, `rows` rows at a time (no copy of
+    the whole frame)."""
+    for r in range(0, image.shape[0], rows):
+        image[r:r + rows] = image[r:r + rows, ::-1].copy()
+
+
+def checked_render(renderer, scene, shading: str, allow_empty: bool = False,
+                   dtype=np.float32) -> np.ndarray:
+    """`renderer.render` (float32, or uint8 by `dtype`), but a frame that shows nothing is
+    an error unless `allow_empty`."""
     from .errors import EmptyImageWarning
     from .renderer import empty_image_message, nothing_drawn
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", EmptyImageWarning)  # reported below, once
-        image = renderer.render(scene, shading)
+        image = renderer.render(scene, shading, dtype=dtype)
     if not allow_empty and nothing_drawn(image, scene.background):
         raise GlphongError(empty_image_message(scene) + "; --allow-empty writes it anyway")
     return image
@@ -335,6 +345,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except KeyboardInterrupt:
         print(f"glphong {args.command}: interrupted", file=sys.stderr)
         return 130
+    except MemoryError:  # where no size was known to name (a frame's own is an OutOfMemoryError)
+        if args.debug:
+            raise
+        print(f"glphong {args.command}: error: out of memory", file=sys.stderr)
+        return 1
     except OSError as exc:
         if args.debug:
             raise

@@ -1,8 +1,9 @@
 """One exception family for everything glphong raises on purpose.
 
 Each subclass also derives from the built-in exception a caller would naturally catch
-(`ValueError`, `TypeError`, `FileNotFoundError`, `RuntimeError`), so ``except ValueError``
-keeps working. Messages name the argument or file, what was expected and what was given.
+(`ValueError`, `TypeError`, `FileNotFoundError`, `RuntimeError`, `MemoryError`), so
+``except ValueError`` keeps working. Messages name the argument or file, what was expected and
+what was given.
 """
 
 from __future__ import annotations
@@ -41,6 +42,19 @@ class ShaderError(GlphongError):
 
 class BackendUnavailable(GlphongError, RuntimeError):
     """An OpenGL backend (EGL, OSMesa) cannot start on this machine."""
+
+
+class OutOfMemoryError(GlphongError, MemoryError):
+    """Not enough memory for a frame or an image of the size asked for; the message names
+    the size and what its pixels alone take."""
+
+
+def out_of_memory(action: str, width: int, height: int, dtype_name: str, itemsize: int) -> OutOfMemoryError:
+    """The error for a `width` x `height` RGB image of `itemsize`-byte values that memory
+    could not hold while doing `action` ("render", "encode the image as PNG", ...)."""
+    gb = width * height * 3 * itemsize / 1e9
+    return OutOfMemoryError(f"not enough memory to {action} at {width}x{height} ({gb:.2f} GB for the "
+                            f"{dtype_name} RGB pixels alone); ask for a smaller size or free memory")
 
 
 def describe(value) -> str:

@@ -16,7 +16,7 @@ import numpy as np
 
 from . import validate as _v
 from .errors import (GlphongError, InvalidTypeError, InvalidValueError, SceneFileError,
-                     SceneFileNotFoundError)
+                     SceneFileNotFoundError, out_of_memory)
 from .normals import face_normals
 from .scene import Camera, Material, Mesh, PointLight, Scene, as_mesh
 
@@ -30,19 +30,59 @@ MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 IMAGE_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".webp": "WEBP"}
 
 
-def to_uint8(image: np.ndarray) -> np.ndarray:
-    """(H, W, 3) floats in [0, 1] to uint8 with value = round(255 * I) (CONVENTIONS 4)."""
-    arr = _v.as_array("image", image, ("H", "W", 3), dtype=np.float64) if not (
-        isinstance(image, np.ndarray) and image.dtype == np.uint8) else image
-    if arr.dtype == np.uint8 and (arr.ndim != 3 or arr.shape[2] != 3):
+#: Pixels converted at once by `to_uint8` and `gamma_encode` (their float64 temporaries
+#: stay near 25 MB at any image size).
+CHUNK_PIXELS = 1 << 20
+
+
+def _image_array(image) -> np.ndarray:
+    """`image` checked as an (H, W, 3) non-empty array of numbers: uint8 as it is, anything
+    else without a copy where it is a NumPy array already (values are checked, not converted:
+    a whole-frame float64 copy of a large frame would take 24 bytes a pixel)."""
+    if isinstance(image, np.ndarray) and (image.dtype == np.uint8 or np.issubdtype(image.dtype, np.floating)):
+        arr = image
+    else:
+        arr = _v.as_array("image", image, ("H", "W", 3), dtype=np.float64)
+    if arr.ndim != 3 or arr.shape[2] != 3:
         raise InvalidValueError(f"image: expected shape (H, W, 3), got shape {arr.shape}")
     if arr.shape[0] == 0 or arr.shape[1] == 0:
         raise InvalidValueError(f"image: expected a non-empty image, got shape {arr.shape}")
     if arr.dtype == np.uint8:
         return arr
-    if arr.min() < 0 or arr.max() > 1:
-        raise InvalidValueError(f"image: expected values in [0, 1], got {arr.min():g} to {arr.max():g}")
-    return np.rint(arr * 255.0).astype(np.uint8)
+    lo, hi = arr.min(), arr.max()  # NaN propagates; no temporaries the size of the image
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        bad = int(np.count_nonzero(~np.isfinite(arr)))
+        raise InvalidValueError(f"image: expected finite numbers, got {bad} NaN or infinite value(s)")
+    if lo < 0 or hi > 1:
+        raise InvalidValueError(f"image: expected values in [0, 1], got {lo:g} to {hi:g}")
+    return arr
+
+
+def _quantised(arr: np.ndarray, curve: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
+    """uint8 round(255 * curve(I)) of the floats `arr` (H, W, 3), a band of rows at a time,
+    each band in float64."""
+    h, w = arr.shape[:2]
+    try:
+        out = np.empty((h, w, 3), np.uint8)
+        step = max(1, CHUNK_PIXELS // w)
+        for r in range(0, h, step):
+            band = arr[r:r + step].astype(np.float64)
+            if curve is not None:
+                band = curve(band)
+            band *= 255.0
+            np.rint(band, out=band)
+            out[r:r + step] = band
+    except MemoryError:
+        raise out_of_memory("convert the image to 8 bits", w, h, "uint8", 1) from None
+    return out
+
+
+def to_uint8(image: np.ndarray) -> np.ndarray:
+    """(H, W, 3) floats in [0, 1] to uint8 with value = round(255 * I) (CONVENTIONS 4); a
+    uint8 image is returned as it is. Converted a band of rows at a time: no float64 copy of
+    the whole image."""
+    arr = _image_array(image)
+    return arr if arr.dtype == np.uint8 else _quantised(arr)
 
 
 def gamma_encode(image: np.ndarray, gamma: float) -> np.ndarray:
@@ -50,12 +90,10 @@ def gamma_encode(image: np.ndarray, gamma: float) -> np.ndarray:
     value/255), as uint8: the power is taken on the floats and quantised once, so a dark
     ramp keeps its levels."""
     gamma = _v.real("gamma", gamma, low=0, low_open=True)
-    if isinstance(image, np.ndarray) and image.dtype == np.uint8:
-        floats = to_uint8(image) / 255.0
-    else:
-        to_uint8(image)  # validates shape and range
-        floats = np.asarray(image, dtype=np.float64)
-    return to_uint8(floats ** (1.0 / gamma))
+    arr = _image_array(image)
+    if arr.dtype == np.uint8:
+        return _quantised(arr, lambda band: (band / 255.0) ** (1.0 / gamma))
+    return _quantised(arr, lambda band: band ** (1.0 / gamma))
 
 
 def encode_image(image: np.ndarray, format: str = "PNG", *, quality: int | None = None) -> bytes:
@@ -78,7 +116,12 @@ def _encoder(image: np.ndarray, format: str, quality: int | None) -> Callable[[B
         if format == "PNG":
             raise InvalidValueError("quality: applies to JPEG and WebP, not to a PNG")
         options["quality"] = _v.integer("quality", quality, low=1, high=100)
-    picture = Image.fromarray(np.ascontiguousarray(to_uint8(image)), "RGB")
+    pixels = to_uint8(image)
+    try:
+        picture = Image.fromarray(np.ascontiguousarray(pixels), "RGB")  # no copy of a C-ordered one
+    except MemoryError:
+        h, w = pixels.shape[:2]
+        raise out_of_memory(f"encode the image as {format}", w, h, "uint8", 1) from None
     return lambda fh: picture.save(fh, format=format, **options)
 
 

@@ -6,6 +6,8 @@ NumPy oracle) and "auto" (EGL, then OSMesa, then, with one warning, the CPU).
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import threading
 import warnings
 from pathlib import Path
@@ -14,7 +16,7 @@ from typing import Dict, List, Optional, Union
 import numpy as np
 
 from .errors import (BackendUnavailable, EmptyImageWarning, GlphongError, InvalidTypeError,
-                     InvalidValueError)
+                     InvalidValueError, OutOfMemoryError, out_of_memory)
 from .scene import Scene
 from . import validate as _v
 
@@ -22,6 +24,10 @@ BACKENDS = ("auto", "egl", "osmesa", "cpu")
 SHADINGS = ("phong", "gouraud", "flat")
 #: The CPU oracle's largest frame (8192 x 8192): its per-pixel buffers stay under ~3 GB.
 MAX_CPU_PIXELS = 8192 * 8192
+#: The most pixels a GPU frame draws at once (divided by the sample count): a larger frame is
+#: drawn in tiles of equal size into one output array. This bounds the framebuffer (in main
+#: memory on llvmpipe: 8 bytes a pixel a sample) and the buffers a tile is read back through.
+TILE_PIXELS = 1 << 23
 _warned_cpu_fallback = False
 
 
@@ -56,6 +62,8 @@ class Renderer:
                 raise InvalidValueError(f"shader_dir: expected an existing folder, got {str(shader_dir)!r}")
         self.shader_dir = shader_dir
         self._samples = _v.integer("samples", samples, low=1)
+        #: The largest tile side (None: the GL context's limit; the CPU draws whole frames).
+        self._max_tile: int | None = None
         if backend == "cpu":
             from .cpu.multisample import sample_offsets
             sample_offsets(self._samples)  # the counts whose sample pattern the CPU reproduces
@@ -162,16 +170,58 @@ class Renderer:
         names a program does not use are ignored, the built-in ones (u_mvp, u_ka, ...) are
         refused. dtype: np.float32 (default) or np.uint8 (round(255 * I), what a PNG holds;
         skips a conversion where the pixels go straight to an encoder). A frame that shows
-        only the background gives an `EmptyImageWarning`."""
+        only the background gives an `EmptyImageWarning`.
+
+        A frame larger than the GL context's framebuffer limit, or than `TILE_PIXELS`, is
+        drawn in tiles (`Camera.window`) into one array: pixel for pixel the same frame. Not
+        enough memory for it raises `OutOfMemoryError` naming the size."""
         if dtype not in (np.float32, np.uint8):
             raise InvalidValueError(f"dtype: expected numpy.float32 or numpy.uint8, got {dtype!r}")
         self._check_open()
         if not isinstance(scene, Scene):
             scene = _as_scene(scene)
-        image = self._render(scene, shading, uniforms, dtype)
+        try:
+            image = self._render_tiled(scene, shading, uniforms, dtype)
+        except OutOfMemoryError:
+            raise
+        except MemoryError:
+            cam, kind = scene.camera, np.dtype(dtype)
+            raise out_of_memory("render", cam.width, cam.height, kind.name, kind.itemsize) from None
         if nothing_drawn(image, scene.background):
             warnings.warn(empty_image_message(scene), EmptyImageWarning, stacklevel=_caller_level())
         return image
+
+    def _tiles(self, width: int, height: int) -> list[tuple[int, int, int, int]] | None:
+        """The tiles (x0, y0, tile width, tile height) a width x height frame is drawn in, or
+        None where it is drawn whole."""
+        if self._gpu is None:
+            if self._max_tile is None:
+                return None
+            side, pixels = self._max_tile, width * height
+        else:
+            side = min(self._gpu.max_size, self._max_tile or self._gpu.max_size)
+            pixels = max(1, TILE_PIXELS // self._samples)
+        tiles = tile_layout(width, height, side, pixels)
+        return None if len(tiles) == 1 else tiles
+
+    def _render_tiled(self, scene: Scene, shading: str, uniforms, dtype) -> np.ndarray:
+        cam = scene.camera
+        tiles = self._tiles(cam.width, cam.height)
+        if tiles is None:
+            return self._render(scene, shading, uniforms, dtype)
+        if self._gpu is None and cam.width * cam.height > MAX_CPU_PIXELS:  # its limit, tiles or not
+            raise InvalidValueError(f"width, height: the CPU renderer draws at most {MAX_CPU_PIXELS:,} "
+                                    f"pixels a frame, got {cam.width}x{cam.height}")
+        out = np.empty((cam.height, cam.width, 3), dtype)
+        near, far = scene.clip_range()  # of the whole frame: every tile clips alike
+        ox, oy, full_w, full_h = cam.window or (0, 0, cam.width, cam.height)
+        for x0, y0, tw, th in tiles:
+            tile_cam = dataclasses.replace(cam, width=tw, height=th, near=near, far=far,
+                                           window=(ox + x0, oy + y0, full_w, full_h))
+            tile = self._render(dataclasses.replace(scene, camera=tile_cam), shading, uniforms, dtype)
+            out[y0:y0 + th, x0:x0 + tw] = tile
+            del tile
+        return out
 
     def _render(self, scene: Scene, shading: str, uniforms, dtype) -> np.ndarray:
         if self._gpu is None:
@@ -245,13 +295,31 @@ def _caller_level() -> int:
     return level
 
 
+def tile_layout(width: int, height: int, max_side: int, max_pixels: int) -> list[tuple[int, int, int, int]]:
+    """Equal tiles (x0, y0, tile width, tile height) in pixels that cover a width x height
+    picture, row 0 on top: no side over `max_side`, no tile over `max_pixels` pixels (but at
+    least one row). The columns and rows are as even as whole pixels allow; the last ones
+    start early enough to end at the picture's edge, overlapping the ones before by less
+    than a tile where the sizes do not divide."""
+    columns = math.ceil(width / max_side)
+    tw = math.ceil(width / columns)
+    rows = math.ceil(height / max(1, min(max_side, max_pixels // tw)))
+    th = math.ceil(height / rows)
+    return [(min(i * tw, width - tw), min(j * th, height - th), tw, th)
+            for j in range(rows) for i in range(columns)]
+
+
+#: Pixels compared at once by `nothing_drawn` (its temporaries stay small at any frame size).
+_CHUNK_PIXELS = 1 << 20
+
+
 def nothing_drawn(image: np.ndarray, background) -> bool:
     """Whether every pixel of `image` ((H, W, 3) float in [0, 1], or uint8) is the
     `background` colour (RGB in [0, 1]): the frame shows nothing."""
     bg = np.asarray(background, dtype=np.float64)
-    if image.dtype == np.uint8:
-        return bool(np.all(image == np.rint(bg * 255).astype(np.uint8)))
-    return bool(np.all(image == bg.astype(image.dtype)))
+    bg = np.rint(bg * 255).astype(np.uint8) if image.dtype == np.uint8 else bg.astype(image.dtype)
+    step = max(1, _CHUNK_PIXELS // max(1, image.shape[1]))
+    return all(bool(np.all(image[r:r + step] == bg)) for r in range(0, image.shape[0], step))
 
 
 def empty_image_message(scene: Scene) -> str:

@@ -204,6 +204,10 @@ class Camera(_ValueEquality):
     distances, derived from the scene's bounds when None. projection: "perspective" (default)
     or "orthographic"; an orthographic camera needs `height_world`, the full height of the
     view in world units (the width follows the aspect), and ignores the fields of view.
+    window: None (the default), or (x0, y0, full_width, full_height) in pixels: this camera's
+    width x height picture is then the part of a full_width x full_height picture (the same
+    camera at that size) that starts at column x0, row y0 (row 0 on top), pixel for pixel.
+    Drawing a picture in such tiles is how frames larger than a framebuffer are made.
     """
 
     eye: Sequence[float]
@@ -217,6 +221,7 @@ class Camera(_ValueEquality):
     far: Optional[float] = None
     projection: str = "perspective"
     height_world: Optional[float] = None
+    window: tuple[int, int, int, int] | None = None
 
     def __post_init__(self):
         eye = _v.vec3("eye", self.eye)
@@ -255,8 +260,28 @@ class Camera(_ValueEquality):
         for name, value in (("eye", eye), ("target", target), ("up", up), ("fov_y", fov_y),
                             ("fov_x", fov_x), ("width", width), ("height", height),
                             ("near", near), ("far", far), ("projection", projection),
-                            ("height_world", height_world)):
+                            ("height_world", height_world),
+                            ("window", self._checked_window(width, height))):
             object.__setattr__(self, name, value)
+
+    def _checked_window(self, width: int, height: int) -> tuple[int, int, int, int] | None:
+        """`window` as four ints, the width x height tile inside the full picture."""
+        if self.window is None:
+            return None
+        try:
+            parts = tuple(self.window)
+        except TypeError:
+            parts = ()
+        if len(parts) != 4:
+            raise InvalidValueError(f"window: expected (x0, y0, full_width, full_height) or None, got "
+                                    f"{self.window!r}")
+        x0, y0 = (_v.integer(n, v, low=0) for n, v in (("window x0", parts[0]), ("window y0", parts[1])))
+        full_w, full_h = (_v.integer(n, v, low=1) for n, v in (("window full_width", parts[2]),
+                                                                ("window full_height", parts[3])))
+        if x0 + width > full_w or y0 + height > full_h:
+            raise InvalidValueError(f"window: expected the {width}x{height} picture to lie inside the "
+                                    f"{full_w}x{full_h} one, got it at column {x0}, row {y0}")
+        return (x0, y0, full_w, full_h)
 
     @classmethod
     def pinhole(cls, eye, target, up, focal: float, sensor_width: float, sensor_height: float,
@@ -293,13 +318,29 @@ class Camera(_ValueEquality):
         return np.linalg.inv(self.view_matrix())
 
     def projection_matrix(self, near: float, far: float) -> np.ndarray:
-        """4 x 4 camera-to-clip matrix for the given clip distances."""
+        """4 x 4 camera-to-clip matrix for the given clip distances (of the `window`'s tile
+        of the full picture, where a window is set)."""
+        aspect = self.aspect if self.window is None else self.window[2] / self.window[3]
         if self.orthographic:
             half_h = float(self.height_world) / 2  # type: ignore[arg-type]
-            return orthographic(half_h * self.aspect, half_h, near, far)
-        sy = 1.0 / math.tan(math.radians(self.fov_y) / 2)
-        sx = sy / self.aspect if self.fov_x is None else 1.0 / math.tan(math.radians(self.fov_x) / 2)
-        return perspective(sx, sy, near, far)
+            p = orthographic(half_h * aspect, half_h, near, far)
+        else:
+            sy = 1.0 / math.tan(math.radians(self.fov_y) / 2)
+            sx = sy / aspect if self.fov_x is None else 1.0 / math.tan(math.radians(self.fov_x) / 2)
+            p = perspective(sx, sy, near, far)
+        return p if self.window is None else self._window_matrix() @ p
+
+    def _window_matrix(self) -> np.ndarray:
+        """4 x 4 clip-space scale and offset that map the window's tile of the full picture's
+        NDC square onto the whole NDC square (x right, y up; the tile's row y0 is on top)."""
+        x0, y0, full_w, full_h = self.window  # type: ignore[misc]
+        sx, sy = full_w / self.width, full_h / self.height
+        cx = (2.0 * x0 + self.width) / full_w - 1.0     # the tile's centre in the full NDC
+        cy = 1.0 - (2.0 * y0 + self.height) / full_h
+        m = np.eye(4)
+        m[0, 0], m[0, 3] = sx, -cx * sx  # applied to clip coordinates: the offsets scale with w
+        m[1, 1], m[1, 3] = sy, -cy * sy
+        return m
 
 
 LIGHT_SPACES = ("world", "camera")

@@ -44,7 +44,7 @@ def test_render_flags_override_the_input(tmp_path):
     (["render", "-o", "{out}", "--ka", "-1"], "ka: expected a value >= 0"),
     (["render", "-o", "{out}", "--eye", "0,0,0", "--target", "0,0,0"], "eye, target"),
     (["render", "{missing}", "-o", "{out}"], "no such file"),
-    (["render", "-o", "{out}", "--size", "20000x10"], "width"),
+    (["render", "-o", "{out}", "--size", "40000x10"], "width"),
 ])
 def test_bad_arguments_give_one_line_and_no_file(tmp_path, args, message):
     out = tmp_path / "out.png"

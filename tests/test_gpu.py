@@ -164,14 +164,19 @@ def test_gpu_objects_are_released_by_close():
         r.render(sphere_scene(1))
 
 
-def test_image_larger_than_the_gl_limit_is_refused(gpu_renderer):
+def test_image_larger_than_the_gl_limit_is_drawn_in_tiles(gpu_renderer):
     limit = gpu_renderer._gpu.max_size  # read from the context (llvmpipe: 16384)
     assert limit == min(int(gpu_renderer.info["max_renderbuffer_size"]), *gpu_renderer.info["max_viewport_dims"])
     if limit >= glphong.scene.MAX_IMAGE_SIDE:  # pragma: no cover - drivers beyond 32768
         pytest.skip(f"this context allows {limit} pixels, the scene model's own bound")
     scene = sphere_scene(1, width=limit + 1, height=8)
     with pytest.raises(ValueError, match=f"width: expected at most {limit} pixels"):
-        gpu_renderer.render(scene)
+        gpu_renderer._gpu.render(scene)  # one framebuffer cannot hold it
+    image = gpu_renderer.render(scene, dtype=np.uint8)  # two tiles of the Renderer
+    assert image.shape == (8, limit + 1, 3)
+    expected = glphong.io.to_uint8(glphong.render(scene, backend="cpu")).astype(int)
+    assert np.count_nonzero(expected.max(axis=2) > 0) > 20  # the sphere is in the picture
+    assert np.mean(np.abs(image.astype(int) - expected).max(axis=2) <= 2) >= 0.995
 
 
 def test_render_from_another_thread_raises_a_clear_error(gpu_renderer):
