@@ -58,17 +58,19 @@ def _image_array(image) -> np.ndarray:
     return arr
 
 
-def _quantised(arr: np.ndarray, curve: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
-    """uint8 round(255 * curve(I)) of the floats `arr` (H, W, 3), a band of rows at a time,
-    each band in float64."""
+def _quantised(arr: np.ndarray, curve: Callable[[np.ndarray], None] | None = None) -> np.ndarray:
+    """uint8 round(255 * curve(I)) of `arr` (H, W, 3), a band of rows at a time, each band
+    in one reused float64 buffer (`curve` changes it in place)."""
     h, w = arr.shape[:2]
     try:
         out = np.empty((h, w, 3), np.uint8)
-        step = max(1, CHUNK_PIXELS // w)
+        step = max(1, min(h, CHUNK_PIXELS // w))
+        buffer = np.empty((step, w, 3))
         for r in range(0, h, step):
-            band = arr[r:r + step].astype(np.float64)
+            band = buffer[:min(step, h - r)]
+            band[...] = arr[r:r + step]
             if curve is not None:
-                band = curve(band)
+                curve(band)
             band *= 255.0
             np.rint(band, out=band)
             out[r:r + step] = band
@@ -91,9 +93,14 @@ def gamma_encode(image: np.ndarray, gamma: float) -> np.ndarray:
     ramp keeps its levels."""
     gamma = _v.real("gamma", gamma, low=0, low_open=True)
     arr = _image_array(image)
-    if arr.dtype == np.uint8:
-        return _quantised(arr, lambda band: (band / 255.0) ** (1.0 / gamma))
-    return _quantised(arr, lambda band: band ** (1.0 / gamma))
+    from_bytes = arr.dtype == np.uint8
+
+    def curve(band: np.ndarray) -> None:
+        if from_bytes:
+            band /= 255.0
+        np.power(band, 1.0 / gamma, out=band)
+
+    return _quantised(arr, curve)
 
 
 def encode_image(image: np.ndarray, format: str = "PNG", *, quality: int | None = None) -> bytes:
