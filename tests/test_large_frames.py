@@ -12,14 +12,13 @@ import tracemalloc
 
 import numpy as np
 import pytest
+from conftest import ROOT, backend_available
 
 import glphong
 from glphong.io import gamma_encode, to_uint8
 from glphong.model import default_scene
 from glphong.renderer import nothing_drawn, tile_layout
 from glphong.scene import Camera
-
-from conftest import ROOT, backend_available
 
 SHADINGS = ("phong", "gouraud", "flat")
 
@@ -64,7 +63,8 @@ def test_tiles_are_equal_and_cover_the_picture(width, height, side, pixels):
     assert columns * tw - width < columns and rows * th - height < rows  # overlaps under a pixel a tile
 
 
-@pytest.mark.parametrize("make", [lambda s: s, ortho, pinhole], ids=["perspective", "orthographic", "pinhole"])
+@pytest.mark.parametrize("make", [lambda s: s, ortho, pinhole],
+                         ids=["perspective", "orthographic", "pinhole"])
 def test_a_window_projects_its_tile_of_the_full_picture(make):
     scene = make(sized(default_scene(), 300, 200))
     full = scene.camera
