@@ -173,7 +173,8 @@ class Renderer:
         only the background gives an `EmptyImageWarning`.
 
         A frame larger than the GL context's framebuffer limit, or than `TILE_PIXELS`, is
-        drawn in tiles (`Camera.window`) into one array: pixel for pixel the same frame. Not
+        drawn in tiles (`Camera.window`) into one array: the same frame, up to float32
+        rounding on the GPU (a few pixels in a million, docs/conventions.md section 4). Not
         enough memory for it raises `OutOfMemoryError` naming the size."""
         if dtype not in (np.float32, np.uint8):
             raise InvalidValueError(f"dtype: expected numpy.float32 or numpy.uint8, got {dtype!r}")
@@ -298,9 +299,9 @@ def _caller_level() -> int:
 def tile_layout(width: int, height: int, max_side: int, max_pixels: int) -> list[tuple[int, int, int, int]]:
     """Equal tiles (x0, y0, tile width, tile height) in pixels that cover a width x height
     picture, row 0 on top: no side over `max_side`, no tile over `max_pixels` pixels (but at
-    least one row). The columns and rows are as even as whole pixels allow; the last ones
-    start early enough to end at the picture's edge, overlapping the ones before by less
-    than a tile where the sizes do not divide."""
+    least one row). The columns and rows are as even as whole pixels allow; where the sizes
+    do not divide, the last column and row start early enough to end at the picture's edge,
+    overlapping the ones before by fewer pixels than there are columns (rows)."""
     columns = math.ceil(width / max_side)
     tw = math.ceil(width / columns)
     rows = math.ceil(height / max(1, min(max_side, max_pixels // tw)))
