@@ -80,7 +80,8 @@ def cmd_render(args) -> int:
     scene, outputs = output_channels(scene, args)
     start = time.perf_counter()
     with Renderer(args.backend, shader_dir=args.shaders, samples=args.samples) as renderer:
-        result = checked_render(renderer, scene, shading, args.allow_empty, outputs)
+        # Every output format is 8-bit: read back bytes, never a float frame 4x their size.
+        result = checked_render(renderer, scene, shading, args.allow_empty, outputs, dtype=np.uint8)
         backend = renderer.backend
     elapsed = time.perf_counter() - start
     if args.course_framing:  # docs/conventions.md section 4: the course's mirror image
@@ -107,15 +108,22 @@ def cmd_render(args) -> int:
     return 0
 
 
+def mirror_in_place(image: np.ndarray, rows: int = 256) -> None:
+    """Flip `image` ((H, W) or (H, W, C)) left to right in place, `rows` rows at a time (no
+    copy of the whole frame)."""
+    for r in range(0, image.shape[0], rows):
+        image[r:r + rows] = image[r:r + rows, ::-1].copy()
+
+
 def checked_render(renderer, scene, shading: str, allow_empty: bool = False,
-                   outputs: Optional[Sequence[str]] = None):
-    """`renderer.render` (a colour array, or a Frame of `outputs`), but a frame that shows
-    nothing is an error unless `allow_empty`."""
+                   outputs: Optional[Sequence[str]] = None, dtype=np.float32):
+    """`renderer.render` (a colour array, float32 or uint8 by `dtype`, or a Frame of
+    `outputs`), but a frame that shows nothing is an error unless `allow_empty`."""
     from .errors import EmptyImageWarning
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", EmptyImageWarning)  # reported below, once
-        result = renderer.render(scene, shading, outputs=outputs)
+        result = renderer.render(scene, shading, outputs=outputs, dtype=dtype)
     empty = [w for w in caught if issubclass(w.category, EmptyImageWarning)]
     if empty and not allow_empty:
         raise GlphongError(f"{empty[0].message}; --allow-empty writes it anyway")
@@ -128,7 +136,8 @@ def _mirrored(result):
 
     if isinstance(result, Frame):
         return Frame({name: np.ascontiguousarray(a[:, ::-1]) for name, a in result.items()})
-    return np.ascontiguousarray(result[:, ::-1])
+    mirror_in_place(result)
+    return result
 
 
 def cmd_info(args) -> int:
@@ -227,6 +236,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except KeyboardInterrupt:
         print(f"glphong {args.command}: interrupted", file=sys.stderr)
         return 130
+    except MemoryError:  # where no size was known to name (a frame's own is an OutOfMemoryError)
+        if args.debug:
+            raise
+        print(f"glphong {args.command}: error: out of memory", file=sys.stderr)
+        return 1
     except OSError as exc:
         if args.debug:
             raise
