@@ -39,10 +39,11 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 
 import numpy as np  # noqa: E402
-from scenes import COURSE, generated_like_course, save_course_npy  # noqa: E402
 
 import glphong  # noqa: E402
 from glphong import batch  # noqa: E402
+
+from scenes import COURSE, generated_like_course, save_course_npy  # noqa: E402
 
 
 def _scene_file(path, tmp: Path):
@@ -84,6 +85,7 @@ def glphong_batch(path, views, options, out: Path, **kw) -> float:
 def pyvista_loop(scene, cameras, out: Path):
     try:
         import peers
+
         pl = peers.pyvista_plotter(replace(scene, camera=cameras[0]))
     except ImportError:
         return None
@@ -92,8 +94,11 @@ def pyvista_loop(scene, cameras, out: Path):
         pl.render()
         t = time.perf_counter()
         for k, cam in enumerate(cameras):
-            pl.camera.position, pl.camera.focal_point, pl.camera.up = (tuple(cam.eye), tuple(cam.target),
-                                                                       tuple(cam.up))
+            pl.camera.position, pl.camera.focal_point, pl.camera.up = (
+                tuple(cam.eye),
+                tuple(cam.target),
+                tuple(cam.up),
+            )
             pl.camera.view_angle = cam.fov_y
             pl.render()
             pl.screenshot(str(out / f"{k:05d}.png"))
@@ -116,12 +121,17 @@ def png_levels(frames) -> dict:
             buf = io.BytesIO()
             Image.fromarray(f).save(buf, format="PNG", **({} if level is None else {"compress_level": level}))
             return buf.getvalue()
+
         return encode
 
     from glphong.batch import writing
 
-    table = {f"glphong level {lv} ({'isal' if 1 <= lv <= 3 and writing._isal_compress else 'zlib'})":
-             timed(lambda f, lv=lv: batch.encode_png_rgb(f, lv)) for lv in range(10)}
+    table = {
+        f"glphong level {lv} ({'isal' if 1 <= lv <= 3 and writing._isal_compress else 'zlib'})": timed(
+            lambda f, lv=lv: batch.encode_png_rgb(f, lv)
+        )
+        for lv in range(10)
+    }
     if writing._isal_compress is not None:
         isal, writing._isal_compress = writing._isal_compress, None
         table["glphong level 1 (zlib)"] = timed(lambda f: batch.encode_png_rgb(f, 1))
@@ -133,7 +143,7 @@ def png_levels(frames) -> dict:
 
 def _rss_mb() -> float:
     with open("/proc/self/statm") as fh:
-        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2 ** 20
+        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
 def memory(path, n: int, options, out: Path) -> dict:
@@ -150,11 +160,16 @@ def memory(path, n: int, options, out: Path) -> dict:
     job = batch.ModelJob(0, str(path), "memory")
     t = time.perf_counter()
     with glphong.Renderer() as r, ThreadPoolExecutor(options.encode_threads) as pool:
-        record = batch.render_model(job, batch.random_views(n, seed=1), options, r, pool, out_dir=out,
-                                    progress=progress)
+        record = batch.render_model(
+            job, batch.random_views(n, seed=1), options, r, pool, out_dir=out, progress=progress
+        )
     assert record["status"] == "ok", record
-    return {"views": n, "seconds": time.perf_counter() - t, "rss_mb_every_1000": samples,
-            "growth_after_first_1000_mb": max(samples) - samples[0] if samples else None}
+    return {
+        "views": n,
+        "seconds": time.perf_counter() - t,
+        "rss_mb_every_1000": samples,
+        "growth_after_first_1000_mb": max(samples) - samples[0] if samples else None,
+    }
 
 
 def main() -> None:
@@ -184,28 +199,39 @@ def main() -> None:
         from glphong.batch.writing import deflate_library
 
         results["png_deflate"] = deflate_library()
-        print(f"{name}, {len(scene.mesh.faces)} triangles, {args.size}, orbit of {args.orbit} views, "
-              f"{results['backend']}, {os.cpu_count()} cores, PNGs deflated by {deflate_library()}")
+        print(
+            f"{name}, {len(scene.mesh.faces)} triangles, {args.size}, orbit of {args.orbit} views, "
+            f"{results['backend']}, {os.cpu_count()} cores, PNGs deflated by {deflate_library()}"
+        )
         ray = None
         if not args.no_ray:
             try:
                 import ray
+
                 ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
             except ImportError:
                 print("  (ray not installed: pip install 'glphong[ray]')")
-        runs: dict = {"draw only": [], "batch": [], "batch, cold": [], "PyVista loop": [],
-                      "Ray": [], "Ray, cold": []}
+        runs: dict = {
+            "draw only": [],
+            "batch": [],
+            "batch, cold": [],
+            "PyVista loop": [],
+            "Ray": [],
+            "Ray, cold": [],
+        }
         for k in range(args.rounds):
             runs["draw only"].append(draw_only(scene, cameras))
             with warm_renderer(scene, cameras[0]) as r:
                 runs["batch"].append(glphong_batch(path, views, options, tmp / f"batch{k}", renderer=r))
-            runs["batch, cold"].append(glphong_batch(path, views, options, tmp / f"cold{k}",
-                                                     workers=args.workers))
+            runs["batch, cold"].append(
+                glphong_batch(path, views, options, tmp / f"cold{k}", workers=args.workers)
+            )
             if not args.no_pyvista:
                 runs["PyVista loop"].append(pyvista_loop(scene, cameras, tmp / f"pyvista{k}"))
             if ray is not None:  # the first run starts the actors; later ones find them warm
-                runs["Ray, cold" if k == 0 else "Ray"].append(glphong_batch(
-                    path, views, options, tmp / f"ray{k}", engine="ray", workers=args.workers))
+                runs["Ray, cold" if k == 0 else "Ray"].append(
+                    glphong_batch(path, views, options, tmp / f"ray{k}", engine="ray", workers=args.workers)
+                )
         best = {key: max(v) for key, v in runs.items() if v and None not in v}
         results["views_per_s"] = best
         results["views_per_s_rounds"] = runs
@@ -240,9 +266,11 @@ def main() -> None:
             mem = memory(path, args.memory_views, options, tmp / "memory")
             results["memory"] = mem
             rate = mem["views"] / mem["seconds"]
-            print(f"\nmemory over {mem['views']} views ({rate:.1f} views/s): RSS every "
-                  f"1000 views {mem['rss_mb_every_1000']} MB; growth after the first 1000: "
-                  f"{mem['growth_after_first_1000_mb']:.1f} MB")
+            print(
+                f"\nmemory over {mem['views']} views ({rate:.1f} views/s): RSS every "
+                f"1000 views {mem['rss_mb_every_1000']} MB; growth after the first 1000: "
+                f"{mem['growth_after_first_1000_mb']:.1f} MB"
+            )
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2, default=float))
         print(f"figures written to {args.json}")

@@ -23,9 +23,9 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from scenes import course_or_generated, million_triangles  # noqa: E402
-
 from glphong.cpu import render_cpu  # noqa: E402
+
+from scenes import course_or_generated, million_triangles  # noqa: E402
 
 
 def frame_times(scene, shading: str, frames: int) -> list:
@@ -53,16 +53,28 @@ def million_child(width: int, height: int) -> None:
     render_cpu(scene, "phong")
     _, traced = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    print(json.dumps({"triangles": len(scene.mesh.faces), "vertices": len(scene.mesh.vertices),
-                      "seconds": seconds, "maxrss_mb": peak_rss, "before_render_rss_mb": base_rss,
-                      "render_peak_alloc_mb": traced / 2 ** 20,
-                      "covered": float((image != image[0, 0]).any(axis=2).mean())}))
+    print(
+        json.dumps(
+            {
+                "triangles": len(scene.mesh.faces),
+                "vertices": len(scene.mesh.vertices),
+                "seconds": seconds,
+                "maxrss_mb": peak_rss,
+                "before_render_rss_mb": base_rss,
+                "render_peak_alloc_mb": traced / 2**20,
+                "covered": float((image != image[0, 0]).any(axis=2).mean()),
+            }
+        )
+    )
 
 
 def run_million_child(width: int, height: int) -> dict:
     """`million_child` in a fresh process; its figures as a dict."""
-    done = subprocess.run([sys.executable, __file__, "--million-child", "--million-size",
-                           f"{width}x{height}"], capture_output=True, text=True)
+    done = subprocess.run(
+        [sys.executable, __file__, "--million-child", "--million-size", f"{width}x{height}"],
+        capture_output=True,
+        text=True,
+    )
     if done.returncode != 0:
         raise RuntimeError(done.stderr)
     return json.loads(done.stdout.strip().splitlines()[-1])
@@ -84,12 +96,16 @@ def main() -> int:
 
     scene, name = course_or_generated(args.scene, args.size)
     cam = scene.camera
-    print(f"CPU oracle, {name}: {len(scene.mesh.faces)} triangles, {cam.width}x{cam.height}, "
-          f"{len(scene.lights)} lights, median of {args.frames} frames")
+    print(
+        f"CPU oracle, {name}: {len(scene.mesh.faces)} triangles, {cam.width}x{cam.height}, "
+        f"{len(scene.lights)} lights, median of {args.frames} frames"
+    )
     for shading in ("phong", "gouraud", "flat"):
         t = frame_times(scene, shading, args.frames)
-        print(f"  {shading:8s} median {statistics.median(t) * 1000:7.1f} ms   "
-              f"min {min(t) * 1000:7.1f} ms   max {max(t) * 1000:7.1f} ms")
+        print(
+            f"  {shading:8s} median {statistics.median(t) * 1000:7.1f} ms   "
+            f"min {min(t) * 1000:7.1f} ms   max {max(t) * 1000:7.1f} ms"
+        )
 
     if not args.no_million:
         try:
@@ -97,11 +113,15 @@ def main() -> int:
         except RuntimeError as exc:
             print(exc, file=sys.stderr)
             return 1
-        print(f"CPU oracle, {m['triangles']:,} triangles ({m['vertices']:,} vertices) at "
-              f"{mw}x{mh}, phong, {100 * m['covered']:.0f}% of pixels covered:")
+        print(
+            f"CPU oracle, {m['triangles']:,} triangles ({m['vertices']:,} vertices) at "
+            f"{mw}x{mh}, phong, {100 * m['covered']:.0f}% of pixels covered:"
+        )
         print(f"  frame {m['seconds']:.2f} s")
-        print(f"  peak resident memory {m['maxrss_mb']:.0f} MB (process, all included; "
-              f"{m['before_render_rss_mb']:.0f} MB before the frame)")
+        print(
+            f"  peak resident memory {m['maxrss_mb']:.0f} MB (process, all included; "
+            f"{m['before_render_rss_mb']:.0f} MB before the frame)"
+        )
         print(f"  peak allocated by the frame {m['render_peak_alloc_mb']:.0f} MB (tracemalloc)")
     return 0
 

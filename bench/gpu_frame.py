@@ -20,9 +20,9 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from scenes import course_or_generated  # noqa: E402
-
 import glphong  # noqa: E402
+
+from scenes import course_or_generated  # noqa: E402
 
 UNLIT_VERT = """#version 330 core
 in vec3 in_position;
@@ -48,12 +48,21 @@ def median_ms(fn, frames: int, warmup: int = 3) -> dict:
         fn()
         times.append((time.perf_counter() - t) * 1000)
     times.sort()
-    return {"median_ms": statistics.median(times), "p10_ms": times[len(times) // 10],
-            "p90_ms": times[(9 * len(times)) // 10]}
+    return {
+        "median_ms": statistics.median(times),
+        "p10_ms": times[len(times) // 10],
+        "p90_ms": times[(9 * len(times)) // 10],
+    }
 
 
-def measure(scene: glphong.Scene, shading: str = "phong", frames: int = 30, backend: str = "egl",
-            device_index=None, rounds: int = 3) -> dict:
+def measure(
+    scene: glphong.Scene,
+    shading: str = "phong",
+    frames: int = 30,
+    backend: str = "egl",
+    device_index=None,
+    rounds: int = 3,
+) -> dict:
     """Figures for `scene`: glphong's frame and both floors, interleaved over `rounds` so that
     machine noise hits all three alike."""
     renderer = glphong.Renderer(backend, device_index=device_index)
@@ -82,6 +91,7 @@ def measure(scene: glphong.Scene, shading: str = "phong", frames: int = 30, back
                 ctx.enable_only(ctx.DEPTH_TEST)
                 v.render(instances=1)
                 return fbo.read(components=3, alignment=1)  # the same readback as glphong's
+
         return draw
 
     runs = {"glphong": [], "same_program_floor": [], "unlit_floor": []}
@@ -113,13 +123,19 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     scene, name = course_or_generated(args.scene, args.size)
     fig = measure(scene, args.shading, args.frames, args.backend, args.device_index)
-    print(f"scene: {name}, {len(scene.mesh.faces)} triangles, {scene.camera.width}x{scene.camera.height}, "
-          f"{len(scene.lights)} lights, {args.shading}, {fig['backend']} ({fig['renderer']})")
+    print(
+        f"scene: {name}, {len(scene.mesh.faces)} triangles, {scene.camera.width}x{scene.camera.height}, "
+        f"{len(scene.lights)} lights, {args.shading}, {fig['backend']} ({fig['renderer']})"
+    )
     print(f"  glphong Renderer.render      {fig['glphong']:8.2f} ms")
-    print(f"  same-program floor (bare)    {fig['same_program_floor']:8.2f} ms   glphong/floor = "
-          f"{fig['ratio_to_same_program_floor']:.3f}")
-    print(f"  unlit pass-through floor     {fig['unlit_floor']:8.2f} ms   glphong/unlit = "
-          f"{fig['ratio_to_unlit_floor']:.3f}")
+    print(
+        f"  same-program floor (bare)    {fig['same_program_floor']:8.2f} ms   glphong/floor = "
+        f"{fig['ratio_to_same_program_floor']:.3f}"
+    )
+    print(
+        f"  unlit pass-through floor     {fig['unlit_floor']:8.2f} ms   glphong/unlit = "
+        f"{fig['ratio_to_unlit_floor']:.3f}"
+    )
     if args.json:
         Path(args.json).write_text(json.dumps(fig, indent=2))
     return 0

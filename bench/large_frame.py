@@ -30,24 +30,54 @@ DEFAULT_SIZES = "4096x4096,8192x8192,16384x16384,20000x12000"
 
 def measure_one(size: str, backend: str, shading: str, output: str) -> dict:
     """Run the CLI once as this process's only child; its peak RSS and wall time."""
-    cmd = [sys.executable, "-m", "glphong", "render", "-o", output, "--size", size,
-           "--backend", backend, "--shading", shading]
+    cmd = [
+        sys.executable,
+        "-m",
+        "glphong",
+        "render",
+        "-o",
+        output,
+        "--size",
+        size,
+        "--backend",
+        backend,
+        "--shading",
+        shading,
+    ]
     start = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True)
     elapsed = time.perf_counter() - start
     rss_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return {"size": size, "returncode": proc.returncode, "seconds": elapsed,
-            "peak_rss_bytes": rss_kib * 1024, "stdout": proc.stdout.strip(),
-            "stderr": proc.stderr.strip()[-2000:],
-            "png_bytes": os.path.getsize(output) if os.path.isfile(output) else None}
+    return {
+        "size": size,
+        "returncode": proc.returncode,
+        "seconds": elapsed,
+        "peak_rss_bytes": rss_kib * 1024,
+        "stdout": proc.stdout.strip(),
+        "stderr": proc.stderr.strip()[-2000:],
+        "png_bytes": os.path.getsize(output) if os.path.isfile(output) else None,
+    }
 
 
 def run_case(size: str, backend: str, shading: str, output: str) -> dict:
     """`measure_one` in a fresh Python process (RUSAGE_CHILDREN holds the peak of all
     children a process has waited for, so each size needs a parent of its own)."""
-    proc = subprocess.run([sys.executable, __file__, "--one", size, "--backend", backend,
-                           "--shading", shading, "--output", output],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            __file__,
+            "--one",
+            size,
+            "--backend",
+            backend,
+            "--shading",
+            shading,
+            "--output",
+            output,
+        ],
+        capture_output=True,
+        text=True,
+    )
     if proc.returncode != 0:
         raise SystemExit(f"large_frame: the measuring process failed: {proc.stderr.strip()}")
     row = json.loads(proc.stdout)
@@ -81,13 +111,17 @@ def main(argv=None) -> int:
             row = run_case(size, args.backend, args.shading, str(out))
             rows.append(row)
             if row["returncode"] != 0:
-                print(f"{size:>12} {row['pixels']:>12,} {row['peak_rss_bytes'] / 1e6:>8.0f}MB "
-                      f"{row['bytes_per_pixel']:>9.1f} {row['seconds']:>7.1f}s  failed (exit "
-                      f"{row['returncode']}): {row['stderr'].splitlines()[-1] if row['stderr'] else ''}")
+                print(
+                    f"{size:>12} {row['pixels']:>12,} {row['peak_rss_bytes'] / 1e6:>8.0f}MB "
+                    f"{row['bytes_per_pixel']:>9.1f} {row['seconds']:>7.1f}s  failed (exit "
+                    f"{row['returncode']}): {row['stderr'].splitlines()[-1] if row['stderr'] else ''}"
+                )
                 continue
-            print(f"{size:>12} {row['pixels']:>12,} {row['peak_rss_bytes'] / 1e6:>8.0f}MB "
-                  f"{row['bytes_per_pixel']:>9.1f} {row['seconds']:>7.1f}s "
-                  f"{row['png_bytes'] / 1e6:>7.1f}MB")
+            print(
+                f"{size:>12} {row['pixels']:>12,} {row['peak_rss_bytes'] / 1e6:>8.0f}MB "
+                f"{row['bytes_per_pixel']:>9.1f} {row['seconds']:>7.1f}s "
+                f"{row['png_bytes'] / 1e6:>7.1f}MB"
+            )
             if not args.keep:
                 out.unlink(missing_ok=True)
     if args.json:

@@ -18,26 +18,31 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from scenes import course_or_generated  # noqa: E402
-
 import glphong  # noqa: E402
 from glphong.gpu.programs import builtin_shader_dir  # noqa: E402
+
+from scenes import course_or_generated  # noqa: E402
 
 SPECULAR = "specular = u_ks * phong_power(max(dot(r, v), 0.0));"
 
 
 def variants(source: str) -> dict:
-    assert SPECULAR in source and "#ifdef SHININESS" in source, \
+    assert SPECULAR in source and "#ifdef SHININESS" in source, (
         "lighting.glsl changed: update bench/lighting_cost.py"
+    )
     return {
         "formula (as shipped)": source,
         "pow always (exponent not specialised)": source.replace("#ifdef SHININESS", "#ifdef SHININESS_OFF"),
-        "pow without the n == 0 guard": source.replace("#ifdef SHININESS", "#ifdef SHININESS_OFF")
-                                              .replace("u_shininess == 0.0 ? 1.0 : pow(x, u_shininess)", "pow(x, u_shininess)"),
+        "pow without the n == 0 guard": source.replace("#ifdef SHININESS", "#ifdef SHININESS_OFF").replace(
+            "u_shininess == 0.0 ? 1.0 : pow(x, u_shininess)", "pow(x, u_shininess)"
+        ),
         "no specular term": source.replace(SPECULAR, "specular = 0.0;"),
-        "light count as uniform": source.replace("uniform vec3 u_eye;", "uniform vec3 u_eye;\nuniform int u_count;")
-                                        .replace("i < NUM_LIGHTS;", "i < u_count;"),
-        "ambient only (no loop)": source.replace("for (int i = 0; i < NUM_LIGHTS; ++i)", "for (int i = 0; i < 0; ++i)"),
+        "light count as uniform": source.replace(
+            "uniform vec3 u_eye;", "uniform vec3 u_eye;\nuniform int u_count;"
+        ).replace("i < NUM_LIGHTS;", "i < u_count;"),
+        "ambient only (no loop)": source.replace(
+            "for (int i = 0; i < NUM_LIGHTS; ++i)", "for (int i = 0; i < 0; ++i)"
+        ),
     }
 
 
@@ -65,9 +70,12 @@ def main(argv=None) -> int:
                     r.render(scene, uniforms={"u_count": len(scene.lights)})
                     times[label].append((time.perf_counter() - t) * 1000)
         import gpu_frame
+
         floor = gpu_frame.measure(scene, frames=args.frames)
-        print(f"scene: {name}, {len(scene.mesh.faces)} triangles, {scene.camera.width}x{scene.camera.height}, "
-              f"{len(scene.lights)} lights, phong")
+        print(
+            f"scene: {name}, {len(scene.mesh.faces)} triangles, {scene.camera.width}x{scene.camera.height}, "
+            f"{len(scene.lights)} lights, phong"
+        )
         for label, ts in times.items():
             print(f"  {label:<40} {statistics.median(ts):7.2f} ms")
         print(f"  {'unlit floor':<40} {floor['unlit_floor']:7.2f} ms")

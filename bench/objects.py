@@ -18,13 +18,14 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import scenes  # noqa: E402
-
 import glphong  # noqa: E402
 
+import scenes  # noqa: E402
 
-def pair_ms(a: glphong.Scene, b: glphong.Scene, frames: int, backend: str, shading: str = "phong",
-            outputs_a=None) -> dict:
+
+def pair_ms(
+    a: glphong.Scene, b: glphong.Scene, frames: int, backend: str, shading: str = "phong", outputs_a=None
+) -> dict:
     """Steady frames of `a` (with `outputs_a`) and `b` on one renderer, alternating frame by
     frame (so that load on a shared machine hits both alike): median wall time of each, and
     median process CPU time (every thread of llvmpipe counted), which noise disturbs less."""
@@ -43,8 +44,12 @@ def pair_ms(a: glphong.Scene, b: glphong.Scene, frames: int, backend: str, shadi
                 r.render(scene, shading, outputs=outputs)
                 wall[key].append((time.perf_counter() - t) * 1000)
                 cpu[key].append((time.process_time() - c) * 1000)
-    out = {"a_ms": statistics.median(wall["a"]), "b_ms": statistics.median(wall["b"]),
-           "a_cpu_ms": statistics.median(cpu["a"]), "b_cpu_ms": statistics.median(cpu["b"])}
+    out = {
+        "a_ms": statistics.median(wall["a"]),
+        "b_ms": statistics.median(wall["b"]),
+        "a_cpu_ms": statistics.median(cpu["a"]),
+        "b_cpu_ms": statistics.median(cpu["b"]),
+    }
     out["ratio"] = out["a_ms"] / out["b_ms"]
     out["cpu_ratio"] = out["a_cpu_ms"] / out["b_cpu_ms"]
     return out
@@ -53,25 +58,37 @@ def pair_ms(a: glphong.Scene, b: glphong.Scene, frames: int, backend: str, shadi
 def measure(frames: int = 40, backend: str = "egl") -> dict:
     results = {}
     objs, union = scenes.objects_and_their_union(100, 1000, distinct_meshes=True)
-    results["objects_100x1000"] = {**pair_ms(objs, union, frames, backend), "target": 1.3,
-                                   "what": "100 objects x 1,000 triangles vs one 100,000-triangle mesh"}
+    results["objects_100x1000"] = {
+        **pair_ms(objs, union, frames, backend),
+        "target": 1.3,
+        "what": "100 objects x 1,000 triangles vs one 100,000-triangle mesh",
+    }
     inst, union = scenes.objects_and_their_union(10_000, 100, distinct_meshes=False)
     results["placements_10000x100"] = {
-        **pair_ms(inst, union, max(3, frames // 4), backend), "target": 2.0,
-        "what": "10,000 placements of a 100-triangle mesh vs the 1M-triangle mesh"}
+        **pair_ms(inst, union, max(3, frames // 4), backend),
+        "target": 2.0,
+        "what": "10,000 placements of a 100-triangle mesh vs the 1M-triangle mesh",
+    }
     course, _ = scenes.course_or_generated()
-    results["course_textured"] = {**pair_ms(scenes.textured(course), course, frames, backend), "target": 1.15,
-                                  "what": "course scene with a 512x512 texture vs untextured"}
+    results["course_textured"] = {
+        **pair_ms(scenes.textured(course), course, frames, backend),
+        "target": 1.15,
+        "what": "course scene with a 512x512 texture vs untextured",
+    }
     results["course_all_channels"] = {
-        **pair_ms(course, course, frames, backend, outputs_a=tuple(glphong.CHANNELS)), "target": 1.3,
-        "what": "course scene, every channel (colour, alpha, depth, normal, id) vs colour"}
+        **pair_ms(course, course, frames, backend, outputs_a=tuple(glphong.CHANNELS)),
+        "target": 1.3,
+        "what": "course scene, every channel (colour, alpha, depth, normal, id) vs colour",
+    }
     return results
 
 
 def print_rows(results: dict) -> None:
     for fig in results.values():
-        print(f"  {fig['what']:<72} {fig['a_ms']:7.2f} ms vs {fig['b_ms']:7.2f} ms   "
-              f"ratio {fig['ratio']:.2f} (CPU time {fig['cpu_ratio']:.2f}; target <= {fig['target']})")
+        print(
+            f"  {fig['what']:<72} {fig['a_ms']:7.2f} ms vs {fig['b_ms']:7.2f} ms   "
+            f"ratio {fig['ratio']:.2f} (CPU time {fig['cpu_ratio']:.2f}; target <= {fig['target']})"
+        )
 
 
 def main(argv=None) -> int:

@@ -14,7 +14,7 @@ import glphong
 def _median_ms(step, frames: int, warmup: int = 3) -> float:
     from gpu_frame import median_ms
 
-    counter = iter(range(10 ** 9))
+    counter = iter(range(10**9))
     return median_ms(lambda: step(next(counter)), frames, warmup)["median_ms"]
 
 
@@ -30,18 +30,35 @@ def pyvista_plotter(scene: glphong.Scene):
     pl = pv.Plotter(off_screen=True, window_size=(cam.width, cam.height), lighting="none")
     pl.disable_anti_aliasing()
     mat = scene.material
-    kw = dict(interpolation="phong", ambient=mat.ka, diffuse=mat.kd, specular=mat.ks,
-              specular_power=max(mat.shininess, 1.0), smooth_shading=True)
+    kw = dict(
+        interpolation="phong",
+        ambient=mat.ka,
+        diffuse=mat.kd,
+        specular=mat.ks,
+        specular_power=max(mat.shininess, 1.0),
+        smooth_shading=True,
+    )
     if mesh.colors is not None:
         poly.point_data["rgb"] = (np.asarray(mesh.colors) * 255).astype(np.uint8)
         pl.add_mesh(poly, scalars="rgb", rgb=True, **kw)
     else:
         pl.add_mesh(poly, color=tuple(mat.color), **kw)
     for light in scene.lights:
-        pl.add_light(pv.Light(position=tuple(light.position), color=tuple(np.clip(light.intensity, 0, 1)),
-                              positional=True, cone_angle=180, light_type="scene light"))
+        pl.add_light(
+            pv.Light(
+                position=tuple(light.position),
+                color=tuple(np.clip(light.intensity, 0, 1)),
+                positional=True,
+                cone_angle=180,
+                light_type="scene light",
+            )
+        )
     pl.background_color = tuple(scene.background)
-    pl.camera.position, pl.camera.focal_point, pl.camera.up = (tuple(cam.eye), tuple(cam.target), tuple(cam.up))
+    pl.camera.position, pl.camera.focal_point, pl.camera.up = (
+        tuple(cam.eye),
+        tuple(cam.target),
+        tuple(cam.up),
+    )
     pl.camera.view_angle = cam.fov_y
     return pl
 
@@ -74,15 +91,22 @@ def pyrender_setup(scene: glphong.Scene):
     import trimesh
 
     mesh = scene.mesh
-    tm = trimesh.Trimesh(mesh.vertices, mesh.faces, vertex_normals=mesh.normals, process=False,
-                         vertex_colors=None if mesh.colors is None else (np.asarray(mesh.colors) * 255).astype(np.uint8))
+    tm = trimesh.Trimesh(
+        mesh.vertices,
+        mesh.faces,
+        vertex_normals=mesh.normals,
+        process=False,
+        vertex_colors=None if mesh.colors is None else (np.asarray(mesh.colors) * 255).astype(np.uint8),
+    )
     cam = scene.camera
     pr_scene = pyrender.Scene(bg_color=tuple(scene.background) + (1.0,), ambient_light=tuple(scene.ambient))
     pr_scene.add(pyrender.Mesh.from_trimesh(tm, smooth=True))
     pose = np.linalg.inv(cam.view_matrix())
     near, far = scene.clip_range()
-    node = pr_scene.add(pyrender.PerspectiveCamera(yfov=np.radians(cam.fov_y), aspectRatio=cam.aspect,
-                                                   znear=near, zfar=far), pose=pose)
+    node = pr_scene.add(
+        pyrender.PerspectiveCamera(yfov=np.radians(cam.fov_y), aspectRatio=cam.aspect, znear=near, zfar=far),
+        pose=pose,
+    )
     for light in scene.lights:
         lp = np.eye(4)
         lp[:3, 3] = light.position

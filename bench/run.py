@@ -30,12 +30,18 @@ import gpu_frame  # noqa: E402
 import peers  # noqa: E402
 import scenes  # noqa: E402
 
-GLPHONG_COLD = ("import sys, glphong; glphong.save_png(glphong.render(glphong.load_scene(sys.argv[1])), sys.argv[2])")
-PYVISTA_COLD = ("import sys; sys.path.insert(0, {here!r}); import glphong, peers; "
-                "pl = peers.pyvista_plotter(glphong.load_scene(sys.argv[1])); pl.screenshot(sys.argv[2]); pl.close()")
-PYRENDER_COLD = ("import sys; sys.path.insert(0, {here!r}); import glphong, peers; from PIL import Image; "
-                 "r, scene, _, _ = peers.pyrender_setup(glphong.load_scene(sys.argv[1])); "
-                 "Image.fromarray(r.render(scene)[0]).save(sys.argv[2])")
+GLPHONG_COLD = (
+    "import sys, glphong; glphong.save_png(glphong.render(glphong.load_scene(sys.argv[1])), sys.argv[2])"
+)
+PYVISTA_COLD = (
+    "import sys; sys.path.insert(0, {here!r}); import glphong, peers; "
+    "pl = peers.pyvista_plotter(glphong.load_scene(sys.argv[1])); pl.screenshot(sys.argv[2]); pl.close()"
+)
+PYRENDER_COLD = (
+    "import sys; sys.path.insert(0, {here!r}); import glphong, peers; from PIL import Image; "
+    "r, scene, _, _ = peers.pyrender_setup(glphong.load_scene(sys.argv[1])); "
+    "Image.fromarray(r.render(scene)[0]).save(sys.argv[2])"
+)
 
 
 def cold_start_s(script: str, scene_file: Path, runs: int = 3):
@@ -45,8 +51,12 @@ def cold_start_s(script: str, scene_file: Path, runs: int = 3):
         for i in range(runs):
             out = Path(tmp) / f"cold{i}.png"
             t = time.perf_counter()
-            r = subprocess.run([sys.executable, "-c", script, str(scene_file), str(out)],
-                               capture_output=True, text=True, timeout=300)
+            r = subprocess.run(
+                [sys.executable, "-c", script, str(scene_file), str(out)],
+                capture_output=True,
+                text=True,
+                timeout=300,
+            )
             elapsed = time.perf_counter() - t
             if r.returncode != 0 or not out.is_file():
                 return None
@@ -97,8 +107,14 @@ def main(argv=None) -> int:
     p.add_argument("--no-peers", action="store_true")
     args = p.parse_args(argv)
     frames = 10 if args.quick else 30
-    results = {"machine": {"python": platform.python_version(), "platform": platform.platform(),
-                           "cpus": __import__("os").cpu_count()}, "scenes": {}}
+    results = {
+        "machine": {
+            "python": platform.python_version(),
+            "platform": platform.platform(),
+            "cpus": __import__("os").cpu_count(),
+        },
+        "scenes": {},
+    }
 
     course, course_name = scenes.course_or_generated()
     with tempfile.TemporaryDirectory() as tmp:
@@ -138,6 +154,7 @@ def main(argv=None) -> int:
         fig["pyvista_ms"] = peers.pyvista_frame_ms(big, 3)
     if not args.no_cpu_million:
         import cpu_oracle
+
         m = cpu_oracle.run_million_child(1920, 1080)
         fig["cpu_oracle_s"] = m["seconds"]
         fig["cpu_oracle_peak_rss_mb"] = m["maxrss_mb"]
@@ -146,6 +163,7 @@ def main(argv=None) -> int:
 
     print("== scenes of several objects, instancing, a texture (512x512, phong; ratio to the single mesh)")
     import objects
+
     rows = objects.measure(frames)
     results["scenes"].update(rows)
     objects.print_rows(rows)
@@ -161,18 +179,35 @@ def _print_scene(fig: dict) -> None:
         return "n/a" if v is None else f"{v:.2f} ms"
 
     print(f"  GPU steady frame (glphong)   {ms('glphong')}")
-    print(f"  same-program floor           {ms('same_program_floor')}"
-          + (f"   ratio {fig['glphong'] / fig['same_program_floor']:.3f}" if fig.get("same_program_floor") else ""))
+    print(
+        f"  same-program floor           {ms('same_program_floor')}"
+        + (
+            f"   ratio {fig['glphong'] / fig['same_program_floor']:.3f}"
+            if fig.get("same_program_floor")
+            else ""
+        )
+    )
     print(f"  unlit floor                  {ms('unlit_floor')}")
     for key, label in (("pyvista_ms", "PyVista (phong)"), ("pyrender_ms", "pyrender")):
         if key in fig:
             print(f"  {label:<28} {ms(key)}")
-    for key, label in (("cold_start_s", "new process -> PNG"), ("pyvista_cold_start_s", "PyVista new process -> PNG"),
-                       ("pyrender_cold_start_s", "pyrender new process -> PNG"), ("cpu_oracle_s", "CPU oracle frame")):
+    for key, label in (
+        ("cold_start_s", "new process -> PNG"),
+        ("pyvista_cold_start_s", "PyVista new process -> PNG"),
+        ("pyrender_cold_start_s", "pyrender new process -> PNG"),
+        ("cpu_oracle_s", "CPU oracle frame"),
+    ):
         if fig.get(key) is not None:
             print(f"  {label:<28} {fig[key]:.3f} s")
-    for key in ("triangles", "mesh_and_normals_s", "first_frame_s", "steady_ms", "peak_rss_mb",
-                "cpu_oracle_peak_rss_mb", "error"):
+    for key in (
+        "triangles",
+        "mesh_and_normals_s",
+        "first_frame_s",
+        "steady_ms",
+        "peak_rss_mb",
+        "cpu_oracle_peak_rss_mb",
+        "error",
+    ):
         if key in fig:
             print(f"  {key:<28} {fig[key]}")
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
-from typing import Optional, Tuple
 
 import numpy as np
 
@@ -28,12 +27,15 @@ def generated_like_course(n_triangles: int = 10_000, width: int = 512, height: i
     colors = 0.5 + 0.4 * np.abs(np.asarray(sphere.vertices))
     mesh = glphong.Mesh(v, faces, colors=np.clip(colors, 0, 1))
     cam = glphong.Camera.pinhole((0, 0, 15000), (0, 0, 0), (0, 1, 0), 70, 15, 15, width, height)
-    lights = (glphong.PointLight((0, 10000, 0), (1, 1, 1)), glphong.PointLight((1000, 1000, 0), (1, 0, 0)),
-              glphong.PointLight((0, 1000, 1000), (0, 0, 1)))
+    lights = (
+        glphong.PointLight((0, 10000, 0), (1, 1, 1)),
+        glphong.PointLight((1000, 1000, 0), (1, 0, 0)),
+        glphong.PointLight((0, 1000, 1000), (0, 0, 1)),
+    )
     return glphong.Scene(mesh, cam, lights, glphong.Material(0.1, 0.8, 1.0, 1.0), (0.2, 0.2, 0.2), (1, 1, 1))
 
 
-def course_or_generated(path: Optional[str] = None, size: Optional[str] = None) -> Tuple[glphong.Scene, str]:
+def course_or_generated(path: str | None = None, size: str | None = None) -> tuple[glphong.Scene, str]:
     if path:
         scene, name = glphong.load_scene(path), Path(path).name
     elif COURSE.is_file():
@@ -53,8 +55,7 @@ def million_triangles(width: int = 1920, height: int = 1080) -> glphong.Scene:
     sphere = trimesh.creation.icosphere(8)
     v = np.asarray(sphere.vertices)
     bump = 1 + 0.05 * np.sin(23 * v[:, 0]) * np.sin(19 * v[:, 1]) * np.sin(17 * v[:, 2])
-    mesh = glphong.Mesh(v * bump[:, None], np.asarray(sphere.faces),
-                        colors=np.clip(0.5 + 0.45 * v, 0, 1))
+    mesh = glphong.Mesh(v * bump[:, None], np.asarray(sphere.faces), colors=np.clip(0.5 + 0.45 * v, 0, 1))
     cam = glphong.Camera((0.8, 0.6, 3.0), (0, 0, 0), (0, 1, 0), fov_y=40, width=width, height=height)
     lights = (glphong.PointLight((3, 3, 3), (0.9, 0.9, 0.9)), glphong.PointLight((-3, 1, 2), (0.3, 0.3, 0.4)))
     return glphong.Scene(mesh, cam, lights, glphong.Material(ks=0.5, shininess=40))
@@ -65,8 +66,12 @@ def many_lights(n: int = 64, width: int = 512, height: int = 512) -> glphong.Sce
     base = generated_like_course(width=width, height=height)
     rng = np.random.default_rng(0)
     angles = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    lights = tuple(glphong.PointLight((3000 * np.cos(a), 2000 * np.sin(3 * a), 3000 * np.sin(a) + 2000),
-                                      rng.uniform(0, 2.0 / n ** 0.5, 3)) for a in angles)
+    lights = tuple(
+        glphong.PointLight(
+            (3000 * np.cos(a), 2000 * np.sin(3 * a), 3000 * np.sin(a) + 2000), rng.uniform(0, 2.0 / n**0.5, 3)
+        )
+        for a in angles
+    )
     return replace(base, lights=lights)
 
 
@@ -91,8 +96,9 @@ def _placements(count: int, mesh: glphong.Mesh, spacing: float, seed: int = 0):
     return out
 
 
-def objects_and_their_union(count: int, triangles: int, distinct_meshes: bool,
-                            width: int = 512, height: int = 512) -> Tuple[glphong.Scene, glphong.Scene]:
+def objects_and_their_union(
+    count: int, triangles: int, distinct_meshes: bool, width: int = 512, height: int = 512
+) -> tuple[glphong.Scene, glphong.Scene]:
     """(a scene of `count` objects of about `triangles` triangles each, one scene holding a
     single mesh of the same world triangles): the same pixels covered, the same lights and
     material. distinct_meshes: every object its own Mesh (else one Mesh placed `count` times)."""
@@ -110,14 +116,21 @@ def objects_and_their_union(count: int, triangles: int, distinct_meshes: bool,
     mat = glphong.Material(color=(0.8, 0.6, 0.4), ks=0.5, shininess=32)
     objects = [glphong.Object(m, mat, t) for m, t in zip(meshes, transforms)]
     world = np.concatenate([verts @ t[:3, :3].T + t[:3, 3] for t in transforms])
-    union = glphong.Mesh(world, np.concatenate([faces + k * len(verts) for k in range(count)]),
-                         normals=np.concatenate([shared.normals @ t[:3, :3].T for t in transforms]))
+    union = glphong.Mesh(
+        world,
+        np.concatenate([faces + k * len(verts) for k in range(count)]),
+        normals=np.concatenate([shared.normals @ t[:3, :3].T for t in transforms]),
+    )
     side = int(np.ceil(np.sqrt(count)))
     cam = glphong.Camera((0, 0, 1.35 * side + 2), (0, 0, 0), (0, 1, 0), fov_y=40, width=width, height=height)
-    lights = (glphong.PointLight((side, side, 2 * side), (0.9, 0.9, 0.9)),
-              glphong.DirectionalLight((0.3, 0.2, -1), (0.3, 0.3, 0.4)))
-    return (glphong.Scene(objects, cam, lights, ambient=(0.2, 0.2, 0.2)),
-            glphong.Scene(union, cam, lights, mat, ambient=(0.2, 0.2, 0.2)))
+    lights = (
+        glphong.PointLight((side, side, 2 * side), (0.9, 0.9, 0.9)),
+        glphong.DirectionalLight((0.3, 0.2, -1), (0.3, 0.3, 0.4)),
+    )
+    return (
+        glphong.Scene(objects, cam, lights, ambient=(0.2, 0.2, 0.2)),
+        glphong.Scene(union, cam, lights, mat, ambient=(0.2, 0.2, 0.2)),
+    )
 
 
 def textured(scene: glphong.Scene, size: int = 512) -> glphong.Scene:

@@ -26,9 +26,18 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "bench"))
 from scenes import COURSE  # noqa: E402  (one place says where the course scene lives)
+
 CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 TARGET_MS = 50.0
 
 # One slider step through the page's own handler; resolves with the page's latency figure.
@@ -76,25 +85,39 @@ def main(argv=None) -> int:
     parser.add_argument("--json", type=Path, help="also write the figures here")
     args = parser.parse_args(argv)
 
-    import glphong
     from playwright.sync_api import sync_playwright
+
+    import glphong
     from glphong.tweak.server import serve
 
     if not args.scene.is_file():
-        print(f"tweak_latency: {args.scene} is missing (the course scene lives in ../shared)", file=sys.stderr)
+        print(
+            f"tweak_latency: {args.scene} is missing (the course scene lives in ../shared)", file=sys.stderr
+        )
         return 2
     scene = glphong.load_scene(args.scene)
-    scene = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=args.size,
-                                                                   height=args.size))
-    with serve(scene, backend=args.backend) as server, \
-            tempfile.TemporaryDirectory(prefix="glphong-chromium-") as profile, sync_playwright() as pw:
+    scene = dataclasses.replace(
+        scene, camera=dataclasses.replace(scene.camera, width=args.size, height=args.size)
+    )
+    with (
+        serve(scene, backend=args.backend) as server,
+        tempfile.TemporaryDirectory(prefix="glphong-chromium-") as profile,
+        sync_playwright() as pw,
+    ):
         browser = pw.chromium.launch_persistent_context(
-            profile, executable_path=CHROMIUM, headless=True, args=CHROMIUM_FLAGS,
-            viewport={"width": 1600, "height": 900}, bypass_csp=True)
+            profile,
+            executable_path=CHROMIUM,
+            headless=True,
+            args=CHROMIUM_FLAGS,
+            viewport={"width": 1600, "height": 900},
+            bypass_csp=True,
+        )
         page = browser.new_page()
         page.goto(server.url)
-        page.wait_for_function("window.glphongTweak && window.glphongTweak.ready && "
-                               "window.glphongTweak.stats.frames > 0", timeout=30000)
+        page.wait_for_function(
+            "window.glphongTweak && window.glphongTweak.ready && window.glphongTweak.stats.frames > 0",
+            timeout=30000,
+        )
         for i in range(5):  # warm-up: JIT, first JPEG, caches
             page.evaluate(ONE_CHANGE, 0.2 + 0.01 * i)
         singles, draws, encodes = [], [], []
@@ -119,23 +142,39 @@ def main(argv=None) -> int:
 
     median, p90 = statistics.median(singles), percentile(singles, 0.9)
     figures = {
-        "scene": str(args.scene.name), "size": args.size, "backend": info,
-        "single_change_ms": {"n": len(singles), "median": median, "p90": p90,
-                             "min": min(singles), "max": max(singles)},
+        "scene": str(args.scene.name),
+        "size": args.size,
+        "backend": info,
+        "single_change_ms": {
+            "n": len(singles),
+            "median": median,
+            "p90": p90,
+            "min": min(singles),
+            "max": max(singles),
+        },
         "server_draw_ms_median": statistics.median(draws),
         "server_jpeg_ms_median": statistics.median(encodes),
-        "drag_last_change_ms": {"n": len(drags), "median": statistics.median(drags),
-                                "p90": percentile(drags, 0.9)},
+        "drag_last_change_ms": {
+            "n": len(drags),
+            "median": statistics.median(drags),
+            "p90": percentile(drags, 0.9),
+        },
         "drag_frames_per_30_moves_median": statistics.median(drag_frames),
     }
     print(f"tweak latency, {args.scene.name} at {args.size}x{args.size} on {info}, chromium headless:")
-    print(f"  slider change -> image decoded in the page: median {median:.1f} ms, p90 {p90:.1f} ms "
-          f"(min {min(singles):.1f}, max {max(singles):.1f}, n={len(singles)})")
-    print(f"  of which on the server: draw + read back median {figures['server_draw_ms_median']:.1f} ms, "
-          f"JPEG median {figures['server_jpeg_ms_median']:.1f} ms")
-    print(f"  drag (30 moves at 60 Hz), last move -> image: median {figures['drag_last_change_ms']['median']:.1f} ms, "
-          f"p90 {figures['drag_last_change_ms']['p90']:.1f} ms; "
-          f"{figures['drag_frames_per_30_moves_median']:.0f} frames per drag")
+    print(
+        f"  slider change -> image decoded in the page: median {median:.1f} ms, p90 {p90:.1f} ms "
+        f"(min {min(singles):.1f}, max {max(singles):.1f}, n={len(singles)})"
+    )
+    print(
+        f"  of which on the server: draw + read back median {figures['server_draw_ms_median']:.1f} ms, "
+        f"JPEG median {figures['server_jpeg_ms_median']:.1f} ms"
+    )
+    print(
+        f"  drag (30 moves at 60 Hz), last move -> image: median {figures['drag_last_change_ms']['median']:.1f} ms, "
+        f"p90 {figures['drag_last_change_ms']['p90']:.1f} ms; "
+        f"{figures['drag_frames_per_30_moves_median']:.0f} frames per drag"
+    )
     print(f"  target: median under {TARGET_MS:.0f} ms: {'met' if median < TARGET_MS else 'MISSED'}")
     print(f"  screenshot: {args.screenshot}")
     if args.json:

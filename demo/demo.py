@@ -25,17 +25,33 @@ TERMS = {"ambient": (1, 0, 0), "diffuse": (0, 1, 0), "specular": (0, 0, 1), "all
 def main(scene_file=None, out_dir="demo-out"):
     # A course scene is a dict saved with np.save; without one, the built-in model in that layout.
     data = np.load(scene_file, allow_pickle=True).item() if scene_file else course_dict()
-    lights = [PointLight(pos, intensity)
-              for pos, intensity in zip(data["light_positions"], data["light_intensities"])]
+    lights = [
+        PointLight(pos, intensity)
+        for pos, intensity in zip(data["light_positions"], data["light_intensities"])
+    ]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     for shader in ("gouraud", "phong"):
         for term, (a, d, s) in TERMS.items():
             mat = PhongMaterial(a * data["ka"], d * data["kd"], s * data["ks"], data["n"])
-            image = render_object(shader, data["focal"], data["cam_eye"], data["cam_lookat"],
-                                  data["cam_up"], data["bg_color"], data["M"], data["N"],
-                                  data["H"], data["W"], data["verts"], data["vertex_colors"],
-                                  data["face_indices"], mat, lights, data["Ia"])
+            image = render_object(
+                shader,
+                data["focal"],
+                data["cam_eye"],
+                data["cam_lookat"],
+                data["cam_up"],
+                data["bg_color"],
+                data["M"],
+                data["N"],
+                data["H"],
+                data["W"],
+                data["verts"],
+                data["vertex_colors"],
+                data["face_indices"],
+                mat,
+                lights,
+                data["Ia"],
+            )
             save_png(image, out / f"{shader}_{term}.png")
             print(out / f"{shader}_{term}.png")
 

@@ -36,18 +36,29 @@ def scene_of_objects(gltf: Path | None, width: int, height: int) -> glphong.Scen
     k = 1.6 / float(np.max(hi - lo))
     objects = [
         glphong.Object(floor, glphong.Material(color=(0.75, 0.72, 0.68), ks=0.1), name="floor"),
-        glphong.Object(knot, glphong.Material(color=(0.85, 0.35, 0.25), ks=0.6, shininess=40),
-                       translate(0, 1.0, 0) @ scale(k) @ translate(*(-(lo + hi) / 2)), name="knot"),
-        glphong.Object(glphong.Mesh(ball.vertices, ball.faces),
-                       glphong.Material(color=(0.3, 0.5, 0.85), ks=0.5, shininess=60),
-                       translate(0.55, 1.05, 0.1), name="sphere"),
-        glphong.Object(cube, glphong.Material(), translate(-2.2, 0, -0.6) @ rotate(25, (0, 1, 0)),
-                       name="cube"),
-        glphong.Object(cube, glphong.Material(), translate(1.5, 0, 0.9) @ rotate(-35, (0, 1, 0)) @ scale(0.7),
-                       name="small cube"),
+        glphong.Object(
+            knot,
+            glphong.Material(color=(0.85, 0.35, 0.25), ks=0.6, shininess=40),
+            translate(0, 1.0, 0) @ scale(k) @ translate(*(-(lo + hi) / 2)),
+            name="knot",
+        ),
+        glphong.Object(
+            glphong.Mesh(ball.vertices, ball.faces),
+            glphong.Material(color=(0.3, 0.5, 0.85), ks=0.5, shininess=60),
+            translate(0.55, 1.05, 0.1),
+            name="sphere",
+        ),
+        glphong.Object(
+            cube, glphong.Material(), translate(-2.2, 0, -0.6) @ rotate(25, (0, 1, 0)), name="cube"
+        ),
+        glphong.Object(
+            cube,
+            glphong.Material(),
+            translate(1.5, 0, 0.9) @ rotate(-35, (0, 1, 0)) @ scale(0.7),
+            name="small cube",
+        ),
     ]
-    camera = glphong.Camera((1.2, 3.0, 5.2), (0, 0.6, 0), (0, 1, 0), fov_y=38, width=width,
-                            height=height)
+    camera = glphong.Camera((1.2, 3.0, 5.2), (0, 0.6, 0), (0, 1, 0), fov_y=38, width=width, height=height)
     return glphong.Scene(objects, camera, background=None)
 
 
@@ -59,8 +70,15 @@ def sheet(frame: glphong.Frame) -> np.ndarray:
     a = frame.alpha[..., None]
     color = frame.color + (1 - a) * checker  # the colour over black is premultiplied
     normals = np.where(frame.normal.any(axis=2, keepdims=True), (frame.normal + 1) / 2, 0.0)
-    return np.concatenate([np.clip(color, 0, 1), glphong.colorize(frame.depth), normals,
-                           channels.colorize_ids(frame.object_id)], axis=1).astype(np.float32)
+    return np.concatenate(
+        [
+            np.clip(color, 0, 1),
+            glphong.colorize(frame.depth),
+            normals,
+            channels.colorize_ids(frame.object_id),
+        ],
+        axis=1,
+    ).astype(np.float32)
 
 
 def main() -> None:

@@ -9,21 +9,48 @@ as the oracle the GPU output is tested against.
     glphong.save_png(image, "bunny.png")
 """
 
-from .errors import (BackendUnavailable, EmptyImageWarning, GlphongError, GlphongWarning,
-                     InvalidTypeError, InvalidValueError, OutOfMemoryError, SceneFileError,
-                     SceneFileNotFoundError, ShaderError)
-from .normals import vertex_normals
 from . import transforms
-from .scene import (Camera, DirectionalLight, Material, Mesh, Object, PointLight, Scene, Texture,
-                    default_lights)
-from .renderer import BACKENDS, SHADINGS, Renderer, render
+from .channels import (
+    colorize,
+    load_depth,
+    load_ids,
+    load_normals,
+    save_depth,
+    save_frame,
+    save_ids,
+    save_normals,
+)
+from .compare import Diff, compare  # rebinds the name `compare` from the module to the function
+from .errors import (
+    BackendUnavailable,
+    EmptyImageWarning,
+    GlphongError,
+    GlphongWarning,
+    InvalidTypeError,
+    InvalidValueError,
+    OutOfMemoryError,
+    SceneFileError,
+    SceneFileNotFoundError,
+    ShaderError,
+)
+from .frames import CHANNELS, Frame
 from .io import frame, load_mesh, save_image, save_png
 from .loader import load_scene
-from .notebook import scene_repr_png as _scene_repr_png, show
-from .frames import CHANNELS, Frame
-from .channels import (colorize, load_depth, load_ids, load_normals, save_depth, save_frame,
-                       save_ids, save_normals)
-from .compare import Diff, compare  # rebinds the name `compare` from the module to the function
+from .normals import vertex_normals
+from .notebook import scene_repr_png as _scene_repr_png
+from .notebook import show
+from .renderer import BACKENDS, SHADINGS, Renderer, render
+from .scene import (
+    Camera,
+    DirectionalLight,
+    Material,
+    Mesh,
+    Object,
+    PointLight,
+    Scene,
+    Texture,
+    default_lights,
+)
 
 __version__ = "0.1.0"
 
@@ -32,11 +59,48 @@ __version__ = "0.1.0"
 Scene._repr_png_ = _scene_repr_png  # type: ignore[attr-defined]
 
 
-__all__ = ["BackendUnavailable", "EmptyImageWarning", "GlphongError", "GlphongWarning",
-           "InvalidTypeError", "InvalidValueError", "SceneFileError", "SceneFileNotFoundError",
-           "ShaderError", "vertex_normals", "Camera", "Material", "Mesh", "PointLight",
-           "DirectionalLight", "Object", "Texture", "Scene", "default_lights", "transforms",
-           "BACKENDS", "SHADINGS", "Renderer", "render", "frame", "load_mesh", "load_scene",
-           "save_image", "save_png", "show", "compare", "Diff", "Frame", "CHANNELS",
-           "save_depth", "load_depth", "save_normals", "load_normals", "save_ids", "load_ids",
-           "save_frame", "colorize", "OutOfMemoryError"]
+__all__ = [
+    "BackendUnavailable",
+    "EmptyImageWarning",
+    "GlphongError",
+    "GlphongWarning",
+    "InvalidTypeError",
+    "InvalidValueError",
+    "SceneFileError",
+    "SceneFileNotFoundError",
+    "ShaderError",
+    "vertex_normals",
+    "Camera",
+    "Material",
+    "Mesh",
+    "PointLight",
+    "DirectionalLight",
+    "Object",
+    "Texture",
+    "Scene",
+    "default_lights",
+    "transforms",
+    "BACKENDS",
+    "SHADINGS",
+    "Renderer",
+    "render",
+    "frame",
+    "load_mesh",
+    "load_scene",
+    "save_image",
+    "save_png",
+    "show",
+    "compare",
+    "Diff",
+    "Frame",
+    "CHANNELS",
+    "save_depth",
+    "load_depth",
+    "save_normals",
+    "load_normals",
+    "save_ids",
+    "load_ids",
+    "save_frame",
+    "colorize",
+    "OutOfMemoryError",
+]

@@ -25,7 +25,6 @@ from typing import Union
 import numpy as np
 
 from . import validate as _v
-from .io import rgba_pixels, save_rgba, to_uint8, write_file  # noqa: F401  (re-exported)
 from .errors import (
     GlphongError,
     InvalidTypeError,
@@ -34,6 +33,7 @@ from .errors import (
     SceneFileNotFoundError,
     describe,
 )
+from .io import rgba_pixels, save_rgba, to_uint8, write_file  # noqa: F401  (re-exported)
 
 PathLike = Union[str, os.PathLike]
 
@@ -53,18 +53,33 @@ ID_SUFFIXES = (".npy", ".png")
 
 #: viridis (van der Walt and Smith, CC0), 17 evenly spaced samples from dark to light; its
 #: lightness rises monotonically, so `colorize` reads near (light) to far (dark) in grey too.
-VIRIDIS = np.array([
-    (0.2670, 0.0049, 0.3294), (0.2823, 0.0950, 0.4173), (0.2788, 0.1755, 0.4834),
-    (0.2590, 0.2515, 0.5247), (0.2297, 0.3224, 0.5457), (0.1994, 0.3876, 0.5546),
-    (0.1727, 0.4488, 0.5579), (0.1490, 0.5081, 0.5573), (0.1276, 0.5669, 0.5506),
-    (0.1206, 0.6258, 0.5335), (0.1579, 0.6838, 0.5017), (0.2461, 0.7389, 0.4520),
-    (0.3692, 0.7889, 0.3829), (0.5160, 0.8312, 0.2943), (0.6785, 0.8637, 0.1895),
-    (0.8456, 0.8873, 0.0997), (0.9932, 0.9062, 0.1439)])
+VIRIDIS = np.array(
+    [
+        (0.2670, 0.0049, 0.3294),
+        (0.2823, 0.0950, 0.4173),
+        (0.2788, 0.1755, 0.4834),
+        (0.2590, 0.2515, 0.5247),
+        (0.2297, 0.3224, 0.5457),
+        (0.1994, 0.3876, 0.5546),
+        (0.1727, 0.4488, 0.5579),
+        (0.1490, 0.5081, 0.5573),
+        (0.1276, 0.5669, 0.5506),
+        (0.1206, 0.6258, 0.5335),
+        (0.1579, 0.6838, 0.5017),
+        (0.2461, 0.7389, 0.4520),
+        (0.3692, 0.7889, 0.3829),
+        (0.5160, 0.8312, 0.2943),
+        (0.6785, 0.8637, 0.1895),
+        (0.8456, 0.8873, 0.0997),
+        (0.9932, 0.9062, 0.1439),
+    ]
+)
 #: The colour `colorize` gives pixels where nothing is drawn: a neutral grey off the ramp.
 UNCOVERED_GREY = (0.82, 0.82, 0.82)
 
 
 # -- checking arguments -----------------------------------------------------------------------------
+
 
 def check_suffix(path: PathLike, suffixes: Sequence[str], name: str = "path") -> str:
     """`path`'s suffix (lower case), which must be one of `suffixes`; errors name `name`."""
@@ -72,8 +87,9 @@ def check_suffix(path: PathLike, suffixes: Sequence[str], name: str = "path") ->
         raise InvalidTypeError(f"{name}: expected a file path, got {describe(path)}")
     suffix = Path(os.fspath(path)).suffix.lower()
     if suffix not in suffixes:
-        raise InvalidValueError(f"{name}: expected a file name ending in {', '.join(suffixes)}, "
-                                f"got {os.fspath(path)!r}")
+        raise InvalidValueError(
+            f"{name}: expected a file name ending in {', '.join(suffixes)}, got {os.fspath(path)!r}"
+        )
     return suffix
 
 
@@ -86,8 +102,9 @@ def _map(name: str, value, channels: int, what: str) -> np.ndarray:
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError) as exc:
-        raise InvalidValueError(f"{name}: expected {what} of shape {shape}, got something NumPy "
-                                f"cannot read as one ({exc})") from None
+        raise InvalidValueError(
+            f"{name}: expected {what} of shape {shape}, got something NumPy cannot read as one ({exc})"
+        ) from None
     if arr.dtype == bool or not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
         raise InvalidTypeError(f"{name}: expected {what} of shape {shape}, got {describe(arr)}")
     ndim = 2 if channels == 0 else 3
@@ -103,8 +120,10 @@ def _depth(depth) -> np.ndarray:
     arr = _map("depth", depth, 0, "a depth map (floats, world units)").astype(np.float32)
     bad = np.isnan(arr) | (arr < 0)
     if bad.any():
-        raise InvalidValueError(f"depth: expected distances >= 0 (inf where nothing is drawn), got "
-                                f"{int(bad.sum())} NaN or negative value(s)")
+        raise InvalidValueError(
+            f"depth: expected distances >= 0 (inf where nothing is drawn), got "
+            f"{int(bad.sum())} NaN or negative value(s)"
+        )
     return arr
 
 
@@ -112,11 +131,15 @@ def _normals(normal) -> np.ndarray:
     """A normal map checked: (H, W, 3) finite, components in [-1, 1] (a little slack); float32."""
     arr = _map("normal", normal, 3, "a normal map (floats)").astype(np.float32)
     if not np.all(np.isfinite(arr)):
-        raise InvalidValueError("normal: expected finite numbers (0 where nothing is drawn), got "
-                                f"{int(np.count_nonzero(~np.isfinite(arr)))} NaN or infinite value(s)")
+        raise InvalidValueError(
+            "normal: expected finite numbers (0 where nothing is drawn), got "
+            f"{int(np.count_nonzero(~np.isfinite(arr)))} NaN or infinite value(s)"
+        )
     if np.abs(arr).max() > 1.001:
-        raise InvalidValueError(f"normal: expected unit normals (components in [-1, 1]), got "
-                                f"components up to {np.abs(arr).max():g}")
+        raise InvalidValueError(
+            f"normal: expected unit normals (components in [-1, 1]), got "
+            f"components up to {np.abs(arr).max():g}"
+        )
     return arr
 
 
@@ -124,23 +147,23 @@ def _ids(ids) -> np.ndarray:
     """An id map checked: (H, W) integers >= -1; int64."""
     arr = _map("ids", ids, 0, "an object-id map (integers, -1 where nothing)")
     if not np.issubdtype(arr.dtype, np.integer):
-        raise InvalidTypeError(f"ids: expected integers (-1 where nothing is drawn), got dtype "
-                               f"{arr.dtype}")
+        raise InvalidTypeError(f"ids: expected integers (-1 where nothing is drawn), got dtype {arr.dtype}")
     arr = arr.astype(np.int64)
     if arr.min() < -1:
-        raise InvalidValueError(f"ids: expected ids >= 0, or -1 where nothing is drawn, got "
-                                f"{int(arr.min())}")
+        raise InvalidValueError(f"ids: expected ids >= 0, or -1 where nothing is drawn, got {int(arr.min())}")
     return arr
 
 
 # -- writing --------------------------------------------------------------------------------------
 
+
 def _write(path: PathLike, data: bytes | Callable, what: str) -> Path:
     return write_file(path, data, what=what)
 
 
-def _png(image, mode: str, *, palette: np.ndarray | None = None,
-         text: Mapping[str, str] | None = None) -> bytes:
+def _png(
+    image, mode: str, *, palette: np.ndarray | None = None, text: Mapping[str, str] | None = None
+) -> bytes:
     """The bytes of a PNG of `image` (uint8 or uint16 array) in Pillow `mode`."""
     from PIL import Image
     from PIL.PngImagePlugin import PngInfo
@@ -178,16 +201,18 @@ def depth_scale(depth, scale: float | None = None) -> float:
     if scale is not None:
         scale = _v.real("scale", scale, low=0, low_open=True)
         if round(far * scale) > MAX_16:
-            raise InvalidValueError(f"scale: the farthest drawn point, {far:g} units, needs a scale "
-                                    f"of at most {MAX_16 / far:g} counts per unit for a 16-bit PNG, got "
-                                    f"{scale:g} (or save the depth as .npy or .exr)")
+            raise InvalidValueError(
+                f"scale: the farthest drawn point, {far:g} units, needs a scale "
+                f"of at most {MAX_16 / far:g} counts per unit for a 16-bit PNG, got "
+                f"{scale:g} (or save the depth as .npy or .exr)"
+            )
         return scale
     if far <= 0:
         return 1000.0
     k = math.floor(math.log10(MAX_16 / far))
-    while round(far * 10.0 ** k) > MAX_16:  # log10 rounding at the edge
+    while round(far * 10.0**k) > MAX_16:  # log10 rounding at the edge
         k -= 1
-    return 10.0 ** k
+    return 10.0**k
 
 
 def save_depth(depth, path: PathLike, *, scale: float | None = None) -> Path:
@@ -210,10 +235,18 @@ def save_depth(depth, path: PathLike, *, scale: float | None = None) -> Path:
     covered = np.isfinite(arr)
     counts = np.zeros(arr.shape, np.uint16)
     counts[covered] = np.clip(np.rint(arr[covered].astype(np.float64) * s), MIN_COVERED, MAX_16)
-    return _write(path, _png(counts, "I;16", text={DEPTH_SCALE_KEY: repr(s),
-                                                    "Description": f"depth = value / {s!r} world "
-                                                    "units along the viewing axis; 0 = nothing drawn"}),
-                  "depth map")
+    return _write(
+        path,
+        _png(
+            counts,
+            "I;16",
+            text={
+                DEPTH_SCALE_KEY: repr(s),
+                "Description": f"depth = value / {s!r} world units along the viewing axis; 0 = nothing drawn",
+            },
+        ),
+        "depth map",
+    )
 
 
 def save_normals(normal, path: PathLike) -> Path:
@@ -243,8 +276,9 @@ def save_ids(ids, path: PathLike) -> Path:
     values = arr + 1
     top = int(values.max())
     if top > MAX_16:
-        raise InvalidValueError(f"ids: a 16-bit PNG holds ids up to {MAX_16 - 1}, got {top - 1} "
-                                f"(save them as .npy)")
+        raise InvalidValueError(
+            f"ids: a 16-bit PNG holds ids up to {MAX_16 - 1}, got {top - 1} (save them as .npy)"
+        )
     text = {IDS_KEY: IDS_MEANING}
     if top <= 255:
         palette = np.concatenate([np.zeros((1, 3), np.uint8), id_colors(255)])
@@ -257,8 +291,11 @@ def save_ids(ids, path: PathLike) -> Path:
 def _exr(depth: np.ndarray) -> bytes:
     OpenEXR = _openexr()
     buf = _io.BytesIO()
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage,
-              "comment": "Z: distance along the viewing axis in world units; inf = nothing drawn"}
+    header = {
+        "compression": OpenEXR.ZIP_COMPRESSION,
+        "type": OpenEXR.scanlineimage,
+        "comment": "Z: distance along the viewing axis in world units; inf = nothing drawn",
+    }
     OpenEXR.File(header, {"Z": np.ascontiguousarray(depth, np.float32)}).write(buf)
     return buf.getvalue()
 
@@ -267,12 +304,15 @@ def _openexr():
     try:
         import OpenEXR
     except ImportError:
-        raise GlphongError("path: a .exr depth map needs the OpenEXR package (pip install "
-                           "'glphong[exr]'); save .npy or .png instead") from None
+        raise GlphongError(
+            "path: a .exr depth map needs the OpenEXR package (pip install "
+            "'glphong[exr]'); save .npy or .png instead"
+        ) from None
     return OpenEXR
 
 
 # -- reading --------------------------------------------------------------------------------------
+
 
 def _read_png(path: PathLike, what: str):
     """(pixels, Pillow mode, text chunks) of the PNG at `path`."""
@@ -333,13 +373,16 @@ def load_depth(path: PathLike, *, scale: float | None = None) -> np.ndarray:
         raise SceneFileError(f"{os.fspath(path)}: expected a greyscale depth PNG, got mode {mode}")
     if scale is None:
         if DEPTH_SCALE_KEY not in text:
-            raise InvalidValueError(f"scale: {os.fspath(path)} has no {DEPTH_SCALE_KEY} chunk; give "
-                                    f"scale= (counts per world unit), got None")
+            raise InvalidValueError(
+                f"scale: {os.fspath(path)} has no {DEPTH_SCALE_KEY} chunk; give "
+                f"scale= (counts per world unit), got None"
+            )
         try:
             scale = float(text[DEPTH_SCALE_KEY])
         except ValueError:
-            raise SceneFileError(f"{os.fspath(path)}: {DEPTH_SCALE_KEY} is not a number: "
-                                 f"{text[DEPTH_SCALE_KEY]!r}") from None
+            raise SceneFileError(
+                f"{os.fspath(path)}: {DEPTH_SCALE_KEY} is not a number: {text[DEPTH_SCALE_KEY]!r}"
+            ) from None
     scale = _v.real("scale", scale, low=0, low_open=True)
     counts = pixels.astype(np.float64)
     return np.where(counts > 0, counts / scale, np.inf).astype(np.float32)
@@ -369,12 +412,12 @@ def load_ids(path: PathLike) -> np.ndarray:
         return _checked(path, _ids, _read_npy(path, "id")).astype(np.int32)
     pixels, mode, _ = _read_png(path, "id")
     if pixels.ndim != 2 or mode not in ("P", "L", "I;16", "I;16B", "I"):
-        raise SceneFileError(f"{os.fspath(path)}: expected an indexed or greyscale id PNG, got "
-                             f"mode {mode}")
+        raise SceneFileError(f"{os.fspath(path)}: expected an indexed or greyscale id PNG, got mode {mode}")
     return pixels.astype(np.int32) - 1
 
 
 # -- pictures -------------------------------------------------------------------------------------
+
 
 def id_colors(count: int) -> np.ndarray:
     """(count, 3) uint8: the colour of each object id 0, 1, ... in id maps. Hues step by the
@@ -392,8 +435,9 @@ def _hsv_to_rgb(h: np.ndarray, s: np.ndarray, v: np.ndarray) -> np.ndarray:
     i = np.floor(h * 6).astype(int) % 6
     f = h * 6 - np.floor(h * 6)
     p, q, t = v * (1 - s), v * (1 - s * f), v * (1 - s * (1 - f))
-    table = np.stack([np.stack(c, -1) for c in ((v, t, p), (q, v, p), (p, v, t), (p, q, v),
-                                                 (t, p, v), (v, p, q))])
+    table = np.stack(
+        [np.stack(c, -1) for c in ((v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v), (v, p, q))]
+    )
     return table[i, np.arange(len(h))]
 
 
@@ -405,8 +449,13 @@ def colorize_ids(ids) -> np.ndarray:
     return (colors[arr + 1] / 255.0).astype(np.float32)
 
 
-def colorize(depth, *, near: float | None = None, far: float | None = None,
-             background: tuple[float, float, float] = UNCOVERED_GREY) -> np.ndarray:
+def colorize(
+    depth,
+    *,
+    near: float | None = None,
+    far: float | None = None,
+    background: tuple[float, float, float] = UNCOVERED_GREY,
+) -> np.ndarray:
     """A picture of a depth map ((H, W), inf where nothing is drawn): (H, W, 3) float32 in
     [0, 1], viridis from light yellow at `near` to dark blue-purple at `far` (defaults: the
     nearest and farthest drawn points; depths beyond are clamped), `background` where nothing
@@ -433,9 +482,16 @@ def colorize(depth, *, near: float | None = None, far: float | None = None,
 
 # -- frames ---------------------------------------------------------------------------------------
 
-def save_frame(frame: Mapping[str, np.ndarray], path: PathLike | None = None, *,
-               depth: PathLike | None = None, normals: PathLike | None = None,
-               ids: PathLike | None = None, premultiplied: bool = False) -> tuple[Path, ...]:
+
+def save_frame(
+    frame: Mapping[str, np.ndarray],
+    path: PathLike | None = None,
+    *,
+    depth: PathLike | None = None,
+    normals: PathLike | None = None,
+    ids: PathLike | None = None,
+    premultiplied: bool = False,
+) -> tuple[Path, ...]:
     """Write the channels of `frame` (a `glphong.Frame` or a mapping of channel arrays) to
     the files given: `path` the colour PNG (RGBA where the frame has alpha; `premultiplied`
     as in `rgba_pixels`), `depth`, `normals`, `ids` as `save_depth`, `save_normals`, `save_ids`
@@ -444,13 +500,16 @@ def save_frame(frame: Mapping[str, np.ndarray], path: PathLike | None = None, *,
     jobs = []
     if path is not None:
         from .io import save_png
+
         _need(frame, "color", "path")
-        jobs.append(partial(save_png, frame["color"], path, alpha=frame.get("alpha"),
-                            premultiplied=premultiplied))
+        jobs.append(
+            partial(save_png, frame["color"], path, alpha=frame.get("alpha"), premultiplied=premultiplied)
+        )
     for target, channel, suffixes, writer, arg in (
-            (depth, "depth", DEPTH_SUFFIXES, save_depth, "depth"),
-            (normals, "normal", NORMAL_SUFFIXES, save_normals, "normals"),
-            (ids, "object_id", ID_SUFFIXES, save_ids, "ids")):
+        (depth, "depth", DEPTH_SUFFIXES, save_depth, "depth"),
+        (normals, "normal", NORMAL_SUFFIXES, save_normals, "normals"),
+        (ids, "object_id", ID_SUFFIXES, save_ids, "ids"),
+    ):
         if target is not None:
             _need(frame, channel, arg)
             if check_suffix(target, suffixes, arg) == ".exr":
@@ -461,5 +520,7 @@ def save_frame(frame: Mapping[str, np.ndarray], path: PathLike | None = None, *,
 
 def _need(frame: Mapping[str, np.ndarray], channel: str, arg: str) -> None:
     if channel not in frame:
-        raise InvalidValueError(f"{arg}: the frame has no {channel!r} channel (it has "
-                                f"{', '.join(frame) or 'none'}); render with outputs=(..., {channel!r})")
+        raise InvalidValueError(
+            f"{arg}: the frame has no {channel!r} channel (it has "
+            f"{', '.join(frame) or 'none'}); render with outputs=(..., {channel!r})"
+        )

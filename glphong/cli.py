@@ -12,16 +12,29 @@ import re
 import sys
 import time
 import warnings
+from collections.abc import Sequence
 from dataclasses import replace
-from typing import TYPE_CHECKING, Optional, Sequence, cast
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from . import __version__
 from .errors import GlphongError
-from .options import (BACKEND_CHOICES, add_scene_options, apply_overrides, crease_arg,  # noqa: F401
-                      input_scene, light_arg, output_arg, positive_arg, quality_arg, scene_from_args,
-                      size_arg, sun_arg, vec3_arg)
+from .options import (  # noqa: F401
+    BACKEND_CHOICES,
+    add_scene_options,
+    apply_overrides,
+    crease_arg,
+    input_scene,
+    light_arg,
+    output_arg,
+    positive_arg,
+    quality_arg,
+    scene_from_args,
+    size_arg,
+    sun_arg,
+    vec3_arg,
+)
 
 if TYPE_CHECKING:
     from .frames import Frame
@@ -31,14 +44,25 @@ if TYPE_CHECKING:
 def add_output_options(p: argparse.ArgumentParser) -> None:
     """The flags of the channels beyond colour (docs/conventions.md section 11)."""
     g = p.add_argument_group("channels beyond colour (rendered in the same pass)")
-    g.add_argument("--transparent", action="store_true",
-                   help="transparent background: an RGBA PNG, alpha 0 where nothing is drawn")
-    g.add_argument("--depth", metavar="FILE", help="write the depth map: .npy (float32 world units, "
-                   "inf where nothing), .png (16-bit, scale in the file), or .exr")
-    g.add_argument("--normals", metavar="FILE", help="write the world normals: .png ((n + 1) / 2, "
-                   "black where nothing) or .npy")
-    g.add_argument("--ids", metavar="FILE", help="write the object ids: .png (indexed, id + 1, 0 "
-                   "where nothing) or .npy")
+    g.add_argument(
+        "--transparent",
+        action="store_true",
+        help="transparent background: an RGBA PNG, alpha 0 where nothing is drawn",
+    )
+    g.add_argument(
+        "--depth",
+        metavar="FILE",
+        help="write the depth map: .npy (float32 world units, "
+        "inf where nothing), .png (16-bit, scale in the file), or .exr",
+    )
+    g.add_argument(
+        "--normals",
+        metavar="FILE",
+        help="write the world normals: .png ((n + 1) / 2, black where nothing) or .npy",
+    )
+    g.add_argument(
+        "--ids", metavar="FILE", help="write the object ids: .png (indexed, id + 1, 0 where nothing) or .npy"
+    )
 
 
 def output_channels(scene: Scene, args) -> tuple[Scene, tuple[str, ...] | None]:
@@ -48,19 +72,25 @@ def output_channels(scene: Scene, args) -> tuple[Scene, tuple[str, ...] | None]:
 
     if args.transparent:
         if args.background is not None:
-            raise GlphongError("--background: expected no background colour with --transparent "
-                               "(the background is left transparent), got one")
+            raise GlphongError(
+                "--background: expected no background colour with --transparent "
+                "(the background is left transparent), got one"
+            )
         scene = replace(scene, background=np.zeros(3), background_alpha=0.0)
     names = ["color"] + (["alpha"] if scene.transparent else [])
     if scene.transparent:
         from .io import image_format
 
         if image_format(args.output) != "PNG":
-            raise GlphongError(f"-o: a transparent picture is written as an RGBA PNG, got "
-                               f"{str(args.output)!r} (JPEG keeps no alpha; use .png)")
-    for flag, channel, suffixes in (("depth", "depth", DEPTH_SUFFIXES),
-                                    ("normals", "normal", NORMAL_SUFFIXES),
-                                    ("ids", "object_id", ID_SUFFIXES)):
+            raise GlphongError(
+                f"-o: a transparent picture is written as an RGBA PNG, got "
+                f"{str(args.output)!r} (JPEG keeps no alpha; use .png)"
+            )
+    for flag, channel, suffixes in (
+        ("depth", "depth", DEPTH_SUFFIXES),
+        ("normals", "normal", NORMAL_SUFFIXES),
+        ("ids", "object_id", ID_SUFFIXES),
+    ):
         if getattr(args, flag) is not None:
             check_suffix(getattr(args, flag), suffixes, f"--{flag}")
             names.append(channel)
@@ -68,6 +98,7 @@ def output_channels(scene: Scene, args) -> tuple[Scene, tuple[str, ...] | None]:
 
 
 # -- commands ---------------------------------------------------------------------------------------
+
 
 def cmd_render(args) -> int:
     from .io import image_format, save_image
@@ -92,14 +123,20 @@ def cmd_render(args) -> int:
         save_image(image, args.output, quality=args.quality)
     else:
         from .channels import save_frame
+
         frame = cast("Frame", result)
         image = frame.color
         with_alpha = "alpha" in frame
         # Every file name is checked before the first is written; a colour picture without
         # alpha goes through save_image like any other (its suffix picks the format).
-        written = save_frame(frame, args.output if with_alpha else None, depth=args.depth,
-                             normals=args.normals, ids=args.ids,
-                             premultiplied=not scene.background.any())  # over black: premultiplied
+        written = save_frame(
+            frame,
+            args.output if with_alpha else None,
+            depth=args.depth,
+            normals=args.normals,
+            ids=args.ids,
+            premultiplied=not scene.background.any(),
+        )  # over black: premultiplied
         if not with_alpha:
             save_image(image, args.output, quality=args.quality)
             written = (args.output, *written)
@@ -112,11 +149,17 @@ def mirror_in_place(image: np.ndarray, rows: int = 256) -> None:
     """Flip `image` ((H, W) or (H, W, C)) left to right in place, `rows` rows at a time (no
     copy of the whole frame)."""
     for r in range(0, image.shape[0], rows):
-        image[r:r + rows] = image[r:r + rows, ::-1].copy()
+        image[r : r + rows] = image[r : r + rows, ::-1].copy()
 
 
-def checked_render(renderer, scene, shading: str, allow_empty: bool = False,
-                   outputs: Optional[Sequence[str]] = None, dtype=np.float32):
+def checked_render(
+    renderer,
+    scene,
+    shading: str,
+    allow_empty: bool = False,
+    outputs: Sequence[str] | None = None,
+    dtype=np.float32,
+):
     """`renderer.render` (a colour array, float32 or uint8 by `dtype`, or a Frame of
     `outputs`), but a frame that shows nothing is an error unless `allow_empty`."""
     from .errors import EmptyImageWarning
@@ -148,12 +191,15 @@ def cmd_info(args) -> int:
         try:
             with Renderer(name) as r:
                 info = r.info
-            print(f"{name}: {info['renderer']} | OpenGL {info['version']} | "
-                  f"vendor {info['vendor']} | max size {info['max_renderbuffer_size']} | "
-                  f"max samples {info['max_samples']}")
+            print(
+                f"{name}: {info['renderer']} | OpenGL {info['version']} | "
+                f"vendor {info['vendor']} | max size {info['max_renderbuffer_size']} | "
+                f"max samples {info['max_samples']}"
+            )
         except BackendUnavailable as exc:
             print(f"{name}: unavailable: {exc}")
     import numpy
+
     print(f"cpu: NumPy {numpy.__version__} oracle (always available)")
     return 0
 
@@ -171,37 +217,66 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="glphong", description="Offscreen Phong/Gouraud rendering "
-                           "of triangle meshes (GLSL on EGL/OSMesa, NumPy oracle).")
+    parser = OneLineParser(
+        prog="glphong",
+        description="Offscreen Phong/Gouraud rendering "
+        "of triangle meshes (GLSL on EGL/OSMesa, NumPy oracle).",
+    )
     parser.add_argument("--debug", action="store_true", help="show tracebacks (anywhere on the line)")
     parser.add_argument("--version", action="version", version=f"glphong {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
 
-    p = sub.add_parser("render", help="render a mesh or scene to an image file",
-                       description="Render a mesh or scene to PNG, JPEG or WebP. Pictures follow the "
-                       "main API's camera (OpenGL's look-at: world points to the camera's right are "
-                       "on the picture's right). The course's own framing is the mirror image: the "
-                       "course scene h3.npy's dog faces left here and right in `glphong demo "
-                       "h3.npy`, which frames course files as the course does; --course-framing "
-                       "gives the course's picture here too.")
-    p.add_argument("input", nargs="?", help="mesh (OBJ, PLY, STL, OFF, GLB), course .npy or scene "
-                   ".toml; the built-in model when omitted")
-    p.add_argument("-o", "--output", required=True, type=output_arg, metavar="FILE",
-                   help="image to write: .png, .jpg / .jpeg or .webp")
-    p.add_argument("--quality", type=quality_arg, metavar="1-100",
-                   help="JPEG and WebP quality (default 75)")
-    p.add_argument("--shading", metavar="MODE", help="phong, gouraud, flat, or a mode of your own in "
-                   "--shaders DIR (default: phong, or the scene file's)")
+    p = sub.add_parser(
+        "render",
+        help="render a mesh or scene to an image file",
+        description="Render a mesh or scene to PNG, JPEG or WebP. Pictures follow the "
+        "main API's camera (OpenGL's look-at: world points to the camera's right are "
+        "on the picture's right). The course's own framing is the mirror image: the "
+        "course scene h3.npy's dog faces left here and right in `glphong demo "
+        "h3.npy`, which frames course files as the course does; --course-framing "
+        "gives the course's picture here too.",
+    )
+    p.add_argument(
+        "input",
+        nargs="?",
+        help="mesh (OBJ, PLY, STL, OFF, GLB), course .npy or scene .toml; the built-in model when omitted",
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        type=output_arg,
+        metavar="FILE",
+        help="image to write: .png, .jpg / .jpeg or .webp",
+    )
+    p.add_argument("--quality", type=quality_arg, metavar="1-100", help="JPEG and WebP quality (default 75)")
+    p.add_argument(
+        "--shading",
+        metavar="MODE",
+        help="phong, gouraud, flat, or a mode of your own in "
+        "--shaders DIR (default: phong, or the scene file's)",
+    )
     p.add_argument("--backend", choices=BACKEND_CHOICES, default="auto")
     p.add_argument("--shaders", metavar="DIR", help="a folder of your own GLSL programs")
-    p.add_argument("--samples", type=int, default=1, metavar="N",
-                   help="multisample anti-aliasing, e.g. 4 (default 1: off); the CPU backend "
-                   "reproduces the GPU's 4x sample points")
-    p.add_argument("--course-framing", action="store_true", help="mirror left-right as the course's "
-                   "framing does (glphong.course, glphong demo of a .npy)")
-    p.add_argument("--allow-empty", action="store_true", help="write the image even when nothing "
-                   "was drawn (every pixel the background)")
+    p.add_argument(
+        "--samples",
+        type=int,
+        default=1,
+        metavar="N",
+        help="multisample anti-aliasing, e.g. 4 (default 1: off); the CPU backend "
+        "reproduces the GPU's 4x sample points",
+    )
+    p.add_argument(
+        "--course-framing",
+        action="store_true",
+        help="mirror left-right as the course's framing does (glphong.course, glphong demo of a .npy)",
+    )
+    p.add_argument(
+        "--allow-empty",
+        action="store_true",
+        help="write the image even when nothing was drawn (every pixel the background)",
+    )
     add_scene_options(p)
     add_output_options(p)
     p.set_defaults(func=cmd_render)
@@ -219,7 +294,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     end = argv.index("--") if "--" in argv else len(argv)

@@ -7,7 +7,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Optional
 
 import numpy as np
 
@@ -22,8 +21,9 @@ def heat_colors(t: np.ndarray) -> np.ndarray:
     """The heat map's colours for `t` (any shape; 0 black, through red and yellow, to white
     at 1 and above): shape ``t.shape + (3,)``, float32."""
     t = np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0)
-    return np.stack([np.clip(3 * t, 0, 1), np.clip(3 * t - 1, 0, 1), np.clip(3 * t - 2, 0, 1)],
-                    -1).astype(np.float32)
+    return np.stack([np.clip(3 * t, 0, 1), np.clip(3 * t - 1, 0, 1), np.clip(3 * t - 2, 0, 1)], -1).astype(
+        np.float32
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -37,8 +37,8 @@ class Diff:
     """
 
     pixel_error: np.ndarray
-    mask: Optional[np.ndarray] = None
-    channel_error: Optional[np.ndarray] = field(default=None, repr=False)
+    mask: np.ndarray | None = None
+    channel_error: np.ndarray | None = field(default=None, repr=False)
 
     def _values(self) -> np.ndarray:
         return self.pixel_error if self.mask is None else self.pixel_error[self.mask]
@@ -59,7 +59,7 @@ class Diff:
     def psnr(self) -> float:
         """Peak signal-to-noise ratio in dB for peak 1.0; inf for identical images."""
         v = self._channel_errors()
-        mse = float(np.mean(v ** 2)) if v.size else 0.0
+        mse = float(np.mean(v**2)) if v.size else 0.0
         return math.inf if mse == 0 else 10.0 * math.log10(1.0 / mse)
 
     def frac_over(self, tol: float = 2 / 255) -> float:
@@ -76,7 +76,7 @@ class Diff:
         top = float(np.quantile(v, quantile)) if v.size else 0.0
         return max(top, 4 / 255)
 
-    def heatmap(self, scale: Optional[float] = None) -> np.ndarray:
+    def heatmap(self, scale: float | None = None) -> np.ndarray:
         """(H, W, 3) float32 image: black where equal, through red and yellow to white at
         `scale` and beyond (default: `heat_scale`, a robust top); `heat_colors` is the map."""
         top = scale if scale is not None else self.heat_scale()
@@ -86,15 +86,17 @@ class Diff:
         return out
 
     def summary(self, tol: float = 2 / 255) -> str:
-        return (f"max_abs={self.max_abs:.4f} ({self.max_abs * 255:.1f}/255)  mean_abs={self.mean_abs:.5f}  "
-                f"psnr={self.psnr:.2f} dB  over {tol * 255:.0f}/255: {100 * self.frac_over(tol):.3f}%")
+        return (
+            f"max_abs={self.max_abs:.4f} ({self.max_abs * 255:.1f}/255)  mean_abs={self.mean_abs:.5f}  "
+            f"psnr={self.psnr:.2f} dB  over {tol * 255:.0f}/255: {100 * self.frac_over(tol):.3f}%"
+        )
 
     def _channel_errors(self) -> np.ndarray:
         errors = self.pixel_error if self.channel_error is None else self.channel_error
         return errors if self.mask is None else errors[self.mask]
 
 
-def compare(a: np.ndarray, b: np.ndarray, mask: Optional[np.ndarray] = None) -> Diff:
+def compare(a: np.ndarray, b: np.ndarray, mask: np.ndarray | None = None) -> Diff:
     """Compare two images of the same shape (H, W, 3), values in [0, 1] (uint8 is read as
     0..255). `mask`: optional (H, W) bool selecting the pixels to measure."""
     a = _image("a", a)
@@ -109,15 +111,14 @@ def compare(a: np.ndarray, b: np.ndarray, mask: Optional[np.ndarray] = None) -> 
     return Diff(channels.max(axis=2), mask, channels)
 
 
-def side_by_side(a: np.ndarray, b: np.ndarray, diff: Optional[Diff] = None) -> np.ndarray:
+def side_by_side(a: np.ndarray, b: np.ndarray, diff: Diff | None = None) -> np.ndarray:
     """One (H, 3 W, 3) float32 picture: `a` | `b` | the heat map of their difference (the
     comparison picture of CONVENTIONS 6: GPU | CPU | heat map)."""
     a = _image("a", a)
     b = _image("b", b)
     if diff is None:
         diff = compare(a, b)
-    return np.concatenate([np.clip(a, 0, 1), np.clip(b, 0, 1), diff.heatmap()],
-                          axis=1).astype(np.float32)
+    return np.concatenate([np.clip(a, 0, 1), np.clip(b, 0, 1), diff.heatmap()], axis=1).astype(np.float32)
 
 
 def _image(name: str, img) -> np.ndarray:
@@ -156,11 +157,15 @@ class ChannelAgreement:
         if self.channel == "object_id":
             return f"equal on {100 * self.share:.3f}% {where}"
         if self.channel == "alpha":
-            return (f"equal (within {self.tol * 255:g}/255) on {100 * self.share:.3f}% {where}, "
-                    f"max {self.worst:.3g}")
+            return (
+                f"equal (within {self.tol * 255:g}/255) on {100 * self.share:.3f}% {where}, "
+                f"max {self.worst:.3g}"
+            )
         rel = " relative" if self.channel == "depth" else ""
-        return (f"within {self.tol:g}{rel} on {100 * self.share:.3f}% {where} ({self.pixels}), "
-                f"max {self.worst:.3g}")
+        return (
+            f"within {self.tol:g}{rel} on {100 * self.share:.3f}% {where} ({self.pixels}), "
+            f"max {self.worst:.3g}"
+        )
 
 
 def compare_channels(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray]) -> dict[str, ChannelAgreement]:

@@ -21,8 +21,8 @@ against these functions; this module gives them, done right (CONVENTIONS 1):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence, Tuple
 
 import numpy as np
 
@@ -34,15 +34,26 @@ from .lighting import phong_lighting
 from .normals import vertex_normals
 from .scene import Camera, Material, Scene
 
-__all__ = ["PhongMaterial", "PointLight", "light", "calculate_normals", "shade_gouraud",
-           "shade_phong", "render_object", "project", "course_camera", "course_scene",
-           "render_course_framed"]
+__all__ = [
+    "PhongMaterial",
+    "PointLight",
+    "light",
+    "calculate_normals",
+    "shade_gouraud",
+    "shade_phong",
+    "render_object",
+    "project",
+    "course_camera",
+    "course_scene",
+    "render_course_framed",
+]
 
 #: The course's shader names (and the main API's third mode, beyond the seed).
 SHADERS = ("gouraud", "phong", "flat")
 
 
 # -- materials and lights ---------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class PhongMaterial:
@@ -87,14 +98,15 @@ def _material(mat) -> PhongMaterial:
     return mat
 
 
-def _lights(lights) -> Tuple[_scene.PointLight, ...]:
+def _lights(lights) -> tuple[_scene.PointLight, ...]:
     """Course lights (a `PointLight` or a sequence of them) as main-API lights; a
     `glphong.PointLight` is taken as it is."""
     if isinstance(lights, (PointLight, _scene.PointLight)):
         lights = [lights]
     if isinstance(lights, (str, bytes, np.ndarray)) or not hasattr(lights, "__iter__"):
-        raise InvalidTypeError(f"lights: expected a list of glphong.course.PointLight, got "
-                               f"{describe(lights)}")
+        raise InvalidTypeError(
+            f"lights: expected a list of glphong.course.PointLight, got {describe(lights)}"
+        )
     out = []
     for i, item in enumerate(lights):
         if isinstance(item, PointLight):
@@ -102,15 +114,14 @@ def _lights(lights) -> Tuple[_scene.PointLight, ...]:
         elif isinstance(item, _scene.PointLight):
             out.append(item)
         else:
-            raise InvalidTypeError(f"lights[{i}]: expected a glphong.course.PointLight, got "
-                                   f"{describe(item)}")
+            raise InvalidTypeError(f"lights[{i}]: expected a glphong.course.PointLight, got {describe(item)}")
     return tuple(out)
 
 
 # -- lighting at a point, normals ------------------------------------------------------------
 
-def light(point, normal, vcolor, cam_pos, mat: PhongMaterial, lights,
-          light_amb) -> np.ndarray:
+
+def light(point, normal, vcolor, cam_pos, mat: PhongMaterial, lights, light_amb) -> np.ndarray:
     """The lit colour at one point, (3,) float64 in [0, 1] (the formula of CONVENTIONS 1).
 
     point: (3,) world position lit; normal: (3,) surface normal (normalised here; a zero
@@ -125,8 +136,18 @@ def light(point, normal, vcolor, cam_pos, mat: PhongMaterial, lights,
     mat = _material(mat)
     main_lights = _lights(lights)
     light_amb = _v.vec3("light_amb", light_amb, nonnegative=True)
-    return phong_lighting(point[None], normal[None], vcolor[None], cam_pos, main_lights,
-                          mat.ka, mat.kd, mat.ks, mat.n, light_amb)[0]
+    return phong_lighting(
+        point[None],
+        normal[None],
+        vcolor[None],
+        cam_pos,
+        main_lights,
+        mat.ka,
+        mat.kd,
+        mat.ks,
+        mat.n,
+        light_amb,
+    )[0]
 
 
 def _course_verts(name: str, verts) -> np.ndarray:
@@ -137,8 +158,9 @@ def _course_faces(name: str, faces, n_vertices: int) -> np.ndarray:
     """3 x Nt vertex indices, checked; returned as Nt x 3 int64."""
     arr = _v.numeric(name, faces, "integer vertex indices of shape (3, Nt)")
     if arr.ndim != 2 or arr.shape[0] != 3:
-        raise InvalidValueError(f"{name}: expected shape (3, Nt), a triangle a column, got shape "
-                                f"{tuple(arr.shape)}")
+        raise InvalidValueError(
+            f"{name}: expected shape (3, Nt), a triangle a column, got shape {tuple(arr.shape)}"
+        )
     return _scene._faces(name, arr.T, n_vertices)
 
 
@@ -155,8 +177,15 @@ def calculate_normals(verts, faces) -> np.ndarray:
 
 #: The main API's camera arguments and the course's arguments they come from, so that the
 #: camera's errors name the course's arguments.
-COURSE_CAMERA_ARGS = {"target": "lookat", "width": "N", "height": "M", "sensor_width": "W",
-                      "sensor_height": "H", "fov_y": "focal, H", "fov_x": "focal, W"}
+COURSE_CAMERA_ARGS = {
+    "target": "lookat",
+    "width": "N",
+    "height": "M",
+    "sensor_width": "W",
+    "sensor_height": "H",
+    "fov_y": "focal, H",
+    "fov_x": "focal, W",
+}
 
 
 def course_camera(focal, eye, lookat, up, M, N, H, W) -> Camera:
@@ -170,27 +199,62 @@ def course_camera(focal, eye, lookat, up, M, N, H, W) -> Camera:
 
 #: The course dict's keys (CONVENTIONS 7) and the `render_object` arguments that fill them,
 #: so that `course_scene`'s errors name the arguments.
-COURSE_KEY_ARGS = {"cam_eye": "eye", "cam_lookat": "lookat", "cam_up": "up",
-                   "vertex_colors": "vert_colors", "face_indices": "faces", "Ia": "light_amb",
-                   "light_positions": "lights", "light_intensities": "lights"}
+COURSE_KEY_ARGS = {
+    "cam_eye": "eye",
+    "cam_lookat": "lookat",
+    "cam_up": "up",
+    "vertex_colors": "vert_colors",
+    "face_indices": "faces",
+    "Ia": "light_amb",
+    "light_positions": "lights",
+    "light_intensities": "lights",
+}
 
 
-def course_scene(focal, eye, lookat, up, bg_color, M, N, H, W, verts, vert_colors, faces,
-                 mat: PhongMaterial, lights, light_amb) -> Scene:
+def course_scene(
+    focal,
+    eye,
+    lookat,
+    up,
+    bg_color,
+    M,
+    N,
+    H,
+    W,
+    verts,
+    vert_colors,
+    faces,
+    mat: PhongMaterial,
+    lights,
+    light_amb,
+) -> Scene:
     """The main API's `Scene` for `render_object`'s arguments (same names and layouts):
     `glphong.io.course_scene` of them as a course dict (CONVENTIONS 7), so both read colours
     alike (uint8 as 0..255) and errors name the arguments. Beyond the dict: M and N must be
     integers, and light_amb and bg_color may be one number (grey)."""
     mat = _material(mat)
     lights = _lights(lights)
-    data = {"verts": _course_verts("verts", verts), "vertex_colors": vert_colors,
-            "face_indices": faces, "cam_eye": eye, "cam_lookat": lookat, "cam_up": up,
-            "focal": focal, "W": W, "H": H, "M": _v.integer("M", M, low=1),
-            "N": _v.integer("N", N, low=1), "ka": mat.ka, "kd": mat.kd, "ks": mat.ks, "n": mat.n,
-            "light_positions": np.reshape([l.position for l in lights], (-1, 3)),
-            "light_intensities": np.reshape([l.intensity for l in lights], (-1, 3)),
-            "Ia": _v.vec3("light_amb", light_amb, nonnegative=True),
-            "bg_color": _v.vec3("bg_color", bg_color, unit_range=True)}
+    data = {
+        "verts": _course_verts("verts", verts),
+        "vertex_colors": vert_colors,
+        "face_indices": faces,
+        "cam_eye": eye,
+        "cam_lookat": lookat,
+        "cam_up": up,
+        "focal": focal,
+        "W": W,
+        "H": H,
+        "M": _v.integer("M", M, low=1),
+        "N": _v.integer("N", N, low=1),
+        "ka": mat.ka,
+        "kd": mat.kd,
+        "ks": mat.ks,
+        "n": mat.n,
+        "light_positions": np.reshape([l.position for l in lights], (-1, 3)),
+        "light_intensities": np.reshape([l.intensity for l in lights], (-1, 3)),
+        "Ia": _v.vec3("light_amb", light_amb, nonnegative=True),
+        "bg_color": _v.vec3("bg_color", bg_color, unit_range=True),
+    }
     with _v.renamed(COURSE_KEY_ARGS):
         return _io.course_scene(data)
 
@@ -204,9 +268,26 @@ def render_course_framed(scene: Scene, shading: str = "phong", backend: str = "a
     return np.ascontiguousarray(render(scene, shading, backend)[:, ::-1])
 
 
-def render_object(shader: str, focal, eye, lookat, up, bg_color, M, N, H, W, verts,
-                  vert_colors, faces, mat: PhongMaterial, lights, light_amb, *,
-                  backend: str = "auto") -> np.ndarray:
+def render_object(
+    shader: str,
+    focal,
+    eye,
+    lookat,
+    up,
+    bg_color,
+    M,
+    N,
+    H,
+    W,
+    verts,
+    vert_colors,
+    faces,
+    mat: PhongMaterial,
+    lights,
+    light_amb,
+    *,
+    backend: str = "auto",
+) -> np.ndarray:
     """Render an object with the course's camera and framing: M x N x 3 float32 in [0, 1],
     row 0 the top of the picture, mirrored left-right against the main API (CONVENTIONS 4).
 
@@ -219,12 +300,13 @@ def render_object(shader: str, focal, eye, lookat, up, bg_color, M, N, H, W, ver
     oracle). Visibility by depth buffer; triangles crossing the border are clipped.
     """
     _v.choice("shader", shader, SHADERS)
-    scene = course_scene(focal, eye, lookat, up, bg_color, M, N, H, W, verts, vert_colors,
-                         faces, mat, lights, light_amb)
+    scene = course_scene(
+        focal, eye, lookat, up, bg_color, M, N, H, W, verts, vert_colors, faces, mat, lights, light_amb
+    )
     return render_course_framed(scene, shader, backend)
 
 
-def project(verts, focal, eye, lookat, up, M, N, H, W) -> Tuple[np.ndarray, np.ndarray]:
+def project(verts, focal, eye, lookat, up, M, N, H, W) -> tuple[np.ndarray, np.ndarray]:
     """The course camera's projection: (vertsp, depth).
 
     vertsp: 2 x Nv pixel positions, row 0 the column coordinate x (to the right) and row 1
@@ -252,15 +334,19 @@ def project(verts, focal, eye, lookat, up, M, N, H, W) -> Tuple[np.ndarray, np.n
 
 # -- one triangle into an image (the course's shade_* functions, on the oracle's stages) ------
 
-def _triangle_inputs(vertsp, vertsn, vertsc, bcoords, cam_pos, mat, lights, light_amb, X,
-                     vertsw, depths):
+
+def _triangle_inputs(vertsp, vertsn, vertsc, bcoords, cam_pos, mat, lights, light_amb, X, vertsw, depths):
     p = _v.as_array("vertsp", vertsp, (2, 3))
     n = _v.as_array("vertsn", vertsn, (3, 3))
     c = _scene._colors("vertsc", _v.as_array("vertsc", vertsc, (3, 3)).T, 3)  # a corner a row
-    if not (isinstance(X, np.ndarray) and X.ndim == 3 and X.shape[2] == 3
-            and np.issubdtype(X.dtype, np.floating) and X.flags.writeable):
-        raise InvalidTypeError(f"X: expected a writable float image of shape (M, N, 3), got "
-                               f"{describe(X)}")
+    if not (
+        isinstance(X, np.ndarray)
+        and X.ndim == 3
+        and X.shape[2] == 3
+        and np.issubdtype(X.dtype, np.floating)
+        and X.flags.writeable
+    ):
+        raise InvalidTypeError(f"X: expected a writable float image of shape (M, N, 3), got {describe(X)}")
     if vertsw is not None:
         points = _v.as_array("vertsw", vertsw, (3, 3)).T
     else:
@@ -269,13 +355,20 @@ def _triangle_inputs(vertsp, vertsn, vertsc, bcoords, cam_pos, mat, lights, ligh
     if depths is not None:
         d = _v.as_array("depths", depths, (3,))
         if np.any(d <= 0):
-            raise InvalidValueError(f"depths: expected positive depths (in front of the camera), "
-                                    f"got {d.tolist()}")
+            raise InvalidValueError(
+                f"depths: expected positive depths (in front of the camera), got {d.tolist()}"
+            )
         inv_w = (1.0 / d)[None, :]
     mat = _material(mat)
-    shade = dict(eye=_v.vec3("cam_pos", cam_pos), lights=_lights(lights), ka=mat.ka, kd=mat.kd,
-                 ks=mat.ks, shininess=mat.n,
-                 ambient=_v.vec3("light_amb", light_amb, nonnegative=True))
+    shade = dict(
+        eye=_v.vec3("cam_pos", cam_pos),
+        lights=_lights(lights),
+        ka=mat.ka,
+        kd=mat.kd,
+        ks=mat.ks,
+        shininess=mat.n,
+        ambient=_v.vec3("light_amb", light_amb, nonnegative=True),
+    )
     screen = np.concatenate([p.T, np.zeros((3, 1))], axis=1)[None]  # one triangle, depth unused
     return screen, inv_w, points, n.T, c, shade
 
@@ -286,8 +379,20 @@ def _fragments(X, screen, inv_w):
     return rasterize(screen, X.shape[1], X.shape[0], inv_w)
 
 
-def shade_gouraud(vertsp, vertsn, vertsc, bcoords, cam_pos, mat: PhongMaterial, lights,
-                  light_amb, X: np.ndarray, *, vertsw=None, depths=None) -> np.ndarray:
+def shade_gouraud(
+    vertsp,
+    vertsn,
+    vertsc,
+    bcoords,
+    cam_pos,
+    mat: PhongMaterial,
+    lights,
+    light_amb,
+    X: np.ndarray,
+    *,
+    vertsw=None,
+    depths=None,
+) -> np.ndarray:
     """Shade one triangle into image `X` with Gouraud shading: light each vertex, then
     interpolate the lit colours over the triangle's pixels. Returns `X`, updated in place
     (the course's loop ``X = shade_gouraud(..., X)`` works; pass ``X.copy()`` to keep X).
@@ -307,15 +412,28 @@ def shade_gouraud(vertsp, vertsn, vertsc, bcoords, cam_pos, mat: PhongMaterial, 
     renderers; no depth test within the call (one triangle).
     """
     screen, inv_w, points, normals, colors, shade = _triangle_inputs(
-        vertsp, vertsn, vertsc, bcoords, cam_pos, mat, lights, light_amb, X, vertsw, depths)
+        vertsp, vertsn, vertsc, bcoords, cam_pos, mat, lights, light_amb, X, vertsw, depths
+    )
     lit = phong_lighting(points, normals, colors, **shade)  # (3 corners, RGB)
     for frags in _fragments(X, screen, inv_w):
         X[frags.rows, frags.cols] = frags.bary @ lit
     return X
 
 
-def shade_phong(vertsp, vertsn, vertsc, bcoords, cam_pos, mat: PhongMaterial, lights,
-                light_amb, X: np.ndarray, *, vertsw=None, depths=None) -> np.ndarray:
+def shade_phong(
+    vertsp,
+    vertsn,
+    vertsc,
+    bcoords,
+    cam_pos,
+    mat: PhongMaterial,
+    lights,
+    light_amb,
+    X: np.ndarray,
+    *,
+    vertsw=None,
+    depths=None,
+) -> np.ndarray:
     """Shade one triangle into image `X` with Phong shading: interpolate the normal, the
     colour and the world position to each pixel, renormalise the normal, and light the pixel
     there. Returns `X`, updated in place (as `shade_gouraud`; the arguments are the same).
@@ -327,7 +445,8 @@ def shade_phong(vertsp, vertsn, vertsc, bcoords, cam_pos, mat: PhongMaterial, li
     perspective-correct interpolation (see `shade_gouraud`).
     """
     screen, inv_w, points, normals, colors, shade = _triangle_inputs(
-        vertsp, vertsn, vertsc, bcoords, cam_pos, mat, lights, light_amb, X, vertsw, depths)
+        vertsp, vertsn, vertsc, bcoords, cam_pos, mat, lights, light_amb, X, vertsw, depths
+    )
     for frags in _fragments(X, screen, inv_w):
         b = frags.bary
         X[frags.rows, frags.cols] = phong_lighting(b @ points, b @ normals, b @ colors, **shade)

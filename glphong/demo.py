@@ -14,7 +14,6 @@ import os
 import time
 from dataclasses import replace
 from pathlib import Path
-from typing import Dict, List, Optional, Tuple, Union
 
 import numpy as np
 
@@ -23,14 +22,18 @@ from .scene import Material, Scene
 
 SHADERS = ("gouraud", "phong")
 TERMS = ("ambient", "diffuse", "specular", "all")
-TERM_LABELS = {"ambient": "ambient only", "diffuse": "diffuse only", "specular": "specular only",
-               "all": "all three"}
+TERM_LABELS = {
+    "ambient": "ambient only",
+    "diffuse": "diffuse only",
+    "specular": "specular only",
+    "all": "all three",
+}
 SHEET_NAME = "contact_sheet.png"
 #: Contact-sheet layout in pixels: the gap between tiles, the height of the label strip above
 #: the tiles (and of the title strip, when there is a title), the width of the row labels.
 SHEET_PAD, SHEET_LABEL_H, SHEET_ROW_LABEL_W = 8, 24, 84
 
-Images = Dict[Tuple[str, str], np.ndarray]
+Images = dict[tuple[str, str], np.ndarray]
 
 
 def term_material(material: Material, term: str) -> Material:
@@ -58,8 +61,9 @@ def demo_images(scene: Scene, *, course_framing: bool = False, backend: str = "a
     for shader in SHADERS:
         for term in TERMS:
             lit = replace(scene, material=term_material(scene.material, term))
-            images[shader, term] = (render_course_framed(lit, shader, backend) if course_framing
-                                    else render(lit, shader, backend))
+            images[shader, term] = (
+                render_course_framed(lit, shader, backend) if course_framing else render(lit, shader, backend)
+            )
     return images
 
 
@@ -72,7 +76,7 @@ def _font(size: int):
         return ImageFont.load_default()
 
 
-def contact_sheet(images: Images, *, tile: int = 320, title: Optional[str] = None) -> np.ndarray:
+def contact_sheet(images: Images, *, tile: int = 320, title: str | None = None) -> np.ndarray:
     """The demo images on one labelled sheet, (h, w, 3) uint8: a row a shader, a column a
     term, each image scaled to at most `tile` pixels on its longer side."""
     from PIL import Image, ImageDraw
@@ -85,8 +89,11 @@ def contact_sheet(images: Images, *, tile: int = 320, title: Optional[str] = Non
     tw, th = max(1, round(w * scale)), max(1, round(h * scale))
     pad, label_h, row_label_w = SHEET_PAD, SHEET_LABEL_H, SHEET_ROW_LABEL_W
     title_h = label_h if title else 0
-    sheet = Image.new("RGB", (row_label_w + len(TERMS) * (tw + pad) + pad,
-                              title_h + label_h + len(SHADERS) * (th + pad) + pad), (255, 255, 255))
+    sheet = Image.new(
+        "RGB",
+        (row_label_w + len(TERMS) * (tw + pad) + pad, title_h + label_h + len(SHADERS) * (th + pad) + pad),
+        (255, 255, 255),
+    )
     draw = ImageDraw.Draw(sheet)
     font = _font(16)
     if title:
@@ -107,12 +114,10 @@ def contact_sheet(images: Images, *, tile: int = 320, title: Optional[str] = Non
     return np.asarray(sheet)
 
 
-def write_demo(images: Images, out_dir: Union[str, os.PathLike], *,
-               title: Optional[str] = None) -> List[Path]:
+def write_demo(images: Images, out_dir: str | os.PathLike, *, title: str | None = None) -> list[Path]:
     """Write the 8 images and the contact sheet into `out_dir` (created if missing), all or
     nothing: a failure leaves no file behind. The paths written, the sheet last."""
-    from .io import save_png
-    from .io import staged_folder
+    from .io import save_png, staged_folder
 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -140,8 +145,10 @@ def cmd_demo(args) -> int:
     elapsed = time.perf_counter() - start
     written = write_demo(images, args.output, title=title)
     h, w = scene.camera.height, scene.camera.width
-    print(f"{args.output}: {len(written) - 1} images {w}x{h} and {SHEET_NAME} "
-          f"(rendered in {elapsed * 1000:.0f} ms)")
+    print(
+        f"{args.output}: {len(written) - 1} images {w}x{h} and {SHEET_NAME} "
+        f"(rendered in {elapsed * 1000:.0f} ms)"
+    )
     return 0
 
 
@@ -160,19 +167,29 @@ def register(subparsers) -> None:
     """Add the ``demo`` sub-command to the ``glphong`` command line."""
     from .options import BACKEND_CHOICES, add_scene_options
 
-    p = subparsers.add_parser("demo", help="the course demo: Gouraud and Phong, each lighting "
-                              "term alone and all three (8 images + a contact sheet)",
-                              description="Render an object with Gouraud and with Phong shading, "
-                              "each with the ambient, diffuse and specular term alone and all three: "
-                              "8 PNG images and a labelled contact sheet. A course .npy scene is "
-                              "framed as the course frames it, the mirror image of `glphong render` "
-                              "(the course scene h3.npy's dog faces right here, left in `glphong "
-                              "render`, whose --course-framing matches this); other inputs as "
-                              "`glphong render` frames them.")
-    p.add_argument("input", nargs="?", help="mesh, course .npy or scene .toml; the built-in "
-                   "model when omitted")
-    p.add_argument("-o", "--output", required=True, type=folder_arg, metavar="DIR",
-                   help="folder to write into (made if missing)")
+    p = subparsers.add_parser(
+        "demo",
+        help="the course demo: Gouraud and Phong, each lighting "
+        "term alone and all three (8 images + a contact sheet)",
+        description="Render an object with Gouraud and with Phong shading, "
+        "each with the ambient, diffuse and specular term alone and all three: "
+        "8 PNG images and a labelled contact sheet. A course .npy scene is "
+        "framed as the course frames it, the mirror image of `glphong render` "
+        "(the course scene h3.npy's dog faces right here, left in `glphong "
+        "render`, whose --course-framing matches this); other inputs as "
+        "`glphong render` frames them.",
+    )
+    p.add_argument(
+        "input", nargs="?", help="mesh, course .npy or scene .toml; the built-in model when omitted"
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        type=folder_arg,
+        metavar="DIR",
+        help="folder to write into (made if missing)",
+    )
     p.add_argument("--backend", choices=BACKEND_CHOICES, default="auto")
     add_scene_options(p)
     p.set_defaults(func=cmd_demo)

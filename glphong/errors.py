@@ -32,8 +32,7 @@ class SceneFileNotFoundError(GlphongError, FileNotFoundError):
 class ShaderError(GlphongError):
     """A GLSL program failed to compile or link; the message names the file and line."""
 
-    def __init__(self, message: str, *, file: str | None = None, line: int | None = None,
-                 log: str = ""):
+    def __init__(self, message: str, *, file: str | None = None, line: int | None = None, log: str = ""):
         super().__init__(message)
         self.file = file
         self.line = line
@@ -53,8 +52,10 @@ def out_of_memory(action: str, width: int, height: int, dtype_name: str, itemsiz
     """The error for a `width` x `height` RGB image of `itemsize`-byte values that memory
     could not hold while doing `action` ("render", "encode the image as PNG", ...)."""
     gb = width * height * 3 * itemsize / 1e9
-    return OutOfMemoryError(f"not enough memory to {action} at {width}x{height} ({gb:.2f} GB for the "
-                            f"{dtype_name} RGB pixels alone); ask for a smaller size or free memory")
+    return OutOfMemoryError(
+        f"not enough memory to {action} at {width}x{height} ({gb:.2f} GB for the "
+        f"{dtype_name} RGB pixels alone); ask for a smaller size or free memory"
+    )
 
 
 def describe(value) -> str:

@@ -6,24 +6,24 @@ colour array alone. Every channel is row 0 on top, pixel centres as for colour.
 
 from __future__ import annotations
 
-from typing import Dict, Iterator, Mapping, Optional, Sequence, Tuple
+from collections.abc import Iterator, Mapping, Sequence
 
 import numpy as np
 
 from .errors import InvalidTypeError, InvalidValueError, describe
 
 #: The channels a renderer can produce, and what each holds.
-CHANNELS: Dict[str, str] = {
+CHANNELS: dict[str, str] = {
     "color": "(H, W, 3) float32 in [0, 1] (uint8 where asked), RGB",
     "alpha": "(H, W) float32 in [0, 1]: 1 where a surface covers the pixel centre, else 0",
     "depth": "(H, W) float32: distance along the viewing axis from the eye, world units; inf "
-             "where nothing is drawn",
+    "where nothing is drawn",
     "normal": "(H, W, 3) float32: unit world-space normal used for lighting; 0 where nothing",
     "object_id": "(H, W) int32: index into scene.objects; -1 where nothing",
 }
 
 
-def parse_outputs(outputs) -> Tuple[str, ...]:
+def parse_outputs(outputs) -> tuple[str, ...]:
     """`outputs` as a tuple of channel names, each once, in the caller's order: a sequence of
     names or one comma-separated string ("color,depth")."""
     if isinstance(outputs, str):
@@ -32,15 +32,18 @@ def parse_outputs(outputs) -> Tuple[str, ...]:
         try:
             names = list(outputs)
         except TypeError:
-            raise InvalidTypeError(f"outputs: expected a sequence of channel names from "
-                                   f"{', '.join(CHANNELS)}, got {describe(outputs)}") from None
+            raise InvalidTypeError(
+                f"outputs: expected a sequence of channel names from "
+                f"{', '.join(CHANNELS)}, got {describe(outputs)}"
+            ) from None
     if not names:
         raise InvalidValueError(f"outputs: expected at least one of {', '.join(CHANNELS)}, got none")
     seen = []
     for name in names:
         if not isinstance(name, str) or name not in CHANNELS:
-            raise InvalidValueError(f"outputs: expected channel names from {', '.join(CHANNELS)}, "
-                                    f"got {name!r}")
+            raise InvalidValueError(
+                f"outputs: expected channel names from {', '.join(CHANNELS)}, got {name!r}"
+            )
         if name not in seen:
             seen.append(name)
     return tuple(seen)
@@ -57,8 +60,9 @@ class Frame(Mapping[str, np.ndarray]):
     def __init__(self, channels: Mapping[str, np.ndarray]):
         for name in channels:
             if name not in CHANNELS:
-                raise InvalidValueError(f"Frame: unknown channel {name!r}; channels are "
-                                        f"{', '.join(CHANNELS)}")
+                raise InvalidValueError(
+                    f"Frame: unknown channel {name!r}; channels are {', '.join(CHANNELS)}"
+                )
         object.__setattr__(self, "_channels", dict(channels))
 
     def __getattr__(self, name: str) -> np.ndarray:
@@ -66,8 +70,10 @@ class Frame(Mapping[str, np.ndarray]):
         if name in channels:
             return channels[name]
         if name in CHANNELS:
-            raise AttributeError(f"Frame: channel {name!r} was not asked for (this frame has "
-                                 f"{', '.join(channels) or 'none'}; pass outputs=(..., {name!r}))")
+            raise AttributeError(
+                f"Frame: channel {name!r} was not asked for (this frame has "
+                f"{', '.join(channels) or 'none'}; pass outputs=(..., {name!r}))"
+            )
         raise AttributeError(name)
 
     def __setattr__(self, name, value):
@@ -86,7 +92,7 @@ class Frame(Mapping[str, np.ndarray]):
         return len(self._channels)
 
     @property
-    def shape(self) -> Tuple[int, int]:
+    def shape(self) -> tuple[int, int]:
         """(height, width) of the frame."""
         first = next(iter(self._channels.values()))
         return int(first.shape[0]), int(first.shape[1])
@@ -96,11 +102,12 @@ class Frame(Mapping[str, np.ndarray]):
         return f"Frame({w}x{h}: {', '.join(self._channels)})"
 
 
-def empty_channels(names: Sequence[str], height: int, width: int,
-                   background: Optional[np.ndarray] = None) -> Dict[str, np.ndarray]:
+def empty_channels(
+    names: Sequence[str], height: int, width: int, background: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
     """Each named channel for a frame where nothing is drawn (the values CONVENTIONS 11 gives
     uncovered pixels), for renderers to fill in."""
-    out: Dict[str, np.ndarray] = {}
+    out: dict[str, np.ndarray] = {}
     for name in names:
         if name == "color":
             out[name] = np.empty((height, width, 3), np.float32)

@@ -10,16 +10,23 @@ import re
 import shutil
 import stat
 import tempfile
-from contextlib import contextmanager
+from collections.abc import Iterator
+from contextlib import contextmanager, suppress
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, BinaryIO, Callable, Iterator, NamedTuple, Optional, Tuple, Union
+from typing import TYPE_CHECKING, BinaryIO, Callable, NamedTuple, Union
 
 import numpy as np
 
 from . import validate as _v
-from .errors import (GlphongError, InvalidTypeError, InvalidValueError, SceneFileError,
-                     SceneFileNotFoundError, out_of_memory)
+from .errors import (
+    GlphongError,
+    InvalidTypeError,
+    InvalidValueError,
+    SceneFileError,
+    SceneFileNotFoundError,
+    out_of_memory,
+)
 from .normals import face_normals
 from .scene import Camera, Material, Mesh, Object, PointLight, Scene, as_mesh
 from .scene import default_lights as camera_lights
@@ -74,13 +81,13 @@ def _quantised(arr: np.ndarray, curve: Callable[[np.ndarray], None] | None = Non
         step = max(1, min(h, CHUNK_PIXELS // w))
         buffer = np.empty((step, w, 3))
         for r in range(0, h, step):
-            band = buffer[:min(step, h - r)]
-            band[...] = arr[r:r + step]
+            band = buffer[: min(step, h - r)]
+            band[...] = arr[r : r + step]
             if curve is not None:
                 curve(band)
             band *= 255.0
             np.rint(band, out=band)
-            out[r:r + step] = band
+            out[r : r + step] = band
     except MemoryError:
         raise out_of_memory("convert the image to 8 bits", w, h, "uint8", 1) from None
     return out
@@ -148,13 +155,21 @@ def image_format(path: PathLike, name: str = "path") -> str:
     """The image format (`IMAGE_FORMATS`) that `path`'s suffix names; refuses any other."""
     suffix = Path(os.fspath(path)).suffix.lower()
     if suffix not in IMAGE_FORMATS:
-        raise InvalidValueError(f"{name}: expected an image file name ending in "
-                                f"{', '.join(IMAGE_FORMATS)}, got {os.fspath(path)!r}")
+        raise InvalidValueError(
+            f"{name}: expected an image file name ending in "
+            f"{', '.join(IMAGE_FORMATS)}, got {os.fspath(path)!r}"
+        )
     return IMAGE_FORMATS[suffix]
 
 
-def save_png(image: np.ndarray, path: PathLike, *, gamma: float | None = None,
-             alpha: np.ndarray | None = None, premultiplied: bool = False) -> Path:
+def save_png(
+    image: np.ndarray,
+    path: PathLike,
+    *,
+    gamma: float | None = None,
+    alpha: np.ndarray | None = None,
+    premultiplied: bool = False,
+) -> Path:
     """Write `image` ((H, W, 3) float in [0, 1], or uint8) as an 8-bit RGB PNG at `path`,
     whatever its suffix (`save_image` follows the suffix); an (H, W, 4) image, or one given
     `alpha` ((H, W) in [0, 1]), as an RGBA PNG (`rgba_pixels`: straight
@@ -170,8 +185,7 @@ def save_png(image: np.ndarray, path: PathLike, *, gamma: float | None = None,
     return write_file(path, _encoder(pixels, "PNG", None), what="PNG")
 
 
-def rgba_pixels(image, alpha=None, *, premultiplied: bool = False,
-                gamma: float | None = None) -> np.ndarray:
+def rgba_pixels(image, alpha=None, *, premultiplied: bool = False, gamma: float | None = None) -> np.ndarray:
     """(H, W, 4) uint8 of an RGBA PNG: `image` (H, W, 4) floats in [0, 1] or uint8, or
     (H, W, 3) with `alpha` (H, W) in [0, 1] (uint8 read as 0..255). `premultiplied`: the
     colour is already multiplied by alpha (what a renderer gives over a black transparent
@@ -180,21 +194,25 @@ def rgba_pixels(image, alpha=None, *, premultiplied: bool = False,
     arr = _v.to_numpy("image", image, "an image of shape (H, W, 3) or (H, W, 4)")
     channels = arr.shape[2] if arr.ndim == 3 else None
     if channels == 4 and alpha is not None:
-        raise InvalidValueError("alpha: the image (H, W, 4) carries its own alpha; give alpha= with an "
-                                "(H, W, 3) image only")
+        raise InvalidValueError(
+            "alpha: the image (H, W, 4) carries its own alpha; give alpha= with an (H, W, 3) image only"
+        )
     if channels not in (3, 4):
-        raise InvalidValueError(f"image: expected shape (H, W, 3) with alpha=, or (H, W, 4), got "
-                                f"shape {arr.shape}")
+        raise InvalidValueError(
+            f"image: expected shape (H, W, 3) with alpha=, or (H, W, 4), got shape {arr.shape}"
+        )
     if channels == 4:
         color, a = arr[..., :3], arr[..., 3]
     else:
         if alpha is None:
-            raise InvalidValueError("alpha: expected an (H, W) alpha map for an RGBA PNG of an "
-                                    "(H, W, 3) image, got None")
+            raise InvalidValueError(
+                "alpha: expected an (H, W) alpha map for an RGBA PNG of an (H, W, 3) image, got None"
+            )
         color, a = arr, _v.numeric("alpha", alpha, "an alpha map of shape (H, W)")
         if a.shape != arr.shape[:2]:
-            raise InvalidValueError(f"alpha: expected shape {arr.shape[:2]} like the image, got "
-                                    f"shape {a.shape}")
+            raise InvalidValueError(
+                f"alpha: expected shape {arr.shape[:2]} like the image, got shape {a.shape}"
+            )
     to_uint8(np.ascontiguousarray(color))  # checks the colour: finite, in [0, 1] (or uint8)
     floats = np.asarray(color, np.float64) / (255.0 if color.dtype == np.uint8 else 1.0)
     a = np.asarray(a)
@@ -203,8 +221,10 @@ def rgba_pixels(image, alpha=None, *, premultiplied: bool = False,
     else:
         a_f = np.asarray(a, np.float64)
         if not np.all(np.isfinite(a_f)):
-            raise InvalidValueError(f"alpha: expected values in [0, 1], got "
-                                    f"{int(np.count_nonzero(~np.isfinite(a_f)))} NaN or infinite value(s)")
+            raise InvalidValueError(
+                f"alpha: expected values in [0, 1], got "
+                f"{int(np.count_nonzero(~np.isfinite(a_f)))} NaN or infinite value(s)"
+            )
         if a_f.min() < 0 or a_f.max() > 1:
             raise InvalidValueError(f"alpha: expected values in [0, 1], got {a_f.min():g} to {a_f.max():g}")
     if premultiplied:
@@ -217,8 +237,9 @@ def rgba_pixels(image, alpha=None, *, premultiplied: bool = False,
     return np.concatenate([color8, alpha8[..., None]], axis=2)
 
 
-def save_rgba(image, path: PathLike, *, alpha=None, premultiplied: bool = False,
-              gamma: float | None = None) -> Path:
+def save_rgba(
+    image, path: PathLike, *, alpha=None, premultiplied: bool = False, gamma: float | None = None
+) -> Path:
     """Write an 8-bit RGBA PNG at `path` (as `rgba_pixels` makes it): alpha 0 exactly where
     `alpha` rounds to 0. `save_png` calls this for an (H, W, 4) image or given `alpha`."""
     pixels = rgba_pixels(image, alpha, premultiplied=premultiplied, gamma=gamma)
@@ -228,8 +249,9 @@ def save_rgba(image, path: PathLike, *, alpha=None, premultiplied: bool = False,
     return write_file(path, lambda fh: picture.save(fh, format="PNG"), what="PNG")
 
 
-def save_image(image: np.ndarray, path: PathLike, *, gamma: float | None = None,
-               quality: int | None = None) -> Path:
+def save_image(
+    image: np.ndarray, path: PathLike, *, gamma: float | None = None, quality: int | None = None
+) -> Path:
     """Write `image` ((H, W, 3) float in [0, 1], or uint8) in the format `path`'s suffix
     names: .png, .jpg / .jpeg (JPEG, `quality` 1..100, Pillow's 75 by default) or .webp;
     another suffix is refused. Written as `write_file` writes; `gamma` as in `save_png`."""
@@ -254,8 +276,9 @@ def output_path(path: PathLike, name: str = "path") -> Path:
     return p
 
 
-def write_file(path: PathLike, data: bytes | Callable[[BinaryIO], None], *,
-               what: str = "file", name: str = "path") -> Path:
+def write_file(
+    path: PathLike, data: bytes | Callable[[BinaryIO], None], *, what: str = "file", name: str = "path"
+) -> Path:
     """Write `data` (bytes, or ``data(file)`` that writes them) to `path` so that a failure
     leaves nothing half-written, and never replaces what is not a regular file:
 
@@ -269,8 +292,9 @@ def write_file(path: PathLike, data: bytes | Callable[[BinaryIO], None], *,
     path = output_path(path, name)
     target = Path(os.path.realpath(path)) if path.is_symlink() else path
     if target.is_dir():
-        raise InvalidValueError(f"{name}: expected a file name, got {str(path)!r}, a link to the "
-                                f"folder {str(target)!r}")
+        raise InvalidValueError(
+            f"{name}: expected a file name, got {str(path)!r}, a link to the folder {str(target)!r}"
+        )
 
     def fail(exc: OSError) -> GlphongError:
         return GlphongError(f"{path}: cannot write the {what}: {exc.strerror or exc}")
@@ -290,8 +314,9 @@ def write_file(path: PathLike, data: bytes | Callable[[BinaryIO], None], *,
         return path
     folder = target.parent if str(target.parent) else Path(".")
     if not folder.is_dir():
-        raise SceneFileNotFoundError(f"{path}: cannot write the {what}, folder {str(folder)!r} "
-                                     f"does not exist")
+        raise SceneFileNotFoundError(
+            f"{path}: cannot write the {what}, folder {str(folder)!r} does not exist"
+        )
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
     except OSError as exc:
@@ -302,10 +327,8 @@ def write_file(path: PathLike, data: bytes | Callable[[BinaryIO], None], *,
         os.chmod(tmp, _new_file_mode(target))  # mkstemp makes 0600; an image is an ordinary file
         os.replace(tmp, target)
     except BaseException as exc:
-        try:
+        with suppress(OSError):
             os.unlink(tmp)
-        except OSError:
-            pass
         if isinstance(exc, OSError):
             raise fail(exc) from None
         raise
@@ -339,7 +362,7 @@ def _new_file_mode(path: Path) -> int:
 
 
 @contextmanager
-def staged_folder(folder: Union[str, Path]) -> Iterator[Path]:
+def staged_folder(folder: str | Path) -> Iterator[Path]:
     """Write a set of files all or nothing: yields a new temporary folder beside `folder` to
     write them into. When the block ends without an error they move into `folder` (made, with
     its parents, if missing); else the temporary folder is deleted, and so are the parents
@@ -382,16 +405,15 @@ def staged_folder(folder: Union[str, Path]) -> Iterator[Path]:
     shutil.rmtree(stage, ignore_errors=True)  # what is left of it once its files moved
 
 
-
-
 # -- scenes ---------------------------------------------------------------------------------------
 
 #: The crease angle mesh files load with, in degrees (`Mesh`'s crease_angle).
 DEFAULT_CREASE_ANGLE = 60.0
 
 
-def load_objects(path: PathLike, *, crease_angle: float | None = DEFAULT_CREASE_ANGLE
-                 ) -> Tuple[Tuple[Object, ...], Optional["FileCamera"]]:
+def load_objects(
+    path: PathLike, *, crease_angle: float | None = DEFAULT_CREASE_ANGLE
+) -> tuple[tuple[Object, ...], FileCamera | None]:
     """The objects of a mesh file, and its camera where it holds one (glTF): a glTF or GLB
     file's node tree (`glphong.readers.gltf`), an OBJ's material groups with their MTL
     (`glphong.readers.obj`), one object for PLY, STL and OFF (two-sided: CONVENTIONS 9).
@@ -403,20 +425,24 @@ def load_objects(path: PathLike, *, crease_angle: float | None = DEFAULT_CREASE_
     suffix = path.suffix.lower()
     if suffix not in (".gltf", ".glb", ".obj"):
         from .readers.meshes import MESH_FILE_MATERIAL
+
         return (Object(_single_mesh(path, crease_angle), MESH_FILE_MATERIAL),), None
     try:
         import trimesh
+
         loaded = trimesh.load(str(path), process=False)
     except Exception as exc:  # trimesh raises many types for a corrupt file
         raise SceneFileError(f"{path}: cannot read the mesh ({type(exc).__name__}: {exc})") from None
     parts = loaded.geometry.values() if hasattr(loaded, "graph") else [loaded]  # type: ignore[attr-defined]
-    if not any(len(faces) > 0 for faces in (getattr(part, "faces", None) for part in parts)
-               if faces is not None):
+    if not any(
+        len(faces) > 0 for faces in (getattr(part, "faces", None) for part in parts) if faces is not None
+    ):
         raise SceneFileError(f"{path}: holds no triangles")
     camera = None
     try:
         if suffix in (".gltf", ".glb"):
             from .readers.gltf import GltfError, read_gltf
+
             try:
                 contents = read_gltf(path, loaded)
             except GltfError as exc:
@@ -424,6 +450,7 @@ def load_objects(path: PathLike, *, crease_angle: float | None = DEFAULT_CREASE_
             objects, camera = contents.objects, contents.camera
         elif suffix == ".obj":
             from .readers.obj import read_obj
+
             objects = read_obj(path, loaded)
             if not _has_vertex_normals(path):
                 objects = _smoothed(objects, crease_angle)
@@ -449,16 +476,22 @@ def load_mesh(path: PathLike, *, crease_angle: float | None = DEFAULT_CREASE_ANG
     path = Path(path)
     objects, _ = load_objects(path, crease_angle=crease_angle)
     if len(objects) != 1:
-        raise SceneFileError(f"{path}: holds {len(objects)} objects, expected one mesh; "
-                             f"glphong.load_scene reads them all")
+        raise SceneFileError(
+            f"{path}: holds {len(objects)} objects, expected one mesh; glphong.load_scene reads them all"
+        )
     obj = objects[0]
     mesh = obj.mesh
     m = obj.transform
     if np.array_equal(m, np.eye(4)):  # type: ignore[arg-type]
         return mesh
     normals = mesh.normals @ obj.normal_matrix.T
-    return Mesh(mesh.vertices @ m[:3, :3].T + m[:3, 3], mesh.faces, colors=mesh.colors,  # type: ignore[index]
-                normals=normals, uv=mesh.uv)
+    return Mesh(
+        mesh.vertices @ m[:3, :3].T + m[:3, 3],
+        mesh.faces,
+        colors=mesh.colors,  # type: ignore[index]
+        normals=normals,
+        uv=mesh.uv,
+    )
 
 
 def _single_mesh(path: Path, crease_angle: float | None) -> Mesh:
@@ -466,6 +499,7 @@ def _single_mesh(path: Path, crease_angle: float | None) -> Mesh:
     header = _declared_counts(path)
     try:
         import trimesh
+
         loaded = trimesh.load(str(path), force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for a corrupt file
         raise SceneFileError(f"{path}: cannot read the mesh ({type(exc).__name__}: {exc})") from None
@@ -476,8 +510,9 @@ def _single_mesh(path: Path, crease_angle: float | None) -> Mesh:
     for what, have in (("vertices", len(vertices)), ("faces", len(faces))):
         promised = header.get(what)
         if promised is not None and have < promised:
-            raise SceneFileError(f"{path}: the header promises {promised} {what}, the file holds "
-                                 f"{have}: truncated or corrupt")
+            raise SceneFileError(
+                f"{path}: the header promises {promised} {what}, the file holds {have}: truncated or corrupt"
+            )
     colors = None
     visual = getattr(loaded, "visual", None)
     if visual is not None and getattr(visual, "kind", None) == "vertex":
@@ -489,18 +524,24 @@ def _single_mesh(path: Path, crease_angle: float | None) -> Mesh:
         attributes = [a for a in (colors, _uv(visual, len(vertices))) if a is not None]
         vertices, faces, merged = merge_vertices(vertices, faces, *attributes)
         colors = merged[0] if colors is not None else None
-    area = np.linalg.norm(face_normals(vertices, faces.astype(np.int64, copy=False)
-                                       if np.issubdtype(faces.dtype, np.integer) else faces), axis=1)
+    area = np.linalg.norm(
+        face_normals(
+            vertices, faces.astype(np.int64, copy=False) if np.issubdtype(faces.dtype, np.integer) else faces
+        ),
+        axis=1,
+    )
     if not np.any(area > 0):
-        raise SceneFileError(f"{path}: all {len(faces)} faces are degenerate (zero area: collinear "
-                             f"or coincident corners), nothing to draw")
+        raise SceneFileError(
+            f"{path}: all {len(faces)} faces are degenerate (zero area: collinear "
+            f"or coincident corners), nothing to draw"
+        )
     try:
         return Mesh(vertices, faces, colors=colors, crease_angle=crease_angle)
     except GlphongError as exc:
         raise SceneFileError(f"{path}: {exc}") from None
 
 
-def _smoothed(objects: Tuple[Object, ...], crease_angle: float | None) -> Tuple[Object, ...]:
+def _smoothed(objects: tuple[Object, ...], crease_angle: float | None) -> tuple[Object, ...]:
     """Objects whose meshes (without normals from the file) are merged and split at
     `crease_angle` as `load_mesh` does; a mesh shared by several objects stays shared."""
     done: dict = {}
@@ -514,14 +555,16 @@ def _smoothed(objects: Tuple[Object, ...], crease_angle: float | None) -> Tuple[
             uv = merged.pop(0) if mesh.uv is not None else None
             area = np.linalg.norm(face_normals(vertices, faces), axis=1)
             if not np.any(area > 0):
-                raise InvalidValueError(f"all {len(faces)} faces are degenerate (zero area: collinear "
-                                        f"or coincident corners), nothing to draw")
+                raise InvalidValueError(
+                    f"all {len(faces)} faces are degenerate (zero area: collinear "
+                    f"or coincident corners), nothing to draw"
+                )
             done[id(mesh)] = Mesh(vertices, faces, colors=colors, uv=uv, crease_angle=crease_angle)
         out.append(replace(obj, mesh=done[id(mesh)]))
     return tuple(out)
 
 
-def from_trimesh_scene(tm_scene) -> Tuple[Object, ...]:
+def from_trimesh_scene(tm_scene) -> tuple[Object, ...]:
     """The `Object`s of a ``trimesh.Scene`` (or one ``trimesh.Trimesh``): one per node
     placing a triangle geometry, with its world transform and name; shared geometry stays one
     `Mesh`. See `glphong.readers.meshes.from_trimesh_scene`."""
@@ -530,8 +573,9 @@ def from_trimesh_scene(tm_scene) -> Tuple[Object, ...]:
     return convert(tm_scene)
 
 
-def mesh_file_scene(path: PathLike, width: int = 512, height: int = 512,
-                    crease_angle: float | None = DEFAULT_CREASE_ANGLE) -> Scene:
+def mesh_file_scene(
+    path: PathLike, width: int = 512, height: int = 512, crease_angle: float | None = DEFAULT_CREASE_ANGLE
+) -> Scene:
     """The `Scene` of a mesh file (`load_objects`): seen from its own camera where it holds
     one, else framed by `default_camera` around all its objects; lit by the camera-fixed rig
     `glphong.scene.default_lights` (it stays in front as the camera moves). A file of one
@@ -560,7 +604,7 @@ def merge_vertices(vertices: np.ndarray, faces: np.ndarray, *attributes: np.ndar
     keys = np.ascontiguousarray(np.concatenate(columns, axis=1))
     rows = keys.view(np.dtype((np.void, keys.dtype.itemsize * keys.shape[1]))).ravel()
     _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
-    order = np.argsort(first)                      # keep the file's vertex order
+    order = np.argsort(first)  # keep the file's vertex order
     rank = np.empty_like(order)
     rank[order] = np.arange(len(order))
     keep = first[order]
@@ -621,6 +665,7 @@ def _declared_counts(path: Path) -> dict:
 
 # -- framing --------------------------------------------------------------------------------------
 
+
 class Framing(NamedTuple):
     """The default view of a mesh: a `Camera` and the lights that go with it."""
 
@@ -657,13 +702,13 @@ def default_camera(mesh: Mesh | Scene, width: int = 512, height: int = 512, fov_
     objects, from the front (+z),
     a little above, for a `width` x `height` image: the sphere fits the narrower side."""
     centre, radius = framing_sphere(mesh)
-    half = math.radians(min(fov_y, math.degrees(2 * math.atan(
-        math.tan(math.radians(fov_y) / 2) * width / height))) / 2)
+    half = math.radians(
+        min(fov_y, math.degrees(2 * math.atan(math.tan(math.radians(fov_y) / 2) * width / height))) / 2
+    )
     distance = radius / math.sin(half) * 1.05
     direction = np.array([0.35, 0.45, 1.0])
     direction /= np.linalg.norm(direction)
-    return Camera(centre + direction * distance, centre, (0, 1, 0), fov_y=fov_y, width=width,
-                  height=height)
+    return Camera(centre + direction * distance, centre, (0, 1, 0), fov_y=fov_y, width=width, height=height)
 
 
 def point_light_rig(mesh: Mesh | Scene) -> tuple:
@@ -672,13 +717,16 @@ def point_light_rig(mesh: Mesh | Scene) -> tuple:
     move point lights). Scenes without lights, mesh files and scene files without [[lights]]
     get the camera-fixed `glphong.scene.default_lights` instead."""
     centre, radius = framing_sphere(mesh)
-    return (PointLight(centre + radius * np.array([2.5, 3.0, 3.5]), (0.85, 0.85, 0.8)),
-            PointLight(centre + radius * np.array([-3.5, 1.0, 2.0]), (0.3, 0.32, 0.4)),
-            PointLight(centre + radius * np.array([0.0, 2.0, -4.0]), (0.25, 0.25, 0.25)))
+    return (
+        PointLight(centre + radius * np.array([2.5, 3.0, 3.5]), (0.85, 0.85, 0.8)),
+        PointLight(centre + radius * np.array([-3.5, 1.0, 2.0]), (0.3, 0.32, 0.4)),
+        PointLight(centre + radius * np.array([0.0, 2.0, -4.0]), (0.25, 0.25, 0.25)),
+    )
 
 
-def framed_scene(mesh, width: int = 512, height: int = 512, *, lights=None,
-                 material: Optional[Material] = None) -> Scene:
+def framed_scene(
+    mesh, width: int = 512, height: int = 512, *, lights=None, material: Material | None = None
+) -> Scene:
     """`mesh` (a `Mesh`, a sequence of `Object`s, or a ``trimesh.Trimesh`` or
     ``trimesh.Scene``) with `default_camera` framing all of it, `lights` (default: the
     camera-fixed rig `glphong.scene.default_lights`) and `material` (default `Material()`; a bare Mesh's)."""
@@ -687,9 +735,14 @@ def framed_scene(mesh, width: int = 512, height: int = 512, *, lights=None,
     elif not isinstance(mesh, (Mesh, Object, list, tuple)):
         mesh = as_mesh(mesh)
     probe = Scene(mesh, _PROBE_CAMERA, (), material)
-    return Scene(probe.objects, default_camera(probe, width, height),
-                 camera_lights() if lights is None else lights, probe.material,
-                 ambient=(0.2, 0.2, 0.2), background=(0.0, 0.0, 0.0))
+    return Scene(
+        probe.objects,
+        default_camera(probe, width, height),
+        camera_lights() if lights is None else lights,
+        probe.material,
+        ambient=(0.2, 0.2, 0.2),
+        background=(0.0, 0.0, 0.0),
+    )
 
 
 #: Stands in for the camera while the bounds of a scene to be framed are taken.
@@ -706,9 +759,27 @@ def frame(mesh_or_scene, width: int = 512, height: int = 512, *, fov_y: float = 
     return Framing(default_camera(target, width, height, fov_y), camera_lights())
 
 
-COURSE_KEYS = ("verts", "vertex_colors", "face_indices", "cam_eye", "cam_up", "cam_lookat",
-               "ka", "kd", "ks", "n", "light_positions", "light_intensities", "Ia", "M", "N",
-               "W", "H", "bg_color", "focal")
+COURSE_KEYS = (
+    "verts",
+    "vertex_colors",
+    "face_indices",
+    "cam_eye",
+    "cam_up",
+    "cam_lookat",
+    "ka",
+    "kd",
+    "ks",
+    "n",
+    "light_positions",
+    "light_intensities",
+    "Ia",
+    "M",
+    "N",
+    "W",
+    "H",
+    "bg_color",
+    "focal",
+)
 
 
 def read_course_dict(path: PathLike) -> dict:
@@ -722,8 +793,9 @@ def read_course_dict(path: PathLike) -> dict:
     except Exception as exc:
         raise SceneFileError(f"{path}: not a readable .npy file ({type(exc).__name__}: {exc})") from None
     if not isinstance(data, dict):
-        raise SceneFileError(f"{path}: expected a course scene (a dict saved with np.save), got "
-                             f"{type(data).__name__}")
+        raise SceneFileError(
+            f"{path}: expected a course scene (a dict saved with np.save), got {type(data).__name__}"
+        )
     missing = [k for k in COURSE_KEYS if k not in data]
     if missing:
         raise SceneFileError(f"{path}: missing key(s) {', '.join(missing)} of a course scene")
@@ -732,11 +804,25 @@ def read_course_dict(path: PathLike) -> dict:
 
 #: The scene model's argument names and the course file's keys (CONVENTIONS 7) they come
 #: from, so that errors name the file's keys (ka, kd, ks and the course's own checks do already).
-COURSE_NAMES = {"vertices": "verts", "faces": "face_indices", "colors": "vertex_colors",
-                "eye": "cam_eye", "target": "cam_lookat", "up": "cam_up", "width": "N",
-                "height": "M", "sensor_width": "W", "sensor_height": "H", "fov_y": "focal, H",
-                "fov_x": "focal, W", "shininess": "n", "light position": "light_positions",
-                "light intensity": "light_intensities", "ambient": "Ia", "background": "bg_color"}
+COURSE_NAMES = {
+    "vertices": "verts",
+    "faces": "face_indices",
+    "colors": "vertex_colors",
+    "eye": "cam_eye",
+    "target": "cam_lookat",
+    "up": "cam_up",
+    "width": "N",
+    "height": "M",
+    "sensor_width": "W",
+    "sensor_height": "H",
+    "fov_y": "focal, H",
+    "fov_x": "focal, W",
+    "shininess": "n",
+    "light position": "light_positions",
+    "light intensity": "light_intensities",
+    "ambient": "Ia",
+    "background": "bg_color",
+}
 
 
 def course_scene(data: dict) -> Scene:
@@ -760,22 +846,36 @@ def _course_scene(data: dict) -> Scene:
 
     verts = rows("verts", "(3, Nv)").T
     faces = rows("face_indices", "(3, Nt)").T
-    colors = None if data["vertex_colors"] is None else rows(
-        "vertex_colors", f"(3, {len(verts)}) like verts", len(verts)).T
+    colors = (
+        None
+        if data["vertex_colors"] is None
+        else rows("vertex_colors", f"(3, {len(verts)}) like verts", len(verts)).T
+    )
     positions = np.atleast_2d(numbers("light_positions", "(L, 3)").astype(float))
     intensities = np.atleast_2d(numbers("light_intensities", "(L, 3)").astype(float))
     if positions.shape[-1] != 3 or intensities.shape != positions.shape:
-        raise InvalidValueError(f"light_positions, light_intensities: expected two arrays of shape "
-                                f"(L, 3), got {positions.shape} and {intensities.shape}")
+        raise InvalidValueError(
+            f"light_positions, light_intensities: expected two arrays of shape "
+            f"(L, 3), got {positions.shape} and {intensities.shape}"
+        )
     mesh = Mesh(verts, faces, colors=colors)
-    camera = Camera.pinhole(_flat3("cam_eye", data), _flat3("cam_lookat", data), _flat3("cam_up", data),
-                            _scalar("focal", data), _scalar("W", data), _scalar("H", data),
-                            width=_int("N", data), height=_int("M", data))
+    camera = Camera.pinhole(
+        _flat3("cam_eye", data),
+        _flat3("cam_lookat", data),
+        _flat3("cam_up", data),
+        _scalar("focal", data),
+        _scalar("W", data),
+        _scalar("H", data),
+        width=_int("N", data),
+        height=_int("M", data),
+    )
     lights = tuple(PointLight(p, i) for p, i in zip(positions, intensities))
-    material = Material(ka=_scalar("ka", data), kd=_scalar("kd", data), ks=_scalar("ks", data),
-                        shininess=_scalar("n", data))
-    return Scene(mesh, camera, lights, material, ambient=_flat3("Ia", data),
-                 background=_flat3("bg_color", data))
+    material = Material(
+        ka=_scalar("ka", data), kd=_scalar("kd", data), ks=_scalar("ks", data), shininess=_scalar("n", data)
+    )
+    return Scene(
+        mesh, camera, lights, material, ambient=_flat3("Ia", data), background=_flat3("bg_color", data)
+    )
 
 
 def course_dict(scene: Scene, focal: float = 70.0) -> dict:
@@ -789,20 +889,36 @@ def course_dict(scene: Scene, focal: float = 70.0) -> dict:
     cam, mat, mesh = scene.camera, scene.material, scene.mesh
     for i, light in enumerate(scene.world_lights()):
         if not isinstance(light, PointLight) or not np.array_equal(light.attenuation, [1.0, 0.0, 0.0]):
-            raise InvalidValueError(f"lights[{i}]: the course layout holds point lights without "
-                                    f"attenuation, got {scene.lights[i]!r}")
+            raise InvalidValueError(
+                f"lights[{i}]: the course layout holds point lights without "
+                f"attenuation, got {scene.lights[i]!r}"
+            )
     scene = replace(scene, lights=scene.world_lights())  # camera-fixed lights placed for this camera
     sensor_h = 2 * focal * math.tan(math.radians(cam.fov_y) / 2)
-    sensor_w = (sensor_h * cam.aspect if cam.fov_x is None
-                else 2 * focal * math.tan(math.radians(cam.fov_x) / 2))
-    return {"verts": mesh.vertices.T.copy(), "vertex_colors": np.array(scene.surface_colors()).T,
-            "face_indices": mesh.faces.T.copy(), "cam_eye": np.array(cam.eye),
-            "cam_up": np.array(cam.up), "cam_lookat": np.array(cam.target), "ka": mat.ka,
-            "kd": mat.kd, "ks": mat.ks, "n": mat.shininess,
-            "light_positions": np.array([l.position for l in scene.lights]).reshape(-1, 3),
-            "light_intensities": np.array([l.intensity for l in scene.lights]).reshape(-1, 3),
-            "Ia": np.array(scene.ambient), "M": cam.height, "N": cam.width, "W": sensor_w,
-            "H": sensor_h, "bg_color": np.array(scene.background), "focal": focal}
+    sensor_w = (
+        sensor_h * cam.aspect if cam.fov_x is None else 2 * focal * math.tan(math.radians(cam.fov_x) / 2)
+    )
+    return {
+        "verts": mesh.vertices.T.copy(),
+        "vertex_colors": np.array(scene.surface_colors()).T,
+        "face_indices": mesh.faces.T.copy(),
+        "cam_eye": np.array(cam.eye),
+        "cam_up": np.array(cam.up),
+        "cam_lookat": np.array(cam.target),
+        "ka": mat.ka,
+        "kd": mat.kd,
+        "ks": mat.ks,
+        "n": mat.shininess,
+        "light_positions": np.array([l.position for l in scene.lights]).reshape(-1, 3),
+        "light_intensities": np.array([l.intensity for l in scene.lights]).reshape(-1, 3),
+        "Ia": np.array(scene.ambient),
+        "M": cam.height,
+        "N": cam.width,
+        "W": sensor_w,
+        "H": sensor_h,
+        "bg_color": np.array(scene.background),
+        "focal": focal,
+    }
 
 
 def load_course_scene(path: PathLike) -> Scene:

@@ -16,7 +16,7 @@ formula lives; the tests hold them together.
 
 from __future__ import annotations
 
-from typing import Optional, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -26,7 +26,7 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.where(length > 0, length, 1.0)
 
 
-def facing_normals(normals: np.ndarray, view: np.ndarray, planes: Optional[np.ndarray] = None) -> np.ndarray:
+def facing_normals(normals: np.ndarray, view: np.ndarray, planes: np.ndarray | None = None) -> np.ndarray:
     """Unit normals (P, 3) flipped towards the eye where the eye is behind the plane (two-sided
     materials). normals: (P, 3) unit; view: (P, 3) or (3,) unit vectors to the eye; planes:
     optional (P, 3) normals of the triangles' planes (any length or sign), None meaning the
@@ -37,10 +37,22 @@ def facing_normals(normals: np.ndarray, view: np.ndarray, planes: Optional[np.nd
     return np.where(behind[:, None], -normals, normals)
 
 
-def phong_lighting(points: np.ndarray, normals: np.ndarray, colors: np.ndarray, eye,
-                   lights: Sequence, ka: float, kd: float, ks: float, shininess: float,
-                   ambient, *, view_dir=None, two_sided: bool = False,
-                   planes: Optional[np.ndarray] = None) -> np.ndarray:
+def phong_lighting(
+    points: np.ndarray,
+    normals: np.ndarray,
+    colors: np.ndarray,
+    eye,
+    lights: Sequence,
+    ka: float,
+    kd: float,
+    ks: float,
+    shininess: float,
+    ambient,
+    *,
+    view_dir=None,
+    two_sided: bool = False,
+    planes: np.ndarray | None = None,
+) -> np.ndarray:
     """Lit colour at each point, (P, 3) float64 in [0, 1].
 
     points: (P, 3) positions of the points lit; normals: (P, 3) normals (renormalised here);

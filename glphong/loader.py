@@ -17,8 +17,9 @@ from .scene import Scene
 PathLike = Union[str, os.PathLike]
 
 
-def load_scene(path: PathLike, *, width: int = 512, height: int = 512,
-               crease_angle: float | None = DEFAULT_CREASE_ANGLE) -> Scene:
+def load_scene(
+    path: PathLike, *, width: int = 512, height: int = 512, crease_angle: float | None = DEFAULT_CREASE_ANGLE
+) -> Scene:
     """Read a scene: a mesh file (glTF/GLB with its node tree, materials and camera; OBJ with
     its MTL; PLY, STL, OFF), seen from the file's camera or framed around all its objects for
     a `width` x `height` image and lit by the camera-fixed default rig

@@ -23,8 +23,9 @@ def trefoil_mesh(segments: int = 120, sides: int = 14, tube: float = 0.5) -> Mes
     t = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
 
     def curve(t):
-        return np.stack([np.sin(t) + 2 * np.sin(2 * t), np.cos(t) - 2 * np.cos(2 * t),
-                         -np.sin(3 * t)], axis=-1)
+        return np.stack(
+            [np.sin(t) + 2 * np.sin(2 * t), np.cos(t) - 2 * np.cos(2 * t), -np.sin(3 * t)], axis=-1
+        )
 
     centre = curve(t)
     tangent = curve(t + 1e-4) - curve(t - 1e-4)
@@ -35,8 +36,7 @@ def trefoil_mesh(segments: int = 120, sides: int = 14, tube: float = 0.5) -> Mes
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
     binormal = np.cross(tangent, normal)
     phi = np.linspace(0.0, 2 * np.pi, sides, endpoint=False)
-    ring = (np.cos(phi)[None, :, None] * normal[:, None, :] +
-            np.sin(phi)[None, :, None] * binormal[:, None, :])
+    ring = np.cos(phi)[None, :, None] * normal[:, None, :] + np.sin(phi)[None, :, None] * binormal[:, None, :]
     vertices = (centre[:, None, :] + tube * ring).reshape(-1, 3)
     i = np.arange(segments)[:, None]
     j = np.arange(sides)[None, :]
@@ -44,17 +44,23 @@ def trefoil_mesh(segments: int = 120, sides: int = 14, tube: float = 0.5) -> Mes
     b = ((i + 1) % segments) * sides + j
     c = ((i + 1) % segments) * sides + (j + 1) % sides
     d = i * sides + (j + 1) % sides
-    faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3),
-                            np.stack([a, c, d], -1).reshape(-1, 3)])
+    faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
     # Orient outward: the face normal should point away from the tube's centre line.
-    fn = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    fn = np.cross(
+        vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]]
+    )
     outward = vertices[faces[:, 0]] - np.repeat(centre, sides, axis=0)[faces[:, 0]]
     if np.mean(np.einsum("ij,ij->i", fn, outward)) < 0:
         faces = faces[:, ::-1]
     hue = np.repeat(t / (2 * np.pi), sides)
-    colors = np.stack([0.55 + 0.4 * np.cos(2 * np.pi * hue),
-                       0.55 + 0.4 * np.cos(2 * np.pi * (hue - 1 / 3)),
-                       0.55 + 0.4 * np.cos(2 * np.pi * (hue - 2 / 3))], axis=1)
+    colors = np.stack(
+        [
+            0.55 + 0.4 * np.cos(2 * np.pi * hue),
+            0.55 + 0.4 * np.cos(2 * np.pi * (hue - 1 / 3)),
+            0.55 + 0.4 * np.cos(2 * np.pi * (hue - 2 / 3)),
+        ],
+        axis=1,
+    )
     return Mesh(vertices, faces, colors=np.clip(colors, 0, 1))
 
 
@@ -64,13 +70,19 @@ def default_scene(width: int = 512, height: int = 512) -> Scene:
     it too) and a glossy material; the ambient light and the grey background are chosen so
     that each lighting term alone (the demo's ambient-only and specular-only pictures) still
     reads."""
-    from .io import framed_scene, point_light_rig
     from dataclasses import replace
+
+    from .io import framed_scene, point_light_rig
     from .scene import Material
 
     scene = framed_scene(trefoil_mesh(), width, height)
-    return replace(scene, lights=point_light_rig(scene), material=Material(ka=0.35, kd=0.75, ks=0.8, shininess=40.0),
-                   ambient=(0.4, 0.4, 0.4), background=(0.28, 0.28, 0.32))
+    return replace(
+        scene,
+        lights=point_light_rig(scene),
+        material=Material(ka=0.35, kd=0.75, ks=0.8, shininess=40.0),
+        ambient=(0.4, 0.4, 0.4),
+        background=(0.28, 0.28, 0.32),
+    )
 
 
 def course_dict(width: int = 512, height: int = 512) -> dict:

@@ -25,8 +25,7 @@ def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return np.stack(_face_normal_components(vertices, faces), axis=1)
 
 
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray,
-                   crease_angle: float | None = None) -> np.ndarray:
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray, crease_angle: float | None = None) -> np.ndarray:
     """Area-weighted unit vertex normals, shape (V, 3), float64.
 
     `vertices` (V, 3) floats, `faces` (F, 3) vertex indices, counter-clockwise seen from
@@ -40,6 +39,7 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray,
     """
     if crease_angle is not None:
         from . import validate as _v
+
         return corner_normals(vertices, faces, _v.real("crease_angle", crease_angle, low=0, high=180))
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
@@ -87,8 +87,8 @@ def _corner_normals(v: np.ndarray, f: np.ndarray, crease_angle: float):
     unit[ok] = weighted[ok] / length[ok, None]
     threshold = np.cos(np.radians(crease_angle)) - 1e-12
 
-    corner_v = f.ravel()                                    # (3F,) vertex of each corner
-    corner_f = np.repeat(np.arange(n_faces), 3)             # (3F,) face of each corner
+    corner_v = f.ravel()  # (3F,) vertex of each corner
+    corner_f = np.repeat(np.arange(n_faces), 3)  # (3F,) face of each corner
     smooth = vertex_normals(v, f)
     out = smooth[corner_v]
     # A vertex whose faces all lie within half the angle of its smooth normal has no two
@@ -97,15 +97,15 @@ def _corner_normals(v: np.ndarray, f: np.ndarray, crease_angle: float):
     near = np.einsum("ij,ij->i", unit[corner_f], out) < np.cos(np.radians(crease_angle / 2)) - 1e-12
     sharp = np.zeros(len(v), bool)
     sharp[corner_v[near & ok[corner_f]]] = True
-    todo = np.flatnonzero(sharp[corner_v])                  # corners of the sharp vertices
+    todo = np.flatnonzero(sharp[corner_v])  # corners of the sharp vertices
     if len(todo) == 0:
         return out, todo, smooth
 
     order = np.argsort(corner_v, kind="stable")
-    incident = corner_f[order]                              # faces of vertex 0, then of 1, ...
+    incident = corner_f[order]  # faces of vertex 0, then of 1, ...
     degree = np.bincount(corner_v, minlength=len(v))
     first = np.cumsum(degree) - degree
-    counts = degree[corner_v[todo]]                         # pairs per corner to do
+    counts = degree[corner_v[todo]]  # pairs per corner to do
     sums = np.zeros((len(todo), 3))
     ends = np.cumsum(counts)
     begin = 0
@@ -120,8 +120,9 @@ def _corner_normals(v: np.ndarray, f: np.ndarray, crease_angle: float):
         keep = cos >= threshold
         local = pair_k[keep] - begin
         for axis in range(3):
-            sums[begin:end, axis] = np.bincount(local, weights=weighted[pair_g[keep], axis],
-                                                minlength=end - begin)
+            sums[begin:end, axis] = np.bincount(
+                local, weights=weighted[pair_g[keep], axis], minlength=end - begin
+            )
         begin = end
     norm = np.sqrt(np.einsum("ij,ij->i", sums, sums))
     good = norm > np.maximum(length[corner_f[todo]], np.finfo(float).tiny) * 1e-12
@@ -147,13 +148,13 @@ def split_sharp_edges(vertices: np.ndarray, faces: np.ndarray, crease_angle: flo
     cv, cn = flat[todo], corners[todo]
     order = np.lexsort((cn[:, 2], cn[:, 1], cn[:, 0], cv))
     sv, sn = cv[order], cn[order]
-    new_vertex = np.ones(len(order), bool)   # the (vertex, normal) key changes here
+    new_vertex = np.ones(len(order), bool)  # the (vertex, normal) key changes here
     new_vertex[1:] = np.any(sn[1:] != sn[:-1], axis=1) | (sv[1:] != sv[:-1])
     first_of_vertex = np.ones(len(order), bool)
     first_of_vertex[1:] = sv[1:] != sv[:-1]
-    group = np.cumsum(new_vertex) - 1        # each sorted corner's (vertex, normal) group
+    group = np.cumsum(new_vertex) - 1  # each sorted corner's (vertex, normal) group
     starts = np.flatnonzero(new_vertex)
-    extra = ~first_of_vertex[starts]         # groups beyond a vertex's first become copies
+    extra = ~first_of_vertex[starts]  # groups beyond a vertex's first become copies
     index = sv[starts].copy()
     index[extra] = len(v) + np.arange(int(extra.sum()))
     normals[sv[starts][~extra]] = sn[starts][~extra]

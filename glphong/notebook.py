@@ -38,8 +38,10 @@ def png_bytes(image_or_scene, shading: str = "phong") -> bytes:
         return encode_png(render(framed_scene(thing), shading))
     if isinstance(thing, (np.ndarray, list, tuple)):
         return encode_png(thing if isinstance(thing, np.ndarray) else np.asarray(thing))
-    raise InvalidTypeError(f"image_or_scene: expected an (H, W, 3) image, a glphong.Scene, a Mesh or "
-                           f"a trimesh.Trimesh, got {describe(thing)}")
+    raise InvalidTypeError(
+        f"image_or_scene: expected an (H, W, 3) image, a glphong.Scene, a Mesh or "
+        f"a trimesh.Trimesh, got {describe(thing)}"
+    )
 
 
 def show(image_or_scene, shading: str = "phong") -> None:
@@ -49,8 +51,9 @@ def show(image_or_scene, shading: str = "phong") -> None:
     try:
         from IPython.display import Image, display
     except ImportError:
-        raise GlphongError("show: needs IPython (pip install ipython); glphong.save_image writes "
-                           "a file instead") from None
+        raise GlphongError(
+            "show: needs IPython (pip install ipython); glphong.save_image writes a file instead"
+        ) from None
     display(Image(data=png_bytes(image_or_scene, shading), format="png"))
 
 

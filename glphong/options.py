@@ -11,7 +11,7 @@ import argparse
 import math
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Optional, Tuple
+from typing import TYPE_CHECKING
 
 from .errors import GlphongError
 from .io import DEFAULT_CREASE_ANGLE as DEFAULT_CREASE
@@ -21,12 +21,25 @@ from .renderer import BACKENDS as BACKEND_CHOICES  # one list, in renderer.py
 if TYPE_CHECKING:
     from .scene import Scene
 
-__all__ = ["BACKEND_CHOICES", "vec3_arg", "size_arg", "light_arg", "sun_arg", "output_arg",
-           "crease_arg", "quality_arg", "positive_arg", "add_scene_options", "input_scene",
-           "scene_from_args", "apply_overrides"]
+__all__ = [
+    "BACKEND_CHOICES",
+    "vec3_arg",
+    "size_arg",
+    "light_arg",
+    "sun_arg",
+    "output_arg",
+    "crease_arg",
+    "quality_arg",
+    "positive_arg",
+    "add_scene_options",
+    "input_scene",
+    "scene_from_args",
+    "apply_overrides",
+]
 
 
 # -- argument types --------------------------------------------------------------------------------
+
 
 def _floats(text: str, count: int, what: str) -> tuple:
     parts = text.replace(" ", "").split(",")
@@ -131,8 +144,9 @@ def ortho_arg(text: str) -> float:
     except ValueError:
         value = float("nan")
     if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected the view's height in world units (a number > 0), "
-                                         f"got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected the view's height in world units (a number > 0), got {text!r}"
+        )
     return value
 
 
@@ -143,29 +157,54 @@ def add_scene_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--target", type=vec3_arg, metavar="X,Y,Z", help="point the camera looks at")
     p.add_argument("--up", type=vec3_arg, metavar="X,Y,Z", help="camera up direction")
     p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view in degrees")
-    p.add_argument("--light", type=light_arg, action="append", metavar="X,Y,Z[:R,G,B]",
-                   help="a point light (repeat for more); replaces the input's lights")
-    p.add_argument("--sun", type=sun_arg, action="append", metavar="X,Y,Z[:R,G,B]",
-                   help="a directional light travelling along X,Y,Z (repeat for more); with "
-                   "--light, the lights given replace the input's")
-    p.add_argument("--ortho", type=ortho_arg, metavar="SIZE", help="an orthographic camera whose "
-                   "view is SIZE world units high (same eye and target)")
-    p.add_argument("--near", type=positive_arg, metavar="D", help="near clip distance (default: "
-                   "from the scene's bounds)")
-    p.add_argument("--far", type=positive_arg, metavar="D", help="far clip distance (default: from "
-                   "the scene's bounds)")
+    p.add_argument(
+        "--light",
+        type=light_arg,
+        action="append",
+        metavar="X,Y,Z[:R,G,B]",
+        help="a point light (repeat for more); replaces the input's lights",
+    )
+    p.add_argument(
+        "--sun",
+        type=sun_arg,
+        action="append",
+        metavar="X,Y,Z[:R,G,B]",
+        help="a directional light travelling along X,Y,Z (repeat for more); with "
+        "--light, the lights given replace the input's",
+    )
+    p.add_argument(
+        "--ortho",
+        type=ortho_arg,
+        metavar="SIZE",
+        help="an orthographic camera whose view is SIZE world units high (same eye and target)",
+    )
+    p.add_argument(
+        "--near", type=positive_arg, metavar="D", help="near clip distance (default: from the scene's bounds)"
+    )
+    p.add_argument(
+        "--far", type=positive_arg, metavar="D", help="far clip distance (default: from the scene's bounds)"
+    )
     for name in ("ka", "kd", "ks", "shininess"):
         p.add_argument(f"--{name}", type=float, help=f"material {name}")
-    p.add_argument("--color", type=vec3_arg, metavar="R,G,B", help="material colour in [0, 1], where "
-                   "the mesh has no vertex colours")
+    p.add_argument(
+        "--color",
+        type=vec3_arg,
+        metavar="R,G,B",
+        help="material colour in [0, 1], where the mesh has no vertex colours",
+    )
     p.add_argument("--ambient", type=vec3_arg, metavar="R,G,B", help="ambient light intensity (Ia)")
     p.add_argument("--background", type=vec3_arg, metavar="R,G,B", help="background colour in [0, 1]")
-    p.add_argument("--crease", type=crease_arg, default=DEFAULT_CREASE, metavar="DEG|off",
-                   help="mesh files: split vertices where faces meet at more than DEG degrees, so "
-                   f"hard edges stay hard (default {DEFAULT_CREASE:g}; off: smooth everywhere)")
+    p.add_argument(
+        "--crease",
+        type=crease_arg,
+        default=DEFAULT_CREASE,
+        metavar="DEG|off",
+        help="mesh files: split vertices where faces meet at more than DEG degrees, so "
+        f"hard edges stay hard (default {DEFAULT_CREASE:g}; off: smooth everywhere)",
+    )
 
 
-def input_scene(args) -> Tuple["Scene", Optional[str]]:
+def input_scene(args) -> tuple[Scene, str | None]:
     """(the scene of args.input, or the built-in model, with the override flags applied;
     the shading the input names, or None). A scene file is read once, mesh and all."""
     from .loader import load_scene
@@ -173,9 +212,11 @@ def input_scene(args) -> Tuple["Scene", Optional[str]]:
     shading = None
     if args.input is None:
         from .model import default_scene
+
         scene = default_scene()
     elif str(args.input).lower().endswith(".toml"):
         from .scenefile import read_scene_file
+
         read = read_scene_file(args.input)
         scene, shading = read.scene, read.shading
     else:
@@ -198,7 +239,7 @@ def _reframed(scene, args):
     return replace(scene, camera=camera)
 
 
-def scene_from_args(args) -> "Scene":
+def scene_from_args(args) -> Scene:
     """The scene part of `input_scene`."""
     return input_scene(args)[0]
 
@@ -211,8 +252,14 @@ def apply_overrides(scene, args):
         changes["width"], changes["height"] = args.size
         if cam.fov_x is not None:  # a pinhole camera: keep its vertical view, follow the new aspect
             changes["fov_x"] = None
-    for flag, field in (("eye", "eye"), ("target", "target"), ("up", "up"), ("fov", "fov_y"),
-                        ("near", "near"), ("far", "far")):
+    for flag, field in (
+        ("eye", "eye"),
+        ("target", "target"),
+        ("up", "up"),
+        ("fov", "fov_y"),
+        ("near", "near"),
+        ("far", "far"),
+    ):
         value = getattr(args, flag, None)
         if value is not None:
             changes[field] = value
@@ -223,8 +270,11 @@ def apply_overrides(scene, args):
         changes["projection"], changes["height_world"] = "orthographic", args.ortho
     if changes:
         cam = replace(cam, **changes)
-    mat_changes = {k: getattr(args, k) for k in ("ka", "kd", "ks", "shininess", "color")
-                   if getattr(args, k, None) is not None}
+    mat_changes = {
+        k: getattr(args, k)
+        for k in ("ka", "kd", "ks", "shininess", "color")
+        if getattr(args, k, None) is not None
+    }
     given = tuple(getattr(args, "light", None) or ()) + tuple(getattr(args, "sun", None) or ())
     lights = given if given else scene.lights
     background = args.background if getattr(args, "background", None) else scene.background
@@ -240,5 +290,6 @@ def with_material_changes(scene, changes: dict):
 
     if len(scene.objects) == 1 and _implicit(scene.objects[0]):
         return replace(scene, material=replace(scene.material, **changes))
-    return replace(scene, objects=tuple(replace(o, material=replace(o.material, **changes))
-                                        for o in scene.objects))
+    return replace(
+        scene, objects=tuple(replace(o, material=replace(o.material, **changes)) for o in scene.objects)
+    )

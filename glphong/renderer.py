@@ -6,29 +6,45 @@ NumPy oracle) and "auto" (EGL, then OSMesa, then, with one warning, the CPU).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import threading
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
-from .errors import (BackendUnavailable, EmptyImageWarning, GlphongError, InvalidTypeError,
-                     InvalidValueError, OutOfMemoryError, out_of_memory)
+from . import validate as _v
+from .errors import (
+    BackendUnavailable,
+    EmptyImageWarning,
+    GlphongError,
+    InvalidTypeError,
+    InvalidValueError,
+    OutOfMemoryError,
+    out_of_memory,
+)
+from .frames import Frame, parse_outputs
 from .gpu.context import GL_BACKENDS
 from .gpu.programs import builtin_shader_dir
-from .frames import Frame, parse_outputs
 from .limits import MAX_CPU_PIXELS, SHADINGS
 from .scene import Scene
-from . import validate as _v
 
 BACKENDS = ("auto", "egl", "osmesa", "cpu")
 # The faces (the command line, the tweak page) take GL_BACKENDS (the GL backends, in the order
 # "auto" tries them) and builtin_shader_dir from here: they talk to the entry layer, not to gpu/.
-__all__ = ["Renderer", "render", "shared_renderer", "BACKENDS", "GL_BACKENDS", "SHADINGS",
-           "MAX_CPU_PIXELS", "builtin_shader_dir"]
+__all__ = [
+    "Renderer",
+    "render",
+    "shared_renderer",
+    "BACKENDS",
+    "GL_BACKENDS",
+    "SHADINGS",
+    "MAX_CPU_PIXELS",
+    "builtin_shader_dir",
+]
 #: The most pixels a GPU frame draws at once (divided by the sample count): a larger frame is
 #: drawn in tiles of equal size into one output array. This bounds the framebuffer (in main
 #: memory on llvmpipe: 8 bytes a pixel a sample) and the buffers a tile is read back through.
@@ -54,9 +70,16 @@ class Renderer:
     Use as a context manager, or call `close()`.
     """
 
-    def __init__(self, backend: str = "auto", *, shader_dir: Union[str, Path, None] = None,
-                 device_index: Optional[int] = None, specialize: bool = True,
-                 cpu_fallback: bool = True, samples: int = 1):
+    def __init__(
+        self,
+        backend: str = "auto",
+        *,
+        shader_dir: str | Path | None = None,
+        device_index: int | None = None,
+        specialize: bool = True,
+        cpu_fallback: bool = True,
+        samples: int = 1,
+    ):
         _v.choice("backend", backend, BACKENDS)
         self._gpu = None
         self._closed = False
@@ -71,14 +94,15 @@ class Renderer:
         self._max_tile: int | None = None
         if backend == "cpu":
             from .cpu.multisample import sample_offsets
+
             sample_offsets(self._samples)  # the counts whose sample pattern the CPU reproduces
             return
         if device_index is not None:
             device_index = _v.integer("device_index", device_index, low=0)
         self._device_index = device_index
         self._specialize = bool(specialize)
-        tried: List[str] = []
-        for name in (GL_BACKENDS if backend == "auto" else (backend,)):
+        tried: list[str] = []
+        for name in GL_BACKENDS if backend == "auto" else (backend,):
             try:
                 self._gpu = self._open_gpu(name)
             except BackendUnavailable as exc:
@@ -91,12 +115,17 @@ class Renderer:
         if not cpu_fallback:
             raise BackendUnavailable("no OpenGL backend could start: " + " | ".join(tried))
         from .cpu.multisample import sample_offsets
+
         sample_offsets(self._samples)
         global _warned_cpu_fallback
         if not _warned_cpu_fallback:
             _warned_cpu_fallback = True
-            warnings.warn("glphong: no OpenGL backend could start, using the CPU renderer "
-                          "(slower). " + " | ".join(tried), RuntimeWarning, stacklevel=2)
+            warnings.warn(
+                "glphong: no OpenGL backend could start, using the CPU renderer "
+                "(slower). " + " | ".join(tried),
+                RuntimeWarning,
+                stacklevel=2,
+            )
         self.backend = "cpu"
 
     def _open_gpu(self, name: str):
@@ -105,15 +134,16 @@ class Renderer:
 
         gl = open_context(name, device_index=self._device_index)
         try:
-            return GPURenderer(gl, [self.shader_dir] if self.shader_dir else [], self._specialize,
-                               self._samples)
+            return GPURenderer(
+                gl, [self.shader_dir] if self.shader_dir else [], self._specialize, self._samples
+            )
         except Exception:
             gl.release()
             raise
 
     # -- context manager -------------------------------------------------------------------------
 
-    def __enter__(self) -> "Renderer":
+    def __enter__(self) -> Renderer:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -139,12 +169,16 @@ class Renderer:
     # -- facts -----------------------------------------------------------------------------------
 
     @property
-    def info(self) -> Dict[str, object]:
+    def info(self) -> dict[str, object]:
         """backend, GL vendor, renderer, version and limits (for the CPU: backend only)."""
         self._check_open()
         if self._gpu is None:
-            return {"backend": "cpu", "vendor": "glphong", "renderer": "NumPy oracle",
-                    "version": np.__version__}
+            return {
+                "backend": "cpu",
+                "vendor": "glphong",
+                "renderer": "NumPy oracle",
+                "version": np.__version__,
+            }
         return self._gpu.gl.info
 
     @property
@@ -154,7 +188,7 @@ class Renderer:
         return 1 << 20 if self._gpu is None else self._gpu.max_lights
 
     @property
-    def shadings(self) -> List[str]:
+    def shadings(self) -> list[str]:
         """The shading modes this renderer can draw."""
         if self._gpu is None:
             return list(SHADINGS)
@@ -162,9 +196,15 @@ class Renderer:
 
     # -- frames ----------------------------------------------------------------------------------
 
-    def render(self, scene: Scene, shading: str = "phong", *,
-               uniforms: Optional[Dict[str, object]] = None, dtype=np.float32,
-               outputs: Union[str, Sequence[str], None] = None):
+    def render(
+        self,
+        scene: Scene,
+        shading: str = "phong",
+        *,
+        uniforms: dict[str, object] | None = None,
+        dtype=np.float32,
+        outputs: str | Sequence[str] | None = None,
+    ):
         """Render `scene` with `shading` ("phong", "gouraud", "flat", or a mode from
         `shader_dir`): (height, width, 3) float32 in [0, 1], row 0 the top of the picture.
         A `Mesh` or ``trimesh.Trimesh`` in place of the scene is framed as mesh files are
@@ -222,21 +262,23 @@ class Renderer:
         if tiles is None:
             return self._render(scene, shading, uniforms, dtype, names)
         if self._gpu is None and cam.width * cam.height > MAX_CPU_PIXELS:  # its limit, tiles or not
-            raise InvalidValueError(f"width, height: the CPU renderer draws at most {MAX_CPU_PIXELS:,} "
-                                    f"pixels a frame, got {cam.width}x{cam.height}")
-        out: Dict[str, np.ndarray] = {}  # each channel's whole frame ("color" alone without names)
+            raise InvalidValueError(
+                f"width, height: the CPU renderer draws at most {MAX_CPU_PIXELS:,} "
+                f"pixels a frame, got {cam.width}x{cam.height}"
+            )
+        out: dict[str, np.ndarray] = {}  # each channel's whole frame ("color" alone without names)
         near, far = scene.clip_range()  # of the whole frame: every tile clips alike
         ox, oy, full_w, full_h = cam.window or (0, 0, cam.width, cam.height)
         for x0, y0, tw, th in tiles:
-            tile_cam = dataclasses.replace(cam, width=tw, height=th, near=near, far=far,
-                                           window=(ox + x0, oy + y0, full_w, full_h))
-            tile = self._render(dataclasses.replace(scene, camera=tile_cam), shading, uniforms, dtype,
-                                names)
+            tile_cam = dataclasses.replace(
+                cam, width=tw, height=th, near=near, far=far, window=(ox + x0, oy + y0, full_w, full_h)
+            )
+            tile = self._render(dataclasses.replace(scene, camera=tile_cam), shading, uniforms, dtype, names)
             parts = {"color": tile} if names is None else dict(tile)
             for name, part in parts.items():
                 if name not in out:
                     out[name] = np.empty((cam.height, cam.width) + part.shape[2:], part.dtype)
-                out[name][y0:y0 + th, x0:x0 + tw] = part
+                out[name][y0 : y0 + th, x0 : x0 + tw] = part
             del tile, parts
         return out["color"] if names is None else Frame(out)
 
@@ -244,6 +286,7 @@ class Renderer:
         if self._gpu is None:
             from .cpu.multisample import render_cpu_multisample  # checks shading and frame size
             from .io import to_uint8
+
             result = render_cpu_multisample(scene, shading, self._samples, names)
             if dtype != np.uint8:
                 return result
@@ -251,18 +294,18 @@ class Renderer:
                 return to_uint8(result)
             return Frame({k: to_uint8(v) if k == "color" else v for k, v in result.items()})
         if not isinstance(shading, str) or shading not in self.shadings:
-            raise InvalidValueError(f"shading: expected one of {', '.join(map(repr, self.shadings))}, "
-                                    f"got {shading!r}")
+            raise InvalidValueError(
+                f"shading: expected one of {', '.join(map(repr, self.shadings))}, got {shading!r}"
+            )
         from .gpu.context import ContextLost
+
         try:
             return self._gpu.render(scene, shading, uniforms, dtype, names)
         except ContextLost:
             # Start over once on a new context of the same backend; a second loss is final.
             lost, self._gpu = self._gpu, None
-            try:
+            with contextlib.suppress(Exception):
                 lost.release()
-            except Exception:
-                pass
             try:
                 self._gpu = self._open_gpu(self.backend)
             except BackendUnavailable:
@@ -270,7 +313,7 @@ class Renderer:
                 raise
             return self._gpu.render(scene, shading, uniforms, dtype, names)
 
-    def program_uniforms(self, shading: str = "phong", num_lights: int = 1) -> Dict[str, dict]:
+    def program_uniforms(self, shading: str = "phong", num_lights: int = 1) -> dict[str, dict]:
         """The active uniforms of a shading mode's compiled program: name ->
         {"type": "float" | "int" | "bool" | "vec2" | "vec3" | "vec4" | "mat4" | ...,
         "array_length": n}. Compiles the program if needed (raises `ShaderError`)."""
@@ -291,17 +334,22 @@ class Renderer:
         if self._closed:
             raise GlphongError("Renderer: used after close()")
         if self._gpu is not None and self._gpu.gl.thread != threading.get_ident():
-            raise GlphongError("Renderer: this renderer's GL context belongs to the thread that "
-                               "created it; make one Renderer per thread (glphong.render does)")
+            raise GlphongError(
+                "Renderer: this renderer's GL context belongs to the thread that "
+                "created it; make one Renderer per thread (glphong.render does)"
+            )
 
 
 def _as_scene(scene) -> Scene:
     from .scene import Mesh
+
     if isinstance(scene, Mesh) or type(scene).__name__ == "Trimesh":
         from .io import framed_scene
+
         return framed_scene(scene)
-    raise InvalidTypeError(f"scene: expected a glphong.Scene (or a Mesh or trimesh.Trimesh to "
-                           f"frame), got {type(scene).__name__}")
+    raise InvalidTypeError(
+        f"scene: expected a glphong.Scene (or a Mesh or trimesh.Trimesh to frame), got {type(scene).__name__}"
+    )
 
 
 def _caller_level() -> int:
@@ -326,8 +374,11 @@ def tile_layout(width: int, height: int, max_side: int, max_pixels: int) -> list
     tw = math.ceil(width / columns)
     rows = math.ceil(height / max(1, min(max_side, max_pixels // tw)))
     th = math.ceil(height / rows)
-    return [(min(i * tw, width - tw), min(j * th, height - th), tw, th)
-            for j in range(rows) for i in range(columns)]
+    return [
+        (min(i * tw, width - tw), min(j * th, height - th), tw, th)
+        for j in range(rows)
+        for i in range(columns)
+    ]
 
 
 #: Pixels compared at once by `nothing_drawn` (its temporaries stay small at any frame size).
@@ -340,7 +391,7 @@ def nothing_drawn(image: np.ndarray, background) -> bool:
     bg = np.asarray(background, dtype=np.float64)
     bg = np.rint(bg * 255).astype(np.uint8) if image.dtype == np.uint8 else bg.astype(image.dtype)
     step = max(1, _CHUNK_PIXELS // max(1, image.shape[1]))
-    return all(bool(np.all(image[r:r + step] == bg)) for r in range(0, image.shape[0], step))
+    return all(bool(np.all(image[r : r + step] == bg)) for r in range(0, image.shape[0], step))
 
 
 def _frame_empty(result, scene: Scene) -> bool:
@@ -360,10 +411,12 @@ def _frame_empty(result, scene: Scene) -> bool:
 def empty_image_message(scene: Scene) -> str:
     """Why a frame of `scene` may show nothing, for the warning and the CLI's error."""
     cam = scene.camera
-    return (f"nothing was drawn: all {cam.width}x{cam.height} pixels are the background colour "
-            f"{np.asarray(scene.background).round(3).tolist()} (the mesh is outside the view or behind the "
-            f"camera, smaller than a pixel, has no faces with area, or is lit exactly as the "
-            f"background)")
+    return (
+        f"nothing was drawn: all {cam.width}x{cam.height} pixels are the background colour "
+        f"{np.asarray(scene.background).round(3).tolist()} (the mesh is outside the view or behind the "
+        f"camera, smaller than a pixel, has no faces with area, or is lit exactly as the "
+        f"background)"
+    )
 
 
 _shared = threading.local()
@@ -380,8 +433,9 @@ def shared_renderer(backend: str = "auto") -> Renderer:
     return r
 
 
-def render(scene: Scene, shading: str = "phong", backend: str = "auto", *,
-           outputs: Union[str, Sequence[str], None] = None):
+def render(
+    scene: Scene, shading: str = "phong", backend: str = "auto", *, outputs: str | Sequence[str] | None = None
+):
     """Render `scene` (or a `Mesh` / ``trimesh.Trimesh``, framed as `Renderer.render` says):
     (height, width, 3) float32 in [0, 1], row 0 at the top. A frame that shows only the
     background gives an `EmptyImageWarning`.

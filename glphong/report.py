@@ -29,26 +29,55 @@ def register(subparsers) -> None:
     from .options import add_scene_options, output_arg
     from .renderer import SHADINGS
 
-    p = subparsers.add_parser("compare", help="render on the GPU and on the CPU oracle and "
-                              "report how far apart they are")
-    p.add_argument("input", nargs="?", help="mesh, course .npy or scene .toml; the built-in "
-                   "model when omitted")
-    p.add_argument("-o", "--output", required=True, type=output_arg, metavar="FILE",
-                   help="image to write (.png, .jpg, .webp): GPU | CPU | heat map, labelled, with "
-                   "the heat map's colour scale")
+    p = subparsers.add_parser(
+        "compare", help="render on the GPU and on the CPU oracle and report how far apart they are"
+    )
+    p.add_argument(
+        "input", nargs="?", help="mesh, course .npy or scene .toml; the built-in model when omitted"
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        type=output_arg,
+        metavar="FILE",
+        help="image to write (.png, .jpg, .webp): GPU | CPU | heat map, labelled, with "
+        "the heat map's colour scale",
+    )
     p.add_argument("--shading", choices=SHADINGS, help="default: phong (or the scene file's)")
-    p.add_argument("--backend", choices=("auto",) + GL_BACKENDS, default="auto",
-                   help="the GL backend for the GPU side (auto: EGL, then OSMesa)")
-    p.add_argument("--tol", type=_tolerance, default=DEFAULT_TOL_STEPS, metavar="STEPS",
-                   help="per-pixel tolerance in 1/255 steps, >= 0 (default 2)")
-    p.add_argument("--max-frac", type=_fraction, default=DEFAULT_MAX_FRAC, metavar="F",
-                   help="largest fraction of pixels allowed over the tolerance, in [0, 1] "
-                   "(default 0.005)")
-    p.add_argument("--samples", type=int, default=1, metavar="N",
-                   help="samples a pixel on both sides (1 or 4: the oracle reproduces the GPU's 4x)")
-    p.add_argument("--check", action="store_true",
-                   help="exit with status 1 when more pixels than --max-frac are over --tol, or "
-                   "over a channel's tolerance")
+    p.add_argument(
+        "--backend",
+        choices=("auto",) + GL_BACKENDS,
+        default="auto",
+        help="the GL backend for the GPU side (auto: EGL, then OSMesa)",
+    )
+    p.add_argument(
+        "--tol",
+        type=_tolerance,
+        default=DEFAULT_TOL_STEPS,
+        metavar="STEPS",
+        help="per-pixel tolerance in 1/255 steps, >= 0 (default 2)",
+    )
+    p.add_argument(
+        "--max-frac",
+        type=_fraction,
+        default=DEFAULT_MAX_FRAC,
+        metavar="F",
+        help="largest fraction of pixels allowed over the tolerance, in [0, 1] (default 0.005)",
+    )
+    p.add_argument(
+        "--samples",
+        type=int,
+        default=1,
+        metavar="N",
+        help="samples a pixel on both sides (1 or 4: the oracle reproduces the GPU's 4x)",
+    )
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="exit with status 1 when more pixels than --max-frac are over --tol, or "
+        "over a channel's tolerance",
+    )
     add_scene_options(p)
     p.set_defaults(func=cmd_compare)
 
@@ -75,8 +104,9 @@ def _fraction(text: str) -> float:
 LABEL_H, BAR_H, BAR_TEXT_H, PAD = 22, 12, 18, 6
 
 
-def report_picture(gpu: np.ndarray, cpu: np.ndarray, diff: Diff, gpu_label: str = "GPU",
-                   cpu_label: str = "CPU oracle") -> np.ndarray:
+def report_picture(
+    gpu: np.ndarray, cpu: np.ndarray, diff: Diff, gpu_label: str = "GPU", cpu_label: str = "CPU oracle"
+) -> np.ndarray:
     """GPU | CPU | heat map, each labelled above, and under the heat map its colour scale
     (black = equal, white = `Diff.heat_scale` or more, in 1/255 steps): (h, w, 3) uint8."""
     from PIL import Image, ImageDraw
@@ -87,8 +117,7 @@ def report_picture(gpu: np.ndarray, cpu: np.ndarray, diff: Diff, gpu_label: str 
     top = diff.heat_scale()
     panels = [np.clip(gpu, 0, 1), np.clip(cpu, 0, 1), diff.heatmap(top)]
     h, w = gpu.shape[:2]
-    sheet = Image.new("RGB", (3 * w + 4 * PAD, LABEL_H + h + PAD + BAR_H + BAR_TEXT_H + PAD),
-                      (255, 255, 255))
+    sheet = Image.new("RGB", (3 * w + 4 * PAD, LABEL_H + h + PAD + BAR_H + BAR_TEXT_H + PAD), (255, 255, 255))
     draw = ImageDraw.Draw(sheet)
     font = _font(13)
     labels = (gpu_label, cpu_label, "|GPU - CPU|, largest channel")
@@ -144,13 +173,17 @@ def cmd_compare(args: argparse.Namespace) -> int:
     print(f"mean_abs  {diff.mean_abs:.6f} ({diff.mean_abs * 255:.3f}/255)")
     print(f"psnr      {diff.psnr:.2f} dB")
     print(f"heat map  white at {diff.heat_scale() * 255:.1f}/255 (99th percentile of the pixels that differ)")
-    print(f"over {args.tol:g}/255: {100 * frac:.3f}% of pixels (limit {100 * args.max_frac:.2f}%): "
-          f"{'within' if ok else 'OVER'}")
+    print(
+        f"over {args.tol:g}/255: {100 * frac:.3f}% of pixels (limit {100 * args.max_frac:.2f}%): "
+        f"{'within' if ok else 'OVER'}"
+    )
     for name, agreement in channel_agreement(scene, shading, args.backend).items():
         within = agreement.ok(1 - args.max_frac)
         ok = ok and within
-        print(f"{name:<9} {agreement.summary()} (limit {100 * (1 - args.max_frac):.2f}%): "
-              f"{'within' if within else 'OVER'}")
+        print(
+            f"{name:<9} {agreement.summary()} (limit {100 * (1 - args.max_frac):.2f}%): "
+            f"{'within' if within else 'OVER'}"
+        )
     return 0 if ok or not args.check else 1
 
 

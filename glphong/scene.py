@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
-from typing import Any, ClassVar, Dict, Optional, Sequence, Tuple, Union
+from typing import Any, ClassVar, Union
 
 import numpy as np
 
@@ -48,8 +49,7 @@ class Mesh:
     Vertices are in the mesh's own space; an `Object` places it in the world.
     """
 
-    __slots__ = ("vertices", "faces", "colors", "uv", "crease_angle", "_normals", "_bounds",
-                 "__weakref__")
+    __slots__ = ("vertices", "faces", "colors", "uv", "crease_angle", "_normals", "_bounds", "__weakref__")
 
     def __init__(self, vertices, faces, colors=None, normals=None, uv=None, crease_angle=None):
         verts = _v.as_array("vertices", vertices, (-1, 3))
@@ -61,14 +61,17 @@ class Mesh:
         if normals is not None:
             normals = _v.as_array("normals", normals, (len(verts), 3))
             length = np.linalg.norm(normals, axis=1)
-            normals = np.where(length[:, None] > 0, normals / np.maximum(length, 1e-300)[:, None],
-                               np.array([0.0, 0.0, 1.0]))
+            normals = np.where(
+                length[:, None] > 0, normals / np.maximum(length, 1e-300)[:, None], np.array([0.0, 0.0, 1.0])
+            )
         if uv is not None:
             uv = _v.as_array("uv", uv, (len(verts), 2))
         if crease_angle is not None:
             if normals is not None:
-                raise InvalidValueError("crease_angle: expected None when normals are given (the "
-                                        f"normals decide the shading), got {crease_angle!r}")
+                raise InvalidValueError(
+                    "crease_angle: expected None when normals are given (the "
+                    f"normals decide the shading), got {crease_angle!r}"
+                )
             crease_angle = _v.real("crease_angle", crease_angle, low=0, high=180)
             faces, source, normals = split_sharp_edges(verts, faces, crease_angle)
             verts = verts[source]
@@ -109,7 +112,7 @@ class Mesh:
             self._bounds = _frozen(np.stack([self.vertices.min(0), self.vertices.max(0)]))
         return self._bounds
 
-    def bounding_sphere(self) -> Tuple[np.ndarray, float]:
+    def bounding_sphere(self) -> tuple[np.ndarray, float]:
         """(centre, radius) of a sphere around the box: cheap and always encloses the mesh."""
         lo, hi = self.bounds
         centre = (lo + hi) / 2
@@ -117,9 +120,11 @@ class Mesh:
 
     def __repr__(self) -> str:
         crease = "" if self.crease_angle is None else f", crease_angle={self.crease_angle:g}"
-        return (f"Mesh({len(self.vertices)} vertices, {len(self.faces)} faces, "
-                f"colors={'yes' if self.colors is not None else 'no'}, "
-                f"uv={'yes' if self.uv is not None else 'no'}{crease})")
+        return (
+            f"Mesh({len(self.vertices)} vertices, {len(self.faces)} faces, "
+            f"colors={'yes' if self.colors is not None else 'no'}, "
+            f"uv={'yes' if self.uv is not None else 'no'}{crease})"
+        )
 
 
 def _is_trimesh(value) -> bool:
@@ -143,26 +148,34 @@ def _faces(name: str, faces, n_vertices: int) -> np.ndarray:
         raise InvalidValueError(f"{name}: expected at least one triangle, got an empty array")
     if not np.issubdtype(arr.dtype, np.integer):
         if not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr)):
-            raise InvalidValueError(f"{name}: expected whole-number vertex indices, got non-integer "
-                                    f"values such as {arr[arr != np.round(arr)][:1].tolist() or 'NaN'}")
+            raise InvalidValueError(
+                f"{name}: expected whole-number vertex indices, got non-integer "
+                f"values such as {arr[arr != np.round(arr)][:1].tolist() or 'NaN'}"
+            )
     lo, hi = arr.min(), arr.max()
     if lo < 0 or hi >= n_vertices:
-        raise InvalidValueError(f"{name}: expected indices in [0, {n_vertices - 1}] for {n_vertices} "
-                                f"vertices, got indices from {lo:g} to {hi:g}")
+        raise InvalidValueError(
+            f"{name}: expected indices in [0, {n_vertices - 1}] for {n_vertices} "
+            f"vertices, got indices from {lo:g} to {hi:g}"
+        )
     return arr.astype(np.int64)
 
 
 def _colors(name: str, colors, n_vertices: int) -> np.ndarray:
-    raw = _v.to_numpy(name, colors, f"an array of shape ({n_vertices}, 3)") if not isinstance(
-        colors, (str, bytes)) else colors
+    raw = (
+        _v.to_numpy(name, colors, f"an array of shape ({n_vertices}, 3)")
+        if not isinstance(colors, (str, bytes))
+        else colors
+    )
     if isinstance(raw, np.ndarray) and raw.ndim == 2 and raw.shape[1] == 4:
         raw = raw[:, :3]  # RGBA from a mesh file: alpha is not used
     arr = _v.as_array(name, raw, (n_vertices, 3))
     if isinstance(raw, np.ndarray) and raw.dtype == np.uint8:
         arr = arr / 255.0
     if np.any((arr < 0) | (arr > 1)):
-        raise InvalidValueError(f"{name}: expected RGB values in [0, 1], got values from "
-                                f"{arr.min():g} to {arr.max():g}")
+        raise InvalidValueError(
+            f"{name}: expected RGB values in [0, 1], got values from {arr.min():g} to {arr.max():g}"
+        )
     return arr
 
 
@@ -170,7 +183,7 @@ class _ValueEquality:
     """== and hash by value for the frozen dataclasses below, whose fields hold NumPy arrays
     (the generated ones would ask an array for its truth value). A Mesh compares by identity."""
 
-    __dataclass_fields__: ClassVar[Dict[str, Any]]  # set by @dataclass on each subclass
+    __dataclass_fields__: ClassVar[dict[str, Any]]  # set by @dataclass on each subclass
 
     def __eq__(self, other):
         if type(other) is not type(self):
@@ -216,11 +229,11 @@ class Camera(_ValueEquality):
     fov_y: float = 45.0
     width: int = 512
     height: int = 512
-    fov_x: Optional[float] = None
-    near: Optional[float] = None
-    far: Optional[float] = None
+    fov_x: float | None = None
+    near: float | None = None
+    far: float | None = None
     projection: str = "perspective"
-    height_world: Optional[float] = None
+    height_world: float | None = None
     window: tuple[int, int, int, int] | None = None
 
     def __post_init__(self):
@@ -235,33 +248,52 @@ class Camera(_ValueEquality):
             raise InvalidValueError("up: expected a non-zero vector, got (0, 0, 0)")
         sin = np.linalg.norm(np.cross(forward / dist, up / np.linalg.norm(up)))
         if sin < 1e-6:
-            raise InvalidValueError(f"up: expected a direction not parallel to the view direction "
-                                    f"{(forward / dist).round(6).tolist()}, got {up.tolist()}")
+            raise InvalidValueError(
+                f"up: expected a direction not parallel to the view direction "
+                f"{(forward / dist).round(6).tolist()}, got {up.tolist()}"
+            )
         fov_y = _v.real("fov_y", self.fov_y, low=0, high=180, low_open=True, high_open=True)
-        fov_x = None if self.fov_x is None else _v.real("fov_x", self.fov_x, low=0, high=180,
-                                                          low_open=True, high_open=True)
+        fov_x = (
+            None
+            if self.fov_x is None
+            else _v.real("fov_x", self.fov_x, low=0, high=180, low_open=True, high_open=True)
+        )
         width = _v.integer("width", self.width, low=1, high=MAX_IMAGE_SIDE)
         height = _v.integer("height", self.height, low=1, high=MAX_IMAGE_SIDE)
         projection = _v.choice("projection", self.projection, PROJECTIONS)
-        height_world = None if self.height_world is None else _v.real(
-            "height_world", self.height_world, low=0, low_open=True)
+        height_world = (
+            None
+            if self.height_world is None
+            else _v.real("height_world", self.height_world, low=0, low_open=True)
+        )
         if projection == "orthographic" and height_world is None:
-            raise InvalidValueError("height_world: expected the view's full height in world units "
-                                    "for an orthographic camera, got None")
+            raise InvalidValueError(
+                "height_world: expected the view's full height in world units "
+                "for an orthographic camera, got None"
+            )
         # An orthographic view may start behind the eye (its rays are parallel): near may be
         # zero or negative there; a perspective one needs near > 0.
         ortho = projection == "orthographic"
-        near = None if self.near is None else _v.real("near", self.near, low=None if ortho else 0,
-                                                        low_open=True)
-        far = None if self.far is None else _v.real("far", self.far, low=None if ortho else 0,
-                                                     low_open=True)
+        near = (
+            None if self.near is None else _v.real("near", self.near, low=None if ortho else 0, low_open=True)
+        )
+        far = None if self.far is None else _v.real("far", self.far, low=None if ortho else 0, low_open=True)
         if near is not None and far is not None and far <= near:
             raise InvalidValueError(f"far: expected a value > near ({near:g}), got {far:g}")
-        for name, value in (("eye", eye), ("target", target), ("up", up), ("fov_y", fov_y),
-                            ("fov_x", fov_x), ("width", width), ("height", height),
-                            ("near", near), ("far", far), ("projection", projection),
-                            ("height_world", height_world),
-                            ("window", self._checked_window(width, height))):
+        for name, value in (
+            ("eye", eye),
+            ("target", target),
+            ("up", up),
+            ("fov_y", fov_y),
+            ("fov_x", fov_x),
+            ("width", width),
+            ("height", height),
+            ("near", near),
+            ("far", far),
+            ("projection", projection),
+            ("height_world", height_world),
+            ("window", self._checked_window(width, height)),
+        ):
             object.__setattr__(self, name, value)
 
     def _checked_window(self, width: int, height: int) -> tuple[int, int, int, int] | None:
@@ -273,27 +305,49 @@ class Camera(_ValueEquality):
         except TypeError:
             parts = ()
         if len(parts) != 4:
-            raise InvalidValueError(f"window: expected (x0, y0, full_width, full_height) or None, got "
-                                    f"{self.window!r}")
+            raise InvalidValueError(
+                f"window: expected (x0, y0, full_width, full_height) or None, got {self.window!r}"
+            )
         x0, y0 = (_v.integer(n, v, low=0) for n, v in (("window x0", parts[0]), ("window y0", parts[1])))
-        full_w, full_h = (_v.integer(n, v, low=1) for n, v in (("window full_width", parts[2]),
-                                                                ("window full_height", parts[3])))
+        full_w, full_h = (
+            _v.integer(n, v, low=1)
+            for n, v in (("window full_width", parts[2]), ("window full_height", parts[3]))
+        )
         if x0 + width > full_w or y0 + height > full_h:
-            raise InvalidValueError(f"window: expected the {width}x{height} picture to lie inside the "
-                                    f"{full_w}x{full_h} one, got it at column {x0}, row {y0}")
+            raise InvalidValueError(
+                f"window: expected the {width}x{height} picture to lie inside the "
+                f"{full_w}x{full_h} one, got it at column {x0}, row {y0}"
+            )
         return (x0, y0, full_w, full_h)
 
     @classmethod
-    def pinhole(cls, eye, target, up, focal: float, sensor_width: float, sensor_height: float,
-                width: int, height: int, **kw) -> Camera:
+    def pinhole(
+        cls,
+        eye,
+        target,
+        up,
+        focal: float,
+        sensor_width: float,
+        sensor_height: float,
+        width: int,
+        height: int,
+        **kw,
+    ) -> Camera:
         """A camera given as a pinhole: focal length and sensor size in the same units (the
         course's `focal`, `W`, `H`), image size in pixels (the course's `N`, `M`)."""
         focal = _v.real("focal", focal, low=0, low_open=True)
         sw = _v.real("sensor_width", sensor_width, low=0, low_open=True)
         sh = _v.real("sensor_height", sensor_height, low=0, low_open=True)
-        return cls(eye, target, up, fov_y=math.degrees(2 * math.atan(sh / (2 * focal))),
-                   fov_x=math.degrees(2 * math.atan(sw / (2 * focal))), width=width,
-                   height=height, **kw)
+        return cls(
+            eye,
+            target,
+            up,
+            fov_y=math.degrees(2 * math.atan(sh / (2 * focal))),
+            fov_x=math.degrees(2 * math.atan(sw / (2 * focal))),
+            width=width,
+            height=height,
+            **kw,
+        )
 
     @property
     def aspect(self) -> float:
@@ -335,7 +389,7 @@ class Camera(_ValueEquality):
         NDC square onto the whole NDC square (x right, y up; the tile's row y0 is on top)."""
         x0, y0, full_w, full_h = self.window  # type: ignore[misc]
         sx, sy = full_w / self.width, full_h / self.height
-        cx = (2.0 * x0 + self.width) / full_w - 1.0     # the tile's centre in the full NDC
+        cx = (2.0 * x0 + self.width) / full_w - 1.0  # the tile's centre in the full NDC
         cy = 1.0 - (2.0 * y0 + self.height) / full_h
         m = np.eye(4)
         m[0, 0], m[0, 3] = sx, -cx * sx  # applied to clip coordinates: the offsets scale with w
@@ -365,12 +419,12 @@ class PointLight(_ValueEquality):
 
     def __post_init__(self):
         object.__setattr__(self, "position", _v.vec3("light position", self.position))
-        object.__setattr__(self, "intensity", _v.vec3("light intensity", self.intensity,
-                                                      nonnegative=True))
+        object.__setattr__(self, "intensity", _v.vec3("light intensity", self.intensity, nonnegative=True))
         att = _v.vec3("light attenuation", self.attenuation)
         if np.any(att < 0) or not np.any(att > 0):
-            raise InvalidValueError(f"light attenuation: expected (c, l, q) >= 0, not all 0, "
-                                    f"got {att.tolist()}")
+            raise InvalidValueError(
+                f"light attenuation: expected (c, l, q) >= 0, not all 0, got {att.tolist()}"
+            )
         object.__setattr__(self, "attenuation", att)
         object.__setattr__(self, "space", _space(self.space))
 
@@ -391,8 +445,7 @@ class DirectionalLight(_ValueEquality):
         if length == 0:
             raise InvalidValueError("light direction: expected a non-zero vector, got (0, 0, 0)")
         object.__setattr__(self, "direction", d / length)
-        object.__setattr__(self, "intensity", _v.vec3("light intensity", self.intensity,
-                                                      nonnegative=True))
+        object.__setattr__(self, "intensity", _v.vec3("light intensity", self.intensity, nonnegative=True))
         object.__setattr__(self, "space", _space(self.space))
 
 
@@ -410,7 +463,7 @@ class Texture:
 
     __slots__ = ("image", "wrap", "__weakref__")
 
-    def __init__(self, image, wrap: Union[str, Tuple[str, str]] = "repeat"):
+    def __init__(self, image, wrap: str | tuple[str, str] = "repeat"):
         arr = _v.numeric("texture", image, "an image array of shape (h, w), (h, w, 3) or (h, w, 4)")
         if arr.ndim == 3 and arr.shape[2] == 4:
             arr = arr[:, :, :3]
@@ -419,25 +472,34 @@ class Texture:
         if arr.ndim == 2:
             arr = np.repeat(arr[:, :, None], 3, axis=2)
         if arr.ndim != 3 or arr.shape[2] != 3 or arr.shape[0] < 1 or arr.shape[1] < 1:
-            raise InvalidValueError(f"texture: expected an image of shape (h, w), (h, w, 3) or "
-                                    f"(h, w, 4), got shape {tuple(np.shape(image))}")
+            raise InvalidValueError(
+                f"texture: expected an image of shape (h, w), (h, w, 3) or "
+                f"(h, w, 4), got shape {tuple(np.shape(image))}"
+            )
         if max(arr.shape[:2]) > MAX_IMAGE_SIDE:
-            raise InvalidValueError(f"texture: expected sides of at most {MAX_IMAGE_SIDE} texels, "
-                                    f"got {arr.shape[1]}x{arr.shape[0]}")
+            raise InvalidValueError(
+                f"texture: expected sides of at most {MAX_IMAGE_SIDE} texels, "
+                f"got {arr.shape[1]}x{arr.shape[0]}"
+            )
         if arr.dtype == np.uint8:
             texels = arr
         elif arr.dtype == bool or np.issubdtype(arr.dtype, np.integer):
-            raise InvalidTypeError(f"texture: expected uint8 texels or floats in [0, 1], got dtype "
-                                   f"{arr.dtype}")
+            raise InvalidTypeError(
+                f"texture: expected uint8 texels or floats in [0, 1], got dtype {arr.dtype}"
+            )
         else:
             texels = arr.astype(np.float32)
             if not np.all(np.isfinite(texels)) or texels.min() < 0 or texels.max() > 1:
-                raise InvalidValueError(f"texture: expected float texels in [0, 1], got values from "
-                                        f"{np.nanmin(texels):g} to {np.nanmax(texels):g}")
+                raise InvalidValueError(
+                    f"texture: expected float texels in [0, 1], got values from "
+                    f"{np.nanmin(texels):g} to {np.nanmax(texels):g}"
+                )
         pair = (wrap, wrap) if isinstance(wrap, str) else tuple(wrap)
         if len(pair) != 2:
-            raise InvalidValueError(f"texture wrap: expected a mode or a pair (wrap_s, wrap_t) of "
-                                    f"{', '.join(map(repr, WRAP_MODES))}, got {wrap!r}")
+            raise InvalidValueError(
+                f"texture wrap: expected a mode or a pair (wrap_s, wrap_t) of "
+                f"{', '.join(map(repr, WRAP_MODES))}, got {wrap!r}"
+            )
         self.image = _frozen(texels)
         self.wrap = tuple(_v.choice("texture wrap", w, WRAP_MODES) for w in pair)
 
@@ -472,7 +534,7 @@ class Material(_ValueEquality):
     ks: float = 0.5
     shininess: float = 32.0
     color: Sequence[float] = (0.8, 0.8, 0.8)
-    texture: Optional[Texture] = None
+    texture: Texture | None = None
     two_sided: bool = False
 
     def __post_init__(self):
@@ -489,13 +551,17 @@ class Material(_ValueEquality):
 def _transform(value) -> np.ndarray:
     m = _v.as_array("transform", value, (4, 4))
     if not np.array_equal(m[3], [0.0, 0.0, 0.0, 1.0]):
-        raise InvalidValueError(f"transform: expected an affine 4x4 matrix whose last row is "
-                                f"0 0 0 1, got last row {m[3].tolist()}")
+        raise InvalidValueError(
+            f"transform: expected an affine 4x4 matrix whose last row is "
+            f"0 0 0 1, got last row {m[3].tolist()}"
+        )
     linear = m[:3, :3]
     scale = float(np.abs(linear).max())
-    if scale == 0 or abs(float(np.linalg.det(linear))) <= 1e-12 * scale ** 3:
-        raise InvalidValueError(f"transform: expected an invertible matrix, got one whose 3x3 part "
-                                f"is singular: {linear.round(6).tolist()}")
+    if scale == 0 or abs(float(np.linalg.det(linear))) <= 1e-12 * scale**3:
+        raise InvalidValueError(
+            f"transform: expected an invertible matrix, got one whose 3x3 part "
+            f"is singular: {linear.round(6).tolist()}"
+        )
     return m
 
 
@@ -508,8 +574,8 @@ class Object(_ValueEquality):
 
     mesh: Mesh
     material: Material = field(default_factory=Material)
-    transform: Optional[np.ndarray] = None
-    name: Optional[str] = None
+    transform: np.ndarray | None = None
+    name: str | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "mesh", as_mesh(self.mesh))
@@ -532,8 +598,9 @@ class Object(_ValueEquality):
     def world_bounds(self) -> np.ndarray:
         """(2, 3) axis-aligned box around the transformed mesh box (encloses the object)."""
         lo, hi = self.mesh.bounds
-        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                            for z in (lo[2], hi[2])])
+        corners = np.array(
+            [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        )
         m = self.transform
         world = corners @ m[:3, :3].T + m[:3, 3]  # type: ignore[index]
         return np.stack([world.min(0), world.max(0)])
@@ -543,12 +610,14 @@ class Object(_ValueEquality):
         return f"Object({name}{self.mesh!r})"
 
 
-def default_lights() -> Tuple[Light, ...]:
+def default_lights() -> tuple[Light, ...]:
     """The rig that a scene without `lights` gets, and mesh files too: a key light from above
     right of the camera and a dimmer, cooler fill from the left, both fixed to the camera
     (directional, so they suit a model of any size and stay in front as the camera moves)."""
-    return (DirectionalLight((-0.45, -0.55, -1.0), (0.85, 0.85, 0.8), space="camera"),
-            DirectionalLight((0.9, -0.2, -0.5), (0.3, 0.32, 0.4), space="camera"))
+    return (
+        DirectionalLight((-0.45, -0.55, -1.0), (0.85, 0.85, 0.8), space="camera"),
+        DirectionalLight((0.9, -0.2, -0.5), (0.3, 0.32, 0.4), space="camera"),
+    )
 
 
 _NO_MESH = object()
@@ -567,17 +636,26 @@ class Scene(_ValueEquality):
     ``dataclasses.replace(scene, mesh=m)`` swaps the mesh of a one-object scene.
     """
 
-    objects: Tuple[Object, ...]
+    objects: tuple[Object, ...]
     camera: Camera
-    lights: Tuple[Light, ...]
+    lights: tuple[Light, ...]
     material: Material
     ambient: np.ndarray
     background: np.ndarray
     background_alpha: float
 
-    def __init__(self, objects=None, camera=None, lights=None, material=None,
-                 ambient=(0.2, 0.2, 0.2), background=(0.0, 0.0, 0.0), background_alpha=None, *,
-                 mesh=_NO_MESH):
+    def __init__(
+        self,
+        objects=None,
+        camera=None,
+        lights=None,
+        material=None,
+        ambient=(0.2, 0.2, 0.2),
+        background=(0.0, 0.0, 0.0),
+        background_alpha=None,
+        *,
+        mesh=_NO_MESH,
+    ):
         if material is not None and not isinstance(material, Material):
             raise InvalidTypeError(f"material: expected a glphong.Material, got {describe(material)}")
         material = Material() if material is None else material
@@ -586,8 +664,10 @@ class Scene(_ValueEquality):
             if objects is not None:
                 current = _objects_tuple(objects, material)
                 if len(current) > 1:
-                    raise InvalidValueError("mesh: a scene of several objects has no single mesh to "
-                                            "replace; give `objects` instead")
+                    raise InvalidValueError(
+                        "mesh: a scene of several objects has no single mesh to "
+                        "replace; give `objects` instead"
+                    )
                 if not _implicit(current[0]):  # keep the object's own material and transform
                     objects = (dataclasses.replace(current[0], mesh=mesh),)
                 else:
@@ -595,12 +675,13 @@ class Scene(_ValueEquality):
             else:
                 objects = mesh
         if objects is None:
-            raise InvalidTypeError("objects: expected a glphong.Mesh or a sequence of glphong.Object, "
-                                   "got None")
+            raise InvalidTypeError(
+                "objects: expected a glphong.Mesh or a sequence of glphong.Object, got None"
+            )
         if _is_trimesh(objects):
             objects = as_mesh(objects, "objects")
         if isinstance(objects, Mesh):
-            objs: Tuple[Object, ...] = (_implicit_object(objects, material),)
+            objs: tuple[Object, ...] = (_implicit_object(objects, material),)
         else:
             objs = _objects_tuple(objects, material)
             if len(objs) == 1 and _implicit(objs[0]) and objs[0].material is not material:
@@ -616,12 +697,16 @@ class Scene(_ValueEquality):
             try:
                 lights = tuple(lights)
             except TypeError:
-                raise InvalidTypeError(f"lights: expected a sequence of glphong.PointLight or "
-                                       f"glphong.DirectionalLight, got {describe(lights)}") from None
+                raise InvalidTypeError(
+                    f"lights: expected a sequence of glphong.PointLight or "
+                    f"glphong.DirectionalLight, got {describe(lights)}"
+                ) from None
         for i, light in enumerate(lights):
             if not isinstance(light, (PointLight, DirectionalLight)):
-                raise InvalidTypeError(f"lights[{i}]: expected a glphong.PointLight or "
-                                       f"glphong.DirectionalLight, got {describe(light)}")
+                raise InvalidTypeError(
+                    f"lights[{i}]: expected a glphong.PointLight or "
+                    f"glphong.DirectionalLight, got {describe(light)}"
+                )
         if background is None:
             rgb, alpha = np.zeros(3), 0.0
         else:
@@ -633,10 +718,15 @@ class Scene(_ValueEquality):
                 rgb, alpha = _v.vec3("background", background, unit_range=True), 1.0
         if background_alpha is not None:
             alpha = _v.real("background_alpha", background_alpha, low=0, high=1)
-        for name, value in (("objects", objs), ("camera", camera), ("lights", lights),
-                            ("material", material),
-                            ("ambient", _v.vec3("ambient", ambient, nonnegative=True)),
-                            ("background", rgb), ("background_alpha", alpha)):
+        for name, value in (
+            ("objects", objs),
+            ("camera", camera),
+            ("lights", lights),
+            ("material", material),
+            ("ambient", _v.vec3("ambient", ambient, nonnegative=True)),
+            ("background", rgb),
+            ("background_alpha", alpha),
+        ):
             object.__setattr__(self, name, value)
 
     # -- one-object access (earlier releases' Scene held one mesh) --------------------------------
@@ -654,8 +744,8 @@ class Scene(_ValueEquality):
     def _only(self) -> Object:
         if len(self.objects) != 1:
             from .errors import GlphongError
-            raise GlphongError(f"this scene holds {len(self.objects)} objects, not one: use "
-                               f"scene.objects")
+
+            raise GlphongError(f"this scene holds {len(self.objects)} objects, not one: use scene.objects")
         return self.objects[0]
 
     # -- derived --------------------------------------------------------------------------------
@@ -669,12 +759,12 @@ class Scene(_ValueEquality):
             object.__setattr__(self, "_bounds", cached)
         return cached
 
-    def bounding_sphere(self) -> Tuple[np.ndarray, float]:
+    def bounding_sphere(self) -> tuple[np.ndarray, float]:
         """(centre, radius) of the sphere around the world box of all objects."""
         lo, hi = self.bounds()
         return (lo + hi) / 2, float(np.linalg.norm(hi - lo) / 2)
 
-    def world_lights(self) -> Tuple[Light, ...]:
+    def world_lights(self) -> tuple[Light, ...]:
         """The lights with every camera-fixed one turned into world coordinates for this
         camera (CONVENTIONS 9): what both renderers light with."""
         cached = self.__dict__.get("_world_lights")
@@ -695,7 +785,7 @@ class Scene(_ValueEquality):
             object.__setattr__(self, "_world_lights", cached)
         return cached
 
-    def clip_range(self) -> Tuple[float, float]:
+    def clip_range(self) -> tuple[float, float]:
         """(near, far): the camera's own, or a range that encloses the scene's bounding sphere
         as seen along the view direction (with a margin; near > 0 for a perspective camera)."""
         cam = self.camera
@@ -745,17 +835,19 @@ def _implicit(obj: Object) -> bool:
     return bool(obj.__dict__.get("_implicit", False))
 
 
-def _objects_tuple(objects, material: Material) -> Tuple[Object, ...]:
+def _objects_tuple(objects, material: Material) -> tuple[Object, ...]:
     if isinstance(objects, Object):
         return (objects,)
     if isinstance(objects, (str, bytes)):
-        raise InvalidTypeError(f"objects: expected a glphong.Mesh or a sequence of glphong.Object, "
-                               f"got {describe(objects)}")
+        raise InvalidTypeError(
+            f"objects: expected a glphong.Mesh or a sequence of glphong.Object, got {describe(objects)}"
+        )
     try:
         items = tuple(objects)
     except TypeError:
-        raise InvalidTypeError(f"objects: expected a glphong.Mesh or a sequence of glphong.Object, "
-                               f"got {describe(objects)}") from None
+        raise InvalidTypeError(
+            f"objects: expected a glphong.Mesh or a sequence of glphong.Object, got {describe(objects)}"
+        ) from None
     if not items:
         raise InvalidValueError("objects: expected at least one object, got an empty sequence")
     out = []
@@ -765,7 +857,8 @@ def _objects_tuple(objects, material: Material) -> Tuple[Object, ...]:
         if isinstance(item, Mesh):
             item = _implicit_object(item, material) if len(items) == 1 else Object(item, material)
         elif not isinstance(item, Object):
-            raise InvalidTypeError(f"objects[{i}]: expected a glphong.Object or glphong.Mesh, got "
-                                   f"{describe(item)}")
+            raise InvalidTypeError(
+                f"objects[{i}]: expected a glphong.Object or glphong.Mesh, got {describe(item)}"
+            )
         out.append(item)
     return tuple(out)

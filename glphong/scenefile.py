@@ -55,18 +55,26 @@ import sys
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Dict, Optional, Union
+from typing import Any, Union
 
 import numpy as np
 
 from . import transforms
 from . import validate as _v
-from .errors import (GlphongError, InvalidTypeError, InvalidValueError, SceneFileError,
-                     SceneFileNotFoundError)
+from .errors import GlphongError, InvalidTypeError, InvalidValueError, SceneFileError, SceneFileNotFoundError
 from .io import default_camera, load_objects
 from .readers.meshes import MESH_FILE_MATERIAL
-from .scene import (WRAP_MODES, Camera, DirectionalLight, Material, Object, PointLight, Scene, Texture,
-                    default_lights)
+from .scene import (
+    WRAP_MODES,
+    Camera,
+    DirectionalLight,
+    Material,
+    Object,
+    PointLight,
+    Scene,
+    Texture,
+    default_lights,
+)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -76,10 +84,20 @@ else:  # pragma: no cover - exercised on Python < 3.11 only
 PathLike = Union[str, os.PathLike]
 
 #: The keys each table may hold.
-TOP_KEYS = ("mesh", "objects", "shading", "size", "ambient", "background", "camera", "material",
-            "lights")
-CAMERA_KEYS = ("eye", "target", "up", "fov", "focal", "sensor_width", "sensor_height", "near", "far",
-               "projection", "height")
+TOP_KEYS = ("mesh", "objects", "shading", "size", "ambient", "background", "camera", "material", "lights")
+CAMERA_KEYS = (
+    "eye",
+    "target",
+    "up",
+    "fov",
+    "focal",
+    "sensor_width",
+    "sensor_height",
+    "near",
+    "far",
+    "projection",
+    "height",
+)
 MATERIAL_KEYS = ("ka", "kd", "ks", "shininess", "color", "texture", "wrap", "two_sided")
 OBJECT_KEYS = ("mesh", "name", "transform", "translate", "rotate", "scale", "material")
 LIGHT_KEYS = ("type", "position", "direction", "intensity", "attenuation", "space")
@@ -96,7 +114,7 @@ class SceneFile:
 
     path: Path
     scene: Scene
-    shading: Optional[str] = None
+    shading: str | None = None
 
 
 def load_toml_scene(path: PathLike) -> Scene:
@@ -104,7 +122,7 @@ def load_toml_scene(path: PathLike) -> Scene:
     return read_scene_file(path).scene
 
 
-def scene_file_shading(path: Optional[PathLike]) -> Optional[str]:
+def scene_file_shading(path: PathLike | None) -> str | None:
     """The shading a ``.toml`` scene file names; None for other inputs or when it names none.
     Reads only the TOML (no mesh), so ``glphong render`` can ask after loading the scene."""
     if path is None or Path(path).suffix.lower() != ".toml":
@@ -142,8 +160,11 @@ def read_scene_file(path: PathLike) -> SceneFile:
         with _naming(path):
             objects.extend(entry.place(parts))
     with _naming(path):
-        if len(objects) == 1 and entries[0].bare and np.array_equal(np.asarray(objects[0].transform),
-                                                                    np.eye(4)):
+        if (
+            len(objects) == 1
+            and entries[0].bare
+            and np.array_equal(np.asarray(objects[0].transform), np.eye(4))
+        ):
             # one mesh, as scene files have always had it: the material is the scene's
             probe = Scene(objects[0].mesh, _PROBE_CAMERA, (), objects[0].material)
         else:
@@ -151,8 +172,7 @@ def read_scene_file(path: PathLike) -> SceneFile:
         camera = _camera(camera_table, default_camera(probe, width, height))
         if lights is None:
             lights = default_lights()  # the camera-fixed rig a scene without lights gets
-        scene = Scene(probe.objects, camera, lights, probe.material, ambient=ambient,
-                      background=background)
+        scene = Scene(probe.objects, camera, lights, probe.material, ambient=ambient, background=background)
     return SceneFile(path, scene, shading)
 
 
@@ -165,22 +185,30 @@ class _Entry:
     """One mesh to place: its file, the entry's transform, material table and name."""
 
     mesh: Path
-    where: str                       # "objects[2]." or "" (the top-level mesh), for messages
-    transform: Optional[np.ndarray]
-    material: Optional[dict]
+    where: str  # "objects[2]." or "" (the top-level mesh), for messages
+    transform: np.ndarray | None
+    material: dict | None
     folder: Path
-    file: Path                       # the scene file, for messages
-    name: Optional[str] = None
-    bare: bool = False               # the top-level `mesh` with no transform
+    file: Path  # the scene file, for messages
+    name: str | None = None
+    bare: bool = False  # the top-level `mesh` with no transform
 
     def place(self, parts) -> list[Object]:
         placed = []
         for part in parts:
-            material = _material(self.material, part.material, self.folder,
-                                 f"{self.where}material" if self.where else "material", self.file)
+            material = _material(
+                self.material,
+                part.material,
+                self.folder,
+                f"{self.where}material" if self.where else "material",
+                self.file,
+            )
             transform = part.transform if self.transform is None else self.transform @ part.transform
-            name = self.name if self.name is not None and len(parts) == 1 else (
-                f"{self.name}/{part.name}" if self.name is not None else part.name)
+            name = (
+                self.name
+                if self.name is not None and len(parts) == 1
+                else (f"{self.name}/{part.name}" if self.name is not None else part.name)
+            )
             placed.append(Object(part.mesh, material, transform, name=name))
         return placed
 
@@ -190,14 +218,17 @@ def _entries(path: Path, data: dict) -> list[_Entry]:
         raise InvalidValueError("mesh, objects: expected either mesh (one mesh) or [[objects]], got both")
     if "objects" not in data:
         if "mesh" not in data:
-            raise InvalidValueError('mesh: missing; expected the path of a mesh file, such as '
-                                    'mesh = "model.ply", or [[objects]] tables')
+            raise InvalidValueError(
+                "mesh: missing; expected the path of a mesh file, such as "
+                'mesh = "model.ply", or [[objects]] tables'
+            )
         table = _table("material", data.get("material"), MATERIAL_KEYS)
-        return [_Entry(_mesh_path(path, data["mesh"], "mesh"), "", None, table, path.parent, path,
-                       bare=True)]
+        return [_Entry(_mesh_path(path, data["mesh"], "mesh"), "", None, table, path.parent, path, bare=True)]
     if "material" in data:
-        raise InvalidValueError("material: applies to the top-level mesh; with [[objects]], give "
-                                "each object its [objects.material]")
+        raise InvalidValueError(
+            "material: applies to the top-level mesh; with [[objects]], give "
+            "each object its [objects.material]"
+        )
     items = data["objects"]
     if not isinstance(items, list) or not items or not all(isinstance(t, dict) for t in items):
         raise InvalidTypeError(f"objects: expected an array of tables ([[objects]]), got {_given(items)}")
@@ -206,32 +237,51 @@ def _entries(path: Path, data: dict) -> list[_Entry]:
         where = f"objects[{i}]"
         _known(where, table, OBJECT_KEYS)
         if "mesh" not in table:
-            raise InvalidValueError(f'{where}.mesh: missing; expected the path of a mesh file, such '
-                                    f'as mesh = "model.ply"')
+            raise InvalidValueError(
+                f'{where}.mesh: missing; expected the path of a mesh file, such as mesh = "model.ply"'
+            )
         name = table.get("name")
         if name is not None and not isinstance(name, str):
             raise InvalidTypeError(f"{where}.name: expected a string, got {_given(name)}")
         material = _table(f"{where}.material", table.get("material"), MATERIAL_KEYS)
-        entries.append(_Entry(_mesh_path(path, table["mesh"], f"{where}.mesh"), f"{where}.",
-                              _object_transform(where, table), material, path.parent, path, name))
+        entries.append(
+            _Entry(
+                _mesh_path(path, table["mesh"], f"{where}.mesh"),
+                f"{where}.",
+                _object_transform(where, table),
+                material,
+                path.parent,
+                path,
+                name,
+            )
+        )
     return entries
 
 
-def _object_transform(where: str, table: dict) -> Optional[np.ndarray]:
+def _object_transform(where: str, table: dict) -> np.ndarray | None:
     """The entry's `transform`, or translate @ rotate @ scale of the keys given (None: none)."""
     parts = [k for k in ("translate", "rotate", "scale") if k in table]
     if "transform" in table:
         if parts:
-            raise InvalidValueError(f"{where}.transform, {where}.{parts[0]}: expected either a "
-                                    f"transform matrix or translate/rotate/scale, got both")
+            raise InvalidValueError(
+                f"{where}.transform, {where}.{parts[0]}: expected either a "
+                f"transform matrix or translate/rotate/scale, got both"
+            )
         value = table["transform"]
-        if not (isinstance(value, list) and len(value) == 4 and all(
-                isinstance(row, list) and len(row) == 4 and all(_is_number(x) for x in row)
-                for row in value)):
-            raise InvalidTypeError(f"{where}.transform: expected 4 rows of 4 numbers, such as "
-                                   f"[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], got "
-                                   f"{_given(value)}")
+        if not (
+            isinstance(value, list)
+            and len(value) == 4
+            and all(
+                isinstance(row, list) and len(row) == 4 and all(_is_number(x) for x in row) for row in value
+            )
+        ):
+            raise InvalidTypeError(
+                f"{where}.transform: expected 4 rows of 4 numbers, such as "
+                f"[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], got "
+                f"{_given(value)}"
+            )
         from .scene import _transform
+
         with _v.renamed({"transform": f"{where}.transform"}):
             return _transform(np.array(value, dtype=np.float64))
     if not parts:
@@ -242,8 +292,9 @@ def _object_transform(where: str, table: dict) -> Optional[np.ndarray]:
     if "rotate" in table:
         value = table["rotate"]
         if not (isinstance(value, list) and len(value) == 4 and all(_is_number(x) for x in value)):
-            raise InvalidTypeError(f"{where}.rotate: expected [degrees, x, y, z] such as "
-                                   f"[30, 0, 1, 0], got {_given(value)}")
+            raise InvalidTypeError(
+                f"{where}.rotate: expected [degrees, x, y, z] such as [30, 0, 1, 0], got {_given(value)}"
+            )
         if not any(value[1:]):
             raise InvalidValueError(f"{where}.rotate: expected a non-zero axis, got {value[1:]}")
         m = m @ transforms.rotate(float(value[0]), tuple(float(x) for x in value[1:]))
@@ -264,6 +315,7 @@ def _is_number(value) -> bool:
 
 
 # -- reading and checking ------------------------------------------------------------------------
+
 
 @contextmanager
 def _naming(path: Path):
@@ -291,8 +343,14 @@ def _read_toml(path: Path) -> dict:
 
 
 def _given(value) -> str:
-    kind = {bool: "boolean", str: "string", int: "integer", float: "number", list: "array",
-            dict: "table"}.get(type(value), type(value).__name__)
+    kind = {
+        bool: "boolean",
+        str: "string",
+        int: "integer",
+        float: "number",
+        list: "array",
+        dict: "table",
+    }.get(type(value), type(value).__name__)
     text = repr(value)
     return f"{kind} {text if len(text) <= 40 else text[:37] + '...'}"
 
@@ -304,7 +362,7 @@ def _known(table: str, data: dict, keys) -> None:
         raise InvalidValueError(f"{where}: unknown key; expected one of {', '.join(keys)}")
 
 
-def _table(name: str, value, keys) -> Optional[dict]:
+def _table(name: str, value, keys) -> dict | None:
     if value is None:
         return None
     if not isinstance(value, dict):
@@ -317,7 +375,7 @@ def _mesh_path(path: Path, name, key: str) -> Path:
     return _file_path(path.parent, name, key, path)
 
 
-def _file_path(folder: Path, name, key: str, path: Optional[Path] = None) -> Path:
+def _file_path(folder: Path, name, key: str, path: Path | None = None) -> Path:
     """`name` (a string, relative to the scene file's folder) as an existing file's path."""
     if not isinstance(name, str) or not name:
         raise InvalidTypeError(f"{key}: expected a file path (a string), got {_given(name)}")
@@ -338,33 +396,41 @@ def _number(key: str, value, **bounds) -> float:
 
 def _vec3(key: str, value, **kw):
     """`validate.vec3` of a TOML value: 3 numbers (no booleans), or one for a colour (grey)."""
-    if not _v.grey(value, **kw) and not (isinstance(value, (list, tuple)) and len(value) == 3 and all(
-            isinstance(x, numbers.Real) and not isinstance(x, bool) for x in value)):
+    if not _v.grey(value, **kw) and not (
+        isinstance(value, (list, tuple))
+        and len(value) == 3
+        and all(isinstance(x, numbers.Real) and not isinstance(x, bool) for x in value)
+    ):
         raise InvalidTypeError(f"{key}: expected 3 numbers such as [0, 0, 1], got {_given(value)}")
     return _v.vec3(key, value, **kw)
 
 
 def _size(value):
-    if not (isinstance(value, (list, tuple)) and len(value) == 2 and all(
-            isinstance(x, int) and not isinstance(x, bool) for x in value)):
-        raise InvalidTypeError(f"size: expected [width, height] in whole pixels such as [640, 480], "
-                             f"got {_given(value)}")
-    return (_v.integer("size[0] (width)", value[0], low=1),
-            _v.integer("size[1] (height)", value[1], low=1))
+    if not (
+        isinstance(value, (list, tuple))
+        and len(value) == 2
+        and all(isinstance(x, int) and not isinstance(x, bool) for x in value)
+    ):
+        raise InvalidTypeError(
+            f"size: expected [width, height] in whole pixels such as [640, 480], got {_given(value)}"
+        )
+    return (_v.integer("size[0] (width)", value[0], low=1), _v.integer("size[1] (height)", value[1], low=1))
 
 
-def _shading(data: dict) -> Optional[str]:
+def _shading(data: dict) -> str | None:
     if "shading" not in data:
         return None
     value = data["shading"]
     # A mode of your own (NAME.vert + NAME.frag) is looked up in the render's --shaders folder.
     if value not in FILE_SHADINGS and not (isinstance(value, str) and _MODE_NAME.match(value)):
-        raise InvalidValueError(f"shading: expected one of {', '.join(map(repr, FILE_SHADINGS))} or the "
-                                f"name of a mode of your own, got {_given(value)}")
+        raise InvalidValueError(
+            f"shading: expected one of {', '.join(map(repr, FILE_SHADINGS))} or the "
+            f"name of a mode of your own, got {_given(value)}"
+        )
     return value
 
 
-def _camera(table: Optional[dict], default: Camera) -> Camera:
+def _camera(table: dict | None, default: Camera) -> Camera:
     if table is None:
         return default
     fields = {}
@@ -377,19 +443,24 @@ def _camera(table: Optional[dict], default: Camera) -> Camera:
     pinhole = [k for k in ("focal", "sensor_width", "sensor_height") if k in table]
     projection = table.get("projection", "perspective")
     if projection not in ("perspective", "orthographic"):
-        raise InvalidValueError(f"camera.projection: expected 'perspective' or 'orthographic', got "
-                                f"{_given(projection)}")
+        raise InvalidValueError(
+            f"camera.projection: expected 'perspective' or 'orthographic', got {_given(projection)}"
+        )
     if projection == "orthographic" or "height" in table:
         if projection != "orthographic":
-            raise InvalidValueError('camera.height: applies to projection = "orthographic", got a '
-                                    'perspective camera')
+            raise InvalidValueError(
+                'camera.height: applies to projection = "orthographic", got a perspective camera'
+            )
         given = [k for k in ["fov"] + pinhole if k in table]
         if given:
-            raise InvalidValueError(f"camera.{given[0]}: an orthographic camera takes height, not "
-                                    f"a field of view")
+            raise InvalidValueError(
+                f"camera.{given[0]}: an orthographic camera takes height, not a field of view"
+            )
         if "height" not in table:
-            raise InvalidValueError("camera.height: missing; an orthographic camera needs the "
-                                    "view's full height in world units, such as height = 2")
+            raise InvalidValueError(
+                "camera.height: missing; an orthographic camera needs the "
+                "view's full height in world units, such as height = 2"
+            )
         fields["height_world"] = _number("camera.height", table["height"], low=0, low_open=True)
         fields["projection"] = "orthographic"
         for key in ("near", "far"):  # an orthographic view may start behind the eye
@@ -397,24 +468,36 @@ def _camera(table: Optional[dict], default: Camera) -> Camera:
                 fields[key] = _number(f"camera.{key}", table[key])
         return replace(default, **fields)
     if pinhole and "fov" in table:
-        raise InvalidValueError(f"camera.fov, camera.{pinhole[0]}: expected either fov or a pinhole "
-                             f"(focal, sensor_width, sensor_height), got both")
+        raise InvalidValueError(
+            f"camera.fov, camera.{pinhole[0]}: expected either fov or a pinhole "
+            f"(focal, sensor_width, sensor_height), got both"
+        )
     if pinhole:
         if len(pinhole) != 3:
             missing = [k for k in ("focal", "sensor_width", "sensor_height") if k not in table]
-            raise InvalidValueError(f"camera.{missing[0]}: missing; a pinhole camera needs focal, "
-                                 f"sensor_width and sensor_height")
+            raise InvalidValueError(
+                f"camera.{missing[0]}: missing; a pinhole camera needs focal, sensor_width and sensor_height"
+            )
         focal, sw, sh = (_number(f"camera.{k}", table[k], low=0, low_open=True) for k in pinhole)
         camera = replace(default, **fields)
-        return Camera.pinhole(camera.eye, camera.target, camera.up, focal, sw, sh, camera.width,
-                              camera.height, near=camera.near, far=camera.far)
+        return Camera.pinhole(
+            camera.eye,
+            camera.target,
+            camera.up,
+            focal,
+            sw,
+            sh,
+            camera.width,
+            camera.height,
+            near=camera.near,
+            far=camera.far,
+        )
     if "fov" in table:
-        fields["fov_y"] = _number("camera.fov", table["fov"], low=0, high=180, low_open=True,
-                                  high_open=True)
+        fields["fov_y"] = _number("camera.fov", table["fov"], low=0, high=180, low_open=True, high_open=True)
     return replace(default, **fields)
 
 
-def _material(table: Optional[dict], base: Material, folder: Path, where: str, path: Path) -> Material:
+def _material(table: dict | None, base: Material, folder: Path, where: str, path: Path) -> Material:
     """The material of one part: the file's own (OBJ + MTL, glTF) with the table's keys
     replacing its values, or, for a mesh file without materials, the table over `Material`'s
     defaults. `texture` is an image file relative to the scene file."""
@@ -422,22 +505,26 @@ def _material(table: Optional[dict], base: Material, folder: Path, where: str, p
         base = Material()
     if table is None:
         return base
-    fields: Dict[str, Any] = {k: _number(f"{where}.{k}", table[k], low=0)
-                              for k in MATERIAL_KEYS[:4] if k in table}
+    fields: dict[str, Any] = {
+        k: _number(f"{where}.{k}", table[k], low=0) for k in MATERIAL_KEYS[:4] if k in table
+    }
     if "color" in table:
         fields["color"] = _vec3(f"{where}.color", table["color"], unit_range=True)
     if "two_sided" in table:
         if not isinstance(table["two_sided"], bool):
-            raise InvalidTypeError(f"{where}.two_sided: expected true or false, got "
-                                   f"{_given(table['two_sided'])}")
+            raise InvalidTypeError(
+                f"{where}.two_sided: expected true or false, got {_given(table['two_sided'])}"
+            )
         fields["two_sided"] = table["two_sided"]
     wrap = table.get("wrap", "repeat")
     if wrap not in WRAP_MODES:
-        raise InvalidValueError(f"{where}.wrap: expected one of {', '.join(map(repr, WRAP_MODES))}, "
-                                f"got {_given(wrap)}")
+        raise InvalidValueError(
+            f"{where}.wrap: expected one of {', '.join(map(repr, WRAP_MODES))}, got {_given(wrap)}"
+        )
     if "texture" in table:
-        fields["texture"] = _texture(_file_path(folder, table["texture"], f"{where}.texture", path), wrap,
-                                     f"{where}.texture")
+        fields["texture"] = _texture(
+            _file_path(folder, table["texture"], f"{where}.texture", path), wrap, f"{where}.texture"
+        )
     elif "wrap" in table:
         if base.texture is None:
             raise InvalidValueError(f"{where}.wrap: applies to a texture, and this material has none")
@@ -467,8 +554,9 @@ def _lights(items) -> tuple:
         _known(where, table, LIGHT_KEYS)
         kind = table.get("type", "point")
         if kind not in LIGHT_TYPES:
-            raise InvalidValueError(f"{where}.type: expected one of {', '.join(map(repr, LIGHT_TYPES))}, "
-                                    f"got {_given(kind)}")
+            raise InvalidValueError(
+                f"{where}.type: expected one of {', '.join(map(repr, LIGHT_TYPES))}, got {_given(kind)}"
+            )
         space = table.get("space", "world")
         if space not in ("world", "camera"):
             raise InvalidValueError(f"{where}.space: expected 'world' or 'camera', got {_given(space)}")
@@ -476,15 +564,17 @@ def _lights(items) -> tuple:
         needed, other = ("position", "direction") if kind == "point" else ("direction", "position")
         if other in table:
             wanted = "directional" if kind == "point" else "point"
-            raise InvalidValueError(f"{where}.{other}: applies to a {wanted} light, this one is "
-                                    f"type = {kind!r}")
+            raise InvalidValueError(
+                f"{where}.{other}: applies to a {wanted} light, this one is type = {kind!r}"
+            )
         if needed not in table:
             raise InvalidValueError(f"{where}.{needed}: missing; expected 3 numbers")
         vector = _vec3(f"{where}.{needed}", table[needed])
         if kind == "directional":
             if "attenuation" in table:
-                raise InvalidValueError(f"{where}.attenuation: applies to a point light, this one "
-                                        f"is type = 'directional'")
+                raise InvalidValueError(
+                    f"{where}.attenuation: applies to a point light, this one is type = 'directional'"
+                )
             with _v.renamed({"light direction": f"{where}.direction"}):
                 lights.append(DirectionalLight(vector, intensity, space))
             continue

@@ -58,6 +58,7 @@ def orthographic(half_width: float, half_height: float, near: float, far: float)
 
 # -- model transforms (4 x 4 float64, compose with @: translate(...) @ rotate(...) @ scale(...)) --
 
+
 def translate(x, y: float | None = None, z: float | None = None) -> np.ndarray:
     """Translation by (x, y, z); `translate(v)` takes a 3-vector."""
     v = np.asarray(x, dtype=np.float64).reshape(-1) if y is None else np.array([x, y, z], np.float64)
@@ -74,16 +75,20 @@ def rotate(angle_deg: float, axis=(0.0, 0.0, 1.0)) -> np.ndarray:
     a = np.asarray(axis, dtype=np.float64).reshape(-1)
     length = float(np.linalg.norm(a)) if a.shape == (3,) else 0.0
     if a.shape != (3,) or not np.isfinite(length) or length == 0 or not np.isfinite(angle_deg):
-        raise InvalidValueError(f"rotate: expected a finite angle and a non-zero 3-vector axis, "
-                                f"got angle {angle_deg!r} and axis {a.tolist()}")
+        raise InvalidValueError(
+            f"rotate: expected a finite angle and a non-zero 3-vector axis, "
+            f"got angle {angle_deg!r} and axis {a.tolist()}"
+        )
     x, y, z = a / length
     t = np.radians(float(angle_deg))
     c, s = np.cos(t), np.sin(t)
     k = 1.0 - c
     m = np.eye(4)
-    m[:3, :3] = [[c + x * x * k, x * y * k - z * s, x * z * k + y * s],
-                 [y * x * k + z * s, c + y * y * k, y * z * k - x * s],
-                 [z * x * k - y * s, z * y * k + x * s, c + z * z * k]]
+    m[:3, :3] = [
+        [c + x * x * k, x * y * k - z * s, x * z * k + y * s],
+        [y * x * k + z * s, c + y * y * k, y * z * k - x * s],
+        [z * x * k - y * s, z * y * k + x * s, c + z * z * k],
+    ]
     return m
 
 

@@ -7,8 +7,8 @@ value converted to the form the rest of the package trusts (float64 arrays, Pyth
 from __future__ import annotations
 
 import numbers
+from collections.abc import Mapping
 from contextlib import contextmanager
-from typing import Mapping
 
 import numpy as np
 
@@ -19,21 +19,20 @@ def as_array(name: str, value, shape: tuple, *, dtype=np.float64) -> np.ndarray:
     """`value` as a finite array of `shape`; -1 in `shape` (shown as N), or a name such as
     "H", matches any length."""
     if isinstance(value, (str, bytes)) or value is None:
-        raise InvalidTypeError(f"{name}: expected an array of shape {_shape_text(shape)}, "
-                               f"got {describe(value)}")
+        raise InvalidTypeError(
+            f"{name}: expected an array of shape {_shape_text(shape)}, got {describe(value)}"
+        )
     arr = to_numpy(name, value, f"an array of shape {_shape_text(shape)}")
     if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
-        raise InvalidTypeError(f"{name}: expected numbers of shape {_shape_text(shape)}, "
-                               f"got {describe(arr)}")
-    if arr.ndim != len(shape) or any(s != -1 and not isinstance(s, str) and s != a
-                                          for s, a in zip(shape, arr.shape)):
-        raise InvalidValueError(f"{name}: expected shape {_shape_text(shape)}, got shape "
-                                f"{tuple(arr.shape)}")
+        raise InvalidTypeError(f"{name}: expected numbers of shape {_shape_text(shape)}, got {describe(arr)}")
+    if arr.ndim != len(shape) or any(
+        s != -1 and not isinstance(s, str) and s != a for s, a in zip(shape, arr.shape)
+    ):
+        raise InvalidValueError(f"{name}: expected shape {_shape_text(shape)}, got shape {tuple(arr.shape)}")
     arr = arr.astype(dtype)
     if not np.all(np.isfinite(arr)):
         bad = int(np.count_nonzero(~np.isfinite(arr)))
-        raise InvalidValueError(f"{name}: expected finite numbers, got {bad} NaN or infinite "
-                                f"value(s)")
+        raise InvalidValueError(f"{name}: expected finite numbers, got {bad} NaN or infinite value(s)")
     return arr
 
 
@@ -42,8 +41,9 @@ def to_numpy(name: str, value, expected: str) -> np.ndarray:
     try:
         return np.asarray(value)
     except (TypeError, ValueError) as exc:
-        raise InvalidValueError(f"{name}: expected {expected}, got something NumPy cannot read "
-                                f"as one ({exc})") from None
+        raise InvalidValueError(
+            f"{name}: expected {expected}, got something NumPy cannot read as one ({exc})"
+        ) from None
 
 
 def numeric(name: str, value, expected: str) -> np.ndarray:
@@ -77,11 +77,21 @@ def vec3(name: str, value, *, nonnegative: bool = False, unit_range: bool = Fals
     return arr
 
 
-def real(name: str, value, *, low: float | None = None, high: float | None = None,
-         low_open: bool = False, high_open: bool = False) -> float:
+def real(
+    name: str,
+    value,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = False,
+) -> float:
     """A finite real number within the given bounds (closed unless `*_open`)."""
-    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.number)) or (
-            isinstance(value, np.ndarray)):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (numbers.Real, np.number))
+        or (isinstance(value, np.ndarray))
+    ):
         if isinstance(value, np.ndarray) and value.shape == () and np.issubdtype(value.dtype, np.number):
             value = value.item()
         else:
@@ -90,11 +100,9 @@ def real(name: str, value, *, low: float | None = None, high: float | None = Non
     if not np.isfinite(x):
         raise InvalidValueError(f"{name}: expected a finite number, got {x}")
     if low is not None and (x < low or (low_open and x == low)):
-        raise InvalidValueError(f"{name}: expected a value {'>' if low_open else '>='} {low:g}, "
-                                f"got {x:g}")
+        raise InvalidValueError(f"{name}: expected a value {'>' if low_open else '>='} {low:g}, got {x:g}")
     if high is not None and (x > high or (high_open and x == high)):
-        raise InvalidValueError(f"{name}: expected a value {'<' if high_open else '<='} {high:g}, "
-                                f"got {x:g}")
+        raise InvalidValueError(f"{name}: expected a value {'<' if high_open else '<='} {high:g}, got {x:g}")
     return x
 
 
@@ -113,8 +121,7 @@ def integer(name: str, value, *, low: int | None = None, high: int | None = None
 def choice(name: str, value, options) -> str:
     """One of a fixed set of names."""
     if not isinstance(value, str) or value not in options:
-        raise InvalidValueError(f"{name}: expected one of {', '.join(map(repr, options))}, "
-                                f"got {value!r}")
+        raise InvalidValueError(f"{name}: expected one of {', '.join(map(repr, options))}, got {value!r}")
     return value
 
 

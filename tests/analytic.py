@@ -16,8 +16,9 @@ import trimesh
 import glphong
 
 
-def phong_reference(points, normals, colors, eye, lights, ka: float, kd: float, ks: float,
-                    shininess: float, ambient) -> np.ndarray:
+def phong_reference(
+    points, normals, colors, eye, lights, ka: float, kd: float, ks: float, shininess: float, ambient
+) -> np.ndarray:
     """The formula of docs/conventions.md section 1, per colour channel, (P, 3) float64:
 
         I = clamp(c * (ka*Ia + sum_i Ii * (kd*max(N.Li, 0) + ks*S_i)), 0, 1)
@@ -83,7 +84,7 @@ def raycast_sphere(scene: glphong.Scene, centre, radius: float):
     d /= np.linalg.norm(d, axis=-1, keepdims=True)
     o = np.asarray(cam.eye) - np.asarray(centre)
     b = d @ o
-    c = o @ o - radius ** 2
+    c = o @ o - radius**2
     disc = b * b - c
     hit = disc >= 0
     t = -b - np.sqrt(np.where(hit, disc, 0))
@@ -91,19 +92,37 @@ def raycast_sphere(scene: glphong.Scene, centre, radius: float):
     normals = (points - np.asarray(centre)) / radius
     mat = scene.material
     colors = np.broadcast_to(mat.color, points.shape)
-    lit = phong_reference(points.reshape(-1, 3), normals.reshape(-1, 3), colors.reshape(-1, 3),
-                          cam.eye, scene.lights, mat.ka, mat.kd, mat.ks, mat.shininess,
-                          scene.ambient).reshape(h, w, 3)
+    lit = phong_reference(
+        points.reshape(-1, 3),
+        normals.reshape(-1, 3),
+        colors.reshape(-1, 3),
+        cam.eye,
+        scene.lights,
+        mat.ka,
+        mat.kd,
+        mat.ks,
+        mat.shininess,
+        scene.ambient,
+    ).reshape(h, w, 3)
     image = np.where(hit[..., None], lit, np.asarray(scene.background))
     return image, hit
 
 
-def sphere_scene(subdivisions: int, *, shininess: float = 32.0, width: int = 256, height: int = 256,
-                 ks: float = 0.5, lights=None) -> glphong.Scene:
+def sphere_scene(
+    subdivisions: int,
+    *,
+    shininess: float = 32.0,
+    width: int = 256,
+    height: int = 256,
+    ks: float = 0.5,
+    lights=None,
+) -> glphong.Scene:
     mesh = icosphere_mesh(subdivisions)
     cam = glphong.Camera((0.4, 0.3, 3.2), (0, 0, 0), (0, 1, 0), fov_y=45, width=width, height=height)
     if lights is None:
-        lights = (glphong.PointLight((2.5, 2.0, 3.0), (0.9, 0.85, 0.8)),
-                  glphong.PointLight((-3.0, 0.5, 1.0), (0.2, 0.25, 0.4)))
+        lights = (
+            glphong.PointLight((2.5, 2.0, 3.0), (0.9, 0.85, 0.8)),
+            glphong.PointLight((-3.0, 0.5, 1.0), (0.2, 0.25, 0.4)),
+        )
     mat = glphong.Material(ka=0.2, kd=0.7, ks=ks, shininess=shininess, color=(0.85, 0.6, 0.4))
     return glphong.Scene(mesh, cam, lights, mat, ambient=(0.3, 0.3, 0.3), background=(0, 0, 0))

@@ -16,6 +16,7 @@ ARTIFACTS = Path(os.environ.get("GLPHONG_TEST_ARTIFACTS", ROOT / "test-artifacts
 
 def backend_available(name: str) -> bool:
     import glphong
+
     try:
         glphong.Renderer(name).close()
         return True
@@ -25,6 +26,7 @@ def backend_available(name: str) -> bool:
 
 def _backend_renderer(name: str):
     import glphong
+
     try:
         r = glphong.Renderer(name)
     except glphong.BackendUnavailable as exc:
@@ -50,6 +52,7 @@ def osmesa_renderer():
 def gpu_renderer():
     """Whichever GL backend starts (EGL first): the GPU path under test."""
     import glphong
+
     try:
         r = glphong.Renderer("auto")
     except glphong.BackendUnavailable as exc:  # pragma: no cover
@@ -63,8 +66,9 @@ def gpu_renderer():
 @pytest.fixture(scope="session")
 def course_path() -> Path:
     if not COURSE_SCENE.is_file():
-        pytest.skip(f"the course scene {COURSE_SCENE} is not present (it lives in ../shared, "
-                    f"outside the repository)")
+        pytest.skip(
+            f"the course scene {COURSE_SCENE} is not present (it lives in ../shared, outside the repository)"
+        )
     return COURSE_SCENE
 
 

@@ -24,8 +24,13 @@ def grid_mesh(n: int = 12, size: float = 2.0, uv_range=(0.0, 1.0), colors: bool 
     faces = np.concatenate([np.stack([a, a + 1, a + n + 2], 1), np.stack([a, a + n + 2, a + n + 1], 1)])
     c = None
     if colors:
-        c = np.clip(0.6 + 0.35 * np.stack([np.sin(2 * gx.ravel()), np.cos(3 * gy.ravel()),
-                                           np.sin(gx.ravel() + gy.ravel())], 1), 0, 1)
+        c = np.clip(
+            0.6
+            + 0.35
+            * np.stack([np.sin(2 * gx.ravel()), np.cos(3 * gy.ravel()), np.sin(gx.ravel() + gy.ravel())], 1),
+            0,
+            1,
+        )
     return glphong.Mesh(verts, faces, colors=c, uv=uv)
 
 
@@ -34,8 +39,9 @@ def pattern_texture(h: int = 12, w: int = 16, dtype=np.uint8, seed: int = 3) -> 
     either axis shows)."""
     rng = np.random.default_rng(seed)
     y, x = np.mgrid[0:h, 0:w]
-    img = np.stack([0.5 + 0.5 * np.sin(x / 2.0), 0.5 + 0.5 * np.cos(y / 1.7 + x / 5.0),
-                    (x + 2 * y) / (w + 2 * h)], -1)
+    img = np.stack(
+        [0.5 + 0.5 * np.sin(x / 2.0), 0.5 + 0.5 * np.cos(y / 1.7 + x / 5.0), (x + 2 * y) / (w + 2 * h)], -1
+    )
     img[h // 3, :, :] = [1.0, 1.0, 0.2]  # a bright row, a dark column: orientation marks
     img[:, w // 4, :] = [0.1, 0.1, 0.3]
     img = np.clip(img + rng.uniform(-0.05, 0.05, img.shape), 0, 1)
@@ -52,8 +58,9 @@ def _bumpy_sphere(subdivisions: int = 3, seed: int = 0) -> glphong.Mesh:
     base = icosphere_mesh(subdivisions)
     v = np.asarray(base.vertices)
     bump = 1 + 0.06 * np.sin(5 * v[:, 0] + seed) * np.cos(4 * v[:, 1])
-    colors = np.clip(0.55 + 0.4 * np.stack([np.sin(3 * v[:, 0] + seed), np.cos(2 * v[:, 1]),
-                                            np.sin(4 * v[:, 2])], 1), 0, 1)
+    colors = np.clip(
+        0.55 + 0.4 * np.stack([np.sin(3 * v[:, 0] + seed), np.cos(2 * v[:, 1]), np.sin(4 * v[:, 2])], 1), 0, 1
+    )
     return glphong.Mesh(v * bump[:, None], base.faces, colors=colors)
 
 
@@ -62,22 +69,29 @@ def _camera(eye=(0.6, 1.0, 5.0), target=(0, 0, 0), width=200, height=150, **kw):
 
 
 def _lights():
-    return (glphong.PointLight((3, 3, 4), (0.8, 0.75, 0.7)),
-            glphong.PointLight((-3, 1, 2), (0.3, 0.35, 0.5)))
+    return (glphong.PointLight((3, 3, 4), (0.8, 0.75, 0.7)), glphong.PointLight((-3, 1, 2), (0.3, 0.35, 0.5)))
 
 
 def overlapping(camera=None) -> glphong.Scene:
     """Three objects with different materials overlapping in depth: a coloured bumpy sphere, a
     grey sphere through it (interpenetrating), a shiny box-ish sphere behind both."""
     sphere = icosphere_mesh(3)
-    a = glphong.Object(_bumpy_sphere(3), glphong.Material(ka=0.2, kd=0.7, ks=0.5, shininess=24),
-                       translate(-0.4, 0, 0))
-    b = glphong.Object(sphere, glphong.Material(ka=0.1, kd=0.6, ks=0.9, shininess=60, color=(0.3, 0.5, 0.9)),
-                       translate(0.5, 0.2, 0.3) @ scale(0.7))
-    c = glphong.Object(sphere, glphong.Material(ka=0.3, kd=0.9, ks=0.0, color=(0.9, 0.4, 0.2)),
-                       translate(1.1, -0.4, -1.5) @ scale(1.2, 0.8, 1.0))
-    return glphong.Scene([a, b, c], camera or _camera(), _lights(), ambient=(0.3, 0.3, 0.3),
-                         background=(0.05, 0.05, 0.1))
+    a = glphong.Object(
+        _bumpy_sphere(3), glphong.Material(ka=0.2, kd=0.7, ks=0.5, shininess=24), translate(-0.4, 0, 0)
+    )
+    b = glphong.Object(
+        sphere,
+        glphong.Material(ka=0.1, kd=0.6, ks=0.9, shininess=60, color=(0.3, 0.5, 0.9)),
+        translate(0.5, 0.2, 0.3) @ scale(0.7),
+    )
+    c = glphong.Object(
+        sphere,
+        glphong.Material(ka=0.3, kd=0.9, ks=0.0, color=(0.9, 0.4, 0.2)),
+        translate(1.1, -0.4, -1.5) @ scale(1.2, 0.8, 1.0),
+    )
+    return glphong.Scene(
+        [a, b, c], camera or _camera(), _lights(), ambient=(0.3, 0.3, 0.3), background=(0.05, 0.05, 0.1)
+    )
 
 
 def scaled_mirrored() -> glphong.Scene:
@@ -86,8 +100,12 @@ def scaled_mirrored() -> glphong.Scene:
     mat = glphong.Material(ka=0.15, kd=0.7, ks=0.6, shininess=30)
     mirror = translate(0.9, 0, 0) @ rotate(30, (0, 1, 1)) @ scale(-1.3, 0.5, 0.8)
     plain = translate(-1.0, 0, 0) @ rotate(-20, (1, 0, 0)) @ scale(0.6, 1.1, 0.7)
-    return glphong.Scene([glphong.Object(mesh, mat, mirror), glphong.Object(mesh, mat, plain)],
-                         _camera(), _lights(), ambient=(0.3, 0.3, 0.3))
+    return glphong.Scene(
+        [glphong.Object(mesh, mat, mirror), glphong.Object(mesh, mat, plain)],
+        _camera(),
+        _lights(),
+        ambient=(0.3, 0.3, 0.3),
+    )
 
 
 def textured_grazing(wrap="repeat", dtype=np.uint8) -> glphong.Scene:
@@ -105,26 +123,39 @@ def textured_objects() -> glphong.Scene:
     """A textured sphere (uv from its longitude and latitude) and a textured tilted card."""
     base = icosphere_mesh(4)
     v = np.asarray(base.vertices)
-    uv = np.stack([0.5 + np.arctan2(v[:, 0], v[:, 2]) / (2 * np.pi) * 0.999, 0.5 + np.arcsin(
-        np.clip(v[:, 1], -1, 1)) / np.pi], 1) * 2
+    uv = (
+        np.stack(
+            [
+                0.5 + np.arctan2(v[:, 0], v[:, 2]) / (2 * np.pi) * 0.999,
+                0.5 + np.arcsin(np.clip(v[:, 1], -1, 1)) / np.pi,
+            ],
+            1,
+        )
+        * 2
+    )
     sphere = glphong.Mesh(v, base.faces, uv=uv)
     tex = checker_texture(("mirror", "clamp"))
     a = glphong.Object(sphere, glphong.Material(ks=0.4, texture=tex), translate(-0.7, 0, 0))
-    card = glphong.Object(grid_mesh(6, 1.6, (0.0, 1.0)),
-                          glphong.Material(ka=0.3, texture=pattern_texture(9, 7)),
-                          translate(1.0, 0.1, 0.2) @ rotate(-35, (0, 1, 0)) @ rotate(15, (1, 0, 0)))
+    card = glphong.Object(
+        grid_mesh(6, 1.6, (0.0, 1.0)),
+        glphong.Material(ka=0.3, texture=pattern_texture(9, 7)),
+        translate(1.0, 0.1, 0.2) @ rotate(-35, (0, 1, 0)) @ rotate(15, (1, 0, 0)),
+    )
     return glphong.Scene([a, card], _camera(), _lights(), ambient=(0.3, 0.3, 0.3))
 
 
 def mixed_lights() -> glphong.Scene:
     """Directional lights and attenuated point lights together."""
     base = overlapping()
-    lights = (glphong.DirectionalLight((-1, -1, -1), (0.5, 0.45, 0.4)),
-              glphong.DirectionalLight((1, 0.2, -0.3), (0.1, 0.2, 0.4)),
-              glphong.PointLight((1.5, 1.5, 2), (1.5, 1.4, 1.2), attenuation=(0.5, 0.3, 0.2)),
-              glphong.PointLight((-1, -1, 2.5), (0.9, 0.9, 1.2), attenuation=(1, 0, 0.4)))
-    return glphong.Scene(base.objects, base.camera, lights, ambient=(0.2, 0.2, 0.2),
-                         background=base.background)
+    lights = (
+        glphong.DirectionalLight((-1, -1, -1), (0.5, 0.45, 0.4)),
+        glphong.DirectionalLight((1, 0.2, -0.3), (0.1, 0.2, 0.4)),
+        glphong.PointLight((1.5, 1.5, 2), (1.5, 1.4, 1.2), attenuation=(0.5, 0.3, 0.2)),
+        glphong.PointLight((-1, -1, 2.5), (0.9, 0.9, 1.2), attenuation=(1, 0, 0.4)),
+    )
+    return glphong.Scene(
+        base.objects, base.camera, lights, ambient=(0.2, 0.2, 0.2), background=base.background
+    )
 
 
 def open_surface(two_sided: bool = True) -> glphong.Scene:
@@ -136,8 +167,10 @@ def open_surface(two_sided: bool = True) -> glphong.Scene:
     mat = glphong.Material(ka=0.1, kd=0.8, ks=0.5, shininess=20, color=(0.8, 0.7, 0.3), two_sided=two_sided)
     # Turned more than 90 degrees: the camera sees its back (-z) side.
     obj = glphong.Object(sheet, mat, rotate(140, (0, 1, 0)) @ rotate(20, (1, 0, 0)))
-    lights = (glphong.PointLight((1, 2, 4), (0.9, 0.9, 0.9)),
-              glphong.PointLight((-2, -1, 3), (0.3, 0.3, 0.4)))
+    lights = (
+        glphong.PointLight((1, 2, 4), (0.9, 0.9, 0.9)),
+        glphong.PointLight((-2, -1, 3), (0.3, 0.3, 0.4)),
+    )
     return glphong.Scene([obj], _camera((0.4, 0.6, 4.0)), lights, ambient=(0.2, 0.2, 0.2))
 
 
@@ -151,13 +184,20 @@ def instanced(count: int = 60, seed: int = 4) -> glphong.Scene:
     """Many placements of one small mesh, in two materials, with rotations and scales."""
     rng = np.random.default_rng(seed)
     mesh = icosphere_mesh(1)
-    mats = (glphong.Material(color=(0.9, 0.3, 0.3), ks=0.6, shininess=20),
-            glphong.Material(color=(0.3, 0.8, 0.4), ks=0.2, shininess=8))
-    objs = [glphong.Object(mesh, mats[i % 2],
-                           translate(*rng.uniform(-1.6, 1.6, 3))
-                           @ rotate(rng.uniform(0, 360), rng.normal(size=3))
-                           @ scale(*rng.uniform(0.12, 0.3, 3)))
-            for i in range(count)]
+    mats = (
+        glphong.Material(color=(0.9, 0.3, 0.3), ks=0.6, shininess=20),
+        glphong.Material(color=(0.3, 0.8, 0.4), ks=0.2, shininess=8),
+    )
+    objs = [
+        glphong.Object(
+            mesh,
+            mats[i % 2],
+            translate(*rng.uniform(-1.6, 1.6, 3))
+            @ rotate(rng.uniform(0, 360), rng.normal(size=3))
+            @ scale(*rng.uniform(0.12, 0.3, 3)),
+        )
+        for i in range(count)
+    ]
     return glphong.Scene(objs, _camera(), _lights(), ambient=(0.3, 0.3, 0.3))
 
 
@@ -168,8 +208,10 @@ def far_away(offset: float, radius: float = 1.0, subdivisions: int = 3) -> glpho
     mesh = icosphere_mesh(subdivisions, radius=radius, centre=centre)
     eye = centre + radius * np.array([0.4, 0.3, 3.2])
     cam = glphong.Camera(eye, centre, (0, 1, 0), fov_y=45, width=128, height=128)
-    lights = (glphong.PointLight(centre + radius * np.array([2.5, 2.0, 3.0]), (0.9, 0.85, 0.8)),
-              glphong.DirectionalLight((1, 0.5, -1), (0.2, 0.25, 0.4)))
+    lights = (
+        glphong.PointLight(centre + radius * np.array([2.5, 2.0, 3.0]), (0.9, 0.85, 0.8)),
+        glphong.DirectionalLight((1, 0.5, -1), (0.2, 0.25, 0.4)),
+    )
     mat = glphong.Material(ka=0.2, kd=0.7, ks=0.5, shininess=32, color=(0.85, 0.6, 0.4))
     return glphong.Scene(mesh, cam, lights, mat, ambient=(0.3, 0.3, 0.3))
 

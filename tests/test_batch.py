@@ -61,8 +61,9 @@ def models(tmp_path_factory) -> Path:
 
 def _camera_flags(cam) -> list:
     """`glphong render` flags for `cam`'s eye, target and up (repr: every digit kept)."""
-    return [f"--{name}={','.join(map(repr, getattr(cam, name).tolist()))}"
-            for name in ("eye", "target", "up")]
+    return [
+        f"--{name}={','.join(map(repr, getattr(cam, name).tolist()))}" for name in ("eye", "target", "up")
+    ]
 
 
 def _quiet_main(*args) -> int:
@@ -70,6 +71,7 @@ def _quiet_main(*args) -> int:
 
 
 # -- views -------------------------------------------------------------------------------------
+
 
 def test_orbit_is_evenly_spaced_at_its_elevation():
     views = batch.orbit(8, elevation=30)
@@ -97,8 +99,7 @@ def test_random_views_are_reproducible_and_uniform():
 
 
 def test_the_distance_frames_the_bounding_sphere():
-    mesh = glphong.Mesh(np.random.default_rng(0).normal(size=(200, 3)) * [3, 1, 1] + 10,
-                        [[0, 1, 2]])
+    mesh = glphong.Mesh(np.random.default_rng(0).normal(size=(200, 3)) * [3, 1, 1] + 10, [[0, 1, 2]])
     for width, height in ((64, 64), (40, 80), (90, 30)):
         for view in batch.orbit(6) + batch.random_views(6, seed=3):
             cam = view.camera(mesh, width, height, fov=40)
@@ -114,23 +115,32 @@ def test_the_distance_frames_the_bounding_sphere():
 
 def test_views_json(tmp_path):
     path = tmp_path / "views.json"
-    path.write_text(json.dumps([{"eye": [0, 0, 5], "target": [0, 0, 0]},
-                                {"eye": [3, 1, 0], "target": [0, 0.5, 0], "up": [0, 1, 0], "fov": 50}]))
+    path.write_text(
+        json.dumps(
+            [
+                {"eye": [0, 0, 5], "target": [0, 0, 0]},
+                {"eye": [3, 1, 0], "target": [0, 0.5, 0], "up": [0, 1, 0], "fov": 50},
+            ]
+        )
+    )
     views = batch.load_views(path)
     mesh = glphong.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
     cam = views[1].camera(mesh, 32, 32)
     assert cam.eye.tolist() == [3, 1, 0] and cam.fov_y == 50
     assert views[0].camera(mesh, 32, 32, fov=20).fov_y == 20
-    for bad, message in (([{"eye": [0, 0, 1]}], r"views\.json\[0\]: missing 'target'"),
-                         ([{"eye": [0, 0, 1], "target": [0, 0, 1]}], r"\[0\]: eye, target: expected two"),
-                         ([{"eye": [0, 0, 1], "target": [0, 0, 0], "look": 1}], r"unknown key\(s\) look"),
-                         ({"eye": 1}, "expected a non-empty JSON list")):
+    for bad, message in (
+        ([{"eye": [0, 0, 1]}], r"views\.json\[0\]: missing 'target'"),
+        ([{"eye": [0, 0, 1], "target": [0, 0, 1]}], r"\[0\]: eye, target: expected two"),
+        ([{"eye": [0, 0, 1], "target": [0, 0, 0], "look": 1}], r"unknown key\(s\) look"),
+        ({"eye": 1}, "expected a non-empty JSON list"),
+    ):
         path.write_text(json.dumps(bad))
         with pytest.raises(glphong.GlphongError, match=message):
             batch.load_views(path)
 
 
 # -- PNG -----------------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("shape", [(1, 1, 3), (7, 5, 3), (64, 96, 3)])
 @pytest.mark.parametrize("level", [0, 1, 6, 9])
@@ -167,16 +177,32 @@ def test_png_complete_spots_a_truncated_file(tmp_path):
 
 # -- frames equal glphong render; transforms.json reproduces them ---------------------------------
 
+
 def test_batch_frames_equal_glphong_render(models, tmp_path, capsys):
     out = tmp_path / "out"
-    assert _quiet_main(models / "lshape.ply", "-o", out, "--orbit", "3", "--size", "72x48",
-                       "--fov", "40") == 0
+    assert (
+        _quiet_main(models / "lshape.ply", "-o", out, "--orbit", "3", "--size", "72x48", "--fov", "40") == 0
+    )
     scene, _ = batch.load_model(models / "lshape.ply")
     cams = batch.view_cameras(scene, batch.orbit(3), batch.BatchOptions(width=72, height=48, fov=40))
     for k, cam in enumerate(cams):
         png = tmp_path / f"render{k}.png"
-        assert main(["render", str(models / "lshape.ply"), "-o", str(png), "--size", "72x48",
-                     *_camera_flags(cam), "--fov", "40"]) == 0
+        assert (
+            main(
+                [
+                    "render",
+                    str(models / "lshape.ply"),
+                    "-o",
+                    str(png),
+                    "--size",
+                    "72x48",
+                    *_camera_flags(cam),
+                    "--fov",
+                    "40",
+                ]
+            )
+            == 0
+        )
         frame = _read(out / "lshape" / "images" / f"{k:05d}.png")
         assert frame.shape == (48, 72, 3)
         assert np.array_equal(frame, _read(png)), f"frame {k} differs from glphong render"
@@ -185,17 +211,21 @@ def test_batch_frames_equal_glphong_render(models, tmp_path, capsys):
 
 def test_batch_frames_of_a_scene_file_keep_its_shading_lights_and_material(models, tmp_path):
     toml = tmp_path / "scene.toml"
-    toml.write_text(f'mesh = "{models / "lshape.ply"}"\nshading = "flat"\nbackground = [0.1, 0.2, 0.3]\n'
-                    '[material]\nks = 0.9\nshininess = 8\ncolor = [0.9, 0.5, 0.2]\n'
-                    '[[lights]]\nposition = [3, 4, 5]\nintensity = [1, 0.9, 0.8]\n')
+    toml.write_text(
+        f'mesh = "{models / "lshape.ply"}"\nshading = "flat"\nbackground = [0.1, 0.2, 0.3]\n'
+        "[material]\nks = 0.9\nshininess = 8\ncolor = [0.9, 0.5, 0.2]\n"
+        "[[lights]]\nposition = [3, 4, 5]\nintensity = [1, 0.9, 0.8]\n"
+    )
     out = tmp_path / "out"
     assert _quiet_main(toml, "-o", out, "--orbit", "2", "--size", "48x40") == 0
     scene, shading = batch.load_model(toml)
     assert shading == "flat"
     cam = batch.view_cameras(scene, batch.orbit(2), batch.BatchOptions(width=48, height=40))[1]
     png = tmp_path / "render.png"
-    assert main(["render", str(toml), "-o", str(png), "--size", "48x40", *_camera_flags(cam),
-                 "--fov", "35"]) == 0
+    assert (
+        main(["render", str(toml), "-o", str(png), "--size", "48x40", *_camera_flags(cam), "--fov", "35"])
+        == 0
+    )
     frame = _read(out / "scene" / "images" / "00001.png")
     assert np.array_equal(frame, _read(png))
     assert tuple(frame[0, 0]) == (26, 51, 76)  # the file's background
@@ -208,8 +238,22 @@ def test_batch_frames_of_the_course_scene_equal_glphong_render(course_path, tmp_
     scene, _ = batch.load_model(course_path)
     cam = view.camera(scene.mesh, 64, 64)
     png = tmp_path / "render.png"
-    assert main(["render", str(course_path), "-o", str(png), "--size", "64x64",
-                 *_camera_flags(cam), "--fov", "35"]) == 0
+    assert (
+        main(
+            [
+                "render",
+                str(course_path),
+                "-o",
+                str(png),
+                "--size",
+                "64x64",
+                *_camera_flags(cam),
+                "--fov",
+                "35",
+            ]
+        )
+        == 0
+    )
     assert np.array_equal(_read(out / "h3" / "images" / "00000.png"), _read(png))
 
 
@@ -227,8 +271,9 @@ def _project(doc: dict, frame: dict, vertices: np.ndarray) -> np.ndarray:
 
 def test_transforms_json_projects_every_vertex_onto_a_covered_pixel(models, tmp_path):
     out = tmp_path / "out"
-    assert _quiet_main(models / "lshape.ply", "-o", out, "--random", "6", "--seed", "2",
-                       "--size", "96x64") == 0
+    assert (
+        _quiet_main(models / "lshape.ply", "-o", out, "--random", "6", "--seed", "2", "--size", "96x64") == 0
+    )
     folder = out / "lshape"
     doc = json.loads((folder / "transforms.json").read_text())
     assert (doc["w"], doc["h"], doc["cx"], doc["cy"]) == (96, 64, 48, 32)
@@ -246,7 +291,7 @@ def test_transforms_json_projects_every_vertex_onto_a_covered_pixel(models, tmp_
         near = np.zeros_like(covered)
         for di in (0, 1, 2):
             for dj in (0, 1, 2):
-                near |= padded[di:di + 64, dj:dj + 96]
+                near |= padded[di : di + 64, dj : dj + 96]
         assert near[i, j].all()
         # The same numbers mirrored left-right (a common mistake) miss the asymmetric mesh.
         assert not near[i, 95 - j].all() or not near[63 - i, j].all()
@@ -254,8 +299,11 @@ def test_transforms_json_projects_every_vertex_onto_a_covered_pixel(models, tmp_
 
 def test_transforms_json_per_frame_intrinsics_for_views_of_their_own_fov(models, tmp_path):
     views = tmp_path / "v.json"
-    views.write_text(json.dumps([{"eye": [0, 0.3, 4], "target": [0, 0, 0]},
-                                 {"eye": [0, 0.3, 4], "target": [0, 0, 0], "fov": 60}]))
+    views.write_text(
+        json.dumps(
+            [{"eye": [0, 0.3, 4], "target": [0, 0, 0]}, {"eye": [0, 0.3, 4], "target": [0, 0, 0], "fov": 60}]
+        )
+    )
     assert _quiet_main(models / "lshape.ply", "-o", tmp_path / "o", "--views", views, "--size", "64x64") == 0
     doc = json.loads((tmp_path / "o" / "lshape" / "transforms.json").read_text())
     assert "fl_x" not in doc["frames"][0]
@@ -270,6 +318,7 @@ def test_iter_frames_yields_the_renderers_pixels(models, gpu_renderer):
     assert [f[0] for f in frames] == [0, 1, 2]
     for _, cam, image in frames:
         from dataclasses import replace
+
         assert image.dtype == np.uint8 and image.shape == (30, 40, 3)
         assert np.array_equal(image, gpu_renderer.render(replace(scene, camera=cam), dtype=np.uint8))
 
@@ -294,6 +343,7 @@ def test_render_views_writes_frames_and_transforms(models, tmp_path):
 
 # -- many models: names, manifest, failures ------------------------------------------------------
 
+
 def test_models_from_folders_and_lists_get_unique_names(models, tmp_path):
     other = tmp_path / "other"
     other.mkdir()
@@ -302,7 +352,11 @@ def test_models_from_folders_and_lists_get_unique_names(models, tmp_path):
     listing.write_text(f"# models\n{models / 'lshape.ply'}\n\nother/ball.obj\n")
     jobs = batch.model_jobs([models, listing])
     assert [(Path(j.path).name, j.name) for j in jobs] == [
-        ("ball.obj", "ball"), ("lshape.ply", "lshape"), ("lshape.ply", "lshape-2"), ("ball.obj", "ball-2")]
+        ("ball.obj", "ball"),
+        ("lshape.ply", "lshape"),
+        ("lshape.ply", "lshape-2"),
+        ("ball.obj", "ball-2"),
+    ]
     assert Path(jobs[3].path) == other / "ball.obj"
     assert [j.name for j in batch.model_jobs([models, listing], shard=(1, 2))] == ["lshape", "ball-2"]
 
@@ -314,8 +368,20 @@ def test_bad_models_are_recorded_and_the_rest_go_on(models, tmp_path, capsys):
     (bad / "empty.obj").write_text("# nothing\n")
     (bad / "nan.obj").write_text("v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n")
     out = tmp_path / "out"
-    code = main(["batch", str(models), str(bad), str(tmp_path / "missing.obj"), "-o", str(out),
-                 "--orbit", "2", "--size", "32x32"])
+    code = main(
+        [
+            "batch",
+            str(models),
+            str(bad),
+            str(tmp_path / "missing.obj"),
+            "-o",
+            str(out),
+            "--orbit",
+            "2",
+            "--size",
+            "32x32",
+        ]
+    )
     captured = capsys.readouterr()
     assert code == 1
     assert "4 of 6 models failed" in captured.err and "manifest.jsonl" in captured.err
@@ -335,19 +401,23 @@ def test_bad_models_are_recorded_and_the_rest_go_on(models, tmp_path, capsys):
     assert len(list((out / "ball" / "images").iterdir())) == 2
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--outputs", "color,depth"], "--outputs.*depth need the renderer's outputs beyond colour"),
-    (["--outputs", "colour"], "--outputs.*expected names from color,alpha"),
-    (["--png-level", "12"], "--png-level.*<= 9"),
-    (["--shading", "toon"], "shading: expected one of"),
-    (["--gather"], "--gather: only with --engine ray"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--outputs", "color,depth"], "--outputs.*depth need the renderer's outputs beyond colour"),
+        (["--outputs", "colour"], "--outputs.*expected names from color,alpha"),
+        (["--png-level", "12"], "--png-level.*<= 9"),
+        (["--shading", "toon"], "shading: expected one of"),
+        (["--gather"], "--gather: only with --engine ray"),
+    ],
+)
 def test_bad_options_give_one_line_and_write_nothing(models, tmp_path, capsys, args, message):
     out = tmp_path / "out"
     assert main(["batch", str(models / "ball.obj"), "-o", str(out), *args]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("glphong batch: error:")
     import re
+
     assert re.search(message, err), err
     assert not out.exists()
 
@@ -360,6 +430,7 @@ def test_engine_ray_without_ray_says_how_to_install(models, tmp_path, monkeypatc
 
 # -- resume, Ctrl-C, memory -------------------------------------------------------------------------
 
+
 def test_resume_redoes_only_missing_and_broken_frames(models, tmp_path):
     out = tmp_path / "out"
     args = [models / "ball.obj", models / "lshape.ply", "-o", out, "--orbit", "6", "--size", "40x40"]
@@ -371,8 +442,9 @@ def test_resume_redoes_only_missing_and_broken_frames(models, tmp_path):
     (images / "00002.png").write_bytes((images / "00002.png").read_bytes()[:100])  # torn
     (images / ".00003.png.abcd.tmp").write_bytes(b"left by a killed run")
     lshape_line = json.loads((out / "manifest.jsonl").read_text().splitlines()[1])
-    result = batch.render_models(args[:2], out, batch.orbit(6),
-                                 batch.BatchOptions(width=40, height=40, resume=True))
+    result = batch.render_models(
+        args[:2], out, batch.orbit(6), batch.BatchOptions(width=40, height=40, resume=True)
+    )
     assert [r["rendered"] for r in result.records] == [2, 0]
     assert result.rendered == 2 and result.views == 12
     after = {p.name: p.stat().st_mtime_ns for p in images.iterdir()}
@@ -395,8 +467,20 @@ def _wait_for(predicate, timeout: float) -> bool:
 
 def test_ctrl_c_stops_within_a_second_leaves_whole_files_and_resumes(models, tmp_path):
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "glphong", "batch", str(models / "lshape.ply"), "-o", str(out),
-           "--orbit", "1500", "--size", "96x96", "--quiet"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "glphong",
+        "batch",
+        str(models / "lshape.ply"),
+        "-o",
+        str(out),
+        "--orbit",
+        "1500",
+        "--size",
+        "96x96",
+        "--quiet",
+    ]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, cwd=tmp_path)
     images = out / "lshape" / "images"
@@ -418,16 +502,31 @@ def test_ctrl_c_stops_within_a_second_leaves_whole_files_and_resumes(models, tmp
     assert all(png_complete(images / n) for n in names)
     assert not (out / "lshape" / "transforms.json").exists()
     # Run again with --resume: only what is left, then the model is complete.
-    result = batch.render_models([models / "lshape.ply"], out, batch.orbit(1500),
-                                 batch.BatchOptions(width=96, height=96, resume=True))
+    result = batch.render_models(
+        [models / "lshape.ply"], out, batch.orbit(1500), batch.BatchOptions(width=96, height=96, resume=True)
+    )
     assert result.rendered == 1500 - len(names)
     assert len(os.listdir(images)) == 1500 and (out / "lshape" / "transforms.json").is_file()
 
 
 def test_ctrl_c_stops_worker_processes_within_a_second(models, tmp_path):
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "glphong", "batch", str(models), "-o", str(out), "--orbit", "1500",
-           "--size", "96x96", "--workers", "2", "--quiet"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "glphong",
+        "batch",
+        str(models),
+        "-o",
+        str(out),
+        "--orbit",
+        "1500",
+        "--size",
+        "96x96",
+        "--workers",
+        "2",
+        "--quiet",
+    ]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, cwd=tmp_path)
     folders = [out / "ball" / "images", out / "lshape" / "images"]
@@ -450,7 +549,7 @@ def test_ctrl_c_stops_worker_processes_within_a_second(models, tmp_path):
 
 def _rss_mb() -> float:
     with open("/proc/self/statm") as fh:
-        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2 ** 20
+        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
 @pytest.mark.skipif(not Path("/proc/self/statm").exists(), reason="reads /proc/self/statm")
@@ -469,14 +568,16 @@ def test_memory_stays_flat_over_many_views(models, tmp_path, gpu_renderer):
             samples.append(_rss_mb())
 
     with ThreadPoolExecutor(2) as pool:
-        record = batch.render_model(job, views, options, gpu_renderer, pool, out_dir=tmp_path,
-                                    progress=progress)
+        record = batch.render_model(
+            job, views, options, gpu_renderer, pool, out_dir=tmp_path, progress=progress
+        )
     assert record["status"] == "ok" and record["rendered"] == 1500
     growth = max(samples[1:]) - samples[1]
     assert growth < 8, f"RSS grew {growth:.1f} MB from 500 to 1500 views: {samples}"
 
 
 # -- workers, shards, devices ----------------------------------------------------------------------
+
 
 def test_worker_processes_write_what_one_process_writes(models, tmp_path):
     one, two = tmp_path / "one", tmp_path / "two"
@@ -514,8 +615,9 @@ def test_shards_split_the_models_and_merge_joins_their_manifests(models, tmp_pat
 
 
 def test_egl_device_for_a_cuda_gpu():
-    four = [dev.EGLDevice(0, cuda=None, software=True)] + [dev.EGLDevice(i + 1, cuda=c) for i, c in
-                                                           enumerate((1, 0, 3, 2))]
+    four = [dev.EGLDevice(0, cuda=None, software=True)] + [
+        dev.EGLDevice(i + 1, cuda=c) for i, c in enumerate((1, 0, 3, 2))
+    ]
     # A driver numbering every GPU: match CUDA_VISIBLE_DEVICES's physical ordinal.
     assert dev.egl_index_for_cuda(four, ["3"]) == 3
     assert dev.egl_index_for_cuda(four, ["0"]) == 2
@@ -544,11 +646,27 @@ def test_workers_spread_over_the_hardware_devices():
 
 # -- turntables -----------------------------------------------------------------------------------
 
+
 def test_turntable_gif_loops_and_shows_the_model(models, tmp_path, gpu_renderer):
     pytest.importorskip("imageio")
     path = tmp_path / "spin.gif"
-    assert main(["turntable", str(models / "lshape.ply"), "-o", str(path), "--frames", "12",
-                 "--fps", "20", "--size", "64x48"]) == 0
+    assert (
+        main(
+            [
+                "turntable",
+                str(models / "lshape.ply"),
+                "-o",
+                str(path),
+                "--frames",
+                "12",
+                "--fps",
+                "20",
+                "--size",
+                "64x48",
+            ]
+        )
+        == 0
+    )
     scene, _ = batch.load_model(models / "lshape.ply")
     cams = batch.view_cameras(scene, batch.orbit(12), batch.BatchOptions(width=64, height=48))
     with Image.open(path) as im:
@@ -558,6 +676,7 @@ def test_turntable_gif_loops_and_shows_the_model(models, tmp_path, gpu_renderer)
             im.seek(k)
             frame = np.asarray(im.convert("RGB")).astype(int)
             from dataclasses import replace
+
             ref = gpu_renderer.render(replace(scene, camera=cams[k]), dtype=np.uint8).astype(int)
             assert np.abs(frame - ref).mean() < 4  # the palette's rounding only
     assert not [p for p in tmp_path.iterdir() if p.name != "spin.gif"]
@@ -567,13 +686,16 @@ def test_turntable_mp4_decodes_to_its_frames(models, tmp_path):
     iio = pytest.importorskip("imageio.v2")
     pytest.importorskip("imageio_ffmpeg")
     path = tmp_path / "spin.mp4"
-    assert main(["turntable", str(models / "ball.obj"), "-o", str(path), "--frames", "10",
-                 "--size", "64x64"]) == 0
+    assert (
+        main(["turntable", str(models / "ball.obj"), "-o", str(path), "--frames", "10", "--size", "64x64"])
+        == 0
+    )
     reader = iio.get_reader(path)
     frames = [f for f in reader]
     reader.close()
     assert len(frames) == 10 and frames[0].shape == (64, 64, 3) and frames[0].max() > 50
-    assert main(["turntable", str(models / "ball.obj"), "-o", str(tmp_path / "odd.mp4"),
-                 "--size", "63x64"]) == 1
+    assert (
+        main(["turntable", str(models / "ball.obj"), "-o", str(tmp_path / "odd.mp4"), "--size", "63x64"]) == 1
+    )
     assert main(["turntable", str(models / "ball.obj"), "-o", str(tmp_path / "spin.avi")]) == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["spin.mp4"]

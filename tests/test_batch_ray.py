@@ -42,13 +42,18 @@ def local_run(models, tmp_path_factory) -> Path:
 
 
 def _files(folder: Path) -> dict:
-    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
-            if p.is_file() and p.name != "manifest.jsonl"}
+    return {
+        str(p.relative_to(folder)): p.read_bytes()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file() and p.name != "manifest.jsonl"
+    }
 
 
 def _records(folder: Path) -> list:
-    return [{k: v for k, v in json.loads(line).items() if k != "seconds"}
-            for line in (folder / "manifest.jsonl").read_text().splitlines()]
+    return [
+        {k: v for k, v in json.loads(line).items() if k != "seconds"}
+        for line in (folder / "manifest.jsonl").read_text().splitlines()
+    ]
 
 
 @pytest.mark.parametrize("gather", [False, True])
@@ -70,8 +75,9 @@ def test_resume_under_ray(ray_session, models, local_run, tmp_path):
     (out / "slab" / "images" / "00003.png").write_bytes(b"\x89PNG torn")
     resumed = batch.BatchOptions(width=48, height=40, resume=True)
     for gather in (False, True):
-        result = batch.render_models([models / "ball.obj", models / "slab.ply"], out, VIEWS, resumed,
-                                     engine="ray", gather=gather)
+        result = batch.render_models(
+            [models / "ball.obj", models / "slab.ply"], out, VIEWS, resumed, engine="ray", gather=gather
+        )
         assert [r["rendered"] for r in result.records] == ([1, 1] if not gather else [0, 0])
     for name in ("ball", "slab"):
         assert _files(out / name) == _files(local_run / name)
@@ -84,5 +90,11 @@ def test_actors_stay_warm_between_runs_in_the_callers_session(ray_session, model
     first = list(ray_engine._warm["actors"])
     batch.render_models([models / "slab.ply"], tmp_path / "b", VIEWS, OPTIONS, engine="ray")
     assert ray_engine._warm["actors"][:1] == first[:1]  # the same actor, its renderer warm
-    assert ray.get(first[0].render.remote(batch.ModelJob(0, str(models / "ball.obj"), "ball"),
-                                          VIEWS, OPTIONS, str(tmp_path / "c")))[0]["status"] == "ok"
+    assert (
+        ray.get(
+            first[0].render.remote(
+                batch.ModelJob(0, str(models / "ball.obj"), "ball"), VIEWS, OPTIONS, str(tmp_path / "c")
+            )
+        )[0]["status"]
+        == "ok"
+    )

@@ -20,7 +20,7 @@ def _depth_map(h=24, w=32, near=2.0, far=9.0):
 
 
 def _sphere_normals(n=33):
-    y, x = np.mgrid[1:-1:n * 1j, -1:1:n * 1j]
+    y, x = np.mgrid[1 : -1 : n * 1j, -1 : 1 : n * 1j]
     r2 = x * x + y * y
     inside = r2 < 1
     normal = np.zeros((n, n, 3), np.float32)
@@ -29,6 +29,7 @@ def _sphere_normals(n=33):
 
 
 # -- RGBA PNG -----------------------------------------------------------------------------------
+
 
 def test_rgba_png_has_alpha_0_exactly_where_nothing_is_drawn(tmp_path):
     color = np.random.default_rng(1).random((20, 30, 3)).astype(np.float32)
@@ -70,14 +71,17 @@ def test_gamma_leaves_alpha_linear():
     assert px[0, 0, 0] == 128 and px[0, 0, 3] == 64
 
 
-@pytest.mark.parametrize("image, alpha, match", [
-    (np.zeros((4, 4, 3)), np.zeros((4, 5)), r"alpha: expected shape \(4, 4\)"),
-    (np.zeros((4, 4, 4)), np.zeros((4, 4)), "alpha: the image"),
-    (np.zeros((4, 4, 3)), np.full((4, 4), 1.5), r"alpha: expected values in \[0, 1\]"),
-    (np.zeros((4, 4, 3)), np.full((4, 4), np.nan), r"alpha: expected values in \[0, 1\]"),
-    (np.zeros((4, 4, 2)), np.zeros((4, 4)), r"image: expected shape \(H, W, 3\) with alpha="),
-    (np.full((4, 4, 4), 2.0), None, r"image: expected values in \[0, 1\]"),
-])
+@pytest.mark.parametrize(
+    "image, alpha, match",
+    [
+        (np.zeros((4, 4, 3)), np.zeros((4, 5)), r"alpha: expected shape \(4, 4\)"),
+        (np.zeros((4, 4, 4)), np.zeros((4, 4)), "alpha: the image"),
+        (np.zeros((4, 4, 3)), np.full((4, 4), 1.5), r"alpha: expected values in \[0, 1\]"),
+        (np.zeros((4, 4, 3)), np.full((4, 4), np.nan), r"alpha: expected values in \[0, 1\]"),
+        (np.zeros((4, 4, 2)), np.zeros((4, 4)), r"image: expected shape \(H, W, 3\) with alpha="),
+        (np.full((4, 4, 4), 2.0), None, r"image: expected values in \[0, 1\]"),
+    ],
+)
 def test_rgba_errors_name_the_argument(tmp_path, image, alpha, match):
     with pytest.raises(glphong.InvalidValueError, match=match):
         glphong.save_png(image, tmp_path / "x.png", alpha=alpha)
@@ -85,6 +89,7 @@ def test_rgba_errors_name_the_argument(tmp_path, image, alpha, match):
 
 
 # -- depth --------------------------------------------------------------------------------------
+
 
 def test_depth_npy_is_float32_as_is(tmp_path):
     d = _depth_map()
@@ -144,14 +149,17 @@ def test_depth_exr_round_trip(tmp_path):
     assert back.dtype == np.float32 and np.array_equal(back, d)
 
 
-@pytest.mark.parametrize("depth, error, match", [
-    (np.zeros((4, 4, 1)), glphong.InvalidValueError, r"depth: expected .* shape \(H, W\), got shape"),
-    (np.full((2, 2), -1.0), glphong.InvalidValueError, "depth: expected distances >= 0"),
-    (np.full((2, 2), np.nan), glphong.InvalidValueError, "NaN or negative"),
-    (np.zeros((0, 3)), glphong.InvalidValueError, "non-empty"),
-    (np.full((2, 2), "a"), glphong.InvalidTypeError, "depth: expected a depth map"),
-    (None, glphong.InvalidTypeError, "depth: expected"),
-])
+@pytest.mark.parametrize(
+    "depth, error, match",
+    [
+        (np.zeros((4, 4, 1)), glphong.InvalidValueError, r"depth: expected .* shape \(H, W\), got shape"),
+        (np.full((2, 2), -1.0), glphong.InvalidValueError, "depth: expected distances >= 0"),
+        (np.full((2, 2), np.nan), glphong.InvalidValueError, "NaN or negative"),
+        (np.zeros((0, 3)), glphong.InvalidValueError, "non-empty"),
+        (np.full((2, 2), "a"), glphong.InvalidTypeError, "depth: expected a depth map"),
+        (None, glphong.InvalidTypeError, "depth: expected"),
+    ],
+)
 def test_depth_errors(tmp_path, depth, error, match):
     with pytest.raises(error, match=match):
         glphong.save_depth(depth, tmp_path / "d.png")
@@ -159,8 +167,11 @@ def test_depth_errors(tmp_path, depth, error, match):
 
 
 def test_bad_suffixes_are_refused_naming_the_argument(tmp_path):
-    with pytest.raises(glphong.InvalidValueError, match=r"path: expected a file name ending in "
-                       r"\.npy, \.png, \.exr, got '.*d\.jpg'"):
+    with pytest.raises(
+        glphong.InvalidValueError,
+        match=r"path: expected a file name ending in "
+        r"\.npy, \.png, \.exr, got '.*d\.jpg'",
+    ):
         glphong.save_depth(np.ones((2, 2)), tmp_path / "d.jpg")
     with pytest.raises(glphong.InvalidValueError, match=r"ending in \.npy, \.png"):
         glphong.save_normals(np.zeros((2, 2, 3)), tmp_path / "n.exr")
@@ -177,6 +188,7 @@ def test_a_missing_folder_is_an_error_naming_the_file(tmp_path):
 
 
 # -- normals ------------------------------------------------------------------------------------
+
 
 def test_normal_png_maps_n_plus_1_over_2_and_0_where_nothing(tmp_path):
     normal, inside = _sphere_normals()
@@ -207,6 +219,7 @@ def test_normal_npy_round_trip_and_errors(tmp_path):
 
 
 # -- object ids ---------------------------------------------------------------------------------
+
 
 def test_id_png_is_indexed_holding_id_plus_1(tmp_path):
     ids = np.full((10, 12), -1, np.int32)
@@ -272,6 +285,7 @@ def test_colorize_ids_matches_the_png_palette(tmp_path):
 
 # -- colorize -----------------------------------------------------------------------------------
 
+
 def _lightness(rgb):
     """CIE L* of sRGB values in [0, 1]."""
     lin = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
@@ -305,6 +319,7 @@ def test_colorize_background_and_range():
 
 # -- save_frame ---------------------------------------------------------------------------------
 
+
 def _frame(h=12, w=16):
     from glphong.frames import Frame, empty_channels
 
@@ -319,8 +334,13 @@ def _frame(h=12, w=16):
 
 def test_save_frame_writes_every_channel_asked_for(tmp_path):
     frame = _frame()
-    out = glphong.save_frame(frame, tmp_path / "c.png", depth=tmp_path / "d.png",
-                             normals=tmp_path / "n.png", ids=tmp_path / "i.png")
+    out = glphong.save_frame(
+        frame,
+        tmp_path / "c.png",
+        depth=tmp_path / "d.png",
+        normals=tmp_path / "n.png",
+        ids=tmp_path / "i.png",
+    )
     assert [p.name for p in out] == ["c.png", "d.png", "n.png", "i.png"]
     with Image.open(tmp_path / "c.png") as im:
         assert im.mode == "RGBA" and np.array_equal(np.asarray(im)[..., 3] > 0, frame.alpha > 0)
@@ -376,13 +396,16 @@ def test_the_docs_read_the_files_back_by_hand_as_the_readers_do(tmp_path, monkey
     assert np.array_equal(names["ids"], frame.object_id)
 
 
-@pytest.mark.parametrize("write, name", [
-    (lambda p: glphong.save_depth(_depth_map(), p), "d.png"),
-    (lambda p: glphong.save_depth(_depth_map(), p), "d.npy"),
-    (lambda p: glphong.save_normals(_sphere_normals(5)[0], p), "n.png"),
-    (lambda p: glphong.save_ids(np.zeros((3, 3), int), p), "i.png"),
-    (lambda p: glphong.save_png(np.zeros((3, 3, 4)), p), "c.png"),
-])
+@pytest.mark.parametrize(
+    "write, name",
+    [
+        (lambda p: glphong.save_depth(_depth_map(), p), "d.png"),
+        (lambda p: glphong.save_depth(_depth_map(), p), "d.npy"),
+        (lambda p: glphong.save_normals(_sphere_normals(5)[0], p), "n.png"),
+        (lambda p: glphong.save_ids(np.zeros((3, 3), int), p), "i.png"),
+        (lambda p: glphong.save_png(np.zeros((3, 3, 4)), p), "c.png"),
+    ],
+)
 def test_a_failed_write_leaves_the_old_file_whole_and_no_temporary(tmp_path, monkeypatch, write, name):
     import os
 
@@ -402,8 +425,9 @@ def test_exr_without_openexr_is_a_clear_error_before_anything_is_written(tmp_pat
     import sys
 
     monkeypatch.setitem(sys.modules, "OpenEXR", None)  # import OpenEXR now raises ImportError
-    with pytest.raises(glphong.GlphongError,
-                       match=r"needs the OpenEXR package \(pip install 'glphong\[exr\]'\)"):
+    with pytest.raises(
+        glphong.GlphongError, match=r"needs the OpenEXR package \(pip install 'glphong\[exr\]'\)"
+    ):
         glphong.save_depth(_depth_map(), tmp_path / "d.exr")
     with pytest.raises(glphong.GlphongError, match="needs the OpenEXR package"):
         glphong.save_frame(_frame(), tmp_path / "c.png", depth=tmp_path / "d.exr")

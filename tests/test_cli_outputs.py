@@ -17,21 +17,24 @@ from PIL import Image
 import glphong
 from glphong import cli
 from glphong import cpu as cpu_module
-from glphong.cpu import multisample
 from glphong.compare import compare_channels
+from glphong.cpu import multisample
 from glphong.frames import Frame, empty_channels
 
 needs_outputs = pytest.mark.skipif(
     "outputs" not in inspect.signature(glphong.Renderer.render).parameters,
-    reason="needs Renderer.render(outputs=) (issue 11, the renderers' side)")
+    reason="needs Renderer.render(outputs=) (issue 11, the renderers' side)",
+)
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "glphong", *map(str, args)], capture_output=True,
-                          text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "glphong", *map(str, args)], capture_output=True, text=True, timeout=300
+    )
 
 
 # -- with a stand-in frame ------------------------------------------------------------------------
+
 
 @pytest.fixture
 def fake_render(monkeypatch):
@@ -40,8 +43,9 @@ def fake_render(monkeypatch):
     calls = []
 
     def render(self, scene, shading="phong", *, outputs=None, **kw):
-        calls.append({"outputs": outputs, "transparent": scene.transparent,
-                      "background_alpha": scene.background_alpha})
+        calls.append(
+            {"outputs": outputs, "transparent": scene.transparent, "background_alpha": scene.background_alpha}
+        )
         h, w = 30, 40
         ch = empty_channels(outputs or ("color",), h, w, scene.background)
         if "color" in ch:
@@ -58,19 +62,35 @@ def fake_render(monkeypatch):
 
     monkeypatch.setattr(glphong.Renderer, "render", render)
     # glphong compare's colour side calls the oracle directly
-    monkeypatch.setattr(cpu_module, "render_cpu",
-                        lambda scene, shading="phong", **kw: render(None, scene, shading, **kw))
-    monkeypatch.setattr(multisample, "render_cpu_multisample",
-                        lambda scene, shading="phong", samples=1, outputs=None:
-                        render(None, scene, shading, outputs=outputs))
+    monkeypatch.setattr(
+        cpu_module, "render_cpu", lambda scene, shading="phong", **kw: render(None, scene, shading, **kw)
+    )
+    monkeypatch.setattr(
+        multisample,
+        "render_cpu_multisample",
+        lambda scene, shading="phong", samples=1, outputs=None: render(None, scene, shading, outputs=outputs),
+    )
     return calls
 
 
 def test_every_channel_in_one_render_call(fake_render, tmp_path, capsys):
     out = tmp_path / "c.png"
-    rc = cli.main(["render", "--backend", "cpu", "-o", str(out), "--transparent",
-                   "--depth", str(tmp_path / "d.png"), "--normals", str(tmp_path / "n.png"),
-                   "--ids", str(tmp_path / "i.png")])
+    rc = cli.main(
+        [
+            "render",
+            "--backend",
+            "cpu",
+            "-o",
+            str(out),
+            "--transparent",
+            "--depth",
+            str(tmp_path / "d.png"),
+            "--normals",
+            str(tmp_path / "n.png"),
+            "--ids",
+            str(tmp_path / "i.png"),
+        ]
+    )
     assert rc == 0, capsys.readouterr().err
     assert len(fake_render) == 1
     assert fake_render[0]["outputs"] == ("color", "alpha", "depth", "normal", "object_id")
@@ -89,8 +109,12 @@ def test_every_channel_in_one_render_call(fake_render, tmp_path, capsys):
 
 
 def test_one_channel_at_a_time_and_colour_alone(fake_render, tmp_path, capsys):
-    assert cli.main(["render", "--backend", "cpu", "-o", str(tmp_path / "c.png"),
-                     "--depth", str(tmp_path / "d.npy")]) == 0
+    assert (
+        cli.main(
+            ["render", "--backend", "cpu", "-o", str(tmp_path / "c.png"), "--depth", str(tmp_path / "d.npy")]
+        )
+        == 0
+    )
     assert fake_render[-1]["outputs"] == ("color", "depth")
     with Image.open(tmp_path / "c.png") as im:
         assert im.mode == "RGB"
@@ -99,14 +123,16 @@ def test_one_channel_at_a_time_and_colour_alone(fake_render, tmp_path, capsys):
     assert fake_render[-1]["outputs"] is None  # colour alone: the call of before
 
 
-@pytest.mark.parametrize("flags, message", [
-    (["--depth", "d.jpg"], "--depth: expected a file name ending in .npy, .png, .exr, got 'd.jpg'"),
-    (["--normals", "n.exr"], "--normals: expected a file name ending in .npy, .png"),
-    (["--ids", "ids"], "--ids: expected a file name ending in .npy, .png"),
-    (["--transparent", "--background", "1,1,1"], "--background: expected no background colour"),
-])
-def test_bad_output_flags_are_one_line_before_any_rendering(fake_render, tmp_path, capsys, flags,
-                                                            message):
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--depth", "d.jpg"], "--depth: expected a file name ending in .npy, .png, .exr, got 'd.jpg'"),
+        (["--normals", "n.exr"], "--normals: expected a file name ending in .npy, .png"),
+        (["--ids", "ids"], "--ids: expected a file name ending in .npy, .png"),
+        (["--transparent", "--background", "1,1,1"], "--background: expected no background colour"),
+    ],
+)
+def test_bad_output_flags_are_one_line_before_any_rendering(fake_render, tmp_path, capsys, flags, message):
     rc = cli.main(["render", "--backend", "cpu", "-o", str(tmp_path / "c.png"), *flags])
     err = capsys.readouterr().err
     assert rc == 1 and message in err and len(err.strip().splitlines()) == 1
@@ -145,13 +171,14 @@ def test_compare_check_fails_on_a_channel_alone(fake_render, gpu_renderer, tmp_p
 
 # -- compare_channels -----------------------------------------------------------------------------
 
+
 def _frame(shift_depth=0.0, flip_ids=0, tilt=0.0):
     ch = empty_channels(("color", "alpha", "depth", "normal", "object_id"), 20, 20)
     ch["alpha"][5:15, 5:15] = 1
     ch["depth"][5:15, 5:15] = 4.0
     ch["depth"][5, 5] += shift_depth
     ch["normal"][5:15, 5:15] = (0, 0, 1)
-    ch["normal"][6, 6] = (tilt, 0, np.sqrt(1 - tilt ** 2))
+    ch["normal"][6, 6] = (tilt, 0, np.sqrt(1 - tilt**2))
     ch["object_id"][5:15, 5:15] = 2
     ch["object_id"].flat[:flip_ids] = 7
     return Frame(ch)
@@ -173,11 +200,26 @@ def test_compare_channels_figures_and_thresholds():
 
 # -- rendering for real (the renderers' side of issue 11) -------------------------------------------
 
+
 @needs_outputs
 @pytest.mark.parametrize("backend", ["cpu", "auto"])
 def test_render_every_channel_of_the_builtin_model(tmp_path, backend):
-    r = run("render", "--backend", backend, "--size", "96x72", "-o", tmp_path / "c.png", "--transparent",
-            "--depth", tmp_path / "d.png", "--normals", tmp_path / "n.png", "--ids", tmp_path / "i.png")
+    r = run(
+        "render",
+        "--backend",
+        backend,
+        "--size",
+        "96x72",
+        "-o",
+        tmp_path / "c.png",
+        "--transparent",
+        "--depth",
+        tmp_path / "d.png",
+        "--normals",
+        tmp_path / "n.png",
+        "--ids",
+        tmp_path / "i.png",
+    )
     assert r.returncode == 0, r.stderr
     with Image.open(tmp_path / "c.png") as im:
         assert im.mode == "RGBA" and im.size == (96, 72)
@@ -192,6 +234,7 @@ def test_render_every_channel_of_the_builtin_model(tmp_path, backend):
     assert set(np.unique(ids[drawn])) == {0}
     assert np.allclose(np.linalg.norm(normal[drawn], axis=1), 1, atol=1e-4)
     from glphong.model import default_scene
+
     cam = default_scene().camera
     distance = np.linalg.norm(cam.eye - cam.target)
     assert 0.3 * distance < depth[drawn].min() < distance < depth[drawn].max() < 1.7 * distance
@@ -215,8 +258,12 @@ def test_the_readme_picture_script_shows_five_objects(tmp_path):
 
     script = Path(__file__).resolve().parent.parent / "demo" / "outputs.py"
     out = tmp_path / "sheet.png"
-    r = subprocess.run([sys.executable, script, "-o", out, "--size", "160x120", "--samples", "1"],
-                       capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [sys.executable, script, "-o", out, "--size", "160x120", "--samples", "1"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
     pic = np.asarray(Image.open(out))
     assert pic.shape == (120, 640, 3)

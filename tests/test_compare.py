@@ -30,7 +30,7 @@ def test_single_changed_pixel():
     d = glphong.compare(a, b)
     assert d.max_abs == pytest.approx(0.05)
     assert d.mean_abs == pytest.approx(0.05 / (20 * 30 * 3))
-    assert d.psnr == pytest.approx(10 * math.log10(20 * 30 * 3 / 0.05 ** 2))
+    assert d.psnr == pytest.approx(10 * math.log10(20 * 30 * 3 / 0.05**2))
     assert d.frac_over(2 / 255) == pytest.approx(1 / 600)
     assert d.frac_over(0.06) == 0
     heat = d.heatmap()
@@ -102,11 +102,14 @@ def test_side_by_side_picture():
 
 # -- the command line ---------------------------------------------------------------------------
 
+
 def _run(*args):
     import subprocess
     import sys
-    return subprocess.run([sys.executable, "-m", "glphong", *map(str, args)], capture_output=True,
-                          text=True, timeout=120)
+
+    return subprocess.run(
+        [sys.executable, "-m", "glphong", *map(str, args)], capture_output=True, text=True, timeout=120
+    )
 
 
 def test_compare_command(gpu_renderer, tmp_path):
@@ -119,13 +122,24 @@ def test_compare_command(gpu_renderer, tmp_path):
     assert r.returncode == 0, r.stderr
     assert "320x240 gouraud" in r.stdout and "psnr" in r.stdout and "within" in r.stdout
     from glphong.report import LABEL_H, PAD
+
     pic = np.asarray(Image.open(out))
     assert pic.shape[1] == 3 * 320 + 4 * PAD and pic.shape[0] > 240 + LABEL_H
-    panel = pic[LABEL_H:LABEL_H + 240]
-    gpu = panel[:, PAD:PAD + 320].astype(int)
-    cpu = panel[:, 2 * PAD + 320:2 * PAD + 640].astype(int)
+    panel = pic[LABEL_H : LABEL_H + 240]
+    gpu = panel[:, PAD : PAD + 320].astype(int)
+    cpu = panel[:, 2 * PAD + 320 : 2 * PAD + 640].astype(int)
     assert np.mean(np.abs(gpu - cpu).max(axis=2) > 2) <= 0.005 and gpu.std() > 10
     # Nothing is within a zero tolerance of an 8-bit image: --check then fails.
-    r = _run("compare", "-o", tmp_path / "strict.png", "--size", "60x40", "--tol", "0",
-             "--max-frac", "0", "--check")
+    r = _run(
+        "compare",
+        "-o",
+        tmp_path / "strict.png",
+        "--size",
+        "60x40",
+        "--tol",
+        "0",
+        "--max-frac",
+        "0",
+        "--check",
+    )
     assert r.returncode == 1 and "OVER" in r.stdout

@@ -15,8 +15,8 @@ from glphong.io import course_scene, to_uint8
 
 from analytic import phong_reference
 
-
 # -- materials and lights ----------------------------------------------------------------------
+
 
 def test_material_and_light_keep_the_course_attribute_names_and_accept_numpy_numbers():
     mat = course.PhongMaterial(np.float32(0.25), np.int64(1), 1, np.array(2.0))
@@ -26,23 +26,29 @@ def test_material_and_light_keep_the_course_attribute_names_and_accept_numpy_num
     assert lamp.pos.tolist() == [1.0, 2.0, 3.0] and lamp.intensity.tolist() == [0.5] * 3
 
 
-@pytest.mark.parametrize("args, error, name", [
-    (("shiny", 0.5, 0.5, 1), TypeError, "ka"),
-    ((0.1, -0.5, 0.5, 1), ValueError, "kd"),
-    ((0.1, 0.5, math.nan, 1), ValueError, "ks"),
-    ((0.1, 0.5, 0.5, True), TypeError, "n"),
-    ((0.1, 0.5, 0.5, None), TypeError, "n"),
-])
+@pytest.mark.parametrize(
+    "args, error, name",
+    [
+        (("shiny", 0.5, 0.5, 1), TypeError, "ka"),
+        ((0.1, -0.5, 0.5, 1), ValueError, "kd"),
+        ((0.1, 0.5, math.nan, 1), ValueError, "ks"),
+        ((0.1, 0.5, 0.5, True), TypeError, "n"),
+        ((0.1, 0.5, 0.5, None), TypeError, "n"),
+    ],
+)
 def test_material_errors_name_the_argument(args, error, name):
     with pytest.raises(error, match=rf"^{name}: expected"):
         course.PhongMaterial(*args)
 
 
-@pytest.mark.parametrize("args, error, name", [
-    (((1, 2), (1, 1, 1)), ValueError, "pos"),
-    (("up", (1, 1, 1)), TypeError, "pos"),
-    (((0, 0, 1), (1, -1, 1)), ValueError, "intensity"),
-])
+@pytest.mark.parametrize(
+    "args, error, name",
+    [
+        (((1, 2), (1, 1, 1)), ValueError, "pos"),
+        (("up", (1, 1, 1)), TypeError, "pos"),
+        (((0, 0, 1), (1, -1, 1)), ValueError, "intensity"),
+    ],
+)
 def test_light_errors_name_the_argument(args, error, name):
     with pytest.raises(error, match=rf"^{name}: expected"):
         course.PointLight(*args)
@@ -56,28 +62,37 @@ AMB = (0.2, 0.2, 0.2)
 
 def test_light_equals_the_hand_computed_formula():
     # N = z, L = (0, .6, .8): N.L = .8; R = 2(.8)N - L = (0, -.6, .8); V = z: R.V = .8, ^2 = .64
-    value = course.light((0, 0, 0), (0, 0, 2), (1, 0.5, 0.25), (0, 0, 5), MAT,
-                         [course.PointLight((0, 3, 4), (1, 1, 1))], AMB)
+    value = course.light(
+        (0, 0, 0), (0, 0, 2), (1, 0.5, 0.25), (0, 0, 5), MAT, [course.PointLight((0, 3, 4), (1, 1, 1))], AMB
+    )
     total = 0.1 * 0.2 + 0.5 * 0.8 + 0.3 * 0.64
     np.testing.assert_allclose(value, [total, total / 2, total / 4], rtol=1e-12)
     # Two coloured lights add: the second at (4, 0, 3), N.L = .6, R = (-.8, 0, .6), R.V = .6
-    value = course.light((0, 0, 0), (0, 0, 1), (1, 1, 1), (0, 0, 5), MAT,
-                         [course.PointLight((0, 3, 4), (1, 0, 0)),
-                          course.PointLight((4, 0, 3), (0, 0, 1))], AMB)
+    value = course.light(
+        (0, 0, 0),
+        (0, 0, 1),
+        (1, 1, 1),
+        (0, 0, 5),
+        MAT,
+        [course.PointLight((0, 3, 4), (1, 0, 0)), course.PointLight((4, 0, 3), (0, 0, 1))],
+        AMB,
+    )
     np.testing.assert_allclose(value, [0.02 + 0.4 + 0.192, 0.02, 0.02 + 0.3 + 0.3 * 0.36])
 
 
 def test_light_clamps_to_one():
-    value = course.light((0, 0, 0), (0, 0, 1), (1, 1, 1), (0, 0, 5), MAT,
-                         [course.PointLight((0, 0, 4), (3, 3, 3))], AMB)
+    value = course.light(
+        (0, 0, 0), (0, 0, 1), (1, 1, 1), (0, 0, 5), MAT, [course.PointLight((0, 0, 4), (3, 3, 3))], AMB
+    )
     assert value.tolist() == [1.0, 1.0, 1.0]
 
 
 @pytest.mark.parametrize("lamp, n", [((0, 0, -3), 2), ((0, 3, -4), 0.5), ((5, 0, -1e-6), 0.5)])
 def test_back_lit_points_get_ambient_only_never_negative_or_nan(lamp, n):
     mat = course.PhongMaterial(0.1, 0.5, 0.3, n)  # a fractional n: x**n of a negative is NaN
-    value = course.light((0, 0, 0), (0, 0, 1), (1, 0.5, 0.25), (0, 0, 5), mat,
-                         [course.PointLight(lamp, (1, 1, 1))], AMB)
+    value = course.light(
+        (0, 0, 0), (0, 0, 1), (1, 0.5, 0.25), (0, 0, 5), mat, [course.PointLight(lamp, (1, 1, 1))], AMB
+    )
     assert np.all(np.isfinite(value)) and np.all(value >= 0)
     np.testing.assert_allclose(value, 0.02 * np.array([1, 0.5, 0.25]), atol=1e-9)
 
@@ -85,8 +100,9 @@ def test_back_lit_points_get_ambient_only_never_negative_or_nan(lamp, n):
 def test_a_lit_point_facing_away_from_the_eye_gets_no_negative_specular():
     # N.L = .6 > 0 but R = (-.8, 0, .6) points away from V = x: R.V = -.8, the seed took (-.8)**n
     mat = course.PhongMaterial(0.1, 0.5, 0.3, 0.5)
-    value = course.light((0, 0, 0), (0, 0, 1), (1, 1, 1), (5, 0, 0), mat,
-                         [course.PointLight((4, 0, 3), (1, 1, 1))], AMB)
+    value = course.light(
+        (0, 0, 0), (0, 0, 1), (1, 1, 1), (5, 0, 0), mat, [course.PointLight((4, 0, 3), (1, 1, 1))], AMB
+    )
     np.testing.assert_allclose(value, [0.02 + 0.5 * 0.6] * 3)
 
 
@@ -103,6 +119,7 @@ def test_light_argument_errors():
 
 
 # -- calculate_normals -----------------------------------------------------------------------
+
 
 def cube():
     """A unit cube around the origin, each face split into 4 triangles around its centre, so
@@ -157,12 +174,16 @@ def test_calculate_normals_layout_errors():
         course.calculate_normals(verts, None)
     with pytest.raises(TypeError, match=r"^faces: expected integer vertex indices of shape \(3, Nt\)"):
         course.calculate_normals(verts, faces > 0)
-    with pytest.raises(ValueError, match=r"^faces: expected integer vertex indices of shape \(3, Nt\), "
-                                         r"got something NumPy cannot read"):
+    with pytest.raises(
+        ValueError,
+        match=r"^faces: expected integer vertex indices of shape \(3, Nt\), "
+        r"got something NumPy cannot read",
+    ):
         course.calculate_normals(verts, [[0, 1, 2], [0, 1], [1, 2, 3]])
 
 
 # -- a course-format scene the tests build --------------------------------------------------------
+
 
 def terrain(n=24):
     """A bumpy, asymmetric height field z = f(x, y) with colours, in the course's layout.
@@ -171,8 +192,7 @@ def terrain(n=24):
     z = 0.25 * np.sin(3 * u + 0.5) * np.cos(2 * v) + 0.1 * u
     verts = np.stack([u.ravel(), v.ravel(), z.ravel()])
     idx = np.arange(n * n).reshape(n, n)
-    a, b, c, d = (idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(),
-                  idx[1:, :-1].ravel())
+    a, b, c, d = (idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel())
     faces = np.concatenate([np.stack([a, b, c]), np.stack([a, c, d])], axis=1)
     colors = np.stack([0.5 + 0.45 * u.ravel(), 0.5 + 0.4 * v.ravel(), 0.6 + 0.0 * u.ravel()])
     return verts, colors, faces
@@ -180,23 +200,52 @@ def terrain(n=24):
 
 def terrain_course_dict(M=150, N=200, bg=(0.1, 0.1, 0.1)):
     verts, colors, faces = terrain()
-    return {"verts": verts, "vertex_colors": colors, "face_indices": faces,
-            "cam_eye": np.array([0.6, 0.3, 4.0]), "cam_lookat": np.array([0.1, 0.0, 0.0]),
-            "cam_up": np.array([0.2, 1.0, 0.0]), "ka": 0.3, "kd": 0.6, "ks": 0.5, "n": 12,
-            "light_positions": np.array([[2.0, 1.5, 3.0], [-2.5, -0.5, 1.5]]),
-            "light_intensities": np.array([[0.9, 0.8, 0.7], [0.2, 0.3, 0.6]]),
-            "Ia": np.array([0.3, 0.3, 0.3]), "M": M, "N": N, "W": 1.6, "H": 1.2,
-            "bg_color": np.array(bg), "focal": 2.0}
+    return {
+        "verts": verts,
+        "vertex_colors": colors,
+        "face_indices": faces,
+        "cam_eye": np.array([0.6, 0.3, 4.0]),
+        "cam_lookat": np.array([0.1, 0.0, 0.0]),
+        "cam_up": np.array([0.2, 1.0, 0.0]),
+        "ka": 0.3,
+        "kd": 0.6,
+        "ks": 0.5,
+        "n": 12,
+        "light_positions": np.array([[2.0, 1.5, 3.0], [-2.5, -0.5, 1.5]]),
+        "light_intensities": np.array([[0.9, 0.8, 0.7], [0.2, 0.3, 0.6]]),
+        "Ia": np.array([0.3, 0.3, 0.3]),
+        "M": M,
+        "N": N,
+        "W": 1.6,
+        "H": 1.2,
+        "bg_color": np.array(bg),
+        "focal": 2.0,
+    }
 
 
 def course_args(d, **material):
     """render_object's arguments after the shader, from a course dict."""
-    mat = course.PhongMaterial(material.get("ka", d["ka"]), material.get("kd", d["kd"]),
-                               material.get("ks", d["ks"]), d["n"])
+    mat = course.PhongMaterial(
+        material.get("ka", d["ka"]), material.get("kd", d["kd"]), material.get("ks", d["ks"]), d["n"]
+    )
     lights = [course.PointLight(p, i) for p, i in zip(d["light_positions"], d["light_intensities"])]
-    return (d["focal"], d["cam_eye"], d["cam_lookat"], d["cam_up"], d["bg_color"], d["M"],
-            d["N"], d["H"], d["W"], d["verts"], d["vertex_colors"], d["face_indices"], mat,
-            lights, d["Ia"])
+    return (
+        d["focal"],
+        d["cam_eye"],
+        d["cam_lookat"],
+        d["cam_up"],
+        d["bg_color"],
+        d["M"],
+        d["N"],
+        d["H"],
+        d["W"],
+        d["verts"],
+        d["vertex_colors"],
+        d["face_indices"],
+        mat,
+        lights,
+        d["Ia"],
+    )
 
 
 def assert_same_scene(a: glphong.Scene, b: glphong.Scene):
@@ -221,14 +270,17 @@ def test_course_scene_of_the_arguments_is_the_course_dicts_scene():
     assert course_scene({**d, "vertex_colors": None}).mesh.colors is None
 
 
-@pytest.mark.parametrize("change, error, message", [
-    (lambda a: a.__setitem__(2, a[1]), ValueError, "^eye, lookat: expected two different points"),
-    (lambda a: a.__setitem__(3, (0, 0, 0)), ValueError, "^up: expected a non-zero vector"),
-    (lambda a: a.__setitem__(11, a[11] + 10_000), ValueError, r"^faces: expected indices in"),
-    (lambda a: a.__setitem__(10, a[10][:, :5]), ValueError, r"^vert_colors: expected shape"),
-    (lambda a: a.__setitem__(8, -1.0), ValueError, r"^W: expected a value > 0"),
-    (lambda a: a.__setitem__(14, -0.5), ValueError, r"^light_amb: expected values >= 0"),
-])
+@pytest.mark.parametrize(
+    "change, error, message",
+    [
+        (lambda a: a.__setitem__(2, a[1]), ValueError, "^eye, lookat: expected two different points"),
+        (lambda a: a.__setitem__(3, (0, 0, 0)), ValueError, "^up: expected a non-zero vector"),
+        (lambda a: a.__setitem__(11, a[11] + 10_000), ValueError, r"^faces: expected indices in"),
+        (lambda a: a.__setitem__(10, a[10][:, :5]), ValueError, r"^vert_colors: expected shape"),
+        (lambda a: a.__setitem__(8, -1.0), ValueError, r"^W: expected a value > 0"),
+        (lambda a: a.__setitem__(14, -0.5), ValueError, r"^light_amb: expected values >= 0"),
+    ],
+)
 def test_course_scene_errors_name_the_arguments(change, error, message):
     args = list(course_args(terrain_course_dict()))
     change(args)
@@ -253,8 +305,7 @@ def test_render_object_is_the_main_render_mirrored_left_right(gpu_renderer, shad
     assert glphong.compare(oracle, image).frac_over(2 / 255) <= 0.005
 
 
-@pytest.mark.parametrize("shader, shade", [("phong", course.shade_phong),
-                                           ("gouraud", course.shade_gouraud)])
+@pytest.mark.parametrize("shader, shade", [("phong", course.shade_phong), ("gouraud", course.shade_gouraud)])
 def test_shade_functions_over_every_triangle_give_render_objects_picture(shader, shade):
     """Another path: the course camera's projection (`project`: its basis cx = cy x cz, taken
     from look_at's) and the oracle's rasteriser, one triangle at a time, against the GPU's
@@ -263,14 +314,26 @@ def test_shade_functions_over_every_triangle_give_render_objects_picture(shader,
     args = course_args(d)
     mat, lights = args[12], args[13]
     verts, colors, faces = d["verts"], d["vertex_colors"], d["face_indices"]
-    vp, depth = course.project(verts, d["focal"], d["cam_eye"], d["cam_lookat"], d["cam_up"],
-                               d["M"], d["N"], d["H"], d["W"])
+    vp, depth = course.project(
+        verts, d["focal"], d["cam_eye"], d["cam_lookat"], d["cam_up"], d["M"], d["N"], d["H"], d["W"]
+    )
     normals = course.calculate_normals(verts, faces)
     X = np.empty((d["M"], d["N"], 3))
     X[:] = d["bg_color"]
     for f in faces.T:  # the terrain hides nothing of itself, so the order does not matter
-        out = shade(vp[:, f], normals[:, f], colors[:, f], verts[:, f].mean(1), d["cam_eye"],
-                    mat, lights, d["Ia"], X, vertsw=verts[:, f], depths=depth[f])
+        out = shade(
+            vp[:, f],
+            normals[:, f],
+            colors[:, f],
+            verts[:, f].mean(1),
+            d["cam_eye"],
+            mat,
+            lights,
+            d["Ia"],
+            X,
+            vertsw=verts[:, f],
+            depths=depth[f],
+        )
         assert out is X
     reference = course.render_object(shader, *args)
     diff = glphong.compare(X, reference)
@@ -307,13 +370,22 @@ def test_shade_phong_without_world_positions_lights_every_pixel_at_bcoords():
     assert 150 < covered.sum() < 300  # about the triangle's area, 212.5 pixels
     # Re-light each covered pixel at the centroid with its interpolated normal and colour.
     Y = np.zeros_like(X)
-    course.shade_phong(vertsp, normals, colors, centroid, (0.5, 0.5, 3), MAT, lights, AMB, Y,
-                       vertsw=np.repeat(centroid[:, None], 3, axis=1))
+    course.shade_phong(
+        vertsp,
+        normals,
+        colors,
+        centroid,
+        (0.5, 0.5, 3),
+        MAT,
+        lights,
+        AMB,
+        Y,
+        vertsw=np.repeat(centroid[:, None], 3, axis=1),
+    )
     np.testing.assert_allclose(X, Y, atol=1e-12)
     # With the corners' own positions the picture changes: the point lit moves per pixel.
     Z = np.zeros_like(X)
-    course.shade_phong(vertsp, normals, colors, centroid, (0.5, 0.5, 3), MAT, lights, AMB, Z,
-                       vertsw=world)
+    course.shade_phong(vertsp, normals, colors, centroid, (0.5, 0.5, 3), MAT, lights, AMB, Z, vertsw=world)
     assert np.abs(Z - X).max() > 0.05
 
 
@@ -324,10 +396,13 @@ def test_shade_gouraud_interpolates_the_lit_vertex_colours_over_the_pixels():
     colors = np.array([[1, 0.5, 0], [0, 1, 0.5], [0.5, 0, 1]], float).T
     world = np.array([[0, 0, 0], [2, 0, 0], [0, -2, 0]], float).T
     lights = [course.PointLight((1, -1, 2), (1, 1, 1))]
-    course.shade_gouraud(vertsp, normals, colors, world.mean(1), (0, 0, 4), MAT, lights, AMB, X,
-                         vertsw=world)
-    lit = np.array([course.light(world[:, k], normals[:, k], colors[:, k], (0, 0, 4), MAT,
-                                 lights, AMB) for k in range(3)])
+    course.shade_gouraud(vertsp, normals, colors, world.mean(1), (0, 0, 4), MAT, lights, AMB, X, vertsw=world)
+    lit = np.array(
+        [
+            course.light(world[:, k], normals[:, k], colors[:, k], (0, 0, 4), MAT, lights, AMB)
+            for k in range(3)
+        ]
+    )
     rows, cols = np.nonzero(X.any(axis=2))
     assert abs(len(rows) - 773) < 25  # the triangle's area is 773 pixels
     # Screen-space barycentrics of the pixel centres (no depths given: affine interpolation).
@@ -344,22 +419,27 @@ def test_shade_argument_errors():
     lights = [course.PointLight((0, 0, 5), 1)]
     with pytest.raises(ValueError, match=r"^vertsp: expected shape \(2, 3\)"):
         course.shade_phong(p.T, n, c, (0, 0, 0), (0, 0, 5), MAT, lights, AMB, np.zeros((9, 9, 3)))
-    with pytest.raises(ValueError, match=r"^vertsc: expected RGB values in \[0, 1\], got values from 0.5 to 255"):
-        course.shade_phong(p, n, np.where(np.eye(3) > 0, 255, c), (0, 0, 0), (0, 0, 5), MAT, lights, AMB,
-                           np.zeros((9, 9, 3)))
+    with pytest.raises(
+        ValueError, match=r"^vertsc: expected RGB values in \[0, 1\], got values from 0.5 to 255"
+    ):
+        course.shade_phong(
+            p, n, np.where(np.eye(3) > 0, 255, c), (0, 0, 0), (0, 0, 5), MAT, lights, AMB, np.zeros((9, 9, 3))
+        )
     with pytest.raises(TypeError, match=r"^X: expected a writable float image"):
-        course.shade_phong(p, n, c, (0, 0, 0), (0, 0, 5), MAT, lights, AMB,
-                           np.zeros((9, 9, 3), np.uint8))
+        course.shade_phong(p, n, c, (0, 0, 0), (0, 0, 5), MAT, lights, AMB, np.zeros((9, 9, 3), np.uint8))
     with pytest.raises(ValueError, match="^depths: expected positive depths"):
-        course.shade_gouraud(p, n, c, (0, 0, 0), (0, 0, 5), MAT, lights, AMB, np.zeros((9, 9, 3)),
-                             depths=(1, -1, 1))
+        course.shade_gouraud(
+            p, n, c, (0, 0, 0), (0, 0, 5), MAT, lights, AMB, np.zeros((9, 9, 3)), depths=(1, -1, 1)
+        )
 
 
 def test_the_lighting_terms_add_up_to_the_all_terms_image():
     d = terrain_course_dict(bg=(0, 0, 0))
     for shader in ("gouraud", "phong"):
-        parts = [course.render_object(shader, *course_args(d, **terms)) for terms in (
-            dict(kd=0, ks=0), dict(ka=0, ks=0), dict(ka=0, kd=0))]
+        parts = [
+            course.render_object(shader, *course_args(d, **terms))
+            for terms in (dict(kd=0, ks=0), dict(ka=0, ks=0), dict(ka=0, kd=0))
+        ]
         everything = course.render_object(shader, *course_args(d)).astype(np.float64)
         total = np.sum(parts, axis=0, dtype=np.float64)
         unclipped = everything < 254.5 / 255  # per channel: where the clamp did nothing
@@ -390,14 +470,16 @@ def test_render_object_argument_errors():
 
 # -- the course scene ----------------------------------------------------------------------------
 
+
 def test_course_scene_framing_puts_the_head_on_the_right(course_dict, gpu_renderer):
     d = course_dict
     image = course.render_object("phong", *course_args(d))
     assert image.shape == (d["M"], d["N"], 3)
     mask = np.any(np.abs(image - d["bg_color"]) > 1.5 / 255, axis=2)
     verts = d["verts"].astype(np.float64)
-    vp, depth = course.project(verts, d["focal"], d["cam_eye"], d["cam_lookat"], d["cam_up"],
-                               d["M"], d["N"], d["H"], d["W"])
+    vp, depth = course.project(
+        verts, d["focal"], d["cam_eye"], d["cam_lookat"], d["cam_up"], d["M"], d["N"], d["H"], d["W"]
+    )
     # The picture's extent is the projected vertices' extent (pixel centres inside it).
     rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
     assert abs(cols.min() + 0.5 - vp[0].min()) <= 1 and abs(cols.max() + 0.5 - vp[0].max()) <= 1
@@ -425,8 +507,9 @@ def triangle_id_buffer(d):
 
     verts, faces = d["verts"].astype(np.float64), d["face_indices"].T
     M, N = int(d["M"]), int(d["N"])
-    vp, depth = course.project(verts, d["focal"], d["cam_eye"], d["cam_lookat"], d["cam_up"],
-                               M, N, d["H"], d["W"])
+    vp, depth = course.project(
+        verts, d["focal"], d["cam_eye"], d["cam_lookat"], d["cam_up"], M, N, d["H"], d["W"]
+    )
     inv = 1.0 / depth
     near, far = inv.max() * 1.001, inv.min() * 0.999
     z = (near - inv) / (near - far)  # in (0, 1), affine in screen space as GL's depth is
@@ -444,11 +527,24 @@ def centroid_lit_image(d, pixel, tri, bary):
     verts, faces = d["verts"].astype(np.float64).T, d["face_indices"].T
     colors = d["vertex_colors"].astype(np.float64).T
     normals = course.calculate_normals(verts.T, faces.T).T
-    interp = lambda attr: np.einsum("pk,pkc->pc", bary, attr[faces[tri]])
+
+    def interp(attr):
+        return np.einsum("pk,pkc->pc", bary, attr[faces[tri]])
+
     centroid = verts[faces].mean(axis=1)[tri]
     lights = [glphong.PointLight(p, i) for p, i in zip(d["light_positions"], d["light_intensities"])]
-    lit = phong_reference(centroid, interp(normals), interp(colors), d["cam_eye"], lights,
-                          float(d["ka"]), float(d["kd"]), float(d["ks"]), float(d["n"]), d["Ia"])
+    lit = phong_reference(
+        centroid,
+        interp(normals),
+        interp(colors),
+        d["cam_eye"],
+        lights,
+        float(d["ka"]),
+        float(d["kd"]),
+        float(d["ks"]),
+        float(d["n"]),
+        d["Ia"],
+    )
     image = np.empty((int(d["M"]) * int(d["N"]), 3))
     image[:] = d["bg_color"]
     image[pixel] = lit
@@ -508,8 +604,10 @@ def test_course_scene_phong_shows_no_triangle_edge_seams(course_dict, artifacts)
     assert (ids[not_background] >= 0).mean() > 0.995  # the oracle's coverage is the GPU's
     phong_edge, phong_inside = seam_energy(phong, ids, pairs, n_tris)
     seed_edge, seed_inside = seam_energy(seed, ids, pairs, n_tris)
-    report = (f"phong: edge {phong_edge:.3f} inside {phong_inside:.3f}; centroid-lit: edge "
-              f"{seed_edge:.3f} inside {seed_inside:.3f}")
+    report = (
+        f"phong: edge {phong_edge:.3f} inside {phong_inside:.3f}; centroid-lit: edge "
+        f"{seed_edge:.3f} inside {seed_inside:.3f}"
+    )
     glphong.save_png(np.concatenate([phong, seed], axis=1), artifacts / "phong_vs_centroid_lit.png")
     (artifacts / "seams.txt").write_text(report + "\n")
     # Measured: phong 0.47 vs 0.33 (ratio 1.4: the kinks of interpolated normals);

@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 import glphong
-from glphong.cpu import (DepthBuffer, clip_triangles, rasterize, render_cpu, resolve_depth,
-                         transform, viewport)
+from glphong.cpu import DepthBuffer, clip_triangles, rasterize, render_cpu, resolve_depth, transform, viewport
 from glphong.cpu import render as cpu_render
 
 from analytic import raycast_sphere, sphere_scene
@@ -24,6 +23,7 @@ def _unlit(mesh, camera, background=(0, 0, 0)):
 
 
 # -- against the analytic sphere ----------------------------------------------------------------
+
 
 @pytest.mark.parametrize("shading", ["phong", "gouraud"])
 def test_sphere_psnr(shading):
@@ -49,11 +49,11 @@ def test_sphere_converges_with_tessellation():
 
 # -- image conventions --------------------------------------------------------------------------
 
+
 def test_image_type_orientation_and_background():
     """Float32 in [0, 1], height x width, row 0 on top, x to the right, background elsewhere:
     a red triangle up and to the right of the view centre lands top right."""
-    mesh = glphong.Mesh([[0.2, 0.2, 0], [0.9, 0.2, 0], [0.5, 0.8, 0]], [[0, 1, 2]],
-                        colors=[[1, 0, 0]] * 3)
+    mesh = glphong.Mesh([[0.2, 0.2, 0], [0.9, 0.2, 0], [0.5, 0.8, 0]], [[0, 1, 2]], colors=[[1, 0, 0]] * 3)
     cam = glphong.Camera((0, 0, 3), (0, 0, 0), fov_y=40, width=90, height=60)
     img = render_cpu(_unlit(mesh, cam, background=(0, 0, 0.5)), "phong")
     assert img.shape == (60, 90, 3) and img.dtype == np.float32
@@ -101,8 +101,11 @@ def test_near_plane_clipping_keeps_the_visible_part():
     t12 = (-near - tri[1, 2]) / (tri[2, 2] - tri[1, 2])
     a, b = tri[0] + t02 * (tri[2] - tri[0]), tri[1] + t12 * (tri[2] - tri[1])
     ca, cb = colors[0] + t02 * (colors[2] - colors[0]), colors[1] + t12 * (colors[2] - colors[1])
-    quad = glphong.Mesh(np.stack([tri[0], tri[1], b, a]) * [1, 1, 1.0000001],  # just inside
-                        [[0, 1, 2], [0, 2, 3]], colors=np.stack([colors[0], colors[1], cb, ca]))
+    quad = glphong.Mesh(
+        np.stack([tri[0], tri[1], b, a]) * [1, 1, 1.0000001],  # just inside
+        [[0, 1, 2], [0, 2, 3]],
+        colors=np.stack([colors[0], colors[1], cb, ca]),
+    )
     cut = render_cpu(_unlit(quad, cam), "phong")
     covered = np.any(whole > 0, axis=2)
     assert covered.mean() > 0.3
@@ -114,9 +117,19 @@ def test_clip_triangles_pieces():
     """Stage check: inside triangles pass untouched, outside ones go, crossing ones become
     pieces whose corners lie in the clip volume and map back to their parent."""
     cam = glphong.Camera((0, 0, 0), (0, 0, -1), fov_y=60, width=64, height=64, near=1, far=10)
-    verts = np.array([[0, 0, -3], [1, 0, -3], [0, 1, -3],        # inside
-                      [0, 0, 5], [1, 0, 5], [0, 1, 5],           # behind the eye
-                      [0, 0, -3], [1, 0, -3], [0, 0.5, 2.0]])    # crosses near
+    verts = np.array(
+        [
+            [0, 0, -3],
+            [1, 0, -3],
+            [0, 1, -3],  # inside
+            [0, 0, 5],
+            [1, 0, 5],
+            [0, 1, 5],  # behind the eye
+            [0, 0, -3],
+            [1, 0, -3],
+            [0, 0.5, 2.0],
+        ]
+    )  # crosses near
     scene = _unlit(glphong.Mesh(verts, np.arange(9).reshape(3, 3)), cam)
     clip = transform(verts, scene.mvp())[np.arange(9).reshape(3, 3)]
     pieces = clip_triangles(clip)
@@ -133,7 +146,9 @@ def test_depth_buffer_keeps_the_nearest_surface():
     """Two interpenetrating planes: each pixel shows the plane its ray meets first."""
     # Plane A: z = -4 + 0.5 x (red); plane B: z = -4 - 0.5 x (green). They cross at x = 0.
     s = 3.0
-    va = np.array([[-s, -s, -4 - 0.5 * s], [s, -s, -4 + 0.5 * s], [s, s, -4 + 0.5 * s], [-s, s, -4 - 0.5 * s]])
+    va = np.array(
+        [[-s, -s, -4 - 0.5 * s], [s, -s, -4 + 0.5 * s], [s, s, -4 + 0.5 * s], [-s, s, -4 - 0.5 * s]]
+    )
     vb = va.copy()
     vb[:, 2] = -4 - 0.5 * vb[:, 0]
     verts = np.concatenate([va, vb])
@@ -152,8 +167,9 @@ def test_equal_depth_goes_to_the_first_triangle():
     """GL's LESS in draw order: of two coincident triangles the first one drawn stays,
     whichever batch each lands in."""
     tri = np.array([[-1.0, -1.0, -3.0], [1.0, -1.0, -3.0], [0.0, 1.0, -3.0]])
-    mesh = glphong.Mesh(np.concatenate([tri, tri]), [[0, 1, 2], [3, 4, 5]],
-                        colors=[[0, 0, 1]] * 3 + [[1, 1, 0]] * 3)
+    mesh = glphong.Mesh(
+        np.concatenate([tri, tri]), [[0, 1, 2], [3, 4, 5]], colors=[[0, 0, 1]] * 3 + [[1, 1, 0]] * 3
+    )
     cam = glphong.Camera((0, 0, 0), (0, 0, -1), fov_y=60, width=40, height=40, near=1, far=10)
     scene = _unlit(mesh, cam)
     img = render_cpu(scene, "phong")
@@ -168,16 +184,19 @@ def test_batching_does_not_change_the_result():
     """Small batches give the same fragments and the same depth resolve as one big batch,
     and no batch holds more than its budget (or one row)."""
     rng = np.random.default_rng(2)
-    screen = np.concatenate([rng.uniform(-10, 110, size=(200, 3, 2)),
-                             rng.uniform(0, 1, size=(200, 3, 1))], axis=2)
+    screen = np.concatenate(
+        [rng.uniform(-10, 110, size=(200, 3, 2)), rng.uniform(0, 1, size=(200, 3, 1))], axis=2
+    )
     inv_w = rng.uniform(0.5, 2, size=(200, 3))
     big = list(rasterize(screen, 100, 80, inv_w))
     small = list(rasterize(screen, 100, 80, inv_w, batch_size=500))
     assert len(small) > 10 * len(big)
     assert max(len(f.tri) for f in small) <= 500
     for field in ("tri", "rows", "cols", "bary", "depth"):
-        np.testing.assert_array_equal(np.concatenate([getattr(f, field) for f in big]),
-                                      np.concatenate([getattr(f, field) for f in small]))
+        np.testing.assert_array_equal(
+            np.concatenate([getattr(f, field) for f in big]),
+            np.concatenate([getattr(f, field) for f in small]),
+        )
     a = resolve_depth(iter(big), 100, 80)
     b = DepthBuffer(100, 80)
     for f in small:
@@ -217,6 +236,7 @@ def test_unknown_shading_is_refused_by_name():
 
 
 # -- progress bar -------------------------------------------------------------------------------
+
 
 class _Terminal(io.StringIO):
     def isatty(self):

@@ -16,12 +16,14 @@ from glphong.normals import vertex_normals
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "glphong", *map(str, args)], capture_output=True,
-                          text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "glphong", *map(str, args)], capture_output=True, text=True, timeout=120
+    )
 
 
 def _box():
     import trimesh
+
     b = trimesh.creation.box()
     b.merge_vertices()
     return np.asarray(b.vertices), np.asarray(b.faces)
@@ -29,12 +31,14 @@ def _box():
 
 def _cylinder(sections=32):
     import trimesh
+
     c = trimesh.creation.cylinder(radius=1.0, height=2.0, sections=sections)
     c.merge_vertices()
     return np.asarray(c.vertices), np.asarray(c.faces)
 
 
 # -- crease angle --------------------------------------------------------------------------------------
+
 
 def test_corner_normals_of_a_box_are_its_face_normals():
     v, f = _box()
@@ -53,11 +57,11 @@ def test_a_box_splits_into_24_vertices_and_keeps_its_shape():
     colors = np.random.default_rng(1).uniform(size=(len(v), 3))
     mesh = glphong.Mesh(v, f, colors=colors, crease_angle=60)
     assert len(mesh.vertices) == 24 and mesh.crease_angle == 60
-    np.testing.assert_array_equal(mesh.vertices[mesh.faces], v[f])     # same triangles
+    np.testing.assert_array_equal(mesh.vertices[mesh.faces], v[f])  # same triangles
     split_colors = mesh.colors[mesh.faces]
-    np.testing.assert_allclose(split_colors, colors[f])                # colours carried along
+    np.testing.assert_allclose(split_colors, colors[f])  # colours carried along
     n = mesh.normals
-    assert np.allclose(np.sort(np.abs(n), axis=1), [0, 0, 1])           # axis-aligned normals
+    assert np.allclose(np.sort(np.abs(n), axis=1), [0, 0, 1])  # axis-aligned normals
     assert "crease_angle=60" in repr(mesh)
 
 
@@ -70,12 +74,14 @@ def test_a_cylinder_splits_at_its_rims_only():
     assert np.all(on_cap | side)
     # The side stays smooth: one normal a side vertex, pointing out radially.
     radial = v[source][side][:, :2]
-    np.testing.assert_allclose(normals[side][:, :2], radial / np.linalg.norm(radial, axis=1)[:, None],
-                               atol=0.05)  # area weights of the side's two triangles a quad
+    np.testing.assert_allclose(
+        normals[side][:, :2], radial / np.linalg.norm(radial, axis=1)[:, None], atol=0.05
+    )  # area weights of the side's two triangles a quad
 
 
 def test_a_smooth_surface_does_not_split():
     import trimesh
+
     s = trimesh.creation.icosphere(3)
     mesh = glphong.Mesh(s.vertices, s.faces, crease_angle=60)
     assert len(mesh.vertices) == len(s.vertices)
@@ -98,8 +104,8 @@ def test_mesh_and_course_keep_smooth_normals_by_default():
 
 def test_degenerate_faces_and_unused_vertices_survive_the_split():
     v, f = _box()
-    v = np.vstack([v, [[5.0, 5, 5]]])                 # unused
-    f = np.vstack([f, [[0, 0, 1]]])                   # degenerate
+    v = np.vstack([v, [[5.0, 5, 5]]])  # unused
+    f = np.vstack([f, [[0, 0, 1]]])  # degenerate
     faces, source, normals = nm.split_sharp_edges(v, f, 60)
     assert 8 in source and np.all(np.isfinite(normals))
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1)
@@ -123,8 +129,10 @@ def test_gpu_and_cpu_draw_the_same_split_mesh(gpu_renderer):
 
 # -- loading: merging, the default crease, truncated files -----------------------------------------------
 
+
 def test_stl_vertices_are_merged_and_split_at_60_degrees(tmp_path):
     import trimesh
+
     path = tmp_path / "box.stl"
     trimesh.creation.box().export(path)
     assert len(trimesh.load(path, process=False).vertices) == 36  # STL: three a triangle
@@ -143,12 +151,28 @@ def test_stl_vertices_are_merged_and_split_at_60_degrees(tmp_path):
 
 def test_merging_keeps_colour_seams_apart(tmp_path):
     # Two triangles sharing an edge whose vertices are written twice: once red, once blue.
-    lines = ["ply", "format ascii 1.0", "element vertex 6", "property float x", "property float y",
-             "property float z", "property uchar red", "property uchar green", "property uchar blue",
-             "element face 2", "property list uchar int vertex_indices", "end_header",
-             "0 0 0 255 0 0", "1 0 0 255 0 0", "0 1 0 255 0 0",
-             "1 0 0 255 0 0", "1 1 0 0 0 255", "0 1 0 0 0 255",
-             "3 0 1 2", "3 3 4 5"]
+    lines = [
+        "ply",
+        "format ascii 1.0",
+        "element vertex 6",
+        "property float x",
+        "property float y",
+        "property float z",
+        "property uchar red",
+        "property uchar green",
+        "property uchar blue",
+        "element face 2",
+        "property list uchar int vertex_indices",
+        "end_header",
+        "0 0 0 255 0 0",
+        "1 0 0 255 0 0",
+        "0 1 0 255 0 0",
+        "1 0 0 255 0 0",
+        "1 1 0 0 0 255",
+        "0 1 0 0 0 255",
+        "3 0 1 2",
+        "3 3 4 5",
+    ]
     path = tmp_path / "seam.ply"
     path.write_text("\n".join(lines) + "\n")
     mesh = glphong.io.load_mesh(path, crease_angle=None)
@@ -159,8 +183,9 @@ def test_merging_keeps_colour_seams_apart(tmp_path):
 
 def test_files_with_normals_are_not_merged(tmp_path):
     path = tmp_path / "two.obj"
-    path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 1\n"
-                    "f 1//1 2//1 3//1\nf 4//1 5//1 6//1\n")
+    path.write_text(
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//1\nf 4//1 5//1 6//1\n"
+    )
     assert len(glphong.io.load_mesh(path, crease_angle=None).vertices) == 6
     path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 4 5 6\n")
     assert len(glphong.io.load_mesh(path, crease_angle=None).vertices) == 4
@@ -168,6 +193,7 @@ def test_files_with_normals_are_not_merged(tmp_path):
 
 def test_cli_crease_flag(tmp_path):
     import trimesh
+
     path = tmp_path / "box.stl"
     trimesh.creation.box().export(path)
     images = {}
@@ -177,8 +203,10 @@ def test_cli_crease_flag(tmp_path):
         assert r.returncode == 0, r.stderr
         images[name] = np.asarray(Image.open(out)).astype(int)
     out = tmp_path / "flat.png"
-    assert run("render", path, "-o", out, "--size", "96x96", "--backend", "cpu", "--shading",
-               "flat").returncode == 0
+    assert (
+        run("render", path, "-o", out, "--size", "96x96", "--backend", "cpu", "--shading", "flat").returncode
+        == 0
+    )
     flat = np.asarray(Image.open(out)).astype(int)
     assert np.mean(np.abs(images["default"] - flat).max(axis=2) > 2) < 0.005
     assert np.array_equal(images["30"], images["default"])
@@ -190,12 +218,13 @@ def test_cli_crease_flag(tmp_path):
 @pytest.mark.parametrize("encoding", ["ascii", "binary_little_endian"])
 def test_a_truncated_ply_is_an_error(tmp_path, encoding):
     import trimesh
+
     ball = trimesh.creation.icosphere(2)
     data = ball.export(file_type="ply", encoding="ascii" if encoding == "ascii" else "binary")
     data = data.encode() if isinstance(data, str) else data
     for keep in (0.9, 0.6):
         path = tmp_path / f"cut{keep}.ply"
-        path.write_bytes(data[:int(len(data) * keep)])
+        path.write_bytes(data[: int(len(data) * keep)])
         with pytest.raises(glphong.SceneFileError, match=f"cut{keep}.ply: "):
             glphong.load_scene(path)
         r = run("render", path, "-o", tmp_path / "cut.png")
@@ -205,14 +234,18 @@ def test_a_truncated_ply_is_an_error(tmp_path, encoding):
 
 def test_a_file_promising_more_faces_than_it_holds_is_an_error(tmp_path):
     import trimesh
+
     ball = trimesh.creation.icosphere(2)
     text = ball.export(file_type="ply", encoding="ascii")
     text = text.decode() if isinstance(text, bytes) else text
     lines = text.splitlines()
     path = tmp_path / "short.ply"
     path.write_text("\n".join(lines[:-40]) + "\n")  # 40 faces missing: trimesh reads the rest
-    with pytest.raises(glphong.SceneFileError, match=r"short.ply: the header promises 320 faces, "
-                       r"the file holds 280: truncated or corrupt"):
+    with pytest.raises(
+        glphong.SceneFileError,
+        match=r"short.ply: the header promises 320 faces, "
+        r"the file holds 280: truncated or corrupt",
+    ):
         glphong.load_scene(path)
     off = tmp_path / "short.off"
     off_text = ball.export(file_type="off")

@@ -23,8 +23,13 @@ NAMES = [f"{s}_{t}.png" for s in demo.SHADERS for t in demo.TERMS]
 
 
 def run_glphong(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "glphong", *map(str, args)], capture_output=True,
-                          text=True, timeout=120, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "glphong", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=cwd,
+    )
 
 
 def read_png(path) -> np.ndarray:
@@ -42,7 +47,7 @@ def test_demo_command_writes_eight_images_and_a_contact_sheet(tmp_path):
     # depend on where the lighting is computed).
     assert np.abs(images["gouraud_ambient.png"].astype(int) - images["phong_ambient.png"]).max() <= 1
     flat = [img.astype(int) for name, img in images.items() if name != "phong_ambient.png"]
-    assert min(np.abs(a - b).mean() for i, a in enumerate(flat) for b in flat[i + 1:]) > 0.2
+    assert min(np.abs(a - b).mean() for i, a in enumerate(flat) for b in flat[i + 1 :]) > 0.2
     # The all-terms Phong picture is the built-in scene's ordinary render.
     reference = glphong.io.to_uint8(glphong.render(default_scene(), "phong"))
     assert np.abs(images["phong_all.png"].astype(int) - reference).max() <= 1
@@ -71,7 +76,10 @@ def test_term_images_add_up_and_gouraud_differs_from_phong():
 
 def test_term_material_switches_off_the_other_terms():
     mat = glphong.Material(ka=0.2, kd=0.7, ks=0.4, shininess=9, color=(1, 0, 0))
-    terms = lambda m: (m.ka, m.kd, m.ks, m.shininess, tuple(m.color))
+
+    def terms(m):
+        return (m.ka, m.kd, m.ks, m.shininess, tuple(m.color))
+
     assert terms(demo.term_material(mat, "ambient")) == (0.2, 0, 0, 9, (1, 0, 0))
     assert terms(demo.term_material(mat, "diffuse")) == (0, 0.7, 0, 9, (1, 0, 0))
     assert terms(demo.term_material(mat, "specular")) == (0, 0, 0.4, 9, (1, 0, 0))
@@ -80,21 +88,20 @@ def test_term_material_switches_off_the_other_terms():
 
 def test_contact_sheet_holds_each_image_under_its_labels():
     rng = np.random.default_rng(4)
-    images = {(s, t): rng.random((40, 60, 3)).astype(np.float32)
-              for s in demo.SHADERS for t in demo.TERMS}
+    images = {(s, t): rng.random((40, 60, 3)).astype(np.float32) for s in demo.SHADERS for t in demo.TERMS}
     sheet = demo.contact_sheet(images, tile=100, title="a title")
     pad, label_h, left = demo.SHEET_PAD, demo.SHEET_LABEL_H, demo.SHEET_ROW_LABEL_W
     top = 2 * label_h  # title strip + label strip
     for r, shader in enumerate(demo.SHADERS):
         y = top + r * (40 + pad)
-        row_label = sheet[y:y + 40, :left]
+        row_label = sheet[y : y + 40, :left]
         assert (row_label.min(axis=2) < 128).sum() > 30, shader  # the shader's name is drawn
         for c, term in enumerate(demo.TERMS):
             x = left + pad + c * (60 + pad)
-            tile = sheet[y:y + 40, x:x + 60]
+            tile = sheet[y : y + 40, x : x + 60]
             np.testing.assert_array_equal(tile, glphong.io.to_uint8(images[shader, term]))
             if r == 0:
-                label = sheet[label_h:top, x:x + 60]
+                label = sheet[label_h:top, x : x + 60]
                 assert (label.min(axis=2) < 128).sum() > 30, term  # the term's label is drawn
     assert (sheet[:label_h].min(axis=2) < 128).sum() > 30  # the title
 
@@ -109,14 +116,14 @@ def fail_fifth_call(monkeypatch, owner, name):
         if len(calls) == 5:
             raise glphong.GlphongError("disk full (the test)")
         return real(*args, **kw)
+
     monkeypatch.setattr(owner, name, call)
     return calls
 
 
 def test_a_failed_write_leaves_no_demo_images_behind(tmp_path, monkeypatch):
     rng = np.random.default_rng(3)
-    images = {(s, t): rng.random((12, 16, 3)).astype(np.float32)
-              for s in demo.SHADERS for t in demo.TERMS}
+    images = {(s, t): rng.random((12, 16, 3)).astype(np.float32) for s in demo.SHADERS for t in demo.TERMS}
     old = tmp_path / "old"
     old.mkdir()
     (old / "keep.txt").write_text("mine")
@@ -142,26 +149,48 @@ def test_course_scene_demo_gives_the_course_pictures(course_path, course_dict, t
     d = course_dict
     lights = [course.PointLight(p, i) for p, i in zip(d["light_positions"], d["light_intensities"])]
     for shader in demo.SHADERS:
-        for term, (a, k, s) in {"ambient": (1, 0, 0), "diffuse": (0, 1, 0),
-                                "specular": (0, 0, 1), "all": (1, 1, 1)}.items():
+        for term, (a, k, s) in {
+            "ambient": (1, 0, 0),
+            "diffuse": (0, 1, 0),
+            "specular": (0, 0, 1),
+            "all": (1, 1, 1),
+        }.items():
             mat = course.PhongMaterial(a * d["ka"], k * d["kd"], s * d["ks"], d["n"])
-            expected = course.render_object(shader, d["focal"], d["cam_eye"], d["cam_lookat"],
-                                            d["cam_up"], d["bg_color"], d["M"], d["N"], d["H"],
-                                            d["W"], d["verts"], d["vertex_colors"],
-                                            d["face_indices"], mat, lights, d["Ia"])
+            expected = course.render_object(
+                shader,
+                d["focal"],
+                d["cam_eye"],
+                d["cam_lookat"],
+                d["cam_up"],
+                d["bg_color"],
+                d["M"],
+                d["N"],
+                d["H"],
+                d["W"],
+                d["verts"],
+                d["vertex_colors"],
+                d["face_indices"],
+                mat,
+                lights,
+                d["Ia"],
+            )
             got = read_png(out / f"{shader}_{term}.png").astype(int)
             assert np.abs(got - glphong.io.to_uint8(expected)).max() <= 1, (shader, term)
     # Course framing: of the dog's upper half, the nose (furthest to world -x) is on the right.
     picture = read_png(out / "phong_all.png")
     dog = np.any(picture < 250, axis=2)
     rows = np.flatnonzero(dog.any(axis=1))
-    upper = dog[rows.min():(rows.min() + rows.max()) // 2]
+    upper = dog[rows.min() : (rows.min() + rows.max()) // 2]
     assert np.flatnonzero(upper.any(axis=0)).max() > 0.85 * picture.shape[1]
 
 
 def test_demo_script_for_students(course_path, tmp_path):
-    result = subprocess.run([sys.executable, str(ROOT / "demo" / "demo.py"), str(course_path),
-                             str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "demo" / "demo.py"), str(course_path), str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted(NAMES)
     cli = tmp_path / "cli"
@@ -171,8 +200,13 @@ def test_demo_script_for_students(course_path, tmp_path):
 
 
 def test_demo_script_without_a_scene_uses_the_built_in_model(tmp_path):
-    result = subprocess.run([sys.executable, str(ROOT / "demo" / "demo.py")], capture_output=True,
-                            text=True, timeout=120, cwd=tmp_path)
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "demo" / "demo.py")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
     assert result.returncode == 0, result.stderr
     phong = read_png(tmp_path / "demo-out" / "phong_all.png")
     # The course framing mirrors the main API's picture of the same scene.
@@ -182,17 +216,23 @@ def test_demo_script_without_a_scene_uses_the_built_in_model(tmp_path):
 
 # -- bad course scenes on the command line ----------------------------------------------------------
 
+
 def bad_course_dicts():
     from glphong.model import course_dict
+
     good = course_dict(32, 32)
     return {
         "missing_key": ({k: v for k, v in good.items() if k != "focal"}, r"missing key\(s\) focal"),
         "verts_rows": ({**good, "verts": good["verts"].T}, r"verts: expected shape \(3, Nv\)"),
         "faces_rows": ({**good, "face_indices": good["face_indices"][:2]}, "face_indices: expected shape"),
-        "faces_range": ({**good, "face_indices": good["face_indices"] + 10 ** 6},
-                        "face_indices: expected indices in"),
-        "colors_count": ({**good, "vertex_colors": good["vertex_colors"][:, :5]},
-                         "vertex_colors: expected shape"),
+        "faces_range": (
+            {**good, "face_indices": good["face_indices"] + 10**6},
+            "face_indices: expected indices in",
+        ),
+        "colors_count": (
+            {**good, "vertex_colors": good["vertex_colors"][:, :5]},
+            "vertex_colors: expected shape",
+        ),
         "lights_text": ({**good, "light_positions": "abc"}, "light_positions: expected numbers"),
         "ragged_verts": ({**good, "verts": [[1.0, 2.0], [3.0]]}, "verts: expected numbers"),
         "focal_text": ({**good, "focal": "seventy"}, "focal: expected a real number"),
@@ -208,8 +248,10 @@ def test_bad_course_files_give_one_line_errors_and_no_output(tmp_path, command):
     files = [(tmp_path / f"{name}.npy", pattern) for name, (data, pattern) in cases.items()]
     for path, (data, _) in zip([f for f, _ in files], cases.values()):
         np.save(path, data, allow_pickle=True)
-    files += [(tmp_path / "not_a_dict.npy", "expected a course scene"),
-              (tmp_path / "junk.npy", "not a readable .npy file")]
+    files += [
+        (tmp_path / "not_a_dict.npy", "expected a course scene"),
+        (tmp_path / "junk.npy", "not a readable .npy file"),
+    ]
     if command == "demo":
         files = files[::3]  # the same loader; a few suffice
     for path, pattern in files:

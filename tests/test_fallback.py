@@ -46,10 +46,14 @@ print(json.dumps(out))
 
 @pytest.fixture(scope="module")
 def probe():
-    env = dict(os.environ, GLPHONG_EGL_LIBRARY="/nonexistent/libEGL.so",
-               GLPHONG_OSMESA_LIBRARY="/nonexistent/libOSMesa.so")
-    done = subprocess.run([sys.executable, "-c", PROBE], cwd=ROOT, env=env, capture_output=True,
-                          text=True, timeout=120)
+    env = dict(
+        os.environ,
+        GLPHONG_EGL_LIBRARY="/nonexistent/libEGL.so",
+        GLPHONG_OSMESA_LIBRARY="/nonexistent/libOSMesa.so",
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120
+    )
     assert done.returncode == 0, done.stderr
     return json.loads(done.stdout.strip().splitlines()[-1])
 

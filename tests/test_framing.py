@@ -15,12 +15,14 @@ import glphong
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "glphong", *map(str, args)], capture_output=True,
-                          text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "glphong", *map(str, args)], capture_output=True, text=True, timeout=120
+    )
 
 
 def _sphere(scale=1.0, offset=(0.0, 0.0, 0.0)):
     import trimesh
+
     s = trimesh.creation.icosphere(3)
     return s.vertices * scale + np.asarray(offset), s.faces
 
@@ -60,6 +62,7 @@ def test_framing_follows_the_aspect():
 
 def test_cli_size_frames_for_the_final_size(tmp_path):
     import trimesh
+
     mesh = tmp_path / "wide.ply"
     trimesh.creation.box((4.0, 1.0, 1.0)).export(mesh)
     out = tmp_path / "tall.png"
@@ -90,8 +93,9 @@ def test_all_degenerate_faces_are_an_error_from_a_file(tmp_path):
 
 def test_nothing_drawn_is_a_warning_from_the_api_and_an_error_from_the_cli(tmp_path):
     v, f = _sphere()
-    away = glphong.Scene(glphong.Mesh(v, f), glphong.Camera((0, 0, 5), (0, 0, 10)),
-                         [glphong.PointLight((0, 0, 5))])
+    away = glphong.Scene(
+        glphong.Mesh(v, f), glphong.Camera((0, 0, 5), (0, 0, 10)), [glphong.PointLight((0, 0, 5))]
+    )
     with pytest.warns(glphong.EmptyImageWarning, match="nothing was drawn: all 512x512 pixels"):
         image = glphong.render(away, backend="cpu")
     assert not image.any()
@@ -102,6 +106,7 @@ def test_nothing_drawn_is_a_warning_from_the_api_and_an_error_from_the_cli(tmp_p
         glphong.render(glphong.io.framed_scene(glphong.Mesh(v, f)), backend="cpu")  # no warning
 
     import trimesh
+
     mesh = tmp_path / "ball.ply"
     trimesh.creation.icosphere(2).export(mesh)
     out = tmp_path / "away.png"
@@ -115,8 +120,10 @@ def test_nothing_drawn_is_a_warning_from_the_api_and_an_error_from_the_cli(tmp_p
 
 # -- trimesh in, framing out -------------------------------------------------------------------------
 
+
 def test_trimesh_meshes_are_taken_where_a_mesh_is():
     import trimesh
+
     tm = trimesh.creation.box()
     tm.visual.vertex_colors = np.tile([255, 0, 0, 255], (len(tm.vertices), 1))
     mesh = glphong.Mesh.from_trimesh(tm)
@@ -136,6 +143,7 @@ def test_trimesh_meshes_are_taken_where_a_mesh_is():
 
 def test_frame_matches_what_a_mesh_file_gets(tmp_path):
     import trimesh
+
     tm = trimesh.creation.icosphere(2)
     tm.export(tmp_path / "ball.ply")
     loaded = glphong.load_scene(tmp_path / "ball.ply", width=320, height=240)
@@ -146,6 +154,7 @@ def test_frame_matches_what_a_mesh_file_gets(tmp_path):
 
 def test_demo_frames_a_mesh_file_for_its_size_too(tmp_path):
     import trimesh
+
     mesh = tmp_path / "wide.ply"
     trimesh.creation.box((4.0, 1.0, 1.0)).export(mesh)
     r = run("demo", mesh, "-o", tmp_path / "demo", "--size", "60x240", "--backend", "cpu")

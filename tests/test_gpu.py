@@ -87,9 +87,12 @@ def test_framing_equals_pyvista(gpu_renderer, artifacts):
     spheres = [((1.2, 0.9, 0.0), 0.25), ((-1.0, -0.6, 0.5), 0.3), ((0.2, 0.3, -1.0), 0.35)]
     parts = [trimesh.creation.icosphere(3, radius=r).apply_translation(c) for c, r in spheres]
     tm = trimesh.util.concatenate(parts)
-    scene = glphong.Scene(glphong.Mesh(tm.vertices, tm.faces),
-                          glphong.Camera(eye, target, up, fov_y=fov, width=width, height=height),
-                          [glphong.PointLight(eye)], glphong.Material(color=(1, 0, 0)))
+    scene = glphong.Scene(
+        glphong.Mesh(tm.vertices, tm.faces),
+        glphong.Camera(eye, target, up, fov_y=fov, width=width, height=height),
+        [glphong.PointLight(eye)],
+        glphong.Material(color=(1, 0, 0)),
+    )
     ours = covered(gpu_renderer.render(scene))
 
     plotter = pv.Plotter(off_screen=True, window_size=(width, height))
@@ -107,8 +110,9 @@ def test_framing_equals_pyvista(gpu_renderer, artifacts):
     assert np.array_equal(covered(gpu_renderer.render(scene)), ours)
     iou = (ours & theirs).sum() / (ours | theirs).sum()
     if iou < 0.97:
-        glphong.save_png(np.concatenate([ours, theirs], 1)[..., None].repeat(3, 2).astype(float),
-                         artifacts / "framing.png")
+        glphong.save_png(
+            np.concatenate([ours, theirs], 1)[..., None].repeat(3, 2).astype(float), artifacts / "framing.png"
+        )
     assert theirs.sum() > 1000
     assert iou >= 0.97, iou
 
@@ -122,9 +126,12 @@ def test_repeated_frames_reuse_programs_buffers_and_targets(gpu_renderer):
     vbo = buffers.position
     for i in range(5):  # another camera, light and material: nothing new is made
         cam = dataclasses.replace(scene.camera, eye=np.array([0.3 * i, 0.5, 3.0]))
-        frame = dataclasses.replace(scene, camera=cam,
-                                    lights=(glphong.PointLight((i, 2, 3)), glphong.PointLight((-2, 1, i))),
-                                    material=glphong.Material(ks=0.1 * i))
+        frame = dataclasses.replace(
+            scene,
+            camera=cam,
+            lights=(glphong.PointLight((i, 2, 3)), glphong.PointLight((-2, 1, i))),
+            material=glphong.Material(ks=0.1 * i),
+        )
         gpu_renderer.render(frame)
     assert gpu._programs == programs
     assert gpu._meshes[id(scene.mesh)] is buffers and buffers.position is vbo
@@ -134,8 +141,9 @@ def test_repeated_frames_reuse_programs_buffers_and_targets(gpu_renderer):
 def test_sixteen_lights_in_one_pass_add_up(gpu_renderer):
     # 16 equal lights at one place, each with a 16th of the intensity, light as one light does.
     base = sphere_scene(3, width=128, height=128, lights=(glphong.PointLight((2, 2, 3), (0.8, 0.8, 0.8)),))
-    many = dataclasses.replace(base, lights=tuple(glphong.PointLight((2, 2, 3), (0.05, 0.05, 0.05))
-                                                 for _ in range(16)))
+    many = dataclasses.replace(
+        base, lights=tuple(glphong.PointLight((2, 2, 3), (0.05, 0.05, 0.05)) for _ in range(16))
+    )
     one = gpu_renderer.render(base)
     sixteen = gpu_renderer.render(many)
     assert compare(one, sixteen).max_abs <= 1 / 255 + 1e-6
@@ -157,6 +165,7 @@ def test_gpu_objects_are_released_by_close():
         r.render(sphere_scene(sub, width=32 + sub, height=32))
     counts = r._gpu.object_count()
     from glphong.gpu.renderer import MESH_CACHE_SIZE, TARGET_CACHE_SIZE
+
     assert counts["meshes"] <= MESH_CACHE_SIZE and counts["framebuffers"] <= TARGET_CACHE_SIZE
     r.close()
     r.close()  # twice is fine
@@ -166,7 +175,9 @@ def test_gpu_objects_are_released_by_close():
 
 def test_image_larger_than_the_gl_limit_is_drawn_in_tiles(gpu_renderer):
     limit = gpu_renderer._gpu.max_size  # read from the context (llvmpipe: 16384)
-    assert limit == min(int(gpu_renderer.info["max_renderbuffer_size"]), *gpu_renderer.info["max_viewport_dims"])
+    assert limit == min(
+        int(gpu_renderer.info["max_renderbuffer_size"]), *gpu_renderer.info["max_viewport_dims"]
+    )
     if limit >= glphong.scene.MAX_IMAGE_SIDE:  # pragma: no cover - drivers beyond 32768
         pytest.skip(f"this context allows {limit} pixels, the scene model's own bound")
     scene = sphere_scene(1, width=limit + 1, height=8)
@@ -192,8 +203,11 @@ def test_render_from_another_thread_raises_a_clear_error(gpu_renderer):
         # glphong.render makes a renderer for this thread and works.
         result["image"] = glphong.render(sphere_scene(1, width=16, height=16))
 
-        for call in (gpu_renderer.reload_shaders, gpu_renderer.close,
-                     lambda: gpu_renderer.program_uniforms("phong", 1)):
+        for call in (
+            gpu_renderer.reload_shaders,
+            gpu_renderer.close,
+            lambda: gpu_renderer.program_uniforms("phong", 1),
+        ):
             try:
                 call()
                 result.setdefault("worked", []).append(call)
@@ -240,8 +254,11 @@ def test_whole_number_exponents_get_their_own_program_with_the_same_picture(egl_
 
 def test_uniforms_follow_the_scene_when_scenes_alternate(gpu_renderer):
     a = sphere_scene(2, width=48, height=48)
-    b = dataclasses.replace(a, material=glphong.Material(ka=1.0, kd=0.0, ks=0.0, color=(0, 1, 0)),
-                            camera=dataclasses.replace(a.camera, eye=np.array([0.0, 3.0, 0.5])))
+    b = dataclasses.replace(
+        a,
+        material=glphong.Material(ka=1.0, kd=0.0, ks=0.0, color=(0, 1, 0)),
+        camera=dataclasses.replace(a.camera, eye=np.array([0.0, 3.0, 0.5])),
+    )
     first_a, first_b = gpu_renderer.render(a), gpu_renderer.render(b)
     assert not np.array_equal(first_a, first_b)
     for _ in range(2):
@@ -268,10 +285,13 @@ def test_multisampling_smooths_edges_and_leaves_the_inside_alone(gpu_renderer):
             shrunk &= np.roll(mask, step, axis)
     silhouette = grown & ~shrunk
     changed = np.abs(smooth - plain).max(axis=2) > 2 / 255
-    assert changed.sum() > 50                      # edges are blended with the background
-    assert np.all(silhouette[changed])             # and only edges: shading is once a pixel
-    blend = smooth[..., 2][changed & ~mask]        # outside pixels now part sphere, part blue
+    assert changed.sum() > 50  # edges are blended with the background
+    assert np.all(silhouette[changed])  # and only edges: shading is once a pixel
+    blend = smooth[..., 2][changed & ~mask]  # outside pixels now part sphere, part blue
     assert np.all((blend > 0.0) & (blend < 1.0))
-    with pytest.raises(ValueError, match=r"samples: expected one of 1, .*\(what this GL context "
-                                         r"allows\), got 1024"):
+    with pytest.raises(
+        ValueError,
+        match=r"samples: expected one of 1, .*\(what this GL context "
+        r"allows\), got 1024",
+    ):
         glphong.Renderer(gpu_renderer.backend, samples=1024)

@@ -24,6 +24,7 @@ SHADINGS = ("phong", "gouraud", "flat")
 
 # -- scenes ---------------------------------------------------------------------------------------
 
+
 def _lights(count: int, centre, radius: float, seed: int = 0):
     """`count` lights around `centre` at 1.5 to 3 radii, dimmer the more there are."""
     rng = np.random.default_rng(seed)
@@ -40,8 +41,9 @@ def _bumpy_sphere(subdivisions: int, radius: float, seed: int = 1) -> glphong.Me
     base = icosphere_mesh(subdivisions)
     v = np.asarray(base.vertices)
     bump = 1 + 0.08 * np.sin(5 * v[:, 0]) * np.cos(4 * v[:, 1]) + 0.05 * np.sin(7 * v[:, 2])
-    colors = np.clip(0.5 + 0.45 * np.stack([np.sin(3 * v[:, 0] + seed), np.cos(2 * v[:, 1]),
-                                            np.sin(4 * v[:, 2])], 1), 0, 1)
+    colors = np.clip(
+        0.5 + 0.45 * np.stack([np.sin(3 * v[:, 0] + seed), np.cos(2 * v[:, 1]), np.sin(4 * v[:, 2])], 1), 0, 1
+    )
     return glphong.Mesh(v * bump[:, None] * radius, base.faces, colors=colors)
 
 
@@ -49,24 +51,35 @@ def smooth_closed(width=240, height=180, lights=3):
     mesh = _bumpy_sphere(4, 1.0)
     cam = glphong.Camera((1.2, 0.8, 3.0), (0, 0, 0), (0, 1, 0), fov_y=40, width=width, height=height)
     mat = glphong.Material(ka=0.15, kd=0.7, ks=0.6, shininess=40)
-    return glphong.Scene(mesh, cam, _lights(lights, (0, 0, 0), 1.0), mat, ambient=(0.3, 0.3, 0.3),
-                         background=(0.05, 0.05, 0.1))
+    return glphong.Scene(
+        mesh, cam, _lights(lights, (0, 0, 0), 1.0), mat, ambient=(0.3, 0.3, 0.3), background=(0.05, 0.05, 0.1)
+    )
 
 
 def trefoil(width=200, height=260):
     from glphong.model import default_scene
+
     return default_scene(width, height)
 
 
 def course_like(width=256, height=192):
     """A statue-sized object far away through a long lens, lights close to it (as h3.npy)."""
     mesh = _bumpy_sphere(4, 1300.0, seed=3)
-    cam = glphong.Camera.pinhole((0, 0, 15000), (0, 0, 0), (0, 1, 0), focal=70.0,
-                                 sensor_width=15.0 * width / height, sensor_height=15.0,
-                                 width=width, height=height)
-    lights = (glphong.PointLight((1500, 1200, 2500), (0.9, 0.8, 0.7)),
-              glphong.PointLight((-2000, 300, 1800), (0.3, 0.4, 0.6)),
-              glphong.PointLight((0, 2500, 500), (0.5, 0.5, 0.5)))
+    cam = glphong.Camera.pinhole(
+        (0, 0, 15000),
+        (0, 0, 0),
+        (0, 1, 0),
+        focal=70.0,
+        sensor_width=15.0 * width / height,
+        sensor_height=15.0,
+        width=width,
+        height=height,
+    )
+    lights = (
+        glphong.PointLight((1500, 1200, 2500), (0.9, 0.8, 0.7)),
+        glphong.PointLight((-2000, 300, 1800), (0.3, 0.4, 0.6)),
+        glphong.PointLight((0, 2500, 500), (0.5, 0.5, 0.5)),
+    )
     mat = glphong.Material(ka=0.2, kd=0.6, ks=0.4, shininess=20)
     return glphong.Scene(mesh, cam, lights, mat, ambient=(0.4, 0.4, 0.4), background=(1, 1, 1))
 
@@ -90,7 +103,7 @@ def coincident_copies(seed=11, copies=120):
     base = triangle_soup(seed=seed)
     m = base.mesh
     rng = np.random.default_rng(seed)
-    verts = np.concatenate([m.vertices, m.vertices[:3 * copies]])
+    verts = np.concatenate([m.vertices, m.vertices[: 3 * copies]])
     faces = np.concatenate([m.faces, len(m.vertices) + np.arange(3 * copies).reshape(-1, 3)])
     colors = np.concatenate([m.colors, rng.uniform(0, 1, size=(3 * copies, 3))])
     return replace(base, mesh=glphong.Mesh(verts, faces, colors=colors))
@@ -120,12 +133,17 @@ def near_and_border(width=256, height=160, seed=7):
     big = (centres + rng.normal(scale=2.0, size=(count, 3, 3))).reshape(-1, 3)
     verts = np.concatenate([ground, big])
     faces = np.concatenate([gfaces, len(ground) + np.arange(3 * count).reshape(-1, 3)])
-    colors = np.concatenate([np.tile([0.6, 0.7, 0.5], (len(ground), 1)),
-                             rng.uniform(0.3, 1.0, size=(3 * count, 3))])
+    colors = np.concatenate(
+        [np.tile([0.6, 0.7, 0.5], (len(ground), 1)), rng.uniform(0.3, 1.0, size=(3 * count, 3))]
+    )
     mesh = glphong.Mesh(verts, faces, colors=colors)
-    cam = glphong.Camera((0, 0.5, 0), (0, 0, -10), (0, 1, 0), fov_y=60, width=width,
-                         height=height, near=0.5, far=80.0)
-    lights = (glphong.PointLight((2, 4, -3), (0.8, 0.8, 0.7)), glphong.PointLight((-3, 1, -6), (0.4, 0.4, 0.6)))
+    cam = glphong.Camera(
+        (0, 0.5, 0), (0, 0, -10), (0, 1, 0), fov_y=60, width=width, height=height, near=0.5, far=80.0
+    )
+    lights = (
+        glphong.PointLight((2, 4, -3), (0.8, 0.8, 0.7)),
+        glphong.PointLight((-3, 1, -6), (0.4, 0.4, 0.6)),
+    )
     mat = glphong.Material(ka=0.3, kd=0.6, ks=0.4, shininess=24)
     return glphong.Scene(mesh, cam, lights, mat, ambient=(0.3, 0.3, 0.3), background=(0.1, 0.1, 0.2))
 
@@ -147,6 +165,7 @@ SCENES = {
 
 # -- comparison -----------------------------------------------------------------------------------
 
+
 def check_agreement(gpu_renderer, scene, shading, artifacts, name):
     gpu = gpu_renderer.render(scene, shading)
     cpu = glphong.render(scene, shading, backend="cpu")
@@ -157,8 +176,10 @@ def check_agreement(gpu_renderer, scene, shading, artifacts, name):
     if frac > MAX_FRAC:
         path = artifacts / f"{name}-{shading}.png"
         glphong.save_png(side_by_side(gpu, cpu, diff), path)
-        pytest.fail(f"{name} {shading}: {100 * frac:.3f}% of pixels differ by more than 2/255 "
-                    f"({diff.summary()}); picture: {path}")
+        pytest.fail(
+            f"{name} {shading}: {100 * frac:.3f}% of pixels differ by more than 2/255 "
+            f"({diff.summary()}); picture: {path}"
+        )
     # The surface must actually be there: a scene that renders background only proves nothing.
     background = np.all(np.abs(cpu - np.asarray(scene.background, np.float32)) < 1e-6, axis=2)
     assert background.mean() < 0.95, f"{name}: the surface covers under 5% of the image"
@@ -179,6 +200,7 @@ def test_course_scene(gpu_renderer, artifacts, course_path, shading):
 
 # -- sampling rule ------------------------------------------------------------------------------
 
+
 def _screen_scene(verts_win, faces, width, height):
     """Triangles given in window pixels (x right, y down) drawn as a white unlit surface:
     the camera at the origin looks down -z at the plane z = -1 through a 90 degree view, so
@@ -188,8 +210,9 @@ def _screen_scene(verts_win, faces, width, height):
     y = 1 - verts_win[:, 1] / height * 2
     world = np.stack([x * width / height, y, -np.ones_like(x)], 1)
     mesh = glphong.Mesh(world, faces)
-    cam = glphong.Camera((0, 0, 0), (0, 0, -1), (0, 1, 0), fov_y=90, width=width, height=height,
-                         near=0.5, far=2.0)
+    cam = glphong.Camera(
+        (0, 0, 0), (0, 0, -1), (0, 1, 0), fov_y=90, width=width, height=height, near=0.5, far=2.0
+    )
     mat = glphong.Material(ka=1.0, kd=0.0, ks=0.0, color=(1, 1, 1))
     return glphong.Scene(mesh, cam, (), mat, ambient=(1, 1, 1), background=(0, 0, 0))
 
@@ -225,8 +248,7 @@ def test_fill_rule_covers_each_pixel_once(jitter):
     cols, rows = np.arange(width) + 0.5, np.arange(height) + 0.5
     # The rectangle [8.5, 48.5] x [6.5, 36.5]: its left and bottom (in the picture) edges
     # own their centres, its right and top edges do not.
-    want = ((cols[None, :] >= 8.5) & (cols[None, :] < 48.5) &
-            (rows[:, None] > 6.5) & (rows[:, None] <= 36.5))
+    want = (cols[None, :] >= 8.5) & (cols[None, :] < 48.5) & (rows[:, None] > 6.5) & (rows[:, None] <= 36.5)
     assert count.max() == 1, "a pixel was drawn twice"
     np.testing.assert_array_equal(count == 1, want)
 

@@ -63,15 +63,29 @@ def test_to_uint8_checks_shape():
 
 def small_course_dict():
     import trimesh
+
     sphere = trimesh.creation.icosphere(2, radius=100.0)
     v = np.asarray(sphere.vertices).T.astype(np.float32)
     return {
-        "verts": v, "vertex_colors": np.full_like(v, 0.7), "face_indices": np.asarray(sphere.faces).T,
-        "cam_eye": np.array([0, 0, 1000.0]), "cam_up": np.array([0, 1, 0.0]),
-        "cam_lookat": np.zeros(3), "ka": 0.1, "kd": 0.8, "ks": 1.0, "n": 1,
+        "verts": v,
+        "vertex_colors": np.full_like(v, 0.7),
+        "face_indices": np.asarray(sphere.faces).T,
+        "cam_eye": np.array([0, 0, 1000.0]),
+        "cam_up": np.array([0, 1, 0.0]),
+        "cam_lookat": np.zeros(3),
+        "ka": 0.1,
+        "kd": 0.8,
+        "ks": 1.0,
+        "n": 1,
         "light_positions": np.array([[0, 500.0, 500], [300, 0, 300]]),
-        "light_intensities": np.array([[1, 1, 1.0], [1, 0, 0]]), "Ia": np.array([0.2, 0.2, 0.2]),
-        "M": 120, "N": 160, "W": 16, "H": 12, "bg_color": np.array([1, 1, 1.0]), "focal": 70.0,
+        "light_intensities": np.array([[1, 1, 1.0], [1, 0, 0]]),
+        "Ia": np.array([0.2, 0.2, 0.2]),
+        "M": 120,
+        "N": 160,
+        "W": 16,
+        "H": 12,
+        "bg_color": np.array([1, 1, 1.0]),
+        "focal": 70.0,
     }
 
 
@@ -92,7 +106,12 @@ def assert_course_round_trip(scene: glphong.Scene):
     back = course_scene(course_dict(scene))
     a, b = scene.camera, back.camera
     assert (a.eye.tolist(), a.target.tolist(), a.up.tolist(), a.width, a.height) == (
-        b.eye.tolist(), b.target.tolist(), b.up.tolist(), b.width, b.height)
+        b.eye.tolist(),
+        b.target.tolist(),
+        b.up.tolist(),
+        b.width,
+        b.height,
+    )
     np.testing.assert_allclose(b.projection_matrix(1, 10), a.projection_matrix(1, 10), rtol=1e-12)
     assert back.lights == scene.lights and back.material == scene.material
     assert back.ambient.tolist() == scene.ambient.tolist()
@@ -105,6 +124,7 @@ def assert_course_round_trip(scene: glphong.Scene):
 
 def test_course_dict_is_the_inverse_of_course_scene(tmp_path):
     import trimesh
+
     sphere = trimesh.creation.icosphere(1, radius=2.0)
     v = np.asarray(sphere.vertices)
     mesh = glphong.Mesh(v, np.asarray(sphere.faces), colors=0.5 + 0.4 * v / 2)
@@ -120,11 +140,13 @@ def test_course_dict_is_the_inverse_of_course_scene(tmp_path):
     back = assert_course_round_trip(glphong.Scene(mesh, pinhole, lights[:1], material))
     assert np.isclose(back.camera.fov_x, pinhole.fov_x) and np.isclose(back.camera.fov_y, pinhole.fov_y)
     # A mesh without colours: its surface colours (the material's) are the file's colours.
-    plain = glphong.Scene(glphong.Mesh(v, np.asarray(sphere.faces)), camera, (),
-                          glphong.Material(color=(0.2, 0.4, 0.6)))
+    plain = glphong.Scene(
+        glphong.Mesh(v, np.asarray(sphere.faces)), camera, (), glphong.Material(color=(0.2, 0.4, 0.6))
+    )
     assert course_dict(plain)["vertex_colors"].shape == (3, len(v))
-    np.testing.assert_allclose(course_scene(course_dict(plain)).mesh.colors,
-                               np.broadcast_to((0.2, 0.4, 0.6), v.shape))
+    np.testing.assert_allclose(
+        course_scene(course_dict(plain)).mesh.colors, np.broadcast_to((0.2, 0.4, 0.6), v.shape)
+    )
     # It is a course file: the keys of CONVENTIONS 7, and load_scene reads it back.
     path = tmp_path / "scene.npy"
     np.save(path, course_dict(scene), allow_pickle=True)
@@ -132,26 +154,35 @@ def test_course_dict_is_the_inverse_of_course_scene(tmp_path):
     assert glphong.load_scene(path).camera.width == 160
 
 
-@pytest.mark.parametrize("change, message", [
-    (lambda d: d.pop("focal"), "missing key.*focal"),
-    (lambda d: d.update(verts=d["verts"].T), r"verts: expected shape \(3, Nv\)"),
-    (lambda d: d.update(verts=[[1.0, 2.0], [3.0]]), r": verts: expected numbers of shape \(3, Nv\), "
-                                                    r"got something NumPy cannot read"),
-    (lambda d: d.update(face_indices=d["face_indices"] > 0), r": face_indices: expected numbers"),
-    (lambda d: d.update(face_indices=d["face_indices"] + 10_000), "face"),
-    (lambda d: d.update(M=12.5), "M: expected a whole number"),
-    (lambda d: d.update(light_intensities=np.ones((3, 3))), "light_positions, light_intensities"),
-    # Errors of the camera, the lights, the material and the scene name the file's keys too.
-    (lambda d: d.update(cam_lookat=d["cam_eye"]), ": cam_eye, cam_lookat: expected two different"),
-    (lambda d: d.update(cam_up=np.array([0, 0, 2.0])), ": cam_up: expected a direction not parallel"),
-    (lambda d: d.update(M=0), r": M: expected an integer >= 1"),
-    (lambda d: d.update(N=glphong.scene.MAX_IMAGE_SIDE + 1), r": N: expected an integer <= "),
-    (lambda d: d.update(W=0.0), r": W: expected a value > 0"),
-    (lambda d: d.update(n=-1), r": n: expected a value >= 0"),
-    (lambda d: d["light_intensities"].__setitem__((1, 0), -1), r": light_intensities: expected values >= 0"),
-    (lambda d: d.update(Ia=-d["Ia"]), r": Ia: expected values >= 0"),
-    (lambda d: d.update(bg_color=d["bg_color"] * 2), r": bg_color: expected values in \[0, 1\]"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda d: d.pop("focal"), "missing key.*focal"),
+        (lambda d: d.update(verts=d["verts"].T), r"verts: expected shape \(3, Nv\)"),
+        (
+            lambda d: d.update(verts=[[1.0, 2.0], [3.0]]),
+            r": verts: expected numbers of shape \(3, Nv\), "
+            r"got something NumPy cannot read",
+        ),
+        (lambda d: d.update(face_indices=d["face_indices"] > 0), r": face_indices: expected numbers"),
+        (lambda d: d.update(face_indices=d["face_indices"] + 10_000), "face"),
+        (lambda d: d.update(M=12.5), "M: expected a whole number"),
+        (lambda d: d.update(light_intensities=np.ones((3, 3))), "light_positions, light_intensities"),
+        # Errors of the camera, the lights, the material and the scene name the file's keys too.
+        (lambda d: d.update(cam_lookat=d["cam_eye"]), ": cam_eye, cam_lookat: expected two different"),
+        (lambda d: d.update(cam_up=np.array([0, 0, 2.0])), ": cam_up: expected a direction not parallel"),
+        (lambda d: d.update(M=0), r": M: expected an integer >= 1"),
+        (lambda d: d.update(N=glphong.scene.MAX_IMAGE_SIDE + 1), r": N: expected an integer <= "),
+        (lambda d: d.update(W=0.0), r": W: expected a value > 0"),
+        (lambda d: d.update(n=-1), r": n: expected a value >= 0"),
+        (
+            lambda d: d["light_intensities"].__setitem__((1, 0), -1),
+            r": light_intensities: expected values >= 0",
+        ),
+        (lambda d: d.update(Ia=-d["Ia"]), r": Ia: expected values >= 0"),
+        (lambda d: d.update(bg_color=d["bg_color"] * 2), r": bg_color: expected values in \[0, 1\]"),
+    ],
+)
 def test_bad_course_files_name_the_file_and_the_key(tmp_path, change, message):
     d = small_course_dict()
     change(d)
@@ -181,6 +212,7 @@ def test_unreadable_and_missing_files(tmp_path):
 @needs_scene_renderer  # mesh files are lit by the camera-fixed directional rig
 def test_a_mesh_file_is_framed_and_lit(tmp_path):
     import trimesh
+
     path = tmp_path / "box.stl"
     trimesh.creation.box(extents=(2, 1, 1)).export(path)
     scene = glphong.load_scene(path)
@@ -207,7 +239,7 @@ def test_gamma_encodes_float_and_uint8_images_alike(tmp_path):
     u = np.full((2, 2, 3), 64, np.uint8)  # 64/255 = 0.251
     a = np.asarray(Image.open(glphong.save_png(f, tmp_path / "f.png", gamma=2.0)))
     b = np.asarray(Image.open(glphong.save_png(u, tmp_path / "u.png", gamma=2.0)))
-    assert a[0, 0, 0] == round(255 * 0.25 ** 0.5) and abs(int(b[0, 0, 0]) - int(a[0, 0, 0])) <= 1
+    assert a[0, 0, 0] == round(255 * 0.25**0.5) and abs(int(b[0, 0, 0]) - int(a[0, 0, 0])) <= 1
     with pytest.raises(glphong.GlphongError, match="image"):
         glphong.save_png([[1, 2], [3]], tmp_path / "bad.png", gamma=2.0)
 
@@ -222,6 +254,9 @@ def test_course_dict_takes_camera_fixed_point_lights_and_refuses_other_kinds():
     fixed = glphong.Scene(ball, camera, [glphong.PointLight((1, 0, 0), space="camera")])
     assert course_dict(fixed)["light_positions"].tolist() == [[1, 0, 5]]  # placed for the camera
     for light in (glphong.DirectionalLight((0, 0, -1)), glphong.PointLight((1, 1, 1), 1, (1, 0, 0.1))):
-        with pytest.raises(glphong.InvalidValueError, match=r"^lights\[0\]: the course layout holds "
-                                                            r"point lights without attenuation"):
+        with pytest.raises(
+            glphong.InvalidValueError,
+            match=r"^lights\[0\]: the course layout holds "
+            r"point lights without attenuation",
+        ):
             course_dict(dataclasses.replace(fixed, lights=[light]))

@@ -24,47 +24,60 @@ SHADINGS = ("phong", "gouraud", "flat")
 
 
 def sized(scene, width, height, **camera):
-    return dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=width, height=height,
-                                                                 **camera))
+    return dataclasses.replace(
+        scene, camera=dataclasses.replace(scene.camera, width=width, height=height, **camera)
+    )
 
 
 def ortho(scene):
     _, radius = scene.bounding_sphere()
-    return dataclasses.replace(scene, camera=dataclasses.replace(
-        scene.camera, projection="orthographic", height_world=2.2 * radius))
+    return dataclasses.replace(
+        scene, camera=dataclasses.replace(scene.camera, projection="orthographic", height_world=2.2 * radius)
+    )
 
 
 def pinhole(scene):
     cam = scene.camera
-    return dataclasses.replace(scene, camera=Camera.pinhole(cam.eye, cam.target, cam.up, 50.0, 40.0, 30.0,
-                                                            cam.width, cam.height))
+    return dataclasses.replace(
+        scene, camera=Camera.pinhole(cam.eye, cam.target, cam.up, 50.0, 40.0, 30.0, cam.width, cam.height)
+    )
 
 
 # -- the tiles -------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("width, height, side, pixels", [
-    (300, 200, 128, 1 << 30), (301, 203, 128, 1 << 30), (20000, 12000, 16384, 1 << 23),
-    (16384, 16384, 16384, 1 << 23), (7, 5, 3, 4), (100, 1, 16, 1), (1, 1, 16384, 1 << 23),
-])
+
+@pytest.mark.parametrize(
+    "width, height, side, pixels",
+    [
+        (300, 200, 128, 1 << 30),
+        (301, 203, 128, 1 << 30),
+        (20000, 12000, 16384, 1 << 23),
+        (16384, 16384, 16384, 1 << 23),
+        (7, 5, 3, 4),
+        (100, 1, 16, 1),
+        (1, 1, 16384, 1 << 23),
+    ],
+)
 def test_tiles_are_equal_and_cover_the_picture(width, height, side, pixels):
     tiles = tile_layout(width, height, side, pixels)
     sizes = {(tw, th) for _, _, tw, th in tiles}
     assert len(sizes) == 1  # one framebuffer size serves every tile
-    (tw, th), = sizes
+    ((tw, th),) = sizes
     assert tw <= side and th <= side and (tw * th <= pixels or th == 1)
     covered = np.zeros((height, width), int) if width * height < 10**6 else None
     for x0, y0, _, _ in tiles:
         assert 0 <= x0 <= width - tw and 0 <= y0 <= height - th
         if covered is not None:
-            covered[y0:y0 + th, x0:x0 + tw] += 1
+            covered[y0 : y0 + th, x0 : x0 + tw] += 1
     if covered is not None:
         assert covered.min() >= 1
     columns, rows = len({t[0] for t in tiles}), len({t[1] for t in tiles})
     assert columns * tw - width < columns and rows * th - height < rows  # overlaps under a pixel a tile
 
 
-@pytest.mark.parametrize("make", [lambda s: s, ortho, pinhole],
-                         ids=["perspective", "orthographic", "pinhole"])
+@pytest.mark.parametrize(
+    "make", [lambda s: s, ortho, pinhole], ids=["perspective", "orthographic", "pinhole"]
+)
 def test_a_window_projects_its_tile_of_the_full_picture(make):
     scene = make(sized(default_scene(), 300, 200))
     full = scene.camera
@@ -84,15 +97,18 @@ def test_a_window_projects_its_tile_of_the_full_picture(make):
         np.testing.assert_allclose(pixels(tile), whole - [x0, y0, 0], atol=1e-9)
 
 
-@pytest.mark.parametrize("window, message", [
-    ((0, 0, 300), "window: expected (x0, y0, full_width, full_height)"),
-    (5, "window: expected (x0, y0, full_width, full_height)"),
-    ((-1, 0, 300, 200), "window x0: expected an integer >= 0"),
-    ((0, 0.5, 300, 200), "window y0: expected an integer"),
-    ((0, 0, 0, 200), "window full_width: expected an integer >= 1"),
-    ((250, 0, 300, 200), "window: expected the 100x50 picture to lie inside the 300x200 one"),
-    ((0, 151, 300, 200), "at column 0, row 151"),
-])
+@pytest.mark.parametrize(
+    "window, message",
+    [
+        ((0, 0, 300), "window: expected (x0, y0, full_width, full_height)"),
+        (5, "window: expected (x0, y0, full_width, full_height)"),
+        ((-1, 0, 300, 200), "window x0: expected an integer >= 0"),
+        ((0, 0.5, 300, 200), "window y0: expected an integer"),
+        ((0, 0, 0, 200), "window full_width: expected an integer >= 1"),
+        ((250, 0, 300, 200), "window: expected the 100x50 picture to lie inside the 300x200 one"),
+        ((0, 151, 300, 200), "at column 0, row 151"),
+    ],
+)
 def test_a_window_is_checked(window, message):
     with pytest.raises(glphong.GlphongError, match=re.escape(message)):
         Camera((0, 0, 5), (0, 0, 0), width=100, height=50, window=window)
@@ -137,8 +153,9 @@ def test_tiles_of_other_cameras_and_of_a_window_join_exactly_on_the_cpu(make):
         np.testing.assert_array_equal(r.render(scene, "phong"), whole)
         # A camera that is itself a window of a larger picture: its tiles are windows of that one.
         part = dataclasses.replace(scene.camera, width=150, height=130, window=(140, 40, 300, 200))
-        np.testing.assert_array_equal(r.render(dataclasses.replace(scene, camera=part), "phong"),
-                                      whole[40:170, 140:290])
+        np.testing.assert_array_equal(
+            r.render(dataclasses.replace(scene, camera=part), "phong"), whole[40:170, 140:290]
+        )
 
 
 @pytest.mark.parametrize("backend", ["cpu", "gpu"])
@@ -171,6 +188,7 @@ def test_the_cpu_limit_holds_for_tiles_too():
 
 # -- 8 bits, in bands -----------------------------------------------------------------------------
 
+
 def _peak(fn, *args):
     tracemalloc.start()
     try:
@@ -196,8 +214,9 @@ def test_gamma_encodes_in_bands_with_the_same_levels():
     expected = np.rint(ramp ** (1 / 2.2) * 255).astype(np.uint8)
     np.testing.assert_array_equal(gamma_encode(ramp, 2.2), expected)
     as_bytes = to_uint8(ramp)
-    np.testing.assert_array_equal(gamma_encode(as_bytes, 2.2),
-                                  np.rint((as_bytes / 255.0) ** (1 / 2.2) * 255).astype(np.uint8))
+    np.testing.assert_array_equal(
+        gamma_encode(as_bytes, 2.2), np.rint((as_bytes / 255.0) ** (1 / 2.2) * 255).astype(np.uint8)
+    )
 
 
 def test_image_checks_still_name_the_problem():
@@ -247,6 +266,7 @@ def test_mirror_in_place():
 
 # -- out of memory --------------------------------------------------------------------------------
 
+
 def test_encoding_out_of_memory_names_the_size(monkeypatch, tmp_path):
     from PIL import Image
 
@@ -277,23 +297,49 @@ def test_conversion_out_of_memory_names_the_size(monkeypatch):
 def _limited_run(args, limit_bytes):
     def limit():
         resource.setrlimit(resource.RLIMIT_AS, (limit_bytes, limit_bytes))
-    return subprocess.run([sys.executable, "-m", "glphong", *map(str, args)], capture_output=True,
-                          text=True, cwd=ROOT, preexec_fn=limit, timeout=300)
+
+    return subprocess.run(
+        [sys.executable, "-m", "glphong", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        preexec_fn=limit,
+        timeout=300,
+    )
 
 
 def _baseline_vm(backend, folder) -> int:
     """The address space a small render of `backend` takes (VmPeak), in bytes."""
-    code = ("import sys; from glphong.cli import main; main(sys.argv[1:]); "
-            "print(open('/proc/self/status').read().split('VmPeak:')[1].split()[0])")
-    r = subprocess.run([sys.executable, "-c", code, "render", "-o", folder / "small.png", "--size", "32x32",
-                        "--backend", backend], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    code = (
+        "import sys; from glphong.cli import main; main(sys.argv[1:]); "
+        "print(open('/proc/self/status').read().split('VmPeak:')[1].split()[0])"
+    )
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            code,
+            "render",
+            "-o",
+            folder / "small.png",
+            "--size",
+            "32x32",
+            "--backend",
+            backend,
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     return int(r.stdout.split()[-1]) * 1024
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc and RLIMIT_AS")
-@pytest.mark.parametrize("backend, size, pixels", [("cpu", "8192x8192", "0.20 GB"),
-                                                    ("auto", "30000x30000", "2.70 GB")])
+@pytest.mark.parametrize(
+    "backend, size, pixels", [("cpu", "8192x8192", "0.20 GB"), ("auto", "30000x30000", "2.70 GB")]
+)
 def test_running_out_of_memory_is_one_line(tmp_path, backend, size, pixels):
     if backend == "auto" and not (backend_available("egl") or backend_available("osmesa")):
         pytest.skip("no OpenGL backend")
@@ -302,9 +348,10 @@ def test_running_out_of_memory_is_one_line(tmp_path, backend, size, pixels):
     out = tmp_path / "big.png"
     # Room for the program and a little more: not for the frame (the CPU oracle's buffers take
     # ~40 bytes a pixel, the 30000x30000 picture 2.7 GB).
-    r = _limited_run(["render", "-o", out, "--size", size, "--backend", backend],
-                     baseline + (1 << 30))
+    r = _limited_run(["render", "-o", out, "--size", size, "--backend", backend], baseline + (1 << 30))
     assert r.returncode == 1, (r.stdout, r.stderr)
-    assert r.stderr.strip() == (f"glphong render: error: not enough memory to render at {size} ({pixels} for "
-                                f"the uint8 RGB pixels alone); ask for a smaller size or free memory")
+    assert r.stderr.strip() == (
+        f"glphong render: error: not enough memory to render at {size} ({pixels} for "
+        f"the uint8 RGB pixels alone); ask for a smaller size or free memory"
+    )
     assert not out.exists() and not list(tmp_path.iterdir())

@@ -14,8 +14,15 @@ import glphong
 
 from analytic import icosphere_mesh, sphere_scene
 
-FACTORIES = ("buffer", "vertex_array", "program", "renderbuffer", "depth_renderbuffer", "framebuffer",
-             "texture")
+FACTORIES = (
+    "buffer",
+    "vertex_array",
+    "program",
+    "renderbuffer",
+    "depth_renderbuffer",
+    "framebuffer",
+    "texture",
+)
 
 
 @pytest.fixture
@@ -43,7 +50,8 @@ def rss_mb() -> float:
     with open("/proc/self/statm") as fh:
         pages = int(fh.read().split()[1])
     import resource
-    return pages * resource.getpagesize() / 2 ** 20
+
+    return pages * resource.getpagesize() / 2**20
 
 
 def test_two_thousand_renders_stay_flat(gl_objects):
@@ -85,9 +93,9 @@ def test_changing_scenes_of_textured_objects_stay_flat(gl_objects):
     """Scenes of several objects that change every frame (camera, transforms, materials), with
     new meshes and textures now and then: memory and live GL objects stay flat (the mesh and
     texture caches are bounded and release what died)."""
-    from glphong.transforms import rotate, translate
-
     from objects import checker_texture, grid_mesh
+
+    from glphong.transforms import rotate, translate
 
     r = glphong.Renderer("auto")
     if r.backend == "cpu":
@@ -103,10 +111,14 @@ def test_changing_scenes_of_textured_objects_stay_flat(gl_objects):
             slot = i // 25 % 2
             meshes[slot] = icosphere_mesh(i // 25 % 3) if slot == 0 else grid_mesh(4 + i // 50 % 3)
             textures[slot] = checker_texture(("repeat", "mirror")[slot])
-        objects = [glphong.Object(meshes[k % 2], glphong.Material(ks=0.1 * (i % 7), texture=textures[k % 2],
-                                                                  two_sided=bool(k % 2)),
-                                  translate(*rng.uniform(-1, 1, 3)) @ rotate(float(i), (0, 1, 0)))
-                   for k in range(1 + i % 6)]
+        objects = [
+            glphong.Object(
+                meshes[k % 2],
+                glphong.Material(ks=0.1 * (i % 7), texture=textures[k % 2], two_sided=bool(k % 2)),
+                translate(*rng.uniform(-1, 1, 3)) @ rotate(float(i), (0, 1, 0)),
+            )
+            for k in range(1 + i % 6)
+        ]
         cam = dataclasses.replace(base.camera, eye=np.array([np.sin(i / 9), 0.5, 3.5]))
         scene = glphong.Scene(objects, cam, base.lights[: 1 + i % 2])
         assert r.render(scene, ("phong", "gouraud", "flat")[i % 3]).shape == (40, 48, 3)
@@ -169,16 +181,22 @@ def test_a_renderer_keeps_working_after_an_exception_mid_frame(monkeypatch):
 
 
 def test_a_wrong_value_for_a_uniform_of_your_own_is_a_clear_error(tmp_path):
-    (tmp_path / "warp.vert").write_text("#version 330 core\nin vec3 in_position;\nuniform mat4 u_mvp;\n"
-                                        "void main() { gl_Position = u_mvp * vec4(in_position, 1.0); }\n")
-    (tmp_path / "warp.frag").write_text("#version 330 core\nuniform float u_warp;\nout vec4 f;\n"
-                                        "void main() { f = vec4(u_warp, 0.0, 0.0, 1.0); }\n")
+    (tmp_path / "warp.vert").write_text(
+        "#version 330 core\nin vec3 in_position;\nuniform mat4 u_mvp;\n"
+        "void main() { gl_Position = u_mvp * vec4(in_position, 1.0); }\n"
+    )
+    (tmp_path / "warp.frag").write_text(
+        "#version 330 core\nuniform float u_warp;\nout vec4 f;\n"
+        "void main() { f = vec4(u_warp, 0.0, 0.0, 1.0); }\n"
+    )
     r = glphong.Renderer("auto", shader_dir=tmp_path)
     if r.backend == "cpu":
         pytest.skip("no OpenGL backend")
     scene = sphere_scene(1, width=16, height=16)
     for bad in ("abc", (1.0, 2.0, 3.0)):
-        with pytest.raises(glphong.InvalidValueError, match=r"uniforms\['u_warp'\]: expected a value for a float"):
+        with pytest.raises(
+            glphong.InvalidValueError, match=r"uniforms\['u_warp'\]: expected a value for a float"
+        ):
             r.render(scene, "warp", uniforms={"u_warp": bad})
     image = r.render(scene, "warp", uniforms={"u_warp": 0.5})
     assert abs(image[8, 8, 0] - 128 / 255) < 1e-6

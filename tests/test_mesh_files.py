@@ -33,8 +33,9 @@ def two_quads(colored: bool):
 def lit_by_ambient_only(mesh: glphong.Mesh, color=(0.8, 0.8, 0.8)) -> glphong.Scene:
     """A scene whose picture is the surface colour itself: ka = 1, Ia = 1, kd = ks = 0."""
     camera = glphong.Camera((0, 0, 4), (0, 0, 0), (0, 1, 0), fov_y=40, width=80, height=48)
-    return glphong.Scene(mesh, camera, (), glphong.Material(1.0, 0.0, 0.0, 1.0, color),
-                         ambient=(1, 1, 1), background=(0, 0, 0))
+    return glphong.Scene(
+        mesh, camera, (), glphong.Material(1.0, 0.0, 0.0, 1.0, color), ambient=(1, 1, 1), background=(0, 0, 0)
+    )
 
 
 @pytest.fixture(params=["gpu", "cpu"])
@@ -58,7 +59,10 @@ def test_vertex_colours_from_ply_and_glb_are_read_and_rendered(tmp_path, suffix,
     np.testing.assert_allclose(mesh.colors[order[4:]], np.array([BLUE] * 4) / 255)
     # The material colour is not used where the mesh has its own colours.
     image = renderer.render(lit_by_ambient_only(mesh, color=(0, 1, 0)), "phong")
-    to8 = lambda px: np.rint(px * 255).astype(int).tolist()
+
+    def to8(px):
+        return np.rint(px * 255).astype(int).tolist()
+
     assert to8(image[24, 22]) == list(RED) and to8(image[24, 58]) == list(BLUE)
     assert to8(image[2, 40]) == [0, 0, 0]  # between and above the squares: background
 
@@ -79,8 +83,9 @@ def test_a_scene_file_mesh_without_colours_uses_its_material_colour(tmp_path, gp
     two_quads(colored=False).export(tmp_path / "plain.ply")
     (tmp_path / "scene.toml").write_text(
         'mesh = "plain.ply"\nsize = [80, 48]\nambient = 1\nlights = []\n'
-        '[camera]\neye = [0, 0, 4]\ntarget = [0, 0, 0]\nfov = 40\n'
-        '[material]\nka = 1\nkd = 0\nks = 0\ncolor = [1, 0.5, 0]\n')
+        "[camera]\neye = [0, 0, 4]\ntarget = [0, 0, 0]\nfov = 40\n"
+        "[material]\nka = 1\nkd = 0\nks = 0\ncolor = [1, 0.5, 0]\n"
+    )
     scene = glphong.load_scene(tmp_path / "scene.toml")
     image = gpu_renderer.render(scene)
     np.testing.assert_allclose(image[24, 22], [1, 0.5, 0], atol=0.5 / 255 + 1e-6)
@@ -93,8 +98,12 @@ def test_a_scene_file_mesh_without_colours_uses_its_material_colour(tmp_path, gp
 @pytest.mark.parametrize("name", ["missing.ply", "missing.glb"])
 def test_a_mesh_path_that_does_not_exist_is_a_one_line_error(tmp_path, name):
     out = tmp_path / "out.png"
-    result = subprocess.run([sys.executable, "-m", "glphong", "render", str(tmp_path / name),
-                             "-o", str(out)], capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [sys.executable, "-m", "glphong", "render", str(tmp_path / name), "-o", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     lines = result.stderr.strip().splitlines()
     assert result.returncode == 1 and len(lines) == 1 and "Traceback" not in result.stderr
     assert lines[0] == f"glphong render: error: {tmp_path / name}: no such file"

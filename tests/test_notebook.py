@@ -16,6 +16,7 @@ IPython = pytest.importorskip("IPython", reason="IPython is in the test extra")
 def _png(data) -> np.ndarray:
     if isinstance(data, str):  # what a notebook stores: base64 of the bytes
         import base64
+
         data = base64.b64decode(data)
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     return np.asarray(Image.open(io.BytesIO(data)))
@@ -24,11 +25,13 @@ def _png(data) -> np.ndarray:
 @pytest.fixture(scope="module")
 def shell():
     from IPython.core.interactiveshell import InteractiveShell
+
     return InteractiveShell.instance()
 
 
 def _scene(width=400, height=300):
     import trimesh
+
     tm = trimesh.creation.icosphere(3)
     return glphong.Scene(tm, *glphong.frame(tm, width, height))
 
@@ -38,7 +41,7 @@ def test_a_scene_shows_a_small_preview(shell):
     data, _ = shell.display_formatter.format(scene)
     assert "image/png" in data
     preview = _png(data["image/png"])
-    assert preview.shape == (192, 256, 3)       # at most 256 pixels, the scene's aspect
+    assert preview.shape == (192, 256, 3)  # at most 256 pixels, the scene's aspect
     full = glphong.render(scene)
     assert abs(np.mean(preview.any(axis=2)) - np.mean(full.any(axis=2))) < 0.02
 
@@ -53,9 +56,9 @@ def test_show_displays_an_image_inline(shell):
     shown = _png(captured.outputs[0].data["image/png"])
     assert np.array_equal(shown, glphong.io.to_uint8(image))
     with capture_output() as captured:
-        glphong.show(_scene(80, 60))             # a scene is rendered, at its own size
+        glphong.show(_scene(80, 60))  # a scene is rendered, at its own size
         glphong.show(glphong.Mesh.from_trimesh(__import__("trimesh").creation.box()))
     assert [_png(o.data["image/png"]).shape for o in captured.outputs] == [(60, 80, 3), (512, 512, 3)]
-    assert isinstance(image, np.ndarray)        # rendering still returns plain arrays
+    assert isinstance(image, np.ndarray)  # rendering still returns plain arrays
     with pytest.raises(glphong.InvalidTypeError, match="image_or_scene: expected an"):
         glphong.show("picture.png")

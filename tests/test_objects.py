@@ -9,6 +9,7 @@ import dataclasses
 import moderngl
 import numpy as np
 import pytest
+from objects import checker_texture, grid_mesh, instanced, overlapping, textured_objects
 
 import glphong
 from glphong.cpu import render_cpu
@@ -16,17 +17,18 @@ from glphong.cpu.texture import sample_bilinear, wrap_index
 from glphong.transforms import translate
 
 from analytic import icosphere_mesh, raycast_sphere, sphere_scene
-from objects import checker_texture, grid_mesh, instanced, overlapping, textured_objects
-
 
 # -- light kinds ----------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("backend", ["cpu", "gpu"])
 def test_directional_light_on_the_analytic_sphere(backend, gpu_renderer):
     """A directional and a point light on the ray-cast sphere: the triangulated picture
     approaches the true one (PSNR >= 40 dB where both cover)."""
-    lights = (glphong.DirectionalLight((1, -0.8, -1.2), (0.8, 0.75, 0.7)),
-              glphong.PointLight((-3, 0.5, 1), (0.2, 0.25, 0.4), attenuation=(1, 0.1, 0.05)))
+    lights = (
+        glphong.DirectionalLight((1, -0.8, -1.2), (0.8, 0.75, 0.7)),
+        glphong.PointLight((-3, 0.5, 1), (0.2, 0.25, 0.4), attenuation=(1, 0.1, 0.05)),
+    )
     scene = sphere_scene(4, lights=lights)
     ref, hit = raycast_sphere(scene, (0, 0, 0), 1.0)
     img = render_cpu(scene, "phong") if backend == "cpu" else gpu_renderer.render(scene, "phong")
@@ -73,8 +75,9 @@ def test_orthographic_view_vector_is_the_same_for_every_point(gpu_renderer):
     light = glphong.DirectionalLight((0, 0, -1), (1, 1, 1))
     mat = glphong.Material(ka=0.0, kd=0.0, ks=1.0, shininess=200, color=(1, 1, 1))
     persp = _facing_plane(light, mat, distance=3.0)
-    ortho = dataclasses.replace(persp, camera=dataclasses.replace(
-        persp.camera, projection="orthographic", height_world=2.0))
+    ortho = dataclasses.replace(
+        persp, camera=dataclasses.replace(persp.camera, projection="orthographic", height_world=2.0)
+    )
     for render in (render_cpu, gpu_renderer.render):
         o, p = render(ortho), render(persp)
         assert np.allclose(o, 1.0, atol=1 / 255)  # R = V everywhere
@@ -102,6 +105,7 @@ def test_camera_fixed_lights_keep_the_lit_side_towards_the_camera(gpu_renderer):
 
 # -- textures -------------------------------------------------------------------------------------
 
+
 def test_wrap_modes_wrap_texel_indices():
     i = np.array([-3, -1, 0, 3, 4, 5, 8, 9])
     assert wrap_index(i, 4, "repeat").tolist() == [1, 3, 0, 3, 0, 1, 0, 1]
@@ -121,8 +125,9 @@ def test_bilinear_sampling_at_texel_centres_and_between_them():
     np.testing.assert_allclose(mid[0], (tex[-1, 2] + tex[-1, 3]) / 2, atol=1e-12)
     # Across the u = 0 seam, repeat blends the first and last columns; clamp keeps the first.
     seam = [[0.0, 0.5 / h]]
-    np.testing.assert_allclose(sample_bilinear(tex, ("repeat", "clamp"), seam)[0],
-                               (tex[-1, 0] + tex[-1, -1]) / 2)
+    np.testing.assert_allclose(
+        sample_bilinear(tex, ("repeat", "clamp"), seam)[0], (tex[-1, 0] + tex[-1, -1]) / 2
+    )
     np.testing.assert_allclose(sample_bilinear(tex, ("clamp", "clamp"), seam)[0], tex[-1, 0])
     np.testing.assert_allclose(sample_bilinear(tex, ("mirror", "clamp"), seam)[0], tex[-1, 0])
 
@@ -134,8 +139,11 @@ def test_an_unlit_texture_comes_out_as_it_went_in(backend, gpu_renderer):
     w, h = 16, 12
     tex = checker_texture()
     cam = glphong.Camera((0, 0, 0), (0, 0, -1), (0, 1, 0), fov_y=90, width=w, height=h, near=0.5, far=2)
-    quad = glphong.Mesh([[-w / h, -1, -1], [w / h, -1, -1], [w / h, 1, -1], [-w / h, 1, -1]],
-                        [[0, 1, 2], [0, 2, 3]], uv=[[0, 0], [1, 0], [1, 1], [0, 1]])
+    quad = glphong.Mesh(
+        [[-w / h, -1, -1], [w / h, -1, -1], [w / h, 1, -1], [-w / h, 1, -1]],
+        [[0, 1, 2], [0, 2, 3]],
+        uv=[[0, 0], [1, 0], [1, 1], [0, 1]],
+    )
     mat = glphong.Material(ka=1.0, kd=0.0, ks=0.0, color=(1, 1, 1), texture=tex)
     scene = glphong.Scene(quad, cam, (), mat, ambient=(1, 1, 1))
     img = render_cpu(scene) if backend == "cpu" else gpu_renderer.render(scene)
@@ -146,8 +154,15 @@ def test_gouraud_modulates_the_lit_colour_by_the_texel():
     """Gouraud with a texture (docs/conventions.md section 10): vertex lit with its base colour,
     clamped, interpolated, times the texel; Phong: texel * base in the formula."""
     scene = textured_objects()
-    plain = glphong.Scene([dataclasses.replace(o, material=dataclasses.replace(o.material, texture=None))
-                           for o in scene.objects], scene.camera, scene.lights, ambient=scene.ambient)
+    plain = glphong.Scene(
+        [
+            dataclasses.replace(o, material=dataclasses.replace(o.material, texture=None))
+            for o in scene.objects
+        ],
+        scene.camera,
+        scene.lights,
+        ambient=scene.ambient,
+    )
     textured, untextured = render_cpu(scene, "gouraud"), render_cpu(plain, "gouraud")
     covered = np.any(untextured > 0, axis=2)
     assert covered.mean() > 0.1
@@ -158,6 +173,7 @@ def test_gouraud_modulates_the_lit_colour_by_the_texel():
 
 # -- several objects ------------------------------------------------------------------------------
 
+
 def test_objects_are_placed_by_their_transforms():
     """One mesh moved right by its transform lands right in the picture, and an object
     scene equals the one-mesh scene whose vertices were moved instead."""
@@ -165,8 +181,9 @@ def test_objects_are_placed_by_their_transforms():
     cam = glphong.Camera((0, 0, 4), (0, 0, 0), (0, 1, 0), fov_y=40, width=64, height=48)
     lights = (glphong.PointLight((2, 2, 3)),)
     moved = glphong.Scene([glphong.Object(mesh, transform=translate(0.8, 0, 0))], cam, lights)
-    baked = glphong.Scene(glphong.Mesh(mesh.vertices + [0.8, 0, 0], mesh.faces, normals=mesh.normals),
-                          cam, lights)
+    baked = glphong.Scene(
+        glphong.Mesh(mesh.vertices + [0.8, 0, 0], mesh.faces, normals=mesh.normals), cam, lights
+    )
     a, b = render_cpu(moved), render_cpu(baked)
     assert np.allclose(a, b, atol=1e-6)
     cols = np.flatnonzero(a.sum(2).sum(0))
@@ -181,6 +198,7 @@ def test_object_order_does_not_change_the_picture(gpu_renderer):
 
 
 # -- GPU resources --------------------------------------------------------------------------------
+
 
 @pytest.fixture
 def gl_calls(monkeypatch):
@@ -248,8 +266,13 @@ def test_a_mesh_too_large_for_the_sort_is_drawn_as_it_is(gpu_renderer, monkeypat
     scene = overlapping()
     sorted_img = gpu_renderer.render(scene)
     monkeypatch.setattr(gr, "SORT_LIMIT", 0)
-    fresh = dataclasses.replace(scene, objects=tuple(
-        dataclasses.replace(o, mesh=glphong.Mesh(o.mesh.vertices, o.mesh.faces, o.mesh.colors,
-                                                 o.mesh.normals))
-        for o in scene.objects))
+    fresh = dataclasses.replace(
+        scene,
+        objects=tuple(
+            dataclasses.replace(
+                o, mesh=glphong.Mesh(o.mesh.vertices, o.mesh.faces, o.mesh.colors, o.mesh.normals)
+            )
+            for o in scene.objects
+        ),
+    )
     assert glphong.compare(gpu_renderer.render(fresh), sorted_img).max_abs <= 1 / 255

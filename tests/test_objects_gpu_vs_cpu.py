@@ -7,11 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-import glphong
-
 from objects import SCENES, far_away, open_surface
 from test_gpu_vs_cpu import SHADINGS, check_agreement
+
+import glphong
 
 
 @pytest.mark.parametrize("shading", SHADINGS)
@@ -43,8 +42,18 @@ def test_two_sided_lights_the_side_the_eye_sees(gpu_renderer):
     assert two[covered].mean() > 1.5 * one[covered].mean()
 
 
-@pytest.mark.parametrize("name", ["overlapping", "scaled_mirrored", "grazing_mirror", "open_two_sided",
-                                  "orthographic", "instanced", "mixed_lights"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "overlapping",
+        "scaled_mirrored",
+        "grazing_mirror",
+        "open_two_sided",
+        "orthographic",
+        "instanced",
+        "mixed_lights",
+    ],
+)
 def test_objects_on_osmesa_match_cpu(osmesa_renderer, artifacts, name):
     """The same programs through the OSMesa fallback."""
     for shading in SHADINGS:

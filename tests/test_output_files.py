@@ -17,8 +17,9 @@ import glphong
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "glphong", *map(str, args)], capture_output=True,
-                          text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "glphong", *map(str, args)], capture_output=True, text=True, timeout=120
+    )
 
 
 def _device(tmp_path, name, minor):
@@ -101,12 +102,15 @@ def test_a_link_to_a_device_writes_through(tmp_path):
     assert link.is_symlink() and _is_char_device(null)
 
 
-@pytest.mark.parametrize("name, message", [
-    ("", "expected a file name, got an empty string"),
-    (".", "expected a file name, got the folder '.'"),
-    ("sub/", "expected a file name, got the folder"),
-    ("sub", "expected a file name, got the folder"),
-])
+@pytest.mark.parametrize(
+    "name, message",
+    [
+        ("", "expected a file name, got an empty string"),
+        (".", "expected a file name, got the folder '.'"),
+        ("sub/", "expected a file name, got the folder"),
+        ("sub", "expected a file name, got the folder"),
+    ],
+)
 def test_folders_and_empty_names_are_refused(tmp_path, monkeypatch, name, message):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "sub").mkdir()
@@ -138,14 +142,17 @@ def test_the_temporary_never_shows_in_an_os_error(tmp_path, monkeypatch):
 
 # -- the command line --------------------------------------------------------------------------------
 
+
 def test_cli_writes_through_a_device_and_refuses_folders(tmp_path):
     null = _device(tmp_path, "null.png", 3)
     r = run("render", "-o", null, "--size", "32x24")
     assert r.returncode == 0, r.stderr
     assert _is_char_device(null)
-    for bad, message in ((".", "argument -o/--output: expected a file name, got the folder '.'"),
-                         ("", "argument -o/--output: expected a file name, got an empty string"),
-                         (tmp_path, "expected a file name, got the folder")):
+    for bad, message in (
+        (".", "argument -o/--output: expected a file name, got the folder '.'"),
+        ("", "argument -o/--output: expected a file name, got an empty string"),
+        (tmp_path, "expected a file name, got the folder"),
+    ):
         r = run("render", "-o", bad, "--size", "32x24")
         assert r.returncode != 0 and message in r.stderr, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
@@ -173,8 +180,10 @@ def test_demo_and_compare_write_through_the_same_writer(tmp_path):
 
 # -- formats ---------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("suffix, fmt", [(".png", "PNG"), (".jpg", "JPEG"), (".JPEG", "JPEG"),
-                                         (".webp", "WEBP")])
+
+@pytest.mark.parametrize(
+    "suffix, fmt", [(".png", "PNG"), (".jpg", "JPEG"), (".JPEG", "JPEG"), (".webp", "WEBP")]
+)
 def test_save_image_writes_the_format_the_suffix_names(tmp_path, suffix, fmt):
     image = np.zeros((16, 16, 3))
     image[:, 8:] = (0.9, 0.5, 0.1)
@@ -191,8 +200,11 @@ def test_jpeg_quality_and_unknown_suffixes(tmp_path):
     small = glphong.save_image(image, tmp_path / "q10.jpg", quality=10).stat().st_size
     large = glphong.save_image(image, tmp_path / "q95.jpg", quality=95).stat().st_size
     assert small < large / 2
-    with pytest.raises(glphong.InvalidValueError, match=r"path: expected an image file name ending in "
-                       r"\.png, \.jpg, \.jpeg, \.webp, got '.*out\.gif'"):
+    with pytest.raises(
+        glphong.InvalidValueError,
+        match=r"path: expected an image file name ending in "
+        r"\.png, \.jpg, \.jpeg, \.webp, got '.*out\.gif'",
+    ):
         glphong.save_image(image, tmp_path / "out.gif")
     with pytest.raises(glphong.InvalidValueError, match="quality: expected an integer <= 100, got 101"):
         glphong.save_image(image, tmp_path / "q.jpg", quality=101)
@@ -207,9 +219,11 @@ def test_cli_output_format_follows_the_suffix(tmp_path):
             assert im.format == fmt and im.size == (40, 30)
     r = run("render", "-o", tmp_path / "q.jpg", "--size", "40x30", "--quality", "20")
     assert r.returncode == 0, r.stderr
-    for args, message in ((["-o", tmp_path / "out.gif"], "expected an image file name ending in"),
-                          (["-o", tmp_path / "out.png", "--quality", "50"], "--quality: applies to"),
-                          (["-o", tmp_path / "o.jpg", "--quality", "0"], "expected a whole number from 1")):
+    for args, message in (
+        (["-o", tmp_path / "out.gif"], "expected an image file name ending in"),
+        (["-o", tmp_path / "out.png", "--quality", "50"], "--quality: applies to"),
+        (["-o", tmp_path / "o.jpg", "--quality", "0"], "expected a whole number from 1"),
+    ):
         r = run("render", *args, "--size", "40x30")
         assert r.returncode != 0 and message in r.stderr, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1
@@ -217,6 +231,7 @@ def test_cli_output_format_follows_the_suffix(tmp_path):
 
 
 # -- gamma -------------------------------------------------------------------------------------------
+
 
 def test_gamma_is_applied_to_the_floats_before_quantising(tmp_path):
     ramp = np.linspace(0, 0.25, 64)
@@ -236,8 +251,11 @@ def test_demo_errors_name_the_folder_not_the_temporary(tmp_path, monkeypatch):
     def full(self, fp, *args, **kwargs):
         raise OSError(28, "No space left on device")
 
-    images = {(s, t): np.zeros((8, 8, 3)) for s in ("gouraud", "phong")
-              for t in ("ambient", "diffuse", "specular", "all")}
+    images = {
+        (s, t): np.zeros((8, 8, 3))
+        for s in ("gouraud", "phong")
+        for t in ("ambient", "diffuse", "specular", "all")
+    }
     monkeypatch.setattr(PILImage.Image, "save", full)
     with pytest.raises(glphong.GlphongError) as info:
         write_demo(images, tmp_path / "demo")

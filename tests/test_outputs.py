@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+from objects import SCENES
 
 import glphong
 from glphong.cpu import render_cpu
@@ -16,8 +17,6 @@ from glphong.frames import CHANNELS
 from glphong.transforms import translate
 
 from analytic import icosphere_mesh
-from objects import SCENES
-
 
 ALL = tuple(CHANNELS)
 SHADINGS = ("phong", "gouraud", "flat")
@@ -27,21 +26,33 @@ def _agreement(gpu: glphong.Frame, cpu: glphong.Frame) -> dict:
     covered = (cpu.object_id >= 0) & (gpu.object_id >= 0)
     rel = np.abs(gpu.depth[covered] - cpu.depth[covered]) / np.abs(cpu.depth[covered])
     normal = np.abs(gpu.normal[covered] - cpu.normal[covered]).max(axis=1)
-    return {"object_id": (gpu.object_id == cpu.object_id).mean(), "alpha": (gpu.alpha == cpu.alpha).mean(),
-            "depth": (rel <= 1e-4).mean(), "normal": (normal <= 1e-3).mean(), "covered": covered.mean(),
-            "color": 1 - glphong.compare(gpu.color, cpu.color).frac_over(2 / 255)}
+    return {
+        "object_id": (gpu.object_id == cpu.object_id).mean(),
+        "alpha": (gpu.alpha == cpu.alpha).mean(),
+        "depth": (rel <= 1e-4).mean(),
+        "normal": (normal <= 1e-3).mean(),
+        "covered": covered.mean(),
+        "color": 1 - glphong.compare(gpu.color, cpu.color).frac_over(2 / 255),
+    }
 
 
 @pytest.mark.parametrize("shading", SHADINGS)
-@pytest.mark.parametrize("name", ["overlapping", "scaled_mirrored", "open_two_sided", "orthographic",
-                                  "instanced", "textured_objects"])
+@pytest.mark.parametrize(
+    "name",
+    ["overlapping", "scaled_mirrored", "open_two_sided", "orthographic", "instanced", "textured_objects"],
+)
 def test_gpu_channels_match_the_oracle(gpu_renderer, name, shading):
     scene = SCENES[name]()
     gpu = gpu_renderer.render(scene, shading, outputs=ALL)
     cpu = render_cpu(scene, shading, outputs=ALL)
     assert isinstance(gpu, glphong.Frame) and tuple(gpu) == ALL
-    for channel, dtype in (("color", np.float32), ("alpha", np.float32), ("depth", np.float32),
-                           ("normal", np.float32), ("object_id", np.int32)):
+    for channel, dtype in (
+        ("color", np.float32),
+        ("alpha", np.float32),
+        ("depth", np.float32),
+        ("normal", np.float32),
+        ("object_id", np.int32),
+    ):
         assert gpu[channel].dtype == cpu[channel].dtype == dtype
         assert gpu[channel].shape == cpu[channel].shape
     fig = _agreement(gpu, cpu)
@@ -77,8 +88,10 @@ def test_outputs_are_checked_by_name(gpu_renderer):
 
 
 def test_a_mode_of_ones_own_that_writes_colour_only_refuses_other_channels(tmp_path):
-    (tmp_path / "plain.vert").write_text("#version 330 core\nin vec3 in_position;\nuniform mat4 u_mvp;\n"
-                                         "void main() { gl_Position = u_mvp * vec4(in_position, 1.0); }\n")
+    (tmp_path / "plain.vert").write_text(
+        "#version 330 core\nin vec3 in_position;\nuniform mat4 u_mvp;\n"
+        "void main() { gl_Position = u_mvp * vec4(in_position, 1.0); }\n"
+    )
     (tmp_path / "plain.frag").write_text("#version 330 core\nout vec4 f;\nvoid main() { f = vec4(1.0); }\n")
     try:
         r = glphong.Renderer("auto", shader_dir=tmp_path, cpu_fallback=False)
@@ -88,12 +101,14 @@ def test_a_mode_of_ones_own_that_writes_colour_only_refuses_other_channels(tmp_p
         scene = SCENES["overlapping"]()
         frame = r.render(scene, "plain", outputs=("color", "alpha"))  # colour and alpha: fine
         assert frame.alpha.max() == 1 and frame.color.max() == 1
-        with pytest.raises(glphong.InvalidValueError,
-                           match="^outputs: shading mode 'plain' .* write_channels"):
+        with pytest.raises(
+            glphong.InvalidValueError, match="^outputs: shading mode 'plain' .* write_channels"
+        ):
             r.render(scene, "plain", outputs=("depth",))
 
 
 # -- against analytic spheres -------------------------------------------------------------------
+
 
 def _rays(cam: glphong.Camera):
     """(origin (3,), unit directions (H, W, 3)) through the pixel centres (perspective)."""
@@ -109,7 +124,7 @@ def _hit(origin, d, centre, radius):
     """(t (H, W), hit mask) of the rays against a sphere (nearest intersection)."""
     o = origin - np.asarray(centre, float)
     b = d @ o
-    disc = b * b - (o @ o - radius ** 2)
+    disc = b * b - (o @ o - radius**2)
     hit = disc >= 0
     return np.where(hit, -b - np.sqrt(np.where(hit, disc, 0)), np.inf), hit
 
@@ -126,7 +141,7 @@ def test_depth_and_normals_of_a_sphere_match_the_ray_cast_one(backend, gpu_rende
     sphere's (within 0.01), on the covered pixels away from the very silhouette, where a ray
     grazes the sphere and its polygon at different points."""
     scene = _sphere_scene()
-    frame = (render_cpu(scene, outputs=ALL) if backend == "cpu" else gpu_renderer.render(scene, outputs=ALL))
+    frame = render_cpu(scene, outputs=ALL) if backend == "cpu" else gpu_renderer.render(scene, outputs=ALL)
     origin, d = _rays(scene.camera)
     t, hit = _hit(origin, d, (0, 0, 0), 1.0)
     points = origin + np.where(hit, t, 0)[..., None] * d
@@ -145,12 +160,17 @@ def test_depth_and_normals_of_a_sphere_match_the_ray_cast_one(backend, gpu_rende
 @pytest.mark.parametrize("backend", ["cpu", "gpu"])
 def test_ids_of_interpenetrating_spheres_are_right_on_both_sides_of_their_intersection(backend, gpu_renderer):
     mesh = icosphere_mesh(5)
-    objs = [glphong.Object(mesh, transform=translate(-0.45, 0, 0)),
-            glphong.Object(mesh, glphong.Material(color=(0.2, 0.4, 0.9)), translate(0.45, 0.1, -0.2))]
+    objs = [
+        glphong.Object(mesh, transform=translate(-0.45, 0, 0)),
+        glphong.Object(mesh, glphong.Material(color=(0.2, 0.4, 0.9)), translate(0.45, 0.1, -0.2)),
+    ]
     cam = glphong.Camera((0.3, 0.4, 3.6), (0, 0, 0), (0, 1, 0), fov_y=50, width=160, height=120)
     scene = glphong.Scene(objs, cam, (glphong.PointLight((2, 2, 3)),))
-    ids = (render_cpu(scene, outputs="object_id") if backend == "cpu"
-           else gpu_renderer.render(scene, outputs="object_id")).object_id
+    ids = (
+        render_cpu(scene, outputs="object_id")
+        if backend == "cpu"
+        else gpu_renderer.render(scene, outputs="object_id")
+    ).object_id
     origin, d = _rays(cam)
     t0, _ = _hit(origin, d, (-0.45, 0, 0), 1.0)
     t1, _ = _hit(origin, d, (0.45, 0.1, -0.2), 1.0)
@@ -170,6 +190,7 @@ def test_ids_of_interpenetrating_spheres_are_right_on_both_sides_of_their_inters
 
 # -- alpha --------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("backend", ["cpu", "gpu"])
 def test_a_transparent_background_has_alpha_zero_exactly_where_nothing_is_drawn(backend, gpu_renderer):
     from PIL import Image
@@ -177,8 +198,11 @@ def test_a_transparent_background_has_alpha_zero_exactly_where_nothing_is_drawn(
     base = SCENES["overlapping"]()
     scene = glphong.Scene(base.objects, base.camera, base.lights, background=None)
     assert scene.transparent
-    frame = (render_cpu(scene, outputs=("color", "alpha", "object_id")) if backend == "cpu"
-             else gpu_renderer.render(scene, outputs=("color", "alpha", "object_id")))
+    frame = (
+        render_cpu(scene, outputs=("color", "alpha", "object_id"))
+        if backend == "cpu"
+        else gpu_renderer.render(scene, outputs=("color", "alpha", "object_id"))
+    )
     drawn = frame.object_id >= 0
     assert np.all(frame.alpha[~drawn] == 0) and np.all(frame.alpha[drawn] == 1)
     assert 0.05 < drawn.mean() < 0.95

@@ -19,8 +19,12 @@ ROOT = Path(__file__).resolve().parent.parent
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("wheel")
-    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(ROOT)],
-                       capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(ROOT)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     if r.returncode != 0:
         pytest.fail(f"building the wheel failed:\n{r.stdout}\n{r.stderr}")
     wheels = list(out.glob("glphong-*.whl"))
@@ -46,8 +50,11 @@ def test_installed_wheel_renders_outside_the_checkout(wheel, tmp_path):
     env_dir = tmp_path / "venv"
     venv.EnvBuilder(with_pip=False).create(env_dir)
     py = env_dir / "bin" / "python"
-    site = Path(subprocess.check_output([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                                        text=True).strip())
+    site = Path(
+        subprocess.check_output(
+            [str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], text=True
+        ).strip()
+    )
     # Install the wheel itself (no network): unpack it into the new venv's site-packages.
     zipfile.ZipFile(wheel).extractall(site)
     # Its dependencies come from this environment, added after the new venv's own packages.
@@ -55,13 +62,17 @@ def test_installed_wheel_renders_outside_the_checkout(wheel, tmp_path):
     (site / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
     work = tmp_path / "elsewhere"
     work.mkdir()
-    script = ("import glphong, pathlib; from glphong.model import default_scene; "
-              "from glphong.gpu.programs import builtin_shader_dir; "
-              "print(glphong.__file__); print(builtin_shader_dir()); "
-              "img = glphong.render(default_scene(96, 64)); glphong.save_png(img, 'out.png'); "
-              "print(img.shape, float(img.std()))")
+    script = (
+        "import glphong, pathlib; from glphong.model import default_scene; "
+        "from glphong.gpu.programs import builtin_shader_dir; "
+        "print(glphong.__file__); print(builtin_shader_dir()); "
+        "img = glphong.render(default_scene(96, 64)); glphong.save_png(img, 'out.png'); "
+        "print(img.shape, float(img.std()))"
+    )
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",)}
-    r = subprocess.run([str(py), "-c", script], cwd=work, capture_output=True, text=True, timeout=120, env=env)
+    r = subprocess.run(
+        [str(py), "-c", script], cwd=work, capture_output=True, text=True, timeout=120, env=env
+    )
     assert r.returncode == 0, r.stderr
     module_file, shader_dir, shape_line = r.stdout.strip().splitlines()[-3:]
     assert module_file.startswith(str(site)), module_file

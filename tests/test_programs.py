@@ -39,8 +39,11 @@ void main() { gl_Position = u_mvp * vec4(in_position, 1.0); }
 def test_compile_error_names_the_included_file_and_line(tmp_path, gpu_renderer):
     _write(tmp_path, "broken.vert", PASS_VERT)
     _write(tmp_path, "extra.glsl", "// helper\nvec3 tint() {\n  return vec3(1.0) +;\n}\n")
-    _write(tmp_path, "broken.frag", '#version 330 core\n#include "extra.glsl"\nout vec4 f;\n'
-                                    "void main() { f = vec4(tint(), 1.0); }\n")
+    _write(
+        tmp_path,
+        "broken.frag",
+        '#version 330 core\n#include "extra.glsl"\nout vec4 f;\nvoid main() { f = vec4(tint(), 1.0); }\n',
+    )
     with glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r:
         with pytest.raises(glphong.ShaderError) as info:
             r.render(sphere_scene(1, width=16, height=16), "broken")
@@ -51,8 +54,12 @@ def test_compile_error_names_the_included_file_and_line(tmp_path, gpu_renderer):
 
 def test_compile_error_in_the_main_file_after_an_include(tmp_path, gpu_renderer):
     _write(tmp_path, "bad.vert", PASS_VERT)
-    _write(tmp_path, "bad.frag", '#version 330 core\n#include "lighting.glsl"\nout vec4 f;\n'
-                                 "void main() {\n  f = vec4(undefined_thing, 1.0);\n}\n")
+    _write(
+        tmp_path,
+        "bad.frag",
+        '#version 330 core\n#include "lighting.glsl"\nout vec4 f;\n'
+        "void main() {\n  f = vec4(undefined_thing, 1.0);\n}\n",
+    )
     with glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r:
         with pytest.raises(glphong.ShaderError) as info:
             r.render(sphere_scene(1, width=16, height=16), "bad")
@@ -62,8 +69,12 @@ def test_compile_error_in_the_main_file_after_an_include(tmp_path, gpu_renderer)
 def test_link_error_is_a_shader_error(tmp_path, gpu_renderer):
     _write(tmp_path, "nolink.vert", PASS_VERT)
     # Declared, never defined: compiles, fails to link.
-    _write(tmp_path, "nolink.frag", "#version 330 core\nvec3 never_defined();\nout vec4 f;\n"
-                                    "void main() { f = vec4(never_defined(), 1.0); }\n")
+    _write(
+        tmp_path,
+        "nolink.frag",
+        "#version 330 core\nvec3 never_defined();\nout vec4 f;\n"
+        "void main() { f = vec4(never_defined(), 1.0); }\n",
+    )
     with glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r:
         with pytest.raises(glphong.ShaderError, match="nolink"):
             r.render(sphere_scene(1, width=16, height=16), "nolink")
@@ -102,8 +113,16 @@ def test_a_program_without_in_position_is_a_clear_error(tmp_path, gpu_renderer):
             r.render(sphere_scene(1, width=16, height=16), "nopos")
 
 
-OUTSIDE = ['"/etc/passwd"', '"../../etc/hostname"', "</etc/os-release>", '"/proc/self/environ"',
-           '"../outside.glsl"', '"link_out.glsl"', '"sub/../../outside.glsl"', '"/nonexistent/x.glsl"']
+OUTSIDE = [
+    '"/etc/passwd"',
+    '"../../etc/hostname"',
+    "</etc/os-release>",
+    '"/proc/self/environ"',
+    '"../outside.glsl"',
+    '"link_out.glsl"',
+    '"sub/../../outside.glsl"',
+    '"/nonexistent/x.glsl"',
+]
 
 
 @pytest.mark.parametrize("name", OUTSIDE)
@@ -117,8 +136,10 @@ def test_an_include_outside_the_shader_folders_is_refused_and_reveals_nothing(tm
         preprocess(folder / "a.frag", [folder, builtin_shader_dir()], {})
     written = name[1:-1]
     message = str(info.value)
-    assert message == f'{(folder / "a.frag").resolve()}:2: #include "{written}" not found: an include ' \
-                      f"names a file inside the shader folders"
+    assert (
+        message == f'{(folder / "a.frag").resolve()}:2: #include "{written}" not found: an include '
+        f"names a file inside the shader folders"
+    )
     assert info.value.line == 2 and "SECRET" not in message and str(tmp_path / "outside") not in message
 
 
@@ -138,8 +159,11 @@ def test_the_size_limit_counts_every_included_byte(tmp_path):
     _write(tmp_path, "big.glsl", "// " + "x" * (MAX_PROGRAM_BYTES // 8) + "\n")
     # Each file is small; included ten times over (no include guard), they pass the limit.
     _write(tmp_path, "a.frag", "#version 330 core\n" + '#include "big.glsl"\n' * 10)
-    with pytest.raises(glphong.ShaderError, match=f"over the limit of {MAX_PROGRAM_BYTES} bytes "
-                                                  r"\(counting every included file\)"):
+    with pytest.raises(
+        glphong.ShaderError,
+        match=f"over the limit of {MAX_PROGRAM_BYTES} bytes "
+        r"\(counting every included file\)",
+    ):
         preprocess(tmp_path / "a.frag", [tmp_path], {})
     _write(tmp_path, "b.frag", "#version 330 core\n" + '#include "big.glsl"\n' * 7)
     assert len(preprocess(tmp_path / "b.frag", [tmp_path], {}).files) == 8

@@ -25,7 +25,7 @@ def test_scene_file_example_loads(tmp_path):
 
 def test_readme_starts_with_the_two_commands():
     lines = README.read_text().splitlines()
-    block = lines[lines.index("```sh") + 1: lines.index("```sh") + 3]
+    block = lines[lines.index("```sh") + 1 : lines.index("```sh") + 3]
     assert "pip install ." in block[0] and "glphong render -o knot.png" in block[0]
     assert block[1].startswith("bash .ci/run")
     assert "python -m pytest -q" in (README.parent / ".ci" / "run").read_text()

@@ -21,6 +21,7 @@ def cam(**kw):
 
 def test_vertex_normals_of_a_cube_point_along_the_diagonals():
     import trimesh
+
     box = trimesh.creation.box()
     n = glphong.vertex_normals(box.vertices, box.faces)
     expected = np.sign(box.vertices) / np.sqrt(3)
@@ -58,18 +59,42 @@ def test_mesh_is_immutable_and_caches_its_normals():
 
 
 BAD_INPUT = [
-    (lambda: glphong.Mesh([[0, 0, np.nan], [1, 0, 0], [0, 1, 0]], TRI_F), ValueError, "vertices: expected finite"),
-    (lambda: glphong.Mesh([[0, 0, np.inf], [1, 0, 0], [0, 1, 0]], TRI_F), ValueError, "vertices: expected finite"),
-    (lambda: glphong.Mesh(np.zeros((3, 2)), TRI_F), ValueError, r"vertices: expected shape \(N, 3\), got shape \(3, 2\)"),
+    (
+        lambda: glphong.Mesh([[0, 0, np.nan], [1, 0, 0], [0, 1, 0]], TRI_F),
+        ValueError,
+        "vertices: expected finite",
+    ),
+    (
+        lambda: glphong.Mesh([[0, 0, np.inf], [1, 0, 0], [0, 1, 0]], TRI_F),
+        ValueError,
+        "vertices: expected finite",
+    ),
+    (
+        lambda: glphong.Mesh(np.zeros((3, 2)), TRI_F),
+        ValueError,
+        r"vertices: expected shape \(N, 3\), got shape \(3, 2\)",
+    ),
     (lambda: glphong.Mesh("abc", TRI_F), TypeError, "vertices"),
-    (lambda: glphong.Mesh(np.zeros((0, 3)), np.zeros((0, 3), int)), ValueError, "vertices: expected at least one"),
+    (
+        lambda: glphong.Mesh(np.zeros((0, 3)), np.zeros((0, 3), int)),
+        ValueError,
+        "vertices: expected at least one",
+    ),
     (lambda: glphong.Mesh(TRI_V, np.zeros((0, 3), int)), ValueError, "faces: expected at least one"),
     (lambda: glphong.Mesh(TRI_V, [[0, 1, 3]]), ValueError, r"faces: expected indices in \[0, 2\]"),
     (lambda: glphong.Mesh(TRI_V, [[0, -1, 2]]), ValueError, "faces: expected indices"),
     (lambda: glphong.Mesh(TRI_V, [[0, 1.5, 2]]), ValueError, "faces: expected whole-number"),
     (lambda: glphong.Mesh(TRI_V, [[0, 1]]), ValueError, r"faces: expected shape \(F, 3\)"),
-    (lambda: glphong.Mesh(TRI_V, TRI_F, colors=np.ones((2, 3))), ValueError, r"colors: expected shape \(3, 3\)"),
-    (lambda: glphong.Mesh(TRI_V, TRI_F, colors=np.full((3, 3), 1.5)), ValueError, r"colors: expected RGB values in \[0, 1\]"),
+    (
+        lambda: glphong.Mesh(TRI_V, TRI_F, colors=np.ones((2, 3))),
+        ValueError,
+        r"colors: expected shape \(3, 3\)",
+    ),
+    (
+        lambda: glphong.Mesh(TRI_V, TRI_F, colors=np.full((3, 3), 1.5)),
+        ValueError,
+        r"colors: expected RGB values in \[0, 1\]",
+    ),
     (lambda: cam(eye=(1, 2, 3), target=(1, 2, 3)), ValueError, "eye, target: expected two different points"),
     (lambda: cam(up=(0, 0, 1)), ValueError, "up: expected a direction not parallel"),
     (lambda: cam(fov_y=0), ValueError, "fov_y: expected a value > 0"),
@@ -87,19 +112,35 @@ BAD_INPUT = [
     (lambda: glphong.PointLight((0, 0, 0), (1, -1, 1)), ValueError, "light intensity: expected values >= 0"),
     (lambda: glphong.Scene("mesh", cam()), TypeError, "objects: expected a glphong.Mesh"),
     (lambda: glphong.Scene(glphong.Mesh(TRI_V, TRI_F), cam(), lights=[(0, 0, 1)]), TypeError, r"lights\[0\]"),
-    (lambda: glphong.Scene(glphong.Mesh(TRI_V, TRI_F), cam(), background=(2, 0, 0)), ValueError, "background"),
+    (
+        lambda: glphong.Scene(glphong.Mesh(TRI_V, TRI_F), cam(), background=(2, 0, 0)),
+        ValueError,
+        "background",
+    ),
     (lambda: glphong.Scene(glphong.Mesh(TRI_V, TRI_F), cam(), ambient=(-1, 0, 0)), ValueError, "ambient"),
-    (lambda: glphong.render(glphong.Scene(glphong.Mesh(TRI_V, TRI_F), cam()), shading="toon"), ValueError, "shading: expected one of"),
-    (lambda: glphong.render(glphong.Scene(glphong.Mesh(TRI_V, TRI_F), cam()), backend="vulkan"), ValueError, "backend: expected one of"),
+    (
+        lambda: glphong.render(glphong.Scene(glphong.Mesh(TRI_V, TRI_F), cam()), shading="toon"),
+        ValueError,
+        "shading: expected one of",
+    ),
+    (
+        lambda: glphong.render(glphong.Scene(glphong.Mesh(TRI_V, TRI_F), cam()), backend="vulkan"),
+        ValueError,
+        "backend: expected one of",
+    ),
     (lambda: glphong.Renderer("metal"), ValueError, "backend: expected one of"),
-    (lambda: glphong.render(glphong.Scene(glphong.Mesh(TRI_V, TRI_F), cam(width=10000, height=9000)),
-                            backend="cpu"), ValueError, "width, height: the CPU renderer draws at most"),
+    (
+        lambda: glphong.render(
+            glphong.Scene(glphong.Mesh(TRI_V, TRI_F), cam(width=10000, height=9000)), backend="cpu"
+        ),
+        ValueError,
+        "width, height: the CPU renderer draws at most",
+    ),
     (lambda: glphong.render("scene"), TypeError, "scene: expected a glphong.Scene"),
 ]
 
 
-@pytest.mark.parametrize("make, kind, message", BAD_INPUT,
-                         ids=[m for _, _, m in BAD_INPUT])
+@pytest.mark.parametrize("make, kind, message", BAD_INPUT, ids=[m for _, _, m in BAD_INPUT])
 def test_bad_input_raises_a_clear_error(make, kind, message):
     with pytest.raises(kind, match=message) as info:
         make()
@@ -124,8 +165,9 @@ def test_clip_range_encloses_the_mesh_and_near_is_positive():
 
 
 def test_pinhole_camera_matches_its_fields_of_view():
-    c = glphong.Camera.pinhole((0, 0, 10), (0, 0, 0), (0, 1, 0), focal=70, sensor_width=15,
-                               sensor_height=10, width=300, height=200)
+    c = glphong.Camera.pinhole(
+        (0, 0, 10), (0, 0, 0), (0, 1, 0), focal=70, sensor_width=15, sensor_height=10, width=300, height=200
+    )
     p = c.projection_matrix(1, 100)
     assert np.isclose(p[0, 0], 2 * 70 / 15) and np.isclose(p[1, 1], 2 * 70 / 10)
 

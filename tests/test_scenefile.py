@@ -34,8 +34,12 @@ def mesh_dir(tmp_path_factory) -> Path:
 def values(obj) -> dict:
     """A frozen dataclass's fields, arrays as lists, so that two can be compared with ==."""
     import dataclasses
-    return {f.name: (v.tolist() if isinstance(v, np.ndarray) else v)
-            for f in dataclasses.fields(obj) for v in [getattr(obj, f.name)]}
+
+    return {
+        f.name: (v.tolist() if isinstance(v, np.ndarray) else v)
+        for f in dataclasses.fields(obj)
+        for v in [getattr(obj, f.name)]
+    }
 
 
 def write(folder: Path, text: str, name: str = "scene.toml") -> Path:
@@ -109,7 +113,9 @@ def test_a_minimal_scene_file_takes_the_framing_of_a_plain_mesh(mesh_dir):
 
 
 def test_pinhole_camera_and_no_lights(mesh_dir):
-    path = write(mesh_dir, """\
+    path = write(
+        mesh_dir,
+        """\
         mesh = "meshes/ball.ply"
         size = [200, 100]
         lights = []
@@ -118,7 +124,9 @@ def test_pinhole_camera_and_no_lights(mesh_dir):
         focal = 70
         sensor_width = 30
         sensor_height = 15
-    """, "pinhole.toml")
+    """,
+        "pinhole.toml",
+    )
     scene = load_toml_scene(path)
     assert scene.lights == ()
     assert math.isclose(scene.camera.fov_y, math.degrees(2 * math.atan(15 / 140)))
@@ -126,15 +134,23 @@ def test_pinhole_camera_and_no_lights(mesh_dir):
 
 
 def run_glphong(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "glphong", *map(str, args)], capture_output=True,
-                          text=True, timeout=120, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "glphong", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=cwd,
+    )
 
 
 def test_glphong_render_honours_the_files_shading_and_size(mesh_dir, tmp_path):
     path = write(mesh_dir, FULL, "cli.toml")
     outputs = {}
-    for name, extra in (("file", []), ("gouraud", ["--shading", "gouraud"]),
-                        ("phong", ["--shading", "phong"])):
+    for name, extra in (
+        ("file", []),
+        ("gouraud", ["--shading", "gouraud"]),
+        ("phong", ["--shading", "phong"]),
+    ):
         out = tmp_path / f"{name}.png"
         result = run_glphong("render", path, "-o", out, *extra)
         assert result.returncode == 0, result.stderr
@@ -149,30 +165,63 @@ def test_glphong_render_honours_the_files_shading_and_size(mesh_dir, tmp_path):
 BAD = {
     "unknown_top": ('mesh = "meshes/ball.ply"\ncolour = [1, 0, 0]\n', "colour: unknown key"),
     "unknown_camera": ('mesh = "meshes/ball.ply"\n[camera]\nfovy = 30\n', "camera.fovy: unknown key"),
-    "unknown_light": ('mesh = "meshes/ball.ply"\n[[lights]]\nposition = [1, 1, 1]\ncolor = 1\n',
-                      r"lights\[0\].color: unknown key"),
-    "fov_text": ('mesh = "meshes/ball.ply"\n[camera]\nfov = "wide"\n', "camera.fov: expected a number, got string 'wide'"),
+    "unknown_light": (
+        'mesh = "meshes/ball.ply"\n[[lights]]\nposition = [1, 1, 1]\ncolor = 1\n',
+        r"lights\[0\].color: unknown key",
+    ),
+    "fov_text": (
+        'mesh = "meshes/ball.ply"\n[camera]\nfov = "wide"\n',
+        "camera.fov: expected a number, got string 'wide'",
+    ),
     "fov_range": ('mesh = "meshes/ball.ply"\n[camera]\nfov = 200\n', "camera.fov: expected a value < 180"),
     "eye_short": ('mesh = "meshes/ball.ply"\n[camera]\neye = [1, 2]\n', r"camera.eye: expected 3 numbers"),
-    "eye_bool": ('mesh = "meshes/ball.ply"\n[camera]\neye = [true, 0, 1]\n', r"camera.eye: expected 3 numbers"),
+    "eye_bool": (
+        'mesh = "meshes/ball.ply"\n[camera]\neye = [true, 0, 1]\n',
+        r"camera.eye: expected 3 numbers",
+    ),
     "eye_number": ('mesh = "meshes/ball.ply"\n[camera]\neye = 5\n', r"camera.eye: expected 3 numbers"),
-    "intensity_bool": ('mesh = "meshes/ball.ply"\n[[lights]]\nposition = [1, 1, 1]\nintensity = true\n',
-                       r"lights\[0\].intensity: expected 3 numbers"),
+    "intensity_bool": (
+        'mesh = "meshes/ball.ply"\n[[lights]]\nposition = [1, 1, 1]\nintensity = true\n',
+        r"lights\[0\].intensity: expected 3 numbers",
+    ),
     "pinhole_part": ('mesh = "meshes/ball.ply"\n[camera]\nfocal = 70\n', "camera.sensor_width: missing"),
-    "fov_and_focal": ('mesh = "meshes/ball.ply"\n[camera]\nfov = 30\nfocal = 70\nsensor_width = 1\n'
-                      'sensor_height = 1\n', "camera.fov, camera.focal: expected either"),
+    "fov_and_focal": (
+        'mesh = "meshes/ball.ply"\n[camera]\nfov = 30\nfocal = 70\nsensor_width = 1\nsensor_height = 1\n',
+        "camera.fov, camera.focal: expected either",
+    ),
     "camera_not_table": ('mesh = "meshes/ball.ply"\ncamera = 3\n', r"camera: expected a table"),
     "ks_negative": ('mesh = "meshes/ball.ply"\n[material]\nks = -1\n', "material.ks: expected a value >= 0"),
-    "shininess_bool": ('mesh = "meshes/ball.ply"\n[material]\nshininess = true\n', "material.shininess: expected a number"),
-    "color_range": ('mesh = "meshes/ball.ply"\n[material]\ncolor = [255, 0, 0]\n', r"material.color: expected values in \[0, 1\]"),
-    "background_range": ('mesh = "meshes/ball.ply"\nbackground = [0, 0, 2]\n', "background: expected values in"),
+    "shininess_bool": (
+        'mesh = "meshes/ball.ply"\n[material]\nshininess = true\n',
+        "material.shininess: expected a number",
+    ),
+    "color_range": (
+        'mesh = "meshes/ball.ply"\n[material]\ncolor = [255, 0, 0]\n',
+        r"material.color: expected values in \[0, 1\]",
+    ),
+    "background_range": (
+        'mesh = "meshes/ball.ply"\nbackground = [0, 0, 2]\n',
+        "background: expected values in",
+    ),
     "size_float": ('mesh = "meshes/ball.ply"\nsize = [64.5, 64]\n', r"size: expected \[width, height\]"),
-    "size_zero": ('mesh = "meshes/ball.ply"\nsize = [0, 64]\n', r"size\[0\] \(width\): expected an integer >= 1"),
-    "shading_unknown": ('mesh = "meshes/ball.ply"\nshading = "../toon"\n', "shading: expected one of 'phong', 'gouraud', 'flat'"),
-    "lights_table": ('mesh = "meshes/ball.ply"\n[lights]\nposition = [1, 1, 1]\n', r"lights: expected an array of tables"),
-    "light_no_position": ('mesh = "meshes/ball.ply"\n[[lights]]\nintensity = 1\n', r"lights\[0\].position: missing"),
+    "size_zero": (
+        'mesh = "meshes/ball.ply"\nsize = [0, 64]\n',
+        r"size\[0\] \(width\): expected an integer >= 1",
+    ),
+    "shading_unknown": (
+        'mesh = "meshes/ball.ply"\nshading = "../toon"\n',
+        "shading: expected one of 'phong', 'gouraud', 'flat'",
+    ),
+    "lights_table": (
+        'mesh = "meshes/ball.ply"\n[lights]\nposition = [1, 1, 1]\n',
+        r"lights: expected an array of tables",
+    ),
+    "light_no_position": (
+        'mesh = "meshes/ball.ply"\n[[lights]]\nintensity = 1\n',
+        r"lights\[0\].position: missing",
+    ),
     "no_mesh": ('shading = "phong"\n', "mesh: missing"),
-    "mesh_number": ('mesh = 3\n', "mesh: expected a file path"),
+    "mesh_number": ("mesh = 3\n", "mesh: expected a file path"),
     "syntax": ('mesh = "meshes/ball.ply"\nsize = [1\n', "not valid TOML"),
 }
 
@@ -204,11 +253,14 @@ def test_missing_mesh_and_non_utf8_files(mesh_dir):
         load_toml_scene(path)
 
 
-@pytest.mark.parametrize("text, pattern", [
-    ('mesh = "meshes/ball.ply"\n[camera]\nfov = "wide"\n', "camera.fov: expected a number"),
-    ('mesh = "meshes/ball.ply"\nsize = [1\n', "not valid TOML"),
-    ('mesh = "meshes/missing.ply"\n', "missing.ply' does not exist"),
-])
+@pytest.mark.parametrize(
+    "text, pattern",
+    [
+        ('mesh = "meshes/ball.ply"\n[camera]\nfov = "wide"\n', "camera.fov: expected a number"),
+        ('mesh = "meshes/ball.ply"\nsize = [1\n', "not valid TOML"),
+        ('mesh = "meshes/missing.ply"\n', "missing.ply' does not exist"),
+    ],
+)
 def test_bad_scene_files_on_the_command_line(mesh_dir, tmp_path, text, pattern):
     path = write(mesh_dir, text, "cli_bad.toml")
     out = tmp_path / "out.png"

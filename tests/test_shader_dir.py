@@ -44,15 +44,20 @@ def backend(gpu_renderer):
 
 def test_a_mode_of_your_own_is_listed_and_drawn_with_its_uniforms(tmp_path, backend, scene):
     write(tmp_path, "unlit.vert", VERT)
-    write(tmp_path, "unlit.frag", "#version 330 core\nuniform vec3 u_colour;\nuniform float u_gain;\n"
-                                  "out vec4 f;\nvoid main() { f = vec4(u_colour * u_gain, 1.0); }\n")
+    write(
+        tmp_path,
+        "unlit.frag",
+        "#version 330 core\nuniform vec3 u_colour;\nuniform float u_gain;\n"
+        "out vec4 f;\nvoid main() { f = vec4(u_colour * u_gain, 1.0); }\n",
+    )
     with glphong.Renderer(backend, shader_dir=tmp_path) as r:
         assert "unlit" in r.shadings and "phong" in r.shadings
         uniforms = r.program_uniforms("unlit")
         assert uniforms["u_colour"] == {"type": "vec3", "array_length": 1}
         assert uniforms["u_gain"]["type"] == "float"
-        image = r.render(scene, "unlit", uniforms={"u_colour": (1.0, 0.5, 0.0), "u_gain": 0.8,
-                                                   "u_not_there": 3.0})
+        image = r.render(
+            scene, "unlit", uniforms={"u_colour": (1.0, 0.5, 0.0), "u_gain": 0.8, "u_not_there": 3.0}
+        )
     hit = covered(image)
     assert 0.3 < hit.mean() < 0.9
     assert np.allclose(image[hit], [0.8, 0.4, 0.0], atol=1 / 255)
@@ -76,12 +81,18 @@ def test_your_program_replaces_a_builtin_mode_of_the_same_name(tmp_path, backend
 
 
 def test_includes_resolve_in_the_shader_folders_and_next_to_the_file(tmp_path, backend, scene):
-    write(tmp_path, "lib/tint.glsl", '#include "scale.glsl"\nvec3 tint() { return vec3(0.0, scale(), 0.0); }\n')
+    write(
+        tmp_path, "lib/tint.glsl", '#include "scale.glsl"\nvec3 tint() { return vec3(0.0, scale(), 0.0); }\n'
+    )
     write(tmp_path, "lib/scale.glsl", "float scale() { return 0.6; }\n")  # next to tint.glsl
     write(tmp_path, "green.vert", VERT)
-    write(tmp_path, "green.frag", '#version 330 core\n#include "lib/tint.glsl"\n'
-                                  '#include "lighting.glsl"\n'  # found in the built-in folder
-                                  "out vec4 f;\nvoid main() { f = vec4(tint() + 0.0 * u_ka, 1.0); }\n")
+    write(
+        tmp_path,
+        "green.frag",
+        '#version 330 core\n#include "lib/tint.glsl"\n'
+        '#include "lighting.glsl"\n'  # found in the built-in folder
+        "out vec4 f;\nvoid main() { f = vec4(tint() + 0.0 * u_ka, 1.0); }\n",
+    )
     with glphong.Renderer(backend, shader_dir=tmp_path) as r:
         image = r.render(scene, "green")
     hit = covered(image)
@@ -91,8 +102,12 @@ def test_includes_resolve_in_the_shader_folders_and_next_to_the_file(tmp_path, b
 def test_a_lighting_glsl_in_the_shader_folder_replaces_the_builtin_include(tmp_path, backend, scene):
     lighting = (builtin_shader_dir() / "lighting.glsl").read_text()
     start = lighting.index("vec3 phong_lighting(")
-    write(tmp_path, "lighting.glsl", lighting[:start] + "vec3 phong_lighting(vec3 p, vec3 n, vec3 c) "
-                                     "{ return vec3(0.0, 1.0, 0.0) + 0.0 * u_ka; }\n")
+    write(
+        tmp_path,
+        "lighting.glsl",
+        lighting[:start] + "vec3 phong_lighting(vec3 p, vec3 n, vec3 c) "
+        "{ return vec3(0.0, 1.0, 0.0) + 0.0 * u_ka; }\n",
+    )
     with glphong.Renderer(backend, shader_dir=tmp_path) as r:
         image = r.render(scene, "phong")
     hit = covered(image)
@@ -101,11 +116,14 @@ def test_a_lighting_glsl_in_the_shader_folder_replaces_the_builtin_include(tmp_p
 
 def test_a_compile_error_names_your_file_and_line(tmp_path, backend, scene):
     write(tmp_path, "bad.vert", VERT)
-    path = write(tmp_path, "bad.frag", "#version 330 core\nout vec4 f;\n\nvoid main() {\n"
-                                       "    f = vec4(1.0);\n    f.rgb = nonsense * 2.0;\n}\n")
-    with glphong.Renderer(backend, shader_dir=tmp_path) as r:
-        with pytest.raises(glphong.ShaderError) as info:
-            r.render(scene, "bad")
+    path = write(
+        tmp_path,
+        "bad.frag",
+        "#version 330 core\nout vec4 f;\n\nvoid main() {\n"
+        "    f = vec4(1.0);\n    f.rgb = nonsense * 2.0;\n}\n",
+    )
+    with glphong.Renderer(backend, shader_dir=tmp_path) as r, pytest.raises(glphong.ShaderError) as info:
+        r.render(scene, "bad")
     err = info.value
     assert Path(err.file) == path.resolve() and err.line == 6
     assert str(err).startswith(f"{err.file}:6: ") and "nonsense" in str(err)
@@ -116,11 +134,13 @@ def test_a_compile_error_names_your_file_and_line(tmp_path, backend, scene):
 def test_an_error_in_an_included_file_names_that_file_and_line(tmp_path, backend, scene, bad):
     inc = write(tmp_path, "helpers.glsl", f"// helpers\nfloat half_of(float x) {{\n    return {bad}\n}}\n")
     write(tmp_path, "inc.vert", VERT)
-    write(tmp_path, "inc.frag", '#version 330 core\n#include "helpers.glsl"\nout vec4 f;\n'
-                                "void main() { f = vec4(half_of(1.0)); }\n")
-    with glphong.Renderer(backend, shader_dir=tmp_path) as r:
-        with pytest.raises(glphong.ShaderError) as info:
-            r.render(scene, "inc")
+    write(
+        tmp_path,
+        "inc.frag",
+        '#version 330 core\n#include "helpers.glsl"\nout vec4 f;\nvoid main() { f = vec4(half_of(1.0)); }\n',
+    )
+    with glphong.Renderer(backend, shader_dir=tmp_path) as r, pytest.raises(glphong.ShaderError) as info:
+        r.render(scene, "inc")
     assert (Path(info.value.file), info.value.line) == (inc.resolve(), 3), str(info.value)
 
 

@@ -17,17 +17,29 @@ import pytest
 
 CHROMIUM = Path("/usr/bin/chromium")
 if not CHROMIUM.is_file():
-    pytest.skip(f"{CHROMIUM} is missing (apt-get install chromium); the browser tests need it "
-                f"and never download a browser", allow_module_level=True)
-sync_api = pytest.importorskip("playwright.sync_api", reason="playwright (its Python package) is "
-                               "not installed: pip install -e '.[test]'")
+    pytest.skip(
+        f"{CHROMIUM} is missing (apt-get install chromium); the browser tests need it "
+        f"and never download a browser",
+        allow_module_level=True,
+    )
+sync_api = pytest.importorskip(
+    "playwright.sync_api", reason="playwright (its Python package) is not installed: pip install -e '.[test]'"
+)
 pytest.importorskip("starlette", reason="the tweak extra (starlette) is not installed")
 
 from glphong.model import default_scene
 
 #: The network is closed here: without these chromium floods refused connections.
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 SIZE = 256
 TIMEOUT_MS = 15000
 
@@ -42,9 +54,14 @@ def playwright():
 def browser(playwright):
     with tempfile.TemporaryDirectory(prefix="glphong-chromium-") as profile:
         context = playwright.chromium.launch_persistent_context(
-            profile, executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_FLAGS,
-            viewport={"width": 1400, "height": 860}, accept_downloads=True,
-            bypass_csp=True)  # Playwright's own waits evaluate strings; the page itself does not
+            profile,
+            executable_path=str(CHROMIUM),
+            headless=True,
+            args=CHROMIUM_FLAGS,
+            viewport={"width": 1400, "height": 860},
+            accept_downloads=True,
+            bypass_csp=True,
+        )  # Playwright's own waits evaluate strings; the page itself does not
         yield context
         context.close()
 
@@ -55,18 +72,21 @@ def server(gpu_renderer):  # gpu_renderer: skips where no OpenGL backend starts
 
     scene = default_scene()
     scene = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=SIZE, height=SIZE))
-    with serve(scene, backend=gpu_renderer.backend, frame_timeout=1.0, memory_limit=512 * 1024 ** 2) as srv:
+    with serve(scene, backend=gpu_renderer.backend, frame_timeout=1.0, memory_limit=512 * 1024**2) as srv:
         yield srv
 
 
 def open_page(browser, url: str, problems: list):
     page = browser.new_page()
     page.on("pageerror", lambda exc: problems.append(f"page error: {exc}"))
-    page.on("console", lambda m: problems.append(f"console {m.type}: {m.text}") if m.type == "error" else None)
+    page.on(
+        "console", lambda m: problems.append(f"console {m.type}: {m.text}") if m.type == "error" else None
+    )
     page.set_default_timeout(TIMEOUT_MS)
     page.goto(url)
-    page.wait_for_function("window.glphongTweak && window.glphongTweak.ready && "
-                           "window.glphongTweak.stats.frames > 0")
+    page.wait_for_function(
+        "window.glphongTweak && window.glphongTweak.ready && window.glphongTweak.stats.frames > 0"
+    )
     return page
 
 
@@ -90,14 +110,18 @@ def wait_new_frame(page, after: int) -> None:
 
 def wait_settled(page) -> None:
     """Until the frame for the page's latest change is on screen."""
-    page.wait_for_function("() => { const t = window.glphongTweak; return t.stats.lastSeq != null "
-                           "&& t.stats.lastSeq >= t.sentSeq(); }")
+    page.wait_for_function(
+        "() => { const t = window.glphongTweak; return t.stats.lastSeq != null "
+        "&& t.stats.lastSeq >= t.sentSeq(); }"
+    )
 
 
 def shown(page) -> np.ndarray:
     """The picture the page shows: its <img> as decoded by the browser (drawn on a canvas)."""
     import base64
+
     from PIL import Image
+
     url = page.evaluate("""() => {
         const img = document.getElementById('view');
         const c = document.createElement('canvas');
@@ -127,7 +151,8 @@ def editor_text(page) -> str:
 
 def select_in_editor(page, needle: str, after: bool = False, end: bool = False) -> int:
     """Select `needle` in the editor (or put the caret after it); its 1-based line number."""
-    return page.evaluate("""([needle, after]) => {
+    return page.evaluate(
+        """([needle, after]) => {
         const view = window.glphongTweak.editor.view;
         const text = view.state.doc.toString();
         const i = text.indexOf(needle);
@@ -136,7 +161,9 @@ def select_in_editor(page, needle: str, after: bool = False, end: bool = False) 
         view.dispatch({selection: sel, scrollIntoView: true});
         view.focus();
         return view.state.doc.lineAt(i).number;
-    }""", [needle, after])
+    }""",
+        [needle, after],
+    )
 
 
 def marked(page) -> list:
@@ -165,15 +192,22 @@ def test_a_broken_line_shows_its_error_and_line_the_image_stays_and_a_fix_render
     open_tab(page, "phong.frag")
     good = shown(page)
     n = frames(page)
-    line = select_in_editor(page, "f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);",
-                            after=True) + 1
+    line = (
+        select_in_editor(
+            page, "f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);", after=True
+        )
+        + 1
+    )
     page.keyboard.type("\n    f_color.rgb *= 0.5 this is broken;")
     error = page.locator("#error")
     error.wait_for(state="visible")
     assert error.inner_text().startswith(f"phong.frag:{line}: "), error.inner_text()
     page.wait_for_function("() => window.glphongTweak.editor.shown().length > 0")
     assert (line, "error") in marked(page)
-    assert page.locator(".cm-lint-marker-error").count() >= 1 and page.locator(".cm-lintRange-error").count() >= 1
+    assert (
+        page.locator(".cm-lint-marker-error").count() >= 1
+        and page.locator(".cm-lintRange-error").count() >= 1
+    )
     assert page.locator('#tabs button[data-file="phong.frag"]').get_attribute("class").count("has-error")
     assert page.locator("#stale").is_visible()
     page.wait_for_timeout(300)
@@ -259,6 +293,7 @@ def test_lights_can_be_added_and_removed_and_the_png_saved(page, tmp_path):
     saved = tmp_path / "saved.png"
     info.value.save_as(saved)
     from PIL import Image
+
     with Image.open(saved) as img:
         assert img.format == "PNG" and img.size == (SIZE, SIZE)
         png = np.asarray(img.convert("RGB"), dtype=np.float32) / 255
@@ -273,7 +308,8 @@ def test_the_page_works_under_its_own_content_security_policy(playwright, server
 
     with tempfile.TemporaryDirectory(prefix="glphong-chromium-") as profile:
         context = playwright.chromium.launch_persistent_context(
-            profile, executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_FLAGS)
+            profile, executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_FLAGS
+        )
         try:
             page = context.new_page()
             problems = []
@@ -293,7 +329,8 @@ def test_the_page_works_under_its_own_content_security_policy(playwright, server
             click_slider(page, "#ks", 0.9)
             poll("() => window.glphongTweak.stats.lastSeq === window.glphongTweak.sentSeq()")
             assert "default-src 'self'" in page.evaluate(
-                "() => fetch('/').then(r => r.headers.get('content-security-policy'))")
+                "() => fetch('/').then(r => r.headers.get('content-security-policy'))"
+            )
             assert problems == []
         finally:
             context.close()
@@ -304,18 +341,23 @@ def test_the_page_works_under_its_own_content_security_policy(playwright, server
 PHONG_LINE = "f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);"
 PHONG_FRAG = Path(__file__).resolve().parent.parent / "shaders" / "phong.frag"
 #: Seconds a frame takes on llvmpipe at this size (which bounds each loop's iterations).
-SLOW = ("float s = 0.0; for (int i = 0; i < 1000; i++) for (int j = 0; j < 1000; j++) "
-        "for (int k = 0; k < 1000; k++) s += sin(float(i * j + k) * gl_FragCoord.x); f_color = vec4(s);")
+SLOW = (
+    "float s = 0.0; for (int i = 0; i < 1000; i++) for (int j = 0; j < 1000; j++) "
+    "for (int k = 0; k < 1000; k++) s += sin(float(i * j + k) * gl_FragCoord.x); f_color = vec4(s);"
+)
 
 
 def replace_in_editor(page, old: str, new: str) -> None:
     """Replace `old` by `new` in the shown file, as one edit (a paste, say)."""
-    page.evaluate("""([old, text]) => {
+    page.evaluate(
+        """([old, text]) => {
         const view = window.glphongTweak.editor.view;
         const i = view.state.doc.toString().indexOf(old);
         if (i < 0) throw new Error('not in the editor: ' + old);
         view.dispatch({changes: {from: i, to: i + old.length, insert: text}, userEvent: 'input.paste'});
-    }""", [old, new])
+    }""",
+        [old, new],
+    )
 
 
 def test_a_heavy_shader_leaves_the_page_responsive_names_the_limit_and_the_server_recovers(page, server):
@@ -324,8 +366,9 @@ def test_a_heavy_shader_leaves_the_page_responsive_names_the_limit_and_the_serve
     open_tab(page, "phong.frag")
     good = shown(page)
     replace_in_editor(page, PHONG_LINE, SLOW)
-    page.wait_for_function("() => document.getElementById('compile-status').textContent"
-                           ".startsWith('compiling')")
+    page.wait_for_function(
+        "() => document.getElementById('compile-status').textContent.startsWith('compiling')"
+    )
     page.wait_for_timeout(400)  # the renderer is busy with it now
     start = time.monotonic()
     status = page.evaluate("() => fetch('/static/style.css').then(r => r.status)")
@@ -350,8 +393,10 @@ def test_an_include_outside_the_shader_folders_is_refused_and_reveals_nothing(pa
     page.keyboard.type('\n#include "/etc/passwd"')
     error = page.locator("#error")
     error.wait_for(state="visible")
-    assert error.inner_text() == (f'phong.frag:{line}: #include "/etc/passwd" not found: an include names '
-                                  f"a file inside the shader folders")
+    assert error.inner_text() == (
+        f'phong.frag:{line}: #include "/etc/passwd" not found: an include names '
+        f"a file inside the shader folders"
+    )
     page.wait_for_function("() => window.glphongTweak.editor.shown().length > 0")
     assert (line, "error") in marked(page)
     content = page.content()
@@ -391,12 +436,15 @@ def test_two_pages_show_one_state(browser, server, page):
         open_tab(other, "phong.frag")
         select_in_editor(page, "out vec4 f_color;", after=True)
         page.keyboard.type("\n// from the first page")
-        other.wait_for_function("() => window.glphongTweak.editor.view.state.doc.toString()"
-                                ".includes('// from the first page')")
+        other.wait_for_function(
+            "() => window.glphongTweak.editor.view.state.doc.toString().includes('// from the first page')"
+        )
         select_in_editor(other, "// from the first page", after=True)
         other.keyboard.type(" and the second")
-        page.wait_for_function("() => window.glphongTweak.editor.view.state.doc.toString()"
-                               ".includes('// from the first page and the second')")
+        page.wait_for_function(
+            "() => window.glphongTweak.editor.view.state.doc.toString()"
+            ".includes('// from the first page and the second')"
+        )
         other.select_option("#shading", "gouraud")
         page.wait_for_function("() => document.getElementById('shading').value === 'gouraud'")
     finally:
@@ -423,8 +471,10 @@ def test_tab_and_shift_tab_indent_and_outdent_the_selection(page):
     page.keyboard.type("x;")
     assert "void main() {\n    x;\n" in editor_text(page)
     # Tab with nothing selected: spaces to the next indent stop at the caret.
-    page.evaluate("() => { const v = window.glphongTweak.editor.view; const t = v.state.doc.toString(); "
-                  "v.dispatch({selection: {anchor: t.indexOf('    x;') + 2}}); v.focus(); }")
+    page.evaluate(
+        "() => { const v = window.glphongTweak.editor.view; const t = v.state.doc.toString(); "
+        "v.dispatch({selection: {anchor: t.indexOf('    x;') + 2}}); v.focus(); }"
+    )
     page.keyboard.press("Tab")  # the caret is at column 2: two spaces to column 4
     assert "void main() {\n      x;\n" in editor_text(page)
     page.keyboard.press("Shift+Tab")  # the line one indent unit (4 spaces) out
@@ -465,8 +515,10 @@ def test_the_page_never_scrolls_and_its_numbers_keep_their_widths(page):
     replace_in_editor(page, "out vec4 f_color;", "out vec4 f_color;\n" + long + "\nthis is broken;")
     error = page.locator("#error")
     error.wait_for(state="visible")
-    page.evaluate("() => { const v = window.glphongTweak.editor.view; v.dispatch({selection: {anchor: "
-                  "v.state.doc.length}, scrollIntoView: true}); v.focus(); }")
+    page.evaluate(
+        "() => { const v = window.glphongTweak.editor.view; v.dispatch({selection: {anchor: "
+        "v.state.doc.length}, scrollIntoView: true}); v.focus(); }"
+    )
     page.keyboard.press("Control+End")
     page.mouse.wheel(0, 5000)
     page.wait_for_timeout(200)
@@ -478,8 +530,10 @@ def test_the_page_never_scrolls_and_its_numbers_keep_their_widths(page):
     assert page.evaluate("window.glphongTweak.editor.view.scrollDOM.scrollTop") > 1000  # its own box
     # A number box holds -4773.9 without clipping; the timing line keeps its width.
     page.fill("#light0-x-value", "-4773.9")
-    assert page.evaluate("(() => { const e = document.getElementById('light0-x-value'); "
-                         "return e.scrollWidth <= e.clientWidth; })()")
+    assert page.evaluate(
+        "(() => { const e = document.getElementById('light0-x-value'); "
+        "return e.scrollWidth <= e.clientWidth; })()"
+    )
     widths = set()
     for i in range(3):
         n = frames(page)
@@ -529,10 +583,14 @@ def test_screenshot_of_the_editor_for_the_readme(page, artifacts):
     """docs/tweak_page.png: the page with a compile error and a warning marked in the editor."""
     open_tab(page, "phong.frag")
     replace_in_editor(page, "in vec3 v_color;", "in vec3 v_color;\nin vec3 v_tangent;")
-    replace_in_editor(page, PHONG_LINE, "vec3 c = phong_lighting(v_position, v_normal, v_color);\n"
-                      "    float gain = u_gain;\n"
-                      "    vec2 q = 1.0;\n"
-                      "    f_color = vec4(c + 0.0 * v_tangent, 1.0) * gain;")
+    replace_in_editor(
+        page,
+        PHONG_LINE,
+        "vec3 c = phong_lighting(v_position, v_normal, v_color);\n"
+        "    float gain = u_gain;\n"
+        "    vec2 q = 1.0;\n"
+        "    f_color = vec4(c + 0.0 * v_tangent, 1.0) * gain;",
+    )
     page.locator("#error").wait_for(state="visible")
     page.wait_for_function("() => window.glphongTweak.editor.shown().length >= 2")
     lines = [line for line, severity in marked(page) if severity == "error"]

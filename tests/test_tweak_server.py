@@ -20,8 +20,9 @@ import pytest
 
 pytest.importorskip("starlette", reason="the tweak extra (starlette) is not installed")
 pytest.importorskip("uvicorn", reason="the tweak extra (uvicorn) is not installed")
-websockets_sync = pytest.importorskip("websockets.sync.client",
-                                      reason="the tweak extra (websockets >= 12) is not installed")
+websockets_sync = pytest.importorskip(
+    "websockets.sync.client", reason="the tweak extra (websockets >= 12) is not installed"
+)
 
 import glphong
 from glphong.model import default_scene
@@ -48,9 +49,9 @@ class Page:
     """A WebSocket client speaking the page's protocol, with bounded waits."""
 
     def __init__(self, server, **kw):
-        self._connection = websockets_sync.connect(f"ws://127.0.0.1:{server.port}/ws?token={server.token}",
-                                                   max_size=None,
-                                                   open_timeout=10, **kw)
+        self._connection = websockets_sync.connect(
+            f"ws://127.0.0.1:{server.port}/ws?token={server.token}", max_size=None, open_timeout=10, **kw
+        )
         self.ws = self._connection.__enter__()
         self.seq = 0
         self.init = self.expect("init")
@@ -85,7 +86,9 @@ class Page:
             try:
                 msg, payload = self.recv(timeout=left)
             except TimeoutError:
-                raise AssertionError(f"no {kind!r} message (seq {seq}) within {timeout} s; saw {seen}") from None
+                raise AssertionError(
+                    f"no {kind!r} message (seq {seq}) within {timeout} s; saw {seen}"
+                ) from None
             seen.append((msg.get("type"), msg.get("seq")))
             if msg.get("type") == kind and (seq is None or msg.get("seq") == seq):
                 return (msg, payload) if kind == "frame" else msg
@@ -107,6 +110,7 @@ class Page:
 
 def decode(data: bytes) -> np.ndarray:
     from PIL import Image
+
     return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"), dtype=np.float32) / 255
 
 
@@ -118,6 +122,7 @@ def page(server):
 
 
 # -- the protocol -----------------------------------------------------------------------------------
+
 
 def test_init_describes_the_session_and_a_first_jpeg_follows(page):
     init = page.init
@@ -163,18 +168,22 @@ BAD_MESSAGES = [
     ('{"type": "set", "ka": -1}', "ka: expected a number in [0, 100]"),
     ('{"type": "set", "ka": NaN}', "not valid JSON"),
     ('{"type": "set", "ks": true}', "ks: expected a number"),
-    ('{"type": "set", "ka": 0.5, "colour": 1}', "unknown field \"colour\""),
+    ('{"type": "set", "ka": 0.5, "colour": 1}', 'unknown field "colour"'),
     ('{"type": "set", "seq": -4, "ka": 0.5}', "seq: expected a whole number"),
     ('{"type": "set", "seq": "x"}', "seq: expected a whole number"),
     ('{"type": "set", "ambient": [1, 2]}', "ambient: expected a list of 3 numbers"),
     ('{"type": "set", "background": [2, 0, 0]}', "background[0]: expected a number in [0, 1]"),
     ('{"type": "set", "lights": [{"position": [1, 2]}]}', "lights[0].position: expected a list of 3"),
-    ('{"type": "set", "lights": [{"intensity": [1, 1, 1]}]}', "lights[0]: missing \"position\""),
+    ('{"type": "set", "lights": [{"intensity": [1, 1, 1]}]}', 'lights[0]: missing "position"'),
     ('{"type": "set", "lights": {"position": [1, 2, 3]}}', "lights: expected a list"),
-    ('{"type": "set", "lights": [' + ",".join(['{"position": [0, 0, 1]}'] * 17) + "]}",
-     "lights: expected a list of at most 16"),
-    ('{"type": "set", "camera": {"eye": [0, 0, 1], "target": [0, 0, 1], "up": [0, 1, 0]}}',
-     "eye, target: expected two different points"),
+    (
+        '{"type": "set", "lights": [' + ",".join(['{"position": [0, 0, 1]}'] * 17) + "]}",
+        "lights: expected a list of at most 16",
+    ),
+    (
+        '{"type": "set", "camera": {"eye": [0, 0, 1], "target": [0, 0, 1], "up": [0, 1, 0]}}',
+        "eye, target: expected two different points",
+    ),
     ('{"type": "set", "camera": {"eye": [0, 0, 1]}}', "camera: missing target, up"),
     ('{"type": "set", "shading": "toon"}', "shading: expected one of"),
     ('{"type": "set", "uniforms": {"u_mvp": 1}}', "uniforms.u_mvp: a built-in uniform"),
@@ -254,8 +263,10 @@ def test_a_compile_error_names_file_and_line_and_the_good_program_stays_active(p
     assert (err["file"], err["line"]) == ("lighting.glsl", line), err
     # Fixing both compiles and gives a new image.
     page.send(type="source", file="lighting.glsl", text=lighting)
-    fixed = frag.replace("f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);",
-                         "f_color = vec4(0.5 * phong_lighting(v_position, v_normal, v_color), 1.0);")
+    fixed = frag.replace(
+        "f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);",
+        "f_color = vec4(0.5 * phong_lighting(v_position, v_normal, v_color), 1.0);",
+    )
     assert fixed != frag
     seq = page.send(type="source", file="phong.frag", text=fixed)
     page.expect("compiled", seq=seq)
@@ -266,13 +277,18 @@ def test_a_compile_error_names_file_and_line_and_the_good_program_stays_active(p
 def test_uniforms_declared_in_glsl_are_found_and_set(page):
     _, plain = page.frame()
     frag = page.init["sources"]["phong.frag"]
-    text = frag.replace("out vec4 f_color;", "out vec4 f_color;\nuniform float u_warp;\n"
-                        "uniform vec3 u_tint = vec3(1.0, 1.0, 1.0);\nuniform bool u_flip;\n"
-                        "uniform int u_steps;\nuniform float u_unused;\nuniform vec2 u_pair;")
-    text = text.replace("f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);",
-                        "vec3 c = phong_lighting(v_position, v_normal, v_color) * u_tint * (1.0 - u_warp);\n"
-                        "    if (u_flip) c = vec3(1.0) - c;\n"
-                        "    f_color = vec4(c + (float(u_steps) + vec3(u_pair, 0.0)) * 1e-4, 1.0);")
+    text = frag.replace(
+        "out vec4 f_color;",
+        "out vec4 f_color;\nuniform float u_warp;\n"
+        "uniform vec3 u_tint = vec3(1.0, 1.0, 1.0);\nuniform bool u_flip;\n"
+        "uniform int u_steps;\nuniform float u_unused;\nuniform vec2 u_pair;",
+    )
+    text = text.replace(
+        "f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);",
+        "vec3 c = phong_lighting(v_position, v_normal, v_color) * u_tint * (1.0 - u_warp);\n"
+        "    if (u_flip) c = vec3(1.0) - c;\n"
+        "    f_color = vec4(c + (float(u_steps) + vec3(u_pair, 0.0)) * 1e-4, 1.0);",
+    )
     seq = page.send(type="source", file="phong.frag", text=text)
     compiled = page.expect("compiled", seq=seq)
     found = {u["name"]: u for u in compiled["uniforms"]}
@@ -303,7 +319,8 @@ def test_the_uniform_values_kept_are_bounded(server, page):
     frag = page.init["sources"]["phong.frag"]
     text = frag.replace("out vec4 f_color;", "out vec4 f_color;\nuniform float u_warp;").replace(
         "f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);",
-        "f_color = vec4(phong_lighting(v_position, v_normal, v_color) * (1.0 - u_warp), 1.0);")
+        "f_color = vec4(phong_lighting(v_position, v_normal, v_color) * (1.0 - u_warp), 1.0);",
+    )
     page.expect("compiled", seq=page.send(type="source", file="phong.frag", text=text))
     page.send(type="set", uniforms={"u_warp": 0.5})
     for batch in range(4):  # names no program declares: four messages of the most one may hold
@@ -356,6 +373,7 @@ def flaky_render(monkeypatch, error, times=1):
         if len(calls) <= times:
             raise error
         return real(self, *args, **kw)
+
     monkeypatch.setattr(glphong.tweak.worker.RenderWorker, "render", render)
 
 
@@ -398,13 +416,15 @@ def test_requests_to_a_session_whose_render_thread_died_fail_at_once(gpu_rendere
 
 # -- HTTP --------------------------------------------------------------------------------------------
 
+
 def raw_get(server, target: str, host: str = "127.0.0.1", token: bool = True) -> tuple:
     """(status, headers text, body) of a GET with the request target sent exactly as given
     (with the server's token cookie unless `token` is False)."""
     cookie = f"Cookie: {server.cookie}={server.token}\r\n" if token and server.token else ""
     with socket.create_connection(("127.0.0.1", server.port), timeout=10) as sock:
-        sock.sendall(f"GET {target} HTTP/1.1\r\nHost: {host}\r\n{cookie}Connection: close\r\n\r\n"
-                     .encode("latin-1"))
+        sock.sendall(
+            f"GET {target} HTTP/1.1\r\nHost: {host}\r\n{cookie}Connection: close\r\n\r\n".encode("latin-1")
+        )
         data = b""
         while True:
             chunk = sock.recv(65536)
@@ -417,14 +437,30 @@ def raw_get(server, target: str, host: str = "127.0.0.1", token: bool = True) ->
 
 
 TRAVERSALS = [
-    "/../../etc/passwd", "/static/../../etc/passwd", "/static/..%2F..%2Fetc%2Fpasswd",
-    "/static/%2e%2e/%2e%2e/etc/passwd", "/%2e%2e/%2e%2e/etc/passwd",
-    "/static/%2e%2e%2f%2e%2e%2fetc%2fpasswd", "/static/%252e%252e%252fetc%252fpasswd",
-    "/static/....//....//etc/passwd", "/static//etc/passwd", "/static/%2Fetc%2Fpasswd",
-    "/static/..%5c..%5cetc%5cpasswd", "/static/..\\..\\server.py", "/static/../server.py",
-    "/static/%2e%2e/server.py", "/static/..%2fsession.py", "//etc/passwd", "/etc/passwd",
-    "/static/app.js%00.html", "/static/.%2e/.%2e/etc/passwd", "/static/%c0%ae%c0%ae/etc/passwd",
-    "/index.html/../../etc/passwd", "/static/", "/static", "/export.zip/../../etc/passwd",
+    "/../../etc/passwd",
+    "/static/../../etc/passwd",
+    "/static/..%2F..%2Fetc%2Fpasswd",
+    "/static/%2e%2e/%2e%2e/etc/passwd",
+    "/%2e%2e/%2e%2e/etc/passwd",
+    "/static/%2e%2e%2f%2e%2e%2fetc%2fpasswd",
+    "/static/%252e%252e%252fetc%252fpasswd",
+    "/static/....//....//etc/passwd",
+    "/static//etc/passwd",
+    "/static/%2Fetc%2Fpasswd",
+    "/static/..%5c..%5cetc%5cpasswd",
+    "/static/..\\..\\server.py",
+    "/static/../server.py",
+    "/static/%2e%2e/server.py",
+    "/static/..%2fsession.py",
+    "//etc/passwd",
+    "/etc/passwd",
+    "/static/app.js%00.html",
+    "/static/.%2e/.%2e/etc/passwd",
+    "/static/%c0%ae%c0%ae/etc/passwd",
+    "/index.html/../../etc/passwd",
+    "/static/",
+    "/static",
+    "/export.zip/../../etc/passwd",
 ]
 
 
@@ -476,10 +512,16 @@ def test_export_is_a_toml_scene_that_load_scene_reads_with_the_edited_shaders(se
     frag = page.init["sources"]["phong.frag"]
     text = frag.replace("out vec4 f_color;", "out vec4 f_color;\nuniform float u_warp;").replace(
         "f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);",
-        "f_color = vec4(phong_lighting(v_position, v_normal, v_color) * (1.0 - u_warp), 1.0);")
+        "f_color = vec4(phong_lighting(v_position, v_normal, v_color) * (1.0 - u_warp), 1.0);",
+    )
     page.send(type="source", file="phong.frag", text=text)
-    seq = page.send(type="set", uniforms={"u_warp": 0.25}, ka=0.3, shininess=12.0,
-                    lights=[{"position": [3, 4, 12], "intensity": [0.9, 0.8, 0.7]}])
+    seq = page.send(
+        type="set",
+        uniforms={"u_warp": 0.25},
+        ka=0.3,
+        shininess=12.0,
+        lights=[{"position": [3, 4, 12], "intensity": [0.9, 0.8, 0.7]}],
+    )
     page.frame(seq=seq)
     png = httpx.get(f"http://127.0.0.1:{server.port}/snapshot.png?token={server.token}", timeout=20).content
     r = httpx.get(f"http://127.0.0.1:{server.port}/export.zip?token={server.token}", timeout=20)
@@ -512,8 +554,10 @@ def test_the_png_of_the_session_is_glphong_io_png():
 
 
 def test_import_glphong_does_not_load_the_server_stack():
-    code = ("import sys, glphong, glphong.cli; glphong.cli.build_parser(); "
-            "print(sorted(m for m in ('starlette', 'uvicorn', 'websockets') if m in sys.modules))")
+    code = (
+        "import sys, glphong, glphong.cli; glphong.cli.build_parser(); "
+        "print(sorted(m for m in ('starlette', 'uvicorn', 'websockets') if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
@@ -554,9 +598,14 @@ def start_tweak(tmp_path, *args):
     """`glphong tweak` as a subprocess with its own temporary folder: (process, first line)."""
     tmp = tmp_path / "tmp"
     tmp.mkdir(exist_ok=True)
-    proc = subprocess.Popen([sys.executable, "-m", "glphong", "tweak", "--no-browser", "--port", "0",
-                             "--size", "64x48", *args], cwd=tmp_path, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, env=dict(os.environ, TMPDIR=str(tmp)))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "glphong", "tweak", "--no-browser", "--port", "0", "--size", "64x48", *args],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=dict(os.environ, TMPDIR=str(tmp)),
+    )
     return proc, proc.stdout.readline().strip()
 
 
@@ -627,8 +676,9 @@ def test_the_export_keeps_a_pinhole_camera_and_a_custom_mode(tmp_path):
     scene = small_scene(120, 80)
     cam = glphong.Camera.pinhole((0, 1, 15), (0, 0, 0), (0, 1, 0), 70, 15, 10, 120, 80, near=0.5, far=40)
     scene = dataclasses.replace(scene, camera=cam, ambient=(0.1, 0.2, 0.3), background=(0.0, 0.5, 1.0))
-    path = export_folder(tmp_path, scene, "toon", {"toon.frag": "uniform vec3 u_ink;\n"},
-                         {"u_ink": (0.1, 0.2, 0.3)})
+    path = export_folder(
+        tmp_path, scene, "toon", {"toon.frag": "uniform vec3 u_ink;\n"}, {"u_ink": (0.1, 0.2, 0.3)}
+    )
     assert 'shading = "toon"' in path.read_text() and "--shading" not in path.read_text()
     assert (tmp_path / "shaders" / "toon.frag").read_text() == "uniform vec3 u_ink = vec3(0.1, 0.2, 0.3);\n"
     back = glphong.load_scene(path)
@@ -674,21 +724,34 @@ def test_the_exported_custom_mode_renders_from_the_command_line_as_the_page_show
     cam = glphong.Camera.pinhole((0, 1, 15), (0, 0, 0), (0, 1, 0), 70, 15, 10, 120, 80, near=0.5, far=40)
     scene = dataclasses.replace(small_scene(), camera=cam, background=(0.0, 0.5, 1.0))
     with TweakSession(scene, "toon", backend=gpu_renderer.backend, shader_dir=mine) as session:
-        session.handle(1, {"type": "set", "uniforms": {"u_ink": (1.0, 0.6, 0.3)}, "ka": 0.3,
-                           "lights": [{"position": (3, 4, 12), "intensity": (0.9, 0.8, 0.7)}]})
+        session.handle(
+            1,
+            {
+                "type": "set",
+                "uniforms": {"u_ink": (1.0, 0.6, 0.3)},
+                "ka": 0.3,
+                "lights": [{"position": (3, 4, 12), "intensity": (0.9, 0.8, 0.7)}],
+            },
+        )
         page = decode(session.request_image("png").result(timeout=20))
         scene_path = export_folder(tmp_path / "export", *session.snapshot())
     # The command the exported scene file gives, run as written (on the page's backend).
     comment = next(l for l in scene_path.read_text().splitlines() if "glphong render" in l)
     command = shlex.split(comment.split("glphong", 1)[1])
     assert command[:4] == ["render", "scene.toml", "--shaders", "shaders"] and "--shading" not in command
-    result = subprocess.run([sys.executable, "-m", "glphong", *command, "--backend", gpu_renderer.backend],
-                            cwd=scene_path.parent, capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [sys.executable, "-m", "glphong", *command, "--backend", gpu_renderer.backend],
+        cwd=scene_path.parent,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stderr
     out = scene_path.parent / command[command.index("-o") + 1]
     from PIL import Image
+
     again = np.asarray(Image.open(out).convert("RGB"), dtype=np.float32) / 255
-    tinted = (np.abs(page - page[0, 0]).sum(2) > 0.1)  # the object
+    tinted = np.abs(page - page[0, 0]).sum(2) > 0.1  # the object
     assert tinted.mean() > 0.05 and page[tinted][:, 2].mean() < 0.5 * page[tinted][:, 0].mean()
     diff = glphong.compare(again, page)
     # Within 2/255 but for a few pixels: the mesh colours went through 8-bit PLY, and the page
@@ -750,6 +813,7 @@ def test_a_failed_export_leaves_nothing_behind(tmp_path, monkeypatch):
         if len(calls) == 5:
             raise OSError(28, "No space left on device")
         return real(self, data)
+
     monkeypatch.setattr(pathlib.Path, "write_bytes", write_bytes)
     with pytest.raises(glphong.GlphongError, match="cannot export the scene: No space left"):
         export_folder(tmp_path / "new" / "export", scene, "phong", sources, {})
@@ -782,13 +846,20 @@ HEAVY = {
     # Slow to compile and large: whichever limit it meets first.
     "big_array": ("float a[1000000]; a[int(gl_FragCoord.x) + 1] = 1.0; f_color = vec4(a[3]);", "time memory"),
     # (llvmpipe bounds each loop's iterations: nested loops, and a large image, make it slow.)
-    "slow_loop": ("float s = 0.0; for (int i = 0; i < 1000; i++) for (int j = 0; j < 1000; j++) "
-                  "for (int k = 0; k < 1000; k++) s += sin(float(i * j + k) * gl_FragCoord.x); "
-                  "f_color = vec4(s);", "time"),
-    "constant_array": ("const float k[12000] = float[](" + ", ".join(f"{i % 97}.5" for i in range(12000))
-                       + "); f_color = vec4(k[int(gl_FragCoord.x)]);", "time"),
+    "slow_loop": (
+        "float s = 0.0; for (int i = 0; i < 1000; i++) for (int j = 0; j < 1000; j++) "
+        "for (int k = 0; k < 1000; k++) s += sin(float(i * j + k) * gl_FragCoord.x); "
+        "f_color = vec4(s);",
+        "time",
+    ),
+    "constant_array": (
+        "const float k[12000] = float[]("
+        + ", ".join(f"{i % 97}.5" for i in range(12000))
+        + "); f_color = vec4(k[int(gl_FragCoord.x)]);",
+        "time",
+    ),
 }
-LIMITS = {"frame_timeout": 2.0, "memory_limit": 512 * 1024 ** 2}
+LIMITS = {"frame_timeout": 2.0, "memory_limit": 512 * 1024**2}
 
 
 @pytest.fixture
@@ -877,13 +948,19 @@ def test_the_renderer_runs_in_another_process_with_its_address_space_capped(limi
     soft = int(line.split()[3])
     status = Path(f"/proc/{pid}/status").read_text()
     size = int(next(row for row in status.splitlines() if row.startswith("VmSize")).split()[1]) * 1024
-    assert size < soft <= size + LIMITS["memory_limit"] + 256 * 1024 ** 2
+    assert size < soft <= size + LIMITS["memory_limit"] + 256 * 1024**2
 
 
 # -- includes stay inside ------------------------------------------------------------------------------
 
-INCLUDES = ['"/etc/passwd"', '"../../etc/hostname"', "</etc/os-release>", '"/proc/self/environ"',
-            '"../../../../../../etc/passwd"', '"/nonexistent/secret.glsl"']
+INCLUDES = [
+    '"/etc/passwd"',
+    '"../../etc/hostname"',
+    "</etc/os-release>",
+    '"/proc/self/environ"',
+    '"../../../../../../etc/passwd"',
+    '"/nonexistent/secret.glsl"',
+]
 
 
 def test_an_include_outside_the_shader_folders_is_refused_and_reveals_nothing(page):
@@ -896,8 +973,10 @@ def test_an_include_outside_the_shader_folders_is_refused_and_reveals_nothing(pa
         err = page.expect("shader_error", seq=seq)
         line = text.split("\n").index(f"#include {name}") + 1
         written = name[1:-1]
-        assert err["text"] == f'phong.frag:{line}: #include "{written}" not found: an include names a ' \
-                              f"file inside the shader folders", err
+        assert (
+            err["text"] == f'phong.frag:{line}: #include "{written}" not found: an include names a '
+            f"file inside the shader folders"
+        ), err
         assert "root:" not in json.dumps(err) and "glphong-tweak-" not in json.dumps(err)
         texts.append(err["text"].replace(written, "NAME"))
     assert len(set(texts)) == 1  # a file that exists and one that does not read the same
@@ -905,6 +984,7 @@ def test_an_include_outside_the_shader_folders_is_refused_and_reveals_nothing(pa
 
 
 # -- two pages, one truth --------------------------------------------------------------------------------
+
 
 def test_two_pages_see_every_change_the_other_makes(server):
     a, b = Page(server), Page(server)
@@ -969,6 +1049,7 @@ def test_a_flood_of_replies_to_a_page_that_never_reads_leaves_the_server_answeri
 
 # -- the token ------------------------------------------------------------------------------------------
 
+
 def test_every_request_and_the_websocket_need_the_token(server):
     import httpx
 
@@ -982,8 +1063,12 @@ def test_every_request_and_the_websocket_need_the_token(server):
         websockets_sync.connect(f"ws://127.0.0.1:{server.port}/ws", open_timeout=10).__enter__()
     assert "403" in str(info.value)
     # The cookie set from the URL lets the page's WebSocket in without the query.
-    with websockets_sync.connect(f"ws://127.0.0.1:{server.port}/ws", open_timeout=10, max_size=None,
-                                 additional_headers={"Cookie": f"{server.cookie}={server.token}"}) as ws:
+    with websockets_sync.connect(
+        f"ws://127.0.0.1:{server.port}/ws",
+        open_timeout=10,
+        max_size=None,
+        additional_headers={"Cookie": f"{server.cookie}={server.token}"},
+    ) as ws:
         assert json.loads(ws.recv(timeout=15))["type"] == "init"
 
 
@@ -996,6 +1081,7 @@ def test_no_token_lets_any_page_in(gpu_renderer):
 
 
 # -- modes and shaders from the page ---------------------------------------------------------------------
+
 
 def test_each_mode_keeps_its_own_last_good_program(server, page, tmp_path):
     import httpx
@@ -1031,27 +1117,48 @@ def test_a_new_mode_copies_a_mode_and_the_export_draws_it_without_being_told(ser
     state = page.expect("state", seq=seq)
     assert state["state"]["shading"] == "toon"
     toon = modes["sources"]["toon.frag"].replace(
-        PHONG_LINE, "vec3 c = phong_lighting(v_position, v_normal, v_color);\n"
-                    "    f_color = vec4(floor(c * 3.0) / 3.0 * vec3(1.0, 0.5, 0.25), 1.0);")
+        PHONG_LINE,
+        "vec3 c = phong_lighting(v_position, v_normal, v_color);\n"
+        "    f_color = vec4(floor(c * 3.0) / 3.0 * vec3(1.0, 0.5, 0.25), 1.0);",
+    )
     seq = page.send(type="source", file="toon.frag", text=toon)
     page.expect("compiled", seq=seq)
     header, image = page.frame(seq=seq)
     assert header["shading"] == "toon"
-    for bad, message in (({"name": "toon", "from": "phong"}, "already a mode 'toon'"),
-                         ({"name": "x", "from": "nope"}, "from: expected one of"),
-                         ({"name": "../x", "from": "phong"}, "name: expected a mode name")):
+    for bad, message in (
+        ({"name": "toon", "from": "phong"}, "already a mode 'toon'"),
+        ({"name": "x", "from": "nope"}, "from: expected one of"),
+        ({"name": "../x", "from": "phong"}, "name: expected a mode name"),
+    ):
         page.send(type="new_mode", **bad)
         assert message in page.expect("error")["message"]
     png = httpx.get(f"http://127.0.0.1:{server.port}/snapshot.png?token={server.token}", timeout=20).content
     r = httpx.get(f"http://127.0.0.1:{server.port}/export.zip?token={server.token}", timeout=20)
     zipfile.ZipFile(io.BytesIO(r.content)).extractall(tmp_path)
     assert 'shading = "toon"' in (tmp_path / "scene.toml").read_text()
-    result = subprocess.run([sys.executable, "-m", "glphong", "render", "scene.toml", "--shaders", "shaders",
-                             "-o", "out.png", "--backend", server.session.backend_name],
-                            cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "glphong",
+            "render",
+            "scene.toml",
+            "--shaders",
+            "shaders",
+            "-o",
+            "out.png",
+            "--backend",
+            server.session.backend_name,
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stderr
     assert " toon " in result.stdout
     from PIL import Image
+
     again = np.asarray(Image.open(tmp_path / "out.png").convert("RGB"), dtype=np.float32) / 255
     assert glphong.compare(again, decode(png)).frac_over(2 / 255) < 0.01
 
@@ -1060,11 +1167,15 @@ def test_u_time_u_resolution_and_u_mouse_are_set_and_u_time_plays(server, page):
     page.frame()
     plain = decode(server.session.request_image("png").result(timeout=20))
     frag = page.init["sources"]["phong.frag"]
-    text = frag.replace("out vec4 f_color;", "out vec4 f_color;\nuniform float u_time;\n"
-                        "uniform vec2 u_resolution;\nuniform vec2 u_mouse;").replace(
-        PHONG_LINE, "vec2 uv = gl_FragCoord.xy / u_resolution;\n"
-                    "    float near_mouse = distance(gl_FragCoord.xy, u_mouse) < 20.0 ? 1.0 : 0.0;\n"
-                    "    f_color = vec4(uv.x, fract(u_time), near_mouse, 1.0);")
+    text = frag.replace(
+        "out vec4 f_color;",
+        "out vec4 f_color;\nuniform float u_time;\nuniform vec2 u_resolution;\nuniform vec2 u_mouse;",
+    ).replace(
+        PHONG_LINE,
+        "vec2 uv = gl_FragCoord.xy / u_resolution;\n"
+        "    float near_mouse = distance(gl_FragCoord.xy, u_mouse) < 20.0 ? 1.0 : 0.0;\n"
+        "    f_color = vec4(uv.x, fract(u_time), near_mouse, 1.0);",
+    )
     seq = page.send(type="source", file="phong.frag", text=text)
     compiled = page.expect("compiled", seq=seq)
     assert compiled["animated"] and compiled["uniforms"] == []  # no custom controls for these
@@ -1072,7 +1183,7 @@ def test_u_time_u_resolution_and_u_mouse_are_set_and_u_time_plays(server, page):
     _, first = page.frame(seq=seq)  # the program's first frame has them set already
     mask = np.any(plain != plain[0, 0], axis=2)  # the object: where the program runs
     left = mask.copy()
-    left[:, SIZE // 3:] = False
+    left[:, SIZE // 3 :] = False
     assert np.median(first[..., 0][left]) < 0.4  # uv.x small on the left (not x / 0)
     rows, cols = np.nonzero(mask)
     i = int(np.argmin((rows - SIZE / 2) ** 2 + (cols - SIZE / 2) ** 2))
@@ -1110,7 +1221,8 @@ def test_every_compile_message_is_mapped_to_its_line_and_link_problems_are_warni
     assert ("phong.frag", at + 1) in errors and ("phong.frag", at + 2) in errors, err["diagnostics"]
     # An input the vertex program never writes links, with a warning at its line.
     text = frag.replace("in vec3 v_normal;", "in vec3 v_normal;\nin vec3 v_extra;").replace(
-        PHONG_LINE, "f_color = vec4(phong_lighting(v_position, v_normal, v_color) + 0.0 * v_extra, 1.0);")
+        PHONG_LINE, "f_color = vec4(phong_lighting(v_position, v_normal, v_color) + 0.0 * v_extra, 1.0);"
+    )
     seq = page.send(type="source", file="phong.frag", text=text)
     compiled = page.expect("compiled", seq=seq)
     line = text.split("\n").index("in vec3 v_extra;") + 1

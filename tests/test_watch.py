@@ -29,10 +29,15 @@ class Watch:
 
     def __init__(self, *args: str, cwd: Path):
         env = dict(os.environ, PYTHONUNBUFFERED="1")
-        self.proc = subprocess.Popen([sys.executable, "-m", "glphong", "watch", *args], cwd=cwd,
-                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     env=env)
-        self.lines: "queue.Queue[str]" = queue.Queue()
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "glphong", "watch", *args],
+            cwd=cwd,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=env,
+        )
+        self.lines: queue.Queue[str] = queue.Queue()
         self.seen = []
         self.started = time.monotonic()
         threading.Thread(target=self._read, daemon=True).start()
@@ -53,8 +58,10 @@ class Watch:
             self.seen.append(line)
             if re.search(pattern, line):
                 return line
-        raise AssertionError(f"no line matching {pattern!r}; exit status {self.proc.poll()}; "
-                             f"output so far:\n" + "\n".join(self.seen))
+        raise AssertionError(
+            f"no line matching {pattern!r}; exit status {self.proc.poll()}; "
+            f"output so far:\n" + "\n".join(self.seen)
+        )
 
     def stop(self) -> int:
         if self.proc.poll() is None:
@@ -68,12 +75,14 @@ class Watch:
 
 def sphere_file(path: Path, radius: float) -> Path:
     import trimesh
+
     trimesh.creation.icosphere(subdivisions=3, radius=radius).export(path)
     return path
 
 
 def read_png(path: Path) -> np.ndarray:
     from PIL import Image
+
     with Image.open(path) as img:
         return np.asarray(img.convert("RGB"), dtype=np.float32) / 255
 
@@ -93,17 +102,33 @@ def test_watch_rerenders_on_save_reports_errors_and_keeps_running(tmp_path, gl_b
     frag_path.write_text(frag)
     mesh = sphere_file(tmp_path / "ball.ply", 1.0)
     out = tmp_path / "out.png"
-    watch = Watch("ball.ply", "--shaders", "shaders", "-o", "out.png", "--size", "96x96",
-                  "--backend", gl_backend, "--interval", "0.05",
-                  "--eye", "0,0,6", "--target", "0,0,0", cwd=tmp_path)
+    watch = Watch(
+        "ball.ply",
+        "--shaders",
+        "shaders",
+        "-o",
+        "out.png",
+        "--size",
+        "96x96",
+        "--backend",
+        gl_backend,
+        "--interval",
+        "0.05",
+        "--eye",
+        "0,0,6",
+        "--target",
+        "0,0,0",
+        cwd=tmp_path,
+    )
     try:
         first = watch.wait_for(r"^out\.png: 96x96 phong in \d+ ms", timeout=40)
         assert "start" in first
         plain = read_png(out)
 
         # An edit of the fragment program: a new picture and the time it took.
-        frag_path.write_text(frag.replace("f_color = vec4(phong_lighting(",
-                                          "f_color = vec4(0.5 * phong_lighting("))
+        frag_path.write_text(
+            frag.replace("f_color = vec4(phong_lighting(", "f_color = vec4(0.5 * phong_lighting(")
+        )
         line = watch.wait_for(r"^out\.png: 96x96 phong in \d+ ms")
         assert "shaders/phong.frag" in line
         half = read_png(out)
@@ -122,8 +147,9 @@ def test_watch_rerenders_on_save_reports_errors_and_keeps_running(tmp_path, gl_b
         assert np.array_equal(read_png(out), half)
 
         # Fixed: a new picture again.
-        frag_path.write_text(frag.replace("f_color = vec4(phong_lighting(",
-                                          "f_color = vec4(0.25 * phong_lighting("))
+        frag_path.write_text(
+            frag.replace("f_color = vec4(phong_lighting(", "f_color = vec4(0.25 * phong_lighting(")
+        )
         watch.wait_for(r"^out\.png: 96x96 phong in \d+ ms")
         quarter = read_png(out)
         assert abs(quarter[hit].mean() - plain[hit].mean() / 4) < 2 / 255
@@ -145,8 +171,13 @@ def test_watch_rerenders_on_save_reports_errors_and_keeps_running(tmp_path, gl_b
 
 
 def test_watch_needs_an_existing_shader_folder(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "glphong", "watch", "--shaders", "nowhere", "-o", "x.png"],
-                         cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [sys.executable, "-m", "glphong", "watch", "--shaders", "nowhere", "-o", "x.png"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 1
     assert "--shaders: expected an existing folder" in out.stderr
     assert not (tmp_path / "x.png").exists()
@@ -158,7 +189,8 @@ def no_gl(monkeypatch, folder: Path):
     (folder / "sitecustomize.py").write_text(
         "import glphong.renderer\nfrom glphong.errors import BackendUnavailable\n\n"
         "def _refuse(self, name):\n    raise BackendUnavailable(name + ': refused by the test')\n\n"
-        "glphong.renderer.Renderer._open_gpu = _refuse\n")
+        "glphong.renderer.Renderer._open_gpu = _refuse\n"
+    )
     monkeypatch.setenv("PYTHONPATH", f"{folder}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
 
 
@@ -184,15 +216,30 @@ def test_a_runaway_shader_is_stopped_at_the_time_limit_and_the_watch_goes_on(tmp
     frag = (builtin_shader_dir() / "phong.frag").read_text()
     frag_path = shaders / "phong.frag"
     frag_path.write_text(frag)
-    watch = Watch("--shaders", "shaders", "-o", "out.png", "--size", "512x512", "--backend", gl_backend,
-                  "--interval", "0.05", "--frame-timeout", "1.5", cwd=tmp_path)
+    watch = Watch(
+        "--shaders",
+        "shaders",
+        "-o",
+        "out.png",
+        "--size",
+        "512x512",
+        "--backend",
+        gl_backend,
+        "--interval",
+        "0.05",
+        "--frame-timeout",
+        "1.5",
+        cwd=tmp_path,
+    )
     try:
         watch.wait_for(r"^out\.png: 512x512 phong in \d+ ms", timeout=40)
         before = read_png(tmp_path / "out.png")
-        slow = frag.replace("f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);",
-                            "float s = 0.0; for (int i = 0; i < 1000; i++) for (int j = 0; j < 1000; j++) "
-                            "for (int k = 0; k < 1000; k++) s += sin(float(i * j + k) * gl_FragCoord.x); "
-                            "f_color = vec4(s);")
+        slow = frag.replace(
+            "f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);",
+            "float s = 0.0; for (int i = 0; i < 1000; i++) for (int j = 0; j < 1000; j++) "
+            "for (int k = 0; k < 1000; k++) s += sin(float(i * j + k) * gl_FragCoord.x); "
+            "f_color = vec4(s);",
+        )
         # llvmpipe caps the iterations of each loop, so the work is bounded per pixel: at
         # 512x512 it is still several times the 1.5 s limit.
         start = time.monotonic()
@@ -201,8 +248,9 @@ def test_a_runaway_shader_is_stopped_at_the_time_limit_and_the_watch_goes_on(tmp
         assert "1.5 s time limit" in err and "--frame-timeout" in err, err
         assert time.monotonic() - start < 10
         assert watch.proc.poll() is None and np.array_equal(read_png(tmp_path / "out.png"), before)
-        frag_path.write_text(frag.replace("f_color = vec4(phong_lighting(",
-                                          "f_color = vec4(0.5 * phong_lighting("))
+        frag_path.write_text(
+            frag.replace("f_color = vec4(phong_lighting(", "f_color = vec4(0.5 * phong_lighting(")
+        )
         watch.wait_for(r"^out\.png: 512x512 phong in \d+ ms", timeout=30)
     finally:
         status = watch.stop()
@@ -215,14 +263,17 @@ def test_an_include_outside_the_shader_folder_is_refused_and_reveals_nothing(tmp
     (tmp_path / "secret.glsl").write_text("const float SECRET = 42.0;\n")
     shutil.copy(builtin_shader_dir() / "phong.vert", shaders)
     frag = (builtin_shader_dir() / "phong.frag").read_text()
-    (shaders / "phong.frag").write_text(frag.replace('#include "lighting.glsl"',
-                                                     '#include "lighting.glsl"\n#include "../secret.glsl"'))
-    watch = Watch("--shaders", "shaders", "-o", "out.png", "--size", "32x32", "--backend", gl_backend,
-                  cwd=tmp_path)
+    (shaders / "phong.frag").write_text(
+        frag.replace('#include "lighting.glsl"', '#include "lighting.glsl"\n#include "../secret.glsl"')
+    )
+    watch = Watch(
+        "--shaders", "shaders", "-o", "out.png", "--size", "32x32", "--backend", gl_backend, cwd=tmp_path
+    )
     try:
         err = watch.wait_for(r"phong\.frag:\d+: ", timeout=40)
     finally:
         watch.stop()
-    assert err.endswith('#include "../secret.glsl" not found: an include names a file inside the '
-                        'shader folders'), err
+    assert err.endswith(
+        '#include "../secret.glsl" not found: an include names a file inside the shader folders'
+    ), err
     assert "SECRET" not in "\n".join(watch.seen) and not (tmp_path / "out.png").exists()

@@ -37,8 +37,30 @@ from .views import (
 )
 from .writing import DEFAULT_PNG_LEVEL, encode_png_rgb, merge_manifests, read_manifest
 
-__all__ = ["BatchOptions", "BatchResult", "ModelJob", "find_models", "iter_frames", "iter_models",
-           "load_model", "model_jobs", "render_model", "render_models", "render_views", "view_cameras",
-           "DEFAULT_FOV", "View", "camera_to_world", "framing_distance", "intrinsics", "load_views",
-           "orbit", "random_views", "transforms", "DEFAULT_PNG_LEVEL", "encode_png_rgb",
-           "merge_manifests", "read_manifest"]
+__all__ = [
+    "BatchOptions",
+    "BatchResult",
+    "ModelJob",
+    "find_models",
+    "iter_frames",
+    "iter_models",
+    "load_model",
+    "model_jobs",
+    "render_model",
+    "render_models",
+    "render_views",
+    "view_cameras",
+    "DEFAULT_FOV",
+    "View",
+    "camera_to_world",
+    "framing_distance",
+    "intrinsics",
+    "load_views",
+    "orbit",
+    "random_views",
+    "transforms",
+    "DEFAULT_PNG_LEVEL",
+    "encode_png_rgb",
+    "merge_manifests",
+    "read_manifest",
+]

@@ -21,8 +21,13 @@ CHANNELS = ("color", "alpha", "depth", "normal", "object_id")
 #: Those this version of the renderer draws.
 SUPPORTED_CHANNELS = ("color",)
 #: Each channel's folder and file suffix inside a model's folder.
-CHANNEL_FILES = {"color": ("images", ".png"), "alpha": ("alpha", ".png"), "depth": ("depth", ".npy"),
-                 "normal": ("normals", ".png"), "object_id": ("ids", ".png")}
+CHANNEL_FILES = {
+    "color": ("images", ".png"),
+    "alpha": ("alpha", ".png"),
+    "depth": ("depth", ".npy"),
+    "normal": ("normals", ".png"),
+    "object_id": ("ids", ".png"),
+}
 
 
 def check_outputs(outputs: Sequence[str]) -> list[str]:
@@ -33,16 +38,21 @@ def check_outputs(outputs: Sequence[str]) -> list[str]:
     outputs = list(outputs)
     unknown = [o for o in outputs if o not in CHANNELS]
     if unknown or not outputs:
-        raise InvalidValueError(f"outputs (--outputs): expected names from {','.join(CHANNELS)}, "
-                                f"got {', '.join(map(repr, unknown)) or 'nothing'}")
+        raise InvalidValueError(
+            f"outputs (--outputs): expected names from {','.join(CHANNELS)}, "
+            f"got {', '.join(map(repr, unknown)) or 'nothing'}"
+        )
     if len(set(outputs)) != len(outputs) or "color" not in outputs:
-        raise InvalidValueError(f"outputs (--outputs): expected each channel once, color among "
-                                f"them, got {','.join(outputs)}")
+        raise InvalidValueError(
+            f"outputs (--outputs): expected each channel once, color among them, got {','.join(outputs)}"
+        )
     missing = [o for o in outputs if o not in SUPPORTED_CHANNELS]
     if missing:
-        raise InvalidValueError(f"outputs (--outputs): {','.join(missing)} need the renderer's "
-                                f"outputs beyond colour (Renderer.render(outputs=...)), which this "
-                                f"version of glphong does not have; use --outputs color")
+        raise InvalidValueError(
+            f"outputs (--outputs): {','.join(missing)} need the renderer's "
+            f"outputs beyond colour (Renderer.render(outputs=...)), which this "
+            f"version of glphong does not have; use --outputs color"
+        )
     return outputs
 
 

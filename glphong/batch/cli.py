@@ -42,56 +42,116 @@ def devices_arg(text: str) -> list:
 def _add_look(p: argparse.ArgumentParser, default_size: str) -> None:
     from ..options import size_arg
 
-    p.add_argument("--size", type=size_arg, default=size_arg(default_size), metavar="WxH",
-                   help=f"image size in pixels (default {default_size})")
-    p.add_argument("--shading", metavar="MODE", help="phong, gouraud or flat (default: the scene "
-                   "file's, else phong)")
-    p.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view in degrees "
-                   "(default 35); the distance frames each model's bounding sphere in it")
-    p.add_argument("--samples", type=int, default=1, metavar="K",
-                   help="multisample anti-aliasing on the GPU (default 1: off)")
+    p.add_argument(
+        "--size",
+        type=size_arg,
+        default=size_arg(default_size),
+        metavar="WxH",
+        help=f"image size in pixels (default {default_size})",
+    )
+    p.add_argument(
+        "--shading", metavar="MODE", help="phong, gouraud or flat (default: the scene file's, else phong)"
+    )
+    p.add_argument(
+        "--fov",
+        type=float,
+        metavar="DEG",
+        help="vertical field of view in degrees "
+        "(default 35); the distance frames each model's bounding sphere in it",
+    )
+    p.add_argument(
+        "--samples",
+        type=int,
+        default=1,
+        metavar="K",
+        help="multisample anti-aliasing on the GPU (default 1: off)",
+    )
     p.add_argument("--backend", choices=("auto", "egl", "osmesa", "cpu"), default="auto")
 
 
 def register(subparsers) -> None:
     """Add the ``batch`` and ``turntable`` sub-commands to the ``glphong`` argument parser."""
-    p = subparsers.add_parser("batch", help="render many views of many models to image files "
-                              "with their cameras (transforms.json)")
-    p.add_argument("models", nargs="*", help="mesh, course .npy or scene .toml files, folders of "
-                   "them (searched recursively), or .txt files listing paths")
-    p.add_argument("-o", "--output", metavar="DIR", help="output folder: DIR/<name>/images/00000.png "
-                   "..., DIR/<name>/transforms.json, DIR/manifest.jsonl")
+    p = subparsers.add_parser(
+        "batch", help="render many views of many models to image files with their cameras (transforms.json)"
+    )
+    p.add_argument(
+        "models",
+        nargs="*",
+        help="mesh, course .npy or scene .toml files, folders of "
+        "them (searched recursively), or .txt files listing paths",
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="DIR",
+        help="output folder: DIR/<name>/images/00000.png ..., DIR/<name>/transforms.json, DIR/manifest.jsonl",
+    )
     views = p.add_mutually_exclusive_group()
-    views.add_argument("--orbit", type=count_arg, metavar="N", help="N views evenly spaced around y "
-                       "(the default: 24)")
+    views.add_argument(
+        "--orbit", type=count_arg, metavar="N", help="N views evenly spaced around y (the default: 24)"
+    )
     views.add_argument("--random", type=count_arg, metavar="N", help="N views uniform on the sphere")
     views.add_argument("--views", metavar="FILE", help="a JSON list of {eye, target, up, fov}")
-    p.add_argument("--elevation", type=float, default=20.0, metavar="DEG",
-                   help="the orbit's elevation (default 20)")
+    p.add_argument(
+        "--elevation", type=float, default=20.0, metavar="DEG", help="the orbit's elevation (default 20)"
+    )
     p.add_argument("--seed", type=int, default=0, help="--random's seed (default 0)")
     p.add_argument("--hemisphere", action="store_true", help="--random views from above only (y >= 0)")
     _add_look(p, "512x512")
     p.add_argument("--shaders", metavar="DIR", help="a folder of your own GLSL programs")
-    p.add_argument("--outputs", default="color", metavar="LIST",
-                   help="channels to write, comma-separated (default color)")
-    p.add_argument("--png-level", type=int, metavar="0-9", help="zlib level of the PNGs "
-                   "(default 1, chosen by bench/batch.py --png-levels)")
-    p.add_argument("--workers", type=int, default=1, metavar="N", help="worker processes, each "
-                   "with its own renderer (default 1)")
-    p.add_argument("--threads", type=int, default=0, metavar="N", help="PNG encoding threads per "
-                   "worker (default: the machine's cores, at most 4)")
-    p.add_argument("--devices", type=devices_arg, metavar="0,1,...", help="EGL devices the "
-                   "workers spread over (default: every GPU EGL lists)")
+    p.add_argument(
+        "--outputs",
+        default="color",
+        metavar="LIST",
+        help="channels to write, comma-separated (default color)",
+    )
+    p.add_argument(
+        "--png-level",
+        type=int,
+        metavar="0-9",
+        help="zlib level of the PNGs (default 1, chosen by bench/batch.py --png-levels)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        metavar="N",
+        help="worker processes, each with its own renderer (default 1)",
+    )
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=0,
+        metavar="N",
+        help="PNG encoding threads per worker (default: the machine's cores, at most 4)",
+    )
+    p.add_argument(
+        "--devices",
+        type=devices_arg,
+        metavar="0,1,...",
+        help="EGL devices the workers spread over (default: every GPU EGL lists)",
+    )
     p.add_argument("--engine", choices=("local", "ray"), default="local")
-    p.add_argument("--ray-address", metavar="ADDR", help="a Ray cluster to join (auto: the running "
-                   "one); default a local Ray")
-    p.add_argument("--gather", action="store_true", help="with --engine ray: send the frames back "
-                   "and write them here (no shared file system needed)")
+    p.add_argument(
+        "--ray-address",
+        metavar="ADDR",
+        help="a Ray cluster to join (auto: the running one); default a local Ray",
+    )
+    p.add_argument(
+        "--gather",
+        action="store_true",
+        help="with --engine ray: send the frames back and write them here (no shared file system needed)",
+    )
     p.add_argument("--resume", action="store_true", help="skip views whose files are complete")
-    p.add_argument("--shard", type=shard_arg, metavar="K/N", help="render every N-th model from "
-                   "the K-th (0-based) and write manifest-K-of-N.jsonl")
-    p.add_argument("--merge", metavar="DIR", help="join DIR's shard manifests into DIR/manifest.jsonl "
-                   "and stop")
+    p.add_argument(
+        "--shard",
+        type=shard_arg,
+        metavar="K/N",
+        help="render every N-th model from the K-th (0-based) and write manifest-K-of-N.jsonl",
+    )
+    p.add_argument(
+        "--merge", metavar="DIR", help="join DIR's shard manifests into DIR/manifest.jsonl and stop"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
     p.set_defaults(func=cmd_batch)
 
@@ -100,8 +160,9 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", required=True, help="spin.gif or spin.mp4")
     p.add_argument("--frames", type=int, default=120, help="frames in one turn (default 120)")
     p.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
-    p.add_argument("--elevation", type=float, default=20.0, metavar="DEG",
-                   help="the orbit's elevation (default 20)")
+    p.add_argument(
+        "--elevation", type=float, default=20.0, metavar="DEG", help="the orbit's elevation (default 20)"
+    )
     _add_look(p, "512x512")
     p.set_defaults(func=cmd_turntable)
 
@@ -139,23 +200,47 @@ def cmd_batch(args: argparse.Namespace) -> int:
     if args.gather and args.engine != "ray":
         raise GlphongError("--gather: only with --engine ray")
     w, h = args.size
-    options = BatchOptions(width=w, height=h, shading=args.shading, fov=args.fov or DEFAULT_FOV,
-                           samples=args.samples, backend=args.backend, shader_dir=args.shaders,
-                           outputs=tuple(o.strip() for o in args.outputs.split(",")),
-                           png_level=DEFAULT_PNG_LEVEL if args.png_level is None else args.png_level,
-                           resume=args.resume, threads=args.threads)
-    result = render_models(args.models, args.output, _views(args), options, workers=args.workers,
-                           devices=args.devices, engine=args.engine, shard=args.shard,
-                           ray_address=args.ray_address, gather=args.gather, quiet=args.quiet)
+    options = BatchOptions(
+        width=w,
+        height=h,
+        shading=args.shading,
+        fov=args.fov or DEFAULT_FOV,
+        samples=args.samples,
+        backend=args.backend,
+        shader_dir=args.shaders,
+        outputs=tuple(o.strip() for o in args.outputs.split(",")),
+        png_level=DEFAULT_PNG_LEVEL if args.png_level is None else args.png_level,
+        resume=args.resume,
+        threads=args.threads,
+    )
+    result = render_models(
+        args.models,
+        args.output,
+        _views(args),
+        options,
+        workers=args.workers,
+        devices=args.devices,
+        engine=args.engine,
+        shard=args.shard,
+        ray_address=args.ray_address,
+        gather=args.gather,
+        quiet=args.quiet,
+    )
     if not args.quiet:
         print(f"glphong batch: {result.summary()} -> {args.output}")
     failed = result.failed
     if failed:
         first = failed[0]
-        error = first["error"] if first["error"].startswith(first["input"]) else \
-            f"{first['input']}: {first['error']}"
-        print(f"glphong batch: {len(failed)} of {len(result.records)} models failed (see "
-              f"{Path(args.output) / 'manifest.jsonl'}); first: {error}", file=sys.stderr)
+        error = (
+            first["error"]
+            if first["error"].startswith(first["input"])
+            else f"{first['input']}: {first['error']}"
+        )
+        print(
+            f"glphong batch: {len(failed)} of {len(result.records)} models failed (see "
+            f"{Path(args.output) / 'manifest.jsonl'}); first: {error}",
+            file=sys.stderr,
+        )
         return 1
     return 0
 
@@ -165,8 +250,18 @@ def cmd_turntable(args: argparse.Namespace) -> int:
     from .views import DEFAULT_FOV
 
     w, h = args.size
-    path = turntable(args.model, args.output, frames=args.frames, fps=args.fps, width=w, height=h,
-                     elevation=args.elevation, shading=args.shading, fov=args.fov or DEFAULT_FOV,
-                     samples=args.samples, backend=args.backend)
+    path = turntable(
+        args.model,
+        args.output,
+        frames=args.frames,
+        fps=args.fps,
+        width=w,
+        height=h,
+        elevation=args.elevation,
+        shading=args.shading,
+        fov=args.fov or DEFAULT_FOV,
+        samples=args.samples,
+        backend=args.backend,
+    )
     print(f"{path}: {args.frames} frames {w}x{h} at {args.fps:g} fps")
     return 0

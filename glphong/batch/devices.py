@@ -42,14 +42,23 @@ def egl_devices(libegl: str | None = None) -> list[EGLDevice]:
     query_devices = egl.eglGetProcAddress(b"eglQueryDevicesEXT")
     if not query_devices:
         return []
-    query_devices = ctypes.CFUNCTYPE(ctypes.c_uint, ctypes.c_int, ctypes.POINTER(ctypes.c_void_p),
-                                     ctypes.POINTER(ctypes.c_int))(query_devices)
+    query_devices = ctypes.CFUNCTYPE(
+        ctypes.c_uint, ctypes.c_int, ctypes.POINTER(ctypes.c_void_p), ctypes.POINTER(ctypes.c_int)
+    )(query_devices)
     attrib_ptr = egl.eglGetProcAddress(b"eglQueryDeviceAttribEXT")
     string_ptr = egl.eglGetProcAddress(b"eglQueryDeviceStringEXT")
-    query_attrib = None if not attrib_ptr else ctypes.CFUNCTYPE(
-        ctypes.c_uint, ctypes.c_void_p, ctypes.c_int, ctypes.POINTER(ctypes.c_ssize_t))(attrib_ptr)
-    query_string = None if not string_ptr else ctypes.CFUNCTYPE(
-        ctypes.c_char_p, ctypes.c_void_p, ctypes.c_int)(string_ptr)
+    query_attrib = (
+        None
+        if not attrib_ptr
+        else ctypes.CFUNCTYPE(ctypes.c_uint, ctypes.c_void_p, ctypes.c_int, ctypes.POINTER(ctypes.c_ssize_t))(
+            attrib_ptr
+        )
+    )
+    query_string = (
+        None
+        if not string_ptr
+        else ctypes.CFUNCTYPE(ctypes.c_char_p, ctypes.c_void_p, ctypes.c_int)(string_ptr)
+    )
     handles = (ctypes.c_void_p * _MAX_DEVICES)()
     count = ctypes.c_int(0)
     if not query_devices(_MAX_DEVICES, handles, ctypes.byref(count)):
@@ -88,8 +97,9 @@ def visible_cuda_devices(environ: Mapping[str, str]) -> list[str] | None:
     return [v.strip() for v in value.split(",") if v.strip()]
 
 
-def egl_index_for_cuda(devices: Sequence[EGLDevice], visible: Sequence[str] | None,
-                       local: int = 0) -> int | None:
+def egl_index_for_cuda(
+    devices: Sequence[EGLDevice], visible: Sequence[str] | None, local: int = 0
+) -> int | None:
     """The EGL device that is CUDA device `local` of a process whose CUDA_VISIBLE_DEVICES
     lists `visible` (None: unset), or None where no EGL device says which CUDA device it is.
 
@@ -111,8 +121,11 @@ def egl_index_for_cuda(devices: Sequence[EGLDevice], visible: Sequence[str] | No
     return None
 
 
-def resolve_device(requested: int | None, environ: Mapping[str, str] | None = None,
-                   devices: Sequence[EGLDevice] | None = None) -> int | None:
+def resolve_device(
+    requested: int | None,
+    environ: Mapping[str, str] | None = None,
+    devices: Sequence[EGLDevice] | None = None,
+) -> int | None:
     """The EGL device index a worker opens: `requested` where given; else, when
     CUDA_VISIBLE_DEVICES names the worker's GPU, the EGL device that is that GPU; else None
     (EGL's default). Warns where a CUDA GPU was given but no EGL device could be matched."""
@@ -125,7 +138,10 @@ def resolve_device(requested: int | None, environ: Mapping[str, str] | None = No
     devices = egl_devices() if devices is None else devices
     index = egl_index_for_cuda(devices, visible)
     if index is None and any(d.cuda is not None for d in devices):
-        warnings.warn(f"glphong batch: no EGL device matches CUDA_VISIBLE_DEVICES="
-                      f"{','.join(visible)}; drawing on EGL's default device", RuntimeWarning,
-                      stacklevel=2)
+        warnings.warn(
+            f"glphong batch: no EGL device matches CUDA_VISIBLE_DEVICES="
+            f"{','.join(visible)}; drawing on EGL's default device",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     return index

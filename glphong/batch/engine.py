@@ -71,13 +71,15 @@ class BatchOptions:
             raise InvalidValueError(f"shading: expected a shading mode name, got {self.shading!r}")
         if self.shader_dir is None and self.shading is not None:
             _v.choice("shading", self.shading, SHADINGS)
-        object.__setattr__(self, "fov", _v.real("fov", self.fov, low=0, high=180, low_open=True,
-                                                high_open=True))
+        object.__setattr__(
+            self, "fov", _v.real("fov", self.fov, low=0, high=180, low_open=True, high_open=True)
+        )
         object.__setattr__(self, "samples", _v.integer("samples", self.samples, low=1))
         _v.choice("backend", self.backend, BACKENDS)
         object.__setattr__(self, "outputs", tuple(check_outputs(self.outputs)))
-        object.__setattr__(self, "png_level", _v.integer("png_level (--png-level)", self.png_level,
-                                                         low=0, high=9))
+        object.__setattr__(
+            self, "png_level", _v.integer("png_level (--png-level)", self.png_level, low=0, high=9)
+        )
         object.__setattr__(self, "threads", _v.integer("threads", self.threads, low=0))
 
     @property
@@ -111,12 +113,15 @@ class BatchResult:
     def summary(self) -> str:
         rate = self.rendered / self.seconds if self.seconds > 0 else 0.0
         skipped = sum(r["views"] - r["rendered"] for r in self.records if r["status"] == "ok")
-        return (f"{len(self.records)} models, {self.rendered} views rendered"
-                + (f" ({skipped} already done)" if skipped else "")
-                + f", {len(self.failed)} failed, {rate:.1f} views/s, {self.seconds:.1f} s")
+        return (
+            f"{len(self.records)} models, {self.rendered} views rendered"
+            + (f" ({skipped} already done)" if skipped else "")
+            + f", {len(self.failed)} failed, {rate:.1f} views/s, {self.seconds:.1f} s"
+        )
 
 
 # -- models -----------------------------------------------------------------------------------------
+
 
 def find_models(inputs: Sequence[PathLike]) -> list[Path]:
     """The model files `inputs` name: files as given; folders searched recursively for
@@ -126,8 +131,13 @@ def find_models(inputs: Sequence[PathLike]) -> list[Path]:
     for item in inputs:
         path = Path(item)
         if path.is_dir():
-            found.extend(sorted(p for p in path.rglob("*") if p.is_file()
-                                and p.suffix.lower() in MODEL_SUFFIXES and not p.name.startswith(".")))
+            found.extend(
+                sorted(
+                    p
+                    for p in path.rglob("*")
+                    if p.is_file() and p.suffix.lower() in MODEL_SUFFIXES and not p.name.startswith(".")
+                )
+            )
         elif path.suffix.lower() in LIST_SUFFIXES and path.is_file():
             for line in path.read_text(encoding="utf-8").splitlines():
                 line = line.strip()
@@ -159,8 +169,10 @@ def model_jobs(inputs: Sequence[PathLike], shard: tuple[int, int] | None = None)
     """The jobs of `inputs` (see `find_models`), every N-th from K when `shard` = (K, N)."""
     paths = find_models(inputs)
     if not paths:
-        raise InvalidValueError(f"models: expected mesh, course or scene files, found none in "
-                                f"{', '.join(map(str, inputs)) or 'no inputs'}")
+        raise InvalidValueError(
+            f"models: expected mesh, course or scene files, found none in "
+            f"{', '.join(map(str, inputs)) or 'no inputs'}"
+        )
     jobs = [ModelJob(i, str(p), n) for i, (p, n) in enumerate(zip(paths, unique_names(paths)))]
     if shard is not None:
         k, n = shard
@@ -175,9 +187,11 @@ def load_model(path: PathLike) -> tuple[Scene, str | None]:
     lights, a course or scene file with its own; the shading a scene file names, or None)."""
     if str(path).lower().endswith(".toml"):
         from ..scenefile import read_scene_file
+
         read = read_scene_file(path)
         return read.scene, read.shading
     from ..loader import load_scene
+
     return load_scene(path), None
 
 
@@ -190,18 +204,19 @@ def open_renderer(options: BatchOptions, device_index: int | None = None) -> Ren
     """A Renderer for a batch worker, on `device_index` (or the one CUDA_VISIBLE_DEVICES
     names, see `devices.resolve_device`)."""
     device = None if options.backend in ("cpu", "osmesa") else resolve_device(device_index)
-    return Renderer(options.backend, shader_dir=options.shader_dir, device_index=device,
-                    samples=options.samples)
+    return Renderer(
+        options.backend, shader_dir=options.shader_dir, device_index=device, samples=options.samples
+    )
 
 
 # -- one model ------------------------------------------------------------------------------------
+
 
 class FrameWriter:
     """Encodes and writes frames on a pool of threads while the caller draws the next ones.
     At most `depth` frames wait at once (memory stays flat); errors surface on the next call."""
 
-    def __init__(self, pool: ThreadPoolExecutor, depth: int,
-                 write: Callable[[str, bytes], None]):
+    def __init__(self, pool: ThreadPoolExecutor, depth: int, write: Callable[[str, bytes], None]):
         self.pool, self.depth, self.write = pool, depth, write
         self.pending: collections.deque[Future] = collections.deque()
 
@@ -240,6 +255,7 @@ def _folder_writer(folder: Path) -> Callable[[str, bytes], None]:
             path.parent.mkdir(parents=True, exist_ok=True)
             made.add(path.parent)
         write_atomic(path, data)
+
     return write
 
 
@@ -259,10 +275,17 @@ def model_done(folder: Path, n_views: int, options: BatchOptions) -> bool:
     return all(frame_complete(folder, i, options.outputs) for i in range(n_views))
 
 
-def render_model(job: ModelJob, views: Sequence[View], options: BatchOptions, renderer: Renderer,
-                 pool: ThreadPoolExecutor, write: Callable[[str, bytes], None] | None = None,
-                 out_dir: Path | None = None, todo: Sequence[int] | None = None,
-                 progress: Callable[[int], None] = lambda n: None) -> dict:
+def render_model(
+    job: ModelJob,
+    views: Sequence[View],
+    options: BatchOptions,
+    renderer: Renderer,
+    pool: ThreadPoolExecutor,
+    write: Callable[[str, bytes], None] | None = None,
+    out_dir: Path | None = None,
+    todo: Sequence[int] | None = None,
+    progress: Callable[[int], None] = lambda n: None,
+) -> dict:
     """Render every view of one model and write its frames and transforms.json; its manifest
     record (input, output, views, rendered, seconds, status, error). A failure of the model
     (unreadable, no triangles, NaN vertices, a draw error) is recorded, not raised; Ctrl-C
@@ -272,8 +295,15 @@ def render_model(job: ModelJob, views: Sequence[View], options: BatchOptions, re
     out_dir/job.name); todo: the frame indices to draw (default: all, or with options.resume
     those not complete on disk). progress(n) is called as frames are handed to the writer."""
     start = time.perf_counter()
-    record: dict[str, Any] = {"input": job.path, "output": job.name, "views": len(views),
-                              "rendered": 0, "seconds": 0.0, "status": "ok", "error": None}
+    record: dict[str, Any] = {
+        "input": job.path,
+        "output": job.name,
+        "views": len(views),
+        "rendered": 0,
+        "seconds": 0.0,
+        "status": "ok",
+        "error": None,
+    }
     folder = None if out_dir is None else Path(out_dir) / job.name
     if write is None:
         if folder is None:
@@ -312,9 +342,14 @@ def render_model(job: ModelJob, views: Sequence[View], options: BatchOptions, re
     return record
 
 
-def iter_frames(scene: Scene, cameras: Sequence[Camera], shading: str = "phong", *,
-                renderer: Renderer | None = None, outputs: Sequence[str] = ("color",)
-                ) -> Iterator[tuple[int, Camera, object]]:
+def iter_frames(
+    scene: Scene,
+    cameras: Sequence[Camera],
+    shading: str = "phong",
+    *,
+    renderer: Renderer | None = None,
+    outputs: Sequence[str] = ("color",),
+) -> Iterator[tuple[int, Camera, object]]:
     """Yield (index, camera, frame) for each camera, drawing the next frame only when asked:
     frame is the (H, W, 3) uint8 colour image (row 0 on top). Nothing is written. Uses
     `renderer`, or one of its own closed at the end."""
@@ -329,8 +364,13 @@ def iter_frames(scene: Scene, cameras: Sequence[Camera], shading: str = "phong",
             r.close()
 
 
-def iter_models(inputs: Sequence[PathLike], views: Sequence[View], options: BatchOptions | None = None,
-                *, renderer: Renderer | None = None) -> Iterator[tuple[str, int, Camera, object]]:
+def iter_models(
+    inputs: Sequence[PathLike],
+    views: Sequence[View],
+    options: BatchOptions | None = None,
+    *,
+    renderer: Renderer | None = None,
+) -> Iterator[tuple[str, int, Camera, object]]:
     """Yield (model name, index, camera, frame) for every view of every model `inputs` name
     (see `find_models`), framed and lit as `render_models` does, without writing anything:
     frame is the (H, W, 3) uint8 colour image. A model that cannot be read raises its error."""
@@ -340,9 +380,13 @@ def iter_models(inputs: Sequence[PathLike], views: Sequence[View], options: Batc
     try:
         for job in model_jobs(inputs):
             scene, file_shading = load_model(job.path)
-            for i, cam, frame in iter_frames(scene, view_cameras(scene, views, options),
-                                             options.shading or file_shading or "phong", renderer=r,
-                                             outputs=options.outputs):
+            for i, cam, frame in iter_frames(
+                scene,
+                view_cameras(scene, views, options),
+                options.shading or file_shading or "phong",
+                renderer=r,
+                outputs=options.outputs,
+            ):
                 yield job.name, i, cam, frame
     finally:
         if own:
@@ -350,6 +394,7 @@ def iter_models(inputs: Sequence[PathLike], views: Sequence[View], options: Batc
 
 
 # -- many models, in this process or in worker processes ------------------------------------------
+
 
 def manifest_name(shard: tuple[int, int] | None) -> str:
     return "manifest.jsonl" if shard is None else f"manifest-{shard[0]}-of-{shard[1]}.jsonl"
@@ -362,13 +407,19 @@ class _Progress:
         self.bar = None
         if not quiet and sys.stderr.isatty():
             from tqdm import tqdm
+
             try:
                 width = os.get_terminal_size(sys.stderr.fileno()).columns
             except OSError:
                 width = 0
             # A pseudo-terminal of unknown width reports 0 columns: tqdm would then draw nothing.
-            self.bar = tqdm(total=total, unit="view", smoothing=0.1, dynamic_ncols=width > 0,
-                            ncols=None if width > 0 else 100)
+            self.bar = tqdm(
+                total=total,
+                unit="view",
+                smoothing=0.1,
+                dynamic_ncols=width > 0,
+                ncols=None if width > 0 else 100,
+            )
 
     def __call__(self, n: int) -> None:
         if self.bar is not None and n:
@@ -379,10 +430,17 @@ class _Progress:
             self.bar.close()
 
 
-def run_local(jobs: Sequence[ModelJob], views: Sequence[View], options: BatchOptions, out_dir: Path,
-              on_record: Callable[[dict], None], progress: Callable[[int], None],
-              workers: int = 1, devices: Sequence[int | None] = (None,),
-              renderer: Renderer | None = None) -> None:
+def run_local(
+    jobs: Sequence[ModelJob],
+    views: Sequence[View],
+    options: BatchOptions,
+    out_dir: Path,
+    on_record: Callable[[dict], None],
+    progress: Callable[[int], None],
+    workers: int = 1,
+    devices: Sequence[int | None] = (None,),
+    renderer: Renderer | None = None,
+) -> None:
     """Render `jobs` here (workers == 1, on `renderer` if given) or on `workers` processes;
     `on_record` gets each model's record as it finishes (in the order they finish)."""
     if workers <= 1 or len(jobs) <= 1 or renderer is not None:
@@ -391,8 +449,7 @@ def run_local(jobs: Sequence[ModelJob], views: Sequence[View], options: BatchOpt
         try:
             with ThreadPoolExecutor(options.encode_threads, thread_name_prefix="glphong-encode") as pool:
                 for job in jobs:
-                    on_record(render_model(job, views, options, r, pool, out_dir=out_dir,
-                                           progress=progress))
+                    on_record(render_model(job, views, options, r, pool, out_dir=out_dir, progress=progress))
         finally:
             if own:
                 r.close()
@@ -400,8 +457,9 @@ def run_local(jobs: Sequence[ModelJob], views: Sequence[View], options: BatchOpt
     _run_processes(jobs, views, options, out_dir, on_record, progress, workers, devices)
 
 
-def _worker_main(device: int | None, options: BatchOptions, views: Sequence[View], out_dir: str,
-                 tasks, results) -> None:
+def _worker_main(
+    device: int | None, options: BatchOptions, views: Sequence[View], out_dir: str, tasks, results
+) -> None:
     """A worker process: one Renderer, models from `tasks` until None, messages to `results`:
     ("progress", n), ("record", dict), ("fatal", text)."""
     try:
@@ -415,9 +473,20 @@ def _worker_main(device: int | None, options: BatchOptions, views: Sequence[View
                 job = tasks.get()
                 if job is None:
                     return
-                results.put(("record", render_model(
-                    job, views, options, renderer, pool, out_dir=Path(out_dir),
-                    progress=lambda n: results.put(("progress", n)) if n else None)))
+                results.put(
+                    (
+                        "record",
+                        render_model(
+                            job,
+                            views,
+                            options,
+                            renderer,
+                            pool,
+                            out_dir=Path(out_dir),
+                            progress=lambda n: results.put(("progress", n)) if n else None,
+                        ),
+                    )
+                )
     except KeyboardInterrupt:
         return
 
@@ -435,8 +504,12 @@ def _run_processes(jobs, views, options, out_dir, on_record, progress, workers, 
     n = min(workers, len(jobs))
     for _ in range(n):
         tasks.put(None)
-    procs = [ctx.Process(target=_worker_main, args=(dev, options, list(views), str(out_dir), tasks, results),
-                         daemon=True) for dev in worker_devices(n, list(devices))]
+    procs = [
+        ctx.Process(
+            target=_worker_main, args=(dev, options, list(views), str(out_dir), tasks, results), daemon=True
+        )
+        for dev in worker_devices(n, list(devices))
+    ]
     for p in procs:
         p.start()
     done = 0
@@ -446,9 +519,11 @@ def _run_processes(jobs, views, options, out_dir, on_record, progress, workers, 
                 kind, value = results.get(timeout=0.2)
             except Empty:
                 if not any(p.is_alive() for p in procs):
-                    raise GlphongError(f"batch: the worker processes exited with {done} of "
-                                       f"{len(jobs)} models done (exit codes "
-                                       f"{', '.join(str(p.exitcode) for p in procs)})") from None
+                    raise GlphongError(
+                        f"batch: the worker processes exited with {done} of "
+                        f"{len(jobs)} models done (exit codes "
+                        f"{', '.join(str(p.exitcode) for p in procs)})"
+                    ) from None
                 continue
             if kind == "progress":
                 progress(value)
@@ -475,9 +550,16 @@ def _run_processes(jobs, views, options, out_dir, on_record, progress, workers, 
         raise
 
 
-def render_views(scene: Scene, cameras: Sequence[Camera], out_dir: PathLike, *, shading: str = "phong",
-                 png_level: int = DEFAULT_PNG_LEVEL, renderer: Renderer | None = None,
-                 threads: int = 0) -> Path:
+def render_views(
+    scene: Scene,
+    cameras: Sequence[Camera],
+    out_dir: PathLike,
+    *,
+    shading: str = "phong",
+    png_level: int = DEFAULT_PNG_LEVEL,
+    renderer: Renderer | None = None,
+    threads: int = 0,
+) -> Path:
     """Render `scene` from each camera into out_dir/images/00000.png ... and write
     out_dir/transforms.json for them; returns out_dir. Uses `renderer` (or one of its own)."""
     cameras = list(cameras)
@@ -500,8 +582,10 @@ def render_views(scene: Scene, cameras: Sequence[Camera], out_dir: PathLike, *, 
             except BaseException:
                 writer.abandon()
                 raise
-        write_json(folder / "transforms.json",
-                   transforms(cameras, [channel_paths(i, ("color",))["color"] for i in range(len(cameras))]))
+        write_json(
+            folder / "transforms.json",
+            transforms(cameras, [channel_paths(i, ("color",))["color"] for i in range(len(cameras))]),
+        )
     finally:
         if own:
             r.close()

@@ -10,18 +10,26 @@ from pathlib import Path
 from .. import validate as _v
 from ..errors import InvalidValueError
 from ..renderer import Renderer
-from .engine import (BatchOptions, BatchResult, PathLike, _Progress, manifest_name, model_jobs,
-                     run_local)
+from .engine import BatchOptions, BatchResult, PathLike, _Progress, manifest_name, model_jobs, run_local
 from .views import View
 from .writing import append_manifest, read_manifest, write_manifest
 
 
-def render_models(inputs: Sequence[PathLike], out_dir: PathLike, views: Sequence[View],
-                  options: BatchOptions | None = None, *, workers: int = 1,
-                  devices: Sequence[int | None] | None = None, engine: str = "local",
-                  shard: tuple[int, int] | None = None, ray_address: str | None = None,
-                  gather: bool = False, quiet: bool = True,
-                  renderer: Renderer | None = None) -> BatchResult:
+def render_models(
+    inputs: Sequence[PathLike],
+    out_dir: PathLike,
+    views: Sequence[View],
+    options: BatchOptions | None = None,
+    *,
+    workers: int = 1,
+    devices: Sequence[int | None] | None = None,
+    engine: str = "local",
+    shard: tuple[int, int] | None = None,
+    ray_address: str | None = None,
+    gather: bool = False,
+    quiet: bool = True,
+    renderer: Renderer | None = None,
+) -> BatchResult:
     """Render every model `inputs` name (files, folders, lists: `find_models`) from every view
     into out_dir/<name>/ (images/00000.png ..., transforms.json) and append each model's line
     to out_dir/manifest.jsonl (manifest-K-of-N.jsonl for a shard) as it finishes; compacted to
@@ -36,8 +44,9 @@ def render_models(inputs: Sequence[PathLike], out_dir: PathLike, views: Sequence
     _v.choice("engine", engine, ("local", "ray"))
     workers = _v.integer("workers (--workers)", workers, low=1)
     if renderer is not None and (engine != "local" or workers != 1):
-        raise InvalidValueError(f"renderer: only for engine='local' with one worker, got engine="
-                                f"{engine!r}, workers={workers}")
+        raise InvalidValueError(
+            f"renderer: only for engine='local' with one worker, got engine={engine!r}, workers={workers}"
+        )
     views = list(views)
     if not views:
         raise InvalidValueError("views: expected at least one view, got none")
@@ -55,6 +64,7 @@ def render_models(inputs: Sequence[PathLike], out_dir: PathLike, views: Sequence
         manifest.unlink()  # a fresh run describes only itself
     if devices is None:
         from .devices import default_devices, egl_devices
+
         devices = default_devices(egl_devices()) if workers > 1 else [None]
     result = BatchResult(views=len(jobs) * len(views))
     order = {job.name: job.index for job in jobs}
@@ -64,19 +74,26 @@ def render_models(inputs: Sequence[PathLike], out_dir: PathLike, views: Sequence
         result.records.append(record)
         result.rendered += record["rendered"]
         old = previous.get(record["output"])
-        if not (record["status"] == "ok" and record["rendered"] == 0 and old is not None
-                and old.get("status") == "ok"):
+        if not (
+            record["status"] == "ok"
+            and record["rendered"] == 0
+            and old is not None
+            and old.get("status") == "ok"
+        ):
             append_manifest(manifest, record)  # a model skipped whole keeps its earlier line
 
     bar = _Progress(result.views, quiet)
     try:
         if engine == "ray":
             from .ray_engine import run_ray
-            run_ray(jobs, views, options, out, on_record, bar, workers=workers,
-                    address=ray_address, gather=gather)
+
+            run_ray(
+                jobs, views, options, out, on_record, bar, workers=workers, address=ray_address, gather=gather
+            )
         else:
-            run_local(jobs, views, options, out, on_record, bar, workers=workers, devices=devices,
-                      renderer=renderer)
+            run_local(
+                jobs, views, options, out, on_record, bar, workers=workers, devices=devices, renderer=renderer
+            )
     finally:
         bar.close()
         result.seconds = time.perf_counter() - start

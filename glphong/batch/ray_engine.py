@@ -50,14 +50,31 @@ class BatchActor:
             self.pools[threads] = ThreadPoolExecutor(threads, thread_name_prefix="glphong-encode")
         return self.pools[threads]
 
-    def render(self, job: ModelJob, views: list, options: BatchOptions, out_dir: str,
-               todo: list | None = None, gather: bool = False):
+    def render(
+        self,
+        job: ModelJob,
+        views: list,
+        options: BatchOptions,
+        out_dir: str,
+        todo: list | None = None,
+        gather: bool = False,
+    ):
         """(the model's manifest record, {relative path: bytes} of its files when `gather`)."""
         try:
             renderer = self._renderer(options)
         except Exception as exc:
-            return ({"input": job.path, "output": job.name, "views": len(views), "rendered": 0,
-                     "seconds": 0.0, "status": "failed", "error": f"worker could not start: {exc}"}, None)
+            return (
+                {
+                    "input": job.path,
+                    "output": job.name,
+                    "views": len(views),
+                    "rendered": 0,
+                    "seconds": 0.0,
+                    "status": "failed",
+                    "error": f"worker could not start: {exc}",
+                },
+                None,
+            )
         pool = self._pool(options.encode_threads)
         if not gather:
             return render_model(job, views, options, renderer, pool, out_dir=Path(out_dir), todo=todo), None
@@ -99,9 +116,18 @@ def _drop_warm(ray) -> None:
     _warm.clear()
 
 
-def run_ray(jobs: Sequence[ModelJob], views: Sequence[View], options: BatchOptions, out_dir: Path,
-            on_record: Callable[[dict], None], progress: Callable[[int], None], *, workers: int = 1,
-            address: str | None = None, gather: bool = False) -> None:
+def run_ray(
+    jobs: Sequence[ModelJob],
+    views: Sequence[View],
+    options: BatchOptions,
+    out_dir: Path,
+    on_record: Callable[[dict], None],
+    progress: Callable[[int], None],
+    *,
+    workers: int = 1,
+    address: str | None = None,
+    gather: bool = False,
+) -> None:
     """Render `jobs` on Ray: `address` a cluster to join ("auto": the running one), else a
     Ray already started in this process, else a local one started (and stopped) here. At
     most `workers` actors (and no more than the cluster's GPUs where it has any). In a Ray
@@ -109,8 +135,7 @@ def run_ray(jobs: Sequence[ModelJob], views: Sequence[View], options: BatchOptio
     ray = _import_ray()
     started = False
     if not ray.is_initialized():
-        ray.init(address=address, include_dashboard=False, logging_level=logging.WARNING,
-                 log_to_driver=False)
+        ray.init(address=address, include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
         started = True
     finished = False
     try:
@@ -132,8 +157,17 @@ def run_ray(jobs: Sequence[ModelJob], views: Sequence[View], options: BatchOptio
                     remove_stale_temporaries(folder)
                     if model_done(folder, len(views), options):
                         progress(len(views))
-                        on_record({"input": job.path, "output": job.name, "views": len(views),
-                                   "rendered": 0, "seconds": 0.0, "status": "ok", "error": None})
+                        on_record(
+                            {
+                                "input": job.path,
+                                "output": job.name,
+                                "views": len(views),
+                                "rendered": 0,
+                                "seconds": 0.0,
+                                "status": "ok",
+                                "error": None,
+                            }
+                        )
                         continue
                     todo = [i for i in range(len(views)) if not frame_complete(folder, i, options.outputs)]
                 running[actor.render.remote(job, views_ref, options, out, todo, gather)] = (actor, job)
@@ -147,9 +181,18 @@ def run_ray(jobs: Sequence[ModelJob], views: Sequence[View], options: BatchOptio
             try:
                 record, files = ray.get(ready[0])
             except ray.exceptions.RayError as exc:
-                record, files = {"input": job.path, "output": job.name, "views": len(views),
-                                 "rendered": 0, "seconds": 0.0, "status": "failed",
-                                 "error": f"Ray worker failed: {type(exc).__name__}: {exc}"}, None
+                record, files = (
+                    {
+                        "input": job.path,
+                        "output": job.name,
+                        "views": len(views),
+                        "rendered": 0,
+                        "seconds": 0.0,
+                        "status": "failed",
+                        "error": f"Ray worker failed: {type(exc).__name__}: {exc}",
+                    },
+                    None,
+                )
             if files:
                 folder = out_dir / job.name
                 for rel, data in files.items():

@@ -18,10 +18,20 @@ VIDEO_SUFFIXES = (".gif", ".mp4")
 INSTALL_HINT = "pip install 'glphong[video]' (imageio and imageio-ffmpeg)"
 
 
-def turntable(model: str | Path, path: str | Path, *, frames: int = 120, fps: float = 30.0,
-              width: int = 512, height: int = 512, elevation: float = 20.0,
-              shading: str | None = None, fov: float = DEFAULT_FOV, samples: int = 1,
-              backend: str = "auto") -> Path:
+def turntable(
+    model: str | Path,
+    path: str | Path,
+    *,
+    frames: int = 120,
+    fps: float = 30.0,
+    width: int = 512,
+    height: int = 512,
+    elevation: float = 20.0,
+    shading: str | None = None,
+    fov: float = DEFAULT_FOV,
+    samples: int = 1,
+    backend: str = "auto",
+) -> Path:
     """Write one turn of `model` around y (`frames` views of `glphong.batch.orbit` at
     `elevation` degrees, framed and lit as `glphong batch` does) to `path`: a GIF that loops
     forever, or an H.264 MP4 (width and height even), at `fps` frames per second. Atomic: a
@@ -33,18 +43,21 @@ def turntable(model: str | Path, path: str | Path, *, frames: int = 120, fps: fl
     frames = _v.integer("frames (--frames)", frames, low=1)
     fps = _v.real("fps (--fps)", fps, low=0, low_open=True)
     if suffix == ".mp4" and (width % 2 or height % 2):
-        raise InvalidValueError(f"size (--size): an MP4 (H.264, 4:2:0) needs even sides, got "
-                                f"{width}x{height}")
+        raise InvalidValueError(
+            f"size (--size): an MP4 (H.264, 4:2:0) needs even sides, got {width}x{height}"
+        )
     if not path.parent.is_dir():
         raise GlphongError(f"{path}: cannot write, folder {str(path.parent)!r} does not exist")
     try:
         import imageio.v2 as imageio
+
         if suffix == ".mp4":
             import imageio_ffmpeg  # noqa: F401
     except ImportError:
         raise GlphongError(f"turntable: writing {suffix} needs imageio: {INSTALL_HINT}") from None
-    options = BatchOptions(width=width, height=height, shading=shading, fov=fov, samples=samples,
-                           backend=backend)
+    options = BatchOptions(
+        width=width, height=height, shading=shading, fov=fov, samples=samples, backend=backend
+    )
     scene, file_shading = load_model(model)
     cameras = view_cameras(scene, orbit(frames, elevation), options)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
@@ -54,11 +67,20 @@ def turntable(model: str | Path, path: str | Path, *, frames: int = 120, fps: fl
             # GIF frame delays are whole hundredths of a second; loop=0 loops forever.
             writer = imageio.get_writer(tmp, format="GIF", mode="I", duration=1000.0 / fps, loop=0)
         else:
-            writer = imageio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, codec="libx264",
-                                        quality=8, pixelformat="yuv420p", macro_block_size=1)
+            writer = imageio.get_writer(
+                tmp,
+                format="FFMPEG",
+                mode="I",
+                fps=fps,
+                codec="libx264",
+                quality=8,
+                pixelformat="yuv420p",
+                macro_block_size=1,
+            )
         with Renderer(backend, samples=samples) as renderer, writer:
-            for _, _, image in iter_frames(scene, cameras, options.shading or file_shading or "phong",
-                                           renderer=renderer):
+            for _, _, image in iter_frames(
+                scene, cameras, options.shading or file_shading or "phong", renderer=renderer
+            ):
                 writer.append_data(image)  # type: ignore[arg-type]
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)

@@ -51,8 +51,9 @@ class View:
         centre, radius = mesh.bounding_sphere()
         distance = framing_distance(radius, fov_y, width, height)
         eye = centre + np.asarray(self.direction) * distance
-        return Camera(tuple(eye.tolist()), tuple(centre.tolist()), self.up, fov_y=fov_y,
-                      width=width, height=height)
+        return Camera(
+            tuple(eye.tolist()), tuple(centre.tolist()), self.up, fov_y=fov_y, width=width, height=height
+        )
 
 
 def framing_distance(radius: float, fov_y: float, width: int, height: int) -> float:
@@ -82,8 +83,11 @@ def orbit(n: int, elevation: float = 20.0) -> list[View]:
     views = []
     for k in range(n):
         az = 2 * math.pi * k / n
-        views.append(_direction_view(np.array([math.cos(el) * math.sin(az), math.sin(el),
-                                               math.cos(el) * math.cos(az)])))
+        views.append(
+            _direction_view(
+                np.array([math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)])
+            )
+        )
     return views
 
 
@@ -99,8 +103,9 @@ def random_views(n: int, seed: int = 0, hemisphere: bool = False) -> list[View]:
         y = np.abs(y)
     ring = np.sqrt(np.maximum(0.0, 1.0 - y * y))
     phi = 2 * math.pi * uv[:, 1]
-    return [_direction_view(np.array([r * math.sin(p), yy, r * math.cos(p)]))
-            for r, p, yy in zip(ring, phi, y)]
+    return [
+        _direction_view(np.array([r * math.sin(p), yy, r * math.cos(p)])) for r, p, yy in zip(ring, phi, y)
+    ]
 
 
 def load_views(source: str | Path | Sequence[dict]) -> list[View]:
@@ -120,26 +125,33 @@ def load_views(source: str | Path | Sequence[dict]) -> list[View]:
     else:
         data = source
     if not isinstance(data, list) or not data:
-        raise InvalidValueError(f"{where}: expected a non-empty JSON list of views "
-                                f"({{\"eye\": [x, y, z], \"target\": [x, y, z]}}), got {type(data).__name__}")
+        raise InvalidValueError(
+            f"{where}: expected a non-empty JSON list of views "
+            f'({{"eye": [x, y, z], "target": [x, y, z]}}), got {type(data).__name__}'
+        )
     views = []
     for i, entry in enumerate(data):
         name = f"{where}[{i}]"
         if not isinstance(entry, dict):
-            raise InvalidTypeError(f"{name}: expected an object with eye and target, got "
-                                   f"{type(entry).__name__}")
+            raise InvalidTypeError(
+                f"{name}: expected an object with eye and target, got {type(entry).__name__}"
+            )
         unknown = sorted(set(entry) - {"eye", "target", "up", "fov"})
         if unknown:
-            raise InvalidValueError(f"{name}: unknown key(s) {', '.join(unknown)}; expected eye, "
-                                    f"target, up, fov")
+            raise InvalidValueError(
+                f"{name}: unknown key(s) {', '.join(unknown)}; expected eye, target, up, fov"
+            )
         for key in ("eye", "target"):
             if key not in entry:
                 raise InvalidValueError(f"{name}: missing {key!r} (3 numbers)")
         eye = tuple(_v.vec3(f"{name}.eye", entry["eye"]).tolist())
         target = tuple(_v.vec3(f"{name}.target", entry["target"]).tolist())
         up = tuple(_v.vec3(f"{name}.up", entry.get("up", _Y_UP)).tolist())
-        fov = None if entry.get("fov") is None else _v.real(
-            f"{name}.fov", entry["fov"], low=0, high=180, low_open=True, high_open=True)
+        fov = (
+            None
+            if entry.get("fov") is None
+            else _v.real(f"{name}.fov", entry["fov"], low=0, high=180, low_open=True, high_open=True)
+        )
         try:  # the camera's own checks (eye != target, up not along the view), named
             Camera(eye, target, up, fov_y=fov or DEFAULT_FOV)
         except InvalidValueError as exc:
@@ -150,6 +162,7 @@ def load_views(source: str | Path | Sequence[dict]) -> list[View]:
 
 # -- cameras written down (CONVENTIONS 12) ------------------------------------------------------
 
+
 def intrinsics(camera: Camera) -> dict[str, float]:
     """w, h, fl_x, fl_y, cx, cy (pixels) and camera_angle_x/y (radians) of `camera`: a pixel
     at column u, row v (from the top left corner, pixel centres at +0.5) sees the camera-space
@@ -157,8 +170,16 @@ def intrinsics(camera: Camera) -> dict[str, float]:
     w, h = camera.width, camera.height
     half_y = math.radians(camera.fov_y) / 2
     half_x = math.atan(math.tan(half_y) * w / h) if camera.fov_x is None else math.radians(camera.fov_x) / 2
-    return {"w": w, "h": h, "fl_x": w / 2 / math.tan(half_x), "fl_y": h / 2 / math.tan(half_y),
-            "cx": w / 2, "cy": h / 2, "camera_angle_x": 2 * half_x, "camera_angle_y": 2 * half_y}
+    return {
+        "w": w,
+        "h": h,
+        "fl_x": w / 2 / math.tan(half_x),
+        "fl_y": h / 2 / math.tan(half_y),
+        "cx": w / 2,
+        "cy": h / 2,
+        "camera_angle_x": 2 * half_x,
+        "camera_angle_y": 2 * half_y,
+    }
 
 
 def camera_to_world(camera: Camera) -> np.ndarray:

@@ -51,11 +51,14 @@ def deflate(data, level: int) -> bytes:
 def deflate_library() -> str:
     """Which library `deflate` uses for the default level: "isal" or "zlib"."""
     return "isal" if _isal_compress is not None else "zlib"
+
+
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _IEND = struct.pack(">I", 0) + b"IEND" + struct.pack(">I", zlib.crc32(b"IEND"))
 
 
 # -- PNG ------------------------------------------------------------------------------------------
+
 
 def _chunk(kind: bytes, data: bytes) -> bytes:
     return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(data, zlib.crc32(kind)))
@@ -69,11 +72,17 @@ def encode_png_rgb(pixels: np.ndarray, level: int = DEFAULT_PNG_LEVEL) -> bytes:
     several frames encode in parallel on threads. Pillow's encoder chooses a filter per row,
     which costs more than the deflate itself; on rendered frames Up alone compresses as well
     as Sub and better than none (bench/batch.py --png-levels)."""
-    if not (isinstance(pixels, np.ndarray) and pixels.dtype == np.uint8 and pixels.ndim == 3
-            and pixels.shape[2] == 3):
-        raise InvalidValueError(f"pixels: expected a uint8 array of shape (H, W, 3), got "
-                                f"{getattr(pixels, 'dtype', type(pixels).__name__)} of shape "
-                                f"{getattr(pixels, 'shape', '?')}")
+    if not (
+        isinstance(pixels, np.ndarray)
+        and pixels.dtype == np.uint8
+        and pixels.ndim == 3
+        and pixels.shape[2] == 3
+    ):
+        raise InvalidValueError(
+            f"pixels: expected a uint8 array of shape (H, W, 3), got "
+            f"{getattr(pixels, 'dtype', type(pixels).__name__)} of shape "
+            f"{getattr(pixels, 'shape', '?')}"
+        )
     if not (isinstance(level, int) and 0 <= level <= 9):
         raise InvalidValueError(f"png level: expected an integer 0-9, got {level!r}")
     h, w, _ = pixels.shape
@@ -83,8 +92,9 @@ def encode_png_rgb(pixels: np.ndarray, level: int = DEFAULT_PNG_LEVEL) -> bytes:
     rows[0, 1:] = flat[0]  # the row above the first is zeros
     np.subtract(flat[1:], flat[:-1], out=rows[1:, 1:])  # uint8 arithmetic wraps mod 256
     header = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
-    return b"".join((_PNG_SIGNATURE, _chunk(b"IHDR", header),
-                     _chunk(b"IDAT", deflate(rows.data, level)), _IEND))
+    return b"".join(
+        (_PNG_SIGNATURE, _chunk(b"IHDR", header), _chunk(b"IDAT", deflate(rows.data, level)), _IEND)
+    )
 
 
 def png_complete(path: Path) -> bool:
@@ -100,6 +110,7 @@ def png_complete(path: Path) -> bool:
 
 
 # -- files ----------------------------------------------------------------------------------------
+
 
 def write_atomic(path: Path, data: bytes, mode: int = 0o644) -> None:
     """Write `data` at `path` all or nothing (a temporary file beside it, then a rename)."""
@@ -134,6 +145,7 @@ def write_json(path: Path, doc) -> None:
 
 
 # -- the manifest ---------------------------------------------------------------------------------
+
 
 def append_manifest(path: Path, record: dict) -> None:
     """Append one model's line to `path` and flush it to disk (one write of one whole line)."""
@@ -180,13 +192,16 @@ def merge_manifests(folder: Path) -> list[dict] | None:
     counts = {n for _, n in shards}
     if len(counts) != 1:
         splits = ", ".join(sorted(map(str, counts)))
-        raise GlphongError(f"{folder}: shard manifests of different splits ({splits} shards); "
-                           f"merge one split at a time")
+        raise GlphongError(
+            f"{folder}: shard manifests of different splits ({splits} shards); merge one split at a time"
+        )
     n = counts.pop()
     missing = [k for k in range(n) if (k, n) not in shards]
     if missing:
-        raise GlphongError(f"{folder}: shard(s) {', '.join(map(str, missing))} of {n} have no manifest "
-                           f"yet (manifest-K-of-{n}.jsonl); run them, then merge")
+        raise GlphongError(
+            f"{folder}: shard(s) {', '.join(map(str, missing))} of {n} have no manifest "
+            f"yet (manifest-K-of-{n}.jsonl); run them, then merge"
+        )
     records = read_manifest(folder / "manifest.jsonl")
     for k in range(n):
         records.update(read_manifest(shards[(k, n)]))

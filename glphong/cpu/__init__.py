@@ -13,6 +13,19 @@ from .raster import DepthBuffer, Fragments, rasterize, resolve_depth
 from .render import render_cpu
 from .shade import SceneGeometry, interpolate, shade_flat, shade_gouraud, shade_phong
 
-__all__ = ["render_cpu", "transform", "clip_triangles", "ClippedTriangles", "viewport",
-           "rasterize", "Fragments", "DepthBuffer", "resolve_depth", "interpolate",
-           "shade_phong", "shade_gouraud", "shade_flat", "SceneGeometry"]
+__all__ = [
+    "render_cpu",
+    "transform",
+    "clip_triangles",
+    "ClippedTriangles",
+    "viewport",
+    "rasterize",
+    "Fragments",
+    "DepthBuffer",
+    "resolve_depth",
+    "interpolate",
+    "shade_phong",
+    "shade_gouraud",
+    "shade_flat",
+    "SceneGeometry",
+]

@@ -4,7 +4,7 @@ transform."""
 
 from __future__ import annotations
 
-from typing import NamedTuple, Optional, Tuple
+from typing import NamedTuple
 
 import numpy as np
 
@@ -13,14 +13,16 @@ import numpy as np
 #: rasteriser's snapped edge functions are exact (see raster.py).
 GUARD_BAND = 8.0
 #: Clip planes as 4-vectors p: a clip-space point v is inside when p . v >= 0.
-PLANES = np.array([
-    [0.0, 0.0, 1.0, 1.0],          # near:  z >= -w
-    [0.0, 0.0, -1.0, 1.0],         # far:   z <= w
-    [1.0, 0.0, 0.0, GUARD_BAND],   # x >= -g w
-    [-1.0, 0.0, 0.0, GUARD_BAND],  # x <= g w
-    [0.0, 1.0, 0.0, GUARD_BAND],   # y >= -g w
-    [0.0, -1.0, 0.0, GUARD_BAND],  # y <= g w
-])
+PLANES = np.array(
+    [
+        [0.0, 0.0, 1.0, 1.0],  # near:  z >= -w
+        [0.0, 0.0, -1.0, 1.0],  # far:   z <= w
+        [1.0, 0.0, 0.0, GUARD_BAND],  # x >= -g w
+        [-1.0, 0.0, 0.0, GUARD_BAND],  # x <= g w
+        [0.0, 1.0, 0.0, GUARD_BAND],  # y >= -g w
+        [0.0, -1.0, 0.0, GUARD_BAND],  # y <= g w
+    ]
+)
 #: A triangle clipped by six planes has at most 3 + 6 corners.
 MAX_CORNERS = 3 + len(PLANES)
 
@@ -36,9 +38,9 @@ class ClippedTriangles(NamedTuple):
 
     clip: np.ndarray
     parent: np.ndarray
-    corners: Optional[np.ndarray]
+    corners: np.ndarray | None
 
-    def in_parent(self, tri: np.ndarray, bary: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    def in_parent(self, tri: np.ndarray, bary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(parent (K,), weights (K, 3) in the parent) of points given by piece `tri` (K,)
         and weights `bary` (K, 3) in that piece. Clip-space weights compose linearly, so
         perspective-correct weights stay perspective-correct."""
@@ -85,7 +87,7 @@ def clip_triangles(corners: np.ndarray) -> ClippedTriangles:
     return ClippedTriangles(clip[order], parent[order], w[order])
 
 
-def _outcodes(corners: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+def _outcodes(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(wholly inside (T,), wholly outside some plane (T,)) for triangles (T, 3, 4). Written
     plane by plane on the corners' columns: much faster than a (T, 3, 4) @ (4, 6) product."""
     whole = np.ones(len(corners), bool)
@@ -142,8 +144,9 @@ def _clip_polygons(tris: np.ndarray):
     return poly, weights, count
 
 
-def viewport(clip: np.ndarray, width: int, height: int,
-             offset: tuple[float, float] = (0.0, 0.0)) -> Tuple[np.ndarray, np.ndarray]:
+def viewport(
+    clip: np.ndarray, width: int, height: int, offset: tuple[float, float] = (0.0, 0.0)
+) -> tuple[np.ndarray, np.ndarray]:
     """Window coordinates (T, 3, 3) [x right, y down from the top edge, depth in [0, 1]] and
     1/w (T, 3) of clip coordinates (T, 3, 4): GL's perspective divide and viewport transform
     (depth range [0, 1]), with y flipped so that row 0 is the top of the picture.

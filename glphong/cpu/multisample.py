@@ -14,9 +14,9 @@ counts are not reproduced: llvmpipe's 2x is a subset of its 4x buffer, not a 2x 
 
 from __future__ import annotations
 
-import numpy as np
+from collections.abc import Sequence
 
-from typing import Optional, Sequence
+import numpy as np
 
 from ..errors import InvalidValueError
 from ..frames import Frame, parse_outputs
@@ -36,14 +36,17 @@ def sample_offsets(samples: int) -> np.ndarray:
     down), for the sample counts in `SAMPLE_POSITIONS`."""
     if samples not in SAMPLE_POSITIONS:
         counts = " or ".join(map(str, SAMPLE_POSITIONS))
-        raise InvalidValueError(f"samples: the CPU renderer reproduces {counts} samples a pixel (the "
-                                f"GPU's sample pattern), got {samples}")
+        raise InvalidValueError(
+            f"samples: the CPU renderer reproduces {counts} samples a pixel (the "
+            f"GPU's sample pattern), got {samples}"
+        )
     pos = np.array(SAMPLE_POSITIONS[samples])
     return np.stack([pos[:, 0] - 0.5, 0.5 - pos[:, 1]], axis=1)  # GL's y up -> picture's y down
 
 
-def render_cpu_multisample(scene: Scene, shading: str = "phong", samples: int = 4,
-                           outputs: Optional[Sequence[str]] = None):
+def render_cpu_multisample(
+    scene: Scene, shading: str = "phong", samples: int = 4, outputs: Sequence[str] | None = None
+):
     """`render_cpu` with `samples` samples a pixel at the GPU's sample points, averaged:
     (height, width, 3) float32 in [0, 1]; with `outputs`, a `glphong.Frame` whose colour and
     alpha are averaged over the samples and whose depth, normal and object id are sample 0's,

@@ -39,7 +39,8 @@ Sampling rule, matched to Mesa's llvmpipe (checked in tests/test_gpu_vs_cpu.py):
 
 from __future__ import annotations
 
-from typing import Callable, Iterator, NamedTuple, Optional, Tuple
+from collections.abc import Iterator
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -57,10 +58,10 @@ DEPTH_MAX = (1 << DEPTH_BITS) - 1
 class Fragments(NamedTuple):
     """A batch of P fragments: see the module docstring."""
 
-    tri: np.ndarray    # (P,) int64
-    rows: np.ndarray   # (P,) int64
-    cols: np.ndarray   # (P,) int64
-    bary: np.ndarray   # (P, 3) float64
+    tri: np.ndarray  # (P,) int64
+    rows: np.ndarray  # (P,) int64
+    cols: np.ndarray  # (P,) int64
+    bary: np.ndarray  # (P, 3) float64
     depth: np.ndarray  # (P,) float64
 
 
@@ -80,7 +81,7 @@ def _repeat_ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
     return np.repeat(starts.astype(np.int64), counts) + offsets
 
 
-def _chunks(counts: np.ndarray, budget: int) -> Iterator[Tuple[int, int]]:
+def _chunks(counts: np.ndarray, budget: int) -> Iterator[tuple[int, int]]:
     """(begin, end) index ranges whose counts sum to at most `budget` (or one item each)."""
     csum = np.cumsum(counts)
     begin, n = 0, len(counts)
@@ -92,9 +93,15 @@ def _chunks(counts: np.ndarray, budget: int) -> Iterator[Tuple[int, int]]:
         begin = end
 
 
-def rasterize(screen: np.ndarray, width: int, height: int, inv_w: Optional[np.ndarray] = None, *,
-              batch_size: int = BATCH_SIZE,
-              progress: Optional[Callable[[int, int], None]] = None) -> Iterator[Fragments]:
+def rasterize(
+    screen: np.ndarray,
+    width: int,
+    height: int,
+    inv_w: np.ndarray | None = None,
+    *,
+    batch_size: int = BATCH_SIZE,
+    progress: Callable[[int, int], None] | None = None,
+) -> Iterator[Fragments]:
     """Fragments of triangles `screen` (T, 3, 3) on a `width` x `height` image, in batches.
 
     See the module docstring for the conventions (window coordinates with y down, pixel
@@ -112,9 +119,12 @@ def rasterize(screen: np.ndarray, width: int, height: int, inv_w: Optional[np.nd
         n_cols = np.maximum(c1 - c0 + 1, 0)
         for p_begin, p_end in _chunks(n_cols, batch_size):
             counts = n_cols[p_begin:p_end]
-            frags = _fragments(tris, np.repeat(k_r[p_begin:p_end], counts),
-                               np.repeat(row_r[p_begin:p_end], counts),
-                               _repeat_ranges(c0[p_begin:p_end], counts))
+            frags = _fragments(
+                tris,
+                np.repeat(k_r[p_begin:p_end], counts),
+                np.repeat(row_r[p_begin:p_end], counts),
+                _repeat_ranges(c0[p_begin:p_end], counts),
+            )
             if len(frags.tri):
                 yield frags
             if progress is not None:
@@ -142,7 +152,7 @@ class _Triangles(NamedTuple):
     area2: np.ndarray
     owns: np.ndarray
     z: np.ndarray
-    inv_w: Optional[np.ndarray]
+    inv_w: np.ndarray | None
     col0: np.ndarray
     col1: np.ndarray
     row0: np.ndarray
@@ -171,10 +181,22 @@ def _setup(screen: np.ndarray, width: int, height: int, inv_w) -> _Triangles:
     # (-sign*dy, sign*dx); the edge owns its samples if it is a left or a bottom edge.
     gx, gy = -sign[:, None] * dy, sign[:, None] * dx
     owns = (gx > 0) | ((gx == 0) & (gy < 0))
-    return _Triangles(ids, xa, ya, dx, dy, sign, area2, owns, screen[ids, :, 2],
-                      None if inv_w is None else np.asarray(inv_w, dtype=np.float64)[ids],
-                      col0[ids].astype(np.int64), col1[ids].astype(np.int64),
-                      row0[ids].astype(np.int64), row1[ids].astype(np.int64))
+    return _Triangles(
+        ids,
+        xa,
+        ya,
+        dx,
+        dy,
+        sign,
+        area2,
+        owns,
+        screen[ids, :, 2],
+        None if inv_w is None else np.asarray(inv_w, dtype=np.float64)[ids],
+        col0[ids].astype(np.int64),
+        col1[ids].astype(np.int64),
+        row0[ids].astype(np.int64),
+        row1[ids].astype(np.int64),
+    )
 
 
 def _min3(a: np.ndarray) -> np.ndarray:
@@ -227,6 +249,7 @@ def _fragments(tris: _Triangles, k: np.ndarray, rows: np.ndarray, cols: np.ndarr
 
 # -- depth -------------------------------------------------------------------------------------
 
+
 def quantize_depth(depth: np.ndarray) -> np.ndarray:
     """Window depth in [0, 1] as the 24-bit integer a D24 depth buffer stores."""
     return np.rint(np.clip(depth, 0.0, 1.0) * DEPTH_MAX).astype(np.int64)
@@ -268,7 +291,7 @@ class DepthBuffer:
         self.tri[p] = frags.tri[src]
         self.bary[p] = frags.bary[src]
 
-    def visible(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def visible(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(pixel (K,), tri (K,), bary (K, 3)) of the covered pixels, pixel = row*width + col."""
         pixel = np.flatnonzero(self.tri >= 0)
         return pixel, self.tri[pixel], self.bary[pixel]

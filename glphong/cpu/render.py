@@ -9,9 +9,9 @@ perspective-correct weights, and only those visible points are interpolated and 
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 from contextlib import contextmanager
 from functools import partial
-from typing import Dict, Optional, Sequence
 
 import numpy as np
 
@@ -51,17 +51,25 @@ def _progress():
     except ImportError:  # pragma: no cover - tqdm is a dependency
         yield lambda fraction: None
         return
-    bar = tqdm(total=100.0, desc="glphong cpu", delay=PROGRESS_DELAY_S, disable=None,
-               file=sys.stderr, leave=False, dynamic_ncols=True,
-               bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}")
+    bar = tqdm(
+        total=100.0,
+        desc="glphong cpu",
+        delay=PROGRESS_DELAY_S,
+        disable=None,
+        file=sys.stderr,
+        leave=False,
+        dynamic_ncols=True,
+        bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}",
+    )
     try:
         yield lambda fraction: bar.update(100.0 * fraction)
     finally:
         bar.close()
 
 
-def _weights_at_centre(bary: np.ndarray, screen: np.ndarray, inv_w: np.ndarray,
-                       offset: tuple[float, float]) -> np.ndarray:
+def _weights_at_centre(
+    bary: np.ndarray, screen: np.ndarray, inv_w: np.ndarray, offset: tuple[float, float]
+) -> np.ndarray:
     """Perspective-correct weights (K, 3) found at a pixel's sample point (centre + offset)
     moved to the pixel centre, for triangles `screen` (K, 3, 3) with 1/w `inv_w` (K, 3): GL
     evaluates a multisampled fragment's attributes at the centre, extrapolating where the
@@ -78,8 +86,13 @@ def _weights_at_centre(bary: np.ndarray, screen: np.ndarray, inv_w: np.ndarray,
     return weights / weights.sum(axis=1, keepdims=True)
 
 
-def render_cpu(scene: Scene, shading: str = "phong", outputs: Optional[Sequence[str]] = None, *,
-               offset: tuple[float, float] = (0.0, 0.0)):
+def render_cpu(
+    scene: Scene,
+    shading: str = "phong",
+    outputs: Sequence[str] | None = None,
+    *,
+    offset: tuple[float, float] = (0.0, 0.0),
+):
     """Render `scene` on the CPU: (height, width, 3) float32 in [0, 1], row 0 at the top.
 
     shading: "phong", "gouraud" or "flat" (CONVENTIONS 2). Same conventions as the GPU path:
@@ -96,8 +109,10 @@ def render_cpu(scene: Scene, shading: str = "phong", outputs: Optional[Sequence[
     cam = scene.camera
     width, height = cam.width, cam.height
     if width * height > MAX_CPU_PIXELS:  # its buffers take ~40 bytes a pixel
-        raise InvalidValueError(f"width, height: the CPU renderer draws at most {MAX_CPU_PIXELS:,} "
-                                f"pixels a frame, got {width}x{height}")
+        raise InvalidValueError(
+            f"width, height: the CPU renderer draws at most {MAX_CPU_PIXELS:,} "
+            f"pixels a frame, got {width}x{height}"
+        )
     geom = SceneGeometry(scene)
     faces = geom.faces
     drawn = None
@@ -115,8 +130,9 @@ def render_cpu(scene: Scene, shading: str = "phong", outputs: Optional[Sequence[
             advance(RASTER_SHARE * (finished - done[0]) / max(total, 1))
             done[0] = finished
 
-        depth = resolve_depth(rasterize(screen, width, height, inv_w, progress=raster_progress),
-                              width, height)
+        depth = resolve_depth(
+            rasterize(screen, width, height, inv_w, progress=raster_progress), width, height
+        )
         pixel, piece, bary = depth.visible()
         if offset[0] or offset[1]:
             bary = _weights_at_centre(bary, screen[piece], inv_w[piece], offset)
@@ -145,7 +161,7 @@ def render_cpu(scene: Scene, shading: str = "phong", outputs: Optional[Sequence[
     return np.clip(image, 0.0, 1.0).astype(np.float32).reshape(height, width, 3)
 
 
-def _channels(names, geom: SceneGeometry, image, normals, pixel, tri, bary) -> Dict[str, np.ndarray]:
+def _channels(names, geom: SceneGeometry, image, normals, pixel, tri, bary) -> dict[str, np.ndarray]:
     """The channels of docs/conventions.md section 11 from the visible-surface data: pixel
     (K,) flat indices, tri (K,) faces and bary (K, 3) their weights."""
     cam = geom.scene.camera

@@ -8,8 +8,6 @@ axes relative to the eye (as on the GPU), in float64.
 
 from __future__ import annotations
 
-from typing import Dict, List, Optional, Tuple
-
 import numpy as np
 
 from ..lighting import facing_normals, phong_lighting
@@ -37,15 +35,18 @@ class SceneGeometry:
         eye = np.asarray(cam.eye, dtype=np.float64)
         points, normals, colors, uv, faces, face_object, flat_drawn, handed = [], [], [], [], [], [], [], []
         start = 0
-        groups: Dict[Material, Tuple[Material, List[int]]] = {}
-        has_normal: Dict[int, np.ndarray] = {}  # per mesh: its faces that have a normal
+        groups: dict[Material, tuple[Material, list[int]]] = {}
+        has_normal: dict[int, np.ndarray] = {}  # per mesh: its faces that have a normal
         for k, obj in enumerate(scene.objects):
             mesh, m = obj.mesh, np.asarray(obj.transform)
             points.append(mesh.vertices @ m[:3, :3].T + (m[:3, 3] - eye))
             n = mesh.normals @ obj.normal_matrix.T
             normals.append(n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300))
-            colors.append(np.broadcast_to(obj.material.color, mesh.vertices.shape) if mesh.colors is None
-                          else mesh.colors)
+            colors.append(
+                np.broadcast_to(obj.material.color, mesh.vertices.shape)
+                if mesh.colors is None
+                else mesh.colors
+            )
             uv.append(np.zeros((len(mesh.vertices), 2)) if mesh.uv is None else mesh.uv)
             faces.append(mesh.faces + start)
             face_object.append(np.full(len(mesh.faces), k, np.int64))
@@ -71,10 +72,12 @@ class SceneGeometry:
         for g, (_, members) in enumerate(self.groups):
             self.object_group[members] = g
         # Lights and the view in the same eye-relative frame.
-        self.lights = tuple(light if isinstance(light, DirectionalLight) else
-                            PointLight(tuple(np.asarray(light.position) - eye), light.intensity,
-                                       light.attenuation)
-                            for light in scene.world_lights())
+        self.lights = tuple(
+            light
+            if isinstance(light, DirectionalLight)
+            else PointLight(tuple(np.asarray(light.position) - eye), light.intensity, light.attenuation)
+            for light in scene.world_lights()
+        )
         self.view_dir = -cam.forward if cam.orthographic else None
         view = cam.view_matrix()
         view[:3, 3] = 0.0  # rotation only: the points are relative to the eye already
@@ -91,7 +94,7 @@ class SceneGeometry:
         section 9): the world cross product, reversed under a mirror."""
         return self.face_planes(tri) * self.handedness[self.face_object[tri]][:, None]
 
-    def texels(self, material: Material, tri: np.ndarray, bary: np.ndarray) -> Optional[np.ndarray]:
+    def texels(self, material: Material, tri: np.ndarray, bary: np.ndarray) -> np.ndarray | None:
         """(K, 3) texel colours at the points, or None where the material has no texture (a
         mesh without uv is drawn untextured)."""
         tex = material.texture
@@ -110,9 +113,21 @@ class SceneGeometry:
 
     def light(self, material: Material, points, normals, colors, planes=None) -> np.ndarray:
         scene = self.scene
-        return phong_lighting(points, normals, colors, np.zeros(3), self.lights, material.ka,
-                              material.kd, material.ks, material.shininess, scene.ambient,
-                              view_dir=self.view_dir, two_sided=material.two_sided, planes=planes)
+        return phong_lighting(
+            points,
+            normals,
+            colors,
+            np.zeros(3),
+            self.lights,
+            material.ka,
+            material.kd,
+            material.ks,
+            material.shininess,
+            scene.ambient,
+            view_dir=self.view_dir,
+            two_sided=material.two_sided,
+            planes=planes,
+        )
 
 
 def _by_group(geom: SceneGeometry, tri: np.ndarray):
@@ -125,7 +140,7 @@ def _by_group(geom: SceneGeometry, tri: np.ndarray):
     bounds = np.searchsorted(group[order], np.arange(len(geom.groups) + 1))
     for g, (material, _) in enumerate(geom.groups):
         if bounds[g + 1] > bounds[g]:
-            yield material, order[bounds[g]:bounds[g + 1]]
+            yield material, order[bounds[g] : bounds[g + 1]]
 
 
 def shade_phong(geom: SceneGeometry, tri, bary) -> np.ndarray:
@@ -134,10 +149,13 @@ def shade_phong(geom: SceneGeometry, tri, bary) -> np.ndarray:
     out = np.empty((len(tri), 3))
     for material, idx in _by_group(geom, tri):
         t, b = tri[idx], bary[idx]
-        out[idx] = geom.light(material, interpolate(geom.points, geom.faces, t, b),
-                              interpolate(geom.normals, geom.faces, t, b),
-                              geom.surface_colors(material, t, b),
-                              geom.face_planes(t) if material.two_sided else None)
+        out[idx] = geom.light(
+            material,
+            interpolate(geom.points, geom.faces, t, b),
+            interpolate(geom.normals, geom.faces, t, b),
+            geom.surface_colors(material, t, b),
+            geom.face_planes(t) if material.two_sided else None,
+        )
     return out
 
 
@@ -147,8 +165,13 @@ def shade_flat(geom: SceneGeometry, tri, bary) -> np.ndarray:
     for material, idx in _by_group(geom, tri):
         t, b = tri[idx], bary[idx]
         normals = geom.flat_normals(t)
-        out[idx] = geom.light(material, interpolate(geom.points, geom.faces, t, b), normals,
-                              geom.surface_colors(material, t, b), normals if material.two_sided else None)
+        out[idx] = geom.light(
+            material,
+            interpolate(geom.points, geom.faces, t, b),
+            normals,
+            geom.surface_colors(material, t, b),
+            normals if material.two_sided else None,
+        )
     return out
 
 

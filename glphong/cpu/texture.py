@@ -5,7 +5,7 @@ wrapped by repeat, clamp (to edge) or mirror (mirrored repeat)."""
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

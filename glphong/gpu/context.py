@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import threading
-from typing import Dict, Iterator
+from collections.abc import Iterator
 
 from ..errors import BackendUnavailable
 
@@ -52,17 +52,23 @@ class GLContext:
 
     def require_bound(self) -> None:
         if not self.is_bound():
-            raise ContextLost(f"{self.name} backend: the OpenGL context was lost (another library "
-                              f"in this process may have terminated its display)")
+            raise ContextLost(
+                f"{self.name} backend: the OpenGL context was lost (another library "
+                f"in this process may have terminated its display)"
+            )
 
     @property
-    def info(self) -> Dict[str, object]:
+    def info(self) -> dict[str, object]:
         i = self.ctx.info
-        return {"backend": self.name, "vendor": i.get("GL_VENDOR"), "renderer": i.get("GL_RENDERER"),
-                "version": i.get("GL_VERSION"),
-                "max_renderbuffer_size": i.get("GL_MAX_RENDERBUFFER_SIZE"),
-                "max_viewport_dims": tuple(i.get("GL_MAX_VIEWPORT_DIMS") or ()),
-                "max_samples": i.get("GL_MAX_SAMPLES")}
+        return {
+            "backend": self.name,
+            "vendor": i.get("GL_VENDOR"),
+            "renderer": i.get("GL_RENDERER"),
+            "version": i.get("GL_VERSION"),
+            "max_renderbuffer_size": i.get("GL_MAX_RENDERBUFFER_SIZE"),
+            "max_viewport_dims": tuple(i.get("GL_MAX_VIEWPORT_DIMS") or ()),
+            "max_samples": i.get("GL_MAX_SAMPLES"),
+        }
 
     def release(self) -> None:
         with contextlib.suppress(Exception):
@@ -76,4 +82,5 @@ class ContextLost(BackendUnavailable):
 def unavailable(backend: str, library: str, what: str) -> BackendUnavailable:
     return BackendUnavailable(
         f"{backend} backend unavailable: looked for {library}; {what}. On Debian or Ubuntu "
-        f"install it with: apt-get install {DEBIAN_PACKAGES[backend]}")
+        f"install it with: apt-get install {DEBIAN_PACKAGES[backend]}"
+    )

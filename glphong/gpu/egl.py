@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import os
-from typing import Any, Dict, Optional
+from typing import Any
 
 from .context import GLContext, unavailable
 
@@ -31,7 +31,7 @@ class EGLContext(GLContext):
             self._egl.eglMakeCurrent(self._egl.eglGetCurrentDisplay(), None, None, None)
 
 
-def open_egl(device_index: Optional[int] = None) -> EGLContext:
+def open_egl(device_index: int | None = None) -> EGLContext:
     import moderngl
 
     libegl = os.environ.get("GLPHONG_EGL_LIBRARY") or "libEGL.so.1"
@@ -40,7 +40,7 @@ def open_egl(device_index: Optional[int] = None) -> EGLContext:
         ctypes.CDLL(libegl)
     except OSError as exc:
         raise unavailable("egl", libegl, f"it could not be loaded ({exc})") from None
-    kwargs: Dict[str, Any] = {"backend": "egl", "libegl": libegl, "libgl": libgl}
+    kwargs: dict[str, Any] = {"backend": "egl", "libegl": libegl, "libgl": libgl}
     if device_index is not None:
         kwargs["device_index"] = int(device_index)
     try:

@@ -27,8 +27,13 @@ def _load_library(path: str):
     lib.OSMesaCreateContextAttribs.restype = ctypes.c_void_p
     lib.OSMesaCreateContextAttribs.argtypes = [ctypes.POINTER(ctypes.c_int), ctypes.c_void_p]
     lib.OSMesaMakeCurrent.restype = ctypes.c_ubyte
-    lib.OSMesaMakeCurrent.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_uint,
-                                      ctypes.c_int, ctypes.c_int]
+    lib.OSMesaMakeCurrent.argtypes = [
+        ctypes.c_void_p,
+        ctypes.c_void_p,
+        ctypes.c_uint,
+        ctypes.c_int,
+        ctypes.c_int,
+    ]
     lib.OSMesaGetProcAddress.restype = ctypes.c_void_p
     lib.OSMesaGetProcAddress.argtypes = [ctypes.c_char_p]
     lib.OSMesaGetCurrentContext.restype = ctypes.c_void_p
@@ -77,7 +82,8 @@ class OSMesaContext(GLContext):
 
     def is_bound(self) -> bool:
         return self._loader.handle is not None and (
-            self._loader.lib.OSMesaGetCurrentContext() == self._loader.handle)
+            self._loader.lib.OSMesaGetCurrentContext() == self._loader.handle
+        )
 
     def release(self) -> None:
         super().release()
@@ -101,9 +107,21 @@ def open_osmesa() -> OSMesaContext:
             raise unavailable("osmesa", path, f"it could not be loaded ({exc})") from None
     except AttributeError as exc:
         raise unavailable("osmesa", path, f"it lacks an OSMesa function ({exc})") from None
-    attrs = (ctypes.c_int * 13)(_OSMESA_FORMAT, _OSMESA_RGBA, _OSMESA_DEPTH_BITS, 24,
-                                _OSMESA_STENCIL_BITS, 8, _OSMESA_PROFILE, _OSMESA_CORE_PROFILE,
-                                _OSMESA_MAJOR, 3, _OSMESA_MINOR, 3, 0)
+    attrs = (ctypes.c_int * 13)(
+        _OSMESA_FORMAT,
+        _OSMESA_RGBA,
+        _OSMESA_DEPTH_BITS,
+        24,
+        _OSMESA_STENCIL_BITS,
+        8,
+        _OSMESA_PROFILE,
+        _OSMESA_CORE_PROFILE,
+        _OSMESA_MAJOR,
+        3,
+        _OSMESA_MINOR,
+        3,
+        0,
+    )
     handle = lib.OSMesaCreateContextAttribs(attrs, None)
     if not handle:
         raise unavailable("osmesa", path, "OSMesaCreateContextAttribs refused a 3.3 core context")

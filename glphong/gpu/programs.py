@@ -11,9 +11,9 @@ refused with an error that names the include as written and nothing of the file 
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 from ..errors import ShaderError
 
@@ -36,8 +36,10 @@ def builtin_shader_dir() -> Path:
     for candidate in (here / "shaders", here.parent / "shaders"):
         if (candidate / "lighting.glsl").is_file():
             return candidate
-    raise ShaderError(f"the built-in GLSL programs are missing: looked for lighting.glsl in "
-                      f"{here / 'shaders'} and {here.parent / 'shaders'}; reinstall glphong")
+    raise ShaderError(
+        f"the built-in GLSL programs are missing: looked for lighting.glsl in "
+        f"{here / 'shaders'} and {here.parent / 'shaders'}; reinstall glphong"
+    )
 
 
 @dataclass
@@ -50,10 +52,10 @@ class Source:
     """
 
     text: str
-    files: List[str]
-    origins: List[Tuple[int, int]]  # per output line: (index into files, line in that file)
+    files: list[str]
+    origins: list[tuple[int, int]]  # per output line: (index into files, line in that file)
 
-    def locate(self, line: int) -> Tuple[str, int]:
+    def locate(self, line: int) -> tuple[str, int]:
         """(file, line) of output line `line` (1-based)."""
         if 1 <= line <= len(self.origins):
             index, original = self.origins[line - 1]
@@ -61,8 +63,9 @@ class Source:
         return self.files[0], line
 
 
-def preprocess(path: Path, search_dirs: Sequence[Path], defines: Mapping[str, object],
-               max_bytes: int = MAX_PROGRAM_BYTES) -> Source:
+def preprocess(
+    path: Path, search_dirs: Sequence[Path], defines: Mapping[str, object], max_bytes: int = MAX_PROGRAM_BYTES
+) -> Source:
     """Read `path`, inline its ``#include`` lines, add `defines` after ``#version``.
 
     An include is looked up in the shader folders in order (so a folder of your own can
@@ -70,13 +73,13 @@ def preprocess(path: Path, search_dirs: Sequence[Path], defines: Mapping[str, ob
     it must resolve (symlinks followed) to a file inside one of `search_dirs`. `max_bytes`: the
     most UTF-8 bytes the stage may read, every included file counted each time.
     """
-    files: List[str] = []
-    out: List[str] = []
-    origins: List[Tuple[int, int]] = []
+    files: list[str] = []
+    out: list[str] = []
+    origins: list[tuple[int, int]] = []
     state = {"defined": not defines, "bytes": 0}
     roots = [Path(d).resolve() for d in search_dirs]
 
-    def emit(file: Path, stack: Tuple[Path, ...]):
+    def emit(file: Path, stack: tuple[Path, ...]):
         if len(files) >= _MAX_FILES:
             raise ShaderError(f"{file}: too many included files (more than {_MAX_FILES})", file=str(file))
         index = len(files)
@@ -86,8 +89,11 @@ def preprocess(path: Path, search_dirs: Sequence[Path], defines: Mapping[str, ob
                 data = fh.read(max_bytes - state["bytes"] + 1)
             state["bytes"] += len(data)
             if state["bytes"] > max_bytes:
-                raise ShaderError(f"{path}: the program is over the limit of {max_bytes} bytes "
-                                  f"(counting every included file)", file=str(path))
+                raise ShaderError(
+                    f"{path}: the program is over the limit of {max_bytes} bytes "
+                    f"(counting every included file)",
+                    file=str(path),
+                )
             lines = data.decode("utf-8").splitlines()
         except (OSError, UnicodeDecodeError) as exc:
             raise ShaderError(f"{file}: cannot read the shader: {exc}", file=str(file)) from None
@@ -98,12 +104,18 @@ def preprocess(path: Path, search_dirs: Sequence[Path], defines: Mapping[str, ob
             if m:
                 target = _find_include(m.group(1), file, roots)
                 if target is None:
-                    raise ShaderError(f"{file}:{number}: #include \"{m.group(1)}\" not found: an "
-                                      f"include names a file inside the shader folders",
-                                      file=str(file), line=number)
+                    raise ShaderError(
+                        f'{file}:{number}: #include "{m.group(1)}" not found: an '
+                        f"include names a file inside the shader folders",
+                        file=str(file),
+                        line=number,
+                    )
                 if target in stack:
-                    raise ShaderError(f"{file}:{number}: #include \"{m.group(1)}\" includes itself",
-                                      file=str(file), line=number)
+                    raise ShaderError(
+                        f'{file}:{number}: #include "{m.group(1)}" includes itself',
+                        file=str(file),
+                        line=number,
+                    )
                 # Keeps the line for a reader of the text; never the word moderngl would
                 # expand again on its own.
                 out.append(f"// included: {m.group(1)}")
@@ -126,7 +138,7 @@ def preprocess(path: Path, search_dirs: Sequence[Path], defines: Mapping[str, ob
     return Source("\n".join(out) + "\n", files, origins)
 
 
-def _find_include(name: str, including: Path, roots: Sequence[Path]) -> Optional[Path]:
+def _find_include(name: str, including: Path, roots: Sequence[Path]) -> Path | None:
     """The file `name` names, inside one of `roots` (resolved folders), or None: an absolute
     name, one that leaves the folders, a symlink out of them and a missing file alike."""
     if "\x00" in name:
@@ -150,7 +162,7 @@ def _inside(path: Path, root: Path) -> bool:
     return path == root or root in path.parents
 
 
-def find_program(shading: str, search_dirs: Sequence[Path]) -> Dict[str, Path]:
+def find_program(shading: str, search_dirs: Sequence[Path]) -> dict[str, Path]:
     """The stage files of shading mode `shading`: {"vertex_shader": path, ...}."""
     for folder in search_dirs:
         if (folder / f"{shading}.vert").is_file():
@@ -160,13 +172,16 @@ def find_program(shading: str, search_dirs: Sequence[Path]) -> Dict[str, Path]:
                 if path.is_file():
                     stages[stage] = path
             if "fragment_shader" not in stages:
-                raise ShaderError(f"{folder / (shading + '.frag')}: missing (the fragment program "
-                                  f"of shading mode {shading!r})", file=str(folder / f"{shading}.frag"))
+                raise ShaderError(
+                    f"{folder / (shading + '.frag')}: missing (the fragment program "
+                    f"of shading mode {shading!r})",
+                    file=str(folder / f"{shading}.frag"),
+                )
             return stages
     raise ShaderError(f"shading mode {shading!r}: no {shading}.vert in {', '.join(map(str, search_dirs))}")
 
 
-def available_modes(search_dirs: Sequence[Path]) -> List[str]:
+def available_modes(search_dirs: Sequence[Path]) -> list[str]:
     """Names of all shading modes found in `search_dirs`."""
     names = set()
     for folder in search_dirs:
@@ -176,25 +191,38 @@ def available_modes(search_dirs: Sequence[Path]) -> List[str]:
     return sorted(names)
 
 
-def compile_program(ctx, stages: Dict[str, Path], search_dirs: Sequence[Path],
-                    defines: Mapping[str, object], max_bytes: int = MAX_PROGRAM_BYTES):
+def compile_program(
+    ctx,
+    stages: dict[str, Path],
+    search_dirs: Sequence[Path],
+    defines: Mapping[str, object],
+    max_bytes: int = MAX_PROGRAM_BYTES,
+):
     """Compile and link a moderngl program, or raise `ShaderError` naming file and line."""
     import moderngl
 
     # FRAGMENT_STAGE lets an include hold functions only a fragment stage may compile (dFdx).
-    sources = {stage: preprocess(path, search_dirs, {**defines, "FRAGMENT_STAGE": 1}
-                                 if stage == "fragment_shader" else defines, max_bytes)
-               for stage, path in stages.items()}
+    sources = {
+        stage: preprocess(
+            path,
+            search_dirs,
+            {**defines, "FRAGMENT_STAGE": 1} if stage == "fragment_shader" else defines,
+            max_bytes,
+        )
+        for stage, path in stages.items()
+    }
     try:
         return ctx.program(**{stage: src.text for stage, src in sources.items()})
     except moderngl.Error as exc:
         raise _shader_error(str(exc), sources) from None
     except KeyError as exc:  # moderngl's own #include pass found one in a comment, say
-        raise ShaderError(f"{', '.join(s.files[0] for s in sources.values())}: {exc.args[0]} "
-                          f"(an #include left in the text after glphong's own pass)") from None
+        raise ShaderError(
+            f"{', '.join(s.files[0] for s in sources.values())}: {exc.args[0]} "
+            f"(an #include left in the text after glphong's own pass)"
+        ) from None
 
 
-def _shader_error(log: str, sources: Dict[str, Source]) -> ShaderError:
+def _shader_error(log: str, sources: dict[str, Source]) -> ShaderError:
     """Map a driver's log to the first ``file:line: message``; every message of the log that
     names a line is kept, mapped the same way, in the error's ``diagnostics``: a list of
     (file, line, "error" | "warning", message)."""
@@ -202,7 +230,7 @@ def _shader_error(log: str, sources: Dict[str, Source]) -> ShaderError:
     stage = next((s for s in sources if s in log), None)
     src = sources.get(stage) if stage else None
     linking = "Linker" in log or "link" in log.lower().split("\n", 1)[0]
-    diagnostics: List[Tuple[str, int, str, str]] = []
+    diagnostics: list[tuple[str, int, str, str]] = []
     for raw in log.splitlines():
         m = _LOG_LINE.match(raw.strip())
         if m and src is not None and re.search(r"\b(error|warning)\b", raw, re.I):

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import weakref
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any
 
 import numpy as np
 
@@ -31,27 +32,65 @@ SORT_LIMIT = 60_000
 INSTANCE_FLOATS = 16 + 9 + 1
 
 #: Uniforms glphong sets from the scene (a caller's `uniforms` may not set them).
-BUILTIN_UNIFORMS = frozenset({
-    "u_mvp", "u_view_projection", "u_eye", "u_view_dir", "u_orthographic", "u_light_pos",
-    "u_light_intensity", "u_light_attenuation", "u_ambient", "u_ka", "u_kd", "u_ks",
-    "u_shininess", "u_has_colors", "u_base_color", "u_two_sided", "u_has_texture", "u_texture",
-    "u_uv_scale"})
+BUILTIN_UNIFORMS = frozenset(
+    {
+        "u_mvp",
+        "u_view_projection",
+        "u_eye",
+        "u_view_dir",
+        "u_orthographic",
+        "u_light_pos",
+        "u_light_intensity",
+        "u_light_attenuation",
+        "u_ambient",
+        "u_ka",
+        "u_kd",
+        "u_ks",
+        "u_shininess",
+        "u_has_colors",
+        "u_base_color",
+        "u_two_sided",
+        "u_has_texture",
+        "u_texture",
+        "u_uv_scale",
+    }
+)
 
 
-_GL_TYPE_NAMES = {0x1406: "float", 0x1404: "int", 0x1405: "uint", 0x8B56: "bool",
-                  0x8B50: "vec2", 0x8B51: "vec3", 0x8B52: "vec4", 0x8B53: "ivec2", 0x8B54: "ivec3",
-                  0x8B55: "ivec4", 0x8B5A: "mat2", 0x8B5B: "mat3", 0x8B5C: "mat4"}
+_GL_TYPE_NAMES = {
+    0x1406: "float",
+    0x1404: "int",
+    0x1405: "uint",
+    0x8B56: "bool",
+    0x8B50: "vec2",
+    0x8B51: "vec3",
+    0x8B52: "vec4",
+    0x8B53: "ivec2",
+    0x8B54: "ivec3",
+    0x8B55: "ivec4",
+    0x8B5A: "mat2",
+    0x8B5B: "mat3",
+    0x8B5C: "mat4",
+}
 
 
-def _program_key(shading: str, num_lights: int, shininess: Optional[float], channels: bool = False,
-                 flags: Tuple[str, ...] = ()):
+def _program_key(
+    shading: str,
+    num_lights: int,
+    shininess: float | None,
+    channels: bool = False,
+    flags: tuple[str, ...] = (),
+):
     """Programs are specialised on the light count, on the Phong exponent where it is a
     whole number in [0, 255] (a common case: it turns pow into a few multiplications), on
     whether they write the channels beyond colour (OUTPUT_CHANNELS), and on what the frame
     fixes (`flags`: TEXTURED, ONE_SIDED or TWO_SIDED, PERSPECTIVE, NO_ATTENUATION; see
     shaders/lighting.glsl)."""
-    n = (int(shininess) if shininess is not None and float(shininess).is_integer() and 0 <= shininess <= 255
-         else None)
+    n = (
+        int(shininess)
+        if shininess is not None and float(shininess).is_integer() and 0 <= shininess <= 255
+        else None
+    )
     return (shading, num_lights, n, bool(channels), tuple(flags))
 
 
@@ -77,11 +116,12 @@ class _MeshBuffers:
         self.uv = None if mesh.uv is None else ctx.buffer(mesh.uv.astype("f4"))
         self.faces = mesh.faces.astype("u4")
         self.index = ctx.buffer(self.faces)
-        self.nbytes = sum(b.size for b in (self.position, self.normal, self.color, self.uv, self.index)
-                          if b is not None)
-        self.vaos: Dict[int, Any] = {}
-        self._centroids: Optional[np.ndarray] = None
-        self._sorted_for: Optional[tuple] = None
+        self.nbytes = sum(
+            b.size for b in (self.position, self.normal, self.color, self.uv, self.index) if b is not None
+        )
+        self.vaos: dict[int, Any] = {}
+        self._centroids: np.ndarray | None = None
+        self._sorted_for: tuple | None = None
 
     def sort_front_to_back(self, eye_local: np.ndarray, linear: np.ndarray) -> None:
         """Reorder the index buffer nearest triangle first, for an eye at `eye_local` (mesh
@@ -108,8 +148,10 @@ class _MeshBuffers:
         if vao is None:
             names = set(program)  # active attributes and uniforms
             if "in_position" not in names:
-                raise ShaderError("the program's vertex stage uses no `in vec3 in_position;` "
-                                  "attribute: glphong feeds vertex positions through it")
+                raise ShaderError(
+                    "the program's vertex stage uses no `in vec3 in_position;` "
+                    "attribute: glphong feeds vertex positions through it"
+                )
             content = [(self.position, "3f", "in_position")]
             if "in_normal" in names:
                 content.append((self.normal, "3f", "in_normal"))
@@ -151,10 +193,10 @@ class _TextureObject:
             raise InvalidValueError(
                 f"texture: expected at most {limit} texels a side on this GL context (an axis that "
                 f"wraps by mirror is stored twice), got {texture.width}x{texture.height} with wrap "
-                f"{texture.wrap}")
+                f"{texture.wrap}"
+            )
         dtype = "f1" if image.dtype == np.uint8 else "f4"
-        self.gl = ctx.texture((image.shape[1], image.shape[0]), 3, image.tobytes(), alignment=1,
-                              dtype=dtype)
+        self.gl = ctx.texture((image.shape[1], image.shape[0]), 3, image.tobytes(), alignment=1, dtype=dtype)
         self.gl.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.gl.repeat_x = wrap_s != "clamp"
         self.gl.repeat_y = wrap_t != "clamp"
@@ -196,9 +238,9 @@ class _Plan:
         normal = np.linalg.inv(linear).transpose(0, 2, 1)
         normal /= np.abs(normal).max(axis=(1, 2), keepdims=True)  # only its direction matters
         distance = np.linalg.norm(rel[:, :3, 3], axis=1)
-        groups: Dict[tuple, _Group] = {}
-        canonical: Dict[int, Any] = {}
-        uses: Dict[int, int] = {}
+        groups: dict[tuple, _Group] = {}
+        canonical: dict[int, Any] = {}
+        uses: dict[int, int] = {}
         for k, obj in enumerate(objs):
             material = canonical.get(id(obj.material))
             if material is None:
@@ -211,7 +253,7 @@ class _Plan:
             group.distance = min(group.distance, distance[k])
             uses[id(obj.mesh)] = uses.get(id(obj.mesh), 0) + 1
         self.groups = sorted(groups.values(), key=lambda g: g.distance)
-        order: List[int] = []
+        order: list[int] = []
         for g in self.groups:
             members = np.asarray(g.objects)
             members = members[np.argsort(distance[members], kind="stable")]
@@ -232,10 +274,14 @@ class _Plan:
         self.lights = scene.world_lights()
         self.eye = eye
         # What the whole frame fixes, compiled into its programs (see _program_key).
-        self.flags: Tuple[str, ...] = (("PERSPECTIVE",) if not cam.orthographic else ()) + (
-            ("NO_ATTENUATION",) if all(isinstance(light, DirectionalLight) or
-                                       tuple(light.attenuation) == (1.0, 0.0, 0.0) for light in self.lights)
-            else ())
+        self.flags: tuple[str, ...] = (("PERSPECTIVE",) if not cam.orthographic else ()) + (
+            ("NO_ATTENUATION",)
+            if all(
+                isinstance(light, DirectionalLight) or tuple(light.attenuation) == (1.0, 0.0, 0.0)
+                for light in self.lights
+            )
+            else ()
+        )
 
     def eye_in_mesh(self, k: int) -> np.ndarray:
         """The eye in object k's mesh space, relative to the mesh's centre (the origin of the
@@ -263,15 +309,19 @@ void main() {  // one sample, never an average (an average of two ids is no id)
 """
 
 
-def decode_channels(packed: np.ndarray, names: Sequence[str]) -> Dict[str, np.ndarray]:
+def decode_channels(packed: np.ndarray, names: Sequence[str]) -> dict[str, np.ndarray]:
     """depth (H, W) float32 (inf where nothing), normal (H, W, 3) float32 (0 there) and
     object_id (H, W) int32 (-1 there), those of them in `names`, from the (H, W, 4) uint32
     channels attachment (packed as shaders/lighting.glsl's write_channels says)."""
-    out: Dict[str, np.ndarray] = {}
+    out: dict[str, np.ndarray] = {}
     if "depth" in names:
         with np.errstate(divide="ignore"):
-            out["depth"] = np.divide(np.float32(1), packed[..., 0].view(np.float32) if packed.strides[-1] == 4
-                                     else np.ascontiguousarray(packed[..., 0]).view(np.float32))
+            out["depth"] = np.divide(
+                np.float32(1),
+                packed[..., 0].view(np.float32)
+                if packed.strides[-1] == 4
+                else np.ascontiguousarray(packed[..., 0]).view(np.float32),
+            )
     if "normal" in names:
         halves = packed.view(np.int16)  # (H, W, 8): little-endian halves of the four words
         normal = np.empty(packed.shape[:2] + (3,), np.float32)
@@ -307,12 +357,17 @@ class _Target:
                 extra_read.append(ctx.renderbuffer(size, 4, dtype="u4"))
             else:
                 extra_draw.append(ctx.renderbuffer(size, 4, dtype="u4"))
-        self.draw = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4, samples=n), *extra_draw],
-                                    depth_attachment=ctx.depth_renderbuffer(size, samples=n))
+        self.draw = ctx.framebuffer(
+            color_attachments=[ctx.renderbuffer(size, 4, samples=n), *extra_draw],
+            depth_attachment=ctx.depth_renderbuffer(size, samples=n),
+        )
         # The blit that averages the colour samples wants as many attachments on both sides;
         # the extra ones are then overwritten with sample 0 by the resolve pass.
-        self.read = self.draw if samples == 1 else ctx.framebuffer(
-            color_attachments=[ctx.renderbuffer(size, 4), *extra_read])
+        self.read = (
+            self.draw
+            if samples == 1
+            else ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4), *extra_read])
+        )
         self.extra_read = None
         self._resolve_prog: Any = None
         self._resolve_vao: Any = None
@@ -353,14 +408,19 @@ class _Target:
         fbo = self.extra_read if self.extra_read is not None else self.draw
         w, h = fbo.size
         data = bytearray(w * h * 16)
-        fbo.read_into(data, attachment=0 if self.extra_read is not None else 1, components=4,
-                      dtype="u4", alignment=1)
+        fbo.read_into(
+            data, attachment=0 if self.extra_read is not None else 1, components=4, dtype="u4", alignment=1
+        )
         return np.frombuffer(data, np.uint32).reshape(h, w, 4)[::-1]
 
     def release(self) -> None:
         fbos = {id(f): f for f in (self.draw, self.read, self.extra_read) if f is not None}
-        attachments = {id(a): a for fbo in fbos.values()
-                       for a in (*fbo.color_attachments, fbo.depth_attachment) if a is not None}
+        attachments = {
+            id(a): a
+            for fbo in fbos.values()
+            for a in (*fbo.color_attachments, fbo.depth_attachment)
+            if a is not None
+        }
         for attachment in attachments.values():
             attachment.release()
         for fbo in fbos.values():
@@ -370,16 +430,20 @@ class _Target:
                 obj.release()
 
 
-def _channels(names: Sequence[str], image: np.ndarray, extra: Dict[str, np.ndarray],
-              dtype) -> Dict[str, np.ndarray]:
+def _channels(
+    names: Sequence[str], image: np.ndarray, extra: dict[str, np.ndarray], dtype
+) -> dict[str, np.ndarray]:
     """The asked channels from what was read back: image (H, W, 3 or 4) uint8, row 0 on top;
     extra: the decoded depth, normal and object_id (`decode_channels`)."""
-    out: Dict[str, np.ndarray] = {}
+    out: dict[str, np.ndarray] = {}
     for name in names:  # the attachments were cleared to the values of uncovered pixels
         if name == "color":
             rgb = image[..., :3]
-            out[name] = (np.ascontiguousarray(rgb) if dtype == np.uint8
-                         else np.multiply(rgb, np.float32(1 / 255), dtype=np.float32))
+            out[name] = (
+                np.ascontiguousarray(rgb)
+                if dtype == np.uint8
+                else np.multiply(rgb, np.float32(1 / 255), dtype=np.float32)
+            )
         elif name == "alpha":
             out[name] = np.multiply(image[..., 3], np.float32(1 / 255), dtype=np.float32)
         else:
@@ -390,34 +454,39 @@ def _channels(names: Sequence[str], image: np.ndarray, extra: Dict[str, np.ndarr
 class GPURenderer:
     """Renders `Scene`s with the GLSL programs on one `GLContext` (CONVENTIONS 2, 4, 5)."""
 
-    def __init__(self, gl: GLContext, shader_dirs: Sequence[Path] = (), specialize: bool = True,
-                 samples: int = 1):
+    def __init__(
+        self, gl: GLContext, shader_dirs: Sequence[Path] = (), specialize: bool = True, samples: int = 1
+    ):
         self.gl = gl
         self.specialize = specialize
         self.ctx = gl.ctx
-        self.search_dirs: List[Path] = [Path(d).resolve() for d in shader_dirs] + [builtin_shader_dir()]
-        self._programs: Dict[tuple, Any] = {}  # (mode, lights, n, channels, flags)
-        self._meshes: Dict[int, _MeshBuffers] = {}
-        self._textures: Dict[int, _TextureObject] = {}
-        self._plans: Dict[int, _Plan] = {}
+        self.search_dirs: list[Path] = [Path(d).resolve() for d in shader_dirs] + [builtin_shader_dir()]
+        self._programs: dict[tuple, Any] = {}  # (mode, lights, n, channels, flags)
+        self._meshes: dict[int, _MeshBuffers] = {}
+        self._textures: dict[int, _TextureObject] = {}
+        self._plans: dict[int, _Plan] = {}
         self._instance_buffer: Any = None
-        self._instances_of: Optional[_Plan] = None  # the plan whose instances the buffer holds
+        self._instances_of: _Plan | None = None  # the plan whose instances the buffer holds
         self._in_use: set = set()  # ids of the meshes and textures the current frame draws
-        self._members: Dict[int, Dict[str, Any]] = {}  # program id -> its uniforms by name
-        self._material_of: Dict[int, Any] = {}  # program id -> (material, mesh) last set
-        self._targets: Dict[Tuple[int, int, bool], _Target] = {}
-        self._modes: Optional[List[str]] = None
-        self._uniforms_of: Dict[int, Optional[Scene]] = {}  # program id -> scene last set
+        self._members: dict[int, dict[str, Any]] = {}  # program id -> its uniforms by name
+        self._material_of: dict[int, Any] = {}  # program id -> (material, mesh) last set
+        self._targets: dict[tuple[int, int, bool], _Target] = {}
+        self._modes: list[str] | None = None
+        self._uniforms_of: dict[int, Scene | None] = {}  # program id -> scene last set
         self._read_buffer = bytearray()
         info = self.ctx.info
-        self.max_size = min(int(info.get("GL_MAX_RENDERBUFFER_SIZE") or 16384),
-                            *[int(x) for x in (info.get("GL_MAX_VIEWPORT_DIMS") or (16384, 16384))])
+        self.max_size = min(
+            int(info.get("GL_MAX_RENDERBUFFER_SIZE") or 16384),
+            *[int(x) for x in (info.get("GL_MAX_VIEWPORT_DIMS") or (16384, 16384))],
+        )
         self.max_lights = max(1, (int(info.get("GL_MAX_FRAGMENT_UNIFORM_COMPONENTS") or 1024) - 64) // 8)
         max_samples = int(info.get("GL_MAX_SAMPLES") or 1)
         if samples > max_samples or not self._samples_supported(samples):
             valid = [n for n in range(1, max_samples + 1) if self._samples_supported(n)]
-            raise InvalidValueError(f"samples: expected one of {', '.join(map(str, valid))} (what this "
-                                    f"GL context allows), got {samples}")
+            raise InvalidValueError(
+                f"samples: expected one of {', '.join(map(str, valid))} (what this "
+                f"GL context allows), got {samples}"
+            )
         self.samples = samples
 
     def _samples_supported(self, samples: int) -> bool:
@@ -428,8 +497,10 @@ class GPURenderer:
 
         with self.gl.current():
             try:
-                buffers = [self.ctx.renderbuffer((1, 1), 4, samples=samples),
-                           self.ctx.depth_renderbuffer((1, 1), samples=samples)]
+                buffers = [
+                    self.ctx.renderbuffer((1, 1), 4, samples=samples),
+                    self.ctx.depth_renderbuffer((1, 1), samples=samples),
+                ]
             except moderngl.Error:
                 return False
             for buf in buffers:
@@ -438,26 +509,32 @@ class GPURenderer:
 
     # -- resources -----------------------------------------------------------------------------
 
-    def modes(self) -> List[str]:
+    def modes(self) -> list[str]:
         """Shading modes in the shader folders (looked up once, and again after a reload)."""
         if self._modes is None:
             self._modes = available_modes(self.search_dirs)
         return self._modes
 
-    def program(self, shading: str, num_lights: int, shininess: Optional[float] = None):
+    def program(self, shading: str, num_lights: int, shininess: float | None = None):
         """The compiled program of `shading` for `num_lights` lights, specialised for
         `shininess` where that is a small whole number (compiled on first use)."""
         with self.gl.current():
             self.gl.require_bound()
             return self._program(shading, num_lights, shininess)
 
-    def _program(self, shading: str, num_lights: int, shininess: Optional[float],
-                 channels: bool = False, flags: Tuple[str, ...] = ()):  # bound
+    def _program(
+        self,
+        shading: str,
+        num_lights: int,
+        shininess: float | None,
+        channels: bool = False,
+        flags: tuple[str, ...] = (),
+    ):  # bound
         key = _program_key(shading, num_lights, shininess, channels, flags)
         prog = self._programs.get(key)
         if prog is None:
             stages = find_program(shading, self.search_dirs)
-            defines: Dict[str, object] = {"NUM_LIGHTS": num_lights}
+            defines: dict[str, object] = {"NUM_LIGHTS": num_lights}
             if key[2] is not None:
                 defines["SHININESS"] = key[2]
             defines.update({flag: 1 for flag in flags})
@@ -467,13 +544,14 @@ class GPURenderer:
                     raise InvalidValueError(
                         f"outputs: shading mode {shading!r} ({frag}) writes colour only; depth, normal "
                         f"and object_id need its fragment stage to call write_channels(...) (see "
-                        f"shaders/lighting.glsl)")
+                        f"shaders/lighting.glsl)"
+                    )
                 defines["OUTPUT_CHANNELS"] = 1
             prog = compile_program(self.ctx, stages, self.search_dirs, defines)
             self._programs[key] = prog
         return prog
 
-    def program_uniforms(self, shading: str, num_lights: int) -> Dict[str, dict]:
+    def program_uniforms(self, shading: str, num_lights: int) -> dict[str, dict]:
         import moderngl
 
         prog = self.program(shading, num_lights)  # the general program: every uniform in use
@@ -482,8 +560,10 @@ class GPURenderer:
             member = prog[name]
             if isinstance(member, moderngl.Uniform):
                 gl_type = getattr(member, "gl_type")  # noqa: B009 - missing from moderngl's stubs
-                out[name] = {"type": _GL_TYPE_NAMES.get(gl_type, hex(gl_type)),
-                             "array_length": member.array_length}
+                out[name] = {
+                    "type": _GL_TYPE_NAMES.get(gl_type, hex(gl_type)),
+                    "array_length": member.array_length,
+                }
         return out
 
     def reload_programs(self) -> None:
@@ -527,11 +607,16 @@ class GPURenderer:
         """Release what died (its Mesh or Texture is gone) and, least recently used first, what
         is over the caches' bounds, except what the frame just drawn used."""
         for cache in (self._meshes, self._textures):
-            for key in [k for k, b in cache.items()
-                        if (b.mesh_ref() if isinstance(b, _MeshBuffers) else b.texture_ref()) is None]:
+            for key in [
+                k
+                for k, b in cache.items()
+                if (b.mesh_ref() if isinstance(b, _MeshBuffers) else b.texture_ref()) is None
+            ]:
                 cache.pop(key).release()
-        for cache, max_count, max_bytes in ((self._meshes, MESH_CACHE_SIZE, MESH_CACHE_BYTES),
-                                            (self._textures, 1 << 30, TEXTURE_CACHE_BYTES)):
+        for cache, max_count, max_bytes in (
+            (self._meshes, MESH_CACHE_SIZE, MESH_CACHE_BYTES),
+            (self._textures, 1 << 30, TEXTURE_CACHE_BYTES),
+        ):
             total = sum(b.nbytes for b in cache.values())
             for key in list(cache):
                 if len(cache) <= max_count and total <= max_bytes:
@@ -575,7 +660,7 @@ class GPURenderer:
             self._read_buffer = bytearray(size)
         return self._read_buffer
 
-    def _target(self, width: int, height: int, channels: bool = False) -> "_Target":
+    def _target(self, width: int, height: int, channels: bool = False) -> _Target:
         key = (width, height, channels)
         target = self._targets.pop(key, None)
         if target is None:
@@ -585,35 +670,47 @@ class GPURenderer:
             self._targets.pop(next(iter(self._targets))).release()
         return target
 
-    def object_count(self) -> Dict[str, int]:
+    def object_count(self) -> dict[str, int]:
         """GPU objects held now (for leak checks)."""
-        return {"programs": len(self._programs), "meshes": len(self._meshes),
-                "textures": len(self._textures),
-                "vertex_arrays": sum(len(b.vaos) for b in self._meshes.values()),
-                "framebuffers": len(self._targets)}
+        return {
+            "programs": len(self._programs),
+            "meshes": len(self._meshes),
+            "textures": len(self._textures),
+            "vertex_arrays": sum(len(b.vaos) for b in self._meshes.values()),
+            "framebuffers": len(self._targets),
+        }
 
     # -- a frame -------------------------------------------------------------------------------
 
     def check_size(self, width: int, height: int) -> None:
         for name, value in (("width", width), ("height", height)):
             if value > self.max_size:
-                raise InvalidValueError(f"{name}: expected at most {self.max_size} pixels (this GL "
-                                        f"context's limit), got {value}")
+                raise InvalidValueError(
+                    f"{name}: expected at most {self.max_size} pixels (this GL context's limit), got {value}"
+                )
 
-    def render(self, scene: Scene, shading: str = "phong", uniforms: Optional[dict] = None,
-               dtype=np.float32, outputs: Optional[Sequence[str]] = None):
+    def render(
+        self,
+        scene: Scene,
+        shading: str = "phong",
+        uniforms: dict | None = None,
+        dtype=np.float32,
+        outputs: Sequence[str] | None = None,
+    ):
         """Render `scene`; (height, width, 3) float32 in [0, 1] (or uint8, as read), row 0 at
         the top. With `outputs` (channel names, `glphong.frames.CHANNELS`): a `Frame` of them,
         drawn in one pass (docs/conventions.md section 11)."""
         cam = scene.camera
         self.check_size(cam.width, cam.height)
         if len(scene.lights) > self.max_lights:
-            raise InvalidValueError(f"lights: expected at most {self.max_lights} lights for this GL "
-                                    f"context, got {len(scene.lights)}")
+            raise InvalidValueError(
+                f"lights: expected at most {self.max_lights} lights for this GL "
+                f"context, got {len(scene.lights)}"
+            )
         names = () if outputs is None else tuple(outputs)
         channels = any(name in names for name in EXTRA_CHANNELS)
         alpha = "alpha" in names
-        extra: Dict[str, np.ndarray] = {}
+        extra: dict[str, np.ndarray] = {}
         with self.gl.current():
             self.gl.require_bound()
             target = self._target(cam.width, cam.height, channels)
@@ -643,7 +740,7 @@ class GPURenderer:
             return np.multiply(image, np.float32(1 / 255), dtype=np.float32)
         return Frame(_channels(names, image, extra, dtype))
 
-    def _draw(self, scene: Scene, shading: str, uniforms: Optional[dict], channels: bool) -> None:  # bound
+    def _draw(self, scene: Scene, shading: str, uniforms: dict | None, channels: bool) -> None:  # bound
         """Every group of the scene's plan, nearest first: one instanced draw per group, or
         one draw per object for a program without per-instance matrices (u_mvp instead)."""
         plan = self._plan(scene)
@@ -677,13 +774,17 @@ class GPURenderer:
         texture = None
         if material.texture is not None and buffers.uv is not None:
             texture = self._texture(material.texture)
-        flags = plan.flags + (("TEXTURED",) if texture is not None else ()) + (
-            ("TWO_SIDED",) if material.two_sided else ("ONE_SIDED",))
-        prog = self._program(shading, len(plan.lights), material.shininess if self.specialize else None,
-                             channels, flags)
+        flags = (
+            plan.flags
+            + (("TEXTURED",) if texture is not None else ())
+            + (("TWO_SIDED",) if material.two_sided else ("ONE_SIDED",))
+        )
+        prog = self._program(
+            shading, len(plan.lights), material.shininess if self.specialize else None, channels, flags
+        )
         return prog, buffers, texture
 
-    def _uniform_members(self, prog) -> Dict[str, Any]:
+    def _uniform_members(self, prog) -> dict[str, Any]:
         members = self._members.get(id(prog))
         if members is None:
             members = self._members[id(prog)] = {name: prog[name] for name in prog}
@@ -696,17 +797,32 @@ class GPURenderer:
         base = first * stride
         loc = members["in_model"].location
         for c in range(4):
-            vao.bind(loc + c, "f", self._instance_buffer, "4f", offset=base + 16 * c, stride=stride,
-                     divisor=1)
+            vao.bind(
+                loc + c, "f", self._instance_buffer, "4f", offset=base + 16 * c, stride=stride, divisor=1
+            )
         normal = members.get("in_normal_matrix")
         if normal is not None:
             for c in range(3):
-                vao.bind(normal.location + c, "f", self._instance_buffer, "3f",
-                         offset=base + 64 + 12 * c, stride=stride, divisor=1)
+                vao.bind(
+                    normal.location + c,
+                    "f",
+                    self._instance_buffer,
+                    "3f",
+                    offset=base + 64 + 12 * c,
+                    stride=stride,
+                    divisor=1,
+                )
         object_id = members.get("in_object_id")
         if object_id is not None:
-            vao.bind(object_id.location, "f", self._instance_buffer, "1f", offset=base + 100, stride=stride,
-                     divisor=1)
+            vao.bind(
+                object_id.location,
+                "f",
+                self._instance_buffer,
+                "1f",
+                offset=base + 100,
+                stride=stride,
+                divisor=1,
+            )
 
     def _set_material(self, prog, group: _Group, buffers: _MeshBuffers, texture) -> None:
         """The group's material and mesh uniforms (skipped when the program has them already)."""
@@ -715,17 +831,25 @@ class GPURenderer:
             return
         self._material_of[id(prog)] = key
         mat = group.material
-        values = {"u_ka": mat.ka, "u_kd": mat.kd, "u_ks": mat.ks, "u_shininess": mat.shininess,
-                  "u_has_colors": buffers.color is not None, "u_base_color": tuple(mat.color),
-                  "u_two_sided": mat.two_sided, "u_has_texture": texture is not None,
-                  "u_texture": 0, "u_uv_scale": (1.0, 1.0) if texture is None else texture.uv_scale}
+        values = {
+            "u_ka": mat.ka,
+            "u_kd": mat.kd,
+            "u_ks": mat.ks,
+            "u_shininess": mat.shininess,
+            "u_has_colors": buffers.color is not None,
+            "u_base_color": tuple(mat.color),
+            "u_two_sided": mat.two_sided,
+            "u_has_texture": texture is not None,
+            "u_texture": 0,
+            "u_uv_scale": (1.0, 1.0) if texture is None else texture.uv_scale,
+        }
         members = self._uniform_members(prog)
         for name, value in values.items():
             member = members.get(name)
             if member is not None:
                 member.value = value
 
-    def _set_uniforms(self, prog, scene: Scene, plan: _Plan, extra: Optional[dict]) -> None:
+    def _set_uniforms(self, prog, scene: Scene, plan: _Plan, extra: dict | None) -> None:
         # A program keeps its uniforms between frames, and a Scene never changes: the same
         # scene drawn again with the same program needs no uniform set at all.
         if not extra and self._uniforms_of.get(id(prog)) is scene:
@@ -755,11 +879,17 @@ class GPURenderer:
         if extra:
             taken = sorted(set(extra) & BUILTIN_UNIFORMS)
             if taken:
-                raise InvalidValueError(f"uniforms: {', '.join(map(repr, taken))} are set from the scene "
-                                        f"by glphong; change the scene instead")
+                raise InvalidValueError(
+                    f"uniforms: {', '.join(map(repr, taken))} are set from the scene "
+                    f"by glphong; change the scene instead"
+                )
             # The caller's values: moderngl packs them for each uniform's own type.
-            values.update({k: tuple(np.ravel(v).tolist()) if isinstance(v, (np.ndarray, list)) else v
-                           for k, v in extra.items()})
+            values.update(
+                {
+                    k: tuple(np.ravel(v).tolist()) if isinstance(v, (np.ndarray, list)) else v
+                    for k, v in extra.items()
+                }
+            )
         members = self._uniform_members(prog)
         for name, value in values.items():
             member = members.get(name)
@@ -775,8 +905,9 @@ class GPURenderer:
                 except Exception as exc:  # struct.error, TypeError: the caller's value
                     self._uniforms_of.pop(id(prog), None)
                     kind = _GL_TYPE_NAMES.get(int(getattr(member, "gl_type", 0)), "its type")
-                    raise InvalidValueError(f"uniforms[{name!r}]: expected a value for a {kind} "
-                                            f"uniform, got {value!r} ({exc})") from None
+                    raise InvalidValueError(
+                        f"uniforms[{name!r}]: expected a value for a {kind} uniform, got {value!r} ({exc})"
+                    ) from None
 
     def release(self) -> None:
         try:

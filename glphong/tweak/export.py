@@ -13,8 +13,8 @@ import json
 import math
 import re
 import zipfile
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Dict, Iterable, Union
 
 import numpy as np
 
@@ -23,36 +23,49 @@ from ..io import staged_folder
 from ..scene import DirectionalLight, Scene
 
 
-def scene_toml(scene: Scene, shading: str, mesh_name: str = "mesh.ply",
-               shader_folder: str = "shaders") -> str:
+def scene_toml(
+    scene: Scene, shading: str, mesh_name: str = "mesh.ply", shader_folder: str = "shaders"
+) -> str:
     """The TOML text of `scene` for `glphong.load_scene`, its mesh at `mesh_name` beside it."""
     cam = scene.camera
     mat = scene.material
-    lines = ["# A glphong scene exported by `glphong tweak`.",
-             f"# Render it with its edited shaders:  glphong render scene.toml --shaders {shader_folder}"
-             " -o out.png",
-             f"mesh = {json.dumps(mesh_name)}",
-             f"shading = {json.dumps(shading)}"]
-    lines += [f"size = [{cam.width}, {cam.height}]",
-              f"ambient = {_array(scene.ambient)}",
-              f"background = {_array(scene.background)}"]
+    lines = [
+        "# A glphong scene exported by `glphong tweak`.",
+        f"# Render it with its edited shaders:  glphong render scene.toml --shaders {shader_folder}"
+        " -o out.png",
+        f"mesh = {json.dumps(mesh_name)}",
+        f"shading = {json.dumps(shading)}",
+    ]
+    lines += [
+        f"size = [{cam.width}, {cam.height}]",
+        f"ambient = {_array(scene.ambient)}",
+        f"background = {_array(scene.background)}",
+    ]
     if not scene.lights:  # no [[lights]] at all would mean the default rig
         lines.append("lights = []")
-    lines += ["", "[camera]",
-              f"eye = {_array(cam.eye)}", f"target = {_array(cam.target)}", f"up = {_array(cam.up)}"]
+    lines += [
+        "",
+        "[camera]",
+        f"eye = {_array(cam.eye)}",
+        f"target = {_array(cam.target)}",
+        f"up = {_array(cam.up)}",
+    ]
     if cam.orthographic:
         lines += ['projection = "orthographic"', f"height = {_number(cam.height_world)}"]
     elif cam.fov_x is None:
         lines.append(f"fov = {_number(cam.fov_y)}")
     else:  # a pinhole with its own horizontal view: focal 1 and the sensor that gives both angles
-        lines += ["focal = 1.0",
-                  f"sensor_width = {_number(2 * math.tan(math.radians(cam.fov_x) / 2))}",
-                  f"sensor_height = {_number(2 * math.tan(math.radians(cam.fov_y) / 2))}"]
+        lines += [
+            "focal = 1.0",
+            f"sensor_width = {_number(2 * math.tan(math.radians(cam.fov_x) / 2))}",
+            f"sensor_height = {_number(2 * math.tan(math.radians(cam.fov_y) / 2))}",
+        ]
     for name in ("near", "far"):
         if getattr(cam, name) is not None:
             lines.append(f"{name} = {_number(getattr(cam, name))}")
-    lines += ["", "[material]"] + [f"{k} = {_number(getattr(mat, k))}"
-                                   for k in ("ka", "kd", "ks", "shininess")]
+    lines += ["", "[material]"] + [
+        f"{k} = {_number(getattr(mat, k))}" for k in ("ka", "kd", "ks", "shininess")
+    ]
     lines += [f"color = {_array(mat.color)}", f"two_sided = {'true' if mat.two_sided else 'false'}"]
     for light in scene.lights:
         lines += ["", "[[lights]]"] + _light_lines(light)
@@ -83,17 +96,21 @@ def mesh_ply(scene: Scene) -> bytes:
     if mesh.colors is not None:
         rgb = np.rint(np.asarray(mesh.colors) * 255).astype(np.uint8)
         colors = np.concatenate([rgb, np.full((len(rgb), 1), 255, np.uint8)], axis=1)
-    tm = trimesh.Trimesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), vertex_colors=colors,
-                         process=False)
+    tm = trimesh.Trimesh(
+        np.asarray(mesh.vertices), np.asarray(mesh.faces), vertex_colors=colors, process=False
+    )
     return export_ply(tm, encoding="binary")  # Trimesh.export's type also allows str and dict
 
 
-def with_uniform_values(text: str, values: Dict[str, object]) -> str:
+def with_uniform_values(text: str, values: dict[str, object]) -> str:
     """`text` with the declarations of the uniforms in `values` given those values as
     initialisers (float, int, bool, vec3 only)."""
     for name, value in values.items():
-        pattern = re.compile(r"(\buniform\s+(?:(?:lowp|mediump|highp)\s+)?(float|int|bool|vec3)\s+"
-                             + re.escape(name) + r")\s*(?:=\s*[^;]*)?;")
+        pattern = re.compile(
+            r"(\buniform\s+(?:(?:lowp|mediump|highp)\s+)?(float|int|bool|vec3)\s+"
+            + re.escape(name)
+            + r")\s*(?:=\s*[^;]*)?;"
+        )
 
         def initialise(m, value=value):
             literal = _glsl_literal(m.group(2), value)
@@ -121,8 +138,9 @@ def _glsl_float(v) -> str:
     return text if ("." in text or "e" in text) else text + ".0"
 
 
-def export_files(scene: Scene, shading: str, sources: Dict[str, str],
-                 uniforms: Dict[str, object]) -> Dict[str, bytes]:
+def export_files(
+    scene: Scene, shading: str, sources: dict[str, str], uniforms: dict[str, object]
+) -> dict[str, bytes]:
     """{relative path: contents} of the export: scene.toml, mesh.ply, shaders/NAME."""
     files = {"scene.toml": scene_toml(scene, shading).encode("utf-8"), "mesh.ply": mesh_ply(scene)}
     for name, text in sorted(sources.items()):
@@ -130,8 +148,7 @@ def export_files(scene: Scene, shading: str, sources: Dict[str, str],
     return files
 
 
-def export_zip(scene: Scene, shading: str, sources: Dict[str, str],
-               uniforms: Dict[str, object]) -> bytes:
+def export_zip(scene: Scene, shading: str, sources: dict[str, str], uniforms: dict[str, object]) -> bytes:
     """`export_files` as a zip archive (what the page's "Export scene" downloads)."""
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
@@ -140,8 +157,9 @@ def export_zip(scene: Scene, shading: str, sources: Dict[str, str],
     return buf.getvalue()
 
 
-def export_folder(folder: Union[str, Path], scene: Scene, shading: str, sources: Dict[str, str],
-                  uniforms: Dict[str, object]) -> Path:
+def export_folder(
+    folder: str | Path, scene: Scene, shading: str, sources: dict[str, str], uniforms: dict[str, object]
+) -> Path:
     """Write `export_files` into `folder` (created if needed), all or nothing (`staged_folder`);
     returns the scene.toml path."""
     folder = Path(folder)

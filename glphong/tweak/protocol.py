@@ -25,7 +25,7 @@ import json
 import math
 import re
 import struct
-from typing import Any, Dict, List, Optional
+from typing import Any
 
 from ..errors import GlphongError
 
@@ -39,22 +39,52 @@ MAX_LIGHTS = 16
 MAX_UNIFORMS = 64
 
 #: Uniforms the renderer sets itself: the page's own sliders drive them, not the uniform panel.
-BUILTIN_UNIFORMS = frozenset({"u_mvp", "u_eye", "u_light_pos", "u_light_intensity", "u_ambient",
-                              "u_ka", "u_kd", "u_ks", "u_shininess", "u_has_colors",
-                              "u_base_color", "u_view_projection", "u_view_dir", "u_orthographic",
-                              "u_light_attenuation", "u_two_sided", "u_has_texture", "u_texture",
-                              "u_uv_scale"})
+BUILTIN_UNIFORMS = frozenset(
+    {
+        "u_mvp",
+        "u_eye",
+        "u_light_pos",
+        "u_light_intensity",
+        "u_ambient",
+        "u_ka",
+        "u_kd",
+        "u_ks",
+        "u_shininess",
+        "u_has_colors",
+        "u_base_color",
+        "u_view_projection",
+        "u_view_dir",
+        "u_orthographic",
+        "u_light_attenuation",
+        "u_two_sided",
+        "u_has_texture",
+        "u_texture",
+        "u_uv_scale",
+    }
+)
 #: Uniforms the session sets on every frame, as glslViewer and Shadertoy do: seconds,
 #: the image size in pixels, the mouse in pixels from the bottom left.
 FRAME_UNIFORMS = ("u_time", "u_resolution", "u_mouse")
 #: Shading modes a session may hold (the starting ones and the page's copies).
 MAX_MODES = 32
-SET_FIELDS = ("shading", "ka", "kd", "ks", "shininess", "ambient", "background", "lights",
-              "camera", "uniforms", "playing", "time", "mouse")
+SET_FIELDS = (
+    "shading",
+    "ka",
+    "kd",
+    "ks",
+    "shininess",
+    "ambient",
+    "background",
+    "lights",
+    "camera",
+    "uniforms",
+    "playing",
+    "time",
+    "mouse",
+)
 MESSAGE_TYPES = ("set", "source", "new_mode", "ping")
 #: Bounds of the material and light fields: wide enough for any scene, finite.
-RANGES = {"ka": (0.0, 100.0), "kd": (0.0, 100.0), "ks": (0.0, 100.0),
-          "shininess": (0.0, 100000.0)}
+RANGES = {"ka": (0.0, 100.0), "kd": (0.0, 100.0), "ks": (0.0, 100.0), "shininess": (0.0, 100000.0)}
 MAX_COORDINATE = 1e12
 _UNIFORM_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
 _FILE_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}$")
@@ -64,7 +94,7 @@ _MODE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,31}$")
 class ProtocolError(GlphongError, ValueError):
     """A message from the page is malformed; the reply names the field and what was wrong."""
 
-    def __init__(self, message: str, seq: Optional[int] = None):
+    def __init__(self, message: str, seq: int | None = None):
         super().__init__(message)
         self.seq = seq
 
@@ -73,7 +103,7 @@ def _reject_constant(name: str):
     raise ValueError(f"{name} is not a number JSON allows")
 
 
-def parse_message(raw: Any) -> Dict[str, Any]:
+def parse_message(raw: Any) -> dict[str, Any]:
     """Decode and validate one message from the page: a normalised dict (numbers as floats,
     vectors as 3-tuples), or `ProtocolError`."""
     if isinstance(raw, (bytes, bytearray)):
@@ -81,22 +111,25 @@ def parse_message(raw: Any) -> Dict[str, Any]:
     if not isinstance(raw, str):
         raise ProtocolError(f"expected a JSON text message, got {type(raw).__name__}")
     if len(raw) > MAX_MESSAGE_BYTES or len(raw.encode("utf-8", "surrogatepass")) > MAX_MESSAGE_BYTES:
-        raise ProtocolError(f"message too large: {len(raw.encode('utf-8', 'surrogatepass'))} bytes, "
-                            f"the limit is {MAX_MESSAGE_BYTES} (a shader source may have at most "
-                            f"{MAX_SOURCE_BYTES} bytes)")
+        raise ProtocolError(
+            f"message too large: {len(raw.encode('utf-8', 'surrogatepass'))} bytes, "
+            f"the limit is {MAX_MESSAGE_BYTES} (a shader source may have at most "
+            f"{MAX_SOURCE_BYTES} bytes)"
+        )
     try:
         msg = json.loads(raw, parse_constant=_reject_constant)
     except (ValueError, RecursionError) as exc:
         raise ProtocolError(f"not valid JSON: {exc}") from None
     if not isinstance(msg, dict):
-        raise ProtocolError(f"expected a JSON object with a \"type\", got a JSON {_json_kind(msg)}")
+        raise ProtocolError(f'expected a JSON object with a "type", got a JSON {_json_kind(msg)}')
     seq = msg.get("seq")
-    if seq is not None and (not _is_int(seq) or not 0 <= seq < 2 ** 53):
+    if seq is not None and (not _is_int(seq) or not 0 <= seq < 2**53):
         raise ProtocolError(f"seq: expected a whole number from 0 to 2**53 - 1, got {_show(seq)}")
     kind = msg.get("type")
     if kind not in MESSAGE_TYPES:
-        raise ProtocolError(f"type: expected one of {', '.join(map(repr, MESSAGE_TYPES))}, "
-                            f"got {_show(kind)}", seq)
+        raise ProtocolError(
+            f"type: expected one of {', '.join(map(repr, MESSAGE_TYPES))}, got {_show(kind)}", seq
+        )
     try:
         return _VALIDATORS[kind](msg)
     except ProtocolError as exc:
@@ -106,7 +139,7 @@ def parse_message(raw: Any) -> Dict[str, Any]:
 
 def _validate_set(msg: dict) -> dict:
     _only(msg, ("type", "seq") + SET_FIELDS)
-    out: Dict[str, Any] = {"type": "set", "seq": msg.get("seq")}
+    out: dict[str, Any] = {"type": "set", "seq": msg.get("seq")}
     for name in ("ka", "kd", "ks", "shininess"):
         if name in msg:
             lo, hi = RANGES[name]
@@ -144,8 +177,10 @@ def _validate_new_mode(msg: dict) -> dict:
     _only(msg, ("type", "seq", "name", "from"))
     name, source = msg.get("name"), msg.get("from")
     if not isinstance(name, str) or not _MODE_NAME.match(name):
-        raise ProtocolError(f"name: expected a mode name (a letter or _, then letters, digits or _; "
-                            f"at most 32), got {_show(name)}")
+        raise ProtocolError(
+            f"name: expected a mode name (a letter or _, then letters, digits or _; "
+            f"at most 32), got {_show(name)}"
+        )
     if not isinstance(source, str) or not _MODE_NAME.match(source):
         raise ProtocolError(f"from: expected the name of the mode to copy, got {_show(source)}")
     return {"type": "new_mode", "seq": msg.get("seq"), "name": name, "from": source}
@@ -155,14 +190,13 @@ def _validate_source(msg: dict) -> dict:
     _only(msg, ("type", "seq", "file", "text"))
     name = msg.get("file")
     if not isinstance(name, str) or not _FILE_NAME.match(name):
-        raise ProtocolError(f"file: expected a shader file name such as \"phong.frag\", got {_show(name)}")
+        raise ProtocolError(f'file: expected a shader file name such as "phong.frag", got {_show(name)}')
     text = msg.get("text")
     if not isinstance(text, str):
         raise ProtocolError(f"text: expected the shader source as a string, got {_show(text)}")
     size = len(text.encode("utf-8", "surrogatepass"))
     if size > MAX_SOURCE_BYTES:
-        raise ProtocolError(f"text: the source of {name} has {size} bytes, the limit is "
-                            f"{MAX_SOURCE_BYTES}")
+        raise ProtocolError(f"text: the source of {name} has {size} bytes, the limit is {MAX_SOURCE_BYTES}")
     if "\x00" in text:
         raise ProtocolError(f"text: the source of {name} contains a NUL character")
     try:
@@ -177,11 +211,16 @@ def _validate_ping(msg: dict) -> dict:
     return {"type": "ping", "seq": msg.get("seq")}
 
 
-_VALIDATORS = {"set": _validate_set, "source": _validate_source, "new_mode": _validate_new_mode,
-               "ping": _validate_ping}
+_VALIDATORS = {
+    "set": _validate_set,
+    "source": _validate_source,
+    "new_mode": _validate_new_mode,
+    "ping": _validate_ping,
+}
 
 
 # -- field validators ------------------------------------------------------------------------------
+
 
 def number(name: str, value: Any, lo: float = -MAX_COORDINATE, hi: float = MAX_COORDINATE) -> float:
     if not _is_number(value) or not math.isfinite(value) or not lo <= value <= hi:
@@ -195,21 +234,27 @@ def vector(name: str, value: Any, lo: float = -MAX_COORDINATE, hi: float = MAX_C
     return tuple(number(f"{name}[{i}]", v, lo, hi) for i, v in enumerate(value))
 
 
-def lights(value: Any) -> List[dict]:
+def lights(value: Any) -> list[dict]:
     if not isinstance(value, list) or len(value) > MAX_LIGHTS:
-        raise ProtocolError(f"lights: expected a list of at most {MAX_LIGHTS} lights "
-                            f"{{\"position\": [x, y, z], \"intensity\": [r, g, b]}}, got {_show(value)}")
+        raise ProtocolError(
+            f"lights: expected a list of at most {MAX_LIGHTS} lights "
+            f'{{"position": [x, y, z], "intensity": [r, g, b]}}, got {_show(value)}'
+        )
     out = []
     for i, light in enumerate(value):
         if not isinstance(light, dict):
-            raise ProtocolError(f"lights[{i}]: expected an object with position and intensity, "
-                                f"got {_show(light)}")
+            raise ProtocolError(
+                f"lights[{i}]: expected an object with position and intensity, got {_show(light)}"
+            )
         _only(light, ("position", "intensity"), where=f"lights[{i}]")
         if "position" not in light:
-            raise ProtocolError(f"lights[{i}]: missing \"position\"")
-        out.append({"position": vector(f"lights[{i}].position", light["position"]),
-                    "intensity": vector(f"lights[{i}].intensity", light.get("intensity", [1, 1, 1]),
-                                        0.0, 1000.0)})
+            raise ProtocolError(f'lights[{i}]: missing "position"')
+        out.append(
+            {
+                "position": vector(f"lights[{i}].position", light["position"]),
+                "intensity": vector(f"lights[{i}].intensity", light.get("intensity", [1, 1, 1]), 0.0, 1000.0),
+            }
+        )
     return out
 
 
@@ -225,9 +270,10 @@ def camera(value: Any) -> dict:
 
 def uniforms(value: Any) -> dict:
     if not isinstance(value, dict) or len(value) > MAX_UNIFORMS:
-        raise ProtocolError(f"uniforms: expected an object of at most {MAX_UNIFORMS} "
-                            f"name: value pairs, got {_show(value)}")
-    out: Dict[str, Any] = {}
+        raise ProtocolError(
+            f"uniforms: expected an object of at most {MAX_UNIFORMS} name: value pairs, got {_show(value)}"
+        )
+    out: dict[str, Any] = {}
     for name, v in value.items():
         if not _UNIFORM_NAME.match(name):
             raise ProtocolError(f"uniforms: {_show(name)} is not a GLSL identifier")
@@ -240,12 +286,12 @@ def uniforms(value: Any) -> dict:
         elif isinstance(v, list):
             out[name] = vector(f"uniforms.{name}", v)
         else:
-            raise ProtocolError(f"uniforms.{name}: expected a number, a boolean or 3 numbers, "
-                                f"got {_show(v)}")
+            raise ProtocolError(f"uniforms.{name}: expected a number, a boolean or 3 numbers, got {_show(v)}")
     return out
 
 
 # -- frames ------------------------------------------------------------------------------------------
+
 
 def pack_frame(header: dict, image: bytes) -> bytes:
     """A binary frame message: header length (4 bytes, big-endian), JSON header, image."""
@@ -256,12 +302,13 @@ def pack_frame(header: dict, image: bytes) -> bytes:
 def unpack_frame(data: bytes) -> tuple:
     """(header, image bytes) of a `pack_frame` message."""
     (n,) = struct.unpack(">I", data[:4])
-    return json.loads(data[4:4 + n].decode("utf-8")), data[4 + n:]
+    return json.loads(data[4 : 4 + n].decode("utf-8")), data[4 + n :]
 
 
 # -- helpers -----------------------------------------------------------------------------------------
 
-def _only(msg: dict, allowed: tuple, where: Optional[str] = None) -> None:
+
+def _only(msg: dict, allowed: tuple, where: str | None = None) -> None:
     extra = [k for k in msg if k not in allowed]
     if extra:
         what = where or f"a {msg.get('type')!r} message"

@@ -20,8 +20,8 @@ import json
 import secrets
 import socket
 import threading
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Iterator, Optional, Sequence
 from urllib.parse import quote, urlsplit
 
 from starlette.applications import Starlette
@@ -37,16 +37,20 @@ from .protocol import MAX_MESSAGE_BYTES, ProtocolError, pack_frame, parse_messag
 from .session import TweakSession
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
-_CONTENT_TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8",
-                  ".css": "text/css; charset=utf-8", ".svg": "image/svg+xml",
-                  ".txt": "text/plain; charset=utf-8"}
+_CONTENT_TYPES = {
+    ".html": "text/html; charset=utf-8",
+    ".js": "text/javascript; charset=utf-8",
+    ".css": "text/css; charset=utf-8",
+    ".svg": "image/svg+xml",
+    ".txt": "text/plain; charset=utf-8",
+}
 _SECURITY_HEADERS = {
     "Cache-Control": "no-store",
     "X-Content-Type-Options": "nosniff",
     "Referrer-Policy": "no-referrer",
     # Nothing outside this server is loaded; frames arrive as blob: URLs.
     "Content-Security-Policy": "default-src 'self'; img-src 'self' blob:; connect-src 'self'; "
-                               "style-src 'self'; script-src 'self'; frame-ancestors 'none'",
+    "style-src 'self'; script-src 'self'; frame-ancestors 'none'",
 }
 DEFAULT_HOSTS = ("127.0.0.1", "localhost", "[::1]")
 #: Messages waiting for one page, at most (past it the oldest go: a page that never reads).
@@ -58,7 +62,7 @@ def new_token() -> str:
     return secrets.token_hex(24)
 
 
-def _coalesce_key(event: dict) -> Optional[tuple]:
+def _coalesce_key(event: dict) -> tuple | None:
     """Messages that a newer one of the same key makes stale: the newest state, each file's
     newest text, the newest compile outcome, the newest pong."""
     kind = event.get("type")
@@ -83,14 +87,15 @@ class _Outbox:
         self.limit = limit
         self.dropped = 0
 
-    def push(self, event: dict, payload: Optional[bytes] = None) -> None:
+    def push(self, event: dict, payload: bytes | None = None) -> None:
         if payload is not None:
             self.items = collections.deque(i for i in self.items if i[1] is None)
         else:
             key = _coalesce_key(event)
             if key is not None:
-                self.items = collections.deque(i for i in self.items if i[1] is not None
-                                               or _coalesce_key(i[0]) != key)
+                self.items = collections.deque(
+                    i for i in self.items if i[1] is not None or _coalesce_key(i[0]) != key
+                )
         self.items.append((event, payload))
         while len(self.items) > self.limit:
             self.items.popleft()
@@ -109,14 +114,19 @@ def _static_table() -> dict:
     return {p.name: p for p in STATIC_DIR.iterdir() if p.is_file() and p.suffix in _CONTENT_TYPES}
 
 
-def create_app(session: TweakSession, *, allowed_hosts: Sequence[str] = DEFAULT_HOSTS,
-               token: Optional[str] = None, cookie: str = "glphong-tweak-token") -> Starlette:
+def create_app(
+    session: TweakSession,
+    *,
+    allowed_hosts: Sequence[str] = DEFAULT_HOSTS,
+    token: str | None = None,
+    cookie: str = "glphong-tweak-token",
+) -> Starlette:
     """The Starlette app serving `session` (started). `allowed_hosts`: Host header values
     accepted (a guard against DNS rebinding); "*" accepts any. `token`: what every request
     must carry (``?token=`` or the `cookie` set from it); None lets anyone in."""
     static = _static_table()
 
-    def token_ok(conn) -> Optional[bool]:
+    def token_ok(conn) -> bool | None:
         """None: no token asked for or the cookie has it; True: the query has it (set the
         cookie); False: refused."""
         if token is None:
@@ -141,21 +151,31 @@ def create_app(session: TweakSession, *, allowed_hosts: Sequence[str] = DEFAULT_
             verdict = token_ok(HTTPConnection(scope))
             if verdict is False:
                 if scope["type"] == "websocket":
-                    await send({"type": "websocket.close", "code": 1008,
-                                "reason": "a token is required"})
+                    await send({"type": "websocket.close", "code": 1008, "reason": "a token is required"})
                     return
                 response = PlainTextResponse(
                     "403: this page needs its token: open the URL that glphong tweak printed "
-                    "(http://HOST:PORT/?token=...)", status_code=403, headers=_SECURITY_HEADERS)
+                    "(http://HOST:PORT/?token=...)",
+                    status_code=403,
+                    headers=_SECURITY_HEADERS,
+                )
                 return await response(scope, receive, send)
             if verdict is True and scope["type"] == "http":
+
                 async def send_with_cookie(message):
                     if message["type"] == "http.response.start":
                         headers = list(message.get("headers", []))
-                        headers.append((b"set-cookie", f"{cookie}={quote(token or '')}; Path=/; HttpOnly; "
-                                        f"SameSite=Strict".encode("latin-1")))
+                        headers.append(
+                            (
+                                b"set-cookie",
+                                f"{cookie}={quote(token or '')}; Path=/; HttpOnly; SameSite=Strict".encode(
+                                    "latin-1"
+                                ),
+                            )
+                        )
                         message = {**message, "headers": headers}
                     await send(message)
+
                 return await self.app(scope, receive, send_with_cookie)
             return await self.app(scope, receive, send)
 
@@ -172,9 +192,13 @@ def create_app(session: TweakSession, *, allowed_hosts: Sequence[str] = DEFAULT_
         # <style> elements, which carry it (CodeMirror's EditorView.cspNonce).
         nonce = secrets.token_urlsafe(18)
         policy = _SECURITY_HEADERS["Content-Security-Policy"].replace(
-            "style-src 'self'", f"style-src 'self' 'nonce-{nonce}'")
-        return Response(page_html.replace("{{CSP_NONCE}}", nonce), media_type=_CONTENT_TYPES[".html"],
-                        headers={**_SECURITY_HEADERS, "Content-Security-Policy": policy})
+            "style-src 'self'", f"style-src 'self' 'nonce-{nonce}'"
+        )
+        return Response(
+            page_html.replace("{{CSP_NONCE}}", nonce),
+            media_type=_CONTENT_TYPES[".html"],
+            headers={**_SECURITY_HEADERS, "Content-Security-Policy": policy},
+        )
 
     async def static_file(request: Request) -> Response:
         return page_file(request.path_params["name"])
@@ -183,10 +207,14 @@ def create_app(session: TweakSession, *, allowed_hosts: Sequence[str] = DEFAULT_
         try:
             data = await asyncio.wrap_future(session.request_image("png"))
         except GlphongError as exc:
-            return PlainTextResponse(f"cannot render the picture: {exc}", status_code=409,
-                                     headers=_SECURITY_HEADERS)
-        return Response(data, media_type="image/png", headers={
-            **_SECURITY_HEADERS, "Content-Disposition": 'attachment; filename="glphong-tweak.png"'})
+            return PlainTextResponse(
+                f"cannot render the picture: {exc}", status_code=409, headers=_SECURITY_HEADERS
+            )
+        return Response(
+            data,
+            media_type="image/png",
+            headers={**_SECURITY_HEADERS, "Content-Disposition": 'attachment; filename="glphong-tweak.png"'},
+        )
 
     async def export(request: Request) -> Response:
         from .export import export_zip
@@ -195,10 +223,14 @@ def create_app(session: TweakSession, *, allowed_hosts: Sequence[str] = DEFAULT_
         try:
             data = await asyncio.to_thread(export_zip, scene, shading, sources, uniforms)
         except GlphongError as exc:
-            return PlainTextResponse(f"cannot export the scene: {exc}", status_code=409,
-                                     headers=_SECURITY_HEADERS)
-        return Response(data, media_type="application/zip", headers={
-            **_SECURITY_HEADERS, "Content-Disposition": 'attachment; filename="glphong-scene.zip"'})
+            return PlainTextResponse(
+                f"cannot export the scene: {exc}", status_code=409, headers=_SECURITY_HEADERS
+            )
+        return Response(
+            data,
+            media_type="application/zip",
+            headers={**_SECURITY_HEADERS, "Content-Disposition": 'attachment; filename="glphong-scene.zip"'},
+        )
 
     async def live(websocket: WebSocket) -> None:
         origin = websocket.headers.get("origin")
@@ -210,7 +242,7 @@ def create_app(session: TweakSession, *, allowed_hosts: Sequence[str] = DEFAULT_
         outbox = _Outbox()
         outbox.push(session.init_message())
 
-        def deliver(event: dict, payload: Optional[bytes]) -> None:  # on the render thread
+        def deliver(event: dict, payload: bytes | None) -> None:  # on the render thread
             try:
                 loop.call_soon_threadsafe(outbox.push, event, payload)
             except RuntimeError:  # the loop has closed: the page is gone
@@ -244,12 +276,19 @@ def create_app(session: TweakSession, *, allowed_hosts: Sequence[str] = DEFAULT_
     async def not_found(request: Request, exc) -> Response:
         return PlainTextResponse("not found", status_code=404, headers=_SECURITY_HEADERS)
 
-    routes = [Route("/", index), Route("/static/{name}", static_file),
-              Route("/snapshot.png", snapshot), Route("/export.zip", export),
-              Route("/favicon.ico", favicon),
-              WebSocketRoute("/ws", live)]
-    middleware = [] if "*" in allowed_hosts else [
-        Middleware(TrustedHostMiddleware, allowed_hosts=list(allowed_hosts), www_redirect=False)]
+    routes = [
+        Route("/", index),
+        Route("/static/{name}", static_file),
+        Route("/snapshot.png", snapshot),
+        Route("/export.zip", export),
+        Route("/favicon.ico", favicon),
+        WebSocketRoute("/ws", live),
+    ]
+    middleware = (
+        []
+        if "*" in allowed_hosts
+        else [Middleware(TrustedHostMiddleware, allowed_hosts=list(allowed_hosts), www_redirect=False)]
+    )
     middleware.append(Middleware(TokenMiddleware))
     return Starlette(routes=routes, middleware=middleware, exception_handlers={404: not_found})
 
@@ -296,7 +335,9 @@ def bind(host: str, port: int) -> socket.socket:
         sock.bind((host, port))
     except OSError as exc:
         sock.close()
-        raise GlphongError(f"--host {host} --port {port}: cannot listen there: {exc.strerror or exc}") from None
+        raise GlphongError(
+            f"--host {host} --port {port}: cannot listen there: {exc.strerror or exc}"
+        ) from None
     sock.listen(128)
     sock.set_inheritable(True)
     return sock
@@ -309,11 +350,17 @@ def uvicorn_server(app, sock: socket.socket):
     ws = "websockets-sansio" if "websockets-sansio" in WS_PROTOCOLS else "auto"
     # uvicorn drops a message over ws_max_size without a reply; ours is larger than the
     # protocol's own limit so that the page gets a clear "too large" error instead.
-    config = uvicorn.Config(app, log_level="warning", lifespan="off", ws=ws,
-                            ws_max_size=4 * MAX_MESSAGE_BYTES, ws_per_message_deflate=False,
-                            access_log=False,
-                            # Open pages must not hold Ctrl-C up (asyncio.wait_for takes a float).
-                            timeout_graceful_shutdown=0.5)  # type: ignore[arg-type]
+    config = uvicorn.Config(
+        app,
+        log_level="warning",
+        lifespan="off",
+        ws=ws,
+        ws_max_size=4 * MAX_MESSAGE_BYTES,
+        ws_per_message_deflate=False,
+        access_log=False,
+        # Open pages must not hold Ctrl-C up (asyncio.wait_for takes a float).
+        timeout_graceful_shutdown=0.5,
+    )  # type: ignore[arg-type]
     return uvicorn.Server(config)
 
 
@@ -322,18 +369,21 @@ class TweakServer:
 
     ``with TweakServer(session, port=0) as server: server.url``"""
 
-    def __init__(self, session: TweakSession, host: str = "127.0.0.1", port: int = 0,
-                 token: Optional[str] = "new"):
+    def __init__(
+        self, session: TweakSession, host: str = "127.0.0.1", port: int = 0, token: str | None = "new"
+    ):
         self.session = session
         self.sock = bind(host, port)
         self.host, self.port = host, self.sock.getsockname()[1]
         self.token = new_token() if token == "new" else token
         self.cookie = cookie_name(self.port)
-        app = create_app(session, allowed_hosts=allowed_hosts_for(host, self.port), token=self.token,
-                         cookie=self.cookie)
+        app = create_app(
+            session, allowed_hosts=allowed_hosts_for(host, self.port), token=self.token, cookie=self.cookie
+        )
         self.server = uvicorn_server(app, self.sock)
-        self._thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.sock]},
-                                        name="glphong-tweak-server", daemon=True)
+        self._thread = threading.Thread(
+            target=self.server.run, kwargs={"sockets": [self.sock]}, name="glphong-tweak-server", daemon=True
+        )
 
     @property
     def url(self) -> str:
@@ -341,7 +391,7 @@ class TweakServer:
         host = f"[{self.host}]" if ":" in self.host else self.host
         return f"http://{host}:{self.port}/" + (f"?token={self.token}" if self.token else "")
 
-    def start(self) -> "TweakServer":
+    def start(self) -> TweakServer:
         import time
 
         self._thread.start()
@@ -357,7 +407,7 @@ class TweakServer:
         self._thread.join(timeout=10)
         self.sock.close()
 
-    def __enter__(self) -> "TweakServer":
+    def __enter__(self) -> TweakServer:
         return self.start()
 
     def __exit__(self, *exc) -> None:
@@ -365,9 +415,17 @@ class TweakServer:
 
 
 @contextlib.contextmanager
-def serve(scene, shading: str = "phong", *, backend: str = "auto", shader_dir=None,
-          host: str = "127.0.0.1", port: int = 0, token: Optional[str] = "new",
-          **limits) -> Iterator[TweakServer]:
+def serve(
+    scene,
+    shading: str = "phong",
+    *,
+    backend: str = "auto",
+    shader_dir=None,
+    host: str = "127.0.0.1",
+    port: int = 0,
+    token: str | None = "new",
+    **limits,
+) -> Iterator[TweakServer]:
     """A started `TweakSession` for `scene` behind a started `TweakServer` (``.url`` with
     its token, ``.token``, ``.session``); both stop when the block ends. token: "new" (a
     random one), a string, or None (no token). limits: frame_timeout, memory_limit.

@@ -21,10 +21,11 @@ import shutil
 import tempfile
 import threading
 import time
+from collections.abc import Sequence
 from concurrent.futures import Future
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, NamedTuple, Optional
 
 import numpy as np
 
@@ -55,42 +56,48 @@ OVERRAN_KEPT = 64
 #: Deliver(event, payload): called on the render thread; payload is the image for frames.
 Deliver = Callable[[dict, Optional[bytes]], None]
 
-_DECLARATION = re.compile(r"\buniform\s+(?:(?:lowp|mediump|highp)\s+)?(\w+)\s+(\w+)\s*"
-                          r"(?:\[[^\]]*\])?\s*(?:=\s*([^;]+))?;")
+_DECLARATION = re.compile(
+    r"\buniform\s+(?:(?:lowp|mediump|highp)\s+)?(\w+)\s+(\w+)\s*"
+    r"(?:\[[^\]]*\])?\s*(?:=\s*([^;]+))?;"
+)
 _COMMENTS = re.compile(r"//[^\n]*|/\*.*?\*/", re.S)
 
 
-def initial_sources(shader_dir: Union[str, Path, None] = None) -> Dict[str, str]:
+def initial_sources(shader_dir: str | Path | None = None) -> dict[str, str]:
     """{file name: text} of the built-in programs, with the files of `shader_dir` (if given)
     replacing or adding to them."""
     from ..renderer import builtin_shader_dir
 
-    sources: Dict[str, str] = {}
+    sources: dict[str, str] = {}
     for folder in [builtin_shader_dir()] + ([Path(shader_dir)] if shader_dir else []):
         for path in sorted(folder.iterdir()):
             if path.is_file() and path.suffix in SHADER_SUFFIXES:
                 try:
                     text = path.read_text(encoding="utf-8")
                 except UnicodeDecodeError as exc:
-                    raise GlphongError(f"{path}: not a text file in UTF-8 (byte {exc.start}: "
-                                       f"{exc.reason}); the tweak page edits GLSL sources") from None
+                    raise GlphongError(
+                        f"{path}: not a text file in UTF-8 (byte {exc.start}: "
+                        f"{exc.reason}); the tweak page edits GLSL sources"
+                    ) from None
                 if len(text.encode("utf-8")) > MAX_SOURCE_BYTES:
-                    raise GlphongError(f"{path}: {len(text.encode())} bytes, the tweak page edits "
-                                       f"sources of at most {MAX_SOURCE_BYTES} bytes")
+                    raise GlphongError(
+                        f"{path}: {len(text.encode())} bytes, the tweak page edits "
+                        f"sources of at most {MAX_SOURCE_BYTES} bytes"
+                    )
                 sources[path.name] = text
     return sources
 
 
-def mode_files(sources: Dict[str, str], shading: str) -> List[str]:
+def mode_files(sources: dict[str, str], shading: str) -> list[str]:
     """The editor tabs of a shading mode: the lighting include, then its stages in order."""
     files = ["lighting.glsl"] if "lighting.glsl" in sources else []
     return files + [shading + s for s in STAGE_SUFFIXES if shading + s in sources]
 
 
-def declared_uniforms(texts: Sequence[str]) -> Dict[str, dict]:
+def declared_uniforms(texts: Sequence[str]) -> dict[str, dict]:
     """Uniforms declared in GLSL `texts` (comments ignored): name -> {"type", "default"}, where
     default is the initialiser's value when it is a plain literal, else None."""
-    out: Dict[str, dict] = {}
+    out: dict[str, dict] = {}
     for text in texts:
         for gtype, name, init in _DECLARATION.findall(_COMMENTS.sub(" ", text)):
             out.setdefault(name, {"type": gtype, "default": _literal(gtype, init)})
@@ -119,7 +126,7 @@ def _literal(gtype: str, text: str):
     return None
 
 
-def _coerce_uniforms(values: dict, types: Dict[str, str]) -> dict:
+def _coerce_uniforms(values: dict, types: dict[str, str]) -> dict:
     """The page's uniform values that fit the current program's declarations (by type)."""
     out = {}
     for name, value in values.items():
@@ -136,7 +143,7 @@ def _coerce_uniforms(values: dict, types: Dict[str, str]) -> dict:
     return out
 
 
-def value_range(values: Sequence[float], floor: float = 1.0) -> Tuple[float, float]:
+def value_range(values: Sequence[float], floor: float = 1.0) -> tuple[float, float]:
     """[0, hi] covering `values` twice over, at least [0, floor]."""
     return 0.0, float(max(floor, 2.0 * max([abs(float(v)) for v in values] or [0.0])))
 
@@ -152,12 +159,21 @@ class TweakSession:
     grow by. Call `start()` (raises if no GL backend starts) and `close()`.
     """
 
-    def __init__(self, scene: Scene, shading: str = "phong", *, backend: str = "auto",
-                 shader_dir: Union[str, Path, None] = None, jpeg_quality: int = JPEG_QUALITY,
-                 frame_timeout: float = DEFAULT_TIMEOUT, memory_limit: int = DEFAULT_MEMORY_LIMIT):
+    def __init__(
+        self,
+        scene: Scene,
+        shading: str = "phong",
+        *,
+        backend: str = "auto",
+        shader_dir: str | Path | None = None,
+        jpeg_quality: int = JPEG_QUALITY,
+        frame_timeout: float = DEFAULT_TIMEOUT,
+        memory_limit: int = DEFAULT_MEMORY_LIMIT,
+    ):
         if backend == "cpu":
-            raise BackendUnavailable("tweak: the page edits GLSL programs, so it needs an OpenGL "
-                                     "backend (egl or osmesa), not cpu")
+            raise BackendUnavailable(
+                "tweak: the page edits GLSL programs, so it needs an OpenGL backend (egl or osmesa), not cpu"
+            )
         self.backend = backend
         self.jpeg_quality = jpeg_quality
         self.initial_scene = scene
@@ -176,45 +192,50 @@ class TweakSession:
         # The one state (guarded by _cond): what every page shows and edits.
         self._scene = scene
         self._shading = shading
-        self._uniforms: Dict[str, object] = {}
+        self._uniforms: dict[str, object] = {}
         self._pending = dict(self._initial)  # the sources as edited
         self._sources_version = 0
         self._playing = False
         self._time_base = 0.0
         self._time_start = time.monotonic()
         self._mouse = (0.0, 0.0)
-        self._acks: Dict[int, Optional[int]] = {}
+        self._acks: dict[int, int | None] = {}
         self._state_dirty = True
-        self._image_requests: List[Tuple[str, Future]] = []
+        self._image_requests: list[tuple[str, Future]] = []
         self._closing = False
         #: Why the render thread ended (set by it, under _cond); requests then fail at once.
-        self._stopped: Optional[str] = None
+        self._stopped: str | None = None
         # Each mode's last good sources: compiled and drew a frame within the limits.
-        self._good: Dict[str, Dict[str, str]] = {}
-        self._history: Dict[str, List[Dict[str, str]]] = {}
+        self._good: dict[str, dict[str, str]] = {}
+        self._history: dict[str, list[dict[str, str]]] = {}
         #: Programs (mode, lights, their files' texts) that overran a limit: never retried.
-        self._overran: Dict[tuple, dict] = {}
-        self._clients: Dict[int, Deliver] = {}
+        self._overran: dict[tuple, dict] = {}
+        self._clients: dict[int, Deliver] = {}
         self._client_ids = itertools.count(1)
-        self._tried_key: Optional[tuple] = None
-        self._error: Optional[dict] = None
+        self._tried_key: tuple | None = None
+        self._error: dict | None = None
         self._uniform_info: dict = {"uniforms": [], "unused": [], "warnings": [], "frame_uniforms": []}
-        self._uniform_types: Dict[str, str] = {}
+        self._uniform_types: dict[str, str] = {}
         self._builtin_used: set = set()
-        self.shadings: List[str] = []
+        self.shadings: list[str] = []
         self.backend_name = backend
         self.max_lights = MAX_LIGHTS
         self.frames = 0
-        self.last_frame: Optional[dict] = None
-        self.worker = RenderWorker(self._folder, backend=backend, timeout=self.frame_timeout,
-                                   memory_limit=self.memory_limit, jpeg_quality=jpeg_quality)
+        self.last_frame: dict | None = None
+        self.worker = RenderWorker(
+            self._folder,
+            backend=backend,
+            timeout=self.frame_timeout,
+            memory_limit=self.memory_limit,
+            jpeg_quality=jpeg_quality,
+        )
         self._ready = threading.Event()
-        self._startup_error: Optional[BaseException] = None
+        self._startup_error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, name="glphong-tweak-render", daemon=True)
 
     # -- lifetime --------------------------------------------------------------------------------
 
-    def start(self) -> "TweakSession":
+    def start(self) -> TweakSession:
         """Start the render thread and the renderer process; raise what stopped them."""
         self._thread.start()
         self._ready.wait()
@@ -235,7 +256,7 @@ class TweakSession:
             self._thread.join(timeout=5)
         shutil.rmtree(self._folder, ignore_errors=True)
 
-    def __enter__(self) -> "TweakSession":
+    def __enter__(self) -> TweakSession:
         return self.start()
 
     def __exit__(self, *exc) -> None:
@@ -272,15 +293,24 @@ class TweakSession:
             error = self._error
             info = dict(self._uniform_info)
             shadings = list(self.shadings)
-        return {"type": "init", "state": state,
-                "initial_camera": camera_state(self.initial_scene.camera),
-                "sources": sources,
-                "files": {mode: mode_files(sources, mode) for mode in shadings},
-                "shadings": shadings, "ranges": scene_ranges(self.initial_scene),
-                "limits": {"max_lights": self.max_lights, "max_source_bytes": MAX_SOURCE_BYTES,
-                           "max_modes": MAX_MODES, "frame_timeout": self.frame_timeout,
-                           "memory_limit": self.memory_limit},
-                "error": error, **info}
+        return {
+            "type": "init",
+            "state": state,
+            "initial_camera": camera_state(self.initial_scene.camera),
+            "sources": sources,
+            "files": {mode: mode_files(sources, mode) for mode in shadings},
+            "shadings": shadings,
+            "ranges": scene_ranges(self.initial_scene),
+            "limits": {
+                "max_lights": self.max_lights,
+                "max_source_bytes": MAX_SOURCE_BYTES,
+                "max_modes": MAX_MODES,
+                "frame_timeout": self.frame_timeout,
+                "memory_limit": self.memory_limit,
+            },
+            "error": error,
+            **info,
+        }
 
     def _state_locked(self) -> dict:
         state = scene_state(self._scene, self._shading, self._uniforms)
@@ -291,7 +321,7 @@ class TweakSession:
     def _time_now(self) -> float:
         return self._time_base + (time.monotonic() - self._time_start if self._playing else 0.0)
 
-    def handle(self, cid: int, msg: dict) -> Optional[dict]:
+    def handle(self, cid: int, msg: dict) -> dict | None:
         """Apply one validated message (`protocol.parse_message`) from page `cid` to the one
         state and tell the other pages; returns an immediate reply or None; raises
         `ProtocolError` for a value the scene refuses."""
@@ -299,13 +329,16 @@ class TweakSession:
         kind = msg["type"]
         if kind == "ping":
             return {"type": "pong", "seq": seq, "frames": self.frames}
-        news: List[Tuple[dict, bool]] = []  # (event, to the sender too)
+        news: list[tuple[dict, bool]] = []  # (event, to the sender too)
         with self._cond:
             if kind == "source":
                 name = msg["file"]
                 if name not in self._pending:
-                    raise ProtocolError(f"file: {name!r} is not one of this session's shader files "
-                                        f"({', '.join(sorted(self._pending))})", seq)
+                    raise ProtocolError(
+                        f"file: {name!r} is not one of this session's shader files "
+                        f"({', '.join(sorted(self._pending))})",
+                        seq,
+                    )
                 if self._pending[name] != msg["text"]:
                     self._pending[name] = msg["text"]
                     self._sources_version += 1
@@ -339,8 +372,9 @@ class TweakSession:
         """A copy of mode msg["from"] named msg["name"] (under _cond); the event telling pages."""
         name, source = msg["name"], msg["from"]
         if source not in self.shadings:
-            raise ProtocolError(f"from: expected one of {', '.join(map(repr, self.shadings))}, "
-                                f"got {source!r}", seq)
+            raise ProtocolError(
+                f"from: expected one of {', '.join(map(repr, self.shadings))}, got {source!r}", seq
+            )
         if name in self.shadings:
             raise ProtocolError(f"name: there is already a mode {name!r}", seq)
         if len(self.shadings) >= MAX_MODES:
@@ -350,14 +384,23 @@ class TweakSession:
             raise ProtocolError(f"name: {name!r} would replace files this session has", seq)
         self._pending.update(files)
         good = dict(self._good.get(source, self._initial))
-        good.update({name + s: good.get(source + s, self._pending[name + s])
-                     for s in STAGE_SUFFIXES if name + s in files})
+        good.update(
+            {
+                name + s: good.get(source + s, self._pending[name + s])
+                for s in STAGE_SUFFIXES
+                if name + s in files
+            }
+        )
         self._good[name] = good
         self.shadings = sorted(self.shadings + [name])
         self._shading = name
         self._sources_version += 1
-        return {"type": "modes", "shadings": list(self.shadings),
-                "files": {m: mode_files(self._pending, m) for m in self.shadings}, "sources": files}
+        return {
+            "type": "modes",
+            "shadings": list(self.shadings),
+            "files": {m: mode_files(self._pending, m) for m in self.shadings},
+            "sources": files,
+        }
 
     def _keep_uniforms(self, values: dict) -> None:
         """Record the page's uniform values (under _cond), newest last. Bounded: the current
@@ -367,18 +410,20 @@ class TweakSession:
             self._uniforms.pop(name, None)
             self._uniforms[name] = value
         others = [name for name in self._uniforms if name not in self._uniform_types]
-        for name in others[:max(0, len(others) - MAX_UNIFORMS)]:
+        for name in others[: max(0, len(others) - MAX_UNIFORMS)]:
             del self._uniforms[name]
 
-    def _apply_set(self, msg: dict, seq) -> Tuple[Scene, str]:
+    def _apply_set(self, msg: dict, seq) -> tuple[Scene, str]:
         scene, shading = self._scene, self._shading
         if "shading" in msg:
             if msg["shading"] not in self.shadings:
-                raise ProtocolError(f"shading: expected one of {', '.join(map(repr, self.shadings))}, "
-                                    f"got {msg['shading']!r}", seq)
+                raise ProtocolError(
+                    f"shading: expected one of {', '.join(map(repr, self.shadings))}, got {msg['shading']!r}",
+                    seq,
+                )
             shading = msg["shading"]
         try:
-            changes: Dict[str, Any] = {}
+            changes: dict[str, Any] = {}
             mat = {k: msg[k] for k in ("ka", "kd", "ks", "shininess") if k in msg}
             if mat:
                 changes["material"] = replace(scene.material, **mat)
@@ -387,8 +432,11 @@ class TweakSession:
                     changes[name] = msg[name]
             if "lights" in msg:
                 if len(msg["lights"]) > self.max_lights:
-                    raise ProtocolError(f"lights: the tweak page draws at most {self.max_lights} "
-                                        f"lights, got {len(msg['lights'])}", seq)
+                    raise ProtocolError(
+                        f"lights: the tweak page draws at most {self.max_lights} "
+                        f"lights, got {len(msg['lights'])}",
+                        seq,
+                    )
                 changes["lights"] = tuple(PointLight(l["position"], l["intensity"]) for l in msg["lights"])
             if "camera" in msg:
                 changes["camera"] = replace(scene.camera, **msg["camera"])
@@ -404,14 +452,17 @@ class TweakSession:
         fut: Future = Future()
         with self._cond:
             if self._closing or self._stopped is not None:
-                fut.set_exception(GlphongError("tweak: the session is closed" if self._closing
-                                               else f"tweak: {self._stopped}"))
+                fut.set_exception(
+                    GlphongError(
+                        "tweak: the session is closed" if self._closing else f"tweak: {self._stopped}"
+                    )
+                )
                 return fut
             self._image_requests.append((fmt, fut))
             self._cond.notify_all()
         return fut
 
-    def snapshot(self) -> Tuple[Scene, str, Dict[str, str], dict]:
+    def snapshot(self) -> tuple[Scene, str, dict[str, str], dict]:
         """(scene, shading, the good sources, custom uniform values) now: the shown mode's
         last good set, with each other mode's own stage files from its own last good set."""
         with self._cond:
@@ -428,7 +479,7 @@ class TweakSession:
                 uniforms.pop(name, None)
             return self._scene, shading, sources, uniforms
 
-    def good_sources(self, shading: str) -> Dict[str, str]:
+    def good_sources(self, shading: str) -> dict[str, str]:
         """The last good sources of mode `shading` (the starting ones until one drew)."""
         with self._cond:
             return dict(self._good.get(shading, self._initial))
@@ -440,19 +491,21 @@ class TweakSession:
             try:
                 info = self.worker.start()
             except BackendUnavailable as exc:
-                raise BackendUnavailable(f"tweak: {exc} (the page edits GLSL, so the CPU "
-                                         f"renderer cannot serve it)") from None
+                raise BackendUnavailable(
+                    f"tweak: {exc} (the page edits GLSL, so the CPU renderer cannot serve it)"
+                ) from None
             self.shadings = list(info["shadings"])
             self.backend_name = info["backend"]
             self.max_lights = min(MAX_LIGHTS, info["max_lights"])
             if self._shading not in self.shadings:
-                raise GlphongError(f"shading: expected one of {', '.join(map(repr, self.shadings))}, "
-                                   f"got {self._shading!r}")
+                raise GlphongError(
+                    f"shading: expected one of {', '.join(map(repr, self.shadings))}, got {self._shading!r}"
+                )
         except BaseException as exc:
             self._startup_error = exc
             self._ready.set()
             return
-        requests: List[Tuple[str, Future]] = []  # those of the frame being drawn
+        requests: list[tuple[str, Future]] = []  # those of the frame being drawn
         stopped = "the session closed"
         try:
             first = True
@@ -461,8 +514,12 @@ class TweakSession:
                     self._ready.set()  # started: compiled (or failed to) and drew the first frame
                 first = False
                 with self._cond:
-                    while not (self._state_dirty or self._image_requests or self._closing
-                               or self._sources_key() != self._tried_key):
+                    while not (
+                        self._state_dirty
+                        or self._image_requests
+                        or self._closing
+                        or self._sources_key() != self._tried_key
+                    ):
                         if self._playing and "u_time" in self._builtin_used:
                             if not self._cond.wait(ANIMATION_PERIOD):
                                 self._state_dirty = True
@@ -472,10 +529,19 @@ class TweakSession:
                         break
                     # A request whose caller gave up is dropped; the others can no longer
                     # be cancelled, so only this thread completes them.
-                    requests = [(fmt, fut) for fmt, fut in self._image_requests
-                                if fut.set_running_or_notify_cancel()]
-                    job = _Job(self._scene, self._shading, self._frame_uniforms(), dict(self._pending),
-                               self._sources_key(), dict(self._acks), self._state_dirty, requests)
+                    requests = [
+                        (fmt, fut) for fmt, fut in self._image_requests if fut.set_running_or_notify_cancel()
+                    ]
+                    job = _Job(
+                        self._scene,
+                        self._shading,
+                        self._frame_uniforms(),
+                        dict(self._pending),
+                        self._sources_key(),
+                        dict(self._acks),
+                        self._state_dirty,
+                        requests,
+                    )
                     self._image_requests = []
                     self._state_dirty = False
                 try:
@@ -493,8 +559,9 @@ class TweakSession:
                 self._stopped = stopped
                 waiting, self._image_requests = self._image_requests, []
                 acks = dict(self._acks)
-            for fut in ([fut for _, fut in requests if not fut.done()]
-                        + [fut for _, fut in waiting if fut.set_running_or_notify_cancel()]):
+            for fut in [fut for _, fut in requests if not fut.done()] + [
+                fut for _, fut in waiting if fut.set_running_or_notify_cancel()
+            ]:
                 fut.set_exception(GlphongError(f"tweak: {stopped}"))
             if not self._closing:
                 self._broadcast({"type": "error", "message": f"tweak: {stopped}"}, None, acks)
@@ -509,7 +576,7 @@ class TweakSession:
         values["u_mouse"] = tuple(float(v) for v in self._mouse)
         return values
 
-    def _frame_failed(self, exc: Exception, acks, requests: List[Tuple[str, Future]]) -> None:
+    def _frame_failed(self, exc: Exception, acks, requests: list[tuple[str, Future]]) -> None:
         """Report a frame that failed for a reason not glphong's own, and fail its requests."""
         error = GlphongError(f"tweak: the frame failed ({_what(exc)})")
         error.__cause__ = exc
@@ -521,10 +588,10 @@ class TweakSession:
     def _sources_key(self) -> tuple:
         return (self._sources_version, self._shading, len(self._scene.lights))
 
-    def _frame(self, job: "_Job") -> None:
+    def _frame(self, job: _Job) -> None:
         compile_ms = 0.0
         state_dirty = job.state_dirty
-        trial: Optional[Tuple[tuple, Dict[str, str], dict]] = None  # compiled, not yet drawn
+        trial: tuple[tuple, dict[str, str], dict] | None = None  # compiled, not yet drawn
         shading, num_lights = job.shading, len(job.scene.lights)
         if job.key != self._tried_key:
             self._tried_key = job.key
@@ -579,10 +646,17 @@ class TweakSession:
         if not state_dirty:
             return
         self.frames += 1
-        header = {"type": "frame", "format": "jpeg", "width": result["width"],
-                  "height": result["height"], "frame": self.frames, "shading": shading,
-                  "render_ms": round(result["render_ms"], 2), "compile_ms": round(compile_ms, 2),
-                  "encode_ms": round(result["encode_ms"], 2)}
+        header = {
+            "type": "frame",
+            "format": "jpeg",
+            "width": result["width"],
+            "height": result["height"],
+            "frame": self.frames,
+            "shading": shading,
+            "render_ms": round(result["render_ms"], 2),
+            "compile_ms": round(compile_ms, 2),
+            "encode_ms": round(result["encode_ms"], 2),
+        }
         self.last_frame = header
         self._broadcast(header, images["jpeg"], job.acks)
 
@@ -592,10 +666,10 @@ class TweakSession:
         for old in list(self._overran)[:-OVERRAN_KEPT]:
             del self._overran[old]
 
-    def _program_key(self, sources: Dict[str, str], shading: str, num_lights: int) -> tuple:
+    def _program_key(self, sources: dict[str, str], shading: str, num_lights: int) -> tuple:
         return (shading, num_lights, tuple(sorted(sources.items())))
 
-    def _try_sources(self, sources: Dict[str, str], shading: str, num_lights: int):
+    def _try_sources(self, sources: dict[str, str], shading: str, num_lights: int):
         """Compile `sources` for `shading`: (key, sources, active uniforms) to draw with, or
         the error as {file, line, message, text, ...} with the mode's good set restored."""
         key = self._program_key(sources, shading, num_lights)
@@ -616,7 +690,7 @@ class TweakSession:
             return error
         return key, dict(sources), active
 
-    def _overrun(self, exc: "LimitExceeded", trial, shading: str, num_lights: int, job: "_Job") -> None:
+    def _overrun(self, exc: LimitExceeded, trial, shading: str, num_lights: int, job: _Job) -> None:
         """A frame overran: the program it drew with is never good again; the renderer is
         restarted with the mode's last good set that did not overrun."""
         error = self._limit_error(exc)
@@ -648,12 +722,19 @@ class TweakSession:
             good = dict(self._good.get(shading, self._initial))
         self._write(good)
 
-    def _limit_error(self, exc: "LimitExceeded") -> dict:
+    def _limit_error(self, exc: LimitExceeded) -> dict:
         text = f"{exc}; the image keeps the last good program"
-        return {"file": None, "line": None, "message": str(exc), "text": text, "limit": exc.kind,
-                "log": "", "diagnostics": []}
+        return {
+            "file": None,
+            "line": None,
+            "message": str(exc),
+            "text": text,
+            "limit": exc.kind,
+            "log": "",
+            "diagnostics": [],
+        }
 
-    def _write(self, sources: Dict[str, str]) -> None:
+    def _write(self, sources: dict[str, str]) -> None:
         for name, text in sources.items():
             if self._on_disk.get(name) != text:
                 (self._folder / name).write_text(text, encoding="utf-8")
@@ -667,15 +748,27 @@ class TweakSession:
         message = str(exc)
         for prefix in (f"{path}:{exc.line}: ", f"{path}: "):
             if path and message.startswith(prefix):
-                message = message[len(prefix):]
+                message = message[len(prefix) :]
                 break
         message = message.replace(folder + "/", "").replace(folder, "(session folder)")
         text = f"{name}:{exc.line}: {message}" if exc.line else (f"{name}: {message}" if name else message)
-        diagnostics = [{"file": self._tab_name(f), "line": line, "severity": severity,
-                        "message": m.replace(folder + "/", "")}
-                       for f, line, severity, m in getattr(exc, "diagnostics", [])[:200]]
-        return {"file": name or None, "line": exc.line, "message": message, "text": text,
-                "log": (exc.log or "")[:8000].replace(folder + "/", ""), "diagnostics": diagnostics}
+        diagnostics = [
+            {
+                "file": self._tab_name(f),
+                "line": line,
+                "severity": severity,
+                "message": m.replace(folder + "/", ""),
+            }
+            for f, line, severity, m in getattr(exc, "diagnostics", [])[:200]
+        ]
+        return {
+            "file": name or None,
+            "line": exc.line,
+            "message": message,
+            "text": text,
+            "log": (exc.log or "")[:8000].replace(folder + "/", ""),
+            "diagnostics": diagnostics,
+        }
 
     def _tab_name(self, path: str) -> str:
         folder = str(self._folder.resolve())
@@ -694,32 +787,52 @@ class TweakSession:
             self._error = error
         self._broadcast({"type": "shader_error", **error}, None, acks)
 
-    def _report_compiled(self, shading: str, sources: Dict[str, str], active: dict, acks) -> None:
+    def _report_compiled(self, shading: str, sources: dict[str, str], active: dict, acks) -> None:
         declared = declared_uniforms([sources[f] for f in mode_files(sources, shading)])
         found = []
         for name, info in sorted(active.items()):
             if name in BUILTIN_UNIFORMS or name in FRAME_UNIFORMS:
                 continue
-            found.append({"name": name, "type": info["type"], "array_length": info["array_length"],
-                          "default": declared.get(name, {}).get("default"),
-                          "supported": info["type"] in SUPPORTED_UNIFORM_TYPES
-                          and info["array_length"] == 1})
-        unused = sorted(n for n in declared if n not in active and n not in BUILTIN_UNIFORMS
-                        and n not in FRAME_UNIFORMS)
+            found.append(
+                {
+                    "name": name,
+                    "type": info["type"],
+                    "array_length": info["array_length"],
+                    "default": declared.get(name, {}).get("default"),
+                    "supported": info["type"] in SUPPORTED_UNIFORM_TYPES and info["array_length"] == 1,
+                }
+            )
+        unused = sorted(
+            n for n in declared if n not in active and n not in BUILTIN_UNIFORMS and n not in FRAME_UNIFORMS
+        )
         warnings = link_warnings(sources, shading)
         used = sorted(n for n in FRAME_UNIFORMS if n in active)
         with self._cond:
             self._error = None
-            self._uniform_info = {"uniforms": found, "unused": unused, "warnings": warnings,
-                                  "frame_uniforms": used}
+            self._uniform_info = {
+                "uniforms": found,
+                "unused": unused,
+                "warnings": warnings,
+                "frame_uniforms": used,
+            }
             self._uniform_types = {u["name"]: u["type"] for u in found if u["supported"]}
             self._builtin_used = {n for n in FRAME_UNIFORMS if n in active}
             self._cond.notify_all()
-        self._broadcast({"type": "compiled", "shading": shading, "uniforms": found, "unused": unused,
-                         "warnings": warnings, "frame_uniforms": used, "animated": "u_time" in active},
-                        None, acks)
+        self._broadcast(
+            {
+                "type": "compiled",
+                "shading": shading,
+                "uniforms": found,
+                "unused": unused,
+                "warnings": warnings,
+                "frame_uniforms": used,
+                "animated": "u_time" in active,
+            },
+            None,
+            acks,
+        )
 
-    def _broadcast(self, event: dict, payload: Optional[bytes], acks, skip: Optional[int] = None) -> None:
+    def _broadcast(self, event: dict, payload: bytes | None, acks, skip: int | None = None) -> None:
         with self._cond:
             clients = list(self._clients.items())
         for cid, deliver in clients:
@@ -735,11 +848,11 @@ class _Job(NamedTuple):
     scene: Scene
     shading: str
     uniforms: dict
-    sources: Dict[str, str]
+    sources: dict[str, str]
     key: tuple
-    acks: Dict[int, Optional[int]]
+    acks: dict[int, int | None]
     state_dirty: bool
-    requests: List[Tuple[str, Future]]
+    requests: list[tuple[str, Future]]
 
 
 _IN_DECLARATION = re.compile(r"^\s*(?:(?:flat|smooth|noperspective)\s+)?in\s+\w+\s+(\w+)\s*;", re.M)
@@ -748,12 +861,12 @@ _ASSIGNED = r"\b(\s*\[[^\]]*\])?(\s*\.\s*\w+)?\s*([-+*/]?=)(?!=)"
 _OUT_DECLARATION = re.compile(r"^\s*(?:(?:flat|smooth|noperspective)\s+)?out\s+\w+\s+(\w+)\s*;", re.M)
 
 
-def link_warnings(sources: Dict[str, str], shading: str) -> List[dict]:
+def link_warnings(sources: dict[str, str], shading: str) -> list[dict]:
     """What the linker lets pass but a reader wants to know: each input of a stage that the
     stage before it never declares or never writes (it reads an undefined value). A list
     of {file, line, severity: "warning", message}."""
     stages = [shading + s for s in STAGE_SUFFIXES if shading + s in sources]
-    out: List[dict] = []
+    out: list[dict] = []
     for before, after in zip(stages, stages[1:]):
         prev = _COMMENTS.sub(lambda m: re.sub(r"[^\n]", " ", m.group(0)), sources[before])
         text = _COMMENTS.sub(lambda m: re.sub(r"[^\n]", " ", m.group(0)), sources[after])
@@ -769,8 +882,14 @@ def link_warnings(sources: Dict[str, str], shading: str) -> List[dict]:
                 what = f"{before} declares `out` {name} but never writes it"
             else:
                 continue
-            out.append({"file": after, "line": line, "severity": "warning",
-                        "message": f"input {name}: {what}, so this stage reads an undefined value"})
+            out.append(
+                {
+                    "file": after,
+                    "line": line,
+                    "severity": "warning",
+                    "message": f"input {name}: {what}, so this stage reads an undefined value",
+                }
+            )
     return out
 
 
@@ -781,24 +900,36 @@ def _what(exc: BaseException) -> str:
 
 # -- the state as the page sees it ----------------------------------------------------------------
 
-def _list(v) -> List[float]:
+
+def _list(v) -> list[float]:
     return [float(x) for x in np.asarray(v, dtype=float).ravel()]
 
 
 def camera_state(cam: Camera) -> dict:
-    return {"eye": _list(cam.eye), "target": _list(cam.target), "up": _list(cam.up),
-            "fov_y": float(cam.fov_y), "width": cam.width, "height": cam.height}
+    return {
+        "eye": _list(cam.eye),
+        "target": _list(cam.target),
+        "up": _list(cam.up),
+        "fov_y": float(cam.fov_y),
+        "width": cam.width,
+        "height": cam.height,
+    }
 
 
 def scene_state(scene: Scene, shading: str, uniforms: dict) -> dict:
     mat: Material = scene.material
-    return {"shading": shading, "ka": mat.ka, "kd": mat.kd, "ks": mat.ks,
-            "shininess": mat.shininess, "ambient": _list(scene.ambient),
-            "background": _list(scene.background),
-            "lights": [{"position": _list(l.position), "intensity": _list(l.intensity)}
-                       for l in scene.lights],
-            "camera": camera_state(scene.camera),
-            "uniforms": {k: (list(v) if isinstance(v, tuple) else v) for k, v in uniforms.items()}}
+    return {
+        "shading": shading,
+        "ka": mat.ka,
+        "kd": mat.kd,
+        "ks": mat.ks,
+        "shininess": mat.shininess,
+        "ambient": _list(scene.ambient),
+        "background": _list(scene.background),
+        "lights": [{"position": _list(l.position), "intensity": _list(l.intensity)} for l in scene.lights],
+        "camera": camera_state(scene.camera),
+        "uniforms": {k: (list(v) if isinstance(v, tuple) else v) for k, v in uniforms.items()},
+    }
 
 
 def scene_ranges(scene: Scene) -> dict:
@@ -811,9 +942,14 @@ def scene_ranges(scene: Scene) -> dict:
     hi = np.maximum(centre + 4 * radius, positions.max(0) if len(positions) else -np.inf)
     intensities = [x for l in scene.lights for x in l.intensity]
     mat = scene.material
-    return {"position": [[float(a), float(b)] for a, b in zip(lo, hi)],
-            "centre": _list(centre), "radius": float(radius),
-            "ka": value_range([mat.ka]), "kd": value_range([mat.kd]), "ks": value_range([mat.ks]),
-            "shininess": value_range([mat.shininess], 256.0),
-            "intensity": [0.0, max(1.0, *intensities)],
-            "ambient": [0.0, max(1.0, *_list(scene.ambient))]}
+    return {
+        "position": [[float(a), float(b)] for a, b in zip(lo, hi)],
+        "centre": _list(centre),
+        "radius": float(radius),
+        "ka": value_range([mat.ka]),
+        "kd": value_range([mat.kd]),
+        "ks": value_range([mat.ks]),
+        "shininess": value_range([mat.shininess], 256.0),
+        "intensity": [0.0, max(1.0, *intensities)],
+        "ambient": [0.0, max(1.0, *_list(scene.ambient))],
+    }

@@ -13,7 +13,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable, Dict, Optional, TextIO, Tuple
+from typing import Any, Callable, TextIO
 
 import numpy as np
 
@@ -25,10 +25,10 @@ from .worker import DEFAULT_MEMORY_LIMIT, DEFAULT_TIMEOUT, RenderWorker
 _IGNORED_SUFFIXES = (".swp", ".swx", ".swo", ".tmp", ".bak", "~")
 #: Files looked at in a shader folder (its subfolders too, for includes), at most.
 MAX_WATCHED_FILES = 2000
-Stamps = Dict[str, Tuple[int, int]]
+Stamps = dict[str, tuple[int, int]]
 
 
-def file_stamps(shader_dir: Path, extra: Tuple[Path, ...] = (), skip: Tuple[Path, ...] = ()) -> Stamps:
+def file_stamps(shader_dir: Path, extra: tuple[Path, ...] = (), skip: tuple[Path, ...] = ()) -> Stamps:
     """{path: (mtime_ns, size)} of the visible files under `shader_dir` and of `extra`."""
     stamps: Stamps = {}
     skipped = {str(p.resolve()) for p in skip}
@@ -70,7 +70,7 @@ def format_shader_error(exc: ShaderError) -> str:
     """``file:line: message`` with the file shown relative to the working folder."""
     text = str(exc)
     if exc.file and text.startswith(exc.file):
-        text = shown_path(exc.file) + text[len(exc.file):]
+        text = shown_path(exc.file) + text[len(exc.file) :]
     return text
 
 
@@ -82,10 +82,21 @@ class Watcher:
     of the renderer process (seconds per compile and per frame, bytes).
     """
 
-    def __init__(self, load_scene: Callable[[], Scene], input_path: Optional[Path], shader_dir: Path,
-                 output: Path, *, shading: str = "phong", backend: str = "auto",
-                 interval: float = 0.2, out: TextIO = sys.stdout, err: TextIO = sys.stderr,
-                 frame_timeout: float = DEFAULT_TIMEOUT, memory_limit: int = DEFAULT_MEMORY_LIMIT):
+    def __init__(
+        self,
+        load_scene: Callable[[], Scene],
+        input_path: Path | None,
+        shader_dir: Path,
+        output: Path,
+        *,
+        shading: str = "phong",
+        backend: str = "auto",
+        interval: float = 0.2,
+        out: TextIO = sys.stdout,
+        err: TextIO = sys.stderr,
+        frame_timeout: float = DEFAULT_TIMEOUT,
+        memory_limit: int = DEFAULT_MEMORY_LIMIT,
+    ):
 
         self.load_scene = load_scene
         self.input_path = input_path
@@ -95,24 +106,29 @@ class Watcher:
         self.interval = interval
         self.out, self.err = out, err
         if backend == "cpu":
-            raise BackendUnavailable("watch: the CPU renderer does not run GLSL programs; "
-                                     "use an OpenGL backend (egl or osmesa)")
-        self.renderer = RenderWorker(self.shader_dir, backend=backend, timeout=frame_timeout,
-                                     memory_limit=memory_limit, specialize=True)
+            raise BackendUnavailable(
+                "watch: the CPU renderer does not run GLSL programs; use an OpenGL backend (egl or osmesa)"
+            )
+        self.renderer = RenderWorker(
+            self.shader_dir,
+            backend=backend,
+            timeout=frame_timeout,
+            memory_limit=memory_limit,
+            specialize=True,
+        )
         try:
             self.renderer.start()
         except BackendUnavailable as exc:
             self.renderer.close()
-            raise BackendUnavailable(f"watch: {exc} (the CPU renderer does not run GLSL "
-                                     f"programs)") from None
-        self.scene: Optional[Scene] = None
+            raise BackendUnavailable(f"watch: {exc} (the CPU renderer does not run GLSL programs)") from None
+        self.scene: Scene | None = None
         self.renders = 0
 
     def stamps(self) -> Stamps:
         extra = (self.input_path,) if self.input_path is not None else ()
         return file_stamps(self.shader_dir, extra, skip=(self.output,))
 
-    def render_once(self, changed: Tuple[str, ...] = ()) -> bool:
+    def render_once(self, changed: tuple[str, ...] = ()) -> bool:
         """Reload what changed and render; print the outcome. True when a PNG was written."""
         from ..io import save_png
 
@@ -143,16 +159,24 @@ class Watcher:
         self.renders += 1
         h, w = image.shape[:2]
         what = ", ".join(shown_path(p) for p in changed) if changed else "start"
-        print(f"{shown_path(str(self.output))}: {w}x{h} {self.shading} in "
-              f"{elapsed * 1000:.0f} ms (compile + draw; {what})", file=self.out, flush=True)
+        print(
+            f"{shown_path(str(self.output))}: {w}x{h} {self.shading} in "
+            f"{elapsed * 1000:.0f} ms (compile + draw; {what})",
+            file=self.out,
+            flush=True,
+        )
         return True
 
-    def run(self, max_seconds: Optional[float] = None) -> None:
+    def run(self, max_seconds: float | None = None) -> None:
         """Watch until interrupted (or for `max_seconds`)."""
         deadline = None if max_seconds is None else time.monotonic() + max_seconds
-        print(f"watching {shown_path(str(self.shader_dir))}"
-              + (f" and {shown_path(str(self.input_path))}" if self.input_path else "")
-              + f" (every {self.interval:g} s; Ctrl-C to stop)", file=self.out, flush=True)
+        print(
+            f"watching {shown_path(str(self.shader_dir))}"
+            + (f" and {shown_path(str(self.input_path))}" if self.input_path else "")
+            + f" (every {self.interval:g} s; Ctrl-C to stop)",
+            file=self.out,
+            flush=True,
+        )
         last = self.stamps()
         self.render_once()
         try:

@@ -25,8 +25,9 @@ import signal
 import tempfile
 import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Dict, List, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Any
 
 from ..errors import BackendUnavailable, GlphongError, ShaderError
 
@@ -38,7 +39,7 @@ JPEG_QUALITY = 90
 
 #: Defaults that a normal frame never meets.
 DEFAULT_TIMEOUT = 5.0
-DEFAULT_MEMORY_LIMIT = 2 * 1024 ** 3
+DEFAULT_MEMORY_LIMIT = 2 * 1024**3
 #: A new child: a fresh interpreter, numpy, the GL context (slow on a loaded machine).
 START_TIMEOUT = 60.0
 #: Meshes the child keeps (sent once, then named by a number).
@@ -58,7 +59,7 @@ class LimitExceeded(GlphongError):
 
 def parse_memory(text: str) -> int:
     """Bytes of a size such as "2G", "512M", "1.5GB" or "800000000"."""
-    units = {"": 1, "k": 1024, "m": 1024 ** 2, "g": 1024 ** 3, "t": 1024 ** 4}
+    units = {"": 1, "k": 1024, "m": 1024**2, "g": 1024**3, "t": 1024**4}
     t = text.strip().lower().rstrip("b").rstrip("i")
     unit = t[-1:] if t[-1:] in units and t[-1:] else ""
     number = t[:-1] if unit else t
@@ -72,7 +73,7 @@ def parse_memory(text: str) -> int:
 
 
 def describe_memory(n: int) -> str:
-    return f"{n / 1024 ** 3:g} GB" if n >= 1024 ** 3 else f"{n / 1024 ** 2:g} MB"
+    return f"{n / 1024**3:g} GB" if n >= 1024**3 else f"{n / 1024**2:g} MB"
 
 
 class RenderWorker:
@@ -84,22 +85,29 @@ class RenderWorker:
     Calls are made from one thread at a time; `close()` may come from any thread.
     """
 
-    def __init__(self, shader_dir: Path, *, backend: str = "auto", timeout: float = DEFAULT_TIMEOUT,
-                 memory_limit: int = DEFAULT_MEMORY_LIMIT, specialize: bool = False,
-                 jpeg_quality: int = 90):
+    def __init__(
+        self,
+        shader_dir: Path,
+        *,
+        backend: str = "auto",
+        timeout: float = DEFAULT_TIMEOUT,
+        memory_limit: int = DEFAULT_MEMORY_LIMIT,
+        specialize: bool = False,
+        jpeg_quality: int = 90,
+    ):
         self.shader_dir = Path(shader_dir)
         self.backend = backend
         self.timeout = float(timeout)
         self.memory_limit = int(memory_limit)
         self.specialize = specialize
         self.jpeg_quality = jpeg_quality
-        self.info: Dict[str, Any] = {}
+        self.info: dict[str, Any] = {}
         self.restarts = 0
-        self._proc: Optional[Any] = None
-        self._conn: Optional[Any] = None
+        self._proc: Any | None = None
+        self._conn: Any | None = None
         self._closed = False
         self._lock = threading.Lock()  # guards _proc against close() from another thread
-        self._meshes: List[Tuple[int, Any]] = []  # (token, mesh) the child holds, oldest first
+        self._meshes: list[tuple[int, Any]] = []  # (token, mesh) the child holds, oldest first
         self._tokens = 0
         # The child's stderr (where a driver says "out of memory" before it aborts): in the
         # temporary folder, never beside the user's shaders; removed by close().
@@ -111,7 +119,7 @@ class RenderWorker:
     def alive(self) -> bool:
         return self._proc is not None and self._proc.is_alive()
 
-    def start(self) -> Dict[str, Any]:
+    def start(self) -> dict[str, Any]:
         """Start the child and its GL context; {backend, shadings, max_lights}."""
         import socket
         import subprocess
@@ -121,10 +129,20 @@ class RenderWorker:
         mine, theirs = socket.socketpair()
         package_root = str(Path(__file__).resolve().parent.parent.parent)
         env = dict(os.environ)
-        env["PYTHONPATH"] = os.pathsep.join([package_root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH")
-                                                              else []))
-        config = repr((theirs.fileno(), str(self.shader_dir), self.backend, self.memory_limit,
-                       self.specialize, self.jpeg_quality, str(self._log)))
+        env["PYTHONPATH"] = os.pathsep.join(
+            [package_root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else [])
+        )
+        config = repr(
+            (
+                theirs.fileno(),
+                str(self.shader_dir),
+                self.backend,
+                self.memory_limit,
+                self.specialize,
+                self.jpeg_quality,
+                str(self._log),
+            )
+        )
         with self._lock:
             if self._closed:
                 mine.close()
@@ -133,9 +151,16 @@ class RenderWorker:
             # A fresh interpreter (never a fork of this one, whose threads hold locks), as the
             # "spawn" start method makes, without running the caller's __main__ again.
             proc = subprocess.Popen(
-                [sys.executable, "-c",
-                 f"from glphong.tweak.worker import _child_entry; _child_entry({config})"],
-                pass_fds=(theirs.fileno(),), env=env, stdin=subprocess.DEVNULL, close_fds=True)
+                [
+                    sys.executable,
+                    "-c",
+                    f"from glphong.tweak.worker import _child_entry; _child_entry({config})",
+                ],
+                pass_fds=(theirs.fileno(),),
+                env=env,
+                stdin=subprocess.DEVNULL,
+                close_fds=True,
+            )
             self._proc, self._conn = _Process(proc), Connection(os.dup(mine.fileno()))
         mine.close()
         theirs.close()
@@ -172,7 +197,7 @@ class RenderWorker:
         if conn is not None:
             conn.close()
 
-    def __enter__(self) -> "RenderWorker":
+    def __enter__(self) -> RenderWorker:
         self.start()
         return self
 
@@ -181,13 +206,14 @@ class RenderWorker:
 
     # -- requests ----------------------------------------------------------------------------------
 
-    def compile(self, shading: str, num_lights: int) -> Dict[str, dict]:
+    def compile(self, shading: str, num_lights: int) -> dict[str, dict]:
         """Reload the files of `shader_dir` and compile `shading` for `num_lights` lights:
         its active uniforms {name: {"type", "array_length"}}, or `ShaderError`."""
         return self._call(("compile", shading, num_lights), "compiling")
 
-    def render(self, scene, shading: str, uniforms: Optional[dict] = None,
-               formats: Sequence[str] = ("jpeg",)) -> dict:
+    def render(
+        self, scene, shading: str, uniforms: dict | None = None, formats: Sequence[str] = ("jpeg",)
+    ) -> dict:
         """Draw `scene`: {"images": {format: bytes}, "width", "height", "render_ms",
         "encode_ms"} with "png", "jpeg" or "rgb" (raw (H, W, 3) uint8) as asked; `ShaderError`,
         `GlphongError` or `LimitExceeded` otherwise."""
@@ -224,7 +250,7 @@ class RenderWorker:
             self._meshes = [(t, m) for t, m in self._meshes if all(t != n for n, _ in new)]
             raise
 
-    def shadings(self) -> List[str]:
+    def shadings(self) -> list[str]:
         """The shading modes in the shader folders now."""
         return self._call(("modes",), "compiling")
 
@@ -273,8 +299,12 @@ class RenderWorker:
                 self._stop()
                 if self._closed:
                     raise GlphongError("the renderer is closed")
-                raise LimitExceeded(f"{stage} took longer than the {timeout:g} s time limit, so the "
-                                    f"renderer was stopped (--frame-timeout)", "time", stage)
+                raise LimitExceeded(
+                    f"{stage} took longer than the {timeout:g} s time limit, so the "
+                    f"renderer was stopped (--frame-timeout)",
+                    "time",
+                    stage,
+                )
             proc = self._proc
             if proc is not None and not proc.is_alive() and not conn.poll(0):
                 self._raise_gone(stage)
@@ -289,21 +319,35 @@ class RenderWorker:
         if self._closed:
             raise GlphongError("the renderer is closed")
         log = self._log_tail().lower()
-        name = (signal.Signals(-code).name if code is not None and code < 0
-                and -code in signal.Signals._value2member_map_ else None)
-        if ("out of memory" in log or "bad_alloc" in log or "cannot allocate" in log
-                or name in ("SIGSEGV", "SIGABRT", "SIGBUS")):
+        name = (
+            signal.Signals(-code).name
+            if code is not None and code < 0 and -code in signal.Signals._value2member_map_
+            else None
+        )
+        if (
+            "out of memory" in log
+            or "bad_alloc" in log
+            or "cannot allocate" in log
+            or name in ("SIGSEGV", "SIGABRT", "SIGBUS")
+        ):
             # What the GL driver does when an allocation fails at the address-space cap.
-            raise LimitExceeded(f"{stage} ran past the {describe_memory(self.memory_limit)} memory "
-                                f"limit (the renderer process died of {name or 'an allocation failure'}), "
-                                f"so it was stopped and restarted (--memory-limit)", "memory", stage)
+            raise LimitExceeded(
+                f"{stage} ran past the {describe_memory(self.memory_limit)} memory "
+                f"limit (the renderer process died of {name or 'an allocation failure'}), "
+                f"so it was stopped and restarted (--memory-limit)",
+                "memory",
+                stage,
+            )
         how = name or f"exit status {code}"
-        raise LimitExceeded(f"the renderer process died while {stage} ({how}), so it was restarted",
-                            "crash", stage)
+        raise LimitExceeded(
+            f"the renderer process died while {stage} ({how}), so it was restarted", "crash", stage
+        )
 
     def _memory_message(self, stage: str) -> str:
-        return (f"{stage} ran past the {describe_memory(self.memory_limit)} memory limit, so the "
-                f"renderer was stopped (--memory-limit)")
+        return (
+            f"{stage} ran past the {describe_memory(self.memory_limit)} memory limit, so the "
+            f"renderer was stopped (--memory-limit)"
+        )
 
     def _log_tail(self) -> str:
         try:
@@ -328,16 +372,17 @@ class _Process:
         with contextlib.suppress(OSError):
             self.popen.kill()
 
-    def join(self, timeout: Optional[float] = None) -> None:
+    def join(self, timeout: float | None = None) -> None:
         with contextlib.suppress(Exception):
             self.popen.wait(timeout)
 
     @property
-    def exitcode(self) -> Optional[int]:
+    def exitcode(self) -> int | None:
         return self.popen.poll()
 
 
 # -- the child ------------------------------------------------------------------------------------
+
 
 def _child_entry(config: tuple) -> None:  # pragma: no cover - runs in the child
     from multiprocessing.connection import Connection
@@ -346,8 +391,9 @@ def _child_entry(config: tuple) -> None:  # pragma: no cover - runs in the child
     _child_main(Connection(fd), *rest)
 
 
-def _child_main(conn, shader_dir: str, backend: str, memory_limit: int, specialize: bool,
-                jpeg_quality: int, log_path: str) -> None:  # pragma: no cover - runs in the child
+def _child_main(
+    conn, shader_dir: str, backend: str, memory_limit: int, specialize: bool, jpeg_quality: int, log_path: str
+) -> None:  # pragma: no cover - runs in the child
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _die_with_parent()
     with contextlib.suppress(OSError):
@@ -360,8 +406,11 @@ def _child_main(conn, shader_dir: str, backend: str, memory_limit: int, speciali
         from ..renderer import Renderer
 
         renderer = Renderer(backend, shader_dir=shader_dir, specialize=specialize, cpu_fallback=False)
-        info = {"backend": renderer.backend, "shadings": list(renderer.shadings),
-                "max_lights": int(renderer.max_lights)}
+        info = {
+            "backend": renderer.backend,
+            "shadings": list(renderer.shadings),
+            "max_lights": int(renderer.max_lights),
+        }
     except BackendUnavailable as exc:
         conn.send(("unavailable", str(exc)))
         return
@@ -370,7 +419,7 @@ def _child_main(conn, shader_dir: str, backend: str, memory_limit: int, speciali
         return
     _limit_memory(memory_limit)
     conn.send(("ready", info))
-    meshes: Dict[int, Any] = {}
+    meshes: dict[int, Any] = {}
     while True:
         try:
             request = conn.recv()
@@ -379,8 +428,10 @@ def _child_main(conn, shader_dir: str, backend: str, memory_limit: int, speciali
         try:
             reply = ("ok", _serve(renderer, meshes, request, jpeg_quality))
         except ShaderError as exc:
-            reply = ("shader_error", (str(exc), exc.file, exc.line, exc.log,
-                                      list(getattr(exc, "diagnostics", []))))
+            reply = (
+                "shader_error",
+                (str(exc), exc.file, exc.line, exc.log, list(getattr(exc, "diagnostics", []))),
+            )
         except MemoryError:
             reply = ("memory", "")
         except GlphongError as exc:
@@ -396,7 +447,7 @@ def _child_main(conn, shader_dir: str, backend: str, memory_limit: int, speciali
     os._exit(0)  # the GL context goes with the process; skip the slow interpreter teardown
 
 
-def _serve(renderer, meshes: Dict[int, Any], request: tuple, jpeg_quality: int):  # pragma: no cover
+def _serve(renderer, meshes: dict[int, Any], request: tuple, jpeg_quality: int):  # pragma: no cover
     import numpy as np
 
     op = request[0]
@@ -419,10 +470,16 @@ def _serve(renderer, meshes: Dict[int, Any], request: tuple, jpeg_quality: int):
         pixels = renderer.render(scene, shading, dtype=np.uint8, uniforms=uniforms)
         render_ms = (time.perf_counter() - start) * 1000
         start = time.perf_counter()
-        images = {fmt: pixels.tobytes() if fmt == "rgb" else encode(pixels, fmt, jpeg_quality)
-                  for fmt in formats}
-        return {"images": images, "width": int(pixels.shape[1]), "height": int(pixels.shape[0]),
-                "render_ms": render_ms, "encode_ms": (time.perf_counter() - start) * 1000}
+        images = {
+            fmt: pixels.tobytes() if fmt == "rgb" else encode(pixels, fmt, jpeg_quality) for fmt in formats
+        }
+        return {
+            "images": images,
+            "width": int(pixels.shape[1]),
+            "height": int(pixels.shape[0]),
+            "render_ms": render_ms,
+            "encode_ms": (time.perf_counter() - start) * 1000,
+        }
     raise GlphongError(f"unknown request {op!r}")
 
 
@@ -441,7 +498,6 @@ def encode(pixels: np.ndarray, fmt: str, quality: int = JPEG_QUALITY) -> bytes:
     buf = io.BytesIO()
     Image.fromarray(pixels, "RGB").save(buf, format="JPEG", quality=quality)
     return buf.getvalue()
-
 
 
 def _limit_memory(limit: int) -> None:  # pragma: no cover - runs in the child
