@@ -5,7 +5,8 @@
 Draws the course scene with variants of shaders/lighting.glsl (through Renderer(shader_dir=))
 in one run, interleaved: the real formula (light count and whole-number exponent compiled in);
 pow for the exponent instead; pow without its n == 0 guard; no specular term; the light count
-as a uniform instead of a compile-time constant; ambient only (no light loop). The unlit pass-through floor is printed beside them.
+as a uniform instead of a compile-time constant; ambient only (no light loop). The unlit
+pass-through floor is printed beside them.
 """
 
 from __future__ import annotations

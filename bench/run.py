@@ -5,10 +5,10 @@
 Scenes: the course scene (../shared/data/h3.npy, else a generated 10k-triangle stand-in) at
 512x512 with its 3 lights; a ~1.3M-triangle mesh at 1920x1080; the course-sized stand-in with
 64 lights; scenes of several objects against one mesh of the same triangles, and the course
-scene textured (bench/objects.py). For each: GPU steady frame (median, read back to NumPy) beside two floors measured
-in the same run (bench/gpu_frame.py), the first frame from a new process (import, context,
-compile, upload, render, PNG on disk), the CPU oracle's frame, and PyVista / pyrender on the
-same mesh, camera and size where installed (pip install -e '.[bench]').
+scene textured (bench/objects.py). For each: GPU steady frame (median, read back to NumPy)
+beside two floors measured in the same run (bench/gpu_frame.py), the first frame from a new
+process (import, context, compile, upload, render, PNG on disk), the CPU oracle's frame, and
+PyVista / pyrender on the same mesh, camera and size where installed (pip install -e '.[bench]').
 """
 
 from __future__ import annotations
@@ -88,7 +88,8 @@ t1 = time.perf_counter(); r = glphong.Renderer('egl', device_index={device_index
 t2 = time.perf_counter(); ts = []
 for _ in range(5):
     t = time.perf_counter(); r.render(scene); ts.append(time.perf_counter() - t)
-print(json.dumps({{"triangles": len(scene.mesh.faces), "mesh_and_normals_s": t1 - t0, "first_frame_s": t2 - t1,
+print(json.dumps({{"triangles": len(scene.mesh.faces), "mesh_and_normals_s": t1 - t0,
+                  "first_frame_s": t2 - t1,
                   "steady_ms": statistics.median(ts) * 1000,
                   "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}}))
 """

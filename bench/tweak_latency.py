@@ -170,9 +170,10 @@ def main(argv=None) -> int:
         f"  of which on the server: draw + read back median {figures['server_draw_ms_median']:.1f} ms, "
         f"JPEG median {figures['server_jpeg_ms_median']:.1f} ms"
     )
+    drag = figures["drag_last_change_ms"]
     print(
-        f"  drag (30 moves at 60 Hz), last move -> image: median {figures['drag_last_change_ms']['median']:.1f} ms, "
-        f"p90 {figures['drag_last_change_ms']['p90']:.1f} ms; "
+        f"  drag (30 moves at 60 Hz), last move -> image: median {drag['median']:.1f} ms, "
+        f"p90 {drag['p90']:.1f} ms; "
         f"{figures['drag_frames_per_30_moves_median']:.0f} frames per drag"
     )
     print(f"  target: median under {TARGET_MS:.0f} ms: {'met' if median < TARGET_MS else 'MISSED'}")

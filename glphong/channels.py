@@ -217,7 +217,7 @@ def depth_scale(depth, scale: float | None = None) -> float:
 
 def save_depth(depth, path: PathLike, *, scale: float | None = None) -> Path:
     """Write a depth map ((H, W) floats: distance along the viewing axis in world units, inf
-    where nothing is drawn, CONVENTIONS 11) at `path`, by suffix:
+    where nothing is drawn, docs/conventions.md section 11) at `path`, by suffix:
 
     - ``.npy``: float32 as is;
     - ``.png``: 16-bit greyscale of ``round(depth * scale)`` (at least 1), 0 where nothing is

@@ -135,7 +135,7 @@ def cmd_render(args) -> int:
             depth=args.depth,
             normals=args.normals,
             ids=args.ids,
-            premultiplied=not scene.background.any(),
+            premultiplied=not np.any(scene.background),
         )  # over black: premultiplied
         if not with_alpha:
             save_image(image, args.output, quality=args.quality)

@@ -1,6 +1,6 @@
-"""Image comparison (CONVENTIONS 6): max and mean absolute difference, PSNR, the fraction of
+"""Image comparison (docs/conventions.md section 6): max and mean absolute difference, PSNR, the fraction of
 pixels over a tolerance, and a heat map of where two images differ; and the agreement of the
-channels beyond colour (CONVENTIONS 11: `compare_channels`)."""
+channels beyond colour (docs/conventions.md section 11: `compare_channels`)."""
 
 from __future__ import annotations
 
@@ -113,7 +113,7 @@ def compare(a: np.ndarray, b: np.ndarray, mask: np.ndarray | None = None) -> Dif
 
 def side_by_side(a: np.ndarray, b: np.ndarray, diff: Diff | None = None) -> np.ndarray:
     """One (H, 3 W, 3) float32 picture: `a` | `b` | the heat map of their difference (the
-    comparison picture of CONVENTIONS 6: GPU | CPU | heat map)."""
+    comparison picture of docs/conventions.md section 6: GPU | CPU | heat map)."""
     a = _image("a", a)
     b = _image("b", b)
     if diff is None:
@@ -129,10 +129,10 @@ def _image(name: str, img) -> np.ndarray:
 
 # -- channels beyond colour (docs/conventions.md section 11) -------------------------------------------
 
-#: Per-pixel tolerance of each channel against the oracle (CONVENTIONS 11): alpha equal as an
+#: Per-pixel tolerance of each channel against the oracle (docs/conventions.md section 11): alpha equal as an
 #: 8-bit PNG holds it, ids exactly, depth relative, normal per component.
 CHANNEL_TOLERANCES = {"alpha": 0.5 / 255, "object_id": 0.0, "depth": 1e-4, "normal": 1e-3}
-#: CONVENTIONS 11: each channel agrees on at least 99.5% of its pixels.
+#: docs/conventions.md section 11: each channel agrees on at least 99.5% of its pixels.
 CHANNEL_MIN_SHARE = 0.995
 
 

@@ -1,7 +1,7 @@
 """The course-compatible API: the assignment's names and argument layouts.
 
 The assignment ("Gouraud and Phong shading with the Phong lighting model") wrote its code
-against these functions; this module gives them, done right (CONVENTIONS 1):
+against these functions; this module gives them, done right (docs/conventions.md section 1):
 
 - vectors are (3,) arrays; ``verts`` is 3 x Nv, ``faces`` 3 x Nt (vertex indices, a triangle a
   column), ``vert_colors`` 3 x Nv (RGB in [0, 1]); ``lights`` a list of `PointLight`;
@@ -9,7 +9,7 @@ against these functions; this module gives them, done right (CONVENTIONS 1):
   shade one triangle into an image with the oracle's rasteriser, lighting each pixel at its own
   world position (the seed lit every pixel at the triangle's centroid, so its edges showed);
 - `render_object` renders a whole object through the GPU renderer with the course's framing,
-  which is mirrored left-right against the main API (CONVENTIONS 4); `project` is that
+  which is mirrored left-right against the main API (docs/conventions.md section 4); `project` is that
   framing's camera step, for a loop of your own over `shade_phong`.
 
     from glphong.course import PhongMaterial, PointLight, render_object
@@ -122,7 +122,7 @@ def _lights(lights) -> tuple[_scene.PointLight, ...]:
 
 
 def light(point, normal, vcolor, cam_pos, mat: PhongMaterial, lights, light_amb) -> np.ndarray:
-    """The lit colour at one point, (3,) float64 in [0, 1] (the formula of CONVENTIONS 1).
+    """The lit colour at one point, (3,) float64 in [0, 1] (the formula of docs/conventions.md section 1).
 
     point: (3,) world position lit; normal: (3,) surface normal (normalised here; a zero
     normal gets ambient light only); vcolor: (3,) surface colour in [0, 1]; cam_pos: (3,)
@@ -166,7 +166,7 @@ def _course_faces(name: str, faces, n_vertices: int) -> np.ndarray:
 
 def calculate_normals(verts, faces) -> np.ndarray:
     """Unit vertex normals, 3 x Nv float64: the area-weighted average of the incident faces'
-    normals (CONVENTIONS 3). verts: 3 x Nv positions; faces: 3 x Nt vertex indices,
+    normals (docs/conventions.md section 3). verts: 3 x Nv positions; faces: 3 x Nt vertex indices,
     counter-clockwise seen from outside. A vertex that no face uses gets (0, 0, 1)."""
     v = _course_verts("verts", verts)
     f = _course_faces("faces", faces, v.shape[1])
@@ -191,13 +191,13 @@ COURSE_CAMERA_ARGS = {
 def course_camera(focal, eye, lookat, up, M, N, H, W) -> Camera:
     """The main API's `Camera` for the course's pinhole: focal length `focal` and a W x H
     sensor (same units) seen by an M-row, N-column image. Rendering with it gives the
-    course's picture mirrored left-right (CONVENTIONS 4); `render_course_framed` undoes that.
+    course's picture mirrored left-right (docs/conventions.md section 4); `render_course_framed` undoes that.
     Its checks are `glphong.Camera`'s: eye and lookat differ, up is not along the view."""
     with _v.renamed(COURSE_CAMERA_ARGS):
         return Camera.pinhole(eye, lookat, up, focal, W, H, width=N, height=M)
 
 
-#: The course dict's keys (CONVENTIONS 7) and the `render_object` arguments that fill them,
+#: The course dict's keys (docs/conventions.md section 7) and the `render_object` arguments that fill them,
 #: so that `course_scene`'s errors name the arguments.
 COURSE_KEY_ARGS = {
     "cam_eye": "eye",
@@ -229,7 +229,7 @@ def course_scene(
     light_amb,
 ) -> Scene:
     """The main API's `Scene` for `render_object`'s arguments (same names and layouts):
-    `glphong.io.course_scene` of them as a course dict (CONVENTIONS 7), so both read colours
+    `glphong.io.course_scene` of them as a course dict (docs/conventions.md section 7), so both read colours
     alike (uint8 as 0..255) and errors name the arguments. Beyond the dict: M and N must be
     integers, and light_amb and bg_color may be one number (grey)."""
     mat = _material(mat)
@@ -250,8 +250,8 @@ def course_scene(
         "kd": mat.kd,
         "ks": mat.ks,
         "n": mat.n,
-        "light_positions": np.reshape([l.position for l in lights], (-1, 3)),
-        "light_intensities": np.reshape([l.intensity for l in lights], (-1, 3)),
+        "light_positions": np.reshape([light.position for light in lights], (-1, 3)),
+        "light_intensities": np.reshape([light.intensity for light in lights], (-1, 3)),
         "Ia": _v.vec3("light_amb", light_amb, nonnegative=True),
         "bg_color": _v.vec3("bg_color", bg_color, unit_range=True),
     }
@@ -261,7 +261,7 @@ def course_scene(
 
 def render_course_framed(scene: Scene, shading: str = "phong", backend: str = "auto") -> np.ndarray:
     """Render a main-API `scene` as the course frames it: the main render mirrored
-    left-right (CONVENTIONS 4), (height, width, 3) float32, row 0 on top. Course pixel column
+    left-right (docs/conventions.md section 4), (height, width, 3) float32, row 0 on top. Course pixel column
     j samples x = j + 0.5, which is main-API column width - 1 - j exactly."""
     from .renderer import render
 
@@ -289,7 +289,7 @@ def render_object(
     backend: str = "auto",
 ) -> np.ndarray:
     """Render an object with the course's camera and framing: M x N x 3 float32 in [0, 1],
-    row 0 the top of the picture, mirrored left-right against the main API (CONVENTIONS 4).
+    row 0 the top of the picture, mirrored left-right against the main API (docs/conventions.md section 4).
 
     shader: "gouraud" or "phong" ("flat" too); focal: focal length; eye, lookat, up: (3,)
     camera position, the point looked at and the up direction; bg_color: (3,) background

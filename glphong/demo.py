@@ -3,9 +3,9 @@ the diffuse and the specular term alone and with all three: 8 images and a label
 sheet (``glphong demo [INPUT] -o DIR``).
 
 A course ``.npy`` scene is framed as the course frames it (`glphong.course`, mirrored left-right
-against the main API, CONVENTIONS 4); any other input, and the built-in model, as the main API
+against the main API, docs/conventions.md section 4); any other input, and the built-in model, as the main API
 frames it. The term images add up to the all-terms image wherever nothing clips, because the
-formula is a sum before its clamp (CONVENTIONS 1).
+formula is a sum before its clamp (docs/conventions.md section 1).
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ def image_name(shader: str, term: str) -> str:
 def demo_images(scene: Scene, *, course_framing: bool = False, backend: str = "auto") -> Images:
     """The 8 demo images of `scene`: {(shader, term): (H, W, 3) float32}, for shader in
     `SHADERS` and term in `TERMS`. course_framing: mirror as `glphong.course.render_object`
-    does (CONVENTIONS 4)."""
+    does (docs/conventions.md section 4)."""
     from .course import render_course_framed
     from .renderer import render
 

@@ -1,4 +1,5 @@
-"""A rendered frame with several channels (CONVENTIONS 11): colour, alpha, depth, normals, ids.
+"""A rendered frame with several channels (docs/conventions.md section 11): colour, alpha, depth,
+normals, ids.
 
 `Renderer.render(scene, outputs=(...))` returns a `Frame`; without `outputs` it returns the
 colour array alone. Every channel is row 0 on top, pixel centres as for colour.
@@ -56,6 +57,7 @@ class Frame(Mapping[str, np.ndarray]):
     naming the ones there are."""
 
     __slots__ = ("_channels",)
+    _channels: dict[str, np.ndarray]
 
     def __init__(self, channels: Mapping[str, np.ndarray]):
         for name in channels:
@@ -105,7 +107,7 @@ class Frame(Mapping[str, np.ndarray]):
 def empty_channels(
     names: Sequence[str], height: int, width: int, background: np.ndarray | None = None
 ) -> dict[str, np.ndarray]:
-    """Each named channel for a frame where nothing is drawn (the values CONVENTIONS 11 gives
+    """Each named channel for a frame where nothing is drawn (the values docs/conventions.md section 11 gives
     uncovered pixels), for renderers to fill in."""
     out: dict[str, np.ndarray] = {}
     for name in names:

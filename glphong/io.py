@@ -94,7 +94,7 @@ def _quantised(arr: np.ndarray, curve: Callable[[np.ndarray], None] | None = Non
 
 
 def to_uint8(image: np.ndarray) -> np.ndarray:
-    """(H, W, 3) floats in [0, 1] to uint8 with value = round(255 * I) (CONVENTIONS 4); a
+    """(H, W, 3) floats in [0, 1] to uint8 with value = round(255 * I) (docs/conventions.md section 4); a
     uint8 image is returned as it is. Converted a band of rows at a time: no float64 copy of
     the whole image."""
     arr = _image_array(image)
@@ -416,7 +416,7 @@ def load_objects(
 ) -> tuple[tuple[Object, ...], FileCamera | None]:
     """The objects of a mesh file, and its camera where it holds one (glTF): a glTF or GLB
     file's node tree (`glphong.readers.gltf`), an OBJ's material groups with their MTL
-    (`glphong.readers.obj`), one object for PLY, STL and OFF (two-sided: CONVENTIONS 9).
+    (`glphong.readers.obj`), one object for PLY, STL and OFF (two-sided: docs/conventions.md section 9).
     A mesh placed by several nodes is one `Mesh` in several Objects. Meshes without normals in
     the file are merged and split at `crease_angle` (`load_mesh`). Errors name the file."""
     path = Path(path)
@@ -481,14 +481,14 @@ def load_mesh(path: PathLike, *, crease_angle: float | None = DEFAULT_CREASE_ANG
         )
     obj = objects[0]
     mesh = obj.mesh
-    m = obj.transform
-    if np.array_equal(m, np.eye(4)):  # type: ignore[arg-type]
+    m = np.asarray(obj.transform)
+    if np.array_equal(m, np.eye(4)):
         return mesh
     normals = mesh.normals @ obj.normal_matrix.T
     return Mesh(
         mesh.vertices @ m[:3, :3].T + m[:3, 3],
         mesh.faces,
-        colors=mesh.colors,  # type: ignore[index]
+        colors=mesh.colors,
         normals=normals,
         uv=mesh.uv,
     )
@@ -783,7 +783,7 @@ COURSE_KEYS = (
 
 
 def read_course_dict(path: PathLike) -> dict:
-    """The dict saved in a course ``.npy`` file, with every key of CONVENTIONS 7 present."""
+    """The dict saved in a course ``.npy`` file, with every key of docs/conventions.md section 7 present."""
     path = Path(path)
     if not path.is_file():
         raise SceneFileNotFoundError(f"{path}: no such file")
@@ -802,7 +802,7 @@ def read_course_dict(path: PathLike) -> dict:
     return data
 
 
-#: The scene model's argument names and the course file's keys (CONVENTIONS 7) they come
+#: The scene model's argument names and the course file's keys (docs/conventions.md section 7) they come
 #: from, so that errors name the file's keys (ka, kd, ks and the course's own checks do already).
 COURSE_NAMES = {
     "vertices": "verts",
@@ -826,8 +826,8 @@ COURSE_NAMES = {
 
 
 def course_scene(data: dict) -> Scene:
-    """A main-API `Scene` from a course scene dict (CONVENTIONS 7): verts 3 x Nv, faces 3 x Nt,
-    lights one a row, pinhole camera from focal, W, H over an N x M image; uint8
+    """A main-API `Scene` from a course scene dict (docs/conventions.md section 7): verts 3 x Nv,
+    faces 3 x Nt, lights one a row, pinhole camera from focal, W, H over an N x M image; uint8
     vertex_colors are read as 0..255, and None means the material's grey (as
     `glphong.course.render_object`'s vert_colors=None). Errors name the dict's keys."""
     with _v.renamed(COURSE_NAMES):
@@ -879,7 +879,7 @@ def _course_scene(data: dict) -> Scene:
 
 
 def course_dict(scene: Scene, focal: float = 70.0) -> dict:
-    """`scene` as a course scene dict (CONVENTIONS 7), the inverse of `course_scene`: verts,
+    """`scene` as a course scene dict (docs/conventions.md section 7), the inverse of `course_scene`: verts,
     vertex_colors (the scene's surface colours) 3 x Nv, face_indices 3 x Nt, lights one a
     row, and a pinhole of focal length `focal` (the course's 70 by default) whose W x H sensor
     gives the camera's fields of view over its N x M image. The layout has no place for the
@@ -894,6 +894,7 @@ def course_dict(scene: Scene, focal: float = 70.0) -> dict:
                 f"attenuation, got {scene.lights[i]!r}"
             )
     scene = replace(scene, lights=scene.world_lights())  # camera-fixed lights placed for this camera
+    points = [light for light in scene.lights if isinstance(light, PointLight)]  # all, checked above
     sensor_h = 2 * focal * math.tan(math.radians(cam.fov_y) / 2)
     sensor_w = (
         sensor_h * cam.aspect if cam.fov_x is None else 2 * focal * math.tan(math.radians(cam.fov_x) / 2)
@@ -909,8 +910,8 @@ def course_dict(scene: Scene, focal: float = 70.0) -> dict:
         "kd": mat.kd,
         "ks": mat.ks,
         "n": mat.shininess,
-        "light_positions": np.array([l.position for l in scene.lights]).reshape(-1, 3),
-        "light_intensities": np.array([l.intensity for l in scene.lights]).reshape(-1, 3),
+        "light_positions": np.array([light.position for light in points]).reshape(-1, 3),
+        "light_intensities": np.array([light.intensity for light in points]).reshape(-1, 3),
         "Ia": np.array(scene.ambient),
         "M": cam.height,
         "N": cam.width,

@@ -24,9 +24,9 @@ def load_scene(
     its MTL; PLY, STL, OFF), seen from the file's camera or framed around all its objects for
     a `width` x `height` image and lit by the camera-fixed default rig
     (`glphong.io.mesh_file_scene`), its meshes without normals merged and split at
-    `crease_angle` as `glphong.io.load_mesh` does; a course ``.npy`` scene (CONVENTIONS 7); or a ``.toml``
-    scene file (`glphong.scenefile`) (these two give their own size). Errors name the file and
-    what is wrong."""
+    `crease_angle` as `glphong.io.load_mesh` does; a course ``.npy`` scene (docs/conventions.md
+    section 7); or a ``.toml`` scene file (`glphong.scenefile`) (these two give their own
+    size). Errors name the file and what is wrong."""
     if not isinstance(path, (str, os.PathLike)):
         raise InvalidTypeError(f"path: expected a file path, got {type(path).__name__}")
     path = Path(path)

@@ -86,7 +86,7 @@ def default_scene(width: int = 512, height: int = 512) -> Scene:
 
 
 def course_dict(width: int = 512, height: int = 512) -> dict:
-    """`default_scene` in the course's layout (CONVENTIONS 7, the keys of ``h3.npy``):
+    """`default_scene` in the course's layout (docs/conventions.md section 7, the keys of ``h3.npy``):
     ``glphong.io.course_dict`` of it. ``glphong.io.course_scene`` of it frames the model as
     `default_scene` does."""
     from .io import course_dict as scene_course_dict

@@ -1,4 +1,4 @@
-"""Vertex normals in NumPy (CONVENTIONS 3)."""
+"""Vertex normals in NumPy (docs/conventions.md section 3)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """``glphong compare``: one scene rendered on the GPU and by the CPU oracle, the figures
-printed and GPU | CPU | heat map written side by side (CONVENTIONS 6); the channels beyond
-colour (alpha, depth, normal, object id) are measured against CONVENTIONS 11 too."""
+printed and GPU | CPU | heat map written side by side (docs/conventions.md section 6); the channels beyond
+colour (alpha, depth, normal, object id) are measured against docs/conventions.md section 11 too."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ if TYPE_CHECKING:
     from .frames import Frame
     from .scene import Scene
 
-#: CONVENTIONS 6: at least 99.5% of pixels within 2/255.
+#: docs/conventions.md section 6: at least 99.5% of pixels within 2/255.
 DEFAULT_TOL_STEPS = 2.0
 DEFAULT_MAX_FRAC = 0.005
 
@@ -189,7 +189,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def channel_agreement(scene: Scene, shading: str, backend: str = "auto") -> dict[str, ChannelAgreement]:
     """{channel: `glphong.compare.ChannelAgreement`} of alpha, depth, normal and object id of
-    `scene` drawn by the GL `backend` against the oracle (CONVENTIONS 11). One sample a pixel,
+    `scene` drawn by the GL `backend` against the oracle (docs/conventions.md section 11). One sample a pixel,
     where the oracle defines those channels, whatever the colour comparison uses; a pass of
     its own on each side, so the colour figures are those of the plain colour render."""
     from .compare import compare_channels

@@ -1,7 +1,7 @@
 """The scene model: Mesh, Texture, Material, Object, Camera, PointLight, DirectionalLight, Scene.
 
-Plain, immutable data, validated once when built (CONVENTIONS 3, 4, 9, 10). Both renderers read
-these and nothing else. Use ``dataclasses.replace(obj, field=...)`` for a changed copy.
+Plain, immutable data, validated once when built (docs/conventions.md sections 3, 4, 9, 10). Both
+renderers read these and nothing else. Use ``dataclasses.replace(obj, field=...)`` for a changed copy.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from .normals import split_sharp_edges, vertex_normals
 from .transforms import look_at, orthographic, perspective
 
 #: The largest image side the scene model accepts (a sanity bound, as large as any GL driver
-#: allows today); each GPU backend checks its own context's limits (CONVENTIONS 8).
+#: allows today); each GPU backend checks its own context's limits (docs/conventions.md section 8).
 MAX_IMAGE_SIDE = 32768
 
 #: A 3-vector field: given as any sequence of 3 numbers (or an array), stored as a read-only
@@ -41,10 +41,10 @@ class Mesh:
     from outside. colors: optional (V, 3) RGB in [0, 1] (uint8 is read as 0..255). normals:
     optional (V, 3) vertex normals; computed with `vertex_normals` (lazily, cached) when absent.
     uv: optional (V, 2) texture coordinates, origin at the texture's bottom-left corner, v up
-    (CONVENTIONS 10). crease_angle: optional, degrees in [0, 180]: where faces meet at more than
-    this angle the vertex is split (`glphong.normals.split_sharp_edges`), so the Mesh holds more
+    (docs/conventions.md section 10). crease_angle: optional, degrees in [0, 180]: where faces meet
+    at more than this angle the vertex is split (`glphong.normals.split_sharp_edges`), so the Mesh holds more
     vertices, its faces re-indexed, colours and uv carried along, and the edge shades hard; None
-    (the default) keeps one smooth normal a vertex (CONVENTIONS 3). Not with `normals`.
+    (the default) keeps one smooth normal a vertex (docs/conventions.md section 3). Not with `normals`.
     The arrays are copied and made read-only, so a Mesh never changes after it is built.
     Vertices are in the mesh's own space; an `Object` places it in the world.
     """
@@ -146,12 +146,13 @@ def _faces(name: str, faces, n_vertices: int) -> np.ndarray:
         raise InvalidValueError(f"{name}: expected shape (F, 3), got shape {tuple(arr.shape)}")
     if len(arr) == 0:
         raise InvalidValueError(f"{name}: expected at least one triangle, got an empty array")
-    if not np.issubdtype(arr.dtype, np.integer):
-        if not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr)):
-            raise InvalidValueError(
-                f"{name}: expected whole-number vertex indices, got non-integer "
-                f"values such as {arr[arr != np.round(arr)][:1].tolist() or 'NaN'}"
-            )
+    if not np.issubdtype(arr.dtype, np.integer) and (
+        not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr))
+    ):
+        raise InvalidValueError(
+            f"{name}: expected whole-number vertex indices, got non-integer "
+            f"values such as {arr[arr != np.round(arr)][:1].tolist() or 'NaN'}"
+        )
     lo, hi = arr.min(), arr.max()
     if lo < 0 or hi >= n_vertices:
         raise InvalidValueError(
@@ -209,7 +210,7 @@ PROJECTIONS = ("perspective", "orthographic")
 
 @dataclass(frozen=True, eq=False)
 class Camera(_ValueEquality):
-    """A look-at camera (OpenGL / gluLookAt conventions, CONVENTIONS 4).
+    """A look-at camera (OpenGL / gluLookAt conventions, docs/conventions.md section 4).
 
     eye, target, up: world 3-vectors; fov_y: vertical field of view in degrees, in (0, 180);
     width, height: image size in pixels. fov_x: horizontal field of view in degrees, derived
@@ -223,9 +224,9 @@ class Camera(_ValueEquality):
     Drawing a picture in such tiles is how frames larger than a framebuffer are made.
     """
 
-    eye: Sequence[float]
-    target: Sequence[float]
-    up: Sequence[float] = (0.0, 1.0, 0.0)
+    eye: Vec3
+    target: Vec3
+    up: Vec3 = (0.0, 1.0, 0.0)
     fov_y: float = 45.0
     width: int = 512
     height: int = 512
@@ -368,7 +369,8 @@ class Camera(_ValueEquality):
         return look_at(self.eye, self.target, self.up)
 
     def camera_to_world(self) -> np.ndarray:
-        """4 x 4 camera-to-world matrix (camera x right, y up, looking along -z; CONVENTIONS 12)."""
+        """4 x 4 camera-to-world matrix (camera x right, y up, looking along -z;
+        docs/conventions.md section 12)."""
         return np.linalg.inv(self.view_matrix())
 
     def projection_matrix(self, near: float, far: float) -> np.ndarray:
@@ -406,15 +408,15 @@ def _space(value) -> str:
 
 @dataclass(frozen=True, eq=False)
 class PointLight(_ValueEquality):
-    """A point light (CONVENTIONS 9): `position`, RGB `intensity` (a scalar means grey), and
+    """A point light (docs/conventions.md section 9): `position`, RGB `intensity` (a scalar means grey), and
     `attenuation` (c, l, q): the intensity at distance d is ``intensity / (c + l d + q d^2)``;
     the default (1, 0, 0) is none. space: "world" (default), or "camera": the position is in
     the camera's frame (x right, y up, looking along -z, origin at the eye), so the light
     moves with the camera."""
 
-    position: Sequence[float]
-    intensity: Sequence[float] = (1.0, 1.0, 1.0)
-    attenuation: Sequence[float] = (1.0, 0.0, 0.0)
+    position: Vec3
+    intensity: Vec3 = (1.0, 1.0, 1.0)
+    attenuation: Vec3 = (1.0, 0.0, 0.0)
     space: str = "world"
 
     def __post_init__(self):
@@ -431,12 +433,12 @@ class PointLight(_ValueEquality):
 
 @dataclass(frozen=True, eq=False)
 class DirectionalLight(_ValueEquality):
-    """A light at infinity whose light travels along `direction` (CONVENTIONS 9: the vector to
+    """A light at infinity whose light travels along `direction` (docs/conventions.md section 9: the vector to
     the light is ``-normalize(direction)`` for every point); RGB `intensity` (a scalar means
     grey). space: "world" (default) or "camera" (the direction is in the camera's frame)."""
 
-    direction: Sequence[float]
-    intensity: Sequence[float] = (1.0, 1.0, 1.0)
+    direction: Vec3
+    intensity: Vec3 = (1.0, 1.0, 1.0)
     space: str = "world"
 
     def __post_init__(self):
@@ -455,8 +457,8 @@ WRAP_MODES = ("repeat", "clamp", "mirror")
 
 
 class Texture:
-    """An image for a material's colour (CONVENTIONS 10): (h, w), (h, w, 3) or (h, w, 4) texels,
-    row 0 on top as Pillow and imageio return them; uint8 (value / 255) or floats in [0, 1].
+    """An image for a material's colour (docs/conventions.md section 10): (h, w), (h, w, 3) or
+    (h, w, 4) texels, row 0 on top as Pillow and imageio return them; uint8 (value / 255) or floats in [0, 1].
     An alpha channel is dropped (surfaces are opaque). wrap: "repeat" (default), "clamp" or
     "mirror" for both directions, or a pair (wrap_s, wrap_t) for u and v. Compares by identity,
     like a Mesh, and is uploaded once however many materials use it."""
@@ -523,7 +525,7 @@ class Texture:
 
 @dataclass(frozen=True, eq=False)
 class Material(_ValueEquality):
-    """Phong material (CONVENTIONS 1, 9, 10): ambient, diffuse and specular coefficients, the
+    """Phong material (docs/conventions.md sections 1, 9, 10): ambient, diffuse and specular coefficients, the
     Phong exponent, the surface colour used where the mesh has no vertex colours, an optional
     `texture` (a `Texture`, or an image array made into one) that multiplies the colour at
     each point through the mesh's uv, and `two_sided`: light the side of a triangle the eye
@@ -533,7 +535,7 @@ class Material(_ValueEquality):
     kd: float = 0.8
     ks: float = 0.5
     shininess: float = 32.0
-    color: Sequence[float] = (0.8, 0.8, 0.8)
+    color: Vec3 = (0.8, 0.8, 0.8)
     texture: Texture | None = None
     two_sided: bool = False
 
@@ -567,7 +569,7 @@ def _transform(value) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class Object(_ValueEquality):
-    """One mesh placed in a scene (CONVENTIONS 9): `mesh`, its `material`, and `transform`, a
+    """One mesh placed in a scene (docs/conventions.md section 9): `mesh`, its `material`, and `transform`, a
     4x4 affine model matrix (last row 0 0 0 1, invertible; a mirror is allowed) taking the
     mesh's own coordinates to the world's; None means the identity. `name` is for people
     (files give their node names). One Mesh in many Objects is uploaded once."""
@@ -625,7 +627,7 @@ _NO_MESH = object()
 
 @dataclass(frozen=True, eq=False, init=False)
 class Scene(_ValueEquality):
-    """Everything one frame needs (CONVENTIONS 9): objects, camera, lights, ambient intensity
+    """Everything one frame needs (docs/conventions.md section 9): objects, camera, lights, ambient intensity
     (RGB, the formula's Ia) and background colour (RGB in [0, 1]).
 
     objects: a sequence of `Object`s (a bare `Mesh` in it gets `material`), or a single `Mesh`
@@ -640,8 +642,8 @@ class Scene(_ValueEquality):
     camera: Camera
     lights: tuple[Light, ...]
     material: Material
-    ambient: np.ndarray
-    background: np.ndarray
+    ambient: Vec3
+    background: Vec3
     background_alpha: float
 
     def __init__(
@@ -668,10 +670,8 @@ class Scene(_ValueEquality):
                         "mesh: a scene of several objects has no single mesh to "
                         "replace; give `objects` instead"
                     )
-                if not _implicit(current[0]):  # keep the object's own material and transform
-                    objects = (dataclasses.replace(current[0], mesh=mesh),)
-                else:
-                    objects = mesh
+                # an Object of the caller's keeps its own material and transform
+                objects = mesh if _implicit(current[0]) else (dataclasses.replace(current[0], mesh=mesh),)
             else:
                 objects = mesh
         if objects is None:
@@ -766,7 +766,7 @@ class Scene(_ValueEquality):
 
     def world_lights(self) -> tuple[Light, ...]:
         """The lights with every camera-fixed one turned into world coordinates for this
-        camera (CONVENTIONS 9): what both renderers light with."""
+        camera (docs/conventions.md section 9): what both renderers light with."""
         cached = self.__dict__.get("_world_lights")
         if cached is None:
             to_world = None

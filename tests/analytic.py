@@ -69,7 +69,7 @@ def icosphere_mesh(subdivisions: int, radius: float = 1.0, centre=(0.0, 0.0, 0.0
 
 def raycast_sphere(scene: glphong.Scene, centre, radius: float):
     """(image (H, W, 3) float64, hit mask (H, W)) of the true sphere under `scene`'s camera,
-    lights and material; pixels sampled at their centres (CONVENTIONS 4)."""
+    lights and material; pixels sampled at their centres (docs/conventions.md section 4)."""
     cam = scene.camera
     h, w = cam.height, cam.width
     sy = 1.0 / math.tan(math.radians(cam.fov_y) / 2)

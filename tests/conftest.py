@@ -10,7 +10,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 COURSE_SCENE = ROOT.parent / "shared" / "data" / "h3.npy"
-#: Where failing comparisons write their pictures (CONVENTIONS 6: somewhere a developer finds it).
+#: Where failing comparisons write their pictures (docs/conventions.md section 6: somewhere a
+#: developer finds it).
 ARTIFACTS = Path(os.environ.get("GLPHONG_TEST_ARTIFACTS", ROOT / "test-artifacts"))
 
 

@@ -259,7 +259,7 @@ def test_batch_frames_of_the_course_scene_equal_glphong_render(course_path, tmp_
 
 def _project(doc: dict, frame: dict, vertices: np.ndarray) -> np.ndarray:
     """(V, 2) pixel coordinates (u right, v down, from the top left corner) of `vertices` by
-    the numbers of a transforms.json alone (CONVENTIONS 12)."""
+    the numbers of a transforms.json alone (docs/conventions.md section 12)."""
     c2w = np.array(frame["transform_matrix"])
     cam = (np.c_[vertices, np.ones(len(vertices))] @ np.linalg.inv(c2w).T)[:, :3]
     fl_x, fl_y = frame.get("fl_x", doc["fl_x"]), frame.get("fl_y", doc["fl_y"])

@@ -95,8 +95,10 @@ def test_info_lists_the_backends():
     r = run("info")
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
-    assert any(l.startswith("egl: ") for l in lines) and any(l.startswith("osmesa: ") for l in lines)
-    assert any(l.startswith("cpu: ") for l in lines)
+    assert any(line.startswith("egl: ") for line in lines) and any(
+        line.startswith("osmesa: ") for line in lines
+    )
+    assert any(line.startswith("cpu: ") for line in lines)
 
 
 def test_render_a_shading_mode_of_your_own(tmp_path):

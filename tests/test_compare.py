@@ -116,7 +116,7 @@ def test_compare_command(gpu_renderer, tmp_path):
     from PIL import Image
 
     out = tmp_path / "report.png"
-    # --check holds every channel to CONVENTIONS 11 too: a frame big enough that the knot's
+    # --check holds every channel to docs/conventions.md section 11 too: a frame big enough that the knot's
     # silhouette, where GPU and oracle normals differ most, is under 0.5% of what is drawn.
     r = _run("compare", "-o", out, "--size", "320x240", "--shading", "gouraud", "--check")
     assert r.returncode == 0, r.stderr

@@ -300,7 +300,7 @@ def test_render_object_is_the_main_render_mirrored_left_right(gpu_renderer, shad
     assert diff.frac_over(2 / 255) <= 0.01, diff.summary()
     # The scene is not symmetric: unmirrored, most of the object would disagree.
     assert glphong.compare(image, main).frac_over(2 / 255) > 0.2
-    # backend= picks the renderer: the oracle gives the same picture (CONVENTIONS 6).
+    # backend= picks the renderer: the oracle gives the same picture (docs/conventions.md section 6).
     oracle = course.render_object(shader, *course_args(d), backend="cpu")
     assert glphong.compare(oracle, image).frac_over(2 / 255) <= 0.005
 

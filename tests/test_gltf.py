@@ -59,7 +59,7 @@ def test_box_textured_one_object_its_node_matrix_texture_and_normals():
     tex = mat.texture
     assert tex is not None and (tex.width, tex.height) == (211, 211) and tex.image.dtype == np.uint8
     assert tex.wrap == ("repeat", "repeat")  # the sampler's 10497
-    # Texels as stored (a palette PNG expanded to RGB, no sRGB decode: CONVENTIONS 10).
+    # Texels as stored (a palette PNG expanded to RGB, no sRGB decode: docs/conventions.md section 10).
     png = trimesh.load(str(path), process=False).geometry["Mesh"].visual.material.baseColorTexture
     assert np.array_equal(tex.image, np.asarray(png.convert("RGB")))
     # No factors: glTF's defaults metallic = roughness = 1 through the rule; one-sided.
@@ -106,7 +106,7 @@ def test_simple_meshes_one_mesh_two_nodes_stays_one_mesh():
 
 def test_texture_coordinate_test_uv_origin_bottom_left_v_up():
     """TextureCoordinateTest: each quad shows the part of the texture where it sits. With uv's
-    origin at the texture's bottom-left and v up (CONVENTIONS 10), the upper quads take the
+    origin at the texture's bottom-left and v up (docs/conventions.md section 10), the upper quads take the
     texture's upper half (v > 0.5), the lower ones its lower half; u follows the names (the
     model is seen from -z, so its right is -x)."""
     path = sample("TextureCoordinateTest")

@@ -1,4 +1,4 @@
-"""The GPU programs against the NumPy oracle (CONVENTIONS 6) on scenes built here.
+"""The GPU programs against the NumPy oracle (docs/conventions.md section 6) on scenes built here.
 
 Every scene, every shading mode: at least 99.5% of pixels within 2/255. A failing scene writes
 GPU | CPU | heat map into the `artifacts` folder.

@@ -147,7 +147,7 @@ def test_course_dict_is_the_inverse_of_course_scene(tmp_path):
     np.testing.assert_allclose(
         course_scene(course_dict(plain)).mesh.colors, np.broadcast_to((0.2, 0.4, 0.6), v.shape)
     )
-    # It is a course file: the keys of CONVENTIONS 7, and load_scene reads it back.
+    # It is a course file: the keys of docs/conventions.md section 7, and load_scene reads it back.
     path = tmp_path / "scene.npy"
     np.save(path, course_dict(scene), allow_pickle=True)
     assert sorted(np.load(path, allow_pickle=True).item()) == sorted(glphong.io.COURSE_KEYS)

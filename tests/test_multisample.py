@@ -76,7 +76,7 @@ def test_cpu_4x_matches_gpu_4x(shading, course_path):
             with glphong.Renderer("cpu", samples=4) as cpu:
                 oracle = cpu.render(scene, shading)
             diff = glphong.compare(image, oracle)
-            assert diff.frac_over(2 / 255) <= 0.005, diff.summary()  # CONVENTIONS 6
+            assert diff.frac_over(2 / 255) <= 0.005, diff.summary()  # docs/conventions.md section 6
             # And the comparison can tell: one sample a pixel is far from the GPU's four.
             single = glphong.render(scene, shading, backend="cpu")
             assert glphong.compare(image, single).frac_over(2 / 255) > 0.01

@@ -44,9 +44,11 @@ def test_compile_error_names_the_included_file_and_line(tmp_path, gpu_renderer):
         "broken.frag",
         '#version 330 core\n#include "extra.glsl"\nout vec4 f;\nvoid main() { f = vec4(tint(), 1.0); }\n',
     )
-    with glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r:
-        with pytest.raises(glphong.ShaderError) as info:
-            r.render(sphere_scene(1, width=16, height=16), "broken")
+    with (
+        glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r,
+        pytest.raises(glphong.ShaderError) as info,
+    ):
+        r.render(sphere_scene(1, width=16, height=16), "broken")
     err = info.value
     assert Path(err.file).name == "extra.glsl" and err.line == 3, str(err)
     assert str(err).startswith(f"{err.file}:3: ")
@@ -60,9 +62,11 @@ def test_compile_error_in_the_main_file_after_an_include(tmp_path, gpu_renderer)
         '#version 330 core\n#include "lighting.glsl"\nout vec4 f;\n'
         "void main() {\n  f = vec4(undefined_thing, 1.0);\n}\n",
     )
-    with glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r:
-        with pytest.raises(glphong.ShaderError) as info:
-            r.render(sphere_scene(1, width=16, height=16), "bad")
+    with (
+        glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r,
+        pytest.raises(glphong.ShaderError) as info,
+    ):
+        r.render(sphere_scene(1, width=16, height=16), "bad")
     assert Path(info.value.file).name == "bad.frag" and info.value.line == 5, str(info.value)
 
 
@@ -75,9 +79,11 @@ def test_link_error_is_a_shader_error(tmp_path, gpu_renderer):
         "#version 330 core\nvec3 never_defined();\nout vec4 f;\n"
         "void main() { f = vec4(never_defined(), 1.0); }\n",
     )
-    with glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r:
-        with pytest.raises(glphong.ShaderError, match="nolink"):
-            r.render(sphere_scene(1, width=16, height=16), "nolink")
+    with (
+        glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r,
+        pytest.raises(glphong.ShaderError, match="nolink"),
+    ):
+        r.render(sphere_scene(1, width=16, height=16), "nolink")
 
 
 def test_missing_and_cyclic_includes(tmp_path):
@@ -98,9 +104,8 @@ def test_unknown_shading_mode_is_refused(gpu_renderer):
 def test_a_renderer_keeps_working_after_a_shader_error(tmp_path, gpu_renderer):
     _write(tmp_path, "oops.vert", PASS_VERT)
     _write(tmp_path, "oops.frag", "#version 330 core\nout vec4 f;\nvoid main() { f = 1; }\n")
-    with glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r:
-        with pytest.raises(glphong.ShaderError):
-            r.render(sphere_scene(1, width=16, height=16), "oops")
+    with glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r, pytest.raises(glphong.ShaderError):
+        r.render(sphere_scene(1, width=16, height=16), "oops")
         image = r.render(sphere_scene(1, width=16, height=16), "phong")
         assert image[8, 8].sum() > 0
 
@@ -108,9 +113,11 @@ def test_a_renderer_keeps_working_after_a_shader_error(tmp_path, gpu_renderer):
 def test_a_program_without_in_position_is_a_clear_error(tmp_path, gpu_renderer):
     _write(tmp_path, "nopos.vert", "#version 330 core\nvoid main() { gl_Position = vec4(0.0); }\n")
     _write(tmp_path, "nopos.frag", "#version 330 core\nout vec4 f;\nvoid main() { f = vec4(1.0); }\n")
-    with glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r:
-        with pytest.raises(glphong.ShaderError, match="in_position"):
-            r.render(sphere_scene(1, width=16, height=16), "nopos")
+    with (
+        glphong.Renderer(gpu_renderer.backend, shader_dir=tmp_path) as r,
+        pytest.raises(glphong.ShaderError, match="in_position"),
+    ):
+        r.render(sphere_scene(1, width=16, height=16), "nopos")
 
 
 OUTSIDE = [

@@ -93,8 +93,8 @@ def test_a_full_scene_file(mesh_dir, monkeypatch, tmp_path):
     mat = scene.material
     assert (mat.ka, mat.kd, mat.ks, mat.shininess) == (0.25, 0.6, 0.3, 12.0)
     assert mat.color.tolist() == [0.9, 0.4, 0.1]
-    assert [l.position.tolist() for l in scene.lights] == [[3, 3, 3], [-3, 0, 1]]
-    assert [l.intensity.tolist() for l in scene.lights] == [[1, 0.9, 0.8], [0.25] * 3]
+    assert [light.position.tolist() for light in scene.lights] == [[3, 3, 3], [-3, 0, 1]]
+    assert [light.intensity.tolist() for light in scene.lights] == [[1, 0.9, 0.8], [0.25] * 3]
     assert scene.ambient.tolist() == [0.3] * 3 and scene.background.tolist() == [0.1, 0.2, 0.3]
     # glphong.load_scene reads the same file to the same scene.
     again = glphong.load_scene(path)

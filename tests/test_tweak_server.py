@@ -24,9 +24,10 @@ websockets_sync = pytest.importorskip(
     "websockets.sync.client", reason="the tweak extra (websockets >= 12) is not installed"
 )
 
-import glphong
-from glphong.model import default_scene
-from glphong.tweak.protocol import MAX_MESSAGE_BYTES, MAX_SOURCE_BYTES, unpack_frame
+# After the skips above: without the tweak extra these imports are not reached.
+import glphong  # noqa: E402
+from glphong.model import default_scene  # noqa: E402
+from glphong.tweak.protocol import MAX_MESSAGE_BYTES, MAX_SOURCE_BYTES, unpack_frame  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SIZE = 160
@@ -235,7 +236,7 @@ def test_a_shader_source_over_the_size_limit_is_refused(server, page):
 def _break(text: str, after: str, line: str):
     """`text` with `line` inserted after the first line containing `after`; its line number."""
     lines = text.split("\n")
-    at = next(i for i, l in enumerate(lines) if after in l) + 1
+    at = next(i for i, line in enumerate(lines) if after in line) + 1
     lines.insert(at, line)
     return "\n".join(lines), at + 1
 
@@ -736,7 +737,7 @@ def test_the_exported_custom_mode_renders_from_the_command_line_as_the_page_show
         page = decode(session.request_image("png").result(timeout=20))
         scene_path = export_folder(tmp_path / "export", *session.snapshot())
     # The command the exported scene file gives, run as written (on the page's backend).
-    comment = next(l for l in scene_path.read_text().splitlines() if "glphong render" in l)
+    comment = next(line for line in scene_path.read_text().splitlines() if "glphong render" in line)
     command = shlex.split(comment.split("glphong", 1)[1])
     assert command[:4] == ["render", "scene.toml", "--shaders", "shaders"] and "--shading" not in command
     result = subprocess.run(

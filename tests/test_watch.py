@@ -138,7 +138,7 @@ def test_watch_rerenders_on_save_reports_errors_and_keeps_running(tmp_path, gl_b
 
         # A broken line: file:line: message, the old picture stays, the watch goes on.
         lines = frag.split("\n")
-        at = next(i for i, l in enumerate(lines) if "void main()" in l) + 1
+        at = next(i for i, line in enumerate(lines) if "void main()" in line) + 1
         frag_path.write_text("\n".join(lines[:at] + ["    vec3 broken = ;"] + lines[at:]))
         err = watch.wait_for(r"phong\.frag:\d+: ")
         assert re.match(rf"^shaders/phong\.frag:{at + 1}: ", err), err

@@ -5,7 +5,7 @@
     for i, camera, image in batch.iter_frames(scene, cameras):    # frames without writing
         ...
 
-Each model folder gets images/00000.png ... and a transforms.json (CONVENTIONS 12); the run's
+Each model folder gets images/00000.png ... and a transforms.json (docs/conventions.md section 12); the run's
 manifest.jsonl has a line per model. `glphong batch` and `glphong turntable` are the command
 line (glphong/batch/cli.py).
 """

@@ -2,7 +2,7 @@
 
 Colour is what the renderer draws today. Depth, normals, object ids and alpha come with the
 renderer's outputs beyond colour (`Renderer.render(scene, shading, outputs=...)` returning a
-`glphong.Frame`, CONVENTIONS 11); `draw_frame` and `encode_channels` are the two places that
+`glphong.Frame`, docs/conventions.md section 11); `draw_frame` and `encode_channels` are the two places that
 then learn them, and `check_outputs` refuses them until then.
 """
 
@@ -73,7 +73,7 @@ def encode_channels(frame, outputs: Sequence[str], level: int) -> dict[str, byte
     """The files of one frame, {channel: bytes}: colour as an RGB PNG at zlib `level`. With the
     renderer's outputs beyond colour, `frame` is a `glphong.Frame` and the others are encoded
     here too (alpha and ids as PNG, depth as .npy by `glphong.save_depth`'s rules, normals as
-    (n + 1) / 2 in an RGB PNG, CONVENTIONS 11)."""
+    (n + 1) / 2 in an RGB PNG, docs/conventions.md section 11)."""
     color = frame if isinstance(frame, np.ndarray) else frame.color
     files = {"color": encode_png_rgb(color, level)}
     for name in outputs:

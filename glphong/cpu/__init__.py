@@ -1,4 +1,4 @@
-"""The NumPy CPU renderer: the oracle the GPU output is tested against (CONVENTIONS 6).
+"""The NumPy CPU renderer: the oracle the GPU output is tested against (docs/conventions.md section 6).
 
 Read it in pipeline order: `shade.SceneGeometry` (every object's vertices, normals, colours
 and uv in world axes relative to the eye, concatenated), `clip` (transform, clip_triangles,

@@ -1,4 +1,4 @@
-"""Rasterisation and depth resolve for the CPU oracle (CONVENTIONS 4-6), vectorised in NumPy.
+"""Rasterisation and depth resolve for the CPU oracle (docs/conventions.md sections 4-6), vectorised in NumPy.
 
 Public stage API (kept stable; `glphong.course` builds on it):
 

@@ -95,7 +95,7 @@ def render_cpu(
 ):
     """Render `scene` on the CPU: (height, width, 3) float32 in [0, 1], row 0 at the top.
 
-    shading: "phong", "gouraud" or "flat" (CONVENTIONS 2). Same conventions as the GPU path:
+    shading: "phong", "gouraud" or "flat" (docs/conventions.md section 2). Same conventions as the GPU path:
     pixel-centre sampling, llvmpipe's fill rule, perspective-correct interpolation, a 24-bit
     depth buffer with test LESS, no back-face culling. outputs: channel names
     (`glphong.frames.CHANNELS`): then a `glphong.Frame` of them, from the same visible surface

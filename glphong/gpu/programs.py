@@ -97,7 +97,7 @@ def preprocess(
             lines = data.decode("utf-8").splitlines()
         except (OSError, UnicodeDecodeError) as exc:
             raise ShaderError(f"{file}: cannot read the shader: {exc}", file=str(file)) from None
-        if index == 0 and not any(_VERSION.match(l) for l in lines):
+        if index == 0 and not any(_VERSION.match(line) for line in lines):
             add_defines(index, 1)
         for number, line in enumerate(lines, start=1):
             m = _INCLUDE.match(line)
@@ -245,7 +245,7 @@ def _shader_error(log: str, sources: dict[str, Source]) -> ShaderError:
     else:
         files = ", ".join(str(p) for s in sources.values() for p in s.files[:1])
         what = "link" if linking else "compile"
-        detail = " ".join(l.strip() for l in log.splitlines() if l.strip() and "=====" not in l)
+        detail = " ".join(line.strip() for line in log.splitlines() if line.strip() and "=====" not in line)
         err = ShaderError(f"{files}: failed to {what}: {detail}", log=log)
     err.diagnostics = diagnostics  # type: ignore[attr-defined]
     return err

@@ -452,7 +452,7 @@ def _channels(
 
 
 class GPURenderer:
-    """Renders `Scene`s with the GLSL programs on one `GLContext` (CONVENTIONS 2, 4, 5)."""
+    """Renders `Scene`s with the GLSL programs on one `GLContext` (docs/conventions.md sections 2, 4, 5)."""
 
     def __init__(
         self, gl: GLContext, shader_dirs: Sequence[Path] = (), specialize: bool = True, samples: int = 1

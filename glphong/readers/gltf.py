@@ -1,7 +1,8 @@
 """glTF 2.0 and GLB files: `read_gltf` gives the file's objects and its camera.
 
 trimesh reads the geometry and the node tree (TRS and matrix transforms composed parent to
-child; one geometry per primitive, its uv flipped to the bottom-left origin of CONVENTIONS 10).
+child; one geometry per primitive, its uv flipped to the bottom-left origin of docs/conventions.md
+section 10).
 The file's own JSON gives what trimesh rounds or drops: the material factors as written, the
 samplers' wrap modes, and the cameras with their place in the node tree.
 

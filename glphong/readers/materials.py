@@ -1,7 +1,7 @@
 """The two rules that turn a file's material into a Phong `Material` (README, "Scenes of objects").
 
 glTF's metallic-roughness (`phong_from_pbr`) and OBJ's MTL (`phong_from_mtl`) describe a surface
-with more than the Phong model of CONVENTIONS 1 holds (one colour ``c`` that multiplies every
+with more than the Phong model of docs/conventions.md section 1 holds (one colour ``c`` that multiplies every
 term, scalar ``ka, kd, ks``, exponent ``n``); each rule is one simple, documented mapping.
 """
 
@@ -64,10 +64,10 @@ def phong_from_mtl(
 
     - color = Kd (default 0.8 grey), and kd = 1, so the diffuse term is Kd as MTL means it;
     - ka = |Ka| / |Kd|, clipped to [0, 1] (ambient Ka = ka * color up to its hue); 0.1 without Ka;
-    - ks = mean(Ks) (the colour tints the highlight too: CONVENTIONS 1); 0 without Ks, or with
+    - ks = mean(Ks) (the colour tints the highlight too: docs/conventions.md section 1); 0 without Ks, or with
       illum 0 or 1 (the MTL modes without a highlight);
     - shininess = Ns clipped to [1, 1000] (32 without Ns); texture = map_Kd (times Kd, as MTL);
-    - two_sided = True: OBJ carries no such flag (CONVENTIONS 9).
+    - two_sided = True: OBJ carries no such flag (docs/conventions.md section 9).
     """
     color = np.clip(np.asarray(kd if kd is not None else (0.8, 0.8, 0.8), dtype=np.float64), 0.0, 1.0)
     if ka is None:

@@ -2,7 +2,7 @@
 
 A ``trimesh.Scene`` keeps a graph of nodes, each placing one geometry with a 4x4 transform
 (trimesh composes a file's transforms parent to child); a geometry placed by several nodes
-becomes ONE `Mesh` in several `Object`s, so it uploads once (CONVENTIONS 9).
+becomes ONE `Mesh` in several `Object`s, so it uploads once (docs/conventions.md section 9).
 """
 
 from __future__ import annotations
@@ -16,14 +16,14 @@ from ..scene import Material, Mesh, Object, Texture
 from .materials import phong_from_mtl, phong_from_pbr
 
 #: Material of a mesh whose file carries none (OBJ, PLY, STL, OFF: no two-sided flag, so
-#: they load two-sided: CONVENTIONS 9).
+#: they load two-sided: docs/conventions.md section 9).
 MESH_FILE_MATERIAL = Material(two_sided=True)
 
 
 def texture_from_image(image, wrap: str | tuple[str, str] = "repeat") -> Texture:
     """A `Texture` of a Pillow image (as trimesh gives them) or an image array: 8-bit modes
     as uint8 RGB (palette images expanded), 16-bit ones as floats in [0, 1]; texels as
-    stored, without an sRGB decode (CONVENTIONS 10)."""
+    stored, without an sRGB decode (docs/conventions.md section 10)."""
     if isinstance(image, np.ndarray):
         return Texture(image, wrap)
     mode = getattr(image, "mode", None)
@@ -57,8 +57,8 @@ def _unit_colors(values, n: int) -> np.ndarray | None:
 def mesh_from_trimesh(tm, *, normals: bool = False) -> Mesh:
     """A `Mesh` of a ``trimesh.Trimesh``: vertices and faces as they are, its per-vertex
     colours (vertex colours, or the colours a textured glTF primitive keeps beside its uv),
-    its uv where it has a texture visual (trimesh gives them bottom-left, v up: CONVENTIONS
-    10), and its vertex normals when `normals` (the file gave them)."""
+    its uv where it has a texture visual (trimesh gives them bottom-left, v up: docs/conventions.md
+    section 10), and its vertex normals when `normals` (the file gave them)."""
     vertices, faces = getattr(tm, "vertices", None), getattr(tm, "faces", None)
     if vertices is None or faces is None:
         raise InvalidTypeError(f"mesh: expected a trimesh.Trimesh, got {describe(tm)}")

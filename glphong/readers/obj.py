@@ -1,7 +1,7 @@
 """OBJ files with their MTL materials: `read_obj` gives one object per material group.
 
 trimesh reads the geometry, split by ``usemtl`` (one geometry per material, its uv as OBJ
-writes them: bottom-left origin, v up, CONVENTIONS 10). The MTL files named by ``mtllib`` are
+writes them: bottom-left origin, v up, docs/conventions.md section 10). The MTL files named by ``mtllib`` are
 read here for the numbers as written (trimesh rounds colours to 8 bits and fills in values a
 file leaves out): Ka, Kd, Ks, Ns, illum and map_Kd, mapped by
 `glphong.readers.materials.phong_from_mtl`. Objects come in the order their ``usemtl`` first

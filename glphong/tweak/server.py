@@ -243,10 +243,8 @@ def create_app(
         outbox.push(session.init_message())
 
         def deliver(event: dict, payload: bytes | None) -> None:  # on the render thread
-            try:
+            with contextlib.suppress(RuntimeError):  # the loop has closed: the page is gone
                 loop.call_soon_threadsafe(outbox.push, event, payload)
-            except RuntimeError:  # the loop has closed: the page is gone
-                pass
 
         cid = session.connect(deliver)
         sender = asyncio.create_task(_send_loop(websocket, outbox))
@@ -359,8 +357,8 @@ def uvicorn_server(app, sock: socket.socket):
         ws_per_message_deflate=False,
         access_log=False,
         # Open pages must not hold Ctrl-C up (asyncio.wait_for takes a float).
-        timeout_graceful_shutdown=0.5,
-    )  # type: ignore[arg-type]
+        timeout_graceful_shutdown=0.5,  # type: ignore[arg-type]
+    )
     return uvicorn.Server(config)
 
 

@@ -437,7 +437,9 @@ class TweakSession:
                         f"lights, got {len(msg['lights'])}",
                         seq,
                     )
-                changes["lights"] = tuple(PointLight(l["position"], l["intensity"]) for l in msg["lights"])
+                changes["lights"] = tuple(
+                    PointLight(light["position"], light["intensity"]) for light in msg["lights"]
+                )
             if "camera" in msg:
                 changes["camera"] = replace(scene.camera, **msg["camera"])
             return (replace(scene, **changes) if changes else scene), shading
@@ -838,10 +840,8 @@ class TweakSession:
         for cid, deliver in clients:
             if cid == skip:
                 continue
-            try:
+            with contextlib.suppress(Exception):  # a page that went away must not stop the render thread
                 deliver({**event, "seq": acks.get(cid)}, payload)
-            except Exception:  # a page that went away must not stop the render thread
-                pass
 
 
 class _Job(NamedTuple):
@@ -926,7 +926,9 @@ def scene_state(scene: Scene, shading: str, uniforms: dict) -> dict:
         "shininess": mat.shininess,
         "ambient": _list(scene.ambient),
         "background": _list(scene.background),
-        "lights": [{"position": _list(l.position), "intensity": _list(l.intensity)} for l in scene.lights],
+        "lights": [
+            {"position": _list(light.position), "intensity": _list(light.intensity)} for light in scene.lights
+        ],
         "camera": camera_state(scene.camera),
         "uniforms": {k: (list(v) if isinstance(v, tuple) else v) for k, v in uniforms.items()},
     }
@@ -937,10 +939,10 @@ def scene_ranges(scene: Scene) -> dict:
     lights), material coefficients and intensities around their starting values."""
     centre, radius = scene.mesh.bounding_sphere()
     radius = max(radius, 1e-6)
-    positions = np.array([l.position for l in scene.lights]).reshape(-1, 3)
+    positions = np.array([light.position for light in scene.lights]).reshape(-1, 3)
     lo = np.minimum(centre - 4 * radius, positions.min(0) if len(positions) else np.inf)
     hi = np.maximum(centre + 4 * radius, positions.max(0) if len(positions) else -np.inf)
-    intensities = [x for l in scene.lights for x in l.intensity]
+    intensities = [x for light in scene.lights for x in light.intensity]
     mat = scene.material
     return {
         "position": [[float(a), float(b)] for a, b in zip(lo, hi)],

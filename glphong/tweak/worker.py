@@ -464,7 +464,7 @@ def _serve(renderer, meshes: dict[int, Any], request: tuple, jpeg_quality: int):
             meshes.pop(token, None)
         meshes.update(new)
         unpickler = pickle.Unpickler(__import__("io").BytesIO(data))
-        unpickler.persistent_load = meshes.__getitem__  # type: ignore[assignment]
+        unpickler.persistent_load = meshes.__getitem__  # type: ignore[method-assign]
         scene, uniforms = unpickler.load()
         start = time.perf_counter()
         pixels = renderer.render(scene, shading, dtype=np.uint8, uniforms=uniforms)
