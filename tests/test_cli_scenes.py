@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -169,3 +170,21 @@ def test_the_tweak_page_gets_world_point_lights_it_can_move(tmp_path):
     assert scene_state(page, "phong", {})["lights"] and scene_ranges(page)
     lit = glphong.Scene(scene.mesh, scene.camera, [glphong.PointLight((1, 2, 3))])
     assert page_lights(lit) is lit
+
+
+def test_the_readme_scene_pictures_are_drawn_from_a_glb(tmp_path):
+    """demo/scenes.py: a GLB of five objects (one mesh placed twice, three textured) drawn by
+    `glphong render` with its channels, the README's two pictures."""
+    script = Path(__file__).resolve().parent.parent / "demo" / "scenes.py"
+    r = subprocess.run(
+        [sys.executable, str(script), str(tmp_path)], capture_output=True, text=True, timeout=300
+    )
+    assert r.returncode == 0, r.stderr
+    assert "5 objects, 4 meshes, 3 textured" in r.stdout
+    picture = np.asarray(Image.open(tmp_path / "scene.png").convert("RGB")).astype(int)
+    channels = np.asarray(Image.open(tmp_path / "scene_channels.png").convert("RGB"))
+    assert picture.shape == (450, 800, 3) and channels.shape == (225, 1200, 3)
+    # The red sphere and the wooden crates are there, not only floor and background.
+    red = (picture[..., 0] > 150) & (picture[..., 1] < 60) & (picture[..., 2] < 60)
+    wood = (picture[..., 0] > 120) & (picture[..., 1] > 60) & (picture[..., 2] < 60) & ~red
+    assert red.mean() > 0.02 and wood.mean() > 0.02
