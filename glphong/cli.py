@@ -127,6 +127,11 @@ def cmd_render(args) -> int:
         frame = cast("Frame", result)
         image = frame.color
         with_alpha = "alpha" in frame
+        if with_alpha and scene.background_alpha > 0:  # a partly transparent background
+            from .frames import Frame
+
+            a = frame["alpha"]
+            frame = Frame({**frame, "alpha": a + (1 - a) * np.float32(scene.background_alpha)})
         # Every file name is checked before the first is written; a colour picture without
         # alpha goes through save_image like any other (its suffix picks the format).
         written = save_frame(

@@ -213,8 +213,8 @@ class Renderer:
         outputs: channel names from "color", "alpha", "depth", "normal", "object_id" (a
         sequence, or one comma-separated string): then a `glphong.Frame` holding those
         channels (docs/conventions.md section 11), drawn in one pass; None (the default): the
-        colour array alone. Alpha is the picture's: 1 where a surface covers the pixel, the
-        scene's background_alpha elsewhere (0 for a transparent background).
+        colour array alone. Alpha is coverage: 1 where a surface covers the pixel, 0 where
+        nothing is drawn (fractional at multisampled edges), whatever the background.
 
         uniforms: values for uniforms of your own programs, by name (GPU backends only);
         names a program does not use are ignored, the built-in ones (u_mvp, u_ka, ...) are

@@ -211,9 +211,14 @@ def test_a_transparent_background_has_alpha_zero_exactly_where_nothing_is_drawn(
     Image.fromarray(np.rint(rgba * 255).astype(np.uint8), "RGBA").save(buf, "PNG")
     back = np.asarray(Image.open(io.BytesIO(buf.getvalue())))
     assert back.shape[2] == 4 and np.array_equal(back[..., 3] == 0, ~drawn)
-    # An opaque background: alpha 1 everywhere (the picture's alpha).
-    opaque = glphong.render(SCENES["overlapping"](), backend="cpu", outputs="alpha").alpha
-    assert np.all(opaque == 1)
+    # An opaque background: alpha is still coverage (docs/conventions.md section 11), on both sides.
+    for name in ("cpu", "gpu"):
+        opaque = (
+            render_cpu(base, outputs=("alpha", "object_id"))
+            if name == "cpu"
+            else gpu_renderer.render(base, outputs=("alpha", "object_id"))
+        )
+        assert np.array_equal(opaque.alpha == 1, opaque.object_id >= 0) and not np.any(opaque.alpha[~drawn])
 
 
 def test_multisampled_channels_average_colour_and_alpha_but_never_ids():

@@ -172,7 +172,7 @@ def _channels(names, geom: SceneGeometry, image, normals, pixel, tri, bary) -> d
         if name == "color":
             flat[:] = np.clip(image, 0.0, 1.0)
         elif name == "alpha":
-            flat[:] = geom.scene.background_alpha
+            flat[:] = 0.0  # coverage: 0 where nothing is drawn, whatever the background
             flat[pixel] = 1.0
         elif name == "depth":
             points = interpolate(geom.points, geom.faces, tri, bary)

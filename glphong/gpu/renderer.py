@@ -715,7 +715,7 @@ class GPURenderer:
             self.gl.require_bound()
             target = self._target(cam.width, cam.height, channels)
             target.draw.use()
-            target.clear(scene.background, scene.background_alpha)
+            target.clear(scene.background, 0.0)  # alpha: coverage (docs/conventions.md section 11)
             self.ctx.enable_only(self.ctx.DEPTH_TEST)
             self.ctx.depth_func = "<"
             try:
