@@ -147,16 +147,11 @@ def _scene_command(subparsers, name: str, help: str, description: str):
 
 
 def page_lights(scene):
-    """`scene` with lights the page's sliders can move: world point lights. A scene lit by
-    other kinds (a mesh file's camera-fixed directional rig) gets the world rig around it."""
-    from dataclasses import replace
+    """`scene` with lights the page's sliders can move (`glphong.tweak.session.page_lights`;
+    a `TweakSession` applies it to the scene it is given)."""
+    from .session import page_lights as lights_for_the_page
 
-    from ..io import point_light_rig
-    from ..scene import PointLight
-
-    if all(isinstance(light, PointLight) and light.space == "world" for light in scene.lights):
-        return scene
-    return replace(scene, lights=point_light_rig(scene))
+    return lights_for_the_page(scene)
 
 
 def cmd_tweak(args) -> int:

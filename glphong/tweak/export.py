@@ -1,5 +1,9 @@
 """Export a tweaked scene: ``scene.toml`` (the format `glphong.scenefile` reads), the mesh as
-``mesh.ply`` beside it, and the edited GLSL in ``shaders/``.
+``mesh.ply`` beside it, and the edited GLSL in ``shaders/``. A scene of several objects (or one
+placed by a transform, or textured) is written as ``[[objects]]``: each object's mesh as an OBJ
+in ``meshes/`` (vertices, normals, uv where it is textured, vertex colours; a mesh several
+objects share is written once), its transform, its material as edited, and its texture as a PNG
+in ``textures/``.
 
 The custom uniforms' values are written into the exported shaders as initialisers
 (``uniform float u_warp = 0.3;``), and scene.toml names the shading mode (a mode made on the
@@ -20,22 +24,33 @@ import numpy as np
 
 from ..errors import GlphongError
 from ..io import staged_folder
-from ..scene import DirectionalLight, Scene
+from ..scene import DirectionalLight, Material, Mesh, Scene, Texture
+
+
+def one_mesh(scene: Scene) -> bool:
+    """Whether `scene` is written as one mesh with a [material] (else as [[objects]]): one
+    object, untransformed and untextured."""
+    if len(scene.objects) != 1:
+        return False
+    obj = scene.objects[0]
+    return obj.material.texture is None and np.array_equal(np.asarray(obj.transform), np.eye(4))
 
 
 def scene_toml(
     scene: Scene, shading: str, mesh_name: str = "mesh.ply", shader_folder: str = "shaders"
 ) -> str:
-    """The TOML text of `scene` for `glphong.load_scene`, its mesh at `mesh_name` beside it."""
+    """The TOML text of `scene` for `glphong.load_scene`: a one-mesh scene (`one_mesh`) with its
+    mesh at `mesh_name` beside it, any other as [[objects]] naming the files of `object_files`."""
     cam = scene.camera
-    mat = scene.material
     lines = [
         "# A glphong scene exported by `glphong tweak`.",
         f"# Render it with its edited shaders:  glphong render scene.toml --shaders {shader_folder}"
         " -o out.png",
-        f"mesh = {json.dumps(mesh_name)}",
-        f"shading = {json.dumps(shading)}",
     ]
+    single = one_mesh(scene)
+    if single:
+        lines.append(f"mesh = {json.dumps(mesh_name)}")
+    lines.append(f"shading = {json.dumps(shading)}")
     lines += [
         f"size = [{cam.width}, {cam.height}]",
         f"ambient = {_array(scene.ambient)}",
@@ -63,13 +78,91 @@ def scene_toml(
     for name in ("near", "far"):
         if getattr(cam, name) is not None:
             lines.append(f"{name} = {_number(getattr(cam, name))}")
-    lines += ["", "[material]"] + [
-        f"{k} = {_number(getattr(mat, k))}" for k in ("ka", "kd", "ks", "shininess")
-    ]
-    lines += [f"color = {_array(mat.color)}", f"two_sided = {'true' if mat.two_sided else 'false'}"]
+    if single:
+        lines += ["", "[material]"] + _material_lines(scene.objects[0].material, None)
+    else:
+        meshes, textures = _file_names(scene)
+        for obj in scene.objects:
+            lines += ["", "[[objects]]"]
+            if obj.name is not None:
+                lines.append(f"name = {json.dumps(obj.name)}")
+            lines.append(f"mesh = {json.dumps(meshes[id(obj.mesh)][0])}")
+            if not np.array_equal(np.asarray(obj.transform), np.eye(4)):
+                rows = ", ".join(_array(row) for row in np.asarray(obj.transform))
+                lines.append(f"transform = [{rows}]")
+            tex = obj.material.texture
+            lines += ["[objects.material]"] + _material_lines(
+                obj.material, textures[id(tex)][0] if tex is not None else None
+            )
     for light in scene.lights:
         lines += ["", "[[lights]]"] + _light_lines(light)
     return "\n".join(lines) + "\n"
+
+
+def _material_lines(mat: Material, texture: str | None) -> list:
+    """The keys of a [material] table, naming the PNG `texture` where it has one."""
+    lines = [f"{k} = {_number(getattr(mat, k))}" for k in ("ka", "kd", "ks", "shininess")]
+    lines += [f"color = {_array(mat.color)}", f"two_sided = {'true' if mat.two_sided else 'false'}"]
+    if mat.texture is not None and texture is not None:
+        wrap_s, wrap_t = mat.texture.wrap
+        if wrap_s != wrap_t:
+            raise GlphongError(
+                f"cannot export a texture whose wrap differs between u and v ({wrap_s!r}, "
+                f"{wrap_t!r}): a scene file's wrap applies to both"
+            )
+        lines += [f"texture = {json.dumps(texture)}", f"wrap = {json.dumps(wrap_s)}"]
+    return lines
+
+
+def _file_names(scene: Scene) -> tuple[dict, dict]:
+    """({id(mesh): (path, mesh, textured)}, {id(texture): (path, texture)}) of the files an
+    [[objects]] export writes, each mesh and texture once however many objects use it. A mesh
+    is written with its uv when a textured object uses it."""
+    meshes: dict[int, tuple[str, Mesh, bool]] = {}
+    textures: dict[int, tuple[str, Texture]] = {}
+    for obj in scene.objects:
+        tex = obj.material.texture
+        textured = tex is not None and obj.mesh.uv is not None
+        if id(obj.mesh) not in meshes:
+            meshes[id(obj.mesh)] = (f"meshes/mesh-{len(meshes) + 1}.obj", obj.mesh, textured)
+        elif textured and not meshes[id(obj.mesh)][2]:
+            meshes[id(obj.mesh)] = meshes[id(obj.mesh)][:2] + (True,)
+        if tex is not None and id(tex) not in textures:
+            textures[id(tex)] = (f"textures/texture-{len(textures) + 1}.png", tex)
+    return meshes, textures
+
+
+def mesh_obj(mesh: Mesh, uv: bool = True) -> bytes:
+    """`mesh` as Wavefront OBJ text without a material library: ``v`` lines (with the vertex
+    colours after the position where it has them), ``vt`` lines (its uv, bottom-left origin as
+    OBJ has it: CONVENTIONS 10) when `uv` and it has them, ``vn`` lines (its vertex normals, so
+    it is read back unsmoothed), and the triangles as ``f v/vt/vn``."""
+    buf = io.StringIO()
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    if mesh.colors is not None:
+        np.savetxt(
+            buf, np.hstack([vertices, np.asarray(mesh.colors, dtype=np.float64)]), fmt="v" + " %.17g" * 6
+        )
+    else:
+        np.savetxt(buf, vertices, fmt="v %.17g %.17g %.17g")
+    with_uv = uv and mesh.uv is not None
+    if with_uv:
+        np.savetxt(buf, np.asarray(mesh.uv, dtype=np.float64), fmt="vt %.17g %.17g")
+    np.savetxt(buf, np.asarray(mesh.normals, dtype=np.float64), fmt="vn %.17g %.17g %.17g")
+    corner = "%d/%d/%d" if with_uv else "%d//%d"
+    faces = np.asarray(mesh.faces, dtype=np.int64) + 1
+    np.savetxt(buf, np.repeat(faces, 3 if with_uv else 2, axis=1), fmt="f " + " ".join([corner] * 3))
+    return buf.getvalue().encode("ascii")
+
+
+def texture_png(texture: Texture) -> bytes:
+    """The texels of `texture` as an 8-bit RGB PNG (float texels rounded to 8 bits)."""
+    from ..io import encode_png
+
+    image = texture.image
+    if image.dtype != np.uint8:
+        image = np.rint(np.clip(image, 0.0, 1.0) * 255).astype(np.uint8)
+    return encode_png(np.ascontiguousarray(image))
 
 
 def _light_lines(light) -> list:
@@ -91,7 +184,7 @@ def mesh_ply(scene: Scene) -> bytes:
     import trimesh
     from trimesh.exchange.ply import export_ply
 
-    mesh = scene.mesh
+    mesh = scene.objects[0].mesh
     colors = None
     if mesh.colors is not None:
         rgb = np.rint(np.asarray(mesh.colors) * 255).astype(np.uint8)
@@ -141,8 +234,17 @@ def _glsl_float(v) -> str:
 def export_files(
     scene: Scene, shading: str, sources: dict[str, str], uniforms: dict[str, object]
 ) -> dict[str, bytes]:
-    """{relative path: contents} of the export: scene.toml, mesh.ply, shaders/NAME."""
-    files = {"scene.toml": scene_toml(scene, shading).encode("utf-8"), "mesh.ply": mesh_ply(scene)}
+    """{relative path: contents} of the export: scene.toml, shaders/NAME, and mesh.ply (one
+    mesh) or meshes/mesh-N.obj and textures/texture-N.png (objects)."""
+    files = {"scene.toml": scene_toml(scene, shading).encode("utf-8")}
+    if one_mesh(scene):
+        files["mesh.ply"] = mesh_ply(scene)
+    else:
+        meshes, textures = _file_names(scene)
+        for path, mesh, textured in meshes.values():
+            files[path] = mesh_obj(mesh, uv=textured)
+        for path, texture in textures.values():
+            files[path] = texture_png(texture)
     for name, text in sorted(sources.items()):
         files[f"shaders/{name}"] = with_uniform_values(text, uniforms).encode("utf-8")
     return files

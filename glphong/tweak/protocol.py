@@ -11,7 +11,10 @@ uses to match frames to its own changes):
     {"type": "ping", "seq": 9}
 
 ``set`` also takes ``playing`` (u_time runs), ``time`` (u_time's value now, seconds) and
-``mouse`` (u_mouse, pixels from the bottom left of the image).
+``mouse`` (u_mouse, pixels from the bottom left of the image). ``object`` (an index into the
+scene's objects, as the ``init`` message lists them) selects the object whose material the
+sliders show; ``ka``, ``kd``, ``ks``, ``shininess`` and ``color`` in the same message apply to
+that object's material only (without ``object``: to the selected one).
 
 Server to page: JSON text (``init``, ``compiled``, ``shader_error``, ``error``, ``pong``; and
 what another page changed: ``state``, ``source``, ``modes``) and
@@ -37,6 +40,8 @@ MAX_MESSAGE_BYTES = MAX_SOURCE_BYTES + 16 * 1024
 MAX_LIGHTS = 16
 #: Custom uniforms set at once.
 MAX_UNIFORMS = 64
+#: The largest object index a message may name (the session checks it against its scene).
+MAX_OBJECTS = 65536
 
 #: Uniforms the renderer sets itself: the page's own sliders drive them, not the uniform panel.
 BUILTIN_UNIFORMS = frozenset(
@@ -69,10 +74,12 @@ FRAME_UNIFORMS = ("u_time", "u_resolution", "u_mouse")
 MAX_MODES = 32
 SET_FIELDS = (
     "shading",
+    "object",
     "ka",
     "kd",
     "ks",
     "shininess",
+    "color",
     "ambient",
     "background",
     "lights",
@@ -144,6 +151,16 @@ def _validate_set(msg: dict) -> dict:
         if name in msg:
             lo, hi = RANGES[name]
             out[name] = number(name, msg[name], lo, hi)
+    if "object" in msg:
+        value = msg["object"]
+        if not _is_int(value) or not 0 <= value < MAX_OBJECTS:
+            raise ProtocolError(
+                f"object: expected the index of an object, a whole number from 0 to "
+                f"{MAX_OBJECTS - 1}, got {_show(value)}"
+            )
+        out["object"] = value
+    if "color" in msg:
+        out["color"] = vector("color", msg["color"], 0.0, 1.0)
     if "shading" in msg:
         value = msg["shading"]
         if not isinstance(value, str) or not 0 < len(value) <= 64:

@@ -42,6 +42,8 @@ from .protocol import (
 )
 from .worker import DEFAULT_MEMORY_LIMIT, DEFAULT_TIMEOUT, JPEG_QUALITY, LimitExceeded, RenderWorker, encode  # noqa: F401
 
+#: The material fields of a ``set`` message: they apply to the selected object's material.
+MATERIAL_FIELDS = ("ka", "kd", "ks", "shininess", "color")
 #: Custom uniform types that get a control on the page.
 SUPPORTED_UNIFORM_TYPES = ("float", "int", "bool", "vec3")
 SHADER_SUFFIXES = (".glsl", ".vert", ".frag", ".geom")
@@ -176,6 +178,7 @@ class TweakSession:
             )
         self.backend = backend
         self.jpeg_quality = jpeg_quality
+        scene = page_lights(scene)
         self.initial_scene = scene
         self.frame_timeout = float(frame_timeout)
         self.memory_limit = int(memory_limit)
@@ -192,6 +195,7 @@ class TweakSession:
         # The one state (guarded by _cond): what every page shows and edits.
         self._scene = scene
         self._shading = shading
+        self._selected = 0  # the object whose material the sliders show
         self._uniforms: dict[str, object] = {}
         self._pending = dict(self._initial)  # the sources as edited
         self._sources_version = 0
@@ -289,6 +293,7 @@ class TweakSession:
         """Everything a page needs to build its controls: state, sources, tabs, ranges."""
         with self._cond:
             state = self._state_locked()
+            objects = object_list(self._scene)
             sources = dict(self._pending)
             error = self._error
             info = dict(self._uniform_info)
@@ -301,6 +306,7 @@ class TweakSession:
             "files": {mode: mode_files(sources, mode) for mode in shadings},
             "shadings": shadings,
             "ranges": scene_ranges(self.initial_scene),
+            "objects": objects,
             "limits": {
                 "max_lights": self.max_lights,
                 "max_source_bytes": MAX_SOURCE_BYTES,
@@ -313,7 +319,7 @@ class TweakSession:
         }
 
     def _state_locked(self) -> dict:
-        state = scene_state(self._scene, self._shading, self._uniforms)
+        state = scene_state(self._scene, self._shading, self._uniforms, self._selected)
         state["time"] = {"playing": self._playing, "value": self._time_now()}
         state["mouse"] = list(self._mouse)
         return state
@@ -348,8 +354,8 @@ class TweakSession:
                 news.append(({"type": "state", "state": self._state_locked()}, True))
                 self._state_dirty = True
             else:
-                scene, shading = self._apply_set(msg, seq)
-                self._scene, self._shading = scene, shading
+                scene, shading, selected = self._apply_set(msg, seq)
+                self._scene, self._shading, self._selected = scene, shading, selected
                 self._keep_uniforms(msg.get("uniforms", {}))
                 if "playing" in msg and msg["playing"] != self._playing:
                     self._time_base = self._time_now()
@@ -413,8 +419,17 @@ class TweakSession:
         for name in others[: max(0, len(others) - MAX_UNIFORMS)]:
             del self._uniforms[name]
 
-    def _apply_set(self, msg: dict, seq) -> tuple[Scene, str]:
-        scene, shading = self._scene, self._shading
+    def _apply_set(self, msg: dict, seq) -> tuple[Scene, str, int]:
+        scene, shading, selected = self._scene, self._shading, self._selected
+        if "object" in msg:
+            count = len(scene.objects)
+            if msg["object"] >= count:
+                raise ProtocolError(
+                    f"object: expected an index from 0 to {count - 1} (the scene holds {count} "
+                    f"object{'s' if count != 1 else ''}), got {msg['object']}",
+                    seq,
+                )
+            selected = msg["object"]
         if "shading" in msg:
             if msg["shading"] not in self.shadings:
                 raise ProtocolError(
@@ -424,9 +439,9 @@ class TweakSession:
             shading = msg["shading"]
         try:
             changes: dict[str, Any] = {}
-            mat = {k: msg[k] for k in ("ka", "kd", "ks", "shininess") if k in msg}
+            mat = {k: msg[k] for k in MATERIAL_FIELDS if k in msg}
             if mat:
-                changes["material"] = replace(scene.material, **mat)
+                scene = with_material(scene, selected, replace(scene.objects[selected].material, **mat))
             for name in ("ambient", "background"):
                 if name in msg:
                     changes[name] = msg[name]
@@ -437,10 +452,10 @@ class TweakSession:
                         f"lights, got {len(msg['lights'])}",
                         seq,
                     )
-                changes["lights"] = tuple(PointLight(l["position"], l["intensity"]) for l in msg["lights"])
+                changes["lights"] = tuple(PointLight(x["position"], x["intensity"]) for x in msg["lights"])
             if "camera" in msg:
                 changes["camera"] = replace(scene.camera, **msg["camera"])
-            return (replace(scene, **changes) if changes else scene), shading
+            return (replace(scene, **changes) if changes else scene), shading, selected
         except ProtocolError:
             raise
         except GlphongError as exc:
@@ -838,10 +853,8 @@ class TweakSession:
         for cid, deliver in clients:
             if cid == skip:
                 continue
-            try:
+            with contextlib.suppress(Exception):  # a page that went away must not stop the render thread
                 deliver({**event, "seq": acks.get(cid)}, payload)
-            except Exception:  # a page that went away must not stop the render thread
-                pass
 
 
 class _Job(NamedTuple):
@@ -916,17 +929,62 @@ def camera_state(cam: Camera) -> dict:
     }
 
 
-def scene_state(scene: Scene, shading: str, uniforms: dict) -> dict:
-    mat: Material = scene.material
+def page_lights(scene: Scene) -> Scene:
+    """`scene` with lights the page's sliders can move: world point lights. A scene lit by
+    other kinds (a mesh file's camera-fixed directional rig) gets the world rig around it."""
+    from ..io import point_light_rig
+
+    if all(isinstance(light, PointLight) and light.space == "world" for light in scene.lights):
+        return scene
+    return replace(scene, lights=point_light_rig(scene))
+
+
+def with_material(scene: Scene, index: int, material: Material) -> Scene:
+    """`scene` with object `index` given `material`; the other objects are the same objects
+    (their meshes and textures keep their identity, so nothing is sent or uploaded again)."""
+    objects = list(scene.objects)
+    objects[index] = replace(objects[index], material=material)
+    return replace(scene, objects=tuple(objects))
+
+
+def object_list(scene: Scene) -> list[dict]:
+    """What the page's object list shows of each object: its name ("object N" when it has
+    none), its mesh's vertex and triangle counts, its texture's size (or None), its material."""
+    out = []
+    for i, obj in enumerate(scene.objects):
+        tex = obj.material.texture
+        out.append(
+            {
+                "name": obj.name or f"object {i + 1}",
+                "vertices": int(len(obj.mesh.vertices)),
+                "triangles": int(len(obj.mesh.faces)),
+                "texture": [tex.width, tex.height] if tex is not None else None,
+                "vertex_colors": obj.mesh.colors is not None,
+                "material": material_state(obj.material),
+            }
+        )
+    return out
+
+
+def material_state(mat: Material) -> dict:
     return {
-        "shading": shading,
         "ka": mat.ka,
         "kd": mat.kd,
         "ks": mat.ks,
         "shininess": mat.shininess,
+        "color": _list(mat.color),
+    }
+
+
+def scene_state(scene: Scene, shading: str, uniforms: dict, selected: int = 0) -> dict:
+    """The one state as the page sees it; the material fields are those of object `selected`."""
+    return {
+        "shading": shading,
+        "object": selected,
+        **material_state(scene.objects[selected].material),
         "ambient": _list(scene.ambient),
         "background": _list(scene.background),
-        "lights": [{"position": _list(l.position), "intensity": _list(l.intensity)} for l in scene.lights],
+        "lights": [{"position": _list(x.position), "intensity": _list(x.intensity)} for x in scene.lights],
         "camera": camera_state(scene.camera),
         "uniforms": {k: (list(v) if isinstance(v, tuple) else v) for k, v in uniforms.items()},
     }
@@ -935,21 +993,21 @@ def scene_state(scene: Scene, shading: str, uniforms: dict) -> dict:
 def scene_ranges(scene: Scene) -> dict:
     """Slider ranges that suit the scene's scale: light positions around the mesh (and its
     lights), material coefficients and intensities around their starting values."""
-    centre, radius = scene.mesh.bounding_sphere()
+    centre, radius = scene.bounding_sphere()
     radius = max(radius, 1e-6)
-    positions = np.array([l.position for l in scene.lights]).reshape(-1, 3)
+    positions = np.array([x.position for x in scene.lights]).reshape(-1, 3)
     lo = np.minimum(centre - 4 * radius, positions.min(0) if len(positions) else np.inf)
     hi = np.maximum(centre + 4 * radius, positions.max(0) if len(positions) else -np.inf)
-    intensities = [x for l in scene.lights for x in l.intensity]
-    mat = scene.material
+    intensities = [v for x in scene.lights for v in x.intensity]
+    mats = [obj.material for obj in scene.objects]
     return {
         "position": [[float(a), float(b)] for a, b in zip(lo, hi)],
         "centre": _list(centre),
         "radius": float(radius),
-        "ka": value_range([mat.ka]),
-        "kd": value_range([mat.kd]),
-        "ks": value_range([mat.ks]),
-        "shininess": value_range([mat.shininess], 256.0),
+        "ka": value_range([m.ka for m in mats]),
+        "kd": value_range([m.kd for m in mats]),
+        "ks": value_range([m.ks for m in mats]),
+        "shininess": value_range([m.shininess for m in mats], 256.0),
         "intensity": [0.0, max(1.0, *intensities)],
         "ambient": [0.0, max(1.0, *_list(scene.ambient))],
     }

@@ -42,7 +42,8 @@ DEFAULT_TIMEOUT = 5.0
 DEFAULT_MEMORY_LIMIT = 2 * 1024**3
 #: A new child: a fresh interpreter, numpy, the GL context (slow on a loaded machine).
 START_TIMEOUT = 60.0
-#: Meshes the child keeps (sent once, then named by a number).
+#: Meshes and textures the child keeps past those of the current scene (each sent once, then
+#: named by a number; the current scene's are always kept).
 MESH_CACHE = 4
 _LOG_TAIL = 4000
 
@@ -103,11 +104,13 @@ class RenderWorker:
         self.jpeg_quality = jpeg_quality
         self.info: dict[str, Any] = {}
         self.restarts = 0
+        self.sent = 0
         self._proc: Any | None = None
         self._conn: Any | None = None
         self._closed = False
         self._lock = threading.Lock()  # guards _proc against close() from another thread
-        self._meshes: list[tuple[int, Any]] = []  # (token, mesh) the child holds, oldest first
+        # (token, mesh or texture) the child holds, oldest first.
+        self._meshes: list[tuple[int, Any]] = []
         self._tokens = 0
         # The child's stderr (where a driver says "out of memory" before it aborts): in the
         # temporary folder, never beside the user's shaders; removed by close().
@@ -216,24 +219,25 @@ class RenderWorker:
     ) -> dict:
         """Draw `scene`: {"images": {format: bytes}, "width", "height", "render_ms",
         "encode_ms"} with "png", "jpeg" or "rgb" (raw (H, W, 3) uint8) as asked; `ShaderError`,
-        `GlphongError` or `LimitExceeded` otherwise."""
+        `GlphongError` or `LimitExceeded` otherwise. Each mesh and texture goes to the child
+        once (by identity) and is named by a token after that, so the child's renderer keeps
+        them uploaded; `sent` counts those sent in the last call."""
+        from ..scene import Mesh, Texture
+
         new = []
-        tokens = []
+        tokens: set[int] = set()
+        held = {id(obj): token for token, obj in self._meshes}  # each kept alive by _meshes
 
         def persistent_id(obj):
-            from ..scene import Mesh
-
-            if not isinstance(obj, Mesh):
+            if not isinstance(obj, (Mesh, Texture)):
                 return None
-            for token, mesh in self._meshes:
-                if mesh is obj:
-                    tokens.append(token)
-                    return token
-            self._tokens += 1
-            token = self._tokens
-            new.append((token, obj))
-            self._meshes.append((token, obj))
-            tokens.append(token)
+            token = held.get(id(obj))
+            if token is None:
+                self._tokens += 1
+                token = held[id(obj)] = self._tokens
+                new.append((token, obj))
+                self._meshes.append((token, obj))
+            tokens.add(token)
             return token
 
         import io
@@ -244,6 +248,7 @@ class RenderWorker:
         pickler.dump((scene, uniforms or {}))
         drop = [t for t, _ in self._meshes[:-MESH_CACHE] if t not in tokens]
         self._meshes = [(t, m) for t, m in self._meshes if t not in drop]
+        self.sent = len(new)
         try:
             return self._call(("render", new, drop, buf.getvalue(), shading, tuple(formats)), "drawing")
         except BaseException:

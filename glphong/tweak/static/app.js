@@ -21,6 +21,7 @@
   let ws = null, seq = 0, init = null, state = null, error = null, warnings = [];
   let sources = {}, uniformValues = {}, vec3AsColour = {}, uniformList = [], unusedList = [];
   let frameUniforms = [];
+  let objects = [];  // the scene's objects as init listed them, their materials kept up to date
   const sentAt = new Map(), sendTimers = {}, liveUrls = [];
   // [node, () => void]: set a control from `state` after another page changed it (while its
   // node is on the page).
@@ -195,8 +196,12 @@
     material.replaceChildren();
     for (const key of ["ka", "kd", "ks", "shininess"]) {
       slider(material, { label: key, id: key, min: r[key][0], max: r[key][1], get: () => state[key],
-        lo: 0, onInput: (v) => { state[key] = v; send({ type: "set", [key]: v }); } });
+        lo: 0, onInput: (v) => { state[key] = v; setMaterial({ [key]: v }); } });
     }
+    $("color").replaceChildren();
+    triple($("color"), "color", ["R", "G", "B"], () => state.color, [[0, 1], [0, 1], [0, 1]],
+      () => setMaterial({ color: state.color.slice() }), $("color-swatch"), 0, 1);
+    buildObjects();
     $("ambient").replaceChildren();
     triple($("ambient"), "ambient", ["R", "G", "B"], () => state.ambient, [r.ambient, r.ambient, r.ambient],
       () => send({ type: "set", ambient: state.ambient }), $("ambient-swatch"), 0);
@@ -206,6 +211,65 @@
     buildLights();
     buildModes();
     showPlaying();
+  }
+
+  // -- objects --------------------------------------------------------------------------------
+
+  // Material changes go to the selected object only (the message names it).
+  function setMaterial(fields) {
+    Object.assign(objects[state.object].material, fields);
+    send({ type: "set", object: state.object, ...fields });
+  }
+
+  const count = (n) => n.toLocaleString("en-US");
+
+  function buildObjects() {
+    const list = $("objects");
+    list.replaceChildren();
+    objects.forEach((o, i) => {
+      const b = el("button", "object");
+      b.type = "button";
+      b.id = `object${i}`;
+      b.dataset.index = i;
+      b.setAttribute("role", "option");
+      const name = el("span", "object-name");
+      name.textContent = o.name;
+      const size = el("span", "object-size");
+      size.textContent = `${count(o.triangles)} tri`;
+      b.title = `${o.name}: ${count(o.vertices)} vertices, ${count(o.triangles)} triangles` +
+        (o.texture ? `, textured (${o.texture[0]}x${o.texture[1]} texels)` : "");
+      const badge = el("span", o.texture ? "badge" : "");
+      if (o.texture) { badge.textContent = "texture"; badge.classList.add("textured"); }
+      b.append(name, badge, size);
+      b.addEventListener("click", () => selectObject(i));
+      list.append(b);
+    });
+    $("objects-count").textContent = objects.length > 1 ? `${objects.length}` : "";
+    showSelected();
+  }
+
+  function showSelected() {
+    for (const b of $("objects").children) {
+      const on = +b.dataset.index === state.object;
+      b.classList.toggle("selected", on);
+      b.setAttribute("aria-selected", on ? "true" : "false");
+    }
+    const o = objects[state.object];
+    $("material-of").textContent = o ? o.name : "";
+    const hint = $("color-hint");
+    hint.hidden = !o || !(o.vertex_colors || o.texture);
+    if (o && o.vertex_colors) hint.textContent = "this mesh has vertex colours: they take the colour's place";
+    else if (o && o.texture) hint.textContent = "the texture is multiplied by this colour";
+  }
+
+  function selectObject(i) {
+    if (i === state.object || !objects[i]) return;
+    state.object = i;
+    const m = objects[i].material;
+    Object.assign(state, { ka: m.ka, kd: m.kd, ks: m.ks, shininess: m.shininess, color: m.color.slice() });
+    send({ type: "set", object: i });
+    showSelected();
+    refresh();
   }
 
   function buildModes() {
@@ -275,7 +339,11 @@
   function onState(next) {
     const modeChanged = next.shading !== state.shading;
     const lightsChanged = next.lights.length !== lightsShown;
+    const objectChanged = next.object !== state.object;
     state = next;
+    const o = objects[next.object];
+    if (o) Object.assign(o.material, { ka: next.ka, kd: next.kd, ks: next.ks, shininess: next.shininess, color: next.color.slice() });
+    if (objectChanged) showSelected();
     uniformValues = { ...(next.uniforms || {}) };
     if (lightsChanged) buildLights();
     refresh();
@@ -588,6 +656,7 @@
   function onInit(msg) {
     init = msg;
     state = msg.state;
+    objects = msg.objects || [];
     sources = { ...msg.sources };
     uniformValues = { ...(msg.state.uniforms || {}) };
     warnings = msg.warnings || [];
