@@ -613,3 +613,108 @@ def test_the_editor_searches_and_matches_brackets(page):
     page.keyboard.press("Escape")
     select_in_editor(page, "void main() {", after=True)  # the caret after an opening brace
     assert page.locator(".cm-matchingBracket").count() == 2
+
+
+# -- scenes of several objects (issue 10) ---------------------------------------------------------
+
+
+@pytest.fixture
+def objects_page(browser, gpu_renderer, artifacts):
+    """The page on a scene of three spheres and a textured card, 320 x 240."""
+    from test_tweak_objects import three_objects
+
+    from glphong.tweak.server import serve
+
+    problems: list = []
+    with serve(three_objects(320, 240), backend=gpu_renderer.backend) as srv:
+        page = open_page(browser, srv.url, problems)
+        yield page, srv
+        page.screenshot(path=str(artifacts / "objects_page.png"))
+        page.close()
+    assert problems == []
+
+
+def test_choosing_an_object_in_the_list_puts_its_material_on_the_sliders_and_a_slider_edits_it(objects_page):
+    import glphong
+
+    page, server = objects_page
+    items = page.locator("#objects .object")
+    assert items.count() == 4
+    assert page.locator("#objects .object.selected").inner_text().startswith("object 1")
+    # the list marks the textured object and says each mesh's size
+    assert [items.nth(i).locator(".badge.textured").count() for i in range(4)] == [0, 0, 0, 1]
+    assert "1,280 tri" in items.nth(0).inner_text() and "72 tri" in items.nth(3).inner_text()
+    assert float(page.input_value("#shininess-value")) == 24
+    page.click("#object1")
+    assert page.locator("#object1").get_attribute("aria-selected") == "true"
+    assert page.locator("#material-of").inner_text() == "object 2"
+    assert float(page.input_value("#shininess-value")) == 60  # object 2's own material
+    assert float(page.input_value("#color-b-value")) == pytest.approx(0.9)
+    page.wait_for_function("() => window.glphongTweak.state().object === 1")
+    wait_settled(page)
+    before = shown(page)
+    n = frames(page)
+    click_slider(page, "#kd", 0.01)  # object 2's diffuse almost off
+    wait_new_frame(page, n)
+    wait_settled(page)
+    after = shown(page)
+    scene = server.session.snapshot()[0]
+    assert scene.objects[1].material.kd < 0.1
+    assert [o.material.kd for o in scene.objects[::2]] == [0.7, 0.9]  # the others keep theirs
+    ids = glphong.render(scene, backend="cpu", outputs="object_id").object_id
+    changed = np.abs(after - before).max(axis=2) > 12 / 255
+    assert changed[ids == 1].mean() > 0.3
+    assert changed[ids == 0].mean() < 0.01 and changed[ids == 3].mean() < 0.01
+    # choosing another object and back shows each one's material as edited
+    page.click("#object3")
+    assert float(page.input_value("#ka-value")) == pytest.approx(0.3)
+    page.click("#object1")
+    assert float(page.input_value("#kd-value")) < 0.1
+
+
+def test_a_second_page_follows_the_chosen_object(browser, objects_page):
+    page, server = objects_page
+    problems: list = []
+    other = open_page(browser, server.url, problems)
+    try:
+        page.click("#object2")
+        other.wait_for_function("() => document.querySelector('#object2').classList.contains('selected')")
+        assert float(other.input_value("#ka-value")) == pytest.approx(0.3)
+        assert other.locator("#material-of").inner_text() == "object 3"
+    finally:
+        other.close()
+    assert problems == []
+
+
+BOX_TEXTURED = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "gltf" / "BoxTextured.gltf"
+
+
+@pytest.mark.skipif(not BOX_TEXTURED.is_file(), reason=f"{BOX_TEXTURED} is absent (a Khronos glTF sample)")
+def test_a_textured_gltf_shows_its_texture_on_the_page(browser, gpu_renderer, artifacts):
+    import glphong
+    from glphong.tweak.server import serve
+    from glphong.tweak.session import page_lights
+
+    scene = glphong.load_scene(BOX_TEXTURED, width=SIZE, height=SIZE)
+    problems: list = []
+    with serve(scene, backend=gpu_renderer.backend) as srv:
+        page = open_page(browser, srv.url, problems)
+        try:
+            assert page.locator("#object0 .badge.textured").count() == 1
+            image = shown(page)
+            page.screenshot(path=str(artifacts / "textured_page.png"))
+        finally:
+            page.close()
+    assert problems == []
+    expected = glphong.render(page_lights(scene), backend=gpu_renderer.backend)
+    grey = glphong.render(
+        page_lights(
+            dataclasses.replace(
+                scene, objects=(dataclasses.replace(scene.objects[0], material=glphong.Material()),)
+            )
+        ),
+        backend=gpu_renderer.backend,
+    )
+    diff = glphong.compare(image, expected)
+    assert diff.frac_over(16 / 255) < 0.02, diff.summary()  # the page shows a JPEG of the frame
+    assert glphong.compare(image, grey).frac_over(0.1) > 0.05  # the texture, not a plain box
