@@ -154,11 +154,13 @@ class TweakSession:
     """The one state of a tweak session, shared by every page, and the render thread that
     draws it through a `RenderWorker` (the GL context lives in a child process).
 
-    scene: the starting scene; shading: the starting mode; backend: "auto", "egl" or
-    "osmesa" (the page edits GLSL, so the CPU renderer cannot serve it); shader_dir: a folder
-    whose files replace or add to the built-in sources the page starts from; frame_timeout:
-    seconds each compile and each frame may take; memory_limit: bytes the renderer process may
-    grow by. Call `start()` (raises if no GL backend starts) and `close()`.
+    scene: the starting scene (of any number of objects; the page's sliders move world point
+    lights, so a scene lit otherwise gets the world rig of `page_lights`); shading: the
+    starting mode; backend: "auto", "egl" or "osmesa" (the page edits GLSL, so the CPU renderer
+    cannot serve it); shader_dir: a folder whose files replace or add to the built-in sources
+    the page starts from; frame_timeout: seconds each compile and each frame may take;
+    memory_limit: bytes the renderer process may grow by. Call `start()` (raises if no GL
+    backend starts) and `close()`.
     """
 
     def __init__(
