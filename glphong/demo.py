@@ -60,7 +60,9 @@ def demo_images(scene: Scene, *, course_framing: bool = False, backend: str = "a
     images: Images = {}
     for shader in SHADERS:
         for term in TERMS:
-            lit = replace(scene, material=term_material(scene.material, term))
+            # Each object keeps its own material, with only the term's coefficients left on.
+            objects = tuple(replace(o, material=term_material(o.material, term)) for o in scene.objects)
+            lit = replace(scene, objects=objects, material=term_material(scene.material, term))
             images[shader, term] = (
                 render_course_framed(lit, shader, backend) if course_framing else render(lit, shader, backend)
             )

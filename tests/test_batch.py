@@ -209,6 +209,52 @@ def test_batch_frames_equal_glphong_render(models, tmp_path, capsys):
         assert frame.std() > 5  # a picture, not a blank
 
 
+def test_batch_frames_of_a_scene_of_several_objects_equal_glphong_render(tmp_path):
+    """A GLB of two objects (one mesh placed twice): framed around both, drawn as glphong render
+    draws the file."""
+    import trimesh
+
+    tm = trimesh.Scene()
+    tm.add_geometry(
+        trimesh.creation.box(),
+        geom_name="box",
+        node_name="a",
+        transform=glphong.transforms.translate(-1.5, 0, 0),
+    )
+    tm.graph.update(
+        frame_to="b",
+        frame_from=tm.graph.base_frame,
+        geometry="box",
+        matrix=glphong.transforms.translate(1.5, 0.5, 0) @ glphong.transforms.rotate(30, (0, 1, 0)),
+    )
+    glb = tmp_path / "pair.glb"
+    glb.write_bytes(tm.export(file_type="glb"))
+    out = tmp_path / "out"
+    assert _quiet_main(glb, "-o", out, "--orbit", "2", "--size", "64x48") == 0
+    scene, _ = batch.load_model(glb)
+    assert len(scene.objects) == 2
+    cams = batch.view_cameras(scene, batch.orbit(2), batch.BatchOptions(width=64, height=48))
+    for k, cam in enumerate(cams):
+        png = tmp_path / f"render{k}.png"
+        flags = [
+            "render",
+            str(glb),
+            "-o",
+            str(png),
+            "--size",
+            "64x48",
+            *_camera_flags(cam),
+            "--fov",
+            str(batch.DEFAULT_FOV),
+        ]
+        assert main(flags) == 0
+        frame = _read(out / "pair" / "images" / f"{k:05d}.png")
+        assert np.array_equal(frame, _read(png)), f"frame {k} differs from glphong render"
+        # Both boxes are in the picture: two separate blobs across the middle row.
+        row = np.any(frame[frame.shape[0] // 2 - 4 : frame.shape[0] // 2 + 4] > 0, axis=(0, 2))
+        assert np.count_nonzero(np.diff(row.astype(int)) == 1) >= 1 and row.mean() > 0.2
+
+
 def test_batch_frames_of_a_scene_file_keep_its_shading_lights_and_material(models, tmp_path):
     toml = tmp_path / "scene.toml"
     toml.write_text(

@@ -263,3 +263,35 @@ def test_bad_course_files_give_one_line_errors_and_no_output(tmp_path, command):
         assert lines[0].startswith(f"glphong {command}: error: {path}"), lines[0]
         assert re.search(pattern, lines[0]), (pattern, lines[0])
         assert not out.exists()
+
+
+def test_term_images_of_a_scene_of_several_objects_switch_every_objects_terms():
+    """Each object keeps its own material in the demo; only the term's coefficients stay on."""
+    from glphong.transforms import translate
+
+    ball = glphong.Mesh(*_ico())
+    scene = glphong.Scene(
+        [
+            glphong.Object(ball, glphong.Material(color=(0.9, 0.2, 0.2)), translate(-1.2, 0, 0)),
+            glphong.Object(ball, glphong.Material(color=(0.2, 0.3, 0.9), ks=0.0), translate(1.2, 0, 0)),
+        ],
+        glphong.Camera((0, 0, 6), (0, 0, 0), width=96, height=64),
+        [glphong.PointLight((2, 3, 5))],
+        background=(0, 0, 0),
+    )
+    images = demo.demo_images(scene, backend="cpu")
+    ambient, diffuse, everything = (images["phong", t] for t in ("ambient", "diffuse", "all"))
+    # Ambient alone is ka * Ia * c: far darker than all three terms, on both objects.
+    for half in (slice(0, 48), slice(48, 96)):
+        assert ambient[:, half].max() < 0.5 * everything[:, half].max()
+        assert diffuse[:, half].max() > 2 * ambient[:, half].max()
+    # Each keeps its colour: the left ball is red, the right one blue.
+    assert everything[:, :48, 0].max() > everything[:, :48, 2].max()
+    assert everything[:, 48:, 2].max() > everything[:, 48:, 0].max()
+
+
+def _ico():
+    import trimesh
+
+    tm = trimesh.creation.icosphere(2)
+    return tm.vertices, tm.faces
