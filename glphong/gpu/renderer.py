@@ -309,27 +309,44 @@ void main() {  // one sample, never an average (an average of two ids is no id)
 """
 
 
+def channel_words(names: Sequence[str]) -> int:
+    """How many words of the channels attachment a frame asking for `names` reads: 1 for
+    depth alone, 2 with the id, 4 with the normal (words 2 and 3)."""
+    if "normal" in names:
+        return 4
+    return 2 if "object_id" in names else 1
+
+
+def _deinterleave(src: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """out[..., c] = src[..., c] for every component c of `out`, one pass per component: the
+    inner loop then runs along a row (NumPy's loop over a last axis of 3 costs about four
+    times as much)."""
+    for c in range(out.shape[-1]):
+        np.copyto(out[..., c], src[..., c], casting="unsafe")
+    return out
+
+
 def decode_channels(packed: np.ndarray, names: Sequence[str]) -> dict[str, np.ndarray]:
     """depth (H, W) float32 (inf where nothing), normal (H, W, 3) float32 (0 there) and
-    object_id (H, W) int32 (-1 there), those of them in `names`, from the (H, W, 4) uint32
-    channels attachment (packed as shaders/lighting.glsl's write_channels says)."""
+    object_id (H, W) int32 (-1 there), those of them in `names`, from the (H, W, k) uint32
+    channels attachment (its first k = `channel_words(names)` words, packed as
+    shaders/lighting.glsl's write_channels says). Every array returned is new and
+    contiguous: `packed` may be reused after."""
     out: dict[str, np.ndarray] = {}
     if "depth" in names:
+        inv = packed[..., 0].view(np.float32)
         with np.errstate(divide="ignore"):
-            out["depth"] = np.divide(
-                np.float32(1),
-                packed[..., 0].view(np.float32)
-                if packed.strides[-1] == 4
-                else np.ascontiguousarray(packed[..., 0]).view(np.float32),
-            )
+            out["depth"] = np.divide(np.float32(1), inv)
+    if "object_id" in names:
+        out["object_id"] = np.subtract(packed[..., 1].view(np.int32), np.int32(1))
     if "normal" in names:
-        halves = packed.view(np.int16)  # (H, W, 8): little-endian halves of the four words
-        normal = np.empty(packed.shape[:2] + (3,), np.float32)
-        normal[...] = halves[..., 4:7]
+        # Words 2 and 3 (nx, ny, nz, 0 as int16) copied together first: one 8-byte move a
+        # pixel, then three passes over that compact copy rather than over the whole words.
+        halves = np.empty(packed.shape[:2] + (4,), np.int16)
+        halves.view(np.uint64)[..., 0] = packed.view(np.uint64)[..., 1]
+        normal = _deinterleave(halves, np.empty(packed.shape[:2] + (3,), np.float32))
         normal *= np.float32(1 / 32767)
         out["normal"] = normal
-    if "object_id" in names:
-        out["object_id"] = packed[..., 1].view(np.int32) - np.int32(1)
     return out
 
 
@@ -369,6 +386,7 @@ class _Target:
             else ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4), *extra_read])
         )
         self.extra_read = None
+        self._channel_buffer = bytearray()
         self._resolve_prog: Any = None
         self._resolve_vao: Any = None
         if extra_read:
@@ -403,15 +421,21 @@ class _Target:
             self.ctx.disable(self.ctx.DEPTH_TEST)
             self._resolve_vao.render(vertices=3)
 
-    def read_channels(self) -> np.ndarray:
-        """(height, width, 4) uint32: the packed channels attachment, row 0 at the top."""
+    def read_channels(self, words: int = 4) -> np.ndarray:
+        """(height, width, words) uint32: the first `words` (1, 2 or 4) words of the packed
+        channels attachment, row 0 at the top; a view of a buffer the next read overwrites."""
         fbo = self.extra_read if self.extra_read is not None else self.draw
         w, h = fbo.size
-        data = bytearray(w * h * 16)
+        if len(self._channel_buffer) != w * h * 4 * words:
+            self._channel_buffer = bytearray(w * h * 4 * words)
         fbo.read_into(
-            data, attachment=0 if self.extra_read is not None else 1, components=4, dtype="u4", alignment=1
+            self._channel_buffer,
+            attachment=0 if self.extra_read is not None else 1,
+            components=words,
+            dtype="u4",
+            alignment=1,
         )
-        return np.frombuffer(data, np.uint32).reshape(h, w, 4)[::-1]
+        return np.frombuffer(self._channel_buffer, np.uint32).reshape(h, w, words)[::-1]
 
     def release(self) -> None:
         fbos = {id(f): f for f in (self.draw, self.read, self.extra_read) if f is not None}
@@ -438,7 +462,9 @@ def _channels(
     out: dict[str, np.ndarray] = {}
     for name in names:  # the attachments were cleared to the values of uncovered pixels
         if name == "color":
-            rgb = image[..., :3]
+            rgb = image
+            if image.shape[-1] == 4:  # RGBA read back for alpha: RGB taken out one by one
+                rgb = _deinterleave(image, np.empty(image.shape[:2] + (3,), np.uint8))
             out[name] = (
                 np.ascontiguousarray(rgb)
                 if dtype == np.uint8
@@ -710,6 +736,8 @@ class GPURenderer:
         names = () if outputs is None else tuple(outputs)
         channels = any(name in names for name in EXTRA_CHANNELS)
         alpha = "alpha" in names
+        # Only what is asked is read back: no colour for a frame of depth, normals or ids.
+        colour = outputs is None or alpha or "color" in names
         extra: dict[str, np.ndarray] = {}
         with self.gl.current():
             self.gl.require_bound()
@@ -723,16 +751,18 @@ class GPURenderer:
             finally:
                 self._trim_caches()
             comps = 4 if alpha else 3
-            data = self._readback(cam.width * cam.height * comps)
+            data = self._readback(cam.width * cam.height * comps) if colour else bytearray()
             target.resolve()
-            target.read.read_into(data, components=comps, alignment=1)
+            if colour:
+                target.read.read_into(data, components=comps, alignment=1)
             if channels:
-                extra = decode_channels(target.read_channels(), names)
+                extra = decode_channels(target.read_channels(channel_words(names)), names)
             error = self.ctx.error
         if error != "GL_NO_ERROR":
             raise GlphongError(f"OpenGL reported {error} while rendering with {shading!r}")
         # RGB8 read by the driver, then one contiguous multiply (a strided RGBA slice would
         # cost 5x more in NumPy than the driver's packing does).
+        comps = comps if colour else 0
         image = np.frombuffer(data, dtype=np.uint8).reshape(cam.height, cam.width, comps)[::-1]
         if outputs is None:
             if dtype == np.uint8:
