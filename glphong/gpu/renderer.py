@@ -340,13 +340,10 @@ def decode_channels(packed: np.ndarray, names: Sequence[str]) -> dict[str, np.nd
     if "object_id" in names:
         out["object_id"] = np.subtract(packed[..., 1].view(np.int32), np.int32(1))
     if "normal" in names:
-        # Words 2 and 3 (nx, ny, nz, 0 as int16) copied together first: one 8-byte move a
-        # pixel, then three passes over that compact copy rather than over the whole words.
-        halves = np.empty(packed.shape[:2] + (4,), np.int16)
-        halves.view(np.uint64)[..., 0] = packed.view(np.uint64)[..., 1]
-        normal = _deinterleave(halves, np.empty(packed.shape[:2] + (3,), np.float32))
-        normal *= np.float32(1 / 32767)
-        out["normal"] = normal
+        # x, y, z: halves 4, 5, 6 of the little-endian words (word 2 low and high, word 3 low),
+        # taken out one by one as int16, then one contiguous multiply to float32.
+        q = _deinterleave(packed.view(np.int16)[..., 4:7], np.empty(packed.shape[:2] + (3,), np.int16))
+        out["normal"] = np.multiply(q, np.float32(1 / 32767), dtype=np.float32)
     return out
 
 
