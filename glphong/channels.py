@@ -226,26 +226,29 @@ def save_depth(depth, path: PathLike, *, scale: float | None = None) -> Path:
     - ``.exr``: one float32 channel ``Z`` as is (needs the OpenEXR package: glphong[exr]).
     """
     suffix = check_suffix(path, DEPTH_SUFFIXES)
+    return _write(path, encode_depth(depth, suffix, scale=scale), "depth map")
+
+
+def encode_depth(depth, suffix: str = ".png", *, scale: float | None = None) -> bytes:
+    """The bytes of the file `save_depth` writes for a path ending in `suffix` (".npy",
+    ".png" or ".exr")."""
+    suffix = check_suffix(f"depth{suffix}", DEPTH_SUFFIXES, "suffix")
     arr = _depth(depth)
     if suffix == ".npy":
-        return _write(path, _npy(arr), "depth map")
+        return _npy(arr)
     if suffix == ".exr":
-        return _write(path, _exr(arr), "depth map")
+        return _exr(arr)
     s = depth_scale(arr, scale)
     covered = np.isfinite(arr)
     counts = np.zeros(arr.shape, np.uint16)
     counts[covered] = np.clip(np.rint(arr[covered].astype(np.float64) * s), MIN_COVERED, MAX_16)
-    return _write(
-        path,
-        _png(
-            counts,
-            "I;16",
-            text={
-                DEPTH_SCALE_KEY: repr(s),
-                "Description": f"depth = value / {s!r} world units along the viewing axis; 0 = nothing drawn",
-            },
-        ),
-        "depth map",
+    return _png(
+        counts,
+        "I;16",
+        text={
+            DEPTH_SCALE_KEY: repr(s),
+            "Description": f"depth = value / {s!r} world units along the viewing axis; 0 = nothing drawn",
+        },
     )
 
 
@@ -254,12 +257,18 @@ def save_normals(normal, path: PathLike) -> Path:
     ``.png`` 8-bit RGB of ``round(255 * (n + 1) / 2)``, (0, 0, 0) where the normal is 0;
     ``.npy`` float32 as is. `load_normals` reads either back."""
     suffix = check_suffix(path, NORMAL_SUFFIXES)
+    return _write(path, encode_normals(normal, suffix), "normal map")
+
+
+def encode_normals(normal, suffix: str = ".png") -> bytes:
+    """The bytes of the file `save_normals` writes for a path ending in `suffix`."""
+    suffix = check_suffix(f"normals{suffix}", NORMAL_SUFFIXES, "suffix")
     arr = _normals(normal)
     if suffix == ".npy":
-        return _write(path, _npy(arr), "normal map")
+        return _npy(arr)
     pixels = np.rint((np.clip(arr, -1, 1).astype(np.float64) + 1.0) * 127.5).astype(np.uint8)
     pixels[~arr.any(axis=2)] = 0
-    return _write(path, _png(pixels, "RGB"), "normal map")
+    return _png(pixels, "RGB")
 
 
 def save_ids(ids, path: PathLike) -> Path:
@@ -268,11 +277,17 @@ def save_ids(ids, path: PathLike) -> Path:
     palette is `id_colors` (black where nothing) while every id is below 255, else 16-bit
     greyscale (ids up to 65534); ``.npy`` int32 as is. `load_ids` reads either back."""
     suffix = check_suffix(path, ID_SUFFIXES)
+    return _write(path, encode_ids(ids, suffix), "id map")
+
+
+def encode_ids(ids, suffix: str = ".png") -> bytes:
+    """The bytes of the file `save_ids` writes for a path ending in `suffix`."""
+    suffix = check_suffix(f"ids{suffix}", ID_SUFFIXES, "suffix")
     arr = _ids(ids)
     if suffix == ".npy":
         if arr.max() > np.iinfo(np.int32).max:
             raise InvalidValueError(f"ids: expected ids that fit int32, got {int(arr.max())}")
-        return _write(path, _npy(arr.astype(np.int32)), "id map")
+        return _npy(arr.astype(np.int32))
     values = arr + 1
     top = int(values.max())
     if top > MAX_16:
@@ -285,7 +300,7 @@ def save_ids(ids, path: PathLike) -> Path:
         data = _png(values.astype(np.uint8), "P", palette=palette, text=text)
     else:
         data = _png(values.astype(np.uint16), "I;16", text=text)
-    return _write(path, data, "id map")
+    return data
 
 
 def _exr(depth: np.ndarray) -> bytes:

@@ -341,6 +341,141 @@ def test_render_views_writes_frames_and_transforms(models, tmp_path):
     assert len(json.loads((folder / "transforms.json").read_text())["frames"]) == 2
 
 
+# -- channels beyond colour ------------------------------------------------------------------------
+
+ALL_CHANNELS = "color,alpha,depth,normal,object_id"
+
+
+def _two_balls(folder: Path) -> Path:
+    """A scene file of two objects (ids 0 and 1) overlapping in most views."""
+    ball = _ball(folder / "unit.obj")
+    toml = folder / "pair.toml"
+    toml.write_text(
+        f'[[objects]]\nmesh = "{ball}"\ntranslate = [-0.6, 0, 0]\n'
+        f'[[objects]]\nmesh = "{ball}"\ntranslate = [0.7, 0.2, -0.3]\nscale = 0.8\n'
+    )
+    return toml
+
+
+def test_batch_channels_equal_glphong_render(tmp_path):
+    from glphong.channels import load_depth, load_ids
+
+    toml = _two_balls(tmp_path)
+    out = tmp_path / "out"
+    assert _quiet_main(toml, "-o", out, "--orbit", "3", "--size", "48x40", "--outputs", ALL_CHANNELS) == 0
+    folder = out / "pair"
+    scene, _ = batch.load_model(toml)
+    cams = batch.view_cameras(scene, batch.orbit(3), batch.BatchOptions(width=48, height=40))
+    doc = json.loads((folder / "transforms.json").read_text())
+    assert doc["depth_unit_scale_factor"] == 1.0
+    for k, cam in enumerate(cams):
+        ref = {n: tmp_path / f"ref{k}.{n}" for n in ("png", "npy", "normals.png", "ids.png")}
+        args = ["render", str(toml), "-o", str(ref["png"]), "--size", "48x40", *_camera_flags(cam)]
+        args += ["--fov", "35", "--transparent", "--depth", str(ref["npy"])]
+        assert main([*args, "--normals", str(ref["normals.png"]), "--ids", str(ref["ids.png"])]) == 0
+        frame = doc["frames"][k]
+        assert frame["file_path"] == f"images/{k:05d}.png"
+        assert frame["depth_file_path"] == f"depth/{k:05d}.npy"
+        assert frame["normal_file_path"] == f"normals/{k:05d}.png"
+        assert frame["object_id_file_path"] == f"ids/{k:05d}.png"
+        with Image.open(folder / frame["file_path"]) as im, Image.open(ref["png"]) as want:
+            assert im.mode == want.mode == "RGBA"
+            rgba = np.asarray(im)
+            assert np.array_equal(rgba, np.asarray(want)), f"frame {k}: colour and alpha differ"
+        depth = np.load(folder / frame["depth_file_path"])
+        assert depth.dtype == np.float32 and np.array_equal(depth, np.load(ref["npy"]))
+        with Image.open(folder / frame["normal_file_path"]) as im, Image.open(ref["normals.png"]) as want:
+            assert np.array_equal(np.asarray(im), np.asarray(want))
+        ids = load_ids(folder / frame["object_id_file_path"])
+        assert np.array_equal(ids, load_ids(ref["ids.png"]))
+        with Image.open(folder / frame["object_id_file_path"]) as im:
+            assert im.mode == "P"  # indexed: id + 1, 0 where nothing is drawn
+        # What the channels say agrees: both objects seen, alpha 0 exactly off the objects,
+        # depth finite exactly on them.
+        assert set(np.unique(ids)) == {-1, 0, 1}
+        assert np.array_equal(rgba[..., 3] == 0, ids < 0)
+        assert np.array_equal(np.isfinite(depth), ids >= 0)
+    assert load_depth(folder / "depth" / "00000.npy").shape == (40, 48)
+
+
+def test_batch_depth_png_has_one_scale_per_model_and_reads_back(tmp_path, models):
+    from glphong.channels import DEPTH_SCALE_KEY, load_depth
+
+    out = tmp_path / "out"
+    args = [models / "lshape.ply", "-o", out, "--orbit", "4", "--size", "40x32"]
+    assert _quiet_main(*args, "--outputs", "color,depth", "--depth-format", "png") == 0
+    assert _quiet_main(*args, "-o", tmp_path / "npy", "--outputs", "color,depth") == 0
+    doc = json.loads((out / "lshape" / "transforms.json").read_text())
+    scale = 1.0 / doc["depth_unit_scale_factor"]
+    for k in range(4):
+        path = out / "lshape" / doc["frames"][k]["depth_file_path"]
+        assert path.name == f"{k:05d}.png"
+        with Image.open(path) as im:
+            assert im.mode == "I;16" and float(im.info[DEPTH_SCALE_KEY]) == scale
+        exact = np.load(tmp_path / "npy" / "lshape" / "depth" / f"{k:05d}.npy")
+        got = load_depth(path)
+        assert np.array_equal(np.isfinite(got), np.isfinite(exact)) and np.isfinite(exact).any()
+        covered = np.isfinite(exact)
+        assert np.abs(got[covered] - exact[covered]).max() <= 0.5 / scale + 1e-6 * exact[covered].max()
+    assert scale == 10_000.0  # the model's farthest point (about 4.3 units) fits 16 bits at 1e4
+
+
+def test_resume_with_channels_redoes_frames_missing_any_file(models, tmp_path):
+    out = tmp_path / "out"
+    args = [models / "ball.obj", "-o", out, "--orbit", "4", "--size", "32x32"]
+    assert _quiet_main(*args) == 0  # colour only first
+    folder = out / "ball"
+    options = batch.BatchOptions(width=32, height=32, resume=True, outputs=("color", "depth", "object_id"))
+    result = batch.render_models([models / "ball.obj"], out, batch.orbit(4), options)
+    assert result.records[0]["rendered"] == 4  # every frame lacked its depth and ids
+    doc = json.loads((folder / "transforms.json").read_text())
+    assert [f["object_id_file_path"] for f in doc["frames"]] == [f"ids/{k:05d}.png" for k in range(4)]
+    before = {p: p.stat().st_mtime_ns for p in folder.rglob("0000*")}
+    (folder / "depth" / "00001.npy").unlink()
+    (folder / "ids" / "00002.png").write_bytes((folder / "ids" / "00002.png").read_bytes()[:50])  # torn
+    result = batch.render_models([models / "ball.obj"], out, batch.orbit(4), options)
+    assert result.records[0]["rendered"] == 2
+    after = {p: p.stat().st_mtime_ns for p in folder.rglob("0000*")}
+    redone = {p.relative_to(folder).as_posix() for p in after if after[p] != before.get(p)}
+    assert redone == {
+        f"{d}/0000{k}.{s}" for k in (1, 2) for d, s in (("images", "png"), ("depth", "npy"), ("ids", "png"))
+    }
+    assert (
+        batch.render_models([models / "ball.obj"], out, batch.orbit(4), options).records[0]["rendered"] == 0
+    )
+    # Alpha asked for now: the RGB colour PNGs are not complete frames of RGBA.
+    rgba = replace_options(options, outputs=("color", "alpha", "depth", "object_id"))
+    assert batch.render_models([models / "ball.obj"], out, batch.orbit(4), rgba).records[0]["rendered"] == 4
+    with Image.open(folder / "images" / "00003.png") as im:
+        assert im.mode == "RGBA"
+
+
+def replace_options(options, **changes):
+    from dataclasses import replace
+
+    return replace(options, **changes)
+
+
+def test_iter_frames_and_render_views_with_channels(models, tmp_path, gpu_renderer):
+    from dataclasses import replace
+
+    scene, _ = batch.load_model(models / "ball.obj")
+    cams = batch.view_cameras(scene, batch.orbit(2), batch.BatchOptions(width=32, height=24))
+    outputs = ("color", "normal", "object_id")
+    for _, cam, frame in batch.iter_frames(scene, cams, renderer=gpu_renderer, outputs=outputs):
+        assert isinstance(frame, glphong.Frame) and tuple(frame) == outputs
+        want = gpu_renderer.render(replace(scene, camera=cam), outputs=outputs, dtype=np.uint8)
+        assert all(np.array_equal(frame[n], want[n]) for n in outputs)
+        assert frame.color.dtype == np.uint8
+    folder = batch.render_views(scene, cams, tmp_path / "views", outputs=outputs, renderer=gpu_renderer)
+    assert sorted(p.name for p in (folder / "normals").iterdir()) == ["00000.png", "00001.png"]
+    assert sorted(p.name for p in (folder / "ids").iterdir()) == ["00000.png", "00001.png"]
+    assert not (folder / "depth").exists()
+    with pytest.raises(glphong.InvalidValueError, match="depth_format.*only with depth"):
+        batch.render_views(scene, cams, tmp_path / "bad", outputs=outputs, depth_format="png")
+    assert not (tmp_path / "bad").exists()
+
+
 # -- many models: names, manifest, failures ------------------------------------------------------
 
 
@@ -404,7 +539,9 @@ def test_bad_models_are_recorded_and_the_rest_go_on(models, tmp_path, capsys):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--outputs", "color,depth"], "--outputs.*depth need the renderer's outputs beyond colour"),
+        (["--outputs", "depth,normal"], "--outputs.*color among them"),
+        (["--outputs", "color,alpha,alpha"], "--outputs.*each channel once"),
+        (["--depth-format", "png"], "--depth-format.*only with depth in --outputs"),
         (["--outputs", "colour"], "--outputs.*expected names from color,alpha"),
         (["--png-level", "12"], "--png-level.*<= 9"),
         (["--shading", "toon"], "shading: expected one of"),

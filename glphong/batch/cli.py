@@ -103,7 +103,14 @@ def register(subparsers) -> None:
         "--outputs",
         default="color",
         metavar="LIST",
-        help="channels to write, comma-separated (default color)",
+        help="channels to write, comma-separated, from color,alpha,depth,normal,object_id (default "
+        "color; color always): alpha makes images/ RGBA, the others go to depth/, normals/, ids/",
+    )
+    p.add_argument(
+        "--depth-format",
+        choices=("npy", "png"),
+        default="npy",
+        help="depth files: npy (float32, world units) or png (16-bit, scale in the file; default npy)",
     )
     p.add_argument(
         "--png-level",
@@ -209,6 +216,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         backend=args.backend,
         shader_dir=args.shaders,
         outputs=tuple(o.strip() for o in args.outputs.split(",")),
+        depth_format=args.depth_format,
         png_level=DEFAULT_PNG_LEVEL if args.png_level is None else args.png_level,
         resume=args.resume,
         threads=args.threads,

@@ -27,7 +27,16 @@ from ..errors import GlphongError, InvalidValueError
 from ..io import MESH_SUFFIXES
 from ..renderer import BACKENDS, SHADINGS, Renderer
 from ..scene import Camera, Scene
-from .channels import channel_paths, check_outputs, draw_frame, encode_channels, frame_complete
+from .channels import (
+    add_channel_files,
+    channel_paths,
+    check_depth_format,
+    check_outputs,
+    depth_png_scale,
+    draw_frame,
+    encode_channels,
+    frame_complete,
+)
 from .devices import resolve_device
 from .views import DEFAULT_FOV, View, transforms
 from .writing import (
@@ -48,7 +57,8 @@ LIST_SUFFIXES = (".txt", ".lst")
 class BatchOptions:
     """How every frame of a batch is drawn and written. width, height: pixels; shading: a
     mode, or None for the model's own (a scene file's) or "phong"; fov: vertical field of
-    view in degrees where a view has none; samples: GPU multisampling; outputs: channels;
+    view in degrees where a view has none; samples: GPU multisampling; outputs: channels
+    (see `channels`); depth_format: "npy" (float32) or "png" (16-bit) depth files;
     png_level: zlib level 0-9; resume: skip frames already complete on disk; threads:
     encoding threads per worker (0: as many as the machine has cores, at most 4)."""
 
@@ -60,6 +70,7 @@ class BatchOptions:
     backend: str = "auto"
     shader_dir: str | None = None
     outputs: tuple[str, ...] = ("color",)
+    depth_format: str = "npy"
     png_level: int = DEFAULT_PNG_LEVEL
     resume: bool = False
     threads: int = 0
@@ -77,6 +88,7 @@ class BatchOptions:
         object.__setattr__(self, "samples", _v.integer("samples", self.samples, low=1))
         _v.choice("backend", self.backend, BACKENDS)
         object.__setattr__(self, "outputs", tuple(check_outputs(self.outputs)))
+        check_depth_format(self.depth_format, self.outputs)
         object.__setattr__(
             self, "png_level", _v.integer("png_level (--png-level)", self.png_level, low=0, high=9)
         )
@@ -196,8 +208,9 @@ def load_model(path: PathLike) -> tuple[Scene, str | None]:
 
 
 def view_cameras(scene: Scene, views: Sequence[View], options: BatchOptions) -> list[Camera]:
-    """The camera of each view for `scene`'s mesh at the batch's size and field of view."""
-    return [v.camera(scene.mesh, options.width, options.height, options.fov) for v in views]
+    """The camera of each view for `scene` (framing the bounding sphere of its objects, as
+    placed) at the batch's size and field of view."""
+    return [v.camera(scene, options.width, options.height, options.fov) for v in views]
 
 
 def open_renderer(options: BatchOptions, device_index: int | None = None) -> Renderer:
@@ -220,13 +233,15 @@ class FrameWriter:
         self.pool, self.depth, self.write = pool, depth, write
         self.pending: collections.deque[Future] = collections.deque()
 
-    def submit(self, frame, paths: dict[str, str], outputs: Sequence[str], level: int) -> None:
-        self.pending.append(self.pool.submit(self._encode_and_write, frame, paths, outputs, level))
+    def submit(self, frame, paths: dict[str, str], level: int, depth_scale: float | None = None) -> None:
+        """Encode the channels of `frame` into `paths` ({channel: file}, `channel_paths`)."""
+        self.pending.append(self.pool.submit(self._encode_and_write, frame, paths, level, depth_scale))
         while len(self.pending) > self.depth or (self.pending and self.pending[0].done()):
             self.pending.popleft().result()
 
-    def _encode_and_write(self, frame, paths, outputs, level) -> None:
-        for name, data in encode_channels(frame, outputs, level).items():
+    def _encode_and_write(self, frame, paths, level, depth_scale) -> None:
+        # Every file of the frame is encoded before the first is written.
+        for name, data in encode_channels(frame, paths, level, depth_scale).items():
             self.write(paths[name], data)
 
     def finish(self) -> None:
@@ -272,7 +287,7 @@ def model_done(folder: Path, n_views: int, options: BatchOptions) -> bool:
         return False
     if (doc.get("w"), doc.get("h"), len(doc.get("frames", ()))) != (options.width, options.height, n_views):
         return False
-    return all(frame_complete(folder, i, options.outputs) for i in range(n_views))
+    return all(frame_complete(folder, i, options.outputs, options.depth_format) for i in range(n_views))
 
 
 def render_model(
@@ -317,21 +332,24 @@ def render_model(
                 progress(len(views))
                 record["seconds"] = round(time.perf_counter() - start, 3)
                 return record
-            todo = [i for i in todo if not frame_complete(folder, i, options.outputs)]
+            todo = [i for i in todo if not frame_complete(folder, i, options.outputs, options.depth_format)]
     progress(len(views) - len(todo))
     writer = FrameWriter(pool, 2 * options.encode_threads, write)
     try:
         scene, file_shading = load_model(job.path)
         shading = options.shading or file_shading or "phong"
         cameras = view_cameras(scene, views, options)
+        outputs, depth_format = options.outputs, options.depth_format
+        scale = depth_png_scale(scene, cameras) if "depth" in outputs and depth_format == "png" else None
         for i in todo:
-            frame = draw_frame(renderer, replace(scene, camera=cameras[i]), shading, options.outputs)
-            writer.submit(frame, channel_paths(i, options.outputs), options.outputs, options.png_level)
+            frame = draw_frame(renderer, replace(scene, camera=cameras[i]), shading, outputs)
+            writer.submit(frame, channel_paths(i, outputs, depth_format), options.png_level, scale)
             record["rendered"] += 1
             progress(1)
         writer.finish()
-        paths = [channel_paths(i, options.outputs)["color"] for i in range(len(views))]
-        write("transforms.json", (json.dumps(transforms(cameras, paths), indent=1) + "\n").encode())
+        paths = [channel_paths(i, outputs)["color"] for i in range(len(views))]
+        doc = add_channel_files(transforms(cameras, paths), outputs, depth_format, scale)
+        write("transforms.json", (json.dumps(doc, indent=1) + "\n").encode())
     except KeyboardInterrupt:
         writer.abandon()
         raise
@@ -351,8 +369,9 @@ def iter_frames(
     outputs: Sequence[str] = ("color",),
 ) -> Iterator[tuple[int, Camera, object]]:
     """Yield (index, camera, frame) for each camera, drawing the next frame only when asked:
-    frame is the (H, W, 3) uint8 colour image (row 0 on top). Nothing is written. Uses
-    `renderer`, or one of its own closed at the end."""
+    frame is the (H, W, 3) uint8 colour image (row 0 on top), or a `glphong.Frame` of
+    `outputs` (colour uint8) where more than colour is asked for (`channels.draw_frame`).
+    Nothing is written. Uses `renderer`, or one of its own closed at the end."""
     outputs = check_outputs(outputs)
     own = renderer is None
     r = Renderer() if renderer is None else renderer
@@ -373,7 +392,7 @@ def iter_models(
 ) -> Iterator[tuple[str, int, Camera, object]]:
     """Yield (model name, index, camera, frame) for every view of every model `inputs` name
     (see `find_models`), framed and lit as `render_models` does, without writing anything:
-    frame is the (H, W, 3) uint8 colour image. A model that cannot be read raises its error."""
+    frame as `iter_frames` yields it for `options.outputs`. A model that cannot be read raises its error."""
     options = options or BatchOptions()
     own = renderer is None
     r = open_renderer(options) if renderer is None else renderer
@@ -559,15 +578,22 @@ def render_views(
     png_level: int = DEFAULT_PNG_LEVEL,
     renderer: Renderer | None = None,
     threads: int = 0,
+    outputs: Sequence[str] = ("color",),
+    depth_format: str = "npy",
 ) -> Path:
-    """Render `scene` from each camera into out_dir/images/00000.png ... and write
-    out_dir/transforms.json for them; returns out_dir. Uses `renderer` (or one of its own)."""
+    """Render `scene` from each camera into out_dir/images/00000.png ... (and the other
+    channels of `outputs` beside them, see `channels`) and write out_dir/transforms.json for
+    them; returns out_dir. Uses `renderer` (or one of its own)."""
     cameras = list(cameras)
     if not cameras:
         raise InvalidValueError("cameras: expected at least one camera, got none")
+    options = BatchOptions(
+        png_level=png_level, threads=threads, outputs=tuple(outputs), depth_format=depth_format
+    )
+    outputs = options.outputs
+    scale = depth_png_scale(scene, cameras) if "depth" in outputs and depth_format == "png" else None
     folder = Path(out_dir)
     folder.mkdir(parents=True, exist_ok=True)
-    options = BatchOptions(png_level=png_level, threads=threads)
     write = _folder_writer(folder)
     own = renderer is None
     r = Renderer() if renderer is None else renderer
@@ -576,15 +602,16 @@ def render_views(
             writer = FrameWriter(pool, 2 * options.encode_threads, write)
             try:
                 for i, cam in enumerate(cameras):
-                    frame = draw_frame(r, replace(scene, camera=cam), shading, options.outputs)
-                    writer.submit(frame, channel_paths(i, options.outputs), options.outputs, png_level)
+                    frame = draw_frame(r, replace(scene, camera=cam), shading, outputs)
+                    writer.submit(frame, channel_paths(i, outputs, depth_format), png_level, scale)
                 writer.finish()
             except BaseException:
                 writer.abandon()
                 raise
+        paths = [channel_paths(i, ("color",))["color"] for i in range(len(cameras))]
         write_json(
             folder / "transforms.json",
-            transforms(cameras, [channel_paths(i, ("color",))["color"] for i in range(len(cameras))]),
+            add_channel_files(transforms(cameras, paths), outputs, depth_format, scale),
         )
     finally:
         if own:

@@ -169,7 +169,11 @@ def run_ray(
                             }
                         )
                         continue
-                    todo = [i for i in range(len(views)) if not frame_complete(folder, i, options.outputs)]
+                    todo = [
+                        i
+                        for i in range(len(views))
+                        if not frame_complete(folder, i, options.outputs, options.depth_format)
+                    ]
                 running[actor.render.remote(job, views_ref, options, out, todo, gather)] = (actor, job)
                 return
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import validate as _v
 from ..errors import InvalidTypeError, InvalidValueError, SceneFileError, SceneFileNotFoundError
-from ..scene import Camera, Mesh
+from ..scene import Camera, Mesh, Scene
 
 #: The vertical field of view of a batch camera where neither the view nor the caller gives one
 #: (the field of view `glphong render` frames a mesh file with).
@@ -41,9 +41,10 @@ class View:
     up: tuple[float, float, float] = _Y_UP
     fov: float | None = None
 
-    def camera(self, mesh: Mesh, width: int, height: int, fov: float = DEFAULT_FOV) -> Camera:
-        """The `Camera` of this view for `mesh` at width x height pixels; `fov` (degrees) where
-        the view has none. Clip distances follow the mesh (CONVENTIONS 4)."""
+    def camera(self, mesh: Mesh | Scene, width: int, height: int, fov: float = DEFAULT_FOV) -> Camera:
+        """The `Camera` of this view for `mesh` (a Mesh, or a Scene: the bounding sphere of all
+        its objects, placed) at width x height pixels; `fov` (degrees) where the view has none.
+        Clip distances follow the mesh (CONVENTIONS 4)."""
         fov_y = self.fov if self.fov is not None else fov
         if self.direction is None:
             assert self.eye is not None and self.target is not None  # an explicit view

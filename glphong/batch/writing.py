@@ -65,7 +65,8 @@ def _chunk(kind: bytes, data: bytes) -> bytes:
 
 
 def encode_png_rgb(pixels: np.ndarray, level: int = DEFAULT_PNG_LEVEL) -> bytes:
-    """The bytes of a standard 8-bit RGB PNG of `pixels` ((H, W, 3) uint8, row 0 on top).
+    """The bytes of a standard 8-bit RGB PNG of `pixels` ((H, W, 3) uint8, row 0 on top), or
+    of an RGBA one (straight alpha) of (H, W, 4) uint8 pixels.
 
     Every row uses PNG filter 2 (Up: each byte minus the byte above it), computed in one
     NumPy pass, and the rows are deflated at `level` (0-9; see `deflate`) without the GIL:
@@ -76,22 +77,22 @@ def encode_png_rgb(pixels: np.ndarray, level: int = DEFAULT_PNG_LEVEL) -> bytes:
         isinstance(pixels, np.ndarray)
         and pixels.dtype == np.uint8
         and pixels.ndim == 3
-        and pixels.shape[2] == 3
+        and pixels.shape[2] in (3, 4)
     ):
         raise InvalidValueError(
-            f"pixels: expected a uint8 array of shape (H, W, 3), got "
+            f"pixels: expected a uint8 array of shape (H, W, 3) or (H, W, 4), got "
             f"{getattr(pixels, 'dtype', type(pixels).__name__)} of shape "
             f"{getattr(pixels, 'shape', '?')}"
         )
     if not (isinstance(level, int) and 0 <= level <= 9):
         raise InvalidValueError(f"png level: expected an integer 0-9, got {level!r}")
-    h, w, _ = pixels.shape
-    rows = np.empty((h, w * 3 + 1), np.uint8)
+    h, w, c = pixels.shape
+    rows = np.empty((h, w * c + 1), np.uint8)
     rows[:, 0] = 2
-    flat = pixels.reshape(h, w * 3)
+    flat = np.ascontiguousarray(pixels).reshape(h, w * c)
     rows[0, 1:] = flat[0]  # the row above the first is zeros
     np.subtract(flat[1:], flat[:-1], out=rows[1:, 1:])  # uint8 arithmetic wraps mod 256
-    header = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)
+    header = struct.pack(">IIBBBBB", w, h, 8, 2 if c == 3 else 6, 0, 0, 0)  # colour type RGB, RGBA
     return b"".join(
         (_PNG_SIGNATURE, _chunk(b"IHDR", header), _chunk(b"IDAT", deflate(rows.data, level)), _IEND)
     )
