@@ -317,21 +317,16 @@ def channel_words(names: Sequence[str]) -> int:
     return 2 if "object_id" in names else 1
 
 
-def _deinterleave(src: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """out[..., c] = src[..., c] for every component c of `out`, one pass per component: the
-    inner loop then runs along a row (NumPy's loop over a last axis of 3 costs about four
-    times as much)."""
-    for c in range(out.shape[-1]):
-        np.copyto(out[..., c], src[..., c], casting="unsafe")
-    return out
-
-
-def decode_channels(packed: np.ndarray, names: Sequence[str]) -> dict[str, np.ndarray]:
+def decode_channels(
+    packed: np.ndarray, names: Sequence[str], scratch: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
     """depth (H, W) float32 (inf where nothing), normal (H, W, 3) float32 (0 there) and
     object_id (H, W) int32 (-1 there), those of them in `names`, from the (H, W, k) uint32
     channels attachment (its first k = `channel_words(names)` words, packed as
-    shaders/lighting.glsl's write_channels says). Every array returned is new and
-    contiguous: `packed` may be reused after."""
+    shaders/lighting.glsl's write_channels says). Every array returned is new (the normal a
+    view of the first three of four components): `packed` may be reused after. `scratch`: an
+    (H, W, 4) int16 array to use for the normal's halves (reused frame after frame, it saves
+    the page faults of a new one)."""
     out: dict[str, np.ndarray] = {}
     if "depth" in names:
         inv = packed[..., 0].view(np.float32)
@@ -340,10 +335,13 @@ def decode_channels(packed: np.ndarray, names: Sequence[str]) -> dict[str, np.nd
     if "object_id" in names:
         out["object_id"] = np.subtract(packed[..., 1].view(np.int32), np.int32(1))
     if "normal" in names:
-        # x, y, z: halves 4, 5, 6 of the little-endian words (word 2 low and high, word 3 low),
-        # taken out one by one as int16, then one contiguous multiply to float32.
-        q = _deinterleave(packed.view(np.int16)[..., 4:7], np.empty(packed.shape[:2] + (3,), np.int16))
-        out["normal"] = np.multiply(q, np.float32(1 / 32767), dtype=np.float32)
+        # Words 2 and 3 are x, y, z, 0 as little-endian int16 halves: copied together (one
+        # 8-byte move a pixel), one contiguous multiply to float32, and the normal is a view of
+        # the first three of the four (a copy of 3 of 4 would cost twice the rest).
+        shape = packed.shape[:2] + (4,)
+        q = scratch if scratch is not None and scratch.shape == shape else np.empty(shape, np.int16)
+        q.view(np.uint64)[..., 0] = packed.view(np.uint64)[..., 1]
+        out["normal"] = np.multiply(q, np.float32(1 / 32767), dtype=np.float32)[..., :3]
     return out
 
 
@@ -384,6 +382,7 @@ class _Target:
         )
         self.extra_read = None
         self._channel_buffer = bytearray()
+        self.scratch: np.ndarray | None = None  # the normal's halves, made on the first normal frame
         self._resolve_prog: Any = None
         self._resolve_vao: Any = None
         if extra_read:
@@ -454,24 +453,25 @@ class _Target:
 def _channels(
     names: Sequence[str], image: np.ndarray, extra: dict[str, np.ndarray], dtype
 ) -> dict[str, np.ndarray]:
-    """The asked channels from what was read back: image (H, W, 3 or 4) uint8, row 0 on top;
-    extra: the decoded depth, normal and object_id (`decode_channels`)."""
+    """The asked channels from what was read back: image (H, W, 3 or 4) uint8, row 0 on top
+    (a view of a buffer the next frame reuses); extra: the decoded depth, normal and
+    object_id (`decode_channels`). Where RGBA was read (alpha asked for), colour and alpha are
+    views of one (H, W, 4) array: copying 3 of 4 components out costs more than the rest."""
     out: dict[str, np.ndarray] = {}
-    for name in names:  # the attachments were cleared to the values of uncovered pixels
-        if name == "color":
-            rgb = image
-            if image.shape[-1] == 4:  # RGBA read back for alpha: RGB taken out one by one
-                rgb = _deinterleave(image, np.empty(image.shape[:2] + (3,), np.uint8))
-            out[name] = (
-                np.ascontiguousarray(rgb)
-                if dtype == np.uint8
-                else np.multiply(rgb, np.float32(1 / 255), dtype=np.float32)
-            )
-        elif name == "alpha":
-            out[name] = np.multiply(image[..., 3], np.float32(1 / 255), dtype=np.float32)
-        else:
-            out[name] = extra[name]
-    return out
+    # The attachments were cleared to the values of uncovered pixels.
+    if dtype == np.uint8:
+        if "color" in names:
+            out["color"] = image.copy()[..., :3]
+        if "alpha" in names:
+            out["alpha"] = np.multiply(image[..., 3], np.float32(1 / 255), dtype=np.float32)
+    elif "color" in names or "alpha" in names:
+        pixels = np.multiply(image, np.float32(1 / 255), dtype=np.float32)
+        if "color" in names:
+            out["color"] = pixels[..., :3]
+        if "alpha" in names:
+            out["alpha"] = pixels[..., 3]
+    out.update((name, extra[name]) for name in names if name in extra)
+    return {name: out[name] for name in names}
 
 
 class GPURenderer:
@@ -752,8 +752,10 @@ class GPURenderer:
             target.resolve()
             if colour:
                 target.read.read_into(data, components=comps, alignment=1)
+            if "normal" in names and target.scratch is None:
+                target.scratch = np.empty((cam.height, cam.width, 4), np.int16)
             if channels:
-                extra = decode_channels(target.read_channels(channel_words(names)), names)
+                extra = decode_channels(target.read_channels(channel_words(names)), names, target.scratch)
             error = self.ctx.error
         if error != "GL_NO_ERROR":
             raise GlphongError(f"OpenGL reported {error} while rendering with {shading!r}")
