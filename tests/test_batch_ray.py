@@ -98,3 +98,20 @@ def test_actors_stay_warm_between_runs_in_the_callers_session(ray_session, model
         )[0]["status"]
         == "ok"
     )
+
+
+def test_ray_writes_the_local_engines_channel_files(ray_session, models, tmp_path):
+    options = batch.BatchOptions(
+        width=40, height=32, outputs=("color", "alpha", "depth", "normal", "object_id"), depth_format="png"
+    )
+    inputs = [models / "ball.obj", models / "slab.ply"]
+    batch.render_models(inputs, tmp_path / "local", VIEWS[:2], options)
+    batch.render_models(inputs, tmp_path / "ray", VIEWS[:2], options, engine="ray", gather=True)
+    files = _files(tmp_path / "ray")
+    assert "ball/depth/00001.png" in files and "slab/ids/00000.png" in files
+    assert files == _files(tmp_path / "local")
+    (tmp_path / "ray" / "slab" / "normals" / "00001.png").unlink()
+    resumed = batch.BatchOptions(**{**options.__dict__, "resume": True})
+    result = batch.render_models(inputs, tmp_path / "ray", VIEWS[:2], resumed, engine="ray")
+    assert [r["rendered"] for r in result.records] == [0, 1]
+    assert _files(tmp_path / "ray") == _files(tmp_path / "local")
