@@ -263,12 +263,18 @@ def save_normals(normal, path: PathLike) -> Path:
 def encode_normals(normal, suffix: str = ".png") -> bytes:
     """The bytes of the file `save_normals` writes for a path ending in `suffix`."""
     suffix = check_suffix(f"normals{suffix}", NORMAL_SUFFIXES, "suffix")
-    arr = _normals(normal)
     if suffix == ".npy":
-        return _npy(arr)
+        return _npy(_normals(normal))
+    return _png(normal_pixels(normal), "RGB")
+
+
+def normal_pixels(normal) -> np.ndarray:
+    """(H, W, 3) uint8: the pixels of a normal map's PNG, ``round(255 * (n + 1) / 2)``, (0, 0, 0)
+    where the normal is 0."""
+    arr = _normals(normal)
     pixels = np.rint((np.clip(arr, -1, 1).astype(np.float64) + 1.0) * 127.5).astype(np.uint8)
     pixels[~arr.any(axis=2)] = 0
-    return _png(pixels, "RGB")
+    return pixels
 
 
 def save_ids(ids, path: PathLike) -> Path:

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..channels import depth_scale as _depth_scale
-from ..channels import encode_depth, encode_ids, encode_normals
+from ..channels import encode_depth, encode_ids, encode_normals, normal_pixels
 from ..errors import InvalidValueError
 from ..io import rgba_pixels
 from .writing import encode_png_rgb, png_complete
@@ -154,8 +154,8 @@ def encode_channels(
     `channel_paths` names them; each encoded by its suffix): colour as an RGB PNG at zlib
     `level`, or RGBA where `frame` has alpha (straight alpha: the colour over transparent black
     divided by it, as `glphong.save_png` writes it); depth, normals and ids as
-    `glphong.save_depth` (a PNG at `depth_scale` counts per unit), `save_normals` and
-    `save_ids` write them."""
+    `glphong.save_depth` (a PNG at `depth_scale` counts per unit), `save_normals` (its pixels,
+    encoded as colour is) and `save_ids` write them."""
     if isinstance(frame, np.ndarray):
         frame = {"color": frame}
     files: dict[str, bytes] = {}
@@ -172,8 +172,13 @@ def encode_channels(
             files[name] = encode_depth(
                 frame["depth"], suffix, scale=depth_scale if suffix == ".png" else None
             )
-        elif name == "normal":
-            files[name] = encode_normals(frame["normal"], suffix)
+        elif name == "normal":  # the pixels save_normals writes, through the fast encoder
+            normal = frame["normal"]
+            files[name] = (
+                encode_png_rgb(normal_pixels(normal), level)
+                if suffix == ".png"
+                else encode_normals(normal, suffix)
+            )
         elif name == "object_id":
             files[name] = encode_ids(frame["object_id"], suffix)
         else:
