@@ -208,8 +208,7 @@ def load_model(path: PathLike) -> tuple[Scene, str | None]:
 
 
 def view_cameras(scene: Scene, views: Sequence[View], options: BatchOptions) -> list[Camera]:
-    """The camera of each view for `scene` (framing the bounding sphere of its objects, as
-    placed) at the batch's size and field of view."""
+    """The camera of each view for `scene`'s mesh at the batch's size and field of view."""
     return [v.camera(scene, options.width, options.height, options.fov) for v in views]
 
 

@@ -42,9 +42,9 @@ class View:
     fov: float | None = None
 
     def camera(self, mesh: Mesh | Scene, width: int, height: int, fov: float = DEFAULT_FOV) -> Camera:
-        """The `Camera` of this view for `mesh` (a Mesh, or a Scene: the bounding sphere of all
-        its objects, placed) at width x height pixels; `fov` (degrees) where the view has none.
-        Clip distances follow the mesh (CONVENTIONS 4)."""
+        """The `Camera` of this view for `mesh` (or all of a scene's objects, in world space) at
+        width x height pixels; `fov` (degrees) where the view has none. Clip distances follow
+        the scene (docs/conventions.md section 4)."""
         fov_y = self.fov if self.fov is not None else fov
         if self.direction is None:
             assert self.eye is not None and self.target is not None  # an explicit view
@@ -157,17 +157,17 @@ def load_views(source: str | Path | Sequence[dict]) -> list[View]:
             Camera(eye, target, up, fov_y=fov or DEFAULT_FOV)
         except InvalidValueError as exc:
             raise InvalidValueError(f"{name}: {exc}") from None
-        views.append(View(eye=eye, target=target, up=up, fov=fov))  # type: ignore[arg-type]
+        views.append(View(eye=eye, target=target, up=up, fov=fov))
     return views
 
 
-# -- cameras written down (CONVENTIONS 12) ------------------------------------------------------
+# -- cameras written down (docs/conventions.md section 12) -------------------------------------
 
 
 def intrinsics(camera: Camera) -> dict[str, float]:
     """w, h, fl_x, fl_y, cx, cy (pixels) and camera_angle_x/y (radians) of `camera`: a pixel
     at column u, row v (from the top left corner, pixel centres at +0.5) sees the camera-space
-    direction ((u - cx) / fl_x, -(v - cy) / fl_y, -1) (CONVENTIONS 4 and 12)."""
+    direction ((u - cx) / fl_x, -(v - cy) / fl_y, -1) (docs/conventions.md sections 4 and 12)."""
     w, h = camera.width, camera.height
     half_y = math.radians(camera.fov_y) / 2
     half_x = math.atan(math.tan(half_y) * w / h) if camera.fov_x is None else math.radians(camera.fov_x) / 2
@@ -189,7 +189,7 @@ def camera_to_world(camera: Camera) -> np.ndarray:
 
 
 def transforms(cameras: Sequence[Camera], file_paths: Sequence[str]) -> dict:
-    """The transforms.json document (nerfstudio / instant-ngp layout, CONVENTIONS 12) of
+    """The transforms.json document (nerfstudio / instant-ngp layout, docs/conventions.md section 12) of
     `cameras`, frame k stored at `file_paths[k]` (relative to the file). The intrinsics of the
     first camera are at the top; a frame whose intrinsics differ carries its own."""
     if not cameras:
