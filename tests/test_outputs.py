@@ -79,6 +79,47 @@ def test_colour_alone_is_the_same_array_as_without_outputs(gpu_renderer):
         _ = frame.normal
 
 
+@pytest.mark.parametrize(
+    "outputs",
+    [
+        ("depth",),
+        ("object_id",),
+        ("depth", "object_id"),
+        ("normal",),
+        ("alpha",),
+        ("color", "alpha"),
+        ("alpha", "normal"),
+    ],
+)
+@pytest.mark.parametrize("dtype", [np.float32, np.uint8])
+def test_a_frame_of_some_channels_equals_those_of_the_frame_of_all(gpu_renderer, outputs, dtype):
+    # Only what is asked is read back (one word of the channel attachment for depth alone, no
+    # colour without colour or alpha): the same values as when everything is asked for.
+    scene = SCENES["overlapping"]()
+    every = gpu_renderer.render(scene, outputs=ALL, dtype=dtype)
+    some = gpu_renderer.render(scene, outputs=outputs, dtype=dtype)
+    assert tuple(some) == outputs
+    for name in outputs:
+        assert some[name].dtype == every[name].dtype and some[name].shape == every[name].shape
+        np.testing.assert_array_equal(some[name], every[name])
+    if "color" in outputs and dtype == np.uint8:
+        some.color[0, 0] = 7  # its own memory, not the renderer's read-back buffer
+        again = gpu_renderer.render(scene, outputs=outputs, dtype=dtype)
+        np.testing.assert_array_equal(again.color, every.color)
+
+
+def test_alpha_alone_draws_without_the_channel_attachment(gpu_renderer):
+    gpu = getattr(gpu_renderer, "_gpu", None)
+    if gpu is None:
+        pytest.skip("a GPU renderer's internals")
+    scene = SCENES["overlapping"]()
+    cam = scene.camera
+    gpu_renderer.render(scene, outputs=("color", "alpha"))
+    assert list(gpu._targets)[-1] == (cam.width, cam.height, False)
+    gpu_renderer.render(scene, outputs=("color", "depth"))
+    assert list(gpu._targets)[-1] == (cam.width, cam.height, True)
+
+
 def test_outputs_are_checked_by_name(gpu_renderer):
     scene = SCENES["overlapping"]()
     with pytest.raises(glphong.InvalidValueError, match=r"^outputs: expected channel names .* got 'dpeth'"):
