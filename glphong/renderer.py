@@ -29,12 +29,14 @@ from .errors import (
 from .frames import Frame, parse_outputs
 from .gpu.context import GL_BACKENDS
 from .gpu.programs import builtin_shader_dir
+from .gpu.renderer import BUILTIN_UNIFORMS
 from .limits import MAX_CPU_PIXELS, SHADINGS
 from .scene import Scene
 
 BACKENDS = ("auto", "egl", "osmesa", "cpu")
 # The faces (the command line, the tweak page) take GL_BACKENDS (the GL backends, in the order
-# "auto" tries them) and builtin_shader_dir from here: they talk to the entry layer, not to gpu/.
+# "auto" tries them), builtin_shader_dir and BUILTIN_UNIFORMS (the uniforms glphong sets from
+# the scene) from here: they talk to the entry layer, not to gpu/.
 __all__ = [
     "Renderer",
     "render",
@@ -44,6 +46,7 @@ __all__ = [
     "SHADINGS",
     "MAX_CPU_PIXELS",
     "builtin_shader_dir",
+    "BUILTIN_UNIFORMS",
 ]
 #: The most pixels a GPU frame draws at once (divided by the sample count): a larger frame is
 #: drawn in tiles of equal size into one output array. This bounds the framebuffer (in main

@@ -289,6 +289,20 @@ def model_done(folder: Path, n_views: int, options: BatchOptions) -> bool:
     return all(frame_complete(folder, i, options.outputs, options.depth_format) for i in range(n_views))
 
 
+def model_record(job: ModelJob, views: int, error: str | None = None) -> dict[str, Any]:
+    """A model's manifest line before its frames are counted: "ok" with nothing rendered, or
+    "failed" with `error`."""
+    return {
+        "input": job.path,
+        "output": job.name,
+        "views": views,
+        "rendered": 0,
+        "seconds": 0.0,
+        "status": "ok" if error is None else "failed",
+        "error": error,
+    }
+
+
 def render_model(
     job: ModelJob,
     views: Sequence[View],
@@ -309,15 +323,7 @@ def render_model(
     out_dir/job.name); todo: the frame indices to draw (default: all, or with options.resume
     those not complete on disk). progress(n) is called as frames are handed to the writer."""
     start = time.perf_counter()
-    record: dict[str, Any] = {
-        "input": job.path,
-        "output": job.name,
-        "views": len(views),
-        "rendered": 0,
-        "seconds": 0.0,
-        "status": "ok",
-        "error": None,
-    }
+    record = model_record(job, len(views))
     folder = None if out_dir is None else Path(out_dir) / job.name
     if write is None:
         if folder is None:

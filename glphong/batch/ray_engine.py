@@ -21,7 +21,7 @@ from typing import Any, Callable
 
 from ..errors import GlphongError
 from .channels import frame_complete
-from .engine import BatchOptions, ModelJob, model_done, open_renderer, render_model
+from .engine import BatchOptions, ModelJob, model_done, model_record, open_renderer, render_model
 from .views import View
 from .writing import remove_stale_temporaries, write_atomic
 
@@ -64,15 +64,7 @@ class BatchActor:
             renderer = self._renderer(options)
         except Exception as exc:
             return (
-                {
-                    "input": job.path,
-                    "output": job.name,
-                    "views": len(views),
-                    "rendered": 0,
-                    "seconds": 0.0,
-                    "status": "failed",
-                    "error": f"worker could not start: {exc}",
-                },
+                model_record(job, len(views), f"worker could not start: {exc}"),
                 None,
             )
         pool = self._pool(options.encode_threads)
@@ -157,17 +149,7 @@ def run_ray(
                     remove_stale_temporaries(folder)
                     if model_done(folder, len(views), options):
                         progress(len(views))
-                        on_record(
-                            {
-                                "input": job.path,
-                                "output": job.name,
-                                "views": len(views),
-                                "rendered": 0,
-                                "seconds": 0.0,
-                                "status": "ok",
-                                "error": None,
-                            }
-                        )
+                        on_record(model_record(job, len(views)))
                         continue
                     todo = [
                         i
@@ -186,15 +168,7 @@ def run_ray(
                 record, files = ray.get(ready[0])
             except ray.exceptions.RayError as exc:
                 record, files = (
-                    {
-                        "input": job.path,
-                        "output": job.name,
-                        "views": len(views),
-                        "rendered": 0,
-                        "seconds": 0.0,
-                        "status": "failed",
-                        "error": f"Ray worker failed: {type(exc).__name__}: {exc}",
-                    },
+                    model_record(job, len(views), f"Ray worker failed: {type(exc).__name__}: {exc}"),
                     None,
                 )
             if files:

@@ -31,6 +31,7 @@ import struct
 from typing import Any
 
 from ..errors import GlphongError
+from ..renderer import BUILTIN_UNIFORMS
 
 #: The largest shader source the page may send (UTF-8 bytes).
 MAX_SOURCE_BYTES = 256 * 1024
@@ -43,30 +44,8 @@ MAX_UNIFORMS = 64
 #: The largest object index a message may name (the session checks it against its scene).
 MAX_OBJECTS = 65536
 
-#: Uniforms the renderer sets itself: the page's own sliders drive them, not the uniform panel.
-BUILTIN_UNIFORMS = frozenset(
-    {
-        "u_mvp",
-        "u_eye",
-        "u_light_pos",
-        "u_light_intensity",
-        "u_ambient",
-        "u_ka",
-        "u_kd",
-        "u_ks",
-        "u_shininess",
-        "u_has_colors",
-        "u_base_color",
-        "u_view_projection",
-        "u_view_dir",
-        "u_orthographic",
-        "u_light_attenuation",
-        "u_two_sided",
-        "u_has_texture",
-        "u_texture",
-        "u_uv_scale",
-    }
-)
+# Uniforms the renderer sets itself (`glphong.renderer.BUILTIN_UNIFORMS`): the page's own sliders
+# drive them, not the uniform panel.
 #: Uniforms the session sets on every frame, as glslViewer and Shadertoy do: seconds,
 #: the image size in pixels, the mouse in pixels from the bottom left.
 FRAME_UNIFORMS = ("u_time", "u_resolution", "u_mouse")
