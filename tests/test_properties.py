@@ -71,6 +71,8 @@ def valid_scenes(draw):
     max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much]
 )
 @given(scene=valid_scenes(), shading=st.sampled_from(["phong", "gouraud", "flat"]))
+# A random camera may see nothing of a random mesh: that frame is compared all the same.
+@pytest.mark.filterwarnings("ignore::glphong.EmptyImageWarning")
 def test_random_valid_scenes_render_and_gpu_agrees_with_cpu(gpu_renderer, scene, shading):
     gpu = gpu_renderer.render(scene, shading)
     cpu = glphong.render(scene, shading, backend="cpu")
