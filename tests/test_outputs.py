@@ -120,6 +120,35 @@ def test_alpha_alone_draws_without_the_channel_attachment(gpu_renderer):
     assert list(gpu._targets)[-1] == (cam.width, cam.height, True)
 
 
+def test_a_frame_the_caller_holds_is_never_written_again_and_a_dropped_one_is_reused(gpu_renderer):
+    """The GPU hands a frame's arrays out again only once nobody holds them (glphong.gpu.renderer
+    .Recycler): a kept frame, or one channel or view kept from it, stays as it was."""
+    if getattr(gpu_renderer, "_gpu", None) is None:
+        pytest.skip("a GPU renderer's internals")
+    scene = SCENES["overlapping"]()
+    moved = glphong.Scene(
+        scene.objects,
+        glphong.Camera((0.3, 2.5, 4.0), (0, 0, 0), width=scene.camera.width, height=scene.camera.height),
+        scene.lights,
+    )
+    kept = gpu_renderer.render(scene, outputs=ALL)
+    copies = {name: np.array(kept[name]) for name in ALL}
+    alpha_only = gpu_renderer.render(scene, outputs=ALL).alpha  # a view: it holds its base
+    alpha_copy = alpha_only.copy()
+    for _ in range(3):
+        gpu_renderer.render(moved, outputs=ALL)  # dropped at once: its arrays go round again
+    for name in ALL:
+        assert np.array_equal(kept[name], copies[name]), name
+    assert np.array_equal(alpha_only, alpha_copy)
+    # A frame nobody holds gives its arrays to the next: same memory, new contents.
+    first = gpu_renderer.render(moved, outputs=("depth",)).depth
+    address = first.__array_interface__["data"][0]
+    del first
+    again = gpu_renderer.render(scene, outputs=("depth",)).depth
+    assert again.__array_interface__["data"][0] == address
+    assert np.array_equal(again, copies["depth"], equal_nan=True)
+
+
 def test_outputs_are_checked_by_name(gpu_renderer):
     scene = SCENES["overlapping"]()
     with pytest.raises(glphong.InvalidValueError, match=r"^outputs: expected channel names .* got 'dpeth'"):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import weakref
 from collections.abc import Sequence
 from pathlib import Path
@@ -317,8 +318,35 @@ def channel_words(names: Sequence[str]) -> int:
     return 2 if "object_id" in names else 1
 
 
+class Recycler:
+    """Whole-frame output arrays handed out again once nobody holds them.
+
+    A frame of every channel returns about 10 MB of new arrays at 512 x 512; glibc gives
+    blocks that size back to the system when they are freed and faults them in again page by
+    page in the next frame, which costs more than filling them. The recycler keeps the last
+    array of each shape and dtype, and hands it out again only when its own reference is the
+    only one left (the caller dropped the frame, and every view of it: a view holds its
+    base), so an array a caller still holds is never written."""
+
+    def __init__(self) -> None:
+        self._kept: dict[tuple, np.ndarray] = {}
+
+    def empty(self, shape: tuple, dtype) -> np.ndarray:
+        key = (tuple(shape), np.dtype(dtype).str)
+        arr = self._kept.get(key)
+        # References: this dict's, `arr`'s and getrefcount's argument: nobody else's.
+        if arr is not None and sys.getrefcount(arr) == 3:
+            return arr
+        arr = np.empty(shape, dtype)
+        self._kept[key] = arr
+        return arr
+
+
 def decode_channels(
-    packed: np.ndarray, names: Sequence[str], scratch: np.ndarray | None = None
+    packed: np.ndarray,
+    names: Sequence[str],
+    scratch: np.ndarray | None = None,
+    arrays: Recycler | None = None,
 ) -> dict[str, np.ndarray]:
     """depth (H, W) float32 (inf where nothing), normal (H, W, 3) float32 (0 there) and
     object_id (H, W) int32 (-1 there), those of them in `names`, from the (H, W, k) uint32
@@ -326,14 +354,17 @@ def decode_channels(
     shaders/lighting.glsl's write_channels says). Every array returned is new (the normal a
     view of the first three of four components): `packed` may be reused after. `scratch`: an
     (H, W, 4) int16 array to use for the normal's halves (reused frame after frame, it saves
-    the page faults of a new one)."""
+    the page faults of a new one). `arrays`: where the returned arrays come from (a
+    `Recycler`; new ones without)."""
     out: dict[str, np.ndarray] = {}
+    new = arrays.empty if arrays is not None else np.empty
+    hw = packed.shape[:2]
     if "depth" in names:
         inv = packed[..., 0].view(np.float32)
         with np.errstate(divide="ignore"):
-            out["depth"] = np.divide(np.float32(1), inv)
+            out["depth"] = np.divide(np.float32(1), inv, out=new(hw, np.float32))
     if "object_id" in names:
-        out["object_id"] = np.subtract(packed[..., 1].view(np.int32), np.int32(1))
+        out["object_id"] = np.subtract(packed[..., 1].view(np.int32), np.int32(1), out=new(hw, np.int32))
     if "normal" in names:
         # Words 2 and 3 are x, y, z, 0 as little-endian int16 halves: copied together (one
         # 8-byte move a pixel), one contiguous multiply to float32, and the normal is a view of
@@ -341,7 +372,7 @@ def decode_channels(
         shape = packed.shape[:2] + (4,)
         q = scratch if scratch is not None and scratch.shape == shape else np.empty(shape, np.int16)
         q.view(np.uint64)[..., 0] = packed.view(np.uint64)[..., 1]
-        out["normal"] = np.multiply(q, np.float32(1 / 32767), dtype=np.float32)[..., :3]
+        out["normal"] = np.multiply(q, np.float32(1 / 32767), out=new(shape, np.float32))[..., :3]
     return out
 
 
@@ -451,7 +482,7 @@ class _Target:
 
 
 def _channels(
-    names: Sequence[str], image: np.ndarray, extra: dict[str, np.ndarray], dtype
+    names: Sequence[str], image: np.ndarray, extra: dict[str, np.ndarray], dtype, arrays: Recycler
 ) -> dict[str, np.ndarray]:
     """The asked channels from what was read back: image (H, W, 3 or 4) uint8, row 0 on top
     (a view of a buffer the next frame reuses); extra: the decoded depth, normal and
@@ -465,7 +496,7 @@ def _channels(
         if "alpha" in names:
             out["alpha"] = np.multiply(image[..., 3], np.float32(1 / 255), dtype=np.float32)
     elif "color" in names or "alpha" in names:
-        pixels = np.multiply(image, np.float32(1 / 255), dtype=np.float32)
+        pixels = np.multiply(image, np.float32(1 / 255), out=arrays.empty(image.shape, np.float32))
         if "color" in names:
             out["color"] = pixels[..., :3]
         if "alpha" in names:
@@ -497,6 +528,7 @@ class GPURenderer:
         self._modes: list[str] | None = None
         self._uniforms_of: dict[int, Scene | None] = {}  # program id -> scene last set
         self._read_buffer = bytearray()
+        self._arrays = Recycler()  # the frames' arrays, once their callers drop them
         info = self.ctx.info
         self.max_size = min(
             int(info.get("GL_MAX_RENDERBUFFER_SIZE") or 16384),
@@ -755,7 +787,9 @@ class GPURenderer:
             if "normal" in names and target.scratch is None:
                 target.scratch = np.empty((cam.height, cam.width, 4), np.int16)
             if channels:
-                extra = decode_channels(target.read_channels(channel_words(names)), names, target.scratch)
+                extra = decode_channels(
+                    target.read_channels(channel_words(names)), names, target.scratch, self._arrays
+                )
             error = self.ctx.error
         if error != "GL_NO_ERROR":
             raise GlphongError(f"OpenGL reported {error} while rendering with {shading!r}")
@@ -764,10 +798,12 @@ class GPURenderer:
         comps = comps if colour else 0
         image = np.frombuffer(data, dtype=np.uint8).reshape(cam.height, cam.width, comps)[::-1]
         if outputs is None:
+            out = self._arrays.empty(image.shape, dtype)
             if dtype == np.uint8:
-                return image.copy()
-            return np.multiply(image, np.float32(1 / 255), dtype=np.float32)
-        return Frame(_channels(names, image, extra, dtype))
+                np.copyto(out, image)
+                return out
+            return np.multiply(image, np.float32(1 / 255), out=out)
+        return Frame(_channels(names, image, extra, dtype, self._arrays))
 
     def _draw(self, scene: Scene, shading: str, uniforms: dict | None, channels: bool) -> None:  # bound
         """Every group of the scene's plan, nearest first: one instanced draw per group, or
