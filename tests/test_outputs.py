@@ -311,3 +311,18 @@ def test_multisampled_channels_average_colour_and_alpha_but_never_ids():
     assert inner.sum() > 0.9 * np.count_nonzero(single.object_id >= 0)
     rel = np.abs(frame.depth[inner] - single.depth[inner]) / single.depth[inner]
     assert np.mean(rel <= 1e-3) > 0.95
+
+
+def test_the_recycler_keeps_a_bounded_number_of_arrays():
+    from glphong.gpu.renderer import Recycler
+
+    pool = Recycler()
+    held = [pool.empty((4, 4 + i), np.float32) for i in range(3 * Recycler.KEEP)]
+    assert len(pool._kept) == Recycler.KEEP
+    last = (4, 4 + 3 * Recycler.KEEP - 1)
+    # An array still held is never handed out again; one dropped is.
+    again = pool.empty(last, np.float32)
+    assert again is not held[-1]
+    address = again.ctypes.data
+    del again
+    assert pool.empty(last, np.float32).ctypes.data == address

@@ -328,17 +328,22 @@ class Recycler:
     only one left (the caller dropped the frame, and every view of it: a view holds its
     base), so an array a caller still holds is never written."""
 
+    #: Shapes and dtypes kept at once (least recently used dropped): a frame of every channel
+    #: uses four, so two image sizes in turn are still served.
+    KEEP = 8
+
     def __init__(self) -> None:
         self._kept: dict[tuple, np.ndarray] = {}
 
     def empty(self, shape: tuple, dtype) -> np.ndarray:
         key = (tuple(shape), np.dtype(dtype).str)
-        arr = self._kept.get(key)
-        # References: this dict's, `arr`'s and getrefcount's argument: nobody else's.
-        if arr is not None and sys.getrefcount(arr) == 3:
-            return arr
-        arr = np.empty(shape, dtype)
-        self._kept[key] = arr
+        arr = self._kept.pop(key, None)
+        # References: `arr`'s and getrefcount's argument (popped from the dict): nobody else's.
+        if arr is None or sys.getrefcount(arr) != 2:
+            arr = np.empty(shape, dtype)
+        self._kept[key] = arr  # most recently used last
+        while len(self._kept) > self.KEEP:
+            self._kept.pop(next(iter(self._kept)))
         return arr
 
 
