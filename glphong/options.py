@@ -66,18 +66,25 @@ def size_arg(text: str) -> tuple:
     return w, h
 
 
-def light_arg(text: str):
-    from .scene import PointLight
-
-    pos, colon, color = text.partition(":")
-    position = _floats(pos, 3, "a light position x,y,z")
+def _light(text: str, kind, what: str):
+    """``X,Y,Z[:R,G,B]`` as ``kind(vector, intensity)`` (white without a colour); `what` names
+    the vector in errors."""
+    vec, colon, color = text.partition(":")
+    vector = _floats(vec, 3, what)
     if colon and not color.strip():
         raise argparse.ArgumentTypeError(f"expected a light colour r,g,b after ':', got {text!r}")
     intensity = _floats(color, 3, "a light colour r,g,b") if colon else (1.0, 1.0, 1.0)
     try:
-        return PointLight(position, intensity)
+        return kind(vector, intensity)
     except GlphongError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def light_arg(text: str):
+    """``X,Y,Z[:R,G,B]``: a point light at X,Y,Z (world space)."""
+    from .scene import PointLight
+
+    return _light(text, PointLight, "a light position x,y,z")
 
 
 def output_arg(text: str) -> str:
@@ -126,15 +133,7 @@ def sun_arg(text: str):
     """``X,Y,Z[:R,G,B]``: a directional light travelling along X,Y,Z (world space)."""
     from .scene import DirectionalLight
 
-    direction, colon, color = text.partition(":")
-    vector = _floats(direction, 3, "a light direction x,y,z")
-    if colon and not color.strip():
-        raise argparse.ArgumentTypeError(f"expected a light colour r,g,b after ':', got {text!r}")
-    intensity = _floats(color, 3, "a light colour r,g,b") if colon else (1.0, 1.0, 1.0)
-    try:
-        return DirectionalLight(vector, intensity)
-    except GlphongError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+    return _light(text, DirectionalLight, "a light direction x,y,z")
 
 
 def ortho_arg(text: str) -> float:
