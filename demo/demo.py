@@ -12,10 +12,8 @@ the specular term alone and with all three: 8 pictures, written as PNG files.
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from glphong import save_png
-from glphong.course import PhongMaterial, PointLight, render_object
+from glphong.course import PhongMaterial, PointLight, read_course_file, render_object
 from glphong.model import course_dict
 
 # Which of ka, kd, ks each picture keeps.
@@ -23,8 +21,9 @@ TERMS = {"ambient": (1, 0, 0), "diffuse": (0, 1, 0), "specular": (0, 0, 1), "all
 
 
 def main(scene_file=None, out_dir="demo-out"):
-    # A course scene is a dict saved with np.save; without one, the built-in model in that layout.
-    data = np.load(scene_file, allow_pickle=True).item() if scene_file else course_dict()
+    # A course scene is a dict saved with np.save (read without running anything stored in it);
+    # without one, the built-in model in that layout.
+    data = read_course_file(scene_file) if scene_file else course_dict()
     lights = [
         PointLight(pos, intensity)
         for pos, intensity in zip(data["light_positions"], data["light_intensities"])

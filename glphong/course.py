@@ -45,11 +45,20 @@ __all__ = [
     "project",
     "course_camera",
     "course_scene",
+    "read_course_file",
     "render_course_framed",
 ]
 
 #: The course's shader names (and the main API's third mode, beyond the seed).
 SHADERS = ("gouraud", "phong", "flat")
+
+
+def read_course_file(path) -> dict:
+    """The scene dict of a course ``.npy`` file (docs/conventions.md section 7), read without
+    running anything stored in it: use this, not ``np.load(path, allow_pickle=True)``, which calls
+    whatever a hostile file names. The file may hold only NumPy arrays, dtypes and scalars, dicts,
+    lists, tuples, strings, numbers and None; anything else raises `SceneFileError` naming it."""
+    return _io.read_course_dict(path)
 
 
 # -- materials and lights ---------------------------------------------------------------------

@@ -28,6 +28,7 @@ from .errors import (
     out_of_memory,
 )
 from .normals import face_normals
+from .readers.course import read_npy
 from .scene import Camera, Material, Mesh, Object, PointLight, Scene, as_mesh
 from .scene import default_lights as camera_lights
 
@@ -783,15 +784,13 @@ COURSE_KEYS = (
 
 
 def read_course_dict(path: PathLike) -> dict:
-    """The dict saved in a course ``.npy`` file, with every key of docs/conventions.md section 7 present."""
+    """The dict saved in a course ``.npy`` file, with every key of docs/conventions.md section 7 present.
+    The file is read without running anything stored in it (`glphong.readers.course`): it may hold
+    only arrays, numbers, strings, lists and dicts."""
     path = Path(path)
     if not path.is_file():
         raise SceneFileNotFoundError(f"{path}: no such file")
-    try:
-        raw = np.load(path, allow_pickle=True)
-        data = raw.item() if isinstance(raw, np.ndarray) and raw.dtype == object and raw.shape == () else raw
-    except Exception as exc:
-        raise SceneFileError(f"{path}: not a readable .npy file ({type(exc).__name__}: {exc})") from None
+    data = read_npy(path)  # runs nothing stored in the file
     if not isinstance(data, dict):
         raise SceneFileError(
             f"{path}: expected a course scene (a dict saved with np.save), got {type(data).__name__}"

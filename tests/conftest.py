@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -75,7 +74,9 @@ def course_path() -> Path:
 
 @pytest.fixture(scope="session")
 def course_dict(course_path):
-    return np.load(course_path, allow_pickle=True).item()
+    from glphong.course import read_course_file
+
+    return read_course_file(course_path)
 
 
 @pytest.fixture
