@@ -3,9 +3,16 @@
 from __future__ import annotations
 
 import os
+import signal
 from pathlib import Path
 
 import pytest
+
+# A run started in the background by a non-interactive shell (``cmd &``) ignores SIGINT, and the
+# programs it starts inherit that: the tests that press Ctrl-C on a batch or a watch would see it
+# ignored. Restore Python's handler so the programs under test start with SIGINT delivered.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 ROOT = Path(__file__).resolve().parent.parent
 COURSE_SCENE = ROOT.parent / "shared" / "data" / "h3.npy"
