@@ -267,6 +267,24 @@ def test_a_one_mesh_scene_still_exports_as_mesh_ply():
     assert set(files) == {"scene.toml", "mesh.ply"} and b"[material]" in files["scene.toml"]
 
 
+@pytest.mark.parametrize(
+    "name", ["emoji \U0001f600", 'quote " back \\ slash', "tab\tnew\nline \x01", "lone \udc80"]
+)
+def test_object_names_outside_ascii_export_as_toml_that_reads_back(tmp_path, name):
+    objects = [
+        glphong.Object(grid_mesh(2), name=name),
+        glphong.Object(grid_mesh(2), transform=translate(0.5, 0, 0), name="plain"),
+    ]
+    scene = glphong.Scene(objects, glphong.Camera((0, 0, 3), (0, 0, 0)), [])
+    files = export_files(scene, "phong", {}, {})
+    for path, data in files.items():
+        (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / path).write_bytes(data)
+    back = glphong.load_scene(tmp_path / "scene.toml")
+    want = name.replace("\udc80", "\ufffd")  # a lone surrogate has no UTF-8 form
+    assert [obj.name for obj in back.objects] == [want, "plain"]
+
+
 def test_a_texture_with_a_different_wrap_per_direction_is_refused_with_a_reason():
     tex = glphong.Texture(pattern_texture(4, 4).image, wrap=("repeat", "clamp"))
     obj = glphong.Object(grid_mesh(2), glphong.Material(texture=tex))

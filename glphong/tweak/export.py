@@ -13,7 +13,6 @@ page too), so ``glphong render scene.toml --shaders shaders`` draws the picture 
 from __future__ import annotations
 
 import io
-import json
 import math
 import re
 import zipfile
@@ -25,6 +24,30 @@ import numpy as np
 from ..errors import GlphongError
 from ..io import staged_folder
 from ..scene import DirectionalLight, Material, Mesh, Scene, Texture
+
+
+def _toml_string(text: str) -> str:
+    """`text` as a TOML basic string: quote, backslash and control characters escaped, every
+    other character written as itself (the file is UTF-8). JSON's escapes are not TOML's: JSON
+    writes a character outside the Basic Multilingual Plane as a surrogate pair (``\\ud83d\\ude00``),
+    which TOML rejects. A lone surrogate (a name decoded with errors escaped) has no UTF-8
+    form and becomes U+FFFD."""
+    out = ['"']
+    for ch in text:
+        code = ord(ch)
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif code < 0x20 or code == 0x7F:
+            out.append(_TOML_ESCAPES.get(ch, f"\\u{code:04X}"))
+        elif 0xD800 <= code <= 0xDFFF:
+            out.append("\ufffd")
+        else:
+            out.append(ch)
+    out.append('"')
+    return "".join(out)
+
+
+_TOML_ESCAPES = {"\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f", "\r": "\\r"}
 
 
 def one_mesh(scene: Scene) -> bool:
@@ -49,8 +72,8 @@ def scene_toml(
     ]
     single = one_mesh(scene)
     if single:
-        lines.append(f"mesh = {json.dumps(mesh_name)}")
-    lines.append(f"shading = {json.dumps(shading)}")
+        lines.append(f"mesh = {_toml_string(mesh_name)}")
+    lines.append(f"shading = {_toml_string(shading)}")
     lines += [
         f"size = [{cam.width}, {cam.height}]",
         f"ambient = {_array(scene.ambient)}",
@@ -85,8 +108,8 @@ def scene_toml(
         for obj in scene.objects:
             lines += ["", "[[objects]]"]
             if obj.name is not None:
-                lines.append(f"name = {json.dumps(obj.name)}")
-            lines.append(f"mesh = {json.dumps(meshes[id(obj.mesh)][0])}")
+                lines.append(f"name = {_toml_string(obj.name)}")
+            lines.append(f"mesh = {_toml_string(meshes[id(obj.mesh)][0])}")
             if not np.array_equal(np.asarray(obj.transform), np.eye(4)):
                 rows = ", ".join(_array(row) for row in np.asarray(obj.transform))
                 lines.append(f"transform = [{rows}]")
@@ -110,7 +133,7 @@ def _material_lines(mat: Material, texture: str | None) -> list:
                 f"cannot export a texture whose wrap differs between u and v ({wrap_s!r}, "
                 f"{wrap_t!r}): a scene file's wrap applies to both"
             )
-        lines += [f"texture = {json.dumps(texture)}", f"wrap = {json.dumps(wrap_s)}"]
+        lines += [f"texture = {_toml_string(texture)}", f"wrap = {_toml_string(wrap_s)}"]
     return lines
 
 
@@ -175,7 +198,7 @@ def _light_lines(light) -> list:
             lines.append(f"attenuation = {_array(light.attenuation)}")
     lines.append(f"intensity = {_array(light.intensity)}")
     if light.space != "world":
-        lines.append(f"space = {json.dumps(light.space)}")
+        lines.append(f"space = {_toml_string(light.space)}")
     return lines
 
 
