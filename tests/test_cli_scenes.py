@@ -161,7 +161,7 @@ def test_the_tweak_page_gets_world_point_lights_it_can_move(tmp_path):
     import trimesh
 
     from glphong.tweak.cli import page_lights
-    from glphong.tweak.session import scene_ranges, scene_state
+    from glphong.tweak.state import scene_ranges, scene_state
 
     trimesh.creation.icosphere(1).export(tmp_path / "ball.ply")
     scene = glphong.load_scene(tmp_path / "ball.ply")  # the camera-fixed directional rig

@@ -693,7 +693,7 @@ BOX_TEXTURED = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
 def test_a_textured_gltf_shows_its_texture_on_the_page(browser, gpu_renderer, artifacts):
     import glphong
     from glphong.tweak.server import serve
-    from glphong.tweak.session import page_lights
+    from glphong.tweak.state import page_lights
 
     scene = glphong.load_scene(BOX_TEXTURED, width=SIZE, height=SIZE)
     problems: list = []

@@ -23,7 +23,7 @@ from test_tweak_server import Page, decode
 import glphong
 from glphong.transforms import rotate, translate
 from glphong.tweak.export import export_files, one_mesh
-from glphong.tweak.session import object_list, page_lights
+from glphong.tweak.state import object_list, page_lights
 
 BOX_TEXTURED = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "gltf" / "BoxTextured.gltf"
 

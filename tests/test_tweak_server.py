@@ -542,7 +542,7 @@ def test_export_is_a_toml_scene_that_load_scene_reads_with_the_edited_shaders(se
 
 
 def test_the_png_of_the_session_is_glphong_io_png():
-    from glphong.tweak.session import encode
+    from glphong.tweak.worker import encode
 
     rng = np.random.default_rng(5)
     image = rng.random((7, 9, 3)).astype(np.float32)

@@ -147,9 +147,9 @@ def _scene_command(subparsers, name: str, help: str, description: str):
 
 
 def page_lights(scene):
-    """`scene` with lights the page's sliders can move (`glphong.tweak.session.page_lights`;
+    """`scene` with lights the page's sliders can move (`glphong.tweak.state.page_lights`;
     a `TweakSession` applies it to the scene it is given)."""
-    from .session import page_lights as lights_for_the_page
+    from .state import page_lights as lights_for_the_page
 
     return lights_for_the_page(scene)
 
