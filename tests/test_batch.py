@@ -129,7 +129,7 @@ def test_views_json(tmp_path):
     assert cam.eye.tolist() == [3, 1, 0] and cam.fov_y == 50
     assert views[0].camera(mesh, 32, 32, fov=20).fov_y == 20
     for bad, message in (
-        ([{"eye": [0, 0, 1]}], r"views\.json\[0\]: missing 'target'"),
+        ([{"target": [0, 0, 1]}], r"views\.json\[0\]: missing 'eye'"),
         ([{"eye": [0, 0, 1], "target": [0, 0, 1]}], r"\[0\]: eye, target: expected two"),
         ([{"eye": [0, 0, 1], "target": [0, 0, 0], "look": 1}], r"unknown key\(s\) look"),
         ({"eye": 1}, "expected a non-empty JSON list"),

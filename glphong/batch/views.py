@@ -32,8 +32,9 @@ _Y_UP = (0.0, 1.0, 0.0)
 class View:
     """One camera placement. Either `direction` (a unit vector from the model's centre towards
     the eye; the distance comes from the model's bounding sphere) or `eye` and `target` (world
-    coordinates, used as given). `up`: the camera's up direction. `fov`: vertical field of view
-    in degrees, or None for the batch's."""
+    coordinates, used as given; without `target` the camera looks at the centre of the model's
+    bounding sphere). `up`: the camera's up direction. `fov`: vertical field of view in
+    degrees, or None for the batch's."""
 
     direction: tuple[float, float, float] | None = None
     eye: tuple[float, float, float] | None = None
@@ -46,10 +47,17 @@ class View:
         width x height pixels; `fov` (degrees) where the view has none. Clip distances follow
         the scene (docs/conventions.md section 4)."""
         fov_y = self.fov if self.fov is not None else fov
-        if self.direction is None:
-            assert self.eye is not None and self.target is not None  # an explicit view
-            return Camera(self.eye, self.target, self.up, fov_y=fov_y, width=width, height=height)
         centre, radius = mesh.bounding_sphere()
+        if self.direction is None:
+            assert self.eye is not None  # an explicit view
+            target = self.target if self.target is not None else tuple(centre.tolist())
+            try:
+                return Camera(self.eye, target, self.up, fov_y=fov_y, width=width, height=height)
+            except InvalidValueError as exc:
+                raise InvalidValueError(
+                    f"views: the view from eye {list(self.eye)} without target (the model's centre "
+                    f"{list(target)}): {exc}"
+                ) from None
         distance = framing_distance(radius, fov_y, width, height)
         eye = centre + np.asarray(self.direction) * distance
         return Camera(
@@ -111,8 +119,9 @@ def random_views(n: int, seed: int = 0, hemisphere: bool = False) -> list[View]:
 
 def load_views(source: str | Path | Sequence[dict]) -> list[View]:
     """Explicit views from a JSON file (or the list it holds): a list of objects with `eye`
-    and `target` (3 numbers each, world units), and optionally `up` (default 0,1,0) and `fov`
-    (vertical, degrees). Errors name the file and the entry."""
+    (3 numbers, world units), and optionally `target` (default: the centre of each model's
+    bounding sphere), `up` (default 0,1,0) and `fov` (vertical, degrees). Errors name the
+    file and the entry."""
     where = "views"
     if isinstance(source, (str, Path)):
         path = Path(source)
@@ -135,28 +144,32 @@ def load_views(source: str | Path | Sequence[dict]) -> list[View]:
         name = f"{where}[{i}]"
         if not isinstance(entry, dict):
             raise InvalidTypeError(
-                f"{name}: expected an object with eye and target, got {type(entry).__name__}"
+                f"{name}: expected an object with eye (and target, up, fov), got {type(entry).__name__}"
             )
         unknown = sorted(set(entry) - {"eye", "target", "up", "fov"})
         if unknown:
             raise InvalidValueError(
                 f"{name}: unknown key(s) {', '.join(unknown)}; expected eye, target, up, fov"
             )
-        for key in ("eye", "target"):
-            if key not in entry:
-                raise InvalidValueError(f"{name}: missing {key!r} (3 numbers)")
+        if "eye" not in entry:
+            raise InvalidValueError(f"{name}: missing 'eye' (3 numbers)")
         eye = tuple(_v.vec3(f"{name}.eye", entry["eye"]).tolist())
-        target = tuple(_v.vec3(f"{name}.target", entry["target"]).tolist())
+        target = (
+            None
+            if entry.get("target") is None
+            else tuple(_v.vec3(f"{name}.target", entry["target"]).tolist())
+        )
         up = tuple(_v.vec3(f"{name}.up", entry.get("up", _Y_UP)).tolist())
         fov = (
             None
             if entry.get("fov") is None
             else _v.real(f"{name}.fov", entry["fov"], low=0, high=180, low_open=True, high_open=True)
         )
-        try:  # the camera's own checks (eye != target, up not along the view), named
-            Camera(eye, target, up, fov_y=fov or DEFAULT_FOV)
-        except InvalidValueError as exc:
-            raise InvalidValueError(f"{name}: {exc}") from None
+        if target is not None:
+            try:  # the camera's own checks (eye != target, up not along the view), named
+                Camera(eye, target, up, fov_y=fov or DEFAULT_FOV)
+            except InvalidValueError as exc:
+                raise InvalidValueError(f"{name}: {exc}") from None
         views.append(View(eye=eye, target=target, up=up, fov=fov))
     return views
 

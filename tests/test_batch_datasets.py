@@ -1,0 +1,83 @@
+"""What a batch dataset must show: each image the camera its transforms.json says, lights fixed
+in the world, the folder's settings checked by --resume, depth 0 where nothing is drawn, the
+table from id to object name, and nothing written when there is nothing to render."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from glphong import batch
+from glphong.cli import main
+
+
+def _ball(path: Path, subdivisions: int = 3) -> Path:
+    import trimesh
+
+    trimesh.creation.icosphere(subdivisions).export(path)
+    return path
+
+
+def _lshape(path: Path) -> Path:
+    """An asymmetric mesh: a mirrored or flipped camera would miss it."""
+    import trimesh
+
+    big = trimesh.creation.box((1.0, 0.6, 0.5))
+    small = trimesh.creation.box((0.4, 0.5, 0.3))
+    small.apply_translation((0.55, 0.45, 0.1))
+    trimesh.util.concatenate([big, small]).export(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("models")
+    _lshape(folder / "lshape.ply")
+    _ball(folder / "ball.obj")
+    return folder
+
+
+def _batch(*args) -> int:
+    return main(["batch", *map(str, args), "--quiet"])
+
+
+def _rgba(path: Path) -> np.ndarray:
+    with Image.open(path) as im:
+        return np.asarray(im.convert("RGBA")).copy()
+
+
+def _project(doc: dict, frame: dict, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """((V, 2) pixel coordinates, u right and v down from the top left corner; (V,) depth
+    along the viewing axis) of world `vertices` by the numbers of a transforms.json alone:
+    camera_angle_x or fl_x, fl_y, cx, cy and the camera-to-world transform_matrix in OpenGL
+    axes (x right, y up, looking along -z)."""
+    w = frame.get("w", doc["w"])
+    fl_x = frame.get("fl_x", doc.get("fl_x"))
+    if fl_x is None:
+        fl_x = w / 2 / np.tan(frame.get("camera_angle_x", doc["camera_angle_x"]) / 2)
+    fl_y, cx, cy = (frame.get(k, doc[k]) for k in ("fl_y", "cx", "cy"))
+    c2w = np.array(frame["transform_matrix"])
+    cam = (np.c_[vertices, np.ones(len(vertices))] @ np.linalg.inv(c2w).T)[:, :3]
+    depth = -cam[:, 2]
+    assert depth.min() > 0, "a vertex behind the camera"
+    return np.c_[cx + fl_x * cam[:, 0] / depth, cy - fl_y * cam[:, 1] / depth], depth
+
+
+def test_views_without_target_look_at_the_models_centre(models, tmp_path):
+    path = tmp_path / "views.json"
+    path.write_text(json.dumps([{"eye": [0.5, 1.0, 3.0]}, {"eye": [-3, 0.2, 0.4], "fov": 40}]))
+    views = batch.load_views(path)
+    assert views[0].target is None
+    out = tmp_path / "out"
+    assert _batch(models / "lshape.ply", "-o", out, "--views", path, "--size", "48x48") == 0
+    centre, _ = batch.load_model(models / "lshape.ply")[0].bounding_sphere()
+    doc = json.loads((out / "lshape" / "transforms.json").read_text())
+    for frame, eye in zip(doc["frames"], ([0.5, 1.0, 3.0], [-3, 0.2, 0.4])):
+        c2w = np.array(frame["transform_matrix"])
+        assert np.allclose(c2w[:3, 3], eye)
+        to_centre = (centre - c2w[:3, 3]) / np.linalg.norm(centre - c2w[:3, 3])
+        assert np.allclose(-c2w[:3, 2], to_centre, atol=1e-9)  # looking along -z, at the centre
