@@ -548,13 +548,15 @@ def test_bad_models_are_recorded_and_the_rest_go_on(models, tmp_path, capsys):
     (bad / "corrupt.ply").write_bytes(b"ply\nformat nonsense\n\x00\x01")
     (bad / "empty.obj").write_text("# nothing\n")
     (bad / "nan.obj").write_text("v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n")
+    listing = tmp_path / "list.txt"  # a list's missing entry fails as that model
+    listing.write_text("missing.obj\n")
     out = tmp_path / "out"
     code = main(
         [
             "batch",
             str(models),
             str(bad),
-            str(tmp_path / "missing.obj"),
+            str(listing),
             "-o",
             str(out),
             "--orbit",

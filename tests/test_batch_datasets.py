@@ -81,3 +81,22 @@ def test_views_without_target_look_at_the_models_centre(models, tmp_path):
         assert np.allclose(c2w[:3, 3], eye)
         to_centre = (centre - c2w[:3, 3]) / np.linalg.norm(centre - c2w[:3, 3])
         assert np.allclose(-c2w[:3, 2], to_centre, atol=1e-9)  # looking along -z, at the centre
+
+
+@pytest.mark.parametrize("kind", ["missing", "empty", "no_models"])
+def test_nothing_to_render_writes_nothing(tmp_path, capsys, kind):
+    """A folder that does not exist, or holds no model file, is refused (naming it) before
+    anything is written, alone or beside a model that renders."""
+    source = tmp_path / "nosuch_dir"
+    if kind != "missing":
+        source.mkdir()
+        if kind == "no_models":
+            (source / "notes.txt.bak").write_text("not a model")
+            (source / "image.png").write_bytes(b"\x89PNG")
+    out = tmp_path / "out"
+    for inputs in ([source], [_ball(tmp_path / "ball.obj", 1), source]):
+        assert main(["batch", *map(str, inputs), "-o", str(out), "--orbit", "2"]) == 1
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and err.startswith("glphong batch: error: models:")
+        assert "nosuch_dir" in err and "nothing to render from it, nothing written" in err
+        assert not out.exists()

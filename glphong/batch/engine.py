@@ -138,18 +138,29 @@ class BatchResult:
 def find_models(inputs: Sequence[PathLike]) -> list[Path]:
     """The model files `inputs` name: files as given; folders searched recursively for
     mesh, course and scene files (sorted); ``.txt`` / ``.lst`` files read as lists of paths,
-    one a line (blank lines and ``#`` comments skipped, relative paths from the list's folder)."""
+    one a line (blank lines and ``#`` comments skipped, relative paths from the list's folder).
+    An input that does not exist, or a folder without a model file, is refused (there would be
+    nothing to render from it); a missing file a list names is kept, and fails as that model."""
     found: list[Path] = []
     for item in inputs:
         path = Path(item)
-        if path.is_dir():
-            found.extend(
-                sorted(
-                    p
-                    for p in path.rglob("*")
-                    if p.is_file() and p.suffix.lower() in MODEL_SUFFIXES and not p.name.startswith(".")
-                )
+        if not path.exists():
+            raise InvalidValueError(
+                f"models: expected a model file, folder or list, got {str(path)!r}, which does not "
+                "exist: nothing to render from it, nothing written"
             )
+        if path.is_dir():
+            in_folder = sorted(
+                p
+                for p in path.rglob("*")
+                if p.is_file() and p.suffix.lower() in MODEL_SUFFIXES and not p.name.startswith(".")
+            )
+            if not in_folder:
+                raise InvalidValueError(
+                    f"models: expected model files ({', '.join(MODEL_SUFFIXES)}) in the folder "
+                    f"{str(path)!r}, found none: nothing to render from it, nothing written"
+                )
+            found.extend(in_folder)
         elif path.suffix.lower() in LIST_SUFFIXES and path.is_file():
             for line in path.read_text(encoding="utf-8").splitlines():
                 line = line.strip()
