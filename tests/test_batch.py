@@ -429,7 +429,8 @@ def test_batch_channels_equal_glphong_render(tmp_path):
             rgba = np.asarray(im)
             assert np.array_equal(rgba, np.asarray(want)), f"frame {k}: colour and alpha differ"
         depth = np.load(folder / frame["depth_file_path"])
-        assert depth.dtype == np.float32 and np.array_equal(depth, np.load(ref["npy"]))
+        want = np.load(ref["npy"])  # inf where nothing is drawn; a dataset's file holds 0 there
+        assert depth.dtype == np.float32 and np.array_equal(depth, np.where(np.isfinite(want), want, 0))
         with Image.open(folder / frame["normal_file_path"]) as im, Image.open(ref["normals.png"]) as want:
             assert np.array_equal(np.asarray(im), np.asarray(want))
         ids = load_ids(folder / frame["object_id_file_path"])
@@ -437,10 +438,10 @@ def test_batch_channels_equal_glphong_render(tmp_path):
         with Image.open(folder / frame["object_id_file_path"]) as im:
             assert im.mode == "P"  # indexed: id + 1, 0 where nothing is drawn
         # What the channels say agrees: both objects seen, alpha 0 exactly off the objects,
-        # depth finite exactly on them.
+        # depth positive exactly on them.
         assert set(np.unique(ids)) == {-1, 0, 1}
         assert np.array_equal(rgba[..., 3] == 0, ids < 0)
-        assert np.array_equal(np.isfinite(depth), ids >= 0)
+        assert np.isfinite(depth).all() and np.array_equal(depth > 0, ids >= 0)
     assert load_depth(folder / "depth" / "00000.npy").shape == (40, 48)
 
 
@@ -458,10 +459,10 @@ def test_batch_depth_png_has_one_scale_per_model_and_reads_back(tmp_path, models
         assert path.name == f"{k:05d}.png"
         with Image.open(path) as im:
             assert im.mode == "I;16" and float(im.info[DEPTH_SCALE_KEY]) == scale
-        exact = np.load(tmp_path / "npy" / "lshape" / "depth" / f"{k:05d}.npy")
+        exact = np.load(tmp_path / "npy" / "lshape" / "depth" / f"{k:05d}.npy")  # 0: nothing
         got = load_depth(path)
-        assert np.array_equal(np.isfinite(got), np.isfinite(exact)) and np.isfinite(exact).any()
-        covered = np.isfinite(exact)
+        assert np.array_equal(np.isfinite(got), exact > 0) and (exact > 0).any()
+        covered = exact > 0
         assert np.abs(got[covered] - exact[covered]).max() <= 0.5 / scale + 1e-6 * exact[covered].max()
     assert scale == 10_000.0  # the model's farthest point (about 4.3 units) fits 16 bits at 1e4
 

@@ -83,6 +83,37 @@ def test_views_without_target_look_at_the_models_centre(models, tmp_path):
         assert np.allclose(-c2w[:3, 2], to_centre, atol=1e-9)  # looking along -z, at the centre
 
 
+# -- depth files, ids, nothing to render ----------------------------------------------------------
+
+
+def test_dataset_depth_files_hold_0_where_nothing_is_drawn(models, tmp_path):
+    out = tmp_path / "out"
+    assert (
+        _batch(
+            models / "ball.obj",
+            "-o",
+            out,
+            "--orbit",
+            "2",
+            "--size",
+            "40x40",
+            "--outputs",
+            "color,alpha,depth",
+        )
+        == 0
+    )
+    for k in range(2):
+        depth = np.load(out / "ball" / "depth" / f"{k:05d}.npy")
+        alpha = _rgba(out / "ball" / "images" / f"{k:05d}.png")[..., 3]
+        assert depth.dtype == np.float32 and np.isfinite(depth).all()
+        assert np.array_equal(depth == 0, alpha == 0) and (depth > 0).any() and (depth == 0).any()
+    # The API keeps inf where nothing is drawn.
+    scene, _ = batch.load_model(models / "ball.obj")
+    cams = batch.view_cameras(scene, batch.orbit(1), batch.BatchOptions(40, 40))
+    _, _, frame = next(batch.iter_frames(scene, cams, outputs=("color", "depth")))
+    assert np.isinf(frame["depth"]).any() and not (frame["depth"] == 0).any()
+
+
 @pytest.mark.parametrize("kind", ["missing", "empty", "no_models"])
 def test_nothing_to_render_writes_nothing(tmp_path, capsys, kind):
     """A folder that does not exist, or holds no model file, is refused (naming it) before

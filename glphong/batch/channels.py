@@ -7,10 +7,11 @@ folder:
 - colour: ``images/0000k.png``, RGB; RGBA (straight alpha, 0 exactly where nothing is drawn)
   where alpha is asked for, the background then transparent black as with
   ``glphong render --transparent``;
-- depth: ``depth/0000k.npy`` (float32, world units along the viewing axis, inf where nothing is
-  drawn) or ``depth/0000k.png`` (16-bit, `glphong.save_depth`'s layout: round(depth * scale),
-  0 where nothing, the scale in the text chunk ``glphong:depth_scale``; one scale for every
-  frame of a model, from its bounding sphere: `depth_png_scale`);
+- depth: ``depth/0000k.npy`` (float32, world units along the viewing axis, 0 where nothing is
+  drawn, as nerfstudio and BOP read "no depth"; the API's arrays hold inf there) or
+  ``depth/0000k.png`` (16-bit, `glphong.save_depth`'s layout: round(depth * scale), 0 where
+  nothing, the scale in the text chunk ``glphong:depth_scale``; one scale for every frame of a
+  model, from its bounding sphere: `depth_png_scale`);
 - normals: ``normals/0000k.png``, (n + 1) / 2 in 8-bit RGB, black where nothing (`save_normals`);
 - object ids: ``ids/0000k.png``, id + 1 in an indexed PNG (16-bit past 254 objects; `save_ids`).
 
@@ -154,7 +155,8 @@ def encode_channels(
     `channel_paths` names them; each encoded by its suffix): colour as an RGB PNG at zlib
     `level`, or RGBA where `frame` has alpha (straight alpha: the colour over transparent black
     divided by it, as `glphong.save_png` writes it); depth, normals and ids as
-    `glphong.save_depth` (a PNG at `depth_scale` counts per unit), `save_normals` (its pixels,
+    `glphong.save_depth` (a PNG at `depth_scale` counts per unit; a .npy with 0, not inf, where
+    nothing is drawn), `save_normals` (its pixels,
     encoded as colour is) and `save_ids` write them."""
     if isinstance(frame, np.ndarray):
         frame = {"color": frame}
@@ -169,9 +171,10 @@ def encode_channels(
                 pixels = rgba_pixels(pixels, frame["alpha"], premultiplied=True)
             files[name] = encode_png_rgb(pixels, level)
         elif name == "depth":
-            files[name] = encode_depth(
-                frame["depth"], suffix, scale=depth_scale if suffix == ".png" else None
-            )
+            depth = frame["depth"]
+            if suffix == ".npy":  # datasets mark "no depth" with 0 (nerfstudio, BOP), not inf
+                depth = np.where(np.isfinite(depth), depth, np.float32(0))
+            files[name] = encode_depth(depth, suffix, scale=depth_scale if suffix == ".png" else None)
         elif name == "normal":  # the pixels save_normals writes, through the fast encoder
             normal = frame["normal"]
             files[name] = (
