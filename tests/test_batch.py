@@ -66,6 +66,19 @@ def _camera_flags(cam) -> list:
     ]
 
 
+def _light_flags(scene) -> list:
+    """`glphong render` flags that light a frame as the batch lit `scene` (`batch.load_model`:
+    its lights fixed in the world)."""
+    flags = []
+    for light in scene.lights:
+        assert light.space == "world"
+        kind, vec = ("sun", light.direction) if hasattr(light, "direction") else ("light", light.position)
+        flags.append(
+            f"--{kind}={','.join(map(repr, vec.tolist()))}:{','.join(map(repr, light.intensity.tolist()))}"
+        )
+    return flags
+
+
 def _quiet_main(*args) -> int:
     return main(["batch", *map(str, args), "--quiet"])
 
@@ -197,6 +210,7 @@ def test_batch_frames_equal_glphong_render(models, tmp_path, capsys):
                     "--size",
                     "72x48",
                     *_camera_flags(cam),
+                    *_light_flags(scene),
                     "--fov",
                     "40",
                 ]
@@ -244,6 +258,7 @@ def test_batch_frames_of_a_scene_of_several_objects_equal_glphong_render(tmp_pat
             "--size",
             "64x48",
             *_camera_flags(cam),
+            *_light_flags(scene),
             "--fov",
             str(batch.DEFAULT_FOV),
         ]
@@ -417,6 +432,7 @@ def test_batch_channels_equal_glphong_render(tmp_path):
     for k, cam in enumerate(cams):
         ref = {n: tmp_path / f"ref{k}.{n}" for n in ("png", "npy", "normals.png", "ids.png")}
         args = ["render", str(toml), "-o", str(ref["png"]), "--size", "48x40", *_camera_flags(cam)]
+        args += _light_flags(scene)
         args += ["--fov", "35", "--transparent", "--depth", str(ref["npy"])]
         assert main([*args, "--normals", str(ref["normals.png"]), "--ids", str(ref["ids.png"])]) == 0
         frame = doc["frames"][k]

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+import glphong
 from glphong import batch
 from glphong.cli import main
 
@@ -81,6 +82,106 @@ def test_views_without_target_look_at_the_models_centre(models, tmp_path):
         assert np.allclose(c2w[:3, 3], eye)
         to_centre = (centre - c2w[:3, 3]) / np.linalg.norm(centre - c2w[:3, 3])
         assert np.allclose(-c2w[:3, 2], to_centre, atol=1e-9)  # looking along -z, at the centre
+
+
+# -- lights fixed in the world ---------------------------------------------------------------------
+
+
+def _visible_colours(folder: Path, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(colours (frames, V, 3) at each vertex's pixel, visible (frames, V) bool): a vertex is
+    visible in a frame where the depth drawn at its pixel (and its neighbours') is its own."""
+    doc = json.loads((folder / "transforms.json").read_text())
+    colours, visible = [], []
+    for frame in doc["frames"]:
+        rgb = _rgba(folder / frame["file_path"])[..., :3].astype(int)
+        depth = np.load(folder / frame["depth_file_path"])
+        uv, z = _project(doc, frame, vertices)
+        i, j = np.floor(uv[:, 1]).astype(int), np.floor(uv[:, 0]).astype(int)
+        h, w = depth.shape
+        ok = (i >= 1) & (i < h - 1) & (j >= 1) & (j < w - 1)
+        i, j = np.clip(i, 1, h - 2), np.clip(j, 1, w - 2)
+        near = np.ones(len(z), bool)
+        for di in (-1, 0, 1):  # not at a silhouette or behind an edge: the neighbours agree
+            for dj in (-1, 0, 1):
+                d = depth[i + di, j + dj]
+                near &= (d > 0) & (np.abs(d - z) < 0.02 * z)
+        colours.append(rgb[i, j])
+        visible.append(ok & near)
+    return np.array(colours), np.array(visible)
+
+
+def _point_colour_change(folder: Path, model: Path) -> tuple[float, int]:
+    """(median over surface points seen in orbit views 0 and 1 of the largest channel
+    difference of their colours, /255; how many points)."""
+    vertices = glphong.io.load_mesh(model).vertices
+    colours, visible = _visible_colours(folder, vertices)
+    both = visible[0] & visible[1]
+    change = np.abs(colours[0, both] - colours[1, both]).max(axis=1)
+    return float(np.median(change)), int(both.sum())
+
+
+def test_batch_lights_stay_fixed_in_the_world(models, tmp_path):
+    """Orbit views 45 degrees apart: a surface point keeps its colour (the lights stay where
+    they are; only the highlight moves with the eye), and four views of a sphere differ."""
+    out = tmp_path / "out"
+    args = ["-o", out, "--orbit", "8", "--size", "128x128", "--outputs", "color,depth"]
+    assert _batch(models / "ball.obj", *args) == 0
+    change, count = _point_colour_change(out / "ball", models / "ball.obj")
+    assert count > 50
+    assert change <= 3, f"a surface point's colour changes by a median {change}/255 between views"
+    four = tmp_path / "four"
+    assert _batch(models / "ball.obj", "-o", four, "--orbit", "4", "--size", "64x64") == 0
+    images = [_rgba(four / "ball" / "images" / f"{k:05d}.png").astype(int) for k in range(4)]
+    for a in range(4):
+        for b in range(a + 1, 4):
+            assert np.abs(images[a] - images[b]).mean() > 2, f"views {a} and {b} are the same picture"
+
+
+def test_batch_light_and_sun_flags_replace_the_lights(models, tmp_path, capsys):
+    out = tmp_path / "out"
+    model = models / "lshape.ply"
+    flags = ["--sun", "0,-1,0:0.9,0.8,0.7", "--light", "3,1,2:0.5,0.5,0.5"]
+    assert _batch(model, "-o", out, "--orbit", "2", "--size", "48x40", *flags) == 0
+    scene, _ = batch.load_model(model)
+    cams = batch.view_cameras(scene, batch.orbit(2), batch.BatchOptions(48, 40))
+    for k, cam in enumerate(cams):
+        png = tmp_path / f"render{k}.png"
+        camera = [f"--{n}={','.join(map(repr, getattr(cam, n).tolist()))}" for n in ("eye", "target", "up")]
+        assert main(["render", str(model), "-o", str(png), "--size", "48x40", *camera, *flags]) == 0
+        frame = _rgba(out / "lshape" / "images" / f"{k:05d}.png")
+        assert np.array_equal(frame, _rgba(png)), f"frame {k} is not lit by --sun and --light"
+    with pytest.raises(SystemExit):
+        main(["batch", str(model), "-o", str(tmp_path / "bad"), "--sun", "1,2"])
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "--sun" in err and "x,y,z" in err and "'1,2'" in err
+    assert not (tmp_path / "bad").exists()
+    for bad, named in (
+        ([glphong.DirectionalLight((0, 0, -1), space="camera")], r"lights\[0\] .*world-space"),
+        (glphong.PointLight((1, 2, 3)), r"lights .*expected a sequence of lights"),
+    ):
+        with pytest.raises(glphong.GlphongError, match=named):
+            batch.BatchOptions(lights=bad)
+
+
+def test_turntable_is_lit_by_world_lights_and_takes_sun(models, tmp_path):
+    pytest.importorskip("imageio")
+    paths = {}
+    for name, flags in (("default", []), ("sun", ["--sun", "0,0,-1:1,0.2,0.2"])):
+        paths[name] = tmp_path / f"{name}.gif"
+        args = ["turntable", str(models / "ball.obj"), "-o", str(paths[name]), "--frames", "4"]
+        assert main([*args, "--size", "48x48", *flags]) == 0
+    frames = {}
+    for name, path in paths.items():
+        with Image.open(path) as im:
+            frames[name] = []
+            for k in range(4):
+                im.seek(k)
+                frames[name].append(np.asarray(im.convert("RGB")).astype(int))
+    # The default rig stays in the world: a view from behind is not the view from the front.
+    assert np.abs(frames["default"][0] - frames["default"][2]).mean() > 2
+    # A red sun from the front (travelling along -z) lights the front view red.
+    front = frames["sun"][0]
+    assert front[..., 0].mean() > 2 * front[..., 1].mean()
 
 
 # -- depth files, ids, nothing to render ----------------------------------------------------------

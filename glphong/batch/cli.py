@@ -40,7 +40,7 @@ def devices_arg(text: str) -> list:
 
 
 def _add_look(p: argparse.ArgumentParser, default_size: str) -> None:
-    from ..options import size_arg
+    from ..options import light_arg, size_arg, sun_arg
 
     p.add_argument(
         "--size",
@@ -67,6 +67,27 @@ def _add_look(p: argparse.ArgumentParser, default_size: str) -> None:
         help="multisample anti-aliasing on the GPU (default 1: off)",
     )
     p.add_argument("--backend", choices=("auto", "egl", "osmesa", "cpu"), default="auto")
+    p.add_argument(
+        "--light",
+        type=light_arg,
+        action="append",
+        metavar="X,Y,Z[:R,G,B]",
+        help="a point light at X,Y,Z in world space (repeat for more); with --sun, the lights "
+        "given replace each model's (default: the model's own, fixed in the world)",
+    )
+    p.add_argument(
+        "--sun",
+        type=sun_arg,
+        action="append",
+        metavar="X,Y,Z[:R,G,B]",
+        help="a directional light travelling along X,Y,Z in world space (repeat for more)",
+    )
+
+
+def _lights(args) -> tuple | None:
+    """The lights --light and --sun give, or None (each model's own, fixed in the world)."""
+    given = tuple(args.light or ()) + tuple(args.sun or ())
+    return given or None
 
 
 def register(subparsers) -> None:
@@ -220,6 +241,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         png_level=DEFAULT_PNG_LEVEL if args.png_level is None else args.png_level,
         resume=args.resume,
         threads=args.threads,
+        lights=_lights(args),
     )
     result = render_models(
         args.models,
@@ -270,6 +292,7 @@ def cmd_turntable(args: argparse.Namespace) -> int:
         fov=args.fov or DEFAULT_FOV,
         samples=args.samples,
         backend=args.backend,
+        lights=_lights(args),
     )
     print(f"{path}: {args.frames} frames {w}x{h} at {args.fps:g} fps")
     return 0

@@ -26,7 +26,7 @@ from .. import validate as _v
 from ..errors import GlphongError, InvalidValueError
 from ..io import MESH_SUFFIXES
 from ..renderer import BACKENDS, SHADINGS, Renderer
-from ..scene import Camera, Scene
+from ..scene import Camera, DirectionalLight, Light, PointLight, Scene
 from .channels import (
     add_channel_files,
     channel_paths,
@@ -60,7 +60,9 @@ class BatchOptions:
     view in degrees where a view has none; samples: GPU multisampling; outputs: channels
     (see `channels`); depth_format: "npy" (float32) or "png" (16-bit) depth files;
     png_level: zlib level 0-9; resume: skip frames already complete on disk; threads:
-    encoding threads per worker (0: as many as the machine has cores, at most 4)."""
+    encoding threads per worker (0: as many as the machine has cores, at most 4); lights:
+    `PointLight`s and `DirectionalLight`s in world space for every model, or None for each
+    model's own lights fixed in the world (`world_fixed_lights`)."""
 
     width: int = 512
     height: int = 512
@@ -74,6 +76,7 @@ class BatchOptions:
     png_level: int = DEFAULT_PNG_LEVEL
     resume: bool = False
     threads: int = 0
+    lights: tuple[Light, ...] | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "width", _v.integer("width", self.width, low=1))
@@ -93,6 +96,21 @@ class BatchOptions:
             self, "png_level", _v.integer("png_level (--png-level)", self.png_level, low=0, high=9)
         )
         object.__setattr__(self, "threads", _v.integer("threads", self.threads, low=0))
+        if self.lights is not None:
+            if isinstance(self.lights, (PointLight, DirectionalLight)) or not hasattr(
+                self.lights, "__iter__"
+            ):
+                raise InvalidValueError(
+                    f"lights (--light, --sun): expected a sequence of lights, got {self.lights!r}"
+                )
+            lights = tuple(self.lights)
+            for i, light in enumerate(lights):
+                if not isinstance(light, (PointLight, DirectionalLight)) or light.space != "world":
+                    raise InvalidValueError(
+                        f"lights[{i}] (--light, --sun): expected a world-space PointLight or "
+                        f"DirectionalLight, got {light!r}"
+                    )
+            object.__setattr__(self, "lights", lights)
 
     @property
     def encode_threads(self) -> int:
@@ -205,17 +223,29 @@ def model_jobs(inputs: Sequence[PathLike], shard: tuple[int, int] | None = None)
     return jobs
 
 
-def load_model(path: PathLike) -> tuple[Scene, str | None]:
-    """(the scene `glphong render` draws for `path`: a mesh file with its default framing and
-    lights, a course or scene file with its own; the shading a scene file names, or None)."""
+def load_model(path: PathLike, lights: Sequence[Light] | None = None) -> tuple[Scene, str | None]:
+    """(the scene a batch draws for `path`; the shading a scene file names, or None). The
+    scene `glphong render` draws (a mesh file with its default framing and rig, a course or
+    scene file with its own camera and lights) with its lights fixed in the world
+    (`world_fixed_lights`), or lit by `lights` (world space) instead where given."""
+    shading = None
     if str(path).lower().endswith(".toml"):
         from ..scenefile import read_scene_file
 
         read = read_scene_file(path)
-        return read.scene, read.shading
-    from ..loader import load_scene
+        scene, shading = read.scene, read.shading
+    else:
+        from ..loader import load_scene
 
-    return load_scene(path), None
+        scene = load_scene(path)
+    return world_fixed_lights(scene, lights), shading
+
+
+def world_fixed_lights(scene: Scene, lights: Sequence[Light] | None = None) -> Scene:
+    """`scene` lit by `lights`, or, where None, by its own lights with every camera-fixed one
+    (a mesh file's default rig) placed in the world once, as `scene.camera` (the model's own
+    framing) sees it: the lights of a dataset stay where they are while its views move round."""
+    return replace(scene, lights=scene.world_lights() if lights is None else tuple(lights))
 
 
 def view_cameras(scene: Scene, views: Sequence[View], options: BatchOptions) -> list[Camera]:
@@ -352,7 +382,7 @@ def render_model(
     progress(len(views) - len(todo))
     writer = FrameWriter(pool, 2 * options.encode_threads, write)
     try:
-        scene, file_shading = load_model(job.path)
+        scene, file_shading = load_model(job.path, options.lights)
         shading = options.shading or file_shading or "phong"
         cameras = view_cameras(scene, views, options)
         outputs, depth_format = options.outputs, options.depth_format
@@ -414,7 +444,7 @@ def iter_models(
     r = open_renderer(options) if renderer is None else renderer
     try:
         for job in model_jobs(inputs):
-            scene, file_shading = load_model(job.path)
+            scene, file_shading = load_model(job.path, options.lights)
             for i, cam, frame in iter_frames(
                 scene,
                 view_cameras(scene, views, options),

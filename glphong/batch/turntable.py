@@ -6,11 +6,13 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 from .. import validate as _v
 from ..errors import GlphongError, InvalidValueError
 from ..renderer import Renderer
+from ..scene import Light
 from .engine import BatchOptions, iter_frames, load_model, view_cameras
 from .views import DEFAULT_FOV, orbit
 
@@ -31,11 +33,13 @@ def turntable(
     fov: float = DEFAULT_FOV,
     samples: int = 1,
     backend: str = "auto",
+    lights: Sequence[Light] | None = None,
 ) -> Path:
     """Write one turn of `model` around y (`frames` views of `glphong.batch.orbit` at
-    `elevation` degrees, framed and lit as `glphong batch` does) to `path`: a GIF that loops
-    forever, or an H.264 MP4 (width and height even), at `fps` frames per second. Atomic: a
-    failure leaves no file. Returns `path`."""
+    `elevation` degrees, framed and lit as `glphong batch` does: the model's lights fixed in
+    the world, or `lights`, world-space `PointLight`s and `DirectionalLight`s, instead) to
+    `path`: a GIF that loops forever, or an H.264 MP4 (width and height even), at `fps` frames
+    per second. Atomic: a failure leaves no file. Returns `path`."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in VIDEO_SUFFIXES:
@@ -56,9 +60,15 @@ def turntable(
     except ImportError:
         raise GlphongError(f"turntable: writing {suffix} needs imageio: {INSTALL_HINT}") from None
     options = BatchOptions(
-        width=width, height=height, shading=shading, fov=fov, samples=samples, backend=backend
+        width=width,
+        height=height,
+        shading=shading,
+        fov=fov,
+        samples=samples,
+        backend=backend,
+        lights=None if lights is None else tuple(lights),
     )
-    scene, file_shading = load_model(model)
+    scene, file_shading = load_model(model, options.lights)
     cameras = view_cameras(scene, orbit(frames, elevation), options)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
     os.close(fd)
