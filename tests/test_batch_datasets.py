@@ -215,6 +215,54 @@ def test_dataset_depth_files_hold_0_where_nothing_is_drawn(models, tmp_path):
     assert np.isinf(frame["depth"]).any() and not (frame["depth"] == 0).any()
 
 
+def test_ids_json_names_each_object_id(models, tmp_path):
+    import trimesh
+
+    tm = trimesh.Scene()
+    for name, x in (("left_box", -1.5), ("right_ball", 1.5)):
+        geom = trimesh.creation.box() if name == "left_box" else trimesh.creation.icosphere(2)
+        tm.add_geometry(
+            geom, geom_name=f"{name}_mesh", node_name=name, transform=glphong.transforms.translate(x, 0, 0)
+        )
+    glb = tmp_path / "pair.glb"
+    glb.write_bytes(tm.export(file_type="glb"))
+    out = tmp_path / "out"
+    assert (
+        _batch(
+            glb,
+            models / "ball.obj",
+            "-o",
+            out,
+            "--orbit",
+            "1",
+            "--size",
+            "64x32",
+            "--outputs",
+            "color,object_id",
+        )
+        == 0
+    )
+    table = json.loads((out / "pair" / "ids.json").read_text())
+    scene, _ = batch.load_model(glb)
+    names = [o.name for o in scene.objects]
+    assert sorted(names) == ["left_box", "right_ball"]
+    assert table["objects"] == [{"id": k, "png_value": k + 1, "name": n} for k, n in enumerate(names)]
+    assert table["background"] == {"id": -1, "png_value": 0}
+    ids = glphong.load_ids(out / "pair" / "ids" / "00000.png")
+    # The object named left_box is drawn on the left half of the front view, and only there.
+    left = table["objects"][names.index("left_box")]["id"]
+    assert (ids[:, :32] == left).sum() > 20 and not (ids[:, 32:] == left).any()
+    cams = batch.view_cameras(scene, batch.orbit(1), batch.BatchOptions(32, 16))
+    folder = batch.render_views(scene, cams, tmp_path / "views", outputs=("color", "object_id"))
+    assert json.loads((folder / "ids.json").read_text()) == table
+    one = json.loads((out / "ball" / "ids.json").read_text())
+    assert one["objects"] == [{"id": 0, "png_value": 1, "name": "ball"}]
+    assert not (out / "pair-2").exists()
+    none = tmp_path / "none"
+    assert _batch(glb, "-o", none, "--orbit", "1", "--size", "16x16") == 0
+    assert not (none / "pair" / "ids.json").exists()  # no ids channel, no table
+
+
 @pytest.mark.parametrize("kind", ["missing", "empty", "no_models"])
 def test_nothing_to_render_writes_nothing(tmp_path, capsys, kind):
     """A folder that does not exist, or holds no model file, is refused (naming it) before

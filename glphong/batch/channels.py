@@ -13,7 +13,8 @@ folder:
   nothing, the scale in the text chunk ``glphong:depth_scale``; one scale for every frame of a
   model, from its bounding sphere: `depth_png_scale`);
 - normals: ``normals/0000k.png``, (n + 1) / 2 in 8-bit RGB, black where nothing (`save_normals`);
-- object ids: ``ids/0000k.png``, id + 1 in an indexed PNG (16-bit past 254 objects; `save_ids`).
+- object ids: ``ids/0000k.png``, id + 1 in an indexed PNG (16-bit past 254 objects; `save_ids`),
+  and once per model ``ids.json``, the table from id to object name (`id_table`).
 
 Each is listed in the frame's entry of transforms.json under `FRAME_KEYS`.
 """
@@ -34,6 +35,8 @@ from .writing import encode_png_rgb, png_complete
 
 #: The channels a batch can be asked for, named as the renderer's `outputs` name them.
 CHANNELS = ("color", "alpha", "depth", "normal", "object_id")
+#: The table from object id to object name, beside ``ids/`` in a model's folder.
+IDS_FILE = "ids.json"
 #: Those this version of the renderer draws.
 SUPPORTED_CHANNELS = CHANNELS
 #: Each channel's folder and file suffix inside a model's folder (alpha is in the colour PNG;
@@ -54,6 +57,27 @@ FRAME_KEYS = {
     "normal": "normal_file_path",
     "object_id": "object_id_file_path",
 }
+
+
+def id_table(scene, model=None) -> dict:
+    """The ``ids.json`` document of `scene` (read from the file `model`, or None): for each
+    object, in the scene's order (docs/conventions.md section 11), its id (the value of the
+    object_id channel; the ids PNG holds id + 1), and its name (the file's node, OBJ material or
+    ``[[objects]]`` name; where the object has none, the file's stem, or "object" without a
+    file, with ``#k`` for the k-th of several)."""
+    stem = Path(str(model)).stem if model is not None else "object"
+    objects = scene.objects
+    return {
+        "background": {"id": -1, "png_value": 0},
+        "objects": [
+            {
+                "id": k,
+                "png_value": k + 1,
+                "name": obj.name or (stem if len(objects) == 1 else f"{stem}#{k}"),
+            }
+            for k, obj in enumerate(objects)
+        ],
+    }
 
 
 def check_outputs(outputs: Sequence[str] | str) -> list[str]:

@@ -28,6 +28,7 @@ from ..io import MESH_SUFFIXES
 from ..renderer import BACKENDS, SHADINGS, Renderer
 from ..scene import Camera, DirectionalLight, Light, PointLight, Scene
 from .channels import (
+    IDS_FILE,
     add_channel_files,
     channel_paths,
     check_depth_format,
@@ -36,6 +37,7 @@ from .channels import (
     draw_frame,
     encode_channels,
     frame_complete,
+    id_table,
 )
 from .devices import resolve_device
 from .views import DEFAULT_FOV, View, transforms
@@ -386,6 +388,8 @@ def render_model(
         shading = options.shading or file_shading or "phong"
         cameras = view_cameras(scene, views, options)
         outputs, depth_format = options.outputs, options.depth_format
+        if "object_id" in outputs:
+            write(IDS_FILE, (json.dumps(id_table(scene, job.path), indent=1) + "\n").encode())
         scale = depth_png_scale(scene, cameras) if "depth" in outputs and depth_format == "png" else None
         for i in todo:
             frame = draw_frame(renderer, replace(scene, camera=cameras[i]), shading, outputs)
@@ -628,8 +632,9 @@ def render_views(
     depth_format: str = "npy",
 ) -> Path:
     """Render `scene` from each camera into out_dir/images/00000.png ... (and the other
-    channels of `outputs` beside them, see `channels`) and write out_dir/transforms.json for
-    them; returns out_dir. Uses `renderer` (or one of its own)."""
+    channels of `outputs` beside them, with ids.json where object ids are asked for, see
+    `channels`) and write out_dir/transforms.json for them; returns out_dir. Uses `renderer`
+    (or one of its own)."""
     cameras = list(cameras)
     if not cameras:
         raise InvalidValueError("cameras: expected at least one camera, got none")
@@ -654,6 +659,8 @@ def render_views(
             except BaseException:
                 writer.abandon()
                 raise
+        if "object_id" in outputs:
+            write(IDS_FILE, (json.dumps(id_table(scene), indent=1) + "\n").encode())
         paths = [channel_paths(i, ("color",))["color"] for i in range(len(cameras))]
         write_json(
             folder / "transforms.json",
