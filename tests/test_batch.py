@@ -485,12 +485,10 @@ def test_batch_depth_png_has_one_scale_per_model_and_reads_back(tmp_path, models
 
 def test_resume_with_channels_redoes_frames_missing_any_file(models, tmp_path):
     out = tmp_path / "out"
-    args = [models / "ball.obj", "-o", out, "--orbit", "4", "--size", "32x32"]
-    assert _quiet_main(*args) == 0  # colour only first
     folder = out / "ball"
     options = batch.BatchOptions(width=32, height=32, resume=True, outputs=("color", "depth", "object_id"))
     result = batch.render_models([models / "ball.obj"], out, batch.orbit(4), options)
-    assert result.records[0]["rendered"] == 4  # every frame lacked its depth and ids
+    assert result.records[0]["rendered"] == 4
     doc = json.loads((folder / "transforms.json").read_text())
     assert [f["object_id_file_path"] for f in doc["frames"]] == [f"ids/{k:05d}.png" for k in range(4)]
     before = {p: p.stat().st_mtime_ns for p in folder.rglob("0000*")}
@@ -506,11 +504,12 @@ def test_resume_with_channels_redoes_frames_missing_any_file(models, tmp_path):
     assert (
         batch.render_models([models / "ball.obj"], out, batch.orbit(4), options).records[0]["rendered"] == 0
     )
-    # Alpha asked for now: the RGB colour PNGs are not complete frames of RGBA.
+    # Alpha asked for now: the folder was made with other channels, and --resume says so.
     rgba = replace_options(options, outputs=("color", "alpha", "depth", "object_id"))
-    assert batch.render_models([models / "ball.obj"], out, batch.orbit(4), rgba).records[0]["rendered"] == 4
+    with pytest.raises(glphong.GlphongError, match=r"--outputs: color,depth,object_id there, color,alpha"):
+        batch.render_models([models / "ball.obj"], out, batch.orbit(4), rgba)
     with Image.open(folder / "images" / "00003.png") as im:
-        assert im.mode == "RGBA"
+        assert im.mode == "RGB"
 
 
 def replace_options(options, **changes):

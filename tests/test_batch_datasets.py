@@ -135,6 +135,8 @@ def test_batch_lights_stay_fixed_in_the_world(models, tmp_path):
     for a in range(4):
         for b in range(a + 1, 4):
             assert np.abs(images[a] - images[b]).mean() > 2, f"views {a} and {b} are the same picture"
+    settings = json.loads((four / "ball" / "batch.json").read_text())
+    assert settings["lights"] == "the model's, fixed in the world"
 
 
 def test_batch_light_and_sun_flags_replace_the_lights(models, tmp_path, capsys):
@@ -150,6 +152,11 @@ def test_batch_light_and_sun_flags_replace_the_lights(models, tmp_path, capsys):
         assert main(["render", str(model), "-o", str(png), "--size", "48x40", *camera, *flags]) == 0
         frame = _rgba(out / "lshape" / "images" / f"{k:05d}.png")
         assert np.array_equal(frame, _rgba(png)), f"frame {k} is not lit by --sun and --light"
+    settings = json.loads((out / "lshape" / "batch.json").read_text())
+    assert settings["lights"] == [
+        {"point": [3.0, 1.0, 2.0], "intensity": [0.5, 0.5, 0.5], "attenuation": [1.0, 0.0, 0.0]},
+        {"sun": [0.0, -1.0, 0.0], "intensity": [0.9, 0.8, 0.7]},
+    ]
     with pytest.raises(SystemExit):
         main(["batch", str(model), "-o", str(tmp_path / "bad"), "--sun", "1,2"])
     err = capsys.readouterr().err.strip().splitlines()[-1]
@@ -280,3 +287,112 @@ def test_nothing_to_render_writes_nothing(tmp_path, capsys, kind):
         assert len(err.splitlines()) == 1 and err.startswith("glphong batch: error: models:")
         assert "nosuch_dir" in err and "nothing to render from it, nothing written" in err
         assert not out.exists()
+
+
+# -- resume against the folder's settings ---------------------------------------------------------
+
+
+def _settings_case(models: Path, tmp_path: Path, change: str) -> tuple[list, list]:
+    """(the first run's arguments, the resumed run's) for a change of one setting."""
+    base = ["-o", tmp_path / "out", "--random", "4", "--seed", "0", "--size", "40x32"]
+    model = models / "ball.obj"
+    changed = {
+        "seed": ["--seed", "5"],
+        "views": ["--orbit", "4"],
+        "size": ["--size", "40x30"],
+        "fov": ["--fov", "50"],
+        "shading": ["--shading", "flat"],
+        "samples": ["--samples", "2"],
+        "outputs": ["--outputs", "color,depth"],
+        "lights": ["--sun", "0,-1,0"],
+    }.get(change, [])
+    second = [model, *base]
+    if change == "views":
+        second = [model, *base[:2], *changed, *base[6:]]
+    elif changed:
+        second = [model, *base, *changed]
+    return [model, *base], second
+
+
+@pytest.mark.parametrize(
+    "change, named",
+    [
+        ("seed", r"the views \(--orbit, --random, --seed.*: view 0 differs"),
+        ("views", r"the views .*: view 0 differs"),
+        ("size", r"--size: 40x32 there, 40x30 now"),
+        ("fov", r"--fov: 35.0 there, 50.0 now"),
+        ("shading", r'--shading: not given there, "flat" now'),
+        ("samples", r"--samples: 1 there, 2 now"),
+        ("outputs", r"--outputs: color there, color,depth now"),
+        ("lights", r"--light/--sun: .*, 1 given now"),
+        ("model", r"the model file's content \(SHA-256\): [0-9a-f]{12} there, [0-9a-f]{12} now"),
+    ],
+)
+def test_resume_refuses_a_folder_made_with_other_settings(models, tmp_path, capsys, change, named):
+    import re
+    import shutil
+
+    model = tmp_path / "ball.obj"
+    shutil.copy(models / "ball.obj", model)
+    first, second = _settings_case(tmp_path, tmp_path, change)
+    assert _batch(*first) == 0
+    folder = tmp_path / "out" / "ball"
+    (folder / "images" / "00002.png").unlink()  # an interrupted run
+    original = model.read_bytes()
+    if change == "model":
+        _ball(model, subdivisions=2)
+    changed = model.read_bytes()
+    before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+    capsys.readouterr()
+    assert _batch(*second, "--resume") == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("glphong batch: error: --resume:"), err
+    assert re.search(named, err), err
+    after = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+    assert after == before  # nothing written
+    # Complete, and still refused rather than "already done".
+    model.write_bytes(original)
+    assert _batch(*first, "--resume") == 0
+    assert (folder / "images" / "00002.png").is_file()
+    model.write_bytes(changed)
+    assert _batch(*second, "--resume") == 1
+    assert re.search(named, capsys.readouterr().err)
+
+
+def test_resume_with_the_same_settings_finishes_and_then_says_done(models, tmp_path, capsys):
+    out = tmp_path / "out"
+    args = [models / "ball.obj", "-o", out, "--random", "4", "--seed", "7", "--size", "40x32"]
+    assert _batch(*args) == 0
+    reference = (out / "ball" / "transforms.json").read_bytes()
+    (out / "ball" / "images" / "00001.png").unlink()
+    assert main(["batch", *map(str, args), "--resume"]) == 0
+    assert "1 views rendered (3 already done)" in capsys.readouterr().out
+    assert (out / "ball" / "transforms.json").read_bytes() == reference
+    assert main(["batch", *map(str, args), "--resume"]) == 0
+    assert "0 views rendered (4 already done)" in capsys.readouterr().out
+
+
+def test_resume_refuses_frames_without_settings(models, tmp_path, capsys):
+    out = tmp_path / "out"
+    args = [models / "ball.obj", "-o", out, "--orbit", "2", "--size", "32x32"]
+    assert _batch(*args) == 0
+    (out / "ball" / "batch.json").unlink()  # as an earlier glphong left it
+    assert _batch(*args, "--resume") == 1
+    assert "has frames but no batch.json" in capsys.readouterr().err
+
+
+def test_a_run_without_resume_leaves_only_its_own_frames(models, tmp_path):
+    """A fresh run first removes what an earlier one wrote, so that a stopped fresh run followed
+    by --resume never keeps frames of the earlier settings."""
+    out = tmp_path / "out"
+    assert (
+        _batch(models / "ball.obj", "-o", out, "--orbit", "6", "--size", "32x32", "--outputs", "color,depth")
+        == 0
+    )
+    (out / "ball" / "notes.txt").write_text("mine")
+    assert _batch(models / "ball.obj", "-o", out, "--orbit", "3", "--size", "32x32") == 0
+    folder = out / "ball"
+    assert sorted(p.name for p in (folder / "images").iterdir()) == [f"{k:05d}.png" for k in range(3)]
+    assert not list((folder / "depth").iterdir())
+    assert (folder / "notes.txt").read_text() == "mine"
+    assert len(json.loads((folder / "transforms.json").read_text())["frames"]) == 3

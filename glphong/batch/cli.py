@@ -170,7 +170,12 @@ def register(subparsers) -> None:
         action="store_true",
         help="with --engine ray: send the frames back and write them here (no shared file system needed)",
     )
-    p.add_argument("--resume", action="store_true", help="skip views whose files are complete")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="skip views whose files are complete; refused where a folder was made with other "
+        "settings (its batch.json)",
+    )
     p.add_argument(
         "--shard",
         type=shard_arg,

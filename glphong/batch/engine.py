@@ -40,6 +40,7 @@ from .channels import (
     id_table,
 )
 from .devices import resolve_device
+from .settings import SETTINGS_FILE, check_resume, model_settings, settings_bytes
 from .views import DEFAULT_FOV, View, transforms
 from .writing import (
     DEFAULT_PNG_LEVEL,
@@ -61,10 +62,11 @@ class BatchOptions:
     mode, or None for the model's own (a scene file's) or "phong"; fov: vertical field of
     view in degrees where a view has none; samples: GPU multisampling; outputs: channels
     (see `channels`); depth_format: "npy" (float32) or "png" (16-bit) depth files;
-    png_level: zlib level 0-9; resume: skip frames already complete on disk; threads:
-    encoding threads per worker (0: as many as the machine has cores, at most 4); lights:
-    `PointLight`s and `DirectionalLight`s in world space for every model, or None for each
-    model's own lights fixed in the world (`world_fixed_lights`)."""
+    png_level: zlib level 0-9; resume: skip frames already complete on disk (and refuse a
+    folder made with other settings, `settings.check_resume`); threads: encoding threads per
+    worker (0: as many as the machine has cores, at most 4); lights: `PointLight`s and
+    `DirectionalLight`s in world space for every model, or None for each model's own lights
+    fixed in the world (`world_fixed_lights`)."""
 
     width: int = 512
     height: int = 512
@@ -372,10 +374,12 @@ def render_model(
         if folder is None:
             raise InvalidValueError("render_model: expected out_dir or write")
         write = _folder_writer(folder)
+    settings = model_settings(job.path, views, options)
     if todo is None:
         todo = range(len(views))
         if options.resume and folder is not None:
             remove_stale_temporaries(folder)
+            check_resume(folder, settings)
             if model_done(folder, len(views), options):
                 progress(len(views))
                 record["seconds"] = round(time.perf_counter() - start, 3)
@@ -388,6 +392,7 @@ def render_model(
         shading = options.shading or file_shading or "phong"
         cameras = view_cameras(scene, views, options)
         outputs, depth_format = options.outputs, options.depth_format
+        write(SETTINGS_FILE, settings_bytes(settings))  # before any frame: what --resume compares
         if "object_id" in outputs:
             write(IDS_FILE, (json.dumps(id_table(scene, job.path), indent=1) + "\n").encode())
         scale = depth_png_scale(scene, cameras) if "depth" in outputs and depth_format == "png" else None

@@ -11,6 +11,7 @@ from .. import validate as _v
 from ..errors import InvalidValueError
 from ..renderer import Renderer
 from .engine import BatchOptions, BatchResult, PathLike, _Progress, manifest_name, model_jobs, run_local
+from .settings import check_resume, clear_model_folder, model_settings
 from .views import View
 from .writing import append_manifest, read_manifest, write_manifest
 
@@ -33,7 +34,10 @@ def render_models(
     """Render every model `inputs` name (files, folders, lists: `find_models`) from every view
     into out_dir/<name>/ (images/00000.png ..., transforms.json) and append each model's line
     to out_dir/manifest.jsonl (manifest-K-of-N.jsonl for a shard) as it finishes; compacted to
-    one line per model at the end. Failed models are recorded and the rest go on.
+    one line per model at the end. Failed models are recorded and the rest go on. Each model's
+    folder gets batch.json (its settings, `glphong.batch.settings`) before its first frame;
+    without `options.resume` what an earlier run wrote there is removed first, with it a
+    folder made with other settings is refused before anything is written.
 
     engine: "local" (this process, or `workers` processes over `devices`, EGL device indices,
     default all hardware ones) or "ray" (`ray_address`: a cluster to join, else a local Ray;
@@ -57,6 +61,12 @@ def render_models(
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InvalidValueError(f"out_dir (-o): expected a folder, got the file {str(out)!r}")
+    for job in jobs:  # before anything is written: refuse, or clear what an earlier run left
+        if options.resume:
+            check_resume(out / job.name, model_settings(job.path, views, options))
+    if not options.resume:
+        for job in jobs:
+            clear_model_folder(out / job.name)
     out.mkdir(parents=True, exist_ok=True)
     manifest = out / manifest_name(shard)
     previous = read_manifest(manifest) if options.resume else {}
