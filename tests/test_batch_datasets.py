@@ -68,6 +68,158 @@ def _project(doc: dict, frame: dict, vertices: np.ndarray) -> tuple[np.ndarray, 
     return np.c_[cx + fl_x * cam[:, 0] / depth, cy - fl_y * cam[:, 1] / depth], depth
 
 
+def _fill_triangles(uv: np.ndarray, faces: np.ndarray, w: int, h: int) -> np.ndarray:
+    """(h, w) bool: pixel centres inside any of the projected triangles (the silhouette)."""
+    mask = np.zeros((h, w), bool)
+    for a, b, c in uv[faces]:
+        lo = np.floor(np.minimum(np.minimum(a, b), c)).astype(int)
+        hi = np.ceil(np.maximum(np.maximum(a, b), c)).astype(int)
+        x0, y0 = max(lo[0], 0), max(lo[1], 0)
+        x1, y1 = min(hi[0], w - 1), min(hi[1], h - 1)
+        if x0 > x1 or y0 > y1:
+            continue
+        px, py = np.meshgrid(np.arange(x0, x1 + 1) + 0.5, np.arange(y0, y1 + 1) + 0.5)
+        e = [(q[0] - p[0]) * (py - p[1]) - (q[1] - p[1]) * (px - p[0]) for p, q in ((a, b), (b, c), (c, a))]
+        inside = ((e[0] >= 0) & (e[1] >= 0) & (e[2] >= 0)) | ((e[0] <= 0) & (e[1] <= 0) & (e[2] <= 0))
+        mask[y0 : y1 + 1, x0 : x1 + 1] |= inside
+    return mask
+
+
+def _grow(mask: np.ndarray) -> np.ndarray:
+    """`mask` and its 8 neighbours: a vertex on the silhouette may miss its pixel's centre."""
+    h, w = mask.shape
+    padded = np.pad(mask, 1)
+    out = np.zeros_like(mask)
+    for di in (0, 1, 2):
+        for dj in (0, 1, 2):
+            out |= padded[di : di + h, dj : dj + w]
+    return out
+
+
+def assert_images_show_their_cameras(folder: Path, model: Path) -> int:
+    """Every frame of the dataset in `folder` shows the camera its transforms.json says: the
+    model's vertices, projected with the written numbers, land on drawn pixels (alpha > 0),
+    their bounding box is the drawn region's within a pixel, and the projected triangles cover
+    the drawn region (and nothing much besides). Returns the number of frames checked."""
+    doc = json.loads((folder / "transforms.json").read_text())
+    scene, _ = batch.load_model(model)
+    parts = [(o.transform, o.mesh) for o in scene.objects]
+    vertices = np.concatenate([m.vertices @ t[:3, :3].T + t[:3, 3] for t, m in parts])
+    offsets = np.cumsum([0] + [len(m.vertices) for _, m in parts])
+    faces = np.concatenate([m.faces + k for (_, m), k in zip(parts, offsets)])
+    for frame in doc["frames"]:
+        rgba = _rgba(folder / frame["file_path"])
+        h, w = rgba.shape[:2]
+        assert (w, h) == (frame.get("w", doc["w"]), frame.get("h", doc["h"]))
+        drawn = rgba[..., 3] > 0
+        assert drawn.mean() > 0.02, f"{frame['file_path']}: almost nothing drawn"
+        uv, _ = _project(doc, frame, vertices)
+        inside = (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
+        assert inside.mean() > 0.99, f"{frame['file_path']}: the camera misses the model"
+        i, j = np.floor(uv[inside, 1]).astype(int), np.floor(uv[inside, 0]).astype(int)
+        on = _grow(drawn)[i, j].mean()
+        assert on > 0.99, f"{frame['file_path']}: {on:.1%} of the vertices land on drawn pixels"
+        rows, cols = np.nonzero(drawn)
+        box = np.array([cols.min(), rows.min(), cols.max() + 1, rows.max() + 1])
+        projected = np.clip(np.r_[uv.min(0), uv.max(0)], 0, [w, h, w, h])
+        off = np.abs(projected - box).max()
+        assert off <= 1.0, f"{frame['file_path']}: the projected box is {off:.2f} px off the drawn one"
+        silhouette = _fill_triangles(uv, faces, w, h)
+        iou = (silhouette & drawn).sum() / (silhouette | drawn).sum()
+        assert iou > 0.95, f"{frame['file_path']}: the projected model covers {iou:.1%} of the drawn region"
+    return len(doc["frames"])
+
+
+# -- what it must show: each image is the camera written down --------------------------------------
+
+
+@pytest.mark.parametrize(
+    "views",
+    [
+        ["--orbit", "5", "--elevation", "35"],
+        ["--random", "5", "--seed", "3"],
+        ["--views", "VIEWS"],
+    ],
+    ids=["orbit", "random", "views"],
+)
+def test_every_batch_image_shows_the_camera_its_transforms_json_says(models, tmp_path, views):
+    path = tmp_path / "views.json"
+    path.write_text(
+        json.dumps(
+            [
+                {"eye": [0.3, 0.8, 3.5], "target": [0.1, 0.1, 0], "fov": 50},
+                {"eye": [-2.5, -1.0, 2.0], "up": [0, 1, 0]},  # at the model's centre
+                {"eye": [2.0, 2.5, -1.5], "target": [0, 0, 0], "up": [0, 0, 1], "fov": 45},
+            ]
+        )
+    )
+    views = [str(path) if v == "VIEWS" else v for v in views]
+    out = tmp_path / "out"
+    for model in ("lshape.ply", "ball.obj"):
+        args = ["-o", out, *views, "--size", "80x60", "--outputs", "color,alpha"]
+        assert _batch(models / model, *args) == 0
+        n = assert_images_show_their_cameras(out / Path(model).stem, models / model)
+        assert n == (3 if "--views" in views else 5)
+
+
+def test_render_views_images_show_the_cameras_written(models, tmp_path):
+    scene, _ = batch.load_model(models / "lshape.ply")
+    cameras = batch.view_cameras(scene, batch.random_views(4, seed=9), batch.BatchOptions(96, 64))
+    folder = batch.render_views(scene, cameras, tmp_path / "views", outputs=("color", "alpha"))
+    assert assert_images_show_their_cameras(folder, models / "lshape.ply") == 4
+
+
+def test_a_wrong_camera_is_caught(models, tmp_path):
+    """The check above can fail: the same frames with the views' matrices shifted by one."""
+    out = tmp_path / "out"
+    assert (
+        _batch(
+            models / "lshape.ply", "-o", out, "--orbit", "4", "--size", "64x48", "--outputs", "color,alpha"
+        )
+        == 0
+    )
+    doc_path = out / "lshape" / "transforms.json"
+    doc = json.loads(doc_path.read_text())
+    matrices = [f["transform_matrix"] for f in doc["frames"]]
+    for k, f in enumerate(doc["frames"]):
+        f["transform_matrix"] = matrices[(k + 1) % 4]
+    doc_path.write_text(json.dumps(doc))
+    with pytest.raises(AssertionError):
+        assert_images_show_their_cameras(out / "lshape", models / "lshape.ply")
+
+
+def test_a_scene_of_several_placed_objects_shows_its_cameras(tmp_path):
+    """Objects placed by their nodes' transforms: the written cameras see them where drawn."""
+    import trimesh
+
+    tm = trimesh.Scene()
+    tm.add_geometry(trimesh.creation.box((1.0, 0.4, 0.6)), node_name="slab")
+    tm.add_geometry(
+        trimesh.creation.icosphere(2, radius=0.4),
+        node_name="ball",
+        transform=glphong.transforms.translate(0.9, 0.7, -0.3),
+    )
+    glb = tmp_path / "pair.glb"
+    glb.write_bytes(tm.export(file_type="glb"))
+    out = tmp_path / "out"
+    args = ["-o", out, "--random", "4", "--seed", "2", "--size", "72x56", "--outputs", "color,alpha"]
+    assert _batch(glb, *args) == 0
+    assert assert_images_show_their_cameras(out / "pair", glb) == 4
+
+
+def test_a_resumed_dataset_still_shows_its_cameras(models, tmp_path):
+    """A run with --seed 0 that lost an image, resumed by mistake with --seed 5 and then with
+    --seed 0: every image must still show the camera its transforms.json gives it (not images
+    of one seed under the cameras of the other)."""
+    out = tmp_path / "out"
+    args = [models / "lshape.ply", "-o", out, "--random", "4", "--size", "64x48", "--outputs", "color,alpha"]
+    assert _batch(*args, "--seed", "0") == 0
+    (out / "lshape" / "images" / "00002.png").unlink()
+    _batch(*args, "--seed", "5", "--resume")  # refused: the folder was made with seed 0's views
+    assert _batch(*args, "--seed", "0", "--resume") == 0
+    assert assert_images_show_their_cameras(out / "lshape", models / "lshape.ply") == 4
+
+
 def test_views_without_target_look_at_the_models_centre(models, tmp_path):
     path = tmp_path / "views.json"
     path.write_text(json.dumps([{"eye": [0.5, 1.0, 3.0]}, {"eye": [-3, 0.2, 0.4], "fov": 40}]))
