@@ -66,6 +66,19 @@ def _camera_flags(cam) -> list:
     ]
 
 
+def _light_flags(scene) -> list:
+    """`glphong render` flags that light a frame as the batch lit `scene` (`batch.load_model`:
+    its lights fixed in the world)."""
+    flags = []
+    for light in scene.lights:
+        assert light.space == "world"
+        kind, vec = ("sun", light.direction) if hasattr(light, "direction") else ("light", light.position)
+        flags.append(
+            f"--{kind}={','.join(map(repr, vec.tolist()))}:{','.join(map(repr, light.intensity.tolist()))}"
+        )
+    return flags
+
+
 def _quiet_main(*args) -> int:
     return main(["batch", *map(str, args), "--quiet"])
 
@@ -129,7 +142,7 @@ def test_views_json(tmp_path):
     assert cam.eye.tolist() == [3, 1, 0] and cam.fov_y == 50
     assert views[0].camera(mesh, 32, 32, fov=20).fov_y == 20
     for bad, message in (
-        ([{"eye": [0, 0, 1]}], r"views\.json\[0\]: missing 'target'"),
+        ([{"target": [0, 0, 1]}], r"views\.json\[0\]: missing 'eye'"),
         ([{"eye": [0, 0, 1], "target": [0, 0, 1]}], r"\[0\]: eye, target: expected two"),
         ([{"eye": [0, 0, 1], "target": [0, 0, 0], "look": 1}], r"unknown key\(s\) look"),
         ({"eye": 1}, "expected a non-empty JSON list"),
@@ -197,6 +210,7 @@ def test_batch_frames_equal_glphong_render(models, tmp_path, capsys):
                     "--size",
                     "72x48",
                     *_camera_flags(cam),
+                    *_light_flags(scene),
                     "--fov",
                     "40",
                 ]
@@ -244,6 +258,7 @@ def test_batch_frames_of_a_scene_of_several_objects_equal_glphong_render(tmp_pat
             "--size",
             "64x48",
             *_camera_flags(cam),
+            *_light_flags(scene),
             "--fov",
             str(batch.DEFAULT_FOV),
         ]
@@ -417,6 +432,7 @@ def test_batch_channels_equal_glphong_render(tmp_path):
     for k, cam in enumerate(cams):
         ref = {n: tmp_path / f"ref{k}.{n}" for n in ("png", "npy", "normals.png", "ids.png")}
         args = ["render", str(toml), "-o", str(ref["png"]), "--size", "48x40", *_camera_flags(cam)]
+        args += _light_flags(scene)
         args += ["--fov", "35", "--transparent", "--depth", str(ref["npy"])]
         assert main([*args, "--normals", str(ref["normals.png"]), "--ids", str(ref["ids.png"])]) == 0
         frame = doc["frames"][k]
@@ -429,7 +445,8 @@ def test_batch_channels_equal_glphong_render(tmp_path):
             rgba = np.asarray(im)
             assert np.array_equal(rgba, np.asarray(want)), f"frame {k}: colour and alpha differ"
         depth = np.load(folder / frame["depth_file_path"])
-        assert depth.dtype == np.float32 and np.array_equal(depth, np.load(ref["npy"]))
+        want = np.load(ref["npy"])  # inf where nothing is drawn; a dataset's file holds 0 there
+        assert depth.dtype == np.float32 and np.array_equal(depth, np.where(np.isfinite(want), want, 0))
         with Image.open(folder / frame["normal_file_path"]) as im, Image.open(ref["normals.png"]) as want:
             assert np.array_equal(np.asarray(im), np.asarray(want))
         ids = load_ids(folder / frame["object_id_file_path"])
@@ -437,10 +454,10 @@ def test_batch_channels_equal_glphong_render(tmp_path):
         with Image.open(folder / frame["object_id_file_path"]) as im:
             assert im.mode == "P"  # indexed: id + 1, 0 where nothing is drawn
         # What the channels say agrees: both objects seen, alpha 0 exactly off the objects,
-        # depth finite exactly on them.
+        # depth positive exactly on them.
         assert set(np.unique(ids)) == {-1, 0, 1}
         assert np.array_equal(rgba[..., 3] == 0, ids < 0)
-        assert np.array_equal(np.isfinite(depth), ids >= 0)
+        assert np.isfinite(depth).all() and np.array_equal(depth > 0, ids >= 0)
     assert load_depth(folder / "depth" / "00000.npy").shape == (40, 48)
 
 
@@ -458,22 +475,20 @@ def test_batch_depth_png_has_one_scale_per_model_and_reads_back(tmp_path, models
         assert path.name == f"{k:05d}.png"
         with Image.open(path) as im:
             assert im.mode == "I;16" and float(im.info[DEPTH_SCALE_KEY]) == scale
-        exact = np.load(tmp_path / "npy" / "lshape" / "depth" / f"{k:05d}.npy")
+        exact = np.load(tmp_path / "npy" / "lshape" / "depth" / f"{k:05d}.npy")  # 0: nothing
         got = load_depth(path)
-        assert np.array_equal(np.isfinite(got), np.isfinite(exact)) and np.isfinite(exact).any()
-        covered = np.isfinite(exact)
+        assert np.array_equal(np.isfinite(got), exact > 0) and (exact > 0).any()
+        covered = exact > 0
         assert np.abs(got[covered] - exact[covered]).max() <= 0.5 / scale + 1e-6 * exact[covered].max()
     assert scale == 10_000.0  # the model's farthest point (about 4.3 units) fits 16 bits at 1e4
 
 
 def test_resume_with_channels_redoes_frames_missing_any_file(models, tmp_path):
     out = tmp_path / "out"
-    args = [models / "ball.obj", "-o", out, "--orbit", "4", "--size", "32x32"]
-    assert _quiet_main(*args) == 0  # colour only first
     folder = out / "ball"
     options = batch.BatchOptions(width=32, height=32, resume=True, outputs=("color", "depth", "object_id"))
     result = batch.render_models([models / "ball.obj"], out, batch.orbit(4), options)
-    assert result.records[0]["rendered"] == 4  # every frame lacked its depth and ids
+    assert result.records[0]["rendered"] == 4
     doc = json.loads((folder / "transforms.json").read_text())
     assert [f["object_id_file_path"] for f in doc["frames"]] == [f"ids/{k:05d}.png" for k in range(4)]
     before = {p: p.stat().st_mtime_ns for p in folder.rglob("0000*")}
@@ -489,11 +504,12 @@ def test_resume_with_channels_redoes_frames_missing_any_file(models, tmp_path):
     assert (
         batch.render_models([models / "ball.obj"], out, batch.orbit(4), options).records[0]["rendered"] == 0
     )
-    # Alpha asked for now: the RGB colour PNGs are not complete frames of RGBA.
+    # Alpha asked for now: the folder was made with other channels, and --resume says so.
     rgba = replace_options(options, outputs=("color", "alpha", "depth", "object_id"))
-    assert batch.render_models([models / "ball.obj"], out, batch.orbit(4), rgba).records[0]["rendered"] == 4
+    with pytest.raises(glphong.GlphongError, match=r"--outputs: color,depth,object_id there, color,alpha"):
+        batch.render_models([models / "ball.obj"], out, batch.orbit(4), rgba)
     with Image.open(folder / "images" / "00003.png") as im:
-        assert im.mode == "RGBA"
+        assert im.mode == "RGB"
 
 
 def replace_options(options, **changes):
@@ -548,13 +564,15 @@ def test_bad_models_are_recorded_and_the_rest_go_on(models, tmp_path, capsys):
     (bad / "corrupt.ply").write_bytes(b"ply\nformat nonsense\n\x00\x01")
     (bad / "empty.obj").write_text("# nothing\n")
     (bad / "nan.obj").write_text("v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n")
+    listing = tmp_path / "list.txt"  # a list's missing entry fails as that model
+    listing.write_text("missing.obj\n")
     out = tmp_path / "out"
     code = main(
         [
             "batch",
             str(models),
             str(bad),
-            str(tmp_path / "missing.obj"),
+            str(listing),
             "-o",
             str(out),
             "--orbit",

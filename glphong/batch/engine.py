@@ -26,8 +26,9 @@ from .. import validate as _v
 from ..errors import GlphongError, InvalidValueError
 from ..io import MESH_SUFFIXES
 from ..renderer import BACKENDS, SHADINGS, Renderer
-from ..scene import Camera, Scene
+from ..scene import Camera, DirectionalLight, Light, PointLight, Scene
 from .channels import (
+    IDS_FILE,
     add_channel_files,
     channel_paths,
     check_depth_format,
@@ -36,8 +37,10 @@ from .channels import (
     draw_frame,
     encode_channels,
     frame_complete,
+    id_table,
 )
 from .devices import resolve_device
+from .settings import SETTINGS_FILE, check_resume, model_settings, settings_bytes
 from .views import DEFAULT_FOV, View, transforms
 from .writing import (
     DEFAULT_PNG_LEVEL,
@@ -59,8 +62,11 @@ class BatchOptions:
     mode, or None for the model's own (a scene file's) or "phong"; fov: vertical field of
     view in degrees where a view has none; samples: GPU multisampling; outputs: channels
     (see `channels`); depth_format: "npy" (float32) or "png" (16-bit) depth files;
-    png_level: zlib level 0-9; resume: skip frames already complete on disk; threads:
-    encoding threads per worker (0: as many as the machine has cores, at most 4)."""
+    png_level: zlib level 0-9; resume: skip frames already complete on disk (and refuse a
+    folder made with other settings, `settings.check_resume`); threads: encoding threads per
+    worker (0: as many as the machine has cores, at most 4); lights: `PointLight`s and
+    `DirectionalLight`s in world space for every model, or None for each model's own lights
+    fixed in the world (`world_fixed_lights`)."""
 
     width: int = 512
     height: int = 512
@@ -74,6 +80,7 @@ class BatchOptions:
     png_level: int = DEFAULT_PNG_LEVEL
     resume: bool = False
     threads: int = 0
+    lights: tuple[Light, ...] | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "width", _v.integer("width", self.width, low=1))
@@ -93,6 +100,21 @@ class BatchOptions:
             self, "png_level", _v.integer("png_level (--png-level)", self.png_level, low=0, high=9)
         )
         object.__setattr__(self, "threads", _v.integer("threads", self.threads, low=0))
+        if self.lights is not None:
+            if isinstance(self.lights, (PointLight, DirectionalLight)) or not hasattr(
+                self.lights, "__iter__"
+            ):
+                raise InvalidValueError(
+                    f"lights (--light, --sun): expected a sequence of lights, got {self.lights!r}"
+                )
+            lights = tuple(self.lights)
+            for i, light in enumerate(lights):
+                if not isinstance(light, (PointLight, DirectionalLight)) or light.space != "world":
+                    raise InvalidValueError(
+                        f"lights[{i}] (--light, --sun): expected a world-space PointLight or "
+                        f"DirectionalLight, got {light!r}"
+                    )
+            object.__setattr__(self, "lights", lights)
 
     @property
     def encode_threads(self) -> int:
@@ -138,18 +160,29 @@ class BatchResult:
 def find_models(inputs: Sequence[PathLike]) -> list[Path]:
     """The model files `inputs` name: files as given; folders searched recursively for
     mesh, course and scene files (sorted); ``.txt`` / ``.lst`` files read as lists of paths,
-    one a line (blank lines and ``#`` comments skipped, relative paths from the list's folder)."""
+    one a line (blank lines and ``#`` comments skipped, relative paths from the list's folder).
+    An input that does not exist, or a folder without a model file, is refused (there would be
+    nothing to render from it); a missing file a list names is kept, and fails as that model."""
     found: list[Path] = []
     for item in inputs:
         path = Path(item)
-        if path.is_dir():
-            found.extend(
-                sorted(
-                    p
-                    for p in path.rglob("*")
-                    if p.is_file() and p.suffix.lower() in MODEL_SUFFIXES and not p.name.startswith(".")
-                )
+        if not path.exists():
+            raise InvalidValueError(
+                f"models: expected a model file, folder or list, got {str(path)!r}, which does not "
+                "exist: nothing to render from it, nothing written"
             )
+        if path.is_dir():
+            in_folder = sorted(
+                p
+                for p in path.rglob("*")
+                if p.is_file() and p.suffix.lower() in MODEL_SUFFIXES and not p.name.startswith(".")
+            )
+            if not in_folder:
+                raise InvalidValueError(
+                    f"models: expected model files ({', '.join(MODEL_SUFFIXES)}) in the folder "
+                    f"{str(path)!r}, found none: nothing to render from it, nothing written"
+                )
+            found.extend(in_folder)
         elif path.suffix.lower() in LIST_SUFFIXES and path.is_file():
             for line in path.read_text(encoding="utf-8").splitlines():
                 line = line.strip()
@@ -194,17 +227,29 @@ def model_jobs(inputs: Sequence[PathLike], shard: tuple[int, int] | None = None)
     return jobs
 
 
-def load_model(path: PathLike) -> tuple[Scene, str | None]:
-    """(the scene `glphong render` draws for `path`: a mesh file with its default framing and
-    lights, a course or scene file with its own; the shading a scene file names, or None)."""
+def load_model(path: PathLike, lights: Sequence[Light] | None = None) -> tuple[Scene, str | None]:
+    """(the scene a batch draws for `path`; the shading a scene file names, or None). The
+    scene `glphong render` draws (a mesh file with its default framing and rig, a course or
+    scene file with its own camera and lights) with its lights fixed in the world
+    (`world_fixed_lights`), or lit by `lights` (world space) instead where given."""
+    shading = None
     if str(path).lower().endswith(".toml"):
         from ..scenefile import read_scene_file
 
         read = read_scene_file(path)
-        return read.scene, read.shading
-    from ..loader import load_scene
+        scene, shading = read.scene, read.shading
+    else:
+        from ..loader import load_scene
 
-    return load_scene(path), None
+        scene = load_scene(path)
+    return world_fixed_lights(scene, lights), shading
+
+
+def world_fixed_lights(scene: Scene, lights: Sequence[Light] | None = None) -> Scene:
+    """`scene` lit by `lights`, or, where None, by its own lights with every camera-fixed one
+    (a mesh file's default rig) placed in the world once, as `scene.camera` (the model's own
+    framing) sees it: the lights of a dataset stay where they are while its views move round."""
+    return replace(scene, lights=scene.world_lights() if lights is None else tuple(lights))
 
 
 def view_cameras(scene: Scene, views: Sequence[View], options: BatchOptions) -> list[Camera]:
@@ -329,10 +374,12 @@ def render_model(
         if folder is None:
             raise InvalidValueError("render_model: expected out_dir or write")
         write = _folder_writer(folder)
+    settings = model_settings(job.path, views, options)
     if todo is None:
         todo = range(len(views))
         if options.resume and folder is not None:
             remove_stale_temporaries(folder)
+            check_resume(folder, settings)
             if model_done(folder, len(views), options):
                 progress(len(views))
                 record["seconds"] = round(time.perf_counter() - start, 3)
@@ -341,10 +388,13 @@ def render_model(
     progress(len(views) - len(todo))
     writer = FrameWriter(pool, 2 * options.encode_threads, write)
     try:
-        scene, file_shading = load_model(job.path)
+        scene, file_shading = load_model(job.path, options.lights)
         shading = options.shading or file_shading or "phong"
         cameras = view_cameras(scene, views, options)
         outputs, depth_format = options.outputs, options.depth_format
+        write(SETTINGS_FILE, settings_bytes(settings))  # before any frame: what --resume compares
+        if "object_id" in outputs:
+            write(IDS_FILE, (json.dumps(id_table(scene, job.path), indent=1) + "\n").encode())
         scale = depth_png_scale(scene, cameras) if "depth" in outputs and depth_format == "png" else None
         for i in todo:
             frame = draw_frame(renderer, replace(scene, camera=cameras[i]), shading, outputs)
@@ -403,7 +453,7 @@ def iter_models(
     r = open_renderer(options) if renderer is None else renderer
     try:
         for job in model_jobs(inputs):
-            scene, file_shading = load_model(job.path)
+            scene, file_shading = load_model(job.path, options.lights)
             for i, cam, frame in iter_frames(
                 scene,
                 view_cameras(scene, views, options),
@@ -587,8 +637,9 @@ def render_views(
     depth_format: str = "npy",
 ) -> Path:
     """Render `scene` from each camera into out_dir/images/00000.png ... (and the other
-    channels of `outputs` beside them, see `channels`) and write out_dir/transforms.json for
-    them; returns out_dir. Uses `renderer` (or one of its own)."""
+    channels of `outputs` beside them, with ids.json where object ids are asked for, see
+    `channels`) and write out_dir/transforms.json for them; returns out_dir. Uses `renderer`
+    (or one of its own)."""
     cameras = list(cameras)
     if not cameras:
         raise InvalidValueError("cameras: expected at least one camera, got none")
@@ -613,6 +664,8 @@ def render_views(
             except BaseException:
                 writer.abandon()
                 raise
+        if "object_id" in outputs:
+            write(IDS_FILE, (json.dumps(id_table(scene), indent=1) + "\n").encode())
         paths = [channel_paths(i, ("color",))["color"] for i in range(len(cameras))]
         write_json(
             folder / "transforms.json",
