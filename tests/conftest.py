@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -17,8 +18,11 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
 ROOT = Path(__file__).resolve().parent.parent
 COURSE_SCENE = ROOT.parent / "shared" / "data" / "h3.npy"
 #: Where failing comparisons write their pictures (docs/conventions.md section 6: somewhere a
-#: developer finds it).
-ARTIFACTS = Path(os.environ.get("GLPHONG_TEST_ARTIFACTS", ROOT / "test-artifacts"))
+#: developer finds it): outside the checkout, in the temporary folder, and named at the end of
+#: the run when anything was written there.
+ARTIFACTS = Path(
+    os.environ.get("GLPHONG_TEST_ARTIFACTS") or Path(tempfile.gettempdir()) / "glphong-test-artifacts"
+)
 
 
 def backend_available(name: str) -> bool:
@@ -92,3 +96,9 @@ def artifacts(request) -> Path:
     folder = ARTIFACTS / request.node.name.replace("/", "_").replace("[", "-").replace("]", "")
     folder.mkdir(parents=True, exist_ok=True)
     return folder
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    """Name the artefacts folder when this run wrote pictures there."""
+    if ARTIFACTS.is_dir() and any(ARTIFACTS.iterdir()):
+        terminalreporter.write_line(f"test pictures: {ARTIFACTS}")
