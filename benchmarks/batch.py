@@ -9,7 +9,7 @@ from pathlib import Path
 
 import glphong
 
-from .common import cone_cameras, require, stand_in
+from .common import close_renderer, cone_cameras, require, stand_in
 
 
 class BatchPNGs:
@@ -35,8 +35,9 @@ class BatchPNGs:
         self.render_views(self.scene, self.cameras[:1], self.folder / "warm", renderer=self.renderer)
 
     def teardown(self):
-        self.renderer.close()
-        shutil.rmtree(self.folder, ignore_errors=True)
+        close_renderer(self)
+        if hasattr(self, "folder"):
+            shutil.rmtree(self.folder, ignore_errors=True)
 
     def time_render_views(self):
         self.render_views(self.scene, self.cameras, self.folder / "views", renderer=self.renderer)

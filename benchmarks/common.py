@@ -46,6 +46,14 @@ def require(*names: str) -> None:
             raise NotImplementedError(f"this glphong has no glphong.{name}")
 
 
+def close_renderer(benchmark) -> None:
+    """Close `benchmark.renderer` where its setup got that far: asv runs teardown after a
+    setup that raised NotImplementedError too."""
+    renderer = getattr(benchmark, "renderer", None)
+    if renderer is not None:
+        renderer.close()
+
+
 def stand_in() -> glphong.Scene:
     """The course scene's stand-in: a bumpy coloured sphere of 10,000 triangles, 3 point
     lights, Phong, 512x512 (bench/scenes.generated_like_course)."""

@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import glphong
 
-from .common import cone_cameras, require, stand_in
+from .common import close_renderer, cone_cameras, require, stand_in
 
 
 class DefaultFrame:
@@ -18,7 +18,7 @@ class DefaultFrame:
         self.renderer.render(self.scene)  # context, program and buffers made before the clock
 
     def teardown(self):
-        self.renderer.close()
+        close_renderer(self)
 
     def time_render(self):
         self.renderer.render(self.scene)
@@ -37,7 +37,7 @@ class OrbitFrame:
         self.renderer.render(self.scene)
 
     def teardown(self):
-        self.renderer.close()
+        close_renderer(self)
 
     def time_render(self):
         self.k = (self.k + 1) % len(self.cameras)
@@ -56,7 +56,7 @@ class AllChannels:
         self.renderer.render(self.scene, outputs=self.outputs)
 
     def teardown(self):
-        self.renderer.close()
+        close_renderer(self)
 
     def time_render(self):
         self.renderer.render(self.scene, outputs=self.outputs)

@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import glphong
 
-from .common import cone_cameras, require, scenes
+from .common import close_renderer, cone_cameras, require, scenes
 
 
 class Objects:
@@ -30,7 +30,7 @@ class Objects:
         self.renderer.render(self.scene)
 
     def teardown(self, which):
-        self.renderer.close()
+        close_renderer(self)
 
     def time_still(self, which):
         self.renderer.render(self.scene)
