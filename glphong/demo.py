@@ -62,7 +62,7 @@ def demo_images(scene: Scene, *, course_framing: bool = False, backend: str = "a
         for term in TERMS:
             # Each object keeps its own material, with only the term's coefficients left on.
             objects = tuple(replace(o, material=term_material(o.material, term)) for o in scene.objects)
-            lit = replace(scene, objects=objects, material=term_material(scene.material, term))
+            lit = replace(scene, objects=objects)
             images[shader, term] = (
                 render_course_framed(lit, shader, backend) if course_framing else render(lit, shader, backend)
             )

@@ -75,11 +75,12 @@ def default_scene(width: int = 512, height: int = 512) -> Scene:
     from .io import framed_scene, point_light_rig
     from .scene import Material
 
-    scene = framed_scene(trefoil_mesh(), width, height)
+    scene = framed_scene(
+        trefoil_mesh(), width, height, material=Material(ka=0.35, kd=0.75, ks=0.8, shininess=40.0)
+    )
     return replace(
         scene,
         lights=point_light_rig(scene),
-        material=Material(ka=0.35, kd=0.75, ks=0.8, shininess=40.0),
         ambient=(0.4, 0.4, 0.4),
         background=(0.28, 0.28, 0.32),
     )

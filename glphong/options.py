@@ -283,12 +283,8 @@ def apply_overrides(scene, args):
 
 
 def with_material_changes(scene, changes: dict):
-    """`scene` with the material fields in `changes` set: the scene's material for a one-mesh
-    scene, every object's material for a scene of objects."""
-    from .scene import _implicit
-
-    if len(scene.objects) == 1 and _implicit(scene.objects[0]):
-        return replace(scene, material=replace(scene.material, **changes))
+    """`scene` with the material fields in `changes` set on every object's material (a one-mesh
+    scene's one object included)."""
     return replace(
         scene, objects=tuple(replace(o, material=replace(o.material, **changes)) for o in scene.objects)
     )

@@ -10,7 +10,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
-from typing import Any, ClassVar, Union
+from typing import Any, Callable, ClassVar, Union
 
 import numpy as np
 
@@ -129,6 +129,15 @@ class Mesh:
 
 def _is_trimesh(value) -> bool:
     return type(value).__name__ == "Trimesh" and type(value).__module__.startswith("trimesh")
+
+
+#: The `Object`s of a ``trimesh.Scene``: `glphong.readers.meshes.from_trimesh_scene`, attached by
+#: the package's entry (glphong/__init__.py) so that the scene model imports no file reader.
+trimesh_scene_objects: Callable[[Any], tuple[Object, ...]] | None = None
+
+
+def _is_trimesh_scene(value) -> bool:
+    return type(value).__name__ == "Scene" and type(value).__module__.startswith("trimesh")
 
 
 def as_mesh(mesh, name: str = "mesh") -> Mesh:
@@ -630,8 +639,13 @@ class Scene(_ValueEquality):
     """Everything one frame needs (docs/conventions.md section 9): objects, camera, lights, ambient intensity
     (RGB, the formula's Ia) and background colour (RGB in [0, 1]).
 
-    objects: a sequence of `Object`s (a bare `Mesh` in it gets `material`), or a single `Mesh`
-    (then `material` is its material, as in a one-mesh scene). lights: `PointLight`s and
+    objects: a sequence of `Object`s (a bare `Mesh` or ``trimesh.Trimesh`` in it gets
+    `material`), a single `Mesh`, or a ``trimesh.Scene`` (its nodes, `glphong.io.from_trimesh_scene`).
+    An `Object` keeps its own material wherever it goes. A scene of one object is the one-mesh
+    scene of earlier releases: `scene.material` is its object's material, and a `material`
+    given to it (``Scene(mesh, camera, lights, material)``, ``dataclasses.replace(scene,
+    material=m)``) is what that object is drawn with; in a scene of several objects `material`
+    is only what bare meshes get. lights: `PointLight`s and
     `DirectionalLight`s; None (not given) means `default_lights()`, `[]` means none.
     background: RGB, RGBA, or None for a transparent background (alpha 0 where nothing is
     drawn; the colour there is black); `background_alpha` holds that alpha.
@@ -641,7 +655,6 @@ class Scene(_ValueEquality):
     objects: tuple[Object, ...]
     camera: Camera
     lights: tuple[Light, ...]
-    material: Material
     ambient: Vec3
     background: Vec3
     background_alpha: float
@@ -660,6 +673,7 @@ class Scene(_ValueEquality):
     ):
         if material is not None and not isinstance(material, Material):
             raise InvalidTypeError(f"material: expected a glphong.Material, got {describe(material)}")
+        given = material
         material = Material() if material is None else material
         if mesh is not _NO_MESH:  # the one-mesh keyword of earlier releases, and replace(mesh=)
             mesh = as_mesh(mesh, "mesh")
@@ -670,23 +684,22 @@ class Scene(_ValueEquality):
                         "mesh: a scene of several objects has no single mesh to "
                         "replace; give `objects` instead"
                     )
-                # an Object of the caller's keeps its own material and transform
-                objects = mesh if _implicit(current[0]) else (dataclasses.replace(current[0], mesh=mesh),)
+                objects = (dataclasses.replace(current[0], mesh=mesh),)  # its material, transform
             else:
                 objects = mesh
         if objects is None:
             raise InvalidTypeError(
                 "objects: expected a glphong.Mesh or a sequence of glphong.Object, got None"
             )
+        if _is_trimesh_scene(objects) and trimesh_scene_objects is not None:
+            objects = trimesh_scene_objects(objects)
         if _is_trimesh(objects):
             objects = as_mesh(objects, "objects")
-        if isinstance(objects, Mesh):
-            objs: tuple[Object, ...] = (_implicit_object(objects, material),)
-        else:
-            objs = _objects_tuple(objects, material)
-            if len(objs) == 1 and _implicit(objs[0]) and objs[0].material is not material:
-                # replace(scene, material=m) on a one-mesh scene: the material is the mesh's
-                objs = (_implicit_object(objs[0].mesh, material),)
+        objs = (
+            (Object(objects, material),) if isinstance(objects, Mesh) else _objects_tuple(objects, material)
+        )
+        if given is not None and len(objs) == 1 and objs[0].material is not given:
+            objs = (dataclasses.replace(objs[0], material=given),)  # the one-object scene's material
         if not isinstance(camera, Camera):
             raise InvalidTypeError(f"camera: expected a glphong.Camera, got {describe(camera)}")
         if lights is None:
@@ -722,7 +735,7 @@ class Scene(_ValueEquality):
             ("objects", objs),
             ("camera", camera),
             ("lights", lights),
-            ("material", material),
+            ("_material", material),
             ("ambient", _v.vec3("ambient", ambient, nonnegative=True)),
             ("background", rgb),
             ("background_alpha", alpha),
@@ -730,6 +743,14 @@ class Scene(_ValueEquality):
             object.__setattr__(self, name, value)
 
     # -- one-object access (earlier releases' Scene held one mesh) --------------------------------
+
+    @property
+    def material(self) -> Material:
+        """The material of a one-object scene's object; in a scene of several objects, the one
+        its bare meshes got (each `Object` has its own)."""
+        if len(self.objects) == 1:
+            return self.objects[0].material
+        return self.__dict__["_material"]
 
     @property
     def mesh(self) -> Mesh:
@@ -824,17 +845,6 @@ class Scene(_ValueEquality):
         return np.broadcast_to(obj.material.color, obj.mesh.vertices.shape)
 
 
-def _implicit_object(mesh: Mesh, material: Material) -> Object:
-    """The Object a Scene makes for a bare Mesh: the scene's `material` stays its material."""
-    obj = Object(mesh, material)
-    object.__setattr__(obj, "_implicit", True)
-    return obj
-
-
-def _implicit(obj: Object) -> bool:
-    return bool(obj.__dict__.get("_implicit", False))
-
-
 def _objects_tuple(objects, material: Material) -> tuple[Object, ...]:
     if isinstance(objects, Object):
         return (objects,)
@@ -855,7 +865,7 @@ def _objects_tuple(objects, material: Material) -> tuple[Object, ...]:
         if _is_trimesh(item):
             item = as_mesh(item, f"objects[{i}]")
         if isinstance(item, Mesh):
-            item = _implicit_object(item, material) if len(items) == 1 else Object(item, material)
+            item = Object(item, material)
         elif not isinstance(item, Object):
             raise InvalidTypeError(
                 f"objects[{i}]: expected a glphong.Object or glphong.Mesh, got {describe(item)}"
