@@ -574,22 +574,59 @@ def from_trimesh_scene(tm_scene) -> tuple[Object, ...]:
     return convert(tm_scene)
 
 
+#: The longer side, in pixels, of a mesh file's picture where no size is asked for.
+DEFAULT_SIDE = 512
+
+
+def default_size(aspect: float | None) -> tuple[int, int]:
+    """(width, height) of a picture `DEFAULT_SIDE` pixels on its longer side at `aspect`
+    (width over height; None: square)."""
+    if aspect is None or not aspect > 0:
+        return DEFAULT_SIDE, DEFAULT_SIDE
+    if aspect >= 1:
+        return DEFAULT_SIDE, max(1, round(DEFAULT_SIDE / aspect))
+    return max(1, round(DEFAULT_SIDE * aspect)), DEFAULT_SIDE
+
+
 def mesh_file_scene(
-    path: PathLike, width: int = 512, height: int = 512, crease_angle: float | None = DEFAULT_CREASE_ANGLE
+    path: PathLike,
+    width: int | None = None,
+    height: int | None = None,
+    crease_angle: float | None = DEFAULT_CREASE_ANGLE,
+    *,
+    fov_y: float | None = None,
 ) -> Scene:
     """The `Scene` of a mesh file (`load_objects`): seen from its own camera where it holds
-    one, else framed by `default_camera` around all its objects; lit by the camera-fixed rig
-    `glphong.scene.default_lights` (it stays in front as the camera moves). A file of one
-    untransformed mesh gives a one-mesh scene (its material is `scene.material`)."""
+    one, else framed by `default_camera` around all its objects (with `fov_y` degrees, 35 by
+    default); lit by the camera-fixed rig `glphong.scene.default_lights` (it stays in front as
+    the camera moves). A file of one untransformed mesh gives a one-mesh scene (its material
+    is `scene.material`). width, height: the picture's size; None: `DEFAULT_SIDE` pixels on
+    the longer side, at the aspect ratio the file's camera gives (glTF ``aspectRatio``), else
+    square. A file camera keeps its place and its vertical field of view at any size (and
+    takes `fov_y` where one is given)."""
     objects, file_camera = load_objects(path, crease_angle=crease_angle)
+    if width is None or height is None:
+        aspect = file_camera.aspect_ratio if file_camera is not None else None
+        if width is not None:
+            height = max(1, round(width / aspect)) if aspect else width
+        elif height is not None:
+            width = max(1, round(height * aspect)) if aspect else height
+        else:
+            width, height = default_size(aspect)
+    framing = 35.0 if fov_y is None else fov_y
     one = objects[0] if len(objects) == 1 else None
     if one is not None and np.array_equal(np.asarray(one.transform), np.eye(4)):
-        scene = framed_scene(one.mesh, width, height, lights=camera_lights(), material=one.material)
+        scene = framed_scene(
+            one.mesh, width, height, lights=camera_lights(), material=one.material, fov_y=framing
+        )
     else:
-        scene = framed_scene(objects, width, height, lights=camera_lights())
+        scene = framed_scene(objects, width, height, lights=camera_lights(), fov_y=framing)
     if file_camera is not None:
         try:
-            scene = replace(scene, camera=file_camera.camera(width, height, scene.bounding_sphere()[0]))
+            camera = file_camera.camera(width, height, scene.bounding_sphere()[0])
+            if fov_y is not None and not camera.orthographic:
+                camera = replace(camera, fov_y=fov_y)
+            scene = replace(scene, camera=camera)
         except GlphongError as exc:
             raise SceneFileError(f"{path}: camera {file_camera.name or ''}: {exc}") from None
     return scene
@@ -726,11 +763,18 @@ def point_light_rig(mesh: Mesh | Scene) -> tuple:
 
 
 def framed_scene(
-    mesh, width: int = 512, height: int = 512, *, lights=None, material: Material | None = None
+    mesh,
+    width: int = 512,
+    height: int = 512,
+    *,
+    lights=None,
+    material: Material | None = None,
+    fov_y: float = 35.0,
 ) -> Scene:
     """`mesh` (a `Mesh`, a sequence of `Object`s, or a ``trimesh.Trimesh`` or
-    ``trimesh.Scene``) with `default_camera` framing all of it, `lights` (default: the
-    camera-fixed rig `glphong.scene.default_lights`) and `material` (default `Material()`; a bare Mesh's)."""
+    ``trimesh.Scene``) with `default_camera` framing all of it (vertical field of view
+    `fov_y` degrees), `lights` (default: the camera-fixed rig `glphong.scene.default_lights`)
+    and `material` (default `Material()`; a bare Mesh's)."""
     if hasattr(mesh, "graph"):  # a trimesh.Scene
         mesh = from_trimesh_scene(mesh)
     elif not isinstance(mesh, (Mesh, Object, list, tuple)):
@@ -738,7 +782,7 @@ def framed_scene(
     probe = Scene(mesh, _PROBE_CAMERA, (), material)
     return Scene(
         probe.objects,
-        default_camera(probe, width, height),
+        default_camera(probe, width, height, fov_y),
         camera_lights() if lights is None else lights,
         probe.material,
         ambient=(0.2, 0.2, 0.2),

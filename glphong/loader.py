@@ -18,11 +18,16 @@ PathLike = Union[str, os.PathLike]
 
 
 def load_scene(
-    path: PathLike, *, width: int = 512, height: int = 512, crease_angle: float | None = DEFAULT_CREASE_ANGLE
+    path: PathLike,
+    *,
+    width: int | None = None,
+    height: int | None = None,
+    crease_angle: float | None = DEFAULT_CREASE_ANGLE,
 ) -> Scene:
     """Read a scene: a mesh file (glTF/GLB with its node tree, materials and camera; OBJ with
     its MTL; PLY, STL, OFF), seen from the file's camera or framed around all its objects for
-    a `width` x `height` image and lit by the camera-fixed default rig
+    a `width` x `height` image (None: 512 pixels on the longer side, at the aspect ratio of
+    the file's camera where it gives one, else square) and lit by the camera-fixed default rig
     (`glphong.io.mesh_file_scene`), its meshes without normals merged and split at
     `crease_angle` as `glphong.io.load_mesh` does; a course ``.npy`` scene (docs/conventions.md
     section 7); or a ``.toml`` scene file (`glphong.scenefile`) (these two give their own

@@ -168,14 +168,15 @@ def add_scene_options(p: argparse.ArgumentParser) -> None:
         type=sun_arg,
         action="append",
         metavar="X,Y,Z[:R,G,B]",
-        help="a directional light travelling along X,Y,Z (repeat for more); with "
-        "--light, the lights given replace the input's",
+        help="add a directional light travelling along X,Y,Z (repeat for more) to the "
+        "input's lights, or to those --light gives",
     )
     p.add_argument(
         "--ortho",
         type=ortho_arg,
         metavar="SIZE",
-        help="an orthographic camera whose view is SIZE world units high (same eye and target)",
+        help="an orthographic camera whose view is SIZE world units high (the same view "
+        "direction; a mesh file's view centred on the model unless --eye or --target is given)",
     )
     p.add_argument(
         "--near", type=positive_arg, metavar="D", help="near clip distance (default: from the scene's bounds)"
@@ -218,24 +219,39 @@ def input_scene(args) -> tuple[Scene, str | None]:
 
         read = read_scene_file(args.input)
         scene, shading = read.scene, read.shading
+    elif Path(args.input).suffix.lower() in MESH_SUFFIXES:
+        from .io import mesh_file_scene
+
+        # Framed (or seen from the file's camera) for the final size and field of view.
+        width, height = getattr(args, "size", None) or (None, None)
+        scene = mesh_file_scene(
+            args.input,
+            width,
+            height,
+            getattr(args, "crease", DEFAULT_CREASE),
+            fov_y=getattr(args, "fov", None),
+        )
+        if getattr(args, "ortho", None) is not None and not (args.eye or args.target):
+            scene = replace(scene, camera=_on_model_axis(scene))
     else:
         scene = load_scene(args.input, crease_angle=getattr(args, "crease", DEFAULT_CREASE))
-        if Path(args.input).suffix.lower() in MESH_SUFFIXES:
-            scene = _reframed(scene, args)
     return apply_overrides(scene, args), shading
 
 
-def _reframed(scene, args):
-    """A mesh file's scene framed for the size and field of view the flags ask for (so the
-    object fits the final picture, as a scene file's framing does)."""
-    from .io import default_camera
+def _on_model_axis(scene):
+    """A mesh file's camera moved sideways (the same view direction, up and distance) so that
+    its axis passes through the model's centre: a glTF camera has no target, and an
+    orthographic view of a model's size around its axis would otherwise cut off a model the
+    perspective view saw off-centre."""
+    import numpy as np
 
-    size, fov = getattr(args, "size", None), getattr(args, "fov", None)
-    if size is None and fov is None:
-        return scene
-    width, height = size or (scene.camera.width, scene.camera.height)
-    camera = default_camera(scene, width, height, fov if fov is not None else scene.camera.fov_y)
-    return replace(scene, camera=camera)
+    from .io import framing_sphere
+
+    cam = scene.camera
+    centre = framing_sphere(scene)[0]
+    to_centre = centre - cam.target
+    shift = to_centre - np.dot(to_centre, cam.forward) * cam.forward
+    return replace(cam, eye=cam.eye + shift, target=cam.target + shift)
 
 
 def scene_from_args(args) -> Scene:
@@ -274,8 +290,9 @@ def apply_overrides(scene, args):
         for k in ("ka", "kd", "ks", "shininess", "color")
         if getattr(args, k, None) is not None
     }
-    given = tuple(getattr(args, "light", None) or ()) + tuple(getattr(args, "sun", None) or ())
-    lights = given if given else scene.lights
+    # Every --light replaces the input's lights; every --sun adds a light (to those or to --light's).
+    points = tuple(getattr(args, "light", None) or ())
+    lights = (points or tuple(scene.lights)) + tuple(getattr(args, "sun", None) or ())
     background = args.background if getattr(args, "background", None) else scene.background
     ambient = args.ambient if getattr(args, "ambient", None) else scene.ambient
     scene = replace(scene, camera=cam, lights=lights, background=background, ambient=ambient)

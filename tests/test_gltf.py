@@ -282,7 +282,7 @@ def test_a_perspective_camera_under_a_transformed_parent_is_used(tmp_path):
     np.testing.assert_allclose(cam.forward, [0, 0, -1], atol=1e-12)  # a camera looks along its -z
     np.testing.assert_allclose(cam.up, [0, 1, 0], atol=1e-12)
     assert math.isclose(cam.fov_y, math.degrees(0.6)) and (cam.near, cam.far) == (0.1, 100.0)
-    assert not cam.orthographic and (cam.width, cam.height) == (512, 512)
+    assert not cam.orthographic and (cam.width, cam.height) == (512, 341)  # its aspectRatio
     # The quad is in front of it: its corners project inside the picture.
     assert np.all(corners_in_view(scene) > 0)
 
@@ -299,6 +299,7 @@ def test_an_orthographic_camera_and_a_rotated_camera_node(tmp_path):
     )  # 90 deg about y
     cam = glphong.load_scene(path).camera
     assert cam.orthographic and cam.height_world == 3.0  # ymag is half the height
+    assert (cam.width, cam.height) == (512, 384)  # xmag / ymag
     np.testing.assert_allclose(cam.eye, [5, 0, 0])
     np.testing.assert_allclose(cam.forward, [-1, 0, 0], atol=1e-12)  # -z turned to -x
     assert (cam.near, cam.far) == (0.01, 50.0)

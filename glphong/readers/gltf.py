@@ -40,7 +40,9 @@ class GltfError(ValueError):
 class FileCamera:
     """A camera a glTF file holds: its node's world matrix (camera x right, y up, looking
     along -z) and its projection: "perspective" with `yfov` (radians) or "orthographic" with
-    `ymag` (half the view's height); `znear`, `zfar` (None: infinite)."""
+    `ymag` (half the view's height); `znear`, `zfar` (None: infinite); `aspect_ratio`, the
+    width over height the file means it for (perspective `aspectRatio`, orthographic
+    `xmag / ymag`; None where it gives none)."""
 
     matrix: np.ndarray
     projection: str
@@ -49,6 +51,7 @@ class FileCamera:
     znear: float | None = None
     zfar: float | None = None
     name: str | None = None
+    aspect_ratio: float | None = None
 
     def camera(self, width: int, height: int, centre=None) -> Camera:
         """A glphong `Camera` of `width` x `height` pixels seen from this camera; `centre`
@@ -290,6 +293,7 @@ def _file_camera(spec: dict, world: np.ndarray, name) -> FileCamera | None:
             znear=_positive(p.get("znear")),
             zfar=_positive(p.get("zfar")),
             name=name,
+            aspect_ratio=_positive(p.get("aspectRatio")),
         )
     if kind == "orthographic" and isinstance(spec.get("orthographic"), dict):
         o = spec["orthographic"]
@@ -297,6 +301,7 @@ def _file_camera(spec: dict, world: np.ndarray, name) -> FileCamera | None:
         if not isinstance(ymag, (int, float)) or ymag == 0:
             return None
         znear, zfar = o.get("znear"), o.get("zfar")
+        xmag = o.get("xmag")
         return FileCamera(
             world,
             "orthographic",
@@ -304,6 +309,7 @@ def _file_camera(spec: dict, world: np.ndarray, name) -> FileCamera | None:
             znear=float(znear) if isinstance(znear, (int, float)) else None,
             zfar=_positive(zfar),
             name=name,
+            aspect_ratio=abs(xmag / ymag) if isinstance(xmag, (int, float)) and xmag != 0 else None,
         )
     return None
 
