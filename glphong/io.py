@@ -501,7 +501,10 @@ def _single_mesh(path: Path, crease_angle: float | None) -> Mesh:
     try:
         import trimesh
 
-        loaded = trimesh.load(str(path), force="mesh", process=False)
+        loaded = trimesh.load(str(path), process=False)
+        if hasattr(loaded, "geometry"):  # a trimesh.Scene: one geometry as it is, several joined
+            parts = [g for g in loaded.geometry.values() if getattr(g, "faces", None) is not None]
+            loaded = parts[0] if len(parts) == 1 else trimesh.util.concatenate(parts)
     except Exception as exc:  # trimesh raises many types for a corrupt file
         raise SceneFileError(f"{path}: cannot read the mesh ({type(exc).__name__}: {exc})") from None
     faces = getattr(loaded, "faces", None)
@@ -521,6 +524,12 @@ def _single_mesh(path: Path, crease_angle: float | None) -> Mesh:
         if vc.shape[0] == len(vertices):
             colors = vc
     vertices, faces = np.asarray(vertices, dtype=np.float64), np.asarray(faces)
+    per_face = _face_colors(path, visual, len(faces))
+    if per_face is not None and colors is None:
+        from .face_colors import split_face_colors
+
+        source, faces, colors = split_face_colors(faces, per_face)
+        vertices = vertices[source]
     if not _has_vertex_normals(path):
         attributes = [a for a in (colors, _uv(visual, len(vertices))) if a is not None]
         vertices, faces, merged = merge_vertices(vertices, faces, *attributes)
@@ -540,6 +549,23 @@ def _single_mesh(path: Path, crease_angle: float | None) -> Mesh:
         return Mesh(vertices, faces, colors=colors, crease_angle=crease_angle)
     except GlphongError as exc:
         raise SceneFileError(f"{path}: {exc}") from None
+
+
+def _face_colors(path: Path, visual, n_faces: int) -> np.ndarray | None:
+    """(F, 3) per-face RGB of a PLY (as trimesh reads it) or OFF file (read here: trimesh drops
+    them), or None."""
+    if getattr(visual, "kind", None) == "face":
+        rgb = np.asarray(visual.face_colors)[:, :3]
+    elif path.suffix.lower() == ".off":
+        from .readers.off import off_face_colors
+
+        found = off_face_colors(path)
+        if found is None:
+            return None
+        rgb = found
+    else:
+        return None
+    return rgb if len(rgb) == n_faces else None
 
 
 def _smoothed(objects: tuple[Object, ...], crease_angle: float | None) -> tuple[Object, ...]:

@@ -16,6 +16,7 @@ import numpy as np
 
 from . import validate as _v
 from .errors import InvalidTypeError, InvalidValueError, describe
+from .face_colors import split_face_colors
 from .normals import split_sharp_edges, vertex_normals
 from .transforms import look_at, orthographic, perspective
 
@@ -88,15 +89,23 @@ class Mesh:
     @classmethod
     def from_trimesh(cls, mesh, crease_angle: float | None = None) -> Mesh:
         """A Mesh of a ``trimesh.Trimesh``: its vertices and faces as they are, its vertex
-        colours where it has them (`visual.kind == "vertex"`)."""
+        colours where it has them (`visual.kind == "vertex"`); face colours (`visual.kind ==
+        "face"`) become the colours of their corners, a vertex split where its faces differ
+        (`glphong.face_colors.split_face_colors`)."""
         vertices, faces = getattr(mesh, "vertices", None), getattr(mesh, "faces", None)
         if vertices is None or faces is None:
             raise InvalidTypeError(f"mesh: expected a trimesh.Trimesh, got {describe(mesh)}")
+        vertices, faces = np.asarray(vertices), np.asarray(faces)
         colors = None
         visual = getattr(mesh, "visual", None)
-        if visual is not None and getattr(visual, "kind", None) == "vertex":
-            colors = np.asarray(visual.vertex_colors, dtype=np.uint8)
-        return cls(np.asarray(vertices), np.asarray(faces), colors=colors, crease_angle=crease_angle)
+        kind = getattr(visual, "kind", None) if visual is not None else None
+        if kind == "vertex":
+            colors = np.asarray(visual.vertex_colors, dtype=np.uint8)  # type: ignore[union-attr]
+        elif kind == "face" and len(faces) > 0:
+            per_face = np.asarray(visual.face_colors, dtype=np.uint8)[:, :3]  # type: ignore[union-attr]
+            source, faces, colors = split_face_colors(faces, per_face)
+            vertices = vertices[source]
+        return cls(vertices, faces, colors=colors, crease_angle=crease_angle)
 
     @property
     def normals(self) -> np.ndarray:

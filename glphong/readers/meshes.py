@@ -69,6 +69,8 @@ def mesh_from_trimesh(tm, *, normals: bool = False) -> Mesh:
     colors = uv = None
     if kind == "vertex" and visual is not None:
         colors = _unit_colors(visual.vertex_colors, n)
+    elif kind == "face":  # each face's colour on its corners (glphong.scene.Mesh.from_trimesh)
+        return Mesh.from_trimesh(tm)
     elif kind == "texture" or hasattr(visual, "uv"):
         extra = getattr(visual, "vertex_attributes", None) or {}
         if "color" in extra:
