@@ -9,6 +9,7 @@ as the oracle the GPU output is tested against.
     glphong.save_png(image, "bunny.png")
 """
 
+from . import scene as _scene_model
 from . import transforms
 from .channels import (
     colorize,
@@ -34,7 +35,7 @@ from .errors import (
     ShaderError,
 )
 from .frames import CHANNELS, Frame
-from .io import frame, load_mesh, save_image, save_png
+from .io import frame, from_trimesh_scene, load_mesh, save_image, save_png
 from .loader import load_scene
 from .normals import vertex_normals
 from .notebook import scene_repr_png as _scene_repr_png
@@ -57,6 +58,8 @@ __version__ = "0.1.0"
 # A notebook cell that ends in a Scene shows a preview (IPython calls _repr_png_); attached here,
 # above both the scene model and the renderers, so that neither imports the other.
 Scene._repr_png_ = _scene_repr_png  # type: ignore[attr-defined]
+# Scene(trimesh_scene, ...) takes the scene's nodes as objects; the reader is attached here too.
+_scene_model.trimesh_scene_objects = from_trimesh_scene
 
 
 __all__ = [
@@ -87,6 +90,7 @@ __all__ = [
     "frame",
     "load_mesh",
     "load_scene",
+    "from_trimesh_scene",
     "save_image",
     "save_png",
     "show",

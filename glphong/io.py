@@ -29,7 +29,7 @@ from .errors import (
 )
 from .normals import face_normals
 from .readers.course import read_npy
-from .scene import Camera, Material, Mesh, Object, PointLight, Scene, as_mesh
+from .scene import Camera, Material, Mesh, Object, PointLight, Scene, _is_trimesh_scene, as_mesh
 from .scene import default_lights as camera_lights
 
 if TYPE_CHECKING:
@@ -801,7 +801,7 @@ def framed_scene(
     ``trimesh.Scene``) with `default_camera` framing all of it (vertical field of view
     `fov_y` degrees), `lights` (default: the camera-fixed rig `glphong.scene.default_lights`)
     and `material` (default `Material()`; a bare Mesh's)."""
-    if hasattr(mesh, "graph"):  # a trimesh.Scene
+    if _is_trimesh_scene(mesh):
         mesh = from_trimesh_scene(mesh)
     elif not isinstance(mesh, (Mesh, Object, list, tuple)):
         mesh = as_mesh(mesh)
@@ -824,9 +824,14 @@ def frame(mesh_or_scene, width: int = 512, height: int = 512, *, fov_y: float = 
     """The default framing that mesh files get, for a mesh made in code: (camera, the
     camera-fixed light rig `glphong.scene.default_lights`),
     the camera for a `width` x `height` image with vertical field of view `fov_y` degrees.
-    Takes a `Mesh`, a ``trimesh.Trimesh`` or a `Scene` (its mesh); use as
-    ``Scene(mesh, *glphong.frame(mesh, 640, 480))``."""
-    target = mesh_or_scene if isinstance(mesh_or_scene, Scene) else as_mesh(mesh_or_scene)
+    Takes a `Mesh`, a ``trimesh.Trimesh``, a ``trimesh.Scene`` (all its nodes) or a `Scene`
+    (its mesh); use as ``Scene(mesh, *glphong.frame(mesh, 640, 480))``."""
+    if isinstance(mesh_or_scene, Scene):
+        target: Mesh | Scene = mesh_or_scene
+    elif _is_trimesh_scene(mesh_or_scene):
+        target = Scene(from_trimesh_scene(mesh_or_scene), _PROBE_CAMERA, ())
+    else:
+        target = as_mesh(mesh_or_scene)
     return Framing(default_camera(target, width, height, fov_y), camera_lights())
 
 

@@ -25,29 +25,30 @@ def preview(scene, side: int = PREVIEW_SIDE, shading: str = "phong") -> np.ndarr
 
 
 def png_bytes(image_or_scene, shading: str = "phong") -> bytes:
-    """PNG bytes of an image ((H, W, 3) float in [0, 1], or uint8), or of a `Scene`, `Mesh`
-    or ``trimesh.Trimesh`` rendered with `shading` (a mesh framed by `glphong.frame`)."""
+    """PNG bytes of an image ((H, W, 3) float in [0, 1], or uint8), or of a `Scene`, `Mesh`,
+    ``trimesh.Trimesh`` or ``trimesh.Scene`` rendered with `shading` (a mesh framed by
+    `glphong.frame`)."""
     from .io import encode_png, framed_scene
     from .renderer import render
-    from .scene import Mesh, Scene
+    from .scene import Mesh, Scene, _is_trimesh, _is_trimesh_scene
 
     thing = image_or_scene
     if isinstance(thing, Scene):
         return encode_png(render(thing, shading))
-    if isinstance(thing, Mesh) or type(thing).__name__ == "Trimesh":
+    if isinstance(thing, Mesh) or _is_trimesh(thing) or _is_trimesh_scene(thing):
         return encode_png(render(framed_scene(thing), shading))
     if isinstance(thing, (np.ndarray, list, tuple)):
         return encode_png(thing if isinstance(thing, np.ndarray) else np.asarray(thing))
     raise InvalidTypeError(
-        f"image_or_scene: expected an (H, W, 3) image, a glphong.Scene, a Mesh or "
-        f"a trimesh.Trimesh, got {describe(thing)}"
+        f"image_or_scene: expected an (H, W, 3) image, a glphong.Scene, a Mesh, "
+        f"a trimesh.Trimesh or a trimesh.Scene, got {describe(thing)}"
     )
 
 
 def show(image_or_scene, shading: str = "phong") -> None:
     """Display an image ((H, W, 3) float in [0, 1], or uint8) or a scene (rendered with
-    `shading`; a `Mesh` or ``trimesh.Trimesh`` framed as mesh files are) inline in a Jupyter
-    notebook, as a PNG, through IPython's display machinery."""
+    `shading`; a `Mesh`, ``trimesh.Trimesh`` or ``trimesh.Scene`` framed as mesh files are)
+    inline in a Jupyter notebook, as a PNG, through IPython's display machinery."""
     try:
         from IPython.display import Image, display
     except ImportError:

@@ -210,8 +210,8 @@ class Renderer:
     ):
         """Render `scene` with `shading` ("phong", "gouraud", "flat", or a mode from
         `shader_dir`): (height, width, 3) float32 in [0, 1], row 0 the top of the picture.
-        A `Mesh` or ``trimesh.Trimesh`` in place of the scene is framed as mesh files are
-        (`glphong.frame`, 512 x 512).
+        A `Mesh`, ``trimesh.Trimesh`` or ``trimesh.Scene`` in place of the scene is framed as
+        mesh files are (`glphong.frame`, 512 x 512).
 
         outputs: channel names from "color", "alpha", "depth", "normal", "object_id" (a
         sequence, or one comma-separated string): then a `glphong.Frame` holding those
@@ -222,17 +222,19 @@ class Renderer:
         uniforms: values for uniforms of your own programs, by name (GPU backends only);
         names a program does not use are ignored, the built-in ones (u_mvp, u_ka, ...) are
         refused. dtype: np.float32 (default) or np.uint8 (round(255 * I), what a PNG holds;
-        skips a conversion where the pixels go straight to an encoder). A frame that shows
+        skips a conversion where the pixels go straight to an encoder), or their names
+        ("float32", "uint8") or `numpy.dtype`s. shading is matched regardless of case
+        ("Phong") where that leaves one mode. A frame that shows
         only the background gives an `EmptyImageWarning`.
 
         A frame larger than the GL context's framebuffer limit, or than `TILE_PIXELS`, is
         drawn in tiles (`Camera.window`) into one array: the same frame, up to float32
         rounding on the GPU (a few pixels in a million, docs/conventions.md section 4). Not
         enough memory for it raises `OutOfMemoryError` naming the size."""
-        if dtype not in (np.float32, np.uint8):
-            raise InvalidValueError(f"dtype: expected numpy.float32 or numpy.uint8, got {dtype!r}")
+        dtype = pixel_dtype(dtype)
         names = None if outputs is None else parse_outputs(outputs)
         self._check_open()
+        shading = self._shading_name(shading)
         if not isinstance(scene, Scene):
             scene = _as_scene(scene)
         try:
@@ -245,6 +247,15 @@ class Renderer:
         if _frame_empty(result, scene):
             warnings.warn(empty_image_message(scene), EmptyImageWarning, stacklevel=_caller_level())
         return result
+
+    def _shading_name(self, shading):
+        """`shading`, or the one mode whose name it is in another case ("Phong": "phong");
+        anything else as given (refused where it is drawn, naming the modes)."""
+        if isinstance(shading, str) and shading not in self.shadings:
+            same = [mode for mode in self.shadings if mode.lower() == shading.lower()]
+            if len(same) == 1:
+                return same[0]
+        return shading
 
     def _tiles(self, width: int, height: int) -> list[tuple[int, int, int, int]] | None:
         """The tiles (x0, y0, tile width, tile height) a width x height frame is drawn in, or
@@ -343,15 +354,30 @@ class Renderer:
             )
 
 
-def _as_scene(scene) -> Scene:
-    from .scene import Mesh
+def pixel_dtype(dtype) -> type:
+    """np.float32 or np.uint8 for `dtype` given as either type, its name or a `numpy.dtype`."""
+    try:
+        kind = np.dtype(dtype) if dtype is not None and not isinstance(dtype, bool) else None
+    except (TypeError, ValueError):
+        kind = None
+    if kind is None or kind not in (np.float32, np.uint8):
+        raise InvalidValueError(
+            f"dtype: expected numpy.float32 or numpy.uint8 (or 'float32', 'uint8'), got {dtype!r}"
+        )
+    return kind.type
 
-    if isinstance(scene, Mesh) or type(scene).__name__ == "Trimesh":
+
+def _as_scene(scene) -> Scene:
+    from .scene import Mesh, _is_trimesh, _is_trimesh_scene
+
+    kind = type(scene)
+    if isinstance(scene, Mesh) or _is_trimesh(scene) or _is_trimesh_scene(scene):
         from .io import framed_scene
 
         return framed_scene(scene)
     raise InvalidTypeError(
-        f"scene: expected a glphong.Scene (or a Mesh or trimesh.Trimesh to frame), got {type(scene).__name__}"
+        f"scene: expected a glphong.Scene (or a Mesh, trimesh.Trimesh or trimesh.Scene to "
+        f"frame; glphong.from_trimesh_scene gives a trimesh.Scene's objects), got {kind.__name__}"
     )
 
 
@@ -437,16 +463,22 @@ def shared_renderer(backend: str = "auto") -> Renderer:
 
 
 def render(
-    scene: Scene, shading: str = "phong", backend: str = "auto", *, outputs: str | Sequence[str] | None = None
+    scene: Scene,
+    shading: str = "phong",
+    backend: str = "auto",
+    *,
+    outputs: str | Sequence[str] | None = None,
+    dtype=np.float32,
 ):
-    """Render `scene` (or a `Mesh` / ``trimesh.Trimesh``, framed as `Renderer.render` says):
-    (height, width, 3) float32 in [0, 1], row 0 at the top. A frame that shows only the
-    background gives an `EmptyImageWarning`.
+    """Render `scene` (or a `Mesh`, ``trimesh.Trimesh`` or ``trimesh.Scene``, framed as
+    `Renderer.render` says): (height, width, 3) float32 in [0, 1], row 0 at the top. A frame
+    that shows only the background gives an `EmptyImageWarning`.
 
     shading: "phong" (per-fragment lighting), "gouraud" (per-vertex), "flat" (per-face
-    normal). backend: "auto", "egl", "osmesa" or "cpu". outputs: channel names for a
-    `glphong.Frame` instead of the colour array (see `Renderer.render`). Reuses one Renderer
+    normal), in any case. backend: "auto", "egl", "osmesa" or "cpu". outputs: channel names
+    for a `glphong.Frame` instead of the colour array (see `Renderer.render`). dtype:
+    np.float32 (default) or np.uint8 (round(255 * I)), or their names. Reuses one Renderer
     per backend and thread.
     """
     _v.choice("backend", backend, BACKENDS)
-    return shared_renderer(backend).render(scene, shading, outputs=outputs)
+    return shared_renderer(backend).render(scene, shading, outputs=outputs, dtype=dtype)
