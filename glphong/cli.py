@@ -8,6 +8,7 @@ so a failed command leaves none behind.
 from __future__ import annotations
 
 import argparse
+import difflib
 import re
 import sys
 import time
@@ -25,6 +26,7 @@ from .options import (  # noqa: F401
     add_scene_options,
     apply_overrides,
     crease_arg,
+    flags_named,
     input_scene,
     light_arg,
     output_arg,
@@ -110,7 +112,8 @@ def cmd_render(args) -> int:
     shading = args.shading or file_shading or "phong"
     scene, outputs = output_channels(scene, args)
     start = time.perf_counter()
-    with Renderer(args.backend, shader_dir=args.shaders, samples=args.samples) as renderer:
+    named = flags_named(args, ("shaders", "samples"))  # their errors name --shaders, --samples
+    with named, Renderer(args.backend, shader_dir=args.shaders, samples=args.samples) as renderer:
         # Every output format is 8-bit: read back bytes, never a float frame 4x their size.
         result = checked_render(renderer, scene, shading, args.allow_empty, outputs, dtype=np.uint8)
         backend = renderer.backend
@@ -219,6 +222,28 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+    def parse_args(self, args=None, namespace=None):
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:
+            self.unrecognized(parsed, extras)
+        return parsed
+
+    def unrecognized(self, parsed, extras: Sequence[str]) -> None:
+        """A usage error for `extras`, from the sub-command's parser where there is one (so
+        that it points at ``glphong render --help``), suggesting the option nearest each
+        misspelled one ("--shadding": did you mean --shading?)."""
+        parser: argparse.ArgumentParser = self
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                parser = action.choices.get(str(getattr(parsed, action.dest, None)), self)
+        options = [s for a in parser._actions for s in a.option_strings if s.startswith("--")]
+        hints = []
+        for extra in extras:
+            if extra.startswith("--"):
+                near = difflib.get_close_matches(extra.split("=", 1)[0], options, n=1)
+                hints += [f"did you mean {near[0]}?"] if near else []
+        parser.error(f"unrecognized arguments: {' '.join(extras)}" + "".join(f"; {h}" for h in hints))
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -35,6 +37,7 @@ __all__ = [
     "input_scene",
     "scene_from_args",
     "apply_overrides",
+    "flags_named",
 ]
 
 
@@ -204,9 +207,58 @@ def add_scene_options(p: argparse.ArgumentParser) -> None:
     )
 
 
+#: The parameter each scene flag sets, as the library's messages name it ("fov_y: ...").
+FLAG_PARAMETERS = {
+    "size": ("width", "height"),
+    "eye": ("eye",),
+    "target": ("target",),
+    "up": ("up",),
+    "fov": ("fov_y",),
+    "ortho": ("height_world",),
+    "near": ("near",),
+    "far": ("far",),
+    "shaders": ("shader_dir",),
+    "samples": ("samples",),
+}
+
+
+@contextmanager
+def flags_named(args, flags: Sequence[str] = tuple(FLAG_PARAMETERS)) -> Iterator[None]:
+    """A glphong error raised inside that begins with the parameter of one of `flags` the
+    user gave ("fov_y: expected a value < 180, got 200") names the flag instead ("--fov:
+    ..."; "--size (width): ..." where a flag sets several)."""
+    try:
+        yield
+    except GlphongError as exc:
+        message = str(exc)
+        for flag in flags:
+            params = FLAG_PARAMETERS[flag]
+            if getattr(args, flag, None) is None:
+                continue
+            for param in params:
+                if message.startswith(f"{param}:"):
+                    named = f"--{flag}" if len(params) == 1 else f"--{flag} ({param})"
+                    raise _same_kind(exc, named + message[len(param) :]) from exc
+        raise
+
+
+def _same_kind(exc: GlphongError, message: str) -> GlphongError:
+    """An error of `exc`'s class holding `message` (a GlphongError where the class needs more)."""
+    try:
+        return type(exc)(message)
+    except TypeError:
+        return GlphongError(message)
+
+
 def input_scene(args) -> tuple[Scene, str | None]:
     """(the scene of args.input, or the built-in model, with the override flags applied;
-    the shading the input names, or None). A scene file is read once, mesh and all."""
+    the shading the input names, or None). A scene file is read once, mesh and all. An
+    error a flag's value causes names the flag (`flags_named`)."""
+    with flags_named(args):
+        return _input_scene(args)
+
+
+def _input_scene(args) -> tuple[Scene, str | None]:
     from .loader import load_scene
 
     shading = None

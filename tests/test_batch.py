@@ -585,7 +585,6 @@ def test_bad_models_are_recorded_and_the_rest_go_on(models, tmp_path, capsys):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--outputs", "depth,normal"], "--outputs.*color among them"),
         (["--outputs", "color,alpha,alpha"], "--outputs.*each channel once"),
         (["--depth-format", "png"], "--depth-format.*only with depth in --outputs"),
         (["--outputs", "colour"], "--outputs.*expected names from color,alpha"),

@@ -57,21 +57,21 @@ FRAME_KEYS = {
 
 def check_outputs(outputs: Sequence[str] | str) -> list[str]:
     """`outputs` validated: names from CHANNELS (a sequence, or one comma-separated string),
-    each once, "color" among them (alpha is written into the colour PNG)."""
+    each once; "color" first where it is not named, as colour is always written (alpha goes
+    into the colour PNG, which makes it RGBA)."""
     if isinstance(outputs, str):
         outputs = [o.strip() for o in outputs.split(",") if o.strip()]
     outputs = list(outputs)
+    if outputs and "color" not in outputs:
+        outputs.insert(0, "color")
     unknown = [o for o in outputs if o not in CHANNELS]
     if unknown or not outputs:
         raise InvalidValueError(
             f"outputs (--outputs): expected names from {','.join(CHANNELS)}, "
             f"got {', '.join(map(repr, unknown)) or 'nothing'}"
         )
-    if len(set(outputs)) != len(outputs) or "color" not in outputs:
-        raise InvalidValueError(
-            f"outputs (--outputs): expected each channel once, color among them (alpha is "
-            f"written into the colour PNG), got {','.join(outputs)}"
-        )
+    if len(set(outputs)) != len(outputs):
+        raise InvalidValueError(f"outputs (--outputs): expected each channel once, got {','.join(outputs)}")
     missing = [o for o in outputs if o not in SUPPORTED_CHANNELS]
     if missing:
         raise InvalidValueError(

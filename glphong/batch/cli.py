@@ -104,7 +104,8 @@ def register(subparsers) -> None:
         default="color",
         metavar="LIST",
         help="channels to write, comma-separated, from color,alpha,depth,normal,object_id (default "
-        "color; color always): alpha makes images/ RGBA, the others go to depth/, normals/, ids/",
+        "color; colour is written whether named or not): alpha makes images/ RGBA, the others go "
+        "to depth/, normals/, ids/",
     )
     p.add_argument(
         "--depth-format",
