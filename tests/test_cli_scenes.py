@@ -187,4 +187,5 @@ def test_the_readme_scene_pictures_are_drawn_from_a_glb(tmp_path):
     # The red sphere and the wooden crates are there, not only floor and background.
     red = (picture[..., 0] > 150) & (picture[..., 1] < 60) & (picture[..., 2] < 60)
     wood = (picture[..., 0] > 120) & (picture[..., 1] > 60) & (picture[..., 2] < 60) & ~red
-    assert red.mean() > 0.02 and wood.mean() > 0.02
+    # (the crates stand left of the knot, whose gold the wood's colours would also take in)
+    assert red.mean() > 0.02 and wood[:, :350].mean() > 0.01

@@ -64,7 +64,7 @@ def test_box_textured_one_object_its_node_matrix_texture_and_normals():
     assert np.array_equal(tex.image, np.asarray(png.convert("RGB")))
     # No factors: glTF's defaults metallic = roughness = 1 through the rule; one-sided.
     assert mat == phong_from_pbr((1, 1, 1), 1.0, 1.0, texture=tex, double_sided=False)
-    assert (mat.kd, mat.ks, mat.shininess, mat.two_sided) == (0.5, 0.0, 1.0, False)
+    assert (mat.kd, mat.ks, mat.shininess, mat.two_sided) == (0.4, 0.0, 1.0, False)
     # The file's NORMALs are used as given (a box: one normal per face's corner).
     geometry = trimesh.load(str(path), process=False).geometry["Mesh"]
     np.testing.assert_allclose(mesh.normals, geometry.vertex_normals, atol=1e-6)
@@ -370,7 +370,7 @@ def test_metallic_roughness_and_double_sided_by_the_rule(tmp_path):
     mat = obj.material
     assert mat.color.tolist() == [0.25, 0.5, 0.75] and mat.texture is None and mat.two_sided
     assert (mat.ka, mat.kd) == (0.1, 1.0)
-    assert math.isclose(mat.ks, 0.8 * 0.5 * 0.25) and math.isclose(mat.shininess, 2 / 0.5**4 - 2)
+    assert math.isclose(mat.ks, 0.6 * 0.04 * 0.5 * (8 + 2)) and math.isclose(mat.shininess, 0.5**-3)
 
 
 def test_a_texture_on_another_uv_set_is_left_out_with_a_warning(tmp_path):
@@ -388,9 +388,11 @@ def test_a_texture_on_another_uv_set_is_left_out_with_a_warning(tmp_path):
 
 def test_the_rule_at_its_ends():
     smooth_metal = phong_from_pbr((1, 0.8, 0.2), metallic=1.0, roughness=0.0)
-    assert (smooth_metal.kd, smooth_metal.ks, smooth_metal.shininess) == (0.5, 0.8, 1000.0)
+    assert (smooth_metal.kd, smooth_metal.ks, smooth_metal.shininess) == (0.0, 16.0, 1000.0)
     rough_plastic = phong_from_pbr((0.2, 0.2, 0.2), metallic=0.0, roughness=1.0)
     assert (rough_plastic.kd, rough_plastic.ks, rough_plastic.shininess) == (1.0, 0.0, 1.0)
+    rough_metal = phong_from_pbr((0.2, 0.2, 0.2))  # glTF's defaults: metallic 1, roughness 1
+    assert (rough_metal.kd, rough_metal.ks, rough_metal.shininess) == (0.4, 0.0, 1.0)
     # Out-of-range factors are clipped to glTF's [0, 1].
     assert phong_from_pbr((2, -1, 0.5), metallic=3, roughness=-1).color.tolist() == [1.0, 0.0, 0.5]
 

@@ -17,6 +17,10 @@ from ..scene import Material, Texture
 MAX_SHININESS = 1000.0
 #: The ambient coefficient of a glTF material (glTF has no ambient term).
 PBR_AMBIENT = 0.1
+#: glTF's reflectance at normal incidence of a dielectric (metallic 0).
+PBR_DIELECTRIC_F0 = 0.04
+#: The largest ks the glTF rule gives (past it a highlight's core is white either way).
+MAX_PBR_SPECULAR = 16.0
 
 
 def phong_from_pbr(
@@ -27,23 +31,30 @@ def phong_from_pbr(
     texture: Texture | None = None,
     double_sided: bool = False,
 ) -> Material:
-    """A glTF metallic-roughness material as Phong (glTF's defaults: metallic 1, roughness 1):
+    """A glTF metallic-roughness material as Phong (glTF's defaults: metallic 1, roughness 1),
+    fitted to glTF's own BRDF (the specification's Lambert plus GGX with Schlick's Fresnel,
+    which glTF viewers draw) under one light: a metal has little diffuse reflection and a
+    highlight of its base colour, a dielectric the base colour's diffuse and a faint highlight.
+    With m = metallic, r = roughness (each clipped to [0, 1]) and f0 = 0.04 (1 - m) + m (the
+    reflectance at normal incidence, relative to the base colour):
 
     - color = baseColorFactor's RGB (its alpha is not used), texture = baseColorTexture;
-    - kd = 1 - metallic / 2: a metal reflects less diffusely;
-    - ks = 0.8 (1 - roughness) (0.25 + 0.75 metallic): smooth surfaces shine, metals most;
-    - shininess = 2 / roughness^4 - 2 (the Phong exponent of a GGX lobe of width roughness^2),
-      clipped to [1, 1000];
+    - kd = (1 - m)^2 + 0.4 m r^2: a dielectric's diffuse is its base colour, a metal's is
+      what a rough metal's wide lobe looks like (none when smooth);
+    - shininess = 1 / r^3, clipped to [1, 1000] (the width of the GGX lobe of roughness r);
+    - ks = 0.6 f0 (1 - r) (shininess + 2), at most 16: the lobe's peak, so a smooth metal
+      shines brightly in its own colour, a rough one hardly at all;
     - ka = 0.1; two_sided = doubleSided.
     """
     m = float(np.clip(metallic, 0.0, 1.0))
     r = float(np.clip(roughness, 0.0, 1.0))
-    shininess = MAX_SHININESS if r == 0 else float(np.clip(2.0 / r**4 - 2.0, 1.0, MAX_SHININESS))
+    shininess = MAX_SHININESS if r == 0 else float(np.clip(r**-3, 1.0, MAX_SHININESS))
+    f0 = PBR_DIELECTRIC_F0 * (1.0 - m) + m
     color = np.clip(np.asarray(base_color, dtype=np.float64).ravel()[:3], 0.0, 1.0)
     return Material(
         ka=PBR_AMBIENT,
-        kd=1.0 - 0.5 * m,
-        ks=0.8 * (1.0 - r) * (0.25 + 0.75 * m),
+        kd=(1.0 - m) ** 2 + 0.4 * m * r * r,
+        ks=min(MAX_PBR_SPECULAR, 0.6 * f0 * (1.0 - r) * (shininess + 2.0)),
         shininess=shininess,
         color=tuple(color.tolist()),
         texture=texture,
