@@ -146,3 +146,28 @@ def test_ortho_on_a_file_camera_looking_past_the_model_keeps_it_in_view(tmp_path
     # --target given: the view is where it was asked for
     scene, _ = input_scene(parse(path, "--ortho", "2.5", "--target", "0,0,0", "--eye", "0,0,6"))
     assert scene.camera.target.tolist() == [0, 0, 0]
+
+
+def test_glphong_render_with_size_draws_the_file_cameras_view(wide_camera_gltf, tmp_path):
+    """`glphong render file.gltf --size WxH` end to end: the picture is the file camera's view
+    at that size (not a default framing of the model)."""
+    import subprocess
+    import sys
+
+    from PIL import Image
+
+    out = tmp_path / "out.png"
+    r = subprocess.run(
+        [sys.executable, "-m", "glphong", "render", str(wide_camera_gltf), "--size", "96x64"]
+        + ["--backend", "cpu", "-o", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    scene = glphong.load_scene(wide_camera_gltf)
+    expected = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=96, height=64))
+    drawn = np.asarray(Image.open(out).convert("RGB"))
+    assert np.array_equal(drawn, glphong.io.to_uint8(glphong.render(expected, backend="cpu")))
+    framed = glphong.io.framed_scene(list(scene.objects), 96, 64)  # what --size used to give
+    assert not np.array_equal(drawn, glphong.io.to_uint8(glphong.render(framed, backend="cpu")))
