@@ -29,7 +29,7 @@ from .errors import (
 )
 from .normals import face_normals
 from .readers.course import read_npy
-from .scene import Camera, Material, Mesh, Object, PointLight, Scene, as_mesh
+from .scene import Camera, Material, Mesh, Object, PointLight, Scene, _is_trimesh_scene, as_mesh
 from .scene import default_lights as camera_lights
 
 if TYPE_CHECKING:
@@ -501,7 +501,10 @@ def _single_mesh(path: Path, crease_angle: float | None) -> Mesh:
     try:
         import trimesh
 
-        loaded = trimesh.load(str(path), force="mesh", process=False)
+        loaded = trimesh.load(str(path), process=False)
+        if hasattr(loaded, "geometry"):  # a trimesh.Scene: one geometry as it is, several joined
+            parts = [g for g in loaded.geometry.values() if getattr(g, "faces", None) is not None]
+            loaded = parts[0] if len(parts) == 1 else trimesh.util.concatenate(parts)
     except Exception as exc:  # trimesh raises many types for a corrupt file
         raise SceneFileError(f"{path}: cannot read the mesh ({type(exc).__name__}: {exc})") from None
     faces = getattr(loaded, "faces", None)
@@ -521,6 +524,12 @@ def _single_mesh(path: Path, crease_angle: float | None) -> Mesh:
         if vc.shape[0] == len(vertices):
             colors = vc
     vertices, faces = np.asarray(vertices, dtype=np.float64), np.asarray(faces)
+    per_face = _face_colors(path, visual, len(faces))
+    if per_face is not None and colors is None:
+        from .face_colors import split_face_colors
+
+        source, faces, colors = split_face_colors(faces, per_face)
+        vertices = vertices[source]
     if not _has_vertex_normals(path):
         attributes = [a for a in (colors, _uv(visual, len(vertices))) if a is not None]
         vertices, faces, merged = merge_vertices(vertices, faces, *attributes)
@@ -540,6 +549,23 @@ def _single_mesh(path: Path, crease_angle: float | None) -> Mesh:
         return Mesh(vertices, faces, colors=colors, crease_angle=crease_angle)
     except GlphongError as exc:
         raise SceneFileError(f"{path}: {exc}") from None
+
+
+def _face_colors(path: Path, visual, n_faces: int) -> np.ndarray | None:
+    """(F, 3) per-face RGB of a PLY (as trimesh reads it) or OFF file (read here: trimesh drops
+    them), or None."""
+    if getattr(visual, "kind", None) == "face":
+        rgb = np.asarray(visual.face_colors)[:, :3]
+    elif path.suffix.lower() == ".off":
+        from .readers.off import off_face_colors
+
+        found = off_face_colors(path)
+        if found is None:
+            return None
+        rgb = found
+    else:
+        return None
+    return rgb if len(rgb) == n_faces else None
 
 
 def _smoothed(objects: tuple[Object, ...], crease_angle: float | None) -> tuple[Object, ...]:
@@ -574,22 +600,59 @@ def from_trimesh_scene(tm_scene) -> tuple[Object, ...]:
     return convert(tm_scene)
 
 
+#: The longer side, in pixels, of a mesh file's picture where no size is asked for.
+DEFAULT_SIDE = 512
+
+
+def default_size(aspect: float | None) -> tuple[int, int]:
+    """(width, height) of a picture `DEFAULT_SIDE` pixels on its longer side at `aspect`
+    (width over height; None: square)."""
+    if aspect is None or not aspect > 0:
+        return DEFAULT_SIDE, DEFAULT_SIDE
+    if aspect >= 1:
+        return DEFAULT_SIDE, max(1, round(DEFAULT_SIDE / aspect))
+    return max(1, round(DEFAULT_SIDE * aspect)), DEFAULT_SIDE
+
+
 def mesh_file_scene(
-    path: PathLike, width: int = 512, height: int = 512, crease_angle: float | None = DEFAULT_CREASE_ANGLE
+    path: PathLike,
+    width: int | None = None,
+    height: int | None = None,
+    crease_angle: float | None = DEFAULT_CREASE_ANGLE,
+    *,
+    fov_y: float | None = None,
 ) -> Scene:
     """The `Scene` of a mesh file (`load_objects`): seen from its own camera where it holds
-    one, else framed by `default_camera` around all its objects; lit by the camera-fixed rig
-    `glphong.scene.default_lights` (it stays in front as the camera moves). A file of one
-    untransformed mesh gives a one-mesh scene (its material is `scene.material`)."""
+    one, else framed by `default_camera` around all its objects (with `fov_y` degrees, 35 by
+    default); lit by the camera-fixed rig `glphong.scene.default_lights` (it stays in front as
+    the camera moves). A file of one untransformed mesh gives a one-mesh scene (its material
+    is `scene.material`). width, height: the picture's size; None: `DEFAULT_SIDE` pixels on
+    the longer side, at the aspect ratio the file's camera gives (glTF ``aspectRatio``), else
+    square. A file camera keeps its place and its vertical field of view at any size (and
+    takes `fov_y` where one is given)."""
     objects, file_camera = load_objects(path, crease_angle=crease_angle)
+    if width is None or height is None:
+        aspect = file_camera.aspect_ratio if file_camera is not None else None
+        if width is not None:
+            height = max(1, round(width / aspect)) if aspect else width
+        elif height is not None:
+            width = max(1, round(height * aspect)) if aspect else height
+        else:
+            width, height = default_size(aspect)
+    framing = 35.0 if fov_y is None else fov_y
     one = objects[0] if len(objects) == 1 else None
     if one is not None and np.array_equal(np.asarray(one.transform), np.eye(4)):
-        scene = framed_scene(one.mesh, width, height, lights=camera_lights(), material=one.material)
+        scene = framed_scene(
+            one.mesh, width, height, lights=camera_lights(), material=one.material, fov_y=framing
+        )
     else:
-        scene = framed_scene(objects, width, height, lights=camera_lights())
+        scene = framed_scene(objects, width, height, lights=camera_lights(), fov_y=framing)
     if file_camera is not None:
         try:
-            scene = replace(scene, camera=file_camera.camera(width, height, scene.bounding_sphere()[0]))
+            camera = file_camera.camera(width, height, scene.bounding_sphere()[0])
+            if fov_y is not None and not camera.orthographic:
+                camera = replace(camera, fov_y=fov_y)
+            scene = replace(scene, camera=camera)
         except GlphongError as exc:
             raise SceneFileError(f"{path}: camera {file_camera.name or ''}: {exc}") from None
     return scene
@@ -726,19 +789,26 @@ def point_light_rig(mesh: Mesh | Scene) -> tuple:
 
 
 def framed_scene(
-    mesh, width: int = 512, height: int = 512, *, lights=None, material: Material | None = None
+    mesh,
+    width: int = 512,
+    height: int = 512,
+    *,
+    lights=None,
+    material: Material | None = None,
+    fov_y: float = 35.0,
 ) -> Scene:
     """`mesh` (a `Mesh`, a sequence of `Object`s, or a ``trimesh.Trimesh`` or
-    ``trimesh.Scene``) with `default_camera` framing all of it, `lights` (default: the
-    camera-fixed rig `glphong.scene.default_lights`) and `material` (default `Material()`; a bare Mesh's)."""
-    if hasattr(mesh, "graph"):  # a trimesh.Scene
+    ``trimesh.Scene``) with `default_camera` framing all of it (vertical field of view
+    `fov_y` degrees), `lights` (default: the camera-fixed rig `glphong.scene.default_lights`)
+    and `material` (default `Material()`; a bare Mesh's)."""
+    if _is_trimesh_scene(mesh):
         mesh = from_trimesh_scene(mesh)
     elif not isinstance(mesh, (Mesh, Object, list, tuple)):
         mesh = as_mesh(mesh)
     probe = Scene(mesh, _PROBE_CAMERA, (), material)
     return Scene(
         probe.objects,
-        default_camera(probe, width, height),
+        default_camera(probe, width, height, fov_y),
         camera_lights() if lights is None else lights,
         probe.material,
         ambient=(0.2, 0.2, 0.2),
@@ -754,9 +824,14 @@ def frame(mesh_or_scene, width: int = 512, height: int = 512, *, fov_y: float = 
     """The default framing that mesh files get, for a mesh made in code: (camera, the
     camera-fixed light rig `glphong.scene.default_lights`),
     the camera for a `width` x `height` image with vertical field of view `fov_y` degrees.
-    Takes a `Mesh`, a ``trimesh.Trimesh`` or a `Scene` (its mesh); use as
-    ``Scene(mesh, *glphong.frame(mesh, 640, 480))``."""
-    target = mesh_or_scene if isinstance(mesh_or_scene, Scene) else as_mesh(mesh_or_scene)
+    Takes a `Mesh`, a ``trimesh.Trimesh``, a ``trimesh.Scene`` (all its nodes) or a `Scene`
+    (its mesh); use as ``Scene(mesh, *glphong.frame(mesh, 640, 480))``."""
+    if isinstance(mesh_or_scene, Scene):
+        target: Mesh | Scene = mesh_or_scene
+    elif _is_trimesh_scene(mesh_or_scene):
+        target = Scene(from_trimesh_scene(mesh_or_scene), _PROBE_CAMERA, ())
+    else:
+        target = as_mesh(mesh_or_scene)
     return Framing(default_camera(target, width, height, fov_y), camera_lights())
 
 
