@@ -38,6 +38,7 @@ from .channels import (
     frame_complete,
 )
 from .devices import resolve_device
+from .folders import model_folder, safe_name
 from .views import DEFAULT_FOV, View, transforms
 from .writing import (
     DEFAULT_PNG_LEVEL,
@@ -162,12 +163,13 @@ def find_models(inputs: Sequence[PathLike]) -> list[Path]:
 
 
 def unique_names(paths: Sequence[Path]) -> list[str]:
-    """Each path's output folder name: its stem, with ``-2``, ``-3``, ... added to the second
-    and later of stems that collide (in list order)."""
+    """Each path's output folder name: its stem made safe (`folders.safe_name`: no leading
+    dots, no separators), with ``-2``, ``-3``, ... added to the second and later of names
+    that collide (in list order)."""
     used = set()
     names = []
     for p in paths:
-        stem = p.stem or "model"
+        stem = safe_name(p.stem)
         name, k = stem, 1
         while name in used:
             k += 1
@@ -324,15 +326,20 @@ def render_model(
     those not complete on disk). progress(n) is called as frames are handed to the writer."""
     start = time.perf_counter()
     record = model_record(job, len(views))
-    folder = None if out_dir is None else Path(out_dir) / job.name
+    try:
+        folder = None if out_dir is None else model_folder(out_dir, job.name)
+    except InvalidValueError as exc:
+        record.update(status="failed", error=str(exc))
+        return record
     if write is None:
         if folder is None:
             raise InvalidValueError("render_model: expected out_dir or write")
         write = _folder_writer(folder)
+    if folder is not None:
+        remove_stale_temporaries(folder)  # a killed run's; the folder's lock says none is live
     if todo is None:
         todo = range(len(views))
         if options.resume and folder is not None:
-            remove_stale_temporaries(folder)
             if model_done(folder, len(views), options):
                 progress(len(views))
                 record["seconds"] = round(time.perf_counter() - start, 3)

@@ -11,6 +11,7 @@ from .. import validate as _v
 from ..errors import InvalidValueError
 from ..renderer import Renderer
 from .engine import BatchOptions, BatchResult, PathLike, _Progress, manifest_name, model_jobs, run_local
+from .folders import FolderLock
 from .views import View
 from .writing import append_manifest, read_manifest, write_manifest
 
@@ -39,7 +40,8 @@ def render_models(
     default all hardware ones) or "ray" (`ray_address`: a cluster to join, else a local Ray;
     `gather`: frames returned to this process and written here). quiet: no progress bar.
     renderer: a Renderer of the caller's to draw with here (engine "local", one worker; it
-    stays open), so that repeated calls start no context and compile nothing again."""
+    stays open), so that repeated calls start no context and compile nothing again.
+    out_dir is locked while the batch runs (`folders.FolderLock`): a second batch on it raises."""
     options = options or BatchOptions()
     _v.choice("engine", engine, ("local", "ray"))
     workers = _v.integer("workers (--workers)", workers, low=1)
@@ -58,6 +60,37 @@ def render_models(
     if out.exists() and not out.is_dir():
         raise InvalidValueError(f"out_dir (-o): expected a folder, got the file {str(out)!r}")
     out.mkdir(parents=True, exist_ok=True)
+    with FolderLock(out, shard):
+        return _render_locked(
+            jobs,
+            out,
+            views,
+            options,
+            workers,
+            devices,
+            engine,
+            shard,
+            ray_address,
+            gather,
+            quiet,
+            renderer,
+        )
+
+
+def _render_locked(
+    jobs,
+    out,
+    views,
+    options,
+    workers,
+    devices,
+    engine,
+    shard,
+    ray_address,
+    gather,
+    quiet,
+    renderer,
+) -> BatchResult:
     manifest = out / manifest_name(shard)
     previous = read_manifest(manifest) if options.resume else {}
     if not options.resume and manifest.exists():
@@ -88,11 +121,27 @@ def render_models(
             from .ray_engine import run_ray
 
             run_ray(
-                jobs, views, options, out, on_record, bar, workers=workers, address=ray_address, gather=gather
+                jobs,
+                views,
+                options,
+                out,
+                on_record,
+                bar,
+                workers=workers,
+                address=ray_address,
+                gather=gather,
             )
         else:
             run_local(
-                jobs, views, options, out, on_record, bar, workers=workers, devices=devices, renderer=renderer
+                jobs,
+                views,
+                options,
+                out,
+                on_record,
+                bar,
+                workers=workers,
+                devices=devices,
+                renderer=renderer,
             )
     finally:
         bar.close()

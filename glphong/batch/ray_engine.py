@@ -22,6 +22,7 @@ from typing import Any, Callable
 from ..errors import GlphongError
 from .channels import frame_complete
 from .engine import BatchOptions, ModelJob, model_done, model_record, open_renderer, render_model
+from .folders import inside, model_folder
 from .views import View
 from .writing import remove_stale_temporaries, write_atomic
 
@@ -145,7 +146,7 @@ def run_ray(
                 job = queue.pop()
                 todo = None
                 if gather and options.resume:  # the driver holds the files: it decides what is left
-                    folder = out_dir / job.name
+                    folder = model_folder(out_dir, job.name)
                     remove_stale_temporaries(folder)
                     if model_done(folder, len(views), options):
                         progress(len(views))
@@ -172,9 +173,11 @@ def run_ray(
                     None,
                 )
             if files:
-                folder = out_dir / job.name
+                folder = model_folder(out_dir, job.name)
                 for rel, data in files.items():
                     path = folder / rel
+                    if not inside(folder, path):
+                        raise GlphongError(f"batch: a Ray worker sent a file outside {folder}: {rel!r}")
                     path.parent.mkdir(parents=True, exist_ok=True)
                     write_atomic(path, data)
             progress(len(views))

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import struct
 import tempfile
 import zlib
@@ -129,15 +130,25 @@ def write_atomic(path: Path, data: bytes, mode: int = 0o644) -> None:
         raise
 
 
+#: The names `write_atomic` gives its temporaries: ``.NAME.XXXXXXXX.tmp`` for NAME the file
+#: being written (tempfile's random characters).
+TEMPORARY_NAME = re.compile(r"\..+\.[a-z0-9_]+\.tmp")
+
+
 def remove_stale_temporaries(folder: Path) -> int:
-    """Delete the temporary files a killed run left in `folder` and its sub-folders (those
-    `write_atomic` names ``.NAME.XXXX.tmp``); how many were removed."""
+    """Delete the temporaries of `write_atomic` (`TEMPORARY_NAME`) that a killed run left in
+    `folder` and in the folders directly inside it (a model's images/, depth/, ...); how
+    many were removed. Nothing else is touched, and nothing outside `folder`. The caller
+    makes sure no live writer uses the folder (`folders.FolderLock`)."""
     removed = 0
-    if folder.is_dir():
-        for p in folder.rglob(".*.tmp"):
-            if p.is_file():
-                p.unlink()
-                removed += 1
+    if not folder.is_dir() or folder.is_symlink():
+        return removed
+    for sub in [folder, *(p for p in folder.iterdir() if p.is_dir() and not p.is_symlink())]:
+        for p in sub.iterdir():
+            if TEMPORARY_NAME.fullmatch(p.name) and p.is_file() and not p.is_symlink():
+                with contextlib.suppress(FileNotFoundError):
+                    p.unlink()
+                    removed += 1
     return removed
 
 

@@ -1,0 +1,149 @@
+"""glphong batch's output folder under faults: hostile model names, two batches on one folder,
+stale temporaries."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import glphong
+from glphong import batch
+from glphong.cli import main
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory) -> Path:
+    import trimesh
+
+    folder = tmp_path_factory.mktemp("models")
+    trimesh.creation.icosphere(2).export(folder / "ball.obj")
+    trimesh.creation.box((1.0, 0.5, 0.3)).export(folder / "slab.ply")
+    return folder
+
+
+# -- names, the folder's lock, stale temporaries ---------------------------------------------------
+
+
+def test_model_names_stay_inside_the_output_folder(models, tmp_path):
+    import shutil
+
+    src = tmp_path / "in"
+    src.mkdir()
+    shutil.copy(models / "ball.obj", src / "...obj")  # Path("...obj").stem == ".."
+    shutil.copy(models / "ball.obj", src / "..obj")  # stem "."
+    shutil.copy(models / "ball.obj", src / "manifest.jsonl.obj")
+    out = tmp_path / "deep" / "out"
+    result = batch.render_models(
+        [src / "...obj", src / "..obj", src / "manifest.jsonl.obj"],
+        out,
+        batch.orbit(1),
+        batch.BatchOptions(width=24, height=24),
+    )
+    assert [r["output"] for r in result.records] == ["model", "model-2", "manifest.jsonl_"]
+    assert [r["status"] for r in result.records] == ["ok"] * 3
+    assert sorted(p.name for p in (tmp_path / "deep").iterdir()) == ["out"]  # nothing beside out
+    assert (out / "model" / "images" / "00000.png").is_file()
+    assert [json.loads(line)["output"] for line in (out / "manifest.jsonl").read_text().splitlines()] == [
+        "model",
+        "model-2",
+        "manifest.jsonl_",
+    ]
+
+
+def test_safe_names():
+    assert [batch.folders.safe_name(s) for s in ("..", ".", "", ".hidden", "a\\b", "x\ny", "ok. ")] == [
+        "model",
+        "model",
+        "model",
+        "hidden",
+        "a_b",
+        "x_y",
+        "ok",
+    ]
+
+
+def test_a_job_naming_a_folder_outside_fails_without_writing(models, tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+
+    out = tmp_path / "out"
+    out.mkdir()
+    options = batch.BatchOptions(width=16, height=16, backend="cpu")
+    with ThreadPoolExecutor(1) as pool:
+        for name in ("..", "../escape", "a/b"):
+            job = batch.ModelJob(0, str(models / "ball.obj"), name)
+            record = batch.render_model(job, batch.orbit(1), options, None, pool, out_dir=out)  # type: ignore[arg-type]
+            assert record["status"] == "failed"
+            assert "expected a model folder name inside the output folder" in record["error"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"] and not os.listdir(out)
+
+
+def test_resume_removes_only_glphongs_own_temporaries_in_the_model_folder(models, tmp_path):
+    out = tmp_path / "out"
+    args = ([models / "ball.obj"], out, batch.orbit(2))
+    batch.render_models(*args, batch.BatchOptions(width=24, height=24))
+    stale = out / "ball" / "images" / ".00001.png.k2j4x9_a.tmp"
+    stale.write_bytes(b"left by a killed run")
+    mine = [
+        out / "ball" / "images" / "notes.tmp",  # not glphong's name
+        out / "ball" / "images" / "deep" / ".x.png.abcdefgh.tmp",  # two levels down
+        out / ".elsewhere.png.abcdefgh.tmp",  # in the output folder, not a model's
+        tmp_path / ".parent.png.abcdefgh.tmp",  # beside the output folder
+    ]
+    for p in mine:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_bytes(b"someone else's")
+    batch.render_models(*args, batch.BatchOptions(width=24, height=24, resume=True))
+    assert not stale.exists()
+    assert all(p.exists() for p in mine)
+
+
+def test_a_second_batch_on_a_folder_in_use_is_refused(models, tmp_path, capsys):
+    import fcntl
+
+    out = tmp_path / "out"
+    batch.render_models([models / "ball.obj"], out, batch.orbit(1), batch.BatchOptions(width=24, height=24))
+    stale = out / "ball" / "images" / ".00000.png.abcdefgh.tmp"
+    stale.write_bytes(b"in flight in the other batch")
+    manifest = (out / "manifest.jsonl").read_bytes()
+    # Another live batch holds the folder (a process of its own: flock is per open file).
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import fcntl, os, sys, time\n"
+            f"fd = os.open({str(out / '.glphong-batch.lock')!r}, os.O_RDWR | os.O_CREAT)\n"
+            "fcntl.flock(fd, fcntl.LOCK_EX); os.write(fd, b'4242\\n'); print('locked', flush=True)\n"
+            "time.sleep(60)\n",
+        ],
+        stdout=subprocess.PIPE,
+    )
+    try:
+        assert holder.stdout is not None and holder.stdout.readline() == b"locked\n"
+        code = main(["batch", str(models / "ball.obj"), "-o", str(out), "--resume", "--quiet"])
+        err = capsys.readouterr().err.strip()
+        assert code == 1
+        assert err == (
+            f"glphong batch: error: -o/--output: expected a folder no other batch is writing to, got "
+            f"{str(out)!r}, in use by a running glphong batch (process 4242); wait for it to end, or "
+            "choose another folder"
+        )
+        assert stale.exists()  # its temporaries untouched
+        assert (out / "manifest.jsonl").read_bytes() == manifest
+        # Shards of one split run at once beside each other, but not beside an unsharded batch.
+        with pytest.raises(glphong.GlphongError, match="in use by a running glphong batch"):
+            batch.render_models([models], out, batch.orbit(1), shard=(0, 2))
+    finally:
+        holder.kill()
+        holder.wait()
+    lock = batch.folders.FolderLock(out, (0, 2))
+    with lock, batch.folders.FolderLock(out, (1, 2)):
+        with pytest.raises(glphong.GlphongError, match="in use"):
+            batch.folders.FolderLock(out, (0, 2)).__enter__()
+        with pytest.raises(glphong.GlphongError, match="in use"):
+            batch.folders.FolderLock(out).__enter__()
+    assert fcntl is not None
