@@ -516,8 +516,8 @@ def save_frame(
     """Write the channels of `frame` (a `glphong.Frame` or a mapping of channel arrays) to
     the files given: `path` the colour PNG (RGBA where the frame has alpha; `premultiplied`
     as in `rgba_pixels`), `depth`, `normals`, `ids` as `save_depth`, `save_normals`, `save_ids`
-    write them. Every name and channel is checked before the first file is written. Returns
-    the paths written."""
+    write them. Every name, channel and folder is checked before the first file is written.
+    Returns the paths written."""
     jobs = []
     if path is not None:
         from .io import save_png
@@ -536,6 +536,11 @@ def save_frame(
             if check_suffix(target, suffixes, arg) == ".exr":
                 _openexr()
             jobs.append(partial(writer, frame[channel], target))
+    from .io import check_writable
+
+    for target, arg in ((path, "path"), (depth, "depth"), (normals, "normals"), (ids, "ids")):
+        if target is not None:
+            check_writable(target, arg)
     return tuple(job() for job in jobs)
 
 

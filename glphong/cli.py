@@ -109,6 +109,16 @@ def cmd_render(args) -> int:
     scene, file_shading = input_scene(args)
     shading = args.shading or file_shading or "phong"
     scene, outputs = output_channels(scene, args)
+    from .io import check_writable, remove_stale_temporaries_of
+
+    for flag, value in (
+        ("-o", args.output),
+        ("--depth", args.depth),
+        ("--normals", args.normals),
+        ("--ids", args.ids),
+    ):
+        if value is not None:  # all of them before anything is drawn or written
+            check_writable(value, flag)
     start = time.perf_counter()
     with Renderer(args.backend, shader_dir=args.shaders, samples=args.samples) as renderer:
         # Every output format is 8-bit: read back bytes, never a float frame 4x their size.
@@ -145,6 +155,8 @@ def cmd_render(args) -> int:
         if not with_alpha:
             save_image(image, args.output, quality=args.quality)
             written = (args.output, *written)
+    for path in written:  # what a render killed while writing these left beside them
+        remove_stale_temporaries_of(path)
     h, w = image.shape[:2]
     print(f"{', '.join(map(str, written))}: {w}x{h} {shading} on {backend} in {elapsed * 1000:.0f} ms")
     return 0

@@ -18,6 +18,11 @@ from typing import TYPE_CHECKING, BinaryIO, Callable, NamedTuple, Union
 
 import numpy as np
 
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - Windows
+    fcntl = None  # type: ignore[assignment]
+
 from . import validate as _v
 from .errors import (
     GlphongError,
@@ -289,7 +294,9 @@ def write_file(
     - anything else that exists (``/dev/null``, a FIFO, a terminal): written straight into it.
 
     A full device (ENOSPC) and every other OS error become a `GlphongError` naming `path`
-    as given (never the temporary). Returns `path`."""
+    as given (never the temporary). The temporary (``.NAME.XXXXXXXX.tmp``) is locked (flock)
+    while it is written, so that `remove_stale_temporaries_of` removes only those of writers
+    that were killed. Returns `path`."""
     path = output_path(path, name)
     target = Path(os.path.realpath(path)) if path.is_symlink() else path
     if target.is_dir():
@@ -319,7 +326,7 @@ def write_file(
             f"{path}: cannot write the {what}, folder {str(folder)!r} does not exist"
         )
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+        fd, tmp = _locked_temporary(folder, target.name)
     except OSError as exc:
         raise fail(exc) from None
     try:
@@ -334,6 +341,71 @@ def write_file(
             raise fail(exc) from None
         raise
     return path
+
+
+def check_writable(path: PathLike, name: str = "path") -> None:
+    """Raise (naming `name`, the argument or flag) where `write_file` could not write `path`
+    for lack of its folder or of permission, so that a command checks all its outputs before
+    it writes the first."""
+    p = output_path(path, name)
+    target = Path(os.path.realpath(p))
+    if target.exists() and not target.is_file():  # /dev/null, a FIFO: written straight into
+        if not os.access(target, os.W_OK):
+            raise GlphongError(f"{name}: cannot write {str(p)!r}: permission denied")
+        return
+    folder = target.parent
+    if not folder.is_dir():
+        raise SceneFileNotFoundError(
+            f"{name}: cannot write {str(p)!r}: the folder {str(p.parent)!r} does not exist"
+        )
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise GlphongError(f"{name}: cannot write {str(p)!r}: the folder {str(p.parent)!r} is not writable")
+
+
+#: The temporary names `write_file` writes under: ".NAME." + tempfile's 8 characters + ".tmp".
+_TEMPORARY = r"[a-z0-9_]{8}\.tmp"
+
+
+def _locked_temporary(folder: Path, name: str) -> tuple[int, str]:
+    """A new temporary file for `name` in `folder`, locked (flock) for as long as this process
+    holds it open, so that `remove_stale_temporaries_of` can tell it from a dead writer's."""
+    while True:
+        fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=folder)
+        if fcntl is None:
+            return fd, tmp
+        fcntl.flock(fd, fcntl.LOCK_EX)  # waits while a cleaner looks at it (microseconds)
+        if os.fstat(fd).st_nlink:
+            return fd, tmp
+        os.close(fd)  # a cleaner took it for a dead writer's between mkstemp and flock
+
+
+def remove_stale_temporaries_of(path: PathLike) -> int:
+    """Delete the temporaries that writers of `path` killed mid-write left beside it
+    (``.NAME.XXXXXXXX.tmp``, by `write_file`), leaving those a live writer holds; how many."""
+    if fcntl is None:  # pragma: no cover - Windows: no way to tell a live writer's
+        return 0
+    target = Path(os.path.realpath(path))
+    pattern = re.compile(re.escape(f".{target.name}.") + _TEMPORARY)
+    removed = 0
+    try:
+        entries = [e for e in os.scandir(target.parent) if pattern.fullmatch(e.name)]
+    except OSError:
+        return 0
+    for entry in entries:
+        try:
+            fd = os.open(entry.path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+        except OSError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # fails while its writer lives
+            if stat.S_ISREG(os.fstat(fd).st_mode) and os.fstat(fd).st_ino == os.lstat(entry.path).st_ino:
+                os.unlink(entry.path)
+                removed += 1
+        except OSError:
+            pass
+        finally:
+            os.close(fd)
+    return removed
 
 
 def _write(fh: BinaryIO, data: bytes | Callable[[BinaryIO], None]) -> None:

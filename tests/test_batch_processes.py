@@ -9,10 +9,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import glphong
 from glphong import batch
+from glphong.batch.writing import encode_png_rgb, png_complete
 from glphong.cli import main
 
 
@@ -147,3 +149,30 @@ def test_a_second_batch_on_a_folder_in_use_is_refused(models, tmp_path, capsys):
         with pytest.raises(glphong.GlphongError, match="in use"):
             batch.folders.FolderLock(out).__enter__()
     assert fcntl is not None
+
+
+def test_resume_checks_every_png_chunk_crc(models, tmp_path):
+    png = tmp_path / "f.png"
+    data = bytearray(encode_png_rgb(np.full((8, 8, 3), 100, np.uint8)))
+    png.write_bytes(bytes(data))
+    assert png_complete(png)
+    data[50] ^= 0xFF  # inside the compressed pixels: same length, IEND intact
+    png.write_bytes(bytes(data))
+    assert not png_complete(png)
+    out = tmp_path / "out"
+    options = batch.BatchOptions(width=24, height=24)
+    batch.render_models([models / "ball.obj"], out, batch.orbit(2), options)
+    frame = out / "ball" / "images" / "00001.png"
+    good = frame.read_bytes()
+    bad = bytearray(good)
+    bad[len(bad) // 2] ^= 0x55
+    frame.write_bytes(bytes(bad))
+    resumed = batch.render_models([models / "ball.obj"], out, batch.orbit(2), replace_resume(options))
+    assert [r["rendered"] for r in resumed.records] == [1]
+    assert frame.read_bytes() == good
+
+
+def replace_resume(options):
+    from dataclasses import replace
+
+    return replace(options, resume=True)
