@@ -8,8 +8,11 @@ so a failed command leaves none behind.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import re
+import signal
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Sequence
@@ -311,6 +314,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived (``kill``, ``timeout``, systemd, Slurm): the command stops as on Ctrl-C,
+    leaving only whole files, and exits with status 143 (128 + SIGTERM)."""
+
+
+def _raise_terminated(signum, frame) -> None:
+    raise Terminated
+
+
+@contextlib.contextmanager
+def _sigterm_stops():
+    """SIGTERM raises `Terminated` in the main thread while the command runs."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -319,12 +344,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args([a for a in argv[:end] if a != "--debug"] + argv[end:])
     args.debug = debug
     try:
-        return int(args.func(args) or 0)
+        with _sigterm_stops():
+            return int(args.func(args) or 0)
     except GlphongError as exc:
         if args.debug:
             raise
         print(f"glphong {args.command}: error: {exc}", file=sys.stderr)
         return 1
+    except Terminated:
+        print(f"glphong {args.command}: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         print(f"glphong {args.command}: interrupted", file=sys.stderr)
         return 130

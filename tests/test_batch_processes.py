@@ -1,12 +1,15 @@
-"""glphong batch's output folder under faults: hostile model names, two batches on one folder,
-stale temporaries."""
+"""glphong batch's processes under faults: SIGTERM and SIGKILL of the parent, hostile model
+names, two batches on one folder, stale temporaries."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +20,9 @@ from glphong import batch
 from glphong.batch.writing import encode_png_rgb, png_complete
 from glphong.cli import main
 
+ROOT = Path(__file__).resolve().parent.parent
+linux_only = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads processes from /proc")
+
 
 @pytest.fixture(scope="module")
 def models(tmp_path_factory) -> Path:
@@ -26,6 +32,122 @@ def models(tmp_path_factory) -> Path:
     trimesh.creation.icosphere(2).export(folder / "ball.obj")
     trimesh.creation.box((1.0, 0.5, 0.3)).export(folder / "slab.ply")
     return folder
+
+
+def _batch_command(models: Path, out: Path, *extra: str) -> list:
+    return [
+        sys.executable,
+        "-m",
+        "glphong",
+        "batch",
+        str(models),
+        "-o",
+        str(out),
+        "--orbit",
+        "1500",
+        "--size",
+        "96x96",
+        "--workers",
+        "2",
+        "--quiet",
+        *extra,
+    ]
+
+
+def _start(cmd: list, cwd: Path) -> subprocess.Popen:
+    """`cmd` in a session of its own, so that `_end` can stop whatever it left running."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, cwd=cwd, start_new_session=True
+    )
+
+
+def _end(proc: subprocess.Popen) -> None:
+    """SIGKILL every process left in `proc`'s process group (its workers too, where they
+    outlived it), and reap `proc`."""
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGKILL)
+    with contextlib.suppress(subprocess.TimeoutExpired):
+        proc.communicate(timeout=5)
+
+
+def _wait_for(predicate, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def _group(pgid: int) -> list[int]:
+    """The processes of process group `pgid` that are running (not zombies)."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                fields = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[2]) == pgid and fields[0] not in ("Z", "X"):
+                found.append(int(entry))
+    return found
+
+
+def _rendering(out: Path) -> bool:
+    folders = [out / "ball" / "images", out / "slab" / "images"]
+    return all(f.is_dir() and len(os.listdir(f)) > 10 for f in folders)
+
+
+def _whole_files_only(out: Path) -> None:
+    for name in ("ball", "slab"):
+        images = out / name / "images"
+        names = os.listdir(images)
+        assert names and not [n for n in names if not n.endswith(".png")]
+        assert all(png_complete(images / n) for n in names)
+
+
+@linux_only
+def test_sigterm_stops_the_batch_and_its_workers_like_ctrl_c(models, tmp_path):
+    out = tmp_path / "out"
+    proc = _start(_batch_command(models, out), tmp_path)
+    try:
+        assert _wait_for(lambda: _rendering(out), 90)
+        assert len(_group(proc.pid)) >= 3  # the batch, its two workers
+        proc.send_signal(signal.SIGTERM)  # to the parent only, as `kill` and `timeout` send it
+        start = time.monotonic()
+        _, err = proc.communicate(timeout=10)
+        stopped = time.monotonic() - start
+        assert proc.returncode == 143, err
+        assert err.decode().strip().splitlines()[-1] == "glphong batch: terminated"
+        assert stopped < 1.5, f"took {stopped:.2f} s to stop"
+        assert _wait_for(lambda: not _group(proc.pid), 3), f"outlived the batch: {_group(proc.pid)}"
+    finally:
+        _end(proc)
+    _whole_files_only(out)
+    lines = (out / "manifest.jsonl").read_text().splitlines() if (out / "manifest.jsonl").exists() else []
+    assert all(json.loads(line)["status"] == "ok" for line in lines)  # whole lines, no model twice
+
+
+@linux_only
+def test_sigkill_of_the_parent_ends_its_workers_and_their_hold_on_its_pipes(models, tmp_path):
+    out = tmp_path / "out"
+    proc = _start(_batch_command(models, out), tmp_path)
+    try:
+        assert _wait_for(lambda: _rendering(out), 90)
+        assert len(_group(proc.pid)) >= 3  # the batch, its two workers
+        proc.kill()
+        start = time.monotonic()
+        # A supervisor reading the batch's stdout and stderr sees them end: nobody holds them.
+        proc.communicate(timeout=5)
+        closed = time.monotonic() - start
+        assert closed < 4, f"stdout and stderr stayed open {closed:.2f} s after the parent died"
+        assert _wait_for(lambda: not _group(proc.pid), 3), f"outlived the batch: {_group(proc.pid)}"
+    finally:
+        _end(proc)
+    counts = {n: len(os.listdir(out / n / "images")) for n in ("ball", "slab")}
+    time.sleep(0.5)
+    assert counts == {n: len(os.listdir(out / n / "images")) for n in ("ball", "slab")}  # nothing renders
 
 
 # -- names, the folder's lock, stale temporaries ---------------------------------------------------

@@ -13,7 +13,6 @@ import collections
 import contextlib
 import json
 import os
-import signal
 import sys
 import time
 from collections.abc import Iterator, Sequence
@@ -485,100 +484,9 @@ def run_local(
             if own:
                 r.close()
         return
-    _run_processes(jobs, views, options, out_dir, on_record, progress, workers, devices)
+    from .processes import run_processes
 
-
-def _worker_main(
-    device: int | None, options: BatchOptions, views: Sequence[View], out_dir: str, tasks, results
-) -> None:
-    """A worker process: one Renderer, models from `tasks` until None, messages to `results`:
-    ("progress", n), ("record", dict), ("fatal", text)."""
-    try:
-        renderer = open_renderer(options, device)
-    except Exception as exc:
-        results.put(("fatal", _error_text(exc)))
-        return
-    try:
-        with renderer, ThreadPoolExecutor(options.encode_threads) as pool:
-            while True:
-                job = tasks.get()
-                if job is None:
-                    return
-                results.put(
-                    (
-                        "record",
-                        render_model(
-                            job,
-                            views,
-                            options,
-                            renderer,
-                            pool,
-                            out_dir=Path(out_dir),
-                            progress=lambda n: results.put(("progress", n)) if n else None,
-                        ),
-                    )
-                )
-    except KeyboardInterrupt:
-        return
-
-
-def _run_processes(jobs, views, options, out_dir, on_record, progress, workers, devices) -> None:
-    import multiprocessing as mp
-    from queue import Empty
-
-    from .devices import worker_devices
-
-    ctx = mp.get_context("spawn")  # a fresh interpreter: no GL state inherited from a fork
-    tasks, results = ctx.Queue(), ctx.Queue()
-    for job in jobs:
-        tasks.put(job)
-    n = min(workers, len(jobs))
-    for _ in range(n):
-        tasks.put(None)
-    procs = [
-        ctx.Process(
-            target=_worker_main, args=(dev, options, list(views), str(out_dir), tasks, results), daemon=True
-        )
-        for dev in worker_devices(n, list(devices))
-    ]
-    for p in procs:
-        p.start()
-    done = 0
-    try:
-        while done < len(jobs):
-            try:
-                kind, value = results.get(timeout=0.2)
-            except Empty:
-                if not any(p.is_alive() for p in procs):
-                    raise GlphongError(
-                        f"batch: the worker processes exited with {done} of "
-                        f"{len(jobs)} models done (exit codes "
-                        f"{', '.join(str(p.exitcode) for p in procs)})"
-                    ) from None
-                continue
-            if kind == "progress":
-                progress(value)
-            elif kind == "record":
-                done += 1
-                on_record(value)
-            else:
-                raise GlphongError(f"batch: a worker could not start: {value}")
-        for p in procs:
-            p.join(timeout=5)
-    except BaseException:
-        # Ctrl-C reaches the workers too (one process group); tell them in case it did not,
-        # and give them a moment to finish the file each is writing.
-        for p in procs:
-            if p.is_alive() and p.pid is not None:
-                with contextlib.suppress(OSError):
-                    os.kill(p.pid, signal.SIGINT)
-        deadline = time.monotonic() + 0.8
-        for p in procs:
-            p.join(timeout=max(0.0, deadline - time.monotonic()))
-        for p in procs:
-            if p.is_alive():
-                p.terminate()
-        raise
+    run_processes(jobs, views, options, out_dir, on_record, progress, workers, devices)
 
 
 def render_views(
