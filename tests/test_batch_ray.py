@@ -115,3 +115,52 @@ def test_ray_writes_the_local_engines_channel_files(ray_session, models, tmp_pat
     result = batch.render_models(inputs, tmp_path / "ray", VIEWS[:2], resumed, engine="ray")
     assert [r["rendered"] for r in result.records] == [0, 1]
     assert _files(tmp_path / "ray") == _files(tmp_path / "local")
+
+
+@pytest.mark.parametrize("workers", [2, 1])
+def test_the_model_of_a_killed_actor_goes_to_another(ray_session, models, tmp_path, workers):
+    import os
+    import shutil
+    import signal
+    import threading
+    import time
+    import warnings
+
+    from glphong import GlphongWarning
+    from glphong.batch import ray_engine
+
+    src = tmp_path / "in"
+    src.mkdir()
+    for k in range(6):
+        shutil.copy(models / "ball.obj", src / f"m{k}.obj")
+    inputs = sorted(src.glob("*.obj"))
+    batch.render_models(inputs[:2], tmp_path / "warm", VIEWS[:1], OPTIONS, engine="ray", workers=2)
+    actors = list(ray_engine._warm["actors"])
+    assert len(actors) == 2
+    pid = ray.get(actors[0].__ray_call__.remote(lambda self: os.getpid()))
+    out = tmp_path / "out"
+    killed = threading.Event()
+
+    def kill_once_rendering() -> None:  # the first actor is busy until the queue is empty
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not list(out.glob("*/images/*.png")):
+            time.sleep(0.01)
+        os.kill(pid, signal.SIGKILL)
+        killed.set()
+
+    killer = threading.Thread(target=kill_once_rendering)
+    killer.start()
+    views = batch.orbit(40)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = batch.render_models(inputs, out, views, OPTIONS, engine="ray", workers=workers)
+    finally:
+        killer.join()
+    assert killed.is_set()
+    assert [(r["status"], r["rendered"]) for r in result.records] == [("ok", 40)] * 6
+    lost = [str(w.message) for w in caught if issubclass(w.category, GlphongWarning)]
+    assert len(lost) == 1 and lost[0].startswith("glphong batch: a Ray worker died"), lost
+    for k in range(6):
+        images = out / f"m{k}" / "images"
+        assert sorted(os.listdir(images)) == [f"{i:05d}.png" for i in range(40)]

@@ -14,12 +14,13 @@ from __future__ import annotations
 import contextlib
 import logging
 import threading
+import warnings
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, Callable
 
-from ..errors import GlphongError
+from ..errors import GlphongError, GlphongWarning
 from .channels import frame_complete
 from .engine import BatchOptions, ModelJob, model_done, model_record, open_renderer, render_model
 from .folders import inside, model_folder
@@ -96,10 +97,13 @@ def _actors(ray, count: int, options: BatchOptions, resources: dict) -> list:
     if _warm.get("session") != session or _warm.get("key") != key:
         _drop_warm(ray)
         _warm.update(session=session, key=key, actors=[])
-    actor_class = ray.remote(**resources)(BatchActor)
     while len(_warm["actors"]) < count:
-        _warm["actors"].append(actor_class.remote(options.backend, options.samples, options.shader_dir))
+        _warm["actors"].append(_new_actor(ray, options, resources))
     return _warm["actors"][:count]
+
+
+def _new_actor(ray, options: BatchOptions, resources: dict):
+    return ray.remote(**resources)(BatchActor).remote(options.backend, options.samples, options.shader_dir)
 
 
 def _drop_warm(ray) -> None:
@@ -124,7 +128,11 @@ def run_ray(
     """Render `jobs` on Ray: `address` a cluster to join ("auto": the running one), else a
     Ray already started in this process, else a local one started (and stopped) here. At
     most `workers` actors (and no more than the cluster's GPUs where it has any). In a Ray
-    session the caller started, the actors stay warm for the next run."""
+    session the caller started, the actors stay warm for the next run.
+
+    An actor that dies (its process killed) is reported once (a `GlphongWarning`) and its
+    model handed to another actor (once: a model whose actor dies twice is recorded as
+    failed); a new actor takes the dead one's place."""
     ray = _import_ray()
     started = False
     if not ray.is_initialized():
@@ -135,11 +143,13 @@ def run_ray(
         gpus = int(ray.cluster_resources().get("GPU", 0))
         count = max(1, min(workers, len(jobs), gpus if gpus else workers))
         resources = {"num_gpus": 1} if gpus else {"num_cpus": 1}
-        actors = _actors(ray, count, options, resources)
+        actors = list(_actors(ray, count, options, resources))
         views_ref = ray.put(list(views))  # once in the object store, not once per task
         out = str(out_dir)
         queue = list(jobs)[::-1]
-        running: dict = {}
+        running: dict = {}  # task: (actor, job)
+        requeued: set = set()  # models whose actor died under them once
+        replacements = count  # new actors this run may start for lost ones
 
         def submit(actor) -> None:
             while queue:
@@ -157,8 +167,23 @@ def run_ray(
                         for i in range(len(views))
                         if not frame_complete(folder, i, options.outputs, options.depth_format)
                     ]
-                running[actor.render.remote(job, views_ref, options, out, todo, gather)] = (actor, job)
+                task = actor.render.remote(job, views_ref, options, out, todo, gather)
+                running[task] = (actor, job)
                 return
+
+        def lose(actor) -> Any:
+            """Forget `actor` (dead or killed); a new actor in its place, or None."""
+            nonlocal replacements
+            actors.remove(actor)
+            with contextlib.suppress(ValueError):
+                _warm.get("actors", []).remove(actor)
+            if not (queue and replacements):
+                return None
+            replacements -= 1
+            new = _new_actor(ray, options, resources)
+            actors.append(new)
+            _warm.setdefault("actors", []).append(new)
+            return new
 
         for actor in actors:
             submit(actor)
@@ -167,6 +192,29 @@ def run_ray(
             actor, job = running.pop(ready[0])
             try:
                 record, files = ray.get(ready[0])
+            except ray.exceptions.RayActorError as exc:
+                # The actor's process died (killed, out of memory): its model goes to another.
+                warnings.warn(
+                    f"glphong batch: a Ray worker died ({type(exc).__name__}) while rendering "
+                    f"{job.path}; its model goes to another worker",
+                    GlphongWarning,
+                    stacklevel=2,
+                )
+                if job.index not in requeued:
+                    requeued.add(job.index)
+                    queue.append(job)
+                else:
+                    progress(len(views))
+                    on_record(model_record(job, len(views), "its Ray worker died twice while rendering it"))
+                lose(actor)  # after the model is queued again: the last actor gets a successor too
+                busy = {a for a, _ in running.values()}
+                for idle in [a for a in actors if a not in busy]:
+                    submit(idle)
+                if not running and queue:
+                    raise GlphongError(
+                        f"batch: every Ray worker died, {len(queue)} models left (see the manifest)"
+                    ) from None
+                continue
             except ray.exceptions.RayError as exc:
                 record, files = (
                     model_record(job, len(views), f"Ray worker failed: {type(exc).__name__}: {exc}"),
