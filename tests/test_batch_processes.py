@@ -1,5 +1,5 @@
-"""glphong batch's processes under faults: SIGTERM and SIGKILL of the parent, hostile model
-names, two batches on one folder, stale temporaries."""
+"""glphong batch's processes under faults: SIGTERM and SIGKILL of the parent, a model over
+--model-timeout, hostile model names, two batches on one folder, stale temporaries."""
 
 from __future__ import annotations
 
@@ -32,6 +32,21 @@ def models(tmp_path_factory) -> Path:
     trimesh.creation.icosphere(2).export(folder / "ball.obj")
     trimesh.creation.box((1.0, 0.5, 0.3)).export(folder / "slab.ply")
     return folder
+
+
+def _stack(path: Path, layers: int = 20000) -> Path:
+    """A slow model: `layers` squares stacked along z, each covering the whole view, drawn
+    back to front so that every one of their pixels is shaded (one 64 x 64 view took 15 s
+    on the CPU backend here, loading included)."""
+    import trimesh
+
+    corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float)
+    z = np.linspace(-0.5, 0.5, layers)
+    vertices = np.concatenate([np.column_stack([corners, np.full(4, zi)]) for zi in z])
+    base = np.arange(layers)[:, None] * 4
+    faces = np.concatenate([base + [0, 1, 2], base + [0, 2, 3]])
+    trimesh.Trimesh(vertices, faces, process=False).export(path)
+    return path
 
 
 def _batch_command(models: Path, out: Path, *extra: str) -> list:
@@ -148,6 +163,38 @@ def test_sigkill_of_the_parent_ends_its_workers_and_their_hold_on_its_pipes(mode
     counts = {n: len(os.listdir(out / n / "images")) for n in ("ball", "slab")}
     time.sleep(0.5)
     assert counts == {n: len(os.listdir(out / n / "images")) for n in ("ball", "slab")}  # nothing renders
+
+
+def test_a_model_over_model_timeout_fails_and_the_rest_go_on(models, tmp_path):
+    slow = _stack(tmp_path / "stack.ply")
+    out = tmp_path / "out"
+    start = time.monotonic()
+    result = batch.render_models(
+        [models / "ball.obj", slow, models / "slab.ply"],
+        out,
+        batch.orbit(4),
+        batch.BatchOptions(width=64, height=64, backend="cpu"),
+        model_timeout=2,
+    )
+    took = time.monotonic() - start
+    assert [r["status"] for r in result.records] == ["ok", "failed", "ok"]
+    assert result.records[1]["error"] == "timed out after 2 s (--model-timeout); its worker was replaced"
+    assert 2 <= result.records[1]["seconds"] < 3
+    assert took < 20, f"{took:.1f} s"  # the slow model alone would take over 10 s
+    lines = [json.loads(line) for line in (out / "manifest.jsonl").read_text().splitlines()]
+    assert [r["status"] for r in lines] == ["ok", "failed", "ok"]
+    for name in ("ball", "slab"):
+        assert sorted(os.listdir(out / name / "images")) == [f"{k:05d}.png" for k in range(4)]
+    stack = out / "stack"
+    assert not stack.exists() or not [p for p in stack.rglob("*") if p.name.endswith(".tmp")]
+
+
+def test_model_timeout_must_be_positive(models, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["batch", str(models / "ball.obj"), "-o", str(out), "--model-timeout", "0"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err == "glphong batch: error: model_timeout (--model-timeout): expected a value > 0, got 0"
+    assert not out.exists()
 
 
 # -- names, the folder's lock, stale temporaries ---------------------------------------------------

@@ -164,3 +164,20 @@ def test_the_model_of_a_killed_actor_goes_to_another(ray_session, models, tmp_pa
     for k in range(6):
         images = out / f"m{k}" / "images"
         assert sorted(os.listdir(images)) == [f"{i:05d}.png" for i in range(40)]
+
+
+def test_a_model_over_model_timeout_fails_under_ray_and_the_rest_go_on(ray_session, models, tmp_path):
+    import os
+
+    from test_batch_processes import _stack
+
+    out = tmp_path / "out"
+    options = batch.BatchOptions(width=64, height=64, backend="cpu")
+    inputs = [models / "ball.obj", _stack(tmp_path / "stack.ply"), models / "slab.ply"]
+    result = batch.render_models(inputs, out, VIEWS, options, engine="ray", model_timeout=5)
+    assert [r["status"] for r in result.records] == ["ok", "failed", "ok"]
+    assert result.records[1]["error"] == "timed out after 5 s (--model-timeout); its worker was replaced"
+    assert 5 <= result.records[1]["seconds"] < 7
+    for name in ("ball", "slab"):
+        assert sorted(os.listdir(out / name / "images")) == [f"{k:05d}.png" for k in range(4)]
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]

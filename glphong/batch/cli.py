@@ -126,6 +126,13 @@ def register(subparsers) -> None:
         help="worker processes, each with its own renderer (default 1)",
     )
     p.add_argument(
+        "--model-timeout",
+        type=float,
+        metavar="SECONDS",
+        help="most time one model may take (default: no limit); a model over it is recorded as "
+        "failed, its worker replaced, and the others go on",
+    )
+    p.add_argument(
         "--threads",
         type=int,
         default=0,
@@ -233,6 +240,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         ray_address=args.ray_address,
         gather=args.gather,
         quiet=args.quiet,
+        model_timeout=args.model_timeout,
     )
     if not args.quiet:
         print(f"glphong batch: {result.summary()} -> {args.output}")

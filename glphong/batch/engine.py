@@ -470,10 +470,13 @@ def run_local(
     workers: int = 1,
     devices: Sequence[int | None] = (None,),
     renderer: Renderer | None = None,
+    model_timeout: float | None = None,
 ) -> None:
-    """Render `jobs` here (workers == 1, on `renderer` if given) or on `workers` processes;
-    `on_record` gets each model's record as it finishes (in the order they finish)."""
-    if workers <= 1 or len(jobs) <= 1 or renderer is not None:
+    """Render `jobs` here (workers == 1, on `renderer` if given) or on `workers` processes
+    (always where `model_timeout`, seconds a model may take, is given: a model over it is
+    stopped with its process); `on_record` gets each model's record as it finishes (in the
+    order they finish)."""
+    if renderer is not None or (model_timeout is None and (workers <= 1 or len(jobs) <= 1)):
         own = renderer is None
         r = open_renderer(options, devices[0] if devices else None) if renderer is None else renderer
         try:
@@ -486,7 +489,7 @@ def run_local(
         return
     from .processes import run_processes
 
-    run_processes(jobs, views, options, out_dir, on_record, progress, workers, devices)
+    run_processes(jobs, views, options, out_dir, on_record, progress, workers, devices, model_timeout)
 
 
 def render_views(

@@ -30,6 +30,7 @@ def render_models(
     gather: bool = False,
     quiet: bool = True,
     renderer: Renderer | None = None,
+    model_timeout: float | None = None,
 ) -> BatchResult:
     """Render every model `inputs` name (files, folders, lists: `find_models`) from every view
     into out_dir/<name>/ (images/00000.png ..., transforms.json) and append each model's line
@@ -41,7 +42,10 @@ def render_models(
     `gather`: frames returned to this process and written here). quiet: no progress bar.
     renderer: a Renderer of the caller's to draw with here (engine "local", one worker; it
     stays open), so that repeated calls start no context and compile nothing again.
-    out_dir is locked while the batch runs (`folders.FolderLock`): a second batch on it raises."""
+    model_timeout: seconds one model may take (None: no limit); a model over it is recorded
+    as failed and its worker process (engine "local", which then always uses processes) or
+    actor (Ray) is replaced. out_dir is locked while the batch runs (`folders.FolderLock`):
+    a second batch on it raises."""
     options = options or BatchOptions()
     _v.choice("engine", engine, ("local", "ray"))
     workers = _v.integer("workers (--workers)", workers, low=1)
@@ -49,6 +53,13 @@ def render_models(
         raise InvalidValueError(
             f"renderer: only for engine='local' with one worker, got engine={engine!r}, workers={workers}"
         )
+    if model_timeout is not None:
+        model_timeout = _v.real("model_timeout (--model-timeout)", model_timeout, low=0, low_open=True)
+        if renderer is not None:
+            raise InvalidValueError(
+                "model_timeout: stops a model with its worker process, so not with a renderer of "
+                "the caller's; got both"
+            )
     views = list(views)
     if not views:
         raise InvalidValueError("views: expected at least one view, got none")
@@ -74,6 +85,7 @@ def render_models(
             gather,
             quiet,
             renderer,
+            model_timeout,
         )
 
 
@@ -90,6 +102,7 @@ def _render_locked(
     gather,
     quiet,
     renderer,
+    model_timeout,
 ) -> BatchResult:
     manifest = out / manifest_name(shard)
     previous = read_manifest(manifest) if options.resume else {}
@@ -130,6 +143,7 @@ def _render_locked(
                 workers=workers,
                 address=ray_address,
                 gather=gather,
+                model_timeout=model_timeout,
             )
         else:
             run_local(
@@ -142,6 +156,7 @@ def _render_locked(
                 workers=workers,
                 devices=devices,
                 renderer=renderer,
+                model_timeout=model_timeout,
             )
     finally:
         bar.close()

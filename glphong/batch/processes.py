@@ -2,8 +2,8 @@
 
 Each worker is a fresh interpreter (multiprocessing's spawn: no GL state inherited from a
 fork) holding one Renderer, fed one model at a time over a pipe of its own, so that the
-parent always knows which model each worker has and can stop one worker (a worker
-that died) without disturbing the others.
+parent always knows which model each worker has and can stop one worker (a model over
+`--model-timeout`, a worker that died) without disturbing the others.
 
 Workers never outlive the batch: a worker stops like on Ctrl-C when it gets SIGTERM, and when
 its parent dies, however it dies (SIGKILL included). On Linux the kernel sends the worker
@@ -88,7 +88,7 @@ def worker_main(
     from .engine import _error_text, open_renderer, render_model
 
     # The CPU renderer's progress bars lock a named semaphore shared between processes,
-    # which a worker killed by SIGKILL would leave behind; one process
+    # which a worker stopped by SIGKILL (--model-timeout) would leave behind; one process
     # needs no more than a thread lock.
     tqdm.set_lock(threading.RLock())
 
@@ -156,10 +156,11 @@ def run_processes(
     progress: Callable[[int], None],
     workers: int,
     devices: Sequence[int | None],
+    model_timeout: float | None = None,
 ) -> None:
     """Render `jobs` on `workers` processes over `devices`; `on_record` gets each model's
-    record as it finishes. A model whose worker dies is recorded as failed and its worker
-    replaced; the other models go on."""
+    record as it finishes. A model over `model_timeout` seconds, or whose worker dies, is
+    recorded as failed and its worker replaced; the other models go on."""
     import multiprocessing as mp
     from multiprocessing.connection import wait
 
@@ -237,13 +238,22 @@ def run_processes(
 
     try:
         while done < len(jobs):
+            now = time.monotonic()
+            wait_s = 0.5
+            if model_timeout is not None:
+                for w in [w for w in pool if w.job is not None and now - w.started > model_timeout]:
+                    fail(w, f"timed out after {model_timeout:g} s (--model-timeout); its worker was replaced")
+                left = [w.started + model_timeout - now for w in pool if w.job is not None]
+                wait_s = max(0.01, min([wait_s, *left]))
+                if done == len(jobs):
+                    break
             if not pool:
                 raise GlphongError(f"batch: no worker processes left with {done} of {len(jobs)} models done")
             handles: dict = {}
             for w in pool:
                 handles[w.conn] = w
                 handles[w.proc.sentinel] = w
-            for handle in wait(list(handles), timeout=0.5):
+            for handle in wait(list(handles), timeout=wait_s):
                 w = handles[handle]
                 if w not in pool:
                     continue  # stopped already (its pipe and its process both reported)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import threading
+import time
 import warnings
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -124,6 +125,7 @@ def run_ray(
     workers: int = 1,
     address: str | None = None,
     gather: bool = False,
+    model_timeout: float | None = None,
 ) -> None:
     """Render `jobs` on Ray: `address` a cluster to join ("auto": the running one), else a
     Ray already started in this process, else a local one started (and stopped) here. At
@@ -132,7 +134,8 @@ def run_ray(
 
     An actor that dies (its process killed) is reported once (a `GlphongWarning`) and its
     model handed to another actor (once: a model whose actor dies twice is recorded as
-    failed); a new actor takes the dead one's place."""
+    failed); a new actor takes the dead one's place. A model over `model_timeout` seconds is
+    recorded as failed and its actor replaced."""
     ray = _import_ray()
     started = False
     if not ray.is_initialized():
@@ -147,7 +150,7 @@ def run_ray(
         views_ref = ray.put(list(views))  # once in the object store, not once per task
         out = str(out_dir)
         queue = list(jobs)[::-1]
-        running: dict = {}  # task: (actor, job)
+        running: dict = {}  # task: (actor, job, start time)
         requeued: set = set()  # models whose actor died under them once
         replacements = count  # new actors this run may start for lost ones
 
@@ -168,7 +171,7 @@ def run_ray(
                         if not frame_complete(folder, i, options.outputs, options.depth_format)
                     ]
                 task = actor.render.remote(job, views_ref, options, out, todo, gather)
-                running[task] = (actor, job)
+                running[task] = (actor, job, time.monotonic())
                 return
 
         def lose(actor) -> Any:
@@ -188,8 +191,33 @@ def run_ray(
         for actor in actors:
             submit(actor)
         while running:
-            ready, _ = ray.wait(list(running), num_returns=1)
-            actor, job = running.pop(ready[0])
+            wait_s = None
+            if model_timeout is not None:
+                now = time.monotonic()
+                wait_s = max(0.01, min(start + model_timeout - now for _, _, start in running.values()))
+            ready, _ = ray.wait(list(running), num_returns=1, timeout=wait_s)
+            if not ready:
+                now = time.monotonic()
+                for task, (actor, job, start) in list(running.items()):
+                    if now - start > model_timeout:
+                        del running[task]
+                        ray.kill(actor)
+                        if not gather:  # what the actor was writing, once it is gone
+                            ray.wait([task], timeout=5)
+                            remove_stale_temporaries(model_folder(out_dir, job.name))
+                        record = model_record(
+                            job,
+                            len(views),
+                            f"timed out after {model_timeout:g} s (--model-timeout); its worker was replaced",
+                        )
+                        record["seconds"] = round(now - start, 3)
+                        progress(len(views))
+                        on_record(record)
+                        new = lose(actor)
+                        if new is not None:
+                            submit(new)
+                continue
+            actor, job, _ = running.pop(ready[0])
             try:
                 record, files = ray.get(ready[0])
             except ray.exceptions.RayActorError as exc:
@@ -207,7 +235,7 @@ def run_ray(
                     progress(len(views))
                     on_record(model_record(job, len(views), "its Ray worker died twice while rendering it"))
                 lose(actor)  # after the model is queued again: the last actor gets a successor too
-                busy = {a for a, _ in running.values()}
+                busy = {a for a, _, _ in running.values()}
                 for idle in [a for a in actors if a not in busy]:
                     submit(idle)
                 if not running and queue:
