@@ -8,9 +8,12 @@ so a failed command leaves none behind.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import difflib
 import re
+import signal
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Sequence
@@ -111,6 +114,16 @@ def cmd_render(args) -> int:
     scene, file_shading = input_scene(args)
     shading = args.shading or file_shading or "phong"
     scene, outputs = output_channels(scene, args)
+    from .io import check_writable, remove_stale_temporaries_of
+
+    for flag, value in (
+        ("-o", args.output),
+        ("--depth", args.depth),
+        ("--normals", args.normals),
+        ("--ids", args.ids),
+    ):
+        if value is not None:  # all of them before anything is drawn or written
+            check_writable(value, flag)
     start = time.perf_counter()
     named = flags_named(args, ("shaders", "samples"))  # their errors name --shaders, --samples
     with named, Renderer(args.backend, shader_dir=args.shaders, samples=args.samples) as renderer:
@@ -148,6 +161,8 @@ def cmd_render(args) -> int:
         if not with_alpha:
             save_image(image, args.output, quality=args.quality)
             written = (args.output, *written)
+    for path in written:  # what a render killed while writing these left beside them
+        remove_stale_temporaries_of(path)
     h, w = image.shape[:2]
     print(f"{', '.join(map(str, written))}: {w}x{h} {shading} on {backend} in {elapsed * 1000:.0f} ms")
     return 0
@@ -324,6 +339,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived (``kill``, ``timeout``, systemd, Slurm): the command stops as on Ctrl-C,
+    leaving only whole files, and exits with status 143 (128 + SIGTERM)."""
+
+
+def _raise_terminated(signum, frame) -> None:
+    raise Terminated
+
+
+@contextlib.contextmanager
+def _sigterm_stops():
+    """SIGTERM raises `Terminated` in the main thread while the command runs."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -332,12 +369,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args([a for a in argv[:end] if a != "--debug"] + argv[end:])
     args.debug = debug
     try:
-        return int(args.func(args) or 0)
+        with _sigterm_stops():
+            return int(args.func(args) or 0)
     except GlphongError as exc:
         if args.debug:
             raise
         print(f"glphong {args.command}: error: {exc}", file=sys.stderr)
         return 1
+    except Terminated:
+        print(f"glphong {args.command}: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         print(f"glphong {args.command}: interrupted", file=sys.stderr)
         return 130

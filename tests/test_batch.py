@@ -69,7 +69,9 @@ def _camera_flags(cam) -> list:
 def _light_flags(scene) -> list:
     """`glphong render` flags that light a frame as the batch lit `scene` (`batch.load_model`:
     its lights fixed in the world)."""
-    flags = []
+    # --sun adds to the input's lights and --light replaces them: a black point light clears the
+    # file's camera-fixed rig, so that the frame is lit by exactly the lights below.
+    flags = ["--light=0,0,0:0,0,0"]
     for light in scene.lights:
         assert light.space == "world"
         kind, vec = ("sun", light.direction) if hasattr(light, "direction") else ("light", light.position)

@@ -72,22 +72,22 @@ def _add_look(p: argparse.ArgumentParser, default_size: str) -> None:
         type=light_arg,
         action="append",
         metavar="X,Y,Z[:R,G,B]",
-        help="a point light at X,Y,Z in world space (repeat for more); with --sun, the lights "
-        "given replace each model's (default: the model's own, fixed in the world)",
+        help="a point light at X,Y,Z in world space (repeat for more); the lights given replace "
+        "each model's (default: the model's own, fixed in the world)",
     )
     p.add_argument(
         "--sun",
         type=sun_arg,
         action="append",
         metavar="X,Y,Z[:R,G,B]",
-        help="a directional light travelling along X,Y,Z in world space (repeat for more)",
+        help="a directional light travelling along X,Y,Z in world space, added to the model's "
+        "lights or to --light's (repeat for more)",
     )
 
 
-def _lights(args) -> tuple | None:
-    """The lights --light and --sun give, or None (each model's own, fixed in the world)."""
-    given = tuple(args.light or ()) + tuple(args.sun or ())
-    return given or None
+def _lights(args) -> dict:
+    """The lights keywords of --light (they replace the model's) and --sun (added to them)."""
+    return {"lights": tuple(args.light) if args.light else None, "added_lights": tuple(args.sun or ())}
 
 
 def register(subparsers) -> None:
@@ -146,6 +146,13 @@ def register(subparsers) -> None:
         default=1,
         metavar="N",
         help="worker processes, each with its own renderer (default 1)",
+    )
+    p.add_argument(
+        "--model-timeout",
+        type=float,
+        metavar="SECONDS",
+        help="most time one model may take (default: no limit); a model over it is recorded as "
+        "failed, its worker replaced, and the others go on",
     )
     p.add_argument(
         "--threads",
@@ -247,7 +254,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         png_level=DEFAULT_PNG_LEVEL if args.png_level is None else args.png_level,
         resume=args.resume,
         threads=args.threads,
-        lights=_lights(args),
+        **_lights(args),
     )
     result = render_models(
         args.models,
@@ -261,6 +268,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         ray_address=args.ray_address,
         gather=args.gather,
         quiet=args.quiet,
+        model_timeout=args.model_timeout,
     )
     if not args.quiet:
         print(f"glphong batch: {result.summary()} -> {args.output}")
@@ -298,7 +306,7 @@ def cmd_turntable(args: argparse.Namespace) -> int:
         fov=args.fov or DEFAULT_FOV,
         samples=args.samples,
         backend=args.backend,
-        lights=_lights(args),
+        **_lights(args),
     )
     print(f"{path}: {args.frames} frames {w}x{h} at {args.fps:g} fps")
     return 0

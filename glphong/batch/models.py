@@ -11,6 +11,7 @@ from .. import validate as _v
 from ..errors import InvalidValueError
 from ..renderer import Renderer
 from .engine import BatchOptions, BatchResult, PathLike, _Progress, manifest_name, model_jobs, run_local
+from .folders import FolderLock
 from .settings import check_resume, clear_model_folder, model_settings
 from .views import View
 from .writing import append_manifest, read_manifest, write_manifest
@@ -30,6 +31,7 @@ def render_models(
     gather: bool = False,
     quiet: bool = True,
     renderer: Renderer | None = None,
+    model_timeout: float | None = None,
 ) -> BatchResult:
     """Render every model `inputs` name (files, folders, lists: `find_models`) from every view
     into out_dir/<name>/ (images/00000.png ..., transforms.json) and append each model's line
@@ -43,7 +45,11 @@ def render_models(
     default all hardware ones) or "ray" (`ray_address`: a cluster to join, else a local Ray;
     `gather`: frames returned to this process and written here). quiet: no progress bar.
     renderer: a Renderer of the caller's to draw with here (engine "local", one worker; it
-    stays open), so that repeated calls start no context and compile nothing again."""
+    stays open), so that repeated calls start no context and compile nothing again.
+    model_timeout: seconds one model may take (None: no limit); a model over it is recorded
+    as failed and its worker process (engine "local", which then always uses processes) or
+    actor (Ray) is replaced. out_dir is locked while the batch runs (`folders.FolderLock`):
+    a second batch on it raises."""
     options = options or BatchOptions()
     _v.choice("engine", engine, ("local", "ray"))
     workers = _v.integer("workers (--workers)", workers, low=1)
@@ -51,6 +57,13 @@ def render_models(
         raise InvalidValueError(
             f"renderer: only for engine='local' with one worker, got engine={engine!r}, workers={workers}"
         )
+    if model_timeout is not None:
+        model_timeout = _v.real("model_timeout (--model-timeout)", model_timeout, low=0, low_open=True)
+        if renderer is not None:
+            raise InvalidValueError(
+                "model_timeout: stops a model with its worker process, so not with a renderer of "
+                "the caller's; got both"
+            )
     views = list(views)
     if not views:
         raise InvalidValueError("views: expected at least one view, got none")
@@ -61,13 +74,46 @@ def render_models(
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InvalidValueError(f"out_dir (-o): expected a folder, got the file {str(out)!r}")
-    for job in jobs:  # before anything is written: refuse, or clear what an earlier run left
-        if options.resume:
-            check_resume(out / job.name, model_settings(job.path, views, options))
-    if not options.resume:
-        for job in jobs:
-            clear_model_folder(out / job.name)
     out.mkdir(parents=True, exist_ok=True)
+    with FolderLock(out, shard):  # no other batch writes there from now on
+        for job in jobs:  # before any frame: refuse, or clear what an earlier run left
+            if options.resume:
+                check_resume(out / job.name, model_settings(job.path, views, options))
+        if not options.resume:
+            for job in jobs:
+                clear_model_folder(out / job.name)
+        return _render_locked(
+            jobs,
+            out,
+            views,
+            options,
+            workers,
+            devices,
+            engine,
+            shard,
+            ray_address,
+            gather,
+            quiet,
+            renderer,
+            model_timeout,
+        )
+
+
+def _render_locked(
+    jobs,
+    out,
+    views,
+    options,
+    workers,
+    devices,
+    engine,
+    shard,
+    ray_address,
+    gather,
+    quiet,
+    renderer,
+    model_timeout,
+) -> BatchResult:
     manifest = out / manifest_name(shard)
     previous = read_manifest(manifest) if options.resume else {}
     if not options.resume and manifest.exists():
@@ -98,11 +144,29 @@ def render_models(
             from .ray_engine import run_ray
 
             run_ray(
-                jobs, views, options, out, on_record, bar, workers=workers, address=ray_address, gather=gather
+                jobs,
+                views,
+                options,
+                out,
+                on_record,
+                bar,
+                workers=workers,
+                address=ray_address,
+                gather=gather,
+                model_timeout=model_timeout,
             )
         else:
             run_local(
-                jobs, views, options, out, on_record, bar, workers=workers, devices=devices, renderer=renderer
+                jobs,
+                views,
+                options,
+                out,
+                on_record,
+                bar,
+                workers=workers,
+                devices=devices,
+                renderer=renderer,
+                model_timeout=model_timeout,
             )
     finally:
         bar.close()

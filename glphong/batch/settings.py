@@ -42,7 +42,8 @@ _LABELS = {
     "samples": "--samples",
     "outputs": "--outputs",
     "depth_format": "--depth-format",
-    "lights": "--light/--sun",
+    "lights": "--light",
+    "added_lights": "--sun",
     "shaders": "--shaders (the folder's programs)",
 }
 
@@ -107,6 +108,7 @@ def model_settings(model: str | Path, views: Sequence[View], options) -> dict[st
         "lights": "the model's, fixed in the world"
         if options.lights is None
         else [_light_record(light) for light in options.lights],
+        "added_lights": [_light_record(light) for light in options.added_lights],
         "shaders": _folder_digest(options.shader_dir),
     }
     return json.loads(json.dumps(doc))  # as it reads back: lists, not tuples
@@ -125,7 +127,7 @@ def _show(key: str, value: Any) -> str:
         return f"{len(value)} views"
     if key == "model" and isinstance(value, dict):
         return str(value.get("sha256"))[:12]
-    if key == "lights" and isinstance(value, list):
+    if key in ("lights", "added_lights") and isinstance(value, list):
         return f"{len(value)} given"
     if key == "outputs" and isinstance(value, list):
         return ",".join(map(str, value))

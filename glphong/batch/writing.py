@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import struct
 import tempfile
 import zlib
@@ -99,15 +100,33 @@ def encode_png_rgb(pixels: np.ndarray, level: int = DEFAULT_PNG_LEVEL) -> bytes:
 
 
 def png_complete(path: Path) -> bool:
-    """Whether `path` is a whole PNG file: the signature at the start, IEND at the end."""
+    """Whether `path` is a whole PNG file: the signature, then chunks whose lengths and CRCs
+    hold, IHDR first and IEND last at the end of the file. Nothing is decoded: one read and
+    a CRC-32 of each chunk (0.24 ms for a noisy 512 x 512 frame of 600 KB)."""
     try:
         with open(path, "rb") as fh:
-            if fh.read(8) != _PNG_SIGNATURE:
-                return False
-            fh.seek(-len(_IEND), os.SEEK_END)
-            return fh.read() == _IEND
+            data = fh.read()
     except OSError:
         return False
+    if not data.startswith(_PNG_SIGNATURE) or not data.endswith(_IEND):
+        return False
+    view = memoryview(data)
+    pos, first = len(_PNG_SIGNATURE), True
+    while pos + 12 <= len(data):
+        (length,) = struct.unpack_from(">I", data, pos)
+        end = pos + 12 + length
+        if end > len(data):
+            return False
+        kind = view[pos + 4 : pos + 8]
+        if first and kind != b"IHDR":
+            return False
+        (crc,) = struct.unpack_from(">I", data, end - 4)
+        if zlib.crc32(view[pos + 4 : end - 4]) != crc:
+            return False
+        if kind == b"IEND":
+            return end == len(data)
+        pos, first = end, False
+    return False
 
 
 # -- files ----------------------------------------------------------------------------------------
@@ -129,15 +148,25 @@ def write_atomic(path: Path, data: bytes, mode: int = 0o644) -> None:
         raise
 
 
+#: The names `write_atomic` gives its temporaries: ``.NAME.XXXXXXXX.tmp`` for NAME the file
+#: being written (tempfile's random characters).
+TEMPORARY_NAME = re.compile(r"\..+\.[a-z0-9_]+\.tmp")
+
+
 def remove_stale_temporaries(folder: Path) -> int:
-    """Delete the temporary files a killed run left in `folder` and its sub-folders (those
-    `write_atomic` names ``.NAME.XXXX.tmp``); how many were removed."""
+    """Delete the temporaries of `write_atomic` (`TEMPORARY_NAME`) that a killed run left in
+    `folder` and in the folders directly inside it (a model's images/, depth/, ...); how
+    many were removed. Nothing else is touched, and nothing outside `folder`. The caller
+    makes sure no live writer uses the folder (`folders.FolderLock`)."""
     removed = 0
-    if folder.is_dir():
-        for p in folder.rglob(".*.tmp"):
-            if p.is_file():
-                p.unlink()
-                removed += 1
+    if not folder.is_dir() or folder.is_symlink():
+        return removed
+    for sub in [folder, *(p for p in folder.iterdir() if p.is_dir() and not p.is_symlink())]:
+        for p in sub.iterdir():
+            if TEMPORARY_NAME.fullmatch(p.name) and p.is_file() and not p.is_symlink():
+                with contextlib.suppress(FileNotFoundError):
+                    p.unlink()
+                    removed += 1
     return removed
 
 
