@@ -305,6 +305,12 @@ def test_a_second_batch_on_a_folder_in_use_is_refused(models, tmp_path, capsys):
         )
         assert stale.exists()  # its temporaries untouched
         assert (out / "manifest.jsonl").read_bytes() == manifest
+        # Without --resume a batch clears an earlier run's frames first: not the live one's.
+        frame = out / "ball" / "images" / "00000.png"
+        before = frame.read_bytes()
+        assert main(["batch", str(models / "ball.obj"), "-o", str(out), "--quiet"]) == 1
+        assert "in use by a running glphong batch" in capsys.readouterr().err
+        assert frame.read_bytes() == before and (out / "ball" / "batch.json").is_file()
         # Shards of one split run at once beside each other, but not beside an unsharded batch.
         with pytest.raises(glphong.GlphongError, match="in use by a running glphong batch"):
             batch.render_models([models], out, batch.orbit(1), shard=(0, 2))
