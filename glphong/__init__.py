@@ -31,6 +31,7 @@ from .errors import (
     OutOfMemoryError,
     SceneFileError,
     SceneFileNotFoundError,
+    SceneFileWarning,
     ShaderError,
 )
 from .frames import CHANNELS, Frame
@@ -68,6 +69,7 @@ __all__ = [
     "InvalidValueError",
     "SceneFileError",
     "SceneFileNotFoundError",
+    "SceneFileWarning",
     "ShaderError",
     "vertex_normals",
     "Camera",

@@ -306,6 +306,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     debug = "--debug" in argv[:end]  # accepted before or after the sub-command
     args = parser.parse_args([a for a in argv[:end] if a != "--debug"] + argv[end:])
     args.debug = debug
+    shown = warnings.showwarning
+    warnings.showwarning = _one_line_warnings(args.command)
     try:
         return int(args.func(args) or 0)
     except GlphongError as exc:
@@ -326,6 +328,23 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"glphong {args.command}: error: {exc}", file=sys.stderr)
         return 1
+    finally:
+        warnings.showwarning = shown
+
+
+def _one_line_warnings(command: str):
+    """A `warnings.showwarning` that prints each warning once, as one line
+    ``glphong COMMAND: warning: MESSAGE`` (no category, source file or code line)."""
+    seen: set[str] = set()
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = " ".join(str(message).split())
+        if text in seen:
+            return
+        seen.add(text)
+        print(f"glphong {command}: warning: {text}", file=file or sys.stderr)
+
+    return show
 
 
 if __name__ == "__main__":

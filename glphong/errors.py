@@ -77,3 +77,10 @@ class GlphongWarning(UserWarning):
 class EmptyImageWarning(GlphongWarning):
     """A frame shows nothing but the background: the object is outside the view, too small
     to cover a pixel centre, has no faces with area, or is lit exactly as the background."""
+
+
+class SceneFileWarning(GlphongWarning, RuntimeWarning):
+    """Part of a mesh or scene file is not used: a texture that is missing, outside the file's
+    folder, too large or unreadable; a glTF extension glphong does not read; a texture on a
+    mesh without texture coordinates. The message is one line naming the file and the part;
+    the rest of the file is drawn."""

@@ -428,13 +428,17 @@ def load_objects(
         from .readers.meshes import MESH_FILE_MATERIAL
 
         return (Object(_single_mesh(path, crease_angle), MESH_FILE_MATERIAL),), None
-    try:
-        import trimesh
+    if suffix == ".obj":
+        from .readers.obj import check_obj_indices
 
-        loaded = trimesh.load(str(path), process=False)
+        check_obj_indices(path)
+    try:
+        from .readers.files import load_trimesh
+
+        loaded = load_trimesh(path)
     except Exception as exc:  # trimesh raises many types for a corrupt file
-        raise SceneFileError(f"{path}: cannot read the mesh ({type(exc).__name__}: {exc})") from None
-    parts = loaded.geometry.values() if hasattr(loaded, "graph") else [loaded]  # type: ignore[attr-defined]
+        raise SceneFileError(f"{path}: cannot read the mesh ({_one_line(exc)})") from None
+    parts = loaded.geometry.values() if hasattr(loaded, "graph") else [loaded]
     if not any(
         len(faces) > 0 for faces in (getattr(part, "faces", None) for part in parts) if faces is not None
     ):
@@ -461,7 +465,26 @@ def load_objects(
         raise
     except GlphongError as exc:
         raise SceneFileError(f"{path}: {exc}") from None
+    except (
+        IndexError,
+        KeyError,
+        TypeError,
+        ValueError,
+        OverflowError,
+        ZeroDivisionError,
+        RecursionError,
+    ) as exc:
+        # what trimesh kept of a corrupt file that the readers' own checks did not catch
+        raise SceneFileError(f"{path}: cannot read the mesh ({_one_line(exc)})") from None
     return objects, camera
+
+
+def _one_line(exc: BaseException) -> str:
+    """`exc` as "Type: message" on one line (trimesh's messages may span several)."""
+    text = " ".join(str(exc).split())
+    if len(text) > 300:
+        text = text[:297] + "..."
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
 def load_mesh(path: PathLike, *, crease_angle: float | None = DEFAULT_CREASE_ANGLE) -> Mesh:
@@ -499,11 +522,11 @@ def _single_mesh(path: Path, crease_angle: float | None) -> Mesh:
     """The Mesh of a PLY, STL or OFF file (`load_mesh` says how)."""
     header = _declared_counts(path)
     try:
-        import trimesh
+        from .readers.files import load_trimesh
 
-        loaded = trimesh.load(str(path), force="mesh", process=False)
+        loaded = load_trimesh(path, force="mesh")
     except Exception as exc:  # trimesh raises many types for a corrupt file
-        raise SceneFileError(f"{path}: cannot read the mesh ({type(exc).__name__}: {exc})") from None
+        raise SceneFileError(f"{path}: cannot read the mesh ({_one_line(exc)})") from None
     faces = getattr(loaded, "faces", None)
     vertices = getattr(loaded, "vertices", None)
     if faces is None or vertices is None or len(faces) == 0 or len(vertices) == 0:
@@ -514,6 +537,7 @@ def _single_mesh(path: Path, crease_angle: float | None) -> Mesh:
             raise SceneFileError(
                 f"{path}: the header promises {promised} {what}, the file holds {have}: truncated or corrupt"
             )
+    _check_faces(path, np.asarray(faces), len(vertices))
     colors = None
     visual = getattr(loaded, "visual", None)
     if visual is not None and getattr(visual, "kind", None) == "vertex":
@@ -540,6 +564,25 @@ def _single_mesh(path: Path, crease_angle: float | None) -> Mesh:
         return Mesh(vertices, faces, colors=colors, crease_angle=crease_angle)
     except GlphongError as exc:
         raise SceneFileError(f"{path}: {exc}") from None
+
+
+def _check_faces(path: Path, faces: np.ndarray, n_vertices: int) -> None:
+    """A mesh file's faces as (F, 3) indices of its `n_vertices` vertices, or a SceneFileError
+    naming the first face that is not."""
+    if faces.ndim != 2 or faces.shape[1] != 3 or not np.issubdtype(faces.dtype, np.integer):
+        raise SceneFileError(f"{path}: expected faces of 3 vertex indices, got {_describe_faces(faces)}")
+    bad = np.flatnonzero(((faces < 0) | (faces >= n_vertices)).any(axis=1))
+    if bad.size:
+        face = faces[bad[0]]
+        wrong = int(face[(face < 0) | (face >= n_vertices)][0])
+        raise SceneFileError(
+            f"{path}: face {int(bad[0])} uses vertex {wrong}, expected indices 0 to {n_vertices - 1} "
+            f"(the file has {n_vertices} vertices; {bad.size} face(s) out of range)"
+        )
+
+
+def _describe_faces(faces: np.ndarray) -> str:
+    return f"an array of shape {faces.shape} and dtype {faces.dtype}"
 
 
 def _smoothed(objects: tuple[Object, ...], crease_angle: float | None) -> tuple[Object, ...]:

@@ -6,6 +6,10 @@ read here for the numbers as written (trimesh rounds colours to 8 bits and fills
 file leaves out): Ka, Kd, Ks, Ns, illum and map_Kd, mapped by
 `glphong.readers.materials.phong_from_mtl`. Objects come in the order their ``usemtl`` first
 appears.
+
+MTL libraries and textures are read only where `glphong.readers.files` allows: regular files
+in the OBJ's folder or below (an MTL's textures: in the MTL's folder or below). Any other
+name (absolute, ``../``, a FIFO or device) is not opened; a warning names it.
 """
 
 from __future__ import annotations
@@ -17,7 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InvalidValueError, SceneFileError
 from ..scene import Material, Object, Texture
+from .files import REASONS, named_file, warn
 from .materials import phong_from_mtl
 from .meshes import (
     MESH_FILE_MATERIAL,
@@ -73,12 +79,14 @@ def parse_mtl(path: Path) -> dict[str, dict]:
                 current["illum"] = int(float(rest.split()[0]))
             elif key == "map_Kd":
                 current["map_Kd"] = _map_file(rest, path.parent)
+                current["folder"] = path.parent
         except (ValueError, IndexError):
             continue  # a malformed value: the default stands
     return materials
 
 
-def _map_file(rest: str, folder: Path) -> tuple[Path, bool]:
+def _map_file(rest: str, folder: Path) -> tuple[str, bool]:
+    """(the file name as written, clamp) of a map_Kd line after its options."""
     tokens = rest.split()
     clamp = False
     i = 0
@@ -90,17 +98,38 @@ def _map_file(rest: str, folder: Path) -> tuple[Path, bool]:
         while count and i < len(tokens) and re.fullmatch(r"[-+]?[\d.eE+-]+|on|off", tokens[i]):
             i += 1
             count -= 1
-    name = " ".join(tokens[i:]).replace("\\", "/")
-    file = Path(name)
-    return (file if file.is_absolute() else folder / file), clamp
+    return " ".join(tokens[i:]).replace("\\", "/"), clamp
 
 
-def _library_files(text: str, folder: Path) -> list[Path]:
-    files = []
+def _library_names(text: str, folder: Path) -> list[str]:
+    """The MTL file names of the ``mtllib`` lines (a line's whole rest where that names a
+    file, else its words, each a file)."""
+    names: list[str] = []
     for m in re.finditer(r"^\s*mtllib\s+(.+?)\s*$", text, re.MULTILINE):
-        whole = folder / m.group(1)
-        files.extend([whole] if whole.is_file() else [folder / n for n in m.group(1).split()])
-    return files
+        whole = m.group(1)
+        names.extend([whole] if named_file(folder, whole)[1] is None else whole.split())
+    return list(dict.fromkeys(names))
+
+
+#: A face index 0 on an ``f`` line (OBJ counts vertices from 1; 0 names none).
+_ZERO_INDEX = re.compile(rb"(?m)^[ \t]*f[ \t][^\n]*?(?<=[ \t])[+-]?0+(?=[/ \t\r\n]|$)")
+
+
+def check_obj_indices(path: Path) -> None:
+    """Refuse (SceneFileError naming the line) an OBJ whose faces use the vertex index 0:
+    OBJ indices start at 1 (negative ones count back from the last vertex), so a 0 is an
+    error in the file, not a degenerate face."""
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return  # trimesh's reading says what is wrong
+    m = _ZERO_INDEX.search(data)
+    if m is not None:
+        line = data.count(b"\n", 0, m.start()) + 1
+        raise SceneFileError(
+            f"{path}: line {line}: face index 0; OBJ vertex indices start at 1 (or are negative, "
+            f"counted back from the last vertex)"
+        )
 
 
 def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
@@ -111,21 +140,20 @@ def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
     path = Path(path)
     text = path.read_text(encoding="utf-8", errors="replace")
     if tm_loaded is None:
-        import trimesh
+        from .files import load_trimesh
 
-        tm_loaded = trimesh.load(str(path), process=False)
+        tm_loaded = load_trimesh(path)
     normals = re.search(r"^\s*vn\s", text, re.MULTILINE) is not None
     library: dict[str, dict] = {}
-    for file in _library_files(text, path.parent):
-        if file.is_file():
-            for name, spec in parse_mtl(file).items():
-                library.setdefault(name, spec)
+    for name in _library_names(text, path.parent):
+        file, reason = named_file(path.parent, name)
+        if reason is None:
+            for material, spec in parse_mtl(file).items():
+                library.setdefault(material, spec)
         else:
-            warnings.warn(
-                f"{path}: material library {file.name!r} not found; its materials "
-                f"draw in their default colour",
-                RuntimeWarning,
-                stacklevel=3,
+            warn(
+                f"{path}: material library {name!r} {REASONS[reason]}; not read, its materials "
+                f"draw in their default colour"
             )
     order = {
         name: i
@@ -144,10 +172,10 @@ def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
             return material_from_trimesh(geometry) if mat is not None else MESH_FILE_MATERIAL
         texture = None
         if "map_Kd" in spec:
-            file, clamp = spec["map_Kd"]
-            key = (str(file), clamp)
+            name, clamp = spec["map_Kd"]
+            key = (f"{spec['folder']}/{name}", clamp)
             if key not in textures:
-                textures[key] = _texture(path, file, clamp)
+                textures[key] = _texture(path, spec["folder"], name, clamp)
             texture = textures[key]
         return phong_from_mtl(
             spec.get("Ka"),
@@ -177,17 +205,20 @@ def _geometry(tm_loaded, obj: Object):
     return tm_loaded.geometry.get(graph[obj.name][1])
 
 
-def _texture(obj_path: Path, file: Path, clamp: bool) -> Texture | None:
+def _texture(obj_path: Path, folder: Path, name: str, clamp: bool) -> Texture | None:
+    """The map_Kd texture `name` (relative to the MTL's `folder`), or None with a warning."""
     from PIL import Image
 
+    file, reason = named_file(folder, name)
+    if reason is not None:
+        warn(f"{obj_path}: texture {name!r} {REASONS[reason]}; not read, the object draws in its colour")
+        return None
     try:
-        with Image.open(file) as image:
-            image.load()
-            return texture_from_image(image, "clamp" if clamp else "repeat")
-    except (OSError, ValueError) as exc:
-        warnings.warn(
-            f"{obj_path}: texture {str(file)!r} cannot be read ({exc}); the object draws in its colour",
-            RuntimeWarning,
-            stacklevel=4,
-        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)  # the size is checked
+            with Image.open(file) as image:
+                return texture_from_image(image, "clamp" if clamp else "repeat")
+    except (OSError, ValueError, SyntaxError, EOFError, Image.DecompressionBombError) as exc:
+        detail = str(exc).removeprefix("texture: ") if isinstance(exc, InvalidValueError) else str(exc)
+        warn(f"{obj_path}: texture {name!r} cannot be read ({detail}); the object draws in its colour")
         return None

@@ -1,0 +1,145 @@
+"""Hostile mesh, scene and texture files (issue 20 items 3, 6, 8 and 9; issue 19 items 7 and 8):
+each one made here, each ending in a picture, a one-line `GlphongError` naming the file, or
+a one-line `SceneFileWarning`; never a traceback, a hang or gigabytes of memory."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+import warnings
+
+import pytest
+from hostile import (
+    ROOT,
+    obj_text,
+    ply_text,
+    run_python,
+)
+from PIL import Image
+
+import glphong
+
+needs_fifo = pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="this platform has no os.mkfifo")
+
+
+def one_line_error(excinfo, *parts: str) -> str:
+    text = str(excinfo.value)
+    assert "\n" not in text, text
+    for part in parts:
+        assert part in text, text
+    return text
+
+
+def file_warnings(caught) -> list[str]:
+    found = [str(w.message) for w in caught if issubclass(w.category, glphong.SceneFileWarning)]
+    assert all("\n" not in m for m in found), found
+    return found
+
+
+def load_warning(path, **kw) -> tuple[object, list[str]]:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = glphong.load_scene(path, **kw)
+    return result, file_warnings(caught)
+
+
+# -- files a mesh file names: read by one rule, warned about on one line (issue 20 items 6, 8, 9;
+#    issue 19 item 7) --------------------------------------------------------------------------
+
+
+@needs_fifo
+@pytest.mark.parametrize("which", ["mtllib", "map_Kd", "stdin"])
+def test_an_obj_naming_a_fifo_or_stdin_does_not_block(tmp_path, which):
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    if which == "mtllib":
+        (tmp_path / "m.obj").write_text(obj_text("pipe"))
+    else:
+        (tmp_path / "m.mtl").write_text(
+            f"newmtl paint\nmap_Kd {'pipe' if which == 'map_Kd' else '/dev/stdin'}\n"
+        )
+        (tmp_path / "m.obj").write_text(obj_text("m.mtl"))
+    code = textwrap.dedent(
+        f"""
+        import warnings, glphong
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            scene = glphong.load_scene({str(tmp_path / "m.obj")!r})
+        print(len(scene.objects))
+        for w in caught:
+            print(w.category.__name__, w.message)
+        """
+    )
+    read_end, write_end = os.pipe()  # stdin stays open and empty: reading it would block
+    try:
+        r = run_python(code, timeout=30, stdin=read_end)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"loading an OBJ whose {which} names a FIFO or /dev/stdin blocked")
+    finally:
+        os.close(read_end)
+        os.close(write_end)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0] == "1" and len(lines) == 2, r.stdout
+    reason = "outside the folder" if which == "stdin" else "not a regular file"
+    assert lines[1].startswith("SceneFileWarning") and reason in lines[1], lines
+
+
+@pytest.mark.parametrize("where", ["parent", "absolute"])
+def test_an_obj_texture_outside_its_folder_is_not_read_and_is_warned_about(tmp_path, where):
+    Image.new("RGB", (2, 2), (0, 255, 0)).save(tmp_path / "green.png")
+    (tmp_path / "model").mkdir()
+    name = "../green.png" if where == "parent" else str(tmp_path / "green.png")
+    (tmp_path / "model" / "m.mtl").write_text(f"newmtl paint\nKd 1 1 1\nmap_Kd {name}\n")
+    (tmp_path / "model" / "m.obj").write_text(obj_text("m.mtl"))
+    scene, found = load_warning(tmp_path / "model" / "m.obj")
+    assert scene.material.texture is None
+    assert len(found) == 1 and "m.obj" in found[0] and "outside the folder" in found[0], found
+
+
+def test_a_texture_in_the_obj_folder_is_still_read(tmp_path):
+    (tmp_path / "tex").mkdir()
+    Image.new("RGB", (2, 2), (0, 255, 0)).save(tmp_path / "tex" / "green.png")
+    (tmp_path / "m.mtl").write_text("newmtl paint\nKd 1 1 1\nmap_Kd tex/green.png\n")
+    (tmp_path / "m.obj").write_text(obj_text("m.mtl"))
+    scene, found = load_warning(tmp_path / "m.obj")
+    assert found == [] and scene.material.texture is not None
+
+
+def test_the_cli_prints_a_files_warnings_once_on_one_line(tmp_path):
+    (tmp_path / "m.obj").write_text(obj_text("nosuch.mtl"))
+    r = subprocess.run(
+        [sys.executable, "-m", "glphong", "render", str(tmp_path / "m.obj"), "-o", str(tmp_path / "m.png")]
+        + ["--backend", "cpu", "--size", "32x32"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
+    assert r.returncode == 0, r.stderr
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1, r.stderr
+    assert lines[0].startswith("glphong render: warning: ") and "'nosuch.mtl' not found" in lines[0]
+
+
+@pytest.mark.parametrize(
+    "faces, expected",
+    [([[0, 1, 7]], "face 0 uses vertex 7"), ([[0, 1, 2], [0, -1, 2]], "face 1 uses vertex -1")],
+)
+def test_a_ply_face_index_out_of_range_is_a_one_line_error(tmp_path, faces, expected):
+    path = tmp_path / "bad.ply"
+    path.write_text(ply_text([[0, 0, 0], [1, 0, 0], [0, 1, 0]], faces))
+    with pytest.raises(glphong.SceneFileError) as excinfo:
+        glphong.load_scene(path)
+    one_line_error(excinfo, "bad.ply", expected, "indices 0 to 2")
+
+
+def test_an_obj_face_index_0_is_an_index_error_not_a_degenerate_face(tmp_path):
+    path = tmp_path / "zero.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n")
+    with pytest.raises(glphong.SceneFileError) as excinfo:
+        glphong.load_scene(path)
+    text = one_line_error(excinfo, "zero.obj", "line 4", "face index 0", "start at 1")
+    assert "degenerate" not in text
