@@ -52,6 +52,7 @@ import numbers
 import os
 import re
 import sys
+import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -538,11 +539,16 @@ def _texture(file: Path, wrap: str, key: str) -> Texture:
     from .readers.meshes import texture_from_image
 
     try:
-        with Image.open(file) as image:
-            image.load()
-            return texture_from_image(image, wrap)
-    except (OSError, UnidentifiedImageError) as exc:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)  # the size is checked
+            with Image.open(file) as image:
+                return texture_from_image(image, wrap)
+    except (OSError, UnidentifiedImageError, SyntaxError, EOFError) as exc:
         raise InvalidValueError(f"{key}: {str(file)!r} is not an image Pillow reads ({exc})") from None
+    except Image.DecompressionBombError as exc:
+        raise InvalidValueError(f"{key}: {str(file)!r} is too large to read ({exc})") from None
+    except InvalidValueError as exc:
+        raise InvalidValueError(f"{key}: {str(file)!r}: {str(exc).removeprefix('texture: ')}") from None
 
 
 def _lights(items) -> tuple:

@@ -10,11 +10,13 @@ import sys
 import textwrap
 import warnings
 
+import numpy as np
 import pytest
 from hostile import (
     ROOT,
     obj_text,
     ply_text,
+    png_bytes,
     run_python,
 )
 from PIL import Image
@@ -143,3 +145,61 @@ def test_an_obj_face_index_0_is_an_index_error_not_a_degenerate_face(tmp_path):
         glphong.load_scene(path)
     text = one_line_error(excinfo, "zero.obj", "line 4", "face index 0", "start at 1")
     assert "degenerate" not in text
+
+
+# -- issue 20 item 3: 16-bit PNG textures, bombs ---------------------------------------------
+
+
+def test_a_16_bit_png_texture_keeps_memory_in_proportion_to_its_texels(tmp_path):
+    """A 6000 x 6000 16-bit PNG (70 KB): the texture is 108 MB of uint8 RGB texels, and
+    loading it peaks near the decoded image plus those (was 1.96 GB: float64, repeated to RGB)."""
+    png = tmp_path / "deep.png"
+    png.write_bytes(png_bytes(6000, 6000, depth=16, colour=0))
+    code = textwrap.dedent(
+        f"""
+        import resource
+        from PIL import Image
+        from glphong.readers.meshes import texture_from_image
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        with Image.open({str(png)!r}) as im:
+            tex = texture_from_image(im)
+        after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        print(tex.image.dtype, tex.image.shape, (after - before) // 1024)
+        """
+    )
+    r = run_python(code, timeout=120)
+    assert r.returncode == 0, r.stderr
+    dtype, *shape, peak_mb = r.stdout.replace("(", "").replace(")", "").replace(",", "").split()
+    assert dtype == "uint8" and shape == ["6000", "6000", "3"]
+    # decoded 16-bit image 72 MB + texels 108 MB + bands; 400 MB leaves room, 1.9 GB does not
+    assert int(peak_mb) < 400, f"loading the texture peaked at {peak_mb} MB"
+
+
+def test_16_bit_texels_are_rounded_to_8_bits():
+    from glphong.readers.meshes import texture_from_image
+
+    values = np.array([[0, 128, 129, 257 * 100], [65535, 65407, 65408, 1]], np.uint16)
+    tex = texture_from_image(Image.fromarray(values))
+    assert tex.image.dtype == np.uint8 and tex.image.shape == (2, 4, 3)
+    np.testing.assert_array_equal(tex.image[..., 0], np.rint(values / 257).astype(np.uint8))
+    assert np.all(tex.image[..., 0] == tex.image[..., 2])
+
+
+def test_a_texture_bomb_in_a_scene_file_is_a_one_line_error_naming_both_files(tmp_path):
+    (tmp_path / "bomb.png").write_bytes(png_bytes(30000, 30000, rows=1))  # 140 bytes
+    (tmp_path / "tri.obj").write_text(obj_text(material=None))
+    scene = tmp_path / "s.toml"
+    scene.write_text('mesh = "tri.obj"\n[material]\ntexture = "bomb.png"\n')
+    with pytest.raises(glphong.SceneFileError) as excinfo:
+        glphong.load_scene(scene)
+    one_line_error(excinfo, "s.toml", "material.texture", "bomb.png", "too large")
+
+
+def test_a_texture_over_the_side_limit_is_refused_from_its_header(tmp_path):
+    from glphong.readers.meshes import texture_from_image
+
+    (tmp_path / "wide.png").write_bytes(png_bytes(40000, 2, rows=1))
+    with Image.open(tmp_path / "wide.png") as im:
+        with pytest.raises(glphong.InvalidValueError, match="sides of at most 32768, got 40000x2"):
+            texture_from_image(im)
+        assert im.tile  # still to be decoded: the size came from the header

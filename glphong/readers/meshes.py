@@ -12,7 +12,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import InvalidTypeError, InvalidValueError, describe
-from ..scene import Material, Mesh, Object, Texture
+from ..scene import MAX_IMAGE_SIDE, Material, Mesh, Object, Texture
 from .materials import phong_from_mtl, phong_from_pbr
 
 #: Material of a mesh whose file carries none (OBJ, PLY, STL, OFF: no two-sided flag, so
@@ -20,23 +20,75 @@ from .materials import phong_from_mtl, phong_from_pbr
 MESH_FILE_MATERIAL = Material(two_sided=True)
 
 
+#: Rows of a texture image converted at once (a band's temporaries stay small).
+_BAND_TEXELS = 1 << 20
+#: Pillow modes of 16-bit (and 32-bit integer) grey images: read as 0..65535.
+_WIDE_MODES = ("I;16", "I;16B", "I;16L", "I;16N", "I")
+
+
+def texture_limit() -> int:
+    """The most texels a texture read from a file may have: Pillow's own decompression-bomb
+    limit (twice ``PIL.Image.MAX_IMAGE_PIXELS``, 179 million by default), each side at most
+    `glphong.scene.MAX_IMAGE_SIDE`."""
+    from PIL import Image
+
+    limit = Image.MAX_IMAGE_PIXELS
+    return MAX_IMAGE_SIDE * MAX_IMAGE_SIDE if limit is None else min(2 * int(limit), MAX_IMAGE_SIDE**2)
+
+
+def check_texture_size(width: int, height: int) -> None:
+    """Refuse (InvalidValueError) a texture image of `width` x `height` over `texture_limit`,
+    from the sizes in its header, before anything is decoded."""
+    limit = texture_limit()
+    if max(width, height) > MAX_IMAGE_SIDE or width * height > limit:
+        raise InvalidValueError(
+            f"texture: expected at most {limit:,} texels with sides of at most {MAX_IMAGE_SIDE}, "
+            f"got {width}x{height} ({width * height:,} texels)"
+        )
+
+
 def texture_from_image(image, wrap: str | tuple[str, str] = "repeat") -> Texture:
-    """A `Texture` of a Pillow image (as trimesh gives them) or an image array: 8-bit modes
-    as uint8 RGB (palette images expanded), 16-bit ones as floats in [0, 1]; texels as
-    stored, without an sRGB decode (docs/conventions.md section 10)."""
+    """A `Texture` of a Pillow image (as trimesh gives them, possibly not decoded yet) or an
+    image array: uint8 RGB texels as stored, without an sRGB decode (docs/conventions.md
+    section 10). Palette and grey images are expanded to RGB, 16-bit images rounded to 8 bits
+    (value / 257), float ones clipped to [0, 1]. The size is checked from the image's header
+    first (`check_texture_size`), and the image is converted a band of rows at a time, so
+    memory is the decoded image plus 3 bytes a texel. An image that cannot be decoded raises
+    InvalidValueError."""
     if isinstance(image, np.ndarray):
         return Texture(image, wrap)
     mode = getattr(image, "mode", None)
-    if mode is None or not hasattr(image, "convert"):
+    size = getattr(image, "size", None)
+    if mode is None or size is None or not hasattr(image, "convert"):
         raise InvalidTypeError(f"texture: expected a Pillow image or an image array, got {describe(image)}")
-    if mode in ("I;16", "I;16B", "I;16L", "I"):
-        arr = np.asarray(image, dtype=np.float64)
-        return Texture(
-            np.clip(arr / (65535.0 if mode.startswith("I;16") else max(arr.max(), 1.0)), 0.0, 1.0), wrap
-        )
-    if mode == "F":
-        return Texture(np.clip(np.asarray(image, dtype=np.float64), 0.0, 1.0), wrap)
-    return Texture(np.asarray(image.convert("RGB")), wrap)
+    width, height = (int(v) for v in size)
+    check_texture_size(width, height)
+    from PIL import Image
+
+    try:
+        image.load()
+    except (OSError, ValueError, SyntaxError, Image.DecompressionBombError, EOFError) as exc:
+        raise InvalidValueError(f"texture: the image cannot be decoded ({exc})") from None
+    mode = image.mode
+    try:
+        texels = np.empty((height, width, 3), np.uint8)
+    except MemoryError:
+        raise InvalidValueError(f"texture: not enough memory for {width}x{height} texels") from None
+    step = max(1, _BAND_TEXELS // max(width, 1))
+    for top in range(0, height, step):
+        bottom = min(height, top + step)
+        band = image.crop((0, top, width, bottom))
+        if mode in _WIDE_MODES:
+            values = np.asarray(band).astype(np.int64)
+            grey = ((np.clip(values, 0, 65535) + 128) // 257).astype(np.uint8)
+            texels[top:bottom] = grey[:, :, None]
+        elif mode == "F":
+            values = np.nan_to_num(np.asarray(band, dtype=np.float32), nan=0.0)
+            grey = np.rint(np.clip(values, 0.0, 1.0) * 255.0).astype(np.uint8)
+            texels[top:bottom] = grey[:, :, None]
+        else:
+            texels[top:bottom] = np.asarray(band.convert("RGB"))
+    return Texture(texels, wrap)
 
 
 def _unit_colors(values, n: int) -> np.ndarray | None:
