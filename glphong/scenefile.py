@@ -4,7 +4,8 @@
     mesh = "bunny.ply"              # relative to this file; OBJ, PLY, STL, OFF, GLB, glTF
     shading = "phong"               # phong | gouraud | flat | a mode of your own in --shaders DIR
                                     # (glphong render's --shading wins)
-    size = [640, 480]               # width, height in pixels
+    size = [640, 480]               # width, height in pixels (at most 8192x8192 pixels in all;
+                                    # glphong render --size asks for more)
     ambient = [0.2, 0.2, 0.2]       # the formula's Ia (a number means grey)
     background = [0, 0, 0]
 
@@ -64,8 +65,11 @@ from . import transforms
 from . import validate as _v
 from .errors import GlphongError, InvalidTypeError, InvalidValueError, SceneFileError, SceneFileNotFoundError
 from .io import default_camera, load_objects
+from .limits import MAX_CPU_PIXELS
+from .readers.files import is_regular, warn
 from .readers.meshes import MESH_FILE_MATERIAL
 from .scene import (
+    MAX_IMAGE_SIDE,
     WRAP_MODES,
     Camera,
     DirectionalLight,
@@ -196,6 +200,7 @@ class _Entry:
 
     def place(self, parts) -> list[Object]:
         placed = []
+        warned = False
         for part in parts:
             material = _material(
                 self.material,
@@ -204,6 +209,17 @@ class _Entry:
                 f"{self.where}material" if self.where else "material",
                 self.file,
             )
+            if (
+                not warned
+                and isinstance(self.material, dict)
+                and "texture" in self.material
+                and part.mesh.uv is None
+            ):
+                warn(
+                    f"{self.file}: {self.where}material.texture: the mesh {self.mesh.name!r} has no "
+                    f"texture coordinates (uv), so the texture is not used; it draws in its colour"
+                )
+                warned = True
             transform = part.transform if self.transform is None else self.transform @ part.transform
             name = (
                 self.name
@@ -341,6 +357,11 @@ def _read_toml(path: Path) -> dict:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SceneFileError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise SceneFileError(
+            f"{path}: not a scene file: arrays or tables nested too deeply to read "
+            f"(a scene file nests a few levels)"
+        ) from None
 
 
 def _given(value) -> str:
@@ -383,9 +404,11 @@ def _file_path(folder: Path, name, key: str, path: Path | None = None) -> Path:
     file = Path(name).expanduser()
     if not file.is_absolute():
         file = folder / file
-    if not file.is_file():
-        prefix = f"{path}: " if path is not None else ""
+    prefix = f"{path}: " if path is not None else ""
+    if not file.exists():
         raise SceneFileNotFoundError(f"{prefix}{key}: {str(file)!r} does not exist")
+    if not is_regular(file):  # a FIFO or a device would block the read; a folder is no file
+        raise SceneFileError(f"{prefix}{key}: {str(file)!r} is not a regular file")
     return file
 
 
@@ -415,7 +438,15 @@ def _size(value):
         raise InvalidTypeError(
             f"size: expected [width, height] in whole pixels such as [640, 480], got {_given(value)}"
         )
-    return (_v.integer("size[0] (width)", value[0], low=1), _v.integer("size[1] (height)", value[1], low=1))
+    width = _v.integer("size[0] (width)", value[0], low=1, high=MAX_IMAGE_SIDE)
+    height = _v.integer("size[1] (height)", value[1], low=1, high=MAX_IMAGE_SIDE)
+    if width * height > MAX_CPU_PIXELS:
+        raise InvalidValueError(
+            f"size: expected at most {MAX_CPU_PIXELS:,} pixels (8192x8192, the largest frame every "
+            f"renderer draws), got {width}x{height} ({width * height:,} pixels); a larger frame is "
+            f"asked for where it is rendered (glphong render --size WxH, or a Camera's width and height)"
+        )
+    return width, height
 
 
 def _shading(data: dict) -> str | None:

@@ -203,3 +203,52 @@ def test_a_texture_over_the_side_limit_is_refused_from_its_header(tmp_path):
         with pytest.raises(glphong.InvalidValueError, match="sides of at most 32768, got 40000x2"):
             texture_from_image(im)
         assert im.tile  # still to be decoded: the size came from the header
+
+
+# -- scene files (issue 20 items 6, 8, 9; issue 19 item 7) -----------------------------------
+
+
+def test_a_toml_nested_100k_deep_is_a_one_line_error(tmp_path):
+    path = tmp_path / "deep.toml"
+    path.write_text("a = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    with pytest.raises(glphong.SceneFileError) as excinfo:
+        glphong.load_scene(path)
+    one_line_error(excinfo, "deep.toml", "nested too deeply")
+
+
+@needs_fifo
+def test_a_scene_file_texture_naming_a_fifo_is_refused_unopened(tmp_path):
+    os.mkfifo(tmp_path / "pipe.png")
+    (tmp_path / "tri.obj").write_text(obj_text(material=None))
+    path = tmp_path / "s.toml"
+    path.write_text('mesh = "tri.obj"\n[material]\ntexture = "pipe.png"\n')
+    with pytest.raises(glphong.SceneFileError) as excinfo:
+        glphong.load_scene(path)
+    one_line_error(excinfo, "s.toml", "material.texture", "pipe.png", "is not a regular file")
+
+
+def test_a_toml_texture_on_a_mesh_without_uv_is_warned_about(tmp_path):
+    Image.new("RGB", (2, 2), (0, 255, 0)).save(tmp_path / "green.png")
+    (tmp_path / "tri.ply").write_text(ply_text([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]))
+    path = tmp_path / "s.toml"
+    path.write_text('mesh = "tri.ply"\n[material]\ntexture = "green.png"\n')
+    _, found = load_warning(path)
+    assert len(found) == 1 and "s.toml" in found[0] and "no texture coordinates" in found[0], found
+
+
+@pytest.mark.parametrize(
+    "size, expected",
+    [
+        ("[32768, 32768]", "size: expected at most 67,108,864 pixels (8192x8192"),
+        ("[40000, 10]", "size[0] (width): expected an integer <= 32768, got 40000"),
+    ],
+)
+def test_a_scene_file_asking_for_a_frame_over_the_limit_is_refused(tmp_path, size, expected):
+    (tmp_path / "tri.ply").write_text(ply_text([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]))
+    path = tmp_path / "s.toml"
+    path.write_text(f'mesh = "tri.ply"\nsize = {size}\n')
+    with pytest.raises(glphong.SceneFileError) as excinfo:
+        glphong.load_scene(path)
+    one_line_error(excinfo, "s.toml", expected)
+    path.write_text('mesh = "tri.ply"\nsize = [8192, 8192]\n')
+    assert glphong.load_scene(path).camera.width == 8192  # the limit itself is allowed
