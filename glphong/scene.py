@@ -22,6 +22,9 @@ from .transforms import look_at, orthographic, perspective
 #: The largest image side the scene model accepts (a sanity bound, as large as any GL driver
 #: allows today); each GPU backend checks its own context's limits (docs/conventions.md section 8).
 MAX_IMAGE_SIDE = 32768
+#: The largest entry a transform may have: the float32 range the renderers draw in (a larger
+#: one cannot be drawn, and its determinant may overflow float64).
+MAX_TRANSFORM_ENTRY = float(np.finfo(np.float32).max)
 
 #: A 3-vector field: given as any sequence of 3 numbers (or an array), stored as a read-only
 #: float64 array of shape (3,).
@@ -556,6 +559,12 @@ def _transform(value) -> np.ndarray:
         raise InvalidValueError(
             f"transform: expected an affine 4x4 matrix whose last row is "
             f"0 0 0 1, got last row {m[3].tolist()}"
+        )
+    largest = float(np.abs(m).max())
+    if largest > MAX_TRANSFORM_ENTRY:
+        raise InvalidValueError(
+            f"transform: expected entries of at most {MAX_TRANSFORM_ENTRY:.3g} in size (the float32 "
+            f"range the renderers draw in), got one of {largest:.3g}"
         )
     linear = m[:3, :3]
     scale = float(np.abs(linear).max())

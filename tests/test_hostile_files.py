@@ -14,14 +14,19 @@ import numpy as np
 import pytest
 from hostile import (
     ROOT,
+    chain_nodes,
+    glb_bytes,
     obj_text,
     ply_text,
     png_bytes,
     run_python,
+    triangle_header,
+    write_gltf,
 )
 from PIL import Image
 
 import glphong
+from glphong.io import load_objects
 
 needs_fifo = pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="this platform has no os.mkfifo")
 
@@ -252,3 +257,126 @@ def test_a_scene_file_asking_for_a_frame_over_the_limit_is_refused(tmp_path, siz
     one_line_error(excinfo, "s.toml", expected)
     path.write_text('mesh = "tri.ply"\nsize = [8192, 8192]\n')
     assert glphong.load_scene(path).camera.width == 8192  # the limit itself is allowed
+
+
+# -- glTF (issue 20 items 6, 8, 9; issue 19 items 7, 8) --------------------------------------
+
+
+def test_a_chain_of_400_nested_nodes_loads_in_one_walk(tmp_path):
+    """Was 24 s for 200 nodes and about 9 minutes for 400 (a path search per node); now
+    a quarter of a second."""
+    path = write_gltf(tmp_path / "chain.gltf", chain_nodes(400))
+    code = textwrap.dedent(
+        f"""
+        from glphong.io import load_objects
+        objects, _ = load_objects({str(path)!r})
+        print(len(objects), objects[-1].transform[0, 3])
+        """
+    )
+    try:
+        r = run_python(code, timeout=20)
+    except subprocess.TimeoutExpired:
+        pytest.fail("a chain of 400 nested glTF nodes took over 20 s to load")
+    assert r.returncode == 0, r.stderr
+    count, x = r.stdout.split()
+    assert count == "400" and float(x) == pytest.approx(3.99)  # 399 translations of 0.01
+
+
+def test_objects_come_in_the_files_node_order_with_their_names(tmp_path):
+    nodes = [
+        {"mesh": 0, "name": "a"},
+        {"mesh": 0, "name": "b", "translation": [2, 0, 0], "children": [3]},
+        {"mesh": 0, "name": "c", "translation": [4, 0, 0]},
+        {"mesh": 0, "name": "d", "translation": [0, 2, 0]},
+        {"mesh": 0},
+    ]
+    path = write_gltf(tmp_path / "order.gltf", nodes, roots=[2, 0, 1, 4])
+    objects, _ = load_objects(path)
+    assert [o.name for o in objects] == ["a", "b", "c", "d", "4"]  # trimesh's order: b d a c 4
+    np.testing.assert_allclose(objects[3].transform[:3, 3], [2, 2, 0])  # d under b
+    assert objects[0].mesh is objects[4].mesh
+
+
+def test_a_gltf_node_cycle_is_a_one_line_error(tmp_path):
+    path = write_gltf(tmp_path / "cycle.gltf", [{"mesh": 0, "children": [1]}, {"mesh": 0, "children": [0]}])
+    with pytest.raises(glphong.SceneFileError) as excinfo:
+        glphong.load_scene(path)
+    one_line_error(excinfo, "cycle.gltf", "node 0 is its own ancestor")
+
+
+def test_a_node_with_two_parents_is_a_one_line_error(tmp_path):
+    nodes = [{"children": [2]}, {"children": [2]}, {"mesh": 0}]
+    path = write_gltf(tmp_path / "dag.gltf", nodes, roots=[0, 1])
+    with pytest.raises(glphong.SceneFileError) as excinfo:
+        glphong.load_scene(path)
+    one_line_error(excinfo, "dag.gltf", "nodes[2]: placed twice")
+
+
+@pytest.mark.parametrize(
+    "nodes, expected",
+    [
+        ([{"mesh": 0, "scale": [1e308, 1e308, 1e308]}], "an entry of 1e+308, expected at most 3.4e+38"),
+        ([{"scale": [1e308, 1, 1], "children": [1]}, {"mesh": 0, "scale": [1e308, 1, 1]}], "not finite"),
+    ],
+)
+def test_a_node_scale_of_1e308_is_a_one_line_error(tmp_path, nodes, expected):
+    path = write_gltf(tmp_path / "huge.gltf", nodes)
+    with pytest.raises(glphong.SceneFileError) as excinfo:
+        glphong.load_scene(path)
+    one_line_error(excinfo, "huge.gltf", expected)
+
+
+@pytest.mark.parametrize(
+    "uri, reason", [("../outside.png", "outside the folder"), ("nosuch.png", "not found")]
+)
+def test_a_gltf_texture_outside_the_folder_or_missing_is_warned_about(tmp_path, uri, reason):
+    Image.new("RGB", (2, 2), (255, 0, 0)).save(tmp_path / "outside.png")
+    (tmp_path / "model").mkdir()
+    path = write_gltf(tmp_path / "model" / "t.gltf", [{"mesh": 0}], images=[{"uri": uri}])
+    scene, found = load_warning(path)
+    assert scene.objects[0].material.texture is None
+    assert len(found) == 1, found
+    assert "t.gltf" in found[0] and repr(uri) in found[0] and reason in found[0], found
+
+
+def test_gltf_extensions_not_read_are_one_warning(tmp_path):
+    material = {
+        "pbrMetallicRoughness": {"baseColorFactor": [1, 0, 0, 1]},
+        "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 5}},
+    }
+    extra = {"extensionsUsed": ["KHR_materials_emissive_strength", "KHR_texture_transform"]}
+    path = write_gltf(tmp_path / "ext.gltf", [{"mesh": 0}], material=material, extra=extra)
+    scene, found = load_warning(path)
+    assert tuple(scene.objects[0].material.color) == (1.0, 0.0, 0.0)
+    assert len(found) == 1, found
+    assert "ext.gltf" in found[0] and "KHR_materials_emissive_strength, KHR_texture_transform" in found[0]
+
+
+def test_broken_json_in_a_glb_is_still_one_line(tmp_path):
+    header, blob = triangle_header([{"mesh": 0}])
+    data = bytearray(glb_bytes(header, blob))
+    data[20] = ord("x")  # the JSON chunk opens with "x" instead of "{"
+    path = tmp_path / "broken.glb"
+    path.write_bytes(bytes(data))
+    with pytest.raises(glphong.GlphongError) as excinfo:
+        glphong.load_scene(path)
+    one_line_error(excinfo, "broken.glb")
+
+
+def test_texture_bombs_in_glb_and_obj_files_are_warned_about_not_dropped(tmp_path):
+    bomb = png_bytes(30000, 30000, rows=1)
+    header, blob = triangle_header([{"mesh": 0}], images=[{"bufferView": 3, "mimeType": "image/png"}])
+    header["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(bomb)})
+    blob += bomb
+    header["buffers"][0]["byteLength"] = len(blob)
+    glb = tmp_path / "bomb.glb"
+    glb.write_bytes(glb_bytes(header, blob))
+    scene, found = load_warning(glb)
+    assert scene.objects[0].material.texture is None
+    assert len(found) == 1 and "bomb.glb" in found[0] and "too large" in found[0], found
+    (tmp_path / "bomb.png").write_bytes(bomb)
+    (tmp_path / "m.mtl").write_text("newmtl paint\nKd 1 0 0\nmap_Kd bomb.png\n")
+    (tmp_path / "m.obj").write_text(obj_text("m.mtl"))
+    scene, found = load_warning(tmp_path / "m.obj")
+    assert scene.material.texture is None and tuple(scene.material.color) == (1.0, 0.0, 0.0)
+    assert len(found) == 1 and "m.obj" in found[0] and "'bomb.png'" in found[0], found

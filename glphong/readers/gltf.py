@@ -22,9 +22,18 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InvalidValueError
 from ..scene import Camera, Material, Object, Texture
+from .files import REASONS, named_file, warn
 from .materials import phong_from_pbr
-from .meshes import from_trimesh_scene, material_from_trimesh, mesh_from_trimesh, texture_from_image
+from .meshes import (
+    check_texture_size,
+    from_trimesh_scene,
+    material_from_trimesh,
+    mesh_from_trimesh,
+    place_geometries,
+    texture_from_image,
+)
 
 #: glTF sampler wrap codes (the GL enums) to `Texture` wrap modes.
 WRAP_CODES = {10497: "repeat", 33071: "clamp", 33648: "mirror"}
@@ -116,6 +125,8 @@ def read_json(path: Path) -> dict:
         header = json.loads(text.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise GltfError(f"not valid glTF JSON ({exc})") from None
+    except RecursionError:
+        raise GltfError("not valid glTF JSON (nested too deeply to read)") from None
     if not isinstance(header, dict):
         raise GltfError("not valid glTF JSON (not an object)")
     return header
@@ -123,16 +134,21 @@ def read_json(path: Path) -> dict:
 
 def read_gltf(path: str | os.PathLike, tm_scene=None) -> GltfContents:
     """The objects and camera of a glTF or GLB file at `path` (`tm_scene`: trimesh's reading
-    of it, if already loaded). Raises `GltfError` (JSON) or trimesh's own errors."""
+    of it, if already loaded). Objects come in the order of the file's nodes (node 0 first;
+    a node of several primitives gives one object per primitive, in their order), each with
+    its node's world transform, composed in one walk of the node tree. Raises `GltfError`
+    (the JSON, or a node tree that is not a tree) or trimesh's own errors. What is not used
+    (textures that cannot be read, extensions) is a `SceneFileWarning`."""
     path = Path(path)
     header = read_json(path)
     if tm_scene is None:
-        import trimesh
+        from .files import load_trimesh
 
-        tm_scene = trimesh.load(str(path), process=False)
+        tm_scene = load_trimesh(path)
+    _warn_extensions(path, header)
     primitives = _primitives_by_geometry(header, tm_scene)
     materials: dict[int, Material] = {}
-    textures: dict[tuple[int, int], Texture] = {}
+    textures: dict[tuple[int, int], Texture | None] = {}
 
     def material_for(name: str, geometry) -> Material:
         prim = primitives.get(name)
@@ -142,7 +158,7 @@ def read_gltf(path: str | os.PathLike, tm_scene=None) -> GltfContents:
         if index is None:
             return phong_from_pbr((1.0, 1.0, 1.0), 1.0, 1.0)
         if index not in materials:
-            materials[index] = _material(header, index, geometry, textures)
+            materials[index] = _material(path, header, index, geometry, textures)
         return materials[index]
 
     def mesh_for(name: str, geometry):
@@ -150,8 +166,160 @@ def read_gltf(path: str | os.PathLike, tm_scene=None) -> GltfContents:
         normals = prim is not None and "NORMAL" in prim.get("attributes", {})
         return mesh_from_trimesh(geometry, normals=normals)
 
-    objects = from_trimesh_scene(tm_scene, material_for, mesh_for)
+    by_mesh = _geometries_by_mesh(header, tm_scene) if primitives else None
+    if by_mesh is None:  # trimesh's geometries could not be matched to the file's primitives
+        objects = from_trimesh_scene(tm_scene, material_for, mesh_for)
+    else:
+        objects = place_geometries(_placements(header, by_mesh), tm_scene.geometry, material_for, mesh_for)
     return GltfContents(objects, _first_camera(header))
+
+
+def node_worlds(header: dict) -> dict[int, np.ndarray]:
+    """{node index: world matrix} of every node the default scene reaches, in ONE walk of the
+    node tree (each node's local matrix composed once onto its parent's). The tree is checked
+    as glTF requires: every index names a node, no node is its own ancestor (a cycle), none
+    has two parents. Raises `GltfError` saying which node is wrong."""
+    nodes = header.get("nodes", [])
+    if not isinstance(nodes, list) or not all(isinstance(n, dict) for n in nodes):
+        raise GltfError("nodes: expected an array of node objects")
+    count = len(nodes)
+
+    def index(value, where: str) -> int:
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < count:
+            raise GltfError(f"{where}: node {value!r} does not exist (the file has {count} nodes)")
+        return value
+
+    scenes = header.get("scenes")
+    if scenes:
+        scene_index = header.get("scene", 0)
+        try:
+            roots_given = scenes[scene_index].get("nodes", [])
+        except (IndexError, TypeError, AttributeError):
+            raise GltfError(f"scene: scene {scene_index!r} does not exist") from None
+        if not isinstance(roots_given, list):
+            raise GltfError(f"scenes[{scene_index}].nodes: expected an array of node indices")
+        roots = [index(r, f"scenes[{scene_index}].nodes") for r in roots_given]
+    else:
+        children_of_someone = {c for n in nodes for c in n.get("children", []) if isinstance(c, int)}
+        roots = [i for i in range(count) if i not in children_of_someone]
+    worlds: dict[int, np.ndarray] = {}
+    parent_of: dict[int, int | None] = {}
+    stack: list[tuple[int, int | None, np.ndarray]] = [(r, None, np.eye(4)) for r in reversed(roots)]
+    while stack:
+        i, parent, above = stack.pop()
+        if i in parent_of:
+            if _is_ancestor(i, parent, parent_of):
+                raise GltfError(f"nodes: node {i} is its own ancestor (a cycle through node {parent})")
+            first = parent_of[i]
+            raise GltfError(
+                f"nodes[{i}]: placed twice (under {_where(first)} and {_where(parent)}); "
+                f"glTF nodes form trees, each node with at most one parent"
+            )
+        parent_of[i] = parent
+        node = nodes[i]
+        try:
+            local = _local_matrix(node)
+        except (TypeError, ValueError) as exc:
+            raise GltfError(
+                f"nodes[{i}]: expected a 4x4 matrix or translation, rotation, scale ({exc})"
+            ) from None
+        with np.errstate(all="ignore"):
+            world = above @ local
+        worlds[i] = world
+        kids = node.get("children", [])
+        if not isinstance(kids, list):
+            raise GltfError(f"nodes[{i}].children: expected an array of node indices")
+        stack.extend((index(c, f"nodes[{i}].children"), i, world) for c in reversed(kids))
+    return worlds
+
+
+def _is_ancestor(i: int, node: int | None, parent_of: dict) -> bool:
+    seen = set()
+    while node is not None and node not in seen:
+        if node == i:
+            return True
+        seen.add(node)
+        node = parent_of.get(node)
+    return False
+
+
+def _where(parent: int | None) -> str:
+    return "the scene's roots" if parent is None else f"node {parent}"
+
+
+def node_names(header: dict) -> list[str]:
+    """The name of each node: its "name", else its index, made unique (as trimesh names them)."""
+    from trimesh.util import unique_name
+
+    names: dict[str, int] = {}
+    counts: dict = {}
+    for i, node in enumerate(header.get("nodes", [])):
+        name = node.get("name") if isinstance(node, dict) else None
+        names[unique_name(str(name) if name is not None else str(i), names, counts=counts)] = i
+    return list(names)
+
+
+def _placements(header: dict, by_mesh: dict[int, list[str]]) -> list[tuple[str, str, np.ndarray]]:
+    """(object name, geometry name, world matrix) of every primitive a reached node places,
+    in node order (file order), then primitive order."""
+    worlds = node_worlds(header)
+    nodes = header["nodes"]
+    names = node_names(header)
+    used = set(names)
+    found = []
+    for i in sorted(worlds):
+        geometries = by_mesh.get(nodes[i].get("mesh"), []) if "mesh" in nodes[i] else []
+        for k, geometry in enumerate(geometries):
+            name = names[i]
+            if len(geometries) > 1:
+                name = f"{names[i]}_{k}"
+                while name in used:
+                    name += "_"
+                used.add(name)
+            found.append((name, geometry, worlds[i]))
+    return found
+
+
+def _geometries_by_mesh(header: dict, tm_scene) -> dict[int, list[str]] | None:
+    """{glTF mesh index: trimesh's geometry names of its primitives, in order}, or None where
+    they cannot be matched one to one (see `_primitives_by_geometry`)."""
+    names = iter(list(getattr(tm_scene, "geometry", {}) or {}))
+    by_mesh: dict[int, list[str]] = {}
+    meshes = header.get("meshes", [])
+    if not isinstance(meshes, list):
+        return None
+    for m, mesh in enumerate(meshes):
+        prims = mesh.get("primitives", []) if isinstance(mesh, dict) else []
+        kept = [p for p in prims if isinstance(p, dict) and p.get("mode", 4) in _KEPT_MODES]
+        try:
+            by_mesh[m] = [next(names) for _ in kept]
+        except StopIteration:
+            return None
+    if next(names, None) is not None:
+        return None
+    return by_mesh
+
+
+#: The glTF extensions glphong reads (none yet: the core format only).
+READ_EXTENSIONS: frozenset[str] = frozenset()
+
+
+def _warn_extensions(path: Path, header: dict) -> None:
+    """One warning naming the extensions the file uses that glphong does not read."""
+    names: list[str] = []
+    for key in ("extensionsRequired", "extensionsUsed"):
+        given = header.get(key, [])
+        if isinstance(given, list):
+            names += [str(n) for n in given]
+    for spec in header.get("materials", []) if isinstance(header.get("materials"), list) else []:
+        if isinstance(spec, dict) and isinstance(spec.get("extensions"), dict):
+            names += [str(n) for n in spec["extensions"]]
+    unread = [n for n in dict.fromkeys(names) if n not in READ_EXTENSIONS]
+    if unread:
+        warn(
+            f"{path}: uses glTF extension(s) glphong does not read: {', '.join(unread)}; "
+            f"drawn without them (core glTF only)"
+        )
 
 
 def _primitives_by_geometry(header: dict, tm_scene) -> dict[str, dict]:
@@ -181,38 +349,164 @@ def _primitives_by_geometry(header: dict, tm_scene) -> dict[str, dict]:
     return dict(zip(names, prims))
 
 
-def _material(header: dict, index: int, geometry, textures: dict[tuple[int, int], Texture]) -> Material:
+def _material(
+    path: Path, header: dict, index: int, geometry, textures: dict[tuple[int, int], Texture | None]
+) -> Material:
     try:
         spec = header["materials"][index]
     except (KeyError, IndexError, TypeError):
         return material_from_trimesh(geometry)
+    if not isinstance(spec, dict):
+        return material_from_trimesh(geometry)
     pbr = spec.get("pbrMetallicRoughness", {}) or {}
+    if not isinstance(pbr, dict):
+        pbr = {}
+    label = f"material {spec.get('name', index)!r}"
     texture = None
     info = pbr.get("baseColorTexture")
     if isinstance(info, dict) and info.get("texCoord", 0) != 0:
-        warnings.warn(
-            f"material {spec.get('name', index)!r}: its baseColorTexture uses TEXCOORD_"
-            f"{info['texCoord']}; only TEXCOORD_0 is read, so it draws untextured",
-            RuntimeWarning,
-            stacklevel=2,
+        warn(
+            f"{path}: {label}: its baseColorTexture uses TEXCOORD_{info['texCoord']}; only "
+            f"TEXCOORD_0 is read, so it draws untextured"
         )
     elif isinstance(info, dict) and "index" in info:
         image = getattr(
             getattr(getattr(geometry, "visual", None), "material", None), "baseColorTexture", None
         )
-        if image is not None:
+        if image is None:
+            warn(
+                f"{path}: {label}: its baseColorTexture {_image_problem(path, header, info['index'])}; "
+                f"it draws untextured"
+            )
+        else:
             wrap = _wrap(header, info["index"])
             key = (id(image), hash(wrap))
             if key not in textures:
-                textures[key] = texture_from_image(image, wrap)
+                try:
+                    textures[key] = texture_from_image(image, wrap)
+                except InvalidValueError as exc:
+                    warn(f"{path}: {label}: its baseColorTexture is not used: {exc}; it draws untextured")
+                    textures[key] = None
             texture = textures[key]
-    return phong_from_pbr(
-        pbr.get("baseColorFactor", (1.0, 1.0, 1.0, 1.0)),
-        pbr.get("metallicFactor", 1.0),
-        pbr.get("roughnessFactor", 1.0),
-        texture=texture,
-        double_sided=bool(spec.get("doubleSided", False)),
-    )
+    try:
+        return phong_from_pbr(
+            _numbers(pbr.get("baseColorFactor", (1.0, 1.0, 1.0, 1.0)), (1.0, 1.0, 1.0, 1.0)),
+            _number(pbr.get("metallicFactor", 1.0), 1.0),
+            _number(pbr.get("roughnessFactor", 1.0), 1.0),
+            texture=texture,
+            double_sided=bool(spec.get("doubleSided", False)),
+        )
+    except (TypeError, ValueError) as exc:
+        raise GltfError(f"materials[{index}]: expected numbers in pbrMetallicRoughness ({exc})") from None
+
+
+def _number(value, default: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"got {value!r}")
+    return float(value)
+
+
+def _numbers(value, default):
+    if not isinstance(value, (list, tuple)) or len(value) < 3:
+        raise ValueError(f"baseColorFactor: expected 4 numbers, got {value!r}")
+    return tuple(_number(v, 1.0) for v in value)
+
+
+def _image_problem(path: Path, header: dict, texture_index) -> str:
+    """Why a texture's image was not read (trimesh drops such images without a word), as the
+    rest of a sentence: "(image 'a.png') is outside the folder ...", "... is 30000x30000 ..."."""
+    try:
+        source = header["textures"][texture_index]["source"]
+        image = header["images"][source]
+    except (KeyError, IndexError, TypeError):
+        return f"names texture {texture_index!r}, which names no image"
+    if not isinstance(image, dict):
+        return f"(image {source!r}) is not an image object"
+    uri = image.get("uri")
+    if image.get("mimeType") == "image/ktx2":
+        return f"(image {source}) is a KTX2 image, which is not read"
+    data = None
+    if isinstance(uri, str) and not uri.startswith("data:"):
+        from urllib.parse import unquote
+
+        label = f"(image {uri!r})"
+        file, reason = named_file(path.parent, unquote(uri))
+        if reason is not None:
+            return f"{label} {REASONS[reason]}"
+        data = file.read_bytes()
+    elif isinstance(uri, str):
+        label = f"(image {source}, a data URI)"
+        data = _data_uri(uri)
+    else:
+        label = f"(image {source}, bufferView {image.get('bufferView')!r})"
+        data = _view_bytes(path, header, image.get("bufferView"))
+    if data is None:
+        return f"{label} cannot be read"
+    return f"{label} {_image_bytes_problem(data)}"
+
+
+def _image_bytes_problem(data: bytes) -> str:
+    import io
+
+    from PIL import Image
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            with Image.open(io.BytesIO(data)) as im:
+                check_texture_size(*im.size)
+    except Image.DecompressionBombError as exc:
+        return f"is too large to read ({exc})".replace(" DOS attack", "").replace(", could be", ": could be")
+    except InvalidValueError as exc:
+        return f"is too large to read ({str(exc).removeprefix('texture: ')})"
+    except Exception as exc:  # Pillow raises many types for a corrupt image
+        return f"is not an image Pillow reads ({type(exc).__name__}: {exc})"
+    return "cannot be read"
+
+
+def _data_uri(uri: str) -> bytes | None:
+    import base64
+    import binascii
+
+    head, _, body = uri.partition(",")
+    try:
+        return base64.b64decode(body) if head.endswith(";base64") else body.encode()
+    except (binascii.Error, ValueError):
+        return None
+
+
+def _view_bytes(path: Path, header: dict, view) -> bytes | None:
+    """The bytes of a bufferView (a GLB's binary chunk, a data URI or a file beside it)."""
+    try:
+        spec = header["bufferViews"][view]
+        buffer = header["buffers"][spec.get("buffer", 0)]
+        start = int(spec.get("byteOffset", 0))
+        length = int(spec["byteLength"])
+    except (KeyError, IndexError, TypeError, ValueError):
+        return None
+    uri = buffer.get("uri") if isinstance(buffer, dict) else None
+    if uri is None:
+        blob = _glb_binary(path)
+    elif isinstance(uri, str) and uri.startswith("data:"):
+        blob = _data_uri(uri)
+    elif isinstance(uri, str):
+        file, reason = named_file(path.parent, uri)
+        blob = None if reason else file.read_bytes()
+    else:
+        blob = None
+    return None if blob is None else blob[start : start + length]
+
+
+def _glb_binary(path: Path) -> bytes | None:
+    data = path.read_bytes()
+    if data[:4] != b"glTF" or len(data) < 20:
+        return None
+    (json_length,) = struct.unpack_from("<I", data, 12)
+    at = 20 + json_length
+    if at + 8 > len(data):
+        return None
+    length, kind = struct.unpack_from("<II", data, at)
+    return data[at + 8 : at + 8 + length] if kind == 0x004E4942 else None
 
 
 def _wrap(header: dict, texture_index: int) -> tuple[str, str]:
@@ -266,13 +560,20 @@ def _first_camera(header: dict) -> FileCamera | None:
             continue
         seen.add(i)
         node = nodes[i]
-        world = parent @ _local_matrix(node)
+        try:
+            with np.errstate(all="ignore"):
+                world = parent @ _local_matrix(node)
+        except (TypeError, ValueError, AttributeError):
+            continue  # node_worlds says what is wrong with it
+        if not np.all(np.isfinite(world)):
+            continue
         cam_index = node.get("camera")
         if isinstance(cam_index, int) and 0 <= cam_index < len(cameras):
             found = _file_camera(cameras[cam_index], world, node.get("name"))
             if found is not None:
                 return found
-        stack.extend((c, world) for c in reversed(node.get("children", [])))
+        kids = node.get("children", [])
+        stack.extend((c, world) for c in reversed(kids if isinstance(kids, list) else []))
     return None
 
 

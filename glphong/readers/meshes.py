@@ -12,7 +12,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import InvalidTypeError, InvalidValueError, describe
-from ..scene import MAX_IMAGE_SIDE, Material, Mesh, Object, Texture
+from ..scene import MAX_IMAGE_SIDE, MAX_TRANSFORM_ENTRY, Material, Mesh, Object, Texture
 from .materials import phong_from_mtl, phong_from_pbr
 
 #: Material of a mesh whose file carries none (OBJ, PLY, STL, OFF: no two-sided flag, so
@@ -181,7 +181,8 @@ def from_trimesh_scene(
     mesh_for: Callable[[str, object], Mesh] | None = None,
 ) -> tuple[Object, ...]:
     """The `Object`s of a ``trimesh.Scene`` (or one ``trimesh.Trimesh``): one per node that
-    places a triangle geometry, with that node's world transform and name; a geometry placed
+    places a triangle geometry, with that node's world transform and name, in the order of a
+    depth-first walk of the graph (children in the order they were added); a geometry placed
     by several nodes is one `Mesh` (and one `Material`) shared by their Objects. Points and
     lines are not drawn; a node whose transform is singular (a zero scale hides it) neither.
 
@@ -195,14 +196,65 @@ def from_trimesh_scene(
         mesh = mesh_for("mesh", tm_scene) if mesh_for else mesh_from_trimesh(tm_scene)
         material = material_for("mesh", tm_scene) if material_for else material_from_trimesh(tm_scene)
         return (Object(mesh, material),)
+    return place_geometries(graph_placements(tm_scene), tm_scene.geometry, material_for, mesh_for)
+
+
+def graph_placements(tm_scene) -> list[tuple[str, str, np.ndarray]]:
+    """(node, geometry name, world matrix) of every node of a ``trimesh.Scene`` that places a
+    geometry, found in ONE depth-first walk from the base frame (each node's matrix composed
+    once onto its parent's; asking trimesh for each node's transform apart costs a path
+    search per node, minutes for a chain of a few hundred). Each node is visited once."""
+    graph = tm_scene.graph
+    forest = graph.transforms
+    children: dict = forest.children
+    edges: dict = forest.edge_data
+    base = graph.base_frame
+    found = []
+    seen = {base}
+    stack = [(base, child, np.eye(4)) for child in reversed(children.get(base, []))]
+    while stack:
+        parent, node, above = stack.pop()
+        if node in seen:
+            continue
+        seen.add(node)
+        data = edges.get((parent, node), {})
+        matrix = data.get("matrix")
+        world = above if matrix is None else above @ np.asarray(matrix, dtype=np.float64)
+        if data.get("geometry") is not None:
+            found.append((str(node), data["geometry"], world))
+        stack.extend((node, child, world) for child in reversed(children.get(node, [])))
+    return found
+
+
+def place_geometries(
+    placements,
+    geometries,
+    material_for: Callable[[str, object], Material] | None = None,
+    mesh_for: Callable[[str, object], Mesh] | None = None,
+) -> tuple[Object, ...]:
+    """The `Object`s of `placements` ((object name, geometry name, world matrix), in the order
+    the objects take) over `geometries` ({name: trimesh geometry}): a geometry without faces
+    is left out, and so is a placement whose matrix is singular; a matrix that is not finite,
+    or has an entry over `glphong.scene.MAX_TRANSFORM_ENTRY`, is an InvalidValueError naming
+    the node."""
     cache: dict[str, tuple[Mesh, Material]] = {}
     objects = []
-    for node in tm_scene.graph.nodes_geometry:
-        transform, name = tm_scene.graph[node]
-        geometry = tm_scene.geometry.get(name)
+    for node, name, transform in placements:
+        geometry = geometries.get(name)
         faces = getattr(geometry, "faces", None)
         if faces is None or len(faces) == 0:
             continue
+        matrix = np.asarray(transform, dtype=np.float64)
+        if not np.all(np.isfinite(matrix)):
+            raise InvalidValueError(
+                f"node {node!r}: its world transform is not finite (a scale or translation "
+                f"overflows, or the file gives NaN)"
+            )
+        if np.abs(matrix).max() > MAX_TRANSFORM_ENTRY:
+            raise InvalidValueError(
+                f"node {node!r}: its world transform has an entry of {np.abs(matrix).max():.3g}, "
+                f"expected at most {MAX_TRANSFORM_ENTRY:.3g} (the float32 range the renderers draw in)"
+            )
         if name not in cache:
             mesh = mesh_for(name, geometry) if mesh_for else mesh_from_trimesh(geometry)
             material = material_for(name, geometry) if material_for else material_from_trimesh(geometry)
@@ -211,7 +263,7 @@ def from_trimesh_scene(
             cache[name] = (mesh, material)
         mesh, material = cache[name]
         try:
-            objects.append(Object(mesh, material, transform, name=str(node)))
+            objects.append(Object(mesh, material, matrix, name=node))
         except InvalidValueError:  # a singular transform (a zero scale hides a node): not drawn
             continue
     if not objects:
