@@ -324,7 +324,10 @@ def _object_transform(where: str, table: dict) -> np.ndarray | None:
         if any(f == 0 for f in factors):
             raise InvalidValueError(f"{where}.scale: expected non-zero factors, got {value}")
         m = m @ transforms.scale(*factors)
-    return m
+    from .scene import _transform
+
+    with _v.renamed({"transform": ", ".join(f"{where}.{k}" for k in parts)}):
+        return _transform(m)  # checked as a given matrix is (a scale of 1e308 cannot be drawn)
 
 
 def _is_number(value) -> bool:

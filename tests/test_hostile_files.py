@@ -4,6 +4,7 @@ a one-line `SceneFileWarning`; never a traceback, a hang or gigabytes of memory.
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -380,3 +381,61 @@ def test_texture_bombs_in_glb_and_obj_files_are_warned_about_not_dropped(tmp_pat
     scene, found = load_warning(tmp_path / "m.obj")
     assert scene.material.texture is None and tuple(scene.material.color) == (1.0, 0.0, 0.0)
     assert len(found) == 1 and "m.obj" in found[0] and "'bomb.png'" in found[0], found
+
+
+# -- the fuzz test: mutated GLB, OBJ, MTL, PNG, PLY and TOML files -----------------------------
+
+
+def test_a_scene_file_scale_of_1e308_is_a_one_line_error_naming_the_key(tmp_path):
+    """Found by the fuzz test: an OverflowError from the determinant check."""
+    (tmp_path / "tri.ply").write_text(ply_text([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]))
+    path = tmp_path / "s.toml"
+    path.write_text('[[objects]]\nmesh = "tri.ply"\ntranslate = [1, 0, 0]\nscale = 1e308\n')
+    with pytest.raises(glphong.SceneFileError) as excinfo:
+        glphong.load_scene(path)
+    one_line_error(excinfo, "s.toml", "objects[0].translate, objects[0].scale:", "got one of 1e+308")
+
+
+def _sweep(tmp_path, per_kind: int, cli_every: int, seed: int = 0):
+    code = textwrap.dedent(
+        f"""
+        import json, sys
+        from pathlib import Path
+        sys.path.insert(0, {str(ROOT / "tests")!r})
+        import hostile
+        print(json.dumps(hostile.fuzz_sweep(Path({str(tmp_path)!r}), {per_kind}, {cli_every}, {seed})))
+        """
+    )
+    r = run_python(code, timeout=60 + per_kind * 30)
+    assert r.returncode == 0, r.stderr
+    result = json.loads(r.stdout.splitlines()[-1])
+    assert not result["failures"], "\n\n".join(result["failures"][:10])
+    # ru_maxrss: the sweep's own peak over every case; a command's includes what it inherited
+    assert result["peak_kib"] < 1 << 20, f"the in-process cases peaked at {result['peak_kib'] // 1024} MB"
+    assert result["cli_peak_kib"] < 1 << 20, f"a glphong render peaked at {result['cli_peak_kib'] // 1024} MB"
+    return result
+
+
+def test_fuzzed_files_give_a_picture_or_a_one_line_error(tmp_path):
+    """252 mutated files (36 of each of GLB, OBJ, MTL, PNG, ASCII and binary PLY, TOML:
+    truncated, bytes flipped, JSON values or numbers and names replaced), each loaded and drawn
+    24 x 24 on the CPU in one process (a 10 s alarm each); one GLB, OBJ, PLY and TOML case also
+    through ``glphong render`` in a fresh process (30 s limit, start-up included). Each is a
+    picture or a one-line GlphongError (the command: exit 0 with the picture, or exit 1 with one
+    error line after any one-line warnings), never a traceback or a hang; peak RSS under 1 GB
+    (the sweep's own peak; a command's ru_maxrss, which includes what it inherited at fork).
+    Seeded: the same cases every run."""
+    result = _sweep(tmp_path, 36, 36)
+    assert result["cli"] == 4 and sum(result["counts"].values()) == 252
+    assert result["counts"].get("picture", 0) > 20 and result["counts"].get("error", 0) > 20  # both reached
+
+
+@pytest.mark.fuzz
+@pytest.mark.skipif(
+    "GLPHONG_FUZZ_CASES" not in os.environ,
+    reason="the long fuzz run: GLPHONG_FUZZ_CASES=500 pytest -m fuzz tests/test_hostile_files.py",
+)
+def test_many_more_fuzzed_files(tmp_path):
+    """As above with GLPHONG_FUZZ_CASES cases of each kind (other seeds than the default run's)
+    and every 50th GLB, OBJ, PLY and TOML through the command line."""
+    _sweep(tmp_path, int(os.environ["GLPHONG_FUZZ_CASES"]), 50, seed=1)
