@@ -283,6 +283,19 @@ def test_a_chain_of_400_nested_nodes_loads_in_one_walk(tmp_path):
     assert count == "400" and float(x) == pytest.approx(3.99)  # 399 translations of 0.01
 
 
+def test_a_node_chain_asks_trimesh_for_no_transform_per_node(tmp_path, monkeypatch):
+    """The cause of the 400-node time: trimesh's SceneGraph.get (a path search) once per node;
+    017f1e2 made 50 calls for a chain of 50, the one walk makes none."""
+    from trimesh.scene.transforms import SceneGraph
+
+    calls = []
+    original = SceneGraph.get
+    monkeypatch.setattr(SceneGraph, "get", lambda self, *a, **kw: calls.append(a) or original(self, *a, **kw))
+    objects, _ = load_objects(write_gltf(tmp_path / "chain.gltf", chain_nodes(50)))
+    assert len(objects) == 50
+    assert len(calls) < 5, f"{len(calls)} calls of SceneGraph.get for 50 nodes"
+
+
 def test_objects_come_in_the_files_node_order_with_their_names(tmp_path):
     nodes = [
         {"mesh": 0, "name": "a"},
