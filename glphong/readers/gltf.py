@@ -390,9 +390,9 @@ def _material(
             texture = textures[key]
     try:
         return phong_from_pbr(
-            _numbers(pbr.get("baseColorFactor", (1.0, 1.0, 1.0, 1.0)), (1.0, 1.0, 1.0, 1.0)),
-            _number(pbr.get("metallicFactor", 1.0), 1.0),
-            _number(pbr.get("roughnessFactor", 1.0), 1.0),
+            _numbers(pbr.get("baseColorFactor", (1.0, 1.0, 1.0, 1.0))),
+            _number(pbr.get("metallicFactor", 1.0)),
+            _number(pbr.get("roughnessFactor", 1.0)),
             texture=texture,
             double_sided=bool(spec.get("doubleSided", False)),
         )
@@ -400,16 +400,17 @@ def _material(
         raise GltfError(f"materials[{index}]: expected numbers in pbrMetallicRoughness ({exc})") from None
 
 
-def _number(value, default: float) -> float:
+def _number(value) -> float:
+    """A finite JSON number as a float, else ValueError."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise ValueError(f"got {value!r}")
     return float(value)
 
 
-def _numbers(value, default):
+def _numbers(value) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple)) or len(value) < 3:
         raise ValueError(f"baseColorFactor: expected 4 numbers, got {value!r}")
-    return tuple(_number(v, 1.0) for v in value)
+    return tuple(_number(v) for v in value)
 
 
 def _image_problem(path: Path, header: dict, texture_index) -> str:
