@@ -32,6 +32,7 @@ from .errors import (
     OutOfMemoryError,
     SceneFileError,
     SceneFileNotFoundError,
+    SceneFileWarning,
     ShaderError,
 )
 from .frames import CHANNELS, Frame
@@ -71,6 +72,7 @@ __all__ = [
     "InvalidValueError",
     "SceneFileError",
     "SceneFileNotFoundError",
+    "SceneFileWarning",
     "ShaderError",
     "vertex_normals",
     "Camera",
