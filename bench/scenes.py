@@ -78,7 +78,10 @@ def many_lights(n: int = 64, width: int = 512, height: int = 512) -> glphong.Sce
 def save_course_npy(scene: glphong.Scene, path: Path) -> None:
     """Write `scene` as a course-format .npy (docs/conventions.md section 7), for cold-start runs
     without ../shared."""
-    from glphong.io import course_dict
+    try:
+        from glphong.course_files import course_dict
+    except ImportError:  # builds before glphong.io was split
+        from glphong.io import course_dict
 
     np.save(path, course_dict(scene), allow_pickle=True)
 

@@ -167,7 +167,7 @@ def main(out_dir: str = "docs") -> None:
         normals = np.asarray(Image.open(Path(tmp) / "n.png").convert("RGB"))
         ids = glphong.channels.colorize_ids(glphong.load_ids(Path(tmp) / "i.png"))
         strip = np.concatenate(
-            [glphong.io.to_uint8(glphong.colorize(depth)), normals, glphong.io.to_uint8(ids)], axis=1
+            [glphong.images.to_uint8(glphong.colorize(depth)), normals, glphong.images.to_uint8(ids)], axis=1
         )
         glphong.save_png(strip, out / "scene_channels.png")
     print(f"wrote {out / 'scene.png'} and {out / 'scene_channels.png'}")

@@ -137,7 +137,7 @@ _backend = ""
 def on_files(files: Files, config) -> Files:
     """Render the gallery and add its PNGs to the site."""
     global _backend
-    from glphong.io import encode_png, to_uint8
+    from glphong.images import encode_png, to_uint8
 
     _rendered.clear()
     _notes.clear()

@@ -36,11 +36,14 @@ from .errors import (
     ShaderError,
 )
 from .frames import CHANNELS, Frame
-from .io import frame, from_trimesh_scene, load_mesh, save_image, save_png
+from .framing import frame
+from .images import save_image, save_png
 from .loader import load_scene
+from .mesh_files import load_mesh
 from .normals import vertex_normals
 from .notebook import scene_repr_png as _scene_repr_png
 from .notebook import show
+from .readers.meshes import from_trimesh_scene
 from .renderer import BACKENDS, SHADINGS, Renderer, render
 from .scene import (
     Camera,

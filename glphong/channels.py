@@ -33,7 +33,8 @@ from .errors import (
     SceneFileNotFoundError,
     describe,
 )
-from .io import rgba_pixels, save_rgba, to_uint8, write_file  # noqa: F401  (re-exported)
+from .images import rgba_pixels, save_rgba, to_uint8  # noqa: F401  (re-exported)
+from .output_files import write_file  # noqa: F401  (re-exported)
 
 PathLike = Union[str, os.PathLike]
 
@@ -520,7 +521,7 @@ def save_frame(
     Returns the paths written."""
     jobs = []
     if path is not None:
-        from .io import save_png
+        from .images import save_png
 
         _need(frame, "color", "path")
         jobs.append(
@@ -536,7 +537,7 @@ def save_frame(
             if check_suffix(target, suffixes, arg) == ".exr":
                 _openexr()
             jobs.append(partial(writer, frame[channel], target))
-    from .io import check_writable
+    from .output_files import check_writable
 
     for target, arg in ((path, "path"), (depth, "depth"), (normals, "normals"), (ids, "ids")):
         if target is not None:

@@ -1,7 +1,7 @@
 """The ``glphong`` command line.
 
 Every glphong error becomes one line on stderr and exit status 1 (``--debug``, anywhere on
-the line, shows the traceback); output files are written atomically (`glphong.io.write_file`),
+the line, shows the traceback); output files are written atomically (`glphong.output_files.write_file`),
 so a failed command leaves none behind.
 """
 
@@ -84,7 +84,7 @@ def output_channels(scene: Scene, args) -> tuple[Scene, tuple[str, ...] | None]:
         scene = replace(scene, background=np.zeros(3), background_alpha=0.0)
     names = ["color"] + (["alpha"] if scene.transparent else [])
     if scene.transparent:
-        from .io import image_format
+        from .images import image_format
 
         if image_format(args.output) != "PNG":
             raise GlphongError(
@@ -106,7 +106,7 @@ def output_channels(scene: Scene, args) -> tuple[Scene, tuple[str, ...] | None]:
 
 
 def cmd_render(args) -> int:
-    from .io import image_format, save_image
+    from .images import image_format, save_image
     from .renderer import Renderer
 
     if args.quality is not None and image_format(args.output) == "PNG":
@@ -114,7 +114,7 @@ def cmd_render(args) -> int:
     scene, file_shading = input_scene(args)
     shading = args.shading or file_shading or "phong"
     scene, outputs = output_channels(scene, args)
-    from .io import check_writable, remove_stale_temporaries_of
+    from .output_files import check_writable, remove_stale_temporaries_of
 
     for flag, value in (
         ("-o", args.output),

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import io as _io
+from . import course_files as _course_files
 from . import scene as _scene
 from . import validate as _v
 from .errors import InvalidTypeError, InvalidValueError, describe
@@ -58,7 +58,7 @@ def read_course_file(path) -> dict:
     running anything stored in it: use this, not ``np.load(path, allow_pickle=True)``, which calls
     whatever a hostile file names. The file may hold only NumPy arrays, dtypes and scalars, dicts,
     lists, tuples, strings, numbers and None; anything else raises `SceneFileError` naming it."""
-    return _io.read_course_dict(path)
+    return _course_files.read_course_dict(path)
 
 
 # -- materials and lights ---------------------------------------------------------------------
@@ -238,7 +238,7 @@ def course_scene(
     light_amb,
 ) -> Scene:
     """The main API's `Scene` for `render_object`'s arguments (same names and layouts):
-    `glphong.io.course_scene` of them as a course dict (docs/conventions.md section 7), so both read colours
+    `course_files.course_scene` of them as a course dict (docs/conventions.md section 7), so both read colours
     alike (uint8 as 0..255) and errors name the arguments. Beyond the dict: M and N must be
     integers, and light_amb and bg_color may be one number (grey)."""
     mat = _material(mat)
@@ -265,7 +265,7 @@ def course_scene(
         "bg_color": _v.vec3("bg_color", bg_color, unit_range=True),
     }
     with _v.renamed(COURSE_KEY_ARGS):
-        return _io.course_scene(data)
+        return _course_files.course_scene(data)
 
 
 def render_course_framed(scene: Scene, shading: str = "phong", backend: str = "auto") -> np.ndarray:

@@ -83,7 +83,7 @@ def contact_sheet(images: Images, *, tile: int = 320, title: str | None = None) 
     term, each image scaled to at most `tile` pixels on its longer side."""
     from PIL import Image, ImageDraw
 
-    from .io import to_uint8
+    from .images import to_uint8
 
     first = next(iter(images.values()))
     h, w = first.shape[:2]
@@ -119,7 +119,8 @@ def contact_sheet(images: Images, *, tile: int = 320, title: str | None = None) 
 def write_demo(images: Images, out_dir: str | os.PathLike, *, title: str | None = None) -> list[Path]:
     """Write the 8 images and the contact sheet into `out_dir` (created if missing), all or
     nothing: a failure leaves no file behind. The paths written, the sheet last."""
-    from .io import save_png, staged_folder
+    from .images import save_png
+    from .output_files import staged_folder
 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():

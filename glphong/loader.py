@@ -1,7 +1,7 @@
-"""`load_scene`: any scene input by its suffix (the face over `glphong.io` and `glphong.scenefile`).
+"""`load_scene`: any scene input by its suffix (over `glphong.mesh_files`, `course_files`, `scenefile`).
 
-A module of its own so that the readers stay below it: `glphong.io` (mesh files, course files)
-and `glphong.scenefile` (TOML, which reads its meshes through `glphong.io`) import nothing here.
+A module of its own so that the readers stay below it: `glphong.mesh_files`, `glphong.course_files`
+and `glphong.scenefile` (TOML, which reads its meshes through `glphong.mesh_files`) import nothing here.
 """
 
 from __future__ import annotations
@@ -10,8 +10,9 @@ import os
 from pathlib import Path
 from typing import Union
 
+from .course_files import load_course_scene
 from .errors import InvalidTypeError, SceneFileError, SceneFileNotFoundError
-from .io import DEFAULT_CREASE_ANGLE, MESH_SUFFIXES, load_course_scene, mesh_file_scene
+from .mesh_files import DEFAULT_CREASE_ANGLE, MESH_SUFFIXES, mesh_file_scene
 from .scene import Scene
 
 PathLike = Union[str, os.PathLike]
@@ -28,8 +29,8 @@ def load_scene(
     its MTL; PLY, STL, OFF), seen from the file's camera or framed around all its objects for
     a `width` x `height` image (None: 512 pixels on the longer side, at the aspect ratio of
     the file's camera where it gives one, else square) and lit by the camera-fixed default rig
-    (`glphong.io.mesh_file_scene`), its meshes without normals merged and split at
-    `crease_angle` as `glphong.io.load_mesh` does; a course ``.npy`` scene (docs/conventions.md
+    (`glphong.mesh_files.mesh_file_scene`), its meshes without normals merged and split at
+    `crease_angle` as `glphong.mesh_files.load_mesh` does; a course ``.npy`` scene (docs/conventions.md
     section 7); or a ``.toml`` scene file (`glphong.scenefile`) (these two give their own
     size). Errors name the file and what is wrong."""
     if not isinstance(path, (str, os.PathLike)):

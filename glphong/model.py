@@ -66,13 +66,13 @@ def trefoil_mesh(segments: int = 120, sides: int = 14, tube: float = 0.5) -> Mes
 
 def default_scene(width: int = 512, height: int = 512) -> Scene:
     """The built-in model, framed, lit by the world point-light rig around it
-    (`glphong.io.point_light_rig`: the course's kind of lights, so that the course demo draws
+    (`glphong.framing.point_light_rig`: the course's kind of lights, so that the course demo draws
     it too) and a glossy material; the ambient light and the grey background are chosen so
     that each lighting term alone (the demo's ambient-only and specular-only pictures) still
     reads."""
     from dataclasses import replace
 
-    from .io import framed_scene, point_light_rig
+    from .framing import framed_scene, point_light_rig
     from .scene import Material
 
     scene = framed_scene(
@@ -88,8 +88,8 @@ def default_scene(width: int = 512, height: int = 512) -> Scene:
 
 def course_dict(width: int = 512, height: int = 512) -> dict:
     """`default_scene` in the course's layout (docs/conventions.md section 7, the keys of ``h3.npy``):
-    ``glphong.io.course_dict`` of it. ``glphong.io.course_scene`` of it frames the model as
+    ``course_files.course_dict`` of it. ``course_files.course_scene`` of it frames the model as
     `default_scene` does."""
-    from .io import course_dict as scene_course_dict
+    from .course_files import course_dict as scene_course_dict
 
     return scene_course_dict(default_scene(width, height))

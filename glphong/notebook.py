@@ -28,7 +28,8 @@ def png_bytes(image_or_scene, shading: str = "phong") -> bytes:
     """PNG bytes of an image ((H, W, 3) float in [0, 1], or uint8), or of a `Scene`, `Mesh`,
     ``trimesh.Trimesh`` or ``trimesh.Scene`` rendered with `shading` (a mesh framed by
     `glphong.frame`)."""
-    from .io import encode_png, framed_scene
+    from .framing import framed_scene
+    from .images import encode_png
     from .renderer import render
     from .scene import Mesh, Scene, _is_trimesh, _is_trimesh_scene
 
@@ -62,6 +63,6 @@ def scene_repr_png(scene) -> bytes:
     """`Scene._repr_png_`: a small preview (`preview`) as PNG bytes, which a notebook cell
     ending in a scene shows. Attached to `Scene` by the package's entry (glphong/__init__.py),
     so that the scene model imports no renderer."""
-    from .io import encode_png
+    from .images import encode_png
 
     return encode_png(preview(scene))

@@ -16,8 +16,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .errors import GlphongError
-from .io import DEFAULT_CREASE_ANGLE as DEFAULT_CREASE
-from .io import MESH_SUFFIXES
+from .mesh_files import DEFAULT_CREASE_ANGLE as DEFAULT_CREASE
+from .mesh_files import MESH_SUFFIXES
 from .renderer import BACKENDS as BACKEND_CHOICES  # one list, in renderer.py
 
 if TYPE_CHECKING:
@@ -92,7 +92,8 @@ def light_arg(text: str):
 
 def output_arg(text: str) -> str:
     """-o: a file name (not empty, not a folder) whose suffix names an image format."""
-    from .io import image_format, output_path
+    from .images import image_format
+    from .output_files import output_path
 
     try:
         output_path(text, "-o")
@@ -272,7 +273,7 @@ def _input_scene(args) -> tuple[Scene, str | None]:
         read = read_scene_file(args.input)
         scene, shading = read.scene, read.shading
     elif Path(args.input).suffix.lower() in MESH_SUFFIXES:
-        from .io import mesh_file_scene
+        from .mesh_files import mesh_file_scene
 
         # Framed (or seen from the file's camera) for the final size and field of view.
         width, height = getattr(args, "size", None) or (None, None)
@@ -297,7 +298,7 @@ def _on_model_axis(scene):
     perspective view saw off-centre."""
     import numpy as np
 
-    from .io import framing_sphere
+    from .framing import framing_sphere
 
     cam = scene.camera
     centre = framing_sphere(scene)[0]

@@ -299,7 +299,7 @@ class Renderer:
     def _render(self, scene: Scene, shading: str, uniforms, dtype, names):
         if self._gpu is None:
             from .cpu.multisample import render_cpu_multisample  # checks shading and frame size
-            from .io import to_uint8
+            from .images import to_uint8
 
             result = render_cpu_multisample(scene, shading, self._samples, names)
             if dtype != np.uint8:
@@ -372,7 +372,7 @@ def _as_scene(scene) -> Scene:
 
     kind = type(scene)
     if isinstance(scene, Mesh) or _is_trimesh(scene) or _is_trimesh_scene(scene):
-        from .io import framed_scene
+        from .framing import framed_scene
 
         return framed_scene(scene)
     raise InvalidTypeError(

@@ -112,7 +112,7 @@ def report_picture(
     from PIL import Image, ImageDraw
 
     from .demo import _font
-    from .io import to_uint8
+    from .images import to_uint8
 
     top = diff.heat_scale()
     panels = [np.clip(gpu, 0, 1), np.clip(cpu, 0, 1), diff.heatmap(top)]
@@ -140,7 +140,7 @@ def report_picture(
 def cmd_compare(args: argparse.Namespace) -> int:
     from .compare import compare
     from .cpu.multisample import render_cpu_multisample, sample_offsets
-    from .io import save_image
+    from .images import save_image
     from .options import input_scene
 
     scene, file_shading = input_scene(args)

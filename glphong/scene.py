@@ -658,7 +658,7 @@ class Scene(_ValueEquality):
     (RGB, the formula's Ia) and background colour (RGB in [0, 1]).
 
     objects: a sequence of `Object`s (a bare `Mesh` or ``trimesh.Trimesh`` in it gets
-    `material`), a single `Mesh`, or a ``trimesh.Scene`` (its nodes, `glphong.io.from_trimesh_scene`).
+    `material`), a single `Mesh`, or a ``trimesh.Scene`` (its nodes, `glphong.from_trimesh_scene`).
     An `Object` keeps its own material wherever it goes. A scene of one object is the one-mesh
     scene of earlier releases: `scene.material` is its object's material, and a `material`
     given to it (``Scene(mesh, camera, lights, material)``, ``dataclasses.replace(scene,

@@ -9,7 +9,7 @@
     ambient = [0.2, 0.2, 0.2]       # the formula's Ia (a number means grey)
     background = [0, 0, 0]
 
-    [camera]                        # missing keys: the framing of glphong.io.default_camera
+    [camera]                        # missing keys: the framing of glphong.framing.default_camera
     eye = [0, 0.1, 0.4]
     target = [0, 0.1, 0]
     up = [0, 1, 0]
@@ -64,8 +64,9 @@ import numpy as np
 from . import transforms
 from . import validate as _v
 from .errors import GlphongError, InvalidTypeError, InvalidValueError, SceneFileError, SceneFileNotFoundError
-from .io import default_camera, load_objects
+from .framing import default_camera
 from .limits import MAX_CPU_PIXELS
+from .mesh_files import load_objects
 from .readers.files import is_regular, warn
 from .readers.meshes import MESH_FILE_MATERIAL
 from .scene import (

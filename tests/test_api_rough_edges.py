@@ -67,7 +67,7 @@ def test_other_dtypes_are_refused_in_one_line(cpu, scene, bad):
 def test_render_function_takes_a_dtype(scene):
     u = glphong.render(scene, backend="cpu", dtype="uint8")
     assert u.dtype == np.uint8
-    assert np.array_equal(u, glphong.io.to_uint8(glphong.render(scene, backend="cpu")))
+    assert np.array_equal(u, glphong.images.to_uint8(glphong.render(scene, backend="cpu")))
     frame = glphong.render(scene, backend="cpu", outputs="color,depth", dtype=np.uint8)
     assert frame.color.dtype == np.uint8
     with pytest.raises(glphong.InvalidValueError, match="^dtype: expected"):
@@ -126,8 +126,10 @@ def test_frame_takes_a_trimesh_scene_and_sees_all_of_it(tm_scene):
 def test_render_takes_a_trimesh_scene(tm_scene):
     image = glphong.render(tm_scene, backend="cpu", dtype="uint8")
     assert image.shape == (512, 512, 3)
-    expected = glphong.render(glphong.io.framed_scene(glphong.from_trimesh_scene(tm_scene)), backend="cpu")
-    assert np.array_equal(image, glphong.io.to_uint8(expected))
+    expected = glphong.render(
+        glphong.framing.framed_scene(glphong.from_trimesh_scene(tm_scene)), backend="cpu"
+    )
+    assert np.array_equal(image, glphong.images.to_uint8(expected))
     with glphong.Renderer("cpu") as r:
         assert np.array_equal(r.render(tm_scene, dtype=np.uint8), image)
 

@@ -341,7 +341,7 @@ def test_transforms_json_projects_every_vertex_onto_a_covered_pixel(models, tmp_
     doc = json.loads((folder / "transforms.json").read_text())
     assert (doc["w"], doc["h"], doc["cx"], doc["cy"]) == (96, 64, 48, 32)
     assert [f["file_path"] for f in doc["frames"]] == [f"images/{k:05d}.png" for k in range(6)]
-    vertices = glphong.io.load_mesh(models / "lshape.ply").vertices
+    vertices = glphong.mesh_files.load_mesh(models / "lshape.ply").vertices
     for frame in doc["frames"]:
         image = _read(folder / frame["file_path"])
         covered = np.any(image != 0, axis=2)  # the background is black; the lit mesh never is

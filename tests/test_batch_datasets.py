@@ -265,7 +265,7 @@ def _visible_colours(folder: Path, vertices: np.ndarray) -> tuple[np.ndarray, np
 def _point_colour_change(folder: Path, model: Path) -> tuple[float, int]:
     """(median over surface points seen in orbit views 0 and 1 of the largest channel
     difference of their colours, /255; how many points)."""
-    vertices = glphong.io.load_mesh(model).vertices
+    vertices = glphong.mesh_files.load_mesh(model).vertices
     colours, visible = _visible_colours(folder, vertices)
     both = visible[0] & visible[1]
     change = np.abs(colours[0, both] - colours[1, both]).max(axis=1)

@@ -168,6 +168,6 @@ def test_glphong_render_with_size_draws_the_file_cameras_view(wide_camera_gltf, 
     scene = glphong.load_scene(wide_camera_gltf)
     expected = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=96, height=64))
     drawn = np.asarray(Image.open(out).convert("RGB"))
-    assert np.array_equal(drawn, glphong.io.to_uint8(glphong.render(expected, backend="cpu")))
-    framed = glphong.io.framed_scene(list(scene.objects), 96, 64)  # what --size used to give
-    assert not np.array_equal(drawn, glphong.io.to_uint8(glphong.render(framed, backend="cpu")))
+    assert np.array_equal(drawn, glphong.images.to_uint8(glphong.render(expected, backend="cpu")))
+    framed = glphong.framing.framed_scene(list(scene.objects), 96, 64)  # what --size used to give
+    assert not np.array_equal(drawn, glphong.images.to_uint8(glphong.render(framed, backend="cpu")))

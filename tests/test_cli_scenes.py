@@ -166,7 +166,7 @@ def test_the_tweak_page_gets_world_point_lights_it_can_move(tmp_path):
     trimesh.creation.icosphere(1).export(tmp_path / "ball.ply")
     scene = glphong.load_scene(tmp_path / "ball.ply")  # the camera-fixed directional rig
     page = page_lights(scene)
-    assert page.lights == glphong.io.point_light_rig(scene) and page.mesh is scene.mesh
+    assert page.lights == glphong.framing.point_light_rig(scene) and page.mesh is scene.mesh
     assert scene_state(page, "phong", {})["lights"] and scene_ranges(page)
     lit = glphong.Scene(scene.mesh, scene.camera, [glphong.PointLight((1, 2, 3))])
     assert page_lights(lit) is lit

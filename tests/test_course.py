@@ -11,7 +11,8 @@ import pytest
 
 import glphong
 from glphong import course
-from glphong.io import course_scene, to_uint8
+from glphong.course_files import course_scene
+from glphong.images import to_uint8
 
 from analytic import phong_reference
 

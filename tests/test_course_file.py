@@ -14,8 +14,8 @@ from test_io import small_course_dict
 
 import glphong
 from glphong.course import read_course_file
+from glphong.course_files import COURSE_KEYS
 from glphong.errors import SceneFileError
-from glphong.io import COURSE_KEYS
 
 
 class _RunsCode:

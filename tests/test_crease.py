@@ -116,14 +116,14 @@ def test_degenerate_faces_and_unused_vertices_survive_the_split():
 def test_gpu_and_cpu_draw_the_same_split_mesh(gpu_renderer):
     v, f = _box()
     mesh = glphong.Mesh(v, f, crease_angle=60)
-    scene = glphong.io.framed_scene(mesh, 128, 128)
+    scene = glphong.framing.framed_scene(mesh, 128, 128)
     gpu = gpu_renderer.render(scene, "phong")
     cpu = glphong.render(scene, "phong", backend="cpu")
     assert glphong.compare(gpu, cpu).frac_over(2 / 255) <= 0.005
     # Split at the edges, Phong shading of a box is flat shading: the faces do not blend.
     flat = gpu_renderer.render(scene, "flat")
     assert glphong.compare(gpu, flat).frac_over(2 / 255) <= 0.005
-    smooth = gpu_renderer.render(glphong.io.framed_scene(glphong.Mesh(v, f), 128, 128), "phong")
+    smooth = gpu_renderer.render(glphong.framing.framed_scene(glphong.Mesh(v, f), 128, 128), "phong")
     assert glphong.compare(smooth, flat).frac_over(2 / 255) > 0.2
 
 
@@ -136,12 +136,12 @@ def test_stl_vertices_are_merged_and_split_at_60_degrees(tmp_path):
     path = tmp_path / "box.stl"
     trimesh.creation.box().export(path)
     assert len(trimesh.load(path, process=False).vertices) == 36  # STL: three a triangle
-    assert len(glphong.io.load_mesh(path).vertices) == 24
-    smooth = glphong.io.load_mesh(path, crease_angle=None)
+    assert len(glphong.mesh_files.load_mesh(path).vertices) == 24
+    smooth = glphong.mesh_files.load_mesh(path, crease_angle=None)
     assert len(smooth.vertices) == 8
     path = tmp_path / "ball.stl"
     trimesh.creation.icosphere(2).export(path)
-    ball = glphong.io.load_mesh(path)
+    ball = glphong.mesh_files.load_mesh(path)
     assert len(ball.vertices) == 162  # merged, smooth: no edge is sharp
     scene = glphong.load_scene(path)
     phong = glphong.render(scene, "phong", backend="cpu")
@@ -175,7 +175,7 @@ def test_merging_keeps_colour_seams_apart(tmp_path):
     ]
     path = tmp_path / "seam.ply"
     path.write_text("\n".join(lines) + "\n")
-    mesh = glphong.io.load_mesh(path, crease_angle=None)
+    mesh = glphong.mesh_files.load_mesh(path, crease_angle=None)
     assert len(mesh.vertices) == 5  # (1,0,0) red merges; (0,1,0) red and blue stay apart
     assert mesh.faces[0, 1] == mesh.faces[1, 0]
     assert mesh.faces[0, 2] != mesh.faces[1, 2]
@@ -186,9 +186,9 @@ def test_files_with_normals_are_not_merged(tmp_path):
     path.write_text(
         "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//1\nf 4//1 5//1 6//1\n"
     )
-    assert len(glphong.io.load_mesh(path, crease_angle=None).vertices) == 6
+    assert len(glphong.mesh_files.load_mesh(path, crease_angle=None).vertices) == 6
     path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 4 5 6\n")
-    assert len(glphong.io.load_mesh(path, crease_angle=None).vertices) == 4
+    assert len(glphong.mesh_files.load_mesh(path, crease_angle=None).vertices) == 4
 
 
 def test_cli_crease_flag(tmp_path):

@@ -49,7 +49,7 @@ def test_demo_command_writes_eight_images_and_a_contact_sheet(tmp_path):
     flat = [img.astype(int) for name, img in images.items() if name != "phong_ambient.png"]
     assert min(np.abs(a - b).mean() for i, a in enumerate(flat) for b in flat[i + 1 :]) > 0.2
     # The all-terms Phong picture is the built-in scene's ordinary render.
-    reference = glphong.io.to_uint8(glphong.render(default_scene(), "phong"))
+    reference = glphong.images.to_uint8(glphong.render(default_scene(), "phong"))
     assert np.abs(images["phong_all.png"].astype(int) - reference).max() <= 1
     sheet = read_png(out / demo.SHEET_NAME)
     assert sheet.shape[1] > 4 * 300 and sheet.shape[0] > 2 * 300
@@ -99,7 +99,7 @@ def test_contact_sheet_holds_each_image_under_its_labels():
         for c, term in enumerate(demo.TERMS):
             x = left + pad + c * (60 + pad)
             tile = sheet[y : y + 40, x : x + 60]
-            np.testing.assert_array_equal(tile, glphong.io.to_uint8(images[shader, term]))
+            np.testing.assert_array_equal(tile, glphong.images.to_uint8(images[shader, term]))
             if r == 0:
                 label = sheet[label_h:top, x : x + 60]
                 assert (label.min(axis=2) < 128).sum() > 30, term  # the term's label is drawn
@@ -127,7 +127,7 @@ def test_a_failed_write_leaves_no_demo_images_behind(tmp_path, monkeypatch):
     old = tmp_path / "old"
     old.mkdir()
     (old / "keep.txt").write_text("mine")
-    calls = fail_fifth_call(monkeypatch, glphong.io, "save_png")
+    calls = fail_fifth_call(monkeypatch, glphong.images, "save_png")
     for out in (tmp_path / "new" / "demo", old):
         calls.clear()
         with pytest.raises(glphong.GlphongError, match="disk full"):
@@ -175,7 +175,7 @@ def test_course_scene_demo_gives_the_course_pictures(course_path, course_dict, t
                 d["Ia"],
             )
             got = read_png(out / f"{shader}_{term}.png").astype(int)
-            assert np.abs(got - glphong.io.to_uint8(expected)).max() <= 1, (shader, term)
+            assert np.abs(got - glphong.images.to_uint8(expected)).max() <= 1, (shader, term)
     # Course framing: of the dog's upper half, the nose (furthest to world -x) is on the right.
     picture = read_png(out / "phong_all.png")
     dog = np.any(picture < 250, axis=2)
@@ -210,7 +210,7 @@ def test_demo_script_without_a_scene_uses_the_built_in_model(tmp_path):
     assert result.returncode == 0, result.stderr
     phong = read_png(tmp_path / "demo-out" / "phong_all.png")
     # The course framing mirrors the main API's picture of the same scene.
-    main = glphong.io.to_uint8(glphong.render(default_scene(), "phong"))
+    main = glphong.images.to_uint8(glphong.render(default_scene(), "phong"))
     assert np.mean(np.abs(phong.astype(int) - main[:, ::-1]) > 2) < 0.01
 
 

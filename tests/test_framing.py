@@ -33,8 +33,8 @@ def _coverage(image, background=(0, 0, 0)) -> float:
 
 def test_a_mesh_scaled_by_1e_9_frames_as_the_unit_one():
     v, f = _sphere()
-    unit = glphong.render(glphong.io.framed_scene(glphong.Mesh(v, f)), backend="cpu")
-    tiny = glphong.render(glphong.io.framed_scene(glphong.Mesh(v * 1e-9, f)), backend="cpu")
+    unit = glphong.render(glphong.framing.framed_scene(glphong.Mesh(v, f)), backend="cpu")
+    tiny = glphong.render(glphong.framing.framed_scene(glphong.Mesh(v * 1e-9, f)), backend="cpu")
     assert _coverage(unit) > 0.2
     assert abs(_coverage(tiny) - _coverage(unit)) < 0.01
 
@@ -42,8 +42,8 @@ def test_a_mesh_scaled_by_1e_9_frames_as_the_unit_one():
 def test_an_unused_far_vertex_does_not_shrink_the_object():
     v, f = _sphere()
     stray = np.vstack([v, [[1000.0, 0, 0]]])
-    alone = glphong.render(glphong.io.framed_scene(glphong.Mesh(v, f)), backend="cpu")
-    with_stray = glphong.render(glphong.io.framed_scene(glphong.Mesh(stray, f)), backend="cpu")
+    alone = glphong.render(glphong.framing.framed_scene(glphong.Mesh(v, f)), backend="cpu")
+    with_stray = glphong.render(glphong.framing.framed_scene(glphong.Mesh(stray, f)), backend="cpu")
     assert abs(_coverage(with_stray) - _coverage(alone)) < 0.005
 
 
@@ -51,7 +51,7 @@ def test_framing_follows_the_aspect():
     v, f = _sphere()
     mesh = glphong.Mesh(v, f)
     for width, height in ((200, 800), (800, 200)):
-        image = glphong.render(glphong.io.framed_scene(mesh, width, height), backend="cpu")
+        image = glphong.render(glphong.framing.framed_scene(mesh, width, height), backend="cpu")
         covered = np.any(image > 0, axis=2)
         rows, cols = np.nonzero(covered)
         # The whole sphere is in the picture: nothing touches the border...
@@ -103,7 +103,7 @@ def test_nothing_drawn_is_a_warning_from_the_api_and_an_error_from_the_cli(tmp_p
         r.render(away, dtype=np.uint8)
     with warnings.catch_warnings():
         warnings.simplefilter("error", glphong.GlphongWarning)
-        glphong.render(glphong.io.framed_scene(glphong.Mesh(v, f)), backend="cpu")  # no warning
+        glphong.render(glphong.framing.framed_scene(glphong.Mesh(v, f)), backend="cpu")  # no warning
 
     import trimesh
 

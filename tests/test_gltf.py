@@ -17,7 +17,7 @@ from PIL import Image
 from scene_support import needs_scene_renderer
 
 import glphong
-from glphong.io import load_mesh, load_objects, mesh_file_scene
+from glphong.mesh_files import load_mesh, load_objects, mesh_file_scene
 from glphong.readers.gltf import read_json
 from glphong.readers.materials import phong_from_pbr
 
@@ -417,9 +417,9 @@ def test_from_trimesh_scene_and_framed_scene_take_trimesh_objects():
     tm.add_geometry(
         box, node_name="right", geom_name="box_again", transform=glphong.transforms.translate(2, 0, 0)
     )
-    objects = glphong.io.from_trimesh_scene(tm)
+    objects = glphong.readers.meshes.from_trimesh_scene(tm)
     assert sorted(o.name for o in objects) == ["left", "right"]
-    scene = glphong.io.framed_scene(tm)
+    scene = glphong.framing.framed_scene(tm)
     np.testing.assert_allclose(scene.bounds(), [[-2.5, -0.5, -0.5], [2.5, 0.5, 0.5]])
     # A node scaled to nothing (a hidden one) is not drawn.
     tm.graph.update(
@@ -428,8 +428,8 @@ def test_from_trimesh_scene_and_framed_scene_take_trimesh_objects():
         geometry="box_again",
         matrix=np.diag([0.0, 1, 1, 1]),
     )
-    assert sorted(o.name for o in glphong.io.from_trimesh_scene(tm)) == ["left", "right"]
-    one = glphong.io.framed_scene(box)
+    assert sorted(o.name for o in glphong.readers.meshes.from_trimesh_scene(tm)) == ["left", "right"]
+    one = glphong.framing.framed_scene(box)
     assert len(one.objects) == 1 and one.mesh.faces.shape == (12, 3)
     with pytest.raises(glphong.InvalidTypeError, match="scene: expected a trimesh.Scene"):
         glphong.readers.meshes.from_trimesh_scene(object())
@@ -446,7 +446,7 @@ def test_every_sample_renders_alike_on_the_gpu_and_the_oracle(name, gpu_renderer
     scene = glphong.load_scene(sample(name))
     scene = glphong.Scene(
         scene.objects,
-        glphong.io.default_camera(scene, 160, 120),
+        glphong.framing.default_camera(scene, 160, 120),
         scene.lights,
         scene.material,
         scene.ambient,

@@ -185,7 +185,7 @@ def test_image_larger_than_the_gl_limit_is_drawn_in_tiles(gpu_renderer):
         gpu_renderer._gpu.render(scene)  # one framebuffer cannot hold it
     image = gpu_renderer.render(scene, dtype=np.uint8)  # two tiles of the Renderer
     assert image.shape == (8, limit + 1, 3)
-    expected = glphong.io.to_uint8(glphong.render(scene, backend="cpu")).astype(int)
+    expected = glphong.images.to_uint8(glphong.render(scene, backend="cpu")).astype(int)
     assert np.count_nonzero(expected.max(axis=2) > 0) > 20  # the sphere is in the picture
     assert np.mean(np.abs(image.astype(int) - expected).max(axis=2) <= 2) >= 0.995
 

@@ -27,7 +27,7 @@ from hostile import (
 from PIL import Image
 
 import glphong
-from glphong.io import load_objects
+from glphong.mesh_files import load_objects
 
 needs_fifo = pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="this platform has no os.mkfifo")
 
@@ -269,7 +269,7 @@ def test_a_chain_of_400_nested_nodes_loads_in_one_walk(tmp_path):
     path = write_gltf(tmp_path / "chain.gltf", chain_nodes(400))
     code = textwrap.dedent(
         f"""
-        from glphong.io import load_objects
+        from glphong.mesh_files import load_objects
         objects, _ = load_objects({str(path)!r})
         print(len(objects), objects[-1].transform[0, 3])
         """

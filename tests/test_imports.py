@@ -97,7 +97,9 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 def test_the_graph_is_read_from_the_sources():
     # The reader sees imports at every depth (the circles it guards against were lazy ones).
-    assert "glphong.scene" in GRAPH["glphong.io"] and "glphong.io" in GRAPH["glphong.scenefile"]
+    assert (
+        "glphong.scene" in GRAPH["glphong.mesh_files"] and "glphong.mesh_files" in GRAPH["glphong.scenefile"]
+    )
     assert "glphong.scenefile" in GRAPH["glphong.loader"]  # imported inside load_scene
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
@@ -120,7 +122,10 @@ def test_the_oracle_and_the_scene_model_import_nothing_of_the_gpu_package():
         "glphong.scene",
         "glphong.cpu",
         "glphong.cpu.render",
-        "glphong.io",
+        "glphong.mesh_files",
+        "glphong.framing",
+        "glphong.images",
+        "glphong.course_files",
         "glphong.readers.gltf",
         "glphong.readers.obj",
         "glphong.scenefile",

@@ -10,7 +10,8 @@ from PIL import Image
 from scene_support import needs_scene_renderer
 
 import glphong
-from glphong.io import course_dict, course_scene, to_uint8
+from glphong.course_files import course_dict, course_scene
+from glphong.images import to_uint8
 
 
 def test_png_is_8_bit_rgb_with_round_255_i(tmp_path):
@@ -150,7 +151,7 @@ def test_course_dict_is_the_inverse_of_course_scene(tmp_path):
     # It is a course file: the keys of docs/conventions.md section 7, and load_scene reads it back.
     path = tmp_path / "scene.npy"
     np.save(path, course_dict(scene), allow_pickle=True)
-    assert sorted(np.load(path, allow_pickle=True).item()) == sorted(glphong.io.COURSE_KEYS)
+    assert sorted(np.load(path, allow_pickle=True).item()) == sorted(glphong.course_files.COURSE_KEYS)
     assert glphong.load_scene(path).camera.width == 160
 
 

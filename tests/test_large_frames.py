@@ -15,7 +15,7 @@ import pytest
 from conftest import ROOT, backend_available
 
 import glphong
-from glphong.io import gamma_encode, to_uint8
+from glphong.images import gamma_encode, to_uint8
 from glphong.model import default_scene
 from glphong.renderer import nothing_drawn, tile_layout
 from glphong.scene import Camera
@@ -280,7 +280,7 @@ def test_encoding_out_of_memory_names_the_size(monkeypatch, tmp_path):
 
 
 def test_conversion_out_of_memory_names_the_size(monkeypatch):
-    import glphong.io
+    import glphong.images
 
     class NoMemory:
         def __getattr__(self, name):
@@ -289,7 +289,7 @@ def test_conversion_out_of_memory_names_the_size(monkeypatch):
         def empty(self, *args, **kwargs):
             raise MemoryError
 
-    monkeypatch.setattr(glphong.io, "np", NoMemory())
+    monkeypatch.setattr(glphong.images, "np", NoMemory())
     with pytest.raises(MemoryError, match="convert the image to 8 bits at 40x30"):
         to_uint8(np.zeros((30, 40, 3), np.float32))
 

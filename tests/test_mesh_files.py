@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import glphong
-from glphong.io import load_mesh
+from glphong.mesh_files import load_mesh
 
 RED, BLUE = (230, 20, 10), (15, 40, 220)
 

@@ -54,7 +54,7 @@ def test_show_displays_an_image_inline(shell):
         glphong.show(image)
     assert len(captured.outputs) == 1
     shown = _png(captured.outputs[0].data["image/png"])
-    assert np.array_equal(shown, glphong.io.to_uint8(image))
+    assert np.array_equal(shown, glphong.images.to_uint8(image))
     with capture_output() as captured:
         glphong.show(_scene(80, 60))  # a scene is rendered, at its own size
         glphong.show(glphong.Mesh.from_trimesh(__import__("trimesh").creation.box()))

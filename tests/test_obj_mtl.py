@@ -13,7 +13,7 @@ import pytest
 from PIL import Image
 
 import glphong
-from glphong.io import load_objects, mesh_file_scene
+from glphong.mesh_files import load_objects, mesh_file_scene
 from glphong.readers.materials import phong_from_mtl
 
 TEXELS = np.array([[[255, 0, 0], [0, 255, 0]], [[0, 0, 255], [255, 255, 255]]], np.uint8)

@@ -74,7 +74,7 @@ def test_a_fifo_gets_the_bytes_and_stays_a_fifo(tmp_path):
     glphong.save_png(IMAGE, fifo)
     thread.join(10)
     assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
-    assert received and received[0] == glphong.io.encode_png(IMAGE)
+    assert received and received[0] == glphong.images.encode_png(IMAGE)
 
 
 def test_a_symlink_is_followed_and_stays_a_link(tmp_path):
@@ -85,7 +85,7 @@ def test_a_symlink_is_followed_and_stays_a_link(tmp_path):
     link.symlink_to("real.png")
     glphong.save_png(IMAGE, link)
     assert link.is_symlink() and os.readlink(link) == "real.png"
-    assert np.array_equal(np.asarray(Image.open(target)), glphong.io.to_uint8(IMAGE))
+    assert np.array_equal(np.asarray(Image.open(target)), glphong.images.to_uint8(IMAGE))
     assert target.stat().st_ino != old_inode  # replaced atomically, not rewritten in place
     assert sorted(os.listdir(tmp_path)) == ["link.png", "real.png"]
     dangling = tmp_path / "dangling.png"
@@ -265,7 +265,7 @@ def test_demo_errors_name_the_folder_not_the_temporary(tmp_path, monkeypatch):
 
 
 def test_staging_errors_name_the_folder(tmp_path, monkeypatch):
-    from glphong.io import staged_folder
+    from glphong.output_files import staged_folder
 
     def refuse(*args, **kwargs):
         raise PermissionError(13, "Permission denied", str(tmp_path / ".demo.abc123.tmp"))

@@ -77,7 +77,7 @@ def _kill_mid_write(path: Path) -> Path:
     left (as a render killed while writing its PNG leaves one)."""
     code = (
         "import sys, time\n"
-        "from glphong.io import write_file\n"
+        "from glphong.output_files import write_file\n"
         "def slow(fh):\n"
         "    fh.write(b'half a picture'); fh.flush(); print('writing', flush=True); time.sleep(60)\n"
         f"write_file({str(path)!r}, slow)\n"
@@ -102,7 +102,7 @@ def test_the_next_render_removes_what_a_killed_render_left(tmp_path):
     # A live writer of the same file, in another process: its temporary is locked, and stays.
     code = (
         "import sys, time\n"
-        "from glphong.io import write_file\n"
+        "from glphong.output_files import write_file\n"
         "def slow(fh):\n"
         "    fh.write(b'in flight'); fh.flush(); print('writing', flush=True); time.sleep(60)\n"
         f"write_file({str(out)!r}, slow)\n"

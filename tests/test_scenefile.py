@@ -16,7 +16,8 @@ from PIL import Image
 
 import glphong
 from glphong.errors import SceneFileError, SceneFileNotFoundError
-from glphong.io import default_camera, load_mesh
+from glphong.framing import default_camera
+from glphong.mesh_files import load_mesh
 from glphong.scenefile import load_toml_scene, read_scene_file, scene_file_shading
 
 

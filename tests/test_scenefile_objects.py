@@ -131,7 +131,7 @@ def test_objects_without_a_camera_are_framed_together_and_keep_world_lights(fold
     )
     scene = glphong.load_scene(path)
     np.testing.assert_allclose(scene.bounds()[:, 0], [-6, 6], atol=1e-6)
-    assert scene.camera == glphong.io.default_camera(scene, 512, 512)
+    assert scene.camera == glphong.framing.default_camera(scene, 512, 512)
     # No [[lights]]: the camera-fixed rig that mesh files and Scene(lights=None) get.
     assert scene.lights == glphong.default_lights()
 

@@ -546,8 +546,8 @@ def test_the_png_of_the_session_is_glphong_io_png():
 
     rng = np.random.default_rng(5)
     image = rng.random((7, 9, 3)).astype(np.float32)
-    pixels = glphong.io.to_uint8(image)
-    assert encode(pixels, "png") == glphong.io.encode_png(pixels)
+    pixels = glphong.images.to_uint8(image)
+    assert encode(pixels, "png") == glphong.images.encode_png(pixels)
     # The same checks and conversions: float images in [0, 1] are quantised as save_png does.
     assert np.array_equal(np.rint(decode(encode(image, "png")) * 255), pixels)
     with pytest.raises(glphong.InvalidValueError, match=r"image: expected values in \[0, 1\]"):

@@ -30,7 +30,7 @@ import numpy as np
 from ..channels import depth_scale as _depth_scale
 from ..channels import encode_depth, encode_ids, encode_normals, normal_pixels
 from ..errors import InvalidValueError
-from ..io import rgba_pixels
+from ..images import rgba_pixels
 from .writing import encode_png_rgb, png_complete
 
 #: The channels a batch can be asked for, named as the renderer's `outputs` name them.

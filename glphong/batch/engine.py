@@ -23,7 +23,7 @@ from typing import Any, Callable, Union
 
 from .. import validate as _v
 from ..errors import GlphongError, InvalidValueError
-from ..io import MESH_SUFFIXES
+from ..mesh_files import MESH_SUFFIXES
 from ..renderer import BACKENDS, SHADINGS, Renderer
 from ..scene import Camera, DirectionalLight, Light, PointLight, Scene
 from .channels import (
@@ -518,38 +518,6 @@ class _Progress:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
-
-
-def run_local(
-    jobs: Sequence[ModelJob],
-    views: Sequence[View],
-    options: BatchOptions,
-    out_dir: Path,
-    on_record: Callable[[dict], None],
-    progress: Callable[[int], None],
-    workers: int = 1,
-    devices: Sequence[int | None] = (None,),
-    renderer: Renderer | None = None,
-    model_timeout: float | None = None,
-) -> None:
-    """Render `jobs` here (workers == 1, on `renderer` if given) or on `workers` processes
-    (always where `model_timeout`, seconds a model may take, is given: a model over it is
-    stopped with its process); `on_record` gets each model's record as it finishes (in the
-    order they finish)."""
-    if renderer is not None or (model_timeout is None and (workers <= 1 or len(jobs) <= 1)):
-        own = renderer is None
-        r = open_renderer(options, devices[0] if devices else None) if renderer is None else renderer
-        try:
-            with ThreadPoolExecutor(options.encode_threads, thread_name_prefix="glphong-encode") as pool:
-                for job in jobs:
-                    on_record(render_model(job, views, options, r, pool, out_dir=out_dir, progress=progress))
-        finally:
-            if own:
-                r.close()
-        return
-    from .processes import run_processes
-
-    run_processes(jobs, views, options, out_dir, on_record, progress, workers, devices, model_timeout)
 
 
 def render_views(

@@ -10,8 +10,9 @@ from pathlib import Path
 from .. import validate as _v
 from ..errors import InvalidValueError
 from ..renderer import Renderer
-from .engine import BatchOptions, BatchResult, PathLike, _Progress, manifest_name, model_jobs, run_local
+from .engine import BatchOptions, BatchResult, PathLike, _Progress, manifest_name, model_jobs
 from .folders import FolderLock
+from .processes import run_local
 from .settings import check_resume, clear_model_folder, model_settings
 from .views import View
 from .writing import append_manifest, read_manifest, write_manifest

@@ -29,6 +29,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ..errors import GlphongError
+from ..renderer import Renderer
+from .engine import BatchOptions, ModelJob, _error_text, model_record, open_renderer, render_model
 from .views import View
 
 #: Seconds a worker whose parent died may take to finish the files it is writing.
@@ -84,8 +86,6 @@ def worker_main(
     ("fatal", text) where the renderer cannot be opened."""
     die_with_parent(parent_pid)
     from tqdm import tqdm
-
-    from .engine import _error_text, open_renderer, render_model
 
     # The CPU renderer's progress bars lock a named semaphore shared between processes,
     # which a worker stopped by SIGKILL (--model-timeout) would leave behind; one process
@@ -165,7 +165,6 @@ def run_processes(
     from multiprocessing.connection import wait
 
     from .devices import worker_devices
-    from .engine import model_record
     from .writing import remove_stale_temporaries
 
     ctx = mp.get_context("spawn")
@@ -289,3 +288,33 @@ def _stop_workers(pool: list[_Worker]) -> None:
         if w.proc.is_alive():
             w.proc.kill()
             w.proc.join(timeout=1)
+
+
+def run_local(
+    jobs: Sequence[ModelJob],
+    views: Sequence[View],
+    options: BatchOptions,
+    out_dir: Path,
+    on_record: Callable[[dict], None],
+    progress: Callable[[int], None],
+    workers: int = 1,
+    devices: Sequence[int | None] = (None,),
+    renderer: Renderer | None = None,
+    model_timeout: float | None = None,
+) -> None:
+    """Render `jobs` here (workers == 1, on `renderer` if given) or on `workers` processes
+    (always where `model_timeout`, seconds a model may take, is given: a model over it is
+    stopped with its process); `on_record` gets each model's record as it finishes (in the
+    order they finish)."""
+    if renderer is not None or (model_timeout is None and (workers <= 1 or len(jobs) <= 1)):
+        own = renderer is None
+        r = open_renderer(options, devices[0] if devices else None) if renderer is None else renderer
+        try:
+            with ThreadPoolExecutor(options.encode_threads, thread_name_prefix="glphong-encode") as pool:
+                for job in jobs:
+                    on_record(render_model(job, views, options, r, pool, out_dir=out_dir, progress=progress))
+        finally:
+            if own:
+                r.close()
+        return
+    run_processes(jobs, views, options, out_dir, on_record, progress, workers, devices, model_timeout)

@@ -6,5 +6,5 @@
   wrap modes, the file's camera;
 - `obj`: OBJ with its MTL file: one object per material (Ka, Kd, Ks, Ns, map_Kd).
 
-They depend on the scene model only; `glphong.io` chooses among them by file suffix.
+They depend on the scene model only; `glphong.mesh_files` chooses among them by file suffix.
 """

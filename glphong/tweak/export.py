@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import GlphongError
-from ..io import staged_folder
+from ..output_files import staged_folder
 from ..scene import DirectionalLight, Material, Mesh, Scene, Texture
 
 
@@ -180,7 +180,7 @@ def mesh_obj(mesh: Mesh, uv: bool = True) -> bytes:
 
 def texture_png(texture: Texture) -> bytes:
     """The texels of `texture` as an 8-bit RGB PNG (float texels rounded to 8 bits)."""
-    from ..io import encode_png
+    from ..images import encode_png
 
     image = texture.image
     if image.dtype != np.uint8:

@@ -41,7 +41,7 @@ def camera_state(cam: Camera) -> dict:
 def page_lights(scene: Scene) -> Scene:
     """`scene` with lights the page's sliders can move: world point lights. A scene lit by
     other kinds (a mesh file's camera-fixed directional rig) gets the world rig around it."""
-    from ..io import point_light_rig
+    from ..framing import point_light_rig
 
     if all(isinstance(light, PointLight) and light.space == "world" for light in scene.lights):
         return scene

@@ -130,7 +130,7 @@ class Watcher:
 
     def render_once(self, changed: tuple[str, ...] = ()) -> bool:
         """Reload what changed and render; print the outcome. True when a PNG was written."""
-        from ..io import save_png
+        from ..images import save_png
 
         if self.scene is None or (self.input_path is not None and str(self.input_path) in changed):
             try:

@@ -489,12 +489,12 @@ def _serve(renderer, meshes: dict[int, Any], request: tuple, jpeg_quality: int):
 
 
 def encode(pixels: np.ndarray, fmt: str, quality: int = JPEG_QUALITY) -> bytes:
-    """(H, W, 3) uint8 as PNG (`glphong.io.encode_png`) or JPEG bytes."""
+    """(H, W, 3) uint8 as PNG (`glphong.images.encode_png`) or JPEG bytes."""
     import io
 
     from PIL import Image
 
-    from ..io import encode_png
+    from ..images import encode_png
 
     if fmt == "png":
         return encode_png(pixels)
