@@ -14,7 +14,7 @@ from pathlib import Path
 
 from glphong import save_png
 from glphong.course import PhongMaterial, PointLight, read_course_file, render_object
-from glphong.model import course_dict
+from glphong.knot import course_dict
 
 # Which of ka, kd, ks each picture keeps.
 TERMS = {"ambient": (1, 0, 0), "diffuse": (0, 1, 0), "specular": (0, 0, 1), "all": (1, 1, 1)}

@@ -17,7 +17,7 @@ import numpy as np
 
 import glphong
 from glphong import channels
-from glphong.model import trefoil_mesh
+from glphong.knot import trefoil_mesh
 from glphong.transforms import rotate, scale, translate
 
 

@@ -21,7 +21,7 @@ import trimesh
 from PIL import Image
 
 import glphong
-from glphong.model import trefoil_mesh
+from glphong.knot import trefoil_mesh
 
 SIZE = (800, 450)
 #: The view: from the front right, a little above, onto the middle of the floor.

@@ -42,7 +42,7 @@ class Picture(NamedTuple):
 def _pictures() -> list[Picture]:
     import glphong
     from glphong.demo import contact_sheet, demo_images
-    from glphong.model import default_scene
+    from glphong.knot import default_scene
 
     knot = default_scene(320, 320)
 
@@ -113,7 +113,7 @@ def _pictures() -> list[Picture]:
 def _compare_knot() -> np.ndarray:
     import glphong
     from glphong.compare import compare, side_by_side
-    from glphong.model import default_scene
+    from glphong.knot import default_scene
 
     knot = default_scene(320, 320)
     gpu, cpu = glphong.render(knot, "phong"), glphong.render(knot, "phong", backend="cpu")

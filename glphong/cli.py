@@ -23,8 +23,7 @@ from typing import TYPE_CHECKING, cast
 import numpy as np
 
 from . import __version__
-from .errors import GlphongError
-from .options import (  # noqa: F401
+from .cli_options import (  # noqa: F401
     BACKEND_CHOICES,
     add_scene_options,
     apply_overrides,
@@ -40,6 +39,7 @@ from .options import (  # noqa: F401
     sun_arg,
     vec3_arg,
 )
+from .errors import GlphongError
 
 if TYPE_CHECKING:
     from .frames import Frame
@@ -330,11 +330,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_info)
 
     # Sub-commands that live beside the features they drive.
-    from . import demo, report
+    from . import compare_cli, demo
     from .batch import cli as batch_cli
     from .tweak import cli as tweak_cli
 
-    for module in (report, demo, tweak_cli, batch_cli):
+    for module in (compare_cli, demo, tweak_cli, batch_cli):
         module.register(sub)
     return parser
 

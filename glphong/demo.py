@@ -135,7 +135,7 @@ def write_demo(images: Images, out_dir: str | os.PathLike, *, title: str | None 
 
 
 def cmd_demo(args) -> int:
-    from .options import input_scene
+    from .cli_options import input_scene
 
     scene = input_scene(args)[0]  # the flags applied, a mesh file framed for --size
     if args.input is None:
@@ -168,7 +168,7 @@ def folder_arg(text: str) -> str:
 
 def register(subparsers) -> None:
     """Add the ``demo`` sub-command to the ``glphong`` command line."""
-    from .options import BACKEND_CHOICES, add_scene_options
+    from .cli_options import BACKEND_CHOICES, add_scene_options
 
     p = subparsers.add_parser(
         "demo",

@@ -14,7 +14,7 @@ import pytest
 
 import glphong
 from glphong.cli import build_parser
-from glphong.options import input_scene
+from glphong.cli_options import input_scene
 
 
 def parse(*argv):

@@ -233,7 +233,7 @@ def test_render_every_channel_of_the_builtin_model(tmp_path, backend):
     assert np.array_equal(np.isfinite(depth), drawn) and np.array_equal(normal.any(axis=2), drawn)
     assert set(np.unique(ids[drawn])) == {0}
     assert np.allclose(np.linalg.norm(normal[drawn], axis=1), 1, atol=1e-4)
-    from glphong.model import default_scene
+    from glphong.knot import default_scene
 
     cam = default_scene().camera
     distance = np.linalg.norm(cam.eye - cam.target)

@@ -15,7 +15,7 @@ from scene_support import needs_scene_renderer
 
 import glphong
 from glphong.cli import build_parser
-from glphong.options import input_scene
+from glphong.cli_options import input_scene
 
 
 def run(*args, cwd=None):
@@ -74,7 +74,7 @@ def test_sun_ortho_and_light_flags(two_boxes):
     # Material flags reach every object's own material.
     assert all((o.material.ks, o.material.shininess) == (0.25, 7.0) for o in scene.objects)
     # --fov on an orthographic input gives a perspective camera.
-    from glphong.options import apply_overrides
+    from glphong.cli_options import apply_overrides
 
     back = apply_overrides(scene, parse(two_boxes, "--fov", "30"))
     assert not back.camera.orthographic and back.camera.fov_y == 30

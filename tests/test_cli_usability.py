@@ -166,7 +166,7 @@ def test_heat_map_scale_is_robust():
 
 
 def test_compare_report_is_labelled_with_a_colour_scale(tmp_path):
-    from glphong.report import BAR_H, LABEL_H, PAD
+    from glphong.compare_cli import BAR_H, LABEL_H, PAD
 
     out = tmp_path / "report.png"
     r = run("compare", "-o", out, "--size", "120x90")

@@ -121,7 +121,7 @@ def test_compare_command(gpu_renderer, tmp_path):
     r = _run("compare", "-o", out, "--size", "320x240", "--shading", "gouraud", "--check")
     assert r.returncode == 0, r.stderr
     assert "320x240 gouraud" in r.stdout and "psnr" in r.stdout and "within" in r.stdout
-    from glphong.report import LABEL_H, PAD
+    from glphong.compare_cli import LABEL_H, PAD
 
     pic = np.asarray(Image.open(out))
     assert pic.shape[1] == 3 * 320 + 4 * PAD and pic.shape[0] > 240 + LABEL_H

@@ -16,7 +16,7 @@ from PIL import Image
 
 import glphong
 from glphong import course, demo
-from glphong.model import default_scene
+from glphong.knot import default_scene
 
 ROOT = Path(__file__).resolve().parent.parent
 NAMES = [f"{s}_{t}.png" for s in demo.SHADERS for t in demo.TERMS]
@@ -218,7 +218,7 @@ def test_demo_script_without_a_scene_uses_the_built_in_model(tmp_path):
 
 
 def bad_course_dicts():
-    from glphong.model import course_dict
+    from glphong.knot import course_dict
 
     good = course_dict(32, 32)
     return {

@@ -57,7 +57,7 @@ def smooth_closed(width=240, height=180, lights=3):
 
 
 def trefoil(width=200, height=260):
-    from glphong.model import default_scene
+    from glphong.knot import default_scene
 
     return default_scene(width, height)
 

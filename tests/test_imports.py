@@ -137,7 +137,7 @@ def test_faces_talk_to_the_entry_layer_not_to_gpu():
     faces = [
         m
         for m in MODULES
-        if m in ("glphong.cli", "glphong.report", "glphong.demo", "glphong.options")
+        if m in ("glphong.cli", "glphong.compare_cli", "glphong.demo", "glphong.cli_options")
         or m.startswith("glphong.tweak")
     ]
     for module in faces:

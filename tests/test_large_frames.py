@@ -16,7 +16,7 @@ from conftest import ROOT, backend_available
 
 import glphong
 from glphong.images import gamma_encode, to_uint8
-from glphong.model import default_scene
+from glphong.knot import default_scene
 from glphong.renderer import nothing_drawn, tile_layout
 from glphong.scene import Camera
 

@@ -13,7 +13,7 @@ from conftest import backend_available
 
 import glphong
 from glphong.cpu.multisample import SAMPLE_POSITIONS
-from glphong.model import default_scene
+from glphong.knot import default_scene
 
 
 def _msaa_renderer(samples):

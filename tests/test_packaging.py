@@ -63,7 +63,7 @@ def test_installed_wheel_renders_outside_the_checkout(wheel, tmp_path):
     work = tmp_path / "elsewhere"
     work.mkdir()
     script = (
-        "import glphong, pathlib; from glphong.model import default_scene; "
+        "import glphong, pathlib; from glphong.knot import default_scene; "
         "from glphong.gpu.programs import builtin_shader_dir; "
         "print(glphong.__file__); print(builtin_shader_dir()); "
         "img = glphong.render(default_scene(96, 64)); glphong.save_png(img, 'out.png'); "

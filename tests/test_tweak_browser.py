@@ -27,7 +27,7 @@ sync_api = pytest.importorskip(
 )
 pytest.importorskip("starlette", reason="the tweak extra (starlette) is not installed")
 
-from glphong.model import default_scene  # noqa: E402  (after the skips: the extras are there)
+from glphong.knot import default_scene  # noqa: E402  (after the skips: the extras are there)
 
 #: The network is closed here: without these chromium floods refused connections.
 CHROMIUM_FLAGS = [

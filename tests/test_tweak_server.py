@@ -26,7 +26,7 @@ websockets_sync = pytest.importorskip(
 
 # After the skips above: without the tweak extra these imports are not reached.
 import glphong  # noqa: E402
-from glphong.model import default_scene  # noqa: E402
+from glphong.knot import default_scene  # noqa: E402
 from glphong.tweak.protocol import MAX_MESSAGE_BYTES, MAX_SOURCE_BYTES, unpack_frame  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -40,7 +40,7 @@ def devices_arg(text: str) -> list:
 
 
 def _add_look(p: argparse.ArgumentParser, default_size: str) -> None:
-    from ..options import light_arg, size_arg, sun_arg
+    from ..cli_options import light_arg, size_arg, sun_arg
 
     p.add_argument(
         "--size",

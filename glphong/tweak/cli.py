@@ -71,7 +71,7 @@ def _add_limits(p) -> None:
 
 def register(subparsers) -> None:
     """Add ``tweak`` and ``watch`` to glphong's sub-command parsers."""
-    from ..options import add_scene_options
+    from ..cli_options import add_scene_options
 
     p = _scene_command(
         subparsers,
@@ -159,8 +159,8 @@ def cmd_tweak(args) -> int:
     import threading
     import webbrowser
 
+    from ..cli_options import input_scene
     from ..errors import GlphongError
-    from ..options import input_scene
 
     try:
         import starlette  # noqa: F401
@@ -219,8 +219,8 @@ def cmd_tweak(args) -> int:
 
 
 def cmd_watch(args) -> int:
+    from ..cli_options import scene_from_args
     from ..errors import InvalidValueError
-    from ..options import scene_from_args
     from .watch import Watcher
 
     folder = Path(args.shaders)

@@ -264,7 +264,7 @@ def _input_scene(args) -> tuple[Scene, str | None]:
 
     shading = None
     if args.input is None:
-        from .model import default_scene
+        from .knot import default_scene
 
         scene = default_scene()
     elif str(args.input).lower().endswith(".toml"):

@@ -26,7 +26,7 @@ DEFAULT_MAX_FRAC = 0.005
 
 def register(subparsers) -> None:
     """Add the ``compare`` sub-command to the ``glphong`` argument parser."""
-    from .options import add_scene_options, output_arg
+    from .cli_options import add_scene_options, output_arg
     from .renderer import SHADINGS
 
     p = subparsers.add_parser(
@@ -138,10 +138,10 @@ def report_picture(
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
+    from .cli_options import input_scene
     from .compare import compare
     from .cpu.multisample import render_cpu_multisample, sample_offsets
     from .images import save_image
-    from .options import input_scene
 
     scene, file_shading = input_scene(args)
     shading = args.shading or file_shading or "phong"
