@@ -11,11 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from scene_support import needs_scene_renderer
 
 import glphong
 from glphong.cli import build_parser
 from glphong.cli_options import input_scene
+
+from support.renderers import needs_scene_renderer
 
 
 def run(*args, cwd=None):

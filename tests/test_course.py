@@ -14,7 +14,7 @@ from glphong import course
 from glphong.course_files import course_scene
 from glphong.images import to_uint8
 
-from analytic import phong_reference
+from support.analytic import phong_reference
 
 # -- materials and lights ----------------------------------------------------------------------
 

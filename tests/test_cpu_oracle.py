@@ -13,7 +13,7 @@ import glphong
 from glphong.cpu import DepthBuffer, clip_triangles, rasterize, render_cpu, resolve_depth, transform, viewport
 from glphong.cpu import render as cpu_render
 
-from analytic import raycast_sphere, sphere_scene
+from support.analytic import raycast_sphere, sphere_scene
 
 
 def _unlit(mesh, camera, background=(0, 0, 0)):

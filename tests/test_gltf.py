@@ -14,12 +14,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from scene_support import needs_scene_renderer
 
 import glphong
 from glphong.mesh_files import load_mesh, load_objects, mesh_file_scene
 from glphong.readers.gltf import read_json
 from glphong.readers.materials import phong_from_pbr
+
+from support.renderers import needs_scene_renderer
 
 SAMPLES = Path(__file__).resolve().parents[2] / "shared" / "data" / "gltf"
 

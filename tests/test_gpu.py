@@ -11,7 +11,7 @@ import pytest
 import glphong
 from glphong.compare import compare
 
-from analytic import icosphere_mesh, raycast_sphere, sphere_scene
+from support.analytic import icosphere_mesh, raycast_sphere, sphere_scene
 
 
 def covered(image: np.ndarray, background=(0, 0, 0)) -> np.ndarray:

@@ -15,7 +15,7 @@ import glphong
 from glphong.compare import side_by_side
 from glphong.cpu import rasterize, render_cpu
 
-from analytic import icosphere_mesh
+from support.analytic import icosphere_mesh
 
 TOL = 2 / 255
 MAX_FRAC = 0.005

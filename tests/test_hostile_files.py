@@ -13,7 +13,12 @@ import warnings
 
 import numpy as np
 import pytest
-from hostile import (
+from PIL import Image
+
+import glphong
+from glphong.mesh_files import load_objects
+
+from support.hostile import (
     ROOT,
     chain_nodes,
     glb_bytes,
@@ -24,10 +29,6 @@ from hostile import (
     triangle_header,
     write_gltf,
 )
-from PIL import Image
-
-import glphong
-from glphong.mesh_files import load_objects
 
 needs_fifo = pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="this platform has no os.mkfifo")
 
@@ -415,7 +416,7 @@ def _sweep(tmp_path, per_kind: int, cli_every: int, seed: int = 0):
         import json, sys
         from pathlib import Path
         sys.path.insert(0, {str(ROOT / "tests")!r})
-        import hostile
+        from support import hostile
         print(json.dumps(hostile.fuzz_sweep(Path({str(tmp_path)!r}), {per_kind}, {cli_every}, {seed})))
         """
     )

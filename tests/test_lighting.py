@@ -18,7 +18,7 @@ from glphong import course
 from glphong.compare import compare
 from glphong.lighting import phong_lighting
 
-from analytic import icosphere_mesh, phong_reference, raycast_sphere
+from support.analytic import icosphere_mesh, phong_reference, raycast_sphere
 
 
 class Lamp:

@@ -9,14 +9,14 @@ import dataclasses
 import moderngl
 import numpy as np
 import pytest
-from objects import checker_texture, grid_mesh, instanced, overlapping, textured_objects
 
 import glphong
 from glphong.cpu import render_cpu
 from glphong.cpu.texture import sample_bilinear, wrap_index
 from glphong.transforms import translate
 
-from analytic import icosphere_mesh, raycast_sphere, sphere_scene
+from support.analytic import icosphere_mesh, raycast_sphere, sphere_scene
+from support.objects import checker_texture, grid_mesh, instanced, overlapping, textured_objects
 
 # -- light kinds ----------------------------------------------------------------------------------
 

@@ -7,10 +7,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from objects import SCENES, far_away, open_surface
 from test_gpu_vs_cpu import SHADINGS, check_agreement
 
 import glphong
+
+from support.objects import SCENES, far_away, open_surface
 
 
 @pytest.mark.parametrize("shading", SHADINGS)

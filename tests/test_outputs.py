@@ -9,14 +9,14 @@ import math
 
 import numpy as np
 import pytest
-from objects import SCENES
 
 import glphong
 from glphong.cpu import render_cpu
 from glphong.frames import CHANNELS
 from glphong.transforms import translate
 
-from analytic import icosphere_mesh
+from support.analytic import icosphere_mesh
+from support.objects import SCENES
 
 ALL = tuple(CHANNELS)
 SHADINGS = ("phong", "gouraud", "flat")

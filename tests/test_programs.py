@@ -9,7 +9,7 @@ import pytest
 import glphong
 from glphong.gpu.programs import builtin_shader_dir, find_program, preprocess
 
-from analytic import sphere_scene
+from support.analytic import sphere_scene
 
 
 def test_builtin_programs_are_found_and_include_the_lighting_once():

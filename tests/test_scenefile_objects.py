@@ -12,11 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from scene_support import needs_scene_renderer
 
 import glphong
 from glphong import transforms as T
 from glphong.scenefile import read_scene_file
+
+from support.renderers import needs_scene_renderer
 
 
 @pytest.fixture(scope="module")

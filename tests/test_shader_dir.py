@@ -12,7 +12,7 @@ import pytest
 import glphong
 from glphong.gpu.programs import builtin_shader_dir
 
-from analytic import sphere_scene
+from support.analytic import sphere_scene
 
 VERT = """#version 330 core
 in vec3 in_position;

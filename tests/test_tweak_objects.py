@@ -17,13 +17,14 @@ pytest.importorskip("starlette", reason="the tweak extra (starlette) is not inst
 pytest.importorskip("uvicorn", reason="the tweak extra (uvicorn) is not installed")
 pytest.importorskip("websockets.sync.client", reason="the tweak extra (websockets >= 12) is not installed")
 
-from objects import grid_mesh, overlapping, pattern_texture
 from test_tweak_server import Page, decode
 
 import glphong
 from glphong.transforms import rotate, translate
 from glphong.tweak.export import export_files, one_mesh
 from glphong.tweak.state import object_list, page_lights
+
+from support.objects import grid_mesh, overlapping, pattern_texture
 
 BOX_TEXTURED = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "gltf" / "BoxTextured.gltf"
 

@@ -16,9 +16,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scene_support import needs_scene_renderer
 
 from glphong.gpu.programs import builtin_shader_dir
+
+from support.renderers import needs_scene_renderer
 
 ROOT = Path(__file__).resolve().parent.parent
 LIFE_SECONDS = 60  # the watch never outlives the test by more than this

@@ -8,7 +8,7 @@ import numpy as np
 import glphong
 from glphong.transforms import rotate, scale, translate
 
-from analytic import icosphere_mesh
+from support.analytic import icosphere_mesh
 
 
 def grid_mesh(n: int = 12, size: float = 2.0, uv_range=(0.0, 1.0), colors: bool = False) -> glphong.Mesh:

@@ -7,11 +7,12 @@ import os
 import numpy as np
 import pytest
 from PIL import Image
-from scene_support import needs_scene_renderer
 
 import glphong
 from glphong.course_files import course_dict, course_scene
 from glphong.images import to_uint8
+
+from support.renderers import needs_scene_renderer
 
 
 def test_png_is_8_bit_rgb_with_round_255_i(tmp_path):

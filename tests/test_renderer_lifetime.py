@@ -12,7 +12,7 @@ import pytest
 
 import glphong
 
-from analytic import icosphere_mesh, sphere_scene
+from support.analytic import icosphere_mesh, sphere_scene
 
 FACTORIES = (
     "buffer",
@@ -93,9 +93,9 @@ def test_changing_scenes_of_textured_objects_stay_flat(gl_objects):
     """Scenes of several objects that change every frame (camera, transforms, materials), with
     new meshes and textures now and then: memory and live GL objects stay flat (the mesh and
     texture caches are bounded and release what died)."""
-    from objects import checker_texture, grid_mesh
-
     from glphong.transforms import rotate, translate
+
+    from support.objects import checker_texture, grid_mesh
 
     r = glphong.Renderer("auto")
     if r.backend == "cpu":
