@@ -28,7 +28,7 @@ from .scene import Mesh, Object, Scene
 from .scene import default_lights as camera_lights
 
 if TYPE_CHECKING:
-    from .readers.gltf import FileCamera
+    from .readers.gltf_nodes import FileCamera
 from .framing import framed_scene
 from .output_files import PathLike
 from .readers.meshes import from_trimesh_scene

@@ -1,0 +1,359 @@
+"""The tables and values of a TOML scene file, each checked on its own with an error naming the
+key, what was expected and what was given: numbers, vectors, the size, the shading, the camera,
+materials with their textures, lights; and reading the TOML itself."""
+
+from __future__ import annotations
+
+import numbers
+import re
+import sys
+import warnings
+from contextlib import contextmanager
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from . import validate as _v
+from .errors import GlphongError, InvalidTypeError, InvalidValueError, SceneFileError, SceneFileNotFoundError
+from .limits import MAX_CPU_PIXELS
+from .readers.files import is_regular
+from .readers.meshes import MESH_FILE_MATERIAL
+from .scene import (
+    MAX_IMAGE_SIDE,
+    WRAP_MODES,
+    Camera,
+    DirectionalLight,
+    Material,
+    PointLight,
+    Texture,
+)
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python < 3.11 only
+    import tomli as tomllib
+
+
+#: The keys each table may hold.
+TOP_KEYS = ("mesh", "objects", "shading", "size", "ambient", "background", "camera", "material", "lights")
+
+
+CAMERA_KEYS = (
+    "eye",
+    "target",
+    "up",
+    "fov",
+    "focal",
+    "sensor_width",
+    "sensor_height",
+    "near",
+    "far",
+    "projection",
+    "height",
+)
+
+
+MATERIAL_KEYS = ("ka", "kd", "ks", "shininess", "color", "texture", "wrap", "two_sided")
+
+
+OBJECT_KEYS = ("mesh", "name", "transform", "translate", "rotate", "scale", "material")
+
+
+LIGHT_KEYS = ("type", "position", "direction", "intensity", "attenuation", "space")
+
+
+LIGHT_TYPES = ("point", "directional")
+
+
+#: The built-in shading modes (a file may also name a mode of your own, drawn with --shaders DIR).
+FILE_SHADINGS = ("phong", "gouraud", "flat")
+
+
+_MODE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
+
+
+@contextmanager
+def _naming(path: Path):
+    """Turn a glphong error raised inside (it names the key) into a `SceneFileError` that
+    names the file too."""
+    try:
+        yield
+    except (SceneFileError, SceneFileNotFoundError):
+        raise
+    except GlphongError as exc:
+        raise SceneFileError(f"{path}: {exc}") from None
+
+
+def _read_toml(path: Path) -> dict:
+    if not path.is_file():
+        raise SceneFileNotFoundError(f"{path}: no such file")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SceneFileError(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneFileError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise SceneFileError(
+            f"{path}: not a scene file: arrays or tables nested too deeply to read "
+            f"(a scene file nests a few levels)"
+        ) from None
+
+
+def _given(value) -> str:
+    kind = {
+        bool: "boolean",
+        str: "string",
+        int: "integer",
+        float: "number",
+        list: "array",
+        dict: "table",
+    }.get(type(value), type(value).__name__)
+    text = repr(value)
+    return f"{kind} {text if len(text) <= 40 else text[:37] + '...'}"
+
+
+def _known(table: str, data: dict, keys) -> None:
+    unknown = [k for k in data if k not in keys]
+    if unknown:
+        where = f"{table}.{unknown[0]}" if table else unknown[0]
+        raise InvalidValueError(f"{where}: unknown key; expected one of {', '.join(keys)}")
+
+
+def _table(name: str, value, keys) -> dict | None:
+    if value is None:
+        return None
+    if not isinstance(value, dict):
+        raise InvalidTypeError(f"{name}: expected a table ([{name}]), got {_given(value)}")
+    _known(name, value, keys)
+    return value
+
+
+def _mesh_path(path: Path, name, key: str) -> Path:
+    return _file_path(path.parent, name, key, path)
+
+
+def _file_path(folder: Path, name, key: str, path: Path | None = None) -> Path:
+    """`name` (a string, relative to the scene file's folder) as an existing file's path."""
+    if not isinstance(name, str) or not name:
+        raise InvalidTypeError(f"{key}: expected a file path (a string), got {_given(name)}")
+    file = Path(name).expanduser()
+    if not file.is_absolute():
+        file = folder / file
+    prefix = f"{path}: " if path is not None else ""
+    if not file.exists():
+        raise SceneFileNotFoundError(f"{prefix}{key}: {str(file)!r} does not exist")
+    if not is_regular(file):  # a FIFO or a device would block the read; a folder is no file
+        raise SceneFileError(f"{prefix}{key}: {str(file)!r} is not a regular file")
+    return file
+
+
+def _number(key: str, value, **bounds) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InvalidTypeError(f"{key}: expected a number, got {_given(value)}")
+    return _v.real(key, value, **bounds)
+
+
+def _vec3(key: str, value, **kw):
+    """`validate.vec3` of a TOML value: 3 numbers (no booleans), or one for a colour (grey)."""
+    if not _v.grey(value, **kw) and not (
+        isinstance(value, (list, tuple))
+        and len(value) == 3
+        and all(isinstance(x, numbers.Real) and not isinstance(x, bool) for x in value)
+    ):
+        raise InvalidTypeError(f"{key}: expected 3 numbers such as [0, 0, 1], got {_given(value)}")
+    return _v.vec3(key, value, **kw)
+
+
+def _size(value):
+    if not (
+        isinstance(value, (list, tuple))
+        and len(value) == 2
+        and all(isinstance(x, int) and not isinstance(x, bool) for x in value)
+    ):
+        raise InvalidTypeError(
+            f"size: expected [width, height] in whole pixels such as [640, 480], got {_given(value)}"
+        )
+    width = _v.integer("size[0] (width)", value[0], low=1, high=MAX_IMAGE_SIDE)
+    height = _v.integer("size[1] (height)", value[1], low=1, high=MAX_IMAGE_SIDE)
+    if width * height > MAX_CPU_PIXELS:
+        raise InvalidValueError(
+            f"size: expected at most {MAX_CPU_PIXELS:,} pixels (8192x8192, the largest frame every "
+            f"renderer draws), got {width}x{height} ({width * height:,} pixels); a larger frame is "
+            f"asked for where it is rendered (glphong render --size WxH, or a Camera's width and height)"
+        )
+    return width, height
+
+
+def _shading(data: dict) -> str | None:
+    if "shading" not in data:
+        return None
+    value = data["shading"]
+    # A mode of your own (NAME.vert + NAME.frag) is looked up in the render's --shaders folder.
+    if value not in FILE_SHADINGS and not (isinstance(value, str) and _MODE_NAME.match(value)):
+        raise InvalidValueError(
+            f"shading: expected one of {', '.join(map(repr, FILE_SHADINGS))} or the "
+            f"name of a mode of your own, got {_given(value)}"
+        )
+    return value
+
+
+def _camera(table: dict | None, default: Camera) -> Camera:
+    if table is None:
+        return default
+    fields = {}
+    for key in ("eye", "target", "up"):
+        if key in table:
+            fields[key] = _vec3(f"camera.{key}", table[key])
+    for key in ("near", "far"):
+        if key in table:
+            fields[key] = _number(f"camera.{key}", table[key], low=0, low_open=True)
+    pinhole = [k for k in ("focal", "sensor_width", "sensor_height") if k in table]
+    projection = table.get("projection", "perspective")
+    if projection not in ("perspective", "orthographic"):
+        raise InvalidValueError(
+            f"camera.projection: expected 'perspective' or 'orthographic', got {_given(projection)}"
+        )
+    if projection == "orthographic" or "height" in table:
+        if projection != "orthographic":
+            raise InvalidValueError(
+                'camera.height: applies to projection = "orthographic", got a perspective camera'
+            )
+        given = [k for k in ["fov"] + pinhole if k in table]
+        if given:
+            raise InvalidValueError(
+                f"camera.{given[0]}: an orthographic camera takes height, not a field of view"
+            )
+        if "height" not in table:
+            raise InvalidValueError(
+                "camera.height: missing; an orthographic camera needs the "
+                "view's full height in world units, such as height = 2"
+            )
+        fields["height_world"] = _number("camera.height", table["height"], low=0, low_open=True)
+        fields["projection"] = "orthographic"
+        for key in ("near", "far"):  # an orthographic view may start behind the eye
+            if key in table:
+                fields[key] = _number(f"camera.{key}", table[key])
+        return replace(default, **fields)
+    if pinhole and "fov" in table:
+        raise InvalidValueError(
+            f"camera.fov, camera.{pinhole[0]}: expected either fov or a pinhole "
+            f"(focal, sensor_width, sensor_height), got both"
+        )
+    if pinhole:
+        if len(pinhole) != 3:
+            missing = [k for k in ("focal", "sensor_width", "sensor_height") if k not in table]
+            raise InvalidValueError(
+                f"camera.{missing[0]}: missing; a pinhole camera needs focal, sensor_width and sensor_height"
+            )
+        focal, sw, sh = (_number(f"camera.{k}", table[k], low=0, low_open=True) for k in pinhole)
+        camera = replace(default, **fields)
+        return Camera.pinhole(
+            camera.eye,
+            camera.target,
+            camera.up,
+            focal,
+            sw,
+            sh,
+            camera.width,
+            camera.height,
+            near=camera.near,
+            far=camera.far,
+        )
+    if "fov" in table:
+        fields["fov_y"] = _number("camera.fov", table["fov"], low=0, high=180, low_open=True, high_open=True)
+    return replace(default, **fields)
+
+
+def _material(table: dict | None, base: Material, folder: Path, where: str, path: Path) -> Material:
+    """The material of one part: the file's own (OBJ + MTL, glTF) with the table's keys
+    replacing its values, or, for a mesh file without materials, the table over `Material`'s
+    defaults. `texture` is an image file relative to the scene file."""
+    if base is MESH_FILE_MATERIAL:
+        base = Material()
+    if table is None:
+        return base
+    fields: dict[str, Any] = {
+        k: _number(f"{where}.{k}", table[k], low=0) for k in MATERIAL_KEYS[:4] if k in table
+    }
+    if "color" in table:
+        fields["color"] = _vec3(f"{where}.color", table["color"], unit_range=True)
+    if "two_sided" in table:
+        if not isinstance(table["two_sided"], bool):
+            raise InvalidTypeError(
+                f"{where}.two_sided: expected true or false, got {_given(table['two_sided'])}"
+            )
+        fields["two_sided"] = table["two_sided"]
+    wrap = table.get("wrap", "repeat")
+    if wrap not in WRAP_MODES:
+        raise InvalidValueError(
+            f"{where}.wrap: expected one of {', '.join(map(repr, WRAP_MODES))}, got {_given(wrap)}"
+        )
+    if "texture" in table:
+        fields["texture"] = _texture(
+            _file_path(folder, table["texture"], f"{where}.texture", path), wrap, f"{where}.texture"
+        )
+    elif "wrap" in table:
+        if base.texture is None:
+            raise InvalidValueError(f"{where}.wrap: applies to a texture, and this material has none")
+        fields["texture"] = Texture(base.texture.image, wrap)
+    return replace(base, **fields)
+
+
+def _texture(file: Path, wrap: str, key: str) -> Texture:
+    from PIL import Image, UnidentifiedImageError
+
+    from .readers.meshes import texture_from_image
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)  # the size is checked
+            with Image.open(file) as image:
+                return texture_from_image(image, wrap)
+    except (OSError, UnidentifiedImageError, SyntaxError, EOFError) as exc:
+        raise InvalidValueError(f"{key}: {str(file)!r} is not an image Pillow reads ({exc})") from None
+    except Image.DecompressionBombError as exc:
+        raise InvalidValueError(f"{key}: {str(file)!r} is too large to read ({exc})") from None
+    except InvalidValueError as exc:
+        raise InvalidValueError(f"{key}: {str(file)!r}: {str(exc).removeprefix('texture: ')}") from None
+
+
+def _lights(items) -> tuple:
+    if not isinstance(items, list) or not all(isinstance(t, dict) for t in items):
+        raise InvalidTypeError(f"lights: expected an array of tables ([[lights]]), got {_given(items)}")
+    lights: list = []
+    for i, table in enumerate(items):
+        where = f"lights[{i}]"
+        _known(where, table, LIGHT_KEYS)
+        kind = table.get("type", "point")
+        if kind not in LIGHT_TYPES:
+            raise InvalidValueError(
+                f"{where}.type: expected one of {', '.join(map(repr, LIGHT_TYPES))}, got {_given(kind)}"
+            )
+        space = table.get("space", "world")
+        if space not in ("world", "camera"):
+            raise InvalidValueError(f"{where}.space: expected 'world' or 'camera', got {_given(space)}")
+        intensity = _vec3(f"{where}.intensity", table.get("intensity", 1.0), nonnegative=True)
+        needed, other = ("position", "direction") if kind == "point" else ("direction", "position")
+        if other in table:
+            wanted = "directional" if kind == "point" else "point"
+            raise InvalidValueError(
+                f"{where}.{other}: applies to a {wanted} light, this one is type = {kind!r}"
+            )
+        if needed not in table:
+            raise InvalidValueError(f"{where}.{needed}: missing; expected 3 numbers")
+        vector = _vec3(f"{where}.{needed}", table[needed])
+        if kind == "directional":
+            if "attenuation" in table:
+                raise InvalidValueError(
+                    f"{where}.attenuation: applies to a point light, this one is type = 'directional'"
+                )
+            with _v.renamed({"light direction": f"{where}.direction"}):
+                lights.append(DirectionalLight(vector, intensity, space))
+            continue
+        attenuation = _vec3(f"{where}.attenuation", table.get("attenuation", [1.0, 0.0, 0.0]))
+        with _v.renamed({"light attenuation": f"{where}.attenuation"}):
+            lights.append(PointLight(vector, intensity, attenuation, space))
+    return tuple(lights)
