@@ -6,7 +6,8 @@ Scenes: the course scene (../shared/data/h3.npy, else a generated 10k-triangle s
 512x512 with its 3 lights; a ~1.3M-triangle mesh at 1920x1080; the course-sized stand-in with
 64 lights; scenes of several objects against one mesh of the same triangles, and the course
 scene textured (bench/objects.py). For each: GPU steady frame (median, read back to NumPy)
-beside two floors measured in the same run (bench/gpu_frame.py), the first frame from a new
+beside the fixed bare floor measured in the same run (bench/floor.py, bench/gpu_frame.py; the
+orbit and hot-path rows are bench/hotpath.py), the first frame from a new
 process (import, context, compile, upload, render, PNG on disk), the CPU oracle's frame, and
 PyVista / pyrender on the same mesh, camera and size where installed (pip install -e '.[bench]').
 """
@@ -150,7 +151,7 @@ def main(argv=None) -> int:
     fig = gpu_peak_rss_million(device_index=args.device_index)
     big = scenes.million_triangles()
     floors = gpu_frame.measure(big, frames=3, rounds=1, device_index=args.device_index)
-    fig.update({k: floors[k] for k in ("same_program_floor", "unlit_floor", "glphong")})
+    fig.update({k: floors[k] for k in ("floor", "glphong")})
     if not args.no_peers:
         fig["pyvista_ms"] = peers.pyvista_frame_ms(big, 3)
     if not args.no_cpu_million:
@@ -181,14 +182,9 @@ def _print_scene(fig: dict) -> None:
 
     print(f"  GPU steady frame (glphong)   {ms('glphong')}")
     print(
-        f"  same-program floor           {ms('same_program_floor')}"
-        + (
-            f"   ratio {fig['glphong'] / fig['same_program_floor']:.3f}"
-            if fig.get("same_program_floor")
-            else ""
-        )
+        f"  bare floor (bench/floor.py)  {ms('floor')}"
+        + (f"   ratio {fig['glphong'] / fig['floor']:.3f}" if fig.get("floor") else "")
     )
-    print(f"  unlit floor                  {ms('unlit_floor')}")
     for key, label in (("pyvista_ms", "PyVista (phong)"), ("pyrender_ms", "pyrender")):
         if key in fig:
             print(f"  {label:<28} {ms(key)}")
