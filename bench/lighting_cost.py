@@ -1,12 +1,13 @@
-"""How much of the gap between the Phong frame and the unlit floor the lighting needs.
+"""What the parts of the lighting cost in the Phong frame, beside the bare floor.
 
     python bench/lighting_cost.py [--scene PATH] [--frames 30]
 
 Draws the course scene with variants of shaders/lighting.glsl (through Renderer(shader_dir=))
-in one run, interleaved: the real formula (light count and whole-number exponent compiled in);
-pow for the exponent instead; pow without its n == 0 guard; no specular term; the light count
-as a uniform instead of a compile-time constant; ambient only (no light loop). The unlit
-pass-through floor is printed beside them.
+in one run, interleaved: the real formula (the light count compiled in, the exponent a
+uniform); the power written out for n = 1 (the course's exponent, what a program per exponent
+would give); pow without its n == 0 guard; no specular term; the light count as a uniform
+instead of a compile-time constant; ambient only (no light loop). The bare floor
+(bench/floor.py) is printed beside them.
 """
 
 from __future__ import annotations
@@ -27,23 +28,23 @@ from scenes import course_or_generated  # noqa: E402
 SPECULAR = "specular = u_ks * phong_power(max(dot(r, v), 0.0));"
 
 
+POWER = "u_shininess == 0.0 ? 1.0 : pow(x, u_shininess)"
+POINT_LOOP = "for (int i = 0; i < NUM_POINT_LIGHTS; ++i)"
+
+
 def variants(source: str) -> dict:
-    assert SPECULAR in source and "#ifdef SHININESS" in source, (
+    assert SPECULAR in source and POWER in source and POINT_LOOP in source, (
         "lighting.glsl changed: update bench/lighting_cost.py"
     )
     return {
         "formula (as shipped)": source,
-        "pow always (exponent not specialised)": source.replace("#ifdef SHININESS", "#ifdef SHININESS_OFF"),
-        "pow without the n == 0 guard": source.replace("#ifdef SHININESS", "#ifdef SHININESS_OFF").replace(
-            "u_shininess == 0.0 ? 1.0 : pow(x, u_shininess)", "pow(x, u_shininess)"
-        ),
+        "the power written out for n = 1": source.replace(POWER, "x"),
+        "pow without the n == 0 guard": source.replace(POWER, "pow(x, u_shininess)"),
         "no specular term": source.replace(SPECULAR, "specular = 0.0;"),
         "light count as uniform": source.replace(
             "uniform vec3 u_eye;", "uniform vec3 u_eye;\nuniform int u_count;"
-        ).replace("i < NUM_LIGHTS;", "i < u_count;"),
-        "ambient only (no loop)": source.replace(
-            "for (int i = 0; i < NUM_LIGHTS; ++i)", "for (int i = 0; i < 0; ++i)"
-        ),
+        ).replace("i < NUM_POINT_LIGHTS;", "i < u_count;"),
+        "ambient only (no loop)": source.replace(POINT_LOOP, "for (int i = 0; i < 0; ++i)"),
     }
 
 
@@ -79,7 +80,7 @@ def main(argv=None) -> int:
         )
         for label, ts in times.items():
             print(f"  {label:<40} {statistics.median(ts):7.2f} ms")
-        print(f"  {'unlit floor':<40} {floor['unlit_floor']:7.2f} ms")
+        print(f"  {'bare floor (bench/floor.py)':<40} {floor['floor']:7.2f} ms")
         for r in renderers.values():
             r.close()
     return 0

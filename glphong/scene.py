@@ -788,22 +788,8 @@ class Scene(_ValueEquality):
     def clip_range(self) -> tuple[float, float]:
         """(near, far): the camera's own, or a range that encloses the scene's bounding sphere
         as seen along the view direction (with a margin; near > 0 for a perspective camera)."""
-        cam = self.camera
         centre, radius = self.bounding_sphere()
-        forward = cam.forward
-        depth = float(np.dot(centre - cam.eye, forward))
-        radius = max(radius, 1e-9 * max(1.0, abs(depth)))
-        if cam.orthographic:
-            far = cam.far if cam.far is not None else depth + radius * 1.01
-            near = cam.near if cam.near is not None else depth - radius * 1.01
-            if far <= near:
-                far = near + max(abs(near), radius, 1e-12)
-            return near, far
-        far = cam.far if cam.far is not None else max(depth + radius * 1.01, radius * 1e-3)
-        near = cam.near if cam.near is not None else max(depth - radius * 1.01, far * 1e-4)
-        if far <= near:
-            far = near * 2.0
-        return near, far
+        return clip_range(self.camera, centre, radius)
 
     def mvp(self) -> np.ndarray:
         """4 x 4 world-to-clip matrix (projection @ view); computed once per Scene."""
@@ -822,6 +808,26 @@ class Scene(_ValueEquality):
         if obj.mesh.colors is not None:
             return obj.mesh.colors
         return np.broadcast_to(obj.material.color, obj.mesh.vertices.shape)
+
+
+def clip_range(cam: Camera, centre: np.ndarray, radius: float) -> tuple[float, float]:
+    """(near, far) of `cam`: its own, or a range that encloses the sphere (`centre`, `radius`)
+    as seen along the view direction (with a margin; near > 0 for a perspective camera). The
+    one rule of `Scene.clip_range` and of the GPU's frame plan."""
+    forward = cam.forward
+    depth = float(np.dot(centre - cam.eye, forward))
+    radius = max(radius, 1e-9 * max(1.0, abs(depth)))
+    if cam.orthographic:
+        far = cam.far if cam.far is not None else depth + radius * 1.01
+        near = cam.near if cam.near is not None else depth - radius * 1.01
+        if far <= near:
+            far = near + max(abs(near), radius, 1e-12)
+        return near, far
+    far = cam.far if cam.far is not None else max(depth + radius * 1.01, radius * 1e-3)
+    near = cam.near if cam.near is not None else max(depth - radius * 1.01, far * 1e-4)
+    if far <= near:
+        far = near * 2.0
+    return near, far
 
 
 def _implicit_object(mesh: Mesh, material: Material) -> Object:

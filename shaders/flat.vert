@@ -23,7 +23,13 @@ out float g_object_id;
 void main() {
     vec4 world = in_model * vec4(in_position, 1.0);
     g_position = world.xyz;
+#if defined(HAS_COLORS)  // the frame's features, compiled in (shaders/lighting.glsl)
+    g_color = in_color;
+#elif defined(NO_COLORS)
+    g_color = u_base_color;
+#else
     g_color = u_has_colors ? in_color : u_base_color;
+#endif
     g_uv = in_uv;
     g_handedness = determinant(in_normal_matrix) < 0.0 ? -1.0 : 1.0;
 #ifdef OUTPUT_CHANNELS

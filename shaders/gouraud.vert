@@ -25,7 +25,13 @@ flat out float v_object_id;
 
 void main() {
     vec4 world = in_model * vec4(in_position, 1.0);
+#if defined(HAS_COLORS)  // the frame's features, compiled in (shaders/lighting.glsl)
+    vec3 color = in_color;
+#elif defined(NO_COLORS)
+    vec3 color = u_base_color;
+#else
     vec3 color = u_has_colors ? in_color : u_base_color;
+#endif
     v_lit = phong_lighting(world.xyz, normalize(in_normal_matrix * in_normal), color);
     v_uv = in_uv;
 #ifdef OUTPUT_CHANNELS

@@ -43,9 +43,11 @@
 // light, 0) for a directional one; u_light_attenuation[i] is (c, l, q), the intensity at
 // distance d being Ii / (c + l d + q d^2) ((1, 0, 0) for directional lights).
 //
-// NUM_LIGHTS is defined by the loader for each program (and FRAGMENT_STAGE in fragment stages), so the loop has a constant bound.
-// SHININESS is defined too where the exponent is a whole number in [0, 255] (the course's
-// n = 1, say): the power is then a few multiplications instead of pow's log2 and exp2.
+// NUM_LIGHTS is defined by the loader for each program (and FRAGMENT_STAGE in fragment stages),
+// so the loop has a constant bound; NUM_POINT_LIGHTS too where the renderer packs the point
+// lights first and the directional ones after them, so each kind runs only its own arithmetic.
+// The material's values (the Phong exponent too) are uniforms: programs are variants by
+// feature, never by value.
 
 #ifndef NUM_LIGHTS
 #define NUM_LIGHTS 1
@@ -69,10 +71,12 @@ uniform sampler2D u_texture;                   // bilinear, no mipmaps, the mate
 uniform vec2 u_uv_scale;                       // (0.5 on an axis stored mirrored, else 1)
 
 // What the renderer knows when it compiles a program for a frame is compiled in, so that the
-// common case costs no branch: TEXTURED (the material has a texture and the mesh uv),
-// ONE_SIDED / TWO_SIDED (the material), PERSPECTIVE (the camera), NO_ATTENUATION (no point
-// light attenuates). Without them (a program compiled for no particular frame) the uniforms
-// u_has_texture, u_two_sided and u_orthographic and the attenuations decide at run time.
+// common case costs no branch: TEXTURED or UNTEXTURED (the material has a texture and the mesh
+// uv, or not), HAS_COLORS or NO_COLORS (the mesh has vertex colours, or not; read in the vertex
+// stages), ONE_SIDED / TWO_SIDED (the material), PERSPECTIVE (the camera), NO_ATTENUATION (no
+// point light attenuates), NUM_POINT_LIGHTS. Without them (a program compiled for no
+// particular frame) the uniforms u_has_texture, u_has_colors, u_two_sided and u_orthographic,
+// the attenuations and each light's w decide at run time.
 #if defined(TWO_SIDED)
 #define TWO_SIDED_FACING true
 #elif defined(ONE_SIDED)
@@ -89,8 +93,10 @@ vec3 surface_plane = vec3(0.0);  // 0: decide two-sided facing with the normal i
 vec3 lit_normal = vec3(0.0, 0.0, 1.0);
 
 vec3 surface_texel(vec2 uv) {
-#ifdef TEXTURED
+#if defined(TEXTURED)
     return texture(u_texture, uv * u_uv_scale).rgb;
+#elif defined(UNTEXTURED)
+    return vec3(1.0);
 #else
     return u_has_texture ? texture(u_texture, uv * u_uv_scale).rgb : vec3(1.0);
 #endif
@@ -132,17 +138,18 @@ vec3 view_vector(vec3 point) {
 
 // max(R.V, 0)^n, with 0^0 = 1 as in the formula (GLSL leaves pow(0, 0) undefined).
 float phong_power(float x) {
-#ifdef SHININESS
-    float result = 1.0;
-    float base = x;
-    for (int bit = 0; bit < 8; ++bit) {  // constant bounds: unrolled, the ifs folded away
-        if (((SHININESS >> bit) & 1) != 0) result *= base;
-        base *= base;
-    }
-    return result;
-#else
     return u_shininess == 0.0 ? 1.0 : pow(x, u_shininess);
-#endif
+}
+
+// kd max(N.L, 0) + ks S for the unit vector l towards a light (section 1).
+float reflected(vec3 n, vec3 v, vec3 l) {
+    float n_dot_l = dot(n, l);
+    float specular = 0.0;
+    if (n_dot_l > 0.0) {
+        vec3 r = 2.0 * n_dot_l * n - l;
+        specular = u_ks * phong_power(max(dot(r, v), 0.0));
+    }
+    return u_kd * max(n_dot_l, 0.0) + specular;
 }
 
 vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
@@ -154,24 +161,31 @@ vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
     }
     lit_normal = n;
     vec3 total = u_ka * u_ambient;
+#ifdef NUM_POINT_LIGHTS
+    // Point lights first (u_light_pos[i].xyz a position), then directional ones (a unit
+    // vector towards the light).
+    for (int i = 0; i < NUM_POINT_LIGHTS; ++i) {
+        vec3 to_light = u_light_pos[i].xyz - point;
+        float d = length(to_light);
+        float term = reflected(n, v, to_light / d);
+#ifdef NO_ATTENUATION
+        total += term * u_light_intensity[i];
+#else
+        vec3 att = u_light_attenuation[i];
+        total += term / (att.x + (att.y + att.z * d) * d) * u_light_intensity[i];
+#endif
+    }
+    for (int i = NUM_POINT_LIGHTS; i < NUM_LIGHTS; ++i) {
+        total += reflected(n, v, u_light_pos[i].xyz) * u_light_intensity[i];
+    }
+#else
     for (int i = 0; i < NUM_LIGHTS; ++i) {
         vec4 light = u_light_pos[i];
         vec3 to_light = light.xyz - light.w * point;
         float d = length(to_light);
-        vec3 l = to_light / d;
         vec3 att = u_light_attenuation[i];
-        float n_dot_l = dot(n, l);
-        float diffuse = u_kd * max(n_dot_l, 0.0);
-        float specular = 0.0;
-        if (n_dot_l > 0.0) {
-            vec3 r = 2.0 * n_dot_l * n - l;
-            specular = u_ks * phong_power(max(dot(r, v), 0.0));
-        }
-#ifdef NO_ATTENUATION
-        total += (diffuse + specular) * u_light_intensity[i];
-#else
-        total += (diffuse + specular) / (att.x + (att.y + att.z * d) * d) * u_light_intensity[i];
-#endif
+        total += reflected(n, v, to_light / d) / (att.x + (att.y + att.z * d) * d) * u_light_intensity[i];
     }
+#endif
     return clamp(surface_color_factor * color * total, 0.0, 1.0);
 }

@@ -25,7 +25,13 @@ void main() {
     vec4 world = in_model * vec4(in_position, 1.0);
     v_position = world.xyz;
     v_normal = normalize(in_normal_matrix * in_normal);
+#if defined(HAS_COLORS)  // the frame's features, compiled in (shaders/lighting.glsl)
+    v_color = in_color;
+#elif defined(NO_COLORS)
+    v_color = u_base_color;
+#else
     v_color = u_has_colors ? in_color : u_base_color;
+#endif
     v_uv = in_uv;
 #ifdef OUTPUT_CHANNELS
     v_object_id = in_object_id;

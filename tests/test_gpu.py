@@ -240,16 +240,16 @@ def test_builtin_uniforms_cannot_be_overridden_by_the_caller(gpu_renderer):
     assert gpu_renderer.max_lights >= 16
 
 
-def test_whole_number_exponents_get_their_own_program_with_the_same_picture(egl_renderer):
+def test_the_exponent_is_a_uniform_one_program_serves_every_shininess(egl_renderer):
     scene = sphere_scene(3, width=96, height=96, shininess=7.0, ks=1.0)
-    special = egl_renderer.render(scene)
-    # (mode, lights, exponent, channels, what the frame fixes)
-    assert any(key[:4] == ("phong", 2, 7, False) for key in egl_renderer._gpu._programs)
-    with glphong.Renderer("egl", specialize=False) as general:
-        plain = general.render(scene)
-        assert all(key[2] is None for key in general._gpu._programs)
-    assert compare(special, plain).max_abs <= 1 / 255 + 1e-6
-    assert compare(special, glphong.render(scene, backend="cpu")).frac_over(2 / 255) <= 0.005
+    seven = egl_renderer.render(scene)
+    programs = dict(egl_renderer._gpu._programs)
+    for n in (0.0, 7.5, 40.0, 7.0):
+        other = dataclasses.replace(scene, material=dataclasses.replace(scene.material, shininess=n))
+        image = egl_renderer.render(other)
+        assert compare(image, glphong.render(other, backend="cpu")).frac_over(2 / 255) <= 0.005
+    assert egl_renderer._gpu._programs.keys() == programs.keys()  # no program per exponent
+    assert np.array_equal(image, seven)  # the exponent set again: the same picture
 
 
 def test_uniforms_follow_the_scene_when_scenes_alternate(gpu_renderer):

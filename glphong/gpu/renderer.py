@@ -1,7 +1,12 @@
-"""The GPU renderer: one GL context, compiled programs and uploaded meshes, reused per frame."""
+"""The GPU renderer: one GL context, compiled programs and uploaded meshes, reused per frame.
+
+A frame is drawn from its plan (`glphong.gpu.plan`): the object side cached per set of
+objects, the camera side computed per frame, then ordered passes over it (the opaque pass,
+the resolve of multisampled attachments, the read-back)."""
 
 from __future__ import annotations
 
+import functools
 import sys
 import weakref
 from collections.abc import Sequence
@@ -10,11 +15,15 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import GlphongError, InvalidValueError, ShaderError
+from ..errors import GlphongError, InvalidValueError
 from ..frames import Frame
-from ..scene import DirectionalLight, Mesh, Scene, Texture
+from ..scene import Scene
 from .context import GLContext
+from .plan import INSTANCE_FLOATS, FrameView, ObjectPlan, mesh_centre, object_key
 from .programs import available_modes, builtin_shader_dir, compile_program, find_program
+from .resources import SORT_LIMIT, MeshBuffers, ProgramState, ResourceCache, TextureObject
+
+__all__ = ["GPURenderer", "mesh_centre", "SORT_LIMIT", "INSTANCE_FLOATS"]
 
 #: Meshes kept uploaded at once, at most, and their bytes on the GPU at most; older ones are
 #: released (least recently used first; never one the frame being drawn uses).
@@ -22,15 +31,15 @@ MESH_CACHE_SIZE = 4096
 MESH_CACHE_BYTES = 1 << 30
 #: Textures kept uploaded at once: their bytes on the GPU at most (least recently used first).
 TEXTURE_CACHE_BYTES = 512 << 20
-#: Scenes whose draw lists (groups and instance matrices) are kept, by identity.
-PLAN_CACHE_SIZE = 4
+#: Sets of objects whose object-side plans (and instance data) are kept (least recently used
+#: dropped), and their bytes at most.
+PLAN_CACHE_SIZE = 8
+PLAN_CACHE_BYTES = 256 << 20
+#: Compiled programs kept at once (least recently used released): one per shading mode and
+#: set of features, so a long run of varied scenes compiles a bounded number.
+PROGRAM_CACHE_SIZE = 64
 #: Framebuffers kept at once, one per image size.
 TARGET_CACHE_SIZE = 4
-#: Meshes up to this many triangles are drawn front to back (see `sort_front_to_back`).
-SORT_LIMIT = 60_000
-#: Floats per instance: the model matrix (mat4) and the normal matrix (mat3), column-major, and
-#: the object's index in the scene (for the object_id channel).
-INSTANCE_FLOATS = 16 + 9 + 1
 
 #: Uniforms glphong sets from the scene (a caller's `uniforms` may not set them).
 BUILTIN_UNIFORMS = frozenset(
@@ -76,219 +85,18 @@ _GL_TYPE_NAMES = {
 
 
 def _program_key(
-    shading: str,
-    num_lights: int,
-    shininess: float | None,
-    channels: bool = False,
-    flags: tuple[str, ...] = (),
+    shading: str, num_lights: int, channels: bool = False, flags: tuple[str, ...] = (), point_lights=None
 ):
-    """Programs are specialised on the light count, on the Phong exponent where it is a
-    whole number in [0, 255] (a common case: it turns pow into a few multiplications), on
-    whether they write the channels beyond colour (OUTPUT_CHANNELS), and on what the frame
-    fixes (`flags`: TEXTURED, ONE_SIDED or TWO_SIDED, PERSPECTIVE, NO_ATTENUATION; see
-    shaders/lighting.glsl)."""
-    n = (
-        int(shininess)
-        if shininess is not None and float(shininess).is_integer() and 0 <= shininess <= 255
-        else None
-    )
-    return (shading, num_lights, n, bool(channels), tuple(flags))
+    """Programs are variants by feature, never by value: the shading mode, the light count
+    (and how many of them are point lights, the rest directional), whether they write the
+    channels beyond colour (OUTPUT_CHANNELS), and what the frame and the group fix (`flags`:
+    TEXTURED, HAS_COLORS or NO_COLORS, ONE_SIDED or TWO_SIDED, PERSPECTIVE, NO_ATTENUATION; see
+    shaders/lighting.glsl). The material's values (the Phong exponent too) are uniforms."""
+    return (shading, num_lights, point_lights, bool(channels), tuple(flags))
 
 
-def mesh_centre(mesh: Mesh) -> np.ndarray:
-    """(3,) float64 centre of the mesh's bounding box: its vertices go to the GPU relative to
-    it, so float32 keeps their precision however far the mesh is from its origin."""
-    lo, hi = mesh.bounds
-    return (lo + hi) / 2
-
-
-class _MeshBuffers:
-    """A mesh's vertex and index buffers (positions relative to `mesh_centre`, float32), and
-    one vertex array per program using them."""
-
-    def __init__(self, ctx, mesh: Mesh):
-        self.mesh_ref = weakref.ref(mesh)
-        self.ctx = ctx
-        self.centre = mesh_centre(mesh)
-        self.local = (mesh.vertices - self.centre).astype("f4")  # float64 subtraction first
-        self.position = ctx.buffer(self.local)
-        self.normal = ctx.buffer(mesh.normals.astype("f4"))
-        self.color = None if mesh.colors is None else ctx.buffer(mesh.colors.astype("f4"))
-        self.uv = None if mesh.uv is None else ctx.buffer(mesh.uv.astype("f4"))
-        self.faces = mesh.faces.astype("u4")
-        self.index = ctx.buffer(self.faces)
-        self.nbytes = sum(
-            b.size for b in (self.position, self.normal, self.color, self.uv, self.index) if b is not None
-        )
-        self.vaos: dict[int, Any] = {}
-        self._centroids: np.ndarray | None = None
-        self._sorted_for: tuple | None = None
-
-    def sort_front_to_back(self, eye_local: np.ndarray, linear: np.ndarray) -> None:
-        """Reorder the index buffer nearest triangle first, for an eye at `eye_local` (mesh
-        space, relative to the centre) and the object's 3x3 `linear` part (distances are
-        measured in the world).
-
-        The depth test then rejects hidden fragments before they are shaded (early depth),
-        which on llvmpipe saves about a third of a Phong frame. Only the order of draws
-        changes, not what is visible. Done once per eye position, and only for meshes small
-        enough that the sort costs less than it saves.
-        """
-        key = (*np.asarray(eye_local, "f4").tolist(), *np.asarray(linear, "f4").ravel().tolist())
-        if key == self._sorted_for or len(self.faces) > SORT_LIMIT:
-            return
-        if self._centroids is None:
-            self._centroids = self.local[self.faces].mean(axis=1)
-        d = (self._centroids - np.asarray(eye_local, dtype="f4")) @ np.asarray(linear, "f4").T
-        order = np.argsort(np.einsum("ij,ij->i", d, d), kind="stable")
-        self.index.write(self.faces[order])
-        self._sorted_for = key
-
-    def vao(self, program):
-        vao = self.vaos.get(id(program))
-        if vao is None:
-            names = set(program)  # active attributes and uniforms
-            if "in_position" not in names:
-                raise ShaderError(
-                    "the program's vertex stage uses no `in vec3 in_position;` "
-                    "attribute: glphong feeds vertex positions through it"
-                )
-            content = [(self.position, "3f", "in_position")]
-            if "in_normal" in names:
-                content.append((self.normal, "3f", "in_normal"))
-            if self.color is not None and "in_color" in names:
-                content.append((self.color, "3f", "in_color"))
-            if self.uv is not None and "in_uv" in names:
-                content.append((self.uv, "2f", "in_uv"))
-            vao = self.ctx.vertex_array(program, content, index_buffer=self.index, index_element_size=4)
-            self.vaos[id(program)] = vao
-        return vao
-
-    def release(self):
-        for vao in self.vaos.values():
-            vao.release()
-        for buf in (self.position, self.normal, self.color, self.uv, self.index):
-            if buf is not None:
-                buf.release()
-        self.vaos.clear()
-
-
-class _TextureObject:
-    """A `Texture` on the GPU: filter LINEAR, LINEAR (no mipmaps), repeat or clamp-to-edge per
-    axis; an axis that wraps by mirror is stored twice, mirrored, and sampled at half its
-    coordinate with repeat (what GL_MIRRORED_REPEAT gives, which moderngl does not expose)."""
-
-    def __init__(self, ctx, texture: Texture):
-        import moderngl
-
-        self.texture_ref = weakref.ref(texture)
-        image = texture.image[::-1]  # GL's first row is the bottom one (v = 0)
-        wrap_s, wrap_t = texture.wrap
-        if wrap_s == "mirror":
-            image = np.concatenate([image, image[:, ::-1]], axis=1)
-        if wrap_t == "mirror":
-            image = np.concatenate([image, image[::-1]], axis=0)
-        image = np.ascontiguousarray(image)
-        limit = int(ctx.info.get("GL_MAX_TEXTURE_SIZE") or 16384)
-        if max(image.shape[:2]) > limit:
-            raise InvalidValueError(
-                f"texture: expected at most {limit} texels a side on this GL context (an axis that "
-                f"wraps by mirror is stored twice), got {texture.width}x{texture.height} with wrap "
-                f"{texture.wrap}"
-            )
-        dtype = "f1" if image.dtype == np.uint8 else "f4"
-        self.gl = ctx.texture((image.shape[1], image.shape[0]), 3, image.tobytes(), alignment=1, dtype=dtype)
-        self.gl.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        self.gl.repeat_x = wrap_s != "clamp"
-        self.gl.repeat_y = wrap_t != "clamp"
-        self.uv_scale = (0.5 if wrap_s == "mirror" else 1.0, 0.5 if wrap_t == "mirror" else 1.0)
-        self.nbytes = image.nbytes
-
-    def release(self):
-        self.gl.release()
-
-
-class _Group:
-    """One draw: every placement of one mesh with one material, `count` instances from
-    `first` in the instance buffer (nearest first), and their objects' indices."""
-
-    __slots__ = ("mesh", "material", "first", "count", "objects", "distance")
-
-    def __init__(self, mesh, material, objects, distance):
-        self.mesh, self.material, self.objects, self.distance = mesh, material, objects, distance
-        self.first = self.count = 0
-
-
-class _Plan:
-    """A scene's draw list: groups nearest first, the instance data (float32, INSTANCE_FLOATS
-    per object, in draw order), each object's float64 mesh-space -> world-relative-to-eye
-    matrix, and the view-projection of the eye-relative frame."""
-
-    def __init__(self, scene: Scene):
-        self.scene_ref = weakref.ref(scene)
-        cam = scene.camera
-        eye = np.asarray(cam.eye, dtype=np.float64)
-        objs = scene.objects
-        transforms = np.stack([np.asarray(o.transform) for o in objs])
-        centres = np.stack([mesh_centre(o.mesh) for o in objs])
-        linear = transforms[:, :3, :3]
-        rel = transforms.copy()
-        # Centre, model transform and minus the eye folded into one float64 matrix per object.
-        rel[:, :3, 3] = transforms[:, :3, 3] + np.einsum("nij,nj->ni", linear, centres) - eye
-        self.model = rel
-        normal = np.linalg.inv(linear).transpose(0, 2, 1)
-        normal /= np.abs(normal).max(axis=(1, 2), keepdims=True)  # only its direction matters
-        distance = np.linalg.norm(rel[:, :3, 3], axis=1)
-        groups: dict[tuple, _Group] = {}
-        canonical: dict[int, Any] = {}
-        uses: dict[int, int] = {}
-        for k, obj in enumerate(objs):
-            material = canonical.get(id(obj.material))
-            if material is None:
-                material = canonical[id(obj.material)] = obj.material
-            key = (id(obj.mesh), material)
-            group = groups.get(key)
-            if group is None:
-                group = groups[key] = _Group(obj.mesh, obj.material, [], distance[k])
-            group.objects.append(k)
-            group.distance = min(group.distance, distance[k])
-            uses[id(obj.mesh)] = uses.get(id(obj.mesh), 0) + 1
-        self.groups = sorted(groups.values(), key=lambda g: g.distance)
-        order: list[int] = []
-        for g in self.groups:
-            members = np.asarray(g.objects)
-            members = members[np.argsort(distance[members], kind="stable")]
-            g.objects = members.tolist()
-            g.first, g.count = len(order), len(members)
-            order.extend(g.objects)
-        order_arr = np.asarray(order)
-        data = np.empty((len(objs), INSTANCE_FLOATS), "f4")
-        data[:, :16] = rel[order_arr].transpose(0, 2, 1).reshape(-1, 16)  # column-major
-        data[:, 16:25] = normal[order_arr].transpose(0, 2, 1).reshape(-1, 9)
-        data[:, 25] = order_arr
-        self.instances = data.tobytes()
-        self.single_use = {m for m, n in uses.items() if n == 1}
-        view = cam.view_matrix()
-        view[:3, 3] = 0.0  # rotation only: positions are relative to the eye already
-        near, far = scene.clip_range()
-        self.view_projection = cam.projection_matrix(near, far) @ view
-        self.lights = scene.world_lights()
-        self.eye = eye
-        # What the whole frame fixes, compiled into its programs (see _program_key).
-        self.flags: tuple[str, ...] = (("PERSPECTIVE",) if not cam.orthographic else ()) + (
-            ("NO_ATTENUATION",)
-            if all(
-                isinstance(light, DirectionalLight) or tuple(light.attenuation) == (1.0, 0.0, 0.0)
-                for light in self.lights
-            )
-            else ()
-        )
-
-    def eye_in_mesh(self, k: int) -> np.ndarray:
-        """The eye in object k's mesh space, relative to the mesh's centre (the origin of the
-        uploaded positions)."""
-        m = self.model[k]
-        return np.linalg.solve(m[:3, :3], -m[:3, 3])
+def _plan_dead(dead: list, key: tuple, _ref) -> None:
+    dead.append(key)
 
 
 #: The channels beyond colour: one RGBA32UI colour attachment (1) holds them all, packed by
@@ -517,23 +325,31 @@ class GPURenderer:
         self, gl: GLContext, shader_dirs: Sequence[Path] = (), specialize: bool = True, samples: int = 1
     ):
         self.gl = gl
-        self.specialize = specialize
+        self.specialize = specialize  # accepted for compatibility: programs no longer vary by value
         self.ctx = gl.ctx
         self.search_dirs: list[Path] = [Path(d).resolve() for d in shader_dirs] + [builtin_shader_dir()]
-        self._programs: dict[tuple, Any] = {}  # (mode, lights, n, channels, flags)
-        self._meshes: dict[int, _MeshBuffers] = {}
-        self._textures: dict[int, _TextureObject] = {}
-        self._plans: dict[int, _Plan] = {}
+        self._programs: dict[tuple, ProgramState] = {}  # _program_key -> state, least recent first
+        self._meshes = ResourceCache(
+            functools.partial(MeshBuffers, self.ctx), MESH_CACHE_SIZE, MESH_CACHE_BYTES
+        )
+        self._textures = ResourceCache(
+            functools.partial(TextureObject, self.ctx), 1 << 30, TEXTURE_CACHE_BYTES
+        )
+        self._plans: dict[tuple, ObjectPlan] = {}  # object_key -> plan, least recent first
+        self._plan_bytes = 0
+        self._dead_plans: list[tuple] = []  # keys of plans one of whose objects died
         self._instance_buffer: Any = None
-        self._instances_of: _Plan | None = None  # the plan whose instances the buffer holds
+        self._instance_generation = 0  # counts new instance buffers (a vertex array's binding names one)
+        self._instances_of: tuple | None = None  # (plan, eye, order) whose instances the buffer holds
         self._in_use: set = set()  # ids of the meshes and textures the current frame draws
-        self._members: dict[int, dict[str, Any]] = {}  # program id -> its uniforms by name
-        self._material_of: dict[int, Any] = {}  # program id -> (material, mesh) last set
+        self._programs_in_use: set = set()
         self._targets: dict[tuple[int, int, bool], _Target] = {}
         self._modes: list[str] | None = None
-        self._uniforms_of: dict[int, Scene | None] = {}  # program id -> scene last set
         self._read_buffer = bytearray()
         self._arrays = Recycler()  # the frames' arrays, once their callers drop them
+        self._query: Any = None  # the occlusion query: whether a frame drew anything
+        #: Whether the last frame drawn covered any pixel (from the occlusion query).
+        self.last_drawn = True
         info = self.ctx.info
         self.max_size = min(
             int(info.get("GL_MAX_RENDERBUFFER_SIZE") or 16384),
@@ -576,27 +392,27 @@ class GPURenderer:
         return self._modes
 
     def program(self, shading: str, num_lights: int, shininess: float | None = None):
-        """The compiled program of `shading` for `num_lights` lights, specialised for
-        `shininess` where that is a small whole number (compiled on first use)."""
+        """The compiled general program of `shading` for `num_lights` lights (compiled on first
+        use). `shininess` is accepted for compatibility: the exponent is a uniform."""
         with self.gl.current():
             self.gl.require_bound()
-            return self._program(shading, num_lights, shininess)
+            return self._program(shading, num_lights).prog
 
     def _program(
         self,
         shading: str,
         num_lights: int,
-        shininess: float | None,
         channels: bool = False,
         flags: tuple[str, ...] = (),
-    ):  # bound
-        key = _program_key(shading, num_lights, shininess, channels, flags)
-        prog = self._programs.get(key)
-        if prog is None:
+        point_lights: int | None = None,
+    ) -> ProgramState:  # bound
+        key = _program_key(shading, num_lights, channels, flags, point_lights)
+        state = self._programs.pop(key, None)
+        if state is None:
             stages = find_program(shading, self.search_dirs)
             defines: dict[str, object] = {"NUM_LIGHTS": num_lights}
-            if key[2] is not None:
-                defines["SHININESS"] = key[2]
+            if point_lights is not None:
+                defines["NUM_POINT_LIGHTS"] = point_lights
             defines.update({flag: 1 for flag in flags})
             if channels:
                 frag = stages["fragment_shader"]
@@ -607,9 +423,23 @@ class GPURenderer:
                         f"shaders/lighting.glsl)"
                     )
                 defines["OUTPUT_CHANNELS"] = 1
-            prog = compile_program(self.ctx, stages, self.search_dirs, defines)
-            self._programs[key] = prog
-        return prog
+            state = ProgramState(compile_program(self.ctx, stages, self.search_dirs, defines), key)
+        self._programs[key] = state  # most recently used last
+        self._programs_in_use.add(id(state))
+        return state
+
+    def _trim_programs(self) -> None:
+        for key in list(self._programs):
+            if len(self._programs) <= PROGRAM_CACHE_SIZE:
+                break
+            if id(self._programs[key]) not in self._programs_in_use:
+                self._forget_program(self._programs.pop(key))
+        self._programs_in_use.clear()
+
+    def _forget_program(self, state: ProgramState) -> None:
+        for buffers in self._meshes.entries.values():
+            buffers.forget_program(state)
+        state.release()
 
     def program_uniforms(self, shading: str, num_lights: int) -> dict[str, dict]:
         import moderngl
@@ -629,90 +459,65 @@ class GPURenderer:
     def reload_programs(self) -> None:
         """Forget compiled programs so the next frame recompiles from the files on disk."""
         with self.gl.current():
-            for prog in self._programs.values():
-                prog.release()
-            for buffers in self._meshes.values():
-                for vao in buffers.vaos.values():
-                    vao.release()
-                buffers.vaos.clear()
+            for state in self._programs.values():
+                self._forget_program(state)
         self._programs.clear()
-        self._uniforms_of.clear()
-        self._members.clear()
-        self._material_of.clear()
         self._modes = None
-
-    def _mesh_buffers(self, mesh: Mesh) -> _MeshBuffers:
-        buffers = self._meshes.pop(id(mesh), None)
-        if buffers is not None and buffers.mesh_ref() is not mesh:  # id reused by a new mesh
-            buffers.release()
-            buffers = None
-        if buffers is None:
-            buffers = _MeshBuffers(self.ctx, mesh)
-        self._meshes[id(mesh)] = buffers  # most recently used last
-        self._in_use.add(id(buffers))
-        return buffers
-
-    def _texture(self, texture: Texture) -> _TextureObject:
-        tex = self._textures.pop(id(texture), None)
-        if tex is not None and tex.texture_ref() is not texture:
-            tex.release()
-            tex = None
-        if tex is None:
-            tex = _TextureObject(self.ctx, texture)
-        self._textures[id(texture)] = tex
-        self._in_use.add(id(tex))
-        return tex
 
     def _trim_caches(self) -> None:
         """Release what died (its Mesh or Texture is gone) and, least recently used first, what
         is over the caches' bounds, except what the frame just drawn used."""
-        for cache in (self._meshes, self._textures):
-            for key in [
-                k
-                for k, b in cache.items()
-                if (b.mesh_ref() if isinstance(b, _MeshBuffers) else b.texture_ref()) is None
-            ]:
-                cache.pop(key).release()
-        for cache, max_count, max_bytes in (
-            (self._meshes, MESH_CACHE_SIZE, MESH_CACHE_BYTES),
-            (self._textures, 1 << 30, TEXTURE_CACHE_BYTES),
-        ):
-            total = sum(b.nbytes for b in cache.values())
-            for key in list(cache):
-                if len(cache) <= max_count and total <= max_bytes:
-                    break
-                entry = cache[key]
-                if id(entry) in self._in_use:
-                    continue
-                total -= entry.nbytes
-                cache.pop(key).release()
+        self._meshes.trim(self._in_use)
+        self._textures.trim(self._in_use)
         self._in_use.clear()
+        self._trim_programs()
 
-    def _plan(self, scene: Scene) -> _Plan:
-        """The scene's draw list (cached by identity: a Scene never changes)."""
-        plan = self._plans.pop(id(scene), None)
-        if plan is None or plan.scene_ref() is not scene:
-            plan = _Plan(scene)
-        self._plans[id(scene)] = plan
-        for key in [k for k, p in self._plans.items() if p.scene_ref() is None]:
-            del self._plans[key]
-        while len(self._plans) > PLAN_CACHE_SIZE:
-            self._plans.pop(next(iter(self._plans)))
+    def _object_plan(self, scene: Scene) -> ObjectPlan:
+        """The object side of the scene's plan, cached per set of objects (an Object never
+        changes): a Scene that differs only in its camera, lights or background reuses it."""
+        while self._dead_plans:
+            key = self._dead_plans.pop()
+            if key in self._plans:
+                self._drop_plan(self._plans.pop(key))
+        objects = scene.objects
+        key = object_key(objects)
+        plan = self._plans.pop(key, None)
+        if plan is None:
+            plan = ObjectPlan(objects)
+            # The plan keeps no object alive; the death of any of them retires it.
+            dead = functools.partial(_plan_dead, self._dead_plans, key)
+            plan.refs = [weakref.ref(obj, dead) for obj in objects]  # type: ignore[attr-defined]
+            self._plan_bytes += plan.nbytes
+        self._plans[key] = plan  # most recently used last
+        for old in list(self._plans):
+            if len(self._plans) <= PLAN_CACHE_SIZE and self._plan_bytes <= PLAN_CACHE_BYTES:
+                break
+            if old != key:
+                self._drop_plan(self._plans.pop(old))
         return plan
 
-    def _upload_instances(self, plan: _Plan) -> None:
-        """The plan's instance matrices into the one instance buffer (written only when another
-        scene was drawn last; grown, never shrunk, so a long run makes no new buffers)."""
-        if self._instances_of is plan:
+    def _drop_plan(self, plan: ObjectPlan) -> None:
+        self._plan_bytes -= plan.nbytes
+        if self._instances_of is not None and self._instances_of[0] is plan:
+            self._instances_of = None
+
+    def _upload_instances(self, plan: ObjectPlan, view: FrameView) -> None:
+        """The frame's instance data into the one instance buffer: written only when the
+        objects, the eye or the draw order changed (grown, never shrunk, so a long run makes
+        no new buffers)."""
+        key = (plan, view.eye.tobytes(), view.objects_in_order.tobytes())
+        last = self._instances_of
+        if last is not None and last[0] is plan and last[1:] == key[1:]:
             return
-        data = plan.instances
-        if self._instance_buffer is None or self._instance_buffer.size < len(data):
+        data = view.instance_data(plan)
+        if self._instance_buffer is None or self._instance_buffer.size < data.nbytes:
             if self._instance_buffer is not None:
                 self._instance_buffer.release()
-            size = 1 << max(12, (len(data) - 1).bit_length())
+            size = 1 << max(12, (data.nbytes - 1).bit_length())
             self._instance_buffer = self.ctx.buffer(reserve=size)
+            self._instance_generation += 1
         self._instance_buffer.write(data)
-        self._instances_of = plan
+        self._instances_of = key
 
     def _readback(self, size: int) -> bytearray:
         """A reused buffer for the pixels read back (one allocation per image size)."""
@@ -731,13 +536,14 @@ class GPURenderer:
         return target
 
     def object_count(self) -> dict[str, int]:
-        """GPU objects held now (for leak checks)."""
+        """GPU objects held now, and the entries of every cache (for leak checks)."""
         return {
             "programs": len(self._programs),
             "meshes": len(self._meshes),
             "textures": len(self._textures),
-            "vertex_arrays": sum(len(b.vaos) for b in self._meshes.values()),
+            "vertex_arrays": sum(len(b.vaos) for b in self._meshes.entries.values()),
             "framebuffers": len(self._targets),
+            "plans": len(self._plans),
         }
 
     # -- a frame -------------------------------------------------------------------------------
@@ -759,7 +565,8 @@ class GPURenderer:
     ):
         """Render `scene`; (height, width, 3) float32 in [0, 1] (or uint8, as read), row 0 at
         the top. With `outputs` (channel names, `glphong.frames.CHANNELS`): a `Frame` of them,
-        drawn in one pass (docs/conventions.md section 11)."""
+        drawn in one pass (docs/conventions.md section 11). Afterwards `last_drawn` says
+        whether any fragment passed the depth test (an occlusion query, not a scan)."""
         cam = scene.camera
         self.check_size(cam.width, cam.height)
         if len(scene.lights) > self.max_lights:
@@ -775,13 +582,17 @@ class GPURenderer:
         extra: dict[str, np.ndarray] = {}
         with self.gl.current():
             self.gl.require_bound()
+            if self._query is None:
+                self._query = self.ctx.query(samples=True)
+            # The passes of a frame: opaque (into the target), resolve, read back.
             target = self._target(cam.width, cam.height, channels)
             target.draw.use()
             target.clear(scene.background, 0.0)  # alpha: coverage (docs/conventions.md section 11)
             self.ctx.enable_only(self.ctx.DEPTH_TEST)
             self.ctx.depth_func = "<"
             try:
-                self._draw(scene, shading, uniforms, channels)
+                with self._query:
+                    self._draw(scene, shading, uniforms, channels)
             finally:
                 self._trim_caches()
             comps = 4 if alpha else 3
@@ -795,6 +606,7 @@ class GPURenderer:
                 extra = decode_channels(
                     target.read_channels(channel_words(names)), names, target.scratch, self._arrays
                 )
+            self.last_drawn = self._query.samples > 0  # the pixels are read: no wait here
             error = self.ctx.error
         if error != "GL_NO_ERROR":
             raise GlphongError(f"OpenGL reported {error} while rendering with {shading!r}")
@@ -813,56 +625,62 @@ class GPURenderer:
     def _draw(self, scene: Scene, shading: str, uniforms: dict | None, channels: bool) -> None:  # bound
         """Every group of the scene's plan, nearest first: one instanced draw per group, or
         one draw per object for a program without per-instance matrices (u_mvp instead)."""
-        plan = self._plan(scene)
-        self._upload_instances(plan)
-        for group in plan.groups:
-            prog, buffers, texture = self._group_program(plan, group, shading, channels)
-            if texture is not None:
+        plan = self._object_plan(scene)
+        view = FrameView(plan, scene)
+        self._upload_instances(plan, view)
+        extra = self._caller_uniforms(uniforms)
+        objects = scene.objects
+        for g in view.order:
+            group = plan.groups[g]
+            lead = objects[group.lead]
+            mesh, material = lead.mesh, lead.material
+            buffers = self._meshes.get(mesh, self._in_use)
+            texture = None
+            if group.textured:
+                texture = self._textures.get(material.texture, self._in_use)
                 texture.gl.use(location=0)
-            self._set_uniforms(prog, scene, plan, uniforms)
-            self._set_material(prog, group, buffers, texture)
-            vao = buffers.vao(prog)
-            if group.count == 1 and id(group.mesh) in plan.single_use:
-                k = group.objects[0]
-                buffers.sort_front_to_back(plan.eye_in_mesh(k), plan.model[k][:3, :3])
-            members = self._uniform_members(prog)
-            if "in_model" in members:
-                self._bind_instances(vao, members, group.first)
-                vao.render(instances=group.count)
+            state = self._group_program(view, group, shading, channels)
+            self._set_frame_uniforms(state, scene, view)
+            self._set_material(state, material, buffers, texture)
+            for name, value in extra.items():
+                self._set_caller_uniform(state, name, value)
+            slot = buffers.vao(state)
+            first, count = int(view.first[g]), int(view.count[g])
+            if group.single_use:
+                k = group.lead
+                buffers.sort_front_to_back(view.eye_in_mesh(plan, k), plan.linear[k])
+            if "in_model" in state.members:
+                self._bind_instances(slot, state.members, first)
+                slot[0].render(instances=count)
             else:  # a mode of one's own that places vertices with u_mvp: one draw per object
-                mvp = members.get("u_mvp")
-                for k in group.objects:
+                mvp = state.members.get("u_mvp")
+                for k in view.objects_in_order[first : first + count]:
                     if mvp is not None:
-                        mvp.write((plan.view_projection @ plan.model[k]).T.astype("f4").tobytes())
-                    vao.render()
+                        model = np.eye(4)
+                        model[:3, :3] = plan.linear[k]
+                        model[:3, 3] = view.translation[k]
+                        mvp.write((view.view_projection @ model).T.astype("f4").tobytes())
+                    slot[0].render()
+                state.values.pop("u_mvp", None)
 
-    def _group_program(self, plan: _Plan, group: _Group, shading: str, channels: bool):  # bound
-        """(program, mesh buffers, texture or None) that draw `group`: the program compiled
-        for what the frame and the group's material fix (see _program_key)."""
-        material = group.material
-        buffers = self._mesh_buffers(group.mesh)
-        texture = None
-        if material.texture is not None and buffers.uv is not None:
-            texture = self._texture(material.texture)
+    def _group_program(self, view: FrameView, group, shading: str, channels: bool) -> ProgramState:  # bound
+        """The program compiled for what the frame and the group's features fix (see
+        _program_key)."""
         flags = (
-            plan.flags
-            + (("TEXTURED",) if texture is not None else ())
-            + (("TWO_SIDED",) if material.two_sided else ("ONE_SIDED",))
+            view.flags
+            + (("TEXTURED",) if group.textured else ("UNTEXTURED",))
+            + (("HAS_COLORS",) if group.has_colors else ("NO_COLORS",))
+            + (("TWO_SIDED",) if group.two_sided else ("ONE_SIDED",))
         )
-        prog = self._program(
-            shading, len(plan.lights), material.shininess if self.specialize else None, channels, flags
-        )
-        return prog, buffers, texture
+        return self._program(shading, view.num_lights, channels, flags, view.point_lights)
 
-    def _uniform_members(self, prog) -> dict[str, Any]:
-        members = self._members.get(id(prog))
-        if members is None:
-            members = self._members[id(prog)] = {name: prog[name] for name in prog}
-        return members
-
-    def _bind_instances(self, vao, members, first: int) -> None:
+    def _bind_instances(self, slot: list, members, first: int) -> None:
         """Point the per-instance attributes (in_model: 4 columns, in_normal_matrix: 3) at the
-        group's instances in the instance buffer."""
+        group's instances in the instance buffer (nothing to do when they point there)."""
+        bound = (self._instance_generation, first)
+        if slot[1] == bound:
+            return
+        vao = slot[0]
         stride = 4 * INSTANCE_FLOATS
         base = first * stride
         loc = members["in_model"].location
@@ -893,111 +711,81 @@ class GPURenderer:
                 stride=stride,
                 divisor=1,
             )
+        slot[1] = bound
 
-    def _set_material(self, prog, group: _Group, buffers: _MeshBuffers, texture) -> None:
-        """The group's material and mesh uniforms (skipped when the program has them already)."""
-        key = (group.material, buffers.color is not None, None if texture is None else texture.uv_scale)
-        if self._material_of.get(id(prog)) == key:
-            return
-        self._material_of[id(prog)] = key
-        mat = group.material
-        values = {
-            "u_ka": mat.ka,
-            "u_kd": mat.kd,
-            "u_ks": mat.ks,
-            "u_shininess": mat.shininess,
-            "u_has_colors": buffers.color is not None,
-            "u_base_color": tuple(mat.color),
-            "u_two_sided": mat.two_sided,
-            "u_has_texture": texture is not None,
-            "u_texture": 0,
-            "u_uv_scale": (1.0, 1.0) if texture is None else texture.uv_scale,
-        }
-        members = self._uniform_members(prog)
-        for name, value in values.items():
-            member = members.get(name)
-            if member is not None:
-                member.value = value
+    def _set_material(self, state: ProgramState, material, buffers: MeshBuffers, texture) -> None:
+        """The material's and the mesh's uniforms (each written only where it changed)."""
+        state.set("u_ka", float(material.ka))
+        state.set("u_kd", float(material.kd))
+        state.set("u_ks", float(material.ks))
+        state.set("u_shininess", float(material.shininess))
+        state.set("u_has_colors", buffers.color is not None)
+        state.set("u_base_color", tuple(material.color.tolist()))
+        state.set("u_two_sided", material.two_sided)
+        state.set("u_has_texture", texture is not None)
+        state.set("u_texture", 0)
+        state.set("u_uv_scale", (1.0, 1.0) if texture is None else texture.uv_scale)
 
-    def _set_uniforms(self, prog, scene: Scene, plan: _Plan, extra: dict | None) -> None:
-        # A program keeps its uniforms between frames, and a Scene never changes: the same
-        # scene drawn again with the same program needs no uniform set at all.
-        if not extra and self._uniforms_of.get(id(prog)) is scene:
-            return
-        self._uniforms_of[id(prog)] = None if extra else scene
+    def _set_frame_uniforms(self, state: ProgramState, scene: Scene, view: FrameView) -> None:
+        """The camera's and the lights' uniforms, in world axes relative to the eye
+        (docs/conventions.md section 9 and glphong's precision rule: the eye is the origin)."""
         cam = scene.camera
-        # Everything in world axes relative to the eye (docs/conventions.md section 9 and
-        # glphong's precision rule): the eye is the origin.
-        values = {
-            "u_view_projection": plan.view_projection.T.astype("f4").tobytes(),
-            "u_eye": (0.0, 0.0, 0.0),
-            "u_view_dir": tuple(-cam.forward),
-            "u_orthographic": cam.orthographic,
-            "u_ambient": scene.ambient,
-        }
-        if plan.lights:
-            pos = np.zeros((len(plan.lights), 4))
-            att = np.zeros((len(plan.lights), 3))
-            for i, light in enumerate(plan.lights):
-                if isinstance(light, DirectionalLight):
-                    pos[i, :3], att[i] = -np.asarray(light.direction), (1.0, 0.0, 0.0)
-                else:
-                    pos[i, :3], pos[i, 3], att[i] = light.position - plan.eye, 1.0, light.attenuation
-            values["u_light_pos"] = pos.astype("f4").tobytes()
-            values["u_light_intensity"] = np.array([light.intensity for light in plan.lights], "f4").tobytes()
-            values["u_light_attenuation"] = att.astype("f4").tobytes()
-        if extra:
-            taken = sorted(set(extra) & BUILTIN_UNIFORMS)
-            if taken:
-                raise InvalidValueError(
-                    f"uniforms: {', '.join(map(repr, taken))} are set from the scene "
-                    f"by glphong; change the scene instead"
-                )
-            # The caller's values: moderngl packs them for each uniform's own type.
-            values.update(
-                {
-                    k: tuple(np.ravel(v).tolist()) if isinstance(v, (np.ndarray, list)) else v
-                    for k, v in extra.items()
-                }
+        state.set("u_view_projection", view.view_projection.T.astype("f4").tobytes())
+        state.set("u_eye", (0.0, 0.0, 0.0))
+        state.set("u_view_dir", tuple((-cam.forward).tolist()))
+        state.set("u_orthographic", cam.orthographic)
+        state.set("u_ambient", tuple(np.asarray(scene.ambient, dtype=np.float64).tolist()))
+        if view.num_lights:
+            state.set_array("u_light_pos", view.light_pos, view.num_lights)
+            state.set_array("u_light_intensity", view.light_intensity, view.num_lights)
+            state.set_array("u_light_attenuation", view.light_attenuation, view.num_lights)
+
+    @staticmethod
+    def _caller_uniforms(uniforms: dict | None) -> dict:
+        if not uniforms:
+            return {}
+        taken = sorted(set(uniforms) & BUILTIN_UNIFORMS)
+        if taken:
+            raise InvalidValueError(
+                f"uniforms: {', '.join(map(repr, taken))} are set from the scene "
+                f"by glphong; change the scene instead"
             )
-        members = self._uniform_members(prog)
-        for name, value in values.items():
-            member = members.get(name)
-            if member is None:  # optimised away, or not used by this mode
-                continue
-            if isinstance(value, bytes):
-                member.write(value)
-            elif isinstance(value, np.ndarray):  # glphong's own vec3s
-                member.write(value.astype("f4").tobytes())
-            else:
-                try:
-                    member.value = value
-                except Exception as exc:  # struct.error, TypeError: the caller's value
-                    self._uniforms_of.pop(id(prog), None)
-                    kind = _GL_TYPE_NAMES.get(int(getattr(member, "gl_type", 0)), "its type")
-                    raise InvalidValueError(
-                        f"uniforms[{name!r}]: expected a value for a {kind} uniform, got {value!r} ({exc})"
-                    ) from None
+        # The caller's values: moderngl packs them for each uniform's own type.
+        return {
+            k: tuple(np.ravel(v).tolist()) if isinstance(v, (np.ndarray, list)) else v
+            for k, v in uniforms.items()
+        }
+
+    @staticmethod
+    def _set_caller_uniform(state: ProgramState, name: str, value) -> None:
+        member = state.members.get(name)
+        if member is None:  # optimised away, or not used by this mode
+            return
+        try:
+            state.set(name, value)
+        except Exception as exc:  # struct.error, TypeError: the caller's value
+            state.values.pop(name, None)
+            kind = _GL_TYPE_NAMES.get(int(getattr(member, "gl_type", 0)), "its type")
+            raise InvalidValueError(
+                f"uniforms[{name!r}]: expected a value for a {kind} uniform, got {value!r} ({exc})"
+            ) from None
 
     def release(self) -> None:
         try:
             with self.gl.current():
-                for buffers in self._meshes.values():
-                    buffers.release()
-                for tex in self._textures.values():
-                    tex.release()
+                self._meshes.release_all()
+                self._textures.release_all()
                 if self._instance_buffer is not None:
                     self._instance_buffer.release()
-                for prog in self._programs.values():
-                    prog.release()
+                for state in self._programs.values():
+                    state.release()
                 for target in self._targets.values():
                     target.release()
         finally:
-            self._meshes.clear()
-            self._textures.clear()
+            self._meshes.entries.clear()
+            self._textures.entries.clear()
             self._plans.clear()
             self._instance_buffer = self._instances_of = None
             self._programs.clear()
-            self._uniforms_of.clear()
             self._targets.clear()
             self.gl.release()

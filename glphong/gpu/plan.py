@@ -1,0 +1,183 @@
+"""The GPU renderer's plan of a frame, in two halves.
+
+- `ObjectPlan`: what depends on the objects alone (their transforms, normal matrices, mesh
+  centres, the world bounds, the draw groups of one mesh and one material, the instance data
+  but its translation). Cached per set of objects (`object_key`), so that a Scene that differs
+  only in its camera (``dataclasses.replace(scene, camera=c)``, every frame of an orbit) reuses
+  it. It holds no reference to a Scene, an Object, a Mesh or a Material: the frame being
+  drawn supplies them (its objects are the ones the key names).
+- `FrameView`: what depends on the camera (the eye, the view-projection, the clip range, the
+  lights packed for the programs, the draw order nearest first), computed per frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..scene import DirectionalLight, Material, Scene, clip_range
+
+#: Floats per instance: the model matrix (mat4) and the normal matrix (mat3), column-major, and
+#: the object's index in the scene (for the object_id channel).
+INSTANCE_FLOATS = 16 + 9 + 1
+
+
+def object_key(objects) -> tuple[int, ...]:
+    """The key of a set of objects: their identities, in order (an Object never changes)."""
+    return tuple(map(id, objects))
+
+
+def mesh_centre(mesh) -> np.ndarray:
+    """(3,) float64 centre of the mesh's bounding box: its vertices go to the GPU relative to
+    it, so float32 keeps their precision however far the mesh is from its origin."""
+    lo, hi = mesh.bounds
+    return (lo + hi) / 2
+
+
+class DrawGroup:
+    """Every placement of one mesh with one material: `members`, object indices in scene
+    order; `lead`, the first of them (its Object gives the mesh and the material at draw
+    time); the features its programs are compiled for."""
+
+    __slots__ = ("members", "lead", "textured", "has_colors", "two_sided", "single_use")
+
+    def __init__(self, members: np.ndarray, textured: bool, has_colors: bool, two_sided: bool):
+        self.members = members
+        self.lead = int(members[0])
+        self.textured, self.has_colors, self.two_sided = textured, has_colors, two_sided
+        self.single_use = False  # the group's mesh is placed once in the whole scene
+
+
+class ObjectPlan:
+    """The object side of a frame of `objects` (see the module's docstring)."""
+
+    def __init__(self, objects) -> None:
+        n = len(objects)
+        transforms = np.stack([np.asarray(o.transform) for o in objects])
+        meshes: dict[int, int] = {}  # id(mesh) -> index into the per-mesh arrays
+        mesh_of = np.empty(n, np.int64)
+        centres_l: list[np.ndarray] = []
+        bounds_l: list[np.ndarray] = []
+        for k, obj in enumerate(objects):
+            m = meshes.get(id(obj.mesh))
+            if m is None:
+                m = meshes[id(obj.mesh)] = len(centres_l)
+                centres_l.append(mesh_centre(obj.mesh))
+                bounds_l.append(obj.mesh.bounds)
+            mesh_of[k] = m
+        centres = np.stack(centres_l)[mesh_of]
+        linear = transforms[:, :3, :3]
+        #: (n, 3) float64: each object's mesh centre in the world (the translation of its
+        #: mesh-space -> world matrix; the eye is subtracted per frame).
+        self.origin = transforms[:, :3, 3] + np.einsum("nij,nj->ni", linear, centres)
+        # The world box: the 8 corners of every mesh box, transformed (Object.world_bounds).
+        box = np.stack(bounds_l)[mesh_of]  # (n, 2, 3)
+        pick = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
+        corners = box[:, pick, [0, 1, 2]]  # (n, 8, 3)
+        world = np.einsum("nij,nkj->nki", linear, corners) + transforms[:, None, :3, 3]
+        lo, hi = world.min(axis=(0, 1)), world.max(axis=(0, 1))
+        self.centre = (lo + hi) / 2
+        self.radius = float(np.linalg.norm(hi - lo) / 2)
+        normal = np.linalg.inv(linear).transpose(0, 2, 1)
+        normal /= np.abs(normal).max(axis=(1, 2), keepdims=True)  # only its direction matters
+        #: (n, INSTANCE_FLOATS) float32 in scene order, the translation (floats 12-14) left 0.
+        base = np.zeros((n, INSTANCE_FLOATS), "f4")
+        base[:, :16] = transforms.transpose(0, 2, 1).reshape(-1, 16)
+        base[:, 12:15] = 0.0
+        base[:, 16:25] = normal.transpose(0, 2, 1).reshape(-1, 9)
+        base[:, 25] = np.arange(n)
+        self.instances = base
+        self.linear = linear
+        # Draw groups: one mesh with one material (equal materials, by value, are one).
+        groups: dict[tuple, list[int]] = {}
+        canonical: dict[int, Material] = {}
+        uses: dict[int, int] = {}
+        for k, obj in enumerate(objects):
+            material = canonical.get(id(obj.material))
+            if material is None:
+                material = canonical[id(obj.material)] = obj.material
+            groups.setdefault((id(obj.mesh), material), []).append(k)
+            uses[id(obj.mesh)] = uses.get(id(obj.mesh), 0) + 1
+        self.groups: list[DrawGroup] = []
+        for members in groups.values():
+            obj = objects[members[0]]
+            group = DrawGroup(
+                np.asarray(members, np.int64),
+                obj.material.texture is not None and obj.mesh.uv is not None,
+                obj.mesh.colors is not None,
+                obj.material.two_sided,
+            )
+            group.single_use = uses[id(obj.mesh)] == 1
+            self.groups.append(group)
+        self.members = np.concatenate([g.members for g in self.groups])
+        self.starts = np.cumsum([0] + [len(g.members) for g in self.groups])[:-1]
+        self.nbytes = base.nbytes + transforms.nbytes * 2
+        self.gpu: object | None = None  # the renderer's instance buffer for this plan
+
+
+class FrameView:
+    """The camera side of a frame of `scene` whose objects `plan` describes: `eye`,
+    `view_projection` (world relative to the eye -> clip), the lights packed as the programs
+    read them (point lights first, `point_lights` of them), `order` (group indices nearest
+    first), `first` and `count` (each group's slice of the instance data, in draw order),
+    `instances` (the float32 instance data in draw order, translations relative to the eye)."""
+
+    def __init__(self, plan: ObjectPlan, scene: Scene) -> None:
+        cam = scene.camera
+        eye = np.asarray(cam.eye, dtype=np.float64)
+        self.eye = eye
+        view = cam.view_matrix()
+        view[:3, 3] = 0.0  # rotation only: positions are relative to the eye already
+        near, far = clip_range(cam, plan.centre, plan.radius)
+        self.view_projection = cam.projection_matrix(near, far) @ view
+        self.translation = plan.origin - eye  # (n, 3) float64: mesh centre relative to the eye
+        distance = np.einsum("ij,ij->i", self.translation, self.translation)
+        order = np.argsort(np.minimum.reduceat(distance[plan.members], plan.starts), kind="stable")
+        self.order = order
+        draw: list[np.ndarray] = []
+        self.first = np.empty(len(plan.groups), np.int64)
+        self.count = np.empty(len(plan.groups), np.int64)
+        start = 0
+        for g in order:
+            members = plan.groups[g].members
+            if len(members) > 1:
+                members = members[np.argsort(distance[members], kind="stable")]
+            self.first[g], self.count[g] = start, len(members)
+            start += len(members)
+            draw.append(members)
+        self.objects_in_order = draw[0] if len(draw) == 1 else np.concatenate(draw)
+        lights = scene.world_lights()
+        points = [light for light in lights if not isinstance(light, DirectionalLight)]
+        suns = [light for light in lights if isinstance(light, DirectionalLight)]
+        self.point_lights = len(points)
+        self.num_lights = len(lights)
+        pos = np.zeros((len(lights), 4))
+        att = np.zeros((len(lights), 3))
+        intensity = np.zeros((len(lights), 3))
+        for i, light in enumerate(points):
+            pos[i, :3], pos[i, 3], att[i] = light.position - eye, 1.0, light.attenuation
+            intensity[i] = light.intensity
+        for i, sun in enumerate(suns, start=len(points)):
+            pos[i, :3], att[i] = -np.asarray(sun.direction), (1.0, 0.0, 0.0)
+            intensity[i] = sun.intensity
+        self.light_pos = pos.astype("f4").tobytes()
+        self.light_intensity = intensity.astype("f4").tobytes()
+        self.light_attenuation = att.astype("f4").tobytes()
+        #: What the frame fixes, compiled into its programs as defines.
+        self.flags: tuple[str, ...] = (("PERSPECTIVE",) if not cam.orthographic else ()) + (
+            ("NO_ATTENUATION",)
+            if all(tuple(light.attenuation) == (1.0, 0.0, 0.0) for light in points)
+            else ()
+        )
+
+    def instance_data(self, plan: ObjectPlan) -> np.ndarray:
+        """(n, INSTANCE_FLOATS) float32: the plan's instances in draw order, each translation
+        relative to this frame's eye (computed in float64, then rounded)."""
+        order = self.objects_in_order
+        data = plan.instances[order]
+        data[:, 12:15] = self.translation[order]
+        return data
+
+    def eye_in_mesh(self, plan: ObjectPlan, k: int) -> np.ndarray:
+        """The eye in object k's mesh space, relative to the mesh's centre (the origin of the
+        uploaded positions)."""
+        return np.linalg.solve(plan.linear[k], -self.translation[k])

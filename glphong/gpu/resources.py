@@ -1,0 +1,265 @@
+"""What the GPU renderer keeps uploaded: mesh buffers, textures, and the bounded caches that
+hold them, keyed by the identity of the Mesh or Texture they were made from.
+
+A cache holds only a weak reference to the object an entry was made from: when that object
+dies, a callback notes its key, and the entry is released at the end of the next frame
+(no walk over the entries per frame). Byte totals are kept as running sums.
+"""
+
+from __future__ import annotations
+
+import functools
+import weakref
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..errors import InvalidValueError, ShaderError
+from ..scene import Mesh, Texture
+from .plan import mesh_centre
+
+#: Meshes up to this many triangles are drawn front to back (see `MeshBuffers.sort_front_to_back`).
+SORT_LIMIT = 60_000
+#: The front-to-back order is kept while the eye stays within this share of its distance to the
+#: mesh's centre (about 3 degrees of an orbit): a camera moving in small steps re-sorts every
+#: few frames, not every frame.
+SORT_TOLERANCE = 0.05
+
+
+def _note_death(dead: list, key: int, _ref) -> None:
+    dead.append(key)
+
+
+class ResourceCache:
+    """At most `max_count` entries and `max_bytes` bytes (least recently used released first,
+    never one the current frame uses), each made by `make(source)` for a source object and
+    dropped when that object dies. An entry has `nbytes`, `release()` and gets `source_ref`."""
+
+    def __init__(self, make: Callable[[Any], Any], max_count: int, max_bytes: int) -> None:
+        self.make = make
+        self.max_count, self.max_bytes = max_count, max_bytes
+        self.entries: dict[int, Any] = {}
+        self.nbytes = 0
+        self._dead: list[int] = []
+
+    def __len__(self) -> int:
+        return len(self.entries)
+
+    def __getitem__(self, key: int) -> Any:
+        return self.entries[key]
+
+    def __contains__(self, key: int) -> bool:
+        return key in self.entries
+
+    def values(self):
+        return self.entries.values()
+
+    def get(self, source, in_use: set) -> Any:
+        key = id(source)
+        entry = self.entries.pop(key, None)
+        if entry is not None and entry.source_ref() is not source:  # id reused by a new object
+            self._drop(entry)
+            entry = None
+        if entry is None:
+            entry = self.make(source)
+            entry.source_ref = weakref.ref(source, functools.partial(_note_death, self._dead, key))
+            self.nbytes += entry.nbytes
+        self.entries[key] = entry  # most recently used last
+        in_use.add(id(entry))
+        return entry
+
+    def _drop(self, entry) -> None:
+        self.nbytes -= entry.nbytes
+        entry.release()
+
+    def trim(self, in_use: set) -> None:
+        """Release the entries whose object died, then what is over the bounds."""
+        while self._dead:
+            key = self._dead.pop()
+            entry = self.entries.get(key)
+            if entry is not None and entry.source_ref() is None:
+                self._drop(self.entries.pop(key))
+        if len(self.entries) <= self.max_count and self.nbytes <= self.max_bytes:
+            return
+        for key in list(self.entries):
+            if len(self.entries) <= self.max_count and self.nbytes <= self.max_bytes:
+                break
+            if id(self.entries[key]) not in in_use:
+                self._drop(self.entries.pop(key))
+
+    def release_all(self) -> None:
+        for entry in self.entries.values():
+            entry.release()
+        self.entries.clear()
+        self.nbytes = 0
+
+
+class MeshBuffers:
+    """A mesh's vertex and index buffers (positions relative to `mesh_centre`, float32), and
+    one vertex array per program using them, with the instance slice it was last bound to."""
+
+    source_ref: Any
+
+    def __init__(self, ctx, mesh: Mesh):
+        self.ctx = ctx
+        self.centre = mesh_centre(mesh)
+        self.local = (mesh.vertices - self.centre).astype("f4")  # float64 subtraction first
+        self.position = ctx.buffer(self.local)
+        self.normal = ctx.buffer(mesh.normals.astype("f4"))
+        self.color = None if mesh.colors is None else ctx.buffer(mesh.colors.astype("f4"))
+        self.uv = None if mesh.uv is None else ctx.buffer(mesh.uv.astype("f4"))
+        self.faces = mesh.faces.astype("u4")
+        self.index = ctx.buffer(self.faces)
+        self.nbytes = sum(
+            b.size for b in (self.position, self.normal, self.color, self.uv, self.index) if b is not None
+        )
+        #: id of a program's state -> [vertex array, what its instance attributes point at]
+        self.vaos: dict[int, list] = {}
+        self._centroids: np.ndarray | None = None
+        self._sorted_for: tuple[np.ndarray, np.ndarray] | None = None  # (eye, linear) of the order
+
+    @property
+    def mesh_ref(self):
+        """The weak reference to the Mesh these buffers hold."""
+        return self.source_ref
+
+    def sort_front_to_back(self, eye_local: np.ndarray, linear: np.ndarray) -> None:
+        """Reorder the index buffer nearest triangle first, for an eye at `eye_local` (mesh
+        space, relative to the centre) and the object's 3x3 `linear` part (distances are
+        measured in the world).
+
+        The depth test then rejects hidden fragments before they are shaded (early depth),
+        which on llvmpipe saves about a third of a Phong frame. Only the order of draws
+        changes, not what is visible. Done again only when the eye has moved more than
+        SORT_TOLERANCE of its distance since the last sort, and only for meshes small enough
+        that the sort costs less than it saves.
+        """
+        if len(self.faces) > SORT_LIMIT:
+            return
+        eye = np.asarray(eye_local, dtype=np.float64)
+        last = self._sorted_for
+        if (
+            last is not None
+            and np.array_equal(linear, last[1])
+            and np.linalg.norm(eye - last[0]) <= SORT_TOLERANCE * np.linalg.norm(last[0])
+        ):
+            return
+        if self._centroids is None:
+            self._centroids = self.local[self.faces].mean(axis=1)
+        d = (self._centroids - eye.astype("f4")) @ np.asarray(linear, "f4").T
+        order = np.argsort(np.einsum("ij,ij->i", d, d), kind="stable")
+        self.index.write(self.faces[order])
+        self._sorted_for = (eye, np.array(linear))
+
+    def vao(self, state) -> list:
+        """[vertex array, bound instance slice] of this mesh for a program's state."""
+        slot = self.vaos.get(id(state))
+        if slot is None:
+            names = state.members
+            if "in_position" not in names:
+                raise ShaderError(
+                    "the program's vertex stage uses no `in vec3 in_position;` "
+                    "attribute: glphong feeds vertex positions through it"
+                )
+            content = [(self.position, "3f", "in_position")]
+            if "in_normal" in names:
+                content.append((self.normal, "3f", "in_normal"))
+            if self.color is not None and "in_color" in names:
+                content.append((self.color, "3f", "in_color"))
+            if self.uv is not None and "in_uv" in names:
+                content.append((self.uv, "2f", "in_uv"))
+            vao = self.ctx.vertex_array(state.prog, content, index_buffer=self.index, index_element_size=4)
+            slot = self.vaos[id(state)] = [vao, None]
+        return slot
+
+    def forget_program(self, state) -> None:
+        slot = self.vaos.pop(id(state), None)
+        if slot is not None:
+            slot[0].release()
+
+    def release(self):
+        for vao, _ in self.vaos.values():
+            vao.release()
+        for buf in (self.position, self.normal, self.color, self.uv, self.index):
+            if buf is not None:
+                buf.release()
+        self.vaos.clear()
+
+
+class TextureObject:
+    """A `Texture` on the GPU: filter LINEAR, LINEAR (no mipmaps), repeat or clamp-to-edge per
+    axis; an axis that wraps by mirror is stored twice, mirrored, and sampled at half its
+    coordinate with repeat (what GL_MIRRORED_REPEAT gives, which moderngl does not expose)."""
+
+    source_ref: Any
+
+    def __init__(self, ctx, texture: Texture):
+        import moderngl
+
+        image = texture.image[::-1]  # GL's first row is the bottom one (v = 0)
+        wrap_s, wrap_t = texture.wrap
+        if wrap_s == "mirror":
+            image = np.concatenate([image, image[:, ::-1]], axis=1)
+        if wrap_t == "mirror":
+            image = np.concatenate([image, image[::-1]], axis=0)
+        image = np.ascontiguousarray(image)
+        limit = int(ctx.info.get("GL_MAX_TEXTURE_SIZE") or 16384)
+        if max(image.shape[:2]) > limit:
+            raise InvalidValueError(
+                f"texture: expected at most {limit} texels a side on this GL context (an axis that "
+                f"wraps by mirror is stored twice), got {texture.width}x{texture.height} with wrap "
+                f"{texture.wrap}"
+            )
+        dtype = "f1" if image.dtype == np.uint8 else "f4"
+        self.gl = ctx.texture((image.shape[1], image.shape[0]), 3, image.tobytes(), alignment=1, dtype=dtype)
+        self.gl.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self.gl.repeat_x = wrap_s != "clamp"
+        self.gl.repeat_y = wrap_t != "clamp"
+        self.uv_scale = (0.5 if wrap_s == "mirror" else 1.0, 0.5 if wrap_t == "mirror" else 1.0)
+        self.nbytes = image.nbytes
+
+    @property
+    def texture_ref(self):
+        """The weak reference to the Texture this holds."""
+        return self.source_ref
+
+    def release(self):
+        self.gl.release()
+
+
+class ProgramState:
+    """A compiled program, its active attributes and uniforms by name, and the value each
+    uniform was last given (so that a frame writes only the uniforms that changed)."""
+
+    def __init__(self, prog, key: tuple):
+        self.prog = prog
+        self.key = key
+        self.members: dict[str, Any] = {name: prog[name] for name in prog}
+        self.values: dict[str, Any] = {}
+
+    def set(self, name: str, value) -> None:
+        """Give uniform `name` `value` (bytes, written as they are, or what moderngl packs),
+        unless it has it already or the program does not use it."""
+        member = self.members.get(name)
+        if member is None or self.values.get(name, _UNSET) == value:
+            return
+        if isinstance(value, bytes):
+            member.write(value)
+        else:
+            member.value = value
+        self.values[name] = value
+
+    def set_array(self, name: str, value: bytes, count: int) -> None:
+        """`set` for an array of `count` elements packed in `value`, of which the program may
+        use only the first ones (the compiler drops the elements no code reads)."""
+        member = self.members.get(name)
+        if member is not None and member.array_length < count:
+            value = value[: len(value) // count * member.array_length]
+        self.set(name, value)
+
+    def release(self) -> None:
+        self.prog.release()
+
+
+_UNSET = object()

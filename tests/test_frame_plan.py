@@ -1,0 +1,116 @@
+"""The GPU renderer's frame plan and caches: the object side
+reused across camera moves, programs varied by feature and never by value, caches bounded and
+holding no scene."""
+
+from __future__ import annotations
+
+import dataclasses
+import gc
+import resource
+import weakref
+
+import moderngl
+import numpy as np
+import pytest
+
+import glphong
+from glphong.compare import compare
+
+from analytic import icosphere_mesh, sphere_scene
+
+
+@pytest.fixture
+def renderer():
+    r = glphong.Renderer("auto")
+    if r.backend == "cpu":
+        pytest.skip("no OpenGL backend")
+    yield r
+    r.close()
+
+
+def test_a_camera_move_reuses_the_object_side_of_the_plan(renderer, monkeypatch):
+    scene = sphere_scene(3, width=64, height=48)
+    renderer.render(scene)
+    gpu = renderer._gpu
+    (plan,) = gpu._plans.values()
+    made = []
+    monkeypatch.setattr(
+        "glphong.gpu.renderer.ObjectPlan", lambda objects: made.append(objects) or pytest.fail("rebuilt")
+    )
+    for k in range(5):
+        eye = np.array([np.sin(k / 3), 0.3, np.cos(k / 3)]) * 3.2
+        moved = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, eye=eye))
+        image = renderer.render(moved)
+        assert compare(image, glphong.render(moved, backend="cpu")).frac_over(2 / 255) <= 0.005
+    assert list(gpu._plans.values()) == [plan] and not made
+
+
+def test_programs_vary_by_feature_not_by_value_and_every_cache_is_bounded(renderer):
+    """Issue 20 item 5: 300 frames of new meshes, each with another shininess, compile a
+    handful of programs (one per shading mode and feature set) and keep bounded caches."""
+    from glphong.gpu.renderer import PLAN_CACHE_SIZE
+
+    gpu = renderer._gpu
+    rng = np.random.default_rng(5)
+    base = sphere_scene(1, width=40, height=32)
+    counts = []
+    rss = []
+    for i in range(300):
+        mesh = icosphere_mesh(1 + i % 2)
+        mesh = glphong.Mesh(mesh.vertices * (1 + 0.001 * i), mesh.faces)  # a new mesh every frame
+        # Whole numbers (a program each, before) and fractions in turn.
+        n = float(rng.integers(0, 200)) if i % 2 else float(rng.uniform(0, 200))
+        material = glphong.Material(ks=0.8, shininess=n)
+        scene = glphong.Scene(mesh, base.camera, base.lights, material)
+        renderer.render(scene, ("phong", "gouraud", "flat")[i % 3])
+        counts.append(gpu.object_count())
+        if i in (100, 299):
+            gc.collect()
+            rss.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+    assert max(c["programs"] for c in counts) == 3  # one per mode: shininess is a uniform
+    assert max(c["plans"] for c in counts) <= PLAN_CACHE_SIZE
+    assert counts[-1]["meshes"] <= 2  # the dead meshes' buffers were released as they died
+    assert max(c["vertex_arrays"] for c in counts) <= 2 * 3
+    assert rss[1] - rss[0] < 40, f"peak resident memory grew {rss[1] - rss[0]:.1f} MB over 200 frames"
+
+
+def test_a_renderer_holds_no_scene_object_or_mesh_it_drew(renderer):
+    scene = sphere_scene(2, width=32, height=32)
+    moved = dataclasses.replace(
+        scene, camera=dataclasses.replace(scene.camera, eye=np.array([0.0, 1.0, 3.0]))
+    )
+    for s in (scene, moved, scene):
+        renderer.render(s, outputs=("color", "depth"))
+    refs = [weakref.ref(x) for x in (scene, moved, scene.objects[0], scene.mesh, scene.material)]
+    del scene, moved, s
+    gc.collect()
+    assert [r() for r in refs] == [None] * len(refs)
+    renderer.render(sphere_scene(1, width=32, height=32))  # releases what died at its end
+    assert renderer._gpu.object_count()["meshes"] == 1 and len(renderer._gpu._plans) == 1
+
+
+def test_uniforms_are_written_only_when_they_change(renderer, monkeypatch):
+    scene = sphere_scene(2, width=32, height=32)
+    renderer.render(scene)
+    writes = []
+    original_write = moderngl.Uniform.write
+
+    def counting_write(self, data):  # Uniform.value's setter packs and writes through it too
+        writes.append(self.name)
+        return original_write(self, data)
+
+    monkeypatch.setattr(moderngl.Uniform, "write", counting_write)
+    renderer.render(scene)
+    renderer.render(dataclasses.replace(scene))  # a new Scene of the same content
+    assert writes == []
+    moved = dataclasses.replace(
+        scene, camera=dataclasses.replace(scene.camera, eye=np.array([0.0, 1.0, 3.0]))
+    )
+    renderer.render(moved)
+    # The view, and the lights relative to the new eye; not the intensities nor the material.
+    assert set(writes) <= {"u_view_projection", "u_light_pos", "u_view_dir"}
+    assert {"u_view_projection", "u_light_pos"} <= set(writes)
+    writes.clear()
+    shinier = dataclasses.replace(moved, material=dataclasses.replace(moved.material, shininess=3.0))
+    renderer.render(shinier)
+    assert writes == ["u_shininess"]
