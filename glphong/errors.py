@@ -75,5 +75,5 @@ class GlphongWarning(UserWarning):
 
 
 class EmptyImageWarning(GlphongWarning):
-    """A frame shows nothing but the background: the object is outside the view, too small
-    to cover a pixel centre, has no faces with area, or is lit exactly as the background."""
+    """No surface covers a pixel of a frame: the object is outside the view, too small to
+    cover a pixel centre, or has no faces with area."""

@@ -63,14 +63,13 @@ class Renderer:
     backend: "auto", "egl", "osmesa" or "cpu". shader_dir: a folder of your own GLSL programs,
     searched before the built-in ones (``NAME.vert`` + ``NAME.frag`` make a shading mode NAME;
     a ``lighting.glsl`` there replaces the built-in include). device_index: the EGL device
-    (GPU) to use. specialize: compile a program per whole-number Phong exponent (faster
-    frames, one compile of ~50 ms per new exponent; turn it off where the exponent is dragged
-    around live). cpu_fallback: with "auto", use the CPU renderer when no GL backend starts
-    (False: raise `BackendUnavailable`, for callers that need GLSL). samples: multisample
-    anti-aliasing on the GPU (1 = off, the default, and what the oracle matches; 4 smooths
-    edges for pictures; a count the context makes, else an error naming those it does); the
-    CPU renderer reproduces 1 and 4 at the GPU's sample points (`glphong.cpu.multisample`).
-    Use as a context manager, or call `close()`.
+    (GPU) to use. specialize: accepted for compatibility and ignored (the Phong exponent is a
+    uniform: one program serves every exponent). cpu_fallback: with "auto", use the CPU
+    renderer when no GL backend starts (False: raise `BackendUnavailable`, for callers that
+    need GLSL). samples: multisample anti-aliasing on the GPU (1 = off, the default, and what
+    the oracle matches; 4 smooths edges for pictures; a count the context makes, else an
+    error naming those it does); the CPU renderer reproduces 1 and 4 at the GPU's sample
+    points (`glphong.cpu.multisample`). Use as a context manager, or call `close()`.
     """
 
     def __init__(
@@ -222,8 +221,9 @@ class Renderer:
         uniforms: values for uniforms of your own programs, by name (GPU backends only);
         names a program does not use are ignored, the built-in ones (u_mvp, u_ka, ...) are
         refused. dtype: np.float32 (default) or np.uint8 (round(255 * I), what a PNG holds;
-        skips a conversion where the pixels go straight to an encoder). A frame that shows
-        only the background gives an `EmptyImageWarning`.
+        skips a conversion where the pixels go straight to an encoder). A frame in which no
+        surface covers a pixel gives an `EmptyImageWarning` (on the GPU an occlusion query
+        says so; on the CPU the coverage, looked at only where every pixel is the background).
 
         A frame larger than the GL context's framebuffer limit, or than `TILE_PIXELS`, is
         drawn in tiles (`Camera.window`) into one array: the same frame, up to float32
@@ -236,13 +236,14 @@ class Renderer:
         if not isinstance(scene, Scene):
             scene = _as_scene(scene)
         try:
-            result = self._render_tiled(scene, shading, uniforms, dtype, names)
+            result, drawn = self._render_tiled(scene, shading, uniforms, dtype, names)
         except OutOfMemoryError:
             raise
         except MemoryError:
             cam, kind = scene.camera, np.dtype(dtype)
             raise out_of_memory("render", cam.width, cam.height, kind.name, kind.itemsize) from None
-        if _frame_empty(result, scene):
+        empty = not drawn if drawn is not None else _frame_empty(result, scene, shading, self._samples)
+        if empty:
             warnings.warn(empty_image_message(scene), EmptyImageWarning, stacklevel=_caller_level())
         return result
 
@@ -260,16 +261,19 @@ class Renderer:
         return None if len(tiles) == 1 else tiles
 
     def _render_tiled(self, scene: Scene, shading: str, uniforms, dtype, names):
+        """(the frame, whether anything was drawn: from the GPU's occlusion query, None from
+        the CPU, whose frame is scanned instead)."""
         cam = scene.camera
         tiles = self._tiles(cam.width, cam.height)
         if tiles is None:
-            return self._render(scene, shading, uniforms, dtype, names)
+            return self._render(scene, shading, uniforms, dtype, names), self._drawn()
         if self._gpu is None and cam.width * cam.height > MAX_CPU_PIXELS:  # its limit, tiles or not
             raise InvalidValueError(
                 f"width, height: the CPU renderer draws at most {MAX_CPU_PIXELS:,} "
                 f"pixels a frame, got {cam.width}x{cam.height}"
             )
         out: dict[str, np.ndarray] = {}  # each channel's whole frame ("color" alone without names)
+        drawn = False
         near, far = scene.clip_range()  # of the whole frame: every tile clips alike
         ox, oy, full_w, full_h = cam.window or (0, 0, cam.width, cam.height)
         for x0, y0, tw, th in tiles:
@@ -277,13 +281,18 @@ class Renderer:
                 cam, width=tw, height=th, near=near, far=far, window=(ox + x0, oy + y0, full_w, full_h)
             )
             tile = self._render(dataclasses.replace(scene, camera=tile_cam), shading, uniforms, dtype, names)
+            drawn = drawn or bool(self._drawn())
             parts = {"color": tile} if names is None else dict(tile)
             for name, part in parts.items():
                 if name not in out:
                     out[name] = np.empty((cam.height, cam.width) + part.shape[2:], part.dtype)
                 out[name][y0 : y0 + th, x0 : x0 + tw] = part
             del tile, parts
-        return out["color"] if names is None else Frame(out)
+        return (out["color"] if names is None else Frame(out)), (drawn if self._gpu is not None else None)
+
+    def _drawn(self) -> bool | None:
+        """Whether the last GPU frame covered any pixel (None on the CPU)."""
+        return None if self._gpu is None else self._gpu.last_drawn
 
     def _render(self, scene: Scene, shading: str, uniforms, dtype, names):
         if self._gpu is None:
@@ -397,18 +406,27 @@ def nothing_drawn(image: np.ndarray, background) -> bool:
     return all(bool(np.all(image[r : r + step] == bg)) for r in range(0, image.shape[0], step))
 
 
-def _frame_empty(result, scene: Scene) -> bool:
-    """Whether a colour array or a `Frame` shows nothing: no pixel is covered (the ids or the
-    depth say so where the frame has them), or every pixel is the background colour."""
+def _frame_empty(result, scene: Scene, shading: str, samples: int) -> bool:
+    """Whether a CPU frame (a colour array or a `Frame`) covers no pixel, as the GPU's
+    occlusion query tells: the ids, the depth or the alpha say so where the frame has them;
+    a colour frame is compared with the background first, and only where every pixel is the
+    background is its coverage drawn (a surface lit exactly as the background covers pixels)."""
     if isinstance(result, Frame):
         if "object_id" in result:
             return not bool(np.any(result["object_id"] >= 0))
         if "depth" in result:
             return not bool(np.any(np.isfinite(result["depth"])))
+        if "alpha" in result:
+            return not bool(np.any(result["alpha"] > 0))
         if "color" not in result:
             return False
         result = result["color"]
-    return nothing_drawn(result, scene.background)
+    if not nothing_drawn(result, scene.background):
+        return False
+    from .cpu.multisample import render_cpu_multisample
+
+    alpha = render_cpu_multisample(scene, shading, samples, ("alpha",))["alpha"]
+    return not bool(np.any(alpha > 0))
 
 
 def empty_image_message(scene: Scene) -> str:
@@ -416,9 +434,8 @@ def empty_image_message(scene: Scene) -> str:
     cam = scene.camera
     return (
         f"nothing was drawn: all {cam.width}x{cam.height} pixels are the background colour "
-        f"{np.asarray(scene.background).round(3).tolist()} (the mesh is outside the view or behind the "
-        f"camera, smaller than a pixel, has no faces with area, or is lit exactly as the "
-        f"background)"
+        f"{np.asarray(scene.background).round(3).tolist()}, no surface covers one (the mesh is "
+        f"outside the view or behind the camera, smaller than a pixel, or has no faces with area)"
     )
 
 
@@ -440,8 +457,8 @@ def render(
     scene: Scene, shading: str = "phong", backend: str = "auto", *, outputs: str | Sequence[str] | None = None
 ):
     """Render `scene` (or a `Mesh` / ``trimesh.Trimesh``, framed as `Renderer.render` says):
-    (height, width, 3) float32 in [0, 1], row 0 at the top. A frame that shows only the
-    background gives an `EmptyImageWarning`.
+    (height, width, 3) float32 in [0, 1], row 0 at the top. A frame in which no surface
+    covers a pixel gives an `EmptyImageWarning`.
 
     shading: "phong" (per-fragment lighting), "gouraud" (per-vertex), "flat" (per-face
     normal). backend: "auto", "egl", "osmesa" or "cpu". outputs: channel names for a

@@ -1,12 +1,13 @@
 """The GPU renderer's frame plan and caches: the object side
 reused across camera moves, programs varied by feature and never by value, caches bounded and
-holding no scene."""
+holding no scene, the empty-frame check from an occlusion query."""
 
 from __future__ import annotations
 
 import dataclasses
 import gc
 import resource
+import warnings
 import weakref
 
 import moderngl
@@ -114,3 +115,33 @@ def test_uniforms_are_written_only_when_they_change(renderer, monkeypatch):
     shinier = dataclasses.replace(moved, material=dataclasses.replace(moved.material, shininess=3.0))
     renderer.render(shinier)
     assert writes == ["u_shininess"]
+
+
+def test_an_empty_frame_is_told_by_the_occlusion_query_not_by_its_pixels(renderer):
+    scene = sphere_scene(2, width=32, height=32)
+    away = dataclasses.replace(
+        scene, camera=dataclasses.replace(scene.camera, target=2 * np.asarray(scene.camera.eye))
+    )
+    with pytest.warns(glphong.EmptyImageWarning, match="nothing was drawn"):
+        renderer.render(away)
+    # Covered pixels that are exactly the background colour: something was drawn.
+    black = dataclasses.replace(scene, lights=(), ambient=(0, 0, 0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", glphong.EmptyImageWarning)
+        image = renderer.render(black)
+    assert not image.any()
+
+
+def test_the_cpu_tells_an_empty_frame_by_coverage_as_the_gpu_does():
+    scene = sphere_scene(2, width=24, height=24)
+    black = dataclasses.replace(scene, lights=(), ambient=(0, 0, 0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", glphong.EmptyImageWarning)
+        assert not glphong.render(black, backend="cpu").any()
+    away = dataclasses.replace(
+        scene, camera=dataclasses.replace(scene.camera, target=2 * np.asarray(scene.camera.eye))
+    )
+    with pytest.warns(glphong.EmptyImageWarning, match="no surface covers one"):
+        glphong.render(away, backend="cpu")
+    with pytest.warns(glphong.EmptyImageWarning):
+        glphong.render(away, backend="cpu", outputs=("color", "alpha"))
