@@ -145,3 +145,29 @@ def test_the_cpu_tells_an_empty_frame_by_coverage_as_the_gpu_does():
         glphong.render(away, backend="cpu")
     with pytest.warns(glphong.EmptyImageWarning):
         glphong.render(away, backend="cpu", outputs=("color", "alpha"))
+
+
+def test_the_front_to_back_order_is_kept_while_the_eye_turns_little(renderer):
+    scene = sphere_scene(3, width=48, height=48)
+    renderer.render(scene)
+    (buffers,) = renderer._gpu._meshes.values()
+    eye = np.asarray(scene.camera.eye, dtype=np.float64)
+    sorts = []
+    for k in range(1, 13):  # 1.5 degrees a view, about the scene's up axis
+        a = np.radians(1.5 * k)
+        turned = np.array(
+            [eye[0] * np.cos(a) + eye[2] * np.sin(a), eye[1], eye[2] * np.cos(a) - eye[0] * np.sin(a)]
+        )
+        last = buffers._sorted_for
+        renderer.render(dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, eye=turned)))
+        sorts.append(buffers._sorted_for is not last)
+    assert 2 <= sum(sorts) <= 4  # every fourth view or so, not every view
+    last = buffers._sorted_for
+    renderer.render(dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, eye=-eye)))
+    assert buffers._sorted_for is not last  # a large move sorts again at once
+    eye_local, linear = buffers._sorted_for
+    d = (buffers._centroids - eye_local.astype("f4")) @ np.asarray(linear, "f4").T
+    with renderer._gpu.gl.current():
+        drawn = np.frombuffer(buffers.index.read(), np.uint32).reshape(-1, 3)
+    order = [np.flatnonzero((buffers.faces == f).all(axis=1))[0] for f in drawn]
+    assert np.all(np.diff(np.einsum("ij,ij->i", d, d)[order]) >= 0)  # nearest first

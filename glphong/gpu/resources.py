@@ -22,9 +22,9 @@ from .plan import mesh_centre
 #: Meshes up to this many triangles are drawn front to back (see `MeshBuffers.sort_front_to_back`).
 SORT_LIMIT = 60_000
 #: The front-to-back order is kept while the eye stays within this share of its distance to the
-#: mesh's centre (about 3 degrees of an orbit): a camera moving in small steps re-sorts every
+#: mesh's centre (about 6 degrees of an orbit): a camera moving in small steps re-sorts every
 #: few frames, not every frame.
-SORT_TOLERANCE = 0.05
+SORT_TOLERANCE = 0.1
 
 
 def _note_death(dead: list, key: int, _ref) -> None:
@@ -148,6 +148,8 @@ class MeshBuffers:
         if self._centroids is None:
             self._centroids = self.local[self.faces].mean(axis=1)
         d = (self._centroids - eye.astype("f4")) @ np.asarray(linear, "f4").T
+        # Stable: of coincident triangles the first in the mesh is drawn first, and kept by
+        # GL's LESS, as the oracle keeps it.
         order = np.argsort(np.einsum("ij,ij->i", d, d), kind="stable")
         self.index.write(self.faces[order])
         self._sorted_for = (eye, np.array(linear))
