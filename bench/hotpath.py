@@ -89,7 +89,7 @@ def measure(rounds: int = 7, frames: int = 40) -> dict:
     ]
     try:
         objs, _ = scenes.objects_and_their_union(100, 1000, distinct_meshes=True)
-    except AttributeError:  # a build without scenes of several objects
+    except (AttributeError, ImportError):  # a build without scenes of several objects
         objs = None
     if objs is not None:
         obj_cams = orbit(objs.camera)
