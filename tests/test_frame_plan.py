@@ -170,4 +170,44 @@ def test_the_front_to_back_order_is_kept_while_the_eye_turns_little(renderer):
     with renderer._gpu.gl.current():
         drawn = np.frombuffer(buffers.index.read(), np.uint32).reshape(-1, 3)
     order = [np.flatnonzero((buffers.faces == f).all(axis=1))[0] for f in drawn]
-    assert np.all(np.diff(np.einsum("ij,ij->i", d, d)[order]) >= 0)  # nearest first
+    d2 = np.einsum("ij,ij->i", d, d)
+    step = np.ptp(d2) / 65535  # the order's resolution (resources.nearest_first)
+    assert np.all(np.diff(d2[order]) >= -step)  # nearest first
+    assert not np.all(np.diff(d2) >= -step)  # which the mesh's own order is not
+
+
+def test_nearest_first_is_a_stable_order_to_a_65535th_of_the_range():
+    from glphong.gpu.resources import nearest_first
+
+    rng = np.random.default_rng(3)
+    d = rng.uniform(2.0, 9.0, 5000)
+    d[100:110] = d[7]  # coincident triangles: kept in the mesh's order
+    order = nearest_first(d)
+    assert sorted(order.tolist()) == list(range(5000))
+    assert np.all(np.diff(d[order]) >= -np.ptp(d) / 65535)
+    ties = [k for k in order if d[k] == d[7]]
+    assert ties == sorted(ties)
+    assert nearest_first(np.full(4, 2.5)).tolist() == [0, 1, 2, 3]
+    assert nearest_first(np.empty(0)).tolist() == []
+
+
+def test_buffers_a_frame_drew_from_get_new_storage_before_they_are_written(renderer, monkeypatch):
+    """On llvmpipe a write into the storage the last frame drew from waits about 2 ms; an
+    orbit rewrites the instance data every view and the triangle order every few."""
+    scene = sphere_scene(3, width=48, height=48)
+    renderer.render(scene)
+    calls = []
+    for name in ("orphan", "write"):
+        original = getattr(moderngl.Buffer, name)
+
+        def recording(self, *args, _name=name, _original=original, **kwargs):
+            calls.append((_name, id(self)))
+            return _original(self, *args, **kwargs)
+
+        monkeypatch.setattr(moderngl.Buffer, name, recording)
+    moved = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, eye=-scene.camera.eye))
+    renderer.render(moved)
+    writes = [k for k, (name, _) in enumerate(calls) if name == "write"]
+    assert len(writes) == 2  # the instance data, the index buffer re-sorted
+    for k in writes:
+        assert k > 0 and calls[k - 1] == ("orphan", calls[k][1])

@@ -516,6 +516,10 @@ class GPURenderer:
             size = 1 << max(12, (data.nbytes - 1).bit_length())
             self._instance_buffer = self.ctx.buffer(reserve=size)
             self._instance_generation += 1
+        else:
+            # New storage under the same buffer (its bindings stay): on llvmpipe, writing into
+            # the storage the last frame drew from costs about 2 ms at 512x512.
+            self._instance_buffer.orphan()
         self._instance_buffer.write(data)
         self._instances_of = key
 

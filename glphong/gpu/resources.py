@@ -27,6 +27,18 @@ SORT_LIMIT = 60_000
 SORT_TOLERANCE = 0.1
 
 
+def nearest_first(distance: np.ndarray) -> np.ndarray:
+    """The indices of `distance` (float) nearest first, to 1/65535 of their range: a stable
+    sort of 16-bit keys (NumPy sorts them by radix, a ninth of a float sort's time for 10k
+    triangles). Stable: of coincident triangles the first in the mesh is drawn first, and
+    kept by GL's LESS, as the oracle keeps it."""
+    lo = distance.min() if len(distance) else 0.0
+    span = float(distance.max() - lo) if len(distance) else 0.0
+    scale = 65535 / span if span > 0 else 0.0
+    keys = ((distance - lo) * scale).astype(np.uint16)
+    return np.argsort(keys, kind="stable")
+
+
 def _note_death(dead: list, key: int, _ref) -> None:
     dead.append(key)
 
@@ -148,10 +160,8 @@ class MeshBuffers:
         if self._centroids is None:
             self._centroids = self.local[self.faces].mean(axis=1)
         d = (self._centroids - eye.astype("f4")) @ np.asarray(linear, "f4").T
-        # Stable: of coincident triangles the first in the mesh is drawn first, and kept by
-        # GL's LESS, as the oracle keeps it.
-        order = np.argsort(np.einsum("ij,ij->i", d, d), kind="stable")
-        self.index.write(self.faces[order])
+        self.index.orphan()  # new storage: writing into the last frame's costs a frame's wait
+        self.index.write(self.faces[nearest_first(np.einsum("ij,ij->i", d, d))])
         self._sorted_for = (eye, np.array(linear))
 
     def vao(self, state) -> list:
