@@ -13,10 +13,11 @@ import weakref
 import moderngl
 import numpy as np
 import pytest
-from analytic import icosphere_mesh, sphere_scene
 
 import glphong
 from glphong.compare import compare
+
+from support.analytic import icosphere_mesh, sphere_scene
 
 
 @pytest.fixture
