@@ -164,7 +164,8 @@ def test_gpu_objects_are_released_by_close():
     for sub in (1, 2, 3, 2, 1, 0):
         r.render(sphere_scene(sub, width=32 + sub, height=32))
     counts = r._gpu.object_count()
-    from glphong.gpu.renderer import MESH_CACHE_SIZE, TARGET_CACHE_SIZE
+    from glphong.gpu.renderer import MESH_CACHE_SIZE
+    from glphong.gpu.targets import TARGET_CACHE_SIZE
 
     assert counts["meshes"] <= MESH_CACHE_SIZE and counts["framebuffers"] <= TARGET_CACHE_SIZE
     r.close()

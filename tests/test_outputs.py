@@ -314,7 +314,7 @@ def test_multisampled_channels_average_colour_and_alpha_but_never_ids():
 
 
 def test_the_recycler_keeps_a_bounded_number_of_arrays():
-    from glphong.gpu.renderer import Recycler
+    from glphong.gpu.targets import Recycler
 
     pool = Recycler()
     held = [pool.empty((4, 4 + i), np.float32) for i in range(3 * Recycler.KEEP)]
