@@ -2,40 +2,52 @@
 
 Plain, immutable data, validated once when built (docs/conventions.md sections 3, 4, 9, 10). Both
 renderers read these and nothing else. Use ``dataclasses.replace(obj, field=...)`` for a changed copy.
+The camera, the lights and the material are defined in `glphong.camera`, `glphong.lights` and
+`glphong.material`, and are part of the scene model here too.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
-from typing import Any, Callable, ClassVar, Union
+from dataclasses import dataclass, field
+from typing import Any, Callable
 
 import numpy as np
 
 from . import validate as _v
+from .camera import MAX_IMAGE_SIDE, PROJECTIONS, Camera, clip_range
 from .errors import InvalidTypeError, InvalidValueError, describe
 from .face_colors import split_face_colors
+from .lights import LIGHT_SPACES, DirectionalLight, Light, PointLight, default_lights
+from .material import WRAP_MODES, Material, Texture
 from .normals import split_sharp_edges, vertex_normals
-from .transforms import look_at, orthographic, perspective
+from .value_types import Vec3, _frozen, _ValueEquality
 
-#: The largest image side the scene model accepts (a sanity bound, as large as any GL driver
-#: allows today); each GPU backend checks its own context's limits (docs/conventions.md section 8).
-MAX_IMAGE_SIDE = 32768
+__all__ = [
+    "MAX_IMAGE_SIDE",
+    "MAX_TRANSFORM_ENTRY",
+    "PROJECTIONS",
+    "LIGHT_SPACES",
+    "WRAP_MODES",
+    "Camera",
+    "DirectionalLight",
+    "Light",
+    "Material",
+    "Mesh",
+    "Object",
+    "PointLight",
+    "Scene",
+    "Texture",
+    "Vec3",
+    "as_mesh",
+    "clip_range",
+    "default_lights",
+]
+
+
 #: The largest entry a transform may have: the float32 range the renderers draw in (a larger
 #: one cannot be drawn, and its determinant may overflow float64).
 MAX_TRANSFORM_ENTRY = float(np.finfo(np.float32).max)
-
-#: A 3-vector field: given as any sequence of 3 numbers (or an array), stored as a read-only
-#: float64 array of shape (3,).
-Vec3 = Union[Sequence[float], np.ndarray]
-
-
-def _frozen(arr: np.ndarray) -> np.ndarray:
-    arr = np.ascontiguousarray(arr)
-    arr.flags.writeable = False
-    return arr
 
 
 class Mesh:
@@ -201,376 +213,6 @@ def _colors(name: str, colors, n_vertices: int) -> np.ndarray:
     return arr
 
 
-class _ValueEquality:
-    """== and hash by value for the frozen dataclasses below, whose fields hold NumPy arrays
-    (the generated ones would ask an array for its truth value). A Mesh compares by identity."""
-
-    __dataclass_fields__: ClassVar[dict[str, Any]]  # set by @dataclass on each subclass
-
-    def __eq__(self, other):
-        if type(other) is not type(self):
-            return NotImplemented
-        return all(_same(getattr(self, f.name), getattr(other, f.name)) for f in fields(self))
-
-    def __hash__(self):
-        return hash(tuple(_key(getattr(self, f.name)) for f in fields(self)))
-
-
-def _same(a, b) -> bool:
-    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        return isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and np.array_equal(a, b)
-    return a == b
-
-
-def _key(value):
-    return tuple(value.ravel().tolist()) if isinstance(value, np.ndarray) else value
-
-
-PROJECTIONS = ("perspective", "orthographic")
-
-
-@dataclass(frozen=True, eq=False)
-class Camera(_ValueEquality):
-    """A look-at camera (OpenGL / gluLookAt conventions, docs/conventions.md section 4).
-
-    eye, target, up: world 3-vectors; fov_y: vertical field of view in degrees, in (0, 180);
-    width, height: image size in pixels. fov_x: horizontal field of view in degrees, derived
-    from fov_y and the aspect ratio when None (set by `Camera.pinhole`). near, far: clip
-    distances, derived from the scene's bounds when None. projection: "perspective" (default)
-    or "orthographic"; an orthographic camera needs `height_world`, the full height of the
-    view in world units (the width follows the aspect), and ignores the fields of view.
-    window: None (the default), or (x0, y0, full_width, full_height) in pixels: this camera's
-    width x height picture is then the part of a full_width x full_height picture (the same
-    camera at that size) that starts at column x0, row y0 (row 0 on top), pixel for pixel.
-    Drawing a picture in such tiles is how frames larger than a framebuffer are made.
-    """
-
-    eye: Vec3
-    target: Vec3
-    up: Vec3 = (0.0, 1.0, 0.0)
-    fov_y: float = 45.0
-    width: int = 512
-    height: int = 512
-    fov_x: float | None = None
-    near: float | None = None
-    far: float | None = None
-    projection: str = "perspective"
-    height_world: float | None = None
-    window: tuple[int, int, int, int] | None = None
-
-    def __post_init__(self):
-        eye = _v.vec3("eye", self.eye)
-        target = _v.vec3("target", self.target)
-        up = _v.vec3("up", self.up)
-        forward = target - eye
-        dist = float(np.linalg.norm(forward))
-        if dist <= 1e-12 * max(1.0, float(np.abs(eye).max())):
-            raise InvalidValueError(f"eye, target: expected two different points, got both at {eye.tolist()}")
-        if np.linalg.norm(up) == 0:
-            raise InvalidValueError("up: expected a non-zero vector, got (0, 0, 0)")
-        sin = np.linalg.norm(np.cross(forward / dist, up / np.linalg.norm(up)))
-        if sin < 1e-6:
-            raise InvalidValueError(
-                f"up: expected a direction not parallel to the view direction "
-                f"{(forward / dist).round(6).tolist()}, got {up.tolist()}"
-            )
-        fov_y = _v.real("fov_y", self.fov_y, low=0, high=180, low_open=True, high_open=True)
-        fov_x = (
-            None
-            if self.fov_x is None
-            else _v.real("fov_x", self.fov_x, low=0, high=180, low_open=True, high_open=True)
-        )
-        width = _v.integer("width", self.width, low=1, high=MAX_IMAGE_SIDE)
-        height = _v.integer("height", self.height, low=1, high=MAX_IMAGE_SIDE)
-        projection = _v.choice("projection", self.projection, PROJECTIONS)
-        height_world = (
-            None
-            if self.height_world is None
-            else _v.real("height_world", self.height_world, low=0, low_open=True)
-        )
-        if projection == "orthographic" and height_world is None:
-            raise InvalidValueError(
-                "height_world: expected the view's full height in world units "
-                "for an orthographic camera, got None"
-            )
-        # An orthographic view may start behind the eye (its rays are parallel): near may be
-        # zero or negative there; a perspective one needs near > 0.
-        ortho = projection == "orthographic"
-        near = (
-            None if self.near is None else _v.real("near", self.near, low=None if ortho else 0, low_open=True)
-        )
-        far = None if self.far is None else _v.real("far", self.far, low=None if ortho else 0, low_open=True)
-        if near is not None and far is not None and far <= near:
-            raise InvalidValueError(f"far: expected a value > near ({near:g}), got {far:g}")
-        for name, value in (
-            ("eye", eye),
-            ("target", target),
-            ("up", up),
-            ("fov_y", fov_y),
-            ("fov_x", fov_x),
-            ("width", width),
-            ("height", height),
-            ("near", near),
-            ("far", far),
-            ("projection", projection),
-            ("height_world", height_world),
-            ("window", self._checked_window(width, height)),
-        ):
-            object.__setattr__(self, name, value)
-
-    def _checked_window(self, width: int, height: int) -> tuple[int, int, int, int] | None:
-        """`window` as four ints, the width x height tile inside the full picture."""
-        if self.window is None:
-            return None
-        try:
-            parts = tuple(self.window)
-        except TypeError:
-            parts = ()
-        if len(parts) != 4:
-            raise InvalidValueError(
-                f"window: expected (x0, y0, full_width, full_height) or None, got {self.window!r}"
-            )
-        x0, y0 = (_v.integer(n, v, low=0) for n, v in (("window x0", parts[0]), ("window y0", parts[1])))
-        full_w, full_h = (
-            _v.integer(n, v, low=1)
-            for n, v in (("window full_width", parts[2]), ("window full_height", parts[3]))
-        )
-        if x0 + width > full_w or y0 + height > full_h:
-            raise InvalidValueError(
-                f"window: expected the {width}x{height} picture to lie inside the "
-                f"{full_w}x{full_h} one, got it at column {x0}, row {y0}"
-            )
-        return (x0, y0, full_w, full_h)
-
-    @classmethod
-    def pinhole(
-        cls,
-        eye,
-        target,
-        up,
-        focal: float,
-        sensor_width: float,
-        sensor_height: float,
-        width: int,
-        height: int,
-        **kw,
-    ) -> Camera:
-        """A camera given as a pinhole: focal length and sensor size in the same units (the
-        course's `focal`, `W`, `H`), image size in pixels (the course's `N`, `M`)."""
-        focal = _v.real("focal", focal, low=0, low_open=True)
-        sw = _v.real("sensor_width", sensor_width, low=0, low_open=True)
-        sh = _v.real("sensor_height", sensor_height, low=0, low_open=True)
-        return cls(
-            eye,
-            target,
-            up,
-            fov_y=math.degrees(2 * math.atan(sh / (2 * focal))),
-            fov_x=math.degrees(2 * math.atan(sw / (2 * focal))),
-            width=width,
-            height=height,
-            **kw,
-        )
-
-    @property
-    def aspect(self) -> float:
-        return self.width / self.height
-
-    @property
-    def orthographic(self) -> bool:
-        return self.projection == "orthographic"
-
-    @property
-    def forward(self) -> np.ndarray:
-        """Unit viewing direction, from the eye towards the target."""
-        d = np.asarray(self.target) - np.asarray(self.eye)
-        return d / np.linalg.norm(d)
-
-    def view_matrix(self) -> np.ndarray:
-        """4 x 4 world-to-camera matrix."""
-        return look_at(self.eye, self.target, self.up)
-
-    def camera_to_world(self) -> np.ndarray:
-        """4 x 4 camera-to-world matrix (camera x right, y up, looking along -z;
-        docs/conventions.md section 12)."""
-        return np.linalg.inv(self.view_matrix())
-
-    def projection_matrix(self, near: float, far: float) -> np.ndarray:
-        """4 x 4 camera-to-clip matrix for the given clip distances (of the `window`'s tile
-        of the full picture, where a window is set)."""
-        aspect = self.aspect if self.window is None else self.window[2] / self.window[3]
-        if self.orthographic:
-            half_h = float(self.height_world) / 2  # type: ignore[arg-type]
-            p = orthographic(half_h * aspect, half_h, near, far)
-        else:
-            sy = 1.0 / math.tan(math.radians(self.fov_y) / 2)
-            sx = sy / aspect if self.fov_x is None else 1.0 / math.tan(math.radians(self.fov_x) / 2)
-            p = perspective(sx, sy, near, far)
-        return p if self.window is None else self._window_matrix() @ p
-
-    def _window_matrix(self) -> np.ndarray:
-        """4 x 4 clip-space scale and offset that map the window's tile of the full picture's
-        NDC square onto the whole NDC square (x right, y up; the tile's row y0 is on top)."""
-        x0, y0, full_w, full_h = self.window  # type: ignore[misc]
-        sx, sy = full_w / self.width, full_h / self.height
-        cx = (2.0 * x0 + self.width) / full_w - 1.0  # the tile's centre in the full NDC
-        cy = 1.0 - (2.0 * y0 + self.height) / full_h
-        m = np.eye(4)
-        m[0, 0], m[0, 3] = sx, -cx * sx  # applied to clip coordinates: the offsets scale with w
-        m[1, 1], m[1, 3] = sy, -cy * sy
-        return m
-
-
-LIGHT_SPACES = ("world", "camera")
-
-
-def _space(value) -> str:
-    return _v.choice("light space", value, LIGHT_SPACES)
-
-
-@dataclass(frozen=True, eq=False)
-class PointLight(_ValueEquality):
-    """A point light (docs/conventions.md section 9): `position`, RGB `intensity` (a scalar means grey), and
-    `attenuation` (c, l, q): the intensity at distance d is ``intensity / (c + l d + q d^2)``;
-    the default (1, 0, 0) is none. space: "world" (default), or "camera": the position is in
-    the camera's frame (x right, y up, looking along -z, origin at the eye), so the light
-    moves with the camera."""
-
-    position: Vec3
-    intensity: Vec3 = (1.0, 1.0, 1.0)
-    attenuation: Vec3 = (1.0, 0.0, 0.0)
-    space: str = "world"
-
-    def __post_init__(self):
-        object.__setattr__(self, "position", _v.vec3("light position", self.position))
-        object.__setattr__(self, "intensity", _v.vec3("light intensity", self.intensity, nonnegative=True))
-        att = _v.vec3("light attenuation", self.attenuation)
-        if np.any(att < 0) or not np.any(att > 0):
-            raise InvalidValueError(
-                f"light attenuation: expected (c, l, q) >= 0, not all 0, got {att.tolist()}"
-            )
-        object.__setattr__(self, "attenuation", att)
-        object.__setattr__(self, "space", _space(self.space))
-
-
-@dataclass(frozen=True, eq=False)
-class DirectionalLight(_ValueEquality):
-    """A light at infinity whose light travels along `direction` (docs/conventions.md section 9: the vector to
-    the light is ``-normalize(direction)`` for every point); RGB `intensity` (a scalar means
-    grey). space: "world" (default) or "camera" (the direction is in the camera's frame)."""
-
-    direction: Vec3
-    intensity: Vec3 = (1.0, 1.0, 1.0)
-    space: str = "world"
-
-    def __post_init__(self):
-        d = _v.vec3("light direction", self.direction)
-        length = float(np.linalg.norm(d))
-        if length == 0:
-            raise InvalidValueError("light direction: expected a non-zero vector, got (0, 0, 0)")
-        object.__setattr__(self, "direction", d / length)
-        object.__setattr__(self, "intensity", _v.vec3("light intensity", self.intensity, nonnegative=True))
-        object.__setattr__(self, "space", _space(self.space))
-
-
-Light = Union[PointLight, DirectionalLight]
-
-WRAP_MODES = ("repeat", "clamp", "mirror")
-
-
-class Texture:
-    """An image for a material's colour (docs/conventions.md section 10): (h, w), (h, w, 3) or
-    (h, w, 4) texels, row 0 on top as Pillow and imageio return them; uint8 (value / 255) or floats in [0, 1].
-    An alpha channel is dropped (surfaces are opaque). wrap: "repeat" (default), "clamp" or
-    "mirror" for both directions, or a pair (wrap_s, wrap_t) for u and v. Compares by identity,
-    like a Mesh, and is uploaded once however many materials use it."""
-
-    __slots__ = ("image", "wrap", "__weakref__")
-
-    def __init__(self, image, wrap: str | tuple[str, str] = "repeat"):
-        arr = _v.numeric("texture", image, "an image array of shape (h, w), (h, w, 3) or (h, w, 4)")
-        if arr.ndim == 3 and arr.shape[2] == 4:
-            arr = arr[:, :, :3]
-        elif arr.ndim == 3 and arr.shape[2] == 1:
-            arr = arr[:, :, 0]
-        if arr.ndim == 2:
-            arr = np.repeat(arr[:, :, None], 3, axis=2)
-        if arr.ndim != 3 or arr.shape[2] != 3 or arr.shape[0] < 1 or arr.shape[1] < 1:
-            raise InvalidValueError(
-                f"texture: expected an image of shape (h, w), (h, w, 3) or "
-                f"(h, w, 4), got shape {tuple(np.shape(image))}"
-            )
-        if max(arr.shape[:2]) > MAX_IMAGE_SIDE:
-            raise InvalidValueError(
-                f"texture: expected sides of at most {MAX_IMAGE_SIDE} texels, "
-                f"got {arr.shape[1]}x{arr.shape[0]}"
-            )
-        if arr.dtype == np.uint8:
-            texels = arr
-        elif arr.dtype == bool or np.issubdtype(arr.dtype, np.integer):
-            raise InvalidTypeError(
-                f"texture: expected uint8 texels or floats in [0, 1], got dtype {arr.dtype}"
-            )
-        else:
-            texels = arr.astype(np.float32)
-            if not np.all(np.isfinite(texels)) or texels.min() < 0 or texels.max() > 1:
-                raise InvalidValueError(
-                    f"texture: expected float texels in [0, 1], got values from "
-                    f"{np.nanmin(texels):g} to {np.nanmax(texels):g}"
-                )
-        pair = (wrap, wrap) if isinstance(wrap, str) else tuple(wrap)
-        if len(pair) != 2:
-            raise InvalidValueError(
-                f"texture wrap: expected a mode or a pair (wrap_s, wrap_t) of "
-                f"{', '.join(map(repr, WRAP_MODES))}, got {wrap!r}"
-            )
-        self.image = _frozen(texels)
-        self.wrap = tuple(_v.choice("texture wrap", w, WRAP_MODES) for w in pair)
-
-    @property
-    def width(self) -> int:
-        return int(self.image.shape[1])
-
-    @property
-    def height(self) -> int:
-        return int(self.image.shape[0])
-
-    def texels(self) -> np.ndarray:
-        """(h, w, 3) float64 texel values in [0, 1]."""
-        if self.image.dtype == np.uint8:
-            return self.image / 255.0
-        return self.image.astype(np.float64)
-
-    def __repr__(self) -> str:
-        return f"Texture({self.width}x{self.height}, {self.image.dtype}, wrap={self.wrap})"
-
-
-@dataclass(frozen=True, eq=False)
-class Material(_ValueEquality):
-    """Phong material (docs/conventions.md sections 1, 9, 10): ambient, diffuse and specular coefficients, the
-    Phong exponent, the surface colour used where the mesh has no vertex colours, an optional
-    `texture` (a `Texture`, or an image array made into one) that multiplies the colour at
-    each point through the mesh's uv, and `two_sided`: light the side of a triangle the eye
-    sees (the normal flipped towards the eye where the eye is behind the triangle's plane)."""
-
-    ka: float = 0.1
-    kd: float = 0.8
-    ks: float = 0.5
-    shininess: float = 32.0
-    color: Vec3 = (0.8, 0.8, 0.8)
-    texture: Texture | None = None
-    two_sided: bool = False
-
-    def __post_init__(self):
-        for name in ("ka", "kd", "ks", "shininess"):
-            object.__setattr__(self, name, _v.real(name, getattr(self, name), low=0))
-        object.__setattr__(self, "color", _v.vec3("color", self.color, unit_range=True))
-        if self.texture is not None and not isinstance(self.texture, Texture):
-            object.__setattr__(self, "texture", Texture(self.texture))
-        if not isinstance(self.two_sided, (bool, np.bool_)):
-            raise InvalidTypeError(f"two_sided: expected True or False, got {describe(self.two_sided)}")
-        object.__setattr__(self, "two_sided", bool(self.two_sided))
-
-
 def _transform(value) -> np.ndarray:
     m = _v.as_array("transform", value, (4, 4))
     if not np.array_equal(m[3], [0.0, 0.0, 0.0, 1.0]):
@@ -637,16 +279,6 @@ class Object(_ValueEquality):
     def __repr__(self) -> str:
         name = f"{self.name!r}, " if self.name else ""
         return f"Object({name}{self.mesh!r})"
-
-
-def default_lights() -> tuple[Light, ...]:
-    """The rig that a scene without `lights` gets, and mesh files too: a key light from above
-    right of the camera and a dimmer, cooler fill from the left, both fixed to the camera
-    (directional, so they suit a model of any size and stay in front as the camera moves)."""
-    return (
-        DirectionalLight((-0.45, -0.55, -1.0), (0.85, 0.85, 0.8), space="camera"),
-        DirectionalLight((0.9, -0.2, -0.5), (0.3, 0.32, 0.4), space="camera"),
-    )
 
 
 _NO_MESH = object()
@@ -847,26 +479,6 @@ class Scene(_ValueEquality):
         if obj.mesh.colors is not None:
             return obj.mesh.colors
         return np.broadcast_to(obj.material.color, obj.mesh.vertices.shape)
-
-
-def clip_range(cam: Camera, centre: np.ndarray, radius: float) -> tuple[float, float]:
-    """(near, far) of `cam`: its own, or a range that encloses the sphere (`centre`, `radius`)
-    as seen along the view direction (with a margin; near > 0 for a perspective camera). The
-    one rule of `Scene.clip_range` and of the GPU's frame plan."""
-    forward = cam.forward
-    depth = float(np.dot(centre - cam.eye, forward))
-    radius = max(radius, 1e-9 * max(1.0, abs(depth)))
-    if cam.orthographic:
-        far = cam.far if cam.far is not None else depth + radius * 1.01
-        near = cam.near if cam.near is not None else depth - radius * 1.01
-        if far <= near:
-            far = near + max(abs(near), radius, 1e-12)
-        return near, far
-    far = cam.far if cam.far is not None else max(depth + radius * 1.01, radius * 1e-3)
-    near = cam.near if cam.near is not None else max(depth - radius * 1.01, far * 1e-4)
-    if far <= near:
-        far = near * 2.0
-    return near, far
 
 
 def _objects_tuple(objects, material: Material) -> tuple[Object, ...]:

@@ -1,0 +1,109 @@
+"""Surfaces in the scene model (docs/conventions.md sections 1 and 10): a `Material` (the Phong
+coefficients, a base colour, two-sidedness) and the `Texture` it may carry (texels, wrap mode)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import validate as _v
+from .camera import MAX_IMAGE_SIDE
+from .errors import InvalidTypeError, InvalidValueError, describe
+from .value_types import Vec3, _frozen, _ValueEquality
+
+WRAP_MODES = ("repeat", "clamp", "mirror")
+
+
+class Texture:
+    """An image for a material's colour (docs/conventions.md section 10): (h, w), (h, w, 3) or
+    (h, w, 4) texels, row 0 on top as Pillow and imageio return them; uint8 (value / 255) or floats in [0, 1].
+    An alpha channel is dropped (surfaces are opaque). wrap: "repeat" (default), "clamp" or
+    "mirror" for both directions, or a pair (wrap_s, wrap_t) for u and v. Compares by identity,
+    like a Mesh, and is uploaded once however many materials use it."""
+
+    __slots__ = ("image", "wrap", "__weakref__")
+
+    def __init__(self, image, wrap: str | tuple[str, str] = "repeat"):
+        arr = _v.numeric("texture", image, "an image array of shape (h, w), (h, w, 3) or (h, w, 4)")
+        if arr.ndim == 3 and arr.shape[2] == 4:
+            arr = arr[:, :, :3]
+        elif arr.ndim == 3 and arr.shape[2] == 1:
+            arr = arr[:, :, 0]
+        if arr.ndim == 2:
+            arr = np.repeat(arr[:, :, None], 3, axis=2)
+        if arr.ndim != 3 or arr.shape[2] != 3 or arr.shape[0] < 1 or arr.shape[1] < 1:
+            raise InvalidValueError(
+                f"texture: expected an image of shape (h, w), (h, w, 3) or "
+                f"(h, w, 4), got shape {tuple(np.shape(image))}"
+            )
+        if max(arr.shape[:2]) > MAX_IMAGE_SIDE:
+            raise InvalidValueError(
+                f"texture: expected sides of at most {MAX_IMAGE_SIDE} texels, "
+                f"got {arr.shape[1]}x{arr.shape[0]}"
+            )
+        if arr.dtype == np.uint8:
+            texels = arr
+        elif arr.dtype == bool or np.issubdtype(arr.dtype, np.integer):
+            raise InvalidTypeError(
+                f"texture: expected uint8 texels or floats in [0, 1], got dtype {arr.dtype}"
+            )
+        else:
+            texels = arr.astype(np.float32)
+            if not np.all(np.isfinite(texels)) or texels.min() < 0 or texels.max() > 1:
+                raise InvalidValueError(
+                    f"texture: expected float texels in [0, 1], got values from "
+                    f"{np.nanmin(texels):g} to {np.nanmax(texels):g}"
+                )
+        pair = (wrap, wrap) if isinstance(wrap, str) else tuple(wrap)
+        if len(pair) != 2:
+            raise InvalidValueError(
+                f"texture wrap: expected a mode or a pair (wrap_s, wrap_t) of "
+                f"{', '.join(map(repr, WRAP_MODES))}, got {wrap!r}"
+            )
+        self.image = _frozen(texels)
+        self.wrap = tuple(_v.choice("texture wrap", w, WRAP_MODES) for w in pair)
+
+    @property
+    def width(self) -> int:
+        return int(self.image.shape[1])
+
+    @property
+    def height(self) -> int:
+        return int(self.image.shape[0])
+
+    def texels(self) -> np.ndarray:
+        """(h, w, 3) float64 texel values in [0, 1]."""
+        if self.image.dtype == np.uint8:
+            return self.image / 255.0
+        return self.image.astype(np.float64)
+
+    def __repr__(self) -> str:
+        return f"Texture({self.width}x{self.height}, {self.image.dtype}, wrap={self.wrap})"
+
+
+@dataclass(frozen=True, eq=False)
+class Material(_ValueEquality):
+    """Phong material (docs/conventions.md sections 1, 9, 10): ambient, diffuse and specular coefficients, the
+    Phong exponent, the surface colour used where the mesh has no vertex colours, an optional
+    `texture` (a `Texture`, or an image array made into one) that multiplies the colour at
+    each point through the mesh's uv, and `two_sided`: light the side of a triangle the eye
+    sees (the normal flipped towards the eye where the eye is behind the triangle's plane)."""
+
+    ka: float = 0.1
+    kd: float = 0.8
+    ks: float = 0.5
+    shininess: float = 32.0
+    color: Vec3 = (0.8, 0.8, 0.8)
+    texture: Texture | None = None
+    two_sided: bool = False
+
+    def __post_init__(self):
+        for name in ("ka", "kd", "ks", "shininess"):
+            object.__setattr__(self, name, _v.real(name, getattr(self, name), low=0))
+        object.__setattr__(self, "color", _v.vec3("color", self.color, unit_range=True))
+        if self.texture is not None and not isinstance(self.texture, Texture):
+            object.__setattr__(self, "texture", Texture(self.texture))
+        if not isinstance(self.two_sided, (bool, np.bool_)):
+            raise InvalidTypeError(f"two_sided: expected True or False, got {describe(self.two_sided)}")
+        object.__setattr__(self, "two_sided", bool(self.two_sided))
