@@ -10,12 +10,13 @@ import sys
 
 import numpy as np
 import pytest
-from test_io import small_course_dict
 
 import glphong
 from glphong.course import read_course_file
 from glphong.course_files import COURSE_KEYS
 from glphong.errors import SceneFileError
+
+from support.course import small_course_dict
 
 
 class _RunsCode:

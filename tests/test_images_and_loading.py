@@ -12,6 +12,7 @@ import glphong
 from glphong.course_files import course_dict, course_scene
 from glphong.images import to_uint8
 
+from support.course import small_course_dict
 from support.renderers import needs_scene_renderer
 
 
@@ -61,34 +62,6 @@ def test_png_replaces_an_existing_file_only_when_complete(tmp_path, monkeypatch)
 def test_to_uint8_checks_shape():
     with pytest.raises(ValueError, match=r"image: expected shape \(H, W, 3\)"):
         to_uint8(np.zeros((4, 4)))
-
-
-def small_course_dict():
-    import trimesh
-
-    sphere = trimesh.creation.icosphere(2, radius=100.0)
-    v = np.asarray(sphere.vertices).T.astype(np.float32)
-    return {
-        "verts": v,
-        "vertex_colors": np.full_like(v, 0.7),
-        "face_indices": np.asarray(sphere.faces).T,
-        "cam_eye": np.array([0, 0, 1000.0]),
-        "cam_up": np.array([0, 1, 0.0]),
-        "cam_lookat": np.zeros(3),
-        "ka": 0.1,
-        "kd": 0.8,
-        "ks": 1.0,
-        "n": 1,
-        "light_positions": np.array([[0, 500.0, 500], [300, 0, 300]]),
-        "light_intensities": np.array([[1, 1, 1.0], [1, 0, 0]]),
-        "Ia": np.array([0.2, 0.2, 0.2]),
-        "M": 120,
-        "N": 160,
-        "W": 16,
-        "H": 12,
-        "bg_color": np.array([1, 1, 1.0]),
-        "focal": 70.0,
-    }
 
 
 def test_course_npy_becomes_a_pinhole_scene(tmp_path):
