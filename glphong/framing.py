@@ -3,7 +3,6 @@ section 4), the world point-light rig around it, and `frame`, both as a `Framing
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -13,6 +12,7 @@ try:
 except ImportError:  # pragma: no cover - Windows
     fcntl = None  # type: ignore[assignment]
 
+from .bounds import framing_distance
 from .scene import Camera, Material, Mesh, Object, PointLight, Scene, _is_trimesh_scene, as_mesh
 from .scene import default_lights as camera_lights
 
@@ -29,27 +29,10 @@ class Framing(NamedTuple):
 
 
 def framing_sphere(mesh: Mesh | Scene) -> tuple[np.ndarray, float]:
-    """(centre, radius) of the box around the vertices that faces use (a stray unused vertex
-    does not shrink the object), of a mesh or of all of a scene's objects in world space, the
-    radius at least a relative 1e-9 of the centre's distance from the origin (a mesh of any
-    scale frames alike)."""
-    parts = [(o.mesh, o.transform) for o in mesh.objects] if isinstance(mesh, Scene) else [(mesh, None)]
-    boxes = []
-    for part, transform in parts:
-        used = np.zeros(len(part.vertices), bool)
-        used[part.faces.ravel()] = True
-        points = part.vertices[used]
-        if transform is not None:
-            points = points @ transform[:3, :3].T + transform[:3, 3]
-        boxes.append((points.min(0), points.max(0)))
-    lo = np.min([b[0] for b in boxes], axis=0)
-    hi = np.max([b[1] for b in boxes], axis=0)
-    centre = (lo + hi) / 2
-    radius = float(np.linalg.norm(hi - lo) / 2)
-    floor = 1e-9 * float(np.abs(centre).max())
-    if radius <= floor:
-        radius = floor if floor > 0 else 1.0  # a single point: any size frames it
-    return centre, radius
+    """(centre, radius) of a mesh, or of all of a scene's objects in world space: the one
+    bounds rule of `glphong.bounds` (the vertices faces use, transformed; a stray unused vertex
+    neither shrinks nor moves the frame; any scale frames alike)."""
+    return mesh.bounding_sphere()
 
 
 def default_camera(mesh: Mesh | Scene, width: int = 512, height: int = 512, fov_y: float = 35.0) -> Camera:
@@ -57,10 +40,7 @@ def default_camera(mesh: Mesh | Scene, width: int = 512, height: int = 512, fov_
     objects, from the front (+z),
     a little above, for a `width` x `height` image: the sphere fits the narrower side."""
     centre, radius = framing_sphere(mesh)
-    half = math.radians(
-        min(fov_y, math.degrees(2 * math.atan(math.tan(math.radians(fov_y) / 2) * width / height))) / 2
-    )
-    distance = radius / math.sin(half) * 1.05
+    distance = framing_distance(radius, fov_y, width, height)
     direction = np.array([0.35, 0.45, 1.0])
     direction /= np.linalg.norm(direction)
     return Camera(centre + direction * distance, centre, (0, 1, 0), fov_y=fov_y, width=width, height=height)

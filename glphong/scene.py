@@ -14,6 +14,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from . import bounds as bounds_rule
 from . import validate as _v
 from .camera import MAX_IMAGE_SIDE, PROJECTIONS, Camera, clip_range
 from .errors import InvalidTypeError, InvalidValueError, describe
@@ -65,7 +66,17 @@ class Mesh:
     Vertices are in the mesh's own space; an `Object` places it in the world.
     """
 
-    __slots__ = ("vertices", "faces", "colors", "uv", "crease_angle", "_normals", "_bounds", "__weakref__")
+    __slots__ = (
+        "vertices",
+        "faces",
+        "colors",
+        "uv",
+        "crease_angle",
+        "_normals",
+        "_bounds",
+        "_used",
+        "__weakref__",
+    )
 
     def __init__(self, vertices, faces, colors=None, normals=None, uv=None, crease_angle=None):
         verts = _v.as_array("vertices", vertices, (-1, 3))
@@ -100,6 +111,7 @@ class Mesh:
         self.uv = None if uv is None else _frozen(uv)
         self._normals = None if normals is None else _frozen(normals)
         self._bounds = None
+        self._used = None
 
     @classmethod
     def from_trimesh(cls, mesh, crease_angle: float | None = None) -> Mesh:
@@ -130,17 +142,23 @@ class Mesh:
         return self._normals
 
     @property
+    def used_points(self) -> np.ndarray:
+        """(K, 3): the vertices the faces use (`glphong.bounds`: what the mesh occupies)."""
+        if self._used is None:
+            self._used = _frozen(bounds_rule.used_points(self.vertices, self.faces))
+        return self._used
+
+    @property
     def bounds(self) -> np.ndarray:
-        """(2, 3): the minimum and maximum corner of the axis-aligned bounding box."""
+        """(2, 3): the minimum and maximum corner of the box around the vertices the faces use
+        (a vertex no face uses is never drawn, so it is not counted)."""
         if self._bounds is None:
-            self._bounds = _frozen(np.stack([self.vertices.min(0), self.vertices.max(0)]))
+            self._bounds = _frozen(bounds_rule.box(self.used_points))
         return self._bounds
 
     def bounding_sphere(self) -> tuple[np.ndarray, float]:
-        """(centre, radius) of a sphere around the box: cheap and always encloses the mesh."""
-        lo, hi = self.bounds
-        centre = (lo + hi) / 2
-        return centre, float(np.linalg.norm(hi - lo) / 2)
+        """(centre, radius) of the sphere around `bounds` (`glphong.bounds.sphere`)."""
+        return bounds_rule.sphere(self.bounds)
 
     def __repr__(self) -> str:
         crease = "" if self.crease_angle is None else f", crease_angle={self.crease_angle:g}"
@@ -267,14 +285,8 @@ class Object(_ValueEquality):
         return cached
 
     def world_bounds(self) -> np.ndarray:
-        """(2, 3) axis-aligned box around the transformed mesh box (encloses the object)."""
-        lo, hi = self.mesh.bounds
-        corners = np.array(
-            [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
-        )
-        m = self.transform
-        world = corners @ m[:3, :3].T + m[:3, 3]  # type: ignore[index]
-        return np.stack([world.min(0), world.max(0)])
+        """(2, 3) world box of the object: its mesh's used vertices, transformed (cached)."""
+        return bounds_rule.object_boxes([self])[0]
 
     def __repr__(self) -> str:
         name = f"{self.name!r}, " if self.name else ""
@@ -422,18 +434,17 @@ class Scene(_ValueEquality):
     # -- derived --------------------------------------------------------------------------------
 
     def bounds(self) -> np.ndarray:
-        """(2, 3) world-space axis-aligned box enclosing every object."""
+        """(2, 3) world box of every object (`glphong.bounds`: the used vertices, transformed;
+        each object keeps its own box, so a scene with another camera costs a union)."""
         cached = self.__dict__.get("_bounds")
         if cached is None:
-            boxes = np.array([o.world_bounds() for o in self.objects])
-            cached = _frozen(np.stack([boxes[:, 0].min(0), boxes[:, 1].max(0)]))
+            cached = _frozen(bounds_rule.union(bounds_rule.object_boxes(self.objects)))
             object.__setattr__(self, "_bounds", cached)
         return cached
 
     def bounding_sphere(self) -> tuple[np.ndarray, float]:
-        """(centre, radius) of the sphere around the world box of all objects."""
-        lo, hi = self.bounds()
-        return (lo + hi) / 2, float(np.linalg.norm(hi - lo) / 2)
+        """(centre, radius) of the sphere around `bounds` (`glphong.bounds.sphere`)."""
+        return bounds_rule.sphere(self.bounds())
 
     def world_lights(self) -> tuple[Light, ...]:
         """The lights with every camera-fixed one turned into world coordinates for this

@@ -114,7 +114,9 @@ def test_random_views_are_reproducible_and_uniform():
 
 
 def test_the_distance_frames_the_bounding_sphere():
-    mesh = glphong.Mesh(np.random.default_rng(0).normal(size=(200, 3)) * [3, 1, 1] + 10, [[0, 1, 2]])
+    mesh = glphong.Mesh(
+        np.random.default_rng(0).normal(size=(198, 3)) * [3, 1, 1] + 10, np.arange(198).reshape(66, 3)
+    )
     for width, height in ((64, 64), (40, 80), (90, 30)):
         for view in batch.orbit(6) + batch.random_views(6, seed=3):
             cam = view.camera(mesh, width, height, fov=40)

@@ -17,14 +17,13 @@ from pathlib import Path
 import numpy as np
 
 from .. import validate as _v
+from ..bounds import framing_distance
 from ..errors import InvalidTypeError, InvalidValueError, SceneFileError, SceneFileNotFoundError
 from ..scene import Camera, Mesh, Scene
 
 #: The vertical field of view of a batch camera where neither the view nor the caller gives one
 #: (the field of view `glphong render` frames a mesh file with).
 DEFAULT_FOV = 35.0
-#: Room left around the bounding sphere: the distance is 5% more than the tightest fit.
-FRAMING_MARGIN = 1.05
 _Y_UP = (0.0, 1.0, 0.0)
 
 
@@ -63,14 +62,6 @@ class View:
         return Camera(
             tuple(eye.tolist()), tuple(centre.tolist()), self.up, fov_y=fov_y, width=width, height=height
         )
-
-
-def framing_distance(radius: float, fov_y: float, width: int, height: int) -> float:
-    """How far from its centre a sphere of `radius` fits the narrower of the two fields of view
-    of a width x height image with vertical field of view `fov_y` (degrees), with a 5% margin."""
-    half_y = math.radians(fov_y) / 2
-    half_x = math.atan(math.tan(half_y) * width / height)
-    return max(radius, 1e-6) / math.sin(min(half_x, half_y)) * FRAMING_MARGIN
 
 
 def _up_for(direction: np.ndarray) -> tuple[float, float, float]:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import bounds as bounds_rule
 from ..scene import DirectionalLight, Material, Scene, clip_range
 
 #: Floats per instance: the model matrix (mat4) and the normal matrix (mat3), column-major, and
@@ -56,27 +57,19 @@ class ObjectPlan:
         meshes: dict[int, int] = {}  # id(mesh) -> index into the per-mesh arrays
         mesh_of = np.empty(n, np.int64)
         centres_l: list[np.ndarray] = []
-        bounds_l: list[np.ndarray] = []
         for k, obj in enumerate(objects):
             m = meshes.get(id(obj.mesh))
             if m is None:
                 m = meshes[id(obj.mesh)] = len(centres_l)
                 centres_l.append(mesh_centre(obj.mesh))
-                bounds_l.append(obj.mesh.bounds)
             mesh_of[k] = m
         centres = np.stack(centres_l)[mesh_of]
         linear = transforms[:, :3, :3]
         #: (n, 3) float64: each object's mesh centre in the world (the translation of its
         #: mesh-space -> world matrix; the eye is subtracted per frame).
         self.origin = transforms[:, :3, 3] + np.einsum("nij,nj->ni", linear, centres)
-        # The world box: the 8 corners of every mesh box, transformed (Object.world_bounds).
-        box = np.stack(bounds_l)[mesh_of]  # (n, 2, 3)
-        pick = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
-        corners = box[:, pick, [0, 1, 2]]  # (n, 8, 3)
-        world = np.einsum("nij,nkj->nki", linear, corners) + transforms[:, None, :3, 3]
-        lo, hi = world.min(axis=(0, 1)), world.max(axis=(0, 1))
-        self.centre = (lo + hi) / 2
-        self.radius = float(np.linalg.norm(hi - lo) / 2)
+        # The world box and sphere: the one bounds rule (glphong.bounds), as Scene.bounds has it.
+        self.centre, self.radius = bounds_rule.sphere(bounds_rule.union(bounds_rule.object_boxes(objects)))
         normal = np.linalg.inv(linear).transpose(0, 2, 1)
         normal /= np.abs(normal).max(axis=(1, 2), keepdims=True)  # only its direction matters
         #: (n, INSTANCE_FLOATS) float32 in scene order, the translation (floats 12-14) left 0.
