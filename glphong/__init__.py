@@ -36,7 +36,7 @@ from .errors import (
     ShaderError,
 )
 from .frames import CHANNELS, Frame
-from .framing import frame
+from .framing import DefaultView, default_view
 from .images import save_image, save_png
 from .loader import load_scene
 from .mesh_files import load_mesh
@@ -92,7 +92,8 @@ __all__ = [
     "SHADINGS",
     "Renderer",
     "render",
-    "frame",
+    "default_view",
+    "DefaultView",
     "load_mesh",
     "load_scene",
     "from_trimesh_scene",
@@ -113,3 +114,18 @@ __all__ = [
     "colorize",
     "OutOfMemoryError",
 ]
+
+
+def __getattr__(name: str):
+    # glphong.frame was the name of default_view until it was renamed, so that the framing of a
+    # mesh and glphong.Frame (a rendered frame's channels) share no word; it still works, warning.
+    if name == "frame":
+        import warnings
+
+        warnings.warn(
+            "glphong.frame is now glphong.default_view (glphong.Frame is a rendered frame)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return default_view
+    raise AttributeError(f"module 'glphong' has no attribute {name!r}")

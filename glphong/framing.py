@@ -1,5 +1,6 @@
 """The default framing of a mesh or scene: the camera that shows all of it (docs/conventions.md
-section 4), the world point-light rig around it, and `frame`, both as a `Framing`."""
+section 4), the world point-light rig around it, and `default_view`, camera and lights as a
+`DefaultView`."""
 
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ if TYPE_CHECKING:
 from .readers.meshes import from_trimesh_scene
 
 
-class Framing(NamedTuple):
+class DefaultView(NamedTuple):
     """The default view of a mesh: a `Camera` and the lights that go with it."""
 
     camera: Camera
@@ -91,16 +92,16 @@ def framed_scene(
 _PROBE_CAMERA = Camera((0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
 
 
-def frame(mesh_or_scene, width: int = 512, height: int = 512, *, fov_y: float = 35.0) -> Framing:
+def default_view(mesh_or_scene, width: int = 512, height: int = 512, *, fov_y: float = 35.0) -> DefaultView:
     """The default framing that mesh files get, for a mesh made in code: (camera, the
     camera-fixed light rig `glphong.scene.default_lights`),
     the camera for a `width` x `height` image with vertical field of view `fov_y` degrees.
     Takes a `Mesh`, a ``trimesh.Trimesh``, a ``trimesh.Scene`` (all its nodes) or a `Scene`
-    (its mesh); use as ``Scene(mesh, *glphong.frame(mesh, 640, 480))``."""
+    (its mesh); use as ``Scene(mesh, *glphong.default_view(mesh, 640, 480))``."""
     if isinstance(mesh_or_scene, Scene):
         target: Mesh | Scene = mesh_or_scene
     elif _is_trimesh_scene(mesh_or_scene):
         target = Scene(from_trimesh_scene(mesh_or_scene), _PROBE_CAMERA, ())
     else:
         target = as_mesh(mesh_or_scene)
-    return Framing(default_camera(target, width, height, fov_y), camera_lights())
+    return DefaultView(default_camera(target, width, height, fov_y), camera_lights())

@@ -30,7 +30,7 @@ def scene():
     import trimesh
 
     tm = trimesh.creation.icosphere(2)
-    return glphong.Scene(tm, *glphong.frame(tm, 24, 16))
+    return glphong.Scene(tm, *glphong.default_view(tm, 24, 16))
 
 
 @pytest.fixture(scope="module")
@@ -115,7 +115,7 @@ def test_scene_takes_a_trimesh_scene(tm_scene):
 
 
 def test_frame_takes_a_trimesh_scene_and_sees_all_of_it(tm_scene):
-    camera, lights = glphong.frame(tm_scene, 64, 32)
+    camera, lights = glphong.default_view(tm_scene, 64, 32)
     scene = glphong.Scene(tm_scene, camera, lights)
     ids = glphong.render(scene, backend="cpu", outputs="object_id").object_id
     assert set(np.unique(ids)) == {-1, 0, 1}  # both nodes drawn

@@ -32,7 +32,7 @@ def scene():
     import trimesh
 
     tm = trimesh.creation.icosphere(2)
-    return glphong.Scene(tm, *glphong.frame(tm, 24, 16))
+    return glphong.Scene(tm, *glphong.default_view(tm, 24, 16))
 
 
 @pytest.fixture(scope="module")

@@ -128,7 +128,7 @@ def test_trimesh_meshes_are_taken_where_a_mesh_is():
     tm.visual.vertex_colors = np.tile([255, 0, 0, 255], (len(tm.vertices), 1))
     mesh = glphong.Mesh.from_trimesh(tm)
     assert mesh.vertices.shape == (8, 3) and np.allclose(mesh.colors, [1, 0, 0])
-    camera, lights = glphong.frame(tm, 64, 48)
+    camera, lights = glphong.default_view(tm, 64, 48)
     assert camera.width == 64 and camera.height == 48 and lights == glphong.default_lights()
     scene = glphong.Scene(tm, camera, lights)
     assert isinstance(scene.mesh, glphong.Mesh)
@@ -136,9 +136,9 @@ def test_trimesh_meshes_are_taken_where_a_mesh_is():
     assert image.shape == (48, 64, 3) and image[..., 0].max() > 0.5 and image[..., 1].max() < 0.3
     framed = glphong.render(tm, backend="cpu")  # a mesh alone is framed as a mesh file
     assert framed.shape == (512, 512, 3) and _coverage(framed) > 0.1
-    assert glphong.frame(scene, 64, 48).camera == camera
+    assert glphong.default_view(scene, 64, 48).camera == camera
     with pytest.raises(glphong.InvalidTypeError, match="mesh: expected a glphong.Mesh or a trimesh"):
-        glphong.frame("box")
+        glphong.default_view("box")
 
 
 def test_frame_matches_what_a_mesh_file_gets(tmp_path):
@@ -147,7 +147,7 @@ def test_frame_matches_what_a_mesh_file_gets(tmp_path):
     tm = trimesh.creation.icosphere(2)
     tm.export(tmp_path / "ball.ply")
     loaded = glphong.load_scene(tmp_path / "ball.ply", width=320, height=240)
-    camera, lights = glphong.frame(tm, 320, 240)
+    camera, lights = glphong.default_view(tm, 320, 240)
     assert np.allclose(loaded.camera.eye, camera.eye) and loaded.camera.width == 320
     assert loaded.lights == lights == glphong.default_lights()  # the camera-fixed rig
 
@@ -162,3 +162,10 @@ def test_demo_frames_a_mesh_file_for_its_size_too(tmp_path):
     covered = np.any(np.asarray(Image.open(tmp_path / "demo" / "phong_all.png")) > 0, axis=2)
     cols = np.nonzero(covered)[1]
     assert cols.min() > 0 and cols.max() < 59
+
+
+def test_the_old_name_of_default_view_still_works_with_a_warning():
+    with pytest.warns(DeprecationWarning, match="glphong.default_view"):
+        assert glphong.frame is glphong.default_view
+    with pytest.raises(AttributeError, match="no attribute 'nosuch'"):
+        glphong.nosuch  # noqa: B018

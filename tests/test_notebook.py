@@ -33,7 +33,7 @@ def _scene(width=400, height=300):
     import trimesh
 
     tm = trimesh.creation.icosphere(3)
-    return glphong.Scene(tm, *glphong.frame(tm, width, height))
+    return glphong.Scene(tm, *glphong.default_view(tm, width, height))
 
 
 def test_a_scene_shows_a_small_preview(shell):
