@@ -398,6 +398,30 @@ class Camera(_ValueEquality):
         m[1, 1], m[1, 3] = sy, -cy * sy
         return m
 
+    def intrinsics_opencv(self) -> np.ndarray:
+        """3 x 3 pinhole matrix ``K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]`` in pixels, in
+        OpenCV's convention (docs/conventions.md section 15, as BOP and COLMAP read it): the
+        centre of pixel (row 0, column 0) is at (0, 0), so the centred camera has
+        ``cx = width / 2 - 0.5``, ``cy = height / 2 - 0.5``. With `extrinsics_opencv`,
+        ``K @ (R @ x_world + t)`` divided by its last entry is the (column, row) of the pixel
+        whose centre sees x_world. A `window`'s tile has the full picture's focal lengths and
+        its principal point moved by the tile's origin. Orthographic cameras have no K."""
+        if self.orthographic:
+            raise InvalidValueError(
+                "camera: expected a perspective camera for a pinhole matrix K, got an orthographic one"
+            )
+        x0, y0, full_w, full_h = (0, 0, self.width, self.height) if self.window is None else self.window
+        fy = full_h / 2 / math.tan(math.radians(self.fov_y) / 2)
+        fx = fy if self.fov_x is None else full_w / 2 / math.tan(math.radians(self.fov_x) / 2)
+        return np.array([[fx, 0.0, full_w / 2 - 0.5 - x0], [0.0, fy, full_h / 2 - 0.5 - y0], [0.0, 0.0, 1.0]])
+
+    def extrinsics_opencv(self) -> np.ndarray:
+        """3 x 4 world-to-camera matrix ``[R | t]`` in OpenCV axes (camera x right, y down,
+        looking along +z; docs/conventions.md section 15): ``x_cam = R @ x_world + t``, the
+        OpenGL view matrix with its y and z rows negated (``diag(1, -1, -1)`` times the
+        inverse of `camera_to_world`, its first three rows)."""
+        return np.diag([1.0, -1.0, -1.0]) @ self.view_matrix()[:3, :]
+
 
 LIGHT_SPACES = ("world", "camera")
 
