@@ -3,12 +3,13 @@ and BOP annotations. Each is checked against the pixels drawn, not against its o
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
-from test_batch_datasets import _fill_triangles, _grow, _lshape, _project
+from test_batch_datasets import _batch, _fill_triangles, _grow, _lshape, _project, _rgba
 
 import glphong
 from glphong import batch
@@ -96,3 +97,112 @@ def test_opencv_camera_projects_vertices_onto_their_drawn_pixels(lshape, case):
     doc = batch.transforms([cam], ["x.png"])
     corner, _ = _project(doc, doc["frames"][0], vertices)
     assert np.abs(uv - corner).max() < 1e-9
+
+
+# -- item: NeRF-synthetic splits -------------------------------------------------------------------
+
+
+def _blender_read(folder: Path, split: str) -> list[tuple[Path, np.ndarray, float]]:
+    """What NeRF-synthetic readers (nerfstudio's blender parser, 3D Gaussian Splatting,
+    instant-ngp) take from transforms_<split>.json: for each frame, its image (file_path with
+    ".png" added, "./" dropped), its camera-to-world matrix and the focal length from
+    camera_angle_x and the image's width."""
+    meta = json.loads((folder / f"transforms_{split}.json").read_text())
+    out = []
+    for frame in meta["frames"]:
+        image = folder / (frame["file_path"].replace("./", "") + ".png")
+        w = _rgba(image).shape[1]
+        focal = 0.5 * w / np.tan(0.5 * float(meta["camera_angle_x"]))
+        out.append((image, np.array(frame["transform_matrix"], float), focal))
+    return out
+
+
+def test_split_files_are_disjoint_complete_and_read_as_blender_scenes(lshape, tmp_path):
+    out = tmp_path / "out"
+    args = [lshape, "-o", out, "--random", "10", "--seed", "4", "--size", "48x40", "--outputs", "color,alpha"]
+    assert _batch(*args, "--split", "0.6,0.2,0.2") == 0
+    folder = out / "lshape"
+    doc = json.loads((folder / "transforms.json").read_text())
+    by_image = {str(folder / f["file_path"]): f for f in doc["frames"]}
+    seen: list[str] = []
+    for split, count in (("train", 6), ("val", 2), ("test", 2)):
+        frames = _blender_read(folder, split)
+        assert len(frames) == count
+        for image, c2w, focal in frames:
+            assert image.is_file(), f"{split}: {image} does not exist"
+            assert np.array_equal(c2w, by_image[str(image)]["transform_matrix"])
+            assert focal == pytest.approx(doc["fl_x"])
+            seen.append(str(image))
+    assert sorted(seen) == sorted(by_image)  # disjoint and together complete
+    # Each split's numbers alone still show its images' cameras (camera_angle_x, no fl_x).
+    scene, _ = batch.load_model(lshape)
+    vertices, faces = _world_mesh(scene)
+    train = json.loads((folder / "transforms_train.json").read_text())
+    bare = {
+        "camera_angle_x": train["camera_angle_x"],
+        "w": 48,
+        "h": 40,
+        "fl_y": doc["fl_y"],
+        "cx": 24,
+        "cy": 20,
+    }
+    for image, c2w, _ in _blender_read(folder, "train"):
+        uv, _ = _project(bare, {"transform_matrix": c2w.tolist()}, vertices)
+        _assert_on_drawn(uv, faces, _rgba(image)[..., 3] > 0, image.name)
+
+
+def test_split_is_seeded(lshape, tmp_path):
+    def split_of(seed: int) -> list[list[str]]:
+        out = tmp_path / f"seed{seed}"
+        assert (
+            _batch(
+                lshape,
+                "-o",
+                out,
+                "--orbit",
+                "12",
+                "--size",
+                "16x16",
+                "--split",
+                "0.5,0.25,0.25",
+                "--seed",
+                seed,
+            )
+            == 0
+        )
+        return [
+            [
+                f["file_path"]
+                for f in json.loads((out / "lshape" / f"transforms_{s}.json").read_text())["frames"]
+            ]
+            for s in ("train", "val", "test")
+        ]
+
+    first = split_of(1)
+    assert [len(s) for s in first] == [6, 3, 3]
+    assert split_of(1) == first
+    assert split_of(2) != first
+    assert batch.splits.assign_splits(7, (1, 0, 0), 3) == {"train": list(range(7)), "val": [], "test": []}
+    assert [len(v) for v in batch.splits.assign_splits(7, (0.5, 0.25, 0.25), 0).values()] == [
+        3,
+        2,
+        2,
+    ]  # 3.5, 1.75, 1.75: the largest remainders
+
+
+@pytest.mark.parametrize("text", ["0.8,0.1", "0.8,0.1,0.2", "a,b,c", "1.2,-0.1,-0.1"])
+def test_a_bad_split_is_refused_in_one_line(lshape, tmp_path, capsys, text):
+    assert _batch(lshape, "-o", tmp_path / "out", "--orbit", "2", "--split", text) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--split" in err and repr(text) in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_split_files_are_written_on_resume_and_removed_by_a_run_without_split(lshape, tmp_path):
+    out = tmp_path / "out"
+    args = [lshape, "-o", out, "--orbit", "4", "--size", "16x16"]
+    assert _batch(*args) == 0
+    assert _batch(*args, "--resume", "--split", "0.5,0.5,0") == 0  # frames done, the files not yet
+    assert len(json.loads((out / "lshape" / "transforms_val.json").read_text())["frames"]) == 2
+    assert _batch(*args) == 0
+    assert not list((out / "lshape").glob("transforms_*.json"))

@@ -116,7 +116,9 @@ def register(subparsers) -> None:
     p.add_argument(
         "--elevation", type=float, default=20.0, metavar="DEG", help="the orbit's elevation (default 20)"
     )
-    p.add_argument("--seed", type=int, default=0, help="--random's seed (default 0)")
+    p.add_argument(
+        "--seed", type=int, default=0, help="the seed of --random's views and --split's shuffle (default 0)"
+    )
     p.add_argument("--hemisphere", action="store_true", help="--random views from above only (y >= 0)")
     _add_look(p, "512x512")
     p.add_argument("--shaders", metavar="DIR", help="a folder of your own GLSL programs")
@@ -186,6 +188,9 @@ def register(subparsers) -> None:
         "--merge", metavar="DIR", help="join DIR's shard manifests into DIR/manifest.jsonl and stop"
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary line")
+    from .datasets import add_arguments
+
+    add_arguments(p)
     p.set_defaults(func=cmd_batch)
 
     p = subparsers.add_parser("turntable", help="an orbit of a model as a looping GIF or an MP4")
@@ -211,6 +216,7 @@ def _views(args):
 
 
 def cmd_batch(args: argparse.Namespace) -> int:
+    from .datasets import dataset_options
     from .engine import BatchOptions
     from .models import render_models
     from .views import DEFAULT_FOV
@@ -247,6 +253,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         resume=args.resume,
         threads=args.threads,
         lights=_lights(args),
+        **dataset_options(args),
     )
     result = render_models(
         args.models,

@@ -39,6 +39,7 @@ from .channels import (
     frame_complete,
     id_table,
 )
+from .datasets import dataset_files, files_done
 from .devices import resolve_device
 from .settings import SETTINGS_FILE, check_resume, model_settings, settings_bytes
 from .views import DEFAULT_FOV, View, transforms
@@ -66,7 +67,9 @@ class BatchOptions:
     folder made with other settings, `settings.check_resume`); threads: encoding threads per
     worker (0: as many as the machine has cores, at most 4); lights: `PointLight`s and
     `DirectionalLight`s in world space for every model, or None for each model's own lights
-    fixed in the world (`world_fixed_lights`)."""
+    fixed in the world (`world_fixed_lights`). Datasets (`datasets`, docs/datasets.md):
+    split: (train, val, test) fractions for NeRF-synthetic split files, or None; seed: the
+    seed of the split's shuffle."""
 
     width: int = 512
     height: int = 512
@@ -81,6 +84,8 @@ class BatchOptions:
     resume: bool = False
     threads: int = 0
     lights: tuple[Light, ...] | None = None
+    split: tuple[float, float, float] | None = None
+    seed: int = 0
 
     def __post_init__(self):
         object.__setattr__(self, "width", _v.integer("width", self.width, low=1))
@@ -115,6 +120,11 @@ class BatchOptions:
                         f"DirectionalLight, got {light!r}"
                     )
             object.__setattr__(self, "lights", lights)
+        if self.split is not None:
+            from .splits import check_split
+
+            object.__setattr__(self, "split", check_split(self.split))
+        object.__setattr__(self, "seed", _v.integer("seed (--seed)", self.seed))
 
     @property
     def encode_threads(self) -> int:
@@ -331,7 +341,8 @@ def model_done(folder: Path, n_views: int, options: BatchOptions) -> bool:
         return False
     if (doc.get("w"), doc.get("h"), len(doc.get("frames", ()))) != (options.width, options.height, n_views):
         return False
-    return all(frame_complete(folder, i, options.outputs, options.depth_format) for i in range(n_views))
+    frames = all(frame_complete(folder, i, options.outputs, options.depth_format) for i in range(n_views))
+    return frames and files_done(folder, options)
 
 
 def model_record(job: ModelJob, views: int, error: str | None = None) -> dict[str, Any]:
@@ -387,6 +398,7 @@ def render_model(
             todo = [i for i in todo if not frame_complete(folder, i, options.outputs, options.depth_format)]
     progress(len(views) - len(todo))
     writer = FrameWriter(pool, 2 * options.encode_threads, write)
+    extras = None
     try:
         scene, file_shading = load_model(job.path, options.lights)
         shading = options.shading or file_shading or "phong"
@@ -396,20 +408,32 @@ def render_model(
         if "object_id" in outputs:
             write(IDS_FILE, (json.dumps(id_table(scene, job.path), indent=1) + "\n").encode())
         scale = depth_png_scale(scene, cameras) if "depth" in outputs and depth_format == "png" else None
-        for i in todo:
-            frame = draw_frame(renderer, replace(scene, camera=cameras[i]), shading, outputs)
-            writer.submit(frame, channel_paths(i, outputs, depth_format), options.png_level, scale)
-            record["rendered"] += 1
-            progress(1)
+        extras = dataset_files(options, job.path, scene, cameras, write)  # splits, annotations
+        draw_outputs = outputs if extras is None else extras.draw_outputs(outputs)
+        wanted = set(todo)
+        for i in range(len(views)) if extras is not None and extras.every_frame else todo:
+            frame = draw_frame(renderer, replace(scene, camera=cameras[i]), shading, draw_outputs)
+            if i in wanted:
+                writer.submit(frame, channel_paths(i, outputs, depth_format), options.png_level, scale)
+                record["rendered"] += 1
+                progress(1)
+            if extras is not None:
+                extras.add(i, frame, pool)
         writer.finish()
         paths = [channel_paths(i, outputs)["color"] for i in range(len(views))]
         doc = add_channel_files(transforms(cameras, paths), outputs, depth_format, scale)
         write("transforms.json", (json.dumps(doc, indent=1) + "\n").encode())
+        if extras is not None:
+            extras.finish(doc)
     except KeyboardInterrupt:
         writer.abandon()
+        if extras is not None:
+            extras.abandon()
         raise
     except Exception as exc:
         writer.abandon()
+        if extras is not None:
+            extras.abandon()
         record.update(status="failed", error=_error_text(exc))
     record["seconds"] = round(time.perf_counter() - start, 3)
     return record

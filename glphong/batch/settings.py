@@ -188,9 +188,12 @@ def clear_model_folder(folder: Path) -> int:
     """Delete what an earlier run wrote in a model's `folder` (its frames, named as
     `channels.channel_paths` names them, batch.json, transforms.json, ids.json), so that a run
     without --resume leaves only its own; other files stay. How many were removed."""
+    from .datasets import clear_dataset_files
+
     removed = 0
     if not folder.is_dir():
         return removed
+    removed += clear_dataset_files(folder)
     for name in FOLDER_FILES:
         p = folder / name
         if p.is_file():

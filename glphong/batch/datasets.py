@@ -1,0 +1,114 @@
+"""The files of a batch for training beyond its frames and transforms.json: NeRF-synthetic
+splits (`splits`), COCO and BOP annotations (`annotations`). `render_model` asks
+`dataset_files` for a `DatasetFiles` of the model, hands it each frame drawn (`add`), and
+calls `finish` after transforms.json; `files_done` tells --resume whether they are on disk.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+from collections.abc import Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
+from pathlib import Path
+from typing import Callable
+
+from .splits import SPLIT_FILES, split_documents
+
+
+def _json_bytes(doc) -> bytes:
+    return (json.dumps(doc, indent=1) + "\n").encode()
+
+
+class DatasetFiles:
+    """The dataset files of one model: fed every frame of the model (`add`, from the drawing
+    loop; the work runs on the batch's encoding threads), written by `finish`."""
+
+    def __init__(self, options, model: str, scene, cameras: Sequence, write: Callable[[str, bytes], None]):
+        self.options, self.model, self.scene, self.cameras, self.write = options, model, scene, cameras, write
+        self.annotators: list = []
+        self.pending: collections.deque[Future] = collections.deque()
+
+    @property
+    def every_frame(self) -> bool:
+        """Whether every frame must be drawn and handed over (annotations), even those
+        --resume finds complete on disk."""
+        return bool(self.annotators)
+
+    def draw_outputs(self, outputs: Sequence[str]) -> tuple[str, ...]:
+        """The channels to draw: `outputs` and those the annotations read."""
+        extra = [c for a in self.annotators for c in a.channels if c not in outputs]
+        return tuple(outputs) + tuple(dict.fromkeys(extra))
+
+    def add(self, index: int, frame, pool: ThreadPoolExecutor | None = None, depth: int = 8) -> None:
+        """Hand over frame `index` (as `channels.draw_frame` drew it with `draw_outputs`)."""
+        for a in self.annotators:
+            if pool is None:
+                a.add(index, frame)
+            else:
+                self.pending.append(pool.submit(a.add, index, frame))
+        while len(self.pending) > depth or (self.pending and self.pending[0].done()):
+            self.pending.popleft().result()
+
+    def abandon(self) -> None:
+        for f in self.pending:
+            f.cancel()
+        self.pending.clear()
+
+    def finish(self, doc: dict) -> None:
+        """Write the files, given the model's transforms.json document `doc`."""
+        while self.pending:
+            self.pending.popleft().result()
+        for a in self.annotators:
+            a.finish()
+        if self.options.split is not None:
+            for name, split_doc in split_documents(doc, self.options.split, self.options.seed).items():
+                self.write(name, _json_bytes(split_doc))
+
+
+def dataset_files(options, model: str, scene, cameras: Sequence, write) -> DatasetFiles | None:
+    """The `DatasetFiles` of a model, or None where `options` asks for none."""
+    if options.split is None:
+        return None
+    return DatasetFiles(options, model, scene, cameras, write)
+
+
+def dataset_file_names(options) -> list[str]:
+    """The files (relative to a model's folder) whose presence says its dataset files are
+    written (each is written last of its kind)."""
+    names = list(SPLIT_FILES.values()) if options.split is not None else []
+    return names
+
+
+def files_done(folder: Path, options) -> bool:
+    """Whether the dataset files `options` asks for are in `folder`."""
+    return all((folder / name).is_file() for name in dataset_file_names(options))
+
+
+def clear_dataset_files(folder: Path) -> int:
+    """Remove the dataset files an earlier run wrote in a model's `folder`; how many."""
+    removed = 0
+    for name in SPLIT_FILES.values():
+        p = folder / name
+        if p.is_file():
+            p.unlink()
+            removed += 1
+    return removed
+
+
+# -- the command line --------------------------------------------------------------------------------
+
+
+def add_arguments(p) -> None:
+    """The dataset flags of ``glphong batch``."""
+    p.add_argument(
+        "--split",
+        metavar="TRAIN,VAL,TEST",
+        help="fractions summing to 1, such as 0.8,0.1,0.1: transforms_train/val/test.json beside "
+        "transforms.json (NeRF-synthetic), views dealt out by a shuffle seeded by --seed",
+    )
+
+
+def dataset_options(args) -> dict:
+    """The `BatchOptions` fields the dataset flags give."""
+    return {"split": args.split, "seed": args.seed}
