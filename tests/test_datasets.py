@@ -206,3 +206,254 @@ def test_split_files_are_written_on_resume_and_removed_by_a_run_without_split(ls
     assert len(json.loads((out / "lshape" / "transforms_val.json").read_text())["frames"]) == 2
     assert _batch(*args) == 0
     assert not list((out / "lshape").glob("transforms_*.json"))
+
+
+# -- item: COCO and BOP annotations ----------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def pair(tmp_path_factory) -> Path:
+    """Two named objects placed by their nodes, one hiding part of the other in some views."""
+    import trimesh
+
+    tm = trimesh.Scene()
+    tm.add_geometry(trimesh.creation.box((1.0, 0.4, 0.6)), node_name="slab")
+    tm.add_geometry(
+        trimesh.creation.icosphere(2, radius=0.4),
+        node_name="ball",
+        transform=glphong.transforms.translate(0.6, 0.45, 0.2),
+    )
+    glb = tmp_path_factory.mktemp("pair") / "pair.glb"
+    glb.write_bytes(tm.export(file_type="glb"))
+    return glb
+
+
+def test_rle_strings_are_pycocotools_own(tmp_path):
+    from pycocotools import mask as mask_utils
+
+    from glphong.batch.annotations import encode_rle, mask_box
+
+    rng = np.random.default_rng(5)
+    masks = [np.zeros((7, 5), bool), np.ones((7, 5), bool), np.eye(6, 9, dtype=bool)]
+    masks += [rng.random((31, 67)) < p for p in (0.02, 0.5, 0.97)]
+    blob = np.zeros((120, 90), bool)
+    blob[10:100, 20:85] = True  # long runs: counts past 32, differences of either sign
+    blob[40:45, 3:7] = True
+    masks.append(blob)
+    for mask in masks:
+        ours = encode_rle(mask)
+        theirs = mask_utils.encode(np.asfortranarray(mask.astype(np.uint8)))
+        assert ours["counts"] == theirs["counts"].decode() and ours["size"] == list(theirs["size"])
+        assert np.array_equal(mask_utils.decode({**ours, "counts": ours["counts"].encode()}), mask)
+        if mask.any():
+            assert mask_box(mask) == mask_utils.toBbox(theirs).tolist()
+
+
+def test_coco_masks_boxes_and_areas_are_the_id_channel(pair, tmp_path):
+    from pycocotools import mask as mask_utils
+    from pycocotools.coco import COCO
+
+    out = tmp_path / "out"
+    args = ["-o", out, "--random", "6", "--seed", "1", "--size", "80x60", "--annotations", "coco"]
+    assert _batch(pair, *args, "--outputs", "color,object_id") == 0
+    folder = out / "pair"
+    coco = COCO(str(folder / "coco.json"))
+    names = {o["id"]: o["name"] for o in json.loads((folder / "ids.json").read_text())["objects"]}
+    assert sorted(names.values()) == ["ball", "slab"]
+    assert [c["name"] for c in coco.loadCats(coco.getCatIds())] == [names[0], names[1]]  # object order
+    assert sorted(coco.getImgIds()) == list(range(6))
+    n_anns = 0
+    for image in coco.loadImgs(coco.getImgIds()):
+        assert (folder / image["file_name"]).is_file()
+        ids = glphong.load_ids(folder / "ids" / f"{image['id']:05d}.png")
+        assert (image["height"], image["width"]) == ids.shape
+        anns = coco.loadAnns(coco.getAnnIds(imgIds=image["id"]))
+        assert sorted(a["object_id"] for a in anns) == sorted(set(np.unique(ids)) - {-1})
+        for ann in anns:
+            truth = ids == ann["object_id"]
+            assert np.array_equal(coco.annToMask(ann).astype(bool), truth)
+            assert coco.loadCats(ann["category_id"])[0]["name"] == names[ann["object_id"]]
+            rows, cols = np.nonzero(truth)
+            box = [cols.min(), rows.min(), cols.max() - cols.min() + 1, rows.max() - rows.min() + 1]
+            assert ann["bbox"] == box == mask_utils.toBbox(ann["segmentation"]).tolist()
+            assert ann["area"] == truth.sum() == mask_utils.area(ann["segmentation"])
+            assert ann["iscrowd"] == 0
+            n_anns += 1
+    assert n_anns >= 8
+    # Without the ids among --outputs the channel is still drawn for the annotations.
+    assert _batch(pair, *args, "-o", tmp_path / "bare") == 0
+    assert not (tmp_path / "bare" / "pair" / "ids").exists()
+    assert (tmp_path / "bare" / "pair" / "coco.json").read_bytes() == (folder / "coco.json").read_bytes()
+
+
+def _bop(folder: Path) -> tuple[dict, dict, dict]:
+    """scene_camera, scene_gt, scene_gt_info as bop_toolkit's inout reads them: int keys,
+    cam_K and cam_R_* 3 x 3, cam_t_* 3 x 1."""
+
+    def load(name):
+        doc = json.loads((folder / name).read_text())
+        return {int(k): v for k, v in doc.items()}
+
+    cams, gts, infos = load("scene_camera.json"), load("scene_gt.json"), load("scene_gt_info.json")
+    for cam in cams.values():
+        cam["cam_K"] = np.array(cam["cam_K"]).reshape(3, 3)
+        cam["cam_R_w2c"] = np.array(cam["cam_R_w2c"]).reshape(3, 3)
+        cam["cam_t_w2c"] = np.array(cam["cam_t_w2c"]).reshape(3, 1)
+    for gt in gts.values():
+        for g in gt:
+            g["cam_R_m2c"] = np.array(g["cam_R_m2c"]).reshape(3, 3)
+            g["cam_t_m2c"] = np.array(g["cam_t_m2c"]).reshape(3, 1)
+    return cams, gts, infos
+
+
+def _surface_points(mesh, n: int = 3000) -> np.ndarray:
+    """`n` points spread over the triangles of `mesh` (its own coordinates), corners included."""
+    rng = np.random.default_rng(0)
+    tri = mesh.vertices[mesh.faces[rng.integers(0, len(mesh.faces), n)]]
+    a, b = rng.random((2, n, 1))
+    flip = (a + b) > 1
+    a, b = np.where(flip, 1 - a, a), np.where(flip, 1 - b, b)
+    points = tri[:, 0] + a * (tri[:, 1] - tri[:, 0]) + b * (tri[:, 2] - tri[:, 0])
+    return np.concatenate([mesh.vertices, points])
+
+
+def _grey(path: Path) -> np.ndarray:
+    from PIL import Image
+
+    with Image.open(path) as im:
+        return np.asarray(im).copy()
+
+
+def test_bop_poses_put_each_objects_vertices_on_its_pixels(pair, tmp_path):
+    out = tmp_path / "out"
+    args = ["-o", out, "--random", "6", "--seed", "2", "--size", "96x72", "--annotations", "bop"]
+    assert _batch(pair, *args, "--outputs", "color,depth,object_id") == 0
+    folder = out / "pair"
+    cams, gts, infos = _bop(folder / "bop")
+    scene, _ = batch.load_model(pair)
+    assert sorted(cams) == sorted(gts) == sorted(infos) == list(range(6))
+    occluded = 0
+    for i in range(6):
+        K, scale = cams[i]["cam_K"], cams[i]["depth_scale"]
+        depth_mm = _grey(folder / "bop" / "depth" / f"{i:06d}.png").astype(float) * scale
+        ids = glphong.load_ids(folder / "ids" / f"{i:05d}.png")
+        # depth PNG times depth_scale is the depth channel in millimetres, 0 where nothing
+        truth = np.load(folder / "depth" / f"{i:05d}.npy").astype(float) * 1000
+        assert np.array_equal(depth_mm > 0, truth > 0) and np.array_equal(truth > 0, ids >= 0)
+        assert np.abs(depth_mm - truth).max() <= scale / 2 + 1e-6 * truth.max()
+        rgb = _rgba(folder / "bop" / "rgb" / f"{i:06d}.png")[..., :3]
+        assert np.array_equal(rgb, _rgba(folder / "images" / f"{i:05d}.png")[..., :3])
+        assert [g["obj_id"] for g in gts[i]] == [1, 2]
+        for k, (obj, gt, info) in enumerate(zip(scene.objects, gts[i], infos[i])):
+            visib = _grey(folder / "bop" / "mask_visib" / f"{i:06d}_{k:06d}.png")
+            assert set(np.unique(visib)) <= {0, 255} and np.array_equal(visib > 0, ids == k)
+            assert info["px_count_visib"] == (ids == k).sum()
+            if info["px_count_visib"] == 0:
+                continue
+            # points of the object's own surface, in millimetres, through its pose and K
+            cam = (_surface_points(obj.mesh) * 1000) @ gt["cam_R_m2c"].T + gt["cam_t_m2c"].T
+            uv = _project_opencv(K, np.c_[np.eye(3), np.zeros(3)], cam)
+            i_, j_ = np.floor(uv[:, 1]).astype(int), np.floor(uv[:, 0]).astype(int)
+            assert (i_ >= 0).all() and (i_ < 72).all() and (j_ >= 0).all() and (j_ < 96).all()
+            assert _grow(depth_mm > 0)[i_, j_].mean() > 0.99  # something is drawn where each vertex lands
+            seen = np.abs(depth_mm[i_, j_] - cam[:, 2]) < 0.02 * cam[:, 2]  # the vertex itself is seen
+            assert seen.sum() > 50
+            assert _grow(visib > 0)[i_[seen], j_[seen]].mean() > 0.99
+            hidden = cam[:, 2] > depth_mm[i_, j_] * 1.05  # behind what is drawn there
+            occluded += hidden.any()
+            assert 0 < info["visib_fract"] <= 1
+            rows, cols = np.nonzero(ids == k)
+            assert info["bbox_visib"] == [cols.min(), rows.min(), np.ptp(cols) + 1, np.ptp(rows) + 1]
+            x, y, w, h = info["bbox_obj"]
+            box = np.r_[uv.min(0), uv.max(0)]
+            assert np.abs(box - [x, y, x + w, y + h]).max() <= 1.5
+            if info["visib_fract"] == 1:
+                assert info["px_count_all"] == info["px_count_visib"]
+            # the object's pose: the camera's world-to-camera pose after the object's transform
+            m = obj.transform
+            assert np.allclose(gt["cam_R_m2c"], cams[i]["cam_R_w2c"] @ m[:3, :3])
+            t_m2c = cams[i]["cam_R_w2c"] @ m[:3, 3:] * 1000 + cams[i]["cam_t_w2c"]
+            assert np.allclose(gt["cam_t_m2c"], t_m2c)
+    assert occluded, "no view hides a part of an object: the test shows nothing of occlusion"
+
+
+def test_bop_counts_the_whole_silhouette_beyond_the_image(lshape, tmp_path):
+    views = tmp_path / "views.json"
+    views.write_text(
+        json.dumps([{"eye": [0.5, 0.3, 1.1], "target": [0.4, 0.2, 0]}, {"eye": [0.6, 0.9, 3.5]}])
+    )
+    out = tmp_path / "out"
+    assert _batch(lshape, "-o", out, "--views", views, "--size", "64x48", "--annotations", "bop") == 0
+    cams, gts, infos = _bop(out / "lshape" / "bop")
+    scene, _ = batch.load_model(lshape)
+    cut, whole = infos[0][0], infos[1][0]
+    assert cut["px_count_all"] > cut["px_count_valid"] == cut["px_count_visib"] and cut["visib_fract"] < 1
+    assert whole["px_count_all"] == whole["px_count_valid"] == whole["px_count_visib"]
+    assert whole["visib_fract"] == 1
+    for i, info in ((0, cut), (1, whole)):
+        cam = (scene.objects[0].mesh.vertices * 1000) @ gts[i][0]["cam_R_m2c"].T + gts[i][0]["cam_t_m2c"].T
+        uv = _project_opencv(cams[i]["cam_K"], np.c_[np.eye(3), np.zeros(3)], cam)
+        x, y, w, h = info["bbox_obj"]
+        assert np.abs(np.r_[uv.min(0), uv.max(0)] - [x, y, x + w, y + h]).max() <= 1.5
+    x, y, w, h = cut["bbox_obj"]
+    assert x < 0 or y < 0 or x + w > 64 or y + h > 48
+
+
+def test_bop_unit_scales_millimetres(lshape, tmp_path):
+    docs = {}
+    for unit in ("m", "mm"):
+        out = tmp_path / unit
+        assert (
+            _batch(
+                lshape,
+                "-o",
+                out,
+                "--orbit",
+                "2",
+                "--size",
+                "32x24",
+                "--annotations",
+                "bop",
+                "--bop-unit",
+                unit,
+            )
+            == 0
+        )
+        docs[unit] = _bop(out / "lshape" / "bop")
+    (cm, gm, _), (cmm, gmm, _) = docs["m"], docs["mm"]
+    assert np.allclose(gm[0][0]["cam_t_m2c"], 1000 * gmm[0][0]["cam_t_m2c"])
+    assert cm[0]["depth_scale"] == pytest.approx(1000 * cmm[0]["depth_scale"])
+    assert np.allclose(cm[1]["cam_K"], cmm[1]["cam_K"])
+
+
+@pytest.mark.parametrize(
+    "flags, named",
+    [
+        (["--annotations", "yolo"], "--annotations"),
+        (["--annotations", "bop", "--bop-unit", "km"], "--bop-unit"),
+    ],
+)
+def test_bad_annotation_flags_are_refused_in_one_line(lshape, tmp_path, capsys, flags, named):
+    assert _batch(lshape, "-o", tmp_path / "out", "--orbit", "2", *flags) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and named in err and repr(flags[-1]) in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_annotations_are_complete_after_resume_and_removed_without(pair, tmp_path):
+    out = tmp_path / "out"
+    args = [pair, "-o", out, "--orbit", "4", "--size", "40x30", "--annotations", "coco,bop"]
+    assert _batch(*args) == 0
+    first = (
+        (out / "pair" / "coco.json").read_bytes(),
+        (out / "pair" / "bop" / "scene_gt_info.json").read_bytes(),
+    )
+    (out / "pair" / "images" / "00002.png").unlink()
+    (out / "pair" / "coco.json").unlink()
+    assert _batch(*args, "--resume") == 0  # every frame's annotations, not only the redrawn one's
+    assert (
+        (out / "pair" / "coco.json").read_bytes(),
+        (out / "pair" / "bop" / "scene_gt_info.json").read_bytes(),
+    ) == first
+    assert _batch(pair, "-o", out, "--orbit", "4", "--size", "40x30") == 0
+    assert not (out / "pair" / "coco.json").exists() and not list((out / "pair" / "bop").rglob("*.*"))

@@ -13,6 +13,13 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Callable
 
+from .annotations import (
+    BopAnnotator,
+    CocoAnnotator,
+    annotation_file_names,
+    clear_annotations,
+)
+from .channels import channel_paths
 from .splits import SPLIT_FILES, split_documents
 
 
@@ -24,9 +31,27 @@ class DatasetFiles:
     """The dataset files of one model: fed every frame of the model (`add`, from the drawing
     loop; the work runs on the batch's encoding threads), written by `finish`."""
 
-    def __init__(self, options, model: str, scene, cameras: Sequence, write: Callable[[str, bytes], None]):
-        self.options, self.model, self.scene, self.cameras, self.write = options, model, scene, cameras, write
+    def __init__(
+        self,
+        options,
+        model: str,
+        scene,
+        cameras: Sequence,
+        write: Callable[[str, bytes], None],
+        renderer=None,
+        shading: str = "phong",
+    ):
+        self.options, self.cameras, self.write = options, cameras, write
         self.annotators: list = []
+        if "coco" in options.annotations:
+            paths = [channel_paths(i, ("color",))["color"] for i in range(len(cameras))]
+            self.annotators.append(CocoAnnotator(model, scene, cameras, write, paths))
+        if "bop" in options.annotations:
+            self.annotators.append(
+                BopAnnotator(
+                    model, scene, cameras, write, renderer, shading, options.bop_unit, options.png_level
+                )
+            )
         self.pending: collections.deque[Future] = collections.deque()
 
     @property
@@ -43,6 +68,8 @@ class DatasetFiles:
     def add(self, index: int, frame, pool: ThreadPoolExecutor | None = None, depth: int = 8) -> None:
         """Hand over frame `index` (as `channels.draw_frame` drew it with `draw_outputs`)."""
         for a in self.annotators:
+            if hasattr(a, "prepare"):  # drawing, on this (the renderer's) thread
+                a.prepare(index, frame)
             if pool is None:
                 a.add(index, frame)
             else:
@@ -66,18 +93,21 @@ class DatasetFiles:
                 self.write(name, _json_bytes(split_doc))
 
 
-def dataset_files(options, model: str, scene, cameras: Sequence, write) -> DatasetFiles | None:
-    """The `DatasetFiles` of a model, or None where `options` asks for none."""
-    if options.split is None:
+def dataset_files(
+    options, model: str, scene, cameras: Sequence, write, renderer=None, shading: str = "phong"
+) -> DatasetFiles | None:
+    """The `DatasetFiles` of a model, or None where `options` asks for none. `renderer`
+    draws what BOP needs besides the frames (an object alone, for its whole silhouette)."""
+    if options.split is None and not options.annotations:
         return None
-    return DatasetFiles(options, model, scene, cameras, write)
+    return DatasetFiles(options, model, scene, cameras, write, renderer, shading)
 
 
 def dataset_file_names(options) -> list[str]:
     """The files (relative to a model's folder) whose presence says its dataset files are
     written (each is written last of its kind)."""
     names = list(SPLIT_FILES.values()) if options.split is not None else []
-    return names
+    return names + annotation_file_names(options.annotations)
 
 
 def files_done(folder: Path, options) -> bool:
@@ -87,7 +117,7 @@ def files_done(folder: Path, options) -> bool:
 
 def clear_dataset_files(folder: Path) -> int:
     """Remove the dataset files an earlier run wrote in a model's `folder`; how many."""
-    removed = 0
+    removed = clear_annotations(folder)
     for name in SPLIT_FILES.values():
         p = folder / name
         if p.is_file():
@@ -107,8 +137,26 @@ def add_arguments(p) -> None:
         help="fractions summing to 1, such as 0.8,0.1,0.1: transforms_train/val/test.json beside "
         "transforms.json (NeRF-synthetic), views dealt out by a shuffle seeded by --seed",
     )
+    p.add_argument(
+        "--annotations",
+        metavar="coco,bop",
+        help="instance annotations from the object-id channel (drawn for them): coco (coco.json, "
+        "RLE masks, boxes) and/or bop (bop/: scene_camera, scene_gt, scene_gt_info, rgb, depth, "
+        "mask_visib; OpenCV cameras, millimetres)",
+    )
+    p.add_argument(
+        "--bop-unit",
+        default="m",
+        metavar="UNIT",
+        help="the scene's unit for BOP's millimetres: m (default, glTF's), dm, cm, mm, in, ft",
+    )
 
 
 def dataset_options(args) -> dict:
     """The `BatchOptions` fields the dataset flags give."""
-    return {"split": args.split, "seed": args.seed}
+    return {
+        "split": args.split,
+        "seed": args.seed,
+        "annotations": args.annotations,
+        "bop_unit": args.bop_unit,
+    }

@@ -69,7 +69,8 @@ class BatchOptions:
     `DirectionalLight`s in world space for every model, or None for each model's own lights
     fixed in the world (`world_fixed_lights`). Datasets (`datasets`, docs/datasets.md):
     split: (train, val, test) fractions for NeRF-synthetic split files, or None; seed: the
-    seed of the split's shuffle."""
+    seed of the split's shuffle; annotations: formats from "coco", "bop" (`annotations`);
+    bop_unit: the scene's unit for BOP's millimetres ("m", "cm", "mm", ...)."""
 
     width: int = 512
     height: int = 512
@@ -86,6 +87,8 @@ class BatchOptions:
     lights: tuple[Light, ...] | None = None
     split: tuple[float, float, float] | None = None
     seed: int = 0
+    annotations: tuple[str, ...] = ()
+    bop_unit: str = "m"
 
     def __post_init__(self):
         object.__setattr__(self, "width", _v.integer("width", self.width, low=1))
@@ -125,6 +128,10 @@ class BatchOptions:
 
             object.__setattr__(self, "split", check_split(self.split))
         object.__setattr__(self, "seed", _v.integer("seed (--seed)", self.seed))
+        from .annotations import check_annotations, check_bop_unit
+
+        object.__setattr__(self, "annotations", check_annotations(self.annotations))
+        check_bop_unit(self.bop_unit)
 
     @property
     def encode_threads(self) -> int:
@@ -408,7 +415,7 @@ def render_model(
         if "object_id" in outputs:
             write(IDS_FILE, (json.dumps(id_table(scene, job.path), indent=1) + "\n").encode())
         scale = depth_png_scale(scene, cameras) if "depth" in outputs and depth_format == "png" else None
-        extras = dataset_files(options, job.path, scene, cameras, write)  # splits, annotations
+        extras = dataset_files(options, job.path, scene, cameras, write, renderer, shading)
         draw_outputs = outputs if extras is None else extras.draw_outputs(outputs)
         wanted = set(todo)
         for i in range(len(views)) if extras is not None and extras.every_frame else todo:

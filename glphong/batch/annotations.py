@@ -1,0 +1,364 @@
+"""COCO instance annotations and BOP scenes of a batch model (docs/conventions.md section 15,
+docs/datasets.md), made from the object-id channel (and, for BOP, the depth channel) of each
+frame as it is drawn; the id channel is drawn for them whether or not ``--outputs`` writes it.
+
+- COCO: ``coco.json`` in the model's folder: an ``images`` entry per view (``id`` the frame's
+  index, ``file_name`` its colour image relative to the folder), a category per object name,
+  and an annotation per object seen in a view: ``segmentation`` as COCO's compressed RLE
+  (column-major, the string pycocotools' ``encode`` makes; written here, pycocotools is not
+  needed), ``bbox`` [x, y, width, height] and ``area`` of its visible pixels, ``iscrowd`` 0.
+- BOP: ``bop/`` in the model's folder, bop-toolkit's layout of one scene: ``scene_camera.json``,
+  ``scene_gt.json``, ``scene_gt_info.json``, ``rgb/``, ``depth/`` (16-bit, millimetres divided
+  by ``depth_scale``), ``mask_visib/``; OpenCV cameras (`Camera.intrinsics_opencv`,
+  `Camera.extrinsics_opencv`) and millimetres (the scene's unit times `BOP_UNITS`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import struct
+import threading
+import warnings
+import zlib
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InvalidValueError
+from .channels import id_table
+from .writing import deflate, encode_png_rgb
+
+#: The annotation formats --annotations takes.
+ANNOTATIONS = ("coco", "bop")
+#: Millimetres per scene unit, by --bop-unit (glTF's unit is the metre).
+BOP_UNITS = {"m": 1000.0, "dm": 100.0, "cm": 10.0, "mm": 1.0, "in": 25.4, "ft": 304.8}
+#: The COCO file, in a model's folder.
+COCO_FILE = "coco.json"
+#: The BOP scene's folder, in a model's folder.
+BOP_DIR = "bop"
+_BOP_JSON = ("scene_camera.json", "scene_gt.json", "scene_gt_info.json")
+_BOP_FRAME = {
+    "rgb": re.compile(r"\d{6}\.png"),
+    "depth": re.compile(r"\d{6}\.png"),
+    "mask_visib": re.compile(r"\d{6}_\d{6}\.png"),
+}
+
+
+def check_annotations(value: Sequence[str] | str | None) -> tuple[str, ...]:
+    """`value` (names from ANNOTATIONS, or one comma-separated string) checked: each once."""
+    if value is None:
+        return ()
+    names = [v.strip() for v in value.split(",")] if isinstance(value, str) else list(value)
+    if any(n not in ANNOTATIONS for n in names) or len(set(names)) != len(names):
+        raise InvalidValueError(
+            f"annotations (--annotations): expected coco, bop or coco,bop, got "
+            f"{value if isinstance(value, str) else ','.join(map(str, value))!r}"
+        )
+    return tuple(names)
+
+
+def check_bop_unit(unit: str) -> str:
+    if unit not in BOP_UNITS:
+        raise InvalidValueError(
+            f"bop_unit (--bop-unit): expected the scene's unit, one of {', '.join(BOP_UNITS)}, got {unit!r}"
+        )
+    return unit
+
+
+# -- COCO's run-length encoding ----------------------------------------------------------------------
+
+
+def rle_counts(mask: np.ndarray) -> list[int]:
+    """The run lengths of the (H, W) bool `mask` in column-major order, starting with a run
+    of zeros (0 long where the first pixel is set): COCO's uncompressed RLE ``counts``."""
+    flat = np.asarray(mask, bool).ravel(order="F")
+    if flat.size == 0:
+        return [0]
+    edges = np.flatnonzero(flat[1:] != flat[:-1]) + 1
+    counts = np.diff(np.concatenate(([0], edges, [flat.size]))).tolist()
+    return [0, *counts] if flat[0] else counts
+
+
+def rle_string(counts: Sequence[int]) -> str:
+    """COCO's compressed form of RLE `counts`: each count from the third on taken relative
+    to the one two before it, then written 5 bits a character (a continuation bit, and the
+    sign in the last character's top data bit), offset by 48 into printable ASCII."""
+    out = []
+    for i, count in enumerate(counts):
+        x = int(count) - (int(counts[i - 2]) if i > 2 else 0)
+        more = True
+        while more:
+            c = x & 0x1F
+            x >>= 5  # arithmetic: a negative x tends to -1
+            more = x != -1 if c & 0x10 else x != 0
+            out.append(chr(48 + (c | 0x20 if more else c)))
+    return "".join(out)
+
+
+def encode_rle(mask: np.ndarray) -> dict:
+    """{"size": [H, W], "counts": str}: `mask` as COCO's compressed RLE (what
+    ``pycocotools.mask.encode`` gives, with str counts)."""
+    h, w = mask.shape
+    return {"size": [int(h), int(w)], "counts": rle_string(rle_counts(mask))}
+
+
+def mask_box(mask: np.ndarray) -> list[int]:
+    """[x, y, width, height] of the set pixels of `mask`, [-1, -1, -1, -1] where none."""
+    cols = np.flatnonzero(mask.any(axis=0))
+    if cols.size == 0:
+        return [-1, -1, -1, -1]
+    rows = np.flatnonzero(mask.any(axis=1))
+    return [int(cols[0]), int(rows[0]), int(cols[-1] - cols[0] + 1), int(rows[-1] - rows[0] + 1)]
+
+
+# -- PNGs of one channel -------------------------------------------------------------------------------
+
+
+def _chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(data, zlib.crc32(kind)))
+
+
+def encode_png_grey(pixels: np.ndarray, level: int = 1) -> bytes:
+    """A greyscale PNG of (H, W) uint8 or uint16 pixels (16-bit stored big-endian)."""
+    h, w = pixels.shape
+    bits = 16 if pixels.dtype == np.uint16 else 8
+    data = np.ascontiguousarray(pixels.astype(">u2") if bits == 16 else pixels.astype(np.uint8))
+    rows = np.zeros((h, data.nbytes // max(h, 1) + 1), np.uint8)  # filter 0 (none) on every row
+    rows[:, 1:] = data.view(np.uint8).reshape(h, -1)
+    header = struct.pack(">IIBBBBB", w, h, bits, 0, 0, 0, 0)
+    return b"".join(
+        (
+            b"\x89PNG\r\n\x1a\n",
+            _chunk(b"IHDR", header),
+            _chunk(b"IDAT", deflate(rows.data, level)),
+            _chunk(b"IEND", b""),
+        )
+    )
+
+
+# -- the annotators ---------------------------------------------------------------------------------
+
+
+def _names(scene, model) -> list[str]:
+    return [o["name"] for o in id_table(scene, model)["objects"]]
+
+
+class CocoAnnotator:
+    """Collects the COCO annotations of one model's frames; `finish` writes coco.json."""
+
+    channels = ("object_id",)
+
+    def __init__(self, model: str, scene, cameras: Sequence, write, paths: Sequence[str]):
+        self.write, self.cameras, self.paths = write, cameras, paths
+        self.names = _names(scene, model)
+        self.categories = list(dict.fromkeys(self.names))
+        self.per_frame: dict[int, list[dict]] = {}
+
+    def add(self, index: int, frame) -> None:
+        ids = np.asarray(frame["object_id"])
+        counts = np.bincount(ids.ravel() + 1, minlength=len(self.names) + 1)[1:]
+        anns = []
+        for k in np.flatnonzero(counts):
+            mask = ids == k
+            anns.append(
+                {
+                    "image_id": index,
+                    "category_id": self.categories.index(self.names[k]) + 1,
+                    "object_id": int(k),
+                    "segmentation": encode_rle(mask),
+                    "area": int(counts[k]),
+                    "bbox": mask_box(mask),
+                    "iscrowd": 0,
+                }
+            )
+        self.per_frame[index] = anns
+
+    def finish(self) -> None:
+        images = [
+            {"id": i, "file_name": self.paths[i], "width": cam.width, "height": cam.height}
+            for i, cam in enumerate(self.cameras)
+        ]
+        annotations: list[dict] = []
+        for i in range(len(self.cameras)):
+            for ann in self.per_frame[i]:
+                annotations.append({"id": len(annotations) + 1, **ann})
+        doc = {
+            "info": {"description": "glphong batch", "version": "1.0"},
+            "images": images,
+            "categories": [
+                {"id": k + 1, "name": n, "supercategory": "object"} for k, n in enumerate(self.categories)
+            ],
+            "annotations": annotations,
+        }
+        self.write(COCO_FILE, (json.dumps(doc) + "\n").encode())
+
+
+def _flat(a: np.ndarray) -> list[float]:
+    return [float(x) for x in np.asarray(a, float).ravel()]
+
+
+def _enlarged(camera, factor: int = 3):
+    """`camera` seeing `factor` times as far to each side at `factor` times the size, pixel
+    for pixel: its middle `camera.width x camera.height` pixels are `camera`'s own."""
+    grow = lambda fov: math.degrees(2 * math.atan(factor * math.tan(math.radians(fov) / 2)))  # noqa: E731
+    return replace(
+        camera,
+        width=camera.width * factor,
+        height=camera.height * factor,
+        fov_y=grow(camera.fov_y),
+        fov_x=None if camera.fov_x is None else grow(camera.fov_x),
+    )
+
+
+class BopAnnotator:
+    """Writes one model's frames as a BOP scene under bop/; `finish` writes its three JSON files.
+
+    px_count_all and bbox_obj count the object's whole silhouette, beyond the image too (drawn
+    alone, on a picture three times as wide and high where it reaches the image's border),
+    as bop-toolkit's calc_gt_info does; px_count_visib, bbox_visib and mask_visib its visible
+    pixels (the id channel); px_count_valid its silhouette's pixels inside the image."""
+
+    channels = ("object_id", "depth")
+
+    def __init__(self, model, scene, cameras: Sequence, write, renderer, shading: str, unit: str, level: int):
+        self.write, self.scene, self.cameras = write, scene, cameras
+        self.renderer, self.shading, self.level = renderer, shading, level
+        self.mm = BOP_UNITS[check_bop_unit(unit)]
+        centre, radius = scene.bounding_sphere()
+        far = max(float(np.linalg.norm(np.asarray(c.eye) - centre)) + float(radius) for c in cameras)
+        # depth in mm = stored value * depth_scale: the smallest power of ten that fits the far side.
+        k = math.ceil(math.log10(max(far * self.mm, 1e-9) / 65535))
+        while far * self.mm / 10.0**k > 65535:
+            k += 1
+        self.depth_scale = 10.0**k
+        self.camera_docs: dict[int, dict] = {}
+        self.gt: dict[int, list[dict]] = {}
+        self.info: dict[int, list[dict]] = {}
+        self.silhouettes: dict[int, list[tuple[int, list[int], int]]] = {}
+        self.lock = threading.Lock()
+
+    def silhouettes_of(self, index: int, ids: np.ndarray) -> list[tuple[int, list[int], int]]:
+        """(px_count_all, bbox_obj, px_count_valid) of each object in view `index` (drawn on
+        this thread, the renderer's own, before `add`)."""
+        cam = self.cameras[index]
+        h, w = ids.shape
+        out = []
+        objects = self.scene.objects
+        for k, obj in enumerate(objects):
+            alone = ids == k if len(objects) == 1 else self._alone(obj, cam)
+            edge = alone[0].any() or alone[-1].any() or alone[:, 0].any() or alone[:, -1].any()
+            if not edge:
+                out.append((int(alone.sum()), mask_box(alone), int(alone.sum())))
+                continue
+            big = self._alone(obj, _enlarged(cam))
+            box = mask_box(big)
+            if box[0] >= 0:
+                box[0] -= w
+                box[1] -= h
+            inside = big[h : 2 * h, w : 2 * w]
+            out.append((int(big.sum()), box, int(inside.sum())))
+        return out
+
+    def _alone(self, obj, cam) -> np.ndarray:
+        scene = replace(self.scene, objects=(obj,), camera=cam)
+        with warnings.catch_warnings():  # an object alone may be out of the picture
+            warnings.simplefilter("ignore")
+            return (
+                np.asarray(
+                    self.renderer.render(scene, self.shading, dtype=np.uint8, outputs=("object_id",))[
+                        "object_id"
+                    ]
+                )
+                == 0
+            )
+
+    def prepare(self, index: int, frame) -> None:
+        """The part of `add` that draws (on the renderer's thread)."""
+        self.silhouettes[index] = self.silhouettes_of(index, np.asarray(frame["object_id"]))
+
+    def add(self, index: int, frame) -> None:
+        cam = self.cameras[index]
+        K = cam.intrinsics_opencv()
+        Rt = cam.extrinsics_opencv()
+        R, t = Rt[:, :3], Rt[:, 3]
+        ids = np.asarray(frame["object_id"])
+        depth = np.asarray(frame["depth"], np.float64)
+        name = f"{index:06d}.png"
+        self.write(
+            f"{BOP_DIR}/rgb/{name}", encode_png_rgb(np.ascontiguousarray(frame["color"][..., :3]), self.level)
+        )
+        counts = np.zeros(depth.shape, np.uint16)
+        drawn = np.isfinite(depth)
+        counts[drawn] = np.clip(np.rint(depth[drawn] * self.mm / self.depth_scale), 1, 65535)
+        self.write(f"{BOP_DIR}/depth/{name}", encode_png_grey(counts, self.level))
+        gt, info = [], []
+        for k, obj in enumerate(self.scene.objects):
+            m = np.asarray(obj.transform, float)
+            gt.append(
+                {
+                    "cam_R_m2c": _flat(R @ m[:3, :3]),
+                    "cam_t_m2c": _flat((R @ m[:3, 3] + t) * self.mm),
+                    "obj_id": k + 1,
+                }
+            )
+            visib = ids == k
+            n_visib = int(visib.sum())
+            n_all, box_all, n_valid = self.silhouettes[index][k]
+            info.append(
+                {
+                    "bbox_obj": box_all if n_visib else [-1, -1, -1, -1],
+                    "bbox_visib": mask_box(visib),
+                    "px_count_all": n_all,
+                    "px_count_valid": n_valid,
+                    "px_count_visib": n_visib,
+                    "visib_fract": n_visib / n_all if n_all else 0.0,
+                }
+            )
+            self.write(
+                f"{BOP_DIR}/mask_visib/{index:06d}_{k:06d}.png",
+                encode_png_grey(visib.astype(np.uint8) * 255, self.level),
+            )
+        with self.lock:
+            self.camera_docs[index] = {
+                "cam_K": _flat(K),
+                "cam_R_w2c": _flat(R),
+                "cam_t_w2c": _flat(t * self.mm),
+                "depth_scale": self.depth_scale,
+            }
+            self.gt[index], self.info[index] = gt, info
+
+    def finish(self) -> None:
+        n = len(self.cameras)
+        tables: tuple[dict, ...] = (self.camera_docs, self.gt, self.info)
+        for name, table in zip(_BOP_JSON, tables):
+            lines = ",\n".join(f' "{i}": {json.dumps(table[i])}' for i in range(n))  # a view a line
+            self.write(f"{BOP_DIR}/{name}", ("{\n" + lines + "\n}\n").encode())
+
+
+def annotation_file_names(annotations: Sequence[str]) -> list[str]:
+    """The file of each format written last, whose presence says it is complete."""
+    names = []
+    if "coco" in annotations:
+        names.append(COCO_FILE)
+    if "bop" in annotations:
+        names.append(f"{BOP_DIR}/{_BOP_JSON[-1]}")
+    return names
+
+
+def clear_annotations(folder: Path) -> int:
+    """Remove the COCO and BOP files an earlier run wrote in a model's `folder`; how many."""
+    removed = 0
+    paths = [folder / COCO_FILE] + [folder / BOP_DIR / n for n in _BOP_JSON]
+    for sub, pattern in _BOP_FRAME.items():
+        d = folder / BOP_DIR / sub
+        if d.is_dir():
+            paths += [p for p in d.iterdir() if pattern.fullmatch(p.name)]
+    for p in paths:
+        if p.is_file():
+            p.unlink()
+            removed += 1
+    return removed
