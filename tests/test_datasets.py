@@ -457,3 +457,137 @@ def test_annotations_are_complete_after_resume_and_removed_without(pair, tmp_pat
     ) == first
     assert _batch(pair, "-o", out, "--orbit", "4", "--size", "40x30") == 0
     assert not (out / "pair" / "coco.json").exists() and not list((out / "pair" / "bop").rglob("*.*"))
+
+
+# -- item: randomisation ---------------------------------------------------------------------------
+
+
+def _images(folder: Path) -> list[bytes]:
+    return [p.read_bytes() for p in sorted((folder / "images").glob("*.png"))]
+
+
+def _backgrounds(folder: Path) -> Path:
+    from PIL import Image
+
+    folder.mkdir()
+    rng = np.random.default_rng(0)
+    Image.fromarray((rng.random((50, 70, 3)) * 255).astype(np.uint8)).save(folder / "noise.png")
+    Image.fromarray(np.full((30, 40, 3), (200, 40, 30), np.uint8)).save(folder / "red.jpg")
+    return folder
+
+
+@pytest.mark.parametrize("what", ["lights", "materials", "background", "lights,materials,background"])
+def test_randomize_is_seeded_and_differs_between_views(lshape, tmp_path, what):
+    views = tmp_path / "views.json"
+    views.write_text(json.dumps([{"eye": [0.6, 0.9, 3.5]}] * 4))  # one camera: only the draws differ
+    args = [lshape, "--views", views, "--size", "48x40", "--randomize", what]
+
+    def run(name: str, seed: int) -> list[bytes]:
+        assert _batch(*args, "-o", tmp_path / name, "--seed", seed) == 0
+        return _images(tmp_path / name / "lshape")
+
+    first = run("a", 3)
+    assert run("b", 3) == first  # the same seed, the same images
+    other = run("c", 4)
+    assert all(x != y for x, y in zip(first, other))  # another seed, others
+    assert len(set(first)) == 4  # the views of one run differ
+    plain = tmp_path / "plain"
+    assert _batch(lshape, "--views", views, "--size", "48x40", "-o", plain) == 0
+    assert _images(plain / "lshape")[0] not in first
+    records = [
+        f["randomize"]
+        for f in json.loads((tmp_path / "a" / "lshape" / "transforms.json").read_text())["frames"]
+    ]
+    assert sorted(records[0]) == sorted(what.split(","))
+
+
+def test_a_frame_is_reproduced_alone_from_its_recorded_values(pair, tmp_path):
+    """Frame 2 drawn again from transforms.json alone (its camera and "randomize" record, no
+    seed) equals the image of the run, lights, materials and the background image included."""
+    from glphong.batch.randomize import composite, frame_scene, load_background
+
+    out = tmp_path / "out"
+    bgs = _backgrounds(tmp_path / "bgs")
+    args = [
+        "-o",
+        out,
+        "--random",
+        "4",
+        "--seed",
+        "8",
+        "--size",
+        "64x48",
+        "--randomize",
+        "lights,materials,background",
+    ]
+    assert _batch(pair, *args, "--backgrounds", bgs) == 0
+    doc = json.loads((out / "pair" / "transforms.json").read_text())
+    scene, _ = batch.load_model(pair)
+    views = batch.random_views(4, seed=8)
+    camera = batch.view_cameras(scene, views, batch.BatchOptions(64, 48))[2]
+    frame = doc["frames"][2]
+    assert np.allclose(camera.camera_to_world(), frame["transform_matrix"])
+    record = frame["randomize"]
+    assert record["background"]["image"] in ("noise.png", "red.jpg")
+    drawn = glphong.render(
+        replace(frame_scene(scene, record), camera=camera, background=np.zeros(3), background_alpha=0.0),
+        outputs=("color", "alpha"),
+    )
+    color8 = np.rint(drawn.color * 255).astype(np.uint8)
+    image = composite(
+        {"color": color8, "alpha": drawn.alpha}, load_background(bgs / record["background"]["image"], 64, 48)
+    )
+    written = _rgba(out / "pair" / frame["file_path"])[..., :3]
+    assert np.array_equal(image["color"], written)
+    # and the values drawn are those recorded: lights round the model, materials jittered
+    centre, radius = scene.bounding_sphere()
+    for light in record["lights"]:
+        assert 2 * radius - 1e-9 <= np.linalg.norm(np.array(light["point"]) - centre) <= 4 * radius + 1e-9
+    assert len(record["materials"]) == 2 and 1 <= len(record["lights"]) <= 3
+
+
+def test_randomize_ranges_come_from_a_toml_table(lshape, tmp_path, capsys):
+    config = tmp_path / "ranges.toml"
+    config.write_text(
+        "[randomize]\nlights = [2, 2]\nlight_intensity = [0.5, 0.5]\nlight_saturation = [0, 0]\n"
+        "kd = [1, 1]\nks = [2, 2]\n"
+    )
+    out = tmp_path / "out"
+    args = [lshape, "-o", out, "--orbit", "3", "--size", "24x24", "--randomize", "lights,materials"]
+    assert _batch(*args, "--randomize-config", config) == 0
+    scene, _ = batch.load_model(lshape)
+    material = scene.objects[0].material
+    for frame in json.loads((out / "lshape" / "transforms.json").read_text())["frames"]:
+        record = frame["randomize"]
+        assert len(record["lights"]) == 2 and all(
+            np.allclose(li["intensity"], 0.5) for li in record["lights"]
+        )
+        assert record["materials"][0]["kd"] == pytest.approx(material.kd)
+        assert record["materials"][0]["ks"] == pytest.approx(2 * material.ks)
+    # the folder's settings hold the ranges: resumed with others, refused
+    config.write_text("[randomize]\nlights = [1, 1]\n")
+    assert _batch(*args, "--randomize-config", config, "--resume") == 1
+    assert "--randomize" in capsys.readouterr().err
+    config.write_text("[randomize]\nlamps = [1, 2]\n")
+    assert _batch(*args, "--randomize-config", config) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "'lamps'" in err
+
+
+@pytest.mark.parametrize(
+    "flags, named",
+    [
+        (["--randomize", "fog"], "--randomize"),
+        (["--randomize", "lights", "--light", "1,2,3"], "--light/--sun"),
+        (["--randomize", "lights", "--backgrounds", "BGS"], "--backgrounds"),
+        (["--randomize", "background", "--backgrounds", "NOWHERE"], "--backgrounds"),
+        (["--randomize", "background", "--outputs", "color,alpha"], "alpha"),
+    ],
+)
+def test_bad_randomize_flags_are_refused_in_one_line(lshape, tmp_path, capsys, flags, named):
+    bgs = _backgrounds(tmp_path / "bgs")
+    flags = [str(bgs) if f == "BGS" else str(tmp_path / "nowhere") if f == "NOWHERE" else f for f in flags]
+    assert _batch(lshape, "-o", tmp_path / "out", "--orbit", "2", *flags) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and named in err
+    assert not (tmp_path / "out").exists()

@@ -43,6 +43,11 @@ class DatasetFiles:
     ):
         self.options, self.cameras, self.write = options, cameras, write
         self.annotators: list = []
+        self.randomizer = None
+        if options.randomize:
+            from .randomize import Randomizer
+
+            self.randomizer = Randomizer(options, Path(str(model)).name, scene, len(cameras))
         if "coco" in options.annotations:
             paths = [channel_paths(i, ("color",))["color"] for i in range(len(cameras))]
             self.annotators.append(CocoAnnotator(model, scene, cameras, write, paths))
@@ -63,7 +68,21 @@ class DatasetFiles:
     def draw_outputs(self, outputs: Sequence[str]) -> tuple[str, ...]:
         """The channels to draw: `outputs` and those the annotations read."""
         extra = [c for a in self.annotators for c in a.channels if c not in outputs]
+        if self.randomizer is not None and self.randomizer.needs_alpha:
+            extra.append("alpha")
         return tuple(outputs) + tuple(dict.fromkeys(extra))
+
+    def scene(self, index: int, scene):
+        """The scene of view `index` (its randomised lights, materials, background)."""
+        return scene if self.randomizer is None else self.randomizer.scene(index, scene)
+
+    def finish_frame(self, index: int, frame):
+        """Frame `index` as drawn, made final (a background image composited)."""
+        return frame if self.randomizer is None else self.randomizer.finish_frame(index, frame)
+
+    def add_records(self, doc: dict) -> dict:
+        """The transforms.json document `doc` with what each frame drew (``"randomize"``)."""
+        return doc if self.randomizer is None else self.randomizer.add_records(doc)
 
     def add(self, index: int, frame, pool: ThreadPoolExecutor | None = None, depth: int = 8) -> None:
         """Hand over frame `index` (as `channels.draw_frame` drew it with `draw_outputs`)."""
@@ -98,7 +117,7 @@ def dataset_files(
 ) -> DatasetFiles | None:
     """The `DatasetFiles` of a model, or None where `options` asks for none. `renderer`
     draws what BOP needs besides the frames (an object alone, for its whole silhouette)."""
-    if options.split is None and not options.annotations:
+    if options.split is None and not options.annotations and not options.randomize:
         return None
     return DatasetFiles(options, model, scene, cameras, write, renderer, shading)
 
@@ -150,11 +169,31 @@ def add_arguments(p) -> None:
         metavar="UNIT",
         help="the scene's unit for BOP's millimetres: m (default, glTF's), dm, cm, mm, in, ft",
     )
+    p.add_argument(
+        "--randomize",
+        metavar="LIST",
+        help="per view, seeded by --seed and recorded in each frame of transforms.json: any of "
+        "lights (1-3 point lights round the model), materials (kd, ks, shininess, hue jitter), "
+        "background (a colour, or an image of --backgrounds)",
+    )
+    p.add_argument(
+        "--randomize-config",
+        metavar="FILE.toml",
+        help="the ranges of --randomize: a [randomize] table of [low, high] pairs (see docs)",
+    )
+    p.add_argument(
+        "--backgrounds", metavar="DIR", help="with --randomize background: images (.png, .jpg) to draw over"
+    )
 
 
 def dataset_options(args) -> dict:
     """The `BatchOptions` fields the dataset flags give."""
+    from .randomize import read_ranges
+
     return {
+        "randomize": args.randomize,
+        "randomize_ranges": read_ranges(args.randomize_config) if args.randomize_config else None,
+        "backgrounds": args.backgrounds,
         "split": args.split,
         "seed": args.seed,
         "annotations": args.annotations,

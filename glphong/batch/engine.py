@@ -70,7 +70,10 @@ class BatchOptions:
     fixed in the world (`world_fixed_lights`). Datasets (`datasets`, docs/datasets.md):
     split: (train, val, test) fractions for NeRF-synthetic split files, or None; seed: the
     seed of the split's shuffle; annotations: formats from "coco", "bop" (`annotations`);
-    bop_unit: the scene's unit for BOP's millimetres ("m", "cm", "mm", ...)."""
+    bop_unit: the scene's unit for BOP's millimetres ("m", "cm", "mm", ...); randomize:
+    from "lights", "materials", "background", drawn per view from `seed` within
+    `randomize_ranges` (`randomize.DEFAULT_RANGES`' keys) and recorded in transforms.json;
+    backgrounds: a folder of background images."""
 
     width: int = 512
     height: int = 512
@@ -89,6 +92,9 @@ class BatchOptions:
     seed: int = 0
     annotations: tuple[str, ...] = ()
     bop_unit: str = "m"
+    randomize: tuple[str, ...] = ()
+    randomize_ranges: dict | None = None
+    backgrounds: str | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "width", _v.integer("width", self.width, low=1))
@@ -132,6 +138,9 @@ class BatchOptions:
 
         object.__setattr__(self, "annotations", check_annotations(self.annotations))
         check_bop_unit(self.bop_unit)
+        from .randomize import check_options
+
+        check_options(self)
 
     @property
     def encode_threads(self) -> int:
@@ -419,7 +428,10 @@ def render_model(
         draw_outputs = outputs if extras is None else extras.draw_outputs(outputs)
         wanted = set(todo)
         for i in range(len(views)) if extras is not None and extras.every_frame else todo:
-            frame = draw_frame(renderer, replace(scene, camera=cameras[i]), shading, draw_outputs)
+            view = replace(scene, camera=cameras[i])
+            view = view if extras is None else extras.scene(i, view)  # --randomize
+            frame = draw_frame(renderer, view, shading, draw_outputs)
+            frame = frame if extras is None else extras.finish_frame(i, frame)
             if i in wanted:
                 writer.submit(frame, channel_paths(i, outputs, depth_format), options.png_level, scale)
                 record["rendered"] += 1
@@ -429,6 +441,7 @@ def render_model(
         writer.finish()
         paths = [channel_paths(i, outputs)["color"] for i in range(len(views))]
         doc = add_channel_files(transforms(cameras, paths), outputs, depth_format, scale)
+        doc = doc if extras is None else extras.add_records(doc)
         write("transforms.json", (json.dumps(doc, indent=1) + "\n").encode())
         if extras is not None:
             extras.finish(doc)

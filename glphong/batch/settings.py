@@ -44,6 +44,7 @@ _LABELS = {
     "depth_format": "--depth-format",
     "lights": "--light/--sun",
     "shaders": "--shaders (the folder's programs)",
+    "randomize": "--randomize (with --seed, --randomize-config, --backgrounds)",
 }
 
 
@@ -108,6 +109,14 @@ def model_settings(model: str | Path, views: Sequence[View], options) -> dict[st
         if options.lights is None
         else [_light_record(light) for light in options.lights],
         "shaders": _folder_digest(options.shader_dir),
+        "randomize": None
+        if not options.randomize
+        else {
+            "what": list(options.randomize),
+            "seed": options.seed,
+            "ranges": options.randomize_ranges,
+            "backgrounds": _folder_digest(options.backgrounds),
+        },
     }
     return json.loads(json.dumps(doc))  # as it reads back: lists, not tuples
 

@@ -1,0 +1,307 @@
+"""Domain randomisation of a batch, per view (``--randomize lights,materials,background``):
+lights placed round the model with random colours and intensities, the materials' kd, ks,
+shininess and hue jittered, a random background colour or an image from ``--backgrounds``.
+
+Every view draws its values from its own generator, seeded by ``--seed``, the model's output
+name and the view's index, so a view is the same whichever frames are drawn with it (a resumed
+run, a shard). What a view drew is recorded in its frame of transforms.json under
+``"randomize"``: absolute values (the lights, each object's material, the background), from
+which `frame_scene` rebuilds that view alone. The ranges are a TOML file's ``[randomize]``
+table (``--randomize-config``), each key a [low, high] pair; `DEFAULT_RANGES` lists them.
+"""
+
+from __future__ import annotations
+
+import colorsys
+import math
+import sys
+import threading
+import zlib
+from collections.abc import Mapping, Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InvalidValueError
+from ..scene import PointLight
+
+#: What --randomize takes.
+RANDOMIZE = ("lights", "materials", "background")
+#: The [randomize] table's keys and their defaults, each [low, high].
+DEFAULT_RANGES: dict[str, tuple[float, float]] = {
+    "lights": (1, 3),  # how many point lights
+    "light_distance": (2.0, 4.0),  # from the model's centre, in bounding-sphere radii
+    "light_elevation": (-20.0, 80.0),  # degrees above the horizontal plane through the centre
+    "light_intensity": (0.4, 1.0),  # the brightest channel of each light
+    "light_saturation": (0.0, 0.3),  # 0 white; the hue is uniform
+    "kd": (0.7, 1.3),  # multiplies each material's kd
+    "ks": (0.5, 1.5),  # multiplies each material's ks
+    "shininess": (0.5, 2.0),  # multiplies each material's Phong exponent
+    "hue": (-0.05, 0.05),  # turns of the colour wheel added to each material colour's hue
+    "background": (0.0, 1.0),  # each channel of a background colour
+}
+#: Image files --backgrounds reads.
+BACKGROUND_SUFFIXES = (".png", ".jpg", ".jpeg")
+
+
+def check_randomize(value: Sequence[str] | str | None) -> tuple[str, ...]:
+    if value is None:
+        return ()
+    names = [v.strip() for v in value.split(",")] if isinstance(value, str) else list(value)
+    if any(n not in RANDOMIZE for n in names) or len(set(names)) != len(names):
+        raise InvalidValueError(
+            f"randomize (--randomize): expected names from {','.join(RANDOMIZE)}, each once, got "
+            f"{value if isinstance(value, str) else ','.join(map(str, value))!r}"
+        )
+    return tuple(names)
+
+
+def check_ranges(table: Mapping | None, source: str = "randomize") -> dict[str, tuple[float, float]]:
+    """`table` (a [randomize] table, or None) over `DEFAULT_RANGES`: known keys, each a pair
+    low <= high of finite numbers (counts and factors >= 0)."""
+    ranges = dict(DEFAULT_RANGES)
+    for key, value in (table or {}).items():
+        if key not in DEFAULT_RANGES:
+            raise InvalidValueError(f"{source}: unknown key {key!r}; expected {', '.join(DEFAULT_RANGES)}")
+        try:
+            lo, hi = (float(v) for v in value)
+        except (TypeError, ValueError):
+            lo, hi = math.nan, math.nan
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi) or (
+            key not in ("light_elevation", "hue") and lo < 0
+        ):
+            raise InvalidValueError(
+                f"{source}.{key}: expected [low, high] with low <= high"
+                f"{'' if key in ('light_elevation', 'hue') else ', both >= 0'}, got {value!r}"
+            )
+        if key == "lights" and (lo != int(lo) or hi != int(hi) or hi < 1):
+            raise InvalidValueError(f"{source}.lights: expected whole numbers, at most >= 1, got {value!r}")
+        ranges[key] = (lo, hi)
+    return ranges
+
+
+def read_ranges(path: str | Path | None) -> dict[str, tuple[float, float]]:
+    """The ranges of the TOML file `path`'s [randomize] table (the defaults where None)."""
+    if path is None:
+        return dict(DEFAULT_RANGES)
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover - Python < 3.11 only
+        import tomli as tomllib
+
+    try:
+        doc = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise InvalidValueError(f"--randomize-config: {path}: unreadable ({exc})") from None
+    table = doc.get("randomize")
+    if not isinstance(table, dict):
+        raise InvalidValueError(f"--randomize-config: {path}: expected a [randomize] table")
+    return check_ranges(table, f"--randomize-config {path}: randomize")
+
+
+def background_files(folder: str | Path | None) -> list[Path]:
+    """The images of `folder` (sorted by name), refused where there are none."""
+    if folder is None:
+        return []
+    root = Path(folder)
+    files = (
+        sorted(p for p in root.iterdir() if p.suffix.lower() in BACKGROUND_SUFFIXES and p.is_file())
+        if root.is_dir()
+        else []
+    )
+    if not files:
+        raise InvalidValueError(
+            f"backgrounds (--backgrounds): expected a folder of {', '.join(BACKGROUND_SUFFIXES)} "
+            f"images, got {str(folder)!r}"
+        )
+    return files
+
+
+def _uniform(rng: np.random.Generator, pair: tuple[float, float]) -> float:
+    lo, hi = pair
+    return float(rng.uniform(lo, hi)) if hi > lo else float(lo)
+
+
+def _hue_shift(color, turns: float) -> list[float]:
+    h, s, v = colorsys.rgb_to_hsv(*(float(c) for c in color))
+    return [float(c) for c in colorsys.hsv_to_rgb((h + turns) % 1.0, s, v)]
+
+
+def view_record(
+    scene,
+    what: Sequence[str],
+    ranges: Mapping[str, tuple[float, float]],
+    seed: int,
+    model_name: str,
+    index: int,
+    backgrounds: Sequence[Path] = (),
+) -> dict:
+    """What view `index` of the model draws: {"lights": [...], "materials": [...],
+    "background": {...}} for those of `what`, from the view's own generator."""
+    key = zlib.crc32(model_name.encode("utf-8"))
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed) & (2**63 - 1), key, int(index), 0x7A9D]))
+    record: dict = {}
+    if "lights" in what:
+        centre, radius = scene.bounding_sphere()
+        lo, hi = ranges["lights"]
+        lights = []
+        for _ in range(int(rng.integers(int(lo), int(hi) + 1))):
+            azimuth = rng.uniform(0, 2 * math.pi)
+            elevation = math.radians(_uniform(rng, ranges["light_elevation"]))
+            distance = _uniform(rng, ranges["light_distance"]) * float(radius)
+            direction = [
+                math.cos(elevation) * math.sin(azimuth),
+                math.sin(elevation),
+                math.cos(elevation) * math.cos(azimuth),
+            ]
+            position = [float(c + distance * d) for c, d in zip(centre, direction)]
+            rgb = colorsys.hsv_to_rgb(
+                float(rng.uniform(0, 1)), _uniform(rng, ranges["light_saturation"]), 1.0
+            )
+            brightness = _uniform(rng, ranges["light_intensity"])
+            lights.append({"point": position, "intensity": [float(brightness * c) for c in rgb]})
+        record["lights"] = lights
+    if "materials" in what:
+        materials = []
+        for obj in scene.objects:
+            m = obj.material
+            materials.append(
+                {
+                    "kd": float(m.kd * _uniform(rng, ranges["kd"])),
+                    "ks": float(m.ks * _uniform(rng, ranges["ks"])),
+                    "shininess": float(m.shininess * _uniform(rng, ranges["shininess"])),
+                    "color": _hue_shift(m.color, _uniform(rng, ranges["hue"])),
+                }
+            )
+        record["materials"] = materials
+    if "background" in what:
+        if backgrounds:
+            record["background"] = {"image": backgrounds[int(rng.integers(len(backgrounds)))].name}
+        else:
+            record["background"] = {"color": [_uniform(rng, ranges["background"]) for _ in range(3)]}
+    return record
+
+
+def frame_scene(scene, record: Mapping):
+    """`scene` with the lights, materials and background colour a frame's ``"randomize"``
+    record gives (a background image is composited after drawing: `composite`)."""
+    if "lights" in record:
+        lights = tuple(PointLight(light["point"], light["intensity"]) for light in record["lights"])
+        scene = replace(scene, lights=lights)
+    if "materials" in record:
+        objects = tuple(
+            replace(
+                obj,
+                material=replace(
+                    obj.material, kd=m["kd"], ks=m["ks"], shininess=m["shininess"], color=tuple(m["color"])
+                ),
+            )
+            for obj, m in zip(scene.objects, record["materials"])
+        )
+        scene = replace(scene, objects=objects)
+    background = record.get("background", {})
+    if "color" in background:
+        scene = replace(scene, background=tuple(background["color"]))
+    return scene
+
+
+def load_background(path: Path, width: int, height: int) -> np.ndarray:
+    """(height, width, 3) float32 in [0, 1]: the image at `path` scaled to cover the frame
+    and cropped to it about its centre."""
+    from PIL import Image
+
+    with Image.open(path) as im:
+        rgb = im.convert("RGB")
+        scale = max(width / rgb.width, height / rgb.height)
+        w, h = max(width, math.ceil(rgb.width * scale)), max(height, math.ceil(rgb.height * scale))
+        rgb = rgb.resize((w, h), Image.Resampling.BILINEAR)
+        x0, y0 = (w - width) // 2, (h - height) // 2
+        rgb = rgb.crop((x0, y0, x0 + width, y0 + height))
+        return np.asarray(rgb, np.float32) / 255
+
+
+def composite(frame, background: np.ndarray):
+    """The frame (a mapping with colour over transparent black and alpha) over `background`:
+    colour + (1 - alpha) * background, rounded to uint8; alpha dropped."""
+    color = np.asarray(frame["color"])
+    raw = np.asarray(frame["alpha"])
+    alpha = raw.astype(np.float32) / 255 if raw.dtype == np.uint8 else raw.astype(np.float32)
+    top = color.astype(np.float32) / 255 if color.dtype == np.uint8 else color.astype(np.float32)
+    out = top + (1 - alpha)[..., None] * background
+    out = np.clip(np.rint(out * 255), 0, 255).astype(np.uint8)
+    channels = {k: v for k, v in frame.items() if k not in ("color", "alpha")}
+    return {"color": out, **channels}
+
+
+class Randomizer:
+    """The randomisation of one model's views: `scene` per view, `finish_frame` after drawing
+    (a background image composited), `records` for transforms.json."""
+
+    def __init__(self, options, model_name: str, scene, n_views: int):
+        self.backgrounds = background_files(options.backgrounds)
+        self.folder = None if options.backgrounds is None else Path(options.backgrounds)
+        self.records = [
+            view_record(
+                scene,
+                options.randomize,
+                dict(options.randomize_ranges or DEFAULT_RANGES),
+                options.seed,
+                model_name,
+                i,
+                self.backgrounds,
+            )
+            for i in range(n_views)
+        ]
+        self.cache: dict[tuple[str, int, int], np.ndarray] = {}
+        self.lock = threading.Lock()
+
+    @property
+    def needs_alpha(self) -> bool:
+        return bool(self.backgrounds)
+
+    def scene(self, index: int, scene):
+        return frame_scene(scene, self.records[index])
+
+    def finish_frame(self, index: int, frame):
+        image = self.records[index].get("background", {}).get("image")
+        if image is None:
+            return frame
+        h, w = np.asarray(frame["color"]).shape[:2]
+        key = (image, w, h)
+        with self.lock:
+            if key not in self.cache:
+                if len(self.cache) > 64:
+                    self.cache.clear()
+                self.cache[key] = load_background(self.folder / image, w, h)
+        return composite(frame, self.cache[key])
+
+    def add_records(self, doc: dict) -> dict:
+        for frame, record in zip(doc["frames"], self.records):
+            frame["randomize"] = record
+        return doc
+
+
+def check_options(options) -> None:
+    """The randomisation fields of a `BatchOptions` checked (and normalised in place)."""
+    what = check_randomize(options.randomize)
+    object.__setattr__(options, "randomize", what)
+    if options.randomize_ranges is not None:
+        object.__setattr__(options, "randomize_ranges", check_ranges(options.randomize_ranges))
+    if options.backgrounds is not None:
+        if "background" not in what:
+            raise InvalidValueError(
+                f"backgrounds (--backgrounds): only with --randomize background, got --randomize "
+                f"{','.join(what) or 'not given'}"
+            )
+        background_files(options.backgrounds)
+        object.__setattr__(options, "backgrounds", str(options.backgrounds))
+    if "lights" in what and options.lights is not None:
+        raise InvalidValueError(
+            "randomize (--randomize lights): draws each view's lights; give it or --light/--sun, not both"
+        )
+    if "background" in what and "alpha" in options.outputs:
+        raise InvalidValueError(
+            "randomize (--randomize background): draws a background; with alpha in --outputs the "
+            "background is transparent; give one of them"
+        )
