@@ -52,6 +52,7 @@ nav:
   - Conventions: conventions.md
   - Scenes of objects: scenes.md
   - Outputs beyond colour: outputs.md
+  - Datasets for training: datasets.md
   - Commands:
       - render: commands/render.md
       - info: commands/info.md
