@@ -591,3 +591,25 @@ def test_bad_randomize_flags_are_refused_in_one_line(lshape, tmp_path, capsys, f
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and named in err
     assert not (tmp_path / "out").exists()
+
+
+def test_bop_rgb_is_rgb_beside_rgba_images(lshape, tmp_path):
+    """With alpha asked for, images/ are RGBA and BOP's rgb/ still RGB (encoded apart); without,
+    rgb/ holds the colour PNG's own bytes."""
+    from PIL import Image
+
+    for outputs in ("color,alpha", "color"):
+        out = tmp_path / outputs.replace(",", "-")
+        args = ["-o", out, "--orbit", "2", "--size", "32x24", "--annotations", "bop", "--outputs", outputs]
+        assert _batch(lshape, *args) == 0
+        for i in range(2):
+            rgb, image = (
+                out / "lshape" / "bop" / "rgb" / f"{i:06d}.png",
+                out / "lshape" / "images" / f"{i:05d}.png",
+            )
+            with Image.open(rgb) as im:
+                assert im.mode == "RGB"
+            rgba = _rgba(image)
+            full = rgba[..., 3] == 255
+            assert full.mean() > 0.1 and np.array_equal(_rgba(rgb)[full], rgba[full])
+            assert (rgb.read_bytes() == image.read_bytes()) == (outputs == "color")

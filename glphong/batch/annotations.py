@@ -160,7 +160,10 @@ class CocoAnnotator:
 
     def add(self, index: int, frame) -> None:
         ids = np.asarray(frame["object_id"])
-        counts = np.bincount(ids.ravel() + 1, minlength=len(self.names) + 1)[1:]
+        if len(self.names) == 1:  # one object: no histogram of the ids needed
+            counts = np.array([np.count_nonzero(ids == 0)])
+        else:
+            counts = np.bincount(ids.ravel() + 1, minlength=len(self.names) + 1)[1:]
         anns = []
         for k in np.flatnonzero(counts):
             mask = ids == k
@@ -239,6 +242,8 @@ class BopAnnotator:
         self.gt: dict[int, list[dict]] = {}
         self.info: dict[int, list[dict]] = {}
         self.silhouettes: dict[int, list[tuple[int, list[int], int]]] = {}
+        #: Views whose rgb/ file is the colour PNG's bytes, written beside it (`DatasetFiles.tee`).
+        self.shared_rgb: set[int] = set()
         self.lock = threading.Lock()
 
     def silhouettes_of(self, index: int, ids: np.ndarray) -> list[tuple[int, list[int], int]]:
@@ -286,14 +291,13 @@ class BopAnnotator:
         Rt = cam.extrinsics_opencv()
         R, t = Rt[:, :3], Rt[:, 3]
         ids = np.asarray(frame["object_id"])
-        depth = np.asarray(frame["depth"], np.float64)
+        depth = np.asarray(frame["depth"])
         name = f"{index:06d}.png"
-        self.write(
-            f"{BOP_DIR}/rgb/{name}", encode_png_rgb(np.ascontiguousarray(frame["color"][..., :3]), self.level)
-        )
-        counts = np.zeros(depth.shape, np.uint16)
-        drawn = np.isfinite(depth)
-        counts[drawn] = np.clip(np.rint(depth[drawn] * self.mm / self.depth_scale), 1, 65535)
+        if index not in self.shared_rgb:  # else the colour PNG's own bytes (`DatasetFiles.tee`)
+            rgb = np.ascontiguousarray(frame["color"][..., :3])
+            self.write(f"{BOP_DIR}/rgb/{name}", encode_png_rgb(rgb, self.level))
+        scaled = depth * np.float32(self.mm / self.depth_scale)  # inf where nothing is drawn
+        counts = np.where(np.isfinite(scaled), np.clip(np.rint(scaled), 1, 65535), 0).astype(np.uint16)
         self.write(f"{BOP_DIR}/depth/{name}", encode_png_grey(counts, self.level))
         gt, info = [], []
         for k, obj in enumerate(self.scene.objects):
@@ -337,6 +341,12 @@ class BopAnnotator:
         for name, table in zip(_BOP_JSON, tables):
             lines = ",\n".join(f' "{i}": {json.dumps(table[i])}' for i in range(n))  # a view a line
             self.write(f"{BOP_DIR}/{name}", ("{\n" + lines + "\n}\n").encode())
+
+
+def bop_rgb_path(image_path: str) -> str | None:
+    """The BOP rgb/ file of a frame's colour image ``images/0000k.png``, or None for another file."""
+    match = re.fullmatch(r"images/(\d{5})\.png", image_path)
+    return None if match is None else f"{BOP_DIR}/rgb/{int(match.group(1)):06d}.png"
 
 
 def annotation_file_names(annotations: Sequence[str]) -> list[str]:

@@ -17,6 +17,7 @@ from .annotations import (
     BopAnnotator,
     CocoAnnotator,
     annotation_file_names,
+    bop_rgb_path,
     clear_annotations,
 )
 from .channels import channel_paths
@@ -84,8 +85,36 @@ class DatasetFiles:
         """The transforms.json document `doc` with what each frame drew (``"randomize"``)."""
         return doc if self.randomizer is None else self.randomizer.add_records(doc)
 
-    def add(self, index: int, frame, pool: ThreadPoolExecutor | None = None, depth: int = 8) -> None:
-        """Hand over frame `index` (as `channels.draw_frame` drew it with `draw_outputs`)."""
+    def _bop(self) -> BopAnnotator | None:
+        return next((a for a in self.annotators if isinstance(a, BopAnnotator)), None)
+
+    def tee(self, write: Callable[[str, bytes], None]) -> Callable[[str, bytes], None]:
+        """`write` for the frames' files, which also writes BOP's rgb/ file of a view as the
+        bytes of its colour PNG, where that is RGB (no alpha asked for): one encoding for both."""
+        if self._bop() is None or "alpha" in self.options.outputs:
+            return write
+
+        def both(rel: str, data: bytes) -> None:
+            write(rel, data)
+            rgb = bop_rgb_path(rel)
+            if rgb is not None:
+                write(rgb, data)
+
+        return both
+
+    def add(
+        self,
+        index: int,
+        frame,
+        pool: ThreadPoolExecutor | None = None,
+        depth: int = 8,
+        written: bool = False,
+    ) -> None:
+        """Hand over frame `index` (as `channels.draw_frame` drew it with `draw_outputs`);
+        `written`: its colour PNG is written by a writer made by `tee`."""
+        bop = self._bop()
+        if bop is not None and written and "alpha" not in self.options.outputs:
+            bop.shared_rgb.add(index)
         for a in self.annotators:
             if hasattr(a, "prepare"):  # drawing, on this (the renderer's) thread
                 a.prepare(index, frame)

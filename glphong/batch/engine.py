@@ -426,6 +426,8 @@ def render_model(
         scale = depth_png_scale(scene, cameras) if "depth" in outputs and depth_format == "png" else None
         extras = dataset_files(options, job.path, scene, cameras, write, renderer, shading)
         draw_outputs = outputs if extras is None else extras.draw_outputs(outputs)
+        if extras is not None:
+            writer.write = extras.tee(writer.write)
         wanted = set(todo)
         for i in range(len(views)) if extras is not None and extras.every_frame else todo:
             view = replace(scene, camera=cameras[i])
@@ -437,7 +439,7 @@ def render_model(
                 record["rendered"] += 1
                 progress(1)
             if extras is not None:
-                extras.add(i, frame, pool)
+                extras.add(i, frame, pool, written=i in wanted)
         writer.finish()
         paths = [channel_paths(i, outputs)["color"] for i in range(len(views))]
         doc = add_channel_files(transforms(cameras, paths), outputs, depth_format, scale)

@@ -221,15 +221,29 @@ def load_background(path: Path, width: int, height: int) -> np.ndarray:
         return np.asarray(rgb, np.float32) / 255
 
 
+def background_counts(background: np.ndarray) -> np.ndarray:
+    """(H, W, 3) uint8 of a background: `load_background`'s floats as 8-bit counts, or uint8 as is."""
+    background = np.asarray(background)
+    if background.dtype == np.uint8:
+        return background
+    return np.clip(np.rint(background * np.float32(255)), 0, 255).astype(np.uint8)
+
+
 def composite(frame, background: np.ndarray):
-    """The frame (a mapping with colour over transparent black and alpha) over `background`:
-    colour + (1 - alpha) * background, rounded to uint8; alpha dropped."""
+    """The frame (a mapping with uint8 colour over transparent black, and alpha) over
+    `background` (floats in [0, 1], or uint8), both in 8-bit counts:
+    ``round(colour + (1 - alpha) * background)``, so the background where nothing is drawn and
+    the colour where a surface covers the pixel; alpha dropped."""
     color = np.asarray(frame["color"])
+    if color.dtype != np.uint8:
+        color = np.clip(np.rint(color * np.float32(255)), 0, 255).astype(np.uint8)
     raw = np.asarray(frame["alpha"])
-    alpha = raw.astype(np.float32) / 255 if raw.dtype == np.uint8 else raw.astype(np.float32)
-    top = color.astype(np.float32) / 255 if color.dtype == np.uint8 else color.astype(np.float32)
-    out = top + (1 - alpha)[..., None] * background
-    out = np.clip(np.rint(out * 255), 0, 255).astype(np.uint8)
+    alpha = raw.astype(np.float32) / 255 if raw.dtype == np.uint8 else raw
+    back = background_counts(background)
+    out = (1 - alpha.astype(np.float32))[..., None] * back  # float32, a few passes over the frame
+    out += color
+    np.rint(out, out=out)
+    out = np.clip(out, 0, 255, out=out).astype(np.uint8)
     channels = {k: v for k, v in frame.items() if k not in ("color", "alpha")}
     return {"color": out, **channels}
 
@@ -273,7 +287,7 @@ class Randomizer:
             if key not in self.cache:
                 if len(self.cache) > 64:
                     self.cache.clear()
-                self.cache[key] = load_background(self.folder / image, w, h)
+                self.cache[key] = background_counts(load_background(self.folder / image, w, h))
         return composite(frame, self.cache[key])
 
     def add_records(self, doc: dict) -> dict:

@@ -1,0 +1,109 @@
+"""What the dataset files cost: a plain batch against the same batch with splits, COCO and BOP
+annotations and randomisation, in one run.
+
+    python bench/datasets.py [--scene PATH] [--size 256x256] [--orbit 48] [--rounds 3] [--json FILE]
+
+The course scene (../shared/data/h3.npy, else a generated stand-in saved as a course file),
+an orbit of N views, colour PNGs on disk, `glphong.batch.render_models` on one warm Renderer
+(drawn once before the clock starts) for each contender, interleaved over --rounds; the best
+round of each is reported with its ratio to the plain batch (the target is at most 1.2x).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent))
+
+import numpy as np  # noqa: E402
+
+import glphong  # noqa: E402
+from glphong import batch  # noqa: E402
+
+from scenes import COURSE, generated_like_course, save_course_npy  # noqa: E402
+
+CONTENDERS = {
+    "plain": {},
+    "split": {"split": (0.8, 0.1, 0.1)},
+    "coco": {"annotations": ("coco",)},
+    "bop": {"annotations": ("bop",)},
+    "coco,bop": {"annotations": ("coco", "bop")},
+    "randomize lights,materials": {"randomize": ("lights", "materials")},
+    "randomize background (colour)": {"randomize": ("background",)},
+    "randomize background (image)": {"randomize": ("background",), "backgrounds": "BACKGROUNDS"},
+    "all of them": {
+        "split": (0.8, 0.1, 0.1),
+        "annotations": ("coco", "bop"),
+        "randomize": ("lights", "materials", "background"),
+    },
+}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", help="a model file (default: the course scene)")
+    ap.add_argument("--size", default="256x256")
+    ap.add_argument("--orbit", type=int, default=48)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--json", help="write the figures here too")
+    args = ap.parse_args()
+    w, h = (int(v) for v in args.size.split("x"))
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        if args.scene:
+            scene_file, label = Path(args.scene), Path(args.scene).name
+        elif COURSE.is_file():
+            scene_file, label = COURSE, "course h3.npy"
+        else:
+            scene_file, label = tmp / "standin.npy", "generated stand-in (no ../shared)"
+            save_course_npy(generated_like_course(), scene_file)
+        backgrounds = tmp / "backgrounds"
+        backgrounds.mkdir()
+        from PIL import Image
+
+        rng = np.random.default_rng(0)
+        for k in range(4):
+            Image.fromarray((rng.random((h // 2, w // 2, 3)) * 255).astype(np.uint8)).save(
+                backgrounds / f"{k}.png"
+            )
+        views = batch.orbit(args.orbit)
+        best: dict[str, float] = dict.fromkeys(CONTENDERS, np.inf)
+        with glphong.Renderer() as renderer:
+            scene, _ = batch.load_model(scene_file)
+            camera = batch.view_cameras(scene, views[:1], batch.BatchOptions(w, h))[0]
+            renderer.render(replace(scene, camera=camera))  # warm: programs compiled, mesh uploaded
+            for r in range(args.rounds):
+                order = list(CONTENDERS.items())
+                for name, fields in order if r % 2 == 0 else order[::-1]:  # noise spread over all
+                    fields = {k: (str(backgrounds) if v == "BACKGROUNDS" else v) for k, v in fields.items()}
+                    options = batch.BatchOptions(width=w, height=h, **fields)
+                    out = tmp / "out"
+                    start = time.perf_counter()
+                    result = batch.render_models([scene_file], out, views, options, renderer=renderer)
+                    seconds = time.perf_counter() - start
+                    assert not result.failed, result.failed
+                    best[name] = min(best[name], seconds)
+                    shutil.rmtree(out)
+    plain = best["plain"]
+    print(f"{label}, {args.orbit} views at {w}x{h}, best of {args.rounds} rounds, one process")
+    print(f"{'contender':32s} {'seconds':>8s} {'views/s':>8s} {'x plain':>8s}")
+    for name, seconds in best.items():
+        print(f"{name:32s} {seconds:8.3f} {args.orbit / seconds:8.1f} {seconds / plain:8.2f}")
+    if args.json:
+        Path(args.json).write_text(
+            json.dumps({"scene": label, "size": [w, h], "views": args.orbit, "seconds": best}, indent=1)
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
