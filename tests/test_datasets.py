@@ -613,3 +613,11 @@ def test_bop_rgb_is_rgb_beside_rgba_images(lshape, tmp_path):
             full = rgba[..., 3] == 255
             assert full.mean() > 0.1 and np.array_equal(_rgba(rgb)[full], rgba[full])
             assert (rgb.read_bytes() == image.read_bytes()) == (outputs == "color")
+
+
+def test_a_negative_seed_is_refused_in_one_line(lshape, tmp_path, capsys):
+    args = [lshape, "-o", tmp_path / "out", "--orbit", "2", "--split", "0.5,0.5,0", "--seed", "-1"]
+    assert _batch(*args) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--seed" in err and "-1" in err
+    assert not (tmp_path / "out").exists()

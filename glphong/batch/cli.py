@@ -117,7 +117,10 @@ def register(subparsers) -> None:
         "--elevation", type=float, default=20.0, metavar="DEG", help="the orbit's elevation (default 20)"
     )
     p.add_argument(
-        "--seed", type=int, default=0, help="the seed of --random's views and --split's shuffle (default 0)"
+        "--seed",
+        type=int,
+        default=0,
+        help="the seed of --random's views, --split's shuffle and --randomize (default 0)",
     )
     p.add_argument("--hemisphere", action="store_true", help="--random views from above only (y >= 0)")
     _add_look(p, "512x512")

@@ -93,7 +93,7 @@ class BatchOptions:
     annotations: tuple[str, ...] = ()
     bop_unit: str = "m"
     randomize: tuple[str, ...] = ()
-    randomize_ranges: dict | None = None
+    randomize_ranges: Any = None
     backgrounds: str | None = None
 
     def __post_init__(self):
@@ -133,7 +133,7 @@ class BatchOptions:
             from .splits import check_split
 
             object.__setattr__(self, "split", check_split(self.split))
-        object.__setattr__(self, "seed", _v.integer("seed (--seed)", self.seed))
+        object.__setattr__(self, "seed", _v.integer("seed (--seed)", self.seed, low=0))
         from .annotations import check_annotations, check_bop_unit
 
         object.__setattr__(self, "annotations", check_annotations(self.annotations))

@@ -301,7 +301,8 @@ def check_options(options) -> None:
     what = check_randomize(options.randomize)
     object.__setattr__(options, "randomize", what)
     if options.randomize_ranges is not None:
-        object.__setattr__(options, "randomize_ranges", check_ranges(options.randomize_ranges))
+        ranges = check_ranges(dict(options.randomize_ranges))
+        object.__setattr__(options, "randomize_ranges", tuple(ranges.items()))  # hashable, as the rest
     if options.backgrounds is not None:
         if "background" not in what:
             raise InvalidValueError(

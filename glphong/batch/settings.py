@@ -114,7 +114,7 @@ def model_settings(model: str | Path, views: Sequence[View], options) -> dict[st
         else {
             "what": list(options.randomize),
             "seed": options.seed,
-            "ranges": options.randomize_ranges,
+            "ranges": None if options.randomize_ranges is None else dict(options.randomize_ranges),
             "backgrounds": _folder_digest(options.backgrounds),
         },
     }
