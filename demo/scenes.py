@@ -21,7 +21,7 @@ import trimesh
 from PIL import Image
 
 import glphong
-from glphong.model import trefoil_mesh
+from glphong.knot import trefoil_mesh
 
 SIZE = (800, 450)
 #: The view: from the front right, a little above, onto the middle of the floor.
@@ -167,7 +167,7 @@ def main(out_dir: str = "docs") -> None:
         normals = np.asarray(Image.open(Path(tmp) / "n.png").convert("RGB"))
         ids = glphong.channels.colorize_ids(glphong.load_ids(Path(tmp) / "i.png"))
         strip = np.concatenate(
-            [glphong.io.to_uint8(glphong.colorize(depth)), normals, glphong.io.to_uint8(ids)], axis=1
+            [glphong.images.to_uint8(glphong.colorize(depth)), normals, glphong.images.to_uint8(ids)], axis=1
         )
         glphong.save_png(strip, out / "scene_channels.png")
     print(f"wrote {out / 'scene.png'} and {out / 'scene_channels.png'}")

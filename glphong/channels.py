@@ -33,7 +33,8 @@ from .errors import (
     SceneFileNotFoundError,
     describe,
 )
-from .io import rgba_pixels, save_rgba, to_uint8, write_file  # noqa: F401  (re-exported)
+from .images import rgba_pixels, save_rgba, to_uint8  # noqa: F401  (re-exported)
+from .output_files import write_file  # noqa: F401  (re-exported)
 
 PathLike = Union[str, os.PathLike]
 
@@ -516,11 +517,11 @@ def save_frame(
     """Write the channels of `frame` (a `glphong.Frame` or a mapping of channel arrays) to
     the files given: `path` the colour PNG (RGBA where the frame has alpha; `premultiplied`
     as in `rgba_pixels`), `depth`, `normals`, `ids` as `save_depth`, `save_normals`, `save_ids`
-    write them. Every name and channel is checked before the first file is written. Returns
-    the paths written."""
+    write them. Every name, channel and folder is checked before the first file is written.
+    Returns the paths written."""
     jobs = []
     if path is not None:
-        from .io import save_png
+        from .images import save_png
 
         _need(frame, "color", "path")
         jobs.append(
@@ -536,6 +537,11 @@ def save_frame(
             if check_suffix(target, suffixes, arg) == ".exr":
                 _openexr()
             jobs.append(partial(writer, frame[channel], target))
+    from .output_files import check_writable
+
+    for target, arg in ((path, "path"), (depth, "depth"), (normals, "normals"), (ids, "ids")):
+        if target is not None:
+            check_writable(target, arg)
     return tuple(job() for job in jobs)
 
 

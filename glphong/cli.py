@@ -1,15 +1,19 @@
 """The ``glphong`` command line.
 
 Every glphong error becomes one line on stderr and exit status 1 (``--debug``, anywhere on
-the line, shows the traceback); output files are written atomically (`glphong.io.write_file`),
+the line, shows the traceback); output files are written atomically (`glphong.output_files.write_file`),
 so a failed command leaves none behind.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import difflib
 import re
+import signal
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Sequence
@@ -19,12 +23,12 @@ from typing import TYPE_CHECKING, cast
 import numpy as np
 
 from . import __version__
-from .errors import GlphongError
-from .options import (  # noqa: F401
+from .cli_options import (  # noqa: F401
     BACKEND_CHOICES,
     add_scene_options,
     apply_overrides,
     crease_arg,
+    flags_named,
     input_scene,
     light_arg,
     output_arg,
@@ -35,6 +39,7 @@ from .options import (  # noqa: F401
     sun_arg,
     vec3_arg,
 )
+from .errors import GlphongError
 
 if TYPE_CHECKING:
     from .frames import Frame
@@ -79,7 +84,7 @@ def output_channels(scene: Scene, args) -> tuple[Scene, tuple[str, ...] | None]:
         scene = replace(scene, background=np.zeros(3), background_alpha=0.0)
     names = ["color"] + (["alpha"] if scene.transparent else [])
     if scene.transparent:
-        from .io import image_format
+        from .images import image_format
 
         if image_format(args.output) != "PNG":
             raise GlphongError(
@@ -101,7 +106,7 @@ def output_channels(scene: Scene, args) -> tuple[Scene, tuple[str, ...] | None]:
 
 
 def cmd_render(args) -> int:
-    from .io import image_format, save_image
+    from .images import image_format, save_image
     from .renderer import Renderer
 
     if args.quality is not None and image_format(args.output) == "PNG":
@@ -109,8 +114,19 @@ def cmd_render(args) -> int:
     scene, file_shading = input_scene(args)
     shading = args.shading or file_shading or "phong"
     scene, outputs = output_channels(scene, args)
+    from .output_files import check_writable, remove_stale_temporaries_of
+
+    for flag, value in (
+        ("-o", args.output),
+        ("--depth", args.depth),
+        ("--normals", args.normals),
+        ("--ids", args.ids),
+    ):
+        if value is not None:  # all of them before anything is drawn or written
+            check_writable(value, flag)
     start = time.perf_counter()
-    with Renderer(args.backend, shader_dir=args.shaders, samples=args.samples) as renderer:
+    named = flags_named(args, ("shaders", "samples"))  # their errors name --shaders, --samples
+    with named, Renderer(args.backend, shader_dir=args.shaders, samples=args.samples) as renderer:
         # Every output format is 8-bit: read back bytes, never a float frame 4x their size.
         result = checked_render(renderer, scene, shading, args.allow_empty, outputs, dtype=np.uint8)
         backend = renderer.backend
@@ -145,6 +161,8 @@ def cmd_render(args) -> int:
         if not with_alpha:
             save_image(image, args.output, quality=args.quality)
             written = (args.output, *written)
+    for path in written:  # what a render killed while writing these left beside them
+        remove_stale_temporaries_of(path)
     h, w = image.shape[:2]
     print(f"{', '.join(map(str, written))}: {w}x{h} {shading} on {backend} in {elapsed * 1000:.0f} ms")
     return 0
@@ -220,6 +238,28 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
+    def parse_args(self, args=None, namespace=None):
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:
+            self.unrecognized(parsed, extras)
+        return parsed
+
+    def unrecognized(self, parsed, extras: Sequence[str]) -> None:
+        """A usage error for `extras`, from the sub-command's parser where there is one (so
+        that it points at ``glphong render --help``), suggesting the option nearest each
+        misspelled one ("--shadding": did you mean --shading?)."""
+        parser: argparse.ArgumentParser = self
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                parser = action.choices.get(str(getattr(parsed, action.dest, None)), self)
+        options = [s for a in parser._actions for s in a.option_strings if s.startswith("--")]
+        hints = []
+        for extra in extras:
+            if extra.startswith("--"):
+                near = difflib.get_close_matches(extra.split("=", 1)[0], options, n=1)
+                hints += [f"did you mean {near[0]}?"] if near else []
+        parser.error(f"unrecognized arguments: {' '.join(extras)}" + "".join(f"; {h}" for h in hints))
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
@@ -290,13 +330,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_info)
 
     # Sub-commands that live beside the features they drive.
-    from . import demo, report
+    from . import compare_cli, demo
     from .batch import cli as batch_cli
     from .tweak import cli as tweak_cli
 
-    for module in (report, demo, tweak_cli, batch_cli):
+    for module in (compare_cli, demo, tweak_cli, batch_cli):
         module.register(sub)
     return parser
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived (``kill``, ``timeout``, systemd, Slurm): the command stops as on Ctrl-C,
+    leaving only whole files, and exits with status 143 (128 + SIGTERM)."""
+
+
+def _raise_terminated(signum, frame) -> None:
+    raise Terminated
+
+
+@contextlib.contextmanager
+def _sigterm_stops():
+    """SIGTERM raises `Terminated` in the main thread while the command runs."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -306,13 +368,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     debug = "--debug" in argv[:end]  # accepted before or after the sub-command
     args = parser.parse_args([a for a in argv[:end] if a != "--debug"] + argv[end:])
     args.debug = debug
+    shown = warnings.showwarning
+    warnings.showwarning = _one_line_warnings(args.command)
     try:
-        return int(args.func(args) or 0)
+        with _sigterm_stops():
+            return int(args.func(args) or 0)
     except GlphongError as exc:
         if args.debug:
             raise
         print(f"glphong {args.command}: error: {exc}", file=sys.stderr)
         return 1
+    except Terminated:
+        print(f"glphong {args.command}: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         print(f"glphong {args.command}: interrupted", file=sys.stderr)
         return 130
@@ -326,6 +394,23 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"glphong {args.command}: error: {exc}", file=sys.stderr)
         return 1
+    finally:
+        warnings.showwarning = shown
+
+
+def _one_line_warnings(command: str):
+    """A `warnings.showwarning` that prints each warning once, as one line
+    ``glphong COMMAND: warning: MESSAGE`` (no category, source file or code line)."""
+    seen: set[str] = set()
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = " ".join(str(message).split())
+        if text in seen:
+            return
+        seen.add(text)
+        print(f"glphong {command}: warning: {text}", file=file or sys.stderr)
+
+    return show
 
 
 if __name__ == "__main__":

@@ -62,7 +62,7 @@ def demo_images(scene: Scene, *, course_framing: bool = False, backend: str = "a
         for term in TERMS:
             # Each object keeps its own material, with only the term's coefficients left on.
             objects = tuple(replace(o, material=term_material(o.material, term)) for o in scene.objects)
-            lit = replace(scene, objects=objects, material=term_material(scene.material, term))
+            lit = replace(scene, objects=objects)
             images[shader, term] = (
                 render_course_framed(lit, shader, backend) if course_framing else render(lit, shader, backend)
             )
@@ -83,7 +83,7 @@ def contact_sheet(images: Images, *, tile: int = 320, title: str | None = None) 
     term, each image scaled to at most `tile` pixels on its longer side."""
     from PIL import Image, ImageDraw
 
-    from .io import to_uint8
+    from .images import to_uint8
 
     first = next(iter(images.values()))
     h, w = first.shape[:2]
@@ -119,7 +119,8 @@ def contact_sheet(images: Images, *, tile: int = 320, title: str | None = None) 
 def write_demo(images: Images, out_dir: str | os.PathLike, *, title: str | None = None) -> list[Path]:
     """Write the 8 images and the contact sheet into `out_dir` (created if missing), all or
     nothing: a failure leaves no file behind. The paths written, the sheet last."""
-    from .io import save_png, staged_folder
+    from .images import save_png
+    from .output_files import staged_folder
 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -134,7 +135,7 @@ def write_demo(images: Images, out_dir: str | os.PathLike, *, title: str | None 
 
 
 def cmd_demo(args) -> int:
-    from .options import input_scene
+    from .cli_options import input_scene
 
     scene = input_scene(args)[0]  # the flags applied, a mesh file framed for --size
     if args.input is None:
@@ -167,7 +168,7 @@ def folder_arg(text: str) -> str:
 
 def register(subparsers) -> None:
     """Add the ``demo`` sub-command to the ``glphong`` command line."""
-    from .options import BACKEND_CHOICES, add_scene_options
+    from .cli_options import BACKEND_CHOICES, add_scene_options
 
     p = subparsers.add_parser(
         "demo",

@@ -69,7 +69,9 @@ def _camera_flags(cam) -> list:
 def _light_flags(scene) -> list:
     """`glphong render` flags that light a frame as the batch lit `scene` (`batch.load_model`:
     its lights fixed in the world)."""
-    flags = []
+    # --sun adds to the input's lights and --light replaces them: a black point light clears the
+    # file's camera-fixed rig, so that the frame is lit by exactly the lights below.
+    flags = ["--light=0,0,0:0,0,0"]
     for light in scene.lights:
         assert light.space == "world"
         kind, vec = ("sun", light.direction) if hasattr(light, "direction") else ("light", light.position)
@@ -339,7 +341,7 @@ def test_transforms_json_projects_every_vertex_onto_a_covered_pixel(models, tmp_
     doc = json.loads((folder / "transforms.json").read_text())
     assert (doc["w"], doc["h"], doc["cx"], doc["cy"]) == (96, 64, 48, 32)
     assert [f["file_path"] for f in doc["frames"]] == [f"images/{k:05d}.png" for k in range(6)]
-    vertices = glphong.io.load_mesh(models / "lshape.ply").vertices
+    vertices = glphong.mesh_files.load_mesh(models / "lshape.ply").vertices
     for frame in doc["frames"]:
         image = _read(folder / frame["file_path"])
         covered = np.any(image != 0, axis=2)  # the background is black; the lit mesh never is
@@ -603,7 +605,6 @@ def test_bad_models_are_recorded_and_the_rest_go_on(models, tmp_path, capsys):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--outputs", "depth,normal"], "--outputs.*color among them"),
         (["--outputs", "color,alpha,alpha"], "--outputs.*each channel once"),
         (["--depth-format", "png"], "--depth-format.*only with depth in --outputs"),
         (["--outputs", "colour"], "--outputs.*expected names from color,alpha"),

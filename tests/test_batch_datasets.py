@@ -265,7 +265,7 @@ def _visible_colours(folder: Path, vertices: np.ndarray) -> tuple[np.ndarray, np
 def _point_colour_change(folder: Path, model: Path) -> tuple[float, int]:
     """(median over surface points seen in orbit views 0 and 1 of the largest channel
     difference of their colours, /255; how many points)."""
-    vertices = glphong.io.load_mesh(model).vertices
+    vertices = glphong.mesh_files.load_mesh(model).vertices
     colours, visible = _visible_colours(folder, vertices)
     both = visible[0] & visible[1]
     change = np.abs(colours[0, both] - colours[1, both]).max(axis=1)
@@ -291,7 +291,7 @@ def test_batch_lights_stay_fixed_in_the_world(models, tmp_path):
     assert settings["lights"] == "the model's, fixed in the world"
 
 
-def test_batch_light_and_sun_flags_replace_the_lights(models, tmp_path, capsys):
+def test_batch_light_replaces_the_lights_and_sun_adds_one_as_render_does(models, tmp_path, capsys):
     out = tmp_path / "out"
     model = models / "lshape.ply"
     flags = ["--sun", "0,-1,0:0.9,0.8,0.7", "--light", "3,1,2:0.5,0.5,0.5"]
@@ -304,11 +304,22 @@ def test_batch_light_and_sun_flags_replace_the_lights(models, tmp_path, capsys):
         assert main(["render", str(model), "-o", str(png), "--size", "48x40", *camera, *flags]) == 0
         frame = _rgba(out / "lshape" / "images" / f"{k:05d}.png")
         assert np.array_equal(frame, _rgba(png)), f"frame {k} is not lit by --sun and --light"
+    # --sun alone adds to the model's own lights (fixed in the world), as on glphong render.
+    own, added = tmp_path / "own", tmp_path / "added"
+    assert _batch(model, "-o", own, "--orbit", "2", "--size", "48x40") == 0
+    assert _batch(model, "-o", added, "--orbit", "2", "--size", "48x40", "--sun", "0,-1,0:0.9,0.8,0.7") == 0
+    added_settings = json.loads((added / "lshape" / "batch.json").read_text())
+    assert added_settings["lights"] == "the model's, fixed in the world"
+    assert len(added_settings["added_lights"]) == 1
+    for k in range(2):
+        a = _rgba(own / "lshape" / "images" / f"{k:05d}.png").astype(int)
+        b = _rgba(added / "lshape" / "images" / f"{k:05d}.png").astype(int)
+        assert (b >= a).all() and (b > a).any(), f"frame {k}: --sun did not add light to the model's"
     settings = json.loads((out / "lshape" / "batch.json").read_text())
     assert settings["lights"] == [
         {"point": [3.0, 1.0, 2.0], "intensity": [0.5, 0.5, 0.5], "attenuation": [1.0, 0.0, 0.0]},
-        {"sun": [0.0, -1.0, 0.0], "intensity": [0.9, 0.8, 0.7]},
     ]
+    assert settings["added_lights"] == [{"sun": [0.0, -1.0, 0.0], "intensity": [0.9, 0.8, 0.7]}]
     with pytest.raises(SystemExit):
         main(["batch", str(model), "-o", str(tmp_path / "bad"), "--sun", "1,2"])
     err = capsys.readouterr().err.strip().splitlines()[-1]
@@ -338,9 +349,10 @@ def test_turntable_is_lit_by_world_lights_and_takes_sun(models, tmp_path):
                 frames[name].append(np.asarray(im.convert("RGB")).astype(int))
     # The default rig stays in the world: a view from behind is not the view from the front.
     assert np.abs(frames["default"][0] - frames["default"][2]).mean() > 2
-    # A red sun from the front (travelling along -z) lights the front view red.
-    front = frames["sun"][0]
-    assert front[..., 0].mean() > 2 * front[..., 1].mean()
+    # A red sun from the front (travelling along -z) is added to the rig: the front view gains
+    # red, and much less green and blue (a GIF's palette moves single pixels a little).
+    gain = frames["sun"][0] - frames["default"][0]
+    assert gain[..., 0].mean() > 5 and gain[..., 0].mean() > 3 * gain[..., 1].mean()
 
 
 # -- depth files, ids, nothing to render ----------------------------------------------------------
@@ -456,7 +468,8 @@ def _settings_case(models: Path, tmp_path: Path, change: str) -> tuple[list, lis
         "shading": ["--shading", "flat"],
         "samples": ["--samples", "2"],
         "outputs": ["--outputs", "color,depth"],
-        "lights": ["--sun", "0,-1,0"],
+        "lights": ["--light", "1,2,3"],
+        "added_lights": ["--sun", "0,-1,0"],
     }.get(change, [])
     second = [model, *base]
     if change == "views":
@@ -476,7 +489,8 @@ def _settings_case(models: Path, tmp_path: Path, change: str) -> tuple[list, lis
         ("shading", r'--shading: not given there, "flat" now'),
         ("samples", r"--samples: 1 there, 2 now"),
         ("outputs", r"--outputs: color there, color,depth now"),
-        ("lights", r"--light/--sun: .*, 1 given now"),
+        ("lights", r"--light: \"the model's, fixed in the world\" there, 1 given now"),
+        ("added_lights", r"--sun: 0 given there, 1 given now"),
         ("model", r"the model file's content \(SHA-256\): [0-9a-f]{12} there, [0-9a-f]{12} now"),
     ],
 )

@@ -11,11 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from scene_support import needs_scene_renderer
 
 import glphong
 from glphong.cli import build_parser
-from glphong.options import input_scene
+from glphong.cli_options import input_scene
+
+from support.renderers import needs_scene_renderer
 
 
 def run(*args, cwd=None):
@@ -74,7 +75,7 @@ def test_sun_ortho_and_light_flags(two_boxes):
     # Material flags reach every object's own material.
     assert all((o.material.ks, o.material.shininess) == (0.25, 7.0) for o in scene.objects)
     # --fov on an orthographic input gives a perspective camera.
-    from glphong.options import apply_overrides
+    from glphong.cli_options import apply_overrides
 
     back = apply_overrides(scene, parse(two_boxes, "--fov", "30"))
     assert not back.camera.orthographic and back.camera.fov_y == 30
@@ -166,7 +167,7 @@ def test_the_tweak_page_gets_world_point_lights_it_can_move(tmp_path):
     trimesh.creation.icosphere(1).export(tmp_path / "ball.ply")
     scene = glphong.load_scene(tmp_path / "ball.ply")  # the camera-fixed directional rig
     page = page_lights(scene)
-    assert page.lights == glphong.io.point_light_rig(scene) and page.mesh is scene.mesh
+    assert page.lights == glphong.framing.point_light_rig(scene) and page.mesh is scene.mesh
     assert scene_state(page, "phong", {})["lights"] and scene_ranges(page)
     lit = glphong.Scene(scene.mesh, scene.camera, [glphong.PointLight((1, 2, 3))])
     assert page_lights(lit) is lit
@@ -187,4 +188,5 @@ def test_the_readme_scene_pictures_are_drawn_from_a_glb(tmp_path):
     # The red sphere and the wooden crates are there, not only floor and background.
     red = (picture[..., 0] > 150) & (picture[..., 1] < 60) & (picture[..., 2] < 60)
     wood = (picture[..., 0] > 120) & (picture[..., 1] > 60) & (picture[..., 2] < 60) & ~red
-    assert red.mean() > 0.02 and wood.mean() > 0.02
+    # (the crates stand left of the knot, whose gold the wood's colours would also take in)
+    assert red.mean() > 0.02 and wood[:, :350].mean() > 0.01

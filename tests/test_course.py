@@ -11,9 +11,10 @@ import pytest
 
 import glphong
 from glphong import course
-from glphong.io import course_scene, to_uint8
+from glphong.course_files import course_scene
+from glphong.images import to_uint8
 
-from analytic import phong_reference
+from support.analytic import phong_reference
 
 # -- materials and lights ----------------------------------------------------------------------
 

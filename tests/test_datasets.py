@@ -579,6 +579,7 @@ def test_randomize_ranges_come_from_a_toml_table(lshape, tmp_path, capsys):
     [
         (["--randomize", "fog"], "--randomize"),
         (["--randomize", "lights", "--light", "1,2,3"], "--light/--sun"),
+        (["--randomize", "lights", "--sun", "1,-1,0"], "--light/--sun"),
         (["--randomize", "lights", "--backgrounds", "BGS"], "--backgrounds"),
         (["--randomize", "background", "--backgrounds", "NOWHERE"], "--backgrounds"),
         (["--randomize", "background", "--outputs", "color,alpha"], "alpha"),
@@ -621,3 +622,34 @@ def test_a_negative_seed_is_refused_in_one_line(lshape, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--seed" in err and "-1" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_ray_writes_the_local_engines_dataset_files(pair, tmp_path):
+    """Splits, COCO, BOP and randomisation under Ray, writing on the nodes or gathered back:
+    the same files, byte for byte, as the local engine's."""
+    ray = pytest.importorskip("ray", reason="needs ray (pip install 'glphong[ray]')")
+    options = batch.BatchOptions(
+        width=40,
+        height=30,
+        split=(0.5, 0.25, 0.25),
+        annotations=("coco", "bop"),
+        randomize=("lights", "materials", "background"),
+        seed=3,
+    )
+    views = batch.orbit(4)
+
+    def files(folder: Path) -> dict:
+        return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+    batch.render_models([pair], tmp_path / "local", views, options)
+    local = files(tmp_path / "local" / "pair")
+    assert "coco.json" in local and "bop/rgb/000003.png" in local and "transforms_test.json" in local
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        for gather in (False, True):
+            out = tmp_path / f"ray-{gather}"
+            result = batch.render_models([pair], out, views, options, engine="ray", gather=gather)
+            assert not result.failed
+            assert files(out / "pair") == local
+    finally:
+        ray.shutdown()

@@ -14,12 +14,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from scene_support import needs_scene_renderer
 
 import glphong
-from glphong.io import load_mesh, load_objects, mesh_file_scene
+from glphong.mesh_files import load_mesh, load_objects, mesh_file_scene
 from glphong.readers.gltf import read_json
 from glphong.readers.materials import phong_from_pbr
+
+from support.renderers import needs_scene_renderer
 
 SAMPLES = Path(__file__).resolve().parents[2] / "shared" / "data" / "gltf"
 
@@ -64,7 +65,7 @@ def test_box_textured_one_object_its_node_matrix_texture_and_normals():
     assert np.array_equal(tex.image, np.asarray(png.convert("RGB")))
     # No factors: glTF's defaults metallic = roughness = 1 through the rule; one-sided.
     assert mat == phong_from_pbr((1, 1, 1), 1.0, 1.0, texture=tex, double_sided=False)
-    assert (mat.kd, mat.ks, mat.shininess, mat.two_sided) == (0.5, 0.0, 1.0, False)
+    assert (mat.kd, mat.ks, mat.shininess, mat.two_sided) == (0.4, 0.0, 1.0, False)
     # The file's NORMALs are used as given (a box: one normal per face's corner).
     geometry = trimesh.load(str(path), process=False).geometry["Mesh"]
     np.testing.assert_allclose(mesh.normals, geometry.vertex_normals, atol=1e-6)
@@ -282,7 +283,7 @@ def test_a_perspective_camera_under_a_transformed_parent_is_used(tmp_path):
     np.testing.assert_allclose(cam.forward, [0, 0, -1], atol=1e-12)  # a camera looks along its -z
     np.testing.assert_allclose(cam.up, [0, 1, 0], atol=1e-12)
     assert math.isclose(cam.fov_y, math.degrees(0.6)) and (cam.near, cam.far) == (0.1, 100.0)
-    assert not cam.orthographic and (cam.width, cam.height) == (512, 512)
+    assert not cam.orthographic and (cam.width, cam.height) == (512, 341)  # its aspectRatio
     # The quad is in front of it: its corners project inside the picture.
     assert np.all(corners_in_view(scene) > 0)
 
@@ -299,6 +300,7 @@ def test_an_orthographic_camera_and_a_rotated_camera_node(tmp_path):
     )  # 90 deg about y
     cam = glphong.load_scene(path).camera
     assert cam.orthographic and cam.height_world == 3.0  # ymag is half the height
+    assert (cam.width, cam.height) == (512, 384)  # xmag / ymag
     np.testing.assert_allclose(cam.eye, [5, 0, 0])
     np.testing.assert_allclose(cam.forward, [-1, 0, 0], atol=1e-12)  # -z turned to -x
     assert (cam.near, cam.far) == (0.01, 50.0)
@@ -369,7 +371,7 @@ def test_metallic_roughness_and_double_sided_by_the_rule(tmp_path):
     mat = obj.material
     assert mat.color.tolist() == [0.25, 0.5, 0.75] and mat.texture is None and mat.two_sided
     assert (mat.ka, mat.kd) == (0.1, 1.0)
-    assert math.isclose(mat.ks, 0.8 * 0.5 * 0.25) and math.isclose(mat.shininess, 2 / 0.5**4 - 2)
+    assert math.isclose(mat.ks, 0.6 * 0.04 * 0.5 * (8 + 2)) and math.isclose(mat.shininess, 0.5**-3)
 
 
 def test_a_texture_on_another_uv_set_is_left_out_with_a_warning(tmp_path):
@@ -387,9 +389,11 @@ def test_a_texture_on_another_uv_set_is_left_out_with_a_warning(tmp_path):
 
 def test_the_rule_at_its_ends():
     smooth_metal = phong_from_pbr((1, 0.8, 0.2), metallic=1.0, roughness=0.0)
-    assert (smooth_metal.kd, smooth_metal.ks, smooth_metal.shininess) == (0.5, 0.8, 1000.0)
+    assert (smooth_metal.kd, smooth_metal.ks, smooth_metal.shininess) == (0.0, 16.0, 1000.0)
     rough_plastic = phong_from_pbr((0.2, 0.2, 0.2), metallic=0.0, roughness=1.0)
     assert (rough_plastic.kd, rough_plastic.ks, rough_plastic.shininess) == (1.0, 0.0, 1.0)
+    rough_metal = phong_from_pbr((0.2, 0.2, 0.2))  # glTF's defaults: metallic 1, roughness 1
+    assert (rough_metal.kd, rough_metal.ks, rough_metal.shininess) == (0.4, 0.0, 1.0)
     # Out-of-range factors are clipped to glTF's [0, 1].
     assert phong_from_pbr((2, -1, 0.5), metallic=3, roughness=-1).color.tolist() == [1.0, 0.0, 0.5]
 
@@ -414,9 +418,9 @@ def test_from_trimesh_scene_and_framed_scene_take_trimesh_objects():
     tm.add_geometry(
         box, node_name="right", geom_name="box_again", transform=glphong.transforms.translate(2, 0, 0)
     )
-    objects = glphong.io.from_trimesh_scene(tm)
+    objects = glphong.readers.meshes.from_trimesh_scene(tm)
     assert sorted(o.name for o in objects) == ["left", "right"]
-    scene = glphong.io.framed_scene(tm)
+    scene = glphong.framing.framed_scene(tm)
     np.testing.assert_allclose(scene.bounds(), [[-2.5, -0.5, -0.5], [2.5, 0.5, 0.5]])
     # A node scaled to nothing (a hidden one) is not drawn.
     tm.graph.update(
@@ -425,8 +429,8 @@ def test_from_trimesh_scene_and_framed_scene_take_trimesh_objects():
         geometry="box_again",
         matrix=np.diag([0.0, 1, 1, 1]),
     )
-    assert sorted(o.name for o in glphong.io.from_trimesh_scene(tm)) == ["left", "right"]
-    one = glphong.io.framed_scene(box)
+    assert sorted(o.name for o in glphong.readers.meshes.from_trimesh_scene(tm)) == ["left", "right"]
+    one = glphong.framing.framed_scene(box)
     assert len(one.objects) == 1 and one.mesh.faces.shape == (12, 3)
     with pytest.raises(glphong.InvalidTypeError, match="scene: expected a trimesh.Scene"):
         glphong.readers.meshes.from_trimesh_scene(object())
@@ -443,7 +447,7 @@ def test_every_sample_renders_alike_on_the_gpu_and_the_oracle(name, gpu_renderer
     scene = glphong.load_scene(sample(name))
     scene = glphong.Scene(
         scene.objects,
-        glphong.io.default_camera(scene, 160, 120),
+        glphong.framing.default_camera(scene, 160, 120),
         scene.lights,
         scene.material,
         scene.ambient,

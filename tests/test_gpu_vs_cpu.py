@@ -15,7 +15,7 @@ import glphong
 from glphong.compare import side_by_side
 from glphong.cpu import rasterize, render_cpu
 
-from analytic import icosphere_mesh
+from support.analytic import icosphere_mesh
 
 TOL = 2 / 255
 MAX_FRAC = 0.005
@@ -57,7 +57,7 @@ def smooth_closed(width=240, height=180, lights=3):
 
 
 def trefoil(width=200, height=260):
-    from glphong.model import default_scene
+    from glphong.knot import default_scene
 
     return default_scene(width, height)
 

@@ -26,7 +26,7 @@ websockets_sync = pytest.importorskip(
 
 # After the skips above: without the tweak extra these imports are not reached.
 import glphong  # noqa: E402
-from glphong.model import default_scene  # noqa: E402
+from glphong.knot import default_scene  # noqa: E402
 from glphong.tweak.protocol import MAX_MESSAGE_BYTES, MAX_SOURCE_BYTES, unpack_frame  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -546,8 +546,8 @@ def test_the_png_of_the_session_is_glphong_io_png():
 
     rng = np.random.default_rng(5)
     image = rng.random((7, 9, 3)).astype(np.float32)
-    pixels = glphong.io.to_uint8(image)
-    assert encode(pixels, "png") == glphong.io.encode_png(pixels)
+    pixels = glphong.images.to_uint8(image)
+    assert encode(pixels, "png") == glphong.images.encode_png(pixels)
     # The same checks and conversions: float images in [0, 1] are quantised as save_png does.
     assert np.array_equal(np.rint(decode(encode(image, "png")) * 255), pixels)
     with pytest.raises(glphong.InvalidValueError, match=r"image: expected values in \[0, 1\]"):

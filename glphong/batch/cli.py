@@ -40,7 +40,7 @@ def devices_arg(text: str) -> list:
 
 
 def _add_look(p: argparse.ArgumentParser, default_size: str) -> None:
-    from ..options import light_arg, size_arg, sun_arg
+    from ..cli_options import light_arg, size_arg, sun_arg
 
     p.add_argument(
         "--size",
@@ -72,22 +72,22 @@ def _add_look(p: argparse.ArgumentParser, default_size: str) -> None:
         type=light_arg,
         action="append",
         metavar="X,Y,Z[:R,G,B]",
-        help="a point light at X,Y,Z in world space (repeat for more); with --sun, the lights "
-        "given replace each model's (default: the model's own, fixed in the world)",
+        help="a point light at X,Y,Z in world space (repeat for more); the lights given replace "
+        "each model's (default: the model's own, fixed in the world)",
     )
     p.add_argument(
         "--sun",
         type=sun_arg,
         action="append",
         metavar="X,Y,Z[:R,G,B]",
-        help="a directional light travelling along X,Y,Z in world space (repeat for more)",
+        help="a directional light travelling along X,Y,Z in world space, added to the model's "
+        "lights or to --light's (repeat for more)",
     )
 
 
-def _lights(args) -> tuple | None:
-    """The lights --light and --sun give, or None (each model's own, fixed in the world)."""
-    given = tuple(args.light or ()) + tuple(args.sun or ())
-    return given or None
+def _lights(args) -> dict:
+    """The lights keywords of --light (they replace the model's) and --sun (added to them)."""
+    return {"lights": tuple(args.light) if args.light else None, "added_lights": tuple(args.sun or ())}
 
 
 def register(subparsers) -> None:
@@ -130,7 +130,8 @@ def register(subparsers) -> None:
         default="color",
         metavar="LIST",
         help="channels to write, comma-separated, from color,alpha,depth,normal,object_id (default "
-        "color; color always): alpha makes images/ RGBA, the others go to depth/, normals/, ids/",
+        "color; colour is written whether named or not): alpha makes images/ RGBA, the others go "
+        "to depth/, normals/, ids/",
     )
     p.add_argument(
         "--depth-format",
@@ -150,6 +151,13 @@ def register(subparsers) -> None:
         default=1,
         metavar="N",
         help="worker processes, each with its own renderer (default 1)",
+    )
+    p.add_argument(
+        "--model-timeout",
+        type=float,
+        metavar="SECONDS",
+        help="most time one model may take (default: no limit); a model over it is recorded as "
+        "failed, its worker replaced, and the others go on",
     )
     p.add_argument(
         "--threads",
@@ -255,7 +263,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         png_level=DEFAULT_PNG_LEVEL if args.png_level is None else args.png_level,
         resume=args.resume,
         threads=args.threads,
-        lights=_lights(args),
+        **_lights(args),
         **dataset_options(args),
     )
     result = render_models(
@@ -270,6 +278,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         ray_address=args.ray_address,
         gather=args.gather,
         quiet=args.quiet,
+        model_timeout=args.model_timeout,
     )
     if not args.quiet:
         print(f"glphong batch: {result.summary()} -> {args.output}")
@@ -307,7 +316,7 @@ def cmd_turntable(args: argparse.Namespace) -> int:
         fov=args.fov or DEFAULT_FOV,
         samples=args.samples,
         backend=args.backend,
-        lights=_lights(args),
+        **_lights(args),
     )
     print(f"{path}: {args.frames} frames {w}x{h} at {args.fps:g} fps")
     return 0

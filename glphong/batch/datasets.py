@@ -6,10 +6,8 @@ calls `finish` after transforms.json; `files_done` tells --resume whether they a
 
 from __future__ import annotations
 
-import collections
 import json
 from collections.abc import Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Callable
 
@@ -58,7 +56,6 @@ class DatasetFiles:
                     model, scene, cameras, write, renderer, shading, options.bop_unit, options.png_level
                 )
             )
-        self.pending: collections.deque[Future] = collections.deque()
 
     @property
     def every_frame(self) -> bool:
@@ -102,38 +99,29 @@ class DatasetFiles:
 
         return both
 
-    def add(
-        self,
-        index: int,
-        frame,
-        pool: ThreadPoolExecutor | None = None,
-        depth: int = 8,
-        written: bool = False,
-    ) -> None:
-        """Hand over frame `index` (as `channels.draw_frame` drew it with `draw_outputs`);
-        `written`: its colour PNG is written by a writer made by `tee`."""
+    def add(self, index: int, frame, writer=None, written: bool = False) -> None:
+        """Hand over frame `index` (as `channels.draw_frame` drew it with `draw_outputs`). The
+        work runs on the threads of `writer` (an `engine.FrameWriter`, whose `finish` and
+        `abandon` then cover it too), or here where None; `written`: the writer writes the
+        frame's colour PNG (through `tee`)."""
         bop = self._bop()
         if bop is not None and written and "alpha" not in self.options.outputs:
             bop.shared_rgb.add(index)
         for a in self.annotators:
             if hasattr(a, "prepare"):  # drawing, on this (the renderer's) thread
                 a.prepare(index, frame)
-            if pool is None:
+            if writer is None:
                 a.add(index, frame)
             else:
-                self.pending.append(pool.submit(a.add, index, frame))
-        while len(self.pending) > depth or (self.pending and self.pending[0].done()):
-            self.pending.popleft().result()
-
-    def abandon(self) -> None:
-        for f in self.pending:
-            f.cancel()
-        self.pending.clear()
+                writer.pending.append(writer.pool.submit(a.add, index, frame))
+        while writer is not None and (
+            len(writer.pending) > writer.depth or (writer.pending and writer.pending[0].done())
+        ):
+            writer.pending.popleft().result()
 
     def finish(self, doc: dict) -> None:
-        """Write the files, given the model's transforms.json document `doc`."""
-        while self.pending:
-            self.pending.popleft().result()
+        """Write the files, given the model's transforms.json document `doc` (after every
+        frame handed over is done: the writer's `finish`)."""
         for a in self.annotators:
             a.finish()
         if self.options.split is not None:
@@ -141,13 +129,29 @@ class DatasetFiles:
                 self.write(name, _json_bytes(split_doc))
 
 
+def check_dataset_options(options) -> None:
+    """The dataset fields of a `BatchOptions` checked, and normalised in place: split (three
+    fractions summing to 1, or None: `splits.check_split`), seed (>= 0: the split's shuffle and
+    the randomisation), annotations (from "coco", "bop") and bop_unit (`annotations`),
+    randomize, randomize_ranges and backgrounds (`randomize.check_options`)."""
+    from .. import validate as _v
+    from .annotations import check_annotations, check_bop_unit
+    from .randomize import check_options
+    from .splits import check_split
+
+    if options.split is not None:
+        object.__setattr__(options, "split", check_split(options.split))
+    object.__setattr__(options, "seed", _v.integer("seed (--seed)", options.seed, low=0))
+    object.__setattr__(options, "annotations", check_annotations(options.annotations))
+    check_bop_unit(options.bop_unit)
+    check_options(options)
+
+
 def dataset_files(
     options, model: str, scene, cameras: Sequence, write, renderer=None, shading: str = "phong"
-) -> DatasetFiles | None:
-    """The `DatasetFiles` of a model, or None where `options` asks for none. `renderer`
+) -> DatasetFiles:
+    """The `DatasetFiles` of a model (doing nothing where `options` asks for none). `renderer`
     draws what BOP needs besides the frames (an object alone, for its whole silhouette)."""
-    if options.split is None and not options.annotations and not options.randomize:
-        return None
     return DatasetFiles(options, model, scene, cameras, write, renderer, shading)
 
 

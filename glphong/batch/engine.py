@@ -13,7 +13,6 @@ import collections
 import contextlib
 import json
 import os
-import signal
 import sys
 import time
 from collections.abc import Iterator, Sequence
@@ -24,7 +23,7 @@ from typing import Any, Callable, Union
 
 from .. import validate as _v
 from ..errors import GlphongError, InvalidValueError
-from ..io import MESH_SUFFIXES
+from ..mesh_files import MESH_SUFFIXES
 from ..renderer import BACKENDS, SHADINGS, Renderer
 from ..scene import Camera, DirectionalLight, Light, PointLight, Scene
 from .channels import (
@@ -39,8 +38,9 @@ from .channels import (
     frame_complete,
     id_table,
 )
-from .datasets import dataset_files, files_done
+from .datasets import check_dataset_options, dataset_files, files_done
 from .devices import resolve_device
+from .folders import model_folder, safe_name
 from .settings import SETTINGS_FILE, check_resume, model_settings, settings_bytes
 from .views import DEFAULT_FOV, View, transforms
 from .writing import (
@@ -67,13 +67,10 @@ class BatchOptions:
     folder made with other settings, `settings.check_resume`); threads: encoding threads per
     worker (0: as many as the machine has cores, at most 4); lights: `PointLight`s and
     `DirectionalLight`s in world space for every model, or None for each model's own lights
-    fixed in the world (`world_fixed_lights`). Datasets (`datasets`, docs/datasets.md):
-    split: (train, val, test) fractions for NeRF-synthetic split files, or None; seed: the
-    seed of the split's shuffle; annotations: formats from "coco", "bop" (`annotations`);
-    bop_unit: the scene's unit for BOP's millimetres ("m", "cm", "mm", ...); randomize:
-    from "lights", "materials", "background", drawn per view from `seed` within
-    `randomize_ranges` (`randomize.DEFAULT_RANGES`' keys) and recorded in transforms.json;
-    backgrounds: a folder of background images."""
+    fixed in the world (`world_fixed_lights`); added_lights: world-space lights added to those
+    (``--sun`` adds, as on `glphong render`; ``--light`` replaces). split, seed,
+    annotations, bop_unit, randomize, randomize_ranges, backgrounds: the files for training
+    (`datasets.check_dataset_options`, docs/datasets.md)."""
 
     width: int = 512
     height: int = 512
@@ -88,6 +85,7 @@ class BatchOptions:
     resume: bool = False
     threads: int = 0
     lights: tuple[Light, ...] | None = None
+    added_lights: tuple[Light, ...] = ()
     split: tuple[float, float, float] | None = None
     seed: int = 0
     annotations: tuple[str, ...] = ()
@@ -115,32 +113,9 @@ class BatchOptions:
         )
         object.__setattr__(self, "threads", _v.integer("threads", self.threads, low=0))
         if self.lights is not None:
-            if isinstance(self.lights, (PointLight, DirectionalLight)) or not hasattr(
-                self.lights, "__iter__"
-            ):
-                raise InvalidValueError(
-                    f"lights (--light, --sun): expected a sequence of lights, got {self.lights!r}"
-                )
-            lights = tuple(self.lights)
-            for i, light in enumerate(lights):
-                if not isinstance(light, (PointLight, DirectionalLight)) or light.space != "world":
-                    raise InvalidValueError(
-                        f"lights[{i}] (--light, --sun): expected a world-space PointLight or "
-                        f"DirectionalLight, got {light!r}"
-                    )
-            object.__setattr__(self, "lights", lights)
-        if self.split is not None:
-            from .splits import check_split
-
-            object.__setattr__(self, "split", check_split(self.split))
-        object.__setattr__(self, "seed", _v.integer("seed (--seed)", self.seed, low=0))
-        from .annotations import check_annotations, check_bop_unit
-
-        object.__setattr__(self, "annotations", check_annotations(self.annotations))
-        check_bop_unit(self.bop_unit)
-        from .randomize import check_options
-
-        check_options(self)
+            object.__setattr__(self, "lights", _world_lights("lights (--light)", self.lights))
+        object.__setattr__(self, "added_lights", _world_lights("added_lights (--sun)", self.added_lights))
+        check_dataset_options(self)
 
     @property
     def encode_threads(self) -> int:
@@ -221,12 +196,13 @@ def find_models(inputs: Sequence[PathLike]) -> list[Path]:
 
 
 def unique_names(paths: Sequence[Path]) -> list[str]:
-    """Each path's output folder name: its stem, with ``-2``, ``-3``, ... added to the second
-    and later of stems that collide (in list order)."""
+    """Each path's output folder name: its stem made safe (`folders.safe_name`: no leading
+    dots, no separators), with ``-2``, ``-3``, ... added to the second and later of names
+    that collide (in list order)."""
     used = set()
     names = []
     for p in paths:
-        stem = p.stem or "model"
+        stem = safe_name(p.stem)
         name, k = stem, 1
         while name in used:
             k += 1
@@ -253,11 +229,28 @@ def model_jobs(inputs: Sequence[PathLike], shard: tuple[int, int] | None = None)
     return jobs
 
 
-def load_model(path: PathLike, lights: Sequence[Light] | None = None) -> tuple[Scene, str | None]:
+def _world_lights(name: str, lights) -> tuple[Light, ...]:
+    """`lights` as a tuple of world-space point and directional lights, else a one-line error."""
+    if isinstance(lights, (PointLight, DirectionalLight)) or not hasattr(lights, "__iter__"):
+        raise InvalidValueError(f"{name}: expected a sequence of lights, got {lights!r}")
+    lights = tuple(lights)
+    for i, light in enumerate(lights):
+        if not isinstance(light, (PointLight, DirectionalLight)) or light.space != "world":
+            raise InvalidValueError(
+                f"{name.replace(' ', f'[{i}] ', 1)}: expected a world-space PointLight or "
+                f"DirectionalLight, got {light!r}"
+            )
+    return lights
+
+
+def load_model(
+    path: PathLike, lights: Sequence[Light] | None = None, added_lights: Sequence[Light] = ()
+) -> tuple[Scene, str | None]:
     """(the scene a batch draws for `path`; the shading a scene file names, or None). The
     scene `glphong render` draws (a mesh file with its default framing and rig, a course or
     scene file with its own camera and lights) with its lights fixed in the world
-    (`world_fixed_lights`), or lit by `lights` (world space) instead where given."""
+    (`world_fixed_lights`), or lit by `lights` (world space) instead where given, and
+    `added_lights` added to them."""
     shading = None
     if str(path).lower().endswith(".toml"):
         from ..scenefile import read_scene_file
@@ -268,7 +261,10 @@ def load_model(path: PathLike, lights: Sequence[Light] | None = None) -> tuple[S
         from ..loader import load_scene
 
         scene = load_scene(path)
-    return world_fixed_lights(scene, lights), shading
+    scene = world_fixed_lights(scene, lights)
+    if added_lights:
+        scene = replace(scene, lights=tuple(scene.lights) + tuple(added_lights))
+    return scene, shading
 
 
 def world_fixed_lights(scene: Scene, lights: Sequence[Light] | None = None) -> Scene:
@@ -396,16 +392,21 @@ def render_model(
     those not complete on disk). progress(n) is called as frames are handed to the writer."""
     start = time.perf_counter()
     record = model_record(job, len(views))
-    folder = None if out_dir is None else Path(out_dir) / job.name
+    try:
+        folder = None if out_dir is None else model_folder(out_dir, job.name)
+    except InvalidValueError as exc:
+        record.update(status="failed", error=str(exc))
+        return record
     if write is None:
         if folder is None:
             raise InvalidValueError("render_model: expected out_dir or write")
         write = _folder_writer(folder)
     settings = model_settings(job.path, views, options)
+    if folder is not None:
+        remove_stale_temporaries(folder)  # a killed run's; the folder's lock says none is live
     if todo is None:
         todo = range(len(views))
         if options.resume and folder is not None:
-            remove_stale_temporaries(folder)
             check_resume(folder, settings)
             if model_done(folder, len(views), options):
                 progress(len(views))
@@ -414,9 +415,8 @@ def render_model(
             todo = [i for i in todo if not frame_complete(folder, i, options.outputs, options.depth_format)]
     progress(len(views) - len(todo))
     writer = FrameWriter(pool, 2 * options.encode_threads, write)
-    extras = None
     try:
-        scene, file_shading = load_model(job.path, options.lights)
+        scene, file_shading = load_model(job.path, options.lights, options.added_lights)
         shading = options.shading or file_shading or "phong"
         cameras = view_cameras(scene, views, options)
         outputs, depth_format = options.outputs, options.depth_format
@@ -424,38 +424,28 @@ def render_model(
         if "object_id" in outputs:
             write(IDS_FILE, (json.dumps(id_table(scene, job.path), indent=1) + "\n").encode())
         scale = depth_png_scale(scene, cameras) if "depth" in outputs and depth_format == "png" else None
+        # the files for training (splits, annotations) and --randomize (`datasets`)
         extras = dataset_files(options, job.path, scene, cameras, write, renderer, shading)
-        draw_outputs = outputs if extras is None else extras.draw_outputs(outputs)
-        if extras is not None:
-            writer.write = extras.tee(writer.write)
-        wanted = set(todo)
-        for i in range(len(views)) if extras is not None and extras.every_frame else todo:
-            view = replace(scene, camera=cameras[i])
-            view = view if extras is None else extras.scene(i, view)  # --randomize
-            frame = draw_frame(renderer, view, shading, draw_outputs)
-            frame = frame if extras is None else extras.finish_frame(i, frame)
+        writer.write = extras.tee(writer.write)
+        draw_outputs, wanted = extras.draw_outputs(outputs), set(todo)
+        for i in range(len(views)) if extras.every_frame else todo:
+            view = extras.scene(i, replace(scene, camera=cameras[i]))
+            frame = extras.finish_frame(i, draw_frame(renderer, view, shading, draw_outputs))
             if i in wanted:
                 writer.submit(frame, channel_paths(i, outputs, depth_format), options.png_level, scale)
                 record["rendered"] += 1
                 progress(1)
-            if extras is not None:
-                extras.add(i, frame, pool, written=i in wanted)
+            extras.add(i, frame, writer, written=i in wanted)
         writer.finish()
         paths = [channel_paths(i, outputs)["color"] for i in range(len(views))]
-        doc = add_channel_files(transforms(cameras, paths), outputs, depth_format, scale)
-        doc = doc if extras is None else extras.add_records(doc)
+        doc = extras.add_records(add_channel_files(transforms(cameras, paths), outputs, depth_format, scale))
         write("transforms.json", (json.dumps(doc, indent=1) + "\n").encode())
-        if extras is not None:
-            extras.finish(doc)
+        extras.finish(doc)
     except KeyboardInterrupt:
         writer.abandon()
-        if extras is not None:
-            extras.abandon()
         raise
     except Exception as exc:
         writer.abandon()
-        if extras is not None:
-            extras.abandon()
         record.update(status="failed", error=_error_text(exc))
     record["seconds"] = round(time.perf_counter() - start, 3)
     return record
@@ -499,7 +489,7 @@ def iter_models(
     r = open_renderer(options) if renderer is None else renderer
     try:
         for job in model_jobs(inputs):
-            scene, file_shading = load_model(job.path, options.lights)
+            scene, file_shading = load_model(job.path, options.lights, options.added_lights)
             for i, cam, frame in iter_frames(
                 scene,
                 view_cameras(scene, views, options),
@@ -548,126 +538,6 @@ class _Progress:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
-
-
-def run_local(
-    jobs: Sequence[ModelJob],
-    views: Sequence[View],
-    options: BatchOptions,
-    out_dir: Path,
-    on_record: Callable[[dict], None],
-    progress: Callable[[int], None],
-    workers: int = 1,
-    devices: Sequence[int | None] = (None,),
-    renderer: Renderer | None = None,
-) -> None:
-    """Render `jobs` here (workers == 1, on `renderer` if given) or on `workers` processes;
-    `on_record` gets each model's record as it finishes (in the order they finish)."""
-    if workers <= 1 or len(jobs) <= 1 or renderer is not None:
-        own = renderer is None
-        r = open_renderer(options, devices[0] if devices else None) if renderer is None else renderer
-        try:
-            with ThreadPoolExecutor(options.encode_threads, thread_name_prefix="glphong-encode") as pool:
-                for job in jobs:
-                    on_record(render_model(job, views, options, r, pool, out_dir=out_dir, progress=progress))
-        finally:
-            if own:
-                r.close()
-        return
-    _run_processes(jobs, views, options, out_dir, on_record, progress, workers, devices)
-
-
-def _worker_main(
-    device: int | None, options: BatchOptions, views: Sequence[View], out_dir: str, tasks, results
-) -> None:
-    """A worker process: one Renderer, models from `tasks` until None, messages to `results`:
-    ("progress", n), ("record", dict), ("fatal", text)."""
-    try:
-        renderer = open_renderer(options, device)
-    except Exception as exc:
-        results.put(("fatal", _error_text(exc)))
-        return
-    try:
-        with renderer, ThreadPoolExecutor(options.encode_threads) as pool:
-            while True:
-                job = tasks.get()
-                if job is None:
-                    return
-                results.put(
-                    (
-                        "record",
-                        render_model(
-                            job,
-                            views,
-                            options,
-                            renderer,
-                            pool,
-                            out_dir=Path(out_dir),
-                            progress=lambda n: results.put(("progress", n)) if n else None,
-                        ),
-                    )
-                )
-    except KeyboardInterrupt:
-        return
-
-
-def _run_processes(jobs, views, options, out_dir, on_record, progress, workers, devices) -> None:
-    import multiprocessing as mp
-    from queue import Empty
-
-    from .devices import worker_devices
-
-    ctx = mp.get_context("spawn")  # a fresh interpreter: no GL state inherited from a fork
-    tasks, results = ctx.Queue(), ctx.Queue()
-    for job in jobs:
-        tasks.put(job)
-    n = min(workers, len(jobs))
-    for _ in range(n):
-        tasks.put(None)
-    procs = [
-        ctx.Process(
-            target=_worker_main, args=(dev, options, list(views), str(out_dir), tasks, results), daemon=True
-        )
-        for dev in worker_devices(n, list(devices))
-    ]
-    for p in procs:
-        p.start()
-    done = 0
-    try:
-        while done < len(jobs):
-            try:
-                kind, value = results.get(timeout=0.2)
-            except Empty:
-                if not any(p.is_alive() for p in procs):
-                    raise GlphongError(
-                        f"batch: the worker processes exited with {done} of "
-                        f"{len(jobs)} models done (exit codes "
-                        f"{', '.join(str(p.exitcode) for p in procs)})"
-                    ) from None
-                continue
-            if kind == "progress":
-                progress(value)
-            elif kind == "record":
-                done += 1
-                on_record(value)
-            else:
-                raise GlphongError(f"batch: a worker could not start: {value}")
-        for p in procs:
-            p.join(timeout=5)
-    except BaseException:
-        # Ctrl-C reaches the workers too (one process group); tell them in case it did not,
-        # and give them a moment to finish the file each is writing.
-        for p in procs:
-            if p.is_alive() and p.pid is not None:
-                with contextlib.suppress(OSError):
-                    os.kill(p.pid, signal.SIGINT)
-        deadline = time.monotonic() + 0.8
-        for p in procs:
-            p.join(timeout=max(0.0, deadline - time.monotonic()))
-        for p in procs:
-            if p.is_alive():
-                p.terminate()
-        raise
 
 
 def render_views(

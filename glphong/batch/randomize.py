@@ -311,7 +311,7 @@ def check_options(options) -> None:
             )
         background_files(options.backgrounds)
         object.__setattr__(options, "backgrounds", str(options.backgrounds))
-    if "lights" in what and options.lights is not None:
+    if "lights" in what and (options.lights is not None or bool(options.added_lights)):
         raise InvalidValueError(
             "randomize (--randomize lights): draws each view's lights; give it or --light/--sun, not both"
         )

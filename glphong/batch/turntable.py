@@ -34,10 +34,12 @@ def turntable(
     samples: int = 1,
     backend: str = "auto",
     lights: Sequence[Light] | None = None,
+    added_lights: Sequence[Light] = (),
 ) -> Path:
     """Write one turn of `model` around y (`frames` views of `glphong.batch.orbit` at
     `elevation` degrees, framed and lit as `glphong batch` does: the model's lights fixed in
-    the world, or `lights`, world-space `PointLight`s and `DirectionalLight`s, instead) to
+    the world, or `lights`, world-space `PointLight`s and `DirectionalLight`s, instead, and
+    `added_lights` added to them) to
     `path`: a GIF that loops forever, or an H.264 MP4 (width and height even), at `fps` frames
     per second. Atomic: a failure leaves no file. Returns `path`."""
     path = Path(path)
@@ -67,8 +69,9 @@ def turntable(
         samples=samples,
         backend=backend,
         lights=None if lights is None else tuple(lights),
+        added_lights=tuple(added_lights),
     )
-    scene, file_shading = load_model(model, options.lights)
+    scene, file_shading = load_model(model, options.lights, options.added_lights)
     cameras = view_cameras(scene, orbit(frames, elevation), options)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
     os.close(fd)

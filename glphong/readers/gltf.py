@@ -8,6 +8,8 @@ samplers' wrap modes, and the cameras with their place in the node tree.
 
 Materials: `glphong.readers.materials.phong_from_pbr` (metallic-roughness to Phong);
 ``baseColorTexture`` through ``TEXCOORD_0`` only; ``COLOR_0`` vertex colours multiply it.
+
+The node tree (world matrices, names, the camera) is read by `glphong.readers.gltf_nodes`.
 """
 
 from __future__ import annotations
@@ -22,74 +24,26 @@ from pathlib import Path
 
 import numpy as np
 
-from ..scene import Camera, Material, Object, Texture
+from ..errors import InvalidValueError
+from ..scene import Material, Object, Texture
+from .files import REASONS, named_file, warn
+from .gltf_nodes import FileCamera, GltfError, _first_camera, node_names, node_worlds
 from .materials import phong_from_pbr
-from .meshes import from_trimesh_scene, material_from_trimesh, mesh_from_trimesh, texture_from_image
+from .meshes import (
+    check_texture_size,
+    from_trimesh_scene,
+    material_from_trimesh,
+    mesh_from_trimesh,
+    place_geometries,
+    texture_from_image,
+)
 
 #: glTF sampler wrap codes (the GL enums) to `Texture` wrap modes.
 WRAP_CODES = {10497: "repeat", 33071: "clamp", 33648: "mirror"}
+
+
 #: Primitive modes trimesh keeps as geometry, in order (points, lines, triangles, strips).
 _KEPT_MODES = (0, 1, 4, 5)
-
-
-class GltfError(ValueError):
-    """A glTF file whose JSON cannot be read (the caller names the file)."""
-
-
-@dataclass(frozen=True)
-class FileCamera:
-    """A camera a glTF file holds: its node's world matrix (camera x right, y up, looking
-    along -z) and its projection: "perspective" with `yfov` (radians) or "orthographic" with
-    `ymag` (half the view's height); `znear`, `zfar` (None: infinite)."""
-
-    matrix: np.ndarray
-    projection: str
-    yfov: float | None = None
-    ymag: float | None = None
-    znear: float | None = None
-    zfar: float | None = None
-    name: str | None = None
-
-    def camera(self, width: int, height: int, centre=None) -> Camera:
-        """A glphong `Camera` of `width` x `height` pixels seen from this camera; `centre`
-        (a world point, e.g. the scene's) only sets how far ahead the target is placed."""
-        m = np.asarray(self.matrix, dtype=np.float64)
-        eye = m[:3, 3]
-        forward = -m[:3, 2] / np.linalg.norm(m[:3, 2])
-        up = m[:3, 1] / np.linalg.norm(m[:3, 1])
-        ahead = 1.0
-        if centre is not None:
-            ahead = float(np.dot(np.asarray(centre, dtype=np.float64) - eye, forward))
-        ahead = max(ahead, 1e-6 * max(1.0, float(np.abs(eye).max())), 1e-3)
-        near = self.znear
-        far = self.zfar
-        if near is not None and far is not None and far <= near:
-            far = None
-        target = (eye + forward * ahead).tolist()
-        if self.projection == "orthographic":
-            return Camera(
-                eye.tolist(),
-                target,
-                up.tolist(),
-                width=width,
-                height=height,
-                projection="orthographic",
-                height_world=2.0 * float(self.ymag or 1.0),
-                near=near,
-                far=far,
-            )
-        if near is not None and near <= 0:
-            near = None
-        return Camera(
-            eye.tolist(),
-            target,
-            up.tolist(),
-            fov_y=math.degrees(float(self.yfov or 0.8)),
-            width=width,
-            height=height,
-            near=near,
-            far=far,
-        )
 
 
 @dataclass(frozen=True)
@@ -116,6 +70,8 @@ def read_json(path: Path) -> dict:
         header = json.loads(text.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise GltfError(f"not valid glTF JSON ({exc})") from None
+    except RecursionError:
+        raise GltfError("not valid glTF JSON (nested too deeply to read)") from None
     if not isinstance(header, dict):
         raise GltfError("not valid glTF JSON (not an object)")
     return header
@@ -123,16 +79,21 @@ def read_json(path: Path) -> dict:
 
 def read_gltf(path: str | os.PathLike, tm_scene=None) -> GltfContents:
     """The objects and camera of a glTF or GLB file at `path` (`tm_scene`: trimesh's reading
-    of it, if already loaded). Raises `GltfError` (JSON) or trimesh's own errors."""
+    of it, if already loaded). Objects come in the order of the file's nodes (node 0 first;
+    a node of several primitives gives one object per primitive, in their order), each with
+    its node's world transform, composed in one walk of the node tree. Raises `GltfError`
+    (the JSON, or a node tree that is not a tree) or trimesh's own errors. What is not used
+    (textures that cannot be read, extensions) is a `SceneFileWarning`."""
     path = Path(path)
     header = read_json(path)
     if tm_scene is None:
-        import trimesh
+        from .files import load_trimesh
 
-        tm_scene = trimesh.load(str(path), process=False)
+        tm_scene = load_trimesh(path)
+    _warn_extensions(path, header)
     primitives = _primitives_by_geometry(header, tm_scene)
     materials: dict[int, Material] = {}
-    textures: dict[tuple[int, int], Texture] = {}
+    textures: dict[tuple[int, int], Texture | None] = {}
 
     def material_for(name: str, geometry) -> Material:
         prim = primitives.get(name)
@@ -142,7 +103,7 @@ def read_gltf(path: str | os.PathLike, tm_scene=None) -> GltfContents:
         if index is None:
             return phong_from_pbr((1.0, 1.0, 1.0), 1.0, 1.0)
         if index not in materials:
-            materials[index] = _material(header, index, geometry, textures)
+            materials[index] = _material(path, header, index, geometry, textures)
         return materials[index]
 
     def mesh_for(name: str, geometry):
@@ -150,8 +111,75 @@ def read_gltf(path: str | os.PathLike, tm_scene=None) -> GltfContents:
         normals = prim is not None and "NORMAL" in prim.get("attributes", {})
         return mesh_from_trimesh(geometry, normals=normals)
 
-    objects = from_trimesh_scene(tm_scene, material_for, mesh_for)
+    by_mesh = _geometries_by_mesh(header, tm_scene) if primitives else None
+    if by_mesh is None:  # trimesh's geometries could not be matched to the file's primitives
+        objects = from_trimesh_scene(tm_scene, material_for, mesh_for)
+    else:
+        objects = place_geometries(_placements(header, by_mesh), tm_scene.geometry, material_for, mesh_for)
     return GltfContents(objects, _first_camera(header))
+
+
+def _placements(header: dict, by_mesh: dict[int, list[str]]) -> list[tuple[str, str, np.ndarray]]:
+    """(object name, geometry name, world matrix) of every primitive a reached node places,
+    in node order (file order), then primitive order."""
+    worlds = node_worlds(header)
+    nodes = header["nodes"]
+    names = node_names(header)
+    used = set(names)
+    found = []
+    for i in sorted(worlds):
+        geometries = by_mesh.get(nodes[i].get("mesh"), []) if "mesh" in nodes[i] else []
+        for k, geometry in enumerate(geometries):
+            name = names[i]
+            if len(geometries) > 1:
+                name = f"{names[i]}_{k}"
+                while name in used:
+                    name += "_"
+                used.add(name)
+            found.append((name, geometry, worlds[i]))
+    return found
+
+
+def _geometries_by_mesh(header: dict, tm_scene) -> dict[int, list[str]] | None:
+    """{glTF mesh index: trimesh's geometry names of its primitives, in order}, or None where
+    they cannot be matched one to one (see `_primitives_by_geometry`)."""
+    names = iter(list(getattr(tm_scene, "geometry", {}) or {}))
+    by_mesh: dict[int, list[str]] = {}
+    meshes = header.get("meshes", [])
+    if not isinstance(meshes, list):
+        return None
+    for m, mesh in enumerate(meshes):
+        prims = mesh.get("primitives", []) if isinstance(mesh, dict) else []
+        kept = [p for p in prims if isinstance(p, dict) and p.get("mode", 4) in _KEPT_MODES]
+        try:
+            by_mesh[m] = [next(names) for _ in kept]
+        except StopIteration:
+            return None
+    if next(names, None) is not None:
+        return None
+    return by_mesh
+
+
+#: The glTF extensions glphong reads (none yet: the core format only).
+READ_EXTENSIONS: frozenset[str] = frozenset()
+
+
+def _warn_extensions(path: Path, header: dict) -> None:
+    """One warning naming the extensions the file uses that glphong does not read."""
+    names: list[str] = []
+    for key in ("extensionsRequired", "extensionsUsed"):
+        given = header.get(key, [])
+        if isinstance(given, list):
+            names += [str(n) for n in given]
+    for spec in header.get("materials", []) if isinstance(header.get("materials"), list) else []:
+        if isinstance(spec, dict) and isinstance(spec.get("extensions"), dict):
+            names += [str(n) for n in spec["extensions"]]
+    unread = [n for n in dict.fromkeys(names) if n not in READ_EXTENSIONS]
+    if unread:
+        warn(
+            f"{path}: uses glTF extension(s) glphong does not read: {', '.join(unread)}; "
+            f"drawn without them (core glTF only)"
+        )
 
 
 def _primitives_by_geometry(header: dict, tm_scene) -> dict[str, dict]:
@@ -181,38 +209,165 @@ def _primitives_by_geometry(header: dict, tm_scene) -> dict[str, dict]:
     return dict(zip(names, prims))
 
 
-def _material(header: dict, index: int, geometry, textures: dict[tuple[int, int], Texture]) -> Material:
+def _material(
+    path: Path, header: dict, index: int, geometry, textures: dict[tuple[int, int], Texture | None]
+) -> Material:
     try:
         spec = header["materials"][index]
     except (KeyError, IndexError, TypeError):
         return material_from_trimesh(geometry)
+    if not isinstance(spec, dict):
+        return material_from_trimesh(geometry)
     pbr = spec.get("pbrMetallicRoughness", {}) or {}
+    if not isinstance(pbr, dict):
+        pbr = {}
+    label = f"material {spec.get('name', index)!r}"
     texture = None
     info = pbr.get("baseColorTexture")
     if isinstance(info, dict) and info.get("texCoord", 0) != 0:
-        warnings.warn(
-            f"material {spec.get('name', index)!r}: its baseColorTexture uses TEXCOORD_"
-            f"{info['texCoord']}; only TEXCOORD_0 is read, so it draws untextured",
-            RuntimeWarning,
-            stacklevel=2,
+        warn(
+            f"{path}: {label}: its baseColorTexture uses TEXCOORD_{info['texCoord']}; only "
+            f"TEXCOORD_0 is read, so it draws untextured"
         )
     elif isinstance(info, dict) and "index" in info:
         image = getattr(
             getattr(getattr(geometry, "visual", None), "material", None), "baseColorTexture", None
         )
-        if image is not None:
+        if image is None:
+            warn(
+                f"{path}: {label}: its baseColorTexture {_image_problem(path, header, info['index'])}; "
+                f"it draws untextured"
+            )
+        else:
             wrap = _wrap(header, info["index"])
             key = (id(image), hash(wrap))
             if key not in textures:
-                textures[key] = texture_from_image(image, wrap)
+                try:
+                    textures[key] = texture_from_image(image, wrap)
+                except InvalidValueError as exc:
+                    warn(f"{path}: {label}: its baseColorTexture is not used: {exc}; it draws untextured")
+                    textures[key] = None
             texture = textures[key]
-    return phong_from_pbr(
-        pbr.get("baseColorFactor", (1.0, 1.0, 1.0, 1.0)),
-        pbr.get("metallicFactor", 1.0),
-        pbr.get("roughnessFactor", 1.0),
-        texture=texture,
-        double_sided=bool(spec.get("doubleSided", False)),
-    )
+    try:
+        return phong_from_pbr(
+            _numbers(pbr.get("baseColorFactor", (1.0, 1.0, 1.0, 1.0))),
+            _number(pbr.get("metallicFactor", 1.0)),
+            _number(pbr.get("roughnessFactor", 1.0)),
+            texture=texture,
+            double_sided=bool(spec.get("doubleSided", False)),
+        )
+    except (TypeError, ValueError) as exc:
+        raise GltfError(f"materials[{index}]: expected numbers in pbrMetallicRoughness ({exc})") from None
+
+
+def _number(value) -> float:
+    """A finite JSON number as a float, else ValueError."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"got {value!r}")
+    return float(value)
+
+
+def _numbers(value) -> tuple[float, ...]:
+    if not isinstance(value, (list, tuple)) or len(value) < 3:
+        raise ValueError(f"baseColorFactor: expected 4 numbers, got {value!r}")
+    return tuple(_number(v) for v in value)
+
+
+def _image_problem(path: Path, header: dict, texture_index) -> str:
+    """Why a texture's image was not read (trimesh drops such images without a word), as the
+    rest of a sentence: "(image 'a.png') is outside the folder ...", "... is 30000x30000 ..."."""
+    try:
+        source = header["textures"][texture_index]["source"]
+        image = header["images"][source]
+    except (KeyError, IndexError, TypeError):
+        return f"names texture {texture_index!r}, which names no image"
+    if not isinstance(image, dict):
+        return f"(image {source!r}) is not an image object"
+    uri = image.get("uri")
+    if image.get("mimeType") == "image/ktx2":
+        return f"(image {source}) is a KTX2 image, which is not read"
+    data = None
+    if isinstance(uri, str) and not uri.startswith("data:"):
+        from urllib.parse import unquote
+
+        label = f"(image {uri!r})"
+        file, reason = named_file(path.parent, unquote(uri))
+        if reason is not None:
+            return f"{label} {REASONS[reason]}"
+        data = file.read_bytes()
+    elif isinstance(uri, str):
+        label = f"(image {source}, a data URI)"
+        data = _data_uri(uri)
+    else:
+        label = f"(image {source}, bufferView {image.get('bufferView')!r})"
+        data = _view_bytes(path, header, image.get("bufferView"))
+    if data is None:
+        return f"{label} cannot be read"
+    return f"{label} {_image_bytes_problem(data)}"
+
+
+def _image_bytes_problem(data: bytes) -> str:
+    import io
+
+    from PIL import Image
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            with Image.open(io.BytesIO(data)) as im:
+                check_texture_size(*im.size)
+    except Image.DecompressionBombError as exc:
+        return f"is too large to read ({exc})".replace(" DOS attack", "").replace(", could be", ": could be")
+    except InvalidValueError as exc:
+        return f"is too large to read ({str(exc).removeprefix('texture: ')})"
+    except Exception as exc:  # Pillow raises many types for a corrupt image
+        return f"is not an image Pillow reads ({type(exc).__name__}: {exc})"
+    return "cannot be read"
+
+
+def _data_uri(uri: str) -> bytes | None:
+    import base64
+    import binascii
+
+    head, _, body = uri.partition(",")
+    try:
+        return base64.b64decode(body) if head.endswith(";base64") else body.encode()
+    except (binascii.Error, ValueError):
+        return None
+
+
+def _view_bytes(path: Path, header: dict, view) -> bytes | None:
+    """The bytes of a bufferView (a GLB's binary chunk, a data URI or a file beside it)."""
+    try:
+        spec = header["bufferViews"][view]
+        buffer = header["buffers"][spec.get("buffer", 0)]
+        start = int(spec.get("byteOffset", 0))
+        length = int(spec["byteLength"])
+    except (KeyError, IndexError, TypeError, ValueError):
+        return None
+    uri = buffer.get("uri") if isinstance(buffer, dict) else None
+    if uri is None:
+        blob = _glb_binary(path)
+    elif isinstance(uri, str) and uri.startswith("data:"):
+        blob = _data_uri(uri)
+    elif isinstance(uri, str):
+        file, reason = named_file(path.parent, uri)
+        blob = None if reason else file.read_bytes()
+    else:
+        blob = None
+    return None if blob is None else blob[start : start + length]
+
+
+def _glb_binary(path: Path) -> bytes | None:
+    data = path.read_bytes()
+    if data[:4] != b"glTF" or len(data) < 20:
+        return None
+    (json_length,) = struct.unpack_from("<I", data, 12)
+    at = 20 + json_length
+    if at + 8 > len(data):
+        return None
+    length, kind = struct.unpack_from("<II", data, at)
+    return data[at + 8 : at + 8 + length] if kind == 0x004E4942 else None
 
 
 def _wrap(header: dict, texture_index: int) -> tuple[str, str]:
@@ -225,88 +380,3 @@ def _wrap(header: dict, texture_index: int) -> tuple[str, str]:
         WRAP_CODES.get(sampler.get("wrapS", 10497), "repeat"),
         WRAP_CODES.get(sampler.get("wrapT", 10497), "repeat"),
     )
-
-
-def _local_matrix(node: dict) -> np.ndarray:
-    """A node's matrix, or its T @ R @ S (rotation a unit quaternion x, y, z, w)."""
-    if "matrix" in node:
-        return np.asarray(node["matrix"], dtype=np.float64).reshape(4, 4).T
-    m = np.eye(4)
-    x, y, z, w = (float(v) for v in node.get("rotation", (0.0, 0.0, 0.0, 1.0)))
-    rot = np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-    m[:3, :3] = rot * np.asarray(node.get("scale", (1.0, 1.0, 1.0)), dtype=np.float64)
-    m[:3, 3] = np.asarray(node.get("translation", (0.0, 0.0, 0.0)), dtype=np.float64)
-    return m
-
-
-def _first_camera(header: dict) -> FileCamera | None:
-    """The first camera met walking the default scene's node tree depth first, with its
-    node's world matrix (parents' transforms composed); None if the file has none."""
-    nodes: list[dict] = header.get("nodes", [])
-    cameras = header.get("cameras", [])
-    scenes = header.get("scenes", [])
-    if not cameras or not nodes:
-        return None
-    scene_index = header.get("scene", 0)
-    try:
-        roots = list(scenes[scene_index].get("nodes", [])) if scenes else list(range(len(nodes)))
-    except (IndexError, TypeError, AttributeError):
-        return None
-    stack = [(i, np.eye(4)) for i in reversed(roots)]
-    seen = set()
-    while stack:
-        i, parent = stack.pop()
-        if i in seen or not isinstance(i, int) or not 0 <= i < len(nodes):
-            continue
-        seen.add(i)
-        node = nodes[i]
-        world = parent @ _local_matrix(node)
-        cam_index = node.get("camera")
-        if isinstance(cam_index, int) and 0 <= cam_index < len(cameras):
-            found = _file_camera(cameras[cam_index], world, node.get("name"))
-            if found is not None:
-                return found
-        stack.extend((c, world) for c in reversed(node.get("children", [])))
-    return None
-
-
-def _file_camera(spec: dict, world: np.ndarray, name) -> FileCamera | None:
-    kind = spec.get("type")
-    if kind == "perspective" and isinstance(spec.get("perspective"), dict):
-        p = spec["perspective"]
-        yfov = p.get("yfov")
-        if not isinstance(yfov, (int, float)) or not 0 < yfov < math.pi:
-            return None
-        return FileCamera(
-            world,
-            "perspective",
-            yfov=float(yfov),
-            znear=_positive(p.get("znear")),
-            zfar=_positive(p.get("zfar")),
-            name=name,
-        )
-    if kind == "orthographic" and isinstance(spec.get("orthographic"), dict):
-        o = spec["orthographic"]
-        ymag = o.get("ymag")
-        if not isinstance(ymag, (int, float)) or ymag == 0:
-            return None
-        znear, zfar = o.get("znear"), o.get("zfar")
-        return FileCamera(
-            world,
-            "orthographic",
-            ymag=abs(float(ymag)),
-            znear=float(znear) if isinstance(znear, (int, float)) else None,
-            zfar=_positive(zfar),
-            name=name,
-        )
-    return None
-
-
-def _positive(value) -> float | None:
-    return float(value) if isinstance(value, (int, float)) and value > 0 else None

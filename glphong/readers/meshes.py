@@ -12,7 +12,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import InvalidTypeError, InvalidValueError, describe
-from ..scene import Material, Mesh, Object, Texture
+from ..scene import MAX_IMAGE_SIDE, MAX_TRANSFORM_ENTRY, Material, Mesh, Object, Texture
 from .materials import phong_from_mtl, phong_from_pbr
 
 #: Material of a mesh whose file carries none (OBJ, PLY, STL, OFF: no two-sided flag, so
@@ -20,23 +20,75 @@ from .materials import phong_from_mtl, phong_from_pbr
 MESH_FILE_MATERIAL = Material(two_sided=True)
 
 
+#: Rows of a texture image converted at once (a band's temporaries stay small).
+_BAND_TEXELS = 1 << 20
+#: Pillow modes of 16-bit (and 32-bit integer) grey images: read as 0..65535.
+_WIDE_MODES = ("I;16", "I;16B", "I;16L", "I;16N", "I")
+
+
+def texture_limit() -> int:
+    """The most texels a texture read from a file may have: Pillow's own decompression-bomb
+    limit (twice ``PIL.Image.MAX_IMAGE_PIXELS``, 179 million by default), each side at most
+    `glphong.scene.MAX_IMAGE_SIDE`."""
+    from PIL import Image
+
+    limit = Image.MAX_IMAGE_PIXELS
+    return MAX_IMAGE_SIDE * MAX_IMAGE_SIDE if limit is None else min(2 * int(limit), MAX_IMAGE_SIDE**2)
+
+
+def check_texture_size(width: int, height: int) -> None:
+    """Refuse (InvalidValueError) a texture image of `width` x `height` over `texture_limit`,
+    from the sizes in its header, before anything is decoded."""
+    limit = texture_limit()
+    if max(width, height) > MAX_IMAGE_SIDE or width * height > limit:
+        raise InvalidValueError(
+            f"texture: expected at most {limit:,} texels with sides of at most {MAX_IMAGE_SIDE}, "
+            f"got {width}x{height} ({width * height:,} texels)"
+        )
+
+
 def texture_from_image(image, wrap: str | tuple[str, str] = "repeat") -> Texture:
-    """A `Texture` of a Pillow image (as trimesh gives them) or an image array: 8-bit modes
-    as uint8 RGB (palette images expanded), 16-bit ones as floats in [0, 1]; texels as
-    stored, without an sRGB decode (docs/conventions.md section 10)."""
+    """A `Texture` of a Pillow image (as trimesh gives them, possibly not decoded yet) or an
+    image array: uint8 RGB texels as stored, without an sRGB decode (docs/conventions.md
+    section 10). Palette and grey images are expanded to RGB, 16-bit images rounded to 8 bits
+    (value / 257), float ones clipped to [0, 1]. The size is checked from the image's header
+    first (`check_texture_size`), and the image is converted a band of rows at a time, so
+    memory is the decoded image plus 3 bytes a texel. An image that cannot be decoded raises
+    InvalidValueError."""
     if isinstance(image, np.ndarray):
         return Texture(image, wrap)
     mode = getattr(image, "mode", None)
-    if mode is None or not hasattr(image, "convert"):
+    size = getattr(image, "size", None)
+    if mode is None or size is None or not hasattr(image, "convert"):
         raise InvalidTypeError(f"texture: expected a Pillow image or an image array, got {describe(image)}")
-    if mode in ("I;16", "I;16B", "I;16L", "I"):
-        arr = np.asarray(image, dtype=np.float64)
-        return Texture(
-            np.clip(arr / (65535.0 if mode.startswith("I;16") else max(arr.max(), 1.0)), 0.0, 1.0), wrap
-        )
-    if mode == "F":
-        return Texture(np.clip(np.asarray(image, dtype=np.float64), 0.0, 1.0), wrap)
-    return Texture(np.asarray(image.convert("RGB")), wrap)
+    width, height = (int(v) for v in size)
+    check_texture_size(width, height)
+    from PIL import Image
+
+    try:
+        image.load()
+    except (OSError, ValueError, SyntaxError, Image.DecompressionBombError, EOFError) as exc:
+        raise InvalidValueError(f"texture: the image cannot be decoded ({exc})") from None
+    mode = image.mode
+    try:
+        texels = np.empty((height, width, 3), np.uint8)
+    except MemoryError:
+        raise InvalidValueError(f"texture: not enough memory for {width}x{height} texels") from None
+    step = max(1, _BAND_TEXELS // max(width, 1))
+    for top in range(0, height, step):
+        bottom = min(height, top + step)
+        band = image.crop((0, top, width, bottom))
+        if mode in _WIDE_MODES:
+            values = np.asarray(band).astype(np.int64)
+            grey = ((np.clip(values, 0, 65535) + 128) // 257).astype(np.uint8)
+            texels[top:bottom] = grey[:, :, None]
+        elif mode == "F":
+            values = np.nan_to_num(np.asarray(band, dtype=np.float32), nan=0.0)
+            grey = np.rint(np.clip(values, 0.0, 1.0) * 255.0).astype(np.uint8)
+            texels[top:bottom] = grey[:, :, None]
+        else:
+            texels[top:bottom] = np.asarray(band.convert("RGB"))
+    return Texture(texels, wrap)
 
 
 def _unit_colors(values, n: int) -> np.ndarray | None:
@@ -69,6 +121,8 @@ def mesh_from_trimesh(tm, *, normals: bool = False) -> Mesh:
     colors = uv = None
     if kind == "vertex" and visual is not None:
         colors = _unit_colors(visual.vertex_colors, n)
+    elif kind == "face":  # each face's colour on its corners (glphong.scene.Mesh.from_trimesh)
+        return Mesh.from_trimesh(tm)
     elif kind == "texture" or hasattr(visual, "uv"):
         extra = getattr(visual, "vertex_attributes", None) or {}
         if "color" in extra:
@@ -129,7 +183,8 @@ def from_trimesh_scene(
     mesh_for: Callable[[str, object], Mesh] | None = None,
 ) -> tuple[Object, ...]:
     """The `Object`s of a ``trimesh.Scene`` (or one ``trimesh.Trimesh``): one per node that
-    places a triangle geometry, with that node's world transform and name; a geometry placed
+    places a triangle geometry, with that node's world transform and name, in the order of a
+    depth-first walk of the graph (children in the order they were added); a geometry placed
     by several nodes is one `Mesh` (and one `Material`) shared by their Objects. Points and
     lines are not drawn; a node whose transform is singular (a zero scale hides it) neither.
 
@@ -143,14 +198,65 @@ def from_trimesh_scene(
         mesh = mesh_for("mesh", tm_scene) if mesh_for else mesh_from_trimesh(tm_scene)
         material = material_for("mesh", tm_scene) if material_for else material_from_trimesh(tm_scene)
         return (Object(mesh, material),)
+    return place_geometries(graph_placements(tm_scene), tm_scene.geometry, material_for, mesh_for)
+
+
+def graph_placements(tm_scene) -> list[tuple[str, str, np.ndarray]]:
+    """(node, geometry name, world matrix) of every node of a ``trimesh.Scene`` that places a
+    geometry, found in ONE depth-first walk from the base frame (each node's matrix composed
+    once onto its parent's; asking trimesh for each node's transform apart costs a path
+    search per node, minutes for a chain of a few hundred). Each node is visited once."""
+    graph = tm_scene.graph
+    forest = graph.transforms
+    children: dict = forest.children
+    edges: dict = forest.edge_data
+    base = graph.base_frame
+    found = []
+    seen = {base}
+    stack = [(base, child, np.eye(4)) for child in reversed(children.get(base, []))]
+    while stack:
+        parent, node, above = stack.pop()
+        if node in seen:
+            continue
+        seen.add(node)
+        data = edges.get((parent, node), {})
+        matrix = data.get("matrix")
+        world = above if matrix is None else above @ np.asarray(matrix, dtype=np.float64)
+        if data.get("geometry") is not None:
+            found.append((str(node), data["geometry"], world))
+        stack.extend((node, child, world) for child in reversed(children.get(node, [])))
+    return found
+
+
+def place_geometries(
+    placements,
+    geometries,
+    material_for: Callable[[str, object], Material] | None = None,
+    mesh_for: Callable[[str, object], Mesh] | None = None,
+) -> tuple[Object, ...]:
+    """The `Object`s of `placements` ((object name, geometry name, world matrix), in the order
+    the objects take) over `geometries` ({name: trimesh geometry}): a geometry without faces
+    is left out, and so is a placement whose matrix is singular; a matrix that is not finite,
+    or has an entry over `glphong.scene.MAX_TRANSFORM_ENTRY`, is an InvalidValueError naming
+    the node."""
     cache: dict[str, tuple[Mesh, Material]] = {}
     objects = []
-    for node in tm_scene.graph.nodes_geometry:
-        transform, name = tm_scene.graph[node]
-        geometry = tm_scene.geometry.get(name)
+    for node, name, transform in placements:
+        geometry = geometries.get(name)
         faces = getattr(geometry, "faces", None)
         if faces is None or len(faces) == 0:
             continue
+        matrix = np.asarray(transform, dtype=np.float64)
+        if not np.all(np.isfinite(matrix)):
+            raise InvalidValueError(
+                f"node {node!r}: its world transform is not finite (a scale or translation "
+                f"overflows, or the file gives NaN)"
+            )
+        if np.abs(matrix).max() > MAX_TRANSFORM_ENTRY:
+            raise InvalidValueError(
+                f"node {node!r}: its world transform has an entry of {np.abs(matrix).max():.3g}, "
+                f"expected at most {MAX_TRANSFORM_ENTRY:.3g} (the float32 range the renderers draw in)"
+            )
         if name not in cache:
             mesh = mesh_for(name, geometry) if mesh_for else mesh_from_trimesh(geometry)
             material = material_for(name, geometry) if material_for else material_from_trimesh(geometry)
@@ -159,7 +265,7 @@ def from_trimesh_scene(
             cache[name] = (mesh, material)
         mesh, material = cache[name]
         try:
-            objects.append(Object(mesh, material, transform, name=str(node)))
+            objects.append(Object(mesh, material, matrix, name=node))
         except InvalidValueError:  # a singular transform (a zero scale hides a node): not drawn
             continue
     if not objects:
