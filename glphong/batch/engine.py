@@ -38,6 +38,7 @@ from .channels import (
     frame_complete,
     id_table,
 )
+from .datasets import check_dataset_options, dataset_files, files_done
 from .devices import resolve_device
 from .folders import model_folder, safe_name
 from .settings import SETTINGS_FILE, check_resume, model_settings, settings_bytes
@@ -67,7 +68,9 @@ class BatchOptions:
     worker (0: as many as the machine has cores, at most 4); lights: `PointLight`s and
     `DirectionalLight`s in world space for every model, or None for each model's own lights
     fixed in the world (`world_fixed_lights`); added_lights: world-space lights added to those
-    (``--sun`` adds, as on `glphong render`; ``--light`` replaces)."""
+    (``--sun`` adds, as on `glphong render`; ``--light`` replaces). split, seed,
+    annotations, bop_unit, randomize, randomize_ranges, backgrounds: the files for training
+    (`datasets.check_dataset_options`, docs/datasets.md)."""
 
     width: int = 512
     height: int = 512
@@ -83,6 +86,13 @@ class BatchOptions:
     threads: int = 0
     lights: tuple[Light, ...] | None = None
     added_lights: tuple[Light, ...] = ()
+    split: tuple[float, float, float] | None = None
+    seed: int = 0
+    annotations: tuple[str, ...] = ()
+    bop_unit: str = "m"
+    randomize: tuple[str, ...] = ()
+    randomize_ranges: Any = None
+    backgrounds: str | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "width", _v.integer("width", self.width, low=1))
@@ -105,6 +115,7 @@ class BatchOptions:
         if self.lights is not None:
             object.__setattr__(self, "lights", _world_lights("lights (--light)", self.lights))
         object.__setattr__(self, "added_lights", _world_lights("added_lights (--sun)", self.added_lights))
+        check_dataset_options(self)
 
     @property
     def encode_threads(self) -> int:
@@ -342,7 +353,8 @@ def model_done(folder: Path, n_views: int, options: BatchOptions) -> bool:
         return False
     if (doc.get("w"), doc.get("h"), len(doc.get("frames", ()))) != (options.width, options.height, n_views):
         return False
-    return all(frame_complete(folder, i, options.outputs, options.depth_format) for i in range(n_views))
+    frames = all(frame_complete(folder, i, options.outputs, options.depth_format) for i in range(n_views))
+    return frames and files_done(folder, options)
 
 
 def model_record(job: ModelJob, views: int, error: str | None = None) -> dict[str, Any]:
@@ -412,15 +424,23 @@ def render_model(
         if "object_id" in outputs:
             write(IDS_FILE, (json.dumps(id_table(scene, job.path), indent=1) + "\n").encode())
         scale = depth_png_scale(scene, cameras) if "depth" in outputs and depth_format == "png" else None
-        for i in todo:
-            frame = draw_frame(renderer, replace(scene, camera=cameras[i]), shading, outputs)
-            writer.submit(frame, channel_paths(i, outputs, depth_format), options.png_level, scale)
-            record["rendered"] += 1
-            progress(1)
+        # the files for training (splits, annotations) and --randomize (`datasets`)
+        extras = dataset_files(options, job.path, scene, cameras, write, renderer, shading)
+        writer.write = extras.tee(writer.write)
+        draw_outputs, wanted = extras.draw_outputs(outputs), set(todo)
+        for i in range(len(views)) if extras.every_frame else todo:
+            view = extras.scene(i, replace(scene, camera=cameras[i]))
+            frame = extras.finish_frame(i, draw_frame(renderer, view, shading, draw_outputs))
+            if i in wanted:
+                writer.submit(frame, channel_paths(i, outputs, depth_format), options.png_level, scale)
+                record["rendered"] += 1
+                progress(1)
+            extras.add(i, frame, writer, written=i in wanted)
         writer.finish()
         paths = [channel_paths(i, outputs)["color"] for i in range(len(views))]
-        doc = add_channel_files(transforms(cameras, paths), outputs, depth_format, scale)
+        doc = extras.add_records(add_channel_files(transforms(cameras, paths), outputs, depth_format, scale))
         write("transforms.json", (json.dumps(doc, indent=1) + "\n").encode())
+        extras.finish(doc)
     except KeyboardInterrupt:
         writer.abandon()
         raise

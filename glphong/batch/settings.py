@@ -45,6 +45,7 @@ _LABELS = {
     "lights": "--light",
     "added_lights": "--sun",
     "shaders": "--shaders (the folder's programs)",
+    "randomize": "--randomize (with --seed, --randomize-config, --backgrounds)",
 }
 
 
@@ -110,6 +111,14 @@ def model_settings(model: str | Path, views: Sequence[View], options) -> dict[st
         else [_light_record(light) for light in options.lights],
         "added_lights": [_light_record(light) for light in options.added_lights],
         "shaders": _folder_digest(options.shader_dir),
+        "randomize": None
+        if not options.randomize
+        else {
+            "what": list(options.randomize),
+            "seed": options.seed,
+            "ranges": None if options.randomize_ranges is None else dict(options.randomize_ranges),
+            "backgrounds": _folder_digest(options.backgrounds),
+        },
     }
     return json.loads(json.dumps(doc))  # as it reads back: lists, not tuples
 
@@ -190,9 +199,12 @@ def clear_model_folder(folder: Path) -> int:
     """Delete what an earlier run wrote in a model's `folder` (its frames, named as
     `channels.channel_paths` names them, batch.json, transforms.json, ids.json), so that a run
     without --resume leaves only its own; other files stay. How many were removed."""
+    from .datasets import clear_dataset_files
+
     removed = 0
     if not folder.is_dir():
         return removed
+    removed += clear_dataset_files(folder)
     for name in FOLDER_FILES:
         p = folder / name
         if p.is_file():
