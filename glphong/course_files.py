@@ -7,14 +7,8 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
-
-try:
-    import fcntl
-except ImportError:  # pragma: no cover - Windows
-    fcntl = None  # type: ignore[assignment]
 
 from . import validate as _v
 from .errors import (
@@ -23,12 +17,9 @@ from .errors import (
     SceneFileError,
     SceneFileNotFoundError,
 )
+from .output_files import PathLike
 from .readers.course import read_npy
 from .scene import Camera, Material, Mesh, PointLight, Scene
-
-if TYPE_CHECKING:
-    pass
-from .output_files import PathLike
 
 COURSE_KEYS = (
     "verts",

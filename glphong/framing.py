@@ -4,22 +4,14 @@ section 4), the world point-light rig around it, and `default_view`, camera and 
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
-try:
-    import fcntl
-except ImportError:  # pragma: no cover - Windows
-    fcntl = None  # type: ignore[assignment]
-
 from .bounds import framing_distance
+from .readers.meshes import from_trimesh_scene
 from .scene import Camera, Material, Mesh, Object, PointLight, Scene, _is_trimesh_scene, as_mesh
 from .scene import default_lights as camera_lights
-
-if TYPE_CHECKING:
-    pass
-from .readers.meshes import from_trimesh_scene
 
 
 class DefaultView(NamedTuple):

@@ -5,24 +5,15 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, BinaryIO, Callable
+from typing import BinaryIO, Callable
 
 import numpy as np
-
-try:
-    import fcntl
-except ImportError:  # pragma: no cover - Windows
-    fcntl = None  # type: ignore[assignment]
 
 from . import validate as _v
 from .errors import (
     InvalidValueError,
     out_of_memory,
 )
-
-if TYPE_CHECKING:
-    pass
-
 from .output_files import PathLike, write_file
 
 #: Image formats by file suffix, as Pillow names them.

@@ -12,7 +12,7 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
-from typing import TYPE_CHECKING, BinaryIO, Callable, Union
+from typing import BinaryIO, Callable, Union
 
 try:
     import fcntl
@@ -25,10 +25,6 @@ from .errors import (
     InvalidValueError,
     SceneFileNotFoundError,
 )
-
-if TYPE_CHECKING:
-    pass
-
 
 PathLike = Union[str, os.PathLike]
 

@@ -3,26 +3,11 @@ scenes everywhere a trimesh mesh goes (issue 19, rough edges)."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 from PIL import Image
 
 import glphong
-
-
-def run(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "glphong", *map(str, args)], capture_output=True, text=True, timeout=120
-    )
-
-
-def one_line_error(r, message):
-    assert r.returncode != 0, r.stdout
-    assert message in r.stderr, r.stderr
-    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
 
 
 @pytest.fixture(scope="module")

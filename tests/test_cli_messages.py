@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
-import sys
 
 import pytest
 from PIL import Image
@@ -14,17 +12,7 @@ from PIL import Image
 import glphong
 from glphong.cli import main
 
-
-def run(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "glphong", *map(str, args)], capture_output=True, text=True, timeout=120
-    )
-
-
-def one_line_error(r, message):
-    assert r.returncode != 0, r.stdout
-    assert message in r.stderr, r.stderr
-    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+from support.commands import one_line_error, run
 
 
 @pytest.fixture(scope="module")

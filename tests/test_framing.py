@@ -3,8 +3,6 @@ meshes, the final size and aspect, empty pictures, and trimesh meshes made in co
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import warnings
 
 import numpy as np
@@ -13,11 +11,7 @@ from PIL import Image
 
 import glphong
 
-
-def run(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "glphong", *map(str, args)], capture_output=True, text=True, timeout=120
-    )
+from support.commands import run
 
 
 def _sphere(scale=1.0, offset=(0.0, 0.0, 0.0)):

@@ -3,9 +3,6 @@ vertices merged on load, and hard edges kept hard by a crease angle."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 from PIL import Image
@@ -14,11 +11,7 @@ import glphong
 from glphong import normals as nm
 from glphong.normals import vertex_normals
 
-
-def run(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "glphong", *map(str, args)], capture_output=True, text=True, timeout=120
-    )
+from support.commands import run
 
 
 def _box():

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import os
 import stat
-import subprocess
-import sys
 import threading
 
 import numpy as np
@@ -15,11 +13,7 @@ from PIL import Image
 
 import glphong
 
-
-def run(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "glphong", *map(str, args)], capture_output=True, text=True, timeout=120
-    )
+from support.commands import run
 
 
 def _device(tmp_path, name, minor):

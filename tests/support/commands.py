@@ -1,0 +1,20 @@
+"""Running ``glphong`` as a user does (a new process), and what a one-line error looks like."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+
+def run(*args, timeout: float = 120) -> subprocess.CompletedProcess:
+    """``python -m glphong ARGS...`` in a new process: its exit status, stdout and stderr."""
+    return subprocess.run(
+        [sys.executable, "-m", "glphong", *map(str, args)], capture_output=True, text=True, timeout=timeout
+    )
+
+
+def one_line_error(r: subprocess.CompletedProcess, message: str) -> None:
+    """`r` failed with one line on stderr that holds `message`, and no traceback."""
+    assert r.returncode != 0, r.stdout
+    assert message in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
