@@ -62,7 +62,7 @@ def test_scene_plan_framing_and_views_read_one_sphere():
     scene = glphong.Scene(objects, glphong.Camera((0, 0, 30), (0, 0, 0)))
     centre, radius = scene.bounding_sphere()
     assert framing_sphere(scene)[0] == pytest.approx(centre) and framing_sphere(scene)[1] == radius
-    from glphong.gpu.plan import ObjectPlan
+    from glphong.plan import ObjectPlan
 
     plan = ObjectPlan(scene.objects)
     np.testing.assert_allclose(plan.centre, centre)

@@ -12,7 +12,8 @@ import numpy as np
 
 from ..lighting import facing_normals, phong_lighting
 from ..normals import face_normals
-from ..scene import DirectionalLight, Material, PointLight, Scene
+from ..plan import FrameView, ObjectPlan
+from ..scene import Material, Scene
 from .texture import sample_bilinear
 
 
@@ -26,16 +27,21 @@ class SceneGeometry:
     """Every object of a scene with its vertices in world axes relative to the eye, all
     objects concatenated (float64): points (V, 3), unit world normals (V, 3), base colours
     (V, 3), uv (V, 2; 0 where a mesh has none), faces (F, 3) into them, and per face its
-    object index and whether it is drawn in flat mode (it has a normal). Objects whose
-    materials are equal (Material compares by value, its texture by identity) are lit as one
-    group: `groups` lists (material, object indices)."""
+    object index and whether it is drawn in flat mode (it has a normal). The camera side (the
+    eye, the lights relative to it, the view-projection and its clip range) and the draw groups
+    (one mesh with one material; materials compare by value) are the frame plan's
+    (`glphong.plan`), the one the GPU renderer draws from: `groups` lists (material, object
+    indices)."""
 
     def __init__(self, scene: Scene):
-        cam = scene.camera
-        eye = np.asarray(cam.eye, dtype=np.float64)
+        # The frame's plan (glphong.plan), as the GPU renderer reads it: its eye, its lights
+        # relative to the eye, its clip range and view-projection, its draw groups.
+        plan = ObjectPlan(scene.objects)
+        view = FrameView(plan, scene)
+        self.plan, self.view = plan, view
+        eye = view.eye
         points, normals, colors, uv, faces, face_object, flat_drawn, handed = [], [], [], [], [], [], [], []
         start = 0
-        groups: dict[Material, tuple[Material, list[int]]] = {}
         has_normal: dict[int, np.ndarray] = {}  # per mesh: its faces that have a normal
         for k, obj in enumerate(scene.objects):
             mesh, m = obj.mesh, np.asarray(obj.transform)
@@ -56,7 +62,6 @@ class SceneGeometry:
             flat_drawn.append(drawn)
             handed.append(1.0 if np.linalg.det(m[:3, :3]) > 0 else -1.0)
             start += len(mesh.vertices)
-            groups.setdefault(obj.material, (obj.material, []))[1].append(k)
         self.scene = scene
         self.points = np.concatenate(points)
         self.normals = np.concatenate(normals)
@@ -67,22 +72,14 @@ class SceneGeometry:
         self.flat_drawn = np.concatenate(flat_drawn)
         self.handedness = np.array(handed)
         self.has_uv = np.array([o.mesh.uv is not None for o in scene.objects])
-        self.groups = list(groups.values())
+        # The plan's draw groups (one mesh with one material), lit one group at a time.
+        self.groups = [(scene.objects[g.lead].material, [int(k) for k in g.members]) for g in plan.groups]
         self.object_group = np.zeros(len(scene.objects), np.int64)
         for g, (_, members) in enumerate(self.groups):
             self.object_group[members] = g
-        # Lights and the view in the same eye-relative frame.
-        self.lights = tuple(
-            light
-            if isinstance(light, DirectionalLight)
-            else PointLight(tuple(np.asarray(light.position) - eye), light.intensity, light.attenuation)
-            for light in scene.world_lights()
-        )
-        self.view_dir = -cam.forward if cam.orthographic else None
-        view = cam.view_matrix()
-        view[:3, 3] = 0.0  # rotation only: the points are relative to the eye already
-        near, far = scene.clip_range()
-        self.view_projection = cam.projection_matrix(near, far) @ view
+        self.lights = view.lights
+        self.view_dir = view.view_dir
+        self.view_projection = view.view_projection
 
     def face_planes(self, tri: np.ndarray) -> np.ndarray:
         """(K, 3) normals of the planes of faces `tri` (unnormalised; sign as wound in the world)."""

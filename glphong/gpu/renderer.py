@@ -1,8 +1,8 @@
 """The GPU renderer: one GL context, compiled programs and uploaded meshes, reused per frame.
 
-A frame is drawn from its plan (`glphong.gpu.plan`): the object side cached per set of
-objects, the camera side computed per frame, then ordered passes over it (the opaque pass,
-the resolve of multisampled attachments, the read-back).
+A frame is drawn from its plan (`glphong.plan`, which the CPU oracle reads too): the object
+side cached per set of objects, the camera side computed per frame, then ordered passes over
+it (the opaque pass, the resolve of multisampled attachments, the read-back).
 
 The framebuffers and the read-back are `glphong.gpu.targets`'."""
 
@@ -18,9 +18,9 @@ import numpy as np
 
 from ..errors import GlphongError, InvalidValueError
 from ..frames import Frame
+from ..plan import INSTANCE_FLOATS, FrameView, ObjectPlan, mesh_centre, object_key
 from ..scene import Scene
 from .context import GLContext
-from .plan import INSTANCE_FLOATS, FrameView, ObjectPlan, mesh_centre, object_key
 from .programs import available_modes, builtin_shader_dir, compile_program, find_program
 from .resources import SORT_LIMIT, MeshBuffers, ProgramState, ResourceCache, TextureObject
 from .targets import (

@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import InvalidValueError, ShaderError
+from ..plan import mesh_centre
 from ..scene import Mesh, Texture
-from .plan import mesh_centre
 
 #: Meshes up to this many triangles are drawn front to back (see `MeshBuffers.sort_front_to_back`).
 SORT_LIMIT = 60_000

@@ -1,4 +1,4 @@
-"""The GPU renderer's plan of a frame, in two halves.
+"""The plan of a frame, read by both renderers (the GPU renderer and the CPU oracle), in two halves.
 
 - `ObjectPlan`: what depends on the objects alone (their transforms, normal matrices, mesh
   centres, the world bounds, the draw groups of one mesh and one material, the instance data
@@ -7,15 +7,17 @@
   it. It holds no reference to a Scene, an Object, a Mesh or a Material: the frame being
   drawn supplies them (its objects are the ones the key names).
 - `FrameView`: what depends on the camera (the eye, the view-projection, the clip range, the
-  lights packed for the programs, the draw order nearest first), computed per frame.
+  lights relative to the eye, point lights first, and packed for the programs, the draw order
+  nearest first), computed per frame, and `flags`: what the frame fixes, which the GPU
+  compiles into its programs as defines and the oracle reads as flags.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .. import bounds as bounds_rule
-from ..scene import DirectionalLight, Material, Scene, clip_range
+from . import bounds as bounds_rule
+from .scene import DirectionalLight, Material, PointLight, Scene, clip_range
 
 #: Floats per instance: the model matrix (mat4) and the normal matrix (mat3), column-major, and
 #: the object's index in the scene (for the object_id channel).
@@ -141,17 +143,25 @@ class FrameView:
         lights = scene.world_lights()
         points = [light for light in lights if not isinstance(light, DirectionalLight)]
         suns = [light for light in lights if isinstance(light, DirectionalLight)]
+        #: The lights in the eye-relative frame both renderers light in, point lights first.
+        self.lights: tuple = tuple(
+            PointLight(tuple(np.asarray(light.position) - eye), light.intensity, light.attenuation)
+            for light in points
+        ) + tuple(suns)
+        #: The unit vector from the target towards the eye where V is the same everywhere (an
+        #: orthographic camera), else None.
+        self.view_dir = -cam.forward if cam.orthographic else None
         self.point_lights = len(points)
         self.num_lights = len(lights)
         pos = np.zeros((len(lights), 4))
         att = np.zeros((len(lights), 3))
         intensity = np.zeros((len(lights), 3))
-        for i, light in enumerate(points):
-            pos[i, :3], pos[i, 3], att[i] = light.position - eye, 1.0, light.attenuation
+        for i, light in enumerate(self.lights):  # (position, 1) or (direction to the light, 0)
+            if isinstance(light, DirectionalLight):
+                pos[i, :3], att[i] = -np.asarray(light.direction), (1.0, 0.0, 0.0)
+            else:
+                pos[i, :3], pos[i, 3], att[i] = light.position, 1.0, light.attenuation
             intensity[i] = light.intensity
-        for i, sun in enumerate(suns, start=len(points)):
-            pos[i, :3], att[i] = -np.asarray(sun.direction), (1.0, 0.0, 0.0)
-            intensity[i] = sun.intensity
         self.light_pos = pos.astype("f4").tobytes()
         self.light_intensity = intensity.astype("f4").tobytes()
         self.light_attenuation = att.astype("f4").tobytes()
