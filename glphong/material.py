@@ -88,7 +88,11 @@ class Material(_ValueEquality):
     Phong exponent, the surface colour used where the mesh has no vertex colours, an optional
     `texture` (a `Texture`, or an image array made into one) that multiplies the colour at
     each point through the mesh's uv, and `two_sided`: light the side of a triangle the eye
-    sees (the normal flipped towards the eye where the eye is behind the triangle's plane)."""
+    sees (the normal flipped towards the eye where the eye is behind the triangle's plane).
+
+    `emissive` (RGB in [0, 1], default black) times `emissive_texture(uv)` where given is light
+    the surface gives off itself, added after lighting: ``I = clamp(c * I_lit + E, 0, 1)``
+    (docs/conventions.md section 14)."""
 
     ka: float = 0.1
     kd: float = 0.8
@@ -97,6 +101,8 @@ class Material(_ValueEquality):
     color: Vec3 = (0.8, 0.8, 0.8)
     texture: Texture | None = None
     two_sided: bool = False
+    emissive: Vec3 = (0.0, 0.0, 0.0)
+    emissive_texture: Texture | None = None
 
     def __post_init__(self):
         for name in ("ka", "kd", "ks", "shininess"):
@@ -107,3 +113,11 @@ class Material(_ValueEquality):
         if not isinstance(self.two_sided, (bool, np.bool_)):
             raise InvalidTypeError(f"two_sided: expected True or False, got {describe(self.two_sided)}")
         object.__setattr__(self, "two_sided", bool(self.two_sided))
+        object.__setattr__(self, "emissive", _v.vec3("emissive", self.emissive, unit_range=True))
+        if self.emissive_texture is not None and not isinstance(self.emissive_texture, Texture):
+            object.__setattr__(self, "emissive_texture", Texture(self.emissive_texture))
+
+    @property
+    def emits(self) -> bool:
+        """Whether the material adds any emission (a non-black `emissive`)."""
+        return bool(np.any(np.asarray(self.emissive) > 0))

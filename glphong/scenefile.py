@@ -22,6 +22,7 @@
     ka = 0.1, kd = 0.8, ks = 0.5, shininess = 32
     color = [0.8, 0.8, 0.8]         # used where the mesh has no vertex colours
     # texture = "wood.png", wrap = "repeat" (or "clamp", "mirror"), two_sided = false
+    # emissive = [0, 0, 0]          # light given off, added after lighting; emissive_texture = "glow.png"
 
     [[lights]]                      # repeat for more; no [[lights]] at all: the default rig
     type = "point"                  # the default; position, intensity, attenuation = [c, l, q],

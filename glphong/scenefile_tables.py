@@ -53,7 +53,18 @@ CAMERA_KEYS = (
 )
 
 
-MATERIAL_KEYS = ("ka", "kd", "ks", "shininess", "color", "texture", "wrap", "two_sided")
+MATERIAL_KEYS = (
+    "ka",
+    "kd",
+    "ks",
+    "shininess",
+    "color",
+    "texture",
+    "wrap",
+    "two_sided",
+    "emissive",
+    "emissive_texture",
+)
 
 
 OBJECT_KEYS = ("mesh", "name", "transform", "translate", "rotate", "scale", "material")
@@ -270,7 +281,8 @@ def _camera(table: dict | None, default: Camera) -> Camera:
 def _material(table: dict | None, base: Material, folder: Path, where: str, path: Path) -> Material:
     """The material of one part: the file's own (OBJ + MTL, glTF) with the table's keys
     replacing its values, or, for a mesh file without materials, the table over `Material`'s
-    defaults. `texture` is an image file relative to the scene file."""
+    defaults. `texture` and `emissive_texture` are image files relative to the scene file (an
+    emissive texture without `emissive` emits its texels as they are, emissive = 1)."""
     if base is MESH_FILE_MATERIAL:
         base = Material()
     if table is None:
@@ -278,8 +290,9 @@ def _material(table: dict | None, base: Material, folder: Path, where: str, path
     fields: dict[str, Any] = {
         k: _number(f"{where}.{k}", table[k], low=0) for k in MATERIAL_KEYS[:4] if k in table
     }
-    if "color" in table:
-        fields["color"] = _vec3(f"{where}.color", table["color"], unit_range=True)
+    for key in ("color", "emissive"):
+        if key in table:
+            fields[key] = _vec3(f"{where}.{key}", table[key], unit_range=True)
     if "two_sided" in table:
         if not isinstance(table["two_sided"], bool):
             raise InvalidTypeError(
@@ -299,6 +312,14 @@ def _material(table: dict | None, base: Material, folder: Path, where: str, path
         if base.texture is None:
             raise InvalidValueError(f"{where}.wrap: applies to a texture, and this material has none")
         fields["texture"] = Texture(base.texture.image, wrap)
+    if "emissive_texture" in table:
+        fields["emissive_texture"] = _texture(
+            _file_path(folder, table["emissive_texture"], f"{where}.emissive_texture", path),
+            wrap,
+            f"{where}.emissive_texture",
+        )
+        if "emissive" not in table and not base.emits:
+            fields["emissive"] = (1.0, 1.0, 1.0)  # the texture is the emission
     return replace(base, **fields)
 
 

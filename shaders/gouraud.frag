@@ -15,6 +15,7 @@ layout(location = 0) out vec4 f_color;
 
 void main() {
     f_color = vec4(v_lit * surface_texel(v_uv), 1.0);
+    f_color = surface_output(f_color.rgb, v_uv);  // the emission added (section 14)
 #ifdef OUTPUT_CHANNELS
     write_channels(v_position, v_normal, v_object_id);
 #endif

@@ -22,9 +22,11 @@
 //                      u_mvp, u_eye, u_view_dir (unit, target -> eye), u_orthographic,
 //                      u_has_colors, u_base_color, the material (u_ka, u_kd, u_ks,
 //                      u_shininess, u_two_sided), the texture (u_has_texture, u_texture,
-//                      u_uv_scale), the lights (below), u_ambient;
+//                      u_uv_scale), the emission (u_emissive, u_emissive_texture,
+//                      u_emissive_uv_scale), the lights (below), u_ambient;
 //   functions          phong_lighting(point, normal, color): the formula at a point;
 //                      surface_texel(uv): texel(uv), or 1 where the material has no texture;
+//                      surface_output(lit, uv): the colour to write, the emission added;
 //                      fragment_surface(point, uv), called in a fragment stage before
 //                      phong_lighting: the texel and the triangle's plane for this fragment
 //                      (section 10: c = texel(uv) * base; section 9: two-sided facing);
@@ -69,6 +71,9 @@ uniform bool u_two_sided;
 uniform bool u_has_texture;
 uniform sampler2D u_texture;                   // bilinear, no mipmaps, the material's wrap modes
 uniform vec2 u_uv_scale;                       // (0.5 on an axis stored mirrored, else 1)
+uniform vec3 u_emissive;                       // the material's emission, RGB (section 14)
+uniform sampler2D u_emissive_texture;          // times this where EMISSIVE_TEXTURED
+uniform vec2 u_emissive_uv_scale;              // as u_uv_scale, for the emissive texture
 
 // What the renderer knows when it compiles a program for a frame is compiled in, so that the
 // common case costs no branch: TEXTURED or UNTEXTURED (the material has a texture and the mesh
@@ -100,6 +105,24 @@ vec3 surface_texel(vec2 uv) {
 #else
     return u_has_texture ? texture(u_texture, uv * u_uv_scale).rgb : vec3(1.0);
 #endif
+}
+
+// Emission (docs/conventions.md section 14): EMISSIVE_TEXTURED (u_emissive times the emissive
+// texture), EMISSIVE (u_emissive) or NO_EMISSION, compiled in per group; without them, u_emissive.
+vec3 surface_emission(vec2 uv) {
+#if defined(EMISSIVE_TEXTURED)
+    return u_emissive * texture(u_emissive_texture, uv * u_emissive_uv_scale).rgb;
+#elif defined(NO_EMISSION)
+    return vec3(0.0);
+#else
+    return u_emissive;
+#endif
+}
+
+// The colour a fragment writes: the lit colour plus the emission, clamped (section 14:
+// I = clamp(c * I_lit + E, 0, 1)).
+vec4 surface_output(vec3 lit, vec2 uv) {
+    return vec4(min(lit + surface_emission(uv), vec3(1.0)), 1.0);
 }
 
 #ifdef FRAGMENT_STAGE  // defined by the loader in fragment stages only (dFdx is theirs)

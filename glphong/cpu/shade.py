@@ -97,7 +97,20 @@ class SceneGeometry:
     def texels(self, material: Material, tri: np.ndarray, bary: np.ndarray) -> np.ndarray | None:
         """(K, 3) texel colours at the points, or None where the material has no texture (a
         mesh without uv is drawn untextured)."""
-        tex = material.texture
+        return self._sample(material.texture, tri, bary)
+
+    def emission(self, material: Material, tri: np.ndarray, bary: np.ndarray) -> np.ndarray | None:
+        """(K, 3) the emission E at the points (docs/conventions.md section 14: `emissive`
+        times the emissive texture where the mesh has uv), or None where the material emits
+        nothing."""
+        if not material.emits:
+            return None
+        texel = self._sample(material.emissive_texture, tri, bary)
+        return (
+            np.broadcast_to(material.emissive, (len(tri), 3)) if texel is None else material.emissive * texel
+        )
+
+    def _sample(self, tex, tri: np.ndarray, bary: np.ndarray) -> np.ndarray | None:
         if tex is None:
             return None
         values = sample_bilinear(tex.texels(), tex.wrap, interpolate(self.uv, self.faces, tri, bary))
@@ -156,7 +169,16 @@ def shade_phong(geom: SceneGeometry, tri, bary) -> np.ndarray:
             geom.surface_colors(material, t, b),
             geom.face_planes(t) if material.two_sided else None,
         )
+        _emit(geom, material, out, idx, t, b)
     return out
+
+
+def _emit(geom: SceneGeometry, material: Material, out: np.ndarray, idx, tri, bary) -> None:
+    """Add the material's emission to the lit colours out[idx], clamped (docs/conventions.md
+    section 14: I = clamp(c * I_lit + E, 0, 1))."""
+    emission = geom.emission(material, tri, bary)
+    if emission is not None:
+        out[idx] = np.minimum(np.clip(out[idx], 0.0, 1.0) + emission, 1.0)
 
 
 def shade_flat(geom: SceneGeometry, tri, bary) -> np.ndarray:
@@ -172,6 +194,7 @@ def shade_flat(geom: SceneGeometry, tri, bary) -> np.ndarray:
             geom.surface_colors(material, t, b),
             normals if material.two_sided else None,
         )
+        _emit(geom, material, out, idx, t, b)
     return out
 
 
@@ -200,6 +223,7 @@ def shade_gouraud(geom: SceneGeometry, tri, bary, lit) -> np.ndarray:
     for material, idx in _by_group(geom, tri):
         if material.texture is not None:
             out[idx] *= geom.texels(material, tri[idx], bary[idx])
+        _emit(geom, material, out, idx, tri[idx], bary[idx])
     return out
 
 

@@ -38,13 +38,16 @@ class DrawGroup:
     order; `lead`, the first of them (its Object gives the mesh and the material at draw
     time); the features its programs are compiled for."""
 
-    __slots__ = ("members", "lead", "textured", "has_colors", "two_sided", "single_use")
+    __slots__ = ("members", "lead", "textured", "has_colors", "two_sided", "single_use", "emission")
 
     def __init__(self, members: np.ndarray, textured: bool, has_colors: bool, two_sided: bool):
         self.members = members
         self.lead = int(members[0])
         self.textured, self.has_colors, self.two_sided = textured, has_colors, two_sided
         self.single_use = False  # the group's mesh is placed once in the whole scene
+        #: "none", "constant" (the material's emissive colour) or "textured" (times its
+        #: emissive texture, the mesh having uv): docs/conventions.md section 14.
+        self.emission = "none"
 
 
 class ObjectPlan:
@@ -107,6 +110,9 @@ class ObjectPlan:
                 obj.material.two_sided,
             )
             group.single_use = uses[id(obj.mesh)] == 1
+            if obj.material.emits:
+                textured = obj.material.emissive_texture is not None and obj.mesh.uv is not None
+                group.emission = "textured" if textured else "constant"
             self.groups.append(group)
         self.members = np.concatenate([g.members for g in self.groups])
         self.starts = np.cumsum([0] + [len(g.members) for g in self.groups])[:-1]

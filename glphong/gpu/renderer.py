@@ -83,6 +83,9 @@ BUILTIN_UNIFORMS = frozenset(
         "u_has_texture",
         "u_texture",
         "u_uv_scale",
+        "u_emissive",
+        "u_emissive_texture",
+        "u_emissive_uv_scale",
     }
 )
 
@@ -104,13 +107,18 @@ _GL_TYPE_NAMES = {
 }
 
 
+#: The define of each kind of emission a group has (DrawGroup.emission; shaders/lighting.glsl).
+_EMISSION_FLAGS = {"none": "NO_EMISSION", "constant": "EMISSIVE", "textured": "EMISSIVE_TEXTURED"}
+
+
 def _program_key(
     shading: str, num_lights: int, channels: bool = False, flags: tuple[str, ...] = (), point_lights=None
 ):
     """Programs are variants by feature, never by value: the shading mode, the light count
     (and how many of them are point lights, the rest directional), whether they write the
     channels beyond colour (OUTPUT_CHANNELS), and what the frame and the group fix (`flags`:
-    TEXTURED, HAS_COLORS or NO_COLORS, ONE_SIDED or TWO_SIDED, PERSPECTIVE, NO_ATTENUATION; see
+    TEXTURED, HAS_COLORS or NO_COLORS, ONE_SIDED or TWO_SIDED, NO_EMISSION, EMISSIVE or
+    EMISSIVE_TEXTURED, PERSPECTIVE, NO_ATTENUATION; see
     shaders/lighting.glsl). The material's values (the Phong exponent too) are uniforms."""
     return (shading, num_lights, point_lights, bool(channels), tuple(flags))
 
@@ -444,9 +452,13 @@ class GPURenderer:
             if group.textured:
                 texture = self._textures.get(material.texture, self._in_use)
                 texture.gl.use(location=0)
+            emissive = None
+            if group.emission == "textured":
+                emissive = self._textures.get(material.emissive_texture, self._in_use)
+                emissive.gl.use(location=1)
             state = self._group_program(view, group, shading, channels)
             self._set_frame_uniforms(state, scene, view)
-            self._set_material(state, material, buffers, texture)
+            self._set_material(state, material, buffers, texture, emissive)
             for name, value in extra.items():
                 self._set_caller_uniform(state, name, value)
             slot = buffers.vao(state)
@@ -476,6 +488,7 @@ class GPURenderer:
             + (("TEXTURED",) if group.textured else ("UNTEXTURED",))
             + (("HAS_COLORS",) if group.has_colors else ("NO_COLORS",))
             + (("TWO_SIDED",) if group.two_sided else ("ONE_SIDED",))
+            + (_EMISSION_FLAGS[group.emission],)
         )
         return self._program(shading, view.num_lights, channels, flags, view.point_lights)
 
@@ -518,7 +531,9 @@ class GPURenderer:
             )
         slot[1] = bound
 
-    def _set_material(self, state: ProgramState, material, buffers: MeshBuffers, texture) -> None:
+    def _set_material(
+        self, state: ProgramState, material, buffers: MeshBuffers, texture, emissive=None
+    ) -> None:
         """The material's and the mesh's uniforms (each written only where it changed)."""
         state.set("u_ka", float(material.ka))
         state.set("u_kd", float(material.kd))
@@ -530,6 +545,9 @@ class GPURenderer:
         state.set("u_has_texture", texture is not None)
         state.set("u_texture", 0)
         state.set("u_uv_scale", (1.0, 1.0) if texture is None else texture.uv_scale)
+        state.set("u_emissive", tuple(material.emissive.tolist()))
+        state.set("u_emissive_texture", 1)
+        state.set("u_emissive_uv_scale", (1.0, 1.0) if emissive is None else emissive.uv_scale)
 
     def _set_frame_uniforms(self, state: ProgramState, scene: Scene, view: FrameView) -> None:
         """The camera's and the lights' uniforms, in world axes relative to the eye

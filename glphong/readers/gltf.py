@@ -222,32 +222,13 @@ def _material(
     if not isinstance(pbr, dict):
         pbr = {}
     label = f"material {spec.get('name', index)!r}"
-    texture = None
-    info = pbr.get("baseColorTexture")
-    if isinstance(info, dict) and info.get("texCoord", 0) != 0:
-        warn(
-            f"{path}: {label}: its baseColorTexture uses TEXCOORD_{info['texCoord']}; only "
-            f"TEXCOORD_0 is read, so it draws untextured"
-        )
-    elif isinstance(info, dict) and "index" in info:
-        image = getattr(
-            getattr(getattr(geometry, "visual", None), "material", None), "baseColorTexture", None
-        )
-        if image is None:
-            warn(
-                f"{path}: {label}: its baseColorTexture {_image_problem(path, header, info['index'])}; "
-                f"it draws untextured"
-            )
-        else:
-            wrap = _wrap(header, info["index"])
-            key = (id(image), hash(wrap))
-            if key not in textures:
-                try:
-                    textures[key] = texture_from_image(image, wrap)
-                except InvalidValueError as exc:
-                    warn(f"{path}: {label}: its baseColorTexture is not used: {exc}; it draws untextured")
-                    textures[key] = None
-            texture = textures[key]
+    material = getattr(getattr(geometry, "visual", None), "material", None)
+    texture = _texture_map(
+        path, header, label, "baseColorTexture", pbr.get("baseColorTexture"), material, textures
+    )
+    emissive_texture = _texture_map(
+        path, header, label, "emissiveTexture", spec.get("emissiveTexture"), material, textures
+    )
     try:
         return phong_from_pbr(
             _numbers(pbr.get("baseColorFactor", (1.0, 1.0, 1.0, 1.0))),
@@ -255,9 +236,40 @@ def _material(
             _number(pbr.get("roughnessFactor", 1.0)),
             texture=texture,
             double_sided=bool(spec.get("doubleSided", False)),
+            emissive=_numbers(spec.get("emissiveFactor", (0.0, 0.0, 0.0)), "emissiveFactor", 3),
+            emissive_texture=emissive_texture,
         )
     except (TypeError, ValueError) as exc:
-        raise GltfError(f"materials[{index}]: expected numbers in pbrMetallicRoughness ({exc})") from None
+        raise GltfError(f"materials[{index}]: expected numbers in its factors ({exc})") from None
+
+
+def _texture_map(
+    path: Path, header: dict, label: str, key: str, info, material, textures: dict
+) -> Texture | None:
+    """The Texture of a material's map `key` ("baseColorTexture", "emissiveTexture"), whose
+    texture info in the file is `info`, from the image trimesh read into `material` (its
+    attribute of that name); None, with a warning, where it cannot be used."""
+    if not isinstance(info, dict) or "index" not in info:
+        return None
+    if info.get("texCoord", 0) != 0:
+        warn(
+            f"{path}: {label}: its {key} uses TEXCOORD_{info['texCoord']}; only "
+            f"TEXCOORD_0 is read, so it draws without it"
+        )
+        return None
+    image = getattr(material, key, None)
+    if image is None:
+        warn(f"{path}: {label}: its {key} {_image_problem(path, header, info['index'])}; it draws without it")
+        return None
+    wrap = _wrap(header, info["index"])
+    cache = (id(image), hash(wrap))
+    if cache not in textures:
+        try:
+            textures[cache] = texture_from_image(image, wrap)
+        except InvalidValueError as exc:
+            warn(f"{path}: {label}: its {key} is not used: {exc}; it draws without it")
+            textures[cache] = None
+    return textures[cache]
 
 
 def _number(value) -> float:
@@ -267,9 +279,9 @@ def _number(value) -> float:
     return float(value)
 
 
-def _numbers(value) -> tuple[float, ...]:
+def _numbers(value, name: str = "baseColorFactor", count: int = 4) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple)) or len(value) < 3:
-        raise ValueError(f"baseColorFactor: expected 4 numbers, got {value!r}")
+        raise ValueError(f"{name}: expected {count} numbers, got {value!r}")
     return tuple(_number(v) for v in value)
 
 

@@ -30,6 +30,8 @@ def phong_from_pbr(
     *,
     texture: Texture | None = None,
     double_sided: bool = False,
+    emissive: Sequence[float] = (0.0, 0.0, 0.0),
+    emissive_texture: Texture | None = None,
 ) -> Material:
     """A glTF metallic-roughness material as Phong (glTF's defaults: metallic 1, roughness 1),
     fitted to glTF's own BRDF (the specification's Lambert plus GGX with Schlick's Fresnel,
@@ -44,7 +46,8 @@ def phong_from_pbr(
     - shininess = 1 / r^3, clipped to [1, 1000] (the width of the GGX lobe of roughness r);
     - ks = 0.6 f0 (1 - r) (shininess + 2), at most 16: the lobe's peak, so a smooth metal
       shines brightly in its own colour, a rough one hardly at all;
-    - ka = 0.1; two_sided = doubleSided.
+    - ka = 0.1; two_sided = doubleSided;
+    - emissive = emissiveFactor (clipped to [0, 1]), emissive_texture = emissiveTexture.
     """
     m = float(np.clip(metallic, 0.0, 1.0))
     r = float(np.clip(roughness, 0.0, 1.0))
@@ -59,6 +62,8 @@ def phong_from_pbr(
         color=tuple(color.tolist()),
         texture=texture,
         two_sided=bool(double_sided),
+        emissive=tuple(np.clip(np.asarray(emissive, dtype=np.float64).ravel()[:3], 0.0, 1.0).tolist()),
+        emissive_texture=emissive_texture,
     )
 
 
@@ -70,6 +75,8 @@ def phong_from_mtl(
     *,
     illum: int | None = None,
     texture: Texture | None = None,
+    ke: Sequence[float] | None = None,
+    emissive_texture: Texture | None = None,
 ) -> Material:
     """An MTL material (colours Ka, Kd, Ks; exponent Ns; illum) as Phong:
 
@@ -78,7 +85,8 @@ def phong_from_mtl(
     - ks = mean(Ks) (the colour tints the highlight too: docs/conventions.md section 1); 0 without Ks, or with
       illum 0 or 1 (the MTL modes without a highlight);
     - shininess = Ns clipped to [1, 1000] (32 without Ns); texture = map_Kd (times Kd, as MTL);
-    - two_sided = True: OBJ carries no such flag (docs/conventions.md section 9).
+    - two_sided = True: OBJ carries no such flag (docs/conventions.md section 9);
+    - emissive = Ke clipped to [0, 1] (black without), emissive_texture = map_Ke.
     """
     color = np.clip(np.asarray(kd if kd is not None else (0.8, 0.8, 0.8), dtype=np.float64), 0.0, 1.0)
     if ka is None:
@@ -100,4 +108,8 @@ def phong_from_mtl(
         color=tuple(color.tolist()),
         texture=texture,
         two_sided=True,
+        emissive=(0.0, 0.0, 0.0)
+        if ke is None
+        else tuple(np.clip(np.asarray(ke, np.float64), 0.0, 1.0).tolist()),
+        emissive_texture=emissive_texture,
     )

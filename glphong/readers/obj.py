@@ -3,7 +3,7 @@
 trimesh reads the geometry, split by ``usemtl`` (one geometry per material, its uv as OBJ
 writes them: bottom-left origin, v up, docs/conventions.md section 10). The MTL files named by ``mtllib`` are
 read here for the numbers as written (trimesh rounds colours to 8 bits and fills in values a
-file leaves out): Ka, Kd, Ks, Ns, illum and map_Kd, mapped by
+file leaves out): Ka, Kd, Ks, Ke, Ns, illum, map_Kd and map_Ke, mapped by
 `glphong.readers.materials.phong_from_mtl`. Objects come in the order their ``usemtl`` first
 appears.
 
@@ -52,8 +52,8 @@ _MAP_OPTIONS = {
 
 
 def parse_mtl(path: Path) -> dict[str, dict]:
-    """{material name: {"Ka", "Kd", "Ks": (3,) or absent, "Ns", "illum", "map_Kd": (file
-    path, clamp)}} of an MTL file. Lines it does not use are skipped."""
+    """{material name: {"Ka", "Kd", "Ks", "Ke": (3,) or absent, "Ns", "illum", "map_Kd",
+    "map_Ke": (file path, clamp)}} of an MTL file. Lines it does not use are skipped."""
     materials: dict[str, dict] = {}
     current: dict | None = None
     text = path.read_text(encoding="utf-8", errors="replace")
@@ -69,7 +69,7 @@ def parse_mtl(path: Path) -> dict[str, dict]:
         if current is None:
             continue
         try:
-            if key in ("Ka", "Kd", "Ks"):
+            if key in ("Ka", "Kd", "Ks", "Ke"):
                 values = [float(v) for v in rest.split()]
                 if len(values) in (1, 3):
                     current[key] = np.array(values * (3 if len(values) == 1 else 1))
@@ -77,8 +77,8 @@ def parse_mtl(path: Path) -> dict[str, dict]:
                 current["Ns"] = float(rest.split()[0])
             elif key == "illum":
                 current["illum"] = int(float(rest.split()[0]))
-            elif key == "map_Kd":
-                current["map_Kd"] = _map_file(rest, path.parent)
+            elif key in ("map_Kd", "map_Ke"):
+                current[key] = _map_file(rest, path.parent)
                 current["folder"] = path.parent
         except (ValueError, IndexError):
             continue  # a malformed value: the default stands
@@ -170,20 +170,23 @@ def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
         spec = library.get(getattr(mat, "name", None) or "")
         if spec is None:
             return material_from_trimesh(geometry) if mat is not None else MESH_FILE_MATERIAL
-        texture = None
-        if "map_Kd" in spec:
-            name, clamp = spec["map_Kd"]
-            key = (f"{spec['folder']}/{name}", clamp)
-            if key not in textures:
-                textures[key] = _texture(path, spec["folder"], name, clamp)
-            texture = textures[key]
+        maps: dict[str, Texture | None] = {}
+        for which in ("map_Kd", "map_Ke"):
+            if which in spec:
+                name, clamp = spec[which]
+                key = (f"{spec['folder']}/{name}", clamp)
+                if key not in textures:
+                    textures[key] = _texture(path, spec["folder"], name, clamp)
+                maps[which] = textures[key]
         return phong_from_mtl(
             spec.get("Ka"),
             spec.get("Kd"),
             spec.get("Ks"),
             spec.get("Ns"),
             illum=spec.get("illum"),
-            texture=texture,
+            texture=maps.get("map_Kd"),
+            ke=spec.get("Ke"),
+            emissive_texture=maps.get("map_Ke"),
         )
 
     def mesh_for(name: str, geometry):
