@@ -13,12 +13,14 @@ from .errors import InvalidTypeError, InvalidValueError, describe
 from .value_types import Vec3, _frozen, _ValueEquality
 
 WRAP_MODES = ("repeat", "clamp", "mirror")
+ALPHA_MODES = ("opaque", "mask", "blend")
 
 
 class Texture:
     """An image for a material's colour (docs/conventions.md section 10): (h, w), (h, w, 3) or
     (h, w, 4) texels, row 0 on top as Pillow and imageio return them; uint8 (value / 255) or floats in [0, 1].
-    An alpha channel is dropped (surfaces are opaque). wrap: "repeat" (default), "clamp" or
+    An alpha channel is kept (`has_alpha`): a material's alpha_mode decides what it does
+    (docs/conventions.md section 14). wrap: "repeat" (default), "clamp" or
     "mirror" for both directions, or a pair (wrap_s, wrap_t) for u and v. Compares by identity,
     like a Mesh, and is uploaded once however many materials use it."""
 
@@ -26,13 +28,11 @@ class Texture:
 
     def __init__(self, image, wrap: str | tuple[str, str] = "repeat"):
         arr = _v.numeric("texture", image, "an image array of shape (h, w), (h, w, 3) or (h, w, 4)")
-        if arr.ndim == 3 and arr.shape[2] == 4:
-            arr = arr[:, :, :3]
-        elif arr.ndim == 3 and arr.shape[2] == 1:
+        if arr.ndim == 3 and arr.shape[2] == 1:
             arr = arr[:, :, 0]
         if arr.ndim == 2:
             arr = np.repeat(arr[:, :, None], 3, axis=2)
-        if arr.ndim != 3 or arr.shape[2] != 3 or arr.shape[0] < 1 or arr.shape[1] < 1:
+        if arr.ndim != 3 or arr.shape[2] not in (3, 4) or arr.shape[0] < 1 or arr.shape[1] < 1:
             raise InvalidValueError(
                 f"texture: expected an image of shape (h, w), (h, w, 3) or "
                 f"(h, w, 4), got shape {tuple(np.shape(image))}"
@@ -72,11 +72,24 @@ class Texture:
     def height(self) -> int:
         return int(self.image.shape[0])
 
+    @property
+    def has_alpha(self) -> bool:
+        """Whether the texels carry an alpha channel (an (h, w, 4) image)."""
+        return int(self.image.shape[2]) == 4
+
     def texels(self) -> np.ndarray:
-        """(h, w, 3) float64 texel values in [0, 1]."""
-        if self.image.dtype == np.uint8:
-            return self.image / 255.0
-        return self.image.astype(np.float64)
+        """(h, w, 3) float64 texel colours in [0, 1]."""
+        return self.rgba()[:, :, :3]
+
+    def rgba(self) -> np.ndarray:
+        """(h, w, 4) float64 texel values in [0, 1], the alpha 1 where the image has none."""
+        image = self.image
+        if not self.has_alpha:
+            opaque = np.full(image.shape[:2] + (1,), 255 if image.dtype == np.uint8 else 1, image.dtype)
+            image = np.concatenate([image, opaque], axis=2)
+        if image.dtype == np.uint8:
+            return image / 255.0
+        return image.astype(np.float64)
 
     def __repr__(self) -> str:
         return f"Texture({self.width}x{self.height}, {self.image.dtype}, wrap={self.wrap})"
@@ -92,7 +105,12 @@ class Material(_ValueEquality):
 
     `emissive` (RGB in [0, 1], default black) times `emissive_texture(uv)` where given is light
     the surface gives off itself, added after lighting: ``I = clamp(c * I_lit + E, 0, 1)``
-    (docs/conventions.md section 14)."""
+    (docs/conventions.md section 14).
+
+    Alpha: `opacity` in [0, 1] times the texture's alpha is the surface's alpha a.
+    `alpha_mode` "opaque" (the default) ignores it; "mask" discards the points where
+    a < `alpha_cutoff` (a cut-out: leaves, fences); "blend" draws the surface over what lies
+    behind it, ``a C + (1 - a) C_behind``, after every opaque surface, farthest first."""
 
     ka: float = 0.1
     kd: float = 0.8
@@ -103,6 +121,9 @@ class Material(_ValueEquality):
     two_sided: bool = False
     emissive: Vec3 = (0.0, 0.0, 0.0)
     emissive_texture: Texture | None = None
+    opacity: float = 1.0
+    alpha_mode: str = "opaque"
+    alpha_cutoff: float = 0.5
 
     def __post_init__(self):
         for name in ("ka", "kd", "ks", "shininess"):
@@ -116,6 +137,9 @@ class Material(_ValueEquality):
         object.__setattr__(self, "emissive", _v.vec3("emissive", self.emissive, unit_range=True))
         if self.emissive_texture is not None and not isinstance(self.emissive_texture, Texture):
             object.__setattr__(self, "emissive_texture", Texture(self.emissive_texture))
+        object.__setattr__(self, "opacity", _v.real("opacity", self.opacity, low=0, high=1))
+        object.__setattr__(self, "alpha_mode", _v.choice("alpha_mode", self.alpha_mode, ALPHA_MODES))
+        object.__setattr__(self, "alpha_cutoff", _v.real("alpha_cutoff", self.alpha_cutoff, low=0, high=1))
 
     @property
     def emits(self) -> bool:

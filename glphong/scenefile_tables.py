@@ -16,6 +16,7 @@ from typing import Any
 from . import validate as _v
 from .errors import GlphongError, InvalidTypeError, InvalidValueError, SceneFileError, SceneFileNotFoundError
 from .limits import MAX_CPU_PIXELS
+from .material import ALPHA_MODES
 from .readers.files import is_regular
 from .readers.meshes import MESH_FILE_MATERIAL
 from .scene import (
@@ -64,6 +65,9 @@ MATERIAL_KEYS = (
     "two_sided",
     "emissive",
     "emissive_texture",
+    "opacity",
+    "alpha_mode",
+    "alpha_cutoff",
 )
 
 
@@ -281,7 +285,8 @@ def _camera(table: dict | None, default: Camera) -> Camera:
 def _material(table: dict | None, base: Material, folder: Path, where: str, path: Path) -> Material:
     """The material of one part: the file's own (OBJ + MTL, glTF) with the table's keys
     replacing its values, or, for a mesh file without materials, the table over `Material`'s
-    defaults. `texture` and `emissive_texture` are image files relative to the scene file (an
+    defaults. An `opacity` below 1 without `alpha_mode` blends. `texture` and
+    `emissive_texture` are image files relative to the scene file (an
     emissive texture without `emissive` emits its texels as they are, emissive = 1)."""
     if base is MESH_FILE_MATERIAL:
         base = Material()
@@ -293,6 +298,18 @@ def _material(table: dict | None, base: Material, folder: Path, where: str, path
     for key in ("color", "emissive"):
         if key in table:
             fields[key] = _vec3(f"{where}.{key}", table[key], unit_range=True)
+    for key in ("opacity", "alpha_cutoff"):
+        if key in table:
+            fields[key] = _number(f"{where}.{key}", table[key], low=0, high=1)
+    if "alpha_mode" in table:
+        if table["alpha_mode"] not in ALPHA_MODES:
+            raise InvalidValueError(
+                f"{where}.alpha_mode: expected one of {', '.join(map(repr, ALPHA_MODES))}, "
+                f"got {_given(table['alpha_mode'])}"
+            )
+        fields["alpha_mode"] = table["alpha_mode"]
+    elif fields.get("opacity", 1.0) < 1 and base.alpha_mode == "opaque":
+        fields["alpha_mode"] = "blend"  # an opacity below 1 is meant to show
     if "two_sided" in table:
         if not isinstance(table["two_sided"], bool):
             raise InvalidTypeError(

@@ -26,7 +26,8 @@
 //                      u_emissive_uv_scale), the lights (below), u_ambient;
 //   functions          phong_lighting(point, normal, color): the formula at a point;
 //                      surface_texel(uv): texel(uv), or 1 where the material has no texture;
-//                      surface_output(lit, uv): the colour to write, the emission added;
+//                      surface_output(lit, uv), in a fragment stage: the colour to write,
+//                      the emission added and the material's alpha mode applied;
 //                      fragment_surface(point, uv), called in a fragment stage before
 //                      phong_lighting: the texel and the triangle's plane for this fragment
 //                      (section 10: c = texel(uv) * base; section 9: two-sided facing);
@@ -74,6 +75,8 @@ uniform vec2 u_uv_scale;                       // (0.5 on an axis stored mirrore
 uniform vec3 u_emissive;                       // the material's emission, RGB (section 14)
 uniform sampler2D u_emissive_texture;          // times this where EMISSIVE_TEXTURED
 uniform vec2 u_emissive_uv_scale;              // as u_uv_scale, for the emissive texture
+uniform float u_opacity;                       // the material's alpha, times the texture's
+uniform float u_alpha_cutoff;                  // ALPHA_MASK: fragments below it are discarded
 
 // What the renderer knows when it compiles a program for a frame is compiled in, so that the
 // common case costs no branch: TEXTURED or UNTEXTURED (the material has a texture and the mesh
@@ -81,7 +84,9 @@ uniform vec2 u_emissive_uv_scale;              // as u_uv_scale, for the emissiv
 // stages), ONE_SIDED / TWO_SIDED (the material), PERSPECTIVE (the camera), NO_ATTENUATION (no
 // point light attenuates), NUM_POINT_LIGHTS. Without them (a program compiled for no
 // particular frame) the uniforms u_has_texture, u_has_colors, u_two_sided and u_orthographic,
-// the attenuations and each light's w decide at run time.
+// the attenuations and each light's w decide at run time. The emission (NO_EMISSION, EMISSIVE,
+// EMISSIVE_TEXTURED) and the alpha mode (ALPHA_OPAQUE, ALPHA_MASK, ALPHA_BLEND) are compiled in
+// per group too.
 #if defined(TWO_SIDED)
 #define TWO_SIDED_FACING true
 #elif defined(ONE_SIDED)
@@ -119,10 +124,15 @@ vec3 surface_emission(vec2 uv) {
 #endif
 }
 
-// The colour a fragment writes: the lit colour plus the emission, clamped (section 14:
-// I = clamp(c * I_lit + E, 0, 1)).
-vec4 surface_output(vec3 lit, vec2 uv) {
-    return vec4(min(lit + surface_emission(uv), vec3(1.0)), 1.0);
+// The surface's alpha (section 14): u_opacity times the texture's alpha (1 without one).
+float surface_alpha(vec2 uv) {
+#if defined(TEXTURED)
+    return u_opacity * texture(u_texture, uv * u_uv_scale).a;
+#elif defined(UNTEXTURED)
+    return u_opacity;
+#else
+    return u_has_texture ? u_opacity * texture(u_texture, uv * u_uv_scale).a : u_opacity;
+#endif
 }
 
 #ifdef FRAGMENT_STAGE  // defined by the loader in fragment stages only (dFdx is theirs)
@@ -131,6 +141,21 @@ void fragment_surface(vec3 point, vec2 uv) {
     if (TWO_SIDED_FACING) {  // a uniform condition: derivatives stay defined
         surface_plane = cross(dFdx(point), dFdy(point));
     }
+}
+
+// The colour a fragment writes: the lit colour plus the emission, clamped (section 14:
+// I = clamp(c * I_lit + E, 0, 1)), with the alpha of the material's mode: ALPHA_MASK discards
+// the fragment (colour, depth and channels alike) where the alpha is below the cutoff and
+// writes 1, ALPHA_BLEND writes the alpha (the blend pass composites it), ALPHA_OPAQUE (and a
+// program compiled for no mode) writes 1.
+vec4 surface_output(vec3 lit, vec2 uv) {
+    float alpha = 1.0;
+#if defined(ALPHA_MASK)
+    if (surface_alpha(uv) < u_alpha_cutoff) discard;
+#elif defined(ALPHA_BLEND)
+    alpha = surface_alpha(uv);
+#endif
+    return vec4(min(lit + surface_emission(uv), vec3(1.0)), alpha);
 }
 
 #ifdef OUTPUT_CHANNELS

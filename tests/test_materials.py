@@ -207,3 +207,312 @@ def test_toml_emissive_keys(tmp_path):
         glphong.GlphongError, match=r"c\.toml: material\.emissive: expected values in \[0, 1\]"
     ):
         load_toml_scene(tmp_path / "c.toml")
+
+
+# -- alpha ---------------------------------------------------------------------------------------
+
+
+def _unlit(color, **kw) -> glphong.Material:
+    """A material whose colour is its own: ka 1 under ambient 1, no diffuse or specular."""
+    return glphong.Material(ka=1.0, kd=0.0, ks=0.0, color=color, **kw)
+
+
+def _square(z: float, size: float = 2.0) -> glphong.Mesh:
+    mesh = grid_mesh(1, size)
+    return glphong.Mesh(np.asarray(mesh.vertices) + [0, 0, z], mesh.faces, uv=mesh.uv)
+
+
+def _front_view(objects, width=64, height=64, background=(0, 0, 0)) -> glphong.Scene:
+    """Looking down -z at squares in planes z = const, orthographic: the 2 x 2 square at the
+    centre fills the picture exactly, pixel centres at uv ((j + 0.5) / w, 1 - (i + 0.5) / h)."""
+    cam = glphong.Camera(
+        (0, 0, 5),
+        (0, 0, 0),
+        (0, 1, 0),
+        width=width,
+        height=height,
+        projection="orthographic",
+        height_world=2.0,
+    )
+    return glphong.Scene(objects, cam, [], ambient=(1, 1, 1), background=background)
+
+
+#: An 8 x 8 cut-out: a ring with a bar across it (row 0 on top), alpha 255 inside, 0 outside.
+SHAPE = np.array(
+    [
+        [0, 0, 1, 1, 1, 1, 0, 0],
+        [0, 1, 1, 0, 0, 1, 1, 0],
+        [1, 1, 0, 0, 0, 0, 1, 1],
+        [1, 1, 1, 1, 1, 1, 1, 1],
+        [1, 0, 0, 0, 0, 0, 0, 1],
+        [1, 1, 0, 0, 0, 0, 1, 1],
+        [0, 1, 1, 0, 0, 1, 1, 0],
+        [0, 0, 1, 1, 1, 1, 0, 0],
+    ],
+    bool,
+)
+
+
+def _mask_texture() -> glphong.Texture:
+    rgba = np.zeros((8, 8, 4), np.uint8)
+    rgba[..., 0] = 255
+    rgba[..., 3] = np.where(SHAPE, 255, 0)
+    return glphong.Texture(rgba, wrap="clamp")
+
+
+def _bilinear_alpha(width: int, height: int) -> np.ndarray:
+    """The texture's alpha filtered bilinearly at each pixel centre (section 10), by hand."""
+    u = (np.arange(width) + 0.5) / width
+    v = 1 - (np.arange(height) + 0.5) / height
+    alpha = SHAPE[::-1].astype(float)  # rows from the bottom (v up)
+
+    def weights(coord, n):
+        x = np.clip(coord * n - 0.5, 0, n - 1)
+        i0 = np.floor(x).astype(int)
+        i1 = np.minimum(i0 + 1, n - 1)
+        return i0, i1, x - i0
+
+    x0, x1, fx = weights(u, 8)
+    y0, y1, fy = weights(v, 8)
+    top = alpha[y1][:, x0] * (1 - fx) + alpha[y1][:, x1] * fx
+    bottom = alpha[y0][:, x0] * (1 - fx) + alpha[y0][:, x1] * fx
+    return bottom * (1 - fy[:, None]) + top * fy[:, None]
+
+
+def test_texture_keeps_its_alpha():
+    tex = _mask_texture()
+    assert tex.has_alpha and tex.image.shape == (8, 8, 4)
+    assert tex.texels().shape == (8, 8, 3) and tex.rgba()[0, 0, 3] == 0.0 and tex.rgba()[0, 2, 3] == 1.0
+    assert not glphong.Texture(np.zeros((2, 2, 3))).has_alpha
+
+
+def test_alpha_settings_are_checked():
+    with pytest.raises(
+        glphong.InvalidValueError, match="alpha_mode: expected one of 'opaque', 'mask', 'blend'"
+    ):
+        glphong.Material(alpha_mode="glass")
+    with pytest.raises(glphong.InvalidValueError, match="opacity"):
+        glphong.Material(opacity=1.5)
+    with pytest.raises(glphong.InvalidValueError, match="alpha_cutoff"):
+        glphong.Material(alpha_cutoff=-0.1)
+
+
+@pytest.mark.parametrize("shading", SHADINGS)
+def test_a_mask_cuts_its_shape_exactly_and_the_channels_follow(gpu_renderer, shading):
+    """The cut-out in front of a blue square: red where the filtered alpha is at least the
+    cutoff, the blue square (its colour, depth and id) everywhere else, on both renderers."""
+    cutout = glphong.Object(_square(0.5), _unlit((1, 1, 1), texture=_mask_texture(), alpha_mode="mask"))
+    back = glphong.Object(_square(-0.5), _unlit((0, 0, 1)))
+    scene = _front_view([cutout, back])
+    expected = _bilinear_alpha(64, 64) >= 0.5
+    clear = np.abs(_bilinear_alpha(64, 64) - 0.5) > 1 / 64  # away from a rounding of the filter
+    assert clear.mean() > 0.9 and 0.3 < expected.mean() < 0.7
+    outputs = ("color", "depth", "object_id")
+    for frame in (gpu_renderer.render(scene, shading, outputs=outputs), render_cpu(scene, shading, outputs)):
+        red = frame["color"][..., 0] > 0.5
+        assert np.array_equal(red[clear], expected[clear])
+        np.testing.assert_allclose(
+            frame["color"][~expected & clear], [[0, 0, 1]] * int((~expected & clear).sum())
+        )
+        assert np.array_equal(frame["object_id"][clear], np.where(expected, 0, 1)[clear])
+        np.testing.assert_allclose(frame["depth"][clear], np.where(expected, 4.5, 5.5)[clear], rtol=1e-5)
+
+
+def _stack(order, opacity=0.5, background=(0, 0, 0)):
+    red = glphong.Object(_square(0.5), _unlit((1, 0, 0), opacity=opacity, alpha_mode="blend"))
+    blue = glphong.Object(_square(-0.5, 1.0), _unlit((0, 0, 1)))  # covers the middle half
+    objects = [red, blue] if order == "red first" else [blue, red]
+    return _front_view(objects, background=background), objects.index(blue)
+
+
+@pytest.mark.parametrize("order", ["red first", "blue first"])
+@pytest.mark.parametrize("shading", SHADINGS)
+def test_half_transparent_red_over_opaque_blue_mixes_in_any_order(gpu_renderer, shading, order):
+    scene, blue = _stack(order, background=(0, 1, 0))
+    outputs = ("color", "alpha", "depth", "object_id")
+    for frame in (gpu_renderer.render(scene, shading, outputs=outputs), render_cpu(scene, shading, outputs)):
+        np.testing.assert_allclose(frame["color"][32, 32], (0.5, 0, 0.5), atol=1 / 255)
+        np.testing.assert_allclose(frame["color"][2, 2], (0.5, 0.5, 0), atol=1 / 255)  # over the background
+        assert frame["alpha"][32, 32] == pytest.approx(1.0) and frame["alpha"][2, 2] == pytest.approx(
+            0.5, abs=1 / 255
+        )
+        # The channels keep the nearest opaque surface: the blue square, nothing at the corner.
+        assert frame["object_id"][32, 32] == blue and frame["object_id"][2, 2] == -1
+        assert frame["depth"][32, 32] == pytest.approx(5.5, rel=1e-5) and np.isinf(frame["depth"][2, 2])
+
+
+@pytest.mark.parametrize("shading", SHADINGS)
+def test_blended_layers_composite_farthest_first_whatever_the_list_order(gpu_renderer, shading):
+    """Red (a = 0.5) in front of green (a = 0.5) in front of opaque blue: green over blue is
+    (0, 0.5, 0.5), red over that (0.5, 0.25, 0.25); listed in any order."""
+    red = glphong.Object(_square(0.8), _unlit((1, 0, 0), opacity=0.5, alpha_mode="blend"))
+    green = glphong.Object(_square(0.2), _unlit((0, 1, 0), opacity=0.5, alpha_mode="blend"))
+    blue = glphong.Object(_square(-0.5), _unlit((0, 0, 1)))
+    for objects in ([red, green, blue], [green, red, blue], [blue, red, green]):
+        scene = _front_view(objects)
+        for image in _both(gpu_renderer, scene, shading):
+            np.testing.assert_allclose(image[32, 32], (0.5, 0.25, 0.25), atol=1.5 / 255)
+
+
+def alpha_scene() -> glphong.Scene:
+    """A perspective view of a textured floor, a masked textured card standing on it, a
+    half-transparent sphere (its far side seen through its near side) and a blended card
+    whose texture's alpha varies, over an opaque sphere."""
+    from support.analytic import icosphere_mesh
+
+    rng = np.random.default_rng(7)
+    rgba = np.concatenate(
+        [pattern_texture().image, (rng.uniform(0, 1, (12, 16, 1)) * 255).astype(np.uint8)], axis=2
+    )
+    floor = glphong.Object(
+        grid_mesh(8, 5.0, uv_range=(0, 2)),
+        glphong.Material(texture=pattern_texture()),
+        rotate(-90, (1, 0, 0)),
+    )
+    card = glphong.Object(
+        grid_mesh(4, 1.2),
+        glphong.Material(texture=_mask_texture(), alpha_mode="mask", two_sided=True),
+        translate(-0.9, 0.7, 0.2) @ rotate(20, (0, 1, 0)),
+    )
+    sphere = icosphere_mesh(3)
+    glass = glphong.Object(
+        sphere,
+        glphong.Material(color=(0.3, 0.7, 0.9), ks=0.8, opacity=0.4, alpha_mode="blend"),
+        translate(0.7, 0.6, 0.3) @ np.diag([0.5, 0.5, 0.5, 1.0]),
+    )
+    solid = glphong.Object(
+        sphere,
+        glphong.Material(color=(0.9, 0.5, 0.2)),
+        translate(0.2, 0.35, -0.8) @ np.diag([0.35] * 3 + [1.0]),
+    )
+    veil = glphong.Object(
+        grid_mesh(4, 1.0),
+        glphong.Material(texture=glphong.Texture(rgba), alpha_mode="blend", two_sided=True),
+        translate(0.1, 0.5, -0.2),
+    )
+    cam = glphong.Camera((0.3, 1.4, 3.6), (0, 0.3, 0), (0, 1, 0), fov_y=45, width=200, height=150)
+    lights = (
+        glphong.PointLight((2, 3, 3), (0.8, 0.8, 0.8)),
+        glphong.DirectionalLight((0.3, -1, -0.5), (0.3, 0.3, 0.3)),
+    )
+    return glphong.Scene(
+        [glass, veil, floor, card, solid], cam, lights, ambient=(0.3, 0.3, 0.3), background=(0.05, 0.05, 0.1)
+    )
+
+
+@pytest.mark.parametrize("shading", SHADINGS)
+def test_alpha_gpu_matches_cpu(gpu_renderer, artifacts, shading):
+    check_agreement(gpu_renderer, alpha_scene(), shading, artifacts, "alpha")
+
+
+# -- alpha in files ------------------------------------------------------------------------------
+
+
+def test_gltf_alpha_mode_cutoff_and_base_colour_alpha(tmp_path):
+    from test_gltf import write_gltf
+
+    from glphong.mesh_files import load_objects
+
+    def material_of(spec, name):
+        path = write_gltf(
+            tmp_path,
+            camera={"type": "perspective", "perspective": {"yfov": 0.5}},
+            camera_nodes=[{"translation": [0, 0, 5]}],
+            material=spec,
+            name=name,
+        )
+        (obj,), _ = load_objects(path)
+        return obj.material
+
+    mask = material_of({"alphaMode": "MASK", "alphaCutoff": 0.3, "pbrMetallicRoughness": {}}, "mask.gltf")
+    assert (mask.alpha_mode, mask.alpha_cutoff, mask.opacity) == ("mask", 0.3, 1.0)
+    glass = material_of(
+        {"alphaMode": "BLEND", "pbrMetallicRoughness": {"baseColorFactor": [1, 0, 0, 0.25]}}, "blend.gltf"
+    )
+    assert (glass.alpha_mode, glass.opacity, glass.color.tolist()) == ("blend", 0.25, [1.0, 0.0, 0.0])
+    plain = material_of({"pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 0.5]}}, "plain.gltf")
+    assert plain.alpha_mode == "opaque" and plain.opacity == 0.5  # OPAQUE ignores the alpha
+
+
+def test_a_texture_image_keeps_its_alpha(tmp_path):
+    from PIL import Image
+
+    from glphong.readers.meshes import texture_from_image
+
+    rgba = np.zeros((2, 3, 4), np.uint8)
+    rgba[..., 3] = [[0, 128, 255], [255, 128, 0]]
+    Image.fromarray(rgba).save(tmp_path / "a.png")
+    with Image.open(tmp_path / "a.png") as image:
+        tex = texture_from_image(image)
+    assert tex.has_alpha and tex.image[..., 3].tolist() == rgba[..., 3].tolist()
+    Image.fromarray(rgba[..., :3]).save(tmp_path / "b.png")
+    with Image.open(tmp_path / "b.png") as image:
+        assert not texture_from_image(image).has_alpha
+
+
+def test_mtl_d_and_tr_are_the_opacity(tmp_path):
+    from test_obj_mtl import write_obj
+
+    from glphong.mesh_files import load_objects
+
+    mtl = """\
+        newmtl wood
+        Kd 1 1 1
+        d 0.25
+
+        newmtl shiny
+        Kd 0.8 0.1 0.1
+        Tr 0.6
+
+        newmtl matte
+        Kd 0.2 0.4 0.6
+        d 1
+    """
+    objects, _ = load_objects(write_obj(tmp_path, mtl))
+    by_colour = {tuple(o.material.color.round(2).tolist()): o.material for o in objects}
+    wood, shiny, matte = by_colour[(1.0, 1.0, 1.0)], by_colour[(0.8, 0.1, 0.1)], by_colour[(0.2, 0.4, 0.6)]
+    assert (wood.opacity, wood.alpha_mode) == (0.25, "blend")
+    assert shiny.opacity == pytest.approx(0.4) and shiny.alpha_mode == "blend"
+    assert (matte.opacity, matte.alpha_mode) == (1.0, "opaque")
+
+
+def test_toml_alpha_keys(tmp_path):
+    from glphong.scenefile import load_toml_scene
+
+    (tmp_path / "quad.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n")
+
+    def material(text, name):
+        (tmp_path / name).write_text('mesh = "quad.obj"\n[material]\n' + text)
+        return load_toml_scene(tmp_path / name).objects[0].material
+
+    m = material('opacity = 0.5\nalpha_mode = "mask"\nalpha_cutoff = 0.25\n', "a.toml")
+    assert (m.opacity, m.alpha_mode, m.alpha_cutoff) == (0.5, "mask", 0.25)
+    assert material("opacity = 0.5\n", "b.toml").alpha_mode == "blend"
+    with pytest.raises(
+        glphong.GlphongError, match=r"c\.toml: material\.alpha_mode: expected one of 'opaque'"
+    ):
+        material('alpha_mode = "glass"\n', "c.toml")
+    with pytest.raises(glphong.GlphongError, match=r"d\.toml: material\.opacity"):
+        material("opacity = 2\n", "d.toml")
+
+
+def test_material_maps_glphong_does_not_use_are_named_in_one_warning(tmp_path):
+    from test_gltf import write_gltf
+    from test_obj_mtl import write_obj
+
+    from glphong.mesh_files import load_objects
+
+    spec = {"normalTexture": {"index": 0}, "occlusionTexture": {"index": 0}, "pbrMetallicRoughness": {}}
+    path = write_gltf(
+        tmp_path,
+        camera={"type": "perspective", "perspective": {"yfov": 0.5}},
+        camera_nodes=[{"translation": [0, 0, 5]}],
+        material=spec,
+    )
+    with pytest.warns(
+        RuntimeWarning, match=r"made\.gltf: its materials hold normalTexture, occlusionTexture"
+    ):
+        load_objects(path)
+    mtl = "newmtl wood\nKd 1 1 1\nmap_Ks wood.png\nbump wood.png\nnewmtl shiny\nmap_Ks wood.png\n"
+    with pytest.warns(RuntimeWarning, match=r"parts\.obj: material library 'parts\.mtl' holds map_Ks, bump,"):
+        load_objects(write_obj(tmp_path, mtl))

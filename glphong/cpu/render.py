@@ -20,6 +20,7 @@ from ..errors import InvalidValueError
 from ..frames import Frame, empty_channels, parse_outputs
 from ..limits import MAX_CPU_PIXELS, SHADINGS
 from ..scene import Scene
+from .alpha import blend_pass, drop_masked, face_modes
 from .clip import clip_triangles, transform, viewport
 from .raster import rasterize, resolve_depth
 from .shade import (
@@ -118,6 +119,13 @@ def render_cpu(
     drawn = None
     if shading == "flat":  # as flat.geom: a face without a normal is not drawn
         drawn = np.flatnonzero(geom.flat_drawn)
+    modes = face_modes(geom)  # 0 opaque, 1 mask, 2 blend (docs/conventions.md section 14)
+    blended = None
+    if np.any(modes == 2):  # blended faces are drawn after the opaque ones, by blend_pass
+        every = np.arange(len(faces)) if drawn is None else drawn
+        blended = every[modes[every] == 2]
+        drawn = every[modes[every] != 2]
+    if drawn is not None:
         faces = faces[drawn]
 
     with _progress() as advance:
@@ -130,9 +138,12 @@ def render_cpu(
             advance(RASTER_SHARE * (finished - done[0]) / max(total, 1))
             done[0] = finished
 
-        depth = resolve_depth(
-            rasterize(screen, width, height, inv_w, progress=raster_progress), width, height
-        )
+        batches = rasterize(screen, width, height, inv_w, progress=raster_progress)
+        if np.any(modes == 1):
+            batches = drop_masked(
+                geom, batches, pieces, np.arange(len(geom.faces)) if drawn is None else drawn
+            )
+        depth = resolve_depth(batches, width, height)
         pixel, piece, bary = depth.visible()
         if offset[0] or offset[1]:
             bary = _weights_at_centre(bary, screen[piece], inv_w[piece], offset)
@@ -141,7 +152,8 @@ def render_cpu(
             tri = drawn[tri]
 
         if shading == "gouraud":
-            shade = partial(shade_gouraud, geom, lit=light_vertices(geom, tri))
+            lit_tri = tri if blended is None else np.concatenate([tri, blended])
+            shade = partial(shade_gouraud, geom, lit=light_vertices(geom, lit_tri))
         elif shading == "flat":
             shade = partial(shade_flat, geom)
         else:
@@ -156,14 +168,23 @@ def render_cpu(
             if normals is not None:
                 normals[pixel[part]] = shading_normals(geom, shading, tri[part], bary[part])
             advance((1 - RASTER_SHARE) * len(pixel[part]) / max(len(pixel), 1))
+        coverage = None
+        if blended is not None:
+            image = np.clip(image, 0.0, 1.0)
+            coverage = np.zeros(width * height)
+            coverage[pixel] = 1.0
+            blend_pass(geom, blended, depth, image, coverage, shade, offset)
     if names is not None:
-        return Frame(_channels(names, geom, image, normals, pixel, tri, bary))
+        return Frame(_channels(names, geom, image, normals, pixel, tri, bary, coverage))
     return np.clip(image, 0.0, 1.0).astype(np.float32).reshape(height, width, 3)
 
 
-def _channels(names, geom: SceneGeometry, image, normals, pixel, tri, bary) -> dict[str, np.ndarray]:
+def _channels(
+    names, geom: SceneGeometry, image, normals, pixel, tri, bary, coverage=None
+) -> dict[str, np.ndarray]:
     """The channels of docs/conventions.md section 11 from the visible-surface data: pixel
-    (K,) flat indices, tri (K,) faces and bary (K, 3) their weights."""
+    (K,) flat indices, tri (K,) faces and bary (K, 3) their weights; `coverage` (W*H,), where
+    blended surfaces accumulated alpha (section 14), the alpha channel."""
     cam = geom.scene.camera
     width, height = cam.width, cam.height
     out = empty_channels(names, height, width)
@@ -174,6 +195,8 @@ def _channels(names, geom: SceneGeometry, image, normals, pixel, tri, bary) -> d
         elif name == "alpha":
             flat[:] = 0.0  # coverage: 0 where nothing is drawn, whatever the background
             flat[pixel] = 1.0
+            if coverage is not None:
+                flat[:, 0] = coverage
         elif name == "depth":
             points = interpolate(geom.points, geom.faces, tri, bary)
             flat[pixel, 0] = points @ np.asarray(cam.forward)

@@ -38,7 +38,7 @@ class DrawGroup:
     order; `lead`, the first of them (its Object gives the mesh and the material at draw
     time); the features its programs are compiled for."""
 
-    __slots__ = ("members", "lead", "textured", "has_colors", "two_sided", "single_use", "emission")
+    __slots__ = ("members", "lead", "textured", "has_colors", "two_sided", "single_use", "emission", "alpha")
 
     def __init__(self, members: np.ndarray, textured: bool, has_colors: bool, two_sided: bool):
         self.members = members
@@ -48,6 +48,9 @@ class DrawGroup:
         #: "none", "constant" (the material's emissive colour) or "textured" (times its
         #: emissive texture, the mesh having uv): docs/conventions.md section 14.
         self.emission = "none"
+        #: The material's alpha_mode: "opaque" and "mask" groups are drawn in the opaque pass,
+        #: "blend" ones after it, object by object, farthest first (section 14).
+        self.alpha = "opaque"
 
 
 class ObjectPlan:
@@ -113,7 +116,14 @@ class ObjectPlan:
             if obj.material.emits:
                 textured = obj.material.emissive_texture is not None and obj.mesh.uv is not None
                 group.emission = "textured" if textured else "constant"
+            group.alpha = obj.material.alpha_mode
             self.groups.append(group)
+        #: (n,) each object's group index.
+        self.group_of = np.empty(n, np.int64)
+        for g, group in enumerate(self.groups):
+            self.group_of[group.members] = g
+        #: Object indices of the blended groups' objects, in scene order.
+        self.blended = np.flatnonzero([self.groups[g].alpha == "blend" for g in self.group_of])
         self.members = np.concatenate([g.members for g in self.groups])
         self.starts = np.cumsum([0] + [len(g.members) for g in self.groups])[:-1]
         self.nbytes = base.nbytes + transforms.nbytes * 2
@@ -151,6 +161,11 @@ class FrameView:
             start += len(members)
             draw.append(members)
         self.objects_in_order = draw[0] if len(draw) == 1 else np.concatenate(draw)
+        #: The blended objects farthest first (by the distance of their bounds' centre to the
+        #: eye; equal distances in scene order), and where each object's instance is.
+        self.blended = plan.blended[np.argsort(-distance[plan.blended], kind="stable")]
+        self.slot_of = np.empty(len(distance), np.int64)
+        self.slot_of[self.objects_in_order] = np.arange(len(distance))
         lights = scene.world_lights()
         points = [light for light in lights if not isinstance(light, DirectionalLight)]
         suns = [light for light in lights if isinstance(light, DirectionalLight)]

@@ -86,6 +86,8 @@ BUILTIN_UNIFORMS = frozenset(
         "u_emissive",
         "u_emissive_texture",
         "u_emissive_uv_scale",
+        "u_opacity",
+        "u_alpha_cutoff",
     }
 )
 
@@ -111,6 +113,10 @@ _GL_TYPE_NAMES = {
 _EMISSION_FLAGS = {"none": "NO_EMISSION", "constant": "EMISSIVE", "textured": "EMISSIVE_TEXTURED"}
 
 
+#: The define of each alpha mode (DrawGroup.alpha; shaders/lighting.glsl).
+_ALPHA_FLAGS = {"opaque": "ALPHA_OPAQUE", "mask": "ALPHA_MASK", "blend": "ALPHA_BLEND"}
+
+
 def _program_key(
     shading: str, num_lights: int, channels: bool = False, flags: tuple[str, ...] = (), point_lights=None
 ):
@@ -118,7 +124,7 @@ def _program_key(
     (and how many of them are point lights, the rest directional), whether they write the
     channels beyond colour (OUTPUT_CHANNELS), and what the frame and the group fix (`flags`:
     TEXTURED, HAS_COLORS or NO_COLORS, ONE_SIDED or TWO_SIDED, NO_EMISSION, EMISSIVE or
-    EMISSIVE_TEXTURED, PERSPECTIVE, NO_ATTENUATION; see
+    EMISSIVE_TEXTURED, ALPHA_OPAQUE, ALPHA_MASK or ALPHA_BLEND, PERSPECTIVE, NO_ATTENUATION; see
     shaders/lighting.glsl). The material's values (the Phong exponent too) are uniforms."""
     return (shading, num_lights, point_lights, bool(channels), tuple(flags))
 
@@ -397,7 +403,7 @@ class GPURenderer:
             self.gl.require_bound()
             if self._query is None:
                 self._query = self.ctx.query(samples=True)
-            # The passes of a frame: opaque (into the target), resolve, read back.
+            # The passes of a frame: opaque and blend (into the target), resolve, read back.
             target = self._target(cam.width, cam.height, channels)
             target.draw.use()
             target.clear(scene.background, 0.0)  # alpha: coverage (docs/conventions.md section 11)
@@ -405,7 +411,7 @@ class GPURenderer:
             self.ctx.depth_func = "<"
             try:
                 with self._query:
-                    self._draw(scene, shading, uniforms, channels)
+                    self._draw(scene, shading, uniforms, channels, target)
             finally:
                 self._trim_caches()
             comps = 4 if alpha else 3
@@ -435,50 +441,101 @@ class GPURenderer:
             return np.multiply(image, np.float32(1 / 255), out=out)
         return Frame(_channels(names, image, extra, dtype, self._arrays))
 
-    def _draw(self, scene: Scene, shading: str, uniforms: dict | None, channels: bool) -> None:  # bound
-        """Every group of the scene's plan, nearest first: one instanced draw per group, or
-        one draw per object for a program without per-instance matrices (u_mvp instead)."""
+    def _draw(self, scene: Scene, shading: str, uniforms: dict | None, channels: bool, target=None) -> None:
+        """The frame's passes (bound): the opaque pass (every group but the blended ones,
+        nearest first: one instanced draw per group, or one draw per object for a program
+        without per-instance matrices, u_mvp instead), then the blend pass where the frame has
+        blended objects (docs/conventions.md section 14)."""
         plan = self._object_plan(scene)
         view = FrameView(plan, scene)
         self._upload_instances(plan, view)
         extra = self._caller_uniforms(uniforms)
-        objects = scene.objects
         for g in view.order:
-            group = plan.groups[g]
-            lead = objects[group.lead]
-            mesh, material = lead.mesh, lead.material
-            buffers = self._meshes.get(mesh, self._in_use)
-            texture = None
-            if group.textured:
-                texture = self._textures.get(material.texture, self._in_use)
-                texture.gl.use(location=0)
-            emissive = None
-            if group.emission == "textured":
-                emissive = self._textures.get(material.emissive_texture, self._in_use)
-                emissive.gl.use(location=1)
-            state = self._group_program(view, group, shading, channels)
-            self._set_frame_uniforms(state, scene, view)
-            self._set_material(state, material, buffers, texture, emissive)
-            for name, value in extra.items():
-                self._set_caller_uniform(state, name, value)
-            slot = buffers.vao(state)
+            if plan.groups[g].alpha != "blend":
+                self._draw_group(scene, plan, view, g, shading, channels, extra)
+        if len(view.blended):
+            self._blend_pass(scene, plan, view, shading, channels, extra, target)
+
+    def _blend_pass(self, scene, plan, view, shading, channels, extra, target) -> None:  # bound
+        """The blended objects, one draw each, farthest first, each one's triangles farthest
+        first, over what the opaque pass drew: C = a C_src + (1 - a) C_dst, the alpha
+        accumulating (a + (1 - a) a_dst = 1 - prod(1 - a)); depth tested, not written; the
+        channels attachment keeps the nearest opaque surface."""
+        import moderngl
+
+        fbo = target.draw if target is not None else None
+        self.ctx.enable_only(self.ctx.DEPTH_TEST | self.ctx.BLEND)
+        self.ctx.blend_func = (
+            moderngl.SRC_ALPHA,
+            moderngl.ONE_MINUS_SRC_ALPHA,
+            moderngl.ONE,
+            moderngl.ONE_MINUS_SRC_ALPHA,
+        )
+        if fbo is not None:
+            fbo.depth_mask = False
+            if target.channels:
+                fbo.color_mask = [(True,) * 4, (False,) * 4]
+        try:
+            for k in view.blended:
+                k = int(k)
+                self._draw_group(
+                    scene, plan, view, int(plan.group_of[k]), shading, channels, extra, blended_object=k
+                )
+        finally:
+            if fbo is not None:
+                fbo.depth_mask = True
+                if target.channels:
+                    fbo.color_mask = [(True,) * 4] * 2
+            self.ctx.enable_only(self.ctx.DEPTH_TEST)
+
+    def _draw_group(
+        self, scene, plan, view, g: int, shading: str, channels: bool, extra: dict, blended_object=None
+    ) -> None:  # bound
+        """Group g's objects in one draw (their slice of the instance data), or only object
+        `blended_object` of it, its triangles farthest first."""
+        objects = scene.objects
+        group = plan.groups[g]
+        lead = objects[group.lead]
+        mesh, material = lead.mesh, lead.material
+        buffers = self._meshes.get(mesh, self._in_use)
+        texture = None
+        if group.textured:
+            texture = self._textures.get(material.texture, self._in_use)
+            texture.gl.use(location=0)
+        emissive = None
+        if group.emission == "textured":
+            emissive = self._textures.get(material.emissive_texture, self._in_use)
+            emissive.gl.use(location=1)
+        state = self._group_program(view, group, shading, channels)
+        self._set_frame_uniforms(state, scene, view)
+        self._set_material(state, material, buffers, texture, emissive)
+        for name, value in extra.items():
+            self._set_caller_uniform(state, name, value)
+        slot = buffers.vao(state)
+        if blended_object is not None:
+            k = blended_object
+            first, count = int(view.slot_of[k]), 1
+            buffers.sort_back_to_front(view.eye_in_mesh(plan, k), plan.linear[k])
+        else:
             first, count = int(view.first[g]), int(view.count[g])
             if group.single_use:
                 k = group.lead
                 buffers.sort_front_to_back(view.eye_in_mesh(plan, k), plan.linear[k])
-            if "in_model" in state.members:
-                self._bind_instances(slot, state.members, first)
-                slot[0].render(instances=count)
-            else:  # a mode of one's own that places vertices with u_mvp: one draw per object
-                mvp = state.members.get("u_mvp")
-                for k in view.objects_in_order[first : first + count]:
-                    if mvp is not None:
-                        model = np.eye(4)
-                        model[:3, :3] = plan.linear[k]
-                        model[:3, 3] = view.translation[k]
-                        mvp.write((view.view_projection @ model).T.astype("f4").tobytes())
-                    slot[0].render()
-                state.values.pop("u_mvp", None)
+            else:
+                buffers.restore_order()
+        if "in_model" in state.members:
+            self._bind_instances(slot, state.members, first)
+            slot[0].render(instances=count)
+        else:  # a mode of one's own that places vertices with u_mvp: one draw per object
+            mvp = state.members.get("u_mvp")
+            for k in view.objects_in_order[first : first + count]:
+                if mvp is not None:
+                    model = np.eye(4)
+                    model[:3, :3] = plan.linear[k]
+                    model[:3, 3] = view.translation[k]
+                    mvp.write((view.view_projection @ model).T.astype("f4").tobytes())
+                slot[0].render()
+            state.values.pop("u_mvp", None)
 
     def _group_program(self, view: FrameView, group, shading: str, channels: bool) -> ProgramState:  # bound
         """The program compiled for what the frame and the group's features fix (see
@@ -489,6 +546,7 @@ class GPURenderer:
             + (("HAS_COLORS",) if group.has_colors else ("NO_COLORS",))
             + (("TWO_SIDED",) if group.two_sided else ("ONE_SIDED",))
             + (_EMISSION_FLAGS[group.emission],)
+            + (_ALPHA_FLAGS[group.alpha],)
         )
         return self._program(shading, view.num_lights, channels, flags, view.point_lights)
 
@@ -547,6 +605,8 @@ class GPURenderer:
         state.set("u_uv_scale", (1.0, 1.0) if texture is None else texture.uv_scale)
         state.set("u_emissive", tuple(material.emissive.tolist()))
         state.set("u_emissive_texture", 1)
+        state.set("u_opacity", float(material.opacity))
+        state.set("u_alpha_cutoff", float(material.alpha_cutoff))
         state.set("u_emissive_uv_scale", (1.0, 1.0) if emissive is None else emissive.uv_scale)
 
     def _set_frame_uniforms(self, state: ProgramState, scene: Scene, view: FrameView) -> None:

@@ -39,6 +39,12 @@ def nearest_first(distance: np.ndarray) -> np.ndarray:
     return np.argsort(keys, kind="stable")
 
 
+def farthest_first(distance: np.ndarray) -> np.ndarray:
+    """The indices of `distance` farthest first, equal distances in their order (the oracle
+    sorts blended triangles by the same rule, in float64)."""
+    return np.argsort(-np.asarray(distance, np.float64), kind="stable")
+
+
 def _note_death(dead: list, key: int, _ref) -> None:
     dead.append(key)
 
@@ -130,6 +136,7 @@ class MeshBuffers:
         self.vaos: dict[int, list] = {}
         self._centroids: np.ndarray | None = None
         self._sorted_for: tuple[np.ndarray, np.ndarray] | None = None  # (eye, linear) of the order
+        self._reordered = False  # the index buffer holds a blended object's order
 
     @property
     def mesh_ref(self):
@@ -148,6 +155,7 @@ class MeshBuffers:
         that the sort costs less than it saves.
         """
         if len(self.faces) > SORT_LIMIT:
+            self.restore_order()
             return
         eye = np.asarray(eye_local, dtype=np.float64)
         last = self._sorted_for
@@ -163,6 +171,27 @@ class MeshBuffers:
         self.index.orphan()  # new storage: writing into the last frame's costs a frame's wait
         self.index.write(self.faces[nearest_first(np.einsum("ij,ij->i", d, d))])
         self._sorted_for = (eye, np.array(linear))
+        self._reordered = False
+
+    def sort_back_to_front(self, eye_local: np.ndarray, linear: np.ndarray) -> None:
+        """Reorder the index buffer farthest triangle first (by the distance of its centroid
+        in the world; equal ones in the mesh's order), for one blended object (section 14).
+        The front-to-back order is forgotten: the next opaque draw sorts again."""
+        if self._centroids is None:
+            self._centroids = self.local[self.faces].mean(axis=1)
+        d = (self._centroids - np.asarray(eye_local, "f4")) @ np.asarray(linear, "f4").T
+        self.index.orphan()
+        self.index.write(self.faces[farthest_first(np.einsum("ij,ij->i", d, d))])
+        self._sorted_for = None
+        self._reordered = True
+
+    def restore_order(self) -> None:
+        """The mesh's own triangle order back in the index buffer, where a blended object's
+        order replaced it (an opaque draw that is not sorted keeps the mesh's order)."""
+        if self._reordered:
+            self.index.orphan()
+            self.index.write(self.faces)
+            self._reordered = False
 
     def vao(self, state) -> list:
         """[vertex array, bound instance slice] of this mesh for a program's state."""
@@ -224,7 +253,9 @@ class TextureObject:
                 f"{texture.wrap}"
             )
         dtype = "f1" if image.dtype == np.uint8 else "f4"
-        self.gl = ctx.texture((image.shape[1], image.shape[0]), 3, image.tobytes(), alignment=1, dtype=dtype)
+        self.gl = ctx.texture(
+            (image.shape[1], image.shape[0]), image.shape[2], image.tobytes(), alignment=1, dtype=dtype
+        )
         self.gl.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.gl.repeat_x = wrap_s != "clamp"
         self.gl.repeat_y = wrap_t != "clamp"

@@ -91,6 +91,7 @@ def read_gltf(path: str | os.PathLike, tm_scene=None) -> GltfContents:
 
         tm_scene = load_trimesh(path)
     _warn_extensions(path, header)
+    _warn_unused_maps(path, header)
     primitives = _primitives_by_geometry(header, tm_scene)
     materials: dict[int, Material] = {}
     textures: dict[tuple[int, int], Texture | None] = {}
@@ -182,6 +183,27 @@ def _warn_extensions(path: Path, header: dict) -> None:
         )
 
 
+#: Material maps a glTF file may hold that glphong does not draw.
+UNUSED_MAPS = ("normalTexture", "occlusionTexture", "metallicRoughnessTexture")
+
+
+def _warn_unused_maps(path: Path, header: dict) -> None:
+    """One warning naming the material maps the file holds that glphong does not use."""
+    specs = header.get("materials", [])
+    found: list[str] = []
+    for spec in specs if isinstance(specs, list) else []:
+        if not isinstance(spec, dict):
+            continue
+        pbr = spec.get("pbrMetallicRoughness")
+        pbr = pbr if isinstance(pbr, dict) else {}
+        found += [key for key in UNUSED_MAPS if key in spec or key in pbr]
+    unused = [key for key in UNUSED_MAPS if key in found]
+    if unused:
+        warn(
+            f"{path}: its materials hold {', '.join(unused)}, which glphong does not use; drawn without them"
+        )
+
+
 def _primitives_by_geometry(header: dict, tm_scene) -> dict[str, dict]:
     """{trimesh geometry name: the glTF primitive it came from}. trimesh makes one geometry
     per primitive, in the file's order; the match is kept only where every vertex count
@@ -238,6 +260,8 @@ def _material(
             double_sided=bool(spec.get("doubleSided", False)),
             emissive=_numbers(spec.get("emissiveFactor", (0.0, 0.0, 0.0)), "emissiveFactor", 3),
             emissive_texture=emissive_texture,
+            alpha_mode=str(spec.get("alphaMode", "OPAQUE")),
+            alpha_cutoff=_number(spec.get("alphaCutoff", 0.5)),
         )
     except (TypeError, ValueError) as exc:
         raise GltfError(f"materials[{index}]: expected numbers in its factors ({exc})") from None

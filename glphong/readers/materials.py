@@ -32,6 +32,8 @@ def phong_from_pbr(
     double_sided: bool = False,
     emissive: Sequence[float] = (0.0, 0.0, 0.0),
     emissive_texture: Texture | None = None,
+    alpha_mode: str = "OPAQUE",
+    alpha_cutoff: float = 0.5,
 ) -> Material:
     """A glTF metallic-roughness material as Phong (glTF's defaults: metallic 1, roughness 1),
     fitted to glTF's own BRDF (the specification's Lambert plus GGX with Schlick's Fresnel,
@@ -40,20 +42,24 @@ def phong_from_pbr(
     With m = metallic, r = roughness (each clipped to [0, 1]) and f0 = 0.04 (1 - m) + m (the
     reflectance at normal incidence, relative to the base colour):
 
-    - color = baseColorFactor's RGB (its alpha is not used), texture = baseColorTexture;
+    - color = baseColorFactor's RGB, texture = baseColorTexture;
     - kd = (1 - m)^2 + 0.4 m r^2: a dielectric's diffuse is its base colour, a metal's is
       what a rough metal's wide lobe looks like (none when smooth);
     - shininess = 1 / r^3, clipped to [1, 1000] (the width of the GGX lobe of roughness r);
     - ks = 0.6 f0 (1 - r) (shininess + 2), at most 16: the lobe's peak, so a smooth metal
       shines brightly in its own colour, a rough one hardly at all;
     - ka = 0.1; two_sided = doubleSided;
-    - emissive = emissiveFactor (clipped to [0, 1]), emissive_texture = emissiveTexture.
+    - emissive = emissiveFactor (clipped to [0, 1]), emissive_texture = emissiveTexture;
+    - opacity = baseColorFactor's alpha, alpha_mode = alphaMode in lower case ("opaque",
+      "mask", "blend"; another name is "opaque"), alpha_cutoff = alphaCutoff.
     """
     m = float(np.clip(metallic, 0.0, 1.0))
     r = float(np.clip(roughness, 0.0, 1.0))
     shininess = MAX_SHININESS if r == 0 else float(np.clip(r**-3, 1.0, MAX_SHININESS))
     f0 = PBR_DIELECTRIC_F0 * (1.0 - m) + m
-    color = np.clip(np.asarray(base_color, dtype=np.float64).ravel()[:3], 0.0, 1.0)
+    factor = np.clip(np.asarray(base_color, dtype=np.float64).ravel(), 0.0, 1.0)
+    color = factor[:3]
+    mode = str(alpha_mode).lower()
     return Material(
         ka=PBR_AMBIENT,
         kd=(1.0 - m) ** 2 + 0.4 * m * r * r,
@@ -64,6 +70,9 @@ def phong_from_pbr(
         two_sided=bool(double_sided),
         emissive=tuple(np.clip(np.asarray(emissive, dtype=np.float64).ravel()[:3], 0.0, 1.0).tolist()),
         emissive_texture=emissive_texture,
+        opacity=float(factor[3]) if len(factor) > 3 else 1.0,
+        alpha_mode=mode if mode in ("mask", "blend") else "opaque",
+        alpha_cutoff=float(np.clip(alpha_cutoff, 0.0, 1.0)),
     )
 
 
@@ -77,6 +86,8 @@ def phong_from_mtl(
     texture: Texture | None = None,
     ke: Sequence[float] | None = None,
     emissive_texture: Texture | None = None,
+    d: float | None = None,
+    tr: float | None = None,
 ) -> Material:
     """An MTL material (colours Ka, Kd, Ks; exponent Ns; illum) as Phong:
 
@@ -86,7 +97,9 @@ def phong_from_mtl(
       illum 0 or 1 (the MTL modes without a highlight);
     - shininess = Ns clipped to [1, 1000] (32 without Ns); texture = map_Kd (times Kd, as MTL);
     - two_sided = True: OBJ carries no such flag (docs/conventions.md section 9);
-    - emissive = Ke clipped to [0, 1] (black without), emissive_texture = map_Ke.
+    - emissive = Ke clipped to [0, 1] (black without), emissive_texture = map_Ke;
+    - opacity = d, or 1 - Tr without d (clipped to [0, 1]); below 1 the material blends
+      (alpha_mode "blend"), else it is opaque.
     """
     color = np.clip(np.asarray(kd if kd is not None else (0.8, 0.8, 0.8), dtype=np.float64), 0.0, 1.0)
     if ka is None:
@@ -100,6 +113,7 @@ def phong_from_mtl(
         )
     specular = 0.0 if ks is None or illum in (0, 1) else float(np.clip(np.mean(ks), 0.0, None))
     shininess = 32.0 if ns is None else float(np.clip(ns, 1.0, MAX_SHININESS))
+    opacity = float(np.clip(d if d is not None else (1.0 - tr if tr is not None else 1.0), 0.0, 1.0))
     return Material(
         ka=ambient,
         kd=1.0,
@@ -112,4 +126,6 @@ def phong_from_mtl(
         if ke is None
         else tuple(np.clip(np.asarray(ke, np.float64), 0.0, 1.0).tolist()),
         emissive_texture=emissive_texture,
+        opacity=opacity,
+        alpha_mode="blend" if opacity < 1 else "opaque",
     )

@@ -50,7 +50,8 @@ def check_texture_size(width: int, height: int) -> None:
 def texture_from_image(image, wrap: str | tuple[str, str] = "repeat") -> Texture:
     """A `Texture` of a Pillow image (as trimesh gives them, possibly not decoded yet) or an
     image array: uint8 RGB texels as stored, without an sRGB decode (docs/conventions.md
-    section 10). Palette and grey images are expanded to RGB, 16-bit images rounded to 8 bits
+    section 10), RGBA where the image has an alpha channel or a transparent colour (section
+    14). Palette and grey images are expanded to RGB, 16-bit images rounded to 8 bits
     (value / 257), float ones clipped to [0, 1]. The size is checked from the image's header
     first (`check_texture_size`), and the image is converted a band of rows at a time, so
     memory is the decoded image plus 3 bytes a texel. An image that cannot be decoded raises
@@ -70,8 +71,13 @@ def texture_from_image(image, wrap: str | tuple[str, str] = "repeat") -> Texture
     except (OSError, ValueError, SyntaxError, Image.DecompressionBombError, EOFError) as exc:
         raise InvalidValueError(f"texture: the image cannot be decoded ({exc})") from None
     mode = image.mode
+    alpha = (
+        mode not in _WIDE_MODES
+        and mode != "F"
+        and (any(band in ("A", "a") for band in image.getbands()) or "transparency" in image.info)
+    )
     try:
-        texels = np.empty((height, width, 3), np.uint8)
+        texels = np.empty((height, width, 4 if alpha else 3), np.uint8)
     except MemoryError:
         raise InvalidValueError(f"texture: not enough memory for {width}x{height} texels") from None
     step = max(1, _BAND_TEXELS // max(width, 1))
@@ -87,7 +93,7 @@ def texture_from_image(image, wrap: str | tuple[str, str] = "repeat") -> Texture
             grey = np.rint(np.clip(values, 0.0, 1.0) * 255.0).astype(np.uint8)
             texels[top:bottom] = grey[:, :, None]
         else:
-            texels[top:bottom] = np.asarray(band.convert("RGB"))
+            texels[top:bottom] = np.asarray(band.convert("RGBA" if alpha else "RGB"))
     return Texture(texels, wrap)
 
 
@@ -260,7 +266,7 @@ def place_geometries(
         if name not in cache:
             mesh = mesh_for(name, geometry) if mesh_for else mesh_from_trimesh(geometry)
             material = material_for(name, geometry) if material_for else material_from_trimesh(geometry)
-            if material.texture is not None and mesh.uv is None:
+            if mesh.uv is None and (material.texture is not None or material.emissive_texture is not None):
                 material = _untextured(material)
             cache[name] = (mesh, material)
         mesh, material = cache[name]
@@ -277,4 +283,4 @@ def _untextured(material: Material) -> Material:
     """A texture needs texture coordinates: without them the material draws its colour."""
     from dataclasses import replace
 
-    return replace(material, texture=None)
+    return replace(material, texture=None, emissive_texture=None)

@@ -3,7 +3,7 @@
 trimesh reads the geometry, split by ``usemtl`` (one geometry per material, its uv as OBJ
 writes them: bottom-left origin, v up, docs/conventions.md section 10). The MTL files named by ``mtllib`` are
 read here for the numbers as written (trimesh rounds colours to 8 bits and fills in values a
-file leaves out): Ka, Kd, Ks, Ke, Ns, illum, map_Kd and map_Ke, mapped by
+file leaves out): Ka, Kd, Ks, Ke, Ns, d, Tr, illum, map_Kd and map_Ke, mapped by
 `glphong.readers.materials.phong_from_mtl`. Objects come in the order their ``usemtl`` first
 appears.
 
@@ -51,9 +51,14 @@ _MAP_OPTIONS = {
 }
 
 
+#: MTL keys that glphong does not use (a warning names those a file holds).
+UNUSED_KEYS = ("map_Ka", "map_Ks", "map_Ns", "map_d", "map_Bump", "map_bump", "bump", "norm", "disp", "refl")
+
+
 def parse_mtl(path: Path) -> dict[str, dict]:
-    """{material name: {"Ka", "Kd", "Ks", "Ke": (3,) or absent, "Ns", "illum", "map_Kd",
-    "map_Ke": (file path, clamp)}} of an MTL file. Lines it does not use are skipped."""
+    """{material name: {"Ka", "Kd", "Ks", "Ke": (3,) or absent, "Ns", "d", "Tr", "illum",
+    "map_Kd", "map_Ke": (file path, clamp), "unused": the keys of `UNUSED_KEYS` it holds}} of
+    an MTL file. Lines it does not use are skipped."""
     materials: dict[str, dict] = {}
     current: dict | None = None
     text = path.read_text(encoding="utf-8", errors="replace")
@@ -73,13 +78,15 @@ def parse_mtl(path: Path) -> dict[str, dict]:
                 values = [float(v) for v in rest.split()]
                 if len(values) in (1, 3):
                     current[key] = np.array(values * (3 if len(values) == 1 else 1))
-            elif key == "Ns":
-                current["Ns"] = float(rest.split()[0])
+            elif key in ("Ns", "d", "Tr"):
+                current[key] = float(rest.split()[0])
             elif key == "illum":
                 current["illum"] = int(float(rest.split()[0]))
             elif key in ("map_Kd", "map_Ke"):
                 current[key] = _map_file(rest, path.parent)
                 current["folder"] = path.parent
+            elif key in UNUSED_KEYS:
+                current.setdefault("unused", []).append(key)
         except (ValueError, IndexError):
             continue  # a malformed value: the default stands
     return materials
@@ -148,8 +155,15 @@ def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
     for name in _library_names(text, path.parent):
         file, reason = named_file(path.parent, name)
         if reason is None:
+            unused: list[str] = []
             for material, spec in parse_mtl(file).items():
                 library.setdefault(material, spec)
+                unused += spec.get("unused", [])
+            if unused:
+                warn(
+                    f"{path}: material library {name!r} holds {', '.join(dict.fromkeys(unused))}, "
+                    f"which glphong does not use; drawn without them"
+                )
         else:
             warn(
                 f"{path}: material library {name!r} {REASONS[reason]}; not read, its materials "
@@ -187,6 +201,8 @@ def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
             texture=maps.get("map_Kd"),
             ke=spec.get("Ke"),
             emissive_texture=maps.get("map_Ke"),
+            d=spec.get("d"),
+            tr=spec.get("Tr"),
         )
 
     def mesh_for(name: str, geometry):
