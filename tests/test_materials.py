@@ -516,3 +516,27 @@ def test_material_maps_glphong_does_not_use_are_named_in_one_warning(tmp_path):
     mtl = "newmtl wood\nKd 1 1 1\nmap_Ks wood.png\nbump wood.png\nnewmtl shiny\nmap_Ks wood.png\n"
     with pytest.warns(RuntimeWarning, match=r"parts\.obj: material library 'parts\.mtl' holds map_Ks, bump,"):
         load_objects(write_obj(tmp_path, mtl))
+
+
+def test_the_tweak_export_keeps_emission_alpha_and_a_texture_alpha(tmp_path):
+    from glphong.tweak.export import export_files
+
+    rgba = np.zeros((2, 2, 4), np.uint8)
+    rgba[..., 3] = [[0, 255], [255, 0]]
+    glass = _unlit((1, 0, 0), opacity=0.5, alpha_mode="blend", emissive=(0.1, 0.2, 0.3))
+    cut = _unlit((1, 1, 1), texture=rgba, alpha_mode="mask", alpha_cutoff=0.25)
+    scene = glphong.Scene(
+        [glphong.Object(_square(0.5), glass), glphong.Object(_square(0), cut)],
+        glphong.Camera((0, 0, 3), (0, 0, 0)),
+        [],
+    )
+    for path, data in export_files(scene, "phong", {}, {}).items():
+        (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / path).write_bytes(data)
+    back = glphong.load_scene(tmp_path / "scene.toml")
+    a, b = (o.material for o in back.objects)
+    assert (a.opacity, a.alpha_mode, a.emissive.tolist()) == (0.5, "blend", [0.1, 0.2, 0.3])
+    assert (b.alpha_mode, b.alpha_cutoff) == ("mask", 0.25) and b.texture.image[..., 3].tolist() == [
+        [0, 255],
+        [255, 0],
+    ]

@@ -134,6 +134,14 @@ def _material_lines(mat: Material, texture: str | None) -> list:
                 f"{wrap_t!r}): a scene file's wrap applies to both"
             )
         lines += [f"texture = {_toml_string(texture)}", f"wrap = {_toml_string(wrap_s)}"]
+    if mat.emits:
+        lines.append(f"emissive = {_array(mat.emissive)}")
+    if mat.alpha_mode != "opaque" or mat.opacity != 1:
+        lines += [
+            f"opacity = {_number(mat.opacity)}",
+            f"alpha_mode = {_toml_string(mat.alpha_mode)}",
+            f"alpha_cutoff = {_number(mat.alpha_cutoff)}",
+        ]
     return lines
 
 
@@ -179,12 +187,19 @@ def mesh_obj(mesh: Mesh, uv: bool = True) -> bytes:
 
 
 def texture_png(texture: Texture) -> bytes:
-    """The texels of `texture` as an 8-bit RGB PNG (float texels rounded to 8 bits)."""
+    """The texels of `texture` as an 8-bit RGB PNG, RGBA where it has alpha (float texels
+    rounded to 8 bits)."""
     from ..images import encode_png
 
     image = texture.image
     if image.dtype != np.uint8:
         image = np.rint(np.clip(image, 0.0, 1.0) * 255).astype(np.uint8)
+    if texture.has_alpha:
+        from PIL import Image
+
+        buf = io.BytesIO()
+        Image.fromarray(np.ascontiguousarray(image), "RGBA").save(buf, format="PNG")
+        return buf.getvalue()
     return encode_png(np.ascontiguousarray(image))
 
 
