@@ -21,12 +21,14 @@ class Texture:
     (h, w, 4) texels, row 0 on top as Pillow and imageio return them; uint8 (value / 255) or floats in [0, 1].
     An alpha channel is kept (`has_alpha`): a material's alpha_mode decides what it does
     (docs/conventions.md section 14). wrap: "repeat" (default), "clamp" or
-    "mirror" for both directions, or a pair (wrap_s, wrap_t) for u and v. Compares by identity,
-    like a Mesh, and is uploaded once however many materials use it."""
+    "mirror" for both directions, or a pair (wrap_s, wrap_t) for u and v. mipmaps: sample from
+    a mip pyramid (`pyramid`), trilinearly, where the texture is minified (the default), or
+    bilinearly from the image alone (section 14). Compares by identity, like a Mesh, and is
+    uploaded once however many materials use it."""
 
-    __slots__ = ("image", "wrap", "__weakref__")
+    __slots__ = ("image", "wrap", "mipmaps", "_pyramid", "__weakref__")
 
-    def __init__(self, image, wrap: str | tuple[str, str] = "repeat"):
+    def __init__(self, image, wrap: str | tuple[str, str] = "repeat", mipmaps: bool = True):
         arr = _v.numeric("texture", image, "an image array of shape (h, w), (h, w, 3) or (h, w, 4)")
         if arr.ndim == 3 and arr.shape[2] == 1:
             arr = arr[:, :, 0]
@@ -63,6 +65,10 @@ class Texture:
             )
         self.image = _frozen(texels)
         self.wrap = tuple(_v.choice("texture wrap", w, WRAP_MODES) for w in pair)
+        if not isinstance(mipmaps, (bool, np.bool_)):
+            raise InvalidTypeError(f"texture mipmaps: expected True or False, got {describe(mipmaps)}")
+        self.mipmaps = bool(mipmaps)
+        self._pyramid: list[np.ndarray] | None = None
 
     @property
     def width(self) -> int:
@@ -91,8 +97,33 @@ class Texture:
             return image / 255.0
         return image.astype(np.float64)
 
+    def pyramid(self) -> list[np.ndarray]:
+        """The mip levels, read-only arrays of the image's dtype: level 0 is the image, each
+        next one half its size (rounded down, at least 1) and each texel the mean of a 2 x 2
+        box of the level above (the last row or column of an odd size left out; uint8 means
+        rounded), down to 1 x 1. Made once, on first use."""
+        if self._pyramid is None:
+            self._pyramid = mip_pyramid(self.image)
+        return self._pyramid
+
     def __repr__(self) -> str:
         return f"Texture({self.width}x{self.height}, {self.image.dtype}, wrap={self.wrap})"
+
+
+def mip_pyramid(image: np.ndarray) -> list[np.ndarray]:
+    """`Texture.pyramid`'s levels of `image` (h, w, C)."""
+    levels = [image]
+    while max(levels[-1].shape[:2]) > 1:
+        top = levels[-1].astype(np.float64)
+        h, w = top.shape[:2]
+        rows = np.minimum(np.arange(max(1, h // 2))[:, None] * 2 + [0, 1], h - 1)
+        cols = np.minimum(np.arange(max(1, w // 2))[:, None] * 2 + [0, 1], w - 1)
+        box = top[rows[:, 0]][:, cols[:, 0]] + top[rows[:, 0]][:, cols[:, 1]]
+        box += top[rows[:, 1]][:, cols[:, 0]] + top[rows[:, 1]][:, cols[:, 1]]
+        box /= 4
+        level = np.rint(box).astype(np.uint8) if image.dtype == np.uint8 else box.astype(image.dtype)
+        levels.append(_frozen(level))
+    return levels
 
 
 @dataclass(frozen=True, eq=False)

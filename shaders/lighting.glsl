@@ -70,7 +70,7 @@ uniform float u_ks;
 uniform float u_shininess;
 uniform bool u_two_sided;
 uniform bool u_has_texture;
-uniform sampler2D u_texture;                   // bilinear, no mipmaps, the material's wrap modes
+uniform sampler2D u_texture;                   // trilinear over its mip levels (or bilinear), the wrap modes
 uniform vec2 u_uv_scale;                       // (0.5 on an axis stored mirrored, else 1)
 uniform vec3 u_emissive;                       // the material's emission, RGB (section 14)
 uniform sampler2D u_emissive_texture;          // times this where EMISSIVE_TEXTURED

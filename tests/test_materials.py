@@ -540,3 +540,93 @@ def test_the_tweak_export_keeps_emission_alpha_and_a_texture_alpha(tmp_path):
         [0, 255],
         [255, 0],
     ]
+
+
+# -- mipmaps -------------------------------------------------------------------------------------
+
+
+def test_the_mip_pyramid_halves_by_2x2_box_means():
+    image = np.arange(5 * 6 * 3).reshape(5, 6, 3).astype(np.uint8)
+    levels = glphong.Texture(image).pyramid()
+    assert [lv.shape for lv in levels] == [(5, 6, 3), (2, 3, 3), (1, 1, 3)]  # GL's sizes, to 1 x 1
+    assert (
+        levels[1][0, 0, 0] == np.rint((0 + 3 + 18 + 21) / 4)
+        and levels[1][1, 2, 0] == (48 + 51 + 66 + 69) // 4
+    )
+    floats = glphong.Texture(np.full((4, 4, 4), 0.25, np.float32)).pyramid()
+    assert len(floats) == 3 and floats[2].dtype == np.float32 and floats[2][0, 0, 3] == 0.25
+
+
+def checker_floor(mipmaps: bool = True) -> glphong.Scene:
+    """A floor 40 units long seen from 1 unit above it, unlit, textured with a checker of one
+    texel a cell repeated 40 times: far away a pixel covers many cells."""
+    cells = (np.indices((8, 8)).sum(axis=0) % 2 * 255).astype(np.uint8)
+    floor = glphong.Object(
+        grid_mesh(8, 40.0, uv_range=(0, 40)),
+        _unlit((1, 1, 1), texture=glphong.Texture(cells, mipmaps=mipmaps)),
+        rotate(-90, (1, 0, 0)),
+    )
+    cam = glphong.Camera((0, 1.0, 18), (0, 0, 0), (0, 1, 0), fov_y=45, width=160, height=100)
+    return glphong.Scene([floor], cam, [], ambient=(1, 1, 1), background=(0, 0, 0))
+
+
+@pytest.mark.parametrize("shading", SHADINGS)
+def test_a_fine_checker_far_away_averages_to_grey(gpu_renderer, shading):
+    """Beyond 12 units the checker is grey (its mean, 128/255, at a level of 2 x 2 means), on
+    both renderers; without mipmaps the same pixels alias (moire)."""
+    outputs = ("color", "depth")
+    for mipmaps in (True, False):
+        scene = checker_floor(mipmaps)
+        for frame in (
+            gpu_renderer.render(scene, shading, outputs=outputs),
+            render_cpu(scene, shading, outputs),
+        ):
+            far = np.isfinite(frame["depth"]) & (frame["depth"] > 12)
+            assert far.sum() > 500
+            grey = frame["color"][far]
+            if mipmaps:
+                np.testing.assert_allclose(grey, 128 / 255, atol=2 / 255)
+            else:
+                assert grey.std() > 0.1
+
+
+@pytest.mark.parametrize("shading", SHADINGS)
+@pytest.mark.parametrize(
+    "wrap, dtype", [("repeat", np.uint8), ("clamp", np.uint8), (("mirror", "repeat"), np.float32)]
+)
+def test_minified_textures_gpu_matches_cpu_on_average(gpu_renderer, artifacts, shading, wrap, dtype):
+    """A textured floor receding from the eye, mipmapped: the GPU picks its level per 2 x 2
+    quad from finite differences, the oracle per pixel from the analytic derivatives, so they
+    differ by a fraction of a level at places (section 14): the mean error is within 1/255,
+    99.5% of the pixels within 8/255."""
+    from glphong.compare import side_by_side
+
+    from support.objects import textured_grazing
+
+    scene = textured_grazing(wrap, dtype, mipmaps=True)
+    gpu, cpu = gpu_renderer.render(scene, shading), render_cpu(scene, shading)
+    diff = glphong.compare(gpu, cpu)
+    if diff.mean_abs > 1 / 255 or diff.frac_over(8 / 255) > 0.005:
+        path = artifacts / f"minified-{shading}.png"
+        glphong.save_png(side_by_side(gpu, cpu, diff), path)
+        pytest.fail(f"minified {shading}: {diff.summary()}; picture: {path}")
+    # The levels are used: without mipmaps the picture is not the same.
+    plain = gpu_renderer.render(textured_grazing(wrap, dtype, mipmaps=False), shading)
+    assert glphong.compare(gpu, plain).frac_over(4 / 255) > 0.01
+
+
+@pytest.mark.parametrize("min_filter, mipmaps", [(9729, False), (9728, False), (9987, True), (None, True)])
+def test_gltf_samplers_without_mipmaps_get_none(tmp_path, min_filter, mipmaps):
+    from test_gltf import write_gltf
+
+    from glphong.mesh_files import load_objects
+
+    sampler = {"wrapS": 10497} if min_filter is None else {"minFilter": min_filter}
+    path = write_gltf(
+        tmp_path,
+        camera={"type": "perspective", "perspective": {"yfov": 0.5}},
+        camera_nodes=[{"translation": [0, 0, 5]}],
+        sampler=sampler,
+    )
+    (obj,), _ = load_objects(path)
+    assert obj.material.texture.mipmaps is mipmaps

@@ -11,8 +11,7 @@ import numpy as np
 from ..scene import Material
 from .clip import ClippedTriangles, clip_triangles, transform, viewport
 from .raster import DepthBuffer, Fragments, quantize_depth, rasterize
-from .shade import SceneGeometry, interpolate
-from .texture import sample_bilinear
+from .shade import SceneGeometry
 
 
 def surface_alpha(geom: SceneGeometry, material: Material, tri: np.ndarray, bary: np.ndarray) -> np.ndarray:
@@ -21,9 +20,9 @@ def surface_alpha(geom: SceneGeometry, material: Material, tri: np.ndarray, bary
     alpha = np.full(len(tri), float(material.opacity))
     tex = material.texture
     if tex is not None and tex.has_alpha:
-        texel = sample_bilinear(tex.rgba()[:, :, 3:], tex.wrap, interpolate(geom.uv, geom.faces, tri, bary))
-        has_uv = geom.has_uv[geom.face_object[tri]]
-        alpha *= np.where(has_uv, texel[:, 0], 1.0)
+        rgba = geom.sample_rgba(tex, tri, bary)
+        assert rgba is not None
+        alpha *= rgba[:, 3]
     return alpha
 
 

@@ -13,7 +13,7 @@ import numpy as np
 from ..lighting import facing_normals, phong_lighting
 from ..normals import face_normals
 from ..scene import DirectionalLight, Material, PointLight, Scene
-from .texture import sample_bilinear
+from .texture import float_levels, sample_bilinear, sample_trilinear, texel_footprint
 
 
 def interpolate(values: np.ndarray, faces: np.ndarray, tri: np.ndarray, bary: np.ndarray) -> np.ndarray:
@@ -111,11 +111,49 @@ class SceneGeometry:
         )
 
     def _sample(self, tex, tri: np.ndarray, bary: np.ndarray) -> np.ndarray | None:
+        rgba = self.sample_rgba(tex, tri, bary)
+        return None if rgba is None else rgba[:, :3]
+
+    def sample_rgba(self, tex, tri: np.ndarray, bary: np.ndarray) -> np.ndarray | None:
+        """(K, 4) texture `tex` (RGBA, alpha 1 where it has none) at the points, 1 where the
+        mesh has no uv, or None without a texture. Bilinear (section 10), or trilinear from
+        its mip pyramid at the level of the analytic uv derivatives (section 14)."""
         if tex is None:
             return None
-        values = sample_bilinear(tex.texels(), tex.wrap, interpolate(self.uv, self.faces, tri, bary))
+        uv = interpolate(self.uv, self.faces, tri, bary)
+        if tex.mipmaps and len(tri):
+            rho = texel_footprint(self.uv_derivatives(tri, bary), tex.width, tex.height)
+            with np.errstate(divide="ignore"):
+                values = sample_trilinear(float_levels(tex), tex.wrap, uv, np.log2(rho))
+        else:
+            values = sample_bilinear(tex.rgba(), tex.wrap, uv)
         has_uv = self.has_uv[self.face_object[tri]]
         return np.where(has_uv[:, None], values, 1.0)
+
+    def uv_derivatives(self, tri: np.ndarray, bary: np.ndarray) -> np.ndarray:
+        """(K, 2, 2) d(u, v)/d(x, y) at the points, x and y in pixels: rows u and v, columns
+        x and y. Analytic: the triangle's plane seen through the camera's projection, the uv
+        linear on the plane (so clipping does not change it)."""
+        cam = self.scene.camera
+        corners = self.points[self.faces[tri]]  # (K, 3, 3)
+        uvs = self.uv[self.faces[tri]]  # (K, 3, 2)
+        p = np.einsum("kj,kjc->kc", bary, corners)
+        m = self.view_projection
+        clip = p @ m[:, :3].T + m[:, 3]
+        w = clip[:, 3:4]
+        ndc = clip[:, :2] / w
+        ds_x = cam.width / 2 * (m[0, :3] - ndc[:, :1] * m[3, :3]) / w  # (K, 3) d(x pixels)/dp
+        ds_y = -cam.height / 2 * (m[1, :3] - ndc[:, 1:] * m[3, :3]) / w
+        e1, e2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+        ja = np.stack([np.einsum("kc,kc->k", ds_x, e1), np.einsum("kc,kc->k", ds_y, e1)], 1)  # ds/da
+        jb = np.stack([np.einsum("kc,kc->k", ds_x, e2), np.einsum("kc,kc->k", ds_y, e2)], 1)  # ds/db
+        det = ja[:, 0] * jb[:, 1] - jb[:, 0] * ja[:, 1]
+        det = np.where(np.abs(det) > 1e-300, det, 1e-300)
+        # d(a, b)/d(x, y): the inverse of [[ds_x/da, ds_x/db], [ds_y/da, ds_y/db]].
+        da = np.stack([jb[:, 1], -jb[:, 0]], 1) / det[:, None]
+        db = np.stack([-ja[:, 1], ja[:, 0]], 1) / det[:, None]
+        du1, du2 = uvs[:, 1] - uvs[:, 0], uvs[:, 2] - uvs[:, 0]  # (K, 2) d(u, v)/da, /db
+        return du1[:, :, None] * da[:, None, :] + du2[:, :, None] * db[:, None, :]
 
     def surface_colors(self, material: Material, tri: np.ndarray, bary: np.ndarray) -> np.ndarray:
         """(K, 3) the colour c of the formula at the points: texel(uv) * base (docs/conventions.md

@@ -229,22 +229,26 @@ class MeshBuffers:
 
 
 class TextureObject:
-    """A `Texture` on the GPU: filter LINEAR, LINEAR (no mipmaps), repeat or clamp-to-edge per
-    axis; an axis that wraps by mirror is stored twice, mirrored, and sampled at half its
-    coordinate with repeat (what GL_MIRRORED_REPEAT gives, which moderngl does not expose)."""
+    """A `Texture` on the GPU: filter LINEAR_MIPMAP_LINEAR over the texture's own mip pyramid
+    (`Texture.pyramid`, uploaded level by level, so that both renderers filter the same
+    levels), or LINEAR where it has none (`mipmaps=False`); repeat or clamp-to-edge per axis;
+    an axis that wraps by mirror is stored twice, mirrored, and sampled at half its
+    coordinate with repeat (what GL_MIRRORED_REPEAT gives, which moderngl does not expose),
+    its pyramid made from the doubled image."""
 
     source_ref: Any
 
     def __init__(self, ctx, texture: Texture):
         import moderngl
 
-        image = texture.image[::-1]  # GL's first row is the bottom one (v = 0)
+        from ..material import mip_pyramid
+
+        image = texture.image
         wrap_s, wrap_t = texture.wrap
         if wrap_s == "mirror":
             image = np.concatenate([image, image[:, ::-1]], axis=1)
-        if wrap_t == "mirror":
-            image = np.concatenate([image, image[::-1]], axis=0)
-        image = np.ascontiguousarray(image)
+        if wrap_t == "mirror":  # the copy above in GL's rows (v up), so below it in these
+            image = np.concatenate([image[::-1], image], axis=0)
         limit = int(ctx.info.get("GL_MAX_TEXTURE_SIZE") or 16384)
         if max(image.shape[:2]) > limit:
             raise InvalidValueError(
@@ -252,15 +256,30 @@ class TextureObject:
                 f"wraps by mirror is stored twice), got {texture.width}x{texture.height} with wrap "
                 f"{texture.wrap}"
             )
+        if not texture.mipmaps:
+            levels = [image]
+        elif image is texture.image:
+            levels = texture.pyramid()
+        else:
+            levels = mip_pyramid(image)
         dtype = "f1" if image.dtype == np.uint8 else "f4"
+        comps = image.shape[2]
+        # GL's first row is the bottom one (v = 0).
+        first = np.ascontiguousarray(levels[0][::-1])
         self.gl = ctx.texture(
-            (image.shape[1], image.shape[0]), image.shape[2], image.tobytes(), alignment=1, dtype=dtype
+            (first.shape[1], first.shape[0]), comps, first.tobytes(), alignment=1, dtype=dtype
         )
-        self.gl.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        if len(levels) > 1:
+            self.gl.build_mipmaps(0, len(levels) - 1)  # allocates the levels; ours replace GL's
+            for i, level in enumerate(levels[1:], start=1):
+                self.gl.write(np.ascontiguousarray(level[::-1]).tobytes(), level=i, alignment=1)
+            self.gl.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        else:
+            self.gl.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.gl.repeat_x = wrap_s != "clamp"
         self.gl.repeat_y = wrap_t != "clamp"
         self.uv_scale = (0.5 if wrap_s == "mirror" else 1.0, 0.5 if wrap_t == "mirror" else 1.0)
-        self.nbytes = image.nbytes
+        self.nbytes = sum(level.nbytes for level in levels)
 
     @property
     def texture_ref(self):

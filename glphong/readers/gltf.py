@@ -286,10 +286,11 @@ def _texture_map(
         warn(f"{path}: {label}: its {key} {_image_problem(path, header, info['index'])}; it draws without it")
         return None
     wrap = _wrap(header, info["index"])
-    cache = (id(image), hash(wrap))
+    mipmaps = _mipmaps(header, info["index"])
+    cache = (id(image), hash((wrap, mipmaps)))
     if cache not in textures:
         try:
-            textures[cache] = texture_from_image(image, wrap)
+            textures[cache] = texture_from_image(image, wrap, mipmaps=mipmaps)
         except InvalidValueError as exc:
             warn(f"{path}: {label}: its {key} is not used: {exc}; it draws without it")
             textures[cache] = None
@@ -404,6 +405,19 @@ def _glb_binary(path: Path) -> bytes | None:
         return None
     length, kind = struct.unpack_from("<II", data, at)
     return data[at + 8 : at + 8 + length] if kind == 0x004E4942 else None
+
+
+#: glTF sampler min filters that ask for no mipmaps (NEAREST, LINEAR).
+NO_MIPMAP_FILTERS = (9728, 9729)
+
+
+def _mipmaps(header: dict, texture_index: int) -> bool:
+    """Whether a texture's sampler lets it have mipmaps (all but minFilter NEAREST or LINEAR)."""
+    try:
+        sampler = header["samplers"][header["textures"][texture_index]["sampler"]]
+    except (KeyError, IndexError, TypeError):
+        return True
+    return not (isinstance(sampler, dict) and sampler.get("minFilter") in NO_MIPMAP_FILTERS)
 
 
 def _wrap(header: dict, texture_index: int) -> tuple[str, str]:

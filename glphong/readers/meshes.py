@@ -47,7 +47,7 @@ def check_texture_size(width: int, height: int) -> None:
         )
 
 
-def texture_from_image(image, wrap: str | tuple[str, str] = "repeat") -> Texture:
+def texture_from_image(image, wrap: str | tuple[str, str] = "repeat", mipmaps: bool = True) -> Texture:
     """A `Texture` of a Pillow image (as trimesh gives them, possibly not decoded yet) or an
     image array: uint8 RGB texels as stored, without an sRGB decode (docs/conventions.md
     section 10), RGBA where the image has an alpha channel or a transparent colour (section
@@ -57,7 +57,7 @@ def texture_from_image(image, wrap: str | tuple[str, str] = "repeat") -> Texture
     memory is the decoded image plus 3 bytes a texel. An image that cannot be decoded raises
     InvalidValueError."""
     if isinstance(image, np.ndarray):
-        return Texture(image, wrap)
+        return Texture(image, wrap, mipmaps)
     mode = getattr(image, "mode", None)
     size = getattr(image, "size", None)
     if mode is None or size is None or not hasattr(image, "convert"):
@@ -94,7 +94,7 @@ def texture_from_image(image, wrap: str | tuple[str, str] = "repeat") -> Texture
             texels[top:bottom] = grey[:, :, None]
         else:
             texels[top:bottom] = np.asarray(band.convert("RGBA" if alpha else "RGB"))
-    return Texture(texels, wrap)
+    return Texture(texels, wrap, mipmaps)
 
 
 def _unit_colors(values, n: int) -> np.ndarray | None:

@@ -49,9 +49,9 @@ def pattern_texture(h: int = 12, w: int = 16, dtype=np.uint8, seed: int = 3) -> 
     return glphong.Texture(texels)
 
 
-def checker_texture(wrap="repeat", dtype=np.uint8) -> glphong.Texture:
+def checker_texture(wrap="repeat", dtype=np.uint8, mipmaps: bool = True) -> glphong.Texture:
     t = pattern_texture(dtype=dtype)
-    return glphong.Texture(t.image, wrap=wrap)
+    return glphong.Texture(t.image, wrap=wrap, mipmaps=mipmaps)
 
 
 def _bumpy_sphere(subdivisions: int = 3, seed: int = 0) -> glphong.Mesh:
@@ -108,11 +108,13 @@ def scaled_mirrored() -> glphong.Scene:
     )
 
 
-def textured_grazing(wrap="repeat", dtype=np.uint8) -> glphong.Scene:
+def textured_grazing(wrap="repeat", dtype=np.uint8, mipmaps: bool = False) -> glphong.Scene:
     """A textured floor seen at a grazing angle, uv running beyond [0, 1] so that the wrap mode
-    shows, and a textured sphere-cap object above it."""
+    shows, and a textured sphere-cap object above it. Without mipmaps by default: bilinear
+    sampling (section 10) agrees pixel by pixel; minified mip levels only on average."""
     floor = grid_mesh(16, 6.0, uv_range=(-1.3, 2.7), colors=True)
-    mat = glphong.Material(ka=0.3, kd=0.8, ks=0.3, shininess=16, texture=checker_texture(wrap, dtype))
+    tex = checker_texture(wrap, dtype, mipmaps)
+    mat = glphong.Material(ka=0.3, kd=0.8, ks=0.3, shininess=16, texture=tex)
     obj = glphong.Object(floor, mat, rotate(-90, (1, 0, 0)))  # the plane y = 0, facing up
     cam = glphong.Camera((0.3, 0.45, 3.2), (0, 0, -1.5), (0, 1, 0), fov_y=50, width=220, height=140)
     lights = (glphong.PointLight((1, 2, 1), (0.9, 0.9, 0.9)),)
