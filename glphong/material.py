@@ -141,7 +141,10 @@ class Material(_ValueEquality):
     Alpha: `opacity` in [0, 1] times the texture's alpha is the surface's alpha a.
     `alpha_mode` "opaque" (the default) ignores it; "mask" discards the points where
     a < `alpha_cutoff` (a cut-out: leaves, fences); "blend" draws the surface over what lies
-    behind it, ``a C + (1 - a) C_behind``, after every opaque surface, farthest first."""
+    behind it, ``a C + (1 - a) C_behind``, after every opaque surface, farthest first.
+
+    `normal_texture`: a tangent-space normal map (n = 2 texel - 1, its x and y times
+    `normal_scale`) that bends the normal lighting uses, through the mesh's uv and tangents."""
 
     ka: float = 0.1
     kd: float = 0.8
@@ -155,6 +158,8 @@ class Material(_ValueEquality):
     opacity: float = 1.0
     alpha_mode: str = "opaque"
     alpha_cutoff: float = 0.5
+    normal_texture: Texture | None = None
+    normal_scale: float = 1.0
 
     def __post_init__(self):
         for name in ("ka", "kd", "ks", "shininess"):
@@ -171,6 +176,9 @@ class Material(_ValueEquality):
         object.__setattr__(self, "opacity", _v.real("opacity", self.opacity, low=0, high=1))
         object.__setattr__(self, "alpha_mode", _v.choice("alpha_mode", self.alpha_mode, ALPHA_MODES))
         object.__setattr__(self, "alpha_cutoff", _v.real("alpha_cutoff", self.alpha_cutoff, low=0, high=1))
+        if self.normal_texture is not None and not isinstance(self.normal_texture, Texture):
+            object.__setattr__(self, "normal_texture", Texture(self.normal_texture))
+        object.__setattr__(self, "normal_scale", _v.real("normal_scale", self.normal_scale))
 
     @property
     def emits(self) -> bool:

@@ -162,3 +162,48 @@ def split_sharp_edges(vertices: np.ndarray, faces: np.ndarray, crease_angle: flo
     source = np.concatenate([np.arange(len(v)), sv[starts][extra]])
     normals = np.concatenate([normals, sn[starts][extra]])
     return flat.reshape(-1, 3), source.astype(np.int64), normals
+
+
+def face_tangents(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(F, 3) and (F, 3): each face's unnormalised directions of +u and +v in space (the
+    solution of e1 = du1 T + dv1 B, e2 = du2 T + dv2 B), weighted by the face's area in space
+    over its area in uv (Lengyel's accumulation); 0 for a face whose uv has no area."""
+    v = np.asarray(vertices, dtype=np.float64)
+    t = np.asarray(uv, dtype=np.float64)
+    f = np.asarray(faces)
+    e1, e2 = v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]
+    d1, d2 = t[f[:, 1]] - t[f[:, 0]], t[f[:, 2]] - t[f[:, 0]]
+    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
+    ok = np.abs(det) > 0
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)[:, None]
+    tangent = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * inv
+    bitangent = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * inv
+    return tangent, bitangent
+
+
+def vertex_tangents(
+    vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray, normals: np.ndarray
+) -> np.ndarray:
+    """(V, 4) unit tangents (docs/conventions.md section 14): the faces' +u directions summed
+    per vertex, made perpendicular to the vertex normal (Gram-Schmidt) and normalised; w is
+    the sign of +v against cross(N, T) (-1 where the uv is mirrored). A vertex with no
+    tangent (no uv area around it) gets any unit vector perpendicular to its normal, w = 1."""
+    f = np.asarray(faces)
+    n = np.asarray(normals, dtype=np.float64)
+    ft, fb = face_tangents(vertices, faces, uv)
+    t = np.zeros_like(n)
+    b = np.zeros_like(n)
+    for corner in range(3):
+        np.add.at(t, f[:, corner], ft)
+        np.add.at(b, f[:, corner], fb)
+    t -= n * np.einsum("ij,ij->i", n, t)[:, None]
+    length = np.linalg.norm(t, axis=1)
+    missing = length <= 1e-12 * np.maximum(np.abs(t).max(), 1e-300)
+    if np.any(missing):  # any direction perpendicular to the normal
+        axis = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        other = axis - n * np.einsum("ij,ij->i", n, axis)[:, None]
+        t = np.where(missing[:, None], other, t)
+        length = np.linalg.norm(t, axis=1)
+    t /= np.maximum(length, 1e-300)[:, None]
+    w = np.where(np.einsum("ij,ij->i", np.cross(n, t), b) < 0, -1.0, 1.0)
+    return np.concatenate([t, w[:, None]], axis=1)

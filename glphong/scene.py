@@ -20,7 +20,7 @@ from .errors import InvalidTypeError, InvalidValueError, describe
 from .face_colors import split_face_colors
 from .lights import LIGHT_SPACES, DirectionalLight, Light, PointLight, default_lights
 from .material import WRAP_MODES, Material, Texture
-from .normals import split_sharp_edges, vertex_normals
+from .normals import split_sharp_edges, vertex_normals, vertex_tangents
 from .value_types import Vec3, _frozen, _ValueEquality
 
 __all__ = [
@@ -57,7 +57,9 @@ class Mesh:
     from outside. colors: optional (V, 3) RGB in [0, 1] (uint8 is read as 0..255). normals:
     optional (V, 3) vertex normals; computed with `vertex_normals` (lazily, cached) when absent.
     uv: optional (V, 2) texture coordinates, origin at the texture's bottom-left corner, v up
-    (docs/conventions.md section 10). crease_angle: optional, degrees in [0, 180]: where faces meet
+    (docs/conventions.md section 10). tangents: optional (V, 4), a unit direction of +u and
+    in w the sign of +v against cross(normal, tangent) (glTF's TANGENT; section 14), with uv
+    only; computed from the uv when absent. crease_angle: optional, degrees in [0, 180]: where faces meet
     at more than this angle the vertex is split (`glphong.normals.split_sharp_edges`), so the Mesh holds more
     vertices, its faces re-indexed, colours and uv carried along, and the edge shades hard; None
     (the default) keeps one smooth normal a vertex (docs/conventions.md section 3). Not with `normals`.
@@ -65,9 +67,19 @@ class Mesh:
     Vertices are in the mesh's own space; an `Object` places it in the world.
     """
 
-    __slots__ = ("vertices", "faces", "colors", "uv", "crease_angle", "_normals", "_bounds", "__weakref__")
+    __slots__ = (
+        "vertices",
+        "faces",
+        "colors",
+        "uv",
+        "crease_angle",
+        "_normals",
+        "_tangents",
+        "_bounds",
+        "__weakref__",
+    )
 
-    def __init__(self, vertices, faces, colors=None, normals=None, uv=None, crease_angle=None):
+    def __init__(self, vertices, faces, colors=None, normals=None, uv=None, crease_angle=None, tangents=None):
         verts = _v.as_array("vertices", vertices, (-1, 3))
         if len(verts) == 0:
             raise InvalidValueError("vertices: expected at least one vertex, got an empty array")
@@ -82,6 +94,16 @@ class Mesh:
             )
         if uv is not None:
             uv = _v.as_array("uv", uv, (len(verts), 2))
+        if tangents is not None:
+            if uv is None:
+                raise InvalidValueError("tangents: expected None for a mesh without uv (they follow +u)")
+            tangents = _v.as_array("tangents", tangents, (len(verts), 4))
+            length = np.linalg.norm(tangents[:, :3], axis=1)
+            if np.any(length == 0):
+                raise InvalidValueError("tangents: expected non-zero (x, y, z) in every row")
+            tangents = np.concatenate(
+                [tangents[:, :3] / length[:, None], np.where(tangents[:, 3:] < 0, -1.0, 1.0)], axis=1
+            )
         if crease_angle is not None:
             if normals is not None:
                 raise InvalidValueError(
@@ -93,12 +115,14 @@ class Mesh:
             verts = verts[source]
             colors = None if colors is None else colors[source]
             uv = None if uv is None else uv[source]
+            tangents = None if tangents is None else tangents[source]
         self.crease_angle = crease_angle
         self.vertices = _frozen(verts)
         self.faces = _frozen(faces)
         self.colors = None if colors is None else _frozen(colors)
         self.uv = None if uv is None else _frozen(uv)
         self._normals = None if normals is None else _frozen(normals)
+        self._tangents = None if tangents is None else _frozen(tangents)
         self._bounds = None
 
     @classmethod
@@ -128,6 +152,15 @@ class Mesh:
         if self._normals is None:
             self._normals = _frozen(vertex_normals(self.vertices, self.faces))
         return self._normals
+
+    @property
+    def tangents(self) -> np.ndarray | None:
+        """(V, 4) unit tangents along +u, w the sign of +v against cross(N, T) (given, or from
+        the uv gradients, lazily, cached: `glphong.normals.vertex_tangents`); None without uv.
+        Normal maps use them (docs/conventions.md section 14)."""
+        if self._tangents is None and self.uv is not None:
+            self._tangents = _frozen(vertex_tangents(self.vertices, self.faces, self.uv, self.normals))
+        return self._tangents
 
     @property
     def bounds(self) -> np.ndarray:

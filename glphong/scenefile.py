@@ -23,6 +23,8 @@
     color = [0.8, 0.8, 0.8]         # used where the mesh has no vertex colours
     # texture = "wood.png", wrap = "repeat" (or "clamp", "mirror"), two_sided = false
     # emissive = [0, 0, 0]          # light given off, added after lighting; emissive_texture = "glow.png"
+    # opacity = 1, alpha_mode = "opaque" (or "mask", "blend"), alpha_cutoff = 0.5
+    # normal_texture = "bumps.png", normal_scale = 1   (a tangent-space normal map)
 
     [[lights]]                      # repeat for more; no [[lights]] at all: the default rig
     type = "point"                  # the default; position, intensity, attenuation = [c, l, q],

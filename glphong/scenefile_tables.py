@@ -68,6 +68,8 @@ MATERIAL_KEYS = (
     "opacity",
     "alpha_mode",
     "alpha_cutoff",
+    "normal_texture",
+    "normal_scale",
 )
 
 
@@ -301,6 +303,8 @@ def _material(table: dict | None, base: Material, folder: Path, where: str, path
     for key in ("opacity", "alpha_cutoff"):
         if key in table:
             fields[key] = _number(f"{where}.{key}", table[key], low=0, high=1)
+    if "normal_scale" in table:
+        fields["normal_scale"] = _number(f"{where}.normal_scale", table["normal_scale"])
     if "alpha_mode" in table:
         if table["alpha_mode"] not in ALPHA_MODES:
             raise InvalidValueError(
@@ -337,6 +341,12 @@ def _material(table: dict | None, base: Material, folder: Path, where: str, path
         )
         if "emissive" not in table and not base.emits:
             fields["emissive"] = (1.0, 1.0, 1.0)  # the texture is the emission
+    if "normal_texture" in table:
+        fields["normal_texture"] = _texture(
+            _file_path(folder, table["normal_texture"], f"{where}.normal_texture", path),
+            wrap,
+            f"{where}.normal_texture",
+        )
     return replace(base, **fields)
 
 

@@ -4,6 +4,10 @@
 // world-space cross product, reversed under a mirror.
 // Zero-area triangles cover no pixel and have no normal: they are dropped here.
 
+#ifdef NORMAL_MAPPED
+#include "lighting.glsl"
+#endif
+
 layout(triangles) in;
 layout(triangle_strip, max_vertices = 3) out;
 
@@ -27,6 +31,20 @@ void main() {
         return;
     }
     n *= g_handedness[0];
+#ifdef NORMAL_MAPPED  // the face's normal bent by the map at its centre (section 14)
+    {
+        vec3 e1 = g_position[1] - g_position[0], e2 = g_position[2] - g_position[0];
+        vec2 d1 = g_uv[1] - g_uv[0], d2 = g_uv[2] - g_uv[0];
+        float det = d1.x * d2.y - d2.x * d1.y;
+        if (det != 0.0) {
+            vec3 t = (e1 * d2.y - e2 * d1.y) / det;  // +u and +v along the face, in the world
+            vec3 b = (e2 * d1.x - e1 * d2.x) / det;
+            vec3 unit = normalize(n);
+            float w = dot(cross(unit, t), b) < 0.0 ? -1.0 : 1.0;
+            n = mapped_normal_at(unit, vec4(t, w), (g_uv[0] + g_uv[1] + g_uv[2]) / 3.0);
+        }
+    }
+#endif
     for (int i = 0; i < 3; ++i) {
         v_position = g_position[i];
         v_color = g_color[i];

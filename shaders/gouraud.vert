@@ -16,6 +16,9 @@ uniform vec3 u_base_color;
 
 out vec3 v_lit;
 out vec2 v_uv;
+#ifdef NORMAL_MAPPED
+in vec4 in_tangent;         // +u in mesh space, w the sign of +v (shaders/lighting.glsl)
+#endif
 #ifdef OUTPUT_CHANNELS
 in float in_object_id;
 out vec3 v_position;
@@ -32,7 +35,13 @@ void main() {
 #else
     vec3 color = u_has_colors ? in_color : u_base_color;
 #endif
+#ifdef NORMAL_MAPPED  // the normal bent by the material's normal map at the vertex's uv
+    float handedness = determinant(in_normal_matrix) < 0.0 ? -1.0 : 1.0;
+    vec4 tangent = vec4(mat3(in_model) * in_tangent.xyz, in_tangent.w * handedness);
+    v_lit = phong_lighting(world.xyz, mapped_normal_at(normalize(in_normal_matrix * in_normal), tangent, in_uv), color);
+#else
     v_lit = phong_lighting(world.xyz, normalize(in_normal_matrix * in_normal), color);
+#endif
     v_uv = in_uv;
 #ifdef OUTPUT_CHANNELS
     v_position = world.xyz;

@@ -11,7 +11,8 @@
 //
 // What a shading mode (a NAME.vert + NAME.frag of your own) may use:
 //   vertex attributes  in_position (vec3, the mesh's own space, relative to its box centre),
-//                      in_normal (vec3, unit, mesh space), in_color (vec3, vertex colours when
+//                      in_normal (vec3, unit, mesh space), in_tangent (vec4, unit +u in
+//                      mesh space and the sign of +v, where NORMAL_MAPPED), in_color (vec3, vertex colours when
 //                      u_has_colors), in_uv (vec2, texture coordinates, 0 where the mesh has none);
 //   per instance       in_model (mat4: mesh space -> world relative to the eye) and
 //                      in_normal_matrix (mat3: its (M^-1)^T, for normals). A vertex stage that
@@ -77,6 +78,9 @@ uniform sampler2D u_emissive_texture;          // times this where EMISSIVE_TEXT
 uniform vec2 u_emissive_uv_scale;              // as u_uv_scale, for the emissive texture
 uniform float u_opacity;                       // the material's alpha, times the texture's
 uniform float u_alpha_cutoff;                  // ALPHA_MASK: fragments below it are discarded
+uniform sampler2D u_normal_texture;            // NORMAL_MAPPED: the tangent-space normal map
+uniform float u_normal_scale;                  // its x and y scale
+uniform vec2 u_normal_uv_scale;                // as u_uv_scale, for the normal map
 
 // What the renderer knows when it compiles a program for a frame is compiled in, so that the
 // common case costs no branch: TEXTURED or UNTEXTURED (the material has a texture and the mesh
@@ -86,7 +90,8 @@ uniform float u_alpha_cutoff;                  // ALPHA_MASK: fragments below it
 // particular frame) the uniforms u_has_texture, u_has_colors, u_two_sided and u_orthographic,
 // the attenuations and each light's w decide at run time. The emission (NO_EMISSION, EMISSIVE,
 // EMISSIVE_TEXTURED) and the alpha mode (ALPHA_OPAQUE, ALPHA_MASK, ALPHA_BLEND) are compiled in
-// per group too.
+// per group too, and NORMAL_MAPPED (the material has a normal map and the mesh uv: the
+// vertex stages read in_tangent).
 #if defined(TWO_SIDED)
 #define TWO_SIDED_FACING true
 #elif defined(ONE_SIDED)
@@ -135,7 +140,33 @@ float surface_alpha(vec2 uv) {
 #endif
 }
 
+// Normal maps (section 14): the tangent-space normal n_t = 2 texel - 1, x and y times
+// u_normal_scale, in the frame of the unit normal and the tangent (xyz along +u, made
+// perpendicular to the normal; w the sign of +v against cross(N, T)):
+// N' = normalize(T n_t.x + B n_t.y + N n_t.z), B = w cross(N, T).
+vec3 normal_in_frame(vec3 texel, vec3 normal, vec4 tangent) {
+    vec3 n_t = texel * 2.0 - 1.0;
+    n_t.xy *= u_normal_scale;
+    vec3 n = normalize(normal);
+    vec3 t = tangent.xyz - n * dot(n, tangent.xyz);
+    float len = length(t);
+    if (len == 0.0) return n;
+    t /= len;
+    float w = tangent.w < 0.0 ? -1.0 : 1.0;  // interpolated across a seam: its sign
+    return normalize(t * n_t.x + w * cross(n, t) * n_t.y + n * n_t.z);
+}
+
+// The mapped normal at a vertex or a face (Gouraud, flat): the map's level 0 at uv.
+vec3 mapped_normal_at(vec3 normal, vec4 tangent, vec2 uv) {
+    return normal_in_frame(textureLod(u_normal_texture, uv * u_normal_uv_scale, 0.0).rgb, normal, tangent);
+}
+
 #ifdef FRAGMENT_STAGE  // defined by the loader in fragment stages only (dFdx is theirs)
+// The mapped normal at a fragment (Phong): the map filtered like every texture.
+vec3 mapped_normal(vec3 normal, vec4 tangent, vec2 uv) {
+    return normal_in_frame(texture(u_normal_texture, uv * u_normal_uv_scale).rgb, normal, tangent);
+}
+
 void fragment_surface(vec3 point, vec2 uv) {
     surface_color_factor = surface_texel(uv);
     if (TWO_SIDED_FACING) {  // a uniform condition: derivatives stay defined

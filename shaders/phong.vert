@@ -16,6 +16,10 @@ out vec3 v_position;
 out vec3 v_normal;
 out vec3 v_color;
 out vec2 v_uv;
+#ifdef NORMAL_MAPPED
+in vec4 in_tangent;        // +u in mesh space, w the sign of +v (shaders/lighting.glsl)
+out vec4 v_tangent;        // in the world, w turned under a mirror
+#endif
 #ifdef OUTPUT_CHANNELS
 in float in_object_id;     // per instance: the object's index in the scene
 flat out float v_object_id;
@@ -33,6 +37,10 @@ void main() {
     v_color = u_has_colors ? in_color : u_base_color;
 #endif
     v_uv = in_uv;
+#ifdef NORMAL_MAPPED
+    float handedness = determinant(in_normal_matrix) < 0.0 ? -1.0 : 1.0;
+    v_tangent = vec4(mat3(in_model) * in_tangent.xyz, in_tangent.w * handedness);
+#endif
 #ifdef OUTPUT_CHANNELS
     v_object_id = in_object_id;
 #endif

@@ -502,7 +502,10 @@ def test_material_maps_glphong_does_not_use_are_named_in_one_warning(tmp_path):
 
     from glphong.mesh_files import load_objects
 
-    spec = {"normalTexture": {"index": 0}, "occlusionTexture": {"index": 0}, "pbrMetallicRoughness": {}}
+    spec = {
+        "occlusionTexture": {"index": 0},
+        "pbrMetallicRoughness": {"metallicRoughnessTexture": {"index": 0}},
+    }
     path = write_gltf(
         tmp_path,
         camera={"type": "perspective", "perspective": {"yfov": 0.5}},
@@ -510,11 +513,13 @@ def test_material_maps_glphong_does_not_use_are_named_in_one_warning(tmp_path):
         material=spec,
     )
     with pytest.warns(
-        RuntimeWarning, match=r"made\.gltf: its materials hold normalTexture, occlusionTexture"
+        RuntimeWarning, match=r"made\.gltf: its materials hold occlusionTexture, metallicRough"
     ):
         load_objects(path)
-    mtl = "newmtl wood\nKd 1 1 1\nmap_Ks wood.png\nbump wood.png\nnewmtl shiny\nmap_Ks wood.png\n"
-    with pytest.warns(RuntimeWarning, match=r"parts\.obj: material library 'parts\.mtl' holds map_Ks, bump,"):
+    mtl = "newmtl wood\nKd 1 1 1\nmap_Ks wood.png\nmap_d wood.png\nnewmtl shiny\nmap_Ks wood.png\n"
+    with pytest.warns(
+        RuntimeWarning, match=r"parts\.obj: material library 'parts\.mtl' holds map_Ks, map_d,"
+    ):
         load_objects(write_obj(tmp_path, mtl))
 
 
@@ -630,3 +635,221 @@ def test_gltf_samplers_without_mipmaps_get_none(tmp_path, min_filter, mipmaps):
     )
     (obj,), _ = load_objects(path)
     assert obj.material.texture.mipmaps is mipmaps
+
+
+# -- normal maps ---------------------------------------------------------------------------------
+
+
+def test_tangents_follow_u_and_v():
+    quad = grid_mesh(2, 2.0)
+    np.testing.assert_allclose(quad.tangents, np.tile([1.0, 0, 0, 1], (9, 1)), atol=1e-12)
+    mirrored = glphong.Mesh(quad.vertices, quad.faces, uv=np.asarray(quad.uv) * [-1, 1])
+    np.testing.assert_allclose(mirrored.tangents, np.tile([-1.0, 0, 0, -1], (9, 1)), atol=1e-12)
+    assert mirrored.tangents is mirrored.tangents  # cached, like the normals
+    assert glphong.Mesh(quad.vertices, quad.faces).tangents is None
+    given = glphong.Mesh(quad.vertices, quad.faces, uv=quad.uv, tangents=np.tile([0, 2.0, 0, -3], (9, 1)))
+    np.testing.assert_allclose(given.tangents[0], [0, 1, 0, -1])
+    with pytest.raises(glphong.InvalidValueError, match="tangents: expected None for a mesh without uv"):
+        glphong.Mesh(quad.vertices, quad.faces, tangents=np.zeros((9, 4)))
+
+
+def _bump_normals(xy: np.ndarray) -> np.ndarray:
+    """Unit normals of the height field z = 0.15 sin(2 x) cos(3 y)."""
+    x, y = xy[..., 0], xy[..., 1]
+    dzdx = 0.3 * np.cos(2 * x) * np.cos(3 * y)
+    dzdy = -0.45 * np.sin(2 * x) * np.sin(3 * y)
+    n = np.stack([-dzdx, -dzdy, np.ones_like(x)], -1)
+    return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+
+def _bump_map(size: int = 96) -> glphong.Texture:
+    """The bump field's normals over the quad [-1, 1]^2 as a tangent-space map (T = +x, B = +y:
+    the quad's +u and +v), float texels (n + 1) / 2, row 0 on top."""
+    centres = (np.arange(size) + 0.5) / size * 2 - 1
+    x, y = np.meshgrid(centres, centres[::-1])
+    return glphong.Texture(((_bump_normals(np.stack([x, y], -1)) + 1) / 2).astype(np.float32), wrap="clamp")
+
+
+def _lit_view(objects) -> glphong.Scene:
+    cam = glphong.Camera(
+        (0, 0, 5), (0, 0, 0), (0, 1, 0), width=96, height=96, projection="orthographic", height_world=2.0
+    )
+    light = glphong.DirectionalLight((-0.6, -0.4, -0.7), (0.9, 0.9, 0.9))
+    return glphong.Scene(objects, cam, [light], ambient=(0.2, 0.2, 0.2), background=(0, 0, 0))
+
+
+def test_a_normal_mapped_flat_quad_shades_like_the_geometry_it_encodes(gpu_renderer):
+    """The flat quad with the bump field's normal map against a fine flat grid whose vertex
+    normals are the bump field's own (orthographic view, directional light: only the normal
+    decides), in Phong shading on both renderers; and the map does change the picture."""
+    material = glphong.Material(ka=0.2, kd=0.8, ks=0.4, shininess=20, color=(0.9, 0.8, 0.7))
+    fine = grid_mesh(96, 2.0)
+    bumped = glphong.Mesh(fine.vertices, fine.faces, normals=_bump_normals(np.asarray(fine.vertices)[:, :2]))
+    reference = _lit_view([glphong.Object(bumped, material)])
+    mapped = _lit_view(
+        [glphong.Object(grid_mesh(1, 2.0), dataclasses.replace(material, normal_texture=_bump_map()))]
+    )
+    plain = _lit_view([glphong.Object(grid_mesh(1, 2.0), material)])
+    for render in (gpu_renderer.render, render_cpu):
+        want, got = render(reference, "phong"), render(mapped, "phong")
+        diff = glphong.compare(got, want)
+        assert diff.mean_abs < 1 / 255 and diff.frac_over(4 / 255) < 0.01, diff.summary()
+        assert glphong.compare(render(plain, "phong"), want).frac_over(10 / 255) > 0.3
+
+
+def test_normal_scale_flattens_the_map(gpu_renderer):
+    """normal_scale 0 keeps only the map's z: the quad shades as if it had no map."""
+    material = glphong.Material(ka=0.2, kd=0.8, ks=0.4, color=(0.9, 0.8, 0.7))
+    flat = _lit_view([glphong.Object(grid_mesh(1, 2.0), material)])
+    scaled = _lit_view(
+        [
+            glphong.Object(
+                grid_mesh(1, 2.0), dataclasses.replace(material, normal_texture=_bump_map(), normal_scale=0.0)
+            )
+        ]
+    )
+    for render in (gpu_renderer.render, render_cpu):
+        assert glphong.compare(render(scaled, "phong"), render(flat, "phong")).max_abs < 2 / 255
+
+
+def normal_mapped_scene() -> glphong.Scene:
+    """Normal-mapped objects: a floor with a repeating 8-bit map, a sphere (its tangents from its
+    uv) under a non-uniform scale, a mirrored card, lit by a point and a directional light."""
+    from support.analytic import icosphere_mesh
+
+    rng = np.random.default_rng(11)
+    bumps = rng.normal(size=(16, 16, 2)) * 0.35
+    n = np.concatenate([bumps, np.ones((16, 16, 1))], -1)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    tile = glphong.Texture(np.rint((n + 1) / 2 * 255).astype(np.uint8))
+    floor = glphong.Object(
+        grid_mesh(8, 5.0, uv_range=(0, 3)),
+        glphong.Material(color=(0.7, 0.7, 0.6), ks=0.6, normal_texture=tile),
+        rotate(-90, (1, 0, 0)),
+    )
+    base = icosphere_mesh(4)
+    v = np.asarray(base.vertices)
+    uv = np.stack(
+        [
+            0.5 + np.arctan2(v[:, 0], v[:, 2]) / (2 * np.pi) * 0.999,
+            0.5 + np.arcsin(np.clip(v[:, 1], -1, 1)) / np.pi,
+        ],
+        1,
+    )
+    sphere = glphong.Object(
+        glphong.Mesh(v, base.faces, uv=uv * 2),
+        glphong.Material(color=(0.3, 0.5, 0.9), ks=0.7, normal_texture=_bump_map(32), normal_scale=1.5),
+        translate(-0.7, 0.6, 0) @ np.diag([0.6, 0.45, 0.5, 1.0]),
+    )
+    card = glphong.Object(
+        grid_mesh(4, 1.0),
+        glphong.Material(color=(0.9, 0.5, 0.3), ks=0.5, normal_texture=tile, two_sided=True),
+        translate(0.8, 0.6, 0.2) @ rotate(-25, (0, 1, 0)) @ np.diag([-1.0, 1.0, 1.0, 1.0]),
+    )
+    cam = glphong.Camera((0.3, 1.6, 3.6), (0, 0.3, 0), (0, 1, 0), fov_y=45, width=200, height=150)
+    lights = (
+        glphong.PointLight((2, 3, 3), (0.8, 0.8, 0.8)),
+        glphong.DirectionalLight((0.3, -1, -0.5), (0.3, 0.3, 0.3)),
+    )
+    return glphong.Scene(
+        [floor, sphere, card], cam, lights, ambient=(0.2, 0.2, 0.2), background=(0.05, 0.05, 0.1)
+    )
+
+
+@pytest.mark.parametrize("shading", SHADINGS)
+def test_normal_maps_gpu_match_cpu(gpu_renderer, artifacts, shading):
+    """Pixel by pixel as section 6; and the normal channel agrees too, within 0.03 on 99% of
+    the covered pixels (llvmpipe filters 8-bit texels in 8-bit arithmetic, so a filtered
+    texel is off by up to 1/255, which 2 texel - 1 doubles; the far floor is minified)."""
+    scene = normal_mapped_scene()
+    check_agreement(gpu_renderer, scene, shading, artifacts, "normal_mapped")
+    gpu = gpu_renderer.render(scene, shading, outputs=("normal",))["normal"]
+    cpu = render_cpu(scene, shading, ("normal",))["normal"]
+    covered = np.any(cpu != 0, axis=-1)
+    close = np.linalg.norm(gpu - cpu, axis=-1)[covered] < 0.03
+    assert close.mean() > 0.99
+
+
+def test_gltf_normal_texture_its_scale_and_tangent_are_read(tmp_path):
+    import base64
+    import json
+
+    from test_gltf import write_gltf
+
+    from glphong.mesh_files import load_objects
+
+    spec = {"normalTexture": {"index": 0, "scale": 0.5}, "pbrMetallicRoughness": {}}
+    path = write_gltf(
+        tmp_path,
+        camera={"type": "perspective", "perspective": {"yfov": 0.5}},
+        camera_nodes=[{"translation": [0, 0, 5]}],
+        material=spec,
+    )
+    (obj,), _ = load_objects(path)
+    assert obj.material.normal_texture is not None and obj.material.normal_scale == 0.5
+    np.testing.assert_allclose(obj.mesh.tangents[:, :3], np.tile([1.0, 0, 0], (4, 1)), atol=1e-12)
+    # A TANGENT accessor (interleaved after 4 floats of padding) is the mesh's tangents.
+    header = json.loads(path.read_text())
+    blob = base64.b64decode(header["buffers"][0]["uri"].split(",", 1)[1])
+    rows = np.zeros((4, 8), np.float32)
+    rows[:, 4:] = [0, 1, 0, -1]
+    extra = rows.tobytes()
+    header["buffers"][0] = {
+        "byteLength": len(blob) + len(extra),
+        "uri": "data:application/octet-stream;base64," + base64.b64encode(blob + extra).decode(),
+    }
+    header["bufferViews"].append(
+        {"buffer": 0, "byteOffset": len(blob), "byteLength": len(extra), "byteStride": 32}
+    )
+    header["accessors"].append(
+        {
+            "bufferView": len(header["bufferViews"]) - 1,
+            "byteOffset": 16,
+            "componentType": 5126,
+            "count": 4,
+            "type": "VEC4",
+        }
+    )
+    header["meshes"][0]["primitives"][0]["attributes"]["TANGENT"] = len(header["accessors"]) - 1
+    path.write_text(json.dumps(header))
+    (obj,), _ = load_objects(path)
+    np.testing.assert_allclose(obj.mesh.tangents, np.tile([0, 1.0, 0, -1], (4, 1)))
+
+
+def test_mtl_norm_and_map_bump_are_normal_maps(tmp_path):
+    from test_obj_mtl import write_obj
+
+    from glphong.mesh_files import load_objects
+
+    mtl = """\
+        newmtl wood
+        Kd 1 1 1
+        map_Bump -bm 0.5 wood.png
+
+        newmtl shiny
+        Kd 0.8 0.1 0.1
+        norm wood.png
+
+        newmtl matte
+        Kd 0.2 0.4 0.6
+    """
+    objects, _ = load_objects(write_obj(tmp_path, mtl))
+    by_colour = {tuple(o.material.color.round(2).tolist()): o.material for o in objects}
+    wood, shiny, matte = by_colour[(1.0, 1.0, 1.0)], by_colour[(0.8, 0.1, 0.1)], by_colour[(0.2, 0.4, 0.6)]
+    assert wood.normal_texture is not None and wood.normal_scale == 0.5
+    assert shiny.normal_texture is not None and shiny.normal_scale == 1.0
+    assert matte.normal_texture is None
+
+
+def test_toml_normal_map_keys(tmp_path):
+    from PIL import Image
+
+    from glphong.scenefile import load_toml_scene
+
+    Image.fromarray(np.full((2, 2, 3), (128, 128, 255), np.uint8)).save(tmp_path / "n.png")
+    (tmp_path / "quad.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nf 1/1 2/2 3/3\n")
+    (tmp_path / "a.toml").write_text(
+        'mesh = "quad.obj"\n[material]\nnormal_texture = "n.png"\nnormal_scale = 2\n'
+    )
+    mat = load_toml_scene(tmp_path / "a.toml").objects[0].material
+    assert mat.normal_texture.image[0, 0].tolist() == [128, 128, 255] and mat.normal_scale == 2.0

@@ -34,6 +34,7 @@ class SceneGeometry:
         cam = scene.camera
         eye = np.asarray(cam.eye, dtype=np.float64)
         points, normals, colors, uv, faces, face_object, flat_drawn, handed = [], [], [], [], [], [], [], []
+        tangents = []
         start = 0
         groups: dict[Material, tuple[Material, list[int]]] = {}
         has_normal: dict[int, np.ndarray] = {}  # per mesh: its faces that have a normal
@@ -48,6 +49,11 @@ class SceneGeometry:
                 else mesh.colors
             )
             uv.append(np.zeros((len(mesh.vertices), 2)) if mesh.uv is None else mesh.uv)
+            tangent = np.zeros((len(mesh.vertices), 4))
+            if obj.material.normal_texture is not None and mesh.tangents is not None:
+                tangent[:, :3] = mesh.tangents[:, :3] @ m[:3, :3].T  # as the GPU interpolates it
+                tangent[:, 3] = mesh.tangents[:, 3] * (1.0 if np.linalg.det(m[:3, :3]) > 0 else -1.0)
+            tangents.append(tangent)
             faces.append(mesh.faces + start)
             face_object.append(np.full(len(mesh.faces), k, np.int64))
             drawn = has_normal.get(id(mesh))
@@ -62,6 +68,9 @@ class SceneGeometry:
         self.normals = np.concatenate(normals)
         self.colors = np.concatenate(colors)
         self.uv = np.concatenate(uv)
+        #: (V, 4) world tangents (+u, the model matrix times the mesh's, and the sign of +v) of
+        #: the normal-mapped objects, else 0.
+        self.tangents = np.concatenate(tangents)
         self.faces = np.concatenate(faces)
         self.face_object = np.concatenate(face_object)
         self.flat_drawn = np.concatenate(flat_drawn)
@@ -155,6 +164,58 @@ class SceneGeometry:
         du1, du2 = uvs[:, 1] - uvs[:, 0], uvs[:, 2] - uvs[:, 0]  # (K, 2) d(u, v)/da, /db
         return du1[:, :, None] * da[:, None, :] + du2[:, :, None] * db[:, None, :]
 
+    def _mapped(self, material: Material, tri: np.ndarray) -> np.ndarray:
+        """(K,) whether the points' normals are bent by the material's normal map (it has
+        one, and the point's mesh has uv)."""
+        if material.normal_texture is None:
+            return np.zeros(len(tri), bool)
+        return self.has_uv[self.face_object[tri]]
+
+    def fragment_normals(self, material: Material, tri: np.ndarray, bary: np.ndarray, normals: np.ndarray):
+        """(K, 3) the normals Phong shading lights with: `normals` (interpolated), bent by the
+        normal map filtered at the points (section 14) where the material has one."""
+        mapped = self._mapped(material, tri)
+        if not mapped.any():
+            return normals
+        texel = self.sample_rgba(material.normal_texture, tri, bary)
+        assert texel is not None
+        tangent = interpolate(self.tangents, self.faces, tri, bary)
+        tangent[:, 3] = np.where(tangent[:, 3] < 0, -1.0, 1.0)
+        bent = normal_in_frame(texel[:, :3], normals, tangent, material.normal_scale)
+        return np.where(mapped[:, None], bent, normals)
+
+    def face_normals_mapped(self, material: Material, tri: np.ndarray, normals: np.ndarray):
+        """(K, 3) flat shading's normals: the faces' `normals` bent by the map's level 0 at
+        the face's centre uv, in the face's own +u, +v frame (as flat.geom)."""
+        mapped = self._mapped(material, tri)
+        if not mapped.any():
+            return normals
+        from ..normals import face_tangents
+
+        t, b = face_tangents(self.points, self.faces[tri], self.uv)
+        unit = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+        w = np.where(np.einsum("ij,ij->i", np.cross(unit, t), b) < 0, -1.0, 1.0)
+        centre = self.uv[self.faces[tri]].mean(axis=1)
+        tex = material.normal_texture
+        assert tex is not None
+        texel = sample_bilinear(tex.rgba(), tex.wrap, centre)[:, :3]
+        bent = normal_in_frame(texel, unit, np.concatenate([t, w[:, None]], axis=1), material.normal_scale)
+        has_frame = np.linalg.norm(t, axis=1) > 0
+        return np.where((mapped & has_frame)[:, None], bent, normals)
+
+    def vertex_normals_mapped(self, material: Material, idx: np.ndarray, object_of: np.ndarray) -> np.ndarray:
+        """(len(idx), 3) Gouraud's normals at vertices `idx` (of objects `object_of`): bent by
+        the map's level 0 at the vertex's uv where the material has one."""
+        normals = self.normals[idx]
+        tex = material.normal_texture
+        mapped = self.has_uv[object_of] if tex is not None else np.zeros(len(idx), bool)
+        if tex is None or not mapped.any():
+            return normals
+        texel = sample_bilinear(tex.rgba(), tex.wrap, self.uv[idx])[:, :3]
+        tangent = self.tangents[idx].copy()
+        bent = normal_in_frame(texel, normals, tangent, material.normal_scale)
+        return np.where(mapped[:, None], bent, normals)
+
     def surface_colors(self, material: Material, tri: np.ndarray, bary: np.ndarray) -> np.ndarray:
         """(K, 3) the colour c of the formula at the points: texel(uv) * base (docs/conventions.md
         section 10), the base interpolated."""
@@ -181,6 +242,22 @@ class SceneGeometry:
         )
 
 
+def normal_in_frame(texel: np.ndarray, normals: np.ndarray, tangents: np.ndarray, scale: float) -> np.ndarray:
+    """(K, 3) the tangent-space normals 2 texel - 1 (x and y times `scale`) in the frames of
+    `normals` (K, 3) and `tangents` (K, 4: +u, made perpendicular to the normal, and the sign
+    of +v against cross(N, T)): normalize(T n.x + B n.y + N n.z), B = w cross(N, T)."""
+    n_t = texel * 2.0 - 1.0
+    n_t[:, :2] *= scale
+    n = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    t = tangents[:, :3] - n * np.einsum("ij,ij->i", n, tangents[:, :3])[:, None]
+    length = np.linalg.norm(t, axis=1, keepdims=True)
+    t = t / np.maximum(length, 1e-300)
+    b = tangents[:, 3:4] * np.cross(n, t)
+    bent = t * n_t[:, :1] + b * n_t[:, 1:2] + n * n_t[:, 2:3]
+    bent /= np.maximum(np.linalg.norm(bent, axis=1, keepdims=True), 1e-300)
+    return np.where(length > 0, bent, n)
+
+
 def _by_group(geom: SceneGeometry, tri: np.ndarray):
     """(material, indices into tri) for each material group with visible pixels."""
     group = geom.object_group[geom.face_object[tri]]
@@ -203,7 +280,7 @@ def shade_phong(geom: SceneGeometry, tri, bary) -> np.ndarray:
         out[idx] = geom.light(
             material,
             interpolate(geom.points, geom.faces, t, b),
-            interpolate(geom.normals, geom.faces, t, b),
+            geom.fragment_normals(material, t, b, interpolate(geom.normals, geom.faces, t, b)),
             geom.surface_colors(material, t, b),
             geom.face_planes(t) if material.two_sided else None,
         )
@@ -224,13 +301,13 @@ def shade_flat(geom: SceneGeometry, tri, bary) -> np.ndarray:
     out = np.empty((len(tri), 3))
     for material, idx in _by_group(geom, tri):
         t, b = tri[idx], bary[idx]
-        normals = geom.flat_normals(t)
+        normals = geom.face_normals_mapped(material, t, geom.flat_normals(t))
         out[idx] = geom.light(
             material,
             interpolate(geom.points, geom.faces, t, b),
             normals,
             geom.surface_colors(material, t, b),
-            normals if material.two_sided else None,
+            geom.flat_normals(t) if material.two_sided else None,
         )
         _emit(geom, material, out, idx, t, b)
     return out
@@ -246,11 +323,14 @@ def light_vertices(geom: SceneGeometry, tri) -> np.ndarray:
     used[geom.faces[visible]] = True
     vertex_group = np.zeros(len(geom.points), np.int64)
     vertex_group[geom.faces.ravel()] = np.repeat(geom.object_group[geom.face_object], 3)
+    vertex_object = np.zeros(len(geom.points), np.int64)
+    vertex_object[geom.faces.ravel()] = np.repeat(geom.face_object, 3)
     lit = np.zeros((len(geom.points), 3))
     for g, (material, _) in enumerate(geom.groups):
         idx = np.flatnonzero(used & (vertex_group == g)) if len(geom.groups) > 1 else np.flatnonzero(used)
         if len(idx):
-            lit[idx] = geom.light(material, geom.points[idx], geom.normals[idx], geom.colors[idx])
+            normals = geom.vertex_normals_mapped(material, idx, vertex_object[idx])
+            lit[idx] = geom.light(material, geom.points[idx], normals, geom.colors[idx])
     return lit
 
 
@@ -275,12 +355,15 @@ def shading_normals(geom: SceneGeometry, shading: str, tri, bary) -> np.ndarray:
         t, b = tri[idx], bary[idx]
         if shading == "gouraud":
             corners = geom.faces[t].ravel()  # (3K,) the corners' vertices
-            n = geom.normals[corners]
+            n = geom.vertex_normals_mapped(material, corners, np.repeat(geom.face_object[t], 3))
             if material.two_sided:
                 n = facing_normals(n, _view(geom, geom.points[corners]))
             n = np.einsum("kj,kjc->kc", b, n.reshape(-1, 3, 3))
         else:
-            n = geom.flat_normals(t) if shading == "flat" else interpolate(geom.normals, geom.faces, t, b)
+            if shading == "flat":
+                n = geom.face_normals_mapped(material, t, geom.flat_normals(t))
+            else:
+                n = geom.fragment_normals(material, t, b, interpolate(geom.normals, geom.faces, t, b))
         n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
         if material.two_sided and shading != "gouraud":
             view = _view(geom, interpolate(geom.points, geom.faces, t, b))

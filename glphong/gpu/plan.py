@@ -38,7 +38,17 @@ class DrawGroup:
     order; `lead`, the first of them (its Object gives the mesh and the material at draw
     time); the features its programs are compiled for."""
 
-    __slots__ = ("members", "lead", "textured", "has_colors", "two_sided", "single_use", "emission", "alpha")
+    __slots__ = (
+        "members",
+        "lead",
+        "textured",
+        "has_colors",
+        "two_sided",
+        "single_use",
+        "emission",
+        "alpha",
+        "normal_mapped",
+    )
 
     def __init__(self, members: np.ndarray, textured: bool, has_colors: bool, two_sided: bool):
         self.members = members
@@ -51,6 +61,8 @@ class DrawGroup:
         #: The material's alpha_mode: "opaque" and "mask" groups are drawn in the opaque pass,
         #: "blend" ones after it, object by object, farthest first (section 14).
         self.alpha = "opaque"
+        #: The material has a normal map and the mesh uv (section 14).
+        self.normal_mapped = False
 
 
 class ObjectPlan:
@@ -117,6 +129,7 @@ class ObjectPlan:
                 textured = obj.material.emissive_texture is not None and obj.mesh.uv is not None
                 group.emission = "textured" if textured else "constant"
             group.alpha = obj.material.alpha_mode
+            group.normal_mapped = obj.material.normal_texture is not None and obj.mesh.uv is not None
             self.groups.append(group)
         #: (n,) each object's group index.
         self.group_of = np.empty(n, np.int64)

@@ -88,6 +88,9 @@ BUILTIN_UNIFORMS = frozenset(
         "u_emissive_uv_scale",
         "u_opacity",
         "u_alpha_cutoff",
+        "u_normal_texture",
+        "u_normal_scale",
+        "u_normal_uv_scale",
     }
 )
 
@@ -124,7 +127,8 @@ def _program_key(
     (and how many of them are point lights, the rest directional), whether they write the
     channels beyond colour (OUTPUT_CHANNELS), and what the frame and the group fix (`flags`:
     TEXTURED, HAS_COLORS or NO_COLORS, ONE_SIDED or TWO_SIDED, NO_EMISSION, EMISSIVE or
-    EMISSIVE_TEXTURED, ALPHA_OPAQUE, ALPHA_MASK or ALPHA_BLEND, PERSPECTIVE, NO_ATTENUATION; see
+    EMISSIVE_TEXTURED, ALPHA_OPAQUE, ALPHA_MASK or ALPHA_BLEND, NORMAL_MAPPED, PERSPECTIVE,
+    NO_ATTENUATION; see
     shaders/lighting.glsl). The material's values (the Phong exponent too) are uniforms."""
     return (shading, num_lights, point_lights, bool(channels), tuple(flags))
 
@@ -506,9 +510,16 @@ class GPURenderer:
         if group.emission == "textured":
             emissive = self._textures.get(material.emissive_texture, self._in_use)
             emissive.gl.use(location=1)
+        normal_map = None
+        if group.normal_mapped:
+            normal_map = self._textures.get(material.normal_texture, self._in_use)
+            normal_map.gl.use(location=2)
         state = self._group_program(view, group, shading, channels)
         self._set_frame_uniforms(state, scene, view)
         self._set_material(state, material, buffers, texture, emissive)
+        state.set("u_normal_texture", 2)
+        state.set("u_normal_scale", float(material.normal_scale))
+        state.set("u_normal_uv_scale", (1.0, 1.0) if normal_map is None else normal_map.uv_scale)
         for name, value in extra.items():
             self._set_caller_uniform(state, name, value)
         slot = buffers.vao(state)
@@ -547,6 +558,7 @@ class GPURenderer:
             + (("TWO_SIDED",) if group.two_sided else ("ONE_SIDED",))
             + (_EMISSION_FLAGS[group.emission],)
             + (_ALPHA_FLAGS[group.alpha],)
+            + (("NORMAL_MAPPED",) if group.normal_mapped else ())
         )
         return self._program(shading, view.num_lights, channels, flags, view.point_lights)
 

@@ -127,6 +127,7 @@ class MeshBuffers:
         self.normal = ctx.buffer(mesh.normals.astype("f4"))
         self.color = None if mesh.colors is None else ctx.buffer(mesh.colors.astype("f4"))
         self.uv = None if mesh.uv is None else ctx.buffer(mesh.uv.astype("f4"))
+        self.tangent: Any = None
         self.faces = mesh.faces.astype("u4")
         self.index = ctx.buffer(self.faces)
         self.nbytes = sum(
@@ -210,6 +211,11 @@ class MeshBuffers:
                 content.append((self.color, "3f", "in_color"))
             if self.uv is not None and "in_uv" in names:
                 content.append((self.uv, "2f", "in_uv"))
+            if self.uv is not None and "in_tangent" in names:
+                if self.tangent is None:  # on first use (only normal-mapped draws read it; not in nbytes)
+                    mesh = self.source_ref()
+                    self.tangent = self.ctx.buffer(mesh.tangents.astype("f4"))
+                content.append((self.tangent, "4f", "in_tangent"))
             vao = self.ctx.vertex_array(state.prog, content, index_buffer=self.index, index_element_size=4)
             slot = self.vaos[id(state)] = [vao, None]
         return slot
@@ -222,7 +228,7 @@ class MeshBuffers:
     def release(self):
         for vao, _ in self.vaos.values():
             vao.release()
-        for buf in (self.position, self.normal, self.color, self.uv, self.index):
+        for buf in (self.position, self.normal, self.color, self.uv, self.tangent, self.index):
             if buf is not None:
                 buf.release()
         self.vaos.clear()

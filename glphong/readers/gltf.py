@@ -7,7 +7,8 @@ The file's own JSON gives what trimesh rounds or drops: the material factors as 
 samplers' wrap modes, and the cameras with their place in the node tree.
 
 Materials: `glphong.readers.materials.phong_from_pbr` (metallic-roughness to Phong);
-``baseColorTexture`` through ``TEXCOORD_0`` only; ``COLOR_0`` vertex colours multiply it.
+``baseColorTexture``, ``emissiveTexture`` and ``normalTexture`` through ``TEXCOORD_0`` only;
+``COLOR_0`` vertex colours multiply the base colour; ``TANGENT`` gives the normal map's frame.
 
 The node tree (world matrices, names, the camera) is read by `glphong.readers.gltf_nodes`.
 """
@@ -110,7 +111,13 @@ def read_gltf(path: str | os.PathLike, tm_scene=None) -> GltfContents:
     def mesh_for(name: str, geometry):
         prim = primitives.get(name)
         normals = prim is not None and "NORMAL" in prim.get("attributes", {})
-        return mesh_from_trimesh(geometry, normals=normals)
+        tangents = None
+        if prim is not None and "TANGENT" in prim.get("attributes", {}):
+            tangents = _accessor_floats(path, header, prim["attributes"]["TANGENT"], 4)
+            if tangents is None or len(tangents) != len(geometry.vertices):
+                warn(f"{path}: a TANGENT accessor cannot be read; tangents are computed from the uv")
+                tangents = None
+        return mesh_from_trimesh(geometry, normals=normals, tangents=tangents)
 
     by_mesh = _geometries_by_mesh(header, tm_scene) if primitives else None
     if by_mesh is None:  # trimesh's geometries could not be matched to the file's primitives
@@ -184,7 +191,7 @@ def _warn_extensions(path: Path, header: dict) -> None:
 
 
 #: Material maps a glTF file may hold that glphong does not draw.
-UNUSED_MAPS = ("normalTexture", "occlusionTexture", "metallicRoughnessTexture")
+UNUSED_MAPS = ("occlusionTexture", "metallicRoughnessTexture")
 
 
 def _warn_unused_maps(path: Path, header: dict) -> None:
@@ -251,6 +258,8 @@ def _material(
     emissive_texture = _texture_map(
         path, header, label, "emissiveTexture", spec.get("emissiveTexture"), material, textures
     )
+    normal_info = spec.get("normalTexture")
+    normal_texture = _texture_map(path, header, label, "normalTexture", normal_info, material, textures)
     try:
         return phong_from_pbr(
             _numbers(pbr.get("baseColorFactor", (1.0, 1.0, 1.0, 1.0))),
@@ -262,6 +271,8 @@ def _material(
             emissive_texture=emissive_texture,
             alpha_mode=str(spec.get("alphaMode", "OPAQUE")),
             alpha_cutoff=_number(spec.get("alphaCutoff", 0.5)),
+            normal_texture=normal_texture,
+            normal_scale=_number(normal_info.get("scale", 1.0)) if isinstance(normal_info, dict) else 1.0,
         )
     except (TypeError, ValueError) as exc:
         raise GltfError(f"materials[{index}]: expected numbers in its factors ({exc})") from None
@@ -409,6 +420,34 @@ def _glb_binary(path: Path) -> bytes | None:
 
 #: glTF sampler min filters that ask for no mipmaps (NEAREST, LINEAR).
 NO_MIPMAP_FILTERS = (9728, 9729)
+
+
+def _accessor_floats(path: Path, header: dict, index, width: int) -> np.ndarray | None:
+    """(count, width) float64 of a float accessor of `width` components (VEC4 for TANGENT),
+    or None where it is not one or its bytes cannot be read."""
+    try:
+        accessor = header["accessors"][index]
+        if accessor.get("componentType") != 5126 or accessor.get("type") != f"VEC{width}":
+            return None
+        count = int(accessor["count"])
+        view = header["bufferViews"][accessor["bufferView"]]
+        stride = int(view.get("byteStride", 4 * width))
+    except (KeyError, IndexError, TypeError, ValueError):
+        return None
+    data = _view_bytes(path, header, accessor.get("bufferView"))
+    start = int(accessor.get("byteOffset", 0))
+    if (
+        data is None
+        or count < 1
+        or stride < 4 * width
+        or start + stride * (count - 1) + 4 * width > len(data)
+    ):
+        return None
+    rows = np.lib.stride_tricks.as_strided(
+        np.frombuffer(data, np.uint8, offset=start), (count, 4 * width), (stride, 1)
+    )
+    values = np.ascontiguousarray(rows).view("<f4").astype(np.float64)
+    return values if np.all(np.isfinite(values)) else None
 
 
 def _mipmaps(header: dict, texture_index: int) -> bool:

@@ -34,6 +34,8 @@ def phong_from_pbr(
     emissive_texture: Texture | None = None,
     alpha_mode: str = "OPAQUE",
     alpha_cutoff: float = 0.5,
+    normal_texture: Texture | None = None,
+    normal_scale: float = 1.0,
 ) -> Material:
     """A glTF metallic-roughness material as Phong (glTF's defaults: metallic 1, roughness 1),
     fitted to glTF's own BRDF (the specification's Lambert plus GGX with Schlick's Fresnel,
@@ -51,7 +53,8 @@ def phong_from_pbr(
     - ka = 0.1; two_sided = doubleSided;
     - emissive = emissiveFactor (clipped to [0, 1]), emissive_texture = emissiveTexture;
     - opacity = baseColorFactor's alpha, alpha_mode = alphaMode in lower case ("opaque",
-      "mask", "blend"; another name is "opaque"), alpha_cutoff = alphaCutoff.
+      "mask", "blend"; another name is "opaque"), alpha_cutoff = alphaCutoff;
+    - normal_texture = normalTexture, normal_scale = its scale.
     """
     m = float(np.clip(metallic, 0.0, 1.0))
     r = float(np.clip(roughness, 0.0, 1.0))
@@ -73,6 +76,8 @@ def phong_from_pbr(
         opacity=float(factor[3]) if len(factor) > 3 else 1.0,
         alpha_mode=mode if mode in ("mask", "blend") else "opaque",
         alpha_cutoff=float(np.clip(alpha_cutoff, 0.0, 1.0)),
+        normal_texture=normal_texture,
+        normal_scale=float(normal_scale),
     )
 
 
@@ -88,6 +93,8 @@ def phong_from_mtl(
     emissive_texture: Texture | None = None,
     d: float | None = None,
     tr: float | None = None,
+    normal_texture: Texture | None = None,
+    normal_scale: float = 1.0,
 ) -> Material:
     """An MTL material (colours Ka, Kd, Ks; exponent Ns; illum) as Phong:
 
@@ -99,7 +106,9 @@ def phong_from_mtl(
     - two_sided = True: OBJ carries no such flag (docs/conventions.md section 9);
     - emissive = Ke clipped to [0, 1] (black without), emissive_texture = map_Ke;
     - opacity = d, or 1 - Tr without d (clipped to [0, 1]); below 1 the material blends
-      (alpha_mode "blend"), else it is opaque.
+      (alpha_mode "blend"), else it is opaque;
+    - normal_texture = norm, or map_Bump / bump (read as a tangent-space normal map, as
+      exporters write one), normal_scale = its -bm option.
     """
     color = np.clip(np.asarray(kd if kd is not None else (0.8, 0.8, 0.8), dtype=np.float64), 0.0, 1.0)
     if ka is None:
@@ -128,4 +137,6 @@ def phong_from_mtl(
         emissive_texture=emissive_texture,
         opacity=opacity,
         alpha_mode="blend" if opacity < 1 else "opaque",
+        normal_texture=normal_texture,
+        normal_scale=float(normal_scale),
     )

@@ -112,11 +112,12 @@ def _unit_colors(values, n: int) -> np.ndarray | None:
     return np.clip(rgb, 0.0, 1.0)
 
 
-def mesh_from_trimesh(tm, *, normals: bool = False) -> Mesh:
+def mesh_from_trimesh(tm, *, normals: bool = False, tangents: np.ndarray | None = None) -> Mesh:
     """A `Mesh` of a ``trimesh.Trimesh``: vertices and faces as they are, its per-vertex
     colours (vertex colours, or the colours a textured glTF primitive keeps beside its uv),
     its uv where it has a texture visual (trimesh gives them bottom-left, v up: docs/conventions.md
-    section 10), and its vertex normals when `normals` (the file gave them)."""
+    section 10), its vertex normals when `normals` (the file gave them), and `tangents`
+    (the file's, (V, 4)) where it has uv."""
     vertices, faces = getattr(tm, "vertices", None), getattr(tm, "faces", None)
     if vertices is None or faces is None:
         raise InvalidTypeError(f"mesh: expected a trimesh.Trimesh, got {describe(tm)}")
@@ -137,7 +138,8 @@ def mesh_from_trimesh(tm, *, normals: bool = False) -> Mesh:
         if raw_uv is not None and len(raw_uv) == n:
             uv = np.asarray(raw_uv, dtype=np.float64)[:, :2]
     given = np.asarray(tm.vertex_normals) if normals else None
-    return Mesh(vertices, np.asarray(faces), colors=colors, normals=given, uv=uv)
+    tangents = tangents if uv is not None else None
+    return Mesh(vertices, np.asarray(faces), colors=colors, normals=given, uv=uv, tangents=tangents)
 
 
 def material_from_trimesh(tm) -> Material:

@@ -3,7 +3,8 @@
 trimesh reads the geometry, split by ``usemtl`` (one geometry per material, its uv as OBJ
 writes them: bottom-left origin, v up, docs/conventions.md section 10). The MTL files named by ``mtllib`` are
 read here for the numbers as written (trimesh rounds colours to 8 bits and fills in values a
-file leaves out): Ka, Kd, Ks, Ke, Ns, d, Tr, illum, map_Kd and map_Ke, mapped by
+file leaves out): Ka, Kd, Ks, Ke, Ns, d, Tr, illum, map_Kd, map_Ke and a normal map (norm,
+map_Bump or bump), mapped by
 `glphong.readers.materials.phong_from_mtl`. Objects come in the order their ``usemtl`` first
 appears.
 
@@ -52,12 +53,15 @@ _MAP_OPTIONS = {
 
 
 #: MTL keys that glphong does not use (a warning names those a file holds).
-UNUSED_KEYS = ("map_Ka", "map_Ks", "map_Ns", "map_d", "map_Bump", "map_bump", "bump", "norm", "disp", "refl")
+UNUSED_KEYS = ("map_Ka", "map_Ks", "map_Ns", "map_d", "disp", "refl")
+#: MTL keys of a normal map (the first a file gives is used).
+NORMAL_KEYS = ("norm", "map_Bump", "map_bump", "bump")
 
 
 def parse_mtl(path: Path) -> dict[str, dict]:
     """{material name: {"Ka", "Kd", "Ks", "Ke": (3,) or absent, "Ns", "d", "Tr", "illum",
-    "map_Kd", "map_Ke": (file path, clamp), "unused": the keys of `UNUSED_KEYS` it holds}} of
+    "map_Kd", "map_Ke", "normal_map": (file path, clamp), "normal_scale", "unused": the keys of
+    `UNUSED_KEYS` it holds}} of
     an MTL file. Lines it does not use are skipped."""
     materials: dict[str, dict] = {}
     current: dict | None = None
@@ -85,6 +89,10 @@ def parse_mtl(path: Path) -> dict[str, dict]:
             elif key in ("map_Kd", "map_Ke"):
                 current[key] = _map_file(rest, path.parent)
                 current["folder"] = path.parent
+            elif key in NORMAL_KEYS and "normal_map" not in current:
+                current["normal_map"] = _map_file(rest, path.parent)
+                current["normal_scale"] = _bump_multiplier(rest)
+                current["folder"] = path.parent
             elif key in UNUSED_KEYS:
                 current.setdefault("unused", []).append(key)
         except (ValueError, IndexError):
@@ -106,6 +114,15 @@ def _map_file(rest: str, folder: Path) -> tuple[str, bool]:
             i += 1
             count -= 1
     return " ".join(tokens[i:]).replace("\\", "/"), clamp
+
+
+def _bump_multiplier(rest: str) -> float:
+    """The -bm value of a map line (1 where it has none or it is not a number)."""
+    m = re.search(r"(?:^|\s)-bm\s+([-+]?[\d.eE+-]+)", rest)
+    try:
+        return float(m.group(1)) if m else 1.0
+    except ValueError:
+        return 1.0
 
 
 def _library_names(text: str, folder: Path) -> list[str]:
@@ -185,7 +202,7 @@ def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
         if spec is None:
             return material_from_trimesh(geometry) if mat is not None else MESH_FILE_MATERIAL
         maps: dict[str, Texture | None] = {}
-        for which in ("map_Kd", "map_Ke"):
+        for which in ("map_Kd", "map_Ke", "normal_map"):
             if which in spec:
                 name, clamp = spec[which]
                 key = (f"{spec['folder']}/{name}", clamp)
@@ -203,6 +220,8 @@ def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
             emissive_texture=maps.get("map_Ke"),
             d=spec.get("d"),
             tr=spec.get("Tr"),
+            normal_texture=maps.get("normal_map"),
+            normal_scale=spec.get("normal_scale", 1.0),
         )
 
     def mesh_for(name: str, geometry):
