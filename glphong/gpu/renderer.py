@@ -20,6 +20,7 @@ from ..errors import GlphongError, InvalidValueError
 from ..frames import Frame
 from ..scene import Scene
 from .context import GLContext
+from .maps import MAP_UNIFORMS, bind_maps, blending, feature_flags, set_map_uniforms
 from .plan import INSTANCE_FLOATS, FrameView, ObjectPlan, mesh_centre, object_key
 from .programs import available_modes, builtin_shader_dir, compile_program, find_program
 from .resources import SORT_LIMIT, MeshBuffers, ProgramState, ResourceCache, TextureObject
@@ -62,36 +63,31 @@ PROGRAM_CACHE_SIZE = 64
 
 
 #: Uniforms glphong sets from the scene (a caller's `uniforms` may not set them).
-BUILTIN_UNIFORMS = frozenset(
-    {
-        "u_mvp",
-        "u_view_projection",
-        "u_eye",
-        "u_view_dir",
-        "u_orthographic",
-        "u_light_pos",
-        "u_light_intensity",
-        "u_light_attenuation",
-        "u_ambient",
-        "u_ka",
-        "u_kd",
-        "u_ks",
-        "u_shininess",
-        "u_has_colors",
-        "u_base_color",
-        "u_two_sided",
-        "u_has_texture",
-        "u_texture",
-        "u_uv_scale",
-        "u_emissive",
-        "u_emissive_texture",
-        "u_emissive_uv_scale",
-        "u_opacity",
-        "u_alpha_cutoff",
-        "u_normal_texture",
-        "u_normal_scale",
-        "u_normal_uv_scale",
-    }
+BUILTIN_UNIFORMS = (
+    frozenset(
+        {
+            "u_mvp",
+            "u_view_projection",
+            "u_eye",
+            "u_view_dir",
+            "u_orthographic",
+            "u_light_pos",
+            "u_light_intensity",
+            "u_light_attenuation",
+            "u_ambient",
+            "u_ka",
+            "u_kd",
+            "u_ks",
+            "u_shininess",
+            "u_has_colors",
+            "u_base_color",
+            "u_two_sided",
+            "u_has_texture",
+            "u_texture",
+            "u_uv_scale",
+        }
+    )
+    | MAP_UNIFORMS
 )
 
 
@@ -110,14 +106,6 @@ _GL_TYPE_NAMES = {
     0x8B5B: "mat3",
     0x8B5C: "mat4",
 }
-
-
-#: The define of each kind of emission a group has (DrawGroup.emission; shaders/lighting.glsl).
-_EMISSION_FLAGS = {"none": "NO_EMISSION", "constant": "EMISSIVE", "textured": "EMISSIVE_TEXTURED"}
-
-
-#: The define of each alpha mode (DrawGroup.alpha; shaders/lighting.glsl).
-_ALPHA_FLAGS = {"opaque": "ALPHA_OPAQUE", "mask": "ALPHA_MASK", "blend": "ALPHA_BLEND"}
 
 
 def _program_key(
@@ -462,35 +450,12 @@ class GPURenderer:
 
     def _blend_pass(self, scene, plan, view, shading, channels, extra, target) -> None:  # bound
         """The blended objects, one draw each, farthest first, each one's triangles farthest
-        first, over what the opaque pass drew: C = a C_src + (1 - a) C_dst, the alpha
-        accumulating (a + (1 - a) a_dst = 1 - prod(1 - a)); depth tested, not written; the
-        channels attachment keeps the nearest opaque surface."""
-        import moderngl
-
-        fbo = target.draw if target is not None else None
-        self.ctx.enable_only(self.ctx.DEPTH_TEST | self.ctx.BLEND)
-        self.ctx.blend_func = (
-            moderngl.SRC_ALPHA,
-            moderngl.ONE_MINUS_SRC_ALPHA,
-            moderngl.ONE,
-            moderngl.ONE_MINUS_SRC_ALPHA,
-        )
-        if fbo is not None:
-            fbo.depth_mask = False
-            if target.channels:
-                fbo.color_mask = [(True,) * 4, (False,) * 4]
-        try:
+        first, over what the opaque pass drew (`glphong.gpu.maps.blending`)."""
+        with blending(self.ctx, target):
             for k in view.blended:
                 k = int(k)
-                self._draw_group(
-                    scene, plan, view, int(plan.group_of[k]), shading, channels, extra, blended_object=k
-                )
-        finally:
-            if fbo is not None:
-                fbo.depth_mask = True
-                if target.channels:
-                    fbo.color_mask = [(True,) * 4] * 2
-            self.ctx.enable_only(self.ctx.DEPTH_TEST)
+                g = int(plan.group_of[k])
+                self._draw_group(scene, plan, view, g, shading, channels, extra, blended_object=k)
 
     def _draw_group(
         self, scene, plan, view, g: int, shading: str, channels: bool, extra: dict, blended_object=None
@@ -506,20 +471,11 @@ class GPURenderer:
         if group.textured:
             texture = self._textures.get(material.texture, self._in_use)
             texture.gl.use(location=0)
-        emissive = None
-        if group.emission == "textured":
-            emissive = self._textures.get(material.emissive_texture, self._in_use)
-            emissive.gl.use(location=1)
-        normal_map = None
-        if group.normal_mapped:
-            normal_map = self._textures.get(material.normal_texture, self._in_use)
-            normal_map.gl.use(location=2)
+        maps = bind_maps(self._textures, self._in_use, group, material)
         state = self._group_program(view, group, shading, channels)
         self._set_frame_uniforms(state, scene, view)
-        self._set_material(state, material, buffers, texture, emissive)
-        state.set("u_normal_texture", 2)
-        state.set("u_normal_scale", float(material.normal_scale))
-        state.set("u_normal_uv_scale", (1.0, 1.0) if normal_map is None else normal_map.uv_scale)
+        self._set_material(state, material, buffers, texture)
+        set_map_uniforms(state, material, *maps)
         for name, value in extra.items():
             self._set_caller_uniform(state, name, value)
         slot = buffers.vao(state)
@@ -556,9 +512,7 @@ class GPURenderer:
             + (("TEXTURED",) if group.textured else ("UNTEXTURED",))
             + (("HAS_COLORS",) if group.has_colors else ("NO_COLORS",))
             + (("TWO_SIDED",) if group.two_sided else ("ONE_SIDED",))
-            + (_EMISSION_FLAGS[group.emission],)
-            + (_ALPHA_FLAGS[group.alpha],)
-            + (("NORMAL_MAPPED",) if group.normal_mapped else ())
+            + feature_flags(group)
         )
         return self._program(shading, view.num_lights, channels, flags, view.point_lights)
 
@@ -601,9 +555,7 @@ class GPURenderer:
             )
         slot[1] = bound
 
-    def _set_material(
-        self, state: ProgramState, material, buffers: MeshBuffers, texture, emissive=None
-    ) -> None:
+    def _set_material(self, state: ProgramState, material, buffers: MeshBuffers, texture) -> None:
         """The material's and the mesh's uniforms (each written only where it changed)."""
         state.set("u_ka", float(material.ka))
         state.set("u_kd", float(material.kd))
@@ -615,11 +567,6 @@ class GPURenderer:
         state.set("u_has_texture", texture is not None)
         state.set("u_texture", 0)
         state.set("u_uv_scale", (1.0, 1.0) if texture is None else texture.uv_scale)
-        state.set("u_emissive", tuple(material.emissive.tolist()))
-        state.set("u_emissive_texture", 1)
-        state.set("u_opacity", float(material.opacity))
-        state.set("u_alpha_cutoff", float(material.alpha_cutoff))
-        state.set("u_emissive_uv_scale", (1.0, 1.0) if emissive is None else emissive.uv_scale)
 
     def _set_frame_uniforms(self, state: ProgramState, scene: Scene, view: FrameView) -> None:
         """The camera's and the lights' uniforms, in world axes relative to the eye
