@@ -332,7 +332,7 @@ def _material(table: dict | None, base: Material, folder: Path, where: str, path
     elif "wrap" in table:
         if base.texture is None:
             raise InvalidValueError(f"{where}.wrap: applies to a texture, and this material has none")
-        fields["texture"] = Texture(base.texture.image, wrap)
+        fields["texture"] = Texture(base.texture.image, wrap, base.texture.mipmaps)
     if "emissive_texture" in table:
         fields["emissive_texture"] = _texture(
             _file_path(folder, table["emissive_texture"], f"{where}.emissive_texture", path),

@@ -853,3 +853,19 @@ def test_toml_normal_map_keys(tmp_path):
     )
     mat = load_toml_scene(tmp_path / "a.toml").objects[0].material
     assert mat.normal_texture.image[0, 0].tolist() == [128, 128, 255] and mat.normal_scale == 2.0
+
+
+def test_a_scene_files_wrap_keeps_a_textures_mipmaps_setting(tmp_path):
+    from test_gltf import write_gltf
+
+    from glphong.scenefile import load_toml_scene
+
+    write_gltf(
+        tmp_path,
+        camera={"type": "perspective", "perspective": {"yfov": 0.5}},
+        camera_nodes=[{"translation": [0, 0, 5]}],
+        sampler={"minFilter": 9729},
+    )
+    (tmp_path / "a.toml").write_text('mesh = "made.gltf"\n[material]\nwrap = "clamp"\n')
+    texture = load_toml_scene(tmp_path / "a.toml").objects[0].material.texture
+    assert texture.wrap == ("clamp", "clamp") and texture.mipmaps is False
