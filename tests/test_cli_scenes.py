@@ -190,3 +190,19 @@ def test_the_readme_scene_pictures_are_drawn_from_a_glb(tmp_path):
     wood = (picture[..., 0] > 120) & (picture[..., 1] > 60) & (picture[..., 2] < 60) & ~red
     # (the crates stand left of the knot, whose gold the wood's colours would also take in)
     assert red.mean() > 0.02 and wood[:, :350].mean() > 0.01
+
+
+def test_the_readme_materials_picture_is_drawn_from_a_glb(tmp_path):
+    """demo/materials.py: a GLB whose floor is normal-mapped, whose fence is cut out (MASK), a
+    glass sphere blended (BLEND) and a knot glowing, drawn by `glphong render`."""
+    script = Path(__file__).resolve().parent.parent / "demo" / "materials.py"
+    r = subprocess.run(
+        [sys.executable, str(script), str(tmp_path)], capture_output=True, text=True, timeout=300
+    )
+    assert r.returncode == 0, r.stderr
+    assert "tiles: opaque, fence: mask, glass: blend, lamp: opaque" in r.stdout
+    picture = np.asarray(Image.open(tmp_path / "materials.png").convert("RGB")).astype(int)
+    assert picture.shape == (450, 800, 3)
+    # The tiles' grooves: the flat floor's brightness varies along a row (its normal map).
+    row = picture[400, :, 0]
+    assert row.max() - row.min() > 60
