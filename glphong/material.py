@@ -114,14 +114,18 @@ def mip_pyramid(image: np.ndarray) -> list[np.ndarray]:
     """`Texture.pyramid`'s levels of `image` (h, w, C)."""
     levels = [image]
     while max(levels[-1].shape[:2]) > 1:
-        top = levels[-1].astype(np.float64)
-        h, w = top.shape[:2]
-        rows = np.minimum(np.arange(max(1, h // 2))[:, None] * 2 + [0, 1], h - 1)
-        cols = np.minimum(np.arange(max(1, w // 2))[:, None] * 2 + [0, 1], w - 1)
-        box = top[rows[:, 0]][:, cols[:, 0]] + top[rows[:, 0]][:, cols[:, 1]]
-        box += top[rows[:, 1]][:, cols[:, 0]] + top[rows[:, 1]][:, cols[:, 1]]
-        box /= 4
-        level = np.rint(box).astype(np.uint8) if image.dtype == np.uint8 else box.astype(image.dtype)
+        top = levels[-1]
+        h, w, c = top.shape
+        h2, w2 = max(1, h // 2), max(1, w // 2)
+        # The 2 x 2 boxes: an odd size's last row or column left out, a side of 1 used twice.
+        top = top[: 2 * h2] if h > 1 else np.concatenate([top, top], axis=0)
+        top = top[:, : 2 * w2] if w > 1 else np.concatenate([top, top], axis=1)
+        wide = top.astype(np.uint16 if image.dtype == np.uint8 else np.float64)
+        box = wide[0::2, 0::2] + wide[1::2, 0::2] + wide[0::2, 1::2] + wide[1::2, 1::2]
+        if image.dtype == np.uint8:
+            level = np.rint(box * np.float32(0.25)).astype(np.uint8)
+        else:
+            level = (box / 4).astype(image.dtype)
         levels.append(_frozen(level))
     return levels
 
