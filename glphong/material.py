@@ -120,7 +120,7 @@ def mip_pyramid(image: np.ndarray) -> list[np.ndarray]:
         # The 2 x 2 boxes: an odd size's last row or column left out, a side of 1 used twice.
         top = top[: 2 * h2] if h > 1 else np.concatenate([top, top], axis=0)
         top = top[:, : 2 * w2] if w > 1 else np.concatenate([top, top], axis=1)
-        wide = top.astype(np.uint16 if image.dtype == np.uint8 else np.float64)
+        wide: np.ndarray = top.astype(np.uint16 if image.dtype == np.uint8 else np.float64)
         box = wide[0::2, 0::2] + wide[1::2, 0::2] + wide[0::2, 1::2] + wide[1::2, 1::2]
         if image.dtype == np.uint8:
             level = np.rint(box * np.float32(0.25)).astype(np.uint8)
