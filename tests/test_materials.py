@@ -833,7 +833,9 @@ def test_mtl_norm_and_map_bump_are_normal_maps(tmp_path):
         newmtl matte
         Kd 0.2 0.4 0.6
     """
-    objects, _ = load_objects(write_obj(tmp_path, mtl))
+    # (shiny's faces have no uv: its map is not drawn, and a warning says so)
+    with pytest.warns(RuntimeWarning, match="a textured material is on a mesh without texture"):
+        objects, _ = load_objects(write_obj(tmp_path, mtl))
     by_colour = {tuple(o.material.color.round(2).tolist()): o.material for o in objects}
     wood, shiny, matte = by_colour[(1.0, 1.0, 1.0)], by_colour[(0.8, 0.1, 0.1)], by_colour[(0.2, 0.4, 0.6)]
     assert wood.normal_texture is not None and wood.normal_scale == 0.5
@@ -869,3 +871,33 @@ def test_a_scene_files_wrap_keeps_a_textures_mipmaps_setting(tmp_path):
     (tmp_path / "a.toml").write_text('mesh = "made.gltf"\n[material]\nwrap = "clamp"\n')
     texture = load_toml_scene(tmp_path / "a.toml").objects[0].material.texture
     assert texture.wrap == ("clamp", "clamp") and texture.mipmaps is False
+
+
+def test_a_gltf_texture_on_a_mesh_without_uv_is_named_in_a_warning(tmp_path):
+    import json
+
+    from test_gltf import write_gltf
+
+    from glphong.mesh_files import load_objects
+
+    path = write_gltf(
+        tmp_path,
+        camera={"type": "perspective", "perspective": {"yfov": 0.5}},
+        camera_nodes=[{"translation": [0, 0, 5]}],
+    )
+    header = json.loads(path.read_text())
+    del header["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"]
+    path.write_text(json.dumps(header))
+    with pytest.warns(RuntimeWarning, match=r"made\.gltf: a textured material is on a mesh without texture"):
+        (obj,), _ = load_objects(path)
+    assert obj.mesh.uv is None and obj.material.texture is None
+
+
+def test_an_mtl_texture_on_faces_without_uv_is_named_in_a_warning(tmp_path):
+    from test_obj_mtl import write_obj
+
+    from glphong.mesh_files import load_objects
+
+    mtl = "newmtl matte\nKd 0.2 0.4 0.6\nmap_Kd wood.png\nnewmtl wood\nKd 1 1 1\nnewmtl shiny\nKd 1 0 0\n"
+    with pytest.warns(RuntimeWarning, match=r"parts\.obj: a textured material is on a mesh without texture"):
+        load_objects(write_obj(tmp_path, mtl))

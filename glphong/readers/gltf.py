@@ -37,6 +37,7 @@ from .meshes import (
     mesh_from_trimesh,
     place_geometries,
     texture_from_image,
+    warn_maps_without_uv,
 )
 
 #: glTF sampler wrap codes (the GL enums) to `Texture` wrap modes.
@@ -96,6 +97,7 @@ def read_gltf(path: str | os.PathLike, tm_scene=None) -> GltfContents:
     primitives = _primitives_by_geometry(header, tm_scene)
     materials: dict[int, Material] = {}
     textures: dict[tuple[int, int], Texture | None] = {}
+    warned: set = set()
 
     def material_for(name: str, geometry) -> Material:
         prim = primitives.get(name)
@@ -106,6 +108,7 @@ def read_gltf(path: str | os.PathLike, tm_scene=None) -> GltfContents:
             return phong_from_pbr((1.0, 1.0, 1.0), 1.0, 1.0)
         if index not in materials:
             materials[index] = _material(path, header, index, geometry, textures)
+        warn_maps_without_uv(path, materials[index], geometry, warned)
         return materials[index]
 
     def mesh_for(name: str, geometry):

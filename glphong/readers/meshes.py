@@ -13,6 +13,7 @@ import numpy as np
 
 from ..errors import InvalidTypeError, InvalidValueError, describe
 from ..scene import MAX_IMAGE_SIDE, MAX_TRANSFORM_ENTRY, Material, Mesh, Object, Texture
+from .files import warn
 from .materials import phong_from_mtl, phong_from_pbr
 
 #: Material of a mesh whose file carries none (OBJ, PLY, STL, OFF: no two-sided flag, so
@@ -286,3 +287,17 @@ def _untextured(material: Material) -> Material:
     from dataclasses import replace
 
     return replace(material, texture=None, emissive_texture=None)
+
+
+def warn_maps_without_uv(path, material: Material, geometry, warned: set) -> None:
+    """One warning for the file where a material's textures land on a mesh without uv (they
+    are not drawn there)."""
+    maps = [material.texture, material.emissive_texture, material.normal_texture]
+    if "uv" in warned or all(m is None for m in maps):
+        return
+    if getattr(getattr(geometry, "visual", None), "uv", None) is None:
+        warn(
+            f"{path}: a textured material is on a mesh without texture coordinates; "
+            f"drawn without its textures"
+        )
+        warned.add("uv")

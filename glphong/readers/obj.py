@@ -32,6 +32,7 @@ from .meshes import (
     material_from_trimesh,
     mesh_from_trimesh,
     texture_from_image,
+    warn_maps_without_uv,
 )
 
 #: map_Kd options and how many values each takes (the file name follows them).
@@ -195,6 +196,7 @@ def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
         )
     }
     textures: dict[tuple[str, bool], Texture | None] = {}
+    warned: set = set()
 
     def material_for(name: str, geometry) -> Material:
         mat = getattr(getattr(geometry, "visual", None), "material", None)
@@ -209,7 +211,7 @@ def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
                 if key not in textures:
                     textures[key] = _texture(path, spec["folder"], name, clamp)
                 maps[which] = textures[key]
-        return phong_from_mtl(
+        material = phong_from_mtl(
             spec.get("Ka"),
             spec.get("Kd"),
             spec.get("Ks"),
@@ -223,6 +225,8 @@ def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
             normal_texture=maps.get("normal_map"),
             normal_scale=spec.get("normal_scale", 1.0),
         )
+        warn_maps_without_uv(path, material, geometry, warned)
+        return material
 
     def mesh_for(name: str, geometry):
         return mesh_from_trimesh(geometry, normals=normals)
