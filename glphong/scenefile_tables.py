@@ -16,6 +16,7 @@ from typing import Any
 from . import validate as _v
 from .errors import GlphongError, InvalidTypeError, InvalidValueError, SceneFileError, SceneFileNotFoundError
 from .limits import MAX_CPU_PIXELS
+from .material import ALPHA_MODES
 from .readers.files import is_regular
 from .readers.meshes import MESH_FILE_MATERIAL
 from .scene import (
@@ -53,7 +54,23 @@ CAMERA_KEYS = (
 )
 
 
-MATERIAL_KEYS = ("ka", "kd", "ks", "shininess", "color", "texture", "wrap", "two_sided")
+MATERIAL_KEYS = (
+    "ka",
+    "kd",
+    "ks",
+    "shininess",
+    "color",
+    "texture",
+    "wrap",
+    "two_sided",
+    "emissive",
+    "emissive_texture",
+    "opacity",
+    "alpha_mode",
+    "alpha_cutoff",
+    "normal_texture",
+    "normal_scale",
+)
 
 
 OBJECT_KEYS = ("mesh", "name", "transform", "translate", "rotate", "scale", "material")
@@ -270,7 +287,9 @@ def _camera(table: dict | None, default: Camera) -> Camera:
 def _material(table: dict | None, base: Material, folder: Path, where: str, path: Path) -> Material:
     """The material of one part: the file's own (OBJ + MTL, glTF) with the table's keys
     replacing its values, or, for a mesh file without materials, the table over `Material`'s
-    defaults. `texture` is an image file relative to the scene file."""
+    defaults. An `opacity` below 1 without `alpha_mode` blends. `texture` and
+    `emissive_texture` are image files relative to the scene file (an
+    emissive texture without `emissive` emits its texels as they are, emissive = 1)."""
     if base is MESH_FILE_MATERIAL:
         base = Material()
     if table is None:
@@ -278,8 +297,23 @@ def _material(table: dict | None, base: Material, folder: Path, where: str, path
     fields: dict[str, Any] = {
         k: _number(f"{where}.{k}", table[k], low=0) for k in MATERIAL_KEYS[:4] if k in table
     }
-    if "color" in table:
-        fields["color"] = _vec3(f"{where}.color", table["color"], unit_range=True)
+    for key in ("color", "emissive"):
+        if key in table:
+            fields[key] = _vec3(f"{where}.{key}", table[key], unit_range=True)
+    for key in ("opacity", "alpha_cutoff"):
+        if key in table:
+            fields[key] = _number(f"{where}.{key}", table[key], low=0, high=1)
+    if "normal_scale" in table:
+        fields["normal_scale"] = _number(f"{where}.normal_scale", table["normal_scale"])
+    if "alpha_mode" in table:
+        if table["alpha_mode"] not in ALPHA_MODES:
+            raise InvalidValueError(
+                f"{where}.alpha_mode: expected one of {', '.join(map(repr, ALPHA_MODES))}, "
+                f"got {_given(table['alpha_mode'])}"
+            )
+        fields["alpha_mode"] = table["alpha_mode"]
+    elif fields.get("opacity", 1.0) < 1 and base.alpha_mode == "opaque":
+        fields["alpha_mode"] = "blend"  # an opacity below 1 is meant to show
     if "two_sided" in table:
         if not isinstance(table["two_sided"], bool):
             raise InvalidTypeError(
@@ -298,7 +332,21 @@ def _material(table: dict | None, base: Material, folder: Path, where: str, path
     elif "wrap" in table:
         if base.texture is None:
             raise InvalidValueError(f"{where}.wrap: applies to a texture, and this material has none")
-        fields["texture"] = Texture(base.texture.image, wrap)
+        fields["texture"] = Texture(base.texture.image, wrap, base.texture.mipmaps)
+    if "emissive_texture" in table:
+        fields["emissive_texture"] = _texture(
+            _file_path(folder, table["emissive_texture"], f"{where}.emissive_texture", path),
+            wrap,
+            f"{where}.emissive_texture",
+        )
+        if "emissive" not in table and not base.emits:
+            fields["emissive"] = (1.0, 1.0, 1.0)  # the texture is the emission
+    if "normal_texture" in table:
+        fields["normal_texture"] = _texture(
+            _file_path(folder, table["normal_texture"], f"{where}.normal_texture", path),
+            wrap,
+            f"{where}.normal_texture",
+        )
     return replace(base, **fields)
 
 

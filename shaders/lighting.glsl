@@ -11,7 +11,8 @@
 //
 // What a shading mode (a NAME.vert + NAME.frag of your own) may use:
 //   vertex attributes  in_position (vec3, the mesh's own space, relative to its box centre),
-//                      in_normal (vec3, unit, mesh space), in_color (vec3, vertex colours when
+//                      in_normal (vec3, unit, mesh space), in_tangent (vec4, unit +u in
+//                      mesh space and the sign of +v, where NORMAL_MAPPED), in_color (vec3, vertex colours when
 //                      u_has_colors), in_uv (vec2, texture coordinates, 0 where the mesh has none);
 //   per instance       in_model (mat4: mesh space -> world relative to the eye) and
 //                      in_normal_matrix (mat3: its (M^-1)^T, for normals). A vertex stage that
@@ -22,9 +23,12 @@
 //                      u_mvp, u_eye, u_view_dir (unit, target -> eye), u_orthographic,
 //                      u_has_colors, u_base_color, the material (u_ka, u_kd, u_ks,
 //                      u_shininess, u_two_sided), the texture (u_has_texture, u_texture,
-//                      u_uv_scale), the lights (below), u_ambient;
+//                      u_uv_scale), the emission (u_emissive, u_emissive_texture,
+//                      u_emissive_uv_scale), the lights (below), u_ambient;
 //   functions          phong_lighting(point, normal, color): the formula at a point;
 //                      surface_texel(uv): texel(uv), or 1 where the material has no texture;
+//                      surface_output(lit, uv), in a fragment stage: the colour to write,
+//                      the emission added and the material's alpha mode applied;
 //                      fragment_surface(point, uv), called in a fragment stage before
 //                      phong_lighting: the texel and the triangle's plane for this fragment
 //                      (section 10: c = texel(uv) * base; section 9: two-sided facing);
@@ -67,8 +71,16 @@ uniform float u_ks;
 uniform float u_shininess;
 uniform bool u_two_sided;
 uniform bool u_has_texture;
-uniform sampler2D u_texture;                   // bilinear, no mipmaps, the material's wrap modes
+uniform sampler2D u_texture;                   // trilinear over its mip levels (or bilinear), the wrap modes
 uniform vec2 u_uv_scale;                       // (0.5 on an axis stored mirrored, else 1)
+uniform vec3 u_emissive;                       // the material's emission, RGB (section 14)
+uniform sampler2D u_emissive_texture;          // times this where EMISSIVE_TEXTURED
+uniform vec2 u_emissive_uv_scale;              // as u_uv_scale, for the emissive texture
+uniform float u_opacity;                       // the material's alpha, times the texture's
+uniform float u_alpha_cutoff;                  // ALPHA_MASK: fragments below it are discarded
+uniform sampler2D u_normal_texture;            // NORMAL_MAPPED: the tangent-space normal map
+uniform float u_normal_scale;                  // its x and y scale
+uniform vec2 u_normal_uv_scale;                // as u_uv_scale, for the normal map
 
 // What the renderer knows when it compiles a program for a frame is compiled in, so that the
 // common case costs no branch: TEXTURED or UNTEXTURED (the material has a texture and the mesh
@@ -76,7 +88,10 @@ uniform vec2 u_uv_scale;                       // (0.5 on an axis stored mirrore
 // stages), ONE_SIDED / TWO_SIDED (the material), PERSPECTIVE (the camera), NO_ATTENUATION (no
 // point light attenuates), NUM_POINT_LIGHTS. Without them (a program compiled for no
 // particular frame) the uniforms u_has_texture, u_has_colors, u_two_sided and u_orthographic,
-// the attenuations and each light's w decide at run time.
+// the attenuations and each light's w decide at run time. The emission (NO_EMISSION, EMISSIVE,
+// EMISSIVE_TEXTURED) and the alpha mode (ALPHA_OPAQUE, ALPHA_MASK, ALPHA_BLEND) are compiled in
+// per group too, and NORMAL_MAPPED (the material has a normal map and the mesh uv: the
+// vertex stages read in_tangent).
 #if defined(TWO_SIDED)
 #define TWO_SIDED_FACING true
 #elif defined(ONE_SIDED)
@@ -102,12 +117,76 @@ vec3 surface_texel(vec2 uv) {
 #endif
 }
 
+// Emission (docs/conventions.md section 14): EMISSIVE_TEXTURED (u_emissive times the emissive
+// texture), EMISSIVE (u_emissive) or NO_EMISSION, compiled in per group; without them, u_emissive.
+vec3 surface_emission(vec2 uv) {
+#if defined(EMISSIVE_TEXTURED)
+    return u_emissive * texture(u_emissive_texture, uv * u_emissive_uv_scale).rgb;
+#elif defined(NO_EMISSION)
+    return vec3(0.0);
+#else
+    return u_emissive;
+#endif
+}
+
+// The surface's alpha (section 14): u_opacity times the texture's alpha (1 without one).
+float surface_alpha(vec2 uv) {
+#if defined(TEXTURED)
+    return u_opacity * texture(u_texture, uv * u_uv_scale).a;
+#elif defined(UNTEXTURED)
+    return u_opacity;
+#else
+    return u_has_texture ? u_opacity * texture(u_texture, uv * u_uv_scale).a : u_opacity;
+#endif
+}
+
+// Normal maps (section 14): the tangent-space normal n_t = 2 texel - 1, x and y times
+// u_normal_scale, in the frame of the unit normal and the tangent (xyz along +u, made
+// perpendicular to the normal; w the sign of +v against cross(N, T)):
+// N' = normalize(T n_t.x + B n_t.y + N n_t.z), B = w cross(N, T).
+vec3 normal_in_frame(vec3 texel, vec3 normal, vec4 tangent) {
+    vec3 n_t = texel * 2.0 - 1.0;
+    n_t.xy *= u_normal_scale;
+    vec3 n = normalize(normal);
+    vec3 t = tangent.xyz - n * dot(n, tangent.xyz);
+    float len = length(t);
+    if (len == 0.0) return n;
+    t /= len;
+    float w = tangent.w < 0.0 ? -1.0 : 1.0;  // interpolated across a seam: its sign
+    return normalize(t * n_t.x + w * cross(n, t) * n_t.y + n * n_t.z);
+}
+
+// The mapped normal at a vertex or a face (Gouraud, flat): the map's level 0 at uv.
+vec3 mapped_normal_at(vec3 normal, vec4 tangent, vec2 uv) {
+    return normal_in_frame(textureLod(u_normal_texture, uv * u_normal_uv_scale, 0.0).rgb, normal, tangent);
+}
+
 #ifdef FRAGMENT_STAGE  // defined by the loader in fragment stages only (dFdx is theirs)
+// The mapped normal at a fragment (Phong): the map filtered like every texture.
+vec3 mapped_normal(vec3 normal, vec4 tangent, vec2 uv) {
+    return normal_in_frame(texture(u_normal_texture, uv * u_normal_uv_scale).rgb, normal, tangent);
+}
+
 void fragment_surface(vec3 point, vec2 uv) {
     surface_color_factor = surface_texel(uv);
     if (TWO_SIDED_FACING) {  // a uniform condition: derivatives stay defined
         surface_plane = cross(dFdx(point), dFdy(point));
     }
+}
+
+// The colour a fragment writes: the lit colour plus the emission, clamped (section 14:
+// I = clamp(c * I_lit + E, 0, 1)), with the alpha of the material's mode: ALPHA_MASK discards
+// the fragment (colour, depth and channels alike) where the alpha is below the cutoff and
+// writes 1, ALPHA_BLEND writes the alpha (the blend pass composites it), ALPHA_OPAQUE (and a
+// program compiled for no mode) writes 1.
+vec4 surface_output(vec3 lit, vec2 uv) {
+    float alpha = 1.0;
+#if defined(ALPHA_MASK)
+    if (surface_alpha(uv) < u_alpha_cutoff) discard;
+#elif defined(ALPHA_BLEND)
+    alpha = surface_alpha(uv);
+#endif
+    return vec4(min(lit + surface_emission(uv), vec3(1.0)), alpha);
 }
 
 #ifdef OUTPUT_CHANNELS

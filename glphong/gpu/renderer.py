@@ -21,6 +21,7 @@ from ..frames import Frame
 from ..plan import INSTANCE_FLOATS, FrameView, ObjectPlan, mesh_centre, object_key
 from ..scene import Scene
 from .context import GLContext
+from .maps import MAP_UNIFORMS, bind_maps, blending, feature_flags, set_map_uniforms
 from .programs import available_modes, builtin_shader_dir, compile_program, find_program
 from .resources import SORT_LIMIT, MeshBuffers, ProgramState, ResourceCache, TextureObject
 from .targets import (
@@ -62,28 +63,31 @@ PROGRAM_CACHE_SIZE = 64
 
 
 #: Uniforms glphong sets from the scene (a caller's `uniforms` may not set them).
-BUILTIN_UNIFORMS = frozenset(
-    {
-        "u_mvp",
-        "u_view_projection",
-        "u_eye",
-        "u_view_dir",
-        "u_orthographic",
-        "u_light_pos",
-        "u_light_intensity",
-        "u_light_attenuation",
-        "u_ambient",
-        "u_ka",
-        "u_kd",
-        "u_ks",
-        "u_shininess",
-        "u_has_colors",
-        "u_base_color",
-        "u_two_sided",
-        "u_has_texture",
-        "u_texture",
-        "u_uv_scale",
-    }
+BUILTIN_UNIFORMS = (
+    frozenset(
+        {
+            "u_mvp",
+            "u_view_projection",
+            "u_eye",
+            "u_view_dir",
+            "u_orthographic",
+            "u_light_pos",
+            "u_light_intensity",
+            "u_light_attenuation",
+            "u_ambient",
+            "u_ka",
+            "u_kd",
+            "u_ks",
+            "u_shininess",
+            "u_has_colors",
+            "u_base_color",
+            "u_two_sided",
+            "u_has_texture",
+            "u_texture",
+            "u_uv_scale",
+        }
+    )
+    | MAP_UNIFORMS
 )
 
 
@@ -110,7 +114,9 @@ def _program_key(
     """Programs are variants by feature, never by value: the shading mode, the light count
     (and how many of them are point lights, the rest directional), whether they write the
     channels beyond colour (OUTPUT_CHANNELS), and what the frame and the group fix (`flags`:
-    TEXTURED, HAS_COLORS or NO_COLORS, ONE_SIDED or TWO_SIDED, PERSPECTIVE, NO_ATTENUATION; see
+    TEXTURED, HAS_COLORS or NO_COLORS, ONE_SIDED or TWO_SIDED, NO_EMISSION, EMISSIVE or
+    EMISSIVE_TEXTURED, ALPHA_OPAQUE, ALPHA_MASK or ALPHA_BLEND, NORMAL_MAPPED, PERSPECTIVE,
+    NO_ATTENUATION; see
     shaders/lighting.glsl). The material's values (the Phong exponent too) are uniforms."""
     return (shading, num_lights, point_lights, bool(channels), tuple(flags))
 
@@ -389,7 +395,7 @@ class GPURenderer:
             self.gl.require_bound()
             if self._query is None:
                 self._query = self.ctx.query(samples=True)
-            # The passes of a frame: opaque (into the target), resolve, read back.
+            # The passes of a frame: opaque and blend (into the target), resolve, read back.
             target = self._target(cam.width, cam.height, channels)
             target.draw.use()
             target.clear(scene.background, 0.0)  # alpha: coverage (docs/conventions.md section 11)
@@ -397,7 +403,7 @@ class GPURenderer:
             self.ctx.depth_func = "<"
             try:
                 with self._query:
-                    self._draw(scene, shading, uniforms, channels)
+                    self._draw(scene, shading, uniforms, channels, target)
             finally:
                 self._trim_caches()
             comps = 4 if alpha else 3
@@ -427,46 +433,76 @@ class GPURenderer:
             return np.multiply(image, np.float32(1 / 255), out=out)
         return Frame(_channels(names, image, extra, dtype, self._arrays))
 
-    def _draw(self, scene: Scene, shading: str, uniforms: dict | None, channels: bool) -> None:  # bound
-        """Every group of the scene's plan, nearest first: one instanced draw per group, or
-        one draw per object for a program without per-instance matrices (u_mvp instead)."""
+    def _draw(self, scene: Scene, shading: str, uniforms: dict | None, channels: bool, target=None) -> None:
+        """The frame's passes (bound): the opaque pass (every group but the blended ones,
+        nearest first: one instanced draw per group, or one draw per object for a program
+        without per-instance matrices, u_mvp instead), then the blend pass where the frame has
+        blended objects (docs/conventions.md section 14)."""
         plan = self._object_plan(scene)
         view = FrameView(plan, scene)
         self._upload_instances(plan, view)
         extra = self._caller_uniforms(uniforms)
-        objects = scene.objects
         for g in view.order:
-            group = plan.groups[g]
-            lead = objects[group.lead]
-            mesh, material = lead.mesh, lead.material
-            buffers = self._meshes.get(mesh, self._in_use)
-            texture = None
-            if group.textured:
-                texture = self._textures.get(material.texture, self._in_use)
-                texture.gl.use(location=0)
-            state = self._group_program(view, group, shading, channels)
-            self._set_frame_uniforms(state, scene, view)
-            self._set_material(state, material, buffers, texture)
-            for name, value in extra.items():
-                self._set_caller_uniform(state, name, value)
-            slot = buffers.vao(state)
+            if plan.groups[g].alpha != "blend":
+                self._draw_group(scene, plan, view, g, shading, channels, extra)
+        if len(view.blended):
+            self._blend_pass(scene, plan, view, shading, channels, extra, target)
+
+    def _blend_pass(self, scene, plan, view, shading, channels, extra, target) -> None:  # bound
+        """The blended objects, one draw each, farthest first, each one's triangles farthest
+        first, over what the opaque pass drew (`glphong.gpu.maps.blending`)."""
+        with blending(self.ctx, target):
+            for k in view.blended:
+                k = int(k)
+                g = int(plan.group_of[k])
+                self._draw_group(scene, plan, view, g, shading, channels, extra, blended_object=k)
+
+    def _draw_group(
+        self, scene, plan, view, g: int, shading: str, channels: bool, extra: dict, blended_object=None
+    ) -> None:  # bound
+        """Group g's objects in one draw (their slice of the instance data), or only object
+        `blended_object` of it, its triangles farthest first."""
+        objects = scene.objects
+        group = plan.groups[g]
+        lead = objects[group.lead]
+        mesh, material = lead.mesh, lead.material
+        buffers = self._meshes.get(mesh, self._in_use)
+        texture = None
+        if group.textured:
+            texture = self._textures.get(material.texture, self._in_use)
+            texture.gl.use(location=0)
+        maps = bind_maps(self._textures, self._in_use, group, material)
+        state = self._group_program(view, group, shading, channels)
+        self._set_frame_uniforms(state, scene, view)
+        self._set_material(state, material, buffers, texture)
+        set_map_uniforms(state, material, *maps)
+        for name, value in extra.items():
+            self._set_caller_uniform(state, name, value)
+        slot = buffers.vao(state)
+        if blended_object is not None:
+            k = blended_object
+            first, count = int(view.slot_of[k]), 1
+            buffers.sort_back_to_front(view.eye_in_mesh(plan, k), plan.linear[k])
+        else:
             first, count = int(view.first[g]), int(view.count[g])
             if group.single_use:
                 k = group.lead
                 buffers.sort_front_to_back(view.eye_in_mesh(plan, k), plan.linear[k])
-            if "in_model" in state.members:
-                self._bind_instances(slot, state.members, first)
-                slot[0].render(instances=count)
-            else:  # a mode of one's own that places vertices with u_mvp: one draw per object
-                mvp = state.members.get("u_mvp")
-                for k in view.objects_in_order[first : first + count]:
-                    if mvp is not None:
-                        model = np.eye(4)
-                        model[:3, :3] = plan.linear[k]
-                        model[:3, 3] = view.translation[k]
-                        mvp.write((view.view_projection @ model).T.astype("f4").tobytes())
-                    slot[0].render()
-                state.values.pop("u_mvp", None)
+            else:
+                buffers.restore_order()
+        if "in_model" in state.members:
+            self._bind_instances(slot, state.members, first)
+            slot[0].render(instances=count)
+        else:  # a mode of one's own that places vertices with u_mvp: one draw per object
+            mvp = state.members.get("u_mvp")
+            for k in view.objects_in_order[first : first + count]:
+                if mvp is not None:
+                    model = np.eye(4)
+                    model[:3, :3] = plan.linear[k]
+                    model[:3, 3] = view.translation[k]
+                    mvp.write((view.view_projection @ model).T.astype("f4").tobytes())
+                slot[0].render()
+            state.values.pop("u_mvp", None)
 
     def _group_program(self, view: FrameView, group, shading: str, channels: bool) -> ProgramState:  # bound
         """The program compiled for what the frame and the group's features fix (see
@@ -476,6 +512,7 @@ class GPURenderer:
             + (("TEXTURED",) if group.textured else ("UNTEXTURED",))
             + (("HAS_COLORS",) if group.has_colors else ("NO_COLORS",))
             + (("TWO_SIDED",) if group.two_sided else ("ONE_SIDED",))
+            + feature_flags(group)
         )
         return self._program(shading, view.num_lights, channels, flags, view.point_lights)
 

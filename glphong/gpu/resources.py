@@ -39,6 +39,12 @@ def nearest_first(distance: np.ndarray) -> np.ndarray:
     return np.argsort(keys, kind="stable")
 
 
+def farthest_first(distance: np.ndarray) -> np.ndarray:
+    """The indices of `distance` farthest first, equal distances in their order (the oracle
+    sorts blended triangles by the same rule, in float64)."""
+    return np.argsort(-np.asarray(distance, np.float64), kind="stable")
+
+
 def _note_death(dead: list, key: int, _ref) -> None:
     dead.append(key)
 
@@ -121,6 +127,7 @@ class MeshBuffers:
         self.normal = ctx.buffer(mesh.normals.astype("f4"))
         self.color = None if mesh.colors is None else ctx.buffer(mesh.colors.astype("f4"))
         self.uv = None if mesh.uv is None else ctx.buffer(mesh.uv.astype("f4"))
+        self.tangent: Any = None
         self.faces = mesh.faces.astype("u4")
         self.index = ctx.buffer(self.faces)
         self.nbytes = sum(
@@ -130,6 +137,7 @@ class MeshBuffers:
         self.vaos: dict[int, list] = {}
         self._centroids: np.ndarray | None = None
         self._sorted_for: tuple[np.ndarray, np.ndarray] | None = None  # (eye, linear) of the order
+        self._reordered = False  # the index buffer holds a blended object's order
 
     @property
     def mesh_ref(self):
@@ -148,6 +156,7 @@ class MeshBuffers:
         that the sort costs less than it saves.
         """
         if len(self.faces) > SORT_LIMIT:
+            self.restore_order()
             return
         eye = np.asarray(eye_local, dtype=np.float64)
         last = self._sorted_for
@@ -163,6 +172,27 @@ class MeshBuffers:
         self.index.orphan()  # new storage: writing into the last frame's costs a frame's wait
         self.index.write(self.faces[nearest_first(np.einsum("ij,ij->i", d, d))])
         self._sorted_for = (eye, np.array(linear))
+        self._reordered = False
+
+    def sort_back_to_front(self, eye_local: np.ndarray, linear: np.ndarray) -> None:
+        """Reorder the index buffer farthest triangle first (by the distance of its centroid
+        in the world; equal ones in the mesh's order), for one blended object (section 14).
+        The front-to-back order is forgotten: the next opaque draw sorts again."""
+        if self._centroids is None:
+            self._centroids = self.local[self.faces].mean(axis=1)
+        d = (self._centroids - np.asarray(eye_local, "f4")) @ np.asarray(linear, "f4").T
+        self.index.orphan()
+        self.index.write(self.faces[farthest_first(np.einsum("ij,ij->i", d, d))])
+        self._sorted_for = None
+        self._reordered = True
+
+    def restore_order(self) -> None:
+        """The mesh's own triangle order back in the index buffer, where a blended object's
+        order replaced it (an opaque draw that is not sorted keeps the mesh's order)."""
+        if self._reordered:
+            self.index.orphan()
+            self.index.write(self.faces)
+            self._reordered = False
 
     def vao(self, state) -> list:
         """[vertex array, bound instance slice] of this mesh for a program's state."""
@@ -181,6 +211,11 @@ class MeshBuffers:
                 content.append((self.color, "3f", "in_color"))
             if self.uv is not None and "in_uv" in names:
                 content.append((self.uv, "2f", "in_uv"))
+            if self.uv is not None and "in_tangent" in names:
+                if self.tangent is None:  # on first use (only normal-mapped draws read it; not in nbytes)
+                    mesh = self.source_ref()
+                    self.tangent = self.ctx.buffer(mesh.tangents.astype("f4"))
+                content.append((self.tangent, "4f", "in_tangent"))
             vao = self.ctx.vertex_array(state.prog, content, index_buffer=self.index, index_element_size=4)
             slot = self.vaos[id(state)] = [vao, None]
         return slot
@@ -193,29 +228,33 @@ class MeshBuffers:
     def release(self):
         for vao, _ in self.vaos.values():
             vao.release()
-        for buf in (self.position, self.normal, self.color, self.uv, self.index):
+        for buf in (self.position, self.normal, self.color, self.uv, self.tangent, self.index):
             if buf is not None:
                 buf.release()
         self.vaos.clear()
 
 
 class TextureObject:
-    """A `Texture` on the GPU: filter LINEAR, LINEAR (no mipmaps), repeat or clamp-to-edge per
-    axis; an axis that wraps by mirror is stored twice, mirrored, and sampled at half its
-    coordinate with repeat (what GL_MIRRORED_REPEAT gives, which moderngl does not expose)."""
+    """A `Texture` on the GPU: filter LINEAR_MIPMAP_LINEAR over the texture's own mip pyramid
+    (`Texture.pyramid`, uploaded level by level, so that both renderers filter the same
+    levels), or LINEAR where it has none (`mipmaps=False`); repeat or clamp-to-edge per axis;
+    an axis that wraps by mirror is stored twice, mirrored, and sampled at half its
+    coordinate with repeat (what GL_MIRRORED_REPEAT gives, which moderngl does not expose),
+    its pyramid made from the doubled image."""
 
     source_ref: Any
 
     def __init__(self, ctx, texture: Texture):
         import moderngl
 
-        image = texture.image[::-1]  # GL's first row is the bottom one (v = 0)
+        from ..material import mip_pyramid
+
+        image = texture.image
         wrap_s, wrap_t = texture.wrap
         if wrap_s == "mirror":
             image = np.concatenate([image, image[:, ::-1]], axis=1)
-        if wrap_t == "mirror":
-            image = np.concatenate([image, image[::-1]], axis=0)
-        image = np.ascontiguousarray(image)
+        if wrap_t == "mirror":  # the copy above in GL's rows (v up), so below it in these
+            image = np.concatenate([image[::-1], image], axis=0)
         limit = int(ctx.info.get("GL_MAX_TEXTURE_SIZE") or 16384)
         if max(image.shape[:2]) > limit:
             raise InvalidValueError(
@@ -223,13 +262,30 @@ class TextureObject:
                 f"wraps by mirror is stored twice), got {texture.width}x{texture.height} with wrap "
                 f"{texture.wrap}"
             )
+        if not texture.mipmaps:
+            levels = [image]
+        elif image is texture.image:
+            levels = texture.pyramid()
+        else:
+            levels = mip_pyramid(image)
         dtype = "f1" if image.dtype == np.uint8 else "f4"
-        self.gl = ctx.texture((image.shape[1], image.shape[0]), 3, image.tobytes(), alignment=1, dtype=dtype)
-        self.gl.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        comps = image.shape[2]
+        # GL's first row is the bottom one (v = 0).
+        first = np.ascontiguousarray(levels[0][::-1])
+        self.gl = ctx.texture(
+            (first.shape[1], first.shape[0]), comps, first.tobytes(), alignment=1, dtype=dtype
+        )
+        if len(levels) > 1:
+            self.gl.build_mipmaps(0, len(levels) - 1)  # allocates the levels; ours replace GL's
+            for i, level in enumerate(levels[1:], start=1):
+                self.gl.write(np.ascontiguousarray(level[::-1]).tobytes(), level=i, alignment=1)
+            self.gl.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        else:
+            self.gl.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.gl.repeat_x = wrap_s != "clamp"
         self.gl.repeat_y = wrap_t != "clamp"
         self.uv_scale = (0.5 if wrap_s == "mirror" else 1.0, 0.5 if wrap_t == "mirror" else 1.0)
-        self.nbytes = image.nbytes
+        self.nbytes = sum(level.nbytes for level in levels)
 
     @property
     def texture_ref(self):

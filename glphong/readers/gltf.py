@@ -7,7 +7,8 @@ The file's own JSON gives what trimesh rounds or drops: the material factors as 
 samplers' wrap modes, and the cameras with their place in the node tree.
 
 Materials: `glphong.readers.materials.phong_from_pbr` (metallic-roughness to Phong);
-``baseColorTexture`` through ``TEXCOORD_0`` only; ``COLOR_0`` vertex colours multiply it.
+``baseColorTexture``, ``emissiveTexture`` and ``normalTexture`` through ``TEXCOORD_0`` only;
+``COLOR_0`` vertex colours multiply the base colour; ``TANGENT`` gives the normal map's frame.
 
 The node tree (world matrices, names, the camera) is read by `glphong.readers.gltf_nodes`.
 """
@@ -36,6 +37,7 @@ from .meshes import (
     mesh_from_trimesh,
     place_geometries,
     texture_from_image,
+    warn_maps_without_uv,
 )
 
 #: glTF sampler wrap codes (the GL enums) to `Texture` wrap modes.
@@ -91,9 +93,11 @@ def read_gltf(path: str | os.PathLike, tm_scene=None) -> GltfContents:
 
         tm_scene = load_trimesh(path)
     _warn_extensions(path, header)
+    _warn_unused_maps(path, header)
     primitives = _primitives_by_geometry(header, tm_scene)
     materials: dict[int, Material] = {}
     textures: dict[tuple[int, int], Texture | None] = {}
+    warned: set = set()
 
     def material_for(name: str, geometry) -> Material:
         prim = primitives.get(name)
@@ -104,12 +108,19 @@ def read_gltf(path: str | os.PathLike, tm_scene=None) -> GltfContents:
             return phong_from_pbr((1.0, 1.0, 1.0), 1.0, 1.0)
         if index not in materials:
             materials[index] = _material(path, header, index, geometry, textures)
+        warn_maps_without_uv(path, materials[index], geometry, warned)
         return materials[index]
 
     def mesh_for(name: str, geometry):
         prim = primitives.get(name)
         normals = prim is not None and "NORMAL" in prim.get("attributes", {})
-        return mesh_from_trimesh(geometry, normals=normals)
+        tangents = None
+        if prim is not None and "TANGENT" in prim.get("attributes", {}):
+            tangents = _accessor_floats(path, header, prim["attributes"]["TANGENT"], 4)
+            if tangents is None or len(tangents) != len(geometry.vertices):
+                warn(f"{path}: a TANGENT accessor cannot be read; tangents are computed from the uv")
+                tangents = None
+        return mesh_from_trimesh(geometry, normals=normals, tangents=tangents)
 
     by_mesh = _geometries_by_mesh(header, tm_scene) if primitives else None
     if by_mesh is None:  # trimesh's geometries could not be matched to the file's primitives
@@ -182,6 +193,27 @@ def _warn_extensions(path: Path, header: dict) -> None:
         )
 
 
+#: Material maps a glTF file may hold that glphong does not draw.
+UNUSED_MAPS = ("occlusionTexture", "metallicRoughnessTexture")
+
+
+def _warn_unused_maps(path: Path, header: dict) -> None:
+    """One warning naming the material maps the file holds that glphong does not use."""
+    specs = header.get("materials", [])
+    found: list[str] = []
+    for spec in specs if isinstance(specs, list) else []:
+        if not isinstance(spec, dict):
+            continue
+        pbr = spec.get("pbrMetallicRoughness")
+        pbr = pbr if isinstance(pbr, dict) else {}
+        found += [key for key in UNUSED_MAPS if key in spec or key in pbr]
+    unused = [key for key in UNUSED_MAPS if key in found]
+    if unused:
+        warn(
+            f"{path}: its materials hold {', '.join(unused)}, which glphong does not use; drawn without them"
+        )
+
+
 def _primitives_by_geometry(header: dict, tm_scene) -> dict[str, dict]:
     """{trimesh geometry name: the glTF primitive it came from}. trimesh makes one geometry
     per primitive, in the file's order; the match is kept only where every vertex count
@@ -222,32 +254,15 @@ def _material(
     if not isinstance(pbr, dict):
         pbr = {}
     label = f"material {spec.get('name', index)!r}"
-    texture = None
-    info = pbr.get("baseColorTexture")
-    if isinstance(info, dict) and info.get("texCoord", 0) != 0:
-        warn(
-            f"{path}: {label}: its baseColorTexture uses TEXCOORD_{info['texCoord']}; only "
-            f"TEXCOORD_0 is read, so it draws untextured"
-        )
-    elif isinstance(info, dict) and "index" in info:
-        image = getattr(
-            getattr(getattr(geometry, "visual", None), "material", None), "baseColorTexture", None
-        )
-        if image is None:
-            warn(
-                f"{path}: {label}: its baseColorTexture {_image_problem(path, header, info['index'])}; "
-                f"it draws untextured"
-            )
-        else:
-            wrap = _wrap(header, info["index"])
-            key = (id(image), hash(wrap))
-            if key not in textures:
-                try:
-                    textures[key] = texture_from_image(image, wrap)
-                except InvalidValueError as exc:
-                    warn(f"{path}: {label}: its baseColorTexture is not used: {exc}; it draws untextured")
-                    textures[key] = None
-            texture = textures[key]
+    material = getattr(getattr(geometry, "visual", None), "material", None)
+    texture = _texture_map(
+        path, header, label, "baseColorTexture", pbr.get("baseColorTexture"), material, textures
+    )
+    emissive_texture = _texture_map(
+        path, header, label, "emissiveTexture", spec.get("emissiveTexture"), material, textures
+    )
+    normal_info = spec.get("normalTexture")
+    normal_texture = _texture_map(path, header, label, "normalTexture", normal_info, material, textures)
     try:
         return phong_from_pbr(
             _numbers(pbr.get("baseColorFactor", (1.0, 1.0, 1.0, 1.0))),
@@ -255,9 +270,45 @@ def _material(
             _number(pbr.get("roughnessFactor", 1.0)),
             texture=texture,
             double_sided=bool(spec.get("doubleSided", False)),
+            emissive=_numbers(spec.get("emissiveFactor", (0.0, 0.0, 0.0)), "emissiveFactor", 3),
+            emissive_texture=emissive_texture,
+            alpha_mode=str(spec.get("alphaMode", "OPAQUE")),
+            alpha_cutoff=_number(spec.get("alphaCutoff", 0.5)),
+            normal_texture=normal_texture,
+            normal_scale=_number(normal_info.get("scale", 1.0)) if isinstance(normal_info, dict) else 1.0,
         )
     except (TypeError, ValueError) as exc:
-        raise GltfError(f"materials[{index}]: expected numbers in pbrMetallicRoughness ({exc})") from None
+        raise GltfError(f"materials[{index}]: expected numbers in its factors ({exc})") from None
+
+
+def _texture_map(
+    path: Path, header: dict, label: str, key: str, info, material, textures: dict
+) -> Texture | None:
+    """The Texture of a material's map `key` ("baseColorTexture", "emissiveTexture"), whose
+    texture info in the file is `info`, from the image trimesh read into `material` (its
+    attribute of that name); None, with a warning, where it cannot be used."""
+    if not isinstance(info, dict) or "index" not in info:
+        return None
+    if info.get("texCoord", 0) != 0:
+        warn(
+            f"{path}: {label}: its {key} uses TEXCOORD_{info['texCoord']}; only "
+            f"TEXCOORD_0 is read, so it draws without it"
+        )
+        return None
+    image = getattr(material, key, None)
+    if image is None:
+        warn(f"{path}: {label}: its {key} {_image_problem(path, header, info['index'])}; it draws without it")
+        return None
+    wrap = _wrap(header, info["index"])
+    mipmaps = _mipmaps(header, info["index"])
+    cache = (id(image), hash((wrap, mipmaps)))
+    if cache not in textures:
+        try:
+            textures[cache] = texture_from_image(image, wrap, mipmaps=mipmaps)
+        except InvalidValueError as exc:
+            warn(f"{path}: {label}: its {key} is not used: {exc}; it draws without it")
+            textures[cache] = None
+    return textures[cache]
 
 
 def _number(value) -> float:
@@ -267,9 +318,9 @@ def _number(value) -> float:
     return float(value)
 
 
-def _numbers(value) -> tuple[float, ...]:
+def _numbers(value, name: str = "baseColorFactor", count: int = 4) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple)) or len(value) < 3:
-        raise ValueError(f"baseColorFactor: expected 4 numbers, got {value!r}")
+        raise ValueError(f"{name}: expected {count} numbers, got {value!r}")
     return tuple(_number(v) for v in value)
 
 
@@ -368,6 +419,47 @@ def _glb_binary(path: Path) -> bytes | None:
         return None
     length, kind = struct.unpack_from("<II", data, at)
     return data[at + 8 : at + 8 + length] if kind == 0x004E4942 else None
+
+
+#: glTF sampler min filters that ask for no mipmaps (NEAREST, LINEAR).
+NO_MIPMAP_FILTERS = (9728, 9729)
+
+
+def _accessor_floats(path: Path, header: dict, index, width: int) -> np.ndarray | None:
+    """(count, width) float64 of a float accessor of `width` components (VEC4 for TANGENT),
+    or None where it is not one or its bytes cannot be read."""
+    try:
+        accessor = header["accessors"][index]
+        if accessor.get("componentType") != 5126 or accessor.get("type") != f"VEC{width}":
+            return None
+        count = int(accessor["count"])
+        view = header["bufferViews"][accessor["bufferView"]]
+        stride = int(view.get("byteStride", 4 * width))
+    except (KeyError, IndexError, TypeError, ValueError):
+        return None
+    data = _view_bytes(path, header, accessor.get("bufferView"))
+    start = int(accessor.get("byteOffset", 0))
+    if (
+        data is None
+        or count < 1
+        or stride < 4 * width
+        or start + stride * (count - 1) + 4 * width > len(data)
+    ):
+        return None
+    rows = np.lib.stride_tricks.as_strided(
+        np.frombuffer(data, np.uint8, offset=start), (count, 4 * width), (stride, 1)
+    )
+    values = np.ascontiguousarray(rows).view("<f4").astype(np.float64)
+    return values if np.all(np.isfinite(values)) else None
+
+
+def _mipmaps(header: dict, texture_index: int) -> bool:
+    """Whether a texture's sampler lets it have mipmaps (all but minFilter NEAREST or LINEAR)."""
+    try:
+        sampler = header["samplers"][header["textures"][texture_index]["sampler"]]
+    except (KeyError, IndexError, TypeError):
+        return True
+    return not (isinstance(sampler, dict) and sampler.get("minFilter") in NO_MIPMAP_FILTERS)
 
 
 def _wrap(header: dict, texture_index: int) -> tuple[str, str]:

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..errors import InvalidTypeError, InvalidValueError, describe
 from ..scene import MAX_IMAGE_SIDE, MAX_TRANSFORM_ENTRY, Material, Mesh, Object, Texture
+from .files import warn
 from .materials import phong_from_mtl, phong_from_pbr
 
 #: Material of a mesh whose file carries none (OBJ, PLY, STL, OFF: no two-sided flag, so
@@ -47,16 +48,17 @@ def check_texture_size(width: int, height: int) -> None:
         )
 
 
-def texture_from_image(image, wrap: str | tuple[str, str] = "repeat") -> Texture:
+def texture_from_image(image, wrap: str | tuple[str, str] = "repeat", mipmaps: bool = True) -> Texture:
     """A `Texture` of a Pillow image (as trimesh gives them, possibly not decoded yet) or an
     image array: uint8 RGB texels as stored, without an sRGB decode (docs/conventions.md
-    section 10). Palette and grey images are expanded to RGB, 16-bit images rounded to 8 bits
+    section 10), RGBA where the image has an alpha channel or a transparent colour (section
+    14). Palette and grey images are expanded to RGB, 16-bit images rounded to 8 bits
     (value / 257), float ones clipped to [0, 1]. The size is checked from the image's header
     first (`check_texture_size`), and the image is converted a band of rows at a time, so
     memory is the decoded image plus 3 bytes a texel. An image that cannot be decoded raises
     InvalidValueError."""
     if isinstance(image, np.ndarray):
-        return Texture(image, wrap)
+        return Texture(image, wrap, mipmaps)
     mode = getattr(image, "mode", None)
     size = getattr(image, "size", None)
     if mode is None or size is None or not hasattr(image, "convert"):
@@ -70,8 +72,13 @@ def texture_from_image(image, wrap: str | tuple[str, str] = "repeat") -> Texture
     except (OSError, ValueError, SyntaxError, Image.DecompressionBombError, EOFError) as exc:
         raise InvalidValueError(f"texture: the image cannot be decoded ({exc})") from None
     mode = image.mode
+    alpha = (
+        mode not in _WIDE_MODES
+        and mode != "F"
+        and (any(band in ("A", "a") for band in image.getbands()) or "transparency" in image.info)
+    )
     try:
-        texels = np.empty((height, width, 3), np.uint8)
+        texels = np.empty((height, width, 4 if alpha else 3), np.uint8)
     except MemoryError:
         raise InvalidValueError(f"texture: not enough memory for {width}x{height} texels") from None
     step = max(1, _BAND_TEXELS // max(width, 1))
@@ -87,8 +94,8 @@ def texture_from_image(image, wrap: str | tuple[str, str] = "repeat") -> Texture
             grey = np.rint(np.clip(values, 0.0, 1.0) * 255.0).astype(np.uint8)
             texels[top:bottom] = grey[:, :, None]
         else:
-            texels[top:bottom] = np.asarray(band.convert("RGB"))
-    return Texture(texels, wrap)
+            texels[top:bottom] = np.asarray(band.convert("RGBA" if alpha else "RGB"))
+    return Texture(texels, wrap, mipmaps)
 
 
 def _unit_colors(values, n: int) -> np.ndarray | None:
@@ -106,11 +113,12 @@ def _unit_colors(values, n: int) -> np.ndarray | None:
     return np.clip(rgb, 0.0, 1.0)
 
 
-def mesh_from_trimesh(tm, *, normals: bool = False) -> Mesh:
+def mesh_from_trimesh(tm, *, normals: bool = False, tangents: np.ndarray | None = None) -> Mesh:
     """A `Mesh` of a ``trimesh.Trimesh``: vertices and faces as they are, its per-vertex
     colours (vertex colours, or the colours a textured glTF primitive keeps beside its uv),
     its uv where it has a texture visual (trimesh gives them bottom-left, v up: docs/conventions.md
-    section 10), and its vertex normals when `normals` (the file gave them)."""
+    section 10), its vertex normals when `normals` (the file gave them), and `tangents`
+    (the file's, (V, 4)) where it has uv."""
     vertices, faces = getattr(tm, "vertices", None), getattr(tm, "faces", None)
     if vertices is None or faces is None:
         raise InvalidTypeError(f"mesh: expected a trimesh.Trimesh, got {describe(tm)}")
@@ -131,7 +139,8 @@ def mesh_from_trimesh(tm, *, normals: bool = False) -> Mesh:
         if raw_uv is not None and len(raw_uv) == n:
             uv = np.asarray(raw_uv, dtype=np.float64)[:, :2]
     given = np.asarray(tm.vertex_normals) if normals else None
-    return Mesh(vertices, np.asarray(faces), colors=colors, normals=given, uv=uv)
+    tangents = tangents if uv is not None else None
+    return Mesh(vertices, np.asarray(faces), colors=colors, normals=given, uv=uv, tangents=tangents)
 
 
 def material_from_trimesh(tm) -> Material:
@@ -260,7 +269,7 @@ def place_geometries(
         if name not in cache:
             mesh = mesh_for(name, geometry) if mesh_for else mesh_from_trimesh(geometry)
             material = material_for(name, geometry) if material_for else material_from_trimesh(geometry)
-            if material.texture is not None and mesh.uv is None:
+            if mesh.uv is None and (material.texture is not None or material.emissive_texture is not None):
                 material = _untextured(material)
             cache[name] = (mesh, material)
         mesh, material = cache[name]
@@ -277,4 +286,18 @@ def _untextured(material: Material) -> Material:
     """A texture needs texture coordinates: without them the material draws its colour."""
     from dataclasses import replace
 
-    return replace(material, texture=None)
+    return replace(material, texture=None, emissive_texture=None)
+
+
+def warn_maps_without_uv(path, material: Material, geometry, warned: set) -> None:
+    """One warning for the file where a material's textures land on a mesh without uv (they
+    are not drawn there)."""
+    maps = [material.texture, material.emissive_texture, material.normal_texture]
+    if "uv" in warned or all(m is None for m in maps):
+        return
+    if getattr(getattr(geometry, "visual", None), "uv", None) is None:
+        warn(
+            f"{path}: a textured material is on a mesh without texture coordinates; "
+            f"drawn without its textures"
+        )
+        warned.add("uv")

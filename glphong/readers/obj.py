@@ -3,7 +3,8 @@
 trimesh reads the geometry, split by ``usemtl`` (one geometry per material, its uv as OBJ
 writes them: bottom-left origin, v up, docs/conventions.md section 10). The MTL files named by ``mtllib`` are
 read here for the numbers as written (trimesh rounds colours to 8 bits and fills in values a
-file leaves out): Ka, Kd, Ks, Ns, illum and map_Kd, mapped by
+file leaves out): Ka, Kd, Ks, Ke, Ns, d, Tr, illum, map_Kd, map_Ke and a normal map (norm,
+map_Bump or bump), mapped by
 `glphong.readers.materials.phong_from_mtl`. Objects come in the order their ``usemtl`` first
 appears.
 
@@ -31,6 +32,7 @@ from .meshes import (
     material_from_trimesh,
     mesh_from_trimesh,
     texture_from_image,
+    warn_maps_without_uv,
 )
 
 #: map_Kd options and how many values each takes (the file name follows them).
@@ -51,9 +53,17 @@ _MAP_OPTIONS = {
 }
 
 
+#: MTL keys that glphong does not use (a warning names those a file holds).
+UNUSED_KEYS = ("map_Ka", "map_Ks", "map_Ns", "map_d", "disp", "refl")
+#: MTL keys of a normal map (the first a file gives is used).
+NORMAL_KEYS = ("norm", "map_Bump", "map_bump", "bump")
+
+
 def parse_mtl(path: Path) -> dict[str, dict]:
-    """{material name: {"Ka", "Kd", "Ks": (3,) or absent, "Ns", "illum", "map_Kd": (file
-    path, clamp)}} of an MTL file. Lines it does not use are skipped."""
+    """{material name: {"Ka", "Kd", "Ks", "Ke": (3,) or absent, "Ns", "d", "Tr", "illum",
+    "map_Kd", "map_Ke", "normal_map": (file path, clamp), "normal_scale", "unused": the keys of
+    `UNUSED_KEYS` it holds}} of
+    an MTL file. Lines it does not use are skipped."""
     materials: dict[str, dict] = {}
     current: dict | None = None
     text = path.read_text(encoding="utf-8", errors="replace")
@@ -69,17 +79,23 @@ def parse_mtl(path: Path) -> dict[str, dict]:
         if current is None:
             continue
         try:
-            if key in ("Ka", "Kd", "Ks"):
+            if key in ("Ka", "Kd", "Ks", "Ke"):
                 values = [float(v) for v in rest.split()]
                 if len(values) in (1, 3):
                     current[key] = np.array(values * (3 if len(values) == 1 else 1))
-            elif key == "Ns":
-                current["Ns"] = float(rest.split()[0])
+            elif key in ("Ns", "d", "Tr"):
+                current[key] = float(rest.split()[0])
             elif key == "illum":
                 current["illum"] = int(float(rest.split()[0]))
-            elif key == "map_Kd":
-                current["map_Kd"] = _map_file(rest, path.parent)
+            elif key in ("map_Kd", "map_Ke"):
+                current[key] = _map_file(rest, path.parent)
                 current["folder"] = path.parent
+            elif key in NORMAL_KEYS and "normal_map" not in current:
+                current["normal_map"] = _map_file(rest, path.parent)
+                current["normal_scale"] = _bump_multiplier(rest)
+                current["folder"] = path.parent
+            elif key in UNUSED_KEYS:
+                current.setdefault("unused", []).append(key)
         except (ValueError, IndexError):
             continue  # a malformed value: the default stands
     return materials
@@ -99,6 +115,15 @@ def _map_file(rest: str, folder: Path) -> tuple[str, bool]:
             i += 1
             count -= 1
     return " ".join(tokens[i:]).replace("\\", "/"), clamp
+
+
+def _bump_multiplier(rest: str) -> float:
+    """The -bm value of a map line (1 where it has none or it is not a number)."""
+    m = re.search(r"(?:^|\s)-bm\s+([-+]?[\d.eE+-]+)", rest)
+    try:
+        return float(m.group(1)) if m else 1.0
+    except ValueError:
+        return 1.0
 
 
 def _library_names(text: str, folder: Path) -> list[str]:
@@ -148,8 +173,15 @@ def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
     for name in _library_names(text, path.parent):
         file, reason = named_file(path.parent, name)
         if reason is None:
+            unused: list[str] = []
             for material, spec in parse_mtl(file).items():
                 library.setdefault(material, spec)
+                unused += spec.get("unused", [])
+            if unused:
+                warn(
+                    f"{path}: material library {name!r} holds {', '.join(dict.fromkeys(unused))}, "
+                    f"which glphong does not use; drawn without them"
+                )
         else:
             warn(
                 f"{path}: material library {name!r} {REASONS[reason]}; not read, its materials "
@@ -164,27 +196,37 @@ def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
         )
     }
     textures: dict[tuple[str, bool], Texture | None] = {}
+    warned: set = set()
 
     def material_for(name: str, geometry) -> Material:
         mat = getattr(getattr(geometry, "visual", None), "material", None)
         spec = library.get(getattr(mat, "name", None) or "")
         if spec is None:
             return material_from_trimesh(geometry) if mat is not None else MESH_FILE_MATERIAL
-        texture = None
-        if "map_Kd" in spec:
-            name, clamp = spec["map_Kd"]
-            key = (f"{spec['folder']}/{name}", clamp)
-            if key not in textures:
-                textures[key] = _texture(path, spec["folder"], name, clamp)
-            texture = textures[key]
-        return phong_from_mtl(
+        maps: dict[str, Texture | None] = {}
+        for which in ("map_Kd", "map_Ke", "normal_map"):
+            if which in spec:
+                name, clamp = spec[which]
+                key = (f"{spec['folder']}/{name}", clamp)
+                if key not in textures:
+                    textures[key] = _texture(path, spec["folder"], name, clamp)
+                maps[which] = textures[key]
+        material = phong_from_mtl(
             spec.get("Ka"),
             spec.get("Kd"),
             spec.get("Ks"),
             spec.get("Ns"),
             illum=spec.get("illum"),
-            texture=texture,
+            texture=maps.get("map_Kd"),
+            ke=spec.get("Ke"),
+            emissive_texture=maps.get("map_Ke"),
+            d=spec.get("d"),
+            tr=spec.get("Tr"),
+            normal_texture=maps.get("normal_map"),
+            normal_scale=spec.get("normal_scale", 1.0),
         )
+        warn_maps_without_uv(path, material, geometry, warned)
+        return material
 
     def mesh_for(name: str, geometry):
         return mesh_from_trimesh(geometry, normals=normals)
