@@ -53,6 +53,7 @@ from .scene import (
     Object,
     PointLight,
     Scene,
+    SpotLight,
     Texture,
     default_lights,
 )
@@ -82,6 +83,7 @@ __all__ = [
     "Material",
     "Mesh",
     "PointLight",
+    "SpotLight",
     "DirectionalLight",
     "Object",
     "Texture",

@@ -6,8 +6,9 @@ per colour channel::
     I = clamp(c * (ka*Ia + sum_i Ii * (kd*max(N.Li, 0) + ks*S_i)), 0, 1)
     S_i = max(Ri.V, 0)^n if N.Li > 0 else 0,   Ri = 2 (N.Li) N - Li
 
-with Ii divided by ``c + l d + q d^2`` for a point light with attenuation (c, l, q) at
-distance d, and Li = -direction for a directional light. Two-sided materials flip N towards
+with Ii divided by ``c + l d + q d^2`` for a point or spot light with attenuation (c, l, q)
+at distance d, a spot light's terms scaled by its cone's `spot_factor` (section 13), and
+Li = -direction for a directional light. Two-sided materials flip N towards
 the eye where the eye is behind the triangle's plane (the plane's side being the one N points
 to); per vertex, where there is no triangle, the plane is perpendicular to N itself (the GLSL
 include says the same). The GLSL include and this function are the only two places the
@@ -24,6 +25,18 @@ import numpy as np
 def _unit(v: np.ndarray) -> np.ndarray:
     length = np.linalg.norm(v, axis=-1, keepdims=True)
     return v / np.where(length > 0, length, 1.0)
+
+
+def spot_factor(light, to_light: np.ndarray) -> np.ndarray:
+    """(P,) the spot cone's scale of the terms (docs/conventions.md section 13, glTF
+    KHR_lights_punctual's falloff): ``clamp((cos t - cos outer) / (cos inner - cos outer), 0, 1)^2``
+    with ``cos t = dot(direction, -L)``. light: a `glphong.SpotLight` (unit `direction`,
+    `inner_cone`, `outer_cone` in degrees); to_light: (P, 3) unit vectors towards it."""
+    cos_outer = np.cos(np.radians(float(light.outer_cone)))
+    cos_inner = np.cos(np.radians(float(light.inner_cone)))
+    axis = _unit(np.asarray(light.direction, dtype=np.float64))
+    cos_t = -(to_light @ axis)
+    return np.clip((cos_t - cos_outer) / (cos_inner - cos_outer), 0.0, 1.0) ** 2
 
 
 def facing_normals(normals: np.ndarray, view: np.ndarray, planes: np.ndarray | None = None) -> np.ndarray:
@@ -58,7 +71,8 @@ def phong_lighting(
     points: (P, 3) positions of the points lit; normals: (P, 3) normals (renormalised here);
     colors: (P, 3) surface colours; eye: (3,) camera position, in the same frame as the
     points; lights: `glphong.PointLight`s (or anything with `position`, `intensity` and
-    optionally `attenuation`) and `glphong.DirectionalLight`s (`direction`, `intensity`), in
+    optionally `attenuation`), `glphong.SpotLight`s (a point light's and `direction`,
+    `inner_cone`, `outer_cone`) and `glphong.DirectionalLight`s (`direction`, `intensity`), in
     that frame too; ka, kd, ks, shininess: the material; ambient: (3,) RGB ambient intensity.
     view_dir: for an orthographic camera, the unit vector from the target towards the eye,
     used as V at every point (docs/conventions.md section 4). two_sided, planes: see
@@ -75,7 +89,7 @@ def phong_lighting(
     total = np.broadcast_to(ka * np.asarray(ambient, dtype=np.float64), points.shape).copy()
     for light in lights:  # a handful of lights; each step is vectorised over all points
         direction = getattr(light, "direction", None)
-        if direction is not None:
+        if direction is not None and getattr(light, "position", None) is None:
             to_light = np.broadcast_to(-_unit(np.asarray(direction, dtype=np.float64)), points.shape)
             falloff = None
         else:
@@ -94,5 +108,7 @@ def phong_lighting(
         term = diffuse + specular
         if falloff is not None:
             term = term * falloff
+        if hasattr(light, "outer_cone"):
+            term = term * spot_factor(light, to_light)
         total += term[:, None] * np.asarray(light.intensity, dtype=np.float64)
     return np.clip(np.asarray(colors, dtype=np.float64) * total, 0.0, 1.0)

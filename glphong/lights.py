@@ -1,5 +1,6 @@
-"""The lights of the scene model (docs/conventions.md section 9): point lights with attenuation and
-directional lights, in world space or fixed to the camera, and the default camera-fixed rig."""
+"""The lights of the scene model (docs/conventions.md sections 9 and 13): point lights with
+attenuation, spot lights, directional lights, in world space or fixed to the camera, and the
+default camera-fixed rig."""
 
 from __future__ import annotations
 
@@ -19,6 +20,13 @@ def _space(value) -> str:
     return _v.choice("light space", value, LIGHT_SPACES)
 
 
+def _attenuation(value) -> np.ndarray:
+    att = _v.vec3("light attenuation", value)
+    if np.any(att < 0) or not np.any(att > 0):
+        raise InvalidValueError(f"light attenuation: expected (c, l, q) >= 0, not all 0, got {att.tolist()}")
+    return att
+
+
 @dataclass(frozen=True, eq=False)
 class PointLight(_ValueEquality):
     """A point light (docs/conventions.md section 9): `position`, RGB `intensity` (a scalar means grey), and
@@ -35,12 +43,7 @@ class PointLight(_ValueEquality):
     def __post_init__(self):
         object.__setattr__(self, "position", _v.vec3("light position", self.position))
         object.__setattr__(self, "intensity", _v.vec3("light intensity", self.intensity, nonnegative=True))
-        att = _v.vec3("light attenuation", self.attenuation)
-        if np.any(att < 0) or not np.any(att > 0):
-            raise InvalidValueError(
-                f"light attenuation: expected (c, l, q) >= 0, not all 0, got {att.tolist()}"
-            )
-        object.__setattr__(self, "attenuation", att)
+        object.__setattr__(self, "attenuation", _attenuation(self.attenuation))
         object.__setattr__(self, "space", _space(self.space))
 
 
@@ -64,7 +67,51 @@ class DirectionalLight(_ValueEquality):
         object.__setattr__(self, "space", _space(self.space))
 
 
-Light = Union[PointLight, DirectionalLight]
+@dataclass(frozen=True, eq=False)
+class SpotLight(_ValueEquality):
+    """A spot light (docs/conventions.md section 13): a point light at `position` whose light
+    travels along `direction` (the cone's axis) in a cone. `inner_cone` and `outer_cone` are
+    half-angles in degrees, ``0 <= inner_cone < outer_cone <= 90`` (glTF KHR_lights_punctual's
+    defaults: 0 and 45). Its terms are scaled by
+    ``s = clamp((cos t - cos outer) / (cos inner - cos outer), 0, 1)^2``, t being the angle
+    between the axis and the ray from the light to the point: full inside the inner cone, 0
+    outside the outer one. RGB `intensity` (a scalar means grey) and `attenuation` (c, l, q)
+    as a point light's; space: "world" (default) or "camera" (position and direction in the
+    camera's frame)."""
+
+    position: Vec3
+    direction: Vec3
+    intensity: Vec3 = (1.0, 1.0, 1.0)
+    inner_cone: float = 0.0
+    outer_cone: float = 45.0
+    attenuation: Vec3 = (1.0, 0.0, 0.0)
+    space: str = "world"
+
+    def __post_init__(self):
+        object.__setattr__(self, "position", _v.vec3("light position", self.position))
+        d = _v.vec3("light direction", self.direction)
+        length = float(np.linalg.norm(d))
+        if length == 0:
+            raise InvalidValueError("light direction: expected a non-zero vector, got (0, 0, 0)")
+        object.__setattr__(self, "direction", d / length)
+        object.__setattr__(self, "intensity", _v.vec3("light intensity", self.intensity, nonnegative=True))
+        outer = _v.real("outer_cone", self.outer_cone, low=0, high=90)
+        inner = _v.real("inner_cone", self.inner_cone, low=0, high=90)
+        if not inner < outer:
+            raise InvalidValueError(
+                f"inner_cone: expected less than outer_cone ({outer:g} degrees), got {inner:g}"
+            )
+        object.__setattr__(self, "inner_cone", inner)
+        object.__setattr__(self, "outer_cone", outer)
+        object.__setattr__(self, "attenuation", _attenuation(self.attenuation))
+        object.__setattr__(self, "space", _space(self.space))
+
+    def cone_cosines(self) -> tuple[float, float]:
+        """(cos outer, cos inner) of the half-angles."""
+        return float(np.cos(np.radians(self.outer_cone))), float(np.cos(np.radians(self.inner_cone)))
+
+
+Light = Union[PointLight, SpotLight, DirectionalLight]
 
 
 def default_lights() -> tuple[Light, ...]:

@@ -18,7 +18,7 @@ from . import validate as _v
 from .camera import MAX_IMAGE_SIDE, PROJECTIONS, Camera, clip_range
 from .errors import InvalidTypeError, InvalidValueError, describe
 from .face_colors import split_face_colors
-from .lights import LIGHT_SPACES, DirectionalLight, Light, PointLight, default_lights
+from .lights import LIGHT_SPACES, DirectionalLight, Light, PointLight, SpotLight, default_lights
 from .material import WRAP_MODES, Material, Texture
 from .normals import split_sharp_edges, vertex_normals
 from .value_types import Vec3, _frozen, _ValueEquality
@@ -37,6 +37,7 @@ __all__ = [
     "Object",
     "PointLight",
     "Scene",
+    "SpotLight",
     "Texture",
     "Vec3",
     "as_mesh",
@@ -295,7 +296,7 @@ class Scene(_ValueEquality):
     scene of earlier releases: `scene.material` is its object's material, and a `material`
     given to it (``Scene(mesh, camera, lights, material)``, ``dataclasses.replace(scene,
     material=m)``) is what that object is drawn with; in a scene of several objects `material`
-    is only what bare meshes get. lights: `PointLight`s and
+    is only what bare meshes get. lights: `PointLight`s, `SpotLight`s and
     `DirectionalLight`s; None (not given) means `default_lights()`, `[]` means none.
     background: RGB, RGBA, or None for a transparent background (alpha 0 where nothing is
     drawn; the colour there is black); `background_alpha` holds that alpha.
@@ -354,20 +355,20 @@ class Scene(_ValueEquality):
             raise InvalidTypeError(f"camera: expected a glphong.Camera, got {describe(camera)}")
         if lights is None:
             lights = default_lights()
-        elif isinstance(lights, (PointLight, DirectionalLight)):
+        elif isinstance(lights, (PointLight, SpotLight, DirectionalLight)):
             lights = (lights,)
         else:
             try:
                 lights = tuple(lights)
             except TypeError:
                 raise InvalidTypeError(
-                    f"lights: expected a sequence of glphong.PointLight or "
-                    f"glphong.DirectionalLight, got {describe(lights)}"
+                    f"lights: expected a sequence of glphong.PointLight, glphong.SpotLight "
+                    f"or glphong.DirectionalLight, got {describe(lights)}"
                 ) from None
         for i, light in enumerate(lights):
-            if not isinstance(light, (PointLight, DirectionalLight)):
+            if not isinstance(light, (PointLight, SpotLight, DirectionalLight)):
                 raise InvalidTypeError(
-                    f"lights[{i}]: expected a glphong.PointLight or "
+                    f"lights[{i}]: expected a glphong.PointLight, glphong.SpotLight or "
                     f"glphong.DirectionalLight, got {describe(light)}"
                 )
         if background is None:
@@ -449,6 +450,10 @@ class Scene(_ValueEquality):
                     if isinstance(light, PointLight):
                         p = to_world[:3, :3] @ light.position + to_world[:3, 3]
                         light = PointLight(p, light.intensity, light.attenuation)
+                    elif isinstance(light, SpotLight):
+                        p = to_world[:3, :3] @ light.position + to_world[:3, 3]
+                        d = to_world[:3, :3] @ light.direction
+                        light = dataclasses.replace(light, position=p, direction=d, space="world")
                     else:
                         light = DirectionalLight(to_world[:3, :3] @ light.direction, light.intensity)
                 out.append(light)

@@ -25,6 +25,7 @@ from .scene import (
     DirectionalLight,
     Material,
     PointLight,
+    SpotLight,
     Texture,
 )
 
@@ -59,10 +60,19 @@ MATERIAL_KEYS = ("ka", "kd", "ks", "shininess", "color", "texture", "wrap", "two
 OBJECT_KEYS = ("mesh", "name", "transform", "translate", "rotate", "scale", "material")
 
 
-LIGHT_KEYS = ("type", "position", "direction", "intensity", "attenuation", "space")
+LIGHT_KEYS = (
+    "type",
+    "position",
+    "direction",
+    "intensity",
+    "attenuation",
+    "space",
+    "inner_cone",
+    "outer_cone",
+)
 
 
-LIGHT_TYPES = ("point", "directional")
+LIGHT_TYPES = ("point", "directional", "spot")
 
 
 #: The built-in shading modes (a file may also name a mode of your own, drawn with --shaders DIR).
@@ -336,6 +346,29 @@ def _lights(items) -> tuple:
         if space not in ("world", "camera"):
             raise InvalidValueError(f"{where}.space: expected 'world' or 'camera', got {_given(space)}")
         intensity = _vec3(f"{where}.intensity", table.get("intensity", 1.0), nonnegative=True)
+        if kind != "spot":
+            for key in ("inner_cone", "outer_cone"):
+                if key in table:
+                    raise InvalidValueError(
+                        f"{where}.{key}: applies to a spot light, this one is type = {kind!r}"
+                    )
+        if kind == "spot":
+            for needed in ("position", "direction"):
+                if needed not in table:
+                    raise InvalidValueError(f"{where}.{needed}: missing; expected 3 numbers")
+            position = _vec3(f"{where}.position", table["position"])
+            direction = _vec3(f"{where}.direction", table["direction"])
+            attenuation = _vec3(f"{where}.attenuation", table.get("attenuation", [1.0, 0.0, 0.0]))
+            inner = _number(f"{where}.inner_cone", table.get("inner_cone", 0.0), low=0, high=90)
+            outer = _number(f"{where}.outer_cone", table.get("outer_cone", 45.0), low=0, high=90)
+            renames = {
+                "light direction": f"{where}.direction",
+                "light attenuation": f"{where}.attenuation",
+                "inner_cone": f"{where}.inner_cone",
+            }
+            with _v.renamed(renames):
+                lights.append(SpotLight(position, direction, intensity, inner, outer, attenuation, space))
+            continue
         needed, other = ("position", "direction") if kind == "point" else ("direction", "position")
         if other in table:
             wanted = "directional" if kind == "point" else "point"

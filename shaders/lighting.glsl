@@ -39,13 +39,18 @@
 // (Gouraud, where no fragment decides) the plane is taken perpendicular to the vertex normal:
 // the normal is flipped where it faces away from the eye.
 //
-// Lights: u_light_pos[i] is a vec4: (position, 1) for a point light, (direction towards the
-// light, 0) for a directional one; u_light_attenuation[i] is (c, l, q), the intensity at
-// distance d being Ii / (c + l d + q d^2) ((1, 0, 0) for directional lights).
+// Lights: u_light_pos[i] is a vec4: (position, 1) for a point or spot light, (direction
+// towards the light, 0) for a directional one; u_light_attenuation[i] is (c, l, q), the
+// intensity at distance d being Ii / (c + l d + q d^2) ((1, 0, 0) for directional lights).
+// Spot lights (section 13) follow the point lights, NUM_SPOT_LIGHTS of them: spot k (light
+// NUM_POINT_LIGHTS + k) has u_spot_axis[k] = (unit direction the light travels, cos outer)
+// and u_spot_scale[k] = 1 / (cos inner - cos outer).
 //
 // NUM_LIGHTS is defined by the loader for each program (and FRAGMENT_STAGE in fragment stages),
-// so the loop has a constant bound; NUM_POINT_LIGHTS too where the renderer packs the point
-// lights first and the directional ones after them, so each kind runs only its own arithmetic.
+// so the loop has a constant bound; NUM_POINT_LIGHTS and NUM_SPOT_LIGHTS too where the
+// renderer packs the point lights first, the spot lights next and the directional ones after
+// them, so each kind runs only its own arithmetic. A program compiled for no particular frame
+// (no NUM_POINT_LIGHTS) knows point and directional lights only.
 // The material's values (the Phong exponent too) are uniforms: programs are variants by
 // feature, never by value.
 
@@ -61,6 +66,18 @@ uniform vec4 u_light_pos[LIGHT_SLOTS];         // (position, 1) or (direction to
 uniform vec3 u_light_intensity[LIGHT_SLOTS];   // RGB
 uniform vec3 u_light_attenuation[LIGHT_SLOTS]; // (c, l, q)
 uniform vec3 u_ambient;                        // Ia, RGB
+#ifdef NUM_SPOT_LIGHTS
+#if NUM_SPOT_LIGHTS > 0
+#define HAS_SPOT_LIGHTS
+#endif
+#endif
+#ifdef HAS_SPOT_LIGHTS
+uniform vec4 u_spot_axis[NUM_SPOT_LIGHTS];     // (unit direction the light travels, cos outer)
+uniform float u_spot_scale[NUM_SPOT_LIGHTS];   // 1 / (cos inner - cos outer)
+#define FIRST_DIRECTIONAL (NUM_POINT_LIGHTS + NUM_SPOT_LIGHTS)
+#elif defined(NUM_POINT_LIGHTS)
+#define FIRST_DIRECTIONAL NUM_POINT_LIGHTS
+#endif
 uniform float u_ka;
 uniform float u_kd;
 uniform float u_ks;
@@ -152,6 +169,25 @@ float reflected(vec3 n, vec3 v, vec3 l) {
     return u_kd * max(n_dot_l, 0.0) + specular;
 }
 
+#ifdef HAS_SPOT_LIGHTS
+// Light i, a spot light: a point light's terms scaled by the cone's
+// s = clamp((cos t - cos outer) / (cos inner - cos outer), 0, 1)^2, cos t = dot(axis, -L)
+// (docs/conventions.md section 13, glTF KHR_lights_punctual's falloff).
+vec3 spot_light(int i, vec3 n, vec3 v, vec3 point) {
+    vec3 to_light = u_light_pos[i].xyz - point;
+    float d = length(to_light);
+    vec3 l = to_light / d;
+    vec4 axis = u_spot_axis[i - NUM_POINT_LIGHTS];
+    float s = clamp((dot(axis.xyz, -l) - axis.w) * u_spot_scale[i - NUM_POINT_LIGHTS], 0.0, 1.0);
+    float term = reflected(n, v, l) * (s * s);
+#ifndef NO_ATTENUATION
+    vec3 att = u_light_attenuation[i];
+    term /= att.x + (att.y + att.z * d) * d;
+#endif
+    return term * u_light_intensity[i];
+}
+#endif
+
 vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
     vec3 n = normalize(normal);
     vec3 v = view_vector(point);
@@ -175,7 +211,12 @@ vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
         total += term / (att.x + (att.y + att.z * d) * d) * u_light_intensity[i];
 #endif
     }
-    for (int i = NUM_POINT_LIGHTS; i < NUM_LIGHTS; ++i) {
+#ifdef HAS_SPOT_LIGHTS
+    for (int i = NUM_POINT_LIGHTS; i < FIRST_DIRECTIONAL; ++i) {
+        total += spot_light(i, n, v, point);
+    }
+#endif
+    for (int i = FIRST_DIRECTIONAL; i < NUM_LIGHTS; ++i) {
         total += reflected(n, v, u_light_pos[i].xyz) * u_light_intensity[i];
     }
 #else

@@ -224,8 +224,8 @@ BAD = {
         "material: applies to the top-level mesh",
     ),
     "light_type": (
-        'mesh = "meshes/ball.ply"\n[[lights]]\ntype = "spot"\nposition = [1, 1, 1]\n',
-        "lights[0].type: expected one of 'point', 'directional'",
+        'mesh = "meshes/ball.ply"\n[[lights]]\ntype = "lamp"\nposition = [1, 1, 1]\n',
+        "lights[0].type: expected one of 'point', 'directional', 'spot', got string 'lamp'",
     ),
     "sun_without_direction": (
         'mesh = "meshes/ball.ply"\n[[lights]]\ntype = "directional"\n',

@@ -25,7 +25,7 @@ from .. import validate as _v
 from ..errors import GlphongError, InvalidValueError
 from ..mesh_files import MESH_SUFFIXES
 from ..renderer import BACKENDS, SHADINGS, Renderer
-from ..scene import Camera, DirectionalLight, Light, PointLight, Scene
+from ..scene import Camera, DirectionalLight, Light, PointLight, Scene, SpotLight
 from .channels import (
     IDS_FILE,
     add_channel_files,
@@ -219,14 +219,14 @@ def model_jobs(inputs: Sequence[PathLike], shard: tuple[int, int] | None = None)
 
 
 def _world_lights(name: str, lights) -> tuple[Light, ...]:
-    """`lights` as a tuple of world-space point and directional lights, else a one-line error."""
-    if isinstance(lights, (PointLight, DirectionalLight)) or not hasattr(lights, "__iter__"):
+    """`lights` as a tuple of world-space point, spot and directional lights, else a one-line error."""
+    if isinstance(lights, (PointLight, SpotLight, DirectionalLight)) or not hasattr(lights, "__iter__"):
         raise InvalidValueError(f"{name}: expected a sequence of lights, got {lights!r}")
     lights = tuple(lights)
     for i, light in enumerate(lights):
-        if not isinstance(light, (PointLight, DirectionalLight)) or light.space != "world":
+        if not isinstance(light, (PointLight, SpotLight, DirectionalLight)) or light.space != "world":
             raise InvalidValueError(
-                f"{name.replace(' ', f'[{i}] ', 1)}: expected a world-space PointLight or "
+                f"{name.replace(' ', f'[{i}] ', 1)}: expected a world-space PointLight, SpotLight or "
                 f"DirectionalLight, got {light!r}"
             )
     return lights

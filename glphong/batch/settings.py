@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import GlphongError
-from ..scene import DirectionalLight, PointLight
+from ..scene import DirectionalLight, PointLight, SpotLight
 from .channels import CHANNEL_FILES
 from .views import View
 
@@ -84,6 +84,14 @@ def _light_record(light) -> dict[str, Any]:
     if isinstance(light, PointLight):
         return {
             "point": [float(x) for x in light.position],
+            "intensity": [float(x) for x in light.intensity],
+            "attenuation": [float(x) for x in light.attenuation],
+        }
+    if isinstance(light, SpotLight):
+        return {
+            "spot": [float(x) for x in light.position],
+            "direction": [float(x) for x in light.direction],
+            "cones": [float(light.inner_cone), float(light.outer_cone)],
             "intensity": [float(x) for x in light.intensity],
             "attenuation": [float(x) for x in light.attenuation],
         }

@@ -8,11 +8,13 @@ axes relative to the eye (as on the GPU), in float64.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..lighting import facing_normals, phong_lighting
 from ..normals import face_normals
-from ..scene import DirectionalLight, Material, PointLight, Scene
+from ..scene import DirectionalLight, Material, Scene
 from .texture import sample_bilinear
 
 
@@ -75,7 +77,7 @@ class SceneGeometry:
         self.lights = tuple(
             light
             if isinstance(light, DirectionalLight)
-            else PointLight(tuple(np.asarray(light.position) - eye), light.intensity, light.attenuation)
+            else dataclasses.replace(light, position=tuple(np.asarray(light.position) - eye))
             for light in scene.world_lights()
         )
         self.view_dir = -cam.forward if cam.orthographic else None

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..scene import DirectionalLight, Material, Scene, clip_range
+from ..scene import DirectionalLight, Material, PointLight, Scene, SpotLight, clip_range
 
 #: Floats per instance: the model matrix (mat4) and the normal matrix (mat3), column-major, and
 #: the object's index in the scene (for the object_id channel).
@@ -116,10 +116,11 @@ class ObjectPlan:
 
 class FrameView:
     """The camera side of a frame of `scene` whose objects `plan` describes: `eye`,
-    `view_projection` (world relative to the eye -> clip), the lights packed as the programs
-    read them (point lights first, `point_lights` of them), `order` (group indices nearest
-    first), `first` and `count` (each group's slice of the instance data, in draw order),
-    `instances` (the float32 instance data in draw order, translations relative to the eye)."""
+        `view_projection` (world relative to the eye -> clip), the lights packed as the programs
+        read them (point lights first, `point_lights` of them, then `spot_lights` spot lights with
+    their cones in `spot_axis` and `spot_scale`, then the directional ones), `order` (group indices nearest
+        first), `first` and `count` (each group's slice of the instance data, in draw order),
+        `instances` (the float32 instance data in draw order, translations relative to the eye)."""
 
     def __init__(self, plan: ObjectPlan, scene: Scene) -> None:
         cam = scene.camera
@@ -146,26 +147,39 @@ class FrameView:
             draw.append(members)
         self.objects_in_order = draw[0] if len(draw) == 1 else np.concatenate(draw)
         lights = scene.world_lights()
-        points = [light for light in lights if not isinstance(light, DirectionalLight)]
+        points = [light for light in lights if isinstance(light, PointLight)]
+        spots = [light for light in lights if isinstance(light, SpotLight)]
         suns = [light for light in lights if isinstance(light, DirectionalLight)]
         self.point_lights = len(points)
+        self.spot_lights = len(spots)
         self.num_lights = len(lights)
         pos = np.zeros((len(lights), 4))
         att = np.zeros((len(lights), 3))
         intensity = np.zeros((len(lights), 3))
-        for i, light in enumerate(points):
+        placed: list[PointLight | SpotLight] = [*points, *spots]
+        for i, light in enumerate(placed):
             pos[i, :3], pos[i, 3], att[i] = light.position - eye, 1.0, light.attenuation
             intensity[i] = light.intensity
-        for i, sun in enumerate(suns, start=len(points)):
+        for i, sun in enumerate(suns, start=len(points) + len(spots)):
             pos[i, :3], att[i] = -np.asarray(sun.direction), (1.0, 0.0, 0.0)
             intensity[i] = sun.intensity
         self.light_pos = pos.astype("f4").tobytes()
         self.light_intensity = intensity.astype("f4").tobytes()
         self.light_attenuation = att.astype("f4").tobytes()
+        # The spot lights' cones (after the point lights in the arrays above): the axis with
+        # cos outer, and 1 / (cos inner - cos outer) (docs/conventions.md section 13).
+        axis = np.zeros((max(len(spots), 1), 4))
+        scale = np.zeros(max(len(spots), 1))
+        for i, spot in enumerate(spots):
+            cos_outer, cos_inner = spot.cone_cosines()
+            axis[i, :3], axis[i, 3] = spot.direction, cos_outer
+            scale[i] = 1.0 / (cos_inner - cos_outer)
+        self.spot_axis = axis.astype("f4").tobytes()
+        self.spot_scale = scale.astype("f4").tobytes()
         #: What the frame fixes, compiled into its programs as defines.
         self.flags: tuple[str, ...] = (("PERSPECTIVE",) if not cam.orthographic else ()) + (
             ("NO_ATTENUATION",)
-            if all(tuple(light.attenuation) == (1.0, 0.0, 0.0) for light in points)
+            if all(tuple(light.attenuation) == (1.0, 0.0, 0.0) for light in placed)
             else ()
         )
 

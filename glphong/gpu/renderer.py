@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import GlphongError, InvalidValueError
 from ..frames import Frame
-from ..scene import Scene
+from ..scene import Scene, SpotLight
 from .context import GLContext
 from .plan import INSTANCE_FLOATS, FrameView, ObjectPlan, mesh_centre, object_key
 from .programs import available_modes, builtin_shader_dir, compile_program, find_program
@@ -72,6 +72,8 @@ BUILTIN_UNIFORMS = frozenset(
         "u_light_pos",
         "u_light_intensity",
         "u_light_attenuation",
+        "u_spot_axis",
+        "u_spot_scale",
         "u_ambient",
         "u_ka",
         "u_kd",
@@ -105,14 +107,19 @@ _GL_TYPE_NAMES = {
 
 
 def _program_key(
-    shading: str, num_lights: int, channels: bool = False, flags: tuple[str, ...] = (), point_lights=None
+    shading: str,
+    num_lights: int,
+    channels: bool = False,
+    flags: tuple[str, ...] = (),
+    point_lights=None,
+    spot_lights: int = 0,
 ):
     """Programs are variants by feature, never by value: the shading mode, the light count
-    (and how many of them are point lights, the rest directional), whether they write the
+    (and how many of them are point lights and spot lights, the rest directional), whether they write the
     channels beyond colour (OUTPUT_CHANNELS), and what the frame and the group fix (`flags`:
     TEXTURED, HAS_COLORS or NO_COLORS, ONE_SIDED or TWO_SIDED, PERSPECTIVE, NO_ATTENUATION; see
     shaders/lighting.glsl). The material's values (the Phong exponent too) are uniforms."""
-    return (shading, num_lights, point_lights, bool(channels), tuple(flags))
+    return (shading, num_lights, point_lights, spot_lights, bool(channels), tuple(flags))
 
 
 def _plan_dead(dead: list, key: tuple, _ref) -> None:
@@ -206,14 +213,16 @@ class GPURenderer:
         channels: bool = False,
         flags: tuple[str, ...] = (),
         point_lights: int | None = None,
+        spot_lights: int = 0,
     ) -> ProgramState:  # bound
-        key = _program_key(shading, num_lights, channels, flags, point_lights)
+        key = _program_key(shading, num_lights, channels, flags, point_lights, spot_lights)
         state = self._programs.pop(key, None)
         if state is None:
             stages = find_program(shading, self.search_dirs)
             defines: dict[str, object] = {"NUM_LIGHTS": num_lights}
             if point_lights is not None:
                 defines["NUM_POINT_LIGHTS"] = point_lights
+                defines["NUM_SPOT_LIGHTS"] = spot_lights
             defines.update({flag: 1 for flag in flags})
             if channels:
                 frag = stages["fragment_shader"]
@@ -374,10 +383,12 @@ class GPURenderer:
         whether any fragment passed the depth test (an occlusion query, not a scan)."""
         cam = scene.camera
         self.check_size(cam.width, cam.height)
-        if len(scene.lights) > self.max_lights:
+        # A spot light's cone takes about the uniform space of another light.
+        slots = len(scene.lights) + sum(isinstance(light, SpotLight) for light in scene.lights)
+        if slots > self.max_lights:
             raise InvalidValueError(
-                f"lights: expected at most {self.max_lights} lights for this GL "
-                f"context, got {len(scene.lights)}"
+                f"lights: expected at most {self.max_lights} lights (a spot light counting "
+                f"as two) for this GL context, got {len(scene.lights)} taking {slots}"
             )
         names = () if outputs is None else tuple(outputs)
         channels = any(name in names for name in EXTRA_CHANNELS)
@@ -477,7 +488,7 @@ class GPURenderer:
             + (("HAS_COLORS",) if group.has_colors else ("NO_COLORS",))
             + (("TWO_SIDED",) if group.two_sided else ("ONE_SIDED",))
         )
-        return self._program(shading, view.num_lights, channels, flags, view.point_lights)
+        return self._program(shading, view.num_lights, channels, flags, view.point_lights, view.spot_lights)
 
     def _bind_instances(self, slot: list, members, first: int) -> None:
         """Point the per-instance attributes (in_model: 4 columns, in_normal_matrix: 3) at the
@@ -544,6 +555,9 @@ class GPURenderer:
             state.set_array("u_light_pos", view.light_pos, view.num_lights)
             state.set_array("u_light_intensity", view.light_intensity, view.num_lights)
             state.set_array("u_light_attenuation", view.light_attenuation, view.num_lights)
+        if view.spot_lights:
+            state.set_array("u_spot_axis", view.spot_axis, view.spot_lights)
+            state.set_array("u_spot_scale", view.spot_scale, view.spot_lights)
 
     @staticmethod
     def _caller_uniforms(uniforms: dict | None) -> dict:

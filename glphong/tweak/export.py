@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import GlphongError
 from ..output_files import staged_folder
-from ..scene import DirectionalLight, Material, Mesh, Scene, Texture
+from ..scene import DirectionalLight, Material, Mesh, Scene, SpotLight, Texture
 
 
 def _toml_string(text: str) -> str:
@@ -189,9 +189,18 @@ def texture_png(texture: Texture) -> bytes:
 
 
 def _light_lines(light) -> list:
-    """The keys of one [[lights]] table (a point or a directional light)."""
+    """The keys of one [[lights]] table (a point, spot or directional light)."""
     if isinstance(light, DirectionalLight):
         lines = ['type = "directional"', f"direction = {_array(light.direction)}"]
+    elif isinstance(light, SpotLight):
+        lines = [
+            'type = "spot"',
+            f"position = {_array(light.position)}",
+            f"direction = {_array(light.direction)}",
+        ]
+        lines += [f"inner_cone = {float(light.inner_cone)!r}", f"outer_cone = {float(light.outer_cone)!r}"]
+        if not np.array_equal(light.attenuation, [1.0, 0.0, 0.0]):
+            lines.append(f"attenuation = {_array(light.attenuation)}")
     else:
         lines = [f"position = {_array(light.position)}"]
         if not np.array_equal(light.attenuation, [1.0, 0.0, 0.0]):
