@@ -7,7 +7,8 @@ per colour channel::
     S_i = max(Ri.V, 0)^n if N.Li > 0 else 0,   Ri = 2 (N.Li) N - Li
 
 with Ii divided by ``c + l d + q d^2`` for a point or spot light with attenuation (c, l, q)
-at distance d, a spot light's terms scaled by its cone's `spot_factor` (section 13), and
+at distance d (and by ``clamp(1 - (d / range)^4, 0, 1)`` where it has a range), a spot
+light's terms scaled by its cone's `spot_factor` (section 13), and
 Li = -direction for a directional light. Two-sided materials flip N towards
 the eye where the eye is behind the triangle's plane (the plane's side being the one N points
 to); per vertex, where there is no triangle, the plane is perpendicular to N itself (the GLSL
@@ -98,6 +99,10 @@ def phong_lighting(
             to_light = offset / np.where(d > 0, d, 1.0)[:, None]
             c, lin, q = np.asarray(getattr(light, "attenuation", (1.0, 0.0, 0.0)), dtype=np.float64)
             falloff = None if (lin == 0 and q == 0 and c == 1) else 1.0 / (c + (lin + q * d) * d)
+            reach = getattr(light, "range", None)
+            if reach is not None:  # glTF's window (docs/conventions.md section 13)
+                window = np.clip(1.0 - (d / reach) ** 4, 0.0, 1.0)
+                falloff = window if falloff is None else falloff * window
         n_dot_l = np.einsum("ij,ij->i", n, to_light)
         diffuse = kd * np.maximum(n_dot_l, 0.0)
         reflected = 2.0 * n_dot_l[:, None] * n - to_light

@@ -20,6 +20,10 @@ def _space(value) -> str:
     return _v.choice("light space", value, LIGHT_SPACES)
 
 
+def _range(value) -> float | None:
+    return None if value is None else _v.real("light range", value, low=0, low_open=True)
+
+
 def _attenuation(value) -> np.ndarray:
     att = _v.vec3("light attenuation", value)
     if np.any(att < 0) or not np.any(att > 0):
@@ -33,18 +37,22 @@ class PointLight(_ValueEquality):
     `attenuation` (c, l, q): the intensity at distance d is ``intensity / (c + l d + q d^2)``;
     the default (1, 0, 0) is none. space: "world" (default), or "camera": the position is in
     the camera's frame (x right, y up, looking along -z, origin at the eye), so the light
-    moves with the camera."""
+    moves with the camera. range: None (the default: everywhere), or the distance at which the
+    light ends, its intensity also scaled by glTF's window ``clamp(1 - (d / range)^4, 0, 1)``
+    (docs/conventions.md section 13)."""
 
     position: Vec3
     intensity: Vec3 = (1.0, 1.0, 1.0)
     attenuation: Vec3 = (1.0, 0.0, 0.0)
     space: str = "world"
+    range: float | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "position", _v.vec3("light position", self.position))
         object.__setattr__(self, "intensity", _v.vec3("light intensity", self.intensity, nonnegative=True))
         object.__setattr__(self, "attenuation", _attenuation(self.attenuation))
         object.__setattr__(self, "space", _space(self.space))
+        object.__setattr__(self, "range", _range(self.range))
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,7 +85,7 @@ class SpotLight(_ValueEquality):
     between the axis and the ray from the light to the point: full inside the inner cone, 0
     outside the outer one. RGB `intensity` (a scalar means grey) and `attenuation` (c, l, q)
     as a point light's; space: "world" (default) or "camera" (position and direction in the
-    camera's frame)."""
+    camera's frame); range: as a point light's."""
 
     position: Vec3
     direction: Vec3
@@ -86,6 +94,7 @@ class SpotLight(_ValueEquality):
     outer_cone: float = 45.0
     attenuation: Vec3 = (1.0, 0.0, 0.0)
     space: str = "world"
+    range: float | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "position", _v.vec3("light position", self.position))
@@ -105,6 +114,7 @@ class SpotLight(_ValueEquality):
         object.__setattr__(self, "outer_cone", outer)
         object.__setattr__(self, "attenuation", _attenuation(self.attenuation))
         object.__setattr__(self, "space", _space(self.space))
+        object.__setattr__(self, "range", _range(self.range))
 
     def cone_cosines(self) -> tuple[float, float]:
         """(cos outer, cos inner) of the half-angles."""

@@ -48,6 +48,13 @@ def load_objects(
     (`glphong.readers.obj`), one object for PLY, STL and OFF (two-sided: docs/conventions.md section 9).
     A mesh placed by several nodes is one `Mesh` in several Objects. Meshes without normals in
     the file are merged and split at `crease_angle` (`load_mesh`). Errors name the file."""
+    objects, camera, _ = _load_file(path, crease_angle)
+    return objects, camera
+
+
+def _load_file(path: PathLike, crease_angle: float | None):
+    """(objects, camera, lights) of a mesh file (`load_objects`); lights: those a glTF file's
+    nodes place (``KHR_lights_punctual``), None where the file places none."""
     path = Path(path)
     if not path.is_file():
         raise SceneFileNotFoundError(f"{path}: no such file")
@@ -55,7 +62,7 @@ def load_objects(
     if suffix not in (".gltf", ".glb", ".obj"):
         from .readers.meshes import MESH_FILE_MATERIAL
 
-        return (Object(_single_mesh(path, crease_angle), MESH_FILE_MATERIAL),), None
+        return (Object(_single_mesh(path, crease_angle), MESH_FILE_MATERIAL),), None, None
     if suffix == ".obj":
         from .readers.obj import check_obj_indices
 
@@ -71,7 +78,7 @@ def load_objects(
         len(faces) > 0 for faces in (getattr(part, "faces", None) for part in parts) if faces is not None
     ):
         raise SceneFileError(f"{path}: holds no triangles")
-    camera = None
+    camera = lights = None
     try:
         if suffix in (".gltf", ".glb"):
             from .readers.gltf import GltfError, read_gltf
@@ -80,7 +87,7 @@ def load_objects(
                 contents = read_gltf(path, loaded)
             except GltfError as exc:
                 raise SceneFileError(f"{path}: {exc}") from None
-            objects, camera = contents.objects, contents.camera
+            objects, camera, lights = contents.objects, contents.camera, contents.lights
         elif suffix == ".obj":
             from .readers.obj import read_obj
 
@@ -104,7 +111,7 @@ def load_objects(
     ) as exc:
         # what trimesh kept of a corrupt file that the readers' own checks did not catch
         raise SceneFileError(f"{path}: cannot read the mesh ({_one_line(exc)})") from None
-    return objects, camera
+    return objects, camera, lights
 
 
 def _one_line(exc: BaseException) -> str:
@@ -288,13 +295,16 @@ def mesh_file_scene(
 ) -> Scene:
     """The `Scene` of a mesh file (`load_objects`): seen from its own camera where it holds
     one, else framed by `default_camera` around all its objects (with `fov_y` degrees, 35 by
-    default); lit by the camera-fixed rig `glphong.scene.default_lights` (it stays in front as
-    the camera moves). A file of one untransformed mesh gives a one-mesh scene (its material
-    is `scene.material`). width, height: the picture's size; None: `DEFAULT_SIDE` pixels on
+    default); lit by the lights a glTF file's nodes place (``KHR_lights_punctual``,
+    docs/conventions.md section 13) and nothing else, else by the camera-fixed rig
+    `glphong.scene.default_lights` (it stays in front as the camera moves). A file of one
+    untransformed mesh gives a one-mesh scene (its material is `scene.material`). width,
+    height: the picture's size; None: `DEFAULT_SIDE` pixels on
     the longer side, at the aspect ratio the file's camera gives (glTF ``aspectRatio``), else
     square. A file camera keeps its place and its vertical field of view at any size (and
     takes `fov_y` where one is given)."""
-    objects, file_camera = load_objects(path, crease_angle=crease_angle)
+    objects, file_camera, file_lights = _load_file(path, crease_angle)
+    lights = camera_lights() if file_lights is None else file_lights
     if width is None or height is None:
         aspect = file_camera.aspect_ratio if file_camera is not None else None
         if width is not None:
@@ -306,11 +316,9 @@ def mesh_file_scene(
     framing = 35.0 if fov_y is None else fov_y
     one = objects[0] if len(objects) == 1 else None
     if one is not None and np.array_equal(np.asarray(one.transform), np.eye(4)):
-        scene = framed_scene(
-            one.mesh, width, height, lights=camera_lights(), material=one.material, fov_y=framing
-        )
+        scene = framed_scene(one.mesh, width, height, lights=lights, material=one.material, fov_y=framing)
     else:
-        scene = framed_scene(objects, width, height, lights=camera_lights(), fov_y=framing)
+        scene = framed_scene(objects, width, height, lights=lights, fov_y=framing)
     if file_camera is not None:
         try:
             camera = file_camera.camera(width, height, scene.bounding_sphere()[0])

@@ -449,7 +449,7 @@ class Scene(_ValueEquality):
                         to_world = self.camera.camera_to_world()
                     if isinstance(light, PointLight):
                         p = to_world[:3, :3] @ light.position + to_world[:3, 3]
-                        light = PointLight(p, light.intensity, light.attenuation)
+                        light = dataclasses.replace(light, position=p, space="world")
                     elif isinstance(light, SpotLight):
                         p = to_world[:3, :3] @ light.position + to_world[:3, 3]
                         d = to_world[:3, :3] @ light.direction

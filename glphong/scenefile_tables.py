@@ -69,6 +69,7 @@ LIGHT_KEYS = (
     "space",
     "inner_cone",
     "outer_cone",
+    "range",
 )
 
 
@@ -346,6 +347,13 @@ def _lights(items) -> tuple:
         if space not in ("world", "camera"):
             raise InvalidValueError(f"{where}.space: expected 'world' or 'camera', got {_given(space)}")
         intensity = _vec3(f"{where}.intensity", table.get("intensity", 1.0), nonnegative=True)
+        reach = None
+        if "range" in table:
+            if kind == "directional":
+                raise InvalidValueError(
+                    f"{where}.range: applies to a point or spot light, this one is type = 'directional'"
+                )
+            reach = _number(f"{where}.range", table["range"], low=0, low_open=True)
         if kind != "spot":
             for key in ("inner_cone", "outer_cone"):
                 if key in table:
@@ -367,7 +375,9 @@ def _lights(items) -> tuple:
                 "inner_cone": f"{where}.inner_cone",
             }
             with _v.renamed(renames):
-                lights.append(SpotLight(position, direction, intensity, inner, outer, attenuation, space))
+                lights.append(
+                    SpotLight(position, direction, intensity, inner, outer, attenuation, space, reach)
+                )
             continue
         needed, other = ("position", "direction") if kind == "point" else ("direction", "position")
         if other in table:
@@ -388,5 +398,5 @@ def _lights(items) -> tuple:
             continue
         attenuation = _vec3(f"{where}.attenuation", table.get("attenuation", [1.0, 0.0, 0.0]))
         with _v.renamed({"light attenuation": f"{where}.attenuation"}):
-            lights.append(PointLight(vector, intensity, attenuation, space))
+            lights.append(PointLight(vector, intensity, attenuation, space, reach))
     return tuple(lights)

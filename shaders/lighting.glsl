@@ -71,6 +71,9 @@ uniform vec3 u_ambient;                        // Ia, RGB
 #define HAS_SPOT_LIGHTS
 #endif
 #endif
+#ifdef LIGHT_RANGE
+uniform float u_light_range[LIGHT_SLOTS];      // 1 / range of a point or spot light, 0: none
+#endif
 #ifdef HAS_SPOT_LIGHTS
 uniform vec4 u_spot_axis[NUM_SPOT_LIGHTS];     // (unit direction the light travels, cos outer)
 uniform float u_spot_scale[NUM_SPOT_LIGHTS];   // 1 / (cos inner - cos outer)
@@ -91,7 +94,8 @@ uniform vec2 u_uv_scale;                       // (0.5 on an axis stored mirrore
 // common case costs no branch: TEXTURED or UNTEXTURED (the material has a texture and the mesh
 // uv, or not), HAS_COLORS or NO_COLORS (the mesh has vertex colours, or not; read in the vertex
 // stages), ONE_SIDED / TWO_SIDED (the material), PERSPECTIVE (the camera), NO_ATTENUATION (no
-// point light attenuates), NUM_POINT_LIGHTS. Without them (a program compiled for no
+// point light attenuates), LIGHT_RANGE (a point or spot light has a range: u_light_range),
+// NUM_POINT_LIGHTS. Without them (a program compiled for no
 // particular frame) the uniforms u_has_texture, u_has_colors, u_two_sided and u_orthographic,
 // the attenuations and each light's w decide at run time.
 #if defined(TWO_SIDED)
@@ -169,6 +173,15 @@ float reflected(vec3 n, vec3 v, vec3 l) {
     return u_kd * max(n_dot_l, 0.0) + specular;
 }
 
+#ifdef LIGHT_RANGE
+// glTF's window of a light with a range (section 13): clamp(1 - (d / range)^4, 0, 1).
+float range_window(int i, float d) {
+    float x = d * u_light_range[i];
+    x *= x;
+    return clamp(1.0 - x * x, 0.0, 1.0);
+}
+#endif
+
 #ifdef HAS_SPOT_LIGHTS
 // Light i, a spot light: a point light's terms scaled by the cone's
 // s = clamp((cos t - cos outer) / (cos inner - cos outer), 0, 1)^2, cos t = dot(axis, -L)
@@ -180,6 +193,9 @@ vec3 spot_light(int i, vec3 n, vec3 v, vec3 point) {
     vec4 axis = u_spot_axis[i - NUM_POINT_LIGHTS];
     float s = clamp((dot(axis.xyz, -l) - axis.w) * u_spot_scale[i - NUM_POINT_LIGHTS], 0.0, 1.0);
     float term = reflected(n, v, l) * (s * s);
+#ifdef LIGHT_RANGE
+    term *= range_window(i, d);
+#endif
 #ifndef NO_ATTENUATION
     vec3 att = u_light_attenuation[i];
     term /= att.x + (att.y + att.z * d) * d;
@@ -204,6 +220,9 @@ vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
         vec3 to_light = u_light_pos[i].xyz - point;
         float d = length(to_light);
         float term = reflected(n, v, to_light / d);
+#ifdef LIGHT_RANGE
+        term *= range_window(i, d);
+#endif
 #ifdef NO_ATTENUATION
         total += term * u_light_intensity[i];
 #else

@@ -189,6 +189,8 @@ def test_a_camera_fixed_spot_follows_the_camera():
         ({"direction": (0, 0, 0)}, "light direction: expected a non-zero vector, got (0, 0, 0)"),
         ({"attenuation": (0, 0, 0)}, "light attenuation: expected (c, l, q) >= 0, not all 0"),
         ({"space": "screen"}, "light space"),
+        ({"range": 0}, "light range: expected a value > 0, got 0"),
+        ({"range": float("inf")}, "light range: expected a finite number"),
     ],
 )
 def test_spot_light_values_are_checked(kwargs, message):
@@ -226,10 +228,11 @@ def test_a_scene_file_reads_a_spot_light_and_an_export_writes_it_back(tmp_path):
         tmp_path,
         '[[lights]]\ntype = "spot"\nposition = [0, 3, 0]\ndirection = [0, -1, 0]\n'
         "inner_cone = 10\nouter_cone = 25.5\nintensity = [1, 0.5, 0.25]\nattenuation = [1, 0, 0.1]\n"
+        "range = 8\n"
         '[[lights]]\ntype = "spot"\nposition = [1, 1, 1]\ndirection = [-1, -1, -1]\nspace = "camera"\n',
     )
     first, second = glphong.load_scene(path).lights
-    assert first == glphong.SpotLight((0, 3, 0), (0, -1, 0), (1, 0.5, 0.25), 10, 25.5, (1, 0, 0.1))
+    assert first == glphong.SpotLight((0, 3, 0), (0, -1, 0), (1, 0.5, 0.25), 10, 25.5, (1, 0, 0.1), range=8)
     assert second == glphong.SpotLight((1, 1, 1), (-1, -1, -1), space="camera")  # glTF's cones, 0 and 45
     scene = glphong.load_scene(path)
     text = scene_toml(scene, "phong", "box.ply")
@@ -257,6 +260,11 @@ def test_a_scene_file_reads_a_spot_light_and_an_export_writes_it_back(tmp_path):
         (
             'type = "spot"\nposition = [0, 1, 0]\ndirection = [0, 0, 0]',
             "lights[0].direction: expected a non-zero vector",
+        ),
+        ("position = [0, 1, 0]\nrange = 0", "lights[0].range: expected a value > 0, got 0"),
+        (
+            'type = "directional"\ndirection = [0, -1, 0]\nrange = 3',
+            "lights[0].range: applies to a point or spot light",
         ),
         (
             "position = [0, 1, 0]\nouter_cone = 30",

@@ -81,6 +81,13 @@ def _view_record(view: View) -> dict[str, Any]:
 
 
 def _light_record(light) -> dict[str, Any]:
+    record = _kind_record(light)
+    if getattr(light, "range", None) is not None:
+        record["range"] = float(light.range)
+    return record
+
+
+def _kind_record(light) -> dict[str, Any]:
     if isinstance(light, PointLight):
         return {
             "point": [float(x) for x in light.position],

@@ -166,6 +166,12 @@ class FrameView:
         self.light_pos = pos.astype("f4").tobytes()
         self.light_intensity = intensity.astype("f4").tobytes()
         self.light_attenuation = att.astype("f4").tobytes()
+        # 1 / range of each point and spot light with one (0: none), where any has one.
+        ranged = any(light.range is not None for light in placed)
+        reach = np.zeros(max(len(lights), 1))
+        for i, light in enumerate(placed):
+            reach[i] = 0.0 if light.range is None else 1.0 / light.range
+        self.light_range = reach.astype("f4").tobytes()
         # The spot lights' cones (after the point lights in the arrays above): the axis with
         # cos outer, and 1 / (cos inner - cos outer) (docs/conventions.md section 13).
         axis = np.zeros((max(len(spots), 1), 4))
@@ -177,10 +183,14 @@ class FrameView:
         self.spot_axis = axis.astype("f4").tobytes()
         self.spot_scale = scale.astype("f4").tobytes()
         #: What the frame fixes, compiled into its programs as defines.
-        self.flags: tuple[str, ...] = (("PERSPECTIVE",) if not cam.orthographic else ()) + (
-            ("NO_ATTENUATION",)
-            if all(tuple(light.attenuation) == (1.0, 0.0, 0.0) for light in placed)
-            else ()
+        self.flags: tuple[str, ...] = (
+            (("PERSPECTIVE",) if not cam.orthographic else ())
+            + (
+                ("NO_ATTENUATION",)
+                if all(tuple(light.attenuation) == (1.0, 0.0, 0.0) for light in placed)
+                else ()
+            )
+            + (("LIGHT_RANGE",) if ranged else ())
         )
 
     def instance_data(self, plan: ObjectPlan) -> np.ndarray:

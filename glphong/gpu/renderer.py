@@ -74,6 +74,7 @@ BUILTIN_UNIFORMS = frozenset(
         "u_light_attenuation",
         "u_spot_axis",
         "u_spot_scale",
+        "u_light_range",
         "u_ambient",
         "u_ka",
         "u_kd",
@@ -117,7 +118,7 @@ def _program_key(
     """Programs are variants by feature, never by value: the shading mode, the light count
     (and how many of them are point lights and spot lights, the rest directional), whether they write the
     channels beyond colour (OUTPUT_CHANNELS), and what the frame and the group fix (`flags`:
-    TEXTURED, HAS_COLORS or NO_COLORS, ONE_SIDED or TWO_SIDED, PERSPECTIVE, NO_ATTENUATION; see
+    TEXTURED, HAS_COLORS or NO_COLORS, ONE_SIDED or TWO_SIDED, PERSPECTIVE, NO_ATTENUATION, LIGHT_RANGE; see
     shaders/lighting.glsl). The material's values (the Phong exponent too) are uniforms."""
     return (shading, num_lights, point_lights, spot_lights, bool(channels), tuple(flags))
 
@@ -558,6 +559,8 @@ class GPURenderer:
         if view.spot_lights:
             state.set_array("u_spot_axis", view.spot_axis, view.spot_lights)
             state.set_array("u_spot_scale", view.spot_scale, view.spot_lights)
+        if "LIGHT_RANGE" in view.flags:
+            state.set_array("u_light_range", view.light_range, view.num_lights)
 
     @staticmethod
     def _caller_uniforms(uniforms: dict | None) -> dict:

@@ -1,4 +1,4 @@
-"""glTF 2.0 and GLB files: `read_gltf` gives the file's objects and its camera.
+"""glTF 2.0 and GLB files: `read_gltf` gives the file's objects, its camera and its lights.
 
 trimesh reads the geometry and the node tree (TRS and matrix transforms composed parent to
 child; one geometry per primitive, its uv flipped to the bottom-left origin of docs/conventions.md
@@ -9,7 +9,8 @@ samplers' wrap modes, and the cameras with their place in the node tree.
 Materials: `glphong.readers.materials.phong_from_pbr` (metallic-roughness to Phong);
 ``baseColorTexture`` through ``TEXCOORD_0`` only; ``COLOR_0`` vertex colours multiply it.
 
-The node tree (world matrices, names, the camera) is read by `glphong.readers.gltf_nodes`.
+The node tree (world matrices, names, the camera) is read by `glphong.readers.gltf_nodes`,
+the lights (``KHR_lights_punctual``) by `glphong.readers.gltf_lights`.
 """
 
 from __future__ import annotations
@@ -25,8 +26,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidValueError
+from ..lights import Light
 from ..scene import Material, Object, Texture
 from .files import REASONS, named_file, warn
+from .gltf_lights import EXTENSION as LIGHTS_EXTENSION
+from .gltf_lights import file_lights
 from .gltf_nodes import FileCamera, GltfError, _first_camera, node_names, node_worlds
 from .materials import phong_from_pbr
 from .meshes import (
@@ -48,10 +52,12 @@ _KEPT_MODES = (0, 1, 4, 5)
 
 @dataclass(frozen=True)
 class GltfContents:
-    """What `read_gltf` found: the objects, and the file's first camera (or None)."""
+    """What `read_gltf` found: the objects, the file's first camera (or None), and the lights
+    its nodes place (None where it places none)."""
 
     objects: tuple[Object, ...]
     camera: FileCamera | None
+    lights: tuple[Light, ...] | None = None
 
 
 def read_json(path: Path) -> dict:
@@ -116,7 +122,11 @@ def read_gltf(path: str | os.PathLike, tm_scene=None) -> GltfContents:
         objects = from_trimesh_scene(tm_scene, material_for, mesh_for)
     else:
         objects = place_geometries(_placements(header, by_mesh), tm_scene.geometry, material_for, mesh_for)
-    return GltfContents(objects, _first_camera(header))
+    lights, unknown = file_lights(header)
+    if unknown:
+        usable = "drawn with the file's other lights" if lights else "drawn with the default lights"
+        warn(f"{path}: {LIGHTS_EXTENSION}: left out light(s) of unknown type: {', '.join(unknown)}; {usable}")
+    return GltfContents(objects, _first_camera(header), lights or None)
 
 
 def _placements(header: dict, by_mesh: dict[int, list[str]]) -> list[tuple[str, str, np.ndarray]]:
@@ -160,8 +170,8 @@ def _geometries_by_mesh(header: dict, tm_scene) -> dict[int, list[str]] | None:
     return by_mesh
 
 
-#: The glTF extensions glphong reads (none yet: the core format only).
-READ_EXTENSIONS: frozenset[str] = frozenset()
+#: The glTF extensions glphong reads.
+READ_EXTENSIONS: frozenset[str] = frozenset({LIGHTS_EXTENSION})
 
 
 def _warn_extensions(path: Path, header: dict) -> None:
