@@ -32,6 +32,7 @@ from .targets import (
     channel_words,
     decode_channels,
 )
+from .uniforms import GL_TYPE_NAMES as _GL_TYPE_NAMES
 
 __all__ = ["GPURenderer", "mesh_centre", "SORT_LIMIT", "INSTANCE_FLOATS"]
 
@@ -88,23 +89,6 @@ BUILTIN_UNIFORMS = frozenset(
         "u_uv_scale",
     }
 )
-
-
-_GL_TYPE_NAMES = {
-    0x1406: "float",
-    0x1404: "int",
-    0x1405: "uint",
-    0x8B56: "bool",
-    0x8B50: "vec2",
-    0x8B51: "vec3",
-    0x8B52: "vec4",
-    0x8B53: "ivec2",
-    0x8B54: "ivec3",
-    0x8B55: "ivec4",
-    0x8B5A: "mat2",
-    0x8B5B: "mat3",
-    0x8B5C: "mat4",
-}
 
 
 def _program_key(
