@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import replace
@@ -174,6 +175,12 @@ def add_scene_options(p: argparse.ArgumentParser) -> None:
         metavar="X,Y,Z[:R,G,B]",
         help="add a directional light travelling along X,Y,Z (repeat for more) to the "
         "input's lights, or to those --light gives",
+    )
+    p.add_argument(
+        "--shadows",
+        action="store_true",
+        help="the directional lights cast shadows (docs/conventions.md section 13; point and "
+        "spot lights cast none yet)",
     )
     p.add_argument(
         "--ortho",
@@ -346,10 +353,28 @@ def apply_overrides(scene, args):
     # Every --light replaces the input's lights; every --sun adds a light (to those or to --light's).
     points = tuple(getattr(args, "light", None) or ())
     lights = (points or tuple(scene.lights)) + tuple(getattr(args, "sun", None) or ())
+    if getattr(args, "shadows", False):
+        lights = with_shadows(lights)
     background = args.background if getattr(args, "background", None) else scene.background
     ambient = args.ambient if getattr(args, "ambient", None) else scene.ambient
     scene = replace(scene, camera=cam, lights=lights, background=background, ambient=ambient)
     return with_material_changes(scene, mat_changes) if mat_changes else scene
+
+
+def with_shadows(lights: tuple) -> tuple:
+    """`lights` with every directional light casting shadows (--shadows); a one-line warning
+    where others are among them, which cast none yet."""
+    from .errors import GlphongWarning
+    from .scene import DirectionalLight
+
+    others = sum(not isinstance(light, DirectionalLight) for light in lights)
+    if others:
+        warnings.warn(
+            f"--shadows: {others} point or spot light(s) cast no shadows yet; only directional lights do",
+            GlphongWarning,
+            stacklevel=2,
+        )
+    return tuple(replace(x, shadow=True) if isinstance(x, DirectionalLight) else x for x in lights)
 
 
 def with_material_changes(scene, changes: dict):

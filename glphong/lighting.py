@@ -66,6 +66,7 @@ def phong_lighting(
     view_dir=None,
     two_sided: bool = False,
     planes: np.ndarray | None = None,
+    shadows=None,
 ) -> np.ndarray:
     """Lit colour at each point, (P, 3) float64 in [0, 1].
 
@@ -77,7 +78,9 @@ def phong_lighting(
     that frame too; ka, kd, ks, shininess: the material; ambient: (3,) RGB ambient intensity.
     view_dir: for an orthographic camera, the unit vector from the target towards the eye,
     used as V at every point (docs/conventions.md section 4). two_sided, planes: see
-    `facing_normals` (planes only matter when two_sided).
+    `facing_normals` (planes only matter when two_sided). shadows: optional {index into
+    `lights`: map} of shadowed lights, each map's ``visibility(points, normals, to_light)``
+    (0 in shadow, 1 lit) scaling that light's terms (docs/conventions.md section 13).
     """
     points = np.asarray(points, dtype=np.float64)
     n = _unit(np.asarray(normals, dtype=np.float64))
@@ -88,7 +91,7 @@ def phong_lighting(
     if two_sided:
         n = facing_normals(n, view, planes)
     total = np.broadcast_to(ka * np.asarray(ambient, dtype=np.float64), points.shape).copy()
-    for light in lights:  # a handful of lights; each step is vectorised over all points
+    for k, light in enumerate(lights):  # a handful of lights; each step is vectorised over all points
         direction = getattr(light, "direction", None)
         if direction is not None and getattr(light, "position", None) is None:
             to_light = np.broadcast_to(-_unit(np.asarray(direction, dtype=np.float64)), points.shape)
@@ -115,5 +118,7 @@ def phong_lighting(
             term = term * falloff
         if hasattr(light, "outer_cone"):
             term = term * spot_factor(light, to_light)
+        if shadows and k in shadows:
+            term = term * shadows[k].visibility(points, n, to_light)
         total += term[:, None] * np.asarray(light.intensity, dtype=np.float64)
     return np.clip(np.asarray(colors, dtype=np.float64) * total, 0.0, 1.0)

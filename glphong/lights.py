@@ -59,11 +59,14 @@ class PointLight(_ValueEquality):
 class DirectionalLight(_ValueEquality):
     """A light at infinity whose light travels along `direction` (docs/conventions.md section 9: the vector to
     the light is ``-normalize(direction)`` for every point); RGB `intensity` (a scalar means
-    grey). space: "world" (default) or "camera" (the direction is in the camera's frame)."""
+    grey). space: "world" (default) or "camera" (the direction is in the camera's frame).
+    shadow: whether objects cast shadows from it (docs/conventions.md section 13: an
+    orthographic shadow map fitted to the objects, `glphong.shadows`)."""
 
     direction: Vec3
     intensity: Vec3 = (1.0, 1.0, 1.0)
     space: str = "world"
+    shadow: bool = False
 
     def __post_init__(self):
         d = _v.vec3("light direction", self.direction)
@@ -73,6 +76,9 @@ class DirectionalLight(_ValueEquality):
         object.__setattr__(self, "direction", d / length)
         object.__setattr__(self, "intensity", _v.vec3("light intensity", self.intensity, nonnegative=True))
         object.__setattr__(self, "space", _space(self.space))
+        if not isinstance(self.shadow, (bool, np.bool_)):
+            raise InvalidValueError(f"shadow: expected True or False, got {self.shadow!r}")
+        object.__setattr__(self, "shadow", bool(self.shadow))
 
 
 @dataclass(frozen=True, eq=False)

@@ -242,12 +242,15 @@ class Object(_ValueEquality):
     """One mesh placed in a scene (docs/conventions.md section 9): `mesh`, its `material`, and `transform`, a
     4x4 affine model matrix (last row 0 0 0 1, invertible; a mirror is allowed) taking the
     mesh's own coordinates to the world's; None means the identity. `name` is for people
-    (files give their node names). One Mesh in many Objects is uploaded once."""
+    (files give their node names). One Mesh in many Objects is uploaded once. casts_shadow:
+    whether it casts shadows from the lights that have `shadow=True` (every object receives
+    them; docs/conventions.md section 13)."""
 
     mesh: Mesh
     material: Material = field(default_factory=Material)
     transform: np.ndarray | None = None
     name: str | None = None
+    casts_shadow: bool = True
 
     def __post_init__(self):
         object.__setattr__(self, "mesh", as_mesh(self.mesh))
@@ -257,6 +260,9 @@ class Object(_ValueEquality):
         object.__setattr__(self, "transform", _frozen(m))
         if self.name is not None and not isinstance(self.name, str):
             raise InvalidTypeError(f"name: expected a string or None, got {describe(self.name)}")
+        if not isinstance(self.casts_shadow, (bool, np.bool_)):
+            raise InvalidTypeError(f"casts_shadow: expected True or False, got {describe(self.casts_shadow)}")
+        object.__setattr__(self, "casts_shadow", bool(self.casts_shadow))
 
     @property
     def normal_matrix(self) -> np.ndarray:
@@ -455,7 +461,8 @@ class Scene(_ValueEquality):
                         d = to_world[:3, :3] @ light.direction
                         light = dataclasses.replace(light, position=p, direction=d, space="world")
                     else:
-                        light = DirectionalLight(to_world[:3, :3] @ light.direction, light.intensity)
+                        d = to_world[:3, :3] @ light.direction
+                        light = dataclasses.replace(light, direction=d, space="world")
                 out.append(light)
             cached = tuple(out)
             object.__setattr__(self, "_world_lights", cached)

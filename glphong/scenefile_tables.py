@@ -70,6 +70,7 @@ LIGHT_KEYS = (
     "inner_cone",
     "outer_cone",
     "range",
+    "shadow",
 )
 
 
@@ -347,6 +348,13 @@ def _lights(items) -> tuple:
         if space not in ("world", "camera"):
             raise InvalidValueError(f"{where}.space: expected 'world' or 'camera', got {_given(space)}")
         intensity = _vec3(f"{where}.intensity", table.get("intensity", 1.0), nonnegative=True)
+        shadow = table.get("shadow", False)
+        if not isinstance(shadow, bool):
+            raise InvalidTypeError(f"{where}.shadow: expected true or false, got {_given(shadow)}")
+        if shadow and kind != "directional":
+            raise InvalidValueError(
+                f"{where}.shadow: only directional lights cast shadows yet, this one is type = {kind!r}"
+            )
         reach = None
         if "range" in table:
             if kind == "directional":
@@ -394,7 +402,7 @@ def _lights(items) -> tuple:
                     f"{where}.attenuation: applies to a point light, this one is type = 'directional'"
                 )
             with _v.renamed({"light direction": f"{where}.direction"}):
-                lights.append(DirectionalLight(vector, intensity, space))
+                lights.append(DirectionalLight(vector, intensity, space, shadow))
             continue
         attenuation = _vec3(f"{where}.attenuation", table.get("attenuation", [1.0, 0.0, 0.0]))
         with _v.renamed({"light attenuation": f"{where}.attenuation"}):

@@ -182,6 +182,29 @@ float range_window(int i, float d) {
 }
 #endif
 
+#ifdef NUM_SHADOWED_SUNS
+// Shadows of the first NUM_SHADOWED_SUNS directional lights (docs/conventions.md section 13,
+// glphong/shadows.py): map k is the k-th SHADOW_MAP_SIZE square of the depth atlas;
+// u_shadow_matrix[k] takes eye-relative world points into it ([-1, 1]^3), u_shadow_bias[k] is
+// (normal offset in world units, depth bias in map depth).
+uniform sampler2D u_shadow_atlas;
+uniform mat4 u_shadow_matrix[NUM_SHADOWED_SUNS];
+uniform vec2 u_shadow_bias[NUM_SHADOWED_SUNS];
+
+// 1 where the point is lit by shadowed sun k, 0 where a caster's depth in its map lies nearer
+// the light (l: the unit vector towards the light; n: the normal lit with).
+float sun_visibility(int k, vec3 point, vec3 n, vec3 l) {
+    vec3 side = dot(n, l) < 0.0 ? -n : n;
+    vec4 q = u_shadow_matrix[k] * vec4(point + u_shadow_bias[k].x * side, 1.0);
+    vec2 t = floor((q.xy + 1.0) * (0.5 * float(SHADOW_MAP_SIZE)));
+    if (any(lessThan(t, vec2(0.0))) || any(greaterThanEqual(t, vec2(float(SHADOW_MAP_SIZE))))) {
+        return 1.0;
+    }
+    float stored = texelFetch(u_shadow_atlas, ivec2(t) + ivec2(k * SHADOW_MAP_SIZE, 0), 0).r;
+    return (q.z + 1.0) * 0.5 - u_shadow_bias[k].y > stored ? 0.0 : 1.0;
+}
+#endif
+
 #ifdef HAS_SPOT_LIGHTS
 // Light i, a spot light: a point light's terms scaled by the cone's
 // s = clamp((cos t - cos outer) / (cos inner - cos outer), 0, 1)^2, cos t = dot(axis, -L)
@@ -235,7 +258,15 @@ vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
         total += spot_light(i, n, v, point);
     }
 #endif
+#ifdef NUM_SHADOWED_SUNS
+    for (int i = FIRST_DIRECTIONAL; i < FIRST_DIRECTIONAL + NUM_SHADOWED_SUNS; ++i) {
+        vec3 l = u_light_pos[i].xyz;
+        total += reflected(n, v, l) * sun_visibility(i - FIRST_DIRECTIONAL, point, n, l) * u_light_intensity[i];
+    }
+    for (int i = FIRST_DIRECTIONAL + NUM_SHADOWED_SUNS; i < NUM_LIGHTS; ++i) {
+#else
     for (int i = FIRST_DIRECTIONAL; i < NUM_LIGHTS; ++i) {
+#endif
         total += reflected(n, v, u_light_pos[i].xyz) * u_light_intensity[i];
     }
 #else

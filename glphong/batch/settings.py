@@ -84,6 +84,8 @@ def _light_record(light) -> dict[str, Any]:
     record = _kind_record(light)
     if getattr(light, "range", None) is not None:
         record["range"] = float(light.range)
+    if getattr(light, "shadow", False):
+        record["shadow"] = True
     return record
 
 

@@ -15,6 +15,7 @@ import numpy as np
 from ..lighting import facing_normals, phong_lighting
 from ..normals import face_normals
 from ..scene import DirectionalLight, Material, Scene
+from .shadow_maps import shadow_maps
 from .texture import sample_bilinear
 
 
@@ -80,6 +81,7 @@ class SceneGeometry:
             else dataclasses.replace(light, position=tuple(np.asarray(light.position) - eye))
             for light in scene.world_lights()
         )
+        self.shadow_maps = shadow_maps(scene, self.points, self.faces, self.face_object, eye, self.lights)
         self.view_dir = -cam.forward if cam.orthographic else None
         view = cam.view_matrix()
         view[:3, 3] = 0.0  # rotation only: the points are relative to the eye already
@@ -129,6 +131,7 @@ class SceneGeometry:
             view_dir=self.view_dir,
             two_sided=material.two_sided,
             planes=planes,
+            shadows=self.shadow_maps,
         )
 
 

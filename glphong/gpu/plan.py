@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..scene import DirectionalLight, Material, PointLight, Scene, SpotLight, clip_range
+from ..shadows import SHADOW_MAP_SIZE
 
 #: Floats per instance: the model matrix (mat4) and the normal matrix (mat3), column-major, and
 #: the object's index in the scene (for the object_id channel).
@@ -38,13 +39,14 @@ class DrawGroup:
     order; `lead`, the first of them (its Object gives the mesh and the material at draw
     time); the features its programs are compiled for."""
 
-    __slots__ = ("members", "lead", "textured", "has_colors", "two_sided", "single_use")
+    __slots__ = ("members", "lead", "textured", "has_colors", "two_sided", "single_use", "casts_shadow")
 
     def __init__(self, members: np.ndarray, textured: bool, has_colors: bool, two_sided: bool):
         self.members = members
         self.lead = int(members[0])
         self.textured, self.has_colors, self.two_sided = textured, has_colors, two_sided
         self.single_use = False  # the group's mesh is placed once in the whole scene
+        self.casts_shadow = True  # its objects cast shadows (the shadow pass draws it)
 
 
 class ObjectPlan:
@@ -95,7 +97,7 @@ class ObjectPlan:
             material = canonical.get(id(obj.material))
             if material is None:
                 material = canonical[id(obj.material)] = obj.material
-            groups.setdefault((id(obj.mesh), material), []).append(k)
+            groups.setdefault((id(obj.mesh), material, obj.casts_shadow), []).append(k)
             uses[id(obj.mesh)] = uses.get(id(obj.mesh), 0) + 1
         self.groups: list[DrawGroup] = []
         for members in groups.values():
@@ -107,6 +109,7 @@ class ObjectPlan:
                 obj.material.two_sided,
             )
             group.single_use = uses[id(obj.mesh)] == 1
+            group.casts_shadow = obj.casts_shadow
             self.groups.append(group)
         self.members = np.concatenate([g.members for g in self.groups])
         self.starts = np.cumsum([0] + [len(g.members) for g in self.groups])[:-1]
@@ -150,6 +153,10 @@ class FrameView:
         points = [light for light in lights if isinstance(light, PointLight)]
         spots = [light for light in lights if isinstance(light, SpotLight)]
         suns = [light for light in lights if isinstance(light, DirectionalLight)]
+        suns.sort(key=lambda sun: not sun.shadow)  # the shadowed ones first, in their order
+        shadowed = sum(sun.shadow for sun in suns)
+        #: The shadow pass's atlas of the shadowed suns' maps (set by the renderer), or None.
+        self.shadow_atlas: object | None = None
         self.point_lights = len(points)
         self.spot_lights = len(spots)
         self.num_lights = len(lights)
@@ -192,6 +199,8 @@ class FrameView:
             )
             + (("LIGHT_RANGE",) if ranged else ())
         )
+        if shadowed:  # docs/conventions.md section 13: the first `shadowed` suns have maps
+            self.flags += (f"NUM_SHADOWED_SUNS={shadowed}", f"SHADOW_MAP_SIZE={SHADOW_MAP_SIZE}")
 
     def instance_data(self, plan: ObjectPlan) -> np.ndarray:
         """(n, INSTANCE_FLOATS) float32: the plan's instances in draw order, each translation

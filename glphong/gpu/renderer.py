@@ -18,11 +18,12 @@ import numpy as np
 
 from ..errors import GlphongError, InvalidValueError
 from ..frames import Frame
-from ..scene import Scene, SpotLight
+from ..scene import Scene
 from .context import GLContext
 from .plan import INSTANCE_FLOATS, FrameView, ObjectPlan, mesh_centre, object_key
 from .programs import available_modes, builtin_shader_dir, compile_program, find_program
 from .resources import SORT_LIMIT, MeshBuffers, ProgramState, ResourceCache, TextureObject
+from .shadows import ShadowPass
 from .targets import (
     EXTRA_CHANNELS,
     TARGET_CACHE_SIZE,
@@ -33,6 +34,7 @@ from .targets import (
     decode_channels,
 )
 from .uniforms import GL_TYPE_NAMES as _GL_TYPE_NAMES
+from .uniforms import check_light_count
 
 __all__ = ["GPURenderer", "mesh_centre", "SORT_LIMIT", "INSTANCE_FLOATS"]
 
@@ -157,6 +159,7 @@ class GPURenderer:
                 f"GL context allows), got {samples}"
             )
         self.samples = samples
+        self._shadows = ShadowPass(self.ctx)
 
     def _samples_supported(self, samples: int) -> bool:
         """Whether this context makes multisampled colour and depth buffers of `samples`."""
@@ -208,7 +211,7 @@ class GPURenderer:
             if point_lights is not None:
                 defines["NUM_POINT_LIGHTS"] = point_lights
                 defines["NUM_SPOT_LIGHTS"] = spot_lights
-            defines.update({flag: 1 for flag in flags})
+            defines.update((f.partition("=")[0], f.partition("=")[2] or 1) for f in flags)
             if channels:
                 frag = stages["fragment_shader"]
                 if "write_channels(" not in frag.read_text(encoding="utf-8", errors="replace"):
@@ -293,6 +296,7 @@ class GPURenderer:
 
     def _drop_plan(self, plan: ObjectPlan) -> None:
         self._plan_bytes -= plan.nbytes
+        self._shadows.forget(plan)
         if self._instances_of is not None and self._instances_of[0] is plan:
             self._instances_of = None
 
@@ -368,13 +372,7 @@ class GPURenderer:
         whether any fragment passed the depth test (an occlusion query, not a scan)."""
         cam = scene.camera
         self.check_size(cam.width, cam.height)
-        # A spot light's cone takes about the uniform space of another light.
-        slots = len(scene.lights) + sum(isinstance(light, SpotLight) for light in scene.lights)
-        if slots > self.max_lights:
-            raise InvalidValueError(
-                f"lights: expected at most {self.max_lights} lights (a spot light counting "
-                f"as two) for this GL context, got {len(scene.lights)} taking {slots}"
-            )
+        check_light_count(scene.lights, self.max_lights)
         names = () if outputs is None else tuple(outputs)
         channels = any(name in names for name in EXTRA_CHANNELS)
         alpha = "alpha" in names
@@ -385,7 +383,8 @@ class GPURenderer:
             self.gl.require_bound()
             if self._query is None:
                 self._query = self.ctx.query(samples=True)
-            # The passes of a frame: opaque (into the target), resolve, read back.
+            # The passes of a frame: shadow maps (kept with the plan), opaque, resolve, read back.
+            self._shadows.prepare(self, self._object_plan(scene), scene)
             target = self._target(cam.width, cam.height, channels)
             target.draw.use()
             target.clear(scene.background, 0.0)  # alpha: coverage (docs/conventions.md section 11)
@@ -428,6 +427,7 @@ class GPURenderer:
         one draw per object for a program without per-instance matrices (u_mvp instead)."""
         plan = self._object_plan(scene)
         view = FrameView(plan, scene)
+        view.shadow_atlas = self._shadows.prepare(self, plan, scene)  # drawn before the pass
         self._upload_instances(plan, view)
         extra = self._caller_uniforms(uniforms)
         objects = scene.objects
@@ -540,6 +540,7 @@ class GPURenderer:
             state.set_array("u_light_pos", view.light_pos, view.num_lights)
             state.set_array("u_light_intensity", view.light_intensity, view.num_lights)
             state.set_array("u_light_attenuation", view.light_attenuation, view.num_lights)
+        self._shadows.set_uniforms(state, view)
         if view.spot_lights:
             state.set_array("u_spot_axis", view.spot_axis, view.spot_lights)
             state.set_array("u_spot_scale", view.spot_scale, view.spot_lights)
@@ -587,6 +588,7 @@ class GPURenderer:
                     state.release()
                 for target in self._targets.values():
                     target.release()
+                self._shadows.release(self._plans.values())
         finally:
             self._meshes.entries.clear()
             self._textures.entries.clear()

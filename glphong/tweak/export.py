@@ -206,6 +206,8 @@ def _light_lines(light) -> list:
         if not np.array_equal(light.attenuation, [1.0, 0.0, 0.0]):
             lines.append(f"attenuation = {_array(light.attenuation)}")
     lines.append(f"intensity = {_array(light.intensity)}")
+    if getattr(light, "shadow", False):
+        lines.append("shadow = true")
     if getattr(light, "range", None) is not None:
         lines.append(f"range = {float(light.range)!r}")
     if light.space != "world":

@@ -1,0 +1,173 @@
+"""The GPU renderer's shadow pass (docs/conventions.md section 13, `glphong.shadows`): before the
+opaque pass, the maps of a frame's shadowed directional lights, drawn side by side into one
+24-bit depth texture (the atlas, one `SHADOW_MAP_SIZE` square per light), from the casting
+objects only. A map depends on the lights and the objects alone: it is kept with the
+object-side plan (`plan.shadows`) and drawn again only when the shadowed lights change, so an
+orbit draws it once. The lighting reads it with texelFetch (shaders/lighting.glsl,
+`sun_visibility`)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..shadows import (
+    DEPTH_BIAS,
+    MAX_SHADOW_MAPS,
+    NORMAL_OFFSET,
+    SHADOW_MAP_SIZE,
+    directional_shadow_matrix,
+    shadow_key,
+    world_corners,
+)
+from .resources import ProgramState
+
+#: The texture unit the atlas is bound to (far from the material's textures).
+SHADOW_UNIT = 7
+
+_VERTEX = """#version 330 core
+in vec3 in_position;
+in mat4 in_model;
+uniform mat4 u_light_matrix;
+void main() { gl_Position = u_light_matrix * (in_model * vec4(in_position, 1.0)); }
+"""
+_FRAGMENT = """#version 330 core
+void main() {}
+"""
+
+
+class ShadowAtlas:
+    """The maps of one set of shadowed lights for one plan: `texture` (the atlas), and per map
+    the world -> map matrix, the texel size and the depth range (world units)."""
+
+    def __init__(self, texture, framebuffer, fits: list):
+        self.texture, self.framebuffer, self.fits = texture, framebuffer, fits
+
+    def release(self) -> None:
+        self.framebuffer.release()
+        self.texture.release()
+
+
+class ShadowPass:
+    """Draws and keeps the shadow maps of the renderer's plans."""
+
+    def __init__(self, ctx) -> None:
+        self.ctx = ctx
+        self.state: ProgramState | None = None
+        self.buffer: Any = None  # the casters' instances
+        #: Maps drawn so far (what an orbit must not add to).
+        self.drawn = 0
+
+    def prepare(self, renderer, plan, scene) -> ShadowAtlas | None:  # bound
+        """The atlas of the scene's shadowed directional lights (drawn now unless the plan has
+        it), or None where no light casts shadows. Leaves the framebuffer that was bound."""
+        from ..lights import DirectionalLight
+
+        lights = [x for x in scene.world_lights() if isinstance(x, DirectionalLight) and x.shadow]
+        if not lights:
+            return None
+        if len(lights) > MAX_SHADOW_MAPS:
+            from ..errors import InvalidValueError
+
+            raise InvalidValueError(
+                f"lights: expected at most {MAX_SHADOW_MAPS} shadow-casting lights, got {len(lights)}"
+            )
+        cache: dict = plan.__dict__.setdefault("shadows", {})
+        key = tuple(shadow_key(x) for x in lights)
+        atlas = cache.get(key)
+        if atlas is None:
+            while cache:  # one set of lights kept per plan
+                cache.pop(next(iter(cache))).release()
+            atlas = cache[key] = self._draw(renderer, plan, scene, lights)
+        return atlas
+
+    def _draw(self, renderer, plan, scene, lights) -> ShadowAtlas:  # bound
+        ctx, size = self.ctx, SHADOW_MAP_SIZE
+        if self.state is None:
+            self.state = ProgramState(
+                ctx.program(vertex_shader=_VERTEX, fragment_shader=_FRAGMENT), ("shadow",)
+            )
+        corners = world_corners(scene.objects)
+        fits = [directional_shadow_matrix(x.direction, corners, size) for x in lights]
+        texture = ctx.depth_texture((size * len(lights), size))
+        texture.compare_func = ""
+        texture.filter = (ctx.NEAREST, ctx.NEAREST)
+        framebuffer = ctx.framebuffer(depth_attachment=texture)
+        previous = ctx.fbo
+        framebuffer.use()
+        ctx.enable_only(ctx.DEPTH_TEST)
+        ctx.depth_func = "<"
+        framebuffer.clear(depth=1.0)
+        # The casters' instances, relative to the plan's centre (the camera plays no part).
+        casting = [g for g in plan.groups if g.casts_shadow]
+        data = plan.instances.copy()
+        data[:, 12:15] = plan.origin - plan.centre
+        members = np.concatenate([g.members for g in casting]) if casting else np.zeros(0, np.int64)
+        data = np.ascontiguousarray(data[members])
+        if len(data):
+            if self.buffer is None or self.buffer.size < data.nbytes:
+                if self.buffer is not None:
+                    self.buffer.release()
+                self.buffer = ctx.buffer(reserve=1 << max(12, (data.nbytes - 1).bit_length()))
+            else:
+                self.buffer.orphan()
+            self.buffer.write(data)
+        to_centre = np.eye(4)
+        to_centre[:3, 3] = plan.centre
+        state = self.state
+        for k, (matrix, _, _) in enumerate(fits):
+            framebuffer.viewport = (k * size, 0, size, size)
+            state.prog["u_light_matrix"].write((matrix @ to_centre).T.astype("f4").tobytes())
+            first = 0
+            for group in casting:
+                buffers = renderer._meshes.get(scene.objects[group.lead].mesh, renderer._in_use)
+                slot = buffers.vao(state)
+                self._bind(slot, state, first)
+                slot[0].render(instances=len(group.members))
+                first += len(group.members)
+        self.drawn += len(lights)
+        if previous is not None:
+            previous.use()
+        return ShadowAtlas(texture, framebuffer, fits)
+
+    def _bind(self, slot: list, state: ProgramState, first: int) -> None:
+        from .plan import INSTANCE_FLOATS
+
+        stride = 4 * INSTANCE_FLOATS
+        loc = state.members["in_model"].location
+        for c in range(4):
+            slot[0].bind(
+                loc + c, "f", self.buffer, "4f", offset=first * stride + 16 * c, stride=stride, divisor=1
+            )
+        slot[1] = None  # the frame's programs bind their own
+
+    def set_uniforms(self, state: ProgramState, view) -> None:
+        """The atlas's unit and each map's eye-relative matrix and bias, for a frame's program."""
+        atlas = view.shadow_atlas
+        if atlas is None:
+            return
+        atlas.texture.use(location=SHADOW_UNIT)
+        eye = np.eye(4)
+        eye[:3, 3] = view.eye
+        matrices = np.stack([(m @ eye).T for m, _, _ in atlas.fits]).astype("f4")
+        bias = np.array([(NORMAL_OFFSET * t, DEPTH_BIAS * t / r) for _, t, r in atlas.fits], "f4")
+        state.set("u_shadow_atlas", SHADOW_UNIT)
+        state.set_array("u_shadow_matrix", matrices.tobytes(), len(atlas.fits))
+        state.set_array("u_shadow_bias", bias.tobytes(), len(atlas.fits))
+
+    @staticmethod
+    def forget(plan) -> None:
+        """Release the maps kept with `plan` (the renderer drops it)."""
+        for atlas in plan.__dict__.pop("shadows", {}).values():
+            atlas.release()
+
+    def release(self, plans=()) -> None:
+        """Release the pass's program and buffer, and the maps of `plans`."""
+        for plan in plans:
+            self.forget(plan)
+        if self.state is not None:
+            self.state.release()
+        if self.buffer is not None:
+            self.buffer.release()
+        self.state = self.buffer = None

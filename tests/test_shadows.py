@@ -1,0 +1,305 @@
+"""Shadows of directional lights (docs/conventions.md section 13): both renderers against exact
+ray-cast visibility of spheres above a floor away from the shadow edges, GPU against the oracle,
+no self-shadowing on a lit sphere, a resting sphere touching its shadow, objects that cast none,
+and the maps kept with the objects (an orbit draws them once)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import glphong
+from glphong.cpu import render_cpu
+from glphong.transforms import rotate, translate
+
+from support.analytic import icosphere_mesh
+from support.objects import grid_mesh
+
+#: (x, y, z, radius): spheres above the floor y = 0; the last one rests on it.
+SPHERES = ((0.0, 1.0, 0.0, 0.7), (1.8, 0.7, 1.2, 0.5), (-1.6, 0.45, 1.4, 0.45))
+SUN = (0.6, -1.0, -0.3)
+
+
+def _scene(direction=SUN, width=256, height=256, camera=None, casts=True, shadow=True, spheres=SPHERES):
+    floor = glphong.Object(
+        grid_mesh(8, 8.0), glphong.Material(ka=0.3, kd=0.8, ks=0.0), rotate(-90, (1, 0, 0))
+    )
+    red = glphong.Material(ka=0.3, kd=0.7, ks=0.3, shininess=30, color=(0.9, 0.4, 0.3))
+    balls = [
+        glphong.Object(icosphere_mesh(4, r), red, translate(x, y, z), casts_shadow=casts)
+        for x, y, z, r in spheres
+    ]
+    # Looking straight down: x to the right, +z down the picture, 8 x 8 world units.
+    top = glphong.Camera(
+        (0, 10, 0),
+        (0, 0, 0),
+        (0, 0, -1),
+        projection="orthographic",
+        height_world=8.0,
+        width=width,
+        height=height,
+    )
+    sun = glphong.DirectionalLight(direction, (1, 1, 1), shadow=shadow)
+    return glphong.Scene([floor, *balls], camera or top, [sun], ambient=(0.3, 0.3, 0.3))
+
+
+def _render(backend, gpu_renderer, scene, shading="phong", outputs=None):
+    if backend == "cpu":
+        return render_cpu(scene, shading, outputs)
+    return gpu_renderer.render(scene, shading, outputs=outputs)
+
+
+def _ray_cast_shadow(direction, width=256, height=256):
+    """(H, W) bool: whether the floor point under each pixel centre of the top view sees the
+    light past the true spheres (the segment towards -direction meets none)."""
+    x = -4 + (np.arange(width) + 0.5) * 8 / width
+    z = -4 + (np.arange(height) + 0.5) * 8 / height
+    px, pz = np.meshgrid(x, z)
+    p = np.stack([px, np.zeros_like(px), pz], -1)
+    to_light = -np.asarray(direction, np.float64) / np.linalg.norm(direction)
+    shadow = np.zeros(px.shape, bool)
+    for cx, cy, cz, r in SPHERES:
+        oc = p - np.array([cx, cy, cz])
+        b = oc @ to_light
+        c = np.einsum("...i,...i", oc, oc) - r * r
+        disc = b * b - c
+        # The ray p + t L, t > 0, meets the sphere where t = -b +- sqrt(disc) > 0.
+        shadow |= (disc > 0) & (-b + np.sqrt(np.maximum(disc, 0)) > 0)
+    return shadow
+
+
+def _away_from_edges(mask: np.ndarray, band: int = 2) -> np.ndarray:
+    """Pixels whose neighbours within `band` pixels all share their value."""
+    keep = np.ones(mask.shape, bool)
+    padded = np.pad(mask, band, mode="edge")
+    h, w = mask.shape
+    for dy in range(-band, band + 1):
+        for dx in range(-band, band + 1):
+            keep &= padded[band + dy : band + dy + h, band + dx : band + dx + w] == mask
+    return keep
+
+
+@pytest.mark.parametrize("backend", ["cpu", "gpu", "osmesa"])
+@pytest.mark.parametrize("direction", [SUN, (-0.4, -1.0, 0.5), (-0.9, -1.0, -0.6)])
+def test_shadows_on_the_floor_match_ray_cast_visibility(backend, direction, request):
+    """On >= 99% of the floor's pixels away from the shadow edges, a pixel is darkened exactly
+    where the segment from its floor point towards the light meets a sphere (the oracle, EGL
+    and OSMesa)."""
+    gpu_renderer = None
+    if backend != "cpu":
+        gpu_renderer = request.getfixturevalue("osmesa_renderer" if backend == "osmesa" else "gpu_renderer")
+    scene = _scene(direction)
+    lit = _render(backend, gpu_renderer, scene, outputs=("color", "object_id"))
+    unshadowed = _render(backend, gpu_renderer, _scene(direction, shadow=False))
+    darkened = (unshadowed - lit.color).sum(2) > 0.1
+    truth = _ray_cast_shadow(direction)
+    floor = (lit.object_id == 0) & _away_from_edges(lit.object_id == 0)
+    judged = floor & _away_from_edges(truth)
+    assert truth[judged].mean() > 0.01  # there are shadows to judge
+    agree = (darkened == truth)[judged].mean()
+    assert agree >= 0.99, agree
+    # The shadows fall the way the light travels: from each sphere's foot along +direction.
+    assert darkened[floor].mean() == pytest.approx(truth[floor].mean(), abs=0.01)
+
+
+@pytest.mark.parametrize("shading", ["phong", "gouraud", "flat"])
+@pytest.mark.parametrize("view", ["top", "perspective"])
+def test_gpu_matches_the_oracle_with_shadows(gpu_renderer, artifacts, shading, view):
+    camera = (
+        None if view == "top" else glphong.Camera((2, 6, 7), (0, 0.5, 0), fov_y=45, width=240, height=180)
+    )
+    scene = _scene(camera=camera)
+    gpu = gpu_renderer.render(scene, shading)
+    cpu = render_cpu(scene, shading)
+    diff = glphong.compare(gpu, cpu)
+    if diff.frac_over(2 / 255) > 0.005:
+        from glphong.compare import side_by_side
+
+        path = artifacts / f"shadows-{view}-{shading}.png"
+        glphong.save_png(side_by_side(gpu, cpu, diff), path)
+        pytest.fail(f"shadows {view} {shading}: {diff.summary()}; picture: {path}")
+
+
+@pytest.mark.parametrize("backend", ["cpu", "gpu"])
+@pytest.mark.parametrize("direction", [SUN, (1.0, -0.3, 0.2), (0.0, -1.0, 0.0)])
+def test_a_lit_sphere_does_not_shadow_itself(backend, direction, gpu_renderer):
+    """Where N.L > 0.05 on a sphere above the floor, shadows change nothing (no acne): the
+    pictures with and without shadows are equal there."""
+    camera = glphong.Camera((3, 4, 5), (0, 0.8, 0), fov_y=30, width=200, height=200)
+    one = SPHERES[:1]
+    with_shadows = _render(
+        backend,
+        gpu_renderer,
+        _scene(direction, camera=camera, spheres=one),
+        outputs=("color", "normal", "object_id"),
+    )
+    without = _render(backend, gpu_renderer, _scene(direction, camera=camera, shadow=False, spheres=one))
+    to_light = -np.asarray(direction) / np.linalg.norm(direction)
+    facing = (with_shadows.normal @ to_light > 0.05) & (with_shadows.object_id == 1)
+    assert facing.mean() > 0.02
+    assert np.abs(with_shadows.color - without)[facing].max() <= 1 / 255
+
+
+@pytest.mark.parametrize("backend", ["cpu", "gpu"])
+def test_a_sphere_resting_on_the_floor_touches_its_shadow(backend, gpu_renderer):
+    """Seen from above, the resting sphere's shadow starts at its silhouette: walking from its
+    centre the way the light travels (and 30 degrees either side), the first floor pixel after
+    the sphere is in shadow (no gap between an object and its shadow)."""
+    frame = _render(backend, gpu_renderer, _scene(), outputs=("color", "object_id"))
+    unshadowed = _render(backend, gpu_renderer, _scene(shadow=False))
+    darkened = (unshadowed - frame.color).sum(2) > 0.1
+    x, _, z, _ = SPHERES[2]
+    centre = np.array([(z + 4) * 32 - 0.5, (x + 4) * 32 - 0.5])  # (row, col) of the top view
+    assert frame.object_id[int(centre[0]), int(centre[1])] == 3
+    travel = np.array([SUN[2], SUN[0]]) / np.hypot(SUN[2], SUN[0])  # (rows, cols) per step
+    for turn in np.radians([-30, -15, 0, 15, 30]):
+        c, s_ = np.cos(turn), np.sin(turn)
+        step = np.array([c * travel[0] - s_ * travel[1], s_ * travel[0] + c * travel[1]])
+        for k in range(1, 100):
+            i, j = np.round(centre + k * step).astype(int)
+            if frame.object_id[i, j] == 0:
+                assert darkened[i, j], (np.degrees(turn), k)
+                break
+
+
+def test_objects_that_cast_no_shadow_leave_none():
+    with_casters = render_cpu(_scene())
+    without = render_cpu(_scene(casts=False))
+    no_shadow = render_cpu(_scene(shadow=False))
+    assert np.abs(without - no_shadow).max() == 0
+    assert np.abs(with_casters - no_shadow).max() > 0.2
+
+
+def test_an_orbit_draws_the_maps_once(gpu_renderer):
+    """A map depends on the lights and the objects only: camera moves reuse it; a new light
+    direction draws it again."""
+    scene = _scene()
+    gpu = gpu_renderer._gpu
+    gpu_renderer.render(scene)
+    drawn = gpu._shadows.drawn
+    for angle in range(0, 360, 45):
+        eye = (6 * np.cos(np.radians(angle)), 5, 6 * np.sin(np.radians(angle)))
+        cam = glphong.Camera(eye, (0, 0.5, 0), fov_y=45, width=96, height=96)
+        image = gpu_renderer.render(dataclasses.replace(scene, camera=cam))
+        assert image.max() > 0
+    assert gpu._shadows.drawn == drawn
+    gpu_renderer.render(
+        dataclasses.replace(scene, lights=[glphong.DirectionalLight((0, -1, 0.3), shadow=True)])
+    )
+    assert gpu._shadows.drawn == drawn + 1
+
+
+def test_shadow_flags_are_checked():
+    with pytest.raises(glphong.InvalidValueError, match="shadow: expected True or False, got 'yes'"):
+        glphong.DirectionalLight((0, -1, 0), shadow="yes")
+    with pytest.raises(glphong.InvalidTypeError, match="casts_shadow: expected True or False"):
+        glphong.Object(grid_mesh(2), casts_shadow=1)
+    camera_sun = glphong.DirectionalLight((0, 0, -1), shadow=True, space="camera")
+    scene = dataclasses.replace(_scene(), lights=[camera_sun])
+    assert scene.world_lights()[0].shadow is True
+
+
+# -- scene files and the command line -------------------------------------------------------------
+
+SCENE_TOML = """
+size = [96, 96]
+[camera]
+eye = [2, 6, 7]
+target = [0, 0.5, 0]
+[[objects]]
+mesh = "floor.ply"
+[[objects]]
+mesh = "ball.ply"
+translate = [0, 1, 0]
+[[lights]]
+type = "directional"
+direction = [0.6, -1, -0.3]
+{extra}
+"""
+
+
+def _scene_files(tmp_path, extra=""):
+    import trimesh
+
+    trimesh.creation.box((8, 0.01, 8)).export(tmp_path / "floor.ply")
+    trimesh.creation.icosphere(3, radius=0.7).export(tmp_path / "ball.ply")
+    path = tmp_path / "scene.toml"
+    path.write_text(SCENE_TOML.format(extra=extra))
+    return path
+
+
+def test_a_scene_file_light_may_cast_shadows(tmp_path):
+    (sun,) = glphong.load_scene(_scene_files(tmp_path, "shadow = true")).lights
+    assert sun.shadow is True
+    (plain,) = glphong.load_scene(_scene_files(tmp_path)).lights
+    assert plain.shadow is False
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        ('shadow = "yes"', "lights[0].shadow: expected true or false"),
+        (
+            "[[lights]]\nposition = [0, 3, 0]\nshadow = true",
+            "lights[1].shadow: only directional lights cast shadows yet, this one is type = 'point'",
+        ),
+    ],
+)
+def test_a_scene_files_shadow_mistakes_are_named(tmp_path, extra, message):
+    with pytest.raises(glphong.GlphongError) as info:
+        glphong.load_scene(_scene_files(tmp_path, extra))
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_render_shadows_flag_casts_the_directional_lights_shadows(tmp_path):
+    import subprocess
+    import sys
+
+    from PIL import Image
+
+    path = _scene_files(tmp_path)
+    pictures = []
+    for flags in ((), ("--shadows",)):
+        out = tmp_path / f"out{len(flags)}.png"
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "glphong",
+                "render",
+                str(path),
+                "-o",
+                str(out),
+                "--backend",
+                "cpu",
+                *flags,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert r.returncode == 0, r.stderr
+        pictures.append(np.asarray(Image.open(out)).astype(int))
+    darker = (pictures[0] - pictures[1]).sum(2) > 30
+    assert darker.mean() > 0.01 and (pictures[1] - pictures[0]).max() <= 0
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "glphong",
+            "render",
+            str(path),
+            "-o",
+            str(tmp_path / "p.png"),
+            "--backend",
+            "cpu",
+        ]
+        + ["--shadows", "--light", "0,4,0"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    assert "--shadows: 1 point or spot light(s) cast no shadows yet" in r.stderr
