@@ -179,8 +179,8 @@ def add_scene_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--shadows",
         action="store_true",
-        help="the directional lights cast shadows (docs/conventions.md section 13; point and "
-        "spot lights cast none yet)",
+        help="the directional and spot lights cast shadows (docs/conventions.md section 13; "
+        "point lights cast none yet)",
     )
     p.add_argument(
         "--ortho",
@@ -362,19 +362,19 @@ def apply_overrides(scene, args):
 
 
 def with_shadows(lights: tuple) -> tuple:
-    """`lights` with every directional light casting shadows (--shadows); a one-line warning
-    where others are among them, which cast none yet."""
+    """`lights` with every directional and spot light casting shadows (--shadows); a one-line
+    warning where point lights are among them, which cast none yet."""
     from .errors import GlphongWarning
-    from .scene import DirectionalLight
+    from .scene import PointLight
 
-    others = sum(not isinstance(light, DirectionalLight) for light in lights)
-    if others:
+    points = sum(isinstance(light, PointLight) for light in lights)
+    if points:
         warnings.warn(
-            f"--shadows: {others} point or spot light(s) cast no shadows yet; only directional lights do",
+            f"--shadows: {points} point light(s) cast no shadows yet; directional and spot lights do",
             GlphongWarning,
             stacklevel=2,
         )
-    return tuple(replace(x, shadow=True) if isinstance(x, DirectionalLight) else x for x in lights)
+    return tuple(x if isinstance(x, PointLight) else replace(x, shadow=True) for x in lights)
 
 
 def with_material_changes(scene, changes: dict):

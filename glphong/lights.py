@@ -20,6 +20,12 @@ def _space(value) -> str:
     return _v.choice("light space", value, LIGHT_SPACES)
 
 
+def _shadow(value) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise InvalidValueError(f"shadow: expected True or False, got {value!r}")
+    return bool(value)
+
+
 def _range(value) -> float | None:
     return None if value is None else _v.real("light range", value, low=0, low_open=True)
 
@@ -76,9 +82,7 @@ class DirectionalLight(_ValueEquality):
         object.__setattr__(self, "direction", d / length)
         object.__setattr__(self, "intensity", _v.vec3("light intensity", self.intensity, nonnegative=True))
         object.__setattr__(self, "space", _space(self.space))
-        if not isinstance(self.shadow, (bool, np.bool_)):
-            raise InvalidValueError(f"shadow: expected True or False, got {self.shadow!r}")
-        object.__setattr__(self, "shadow", bool(self.shadow))
+        object.__setattr__(self, "shadow", _shadow(self.shadow))
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,7 +95,8 @@ class SpotLight(_ValueEquality):
     between the axis and the ray from the light to the point: full inside the inner cone, 0
     outside the outer one. RGB `intensity` (a scalar means grey) and `attenuation` (c, l, q)
     as a point light's; space: "world" (default) or "camera" (position and direction in the
-    camera's frame); range: as a point light's."""
+    camera's frame); range: as a point light's; shadow: whether objects cast shadows from it
+    (a perspective shadow map over the outer cone, docs/conventions.md section 13)."""
 
     position: Vec3
     direction: Vec3
@@ -101,6 +106,7 @@ class SpotLight(_ValueEquality):
     attenuation: Vec3 = (1.0, 0.0, 0.0)
     space: str = "world"
     range: float | None = None
+    shadow: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "position", _v.vec3("light position", self.position))
@@ -121,6 +127,7 @@ class SpotLight(_ValueEquality):
         object.__setattr__(self, "attenuation", _attenuation(self.attenuation))
         object.__setattr__(self, "space", _space(self.space))
         object.__setattr__(self, "range", _range(self.range))
+        object.__setattr__(self, "shadow", _shadow(self.shadow))
 
     def cone_cosines(self) -> tuple[float, float]:
         """(cos outer, cos inner) of the half-angles."""

@@ -351,9 +351,10 @@ def _lights(items) -> tuple:
         shadow = table.get("shadow", False)
         if not isinstance(shadow, bool):
             raise InvalidTypeError(f"{where}.shadow: expected true or false, got {_given(shadow)}")
-        if shadow and kind != "directional":
+        if shadow and kind == "point":
             raise InvalidValueError(
-                f"{where}.shadow: only directional lights cast shadows yet, this one is type = {kind!r}"
+                f"{where}.shadow: only directional and spot lights cast shadows yet, "
+                "this one is type = 'point'"
             )
         reach = None
         if "range" in table:
@@ -384,7 +385,7 @@ def _lights(items) -> tuple:
             }
             with _v.renamed(renames):
                 lights.append(
-                    SpotLight(position, direction, intensity, inner, outer, attenuation, space, reach)
+                    SpotLight(position, direction, intensity, inner, outer, attenuation, space, reach, shadow)
                 )
             continue
         needed, other = ("position", "direction") if kind == "point" else ("direction", "position")

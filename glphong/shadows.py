@@ -1,22 +1,28 @@
-"""Shadow maps of directional lights (docs/conventions.md section 13), the part both renderers
-share: where a light's map lies and its bias, so that the GPU and the oracle rasterise the same
-map and look it up the same way.
+"""Shadow maps of directional and spot lights (docs/conventions.md section 13), the part both
+renderers share: where a light's map lies and its bias, so that the GPU and the oracle rasterise
+the same map and look it up the same way.
 
 A directional light's map is orthographic, along the light: its x and y span the box of every
 object's world bounds (casters and receivers, every object receiving) seen from the light, its
-depth runs from the box's nearest point to its farthest along `direction`. The map is
-`SHADOW_MAP_SIZE` texels a side, a 24-bit depth buffer of the casting objects' triangles drawn
-at texel centres (the rasteriser's own rule, as for a picture). A point `p` with normal `N` is
+depth runs from the box's nearest point to its farthest along `direction`. A spot light's map
+is a perspective view from its position along its axis over the outer cone (and a margin), its
+depth range fitted to the same boxes. Each map is `SHADOW_MAP_SIZE` texels a side, a 24-bit
+depth buffer of the casting objects' triangles drawn at texel centres (the rasteriser's own
+rule, as for a picture). A point `p` with normal `N` and unit vector `L` towards the light is
 in shadow where
 
-    q = M (p + NORMAL_OFFSET * texel * n),  n = N turned towards the light (sign of N.L),
-    depth(q) - DEPTH_BIAS * texel / depth_range > map[texel of q]
+    q = M (p + texel(p) * (NORMAL_OFFSET * n + DEPTH_BIAS * L)),  n = N turned towards L,
+    depth(q / q.w) > map[texel of q / q.w]
 
-`texel` being the map's texel size in world units; a point outside the map is lit. The map
+`texel(p)` being the size of a map texel in world units at p (for a spot light it grows with
+the distance along the axis); a point outside the map, or behind a spot light, is lit. The map
 depends on the light and the objects only, never on the camera.
 """
 
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -27,32 +33,69 @@ NORMAL_OFFSET = 1.5
 DEPTH_BIAS = 1.5
 #: Shadow-casting lights in one frame, at most.
 MAX_SHADOW_MAPS = 8
+#: A spot light's map covers its outer cone and this much more (degrees, half-angle).
+SPOT_MARGIN = 1.0
 
 
-def directional_shadow_matrix(direction, corners: np.ndarray, size: int = SHADOW_MAP_SIZE):
-    """(M, texel, depth_range): the 4x4 world -> map matrix of a directional light travelling
-    along `direction` (unit), fitted to `corners` (K, 3) world points, taking them into
-    [-1, 1]^3 (x, y across the map, z along the light, -1 nearest it); the size of a texel in
-    world units; and the depth range in world units."""
-    d = np.asarray(direction, dtype=np.float64)
-    d = d / np.linalg.norm(d)
+@dataclass(frozen=True)
+class MapFit:
+    """Where one light's map lies: `matrix`, world -> clip (4x4); `texel`, the texel's size in
+    world units (directional) or per unit of distance along `axis` from `origin` (spot:
+    `perspective`)."""
+
+    matrix: np.ndarray
+    texel: float
+    perspective: bool = False
+    origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    axis: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def relative_to(self, point) -> MapFit:
+        """The same map for coordinates relative to `point` (the eye, or a plan's centre)."""
+        shift = np.eye(4)
+        shift[:3, 3] = point
+        return MapFit(self.matrix @ shift, self.texel, self.perspective, self.origin - point, self.axis)
+
+
+def _basis(d: np.ndarray) -> np.ndarray:
     helper = np.array([0.0, 1.0, 0.0]) if abs(d[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
     u = np.cross(helper, d)
     u /= np.linalg.norm(u)
-    v = np.cross(d, u)
-    axes = np.stack([u, v, d])
-    coords = np.asarray(corners, dtype=np.float64) @ axes.T
-    lo, hi = coords.min(0), coords.max(0)
-    extent = np.maximum(hi - lo, 1e-9)
-    across = float(max(extent[0], extent[1]))
-    margin = np.array([across, across, float(extent[2])]) * 0.02
-    lo, hi = lo - margin, hi + margin
-    extent = hi - lo
-    m = np.eye(4)
-    m[:3, :3] = axes * (2.0 / extent)[:, None]
-    m[:3, 3] = -2.0 * lo / extent - 1.0
-    texel = float(max(extent[0], extent[1])) / size
-    return m, texel, float(extent[2])
+    return np.stack([u, np.cross(d, u), d])
+
+
+def fit_map(light, corners: np.ndarray, size: int = SHADOW_MAP_SIZE) -> MapFit:
+    """The map of a shadowed directional or spot light, fitted to `corners` (K, 3) world points
+    (the objects' boxes)."""
+    d = np.asarray(light.direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    axes = _basis(d)
+    if not hasattr(light, "outer_cone"):
+        coords = np.asarray(corners, dtype=np.float64) @ axes.T
+        lo, hi = coords.min(0), coords.max(0)
+        extent = np.maximum(hi - lo, 1e-9)
+        across = float(max(extent[0], extent[1]))
+        margin = np.array([across, across, float(extent[2])]) * 0.02
+        lo, hi = lo - margin, hi + margin
+        extent = hi - lo
+        m = np.eye(4)
+        m[:3, :3] = axes * (2.0 / extent)[:, None]
+        m[:3, 3] = -2.0 * lo / extent - 1.0
+        return MapFit(m, float(max(extent[0], extent[1])) / size)
+    origin = np.asarray(light.position, dtype=np.float64)
+    depth = (np.asarray(corners, dtype=np.float64) - origin) @ d
+    far = max(float(depth.max()) * 1.02, 1e-6)
+    near = max(float(depth.min()) * 0.98, far * 1e-3)
+    half = math.radians(min(float(light.outer_cone) + SPOT_MARGIN, 89.0))
+    scale = 1.0 / math.tan(half)
+    view = np.eye(4)
+    view[:3, :3] = np.stack([axes[0], axes[1], -d])  # camera x, y, and z backwards (looking along -z)
+    view[:3, 3] = -view[:3, :3] @ origin
+    proj = np.zeros((4, 4))
+    proj[0, 0] = proj[1, 1] = scale
+    proj[2, 2] = -(far + near) / (far - near)
+    proj[2, 3] = -2.0 * far * near / (far - near)
+    proj[3, 2] = -1.0
+    return MapFit(proj @ view, 2.0 / (scale * size), True, origin, d)
 
 
 def world_corners(objects) -> np.ndarray:
@@ -67,4 +110,15 @@ def _box(bounds: np.ndarray) -> np.ndarray:
 
 def shadow_key(light) -> bytes:
     """What a light's map depends on, of the light (with the objects, the map's whole key)."""
-    return np.asarray(light.direction, dtype=np.float64).tobytes()
+    parts = [np.asarray(light.direction, dtype=np.float64)]
+    if hasattr(light, "outer_cone"):
+        parts += [np.asarray(light.position, dtype=np.float64), np.array([light.outer_cone])]
+    return np.concatenate(parts).tobytes()
+
+
+def shadowed_lights(lights) -> list:
+    """The lights with maps, in the order of their maps: shadowed directional lights, then
+    shadowed spot lights, each in the scene's order (as the GPU packs them)."""
+    suns = [x for x in lights if getattr(x, "shadow", False) and not hasattr(x, "position")]
+    spots = [x for x in lights if getattr(x, "shadow", False) and hasattr(x, "outer_cone")]
+    return suns + spots

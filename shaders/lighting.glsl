@@ -182,26 +182,37 @@ float range_window(int i, float d) {
 }
 #endif
 
-#ifdef NUM_SHADOWED_SUNS
-// Shadows of the first NUM_SHADOWED_SUNS directional lights (docs/conventions.md section 13,
-// glphong/shadows.py): map k is the k-th SHADOW_MAP_SIZE square of the depth atlas;
-// u_shadow_matrix[k] takes eye-relative world points into it ([-1, 1]^3), u_shadow_bias[k] is
-// (normal offset in world units, depth bias in map depth).
+#ifdef SHADOW_MAP_SIZE
+// Shadows (docs/conventions.md section 13, glphong/shadows.py) of the first NUM_SHADOWED_SUNS
+// directional lights (maps 0, 1, ...) and the first NUM_SHADOWED_SPOTS spot lights (the maps
+// after them): map k is the k-th SHADOW_MAP_SIZE square of the depth atlas; u_shadow_matrix[k]
+// takes eye-relative world points to its clip space; texel(p), a map texel's size in world
+// units at p, is u_shadow_texel[k].w, times the distance along u_shadow_texel[k].xyz from
+// u_shadow_origin[k].xyz for a spot's perspective map (u_shadow_origin[k].w = 1).
+#define NUM_SHADOW_MAPS (NUM_SHADOWED_SUNS + NUM_SHADOWED_SPOTS)
 uniform sampler2D u_shadow_atlas;
-uniform mat4 u_shadow_matrix[NUM_SHADOWED_SUNS];
-uniform vec2 u_shadow_bias[NUM_SHADOWED_SUNS];
+uniform mat4 u_shadow_matrix[NUM_SHADOW_MAPS];
+uniform vec4 u_shadow_origin[NUM_SHADOW_MAPS];
+uniform vec4 u_shadow_texel[NUM_SHADOW_MAPS];
 
-// 1 where the point is lit by shadowed sun k, 0 where a caster's depth in its map lies nearer
-// the light (l: the unit vector towards the light; n: the normal lit with).
-float sun_visibility(int k, vec3 point, vec3 n, vec3 l) {
+// 1 where the point is lit by the light of map k, 0 where a caster's depth in the map lies
+// nearer the light (l: the unit vector towards the light; n: the normal lit with).
+float shadow_visibility(int k, vec3 point, vec3 n, vec3 l) {
+    vec4 o = u_shadow_origin[k];
+    vec4 t = u_shadow_texel[k];
+    float texel = t.w * mix(1.0, dot(point - o.xyz, t.xyz), o.w);
     vec3 side = dot(n, l) < 0.0 ? -n : n;
-    vec4 q = u_shadow_matrix[k] * vec4(point + u_shadow_bias[k].x * side, 1.0);
-    vec2 t = floor((q.xy + 1.0) * (0.5 * float(SHADOW_MAP_SIZE)));
-    if (any(lessThan(t, vec2(0.0))) || any(greaterThanEqual(t, vec2(float(SHADOW_MAP_SIZE))))) {
+    vec4 q = u_shadow_matrix[k] * vec4(point + texel * (SHADOW_NORMAL_OFFSET * side + SHADOW_DEPTH_BIAS * l), 1.0);
+    if (q.w <= 0.0) {
         return 1.0;
     }
-    float stored = texelFetch(u_shadow_atlas, ivec2(t) + ivec2(k * SHADOW_MAP_SIZE, 0), 0).r;
-    return (q.z + 1.0) * 0.5 - u_shadow_bias[k].y > stored ? 0.0 : 1.0;
+    vec3 ndc = q.xyz / q.w;
+    vec2 cell = floor((ndc.xy + 1.0) * (0.5 * float(SHADOW_MAP_SIZE)));
+    if (any(lessThan(cell, vec2(0.0))) || any(greaterThanEqual(cell, vec2(float(SHADOW_MAP_SIZE))))) {
+        return 1.0;
+    }
+    float stored = texelFetch(u_shadow_atlas, ivec2(cell) + ivec2(k * SHADOW_MAP_SIZE, 0), 0).r;
+    return (ndc.z + 1.0) * 0.5 > stored ? 0.0 : 1.0;
 }
 #endif
 
@@ -254,14 +265,23 @@ vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
 #endif
     }
 #ifdef HAS_SPOT_LIGHTS
+#ifdef SHADOW_MAP_SIZE
+    for (int i = NUM_POINT_LIGHTS; i < NUM_POINT_LIGHTS + NUM_SHADOWED_SPOTS; ++i) {
+        vec3 l = normalize(u_light_pos[i].xyz - point);
+        float lit = shadow_visibility(NUM_SHADOWED_SUNS + i - NUM_POINT_LIGHTS, point, n, l);
+        total += spot_light(i, n, v, point) * lit;
+    }
+    for (int i = NUM_POINT_LIGHTS + NUM_SHADOWED_SPOTS; i < FIRST_DIRECTIONAL; ++i) {
+#else
     for (int i = NUM_POINT_LIGHTS; i < FIRST_DIRECTIONAL; ++i) {
+#endif
         total += spot_light(i, n, v, point);
     }
 #endif
-#ifdef NUM_SHADOWED_SUNS
+#ifdef SHADOW_MAP_SIZE
     for (int i = FIRST_DIRECTIONAL; i < FIRST_DIRECTIONAL + NUM_SHADOWED_SUNS; ++i) {
         vec3 l = u_light_pos[i].xyz;
-        total += reflected(n, v, l) * sun_visibility(i - FIRST_DIRECTIONAL, point, n, l) * u_light_intensity[i];
+        total += reflected(n, v, l) * shadow_visibility(i - FIRST_DIRECTIONAL, point, n, l) * u_light_intensity[i];
     }
     for (int i = FIRST_DIRECTIONAL + NUM_SHADOWED_SUNS; i < NUM_LIGHTS; ++i) {
 #else

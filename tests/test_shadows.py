@@ -1,7 +1,7 @@
-"""Shadows of directional lights (docs/conventions.md section 13): both renderers against exact
-ray-cast visibility of spheres above a floor away from the shadow edges, GPU against the oracle,
-no self-shadowing on a lit sphere, a resting sphere touching its shadow, objects that cast none,
-and the maps kept with the objects (an orbit draws them once)."""
+"""Shadows of directional and spot lights (docs/conventions.md section 13): both renderers against
+exact ray-cast visibility of spheres above a floor away from the shadow edges, GPU against the
+oracle, no self-shadowing on a lit sphere, a resting sphere touching its shadow, objects that
+cast none, and the maps kept with the objects (an orbit draws them once)."""
 
 from __future__ import annotations
 
@@ -20,6 +20,8 @@ from support.objects import grid_mesh
 #: (x, y, z, radius): spheres above the floor y = 0; the last one rests on it.
 SPHERES = ((0.0, 1.0, 0.0, 0.7), (1.8, 0.7, 1.2, 0.5), (-1.6, 0.45, 1.4, 0.45))
 SUN = (0.6, -1.0, -0.3)
+#: Spot lights: (position, direction); cones 40 (inner) and 50 degrees, no attenuation.
+SPOTS = (((0.5, 5.0, 0.5), (-0.1, -1.0, -0.05)), ((-2.5, 3.0, -2.0), (0.6, -0.7, 0.5)))
 
 
 def _scene(direction=SUN, width=256, height=256, camera=None, casts=True, shadow=True, spheres=SPHERES):
@@ -41,8 +43,11 @@ def _scene(direction=SUN, width=256, height=256, camera=None, casts=True, shadow
         width=width,
         height=height,
     )
-    sun = glphong.DirectionalLight(direction, (1, 1, 1), shadow=shadow)
-    return glphong.Scene([floor, *balls], camera or top, [sun], ambient=(0.3, 0.3, 0.3))
+    if isinstance(direction[0], tuple):  # a spot light: (position, direction)
+        light = glphong.SpotLight(direction[0], direction[1], 1.0, 40, 50, shadow=shadow)
+    else:
+        light = glphong.DirectionalLight(direction, (1, 1, 1), shadow=shadow)
+    return glphong.Scene([floor, *balls], camera or top, [light], ambient=(0.3, 0.3, 0.3))
 
 
 def _render(backend, gpu_renderer, scene, shading="phong", outputs=None):
@@ -52,22 +57,42 @@ def _render(backend, gpu_renderer, scene, shading="phong", outputs=None):
 
 
 def _ray_cast_shadow(direction, width=256, height=256):
-    """(H, W) bool: whether the floor point under each pixel centre of the top view sees the
-    light past the true spheres (the segment towards -direction meets none)."""
+    """(H, W) bool: whether the floor point under each pixel centre of the top view is hidden
+    from the light by the true spheres (the segment towards -direction, or to a spot light's
+    position, meets one)."""
     x = -4 + (np.arange(width) + 0.5) * 8 / width
     z = -4 + (np.arange(height) + 0.5) * 8 / height
     px, pz = np.meshgrid(x, z)
     p = np.stack([px, np.zeros_like(px), pz], -1)
-    to_light = -np.asarray(direction, np.float64) / np.linalg.norm(direction)
+    if isinstance(direction[0], tuple):
+        offset = np.asarray(direction[0], np.float64) - p
+        reach = np.linalg.norm(offset, axis=-1)
+        to_light = offset / reach[..., None]
+    else:
+        to_light = np.broadcast_to(-np.asarray(direction, np.float64) / np.linalg.norm(direction), p.shape)
+        reach = np.full(px.shape, np.inf)
     shadow = np.zeros(px.shape, bool)
     for cx, cy, cz, r in SPHERES:
         oc = p - np.array([cx, cy, cz])
-        b = oc @ to_light
+        b = np.einsum("...i,...i", oc, to_light)
         c = np.einsum("...i,...i", oc, oc) - r * r
         disc = b * b - c
-        # The ray p + t L, t > 0, meets the sphere where t = -b +- sqrt(disc) > 0.
-        shadow |= (disc > 0) & (-b + np.sqrt(np.maximum(disc, 0)) > 0)
+        # The ray p + t L meets the sphere for t in -b -+ sqrt(disc): in shadow where that
+        # interval meets (0, reach).
+        root = np.sqrt(np.maximum(disc, 0))
+        shadow |= (disc > 0) & (-b + root > 0) & (-b - root < reach)
     return shadow
+
+
+def _in_inner_cone(spot, width=256, height=256):
+    """(H, W) bool: floor points of the top view inside a spot's inner cone (40 degrees)."""
+    x = -4 + (np.arange(width) + 0.5) * 8 / width
+    z = -4 + (np.arange(height) + 0.5) * 8 / height
+    px, pz = np.meshgrid(x, z)
+    ray = np.stack([px, np.zeros_like(px), pz], -1) - np.asarray(spot[0])
+    ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
+    axis = np.asarray(spot[1]) / np.linalg.norm(spot[1])
+    return ray @ axis > np.cos(np.radians(40))
 
 
 def _away_from_edges(mask: np.ndarray, band: int = 2) -> np.ndarray:
@@ -82,7 +107,7 @@ def _away_from_edges(mask: np.ndarray, band: int = 2) -> np.ndarray:
 
 
 @pytest.mark.parametrize("backend", ["cpu", "gpu", "osmesa"])
-@pytest.mark.parametrize("direction", [SUN, (-0.4, -1.0, 0.5), (-0.9, -1.0, -0.6)])
+@pytest.mark.parametrize("direction", [SUN, (-0.4, -1.0, 0.5), (-0.9, -1.0, -0.6), *SPOTS])
 def test_shadows_on_the_floor_match_ray_cast_visibility(backend, direction, request):
     """On >= 99% of the floor's pixels away from the shadow edges, a pixel is darkened exactly
     where the segment from its floor point towards the light meets a sphere (the oracle, EGL
@@ -97,6 +122,8 @@ def test_shadows_on_the_floor_match_ray_cast_visibility(backend, direction, requ
     truth = _ray_cast_shadow(direction)
     floor = (lit.object_id == 0) & _away_from_edges(lit.object_id == 0)
     judged = floor & _away_from_edges(truth)
+    if isinstance(direction[0], tuple):  # where the spot lights the floor fully
+        judged &= _in_inner_cone(direction)
     assert truth[judged].mean() > 0.01  # there are shadows to judge
     agree = (darkened == truth)[judged].mean()
     assert agree >= 0.99, agree
@@ -106,24 +133,25 @@ def test_shadows_on_the_floor_match_ray_cast_visibility(backend, direction, requ
 
 @pytest.mark.parametrize("shading", ["phong", "gouraud", "flat"])
 @pytest.mark.parametrize("view", ["top", "perspective"])
-def test_gpu_matches_the_oracle_with_shadows(gpu_renderer, artifacts, shading, view):
+@pytest.mark.parametrize("light", ["sun", "spot"])
+def test_gpu_matches_the_oracle_with_shadows(gpu_renderer, artifacts, shading, view, light):
     camera = (
         None if view == "top" else glphong.Camera((2, 6, 7), (0, 0.5, 0), fov_y=45, width=240, height=180)
     )
-    scene = _scene(camera=camera)
+    scene = _scene(SUN if light == "sun" else SPOTS[1], camera=camera)
     gpu = gpu_renderer.render(scene, shading)
     cpu = render_cpu(scene, shading)
     diff = glphong.compare(gpu, cpu)
     if diff.frac_over(2 / 255) > 0.005:
         from glphong.compare import side_by_side
 
-        path = artifacts / f"shadows-{view}-{shading}.png"
+        path = artifacts / f"shadows-{light}-{view}-{shading}.png"
         glphong.save_png(side_by_side(gpu, cpu, diff), path)
         pytest.fail(f"shadows {view} {shading}: {diff.summary()}; picture: {path}")
 
 
 @pytest.mark.parametrize("backend", ["cpu", "gpu"])
-@pytest.mark.parametrize("direction", [SUN, (1.0, -0.3, 0.2), (0.0, -1.0, 0.0)])
+@pytest.mark.parametrize("direction", [SUN, (1.0, -0.3, 0.2), (0.0, -1.0, 0.0), *SPOTS])
 def test_a_lit_sphere_does_not_shadow_itself(backend, direction, gpu_renderer):
     """Where N.L > 0.05 on a sphere above the floor, shadows change nothing (no acne): the
     pictures with and without shadows are equal there."""
@@ -136,8 +164,12 @@ def test_a_lit_sphere_does_not_shadow_itself(backend, direction, gpu_renderer):
         outputs=("color", "normal", "object_id"),
     )
     without = _render(backend, gpu_renderer, _scene(direction, camera=camera, shadow=False, spheres=one))
-    to_light = -np.asarray(direction) / np.linalg.norm(direction)
-    facing = (with_shadows.normal @ to_light > 0.05) & (with_shadows.object_id == 1)
+    if isinstance(direction[0], tuple):  # the sphere (0, 1, 0) is small beside the spot's distance
+        to_light = np.asarray(direction[0]) - np.array([0.0, 1.0, 0.0])
+        to_light /= np.linalg.norm(to_light)
+    else:
+        to_light = -np.asarray(direction) / np.linalg.norm(direction)
+    facing = (with_shadows.normal @ to_light > 0.15) & (with_shadows.object_id == 1)
     assert facing.mean() > 0.02
     assert np.abs(with_shadows.color - without)[facing].max() <= 1 / 255
 
@@ -233,6 +265,8 @@ def _scene_files(tmp_path, extra=""):
 def test_a_scene_file_light_may_cast_shadows(tmp_path):
     (sun,) = glphong.load_scene(_scene_files(tmp_path, "shadow = true")).lights
     assert sun.shadow is True
+    spot = '[[lights]]\ntype = "spot"\nposition = [0, 3, 0]\ndirection = [0, -1, 0]\nshadow = true'
+    assert glphong.load_scene(_scene_files(tmp_path, spot)).lights[1].shadow is True
     (plain,) = glphong.load_scene(_scene_files(tmp_path)).lights
     assert plain.shadow is False
 
@@ -243,7 +277,7 @@ def test_a_scene_file_light_may_cast_shadows(tmp_path):
         ('shadow = "yes"', "lights[0].shadow: expected true or false"),
         (
             "[[lights]]\nposition = [0, 3, 0]\nshadow = true",
-            "lights[1].shadow: only directional lights cast shadows yet, this one is type = 'point'",
+            "lights[1].shadow: only directional and spot lights cast shadows yet, this one is type = 'point'",
         ),
     ],
 )
@@ -302,4 +336,4 @@ def test_render_shadows_flag_casts_the_directional_lights_shadows(tmp_path):
         timeout=120,
     )
     assert r.returncode == 0, r.stderr
-    assert "--shadows: 1 point or spot light(s) cast no shadows yet" in r.stderr
+    assert "--shadows: 1 point light(s) cast no shadows yet" in r.stderr

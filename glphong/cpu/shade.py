@@ -81,7 +81,9 @@ class SceneGeometry:
             else dataclasses.replace(light, position=tuple(np.asarray(light.position) - eye))
             for light in scene.world_lights()
         )
-        self.shadow_maps = shadow_maps(scene, self.points, self.faces, self.face_object, eye, self.lights)
+        self.shadow_maps = shadow_maps(
+            scene, self.points, self.faces, self.face_object, eye, scene.world_lights()
+        )
         self.view_dir = -cam.forward if cam.orthographic else None
         view = cam.view_matrix()
         view[:3, 3] = 0.0  # rotation only: the points are relative to the eye already

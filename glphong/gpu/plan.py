@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..scene import DirectionalLight, Material, PointLight, Scene, SpotLight, clip_range
-from ..shadows import SHADOW_MAP_SIZE
+from ..shadows import DEPTH_BIAS, NORMAL_OFFSET, SHADOW_MAP_SIZE
 
 #: Floats per instance: the model matrix (mat4) and the normal matrix (mat3), column-major, and
 #: the object's index in the scene (for the object_id channel).
@@ -152,6 +152,7 @@ class FrameView:
         lights = scene.world_lights()
         points = [light for light in lights if isinstance(light, PointLight)]
         spots = [light for light in lights if isinstance(light, SpotLight)]
+        spots.sort(key=lambda spot: not spot.shadow)  # the shadowed ones first, in their order
         suns = [light for light in lights if isinstance(light, DirectionalLight)]
         suns.sort(key=lambda sun: not sun.shadow)  # the shadowed ones first, in their order
         shadowed = sum(sun.shadow for sun in suns)
@@ -199,8 +200,15 @@ class FrameView:
             )
             + (("LIGHT_RANGE",) if ranged else ())
         )
-        if shadowed:  # docs/conventions.md section 13: the first `shadowed` suns have maps
-            self.flags += (f"NUM_SHADOWED_SUNS={shadowed}", f"SHADOW_MAP_SIZE={SHADOW_MAP_SIZE}")
+        shadowed_spots = sum(spot.shadow for spot in spots)
+        if shadowed or shadowed_spots:  # section 13: the first suns and spots have maps, in that order
+            self.flags += (
+                f"NUM_SHADOWED_SUNS={shadowed}",
+                f"NUM_SHADOWED_SPOTS={shadowed_spots}",
+                f"SHADOW_MAP_SIZE={SHADOW_MAP_SIZE}",
+                f"SHADOW_NORMAL_OFFSET={NORMAL_OFFSET!r}",
+                f"SHADOW_DEPTH_BIAS={DEPTH_BIAS!r}",
+            )
 
     def instance_data(self, plan: ObjectPlan) -> np.ndarray:
         """(n, INSTANCE_FLOATS) float32: the plan's instances in draw order, each translation

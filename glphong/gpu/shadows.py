@@ -1,10 +1,10 @@
 """The GPU renderer's shadow pass (docs/conventions.md section 13, `glphong.shadows`): before the
-opaque pass, the maps of a frame's shadowed directional lights, drawn side by side into one
+opaque pass, the maps of a frame's shadowed directional and spot lights, drawn side by side into one
 24-bit depth texture (the atlas, one `SHADOW_MAP_SIZE` square per light), from the casting
 objects only. A map depends on the lights and the objects alone: it is kept with the
 object-side plan (`plan.shadows`) and drawn again only when the shadowed lights change, so an
 orbit draws it once. The lighting reads it with texelFetch (shaders/lighting.glsl,
-`sun_visibility`)."""
+`shadow_visibility`)."""
 
 from __future__ import annotations
 
@@ -12,15 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..shadows import (
-    DEPTH_BIAS,
-    MAX_SHADOW_MAPS,
-    NORMAL_OFFSET,
-    SHADOW_MAP_SIZE,
-    directional_shadow_matrix,
-    shadow_key,
-    world_corners,
-)
+from ..shadows import MAX_SHADOW_MAPS, SHADOW_MAP_SIZE, fit_map, shadow_key, shadowed_lights, world_corners
 from .resources import ProgramState
 
 #: The texture unit the atlas is bound to (far from the material's textures).
@@ -39,7 +31,7 @@ void main() {}
 
 class ShadowAtlas:
     """The maps of one set of shadowed lights for one plan: `texture` (the atlas), and per map
-    the world -> map matrix, the texel size and the depth range (world units)."""
+    its `glphong.shadows.MapFit` (world coordinates)."""
 
     def __init__(self, texture, framebuffer, fits: list):
         self.texture, self.framebuffer, self.fits = texture, framebuffer, fits
@@ -60,11 +52,9 @@ class ShadowPass:
         self.drawn = 0
 
     def prepare(self, renderer, plan, scene) -> ShadowAtlas | None:  # bound
-        """The atlas of the scene's shadowed directional lights (drawn now unless the plan has
-        it), or None where no light casts shadows. Leaves the framebuffer that was bound."""
-        from ..lights import DirectionalLight
-
-        lights = [x for x in scene.world_lights() if isinstance(x, DirectionalLight) and x.shadow]
+        """The atlas of the scene's shadowed directional and spot lights (drawn now unless the
+        plan has it), or None where no light casts shadows. Leaves the framebuffer that was bound."""
+        lights = shadowed_lights(scene.world_lights())
         if not lights:
             return None
         if len(lights) > MAX_SHADOW_MAPS:
@@ -89,7 +79,7 @@ class ShadowPass:
                 ctx.program(vertex_shader=_VERTEX, fragment_shader=_FRAGMENT), ("shadow",)
             )
         corners = world_corners(scene.objects)
-        fits = [directional_shadow_matrix(x.direction, corners, size) for x in lights]
+        fits = [fit_map(x, corners, size) for x in lights]
         texture = ctx.depth_texture((size * len(lights), size))
         texture.compare_func = ""
         texture.filter = (ctx.NEAREST, ctx.NEAREST)
@@ -116,9 +106,9 @@ class ShadowPass:
         to_centre = np.eye(4)
         to_centre[:3, 3] = plan.centre
         state = self.state
-        for k, (matrix, _, _) in enumerate(fits):
+        for k, fit in enumerate(fits):
             framebuffer.viewport = (k * size, 0, size, size)
-            state.prog["u_light_matrix"].write((matrix @ to_centre).T.astype("f4").tobytes())
+            state.prog["u_light_matrix"].write((fit.matrix @ to_centre).T.astype("f4").tobytes())
             first = 0
             for group in casting:
                 buffers = renderer._meshes.get(scene.objects[group.lead].mesh, renderer._in_use)
@@ -148,13 +138,15 @@ class ShadowPass:
         if atlas is None:
             return
         atlas.texture.use(location=SHADOW_UNIT)
-        eye = np.eye(4)
-        eye[:3, 3] = view.eye
-        matrices = np.stack([(m @ eye).T for m, _, _ in atlas.fits]).astype("f4")
-        bias = np.array([(NORMAL_OFFSET * t, DEPTH_BIAS * t / r) for _, t, r in atlas.fits], "f4")
+        fits = [fit.relative_to(view.eye) for fit in atlas.fits]
+        matrices = np.stack([fit.matrix.T for fit in fits]).astype("f4")
+        # (origin, 1 for a spot's perspective map) and (axis, texel): texel(p) as glphong.shadows says.
+        origins = np.array([[*fit.origin, float(fit.perspective)] for fit in fits], "f4")
+        texels = np.array([[*fit.axis, fit.texel] for fit in fits], "f4")
         state.set("u_shadow_atlas", SHADOW_UNIT)
-        state.set_array("u_shadow_matrix", matrices.tobytes(), len(atlas.fits))
-        state.set_array("u_shadow_bias", bias.tobytes(), len(atlas.fits))
+        state.set_array("u_shadow_matrix", matrices.tobytes(), len(fits))
+        state.set_array("u_shadow_origin", origins.tobytes(), len(fits))
+        state.set_array("u_shadow_texel", texels.tobytes(), len(fits))
 
     @staticmethod
     def forget(plan) -> None:
