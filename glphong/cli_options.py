@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import replace
@@ -179,8 +178,7 @@ def add_scene_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--shadows",
         action="store_true",
-        help="the directional and spot lights cast shadows (docs/conventions.md section 13; "
-        "point lights cast none yet)",
+        help="every light casts shadows (docs/conventions.md section 13)",
     )
     p.add_argument(
         "--ortho",
@@ -362,19 +360,8 @@ def apply_overrides(scene, args):
 
 
 def with_shadows(lights: tuple) -> tuple:
-    """`lights` with every directional and spot light casting shadows (--shadows); a one-line
-    warning where point lights are among them, which cast none yet."""
-    from .errors import GlphongWarning
-    from .scene import PointLight
-
-    points = sum(isinstance(light, PointLight) for light in lights)
-    if points:
-        warnings.warn(
-            f"--shadows: {points} point light(s) cast no shadows yet; directional and spot lights do",
-            GlphongWarning,
-            stacklevel=2,
-        )
-    return tuple(x if isinstance(x, PointLight) else replace(x, shadow=True) for x in lights)
+    """`lights` with every light casting shadows (--shadows)."""
+    return tuple(replace(x, shadow=True) for x in lights)
 
 
 def with_material_changes(scene, changes: dict):

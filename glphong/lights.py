@@ -45,13 +45,15 @@ class PointLight(_ValueEquality):
     the camera's frame (x right, y up, looking along -z, origin at the eye), so the light
     moves with the camera. range: None (the default: everywhere), or the distance at which the
     light ends, its intensity also scaled by glTF's window ``clamp(1 - (d / range)^4, 0, 1)``
-    (docs/conventions.md section 13)."""
+    (docs/conventions.md section 13). shadow: whether objects cast shadows from it (a cube of
+    six shadow maps around it, docs/conventions.md section 13)."""
 
     position: Vec3
     intensity: Vec3 = (1.0, 1.0, 1.0)
     attenuation: Vec3 = (1.0, 0.0, 0.0)
     space: str = "world"
     range: float | None = None
+    shadow: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "position", _v.vec3("light position", self.position))
@@ -59,6 +61,7 @@ class PointLight(_ValueEquality):
         object.__setattr__(self, "attenuation", _attenuation(self.attenuation))
         object.__setattr__(self, "space", _space(self.space))
         object.__setattr__(self, "range", _range(self.range))
+        object.__setattr__(self, "shadow", _shadow(self.shadow))
 
 
 @dataclass(frozen=True, eq=False)

@@ -351,11 +351,6 @@ def _lights(items) -> tuple:
         shadow = table.get("shadow", False)
         if not isinstance(shadow, bool):
             raise InvalidTypeError(f"{where}.shadow: expected true or false, got {_given(shadow)}")
-        if shadow and kind == "point":
-            raise InvalidValueError(
-                f"{where}.shadow: only directional and spot lights cast shadows yet, "
-                "this one is type = 'point'"
-            )
         reach = None
         if "range" in table:
             if kind == "directional":
@@ -407,5 +402,5 @@ def _lights(items) -> tuple:
             continue
         attenuation = _vec3(f"{where}.attenuation", table.get("attenuation", [1.0, 0.0, 0.0]))
         with _v.renamed({"light attenuation": f"{where}.attenuation"}):
-            lights.append(PointLight(vector, intensity, attenuation, space, reach))
+            lights.append(PointLight(vector, intensity, attenuation, space, reach, shadow))
     return tuple(lights)

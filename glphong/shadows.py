@@ -31,8 +31,8 @@ SHADOW_MAP_SIZE = 1024
 #: The normal offset and the depth bias, in texels (world units: times the texel's size).
 NORMAL_OFFSET = 1.5
 DEPTH_BIAS = 1.5
-#: Shadow-casting lights in one frame, at most.
-MAX_SHADOW_MAPS = 8
+#: Shadow maps in one frame, at most (a point light takes six).
+MAX_SHADOW_MAPS = 12
 #: A spot light's map covers its outer cone and this much more (degrees, half-angle).
 SPOT_MARGIN = 1.0
 
@@ -87,15 +87,51 @@ def fit_map(light, corners: np.ndarray, size: int = SHADOW_MAP_SIZE) -> MapFit:
     near = max(float(depth.min()) * 0.98, far * 1e-3)
     half = math.radians(min(float(light.outer_cone) + SPOT_MARGIN, 89.0))
     scale = 1.0 / math.tan(half)
+    return MapFit(_perspective(origin, d, axes[1], scale, near, far), 2.0 / (scale * size), True, origin, d)
+
+
+#: A point light's cube: each face's axis (the way it looks) and its up direction, in the order
+#: of the face index both renderers compute: +x, -x, +y, -y, +z, -z.
+CUBE_FACES = (
+    ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+    ((-1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+    ((0.0, 1.0, 0.0), (0.0, 0.0, -1.0)),
+    ((0.0, -1.0, 0.0), (0.0, 0.0, 1.0)),
+    ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0)),
+    ((0.0, 0.0, -1.0), (0.0, 1.0, 0.0)),
+)
+
+
+def _perspective(origin, axis, up, scale: float, near: float, far: float) -> np.ndarray:
+    right = np.cross(axis, up)
+    right /= np.linalg.norm(right)
     view = np.eye(4)
-    view[:3, :3] = np.stack([axes[0], axes[1], -d])  # camera x, y, and z backwards (looking along -z)
+    view[:3, :3] = np.stack([right, np.cross(right, axis), -axis])
     view[:3, 3] = -view[:3, :3] @ origin
     proj = np.zeros((4, 4))
     proj[0, 0] = proj[1, 1] = scale
     proj[2, 2] = -(far + near) / (far - near)
     proj[2, 3] = -2.0 * far * near / (far - near)
     proj[3, 2] = -1.0
-    return MapFit(proj @ view, 2.0 / (scale * size), True, origin, d)
+    return proj @ view
+
+
+def fit_maps(light, corners: np.ndarray, size: int = SHADOW_MAP_SIZE) -> list[MapFit]:
+    """The maps of a shadowed light: one for a directional or spot light (`fit_map`); for a
+    point light the six faces of its cube (`CUBE_FACES`), each a 90-degree perspective view
+    whose depth range is fitted to `corners`."""
+    if hasattr(light, "direction"):
+        return [fit_map(light, corners, size)]
+    origin = np.asarray(light.position, dtype=np.float64)
+    offsets = np.asarray(corners, dtype=np.float64) - origin
+    fits = []
+    for axis, up in CUBE_FACES:
+        a = np.asarray(axis)
+        far = max(float((offsets @ a).max()) * 1.02, 1e-6)
+        near = far * 1e-3
+        matrix = _perspective(origin, a, np.asarray(up), 1.0, near, far)
+        fits.append(MapFit(matrix, 2.0 / size, True, origin, a))
+    return fits
 
 
 def world_corners(objects) -> np.ndarray:
@@ -110,15 +146,18 @@ def _box(bounds: np.ndarray) -> np.ndarray:
 
 def shadow_key(light) -> bytes:
     """What a light's map depends on, of the light (with the objects, the map's whole key)."""
-    parts = [np.asarray(light.direction, dtype=np.float64)]
-    if hasattr(light, "outer_cone"):
-        parts += [np.asarray(light.position, dtype=np.float64), np.array([light.outer_cone])]
+    parts = [np.asarray(getattr(light, "direction", np.zeros(3)), dtype=np.float64)]
+    if hasattr(light, "position"):
+        parts += [np.asarray(light.position, dtype=np.float64), np.array([getattr(light, "outer_cone", 0.0)])]
     return np.concatenate(parts).tobytes()
 
 
 def shadowed_lights(lights) -> list:
     """The lights with maps, in the order of their maps: shadowed directional lights, then
-    shadowed spot lights, each in the scene's order (as the GPU packs them)."""
-    suns = [x for x in lights if getattr(x, "shadow", False) and not hasattr(x, "position")]
-    spots = [x for x in lights if getattr(x, "shadow", False) and hasattr(x, "outer_cone")]
-    return suns + spots
+    shadowed spot lights, then shadowed point lights (six maps each), each kind in the scene's
+    order (as the GPU packs them)."""
+    shadowed = [x for x in lights if getattr(x, "shadow", False)]
+    suns = [x for x in shadowed if not hasattr(x, "position")]
+    spots = [x for x in shadowed if hasattr(x, "outer_cone")]
+    points = [x for x in shadowed if hasattr(x, "position") and not hasattr(x, "outer_cone")]
+    return suns + spots + points

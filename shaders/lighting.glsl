@@ -184,35 +184,69 @@ float range_window(int i, float d) {
 
 #ifdef SHADOW_MAP_SIZE
 // Shadows (docs/conventions.md section 13, glphong/shadows.py) of the first NUM_SHADOWED_SUNS
-// directional lights (maps 0, 1, ...) and the first NUM_SHADOWED_SPOTS spot lights (the maps
-// after them): map k is the k-th SHADOW_MAP_SIZE square of the depth atlas; u_shadow_matrix[k]
+// directional lights (maps 0, 1, ...), the first NUM_SHADOWED_SPOTS spot lights (the maps
+// after them) and the first NUM_SHADOWED_POINTS point lights (six maps each, after those, the
+// faces of a cube in the order +x, -x, +y, -y, +z, -z): map k is the k-th SHADOW_MAP_SIZE square of the depth atlas; u_shadow_matrix[k]
 // takes eye-relative world points to its clip space; texel(p), a map texel's size in world
 // units at p, is u_shadow_texel[k].w, times the distance along u_shadow_texel[k].xyz from
 // u_shadow_origin[k].xyz for a spot's perspective map (u_shadow_origin[k].w = 1).
-#define NUM_SHADOW_MAPS (NUM_SHADOWED_SUNS + NUM_SHADOWED_SPOTS)
+#define NUM_SHADOW_MAPS (NUM_SHADOWED_SUNS + NUM_SHADOWED_SPOTS + 6 * NUM_SHADOWED_POINTS)
 uniform sampler2D u_shadow_atlas;
 uniform mat4 u_shadow_matrix[NUM_SHADOW_MAPS];
 uniform vec4 u_shadow_origin[NUM_SHADOW_MAPS];
 uniform vec4 u_shadow_texel[NUM_SHADOW_MAPS];
 
-// 1 where the point is lit by the light of map k, 0 where a caster's depth in the map lies
-// nearer the light (l: the unit vector towards the light; n: the normal lit with).
-float shadow_visibility(int k, vec3 point, vec3 n, vec3 l) {
-    vec4 o = u_shadow_origin[k];
-    vec4 t = u_shadow_texel[k];
-    float texel = t.w * mix(1.0, dot(point - o.xyz, t.xyz), o.w);
+// The point moved by the bias: texel(p) (NORMAL_OFFSET n + DEPTH_BIAS L), n turned towards l.
+vec3 shadow_moved(vec3 point, vec3 n, vec3 l, float texel) {
     vec3 side = dot(n, l) < 0.0 ? -n : n;
-    vec4 q = u_shadow_matrix[k] * vec4(point + texel * (SHADOW_NORMAL_OFFSET * side + SHADOW_DEPTH_BIAS * l), 1.0);
+    return point + texel * (SHADOW_NORMAL_OFFSET * side + SHADOW_DEPTH_BIAS * l);
+}
+
+// 0 where the (moved) point lies behind map k's depth, else 1; off the map: lit, or (a cube's
+// face, clamp_cell) the nearest edge texel.
+float shadow_test(int k, vec3 moved, bool clamp_cell) {
+    vec4 q = u_shadow_matrix[k] * vec4(moved, 1.0);
     if (q.w <= 0.0) {
         return 1.0;
     }
     vec3 ndc = q.xyz / q.w;
     vec2 cell = floor((ndc.xy + 1.0) * (0.5 * float(SHADOW_MAP_SIZE)));
+    if (clamp_cell) {
+        cell = clamp(cell, vec2(0.0), vec2(float(SHADOW_MAP_SIZE - 1)));
+    }
     if (any(lessThan(cell, vec2(0.0))) || any(greaterThanEqual(cell, vec2(float(SHADOW_MAP_SIZE))))) {
         return 1.0;
     }
     float stored = texelFetch(u_shadow_atlas, ivec2(cell) + ivec2(k * SHADOW_MAP_SIZE, 0), 0).r;
     return (ndc.z + 1.0) * 0.5 > stored ? 0.0 : 1.0;
+}
+
+// 1 where the point is lit by the light of map k (a sun's or a spot's), 0 where a caster's
+// depth in the map lies nearer the light (l: the unit vector towards the light; n: the normal
+// lit with).
+float shadow_visibility(int k, vec3 point, vec3 n, vec3 l) {
+    vec4 o = u_shadow_origin[k];
+    vec4 t = u_shadow_texel[k];
+    float texel = t.w * mix(1.0, dot(point - o.xyz, t.xyz), o.w);
+    return shadow_test(k, shadow_moved(point, n, l, texel), false);
+}
+
+// The same for a point light at `origin` whose cube's faces are maps first .. first + 5: the
+// face is the largest component's axis of the moved point's offset (x before y before z).
+float cube_visibility(int first, vec3 point, vec3 n, vec3 l, vec3 origin) {
+    vec3 a = abs(point - origin);
+    vec3 moved = shadow_moved(point, n, l, (2.0 / float(SHADOW_MAP_SIZE)) * max(a.x, max(a.y, a.z)));
+    vec3 d = moved - origin;
+    a = abs(d);
+    int face;
+    if (a.x >= a.y && a.x >= a.z) {
+        face = d.x > 0.0 ? 0 : 1;
+    } else if (a.y >= a.z) {
+        face = d.y > 0.0 ? 2 : 3;
+    } else {
+        face = d.z > 0.0 ? 4 : 5;
+    }
+    return shadow_test(first + face, moved, true);
 }
 #endif
 
@@ -254,6 +288,12 @@ vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
         vec3 to_light = u_light_pos[i].xyz - point;
         float d = length(to_light);
         float term = reflected(n, v, to_light / d);
+#ifdef SHADOW_MAP_SIZE
+        if (i < NUM_SHADOWED_POINTS) {  // a constant after the loop is unrolled
+            int first = NUM_SHADOWED_SUNS + NUM_SHADOWED_SPOTS + 6 * i;
+            term *= cube_visibility(first, point, n, to_light / d, u_light_pos[i].xyz);
+        }
+#endif
 #ifdef LIGHT_RANGE
         term *= range_window(i, d);
 #endif

@@ -1,4 +1,4 @@
-"""Shadows of directional and spot lights (docs/conventions.md section 13): both renderers against
+"""Shadows of directional, spot and point lights (docs/conventions.md section 13): both renderers against
 exact ray-cast visibility of spheres above a floor away from the shadow edges, GPU against the
 oracle, no self-shadowing on a lit sphere, a resting sphere touching its shadow, objects that
 cast none, and the maps kept with the objects (an orbit draws them once)."""
@@ -22,6 +22,8 @@ SPHERES = ((0.0, 1.0, 0.0, 0.7), (1.8, 0.7, 1.2, 0.5), (-1.6, 0.45, 1.4, 0.45))
 SUN = (0.6, -1.0, -0.3)
 #: Spot lights: (position, direction); cones 40 (inner) and 50 degrees, no attenuation.
 SPOTS = (((0.5, 5.0, 0.5), (-0.1, -1.0, -0.05)), ((-2.5, 3.0, -2.0), (0.6, -0.7, 0.5)))
+#: Point lights: (position,); no attenuation. The second sits low among the spheres.
+POINTS = (((0.3, 2.6, 0.4),), ((0.4, 1.3, 1.0),))
 
 
 def _scene(direction=SUN, width=256, height=256, camera=None, casts=True, shadow=True, spheres=SPHERES):
@@ -43,7 +45,9 @@ def _scene(direction=SUN, width=256, height=256, camera=None, casts=True, shadow
         width=width,
         height=height,
     )
-    if isinstance(direction[0], tuple):  # a spot light: (position, direction)
+    if isinstance(direction[0], tuple) and len(direction) == 1:  # a point light: (position,)
+        light = glphong.PointLight(direction[0], 1.0, shadow=shadow)
+    elif isinstance(direction[0], tuple):  # a spot light: (position, direction)
         light = glphong.SpotLight(direction[0], direction[1], 1.0, 40, 50, shadow=shadow)
     else:
         light = glphong.DirectionalLight(direction, (1, 1, 1), shadow=shadow)
@@ -56,7 +60,7 @@ def _render(backend, gpu_renderer, scene, shading="phong", outputs=None):
     return gpu_renderer.render(scene, shading, outputs=outputs)
 
 
-def _ray_cast_shadow(direction, width=256, height=256):
+def _ray_cast_shadow(direction, width=256, height=256, spheres=SPHERES):
     """(H, W) bool: whether the floor point under each pixel centre of the top view is hidden
     from the light by the true spheres (the segment towards -direction, or to a spot light's
     position, meets one)."""
@@ -72,7 +76,7 @@ def _ray_cast_shadow(direction, width=256, height=256):
         to_light = np.broadcast_to(-np.asarray(direction, np.float64) / np.linalg.norm(direction), p.shape)
         reach = np.full(px.shape, np.inf)
     shadow = np.zeros(px.shape, bool)
-    for cx, cy, cz, r in SPHERES:
+    for cx, cy, cz, r in spheres:
         oc = p - np.array([cx, cy, cz])
         b = np.einsum("...i,...i", oc, to_light)
         c = np.einsum("...i,...i", oc, oc) - r * r
@@ -82,6 +86,15 @@ def _ray_cast_shadow(direction, width=256, height=256):
         root = np.sqrt(np.maximum(disc, 0))
         shadow |= (disc > 0) & (-b + root > 0) & (-b - root < reach)
     return shadow
+
+
+def _floor_cosine(position, width=256, height=256):
+    """(H, W) N.L of the top view's floor points (normal +y) for a light at `position`."""
+    x = -4 + (np.arange(width) + 0.5) * 8 / width
+    z = -4 + (np.arange(height) + 0.5) * 8 / height
+    px, pz = np.meshgrid(x, z)
+    ray = np.asarray(position) - np.stack([px, np.zeros_like(px), pz], -1)
+    return ray[..., 1] / np.linalg.norm(ray, axis=-1)
 
 
 def _in_inner_cone(spot, width=256, height=256):
@@ -107,7 +120,7 @@ def _away_from_edges(mask: np.ndarray, band: int = 2) -> np.ndarray:
 
 
 @pytest.mark.parametrize("backend", ["cpu", "gpu", "osmesa"])
-@pytest.mark.parametrize("direction", [SUN, (-0.4, -1.0, 0.5), (-0.9, -1.0, -0.6), *SPOTS])
+@pytest.mark.parametrize("direction", [SUN, (-0.4, -1.0, 0.5), (-0.9, -1.0, -0.6), *SPOTS, *POINTS])
 def test_shadows_on_the_floor_match_ray_cast_visibility(backend, direction, request):
     """On >= 99% of the floor's pixels away from the shadow edges, a pixel is darkened exactly
     where the segment from its floor point towards the light meets a sphere (the oracle, EGL
@@ -122,8 +135,10 @@ def test_shadows_on_the_floor_match_ray_cast_visibility(backend, direction, requ
     truth = _ray_cast_shadow(direction)
     floor = (lit.object_id == 0) & _away_from_edges(lit.object_id == 0)
     judged = floor & _away_from_edges(truth)
-    if isinstance(direction[0], tuple):  # where the spot lights the floor fully
+    if isinstance(direction[0], tuple) and len(direction) == 2:  # where the spot lights the floor fully
         judged &= _in_inner_cone(direction)
+    elif isinstance(direction[0], tuple):  # where the point light lights the floor well (N.L > 0.2)
+        judged &= _floor_cosine(direction[0]) > 0.2
     assert truth[judged].mean() > 0.01  # there are shadows to judge
     agree = (darkened == truth)[judged].mean()
     assert agree >= 0.99, agree
@@ -133,12 +148,12 @@ def test_shadows_on_the_floor_match_ray_cast_visibility(backend, direction, requ
 
 @pytest.mark.parametrize("shading", ["phong", "gouraud", "flat"])
 @pytest.mark.parametrize("view", ["top", "perspective"])
-@pytest.mark.parametrize("light", ["sun", "spot"])
+@pytest.mark.parametrize("light", ["sun", "spot", "point"])
 def test_gpu_matches_the_oracle_with_shadows(gpu_renderer, artifacts, shading, view, light):
     camera = (
         None if view == "top" else glphong.Camera((2, 6, 7), (0, 0.5, 0), fov_y=45, width=240, height=180)
     )
-    scene = _scene(SUN if light == "sun" else SPOTS[1], camera=camera)
+    scene = _scene({"sun": SUN, "spot": SPOTS[1], "point": POINTS[1]}[light], camera=camera)
     gpu = gpu_renderer.render(scene, shading)
     cpu = render_cpu(scene, shading)
     diff = glphong.compare(gpu, cpu)
@@ -151,7 +166,7 @@ def test_gpu_matches_the_oracle_with_shadows(gpu_renderer, artifacts, shading, v
 
 
 @pytest.mark.parametrize("backend", ["cpu", "gpu"])
-@pytest.mark.parametrize("direction", [SUN, (1.0, -0.3, 0.2), (0.0, -1.0, 0.0), *SPOTS])
+@pytest.mark.parametrize("direction", [SUN, (1.0, -0.3, 0.2), (0.0, -1.0, 0.0), *SPOTS, *POINTS])
 def test_a_lit_sphere_does_not_shadow_itself(backend, direction, gpu_renderer):
     """Where N.L > 0.05 on a sphere above the floor, shadows change nothing (no acne): the
     pictures with and without shadows are equal there."""
@@ -164,7 +179,9 @@ def test_a_lit_sphere_does_not_shadow_itself(backend, direction, gpu_renderer):
         outputs=("color", "normal", "object_id"),
     )
     without = _render(backend, gpu_renderer, _scene(direction, camera=camera, shadow=False, spheres=one))
-    if isinstance(direction[0], tuple):  # the sphere (0, 1, 0) is small beside the spot's distance
+    if isinstance(
+        direction[0], tuple
+    ):  # from the sphere's centre (0, 1, 0): N.L > 0.15 keeps to its lit side
         to_light = np.asarray(direction[0]) - np.array([0.0, 1.0, 0.0])
         to_light /= np.linalg.norm(to_light)
     else:
@@ -194,6 +211,30 @@ def test_a_sphere_resting_on_the_floor_touches_its_shadow(backend, gpu_renderer)
             if frame.object_id[i, j] == 0:
                 assert darkened[i, j], (np.degrees(turn), k)
                 break
+
+
+@pytest.mark.parametrize("backend", ["cpu", "gpu"])
+def test_a_point_lights_shadows_fall_on_every_side_of_it(backend, gpu_renderer):
+    """Four spheres around a point light 1.2 above the floor: each throws its shadow outwards,
+    away from the light (+x, -x, +z, -z), as ray-cast visibility says, on >= 99% of the floor
+    pixels away from the edges."""
+    ring = ((1.5, 0.5, 0.0, 0.4), (-1.5, 0.5, 0.0, 0.4), (0.0, 0.5, 1.5, 0.4), (0.0, 0.5, -1.5, 0.4))
+    light = ((0.0, 1.2, 0.0),)
+    scene = _scene(light, spheres=ring)
+    lit = _render(backend, gpu_renderer, scene, outputs=("color", "object_id"))
+    unshadowed = _render(backend, gpu_renderer, _scene(light, shadow=False, spheres=ring))
+    darkened = (unshadowed - lit.color).sum(2) > 0.05
+    truth = _ray_cast_shadow(light, spheres=ring)
+    floor = (lit.object_id == 0) & _away_from_edges(lit.object_id == 0)
+    judged = floor & _away_from_edges(truth) & (_floor_cosine(light[0]) > 0.1)
+    assert (darkened == truth)[judged].mean() >= 0.99
+    # Outside each sphere, 2.6 from the light's foot, the floor is in shadow; between them, lit.
+    for x, z in ((2.6, 0.0), (-2.6, 0.0), (0.0, 2.6), (0.0, -2.6)):
+        i, j = int((z + 4) * 32), int((x + 4) * 32)
+        assert floor[i, j] and truth[i, j] and darkened[i, j], (x, z)
+    for x, z in ((1.84, 1.84), (-1.84, 1.84), (1.84, -1.84), (-1.84, -1.84)):
+        i, j = int((z + 4) * 32), int((x + 4) * 32)
+        assert floor[i, j] and not truth[i, j] and not darkened[i, j], (x, z)
 
 
 def test_objects_that_cast_no_shadow_leave_none():
@@ -267,6 +308,8 @@ def test_a_scene_file_light_may_cast_shadows(tmp_path):
     assert sun.shadow is True
     spot = '[[lights]]\ntype = "spot"\nposition = [0, 3, 0]\ndirection = [0, -1, 0]\nshadow = true'
     assert glphong.load_scene(_scene_files(tmp_path, spot)).lights[1].shadow is True
+    point = "[[lights]]\nposition = [0, 3, 0]\nshadow = true"
+    assert glphong.load_scene(_scene_files(tmp_path, point)).lights[1].shadow is True
     (plain,) = glphong.load_scene(_scene_files(tmp_path)).lights
     assert plain.shadow is False
 
@@ -275,10 +318,7 @@ def test_a_scene_file_light_may_cast_shadows(tmp_path):
     "extra, message",
     [
         ('shadow = "yes"', "lights[0].shadow: expected true or false"),
-        (
-            "[[lights]]\nposition = [0, 3, 0]\nshadow = true",
-            "lights[1].shadow: only directional and spot lights cast shadows yet, this one is type = 'point'",
-        ),
+        ("shadow = 1", "lights[0].shadow: expected true or false"),
     ],
 )
 def test_a_scene_files_shadow_mistakes_are_named(tmp_path, extra, message):
@@ -287,18 +327,18 @@ def test_a_scene_files_shadow_mistakes_are_named(tmp_path, extra, message):
     assert message in str(info.value) and "\n" not in str(info.value)
 
 
-def test_render_shadows_flag_casts_the_directional_lights_shadows(tmp_path):
+def test_render_shadows_flag_makes_every_light_cast_shadows(tmp_path):
     import subprocess
     import sys
 
     from PIL import Image
 
     path = _scene_files(tmp_path)
-    pictures = []
-    for flags in ((), ("--shadows",)):
-        out = tmp_path / f"out{len(flags)}.png"
-        r = subprocess.run(
-            [
+    for lights in ((), ("--light", "0.5,4,0.5")):  # the file's sun; a point light instead
+        pictures = []
+        for flags in ((), ("--shadows",)):
+            out = tmp_path / f"out{len(flags)}.png"
+            command = [
                 sys.executable,
                 "-m",
                 "glphong",
@@ -308,32 +348,9 @@ def test_render_shadows_flag_casts_the_directional_lights_shadows(tmp_path):
                 str(out),
                 "--backend",
                 "cpu",
-                *flags,
-            ],
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
-        assert r.returncode == 0, r.stderr
-        pictures.append(np.asarray(Image.open(out)).astype(int))
-    darker = (pictures[0] - pictures[1]).sum(2) > 30
-    assert darker.mean() > 0.01 and (pictures[1] - pictures[0]).max() <= 0
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "glphong",
-            "render",
-            str(path),
-            "-o",
-            str(tmp_path / "p.png"),
-            "--backend",
-            "cpu",
-        ]
-        + ["--shadows", "--light", "0,4,0"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert r.returncode == 0, r.stderr
-    assert "--shadows: 1 point light(s) cast no shadows yet" in r.stderr
+            ]
+            r = subprocess.run(command + [*lights, *flags], capture_output=True, text=True, timeout=120)
+            assert r.returncode == 0, r.stderr
+            pictures.append(np.asarray(Image.open(out)).astype(int))
+        darker = (pictures[0] - pictures[1]).sum(2) > 30
+        assert darker.mean() > 0.01 and (pictures[1] - pictures[0]).max() <= 0, lights

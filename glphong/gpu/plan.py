@@ -151,6 +151,7 @@ class FrameView:
         self.objects_in_order = draw[0] if len(draw) == 1 else np.concatenate(draw)
         lights = scene.world_lights()
         points = [light for light in lights if isinstance(light, PointLight)]
+        points.sort(key=lambda point: not point.shadow)  # the shadowed ones first, in their order
         spots = [light for light in lights if isinstance(light, SpotLight)]
         spots.sort(key=lambda spot: not spot.shadow)  # the shadowed ones first, in their order
         suns = [light for light in lights if isinstance(light, DirectionalLight)]
@@ -201,10 +202,12 @@ class FrameView:
             + (("LIGHT_RANGE",) if ranged else ())
         )
         shadowed_spots = sum(spot.shadow for spot in spots)
-        if shadowed or shadowed_spots:  # section 13: the first suns and spots have maps, in that order
+        shadowed_points = sum(point.shadow for point in points)
+        if shadowed or shadowed_spots or shadowed_points:  # section 13: suns', spots', points' maps
             self.flags += (
                 f"NUM_SHADOWED_SUNS={shadowed}",
                 f"NUM_SHADOWED_SPOTS={shadowed_spots}",
+                f"NUM_SHADOWED_POINTS={shadowed_points}",
                 f"SHADOW_MAP_SIZE={SHADOW_MAP_SIZE}",
                 f"SHADOW_NORMAL_OFFSET={NORMAL_OFFSET!r}",
                 f"SHADOW_DEPTH_BIAS={DEPTH_BIAS!r}",

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..shadows import MAX_SHADOW_MAPS, SHADOW_MAP_SIZE, fit_map, shadow_key, shadowed_lights, world_corners
+from ..shadows import MAX_SHADOW_MAPS, SHADOW_MAP_SIZE, fit_maps, shadow_key, shadowed_lights, world_corners
 from .resources import ProgramState
 
 #: The texture unit the atlas is bound to (far from the material's textures).
@@ -52,16 +52,19 @@ class ShadowPass:
         self.drawn = 0
 
     def prepare(self, renderer, plan, scene) -> ShadowAtlas | None:  # bound
-        """The atlas of the scene's shadowed directional and spot lights (drawn now unless the
-        plan has it), or None where no light casts shadows. Leaves the framebuffer that was bound."""
+        """The atlas of the scene's shadowed lights (drawn now unless the plan has it: suns,
+        spots, then six faces per point light), or None where no light casts shadows. Leaves
+        the framebuffer that was bound."""
         lights = shadowed_lights(scene.world_lights())
         if not lights:
             return None
-        if len(lights) > MAX_SHADOW_MAPS:
+        maps = sum(1 if hasattr(x, "direction") else 6 for x in lights)
+        if maps > MAX_SHADOW_MAPS:
             from ..errors import InvalidValueError
 
             raise InvalidValueError(
-                f"lights: expected at most {MAX_SHADOW_MAPS} shadow-casting lights, got {len(lights)}"
+                f"lights: expected at most {MAX_SHADOW_MAPS} shadow maps (a point light takes six, "
+                f"a directional or spot light one), got {maps}"
             )
         cache: dict = plan.__dict__.setdefault("shadows", {})
         key = tuple(shadow_key(x) for x in lights)
@@ -79,8 +82,8 @@ class ShadowPass:
                 ctx.program(vertex_shader=_VERTEX, fragment_shader=_FRAGMENT), ("shadow",)
             )
         corners = world_corners(scene.objects)
-        fits = [fit_map(x, corners, size) for x in lights]
-        texture = ctx.depth_texture((size * len(lights), size))
+        fits = [fit for x in lights for fit in fit_maps(x, corners, size)]
+        texture = ctx.depth_texture((size * len(fits), size))
         texture.compare_func = ""
         texture.filter = (ctx.NEAREST, ctx.NEAREST)
         framebuffer = ctx.framebuffer(depth_attachment=texture)
@@ -116,7 +119,7 @@ class ShadowPass:
                 self._bind(slot, state, first)
                 slot[0].render(instances=len(group.members))
                 first += len(group.members)
-        self.drawn += len(lights)
+        self.drawn += len(fits)
         if previous is not None:
             previous.use()
         return ShadowAtlas(texture, framebuffer, fits)
