@@ -23,7 +23,7 @@ from .context import GLContext
 from .plan import INSTANCE_FLOATS, FrameView, ObjectPlan, mesh_centre, object_key
 from .programs import available_modes, builtin_shader_dir, compile_program, find_program
 from .resources import SORT_LIMIT, MeshBuffers, ProgramState, ResourceCache, TextureObject
-from .shadows import ShadowPass
+from .shadows import SHADOW_UNIFORMS, ShadowPass
 from .targets import (
     EXTRA_CHANNELS,
     TARGET_CACHE_SIZE,
@@ -91,6 +91,7 @@ BUILTIN_UNIFORMS = frozenset(
         "u_uv_scale",
     }
 )
+BUILTIN_UNIFORMS |= SHADOW_UNIFORMS  # the shadow lookup's (gpu/shadows.py)
 
 
 def _program_key(

@@ -15,6 +15,9 @@ import numpy as np
 from ..shadows import MAX_SHADOW_MAPS, SHADOW_MAP_SIZE, fit_maps, shadow_key, shadowed_lights, world_corners
 from .resources import ProgramState
 
+#: The uniforms of the shadow lookup (shaders/lighting.glsl), set by the renderer.
+SHADOW_UNIFORMS = frozenset({"u_shadow_atlas", "u_shadow_matrix", "u_shadow_origin", "u_shadow_texel"})
+
 #: The texture unit the atlas is bound to (far from the material's textures).
 SHADOW_UNIT = 7
 
