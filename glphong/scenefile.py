@@ -182,6 +182,7 @@ class _Entry:
     file: Path  # the scene file, for messages
     name: str | None = None
     bare: bool = False  # the top-level `mesh` with no transform
+    casts_shadow: bool = True  # docs/conventions.md section 13
 
     def place(self, parts) -> list[Object]:
         placed = []
@@ -211,7 +212,7 @@ class _Entry:
                 if self.name is not None and len(parts) == 1
                 else (f"{self.name}/{part.name}" if self.name is not None else part.name)
             )
-            placed.append(Object(part.mesh, material, transform, name=name))
+            placed.append(Object(part.mesh, material, transform, name=name, casts_shadow=self.casts_shadow))
         return placed
 
 
@@ -246,6 +247,9 @@ def _entries(path: Path, data: dict) -> list[_Entry]:
         if name is not None and not isinstance(name, str):
             raise InvalidTypeError(f"{where}.name: expected a string, got {_given(name)}")
         material = _table(f"{where}.material", table.get("material"), MATERIAL_KEYS)
+        casts = table.get("casts_shadow", True)
+        if not isinstance(casts, bool):
+            raise InvalidTypeError(f"{where}.casts_shadow: expected true or false, got {_given(casts)}")
         entries.append(
             _Entry(
                 _mesh_path(path, table["mesh"], f"{where}.mesh"),
@@ -255,6 +259,7 @@ def _entries(path: Path, data: dict) -> list[_Entry]:
                 path.parent,
                 path,
                 name,
+                casts_shadow=casts,
             )
         )
     return entries

@@ -57,7 +57,7 @@ CAMERA_KEYS = (
 MATERIAL_KEYS = ("ka", "kd", "ks", "shininess", "color", "texture", "wrap", "two_sided")
 
 
-OBJECT_KEYS = ("mesh", "name", "transform", "translate", "rotate", "scale", "material")
+OBJECT_KEYS = ("mesh", "name", "transform", "translate", "rotate", "scale", "material", "casts_shadow")
 
 
 LIGHT_KEYS = (

@@ -354,3 +354,29 @@ def test_render_shadows_flag_makes_every_light_cast_shadows(tmp_path):
             pictures.append(np.asarray(Image.open(out)).astype(int))
         darker = (pictures[0] - pictures[1]).sum(2) > 30
         assert darker.mean() > 0.01 and (pictures[1] - pictures[0]).max() <= 0, lights
+
+
+def test_a_scene_files_object_may_cast_no_shadow_and_an_export_keeps_it(tmp_path):
+    from glphong.tweak.export import scene_toml
+
+    path = _scene_files(tmp_path, "shadow = true")
+    text = path.read_text().replace(
+        "translate = [0, 1, 0]\n", "translate = [0, 1, 0]\ncasts_shadow = false\n"
+    )
+    path.write_text(text)
+    scene = glphong.load_scene(path)
+    assert [o.casts_shadow for o in scene.objects] == [True, False]
+    assert (
+        np.abs(
+            render_cpu(scene)
+            - render_cpu(
+                dataclasses.replace(scene, lights=[dataclasses.replace(scene.lights[0], shadow=False)])
+            )
+        ).max()
+        == 0
+    )  # the ball casts none
+    (tmp_path / "again.toml").write_text(scene_toml(scene, "phong"))
+    assert "casts_shadow = false" in (tmp_path / "again.toml").read_text()
+    path.write_text(text.replace("casts_shadow = false", 'casts_shadow = "no"'))
+    with pytest.raises(glphong.GlphongError, match=r"objects\[1\]\.casts_shadow: expected true or false"):
+        glphong.load_scene(path)

@@ -56,7 +56,8 @@ def one_mesh(scene: Scene) -> bool:
     if len(scene.objects) != 1:
         return False
     obj = scene.objects[0]
-    return obj.material.texture is None and np.array_equal(np.asarray(obj.transform), np.eye(4))
+    plain = obj.material.texture is None and obj.casts_shadow
+    return plain and np.array_equal(np.asarray(obj.transform), np.eye(4))
 
 
 def scene_toml(
@@ -113,6 +114,8 @@ def scene_toml(
             if not np.array_equal(np.asarray(obj.transform), np.eye(4)):
                 rows = ", ".join(_array(row) for row in np.asarray(obj.transform))
                 lines.append(f"transform = [{rows}]")
+            if not obj.casts_shadow:
+                lines.append("casts_shadow = false")
             tex = obj.material.texture
             lines += ["[objects.material]"] + _material_lines(
                 obj.material, textures[id(tex)][0] if tex is not None else None
