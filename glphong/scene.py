@@ -21,6 +21,7 @@ from .face_colors import split_face_colors
 from .lights import LIGHT_SPACES, DirectionalLight, Light, PointLight, SpotLight, default_lights
 from .material import WRAP_MODES, Material, Texture
 from .normals import split_sharp_edges, vertex_normals
+from .shadows import MAX_SHADOW_MAP_SIZE, SHADOW_MAP_SIZE
 from .value_types import Vec3, _frozen, _ValueEquality
 
 __all__ = [
@@ -306,6 +307,8 @@ class Scene(_ValueEquality):
     `DirectionalLight`s; None (not given) means `default_lights()`, `[]` means none.
     background: RGB, RGBA, or None for a transparent background (alpha 0 where nothing is
     drawn; the colour there is black); `background_alpha` holds that alpha.
+    shadow_map_size: texels on a side of each shadow map of the lights with ``shadow=True``
+    (docs/conventions.md section 13; default 1024, at most 8192).
     ``dataclasses.replace(scene, mesh=m)`` swaps the mesh of a one-object scene.
     """
 
@@ -315,6 +318,7 @@ class Scene(_ValueEquality):
     ambient: Vec3
     background: Vec3
     background_alpha: float
+    shadow_map_size: int
 
     def __init__(
         self,
@@ -327,6 +331,7 @@ class Scene(_ValueEquality):
         background_alpha=None,
         *,
         mesh=_NO_MESH,
+        shadow_map_size=SHADOW_MAP_SIZE,
     ):
         if material is not None and not isinstance(material, Material):
             raise InvalidTypeError(f"material: expected a glphong.Material, got {describe(material)}")
@@ -396,6 +401,10 @@ class Scene(_ValueEquality):
             ("ambient", _v.vec3("ambient", ambient, nonnegative=True)),
             ("background", rgb),
             ("background_alpha", alpha),
+            (
+                "shadow_map_size",
+                _v.integer("shadow_map_size", shadow_map_size, low=16, high=MAX_SHADOW_MAP_SIZE),
+            ),
         ):
             object.__setattr__(self, name, value)
 

@@ -26,8 +26,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-#: Texels on a side of each shadow map.
+#: Texels on a side of each shadow map, by default (`Scene.shadow_map_size`), and at most.
 SHADOW_MAP_SIZE = 1024
+MAX_SHADOW_MAP_SIZE = 8192
 #: The normal offset and the depth bias, in texels (world units: times the texel's size).
 NORMAL_OFFSET = 1.5
 DEPTH_BIAS = 1.5

@@ -380,3 +380,25 @@ def test_a_scene_files_object_may_cast_no_shadow_and_an_export_keeps_it(tmp_path
     path.write_text(text.replace("casts_shadow = false", 'casts_shadow = "no"'))
     with pytest.raises(glphong.GlphongError, match=r"objects\[1\]\.casts_shadow: expected true or false"):
         glphong.load_scene(path)
+
+
+def test_the_shadow_map_size_is_a_scene_setting(gpu_renderer):
+    """Scene(shadow_map_size=...): both renderers draw maps of that many texels a side (a
+    coarser map moves the edges, and the two still agree); out of range is a one-line error,
+    and so is a frame whose maps do not fit the GL context's largest texture side by side."""
+    fine = _scene()
+    coarse = dataclasses.replace(fine, shadow_map_size=64)
+    assert fine.shadow_map_size == 1024 and coarse.shadow_map_size == 64
+    cpu_fine, cpu_coarse = render_cpu(fine), render_cpu(coarse)
+    assert np.abs(cpu_fine - cpu_coarse).max() > 0.1  # the edges moved
+    diff = glphong.compare(gpu_renderer.render(coarse), cpu_coarse)
+    assert diff.frac_over(2 / 255) <= 0.005, diff.summary()
+    for bad in (8, 10000, 1.5):
+        with pytest.raises((glphong.InvalidValueError, glphong.InvalidTypeError), match="shadow_map_size"):
+            dataclasses.replace(fine, shadow_map_size=bad)
+    points = [glphong.PointLight((0, 3, 0), shadow=True), glphong.PointLight((1, 3, 0), shadow=True)]
+    huge = dataclasses.replace(fine, lights=points, shadow_map_size=8192)
+    with pytest.raises(
+        glphong.InvalidValueError, match=r"^shadow_map_size: expected at most \d+ for 12 shadow map"
+    ):
+        gpu_renderer.render(huge)

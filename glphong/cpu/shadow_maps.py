@@ -10,7 +10,6 @@ import numpy as np
 from ..shadows import (
     DEPTH_BIAS,
     NORMAL_OFFSET,
-    SHADOW_MAP_SIZE,
     MapFit,
     fit_maps,
     shadowed_lights,
@@ -103,7 +102,7 @@ def shadow_maps(
     casts = np.array([o.casts_shadow for o in scene.objects])
     casters = faces[casts[face_object]]
     corners = world_corners(scene.objects)
-    size = SHADOW_MAP_SIZE
+    size = scene.shadow_map_size
     maps: dict[int, ShadowMap | CubeMap] = {}
     for k in shadowed:
         found = []

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..scene import DirectionalLight, Material, PointLight, Scene, SpotLight, clip_range
-from ..shadows import DEPTH_BIAS, NORMAL_OFFSET, SHADOW_MAP_SIZE
+from ..shadows import DEPTH_BIAS, NORMAL_OFFSET
 
 #: Floats per instance: the model matrix (mat4) and the normal matrix (mat3), column-major, and
 #: the object's index in the scene (for the object_id channel).
@@ -208,7 +208,7 @@ class FrameView:
                 f"NUM_SHADOWED_SUNS={shadowed}",
                 f"NUM_SHADOWED_SPOTS={shadowed_spots}",
                 f"NUM_SHADOWED_POINTS={shadowed_points}",
-                f"SHADOW_MAP_SIZE={SHADOW_MAP_SIZE}",
+                f"SHADOW_MAP_SIZE={scene.shadow_map_size}",
                 f"SHADOW_NORMAL_OFFSET={NORMAL_OFFSET!r}",
                 f"SHADOW_DEPTH_BIAS={DEPTH_BIAS!r}",
             )

@@ -1,6 +1,6 @@
 """The GPU renderer's shadow pass (docs/conventions.md section 13, `glphong.shadows`): before the
 opaque pass, the maps of a frame's shadowed directional and spot lights, drawn side by side into one
-24-bit depth texture (the atlas, one `SHADOW_MAP_SIZE` square per light), from the casting
+24-bit depth texture (the atlas, one `Scene.shadow_map_size` square per map), from the casting
 objects only. A map depends on the lights and the objects alone: it is kept with the
 object-side plan (`plan.shadows`) and drawn again only when the shadowed lights change, so an
 orbit draws it once. The lighting reads it with texelFetch (shaders/lighting.glsl,
@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..shadows import MAX_SHADOW_MAPS, SHADOW_MAP_SIZE, fit_maps, shadow_key, shadowed_lights, world_corners
+from ..shadows import MAX_SHADOW_MAPS, fit_maps, shadow_key, shadowed_lights, world_corners
 from .resources import ProgramState
 
 #: The uniforms of the shadow lookup (shaders/lighting.glsl), set by the renderer.
@@ -69,8 +69,17 @@ class ShadowPass:
                 f"lights: expected at most {MAX_SHADOW_MAPS} shadow maps (a point light takes six, "
                 f"a directional or spot light one), got {maps}"
             )
+        size = scene.shadow_map_size
+        widest = int(self.ctx.info.get("GL_MAX_TEXTURE_SIZE") or 16384)
+        if size * maps > widest:
+            from ..errors import InvalidValueError
+
+            raise InvalidValueError(
+                f"shadow_map_size: expected at most {widest // maps} for {maps} shadow map(s) side by "
+                f"side in this GL context's largest texture ({widest}), got {size}"
+            )
         cache: dict = plan.__dict__.setdefault("shadows", {})
-        key = tuple(shadow_key(x) for x in lights)
+        key = (size, *(shadow_key(x) for x in lights))
         atlas = cache.get(key)
         if atlas is None:
             while cache:  # one set of lights kept per plan
@@ -79,7 +88,7 @@ class ShadowPass:
         return atlas
 
     def _draw(self, renderer, plan, scene, lights) -> ShadowAtlas:  # bound
-        ctx, size = self.ctx, SHADOW_MAP_SIZE
+        ctx, size = self.ctx, scene.shadow_map_size
         if self.state is None:
             self.state = ProgramState(
                 ctx.program(vertex_shader=_VERTEX, fragment_shader=_FRAGMENT), ("shadow",)
