@@ -9,6 +9,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from PIL import Image
 
 import glphong
 from glphong.cpu import render_cpu
@@ -402,3 +403,33 @@ def test_the_shadow_map_size_is_a_scene_setting(gpu_renderer):
         glphong.InvalidValueError, match=r"^shadow_map_size: expected at most \d+ for 12 shadow map"
     ):
         gpu_renderer.render(huge)
+
+
+def test_batch_and_turntable_take_shadows(tmp_path):
+    """glphong batch --shadows: every light of the model casts shadows in every view, the folder's
+    batch.json says so, and --resume refuses a folder made without it; turntable takes it too."""
+    import json
+
+    from glphong import batch
+    from glphong.cli import main
+
+    model = _scene_files(tmp_path)
+    out = tmp_path / "out"
+    args = [model, "-o", out, "--orbit", "2", "--size", "64x64", "--backend", "cpu", "--quiet"]
+    assert main(["batch", *map(str, args)]) == 0
+    plain = np.asarray(Image.open(out / "scene" / "images" / "00000.png")).astype(int)
+    shaded_out = tmp_path / "shaded"
+    assert main(["batch", *map(str, [model, "-o", shaded_out, *args[3:]]), "--shadows"]) == 0
+    shaded = np.asarray(Image.open(shaded_out / "scene" / "images" / "00000.png")).astype(int)
+    assert ((plain - shaded).sum(2) > 30).mean() > 0.002 and (shaded - plain).max() <= 0
+    assert json.loads((shaded_out / "scene" / "batch.json").read_text())["shadows"] is True
+    assert "shadows" not in json.loads((out / "scene" / "batch.json").read_text())
+    options = batch.BatchOptions(width=64, height=64, backend="cpu", resume=True)
+    with pytest.raises(glphong.GlphongError, match="--shadows"):
+        batch.render_models([model], shaded_out, batch.orbit(2), options)
+    pytest.importorskip("imageio")
+    gif = tmp_path / "turn.gif"
+    turn = ["turntable", str(model), "-o", str(gif), "--frames", "2", "--size", "32x32", "--backend", "cpu"]
+    assert main([*turn, "--shadows"]) == 0 and gif.stat().st_size > 0
+    with pytest.raises(glphong.InvalidValueError, match="shadows"):
+        batch.BatchOptions(shadows="yes")

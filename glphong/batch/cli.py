@@ -83,11 +83,20 @@ def _add_look(p: argparse.ArgumentParser, default_size: str) -> None:
         help="a directional light travelling along X,Y,Z in world space, added to the model's "
         "lights or to --light's (repeat for more)",
     )
+    p.add_argument(
+        "--shadows",
+        action="store_true",
+        help="every light casts shadows (docs/conventions.md section 13)",
+    )
 
 
 def _lights(args) -> dict:
     """The lights keywords of --light (they replace the model's) and --sun (added to them)."""
-    return {"lights": tuple(args.light) if args.light else None, "added_lights": tuple(args.sun or ())}
+    return {
+        "lights": tuple(args.light) if args.light else None,
+        "added_lights": tuple(args.sun or ()),
+        "shadows": bool(args.shadows),
+    }
 
 
 def register(subparsers) -> None:

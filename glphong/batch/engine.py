@@ -67,7 +67,8 @@ class BatchOptions:
     worker (0: as many as the machine has cores, at most 4); lights: `PointLight`s and
     `DirectionalLight`s in world space for every model, or None for each model's own lights
     fixed in the world (`world_fixed_lights`); added_lights: world-space lights added to those
-    (``--sun`` adds, as on `glphong render`; ``--light`` replaces)."""
+    (``--sun`` adds, as on `glphong render`; ``--light`` replaces); shadows: every light casts
+    shadows (``--shadows``, docs/conventions.md section 13)."""
 
     width: int = 512
     height: int = 512
@@ -83,6 +84,7 @@ class BatchOptions:
     threads: int = 0
     lights: tuple[Light, ...] | None = None
     added_lights: tuple[Light, ...] = ()
+    shadows: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "width", _v.integer("width", self.width, low=1))
@@ -105,6 +107,8 @@ class BatchOptions:
         if self.lights is not None:
             object.__setattr__(self, "lights", _world_lights("lights (--light)", self.lights))
         object.__setattr__(self, "added_lights", _world_lights("added_lights (--sun)", self.added_lights))
+        if not isinstance(self.shadows, bool):
+            raise InvalidValueError(f"shadows (--shadows): expected True or False, got {self.shadows!r}")
 
     @property
     def encode_threads(self) -> int:
@@ -233,13 +237,16 @@ def _world_lights(name: str, lights) -> tuple[Light, ...]:
 
 
 def load_model(
-    path: PathLike, lights: Sequence[Light] | None = None, added_lights: Sequence[Light] = ()
+    path: PathLike,
+    lights: Sequence[Light] | None = None,
+    added_lights: Sequence[Light] = (),
+    shadows: bool = False,
 ) -> tuple[Scene, str | None]:
     """(the scene a batch draws for `path`; the shading a scene file names, or None). The
     scene `glphong render` draws (a mesh file with its default framing and rig, a course or
     scene file with its own camera and lights) with its lights fixed in the world
     (`world_fixed_lights`), or lit by `lights` (world space) instead where given, and
-    `added_lights` added to them."""
+    `added_lights` added to them; with `shadows`, every light casting shadows."""
     shading = None
     if str(path).lower().endswith(".toml"):
         from ..scenefile import read_scene_file
@@ -253,6 +260,8 @@ def load_model(
     scene = world_fixed_lights(scene, lights)
     if added_lights:
         scene = replace(scene, lights=tuple(scene.lights) + tuple(added_lights))
+    if shadows:
+        scene = replace(scene, lights=tuple(replace(light, shadow=True) for light in scene.lights))
     return scene, shading
 
 
@@ -404,7 +413,7 @@ def render_model(
     progress(len(views) - len(todo))
     writer = FrameWriter(pool, 2 * options.encode_threads, write)
     try:
-        scene, file_shading = load_model(job.path, options.lights, options.added_lights)
+        scene, file_shading = load_model(job.path, options.lights, options.added_lights, options.shadows)
         shading = options.shading or file_shading or "phong"
         cameras = view_cameras(scene, views, options)
         outputs, depth_format = options.outputs, options.depth_format
@@ -469,7 +478,7 @@ def iter_models(
     r = open_renderer(options) if renderer is None else renderer
     try:
         for job in model_jobs(inputs):
-            scene, file_shading = load_model(job.path, options.lights, options.added_lights)
+            scene, file_shading = load_model(job.path, options.lights, options.added_lights, options.shadows)
             for i, cam, frame in iter_frames(
                 scene,
                 view_cameras(scene, views, options),

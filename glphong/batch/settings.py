@@ -44,6 +44,7 @@ _LABELS = {
     "depth_format": "--depth-format",
     "lights": "--light",
     "added_lights": "--sun",
+    "shadows": "--shadows",
     "shaders": "--shaders (the folder's programs)",
 }
 
@@ -126,6 +127,8 @@ def model_settings(model: str | Path, views: Sequence[View], options) -> dict[st
         if options.lights is None
         else [_light_record(light) for light in options.lights],
         "added_lights": [_light_record(light) for light in options.added_lights],
+        # Only where asked, so that a folder made before --shadows existed still resumes.
+        **({"shadows": True} if options.shadows else {}),
         "shaders": _folder_digest(options.shader_dir),
     }
     return json.loads(json.dumps(doc))  # as it reads back: lists, not tuples

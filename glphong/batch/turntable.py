@@ -35,11 +35,12 @@ def turntable(
     backend: str = "auto",
     lights: Sequence[Light] | None = None,
     added_lights: Sequence[Light] = (),
+    shadows: bool = False,
 ) -> Path:
     """Write one turn of `model` around y (`frames` views of `glphong.batch.orbit` at
     `elevation` degrees, framed and lit as `glphong batch` does: the model's lights fixed in
     the world, or `lights`, world-space `PointLight`s and `DirectionalLight`s, instead, and
-    `added_lights` added to them) to
+    `added_lights` added to them; `shadows`: every light casts shadows) to
     `path`: a GIF that loops forever, or an H.264 MP4 (width and height even), at `fps` frames
     per second. Atomic: a failure leaves no file. Returns `path`."""
     path = Path(path)
@@ -70,8 +71,9 @@ def turntable(
         backend=backend,
         lights=None if lights is None else tuple(lights),
         added_lights=tuple(added_lights),
+        shadows=shadows,
     )
-    scene, file_shading = load_model(model, options.lights, options.added_lights)
+    scene, file_shading = load_model(model, options.lights, options.added_lights, options.shadows)
     cameras = view_cameras(scene, orbit(frames, elevation), options)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
     os.close(fd)
