@@ -176,6 +176,11 @@ def add_scene_options(p: argparse.ArgumentParser) -> None:
         "input's lights, or to those --light gives",
     )
     p.add_argument(
+        "--shadows",
+        action="store_true",
+        help="every light casts shadows (docs/conventions.md section 13)",
+    )
+    p.add_argument(
         "--ortho",
         type=ortho_arg,
         metavar="SIZE",
@@ -346,10 +351,17 @@ def apply_overrides(scene, args):
     # Every --light replaces the input's lights; every --sun adds a light (to those or to --light's).
     points = tuple(getattr(args, "light", None) or ())
     lights = (points or tuple(scene.lights)) + tuple(getattr(args, "sun", None) or ())
+    if getattr(args, "shadows", False):
+        lights = with_shadows(lights)
     background = args.background if getattr(args, "background", None) else scene.background
     ambient = args.ambient if getattr(args, "ambient", None) else scene.ambient
     scene = replace(scene, camera=cam, lights=lights, background=background, ambient=ambient)
     return with_material_changes(scene, mat_changes) if mat_changes else scene
+
+
+def with_shadows(lights: tuple) -> tuple:
+    """`lights` with every light casting shadows (--shadows)."""
+    return tuple(replace(x, shadow=True) for x in lights)
 
 
 def with_material_changes(scene, changes: dict):

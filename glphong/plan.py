@@ -14,10 +14,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from . import bounds as bounds_rule
-from .scene import DirectionalLight, Material, PointLight, Scene, clip_range
+from .scene import DirectionalLight, Material, PointLight, Scene, SpotLight, clip_range
+from .shadows import DEPTH_BIAS, NORMAL_OFFSET
 
 #: Floats per instance: the model matrix (mat4) and the normal matrix (mat3), column-major, and
 #: the object's index in the scene (for the object_id channel).
@@ -51,6 +54,7 @@ class DrawGroup:
         "emission",
         "alpha",
         "normal_mapped",
+        "casts_shadow",
     )
 
     def __init__(self, members: np.ndarray, textured: bool, has_colors: bool, two_sided: bool):
@@ -66,6 +70,7 @@ class DrawGroup:
         self.alpha = "opaque"
         #: The material has a normal map and the mesh uv (section 14).
         self.normal_mapped = False
+        self.casts_shadow = True  # its objects cast shadows (the shadow pass draws it)
 
 
 class ObjectPlan:
@@ -108,7 +113,7 @@ class ObjectPlan:
             material = canonical.get(id(obj.material))
             if material is None:
                 material = canonical[id(obj.material)] = obj.material
-            groups.setdefault((id(obj.mesh), material), []).append(k)
+            groups.setdefault((id(obj.mesh), material, obj.casts_shadow), []).append(k)
             uses[id(obj.mesh)] = uses.get(id(obj.mesh), 0) + 1
         self.groups: list[DrawGroup] = []
         for members in groups.values():
@@ -125,6 +130,7 @@ class ObjectPlan:
                 group.emission = "textured" if textured else "constant"
             group.alpha = obj.material.alpha_mode
             group.normal_mapped = obj.material.normal_texture is not None and obj.mesh.uv is not None
+            group.casts_shadow = obj.casts_shadow
             self.groups.append(group)
         #: (n,) each object's group index.
         self.group_of = np.empty(n, np.int64)
@@ -140,10 +146,11 @@ class ObjectPlan:
 
 class FrameView:
     """The camera side of a frame of `scene` whose objects `plan` describes: `eye`,
-    `view_projection` (world relative to the eye -> clip), the lights packed as the programs
-    read them (point lights first, `point_lights` of them), `order` (group indices nearest
-    first), `first` and `count` (each group's slice of the instance data, in draw order),
-    `instances` (the float32 instance data in draw order, translations relative to the eye)."""
+        `view_projection` (world relative to the eye -> clip), the lights packed as the programs
+        read them (point lights first, `point_lights` of them, then `spot_lights` spot lights with
+    their cones in `spot_axis` and `spot_scale`, then the directional ones), `order` (group indices nearest
+        first), `first` and `count` (each group's slice of the instance data, in draw order),
+        `instances` (the float32 instance data in draw order, translations relative to the eye)."""
 
     def __init__(self, plan: ObjectPlan, scene: Scene) -> None:
         cam = scene.camera
@@ -175,36 +182,80 @@ class FrameView:
         self.slot_of = np.empty(len(distance), np.int64)
         self.slot_of[self.objects_in_order] = np.arange(len(distance))
         lights = scene.world_lights()
-        points = [light for light in lights if not isinstance(light, DirectionalLight)]
+        points = [light for light in lights if isinstance(light, PointLight)]
+        points.sort(key=lambda point: not point.shadow)  # the shadowed ones first, in their order
+        spots = [light for light in lights if isinstance(light, SpotLight)]
+        spots.sort(key=lambda spot: not spot.shadow)  # the shadowed ones first, in their order
         suns = [light for light in lights if isinstance(light, DirectionalLight)]
-        #: The lights in the eye-relative frame both renderers light in, point lights first.
+        suns.sort(key=lambda sun: not sun.shadow)  # the shadowed ones first, in their order
+        shadowed = sum(sun.shadow for sun in suns)
+        #: The shadow pass's atlas of the shadowed suns' maps (set by the renderer), or None.
+        self.shadow_atlas: object | None = None
+        #: The lights in the order the programs read them (point, spot, directional; the
+        #: shadowed ones of each kind first), in the world, and relative to the eye as both
+        #: renderers light with them.
+        self.world_lights: tuple = (*points, *spots, *suns)
+        placed_world: list[PointLight | SpotLight] = [*points, *spots]
         self.lights: tuple = tuple(
-            PointLight(tuple(np.asarray(light.position) - eye), light.intensity, light.attenuation)
-            for light in points
+            dataclasses.replace(light, position=tuple(np.asarray(light.position) - eye))
+            for light in placed_world
         ) + tuple(suns)
         #: The unit vector from the target towards the eye where V is the same everywhere (an
         #: orthographic camera), else None.
         self.view_dir = -cam.forward if cam.orthographic else None
         self.point_lights = len(points)
+        self.spot_lights = len(spots)
         self.num_lights = len(lights)
         pos = np.zeros((len(lights), 4))
         att = np.zeros((len(lights), 3))
         intensity = np.zeros((len(lights), 3))
-        for i, light in enumerate(self.lights):  # (position, 1) or (direction to the light, 0)
-            if isinstance(light, DirectionalLight):
-                pos[i, :3], att[i] = -np.asarray(light.direction), (1.0, 0.0, 0.0)
-            else:
-                pos[i, :3], pos[i, 3], att[i] = light.position, 1.0, light.attenuation
+        placed: list[PointLight | SpotLight] = [*points, *spots]
+        for i, light in enumerate(placed):
+            pos[i, :3], pos[i, 3], att[i] = light.position - eye, 1.0, light.attenuation
             intensity[i] = light.intensity
+        for i, sun in enumerate(suns, start=len(points) + len(spots)):
+            pos[i, :3], att[i] = -np.asarray(sun.direction), (1.0, 0.0, 0.0)
+            intensity[i] = sun.intensity
         self.light_pos = pos.astype("f4").tobytes()
         self.light_intensity = intensity.astype("f4").tobytes()
         self.light_attenuation = att.astype("f4").tobytes()
+        # 1 / range of each point and spot light with one (0: none), where any has one.
+        ranged = any(light.range is not None for light in placed)
+        reach = np.zeros(max(len(lights), 1))
+        for i, light in enumerate(placed):
+            reach[i] = 0.0 if light.range is None else 1.0 / light.range
+        self.light_range = reach.astype("f4").tobytes()
+        # The spot lights' cones (after the point lights in the arrays above): the axis with
+        # cos outer, and 1 / (cos inner - cos outer) (docs/conventions.md section 13).
+        axis = np.zeros((max(len(spots), 1), 4))
+        scale = np.zeros(max(len(spots), 1))
+        for i, spot in enumerate(spots):
+            cos_outer, cos_inner = spot.cone_cosines()
+            axis[i, :3], axis[i, 3] = spot.direction, cos_outer
+            scale[i] = 1.0 / (cos_inner - cos_outer)
+        self.spot_axis = axis.astype("f4").tobytes()
+        self.spot_scale = scale.astype("f4").tobytes()
         #: What the frame fixes, compiled into its programs as defines.
-        self.flags: tuple[str, ...] = (("PERSPECTIVE",) if not cam.orthographic else ()) + (
-            ("NO_ATTENUATION",)
-            if all(tuple(light.attenuation) == (1.0, 0.0, 0.0) for light in points)
-            else ()
+        self.flags: tuple[str, ...] = (
+            (("PERSPECTIVE",) if not cam.orthographic else ())
+            + (
+                ("NO_ATTENUATION",)
+                if all(tuple(light.attenuation) == (1.0, 0.0, 0.0) for light in placed)
+                else ()
+            )
+            + (("LIGHT_RANGE",) if ranged else ())
         )
+        shadowed_spots = sum(spot.shadow for spot in spots)
+        shadowed_points = sum(point.shadow for point in points)
+        if shadowed or shadowed_spots or shadowed_points:  # section 13: suns', spots', points' maps
+            self.flags += (
+                f"NUM_SHADOWED_SUNS={shadowed}",
+                f"NUM_SHADOWED_SPOTS={shadowed_spots}",
+                f"NUM_SHADOWED_POINTS={shadowed_points}",
+                f"SHADOW_MAP_SIZE={scene.shadow_map_size}",
+                f"SHADOW_NORMAL_OFFSET={NORMAL_OFFSET!r}",
+                f"SHADOW_DEPTH_BIAS={DEPTH_BIAS!r}",
+            )
 
     def instance_data(self, plan: ObjectPlan) -> np.ndarray:
         """(n, INSTANCE_FLOATS) float32: the plan's instances in draw order, each translation

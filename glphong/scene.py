@@ -19,9 +19,10 @@ from . import validate as _v
 from .camera import MAX_IMAGE_SIDE, PROJECTIONS, Camera, clip_range
 from .errors import InvalidTypeError, InvalidValueError, describe
 from .face_colors import split_face_colors
-from .lights import LIGHT_SPACES, DirectionalLight, Light, PointLight, default_lights
+from .lights import LIGHT_SPACES, DirectionalLight, Light, PointLight, SpotLight, default_lights
 from .material import WRAP_MODES, Material, Texture
 from .normals import split_sharp_edges, vertex_normals, vertex_tangents
+from .shadows import MAX_SHADOW_MAP_SIZE, SHADOW_MAP_SIZE
 from .value_types import Vec3, _frozen, _ValueEquality
 
 __all__ = [
@@ -38,6 +39,7 @@ __all__ = [
     "Object",
     "PointLight",
     "Scene",
+    "SpotLight",
     "Texture",
     "Vec3",
     "as_mesh",
@@ -283,12 +285,15 @@ class Object(_ValueEquality):
     """One mesh placed in a scene (docs/conventions.md section 9): `mesh`, its `material`, and `transform`, a
     4x4 affine model matrix (last row 0 0 0 1, invertible; a mirror is allowed) taking the
     mesh's own coordinates to the world's; None means the identity. `name` is for people
-    (files give their node names). One Mesh in many Objects is uploaded once."""
+    (files give their node names). One Mesh in many Objects is uploaded once. casts_shadow:
+    whether it casts shadows from the lights that have `shadow=True` (every object receives
+    them; docs/conventions.md section 13)."""
 
     mesh: Mesh
     material: Material = field(default_factory=Material)
     transform: np.ndarray | None = None
     name: str | None = None
+    casts_shadow: bool = True
 
     def __post_init__(self):
         object.__setattr__(self, "mesh", as_mesh(self.mesh))
@@ -298,6 +303,9 @@ class Object(_ValueEquality):
         object.__setattr__(self, "transform", _frozen(m))
         if self.name is not None and not isinstance(self.name, str):
             raise InvalidTypeError(f"name: expected a string or None, got {describe(self.name)}")
+        if not isinstance(self.casts_shadow, (bool, np.bool_)):
+            raise InvalidTypeError(f"casts_shadow: expected True or False, got {describe(self.casts_shadow)}")
+        object.__setattr__(self, "casts_shadow", bool(self.casts_shadow))
 
     @property
     def normal_matrix(self) -> np.ndarray:
@@ -331,10 +339,12 @@ class Scene(_ValueEquality):
     scene of earlier releases: `scene.material` is its object's material, and a `material`
     given to it (``Scene(mesh, camera, lights, material)``, ``dataclasses.replace(scene,
     material=m)``) is what that object is drawn with; in a scene of several objects `material`
-    is only what bare meshes get. lights: `PointLight`s and
+    is only what bare meshes get. lights: `PointLight`s, `SpotLight`s and
     `DirectionalLight`s; None (not given) means `default_lights()`, `[]` means none.
     background: RGB, RGBA, or None for a transparent background (alpha 0 where nothing is
     drawn; the colour there is black); `background_alpha` holds that alpha.
+    shadow_map_size: texels on a side of each shadow map of the lights with ``shadow=True``
+    (docs/conventions.md section 13; default 1024, at most 8192).
     ``dataclasses.replace(scene, mesh=m)`` swaps the mesh of a one-object scene.
     """
 
@@ -344,6 +354,7 @@ class Scene(_ValueEquality):
     ambient: Vec3
     background: Vec3
     background_alpha: float
+    shadow_map_size: int
 
     def __init__(
         self,
@@ -356,6 +367,7 @@ class Scene(_ValueEquality):
         background_alpha=None,
         *,
         mesh=_NO_MESH,
+        shadow_map_size=SHADOW_MAP_SIZE,
     ):
         if material is not None and not isinstance(material, Material):
             raise InvalidTypeError(f"material: expected a glphong.Material, got {describe(material)}")
@@ -390,20 +402,20 @@ class Scene(_ValueEquality):
             raise InvalidTypeError(f"camera: expected a glphong.Camera, got {describe(camera)}")
         if lights is None:
             lights = default_lights()
-        elif isinstance(lights, (PointLight, DirectionalLight)):
+        elif isinstance(lights, (PointLight, SpotLight, DirectionalLight)):
             lights = (lights,)
         else:
             try:
                 lights = tuple(lights)
             except TypeError:
                 raise InvalidTypeError(
-                    f"lights: expected a sequence of glphong.PointLight or "
-                    f"glphong.DirectionalLight, got {describe(lights)}"
+                    f"lights: expected a sequence of glphong.PointLight, glphong.SpotLight "
+                    f"or glphong.DirectionalLight, got {describe(lights)}"
                 ) from None
         for i, light in enumerate(lights):
-            if not isinstance(light, (PointLight, DirectionalLight)):
+            if not isinstance(light, (PointLight, SpotLight, DirectionalLight)):
                 raise InvalidTypeError(
-                    f"lights[{i}]: expected a glphong.PointLight or "
+                    f"lights[{i}]: expected a glphong.PointLight, glphong.SpotLight or "
                     f"glphong.DirectionalLight, got {describe(light)}"
                 )
         if background is None:
@@ -425,6 +437,10 @@ class Scene(_ValueEquality):
             ("ambient", _v.vec3("ambient", ambient, nonnegative=True)),
             ("background", rgb),
             ("background_alpha", alpha),
+            (
+                "shadow_map_size",
+                _v.integer("shadow_map_size", shadow_map_size, low=16, high=MAX_SHADOW_MAP_SIZE),
+            ),
         ):
             object.__setattr__(self, name, value)
 
@@ -483,9 +499,14 @@ class Scene(_ValueEquality):
                         to_world = self.camera.camera_to_world()
                     if isinstance(light, PointLight):
                         p = to_world[:3, :3] @ light.position + to_world[:3, 3]
-                        light = PointLight(p, light.intensity, light.attenuation)
+                        light = dataclasses.replace(light, position=p, space="world")
+                    elif isinstance(light, SpotLight):
+                        p = to_world[:3, :3] @ light.position + to_world[:3, 3]
+                        d = to_world[:3, :3] @ light.direction
+                        light = dataclasses.replace(light, position=p, direction=d, space="world")
                     else:
-                        light = DirectionalLight(to_world[:3, :3] @ light.direction, light.intensity)
+                        d = to_world[:3, :3] @ light.direction
+                        light = dataclasses.replace(light, direction=d, space="world")
                 out.append(light)
             cached = tuple(out)
             object.__setattr__(self, "_world_lights", cached)

@@ -43,13 +43,18 @@
 // (Gouraud, where no fragment decides) the plane is taken perpendicular to the vertex normal:
 // the normal is flipped where it faces away from the eye.
 //
-// Lights: u_light_pos[i] is a vec4: (position, 1) for a point light, (direction towards the
-// light, 0) for a directional one; u_light_attenuation[i] is (c, l, q), the intensity at
-// distance d being Ii / (c + l d + q d^2) ((1, 0, 0) for directional lights).
+// Lights: u_light_pos[i] is a vec4: (position, 1) for a point or spot light, (direction
+// towards the light, 0) for a directional one; u_light_attenuation[i] is (c, l, q), the
+// intensity at distance d being Ii / (c + l d + q d^2) ((1, 0, 0) for directional lights).
+// Spot lights (section 13) follow the point lights, NUM_SPOT_LIGHTS of them: spot k (light
+// NUM_POINT_LIGHTS + k) has u_spot_axis[k] = (unit direction the light travels, cos outer)
+// and u_spot_scale[k] = 1 / (cos inner - cos outer).
 //
 // NUM_LIGHTS is defined by the loader for each program (and FRAGMENT_STAGE in fragment stages),
-// so the loop has a constant bound; NUM_POINT_LIGHTS too where the renderer packs the point
-// lights first and the directional ones after them, so each kind runs only its own arithmetic.
+// so the loop has a constant bound; NUM_POINT_LIGHTS and NUM_SPOT_LIGHTS too where the
+// renderer packs the point lights first, the spot lights next and the directional ones after
+// them, so each kind runs only its own arithmetic. A program compiled for no particular frame
+// (no NUM_POINT_LIGHTS) knows point and directional lights only.
 // The material's values (the Phong exponent too) are uniforms: programs are variants by
 // feature, never by value.
 
@@ -65,6 +70,21 @@ uniform vec4 u_light_pos[LIGHT_SLOTS];         // (position, 1) or (direction to
 uniform vec3 u_light_intensity[LIGHT_SLOTS];   // RGB
 uniform vec3 u_light_attenuation[LIGHT_SLOTS]; // (c, l, q)
 uniform vec3 u_ambient;                        // Ia, RGB
+#ifdef NUM_SPOT_LIGHTS
+#if NUM_SPOT_LIGHTS > 0
+#define HAS_SPOT_LIGHTS
+#endif
+#endif
+#ifdef LIGHT_RANGE
+uniform float u_light_range[LIGHT_SLOTS];      // 1 / range of a point or spot light, 0: none
+#endif
+#ifdef HAS_SPOT_LIGHTS
+uniform vec4 u_spot_axis[NUM_SPOT_LIGHTS];     // (unit direction the light travels, cos outer)
+uniform float u_spot_scale[NUM_SPOT_LIGHTS];   // 1 / (cos inner - cos outer)
+#define FIRST_DIRECTIONAL (NUM_POINT_LIGHTS + NUM_SPOT_LIGHTS)
+#elif defined(NUM_POINT_LIGHTS)
+#define FIRST_DIRECTIONAL NUM_POINT_LIGHTS
+#endif
 uniform float u_ka;
 uniform float u_kd;
 uniform float u_ks;
@@ -86,7 +106,8 @@ uniform vec2 u_normal_uv_scale;                // as u_uv_scale, for the normal 
 // common case costs no branch: TEXTURED or UNTEXTURED (the material has a texture and the mesh
 // uv, or not), HAS_COLORS or NO_COLORS (the mesh has vertex colours, or not; read in the vertex
 // stages), ONE_SIDED / TWO_SIDED (the material), PERSPECTIVE (the camera), NO_ATTENUATION (no
-// point light attenuates), NUM_POINT_LIGHTS. Without them (a program compiled for no
+// point light attenuates), LIGHT_RANGE (a point or spot light has a range: u_light_range),
+// NUM_POINT_LIGHTS. Without them (a program compiled for no
 // particular frame) the uniforms u_has_texture, u_has_colors, u_two_sided and u_orthographic,
 // the attenuations and each light's w decide at run time. The emission (NO_EMISSION, EMISSIVE,
 // EMISSIVE_TEXTURED) and the alpha mode (ALPHA_OPAQUE, ALPHA_MASK, ALPHA_BLEND) are compiled in
@@ -231,6 +252,105 @@ float reflected(vec3 n, vec3 v, vec3 l) {
     return u_kd * max(n_dot_l, 0.0) + specular;
 }
 
+#ifdef LIGHT_RANGE
+// glTF's window of a light with a range (section 13): clamp(1 - (d / range)^4, 0, 1).
+float range_window(int i, float d) {
+    float x = d * u_light_range[i];
+    x *= x;
+    return clamp(1.0 - x * x, 0.0, 1.0);
+}
+#endif
+
+#ifdef SHADOW_MAP_SIZE
+// Shadows (docs/conventions.md section 13, glphong/shadows.py) of the first NUM_SHADOWED_SUNS
+// directional lights (maps 0, 1, ...), the first NUM_SHADOWED_SPOTS spot lights (the maps
+// after them) and the first NUM_SHADOWED_POINTS point lights (six maps each, after those, the
+// faces of a cube in the order +x, -x, +y, -y, +z, -z): map k is the k-th SHADOW_MAP_SIZE square of the depth atlas; u_shadow_matrix[k]
+// takes eye-relative world points to its clip space; texel(p), a map texel's size in world
+// units at p, is u_shadow_texel[k].w, times the distance along u_shadow_texel[k].xyz from
+// u_shadow_origin[k].xyz for a spot's perspective map (u_shadow_origin[k].w = 1).
+#define NUM_SHADOW_MAPS (NUM_SHADOWED_SUNS + NUM_SHADOWED_SPOTS + 6 * NUM_SHADOWED_POINTS)
+uniform sampler2D u_shadow_atlas;
+uniform mat4 u_shadow_matrix[NUM_SHADOW_MAPS];
+uniform vec4 u_shadow_origin[NUM_SHADOW_MAPS];
+uniform vec4 u_shadow_texel[NUM_SHADOW_MAPS];
+
+// The point moved by the bias: texel(p) (NORMAL_OFFSET n + DEPTH_BIAS L), n turned towards l.
+vec3 shadow_moved(vec3 point, vec3 n, vec3 l, float texel) {
+    vec3 side = dot(n, l) < 0.0 ? -n : n;
+    return point + texel * (SHADOW_NORMAL_OFFSET * side + SHADOW_DEPTH_BIAS * l);
+}
+
+// 0 where the (moved) point lies behind map k's depth, else 1; off the map: lit, or (a cube's
+// face, clamp_cell) the nearest edge texel.
+float shadow_test(int k, vec3 moved, bool clamp_cell) {
+    vec4 q = u_shadow_matrix[k] * vec4(moved, 1.0);
+    if (q.w <= 0.0) {
+        return 1.0;
+    }
+    vec3 ndc = q.xyz / q.w;
+    vec2 cell = floor((ndc.xy + 1.0) * (0.5 * float(SHADOW_MAP_SIZE)));
+    if (clamp_cell) {
+        cell = clamp(cell, vec2(0.0), vec2(float(SHADOW_MAP_SIZE - 1)));
+    }
+    if (any(lessThan(cell, vec2(0.0))) || any(greaterThanEqual(cell, vec2(float(SHADOW_MAP_SIZE))))) {
+        return 1.0;
+    }
+    float stored = texelFetch(u_shadow_atlas, ivec2(cell) + ivec2(k * SHADOW_MAP_SIZE, 0), 0).r;
+    return (ndc.z + 1.0) * 0.5 > stored ? 0.0 : 1.0;
+}
+
+// 1 where the point is lit by the light of map k (a sun's or a spot's), 0 where a caster's
+// depth in the map lies nearer the light (l: the unit vector towards the light; n: the normal
+// lit with).
+float shadow_visibility(int k, vec3 point, vec3 n, vec3 l) {
+    vec4 o = u_shadow_origin[k];
+    vec4 t = u_shadow_texel[k];
+    float texel = t.w * mix(1.0, dot(point - o.xyz, t.xyz), o.w);
+    return shadow_test(k, shadow_moved(point, n, l, texel), false);
+}
+
+// The same for a point light at `origin` whose cube's faces are maps first .. first + 5: the
+// face is the largest component's axis of the moved point's offset (x before y before z).
+float cube_visibility(int first, vec3 point, vec3 n, vec3 l, vec3 origin) {
+    vec3 a = abs(point - origin);
+    vec3 moved = shadow_moved(point, n, l, (2.0 / float(SHADOW_MAP_SIZE)) * max(a.x, max(a.y, a.z)));
+    vec3 d = moved - origin;
+    a = abs(d);
+    int face;
+    if (a.x >= a.y && a.x >= a.z) {
+        face = d.x > 0.0 ? 0 : 1;
+    } else if (a.y >= a.z) {
+        face = d.y > 0.0 ? 2 : 3;
+    } else {
+        face = d.z > 0.0 ? 4 : 5;
+    }
+    return shadow_test(first + face, moved, true);
+}
+#endif
+
+#ifdef HAS_SPOT_LIGHTS
+// Light i, a spot light: a point light's terms scaled by the cone's
+// s = clamp((cos t - cos outer) / (cos inner - cos outer), 0, 1)^2, cos t = dot(axis, -L)
+// (docs/conventions.md section 13, glTF KHR_lights_punctual's falloff).
+vec3 spot_light(int i, vec3 n, vec3 v, vec3 point) {
+    vec3 to_light = u_light_pos[i].xyz - point;
+    float d = length(to_light);
+    vec3 l = to_light / d;
+    vec4 axis = u_spot_axis[i - NUM_POINT_LIGHTS];
+    float s = clamp((dot(axis.xyz, -l) - axis.w) * u_spot_scale[i - NUM_POINT_LIGHTS], 0.0, 1.0);
+    float term = reflected(n, v, l) * (s * s);
+#ifdef LIGHT_RANGE
+    term *= range_window(i, d);
+#endif
+#ifndef NO_ATTENUATION
+    vec3 att = u_light_attenuation[i];
+    term /= att.x + (att.y + att.z * d) * d;
+#endif
+    return term * u_light_intensity[i];
+}
+#endif
+
 vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
     vec3 n = normalize(normal);
     vec3 v = view_vector(point);
@@ -247,6 +367,15 @@ vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
         vec3 to_light = u_light_pos[i].xyz - point;
         float d = length(to_light);
         float term = reflected(n, v, to_light / d);
+#ifdef SHADOW_MAP_SIZE
+        if (i < NUM_SHADOWED_POINTS) {  // a constant after the loop is unrolled
+            int first = NUM_SHADOWED_SUNS + NUM_SHADOWED_SPOTS + 6 * i;
+            term *= cube_visibility(first, point, n, to_light / d, u_light_pos[i].xyz);
+        }
+#endif
+#ifdef LIGHT_RANGE
+        term *= range_window(i, d);
+#endif
 #ifdef NO_ATTENUATION
         total += term * u_light_intensity[i];
 #else
@@ -254,7 +383,29 @@ vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
         total += term / (att.x + (att.y + att.z * d) * d) * u_light_intensity[i];
 #endif
     }
-    for (int i = NUM_POINT_LIGHTS; i < NUM_LIGHTS; ++i) {
+#ifdef HAS_SPOT_LIGHTS
+#ifdef SHADOW_MAP_SIZE
+    for (int i = NUM_POINT_LIGHTS; i < NUM_POINT_LIGHTS + NUM_SHADOWED_SPOTS; ++i) {
+        vec3 l = normalize(u_light_pos[i].xyz - point);
+        float lit = shadow_visibility(NUM_SHADOWED_SUNS + i - NUM_POINT_LIGHTS, point, n, l);
+        total += spot_light(i, n, v, point) * lit;
+    }
+    for (int i = NUM_POINT_LIGHTS + NUM_SHADOWED_SPOTS; i < FIRST_DIRECTIONAL; ++i) {
+#else
+    for (int i = NUM_POINT_LIGHTS; i < FIRST_DIRECTIONAL; ++i) {
+#endif
+        total += spot_light(i, n, v, point);
+    }
+#endif
+#ifdef SHADOW_MAP_SIZE
+    for (int i = FIRST_DIRECTIONAL; i < FIRST_DIRECTIONAL + NUM_SHADOWED_SUNS; ++i) {
+        vec3 l = u_light_pos[i].xyz;
+        total += reflected(n, v, l) * shadow_visibility(i - FIRST_DIRECTIONAL, point, n, l) * u_light_intensity[i];
+    }
+    for (int i = FIRST_DIRECTIONAL + NUM_SHADOWED_SUNS; i < NUM_LIGHTS; ++i) {
+#else
+    for (int i = FIRST_DIRECTIONAL; i < NUM_LIGHTS; ++i) {
+#endif
         total += reflected(n, v, u_light_pos[i].xyz) * u_light_intensity[i];
     }
 #else

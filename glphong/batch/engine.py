@@ -25,7 +25,7 @@ from .. import validate as _v
 from ..errors import GlphongError, InvalidValueError
 from ..mesh_files import MESH_SUFFIXES
 from ..renderer import BACKENDS, SHADINGS, Renderer
-from ..scene import Camera, DirectionalLight, Light, PointLight, Scene
+from ..scene import Camera, DirectionalLight, Light, PointLight, Scene, SpotLight
 from .channels import (
     IDS_FILE,
     add_channel_files,
@@ -68,8 +68,9 @@ class BatchOptions:
     worker (0: as many as the machine has cores, at most 4); lights: `PointLight`s and
     `DirectionalLight`s in world space for every model, or None for each model's own lights
     fixed in the world (`world_fixed_lights`); added_lights: world-space lights added to those
-    (``--sun`` adds, as on `glphong render`; ``--light`` replaces). split, seed,
-    annotations, bop_unit, randomize, randomize_ranges, backgrounds: the files for training
+    (``--sun`` adds, as on `glphong render`; ``--light`` replaces); shadows: every light casts
+    shadows (``--shadows``, docs/conventions.md section 13). split, seed, annotations,
+    bop_unit, randomize, randomize_ranges, backgrounds: the files for training
     (`datasets.check_dataset_options`, docs/datasets.md)."""
 
     width: int = 512
@@ -93,6 +94,7 @@ class BatchOptions:
     randomize: tuple[str, ...] = ()
     randomize_ranges: Any = None
     backgrounds: str | None = None
+    shadows: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "width", _v.integer("width", self.width, low=1))
@@ -116,6 +118,8 @@ class BatchOptions:
             object.__setattr__(self, "lights", _world_lights("lights (--light)", self.lights))
         object.__setattr__(self, "added_lights", _world_lights("added_lights (--sun)", self.added_lights))
         check_dataset_options(self)
+        if not isinstance(self.shadows, bool):
+            raise InvalidValueError(f"shadows (--shadows): expected True or False, got {self.shadows!r}")
 
     @property
     def encode_threads(self) -> int:
@@ -230,27 +234,30 @@ def model_jobs(inputs: Sequence[PathLike], shard: tuple[int, int] | None = None)
 
 
 def _world_lights(name: str, lights) -> tuple[Light, ...]:
-    """`lights` as a tuple of world-space point and directional lights, else a one-line error."""
-    if isinstance(lights, (PointLight, DirectionalLight)) or not hasattr(lights, "__iter__"):
+    """`lights` as a tuple of world-space point, spot and directional lights, else a one-line error."""
+    if isinstance(lights, (PointLight, SpotLight, DirectionalLight)) or not hasattr(lights, "__iter__"):
         raise InvalidValueError(f"{name}: expected a sequence of lights, got {lights!r}")
     lights = tuple(lights)
     for i, light in enumerate(lights):
-        if not isinstance(light, (PointLight, DirectionalLight)) or light.space != "world":
+        if not isinstance(light, (PointLight, SpotLight, DirectionalLight)) or light.space != "world":
             raise InvalidValueError(
-                f"{name.replace(' ', f'[{i}] ', 1)}: expected a world-space PointLight or "
+                f"{name.replace(' ', f'[{i}] ', 1)}: expected a world-space PointLight, SpotLight or "
                 f"DirectionalLight, got {light!r}"
             )
     return lights
 
 
 def load_model(
-    path: PathLike, lights: Sequence[Light] | None = None, added_lights: Sequence[Light] = ()
+    path: PathLike,
+    lights: Sequence[Light] | None = None,
+    added_lights: Sequence[Light] = (),
+    shadows: bool = False,
 ) -> tuple[Scene, str | None]:
     """(the scene a batch draws for `path`; the shading a scene file names, or None). The
     scene `glphong render` draws (a mesh file with its default framing and rig, a course or
     scene file with its own camera and lights) with its lights fixed in the world
     (`world_fixed_lights`), or lit by `lights` (world space) instead where given, and
-    `added_lights` added to them."""
+    `added_lights` added to them; with `shadows`, every light casting shadows."""
     shading = None
     if str(path).lower().endswith(".toml"):
         from ..scenefile import read_scene_file
@@ -264,6 +271,8 @@ def load_model(
     scene = world_fixed_lights(scene, lights)
     if added_lights:
         scene = replace(scene, lights=tuple(scene.lights) + tuple(added_lights))
+    if shadows:
+        scene = replace(scene, lights=tuple(replace(light, shadow=True) for light in scene.lights))
     return scene, shading
 
 
@@ -416,7 +425,7 @@ def render_model(
     progress(len(views) - len(todo))
     writer = FrameWriter(pool, 2 * options.encode_threads, write)
     try:
-        scene, file_shading = load_model(job.path, options.lights, options.added_lights)
+        scene, file_shading = load_model(job.path, options.lights, options.added_lights, options.shadows)
         shading = options.shading or file_shading or "phong"
         cameras = view_cameras(scene, views, options)
         outputs, depth_format = options.outputs, options.depth_format
@@ -489,7 +498,7 @@ def iter_models(
     r = open_renderer(options) if renderer is None else renderer
     try:
         for job in model_jobs(inputs):
-            scene, file_shading = load_model(job.path, options.lights, options.added_lights)
+            scene, file_shading = load_model(job.path, options.lights, options.added_lights, options.shadows)
             for i, cam, frame in iter_frames(
                 scene,
                 view_cameras(scene, views, options),

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import GlphongError
-from ..scene import DirectionalLight, PointLight
+from ..scene import DirectionalLight, PointLight, SpotLight
 from .channels import CHANNEL_FILES
 from .views import View
 
@@ -44,6 +44,7 @@ _LABELS = {
     "depth_format": "--depth-format",
     "lights": "--light",
     "added_lights": "--sun",
+    "shadows": "--shadows",
     "shaders": "--shaders (the folder's programs)",
     "randomize": "--randomize (with --seed, --randomize-config, --backgrounds)",
 }
@@ -82,9 +83,26 @@ def _view_record(view: View) -> dict[str, Any]:
 
 
 def _light_record(light) -> dict[str, Any]:
+    record = _kind_record(light)
+    if getattr(light, "range", None) is not None:
+        record["range"] = float(light.range)
+    if getattr(light, "shadow", False):
+        record["shadow"] = True
+    return record
+
+
+def _kind_record(light) -> dict[str, Any]:
     if isinstance(light, PointLight):
         return {
             "point": [float(x) for x in light.position],
+            "intensity": [float(x) for x in light.intensity],
+            "attenuation": [float(x) for x in light.attenuation],
+        }
+    if isinstance(light, SpotLight):
+        return {
+            "spot": [float(x) for x in light.position],
+            "direction": [float(x) for x in light.direction],
+            "cones": [float(light.inner_cone), float(light.outer_cone)],
             "intensity": [float(x) for x in light.intensity],
             "attenuation": [float(x) for x in light.attenuation],
         }
@@ -110,6 +128,8 @@ def model_settings(model: str | Path, views: Sequence[View], options) -> dict[st
         if options.lights is None
         else [_light_record(light) for light in options.lights],
         "added_lights": [_light_record(light) for light in options.added_lights],
+        # Only where asked, so that a folder made before --shadows existed still resumes.
+        **({"shadows": True} if options.shadows else {}),
         "shaders": _folder_digest(options.shader_dir),
         "randomize": None
         if not options.randomize

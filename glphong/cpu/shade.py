@@ -14,6 +14,7 @@ from ..lighting import facing_normals, phong_lighting
 from ..normals import face_normals
 from ..plan import FrameView, ObjectPlan
 from ..scene import Material, Scene
+from .shadow_maps import shadow_maps
 from .texture import float_levels, sample_bilinear, sample_trilinear, texel_footprint
 
 
@@ -87,6 +88,9 @@ class SceneGeometry:
         for g, (_, members) in enumerate(self.groups):
             self.object_group[members] = g
         self.lights = view.lights
+        self.shadow_maps = shadow_maps(
+            scene, self.points, self.faces, self.face_object, eye, view.world_lights
+        )
         self.view_dir = view.view_dir
         self.view_projection = view.view_projection
 
@@ -236,6 +240,7 @@ class SceneGeometry:
             view_dir=self.view_dir,
             two_sided=material.two_sided,
             planes=planes,
+            shadows=self.shadow_maps,
         )
 
 

@@ -24,6 +24,7 @@ from .context import GLContext
 from .maps import MAP_UNIFORMS, bind_maps, blending, feature_flags, set_map_uniforms
 from .programs import available_modes, builtin_shader_dir, compile_program, find_program
 from .resources import SORT_LIMIT, MeshBuffers, ProgramState, ResourceCache, TextureObject
+from .shadows import SHADOW_UNIFORMS, ShadowPass
 from .targets import (
     EXTRA_CHANNELS,
     TARGET_CACHE_SIZE,
@@ -33,6 +34,8 @@ from .targets import (
     channel_words,
     decode_channels,
 )
+from .uniforms import GL_TYPE_NAMES as _GL_TYPE_NAMES
+from .uniforms import check_light_count
 
 __all__ = ["GPURenderer", "mesh_centre", "SORT_LIMIT", "INSTANCE_FLOATS"]
 
@@ -74,6 +77,9 @@ BUILTIN_UNIFORMS = (
             "u_light_pos",
             "u_light_intensity",
             "u_light_attenuation",
+            "u_spot_axis",
+            "u_spot_scale",
+            "u_light_range",
             "u_ambient",
             "u_ka",
             "u_kd",
@@ -89,36 +95,25 @@ BUILTIN_UNIFORMS = (
     )
     | MAP_UNIFORMS
 )
-
-
-_GL_TYPE_NAMES = {
-    0x1406: "float",
-    0x1404: "int",
-    0x1405: "uint",
-    0x8B56: "bool",
-    0x8B50: "vec2",
-    0x8B51: "vec3",
-    0x8B52: "vec4",
-    0x8B53: "ivec2",
-    0x8B54: "ivec3",
-    0x8B55: "ivec4",
-    0x8B5A: "mat2",
-    0x8B5B: "mat3",
-    0x8B5C: "mat4",
-}
+BUILTIN_UNIFORMS |= SHADOW_UNIFORMS  # the shadow lookup's (gpu/shadows.py)
 
 
 def _program_key(
-    shading: str, num_lights: int, channels: bool = False, flags: tuple[str, ...] = (), point_lights=None
+    shading: str,
+    num_lights: int,
+    channels: bool = False,
+    flags: tuple[str, ...] = (),
+    point_lights=None,
+    spot_lights: int = 0,
 ):
     """Programs are variants by feature, never by value: the shading mode, the light count
-    (and how many of them are point lights, the rest directional), whether they write the
+    (and how many of them are point lights and spot lights, the rest directional), whether they write the
     channels beyond colour (OUTPUT_CHANNELS), and what the frame and the group fix (`flags`:
     TEXTURED, HAS_COLORS or NO_COLORS, ONE_SIDED or TWO_SIDED, NO_EMISSION, EMISSIVE or
     EMISSIVE_TEXTURED, ALPHA_OPAQUE, ALPHA_MASK or ALPHA_BLEND, NORMAL_MAPPED, PERSPECTIVE,
-    NO_ATTENUATION; see
+    NO_ATTENUATION, LIGHT_RANGE; see
     shaders/lighting.glsl). The material's values (the Phong exponent too) are uniforms."""
-    return (shading, num_lights, point_lights, bool(channels), tuple(flags))
+    return (shading, num_lights, point_lights, spot_lights, bool(channels), tuple(flags))
 
 
 def _plan_dead(dead: list, key: tuple, _ref) -> None:
@@ -171,6 +166,7 @@ class GPURenderer:
                 f"GL context allows), got {samples}"
             )
         self.samples = samples
+        self._shadows = ShadowPass(self.ctx)
 
     def _samples_supported(self, samples: int) -> bool:
         """Whether this context makes multisampled colour and depth buffers of `samples`."""
@@ -212,15 +208,17 @@ class GPURenderer:
         channels: bool = False,
         flags: tuple[str, ...] = (),
         point_lights: int | None = None,
+        spot_lights: int = 0,
     ) -> ProgramState:  # bound
-        key = _program_key(shading, num_lights, channels, flags, point_lights)
+        key = _program_key(shading, num_lights, channels, flags, point_lights, spot_lights)
         state = self._programs.pop(key, None)
         if state is None:
             stages = find_program(shading, self.search_dirs)
             defines: dict[str, object] = {"NUM_LIGHTS": num_lights}
             if point_lights is not None:
                 defines["NUM_POINT_LIGHTS"] = point_lights
-            defines.update({flag: 1 for flag in flags})
+                defines["NUM_SPOT_LIGHTS"] = spot_lights
+            defines.update((f.partition("=")[0], f.partition("=")[2] or 1) for f in flags)
             if channels:
                 frag = stages["fragment_shader"]
                 if "write_channels(" not in frag.read_text(encoding="utf-8", errors="replace"):
@@ -305,6 +303,7 @@ class GPURenderer:
 
     def _drop_plan(self, plan: ObjectPlan) -> None:
         self._plan_bytes -= plan.nbytes
+        self._shadows.forget(plan)
         if self._instances_of is not None and self._instances_of[0] is plan:
             self._instances_of = None
 
@@ -380,11 +379,7 @@ class GPURenderer:
         whether any fragment passed the depth test (an occlusion query, not a scan)."""
         cam = scene.camera
         self.check_size(cam.width, cam.height)
-        if len(scene.lights) > self.max_lights:
-            raise InvalidValueError(
-                f"lights: expected at most {self.max_lights} lights for this GL "
-                f"context, got {len(scene.lights)}"
-            )
+        check_light_count(scene.lights, self.max_lights)
         names = () if outputs is None else tuple(outputs)
         channels = any(name in names for name in EXTRA_CHANNELS)
         alpha = "alpha" in names
@@ -395,7 +390,9 @@ class GPURenderer:
             self.gl.require_bound()
             if self._query is None:
                 self._query = self.ctx.query(samples=True)
-            # The passes of a frame: opaque and blend (into the target), resolve, read back.
+            # The passes of a frame: shadow maps (kept with the plan), opaque and blend (into
+            # the target), resolve, read back.
+            self._shadows.prepare(self, self._object_plan(scene), scene)
             target = self._target(cam.width, cam.height, channels)
             target.draw.use()
             target.clear(scene.background, 0.0)  # alpha: coverage (docs/conventions.md section 11)
@@ -440,6 +437,7 @@ class GPURenderer:
         blended objects (docs/conventions.md section 14)."""
         plan = self._object_plan(scene)
         view = FrameView(plan, scene)
+        view.shadow_atlas = self._shadows.prepare(self, plan, scene)  # drawn before the pass
         self._upload_instances(plan, view)
         extra = self._caller_uniforms(uniforms)
         for g in view.order:
@@ -514,7 +512,7 @@ class GPURenderer:
             + (("TWO_SIDED",) if group.two_sided else ("ONE_SIDED",))
             + feature_flags(group)
         )
-        return self._program(shading, view.num_lights, channels, flags, view.point_lights)
+        return self._program(shading, view.num_lights, channels, flags, view.point_lights, view.spot_lights)
 
     def _bind_instances(self, slot: list, members, first: int) -> None:
         """Point the per-instance attributes (in_model: 4 columns, in_normal_matrix: 3) at the
@@ -581,6 +579,12 @@ class GPURenderer:
             state.set_array("u_light_pos", view.light_pos, view.num_lights)
             state.set_array("u_light_intensity", view.light_intensity, view.num_lights)
             state.set_array("u_light_attenuation", view.light_attenuation, view.num_lights)
+        self._shadows.set_uniforms(state, view)
+        if view.spot_lights:
+            state.set_array("u_spot_axis", view.spot_axis, view.spot_lights)
+            state.set_array("u_spot_scale", view.spot_scale, view.spot_lights)
+        if "LIGHT_RANGE" in view.flags:
+            state.set_array("u_light_range", view.light_range, view.num_lights)
 
     @staticmethod
     def _caller_uniforms(uniforms: dict | None) -> dict:
@@ -623,6 +627,7 @@ class GPURenderer:
                     state.release()
                 for target in self._targets.values():
                     target.release()
+                self._shadows.release(self._plans.values())
         finally:
             self._meshes.entries.clear()
             self._textures.entries.clear()

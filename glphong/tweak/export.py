@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import GlphongError
 from ..output_files import staged_folder
-from ..scene import DirectionalLight, Material, Mesh, Scene, Texture
+from ..scene import DirectionalLight, Material, Mesh, Scene, SpotLight, Texture
 
 
 def _toml_string(text: str) -> str:
@@ -56,7 +56,8 @@ def one_mesh(scene: Scene) -> bool:
     if len(scene.objects) != 1:
         return False
     obj = scene.objects[0]
-    return obj.material.texture is None and np.array_equal(np.asarray(obj.transform), np.eye(4))
+    plain = obj.material.texture is None and obj.casts_shadow
+    return plain and np.array_equal(np.asarray(obj.transform), np.eye(4))
 
 
 def scene_toml(
@@ -113,6 +114,8 @@ def scene_toml(
             if not np.array_equal(np.asarray(obj.transform), np.eye(4)):
                 rows = ", ".join(_array(row) for row in np.asarray(obj.transform))
                 lines.append(f"transform = [{rows}]")
+            if not obj.casts_shadow:
+                lines.append("casts_shadow = false")
             tex = obj.material.texture
             lines += ["[objects.material]"] + _material_lines(
                 obj.material, textures[id(tex)][0] if tex is not None else None
@@ -204,14 +207,27 @@ def texture_png(texture: Texture) -> bytes:
 
 
 def _light_lines(light) -> list:
-    """The keys of one [[lights]] table (a point or a directional light)."""
+    """The keys of one [[lights]] table (a point, spot or directional light)."""
     if isinstance(light, DirectionalLight):
         lines = ['type = "directional"', f"direction = {_array(light.direction)}"]
+    elif isinstance(light, SpotLight):
+        lines = [
+            'type = "spot"',
+            f"position = {_array(light.position)}",
+            f"direction = {_array(light.direction)}",
+        ]
+        lines += [f"inner_cone = {float(light.inner_cone)!r}", f"outer_cone = {float(light.outer_cone)!r}"]
+        if not np.array_equal(light.attenuation, [1.0, 0.0, 0.0]):
+            lines.append(f"attenuation = {_array(light.attenuation)}")
     else:
         lines = [f"position = {_array(light.position)}"]
         if not np.array_equal(light.attenuation, [1.0, 0.0, 0.0]):
             lines.append(f"attenuation = {_array(light.attenuation)}")
     lines.append(f"intensity = {_array(light.intensity)}")
+    if getattr(light, "shadow", False):
+        lines.append("shadow = true")
+    if getattr(light, "range", None) is not None:
+        lines.append(f"range = {float(light.range)!r}")
     if light.space != "world":
         lines.append(f"space = {_toml_string(light.space)}")
     return lines
