@@ -29,7 +29,7 @@ from .errors import (
 from .frames import Frame, parse_outputs
 from .gpu.context import GL_BACKENDS
 from .gpu.programs import builtin_shader_dir
-from .gpu.renderer import BUILTIN_UNIFORMS
+from .gpu.uniforms import BUILTIN_UNIFORMS
 from .limits import MAX_CPU_PIXELS, SHADINGS
 from .scene import Scene
 

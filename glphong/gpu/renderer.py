@@ -21,10 +21,10 @@ from ..frames import Frame
 from ..plan import INSTANCE_FLOATS, FrameView, ObjectPlan, mesh_centre, object_key
 from ..scene import Scene
 from .context import GLContext
-from .maps import MAP_UNIFORMS, bind_maps, blending, feature_flags, set_map_uniforms
+from .maps import bind_maps, blending, feature_flags, set_map_uniforms
 from .programs import available_modes, builtin_shader_dir, compile_program, find_program
 from .resources import SORT_LIMIT, MeshBuffers, ProgramState, ResourceCache, TextureObject
-from .shadows import SHADOW_UNIFORMS, ShadowPass
+from .shadows import ShadowPass
 from .targets import (
     EXTRA_CHANNELS,
     TARGET_CACHE_SIZE,
@@ -35,7 +35,7 @@ from .targets import (
     decode_channels,
 )
 from .uniforms import GL_TYPE_NAMES as _GL_TYPE_NAMES
-from .uniforms import check_light_count
+from .uniforms import caller_uniforms, check_light_count, set_caller_uniform
 
 __all__ = ["GPURenderer", "mesh_centre", "SORT_LIMIT", "INSTANCE_FLOATS"]
 
@@ -63,39 +63,6 @@ PLAN_CACHE_BYTES = 256 << 20
 #: Compiled programs kept at once (least recently used released): one per shading mode and
 #: set of features, so a long run of varied scenes compiles a bounded number.
 PROGRAM_CACHE_SIZE = 64
-
-
-#: Uniforms glphong sets from the scene (a caller's `uniforms` may not set them).
-BUILTIN_UNIFORMS = (
-    frozenset(
-        {
-            "u_mvp",
-            "u_view_projection",
-            "u_eye",
-            "u_view_dir",
-            "u_orthographic",
-            "u_light_pos",
-            "u_light_intensity",
-            "u_light_attenuation",
-            "u_spot_axis",
-            "u_spot_scale",
-            "u_light_range",
-            "u_ambient",
-            "u_ka",
-            "u_kd",
-            "u_ks",
-            "u_shininess",
-            "u_has_colors",
-            "u_base_color",
-            "u_two_sided",
-            "u_has_texture",
-            "u_texture",
-            "u_uv_scale",
-        }
-    )
-    | MAP_UNIFORMS
-)
-BUILTIN_UNIFORMS |= SHADOW_UNIFORMS  # the shadow lookup's (gpu/shadows.py)
 
 
 def _program_key(
@@ -439,7 +406,7 @@ class GPURenderer:
         view = FrameView(plan, scene)
         view.shadow_atlas = self._shadows.prepare(self, plan, scene)  # drawn before the pass
         self._upload_instances(plan, view)
-        extra = self._caller_uniforms(uniforms)
+        extra = caller_uniforms(uniforms)
         for g in view.order:
             if plan.groups[g].alpha != "blend":
                 self._draw_group(scene, plan, view, g, shading, channels, extra)
@@ -475,7 +442,7 @@ class GPURenderer:
         self._set_material(state, material, buffers, texture)
         set_map_uniforms(state, material, *maps)
         for name, value in extra.items():
-            self._set_caller_uniform(state, name, value)
+            set_caller_uniform(state, name, value)
         slot = buffers.vao(state)
         if blended_object is not None:
             k = blended_object
@@ -585,36 +552,6 @@ class GPURenderer:
             state.set_array("u_spot_scale", view.spot_scale, view.spot_lights)
         if "LIGHT_RANGE" in view.flags:
             state.set_array("u_light_range", view.light_range, view.num_lights)
-
-    @staticmethod
-    def _caller_uniforms(uniforms: dict | None) -> dict:
-        if not uniforms:
-            return {}
-        taken = sorted(set(uniforms) & BUILTIN_UNIFORMS)
-        if taken:
-            raise InvalidValueError(
-                f"uniforms: {', '.join(map(repr, taken))} are set from the scene "
-                f"by glphong; change the scene instead"
-            )
-        # The caller's values: moderngl packs them for each uniform's own type.
-        return {
-            k: tuple(np.ravel(v).tolist()) if isinstance(v, (np.ndarray, list)) else v
-            for k, v in uniforms.items()
-        }
-
-    @staticmethod
-    def _set_caller_uniform(state: ProgramState, name: str, value) -> None:
-        member = state.members.get(name)
-        if member is None:  # optimised away, or not used by this mode
-            return
-        try:
-            state.set(name, value)
-        except Exception as exc:  # struct.error, TypeError: the caller's value
-            state.values.pop(name, None)
-            kind = _GL_TYPE_NAMES.get(int(getattr(member, "gl_type", 0)), "its type")
-            raise InvalidValueError(
-                f"uniforms[{name!r}]: expected a value for a {kind} uniform, got {value!r} ({exc})"
-            ) from None
 
     def release(self) -> None:
         try:
