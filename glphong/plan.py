@@ -192,14 +192,10 @@ class FrameView:
         #: The shadow pass's atlas of the shadowed suns' maps (set by the renderer), or None.
         self.shadow_atlas: object | None = None
         #: The lights in the order the programs read them (point, spot, directional; the
-        #: shadowed ones of each kind first), in the world, and relative to the eye as both
-        #: renderers light with them.
+        #: shadowed ones of each kind first), in the world; `lights` has them relative to the
+        #: eye, as both renderers light with them.
         self.world_lights: tuple = (*points, *spots, *suns)
-        placed_world: list[PointLight | SpotLight] = [*points, *spots]
-        self.lights: tuple = tuple(
-            dataclasses.replace(light, position=tuple(np.asarray(light.position) - eye))
-            for light in placed_world
-        ) + tuple(suns)
+        self._eye_lights: tuple | None = None
         #: The unit vector from the target towards the eye where V is the same everywhere (an
         #: orthographic camera), else None.
         self.view_dir = -cam.forward if cam.orthographic else None
@@ -256,6 +252,19 @@ class FrameView:
                 f"SHADOW_NORMAL_OFFSET={NORMAL_OFFSET!r}",
                 f"SHADOW_DEPTH_BIAS={DEPTH_BIAS!r}",
             )
+
+    @property
+    def lights(self) -> tuple:
+        """`world_lights` with the point and spot lights' positions relative to the eye (made
+        when first asked for: the oracle lights with them, the GPU reads the packed arrays)."""
+        if self._eye_lights is None:
+            self._eye_lights = tuple(
+                dataclasses.replace(light, position=tuple(np.asarray(light.position) - self.eye))
+                if not isinstance(light, DirectionalLight)
+                else light
+                for light in self.world_lights
+            )
+        return self._eye_lights
 
     def instance_data(self, plan: ObjectPlan) -> np.ndarray:
         """(n, INSTANCE_FLOATS) float32: the plan's instances in draw order, each translation
