@@ -206,3 +206,21 @@ def test_the_readme_materials_picture_is_drawn_from_a_glb(tmp_path):
     # The tiles' grooves: the flat floor's brightness varies along a row (its normal map).
     row = picture[400, :, 0]
     assert row.max() - row.min() > 60
+
+
+def test_the_readme_shadows_picture_is_drawn_from_scene_files(tmp_path):
+    """demo/shadows.py: a point light among four crates throws their shadows away from it on
+    every side, and a spot light's cone is lit but for the sphere's shadow (`--shadows`)."""
+    script = Path(__file__).resolve().parent.parent / "demo" / "shadows.py"
+    r = subprocess.run(
+        [sys.executable, str(script), str(tmp_path)], capture_output=True, text=True, timeout=300
+    )
+    assert r.returncode == 0, r.stderr
+    picture = np.asarray(Image.open(tmp_path / "shadows.png").convert("RGB")).astype(int).sum(-1)
+    assert picture.shape == (360, 960)
+    # Left: the floor behind the front crate (seen from the camera) is in its shadow, the floor
+    # beside it is lit; likewise behind the crate on the left.
+    assert picture[300, 240] < 0.6 * picture[300, 100]
+    assert picture[170, 60] < 0.6 * picture[300, 100]
+    # Right: inside the spot's cone, the sphere's shadow is dark and the rest bright.
+    assert picture[200, 765] < 0.2 * picture[250, 650]
