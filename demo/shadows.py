@@ -22,7 +22,8 @@ from PIL import Image
 
 SIZE = "480x360"
 
-POINT_SCENE = """
+#: The camera, the background and the floor both pictures share.
+FLOOR = """
 shading = "phong"
 background = [0.16, 0.18, 0.22]
 ambient = [0.12, 0.12, 0.14]
@@ -35,6 +36,9 @@ fov = 40
 [[objects]]
 mesh = "floor.ply"
 material = { ka = 0.8, kd = 0.9, ks = 0.1, color = [0.82, 0.8, 0.74] }
+"""
+
+POINT_SCENE = """
 
 {crates}
 
@@ -53,18 +57,6 @@ material = {{ ka = 0.8, kd = 0.85, ks = 0.25, shininess = 24, color = [0.72, 0.4
 """
 
 SPOT_SCENE = """
-shading = "phong"
-background = [0.16, 0.18, 0.22]
-ambient = [0.1, 0.1, 0.12]
-
-[camera]
-eye = [0, 6.5, 7.5]
-target = [0, 0, 0]
-fov = 40
-
-[[objects]]
-mesh = "floor.ply"
-material = { ka = 0.8, kd = 0.9, ks = 0.1, color = [0.82, 0.8, 0.74] }
 
 [[objects]]
 mesh = "sphere.ply"
@@ -96,8 +88,8 @@ def main(out_dir: Path) -> Path:
         folder = Path(tmp)
         write_meshes(folder)
         crates = "".join(CRATE.format(x=x, z=z) for x, z in ((2, 0), (-2, 0), (0, 2), (0, -2)))
-        (folder / "point.toml").write_text(POINT_SCENE.replace("{crates}", crates))
-        (folder / "spot.toml").write_text(SPOT_SCENE)
+        (folder / "point.toml").write_text(FLOOR + POINT_SCENE.replace("{crates}", crates))
+        (folder / "spot.toml").write_text(FLOOR + SPOT_SCENE)
         panels = []
         for name in ("point", "spot"):
             png = folder / f"{name}.png"

@@ -83,96 +83,64 @@ def render_models(
         if not options.resume:
             for job in jobs:
                 clear_model_folder(out / job.name)
-        return _render_locked(
-            jobs,
-            out,
-            views,
-            options,
-            workers,
-            devices,
-            engine,
-            shard,
-            ray_address,
-            gather,
-            quiet,
-            renderer,
-            model_timeout,
-        )
+        manifest = out / manifest_name(shard)
+        previous = read_manifest(manifest) if options.resume else {}
+        if not options.resume and manifest.exists():
+            manifest.unlink()  # a fresh run describes only itself
+        if devices is None:
+            from .devices import default_devices, egl_devices
 
+            devices = default_devices(egl_devices()) if workers > 1 else [None]
+        result = BatchResult(views=len(jobs) * len(views))
+        order = {job.name: job.index for job in jobs}
+        start = time.perf_counter()
 
-def _render_locked(
-    jobs,
-    out,
-    views,
-    options,
-    workers,
-    devices,
-    engine,
-    shard,
-    ray_address,
-    gather,
-    quiet,
-    renderer,
-    model_timeout,
-) -> BatchResult:
-    manifest = out / manifest_name(shard)
-    previous = read_manifest(manifest) if options.resume else {}
-    if not options.resume and manifest.exists():
-        manifest.unlink()  # a fresh run describes only itself
-    if devices is None:
-        from .devices import default_devices, egl_devices
+        def on_record(record: dict) -> None:
+            result.records.append(record)
+            result.rendered += record["rendered"]
+            old = previous.get(record["output"])
+            if not (
+                record["status"] == "ok"
+                and record["rendered"] == 0
+                and old is not None
+                and old.get("status") == "ok"
+            ):
+                append_manifest(manifest, record)  # a model skipped whole keeps its earlier line
 
-        devices = default_devices(egl_devices()) if workers > 1 else [None]
-    result = BatchResult(views=len(jobs) * len(views))
-    order = {job.name: job.index for job in jobs}
-    start = time.perf_counter()
+        bar = _Progress(result.views, quiet)
+        try:
+            if engine == "ray":
+                from .ray_engine import run_ray
 
-    def on_record(record: dict) -> None:
-        result.records.append(record)
-        result.rendered += record["rendered"]
-        old = previous.get(record["output"])
-        if not (
-            record["status"] == "ok"
-            and record["rendered"] == 0
-            and old is not None
-            and old.get("status") == "ok"
-        ):
-            append_manifest(manifest, record)  # a model skipped whole keeps its earlier line
-
-    bar = _Progress(result.views, quiet)
-    try:
-        if engine == "ray":
-            from .ray_engine import run_ray
-
-            run_ray(
-                jobs,
-                views,
-                options,
-                out,
-                on_record,
-                bar,
-                workers=workers,
-                address=ray_address,
-                gather=gather,
-                model_timeout=model_timeout,
-            )
-        else:
-            run_local(
-                jobs,
-                views,
-                options,
-                out,
-                on_record,
-                bar,
-                workers=workers,
-                devices=devices,
-                renderer=renderer,
-                model_timeout=model_timeout,
-            )
-    finally:
-        bar.close()
-        result.seconds = time.perf_counter() - start
-    final = read_manifest(manifest)
-    write_manifest(manifest, sorted(final.values(), key=lambda r: order.get(r["output"], 1 << 62)))
-    result.records.sort(key=lambda r: order[r["output"]])
-    return result
+                run_ray(
+                    jobs,
+                    views,
+                    options,
+                    out,
+                    on_record,
+                    bar,
+                    workers=workers,
+                    address=ray_address,
+                    gather=gather,
+                    model_timeout=model_timeout,
+                )
+            else:
+                run_local(
+                    jobs,
+                    views,
+                    options,
+                    out,
+                    on_record,
+                    bar,
+                    workers=workers,
+                    devices=devices,
+                    renderer=renderer,
+                    model_timeout=model_timeout,
+                )
+        finally:
+            bar.close()
+            result.seconds = time.perf_counter() - start
+        final = read_manifest(manifest)
+        write_manifest(manifest, sorted(final.values(), key=lambda r: order.get(r["output"], 1 << 62)))
+        result.records.sort(key=lambda r: order[r["output"]])
+        return result
