@@ -20,7 +20,7 @@ import numpy as np
 
 from . import bounds as bounds_rule
 from .scene import DirectionalLight, Material, PointLight, Scene, SpotLight, clip_range
-from .shadows import DEPTH_BIAS, NORMAL_OFFSET
+from .shadows import ATLAS_COLUMNS, DEPTH_BIAS, NORMAL_OFFSET
 
 #: Floats per instance: the model matrix (mat4) and the normal matrix (mat3), column-major, and
 #: the object's index in the scene (for the object_id channel).
@@ -249,6 +249,7 @@ class FrameView:
                 f"NUM_SHADOWED_SPOTS={shadowed_spots}",
                 f"NUM_SHADOWED_POINTS={shadowed_points}",
                 f"SHADOW_MAP_SIZE={scene.shadow_map_size}",
+                f"SHADOW_ATLAS_COLUMNS={ATLAS_COLUMNS}",
                 f"SHADOW_NORMAL_OFFSET={NORMAL_OFFSET!r}",
                 f"SHADOW_DEPTH_BIAS={DEPTH_BIAS!r}",
             )

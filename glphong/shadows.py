@@ -32,8 +32,10 @@ MAX_SHADOW_MAP_SIZE = 8192
 #: The normal offset and the depth bias, in texels (world units: times the texel's size).
 NORMAL_OFFSET = 1.5
 DEPTH_BIAS = 1.5
-#: Shadow maps in one frame, at most (a point light takes six).
-MAX_SHADOW_MAPS = 12
+#: Shadow maps in one frame, at most (a point light takes six), laid out in the GPU's atlas in
+#: rows of ATLAS_COLUMNS (one point light's cube a row).
+MAX_SHADOW_MAPS = 24
+ATLAS_COLUMNS = 6
 #: A spot light's map covers its outer cone and this much more (degrees, half-angle).
 SPOT_MARGIN = 1.0
 

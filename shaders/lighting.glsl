@@ -265,7 +265,8 @@ float range_window(int i, float d) {
 // Shadows (docs/conventions.md section 13, glphong/shadows.py) of the first NUM_SHADOWED_SUNS
 // directional lights (maps 0, 1, ...), the first NUM_SHADOWED_SPOTS spot lights (the maps
 // after them) and the first NUM_SHADOWED_POINTS point lights (six maps each, after those, the
-// faces of a cube in the order +x, -x, +y, -y, +z, -z): map k is the k-th SHADOW_MAP_SIZE square of the depth atlas; u_shadow_matrix[k]
+// faces of a cube in the order +x, -x, +y, -y, +z, -z): map k is the SHADOW_MAP_SIZE square at
+// column k % SHADOW_ATLAS_COLUMNS, row k / SHADOW_ATLAS_COLUMNS of the depth atlas; u_shadow_matrix[k]
 // takes eye-relative world points to its clip space; texel(p), a map texel's size in world
 // units at p, is u_shadow_texel[k].w, times the distance along u_shadow_texel[k].xyz from
 // u_shadow_origin[k].xyz for a spot's perspective map (u_shadow_origin[k].w = 1).
@@ -296,7 +297,8 @@ float shadow_test(int k, vec3 moved, bool clamp_cell) {
     if (any(lessThan(cell, vec2(0.0))) || any(greaterThanEqual(cell, vec2(float(SHADOW_MAP_SIZE))))) {
         return 1.0;
     }
-    float stored = texelFetch(u_shadow_atlas, ivec2(cell) + ivec2(k * SHADOW_MAP_SIZE, 0), 0).r;
+    ivec2 corner = ivec2(k % SHADOW_ATLAS_COLUMNS, k / SHADOW_ATLAS_COLUMNS) * SHADOW_MAP_SIZE;
+    float stored = texelFetch(u_shadow_atlas, ivec2(cell) + corner, 0).r;
     return (ndc.z + 1.0) * 0.5 > stored ? 0.0 : 1.0;
 }
 

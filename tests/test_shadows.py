@@ -433,3 +433,33 @@ def test_batch_and_turntable_take_shadows(tmp_path):
     assert main([*turn, "--shadows"]) == 0 and gif.stat().st_size > 0
     with pytest.raises(glphong.InvalidValueError, match="shadows"):
         batch.BatchOptions(shadows="yes")
+
+
+def test_three_shadowed_point_lights_and_a_sun_fill_rows_of_the_atlas(gpu_renderer, artifacts):
+    """19 maps (three cubes and a sun's) lie in four rows of the GPU's atlas, six to a row: the
+    GPU still agrees with the oracle, which keeps its maps apart; and the built-in model, lit by
+    three point lights, renders with --shadows (18 maps)."""
+    from glphong.cli import main
+
+    base = _scene(POINTS[0], camera=glphong.Camera((2, 6, 7), (0, 0.5, 0), fov_y=45, width=200, height=150))
+    lights = [
+        glphong.PointLight((0.3, 2.6, 0.4), 0.4, shadow=True),
+        glphong.PointLight((0.4, 1.3, 1.0), 0.4, shadow=True),
+        glphong.PointLight((-1.5, 2.0, -1.0), 0.4, shadow=True),
+        glphong.DirectionalLight(SUN, (0.4, 0.4, 0.4), shadow=True),
+    ]
+    scene = dataclasses.replace(base, lights=lights)
+    gpu, cpu = gpu_renderer.render(scene), render_cpu(scene)
+    diff = glphong.compare(gpu, cpu)
+    if diff.frac_over(2 / 255) > 0.005:
+        from glphong.compare import side_by_side
+
+        path = artifacts / "shadows-atlas-rows.png"
+        glphong.save_png(side_by_side(gpu, cpu, diff), path)
+        pytest.fail(f"19 maps: {diff.summary()}; picture: {path}")
+    unshadowed = render_cpu(
+        dataclasses.replace(scene, lights=[dataclasses.replace(x, shadow=False) for x in lights])
+    )
+    assert (unshadowed - cpu).sum(2).max() > 0.1  # the maps darken something
+    out = artifacts / "knot-shadows.png"
+    assert main(["render", "-o", str(out), "--size", "96x96", "--shadows"]) == 0

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..shadows import MAX_SHADOW_MAPS, fit_maps, shadow_key, shadowed_lights, world_corners
+from ..shadows import ATLAS_COLUMNS, MAX_SHADOW_MAPS, fit_maps, shadow_key, shadowed_lights, world_corners
 from .resources import ProgramState
 
 #: The uniforms of the shadow lookup (shaders/lighting.glsl), set by the renderer.
@@ -71,12 +71,14 @@ class ShadowPass:
             )
         size = scene.shadow_map_size
         widest = int(self.ctx.info.get("GL_MAX_TEXTURE_SIZE") or 16384)
-        if size * maps > widest:
+        columns, rows = min(maps, ATLAS_COLUMNS), -(-maps // ATLAS_COLUMNS)
+        if size * max(columns, rows) > widest:
             from ..errors import InvalidValueError
 
             raise InvalidValueError(
-                f"shadow_map_size: expected at most {widest // maps} for {maps} shadow map(s) side by "
-                f"side in this GL context's largest texture ({widest}), got {size}"
+                f"shadow_map_size: expected at most {widest // max(columns, rows)} for {maps} shadow "
+                f"map(s), {ATLAS_COLUMNS} a row, in this GL context's largest texture ({widest}), "
+                f"got {size}"
             )
         cache: dict = plan.__dict__.setdefault("shadows", {})
         key = (size, *(shadow_key(x) for x in lights))
@@ -95,7 +97,8 @@ class ShadowPass:
             )
         corners = world_corners(scene.objects)
         fits = [fit for x in lights for fit in fit_maps(x, corners, size)]
-        texture = ctx.depth_texture((size * len(fits), size))
+        columns = min(len(fits), ATLAS_COLUMNS)
+        texture = ctx.depth_texture((size * columns, size * -(-len(fits) // columns)))
         texture.compare_func = ""
         texture.filter = (ctx.NEAREST, ctx.NEAREST)
         framebuffer = ctx.framebuffer(depth_attachment=texture)
@@ -122,7 +125,7 @@ class ShadowPass:
         to_centre[:3, 3] = plan.centre
         state = self.state
         for k, fit in enumerate(fits):
-            framebuffer.viewport = (k * size, 0, size, size)
+            framebuffer.viewport = ((k % ATLAS_COLUMNS) * size, (k // ATLAS_COLUMNS) * size, size, size)
             state.prog["u_light_matrix"].write((fit.matrix @ to_centre).T.astype("f4").tobytes())
             first = 0
             for group in casting:
