@@ -15,6 +15,10 @@ import glphong
 from glphong import batch
 from glphong.cli import main
 
+from support.commands import run_batch
+from support.datasets import fill_triangles, grow, project, read_rgba
+from support.models import write_lshape
+
 
 def _ball(path: Path, subdivisions: int = 3) -> Path:
     import trimesh
@@ -23,77 +27,12 @@ def _ball(path: Path, subdivisions: int = 3) -> Path:
     return path
 
 
-def _lshape(path: Path) -> Path:
-    """An asymmetric mesh: a mirrored or flipped camera would miss it."""
-    import trimesh
-
-    big = trimesh.creation.box((1.0, 0.6, 0.5))
-    small = trimesh.creation.box((0.4, 0.5, 0.3))
-    small.apply_translation((0.55, 0.45, 0.1))
-    trimesh.util.concatenate([big, small]).export(path)
-    return path
-
-
 @pytest.fixture(scope="module")
 def models(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("models")
-    _lshape(folder / "lshape.ply")
+    write_lshape(folder / "lshape.ply")
     _ball(folder / "ball.obj")
     return folder
-
-
-def _batch(*args) -> int:
-    return main(["batch", *map(str, args), "--quiet"])
-
-
-def _rgba(path: Path) -> np.ndarray:
-    with Image.open(path) as im:
-        return np.asarray(im.convert("RGBA")).copy()
-
-
-def _project(doc: dict, frame: dict, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """((V, 2) pixel coordinates, u right and v down from the top left corner; (V,) depth
-    along the viewing axis) of world `vertices` by the numbers of a transforms.json alone:
-    camera_angle_x or fl_x, fl_y, cx, cy and the camera-to-world transform_matrix in OpenGL
-    axes (x right, y up, looking along -z)."""
-    w = frame.get("w", doc["w"])
-    fl_x = frame.get("fl_x", doc.get("fl_x"))
-    if fl_x is None:
-        fl_x = w / 2 / np.tan(frame.get("camera_angle_x", doc["camera_angle_x"]) / 2)
-    fl_y, cx, cy = (frame.get(k, doc[k]) for k in ("fl_y", "cx", "cy"))
-    c2w = np.array(frame["transform_matrix"])
-    cam = (np.c_[vertices, np.ones(len(vertices))] @ np.linalg.inv(c2w).T)[:, :3]
-    depth = -cam[:, 2]
-    assert depth.min() > 0, "a vertex behind the camera"
-    return np.c_[cx + fl_x * cam[:, 0] / depth, cy - fl_y * cam[:, 1] / depth], depth
-
-
-def _fill_triangles(uv: np.ndarray, faces: np.ndarray, w: int, h: int) -> np.ndarray:
-    """(h, w) bool: pixel centres inside any of the projected triangles (the silhouette)."""
-    mask = np.zeros((h, w), bool)
-    for a, b, c in uv[faces]:
-        lo = np.floor(np.minimum(np.minimum(a, b), c)).astype(int)
-        hi = np.ceil(np.maximum(np.maximum(a, b), c)).astype(int)
-        x0, y0 = max(lo[0], 0), max(lo[1], 0)
-        x1, y1 = min(hi[0], w - 1), min(hi[1], h - 1)
-        if x0 > x1 or y0 > y1:
-            continue
-        px, py = np.meshgrid(np.arange(x0, x1 + 1) + 0.5, np.arange(y0, y1 + 1) + 0.5)
-        e = [(q[0] - p[0]) * (py - p[1]) - (q[1] - p[1]) * (px - p[0]) for p, q in ((a, b), (b, c), (c, a))]
-        inside = ((e[0] >= 0) & (e[1] >= 0) & (e[2] >= 0)) | ((e[0] <= 0) & (e[1] <= 0) & (e[2] <= 0))
-        mask[y0 : y1 + 1, x0 : x1 + 1] |= inside
-    return mask
-
-
-def _grow(mask: np.ndarray) -> np.ndarray:
-    """`mask` and its 8 neighbours: a vertex on the silhouette may miss its pixel's centre."""
-    h, w = mask.shape
-    padded = np.pad(mask, 1)
-    out = np.zeros_like(mask)
-    for di in (0, 1, 2):
-        for dj in (0, 1, 2):
-            out |= padded[di : di + h, dj : dj + w]
-    return out
 
 
 def assert_images_show_their_cameras(folder: Path, model: Path) -> int:
@@ -108,23 +47,23 @@ def assert_images_show_their_cameras(folder: Path, model: Path) -> int:
     offsets = np.cumsum([0] + [len(m.vertices) for _, m in parts])
     faces = np.concatenate([m.faces + k for (_, m), k in zip(parts, offsets)])
     for frame in doc["frames"]:
-        rgba = _rgba(folder / frame["file_path"])
+        rgba = read_rgba(folder / frame["file_path"])
         h, w = rgba.shape[:2]
         assert (w, h) == (frame.get("w", doc["w"]), frame.get("h", doc["h"]))
         drawn = rgba[..., 3] > 0
         assert drawn.mean() > 0.02, f"{frame['file_path']}: almost nothing drawn"
-        uv, _ = _project(doc, frame, vertices)
+        uv, _ = project(doc, frame, vertices)
         inside = (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
         assert inside.mean() > 0.99, f"{frame['file_path']}: the camera misses the model"
         i, j = np.floor(uv[inside, 1]).astype(int), np.floor(uv[inside, 0]).astype(int)
-        on = _grow(drawn)[i, j].mean()
+        on = grow(drawn)[i, j].mean()
         assert on > 0.99, f"{frame['file_path']}: {on:.1%} of the vertices land on drawn pixels"
         rows, cols = np.nonzero(drawn)
         box = np.array([cols.min(), rows.min(), cols.max() + 1, rows.max() + 1])
         projected = np.clip(np.r_[uv.min(0), uv.max(0)], 0, [w, h, w, h])
         off = np.abs(projected - box).max()
         assert off <= 1.0, f"{frame['file_path']}: the projected box is {off:.2f} px off the drawn one"
-        silhouette = _fill_triangles(uv, faces, w, h)
+        silhouette = fill_triangles(uv, faces, w, h)
         iou = (silhouette & drawn).sum() / (silhouette | drawn).sum()
         assert iou > 0.95, f"{frame['file_path']}: the projected model covers {iou:.1%} of the drawn region"
     return len(doc["frames"])
@@ -157,7 +96,7 @@ def test_every_batch_image_shows_the_camera_its_transforms_json_says(models, tmp
     out = tmp_path / "out"
     for model in ("lshape.ply", "ball.obj"):
         args = ["-o", out, *views, "--size", "80x60", "--outputs", "color,alpha"]
-        assert _batch(models / model, *args) == 0
+        assert run_batch(models / model, *args) == 0
         n = assert_images_show_their_cameras(out / Path(model).stem, models / model)
         assert n == (3 if "--views" in views else 5)
 
@@ -173,7 +112,7 @@ def test_a_wrong_camera_is_caught(models, tmp_path):
     """The check above can fail: the same frames with the views' matrices shifted by one."""
     out = tmp_path / "out"
     assert (
-        _batch(
+        run_batch(
             models / "lshape.ply", "-o", out, "--orbit", "4", "--size", "64x48", "--outputs", "color,alpha"
         )
         == 0
@@ -203,7 +142,7 @@ def test_a_scene_of_several_placed_objects_shows_its_cameras(tmp_path):
     glb.write_bytes(tm.export(file_type="glb"))
     out = tmp_path / "out"
     args = ["-o", out, "--random", "4", "--seed", "2", "--size", "72x56", "--outputs", "color,alpha"]
-    assert _batch(glb, *args) == 0
+    assert run_batch(glb, *args) == 0
     assert assert_images_show_their_cameras(out / "pair", glb) == 4
 
 
@@ -213,10 +152,10 @@ def test_a_resumed_dataset_still_shows_its_cameras(models, tmp_path):
     of one seed under the cameras of the other)."""
     out = tmp_path / "out"
     args = [models / "lshape.ply", "-o", out, "--random", "4", "--size", "64x48", "--outputs", "color,alpha"]
-    assert _batch(*args, "--seed", "0") == 0
+    assert run_batch(*args, "--seed", "0") == 0
     (out / "lshape" / "images" / "00002.png").unlink()
-    _batch(*args, "--seed", "5", "--resume")  # refused: the folder was made with seed 0's views
-    assert _batch(*args, "--seed", "0", "--resume") == 0
+    run_batch(*args, "--seed", "5", "--resume")  # refused: the folder was made with seed 0's views
+    assert run_batch(*args, "--seed", "0", "--resume") == 0
     assert assert_images_show_their_cameras(out / "lshape", models / "lshape.ply") == 4
 
 
@@ -226,7 +165,7 @@ def test_views_without_target_look_at_the_models_centre(models, tmp_path):
     views = batch.load_views(path)
     assert views[0].target is None
     out = tmp_path / "out"
-    assert _batch(models / "lshape.ply", "-o", out, "--views", path, "--size", "48x48") == 0
+    assert run_batch(models / "lshape.ply", "-o", out, "--views", path, "--size", "48x48") == 0
     centre, _ = batch.load_model(models / "lshape.ply")[0].bounding_sphere()
     doc = json.loads((out / "lshape" / "transforms.json").read_text())
     for frame, eye in zip(doc["frames"], ([0.5, 1.0, 3.0], [-3, 0.2, 0.4])):
@@ -245,9 +184,9 @@ def _visible_colours(folder: Path, vertices: np.ndarray) -> tuple[np.ndarray, np
     doc = json.loads((folder / "transforms.json").read_text())
     colours, visible = [], []
     for frame in doc["frames"]:
-        rgb = _rgba(folder / frame["file_path"])[..., :3].astype(int)
+        rgb = read_rgba(folder / frame["file_path"])[..., :3].astype(int)
         depth = np.load(folder / frame["depth_file_path"])
-        uv, z = _project(doc, frame, vertices)
+        uv, z = project(doc, frame, vertices)
         i, j = np.floor(uv[:, 1]).astype(int), np.floor(uv[:, 0]).astype(int)
         h, w = depth.shape
         ok = (i >= 1) & (i < h - 1) & (j >= 1) & (j < w - 1)
@@ -277,13 +216,13 @@ def test_batch_lights_stay_fixed_in_the_world(models, tmp_path):
     they are; only the highlight moves with the eye), and four views of a sphere differ."""
     out = tmp_path / "out"
     args = ["-o", out, "--orbit", "8", "--size", "128x128", "--outputs", "color,depth"]
-    assert _batch(models / "ball.obj", *args) == 0
+    assert run_batch(models / "ball.obj", *args) == 0
     change, count = _point_colour_change(out / "ball", models / "ball.obj")
     assert count > 50
     assert change <= 3, f"a surface point's colour changes by a median {change}/255 between views"
     four = tmp_path / "four"
-    assert _batch(models / "ball.obj", "-o", four, "--orbit", "4", "--size", "64x64") == 0
-    images = [_rgba(four / "ball" / "images" / f"{k:05d}.png").astype(int) for k in range(4)]
+    assert run_batch(models / "ball.obj", "-o", four, "--orbit", "4", "--size", "64x64") == 0
+    images = [read_rgba(four / "ball" / "images" / f"{k:05d}.png").astype(int) for k in range(4)]
     for a in range(4):
         for b in range(a + 1, 4):
             assert np.abs(images[a] - images[b]).mean() > 2, f"views {a} and {b} are the same picture"
@@ -295,25 +234,27 @@ def test_batch_light_replaces_the_lights_and_sun_adds_one_as_render_does(models,
     out = tmp_path / "out"
     model = models / "lshape.ply"
     flags = ["--sun", "0,-1,0:0.9,0.8,0.7", "--light", "3,1,2:0.5,0.5,0.5"]
-    assert _batch(model, "-o", out, "--orbit", "2", "--size", "48x40", *flags) == 0
+    assert run_batch(model, "-o", out, "--orbit", "2", "--size", "48x40", *flags) == 0
     scene, _ = batch.load_model(model)
     cams = batch.view_cameras(scene, batch.orbit(2), batch.BatchOptions(48, 40))
     for k, cam in enumerate(cams):
         png = tmp_path / f"render{k}.png"
         camera = [f"--{n}={','.join(map(repr, getattr(cam, n).tolist()))}" for n in ("eye", "target", "up")]
         assert main(["render", str(model), "-o", str(png), "--size", "48x40", *camera, *flags]) == 0
-        frame = _rgba(out / "lshape" / "images" / f"{k:05d}.png")
-        assert np.array_equal(frame, _rgba(png)), f"frame {k} is not lit by --sun and --light"
+        frame = read_rgba(out / "lshape" / "images" / f"{k:05d}.png")
+        assert np.array_equal(frame, read_rgba(png)), f"frame {k} is not lit by --sun and --light"
     # --sun alone adds to the model's own lights (fixed in the world), as on glphong render.
     own, added = tmp_path / "own", tmp_path / "added"
-    assert _batch(model, "-o", own, "--orbit", "2", "--size", "48x40") == 0
-    assert _batch(model, "-o", added, "--orbit", "2", "--size", "48x40", "--sun", "0,-1,0:0.9,0.8,0.7") == 0
+    assert run_batch(model, "-o", own, "--orbit", "2", "--size", "48x40") == 0
+    assert (
+        run_batch(model, "-o", added, "--orbit", "2", "--size", "48x40", "--sun", "0,-1,0:0.9,0.8,0.7") == 0
+    )
     added_settings = json.loads((added / "lshape" / "batch.json").read_text())
     assert added_settings["lights"] == "the model's, fixed in the world"
     assert len(added_settings["added_lights"]) == 1
     for k in range(2):
-        a = _rgba(own / "lshape" / "images" / f"{k:05d}.png").astype(int)
-        b = _rgba(added / "lshape" / "images" / f"{k:05d}.png").astype(int)
+        a = read_rgba(own / "lshape" / "images" / f"{k:05d}.png").astype(int)
+        b = read_rgba(added / "lshape" / "images" / f"{k:05d}.png").astype(int)
         assert (b >= a).all() and (b > a).any(), f"frame {k}: --sun did not add light to the model's"
     settings = json.loads((out / "lshape" / "batch.json").read_text())
     assert settings["lights"] == [
@@ -361,7 +302,7 @@ def test_turntable_is_lit_by_world_lights_and_takes_sun(models, tmp_path):
 def test_dataset_depth_files_hold_0_where_nothing_is_drawn(models, tmp_path):
     out = tmp_path / "out"
     assert (
-        _batch(
+        run_batch(
             models / "ball.obj",
             "-o",
             out,
@@ -376,7 +317,7 @@ def test_dataset_depth_files_hold_0_where_nothing_is_drawn(models, tmp_path):
     )
     for k in range(2):
         depth = np.load(out / "ball" / "depth" / f"{k:05d}.npy")
-        alpha = _rgba(out / "ball" / "images" / f"{k:05d}.png")[..., 3]
+        alpha = read_rgba(out / "ball" / "images" / f"{k:05d}.png")[..., 3]
         assert depth.dtype == np.float32 and np.isfinite(depth).all()
         assert np.array_equal(depth == 0, alpha == 0) and (depth > 0).any() and (depth == 0).any()
     # The API keeps inf where nothing is drawn.
@@ -399,7 +340,7 @@ def test_ids_json_names_each_object_id(models, tmp_path):
     glb.write_bytes(tm.export(file_type="glb"))
     out = tmp_path / "out"
     assert (
-        _batch(
+        run_batch(
             glb,
             models / "ball.obj",
             "-o",
@@ -430,7 +371,7 @@ def test_ids_json_names_each_object_id(models, tmp_path):
     assert one["objects"] == [{"id": 0, "png_value": 1, "name": "ball"}]
     assert not (out / "pair-2").exists()
     none = tmp_path / "none"
-    assert _batch(glb, "-o", none, "--orbit", "1", "--size", "16x16") == 0
+    assert run_batch(glb, "-o", none, "--orbit", "1", "--size", "16x16") == 0
     assert not (none / "pair" / "ids.json").exists()  # no ids channel, no table
 
 
@@ -501,7 +442,7 @@ def test_resume_refuses_a_folder_made_with_other_settings(models, tmp_path, caps
     model = tmp_path / "ball.obj"
     shutil.copy(models / "ball.obj", model)
     first, second = _settings_case(tmp_path, tmp_path, change)
-    assert _batch(*first) == 0
+    assert run_batch(*first) == 0
     folder = tmp_path / "out" / "ball"
     (folder / "images" / "00002.png").unlink()  # an interrupted run
     original = model.read_bytes()
@@ -510,7 +451,7 @@ def test_resume_refuses_a_folder_made_with_other_settings(models, tmp_path, caps
     changed = model.read_bytes()
     before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
     capsys.readouterr()
-    assert _batch(*second, "--resume") == 1
+    assert run_batch(*second, "--resume") == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("glphong batch: error: --resume:"), err
     assert re.search(named, err), err
@@ -518,17 +459,17 @@ def test_resume_refuses_a_folder_made_with_other_settings(models, tmp_path, caps
     assert after == before  # nothing written
     # Complete, and still refused rather than "already done".
     model.write_bytes(original)
-    assert _batch(*first, "--resume") == 0
+    assert run_batch(*first, "--resume") == 0
     assert (folder / "images" / "00002.png").is_file()
     model.write_bytes(changed)
-    assert _batch(*second, "--resume") == 1
+    assert run_batch(*second, "--resume") == 1
     assert re.search(named, capsys.readouterr().err)
 
 
 def test_resume_with_the_same_settings_finishes_and_then_says_done(models, tmp_path, capsys):
     out = tmp_path / "out"
     args = [models / "ball.obj", "-o", out, "--random", "4", "--seed", "7", "--size", "40x32"]
-    assert _batch(*args) == 0
+    assert run_batch(*args) == 0
     reference = (out / "ball" / "transforms.json").read_bytes()
     (out / "ball" / "images" / "00001.png").unlink()
     assert main(["batch", *map(str, args), "--resume"]) == 0
@@ -541,9 +482,9 @@ def test_resume_with_the_same_settings_finishes_and_then_says_done(models, tmp_p
 def test_resume_refuses_frames_without_settings(models, tmp_path, capsys):
     out = tmp_path / "out"
     args = [models / "ball.obj", "-o", out, "--orbit", "2", "--size", "32x32"]
-    assert _batch(*args) == 0
+    assert run_batch(*args) == 0
     (out / "ball" / "batch.json").unlink()  # as an earlier glphong left it
-    assert _batch(*args, "--resume") == 1
+    assert run_batch(*args, "--resume") == 1
     assert "has frames but no batch.json" in capsys.readouterr().err
 
 
@@ -552,11 +493,13 @@ def test_a_run_without_resume_leaves_only_its_own_frames(models, tmp_path):
     by --resume never keeps frames of the earlier settings."""
     out = tmp_path / "out"
     assert (
-        _batch(models / "ball.obj", "-o", out, "--orbit", "6", "--size", "32x32", "--outputs", "color,depth")
+        run_batch(
+            models / "ball.obj", "-o", out, "--orbit", "6", "--size", "32x32", "--outputs", "color,depth"
+        )
         == 0
     )
     (out / "ball" / "notes.txt").write_text("mine")
-    assert _batch(models / "ball.obj", "-o", out, "--orbit", "3", "--size", "32x32") == 0
+    assert run_batch(models / "ball.obj", "-o", out, "--orbit", "3", "--size", "32x32") == 0
     folder = out / "ball"
     assert sorted(p.name for p in (folder / "images").iterdir()) == [f"{k:05d}.png" for k in range(3)]
     assert not list((folder / "depth").iterdir())

@@ -20,6 +20,8 @@ from glphong import batch
 from glphong.batch.writing import encode_png_rgb, png_complete
 from glphong.cli import main
 
+from support.models import write_stack
+
 ROOT = Path(__file__).resolve().parent.parent
 linux_only = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads processes from /proc")
 
@@ -32,21 +34,6 @@ def models(tmp_path_factory) -> Path:
     trimesh.creation.icosphere(2).export(folder / "ball.obj")
     trimesh.creation.box((1.0, 0.5, 0.3)).export(folder / "slab.ply")
     return folder
-
-
-def _stack(path: Path, layers: int = 20000) -> Path:
-    """A slow model: `layers` squares stacked along z, each covering the whole view, drawn
-    back to front so that every one of their pixels is shaded (one 64 x 64 view took 15 s
-    on the CPU backend here, loading included)."""
-    import trimesh
-
-    corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float)
-    z = np.linspace(-0.5, 0.5, layers)
-    vertices = np.concatenate([np.column_stack([corners, np.full(4, zi)]) for zi in z])
-    base = np.arange(layers)[:, None] * 4
-    faces = np.concatenate([base + [0, 1, 2], base + [0, 2, 3]])
-    trimesh.Trimesh(vertices, faces, process=False).export(path)
-    return path
 
 
 def _batch_command(models: Path, out: Path, *extra: str) -> list:
@@ -166,7 +153,7 @@ def test_sigkill_of_the_parent_ends_its_workers_and_their_hold_on_its_pipes(mode
 
 
 def test_a_model_over_model_timeout_fails_and_the_rest_go_on(models, tmp_path):
-    slow = _stack(tmp_path / "stack.ply")
+    slow = write_stack(tmp_path / "stack.ply")
     out = tmp_path / "out"
     start = time.monotonic()
     result = batch.render_models(

@@ -10,6 +10,8 @@ import pytest
 
 from glphong import batch
 
+from support.models import write_stack
+
 ray = pytest.importorskip("ray", reason="the Ray engine's tests need ray (pip install 'glphong[ray]')")
 
 VIEWS = batch.orbit(4)
@@ -169,11 +171,9 @@ def test_the_model_of_a_killed_actor_goes_to_another(ray_session, models, tmp_pa
 def test_a_model_over_model_timeout_fails_under_ray_and_the_rest_go_on(ray_session, models, tmp_path):
     import os
 
-    from test_batch_processes import _stack
-
     out = tmp_path / "out"
     options = batch.BatchOptions(width=64, height=64, backend="cpu")
-    inputs = [models / "ball.obj", _stack(tmp_path / "stack.ply"), models / "slab.ply"]
+    inputs = [models / "ball.obj", write_stack(tmp_path / "stack.ply"), models / "slab.ply"]
     result = batch.render_models(inputs, out, VIEWS, options, engine="ray", model_timeout=5)
     assert [r["status"] for r in result.records] == ["ok", "failed", "ok"]
     assert result.records[1]["error"] == "timed out after 5 s (--model-timeout); its worker was replaced"

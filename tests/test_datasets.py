@@ -9,15 +9,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_batch_datasets import _batch, _fill_triangles, _grow, _lshape, _project, _rgba
 
 import glphong
 from glphong import batch
 
+from support.commands import run_batch
+from support.datasets import fill_triangles, grow, project, read_rgba
+from support.models import write_lshape
+
 
 @pytest.fixture(scope="module")
 def lshape(tmp_path_factory) -> Path:
-    return _lshape(tmp_path_factory.mktemp("models") / "lshape.ply")
+    return write_lshape(tmp_path_factory.mktemp("models") / "lshape.ply")
 
 
 def _project_opencv(K: np.ndarray, Rt: np.ndarray, vertices: np.ndarray) -> np.ndarray:
@@ -36,9 +39,9 @@ def _assert_on_drawn(uv: np.ndarray, faces: np.ndarray, drawn: np.ndarray, what:
     inside = (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
     assert inside.mean() > 0.99, f"{what}: the camera misses the model"
     i, j = np.floor(uv[inside, 1]).astype(int), np.floor(uv[inside, 0]).astype(int)
-    on = _grow(drawn)[i, j].mean()
+    on = grow(drawn)[i, j].mean()
     assert on > 0.99, f"{what}: {on:.1%} of the vertices land on drawn pixels"
-    silhouette = _fill_triangles(uv, faces, w, h)
+    silhouette = fill_triangles(uv, faces, w, h)
     iou = (silhouette & drawn).sum() / (silhouette | drawn).sum()
     assert iou > 0.95, f"{what}: the projected model covers {iou:.1%} of the drawn region"
 
@@ -91,11 +94,11 @@ def test_opencv_camera_projects_vertices_onto_their_drawn_pixels(lshape, case):
         i, j = np.floor(uv[:, 1]).astype(int), np.floor(uv[:, 0]).astype(int)
         inside = (i >= 0) & (i < 30) & (j >= 0) & (j < 40)
         assert inside.sum() > 20
-        assert _grow(alpha > 0)[i[inside], j[inside]].mean() > 0.99
+        assert grow(alpha > 0)[i[inside], j[inside]].mean() > 0.99
         return
     _assert_on_drawn(uv, faces, alpha > 0, case)
     doc = batch.transforms([cam], ["x.png"])
-    corner, _ = _project(doc, doc["frames"][0], vertices)
+    corner, _ = project(doc, doc["frames"][0], vertices)
     assert np.abs(uv - corner).max() < 1e-9
 
 
@@ -111,7 +114,7 @@ def _blender_read(folder: Path, split: str) -> list[tuple[Path, np.ndarray, floa
     out = []
     for frame in meta["frames"]:
         image = folder / (frame["file_path"].replace("./", "") + ".png")
-        w = _rgba(image).shape[1]
+        w = read_rgba(image).shape[1]
         focal = 0.5 * w / np.tan(0.5 * float(meta["camera_angle_x"]))
         out.append((image, np.array(frame["transform_matrix"], float), focal))
     return out
@@ -120,7 +123,7 @@ def _blender_read(folder: Path, split: str) -> list[tuple[Path, np.ndarray, floa
 def test_split_files_are_disjoint_complete_and_read_as_blender_scenes(lshape, tmp_path):
     out = tmp_path / "out"
     args = [lshape, "-o", out, "--random", "10", "--seed", "4", "--size", "48x40", "--outputs", "color,alpha"]
-    assert _batch(*args, "--split", "0.6,0.2,0.2") == 0
+    assert run_batch(*args, "--split", "0.6,0.2,0.2") == 0
     folder = out / "lshape"
     doc = json.loads((folder / "transforms.json").read_text())
     by_image = {str(folder / f["file_path"]): f for f in doc["frames"]}
@@ -147,15 +150,15 @@ def test_split_files_are_disjoint_complete_and_read_as_blender_scenes(lshape, tm
         "cy": 20,
     }
     for image, c2w, _ in _blender_read(folder, "train"):
-        uv, _ = _project(bare, {"transform_matrix": c2w.tolist()}, vertices)
-        _assert_on_drawn(uv, faces, _rgba(image)[..., 3] > 0, image.name)
+        uv, _ = project(bare, {"transform_matrix": c2w.tolist()}, vertices)
+        _assert_on_drawn(uv, faces, read_rgba(image)[..., 3] > 0, image.name)
 
 
 def test_split_is_seeded(lshape, tmp_path):
     def split_of(seed: int) -> list[list[str]]:
         out = tmp_path / f"seed{seed}"
         assert (
-            _batch(
+            run_batch(
                 lshape,
                 "-o",
                 out,
@@ -192,7 +195,7 @@ def test_split_is_seeded(lshape, tmp_path):
 
 @pytest.mark.parametrize("text", ["0.8,0.1", "0.8,0.1,0.2", "a,b,c", "1.2,-0.1,-0.1"])
 def test_a_bad_split_is_refused_in_one_line(lshape, tmp_path, capsys, text):
-    assert _batch(lshape, "-o", tmp_path / "out", "--orbit", "2", "--split", text) == 1
+    assert run_batch(lshape, "-o", tmp_path / "out", "--orbit", "2", "--split", text) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--split" in err and repr(text) in err
     assert not (tmp_path / "out").exists()
@@ -201,10 +204,10 @@ def test_a_bad_split_is_refused_in_one_line(lshape, tmp_path, capsys, text):
 def test_split_files_are_written_on_resume_and_removed_by_a_run_without_split(lshape, tmp_path):
     out = tmp_path / "out"
     args = [lshape, "-o", out, "--orbit", "4", "--size", "16x16"]
-    assert _batch(*args) == 0
-    assert _batch(*args, "--resume", "--split", "0.5,0.5,0") == 0  # frames done, the files not yet
+    assert run_batch(*args) == 0
+    assert run_batch(*args, "--resume", "--split", "0.5,0.5,0") == 0  # frames done, the files not yet
     assert len(json.loads((out / "lshape" / "transforms_val.json").read_text())["frames"]) == 2
-    assert _batch(*args) == 0
+    assert run_batch(*args) == 0
     assert not list((out / "lshape").glob("transforms_*.json"))
 
 
@@ -255,7 +258,7 @@ def test_coco_masks_boxes_and_areas_are_the_id_channel(pair, tmp_path):
 
     out = tmp_path / "out"
     args = ["-o", out, "--random", "6", "--seed", "1", "--size", "80x60", "--annotations", "coco"]
-    assert _batch(pair, *args, "--outputs", "color,object_id") == 0
+    assert run_batch(pair, *args, "--outputs", "color,object_id") == 0
     folder = out / "pair"
     coco = COCO(str(folder / "coco.json"))
     names = {o["id"]: o["name"] for o in json.loads((folder / "ids.json").read_text())["objects"]}
@@ -281,7 +284,7 @@ def test_coco_masks_boxes_and_areas_are_the_id_channel(pair, tmp_path):
             n_anns += 1
     assert n_anns >= 8
     # Without the ids among --outputs the channel is still drawn for the annotations.
-    assert _batch(pair, *args, "-o", tmp_path / "bare") == 0
+    assert run_batch(pair, *args, "-o", tmp_path / "bare") == 0
     assert not (tmp_path / "bare" / "pair" / "ids").exists()
     assert (tmp_path / "bare" / "pair" / "coco.json").read_bytes() == (folder / "coco.json").read_bytes()
 
@@ -327,7 +330,7 @@ def _grey(path: Path) -> np.ndarray:
 def test_bop_poses_put_each_objects_vertices_on_its_pixels(pair, tmp_path):
     out = tmp_path / "out"
     args = ["-o", out, "--random", "6", "--seed", "2", "--size", "96x72", "--annotations", "bop"]
-    assert _batch(pair, *args, "--outputs", "color,depth,object_id") == 0
+    assert run_batch(pair, *args, "--outputs", "color,depth,object_id") == 0
     folder = out / "pair"
     cams, gts, infos = _bop(folder / "bop")
     scene, _ = batch.load_model(pair)
@@ -341,8 +344,8 @@ def test_bop_poses_put_each_objects_vertices_on_its_pixels(pair, tmp_path):
         truth = np.load(folder / "depth" / f"{i:05d}.npy").astype(float) * 1000
         assert np.array_equal(depth_mm > 0, truth > 0) and np.array_equal(truth > 0, ids >= 0)
         assert np.abs(depth_mm - truth).max() <= scale / 2 + 1e-6 * truth.max()
-        rgb = _rgba(folder / "bop" / "rgb" / f"{i:06d}.png")[..., :3]
-        assert np.array_equal(rgb, _rgba(folder / "images" / f"{i:05d}.png")[..., :3])
+        rgb = read_rgba(folder / "bop" / "rgb" / f"{i:06d}.png")[..., :3]
+        assert np.array_equal(rgb, read_rgba(folder / "images" / f"{i:05d}.png")[..., :3])
         assert [g["obj_id"] for g in gts[i]] == [1, 2]
         for k, (obj, gt, info) in enumerate(zip(scene.objects, gts[i], infos[i])):
             visib = _grey(folder / "bop" / "mask_visib" / f"{i:06d}_{k:06d}.png")
@@ -355,10 +358,10 @@ def test_bop_poses_put_each_objects_vertices_on_its_pixels(pair, tmp_path):
             uv = _project_opencv(K, np.c_[np.eye(3), np.zeros(3)], cam)
             i_, j_ = np.floor(uv[:, 1]).astype(int), np.floor(uv[:, 0]).astype(int)
             assert (i_ >= 0).all() and (i_ < 72).all() and (j_ >= 0).all() and (j_ < 96).all()
-            assert _grow(depth_mm > 0)[i_, j_].mean() > 0.99  # something is drawn where each vertex lands
+            assert grow(depth_mm > 0)[i_, j_].mean() > 0.99  # something is drawn where each vertex lands
             seen = np.abs(depth_mm[i_, j_] - cam[:, 2]) < 0.02 * cam[:, 2]  # the vertex itself is seen
             assert seen.sum() > 50
-            assert _grow(visib > 0)[i_[seen], j_[seen]].mean() > 0.99
+            assert grow(visib > 0)[i_[seen], j_[seen]].mean() > 0.99
             hidden = cam[:, 2] > depth_mm[i_, j_] * 1.05  # behind what is drawn there
             occluded += hidden.any()
             assert 0 < info["visib_fract"] <= 1
@@ -383,7 +386,7 @@ def test_bop_counts_the_whole_silhouette_beyond_the_image(lshape, tmp_path):
         json.dumps([{"eye": [0.5, 0.3, 1.1], "target": [0.4, 0.2, 0]}, {"eye": [0.6, 0.9, 3.5]}])
     )
     out = tmp_path / "out"
-    assert _batch(lshape, "-o", out, "--views", views, "--size", "64x48", "--annotations", "bop") == 0
+    assert run_batch(lshape, "-o", out, "--views", views, "--size", "64x48", "--annotations", "bop") == 0
     cams, gts, infos = _bop(out / "lshape" / "bop")
     scene, _ = batch.load_model(lshape)
     cut, whole = infos[0][0], infos[1][0]
@@ -404,7 +407,7 @@ def test_bop_unit_scales_millimetres(lshape, tmp_path):
     for unit in ("m", "mm"):
         out = tmp_path / unit
         assert (
-            _batch(
+            run_batch(
                 lshape,
                 "-o",
                 out,
@@ -434,7 +437,7 @@ def test_bop_unit_scales_millimetres(lshape, tmp_path):
     ],
 )
 def test_bad_annotation_flags_are_refused_in_one_line(lshape, tmp_path, capsys, flags, named):
-    assert _batch(lshape, "-o", tmp_path / "out", "--orbit", "2", *flags) == 1
+    assert run_batch(lshape, "-o", tmp_path / "out", "--orbit", "2", *flags) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and named in err and repr(flags[-1]) in err
     assert not (tmp_path / "out").exists()
@@ -443,19 +446,19 @@ def test_bad_annotation_flags_are_refused_in_one_line(lshape, tmp_path, capsys, 
 def test_annotations_are_complete_after_resume_and_removed_without(pair, tmp_path):
     out = tmp_path / "out"
     args = [pair, "-o", out, "--orbit", "4", "--size", "40x30", "--annotations", "coco,bop"]
-    assert _batch(*args) == 0
+    assert run_batch(*args) == 0
     first = (
         (out / "pair" / "coco.json").read_bytes(),
         (out / "pair" / "bop" / "scene_gt_info.json").read_bytes(),
     )
     (out / "pair" / "images" / "00002.png").unlink()
     (out / "pair" / "coco.json").unlink()
-    assert _batch(*args, "--resume") == 0  # every frame's annotations, not only the redrawn one's
+    assert run_batch(*args, "--resume") == 0  # every frame's annotations, not only the redrawn one's
     assert (
         (out / "pair" / "coco.json").read_bytes(),
         (out / "pair" / "bop" / "scene_gt_info.json").read_bytes(),
     ) == first
-    assert _batch(pair, "-o", out, "--orbit", "4", "--size", "40x30") == 0
+    assert run_batch(pair, "-o", out, "--orbit", "4", "--size", "40x30") == 0
     assert not (out / "pair" / "coco.json").exists() and not list((out / "pair" / "bop").rglob("*.*"))
 
 
@@ -483,7 +486,7 @@ def test_randomize_is_seeded_and_differs_between_views(lshape, tmp_path, what):
     args = [lshape, "--views", views, "--size", "48x40", "--randomize", what]
 
     def run(name: str, seed: int) -> list[bytes]:
-        assert _batch(*args, "-o", tmp_path / name, "--seed", seed) == 0
+        assert run_batch(*args, "-o", tmp_path / name, "--seed", seed) == 0
         return _images(tmp_path / name / "lshape")
 
     first = run("a", 3)
@@ -492,7 +495,7 @@ def test_randomize_is_seeded_and_differs_between_views(lshape, tmp_path, what):
     assert all(x != y for x, y in zip(first, other))  # another seed, others
     assert len(set(first)) == 4  # the views of one run differ
     plain = tmp_path / "plain"
-    assert _batch(lshape, "--views", views, "--size", "48x40", "-o", plain) == 0
+    assert run_batch(lshape, "--views", views, "--size", "48x40", "-o", plain) == 0
     assert _images(plain / "lshape")[0] not in first
     records = [
         f["randomize"]
@@ -520,7 +523,7 @@ def test_a_frame_is_reproduced_alone_from_its_recorded_values(pair, tmp_path):
         "--randomize",
         "lights,materials,background",
     ]
-    assert _batch(pair, *args, "--backgrounds", bgs) == 0
+    assert run_batch(pair, *args, "--backgrounds", bgs) == 0
     doc = json.loads((out / "pair" / "transforms.json").read_text())
     scene, _ = batch.load_model(pair)
     views = batch.random_views(4, seed=8)
@@ -537,7 +540,7 @@ def test_a_frame_is_reproduced_alone_from_its_recorded_values(pair, tmp_path):
     image = composite(
         {"color": color8, "alpha": drawn.alpha}, load_background(bgs / record["background"]["image"], 64, 48)
     )
-    written = _rgba(out / "pair" / frame["file_path"])[..., :3]
+    written = read_rgba(out / "pair" / frame["file_path"])[..., :3]
     assert np.array_equal(image["color"], written)
     # and the values drawn are those recorded: lights round the model, materials jittered
     centre, radius = scene.bounding_sphere()
@@ -554,7 +557,7 @@ def test_randomize_ranges_come_from_a_toml_table(lshape, tmp_path, capsys):
     )
     out = tmp_path / "out"
     args = [lshape, "-o", out, "--orbit", "3", "--size", "24x24", "--randomize", "lights,materials"]
-    assert _batch(*args, "--randomize-config", config) == 0
+    assert run_batch(*args, "--randomize-config", config) == 0
     scene, _ = batch.load_model(lshape)
     material = scene.objects[0].material
     for frame in json.loads((out / "lshape" / "transforms.json").read_text())["frames"]:
@@ -566,10 +569,10 @@ def test_randomize_ranges_come_from_a_toml_table(lshape, tmp_path, capsys):
         assert record["materials"][0]["ks"] == pytest.approx(2 * material.ks)
     # the folder's settings hold the ranges: resumed with others, refused
     config.write_text("[randomize]\nlights = [1, 1]\n")
-    assert _batch(*args, "--randomize-config", config, "--resume") == 1
+    assert run_batch(*args, "--randomize-config", config, "--resume") == 1
     assert "--randomize" in capsys.readouterr().err
     config.write_text("[randomize]\nlamps = [1, 2]\n")
-    assert _batch(*args, "--randomize-config", config) == 1
+    assert run_batch(*args, "--randomize-config", config) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "'lamps'" in err
 
@@ -588,7 +591,7 @@ def test_randomize_ranges_come_from_a_toml_table(lshape, tmp_path, capsys):
 def test_bad_randomize_flags_are_refused_in_one_line(lshape, tmp_path, capsys, flags, named):
     bgs = _backgrounds(tmp_path / "bgs")
     flags = [str(bgs) if f == "BGS" else str(tmp_path / "nowhere") if f == "NOWHERE" else f for f in flags]
-    assert _batch(lshape, "-o", tmp_path / "out", "--orbit", "2", *flags) == 1
+    assert run_batch(lshape, "-o", tmp_path / "out", "--orbit", "2", *flags) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and named in err
     assert not (tmp_path / "out").exists()
@@ -602,7 +605,7 @@ def test_bop_rgb_is_rgb_beside_rgba_images(lshape, tmp_path):
     for outputs in ("color,alpha", "color"):
         out = tmp_path / outputs.replace(",", "-")
         args = ["-o", out, "--orbit", "2", "--size", "32x24", "--annotations", "bop", "--outputs", outputs]
-        assert _batch(lshape, *args) == 0
+        assert run_batch(lshape, *args) == 0
         for i in range(2):
             rgb, image = (
                 out / "lshape" / "bop" / "rgb" / f"{i:06d}.png",
@@ -610,15 +613,15 @@ def test_bop_rgb_is_rgb_beside_rgba_images(lshape, tmp_path):
             )
             with Image.open(rgb) as im:
                 assert im.mode == "RGB"
-            rgba = _rgba(image)
+            rgba = read_rgba(image)
             full = rgba[..., 3] == 255
-            assert full.mean() > 0.1 and np.array_equal(_rgba(rgb)[full], rgba[full])
+            assert full.mean() > 0.1 and np.array_equal(read_rgba(rgb)[full], rgba[full])
             assert (rgb.read_bytes() == image.read_bytes()) == (outputs == "color")
 
 
 def test_a_negative_seed_is_refused_in_one_line(lshape, tmp_path, capsys):
     args = [lshape, "-o", tmp_path / "out", "--orbit", "2", "--split", "0.5,0.5,0", "--seed", "-1"]
-    assert _batch(*args) == 1
+    assert run_batch(*args) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--seed" in err and "-1" in err
     assert not (tmp_path / "out").exists()

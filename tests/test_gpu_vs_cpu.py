@@ -12,15 +12,10 @@ import numpy as np
 import pytest
 
 import glphong
-from glphong.compare import side_by_side
 from glphong.cpu import rasterize, render_cpu
 
+from support.agreement import SHADINGS, check_agreement
 from support.analytic import icosphere_mesh
-
-TOL = 2 / 255
-MAX_FRAC = 0.005
-SHADINGS = ("phong", "gouraud", "flat")
-
 
 # -- scenes ---------------------------------------------------------------------------------------
 
@@ -161,29 +156,6 @@ SCENES = {
     "lights_16": lambda: smooth_closed(200, 120, lights=16),
     "tall": lambda: smooth_closed(96, 230, lights=5),
 }
-
-
-# -- comparison -----------------------------------------------------------------------------------
-
-
-def check_agreement(gpu_renderer, scene, shading, artifacts, name):
-    gpu = gpu_renderer.render(scene, shading)
-    cpu = glphong.render(scene, shading, backend="cpu")
-    assert cpu.shape == gpu.shape == (scene.camera.height, scene.camera.width, 3)
-    assert cpu.dtype == np.float32 and cpu.min() >= 0 and cpu.max() <= 1
-    diff = glphong.compare(gpu, cpu)
-    frac = diff.frac_over(TOL)
-    if frac > MAX_FRAC:
-        path = artifacts / f"{name}-{shading}.png"
-        glphong.save_png(side_by_side(gpu, cpu, diff), path)
-        pytest.fail(
-            f"{name} {shading}: {100 * frac:.3f}% of pixels differ by more than 2/255 "
-            f"({diff.summary()}); picture: {path}"
-        )
-    # The surface must actually be there: a scene that renders background only proves nothing.
-    background = np.all(np.abs(cpu - np.asarray(scene.background, np.float32)) < 1e-6, axis=2)
-    assert background.mean() < 0.95, f"{name}: the surface covers under 5% of the image"
-    return diff
 
 
 @pytest.mark.parametrize("shading", SHADINGS)

@@ -20,7 +20,7 @@ from glphong.knot import default_scene
 from glphong.renderer import nothing_drawn, tile_layout
 from glphong.scene import Camera
 
-SHADINGS = ("phong", "gouraud", "flat")
+from support.agreement import SHADINGS
 
 
 def sized(scene, width, height, **camera):

@@ -7,12 +7,13 @@ import dataclasses
 
 import numpy as np
 import pytest
-from test_gpu_vs_cpu import SHADINGS, check_agreement
 
 import glphong
 from glphong.cpu import render_cpu
 from glphong.transforms import rotate, translate
 
+from support.agreement import SHADINGS, check_agreement
+from support.meshfiles import write_gltf, write_obj
 from support.objects import grid_mesh, pattern_texture
 
 
@@ -128,8 +129,6 @@ def test_emission_gpu_matches_cpu(gpu_renderer, artifacts, shading):
 
 
 def test_gltf_emissive_factor_and_texture_are_read(tmp_path):
-    from test_gltf import write_gltf
-
     from glphong.mesh_files import load_objects
 
     material = {
@@ -161,8 +160,6 @@ def test_gltf_emissive_factor_and_texture_are_read(tmp_path):
 
 
 def test_mtl_ke_and_map_ke_are_the_emission(tmp_path):
-    from test_obj_mtl import write_obj
-
     from glphong.mesh_files import load_objects
 
     mtl = """\
@@ -409,8 +406,6 @@ def test_alpha_gpu_matches_cpu(gpu_renderer, artifacts, shading):
 
 
 def test_gltf_alpha_mode_cutoff_and_base_colour_alpha(tmp_path):
-    from test_gltf import write_gltf
-
     from glphong.mesh_files import load_objects
 
     def material_of(spec, name):
@@ -451,8 +446,6 @@ def test_a_texture_image_keeps_its_alpha(tmp_path):
 
 
 def test_mtl_d_and_tr_are_the_opacity(tmp_path):
-    from test_obj_mtl import write_obj
-
     from glphong.mesh_files import load_objects
 
     mtl = """\
@@ -497,9 +490,6 @@ def test_toml_alpha_keys(tmp_path):
 
 
 def test_material_maps_glphong_does_not_use_are_named_in_one_warning(tmp_path):
-    from test_gltf import write_gltf
-    from test_obj_mtl import write_obj
-
     from glphong.mesh_files import load_objects
 
     spec = {
@@ -622,8 +612,6 @@ def test_minified_textures_gpu_matches_cpu_on_average(gpu_renderer, artifacts, s
 
 @pytest.mark.parametrize("min_filter, mipmaps", [(9729, False), (9728, False), (9987, True), (None, True)])
 def test_gltf_samplers_without_mipmaps_get_none(tmp_path, min_filter, mipmaps):
-    from test_gltf import write_gltf
-
     from glphong.mesh_files import load_objects
 
     sampler = {"wrapS": 10497} if min_filter is None else {"minFilter": min_filter}
@@ -774,8 +762,6 @@ def test_gltf_normal_texture_its_scale_and_tangent_are_read(tmp_path):
     import base64
     import json
 
-    from test_gltf import write_gltf
-
     from glphong.mesh_files import load_objects
 
     spec = {"normalTexture": {"index": 0, "scale": 0.5}, "pbrMetallicRoughness": {}}
@@ -817,8 +803,6 @@ def test_gltf_normal_texture_its_scale_and_tangent_are_read(tmp_path):
 
 
 def test_mtl_norm_and_map_bump_are_normal_maps(tmp_path):
-    from test_obj_mtl import write_obj
-
     from glphong.mesh_files import load_objects
 
     mtl = """\
@@ -858,8 +842,6 @@ def test_toml_normal_map_keys(tmp_path):
 
 
 def test_a_scene_files_wrap_keeps_a_textures_mipmaps_setting(tmp_path):
-    from test_gltf import write_gltf
-
     from glphong.scenefile import load_toml_scene
 
     write_gltf(
@@ -875,8 +857,6 @@ def test_a_scene_files_wrap_keeps_a_textures_mipmaps_setting(tmp_path):
 
 def test_a_gltf_texture_on_a_mesh_without_uv_is_named_in_a_warning(tmp_path):
     import json
-
-    from test_gltf import write_gltf
 
     from glphong.mesh_files import load_objects
 
@@ -894,8 +874,6 @@ def test_a_gltf_texture_on_a_mesh_without_uv_is_named_in_a_warning(tmp_path):
 
 
 def test_an_mtl_texture_on_faces_without_uv_is_named_in_a_warning(tmp_path):
-    from test_obj_mtl import write_obj
-
     from glphong.mesh_files import load_objects
 
     mtl = "newmtl matte\nKd 0.2 0.4 0.6\nmap_Kd wood.png\nnewmtl wood\nKd 1 1 1\nnewmtl shiny\nKd 1 0 0\n"

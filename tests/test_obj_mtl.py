@@ -5,51 +5,15 @@ object, two-sided (issue 13 item 9)."""
 from __future__ import annotations
 
 import math
-import textwrap
-from pathlib import Path
 
 import numpy as np
 import pytest
-from PIL import Image
 
 import glphong
 from glphong.mesh_files import load_objects, mesh_file_scene
 from glphong.readers.materials import phong_from_mtl
 
-TEXELS = np.array([[[255, 0, 0], [0, 255, 0]], [[0, 0, 255], [255, 255, 255]]], np.uint8)
-
-
-def write_obj(folder: Path, mtl: str, obj_extra: str = "") -> Path:
-    Image.fromarray(TEXELS).save(folder / "wood.png")
-    (folder / "parts.mtl").write_text(textwrap.dedent(mtl))
-    (folder / "parts.obj").write_text(
-        textwrap.dedent("""\
-        mtllib parts.mtl
-        v 0 0 0
-        v 1 0 0
-        v 1 1 0
-        v 0 1 0
-        v 2 0 0
-        v 3 0 0
-        v 3 1 0
-        v 0 0 -1
-        v 1 0 -1
-        v 1 1 -1
-        vt 0 0
-        vt 1 0
-        vt 1 1
-        usemtl shiny
-        f 1 2 3
-        f 1 3 4
-        usemtl wood
-        f 5/1 6/2 7/3
-        usemtl matte
-        f 8 9 10
-        """)
-        + obj_extra
-    )
-    return folder / "parts.obj"
-
+from support.meshfiles import TEXELS, write_obj
 
 MTL = """\
     # three materials

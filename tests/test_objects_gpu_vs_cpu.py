@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_gpu_vs_cpu import SHADINGS, check_agreement
 
 import glphong
 
+from support.agreement import SHADINGS, check_agreement
 from support.objects import SCENES, far_away, open_surface
 
 

@@ -15,11 +15,11 @@ from glphong.cpu import render_cpu
 from glphong.frames import CHANNELS
 from glphong.transforms import translate
 
+from support.agreement import SHADINGS
 from support.analytic import icosphere_mesh
 from support.objects import SCENES
 
 ALL = tuple(CHANNELS)
-SHADINGS = ("phong", "gouraud", "flat")
 
 
 def _agreement(gpu: glphong.Frame, cpu: glphong.Frame) -> dict:

@@ -29,6 +29,8 @@ pytest.importorskip("starlette", reason="the tweak extra (starlette) is not inst
 
 from glphong.knot import default_scene  # noqa: E402  (after the skips: the extras are there)
 
+from support.objects import three_objects  # noqa: E402
+
 #: The network is closed here: without these chromium floods refused connections.
 CHROMIUM_FLAGS = [
     "--headless",
@@ -621,8 +623,6 @@ def test_the_editor_searches_and_matches_brackets(page):
 @pytest.fixture
 def objects_page(browser, gpu_renderer, artifacts):
     """The page on a scene of three spheres and a textured card, 320 x 240."""
-    from test_tweak_objects import three_objects
-
     from glphong.tweak.server import serve
 
     problems: list = []

@@ -17,30 +17,15 @@ pytest.importorskip("starlette", reason="the tweak extra (starlette) is not inst
 pytest.importorskip("uvicorn", reason="the tweak extra (uvicorn) is not installed")
 pytest.importorskip("websockets.sync.client", reason="the tweak extra (websockets >= 12) is not installed")
 
-from test_tweak_server import Page, decode
-
 import glphong
-from glphong.transforms import rotate, translate
+from glphong.transforms import translate
 from glphong.tweak.export import export_files, one_mesh
 from glphong.tweak.state import object_list, page_lights
 
-from support.objects import grid_mesh, overlapping, pattern_texture
+from support.objects import grid_mesh, pattern_texture, three_objects
+from support.tweak import Page, decode
 
 BOX_TEXTURED = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "gltf" / "BoxTextured.gltf"
-
-
-def three_objects(width=160, height=120) -> glphong.Scene:
-    """Three spheres of different materials overlapping in depth, one textured card in front."""
-    scene = overlapping(
-        glphong.Camera((0.6, 1.0, 5.0), (0, 0, 0), (0, 1, 0), fov_y=40, width=width, height=height)
-    )
-    card = glphong.Object(
-        grid_mesh(6, 1.2),
-        glphong.Material(ka=0.3, kd=0.8, ks=0.2, texture=pattern_texture(9, 7)),
-        translate(-1.2, -0.7, 1.0) @ rotate(-25, (0, 1, 0)),
-        name="card",
-    )
-    return dataclasses.replace(scene, objects=scene.objects + (card,))
 
 
 @pytest.fixture

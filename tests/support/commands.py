@@ -1,4 +1,5 @@
-"""Running ``glphong`` as a user does (a new process), and what a one-line error looks like."""
+"""Running ``glphong`` as a user does (a new process), ``glphong batch`` in this process, and what a
+one-line error looks like."""
 
 from __future__ import annotations
 
@@ -11,6 +12,13 @@ def run(*args, timeout: float = 120) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "glphong", *map(str, args)], capture_output=True, text=True, timeout=timeout
     )
+
+
+def run_batch(*args) -> int:
+    """``glphong batch ARGS... --quiet`` in this process: its exit status."""
+    from glphong.cli import main
+
+    return main(["batch", *map(str, args), "--quiet"])
 
 
 def one_line_error(r: subprocess.CompletedProcess, message: str) -> None:

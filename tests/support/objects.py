@@ -1,7 +1,9 @@
 """Scenes of several objects for the tests (docs/conventions.md sections 9 and 10): built here,
-shared by the GPU-vs-CPU tests and the long runs."""
+shared by the GPU-vs-CPU tests, the tweak page's tests and the long runs."""
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 
@@ -216,6 +218,20 @@ def far_away(offset: float, radius: float = 1.0, subdivisions: int = 3) -> glpho
     )
     mat = glphong.Material(ka=0.2, kd=0.7, ks=0.5, shininess=32, color=(0.85, 0.6, 0.4))
     return glphong.Scene(mesh, cam, lights, mat, ambient=(0.3, 0.3, 0.3))
+
+
+def three_objects(width=160, height=120) -> glphong.Scene:
+    """Three spheres of different materials overlapping in depth, one textured card in front."""
+    scene = overlapping(
+        glphong.Camera((0.6, 1.0, 5.0), (0, 0, 0), (0, 1, 0), fov_y=40, width=width, height=height)
+    )
+    card = glphong.Object(
+        grid_mesh(6, 1.2),
+        glphong.Material(ka=0.3, kd=0.8, ks=0.2, texture=pattern_texture(9, 7)),
+        translate(-1.2, -0.7, 1.0) @ rotate(-25, (0, 1, 0)),
+        name="card",
+    )
+    return dataclasses.replace(scene, objects=scene.objects + (card,))
 
 
 SCENES = {
