@@ -125,6 +125,19 @@ def choice(name: str, value, options) -> str:
     return value
 
 
+def names(name: str, value, allowed, expected: str) -> tuple[str, ...]:
+    """`value`, names from `allowed` as a sequence or one comma-separated string ("a,b"), each
+    at most once, as a tuple (None: none); else a one-line error naming `name`, saying
+    `expected` and showing what was given."""
+    if value is None:
+        return ()
+    given = [v.strip() for v in value.split(",")] if isinstance(value, str) else list(value)
+    if any(n not in allowed for n in given) or len(set(given)) != len(given):
+        shown = value if isinstance(value, str) else ",".join(map(str, value))
+        raise InvalidValueError(f"{name}: expected {expected}, got {shown!r}")
+    return tuple(given)
+
+
 @contextmanager
 def renamed(names: Mapping[str, str]):
     """Re-raise a check's error raised inside under the caller's names: the message's leading

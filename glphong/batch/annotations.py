@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import validate as _v
 from ..errors import InvalidValueError
 from .channels import id_table
 from .writing import deflate, encode_png_rgb
@@ -50,15 +51,7 @@ _BOP_FRAME = {
 
 def check_annotations(value: Sequence[str] | str | None) -> tuple[str, ...]:
     """`value` (names from ANNOTATIONS, or one comma-separated string) checked: each once."""
-    if value is None:
-        return ()
-    names = [v.strip() for v in value.split(",")] if isinstance(value, str) else list(value)
-    if any(n not in ANNOTATIONS for n in names) or len(set(names)) != len(names):
-        raise InvalidValueError(
-            f"annotations (--annotations): expected coco, bop or coco,bop, got "
-            f"{value if isinstance(value, str) else ','.join(map(str, value))!r}"
-        )
-    return tuple(names)
+    return _v.names("annotations (--annotations)", value, ANNOTATIONS, "coco, bop or coco,bop")
 
 
 def check_bop_unit(unit: str) -> str:

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import validate as _v
 from ..errors import InvalidValueError
 from ..scene import PointLight
 
@@ -46,15 +47,10 @@ BACKGROUND_SUFFIXES = (".png", ".jpg", ".jpeg")
 
 
 def check_randomize(value: Sequence[str] | str | None) -> tuple[str, ...]:
-    if value is None:
-        return ()
-    names = [v.strip() for v in value.split(",")] if isinstance(value, str) else list(value)
-    if any(n not in RANDOMIZE for n in names) or len(set(names)) != len(names):
-        raise InvalidValueError(
-            f"randomize (--randomize): expected names from {','.join(RANDOMIZE)}, each once, got "
-            f"{value if isinstance(value, str) else ','.join(map(str, value))!r}"
-        )
-    return tuple(names)
+    """`value` (names from RANDOMIZE, or one comma-separated string) checked: each once."""
+    return _v.names(
+        "randomize (--randomize)", value, RANDOMIZE, f"names from {','.join(RANDOMIZE)}, each once"
+    )
 
 
 def check_ranges(table: Mapping | None, source: str = "randomize") -> dict[str, tuple[float, float]]:
