@@ -359,7 +359,8 @@ class GPURenderer:
                 self._query = self.ctx.query(samples=True)
             # The passes of a frame: shadow maps (kept with the plan), opaque and blend (into
             # the target), resolve, read back.
-            self._shadows.prepare(self, self._object_plan(scene), scene)
+            plan = self._object_plan(scene)
+            atlas = self._shadows.prepare(self, plan, scene)
             target = self._target(cam.width, cam.height, channels)
             target.draw.use()
             target.clear(scene.background, 0.0)  # alpha: coverage (docs/conventions.md section 11)
@@ -367,7 +368,7 @@ class GPURenderer:
             self.ctx.depth_func = "<"
             try:
                 with self._query:
-                    self._draw(scene, shading, uniforms, channels, target)
+                    self._draw(scene, plan, atlas, shading, uniforms, channels, target)
             finally:
                 self._trim_caches()
             comps = 4 if alpha else 3
@@ -397,14 +398,22 @@ class GPURenderer:
             return np.multiply(image, np.float32(1 / 255), out=out)
         return Frame(_channels(names, image, extra, dtype, self._arrays))
 
-    def _draw(self, scene: Scene, shading: str, uniforms: dict | None, channels: bool, target=None) -> None:
-        """The frame's passes (bound): the opaque pass (every group but the blended ones,
-        nearest first: one instanced draw per group, or one draw per object for a program
-        without per-instance matrices, u_mvp instead), then the blend pass where the frame has
-        blended objects (docs/conventions.md section 14)."""
-        plan = self._object_plan(scene)
+    def _draw(
+        self,
+        scene: Scene,
+        plan: ObjectPlan,
+        atlas,
+        shading: str,
+        uniforms: dict | None,
+        channels: bool,
+        target,
+    ) -> None:  # bound
+        """The frame's passes after the shadow pass (`atlas`, its maps, or None): the opaque
+        pass (every group but the blended ones, nearest first: one instanced draw per group, or
+        one draw per object for a program without per-instance matrices, u_mvp instead), then
+        the blend pass where the frame has blended objects (docs/conventions.md section 14)."""
         view = FrameView(plan, scene)
-        view.shadow_atlas = self._shadows.prepare(self, plan, scene)  # drawn before the pass
+        view.shadow_atlas = atlas
         self._upload_instances(plan, view)
         extra = caller_uniforms(uniforms)
         for g in view.order:
