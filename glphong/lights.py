@@ -30,6 +30,15 @@ def _range(value) -> float | None:
     return None if value is None else _v.real("light range", value, low=0, low_open=True)
 
 
+def _direction(value) -> np.ndarray:
+    """A light's direction as a unit vector (a zero vector is refused)."""
+    d = _v.vec3("light direction", value)
+    length = float(np.linalg.norm(d))
+    if length == 0:
+        raise InvalidValueError("light direction: expected a non-zero vector, got (0, 0, 0)")
+    return d / length
+
+
 def _attenuation(value) -> np.ndarray:
     att = _v.vec3("light attenuation", value)
     if np.any(att < 0) or not np.any(att > 0):
@@ -78,11 +87,7 @@ class DirectionalLight(_ValueEquality):
     shadow: bool = False
 
     def __post_init__(self):
-        d = _v.vec3("light direction", self.direction)
-        length = float(np.linalg.norm(d))
-        if length == 0:
-            raise InvalidValueError("light direction: expected a non-zero vector, got (0, 0, 0)")
-        object.__setattr__(self, "direction", d / length)
+        object.__setattr__(self, "direction", _direction(self.direction))
         object.__setattr__(self, "intensity", _v.vec3("light intensity", self.intensity, nonnegative=True))
         object.__setattr__(self, "space", _space(self.space))
         object.__setattr__(self, "shadow", _shadow(self.shadow))
@@ -113,11 +118,7 @@ class SpotLight(_ValueEquality):
 
     def __post_init__(self):
         object.__setattr__(self, "position", _v.vec3("light position", self.position))
-        d = _v.vec3("light direction", self.direction)
-        length = float(np.linalg.norm(d))
-        if length == 0:
-            raise InvalidValueError("light direction: expected a non-zero vector, got (0, 0, 0)")
-        object.__setattr__(self, "direction", d / length)
+        object.__setattr__(self, "direction", _direction(self.direction))
         object.__setattr__(self, "intensity", _v.vec3("light intensity", self.intensity, nonnegative=True))
         outer = _v.real("outer_cone", self.outer_cone, low=0, high=90)
         inner = _v.real("inner_cone", self.inner_cone, low=0, high=90)

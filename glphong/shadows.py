@@ -26,6 +26,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import bounds as bounds_rule
+
 #: Texels on a side of each shadow map, by default (`Scene.shadow_map_size`), and at most.
 SHADOW_MAP_SIZE = 1024
 MAX_SHADOW_MAP_SIZE = 8192
@@ -138,13 +140,11 @@ def fit_maps(light, corners: np.ndarray, size: int = SHADOW_MAP_SIZE) -> list[Ma
 
 
 def world_corners(objects) -> np.ndarray:
-    """(8 n, 3) the corners of every object's world box."""
-    return np.concatenate([_box(o.world_bounds()) for o in objects])
-
-
-def _box(bounds: np.ndarray) -> np.ndarray:
-    lo, hi = bounds
-    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    """(8 n, 3) the corners of every object's world box (`glphong.bounds.object_boxes`: the
+    one bounds rule, the placements of a mesh boxed together)."""
+    boxes = bounds_rule.object_boxes(objects)  # (n, 2, 3)
+    pick = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
+    return boxes[:, pick, [0, 1, 2]].reshape(-1, 3)
 
 
 def shadow_key(light) -> bytes:
