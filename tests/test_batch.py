@@ -23,6 +23,8 @@ from glphong.batch import devices as dev
 from glphong.batch.writing import encode_png_rgb, png_complete
 from glphong.cli import main
 
+from support.commands import long_batch_command
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -715,22 +717,7 @@ def test_ctrl_c_stops_within_a_second_leaves_whole_files_and_resumes(models, tmp
 
 def test_ctrl_c_stops_worker_processes_within_a_second(models, tmp_path):
     out = tmp_path / "out"
-    cmd = [
-        sys.executable,
-        "-m",
-        "glphong",
-        "batch",
-        str(models),
-        "-o",
-        str(out),
-        "--orbit",
-        "1500",
-        "--size",
-        "96x96",
-        "--workers",
-        "2",
-        "--quiet",
-    ]
+    cmd = long_batch_command(models, out)
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, cwd=tmp_path)
     folders = [out / "ball" / "images", out / "lshape" / "images"]

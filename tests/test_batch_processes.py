@@ -20,6 +20,7 @@ from glphong import batch
 from glphong.batch.writing import encode_png_rgb, png_complete
 from glphong.cli import main
 
+from support.commands import long_batch_command
 from support.models import write_stack
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -34,26 +35,6 @@ def models(tmp_path_factory) -> Path:
     trimesh.creation.icosphere(2).export(folder / "ball.obj")
     trimesh.creation.box((1.0, 0.5, 0.3)).export(folder / "slab.ply")
     return folder
-
-
-def _batch_command(models: Path, out: Path, *extra: str) -> list:
-    return [
-        sys.executable,
-        "-m",
-        "glphong",
-        "batch",
-        str(models),
-        "-o",
-        str(out),
-        "--orbit",
-        "1500",
-        "--size",
-        "96x96",
-        "--workers",
-        "2",
-        "--quiet",
-        *extra,
-    ]
 
 
 def _start(cmd: list, cwd: Path) -> subprocess.Popen:
@@ -112,7 +93,7 @@ def _whole_files_only(out: Path) -> None:
 @linux_only
 def test_sigterm_stops_the_batch_and_its_workers_like_ctrl_c(models, tmp_path):
     out = tmp_path / "out"
-    proc = _start(_batch_command(models, out), tmp_path)
+    proc = _start(long_batch_command(models, out), tmp_path)
     try:
         assert _wait_for(lambda: _rendering(out), 90)
         assert len(_group(proc.pid)) >= 3  # the batch, its two workers
@@ -134,7 +115,7 @@ def test_sigterm_stops_the_batch_and_its_workers_like_ctrl_c(models, tmp_path):
 @linux_only
 def test_sigkill_of_the_parent_ends_its_workers_and_their_hold_on_its_pipes(models, tmp_path):
     out = tmp_path / "out"
-    proc = _start(_batch_command(models, out), tmp_path)
+    proc = _start(long_batch_command(models, out), tmp_path)
     try:
         assert _wait_for(lambda: _rendering(out), 90)
         assert len(_group(proc.pid)) >= 3  # the batch, its two workers

@@ -26,3 +26,25 @@ def one_line_error(r: subprocess.CompletedProcess, message: str) -> None:
     assert r.returncode != 0, r.stdout
     assert message in r.stderr, r.stderr
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def long_batch_command(models, out, *extra: str) -> list:
+    """The command line of a batch long enough to be stopped midway: 1500 views of `models` at
+    96x96 into `out` on two worker processes, quiet."""
+    return [
+        sys.executable,
+        "-m",
+        "glphong",
+        "batch",
+        str(models),
+        "-o",
+        str(out),
+        "--orbit",
+        "1500",
+        "--size",
+        "96x96",
+        "--workers",
+        "2",
+        "--quiet",
+        *extra,
+    ]
