@@ -27,7 +27,7 @@ def preview(scene, side: int = PREVIEW_SIDE, shading: str = "phong") -> np.ndarr
 def png_bytes(image_or_scene, shading: str = "phong") -> bytes:
     """PNG bytes of an image ((H, W, 3) float in [0, 1], or uint8), or of a `Scene`, `Mesh`,
     ``trimesh.Trimesh`` or ``trimesh.Scene`` rendered with `shading` (a mesh framed by
-    `glphong.frame`)."""
+    `glphong.default_view`)."""
     from .framing import framed_scene
     from .images import encode_png
     from .renderer import render

@@ -210,7 +210,7 @@ class Renderer:
         """Render `scene` with `shading` ("phong", "gouraud", "flat", or a mode from
         `shader_dir`): (height, width, 3) float32 in [0, 1], row 0 the top of the picture.
         A `Mesh`, ``trimesh.Trimesh`` or ``trimesh.Scene`` in place of the scene is framed as
-        mesh files are (`glphong.frame`, 512 x 512).
+        mesh files are (`glphong.default_view`, 512 x 512).
 
         outputs: channel names from "color", "alpha", "depth", "normal", "object_id" (a
         sequence, or one comma-separated string): then a `glphong.Frame` holding those
