@@ -55,17 +55,24 @@ class Camera(_ValueEquality):
         eye = _v.vec3("eye", self.eye)
         target = _v.vec3("target", self.target)
         up = _v.vec3("up", self.up)
-        forward = target - eye
-        dist = float(np.linalg.norm(forward))
-        if dist <= 1e-12 * max(1.0, float(np.abs(eye).max())):
+        # Python floats: this runs for every camera of an orbit, and NumPy's norm and cross
+        # cost more than the arithmetic for 3-vectors.
+        (ex, ey, ez), (tx, ty, tz) = eye.tolist(), target.tolist()
+        fx, fy, fz = tx - ex, ty - ey, tz - ez
+        dist = math.sqrt(fx * fx + fy * fy + fz * fz)
+        if dist <= 1e-12 * max(1.0, abs(ex), abs(ey), abs(ez)):
             raise InvalidValueError(f"eye, target: expected two different points, got both at {eye.tolist()}")
-        if np.linalg.norm(up) == 0:
+        ux, uy, uz = up.tolist()
+        up_length = math.sqrt(ux * ux + uy * uy + uz * uz)
+        if up_length == 0:
             raise InvalidValueError("up: expected a non-zero vector, got (0, 0, 0)")
-        sin = np.linalg.norm(np.cross(forward / dist, up / np.linalg.norm(up)))
+        forward = (target - eye) / dist
+        cx, cy, cz = fy * uz - fz * uy, fz * ux - fx * uz, fx * uy - fy * ux
+        sin = math.sqrt(cx * cx + cy * cy + cz * cz) / (dist * up_length)
         if sin < 1e-6:
             raise InvalidValueError(
                 f"up: expected a direction not parallel to the view direction "
-                f"{(forward / dist).round(6).tolist()}, got {up.tolist()}"
+                f"{forward.round(6).tolist()}, got {up.tolist()}"
             )
         fov_y = _v.real("fov_y", self.fov_y, low=0, high=180, low_open=True, high_open=True)
         fov_x = (
@@ -176,7 +183,8 @@ class Camera(_ValueEquality):
     def forward(self) -> np.ndarray:
         """Unit viewing direction, from the eye towards the target."""
         d = np.asarray(self.target) - np.asarray(self.eye)
-        return d / np.linalg.norm(d)
+        x, y, z = d.tolist()
+        return d / math.sqrt(x * x + y * y + z * z)
 
     def view_matrix(self) -> np.ndarray:
         """4 x 4 world-to-camera matrix."""

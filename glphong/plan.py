@@ -144,6 +144,100 @@ class ObjectPlan:
         self.gpu: object | None = None  # the renderer's instance buffer for this plan
 
 
+class LightRig:
+    """The lights of a frame packed as the programs read them, all but their positions
+    relative to the eye: the same for every frame of an orbit, so kept (`of`) per tuple of
+    lights (by identity: a light never changes) and shadow map size.
+
+    `lights` in program order: point lights (`point_lights`), spot lights (`spot_lights`, their
+    cones in `spot_axis` and `spot_scale`), then directional ones, the shadowed ones of each
+    kind first; float32 bytes of `light_intensity`, `light_attenuation`, `light_range`;
+    `flags`, the defines the lights fix; `positions(eye)`, the packed (position, 1) or
+    (direction to the light, 0) of each, relative to `eye`."""
+
+    #: Rigs kept (least recently used dropped): a batch of many models has one each.
+    KEEP = 16
+    _kept: dict[tuple, tuple[tuple, LightRig]] = {}
+
+    @classmethod
+    def of(cls, lights: tuple, shadow_map_size: int) -> LightRig:
+        key = (*map(id, lights), shadow_map_size)
+        found = cls._kept.pop(key, None)
+        # The kept tuple holds the lights: their identities cannot have been reused.
+        rig = found[1] if found is not None and all(a is b for a, b in zip(found[0], lights)) else None
+        if rig is None:
+            rig = cls(lights, shadow_map_size)
+        cls._kept[key] = (tuple(lights), rig)
+        while len(cls._kept) > cls.KEEP:
+            cls._kept.pop(next(iter(cls._kept)))
+        return rig
+
+    def __init__(self, lights: tuple, shadow_map_size: int) -> None:
+        points = [light for light in lights if isinstance(light, PointLight)]
+        points.sort(key=lambda point: not point.shadow)  # the shadowed ones first, in their order
+        spots = [light for light in lights if isinstance(light, SpotLight)]
+        spots.sort(key=lambda spot: not spot.shadow)  # the shadowed ones first, in their order
+        suns = [light for light in lights if isinstance(light, DirectionalLight)]
+        suns.sort(key=lambda sun: not sun.shadow)  # the shadowed ones first, in their order
+        shadowed = sum(sun.shadow for sun in suns)
+        self.lights: tuple = (*points, *spots, *suns)
+        self.point_lights = len(points)
+        self.spot_lights = len(spots)
+        pos = np.zeros((len(lights), 4))
+        att = np.zeros((len(lights), 3))
+        intensity = np.zeros((len(lights), 3))
+        placed: list[PointLight | SpotLight] = [*points, *spots]
+        for i, light in enumerate(placed):
+            pos[i, :3], pos[i, 3], att[i] = light.position, 1.0, light.attenuation
+            intensity[i] = light.intensity
+        for i, sun in enumerate(suns, start=len(points) + len(spots)):
+            pos[i, :3], att[i] = -np.asarray(sun.direction), (1.0, 0.0, 0.0)
+            intensity[i] = sun.intensity
+        self._pos = pos
+        self._placed = len(placed)
+        self.light_intensity = intensity.astype("f4").tobytes()
+        self.light_attenuation = att.astype("f4").tobytes()
+        # 1 / range of each point and spot light with one (0: none), where any has one.
+        ranged = any(light.range is not None for light in placed)
+        reach = np.zeros(max(len(lights), 1))
+        for i, light in enumerate(placed):
+            reach[i] = 0.0 if light.range is None else 1.0 / light.range
+        self.light_range = reach.astype("f4").tobytes()
+        # The spot lights' cones (after the point lights in the arrays above): the axis with
+        # cos outer, and 1 / (cos inner - cos outer) (docs/conventions.md section 13).
+        axis = np.zeros((max(len(spots), 1), 4))
+        scale = np.zeros(max(len(spots), 1))
+        for i, spot in enumerate(spots):
+            cos_outer, cos_inner = spot.cone_cosines()
+            axis[i, :3], axis[i, 3] = spot.direction, cos_outer
+            scale[i] = 1.0 / (cos_inner - cos_outer)
+        self.spot_axis = axis.astype("f4").tobytes()
+        self.spot_scale = scale.astype("f4").tobytes()
+        unattenuated = all(tuple(light.attenuation) == (1.0, 0.0, 0.0) for light in placed)
+        self.flags: tuple[str, ...] = (("NO_ATTENUATION",) if unattenuated else ()) + (
+            ("LIGHT_RANGE",) if ranged else ()
+        )
+        shadowed_spots = sum(spot.shadow for spot in spots)
+        shadowed_points = sum(point.shadow for point in points)
+        if shadowed or shadowed_spots or shadowed_points:  # section 13: suns', spots', points' maps
+            self.flags += (
+                f"NUM_SHADOWED_SUNS={shadowed}",
+                f"NUM_SHADOWED_SPOTS={shadowed_spots}",
+                f"NUM_SHADOWED_POINTS={shadowed_points}",
+                f"SHADOW_MAP_SIZE={shadow_map_size}",
+                f"SHADOW_ATLAS_COLUMNS={ATLAS_COLUMNS}",
+                f"SHADOW_NORMAL_OFFSET={NORMAL_OFFSET!r}",
+                f"SHADOW_DEPTH_BIAS={DEPTH_BIAS!r}",
+            )
+
+    def positions(self, eye: np.ndarray) -> bytes:
+        """float32 bytes of the packed positions, the point and spot lights' relative to `eye`
+        (subtracted in float64, then rounded)."""
+        pos = self._pos.copy()
+        pos[: self._placed, :3] -= eye
+        return pos.astype("f4").tobytes()
+
+
 class FrameView:
     """The camera side of a frame of `scene` whose objects `plan` describes: `eye`,
         `view_projection` (world relative to the eye -> clip), the lights packed as the programs
@@ -181,78 +275,30 @@ class FrameView:
         self.blended = plan.blended[np.argsort(-distance[plan.blended], kind="stable")]
         self.slot_of = np.empty(len(distance), np.int64)
         self.slot_of[self.objects_in_order] = np.arange(len(distance))
-        lights = scene.world_lights()
-        points = [light for light in lights if isinstance(light, PointLight)]
-        points.sort(key=lambda point: not point.shadow)  # the shadowed ones first, in their order
-        spots = [light for light in lights if isinstance(light, SpotLight)]
-        spots.sort(key=lambda spot: not spot.shadow)  # the shadowed ones first, in their order
-        suns = [light for light in lights if isinstance(light, DirectionalLight)]
-        suns.sort(key=lambda sun: not sun.shadow)  # the shadowed ones first, in their order
-        shadowed = sum(sun.shadow for sun in suns)
+        rig = LightRig.of(scene.world_lights(), scene.shadow_map_size)
         #: The shadow pass's atlas of the shadowed suns' maps (set by the renderer), or None.
         self.shadow_atlas: object | None = None
+        #: The GPU renderer's clip matrix for its programs (set by it: float32 bytes).
+        self.gpu_view_projection = b""
         #: The lights in the order the programs read them (point, spot, directional; the
         #: shadowed ones of each kind first), in the world; `lights` has them relative to the
         #: eye, as both renderers light with them.
-        self.world_lights: tuple = (*points, *spots, *suns)
+        self.world_lights: tuple = rig.lights
         self._eye_lights: tuple | None = None
         #: The unit vector from the target towards the eye where V is the same everywhere (an
         #: orthographic camera), else None.
         self.view_dir = -cam.forward if cam.orthographic else None
-        self.point_lights = len(points)
-        self.spot_lights = len(spots)
-        self.num_lights = len(lights)
-        pos = np.zeros((len(lights), 4))
-        att = np.zeros((len(lights), 3))
-        intensity = np.zeros((len(lights), 3))
-        placed: list[PointLight | SpotLight] = [*points, *spots]
-        for i, light in enumerate(placed):
-            pos[i, :3], pos[i, 3], att[i] = light.position - eye, 1.0, light.attenuation
-            intensity[i] = light.intensity
-        for i, sun in enumerate(suns, start=len(points) + len(spots)):
-            pos[i, :3], att[i] = -np.asarray(sun.direction), (1.0, 0.0, 0.0)
-            intensity[i] = sun.intensity
-        self.light_pos = pos.astype("f4").tobytes()
-        self.light_intensity = intensity.astype("f4").tobytes()
-        self.light_attenuation = att.astype("f4").tobytes()
-        # 1 / range of each point and spot light with one (0: none), where any has one.
-        ranged = any(light.range is not None for light in placed)
-        reach = np.zeros(max(len(lights), 1))
-        for i, light in enumerate(placed):
-            reach[i] = 0.0 if light.range is None else 1.0 / light.range
-        self.light_range = reach.astype("f4").tobytes()
-        # The spot lights' cones (after the point lights in the arrays above): the axis with
-        # cos outer, and 1 / (cos inner - cos outer) (docs/conventions.md section 13).
-        axis = np.zeros((max(len(spots), 1), 4))
-        scale = np.zeros(max(len(spots), 1))
-        for i, spot in enumerate(spots):
-            cos_outer, cos_inner = spot.cone_cosines()
-            axis[i, :3], axis[i, 3] = spot.direction, cos_outer
-            scale[i] = 1.0 / (cos_inner - cos_outer)
-        self.spot_axis = axis.astype("f4").tobytes()
-        self.spot_scale = scale.astype("f4").tobytes()
+        self.point_lights = rig.point_lights
+        self.spot_lights = rig.spot_lights
+        self.num_lights = len(rig.lights)
+        self.light_pos = rig.positions(eye)
+        self.light_intensity = rig.light_intensity
+        self.light_attenuation = rig.light_attenuation
+        self.light_range = rig.light_range
+        self.spot_axis = rig.spot_axis
+        self.spot_scale = rig.spot_scale
         #: What the frame fixes, compiled into its programs as defines.
-        self.flags: tuple[str, ...] = (
-            (("PERSPECTIVE",) if not cam.orthographic else ())
-            + (
-                ("NO_ATTENUATION",)
-                if all(tuple(light.attenuation) == (1.0, 0.0, 0.0) for light in placed)
-                else ()
-            )
-            + (("LIGHT_RANGE",) if ranged else ())
-        )
-        shadowed_spots = sum(spot.shadow for spot in spots)
-        shadowed_points = sum(point.shadow for point in points)
-        if shadowed or shadowed_spots or shadowed_points:  # section 13: suns', spots', points' maps
-            self.flags += (
-                f"NUM_SHADOWED_SUNS={shadowed}",
-                f"NUM_SHADOWED_SPOTS={shadowed_spots}",
-                f"NUM_SHADOWED_POINTS={shadowed_points}",
-                f"SHADOW_MAP_SIZE={scene.shadow_map_size}",
-                f"SHADOW_ATLAS_COLUMNS={ATLAS_COLUMNS}",
-                f"SHADOW_NORMAL_OFFSET={NORMAL_OFFSET!r}",
-                f"SHADOW_DEPTH_BIAS={DEPTH_BIAS!r}",
-            )
+        self.flags: tuple[str, ...] = (("PERSPECTIVE",) if not cam.orthographic else ()) + rig.flags
 
     @property
     def lights(self) -> tuple:

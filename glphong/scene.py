@@ -372,7 +372,11 @@ class Scene(_ValueEquality):
         if material is not None and not isinstance(material, Material):
             raise InvalidTypeError(f"material: expected a glphong.Material, got {describe(material)}")
         given = material
-        material = Material() if material is None else material
+        own_materials = isinstance(objects, tuple) and objects and all(isinstance(o, Object) for o in objects)
+        if material is None and not (mesh is _NO_MESH and own_materials):
+            material = Material()
+        # else: objects that all have their own materials (every dataclasses.replace of a
+        # scene): the bare meshes' material is made only when asked for (`material`).
         if mesh is not _NO_MESH:  # the one-mesh keyword of earlier releases, and replace(mesh=)
             mesh = as_mesh(mesh, "mesh")
             if objects is not None:
@@ -452,7 +456,11 @@ class Scene(_ValueEquality):
         its bare meshes got (each `Object` has its own)."""
         if len(self.objects) == 1:
             return self.objects[0].material
-        return self.__dict__["_material"]
+        material = self.__dict__["_material"]
+        if material is None:
+            material = Material()
+            object.__setattr__(self, "_material", material)
+        return material
 
     @property
     def mesh(self) -> Mesh:
@@ -537,7 +545,7 @@ class Scene(_ValueEquality):
         return np.broadcast_to(obj.material.color, obj.mesh.vertices.shape)
 
 
-def _objects_tuple(objects, material: Material) -> tuple[Object, ...]:
+def _objects_tuple(objects, material: Material | None) -> tuple[Object, ...]:
     if isinstance(objects, Object):
         return (objects,)
     if isinstance(objects, (str, bytes)):
@@ -557,7 +565,7 @@ def _objects_tuple(objects, material: Material) -> tuple[Object, ...]:
         if _is_trimesh(item):
             item = as_mesh(item, f"objects[{i}]")
         if isinstance(item, Mesh):
-            item = Object(item, material)
+            item = Object(item, Material() if material is None else material)
         elif not isinstance(item, Object):
             raise InvalidTypeError(
                 f"objects[{i}]: expected a glphong.Object or glphong.Mesh, got {describe(item)}"

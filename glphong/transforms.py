@@ -6,6 +6,8 @@ All matrices are float64, 4 x 4, acting on column vectors: ``clip = P @ V @ [x, 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import InvalidValueError
@@ -17,16 +19,26 @@ def look_at(eye, target, up) -> np.ndarray:
     Camera x is ``normalize(forward x up)`` (the image's right), camera y the part of `up`
     orthogonal to the view direction (the image's up), as in gluLookAt.
     """
-    eye = np.asarray(eye, dtype=np.float64)
-    forward = np.asarray(target, dtype=np.float64) - eye
-    forward /= np.linalg.norm(forward)
-    right = np.cross(forward, np.asarray(up, dtype=np.float64))
-    right /= np.linalg.norm(right)
-    true_up = np.cross(right, forward)
-    m = np.eye(4)
-    m[0, :3], m[1, :3], m[2, :3] = right, true_up, -forward
-    m[:3, 3] = -m[:3, :3] @ eye
-    return m
+    # Python floats: NumPy's cross and norm cost more than the arithmetic for 3-vectors, and
+    # this runs for every frame.
+    ex, ey, ez = (float(v) for v in np.asarray(eye, dtype=np.float64).reshape(3))
+    tx, ty, tz = (float(v) for v in np.asarray(target, dtype=np.float64).reshape(3))
+    ux, uy, uz = (float(v) for v in np.asarray(up, dtype=np.float64).reshape(3))
+    fx, fy, fz = tx - ex, ty - ey, tz - ez
+    length = math.sqrt(fx * fx + fy * fy + fz * fz)
+    fx, fy, fz = fx / length, fy / length, fz / length
+    rx, ry, rz = fy * uz - fz * uy, fz * ux - fx * uz, fx * uy - fy * ux
+    length = math.sqrt(rx * rx + ry * ry + rz * rz)
+    rx, ry, rz = rx / length, ry / length, rz / length
+    vx, vy, vz = ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx
+    return np.array(
+        [
+            [rx, ry, rz, -(rx * ex + ry * ey + rz * ez)],
+            [vx, vy, vz, -(vx * ex + vy * ey + vz * ez)],
+            [-fx, -fy, -fz, fx * ex + fy * ey + fz * ez],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
 
 
 def perspective(scale_x: float, scale_y: float, near: float, far: float) -> np.ndarray:

@@ -6,6 +6,7 @@ value converted to the form the rest of the package trusts (float64 arrays, Pyth
 
 from __future__ import annotations
 
+import math
 import numbers
 from collections.abc import Mapping
 from contextlib import contextmanager
@@ -69,12 +70,34 @@ def vec3(name: str, value, *, nonnegative: bool = False, unit_range: bool = Fals
     """A finite 3-vector; a scalar is broadcast only where that is natural (colours, see `grey`)."""
     if grey(value, nonnegative=nonnegative, unit_range=unit_range):
         value = (value, value, value)
-    arr = as_array(name, value, (3,))
+    arr = _plain_vec3(value)
+    if arr is None:
+        arr = as_array(name, value, (3,))
     if nonnegative and np.any(arr < 0):
         raise InvalidValueError(f"{name}: expected values >= 0, got {arr.tolist()}")
     if unit_range and np.any((arr < 0) | (arr > 1)):
         raise InvalidValueError(f"{name}: expected values in [0, 1], got {arr.tolist()}")
     return arr
+
+
+def _plain_vec3(value) -> np.ndarray | None:
+    """A copy of `value` when it is plainly three finite float64s (a float64 array of shape
+    (3,), or a tuple or list of three Python floats or ints), else None: the common case,
+    checked without NumPy's general machinery (a camera per frame of an orbit has three)."""
+    kind = type(value)
+    if kind is np.ndarray:
+        if value.shape != (3,) or value.dtype != np.float64:
+            return None
+        items = value.tolist()
+    elif (kind is tuple or kind is list) and len(value) == 3:
+        items = value
+        if not all(type(x) is float or type(x) is int for x in items):
+            return None
+    else:
+        return None
+    if not all(math.isfinite(x) for x in items):
+        return None  # as_array says which
+    return np.array(items, dtype=np.float64)
 
 
 def real(

@@ -19,7 +19,9 @@
 //                      declares in_model is drawn instanced (one draw for every placement of a
 //                      mesh with one material); one that does not is drawn once per object with
 //                      u_mvp, that object's mesh-space -> clip matrix;
-//   uniforms           u_view_projection (mat4: world relative to the eye -> clip),
+//   uniforms           u_view_projection (mat4: world relative to the eye -> clip, flipped in
+//                      y so that GL's first row is the picture's top: gl_FragCoord.y and
+//                      dFdy run down the picture; u_mvp likewise),
 //                      u_mvp, u_eye, u_view_dir (unit, target -> eye), u_orthographic,
 //                      u_has_colors, u_base_color, the material (u_ka, u_kd, u_ks,
 //                      u_shininess, u_two_sided), the texture (u_has_texture, u_texture,

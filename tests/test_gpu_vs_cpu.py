@@ -218,9 +218,9 @@ def test_fill_rule_covers_each_pixel_once(jitter):
         assert np.allclose(frags.bary.sum(1), 1) and (frags.bary >= -1e-12).all()
     count = count.reshape(height, width)
     cols, rows = np.arange(width) + 0.5, np.arange(height) + 0.5
-    # The rectangle [8.5, 48.5] x [6.5, 36.5]: its left and bottom (in the picture) edges
-    # own their centres, its right and top edges do not.
-    want = (cols[None, :] >= 8.5) & (cols[None, :] < 48.5) & (rows[:, None] > 6.5) & (rows[:, None] <= 36.5)
+    # The rectangle [8.5, 48.5] x [6.5, 36.5]: its left and top (in the picture) edges own
+    # their centres, its right and bottom edges do not.
+    want = (cols[None, :] >= 8.5) & (cols[None, :] < 48.5) & (rows[:, None] >= 6.5) & (rows[:, None] < 36.5)
     assert count.max() == 1, "a pixel was drawn twice"
     np.testing.assert_array_equal(count == 1, want)
 

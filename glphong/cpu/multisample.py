@@ -23,8 +23,8 @@ from ..frames import Frame, parse_outputs
 from ..scene import Scene
 from .render import render_cpu
 
-#: Sample positions inside a pixel, GL window coordinates: (x right, y up) from the pixel's
-#: bottom-left corner, in sample order.
+#: Sample positions inside a pixel, GL window coordinates: (x right, y along GL's rows) from
+#: the pixel's corner at GL's (0, 0), in sample order.
 SAMPLE_POSITIONS: dict[int, tuple[tuple[float, float], ...]] = {
     1: ((0.5, 0.5),),
     4: ((0.375, 0.125), (0.875, 0.375), (0.125, 0.625), (0.625, 0.875)),
@@ -41,7 +41,9 @@ def sample_offsets(samples: int) -> np.ndarray:
             f"GPU's sample pattern), got {samples}"
         )
     pos = np.array(SAMPLE_POSITIONS[samples])
-    return np.stack([pos[:, 0] - 0.5, 0.5 - pos[:, 1]], axis=1)  # GL's y up -> picture's y down
+    # The GPU renderer's first row is the picture's top row (its clip space is flipped): GL's
+    # window y runs down the picture, as the oracle's does.
+    return np.stack([pos[:, 0] - 0.5, pos[:, 1] - 0.5], axis=1)
 
 
 def render_cpu_multisample(

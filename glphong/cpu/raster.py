@@ -2,7 +2,8 @@
 
 Public stage API (kept stable; `glphong.course` builds on it):
 
-``rasterize(screen, width, height, inv_w=None, *, batch_size=BATCH_SIZE, progress=None)``
+``rasterize(screen, width, height, inv_w=None, *, batch_size=BATCH_SIZE, progress=None,
+fill_rule="top-left")``
     screen: (T, 3, 3) float64 window coordinates of T triangles, one row per corner:
     [x right in pixels from the left edge, y DOWN in pixels from the top edge, depth].
     inv_w: optional (T, 3) 1/w_clip of the corners, for perspective-correct weights.
@@ -30,10 +31,12 @@ Sampling rule, matched to Mesa's llvmpipe (checked in tests/test_gpu_vs_cpu.py):
   edge functions below are exact in float64 for |x|, |y| < 2**17 pixels (the clip stage's
   guard band keeps them there) and a shared edge is decided the same way by both triangles;
 - a sample exactly on an edge belongs to the triangle if the edge is a left edge (interior to
-  its right) or a bottom edge (horizontal, interior above it in the picture): no pixel of a
+  its right) or a top edge (horizontal, interior below it in the picture): no pixel of a
   shared edge is drawn twice, none is missed. That is llvmpipe's rule as measured: a
-  top-left rule in its memory order, whose first row is GL's bottom row (y = 0), so a
-  bottom-left rule in GL's y-up window space and, the read-back being flipped, in the picture;
+  top-left rule in its memory order (GL's window y). The GPU renderer's clip space is flipped
+  so that its first row is the picture's top row, so the rule is top-left in the picture too
+  (`fill_rule="top-left"`, the default); a shadow map is drawn unflipped, its first row GL's
+  y = 0, which is its last in these y-down coordinates: `fill_rule="bottom-left"`;
 - triangles of zero (snapped) area are dropped.
 """
 
@@ -101,15 +104,19 @@ def rasterize(
     *,
     batch_size: int = BATCH_SIZE,
     progress: Callable[[int, int], None] | None = None,
+    fill_rule: str = "top-left",
 ) -> Iterator[Fragments]:
     """Fragments of triangles `screen` (T, 3, 3) on a `width` x `height` image, in batches.
 
     See the module docstring for the conventions (window coordinates with y down, pixel
-    centres, snapping, the fill rule) and for what each `Fragments` array holds.
+    centres, snapping, the fill rule: "top-left" or "bottom-left") and for what each
+    `Fragments` array holds.
     """
+    if fill_rule not in ("top-left", "bottom-left"):
+        raise ValueError(f"fill_rule: expected 'top-left' or 'bottom-left', got {fill_rule!r}")
     screen = np.asarray(screen, dtype=np.float64)
     n_tris = len(screen)
-    tris = _setup(screen, width, height, inv_w)
+    tris = _setup(screen, width, height, inv_w, fill_rule == "top-left")
     n_rows = tris.row1 - tris.row0 + 1
     for r_begin, r_end in _chunks(n_rows, ROW_BATCH):
         # One entry per (triangle, pixel row) of the bounding box; k indexes `tris`.
@@ -159,7 +166,7 @@ class _Triangles(NamedTuple):
     row1: np.ndarray
 
 
-def _setup(screen: np.ndarray, width: int, height: int, inv_w) -> _Triangles:
+def _setup(screen: np.ndarray, width: int, height: int, inv_w, top_owns: bool = True) -> _Triangles:
     x = snap(screen[:, :, 0])
     y = snap(screen[:, :, 1])
     with np.errstate(invalid="ignore"):
@@ -178,9 +185,10 @@ def _setup(screen: np.ndarray, width: int, height: int, inv_w) -> _Triangles:
         ids, xa, ya, dx, dy, area2 = ids[ok], xa[ok], ya[ok], dx[ok], dy[ok], area2[ok]
     sign = np.sign(area2)
     # Fill rule: the normalised edge function (interior positive) has gradient
-    # (-sign*dy, sign*dx); the edge owns its samples if it is a left or a bottom edge.
+    # (-sign*dy, sign*dx); the edge owns its samples if it is a left edge, or a top edge
+    # (the interior below it, y down: gy > 0) where `top_owns`, else a bottom one.
     gx, gy = -sign[:, None] * dy, sign[:, None] * dx
-    owns = (gx > 0) | ((gx == 0) & (gy < 0))
+    owns = (gx > 0) | ((gx == 0) & ((gy > 0) if top_owns else (gy < 0)))
     return _Triangles(
         ids,
         xa,

@@ -112,7 +112,9 @@ def shadow_maps(
             if len(casters):
                 pieces = clip_triangles(transform(points, fit.matrix)[casters])
                 screen, inv_w = viewport(pieces.clip, size, size)
-                depth = resolve_depth(rasterize(screen, size, size, inv_w), size, size).depth
+                # The GPU draws a map unflipped: its first row is GL's y = 0 (raster.py).
+                fragments = rasterize(screen, size, size, inv_w, fill_rule="bottom-left")
+                depth = resolve_depth(fragments, size, size).depth
             found.append(ShadowMap(fit, depth, size))
         if hasattr(lights[k], "direction"):
             maps[k] = found[0]

@@ -65,6 +65,11 @@ PLAN_CACHE_BYTES = 256 << 20
 PROGRAM_CACHE_SIZE = 64
 
 
+#: The programs' clip space is flipped upside down (y -> -y after the view and projection), so
+#: that GL's first row is the picture's top row and frames are read back with no flip.
+FLIP_Y = np.diag([1.0, -1.0, 1.0, 1.0])
+
+
 def _program_key(
     shading: str,
     num_lights: int,
@@ -372,10 +377,20 @@ class GPURenderer:
             finally:
                 self._trim_caches()
             comps = 4 if alpha else 3
-            data = self._readback(cam.width * cam.height * comps) if colour else bytearray()
             target.resolve()
-            if colour:
-                target.read.read_into(data, components=comps, alignment=1)
+            # Rows come back top first (the projection is flipped, `FLIP_Y`). A colour frame is
+            # read straight into its array, float32 by the driver (k / 255 exactly, as
+            # k * float32(1 / 255)): no NumPy pass over the pixels.
+            out = None
+            if outputs is None:
+                out = self._arrays.empty((cam.height, cam.width, 3), dtype)
+                kind = "f4" if dtype == np.float32 else "f1"
+                target.read.read_into(out, components=3, dtype=kind, alignment=1)
+                data = bytearray()
+            else:
+                data = self._readback(cam.width * cam.height * comps) if colour else bytearray()
+                if colour:
+                    target.read.read_into(data, components=comps, alignment=1)
             if "normal" in names and target.scratch is None:
                 target.scratch = np.empty((cam.height, cam.width, 4), np.int16)
             if channels:
@@ -386,16 +401,10 @@ class GPURenderer:
             error = self.ctx.error
         if error != "GL_NO_ERROR":
             raise GlphongError(f"OpenGL reported {error} while rendering with {shading!r}")
-        # RGB8 read by the driver, then one contiguous multiply (a strided RGBA slice would
-        # cost 5x more in NumPy than the driver's packing does).
+        if out is not None:
+            return out
         comps = comps if colour else 0
-        image = np.frombuffer(data, dtype=np.uint8).reshape(cam.height, cam.width, comps)[::-1]
-        if outputs is None:
-            out = self._arrays.empty(image.shape, dtype)
-            if dtype == np.uint8:
-                np.copyto(out, image)
-                return out
-            return np.multiply(image, np.float32(1 / 255), out=out)
+        image = np.frombuffer(data, dtype=np.uint8).reshape(cam.height, cam.width, comps)
         return Frame(_channels(names, image, extra, dtype, self._arrays))
 
     def _draw(
@@ -414,6 +423,7 @@ class GPURenderer:
         the blend pass where the frame has blended objects (docs/conventions.md section 14)."""
         view = FrameView(plan, scene)
         view.shadow_atlas = atlas
+        view.gpu_view_projection = (FLIP_Y @ view.view_projection).T.astype("f4").tobytes()
         self._upload_instances(plan, view)
         extra = caller_uniforms(uniforms)
         for g in view.order:
@@ -474,7 +484,7 @@ class GPURenderer:
                     model = np.eye(4)
                     model[:3, :3] = plan.linear[k]
                     model[:3, 3] = view.translation[k]
-                    mvp.write((view.view_projection @ model).T.astype("f4").tobytes())
+                    mvp.write((FLIP_Y @ view.view_projection @ model).T.astype("f4").tobytes())
                 slot[0].render()
             state.values.pop("u_mvp", None)
 
@@ -546,7 +556,7 @@ class GPURenderer:
         """The camera's and the lights' uniforms, in world axes relative to the eye
         (docs/conventions.md section 9 and glphong's precision rule: the eye is the origin)."""
         cam = scene.camera
-        state.set("u_view_projection", view.view_projection.T.astype("f4").tobytes())
+        state.set("u_view_projection", view.gpu_view_projection)
         state.set("u_eye", (0.0, 0.0, 0.0))
         state.set("u_view_dir", tuple((-cam.forward).tolist()))
         state.set("u_orthographic", cam.orthographic)

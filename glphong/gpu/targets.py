@@ -193,7 +193,7 @@ class _Target:
             dtype="u4",
             alignment=1,
         )
-        return np.frombuffer(self._channel_buffer, np.uint32).reshape(h, w, words)[::-1]
+        return np.frombuffer(self._channel_buffer, np.uint32).reshape(h, w, words)
 
     def release(self) -> None:
         fbos = {id(f): f for f in (self.draw, self.read, self.extra_read) if f is not None}
