@@ -59,8 +59,8 @@ def phong_lighting(
     lights: Sequence,
     ka: float,
     kd: float,
-    ks: float,
-    shininess: float,
+    ks: float | np.ndarray,
+    shininess: float | np.ndarray,
     ambient,
     *,
     view_dir=None,
@@ -75,7 +75,9 @@ def phong_lighting(
     points; lights: `glphong.PointLight`s (or anything with `position`, `intensity` and
     optionally `attenuation`), `glphong.SpotLight`s (a point light's and `direction`,
     `inner_cone`, `outer_cone`) and `glphong.DirectionalLight`s (`direction`, `intensity`), in
-    that frame too; ka, kd, ks, shininess: the material; ambient: (3,) RGB ambient intensity.
+    that frame too; ka, kd, ks, shininess: the material (ks and shininess may be (P,) arrays,
+    their values at each point: a specular or shininess map, section 14); ambient: (3,) RGB
+    ambient intensity.
     view_dir: for an orthographic camera, the unit vector from the target towards the eye,
     used as V at every point (docs/conventions.md section 4). two_sided, planes: see
     `facing_normals` (planes only matter when two_sided). shadows: optional {index into

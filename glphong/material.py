@@ -148,7 +148,14 @@ class Material(_ValueEquality):
     behind it, ``a C + (1 - a) C_behind``, after every opaque surface, farthest first.
 
     `normal_texture`: a tangent-space normal map (n = 2 texel - 1, its x and y times
-    `normal_scale`) that bends the normal lighting uses, through the mesh's uv and tangents."""
+    `normal_scale`) that bends the normal lighting uses, through the mesh's uv and tangents.
+
+    `specular_texture`: a specular map; the specular coefficient at a point is `ks` times the
+    mean of the texel's R, G and B (a black texel: no highlight). `shininess_texture`: the
+    Phong exponent at a point is `shininess` times the mean t of the texel's R, G and B, so a
+    white texel keeps `shininess` and t = 0 gives the exponent 0 (the full `ks` wherever the
+    light reaches the front, as `shininess=0` does). Both through the mesh's uv, where it has
+    uv (docs/conventions.md section 14)."""
 
     ka: float = 0.1
     kd: float = 0.8
@@ -164,6 +171,8 @@ class Material(_ValueEquality):
     alpha_cutoff: float = 0.5
     normal_texture: Texture | None = None
     normal_scale: float = 1.0
+    specular_texture: Texture | None = None
+    shininess_texture: Texture | None = None
 
     def __post_init__(self):
         for name in ("ka", "kd", "ks", "shininess"):
@@ -183,8 +192,20 @@ class Material(_ValueEquality):
         if self.normal_texture is not None and not isinstance(self.normal_texture, Texture):
             object.__setattr__(self, "normal_texture", Texture(self.normal_texture))
         object.__setattr__(self, "normal_scale", _v.real("normal_scale", self.normal_scale))
+        for name in ("specular_texture", "shininess_texture"):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, Texture):
+                object.__setattr__(self, name, _map(name, value))
 
     @property
     def emits(self) -> bool:
         """Whether the material adds any emission (a non-black `emissive`)."""
         return bool(np.any(np.asarray(self.emissive) > 0))
+
+
+def _map(name: str, image) -> Texture:
+    """`image` made into a Texture, its errors naming the material's argument `name`."""
+    try:
+        return Texture(image)
+    except (InvalidTypeError, InvalidValueError) as exc:
+        raise type(exc)(f"{name}: {str(exc).removeprefix('texture: ')}") from None

@@ -54,6 +54,8 @@ class DrawGroup:
         "emission",
         "alpha",
         "normal_mapped",
+        "specular_mapped",
+        "shininess_mapped",
         "casts_shadow",
     )
 
@@ -70,6 +72,9 @@ class DrawGroup:
         self.alpha = "opaque"
         #: The material has a normal map and the mesh uv (section 14).
         self.normal_mapped = False
+        #: The material has a specular map (ks per point), a shininess map (the exponent per
+        #: point), and the mesh uv (section 14).
+        self.specular_mapped = self.shininess_mapped = False
         self.casts_shadow = True  # its objects cast shadows (the shadow pass draws it)
 
 
@@ -129,7 +134,10 @@ class ObjectPlan:
                 textured = obj.material.emissive_texture is not None and obj.mesh.uv is not None
                 group.emission = "textured" if textured else "constant"
             group.alpha = obj.material.alpha_mode
-            group.normal_mapped = obj.material.normal_texture is not None and obj.mesh.uv is not None
+            has_uv = obj.mesh.uv is not None
+            group.normal_mapped = obj.material.normal_texture is not None and has_uv
+            group.specular_mapped = obj.material.specular_texture is not None and has_uv
+            group.shininess_mapped = obj.material.shininess_texture is not None and has_uv
             group.casts_shadow = obj.casts_shadow
             self.groups.append(group)
         #: (n,) each object's group index.

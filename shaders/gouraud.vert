@@ -35,6 +35,7 @@ void main() {
 #else
     vec3 color = u_has_colors ? in_color : u_base_color;
 #endif
+    surface_maps_at(in_uv);  // ks and n at the vertex, where the material has such maps (section 14)
 #ifdef NORMAL_MAPPED  // the normal bent by the material's normal map at the vertex's uv
     float handedness = determinant(in_normal_matrix) < 0.0 ? -1.0 : 1.0;
     vec4 tangent = vec4(mat3(in_model) * in_tangent.xyz, in_tangent.w * handedness);

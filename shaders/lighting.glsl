@@ -24,14 +24,19 @@
 //                      u_has_colors, u_base_color, the material (u_ka, u_kd, u_ks,
 //                      u_shininess, u_two_sided), the texture (u_has_texture, u_texture,
 //                      u_uv_scale), the emission (u_emissive, u_emissive_texture,
-//                      u_emissive_uv_scale), the lights (below), u_ambient;
+//                      u_emissive_uv_scale), the specular and shininess maps
+//                      (u_specular_texture, u_shininess_texture, each with its _uv_scale),
+//                      the lights (below), u_ambient;
 //   functions          phong_lighting(point, normal, color): the formula at a point;
 //                      surface_texel(uv): texel(uv), or 1 where the material has no texture;
 //                      surface_output(lit, uv), in a fragment stage: the colour to write,
 //                      the emission added and the material's alpha mode applied;
 //                      fragment_surface(point, uv), called in a fragment stage before
-//                      phong_lighting: the texel and the triangle's plane for this fragment
-//                      (section 10: c = texel(uv) * base; section 9: two-sided facing);
+//                      phong_lighting: the texel, the specular and shininess maps and the
+//                      triangle's plane for this fragment (section 10: c = texel(uv) * base;
+//                      section 14; section 9: two-sided facing);
+//                      surface_maps_at(uv), called in a vertex stage before phong_lighting:
+//                      the specular and shininess maps at the vertex (section 14);
 //                      write_channels(point, normal, object_id) after it, where OUTPUT_CHANNELS
 //                      is defined (a frame asked for depth, normals or ids): lit_normal is
 //                      the normal phong_lighting used, in_object_id (per instance) the id.
@@ -101,6 +106,10 @@ uniform float u_alpha_cutoff;                  // ALPHA_MASK: fragments below it
 uniform sampler2D u_normal_texture;            // NORMAL_MAPPED: the tangent-space normal map
 uniform float u_normal_scale;                  // its x and y scale
 uniform vec2 u_normal_uv_scale;                // as u_uv_scale, for the normal map
+uniform sampler2D u_specular_texture;          // SPECULAR_MAPPED: ks times the mean of its RGB
+uniform vec2 u_specular_uv_scale;              // as u_uv_scale, for the specular map
+uniform sampler2D u_shininess_texture;         // SHININESS_MAPPED: n times the mean of its RGB
+uniform vec2 u_shininess_uv_scale;             // as u_uv_scale, for the shininess map
 
 // What the renderer knows when it compiles a program for a frame is compiled in, so that the
 // common case costs no branch: TEXTURED or UNTEXTURED (the material has a texture and the mesh
@@ -112,7 +121,8 @@ uniform vec2 u_normal_uv_scale;                // as u_uv_scale, for the normal 
 // the attenuations and each light's w decide at run time. The emission (NO_EMISSION, EMISSIVE,
 // EMISSIVE_TEXTURED) and the alpha mode (ALPHA_OPAQUE, ALPHA_MASK, ALPHA_BLEND) are compiled in
 // per group too, and NORMAL_MAPPED (the material has a normal map and the mesh uv: the
-// vertex stages read in_tangent).
+// vertex stages read in_tangent), SPECULAR_MAPPED and SHININESS_MAPPED (a specular or a
+// shininess map and the mesh uv: ks and n vary over the surface, set by surface_maps).
 #if defined(TWO_SIDED)
 #define TWO_SIDED_FACING true
 #elif defined(ONE_SIDED)
@@ -123,6 +133,21 @@ uniform vec2 u_normal_uv_scale;                // as u_uv_scale, for the normal 
 
 // Per-fragment surface state: set by fragment_surface, read by phong_lighting.
 vec3 surface_color_factor = vec3(1.0);
+// Specular and shininess maps (section 14): the factors of ks and n at the point lit, set by
+// surface_maps (1: the map not sampled, the material's own values). Without the defines the
+// material's uniforms are used as they are, so an unmapped program does no more work.
+#ifdef SPECULAR_MAPPED
+float surface_ks_factor = 1.0;
+#define MATERIAL_KS (u_ks * surface_ks_factor)
+#else
+#define MATERIAL_KS u_ks
+#endif
+#ifdef SHININESS_MAPPED
+float surface_shininess_factor = 1.0;
+#define MATERIAL_SHININESS (u_shininess * surface_shininess_factor)
+#else
+#define MATERIAL_SHININESS u_shininess
+#endif
 vec3 surface_plane = vec3(0.0);  // 0: decide two-sided facing with the normal itself
 // The unit normal phong_lighting lit with last (renormalised, turned towards the eye for a
 // two-sided material): what the normal channel shows.
@@ -182,14 +207,41 @@ vec3 mapped_normal_at(vec3 normal, vec4 tangent, vec2 uv) {
     return normal_in_frame(textureLod(u_normal_texture, uv * u_normal_uv_scale, 0.0).rgb, normal, tangent);
 }
 
+// A specular or shininess map's value: the mean of the texel's R, G and B.
+float map_mean(vec3 texel) {
+    return (texel.r + texel.g + texel.b) * (1.0 / 3.0);
+}
+
+// The specular and shininess maps at a vertex (Gouraud, before phong_lighting): their level 0 at
+// its uv, as mapped_normal_at reads the normal map.
+void surface_maps_at(vec2 uv) {
+#ifdef SPECULAR_MAPPED
+    surface_ks_factor = map_mean(textureLod(u_specular_texture, uv * u_specular_uv_scale, 0.0).rgb);
+#endif
+#ifdef SHININESS_MAPPED
+    surface_shininess_factor = map_mean(textureLod(u_shininess_texture, uv * u_shininess_uv_scale, 0.0).rgb);
+#endif
+}
+
 #ifdef FRAGMENT_STAGE  // defined by the loader in fragment stages only (dFdx is theirs)
 // The mapped normal at a fragment (Phong): the map filtered like every texture.
 vec3 mapped_normal(vec3 normal, vec4 tangent, vec2 uv) {
     return normal_in_frame(texture(u_normal_texture, uv * u_normal_uv_scale).rgb, normal, tangent);
 }
 
+// The specular and shininess maps at a fragment (Phong, flat): filtered like every texture.
+void surface_maps(vec2 uv) {
+#ifdef SPECULAR_MAPPED
+    surface_ks_factor = map_mean(texture(u_specular_texture, uv * u_specular_uv_scale).rgb);
+#endif
+#ifdef SHININESS_MAPPED
+    surface_shininess_factor = map_mean(texture(u_shininess_texture, uv * u_shininess_uv_scale).rgb);
+#endif
+}
+
 void fragment_surface(vec3 point, vec2 uv) {
     surface_color_factor = surface_texel(uv);
+    surface_maps(uv);
     if (TWO_SIDED_FACING) {  // a uniform condition: derivatives stay defined
         surface_plane = cross(dFdx(point), dFdy(point));
     }
@@ -238,7 +290,7 @@ vec3 view_vector(vec3 point) {
 
 // max(R.V, 0)^n, with 0^0 = 1 as in the formula (GLSL leaves pow(0, 0) undefined).
 float phong_power(float x) {
-    return u_shininess == 0.0 ? 1.0 : pow(x, u_shininess);
+    return MATERIAL_SHININESS == 0.0 ? 1.0 : pow(x, MATERIAL_SHININESS);
 }
 
 // kd max(N.L, 0) + ks S for the unit vector l towards a light (section 1).
@@ -247,7 +299,7 @@ float reflected(vec3 n, vec3 v, vec3 l) {
     float specular = 0.0;
     if (n_dot_l > 0.0) {
         vec3 r = 2.0 * n_dot_l * n - l;
-        specular = u_ks * phong_power(max(dot(r, v), 0.0));
+        specular = MATERIAL_KS * phong_power(max(dot(r, v), 0.0));
     }
     return u_kd * max(n_dot_l, 0.0) + specular;
 }

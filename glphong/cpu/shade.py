@@ -217,6 +217,28 @@ class SceneGeometry:
         bent = normal_in_frame(texel, normals, tangent, material.normal_scale)
         return np.where(mapped[:, None], bent, normals)
 
+    def specular_maps(self, material: Material, tri: np.ndarray, bary: np.ndarray) -> dict:
+        """{"ks": (K,), "shininess": (K,)} at the points where the material has a specular or a
+        shininess map (section 14: ks, or n, times the mean of the texel's RGB), filtered like
+        the colour texture (1 where the mesh has no uv); the keys it has no map for absent."""
+        out = {}
+        for key, tex in (("ks", material.specular_texture), ("shininess", material.shininess_texture)):
+            texel = self._sample(tex, tri, bary)
+            if texel is not None:
+                out[key] = getattr(material, key) * texel.mean(axis=1)
+        return out
+
+    def vertex_specular_maps(self, material: Material, idx: np.ndarray, object_of: np.ndarray) -> dict:
+        """`specular_maps` at vertices `idx` (of objects `object_of`), for Gouraud: each map's
+        level 0 at the vertex's uv (as the normal map's)."""
+        out = {}
+        for key, tex in (("ks", material.specular_texture), ("shininess", material.shininess_texture)):
+            if tex is not None:
+                texel = sample_bilinear(tex.rgba(), tex.wrap, self.uv[idx])[:, :3]
+                mean = np.where(self.has_uv[object_of], texel.mean(axis=1), 1.0)
+                out[key] = getattr(material, key) * mean
+        return out
+
     def surface_colors(self, material: Material, tri: np.ndarray, bary: np.ndarray) -> np.ndarray:
         """(K, 3) the colour c of the formula at the points: texel(uv) * base (docs/conventions.md
         section 10), the base interpolated."""
@@ -224,8 +246,11 @@ class SceneGeometry:
         texel = self.texels(material, tri, bary)
         return colors if texel is None else colors * texel
 
-    def light(self, material: Material, points, normals, colors, planes=None) -> np.ndarray:
+    def light(self, material: Material, points, normals, colors, planes=None, maps=None) -> np.ndarray:
+        """The formula at the points with the material's values, ks and shininess replaced by
+        those of `maps` (`specular_maps`) where it has them."""
         scene = self.scene
+        maps = maps or {}
         return phong_lighting(
             points,
             normals,
@@ -234,8 +259,8 @@ class SceneGeometry:
             self.lights,
             material.ka,
             material.kd,
-            material.ks,
-            material.shininess,
+            maps.get("ks", material.ks),
+            maps.get("shininess", material.shininess),
             scene.ambient,
             view_dir=self.view_dir,
             two_sided=material.two_sided,
@@ -285,6 +310,7 @@ def shade_phong(geom: SceneGeometry, tri, bary) -> np.ndarray:
             geom.fragment_normals(material, t, b, interpolate(geom.normals, geom.faces, t, b)),
             geom.surface_colors(material, t, b),
             geom.face_planes(t) if material.two_sided else None,
+            geom.specular_maps(material, t, b),
         )
         _emit(geom, material, out, idx, t, b)
     return out
@@ -310,6 +336,7 @@ def shade_flat(geom: SceneGeometry, tri, bary) -> np.ndarray:
             normals,
             geom.surface_colors(material, t, b),
             geom.flat_normals(t) if material.two_sided else None,
+            geom.specular_maps(material, t, b),
         )
         _emit(geom, material, out, idx, t, b)
     return out
@@ -332,7 +359,8 @@ def light_vertices(geom: SceneGeometry, tri) -> np.ndarray:
         idx = np.flatnonzero(used & (vertex_group == g)) if len(geom.groups) > 1 else np.flatnonzero(used)
         if len(idx):
             normals = geom.vertex_normals_mapped(material, idx, vertex_object[idx])
-            lit[idx] = geom.light(material, geom.points[idx], normals, geom.colors[idx])
+            maps = geom.vertex_specular_maps(material, idx, vertex_object[idx])
+            lit[idx] = geom.light(material, geom.points[idx], normals, geom.colors[idx], maps=maps)
     return lit
 
 

@@ -1,6 +1,7 @@
 """What the GPU renderer adds for material maps and transparency (docs/conventions.md section
-14): the features a draw group's programs are compiled for, the emissive and normal maps bound
-beside the colour texture with their uniforms, and the GL state of the blend pass."""
+14): the features a draw group's programs are compiled for, the emissive, normal, specular and
+shininess maps bound beside the colour texture with their uniforms, and the GL state of the
+blend pass."""
 
 from __future__ import annotations
 
@@ -11,8 +12,8 @@ from contextlib import contextmanager
 EMISSION_FLAGS = {"none": "NO_EMISSION", "constant": "EMISSIVE", "textured": "EMISSIVE_TEXTURED"}
 #: The define of each alpha mode (DrawGroup.alpha; shaders/lighting.glsl).
 ALPHA_FLAGS = {"opaque": "ALPHA_OPAQUE", "mask": "ALPHA_MASK", "blend": "ALPHA_BLEND"}
-#: Texture units: 0 is the colour texture.
-EMISSIVE_UNIT, NORMAL_UNIT = 1, 2
+#: Texture units: 0 is the colour texture (7 the shadow atlas, glphong.gpu.shadows).
+EMISSIVE_UNIT, NORMAL_UNIT, SPECULAR_UNIT, SHININESS_UNIT = 1, 2, 3, 4
 #: The uniforms set here from the scene (a caller's `uniforms` may not set them).
 MAP_UNIFORMS = frozenset(
     {
@@ -24,31 +25,46 @@ MAP_UNIFORMS = frozenset(
         "u_normal_texture",
         "u_normal_scale",
         "u_normal_uv_scale",
+        "u_specular_texture",
+        "u_specular_uv_scale",
+        "u_shininess_texture",
+        "u_shininess_uv_scale",
     }
 )
 
 
 def feature_flags(group) -> tuple[str, ...]:
-    """The defines of a draw group's emission, alpha mode and normal map."""
-    normal = ("NORMAL_MAPPED",) if group.normal_mapped else ()
-    return (EMISSION_FLAGS[group.emission], ALPHA_FLAGS[group.alpha]) + normal
+    """The defines of a draw group's emission, alpha mode, normal, specular and shininess maps."""
+    maps = (
+        (("NORMAL_MAPPED",) if group.normal_mapped else ())
+        + (("SPECULAR_MAPPED",) if group.specular_mapped else ())
+        + (("SHININESS_MAPPED",) if group.shininess_mapped else ())
+    )
+    return (EMISSION_FLAGS[group.emission], ALPHA_FLAGS[group.alpha]) + maps
 
 
 def bind_maps(textures, in_use: set, group, material) -> tuple:
-    """(emissive, normal): the uploaded maps the group draws with (None where it has none),
-    bound to their texture units; `textures` is the renderer's texture cache."""
-    emissive = normal = None
+    """(emissive, normal, specular, shininess): the uploaded maps the group draws with (None
+    where it has none), bound to their texture units; `textures` is the renderer's texture cache."""
+    emissive = normal = specular = shininess = None
     if group.emission == "textured":
         emissive = textures.get(material.emissive_texture, in_use)
         emissive.gl.use(location=EMISSIVE_UNIT)
     if group.normal_mapped:
         normal = textures.get(material.normal_texture, in_use)
         normal.gl.use(location=NORMAL_UNIT)
-    return emissive, normal
+    if group.specular_mapped:
+        specular = textures.get(material.specular_texture, in_use)
+        specular.gl.use(location=SPECULAR_UNIT)
+    if group.shininess_mapped:
+        shininess = textures.get(material.shininess_texture, in_use)
+        shininess.gl.use(location=SHININESS_UNIT)
+    return emissive, normal, specular, shininess
 
 
-def set_map_uniforms(state, material, emissive, normal) -> None:
-    """The material's emission, alpha and normal-map uniforms (each written where it changed)."""
+def set_map_uniforms(state, material, emissive, normal, specular, shininess) -> None:
+    """The material's emission, alpha, normal-, specular- and shininess-map uniforms (each
+    written where it changed)."""
     state.set("u_emissive", tuple(material.emissive.tolist()))
     state.set("u_emissive_texture", EMISSIVE_UNIT)
     state.set("u_emissive_uv_scale", (1.0, 1.0) if emissive is None else emissive.uv_scale)
@@ -57,6 +73,12 @@ def set_map_uniforms(state, material, emissive, normal) -> None:
     state.set("u_normal_texture", NORMAL_UNIT)
     state.set("u_normal_scale", float(material.normal_scale))
     state.set("u_normal_uv_scale", (1.0, 1.0) if normal is None else normal.uv_scale)
+    if specular is not None:  # only SPECULAR_MAPPED programs read these (and the next)
+        state.set("u_specular_texture", SPECULAR_UNIT)
+        state.set("u_specular_uv_scale", specular.uv_scale)
+    if shininess is not None:
+        state.set("u_shininess_texture", SHININESS_UNIT)
+        state.set("u_shininess_uv_scale", shininess.uv_scale)
 
 
 @contextmanager

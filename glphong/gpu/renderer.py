@@ -77,7 +77,8 @@ def _program_key(
     (and how many of them are point lights and spot lights, the rest directional), whether they write the
     channels beyond colour (OUTPUT_CHANNELS), and what the frame and the group fix (`flags`:
     TEXTURED, HAS_COLORS or NO_COLORS, ONE_SIDED or TWO_SIDED, NO_EMISSION, EMISSIVE or
-    EMISSIVE_TEXTURED, ALPHA_OPAQUE, ALPHA_MASK or ALPHA_BLEND, NORMAL_MAPPED, PERSPECTIVE,
+    EMISSIVE_TEXTURED, ALPHA_OPAQUE, ALPHA_MASK or ALPHA_BLEND, NORMAL_MAPPED, SPECULAR_MAPPED,
+    SHININESS_MAPPED, PERSPECTIVE,
     NO_ATTENUATION, LIGHT_RANGE; see
     shaders/lighting.glsl). The material's values (the Phong exponent too) are uniforms."""
     return (shading, num_lights, point_lights, spot_lights, bool(channels), tuple(flags))
