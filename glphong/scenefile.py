@@ -25,6 +25,7 @@
     # emissive = [0, 0, 0]          # light given off, added after lighting; emissive_texture = "glow.png"
     # opacity = 1, alpha_mode = "opaque" (or "mask", "blend"), alpha_cutoff = 0.5
     # normal_texture = "bumps.png", normal_scale = 1   (a tangent-space normal map)
+    # specular_texture = "spec.png" (ks times the texel), shininess_texture = "gloss.png" (n times it)
 
     [[lights]]                      # repeat for more; no [[lights]] at all: the default rig
     type = "point"                  # the default; position, intensity, attenuation = [c, l, q],

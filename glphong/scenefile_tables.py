@@ -71,6 +71,8 @@ MATERIAL_KEYS = (
     "alpha_cutoff",
     "normal_texture",
     "normal_scale",
+    "specular_texture",
+    "shininess_texture",
 )
 
 
@@ -299,9 +301,10 @@ def _camera(table: dict | None, default: Camera) -> Camera:
 def _material(table: dict | None, base: Material, folder: Path, where: str, path: Path) -> Material:
     """The material of one part: the file's own (OBJ + MTL, glTF) with the table's keys
     replacing its values, or, for a mesh file without materials, the table over `Material`'s
-    defaults. An `opacity` below 1 without `alpha_mode` blends. `texture` and
-    `emissive_texture` are image files relative to the scene file (an
-    emissive texture without `emissive` emits its texels as they are, emissive = 1)."""
+    defaults. An `opacity` below 1 without `alpha_mode` blends. `texture`,
+    `emissive_texture`, `normal_texture`, `specular_texture` and `shininess_texture` are image
+    files relative to the scene file (an emissive texture without `emissive` emits its texels
+    as they are, emissive = 1), each wrapped by `wrap`."""
     if base is MESH_FILE_MATERIAL:
         base = Material()
     if table is None:
@@ -353,12 +356,11 @@ def _material(table: dict | None, base: Material, folder: Path, where: str, path
         )
         if "emissive" not in table and not base.emits:
             fields["emissive"] = (1.0, 1.0, 1.0)  # the texture is the emission
-    if "normal_texture" in table:
-        fields["normal_texture"] = _texture(
-            _file_path(folder, table["normal_texture"], f"{where}.normal_texture", path),
-            wrap,
-            f"{where}.normal_texture",
-        )
+    for key in ("normal_texture", "specular_texture", "shininess_texture"):
+        if key in table:
+            fields[key] = _texture(
+                _file_path(folder, table[key], f"{where}.{key}", path), wrap, f"{where}.{key}"
+            )
     return replace(base, **fields)
 
 

@@ -506,9 +506,9 @@ def test_material_maps_glphong_does_not_use_are_named_in_one_warning(tmp_path):
         RuntimeWarning, match=r"made\.gltf: its materials hold occlusionTexture, metallicRough"
     ):
         load_objects(path)
-    mtl = "newmtl wood\nKd 1 1 1\nmap_Ks wood.png\nmap_d wood.png\nnewmtl shiny\nmap_Ks wood.png\n"
+    mtl = "newmtl wood\nKd 1 1 1\nmap_Ka wood.png\nmap_d wood.png\nnewmtl shiny\nmap_Ka wood.png\n"
     with pytest.warns(
-        RuntimeWarning, match=r"parts\.obj: material library 'parts\.mtl' holds map_Ks, map_d,"
+        RuntimeWarning, match=r"parts\.obj: material library 'parts\.mtl' holds map_Ka, map_d,"
     ):
         load_objects(write_obj(tmp_path, mtl))
 

@@ -1,6 +1,6 @@
 """Specular and shininess maps (docs/conventions.md section 14): ks, and the Phong exponent,
 times the mean of a texel's RGB, on both renderers in every shading mode, by hand values and
-GPU against the oracle."""
+GPU against the oracle; the MTL and scene-file keys that give them."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from glphong.plan import ObjectPlan
 from glphong.transforms import rotate, translate
 
 from support.agreement import SHADINGS, check_agreement
+from support.meshfiles import TEXELS, write_obj
 from support.objects import grid_mesh, pattern_texture
 
 #: Two texels, black on the left (u < 0.5) and white on the right, clamped at the edges.
@@ -202,3 +203,74 @@ def test_the_maps_are_material_values():
 def test_a_bad_map_is_an_error_naming_the_argument(name, value, error, message):
     with pytest.raises(error, match=rf"^{name}: {message}"):
         glphong.Material(**{name: value})
+
+
+# -- files -----------------------------------------------------------------------------------
+
+
+def test_mtl_map_ks_and_map_ns_are_read_with_their_options(tmp_path):
+    """map_Ks and map_Ns (options skipped, -clamp on honoured) are the specular and shininess
+    maps, the texels as the image holds them; they are no longer named as unused; and the
+    material draws them (the wood part, seen head-on, against its reading without them)."""
+    from glphong.mesh_files import load_objects
+
+    mtl = """\
+        newmtl wood
+        Kd 1 1 1
+        Ks 0.5 0.5 0.5
+        Ns 50
+        map_Ks -clamp on -s 1 1 1 wood.png
+        map_Ns -imfchan l wood.png
+        map_d wood.png
+
+        newmtl shiny
+        Kd 0.8 0.1 0.1
+
+        newmtl matte
+        Kd 0.2 0.4 0.6
+    """
+    with pytest.warns(RuntimeWarning) as record:
+        objects, _ = load_objects(write_obj(tmp_path, mtl))
+    messages = " ".join(str(w.message) for w in record)
+    assert "holds map_d, which glphong does not use" in messages and "map_Ks" not in messages
+    by_colour = {tuple(o.material.color.round(2).tolist()): o for o in objects}
+    wood = by_colour[(1.0, 1.0, 1.0)].material
+    assert wood.ks == 0.5 and wood.shininess == 50
+    assert wood.specular_texture.image.tolist() == TEXELS.tolist()
+    assert wood.specular_texture.wrap == ("clamp", "clamp")
+    assert wood.shininess_texture.image.tolist() == TEXELS.tolist()
+    assert wood.shininess_texture.wrap == ("repeat", "repeat")
+    assert by_colour[(0.8, 0.1, 0.1)].material.specular_texture is None
+
+
+def test_an_mtl_map_ks_that_cannot_be_read_is_a_warning(tmp_path):
+    from glphong.mesh_files import load_objects
+
+    mtl = "newmtl wood\nKd 1 1 1\nKs 1 1 1\nmap_Ks missing.png\nnewmtl shiny\nnewmtl matte\n"
+    with pytest.warns(RuntimeWarning, match=r"texture 'missing\.png' not found"):
+        objects, _ = load_objects(write_obj(tmp_path, mtl))
+    assert all(o.material.specular_texture is None for o in objects)
+
+
+def test_toml_specular_and_shininess_texture_keys(tmp_path):
+    from PIL import Image
+
+    from glphong.scenefile import load_toml_scene
+
+    Image.fromarray(np.full((2, 2, 3), 100, np.uint8)).save(tmp_path / "spec.png")
+    Image.fromarray(np.full((2, 2), 200, np.uint8)).save(tmp_path / "gloss.png")
+    (tmp_path / "quad.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nf 1/1 2/2 3/3\n")
+    (tmp_path / "a.toml").write_text(
+        'mesh = "quad.obj"\n[material]\nspecular_texture = "spec.png"\n'
+        'shininess_texture = "gloss.png"\nwrap = "mirror"\n'
+    )
+    mat = load_toml_scene(tmp_path / "a.toml").objects[0].material
+    assert mat.specular_texture.image[0, 0].tolist() == [100] * 3
+    assert mat.shininess_texture.image[0, 0].tolist() == [200] * 3
+    assert mat.specular_texture.wrap == mat.shininess_texture.wrap == ("mirror", "mirror")
+    (tmp_path / "b.toml").write_text('mesh = "quad.obj"\n[material]\nshininess_texture = "none.png"\n')
+    with pytest.raises(glphong.GlphongError, match=r"b\.toml: material\.shininess_texture: "):
+        load_toml_scene(tmp_path / "b.toml")
+    (tmp_path / "c.toml").write_text('mesh = "quad.obj"\n[material]\nspecular_texture = 3\n')
+    with pytest.raises(glphong.GlphongError, match=r"c\.toml: material\.specular_texture: "):
+        load_toml_scene(tmp_path / "c.toml")

@@ -4,7 +4,8 @@
   stays one Mesh), and the texture images trimesh gives (Pillow) to `Texture`s;
 - `gltf`: glTF 2.0 and GLB: node tree, materials (metallic-roughness mapped to Phong), samplers'
   wrap modes, the file's camera;
-- `obj`: OBJ with its MTL file: one object per material (Ka, Kd, Ks, Ns, map_Kd).
+- `obj`: OBJ with its MTL file: one object per material (Ka, Kd, Ks, Ns, map_Kd and the other
+  maps `glphong.readers.obj` names).
 
 They depend on the scene model only; `glphong.mesh_files` chooses among them by file suffix.
 """

@@ -95,6 +95,8 @@ def phong_from_mtl(
     tr: float | None = None,
     normal_texture: Texture | None = None,
     normal_scale: float = 1.0,
+    specular_texture: Texture | None = None,
+    shininess_texture: Texture | None = None,
 ) -> Material:
     """An MTL material (colours Ka, Kd, Ks; exponent Ns; illum) as Phong:
 
@@ -108,7 +110,9 @@ def phong_from_mtl(
     - opacity = d, or 1 - Tr without d (clipped to [0, 1]); below 1 the material blends
       (alpha_mode "blend"), else it is opaque;
     - normal_texture = norm, or map_Bump / bump (read as a tangent-space normal map, as
-      exporters write one), normal_scale = its -bm option.
+      exporters write one), normal_scale = its -bm option;
+    - specular_texture = map_Ks (ks times the mean of its texel's RGB, so it scales mean(Ks)),
+      shininess_texture = map_Ns (the exponent times the mean of its texel's RGB).
     """
     color = np.clip(np.asarray(kd if kd is not None else (0.8, 0.8, 0.8), dtype=np.float64), 0.0, 1.0)
     if ka is None:
@@ -139,4 +143,6 @@ def phong_from_mtl(
         alpha_mode="blend" if opacity < 1 else "opaque",
         normal_texture=normal_texture,
         normal_scale=float(normal_scale),
+        specular_texture=specular_texture,
+        shininess_texture=shininess_texture,
     )

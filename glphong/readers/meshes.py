@@ -292,7 +292,13 @@ def _untextured(material: Material) -> Material:
 def warn_maps_without_uv(path, material: Material, geometry, warned: set) -> None:
     """One warning for the file where a material's textures land on a mesh without uv (they
     are not drawn there)."""
-    maps = [material.texture, material.emissive_texture, material.normal_texture]
+    maps = [
+        material.texture,
+        material.emissive_texture,
+        material.normal_texture,
+        material.specular_texture,
+        material.shininess_texture,
+    ]
     if "uv" in warned or all(m is None for m in maps):
         return
     if getattr(getattr(geometry, "visual", None), "uv", None) is None:

@@ -3,8 +3,8 @@
 trimesh reads the geometry, split by ``usemtl`` (one geometry per material, its uv as OBJ
 writes them: bottom-left origin, v up, docs/conventions.md section 10). The MTL files named by ``mtllib`` are
 read here for the numbers as written (trimesh rounds colours to 8 bits and fills in values a
-file leaves out): Ka, Kd, Ks, Ke, Ns, d, Tr, illum, map_Kd, map_Ke and a normal map (norm,
-map_Bump or bump), mapped by
+file leaves out): Ka, Kd, Ks, Ke, Ns, d, Tr, illum, map_Kd, map_Ke, map_Ks, map_Ns and a
+normal map (norm, map_Bump or bump), mapped by
 `glphong.readers.materials.phong_from_mtl`. Objects come in the order their ``usemtl`` first
 appears.
 
@@ -35,7 +35,8 @@ from .meshes import (
     warn_maps_without_uv,
 )
 
-#: map_Kd options and how many values each takes (the file name follows them).
+#: Texture map options (map_Kd and the others) and how many values each takes (the file name
+#: follows them).
 _MAP_OPTIONS = {
     "-blendu": 1,
     "-blendv": 1,
@@ -52,16 +53,21 @@ _MAP_OPTIONS = {
     "-type": 1,
 }
 
+#: The options whose value is a word (a channel, a kind of map), taken whatever it is.
+_WORD_OPTIONS = ("-imfchan", "-type")
 
 #: MTL keys that glphong does not use (a warning names those a file holds).
-UNUSED_KEYS = ("map_Ka", "map_Ks", "map_Ns", "map_d", "disp", "refl")
+UNUSED_KEYS = ("map_Ka", "map_d", "disp", "refl")
+#: MTL keys of texture maps read as they are (with map_Kd's options).
+MAP_KEYS = ("map_Kd", "map_Ke", "map_Ks", "map_Ns")
 #: MTL keys of a normal map (the first a file gives is used).
 NORMAL_KEYS = ("norm", "map_Bump", "map_bump", "bump")
 
 
 def parse_mtl(path: Path) -> dict[str, dict]:
     """{material name: {"Ka", "Kd", "Ks", "Ke": (3,) or absent, "Ns", "d", "Tr", "illum",
-    "map_Kd", "map_Ke", "normal_map": (file path, clamp), "normal_scale", "unused": the keys of
+    "map_Kd", "map_Ke", "map_Ks", "map_Ns", "normal_map": (file path, clamp), "normal_scale",
+    "unused": the keys of
     `UNUSED_KEYS` it holds}} of
     an MTL file. Lines it does not use are skipped."""
     materials: dict[str, dict] = {}
@@ -87,7 +93,7 @@ def parse_mtl(path: Path) -> dict[str, dict]:
                 current[key] = float(rest.split()[0])
             elif key == "illum":
                 current["illum"] = int(float(rest.split()[0]))
-            elif key in ("map_Kd", "map_Ke"):
+            elif key in MAP_KEYS:
                 current[key] = _map_file(rest, path.parent)
                 current["folder"] = path.parent
             elif key in NORMAL_KEYS and "normal_map" not in current:
@@ -102,7 +108,7 @@ def parse_mtl(path: Path) -> dict[str, dict]:
 
 
 def _map_file(rest: str, folder: Path) -> tuple[str, bool]:
-    """(the file name as written, clamp) of a map_Kd line after its options."""
+    """(the file name as written, clamp) of a map line (map_Kd, ...) after its options."""
     tokens = rest.split()
     clamp = False
     i = 0
@@ -110,6 +116,9 @@ def _map_file(rest: str, folder: Path) -> tuple[str, bool]:
         count = _MAP_OPTIONS[tokens[i]]
         if tokens[i] == "-clamp" and i + 1 < len(tokens):
             clamp = tokens[i + 1].lower() == "on"
+        if tokens[i] in _WORD_OPTIONS:  # a word, not a number: -imfchan l, -type sphere
+            i += 2
+            continue
         i += 1
         while count and i < len(tokens) and re.fullmatch(r"[-+]?[\d.eE+-]+|on|off", tokens[i]):
             i += 1
@@ -204,7 +213,7 @@ def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
         if spec is None:
             return material_from_trimesh(geometry) if mat is not None else MESH_FILE_MATERIAL
         maps: dict[str, Texture | None] = {}
-        for which in ("map_Kd", "map_Ke", "normal_map"):
+        for which in (*MAP_KEYS, "normal_map"):
             if which in spec:
                 name, clamp = spec[which]
                 key = (f"{spec['folder']}/{name}", clamp)
@@ -224,6 +233,8 @@ def read_obj(path: str | os.PathLike, tm_loaded=None) -> tuple[Object, ...]:
             tr=spec.get("Tr"),
             normal_texture=maps.get("normal_map"),
             normal_scale=spec.get("normal_scale", 1.0),
+            specular_texture=maps.get("map_Ks"),
+            shininess_texture=maps.get("map_Ns"),
         )
         warn_maps_without_uv(path, material, geometry, warned)
         return material
@@ -248,7 +259,7 @@ def _geometry(tm_loaded, obj: Object):
 
 
 def _texture(obj_path: Path, folder: Path, name: str, clamp: bool) -> Texture | None:
-    """The map_Kd texture `name` (relative to the MTL's `folder`), or None with a warning."""
+    """The texture map `name` (relative to the MTL's `folder`), or None with a warning."""
     from PIL import Image
 
     file, reason = named_file(folder, name)
