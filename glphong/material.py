@@ -1,8 +1,11 @@
 """Surfaces in the scene model (docs/conventions.md sections 1 and 10): a `Material` (the Phong
-coefficients, a base colour, two-sidedness) and the `Texture` it may carry (texels, wrap mode)."""
+coefficients, a base colour, two-sidedness) and the `Texture` it may carry (texels, wrap mode,
+mipmaps, a uv transform: `uv_matrix` builds one)."""
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,6 +18,26 @@ from .value_types import Vec3, _frozen, _ValueEquality
 WRAP_MODES = ("repeat", "clamp", "mirror")
 ALPHA_MODES = ("opaque", "mask", "blend")
 
+#: The uv transform that changes nothing (`Texture.uv_transform`'s default).
+IDENTITY_UV = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+IDENTITY_UV.flags.writeable = False
+
+
+def uv_matrix(offset=(0.0, 0.0), rotation: float = 0.0, scale=(1.0, 1.0)) -> np.ndarray:
+    """The 2 x 3 uv transform ``T(offset) @ R(rotation) @ S(scale)`` in glphong's uv (origin
+    bottom-left, v up: docs/conventions.md section 10): the uv is scaled by `scale` (a number
+    or (su, sv)), turned `rotation` degrees counter-clockwise about (0, 0), then moved by
+    `offset` (du, dv). `Texture(..., uv_transform=uv_matrix(...))` samples the texture at the
+    transformed uv, so the picture on the surface moves the other way: an offset of (0.5, 0)
+    shows the texture's right half where its left half was."""
+    du, dv = _v.as_array("uv offset", offset, (2,))
+    angle = math.radians(_v.real("uv rotation", rotation))
+    if isinstance(scale, numbers.Real) and not isinstance(scale, bool):
+        scale = (scale, scale)
+    su, sv = _v.as_array("uv scale", scale, (2,))
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c * su, -s * sv, du], [s * su, c * sv, dv]]) + 0.0  # no -0.0
+
 
 class Texture:
     """An image for a material's colour (docs/conventions.md section 10): (h, w), (h, w, 3) or
@@ -23,12 +46,21 @@ class Texture:
     (docs/conventions.md section 14). wrap: "repeat" (default), "clamp" or
     "mirror" for both directions, or a pair (wrap_s, wrap_t) for u and v. mipmaps: sample from
     a mip pyramid (`pyramid`), trilinearly, where the texture is minified (the default), or
-    bilinearly from the image alone (section 14). Compares by identity, like a Mesh, and is
-    uploaded once however many materials use it."""
+    bilinearly from the image alone (section 14). uv_transform: a 2 x 3 matrix M (rows) that
+    takes the mesh's uv to the uv the texture is sampled at, ``uv' = M @ (u, v, 1)``, in
+    glphong's uv (section 14; `uv_matrix` builds one from an offset, a rotation and a scale;
+    None, the default, is the identity). Compares by identity, like a Mesh, and is uploaded
+    once however many materials use it."""
 
-    __slots__ = ("image", "wrap", "mipmaps", "_pyramid", "__weakref__")
+    __slots__ = ("image", "wrap", "mipmaps", "uv_transform", "_pyramid", "__weakref__")
 
-    def __init__(self, image, wrap: str | tuple[str, str] = "repeat", mipmaps: bool = True):
+    def __init__(
+        self,
+        image,
+        wrap: str | tuple[str, str] = "repeat",
+        mipmaps: bool = True,
+        uv_transform=None,
+    ):
         arr = _v.numeric("texture", image, "an image array of shape (h, w), (h, w, 3) or (h, w, 4)")
         if arr.ndim == 3 and arr.shape[2] == 1:
             arr = arr[:, :, 0]
@@ -68,6 +100,10 @@ class Texture:
         if not isinstance(mipmaps, (bool, np.bool_)):
             raise InvalidTypeError(f"texture mipmaps: expected True or False, got {describe(mipmaps)}")
         self.mipmaps = bool(mipmaps)
+        if uv_transform is None:
+            self.uv_transform = IDENTITY_UV
+        else:
+            self.uv_transform = _frozen(_v.as_array("texture uv_transform", uv_transform, (2, 3)))
         self._pyramid: list[np.ndarray] | None = None
 
     @property
@@ -82,6 +118,18 @@ class Texture:
     def has_alpha(self) -> bool:
         """Whether the texels carry an alpha channel (an (h, w, 4) image)."""
         return int(self.image.shape[2]) == 4
+
+    @property
+    def transformed(self) -> bool:
+        """Whether `uv_transform` is other than the identity."""
+        return not np.array_equal(self.uv_transform, IDENTITY_UV)
+
+    def transform_uv(self, uv: np.ndarray) -> np.ndarray:
+        """(K, 2) the uv the texture is sampled at for the mesh's `uv` (K, 2)."""
+        if not self.transformed:
+            return uv
+        m = self.uv_transform
+        return uv @ m[:, :2].T + m[:, 2]
 
     def texels(self) -> np.ndarray:
         """(h, w, 3) float64 texel colours in [0, 1]."""
@@ -107,7 +155,10 @@ class Texture:
         return self._pyramid
 
     def __repr__(self) -> str:
-        return f"Texture({self.width}x{self.height}, {self.image.dtype}, wrap={self.wrap})"
+        extra = "" if self.mipmaps else ", mipmaps=False"
+        if self.transformed:
+            extra += f", uv_transform={self.uv_transform.tolist()}"
+        return f"Texture({self.width}x{self.height}, {self.image.dtype}, wrap={self.wrap}{extra})"
 
 
 def mip_pyramid(image: np.ndarray) -> list[np.ndarray]:

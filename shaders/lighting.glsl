@@ -23,8 +23,8 @@
 //                      u_mvp, u_eye, u_view_dir (unit, target -> eye), u_orthographic,
 //                      u_has_colors, u_base_color, the material (u_ka, u_kd, u_ks,
 //                      u_shininess, u_two_sided), the texture (u_has_texture, u_texture,
-//                      u_uv_scale), the emission (u_emissive, u_emissive_texture,
-//                      u_emissive_uv_scale), the lights (below), u_ambient;
+//                      u_uv_transform), the emission (u_emissive, u_emissive_texture,
+//                      u_emissive_uv_transform), the lights (below), u_ambient;
 //   functions          phong_lighting(point, normal, color): the formula at a point;
 //                      surface_texel(uv): texel(uv), or 1 where the material has no texture;
 //                      surface_output(lit, uv), in a fragment stage: the colour to write,
@@ -92,15 +92,16 @@ uniform float u_shininess;
 uniform bool u_two_sided;
 uniform bool u_has_texture;
 uniform sampler2D u_texture;                   // trilinear over its mip levels (or bilinear), the wrap modes
-uniform vec2 u_uv_scale;                       // (0.5 on an axis stored mirrored, else 1)
+uniform mat3x2 u_uv_transform;                 // uv -> the texture's uv (its uv_transform; halved
+                                               // on an axis stored mirrored)
 uniform vec3 u_emissive;                       // the material's emission, RGB (section 14)
 uniform sampler2D u_emissive_texture;          // times this where EMISSIVE_TEXTURED
-uniform vec2 u_emissive_uv_scale;              // as u_uv_scale, for the emissive texture
+uniform mat3x2 u_emissive_uv_transform;        // as u_uv_transform, for the emissive texture
 uniform float u_opacity;                       // the material's alpha, times the texture's
 uniform float u_alpha_cutoff;                  // ALPHA_MASK: fragments below it are discarded
 uniform sampler2D u_normal_texture;            // NORMAL_MAPPED: the tangent-space normal map
 uniform float u_normal_scale;                  // its x and y scale
-uniform vec2 u_normal_uv_scale;                // as u_uv_scale, for the normal map
+uniform mat3x2 u_normal_uv_transform;          // as u_uv_transform, for the normal map
 
 // What the renderer knows when it compiles a program for a frame is compiled in, so that the
 // common case costs no branch: TEXTURED or UNTEXTURED (the material has a texture and the mesh
@@ -130,11 +131,11 @@ vec3 lit_normal = vec3(0.0, 0.0, 1.0);
 
 vec3 surface_texel(vec2 uv) {
 #if defined(TEXTURED)
-    return texture(u_texture, uv * u_uv_scale).rgb;
+    return texture(u_texture, u_uv_transform * vec3(uv, 1.0)).rgb;
 #elif defined(UNTEXTURED)
     return vec3(1.0);
 #else
-    return u_has_texture ? texture(u_texture, uv * u_uv_scale).rgb : vec3(1.0);
+    return u_has_texture ? texture(u_texture, u_uv_transform * vec3(uv, 1.0)).rgb : vec3(1.0);
 #endif
 }
 
@@ -142,7 +143,7 @@ vec3 surface_texel(vec2 uv) {
 // texture), EMISSIVE (u_emissive) or NO_EMISSION, compiled in per group; without them, u_emissive.
 vec3 surface_emission(vec2 uv) {
 #if defined(EMISSIVE_TEXTURED)
-    return u_emissive * texture(u_emissive_texture, uv * u_emissive_uv_scale).rgb;
+    return u_emissive * texture(u_emissive_texture, u_emissive_uv_transform * vec3(uv, 1.0)).rgb;
 #elif defined(NO_EMISSION)
     return vec3(0.0);
 #else
@@ -153,11 +154,11 @@ vec3 surface_emission(vec2 uv) {
 // The surface's alpha (section 14): u_opacity times the texture's alpha (1 without one).
 float surface_alpha(vec2 uv) {
 #if defined(TEXTURED)
-    return u_opacity * texture(u_texture, uv * u_uv_scale).a;
+    return u_opacity * texture(u_texture, u_uv_transform * vec3(uv, 1.0)).a;
 #elif defined(UNTEXTURED)
     return u_opacity;
 #else
-    return u_has_texture ? u_opacity * texture(u_texture, uv * u_uv_scale).a : u_opacity;
+    return u_has_texture ? u_opacity * texture(u_texture, u_uv_transform * vec3(uv, 1.0)).a : u_opacity;
 #endif
 }
 
@@ -179,13 +180,13 @@ vec3 normal_in_frame(vec3 texel, vec3 normal, vec4 tangent) {
 
 // The mapped normal at a vertex or a face (Gouraud, flat): the map's level 0 at uv.
 vec3 mapped_normal_at(vec3 normal, vec4 tangent, vec2 uv) {
-    return normal_in_frame(textureLod(u_normal_texture, uv * u_normal_uv_scale, 0.0).rgb, normal, tangent);
+    return normal_in_frame(textureLod(u_normal_texture, u_normal_uv_transform * vec3(uv, 1.0), 0.0).rgb, normal, tangent);
 }
 
 #ifdef FRAGMENT_STAGE  // defined by the loader in fragment stages only (dFdx is theirs)
 // The mapped normal at a fragment (Phong): the map filtered like every texture.
 vec3 mapped_normal(vec3 normal, vec4 tangent, vec2 uv) {
-    return normal_in_frame(texture(u_normal_texture, uv * u_normal_uv_scale).rgb, normal, tangent);
+    return normal_in_frame(texture(u_normal_texture, u_normal_uv_transform * vec3(uv, 1.0)).rgb, normal, tangent);
 }
 
 void fragment_surface(vec3 point, vec2 uv) {

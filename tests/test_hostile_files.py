@@ -359,12 +359,12 @@ def test_gltf_extensions_not_read_are_one_warning(tmp_path):
         "pbrMetallicRoughness": {"baseColorFactor": [1, 0, 0, 1]},
         "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 5}},
     }
-    extra = {"extensionsUsed": ["KHR_materials_emissive_strength", "KHR_texture_transform"]}
+    extra = {"extensionsUsed": ["KHR_materials_emissive_strength", "KHR_materials_clearcoat"]}
     path = write_gltf(tmp_path / "ext.gltf", [{"mesh": 0}], material=material, extra=extra)
     scene, found = load_warning(path)
     assert tuple(scene.objects[0].material.color) == (1.0, 0.0, 0.0)
     assert len(found) == 1, found
-    assert "ext.gltf" in found[0] and "KHR_materials_emissive_strength, KHR_texture_transform" in found[0]
+    assert "ext.gltf" in found[0] and "KHR_materials_emissive_strength, KHR_materials_clearcoat" in found[0]
 
 
 def test_broken_json_in_a_glb_is_still_one_line(tmp_path):

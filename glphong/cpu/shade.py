@@ -126,13 +126,17 @@ class SceneGeometry:
 
     def sample_rgba(self, tex, tri: np.ndarray, bary: np.ndarray) -> np.ndarray | None:
         """(K, 4) texture `tex` (RGBA, alpha 1 where it has none) at the points, 1 where the
-        mesh has no uv, or None without a texture. Bilinear (section 10), or trilinear from
-        its mip pyramid at the level of the analytic uv derivatives (section 14)."""
+        mesh has no uv, or None without a texture: at the uv through the texture's
+        `uv_transform`, bilinearly (section 10), or trilinearly from its mip pyramid at the
+        level of the analytic derivatives of that uv (section 14)."""
         if tex is None:
             return None
-        uv = interpolate(self.uv, self.faces, tri, bary)
+        uv = tex.transform_uv(interpolate(self.uv, self.faces, tri, bary))
         if tex.mipmaps and len(tri):
-            rho = texel_footprint(self.uv_derivatives(tri, bary), tex.width, tex.height)
+            duv = self.uv_derivatives(tri, bary)
+            if tex.transformed:  # the derivatives of the transformed uv
+                duv = np.einsum("ij,kjl->kil", tex.uv_transform[:, :2], duv)
+            rho = texel_footprint(duv, tex.width, tex.height)
             with np.errstate(divide="ignore"):
                 values = sample_trilinear(float_levels(tex), tex.wrap, uv, np.log2(rho))
         else:
@@ -199,7 +203,7 @@ class SceneGeometry:
         centre = self.uv[self.faces[tri]].mean(axis=1)
         tex = material.normal_texture
         assert tex is not None
-        texel = sample_bilinear(tex.rgba(), tex.wrap, centre)[:, :3]
+        texel = sample_bilinear(tex.rgba(), tex.wrap, tex.transform_uv(centre))[:, :3]
         bent = normal_in_frame(texel, unit, np.concatenate([t, w[:, None]], axis=1), material.normal_scale)
         has_frame = np.linalg.norm(t, axis=1) > 0
         return np.where((mapped & has_frame)[:, None], bent, normals)
@@ -212,7 +216,7 @@ class SceneGeometry:
         mapped = self.has_uv[object_of] if tex is not None else np.zeros(len(idx), bool)
         if tex is None or not mapped.any():
             return normals
-        texel = sample_bilinear(tex.rgba(), tex.wrap, self.uv[idx])[:, :3]
+        texel = sample_bilinear(tex.rgba(), tex.wrap, tex.transform_uv(self.uv[idx]))[:, :3]
         tangent = self.tangents[idx].copy()
         bent = normal_in_frame(texel, normals, tangent, material.normal_scale)
         return np.where(mapped[:, None], bent, normals)

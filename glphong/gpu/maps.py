@@ -7,6 +7,8 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 
+from .resources import IDENTITY_UV_UNIFORM
+
 #: The define of each kind of emission a group has (DrawGroup.emission; shaders/lighting.glsl).
 EMISSION_FLAGS = {"none": "NO_EMISSION", "constant": "EMISSIVE", "textured": "EMISSIVE_TEXTURED"}
 #: The define of each alpha mode (DrawGroup.alpha; shaders/lighting.glsl).
@@ -18,12 +20,12 @@ MAP_UNIFORMS = frozenset(
     {
         "u_emissive",
         "u_emissive_texture",
-        "u_emissive_uv_scale",
+        "u_emissive_uv_transform",
         "u_opacity",
         "u_alpha_cutoff",
         "u_normal_texture",
         "u_normal_scale",
-        "u_normal_uv_scale",
+        "u_normal_uv_transform",
     }
 )
 
@@ -51,12 +53,12 @@ def set_map_uniforms(state, material, emissive, normal) -> None:
     """The material's emission, alpha and normal-map uniforms (each written where it changed)."""
     state.set("u_emissive", tuple(material.emissive.tolist()))
     state.set("u_emissive_texture", EMISSIVE_UNIT)
-    state.set("u_emissive_uv_scale", (1.0, 1.0) if emissive is None else emissive.uv_scale)
+    state.set("u_emissive_uv_transform", IDENTITY_UV_UNIFORM if emissive is None else emissive.uv_transform)
     state.set("u_opacity", float(material.opacity))
     state.set("u_alpha_cutoff", float(material.alpha_cutoff))
     state.set("u_normal_texture", NORMAL_UNIT)
     state.set("u_normal_scale", float(material.normal_scale))
-    state.set("u_normal_uv_scale", (1.0, 1.0) if normal is None else normal.uv_scale)
+    state.set("u_normal_uv_transform", IDENTITY_UV_UNIFORM if normal is None else normal.uv_transform)
 
 
 @contextmanager

@@ -23,7 +23,14 @@ from ..scene import Scene
 from .context import GLContext
 from .maps import bind_maps, blending, feature_flags, set_map_uniforms
 from .programs import available_modes, builtin_shader_dir, compile_program, find_program
-from .resources import SORT_LIMIT, MeshBuffers, ProgramState, ResourceCache, TextureObject
+from .resources import (
+    IDENTITY_UV_UNIFORM,
+    SORT_LIMIT,
+    MeshBuffers,
+    ProgramState,
+    ResourceCache,
+    TextureObject,
+)
 from .shadows import ShadowPass
 from .targets import (
     EXTRA_CHANNELS,
@@ -540,7 +547,7 @@ class GPURenderer:
         state.set("u_two_sided", material.two_sided)
         state.set("u_has_texture", texture is not None)
         state.set("u_texture", 0)
-        state.set("u_uv_scale", (1.0, 1.0) if texture is None else texture.uv_scale)
+        state.set("u_uv_transform", IDENTITY_UV_UNIFORM if texture is None else texture.uv_transform)
 
     def _set_frame_uniforms(self, state: ProgramState, scene: Scene, view: FrameView) -> None:
         """The camera's and the lights' uniforms, in world axes relative to the eye

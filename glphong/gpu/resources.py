@@ -234,13 +234,26 @@ class MeshBuffers:
         self.vaos.clear()
 
 
+#: The mat3x2 uniform value of the identity uv transform (an untextured draw's).
+IDENTITY_UV_UNIFORM = (1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+
+
+def uv_uniform(matrix: np.ndarray, wrap) -> tuple[float, ...]:
+    """The 6 floats (column-major, as GLSL's mat3x2 holds them) that take a mesh's uv to the
+    uv a `TextureObject` is sampled at: the texture's 2 x 3 `matrix`, its row halved on an
+    axis that wraps by mirror (stored twice)."""
+    m = np.asarray(matrix, dtype=np.float64) * np.array([[0.5 if w == "mirror" else 1.0] for w in wrap])
+    return tuple(float(x) for x in m.T.ravel())
+
+
 class TextureObject:
     """A `Texture` on the GPU: filter LINEAR_MIPMAP_LINEAR over the texture's own mip pyramid
     (`Texture.pyramid`, uploaded level by level, so that both renderers filter the same
     levels), or LINEAR where it has none (`mipmaps=False`); repeat or clamp-to-edge per axis;
     an axis that wraps by mirror is stored twice, mirrored, and sampled at half its
     coordinate with repeat (what GL_MIRRORED_REPEAT gives, which moderngl does not expose),
-    its pyramid made from the doubled image."""
+    its pyramid made from the doubled image. `uv_transform` is the value of the programs'
+    mat3x2 uniform for it (`uv_uniform`)."""
 
     source_ref: Any
 
@@ -284,7 +297,7 @@ class TextureObject:
             self.gl.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.gl.repeat_x = wrap_s != "clamp"
         self.gl.repeat_y = wrap_t != "clamp"
-        self.uv_scale = (0.5 if wrap_s == "mirror" else 1.0, 0.5 if wrap_t == "mirror" else 1.0)
+        self.uv_transform = uv_uniform(texture.uv_transform, texture.wrap)
         self.nbytes = sum(level.nbytes for level in levels)
 
     @property

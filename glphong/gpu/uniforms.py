@@ -38,7 +38,7 @@ BUILTIN_UNIFORMS = (
             "u_two_sided",
             "u_has_texture",
             "u_texture",
-            "u_uv_scale",
+            "u_uv_transform",
         }
     )
     | MAP_UNIFORMS
@@ -60,6 +60,7 @@ GL_TYPE_NAMES = {
     0x8B5A: "mat2",
     0x8B5B: "mat3",
     0x8B5C: "mat4",
+    0x8B67: "mat3x2",
 }
 
 

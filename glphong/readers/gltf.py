@@ -7,7 +7,8 @@ The file's own JSON gives what trimesh rounds or drops: the material factors as 
 samplers' wrap modes, and the cameras with their place in the node tree.
 
 Materials: `glphong.readers.materials.phong_from_pbr` (metallic-roughness to Phong);
-``baseColorTexture``, ``emissiveTexture`` and ``normalTexture`` through ``TEXCOORD_0`` only;
+``baseColorTexture``, ``emissiveTexture`` and ``normalTexture`` through ``TEXCOORD_0`` only,
+each with its ``KHR_texture_transform`` where it has one;
 ``COLOR_0`` vertex colours multiply the base colour; ``TANGENT`` gives the normal map's frame.
 
 The node tree (world matrices, names, the camera) is read by `glphong.readers.gltf_nodes`,
@@ -28,6 +29,7 @@ import numpy as np
 
 from ..errors import InvalidValueError
 from ..lights import Light
+from ..material import IDENTITY_UV
 from ..scene import Material, Object, Texture
 from .files import REASONS, named_file, warn
 from .gltf_lights import EXTENSION as LIGHTS_EXTENSION
@@ -102,7 +104,7 @@ def read_gltf(path: str | os.PathLike, tm_scene=None) -> GltfContents:
     _warn_unused_maps(path, header)
     primitives = _primitives_by_geometry(header, tm_scene)
     materials: dict[int, Material] = {}
-    textures: dict[tuple[int, int], Texture | None] = {}
+    textures: dict[tuple, Texture | None] = {}
     warned: set = set()
 
     def material_for(name: str, geometry) -> Material:
@@ -181,8 +183,10 @@ def _geometries_by_mesh(header: dict, tm_scene) -> dict[int, list[str]] | None:
     return by_mesh
 
 
+#: The texture-info extension glphong reads: a uv transform (`gltf_uv_matrix`).
+TRANSFORM_EXTENSION = "KHR_texture_transform"
 #: The glTF extensions glphong reads.
-READ_EXTENSIONS: frozenset[str] = frozenset({LIGHTS_EXTENSION})
+READ_EXTENSIONS: frozenset[str] = frozenset({LIGHTS_EXTENSION, TRANSFORM_EXTENSION})
 
 
 def _warn_extensions(path: Path, header: dict) -> None:
@@ -252,7 +256,7 @@ def _primitives_by_geometry(header: dict, tm_scene) -> dict[str, dict]:
 
 
 def _material(
-    path: Path, header: dict, index: int, geometry, textures: dict[tuple[int, int], Texture | None]
+    path: Path, header: dict, index: int, geometry, textures: dict[tuple, Texture | None]
 ) -> Material:
     try:
         spec = header["materials"][index]
@@ -299,9 +303,13 @@ def _texture_map(
     attribute of that name); None, with a warning, where it cannot be used."""
     if not isinstance(info, dict) or "index" not in info:
         return None
-    if info.get("texCoord", 0) != 0:
+    transform = _transform(label, key, info)
+    texcoord, source = info.get("texCoord", 0), ""
+    if transform is not None and "texCoord" in transform:
+        texcoord, source = transform["texCoord"], f" ({TRANSFORM_EXTENSION}'s texCoord)"
+    if texcoord != 0:
         warn(
-            f"{path}: {label}: its {key} uses TEXCOORD_{info['texCoord']}; only "
+            f"{path}: {label}: its {key} uses TEXCOORD_{texcoord}{source}; only "
             f"TEXCOORD_0 is read, so it draws without it"
         )
         return None
@@ -311,14 +319,61 @@ def _texture_map(
         return None
     wrap = _wrap(header, info["index"])
     mipmaps = _mipmaps(header, info["index"])
-    cache = (id(image), hash((wrap, mipmaps)))
+    matrix = None if transform is None else _transform_matrix(label, key, transform)
+    cache = (id(image), wrap, mipmaps, None if matrix is None else tuple(matrix.ravel().tolist()))
     if cache not in textures:
         try:
-            textures[cache] = texture_from_image(image, wrap, mipmaps=mipmaps)
+            textures[cache] = texture_from_image(image, wrap, mipmaps=mipmaps, uv_transform=matrix)
         except InvalidValueError as exc:
             warn(f"{path}: {label}: its {key} is not used: {exc}; it draws without it")
             textures[cache] = None
     return textures[cache]
+
+
+def gltf_uv_matrix(offset=(0.0, 0.0), rotation: float = 0.0, scale=(1.0, 1.0)) -> np.ndarray:
+    """The 2 x 3 `Texture.uv_transform` in glphong's uv (origin bottom-left, v up) that does
+    what ``KHR_texture_transform``'s `offset`, `rotation` (radians) and `scale` do in glTF's
+    uv (origin top-left, v down): the extension's ``T @ R @ S``, with
+    ``R = [[cos, sin], [-sin, cos]]``, between two flips of v (``v -> 1 - v``)."""
+    (ox, oy), (sx, sy) = offset, scale
+    c, s = math.cos(rotation), math.sin(rotation)
+    gltf = np.array([[1.0, 0.0, ox], [0.0, 1.0, oy], [0.0, 0.0, 1.0]])
+    gltf = gltf @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ np.diag([sx, sy, 1.0])
+    flip = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 1.0], [0.0, 0.0, 1.0]])
+    return (flip @ gltf @ flip)[:2] + 0.0  # + 0.0: no -0.0
+
+
+def _transform(label: str, key: str, info: dict) -> dict | None:
+    """The ``KHR_texture_transform`` object of a texture info, None where it has none."""
+    extensions = info.get("extensions")
+    if not isinstance(extensions, dict) or TRANSFORM_EXTENSION not in extensions:
+        return None
+    transform = extensions[TRANSFORM_EXTENSION]
+    if not isinstance(transform, dict):
+        raise GltfError(f"{label}: its {key}'s {TRANSFORM_EXTENSION}: expected an object, got {transform!r}")
+    return transform
+
+
+def _transform_matrix(label: str, key: str, transform: dict) -> np.ndarray | None:
+    """`gltf_uv_matrix` of a ``KHR_texture_transform`` object (None where it is the identity);
+    a GltfError naming the map and the property where one is not the numbers it should be."""
+    values: list = []
+    for name, default in (("offset", (0.0, 0.0)), ("rotation", 0.0), ("scale", (1.0, 1.0))):
+        value = transform.get(name, default)
+        try:
+            if name == "rotation":
+                values.append(_number(value))
+            elif not isinstance(value, (list, tuple)) or len(value) != 2:
+                raise ValueError(f"got {value!r}")
+            else:
+                values.append(tuple(_number(v) for v in value))
+        except ValueError:
+            expected = "a number (radians)" if name == "rotation" else "2 numbers"
+            raise GltfError(
+                f"{label}: its {key}'s {TRANSFORM_EXTENSION} {name}: expected {expected}, got {value!r}"
+            ) from None
+    matrix = gltf_uv_matrix(*values)
+    return None if np.array_equal(matrix, IDENTITY_UV) else matrix
 
 
 def _number(value) -> float:

@@ -48,7 +48,9 @@ def check_texture_size(width: int, height: int) -> None:
         )
 
 
-def texture_from_image(image, wrap: str | tuple[str, str] = "repeat", mipmaps: bool = True) -> Texture:
+def texture_from_image(
+    image, wrap: str | tuple[str, str] = "repeat", mipmaps: bool = True, uv_transform=None
+) -> Texture:
     """A `Texture` of a Pillow image (as trimesh gives them, possibly not decoded yet) or an
     image array: uint8 RGB texels as stored, without an sRGB decode (docs/conventions.md
     section 10), RGBA where the image has an alpha channel or a transparent colour (section
@@ -58,7 +60,7 @@ def texture_from_image(image, wrap: str | tuple[str, str] = "repeat", mipmaps: b
     memory is the decoded image plus 3 bytes a texel. An image that cannot be decoded raises
     InvalidValueError."""
     if isinstance(image, np.ndarray):
-        return Texture(image, wrap, mipmaps)
+        return Texture(image, wrap, mipmaps, uv_transform)
     mode = getattr(image, "mode", None)
     size = getattr(image, "size", None)
     if mode is None or size is None or not hasattr(image, "convert"):
@@ -95,7 +97,7 @@ def texture_from_image(image, wrap: str | tuple[str, str] = "repeat", mipmaps: b
             texels[top:bottom] = grey[:, :, None]
         else:
             texels[top:bottom] = np.asarray(band.convert("RGBA" if alpha else "RGB"))
-    return Texture(texels, wrap, mipmaps)
+    return Texture(texels, wrap, mipmaps, uv_transform)
 
 
 def _unit_colors(values, n: int) -> np.ndarray | None:

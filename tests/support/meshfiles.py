@@ -28,9 +28,12 @@ def write_gltf(
     material=None,
     normals=None,
     name="made.gltf",
+    texels=None,
+    extra=None,
 ) -> Path:
-    """A .gltf of one textured quad (x, y in [-1, 1], z = 0, facing +z) with the given
-    camera under the given node chain (a list of node dicts, parent first)."""
+    """A .gltf of one textured quad (x, y in [-1, 1], z = 0, facing +z, its texture upright)
+    with the given camera under the given node chain (a list of node dicts, parent first);
+    `texels` the image (default 2 x 2, the top left red), `extra` more top-level keys."""
     positions = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float32)
     uv = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], np.float32)  # glTF: v down
     indices = np.array([0, 1, 2, 0, 2, 3], np.uint16)
@@ -39,8 +42,9 @@ def write_gltf(
     if normals is not None:
         attributes["NORMAL"] = 3
     blob += np.asarray(normals if normals is not None else np.zeros((4, 3)), np.float32).tobytes()
-    texels = np.zeros((2, 2, 3), np.uint8)
-    texels[0, 0] = (255, 0, 0)  # top left red
+    if texels is None:
+        texels = np.zeros((2, 2, 3), np.uint8)
+        texels[0, 0] = (255, 0, 0)  # top left red
     chain = []
     for i, node in enumerate(camera_nodes):
         node = dict(node)
@@ -85,6 +89,7 @@ def write_gltf(
             {"bufferView": 2, "componentType": 5123, "count": 6, "type": "SCALAR"},
             {"bufferView": 3, "componentType": 5126, "count": 4, "type": "VEC3"},
         ],
+        **(extra or {}),
     }
     path = tmp_path / name
     path.write_text(json.dumps(header))
