@@ -25,6 +25,8 @@
     # emissive = [0, 0, 0]          # light given off, added after lighting; emissive_texture = "glow.png"
     # opacity = 1, alpha_mode = "opaque" (or "mask", "blend"), alpha_cutoff = 0.5
     # normal_texture = "bumps.png", normal_scale = 1   (a tangent-space normal map)
+    # mipmaps = false; uv_offset = [du, dv], uv_rotate = degrees, uv_scale = s or [su, sv]
+    #   (T @ R @ S), or uv_transform = [[2x3 rows]]: how every texture of the table is sampled
 
     [[lights]]                      # repeat for more; no [[lights]] at all: the default rig
     type = "point"                  # the default; position, intensity, attenuation = [c, l, q],
@@ -52,7 +54,6 @@ the key, what was expected and what was given.
 
 from __future__ import annotations
 
-import numbers
 import os
 import sys
 from dataclasses import dataclass
@@ -85,6 +86,7 @@ from .scenefile_tables import (
     TOP_KEYS,
     _camera,
     _given,
+    _is_number,
     _known,
     _lights,
     _material,
@@ -321,7 +323,3 @@ def _object_transform(where: str, table: dict) -> np.ndarray | None:
 
     with _v.renamed({"transform": ", ".join(f"{where}.{k}" for k in parts)}):
         return _transform(m)  # checked as a given matrix is (a scale of 1e308 cannot be drawn)
-
-
-def _is_number(value) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)

@@ -16,7 +16,7 @@ from typing import Any
 from . import validate as _v
 from .errors import GlphongError, InvalidTypeError, InvalidValueError, SceneFileError, SceneFileNotFoundError
 from .limits import MAX_CPU_PIXELS
-from .material import ALPHA_MODES
+from .material import ALPHA_MODES, uv_matrix
 from .readers.files import is_regular
 from .readers.meshes import MESH_FILE_MATERIAL
 from .scene import (
@@ -63,6 +63,11 @@ MATERIAL_KEYS = (
     "color",
     "texture",
     "wrap",
+    "mipmaps",
+    "uv_transform",
+    "uv_offset",
+    "uv_rotate",
+    "uv_scale",
     "two_sided",
     "emissive",
     "emissive_texture",
@@ -177,6 +182,10 @@ def _file_path(folder: Path, name, key: str, path: Path | None = None) -> Path:
     if not is_regular(file):  # a FIFO or a device would block the read; a folder is no file
         raise SceneFileError(f"{prefix}{key}: {str(file)!r} is not a regular file")
     return file
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
 def _number(key: str, value, **bounds) -> float:
@@ -332,37 +341,96 @@ def _material(table: dict | None, base: Material, folder: Path, where: str, path
                 f"{where}.two_sided: expected true or false, got {_given(table['two_sided'])}"
             )
         fields["two_sided"] = table["two_sided"]
+    settings = _texture_settings(table, where)
+    given = [k for k in TEXTURE_SETTINGS if k in table]
+    for key in TEXTURE_KEYS:
+        if key in table:
+            fields[key] = _texture(
+                _file_path(folder, table[key], f"{where}.{key}", path), settings, f"{where}.{key}"
+            )
+        elif given and getattr(base, key) is not None:
+            # the mesh file's texture, with the settings the table gives in place of its own
+            old = getattr(base, key)
+            fields[key] = Texture(
+                old.image,
+                settings["wrap"] if "wrap" in table else old.wrap,
+                settings["mipmaps"] if "mipmaps" in table else old.mipmaps,
+                settings["uv_transform"] if _uv(table) else old.uv_transform,
+            )
+    if given and all(fields.get(k, getattr(base, k)) is None for k in TEXTURE_KEYS):
+        raise InvalidValueError(f"{where}.{given[0]}: applies to a texture, and this material has none")
+    if "emissive_texture" in table and "emissive" not in table and not base.emits:
+        fields["emissive"] = (1.0, 1.0, 1.0)  # the texture is the emission
+    return replace(base, **fields)
+
+
+#: The keys of a [material] table that name image files.
+TEXTURE_KEYS = ("texture", "emissive_texture", "normal_texture")
+#: The keys of a [material] table that say how its textures are sampled.
+TEXTURE_SETTINGS = ("wrap", "mipmaps", "uv_transform", "uv_offset", "uv_rotate", "uv_scale")
+_UV_KEYS = ("uv_offset", "uv_rotate", "uv_scale")
+
+
+def _uv(table: dict) -> bool:
+    """Whether the table gives a uv transform (`uv_transform` or any of offset/rotate/scale)."""
+    return "uv_transform" in table or any(k in table for k in _UV_KEYS)
+
+
+def _texture_settings(table: dict, where: str) -> dict:
+    """`Texture`'s wrap, mipmaps and uv_transform from a [material] table's keys (defaults
+    where it gives none): `uv_transform` a 2 x 3 matrix, or `uv_offset` [du, dv], `uv_rotate`
+    (degrees) and `uv_scale` (s or [su, sv]) composed as `material.uv_matrix` does."""
     wrap = table.get("wrap", "repeat")
     if wrap not in WRAP_MODES:
         raise InvalidValueError(
             f"{where}.wrap: expected one of {', '.join(map(repr, WRAP_MODES))}, got {_given(wrap)}"
         )
-    if "texture" in table:
-        fields["texture"] = _texture(
-            _file_path(folder, table["texture"], f"{where}.texture", path), wrap, f"{where}.texture"
-        )
-    elif "wrap" in table:
-        if base.texture is None:
-            raise InvalidValueError(f"{where}.wrap: applies to a texture, and this material has none")
-        fields["texture"] = Texture(base.texture.image, wrap, base.texture.mipmaps)
-    if "emissive_texture" in table:
-        fields["emissive_texture"] = _texture(
-            _file_path(folder, table["emissive_texture"], f"{where}.emissive_texture", path),
-            wrap,
-            f"{where}.emissive_texture",
-        )
-        if "emissive" not in table and not base.emits:
-            fields["emissive"] = (1.0, 1.0, 1.0)  # the texture is the emission
-    if "normal_texture" in table:
-        fields["normal_texture"] = _texture(
-            _file_path(folder, table["normal_texture"], f"{where}.normal_texture", path),
-            wrap,
-            f"{where}.normal_texture",
-        )
-    return replace(base, **fields)
+    mipmaps = table.get("mipmaps", True)
+    if not isinstance(mipmaps, bool):
+        raise InvalidTypeError(f"{where}.mipmaps: expected true or false, got {_given(mipmaps)}")
+    parts = [k for k in _UV_KEYS if k in table]
+    matrix = None
+    if "uv_transform" in table:
+        if parts:
+            raise InvalidValueError(
+                f"{where}.uv_transform, {where}.{parts[0]}: expected either a uv_transform "
+                f"matrix or uv_offset/uv_rotate/uv_scale, got both"
+            )
+        value = table["uv_transform"]
+        if not (
+            isinstance(value, list)
+            and len(value) == 2
+            and all(
+                isinstance(row, list) and len(row) == 3 and all(_is_number(x) for x in row) for row in value
+            )
+        ):
+            raise InvalidTypeError(
+                f"{where}.uv_transform: expected 2 rows of 3 numbers, such as "
+                f"[[1, 0, 0.5], [0, 1, 0]], got {_given(value)}"
+            )
+        matrix = _v.as_array(f"{where}.uv_transform", value, (2, 3))
+    elif parts:
+        offset, scale = table.get("uv_offset", [0, 0]), table.get("uv_scale", 1)
+        if not (isinstance(offset, list) and len(offset) == 2 and all(_is_number(x) for x in offset)):
+            raise InvalidTypeError(
+                f"{where}.uv_offset: expected [du, dv] such as [0.5, 0], got {_given(offset)}"
+            )
+        if not (
+            _is_number(scale)
+            or isinstance(scale, list)
+            and len(scale) == 2
+            and all(_is_number(x) for x in scale)
+        ):
+            raise InvalidTypeError(
+                f"{where}.uv_scale: expected s or [su, sv] such as [2, 1], got {_given(scale)}"
+            )
+        rotate = _number(f"{where}.uv_rotate", table.get("uv_rotate", 0))
+        with _v.renamed({"uv offset": f"{where}.uv_offset", "uv scale": f"{where}.uv_scale"}):
+            matrix = uv_matrix(offset, rotate, scale)
+    return {"wrap": wrap, "mipmaps": mipmaps, "uv_transform": matrix}
 
 
-def _texture(file: Path, wrap: str, key: str) -> Texture:
+def _texture(file: Path, settings: dict, key: str) -> Texture:
     from PIL import Image, UnidentifiedImageError
 
     from .readers.meshes import texture_from_image
@@ -371,7 +439,7 @@ def _texture(file: Path, wrap: str, key: str) -> Texture:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)  # the size is checked
             with Image.open(file) as image:
-                return texture_from_image(image, wrap)
+                return texture_from_image(image, **settings)
     except (OSError, UnidentifiedImageError, SyntaxError, EOFError) as exc:
         raise InvalidValueError(f"{key}: {str(file)!r} is not an image Pillow reads ({exc})") from None
     except Image.DecompressionBombError as exc:

@@ -314,3 +314,101 @@ def test_a_scaled_uv_picks_the_mip_level_of_the_scaled_uv(gpu_renderer, shading)
     # minified: the checker averages towards its mean colour rather than showing its cells
     cpu = render_cpu(scaled, shading)[8:24, 8:24]
     assert cpu.std(axis=(0, 1)).max() < 0.2
+
+
+# -- scene files ----------------------------------------------------------------------------------
+
+
+def _toml_quad(tmp_path, material: str, name: str = "a.toml"):
+    from PIL import Image
+
+    from glphong.scenefile import load_toml_scene
+
+    Image.fromarray(_halves()).save(tmp_path / "halves.png")
+    if not (tmp_path / "quad.obj").exists():
+        (tmp_path / "quad.obj").write_text(
+            "v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nf 1/1 2/2 3/3\n"
+        )
+    (tmp_path / name).write_text(f'mesh = "quad.obj"\n[material]\n{material}\n')
+    return load_toml_scene(tmp_path / name).objects[0].material
+
+
+def test_toml_mipmaps_and_uv_keys(tmp_path):
+    mat = _toml_quad(tmp_path, 'texture = "halves.png"')
+    assert mat.texture.mipmaps and not mat.texture.transformed
+    mat = _toml_quad(tmp_path, 'texture = "halves.png"\nmipmaps = false\nuv_offset = [0.5, 0]')
+    assert not mat.texture.mipmaps and mat.texture.uv_transform.tolist() == [[1, 0, 0.5], [0, 1, 0]]
+    mat = _toml_quad(
+        tmp_path, 'texture = "halves.png"\nuv_rotate = 90\nuv_scale = [2, 3]\nuv_offset = [1, 2]'
+    )
+    assert np.allclose(mat.texture.uv_transform, uv_matrix((1, 2), 90, (2, 3)))
+    mat = _toml_quad(
+        tmp_path,
+        'texture = "halves.png"\nemissive_texture = "halves.png"\nnormal_texture = "halves.png"\n'
+        "uv_transform = [[2, 0, 0.25], [0, 1, 0.5]]\nmipmaps = false",
+    )
+    for tex in (mat.texture, mat.emissive_texture, mat.normal_texture):  # every texture of the table
+        assert tex.uv_transform.tolist() == [[2, 0, 0.25], [0, 1, 0.5]] and not tex.mipmaps
+
+
+@pytest.mark.parametrize(
+    "material, message",
+    [
+        ("mipmaps = 0", r"material\.mipmaps: expected true or false, got integer 0"),
+        ("uv_offset = 0.5", r"material\.uv_offset: expected \[du, dv\] such as \[0\.5, 0\], got number 0\.5"),
+        ("uv_scale = [1, 2, 3]", r"material\.uv_scale: expected s or \[su, sv\]"),
+        ('uv_rotate = "90"', r"material\.uv_rotate: expected a number, got string '90'"),
+        ("uv_offset = [inf, 0]", r"material\.uv_offset: expected finite numbers"),
+        ("uv_transform = [[1, 0], [0, 1]]", r"material\.uv_transform: expected 2 rows of 3 numbers"),
+        ("uv_transform = [[1, 0, nan], [0, 1, 0]]", r"material\.uv_transform: expected finite numbers"),
+        (
+            "uv_transform = [[1, 0, 0], [0, 1, 0]]\nuv_scale = 2",
+            r"material\.uv_transform, material\.uv_scale: expected either a uv_transform matrix or",
+        ),
+        ("uv_transfrom = [[1, 0, 0], [0, 1, 0]]", r"material\.uv_transfrom: unknown key"),
+    ],
+)
+def test_toml_uv_keys_are_checked(tmp_path, material, message):
+    with pytest.raises(glphong.GlphongError, match=r"a\.toml: " + message) as err:
+        _toml_quad(tmp_path, 'texture = "halves.png"\n' + material)
+    assert "\n" not in str(err.value)
+
+
+def test_toml_settings_apply_to_a_mesh_files_textures_and_need_one(tmp_path):
+    from glphong.scenefile import load_toml_scene
+
+    path = _gltf(tmp_path, _halves(), {"offset": [0.5, 0]})
+    (tmp_path / "a.toml").write_text(f'mesh = "{path.name}"\n[material]\nmipmaps = false\n')
+    tex = load_toml_scene(tmp_path / "a.toml").objects[0].material.texture
+    assert not tex.mipmaps and tex.uv_transform.tolist() == [[1, 0, 0.5], [0, 1, 0]]  # the file's kept
+    (tmp_path / "b.toml").write_text(f'mesh = "{path.name}"\n[material]\nuv_scale = 2\nwrap = "clamp"\n')
+    tex = load_toml_scene(tmp_path / "b.toml").objects[0].material.texture
+    assert (
+        tex.wrap == ("clamp", "clamp") and tex.mipmaps and tex.uv_transform.tolist() == [[2, 0, 0], [0, 2, 0]]
+    )
+    (tmp_path / "plain.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n")
+    (tmp_path / "c.toml").write_text('mesh = "plain.obj"\n[material]\nuv_rotate = 30\n')
+    with pytest.raises(
+        glphong.GlphongError, match=r"material\.uv_rotate: applies to a texture, and this material has none"
+    ):
+        load_toml_scene(tmp_path / "c.toml")
+
+
+def test_the_tweak_export_keeps_a_textures_transform_and_mipmaps(tmp_path):
+    from glphong.tweak.export import export_files
+
+    tex = glphong.Texture(_halves(), mipmaps=False, uv_transform=uv_matrix((0.5, 0.25), 30, (2, 1)))
+    scene = glphong.Scene(
+        [
+            glphong.Object(grid_mesh(2, 1.0), glphong.Material(texture=tex)),
+            glphong.Object(grid_mesh(2, 1.0), glphong.Material(texture=_halves())),
+        ],
+        glphong.Camera((0, 0, 3), (0, 0, 0)),
+        [],
+    )
+    for path, data in export_files(scene, "phong", {}, {}).items():
+        (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / path).write_bytes(data)
+    a, b = (o.material.texture for o in glphong.load_scene(tmp_path / "scene.toml").objects)
+    assert not a.mipmaps and np.allclose(a.uv_transform, tex.uv_transform, atol=1e-6)
+    assert b.mipmaps and not b.transformed

@@ -137,6 +137,10 @@ def _material_lines(mat: Material, texture: str | None) -> list:
                 f"{wrap_t!r}): a scene file's wrap applies to both"
             )
         lines += [f"texture = {_toml_string(texture)}", f"wrap = {_toml_string(wrap_s)}"]
+        if not mat.texture.mipmaps:
+            lines.append("mipmaps = false")
+        if mat.texture.transformed:
+            lines.append(f"uv_transform = [{', '.join(_array(row) for row in mat.texture.uv_transform)}]")
     if mat.emits:
         lines.append(f"emissive = {_array(mat.emissive)}")
     if mat.alpha_mode != "opaque" or mat.opacity != 1:
