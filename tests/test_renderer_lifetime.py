@@ -214,3 +214,33 @@ def test_degenerate_duplicate_and_unused_geometry_renders_without_nan():
         for shading in ("phong", "gouraud", "flat"):
             img = glphong.render(scene, shading, backend=backend)
             assert np.all(np.isfinite(img)) and img.max() > 0.1
+
+
+def test_the_mesh_cache_counts_the_tangent_buffer_a_normal_map_adds(gpu_renderer):
+    """The mesh cache's bytes are the sum of its buffers', the tangents (made on the first
+    normal-mapped draw) included, and go back to 0 when the mesh dies."""
+    from support.objects import grid_mesh
+
+    gpu = gpu_renderer._gpu
+    gpu._meshes.trim(set())
+    start = gpu._meshes.nbytes
+    mesh = grid_mesh(5, 1.0)
+    bumps = np.full((4, 4, 3), (128, 128, 255), np.uint8)
+    cam = glphong.Camera((0, 0, 3), (0, 0, 0), (0, 1, 0), width=16, height=16)
+    plain = glphong.Scene([glphong.Object(mesh)], cam, [glphong.PointLight((0, 0, 3))])
+    gpu_renderer.render(plain, "phong")
+    buffers = gpu._meshes[id(mesh)]
+    assert buffers.tangent is None and gpu._meshes.nbytes - start == buffers.nbytes
+    untangled = buffers.nbytes
+    mapped = dataclasses.replace(
+        plain, objects=[glphong.Object(mesh, glphong.Material(normal_texture=bumps))]
+    )
+    gpu_renderer.render(mapped, "phong")
+    assert buffers.tangent is not None and buffers.tangent.size == 16 * len(mesh.vertices)
+    sizes = [b.size for b in (buffers.position, buffers.normal, buffers.uv, buffers.tangent, buffers.index)]
+    assert buffers.nbytes == sum(sizes) == untangled + buffers.tangent.size
+    assert gpu._meshes.nbytes - start == buffers.nbytes
+    del plain, mapped, mesh, buffers
+    gc.collect()
+    gpu._meshes.trim(set())
+    assert gpu._meshes.nbytes == start

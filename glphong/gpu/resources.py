@@ -52,7 +52,8 @@ def _note_death(dead: list, key: int, _ref) -> None:
 class ResourceCache:
     """At most `max_count` entries and `max_bytes` bytes (least recently used released first,
     never one the current frame uses), each made by `make(source)` for a source object and
-    dropped when that object dies. An entry has `nbytes`, `release()` and gets `source_ref`."""
+    dropped when that object dies. An entry has `nbytes`, `release()` and gets `source_ref`,
+    and `grew`, to call with the bytes of a buffer it adds later (they count as its own)."""
 
     def __init__(self, make: Callable[[Any], Any], max_count: int, max_bytes: int) -> None:
         self.make = make
@@ -82,10 +83,14 @@ class ResourceCache:
         if entry is None:
             entry = self.make(source)
             entry.source_ref = weakref.ref(source, functools.partial(_note_death, self._dead, key))
+            entry.grew = self._grew
             self.nbytes += entry.nbytes
         self.entries[key] = entry  # most recently used last
         in_use.add(id(entry))
         return entry
+
+    def _grew(self, nbytes: int) -> None:
+        self.nbytes += nbytes
 
     def _drop(self, entry) -> None:
         self.nbytes -= entry.nbytes
@@ -118,6 +123,7 @@ class MeshBuffers:
     one vertex array per program using them, with the instance slice it was last bound to."""
 
     source_ref: Any
+    grew: Callable[[int], None] | None = None
 
     def __init__(self, ctx, mesh: Mesh):
         self.ctx = ctx
@@ -212,9 +218,12 @@ class MeshBuffers:
             if self.uv is not None and "in_uv" in names:
                 content.append((self.uv, "2f", "in_uv"))
             if self.uv is not None and "in_tangent" in names:
-                if self.tangent is None:  # on first use (only normal-mapped draws read it; not in nbytes)
+                if self.tangent is None:  # on first use (only normal-mapped draws read it)
                     mesh = self.source_ref()
                     self.tangent = self.ctx.buffer(mesh.tangents.astype("f4"))
+                    self.nbytes += self.tangent.size
+                    if self.grew is not None:
+                        self.grew(self.tangent.size)
                 content.append((self.tangent, "4f", "in_tangent"))
             vao = self.ctx.vertex_array(state.prog, content, index_buffer=self.index, index_element_size=4)
             slot = self.vaos[id(state)] = [vao, None]
