@@ -260,11 +260,12 @@ def test_a_texcoord_override_other_than_0_drops_the_map_with_a_warning(tmp_path)
 @pytest.mark.parametrize(
     "transform, message",
     [
-        ({"offset": [0.5]}, r"offset: expected 2 numbers, got \[0\.5\]"),
-        ({"offset": "up"}, r"offset: expected 2 numbers, got 'up'"),
-        ({"rotation": [1]}, r"rotation: expected a number \(radians\), got \[1\]"),
-        ({"scale": [1, True]}, r"scale: expected 2 numbers, got \[1, True\]"),
-        ([0.5, 0], r"expected an object, got \[0\.5, 0\]"),
+        ({"offset": [0.5]}, r"offset: expected 2 numbers, got list \[0\.5\]"),
+        ({"offset": "up"}, r"offset: expected 2 numbers, got str 'up'"),
+        ({"rotation": [1]}, r"rotation: expected a number \(radians\), got list \[1\]"),
+        ({"scale": [1, True]}, r"scale: expected 2 numbers, got list \[1, True\]"),
+        ({"offset": list(range(100))}, r"offset: expected 2 numbers, got list \[0, 1, 2, .*\.\.\.$"),
+        ([0.5, 0], r"expected an object, got list \[0\.5, 0\]"),
     ],
 )
 def test_a_broken_transform_is_a_one_line_error(tmp_path, transform, message):

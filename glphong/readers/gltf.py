@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InvalidValueError
+from ..errors import InvalidValueError, describe
 from ..lights import Light
 from ..material import IDENTITY_UV
 from ..scene import Material, Object, Texture
@@ -300,7 +300,8 @@ def _texture_map(
 ) -> Texture | None:
     """The Texture of a material's map `key` ("baseColorTexture", "emissiveTexture"), whose
     texture info in the file is `info`, from the image trimesh read into `material` (its
-    attribute of that name); None, with a warning, where it cannot be used."""
+    attribute of that name), with the info's ``KHR_texture_transform`` as its uv transform;
+    None, with a warning, where it cannot be used (a uv set other than TEXCOORD_0 included)."""
     if not isinstance(info, dict) or "index" not in info:
         return None
     transform = _transform(label, key, info)
@@ -350,7 +351,9 @@ def _transform(label: str, key: str, info: dict) -> dict | None:
         return None
     transform = extensions[TRANSFORM_EXTENSION]
     if not isinstance(transform, dict):
-        raise GltfError(f"{label}: its {key}'s {TRANSFORM_EXTENSION}: expected an object, got {transform!r}")
+        raise GltfError(
+            f"{label}: its {key}'s {TRANSFORM_EXTENSION}: expected an object, got {describe(transform)}"
+        )
     return transform
 
 
@@ -370,7 +373,8 @@ def _transform_matrix(label: str, key: str, transform: dict) -> np.ndarray | Non
         except ValueError:
             expected = "a number (radians)" if name == "rotation" else "2 numbers"
             raise GltfError(
-                f"{label}: its {key}'s {TRANSFORM_EXTENSION} {name}: expected {expected}, got {value!r}"
+                f"{label}: its {key}'s {TRANSFORM_EXTENSION} {name}: expected {expected}, "
+                f"got {describe(value)}"
             ) from None
     matrix = gltf_uv_matrix(*values)
     return None if np.array_equal(matrix, IDENTITY_UV) else matrix
