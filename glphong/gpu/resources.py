@@ -52,7 +52,8 @@ def _note_death(dead: list, key: int, _ref) -> None:
 class ResourceCache:
     """At most `max_count` entries and `max_bytes` bytes (least recently used released first,
     never one the current frame uses), each made by `make(source)` for a source object and
-    dropped when that object dies. An entry has `nbytes`, `release()` and gets `source_ref`."""
+    dropped when that object dies. An entry has `nbytes`, `release()` and gets `source_ref`,
+    and `grew`, to call with the bytes of a buffer it adds later (they count as its own)."""
 
     def __init__(self, make: Callable[[Any], Any], max_count: int, max_bytes: int) -> None:
         self.make = make
@@ -82,10 +83,14 @@ class ResourceCache:
         if entry is None:
             entry = self.make(source)
             entry.source_ref = weakref.ref(source, functools.partial(_note_death, self._dead, key))
+            entry.grew = self._grew
             self.nbytes += entry.nbytes
         self.entries[key] = entry  # most recently used last
         in_use.add(id(entry))
         return entry
+
+    def _grew(self, nbytes: int) -> None:
+        self.nbytes += nbytes
 
     def _drop(self, entry) -> None:
         self.nbytes -= entry.nbytes
@@ -118,6 +123,7 @@ class MeshBuffers:
     one vertex array per program using them, with the instance slice it was last bound to."""
 
     source_ref: Any
+    grew: Callable[[int], None] | None = None
 
     def __init__(self, ctx, mesh: Mesh):
         self.ctx = ctx
@@ -212,9 +218,12 @@ class MeshBuffers:
             if self.uv is not None and "in_uv" in names:
                 content.append((self.uv, "2f", "in_uv"))
             if self.uv is not None and "in_tangent" in names:
-                if self.tangent is None:  # on first use (only normal-mapped draws read it; not in nbytes)
+                if self.tangent is None:  # on first use (only normal-mapped draws read it)
                     mesh = self.source_ref()
                     self.tangent = self.ctx.buffer(mesh.tangents.astype("f4"))
+                    self.nbytes += self.tangent.size
+                    if self.grew is not None:
+                        self.grew(self.tangent.size)
                 content.append((self.tangent, "4f", "in_tangent"))
             vao = self.ctx.vertex_array(state.prog, content, index_buffer=self.index, index_element_size=4)
             slot = self.vaos[id(state)] = [vao, None]
@@ -234,13 +243,26 @@ class MeshBuffers:
         self.vaos.clear()
 
 
+#: The mat3x2 uniform value of the identity uv transform (an untextured draw's).
+IDENTITY_UV_UNIFORM = (1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+
+
+def uv_uniform(matrix: np.ndarray, wrap) -> tuple[float, ...]:
+    """The 6 floats (column-major, as GLSL's mat3x2 holds them) that take a mesh's uv to the
+    uv a `TextureObject` is sampled at: the texture's 2 x 3 `matrix`, its row halved on an
+    axis that wraps by mirror (stored twice)."""
+    m = np.asarray(matrix, dtype=np.float64) * np.array([[0.5 if w == "mirror" else 1.0] for w in wrap])
+    return tuple(float(x) for x in m.T.ravel())
+
+
 class TextureObject:
     """A `Texture` on the GPU: filter LINEAR_MIPMAP_LINEAR over the texture's own mip pyramid
     (`Texture.pyramid`, uploaded level by level, so that both renderers filter the same
     levels), or LINEAR where it has none (`mipmaps=False`); repeat or clamp-to-edge per axis;
     an axis that wraps by mirror is stored twice, mirrored, and sampled at half its
     coordinate with repeat (what GL_MIRRORED_REPEAT gives, which moderngl does not expose),
-    its pyramid made from the doubled image."""
+    its pyramid made from the doubled image. `uv_transform` is the value of the programs'
+    mat3x2 uniform for it (`uv_uniform`)."""
 
     source_ref: Any
 
@@ -284,7 +306,7 @@ class TextureObject:
             self.gl.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.gl.repeat_x = wrap_s != "clamp"
         self.gl.repeat_y = wrap_t != "clamp"
-        self.uv_scale = (0.5 if wrap_s == "mirror" else 1.0, 0.5 if wrap_t == "mirror" else 1.0)
+        self.uv_transform = uv_uniform(texture.uv_transform, texture.wrap)
         self.nbytes = sum(level.nbytes for level in levels)
 
     @property
