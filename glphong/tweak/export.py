@@ -2,8 +2,8 @@
 ``mesh.ply`` beside it, and the edited GLSL in ``shaders/``. A scene of several objects (or one
 placed by a transform, or textured) is written as ``[[objects]]``: each object's mesh as an OBJ
 in ``meshes/`` (vertices, normals, uv where it is textured, vertex colours; a mesh several
-objects share is written once), its transform, its material as edited, and its texture as a PNG
-in ``textures/``.
+objects share is written once), its transform, its material as edited, and its texture, emissive
+texture and normal map as PNGs in ``textures/`` (each image once however many materials use it).
 
 The custom uniforms' values are written into the exported shaders as initialisers
 (``uniform float u_warp = 0.3;``), and scene.toml names the shading mode (a mode made on the
@@ -49,6 +49,9 @@ def _toml_string(text: str) -> str:
 
 _TOML_ESCAPES = {"\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f", "\r": "\\r"}
 
+#: The material's images, each written as a PNG and named by the scene file key of its name.
+MAP_KEYS = ("texture", "emissive_texture", "normal_texture")
+
 
 def one_mesh(scene: Scene) -> bool:
     """Whether `scene` is written as one mesh with a [material] (else as [[objects]]): one
@@ -56,7 +59,7 @@ def one_mesh(scene: Scene) -> bool:
     if len(scene.objects) != 1:
         return False
     obj = scene.objects[0]
-    plain = obj.material.texture is None and obj.casts_shadow
+    plain = all(getattr(obj.material, k) is None for k in MAP_KEYS) and obj.casts_shadow
     return plain and np.array_equal(np.asarray(obj.transform), np.eye(4))
 
 
@@ -116,28 +119,27 @@ def scene_toml(
                 lines.append(f"transform = [{rows}]")
             if not obj.casts_shadow:
                 lines.append("casts_shadow = false")
-            tex = obj.material.texture
-            lines += ["[objects.material]"] + _material_lines(
-                obj.material, textures[id(tex)][0] if tex is not None else None
-            )
+            lines += ["[objects.material]"] + _material_lines(obj.material, textures)
     for light in scene.lights:
         lines += ["", "[[lights]]"] + _light_lines(light)
     return "\n".join(lines) + "\n"
 
 
-def _material_lines(mat: Material, texture: str | None) -> list:
-    """The keys of a [material] table, naming the PNG `texture` where it has one."""
+def _material_lines(mat: Material, textures: dict | None) -> list:
+    """The keys of a [material] table, naming the PNG of each of its maps (`MAP_KEYS`) that
+    `textures` ({id(texture): (path, texture)} of `_file_names`) holds."""
     lines = [f"{k} = {_number(getattr(mat, k))}" for k in ("ka", "kd", "ks", "shininess")]
     lines += [f"color = {_array(mat.color)}", f"two_sided = {'true' if mat.two_sided else 'false'}"]
-    if mat.texture is not None and texture is not None:
-        wrap_s, wrap_t = mat.texture.wrap
-        if wrap_s != wrap_t:
-            raise GlphongError(
-                f"cannot export a texture whose wrap differs between u and v ({wrap_s!r}, "
-                f"{wrap_t!r}): a scene file's wrap applies to both"
-            )
-        lines += [f"texture = {_toml_string(texture)}", f"wrap = {_toml_string(wrap_s)}"]
-    if mat.emits:
+    paths = {i: path for i, (path, _) in (textures or {}).items()}
+    maps = {k: getattr(mat, k) for k in MAP_KEYS if id(getattr(mat, k)) in paths}
+    wrap = _one_wrap(maps)
+    for key, tex in maps.items():
+        lines.append(f"{key} = {_toml_string(paths[id(tex)])}")
+    if mat.texture is not None and "texture" in maps:
+        lines.append(f"wrap = {_toml_string(wrap)}")
+    if "normal_texture" in maps:
+        lines.append(f"normal_scale = {_number(mat.normal_scale)}")
+    if mat.emits or "emissive_texture" in maps:  # a map without emissive would read back as 1
         lines.append(f"emissive = {_array(mat.emissive)}")
     if mat.alpha_mode != "opaque" or mat.opacity != 1:
         lines += [
@@ -148,6 +150,28 @@ def _material_lines(mat: Material, texture: str | None) -> list:
     return lines
 
 
+def _one_wrap(maps: dict) -> str:
+    """The one wrap of a material's maps, which a scene file's `wrap` gives all of them (and
+    which it only takes beside a `texture`: "repeat" without one); `GlphongError` otherwise."""
+    wraps = {key: tex.wrap for key, tex in maps.items()}
+    for key, (wrap_s, wrap_t) in wraps.items():
+        if wrap_s != wrap_t:
+            what = "a texture" if key == "texture" else f"a {key.replace('_', ' ')}"
+            raise GlphongError(
+                f"cannot export {what} whose wrap differs between u and v ({wrap_s!r}, "
+                f"{wrap_t!r}): a scene file's wrap applies to both"
+            )
+    first = wraps.get("texture", ("repeat",))[0]
+    for key, (wrap_s, _) in wraps.items():
+        if wrap_s != first:
+            raise GlphongError(
+                f"cannot export a material whose {key.replace('_', ' ')} wraps {wrap_s!r} and whose "
+                + (f"texture wraps {first!r}" if "texture" in wraps else "has no texture (so 'repeat')")
+                + ": a scene file's wrap applies to all of its maps"
+            )
+    return first
+
+
 def _file_names(scene: Scene) -> tuple[dict, dict]:
     """({id(mesh): (path, mesh, textured)}, {id(texture): (path, texture)}) of the files an
     [[objects]] export writes, each mesh and texture once however many objects use it. A mesh
@@ -155,14 +179,15 @@ def _file_names(scene: Scene) -> tuple[dict, dict]:
     meshes: dict[int, tuple[str, Mesh, bool]] = {}
     textures: dict[int, tuple[str, Texture]] = {}
     for obj in scene.objects:
-        tex = obj.material.texture
-        textured = tex is not None and obj.mesh.uv is not None
+        maps = [getattr(obj.material, k) for k in MAP_KEYS if getattr(obj.material, k) is not None]
+        textured = bool(maps) and obj.mesh.uv is not None
         if id(obj.mesh) not in meshes:
             meshes[id(obj.mesh)] = (f"meshes/mesh-{len(meshes) + 1}.obj", obj.mesh, textured)
         elif textured and not meshes[id(obj.mesh)][2]:
             meshes[id(obj.mesh)] = meshes[id(obj.mesh)][:2] + (True,)
-        if tex is not None and id(tex) not in textures:
-            textures[id(tex)] = (f"textures/texture-{len(textures) + 1}.png", tex)
+        for tex in maps:
+            if id(tex) not in textures:
+                textures[id(tex)] = (f"textures/texture-{len(textures) + 1}.png", tex)
     return meshes, textures
 
 

@@ -248,3 +248,39 @@ SCENES = {
     "orthographic": orthographic,
     "instanced": instanced,
 }
+
+
+def normal_map() -> glphong.Texture:
+    """A small tangent-space normal map of slanted stripes (never the flat (0.5, 0.5, 1))."""
+    y, x = np.mgrid[0:8, 0:6]
+    n = np.stack([0.5 + 0.3 * np.sin(x + y), 0.5 + 0.3 * np.cos(x), np.full(x.shape, 0.9)], -1)
+    return glphong.Texture((n * 255).round().astype(np.uint8))
+
+
+def spot_lit_floor(size: int = 128) -> glphong.Scene:
+    """A floor (z = 0, "floor") with a ball above it, lit by a point light (attenuated, with a
+    range), a spot light straight down onto the ball (light 1, cone 20 and 35 degrees) and a dim
+    sun; the floor carries a texture (16x12), a normal map (6x8) and an emissive map (4x5), the
+    ball none. A `size` x `size` picture."""
+    floor_mat = glphong.Material(
+        ka=0.2,
+        kd=0.8,
+        ks=0.2,
+        texture=pattern_texture(12, 16),
+        normal_texture=normal_map(),
+        emissive_texture=pattern_texture(5, 4, seed=9),
+        emissive=(0.1, 0.05, 0.0),
+    )
+    objects = [
+        glphong.Object(grid_mesh(12, size=4.0), floor_mat, name="floor"),
+        glphong.Object(
+            icosphere_mesh(2), glphong.Material(color=(0.9, 0.5, 0.3)), translate(0, 0, 0.8) @ scale(0.45)
+        ),
+    ]
+    lights = (
+        glphong.PointLight((-2.0, -1.0, 3.0), (0.3, 0.3, 0.3), attenuation=(1.0, 0.05, 0.0), range=40.0),
+        glphong.SpotLight((0.2, 0.0, 3.0), (0, 0, -1), (0.9, 0.9, 0.9), inner_cone=20, outer_cone=35),
+        glphong.DirectionalLight((0.3, 0.2, -1.0), (0.15, 0.15, 0.15)),
+    )
+    camera = glphong.Camera((0.0, -2.2, 4.0), (0, 0, 0), (0, 1, 0), fov_y=45, width=size, height=size)
+    return glphong.Scene(objects, camera, lights, ambient=(0.1, 0.1, 0.1))
