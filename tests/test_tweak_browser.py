@@ -3,7 +3,9 @@ Playwright; issues 5 and 14): sliders change the image, a broken line shows its 
 while the last good image stays, a fix gives a new image, a declared uniform gets a slider; a
 heavy shader leaves the page responsive and names the limit it hit; an include outside the
 shader folders is refused; the token; two pages in sync; the editor (Tab/Shift+Tab, undo per
-file across tabs, every message at its line); the page never scrolls; each mode's last good."""
+file across tabs, every message at its line); the page never scrolls; each mode's last good;
+lights of each kind with their shadow switches and spot cones, and a material's maps, opacity
+and alpha mode (issues 21 and 22)."""
 
 from __future__ import annotations
 
@@ -29,7 +31,7 @@ pytest.importorskip("starlette", reason="the tweak extra (starlette) is not inst
 
 from glphong.knot import default_scene  # noqa: E402  (after the skips: the extras are there)
 
-from support.objects import three_objects  # noqa: E402
+from support.objects import spot_lit_floor, three_objects  # noqa: E402
 
 #: The network is closed here: without these chromium floods refused connections.
 CHROMIUM_FLAGS = [
@@ -718,3 +720,60 @@ def test_a_textured_gltf_shows_its_texture_on_the_page(browser, gpu_renderer, ar
     diff = glphong.compare(image, expected)
     assert diff.frac_over(16 / 255) < 0.02, diff.summary()  # the page shows a JPEG of the frame
     assert glphong.compare(image, grey).frac_over(0.1) > 0.05  # the texture, not a plain box
+
+
+def test_lights_keep_their_kind_and_the_material_shows_its_maps_and_alpha(browser, gpu_renderer, artifacts):
+    from glphong.tweak.server import serve
+
+    problems: list = []
+    with serve(spot_lit_floor(SIZE), backend=gpu_renderer.backend) as srv:
+        page = open_page(browser, srv.url, problems)
+        try:
+            kinds = [page.inner_text(f"#light{i}-kind") for i in range(3)]
+            assert kinds == ["point", "spot", "directional"]
+            assert (
+                page.locator("#light1-inner-cone").count() == 1 and page.locator("#light0-yaw").count() == 0
+            )
+            assert page.locator("#light2-yaw").count() == 1 and page.locator("#light2-x").count() == 0
+            n = frames(page)
+            page.check("#light1-shadow")
+            wait_new_frame(page, n)
+            wait_settled(page)
+            assert [x.shadow for x in srv.session.snapshot()[0].lights] == [False, True, False]
+            page.fill("#light1-outer-cone-value", "28")
+            page.press("#light1-outer-cone-value", "Enter")
+            wait_settled(page)
+            assert srv.session.snapshot()[0].lights[1].outer_cone == 28
+            sent = page.evaluate("window.glphongTweak.sentSeq()")
+            page.fill("#light1-inner-cone-value", "40")  # above the outer cone: refused on the page
+            page.press("#light1-inner-cone-value", "Enter")
+            page.wait_for_selector("#notice:not([hidden])")
+            assert "inner cone must be less than the outer cone (28 degrees)" in page.inner_text("#notice")
+            assert page.evaluate("window.glphongTweak.sentSeq()") == sent
+            assert srv.session.snapshot()[0].lights[1].inner_cone == 20
+            assert page.input_value("#light1-inner-cone-value") == "20"  # the box shows the value kept
+            page.fill("#light2-pitch-value", "-90")  # the sun straight down -y
+            page.press("#light2-pitch-value", "Enter")
+            wait_settled(page)
+            assert np.allclose(srv.session.snapshot()[0].lights[2].direction, [0, -1, 0], atol=1e-6)
+            # The floor's maps, each with its size and a thumbnail the server drew.
+            assert page.inner_text("#map-normal_texture") == "normal map 6x8"
+            page.wait_for_function(
+                "() => [...document.querySelectorAll('#maps img')]"
+                ".every((i) => i.complete && i.naturalWidth > 0)"
+            )
+            assert page.evaluate("document.querySelector('#map-texture img').naturalWidth") == 16
+            page.fill("#opacity-value", "0.5")
+            page.press("#opacity-value", "Enter")
+            page.select_option("#alpha-mode", "blend")
+            wait_settled(page)
+            floor = srv.session.snapshot()[0].objects[0].material
+            assert (floor.opacity, floor.alpha_mode) == (0.5, "blend")
+            page.screenshot(path=str(artifacts / "lights_maps_page.png"))
+            page.click("#object1")  # the ball has no maps
+            page.wait_for_selector("#map-texture.absent")
+            assert page.inner_text("#map-texture") == "base colour: none"
+            assert page.input_value("#alpha-mode") == "opaque"
+        finally:
+            page.close()
+    assert problems == []

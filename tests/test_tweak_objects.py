@@ -196,7 +196,7 @@ def test_a_scene_lit_by_the_camera_fixed_rig_gets_world_point_lights(gpu_rendere
         p = Page(srv)
         try:
             lights = p.init["state"]["lights"]
-            assert len(lights) == 3 and all(set(light) == {"position", "intensity"} for light in lights)
+            assert len(lights) == 3 and all(light["type"] == "point" for light in lights)
             p.frame()
         finally:
             p.close()

@@ -3,9 +3,9 @@
 Page to server (JSON text, one object per message; ``seq`` is an optional counter the page
 uses to match frames to its own changes):
 
-    {"type": "set", "seq": 7, "ka": 0.2, "lights": [{"position": [x, y, z],
-     "intensity": [r, g, b]}], "camera": {"eye": [...], "target": [...], "up": [...]},
-     "uniforms": {"u_warp": 0.3}, ...}     any subset of the fields of `SET_FIELDS`
+    {"type": "set", "seq": 7, "ka": 0.2, "lights": [{"type": "point", "position": [x, y, z],
+     "intensity": [r, g, b], "shadow": false}], "camera": {"eye": [...], "target": [...],
+     "up": [...]}, "uniforms": {"u_warp": 0.3}, ...}     any subset of the fields of `SET_FIELDS`
     {"type": "source", "seq": 8, "file": "phong.frag", "text": "#version 330 core ..."}
     {"type": "new_mode", "seq": 10, "name": "toon", "from": "phong"}   a copy of a mode
     {"type": "ping", "seq": 9}
@@ -13,8 +13,15 @@ uses to match frames to its own changes):
 ``set`` also takes ``playing`` (u_time runs), ``time`` (u_time's value now, seconds) and
 ``mouse`` (u_mouse, pixels from the bottom left of the image). ``object`` (an index into the
 scene's objects, as the ``init`` message lists them) selects the object whose material the
-sliders show; ``ka``, ``kd``, ``ks``, ``shininess`` and ``color`` in the same message apply to
-that object's material only (without ``object``: to the selected one).
+sliders show; ``ka``, ``kd``, ``ks``, ``shininess``, ``color``, ``emissive``, ``opacity``,
+``alpha_mode`` and ``alpha_cutoff`` in the same message apply to that object's material only
+(without ``object``: to the selected one).
+
+``lights`` is the whole list of lights. Each has a ``type``: "point" (the default; a
+``position``), "spot" (a ``position``, a ``direction`` and its cone's half-angles
+``inner_cone`` < ``outer_cone``, degrees in [0, 90]) or "directional" (a ``direction``); and
+``intensity``, ``shadow`` (true: objects cast shadows from it) and, for point and spot lights,
+``attenuation`` and ``range`` (null: unbounded), which the page sends back as it got them.
 
 Server to page: JSON text (``init``, ``compiled``, ``shader_error``, ``error``, ``pong``; and
 what another page changed: ``state``, ``source``, ``modes``) and
@@ -31,6 +38,7 @@ import struct
 from typing import Any
 
 from ..errors import GlphongError
+from ..material import ALPHA_MODES
 from ..renderer import BUILTIN_UNIFORMS
 
 #: The largest shader source the page may send (UTF-8 bytes).
@@ -59,6 +67,10 @@ SET_FIELDS = (
     "ks",
     "shininess",
     "color",
+    "emissive",
+    "opacity",
+    "alpha_mode",
+    "alpha_cutoff",
     "ambient",
     "background",
     "lights",
@@ -70,7 +82,21 @@ SET_FIELDS = (
 )
 MESSAGE_TYPES = ("set", "source", "new_mode", "ping")
 #: Bounds of the material and light fields: wide enough for any scene, finite.
-RANGES = {"ka": (0.0, 100.0), "kd": (0.0, 100.0), "ks": (0.0, 100.0), "shininess": (0.0, 100000.0)}
+RANGES = {
+    "ka": (0.0, 100.0),
+    "kd": (0.0, 100.0),
+    "ks": (0.0, 100.0),
+    "shininess": (0.0, 100000.0),
+    "opacity": (0.0, 1.0),
+    "alpha_cutoff": (0.0, 1.0),
+}
+#: The kinds of light the page shows and their fields (beyond intensity and shadow).
+LIGHT_KINDS = {
+    "point": ("position", "attenuation", "range"),
+    "spot": ("position", "direction", "inner_cone", "outer_cone", "attenuation", "range"),
+    "directional": ("direction",),
+}
+_LIGHT_REQUIRED = {"point": ("position",), "spot": ("position", "direction"), "directional": ("direction",)}
 MAX_COORDINATE = 1e12
 _UNIFORM_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
 _FILE_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}$")
@@ -126,10 +152,15 @@ def parse_message(raw: Any) -> dict[str, Any]:
 def _validate_set(msg: dict) -> dict:
     _only(msg, ("type", "seq") + SET_FIELDS)
     out: dict[str, Any] = {"type": "set", "seq": msg.get("seq")}
-    for name in ("ka", "kd", "ks", "shininess"):
+    for name in ("ka", "kd", "ks", "shininess", "opacity", "alpha_cutoff"):
         if name in msg:
             lo, hi = RANGES[name]
             out[name] = number(name, msg[name], lo, hi)
+    if "alpha_mode" in msg:
+        if msg["alpha_mode"] not in ALPHA_MODES:
+            modes = ", ".join(map(repr, ALPHA_MODES))
+            raise ProtocolError(f"alpha_mode: expected one of {modes}, got {_show(msg['alpha_mode'])}")
+        out["alpha_mode"] = msg["alpha_mode"]
     if "object" in msg:
         value = msg["object"]
         if not _is_int(value) or not 0 <= value < MAX_OBJECTS:
@@ -140,6 +171,8 @@ def _validate_set(msg: dict) -> dict:
         out["object"] = value
     if "color" in msg:
         out["color"] = vector("color", msg["color"], 0.0, 1.0)
+    if "emissive" in msg:
+        out["emissive"] = vector("emissive", msg["emissive"], 0.0, 1.0)
     if "shading" in msg:
         value = msg["shading"]
         if not isinstance(value, str) or not 0 < len(value) <= 64:
@@ -234,23 +267,64 @@ def lights(value: Any) -> list[dict]:
     if not isinstance(value, list) or len(value) > MAX_LIGHTS:
         raise ProtocolError(
             f"lights: expected a list of at most {MAX_LIGHTS} lights "
-            f'{{"position": [x, y, z], "intensity": [r, g, b]}}, got {_show(value)}'
+            f'{{"type": "point", "position": [x, y, z], "intensity": [r, g, b]}}, got {_show(value)}'
         )
-    out = []
-    for i, light in enumerate(value):
-        if not isinstance(light, dict):
+    return [light(f"lights[{i}]", x) for i, x in enumerate(value)]
+
+
+def light(where: str, value: Any) -> dict:
+    """One light of a ``lights`` list (`LIGHT_KINDS`), its fields checked for its kind."""
+    if not isinstance(value, dict):
+        raise ProtocolError(
+            f"{where}: expected an object with a type, position and intensity, got {_show(value)}"
+        )
+    kind = value.get("type", "point")
+    if kind not in LIGHT_KINDS:
+        raise ProtocolError(
+            f"{where}.type: expected one of {', '.join(map(repr, LIGHT_KINDS))}, got {_show(kind)}"
+        )
+    fields = LIGHT_KINDS[kind]
+    extra = [k for k in value if k not in ("type", "intensity", "shadow") + fields]
+    if extra:
+        raise ProtocolError(
+            f"{where}: unknown field {_show(extra[0])} for a {kind} light; expected "
+            f"{', '.join(('type', 'intensity', 'shadow') + fields)}"
+        )
+    for name in _LIGHT_REQUIRED[kind]:
+        if name not in value:
+            raise ProtocolError(f'{where}: missing "{name}" (a {kind} light has one)')
+    out: dict[str, Any] = {
+        "type": kind,
+        "intensity": vector(f"{where}.intensity", value.get("intensity", [1, 1, 1]), 0.0, 1000.0),
+    }
+    shadow = value.get("shadow", False)
+    if not isinstance(shadow, bool):
+        raise ProtocolError(f"{where}.shadow: expected true or false, got {_show(shadow)}")
+    out["shadow"] = shadow
+    if "position" in fields:
+        out["position"] = vector(f"{where}.position", value["position"])
+    if "direction" in fields:
+        d = vector(f"{where}.direction", value["direction"])
+        if not any(d):
+            raise ProtocolError(f"{where}.direction: expected a non-zero vector, got [0, 0, 0]")
+        out["direction"] = d
+    if kind == "spot":
+        inner = number(f"{where}.inner_cone", value.get("inner_cone", 0.0), 0.0, 90.0)
+        outer = number(f"{where}.outer_cone", value.get("outer_cone", 45.0), 0.0, 90.0)
+        if not inner < outer:
             raise ProtocolError(
-                f"lights[{i}]: expected an object with position and intensity, got {_show(light)}"
+                f"{where}.inner_cone: expected less than outer_cone ({outer:g} degrees), got {inner:g}"
             )
-        _only(light, ("position", "intensity"), where=f"lights[{i}]")
-        if "position" not in light:
-            raise ProtocolError(f'lights[{i}]: missing "position"')
-        out.append(
-            {
-                "position": vector(f"lights[{i}].position", light["position"]),
-                "intensity": vector(f"lights[{i}].intensity", light.get("intensity", [1, 1, 1]), 0.0, 1000.0),
-            }
-        )
+        out["inner_cone"], out["outer_cone"] = inner, outer
+    if "attenuation" in value:
+        att = vector(f"{where}.attenuation", value["attenuation"], 0.0, MAX_COORDINATE)
+        if not any(att):
+            raise ProtocolError(f"{where}.attenuation: expected (c, l, q) >= 0, not all 0, got [0, 0, 0]")
+        out["attenuation"] = att
+    if value.get("range") is not None:
+        out["range"] = number(f"{where}.range", value["range"], 0.0, MAX_COORDINATE)
+        if out["range"] == 0:
+            raise ProtocolError(f"{where}.range: expected a distance above 0 or null, got 0")
     return out
 
 

@@ -2,8 +2,9 @@
 
 Routes: ``/`` (the page), ``/static/NAME`` (only the page's own files, looked up by exact
 name in a table built at start, never by path), ``/ws`` (the live protocol of `protocol`),
-``/snapshot.png`` (the current picture, PNG) and ``/export.zip`` (the scene as TOML with the
-edited shaders beside it).
+``/snapshot.png`` (the current picture, PNG), ``/map/OBJECT/NAME.png`` (a thumbnail of a map of
+an object's material: texture, normal_texture or emissive_texture) and ``/export.zip`` (the
+scene as TOML with the edited shaders beside it).
 
 Who may connect: as Jupyter does, a random token in the URL that ``glphong tweak`` prints.
 Every request and the WebSocket need it, as ``?token=...`` or as the cookie the first
@@ -216,6 +217,15 @@ def create_app(
             headers={**_SECURITY_HEADERS, "Content-Disposition": 'attachment; filename="glphong-tweak.png"'},
         )
 
+    async def material_map(request: Request) -> Response:
+        try:
+            data = await asyncio.to_thread(
+                session.map_png, request.path_params["index"], request.path_params["name"]
+            )
+        except GlphongError as exc:
+            return PlainTextResponse(f"no such map: {exc}", status_code=404, headers=_SECURITY_HEADERS)
+        return Response(data, media_type="image/png", headers=_SECURITY_HEADERS)
+
     async def export(request: Request) -> Response:
         from .export import export_zip
 
@@ -256,12 +266,17 @@ def create_app(
                 raw = message.get("text")
                 if raw is None:
                     raw = message.get("bytes")
+                msg = None
                 try:
-                    reply = session.handle(cid, parse_message(raw))
+                    msg = parse_message(raw)
+                    reply = session.handle(cid, msg)
                 except ProtocolError as exc:
                     reply = {"type": "error", "message": str(exc), "seq": exc.seq}
                 if reply is not None:
                     outbox.push(reply)
+                if msg is not None and msg["type"] == "set" and reply is not None:
+                    # A change the scene refused: the page goes back to what is drawn.
+                    outbox.push(session.state_message())
         except WebSocketDisconnect:
             pass
         finally:
@@ -278,6 +293,7 @@ def create_app(
         Route("/", index),
         Route("/static/{name}", static_file),
         Route("/snapshot.png", snapshot),
+        Route("/map/{index:int}/{name}.png", material_map),
         Route("/export.zip", export),
         Route("/favicon.ico", favicon),
         WebSocketRoute("/ws", live),

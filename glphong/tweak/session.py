@@ -38,7 +38,16 @@ from .sources import (
     program_key,
     uniform_report,
 )
-from .state import PageClock, apply_set, camera_state, object_list, page_lights, scene_ranges, scene_state
+from .state import (
+    PageClock,
+    apply_set,
+    camera_state,
+    map_thumbnail,
+    object_list,
+    page_lights,
+    scene_ranges,
+    scene_state,
+)
 from .worker import DEFAULT_MEMORY_LIMIT, DEFAULT_TIMEOUT, JPEG_QUALITY, LimitExceeded, RenderWorker
 
 #: Seconds between frames while u_time plays (and the program uses it).
@@ -52,8 +61,8 @@ class TweakSession:
     """The one state of a tweak session, shared by every page, and the render thread that
     draws it through a `RenderWorker` (the GL context lives in a child process).
 
-    scene: the starting scene (of any number of objects; the page's sliders move world point
-    lights, so a scene lit otherwise gets the world rig of `page_lights`); shading: the
+    scene: the starting scene (of any number of objects; the page's sliders move world lights,
+    so camera-fixed ones are placed in the world by `page_lights`); shading: the
     starting mode; backend: "auto", "egl" or "osmesa" (the page edits GLSL, so the CPU renderer
     cannot serve it); shader_dir: a folder whose files replace or add to the built-in sources
     the page starts from; frame_timeout: seconds each compile and each frame may take;
@@ -208,6 +217,11 @@ class TweakSession:
             **info,
         }
 
+    def state_message(self) -> dict:
+        """The one state now, as the ``state`` message that tells a page of a change."""
+        with self._cond:
+            return {"type": "state", "state": self._state_locked()}
+
     def _state_locked(self) -> dict:
         state = scene_state(self._scene, self._shading, self._uniforms, self._selected)
         state["time"] = {"playing": self._clock.playing, "value": self._clock.now()}
@@ -338,6 +352,12 @@ class TweakSession:
             for name in ("u_time", "u_resolution", "u_mouse"):
                 uniforms.pop(name, None)
             return self._scene, shading, sources, uniforms
+
+    def map_png(self, index: int, name: str) -> bytes:
+        """A PNG thumbnail of map `name` of object `index`'s material (`state.map_thumbnail`)."""
+        with self._cond:
+            scene = self._scene
+        return map_thumbnail(scene, index, name)
 
     def good_sources(self, shading: str) -> dict[str, str]:
         """The last good sources of mode `shading` (the starting ones until one drew)."""

@@ -3,6 +3,7 @@ slider ranges), and the scene edits the page makes."""
 
 from __future__ import annotations
 
+import io
 import time
 from collections.abc import Sequence
 from dataclasses import replace
@@ -11,11 +12,25 @@ from typing import Any
 import numpy as np
 
 from ..errors import GlphongError
-from ..scene import Camera, Material, PointLight, Scene
+from ..lights import default_lights
+from ..scene import Camera, DirectionalLight, Material, PointLight, Scene, SpotLight
+from ..shadows import MAX_SHADOW_MAPS
 from .protocol import ProtocolError
 
 #: The material fields of a ``set`` message: they apply to the selected object's material.
-MATERIAL_FIELDS = ("ka", "kd", "ks", "shininess", "color")
+MATERIAL_FIELDS = (
+    "ka",
+    "kd",
+    "ks",
+    "shininess",
+    "color",
+    "emissive",
+    "opacity",
+    "alpha_mode",
+    "alpha_cutoff",
+)
+#: The maps of a material the page lists (and shows at ``/map/OBJECT/NAME.png``).
+MAP_NAMES = ("texture", "normal_texture", "emissive_texture")
 
 
 def value_range(values: Sequence[float], floor: float = 1.0) -> tuple[float, float]:
@@ -39,18 +54,56 @@ def camera_state(cam: Camera) -> dict:
 
 
 def page_lights(scene: Scene) -> Scene:
-    """`scene` with lights the page's sliders can move: world point lights. A scene lit by
-    other kinds (a mesh file's camera-fixed directional rig) gets the world rig around it."""
+    """`scene` with lights the page's sliders can move: in world space, each of its kind (point,
+    spot, directional). A scene lit by the camera-fixed default rig (a mesh file's) gets the
+    world point lights of `framing.point_light_rig` around it instead; other camera-fixed
+    lights are placed in the world where the starting camera puts them."""
     from ..framing import point_light_rig
 
-    if all(isinstance(light, PointLight) and light.space == "world" for light in scene.lights):
+    if all(light.space == "world" for light in scene.lights):
         return scene
-    return replace(scene, lights=point_light_rig(scene))
+    if scene.lights == default_lights():
+        return replace(scene, lights=point_light_rig(scene))
+    return replace(scene, lights=scene.world_lights())
 
 
-def _point_lights(scene: Scene) -> list[PointLight]:
-    """The scene's lights, all point lights on a page's scene (`page_lights` makes them so)."""
-    return [light for light in scene.lights if isinstance(light, PointLight)]
+def light_state(light) -> dict:
+    """One light as the page sees it (the fields of `protocol.LIGHT_KINDS`)."""
+    out: dict[str, Any] = {"type": "directional" if isinstance(light, DirectionalLight) else "point"}
+    if isinstance(light, SpotLight):
+        out["type"] = "spot"
+    if not isinstance(light, DirectionalLight):
+        out["position"] = _list(light.position)
+    if not isinstance(light, PointLight):
+        out["direction"] = _list(light.direction)
+    if isinstance(light, SpotLight):
+        out["inner_cone"], out["outer_cone"] = float(light.inner_cone), float(light.outer_cone)
+    out["intensity"] = _list(light.intensity)
+    out["shadow"] = bool(light.shadow)
+    if not isinstance(light, DirectionalLight):
+        out["attenuation"] = _list(light.attenuation)
+        out["range"] = None if light.range is None else float(light.range)
+    return out
+
+
+def make_light(fields: dict):
+    """The light of one validated ``lights`` entry (`protocol.light`); `GlphongError` for a
+    value the scene model refuses."""
+    kind = fields.get("type", "point")
+    common = {"intensity": fields.get("intensity", (1.0, 1.0, 1.0)), "shadow": fields.get("shadow", False)}
+    if kind == "directional":
+        return DirectionalLight(fields["direction"], **common)
+    common["attenuation"] = fields.get("attenuation", (1.0, 0.0, 0.0))
+    common["range"] = fields.get("range")
+    if kind == "spot":
+        cones = {"inner_cone": fields["inner_cone"], "outer_cone": fields["outer_cone"]}
+        return SpotLight(fields["position"], fields["direction"], **cones, **common)
+    return PointLight(fields["position"], **common)
+
+
+def _shadow_maps(lights) -> int:
+    """Shadow maps `lights` need: six for a shadowed point light, one for a spot or sun."""
+    return sum(6 if isinstance(x, PointLight) else 1 for x in lights if x.shadow)
 
 
 def with_material(scene: Scene, index: int, material: Material) -> Scene:
@@ -63,21 +116,48 @@ def with_material(scene: Scene, index: int, material: Material) -> Scene:
 
 def object_list(scene: Scene) -> list[dict]:
     """What the page's object list shows of each object: its name ("object N" when it has
-    none), its mesh's vertex and triangle counts, its texture's size (or None), its material."""
+    none), its mesh's vertex and triangle counts, its texture's size (or None), the sizes of its
+    material's maps (`MAP_NAMES`, None for those it lacks), its material."""
     out = []
     for i, obj in enumerate(scene.objects):
         tex = obj.material.texture
+        maps = {name: getattr(obj.material, name) for name in MAP_NAMES}
         out.append(
             {
                 "name": obj.name or f"object {i + 1}",
                 "vertices": int(len(obj.mesh.vertices)),
                 "triangles": int(len(obj.mesh.faces)),
                 "texture": [tex.width, tex.height] if tex is not None else None,
+                "maps": {k: [m.width, m.height] if m is not None else None for k, m in maps.items()},
                 "vertex_colors": obj.mesh.colors is not None,
                 "material": material_state(obj.material),
             }
         )
     return out
+
+
+#: The longest side of a map's thumbnail on the page, in pixels.
+THUMBNAIL_SIDE = 128
+
+
+def map_thumbnail(scene: Scene, index: int, name: str) -> bytes:
+    """A PNG of map `name` (one of `MAP_NAMES`) of object `index`'s material, scaled down to
+    at most `THUMBNAIL_SIDE` pixels a side (never up); `GlphongError` naming what is missing."""
+    from PIL import Image
+
+    if name not in MAP_NAMES:
+        raise GlphongError(f"map: expected one of {', '.join(MAP_NAMES)}, got {name!r}")
+    if not 0 <= index < len(scene.objects):
+        raise GlphongError(f"object: expected an index from 0 to {len(scene.objects) - 1}, got {index}")
+    texture = getattr(scene.objects[index].material, name)
+    if texture is None:
+        raise GlphongError(f"object {index} has no {name.replace('_', ' ')}")
+    texels = np.rint(texture.rgba() * 255).astype(np.uint8)
+    image = Image.fromarray(np.ascontiguousarray(texels if texture.has_alpha else texels[:, :, :3]))
+    image.thumbnail((THUMBNAIL_SIDE, THUMBNAIL_SIDE))
+    buf = io.BytesIO()
+    image.save(buf, format="PNG")
+    return buf.getvalue()
 
 
 def material_state(mat: Material) -> dict:
@@ -87,6 +167,10 @@ def material_state(mat: Material) -> dict:
         "ks": mat.ks,
         "shininess": mat.shininess,
         "color": _list(mat.color),
+        "emissive": _list(mat.emissive),
+        "opacity": float(mat.opacity),
+        "alpha_mode": mat.alpha_mode,
+        "alpha_cutoff": float(mat.alpha_cutoff),
     }
 
 
@@ -98,9 +182,7 @@ def scene_state(scene: Scene, shading: str, uniforms: dict, selected: int = 0) -
         **material_state(scene.objects[selected].material),
         "ambient": _list(scene.ambient),
         "background": _list(scene.background),
-        "lights": [
-            {"position": _list(x.position), "intensity": _list(x.intensity)} for x in _point_lights(scene)
-        ],
+        "lights": [light_state(x) for x in scene.lights],
         "camera": camera_state(scene.camera),
         "uniforms": {k: (list(v) if isinstance(v, tuple) else v) for k, v in uniforms.items()},
     }
@@ -111,7 +193,7 @@ def scene_ranges(scene: Scene) -> dict:
     lights), material coefficients and intensities around their starting values."""
     centre, radius = scene.bounding_sphere()
     radius = max(radius, 1e-6)
-    positions = np.array([x.position for x in _point_lights(scene)]).reshape(-1, 3)
+    positions = np.array([x.position for x in scene.lights if hasattr(x, "position")]).reshape(-1, 3)
     lo = np.minimum(centre - 4 * radius, positions.min(0) if len(positions) else np.inf)
     hi = np.maximum(centre + 4 * radius, positions.max(0) if len(positions) else -np.inf)
     intensities = [v for x in scene.lights for v in x.intensity]
@@ -165,7 +247,15 @@ def apply_set(
                     f"lights: the tweak page draws at most {max_lights} lights, got {len(msg['lights'])}",
                     seq,
                 )
-            changes["lights"] = tuple(PointLight(x["position"], x["intensity"]) for x in msg["lights"])
+            lights = tuple(make_light(x) for x in msg["lights"])
+            maps = _shadow_maps(lights)
+            if maps > MAX_SHADOW_MAPS:
+                raise ProtocolError(
+                    f"lights: expected at most {MAX_SHADOW_MAPS} shadow maps (a shadowed point light "
+                    f"takes six, a spot or directional light one), got {maps}",
+                    seq,
+                )
+            changes["lights"] = lights
         if "camera" in msg:
             changes["camera"] = replace(scene.camera, **msg["camera"])
         return (replace(scene, **changes) if changes else scene), shading, selected

@@ -201,6 +201,10 @@
     $("color").replaceChildren();
     triple($("color"), "color", ["R", "G", "B"], () => state.color, [[0, 1], [0, 1], [0, 1]],
       () => setMaterial({ color: state.color.slice() }), $("color-swatch"), 0, 1);
+    $("emissive").replaceChildren();
+    triple($("emissive"), "emissive", ["R", "G", "B"], () => state.emissive, [[0, 1], [0, 1], [0, 1]],
+      () => setMaterial({ emissive: state.emissive.slice() }), $("emissive-swatch"), 0, 1);
+    buildAlpha();
     buildObjects();
     $("ambient").replaceChildren();
     triple($("ambient"), "ambient", ["R", "G", "B"], () => state.ambient, [r.ambient, r.ambient, r.ambient],
@@ -214,6 +218,61 @@
   }
 
   // -- objects --------------------------------------------------------------------------------
+
+  const MATERIAL_KEYS = ["ka", "kd", "ks", "shininess", "color", "emissive", "opacity", "alpha_mode", "alpha_cutoff"];
+  const copyMaterial = (from, to) => {
+    for (const k of MATERIAL_KEYS) to[k] = Array.isArray(from[k]) ? from[k].slice() : from[k];
+  };
+
+  // Opacity and its cut-off (sliders), the alpha mode (opaque, mask, blend).
+  function buildAlpha() {
+    const box = $("alpha");
+    box.replaceChildren();
+    slider(box, { label: "opacity", id: "opacity", min: 0, max: 1, get: () => state.opacity, lo: 0, hi: 1,
+      onInput: (v) => { state.opacity = v; setMaterial({ opacity: v }); } });
+    const row = el("div", "row");
+    const label = el("label");
+    label.textContent = "mode";
+    label.title = "alpha mode: opaque, mask (cut out below the cutoff) or blend";
+    label.htmlFor = "alpha-mode";
+    const select = el("select");
+    select.id = "alpha-mode";
+    for (const m of ["opaque", "mask", "blend"]) { const o = el("option"); o.value = o.textContent = m; select.append(o); }
+    select.value = state.alpha_mode;
+    select.addEventListener("change", () => { state.alpha_mode = select.value; setMaterial({ alpha_mode: select.value }); });
+    refreshers.push([select, () => { select.value = state.alpha_mode; }]);
+    row.append(label, select);
+    box.append(row);
+    slider(box, { label: "cutoff", id: "alpha-cutoff", title: "alpha cutoff (mask mode)", min: 0, max: 1,
+      get: () => state.alpha_cutoff, lo: 0, hi: 1,
+      onInput: (v) => { state.alpha_cutoff = v; setMaterial({ alpha_cutoff: v }); } });
+  }
+
+  // The selected object's maps: which it has, their sizes, a thumbnail of each.
+  const MAP_LABELS = { texture: "base colour", normal_texture: "normal map", emissive_texture: "emissive map" };
+  function buildMaps() {
+    const box = $("maps");
+    box.replaceChildren();
+    const o = objects[state.object];
+    const maps = (o && o.maps) || {};
+    for (const [name, label] of Object.entries(MAP_LABELS)) {
+      const row = el("div", "map");
+      row.id = `map-${name}`;
+      const text = el("span");
+      const size = maps[name];
+      text.textContent = size ? `${label} ${size[0]}x${size[1]}` : `${label}: none`;
+      if (!size) row.classList.add("absent");
+      row.append(text);
+      if (size) {
+        const img = el("img", "thumb");
+        const token = new URLSearchParams(location.search).get("token");
+        img.src = `/map/${state.object}/${name}.png` + (token ? `?token=${encodeURIComponent(token)}` : "");
+        img.alt = `${label} of ${o.name}`;
+        row.prepend(img);
+      }
+      box.append(row);
+    }
+  }
 
   // Material changes go to the selected object only (the message names it).
   function setMaterial(fields) {
@@ -256,6 +315,7 @@
     }
     const o = objects[state.object];
     $("material-of").textContent = o ? o.name : "";
+    buildMaps();
     const hint = $("color-hint");
     hint.hidden = !o || !(o.vertex_colors || o.texture);
     if (o && o.vertex_colors) hint.textContent = "this mesh has vertex colours: they take the colour's place";
@@ -265,8 +325,7 @@
   function selectObject(i) {
     if (i === state.object || !objects[i]) return;
     state.object = i;
-    const m = objects[i].material;
-    Object.assign(state, { ka: m.ka, kd: m.kd, ks: m.ks, shininess: m.shininess, color: m.color.slice() });
+    copyMaterial(objects[i].material, state);
     send({ type: "set", object: i });
     showSelected();
     refresh();
@@ -280,13 +339,41 @@
 
   function sendLights() { send({ type: "set", lights: state.lights }); }
 
-  let lightsShown = -1;
+  // A light's direction as yaw (degrees about +y, 0 along -z, 90 along +x) and pitch (degrees
+  // above the horizontal), and back.
+  const DEG = Math.PI / 180;
+  const yawPitch = (d) => {
+    const u = unit(d);
+    return [Math.atan2(u[0], -u[2]) / DEG, Math.asin(Math.max(-1, Math.min(1, u[1]))) / DEG];
+  };
+  const fromYawPitch = (yaw, pitch) => [Math.cos(pitch * DEG) * Math.sin(yaw * DEG), Math.sin(pitch * DEG),
+    -Math.cos(pitch * DEG) * Math.cos(yaw * DEG)];
+
+  function checkbox(parent, id, label, get, onChange) {
+    const row = el("div", "row");
+    const l = el("label");
+    l.textContent = label;
+    l.htmlFor = id;
+    const box = el("input");
+    box.type = "checkbox";
+    box.id = id;
+    box.checked = !!get();
+    box.addEventListener("change", () => onChange(box.checked));
+    refreshers.push([box, () => { box.checked = !!get(); }]);
+    row.append(l, box);
+    parent.append(row);
+  }
+
+  let lightsShown = -1, lightKinds = "";
+  const kinds = () => state.lights.map((x) => x.type || "point").join(",");
   function buildLights() {
     const box = $("lights");
     box.replaceChildren();
     const r = init.ranges;
     lightsShown = state.lights.length;
+    lightKinds = kinds();
     state.lights.forEach((light, i) => {
+      const kind = light.type || "point";
       const h = el("h3");
       const swatch = el("span", "swatch");
       const remove = el("button");
@@ -294,24 +381,64 @@
       remove.textContent = "remove";
       remove.id = `light${i}-remove`;
       remove.addEventListener("click", () => { state.lights.splice(i, 1); buildLights(); sendLights(); });
-      h.append(`Light ${i + 1}`, swatch, remove);
+      const what = el("span", "light-kind");
+      what.textContent = kind;
+      what.id = `light${i}-kind`;
+      h.append(`Light ${i + 1}`, what, swatch, remove);
       box.append(h);
-      triple(box, `light${i}`, ["X", "Y", "Z"], () => state.lights[i].position, r.position, sendLights, null);
+      if (kind !== "directional")
+        triple(box, `light${i}`, ["X", "Y", "Z"], () => state.lights[i].position, r.position, sendLights, null);
+      if (kind !== "point") {
+        const dir = () => yawPitch(state.lights[i].direction);
+        slider(box, { label: "yaw", id: `light${i}-yaw`, title: "direction: degrees about the world's y axis (0: along -z, 90: along +x)",
+          min: -180, max: 180, step: 0.5, lo: -180, hi: 180, get: () => dir()[0],
+          onInput: (v) => { state.lights[i].direction = fromYawPitch(v, dir()[1]); sendLights(); } });
+        slider(box, { label: "pitch", id: `light${i}-pitch`, title: "direction: degrees above the world's x-z plane (-90: straight down -y)",
+          min: -90, max: 90, step: 0.5, lo: -90, hi: 90, get: () => dir()[1],
+          onInput: (v) => { state.lights[i].direction = fromYawPitch(dir()[0], v); sendLights(); } });
+      }
+      if (kind === "spot") {
+        // Half-angles in degrees, inner < outer: a value that breaks it is refused here.
+        const cone = (key, label) => slider(box, { label, id: `light${i}-${key.replace("_", "-")}`,
+          title: `${label} cone, half-angle in degrees`, min: 0, max: 90, step: 0.5, lo: 0, hi: 90,
+          get: () => state.lights[i][key],
+          onInput: (v) => {
+            const x = state.lights[i];
+            const inner = key === "inner_cone" ? v : x.inner_cone, outer = key === "outer_cone" ? v : x.outer_cone;
+            if (!(inner < outer)) {
+              notice(`light ${i + 1}: the inner cone must be less than the outer cone (${fmt(outer)} degrees), got ${fmt(inner)}`);
+              const typed = document.activeElement;
+              if (typed && typed.type === "number") typed.blur();  // so that it shows the value kept
+              refresh();
+              return;
+            }
+            x[key] = v;
+            sendLights();
+          } });
+        cone("inner_cone", "inner");
+        cone("outer_cone", "outer");
+      }
       const ir = [r.intensity, r.intensity, r.intensity];
       triple(box, `light${i}`, ["R", "G", "B"], () => state.lights[i].intensity, ir, sendLights, swatch, 0);
+      checkbox(box, `light${i}-shadow`, "shadow", () => state.lights[i].shadow,
+        (on) => { state.lights[i].shadow = on; sendLights(); });
     });
-    $("add-light").disabled = state.lights.length >= init.limits.max_lights;
+    $("add-light").disabled = $("add-spot").disabled = state.lights.length >= init.limits.max_lights;
   }
 
-  $("add-light").addEventListener("click", () => {
+  function addLight(kind) {
     if (state.lights.length >= init.limits.max_lights) return;
     const c = init.ranges.centre, rad = init.ranges.radius;
     const k = state.lights.length;
-    state.lights.push({ position: [c[0] + rad * 2.5 * Math.cos(k), c[1] + rad * 2.5, c[2] + rad * 2.5 * Math.sin(k) + rad],
-      intensity: [0.5, 0.5, 0.5] });
+    const position = [c[0] + rad * 2.5 * Math.cos(k), c[1] + rad * 2.5, c[2] + rad * 2.5 * Math.sin(k) + rad];
+    const light = { type: kind, position, intensity: [0.5, 0.5, 0.5], shadow: false };
+    if (kind === "spot") Object.assign(light, { direction: sub(c, position), inner_cone: 15, outer_cone: 30 });
+    state.lights.push(light);
     buildLights();
     sendLights();
-  });
+  }
+  $("add-light").addEventListener("click", () => addLight("point"));
+  $("add-spot").addEventListener("click", () => addLight("spot"));
 
   $("shading").addEventListener("change", (e) => {
     state.shading = e.target.value;
@@ -338,11 +465,12 @@
 
   function onState(next) {
     const modeChanged = next.shading !== state.shading;
-    const lightsChanged = next.lights.length !== lightsShown;
+    const lightsChanged = next.lights.length !== lightsShown ||
+      next.lights.map((x) => x.type || "point").join(",") !== lightKinds;
     const objectChanged = next.object !== state.object;
     state = next;
     const o = objects[next.object];
-    if (o) Object.assign(o.material, { ka: next.ka, kd: next.kd, ks: next.ks, shininess: next.shininess, color: next.color.slice() });
+    if (o) copyMaterial(next, o.material);
     if (objectChanged) showSelected();
     uniformValues = { ...(next.uniforms || {}) };
     if (lightsChanged) buildLights();
