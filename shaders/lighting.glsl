@@ -326,10 +326,16 @@ float range_window(int i, float d) {
 // units at p, is u_shadow_texel[k].w, times the distance along u_shadow_texel[k].xyz from
 // u_shadow_origin[k].xyz for a spot's perspective map (u_shadow_origin[k].w = 1).
 #define NUM_SHADOW_MAPS (NUM_SHADOWED_SUNS + NUM_SHADOWED_SPOTS + 6 * NUM_SHADOWED_POINTS)
-uniform sampler2D u_shadow_atlas;
+// The atlas: SHADOW_ATLAS_COLUMNS maps a row (fewer where there are fewer), as many rows as
+// they take; one over its size in texels.
+const vec2 SHADOW_ATLAS_TEXEL = 1.0 / vec2(
+    float(SHADOW_MAP_SIZE * (NUM_SHADOW_MAPS < SHADOW_ATLAS_COLUMNS ? NUM_SHADOW_MAPS : SHADOW_ATLAS_COLUMNS)),
+    float(SHADOW_MAP_SIZE * ((NUM_SHADOW_MAPS + SHADOW_ATLAS_COLUMNS - 1) / SHADOW_ATLAS_COLUMNS)));
+uniform sampler2DShadow u_shadow_atlas;
 uniform mat4 u_shadow_matrix[NUM_SHADOW_MAPS];
 uniform vec4 u_shadow_origin[NUM_SHADOW_MAPS];
 uniform vec4 u_shadow_texel[NUM_SHADOW_MAPS];
+uniform vec2 u_shadow_depth[NUM_SHADOW_MAPS];  // a perspective map's NDC depth: x + y / distance along its axis
 
 // The point moved by the bias: texel(p) (NORMAL_OFFSET n + DEPTH_BIAS L), n turned towards l.
 vec3 shadow_moved(vec3 point, vec3 n, vec3 l, float texel) {
@@ -337,24 +343,40 @@ vec3 shadow_moved(vec3 point, vec3 n, vec3 l, float texel) {
     return point + texel * (SHADOW_NORMAL_OFFSET * side + SHADOW_DEPTH_BIAS * l);
 }
 
-// 0 where the (moved) point lies behind map k's depth, else 1; off the map: lit, or (a cube's
-// face, clamp_cell) the nearest edge texel.
-float shadow_test(int k, vec3 moved, bool clamp_cell) {
+// 1 where `depth` (a point's window depth seen from a map's light) is at most the depth stored
+// at texel `cell` of the map whose first texel is `corner`, else 0; beyond the far plane: 0
+// (what a comparison with any stored depth says). The sampler compares (u_shadow_atlas
+// compares with LEQUAL) at the texel's centre: on llvmpipe a third of the cost of a texelFetch
+// and a comparison.
+float shadow_compare(vec2 corner, vec2 cell, float depth) {
+    if (depth > 1.0) {
+        return 0.0;
+    }
+    vec2 at = (cell + corner + 0.5) * SHADOW_ATLAS_TEXEL;
+#ifdef FRAGMENT_STAGE
+    return texture(u_shadow_atlas, vec3(at, depth));  // one level, nearest: no lod to speak of
+#else
+    return textureLod(u_shadow_atlas, vec3(at, depth), 0.0);
+#endif
+}
+
+// Map k's first texel in the atlas (a constant where k is).
+vec2 map_corner(int k) {
+    return vec2(ivec2(k % SHADOW_ATLAS_COLUMNS, k / SHADOW_ATLAS_COLUMNS) * SHADOW_MAP_SIZE);
+}
+
+// 0 where the (moved) point lies behind map k's depth, else 1; off the map: lit.
+float shadow_test(int k, vec3 moved) {
     vec4 q = u_shadow_matrix[k] * vec4(moved, 1.0);
     if (q.w <= 0.0) {
         return 1.0;
     }
     vec3 ndc = q.xyz / q.w;
     vec2 cell = floor((ndc.xy + 1.0) * (0.5 * float(SHADOW_MAP_SIZE)));
-    if (clamp_cell) {
-        cell = clamp(cell, vec2(0.0), vec2(float(SHADOW_MAP_SIZE - 1)));
-    }
     if (any(lessThan(cell, vec2(0.0))) || any(greaterThanEqual(cell, vec2(float(SHADOW_MAP_SIZE))))) {
         return 1.0;
     }
-    ivec2 corner = ivec2(k % SHADOW_ATLAS_COLUMNS, k / SHADOW_ATLAS_COLUMNS) * SHADOW_MAP_SIZE;
-    float stored = texelFetch(u_shadow_atlas, ivec2(cell) + corner, 0).r;
-    return (ndc.z + 1.0) * 0.5 > stored ? 0.0 : 1.0;
+    return shadow_compare(map_corner(k), cell, (ndc.z + 1.0) * 0.5);
 }
 
 // 1 where the point is lit by the light of map k (a sun's or a spot's), 0 where a caster's
@@ -364,25 +386,50 @@ float shadow_visibility(int k, vec3 point, vec3 n, vec3 l) {
     vec4 o = u_shadow_origin[k];
     vec4 t = u_shadow_texel[k];
     float texel = t.w * mix(1.0, dot(point - o.xyz, t.xyz), o.w);
-    return shadow_test(k, shadow_moved(point, n, l, texel), false);
+    return shadow_test(k, shadow_moved(point, n, l, texel));
 }
 
 // The same for a point light at `origin` whose cube's faces are maps first .. first + 5: the
-// face is the largest component's axis of the moved point's offset (x before y before z).
+// face is the largest component's axis of the moved point's offset d (x before y before z),
+// the texel the nearest one to where d crosses it (its edge texel off the face). Each face
+// is a 90-degree view along its axis, so its projection is written out: across the face,
+// (x, y) / m with m = |d| along the axis and (x, y) the components glphong.shadows.CUBE_FACES'
+// views give (their right and up axes: +x (z, y), -x (-z, y), +y (-x, -z), -y (-x, z),
+// +z (-x, y), -z (x, y)); the depth, u_shadow_depth[k].x + u_shadow_depth[k].y / m in NDC
+// (the face's perspective along its axis). Every index is a constant once the light loop is
+// unrolled: no per-fragment choice of a matrix.
 float cube_visibility(int first, vec3 point, vec3 n, vec3 l, vec3 origin) {
     vec3 a = abs(point - origin);
     vec3 moved = shadow_moved(point, n, l, (2.0 / float(SHADOW_MAP_SIZE)) * max(a.x, max(a.y, a.z)));
     vec3 d = moved - origin;
     a = abs(d);
-    int face;
+    float m;
+    vec2 across, depth, corner;  // the face's: constants in each branch once the loop is unrolled
     if (a.x >= a.y && a.x >= a.z) {
-        face = d.x > 0.0 ? 0 : 1;
+        m = a.x;
+        if (d.x > 0.0) {
+            corner = map_corner(first + 0); across = vec2(d.z, d.y); depth = u_shadow_depth[first];
+        } else {
+            corner = map_corner(first + 1); across = vec2(-d.z, d.y); depth = u_shadow_depth[first + 1];
+        }
     } else if (a.y >= a.z) {
-        face = d.y > 0.0 ? 2 : 3;
+        m = a.y;
+        if (d.y > 0.0) {
+            corner = map_corner(first + 2); across = vec2(-d.x, -d.z); depth = u_shadow_depth[first + 2];
+        } else {
+            corner = map_corner(first + 3); across = vec2(-d.x, d.z); depth = u_shadow_depth[first + 3];
+        }
     } else {
-        face = d.z > 0.0 ? 4 : 5;
+        m = a.z;
+        if (d.z > 0.0) {
+            corner = map_corner(first + 4); across = vec2(-d.x, d.y); depth = u_shadow_depth[first + 4];
+        } else {
+            corner = map_corner(first + 5); across = vec2(d.x, d.y); depth = u_shadow_depth[first + 5];
+        }
     }
-    return shadow_test(first + face, moved, true);
+    vec2 cell = clamp(floor((across / m + 1.0) * (0.5 * float(SHADOW_MAP_SIZE))), vec2(0.0),
+                      vec2(float(SHADOW_MAP_SIZE - 1)));
+    return shadow_compare(corner, cell, (depth.x + depth.y / m + 1.0) * 0.5);
 }
 #endif
 
@@ -425,7 +472,9 @@ vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
         float d = length(to_light);
         float term = reflected(n, v, to_light / d);
 #ifdef SHADOW_MAP_SIZE
-        if (i < NUM_SHADOWED_POINTS) {  // a constant after the loop is unrolled
+        // A constant after the loop is unrolled; a point the light does not reach (term 0:
+        // facing away) needs no look-up.
+        if (i < NUM_SHADOWED_POINTS && term > 0.0) {
             int first = NUM_SHADOWED_SUNS + NUM_SHADOWED_SPOTS + 6 * i;
             term *= cube_visibility(first, point, n, to_light / d, u_light_pos[i].xyz);
         }
@@ -443,9 +492,11 @@ vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
 #ifdef HAS_SPOT_LIGHTS
 #ifdef SHADOW_MAP_SIZE
     for (int i = NUM_POINT_LIGHTS; i < NUM_POINT_LIGHTS + NUM_SHADOWED_SPOTS; ++i) {
-        vec3 l = normalize(u_light_pos[i].xyz - point);
-        float lit = shadow_visibility(NUM_SHADOWED_SUNS + i - NUM_POINT_LIGHTS, point, n, l);
-        total += spot_light(i, n, v, point) * lit;
+        vec3 lit = spot_light(i, n, v, point);
+        if (lit != vec3(0.0)) {  // outside the cone or facing away: no look-up
+            vec3 l = normalize(u_light_pos[i].xyz - point);
+            total += lit * shadow_visibility(NUM_SHADOWED_SUNS + i - NUM_POINT_LIGHTS, point, n, l);
+        }
     }
     for (int i = NUM_POINT_LIGHTS + NUM_SHADOWED_SPOTS; i < FIRST_DIRECTIONAL; ++i) {
 #else
@@ -457,7 +508,10 @@ vec3 phong_lighting(vec3 point, vec3 normal, vec3 color) {
 #ifdef SHADOW_MAP_SIZE
     for (int i = FIRST_DIRECTIONAL; i < FIRST_DIRECTIONAL + NUM_SHADOWED_SUNS; ++i) {
         vec3 l = u_light_pos[i].xyz;
-        total += reflected(n, v, l) * shadow_visibility(i - FIRST_DIRECTIONAL, point, n, l) * u_light_intensity[i];
+        float term = reflected(n, v, l);
+        if (term > 0.0) {  // facing away: no look-up
+            total += term * shadow_visibility(i - FIRST_DIRECTIONAL, point, n, l) * u_light_intensity[i];
+        }
     }
     for (int i = FIRST_DIRECTIONAL + NUM_SHADOWED_SUNS; i < NUM_LIGHTS; ++i) {
 #else

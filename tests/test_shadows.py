@@ -463,3 +463,33 @@ def test_three_shadowed_point_lights_and_a_sun_fill_rows_of_the_atlas(gpu_render
     assert (unshadowed - cpu).sum(2).max() > 0.1  # the maps darken something
     out = artifacts / "knot-shadows.png"
     assert main(["render", "-o", str(out), "--size", "96x96", "--shadows"]) == 0
+
+
+def test_a_cube_faces_projection_is_the_one_the_shader_writes_out():
+    """shaders/lighting.glsl's cube look-up projects without the face's matrix: across the
+    face (x, y) / m from the components listed for each face, depth a + b / m
+    (`perspective_depth`). Both agree with the matrices the maps are drawn with."""
+    from glphong.gpu.shadows import perspective_depth
+    from glphong.shadows import CUBE_FACES, fit_maps
+
+    light = glphong.PointLight((0.3, 0.8, -0.2), (1, 1, 1), shadow=True)
+    corners = np.random.default_rng(0).uniform(-4, 4, (40, 3))
+    across = [
+        lambda d: (d[2], d[1]),
+        lambda d: (-d[2], d[1]),
+        lambda d: (-d[0], -d[2]),
+        lambda d: (-d[0], d[2]),
+        lambda d: (-d[0], d[1]),
+        lambda d: (d[0], d[1]),
+    ]
+    rng = np.random.default_rng(1)
+    fits = [fit.relative_to(np.array([1.0, 2.0, 3.0])) for fit in fit_maps(light, corners, 1024)]
+    assert len(fits) == len(CUBE_FACES) == 6
+    for k, fit in enumerate(fits):
+        a, b = perspective_depth(fit)
+        axis = np.array(CUBE_FACES[k][0])
+        for _ in range(20):
+            d = axis * rng.uniform(0.5, 3) + rng.uniform(-0.4, 0.4, 3)
+            q = fit.matrix @ np.r_[fit.origin + d, 1.0]
+            m = d @ axis
+            np.testing.assert_allclose(q[:3] / q[3], [*np.divide(across[k](d), m), a + b / m], atol=1e-12)

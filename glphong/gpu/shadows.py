@@ -16,7 +16,9 @@ from ..shadows import ATLAS_COLUMNS, MAX_SHADOW_MAPS, fit_maps, shadow_key, shad
 from .resources import ProgramState
 
 #: The uniforms of the shadow lookup (shaders/lighting.glsl), set by the renderer.
-SHADOW_UNIFORMS = frozenset({"u_shadow_atlas", "u_shadow_matrix", "u_shadow_origin", "u_shadow_texel"})
+SHADOW_UNIFORMS = frozenset(
+    {"u_shadow_atlas", "u_shadow_matrix", "u_shadow_origin", "u_shadow_texel", "u_shadow_depth"}
+)
 
 #: The texture unit the atlas is bound to (far from the material's textures).
 SHADOW_UNIT = 7
@@ -38,6 +40,31 @@ class ShadowAtlas:
 
     def __init__(self, texture, framebuffer, fits: list):
         self.texture, self.framebuffer, self.fits = texture, framebuffer, fits
+        # What the programs read of each map, in the world; a frame moves the matrices' and
+        # origins' translations to its eye (`uniforms`), the rest does not change.
+        self.matrices = np.stack([np.asarray(fit.matrix, dtype=np.float64) for fit in fits])
+        self.origins = np.array([fit.origin for fit in fits], dtype=np.float64)
+        self.perspective = np.array([float(fit.perspective) for fit in fits])
+        self.texels = np.array([[*fit.axis, fit.texel] for fit in fits], "f4").tobytes()
+        self.depths = np.array([perspective_depth(fit) for fit in fits], "f4").tobytes()
+        self._eye: bytes | None = None
+        self._arrays: tuple[bytes, bytes] = (b"", b"")
+
+    def uniforms(self, eye: np.ndarray) -> tuple[bytes, bytes]:
+        """float32 bytes of every map's matrix (transposed, for GL) and (origin, perspective)
+        for points relative to `eye` (`MapFit.relative_to`, all maps at once; the last eye's
+        kept, so the groups of one frame compute them once)."""
+        key = np.asarray(eye, dtype=np.float64).tobytes()
+        if key != self._eye:
+            matrices = self.matrices.copy()
+            matrices[:, :, 3] += self.matrices[:, :, :3] @ np.asarray(eye, dtype=np.float64)
+            origins = np.concatenate([self.origins - eye, self.perspective[:, None]], axis=1)
+            self._arrays = (
+                matrices.transpose(0, 2, 1).astype("f4").tobytes(),
+                origins.astype("f4").tobytes(),
+            )
+            self._eye = key
+        return self._arrays
 
     def release(self) -> None:
         self.framebuffer.release()
@@ -99,7 +126,7 @@ class ShadowPass:
         fits = [fit for x in lights for fit in fit_maps(x, corners, size)]
         columns = min(len(fits), ATLAS_COLUMNS)
         texture = ctx.depth_texture((size * columns, size * -(-len(fits) // columns)))
-        texture.compare_func = ""
+        texture.compare_func = "<="  # the programs' look-up: 1 where lit (shaders/lighting.glsl)
         texture.filter = (ctx.NEAREST, ctx.NEAREST)
         framebuffer = ctx.framebuffer(depth_attachment=texture)
         previous = ctx.fbo
@@ -156,15 +183,14 @@ class ShadowPass:
         if atlas is None:
             return
         atlas.texture.use(location=SHADOW_UNIT)
-        fits = [fit.relative_to(view.eye) for fit in atlas.fits]
-        matrices = np.stack([fit.matrix.T for fit in fits]).astype("f4")
         # (origin, 1 for a spot's perspective map) and (axis, texel): texel(p) as glphong.shadows says.
-        origins = np.array([[*fit.origin, float(fit.perspective)] for fit in fits], "f4")
-        texels = np.array([[*fit.axis, fit.texel] for fit in fits], "f4")
+        matrices, origins = atlas.uniforms(view.eye)
+        count = len(atlas.fits)
         state.set("u_shadow_atlas", SHADOW_UNIT)
-        state.set_array("u_shadow_matrix", matrices.tobytes(), len(fits))
-        state.set_array("u_shadow_origin", origins.tobytes(), len(fits))
-        state.set_array("u_shadow_texel", texels.tobytes(), len(fits))
+        state.set_array("u_shadow_matrix", matrices, count)
+        state.set_array("u_shadow_origin", origins, count)
+        state.set_array("u_shadow_texel", atlas.texels, count)
+        state.set_array("u_shadow_depth", atlas.depths, count)
 
     @staticmethod
     def forget(plan) -> None:
@@ -181,3 +207,14 @@ class ShadowPass:
         if self.buffer is not None:
             self.buffer.release()
         self.state = self.buffer = None
+
+
+def perspective_depth(fit) -> tuple[float, float]:
+    """(a, b) with NDC depth ``a + b / m`` at the distance m along a perspective map's axis from
+    its light (what a cube's lookup in shaders/lighting.glsl computes in place of the matrix);
+    (0, 0) for a directional light's map. From the map's clip matrix: its depth row is
+    ``-P22 axis`` in x, y, z, and ``P23`` at the light."""
+    if not fit.perspective:
+        return (0.0, 0.0)
+    row = np.asarray(fit.matrix, dtype=np.float64)[2]
+    return (float(row[:3] @ fit.axis), float(row[:3] @ fit.origin + row[3]))
