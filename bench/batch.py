@@ -239,7 +239,7 @@ def main() -> None:
         for key, value in best.items():
             print(f"  {key:14s} {value:7.1f}   [{', '.join(f'{x:.1f}' for x in runs[key])}]")
         b = best["batch"]
-        ratios = {"batch / draw only (target >= 0.5)": b / best["draw only"]}
+        ratios = {"batch / draw only (target >= 0.9)": b / best["draw only"]}
         if "PyVista loop" in best:
             ratios["batch / PyVista loop (target >= 3)"] = b / best["PyVista loop"]
             ratios["batch, cold / PyVista loop"] = best["batch, cold"] / best["PyVista loop"]
