@@ -68,28 +68,41 @@ def check_bop_unit(unit: str) -> str:
 def rle_counts(mask: np.ndarray) -> list[int]:
     """The run lengths of the (H, W) bool `mask` in column-major order, starting with a run
     of zeros (0 long where the first pixel is set): COCO's uncompressed RLE ``counts``."""
-    flat = np.asarray(mask, bool).ravel(order="F")
-    if flat.size == 0:
+    m = np.asarray(mask, bool)
+    h, w = m.shape
+    if m.size == 0:
         return [0]
-    edges = np.flatnonzero(flat[1:] != flat[:-1]) + 1
-    counts = np.diff(np.concatenate(([0], edges, [flat.size]))).tolist()
-    return [0, *counts] if flat[0] else counts
+    # Where the column-major sequence changes, found in row-major passes (a transposed copy of
+    # a bool mask costs several times more): down each column, and from the bottom of one
+    # column to the top of the next; pixel (i, j) is at j * h + i.
+    down = np.flatnonzero(m[1:] != m[:-1])  # at (k // w + 1, k % w)
+    across = np.flatnonzero(m[0, 1:] != m[-1, :-1]) + 1  # at (0, j)
+    edges = np.sort(np.concatenate(((down % w) * h + down // w + 1, across * h)))
+    counts = np.diff(np.concatenate(([0], edges, [m.size]))).tolist()
+    return [0, *counts] if m[0, 0] else counts
 
 
 def rle_string(counts: Sequence[int]) -> str:
     """COCO's compressed form of RLE `counts`: each count from the third on taken relative
     to the one two before it, then written 5 bits a character (a continuation bit, and the
-    sign in the last character's top data bit), offset by 48 into printable ASCII."""
-    out = []
-    for i, count in enumerate(counts):
-        x = int(count) - (int(counts[i - 2]) if i > 2 else 0)
-        more = True
-        while more:
-            c = x & 0x1F
-            x >>= 5  # arithmetic: a negative x tends to -1
-            more = x != -1 if c & 0x10 else x != 0
-            out.append(chr(48 + (c | 0x20 if more else c)))
-    return "".join(out)
+    sign in the last character's top data bit), offset by 48 into printable ASCII. Every
+    count at once: a value takes the fewest 5-bit groups that hold it as a signed number."""
+    c = np.asarray(counts, np.int64).ravel()
+    x = c.copy()
+    x[3:] -= c[1:-2]  # from i = 3 on, as pycocotools' encoder (i > 2)
+    if x.size == 0:
+        return ""
+    n = np.ones(x.size, np.int64)  # the groups of each value
+    for k in range(1, 13):  # 13 groups hold any int64
+        bound = np.int64(1) << np.int64(5 * k - 1)
+        wider = (x < -bound) | (x >= bound)
+        if not wider.any():
+            break
+        n += wider
+    g = np.arange(int(n.max()), dtype=np.int64)
+    digits = (x[:, None] >> (5 * g)) & 0x1F  # arithmetic shifts: a negative x keeps its sign
+    digits |= np.where(g < (n - 1)[:, None], 0x20, 0)  # more groups follow
+    return (digits[g < n[:, None]] + 48).astype(np.uint8).tobytes().decode("ascii")
 
 
 def encode_rle(mask: np.ndarray) -> dict:
@@ -210,6 +223,16 @@ def _enlarged(camera, factor: int = 3):
     )
 
 
+def depth_counts(depth: np.ndarray, scale: float) -> np.ndarray:
+    """(H, W) uint16 of BOP's depth PNG: round(depth * `scale`) held in 1-65535 where the
+    depth is finite, 0 where it is not (nothing drawn: inf)."""
+    finite = np.isfinite(depth)
+    scaled = np.multiply(depth, np.float32(scale), out=np.zeros(depth.shape, np.float32), where=finite)
+    np.rint(scaled, out=scaled)
+    np.clip(scaled, 1, 65535, out=scaled, where=finite)
+    return scaled.astype(np.uint16)
+
+
 class BopAnnotator:
     """Writes one model's frames as a BOP scene under bop/; `finish` writes its three JSON files.
 
@@ -250,7 +273,8 @@ class BopAnnotator:
             alone = ids == k if len(objects) == 1 else self._alone(obj, cam)
             edge = alone[0].any() or alone[-1].any() or alone[:, 0].any() or alone[:, -1].any()
             if not edge:
-                out.append((int(alone.sum()), mask_box(alone), int(alone.sum())))
+                n = int(np.count_nonzero(alone))
+                out.append((n, mask_box(alone), n))
                 continue
             big = self._alone(obj, _enlarged(cam))
             box = mask_box(big)
@@ -258,7 +282,7 @@ class BopAnnotator:
                 box[0] -= w
                 box[1] -= h
             inside = big[h : 2 * h, w : 2 * w]
-            out.append((int(big.sum()), box, int(inside.sum())))
+            out.append((int(np.count_nonzero(big)), box, int(np.count_nonzero(inside))))
         return out
 
     def _alone(self, obj, cam) -> np.ndarray:
@@ -289,9 +313,10 @@ class BopAnnotator:
         if index not in self.shared_rgb:  # else the colour PNG's own bytes (`DatasetFiles.tee`)
             rgb = np.ascontiguousarray(frame["color"][..., :3])
             self.write(f"{BOP_DIR}/rgb/{name}", encode_png_rgb(rgb, self.level))
-        scaled = depth * np.float32(self.mm / self.depth_scale)  # inf where nothing is drawn
-        counts = np.where(np.isfinite(scaled), np.clip(np.rint(scaled), 1, 65535), 0).astype(np.uint16)
-        self.write(f"{BOP_DIR}/depth/{name}", encode_png_grey(counts, self.level))
+        self.write(
+            f"{BOP_DIR}/depth/{name}",
+            encode_png_grey(depth_counts(depth, self.mm / self.depth_scale), self.level),
+        )
         gt, info = [], []
         for k, obj in enumerate(self.scene.objects):
             m = np.asarray(obj.transform, float)
@@ -303,7 +328,7 @@ class BopAnnotator:
                 }
             )
             visib = ids == k
-            n_visib = int(visib.sum())
+            n_visib = int(np.count_nonzero(visib))
             n_all, box_all, n_valid = self.silhouettes[index][k]
             info.append(
                 {
