@@ -243,6 +243,10 @@ def test_rle_strings_are_pycocotools_own(tmp_path):
     blob[10:100, 20:85] = True  # long runs: counts past 32, differences of either sign
     blob[40:45, 3:7] = True
     masks.append(blob)
+    wide = np.ones((300, 420), bool)  # runs past 2**15 (four characters), then short ones after
+    wide[150:152, 200:] = False
+    wide[7, 3] = False
+    masks += [wide, ~wide, rng.random((1, 700)) < 0.5, rng.random((700, 1)) < 0.5]
     for mask in masks:
         ours = encode_rle(mask)
         theirs = mask_utils.encode(np.asfortranarray(mask.astype(np.uint8)))
@@ -547,6 +551,45 @@ def test_a_frame_is_reproduced_alone_from_its_recorded_values(pair, tmp_path):
     for light in record["lights"]:
         assert 2 * radius - 1e-9 <= np.linalg.norm(np.array(light["point"]) - centre) <= 4 * radius + 1e-9
     assert len(record["materials"]) == 2 and 1 <= len(record["lights"]) <= 3
+
+
+def test_composite_is_the_formula_at_every_pixel():
+    """`composite` picks the colour or the background where alpha is 1 or 0 and works
+    round(colour + (1 - alpha) * background) elsewhere: the counts of the formula at every
+    pixel, whatever the alpha (uint8, float32, float64, partly covered, out of [0, 1]), the
+    colour (an RGB view of RGBA pixels, colour where alpha is 0) and the background (floats,
+    uint8 or `background_words`)."""
+    from glphong.batch.randomize import background_counts, background_words, composite
+
+    def formula(color, alpha, background):
+        a = alpha.astype(np.float32) / 255 if alpha.dtype == np.uint8 else alpha
+        out = (1 - a.astype(np.float32))[..., None] * background_counts(background)
+        out += color
+        return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+    rng = np.random.default_rng(11)
+    for case in range(240):
+        h, w = (int(n) for n in rng.integers(1, 24, 2))
+        a8 = rng.integers(0, 256, (h, w)).astype(np.uint8)
+        a8[rng.random((h, w)) < 0.4], a8[rng.random((h, w)) < 0.4] = 0, 255
+        alpha = [a8, a8 * np.float32(1 / 255), a8 / 255.0, rng.random((h, w)) * 1.4 - 0.2][case % 4]
+        cover = np.clip(a8 / 255.0 if case % 4 < 3 else alpha, 0, 1)
+        color = (rng.random((h, w, 3)) * 255 * cover[..., None]).astype(np.uint8)
+        if case % 5 == 0:
+            color[rng.random((h, w)) < 0.2] = 9  # colour where nothing is drawn too
+        if case % 3 == 0:  # the renderer's layout: the first three channels of RGBA pixels
+            color = np.concatenate([color, rng.integers(0, 256, (h, w, 1)).astype(np.uint8)], -1)[..., :3]
+        background = [
+            rng.random((h, w, 3)).astype(np.float32),
+            rng.integers(0, 256, (h, w, 3)).astype(np.uint8),
+        ][case % 2]
+        want = formula(color, alpha, background)
+        frame = {"color": color, "alpha": alpha, "depth": np.zeros((h, w), np.float32)}
+        for back in (background, background_words(background)):
+            got = composite(frame, back)
+            assert sorted(got) == ["color", "depth"], case
+            assert got["color"].shape == (h, w, 3) and got["color"].flags.c_contiguous, case
+            assert np.array_equal(got["color"], want), case
 
 
 def test_randomize_ranges_come_from_a_toml_table(lshape, tmp_path, capsys):

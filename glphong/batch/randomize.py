@@ -225,21 +225,76 @@ def background_counts(background: np.ndarray) -> np.ndarray:
     return np.clip(np.rint(background * np.float32(255)), 0, 255).astype(np.uint8)
 
 
+#: The bits of a pixel's colour in a 32-bit word of RGBA bytes (the fourth byte out).
+_RGB_BITS = np.frombuffer(bytes((255, 255, 255, 0)), np.uint32)[0]
+
+
+def _pixel_words(pixels: np.ndarray) -> np.ndarray:
+    """(H, W) uint32: each pixel of (H, W, 3+) uint8 `pixels` as one word of its bytes R, G, B
+    and a fourth (0, or the fourth channel's byte where `pixels` is a view of the first three
+    channels of an RGBA array: then a view of it, no copy)."""
+    base = pixels.base
+    h, w = pixels.shape[:2]
+    if (
+        isinstance(base, np.ndarray)
+        and base.dtype == np.uint8
+        and base.shape == (h, w, 4)
+        and base.flags.c_contiguous
+        and pixels.strides == base.strides[:2] + (1,)
+        and pixels.__array_interface__["data"][0] == base.__array_interface__["data"][0]
+    ):
+        return base.view(np.uint32)[..., 0]
+    words = np.zeros((h, w), np.uint32)
+    px = words.view(np.uint8).reshape(h, w, 4)
+    for c in range(3):  # a channel at a time: (H, W, 3) loops run 3 long and cost several times more
+        px[..., c] = pixels[..., c]
+    return words
+
+
+def background_words(background: np.ndarray) -> np.ndarray:
+    """(H, W) uint32 of a background (as `composite` takes it): each pixel's 8-bit counts R, G, B
+    and 0 as one word, what `composite` works on (`Randomizer` keeps them per image and size)."""
+    return _pixel_words(background_counts(background))
+
+
 def composite(frame, background: np.ndarray):
     """The frame (a mapping with uint8 colour over transparent black, and alpha) over
-    `background` (floats in [0, 1], or uint8), both in 8-bit counts:
-    ``round(colour + (1 - alpha) * background)``, so the background where nothing is drawn and
-    the colour where a surface covers the pixel; alpha dropped."""
+    `background` (floats in [0, 1], or uint8, or `background_words` of them), both in 8-bit
+    counts: ``round(colour + (1 - alpha) * background)``, so the background where nothing is
+    drawn and the colour where a surface covers the pixel; alpha dropped. Those two (almost
+    every pixel) are picked as 32-bit words; the formula is worked, in float32, at the other
+    pixels alone (partly covered, or colour where nothing is drawn): the counts of working it
+    at every pixel."""
     color = np.asarray(frame["color"])
     if color.dtype != np.uint8:
         color = np.clip(np.rint(color * np.float32(255)), 0, 255).astype(np.uint8)
     raw = np.asarray(frame["alpha"])
-    alpha = raw.astype(np.float32) / 255 if raw.dtype == np.uint8 else raw
-    back = background_counts(background)
-    out = (1 - alpha.astype(np.float32))[..., None] * back  # float32, a few passes over the frame
-    out += color
-    np.rint(out, out=out)
-    out = np.clip(out, 0, 255, out=out).astype(np.uint8)
+    background = np.asarray(background)
+    back = background if background.ndim == 2 else background_words(background)
+    h, w = color.shape[:2]
+    if raw.dtype == np.uint8:
+        covered, empty = raw == 255, raw == 0
+    else:
+        alpha = raw.astype(np.float32)
+        covered, empty = alpha == 1, alpha == 0
+    drawn = _pixel_words(color)
+    words = back.copy()
+    np.copyto(words, drawn, where=covered)
+    others = np.flatnonzero(~covered & (~empty | ((drawn & _RGB_BITS) != 0)))
+    if others.size:
+        a = raw.reshape(-1)[others]
+        a = a.astype(np.float32) / 255 if raw.dtype == np.uint8 else a.astype(np.float32)
+        rgb = lambda x: x.view(np.uint8).reshape(-1, 4)[:, :3]  # noqa: E731
+        mixed = (1 - a)[:, None] * rgb(back.reshape(-1)[others])
+        mixed += rgb(drawn.reshape(-1)[others])
+        np.rint(mixed, out=mixed)
+        picked = words.reshape(-1)[others]
+        rgb(picked)[:] = np.clip(mixed, 0, 255, out=mixed).astype(np.uint8)
+        words.reshape(-1)[others] = picked
+    out = np.empty((h, w, 3), np.uint8)
+    flat, px = out.reshape(-1), words.view(np.uint8).reshape(-1)
+    for c in range(3):
+        flat[c::3] = px[c::4]
     channels = {k: v for k, v in frame.items() if k not in ("color", "alpha")}
     return {"color": out, **channels}
 
@@ -283,7 +338,7 @@ class Randomizer:
             if key not in self.cache:
                 if len(self.cache) > 64:
                     self.cache.clear()
-                self.cache[key] = background_counts(load_background(self.folder / image, w, h))
+                self.cache[key] = background_words(load_background(self.folder / image, w, h))
         return composite(frame, self.cache[key])
 
     def add_records(self, doc: dict) -> dict:
