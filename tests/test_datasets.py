@@ -592,6 +592,35 @@ def test_composite_is_the_formula_at_every_pixel():
             assert np.array_equal(got["color"], want), case
 
 
+@pytest.mark.parametrize("what", ["lights,materials", "lights,materials,background"])
+def test_iterators_yield_the_randomised_frames_the_batch_writes(lshape, tmp_path, what):
+    """iter_models and iter_frames draw each view with the values `glphong batch` draws for
+    it (the same seed, model and index): the frame equals the batch's PNG, and differs from the
+    frame drawn without --randomize."""
+    bgs = _backgrounds(tmp_path / "bgs")
+    views = batch.orbit(3)
+    fields = {"randomize": what, "seed": 5, "backgrounds": str(bgs) if "background" in what else None}
+    options = batch.BatchOptions(width=48, height=40, **fields)
+    result = batch.render_models([lshape], tmp_path / "out", views, options)
+    assert not result.failed
+    written = [read_rgba(tmp_path / "out" / "lshape" / "images" / f"{i:05d}.png")[..., :3] for i in range(3)]
+    plain = [f for _, _, _, f in batch.iter_models([lshape], views, batch.BatchOptions(width=48, height=40))]
+    got = list(batch.iter_models([lshape], views, options))
+    assert [(name, i) for name, i, _, _ in got] == [("lshape", 0), ("lshape", 1), ("lshape", 2)]
+    for (_, i, _, frame), image, unrandomised in zip(got, written, plain):
+        assert frame.dtype == np.uint8 and frame.shape == (40, 48, 3)
+        assert np.array_equal(frame, image), i
+        assert not np.array_equal(frame, unrandomised), i
+    scene, _ = batch.load_model(lshape)
+    cams = batch.view_cameras(scene, views, options)
+    frames = batch.iter_frames(scene, cams, model=lshape, outputs=("color", "depth"), **fields)
+    for (i, _, frame), image in zip(frames, written):
+        assert sorted(frame) == ["color", "depth"] and np.isfinite(frame.depth).any()
+        assert np.array_equal(frame.color, image), i
+    with pytest.raises(glphong.InvalidValueError, match="--randomize"):
+        next(batch.iter_frames(scene, cams, randomize="fog"))
+
+
 def test_randomize_ranges_come_from_a_toml_table(lshape, tmp_path, capsys):
     config = tmp_path / "ranges.toml"
     config.write_text(

@@ -23,6 +23,7 @@ from typing import Any, Callable, Union
 
 from .. import validate as _v
 from ..errors import GlphongError, InvalidValueError
+from ..frames import Frame
 from ..renderer import BACKENDS, SHADINGS, Renderer
 from ..scene import Camera, DirectionalLight, Light, PointLight, Scene, SpotLight
 from .channels import (
@@ -382,20 +383,65 @@ def iter_frames(
     *,
     renderer: Renderer | None = None,
     outputs: Sequence[str] = ("color",),
+    randomize: Sequence[str] | str = (),
+    randomize_ranges: Any = None,
+    backgrounds: PathLike | None = None,
+    seed: int = 0,
+    model: PathLike = "",
 ) -> Iterator[tuple[int, Camera, object]]:
     """Yield (index, camera, frame) for each camera, drawing the next frame only when asked:
     frame is the (H, W, 3) uint8 colour image (row 0 on top), or a `glphong.Frame` of
     `outputs` (colour uint8) where more than colour is asked for (`channels.draw_frame`).
-    Nothing is written. Uses `renderer`, or one of its own closed at the end."""
-    outputs = check_outputs(outputs)
+    Nothing is written. Uses `renderer`, or one of its own closed at the end.
+
+    randomize, randomize_ranges, backgrounds, seed: each view's lights, materials and
+    background drawn as `glphong batch --randomize` draws them (`BatchOptions`' fields of those
+    names; docs/datasets.md), the draws seeded by `seed`, the file name of `model` (the model's
+    file, as the batch seeds its views by it) and the view's index: view k of a model is the
+    image the batch writes for it."""
+    from .randomize import check_randomize
+
+    options = BatchOptions(
+        outputs=tuple(check_outputs(outputs)),
+        randomize=check_randomize(randomize),
+        randomize_ranges=randomize_ranges,
+        backgrounds=None if backgrounds is None else str(backgrounds),
+        seed=seed,
+    )
+    cameras = list(cameras) if options.randomize else cameras
+    randomizer = _randomizer(options, model, scene, len(cameras)) if options.randomize else None
     own = renderer is None
     r = Renderer() if renderer is None else renderer
     try:
-        for i, cam in enumerate(cameras):
-            yield i, cam, draw_frame(r, replace(scene, camera=cam), shading, outputs)
+        yield from _frames(r, scene, cameras, shading, options.outputs, randomizer)
     finally:
         if own:
             r.close()
+
+
+def _randomizer(options: BatchOptions, model: PathLike, scene: Scene, n_views: int):
+    """The `randomize.Randomizer` of a model's views, seeded as `render_model` seeds them."""
+    from .randomize import Randomizer
+
+    return Randomizer(options, Path(str(model)).name, scene, n_views)
+
+
+def _frames(
+    r: Renderer, scene: Scene, cameras: Sequence[Camera], shading: str, outputs: Sequence[str], randomizer
+) -> Iterator[tuple[int, Camera, object]]:
+    """`iter_frames`' frames of `scene` from `cameras` on `r`, each randomised by
+    `randomizer` (a `randomize.Randomizer`, or None) as `render_model` draws it."""
+    outputs = tuple(outputs)
+    draw = outputs + ("alpha",) if randomizer is not None and randomizer.needs_alpha else outputs
+    for i, cam in enumerate(cameras):
+        view = replace(scene, camera=cam)
+        if randomizer is None:
+            yield i, cam, draw_frame(r, view, shading, outputs)
+            continue
+        frame = randomizer.finish_frame(i, draw_frame(r, randomizer.scene(i, view), shading, draw))
+        if draw != outputs:  # a background image composited: the channels asked for, as drawn
+            frame = frame["color"] if outputs == ("color",) else Frame({k: frame[k] for k in outputs})
+        yield i, cam, frame
 
 
 def iter_models(
@@ -406,21 +452,20 @@ def iter_models(
     renderer: Renderer | None = None,
 ) -> Iterator[tuple[str, int, Camera, object]]:
     """Yield (model name, index, camera, frame) for every view of every model `inputs` name
-    (see `find_models`), framed and lit as `render_models` does, without writing anything:
-    frame as `iter_frames` yields it for `options.outputs`. A model that cannot be read raises its error."""
+    (see `find_models`), framed, lit and randomised (options.randomize, randomize_ranges,
+    backgrounds, seed) as `render_models` does, without writing anything: frame as
+    `iter_frames` yields it for `options.outputs`, view k of a model the image the batch
+    writes for it. A model that cannot be read raises its error."""
     options = options or BatchOptions()
     own = renderer is None
     r = open_renderer(options) if renderer is None else renderer
     try:
         for job in model_jobs(inputs):
             scene, file_shading = load_model(job.path, options.lights, options.added_lights, options.shadows)
-            for i, cam, frame in iter_frames(
-                scene,
-                view_cameras(scene, views, options),
-                options.shading or file_shading or "phong",
-                renderer=r,
-                outputs=options.outputs,
-            ):
+            cameras = view_cameras(scene, views, options)
+            randomizer = _randomizer(options, job.path, scene, len(cameras)) if options.randomize else None
+            shading = options.shading or file_shading or "phong"
+            for i, cam, frame in _frames(r, scene, cameras, shading, options.outputs, randomizer):
                 yield job.name, i, cam, frame
     finally:
         if own:
