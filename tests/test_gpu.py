@@ -296,3 +296,24 @@ def test_multisampling_smooths_edges_and_leaves_the_inside_alone(gpu_renderer):
         r"allows\), got 1024",
     ):
         glphong.Renderer(gpu_renderer.backend, samples=1024)
+
+
+@pytest.mark.parametrize("samples", [1, 4])
+def test_channels_attachment_holds_the_words_the_frame_reads(samples):
+    """A frame of depth (and ids) stores one (two) words a pixel, one with normals four; the
+    depth and ids are the same whichever (sample 0 where multisampled)."""
+    r = glphong.Renderer("auto", samples=samples)
+    if r.backend == "cpu":
+        pytest.skip("no OpenGL backend")
+    scene = sphere_scene(2, width=40, height=30)
+    with r:
+        full = r.render(scene, outputs=("depth", "object_id", "normal"))
+        for outputs, words in ((("depth",), 1), (("depth", "object_id"), 2), (("color", "object_id"), 2)):
+            frame = r.render(scene, outputs=outputs)
+            attachment = r._gpu._targets[(40, 30, words)].draw.color_attachments[1]
+            assert attachment.components == words, outputs
+            for name in outputs:
+                if name != "color":
+                    assert np.array_equal(frame[name], full[name]), (outputs, name)
+        assert r._gpu._targets[(40, 30, 4)].draw.color_attachments[1].components == 4
+        assert np.isfinite(full.depth).sum() > 300 and (full.object_id == 0).sum() > 300

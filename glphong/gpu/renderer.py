@@ -112,7 +112,7 @@ class GPURenderer:
         self._instances_of: tuple | None = None  # (plan, eye, order) whose instances the buffer holds
         self._in_use: set = set()  # ids of the meshes and textures the current frame draws
         self._programs_in_use: set = set()
-        self._targets: dict[tuple[int, int, bool], _Target] = {}
+        self._targets: dict[tuple[int, int, int], _Target] = {}
         self._modes: list[str] | None = None
         self._read_buffer = bytearray()
         self._arrays = Recycler()  # the frames' arrays, once their callers drop them
@@ -302,8 +302,8 @@ class GPURenderer:
             self._read_buffer = bytearray(size)
         return self._read_buffer
 
-    def _target(self, width: int, height: int, channels: bool = False) -> _Target:
-        key = (width, height, channels)
+    def _target(self, width: int, height: int, channels: int = 0) -> _Target:
+        key = (width, height, channels)  # channels: the words of the channels attachment
         target = self._targets.pop(key, None)
         if target is None:
             target = _Target(self.ctx, width, height, self.samples, channels)
@@ -361,7 +361,7 @@ class GPURenderer:
             # the target), resolve, read back.
             plan = self._object_plan(scene)
             atlas = self._shadows.prepare(self, plan, scene)
-            target = self._target(cam.width, cam.height, channels)
+            target = self._target(cam.width, cam.height, channel_words(names) if channels else 0)
             target.draw.use()
             target.clear(scene.background, 0.0)  # alpha: coverage (docs/conventions.md section 11)
             self.ctx.enable_only(self.ctx.DEPTH_TEST)

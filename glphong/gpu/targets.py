@@ -111,14 +111,16 @@ class _Target:
     """Where a frame is drawn (RGBA8 + 24-bit depth, multisampled when samples > 1) and the
     single-sampled framebuffer it is read back from (the same one without multisampling).
 
-    With `channels`, colour attachment 1 (RGBA32UI) holds depth, object id and normal, packed
-    by the same fragment program (see shaders/lighting.glsl). Multisampled, colour and alpha
-    resolve by averaging the samples; depth, normal and id take sample 0: the standard 4x
-    pattern (llvmpipe's, as
-    Direct3D's) has no sample at the pixel centre and all four at the same distance from it,
-    so sample 0 is as near the centre as any."""
+    With `channels` (1, 2 or 4: `channel_words`), colour attachment 1 holds the first that many
+    words of depth, object id and normal (R32UI, RG32UI or RGBA32UI), packed by the same
+    fragment program (see shaders/lighting.glsl), which writes all four: GL drops the words the
+    attachment has not, so a frame of depth and ids clears, stores and reads back half of what
+    one with normals does. Multisampled, colour and alpha resolve by averaging the samples;
+    depth, normal and id take sample 0: the standard 4x pattern (llvmpipe's, as Direct3D's) has
+    no sample at the pixel centre and all four at the same distance from it, so sample 0 is as
+    near the centre as any."""
 
-    def __init__(self, ctx, width: int, height: int, samples: int, channels: bool = False):
+    def __init__(self, ctx, width: int, height: int, samples: int, channels: int = 0):
         size = (width, height)
         self.ctx = ctx
         self.channels = channels
@@ -127,10 +129,10 @@ class _Target:
         extra_read = []
         if channels:
             if n:
-                extra_draw.append(ctx.texture(size, 4, samples=n, dtype="u4"))
-                extra_read.append(ctx.renderbuffer(size, 4, dtype="u4"))
+                extra_draw.append(ctx.texture(size, channels, samples=n, dtype="u4"))
+                extra_read.append(ctx.renderbuffer(size, channels, dtype="u4"))
             else:
-                extra_draw.append(ctx.renderbuffer(size, 4, dtype="u4"))
+                extra_draw.append(ctx.renderbuffer(size, channels, dtype="u4"))
         self.draw = ctx.framebuffer(
             color_attachments=[ctx.renderbuffer(size, 4, samples=n), *extra_draw],
             depth_attachment=ctx.depth_renderbuffer(size, samples=n),
@@ -180,8 +182,9 @@ class _Target:
             self._resolve_vao.render(vertices=3)
 
     def read_channels(self, words: int = 4) -> np.ndarray:
-        """(height, width, words) uint32: the first `words` (1, 2 or 4) words of the packed
-        channels attachment, row 0 at the top; a view of a buffer the next read overwrites."""
+        """(height, width, words) uint32: the first `words` (1, 2 or 4, at most the target's
+        `channels`) words of the packed channels attachment, row 0 at the top; a view of a
+        buffer the next read overwrites."""
         fbo = self.extra_read if self.extra_read is not None else self.draw
         w, h = fbo.size
         if len(self._channel_buffer) != w * h * 4 * words:
