@@ -2,11 +2,16 @@
 annotations and randomisation, in one run.
 
     python bench/datasets.py [--scene PATH] [--size 256x256] [--orbit 48] [--rounds 3] [--json FILE]
+                             [--only NAME ...]
 
 The course scene (../shared/data/h3.npy, else a generated stand-in saved as a course file),
 an orbit of N views, colour PNGs on disk, `glphong.batch.render_models` on one warm Renderer
 (drawn once before the clock starts) for each contender, interleaved over --rounds; the best
-round of each is reported with its ratio to the plain batch (the target is at most 1.2x).
+round of each is reported with its ratio to the plain batch (the target is at most 1.2x), in
+wall-clock seconds and in the process's CPU seconds (every thread's, the GL driver's too: on a
+shared machine the steadier of the two), with the megabytes of files each writes.
+--only NAME (again for more): that contender alone, named as the table prints it (the plain
+batch is always run).
 """
 
 from __future__ import annotations
@@ -55,7 +60,15 @@ def main() -> int:
     ap.add_argument("--orbit", type=int, default=48)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--json", help="write the figures here too")
+    ap.add_argument("--only", action="append", help="a contender alone, as the table names it (repeatable)")
     args = ap.parse_args()
+    contenders = dict(CONTENDERS)
+    if args.only:
+        names = args.only
+        unknown = [repr(n) for n in names if n not in CONTENDERS]
+        if unknown:
+            ap.error(f"--only: expected names from {'; '.join(CONTENDERS)}, got {', '.join(unknown)}")
+        contenders = {n: f for n, f in CONTENDERS.items() if n == "plain" or n in names}
     w, h = (int(v) for v in args.size.split("x"))
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
@@ -76,31 +89,52 @@ def main() -> int:
                 backgrounds / f"{k}.png"
             )
         views = batch.orbit(args.orbit)
-        best: dict[str, float] = dict.fromkeys(CONTENDERS, np.inf)
+        best: dict[str, float] = dict.fromkeys(contenders, np.inf)
+        cpu: dict[str, float] = dict.fromkeys(contenders, np.inf)
+        written: dict[str, float] = dict.fromkeys(contenders, 0.0)
         with glphong.Renderer() as renderer:
             scene, _ = batch.load_model(scene_file)
             camera = batch.view_cameras(scene, views[:1], batch.BatchOptions(w, h))[0]
             renderer.render(replace(scene, camera=camera))  # warm: programs compiled, mesh uploaded
             for r in range(args.rounds):
-                order = list(CONTENDERS.items())
+                order = list(contenders.items())
                 for name, fields in order if r % 2 == 0 else order[::-1]:  # noise spread over all
                     fields = {k: (str(backgrounds) if v == "BACKGROUNDS" else v) for k, v in fields.items()}
                     options = batch.BatchOptions(width=w, height=h, **fields)
                     out = tmp / "out"
-                    start = time.perf_counter()
+                    start, start_cpu = time.perf_counter(), time.process_time()
                     result = batch.render_models([scene_file], out, views, options, renderer=renderer)
                     seconds = time.perf_counter() - start
+                    cpu[name] = min(cpu[name], time.process_time() - start_cpu)
                     assert not result.failed, result.failed
                     best[name] = min(best[name], seconds)
+                    written[name] = sum(p.stat().st_size for p in out.rglob("*") if p.is_file()) / 1e6
                     shutil.rmtree(out)
-    plain = best["plain"]
+    plain, plain_cpu = best["plain"], cpu["plain"]
     print(f"{label}, {args.orbit} views at {w}x{h}, best of {args.rounds} rounds, one process")
-    print(f"{'contender':32s} {'seconds':>8s} {'views/s':>8s} {'x plain':>8s}")
+    print("(cpu: the process's CPU seconds, every thread's, the driver's included; MB: the files written)")
+    print(
+        f"{'contender':32s} {'seconds':>8s} {'views/s':>8s} {'x plain':>8s} {'cpu s':>8s} {'x plain':>8s}"
+        f" {'MB':>7s}"
+    )
     for name, seconds in best.items():
-        print(f"{name:32s} {seconds:8.3f} {args.orbit / seconds:8.1f} {seconds / plain:8.2f}")
+        print(
+            f"{name:32s} {seconds:8.3f} {args.orbit / seconds:8.1f} {seconds / plain:8.2f}"
+            f" {cpu[name]:8.3f} {cpu[name] / plain_cpu:8.2f} {written[name]:7.1f}"
+        )
     if args.json:
         Path(args.json).write_text(
-            json.dumps({"scene": label, "size": [w, h], "views": args.orbit, "seconds": best}, indent=1)
+            json.dumps(
+                {
+                    "scene": label,
+                    "size": [w, h],
+                    "views": args.orbit,
+                    "seconds": best,
+                    "cpu_seconds": cpu,
+                    "megabytes": written,
+                },
+                indent=1,
+            )
         )
     return 0
 
