@@ -147,3 +147,39 @@ def textured(scene: glphong.Scene, size: int = 512) -> glphong.Scene:
     tex = glphong.Texture((np.clip(image, 0, 1) * 255).astype(np.uint8))
     mesh_uv = glphong.Mesh(mesh.vertices, mesh.faces, mesh.colors, mesh.normals, uv=uv)
     return replace(scene, mesh=mesh_uv, material=replace(scene.material, texture=tex))
+
+
+def bumps_normal_map(size: int = 512, bumps: int = 12, height: float = 0.6) -> np.ndarray:
+    """(size, size, 3) uint8 tangent-space normal map ((n + 1) / 2 * 255, row 0 on top) of a
+    field of round bumps, `bumps` a side, the slope up to about `height`: what a baked map of
+    rivets or pebbles looks like, flat (128, 128, 255) between them."""
+    y, x = np.mgrid[0:size, 0:size] / size
+    # v runs up the picture: row 0 is v = 1.
+    u, v = x, 1 - y
+    fu, fv = (u * bumps) % 1 - 0.5, (v * bumps) % 1 - 0.5
+    r2 = (fu * fu + fv * fv) / 0.16
+    inside = r2 < 1
+    # h = height (1 - r2)^2 inside a bump: its gradient along u and v (in cells).
+    k = np.where(inside, -4 * height * (1 - r2) / 0.16, 0.0)
+    n = np.stack([-k * fu, -k * fv, np.ones_like(fu)], -1)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    return np.rint((n + 1) / 2 * 255).astype(np.uint8)
+
+
+def normal_mapped(scene: glphong.Scene, size: int = 512, mipmaps: bool = True) -> glphong.Scene:
+    """`textured(scene)` with a size x size bump normal map (`bumps_normal_map`) at the same uv."""
+    base = textured(scene)
+    normal = glphong.Texture(bumps_normal_map(size), mipmaps=mipmaps)
+    return replace(base, material=replace(base.material, normal_texture=normal))
+
+
+def without_mipmaps(scene: glphong.Scene) -> glphong.Scene:
+    """`scene` (one material) with each of its material's textures made again with mipmaps=False
+    (the same images, sampled bilinearly from level 0)."""
+    mat = scene.material
+    changes = {}
+    for key in ("texture", "normal_texture", "emissive_texture", "specular_texture", "shininess_texture"):
+        tex = getattr(mat, key, None)
+        if tex is not None:
+            changes[key] = glphong.Texture(tex.image, tex.wrap, mipmaps=False, uv_transform=tex.uv_transform)
+    return replace(scene, material=replace(mat, **changes))
