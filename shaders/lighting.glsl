@@ -193,16 +193,21 @@ float surface_alpha(vec2 uv) {
 // u_normal_scale, in the frame of the unit normal and the tangent (xyz along +u, made
 // perpendicular to the normal; w the sign of +v against cross(N, T)):
 // N' = normalize(T n_t.x + B n_t.y + N n_t.z), B = w cross(N, T).
-vec3 normal_in_frame(vec3 texel, vec3 normal, vec4 tangent) {
+// bent_direction is N' before the last normalisation (phong_lighting normalises what it is
+// given); normal_in_frame is N'.
+vec3 bent_direction(vec3 texel, vec3 normal, vec4 tangent) {
     vec3 n_t = texel * 2.0 - 1.0;
-    n_t.xy *= u_normal_scale;
     vec3 n = normalize(normal);
     vec3 t = tangent.xyz - n * dot(n, tangent.xyz);
-    float len = length(t);
-    if (len == 0.0) return n;
-    t /= len;
-    float w = tangent.w < 0.0 ? -1.0 : 1.0;  // interpolated across a seam: its sign
-    return normalize(t * n_t.x + w * cross(n, t) * n_t.y + n * n_t.z);
+    float len2 = dot(t, t);
+    if (len2 == 0.0) return n;
+    // t and cross(n, t) are perpendicular and both |t| long: one 1 / |t| makes T and B unit.
+    float sy = tangent.w < 0.0 ? -u_normal_scale : u_normal_scale;  // w interpolated across a seam: its sign
+    return (t * (n_t.x * u_normal_scale) + cross(n, t) * (n_t.y * sy)) * inversesqrt(len2) + n * n_t.z;
+}
+
+vec3 normal_in_frame(vec3 texel, vec3 normal, vec4 tangent) {
+    return normalize(bent_direction(texel, normal, tangent));
 }
 
 // The mapped normal at a vertex or a face (Gouraud, flat): the map's level 0 at uv.
@@ -227,9 +232,14 @@ void surface_maps_at(vec2 uv) {
 }
 
 #ifdef FRAGMENT_STAGE  // defined by the loader in fragment stages only (dFdx is theirs)
-// The mapped normal at a fragment (Phong): the map filtered like every texture.
+// The mapped normal at a fragment (Phong): the map filtered like every texture; mapped_direction
+// is the same before its last normalisation, for phong_lighting.
+vec3 mapped_direction(vec3 normal, vec4 tangent, vec2 uv) {
+    return bent_direction(texture(u_normal_texture, u_normal_uv_transform * vec3(uv, 1.0)).rgb, normal, tangent);
+}
+
 vec3 mapped_normal(vec3 normal, vec4 tangent, vec2 uv) {
-    return normal_in_frame(texture(u_normal_texture, u_normal_uv_transform * vec3(uv, 1.0)).rgb, normal, tangent);
+    return normalize(mapped_direction(normal, tangent, uv));
 }
 
 // The specular and shininess maps at a fragment (Phong, flat): filtered like every texture.

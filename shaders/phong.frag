@@ -18,8 +18,8 @@ layout(location = 0) out vec4 f_color;
 
 void main() {
     fragment_surface(v_position, v_uv);
-#ifdef NORMAL_MAPPED  // the normal bent by the material's normal map (section 14)
-    f_color = vec4(phong_lighting(v_position, mapped_normal(v_normal, v_tangent, v_uv), v_color), 1.0);
+#ifdef NORMAL_MAPPED  // the normal bent by the material's normal map (section 14), normalised by phong_lighting
+    f_color = vec4(phong_lighting(v_position, mapped_direction(v_normal, v_tangent, v_uv), v_color), 1.0);
 #else
     f_color = vec4(phong_lighting(v_position, v_normal, v_color), 1.0);
 #endif
