@@ -610,6 +610,30 @@ def test_minified_textures_gpu_matches_cpu_on_average(gpu_renderer, artifacts, s
     assert glphong.compare(gpu, plain).frac_over(4 / 255) > 0.01
 
 
+def test_float_rgb_textures_are_uploaded_with_an_alpha_of_one(gpu_renderer):
+    """A float RGB texture goes to the GPU as RGBA32F, alpha 1 (llvmpipe samples it faster than
+    RGB32F), every level, its cache bytes counting the four channels; it draws as the same
+    texture given with an alpha of 1 does. uint8 RGB stays three channels."""
+    from support.objects import textured_grazing
+
+    scene = textured_grazing("repeat", np.float32, mipmaps=True)
+    (obj,) = scene.objects
+    tex = obj.material.texture
+    rgba = glphong.Texture(np.concatenate([tex.image, np.ones(tex.image.shape[:2] + (1,), np.float32)], 2))
+    with_alpha = dataclasses.replace(
+        scene, objects=[dataclasses.replace(obj, material=dataclasses.replace(obj.material, texture=rgba))]
+    )
+    picture = gpu_renderer.render(scene)
+    uploaded = gpu_renderer._gpu._textures[id(tex)]
+    assert (uploaded.gl.components, uploaded.gl.dtype) == (4, "f4")
+    assert uploaded.nbytes == sum(level.nbytes for level in tex.pyramid()) * 4 // 3
+    assert np.array_equal(picture, gpu_renderer.render(with_alpha))
+    eight_bit = textured_grazing("repeat", np.uint8, mipmaps=True)
+    gpu_renderer.render(eight_bit)
+    (obj,) = eight_bit.objects
+    assert gpu_renderer._gpu._textures[id(obj.material.texture)].gl.components == 3
+
+
 @pytest.mark.parametrize("min_filter, mipmaps", [(9729, False), (9728, False), (9987, True), (None, True)])
 def test_gltf_samplers_without_mipmaps_get_none(tmp_path, min_filter, mipmaps):
     from glphong.mesh_files import load_objects

@@ -255,14 +255,20 @@ def uv_uniform(matrix: np.ndarray, wrap) -> tuple[float, ...]:
     return tuple(float(x) for x in m.T.ravel())
 
 
+def with_opaque_alpha(level: np.ndarray) -> np.ndarray:
+    """(h, w, 4): the (h, w, 3) float `level` with an alpha of 1."""
+    return np.concatenate([level, np.ones(level.shape[:2] + (1,), level.dtype)], axis=2)
+
+
 class TextureObject:
     """A `Texture` on the GPU: filter LINEAR_MIPMAP_LINEAR over the texture's own mip pyramid
     (`Texture.pyramid`, uploaded level by level, so that both renderers filter the same
     levels), or LINEAR where it has none (`mipmaps=False`); repeat or clamp-to-edge per axis;
     an axis that wraps by mirror is stored twice, mirrored, and sampled at half its
     coordinate with repeat (what GL_MIRRORED_REPEAT gives, which moderngl does not expose),
-    its pyramid made from the doubled image. `uv_transform` is the value of the programs'
-    mat3x2 uniform for it (`uv_uniform`)."""
+    its pyramid made from the doubled image. Float RGB texels are uploaded as RGBA32F with an
+    alpha of 1 (llvmpipe samples them faster than RGB32F), uint8 ones as they are.
+    `uv_transform` is the value of the programs' mat3x2 uniform for it (`uv_uniform`)."""
 
     source_ref: Any
 
@@ -291,7 +297,11 @@ class TextureObject:
         else:
             levels = mip_pyramid(image)
         dtype = "f1" if image.dtype == np.uint8 else "f4"
-        comps = image.shape[2]
+        if dtype == "f4" and image.shape[2] == 3:
+            # llvmpipe fetches 12-byte RGB32F texels about a third slower than RGBA32F ones;
+            # alpha 1 is what GL reads from an RGB texture, so the samples are the same.
+            levels = [with_opaque_alpha(level) for level in levels]
+        comps = levels[0].shape[2]
         # GL's first row is the bottom one (v = 0).
         first = np.ascontiguousarray(levels[0][::-1])
         self.gl = ctx.texture(
