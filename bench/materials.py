@@ -11,13 +11,16 @@ Rows, in one process, on the course scene (../shared/data/h3.npy, else a generat
 - base + normal: the same with a tangent-space normal map of round bumps
   (`scenes.bumps_normal_map`, uint8, `--normal-size` a side, at the same uv), both maps
   mipmapped, and both with ``mipmaps=False`` (target: at most 1.2x untextured; mipmaps free
-  after upload: trilinear about as fast as bilinear);
+  after upload: trilinear about as fast as bilinear); and both maps as float32 texels (x / 255,
+  `scenes.float_texels`: what an array computed by a program gives);
 - orbit: untextured and base + normal with a new Scene per camera
   (``dataclasses.replace(scene, camera=c)``), 240 views on a circle around the target, as
   bench/hotpath.py's orbit row.
 
 Each row is timed in blocks of `frames` frames, the rows' blocks alternating, `rounds` times;
-a row's figure is its best block (the least disturbed by other load on the machine).
+a row's figure is its best block (the least disturbed by other load on the machine), in wall
+time and, beside it, in the process's CPU time (llvmpipe's threads counted), which other
+load on a shared machine disturbs less.
 """
 
 from __future__ import annotations
@@ -25,17 +28,38 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
+import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from hotpath import VIEWS, Row, orbit  # noqa: E402
+from hotpath import VIEWS, orbit  # noqa: E402
 
 import glphong  # noqa: E402
 
 import scenes  # noqa: E402
+
+
+class Row:
+    """A block of frames: `step(i)` draws frame i; the best block's wall time per frame and,
+    separately, its best process CPU time per frame (every llvmpipe thread counted: what
+    other load on a shared machine disturbs least)."""
+
+    def __init__(self, name, step):
+        self.name, self.step, self.i = name, step, 0
+        self.best, self.best_cpu = math.inf, math.inf
+
+    def block(self, frames: int) -> None:
+        t, c = time.perf_counter(), time.process_time()
+        for _ in range(frames):
+            self.step(self.i)
+            self.i += 1
+        self.best = min(self.best, (time.perf_counter() - t) / frames * 1000)
+        self.best_cpu = min(self.best_cpu, (time.process_time() - c) / frames * 1000)
+
 
 #: (row, row it is compared with, target or None, what the ratio means)
 RATIOS = (
@@ -43,6 +67,7 @@ RATIOS = (
     ("base_bilinear", "untextured", None, "base texture, no mipmaps / untextured"),
     ("normal", "untextured", 1.2, "base + normal map / untextured"),
     ("normal_bilinear", "untextured", None, "base + normal map, no mipmaps / untextured"),
+    ("normal_float", "untextured", None, "base + normal map, float32 texels / untextured"),
     ("base", "base_bilinear", 1.0, "base: trilinear / bilinear"),
     ("normal", "normal_bilinear", 1.0, "base + normal: trilinear / bilinear"),
     ("normal_orbit", "orbit", 1.2, "orbit: base + normal / untextured"),
@@ -60,6 +85,7 @@ def measure(rounds: int = 7, frames: int = 40, normal_size: int = 512) -> dict:
         "base_bilinear": scenes.without_mipmaps(base),
         "normal": normal,
         "normal_bilinear": scenes.without_mipmaps(normal),
+        "normal_float": scenes.float_texels(normal),
     }
     renderer = glphong.Renderer("egl")
 
@@ -79,13 +105,16 @@ def measure(rounds: int = 7, frames: int = 40, normal_size: int = 512) -> dict:
         for row in rows:
             row.block(frames)
     best = {row.name: row.best for row in rows}
+    cpu = {row.name: row.best_cpu for row in rows}
     out = {
         "scene": name,
         "glphong": str(Path(glphong.__file__).resolve().parent),
         "renderer": renderer.info["renderer"],
         "normal_size": normal_size,
         "ms": best,
+        "cpu_ms": cpu,
         "ratios": {f"{a}/{b}": best[a] / best[b] for a, b, _, _ in RATIOS},
+        "cpu_ratios": {f"{a}/{b}": cpu[a] / cpu[b] for a, b, _, _ in RATIOS},
     }
     renderer.close()
     return out
@@ -99,18 +128,21 @@ def main(argv=None) -> int:
     p.add_argument("--json", help="also write the figures here")
     args = p.parse_args(argv)
     fig = measure(args.rounds, args.frames, args.normal_size)
-    ms = fig["ms"]
+    ms, cpu = fig["ms"], fig["cpu_ms"]
     print(
         f"glphong at {fig['glphong']} on {fig['renderer']}; {fig['scene']}, 512x512, 3 lights, "
         f"phong; normal map {fig['normal_size']}^2"
     )
+    print(f"  {'row':<18} {'wall':>9} {'CPU':>9}")
     for key, value in ms.items():
-        print(f"  {key:<18} {value:6.2f} ms")
+        print(f"  {key:<18} {value:6.2f} ms {cpu[key]:6.2f} ms")
+    print(f"  {'ratio':<48} {'wall':>5} {'CPU':>6}")
     for a, b, target, what in RATIOS:
         goal = f"(target <= {target})" if target else ""
         if target == 1.0:
             goal = "(target: about 1, free after upload)"
-        print(f"  {what:<44} {fig['ratios'][f'{a}/{b}']:.2f}x {goal}")
+        key = f"{a}/{b}"
+        print(f"  {what:<48} {fig['ratios'][key]:.2f}x {fig['cpu_ratios'][key]:.2f}x {goal}")
     if args.json:
         Path(args.json).write_text(json.dumps(fig, indent=2))
     return 0

@@ -173,13 +173,30 @@ def normal_mapped(scene: glphong.Scene, size: int = 512, mipmaps: bool = True) -
     return replace(base, material=replace(base.material, normal_texture=normal))
 
 
+MAP_KEYS = ("texture", "normal_texture", "emissive_texture", "specular_texture", "shininess_texture")
+
+
+def _remade_maps(scene: glphong.Scene, remake) -> glphong.Scene:
+    """`scene` (one material) with each of its material's textures replaced by `remake(tex)`."""
+    mat = scene.material
+    changes = {key: remake(getattr(mat, key)) for key in MAP_KEYS if getattr(mat, key, None) is not None}
+    return replace(scene, material=replace(mat, **changes))
+
+
 def without_mipmaps(scene: glphong.Scene) -> glphong.Scene:
     """`scene` (one material) with each of its material's textures made again with mipmaps=False
     (the same images, sampled bilinearly from level 0)."""
-    mat = scene.material
-    changes = {}
-    for key in ("texture", "normal_texture", "emissive_texture", "specular_texture", "shininess_texture"):
-        tex = getattr(mat, key, None)
-        if tex is not None:
-            changes[key] = glphong.Texture(tex.image, tex.wrap, mipmaps=False, uv_transform=tex.uv_transform)
-    return replace(scene, material=replace(mat, **changes))
+    return _remade_maps(
+        scene, lambda tex: glphong.Texture(tex.image, tex.wrap, mipmaps=False, uv_transform=tex.uv_transform)
+    )
+
+
+def float_texels(scene: glphong.Scene) -> glphong.Scene:
+    """`scene` (one material) with each of its material's uint8 textures made again as float32
+    texels (value / 255: the same colours), as an array a program computed would give them."""
+    return _remade_maps(
+        scene,
+        lambda tex: glphong.Texture(
+            (tex.image / 255).astype(np.float32), tex.wrap, tex.mipmaps, uv_transform=tex.uv_transform
+        ),
+    )
