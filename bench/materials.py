@@ -127,6 +127,10 @@ def main(argv=None) -> int:
     p.add_argument("--normal-size", type=int, default=512, help="the normal map's side in texels")
     p.add_argument("--json", help="also write the figures here")
     args = p.parse_args(argv)
+    flags = (("--rounds", args.rounds), ("--frames", args.frames), ("--normal-size", args.normal_size))
+    for flag, value in flags:
+        if value < 1:
+            p.error(f"{flag}: expected a whole number of at least 1, got {value}")
     fig = measure(args.rounds, args.frames, args.normal_size)
     ms, cpu = fig["ms"], fig["cpu_ms"]
     print(
