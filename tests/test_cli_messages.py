@@ -9,25 +9,9 @@ import re
 import pytest
 from PIL import Image
 
-import glphong
 from glphong.cli import main
 
 from support.commands import one_line_error, run
-
-
-@pytest.fixture(scope="module")
-def scene():
-    import trimesh
-
-    tm = trimesh.creation.icosphere(2)
-    return glphong.Scene(tm, *glphong.default_view(tm, 24, 16))
-
-
-@pytest.fixture(scope="module")
-def cpu():
-    with glphong.Renderer("cpu") as renderer:
-        yield renderer
-
 
 # -- --outputs alpha --------------------------------------------------------------------------------
 
