@@ -45,6 +45,7 @@ CONTENDERS = {
     "randomize lights,materials": {"randomize": ("lights", "materials")},
     "randomize background (colour)": {"randomize": ("background",)},
     "randomize background (image)": {"randomize": ("background",), "backgrounds": "BACKGROUNDS"},
+    "randomize background (noise image)": {"randomize": ("background",), "backgrounds": "NOISE"},
     "all of them": {
         "split": (0.8, 0.1, 0.1),
         "annotations": ("coco", "bop"),
@@ -79,15 +80,22 @@ def main() -> int:
         else:
             scene_file, label = tmp / "standin.npy", "generated stand-in (no ../shared)"
             save_course_npy(generated_like_course(), scene_file)
-        backgrounds = tmp / "backgrounds"
+        # Background images: photo-like ones (smooth shapes and shading with a little grain, as
+        # a photograph's PNG compresses), and white noise, the worst case for the PNGs written.
+        backgrounds, noise = tmp / "backgrounds", tmp / "noise"
         backgrounds.mkdir()
+        noise.mkdir()
         from PIL import Image
 
         rng = np.random.default_rng(0)
         for k in range(4):
-            Image.fromarray((rng.random((h // 2, w // 2, 3)) * 255).astype(np.uint8)).save(
-                backgrounds / f"{k}.png"
-            )
+            coarse = Image.fromarray((rng.random((6, 6, 3)) * 255).astype(np.uint8))
+            smooth = np.asarray(coarse.resize((w // 2, h // 2), Image.BICUBIC), np.float32)
+            light = np.linspace(1.15, 0.6, h // 2, dtype=np.float32)[:, None, None]  # lit from above
+            smooth = 40 + 0.6 * smooth * light
+            grain = rng.normal(0, 2, smooth.shape)
+            Image.fromarray(np.clip(smooth + grain, 0, 255).astype(np.uint8)).save(backgrounds / f"{k}.png")
+            Image.fromarray((rng.random((h // 2, w // 2, 3)) * 255).astype(np.uint8)).save(noise / f"{k}.png")
         views = batch.orbit(args.orbit)
         best: dict[str, float] = dict.fromkeys(contenders, np.inf)
         cpu: dict[str, float] = dict.fromkeys(contenders, np.inf)
@@ -99,7 +107,8 @@ def main() -> int:
             for r in range(args.rounds):
                 order = list(contenders.items())
                 for name, fields in order if r % 2 == 0 else order[::-1]:  # noise spread over all
-                    fields = {k: (str(backgrounds) if v == "BACKGROUNDS" else v) for k, v in fields.items()}
+                    folders = {"BACKGROUNDS": str(backgrounds), "NOISE": str(noise)}
+                    fields = {k: folders.get(v, v) if isinstance(v, str) else v for k, v in fields.items()}
                     options = batch.BatchOptions(width=w, height=h, **fields)
                     out = tmp / "out"
                     start, start_cpu = time.perf_counter(), time.process_time()
