@@ -9,7 +9,6 @@ the specular term alone and with all three: 8 pictures, written as PNG files.
 (`glphong demo [INPUT] -o DIR` does the same and adds a labelled contact sheet.)
 """
 
-import sys
 from pathlib import Path
 
 from glphong import save_png
@@ -56,4 +55,12 @@ def main(scene_file=None, out_dir="demo-out"):
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:3])
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scene", nargs="?", help="a course .npy or mesh file (default: the built-in model)")
+    parser.add_argument(
+        "out", nargs="?", default="demo-out", help="the folder for the 8 PNGs (default demo-out)"
+    )
+    args = parser.parse_args()
+    main(args.scene, args.out)

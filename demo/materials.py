@@ -135,4 +135,8 @@ def main(out_dir: str = "docs") -> None:
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:2])
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("out_dir", nargs="?", default="docs", help="where materials.png go (default docs)")
+    main(parser.parse_args().out_dir)

@@ -174,4 +174,10 @@ def main(out_dir: str = "docs") -> None:
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:2])
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "out_dir", nargs="?", default="docs", help="where scene.png and scene_channels.png go (default docs)"
+    )
+    main(parser.parse_args().out_dir)

@@ -102,4 +102,9 @@ def main(out_dir: Path) -> Path:
 
 
 if __name__ == "__main__":
-    print(main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parent.parent / "docs"))
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("out_dir", nargs="?", type=Path, help="where shadows.png goes (default: docs/)")
+    args = parser.parse_args()
+    print(main(args.out_dir or Path(__file__).resolve().parent.parent / "docs"))
