@@ -508,6 +508,28 @@ def test_randomize_is_seeded_and_differs_between_views(lshape, tmp_path, what):
     assert sorted(records[0]) == sorted(what.split(","))
 
 
+def test_two_models_of_one_file_name_draw_differently(lshape, tmp_path):
+    """A view's draws are seeded by the model's output name, which is unique in a batch:
+    a/lshape.ply and b/lshape.ply (the same mesh) come out as lshape and lshape-2, with other
+    lights; iter_models draws each as the batch does."""
+    import shutil
+
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+        shutil.copy(lshape, tmp_path / folder / "lshape.ply")
+    models = [tmp_path / "a" / "lshape.ply", tmp_path / "b" / "lshape.ply"]
+    options = batch.BatchOptions(width=48, height=40, randomize=("lights",), seed=2)
+    views = batch.orbit(2)
+    assert not batch.render_models(models, tmp_path / "out", views, options).failed
+    first, second = _images(tmp_path / "out" / "lshape"), _images(tmp_path / "out" / "lshape-2")
+    assert all(x != y for x, y in zip(first, second))
+    got = {(name, i): frame for name, i, _, frame in batch.iter_models(models, views, options)}
+    for name in ("lshape", "lshape-2"):
+        for i in range(2):
+            png = read_rgba(tmp_path / "out" / name / "images" / f"{i:05d}.png")[..., :3]
+            assert np.array_equal(got[name, i], png), (name, i)
+
+
 def test_a_frame_is_reproduced_alone_from_its_recorded_values(pair, tmp_path):
     """Frame 2 drawn again from transforms.json alone (its camera and "randomize" record, no
     seed) equals the image of the run, lights, materials and the background image included."""

@@ -19,6 +19,7 @@ from .annotations import (
     clear_annotations,
 )
 from .channels import channel_paths
+from .folders import safe_name
 from .splits import SPLIT_FILES, split_documents
 
 
@@ -39,6 +40,7 @@ class DatasetFiles:
         write: Callable[[str, bytes], None],
         renderer=None,
         shading: str = "phong",
+        name: str | None = None,
     ):
         self.options, self.cameras, self.write = options, cameras, write
         self.annotators: list = []
@@ -46,7 +48,8 @@ class DatasetFiles:
         if options.randomize:
             from .randomize import Randomizer
 
-            self.randomizer = Randomizer(options, Path(str(model)).name, scene, len(cameras))
+            seeded_by = name or safe_name(Path(str(model)).stem)  # the model's output name
+            self.randomizer = Randomizer(options, seeded_by, scene, len(cameras))
         if "coco" in options.annotations:
             paths = [channel_paths(i, ("color",))["color"] for i in range(len(cameras))]
             self.annotators.append(CocoAnnotator(model, scene, cameras, write, paths))
@@ -148,11 +151,20 @@ def check_dataset_options(options) -> None:
 
 
 def dataset_files(
-    options, model: str, scene, cameras: Sequence, write, renderer=None, shading: str = "phong"
+    options,
+    model: str,
+    scene,
+    cameras: Sequence,
+    write,
+    renderer=None,
+    shading: str = "phong",
+    name: str | None = None,
 ) -> DatasetFiles:
     """The `DatasetFiles` of a model (doing nothing where `options` asks for none). `renderer`
-    draws what BOP needs besides the frames (an object alone, for its whole silhouette)."""
-    return DatasetFiles(options, model, scene, cameras, write, renderer, shading)
+    draws what BOP needs besides the frames (an object alone, for its whole silhouette).
+    `name`: the model's output name, which seeds its randomisation (default: its file's stem
+    made safe, the name a batch of this model alone gives it)."""
+    return DatasetFiles(options, model, scene, cameras, write, renderer, shading, name)
 
 
 def dataset_file_names(options) -> list[str]:

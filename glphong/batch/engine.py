@@ -40,7 +40,7 @@ from .channels import (
 )
 from .datasets import check_dataset_options, dataset_files, files_done
 from .devices import resolve_device
-from .folders import model_folder
+from .folders import model_folder, safe_name
 from .inputs import ModelJob, find_models, model_jobs, unique_names  # noqa: F401  (the batch's API)
 from .settings import SETTINGS_FILE, check_resume, model_settings, settings_bytes
 from .views import DEFAULT_FOV, View, transforms
@@ -350,7 +350,7 @@ def render_model(
             write(IDS_FILE, (json.dumps(id_table(scene, job.path), indent=1) + "\n").encode())
         scale = depth_png_scale(scene, cameras) if "depth" in outputs and depth_format == "png" else None
         # the files for training (splits, annotations) and --randomize (`datasets`)
-        extras = dataset_files(options, job.path, scene, cameras, write, renderer, shading)
+        extras = dataset_files(options, job.path, scene, cameras, write, renderer, shading, name=job.name)
         writer.write = extras.tee(writer.write)
         draw_outputs, wanted = extras.draw_outputs(outputs), set(todo)
         for i in range(len(views)) if extras.every_frame else todo:
@@ -396,9 +396,9 @@ def iter_frames(
 
     randomize, randomize_ranges, backgrounds, seed: each view's lights, materials and
     background drawn as `glphong batch --randomize` draws them (`BatchOptions`' fields of those
-    names; docs/datasets.md), the draws seeded by `seed`, the file name of `model` (the model's
-    file, as the batch seeds its views by it) and the view's index: view k of a model is the
-    image the batch writes for it."""
+    names; docs/datasets.md), the draws seeded by `seed`, the output name a batch gives `model`
+    (the model's file: its stem, made safe), as the batch seeds its views by its output names,
+    and the view's index: view k of a model is the image the batch writes for it."""
     from .randomize import check_randomize
 
     options = BatchOptions(
@@ -409,7 +409,8 @@ def iter_frames(
         seed=seed,
     )
     cameras = list(cameras) if options.randomize else cameras
-    randomizer = _randomizer(options, model, scene, len(cameras)) if options.randomize else None
+    name = safe_name(Path(str(model)).stem)  # the output name a batch of this one model gives it
+    randomizer = _randomizer(options, name, scene, len(cameras)) if options.randomize else None
     own = renderer is None
     r = Renderer() if renderer is None else renderer
     try:
@@ -419,11 +420,12 @@ def iter_frames(
             r.close()
 
 
-def _randomizer(options: BatchOptions, model: PathLike, scene: Scene, n_views: int):
-    """The `randomize.Randomizer` of a model's views, seeded as `render_model` seeds them."""
+def _randomizer(options: BatchOptions, name: str, scene: Scene, n_views: int):
+    """The `randomize.Randomizer` of the views of the model whose output name is `name`,
+    seeded as `render_model` seeds them."""
     from .randomize import Randomizer
 
-    return Randomizer(options, Path(str(model)).name, scene, n_views)
+    return Randomizer(options, name, scene, n_views)
 
 
 def _frames(
@@ -463,7 +465,7 @@ def iter_models(
         for job in model_jobs(inputs):
             scene, file_shading = load_model(job.path, options.lights, options.added_lights, options.shadows)
             cameras = view_cameras(scene, views, options)
-            randomizer = _randomizer(options, job.path, scene, len(cameras)) if options.randomize else None
+            randomizer = _randomizer(options, job.name, scene, len(cameras)) if options.randomize else None
             shading = options.shading or file_shading or "phong"
             for i, cam, frame in _frames(r, scene, cameras, shading, options.outputs, randomizer):
                 yield job.name, i, cam, frame
