@@ -93,6 +93,7 @@ from .scenefile_tables import (
     _material,
     _mesh_path,
     _naming,
+    _number_rows,
     _read_toml,
     _shading,
     _size,
@@ -280,19 +281,8 @@ def _object_transform(where: str, table: dict) -> np.ndarray | None:
                 f"{where}.transform, {where}.{parts[0]}: expected either a "
                 f"transform matrix or translate/rotate/scale, got both"
             )
-        value = table["transform"]
-        if not (
-            isinstance(value, list)
-            and len(value) == 4
-            and all(
-                isinstance(row, list) and len(row) == 4 and all(_is_number(x) for x in row) for row in value
-            )
-        ):
-            raise InvalidTypeError(
-                f"{where}.transform: expected 4 rows of 4 numbers, such as "
-                f"[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], got "
-                f"{_given(value)}"
-            )
+        example = "[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]"
+        value = _number_rows(f"{where}.transform", table["transform"], 4, 4, example)
         from .scene import _transform
 
         with _v.renamed({"transform": f"{where}.transform"}):

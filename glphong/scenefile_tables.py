@@ -374,6 +374,22 @@ TEXTURE_SETTINGS = ("wrap", "mipmaps", "uv_transform", "uv_offset", "uv_rotate",
 _UV_KEYS = ("uv_offset", "uv_rotate", "uv_scale")
 
 
+def _number_rows(key: str, value, rows: int, columns: int, example: str) -> list:
+    """`value` when it is `rows` lists of `columns` numbers (a matrix key), else an error naming
+    `key` with an `example`."""
+    if not (
+        isinstance(value, list)
+        and len(value) == rows
+        and all(
+            isinstance(row, list) and len(row) == columns and all(_is_number(x) for x in row) for row in value
+        )
+    ):
+        raise InvalidTypeError(
+            f"{key}: expected {rows} rows of {columns} numbers, such as {example}, got {_given(value)}"
+        )
+    return value
+
+
 def _uv(table: dict) -> bool:
     """Whether the table gives a uv transform (`uv_transform` or any of offset/rotate/scale)."""
     return "uv_transform" in table or any(k in table for k in _UV_KEYS)
@@ -399,18 +415,7 @@ def _texture_settings(table: dict, where: str) -> dict:
                 f"{where}.uv_transform, {where}.{parts[0]}: expected either a uv_transform "
                 f"matrix or uv_offset/uv_rotate/uv_scale, got both"
             )
-        value = table["uv_transform"]
-        if not (
-            isinstance(value, list)
-            and len(value) == 2
-            and all(
-                isinstance(row, list) and len(row) == 3 and all(_is_number(x) for x in row) for row in value
-            )
-        ):
-            raise InvalidTypeError(
-                f"{where}.uv_transform: expected 2 rows of 3 numbers, such as "
-                f"[[1, 0, 0.5], [0, 1, 0]], got {_given(value)}"
-            )
+        value = _number_rows(f"{where}.uv_transform", table["uv_transform"], 2, 3, "[[1, 0, 0.5], [0, 1, 0]]")
         matrix = _v.as_array(f"{where}.uv_transform", value, (2, 3))
     elif parts:
         offset, scale = table.get("uv_offset", [0, 0]), table.get("uv_scale", 1)

@@ -74,6 +74,26 @@ def gpu_renderer():
     r.close()
 
 
+@pytest.fixture
+def server(gpu_renderer, tweak_scene):
+    """A tweak page's server of the module's `tweak_scene` fixture (gpu_renderer: skips where
+    no OpenGL backend starts)."""
+    from glphong.tweak.server import serve
+
+    with serve(tweak_scene, backend=gpu_renderer.backend) as srv:
+        yield srv
+
+
+@pytest.fixture
+def page(server):
+    """A websocket client of `server` (`support.tweak.Page`), closed after the test."""
+    from support.tweak import Page
+
+    p = Page(server)
+    yield p
+    p.close()
+
+
 @pytest.fixture(scope="session")
 def course_path() -> Path:
     if not COURSE_SCENE.is_file():

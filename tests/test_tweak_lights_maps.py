@@ -36,18 +36,9 @@ def _camera():
 
 
 @pytest.fixture
-def server(gpu_renderer):  # gpu_renderer: skips where no OpenGL backend starts
-    from glphong.tweak.server import serve
-
-    with serve(lit_scene(), backend=gpu_renderer.backend) as srv:
-        yield srv
-
-
-@pytest.fixture
-def page(server):
-    p = Page(server)
-    yield p
-    p.close()
+def tweak_scene():
+    """The scene of this module's `server` and `page` (tests/conftest.py)."""
+    return lit_scene()
 
 
 def _lights_msg(page_lights_state: list, **changes) -> list:
@@ -189,8 +180,14 @@ def test_bad_lights_from_the_page_change_nothing_and_the_server_lives_on(server,
 
 def test_the_object_list_names_each_material_map_and_its_size(page):
     floor, ball = page.init["objects"]
-    assert floor["maps"] == {"texture": [16, 12], "normal_texture": [6, 8], "emissive_texture": [4, 5]}
-    assert ball["maps"] == {"texture": None, "normal_texture": None, "emissive_texture": None}
+    assert floor["maps"] == {
+        "texture": [16, 12],
+        "normal_texture": [6, 8],
+        "emissive_texture": [4, 5],
+        "specular_texture": None,
+        "shininess_texture": None,
+    }
+    assert ball["maps"] == dict.fromkeys(floor["maps"])
     material = floor["material"]
     assert material["emissive"] == pytest.approx([0.1, 0.05, 0.0])
     assert (material["opacity"], material["alpha_mode"], material["alpha_cutoff"]) == (1.0, "opaque", 0.5)
@@ -221,6 +218,23 @@ def test_a_large_map_is_scaled_down_to_its_thumbnail():
     scene = glphong.Scene([glphong.Object(grid_mesh(2), glphong.Material(texture=tex))], _camera(), [])
     with Image.open(io.BytesIO(map_thumbnail(scene, 0, "texture"))) as img:
         assert img.size == (THUMBNAIL_SIDE, THUMBNAIL_SIDE // 2)
+
+
+def test_specular_and_shininess_maps_are_listed_with_thumbnails():
+    from PIL import Image
+
+    from glphong.tweak.state import map_thumbnail
+
+    image = pattern_texture(8, 4).image
+    mat = glphong.Material(
+        specular_texture=glphong.Texture(image), shininess_texture=glphong.Texture(image[:2])
+    )
+    scene = glphong.Scene([glphong.Object(grid_mesh(2), mat)], _camera(), [])
+    maps = object_list(scene)[0]["maps"]
+    height, width = image.shape[:2]
+    assert maps["specular_texture"] == [width, height] and maps["shininess_texture"] == [width, 2]
+    with Image.open(io.BytesIO(map_thumbnail(scene, 0, "shininess_texture"))) as img:
+        assert np.array_equal(np.asarray(img.convert("RGB")), image[:2])
 
 
 def test_opacity_alpha_mode_and_emission_are_set_from_the_page(server, page, gpu_renderer):

@@ -29,18 +29,9 @@ BOX_TEXTURED = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
 
 
 @pytest.fixture
-def server(gpu_renderer):  # gpu_renderer: skips where no OpenGL backend starts
-    from glphong.tweak.server import serve
-
-    with serve(three_objects(), backend=gpu_renderer.backend) as srv:
-        yield srv
-
-
-@pytest.fixture
-def page(server):
-    p = Page(server)
-    yield p
-    p.close()
+def tweak_scene():
+    """The scene of this module's `server` and `page` (tests/conftest.py)."""
+    return three_objects()
 
 
 def test_init_lists_the_objects_with_their_sizes_textures_and_materials(page):

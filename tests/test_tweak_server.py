@@ -41,18 +41,9 @@ def small_scene(width=SIZE, height=SIZE):
 
 
 @pytest.fixture
-def server(gpu_renderer):  # gpu_renderer: skips where no OpenGL backend starts
-    from glphong.tweak.server import serve
-
-    with serve(small_scene(), backend=gpu_renderer.backend) as srv:
-        yield srv
-
-
-@pytest.fixture
-def page(server):
-    p = Page(server)
-    yield p
-    p.close()
+def tweak_scene():
+    """The scene of this module's `server` and `page` (tests/conftest.py)."""
+    return small_scene()
 
 
 # -- the protocol -----------------------------------------------------------------------------------

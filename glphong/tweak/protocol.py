@@ -59,9 +59,8 @@ MAX_OBJECTS = 65536
 FRAME_UNIFORMS = ("u_time", "u_resolution", "u_mouse")
 #: Shading modes a session may hold (the starting ones and the page's copies).
 MAX_MODES = 32
-SET_FIELDS = (
-    "shading",
-    "object",
+#: The material fields of a ``set`` message: they apply to the selected object's material.
+MATERIAL_FIELDS = (
     "ka",
     "kd",
     "ks",
@@ -71,6 +70,11 @@ SET_FIELDS = (
     "opacity",
     "alpha_mode",
     "alpha_cutoff",
+)
+SET_FIELDS = (
+    "shading",
+    "object",
+    *MATERIAL_FIELDS,
     "ambient",
     "background",
     "lights",

@@ -15,22 +15,10 @@ from ..errors import GlphongError
 from ..lights import default_lights
 from ..scene import Camera, DirectionalLight, Material, PointLight, Scene, SpotLight
 from ..shadows import MAX_SHADOW_MAPS
-from .protocol import ProtocolError
+from .protocol import MATERIAL_FIELDS, ProtocolError
 
-#: The material fields of a ``set`` message: they apply to the selected object's material.
-MATERIAL_FIELDS = (
-    "ka",
-    "kd",
-    "ks",
-    "shininess",
-    "color",
-    "emissive",
-    "opacity",
-    "alpha_mode",
-    "alpha_cutoff",
-)
 #: The maps of a material the page lists (and shows at ``/map/OBJECT/NAME.png``).
-MAP_NAMES = ("texture", "normal_texture", "emissive_texture")
+MAP_NAMES = ("texture", "normal_texture", "emissive_texture", "specular_texture", "shininess_texture")
 
 
 def value_range(values: Sequence[float], floor: float = 1.0) -> tuple[float, float]:

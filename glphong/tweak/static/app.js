@@ -249,7 +249,13 @@
   }
 
   // The selected object's maps: which it has, their sizes, a thumbnail of each.
-  const MAP_LABELS = { texture: "base colour", normal_texture: "normal map", emissive_texture: "emissive map" };
+  const MAP_LABELS = {
+    texture: "base colour",
+    normal_texture: "normal map",
+    emissive_texture: "emissive map",
+    specular_texture: "specular map",
+    shininess_texture: "shininess map",
+  };
   function buildMaps() {
     const box = $("maps");
     box.replaceChildren();
