@@ -62,17 +62,33 @@ def orbit(camera, views: int = VIEWS) -> list:
 
 
 class Row:
-    """A block of frames: `step(i)` draws frame i."""
+    """A block of frames: `step(i)` draws frame i; the best block's wall time per frame (ms)
+    and, separately, its best process CPU time per frame (every llvmpipe thread counted: what
+    other load on a shared machine disturbs least)."""
 
     def __init__(self, name, step):
-        self.name, self.step, self.best, self.i = name, step, math.inf, 0
+        self.name, self.step, self.i = name, step, 0
+        self.best, self.best_cpu = math.inf, math.inf
 
     def block(self, frames: int) -> None:
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         for _ in range(frames):
             self.step(self.i)
             self.i += 1
         self.best = min(self.best, (time.perf_counter() - t) / frames * 1000)
+        self.best_cpu = min(self.best_cpu, (time.process_time() - c) / frames * 1000)
+
+
+def time_rows(rows: list, rounds: int, frames: int) -> dict:
+    """Each row warmed (three frames: compile, upload), then `rounds` rounds of one block of
+    `frames` frames per row, the rows alternating; {name: best block's ms per frame}."""
+    for row in rows:
+        for _ in range(3):
+            row.step(0)
+    for _ in range(rounds):
+        for row in rows:
+            row.block(frames)
+    return {row.name: row.best for row in rows}
 
 
 def measure(rounds: int = 7, frames: int = 40) -> dict:
@@ -100,13 +116,7 @@ def measure(rounds: int = 7, frames: int = 40) -> dict:
                 lambda i: renderer.render(dataclasses.replace(objs, camera=obj_cams[i % VIEWS])),
             ),
         ]
-    for row in rows:  # compile, upload, warm every view once
-        for _ in range(3):
-            row.step(0)
-    for _ in range(rounds):
-        for row in rows:
-            row.block(frames)
-    best = {row.name: row.best for row in rows}
+    best = time_rows(rows, rounds, frames)
     out = {
         "scene": name,
         "glphong": str(Path(glphong.__file__).resolve().parent),

@@ -28,38 +28,17 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import sys
-import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from hotpath import VIEWS, orbit  # noqa: E402
+from hotpath import VIEWS, Row, orbit, time_rows  # noqa: E402
 
 import glphong  # noqa: E402
 
 import scenes  # noqa: E402
-
-
-class Row:
-    """A block of frames: `step(i)` draws frame i; the best block's wall time per frame and,
-    separately, its best process CPU time per frame (every llvmpipe thread counted: what
-    other load on a shared machine disturbs least)."""
-
-    def __init__(self, name, step):
-        self.name, self.step, self.i = name, step, 0
-        self.best, self.best_cpu = math.inf, math.inf
-
-    def block(self, frames: int) -> None:
-        t, c = time.perf_counter(), time.process_time()
-        for _ in range(frames):
-            self.step(self.i)
-            self.i += 1
-        self.best = min(self.best, (time.perf_counter() - t) / frames * 1000)
-        self.best_cpu = min(self.best_cpu, (time.process_time() - c) / frames * 1000)
-
 
 #: (row, row it is compared with, target or None, what the ratio means)
 RATIOS = (
@@ -98,13 +77,7 @@ def measure(rounds: int = 7, frames: int = 40, normal_size: int = 512) -> dict:
 
     rows = [Row(key, still(scene)) for key, scene in variants.items()]
     rows += [Row("orbit", turning(course)), Row("normal_orbit", turning(normal))]
-    for row in rows:  # compile, upload, warm once
-        for _ in range(3):
-            row.step(0)
-    for _ in range(rounds):
-        for row in rows:
-            row.block(frames)
-    best = {row.name: row.best for row in rows}
+    best = time_rows(rows, rounds, frames)
     cpu = {row.name: row.best_cpu for row in rows}
     out = {
         "scene": name,

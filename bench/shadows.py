@@ -35,7 +35,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 
-from hotpath import VIEWS, Row, orbit  # noqa: E402
+from hotpath import VIEWS, Row, orbit, time_rows  # noqa: E402
 
 import glphong  # noqa: E402
 from glphong.transforms import translate  # noqa: E402
@@ -100,9 +100,8 @@ def measure(
             rows.append(
                 Row(name, lambda i, s=scene: renderer.render(dataclasses.replace(s, camera=cams[i % VIEWS])))
             )
-    for row in rows:
-        for _ in range(3):
-            row.step(0)
+    for row in rows:  # programs compiled, meshes uploaded, before a first frame is timed
+        row.step(0)
     first: dict[str, float] = {}
     for kind in kinds:  # a new light: its maps are drawn in this frame
         steady, fresh = math.inf, math.inf
@@ -115,10 +114,7 @@ def measure(
             renderer.render(new)  # its maps kept
             steady = min(steady, time.perf_counter() - t)
         first[kind] = (fresh - steady) * 1000
-    for _ in range(rounds):
-        for row in rows:
-            row.block(frames)
-    best = {row.name: row.best for row in rows}
+    best = time_rows(rows, rounds, frames)
     out = {
         "glphong": str(Path(glphong.__file__).resolve().parent),
         "renderer": renderer.info["renderer"],
