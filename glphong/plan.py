@@ -152,6 +152,12 @@ class ObjectPlan:
         self.gpu: object | None = None  # the renderer's instance buffer for this plan
 
 
+_ONE_GROUP = np.zeros(1, np.int64)
+_ONE_GROUP.flags.writeable = False
+_NO_SLOTS = np.zeros(0, np.int64)
+_NO_SLOTS.flags.writeable = False
+
+
 class LightRig:
     """The lights of a frame packed as the programs read them, all but their positions
     relative to the eye: the same for every frame of an orbit, so kept (`of`) per tuple of
@@ -264,7 +270,10 @@ class FrameView:
         self.view_projection = cam.projection_matrix(near, far) @ view
         self.translation = plan.origin - eye  # (n, 3) float64: mesh centre relative to the eye
         distance = np.einsum("ij,ij->i", self.translation, self.translation)
-        order = np.argsort(np.minimum.reduceat(distance[plan.members], plan.starts), kind="stable")
+        if len(plan.groups) == 1:  # one mesh and material (the common case): no order to find
+            order = _ONE_GROUP
+        else:
+            order = np.argsort(np.minimum.reduceat(distance[plan.members], plan.starts), kind="stable")
         self.order = order
         draw: list[np.ndarray] = []
         self.first = np.empty(len(plan.groups), np.int64)
@@ -280,9 +289,12 @@ class FrameView:
         self.objects_in_order = draw[0] if len(draw) == 1 else np.concatenate(draw)
         #: The blended objects farthest first (by the distance of their bounds' centre to the
         #: eye; equal distances in scene order), and where each object's instance is.
-        self.blended = plan.blended[np.argsort(-distance[plan.blended], kind="stable")]
-        self.slot_of = np.empty(len(distance), np.int64)
-        self.slot_of[self.objects_in_order] = np.arange(len(distance))
+        self.blended = plan.blended
+        self.slot_of = _NO_SLOTS
+        if len(plan.blended):
+            self.blended = plan.blended[np.argsort(-distance[plan.blended], kind="stable")]
+            self.slot_of = np.empty(len(distance), np.int64)
+            self.slot_of[self.objects_in_order] = np.arange(len(distance))
         rig = LightRig.of(scene.world_lights(), scene.shadow_map_size)
         #: The shadow pass's atlas of the shadowed suns' maps (set by the renderer), or None.
         self.shadow_atlas: object | None = None

@@ -9,6 +9,7 @@ The camera, the lights and the material are defined in `glphong.camera`, `glphon
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -369,6 +370,25 @@ class Scene(_ValueEquality):
         mesh=_NO_MESH,
         shadow_map_size=SHADOW_MAP_SIZE,
     ):
+        if (
+            material is None
+            and mesh is _NO_MESH
+            and _stored_form(objects, camera, lights, ambient, background, background_alpha, shadow_map_size)
+        ):
+            # Every value as a Scene holds it (what dataclasses.replace passes: every frame of
+            # an orbit): nothing to convert, and what the checks below test holds already.
+            for name, value in (
+                ("objects", objects),
+                ("camera", camera),
+                ("lights", lights),
+                ("_material", None),
+                ("ambient", ambient),
+                ("background", background),
+                ("background_alpha", background_alpha),
+                ("shadow_map_size", shadow_map_size),
+            ):
+                object.__setattr__(self, name, value)
+            return
         if material is not None and not isinstance(material, Material):
             raise InvalidTypeError(f"material: expected a glphong.Material, got {describe(material)}")
         given = material
@@ -438,8 +458,8 @@ class Scene(_ValueEquality):
             ("camera", camera),
             ("lights", lights),
             ("_material", material),
-            ("ambient", _v.vec3("ambient", ambient, nonnegative=True)),
-            ("background", rgb),
+            ("ambient", _frozen(_v.vec3("ambient", ambient, nonnegative=True))),
+            ("background", _frozen(rgb)),
             ("background_alpha", alpha),
             (
                 "shadow_map_size",
@@ -543,6 +563,40 @@ class Scene(_ValueEquality):
         if obj.mesh.colors is not None:
             return obj.mesh.colors
         return np.broadcast_to(obj.material.color, obj.mesh.vertices.shape)
+
+
+_LIGHT_TYPES = (PointLight, SpotLight, DirectionalLight)
+
+
+def _stored_form(objects, camera, lights, ambient, background, background_alpha, shadow_map_size) -> bool:
+    """Whether the arguments are exactly what a Scene stores after its checks: a non-empty
+    tuple of `Object`s, a `Camera`, a tuple of lights, ambient and background as read-only
+    float64 3-vectors of finite values (ambient >= 0, background in [0, 1]), a float alpha in
+    [0, 1] and an int map size in range."""
+    if not (
+        type(objects) is tuple
+        and objects
+        and all(type(o) is Object for o in objects)
+        and type(camera) is Camera
+        and type(lights) is tuple
+        and all(type(light) in _LIGHT_TYPES for light in lights)
+        and type(background_alpha) is float
+        and 0.0 <= background_alpha <= 1.0
+        and type(shadow_map_size) is int
+        and 16 <= shadow_map_size <= MAX_SHADOW_MAP_SIZE
+    ):
+        return False
+    for value, high in ((ambient, math.inf), (background, 1.0)):
+        if not (
+            type(value) is np.ndarray
+            and value.dtype == np.float64
+            and value.shape == (3,)
+            and not value.flags.writeable  # a Scene's own (read-only): shared safely
+        ):
+            return False
+        if not all(0.0 <= x <= high and math.isfinite(x) for x in value.tolist()):
+            return False
+    return True
 
 
 def _objects_tuple(objects, material: Material | None) -> tuple[Object, ...]:

@@ -176,6 +176,29 @@ def test_the_front_to_back_order_is_kept_while_the_eye_turns_little(renderer):
     assert not np.all(np.diff(d2) >= -step)  # which the mesh's own order is not
 
 
+@pytest.mark.parametrize("kind", ["identity", "turned and scaled", "stretched"])
+def test_the_sort_keys_order_triangles_by_their_world_distance(renderer, kind):
+    """`MeshBuffers._distances`: under a rotation times a uniform scale the keys are the
+    mesh-space |c|^2 - 2 c.e (their order the world distances' order, a constant apart), under
+    any other linear part the world distances themselves."""
+    from glphong.transforms import rotate
+
+    scene = sphere_scene(3, width=48, height=48)
+    renderer.render(scene)
+    (buffers,) = renderer._gpu._meshes.values()
+    linear = {
+        "identity": np.eye(3),
+        "turned and scaled": 2.5 * rotate(37.0, (1, 2, 3))[:3, :3],
+        "stretched": np.diag([1.0, 3.0, 0.5]) @ rotate(20.0, (0, 1, 0))[:3, :3],
+    }[kind]
+    eye = np.array([0.3, -2.0, 4.0])
+    keys = buffers._distances(eye, linear)
+    centroids = buffers.local[buffers.faces].mean(axis=1).astype(np.float64)
+    world = np.einsum("ij,ij->i", (centroids - eye) @ linear.T, (centroids - eye) @ linear.T)
+    order = np.argsort(keys, kind="stable")
+    assert np.all(np.diff(world[order]) >= -1e-5 * np.ptp(world))  # nearest first in the world
+
+
 def test_nearest_first_is_a_stable_order_to_a_65535th_of_the_range():
     from glphong.gpu.resources import nearest_first
 

@@ -181,3 +181,25 @@ def test_scene_parts_compare_and_hash_by_value():
     mesh = glphong.Mesh(TRI_V, TRI_F)
     s1 = glphong.Scene(mesh, cam(), [glphong.PointLight((1, 2, 3))])
     assert s1 == dataclasses.replace(s1) and s1 != dataclasses.replace(s1, mesh=glphong.Mesh(TRI_V, TRI_F))
+
+
+def test_a_new_camera_keeps_the_checked_values_and_bad_ones_are_still_refused():
+    """dataclasses.replace(scene, camera=c) (every frame of an orbit) takes the scene's own
+    checked values as they are, while a value given anew is checked as ever."""
+    mesh = glphong.Mesh(np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]]))
+    scene = glphong.Scene(mesh, glphong.Camera((0, 0, 3), (0, 0, 0), (0, 1, 0)), ambient=(0.1, 0.2, 0.3))
+    moved = dataclasses.replace(scene, camera=glphong.Camera((1, 0, 3), (0, 0, 0), (0, 1, 0)))
+    assert moved.ambient is scene.ambient and moved.objects is scene.objects
+    assert not moved.ambient.flags.writeable and not moved.background.flags.writeable
+    with pytest.raises(glphong.InvalidValueError, match="^ambient"):
+        dataclasses.replace(scene, ambient=np.array([-1.0, 0.0, 0.0]))
+    with pytest.raises(glphong.InvalidValueError, match="^background"):
+        dataclasses.replace(scene, background=np.array([2.0, 0.0, 0.0]))
+    frozen_nan = np.array([np.nan, 0.0, 0.0])
+    frozen_nan.flags.writeable = False
+    with pytest.raises(glphong.InvalidValueError, match="^ambient"):
+        dataclasses.replace(scene, ambient=frozen_nan)
+    with pytest.raises(glphong.InvalidTypeError, match="^lights"):
+        dataclasses.replace(scene, lights=("a light",))
+    with pytest.raises(glphong.InvalidValueError, match="^shadow_map_size"):
+        dataclasses.replace(scene, shadow_map_size=8)

@@ -142,6 +142,8 @@ class MeshBuffers:
         #: id of a program's state -> [vertex array, what its instance attributes point at]
         self.vaos: dict[int, list] = {}
         self._centroids: np.ndarray | None = None
+        self._centroid_norms: np.ndarray | None = None
+        self._face_items: np.ndarray | None = None
         self._sorted_for: tuple[np.ndarray, np.ndarray] | None = None  # (eye, linear) of the order
         self._reordered = False  # the index buffer holds a blended object's order
 
@@ -166,19 +168,36 @@ class MeshBuffers:
             return
         eye = np.asarray(eye_local, dtype=np.float64)
         last = self._sorted_for
-        if (
-            last is not None
-            and np.array_equal(linear, last[1])
-            and np.linalg.norm(eye - last[0]) <= SORT_TOLERANCE * np.linalg.norm(last[0])
-        ):
-            return
+        if last is not None and np.asarray(linear, dtype=np.float64).tobytes() == last[1].tobytes():
+            (x, y, z), (a, b, c) = eye.tolist(), last[0].tolist()  # plain floats: every frame
+            moved = (x - a) ** 2 + (y - b) ** 2 + (z - c) ** 2
+            if moved <= SORT_TOLERANCE**2 * (a * a + b * b + c * c):
+                return
+        self.index.orphan()  # new storage: writing into the last frame's costs a frame's wait
+        self.index.write(self._face_rows()[nearest_first(self._distances(eye, linear))])
+        self._sorted_for = (eye, np.array(linear, dtype=np.float64))
+        self._reordered = False
+
+    def _distances(self, eye: np.ndarray, linear: np.ndarray) -> np.ndarray:
+        """(F,) float32 keys in the order of each triangle's squared world distance from the
+        eye (its centroid's). Under a rotation times a uniform scale (most placements) the
+        order is that of the mesh-space distances, |c|^2 - 2 c.e up to a constant: one
+        product with the eye instead of a 3 x 3 one per triangle."""
         if self._centroids is None:
             self._centroids = self.local[self.faces].mean(axis=1)
-        d = (self._centroids - eye.astype("f4")) @ np.asarray(linear, "f4").T
-        self.index.orphan()  # new storage: writing into the last frame's costs a frame's wait
-        self.index.write(self.faces[nearest_first(np.einsum("ij,ij->i", d, d))])
-        self._sorted_for = (eye, np.array(linear))
-        self._reordered = False
+            self._centroid_norms = np.einsum("ij,ij->i", self._centroids, self._centroids)
+        lin = np.asarray(linear, dtype=np.float64)
+        gram = lin.T @ lin
+        if np.allclose(gram, np.eye(3) * gram[0, 0], rtol=1e-9, atol=1e-12 * abs(gram[0, 0])):
+            return self._centroid_norms - self._centroids @ (2.0 * eye).astype("f4")
+        d = (self._centroids - eye.astype("f4")) @ lin.astype("f4").T
+        return np.einsum("ij,ij->i", d, d)
+
+    def _face_rows(self) -> np.ndarray:
+        """The faces as one 12-byte item a triangle (gathered in one pass, not three)."""
+        if self._face_items is None:
+            self._face_items = self.faces.view(np.dtype((np.void, 12))).reshape(-1)
+        return self._face_items
 
     def sort_back_to_front(self, eye_local: np.ndarray, linear: np.ndarray) -> None:
         """Reorder the index buffer farthest triangle first (by the distance of its centroid
@@ -186,9 +205,11 @@ class MeshBuffers:
         The front-to-back order is forgotten: the next opaque draw sorts again."""
         if self._centroids is None:
             self._centroids = self.local[self.faces].mean(axis=1)
+            self._centroid_norms = np.einsum("ij,ij->i", self._centroids, self._centroids)
+        # The distances as the oracle takes them (its blend order), not `_distances`' shortcut.
         d = (self._centroids - np.asarray(eye_local, "f4")) @ np.asarray(linear, "f4").T
         self.index.orphan()
-        self.index.write(self.faces[farthest_first(np.einsum("ij,ij->i", d, d))])
+        self.index.write(self._face_rows()[farthest_first(np.einsum("ij,ij->i", d, d))])
         self._sorted_for = None
         self._reordered = True
 
