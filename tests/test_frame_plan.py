@@ -234,3 +234,21 @@ def test_buffers_a_frame_drew_from_get_new_storage_before_they_are_written(rende
     assert len(writes) == 2  # the instance data, the index buffer re-sorted
     for k in writes:
         assert k > 0 and calls[k - 1] == ("orphan", calls[k][1])
+
+
+def test_the_same_scene_drawn_again_reuses_its_camera_side_and_keeps_no_scene(renderer):
+    import gc
+    import weakref
+
+    scene = sphere_scene(2, width=32, height=32)
+    first = renderer.render(scene)
+    view = renderer._gpu._last_view[2]
+    assert np.array_equal(renderer.render(scene), first)
+    assert renderer._gpu._last_view[2] is view  # not made again
+    other = dataclasses.replace(scene, camera=scene.camera)
+    assert np.array_equal(renderer.render(other), first)
+    assert renderer._gpu._last_view[2] is not view  # another Scene: its own
+    gone = weakref.ref(other)
+    del other
+    gc.collect()
+    assert gone() is None  # what is kept holds no scene

@@ -123,6 +123,9 @@ class GPURenderer:
         self._instance_buffer: Any = None
         self._instance_generation = 0  # counts new instance buffers (a vertex array's binding names one)
         self._instances_of: tuple | None = None  # (plan, eye, order) whose instances the buffer holds
+        # The last frame's camera side, kept for the same Scene drawn again: (weak references
+        # to the plan and the scene, the FrameView).
+        self._last_view: tuple | None = None
         self._in_use: set = set()  # ids of the meshes and textures the current frame draws
         self._programs_in_use: set = set()
         self._targets: dict[tuple[int, int, int], _Target] = {}
@@ -429,9 +432,14 @@ class GPURenderer:
         pass (every group but the blended ones, nearest first: one instanced draw per group, or
         one draw per object for a program without per-instance matrices, u_mvp instead), then
         the blend pass where the frame has blended objects (docs/conventions.md section 14)."""
-        view = FrameView(plan, scene)
+        last = self._last_view
+        if last is not None and last[0]() is plan and last[1]() is scene:
+            view = last[2]  # the same Scene again: its camera side is the one made last time
+        else:
+            view = FrameView(plan, scene)
+            view.gpu_view_projection = (FLIP_Y @ view.view_projection).T.astype("f4").tobytes()
+            self._last_view = (weakref.ref(plan), weakref.ref(scene), view)
         view.shadow_atlas = atlas
-        view.gpu_view_projection = (FLIP_Y @ view.view_projection).T.astype("f4").tobytes()
         self._upload_instances(plan, view)
         extra = caller_uniforms(uniforms)
         for g in view.order:
