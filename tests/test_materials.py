@@ -727,7 +727,7 @@ def test_normal_scale_flattens_the_map(gpu_renderer):
 def normal_mapped_scene() -> glphong.Scene:
     """Normal-mapped objects: a floor with a repeating 8-bit map, a sphere (its tangents from its
     uv) under a non-uniform scale, a mirrored card, lit by a point and a directional light."""
-    from support.analytic import icosphere_mesh
+    from support.analytic import uv_sphere_mesh
 
     rng = np.random.default_rng(11)
     bumps = rng.normal(size=(16, 16, 2)) * 0.35
@@ -739,17 +739,8 @@ def normal_mapped_scene() -> glphong.Scene:
         glphong.Material(color=(0.7, 0.7, 0.6), ks=0.6, normal_texture=tile),
         rotate(-90, (1, 0, 0)),
     )
-    base = icosphere_mesh(4)
-    v = np.asarray(base.vertices)
-    uv = np.stack(
-        [
-            0.5 + np.arctan2(v[:, 0], v[:, 2]) / (2 * np.pi) * 0.999,
-            0.5 + np.arcsin(np.clip(v[:, 1], -1, 1)) / np.pi,
-        ],
-        1,
-    )
     sphere = glphong.Object(
-        glphong.Mesh(v, base.faces, uv=uv * 2),
+        uv_sphere_mesh(4, repeat=2),
         glphong.Material(color=(0.3, 0.5, 0.9), ks=0.7, normal_texture=_bump_map(32), normal_scale=1.5),
         translate(-0.7, 0.6, 0) @ np.diag([0.6, 0.45, 0.5, 1.0]),
     )

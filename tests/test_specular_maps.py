@@ -94,7 +94,7 @@ def specular_mapped_scene() -> glphong.Scene:
     longitude and latitude) with a float shininess map that wraps by mirror, under a
     non-uniform scale, a mirrored two-sided card with both maps (clamped), and a plain sphere
     beside them; a point and a directional light."""
-    from support.analytic import icosphere_mesh
+    from support.analytic import icosphere_mesh, uv_sphere_mesh
 
     floor = glphong.Object(
         grid_mesh(8, 5.0, uv_range=(0, 3)),
@@ -103,18 +103,9 @@ def specular_mapped_scene() -> glphong.Scene:
         ),
         rotate(-90, (1, 0, 0)),
     )
-    base = icosphere_mesh(4)
-    v = np.asarray(base.vertices)
-    uv = np.stack(
-        [
-            0.5 + np.arctan2(v[:, 0], v[:, 2]) / (2 * np.pi) * 0.999,
-            0.5 + np.arcsin(np.clip(v[:, 1], -1, 1)) / np.pi,
-        ],
-        1,
-    )
     gloss = glphong.Texture(pattern_texture(8, 8, np.float32, seed=9).image, wrap="mirror")
     sphere = glphong.Object(
-        glphong.Mesh(v, base.faces, uv=uv * 2),
+        uv_sphere_mesh(4, repeat=2),
         glphong.Material(color=(0.3, 0.5, 0.9), ks=0.8, shininess=60, shininess_texture=gloss),
         translate(-0.7, 0.6, 0) @ np.diag([0.6, 0.45, 0.5, 1.0]),
     )
@@ -131,7 +122,7 @@ def specular_mapped_scene() -> glphong.Scene:
         translate(0.8, 0.6, 0.2) @ rotate(-25, (0, 1, 0)) @ np.diag([-1.0, 1.0, 1.0, 1.0]),
     )
     plain = glphong.Object(
-        base,
+        icosphere_mesh(4),
         glphong.Material(color=(0.8, 0.6, 0.2), ks=0.6),
         translate(0.1, 0.3, 0.9) @ np.diag([0.3] * 3 + [1]),
     )

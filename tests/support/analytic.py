@@ -67,6 +67,21 @@ def icosphere_mesh(subdivisions: int, radius: float = 1.0, centre=(0.0, 0.0, 0.0
     return glphong.Mesh(verts, np.asarray(m.faces), normals=normals)
 
 
+def uv_sphere_mesh(subdivisions: int, repeat: float = 1.0) -> glphong.Mesh:
+    """`icosphere_mesh` (unit, at the origin) with spherical uv: u round the y axis, v from the
+    bottom pole to the top one, each `repeat` times over."""
+    base = icosphere_mesh(subdivisions)
+    v = np.asarray(base.vertices)
+    uv = np.stack(
+        [
+            0.5 + np.arctan2(v[:, 0], v[:, 2]) / (2 * np.pi) * 0.999,
+            0.5 + np.arcsin(np.clip(v[:, 1], -1, 1)) / np.pi,
+        ],
+        1,
+    )
+    return glphong.Mesh(v, base.faces, uv=uv * repeat)
+
+
 def raycast_sphere(scene: glphong.Scene, centre, radius: float):
     """(image (H, W, 3) float64, hit mask (H, W)) of the true sphere under `scene`'s camera,
     lights and material; pixels sampled at their centres (docs/conventions.md section 4)."""
