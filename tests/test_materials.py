@@ -14,7 +14,7 @@ from glphong.transforms import rotate, translate
 
 from support.agreement import SHADINGS, check_agreement
 from support.meshfiles import write_gltf, write_obj
-from support.objects import grid_mesh, pattern_texture
+from support.objects import grid_mesh, pattern_texture, with_materials
 
 
 def _facing_quad(material: glphong.Material, width: int = 32, height: int = 32) -> glphong.Scene:
@@ -115,13 +115,7 @@ def test_emission_gpu_matches_cpu(gpu_renderer, artifacts, shading):
     scene = emissive_scene()
     check_agreement(gpu_renderer, scene, shading, artifacts, "emissive")
     # The emission shows: the same scene without it is darker.
-    dark = dataclasses.replace(
-        scene,
-        objects=tuple(
-            dataclasses.replace(o, material=dataclasses.replace(o.material, emissive=(0, 0, 0)))
-            for o in scene.objects
-        ),
-    )
+    dark = with_materials(scene, emissive=(0, 0, 0))
     assert gpu_renderer.render(scene, shading).mean() > gpu_renderer.render(dark, shading).mean() + 0.05
 
 

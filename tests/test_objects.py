@@ -16,7 +16,14 @@ from glphong.cpu.texture import sample_bilinear, wrap_index
 from glphong.transforms import translate
 
 from support.analytic import icosphere_mesh, raycast_sphere, sphere_scene
-from support.objects import checker_texture, grid_mesh, instanced, overlapping, textured_objects
+from support.objects import (
+    checker_texture,
+    grid_mesh,
+    instanced,
+    overlapping,
+    textured_objects,
+    with_materials,
+)
 
 # -- light kinds ----------------------------------------------------------------------------------
 
@@ -155,10 +162,7 @@ def test_gouraud_modulates_the_lit_colour_by_the_texel():
     clamped, interpolated, times the texel; Phong: texel * base in the formula."""
     scene = textured_objects()
     plain = glphong.Scene(
-        [
-            dataclasses.replace(o, material=dataclasses.replace(o.material, texture=None))
-            for o in scene.objects
-        ],
+        [o for o in with_materials(scene, texture=None).objects],
         scene.camera,
         scene.lights,
         ambient=scene.ambient,

@@ -16,7 +16,7 @@ from glphong.transforms import rotate, translate
 
 from support.agreement import SHADINGS, check_agreement
 from support.meshfiles import TEXELS, write_obj
-from support.objects import grid_mesh, pattern_texture
+from support.objects import grid_mesh, pattern_texture, with_materials
 
 #: Two texels, black on the left (u < 0.5) and white on the right, clamped at the edges.
 HALF_BLACK = glphong.Texture(np.array([[[0, 0, 0], [255, 255, 255]]], np.uint8), wrap="clamp")
@@ -141,15 +141,7 @@ def test_specular_maps_gpu_match_cpu(gpu_renderer, artifacts, shading):
     """Pixel by pixel as section 6; and the maps show: without them the picture differs."""
     scene = specular_mapped_scene()
     check_agreement(gpu_renderer, scene, shading, artifacts, "specular_mapped")
-    unmapped = dataclasses.replace(
-        scene,
-        objects=tuple(
-            dataclasses.replace(
-                o, material=dataclasses.replace(o.material, specular_texture=None, shininess_texture=None)
-            )
-            for o in scene.objects
-        ),
-    )
+    unmapped = with_materials(scene, specular_texture=None, shininess_texture=None)
     for render in (gpu_renderer.render, render_cpu):
         assert glphong.compare(render(scene, shading), render(unmapped, shading)).frac_over(4 / 255) > 0.05
 

@@ -13,6 +13,14 @@ from glphong.transforms import rotate, scale, translate
 from support.analytic import icosphere_mesh
 
 
+def with_materials(scene: glphong.Scene, **fields) -> glphong.Scene:
+    """`scene` with `fields` replaced in every object's material."""
+    objects = tuple(
+        dataclasses.replace(o, material=dataclasses.replace(o.material, **fields)) for o in scene.objects
+    )
+    return dataclasses.replace(scene, objects=objects)
+
+
 def grid_mesh(n: int = 12, size: float = 2.0, uv_range=(0.0, 1.0), colors: bool = False) -> glphong.Mesh:
     """An n x n quad grid in the plane z = 0, side `size`, centred; uv running over `uv_range`
     on both axes (u with x, v with y), counter-clockwise seen from +z."""
