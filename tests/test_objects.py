@@ -162,7 +162,7 @@ def test_gouraud_modulates_the_lit_colour_by_the_texel():
     clamped, interpolated, times the texel; Phong: texel * base in the formula."""
     scene = textured_objects()
     plain = glphong.Scene(
-        [o for o in with_materials(scene, texture=None).objects],
+        with_materials(scene, texture=None).objects,
         scene.camera,
         scene.lights,
         ambient=scene.ambient,
