@@ -1,4 +1,7 @@
 #version 330 core
+// only where NORMAL_MAPPED
+// (glphong/gpu/programs.py: the other flat programs have no geometry stage; their fragment
+// stage takes the face normal from the derivatives of the position, shaders/flat.frag.)
 // Flat shading: one normal per triangle, its geometric normal (v1 - v0) x (v2 - v0) in the
 // mesh's own space, taken to the world as normals are (docs/conventions.md section 9): the
 // world-space cross product, reversed under a mirror.

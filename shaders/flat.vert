@@ -1,5 +1,6 @@
 #version 330 core
-// Flat shading: positions, colours and uv go on to the geometry stage, which adds the face normal.
+// Flat shading: positions, colours and uv go on to the geometry stage, which adds the face
+// normal (or, NO_GEOMETRY_STAGE, to the fragment stage, which finds it).
 
 in vec3 in_position;
 in vec3 in_color;
@@ -11,13 +12,23 @@ uniform mat4 u_view_projection;
 uniform bool u_has_colors;
 uniform vec3 u_base_color;
 
+#ifdef NO_GEOMETRY_STAGE  // straight to the fragment stage, which finds the face normal itself
+#define g_position v_position
+#define g_color v_color
+#define g_uv v_uv
+#define g_handedness v_handedness
+#define g_object_id v_object_id
+#define PER_FACE flat
+#else
+#define PER_FACE
+#endif
 out vec3 g_position;
 out vec3 g_color;
 out vec2 g_uv;
-out float g_handedness;  // -1 under a mirror: the world winding is reversed
+PER_FACE out float g_handedness;  // -1 under a mirror: the world winding is reversed
 #ifdef OUTPUT_CHANNELS
 in float in_object_id;
-out float g_object_id;
+PER_FACE out float g_object_id;
 #endif
 
 void main() {

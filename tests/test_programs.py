@@ -174,3 +174,26 @@ def test_the_size_limit_counts_every_included_byte(tmp_path):
         preprocess(tmp_path / "a.frag", [tmp_path], {})
     _write(tmp_path, "b.frag", "#version 330 core\n" + '#include "big.glsl"\n' * 7)
     assert len(preprocess(tmp_path / "b.frag", [tmp_path], {}).files) == 8
+
+
+def test_a_geometry_stage_marked_only_where_a_define_is_left_out_without_it(tmp_path):
+    """The built-in flat mode's geometry stage is used only where NORMAL_MAPPED (it bends the
+    face normal by the map at the face's centre); its other programs find the face normal in
+    the fragment stage. A geometry stage without the marker is always a stage."""
+    from glphong.gpu.programs import drop_optional_geometry
+
+    stages = find_program("flat", [builtin_shader_dir()])
+    assert "geometry_shader" in stages
+    plain: dict = {"NUM_LIGHTS": 1}
+    assert "geometry_shader" not in drop_optional_geometry(stages, plain)
+    assert plain["NO_GEOMETRY_STAGE"] == 1
+    mapped: dict = {"NUM_LIGHTS": 1, "NORMAL_MAPPED": 1}
+    assert drop_optional_geometry(stages, mapped) == stages and "NO_GEOMETRY_STAGE" not in mapped
+    for name, text in (
+        ("mine.vert", "#version 330 core\nvoid main() {}\n"),
+        ("mine.frag", "#version 330 core\nvoid main() {}\n"),
+    ):
+        (tmp_path / name).write_text(text)
+    (tmp_path / "mine.geom").write_text("#version 330 core\n// a stage of my own\nvoid main() {}\n")
+    own = find_program("mine", [tmp_path])
+    assert drop_optional_geometry(own, {}) == own

@@ -181,6 +181,31 @@ def find_program(shading: str, search_dirs: Sequence[Path]) -> dict[str, Path]:
     raise ShaderError(f"shading mode {shading!r}: no {shading}.vert in {', '.join(map(str, search_dirs))}")
 
 
+#: A geometry stage whose line after ``#version`` is ``// only where NAME`` is a stage only of
+#: the programs compiled with the define NAME; the others are compiled without it, with NO_GEOMETRY_STAGE
+#: defined in their vertex and fragment stages (the built-in flat mode: its geometry stage bends
+#: the face normal by a normal map, and without a map the fragment stage finds the face normal
+#: itself, which costs llvmpipe less than a geometry stage).
+_ONLY_WHERE = re.compile(r"^\s*//\s*only where\s+([A-Za-z_][A-Za-z0-9_]*)\s*$")
+
+
+def drop_optional_geometry(stages: dict[str, Path], defines: dict[str, object]) -> dict[str, Path]:
+    """`stages` without the geometry stage where its line after ``#version`` asks for a define
+    `defines` lacks (``// only where NAME``); NO_GEOMETRY_STAGE is then added to `defines`."""
+    geometry = stages.get("geometry_shader")
+    if geometry is None:
+        return stages
+    with open(geometry, encoding="utf-8", errors="replace") as fh:
+        first = fh.readline()
+        if _VERSION.match(first):
+            first = fh.readline()
+    m = _ONLY_WHERE.match(first)
+    if m is None or m.group(1) in defines:
+        return stages
+    defines["NO_GEOMETRY_STAGE"] = 1
+    return {stage: path for stage, path in stages.items() if stage != "geometry_shader"}
+
+
 def available_modes(search_dirs: Sequence[Path]) -> list[str]:
     """Names of all shading modes found in `search_dirs`."""
     names = set()

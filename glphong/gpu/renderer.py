@@ -22,7 +22,13 @@ from ..plan import INSTANCE_FLOATS, FrameView, ObjectPlan, mesh_centre, object_k
 from ..scene import Scene
 from .context import GLContext
 from .maps import bind_maps, blending, feature_flags, set_map_uniforms
-from .programs import available_modes, builtin_shader_dir, compile_program, find_program
+from .programs import (
+    available_modes,
+    builtin_shader_dir,
+    compile_program,
+    drop_optional_geometry,
+    find_program,
+)
 from .resources import (
     IDENTITY_UV_UNIFORM,
     SORT_LIMIT,
@@ -211,6 +217,7 @@ class GPURenderer:
                         f"shaders/lighting.glsl)"
                     )
                 defines["OUTPUT_CHANNELS"] = 1
+            stages = drop_optional_geometry(stages, defines)
             state = ProgramState(compile_program(self.ctx, stages, self.search_dirs, defines), key)
         self._programs[key] = state  # most recently used last
         self._programs_in_use.add(id(state))
