@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import course_files as _course_files
+from . import mesh as _mesh
 from . import scene as _scene
 from . import validate as _v
 from .errors import InvalidTypeError, InvalidValueError, describe
@@ -170,7 +171,7 @@ def _course_faces(name: str, faces, n_vertices: int) -> np.ndarray:
         raise InvalidValueError(
             f"{name}: expected shape (3, Nt), a triangle a column, got shape {tuple(arr.shape)}"
         )
-    return _scene._faces(name, arr.T, n_vertices)
+    return _mesh._faces(name, arr.T, n_vertices)
 
 
 def calculate_normals(verts, faces) -> np.ndarray:
@@ -347,7 +348,7 @@ def project(verts, focal, eye, lookat, up, M, N, H, W) -> tuple[np.ndarray, np.n
 def _triangle_inputs(vertsp, vertsn, vertsc, bcoords, cam_pos, mat, lights, light_amb, X, vertsw, depths):
     p = _v.as_array("vertsp", vertsp, (2, 3))
     n = _v.as_array("vertsn", vertsn, (3, 3))
-    c = _scene._colors("vertsc", _v.as_array("vertsc", vertsc, (3, 3)).T, 3)  # a corner a row
+    c = _mesh._colors("vertsc", _v.as_array("vertsc", vertsc, (3, 3)).T, 3)  # a corner a row
     if not (
         isinstance(X, np.ndarray)
         and X.ndim == 3
