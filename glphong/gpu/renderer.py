@@ -21,6 +21,7 @@ from ..frames import Frame
 from ..plan import INSTANCE_FLOATS, FrameView, ObjectPlan, mesh_centre, object_key
 from ..scene import Scene
 from .context import GLContext
+from .instances import InstanceBuffer
 from .maps import bind_maps, blending, feature_flags, set_map_uniforms
 from .programs import (
     available_modes,
@@ -126,9 +127,7 @@ class GPURenderer:
         self._plans: dict[tuple, ObjectPlan] = {}  # object_key -> plan, least recent first
         self._plan_bytes = 0
         self._dead_plans: list[tuple] = []  # keys of plans one of whose objects died
-        self._instance_buffer: Any = None
-        self._instance_generation = 0  # counts new instance buffers (a vertex array's binding names one)
-        self._instances_of: tuple | None = None  # (plan, eye, order) whose instances the buffer holds
+        self._instances = InstanceBuffer(self.ctx)
         # The last frame's camera side, kept for the same Scene drawn again: (weak references
         # to the plan and the scene, the FrameView).
         self._last_view: tuple | None = None
@@ -294,30 +293,7 @@ class GPURenderer:
     def _drop_plan(self, plan: ObjectPlan) -> None:
         self._plan_bytes -= plan.nbytes
         self._shadows.forget(plan)
-        if self._instances_of is not None and self._instances_of[0] is plan:
-            self._instances_of = None
-
-    def _upload_instances(self, plan: ObjectPlan, view: FrameView) -> None:
-        """The frame's instance data into the one instance buffer: written only when the
-        objects, the eye or the draw order changed (grown, never shrunk, so a long run makes
-        no new buffers)."""
-        key = (plan, view.eye.tobytes(), view.objects_in_order.tobytes())
-        last = self._instances_of
-        if last is not None and last[0] is plan and last[1:] == key[1:]:
-            return
-        data = view.instance_data(plan)
-        if self._instance_buffer is None or self._instance_buffer.size < data.nbytes:
-            if self._instance_buffer is not None:
-                self._instance_buffer.release()
-            size = 1 << max(12, (data.nbytes - 1).bit_length())
-            self._instance_buffer = self.ctx.buffer(reserve=size)
-            self._instance_generation += 1
-        else:
-            # New storage under the same buffer (its bindings stay): on llvmpipe, writing into
-            # the storage the last frame drew from costs about 2 ms at 512x512.
-            self._instance_buffer.orphan()
-        self._instance_buffer.write(data)
-        self._instances_of = key
+        self._instances.forget(plan)
 
     def _readback(self, size: int) -> bytearray:
         """A reused buffer for the pixels read back (one allocation per image size)."""
@@ -447,7 +423,7 @@ class GPURenderer:
             view.gpu_view_projection = (FLIP_Y @ view.view_projection).T.astype("f4").tobytes()
             self._last_view = (weakref.ref(plan), weakref.ref(scene), view)
         view.shadow_atlas = atlas
-        self._upload_instances(plan, view)
+        self._instances.upload(plan, view)
         extra = caller_uniforms(uniforms)
         for g in view.order:
             if plan.groups[g].alpha != "blend":
@@ -498,7 +474,7 @@ class GPURenderer:
             else:
                 buffers.restore_order()
         if "in_model" in state.members:
-            self._bind_instances(slot, state.members, first)
+            self._instances.bind(slot, state.members, first)
             slot[0].render(instances=count)
         else:  # a mode of one's own that places vertices with u_mvp: one draw per object
             mvp = state.members.get("u_mvp")
@@ -522,45 +498,6 @@ class GPURenderer:
             + feature_flags(group)
         )
         return self._program(shading, view.num_lights, channels, flags, view.point_lights, view.spot_lights)
-
-    def _bind_instances(self, slot: list, members, first: int) -> None:
-        """Point the per-instance attributes (in_model: 4 columns, in_normal_matrix: 3) at the
-        group's instances in the instance buffer (nothing to do when they point there)."""
-        bound = (self._instance_generation, first)
-        if slot[1] == bound:
-            return
-        vao = slot[0]
-        stride = 4 * INSTANCE_FLOATS
-        base = first * stride
-        loc = members["in_model"].location
-        for c in range(4):
-            vao.bind(
-                loc + c, "f", self._instance_buffer, "4f", offset=base + 16 * c, stride=stride, divisor=1
-            )
-        normal = members.get("in_normal_matrix")
-        if normal is not None:
-            for c in range(3):
-                vao.bind(
-                    normal.location + c,
-                    "f",
-                    self._instance_buffer,
-                    "3f",
-                    offset=base + 64 + 12 * c,
-                    stride=stride,
-                    divisor=1,
-                )
-        object_id = members.get("in_object_id")
-        if object_id is not None:
-            vao.bind(
-                object_id.location,
-                "f",
-                self._instance_buffer,
-                "1f",
-                offset=base + 100,
-                stride=stride,
-                divisor=1,
-            )
-        slot[1] = bound
 
     def _set_material(self, state: ProgramState, material, buffers: MeshBuffers, texture) -> None:
         """The material's and the mesh's uniforms (each written only where it changed)."""
@@ -600,8 +537,7 @@ class GPURenderer:
             with self.gl.current():
                 self._meshes.release_all()
                 self._textures.release_all()
-                if self._instance_buffer is not None:
-                    self._instance_buffer.release()
+                self._instances.release()
                 for state in self._programs.values():
                     state.release()
                 for target in self._targets.values():
@@ -611,7 +547,6 @@ class GPURenderer:
             self._meshes.entries.clear()
             self._textures.entries.clear()
             self._plans.clear()
-            self._instance_buffer = self._instances_of = None
             self._programs.clear()
             self._targets.clear()
             self.gl.release()

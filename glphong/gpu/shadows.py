@@ -167,14 +167,9 @@ class ShadowPass:
         return ShadowAtlas(texture, framebuffer, fits)
 
     def _bind(self, slot: list, state: ProgramState, first: int) -> None:
-        from ..plan import INSTANCE_FLOATS
+        from .instances import point_instances
 
-        stride = 4 * INSTANCE_FLOATS
-        loc = state.members["in_model"].location
-        for c in range(4):
-            slot[0].bind(
-                loc + c, "f", self.buffer, "4f", offset=first * stride + 16 * c, stride=stride, divisor=1
-            )
+        point_instances(slot[0], state.members, self.buffer, first)
         slot[1] = None  # the frame's programs bind their own
 
     def set_uniforms(self, state: ProgramState, view) -> None:
