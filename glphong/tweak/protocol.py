@@ -35,6 +35,7 @@ import json
 import math
 import re
 import struct
+from collections.abc import Sequence
 from typing import Any
 
 from ..errors import GlphongError
@@ -217,6 +218,17 @@ def _validate_new_mode(msg: dict) -> dict:
     if not isinstance(source, str) or not _MODE_NAME.match(source):
         raise ProtocolError(f"from: expected the name of the mode to copy, got {_show(source)}")
     return {"type": "new_mode", "seq": msg.get("seq"), "name": name, "from": source}
+
+
+def check_new_mode(name: str, source: str, shadings: Sequence[str], seq) -> None:
+    """A validated new_mode message's copy of mode `source` named `name`, against the
+    session's `shadings`: the source one of them, the name new, at most MAX_MODES in all."""
+    if source not in shadings:
+        raise ProtocolError(f"from: expected one of {', '.join(map(repr, shadings))}, got {source!r}", seq)
+    if name in shadings:
+        raise ProtocolError(f"name: there is already a mode {name!r}", seq)
+    if len(shadings) >= MAX_MODES:
+        raise ProtocolError(f"name: the page holds at most {MAX_MODES} modes", seq)
 
 
 def _validate_source(msg: dict) -> dict:

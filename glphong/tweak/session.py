@@ -25,14 +25,16 @@ from typing import Callable, NamedTuple, Optional
 
 from ..errors import BackendUnavailable, GlphongError, ShaderError
 from ..scene import Scene
-from .protocol import FRAME_UNIFORMS, MAX_LIGHTS, MAX_MODES, MAX_SOURCE_BYTES, MAX_UNIFORMS, ProtocolError
+from .protocol import FRAME_UNIFORMS, MAX_LIGHTS, MAX_MODES, MAX_SOURCE_BYTES, ProtocolError, check_new_mode
 from .sources import (
     STAGE_SUFFIXES,
     SUPPORTED_UNIFORM_TYPES,
     SourceSets,
     coerce_uniforms,
+    copied_stages,
     describe_error,
     initial_sources,
+    keep_uniforms,
     limit_error,
     mode_files,
     program_key,
@@ -48,7 +50,14 @@ from .state import (
     scene_ranges,
     scene_state,
 )
-from .worker import DEFAULT_MEMORY_LIMIT, DEFAULT_TIMEOUT, JPEG_QUALITY, LimitExceeded, RenderWorker
+from .worker import (
+    DEFAULT_MEMORY_LIMIT,
+    DEFAULT_TIMEOUT,
+    JPEG_QUALITY,
+    LimitExceeded,
+    RenderWorker,
+    what_failed,
+)
 
 #: Seconds between frames while u_time plays (and the program uses it).
 ANIMATION_PERIOD = 1 / 30
@@ -259,7 +268,7 @@ class TweakSession:
                     self._scene, self._shading, self._selected, self.shadings, self.max_lights, msg
                 )
                 self._scene, self._shading, self._selected = scene, shading, selected
-                self._keep_uniforms(msg.get("uniforms", {}))
+                keep_uniforms(self._uniforms, msg.get("uniforms", {}), self._uniform_types)
                 if "playing" in msg:
                     self._clock.play(msg["playing"])
                 if "time" in msg:
@@ -278,27 +287,12 @@ class TweakSession:
     def _new_mode(self, msg: dict, seq) -> dict:
         """A copy of mode msg["from"] named msg["name"] (under _cond); the event telling pages."""
         name, source = msg["name"], msg["from"]
-        if source not in self.shadings:
-            raise ProtocolError(
-                f"from: expected one of {', '.join(map(repr, self.shadings))}, got {source!r}", seq
-            )
-        if name in self.shadings:
-            raise ProtocolError(f"name: there is already a mode {name!r}", seq)
-        if len(self.shadings) >= MAX_MODES:
-            raise ProtocolError(f"name: the page holds at most {MAX_MODES} modes", seq)
-        files = {name + s: self._pending[source + s] for s in STAGE_SUFFIXES if source + s in self._pending}
+        check_new_mode(name, source, self.shadings, seq)
+        files = copied_stages(self._pending, source, name)
         if any(f in self._pending for f in files) or not any(f.endswith(".frag") for f in files):
             raise ProtocolError(f"name: {name!r} would replace files this session has", seq)
         self._pending.update(files)
-        good = self._sets.good(source)
-        good.update(
-            {
-                name + s: good.get(source + s, self._pending[name + s])
-                for s in STAGE_SUFFIXES
-                if name + s in files
-            }
-        )
-        self._sets.add_mode(name, good)
+        self._sets.add_copy(source, name, files)
         self.shadings = sorted(self.shadings + [name])
         self._shading = name
         self._sources_version += 1
@@ -308,17 +302,6 @@ class TweakSession:
             "files": {m: mode_files(self._pending, m) for m in self.shadings},
             "sources": files,
         }
-
-    def _keep_uniforms(self, values: dict) -> None:
-        """Record the page's uniform values (under _cond), newest last. Bounded: the current
-        program's uniforms are kept, and of the other names (a mode not shown now, a
-        declaration being retyped) only the `MAX_UNIFORMS` set last."""
-        for name, value in values.items():
-            self._uniforms.pop(name, None)
-            self._uniforms[name] = value
-        others = [name for name in self._uniforms if name not in self._uniform_types]
-        for name in others[: max(0, len(others) - MAX_UNIFORMS)]:
-            del self._uniforms[name]
 
     def request_image(self, fmt: str = "png") -> Future:
         """A Future of the current state rendered and encoded as "png" or "jpeg" bytes; it
@@ -430,7 +413,7 @@ class TweakSession:
                         break
                     self._frame_failed(exc, job.acks, requests)
         except BaseException as exc:
-            stopped = f"the render thread stopped ({_what(exc)})"
+            stopped = f"the render thread stopped ({what_failed(exc)})"
             raise
         finally:
             self._ready.set()
@@ -457,7 +440,7 @@ class TweakSession:
 
     def _frame_failed(self, exc: Exception, acks, requests: list[tuple[str, Future]]) -> None:
         """Report a frame that failed for a reason not glphong's own, and fail its requests."""
-        error = GlphongError(f"tweak: the frame failed ({_what(exc)})")
+        error = GlphongError(f"tweak: the frame failed ({what_failed(exc)})")
         error.__cause__ = exc
         self._broadcast({"type": "error", "message": str(error)}, None, acks)
         for _, fut in requests:
@@ -613,8 +596,3 @@ class _Job(NamedTuple):
     acks: dict[int, int | None]
     state_dirty: bool
     requests: list[tuple[str, Future]]
-
-
-def _what(exc: BaseException) -> str:
-    """``Type: message`` of an unexpected exception (a MemoryError may have no message)."""
-    return f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__

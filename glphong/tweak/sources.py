@@ -7,11 +7,11 @@ from __future__ import annotations
 import contextlib
 import re
 import threading
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from ..errors import GlphongError, ShaderError
-from .protocol import BUILTIN_UNIFORMS, FRAME_UNIFORMS, MAX_SOURCE_BYTES
+from .protocol import BUILTIN_UNIFORMS, FRAME_UNIFORMS, MAX_SOURCE_BYTES, MAX_UNIFORMS
 from .worker import LimitExceeded
 
 #: Custom uniform types that get a control on the page.
@@ -240,6 +240,23 @@ def program_key(sources: dict[str, str], shading: str, num_lights: int) -> tuple
     return (shading, num_lights, tuple(sorted(sources.items())))
 
 
+def copied_stages(sources: dict[str, str], source: str, name: str) -> dict[str, str]:
+    """Mode `source`'s stage files of `sources`, named for a new mode `name`."""
+    return {name + s: sources[source + s] for s in STAGE_SUFFIXES if source + s in sources}
+
+
+def keep_uniforms(kept: dict, values: dict, current: Mapping) -> None:
+    """Record the page's uniform `values` in `kept`, newest last. Bounded: the `current`
+    program's uniforms are kept, and of the other names (a mode not shown now, a declaration
+    being retyped) only the `MAX_UNIFORMS` set last."""
+    for name, value in values.items():
+        kept.pop(name, None)
+        kept[name] = value
+    others = [name for name in kept if name not in current]
+    for name in others[: max(0, len(others) - MAX_UNIFORMS)]:
+        del kept[name]
+
+
 class SourceSets:
     """The sources of a session `folder` (the renderer's ``shader_dir``): what is on disk, each
     mode's last good set (compiled and drew a frame within the limits) with the earlier good
@@ -267,10 +284,13 @@ class SourceSets:
         with self._lock:
             return {mode: dict(good) for mode, good in self._good.items()}
 
-    def add_mode(self, shading: str, good: dict[str, str]) -> None:
-        """A new mode whose good set is `good` (its stages copied from another mode's)."""
+    def add_copy(self, source: str, name: str, files: dict[str, str]) -> None:
+        """A new mode `name` whose stages `files` (`copied_stages`) are mode `source`'s: its
+        good set is `source`'s, renamed, with `files`' text for a stage that set lacks."""
         with self._lock:
-            self._good[shading] = dict(good)
+            good = dict(self._good.get(source, self.initial))
+            good.update({f: good.get(source + f[len(name) :], text) for f, text in files.items()})
+            self._good[name] = good
 
     def drew(self, shading: str, sources: dict[str, str]) -> None:
         """`sources` compiled and drew within the limits: the mode's new good set."""

@@ -420,7 +420,7 @@ def _child_main(
         conn.send(("unavailable", str(exc)))
         return
     except BaseException as exc:
-        conn.send(("error", _what(exc)))
+        conn.send(("error", what_failed(exc)))
         return
     _limit_memory(memory_limit)
     conn.send(("ready", info))
@@ -442,7 +442,7 @@ def _child_main(
         except GlphongError as exc:
             reply = ("glphong_error", str(exc))
         except Exception as exc:
-            reply = ("error", _what(exc))
+            reply = ("error", what_failed(exc))
         try:
             conn.send(reply)
         except MemoryError:
@@ -534,5 +534,6 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the child
             os._exit(1)
 
 
-def _what(exc: BaseException) -> str:
+def what_failed(exc: BaseException) -> str:
+    """``Type: message`` of an unexpected exception (a MemoryError may have no message)."""
     return f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
