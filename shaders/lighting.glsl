@@ -40,8 +40,9 @@
 //                      surface_maps_at(uv), called in a vertex stage before phong_lighting:
 //                      the specular and shininess maps at the vertex (section 14);
 //                      write_channels(point, normal, object_id) after it, where OUTPUT_CHANNELS
-//                      is defined (a frame asked for depth, normals or ids): lit_normal is
-//                      the normal phong_lighting used, in_object_id (per instance) the id.
+//                      is defined (a frame asked for depth, normals or ids; its value is
+//                      how many words the frame reads, 1, 2 or 4): lit_normal is the
+//                      normal phong_lighting used, in_object_id (per instance) the id.
 //
 // Two-sided materials (u_two_sided): the normal is flipped towards the eye where the eye is
 // behind the triangle's plane, the plane's side being the one the normal points to. In a
@@ -286,7 +287,11 @@ vec4 surface_output(vec3 lit, vec2 uv) {
 layout(location = 1) out uvec4 f_channels;
 
 void write_channels(vec3 point, vec3 normal, float object_id) {
+#if OUTPUT_CHANNELS >= 4
     uvec3 q = uvec3(ivec3(round(normalize(normal) * 32767.0))) & 0xFFFFu;
+#else
+    uvec3 q = uvec3(0u);  // words 2 and 3 not read: no normal packed
+#endif
     f_channels = uvec4(floatBitsToUint(1.0 / -dot(point, u_view_dir)), uint(object_id) + 1u,
                        q.x | (q.y << 16), q.z);
 }

@@ -711,6 +711,26 @@ def test_bop_rgb_is_rgb_beside_rgba_images(lshape, tmp_path):
             full = rgba[..., 3] == 255
             assert full.mean() > 0.1 and np.array_equal(read_rgba(rgb)[full], rgba[full])
             assert (rgb.read_bytes() == image.read_bytes()) == (outputs == "color")
+            assert rgb.samefile(image) == (outputs == "color")  # one file: a hard link
+
+
+def test_bop_rgb_is_written_again_where_links_fail(lshape, tmp_path, monkeypatch):
+    """A file system without hard links: rgb/ gets the colour PNG's bytes as its own file, and
+    no temporary is left behind."""
+
+    def refuse(src, dst, **kwargs):
+        raise OSError(1, "Operation not permitted")
+
+    monkeypatch.setattr("glphong.batch.writing.os.link", refuse)
+    out = tmp_path / "out"
+    assert run_batch(lshape, "-o", out, "--orbit", "2", "--size", "32x24", "--annotations", "bop") == 0
+    for i in range(2):
+        rgb, image = (
+            out / "lshape" / "bop" / "rgb" / f"{i:06d}.png",
+            out / "lshape" / "images" / f"{i:05d}.png",
+        )
+        assert rgb.read_bytes() == image.read_bytes() and not rgb.samefile(image)
+    assert not [p for p in out.rglob("*.tmp")]
 
 
 def test_a_negative_seed_is_refused_in_one_line(lshape, tmp_path, capsys):

@@ -12,6 +12,7 @@ import glphong
 from glphong.compare import compare
 
 from support.analytic import icosphere_mesh, raycast_sphere, sphere_scene
+from support.objects import three_objects
 
 
 def covered(image: np.ndarray, background=(0, 0, 0)) -> np.ndarray:
@@ -300,20 +301,26 @@ def test_multisampling_smooths_edges_and_leaves_the_inside_alone(gpu_renderer):
 
 @pytest.mark.parametrize("samples", [1, 4])
 def test_channels_attachment_holds_the_words_the_frame_reads(samples):
-    """A frame of depth (and ids) stores one (two) words a pixel, one with normals four; the
-    depth and ids are the same whichever (sample 0 where multisampled)."""
+    """A frame of depth (and ids of several objects) stores one (two) words a pixel, one with
+    normals four; a scene of one object reads its ids from the depth word too. The depth and
+    ids are the same whichever (sample 0 where multisampled)."""
     r = glphong.Renderer("auto", samples=samples)
     if r.backend == "cpu":
         pytest.skip("no OpenGL backend")
     scene = sphere_scene(2, width=40, height=30)
+    several = three_objects(40, 30)
     with r:
-        full = r.render(scene, outputs=("depth", "object_id", "normal"))
-        for outputs, words in ((("depth",), 1), (("depth", "object_id"), 2), (("color", "object_id"), 2)):
-            frame = r.render(scene, outputs=outputs)
-            attachment = r._gpu._targets[(40, 30, words)].draw.color_attachments[1]
-            assert attachment.components == words, outputs
-            for name in outputs:
-                if name != "color":
-                    assert np.array_equal(frame[name], full[name]), (outputs, name)
-        assert r._gpu._targets[(40, 30, 4)].draw.color_attachments[1].components == 4
-        assert np.isfinite(full.depth).sum() > 300 and (full.object_id == 0).sum() > 300
+        for sc, id_words in ((scene, 1), (several, 2)):
+            full = r.render(sc, outputs=("depth", "object_id", "normal"))
+            asks = ((("depth",), 1), (("depth", "object_id"), id_words), (("color", "object_id"), id_words))
+            for outputs, words in asks:
+                frame = r.render(sc, outputs=outputs)
+                attachment = r._gpu._targets[(40, 30, words)].draw.color_attachments[1]
+                assert attachment.components == words, outputs
+                for name in outputs:
+                    if name != "color":
+                        assert np.array_equal(frame[name], full[name]), (outputs, name)
+            assert r._gpu._targets[(40, 30, 4)].draw.color_attachments[1].components == 4
+            drawn = np.isfinite(full.depth)
+            assert drawn.sum() > 300 and np.array_equal(full.object_id >= 0, drawn)
+            assert set(np.unique(full.object_id)) == {-1, *range(len(sc.objects))}

@@ -129,12 +129,18 @@ def _chunk(kind: bytes, data: bytes) -> bytes:
 
 
 def encode_png_grey(pixels: np.ndarray, level: int = 1) -> bytes:
-    """A greyscale PNG of (H, W) uint8 or uint16 pixels (16-bit stored big-endian)."""
+    """A greyscale PNG of (H, W) uint8 or uint16 pixels (16-bit stored big-endian), or of a
+    bool mask as 8-bit 0 and 255."""
     h, w = pixels.shape
     bits = 16 if pixels.dtype == np.uint16 else 8
-    data = np.ascontiguousarray(pixels.astype(">u2") if bits == 16 else pixels.astype(np.uint8))
-    rows = np.zeros((h, data.nbytes // max(h, 1) + 1), np.uint8)  # filter 0 (none) on every row
-    rows[:, 1:] = data.view(np.uint8).reshape(h, -1)
+    rows = np.empty((h, w * bits // 8 + 1), np.uint8)
+    rows[:, 0] = 0  # filter 0 (none) on every row
+    if pixels.dtype == bool:
+        np.multiply(pixels.view(np.uint8), np.uint8(255), out=rows[:, 1:])
+    elif bits == 16:
+        rows[:, 1:] = pixels.astype(">u2").view(np.uint8).reshape(h, -1)
+    else:
+        rows[:, 1:] = pixels
     header = struct.pack(">IIBBBBB", w, h, bits, 0, 0, 0, 0)
     return b"".join(
         (
@@ -226,11 +232,11 @@ def _enlarged(camera, factor: int = 3):
 def depth_counts(depth: np.ndarray, scale: float) -> np.ndarray:
     """(H, W) uint16 of BOP's depth PNG: round(depth * `scale`) held in 1-65535 where the
     depth is finite, 0 where it is not (nothing drawn: inf)."""
-    finite = np.isfinite(depth)
-    scaled = np.multiply(depth, np.float32(scale), out=np.zeros(depth.shape, np.float32), where=finite)
+    scaled = np.multiply(depth, np.float32(scale), dtype=np.float32)
     np.rint(scaled, out=scaled)
-    np.clip(scaled, 1, 65535, out=scaled, where=finite)
-    return scaled.astype(np.uint16)
+    np.clip(scaled, 1, 65535, out=scaled)  # inf to 65535: made 0 below
+    counts = scaled.astype(np.uint16)
+    return np.multiply(counts, np.isfinite(depth), out=counts)
 
 
 class BopAnnotator:
@@ -257,25 +263,31 @@ class BopAnnotator:
         self.camera_docs: dict[int, dict] = {}
         self.gt: dict[int, list[dict]] = {}
         self.info: dict[int, list[dict]] = {}
-        self.silhouettes: dict[int, list[tuple[int, list[int], int]]] = {}
+        self.silhouettes: dict[int, list[tuple[int, list[int], int] | None]] = {}
         #: Views whose rgb/ file is the colour PNG's bytes, written beside it (`DatasetFiles.tee`).
         self.shared_rgb: set[int] = set()
         self.lock = threading.Lock()
 
-    def silhouettes_of(self, index: int, ids: np.ndarray) -> list[tuple[int, list[int], int]]:
-        """(px_count_all, bbox_obj, px_count_valid) of each object in view `index` (drawn on
-        this thread, the renderer's own, before `add`)."""
+    def silhouettes_of(self, index: int, ids: np.ndarray) -> list[tuple[int, list[int], int] | None]:
+        """(px_count_all, bbox_obj, px_count_valid) of each object in view `index` that needs
+        drawing (drawn on this thread, the renderer's own, before `add`); None for the one
+        object of a scene that does not reach the image's border, whose silhouette is its
+        visible pixels (`add` counts them, on a writing thread)."""
         cam = self.cameras[index]
         h, w = ids.shape
-        out = []
+        out: list[tuple[int, list[int], int] | None] = []
         objects = self.scene.objects
         for k, obj in enumerate(objects):
-            alone = ids == k if len(objects) == 1 else self._alone(obj, cam)
-            edge = alone[0].any() or alone[-1].any() or alone[:, 0].any() or alone[:, -1].any()
-            if not edge:
-                n = int(np.count_nonzero(alone))
-                out.append((n, mask_box(alone), n))
-                continue
+            if len(objects) == 1:  # the id channel is its silhouette, within the image
+                if not any((side == k).any() for side in (ids[0], ids[-1], ids[:, 0], ids[:, -1])):
+                    out.append(None)
+                    continue
+            else:
+                alone = self._alone(obj, cam)
+                if not (alone[0].any() or alone[-1].any() or alone[:, 0].any() or alone[:, -1].any()):
+                    n = int(np.count_nonzero(alone))
+                    out.append((n, mask_box(alone), n))
+                    continue
             big = self._alone(obj, _enlarged(cam))
             box = mask_box(big)
             if box[0] >= 0:
@@ -329,21 +341,20 @@ class BopAnnotator:
             )
             visib = ids == k
             n_visib = int(np.count_nonzero(visib))
-            n_all, box_all, n_valid = self.silhouettes[index][k]
+            box_visib = mask_box(visib)
+            whole = self.silhouettes[index][k]
+            n_all, box_all, n_valid = (n_visib, box_visib, n_visib) if whole is None else whole
             info.append(
                 {
                     "bbox_obj": box_all if n_visib else [-1, -1, -1, -1],
-                    "bbox_visib": mask_box(visib),
+                    "bbox_visib": box_visib,
                     "px_count_all": n_all,
                     "px_count_valid": n_valid,
                     "px_count_visib": n_visib,
                     "visib_fract": n_visib / n_all if n_all else 0.0,
                 }
             )
-            self.write(
-                f"{BOP_DIR}/mask_visib/{index:06d}_{k:06d}.png",
-                encode_png_grey(visib.astype(np.uint8) * 255, self.level),
-            )
+            self.write(f"{BOP_DIR}/mask_visib/{index:06d}_{k:06d}.png", encode_png_grey(visib, self.level))
         with self.lock:
             self.camera_docs[index] = {
                 "cam_K": _flat(K),

@@ -90,14 +90,16 @@ class DatasetFiles:
 
     def tee(self, write: Callable[[str, bytes], None]) -> Callable[[str, bytes], None]:
         """`write` for the frames' files, which also writes BOP's rgb/ file of a view as the
-        bytes of its colour PNG, where that is RGB (no alpha asked for): one encoding for both."""
+        bytes of its colour PNG, where that is RGB (no alpha asked for): one encoding for both,
+        and one file for both where `write` can make hard links (a `FolderWriter`)."""
         if self._bop() is None or "alpha" in self.options.outputs:
             return write
+        link = getattr(write, "link", None)
 
         def both(rel: str, data: bytes) -> None:
             write(rel, data)
             rgb = bop_rgb_path(rel)
-            if rgb is not None:
+            if rgb is not None and not (link is not None and link(rel, rgb)):
                 write(rgb, data)
 
         return both

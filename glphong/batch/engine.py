@@ -46,8 +46,8 @@ from .settings import SETTINGS_FILE, check_resume, model_settings, settings_byte
 from .views import DEFAULT_FOV, View, transforms
 from .writing import (
     DEFAULT_PNG_LEVEL,
+    FolderWriter,
     remove_stale_temporaries,
-    write_atomic,
     write_json,
 )
 
@@ -252,19 +252,6 @@ class FrameWriter:
         self.pending.clear()
 
 
-def _folder_writer(folder: Path) -> Callable[[str, bytes], None]:
-    made = set()
-
-    def write(rel: str, data: bytes) -> None:
-        path = folder / rel
-        if path.parent not in made:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            made.add(path.parent)
-        write_atomic(path, data)
-
-    return write
-
-
 def _error_text(exc: BaseException) -> str:
     return str(exc) if isinstance(exc, GlphongError) else f"{type(exc).__name__}: {exc}"
 
@@ -325,7 +312,7 @@ def render_model(
     if write is None:
         if folder is None:
             raise InvalidValueError("render_model: expected out_dir or write")
-        write = _folder_writer(folder)
+        write = FolderWriter(folder)
     settings = model_settings(job.path, views, options)
     if folder is not None:
         remove_stale_temporaries(folder)  # a killed run's; the folder's lock says none is live
@@ -537,7 +524,7 @@ def render_views(
     scale = depth_png_scale(scene, cameras) if "depth" in outputs and depth_format == "png" else None
     folder = Path(out_dir)
     folder.mkdir(parents=True, exist_ok=True)
-    write = _folder_writer(folder)
+    write = FolderWriter(folder)
     own = renderer is None
     r = Renderer() if renderer is None else renderer
     try:

@@ -11,6 +11,7 @@ import contextlib
 import json
 import os
 import re
+import secrets
 import struct
 import tempfile
 import zlib
@@ -146,6 +147,42 @@ def write_atomic(path: Path, data: bytes, mode: int = 0o644) -> None:
         if isinstance(exc, OSError):
             raise GlphongError(f"{path}: cannot write: {exc.strerror or exc}") from exc
         raise
+
+
+class FolderWriter:
+    """``write(rel, data)``: the files of one model's folder, each written atomically
+    (`write_atomic`), their folders made as needed. ``link(rel, other)`` makes `other` a
+    hard link to the file `rel` already written, atomically too; False where the file
+    system has no hard links (the caller then writes the bytes again)."""
+
+    def __init__(self, folder: Path):
+        self.folder = folder
+        self._made: set[Path] = set()
+
+    def _path(self, rel: str) -> Path:
+        path = self.folder / rel
+        if path.parent not in self._made:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._made.add(path.parent)
+        return path
+
+    def __call__(self, rel: str, data: bytes) -> None:
+        write_atomic(self._path(rel), data)
+
+    def link(self, rel: str, other: str) -> bool:
+        path = self._path(other)
+        tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")  # a TEMPORARY_NAME
+        try:
+            os.link(self.folder / rel, tmp)
+        except OSError:
+            return False
+        try:
+            os.replace(tmp, path)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            raise
+        return True
 
 
 #: The names `write_atomic` gives its temporaries: ``.NAME.XXXXXXXX.tmp`` for NAME the file

@@ -87,20 +87,20 @@ FLIP_Y = np.diag([1.0, -1.0, 1.0, 1.0])
 def _program_key(
     shading: str,
     num_lights: int,
-    channels: bool = False,
+    channels: int = 0,
     flags: tuple[str, ...] = (),
     point_lights=None,
     spot_lights: int = 0,
 ):
     """Programs are variants by feature, never by value: the shading mode, the light count
-    (and how many of them are point lights and spot lights, the rest directional), whether they write the
-    channels beyond colour (OUTPUT_CHANNELS), and what the frame and the group fix (`flags`:
-    TEXTURED, HAS_COLORS or NO_COLORS, ONE_SIDED or TWO_SIDED, NO_EMISSION, EMISSIVE or
-    EMISSIVE_TEXTURED, ALPHA_OPAQUE, ALPHA_MASK or ALPHA_BLEND, NORMAL_MAPPED, SPECULAR_MAPPED,
-    SHININESS_MAPPED, PERSPECTIVE,
-    NO_ATTENUATION, LIGHT_RANGE; see
-    shaders/lighting.glsl). The material's values (the Phong exponent too) are uniforms."""
-    return (shading, num_lights, point_lights, spot_lights, bool(channels), tuple(flags))
+    (and how many of them are point lights and spot lights, the rest directional), how many
+    words of the channels beyond colour they write (OUTPUT_CHANNELS; 0: none, see
+    `channel_words`), and what the frame and the group fix (`flags`: TEXTURED, HAS_COLORS or
+    NO_COLORS, ONE_SIDED or TWO_SIDED, NO_EMISSION, EMISSIVE or EMISSIVE_TEXTURED,
+    ALPHA_OPAQUE, ALPHA_MASK or ALPHA_BLEND, NORMAL_MAPPED, SPECULAR_MAPPED, SHININESS_MAPPED,
+    PERSPECTIVE, NO_ATTENUATION, LIGHT_RANGE; see shaders/lighting.glsl). The material's
+    values (the Phong exponent too) are uniforms."""
+    return (shading, num_lights, point_lights, spot_lights, int(channels), tuple(flags))
 
 
 def _plan_dead(dead: list, key: tuple, _ref) -> None:
@@ -193,7 +193,7 @@ class GPURenderer:
         self,
         shading: str,
         num_lights: int,
-        channels: bool = False,
+        channels: int = 0,
         flags: tuple[str, ...] = (),
         point_lights: int | None = None,
         spot_lights: int = 0,
@@ -215,7 +215,7 @@ class GPURenderer:
                         f"and object_id need its fragment stage to call write_channels(...) (see "
                         f"shaders/lighting.glsl)"
                     )
-                defines["OUTPUT_CHANNELS"] = 1
+                defines["OUTPUT_CHANNELS"] = int(channels)
             stages = drop_optional_geometry(stages, defines)
             state = ProgramState(compile_program(self.ctx, stages, self.search_dirs, defines), key)
         self._programs[key] = state  # most recently used last
@@ -360,14 +360,15 @@ class GPURenderer:
             # the target), resolve, read back.
             plan = self._object_plan(scene)
             atlas = self._shadows.prepare(self, plan, scene)
-            target = self._target(cam.width, cam.height, channel_words(names) if channels else 0)
+            words = channel_words(names, len(scene.objects)) if channels else 0
+            target = self._target(cam.width, cam.height, words)
             target.draw.use()
             target.clear(scene.background, 0.0)  # alpha: coverage (docs/conventions.md section 11)
             self.ctx.enable_only(self.ctx.DEPTH_TEST)
             self.ctx.depth_func = "<"
             try:
                 with self._query:
-                    self._draw(scene, plan, atlas, shading, uniforms, channels, target)
+                    self._draw(scene, plan, atlas, shading, uniforms, words, target)
             finally:
                 self._trim_caches()
             comps = 4 if alpha else 3
@@ -388,9 +389,7 @@ class GPURenderer:
             if "normal" in names and target.scratch is None:
                 target.scratch = np.empty((cam.height, cam.width, 4), np.int16)
             if channels:
-                extra = decode_channels(
-                    target.read_channels(channel_words(names)), names, target.scratch, self._arrays
-                )
+                extra = decode_channels(target.read_channels(words), names, target.scratch, self._arrays)
             self.last_drawn = self._query.samples > 0  # the pixels are read: no wait here
             error = self.ctx.error
         if error != "GL_NO_ERROR":
@@ -408,7 +407,7 @@ class GPURenderer:
         atlas,
         shading: str,
         uniforms: dict | None,
-        channels: bool,
+        channels: int,
         target,
     ) -> None:  # bound
         """The frame's passes after the shadow pass (`atlas`, its maps, or None): the opaque
@@ -441,7 +440,7 @@ class GPURenderer:
                 self._draw_group(scene, plan, view, g, shading, channels, extra, blended_object=k)
 
     def _draw_group(
-        self, scene, plan, view, g: int, shading: str, channels: bool, extra: dict, blended_object=None
+        self, scene, plan, view, g: int, shading: str, channels: int, extra: dict, blended_object=None
     ) -> None:  # bound
         """Group g's objects in one draw (their slice of the instance data), or only object
         `blended_object` of it, its triangles farthest first."""
@@ -487,7 +486,7 @@ class GPURenderer:
                 slot[0].render()
             state.values.pop("u_mvp", None)
 
-    def _group_program(self, view: FrameView, group, shading: str, channels: bool) -> ProgramState:  # bound
+    def _group_program(self, view: FrameView, group, shading: str, channels: int) -> ProgramState:  # bound
         """The program compiled for what the frame and the group's features fix (see
         _program_key)."""
         flags = (

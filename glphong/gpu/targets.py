@@ -36,12 +36,14 @@ void main() {  // one sample, never an average (an average of two ids is no id)
 """
 
 
-def channel_words(names: Sequence[str]) -> int:
-    """How many words of the channels attachment a frame asking for `names` reads: 1 for
-    depth alone, 2 with the id, 4 with the normal (words 2 and 3)."""
+def channel_words(names: Sequence[str], objects: int = 2) -> int:
+    """How many words of the channels attachment a frame asking for `names` of a scene of
+    `objects` objects reads: 1 for depth alone, 2 with the id, 4 with the normal (words 2 and
+    3). The id of a scene of one object is 0 wherever anything was drawn, which word 0 says
+    (1 / depth is never 0 there): there, depth and id read 1 word."""
     if "normal" in names:
         return 4
-    return 2 if "object_id" in names else 1
+    return 2 if "object_id" in names and objects > 1 else 1
 
 
 class Recycler:
@@ -81,9 +83,10 @@ def decode_channels(
 ) -> dict[str, np.ndarray]:
     """depth (H, W) float32 (inf where nothing), normal (H, W, 3) float32 (0 there) and
     object_id (H, W) int32 (-1 there), those of them in `names`, from the (H, W, k) uint32
-    channels attachment (its first k = `channel_words(names)` words, packed as
-    shaders/lighting.glsl's write_channels says). Every array returned is new (the normal a
-    view of the first three of four components): `packed` may be reused after. `scratch`: an
+    channels attachment (its first k = `channel_words(names, objects)` words, packed as
+    shaders/lighting.glsl's write_channels says; with k = 1 the id is 0 where word 0 is not).
+    Every array returned is new (the normal a view of the first three of four components):
+    `packed` may be reused after. `scratch`: an
     (H, W, 4) int16 array to use for the normal's halves (reused frame after frame, it saves
     the page faults of a new one). `arrays`: where the returned arrays come from (a
     `Recycler`; new ones without)."""
@@ -94,7 +97,10 @@ def decode_channels(
         inv = packed[..., 0].view(np.float32)
         with np.errstate(divide="ignore"):
             out["depth"] = np.divide(np.float32(1), inv, out=new(hw, np.float32))
-    if "object_id" in names:
+    if "object_id" in names and packed.shape[2] == 1:  # one object: 0 where drawn (`channel_words`)
+        drawn = np.not_equal(packed[..., 0], 0)
+        out["object_id"] = np.subtract(drawn, np.int32(1), out=new(hw, np.int32), dtype=np.int32)
+    elif "object_id" in names:
         out["object_id"] = np.subtract(packed[..., 1].view(np.int32), np.int32(1), out=new(hw, np.int32))
     if "normal" in names:
         # Words 2 and 3 are x, y, z, 0 as little-endian int16 halves: copied together (one
