@@ -181,3 +181,17 @@ def test_a_model_over_model_timeout_fails_under_ray_and_the_rest_go_on(ray_sessi
     for name in ("ball", "slab"):
         assert sorted(os.listdir(out / name / "images")) == [f"{k:05d}.png" for k in range(4)]
     assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
+
+
+def test_a_ray_started_again_in_the_process_gets_new_actors(ray_session, models, local_run, tmp_path):
+    """The warm actors belong to the Ray they were started in: after ray.shutdown() and a new
+    ray.init() (whose job ids start again from 1) a run starts its own."""
+    files = _files(local_run / "ball")
+    for run in ("first", "second"):
+        if run == "second":
+            ray.shutdown()
+            ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+        out = tmp_path / run
+        result = batch.render_models([models / "ball.obj"], out, VIEWS, OPTIONS, engine="ray")
+        assert [r["status"] for r in result.records] == ["ok"], result.records
+        assert _files(out / "ball") == files

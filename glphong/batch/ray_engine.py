@@ -94,7 +94,9 @@ _warm: dict = {}
 def _actors(ray, count: int, options: BatchOptions, resources: dict) -> list:
     """`count` actors for `options`: the warm ones of an earlier run where they fit, more if needed."""
     key = (options.backend, options.samples, options.shader_dir, tuple(sorted(resources.items())))
-    session = ray.get_runtime_context().get_job_id()
+    context = ray.get_runtime_context()
+    # A Ray started again in this process numbers its jobs from 1 again: its node is new.
+    session = (context.get_node_id(), context.get_job_id())
     if _warm.get("session") != session or _warm.get("key") != key:
         _drop_warm(ray)
         _warm.update(session=session, key=key, actors=[])
