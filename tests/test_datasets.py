@@ -256,6 +256,38 @@ def test_rle_strings_are_pycocotools_own(tmp_path):
             assert mask_box(mask) == mask_utils.toBbox(theirs).tolist()
 
 
+def test_bop_depth_and_mask_pngs_decode_to_every_pixel(tmp_path):
+    """The depth PNG (Up-filtered, worked inside the box of what is drawn) decodes to
+    depth_counts at every pixel and the mask PNG to 255 on the mask, wherever the box lies:
+    touching each border, one pixel, the whole image, nothing drawn."""
+    from PIL import Image
+
+    from glphong.batch.annotations import depth_counts, encode_png_depth, encode_png_mask, mask_box
+
+    rng = np.random.default_rng(2)
+    h, w = 23, 31
+    shapes = [(slice(0, 9), slice(4, 12)), (slice(15, 23), slice(20, 31)), (slice(5, 6), slice(7, 8))]
+    shapes += [(slice(0, 23), slice(0, 31)), (slice(3, 20), slice(0, 5)), (slice(0, 0), slice(0, 0))]
+    for rows, cols in shapes:
+        drawn = np.zeros((h, w), bool)
+        drawn[rows, cols] = rng.random(drawn[rows, cols].shape) < 0.8
+        depth = np.where(drawn, rng.uniform(0.5, 6.0, (h, w)), np.inf).astype(np.float32)
+        box = mask_box(drawn)
+        for scale, name in ((1000.0, "depth"), (1e4, "far")):
+            path = tmp_path / f"{name}.png"
+            path.write_bytes(encode_png_depth(depth, scale, box))
+            with Image.open(path) as im:
+                assert im.mode == "I;16" and im.size == (w, h)
+                got = np.asarray(im).astype(np.uint16)
+            assert np.array_equal(got, depth_counts(depth, scale)), (rows, cols, scale)
+            assert np.array_equal(got > 0, drawn)
+        path = tmp_path / "mask.png"
+        path.write_bytes(encode_png_mask(drawn, box))
+        with Image.open(path) as im:
+            assert im.mode == "L"
+            assert np.array_equal(np.asarray(im), np.where(drawn, 255, 0).astype(np.uint8))
+
+
 def test_coco_masks_boxes_and_areas_are_the_id_channel(pair, tmp_path):
     from pycocotools import mask as mask_utils
     from pycocotools.coco import COCO

@@ -121,6 +121,41 @@ def mask_box(mask: np.ndarray) -> list[int]:
     return [int(cols[0]), int(rows[0]), int(cols[-1] - cols[0] + 1), int(rows[-1] - rows[0] + 1)]
 
 
+class SeenObjects:
+    """What the id channel `ids` of one frame shows of each of `count` objects, worked out
+    once for every annotator of the frame: ``pixels[k]`` its visible pixels, `mask(k)` them,
+    `box(k)` their box, `drawn_box` the box of everything drawn."""
+
+    def __init__(self, ids: np.ndarray, count: int):
+        self.ids, self.count = ids, count
+        self._masks: dict[int, np.ndarray] = {}
+        self._boxes: dict[int, list[int]] = {}
+        if count == 1:  # no histogram of the ids needed
+            self._masks[0] = ids == 0
+            self.pixels = np.array([np.count_nonzero(self._masks[0])])
+        else:
+            self.pixels = np.bincount(ids.ravel() + 1, minlength=count + 1)[1:]
+
+    def mask(self, k: int) -> np.ndarray:
+        if k not in self._masks:
+            self._masks[k] = self.ids == k
+        return self._masks[k]
+
+    def box(self, k: int) -> list[int]:
+        """[x, y, width, height] of object k's visible pixels ([-1, -1, -1, -1]: none)."""
+        if k not in self._boxes:
+            self._boxes[k] = mask_box(self.mask(k)) if self.pixels[k] else [-1, -1, -1, -1]
+        return self._boxes[k]
+
+    @property
+    def drawn_box(self) -> list[int]:
+        if self.count == 1:
+            return self.box(0)
+        if "drawn" not in self.__dict__:
+            self.__dict__["drawn"] = mask_box(self.ids >= 0)
+        return self.__dict__["drawn"]
+
+
 # -- PNGs of one channel -------------------------------------------------------------------------------
 
 
@@ -128,20 +163,9 @@ def _chunk(kind: bytes, data: bytes) -> bytes:
     return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(data, zlib.crc32(kind)))
 
 
-def encode_png_grey(pixels: np.ndarray, level: int = 1) -> bytes:
-    """A greyscale PNG of (H, W) uint8 or uint16 pixels (16-bit stored big-endian), or of a
-    bool mask as 8-bit 0 and 255."""
-    h, w = pixels.shape
-    bits = 16 if pixels.dtype == np.uint16 else 8
-    rows = np.empty((h, w * bits // 8 + 1), np.uint8)
-    rows[:, 0] = 0  # filter 0 (none) on every row
-    if pixels.dtype == bool:
-        np.multiply(pixels.view(np.uint8), np.uint8(255), out=rows[:, 1:])
-    elif bits == 16:
-        rows[:, 1:] = pixels.astype(">u2").view(np.uint8).reshape(h, -1)
-    else:
-        rows[:, 1:] = pixels
-    header = struct.pack(">IIBBBBB", w, h, bits, 0, 0, 0, 0)
+def _png(rows: np.ndarray, width: int, bits: int, level: int) -> bytes:
+    """A greyscale PNG of `rows` (each a filter byte, then the row's bytes)."""
+    header = struct.pack(">IIBBBBB", width, rows.shape[0], bits, 0, 0, 0, 0)
     return b"".join(
         (
             b"\x89PNG\r\n\x1a\n",
@@ -150,6 +174,38 @@ def encode_png_grey(pixels: np.ndarray, level: int = 1) -> bytes:
             _chunk(b"IEND", b""),
         )
     )
+
+
+def encode_png_mask(mask: np.ndarray, box: Sequence[int], level: int = 1) -> bytes:
+    """An 8-bit greyscale PNG of the (H, W) bool `mask`: 255 where set, 0 elsewhere; `box`
+    ([x, y, width, height], `mask_box`) holds every set pixel (only it is worked)."""
+    h, w = mask.shape
+    rows = np.zeros((h, w + 1), np.uint8)  # filter 0 (none) on every row
+    x, y, bw, bh = box
+    if bw > 0:
+        crop = mask[y : y + bh, x : x + bw]
+        np.multiply(crop.view(np.uint8), np.uint8(255), out=rows[y : y + bh, 1 + x : 1 + x + bw])
+    return _png(rows, w, 8, level)
+
+
+def encode_png_depth(depth: np.ndarray, scale: float, box: Sequence[int], level: int = 1) -> bytes:
+    """BOP's 16-bit depth PNG of (H, W) float32 `depth`: `depth_counts(depth, scale)`, stored
+    big-endian with PNG filter 2 (Up: each byte minus the byte above it, a third smaller than
+    no filter on smooth depth); `box` ([x, y, width, height]) holds every finite depth (only it
+    is worked: the rest is 0)."""
+    h, w = depth.shape
+    rows = np.zeros((h, 2 * w + 1), np.uint8)
+    rows[:, 0] = 2
+    x, y, bw, bh = box
+    if bw > 0:
+        counts = depth_counts(depth[y : y + bh, x : x + bw], scale)
+        big = counts.astype(">u2").view(np.uint8)  # (bh, 2 bw)
+        cols = slice(1 + 2 * x, 1 + 2 * (x + bw))
+        rows[y, cols] = big[0]  # the row above is 0
+        np.subtract(big[1:], big[:-1], out=rows[y + 1 : y + bh, cols])  # uint8 arithmetic wraps
+        if y + bh < h:
+            np.subtract(0, big[-1], out=rows[y + bh, cols], dtype=np.uint8)  # 0 below the box
+    return _png(rows, w, 16, level)
 
 
 # -- the annotators ---------------------------------------------------------------------------------
@@ -170,23 +226,17 @@ class CocoAnnotator:
         self.categories = list(dict.fromkeys(self.names))
         self.per_frame: dict[int, list[dict]] = {}
 
-    def add(self, index: int, frame) -> None:
-        ids = np.asarray(frame["object_id"])
-        if len(self.names) == 1:  # one object: no histogram of the ids needed
-            counts = np.array([np.count_nonzero(ids == 0)])
-        else:
-            counts = np.bincount(ids.ravel() + 1, minlength=len(self.names) + 1)[1:]
+    def add(self, index: int, frame, seen: SeenObjects) -> None:
         anns = []
-        for k in np.flatnonzero(counts):
-            mask = ids == k
+        for k in np.flatnonzero(seen.pixels).tolist():
             anns.append(
                 {
                     "image_id": index,
                     "category_id": self.categories.index(self.names[k]) + 1,
-                    "object_id": int(k),
-                    "segmentation": encode_rle(mask),
-                    "area": int(counts[k]),
-                    "bbox": mask_box(mask),
+                    "object_id": k,
+                    "segmentation": encode_rle(seen.mask(k)),
+                    "area": int(seen.pixels[k]),
+                    "bbox": seen.box(k),
                     "iscrowd": 0,
                 }
             )
@@ -314,21 +364,18 @@ class BopAnnotator:
         """The part of `add` that draws (on the renderer's thread)."""
         self.silhouettes[index] = self.silhouettes_of(index, np.asarray(frame["object_id"]))
 
-    def add(self, index: int, frame) -> None:
+    def add(self, index: int, frame, seen: SeenObjects) -> None:
         cam = self.cameras[index]
         K = cam.intrinsics_opencv()
         Rt = cam.extrinsics_opencv()
         R, t = Rt[:, :3], Rt[:, 3]
-        ids = np.asarray(frame["object_id"])
         depth = np.asarray(frame["depth"])
         name = f"{index:06d}.png"
         if index not in self.shared_rgb:  # else the colour PNG's own bytes (`DatasetFiles.tee`)
             rgb = np.ascontiguousarray(frame["color"][..., :3])
             self.write(f"{BOP_DIR}/rgb/{name}", encode_png_rgb(rgb, self.level))
-        self.write(
-            f"{BOP_DIR}/depth/{name}",
-            encode_png_grey(depth_counts(depth, self.mm / self.depth_scale), self.level),
-        )
+        depth_png = encode_png_depth(depth, self.mm / self.depth_scale, seen.drawn_box, self.level)
+        self.write(f"{BOP_DIR}/depth/{name}", depth_png)
         gt, info = [], []
         for k, obj in enumerate(self.scene.objects):
             m = np.asarray(obj.transform, float)
@@ -339,9 +386,8 @@ class BopAnnotator:
                     "obj_id": k + 1,
                 }
             )
-            visib = ids == k
-            n_visib = int(np.count_nonzero(visib))
-            box_visib = mask_box(visib)
+            n_visib = int(seen.pixels[k])
+            box_visib = seen.box(k)
             whole = self.silhouettes[index][k]
             n_all, box_all, n_valid = (n_visib, box_visib, n_visib) if whole is None else whole
             info.append(
@@ -354,7 +400,8 @@ class BopAnnotator:
                     "visib_fract": n_visib / n_all if n_all else 0.0,
                 }
             )
-            self.write(f"{BOP_DIR}/mask_visib/{index:06d}_{k:06d}.png", encode_png_grey(visib, self.level))
+            mask_png = encode_png_mask(seen.mask(k), box_visib, self.level)
+            self.write(f"{BOP_DIR}/mask_visib/{index:06d}_{k:06d}.png", mask_png)
         with self.lock:
             self.camera_docs[index] = {
                 "cam_K": _flat(K),

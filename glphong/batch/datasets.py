@@ -11,9 +11,12 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
+
 from .annotations import (
     BopAnnotator,
     CocoAnnotator,
+    SeenObjects,
     annotation_file_names,
     bop_rgb_path,
     clear_annotations,
@@ -43,6 +46,7 @@ class DatasetFiles:
         name: str | None = None,
     ):
         self.options, self.cameras, self.write = options, cameras, write
+        self.objects = len(scene.objects)
         self.annotators: list = []
         self.randomizer = None
         if options.randomize:
@@ -112,17 +116,25 @@ class DatasetFiles:
         bop = self._bop()
         if bop is not None and written and "alpha" not in self.options.outputs:
             bop.shared_rgb.add(index)
+        if not self.annotators:
+            return
         for a in self.annotators:
             if hasattr(a, "prepare"):  # drawing, on this (the renderer's) thread
                 a.prepare(index, frame)
-            if writer is None:
-                a.add(index, frame)
-            else:
-                writer.pending.append(writer.pool.submit(a.add, index, frame))
+        if writer is None:
+            self._annotate(index, frame)
+        else:
+            writer.pending.append(writer.pool.submit(self._annotate, index, frame))
         while writer is not None and (
             len(writer.pending) > writer.depth or (writer.pending and writer.pending[0].done())
         ):
             writer.pending.popleft().result()
+
+    def _annotate(self, index: int, frame) -> None:
+        """Every annotator's part of frame `index`, with what its id channel shows worked out once."""
+        seen = SeenObjects(np.asarray(frame["object_id"]), self.objects)
+        for a in self.annotators:
+            a.add(index, frame, seen)
 
     def finish(self, doc: dict) -> None:
         """Write the files, given the model's transforms.json document `doc` (after every

@@ -275,7 +275,7 @@ def composite(frame, background: np.ndarray):
     if raw.dtype == np.uint8:
         covered, empty = raw == 255, raw == 0
     else:
-        alpha = raw.astype(np.float32)
+        alpha = np.asarray(raw, np.float32)  # no copy of a float32 frame
         covered, empty = alpha == 1, alpha == 0
     drawn = _pixel_words(color)
     words = back.copy()
