@@ -7,9 +7,11 @@ annotations and randomisation, in one run.
 The course scene (../shared/data/h3.npy, else a generated stand-in saved as a course file),
 an orbit of N views, colour PNGs on disk, `glphong.batch.render_models` on one warm Renderer
 (drawn once before the clock starts) for each contender, interleaved over --rounds; the best
-round of each is reported with its ratio to the plain batch (the target is at most 1.2x), in
-wall-clock seconds and in the process's CPU seconds (every thread's, the GL driver's too: on a
-shared machine the steadier of the two), with the megabytes of files each writes.
+round of each is reported with its ratio to the plain batch (the target is at most 1.2x), and
+the median over rounds of each round's ratio to that round's plain batch ("paired": the
+steadier on a shared machine), in wall-clock seconds and in the process's CPU seconds (every
+thread's, the GL driver's too), with the megabytes of files each writes (a hard-linked file
+once).
 --only NAME (again for more): that contender alone, named as the table prints it (the plain
 batch is always run).
 """
@@ -98,6 +100,7 @@ def main() -> int:
             Image.fromarray((rng.random((h // 2, w // 2, 3)) * 255).astype(np.uint8)).save(noise / f"{k}.png")
         views = batch.orbit(args.orbit)
         best: dict[str, float] = dict.fromkeys(contenders, np.inf)
+        rounds: dict[str, list[float]] = {name: [] for name in contenders}  # every round's seconds
         cpu: dict[str, float] = dict.fromkeys(contenders, np.inf)
         written: dict[str, float] = dict.fromkeys(contenders, 0.0)
         with glphong.Renderer() as renderer:
@@ -117,19 +120,29 @@ def main() -> int:
                     cpu[name] = min(cpu[name], time.process_time() - start_cpu)
                     assert not result.failed, result.failed
                     best[name] = min(best[name], seconds)
-                    written[name] = sum(p.stat().st_size for p in out.rglob("*") if p.is_file()) / 1e6
+                    rounds[name].append(seconds)
+                    files = {
+                        (st.st_dev, st.st_ino): st.st_size
+                        for p in out.rglob("*")
+                        if p.is_file()
+                        for st in [p.stat()]
+                    }
+                    written[name] = sum(files.values()) / 1e6
                     shutil.rmtree(out)
     plain, plain_cpu = best["plain"], cpu["plain"]
+    # Each round's ratio to the plain batch of the same round: the machine's slow spells hit
+    # both, so their median is steadier than the ratio of the best rounds.
+    paired = {n: float(np.median(np.divide(t, rounds["plain"]))) for n, t in rounds.items()}
     print(f"{label}, {args.orbit} views at {w}x{h}, best of {args.rounds} rounds, one process")
     print("(cpu: the process's CPU seconds, every thread's, the driver's included; MB: the files written)")
     print(
-        f"{'contender':32s} {'seconds':>8s} {'views/s':>8s} {'x plain':>8s} {'cpu s':>8s} {'x plain':>8s}"
-        f" {'MB':>7s}"
+        f"{'contender':32s} {'seconds':>8s} {'views/s':>8s} {'x plain':>8s} {'paired':>7s} {'cpu s':>8s}"
+        f" {'x plain':>8s} {'MB':>7s}"
     )
     for name, seconds in best.items():
         print(
             f"{name:32s} {seconds:8.3f} {args.orbit / seconds:8.1f} {seconds / plain:8.2f}"
-            f" {cpu[name]:8.3f} {cpu[name] / plain_cpu:8.2f} {written[name]:7.1f}"
+            f" {paired[name]:7.2f} {cpu[name]:8.3f} {cpu[name] / plain_cpu:8.2f} {written[name]:7.1f}"
         )
     if args.json:
         Path(args.json).write_text(
@@ -139,6 +152,7 @@ def main() -> int:
                     "size": [w, h],
                     "views": args.orbit,
                     "seconds": best,
+                    "paired_ratio": paired,
                     "cpu_seconds": cpu,
                     "megabytes": written,
                 },
