@@ -123,3 +123,40 @@ def test_the_next_render_removes_what_a_killed_render_left(tmp_path):
     with Image.open(out) as im:
         assert im.size == (32, 24)
     assert np.load(tmp_path / "d.npy").shape == (24, 32)
+
+
+def test_batch_files_are_written_whole_with_their_mode_and_nothing_beside(tmp_path, monkeypatch):
+    """`write_atomic`: the bytes whole (the driver may take them in pieces), the mode asked for
+    whatever the umask, a temporary name another writer holds drawn again, and after a failed
+    write neither the file nor a temporary."""
+    from glphong.batch import writing
+    from glphong.errors import GlphongError
+
+    data = bytes(range(256)) * 4000
+    real_write = os.write
+    monkeypatch.setattr(writing.os, "write", lambda fd, b: real_write(fd, bytes(b[:4096])))
+    old = os.umask(0o077)
+    try:
+        writing.write_atomic(tmp_path / "a.png", data)
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.png").read_bytes() == data
+    assert (tmp_path / "a.png").stat().st_mode & 0o777 == 0o644
+
+    names = iter(["0badf00d", "0badf00d", "1234abcd"])
+    monkeypatch.setattr(writing.secrets, "token_hex", lambda n: next(names))
+    held = tmp_path / ".b.json.0badf00d.tmp"
+    held.write_bytes(b"another writer's")
+    writing.write_atomic(tmp_path / "b.json", b"{}")
+    assert (tmp_path / "b.json").read_bytes() == b"{}" and held.read_bytes() == b"another writer's"
+    assert writing.TEMPORARY_NAME.fullmatch(held.name)
+    held.unlink()
+
+    def full(fd, b):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(writing.os, "write", full)
+    monkeypatch.setattr(writing.secrets, "token_hex", lambda n: "5eed5eed")
+    with pytest.raises(GlphongError, match=r"c\.png: cannot write: No space left on device"):
+        writing.write_atomic(tmp_path / "c.png", data)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "b.json"]

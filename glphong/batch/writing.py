@@ -13,7 +13,6 @@ import os
 import re
 import secrets
 import struct
-import tempfile
 import zlib
 from collections.abc import Iterable
 from pathlib import Path
@@ -133,17 +132,35 @@ def png_complete(path: Path) -> bool:
 # -- files ----------------------------------------------------------------------------------------
 
 
+def _temporary(path: Path) -> tuple[int, Path]:
+    """A new file beside `path` named as `TEMPORARY_NAME` says, opened for writing."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
+    for _ in range(100):
+        tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
+        try:
+            return os.open(tmp, flags, 0o600), tmp
+        except FileExistsError:  # another writer's temporary of the same name: draw again
+            continue
+    raise FileExistsError(f"no free temporary name beside {path}")
+
+
 def write_atomic(path: Path, data: bytes, mode: int = 0o644) -> None:
     """Write `data` at `path` all or nothing (a temporary file beside it, then a rename)."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    tmp = None
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.chmod(tmp, mode)
+        fd, tmp = _temporary(path)
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view) :]
+            os.fchmod(fd, mode)
+        finally:
+            os.close(fd)
         os.replace(tmp, path)
     except BaseException as exc:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
         if isinstance(exc, OSError):
             raise GlphongError(f"{path}: cannot write: {exc.strerror or exc}") from exc
         raise
@@ -186,7 +203,7 @@ class FolderWriter:
 
 
 #: The names `write_atomic` gives its temporaries: ``.NAME.XXXXXXXX.tmp`` for NAME the file
-#: being written (tempfile's random characters).
+#: being written (8 random hexadecimal digits).
 TEMPORARY_NAME = re.compile(r"\..+\.[a-z0-9_]+\.tmp")
 
 
