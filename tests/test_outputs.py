@@ -326,3 +326,23 @@ def test_the_recycler_keeps_a_bounded_number_of_arrays():
     address = again.ctypes.data
     del again
     assert pool.empty(last, np.float32).ctypes.data == address
+
+
+def test_the_recycler_serves_a_shape_again_while_later_arrays_are_held():
+    """A batch holds several frames while they are written: an older array of the shape,
+    dropped, is handed out again though newer ones are held; at most PER_SHAPE are kept."""
+    from glphong.gpu.targets import Recycler
+
+    pool = Recycler()
+    held = [pool.empty((8, 8), np.uint8) for _ in range(Recycler.PER_SHAPE + 3)]
+    assert len({a.ctypes.data for a in held}) == len(held)  # every one held: all new
+    assert len(pool._kept[((8, 8), "|u1")]) == Recycler.PER_SHAPE
+    oldest_kept = held[3]  # the first three were dropped from the pool when it was full
+    address = oldest_kept.ctypes.data
+    del held[3], oldest_kept
+    again = pool.empty((8, 8), np.uint8)
+    assert again.ctypes.data == address and all(a is not again for a in held)
+    view = again[..., :4]  # a view holds its base: not handed out
+    del again
+    assert pool.empty((8, 8), np.uint8).ctypes.data != address
+    del view

@@ -6,6 +6,7 @@ calls `finish` after transforms.json; `files_done` tells --resume whether they a
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Sequence
 from pathlib import Path
@@ -108,27 +109,26 @@ class DatasetFiles:
 
         return both
 
-    def add(self, index: int, frame, writer=None, written: bool = False) -> None:
-        """Hand over frame `index` (as `channels.draw_frame` drew it with `draw_outputs`). The
-        work runs on the threads of `writer` (an `engine.FrameWriter`, whose `finish` and
-        `abandon` then cover it too), or here where None; `written`: the writer writes the
-        frame's colour PNG (through `tee`)."""
+    def frame_work(self, index: int, frame, written: bool = False) -> Callable[[], None] | None:
+        """Take frame `index` (as `channels.draw_frame` drew it with `draw_outputs`): the
+        annotators' drawing runs here (on the renderer's thread); the rest is returned, for a
+        writing thread to run after the frame's own files (None: nothing to do). `written`:
+        the frame's colour PNG is written (through `tee`)."""
         bop = self._bop()
         if bop is not None and written and "alpha" not in self.options.outputs:
             bop.shared_rgb.add(index)
         if not self.annotators:
-            return
+            return None
         for a in self.annotators:
-            if hasattr(a, "prepare"):  # drawing, on this (the renderer's) thread
+            if hasattr(a, "prepare"):
                 a.prepare(index, frame)
-        if writer is None:
-            self._annotate(index, frame)
-        else:
-            writer.pending.append(writer.pool.submit(self._annotate, index, frame))
-        while writer is not None and (
-            len(writer.pending) > writer.depth or (writer.pending and writer.pending[0].done())
-        ):
-            writer.pending.popleft().result()
+        return functools.partial(self._annotate, index, frame)
+
+    def add(self, index: int, frame, written: bool = False) -> None:
+        """`frame_work` run here, to the end."""
+        work = self.frame_work(index, frame, written)
+        if work is not None:
+            work()
 
     def _annotate(self, index: int, frame) -> None:
         """Every annotator's part of frame `index`, with what its id channel shows worked out once."""

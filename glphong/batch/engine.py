@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import functools
 import json
 import os
 import sys
@@ -224,16 +225,30 @@ class FrameWriter:
         self.pool, self.depth, self.write = pool, depth, write
         self.pending: collections.deque[Future] = collections.deque()
 
-    def submit(self, frame, paths: dict[str, str], level: int, depth_scale: float | None = None) -> None:
-        """Encode the channels of `frame` into `paths` ({channel: file}, `channel_paths`)."""
-        self.pending.append(self.pool.submit(self._encode_and_write, frame, paths, level, depth_scale))
+    def submit(
+        self,
+        frame,
+        paths: dict[str, str],
+        level: int,
+        depth_scale: float | None = None,
+        then: Callable[[], None] | None = None,
+    ) -> None:
+        """Encode the channels of `frame` into `paths` ({channel: file}, `channel_paths`), then
+        run `then` on the same thread (the frame's dataset files: one task a frame)."""
+        self.run(functools.partial(self._encode_and_write, frame, paths, level, depth_scale, then))
+
+    def run(self, work: Callable[[], None]) -> None:
+        """Run `work` on a writing thread, as a frame is."""
+        self.pending.append(self.pool.submit(work))
         while len(self.pending) > self.depth or (self.pending and self.pending[0].done()):
             self.pending.popleft().result()
 
-    def _encode_and_write(self, frame, paths, level, depth_scale) -> None:
+    def _encode_and_write(self, frame, paths, level, depth_scale, then) -> None:
         # Every file of the frame is encoded before the first is written.
         for name, data in encode_channels(frame, paths, level, depth_scale).items():
             self.write(paths[name], data)
+        if then is not None:
+            then()
 
     def finish(self) -> None:
         """Wait for every frame handed over; raise the first error."""
@@ -343,11 +358,14 @@ def render_model(
         for i in range(len(views)) if extras.every_frame else todo:
             view = extras.scene(i, replace(scene, camera=cameras[i]))
             frame = extras.finish_frame(i, draw_frame(renderer, view, shading, draw_outputs))
+            work = extras.frame_work(i, frame, written=i in wanted)
             if i in wanted:
-                writer.submit(frame, channel_paths(i, outputs, depth_format), options.png_level, scale)
+                files = channel_paths(i, outputs, depth_format)
+                writer.submit(frame, files, options.png_level, scale, then=work)
                 record["rendered"] += 1
                 progress(1)
-            extras.add(i, frame, writer, written=i in wanted)
+            elif work is not None:
+                writer.run(work)
         writer.finish()
         paths = [channel_paths(i, outputs)["color"] for i in range(len(views))]
         doc = extras.add_records(add_channel_files(transforms(cameras, paths), outputs, depth_format, scale))

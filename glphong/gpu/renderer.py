@@ -135,7 +135,6 @@ class GPURenderer:
         self._programs_in_use: set = set()
         self._targets: dict[tuple[int, int, int], _Target] = {}
         self._modes: list[str] | None = None
-        self._read_buffer = bytearray()
         self._arrays = Recycler()  # the frames' arrays, once their callers drop them
         self._query: Any = None  # the occlusion query: whether a frame drew anything
         #: Whether the last frame drawn covered any pixel (from the occlusion query).
@@ -295,12 +294,6 @@ class GPURenderer:
         self._shadows.forget(plan)
         self._instances.forget(plan)
 
-    def _readback(self, size: int) -> bytearray:
-        """A reused buffer for the pixels read back (one allocation per image size)."""
-        if len(self._read_buffer) != size:
-            self._read_buffer = bytearray(size)
-        return self._read_buffer
-
     def _target(self, width: int, height: int, channels: int = 0) -> _Target:
         key = (width, height, channels)  # channels: the words of the channels attachment
         target = self._targets.pop(key, None)
@@ -376,16 +369,14 @@ class GPURenderer:
             # Rows come back top first (the projection is flipped, `FLIP_Y`). A colour frame is
             # read straight into its array, float32 by the driver (k / 255 exactly, as
             # k * float32(1 / 255)): no NumPy pass over the pixels.
-            out = None
+            out = pixels = None
+            kind = "f4" if dtype == np.float32 else "f1"
             if outputs is None:
                 out = self._arrays.empty((cam.height, cam.width, 3), dtype)
-                kind = "f4" if dtype == np.float32 else "f1"
                 target.read.read_into(out, components=3, dtype=kind, alignment=1)
-                data = bytearray()
-            else:
-                data = self._readback(cam.width * cam.height * comps) if colour else bytearray()
-                if colour:
-                    target.read.read_into(data, components=comps, alignment=1)
+            elif colour:  # RGB, or RGBA where alpha is asked for: colour and alpha views of it
+                pixels = self._arrays.empty((cam.height, cam.width, comps), dtype)
+                target.read.read_into(pixels, components=comps, dtype=kind, alignment=1)
             if "normal" in names and target.scratch is None:
                 target.scratch = np.empty((cam.height, cam.width, 4), np.int16)
             if channels:
@@ -396,9 +387,7 @@ class GPURenderer:
             raise GlphongError(f"OpenGL reported {error} while rendering with {shading!r}")
         if out is not None:
             return out
-        comps = comps if colour else 0
-        image = np.frombuffer(data, dtype=np.uint8).reshape(cam.height, cam.width, comps)
-        return Frame(_channels(names, image, extra, dtype, self._arrays))
+        return Frame(_channels(names, pixels, extra))
 
     def _draw(
         self,

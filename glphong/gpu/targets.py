@@ -52,24 +52,35 @@ class Recycler:
     A frame of every channel returns about 10 MB of new arrays at 512 x 512; glibc gives
     blocks that size back to the system when they are freed and faults them in again page by
     page in the next frame, which costs more than filling them. The recycler keeps the last
-    array of each shape and dtype, and hands it out again only when its own reference is the
-    only one left (the caller dropped the frame, and every view of it: a view holds its
-    base), so an array a caller still holds is never written."""
+    few arrays of each shape and dtype (`PER_SHAPE`: a batch holds several frames at once
+    while they are written) and hands one out again only when its own reference is the only
+    one left (the caller dropped the frame, and every view of it: a view holds its base), so
+    an array a caller still holds is never written."""
 
     #: Shapes and dtypes kept at once (least recently used dropped): a frame of every channel
     #: uses four, so two image sizes in turn are still served.
     KEEP = 8
+    #: Arrays kept of one shape and dtype: a batch's frames waiting for its writing threads
+    #: (twice the threads, `engine.FrameWriter`) and the one being drawn.
+    PER_SHAPE = 6
 
     def __init__(self) -> None:
-        self._kept: dict[tuple, np.ndarray] = {}
+        self._kept: dict[tuple, list[np.ndarray]] = {}
 
     def empty(self, shape: tuple, dtype) -> np.ndarray:
         key = (tuple(shape), np.dtype(dtype).str)
-        arr = self._kept.pop(key, None)
-        # References: `arr`'s and getrefcount's argument (popped from the dict): nobody else's.
-        if arr is None or sys.getrefcount(arr) != 2:
+        kept = self._kept.pop(key, [])
+        for k in range(len(kept)):
+            # References: the list's and getrefcount's argument: nobody else's.
+            if sys.getrefcount(kept[k]) == 2:
+                arr = kept.pop(k)
+                break
+        else:
             arr = np.empty(shape, dtype)
-        self._kept[key] = arr  # most recently used last
+            if len(kept) >= self.PER_SHAPE:
+                kept.pop(0)  # the one handed out longest ago
+        kept.append(arr)
+        self._kept[key] = kept  # most recently used last
         while len(self._kept) > self.KEEP:
             self._kept.pop(next(iter(self._kept)))
         return arr
@@ -222,24 +233,23 @@ class _Target:
 
 
 def _channels(
-    names: Sequence[str], image: np.ndarray, extra: dict[str, np.ndarray], dtype, arrays: Recycler
+    names: Sequence[str], pixels: np.ndarray | None, extra: dict[str, np.ndarray]
 ) -> dict[str, np.ndarray]:
-    """The asked channels from what was read back: image (H, W, 3 or 4) uint8, row 0 on top
-    (a view of a buffer the next frame reuses); extra: the decoded depth, normal and
-    object_id (`decode_channels`). Where RGBA was read (alpha asked for), colour and alpha are
-    views of one (H, W, 4) array: copying 3 of 4 components out costs more than the rest."""
+    """The asked channels from what was read back: pixels (H, W, 3 or 4) as the frame's dtype
+    (float32 k / 255 as the driver reads it, or uint8; None where no colour or alpha was
+    asked for), a `Recycler`'s; extra: the decoded depth, normal and object_id
+    (`decode_channels`). Where RGBA was read (alpha asked for), colour is a view of the
+    first three components, and alpha of the fourth where float32: copying 3 of 4
+    components out costs more than the rest."""
     out: dict[str, np.ndarray] = {}
     # The attachments were cleared to the values of uncovered pixels.
-    if dtype == np.uint8:
+    if pixels is not None:
         if "color" in names:
-            out["color"] = image.copy()[..., :3]
+            out["color"] = pixels[..., :3] if pixels.shape[2] == 4 else pixels
         if "alpha" in names:
-            out["alpha"] = np.multiply(image[..., 3], np.float32(1 / 255), dtype=np.float32)
-    elif "color" in names or "alpha" in names:
-        pixels = np.multiply(image, np.float32(1 / 255), out=arrays.empty(image.shape, np.float32))
-        if "color" in names:
-            out["color"] = pixels[..., :3]
-        if "alpha" in names:
-            out["alpha"] = pixels[..., 3]
+            alpha = pixels[..., 3]
+            if alpha.dtype != np.float32:
+                alpha = np.multiply(alpha, np.float32(1 / 255), dtype=np.float32)
+            out["alpha"] = alpha
     out.update((name, extra[name]) for name in names if name in extra)
     return {name: out[name] for name in names}
