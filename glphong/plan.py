@@ -100,7 +100,9 @@ class ObjectPlan:
         self.origin = transforms[:, :3, 3] + np.einsum("nij,nj->ni", linear, centres)
         # The world box and sphere: the one bounds rule (glphong.bounds), as Scene.bounds has it.
         self.centre, self.radius = bounds_rule.sphere(bounds_rule.union(bounds_rule.object_boxes(objects)))
-        normal = np.linalg.inv(linear).transpose(0, 2, 1)
+        #: (n, 3, 3) float64: the inverse of each object's linear part (its eye in mesh space).
+        self.inverse_linear = np.linalg.inv(linear)
+        normal = self.inverse_linear.transpose(0, 2, 1).copy()
         normal /= np.abs(normal).max(axis=(1, 2), keepdims=True)  # only its direction matters
         #: (n, INSTANCE_FLOATS) float32 in scene order, the translation (floats 12-14) left 0.
         base = np.zeros((n, INSTANCE_FLOATS), "f4")
@@ -308,6 +310,10 @@ class FrameView:
         #: The unit vector from the target towards the eye where V is the same everywhere (an
         #: orthographic camera), else None.
         self.view_dir = -cam.forward if cam.orthographic else None
+        #: The frame's uniforms of the camera and the ambient light, as the GPU sets them.
+        self.towards_eye = tuple((-cam.forward).tolist())
+        self.ambient = tuple(np.asarray(scene.ambient, dtype=np.float64).tolist())
+        self._eye_in_mesh: dict[int, np.ndarray] = {}
         self.point_lights = rig.point_lights
         self.spot_lights = rig.spot_lights
         self.num_lights = len(rig.lights)
@@ -344,4 +350,7 @@ class FrameView:
     def eye_in_mesh(self, plan: ObjectPlan, k: int) -> np.ndarray:
         """The eye in object k's mesh space, relative to the mesh's centre (the origin of the
         uploaded positions)."""
-        return np.linalg.solve(plan.linear[k], -self.translation[k])
+        eye = self._eye_in_mesh.get(k)
+        if eye is None:
+            eye = self._eye_in_mesh[k] = -(plan.inverse_linear[k] @ self.translation[k])
+        return eye

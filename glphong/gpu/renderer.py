@@ -503,12 +503,11 @@ class GPURenderer:
     def _set_frame_uniforms(self, state: ProgramState, scene: Scene, view: FrameView) -> None:
         """The camera's and the lights' uniforms, in world axes relative to the eye
         (docs/conventions.md section 9 and glphong's precision rule: the eye is the origin)."""
-        cam = scene.camera
         state.set("u_view_projection", view.gpu_view_projection)
         state.set("u_eye", (0.0, 0.0, 0.0))
-        state.set("u_view_dir", tuple((-cam.forward).tolist()))
-        state.set("u_orthographic", cam.orthographic)
-        state.set("u_ambient", tuple(np.asarray(scene.ambient, dtype=np.float64).tolist()))
+        state.set("u_view_dir", view.towards_eye)
+        state.set("u_orthographic", scene.camera.orthographic)
+        state.set("u_ambient", view.ambient)
         if view.num_lights:
             state.set_array("u_light_pos", view.light_pos, view.num_lights)
             state.set_array("u_light_intensity", view.light_intensity, view.num_lights)
