@@ -309,9 +309,10 @@ class FrameView:
         self._eye_lights: tuple | None = None
         #: The unit vector from the target towards the eye where V is the same everywhere (an
         #: orthographic camera), else None.
-        self.view_dir = -cam.forward if cam.orthographic else None
+        towards_eye = -cam.forward
+        self.view_dir = towards_eye if cam.orthographic else None
         #: The frame's uniforms of the camera and the ambient light, as the GPU sets them.
-        self.towards_eye = tuple((-cam.forward).tolist())
+        self.towards_eye = tuple(towards_eye.tolist())
         self.ambient = tuple(np.asarray(scene.ambient, dtype=np.float64).tolist())
         self._eye_in_mesh: dict[int, np.ndarray] = {}
         self.point_lights = rig.point_lights

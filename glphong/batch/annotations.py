@@ -18,10 +18,8 @@ from __future__ import annotations
 import json
 import math
 import re
-import struct
 import threading
 import warnings
-import zlib
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -31,7 +29,7 @@ import numpy as np
 from .. import validate as _v
 from ..errors import InvalidValueError
 from .channels import id_table
-from .writing import deflate, encode_png_rgb
+from .writing import encode_png_rgb, png_bytes
 
 #: The annotation formats --annotations takes.
 ANNOTATIONS = ("coco", "bop")
@@ -130,6 +128,7 @@ class SeenObjects:
         self.ids, self.count = ids, count
         self._masks: dict[int, np.ndarray] = {}
         self._boxes: dict[int, list[int]] = {}
+        self._drawn_box: list[int] | None = None
         if count == 1:  # no histogram of the ids needed
             self._masks[0] = ids == 0
             self.pixels = np.array([np.count_nonzero(self._masks[0])])
@@ -151,29 +150,12 @@ class SeenObjects:
     def drawn_box(self) -> list[int]:
         if self.count == 1:
             return self.box(0)
-        if "drawn" not in self.__dict__:
-            self.__dict__["drawn"] = mask_box(self.ids >= 0)
-        return self.__dict__["drawn"]
+        if self._drawn_box is None:
+            self._drawn_box = mask_box(self.ids >= 0)
+        return self._drawn_box
 
 
 # -- PNGs of one channel -------------------------------------------------------------------------------
-
-
-def _chunk(kind: bytes, data: bytes) -> bytes:
-    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(data, zlib.crc32(kind)))
-
-
-def _png(rows: np.ndarray, width: int, bits: int, level: int) -> bytes:
-    """A greyscale PNG of `rows` (each a filter byte, then the row's bytes)."""
-    header = struct.pack(">IIBBBBB", width, rows.shape[0], bits, 0, 0, 0, 0)
-    return b"".join(
-        (
-            b"\x89PNG\r\n\x1a\n",
-            _chunk(b"IHDR", header),
-            _chunk(b"IDAT", deflate(rows.data, level)),
-            _chunk(b"IEND", b""),
-        )
-    )
 
 
 def encode_png_mask(mask: np.ndarray, box: Sequence[int], level: int = 1) -> bytes:
@@ -185,7 +167,7 @@ def encode_png_mask(mask: np.ndarray, box: Sequence[int], level: int = 1) -> byt
     if bw > 0:
         crop = mask[y : y + bh, x : x + bw]
         np.multiply(crop.view(np.uint8), np.uint8(255), out=rows[y : y + bh, 1 + x : 1 + x + bw])
-    return _png(rows, w, 8, level)
+    return png_bytes(rows, w, 8, 0, level)
 
 
 def encode_png_depth(depth: np.ndarray, scale: float, box: Sequence[int], level: int = 1) -> bytes:
@@ -205,7 +187,7 @@ def encode_png_depth(depth: np.ndarray, scale: float, box: Sequence[int], level:
         np.subtract(big[1:], big[:-1], out=rows[y + 1 : y + bh, cols])  # uint8 arithmetic wraps
         if y + bh < h:
             np.subtract(0, big[-1], out=rows[y + bh, cols], dtype=np.uint8)  # 0 below the box
-    return _png(rows, w, 16, level)
+    return png_bytes(rows, w, 16, 0, level)
 
 
 # -- the annotators ---------------------------------------------------------------------------------

@@ -124,12 +124,6 @@ class DatasetFiles:
                 a.prepare(index, frame)
         return functools.partial(self._annotate, index, frame)
 
-    def add(self, index: int, frame, written: bool = False) -> None:
-        """`frame_work` run here, to the end."""
-        work = self.frame_work(index, frame, written)
-        if work is not None:
-            work()
-
     def _annotate(self, index: int, frame) -> None:
         """Every annotator's part of frame `index`, with what its id channel shows worked out once."""
         seen = SeenObjects(np.asarray(frame["object_id"]), self.objects)

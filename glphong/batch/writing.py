@@ -93,7 +93,14 @@ def encode_png_rgb(pixels: np.ndarray, level: int = DEFAULT_PNG_LEVEL) -> bytes:
     flat = np.ascontiguousarray(pixels).reshape(h, w * c)
     rows[0, 1:] = flat[0]  # the row above the first is zeros
     np.subtract(flat[1:], flat[:-1], out=rows[1:, 1:])  # uint8 arithmetic wraps mod 256
-    header = struct.pack(">IIBBBBB", w, h, 8, 2 if c == 3 else 6, 0, 0, 0)  # colour type RGB, RGBA
+    return png_bytes(rows, w, 8, 2 if c == 3 else 6, level)  # colour type RGB, RGBA
+
+
+def png_bytes(rows: np.ndarray, width: int, bits: int, colour_type: int, level: int) -> bytes:
+    """A PNG of `rows` ((H, B) uint8: each row's filter byte, then its filtered bytes) of
+    `width` pixels of `bits` bits a channel and PNG `colour_type` (0 grey, 2 RGB, 6 RGBA),
+    deflated at `level` (`deflate`)."""
+    header = struct.pack(">IIBBBBB", width, rows.shape[0], bits, colour_type, 0, 0, 0)
     return b"".join(
         (_PNG_SIGNATURE, _chunk(b"IHDR", header), _chunk(b"IDAT", deflate(rows.data, level)), _IEND)
     )
@@ -132,11 +139,16 @@ def png_complete(path: Path) -> bool:
 # -- files ----------------------------------------------------------------------------------------
 
 
+def _temporary_name(path: Path) -> Path:
+    """A name beside `path` as `TEMPORARY_NAME` says (8 random hexadecimal digits)."""
+    return path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
+
+
 def _temporary(path: Path) -> tuple[int, Path]:
     """A new file beside `path` named as `TEMPORARY_NAME` says, opened for writing."""
     flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
     for _ in range(100):
-        tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
+        tmp = _temporary_name(path)
         try:
             return os.open(tmp, flags, 0o600), tmp
         except FileExistsError:  # another writer's temporary of the same name: draw again
@@ -188,7 +200,7 @@ class FolderWriter:
 
     def link(self, rel: str, other: str) -> bool:
         path = self._path(other)
-        tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")  # a TEMPORARY_NAME
+        tmp = _temporary_name(path)
         try:
             os.link(self.folder / rel, tmp)
         except OSError:
